@@ -1,0 +1,14 @@
+//! The measurement protocol of one (seed, omega) task, as a serializable state machine.
+//!
+//! SPEC §6: inflate the inner wall and equilibrate; train in `B` blocks (drive, then
+//! equilibrate, recording how far each new equilibrium is from the previous one); measure
+//! from the last equilibrium; minimize from `K` snapshots taken at random phases of the
+//! measurement and check that each returns to the reference. [`phase`] holds the states and
+//! the one pure transition function; the driver that runs each phase on the simulator builds
+//! on it.
+
+pub mod phase;
+pub mod params;
+
+pub use params::{ProtocolParams, ProtocolParamsError};
+pub use phase::{fail, next, Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError};
