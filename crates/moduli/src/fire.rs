@@ -1,0 +1,112 @@
+//! FIRE 2.0 (Guénolé et al., Comput. Mater. Sci. 175, 109584 (2020), semi-implicit Euler
+//! variant) for disks of unit mass in a fixed periodic box.
+
+use crate::cell::CellGrid;
+use crate::periodic::{Evaluation, PeriodicDisks};
+use crate::ModuliError;
+
+/// FIRE settings; times in simulation time units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FireParams {
+    /// Stop when the largest force on any disk is below this [force].
+    pub force_tolerance: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Initial time step [time].
+    pub dt_start: f64,
+    /// Largest time step [time].
+    pub dt_max: f64,
+    /// Smallest time step [time].
+    pub dt_min: f64,
+}
+
+impl FireParams {
+    /// Steps scaled to the stiffest contact: `dt_max` is a tenth of `2 pi / sqrt(k_max)`.
+    pub fn for_stiffness(force_tolerance: f64, max_iterations: usize, k_max: f64) -> Self {
+        let period = 2.0 * std::f64::consts::PI / k_max.sqrt();
+        Self { force_tolerance, max_iterations, dt_start: 0.02 * period, dt_max: 0.1 * period, dt_min: 1e-4 * period }
+    }
+}
+
+/// How a minimization ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FireReport {
+    /// Iterations done.
+    pub iterations: usize,
+    /// Largest residual force [force].
+    pub max_force: f64,
+    /// Whether `max_force < force_tolerance`.
+    pub converged: bool,
+}
+
+fn max_force(ev: &Evaluation) -> f64 {
+    ev.fx.iter().zip(&ev.fy).map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max)
+}
+
+/// Minimizes the elastic energy at fixed box; leaves the final evaluation in `ev`.
+pub fn minimize(
+    disks: &mut PeriodicDisks,
+    params: &FireParams,
+    grid: &mut CellGrid,
+    ev: &mut Evaluation,
+) -> Result<FireReport, ModuliError> {
+    const N_DELAY: usize = 20;
+    const F_INC: f64 = 1.1;
+    const F_DEC: f64 = 0.5;
+    const ALPHA0: f64 = 0.25;
+    const F_ALPHA: f64 = 0.99;
+    let n = disks.len();
+    let mut vx = vec![0.0; n];
+    let mut vy = vec![0.0; n];
+    let mut dt = params.dt_start;
+    let mut alpha = ALPHA0;
+    let mut positive = 0usize;
+    disks.evaluate(grid, ev)?;
+    for it in 0..params.max_iterations {
+        let fmax = max_force(ev);
+        if fmax < params.force_tolerance {
+            return Ok(FireReport { iterations: it, max_force: fmax, converged: true });
+        }
+        let power: f64 = (0..n).map(|i| ev.fx[i] * vx[i] + ev.fy[i] * vy[i]).sum();
+        if power > 0.0 {
+            positive += 1;
+            if positive > N_DELAY {
+                dt = (dt * F_INC).min(params.dt_max);
+                alpha *= F_ALPHA;
+            }
+        } else {
+            positive = 0;
+            if it >= N_DELAY {
+                dt = (dt * F_DEC).max(params.dt_min);
+                alpha = ALPHA0;
+            }
+            // Step back half a step along the velocity that went uphill, then stop.
+            for i in 0..n {
+                disks.x[i] -= 0.5 * dt * vx[i];
+                disks.y[i] -= 0.5 * dt * vy[i];
+                vx[i] = 0.0;
+                vy[i] = 0.0;
+            }
+        }
+        for i in 0..n {
+            vx[i] += dt * ev.fx[i];
+            vy[i] += dt * ev.fy[i];
+        }
+        let vnorm = vx.iter().chain(&vy).map(|v| v * v).sum::<f64>().sqrt();
+        let fnorm = ev.fx.iter().chain(&ev.fy).map(|f| f * f).sum::<f64>().sqrt();
+        if fnorm > 0.0 {
+            let scale = alpha * vnorm / fnorm;
+            for i in 0..n {
+                vx[i] = (1.0 - alpha) * vx[i] + scale * ev.fx[i];
+                vy[i] = (1.0 - alpha) * vy[i] + scale * ev.fy[i];
+            }
+        }
+        for i in 0..n {
+            disks.x[i] += dt * vx[i];
+            disks.y[i] += dt * vy[i];
+        }
+        disks.evaluate(grid, ev)?;
+    }
+    let fmax = max_force(ev);
+    Ok(FireReport { iterations: params.max_iterations, max_force: fmax, converged: fmax < params.force_tolerance })
+}

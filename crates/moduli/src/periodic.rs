@@ -1,0 +1,216 @@
+//! Hertz disks in a periodic, possibly sheared, box: conservative forces, energy and the
+//! virial stress. Used only to measure elastic moduli; the dynamics live in `kappa-sim`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::cell::CellGrid;
+use crate::ModuliError;
+
+/// A periodic 2D box with edge vectors `a = (lx, 0)` and `b = (xy, ly)` [length].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PeriodicBox {
+    /// Length of the first edge, along x [length].
+    pub lx: f64,
+    /// Height of the box, along y [length].
+    pub ly: f64,
+    /// Tilt: x component of the second edge [length] (0 for a rectangle).
+    pub xy: f64,
+}
+
+impl PeriodicBox {
+    /// Area [length^2].
+    pub fn area(&self) -> f64 {
+        self.lx * self.ly
+    }
+
+    /// Reduced coordinates `h^-1 r`.
+    pub fn to_reduced(&self, x: f64, y: f64) -> (f64, f64) {
+        let sy = y / self.ly;
+        ((x - self.xy * sy) / self.lx, sy)
+    }
+
+    /// Cartesian coordinates `h s`.
+    pub fn to_cartesian(&self, sx: f64, sy: f64) -> (f64, f64) {
+        (self.lx * sx + self.xy * sy, self.ly * sy)
+    }
+
+    /// The minimum-image separation of `(dx, dy)`.
+    pub fn minimum_image(&self, dx: f64, dy: f64) -> (f64, f64) {
+        let (mut sx, mut sy) = self.to_reduced(dx, dy);
+        sx -= sx.round();
+        sy -= sy.round();
+        self.to_cartesian(sx, sy)
+    }
+
+    /// Width of the box perpendicular to its second edge [length]: how far apart the two
+    /// faces crossed by the x axis are.
+    pub fn width(&self) -> f64 {
+        self.area() / self.xy.hypot(self.ly)
+    }
+
+    /// The box after the homogeneous deformation `r -> (I + E) r`, `E = [[exx, exy], [0, eyy]]`.
+    pub fn deformed(&self, exx: f64, exy: f64, eyy: f64) -> Self {
+        // (I + E) h with h = [[lx, xy], [0, ly]] stays upper triangular because E_yx = 0.
+        Self { lx: (1.0 + exx) * self.lx, xy: (1.0 + exx) * self.xy + exy * self.ly, ly: (1.0 + eyy) * self.ly }
+    }
+}
+
+/// Virial (Cauchy) stress of a configuration, tension positive [force/length].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Stress {
+    /// `sigma_xx`.
+    pub xx: f64,
+    /// `sigma_yy`.
+    pub yy: f64,
+    /// `sigma_xy`.
+    pub xy: f64,
+}
+
+impl Stress {
+    /// Pressure `-(sigma_xx + sigma_yy) / 2` [force/length].
+    pub fn pressure(&self) -> f64 {
+        -0.5 * (self.xx + self.yy)
+    }
+}
+
+/// Frictionless Hertz disks in a periodic box (structure of arrays), masses 1.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PeriodicDisks {
+    /// The box.
+    pub cell: PeriodicBox,
+    /// x positions [length].
+    pub x: Vec<f64>,
+    /// y positions [length].
+    pub y: Vec<f64>,
+    /// Radii [length].
+    pub radius: Vec<f64>,
+    /// Normal stiffness `K_n` [force/length^2] (LAMMPS gran/hertz/history kn).
+    pub kn: f64,
+}
+
+/// Forces, energy and stress of one configuration.
+#[derive(Debug, Clone, Default)]
+pub struct Evaluation {
+    /// x forces [force].
+    pub fx: Vec<f64>,
+    /// y forces [force].
+    pub fy: Vec<f64>,
+    /// Elastic energy `sum (2/5) K_n sqrt(R_eff) d^(5/2)` [energy].
+    pub energy: f64,
+    /// Virial stress.
+    pub stress: Stress,
+    /// Number of contacts per disk.
+    pub contacts: Vec<u32>,
+}
+
+impl PeriodicDisks {
+    /// Number of disks.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there are no disks.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Areal mass density `N m / A` (masses 1) [mass/length^2].
+    pub fn density(&self) -> f64 {
+        self.len() as f64 / self.cell.area()
+    }
+
+    /// Packing fraction: disk area over box area.
+    pub fn packing_fraction(&self) -> f64 {
+        self.radius.iter().map(|r| std::f64::consts::PI * r * r).sum::<f64>() / self.cell.area()
+    }
+
+    /// Applies `r -> (I + E) r` to the box and to every disk (affine).
+    pub fn deform(&mut self, exx: f64, exy: f64, eyy: f64) {
+        self.cell = self.cell.deformed(exx, exy, eyy);
+        for (x, y) in self.x.iter_mut().zip(self.y.iter_mut()) {
+            *x += exx * *x + exy * *y;
+            *y += eyy * *y;
+        }
+    }
+
+    /// Computes forces, energy, stress and contact numbers into `out`.
+    pub fn evaluate(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
+        let n = self.len();
+        out.fx.clear();
+        out.fx.resize(n, 0.0);
+        out.fy.clear();
+        out.fy.resize(n, 0.0);
+        out.contacts.clear();
+        out.contacts.resize(n, 0);
+        out.energy = 0.0;
+        let range = 2.0 * self.radius.iter().copied().fold(0.0, f64::max);
+        grid.build(self, range)?;
+        let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+        let kn = self.kn;
+        grid.for_each_pair(|i, j| {
+            let (dx, dy) = self.cell.minimum_image(self.x[i] - self.x[j], self.y[i] - self.y[j]);
+            let rsq = dx * dx + dy * dy;
+            let radsum = self.radius[i] + self.radius[j];
+            if rsq >= radsum * radsum {
+                return;
+            }
+            let r = rsq.sqrt();
+            let overlap = radsum - r;
+            let reff = self.radius[i] * self.radius[j] / radsum;
+            // Same law as LAMMPS gran/hertz/history without damping: F = K_n d sqrt(d R_eff).
+            let force = kn * overlap * (overlap * reff).sqrt();
+            let (nx, ny) = (dx / r, dy / r);
+            out.fx[i] += force * nx;
+            out.fy[i] += force * ny;
+            out.fx[j] -= force * nx;
+            out.fy[j] -= force * ny;
+            out.energy += 0.4 * kn * reff.sqrt() * overlap * overlap * overlap.sqrt();
+            // Virial: sigma = -(1/A) sum_pairs r_ij (x) f_ij with f_ij = force n on i.
+            sxx -= dx * force * nx;
+            syy -= dy * force * ny;
+            sxy -= dx * force * ny;
+            out.contacts[i] += 1;
+            out.contacts[j] += 1;
+        });
+        let area = self.cell.area();
+        out.stress = Stress { xx: sxx / area, yy: syy / area, xy: sxy / area };
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimum_image_in_a_sheared_box() {
+        let b = PeriodicBox { lx: 10.0, ly: 8.0, xy: 1.0 };
+        let (dx, dy) = b.minimum_image(9.5, 0.0);
+        assert!((dx + 0.5).abs() < 1e-12 && dy.abs() < 1e-12);
+        // Crossing the top face shifts x by the tilt.
+        let (dx, dy) = b.minimum_image(1.0, 7.5);
+        assert!((dx - 0.0).abs() < 1e-12 && (dy + 0.5).abs() < 1e-12, "{dx} {dy}");
+    }
+
+    #[test]
+    fn two_disk_force_energy_and_stress() {
+        let disks = PeriodicDisks {
+            cell: PeriodicBox { lx: 10.0, ly: 10.0, xy: 0.0 },
+            x: vec![1.0, 1.9],
+            y: vec![5.0, 5.0],
+            radius: vec![0.5, 0.5],
+            kn: 2e4,
+        };
+        let mut grid = CellGrid::default();
+        let mut ev = Evaluation::default();
+        disks.evaluate(&mut grid, &mut ev).unwrap();
+        let d: f64 = 0.1;
+        let f = 2e4 * d * (d * 0.25).sqrt();
+        assert!((ev.fx[0] + f).abs() < 1e-12 * f && (ev.fx[1] - f).abs() < 1e-12 * f);
+        assert_eq!(ev.fy, vec![0.0, 0.0]);
+        let u = 0.4 * 2e4 * 0.25f64.sqrt() * d.powf(2.5);
+        assert!((ev.energy - u).abs() < 1e-12 * u);
+        assert!((ev.stress.xx + 0.9 * f / 100.0).abs() < 1e-12);
+        assert_eq!(ev.contacts, vec![1, 1]);
+    }
+}

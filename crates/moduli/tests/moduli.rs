@@ -1,0 +1,56 @@
+//! The moduli measurement against the analytic triangular crystal, and its behaviour on an
+//! amorphous packing.
+
+use kappa_moduli::{measure_moduli, random_packing, MeasureParams, TriangularCrystal};
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+#[test]
+fn compressed_triangular_crystal_matches_the_analytic_moduli() {
+    for spacing in [0.995, 0.98, 0.95] {
+        let crystal = TriangularCrystal { radius: 0.5, spacing, nx: 12, ny: 12, kn: 2e4 };
+        let expected = crystal.analytic_moduli();
+        let mut disks = crystal.disks().unwrap();
+        let got = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
+        println!("a = {spacing}: lambda {:.9} vs {:.9}, mu {:.9} vs {:.9}, P {:.9} vs {:.9}, c_d {:.9} vs {:.9}",
+            got.lambda, expected.lambda, got.mu, expected.mu, got.pressure, expected.pressure, got.c_d, expected.c_d);
+        // Central differences at strain 1e-5 leave an O(1e-10) relative error; the relaxation
+        // residual 1e-11 on forces of order 1..100 is far below that.
+        assert!(rel(got.lambda, expected.lambda) < 1e-6, "lambda");
+        assert!(rel(got.mu, expected.mu) < 1e-6, "mu");
+        assert!(rel(got.pressure, expected.pressure) < 1e-9, "pressure");
+        assert!(rel(got.c_d, expected.c_d) < 1e-6, "c_d");
+        // The pressure terms matter: without them mu would be off by 3F/a relative to F'.
+        let no_prestress = 3f64.sqrt() / 4.0 * 1.5 * 2e4 * (0.25f64).sqrt() * (1.0 - spacing).sqrt();
+        assert!(rel(got.mu, no_prestress) > 1e-3, "the test distinguishes the pre-stress correction");
+    }
+}
+
+#[test]
+fn amorphous_packing_is_softer_in_shear_than_affine_and_nearly_isotropic() {
+    let mut disks = random_packing(400, 0.88, (0.5, 0.7), 2e4, 11).unwrap();
+    let params = MeasureParams { force_tolerance: 1e-10, ..MeasureParams::default() };
+    let m = measure_moduli(&mut disks, &params).unwrap();
+    println!("{m:?}");
+    assert!(m.pressure > 0.0 && m.mu > 0.0 && m.lambda > 0.0);
+    // Jammed packings near isostaticity have mu << K (Ohern et al. 2003); above jamming at
+    // phi = 0.88 the ratio is still well below 1.
+    assert!(m.mu < 0.5 * m.bulk, "mu {} K {}", m.mu, m.bulk);
+    assert!(m.shear_anisotropy < 0.5, "finite-size anisotropy {}", m.shear_anisotropy);
+}
+
+#[test]
+fn bad_parameters_are_rejected() {
+    assert!(random_packing(1, 0.88, (0.5, 0.7), 2e4, 1).is_err());
+    assert!(random_packing(100, 0.99, (0.5, 0.7), 2e4, 1).is_err());
+    assert!(random_packing(100, 0.88, (0.0, 0.7), 2e4, 1).is_err());
+    let crystal = TriangularCrystal { radius: 0.5, spacing: 0.98, nx: 12, ny: 11, kn: 2e4 };
+    assert!(crystal.disks().is_err());
+    let mut disks = TriangularCrystal { radius: 0.5, spacing: 0.98, nx: 12, ny: 12, kn: 2e4 }.disks().unwrap();
+    let params = MeasureParams { strain: 0.5, ..MeasureParams::default() };
+    assert!(measure_moduli(&mut disks, &params).is_err());
+    let mut tiny = TriangularCrystal { radius: 0.5, spacing: 0.98, nx: 2, ny: 2, kn: 2e4 }.disks().unwrap();
+    assert!(matches!(measure_moduli(&mut tiny, &MeasureParams::default()), Err(kappa_moduli::ModuliError::BoxTooSmall { .. })));
+}
