@@ -30,7 +30,7 @@ fi
 
 # Python packages the tests read results with (h5py, mcap), from PyPI.
 py_need=()
-for mod in numpy; do python3 -c "import $mod" >/dev/null 2>&1 || py_need+=("$mod"); done
+for mod in numpy mcap; do python3 -c "import $mod" >/dev/null 2>&1 || py_need+=("$mod"); done
 if [ ${#py_need[@]} -gt 0 ]; then
   python3 -m pip install -q "${py_need[@]}" || echo "kappa setup: could not pip install ${py_need[*]}; the tests that read results from Python will fail" >&2
 fi
