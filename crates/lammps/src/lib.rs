@@ -1,1 +1,29 @@
-//! Placeholder; filled in by its issue.
+//! LAMMPS interoperability for kappa, as pure file formats plus a thin runner for `lmp`.
+//!
+//! Nothing here knows the simulator: the crate reads and writes text, and the caller converts
+//! to and from its own state.
+//!
+//! - [`data`]: LAMMPS data files with `atom_style sphere` (read and write).
+//! - [`deck`]: an input deck that runs kappa's physics in LAMMPS (29 Sep 2021 syntax).
+//! - [`dump`]: streaming reader of `dump custom` text trajectories.
+//! - [`table`]: kappa's per-disk text output, `id x y vx vy fx fy`, and its reader.
+//! - [`runner`]: locate `lmp`, run a deck, read the loop time from its log.
+//! - [`number`]: exact float formatting (`%.17g`) and checked number parsing.
+//!
+//! Units are LAMMPS `lj` throughout, as in the rest of kappa; nothing is converted here.
+
+pub mod data;
+pub mod deck;
+pub mod dump;
+pub mod error;
+mod lines;
+pub mod number;
+pub mod runner;
+pub mod table;
+
+pub use data::{BoxBounds, DataFile, Disks, SphereAtom};
+pub use deck::{DeckParams, DeckRun};
+pub use dump::{DumpReader, Frame};
+pub use error::{LammpsError, ParseErrorKind};
+pub use runner::{LammpsRun, LoopTime};
+pub use table::DiskTable;

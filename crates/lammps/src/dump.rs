@@ -1,0 +1,290 @@
+//! Streaming reader of LAMMPS `dump custom` text files.
+//!
+//! A frame is `ITEM: TIMESTEP`, `ITEM: NUMBER OF ATOMS`, `ITEM: BOX BOUNDS ...` and
+//! `ITEM: ATOMS <columns>`, optionally preceded by `ITEM: UNITS` and `ITEM: TIME`. The columns
+//! may come in any order; `id` and a position (`x`/`y`, or `xu`/`yu`, or scaled `xs`/`ys`) are
+//! required, `vx vy fx fy` are read when present, anything else is skipped. [`DumpReader`]
+//! yields one [`Frame`] at a time, so a long trajectory is never held whole in memory.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+use crate::data::BoxBounds;
+use crate::error::{LammpsError, ParseErrorKind};
+use crate::lines::LineSource;
+
+/// One frame of a dump, rows in file order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// The time step number.
+    pub timestep: u64,
+    /// The simulation time, when the dump has `ITEM: TIME` (`dump_modify time yes`).
+    pub time: Option<f64>,
+    /// The box (lower and upper bounds; tilt factors of a triclinic box are not kept).
+    pub bounds: BoxBounds,
+    /// Atom ids.
+    pub id: Vec<u64>,
+    /// Position x [length] (unscaled).
+    pub x: Vec<f64>,
+    /// Position y [length] (unscaled).
+    pub y: Vec<f64>,
+    /// Velocity x, when dumped.
+    pub vx: Option<Vec<f64>>,
+    /// Velocity y, when dumped.
+    pub vy: Option<Vec<f64>>,
+    /// Force x, when dumped.
+    pub fx: Option<Vec<f64>>,
+    /// Force y, when dumped.
+    pub fy: Option<Vec<f64>>,
+}
+
+impl Frame {
+    /// Number of atoms.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// Whether the frame has no atoms.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Reorders every column by increasing id (ids are unique, checked on reading).
+    pub fn sort_by_id(&mut self) {
+        if self.id.windows(2).all(|w| w[0] < w[1]) {
+            return;
+        }
+        let mut order: Vec<usize> = (0..self.id.len()).collect();
+        order.sort_by_key(|&i| self.id[i]);
+        let permute = |v: &mut Vec<f64>| *v = order.iter().map(|&i| v[i]).collect();
+        permute(&mut self.x);
+        permute(&mut self.y);
+        for col in [&mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy].into_iter().flatten() {
+            permute(col);
+        }
+        self.id = order.iter().map(|&i| self.id[i]).collect();
+    }
+}
+
+/// Which quantity a dump column holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Column {
+    Id,
+    X,
+    Y,
+    Xs,
+    Ys,
+    Vx,
+    Vy,
+    Fx,
+    Fy,
+    Other,
+}
+
+/// Iterator over the frames of a dump file; stops after the first error.
+pub struct DumpReader<R> {
+    src: LineSource<R>,
+    done: bool,
+}
+
+impl DumpReader<BufReader<std::fs::File>> {
+    /// Opens a dump file.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, LammpsError> {
+        let path = path.as_ref();
+        let file = std::fs::File::open(path)
+            .map_err(|source| LammpsError::Io { path: path.to_path_buf(), source })?;
+        Ok(Self::new(BufReader::new(file), path))
+    }
+}
+
+impl<R: BufRead> DumpReader<R> {
+    /// Reads from any buffered reader; `name` is used in error messages.
+    pub fn new(reader: R, name: impl AsRef<Path>) -> Self {
+        Self { src: LineSource::new(reader, name.as_ref()), done: false }
+    }
+
+    /// Advances to the next non-blank line, `Ok(false)` at the end of the file.
+    fn next_nonblank(&mut self) -> Result<bool, LammpsError> {
+        while self.src.advance()? {
+            if !self.src.buf.trim().is_empty() {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// The next line, which must exist: `what` says what was expected if the file ends.
+    fn require_line(&mut self, what: &'static str, expected: usize, found: usize) -> Result<(), LammpsError> {
+        if self.src.advance()? {
+            Ok(())
+        } else {
+            Err(self.src.err(ParseErrorKind::Truncated { what, expected, found }))
+        }
+    }
+
+    /// The item name of the current line, which must be `ITEM: ...`.
+    fn item(&self) -> Result<String, LammpsError> {
+        match self.src.buf.trim().strip_prefix("ITEM:") {
+            Some(rest) => Ok(rest.trim().to_string()),
+            None => Err(self.src.err(ParseErrorKind::Unexpected {
+                expected: "an `ITEM:` line",
+                found: self.src.buf.trim().to_string(),
+            })),
+        }
+    }
+
+    fn expect_item(&mut self, name: &'static str, expected: &'static str) -> Result<String, LammpsError> {
+        if !self.next_nonblank()? {
+            return Err(self.src.err(ParseErrorKind::Truncated { what: "a dump frame", expected: 1, found: 0 }));
+        }
+        let item = self.item()?;
+        if item.starts_with(name) {
+            Ok(item)
+        } else {
+            Err(self.src.err(ParseErrorKind::Unexpected { expected, found: self.src.buf.trim().to_string() }))
+        }
+    }
+
+    fn read_frame(&mut self) -> Result<Option<Frame>, LammpsError> {
+        if !self.next_nonblank()? {
+            return Ok(None);
+        }
+        let mut item = self.item()?;
+        let mut time = None;
+        // Optional items before TIMESTEP (dump_modify units yes / time yes).
+        while item == "UNITS" || item == "TIME" {
+            self.require_line("an ITEM: UNITS or ITEM: TIME value", 1, 0)?;
+            if item == "TIME" {
+                time = Some(self.src.float(self.src.buf.trim(), "time")?);
+            }
+            item = self.expect_item("", "an `ITEM:` line")?;
+        }
+        if item != "TIMESTEP" {
+            return Err(self.src.err(ParseErrorKind::Unexpected {
+                expected: "`ITEM: TIMESTEP`",
+                found: self.src.buf.trim().to_string(),
+            }));
+        }
+        self.require_line("ITEM: TIMESTEP", 1, 0)?;
+        let timestep: u64 = self.src.int(self.src.buf.trim(), "time step")?;
+
+        self.expect_item("NUMBER OF ATOMS", "`ITEM: NUMBER OF ATOMS`")?;
+        self.require_line("ITEM: NUMBER OF ATOMS", 1, 0)?;
+        let n: usize = self.src.int(self.src.buf.trim(), "atom count")?;
+
+        self.expect_item("BOX BOUNDS", "`ITEM: BOX BOUNDS`")?;
+        let mut bounds = BoxBounds::default();
+        for k in 0..3 {
+            self.require_line("ITEM: BOX BOUNDS", 3, k)?;
+            let tokens: Vec<&str> = self.src.buf.split_whitespace().collect();
+            if tokens.len() != 2 && tokens.len() != 3 {
+                return Err(self.src.err(ParseErrorKind::ColumnCount {
+                    what: "box bounds line (lo hi [tilt])",
+                    expected: "2 or 3".into(),
+                    found: tokens.len(),
+                }));
+            }
+            bounds.lo[k] = self.src.float(tokens[0], "box lower bound")?;
+            bounds.hi[k] = self.src.float(tokens[1], "box upper bound")?;
+        }
+
+        let item = self.expect_item("ATOMS", "`ITEM: ATOMS <columns>`")?;
+        let names: Vec<&str> = item["ATOMS".len()..].split_whitespace().collect();
+        let columns: Vec<Column> = names
+            .iter()
+            .map(|c| match *c {
+                "id" => Column::Id,
+                "x" | "xu" => Column::X,
+                "y" | "yu" => Column::Y,
+                "xs" | "xsu" => Column::Xs,
+                "ys" | "ysu" => Column::Ys,
+                "vx" => Column::Vx,
+                "vy" => Column::Vy,
+                "fx" => Column::Fx,
+                "fy" => Column::Fy,
+                _ => Column::Other,
+            })
+            .collect();
+        let has = |c: Column| columns.contains(&c);
+        if !has(Column::Id) {
+            return Err(self.src.err(ParseErrorKind::MissingColumn("id")));
+        }
+        if !has(Column::X) && !has(Column::Xs) {
+            return Err(self.src.err(ParseErrorKind::MissingColumn("x")));
+        }
+        if !has(Column::Y) && !has(Column::Ys) {
+            return Err(self.src.err(ParseErrorKind::MissingColumn("y")));
+        }
+        let opt = |c: Column| has(c).then(|| Vec::with_capacity(n));
+        let mut frame = Frame {
+            timestep,
+            time,
+            bounds,
+            id: Vec::with_capacity(n),
+            x: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            vx: opt(Column::Vx),
+            vy: opt(Column::Vy),
+            fx: opt(Column::Fx),
+            fy: opt(Column::Fy),
+        };
+        let (lx, ly) = (bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1]);
+        let mut first_line: HashMap<u64, usize> = HashMap::with_capacity(n);
+        for k in 0..n {
+            self.require_line("ITEM: ATOMS", n, k)?;
+            let src = &self.src;
+            let mut count = 0;
+            for (token, col) in src.buf.split_whitespace().zip(columns.iter().chain(std::iter::repeat(&Column::Other))) {
+                count += 1;
+                match col {
+                    Column::Id => {
+                        let id = src.atom_id(token)?;
+                        if let Some(first) = first_line.insert(id, src.line_no) {
+                            return Err(src.err(ParseErrorKind::DuplicateId { id, first_line: first }));
+                        }
+                        frame.id.push(id);
+                    }
+                    Column::X => frame.x.push(src.float(token, "x")?),
+                    Column::Y => frame.y.push(src.float(token, "y")?),
+                    Column::Xs => frame.x.push(bounds.lo[0] + src.float(token, "xs")? * lx),
+                    Column::Ys => frame.y.push(bounds.lo[1] + src.float(token, "ys")? * ly),
+                    Column::Vx => frame.vx.as_mut().expect("column present").push(src.float(token, "vx")?),
+                    Column::Vy => frame.vy.as_mut().expect("column present").push(src.float(token, "vy")?),
+                    Column::Fx => frame.fx.as_mut().expect("column present").push(src.float(token, "fx")?),
+                    Column::Fy => frame.fy.as_mut().expect("column present").push(src.float(token, "fy")?),
+                    Column::Other => {}
+                }
+            }
+            if count != columns.len() {
+                return Err(src.err(ParseErrorKind::ColumnCount {
+                    what: "dump atom line (as many as ITEM: ATOMS names)",
+                    expected: columns.len().to_string(),
+                    found: count,
+                }));
+            }
+        }
+        Ok(Some(frame))
+    }
+}
+
+impl<R: BufRead> Iterator for DumpReader<R> {
+    type Item = Result<Frame, LammpsError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        match self.read_frame() {
+            Ok(Some(frame)) => Some(Ok(frame)),
+            Ok(None) => {
+                self.done = true;
+                None
+            }
+            Err(e) => {
+                self.done = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
