@@ -168,3 +168,65 @@ impl DeckParams {
             .map_err(|source| LammpsError::Io { path: path.to_path_buf(), source })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn params() -> DeckParams {
+        DeckParams {
+            kn: 2e4,
+            gamma_n: 500.0,
+            nu: 0.9,
+            dt: 1e-3,
+            r_in0: 4.0,
+            r_out: 21.25,
+            delta: 0.1,
+            period: DeckParams::period_of(2.0),
+            skin: 0.3,
+            thermo_every: 100,
+            data_file: "state.data".into(),
+            dump_file: "traj.dump".into(),
+            run: DeckRun::Drive { steps: 1000, dump_every: 500 },
+        }
+    }
+
+    #[test]
+    fn renders_the_physics() {
+        let d = params().render().unwrap();
+        for line in [
+            "pair_style gran/hertz/history 20000 0 500 0 0 0",
+            "variable rin equal \"(4)-(0.10000000000000001)*sin(2*PI*time/(3.1415926535897931))\"",
+            "region inner cylinder z 0 0 v_rin INF INF side out",
+            "region outer cylinder z 0 0 21.25 INF INF side in",
+            "fix wall_in all wall/gran/region hertz/history 20000 0 500 0 0 0 region inner",
+            "fix visc all viscous 0.90000000000000002",
+            "timestep 0.001",
+            "dump traj all custom 500 traj.dump id x y vx vy fx fy",
+            "dump_modify traj format float %.17g sort id",
+            "run 1000",
+        ] {
+            assert!(d.lines().any(|l| l == line), "missing `{line}` in\n{d}");
+        }
+        let wall_in = d.find("fix wall_in").unwrap();
+        let wall_out = d.find("fix wall_out").unwrap();
+        let visc = d.find("fix visc").unwrap();
+        assert!(wall_in < wall_out && wall_out < visc, "fix order sets the force order");
+        let f = DeckParams { run: DeckRun::ForcesOnly, ..params() }.render().unwrap();
+        assert!(f.ends_with("run 0\n") && f.contains("custom 1 traj.dump"));
+    }
+
+    #[test]
+    fn refuses_bad_numbers() {
+        for p in [
+            DeckParams { dt: 0.0, ..params() },
+            DeckParams { kn: f64::NAN, ..params() },
+            DeckParams { delta: 17.5, ..params() },
+            DeckParams { nu: -1.0, ..params() },
+            DeckParams { data_file: "a b".into(), ..params() },
+            DeckParams { run: DeckRun::Drive { steps: 10, dump_every: 0 }, ..params() },
+        ] {
+            assert!(matches!(p.render(), Err(LammpsError::InvalidInput { .. })), "{p:?}");
+        }
+    }
+}

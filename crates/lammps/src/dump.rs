@@ -288,3 +288,118 @@ impl<R: BufRead> Iterator for DumpReader<R> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWO_FRAMES: &str = "\
+ITEM: TIMESTEP
+0
+ITEM: NUMBER OF ATOMS
+2
+ITEM: BOX BOUNDS ff ff pp
+-2.5000000000000000e+01 2.5000000000000000e+01
+-2.5e+01 2.5e+01
+-0.5 0.5
+ITEM: ATOMS fy id y x vx vy fx type
+0.25 2 -1.5 1.5 0.1 0.2 0.3 1
+-0.25 1 2.5 -3.5 1e-3 2e-3 3e-3 2
+ITEM: TIMESTEP
+1000
+ITEM: NUMBER OF ATOMS
+2
+ITEM: BOX BOUNDS ff ff pp
+-25 25
+-25 25
+-0.5 0.5
+ITEM: ATOMS id x y vx vy fx fy type
+1 -3.25 2.5 0 0 0 0 2
+2 1.5 -1.5 0 0 0 0 1
+";
+
+    fn frames(text: &str) -> Vec<Result<Frame, LammpsError>> {
+        DumpReader::new(text.as_bytes(), "test.dump").collect()
+    }
+
+    fn err_of(text: &str) -> (usize, ParseErrorKind) {
+        match frames(text).pop() {
+            Some(Err(LammpsError::Parse { line, kind, .. })) => (line, kind),
+            other => panic!("expected a parse error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn reads_frames_with_any_column_order() {
+        let fs: Vec<Frame> = frames(TWO_FRAMES).into_iter().map(Result::unwrap).collect();
+        assert_eq!(fs.len(), 2);
+        let mut f = fs[0].clone();
+        assert_eq!(f.timestep, 0);
+        assert_eq!(f.bounds.lo, [-25.0, -25.0, -0.5]);
+        assert_eq!(f.id, [2, 1]);
+        f.sort_by_id();
+        assert_eq!(f.id, [1, 2]);
+        assert_eq!(f.x, [-3.5, 1.5]);
+        assert_eq!(f.y, [2.5, -1.5]);
+        assert_eq!(f.vx.as_deref(), Some(&[1e-3, 0.1][..]));
+        assert_eq!(f.fy.as_deref(), Some(&[-0.25, 0.25][..]));
+        assert_eq!(fs[1].timestep, 1000);
+        assert_eq!(fs[1].x, [-3.25, 1.5]);
+    }
+
+    #[test]
+    fn optional_columns_scaled_positions_and_time() {
+        let text = "ITEM: UNITS\nlj\nITEM: TIME\n0.5\nITEM: TIMESTEP\n500\nITEM: NUMBER OF ATOMS\n1\n\
+                    ITEM: BOX BOUNDS ff ff pp\n-10 10\n0 4\n-0.5 0.5\nITEM: ATOMS id xs ys\n7 0.25 0.5\n";
+        let f = frames(text).pop().unwrap().unwrap();
+        assert_eq!((f.timestep, f.time), (500, Some(0.5)));
+        assert_eq!((f.x[0], f.y[0]), (-5.0, 2.0));
+        assert!(f.vx.is_none() && f.fx.is_none());
+    }
+
+    #[test]
+    fn truncated_frame() {
+        let text: String = TWO_FRAMES.lines().take(21).map(|l| format!("{l}\n")).collect();
+        let fs = frames(&text);
+        assert!(fs[0].is_ok());
+        assert!(matches!(
+            fs[1],
+            Err(LammpsError::Parse {
+                line: 21,
+                kind: ParseErrorKind::Truncated { what: "ITEM: ATOMS", expected: 2, found: 1 },
+                ..
+            })
+        ));
+        let text: String = TWO_FRAMES.lines().take(14).map(|l| format!("{l}\n")).collect();
+        assert_eq!(err_of(&text), (14, ParseErrorKind::Truncated { what: "ITEM: NUMBER OF ATOMS", expected: 1, found: 0 }));
+    }
+
+    #[test]
+    fn wrong_column_count_and_bad_number() {
+        let text = TWO_FRAMES.replace("0.25 2 -1.5 1.5 0.1 0.2 0.3 1", "0.25 2 -1.5 1.5 0.1 0.2 0.3");
+        assert_eq!(
+            err_of(&text),
+            (10, ParseErrorKind::ColumnCount {
+                what: "dump atom line (as many as ITEM: ATOMS names)",
+                expected: "8".into(),
+                found: 7
+            })
+        );
+        let text = TWO_FRAMES.replace("1 -3.25 2.5", "1 -3.2.5 2.5");
+        assert_eq!(err_of(&text), (21, ParseErrorKind::BadNumber { field: "x", text: "-3.2.5".into() }));
+        let text = TWO_FRAMES.replace("1 -3.25 2.5", "1 nan 2.5");
+        assert_eq!(err_of(&text), (21, ParseErrorKind::NotFinite { field: "x", text: "nan".into() }));
+    }
+
+    #[test]
+    fn missing_columns_duplicates_and_garbage() {
+        let text = TWO_FRAMES.replace("ITEM: ATOMS fy id y x", "ITEM: ATOMS fy id y q");
+        assert_eq!(err_of(&text), (9, ParseErrorKind::MissingColumn("x")));
+        let text = TWO_FRAMES.replace("-0.25 1 2.5", "-0.25 2 2.5");
+        assert_eq!(err_of(&text), (11, ParseErrorKind::DuplicateId { id: 2, first_line: 10 }));
+        let text = TWO_FRAMES.replace("ITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff pp\n-25", "ITEM: NUMBER OF ATOMS\n2\nITEM: BOX\n-25");
+        assert!(matches!(err_of(&text), (16, ParseErrorKind::Unexpected { .. })));
+        assert!(frames("").is_empty());
+        assert!(matches!(err_of("hello\n"), (1, ParseErrorKind::Unexpected { .. })));
+    }
+}

@@ -15,6 +15,22 @@ pub fn find_lmp() -> Option<PathBuf> {
     std::env::split_paths(&path).map(|dir| dir.join("lmp")).find(|p| p.is_file())
 }
 
+/// For tests that need LAMMPS: the `lmp` to use, or `None` after printing why the test is
+/// skipped. With `KAPPA_REQUIRE_TOOLS=1` (as in CI) a missing `lmp` panics instead, so a
+/// machine without LAMMPS cannot pass for one that ran the parity tests.
+pub fn lmp_for_test(test: &str) -> Option<PathBuf> {
+    match find_lmp() {
+        Some(lmp) => Some(lmp),
+        None if std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() == Ok("1") => {
+            panic!("{test}: `lmp` not found on PATH (nor $KAPPA_LMP) and KAPPA_REQUIRE_TOOLS=1; install Debian's `lammps`")
+        }
+        None => {
+            eprintln!("note: {test} skipped: `lmp` not found on PATH (install Debian's `lammps`, or set KAPPA_LMP)");
+            None
+        }
+    }
+}
+
 /// One `Loop time of T on P procs for S steps with N atoms` line of a LAMMPS log.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopTime {

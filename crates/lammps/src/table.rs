@@ -151,3 +151,65 @@ impl DiskTable {
         Ok(t)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> DiskTable {
+        DiskTable {
+            id: vec![3, 1, 2],
+            x: vec![0.1, -1.0 / 3.0, 1e-300],
+            y: vec![1e22, 2.0, -0.0],
+            vx: vec![1e-17, 0.0, -5.5],
+            vy: vec![3.0, 5e-324, 1e10],
+            fx: vec![1.0, 2.0, 3.0],
+            fy: vec![-1.0, -2.0, 123456.789],
+        }
+    }
+
+    #[test]
+    fn round_trips_sorted_and_exact() {
+        let t = sample();
+        let mut buf = Vec::new();
+        t.write_to(&mut buf).unwrap();
+        let text = String::from_utf8(buf.clone()).unwrap();
+        let first = text.lines().next().unwrap();
+        assert_eq!(first, "1\t-0.33333333333333331\t2\t0\t4.9406564584124654e-324\t2\t-2");
+        let back = DiskTable::from_reader(buf.as_slice(), "mem").unwrap();
+        assert_eq!(back.id, [1, 2, 3]);
+        let j = [1usize, 2, 0];
+        for i in 0..3 {
+            for (a, b) in [
+                (&back.x, &t.x),
+                (&back.y, &t.y),
+                (&back.vx, &t.vx),
+                (&back.vy, &t.vy),
+                (&back.fx, &t.fx),
+                (&back.fy, &t.fy),
+            ] {
+                assert_eq!(a[i].to_bits(), b[j[i]].to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn malformed_tables() {
+        let err = |text: &str| match DiskTable::from_reader(text.as_bytes(), "t.tsv") {
+            Err(LammpsError::Parse { line, kind, .. }) => (line, kind),
+            other => panic!("{other:?}"),
+        };
+        assert!(matches!(err("1\t0\t0\t0\t0\t0\n"), (1, ParseErrorKind::ColumnCount { found: 6, .. })));
+        assert_eq!(
+            err("1 0 0 0 0 0 0\n\n2 0 0 0 x 0 0\n"),
+            (3, ParseErrorKind::BadNumber { field: "vy", text: "x".into() })
+        );
+        assert_eq!(err("2 0 0 0 0 0 0\n1 0 0 0 0 0 0\n"), (2, ParseErrorKind::NotSorted { id: 1, previous: 2 }));
+        assert_eq!(err("1 0 0 0 0 inf 0\n"), (1, ParseErrorKind::NotFinite { field: "fx", text: "inf".into() }));
+        let mut t = sample();
+        t.id[0] = 1;
+        assert!(matches!(t.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
+        t.fy.pop();
+        assert!(matches!(t.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
+    }
+}
