@@ -1,0 +1,8 @@
+//! The screening theory of SPEC §8: complex Bessel functions and the three profile models.
+
+pub mod bessel;
+pub mod bvp;
+pub mod closed;
+pub mod model;
+
+pub use model::{ModelKind, ModelParams, TheoryProfile, model_z, theory_profile};

@@ -1,0 +1,180 @@
+//! The three profile models of SPEC §8 behind one entry point.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::C64;
+use crate::error::AnalysisError;
+use crate::theory::bvp::{self, BvpOptions};
+use crate::theory::closed;
+
+/// Which theory gives the profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ModelKind {
+    /// (a) Purely elastic: `kappa = 0`, `gamma = 0` (paper eq. bessel3; `z` real up to the
+    /// boundary phase). `kappa`, `gamma0`, `eps` are ignored.
+    Elastic,
+    /// (b) The paper's closed form `z = G J1(zeta) + H Y1(zeta)` with the `chi`-dependent
+    /// `zeta(chi) = chi sqrt(kappa^2 + omega^2 + i gamma(chi) omega)`. Exact only for `eps = 0`.
+    Closed,
+    /// (c) The exact solution of the boundary-value problem with `chi`-dependent `gamma`
+    /// (the default for fits).
+    Exact,
+}
+
+impl ModelKind {
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Elastic => "elastic",
+            Self::Closed => "closed",
+            Self::Exact => "exact",
+        }
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ModelKind {
+    type Err = AnalysisError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "elastic" => Ok(Self::Elastic),
+            "closed" => Ok(Self::Closed),
+            "exact" => Ok(Self::Exact),
+            _ => Err(AnalysisError::UnknownModel { name: s.to_string() }),
+        }
+    }
+}
+
+/// Parameters of the screening theory, all dimensionless (SPEC §8).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModelParams {
+    /// Drive frequency `omega = Omega t_c` (> 0).
+    pub omega: f64,
+    /// Screening parameter `kappa` (the paper's kappa-tilde, >= 0).
+    pub kappa: f64,
+    /// Dissipation prefactor `gamma0` in `gamma(chi) = gamma0 (chi / chi_in)^eps` (>= 0).
+    pub gamma0: f64,
+    /// Dissipation exponent `eps` (default 0.5).
+    pub eps: f64,
+    /// Inner boundary `chi_in` in (0, 1): where `z = delta2 - i delta1` is imposed, and the
+    /// reference point of `gamma(chi)`.
+    pub chi_in: f64,
+    /// `delta1 = -f(chi_in)` [r_out].
+    pub delta1: f64,
+    /// `delta2 = g(chi_in)` [r_out].
+    pub delta2: f64,
+}
+
+impl ModelParams {
+    /// Checks every field's range (the models themselves accept any sign of `kappa`,
+    /// `gamma0`, which the fits' finite differences use).
+    pub fn validate(&self) -> Result<(), AnalysisError> {
+        let bad = |name, value, reason| Err(AnalysisError::InvalidParameter { name, value, reason });
+        if !(self.omega.is_finite() && self.omega > 0.0) {
+            return bad("omega", self.omega, "must be finite and > 0");
+        }
+        if !(self.kappa.is_finite() && self.kappa >= 0.0) {
+            return bad("kappa", self.kappa, "must be finite and >= 0");
+        }
+        if !(self.gamma0.is_finite() && self.gamma0 >= 0.0) {
+            return bad("gamma0", self.gamma0, "must be finite and >= 0");
+        }
+        if !self.eps.is_finite() {
+            return bad("eps", self.eps, "must be finite");
+        }
+        if !(self.chi_in.is_finite() && self.chi_in > 0.0 && self.chi_in < 1.0) {
+            return bad("chi_in", self.chi_in, "must lie in (0, 1)");
+        }
+        if !self.delta1.is_finite() {
+            return bad("delta1", self.delta1, "must be finite");
+        }
+        if !self.delta2.is_finite() {
+            return bad("delta2", self.delta2, "must be finite");
+        }
+        Ok(())
+    }
+
+    /// Boundary value `z(chi_in) = delta2 - i delta1`.
+    pub fn boundary(&self) -> C64 {
+        C64::new(self.delta2, -self.delta1)
+    }
+
+    /// Dissipation `gamma(chi) = gamma0 (chi / chi_in)^eps`.
+    pub fn gamma(&self, chi: f64) -> f64 {
+        self.gamma0 * (chi / self.chi_in).powf(self.eps)
+    }
+
+    /// `q(chi) = kappa^2 + omega^2 + i gamma(chi) omega`, so that `zeta = chi sqrt(q)`.
+    pub fn q(&self, chi: f64) -> C64 {
+        C64::new(self.kappa * self.kappa + self.omega * self.omega, self.gamma(chi) * self.omega)
+    }
+
+    /// The elastic limit of these parameters (`kappa = gamma0 = 0`).
+    pub fn elastic(&self) -> Self {
+        Self { kappa: 0.0, gamma0: 0.0, ..*self }
+    }
+}
+
+/// A theory profile sampled at given `chi`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TheoryProfile {
+    /// The model that produced it.
+    pub model: ModelKind,
+    /// The parameters used.
+    pub params: ModelParams,
+    /// `chi = r / r_out`.
+    pub chi: Vec<f64>,
+    /// `f(chi) = Im z`, the `sin(omega tau)` amplitude [r_out].
+    pub f: Vec<f64>,
+    /// `g(chi) = Re z`, the `cos(omega tau)` amplitude [r_out].
+    pub g: Vec<f64>,
+}
+
+fn check_chi(chi: &[f64]) -> Result<(), AnalysisError> {
+    for (index, &c) in chi.iter().enumerate() {
+        if !(c.is_finite() && c > 0.0) {
+            return Err(AnalysisError::NonFinite { what: "chi (must be finite and > 0)", index });
+        }
+    }
+    Ok(())
+}
+
+/// Complex profile `z(chi) = g + i f` of a model, without range checks on `kappa`, `gamma0`
+/// (the fits evaluate slightly negative values in finite differences; the models depend on
+/// `kappa^2` and continuously on `gamma0`).
+pub fn model_z(kind: ModelKind, p: &ModelParams, chi: &[f64], bvp: &BvpOptions) -> Result<Vec<C64>, AnalysisError> {
+    check_chi(chi)?;
+    match kind {
+        ModelKind::Elastic => closed::closed_form(&p.elastic(), chi),
+        ModelKind::Closed => closed::closed_form(p, chi),
+        ModelKind::Exact => Ok(bvp::solve(p, chi, bvp)?.z),
+    }
+}
+
+/// The profile `f(chi)`, `g(chi)` of `model` at the given `chi` (each finite and > 0), with
+/// the default BVP tolerance for the exact model. Parameters a model does not use are ignored.
+pub fn theory_profile(model: ModelKind, params: &ModelParams, chi: &[f64]) -> Result<TheoryProfile, AnalysisError> {
+    params.validate()?;
+    let z = model_z(model, params, chi, &BvpOptions::default())?;
+    Ok(TheoryProfile {
+        model,
+        params: *params,
+        chi: chi.to_vec(),
+        f: z.iter().map(|z| z.im).collect(),
+        g: z.iter().map(|z| z.re).collect(),
+    })
+}
+
+/// `n >= 2` evenly spaced points from `chi_in` to 1 inclusive.
+pub fn even_chi(chi_in: f64, n: usize) -> Result<Vec<f64>, AnalysisError> {
+    if n < 2 {
+        return Err(AnalysisError::InvalidParameter { name: "points", value: n as f64, reason: "need at least 2" });
+    }
+    Ok((0..n).map(|k| chi_in + (1.0 - chi_in) * k as f64 / (n - 1) as f64).collect())
+}

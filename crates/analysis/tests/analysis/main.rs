@@ -1,0 +1,7 @@
+//! Integration tests of kappa-analysis: reference values from SciPy (tests/data, produced by
+//! tests/data/gen_reference.py), BVP convergence, fit recovery, and the profile path.
+
+mod common;
+mod fits;
+mod profiles;
+mod reference;
