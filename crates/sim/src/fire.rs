@@ -1,0 +1,223 @@
+//! FIRE 2.0 energy minimization (Guénolé et al., Comput. Mater. Sci. 175, 109584 (2020)), with
+//! the walls in place and the conservative forces only (no damping, no drag).
+//!
+//! Integrator: semi-implicit Euler with the FIRE mixing applied after the velocity update,
+//! inertia correction (`x -= dt v / 2`) on an uphill step, an initial delay of `n_delay` steps
+//! before `dt` may shrink, and a cap `max_step` on any disk's displacement per iteration (as
+//! LAMMPS's `dmax`). All reductions are sequential, in storage order.
+
+use crate::error::{Result, SimError};
+use crate::simulation::Simulation;
+use serde::{Deserialize, Serialize};
+
+/// FIRE 2.0 parameters. Defaults are the paper's, with `dt_max = 10 dt_init`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FireParams {
+    /// Stop when `max_i |F_i| < ftol` [force] (default 1e-10).
+    pub ftol: f64,
+    /// Stop when the relative energy change of one iteration, `|U - U_prev| / (0.5 (|U| +
+    /// |U_prev|) + 1e-300)`, is below `etol` (default 0: off).
+    pub etol: f64,
+    /// Iteration cap (default 1_000_000).
+    pub max_iter: u64,
+    /// Initial step [time] (default 0: use the simulation's `dt`).
+    pub dt_init: f64,
+    /// `dt_max = dt_max_factor * dt_init` (default 10).
+    pub dt_max_factor: f64,
+    /// `dt_min = dt_min_factor * dt_init` (default 0.02).
+    pub dt_min_factor: f64,
+    /// Largest displacement of a disk in one iteration [length] (default 0.05).
+    pub max_step: f64,
+    /// Steps with `P > 0` before `dt` grows, and initial steps before it may shrink (default 20).
+    pub n_delay: u64,
+    /// Consecutive uphill steps before giving up (default 2000).
+    pub n_negative_max: u64,
+    /// Initial mixing `alpha_0` (default 0.25).
+    pub alpha0: f64,
+    /// `dt` growth factor (default 1.1).
+    pub f_inc: f64,
+    /// `dt` shrink factor (default 0.5).
+    pub f_dec: f64,
+    /// `alpha` decay factor (default 0.99).
+    pub f_alpha: f64,
+}
+
+impl Default for FireParams {
+    fn default() -> Self {
+        Self {
+            ftol: 1e-10,
+            etol: 0.0,
+            max_iter: 1_000_000,
+            dt_init: 0.0,
+            dt_max_factor: 10.0,
+            dt_min_factor: 0.02,
+            max_step: 0.05,
+            n_delay: 20,
+            n_negative_max: 2000,
+            alpha0: 0.25,
+            f_inc: 1.1,
+            f_dec: 0.5,
+            f_alpha: 0.99,
+        }
+    }
+}
+
+/// Why the minimizer stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// `max |F| < ftol`.
+    ForceTolerance,
+    /// Relative energy change below `etol`.
+    EnergyTolerance,
+    /// `max_iter` reached.
+    MaxIterations,
+    /// `n_negative_max` consecutive uphill steps.
+    Stalled,
+}
+
+/// What the minimizer did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FireReport {
+    pub iterations: u64,
+    pub force_evaluations: u64,
+    /// `max_i |F_i|` at the end [force].
+    pub max_force: f64,
+    /// Elastic energy at the end [energy].
+    pub energy: f64,
+    /// Last relative energy change.
+    pub relative_energy_change: f64,
+    pub reason: StopReason,
+}
+
+impl FireReport {
+    /// True when a tolerance (not a cap) stopped the minimizer.
+    pub fn converged(&self) -> bool {
+        matches!(self.reason, StopReason::ForceTolerance | StopReason::EnergyTolerance)
+    }
+}
+
+fn max_force(sim: &Simulation) -> f64 {
+    let st = &sim.state;
+    let mut m2 = 0.0f64;
+    for i in 0..st.len() {
+        m2 = m2.max(st.fx[i] * st.fx[i] + st.fy[i] * st.fy[i]);
+    }
+    m2.sqrt()
+}
+
+/// Minimizes the elastic energy at fixed walls. On return the velocities are zero and the
+/// stored forces are those of the final positions (at rest they are the full forces too).
+pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
+    for (name, value) in [("ftol", p.ftol), ("etol", p.etol), ("max_step", p.max_step), ("dt_init", p.dt_init)] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(SimError::BadParam { name, value, valid: "must be finite and >= 0" });
+        }
+    }
+    let dt_init = if p.dt_init > 0.0 { p.dt_init } else { sim.params.dt };
+    let dt_max = p.dt_max_factor * dt_init;
+    let dt_min = p.dt_min_factor * dt_init;
+    let use_energy = p.etol > 0.0;
+    let n = sim.state.len();
+    sim.state.vx.iter_mut().for_each(|v| *v = 0.0);
+    sim.state.vy.iter_mut().for_each(|v| *v = 0.0);
+
+    let mut energy = sim.compute_conservative(use_energy)?;
+    let mut evals = 1u64;
+    let mut fmax = max_force(sim);
+    let mut rel = f64::NAN;
+    let mut dt = dt_init;
+    let mut alpha = p.alpha0;
+    let mut n_pos = 0u64;
+    let mut n_neg = 0u64;
+    let mut reason = if fmax < p.ftol { Some(StopReason::ForceTolerance) } else { None };
+    let mut it = 0u64;
+    while reason.is_none() {
+        if it >= p.max_iter {
+            reason = Some(StopReason::MaxIterations);
+            break;
+        }
+        it += 1;
+        let st = &mut sim.state;
+        let mut power = 0.0;
+        for i in 0..n {
+            power += st.fx[i] * st.vx[i] + st.fy[i] * st.vy[i];
+        }
+        if power > 0.0 {
+            n_pos += 1;
+            n_neg = 0;
+            if n_pos > p.n_delay {
+                dt = (dt * p.f_inc).min(dt_max);
+                alpha *= p.f_alpha;
+            }
+        } else {
+            n_pos = 0;
+            n_neg += 1;
+            if n_neg > p.n_negative_max {
+                reason = Some(StopReason::Stalled);
+                break;
+            }
+            if it >= p.n_delay && dt * p.f_dec >= dt_min {
+                dt *= p.f_dec;
+                alpha = p.alpha0;
+            }
+            for i in 0..n {
+                st.x[i] -= 0.5 * dt * st.vx[i];
+                st.y[i] -= 0.5 * dt * st.vy[i];
+                st.vx[i] = 0.0;
+                st.vy[i] = 0.0;
+            }
+        }
+        // Semi-implicit Euler, then FIRE mixing with the updated velocity.
+        let (mut vv, mut ff) = (0.0, 0.0);
+        for i in 0..n {
+            let inv_m = 1.0 / st.mass[i];
+            st.vx[i] += dt * st.fx[i] * inv_m;
+            st.vy[i] += dt * st.fy[i] * inv_m;
+            vv += st.vx[i] * st.vx[i] + st.vy[i] * st.vy[i];
+            ff += st.fx[i] * st.fx[i] + st.fy[i] * st.fy[i];
+        }
+        let mix = if ff > 0.0 { alpha * (vv / ff).sqrt() } else { 0.0 };
+        let keep = 1.0 - alpha;
+        let mut v2max = 0.0f64;
+        for i in 0..n {
+            st.vx[i] = keep * st.vx[i] + mix * st.fx[i];
+            st.vy[i] = keep * st.vy[i] + mix * st.fy[i];
+            v2max = v2max.max(st.vx[i] * st.vx[i] + st.vy[i] * st.vy[i]);
+        }
+        let vmax = v2max.sqrt();
+        let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };
+        for i in 0..n {
+            st.x[i] += dtx * st.vx[i];
+            st.y[i] += dtx * st.vy[i];
+        }
+        let previous = energy;
+        energy = sim.compute_conservative(use_energy)?;
+        evals += 1;
+        fmax = max_force(sim);
+        if fmax < p.ftol {
+            reason = Some(StopReason::ForceTolerance);
+        } else if use_energy {
+            rel = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
+            if rel < p.etol {
+                reason = Some(StopReason::EnergyTolerance);
+            }
+        }
+    }
+    let st = &mut sim.state;
+    st.vx.iter_mut().for_each(|v| *v = 0.0);
+    st.vy.iter_mut().for_each(|v| *v = 0.0);
+    if !use_energy {
+        energy = sim.compute_conservative(true)?;
+        evals += 1;
+        fmax = max_force(sim);
+    }
+    Ok(FireReport {
+        iterations: it,
+        force_evaluations: evals,
+        max_force: fmax,
+        energy,
+        relative_energy_change: rel,
+        reason: reason.unwrap_or(StopReason::MaxIterations),
+    })
+}

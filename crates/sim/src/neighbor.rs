@@ -1,0 +1,218 @@
+//! Neighbour search linear in N: a cell grid, a full Verlet list with a skin, wall-candidate
+//! lists, and periodic spatial re-sorting of the disks.
+//!
+//! Every row of the list is sorted by the neighbours' ids, and the wall-candidate lists too, so
+//! that force sums run in an order fixed by the ids alone: the forces do not depend on when the
+//! lists were rebuilt, on the storage order, or on the number of threads.
+
+use crate::state::State;
+
+/// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct NeighborList {
+    /// Row `i` of the full list is `neigh[offsets[i]..offsets[i+1]]`.
+    pub offsets: Vec<u32>,
+    pub neigh: Vec<u32>,
+    /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
+    pub inner: Vec<u32>,
+    pub outer: Vec<u32>,
+    /// Positions and inner-wall radius at the last build.
+    x0: Vec<f64>,
+    y0: Vec<f64>,
+    r_in0: f64,
+    skin: f64,
+    built: bool,
+    last_sort_step: Option<u64>,
+    pub builds: u64,
+    pub sorts: u64,
+    // Cell-grid scratch.
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    cell_of: Vec<u32>,
+    // Permutation scratch.
+    tmp_f64: Vec<f64>,
+    tmp_u64: Vec<u64>,
+}
+
+impl NeighborList {
+    /// Whether the list must be rebuilt, given the largest squared displacement since the last
+    /// build: a disk or the inner wall has moved more than half the skin.
+    pub fn needs_rebuild(&self, max_disp2: f64, r_in: f64) -> bool {
+        // A hair under skin/2 so that round-off can never let a contact slip past the list.
+        let half = 0.5 * self.skin * (1.0 - 1e-9);
+        !self.built || max_disp2 > half * half || (r_in - self.r_in0).abs() > half
+    }
+
+    /// Largest squared displacement since the last build, and whether a position is not finite.
+    pub fn max_displacement2(&self, state: &State) -> (f64, bool) {
+        if !self.built || self.x0.len() != state.len() {
+            return (f64::INFINITY, state.x.iter().chain(&state.y).any(|v| !v.is_finite()));
+        }
+        let mut m = 0.0f64;
+        let mut bad = false;
+        for i in 0..state.len() {
+            let dx = state.x[i] - self.x0[i];
+            let dy = state.y[i] - self.y0[i];
+            let d2 = dx * dx + dy * dy;
+            bad |= !d2.is_finite();
+            m = m.max(d2);
+        }
+        (m, bad)
+    }
+
+    /// Displacement reference for the fused integrator loop.
+    pub fn reference(&self) -> (&[f64], &[f64]) {
+        (&self.x0, &self.y0)
+    }
+
+    pub fn is_built_for(&self, n: usize) -> bool {
+        self.built && self.x0.len() == n
+    }
+
+    pub fn invalidate(&mut self) {
+        self.built = false;
+    }
+
+    /// Rebuilds everything from `state`, re-sorting the disks spatially first when
+    /// `sort_interval` steps have passed since the last sort (0: never).
+    pub fn build(&mut self, state: &mut State, skin: f64, sort_interval: u64) {
+        let n = state.len();
+        self.skin = skin;
+        let rmax = state.radius.iter().copied().fold(0.0, f64::max);
+        let half_box = state.r_out;
+        let cutoff = 2.0 * rmax + skin;
+        let nc = ((2.0 * half_box / cutoff).floor() as usize).clamp(1, 1 << 15);
+        let cell = 2.0 * half_box / nc as f64;
+        let inv_cell = 1.0 / cell;
+        let ncell = nc * nc;
+
+        // Counting sort of the disks into cells.
+        self.cell_of.clear();
+        self.cell_of.extend((0..n).map(|i| {
+            let cx = (((state.x[i] + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
+            let cy = (((state.y[i] + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
+            (cy * nc + cx) as u32
+        }));
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(n, 0);
+        {
+            // Reuse tmp_u64 as the fill cursor per cell.
+            self.tmp_u64.clear();
+            self.tmp_u64.extend(self.cell_start[..ncell].iter().map(|&s| s as u64));
+            for i in 0..n {
+                let c = self.cell_of[i] as usize;
+                self.cell_items[self.tmp_u64[c] as usize] = i as u32;
+                self.tmp_u64[c] += 1;
+            }
+        }
+
+        let sort_due = sort_interval > 0
+            && self.last_sort_step.is_none_or(|s| state.step >= s + sort_interval);
+        if sort_due {
+            self.permute(state);
+            self.last_sort_step = Some(state.step);
+            self.sorts += 1;
+        }
+
+        // Full list, per-pair cutoff R_i + R_j + skin, each row sorted by id.
+        self.offsets.clear();
+        self.offsets.push(0);
+        self.neigh.clear();
+        for i in 0..n {
+            let xi = state.x[i];
+            let yi = state.y[i];
+            let ri = state.radius[i];
+            let c = self.cell_of[i] as usize;
+            let (cx, cy) = (c % nc, c / nc);
+            let start = self.neigh.len();
+            for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
+                for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
+                    let g = gy * nc + gx;
+                    for &j in &self.cell_items[self.cell_start[g] as usize..self.cell_start[g + 1] as usize] {
+                        let j = j as usize;
+                        if j == i {
+                            continue;
+                        }
+                        let dx = xi - state.x[j];
+                        let dy = yi - state.y[j];
+                        let cut = ri + state.radius[j] + skin;
+                        if dx * dx + dy * dy < cut * cut {
+                            self.neigh.push(j as u32);
+                        }
+                    }
+                }
+            }
+            let ids = &state.id;
+            self.neigh[start..].sort_unstable_by_key(|&j| ids[j as usize]);
+            self.offsets.push(self.neigh.len() as u32);
+        }
+
+        // Wall candidates.
+        self.inner.clear();
+        self.outer.clear();
+        for i in 0..n {
+            let dist = (state.x[i] * state.x[i] + state.y[i] * state.y[i]).sqrt();
+            let reach = state.radius[i] + skin;
+            if dist < state.r_in + reach {
+                self.inner.push(i as u32);
+            }
+            if dist > state.r_out - reach {
+                self.outer.push(i as u32);
+            }
+        }
+        let ids = &state.id;
+        self.inner.sort_unstable_by_key(|&i| ids[i as usize]);
+        self.outer.sort_unstable_by_key(|&i| ids[i as usize]);
+
+        self.x0.clear();
+        self.x0.extend_from_slice(&state.x);
+        self.y0.clear();
+        self.y0.extend_from_slice(&state.y);
+        self.r_in0 = state.r_in;
+        self.built = true;
+        self.builds += 1;
+    }
+
+    /// Reorders the disks of `state` into cell order (row-major cells, storage order within a
+    /// cell), and the cell scratch with them.
+    fn permute(&mut self, state: &mut State) {
+        let n = state.len();
+        let order = &self.cell_items;
+        let tmp = &mut self.tmp_f64;
+        for arr in [
+            &mut state.x,
+            &mut state.y,
+            &mut state.vx,
+            &mut state.vy,
+            &mut state.fx,
+            &mut state.fy,
+            &mut state.radius,
+            &mut state.mass,
+        ] {
+            tmp.clear();
+            tmp.extend(order.iter().map(|&k| arr[k as usize]));
+            std::mem::swap(arr, tmp);
+        }
+        self.tmp_u64.clear();
+        self.tmp_u64.extend(order.iter().map(|&k| state.id[k as usize]));
+        std::mem::swap(&mut state.id, &mut self.tmp_u64);
+        // New index k holds old disk order[k]; cells are contiguous in that order.
+        let mut cells: Vec<u32> = std::mem::take(&mut self.cell_of);
+        self.tmp_u64.clear();
+        self.tmp_u64.extend(order.iter().map(|&k| cells[k as usize] as u64));
+        cells.clear();
+        cells.extend(self.tmp_u64.iter().map(|&c| c as u32));
+        self.cell_of = cells;
+        for (k, item) in self.cell_items.iter_mut().enumerate().take(n) {
+            *item = k as u32;
+        }
+    }
+}

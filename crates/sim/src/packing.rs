@@ -1,0 +1,309 @@
+//! Packing preparation: seeded random placement in the annulus at a dilute packing fraction,
+//! minimization, then compression of the outer wall in small steps to the target `phi` with a
+//! minimization after each, ending in a jammed packing in mechanical equilibrium.
+
+use crate::error::{Result, SimError};
+use crate::fire::{FireParams, FireReport, minimize};
+use crate::params::SimParams;
+use crate::rng::Rng;
+use crate::simulation::Simulation;
+use crate::state::State;
+use serde::{Deserialize, Serialize};
+
+/// Hexagonal close packing of equal disks, `pi / (2 sqrt 3)`: no packing fraction at or above it
+/// is accepted.
+pub const PHI_MAX: f64 = 0.906_899_682_117_108_9;
+
+/// How to prepare a packing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PackingParams {
+    /// Number of disks N (paper 10_000).
+    pub n: usize,
+    /// Target packing fraction phi (paper 0.88); fixes `r_out` by [`outer_radius`].
+    pub phi: f64,
+    /// Seed of the placement RNG.
+    pub seed: u64,
+    /// Inner wall radius r0 [length] (default 4).
+    pub r_in: f64,
+    /// Small radius a [length] (default 0.5); half the disks.
+    pub radius_small: f64,
+    /// Large radius b [length] (default 0.7); the other half.
+    pub radius_large: f64,
+    /// Disk mass m [mass] (default 1).
+    pub mass: f64,
+    /// Packing fraction of the random placement (default 0.4).
+    pub phi_start: f64,
+    /// Packing-fraction increment of one compression step (default 0.005; halved above
+    /// `phi_start + 0.8 (phi - phi_start)`).
+    pub phi_step: f64,
+    /// Force tolerance of the minimizations during compression [force] (default 1e-5).
+    pub ftol_compress: f64,
+    /// Force tolerance of the final minimization [force] (default 1e-10).
+    pub ftol_final: f64,
+}
+
+impl PackingParams {
+    /// Paper defaults for `n`, `phi`, `seed`.
+    pub fn new(n: usize, phi: f64, seed: u64) -> Self {
+        Self {
+            n,
+            phi,
+            seed,
+            r_in: 4.0,
+            radius_small: 0.5,
+            radius_large: 0.7,
+            mass: 1.0,
+            phi_start: 0.4,
+            phi_step: 0.005,
+            ftol_compress: 1e-5,
+            ftol_final: 1e-10,
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        if self.n == 0 {
+            return Err(SimError::NoDisks);
+        }
+        if !(self.phi.is_finite() && self.phi > 0.0 && self.phi < PHI_MAX) {
+            return Err(SimError::UnreachablePhi { phi: self.phi, max: PHI_MAX });
+        }
+        for (name, value) in [
+            ("r_in", self.r_in),
+            ("radius_small", self.radius_small),
+            ("radius_large", self.radius_large),
+            ("mass", self.mass),
+            ("phi_step", self.phi_step),
+            ("ftol_compress", self.ftol_compress),
+            ("ftol_final", self.ftol_final),
+        ] {
+            if !value.is_finite() {
+                return Err(SimError::NonFinite { name, value });
+            }
+            if value <= 0.0 {
+                return Err(SimError::BadParam { name, value, valid: "must be > 0" });
+            }
+        }
+        if !(self.phi_start > 0.0 && self.phi_start <= 0.5) {
+            return Err(SimError::BadParam { name: "phi_start", value: self.phi_start, valid: "0 < phi_start <= 0.5 (random placement)" });
+        }
+        Ok(())
+    }
+}
+
+/// `r_out = sqrt((a^2 + b^2) N / (2 phi) + r0^2)` (SPEC §1).
+pub fn outer_radius(n: usize, phi: f64, a: f64, b: f64, r0: f64) -> f64 {
+    ((a * a + b * b) * n as f64 / (2.0 * phi) + r0 * r0).sqrt()
+}
+
+/// Contact statistics of a configuration.
+///
+/// Rattlers are found iteratively: a disk with fewer than 3 contacts (d + 1 in two dimensions,
+/// counting wall contacts and contacts with disks not yet removed) is a rattler and removed; this
+/// repeats until no disk is removed. The mean contact number is then the mean, over the other
+/// disks, of their contacts with each other and with the walls.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactStats {
+    pub disks: usize,
+    /// Disk–disk contacts.
+    pub pair_contacts: usize,
+    /// Disks touching the inner / outer wall.
+    pub inner_wall_contacts: usize,
+    pub outer_wall_contacts: usize,
+    /// Mean contacts per disk over all disks (each wall contact counted once).
+    pub mean_contacts: f64,
+    /// Number of rattlers.
+    pub rattlers: usize,
+    /// Mean contacts per disk over the non-rattlers, among non-rattlers and walls.
+    pub mean_contacts_non_rattlers: f64,
+    /// Contacts among non-rattlers (pairs plus wall contacts) over the `2 N_nr - 1` degrees of
+    /// freedom they must block (the packing may rotate freely): >= 1 for a rigid packing.
+    pub isostaticity: f64,
+}
+
+/// Contact statistics of the simulation's current positions.
+pub fn contact_stats(sim: &mut Simulation) -> Result<ContactStats> {
+    let c = sim.contacts()?;
+    let n = c.per_disk.len();
+    let mut count = c.per_disk.clone();
+    let mut rattler = vec![false; n];
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for &(i, j) in &c.pairs {
+        adj[i as usize].push(j);
+        adj[j as usize].push(i);
+    }
+    loop {
+        let mut changed = false;
+        for i in 0..n {
+            if !rattler[i] && count[i] < 3 {
+                rattler[i] = true;
+                changed = true;
+                for &j in &adj[i] {
+                    count[j as usize] -= 1;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let n_r = rattler.iter().filter(|&&r| r).count();
+    let n_nr = n - n_r;
+    let total: u64 = c.per_disk.iter().map(|&k| k as u64).sum();
+    let nr_sum: u64 = (0..n).filter(|&i| !rattler[i]).map(|i| count[i] as u64).sum();
+    let nr_wall: u64 = (0..n).filter(|&i| !rattler[i]).map(|i| c.wall[i] as u64).sum();
+    let nr_pairs = (nr_sum - nr_wall) / 2;
+    let (inner, outer) = {
+        let st = sim.state();
+        let mut inner = 0;
+        let mut outer = 0;
+        for i in 0..n {
+            if c.wall[i] > 0 {
+                let d = (st.x[i] * st.x[i] + st.y[i] * st.y[i]).sqrt();
+                if d - st.r_in < st.r_out - d { inner += 1 } else { outer += 1 }
+            }
+        }
+        (inner, outer)
+    };
+    Ok(ContactStats {
+        disks: n,
+        pair_contacts: c.pairs.len(),
+        inner_wall_contacts: inner,
+        outer_wall_contacts: outer,
+        mean_contacts: total as f64 / n as f64,
+        rattlers: n_r,
+        mean_contacts_non_rattlers: if n_nr > 0 { nr_sum as f64 / n_nr as f64 } else { 0.0 },
+        isostaticity: if n_nr > 0 { (nr_pairs + nr_wall) as f64 / (2 * n_nr - 1) as f64 } else { 0.0 },
+    })
+}
+
+/// What packing preparation did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackingReport {
+    pub n: usize,
+    pub phi: f64,
+    pub r_in: f64,
+    pub r_out: f64,
+    pub seed: u64,
+    /// Number of compression steps (each followed by a minimization).
+    pub compression_steps: usize,
+    /// FIRE iterations summed over all minimizations.
+    pub fire_iterations: u64,
+    /// The final minimization.
+    pub final_fire: FireReport,
+    pub contacts: ContactStats,
+}
+
+/// Random sequential placement of `n` disks, 50:50 small and large (alternating in id order),
+/// without overlap, at packing fraction `phi_start` with the given inner radius.
+fn random_placement(p: &PackingParams, phi0: f64) -> Result<State> {
+    let n = p.n;
+    let r_out = outer_radius(n, phi0, p.radius_small, p.radius_large, p.r_in);
+    let rmax = p.radius_small.max(p.radius_large);
+    let cell = 2.0 * rmax;
+    let nc = ((2.0 * r_out / cell).ceil() as usize).max(1);
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nc * nc];
+    let mut rng = Rng::new(p.seed);
+    let (mut x, mut y, mut radius) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let max_attempts = 10_000u64 * n as u64;
+    let mut attempts = 0u64;
+    for k in 0..n {
+        let r = if k % 2 == 0 { p.radius_small } else { p.radius_large };
+        loop {
+            attempts += 1;
+            if attempts > max_attempts {
+                return Err(SimError::PlacementFailed { placed: k, n, phi: phi0, attempts });
+            }
+            // Uniform in the square, rejected outside the annulus: no trigonometry, so the same
+            // bits on every platform.
+            let px = (2.0 * rng.uniform() - 1.0) * r_out;
+            let py = (2.0 * rng.uniform() - 1.0) * r_out;
+            let d = (px * px + py * py).sqrt();
+            if d <= p.r_in + r || d >= r_out - r {
+                continue;
+            }
+            let cx = (((px + r_out) / cell) as usize).min(nc - 1);
+            let cy = (((py + r_out) / cell) as usize).min(nc - 1);
+            let mut free = true;
+            'scan: for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
+                for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
+                    for &j in &grid[gy * nc + gx] {
+                        let j = j as usize;
+                        let (dx, dy) = (px - x[j], py - y[j]);
+                        let s = r + radius[j];
+                        if dx * dx + dy * dy < s * s {
+                            free = false;
+                            break 'scan;
+                        }
+                    }
+                }
+            }
+            if free {
+                grid[cy * nc + cx].push(k as u32);
+                x.push(px);
+                y.push(py);
+                radius.push(r);
+                break;
+            }
+        }
+    }
+    State::at_rest(x, y, radius, vec![p.mass; n], p.r_in, r_out)
+}
+
+/// Maps every disk's radial coordinate affinely from `(r_in, r_old)` to `(r_in, r_new)` and
+/// moves the outer wall to `r_new`.
+fn compress_affine(st: &mut State, r_new: f64) {
+    let r_in = st.r_in;
+    let s = (r_new - r_in) / (st.r_out - r_in);
+    for i in 0..st.len() {
+        let d = (st.x[i] * st.x[i] + st.y[i] * st.y[i]).sqrt();
+        let k = (r_in + (d - r_in) * s) / d;
+        st.x[i] *= k;
+        st.y[i] *= k;
+    }
+    st.r_out = r_new;
+}
+
+/// Prepares a jammed packing: random placement at `phi_start`, minimization, then compression
+/// steps to `phi`, minimizing after each. `sim_params` gives the force field (only its elastic
+/// part acts in minimization) and the time step FIRE starts from.
+pub fn prepare_packing(p: &PackingParams, sim_params: &SimParams) -> Result<(State, PackingReport)> {
+    p.validate()?;
+    sim_params.validate()?;
+    let phi0 = p.phi_start.min(p.phi);
+    let start = random_placement(p, phi0)?;
+    let mut sim = Simulation::new(start, sim_params.clone())?;
+    let mut fire = FireParams { ftol: p.ftol_compress, ..FireParams::default() };
+    let mut iterations = minimize(&mut sim, &fire)?.iterations;
+    let target = p.phi;
+    let mut phi = phi0;
+    let mut steps = 0usize;
+    let slow_from = p.phi_start + 0.8 * (target - p.phi_start);
+    while phi < target {
+        let step = if phi >= slow_from { 0.5 * p.phi_step } else { p.phi_step };
+        phi = (phi + step).min(target);
+        let r_new = outer_radius(p.n, phi, p.radius_small, p.radius_large, p.r_in);
+        compress_affine(sim.state_mut(), r_new);
+        iterations += minimize(&mut sim, &fire)?.iterations;
+        steps += 1;
+    }
+    fire.ftol = p.ftol_final;
+    let final_fire = minimize(&mut sim, &fire)?;
+    iterations += final_fire.iterations;
+    sim.state_mut().step = 0;
+    let contacts = contact_stats(&mut sim)?;
+    let state = sim.into_state();
+    let report = PackingReport {
+        n: p.n,
+        phi: target,
+        r_in: state.r_in,
+        r_out: state.r_out,
+        seed: p.seed,
+        compression_steps: steps,
+        fire_iterations: iterations,
+        final_fire,
+        contacts,
+    };
+    Ok((state, report))
+}

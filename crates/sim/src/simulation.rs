@@ -1,0 +1,514 @@
+//! The simulator: state, parameters and scratch together; force evaluation and velocity Verlet
+//! in the order of LAMMPS `fix nve/sphere`.
+
+use crate::contact::{
+    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk, hertz_disk_disk_energy,
+    hertz_disk_wall, hertz_disk_wall_energy, wall_curvature,
+};
+use crate::error::{Result, SimError, Wall};
+use crate::neighbor::NeighborList;
+use crate::params::{SimParams, WallModel};
+use crate::state::State;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// What one wall felt in the last force evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct WallLoad {
+    /// Number of disks touching the wall (centre-to-surface distance < radius).
+    pub contacts: u32,
+    /// Total force x the disks exert on the wall [force] (minus the sum of the wall forces on
+    /// the disks; damping included).
+    pub fx: f64,
+    /// Total force y the disks exert on the wall [force].
+    pub fy: f64,
+    /// Sum over contacts of the normal force pushing the disks away from the wall, into the
+    /// annulus [force]; positive when the wall is compressed.
+    pub normal: f64,
+}
+
+/// Loads of both walls.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct WallLoads {
+    pub inner: WallLoad,
+    pub outer: WallLoad,
+}
+
+/// Which parts of the force field an evaluation includes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForceMode {
+    /// Everything: elastic, normal damping on the current velocities, viscous drag.
+    Dynamic,
+    /// Elastic part only (what the energy `U` is the potential of).
+    Conservative,
+}
+
+/// Disks, walls, parameters and the scratch memory to advance them.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    pub(crate) state: State,
+    pub(crate) params: SimParams,
+    pub(crate) coeffs: Coefficients,
+    pub(crate) nl: NeighborList,
+    pub(crate) loads: WallLoads,
+    loads_energy: f64,
+    energy_buf: Vec<f64>,
+}
+
+const CHUNK: usize = 256;
+
+/// Read-only views the pair pass needs.
+struct PairView<'a> {
+    id: &'a [u64],
+    x: &'a [f64],
+    y: &'a [f64],
+    vx: &'a [f64],
+    vy: &'a [f64],
+    r: &'a [f64],
+    m: &'a [f64],
+    off: &'a [u32],
+    nb: &'a [u32],
+    c: Coefficients,
+}
+
+/// Sum of the contact forces on disk `i` over its list row (in id order), its share of the
+/// contact energy, and whether some neighbour sits exactly on it.
+#[inline(always)]
+fn gather<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, i: usize) -> (f64, f64, f64, bool) {
+    let (xi, yi, vxi, vyi, ri, mi, idi) = (v.x[i], v.y[i], v.vx[i], v.vy[i], v.r[i], v.m[i], v.id[i]);
+    let mut sx = 0.0;
+    let mut sy = 0.0;
+    let mut e = 0.0;
+    let mut coincident = false;
+    for &j in &v.nb[v.off[i] as usize..v.off[i + 1] as usize] {
+        let j = j as usize;
+        let rj = v.r[j];
+        let radsum = ri + rj;
+        // The contact is evaluated with the lower id as LAMMPS's `i`, so both disks of a pair
+        // see the same bits (Newton's third law holds exactly).
+        if idi < v.id[j] {
+            let del = [xi - v.x[j], yi - v.y[j]];
+            let rsq = del[0] * del[0] + del[1] * del[1];
+            if rsq < radsum * radsum {
+                coincident |= rsq == 0.0;
+                let dv = [vxi - v.vx[j], vyi - v.vy[j]];
+                let ccel = hertz_disk_disk::<DAMPED>(del, rsq, dv, ri, rj, mi, v.m[j], &v.c);
+                sx += del[0] * ccel;
+                sy += del[1] * ccel;
+                if ENERGY {
+                    e += 0.5 * hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, v.c.kn);
+                }
+            }
+        } else {
+            let del = [v.x[j] - xi, v.y[j] - yi];
+            let rsq = del[0] * del[0] + del[1] * del[1];
+            if rsq < radsum * radsum {
+                coincident |= rsq == 0.0;
+                let dv = [v.vx[j] - vxi, v.vy[j] - vyi];
+                let ccel = hertz_disk_disk::<DAMPED>(del, rsq, dv, rj, ri, v.m[j], mi, &v.c);
+                sx -= del[0] * ccel;
+                sy -= del[1] * ccel;
+                if ENERGY {
+                    e += 0.5 * hertz_disk_disk_energy((rj + ri) - rsq.sqrt(), rj, ri, v.c.kn);
+                }
+            }
+        }
+    }
+    (sx, sy, e, coincident)
+}
+
+impl Simulation {
+    /// Validates `state` and `params`, checks the time step against the stability limit of
+    /// this state, and builds the neighbour lists. The forces in `state` are kept as they are
+    /// (a resumed run continues from them); call [`Simulation::setup_forces`] to start a run.
+    pub fn new(mut state: State, params: SimParams) -> Result<Self> {
+        params.validate()?;
+        state.validate()?;
+        let coeffs = Coefficients::from(&params);
+        let mut nl = NeighborList::default();
+        nl.build(&mut state, params.skin, params.sort_interval);
+        let n = state.len();
+        let sim = Self { state, params, coeffs, nl, loads: WallLoads::default(), loads_energy: 0.0, energy_buf: vec![0.0; n] };
+        crate::timestep::check_time_step(&sim, sim.params.dt)?;
+        Ok(sim)
+    }
+
+    /// The state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Mutable access to the state; the neighbour lists are rebuilt before the next use.
+    /// Lengths must not change; the next evaluation re-validates nothing but finiteness and
+    /// walls, so call [`State::validate`] after larger edits.
+    pub fn state_mut(&mut self) -> &mut State {
+        self.nl.invalidate();
+        &mut self.state
+    }
+
+    /// Gives the state back.
+    pub fn into_state(self) -> State {
+        self.state
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &SimParams {
+        &self.params
+    }
+
+    /// Changes the time step after checking it against the stability limit.
+    pub fn set_dt(&mut self, dt: f64) -> Result<()> {
+        crate::timestep::check_time_step(self, dt)?;
+        self.params.dt = dt;
+        Ok(())
+    }
+
+    /// Wall loads of the last force evaluation.
+    pub fn wall_loads(&self) -> WallLoads {
+        self.loads
+    }
+
+    /// Number of neighbour-list builds and spatial re-sorts so far.
+    pub fn neighbor_stats(&self) -> (u64, u64) {
+        (self.nl.builds, self.nl.sorts)
+    }
+
+    /// Sets the inner wall's radius and radial velocity (for the next force evaluation).
+    pub fn set_inner_wall(&mut self, r_in: f64, v_in: f64) -> Result<()> {
+        check_inner_wall(r_in, v_in, self.state.r_out)?;
+        self.state.r_in = r_in;
+        self.state.v_in = v_in;
+        Ok(())
+    }
+
+    /// Forces rebuilding the neighbour lists now (done at phase boundaries so that fresh and
+    /// resumed runs re-sort at the same points).
+    pub fn rebuild_neighbors(&mut self) {
+        self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval);
+    }
+
+    fn parallel(&self) -> bool {
+        self.state.len() >= self.params.parallel_min_disks
+    }
+
+    fn ensure_neighbors(&mut self, max_disp2: f64, nonfinite: bool) -> Result<()> {
+        if nonfinite {
+            return Err(first_nonfinite(&self.state));
+        }
+        if self.nl.needs_rebuild(max_disp2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
+            self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval);
+        }
+        Ok(())
+    }
+
+    fn refresh_neighbors(&mut self) -> Result<()> {
+        let (d2, bad) = self.nl.max_displacement2(&self.state);
+        self.ensure_neighbors(d2, bad)
+    }
+
+    /// LAMMPS `run` setup: the full forces (damping on the current velocities) at the current
+    /// positions and walls, stored in the state.
+    pub fn setup_forces(&mut self) -> Result<()> {
+        self.refresh_neighbors()?;
+        self.evaluate::<true, false>()?;
+        Ok(())
+    }
+
+    /// Computes and stores the forces in `mode` at the current positions; returns the elastic
+    /// energy `U` [energy].
+    pub fn compute_forces(&mut self, mode: ForceMode) -> Result<f64> {
+        self.refresh_neighbors()?;
+        match mode {
+            ForceMode::Dynamic => {
+                self.evaluate::<true, true>()?;
+            }
+            ForceMode::Conservative => {
+                self.evaluate::<false, true>()?;
+            }
+        }
+        Ok(self.energy_sum())
+    }
+
+    /// Conservative forces without the energy, for the minimizer's inner loop.
+    pub(crate) fn compute_conservative(&mut self, with_energy: bool) -> Result<f64> {
+        self.refresh_neighbors()?;
+        if with_energy {
+            self.evaluate::<false, true>()?;
+            Ok(self.energy_sum())
+        } else {
+            self.evaluate::<false, false>()?;
+            Ok(f64::NAN)
+        }
+    }
+
+    /// The elastic energy `U = sum (2/5) K_n sqrt(R_eff) d^(5/2)` over disk–disk and disk–wall
+    /// contacts at the current positions (forces left untouched) [energy].
+    pub fn potential_energy(&mut self) -> Result<f64> {
+        let fx = self.state.fx.clone();
+        let fy = self.state.fy.clone();
+        let loads = self.loads;
+        let u = self.compute_forces(ForceMode::Conservative);
+        self.state.fx = fx;
+        self.state.fy = fy;
+        self.loads = loads;
+        u
+    }
+
+    fn energy_sum(&self) -> f64 {
+        // Fixed order: storage order (deterministic for a given history of rebuilds).
+        self.energy_buf.iter().sum::<f64>() + self.loads_energy
+    }
+
+    /// One force evaluation: pairs, inner wall, outer wall, then (if damped) viscous drag.
+    fn evaluate<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
+        let parallel = self.parallel();
+        let st = &mut self.state;
+        let view = PairView {
+            id: &st.id,
+            x: &st.x,
+            y: &st.y,
+            vx: &st.vx,
+            vy: &st.vy,
+            r: &st.radius,
+            m: &st.mass,
+            off: &self.nl.offsets,
+            nb: &self.nl.neigh,
+            c: self.coeffs,
+        };
+        let fx = &mut st.fx;
+        let fy = &mut st.fy;
+        let eb = &mut self.energy_buf;
+        if eb.len() != fx.len() {
+            eb.resize(fx.len(), 0.0);
+        }
+        let chunk_pass = |(c, ((fxc, fyc), ec)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+            let base = c * CHUNK;
+            let mut bad = false;
+            for k in 0..fxc.len() {
+                let (sx, sy, e, co) = gather::<DAMPED, ENERGY>(&view, base + k);
+                fxc[k] = sx;
+                fyc[k] = sy;
+                if ENERGY {
+                    ec[k] = e;
+                }
+                bad |= co;
+            }
+            bad
+        };
+        let coincident = if parallel {
+            fx.par_chunks_mut(CHUNK)
+                .zip(fy.par_chunks_mut(CHUNK))
+                .zip(eb.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(chunk_pass)
+                .reduce(|| false, |a, b| a || b)
+        } else {
+            fx.chunks_mut(CHUNK)
+                .zip(fy.chunks_mut(CHUNK))
+                .zip(eb.chunks_mut(CHUNK))
+                .enumerate()
+                .map(chunk_pass)
+                .fold(false, |a, b| a || b)
+        };
+        if coincident {
+            return Err(first_coincident(&self.state, &self.nl));
+        }
+        self.wall_pass::<DAMPED, ENERGY>()?;
+        if DAMPED {
+            let nu = self.params.nu;
+            let st = &mut self.state;
+            for i in 0..st.len() {
+                st.fx[i] -= nu * st.vx[i];
+                st.fy[i] -= nu * st.vy[i];
+            }
+        }
+        Ok(())
+    }
+
+    /// Disk–wall forces over the candidate lists, inner wall first, in id order.
+    fn wall_pass<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
+        let model = self.params.wall_model;
+        let c = self.coeffs;
+        let st = &mut self.state;
+        let mut energy = 0.0;
+        let mut loads = WallLoads::default();
+        for wall in [Wall::Inner, Wall::Outer] {
+            let (list, wall_radius) = match wall {
+                Wall::Inner => (&self.nl.inner, st.r_in),
+                Wall::Outer => (&self.nl.outer, st.r_out),
+            };
+            let rwall = wall_curvature(model, wall, wall_radius);
+            let load = match wall {
+                Wall::Inner => &mut loads.inner,
+                Wall::Outer => &mut loads.outer,
+            };
+            for &i in list {
+                let i = i as usize;
+                let ri = st.radius[i];
+                match disk_wall_geometry(wall, st.x[i], st.y[i], ri, wall_radius) {
+                    WallGeometry::Apart => {}
+                    WallGeometry::Crossed { distance } => {
+                        return Err(SimError::WallCrossed { id: st.id[i], wall, distance, wall_radius });
+                    }
+                    WallGeometry::Contact { delta, del, rhat } => {
+                        let vwall = match (model, wall) {
+                            (WallModel::Geometric, Wall::Inner) => [st.v_in * rhat[0], st.v_in * rhat[1]],
+                            _ => [0.0, 0.0],
+                        };
+                        let vr = [st.vx[i] - vwall[0], st.vy[i] - vwall[1]];
+                        let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass[i], rwall, &c);
+                        let (fwx, fwy) = (del[0] * ccel, del[1] * ccel);
+                        st.fx[i] += fwx;
+                        st.fy[i] += fwy;
+                        load.contacts += 1;
+                        load.fx -= fwx;
+                        load.fy -= fwy;
+                        let radial = fwx * rhat[0] + fwy * rhat[1];
+                        load.normal += match wall {
+                            Wall::Inner => radial,
+                            Wall::Outer => -radial,
+                        };
+                        if ENERGY {
+                            energy += hertz_disk_wall_energy(ri - delta, ri, rwall, c.kn);
+                        }
+                    }
+                }
+            }
+        }
+        self.loads = loads;
+        self.loads_energy = energy;
+        Ok(())
+    }
+
+    /// One velocity-Verlet step in LAMMPS `fix nve/sphere` order: half kick, drift, the inner
+    /// wall moves to `r_in` (velocity `v_in`) for the new time, forces (all damping sees the
+    /// half-step velocity), half kick.
+    pub fn step(&mut self, r_in: f64, v_in: f64) -> Result<()> {
+        check_inner_wall(r_in, v_in, self.state.r_out)?;
+        let dt = self.params.dt;
+        let dtf = 0.5 * dt;
+        let (max_disp2, nonfinite) = if self.nl.is_built_for(self.state.len()) {
+            let (x0, y0) = self.nl.reference();
+            initial_integrate(&mut self.state, x0, y0, dt, dtf)
+        } else {
+            let (x0, y0) = (self.state.x.clone(), self.state.y.clone());
+            let (_, bad) = initial_integrate(&mut self.state, &x0, &y0, dt, dtf);
+            (f64::INFINITY, bad)
+        };
+        self.state.step += 1;
+        self.state.r_in = r_in;
+        self.state.v_in = v_in;
+        self.ensure_neighbors(max_disp2, nonfinite)?;
+        self.evaluate::<true, false>()?;
+        let st = &mut self.state;
+        for i in 0..st.len() {
+            let dtfm = dtf / st.mass[i];
+            st.vx[i] += dtfm * st.fx[i];
+            st.vy[i] += dtfm * st.fy[i];
+        }
+        Ok(())
+    }
+
+    /// Per-disk contact counts at the current positions (disk–disk and disk–wall, strict
+    /// overlap), and the pair list `(i, j)` in storage indices with `i < j`.
+    pub fn contacts(&mut self) -> Result<Contacts> {
+        self.refresh_neighbors()?;
+        let st = &self.state;
+        let n = st.len();
+        let mut per_disk = vec![0u32; n];
+        let mut wall = vec![0u32; n];
+        let mut pairs = Vec::new();
+        for i in 0..n {
+            for &j in &self.nl.neigh[self.nl.offsets[i] as usize..self.nl.offsets[i + 1] as usize] {
+                let j = j as usize;
+                if j <= i {
+                    continue;
+                }
+                let dx = st.x[i] - st.x[j];
+                let dy = st.y[i] - st.y[j];
+                let radsum = st.radius[i] + st.radius[j];
+                if dx * dx + dy * dy < radsum * radsum {
+                    per_disk[i] += 1;
+                    per_disk[j] += 1;
+                    pairs.push((i as u32, j as u32));
+                }
+            }
+        }
+        for (w, list, radius) in [(Wall::Inner, &self.nl.inner, st.r_in), (Wall::Outer, &self.nl.outer, st.r_out)] {
+            for &i in list {
+                let i = i as usize;
+                if let WallGeometry::Contact { .. } = disk_wall_geometry(w, st.x[i], st.y[i], st.radius[i], radius) {
+                    per_disk[i] += 1;
+                    wall[i] += 1;
+                }
+            }
+        }
+        Ok(Contacts { per_disk, wall, pairs })
+    }
+}
+
+/// Contacts of a configuration, in the simulator's storage order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contacts {
+    /// Contacts of each disk (other disks and walls).
+    pub per_disk: Vec<u32>,
+    /// Wall contacts of each disk (0, 1 or 2).
+    pub wall: Vec<u32>,
+    /// Touching pairs `(i, j)`, `i < j`, storage indices.
+    pub pairs: Vec<(u32, u32)>,
+}
+
+fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64) -> (f64, bool) {
+    let mut m = 0.0f64;
+    let mut bad = false;
+    for i in 0..st.len() {
+        let dtfm = dtf / st.mass[i];
+        st.vx[i] += dtfm * st.fx[i];
+        st.vy[i] += dtfm * st.fy[i];
+        st.x[i] += dt * st.vx[i];
+        st.y[i] += dt * st.vy[i];
+        let dx = st.x[i] - x0[i];
+        let dy = st.y[i] - y0[i];
+        let d2 = dx * dx + dy * dy;
+        bad |= !d2.is_finite();
+        m = m.max(d2);
+    }
+    (m, bad)
+}
+
+fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
+    if !r_in.is_finite() {
+        return Err(SimError::NonFinite { name: "r_in", value: r_in });
+    }
+    if !v_in.is_finite() {
+        return Err(SimError::NonFinite { name: "v_in", value: v_in });
+    }
+    if !(r_in > 0.0 && r_in < r_out) {
+        return Err(SimError::BadWalls { r_in, r_out });
+    }
+    Ok(())
+}
+
+fn first_nonfinite(st: &State) -> SimError {
+    for i in 0..st.len() {
+        for (field, value) in [("x", st.x[i]), ("y", st.y[i]), ("vx", st.vx[i]), ("vy", st.vy[i]), ("fx", st.fx[i]), ("fy", st.fy[i])] {
+            if !value.is_finite() {
+                return SimError::NonFiniteDisk { id: st.id[i], field, value };
+            }
+        }
+    }
+    SimError::NonFinite { name: "position", value: f64::NAN }
+}
+
+fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
+    for i in 0..st.len() {
+        for &j in &nl.neigh[nl.offsets[i] as usize..nl.offsets[i + 1] as usize] {
+            let j = j as usize;
+            if st.x[i] == st.x[j] && st.y[i] == st.y[j] {
+                let (a, b) = (st.id[i].min(st.id[j]), st.id[i].max(st.id[j]));
+                return SimError::CoincidentDisks { id_a: a, id_b: b };
+            }
+        }
+    }
+    SimError::CoincidentDisks { id_a: 0, id_b: 0 }
+}
