@@ -85,6 +85,11 @@ pub struct LammpsRun {
 /// Runs `lmp -in DECK -log none` in the deck's directory (so the deck's relative file names
 /// resolve there), with one OpenMP thread. Fails with LAMMPS's last output lines if it fails.
 pub fn run_deck(lmp: &Path, deck: &Path) -> Result<LammpsRun, LammpsError> {
+    run_deck_with_vars(lmp, deck, &[])
+}
+
+/// [`run_deck`] with index-style variables given on the command line (`-var NAME VALUE`).
+pub fn run_deck_with_vars(lmp: &Path, deck: &Path, vars: &[(&str, String)]) -> Result<LammpsRun, LammpsError> {
     let dir = deck.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = deck.file_name().ok_or_else(|| LammpsError::InvalidInput {
         what: "LAMMPS run",
@@ -95,6 +100,7 @@ pub fn run_deck(lmp: &Path, deck: &Path) -> Result<LammpsRun, LammpsError> {
         .arg("-in")
         .arg(name)
         .args(["-log", "none", "-nocite"])
+        .args(vars.iter().flat_map(|(name, value)| ["-var", name, value.as_str()]))
         .current_dir(dir)
         .env("OMP_NUM_THREADS", "1")
         .output()
