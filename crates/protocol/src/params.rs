@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// Everything that fixes the sequence of phases of one task and the thresholds of its flags.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ProtocolParams {
     /// Static inflation of the inner wall `Delta` [length] (default 0.5): `r_in = r0 + Delta`
     /// before training. Must be positive.

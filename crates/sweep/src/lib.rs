@@ -1,0 +1,21 @@
+//! Sweep files: a declarative TOML description of an ensemble of tasks, validated with
+//! file/line/column errors, resolved to fully explicit parameters, and expanded into the
+//! task graph (one packing per seed shared by every frequency of that seed).
+//!
+//! The layers, as in the rest of kappa: [`schema`] is what the user wrote (serde structs that
+//! reject unknown keys, with every default in one place); [`validate`] checks each value and
+//! combination against the source text, so errors point at the offending key; [`expand`]
+//! turns axes into points and points into [`expand::TaskGraph`] nodes whose ids are content
+//! hashes ([`id`]) of their resolved parameters.
+
+pub mod error;
+pub mod expand;
+pub mod id;
+pub mod schema;
+pub mod spans;
+pub mod validate;
+
+pub use error::{SweepError, SweepErrors};
+pub use expand::{expand, PackingTask, Point, ProtocolTask, TaskGraph};
+pub use schema::SweepFile;
+pub use validate::load;

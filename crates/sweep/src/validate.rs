@@ -1,0 +1,321 @@
+//! Loading a sweep file: parse, then check every value and combination, reporting each
+//! problem at its key with what would be valid. No run starts on a file with any problem.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{SweepError, SweepErrors};
+use crate::schema::{Axis, Seeds, SweepFile, SWEEP_FORMAT_VERSION};
+use crate::spans::SpanMap;
+
+/// A parsed and validated sweep file.
+#[derive(Debug, Clone)]
+pub struct LoadedSweep {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// Its text, verbatim (stored with every result for provenance).
+    pub text: String,
+    /// Its content.
+    pub file: SweepFile,
+    pub(crate) spans: SpanMap,
+}
+
+impl LoadedSweep {
+    /// The sweep's name: `name`, else the file stem.
+    pub fn name(&self) -> String {
+        self.file.name.clone().unwrap_or_else(|| self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into()))
+    }
+
+    pub(crate) fn error(&self, path: &str, message: impl Into<String>, help: Option<String>) -> SweepError {
+        let span = if self.spans.contains(path) { self.spans.value(path) } else { self.spans.key(path) };
+        SweepError::at(&self.path, &self.text, span, path, message, help)
+    }
+}
+
+/// One problem found by a check, before it is placed in the text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// Dotted key path.
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+    /// What would be valid.
+    pub help: Option<String>,
+}
+
+fn problem(path: &str, message: impl Into<String>, help: impl Into<String>) -> Problem {
+    Problem { path: path.to_owned(), message: message.into(), help: Some(help.into()) }
+}
+
+/// Reads, parses and validates `path`.
+pub fn load(path: impl AsRef<Path>) -> Result<LoadedSweep, SweepErrors> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| SweepError::file_level(path, format!("cannot read the sweep file: {e}")))?;
+    parse(path, &text)
+}
+
+/// Parses and validates `text` as the content of `path`.
+pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
+    let spans = SpanMap::new(text);
+    let file: SweepFile = toml::from_str(text).map_err(|e| parse_error(path, text, &spans, &e))?;
+    let loaded = LoadedSweep { path: path.to_owned(), text: text.to_owned(), file, spans };
+    let problems = check_file(&loaded.file);
+    let mut errors: Vec<SweepError> = problems.into_iter().map(|p| loaded.error(&p.path, p.message, p.help)).collect();
+    // The axes are expanded once here so that every point's parameters are checked too.
+    if errors.is_empty()
+        && let Err(e) = crate::expand::expand(&loaded)
+    {
+        errors.extend(e.errors);
+    }
+    if errors.is_empty() {
+        Ok(loaded)
+    } else {
+        errors.sort_by_key(|e| (e.line, e.column));
+        Err(SweepErrors { errors })
+    }
+}
+
+fn parse_error(path: &Path, text: &str, spans: &SpanMap, e: &toml::de::Error) -> SweepErrors {
+    let span = e.span().unwrap_or(0..0);
+    let raw = e.message().trim().to_owned();
+    let key = spans.path_at(span.start).unwrap_or_else(|| "(file)".into());
+    let (message, help) = explain_serde_message(&raw);
+    SweepError::at(path, text, span, key, message, help).into()
+}
+
+/// Rewrites serde's messages into what to change: the nearest valid key for an unknown one.
+fn explain_serde_message(raw: &str) -> (String, Option<String>) {
+    if let Some(rest) = raw.strip_prefix("unknown field `") {
+        let (name, tail) = rest.split_once('`').unwrap_or((rest, ""));
+        let expected: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+        let nearest = expected
+            .iter()
+            .map(|cand| (strsim::damerau_levenshtein(name, cand), *cand))
+            .min()
+            .filter(|(d, cand)| *d <= 3.max(cand.len() / 3));
+        let valid = expected.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ");
+        let help = match nearest {
+            Some((_, cand)) => format!("did you mean `{cand}`? valid keys here: {valid}"),
+            None => format!("valid keys here: {valid}"),
+        };
+        return (format!("unknown key `{name}`"), Some(help));
+    }
+    if let Some(rest) = raw.strip_prefix("missing field `") {
+        let name = rest.split('`').next().unwrap_or(rest);
+        return (format!("missing required key `{name}`"), Some(format!("add `{name} = ...`; see the README's sweep-file reference")));
+    }
+    if raw.starts_with("data did not match any variant of untagged enum Axis") {
+        return (
+            "not a valid axis".into(),
+            Some("write a list `[1.0, 2.0]`, `{ start = 1.0, stop = 6.0, num = 8 }` or `{ start = 1.0, stop = 6.0, step = 0.5 }`".into()),
+        );
+    }
+    if raw.starts_with("data did not match any variant of untagged enum Seeds") {
+        return ("not a valid seed list".into(), Some("write a count `10` or a list of non-negative integers `[0, 3, 7]`".into()));
+    }
+    (raw.to_owned(), None)
+}
+
+fn finite_in(path: &str, v: f64, lo: f64, hi: f64, what: &str, out: &mut Vec<Problem>) {
+    if !(v.is_finite() && v > lo && v < hi) {
+        out.push(problem(path, format!("{v} is out of range"), format!("{what}: a number in ({lo}, {hi})")));
+    }
+}
+
+/// Checks the values of one fully resolved point (the file's values with axis overrides).
+pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
+    let mut out = Vec::new();
+    let s = &p.system;
+    if !(10..=50_000_000).contains(&s.n) {
+        out.push(problem("system.n", format!("{} disks", s.n), "between 10 and 50,000,000 disks"));
+    }
+    finite_in("system.radius_small", s.radius_small, 0.0, 1e6, "a radius [length]", &mut out);
+    finite_in("system.radius_large", s.radius_large, 0.0, 1e6, "a radius [length]", &mut out);
+    if s.radius_small > s.radius_large {
+        out.push(problem("system.radius_small", format!("{} is larger than radius_large = {}", s.radius_small, s.radius_large), "radius_small <= radius_large"));
+    }
+    finite_in("system.r0", s.r0, 0.0, 1e9, "the initial inner radius [length]", &mut out);
+    finite_in("system.mass", s.mass, 0.0, 1e12, "a mass", &mut out);
+    finite_in("system.kn", s.kn, 0.0, 1e15, "a stiffness [force/length^2]", &mut out);
+    if !(s.gamma_n.is_finite() && s.gamma_n >= 0.0) {
+        out.push(problem("system.gamma_n", format!("{}", s.gamma_n), "a damping rate >= 0 [1/time]"));
+    }
+    if !(s.nu.is_finite() && s.nu >= 0.0) {
+        out.push(problem("system.nu", format!("{}", s.nu), "a viscous coefficient >= 0 [mass/time]"));
+    }
+    if let Some(dt) = s.dt {
+        finite_in("system.dt", dt, 0.0, 1.0, "a time step [time]; leave it out for the default", &mut out);
+    }
+    // Jamming of this 50:50 mixture of size ratio 1.4 is near phi = 0.84; the triangular
+    // close packing of equal disks, 0.9069, bounds what small overlaps can reach.
+    if !(s.phi.is_finite() && s.phi > 0.80 && s.phi < 0.92) {
+        let why = if s.phi.is_finite() && s.phi >= 0.92 {
+            "no disk packing reaches it without overlaps of the order of the radii (triangular close packing is 0.9069)"
+        } else {
+            "below jamming (about 0.84 for this mixture) the packing is not a solid"
+        };
+        out.push(problem("system.phi", format!("packing fraction {}: {why}", s.phi), "a packing fraction in (0.80, 0.92); the paper uses about 0.88"));
+    }
+    let k = &p.packing;
+    if !(k.start_phi.is_finite() && k.start_phi > 0.0 && k.start_phi < s.phi) {
+        out.push(problem("packing.start_phi", format!("{}", k.start_phi), format!("a dilute packing fraction in (0, phi = {})", s.phi)));
+    }
+    if k.steps == 0 {
+        out.push(problem("packing.steps", "0 compression steps", "at least 1"));
+    }
+    finite_in("packing.force_tolerance", k.force_tolerance, 0.0, 1.0, "a force tolerance", &mut out);
+    let u = &p.units;
+    if let Some(c) = u.c_d {
+        finite_in("units.c_d", c, 0.0, 1e12, "a sound speed [length/time]; leave it out to measure it", &mut out);
+    }
+    if !(100..=1_000_000).contains(&u.moduli_n) {
+        out.push(problem("units.moduli_n", format!("{}", u.moduli_n), "between 100 and 1,000,000 disks"));
+    }
+    finite_in("units.moduli_strain", u.moduli_strain, 0.0, 0.01, "a small strain", &mut out);
+    if let Err(e) = p.protocol.validate() {
+        out.push(problem(&format!("protocol.{}", e.field), format!("{} is not allowed", e.value), e.expected));
+    }
+    // Geometry: the inflated, oscillating inner wall must stay well inside the outer one.
+    let r_out = ((s.radius_small.powi(2) + s.radius_large.powi(2)) * f64::from(s.n) / (2.0 * s.phi) + s.r0 * s.r0).sqrt();
+    let reach = s.r0 + p.protocol.inflate + p.protocol.amplitude;
+    if r_out.is_finite() && reach > r_out - 4.0 * s.radius_large {
+        out.push(problem(
+            "protocol.inflate",
+            format!("r0 + inflate + amplitude = {reach:.4} reaches the outer wall region (r_out = {r_out:.4})"),
+            format!("keep r0 + inflate + amplitude below r_out - 4 radius_large = {:.4}", r_out - 4.0 * s.radius_large),
+        ));
+    }
+    let a = &p.analysis;
+    if !(3..=10_000).contains(&a.bands) {
+        out.push(problem("analysis.bands", format!("{} bands", a.bands), "between 3 and 10000 bands"));
+    } else if f64::from(s.n) / f64::from(a.bands) < 10.0 {
+        out.push(problem("analysis.bands", format!("{} bands for {} disks", a.bands, s.n), "at least 10 disks per band on average"));
+    }
+    if a.models.is_empty() {
+        out.push(problem("analysis.models", "no model", "a list from [\"exact\", \"closed\"]"));
+    }
+    let mut m = a.models.clone();
+    m.sort();
+    m.dedup();
+    if m.len() != a.models.len() {
+        out.push(problem("analysis.models", "a model is listed twice", "each of \"exact\", \"closed\" at most once"));
+    }
+    finite_in("analysis.eps", a.eps, -5.0, 5.0, "the exponent of gamma(chi)", &mut out);
+    out
+}
+
+fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
+    match *axis {
+        Axis::Linspace { start, stop, num } => {
+            if num < 1 {
+                out.push(problem(path, "`num` = 0", "at least 1 value"));
+            }
+            if !(start.is_finite() && stop.is_finite()) {
+                out.push(problem(path, "non-finite range", "finite `start` and `stop`"));
+            }
+        }
+        Axis::Range { start, stop, step } => {
+            if !(step.is_finite() && step > 0.0) {
+                out.push(problem(path, format!("`step` = {step}"), "a step > 0"));
+            } else if !(start.is_finite() && stop.is_finite() && stop >= start) {
+                out.push(problem(path, format!("`start` = {start}, `stop` = {stop}"), "finite values with stop >= start"));
+            } else if (stop - start) / step > 1e5 {
+                out.push(problem(path, "more than 100000 values", "a coarser step"));
+            }
+        }
+        Axis::List(ref v) => {
+            if v.is_empty() {
+                out.push(problem(path, "an empty list", "at least one value"));
+            }
+        }
+    }
+    let values = axis.values();
+    if values.iter().any(|v| !v.is_finite()) {
+        out.push(problem(path, "a value is not finite", "finite numbers"));
+    }
+    let mut sorted = values.clone();
+    sorted.sort_by(f64::total_cmp);
+    if sorted.windows(2).any(|w| w[0] == w[1]) {
+        out.push(problem(path, "a value appears twice", "distinct values (a repeated value would be the same task)"));
+    }
+}
+
+/// Checks the parts of a file that are not the parameters of one point.
+pub fn check_file(f: &SweepFile) -> Vec<Problem> {
+    let mut out = Vec::new();
+    if f.version != SWEEP_FORMAT_VERSION {
+        out.push(problem("version", format!("sweep-file version {}", f.version), format!("this kappa reads version {SWEEP_FORMAT_VERSION}")));
+    }
+    check_axis("sweep.omega", &f.sweep.omega, &mut out);
+    for v in f.sweep.omega.values() {
+        if !(v > 0.0 && v < 1e3) {
+            out.push(problem("sweep.omega", format!("omega = {v}"), "dimensionless frequencies in (0, 1000)"));
+            break;
+        }
+    }
+    match &f.sweep.seeds {
+        Seeds::Count(0) => out.push(problem("sweep.seeds", "0 seeds", "a count >= 1 or a non-empty list")),
+        Seeds::Count(n) if *n > 100_000 => out.push(problem("sweep.seeds", format!("{n} seeds"), "at most 100000")),
+        Seeds::List(v) => {
+            let mut s = v.clone();
+            s.sort();
+            s.dedup();
+            if v.is_empty() {
+                out.push(problem("sweep.seeds", "an empty list", "a count >= 1 or a non-empty list"));
+            } else if s.len() != v.len() {
+                out.push(problem("sweep.seeds", "a seed appears twice", "distinct seeds"));
+            }
+        }
+        _ => {}
+    }
+    for (name, axis) in &f.sweep.axes {
+        let path = format!("sweep.axes.{name}");
+        if let Err(help) = crate::expand::check_axis_path(name) {
+            out.push(Problem { path: path.clone(), message: format!("`{name}` is not a scalar parameter"), help: Some(help) });
+        }
+        check_axis(&path, axis, &mut out);
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    for (g, group) in f.sweep.zip.iter().enumerate() {
+        let path = "sweep.zip";
+        if group.len() < 2 {
+            out.push(problem(path, format!("group {} has {} axis", g + 1, group.len()), "at least two axes per group"));
+        }
+        let mut len = None;
+        for name in group {
+            let n = match name.as_str() {
+                "omega" => Some(f.sweep.omega.values().len()),
+                "seeds" => Some(f.sweep.seeds.values().len()),
+                other => f.sweep.axes.get(other).map(|a| a.values().len()),
+            };
+            let Some(n) = n else {
+                let known: Vec<String> = ["omega".to_owned(), "seeds".to_owned()].into_iter().chain(f.sweep.axes.keys().cloned()).collect();
+                out.push(problem(path, format!("`{name}` is not an axis of this sweep"), format!("one of {}", known.join(", "))));
+                continue;
+            };
+            if !seen.insert(name.clone()) {
+                out.push(problem(path, format!("`{name}` is in two zip groups"), "each axis in at most one group"));
+            }
+            match len {
+                None => len = Some((name.clone(), n)),
+                Some((ref first, m)) if m != n => {
+                    out.push(problem(path, format!("`{name}` has {n} values but `{first}` has {m}"), "zipped axes of equal length"));
+                }
+                _ => {}
+            }
+        }
+    }
+    let e = &f.execution;
+    if e.threads_per_task == 0 {
+        out.push(problem("execution.threads_per_task", "0 threads", "at least 1"));
+    }
+    if e.checkpoint_every == 0 {
+        out.push(problem("execution.checkpoint_every", "0 steps", "at least 1 step"));
+    }
+    if e.trajectory_stride == 0 {
+        out.push(problem("execution.trajectory_stride", "0 steps", "at least 1 step"));
+    }
+    if e.frame_stride == 0 {
+        out.push(problem("execution.frame_stride", "0 steps", "at least 1 step"));
+    }
+    out
+}

@@ -1,0 +1,146 @@
+//! Sweep files: expansion, content ids, and the messages for malformed files.
+
+use std::path::Path;
+
+use kappa_sweep::validate::parse;
+
+const BASE: &str = r#"
+version = 1
+name = "t"
+
+[system]
+n = 500
+phi = 0.88
+
+[protocol]
+blocks = 2
+train_cycles = 3
+
+[sweep]
+omega = [1.9, 4.44]
+seeds = 3
+"#;
+
+fn graph(text: &str) -> kappa_sweep::TaskGraph {
+    let loaded = parse(Path::new("t.toml"), text).unwrap_or_else(|e| panic!("{e}"));
+    kappa_sweep::expand(&loaded).unwrap()
+}
+
+#[test]
+fn one_packing_per_seed_one_task_per_point_one_aggregate_per_omega() {
+    let g = graph(BASE);
+    assert_eq!(g.packings.len(), 3);
+    assert_eq!(g.tasks.len(), 6);
+    assert_eq!(g.aggregates.len(), 2);
+    // Seed-major order; each task points at its own seed's packing.
+    let order: Vec<(u64, f64)> = g.tasks.iter().map(|t| (t.seed, t.omega)).collect();
+    assert_eq!(order, vec![(0, 1.9), (0, 4.44), (1, 1.9), (1, 4.44), (2, 1.9), (2, 4.44)]);
+    for t in &g.tasks {
+        let p = g.packings.iter().find(|p| p.id == t.packing_id).unwrap();
+        assert_eq!(p.seed, t.seed);
+    }
+    assert_eq!(g.aggregates[0].members.len(), 3);
+    let mut ids: Vec<&String> = g.tasks.iter().map(|t| &t.id).collect();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), 6, "ids are distinct");
+}
+
+#[test]
+fn adding_a_frequency_or_seed_reuses_ids_and_physics_changes_them() {
+    let g = graph(BASE);
+    let more = graph(&BASE.replace("omega = [1.9, 4.44]", "omega = [1.9, 4.44, 6.34]").replace("seeds = 3", "seeds = 4"));
+    for t in &g.tasks {
+        assert!(more.tasks.iter().any(|m| m.id == t.id), "task {} reused", t.id);
+    }
+    for p in &g.packings {
+        assert!(more.packings.iter().any(|m| m.id == p.id));
+    }
+    assert_eq!(more.tasks.len(), 12);
+    let execution = graph(&format!("{BASE}\n[execution]\njobs = 7\ncheckpoint_every = 5\n"));
+    assert_eq!(execution.tasks, g.tasks, "execution settings never change identity");
+    let physics = graph(&BASE.replace("phi = 0.88", "phi = 0.87"));
+    for t in &g.tasks {
+        assert!(!physics.tasks.iter().any(|m| m.id == t.id), "a physical change makes new tasks");
+    }
+    // A protocol change keeps the packings but not the tasks.
+    let protocol = graph(&BASE.replace("blocks = 2", "blocks = 3"));
+    assert_eq!(protocol.packings.iter().map(|p| &p.id).collect::<Vec<_>>(), g.packings.iter().map(|p| &p.id).collect::<Vec<_>>());
+    assert!(protocol.tasks.iter().all(|t| !g.tasks.iter().any(|m| m.id == t.id)));
+}
+
+#[test]
+fn spelled_out_defaults_give_the_same_ids() {
+    let explicit = BASE.replace("phi = 0.88", "phi = 0.88\nr0 = 4.0\nkn = 2e4\ngamma_n = 500\nnu = 0.9\nwall_model = \"lammps\"");
+    assert_eq!(graph(&explicit).tasks, graph(BASE).tasks);
+}
+
+#[test]
+fn content_ids_are_pinned() {
+    // If this changes, every existing result store is orphaned: change it only with a new
+    // STORE_FORMAT_VERSION.
+    let g = graph(BASE);
+    assert_eq!(g.packings[0].id, PINNED_PACKING, "packing id of seed 0");
+    assert_eq!(g.tasks[0].id, PINNED_TASK, "task id of (seed 0, omega 1.9)");
+}
+const PINNED_PACKING: &str = "93bb11ee7980a0c2ad41ca7ce84fefbd";
+const PINNED_TASK: &str = "5fd64448e166e67643e7220c685a92b4";
+
+#[test]
+fn ranges_zip_and_extra_axes() {
+    let text = BASE
+        .replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, num = 3 }\nzip = [[\"omega\", \"protocol.amplitude\"]]")
+        .replace("seeds = 3", "seeds = [5, 9]\n[sweep.axes]\n\"protocol.amplitude\" = [0.01, 0.02, 0.03]\n\"analysis.bands\" = [10, 20]");
+    let g = graph(&text);
+    assert_eq!(g.packings.len(), 2);
+    assert_eq!(g.tasks.len(), 2 * 3 * 2);
+    let t = &g.tasks[0];
+    assert_eq!((t.seed, t.omega, t.params.protocol.amplitude, t.params.analysis.bands), (5, 1.0, 0.01, 10));
+    let t = &g.tasks[3];
+    assert_eq!((t.seed, t.omega, t.params.protocol.amplitude, t.params.analysis.bands), (5, 1.5, 0.02, 20));
+    assert_eq!(g.aggregates.len(), 6);
+    let r = graph(&BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, step = 0.25 }"));
+    let omegas: Vec<f64> = r.tasks.iter().filter(|t| t.seed == 0).map(|t| t.omega).collect();
+    assert_eq!(omegas, vec![1.0, 1.25, 1.5, 1.75, 2.0]);
+}
+
+/// (file text, expected line, expected column, expected key, a fragment of message or help)
+fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
+    vec![
+        (BASE.replace("phi = 0.88", "phii = 0.88"), 7, 1, "system.phii", "did you mean `phi`"),
+        (BASE.replace("phi = 0.88", "phi = \"high\""), 7, 7, "system.phi", "invalid type"),
+        (BASE.replace("phi = 0.88", "phi = 0.95"), 7, 7, "system.phi", "0.9069"),
+        (BASE.replace("phi = 0.88", "phi = 0.5"), 7, 7, "system.phi", "not a solid"),
+        (BASE.replace("n = 500", "n = -3"), 6, 5, "system.n", "invalid value"),
+        (BASE.replace("[protocol]", "[protocol]\ninflate = 0.1\namplitude = 0.2"), 11, 13, "protocol.amplitude", "less than `inflate`"),
+        (BASE.replace("train_cycles = 3", "train_cycles = 0"), 11, 16, "protocol.train_cycles", "at least 1"),
+        (BASE.replace("[protocol]", "[protocol]\ninflate = 40.0"), 10, 11, "protocol.inflate", "outer wall"),
+        (BASE.replace("omega = [1.9, 4.44]", "omega = [1.9, -1.0]"), 14, 9, "sweep.omega", "(0, 1000)"),
+        (BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0 }"), 14, 9, "sweep.omega", "not a valid axis"),
+        (BASE.replace("seeds = 3", "seeds = 0"), 15, 9, "sweep.seeds", "0 seeds"),
+        (BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"protocol.amplitud\" = [0.1]"), 17, 23, "sweep.axes.protocol.amplitud", "did you mean `protocol.amplitude`"),
+        (BASE.replace("seeds = 3", "seeds = 3\nzip = [[\"omega\", \"seeds\"]]"), 16, 7, "sweep.zip", "equal length"),
+        (BASE.replace("version = 1", "version = 2"), 2, 11, "version", "reads version 1"),
+        (BASE.replace("[sweep]\nomega = [1.9, 4.44]\n", "[sweep]\n"), 13, 1, "sweep", "missing required key `omega`"),
+        (BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"protocol.blocks\" = [1.5]"), 17, 21, "sweep.axes.protocol.blocks", "non-negative integers"),
+        (BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"system.phi\" = [0.88, 0.99]"), 17, 16, "sweep.axes.system.phi", "at axis value 0.99"),
+        (BASE.replace("[protocol]", "[analysis]\nbands = 100\n[protocol]"), 10, 9, "analysis.bands", "10 disks per band"),
+        (BASE.replace("name = \"t\"", "name = \"t\"\n[execution]\nthreads_per_task = 0"), 5, 20, "execution.threads_per_task", "at least 1"),
+        (format!("{BASE}\n[system]\nn = 3\n"), 17, 2, "(file)", "duplicate key"),
+    ]
+}
+
+#[test]
+fn malformed_files_name_line_column_key_and_the_fix() {
+    for (i, (text, line, column, key, fragment)) in bad_cases().into_iter().enumerate() {
+        let errors = match parse(Path::new("bad.toml"), &text) {
+            Ok(_) => panic!("case {i} was accepted:\n{text}"),
+            Err(e) => e,
+        };
+        let e = errors.errors.iter().find(|e| e.key == key).unwrap_or_else(|| panic!("case {i}: no error at `{key}`: {errors}"));
+        let full = format!("{e} {}", e.help.clone().unwrap_or_default());
+        assert!(full.contains(fragment), "case {i}: `{fragment}` not in: {full}");
+        assert_eq!((e.line, e.column), (line, column), "case {i} ({key}): {full}");
+        assert!(full.starts_with("bad.toml:"), "case {i}: names the file: {full}");
+    }
+}
