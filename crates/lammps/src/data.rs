@@ -26,7 +26,10 @@ pub struct BoxBounds {
 impl Default for BoxBounds {
     /// LAMMPS's default when a data file gives no bounds: -0.5 to 0.5 in every direction.
     fn default() -> Self {
-        Self { lo: [-0.5; 3], hi: [0.5; 3] }
+        Self {
+            lo: [-0.5; 3],
+            hi: [0.5; 3],
+        }
     }
 }
 
@@ -105,7 +108,10 @@ impl Disks {
 
     /// Checks equal lengths, positive unique ids, finite values and positive radii.
     pub fn validate(&self) -> Result<(), LammpsError> {
-        let bad = |reason: String| LammpsError::InvalidInput { what: "disks", reason };
+        let bad = |reason: String| LammpsError::InvalidInput {
+            what: "disks",
+            reason,
+        };
         let n = self.id.len();
         for (name, len) in [
             ("x", self.x.len()),
@@ -127,14 +133,23 @@ impl Disks {
             if let Some(first) = seen.insert(id, i) {
                 return Err(bad(format!("id {id} appears at rows {first} and {i}")));
             }
-            for (name, v) in [("x", self.x[i]), ("y", self.y[i]), ("vx", self.vx[i]), ("vy", self.vy[i])] {
+            for (name, v) in [
+                ("x", self.x[i]),
+                ("y", self.y[i]),
+                ("vx", self.vx[i]),
+                ("vy", self.vy[i]),
+            ] {
                 if !v.is_finite() {
-                    return Err(bad(format!("row {i} (id {id}): {name} = {v}, must be finite")));
+                    return Err(bad(format!(
+                        "row {i} (id {id}): {name} = {v}, must be finite"
+                    )));
                 }
             }
             let r = self.radius[i];
             if !(r.is_finite() && r > 0.0) {
-                return Err(bad(format!("row {i} (id {id}): radius = {r}, must be positive and finite")));
+                return Err(bad(format!(
+                    "row {i} (id {id}): radius = {r}, must be positive and finite"
+                )));
             }
         }
         Ok(())
@@ -145,8 +160,10 @@ impl DataFile {
     /// Reads a data file from disk.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, LammpsError> {
         let path = path.as_ref();
-        let file = std::fs::File::open(path)
-            .map_err(|source| LammpsError::Io { path: path.to_path_buf(), source })?;
+        let file = std::fs::File::open(path).map_err(|source| LammpsError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_reader(BufReader::new(file), path)
     }
 
@@ -157,7 +174,10 @@ impl DataFile {
 
     /// Parses a data file from any buffered reader; `name` is used in error messages.
     pub fn from_reader(reader: impl BufRead, name: impl AsRef<Path>) -> Result<Self, LammpsError> {
-        Parser { src: LineSource::new(reader, name.as_ref()) }.parse()
+        Parser {
+            src: LineSource::new(reader, name.as_ref()),
+        }
+        .parse()
     }
 
     /// The disks (radius = diameter / 2), in id order.
@@ -211,7 +231,9 @@ impl DataFile {
         let mut atoms: Vec<SphereAtom> = (0..disks.len())
             .map(|i| {
                 let r = disks.radius[i];
-                let t = radii.binary_search_by(|p| p.total_cmp(&r)).expect("radius is in the list");
+                let t = radii
+                    .binary_search_by(|p| p.total_cmp(&r))
+                    .expect("radius is in the list");
                 SphereAtom {
                     id: disks.id[i],
                     atom_type: (t + 1) as u32,
@@ -228,7 +250,10 @@ impl DataFile {
         Ok(Self {
             title: title.to_string(),
             atom_types: radii.len().max(1),
-            bounds: BoxBounds { lo: [-h, -h, -0.5], hi: [h, h, 0.5] },
+            bounds: BoxBounds {
+                lo: [-h, -h, -0.5],
+                hi: [h, h, 0.5],
+            },
             atoms,
             has_velocities: true,
         })
@@ -237,7 +262,10 @@ impl DataFile {
     /// Writes the file; every float with 17 significant digits, so it reads back bit for bit.
     pub fn write(&self, path: impl AsRef<Path>) -> Result<(), LammpsError> {
         let path = path.as_ref();
-        let io = |source| LammpsError::Io { path: path.to_path_buf(), source };
+        let io = |source| LammpsError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let file = std::fs::File::create(path).map_err(io)?;
         let mut w = BufWriter::new(file);
         self.write_to(&mut w).map_err(io)?;
@@ -266,7 +294,13 @@ impl DataFile {
             s.clear();
             use std::fmt::Write as _;
             let _ = write!(s, "{} {} ", a.id, a.atom_type);
-            for v in [a.diameter, a.density, a.position[0], a.position[1], a.position[2]] {
+            for v in [
+                a.diameter,
+                a.density,
+                a.position[0],
+                a.position[1],
+                a.position[2],
+            ] {
                 push_g17(&mut s, v);
                 s.push(' ');
             }
@@ -292,8 +326,16 @@ impl DataFile {
 }
 
 /// Header keywords that count things a `sphere` data file for kappa must not have.
-const FORBIDDEN_COUNTS: [&str; 8] =
-    ["bonds", "angles", "dihedrals", "impropers", "ellipsoids", "lines", "triangles", "bodies"];
+const FORBIDDEN_COUNTS: [&str; 8] = [
+    "bonds",
+    "angles",
+    "dihedrals",
+    "impropers",
+    "ellipsoids",
+    "lines",
+    "triangles",
+    "bodies",
+];
 
 struct Parser<R> {
     src: LineSource<R>,
@@ -331,7 +373,9 @@ impl<R: BufRead> Parser<R> {
             match tokens.as_slice() {
                 [n, "atoms"] => natoms = Some(self.src.int(n, "atom count")?),
                 [n, "atom", "types"] => ntypes = Some(self.src.int(n, "atom type count")?),
-                [lo, hi, lo_name, hi_name] if lo_name.ends_with("lo") && hi_name.ends_with("hi") => {
+                [lo, hi, lo_name, hi_name]
+                    if lo_name.ends_with("lo") && hi_name.ends_with("hi") =>
+                {
                     let k = match (*lo_name, *hi_name) {
                         ("xlo", "xhi") => 0,
                         ("ylo", "yhi") => 1,
@@ -342,14 +386,16 @@ impl<R: BufRead> Parser<R> {
                     bounds.hi[k] = self.src.float(hi, "box upper bound")?;
                 }
                 [_, _, _, "xy", "xz", "yz"] => {
-                    return Err(self.src.err(ParseErrorKind::Unsupported("a triclinic box".into())));
+                    return Err(self
+                        .src
+                        .err(ParseErrorKind::Unsupported("a triclinic box".into())));
                 }
                 [n, what] | [n, what, "types"] if FORBIDDEN_COUNTS.contains(what) => {
                     let count: usize = self.src.int(n, "count")?;
                     if count != 0 {
-                        return Err(self
-                            .src
-                            .err(ParseErrorKind::Unsupported(format!("{count} {what} (atom_style sphere has none)"))));
+                        return Err(self.src.err(ParseErrorKind::Unsupported(format!(
+                            "{count} {what} (atom_style sphere has none)"
+                        ))));
                     }
                 }
                 // `extra bond per atom` and friends reserve memory only.
@@ -359,9 +405,16 @@ impl<R: BufRead> Parser<R> {
         };
 
         let last_header_line = self.src.line_no;
-        let natoms = natoms.ok_or_else(|| self.src.err_at(last_header_line, ParseErrorKind::MissingHeader("N atoms")))?;
-        let ntypes =
-            ntypes.ok_or_else(|| self.src.err_at(last_header_line, ParseErrorKind::MissingHeader("N atom types")))?;
+        let natoms = natoms.ok_or_else(|| {
+            self.src
+                .err_at(last_header_line, ParseErrorKind::MissingHeader("N atoms"))
+        })?;
+        let ntypes = ntypes.ok_or_else(|| {
+            self.src.err_at(
+                last_header_line,
+                ParseErrorKind::MissingHeader("N atom types"),
+            )
+        })?;
 
         let mut atoms: Option<Vec<SphereAtom>> = None;
         let mut atom_lines: HashMap<u64, (usize, usize)> = HashMap::new();
@@ -370,24 +423,33 @@ impl<R: BufRead> Parser<R> {
             match sec.name.as_str() {
                 "Atoms" => {
                     if atoms.is_some() {
-                        return Err(self.src.err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
+                        return Err(self
+                            .src
+                            .err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
                     }
-                    if let Some(hint) = &sec.hint {
-                        if hint != "sphere" {
-                            return Err(self.src.err_at(sec.line, ParseErrorKind::AtomStyle(hint.clone())));
-                        }
+                    if let Some(hint) = &sec.hint
+                        && hint != "sphere"
+                    {
+                        return Err(self
+                            .src
+                            .err_at(sec.line, ParseErrorKind::AtomStyle(hint.clone())));
                     }
                     atoms = Some(self.read_atoms(natoms, ntypes, &mut atom_lines)?);
                 }
                 "Velocities" => {
                     if has_velocities {
-                        return Err(self.src.err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
+                        return Err(self
+                            .src
+                            .err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
                     }
                     let Some(atoms) = atoms.as_mut() else {
-                        return Err(self.src.err_at(sec.line, ParseErrorKind::Unexpected {
-                            expected: "the Atoms section before Velocities",
-                            found: sec.name,
-                        }));
+                        return Err(self.src.err_at(
+                            sec.line,
+                            ParseErrorKind::Unexpected {
+                                expected: "the Atoms section before Velocities",
+                                found: sec.name,
+                            },
+                        ));
                     };
                     self.read_velocities(natoms, atoms, &atom_lines)?;
                     has_velocities = true;
@@ -395,7 +457,10 @@ impl<R: BufRead> Parser<R> {
                 "Masses" | "Pair Coeffs" => self.skip_lines(ntypes, "a coefficient section")?,
                 "PairIJ Coeffs" => self.skip_lines(ntypes * (ntypes + 1) / 2, "PairIJ Coeffs")?,
                 other => {
-                    return Err(self.src.err_at(sec.line, ParseErrorKind::Unsupported(format!("section `{other}`"))));
+                    return Err(self.src.err_at(
+                        sec.line,
+                        ParseErrorKind::Unsupported(format!("section `{other}`")),
+                    ));
                 }
             }
             section = self.next_section()?;
@@ -405,7 +470,13 @@ impl<R: BufRead> Parser<R> {
             return Err(self.src.err(ParseErrorKind::MissingSection("Atoms")));
         };
         atoms.sort_by_key(|a| a.id);
-        Ok(DataFile { title, atom_types: ntypes, bounds, atoms, has_velocities })
+        Ok(DataFile {
+            title,
+            atom_types: ntypes,
+            bounds,
+            atoms,
+            has_velocities,
+        })
     }
 
     fn unexpected_header(&self, content: &str) -> LammpsError {
@@ -421,7 +492,11 @@ impl<R: BufRead> Parser<R> {
             Some((c, h)) => (c, Some(h.trim().to_string()).filter(|h| !h.is_empty())),
             None => (raw, None),
         };
-        SectionLine { name: content.split_whitespace().collect::<Vec<_>>().join(" "), hint, line: self.src.line_no }
+        SectionLine {
+            name: content.split_whitespace().collect::<Vec<_>>().join(" "),
+            hint,
+            line: self.src.line_no,
+        }
     }
 
     /// After a section's lines: the next section line, or `None` at the end of the file.
@@ -443,10 +518,19 @@ impl<R: BufRead> Parser<R> {
     }
 
     /// Moves to the next non-blank line of a section of `expected` lines, `found` read so far.
-    fn next_data_line(&mut self, what: &'static str, expected: usize, found: usize) -> Result<(), LammpsError> {
+    fn next_data_line(
+        &mut self,
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    ) -> Result<(), LammpsError> {
         loop {
             if !self.src.advance()? {
-                return Err(self.src.err(ParseErrorKind::Truncated { what, expected, found }));
+                return Err(self.src.err(ParseErrorKind::Truncated {
+                    what,
+                    expected,
+                    found,
+                }));
             }
             let content = strip_comment(&self.src.buf).trim();
             if content.is_empty() {
@@ -491,17 +575,30 @@ impl<R: BufRead> Parser<R> {
             let id = src.atom_id(tokens[0])?;
             let t: i64 = src.int(tokens[1], "atom type")?;
             if t < 1 || t as u64 > ntypes as u64 {
-                return Err(src.err(ParseErrorKind::BadType { found: t, types: ntypes }));
+                return Err(src.err(ParseErrorKind::BadType {
+                    found: t,
+                    types: ntypes,
+                }));
             }
             let diameter = src.float(tokens[2], "diameter")?;
             if diameter <= 0.0 {
-                return Err(src.err(ParseErrorKind::NotPositive { field: "diameter", value: diameter }));
+                return Err(src.err(ParseErrorKind::NotPositive {
+                    field: "diameter",
+                    value: diameter,
+                }));
             }
             let density = src.float(tokens[3], "density")?;
-            let position =
-                [src.float(tokens[4], "x")?, src.float(tokens[5], "y")?, src.float(tokens[6], "z")?];
+            let position = [
+                src.float(tokens[4], "x")?,
+                src.float(tokens[5], "y")?,
+                src.float(tokens[6], "z")?,
+            ];
             let image = if tokens.len() == 10 {
-                [src.int(tokens[7], "image flag ix")?, src.int(tokens[8], "image flag iy")?, src.int(tokens[9], "image flag iz")?]
+                [
+                    src.int(tokens[7], "image flag ix")?,
+                    src.int(tokens[8], "image flag iy")?,
+                    src.int(tokens[9], "image flag iz")?,
+                ]
             } else {
                 [0; 3]
             };
@@ -543,16 +640,26 @@ impl<R: BufRead> Parser<R> {
             }
             let id = src.atom_id(tokens[0])?;
             let Some(&(index, _)) = lines.get(&id) else {
-                return Err(src.err(ParseErrorKind::UnknownId { what: "Velocities", id }));
+                return Err(src.err(ParseErrorKind::UnknownId {
+                    what: "Velocities",
+                    id,
+                }));
             };
             if let Some(first_line) = seen.insert(id, src.line_no) {
                 return Err(src.err(ParseErrorKind::DuplicateId { id, first_line }));
             }
             let a = &mut atoms[index];
-            a.velocity = [src.float(tokens[1], "vx")?, src.float(tokens[2], "vy")?, src.float(tokens[3], "vz")?];
+            a.velocity = [
+                src.float(tokens[1], "vx")?,
+                src.float(tokens[2], "vy")?,
+                src.float(tokens[3], "vz")?,
+            ];
             if tokens.len() == 7 {
-                a.angular_velocity =
-                    [src.float(tokens[4], "wx")?, src.float(tokens[5], "wy")?, src.float(tokens[6], "wz")?];
+                a.angular_velocity = [
+                    src.float(tokens[4], "wx")?,
+                    src.float(tokens[5], "wy")?,
+                    src.float(tokens[6], "wz")?,
+                ];
             }
         }
         Ok(())
@@ -609,13 +716,25 @@ Velocities
     fn reads_write_data_output_in_any_order() {
         let d = parse(GOOD).unwrap();
         assert_eq!(d.atom_types, 2);
-        assert_eq!(d.bounds, BoxBounds { lo: [-25.0, -25.0, -0.5], hi: [25.0, 25.0, 0.5] });
+        assert_eq!(
+            d.bounds,
+            BoxBounds {
+                lo: [-25.0, -25.0, -0.5],
+                hi: [25.0, 25.0, 0.5]
+            }
+        );
         assert_eq!(d.atoms.iter().map(|a| a.id).collect::<Vec<_>>(), [1, 2, 3]);
         let a3 = &d.atoms[2];
-        assert_eq!((a3.atom_type, a3.radius(), a3.density), (2, 0.7, 0.6960128706642655));
+        assert_eq!(
+            (a3.atom_type, a3.radius(), a3.density),
+            (2, 0.7, 0.6960128706642655)
+        );
         assert_eq!(a3.velocity, [-1e-3, 2.0, 0.0]);
         assert_eq!(a3.angular_velocity, [0.0, 0.0, 0.5]);
-        assert_eq!(d.atoms[1].position, [0.5823112552539627, -20.742417870983296, 0.0]);
+        assert_eq!(
+            d.atoms[1].position,
+            [0.5823112552539627, -20.742417870983296, 0.0]
+        );
         assert_eq!(d.atoms[1].image, [0; 3]);
         assert_eq!(d.atoms[1].velocity, [0.5, -0.25, 0.0]);
         assert!(d.has_velocities);
@@ -634,7 +753,10 @@ Velocities
 
     #[test]
     fn skips_masses_and_pair_coeffs() {
-        let text = GOOD.replace("Atoms # sphere", "Masses\n\n1 1.0\n2 1.0\n\nPair Coeffs # x\n\n1 1\n2 2\n\nAtoms");
+        let text = GOOD.replace(
+            "Atoms # sphere",
+            "Masses\n\n1 1.0\n2 1.0\n\nPair Coeffs # x\n\n1 1\n2 2\n\nAtoms",
+        );
         assert_eq!(parse(&text).unwrap().atoms.len(), 3);
     }
 
@@ -665,7 +787,10 @@ Velocities
             assert_eq!(bd.vy[i].to_bits(), disks.vy[j].to_bits());
             assert_eq!(bd.radius[i].to_bits(), disks.radius[j].to_bits());
         }
-        assert_eq!(back.atoms.iter().map(|a| a.atom_type).collect::<Vec<_>>(), [2, 1, 1]);
+        assert_eq!(
+            back.atoms.iter().map(|a| a.atom_type).collect::<Vec<_>>(),
+            [2, 1, 1]
+        );
     }
 
     #[test]
@@ -680,10 +805,16 @@ Velocities
         };
         assert!(DataFile::from_disks(&disks, 5.0, "t").is_ok());
         disks.id[1] = 1;
-        assert!(matches!(DataFile::from_disks(&disks, 5.0, "t"), Err(LammpsError::InvalidInput { .. })));
+        assert!(matches!(
+            DataFile::from_disks(&disks, 5.0, "t"),
+            Err(LammpsError::InvalidInput { .. })
+        ));
         disks.id[1] = 2;
         disks.x[0] = f64::NAN;
-        assert!(matches!(DataFile::from_disks(&disks, 5.0, "t"), Err(LammpsError::InvalidInput { .. })));
+        assert!(matches!(
+            DataFile::from_disks(&disks, 5.0, "t"),
+            Err(LammpsError::InvalidInput { .. })
+        ));
         disks.x[0] = 0.0;
         disks.radius[0] = 0.0;
         assert!(DataFile::from_disks(&disks, 5.0, "t").is_err());
@@ -697,7 +828,14 @@ Velocities
         let text: String = GOOD.lines().take(13).map(|l| format!("{l}\n")).collect();
         assert_eq!(
             parse_err(&text),
-            (13, ParseErrorKind::Truncated { what: "the Atoms section", expected: 3, found: 2 })
+            (
+                13,
+                ParseErrorKind::Truncated {
+                    what: "the Atoms section",
+                    expected: 3,
+                    found: 2
+                }
+            )
         );
     }
 
@@ -706,16 +844,33 @@ Velocities
         let text: String = GOOD.lines().take(19).map(|l| format!("{l}\n")).collect();
         assert_eq!(
             parse_err(&text),
-            (19, ParseErrorKind::Truncated { what: "the Velocities section", expected: 3, found: 2 })
+            (
+                19,
+                ParseErrorKind::Truncated {
+                    what: "the Velocities section",
+                    expected: 3,
+                    found: 2
+                }
+            )
         );
     }
 
     #[test]
     fn section_cut_short_by_the_next_one() {
-        let text = GOOD.replace("2 1 1 1.9098593171027443 0.5823112552539627 -20.742417870983296 0   # a comment\n", "");
+        let text = GOOD.replace(
+            "2 1 1 1.9098593171027443 0.5823112552539627 -20.742417870983296 0   # a comment\n",
+            "",
+        );
         assert_eq!(
             parse_err(&text),
-            (15, ParseErrorKind::CountMismatch { what: "the Atoms section", expected: 3, found: 2 })
+            (
+                15,
+                ParseErrorKind::CountMismatch {
+                    what: "the Atoms section",
+                    expected: 3,
+                    found: 2
+                }
+            )
         );
     }
 
@@ -724,13 +879,25 @@ Velocities
         let text = GOOD.replace("-20.763688815414504 0 0 0 0", "-20.763688815414504 0 0 0");
         let (line, kind) = parse_err(&text);
         assert_eq!(line, 13);
-        assert!(matches!(kind, ParseErrorKind::ColumnCount { found: 9, .. }), "{kind:?}");
+        assert!(
+            matches!(kind, ParseErrorKind::ColumnCount { found: 9, .. }),
+            "{kind:?}"
+        );
     }
 
     #[test]
     fn bad_number_names_its_line_and_field() {
         let text = GOOD.replace("0.5823112552539627", "0.58x");
-        assert_eq!(parse_err(&text), (14, ParseErrorKind::BadNumber { field: "x", text: "0.58x".into() }));
+        assert_eq!(
+            parse_err(&text),
+            (
+                14,
+                ParseErrorKind::BadNumber {
+                    field: "x",
+                    text: "0.58x".into()
+                }
+            )
+        );
         let e = parse(&text).unwrap_err().to_string();
         assert_eq!(e, "test.data:14: expected a number for x, found `0.58x`");
     }
@@ -738,42 +905,105 @@ Velocities
     #[test]
     fn nan_is_rejected() {
         let text = GOOD.replace("0.5 -0.25 0", "NaN -0.25 0");
-        assert_eq!(parse_err(&text), (18, ParseErrorKind::NotFinite { field: "vx", text: "NaN".into() }));
+        assert_eq!(
+            parse_err(&text),
+            (
+                18,
+                ParseErrorKind::NotFinite {
+                    field: "vx",
+                    text: "NaN".into()
+                }
+            )
+        );
     }
 
     #[test]
     fn duplicate_ids() {
         let text = GOOD.replace("\n2 1 1 1.9", "\n1 1 1 1.9");
-        assert_eq!(parse_err(&text), (14, ParseErrorKind::DuplicateId { id: 1, first_line: 13 }));
+        assert_eq!(
+            parse_err(&text),
+            (
+                14,
+                ParseErrorKind::DuplicateId {
+                    id: 1,
+                    first_line: 13
+                }
+            )
+        );
         let text = GOOD.replace("\n2 0.5 -0.25 0", "\n1 0.5 -0.25 0");
-        assert_eq!(parse_err(&text), (19, ParseErrorKind::DuplicateId { id: 1, first_line: 18 }));
+        assert_eq!(
+            parse_err(&text),
+            (
+                19,
+                ParseErrorKind::DuplicateId {
+                    id: 1,
+                    first_line: 18
+                }
+            )
+        );
     }
 
     #[test]
     fn missing_pieces() {
         let no_atoms: String = GOOD.lines().take(8).map(|l| format!("{l}\n")).collect();
-        assert_eq!(parse_err(&no_atoms), (8, ParseErrorKind::MissingSection("Atoms")));
+        assert_eq!(
+            parse_err(&no_atoms),
+            (8, ParseErrorKind::MissingSection("Atoms"))
+        );
         let text = GOOD.replace("3 atoms\n", "");
         assert_eq!(parse_err(&text).1, ParseErrorKind::MissingHeader("N atoms"));
         let text = GOOD.replace("2 atom types\n", "");
-        assert_eq!(parse_err(&text).1, ParseErrorKind::MissingHeader("N atom types"));
+        assert_eq!(
+            parse_err(&text).1,
+            ParseErrorKind::MissingHeader("N atom types")
+        );
         assert_eq!(parse_err("").1, ParseErrorKind::MissingHeader("N atoms"));
     }
 
     #[test]
     fn other_atom_styles_and_sections_are_refused() {
         let text = GOOD.replace("Atoms # sphere", "Atoms # atomic");
-        assert_eq!(parse_err(&text), (10, ParseErrorKind::AtomStyle("atomic".into())));
+        assert_eq!(
+            parse_err(&text),
+            (10, ParseErrorKind::AtomStyle("atomic".into()))
+        );
         let text = GOOD.replace("Velocities", "Bonds");
-        assert!(matches!(parse_err(&text), (16, ParseErrorKind::Unsupported(_))));
+        assert!(matches!(
+            parse_err(&text),
+            (16, ParseErrorKind::Unsupported(_))
+        ));
         let text = GOOD.replace("2 atom types", "2 atom types\n4 bonds");
-        assert!(matches!(parse_err(&text), (5, ParseErrorKind::Unsupported(_))));
+        assert!(matches!(
+            parse_err(&text),
+            (5, ParseErrorKind::Unsupported(_))
+        ));
         let text = GOOD.replace("\n3 2 1.4", "\n3 3 1.4");
-        assert_eq!(parse_err(&text), (12, ParseErrorKind::BadType { found: 3, types: 2 }));
+        assert_eq!(
+            parse_err(&text),
+            (12, ParseErrorKind::BadType { found: 3, types: 2 })
+        );
         let text = GOOD.replace("\n2 0.5 -0.25 0", "\n9 0.5 -0.25 0");
-        assert_eq!(parse_err(&text), (18, ParseErrorKind::UnknownId { what: "Velocities", id: 9 }));
+        assert_eq!(
+            parse_err(&text),
+            (
+                18,
+                ParseErrorKind::UnknownId {
+                    what: "Velocities",
+                    id: 9
+                }
+            )
+        );
         let text = GOOD.replace("\n3 2 1.4", "\n3 2 -1.4");
-        assert_eq!(parse_err(&text), (12, ParseErrorKind::NotPositive { field: "diameter", value: -1.4 }));
+        assert_eq!(
+            parse_err(&text),
+            (
+                12,
+                ParseErrorKind::NotPositive {
+                    field: "diameter",
+                    value: -1.4
+                }
+            )
+        );
         let text = GOOD.replace("\n3 2 1.4", "\n0 2 1.4");
         assert_eq!(parse_err(&text), (12, ParseErrorKind::BadId("0".into())));
     }

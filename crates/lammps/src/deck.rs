@@ -25,6 +25,66 @@ pub enum DeckRun {
         /// Dump interval in steps (positive).
         dump_every: u64,
     },
+    /// Drive for `steps` steps without any dump (thermo at the first and last step only), for
+    /// timing: the `Loop time` line then measures the physics alone.
+    Bench {
+        /// Number of time steps.
+        steps: u64,
+    },
+}
+
+/// File name of the data file in an export directory.
+pub const EXPORT_DATA_FILE: &str = "state.data";
+/// File name of the deck in an export directory.
+pub const EXPORT_DECK_FILE: &str = "in.kappa";
+/// File name of the dump the exported deck writes.
+pub const EXPORT_DUMP_FILE: &str = "traj.dump";
+
+/// Where [`write_export`] put its files.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ExportPaths {
+    /// The data file.
+    pub data: std::path::PathBuf,
+    /// The deck; run it as `lmp -in in.kappa` from its directory.
+    pub deck: std::path::PathBuf,
+}
+
+/// Writes a data file and a deck that reads it into `dir` (created if missing): the data file
+/// under the deck's `data_file` name, the deck as [`EXPORT_DECK_FILE`]. The deck's file names
+/// must be plain names (no directories), so the export directory can be moved as a whole.
+pub fn write_export(
+    dir: &Path,
+    data: &crate::DataFile,
+    deck: &DeckParams,
+) -> Result<ExportPaths, LammpsError> {
+    for (name, f) in [
+        ("data_file", &deck.data_file),
+        ("dump_file", &deck.dump_file),
+    ] {
+        if f.contains(['/', '\\']) {
+            return Err(LammpsError::InvalidInput {
+                what: "LAMMPS export",
+                reason: format!(
+                    "{name} = {f:?} must be a plain file name inside the export directory"
+                ),
+            });
+        }
+    }
+    let text = deck.render()?;
+    std::fs::create_dir_all(dir).map_err(|source| LammpsError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let paths = ExportPaths {
+        data: dir.join(&deck.data_file),
+        deck: dir.join(EXPORT_DECK_FILE),
+    };
+    data.write(&paths.data)?;
+    std::fs::write(&paths.deck, text).map_err(|source| LammpsError::Io {
+        path: paths.deck.clone(),
+        source,
+    })?;
+    Ok(paths)
 }
 
 /// The numbers a deck needs: a plain struct, every field explicit.
@@ -66,7 +126,12 @@ impl DeckParams {
 
     /// Checks every number, so LAMMPS never sees a deck it would reject or misread.
     pub fn validate(&self) -> Result<(), LammpsError> {
-        let bad = |reason: String| Err(LammpsError::InvalidInput { what: "input deck", reason });
+        let bad = |reason: String| {
+            Err(LammpsError::InvalidInput {
+                what: "input deck",
+                reason,
+            })
+        };
         for (name, v) in [
             ("kn", self.kn),
             ("dt", self.dt),
@@ -78,7 +143,11 @@ impl DeckParams {
                 return bad(format!("{name} = {v}, must be positive and finite"));
             }
         }
-        for (name, v) in [("gamma_n", self.gamma_n), ("nu", self.nu), ("skin", self.skin)] {
+        for (name, v) in [
+            ("gamma_n", self.gamma_n),
+            ("nu", self.nu),
+            ("skin", self.skin),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{name} = {v}, must be non-negative and finite"));
             }
@@ -95,9 +164,15 @@ impl DeckParams {
         if let DeckRun::Drive { dump_every: 0, .. } = self.run {
             return bad("dump_every = 0, must be at least 1".into());
         }
-        for (name, f) in [("data_file", &self.data_file), ("dump_file", &self.dump_file)] {
-            if f.is_empty() || f.contains(char::is_whitespace) || f.contains(['#', '$', '"', '\'']) {
-                return bad(format!("{name} = {f:?}: must be non-empty, without spaces, quotes, # or $"));
+        for (name, f) in [
+            ("data_file", &self.data_file),
+            ("dump_file", &self.dump_file),
+        ] {
+            if f.is_empty() || f.contains(char::is_whitespace) || f.contains(['#', '$', '"', '\''])
+            {
+                return bad(format!(
+                    "{name} = {f:?}: must be non-empty, without spaces, quotes, # or $"
+                ));
             }
         }
         Ok(())
@@ -110,16 +185,21 @@ impl DeckParams {
         let (kn, gn) = (g(self.kn), g(self.gamma_n));
         let hertz = format!("hertz/history {kn} 0 {gn} 0 0 0");
         let (steps, dump_every) = match self.run {
-            DeckRun::ForcesOnly => (0, 1),
-            DeckRun::Drive { steps, dump_every } => (steps, dump_every),
+            DeckRun::ForcesOnly => (0, Some(1)),
+            DeckRun::Drive { steps, dump_every } => (steps, Some(dump_every)),
+            DeckRun::Bench { steps } => (steps, None),
         };
         let mut d = String::new();
         let mut line = |s: &str| {
             d.push_str(s);
             d.push('\n');
         };
-        line("# kappa: Hertzian disks in an annulus with an oscillating inner wall (LAMMPS 29 Sep 2021 syntax).");
-        line("# Tangential stiffness, tangential damping and friction are zero: the contacts are purely normal.");
+        line(
+            "# kappa: Hertzian disks in an annulus with an oscillating inner wall (LAMMPS 29 Sep 2021 syntax).",
+        );
+        line(
+            "# Tangential stiffness, tangential damping and friction are zero: the contacts are purely normal.",
+        );
         line("units lj");
         line("dimension 2");
         line("atom_style sphere");
@@ -140,10 +220,17 @@ impl DeckParams {
             g(self.period)
         ));
         line("region inner cylinder z 0 0 v_rin INF INF side out");
-        line(&format!("region outer cylinder z 0 0 {} INF INF side in", g(self.r_out)));
+        line(&format!(
+            "region outer cylinder z 0 0 {} INF INF side in",
+            g(self.r_out)
+        ));
         line("# Fix order is the force accumulation order: inner wall, outer wall, viscous.");
-        line(&format!("fix wall_in all wall/gran/region {hertz} region inner"));
-        line(&format!("fix wall_out all wall/gran/region {hertz} region outer"));
+        line(&format!(
+            "fix wall_in all wall/gran/region {hertz} region inner"
+        ));
+        line(&format!(
+            "fix wall_out all wall/gran/region {hertz} region outer"
+        ));
         line("fix nve all nve/sphere");
         if self.nu > 0.0 {
             line(&format!("fix visc all viscous {}", g(self.nu)));
@@ -152,20 +239,27 @@ impl DeckParams {
         line(&format!("timestep {}", g(self.dt)));
         line("thermo_style custom step atoms ke v_rin");
         line("thermo_modify lost error norm no");
-        if self.thermo_every > 0 {
+        if self.thermo_every > 0 && dump_every.is_some() {
             line(&format!("thermo {}", self.thermo_every));
         }
-        line(&format!("dump traj all custom {dump_every} {} id x y vx vy fx fy", self.dump_file));
-        line("dump_modify traj format float %.17g sort id");
-        let _ = write!(d, "run {steps}\n");
+        if let Some(every) = dump_every {
+            line(&format!(
+                "dump traj all custom {every} {} id x y vx vy fx fy",
+                self.dump_file
+            ));
+            line("dump_modify traj format float %.17g sort id");
+        }
+        let _ = writeln!(d, "run {steps}");
         Ok(d)
     }
 
     /// Writes the deck to `path`.
     pub fn write(&self, path: impl AsRef<Path>) -> Result<(), LammpsError> {
         let path = path.as_ref();
-        std::fs::write(path, self.render()?)
-            .map_err(|source| LammpsError::Io { path: path.to_path_buf(), source })
+        std::fs::write(path, self.render()?).map_err(|source| LammpsError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 }
 
@@ -187,7 +281,10 @@ mod tests {
             thermo_every: 100,
             data_file: "state.data".into(),
             dump_file: "traj.dump".into(),
-            run: DeckRun::Drive { steps: 1000, dump_every: 500 },
+            run: DeckRun::Drive {
+                steps: 1000,
+                dump_every: 500,
+            },
         }
     }
 
@@ -211,22 +308,61 @@ mod tests {
         let wall_in = d.find("fix wall_in").unwrap();
         let wall_out = d.find("fix wall_out").unwrap();
         let visc = d.find("fix visc").unwrap();
-        assert!(wall_in < wall_out && wall_out < visc, "fix order sets the force order");
-        let f = DeckParams { run: DeckRun::ForcesOnly, ..params() }.render().unwrap();
+        assert!(
+            wall_in < wall_out && wall_out < visc,
+            "fix order sets the force order"
+        );
+        let f = DeckParams {
+            run: DeckRun::ForcesOnly,
+            ..params()
+        }
+        .render()
+        .unwrap();
         assert!(f.ends_with("run 0\n") && f.contains("custom 1 traj.dump"));
+        let b = DeckParams {
+            run: DeckRun::Bench { steps: 5000 },
+            ..params()
+        }
+        .render()
+        .unwrap();
+        assert!(b.ends_with("run 5000\n") && !b.contains("dump") && !b.contains("\nthermo 100"));
     }
 
     #[test]
     fn refuses_bad_numbers() {
         for p in [
-            DeckParams { dt: 0.0, ..params() },
-            DeckParams { kn: f64::NAN, ..params() },
-            DeckParams { delta: 17.5, ..params() },
-            DeckParams { nu: -1.0, ..params() },
-            DeckParams { data_file: "a b".into(), ..params() },
-            DeckParams { run: DeckRun::Drive { steps: 10, dump_every: 0 }, ..params() },
+            DeckParams {
+                dt: 0.0,
+                ..params()
+            },
+            DeckParams {
+                kn: f64::NAN,
+                ..params()
+            },
+            DeckParams {
+                delta: 17.5,
+                ..params()
+            },
+            DeckParams {
+                nu: -1.0,
+                ..params()
+            },
+            DeckParams {
+                data_file: "a b".into(),
+                ..params()
+            },
+            DeckParams {
+                run: DeckRun::Drive {
+                    steps: 10,
+                    dump_every: 0,
+                },
+                ..params()
+            },
         ] {
-            assert!(matches!(p.render(), Err(LammpsError::InvalidInput { .. })), "{p:?}");
+            assert!(
+                matches!(p.render(), Err(LammpsError::InvalidInput { .. })),
+                "{p:?}"
+            );
         }
     }
 }

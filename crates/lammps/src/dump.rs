@@ -50,6 +50,40 @@ impl Frame {
         self.id.is_empty()
     }
 
+    /// The frame's positions in the order of `ids` (for example a reference data file's, to
+    /// form displacements). The frame must hold exactly those atoms: a missing or an extra id
+    /// is an [`LammpsError::IdMismatch`].
+    pub fn positions_for(&self, ids: &[u64]) -> Result<(Vec<f64>, Vec<f64>), LammpsError> {
+        let mismatch = |reason: String| LammpsError::IdMismatch {
+            timestep: self.timestep,
+            reason,
+        };
+        if self.id.len() != ids.len() {
+            return Err(mismatch(format!(
+                "{} atoms, the reference has {}",
+                self.id.len(),
+                ids.len()
+            )));
+        }
+        if self.id == ids {
+            return Ok((self.x.clone(), self.y.clone()));
+        }
+        let index: HashMap<u64, usize> =
+            self.id.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        let mut x = Vec::with_capacity(ids.len());
+        let mut y = Vec::with_capacity(ids.len());
+        for &id in ids {
+            let Some(&i) = index.get(&id) else {
+                return Err(mismatch(format!(
+                    "atom id {id} of the reference is missing"
+                )));
+            };
+            x.push(self.x[i]);
+            y.push(self.y[i]);
+        }
+        Ok((x, y))
+    }
+
     /// Reorders every column by increasing id (ids are unique, checked on reading).
     pub fn sort_by_id(&mut self) {
         if self.id.windows(2).all(|w| w[0] < w[1]) {
@@ -60,7 +94,10 @@ impl Frame {
         let permute = |v: &mut Vec<f64>| *v = order.iter().map(|&i| v[i]).collect();
         permute(&mut self.x);
         permute(&mut self.y);
-        for col in [&mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy].into_iter().flatten() {
+        for col in [&mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy]
+            .into_iter()
+            .flatten()
+        {
             permute(col);
         }
         self.id = order.iter().map(|&i| self.id[i]).collect();
@@ -92,8 +129,10 @@ impl DumpReader<BufReader<std::fs::File>> {
     /// Opens a dump file.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, LammpsError> {
         let path = path.as_ref();
-        let file = std::fs::File::open(path)
-            .map_err(|source| LammpsError::Io { path: path.to_path_buf(), source })?;
+        let file = std::fs::File::open(path).map_err(|source| LammpsError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Ok(Self::new(BufReader::new(file), path))
     }
 }
@@ -101,7 +140,10 @@ impl DumpReader<BufReader<std::fs::File>> {
 impl<R: BufRead> DumpReader<R> {
     /// Reads from any buffered reader; `name` is used in error messages.
     pub fn new(reader: R, name: impl AsRef<Path>) -> Self {
-        Self { src: LineSource::new(reader, name.as_ref()), done: false }
+        Self {
+            src: LineSource::new(reader, name.as_ref()),
+            done: false,
+        }
     }
 
     /// Advances to the next non-blank line, `Ok(false)` at the end of the file.
@@ -115,11 +157,20 @@ impl<R: BufRead> DumpReader<R> {
     }
 
     /// The next line, which must exist: `what` says what was expected if the file ends.
-    fn require_line(&mut self, what: &'static str, expected: usize, found: usize) -> Result<(), LammpsError> {
+    fn require_line(
+        &mut self,
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    ) -> Result<(), LammpsError> {
         if self.src.advance()? {
             Ok(())
         } else {
-            Err(self.src.err(ParseErrorKind::Truncated { what, expected, found }))
+            Err(self.src.err(ParseErrorKind::Truncated {
+                what,
+                expected,
+                found,
+            }))
         }
     }
 
@@ -134,15 +185,26 @@ impl<R: BufRead> DumpReader<R> {
         }
     }
 
-    fn expect_item(&mut self, name: &'static str, expected: &'static str) -> Result<String, LammpsError> {
+    fn expect_item(
+        &mut self,
+        name: &'static str,
+        expected: &'static str,
+    ) -> Result<String, LammpsError> {
         if !self.next_nonblank()? {
-            return Err(self.src.err(ParseErrorKind::Truncated { what: "a dump frame", expected: 1, found: 0 }));
+            return Err(self.src.err(ParseErrorKind::Truncated {
+                what: "a dump frame",
+                expected: 1,
+                found: 0,
+            }));
         }
         let item = self.item()?;
         if item.starts_with(name) {
             Ok(item)
         } else {
-            Err(self.src.err(ParseErrorKind::Unexpected { expected, found: self.src.buf.trim().to_string() }))
+            Err(self.src.err(ParseErrorKind::Unexpected {
+                expected,
+                found: self.src.buf.trim().to_string(),
+            }))
         }
     }
 
@@ -235,13 +297,20 @@ impl<R: BufRead> DumpReader<R> {
             self.require_line("ITEM: ATOMS", n, k)?;
             let src = &self.src;
             let mut count = 0;
-            for (token, col) in src.buf.split_whitespace().zip(columns.iter().chain(std::iter::repeat(&Column::Other))) {
+            for (token, col) in src
+                .buf
+                .split_whitespace()
+                .zip(columns.iter().chain(std::iter::repeat(&Column::Other)))
+            {
                 count += 1;
                 match col {
                     Column::Id => {
                         let id = src.atom_id(token)?;
                         if let Some(first) = first_line.insert(id, src.line_no) {
-                            return Err(src.err(ParseErrorKind::DuplicateId { id, first_line: first }));
+                            return Err(src.err(ParseErrorKind::DuplicateId {
+                                id,
+                                first_line: first,
+                            }));
                         }
                         frame.id.push(id);
                     }
@@ -249,10 +318,26 @@ impl<R: BufRead> DumpReader<R> {
                     Column::Y => frame.y.push(src.float(token, "y")?),
                     Column::Xs => frame.x.push(bounds.lo[0] + src.float(token, "xs")? * lx),
                     Column::Ys => frame.y.push(bounds.lo[1] + src.float(token, "ys")? * ly),
-                    Column::Vx => frame.vx.as_mut().expect("column present").push(src.float(token, "vx")?),
-                    Column::Vy => frame.vy.as_mut().expect("column present").push(src.float(token, "vy")?),
-                    Column::Fx => frame.fx.as_mut().expect("column present").push(src.float(token, "fx")?),
-                    Column::Fy => frame.fy.as_mut().expect("column present").push(src.float(token, "fy")?),
+                    Column::Vx => frame
+                        .vx
+                        .as_mut()
+                        .expect("column present")
+                        .push(src.float(token, "vx")?),
+                    Column::Vy => frame
+                        .vy
+                        .as_mut()
+                        .expect("column present")
+                        .push(src.float(token, "vy")?),
+                    Column::Fx => frame
+                        .fx
+                        .as_mut()
+                        .expect("column present")
+                        .push(src.float(token, "fx")?),
+                    Column::Fy => frame
+                        .fy
+                        .as_mut()
+                        .expect("column present")
+                        .push(src.float(token, "fy")?),
                     Column::Other => {}
                 }
             }
@@ -348,6 +433,27 @@ ITEM: ATOMS id x y vx vy fx fy type
     }
 
     #[test]
+    fn positions_in_reference_order() {
+        let f = frames(TWO_FRAMES).remove(0).unwrap();
+        assert_eq!(
+            f.positions_for(&[1, 2]).unwrap(),
+            (vec![-3.5, 1.5], vec![2.5, -1.5])
+        );
+        assert_eq!(
+            f.positions_for(&[2, 1]).unwrap(),
+            (vec![1.5, -3.5], vec![-1.5, 2.5])
+        );
+        assert!(matches!(
+            f.positions_for(&[1, 3]),
+            Err(LammpsError::IdMismatch { timestep: 0, .. })
+        ));
+        assert!(matches!(
+            f.positions_for(&[1]),
+            Err(LammpsError::IdMismatch { .. })
+        ));
+    }
+
+    #[test]
     fn optional_columns_scaled_positions_and_time() {
         let text = "ITEM: UNITS\nlj\nITEM: TIME\n0.5\nITEM: TIMESTEP\n500\nITEM: NUMBER OF ATOMS\n1\n\
                     ITEM: BOX BOUNDS ff ff pp\n-10 10\n0 4\n-0.5 0.5\nITEM: ATOMS id xs ys\n7 0.25 0.5\n";
@@ -359,36 +465,82 @@ ITEM: ATOMS id x y vx vy fx fy type
 
     #[test]
     fn truncated_frame() {
-        let text: String = TWO_FRAMES.lines().take(21).map(|l| format!("{l}\n")).collect();
+        let text: String = TWO_FRAMES
+            .lines()
+            .take(21)
+            .map(|l| format!("{l}\n"))
+            .collect();
         let fs = frames(&text);
         assert!(fs[0].is_ok());
         assert!(matches!(
             fs[1],
             Err(LammpsError::Parse {
                 line: 21,
-                kind: ParseErrorKind::Truncated { what: "ITEM: ATOMS", expected: 2, found: 1 },
+                kind: ParseErrorKind::Truncated {
+                    what: "ITEM: ATOMS",
+                    expected: 2,
+                    found: 1
+                },
                 ..
             })
         ));
-        let text: String = TWO_FRAMES.lines().take(14).map(|l| format!("{l}\n")).collect();
-        assert_eq!(err_of(&text), (14, ParseErrorKind::Truncated { what: "ITEM: NUMBER OF ATOMS", expected: 1, found: 0 }));
+        let text: String = TWO_FRAMES
+            .lines()
+            .take(14)
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(
+            err_of(&text),
+            (
+                14,
+                ParseErrorKind::Truncated {
+                    what: "ITEM: NUMBER OF ATOMS",
+                    expected: 1,
+                    found: 0
+                }
+            )
+        );
     }
 
     #[test]
     fn wrong_column_count_and_bad_number() {
-        let text = TWO_FRAMES.replace("0.25 2 -1.5 1.5 0.1 0.2 0.3 1", "0.25 2 -1.5 1.5 0.1 0.2 0.3");
+        let text = TWO_FRAMES.replace(
+            "0.25 2 -1.5 1.5 0.1 0.2 0.3 1",
+            "0.25 2 -1.5 1.5 0.1 0.2 0.3",
+        );
         assert_eq!(
             err_of(&text),
-            (10, ParseErrorKind::ColumnCount {
-                what: "dump atom line (as many as ITEM: ATOMS names)",
-                expected: "8".into(),
-                found: 7
-            })
+            (
+                10,
+                ParseErrorKind::ColumnCount {
+                    what: "dump atom line (as many as ITEM: ATOMS names)",
+                    expected: "8".into(),
+                    found: 7
+                }
+            )
         );
         let text = TWO_FRAMES.replace("1 -3.25 2.5", "1 -3.2.5 2.5");
-        assert_eq!(err_of(&text), (21, ParseErrorKind::BadNumber { field: "x", text: "-3.2.5".into() }));
+        assert_eq!(
+            err_of(&text),
+            (
+                21,
+                ParseErrorKind::BadNumber {
+                    field: "x",
+                    text: "-3.2.5".into()
+                }
+            )
+        );
         let text = TWO_FRAMES.replace("1 -3.25 2.5", "1 nan 2.5");
-        assert_eq!(err_of(&text), (21, ParseErrorKind::NotFinite { field: "x", text: "nan".into() }));
+        assert_eq!(
+            err_of(&text),
+            (
+                21,
+                ParseErrorKind::NotFinite {
+                    field: "x",
+                    text: "nan".into()
+                }
+            )
+        );
     }
 
     #[test]
@@ -396,10 +548,28 @@ ITEM: ATOMS id x y vx vy fx fy type
         let text = TWO_FRAMES.replace("ITEM: ATOMS fy id y x", "ITEM: ATOMS fy id y q");
         assert_eq!(err_of(&text), (9, ParseErrorKind::MissingColumn("x")));
         let text = TWO_FRAMES.replace("-0.25 1 2.5", "-0.25 2 2.5");
-        assert_eq!(err_of(&text), (11, ParseErrorKind::DuplicateId { id: 2, first_line: 10 }));
-        let text = TWO_FRAMES.replace("ITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff pp\n-25", "ITEM: NUMBER OF ATOMS\n2\nITEM: BOX\n-25");
-        assert!(matches!(err_of(&text), (16, ParseErrorKind::Unexpected { .. })));
+        assert_eq!(
+            err_of(&text),
+            (
+                11,
+                ParseErrorKind::DuplicateId {
+                    id: 2,
+                    first_line: 10
+                }
+            )
+        );
+        let text = TWO_FRAMES.replace(
+            "ITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff pp\n-25",
+            "ITEM: NUMBER OF ATOMS\n2\nITEM: BOX\n-25",
+        );
+        assert!(matches!(
+            err_of(&text),
+            (16, ParseErrorKind::Unexpected { .. })
+        ));
         assert!(frames("").is_empty());
-        assert!(matches!(err_of("hello\n"), (1, ParseErrorKind::Unexpected { .. })));
+        assert!(matches!(
+            err_of("hello\n"),
+            (1, ParseErrorKind::Unexpected { .. })
+        ));
     }
 }

@@ -35,6 +35,14 @@ pub enum LammpsError {
         /// What is wrong and what would be valid.
         reason: String,
     },
+    /// A dump frame's atoms are not the atoms of the reference they are compared with.
+    #[error("dump frame at time step {timestep}: {reason}")]
+    IdMismatch {
+        /// The frame's time step.
+        timestep: u64,
+        /// Which id is missing or extra.
+        reason: String,
+    },
     /// `lmp` could not be started.
     #[error("cannot start LAMMPS `{}`: {source}", program.display())]
     Spawn {

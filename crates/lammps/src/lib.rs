@@ -22,7 +22,7 @@ pub mod runner;
 pub mod table;
 
 pub use data::{BoxBounds, DataFile, Disks, SphereAtom};
-pub use deck::{DeckParams, DeckRun};
+pub use deck::{DeckParams, DeckRun, ExportPaths, write_export};
 pub use dump::{DumpReader, Frame};
 pub use error::{LammpsError, ParseErrorKind};
 pub use runner::{LammpsRun, LoopTime};

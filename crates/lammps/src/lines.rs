@@ -18,7 +18,12 @@ pub(crate) struct LineSource<R> {
 
 impl<R: BufRead> LineSource<R> {
     pub fn new(reader: R, path: &Path) -> Self {
-        Self { reader, path: path.to_path_buf(), line_no: 0, buf: String::new() }
+        Self {
+            reader,
+            path: path.to_path_buf(),
+            line_no: 0,
+            buf: String::new(),
+        }
     }
 
     /// Reads the next line into `buf`; `Ok(false)` at the end of the file.
@@ -27,7 +32,10 @@ impl<R: BufRead> LineSource<R> {
         let n = self
             .reader
             .read_line(&mut self.buf)
-            .map_err(|source| LammpsError::Io { path: self.path.clone(), source })?;
+            .map_err(|source| LammpsError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
         if n == 0 {
             return Ok(false);
         }
@@ -45,7 +53,11 @@ impl<R: BufRead> LineSource<R> {
 
     /// An error at a given line.
     pub fn err_at(&self, line: usize, kind: ParseErrorKind) -> LammpsError {
-        LammpsError::Parse { path: self.path.clone(), line, kind }
+        LammpsError::Parse {
+            path: self.path.clone(),
+            line,
+            kind,
+        }
     }
 
     /// Parses a finite float token of the current line.
@@ -60,10 +72,17 @@ impl<R: BufRead> LineSource<R> {
     }
 
     /// Parses an integer token of the current line.
-    pub fn int<T: std::str::FromStr>(&self, token: &str, field: &'static str) -> Result<T, LammpsError> {
-        token
-            .parse()
-            .map_err(|_| self.err(ParseErrorKind::BadNumber { field, text: token.to_string() }))
+    pub fn int<T: std::str::FromStr>(
+        &self,
+        token: &str,
+        field: &'static str,
+    ) -> Result<T, LammpsError> {
+        token.parse().map_err(|_| {
+            self.err(ParseErrorKind::BadNumber {
+                field,
+                text: token.to_string(),
+            })
+        })
     }
 
     /// Parses an atom id (a positive integer) of the current line.

@@ -45,7 +45,15 @@ impl DiskTable {
     pub fn from_frame(frame: &Frame) -> Option<Self> {
         let mut f = frame.clone();
         f.sort_by_id();
-        Some(Self { id: f.id, x: f.x, y: f.y, vx: f.vx?, vy: f.vy?, fx: f.fx?, fy: f.fy? })
+        Some(Self {
+            id: f.id,
+            x: f.x,
+            y: f.y,
+            vx: f.vx?,
+            vy: f.vy?,
+            fx: f.fx?,
+            fy: f.fy?,
+        })
     }
 
     fn check_lengths(&self) -> Result<(), LammpsError> {
@@ -79,12 +87,17 @@ impl DiskTable {
                 reason: format!("id {} appears twice", self.id[w2[0]]),
             });
         }
-        let io = |source| LammpsError::Io { path: "<disk table output>".into(), source };
+        let io = |source| LammpsError::Io {
+            path: "<disk table output>".into(),
+            source,
+        };
         let mut line = String::with_capacity(160);
         for i in order {
             line.clear();
             line.push_str(&self.id[i].to_string());
-            for v in [self.x[i], self.y[i], self.vx[i], self.vy[i], self.fx[i], self.fy[i]] {
+            for v in [
+                self.x[i], self.y[i], self.vx[i], self.vy[i], self.fx[i], self.fy[i],
+            ] {
                 line.push('\t');
                 push_g17(&mut line, v);
             }
@@ -97,7 +110,10 @@ impl DiskTable {
     /// Writes the table to a file.
     pub fn write(&self, path: impl AsRef<Path>) -> Result<(), LammpsError> {
         let path = path.as_ref();
-        let io = |source| LammpsError::Io { path: path.to_path_buf(), source };
+        let io = |source| LammpsError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
         self.write_to(&mut w).map_err(|e| match e {
             LammpsError::Io { source, .. } => io(source),
@@ -109,8 +125,10 @@ impl DiskTable {
     /// Reads a table from a file.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, LammpsError> {
         let path = path.as_ref();
-        let file = std::fs::File::open(path)
-            .map_err(|source| LammpsError::Io { path: path.to_path_buf(), source })?;
+        let file = std::fs::File::open(path).map_err(|source| LammpsError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_reader(BufReader::new(file), path)
     }
 
@@ -134,17 +152,22 @@ impl DiskTable {
                 }));
             }
             let id = src.atom_id(tokens[0])?;
-            if let Some(&previous) = t.id.last() {
-                if id <= previous {
-                    return Err(src.err(ParseErrorKind::NotSorted { id, previous }));
-                }
+            if let Some(&previous) = t.id.last()
+                && id <= previous
+            {
+                return Err(src.err(ParseErrorKind::NotSorted { id, previous }));
             }
             let mut v = [0.0; 6];
             for k in 0..6 {
                 v[k] = src.float(tokens[k + 1], NAMES[k])?;
             }
             t.id.push(id);
-            for (col, val) in [&mut t.x, &mut t.y, &mut t.vx, &mut t.vy, &mut t.fx, &mut t.fy].into_iter().zip(v) {
+            for (col, val) in [
+                &mut t.x, &mut t.y, &mut t.vx, &mut t.vy, &mut t.fx, &mut t.fy,
+            ]
+            .into_iter()
+            .zip(v)
+            {
                 col.push(val);
             }
         }
@@ -175,7 +198,10 @@ mod tests {
         t.write_to(&mut buf).unwrap();
         let text = String::from_utf8(buf.clone()).unwrap();
         let first = text.lines().next().unwrap();
-        assert_eq!(first, "1\t-0.33333333333333331\t2\t0\t4.9406564584124654e-324\t2\t-2");
+        assert_eq!(
+            first,
+            "1\t-0.33333333333333331\t2\t0\t4.9406564584124654e-324\t2\t-2"
+        );
         let back = DiskTable::from_reader(buf.as_slice(), "mem").unwrap();
         assert_eq!(back.id, [1, 2, 3]);
         let j = [1usize, 2, 0];
@@ -199,17 +225,44 @@ mod tests {
             Err(LammpsError::Parse { line, kind, .. }) => (line, kind),
             other => panic!("{other:?}"),
         };
-        assert!(matches!(err("1\t0\t0\t0\t0\t0\n"), (1, ParseErrorKind::ColumnCount { found: 6, .. })));
+        assert!(matches!(
+            err("1\t0\t0\t0\t0\t0\n"),
+            (1, ParseErrorKind::ColumnCount { found: 6, .. })
+        ));
         assert_eq!(
             err("1 0 0 0 0 0 0\n\n2 0 0 0 x 0 0\n"),
-            (3, ParseErrorKind::BadNumber { field: "vy", text: "x".into() })
+            (
+                3,
+                ParseErrorKind::BadNumber {
+                    field: "vy",
+                    text: "x".into()
+                }
+            )
         );
-        assert_eq!(err("2 0 0 0 0 0 0\n1 0 0 0 0 0 0\n"), (2, ParseErrorKind::NotSorted { id: 1, previous: 2 }));
-        assert_eq!(err("1 0 0 0 0 inf 0\n"), (1, ParseErrorKind::NotFinite { field: "fx", text: "inf".into() }));
+        assert_eq!(
+            err("2 0 0 0 0 0 0\n1 0 0 0 0 0 0\n"),
+            (2, ParseErrorKind::NotSorted { id: 1, previous: 2 })
+        );
+        assert_eq!(
+            err("1 0 0 0 0 inf 0\n"),
+            (
+                1,
+                ParseErrorKind::NotFinite {
+                    field: "fx",
+                    text: "inf".into()
+                }
+            )
+        );
         let mut t = sample();
         t.id[0] = 1;
-        assert!(matches!(t.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
+        assert!(matches!(
+            t.write_to(&mut Vec::new()),
+            Err(LammpsError::InvalidInput { .. })
+        ));
         t.fy.pop();
-        assert!(matches!(t.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
+        assert!(matches!(
+            t.write_to(&mut Vec::new()),
+            Err(LammpsError::InvalidInput { .. })
+        ));
     }
 }

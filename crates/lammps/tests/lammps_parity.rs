@@ -18,7 +18,9 @@ use std::sync::OnceLock;
 
 use kappa_lammps::runner::{lmp_for_test, run_deck, run_deck_with_vars};
 use kappa_lammps::{DataFile, DeckParams, DeckRun, DiskTable, Disks, DumpReader};
-use kappa_sim::{OscillatingDrive, PackingParams, SimParams, Simulation, State, WallModel, prepare_packing};
+use kappa_sim::{
+    OscillatingDrive, PackingParams, SimParams, Simulation, State, WallModel, prepare_packing,
+};
 
 const KN: f64 = 2e4;
 const GAMMA_N: f64 = 500.0;
@@ -71,7 +73,8 @@ fn lammps_packing(lmp: &Path) -> &'static str {
     DATA.get_or_init(|| {
         let dir = Scratch::new("prepare");
         let deck = dir.path("prepare_annulus.in");
-        std::fs::copy(deck_dir().join("prepare_annulus.in"), &deck).expect("copy the preparation deck");
+        std::fs::copy(deck_dir().join("prepare_annulus.in"), &deck)
+            .expect("copy the preparation deck");
         let vars = [
             ("seed", "4242".to_string()),
             ("n_small", "500".to_string()),
@@ -156,9 +159,12 @@ fn run_lammps(lmp: &Path, dir: &Scratch, params: &DeckParams) -> DiskTable {
         .expect("the dump has a frame");
     let want = match params.run {
         DeckRun::ForcesOnly => 0,
-        DeckRun::Drive { steps, .. } => steps,
+        DeckRun::Drive { steps, .. } | DeckRun::Bench { steps } => steps,
     };
-    assert_eq!(last.timestep, want, "the dump's last frame is the run's last step");
+    assert_eq!(
+        last.timestep, want,
+        "the dump's last frame is the run's last step"
+    );
     DiskTable::from_frame(&last).expect("the dump has vx vy fx fy")
 }
 
@@ -174,12 +180,26 @@ struct Deviation {
 fn deviation(state: &State, lammps: &DiskTable) -> Deviation {
     let k = state.sorted_by_id();
     assert_eq!(k.len(), lammps.len(), "same number of disks");
-    let mut d = Deviation { position: 0.0, velocity: 0.0, force: 0.0, max_force: 0.0 };
+    let mut d = Deviation {
+        position: 0.0,
+        velocity: 0.0,
+        force: 0.0,
+        max_force: 0.0,
+    };
     for (i, r) in k.iter().enumerate() {
         assert_eq!(r.id, lammps.id[i], "same ids");
-        d.position = d.position.max((r.x - lammps.x[i]).abs()).max((r.y - lammps.y[i]).abs());
-        d.velocity = d.velocity.max((r.vx - lammps.vx[i]).abs()).max((r.vy - lammps.vy[i]).abs());
-        d.force = d.force.max((r.fx - lammps.fx[i]).abs()).max((r.fy - lammps.fy[i]).abs());
+        d.position = d
+            .position
+            .max((r.x - lammps.x[i]).abs())
+            .max((r.y - lammps.y[i]).abs());
+        d.velocity = d
+            .velocity
+            .max((r.vx - lammps.vx[i]).abs())
+            .max((r.vy - lammps.vy[i]).abs());
+        d.force = d
+            .force
+            .max((r.fx - lammps.fx[i]).abs())
+            .max((r.fy - lammps.fy[i]).abs());
         d.max_force = d.max_force.max(lammps.fx[i].abs()).max(lammps.fy[i].abs());
     }
     d
@@ -209,8 +229,15 @@ fn check_step0_forces(lmp: &Path, dir: &Scratch, state: State, what: &str) {
         loads.outer.contacts,
         d.position
     );
-    assert_eq!(d.position, 0.0, "{what}: LAMMPS read the positions kappa used");
-    assert!(d.force <= 1e-12 * d.max_force, "{what}: step-0 forces differ by {:.3e} of the largest", d.force / d.max_force);
+    assert_eq!(
+        d.position, 0.0,
+        "{what}: LAMMPS read the positions kappa used"
+    );
+    assert!(
+        d.force <= 1e-12 * d.max_force,
+        "{what}: step-0 forces differ by {:.3e} of the largest",
+        d.force / d.max_force
+    );
 }
 
 /// 1000 drive steps from rest, kappa vs LAMMPS, on the state in `dir/state.data`.
@@ -219,8 +246,21 @@ fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
     let mut sim = Simulation::new(state, sim_params()).expect("kappa accepts the state");
     let drive = OscillatingDrive::from_period(r_in0, DELTA, PERIOD, DT, 0).expect("a valid drive");
     sim.setup_forces().expect("kappa computes forces");
-    drive.run(&mut sim, DRIVE_STEPS).expect("kappa drives the packing");
-    let lammps = run_lammps(lmp, dir, &deck(r_in0, r_out, DeckRun::Drive { steps: DRIVE_STEPS, dump_every: DRIVE_STEPS }));
+    drive
+        .run(&mut sim, DRIVE_STEPS)
+        .expect("kappa drives the packing");
+    let lammps = run_lammps(
+        lmp,
+        dir,
+        &deck(
+            r_in0,
+            r_out,
+            DeckRun::Drive {
+                steps: DRIVE_STEPS,
+                dump_every: DRIVE_STEPS,
+            },
+        ),
+    );
     let d = deviation(sim.state(), &lammps);
     eprintln!(
         "{what}: after {DRIVE_STEPS} drive steps: max |dx| = {:.3e}, max |dv| = {:.3e}, \
@@ -231,8 +271,16 @@ fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
         d.force / d.max_force,
         d.max_force
     );
-    assert!(d.position <= 1e-11, "{what}: positions differ by {:.3e} > 1e-11", d.position);
-    assert!(d.velocity <= 1e-10, "{what}: velocities differ by {:.3e} > 1e-10", d.velocity);
+    assert!(
+        d.position <= 1e-11,
+        "{what}: positions differ by {:.3e} > 1e-11",
+        d.position
+    );
+    assert!(
+        d.velocity <= 1e-10,
+        "{what}: velocities differ by {:.3e} > 1e-10",
+        d.velocity
+    );
 }
 
 /// The kappa packing of the tests: 1000 disks at phi = 0.85 (inner wall at rest radius 4),
@@ -240,16 +288,23 @@ fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
 fn kappa_packing() -> &'static State {
     static STATE: OnceLock<State> = OnceLock::new();
     STATE.get_or_init(|| {
-        let (mut state, _) = prepare_packing(&PackingParams::new(1000, 0.85, 7), &sim_params()).expect("kappa prepares a packing");
-        state.vx.iter_mut().chain(state.vy.iter_mut()).for_each(|v| *v = 0.0);
+        let (mut state, _) = prepare_packing(&PackingParams::new(1000, 0.85, 7), &sim_params())
+            .expect("kappa prepares a packing");
+        state
+            .vx
+            .iter_mut()
+            .chain(state.vy.iter_mut())
+            .for_each(|v| *v = 0.0);
         state
     })
 }
 
 /// Exports a kappa state with the crate's writer and reads it back: the state LAMMPS will see.
 fn export(state: &State, dir: &Scratch) -> State {
-    let data = DataFile::from_disks(&disks_of(state), state.r_out, "kappa parity test").expect("exportable");
-    data.write(dir.path("state.data")).expect("write the data file");
+    let data = DataFile::from_disks(&disks_of(state), state.r_out, "kappa parity test")
+        .expect("exportable");
+    data.write(dir.path("state.data"))
+        .expect("write the data file");
     let back = DataFile::read(dir.path("state.data")).expect("read it back");
     assert_eq!(back, data, "the data file round-trips exactly");
     state_from_disks(&back.disks(), state.r_in, state.r_out)
@@ -257,11 +312,14 @@ fn export(state: &State, dir: &Scratch) -> State {
 
 #[test]
 fn step0_forces_match_lammps_on_a_lammps_packing() {
-    let Some(lmp) = lmp_for_test("step0_forces_match_lammps_on_a_lammps_packing") else { return };
+    let Some(lmp) = lmp_for_test("step0_forces_match_lammps_on_a_lammps_packing") else {
+        return;
+    };
     let dir = Scratch::new("forces-lammps");
     let text = lammps_packing(&lmp);
     std::fs::write(dir.path("state.data"), text).unwrap();
-    let data = DataFile::parse_str(text, "packing.data").expect("kappa reads LAMMPS's write_data output");
+    let data =
+        DataFile::parse_str(text, "packing.data").expect("kappa reads LAMMPS's write_data output");
     assert!(data.has_velocities);
     // LAMMPS's own file, velocities (small, from the relaxation) included.
     let state = state_from_disks(&data.disks(), LMP_R_IN + PRESS, LMP_R_OUT);
@@ -270,7 +328,9 @@ fn step0_forces_match_lammps_on_a_lammps_packing() {
 
 #[test]
 fn step0_forces_match_lammps_on_a_kappa_packing() {
-    let Some(lmp) = lmp_for_test("step0_forces_match_lammps_on_a_kappa_packing") else { return };
+    let Some(lmp) = lmp_for_test("step0_forces_match_lammps_on_a_kappa_packing") else {
+        return;
+    };
     let dir = Scratch::new("forces-kappa");
     let mut state = export(kappa_packing(), &dir);
     state.r_in += PRESS;
@@ -279,18 +339,26 @@ fn step0_forces_match_lammps_on_a_kappa_packing() {
 
 #[test]
 fn drive_matches_lammps_on_a_lammps_packing() {
-    let Some(lmp) = lmp_for_test("drive_matches_lammps_on_a_lammps_packing") else { return };
+    let Some(lmp) = lmp_for_test("drive_matches_lammps_on_a_lammps_packing") else {
+        return;
+    };
     let dir = Scratch::new("drive-lammps");
     let data = DataFile::parse_str(lammps_packing(&lmp), "packing.data").unwrap();
     let mut at_rest = data.disks();
-    at_rest.vx.iter_mut().chain(at_rest.vy.iter_mut()).for_each(|v| *v = 0.0);
+    at_rest
+        .vx
+        .iter_mut()
+        .chain(at_rest.vy.iter_mut())
+        .for_each(|v| *v = 0.0);
     let state = export(&state_from_disks(&at_rest, LMP_R_IN, LMP_R_OUT), &dir);
     check_drive(&lmp, &dir, state, "LAMMPS packing");
 }
 
 #[test]
 fn drive_matches_lammps_on_a_kappa_packing() {
-    let Some(lmp) = lmp_for_test("drive_matches_lammps_on_a_kappa_packing") else { return };
+    let Some(lmp) = lmp_for_test("drive_matches_lammps_on_a_kappa_packing") else {
+        return;
+    };
     let dir = Scratch::new("drive-kappa");
     let state = export(kappa_packing(), &dir);
     check_drive(&lmp, &dir, state, "kappa packing");

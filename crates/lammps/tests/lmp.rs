@@ -5,8 +5,8 @@
 
 use std::path::PathBuf;
 
-use kappa_lammps::runner::{lmp_for_test, run_deck, time_deck};
-use kappa_lammps::{DataFile, DeckParams, DeckRun, Disks, DiskTable, DumpReader};
+use kappa_lammps::runner::{bench_lammps, lmp_for_test, run_deck, time_deck};
+use kappa_lammps::{DataFile, DeckParams, DeckRun, DiskTable, Disks, DumpReader};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("kappa-lammps-{name}-{}", std::process::id()));
@@ -104,13 +104,23 @@ fn params(run: DeckRun) -> DeckParams {
 
 #[test]
 fn forces_only_deck_reproduces_the_documented_forces() {
-    let Some(lmp) = lmp_for_test("forces_only_deck_reproduces_the_documented_forces") else { return };
+    let Some(lmp) = lmp_for_test("forces_only_deck_reproduces_the_documented_forces") else {
+        return;
+    };
     let dir = scratch("forces");
     let d = disks();
-    DataFile::from_disks(&d, R_OUT, "kappa deck test").unwrap().write(dir.join("state.data")).unwrap();
-    params(DeckRun::ForcesOnly).write(dir.join("in.forces")).unwrap();
+    DataFile::from_disks(&d, R_OUT, "kappa deck test")
+        .unwrap()
+        .write(dir.join("state.data"))
+        .unwrap();
+    params(DeckRun::ForcesOnly)
+        .write(dir.join("in.forces"))
+        .unwrap();
     run_deck(&lmp, &dir.join("in.forces")).unwrap();
-    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump")).unwrap().map(Result::unwrap).collect();
+    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump"))
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
     assert_eq!(frames.len(), 1);
     let t = DiskTable::from_frame(&frames[0]).unwrap();
     assert_eq!(t.id, d.id);
@@ -119,7 +129,10 @@ fn forces_only_deck_reproduces_the_documented_forces() {
     assert_eq!(t.vy, d.vy);
     let (fx, fy) = reference_forces(&d);
     let fmax = fx.iter().chain(&fy).fold(0.0f64, |m, f| m.max(f.abs()));
-    assert!(fmax > 100.0, "the test state must have real contacts (max |F| = {fmax})");
+    assert!(
+        fmax > 100.0,
+        "the test state must have real contacts (max |F| = {fmax})"
+    );
     for i in 0..d.len() {
         for (lammps, reference, name) in [(t.fx[i], fx[i], "fx"), (t.fy[i], fy[i], "fy")] {
             assert!(
@@ -134,15 +147,53 @@ fn forces_only_deck_reproduces_the_documented_forces() {
 
 #[test]
 fn drive_deck_runs_and_is_timed() {
-    let Some(lmp) = lmp_for_test("drive_deck_runs_and_is_timed") else { return };
+    let Some(lmp) = lmp_for_test("drive_deck_runs_and_is_timed") else {
+        return;
+    };
     let dir = scratch("drive");
-    DataFile::from_disks(&disks(), R_OUT, "kappa deck test").unwrap().write(dir.join("state.data")).unwrap();
-    params(DeckRun::Drive { steps: 200, dump_every: 100 }).write(dir.join("in.drive")).unwrap();
+    DataFile::from_disks(&disks(), R_OUT, "kappa deck test")
+        .unwrap()
+        .write(dir.join("state.data"))
+        .unwrap();
+    params(DeckRun::Drive {
+        steps: 200,
+        dump_every: 100,
+    })
+    .write(dir.join("in.drive"))
+    .unwrap();
     let lt = time_deck(&lmp, &dir.join("in.drive")).unwrap();
     assert_eq!((lt.steps, lt.atoms, lt.procs), (200, 5, 1));
     assert!(lt.particle_steps_per_s() > 0.0);
-    let steps: Vec<u64> =
-        DumpReader::open(dir.join("traj.dump")).unwrap().map(|f| f.unwrap().timestep).collect();
+    let steps: Vec<u64> = DumpReader::open(dir.join("traj.dump"))
+        .unwrap()
+        .map(|f| f.unwrap().timestep)
+        .collect();
     assert_eq!(steps, [0, 100, 200]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_exports_and_times_without_a_dump() {
+    let Some(lmp) = lmp_for_test("bench_exports_and_times_without_a_dump") else {
+        return;
+    };
+    let dir = scratch("bench");
+    let data = DataFile::from_disks(&disks(), R_OUT, "kappa bench test").unwrap();
+    let lt = bench_lammps(
+        &lmp,
+        &dir.join("export"),
+        &data,
+        &params(DeckRun::ForcesOnly),
+        300,
+        1,
+    )
+    .unwrap();
+    assert_eq!((lt.steps, lt.atoms), (300, 5));
+    assert!(lt.particle_steps_per_s().is_finite() && lt.particle_steps_per_s() > 0.0);
+    assert!(dir.join("export/state.data").is_file() && dir.join("export/in.kappa").is_file());
+    assert!(
+        !dir.join("export/traj.dump").exists(),
+        "a bench deck writes no dump"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
