@@ -454,7 +454,9 @@ impl<R: BufRead> Parser<R> {
                     self.read_velocities(natoms, atoms, &atom_lines)?;
                     has_velocities = true;
                 }
-                "Masses" | "Pair Coeffs" => self.skip_lines(ntypes, "a coefficient section")?,
+                "Masses" | "Pair Coeffs" | "Atom Type Labels" => {
+                    self.skip_lines(ntypes, "a per-type section")?
+                }
                 "PairIJ Coeffs" => self.skip_lines(ntypes * (ntypes + 1) / 2, "PairIJ Coeffs")?,
                 other => {
                     return Err(self.src.err_at(

@@ -7,12 +7,13 @@
 //! yields one [`Frame`] at a time, so a long trajectory is never held whole in memory.
 
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 
 use crate::data::BoxBounds;
 use crate::error::{LammpsError, ParseErrorKind};
 use crate::lines::LineSource;
+use crate::number::push_g17;
 
 /// One frame of a dump, rows in file order.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,6 +83,65 @@ impl Frame {
             y.push(self.y[i]);
         }
         Ok((x, y))
+    }
+
+    /// Writes the frame as LAMMPS `dump custom` text (`ITEM: TIME` when `time` is set; columns
+    /// `id x y` then whichever of `vx vy fx fy` are present; floats as `%.17g`), so that
+    /// synthetic trajectories can be made for tests of tools that read LAMMPS dumps.
+    pub fn write_to(&self, w: &mut impl Write) -> Result<(), LammpsError> {
+        let n = self.id.len();
+        let cols: Vec<(&str, &Vec<f64>)> = [
+            ("vx", &self.vx),
+            ("vy", &self.vy),
+            ("fx", &self.fx),
+            ("fy", &self.fy),
+        ]
+        .into_iter()
+        .filter_map(|(name, c)| c.as_ref().map(|c| (name, c)))
+        .collect();
+        if self.x.len() != n || self.y.len() != n || cols.iter().any(|(_, c)| c.len() != n) {
+            return Err(LammpsError::InvalidInput {
+                what: "dump frame",
+                reason: format!("every column must have {n} entries, one per id"),
+            });
+        }
+        let mut s = String::with_capacity(64 * (n + 10));
+        if let Some(t) = self.time {
+            s.push_str("ITEM: TIME\n");
+            push_g17(&mut s, t);
+            s.push('\n');
+        }
+        s.push_str(&format!(
+            "ITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff pp\n",
+            self.timestep
+        ));
+        for k in 0..3 {
+            push_g17(&mut s, self.bounds.lo[k]);
+            s.push(' ');
+            push_g17(&mut s, self.bounds.hi[k]);
+            s.push('\n');
+        }
+        s.push_str("ITEM: ATOMS id x y");
+        for (name, _) in &cols {
+            s.push(' ');
+            s.push_str(name);
+        }
+        s.push('\n');
+        for i in 0..n {
+            s.push_str(&self.id[i].to_string());
+            for v in [self.x[i], self.y[i]]
+                .into_iter()
+                .chain(cols.iter().map(|(_, c)| c[i]))
+            {
+                s.push(' ');
+                push_g17(&mut s, v);
+            }
+            s.push('\n');
+        }
+        w.write_all(s.as_bytes()).map_err(|source| LammpsError::Io {
+            path: "<dump output>".into(),
+            source,
+        })
     }
 
     /// Reorders every column by increasing id (ids are unique, checked on reading).
@@ -430,6 +490,29 @@ ITEM: ATOMS id x y vx vy fx fy type
         assert_eq!(f.fy.as_deref(), Some(&[-0.25, 0.25][..]));
         assert_eq!(fs[1].timestep, 1000);
         assert_eq!(fs[1].x, [-3.25, 1.5]);
+    }
+
+    #[test]
+    fn written_frames_read_back_exactly() {
+        let mut f = frames(TWO_FRAMES).remove(0).unwrap();
+        f.time = Some(0.1);
+        f.x[0] = 1.0 / 3.0;
+        let mut g = f.clone();
+        g.timestep = 7;
+        g.fx = None;
+        g.fy = None;
+        let mut buf = Vec::new();
+        f.write_to(&mut buf).unwrap();
+        g.write_to(&mut buf).unwrap();
+        let back: Vec<Frame> = DumpReader::new(buf.as_slice(), "mem")
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(back, vec![f.clone(), g]);
+        f.vx.as_mut().unwrap().pop();
+        assert!(matches!(
+            f.write_to(&mut Vec::new()),
+            Err(LammpsError::InvalidInput { .. })
+        ));
     }
 
     #[test]

@@ -102,6 +102,65 @@ fn params(run: DeckRun) -> DeckParams {
     }
 }
 
+/// Checks a LAMMPS dump of the five-disk state against the formulas.
+fn check_against_formulas(frame: &kappa_lammps::Frame) {
+    let d = disks();
+    let t = DiskTable::from_frame(frame).unwrap();
+    assert_eq!(t.id, d.id);
+    // The state reaches LAMMPS and comes back unchanged.
+    assert_eq!((&t.x, &t.y, &t.vx, &t.vy), (&d.x, &d.y, &d.vx, &d.vy));
+    let (fx, fy) = reference_forces(&d);
+    let fmax = fx.iter().chain(&fy).fold(0.0f64, |m, f| m.max(f.abs()));
+    assert!(
+        fmax > 100.0,
+        "the test state must have real contacts (max |F| = {fmax})"
+    );
+    for i in 0..d.len() {
+        for (lammps, reference, name) in [(t.fx[i], fx[i], "fx"), (t.fy[i], fy[i], "fy")] {
+            assert!(
+                (lammps - reference).abs() <= 1e-13 * fmax,
+                "disk {}: {name} LAMMPS {lammps:e} vs formula {reference:e}",
+                d.id[i]
+            );
+        }
+    }
+}
+
+/// Golden files from LAMMPS (`tests/lammps/five_disks/`): the data file and deck this crate
+/// renders, and the dump LAMMPS 29 Sep 2021 wrote from them. Checked without `lmp`, so the
+/// readers always see real LAMMPS output; `KAPPA_REGENERATE_GOLDEN=1` rewrites them with `lmp`.
+#[test]
+fn golden_five_disk_dump_from_lammps() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/lammps/five_disks");
+    let data = DataFile::from_disks(&disks(), R_OUT, "kappa deck test").unwrap();
+    let deck = params(DeckRun::ForcesOnly);
+    if std::env::var("KAPPA_REGENERATE_GOLDEN").as_deref() == Ok("1") {
+        let lmp = kappa_lammps::runner::find_lmp().expect("regenerating golden files needs lmp");
+        let paths = kappa_lammps::write_export(&dir, &data, &deck).unwrap();
+        run_deck(&lmp, &paths.deck).unwrap();
+    }
+    let mut rendered = Vec::new();
+    data.write_to(&mut rendered).unwrap();
+    let read =
+        |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    assert_eq!(
+        read("state.data"),
+        String::from_utf8(rendered).unwrap(),
+        "data file writer changed"
+    );
+    assert_eq!(
+        read("in.kappa"),
+        deck.render().unwrap(),
+        "deck changed: regenerate the golden files"
+    );
+    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump"))
+        .unwrap()
+        .map(Result::unwrap)
+        .collect();
+    assert_eq!(frames.len(), 1);
+    check_against_formulas(&frames[0]);
+}
+
 #[test]
 fn forces_only_deck_reproduces_the_documented_forces() {
     let Some(lmp) = lmp_for_test("forces_only_deck_reproduces_the_documented_forces") else {
