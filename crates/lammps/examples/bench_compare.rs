@@ -76,6 +76,7 @@ fn main() {
     let deck = DeckParams {
         kn: params.kn,
         gamma_n: params.gamma_n,
+        limit_damping: params.limit_damping,
         nu: params.nu,
         dt: params.dt,
         r_in0: state.r_in,

@@ -94,6 +94,10 @@ pub struct DeckParams {
     pub kn: f64,
     /// Normal damping gamma_n [1/(time length^(1/2))] (kappa's default 500; LAMMPS gamma_n).
     pub gamma_n: f64,
+    /// Clamp each contact's normal force at zero when damping would make it attractive
+    /// (LAMMPS `limit_damping` on the pair style and both wall fixes; kappa's default false,
+    /// as LAMMPS's).
+    pub limit_damping: bool,
     /// Viscous damping nu [mass/time] (kappa's default 0.9; `fix viscous`), 0 for none.
     pub nu: f64,
     /// Time step dt [time] (positive).
@@ -183,7 +187,12 @@ impl DeckParams {
         self.validate()?;
         let g = format_g17;
         let (kn, gn) = (g(self.kn), g(self.gamma_n));
-        let hertz = format!("hertz/history {kn} 0 {gn} 0 0 0");
+        let limit = if self.limit_damping {
+            " limit_damping"
+        } else {
+            ""
+        };
+        let hertz = format!("hertz/history {kn} 0 {gn} 0 0 0{limit}");
         let (steps, dump_every) = match self.run {
             DeckRun::ForcesOnly => (0, Some(1)),
             DeckRun::Drive { steps, dump_every } => (steps, Some(dump_every)),
@@ -271,6 +280,7 @@ mod tests {
         DeckParams {
             kn: 2e4,
             gamma_n: 500.0,
+            limit_damping: false,
             nu: 0.9,
             dt: 1e-3,
             r_in0: 4.0,

@@ -133,6 +133,7 @@ fn deck(r_in0: f64, r_out: f64, run: DeckRun) -> DeckParams {
     DeckParams {
         kn: KN,
         gamma_n: GAMMA_N,
+        limit_damping: false,
         nu: NU,
         dt: DT,
         r_in0,

@@ -88,6 +88,7 @@ fn params(run: DeckRun) -> DeckParams {
     DeckParams {
         kn: KN,
         gamma_n: GN,
+        limit_damping: false,
         nu: NU,
         dt: 1e-4,
         r_in0: R_IN,
@@ -228,6 +229,33 @@ fn drive_deck_runs_and_is_timed() {
         .map(|f| f.unwrap().timestep)
         .collect();
     assert_eq!(steps, [0, 100, 200]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn limit_damping_deck_is_accepted() {
+    let Some(lmp) = lmp_for_test("limit_damping_deck_is_accepted") else {
+        return;
+    };
+    let dir = scratch("limit");
+    DataFile::from_disks(&disks(), R_OUT, "kappa deck test")
+        .unwrap()
+        .write(dir.join("state.data"))
+        .unwrap();
+    DeckParams {
+        limit_damping: true,
+        ..params(DeckRun::ForcesOnly)
+    }
+    .write(dir.join("in.limit"))
+    .unwrap();
+    run_deck(&lmp, &dir.join("in.limit")).unwrap();
+    let frame = DumpReader::open(dir.join("traj.dump"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    // No contact of this state separates fast enough for the clamp to act.
+    check_against_formulas(&frame);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
