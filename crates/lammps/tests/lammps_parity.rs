@@ -89,12 +89,16 @@ fn lammps_packing(lmp: &Path) -> &'static str {
 }
 
 fn sim_params() -> SimParams {
+    sim_params_with(false)
+}
+
+fn sim_params_with(limit_damping: bool) -> SimParams {
     SimParams {
         kn: KN,
         gamma_n: GAMMA_N,
         nu: NU,
         wall_model: WallModel::Lammps,
-        limit_damping: false,
+        limit_damping,
         dt: DT,
         skin: SKIN,
         ..SimParams::default()
@@ -241,28 +245,41 @@ fn check_step0_forces(lmp: &Path, dir: &Scratch, state: State, what: &str) {
     );
 }
 
-/// 1000 drive steps from rest, kappa vs LAMMPS, on the state in `dir/state.data`.
-fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
-    let (r_in0, r_out) = (state.r_in, state.r_out);
-    let mut sim = Simulation::new(state, sim_params()).expect("kappa accepts the state");
+/// kappa's state after the test drive of `state`.
+fn kappa_drive(state: State, limit_damping: bool) -> State {
+    let r_in0 = state.r_in;
+    let mut sim =
+        Simulation::new(state, sim_params_with(limit_damping)).expect("kappa accepts the state");
     let drive = OscillatingDrive::from_period(r_in0, DELTA, PERIOD, DT, 0).expect("a valid drive");
     sim.setup_forces().expect("kappa computes forces");
     drive
         .run(&mut sim, DRIVE_STEPS)
         .expect("kappa drives the packing");
-    let lammps = run_lammps(
+    sim.into_state()
+}
+
+/// LAMMPS's dump after the test drive of `dir/state.data`.
+fn lammps_drive(lmp: &Path, dir: &Scratch, r_in0: f64, r_out: f64, limit: bool) -> DiskTable {
+    let run = DeckRun::Drive {
+        steps: DRIVE_STEPS,
+        dump_every: DRIVE_STEPS,
+    };
+    run_lammps(
         lmp,
         dir,
-        &deck(
-            r_in0,
-            r_out,
-            DeckRun::Drive {
-                steps: DRIVE_STEPS,
-                dump_every: DRIVE_STEPS,
-            },
-        ),
-    );
-    let d = deviation(sim.state(), &lammps);
+        &DeckParams {
+            limit_damping: limit,
+            ..deck(r_in0, r_out, run)
+        },
+    )
+}
+
+/// 1000 drive steps from rest, kappa vs LAMMPS, on the state in `dir/state.data`.
+fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
+    let (r_in0, r_out) = (state.r_in, state.r_out);
+    let kappa = kappa_drive(state, false);
+    let lammps = lammps_drive(lmp, dir, r_in0, r_out, false);
+    let d = deviation(&kappa, &lammps);
     eprintln!(
         "{what}: after {DRIVE_STEPS} drive steps: max |dx| = {:.3e}, max |dv| = {:.3e}, \
          max |dF| = {:.3e} ({:.3e} of max |F| = {:.4e})",
@@ -363,4 +380,44 @@ fn drive_matches_lammps_on_a_kappa_packing() {
     let dir = Scratch::new("drive-kappa");
     let state = export(kappa_packing(), &dir);
     check_drive(&lmp, &dir, state, "kappa packing");
+}
+
+#[test]
+fn drive_with_limit_damping_matches_lammps() {
+    let Some(lmp) = lmp_for_test("drive_with_limit_damping_matches_lammps") else {
+        return;
+    };
+    let dir = Scratch::new("drive-limit");
+    let data = DataFile::parse_str(lammps_packing(&lmp), "packing.data").unwrap();
+    let mut at_rest = data.disks();
+    at_rest
+        .vx
+        .iter_mut()
+        .chain(at_rest.vy.iter_mut())
+        .for_each(|v| *v = 0.0);
+    let state = export(&state_from_disks(&at_rest, LMP_R_IN, LMP_R_OUT), &dir);
+    let clamped = kappa_drive(state.clone(), true);
+    let unclamped = kappa_drive(state, false);
+    let lammps = lammps_drive(&lmp, &dir, LMP_R_IN, LMP_R_OUT, true);
+    let d = deviation(&clamped, &lammps);
+    let effect = deviation(&unclamped, &lammps);
+    eprintln!(
+        "limit_damping drive: max |dx| = {:.3e}, max |dv| = {:.3e}, max |dF| = {:.3e}; \
+         the clamp itself moves positions by {:.3e}",
+        d.position, d.velocity, d.force, effect.position
+    );
+    assert!(
+        effect.position > 1e-9,
+        "the drive must make some contact attractive, or this tests nothing"
+    );
+    assert!(
+        d.position <= 1e-11,
+        "positions differ by {:.3e} > 1e-11",
+        d.position
+    );
+    assert!(
+        d.velocity <= 1e-10,
+        "velocities differ by {:.3e} > 1e-10",
+        d.velocity
+    );
 }
