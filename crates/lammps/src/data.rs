@@ -17,9 +17,9 @@ use crate::number::push_g17;
 /// An orthogonal simulation box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoxBounds {
-    /// Lower bounds `xlo, ylo, zlo` [length].
+    /// Lower bounds `xlo, ylo, zlo` \[length\].
     pub lo: [f64; 3],
-    /// Upper bounds `xhi, yhi, zhi` [length].
+    /// Upper bounds `xhi, yhi, zhi` \[length\].
     pub hi: [f64; 3],
 }
 
@@ -40,22 +40,22 @@ pub struct SphereAtom {
     pub id: u64,
     /// Atom type, `1..=atom_types`.
     pub atom_type: u32,
-    /// Diameter [length] (positive).
+    /// Diameter \[length\] (positive).
     pub diameter: f64,
-    /// Density as written in the file [mass/length^3]; kappa ignores it (every mass is 1).
+    /// Density as written in the file \[mass/length^3\]; kappa ignores it (every mass is 1).
     pub density: f64,
-    /// Position `x, y, z` [length].
+    /// Position `x, y, z` \[length\].
     pub position: [f64; 3],
     /// Image flags (zero when the file has none).
     pub image: [i32; 3],
-    /// Velocity [length/time] (zero without a `Velocities` section).
+    /// Velocity \[length/time\] (zero without a `Velocities` section).
     pub velocity: [f64; 3],
-    /// Angular velocity [1/time] (zero without a `Velocities` section or its last 3 columns).
+    /// Angular velocity \[1/time\] (zero without a `Velocities` section or its last 3 columns).
     pub angular_velocity: [f64; 3],
 }
 
 impl SphereAtom {
-    /// Radius = diameter / 2 [length].
+    /// Radius = diameter / 2 \[length\].
     pub fn radius(&self) -> f64 {
         0.5 * self.diameter
     }
@@ -83,15 +83,15 @@ pub struct DataFile {
 pub struct Disks {
     /// Atom ids (positive, unique).
     pub id: Vec<u64>,
-    /// Position x [length].
+    /// Position x \[length\].
     pub x: Vec<f64>,
-    /// Position y [length].
+    /// Position y \[length\].
     pub y: Vec<f64>,
-    /// Velocity x [length/time].
+    /// Velocity x \[length/time\].
     pub vx: Vec<f64>,
-    /// Velocity y [length/time].
+    /// Velocity y \[length/time\].
     pub vy: Vec<f64>,
-    /// Radius [length] (positive).
+    /// Radius \[length\] (positive).
     pub radius: Vec<f64>,
 }
 

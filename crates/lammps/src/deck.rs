@@ -90,27 +90,27 @@ pub fn write_export(
 /// The numbers a deck needs: a plain struct, every field explicit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeckParams {
-    /// Normal stiffness K_n [force/length^2] (kappa's default 2e4; `gran/hertz/history` Kn).
+    /// Normal stiffness K_n \[force/length^2\] (kappa's default 2e4; `gran/hertz/history` Kn).
     pub kn: f64,
-    /// Normal damping gamma_n [1/(time length^(1/2))] (kappa's default 500; LAMMPS gamma_n).
+    /// Normal damping gamma_n \[1/(time length^(1/2))\] (kappa's default 500; LAMMPS gamma_n).
     pub gamma_n: f64,
     /// Clamp each contact's normal force at zero when damping would make it attractive
     /// (LAMMPS `limit_damping` on the pair style and both wall fixes; kappa's default false,
     /// as LAMMPS's).
     pub limit_damping: bool,
-    /// Viscous damping nu [mass/time] (kappa's default 0.9; `fix viscous`), 0 for none.
+    /// Viscous damping nu \[mass/time\] (kappa's default 0.9; `fix viscous`), 0 for none.
     pub nu: f64,
-    /// Time step dt [time] (positive).
+    /// Time step dt \[time\] (positive).
     pub dt: f64,
-    /// Inner wall radius at t = 0, r_in0 [length].
+    /// Inner wall radius at t = 0, r_in0 \[length\].
     pub r_in0: f64,
-    /// Outer wall radius r_out [length] (greater than r_in0 + delta).
+    /// Outer wall radius r_out \[length\] (greater than r_in0 + delta).
     pub r_out: f64,
-    /// Drive amplitude delta [length]: r_in(t) = r_in0 - delta sin(2 pi t / period); 0 for static walls.
+    /// Drive amplitude delta \[length\]: r_in(t) = r_in0 - delta sin(2 pi t / period); 0 for static walls.
     pub delta: f64,
-    /// Drive period [time] = 2 pi / Omega (positive); see [`DeckParams::period_of`].
+    /// Drive period \[time\] = 2 pi / Omega (positive); see [`DeckParams::period_of`].
     pub period: f64,
-    /// Neighbour skin [length] (LAMMPS `neighbor SKIN bin`; 0.3 is LAMMPS's lj default).
+    /// Neighbour skin \[length\] (LAMMPS `neighbor SKIN bin`; 0.3 is LAMMPS's lj default).
     pub skin: f64,
     /// Thermo output interval in steps (0: LAMMPS's default, first and last step only).
     pub thermo_every: u64,
@@ -123,7 +123,7 @@ pub struct DeckParams {
 }
 
 impl DeckParams {
-    /// The drive period for an angular frequency Omega [1/time]: 2 pi / Omega.
+    /// The drive period for an angular frequency Omega \[1/time\]: 2 pi / Omega.
     pub fn period_of(omega: f64) -> f64 {
         2.0 * std::f64::consts::PI / omega
     }

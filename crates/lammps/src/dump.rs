@@ -26,9 +26,9 @@ pub struct Frame {
     pub bounds: BoxBounds,
     /// Atom ids.
     pub id: Vec<u64>,
-    /// Position x [length] (unscaled).
+    /// Position x \[length\] (unscaled).
     pub x: Vec<f64>,
-    /// Position y [length] (unscaled).
+    /// Position y \[length\] (unscaled).
     pub y: Vec<f64>,
     /// Velocity x, when dumped.
     pub vx: Option<Vec<f64>>,

@@ -15,17 +15,17 @@ use crate::number::push_g17;
 pub struct DiskTable {
     /// Atom ids.
     pub id: Vec<u64>,
-    /// Position x [length].
+    /// Position x \[length\].
     pub x: Vec<f64>,
-    /// Position y [length].
+    /// Position y \[length\].
     pub y: Vec<f64>,
-    /// Velocity x [length/time].
+    /// Velocity x \[length/time\].
     pub vx: Vec<f64>,
-    /// Velocity y [length/time].
+    /// Velocity y \[length/time\].
     pub vy: Vec<f64>,
-    /// Force x [force].
+    /// Force x \[force\].
     pub fx: Vec<f64>,
-    /// Force y [force].
+    /// Force y \[force\].
     pub fy: Vec<f64>,
 }
 
