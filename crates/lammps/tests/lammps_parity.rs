@@ -63,8 +63,14 @@ impl Drop for Scratch {
     }
 }
 
+/// `tests/lammps/` of the repository, from this file's package (the root package or
+/// `crates/lammps`: the file runs unchanged in either).
 fn deck_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/lammps")
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    [root.join("tests/lammps"), root.join("../../tests/lammps")]
+        .into_iter()
+        .find(|d| d.join("prepare_annulus.in").is_file())
+        .expect("tests/lammps/prepare_annulus.in")
 }
 
 /// The LAMMPS-prepared packing's data file, as LAMMPS's `write_data` wrote it (run once).
