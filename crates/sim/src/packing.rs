@@ -34,13 +34,20 @@ pub struct PackingParams {
     pub mass: f64,
     /// Packing fraction of the random placement (default 0.4).
     pub phi_start: f64,
-    /// Packing-fraction increment of one compression step (default 0.005; halved above
-    /// `phi_start + 0.8 (phi - phi_start)`).
+    /// Packing fraction reached by the first compression step, in one go (default 0.8: below
+    /// jamming, where the minimization only removes the overlaps the step made).
+    pub phi_jump: f64,
+    /// Packing-fraction increment of each later compression step (default 0.01).
     pub phi_step: f64,
-    /// Force tolerance of the minimizations during compression [force] (default 1e-5).
+    /// Force tolerance of the minimizations during compression [force] (default 1e-2).
     pub ftol_compress: f64,
     /// Force tolerance of the final minimization [force] (default 1e-10).
     pub ftol_final: f64,
+    /// Iteration cap of each minimization during compression (default 1000): they need not
+    /// converge, the final one does.
+    pub compress_max_iter: u64,
+    /// FIRE initial step [time] (default 0: the simulation's `dt`); FIRE may grow it tenfold.
+    pub fire_dt: f64,
 }
 
 impl PackingParams {
@@ -55,9 +62,12 @@ impl PackingParams {
             radius_large: 0.7,
             mass: 1.0,
             phi_start: 0.4,
-            phi_step: 0.005,
-            ftol_compress: 1e-5,
+            phi_jump: 0.8,
+            phi_step: 0.01,
+            ftol_compress: 1e-2,
             ftol_final: 1e-10,
+            compress_max_iter: 1000,
+            fire_dt: 0.0,
         }
     }
 
@@ -265,6 +275,58 @@ fn compress_affine(st: &mut State, r_new: f64) {
     st.r_out = r_new;
 }
 
+/// Moves every disk with one or two contacts, all of overlap below `1e-4 R`, along its force
+/// until it touches nothing (at most 0.1 away); returns how many moved. Stored forces are stale
+/// afterwards.
+fn free_weak_rattlers(sim: &mut Simulation) -> Result<usize> {
+    sim.compute_forces(crate::simulation::ForceMode::Conservative)?;
+    let contacts = sim.contacts()?;
+    let mut moved = 0;
+    let n = sim.state.len();
+    for i in 0..n {
+        let k = contacts.per_disk[i];
+        if k == 0 || k > 2 {
+            continue;
+        }
+        let st = &sim.state;
+        let (fx, fy) = (st.fx[i], st.fy[i]);
+        let f = (fx * fx + fy * fy).sqrt();
+        if f == 0.0 {
+            continue;
+        }
+        let ri = st.radius[i];
+        let row = &sim.nl.neigh[sim.nl.offsets[i] as usize..sim.nl.offsets[i + 1] as usize];
+        // Largest overlap of disk i at position (x, y), walls included (negative: free).
+        let overlap_at = |x: f64, y: f64| {
+            let mut worst = f64::NEG_INFINITY;
+            for &j in row {
+                let j = j as usize;
+                let d = ri + st.radius[j] - ((x - st.x[j]).powi(2) + (y - st.y[j]).powi(2)).sqrt();
+                worst = worst.max(d);
+            }
+            let r = (x * x + y * y).sqrt();
+            worst.max(ri - (r - st.r_in)).max(ri - (st.r_out - r))
+        };
+        if overlap_at(st.x[i], st.y[i]) > 1e-4 * ri {
+            continue;
+        }
+        let (ux, uy) = (fx / f, fy / f);
+        let mut s = 1e-7;
+        while s <= 0.1 {
+            let (x, y) = (st.x[i] + s * ux, st.y[i] + s * uy);
+            if overlap_at(x, y) < 0.0 {
+                sim.state.x[i] = x;
+                sim.state.y[i] = y;
+                moved += 1;
+                break;
+            }
+            s *= 2.0;
+        }
+    }
+    sim.nl.invalidate();
+    Ok(moved)
+}
+
 /// Prepares a jammed packing: random placement at `phi_start`, minimization, then compression
 /// steps to `phi`, minimizing after each. `sim_params` gives the force field (only its elastic
 /// part acts in minimization) and the time step FIRE starts from.
@@ -274,23 +336,38 @@ pub fn prepare_packing(p: &PackingParams, sim_params: &SimParams) -> Result<(Sta
     let phi0 = p.phi_start.min(p.phi);
     let start = random_placement(p, phi0)?;
     let mut sim = Simulation::new(start, sim_params.clone())?;
-    let mut fire = FireParams { ftol: p.ftol_compress, ..FireParams::default() };
+    let mut fire = FireParams { ftol: p.ftol_compress, dt_init: p.fire_dt, max_iter: p.compress_max_iter, ..FireParams::default() };
     let mut iterations = minimize(&mut sim, &fire)?.iterations;
     let target = p.phi;
     let mut phi = phi0;
     let mut steps = 0usize;
-    let slow_from = p.phi_start + 0.8 * (target - p.phi_start);
+    let mut first = true;
     while phi < target {
-        let step = if phi >= slow_from { 0.5 * p.phi_step } else { p.phi_step };
-        phi = (phi + step).min(target);
+        phi = if first && p.phi_jump > phi { p.phi_jump.min(target) } else { (phi + p.phi_step).min(target) };
+        first = false;
         let r_new = outer_radius(p.n, phi, p.radius_small, p.radius_large, p.r_in);
         compress_affine(sim.state_mut(), r_new);
-        iterations += minimize(&mut sim, &fire)?.iterations;
+        let rep = minimize(&mut sim, &fire)?;
+        iterations += rep.iterations;
         steps += 1;
     }
+    // Final minimization in stages: a disk caged by fewer than 3 barely overlapping contacts
+    // feels a vanishing force of vanishing stiffness (Hertz), and FIRE only creeps towards its
+    // equilibrium; such disks are moved out of contact between the stages.
+    // Rounds of at most 5000 iterations each, freeing such disks in between; then without cap.
     fire.ftol = p.ftol_final;
-    let final_fire = minimize(&mut sim, &fire)?;
-    iterations += final_fire.iterations;
+    let mut final_fire = None;
+    for round in 0..8 {
+        fire.max_iter = if round < 7 { 5000 } else { FireParams::default().max_iter };
+        let rep = minimize(&mut sim, &fire)?;
+        iterations += rep.iterations;
+        final_fire = Some(rep);
+        if rep.converged() {
+            break;
+        }
+        free_weak_rattlers(&mut sim)?;
+    }
+    let final_fire = final_fire.expect("at least one round");
     sim.state_mut().step = 0;
     let contacts = contact_stats(&mut sim)?;
     let state = sim.into_state();
