@@ -13,6 +13,12 @@ pub(crate) struct NeighborList {
     /// Row `i` of the full list is `neigh[offsets[i]..offsets[i+1]]`.
     pub offsets: Vec<u32>,
     pub neigh: Vec<u32>,
+    /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`.
+    pub pair_a: Vec<u32>,
+    pub pair_b: Vec<u32>,
+    /// Parallel to `neigh`: `(k << 1) | s`, the pair of that entry, `s = 1` when the row's disk
+    /// is `pair_b[k]` (it gets minus the pair force).
+    pub incidence: Vec<u32>,
     /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
     pub inner: Vec<u32>,
     pub outer: Vec<u32>,
@@ -154,6 +160,30 @@ impl NeighborList {
             self.neigh[start..].sort_unstable_by_key(|&j| ids[j as usize]);
             self.offsets.push(self.neigh.len() as u32);
         }
+
+        // Half list and incidence: pair numbers in row order of the lower storage index.
+        self.pair_a.clear();
+        self.pair_b.clear();
+        self.incidence.clear();
+        self.incidence.resize(self.neigh.len(), u32::MAX);
+        for i in 0..n {
+            for e in self.offsets[i] as usize..self.offsets[i + 1] as usize {
+                let j = self.neigh[e] as usize;
+                if j < i {
+                    continue;
+                }
+                let k = self.pair_a.len() as u32;
+                let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
+                self.pair_a.push(a as u32);
+                self.pair_b.push(b as u32);
+                self.incidence[e] = (k << 1) | u32::from(b == i);
+                let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
+                if let Some(f) = row_j.clone().find(|&f| self.neigh[f] as usize == i) {
+                    self.incidence[f] = (k << 1) | u32::from(b == j);
+                }
+            }
+        }
+        debug_assert!(self.incidence.iter().all(|&e| e != u32::MAX));
 
         // Wall candidates.
         self.inner.clear();

@@ -52,69 +52,60 @@ pub struct Simulation {
     pub(crate) nl: NeighborList,
     pub(crate) loads: WallLoads,
     loads_energy: f64,
-    energy_buf: Vec<f64>,
+    /// Per-pair force and energy buffers, parallel to the half list.
+    pfx: Vec<f64>,
+    pfy: Vec<f64>,
+    pe: Vec<f64>,
 }
 
 const CHUNK: usize = 256;
 
 /// Read-only views the pair pass needs.
 struct PairView<'a> {
-    id: &'a [u64],
     x: &'a [f64],
     y: &'a [f64],
     vx: &'a [f64],
     vy: &'a [f64],
     r: &'a [f64],
     m: &'a [f64],
-    off: &'a [u32],
-    nb: &'a [u32],
+    pa: &'a [u32],
+    pb: &'a [u32],
     c: Coefficients,
 }
 
-/// Sum of the contact forces on disk `i` over its list row (in id order), its share of the
-/// contact energy, and whether some neighbour sits exactly on it.
+/// Force on the lower-id disk of pair `k` (the other gets its negative), the contact energy, and
+/// whether the two disks sit exactly on each other. The lower id plays LAMMPS's `i`, so both
+/// disks of a pair see the same bits (Newton's third law holds exactly).
 #[inline(always)]
-fn gather<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, i: usize) -> (f64, f64, f64, bool) {
-    let (xi, yi, vxi, vyi, ri, mi, idi) = (v.x[i], v.y[i], v.vx[i], v.vy[i], v.r[i], v.m[i], v.id[i]);
-    let mut sx = 0.0;
-    let mut sy = 0.0;
-    let mut e = 0.0;
-    let mut coincident = false;
-    for &j in &v.nb[v.off[i] as usize..v.off[i + 1] as usize] {
-        let j = j as usize;
-        let rj = v.r[j];
-        let radsum = ri + rj;
-        // The contact is evaluated with the lower id as LAMMPS's `i`, so both disks of a pair
-        // see the same bits (Newton's third law holds exactly).
-        if idi < v.id[j] {
-            let del = [xi - v.x[j], yi - v.y[j]];
-            let rsq = del[0] * del[0] + del[1] * del[1];
-            if rsq < radsum * radsum {
-                coincident |= rsq == 0.0;
-                let dv = [vxi - v.vx[j], vyi - v.vy[j]];
-                let ccel = hertz_disk_disk::<DAMPED>(del, rsq, dv, ri, rj, mi, v.m[j], &v.c);
-                sx += del[0] * ccel;
-                sy += del[1] * ccel;
-                if ENERGY {
-                    e += 0.5 * hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, v.c.kn);
-                }
-            }
-        } else {
-            let del = [v.x[j] - xi, v.y[j] - yi];
-            let rsq = del[0] * del[0] + del[1] * del[1];
-            if rsq < radsum * radsum {
-                coincident |= rsq == 0.0;
-                let dv = [v.vx[j] - vxi, v.vy[j] - vyi];
-                let ccel = hertz_disk_disk::<DAMPED>(del, rsq, dv, rj, ri, v.m[j], mi, &v.c);
-                sx -= del[0] * ccel;
-                sy -= del[1] * ccel;
-                if ENERGY {
-                    e += 0.5 * hertz_disk_disk_energy((rj + ri) - rsq.sqrt(), rj, ri, v.c.kn);
-                }
-            }
-        }
+fn pair_force<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, k: usize) -> (f64, f64, f64, bool) {
+    let (a, b) = (v.pa[k] as usize, v.pb[k] as usize);
+    let del = [v.x[a] - v.x[b], v.y[a] - v.y[b]];
+    let rsq = del[0] * del[0] + del[1] * del[1];
+    let (ri, rj) = (v.r[a], v.r[b]);
+    let radsum = ri + rj;
+    if rsq < radsum * radsum {
+        let dv = [v.vx[a] - v.vx[b], v.vy[a] - v.vy[b]];
+        let ccel = hertz_disk_disk::<DAMPED>(del, rsq, dv, ri, rj, v.m[a], v.m[b], &v.c);
+        let e = if ENERGY { hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, v.c.kn) } else { 0.0 };
+        (del[0] * ccel, del[1] * ccel, e, rsq == 0.0)
+    } else {
+        (0.0, 0.0, 0.0, false)
     }
-    (sx, sy, e, coincident)
+}
+
+/// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
+/// non-touching pair never changes a sum that starts at `+0`, so this equals summing contacts
+/// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f[j] -= fx`.
+#[inline(always)]
+fn gather(inc: &[u32], pfx: &[f64], pfy: &[f64]) -> (f64, f64) {
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for &e in inc {
+        let k = (e >> 1) as usize;
+        let flip = u64::from(e & 1) << 63;
+        sx += f64::from_bits(pfx[k].to_bits() ^ flip);
+        sy += f64::from_bits(pfy[k].to_bits() ^ flip);
+    }
+    (sx, sy)
 }
 
 impl Simulation {
@@ -127,8 +118,7 @@ impl Simulation {
         let coeffs = Coefficients::from(&params);
         let mut nl = NeighborList::default();
         nl.build(&mut state, params.skin, params.sort_interval);
-        let n = state.len();
-        let sim = Self { state, params, coeffs, nl, loads: WallLoads::default(), loads_energy: 0.0, energy_buf: vec![0.0; n] };
+        let sim = Self { state, params, coeffs, nl, loads: WallLoads::default(), loads_energy: 0.0, pfx: Vec::new(), pfy: Vec::new(), pe: Vec::new() };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
         Ok(sim)
     }
@@ -255,39 +245,36 @@ impl Simulation {
     }
 
     fn energy_sum(&self) -> f64 {
-        // Fixed order: storage order (deterministic for a given history of rebuilds).
-        self.energy_buf.iter().sum::<f64>() + self.loads_energy
+        // Fixed order: pair order (deterministic for a given history of rebuilds).
+        self.pe.iter().sum::<f64>() + self.loads_energy
     }
 
     /// One force evaluation: pairs, inner wall, outer wall, then (if damped) viscous drag.
     fn evaluate<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
         let parallel = self.parallel();
+        let np = self.nl.pair_a.len();
+        self.pfx.resize(np, 0.0);
+        self.pfy.resize(np, 0.0);
+        self.pe.resize(np, 0.0);
         let st = &mut self.state;
         let view = PairView {
-            id: &st.id,
             x: &st.x,
             y: &st.y,
             vx: &st.vx,
             vy: &st.vy,
             r: &st.radius,
             m: &st.mass,
-            off: &self.nl.offsets,
-            nb: &self.nl.neigh,
+            pa: &self.nl.pair_a,
+            pb: &self.nl.pair_b,
             c: self.coeffs,
         };
-        let fx = &mut st.fx;
-        let fy = &mut st.fy;
-        let eb = &mut self.energy_buf;
-        if eb.len() != fx.len() {
-            eb.resize(fx.len(), 0.0);
-        }
-        let chunk_pass = |(c, ((fxc, fyc), ec)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+        let pair_chunk = |(c, ((fxc, fyc), ec)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
             let base = c * CHUNK;
             let mut bad = false;
             for k in 0..fxc.len() {
-                let (sx, sy, e, co) = gather::<DAMPED, ENERGY>(&view, base + k);
-                fxc[k] = sx;
-                fyc[k] = sy;
+                let (fx, fy, e, co) = pair_force::<DAMPED, ENERGY>(&view, base + k);
+                fxc[k] = fx;
+                fyc[k] = fy;
                 if ENERGY {
                     ec[k] = e;
                 }
@@ -295,23 +282,30 @@ impl Simulation {
             }
             bad
         };
+        let (pfx, pfy, pe) = (&mut self.pfx, &mut self.pfy, &mut self.pe);
         let coincident = if parallel {
-            fx.par_chunks_mut(CHUNK)
-                .zip(fy.par_chunks_mut(CHUNK))
-                .zip(eb.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(chunk_pass)
-                .reduce(|| false, |a, b| a || b)
+            pfx.par_chunks_mut(CHUNK).zip(pfy.par_chunks_mut(CHUNK)).zip(pe.par_chunks_mut(CHUNK)).enumerate().map(pair_chunk).reduce(|| false, |a, b| a || b)
         } else {
-            fx.chunks_mut(CHUNK)
-                .zip(fy.chunks_mut(CHUNK))
-                .zip(eb.chunks_mut(CHUNK))
-                .enumerate()
-                .map(chunk_pass)
-                .fold(false, |a, b| a || b)
+            pfx.chunks_mut(CHUNK).zip(pfy.chunks_mut(CHUNK)).zip(pe.chunks_mut(CHUNK)).enumerate().map(pair_chunk).fold(false, |a, b| a || b)
         };
         if coincident {
             return Err(first_coincident(&self.state, &self.nl));
+        }
+        let (off, inc) = (&self.nl.offsets, &self.nl.incidence);
+        let (pfx, pfy) = (&self.pfx[..], &self.pfy[..]);
+        let gather_chunk = |(c, (fxc, fyc)): (usize, (&mut [f64], &mut [f64]))| {
+            let base = c * CHUNK;
+            for k in 0..fxc.len() {
+                let i = base + k;
+                let (sx, sy) = gather(&inc[off[i] as usize..off[i + 1] as usize], pfx, pfy);
+                fxc[k] = sx;
+                fyc[k] = sy;
+            }
+        };
+        if parallel {
+            st.fx.par_chunks_mut(CHUNK).zip(st.fy.par_chunks_mut(CHUNK)).enumerate().for_each(gather_chunk);
+        } else {
+            st.fx.chunks_mut(CHUNK).zip(st.fy.chunks_mut(CHUNK)).enumerate().for_each(gather_chunk);
         }
         self.wall_pass::<DAMPED, ENERGY>()?;
         if DAMPED {
