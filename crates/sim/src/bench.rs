@@ -21,13 +21,13 @@ pub struct BenchResult {
     pub particle_steps_per_s: f64,
 }
 
-/// A packing for benchmarks: seed 1, compression tolerances relaxed (speed, not equilibrium,
-/// is measured).
+/// A packing for benchmarks: seed 1, minimizations capped (speed, not equilibrium, is
+/// measured; the contact network is that of a packing at `phi`).
 pub fn bench_packing(n: usize, phi: f64) -> Result<State> {
     let mut p = PackingParams::new(n, phi, 1);
     p.ftol_final = 1e-6;
-    p.ftol_compress = 1e-3;
-    p.phi_step = 0.01;
+    p.compress_max_iter = 300;
+    p.final_max_iter = 2000;
     Ok(prepare_packing(&p, &SimParams::default())?.0)
 }
 

@@ -46,6 +46,8 @@ pub struct PackingParams {
     /// Iteration cap of each minimization during compression (default 1000): they need not
     /// converge, the final one does.
     pub compress_max_iter: u64,
+    /// Iteration cap of the final minimization (default 1_000_000).
+    pub final_max_iter: u64,
     /// FIRE initial step [time] (default 0: the simulation's `dt`); FIRE may grow it tenfold.
     pub fire_dt: f64,
 }
@@ -67,6 +69,7 @@ impl PackingParams {
             ftol_compress: 1e-2,
             ftol_final: 1e-10,
             compress_max_iter: 1000,
+            final_max_iter: 1_000_000,
             fire_dt: 0.0,
         }
     }
@@ -357,12 +360,14 @@ pub fn prepare_packing(p: &PackingParams, sim_params: &SimParams) -> Result<(Sta
     // Rounds of at most 5000 iterations each, freeing such disks in between; then without cap.
     fire.ftol = p.ftol_final;
     let mut final_fire = None;
+    let mut budget = p.final_max_iter;
     for round in 0..8 {
-        fire.max_iter = if round < 7 { 5000 } else { FireParams::default().max_iter };
+        fire.max_iter = if round < 7 { budget.min(5000) } else { budget };
         let rep = minimize(&mut sim, &fire)?;
         iterations += rep.iterations;
+        budget = budget.saturating_sub(rep.iterations);
         final_fire = Some(rep);
-        if rep.converged() {
+        if rep.converged() || budget == 0 {
             break;
         }
         free_weak_rattlers(&mut sim)?;

@@ -60,6 +60,12 @@ pub struct Simulation {
 
 const CHUNK: usize = 256;
 
+/// One chunk of fx, fy, vx, vy.
+type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
+
+/// One chunk of the pair buffers: force x, force y, energy.
+type PairChunk<'a> = ((&'a mut [f64], &'a mut [f64]), &'a mut [f64]);
+
 /// Read-only views the pair pass needs.
 struct PairView<'a> {
     x: &'a [f64],
@@ -251,6 +257,15 @@ impl Simulation {
 
     /// One force evaluation: pairs, inner wall, outer wall, then (if damped) viscous drag.
     fn evaluate<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
+        self.evaluate_contacts::<DAMPED, ENERGY>()?;
+        if DAMPED {
+            self.viscous_and_kick(None);
+        }
+        Ok(())
+    }
+
+    /// Pairs, inner wall, outer wall (no drag).
+    fn evaluate_contacts<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
         let parallel = self.parallel();
         let np = self.nl.pair_a.len();
         self.pfx.resize(np, 0.0);
@@ -268,7 +283,7 @@ impl Simulation {
             pb: &self.nl.pair_b,
             c: self.coeffs,
         };
-        let pair_chunk = |(c, ((fxc, fyc), ec)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+        let pair_chunk = |(c, ((fxc, fyc), ec)): (usize, PairChunk<'_>)| {
             let base = c * CHUNK;
             let mut bad = false;
             for k in 0..fxc.len() {
@@ -286,7 +301,11 @@ impl Simulation {
         let coincident = if parallel {
             pfx.par_chunks_mut(CHUNK).zip(pfy.par_chunks_mut(CHUNK)).zip(pe.par_chunks_mut(CHUNK)).enumerate().map(pair_chunk).reduce(|| false, |a, b| a || b)
         } else {
-            pfx.chunks_mut(CHUNK).zip(pfy.chunks_mut(CHUNK)).zip(pe.chunks_mut(CHUNK)).enumerate().map(pair_chunk).fold(false, |a, b| a || b)
+            let mut bad = false;
+            for chunk in pfx.chunks_mut(CHUNK).zip(pfy.chunks_mut(CHUNK)).zip(pe.chunks_mut(CHUNK)).enumerate() {
+                bad |= pair_chunk(chunk);
+            }
+            bad
         };
         if coincident {
             return Err(first_coincident(&self.state, &self.nl));
@@ -308,15 +327,43 @@ impl Simulation {
             st.fx.chunks_mut(CHUNK).zip(st.fy.chunks_mut(CHUNK)).enumerate().for_each(gather_chunk);
         }
         self.wall_pass::<DAMPED, ENERGY>()?;
-        if DAMPED {
-            let nu = self.params.nu;
-            let st = &mut self.state;
-            for i in 0..st.len() {
-                st.fx[i] -= nu * st.vx[i];
-                st.fy[i] -= nu * st.vy[i];
-            }
-        }
         Ok(())
+    }
+
+    /// `f -= nu v` (LAMMPS `fix viscous`, the last force contribution), fused with the final
+    /// half kick `v += (dt/2) f / m` of `fix nve/sphere` when `kick` gives `dt/2`.
+    fn viscous_and_kick(&mut self, kick: Option<f64>) {
+        let nu = self.params.nu;
+        let parallel = self.parallel();
+        let st = &mut self.state;
+        let m = &st.mass[..];
+        let body = |(c, (((fx, fy), vx), vy)): (usize, KickChunk<'_>)| {
+            let base = c * CHUNK;
+            for k in 0..fx.len() {
+                fx[k] -= nu * vx[k];
+                fy[k] -= nu * vy[k];
+                if let Some(dtf) = kick {
+                    let dtfm = dtf / m[base + k];
+                    vx[k] += dtfm * fx[k];
+                    vy[k] += dtfm * fy[k];
+                }
+            }
+        };
+        if parallel {
+            st.fx.par_chunks_mut(CHUNK)
+                .zip(st.fy.par_chunks_mut(CHUNK))
+                .zip(st.vx.par_chunks_mut(CHUNK))
+                .zip(st.vy.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(body);
+        } else {
+            st.fx.chunks_mut(CHUNK)
+                .zip(st.fy.chunks_mut(CHUNK))
+                .zip(st.vx.chunks_mut(CHUNK))
+                .zip(st.vy.chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(body);
+        }
     }
 
     /// Disk–wall forces over the candidate lists, inner wall first, in id order.
@@ -381,25 +428,21 @@ impl Simulation {
         check_inner_wall(r_in, v_in, self.state.r_out)?;
         let dt = self.params.dt;
         let dtf = 0.5 * dt;
+        let parallel = self.parallel();
         let (max_disp2, nonfinite) = if self.nl.is_built_for(self.state.len()) {
             let (x0, y0) = self.nl.reference();
-            initial_integrate(&mut self.state, x0, y0, dt, dtf)
+            initial_integrate(&mut self.state, x0, y0, dt, dtf, parallel)
         } else {
             let (x0, y0) = (self.state.x.clone(), self.state.y.clone());
-            let (_, bad) = initial_integrate(&mut self.state, &x0, &y0, dt, dtf);
+            let (_, bad) = initial_integrate(&mut self.state, &x0, &y0, dt, dtf, parallel);
             (f64::INFINITY, bad)
         };
         self.state.step += 1;
         self.state.r_in = r_in;
         self.state.v_in = v_in;
         self.ensure_neighbors(max_disp2, nonfinite)?;
-        self.evaluate::<true, false>()?;
-        let st = &mut self.state;
-        for i in 0..st.len() {
-            let dtfm = dtf / st.mass[i];
-            st.vx[i] += dtfm * st.fx[i];
-            st.vy[i] += dtfm * st.fy[i];
-        }
+        self.evaluate_contacts::<true, false>()?;
+        self.viscous_and_kick(Some(dtf));
         Ok(())
     }
 
@@ -452,22 +495,45 @@ pub struct Contacts {
     pub pairs: Vec<(u32, u32)>,
 }
 
-fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64) -> (f64, bool) {
-    let mut m = 0.0f64;
-    let mut bad = false;
-    for i in 0..st.len() {
-        let dtfm = dtf / st.mass[i];
-        st.vx[i] += dtfm * st.fx[i];
-        st.vy[i] += dtfm * st.fy[i];
-        st.x[i] += dt * st.vx[i];
-        st.y[i] += dt * st.vy[i];
-        let dx = st.x[i] - x0[i];
-        let dy = st.y[i] - y0[i];
-        let d2 = dx * dx + dy * dy;
-        bad |= !d2.is_finite();
-        m = m.max(d2);
+/// First half kick and drift of `fix nve/sphere`; returns the largest squared displacement
+/// from `(x0, y0)` (a max: the same whatever the chunking) and whether any is not finite.
+fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
+    let (m, fx, fy) = (&st.mass[..], &st.fx[..], &st.fy[..]);
+    let body = |(c, (((x, y), vx), vy)): (usize, KickChunk<'_>)| {
+        let base = c * CHUNK;
+        let mut worst = 0.0f64;
+        let mut bad = false;
+        for k in 0..x.len() {
+            let i = base + k;
+            let dtfm = dtf / m[i];
+            vx[k] += dtfm * fx[i];
+            vy[k] += dtfm * fy[i];
+            x[k] += dt * vx[k];
+            y[k] += dt * vy[k];
+            let dx = x[k] - x0[i];
+            let dy = y[k] - y0[i];
+            let d2 = dx * dx + dy * dy;
+            bad |= !d2.is_finite();
+            worst = worst.max(d2);
+        }
+        (worst, bad)
+    };
+    let merge = |a: (f64, bool), b: (f64, bool)| (a.0.max(b.0), a.1 | b.1);
+    if parallel {
+        st.x.par_chunks_mut(CHUNK)
+            .zip(st.y.par_chunks_mut(CHUNK))
+            .zip(st.vx.par_chunks_mut(CHUNK))
+            .zip(st.vy.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(body)
+            .reduce(|| (0.0, false), merge)
+    } else {
+        let mut acc = (0.0, false);
+        for chunk in st.x.chunks_mut(CHUNK).zip(st.y.chunks_mut(CHUNK)).zip(st.vx.chunks_mut(CHUNK)).zip(st.vy.chunks_mut(CHUNK)).enumerate() {
+            acc = merge(acc, body(chunk));
+        }
+        acc
     }
-    (m, bad)
 }
 
 fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
