@@ -7,8 +7,12 @@
 //! the one pure transition function; the driver that runs each phase on the simulator builds
 //! on it.
 
-pub mod phase;
+pub mod driver;
 pub mod params;
+pub mod phase;
+pub mod records;
 
 pub use params::{ProtocolParams, ProtocolParamsError};
 pub use phase::{fail, next, Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError};
+pub use driver::{Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing, CHECKPOINT_FORMAT};
+pub use records::{FitRecord, ProfileRecord, TaskResult};

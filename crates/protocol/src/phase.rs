@@ -62,6 +62,13 @@ pub enum Failure {
         /// What the simulator said.
         message: String,
     },
+    /// The analysis refused the measurement (an empty band, too few samples).
+    Analysis {
+        /// The phase in which it happened.
+        phase: String,
+        /// What the analysis said.
+        message: String,
+    },
     /// A disk's centre crossed a wall.
     WallCrossed {
         /// The phase in which it happened.
@@ -110,6 +117,13 @@ pub enum Flag {
         ratio: f64,
         /// The tolerance.
         tolerance: f64,
+    },
+    /// A theory fit did not converge cleanly; its numbers are reported with this caveat.
+    FitNotConverged {
+        /// The model (`exact`, `closed`).
+        model: String,
+        /// The fit's notes.
+        notes: String,
     },
     /// The azimuthal response is not small against the radial one.
     StrongAzimuthal {

@@ -1,0 +1,746 @@
+//! Runs one task's phases on the simulator, checkpointing at every phase boundary and every
+//! `checkpoint_every` steps inside drives.
+//!
+//! # Resume gives the same bits
+//! The checkpoint holds the simulator's [`State`] (positions, velocities, the last forces, in
+//! the current storage order) and the protocol's progress. At every checkpoint the running
+//! task rebuilds its simulator from exactly the state it writes ([`Simulation::new`]), which is
+//! what a resumed task does after reading it, so the scratch memory (neighbour lists, the
+//! spatial order of disks) is the same on both paths and so is every later bit.
+//!
+//! # Time step
+//! The drive period `P = 2 pi / Omega` is made an exact multiple of the sampling interval:
+//! with `S` samples per period and the largest allowed step `dt_max`, `m = ceil(P / (S dt_max))`
+//! steps separate samples and `dt = P / (S m) <= dt_max`, so every phase is an integer number
+//! of steps and the lock-in sees exactly evenly spaced samples over whole periods.
+
+use std::f64::consts::PI;
+
+use kappa_analysis::{BandSpec, DeltaMode, EpsMode, FitOptions, IdMap, LockInParams, ModelKind, ProfileBuilder};
+use kappa_sim::{minimize, FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State};
+use serde::{Deserialize, Serialize};
+
+use crate::params::ProtocolParams;
+use crate::phase::{fail, next, Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport};
+use crate::records::{FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+
+/// Version of the checkpoint format; a checkpoint of another version is refused.
+pub const CHECKPOINT_FORMAT: u32 = 1;
+
+/// Everything that defines one task, resolved.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskSpec {
+    /// Content id (names checkpoints and results).
+    pub task_id: String,
+    /// Configuration seed (also seeds the choice of stationarity snapshots).
+    pub seed: u64,
+    /// Dimensionless frequency `omega = Omega t_c`.
+    pub omega: f64,
+    /// Dilatational speed `c_d` [length/time] of the packing.
+    pub c_d: f64,
+    /// Force field; `sim.dt` is the largest time step allowed [time].
+    pub sim: SimParams,
+    /// The protocol.
+    pub protocol: ProtocolParams,
+    /// Radial bands of the profiles.
+    pub bands: usize,
+    /// Models fitted, headline first.
+    pub models: Vec<String>,
+    /// Exponent `eps` of `gamma(chi)`.
+    pub eps: f64,
+    /// Fit `eps` too.
+    pub fit_eps: bool,
+    /// Fit `delta1`, `delta2` instead of taking them from the first band.
+    pub free_deltas: bool,
+    /// Minimizations of the equilibrations.
+    pub fire: FireParams,
+    /// Steps between checkpoints inside drives.
+    pub checkpoint_every: u64,
+}
+
+/// Errors that stop the driver itself (as opposed to a task that fails, which is a result).
+#[derive(Debug, thiserror::Error)]
+pub enum TaskError {
+    /// The task cannot start with these parameters.
+    #[error("task {task}: {message}")]
+    Invalid {
+        /// Task id.
+        task: String,
+        /// What is wrong and what would be valid.
+        message: String,
+    },
+    /// Writing a checkpoint or result failed.
+    #[error("task {task}: {message}")]
+    Io {
+        /// Task id.
+        task: String,
+        /// What failed.
+        message: String,
+    },
+    /// A checkpoint that does not belong to this task or this kappa.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+}
+
+/// Positions of an equilibrium, sorted by disk id.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Positions {
+    /// Disk ids, increasing.
+    pub id: Vec<u64>,
+    /// x [length].
+    pub x: Vec<f64>,
+    /// y [length].
+    pub y: Vec<f64>,
+}
+
+impl Positions {
+    fn of(state: &State) -> Self {
+        let rows = state.sorted_by_id();
+        Self { id: rows.iter().map(|r| r.id).collect(), x: rows.iter().map(|r| r.x).collect(), y: rows.iter().map(|r| r.y).collect() }
+    }
+
+    /// Largest and root-mean-square distance of `state`'s disks from these positions.
+    fn distance(&self, state: &State) -> (f64, f64) {
+        let other = Self::of(state);
+        let (mut max, mut sum) = (0.0f64, 0.0);
+        for i in 0..self.id.len() {
+            let d2 = (other.x[i] - self.x[i]).powi(2) + (other.y[i] - self.y[i]).powi(2);
+            max = max.max(d2);
+            sum += d2;
+        }
+        (max.sqrt(), (sum / self.id.len().max(1) as f64).sqrt())
+    }
+}
+
+/// Progress inside the measurement that a checkpoint must carry.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MeasureProgress {
+    /// Measurement steps (from its start) at which the stationarity snapshots are taken.
+    pub snapshot_steps: Vec<u64>,
+    /// The snapshots taken so far.
+    pub snapshots: Vec<State>,
+}
+
+/// A task's saved progress.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// [`CHECKPOINT_FORMAT`].
+    pub format: u32,
+    /// The task's spec (a resumed run checks it is the same task).
+    pub spec: TaskSpec,
+    /// The phase being run.
+    pub phase: Phase,
+    /// Steps done inside the phase.
+    pub phase_step: u64,
+    /// The simulator's state.
+    pub state: State,
+    /// The last equilibrium (the reference of the next phase).
+    pub reference: Option<Positions>,
+    /// Results so far.
+    pub result: TaskResult,
+    /// Measurement bookkeeping.
+    pub measure: MeasureProgress,
+}
+
+impl Checkpoint {
+    /// Serializes with postcard.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        postcard::to_stdvec(self).expect("checkpoint types always serialize")
+    }
+
+    /// Deserializes, refusing another format version.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, TaskError> {
+        // The format number leads the encoding: check it before decoding the rest.
+        let (format, _) = postcard::take_from_bytes::<u32>(bytes).map_err(|e| TaskError::Checkpoint(format!("unreadable: {e}")))?;
+        if format != CHECKPOINT_FORMAT {
+            return Err(TaskError::Checkpoint(format!("format {format}, this kappa reads {CHECKPOINT_FORMAT}")));
+        }
+        postcard::from_bytes(bytes).map_err(|e| TaskError::Checkpoint(format!("corrupt: {e}")))
+    }
+}
+
+/// What the driver tells its caller while it runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskEvent {
+    /// A phase starts (or resumes) with `total` steps of drive (0 for a minimization).
+    PhaseStarted {
+        /// The phase.
+        phase: Phase,
+        /// Steps done already (non-zero when resumed).
+        done: u64,
+        /// Drive steps of the phase.
+        total: u64,
+    },
+    /// Drive progress.
+    Steps {
+        /// Steps done in the phase.
+        done: u64,
+        /// Drive steps of the phase.
+        total: u64,
+    },
+    /// A checkpoint was written.
+    Checkpointed,
+}
+
+/// The driver's environment: where checkpoints go, who listens, when to stop.
+pub trait TaskSink {
+    /// Persists a checkpoint (atomically).
+    fn checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), TaskError>;
+    /// Progress.
+    fn event(&mut self, _event: TaskEvent) {}
+    /// Whether to stop at the next checkpoint (a first Ctrl-C, SIGTERM).
+    fn stop_requested(&self) -> bool {
+        false
+    }
+    /// Called after every drive step; trajectories sample here.
+    fn observe(&mut self, _phase: &Phase, _sim: &Simulation) {}
+}
+
+/// How a run of the driver ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskEnd {
+    /// The task reached `Done`; its result.
+    Finished(Box<TaskResult>),
+    /// Stopped at a checkpoint on request; resume from it.
+    Interrupted,
+}
+
+/// Timing derived from the spec: the step and the phases' lengths.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    /// `t_c = r_out / c_d` [time].
+    pub t_c: f64,
+    /// `Omega = omega / t_c` [1/time].
+    pub omega_phys: f64,
+    /// Drive period [time].
+    pub period: f64,
+    /// Time step [time].
+    pub dt: f64,
+    /// Steps between samples.
+    pub sample_every: u64,
+    /// Steps per period.
+    pub steps_per_period: u64,
+}
+
+impl Timing {
+    /// Derives the timing of `spec` in an annulus of outer radius `r_out`.
+    pub fn new(spec: &TaskSpec, r_out: f64) -> Result<Self, TaskError> {
+        let invalid = |message: String| TaskError::Invalid { task: spec.task_id.clone(), message };
+        if !(spec.c_d.is_finite() && spec.c_d > 0.0) {
+            return Err(invalid(format!("c_d = {}: need a finite sound speed > 0", spec.c_d)));
+        }
+        if !(spec.omega.is_finite() && spec.omega > 0.0) {
+            return Err(invalid(format!("omega = {}: need a finite frequency > 0", spec.omega)));
+        }
+        let t_c = r_out / spec.c_d;
+        let omega_phys = spec.omega / t_c;
+        let period = 2.0 * PI / omega_phys;
+        let dt_max = spec.sim.dt;
+        // The Hertz contact time is about 50 steps of the default dt: a period shorter than
+        // that drives faster than a disk can respond.
+        if period < 50.0 * dt_max {
+            return Err(invalid(format!(
+                "omega = {} gives a drive period {period:.4e} shorter than 50 time steps ({:.4e}): beyond what the contact dynamics resolve; lower omega",
+                spec.omega,
+                50.0 * dt_max
+            )));
+        }
+        let s = u64::from(spec.protocol.samples_per_period);
+        let m = ((period / (s as f64 * dt_max)) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+        let steps_per_period = s * m;
+        let total = steps_per_period as f64 * f64::from(spec.protocol.blocks * spec.protocol.train_cycles + spec.protocol.measure_cycles);
+        if total > 1e13 {
+            return Err(invalid(format!("omega = {} needs {total:.3e} steps: lower the cycle counts or raise omega", spec.omega)));
+        }
+        Ok(Self { t_c, omega_phys, period, dt: period / steps_per_period as f64, sample_every: m, steps_per_period })
+    }
+}
+
+/// One task on one simulator.
+pub struct TaskRunner {
+    ckpt: Checkpoint,
+    sim: Simulation,
+    timing: Timing,
+    rin0: f64,
+}
+
+/// Why a phase stopped before its end.
+#[derive(Debug)]
+enum PhaseError {
+    /// The simulation failed: the task fails.
+    Sim(SimError),
+    /// The analysis refused the samples: the task fails.
+    Analysis(kappa_analysis::AnalysisError),
+    /// The driver's own failure (a checkpoint could not be written): the run stops.
+    Task(TaskError),
+}
+
+impl From<SimError> for PhaseError {
+    fn from(e: SimError) -> Self {
+        Self::Sim(e)
+    }
+}
+
+impl From<kappa_analysis::AnalysisError> for PhaseError {
+    fn from(e: kappa_analysis::AnalysisError) -> Self {
+        Self::Analysis(e)
+    }
+}
+
+impl From<TaskError> for PhaseError {
+    fn from(e: TaskError) -> Self {
+        Self::Task(e)
+    }
+}
+
+type PhaseResult<T> = Result<T, PhaseError>;
+
+fn failure(phase: &Phase, e: &PhaseError) -> Option<Failure> {
+    let name = phase.name().to_owned();
+    match e {
+        PhaseError::Sim(e @ SimError::WallCrossed { .. }) => Some(Failure::WallCrossed { phase: name, message: e.to_string() }),
+        PhaseError::Sim(e) => Some(Failure::Diverged { phase: name, message: e.to_string() }),
+        PhaseError::Analysis(e) => Some(Failure::Analysis { phase: name, message: e.to_string() }),
+        PhaseError::Task(_) => None,
+    }
+}
+
+impl TaskRunner {
+    /// Starts `spec` from a prepared packing (walls at `r0` and `r_out`, in equilibrium).
+    pub fn start(spec: TaskSpec, packing: State) -> Result<Self, TaskError> {
+        let invalid = |message: String| TaskError::Invalid { task: spec.task_id.clone(), message };
+        spec.protocol.validate().map_err(|e| invalid(e.to_string()))?;
+        let rmin = packing.radius.iter().copied().fold(f64::INFINITY, f64::min);
+        if spec.protocol.amplitude >= rmin {
+            return Err(invalid(format!(
+                "amplitude delta = {} is not smaller than the smallest disk radius {rmin}: the receding wall would leave the first layer of disks behind",
+                spec.protocol.amplitude
+            )));
+        }
+        let rin0 = packing.r_in + spec.protocol.inflate;
+        if rin0 + spec.protocol.amplitude >= packing.r_out - 4.0 * rmin {
+            return Err(invalid(format!("r0 + inflate = {rin0} reaches the outer wall at {}", packing.r_out)));
+        }
+        if spec.bands < 3 {
+            return Err(invalid(format!("{} bands: at least 3", spec.bands)));
+        }
+        for m in &spec.models {
+            m.parse::<ModelKind>().map_err(|_| invalid(format!("model `{m}`: expected `exact` or `closed`")))?;
+        }
+        let timing = Timing::new(&spec, packing.r_out)?;
+        let mut sim_params = spec.sim.clone();
+        sim_params.dt = timing.dt;
+        let r_out = packing.r_out;
+        let result = TaskResult {
+            task_id: spec.task_id.clone(),
+            outcome: Outcome::Completed,
+            flags: Vec::new(),
+            omega: spec.omega,
+            omega_phys: timing.omega_phys,
+            c_d: spec.c_d,
+            t_c: timing.t_c,
+            r_out,
+            r_in_ref: rin0,
+            dt: timing.dt,
+            steps_per_period: timing.steps_per_period,
+            inflate: None,
+            training: Vec::new(),
+            periods: Vec::new(),
+            reference_inner_contacts: 0,
+            profiles: None,
+            harmonic_ratio: f64::NAN,
+            azimuthal_ratio: f64::NAN,
+            stationarity: Vec::new(),
+            fits: Vec::new(),
+            particle_steps: 0,
+        };
+        let mut state = packing;
+        state.step = 0;
+        let sim = Simulation::new(state.clone(), sim_params).map_err(|e| invalid(e.to_string()))?;
+        let ckpt = Checkpoint {
+            format: CHECKPOINT_FORMAT,
+            spec,
+            phase: Phase::Inflate,
+            phase_step: 0,
+            state,
+            reference: None,
+            result,
+            measure: MeasureProgress::default(),
+        };
+        Ok(Self { ckpt, sim, timing, rin0 })
+    }
+
+    /// Resumes from a checkpoint; `spec` must be the checkpoint's.
+    pub fn resume(spec: &TaskSpec, ckpt: Checkpoint) -> Result<Self, TaskError> {
+        if ckpt.spec != *spec {
+            return Err(TaskError::Checkpoint(format!("belongs to another task (or other parameters) than {}", spec.task_id)));
+        }
+        let timing = Timing::new(spec, ckpt.state.r_out)?;
+        let mut sim_params = spec.sim.clone();
+        sim_params.dt = timing.dt;
+        let sim = Simulation::new(ckpt.state.clone(), sim_params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
+        let rin0 = ckpt.result.r_in_ref;
+        Ok(Self { ckpt, sim, timing, rin0 })
+    }
+
+    /// The timing in force.
+    pub fn timing(&self) -> Timing {
+        self.timing
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> &Phase {
+        &self.ckpt.phase
+    }
+
+    /// Saves progress: the state goes into the checkpoint and the simulator is rebuilt from
+    /// it, exactly as a resumed run would build it.
+    fn save(&mut self, sink: &mut dyn TaskSink) -> Result<(), TaskError> {
+        self.ckpt.state = self.sim.state().clone();
+        let params = self.sim.params().clone();
+        self.sim = Simulation::new(self.ckpt.state.clone(), params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
+        sink.checkpoint(&self.ckpt)?;
+        sink.event(TaskEvent::Checkpointed);
+        Ok(())
+    }
+
+    /// Runs until `Done` or until the sink asks to stop.
+    pub fn run(&mut self, sink: &mut dyn TaskSink) -> Result<TaskEnd, TaskError> {
+        loop {
+            let phase = self.ckpt.phase.clone();
+            let outcome = match &phase {
+                Phase::Done(_) => return Ok(TaskEnd::Finished(Box::new(self.finish()))),
+                Phase::Inflate => self.inflate(sink),
+                Phase::Train { block } => self.train(*block, sink),
+                Phase::Measure => self.measure(sink),
+                Phase::Stationarity { snapshot } => self.stationarity(*snapshot, sink),
+            };
+            let transition = match outcome {
+                Ok(Some(report)) => next(&phase, &report, &self.ckpt.spec.protocol).map_err(|e| TaskError::Invalid { task: self.ckpt.spec.task_id.clone(), message: e.to_string() })?,
+                Ok(None) => return Ok(TaskEnd::Interrupted),
+                Err(PhaseError::Task(e)) => return Err(e),
+                Err(e) => fail(failure(&phase, &e).expect("simulation and analysis errors are task failures")),
+            };
+            self.ckpt.result.flags.extend(transition.flags);
+            self.ckpt.phase = transition.next;
+            self.ckpt.phase_step = 0;
+            self.save(sink)?;
+        }
+    }
+
+    fn count(&mut self, steps: u64) {
+        self.ckpt.result.particle_steps += steps * self.sim.state().len() as u64;
+    }
+
+    fn relax(&mut self, ftol: Option<f64>) -> Result<kappa_sim::FireReport, SimError> {
+        let mut fire = self.ckpt.spec.fire.clone();
+        if let Some(f) = ftol {
+            fire.ftol = f;
+        }
+        let report = minimize(&mut self.sim, &fire)?;
+        self.count(report.force_evaluations);
+        Ok(report)
+    }
+
+    fn summary(r: &kappa_sim::FireReport) -> MinimizeSummary {
+        MinimizeSummary { converged: r.converged(), max_force: r.max_force }
+    }
+
+    fn inflate(&mut self, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
+        sink.event(TaskEvent::PhaseStarted { phase: Phase::Inflate, done: 0, total: 0 });
+        let r0 = self.sim.state().r_in;
+        let rmin = self.sim.state().radius.iter().copied().fold(f64::INFINITY, f64::min);
+        // Steps of at most a quarter of the smallest radius keep the new overlaps small.
+        let increments = (self.ckpt.spec.protocol.inflate / (0.25 * rmin)).ceil().max(1.0) as u32;
+        let loose = (self.ckpt.spec.fire.ftol * 1e4).min(1e-4);
+        for k in 1..=increments {
+            let r = r0 + self.ckpt.spec.protocol.inflate * f64::from(k) / f64::from(increments);
+            let r = if k == increments { self.rin0 } else { r };
+            self.sim.set_inner_wall(r, 0.0)?;
+            self.sim.state().check_inside_walls()?;
+            self.relax(if k == increments { None } else { Some(loose) })?;
+        }
+        let report = self.relax(None)?;
+        self.ckpt.result.inflate = Some(FireSummary::from(&report));
+        self.ckpt.reference = Some(Positions::of(self.sim.state()));
+        Ok(Some(PhaseReport::Inflated { minimize: Self::summary(&report) }))
+    }
+
+    fn drive(&self) -> Result<OscillatingDrive, SimError> {
+        let origin = self.sim.state().step - self.ckpt.phase_step;
+        OscillatingDrive::from_period(self.rin0, self.ckpt.spec.protocol.amplitude, self.timing.period, self.timing.dt, origin)
+    }
+
+    /// Drives until `total` phase steps, checkpointing on the way; `None` when interrupted.
+    fn drive_to(&mut self, total: u64, sink: &mut dyn TaskSink) -> PhaseResult<Option<()>> {
+        let drive = self.drive()?;
+        let every = self.ckpt.spec.checkpoint_every.max(1);
+        let phase = self.ckpt.phase.clone();
+        while self.ckpt.phase_step < total {
+            let chunk = (every - self.ckpt.phase_step % every).min(total - self.ckpt.phase_step);
+            for _ in 0..chunk {
+                let next = self.sim.state().step + 1;
+                self.sim.step(drive.radius(next), drive.radial_velocity(next))?;
+                sink.observe(&phase, &self.sim);
+            }
+            self.ckpt.phase_step += chunk;
+            self.count(chunk);
+            sink.event(TaskEvent::Steps { done: self.ckpt.phase_step, total });
+            if self.ckpt.phase_step < total && self.ckpt.phase_step % every == 0 {
+                self.save(sink)?;
+                if sink.stop_requested() {
+                    return Ok(None);
+                }
+            }
+        }
+        Ok(Some(()))
+    }
+
+    fn stop_drive(&mut self) -> Result<(), SimError> {
+        let r = self.rin0;
+        self.sim.set_inner_wall(r, 0.0)
+    }
+
+    fn train(&mut self, block: u32, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
+        let total = self.timing.steps_per_period * u64::from(self.ckpt.spec.protocol.train_cycles);
+        sink.event(TaskEvent::PhaseStarted { phase: Phase::Train { block }, done: self.ckpt.phase_step, total });
+        if self.ckpt.phase_step == 0 {
+            self.sim.setup_forces()?;
+        }
+        if self.drive_to(total, sink)?.is_none() {
+            return Ok(None);
+        }
+        self.stop_drive()?;
+        let report = self.relax(None)?;
+        let reference = self.ckpt.reference.as_ref().expect("training follows an equilibrium");
+        let (max_displacement, rms_displacement) = reference.distance(self.sim.state());
+        self.ckpt.reference = Some(Positions::of(self.sim.state()));
+        self.ckpt.result.training.push(TrainRecord { block, max_displacement, rms_displacement, fire: FireSummary::from(&report) });
+        Ok(Some(PhaseReport::Trained { block, max_displacement, rms_displacement, minimize: Self::summary(&report) }))
+    }
+
+    fn inner_contacts(&mut self) -> Result<u32, SimError> {
+        self.sim.compute_forces(ForceMode::Conservative)?;
+        Ok(self.sim.wall_loads().inner.contacts)
+    }
+
+    fn measure(&mut self, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
+        let p = self.ckpt.spec.protocol.clone();
+        let spp = self.timing.steps_per_period;
+        let total = spp * u64::from(p.measure_cycles);
+        let start = spp * u64::from(p.transient_cycles);
+        let m = self.timing.sample_every;
+        let n_samples = (total - start) / m;
+        // The measurement is not checkpointed inside (its lock-in sums are not saved), so a
+        // resumed task starts it again from the reference equilibrium, which the phase-boundary
+        // checkpoint holds: same bits either way.
+        self.ckpt.phase_step = 0;
+        sink.event(TaskEvent::PhaseStarted { phase: Phase::Measure, done: 0, total });
+        let reference_contacts = self.inner_contacts()?;
+        self.ckpt.result.reference_inner_contacts = reference_contacts;
+        let reference = self.ckpt.reference.clone().expect("measurement follows an equilibrium");
+        // Snapshot samples: K distinct indices drawn from the seed, in increasing order.
+        let mut rng = kappa_sim::rng::Rng::new(self.ckpt.spec.seed ^ 0x5354_4154_494f_4e41);
+        let mut picks: Vec<u64> = Vec::new();
+        let k = u64::from(p.stationarity_snapshots).min(n_samples);
+        while (picks.len() as u64) < k {
+            let s = ((rng.uniform() * n_samples as f64) as u64).min(n_samples - 1);
+            if !picks.contains(&s) {
+                picks.push(s);
+            }
+        }
+        picks.sort_unstable();
+        self.ckpt.measure = MeasureProgress { snapshot_steps: picks.iter().map(|s| start + s * m).collect(), snapshots: Vec::new() };
+        let ids = IdMap::new(&reference.id)?;
+        let lock_in = LockInParams {
+            omega: self.ckpt.spec.omega,
+            t_c: self.timing.t_c,
+            t_origin: 0.0,
+            r_out: self.sim.state().r_out,
+            bands: BandSpec::Uniform { count: self.ckpt.spec.bands, chi_inner: self.rin0 / self.sim.state().r_out },
+        };
+        let mut profile = ProfileBuilder::new(&reference.x, &reference.y, lock_in)?;
+        let (mut bx, mut by) = (Vec::new(), Vec::new());
+        let drive = self.drive()?;
+        self.sim.setup_forces()?;
+        let phase = Phase::Measure;
+        let mut periods = Vec::new();
+        let mut acc = PeriodAcc::default();
+        let mut min_contacts = u32::MAX;
+        let mut step = 0u64;
+        loop {
+            if step >= start && (step - start) % m == 0 && step < total {
+                let st = self.sim.state();
+                ids.reorder(&st.id, &st.x, &st.y, &mut bx, &mut by)?;
+                profile.add_sample(step as f64 * self.timing.dt, &bx, &by)?;
+                if self.ckpt.measure.snapshot_steps.contains(&step) {
+                    self.ckpt.measure.snapshots.push(st.clone());
+                }
+            }
+            if step == total {
+                break;
+            }
+            let next = self.sim.state().step + 1;
+            self.sim.step(drive.radius(next), drive.radial_velocity(next))?;
+            sink.observe(&phase, &self.sim);
+            step += 1;
+            if step > start {
+                let inner = self.sim.wall_loads().inner;
+                min_contacts = min_contacts.min(inner.contacts);
+                acc.add(inner.contacts, inner.normal);
+                if (step - start) % spp == 0 {
+                    periods.push(acc.finish(periods.len() as u32));
+                    acc = PeriodAcc::default();
+                }
+            }
+            if step % 4096 == 0 {
+                sink.event(TaskEvent::Steps { done: step, total });
+            }
+        }
+        self.count(total);
+        let measured = profile.finish()?;
+        let record = ProfileRecord::from_measured(&measured);
+        let fundamental = record.radial.norm();
+        let harmonic_ratio = record.radial_2w.norm() / fundamental;
+        let azimuthal_ratio = record.azimuthal.norm() / fundamental;
+        self.ckpt.result.profiles = Some(record);
+        self.ckpt.result.periods = periods;
+        self.ckpt.result.harmonic_ratio = harmonic_ratio;
+        self.ckpt.result.azimuthal_ratio = azimuthal_ratio;
+        // Back to the reference equilibrium's wall at rest: the state after the measurement is
+        // not used again.
+        self.stop_drive()?;
+        Ok(Some(PhaseReport::Measured {
+            min_inner_contacts: if min_contacts == u32::MAX { reference_contacts } else { min_contacts },
+            reference_inner_contacts: reference_contacts,
+            harmonic_ratio,
+            azimuthal_ratio,
+        }))
+    }
+
+    fn stationarity(&mut self, snapshot: u32, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
+        sink.event(TaskEvent::PhaseStarted { phase: Phase::Stationarity { snapshot }, done: 0, total: 0 });
+        let state = self.ckpt.measure.snapshots[snapshot as usize].clone();
+        let measure_step = self.ckpt.measure.snapshot_steps[snapshot as usize];
+        let params = self.sim.params().clone();
+        self.sim = Simulation::new(state, params)?;
+        // "Stopping the oscillations at any point": the wall returns to its rest radius and the
+        // packing is minimized; it must come back to the reference equilibrium.
+        self.stop_drive()?;
+        let report = self.relax(None)?;
+        let reference = self.ckpt.reference.as_ref().expect("stationarity follows the measurement");
+        let (max_distance, rms_distance) = reference.distance(self.sim.state());
+        let drive_phase = (2.0 * PI * measure_step as f64 / self.timing.steps_per_period as f64) % (2.0 * PI);
+        self.ckpt.result.stationarity.push(StationarityRecord { snapshot, measure_step, drive_phase, max_distance, rms_distance, fire: FireSummary::from(&report) });
+        Ok(Some(PhaseReport::StationarityChecked { snapshot, max_distance, minimize: Self::summary(&report) }))
+    }
+
+    fn finish(&mut self) -> TaskResult {
+        let mut result = self.ckpt.result.clone();
+        if let Phase::Done(outcome) = &self.ckpt.phase {
+            result.outcome = outcome.clone();
+        }
+        if result.outcome == Outcome::Completed
+            && result.fits.is_empty()
+            && let Some(profiles) = &result.profiles
+        {
+            let data = profiles.radial_data();
+            for name in &self.ckpt.spec.models {
+                let fit = fit_model(&data, name, &self.ckpt.spec);
+                if !fit.converged {
+                    result.flags.push(Flag::FitNotConverged { model: name.clone(), notes: fit.notes.join("; ") });
+                }
+                result.fits.push(fit);
+            }
+        }
+        result
+    }
+}
+
+/// Fits one model to a radial profile, never failing: a failure is a record with NaN values
+/// and the error in its notes.
+pub fn fit_model(data: &kappa_analysis::ProfileData, model: &str, spec: &TaskSpec) -> FitRecord {
+    let mut rec = FitRecord {
+        model: model.to_owned(),
+        kappa: f64::NAN,
+        gamma0: f64::NAN,
+        kappa_err: f64::NAN,
+        gamma0_err: f64::NAN,
+        eps: spec.eps,
+        delta1: f64::NAN,
+        delta2: f64::NAN,
+        chi_in: data.chi.first().copied().unwrap_or(f64::NAN),
+        chi2_dof: f64::NAN,
+        dof: 0,
+        converged: false,
+        notes: Vec::new(),
+    };
+    let kind = match model.parse::<ModelKind>() {
+        Ok(k) => k,
+        Err(_) => {
+            rec.notes.push(format!("unknown model `{model}`"));
+            return rec;
+        }
+    };
+    let mut opts = FitOptions::new(spec.omega);
+    opts.model = kind;
+    opts.eps = if spec.fit_eps { EpsMode::Free(spec.eps) } else { EpsMode::Fixed(spec.eps) };
+    opts.deltas = if spec.free_deltas { DeltaMode::Free } else { DeltaMode::FirstBand };
+    match kappa_analysis::fit_profile(data, &opts) {
+        Ok(f) => {
+            rec.kappa = f.kappa;
+            rec.gamma0 = f.gamma0;
+            rec.kappa_err = f.kappa_err;
+            rec.gamma0_err = f.gamma0_err;
+            rec.eps = f.params.eps;
+            rec.delta1 = f.params.delta1;
+            rec.delta2 = f.params.delta2;
+            rec.chi_in = f.params.chi_in;
+            rec.chi2_dof = f.chi2_dof;
+            rec.dof = f.dof as u64;
+            rec.converged = f.converged();
+            if !matches!(f.convergence, kappa_analysis::Convergence::Converged) {
+                rec.notes.push(format!("{:?}", f.convergence));
+            }
+            rec.notes.extend(f.flags.iter().map(|fl| format!("{fl:?}")));
+        }
+        Err(e) => rec.notes.push(e.to_string()),
+    }
+    rec
+}
+
+/// Running figures of the inner wall over one period.
+#[derive(Debug, Clone, Default)]
+struct PeriodAcc {
+    steps: u64,
+    min_c: u32,
+    max_c: u32,
+    min_f: f64,
+    max_f: f64,
+    sum_f: f64,
+}
+
+impl PeriodAcc {
+    fn add(&mut self, contacts: u32, force: f64) {
+        if self.steps == 0 {
+            (self.min_c, self.max_c, self.min_f, self.max_f) = (contacts, contacts, force, force);
+        }
+        self.min_c = self.min_c.min(contacts);
+        self.max_c = self.max_c.max(contacts);
+        self.min_f = self.min_f.min(force);
+        self.max_f = self.max_f.max(force);
+        self.sum_f += force;
+        self.steps += 1;
+    }
+
+    fn finish(&self, period: u32) -> PeriodRecord {
+        PeriodRecord {
+            period,
+            min_inner_contacts: self.min_c,
+            max_inner_contacts: self.max_c,
+            min_inner_force: self.min_f,
+            max_inner_force: self.max_f,
+            mean_inner_force: self.sum_f / self.steps.max(1) as f64,
+        }
+    }
+}

@@ -1,0 +1,245 @@
+//! What a task records: the serializable results of every phase, and the task's result.
+
+use serde::{Deserialize, Serialize};
+
+use crate::phase::{Flag, Outcome};
+
+/// A minimization's figures.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FireSummary {
+    /// FIRE iterations.
+    pub iterations: u64,
+    /// Residual largest force [force].
+    pub max_force: f64,
+    /// Elastic energy at the end [energy].
+    pub energy: f64,
+    /// Whether a tolerance (not the iteration cap) stopped it.
+    pub converged: bool,
+}
+
+impl From<&kappa_sim::FireReport> for FireSummary {
+    fn from(r: &kappa_sim::FireReport) -> Self {
+        Self { iterations: r.iterations, max_force: r.max_force, energy: r.energy, converged: r.converged() }
+    }
+}
+
+/// One training block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainRecord {
+    /// 0-based block index.
+    pub block: u32,
+    /// Largest disk displacement from the previous equilibrium [length].
+    pub max_displacement: f64,
+    /// Root-mean-square disk displacement from the previous equilibrium [length].
+    pub rms_displacement: f64,
+    /// The closing minimization.
+    pub fire: FireSummary,
+}
+
+/// The inner wall over one analysed drive period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PeriodRecord {
+    /// 0-based index among the analysed periods.
+    pub period: u32,
+    /// Fewest disks touching the inner wall at any step.
+    pub min_inner_contacts: u32,
+    /// Most disks touching the inner wall at any step.
+    pub max_inner_contacts: u32,
+    /// Smallest total normal force on the inner wall [force].
+    pub min_inner_force: f64,
+    /// Largest total normal force on the inner wall [force].
+    pub max_inner_force: f64,
+    /// Mean total normal force on the inner wall [force].
+    pub mean_inner_force: f64,
+}
+
+/// One band series: per band, the lock-in fit `c + f sin + g cos` [r_out].
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BandSeries {
+    /// Offsets `c`.
+    pub c: Vec<f64>,
+    /// `sin` amplitudes `f`.
+    pub f: Vec<f64>,
+    /// `cos` amplitudes `g`.
+    pub g: Vec<f64>,
+    /// Standard errors of `c`.
+    pub c_err: Vec<f64>,
+    /// Standard errors of `f`.
+    pub f_err: Vec<f64>,
+    /// Standard errors of `g`.
+    pub g_err: Vec<f64>,
+    /// Root-mean-square residuals.
+    pub rms_residual: Vec<f64>,
+}
+
+impl BandSeries {
+    fn from_fits(fits: &[kappa_analysis::BandFit]) -> Self {
+        let col = |f: fn(&kappa_analysis::BandFit) -> f64| fits.iter().map(f).collect();
+        Self {
+            c: col(|b| b.c),
+            f: col(|b| b.f),
+            g: col(|b| b.g),
+            c_err: col(|b| b.c_err),
+            f_err: col(|b| b.f_err),
+            g_err: col(|b| b.g_err),
+            rms_residual: col(|b| b.rms_residual),
+        }
+    }
+
+    /// `sqrt(sum (f^2 + g^2))` over the bands.
+    pub fn norm(&self) -> f64 {
+        self.f.iter().zip(&self.g).map(|(f, g)| f * f + g * g).sum::<f64>().sqrt()
+    }
+}
+
+/// The measured profiles of a task, in units of `r_out`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ProfileRecord {
+    /// Band centres `chi`.
+    pub chi: Vec<f64>,
+    /// Band lower edges.
+    pub chi_lo: Vec<f64>,
+    /// Band upper edges.
+    pub chi_hi: Vec<f64>,
+    /// Mean reference `chi` of each band's disks.
+    pub chi_mean: Vec<f64>,
+    /// Disks per band.
+    pub count: Vec<u64>,
+    /// Samples used.
+    pub samples: u64,
+    /// Periods covered.
+    pub periods: f64,
+    /// Radial part at `omega`.
+    pub radial: BandSeries,
+    /// Radial part at `2 omega`.
+    pub radial_2w: BandSeries,
+    /// Azimuthal part at `omega`.
+    pub azimuthal: BandSeries,
+    /// Azimuthal part at `2 omega`.
+    pub azimuthal_2w: BandSeries,
+}
+
+impl ProfileRecord {
+    /// Converts the analysis crate's profiles.
+    pub fn from_measured(m: &kappa_analysis::MeasuredProfiles) -> Self {
+        Self {
+            chi: m.bands.iter().map(|b| b.centre).collect(),
+            chi_lo: m.bands.iter().map(|b| b.lo).collect(),
+            chi_hi: m.bands.iter().map(|b| b.hi).collect(),
+            chi_mean: m.bands.iter().map(|b| b.mean_chi).collect(),
+            count: m.bands.iter().map(|b| b.count as u64).collect(),
+            samples: m.samples as u64,
+            periods: m.periods,
+            radial: BandSeries::from_fits(&m.radial),
+            radial_2w: BandSeries::from_fits(&m.radial_2w),
+            azimuthal: BandSeries::from_fits(&m.azimuthal),
+            azimuthal_2w: BandSeries::from_fits(&m.azimuthal_2w),
+        }
+    }
+
+    /// The radial fundamental as input to a fit.
+    pub fn radial_data(&self) -> kappa_analysis::ProfileData {
+        kappa_analysis::ProfileData {
+            chi: self.chi.clone(),
+            f: self.radial.f.clone(),
+            g: self.radial.g.clone(),
+            f_err: Some(self.radial.f_err.clone()),
+            g_err: Some(self.radial.g_err.clone()),
+        }
+    }
+}
+
+/// A stationarity snapshot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StationarityRecord {
+    /// 0-based snapshot index.
+    pub snapshot: u32,
+    /// Step of the measurement (from its start) the snapshot was taken at.
+    pub measure_step: u64,
+    /// Drive phase `Omega t mod 2 pi` at the snapshot [rad].
+    pub drive_phase: f64,
+    /// Largest disk distance from the reference after minimizing [length].
+    pub max_distance: f64,
+    /// Root-mean-square disk distance from the reference [length].
+    pub rms_distance: f64,
+    /// The minimization.
+    pub fire: FireSummary,
+}
+
+/// A fit of one theory model to the radial profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitRecord {
+    /// `"exact"` or `"closed"`.
+    pub model: String,
+    /// Screening parameter `kappa` (NaN when the fit failed).
+    pub kappa: f64,
+    /// Dissipation prefactor `gamma0`.
+    pub gamma0: f64,
+    /// Standard error of `kappa`.
+    pub kappa_err: f64,
+    /// Standard error of `gamma0`.
+    pub gamma0_err: f64,
+    /// Exponent `eps` used (or fitted).
+    pub eps: f64,
+    /// Boundary value `delta1` [r_out].
+    pub delta1: f64,
+    /// Boundary value `delta2` [r_out].
+    pub delta2: f64,
+    /// Inner boundary `chi_in`.
+    pub chi_in: f64,
+    /// `chi^2 / dof`.
+    pub chi2_dof: f64,
+    /// Degrees of freedom.
+    pub dof: u64,
+    /// Whether the fit converged with nothing flagged.
+    pub converged: bool,
+    /// The fit's flags and errors, as text.
+    pub notes: Vec<String>,
+}
+
+/// Everything a finished (or failed) task produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskResult {
+    /// Content id of the task.
+    pub task_id: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Flags raised.
+    pub flags: Vec<Flag>,
+    /// Dimensionless frequency `omega`.
+    pub omega: f64,
+    /// Physical angular frequency `Omega = omega / t_c` [1/time].
+    pub omega_phys: f64,
+    /// Dilatational speed `c_d` [length/time].
+    pub c_d: f64,
+    /// Time unit `t_c = r_out / c_d` [time].
+    pub t_c: f64,
+    /// Outer radius [length].
+    pub r_out: f64,
+    /// Inner radius of the reference, `r0 + Delta` [length].
+    pub r_in_ref: f64,
+    /// Time step used [time] (chosen so that a period is `steps_per_period` steps).
+    pub dt: f64,
+    /// Steps per drive period.
+    pub steps_per_period: u64,
+    /// Inflation's final minimization.
+    pub inflate: Option<FireSummary>,
+    /// Training blocks.
+    pub training: Vec<TrainRecord>,
+    /// Inner-wall figures per analysed period.
+    pub periods: Vec<PeriodRecord>,
+    /// Inner-wall contacts of the reference equilibrium.
+    pub reference_inner_contacts: u32,
+    /// Measured profiles.
+    pub profiles: Option<ProfileRecord>,
+    /// `|2 omega| / |omega|` radial amplitude ratio.
+    pub harmonic_ratio: f64,
+    /// Azimuthal / radial amplitude ratio at `omega`.
+    pub azimuthal_ratio: f64,
+    /// Stationarity snapshots.
+    pub stationarity: Vec<StationarityRecord>,
+    /// Fits, one per model.
+    pub fits: Vec<FitRecord>,
+    /// Disk-steps integrated (N times steps, minimizations counted per force evaluation).
+    pub particle_steps: u64,
+}

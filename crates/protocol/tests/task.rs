@@ -1,0 +1,157 @@
+//! One task end to end on a small packing, and resume from every checkpoint giving the same
+//! bits as an uninterrupted run.
+
+use kappa_protocol::{Checkpoint, ProtocolParams, TaskEnd, TaskError, TaskRunner, TaskSink, TaskSpec};
+use kappa_sim::{default_time_step, prepare_packing, FireParams, PackingParams, SimParams, Simulation, State};
+
+fn packing() -> State {
+    let (state, _) = prepare_packing(&PackingParams::new(300, 0.88, 7), &SimParams::default()).unwrap();
+    state
+}
+
+fn spec(state: &State) -> TaskSpec {
+    let mut sim = SimParams::default();
+    sim.dt = default_time_step(&Simulation::new(state.clone(), sim.clone()).unwrap());
+    TaskSpec {
+        task_id: "test-task".into(),
+        seed: 7,
+        omega: 3.0,
+        c_d: 40.0,
+        sim,
+        protocol: ProtocolParams {
+            inflate: 0.3,
+            amplitude: 0.02,
+            blocks: 2,
+            train_cycles: 2,
+            measure_cycles: 3,
+            transient_cycles: 1,
+            samples_per_period: 16,
+            stationarity_snapshots: 2,
+            ..ProtocolParams::default()
+        },
+        bands: 6,
+        models: vec!["exact".into(), "closed".into()],
+        eps: 0.5,
+        fit_eps: false,
+        free_deltas: false,
+        fire: FireParams { ftol: 1e-9, ..FireParams::default() },
+        checkpoint_every: 500,
+    }
+}
+
+/// Keeps every checkpoint; asks to stop after `stop_after` of them.
+struct Recorder {
+    checkpoints: Vec<Vec<u8>>,
+    stop_after: Option<usize>,
+}
+
+impl TaskSink for Recorder {
+    fn checkpoint(&mut self, c: &Checkpoint) -> Result<(), TaskError> {
+        self.checkpoints.push(c.to_bytes());
+        Ok(())
+    }
+    fn event(&mut self, e: kappa_protocol::TaskEvent) {
+        if std::env::var_os("KAPPA_TRACE").is_some() {
+            eprintln!("{:?} {e:?}", std::time::Instant::now());
+        }
+    }
+    fn stop_requested(&self) -> bool {
+        self.stop_after.is_some_and(|n| self.checkpoints.len() >= n)
+    }
+}
+
+fn finished(end: TaskEnd) -> kappa_protocol::TaskResult {
+    match end {
+        TaskEnd::Finished(r) => *r,
+        TaskEnd::Interrupted => panic!("interrupted"),
+    }
+}
+
+#[test]
+fn a_small_task_runs_end_to_end_and_resumes_bit_for_bit() {
+    let state = packing();
+    let spec = spec(&state);
+    let mut all = Recorder { checkpoints: Vec::new(), stop_after: None };
+    let mut runner = TaskRunner::start(spec.clone(), state.clone()).unwrap();
+    let result = finished(runner.run(&mut all).unwrap());
+    println!("flags {:?}", result.flags);
+    println!("dt {} spp {} training {:?}", result.dt, result.steps_per_period, result.training.iter().map(|t| t.max_displacement).collect::<Vec<_>>());
+    println!("stationarity {:?}", result.stationarity.iter().map(|s| s.max_distance).collect::<Vec<_>>());
+    println!("ratios 2w {} az {}", result.harmonic_ratio, result.azimuthal_ratio);
+    for f in &result.fits {
+        println!("fit {} kappa {} +- {} gamma0 {} +- {} chi2/dof {} {:?}", f.model, f.kappa, f.kappa_err, f.gamma0, f.gamma0_err, f.chi2_dof, f.notes);
+    }
+    assert_eq!(result.outcome, kappa_protocol::Outcome::Completed);
+    assert_eq!(result.training.len(), 2);
+    assert_eq!(result.stationarity.len(), 2);
+    assert_eq!(result.periods.len(), 2, "analysed periods");
+    let profiles = result.profiles.as_ref().unwrap();
+    assert_eq!(profiles.chi.len(), 6);
+    assert_eq!(profiles.samples, 2 * 16);
+    // The drive pulls the wall inward first: the innermost band moves with f < 0.
+    assert!(profiles.radial.f[0] < 0.0, "f(chi_in) = {}", profiles.radial.f[0]);
+    assert!((result.steps_per_period as f64 * result.dt - 2.0 * std::f64::consts::PI / result.omega_phys).abs() < 1e-9);
+    assert!(result.dt <= spec.sim.dt);
+    assert_eq!(result.fits.len(), 2);
+    let n_ckpt = all.checkpoints.len();
+    assert!(n_ckpt > 8, "phase boundaries and in-drive checkpoints: {n_ckpt}");
+    let reference = postcard::to_stdvec(&result).unwrap();
+    // Resume from a spread of checkpoints (first, middle ones, last) through a fresh runner.
+    let picks = [0, 1, n_ckpt / 3, n_ckpt / 2, n_ckpt - 2, n_ckpt - 1];
+    for &k in &picks {
+        let ckpt = Checkpoint::from_bytes(&all.checkpoints[k]).unwrap();
+        let mut resumed = TaskRunner::resume(&spec, ckpt).unwrap();
+        let mut sink = Recorder { checkpoints: Vec::new(), stop_after: None };
+        let again = finished(resumed.run(&mut sink).unwrap());
+        assert_eq!(postcard::to_stdvec(&again).unwrap(), reference, "resumed from checkpoint {k} of {n_ckpt}");
+    }
+    // A stop request ends the run at a checkpoint; resuming from it completes identically.
+    let mut stopper = Recorder { checkpoints: Vec::new(), stop_after: Some(4) };
+    let mut runner = TaskRunner::start(spec.clone(), state).unwrap();
+    let mut end = runner.run(&mut stopper).unwrap();
+    let mut rounds = 0;
+    while end == TaskEnd::Interrupted {
+        rounds += 1;
+        let last = Checkpoint::from_bytes(stopper.checkpoints.last().unwrap()).unwrap();
+        stopper.stop_after = Some(stopper.checkpoints.len() + 5);
+        let mut r = TaskRunner::resume(&spec, last).unwrap();
+        end = r.run(&mut stopper).unwrap();
+    }
+    assert!(rounds >= 1);
+    assert_eq!(postcard::to_stdvec(&finished(end)).unwrap(), reference, "stopped and resumed {rounds} times");
+}
+
+#[test]
+fn bad_tasks_are_refused_before_any_work() {
+    let state = packing();
+    let good = spec(&state);
+    let mut s = good.clone();
+    s.protocol.amplitude = 0.6;
+    s.protocol.inflate = 1.0;
+    let e = TaskRunner::start(s, state.clone()).err().expect("amplitude larger than a disk radius");
+    assert!(e.to_string().contains("smallest disk radius"), "{e}");
+    let mut s = good.clone();
+    s.omega = 1e4;
+    let e = TaskRunner::start(s, state.clone()).err().expect("omega beyond resolution");
+    assert!(e.to_string().contains("50 time steps"), "{e}");
+    let mut s = good.clone();
+    s.protocol.measure_cycles = 0;
+    assert!(TaskRunner::start(s, state.clone()).is_err());
+    let mut s = good.clone();
+    s.protocol.inflate = 40.0;
+    assert!(TaskRunner::start(s, state.clone()).is_err());
+    let mut s = good.clone();
+    s.models = vec!["elastic?".into()];
+    assert!(TaskRunner::start(s, state.clone()).is_err());
+    // A checkpoint of another task is refused.
+    let mut rec = Recorder { checkpoints: Vec::new(), stop_after: Some(1) };
+    let mut r = TaskRunner::start(good.clone(), state).unwrap();
+    assert_eq!(r.run(&mut rec).unwrap(), TaskEnd::Interrupted);
+    let ckpt = Checkpoint::from_bytes(&rec.checkpoints[0]).unwrap();
+    let mut other = good.clone();
+    other.omega = 2.0;
+    assert!(TaskRunner::resume(&other, ckpt).is_err());
+    let mut bytes = rec.checkpoints[0].clone();
+    bytes[0] = 9;
+    assert!(Checkpoint::from_bytes(&bytes).is_err(), "another checkpoint format is refused");
+}
