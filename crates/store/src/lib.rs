@@ -7,6 +7,7 @@
 //! frame is written twice).
 
 pub mod atomic;
+pub mod h5;
 pub mod trajectory;
 
 pub use atomic::{write_atomic, AtomicFile};

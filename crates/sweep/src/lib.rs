@@ -11,6 +11,7 @@
 pub mod error;
 pub mod expand;
 pub mod id;
+pub mod layout;
 pub mod schema;
 pub mod spans;
 pub mod validate;

@@ -1,0 +1,1 @@
+//! HDF5 files (filled in by the store issue).

@@ -1,0 +1,1 @@
+//! The result-store layout (filled in by the store issue).
