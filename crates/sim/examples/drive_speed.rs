@@ -6,7 +6,9 @@ fn main() {
     let threads: usize = a.get(3).map_or(1, |v| v.parse().unwrap());
     let state = kappa_sim::bench_packing(n, 0.88).unwrap();
     for _ in 0..3 {
-        let r = kappa_sim::bench_state(state.clone(), kappa_sim::SimParams::default(), steps, threads).unwrap();
+        let seq = std::env::var_os("SEQ").is_some();
+        let params = kappa_sim::SimParams { parallel_min_disks: if seq { usize::MAX } else { 4096 }, ..Default::default() };
+        let r = kappa_sim::bench_state(state.clone(), params, steps, threads).unwrap();
         println!("{}", serde_json::to_string(&r).unwrap());
     }
 }

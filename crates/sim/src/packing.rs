@@ -359,20 +359,19 @@ pub fn prepare_packing(p: &PackingParams, sim_params: &SimParams) -> Result<(Sta
     // equilibrium; such disks are moved out of contact between the stages.
     // Rounds of at most 5000 iterations each, freeing such disks in between; then without cap.
     fire.ftol = p.ftol_final;
-    let mut final_fire = None;
     let mut budget = p.final_max_iter;
-    for round in 0..8 {
+    let mut round = 0;
+    let final_fire = loop {
         fire.max_iter = if round < 7 { budget.min(5000) } else { budget };
         let rep = minimize(&mut sim, &fire)?;
         iterations += rep.iterations;
         budget = budget.saturating_sub(rep.iterations);
-        final_fire = Some(rep);
-        if rep.converged() || budget == 0 {
-            break;
+        if rep.converged() || budget == 0 || round == 7 {
+            break rep;
         }
         free_weak_rattlers(&mut sim)?;
-    }
-    let final_fire = final_fire.expect("at least one round");
+        round += 1;
+    };
     sim.state_mut().step = 0;
     let contacts = contact_stats(&mut sim)?;
     let state = sim.into_state();

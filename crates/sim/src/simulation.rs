@@ -79,24 +79,98 @@ struct PairView<'a> {
     c: Coefficients,
 }
 
-/// Force on the lower-id disk of pair `k` (the other gets its negative), the contact energy, and
-/// whether the two disks sit exactly on each other. The lower id plays LAMMPS's `i`, so both
+/// Pair forces of one chunk starting at pair `base`, in blocks: the indexed loads first, then
+/// the arithmetic on contiguous lanes without branches, which the compiler vectorizes. Lanes
+/// compute the same IEEE operations in the same order as [`pair_force`] (division and square
+/// root are correctly rounded at any vector width, and no FMA is ever contracted), so the bits
+/// are those of the scalar kernel [`hertz_disk_disk`]. The lower id plays LAMMPS's `i`, so both
 /// disks of a pair see the same bits (Newton's third law holds exactly).
 #[inline(always)]
-fn pair_force<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, k: usize) -> (f64, f64, f64, bool) {
-    let (a, b) = (v.pa[k] as usize, v.pb[k] as usize);
-    let del = [v.x[a] - v.x[b], v.y[a] - v.y[b]];
-    let rsq = del[0] * del[0] + del[1] * del[1];
-    let (ri, rj) = (v.r[a], v.r[b]);
-    let radsum = ri + rj;
-    if rsq < radsum * radsum {
-        let dv = [v.vx[a] - v.vx[b], v.vy[a] - v.vy[b]];
-        let ccel = hertz_disk_disk::<DAMPED>(del, rsq, dv, ri, rj, v.m[a], v.m[b], &v.c);
-        let e = if ENERGY { hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, v.c.kn) } else { 0.0 };
-        (del[0] * ccel, del[1] * ccel, e, rsq == 0.0)
-    } else {
-        (0.0, 0.0, 0.0, false)
+fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
+    v: &PairView<'_>,
+    base: usize,
+    fxc: &mut [f64],
+    fyc: &mut [f64],
+    ec: &mut [f64],
+) -> bool {
+    const B: usize = 64;
+    let mut bad = false;
+    let c = v.c;
+    let mut start = 0;
+    while start < fxc.len() {
+        let len = B.min(fxc.len() - start);
+        let mut d0 = [0.0f64; B];
+        let mut d1 = [0.0f64; B];
+        let mut w0 = [0.0f64; B];
+        let mut w1 = [0.0f64; B];
+        let mut ri = [0.0f64; B];
+        let mut rj = [0.0f64; B];
+        let mut mi = [0.0f64; B];
+        let mut mj = [0.0f64; B];
+        for t in 0..len {
+            let k = base + start + t;
+            let (a, b) = (v.pa[k] as usize, v.pb[k] as usize);
+            d0[t] = v.x[a] - v.x[b];
+            d1[t] = v.y[a] - v.y[b];
+            if DAMPED {
+                w0[t] = v.vx[a] - v.vx[b];
+                w1[t] = v.vy[a] - v.vy[b];
+                mi[t] = v.m[a];
+                mj[t] = v.m[b];
+            }
+            ri[t] = v.r[a];
+            rj[t] = v.r[b];
+        }
+        let fx = &mut fxc[start..start + len];
+        let fy = &mut fyc[start..start + len];
+        let en = &mut ec[start..start + len];
+        for t in 0..len {
+            let del = [d0[t], d1[t]];
+            let rsq = del[0] * del[0] + del[1] * del[1];
+            let radsum = ri[t] + rj[t];
+            let touching = rsq < radsum * radsum;
+            let ccel = hertz_disk_disk::<DAMPED>(del, rsq, [w0[t], w1[t]], ri[t], rj[t], mi[t], mj[t], &c);
+            fx[t] = if touching { del[0] * ccel } else { 0.0 };
+            fy[t] = if touching { del[1] * ccel } else { 0.0 };
+            if ENERGY {
+                let e = hertz_disk_disk_energy(radsum - rsq.sqrt(), ri[t], rj[t], c.kn);
+                en[t] = if touching { e } else { 0.0 };
+            }
+            bad |= touching & (rsq == 0.0);
+        }
+        start += len;
     }
+    bad
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_chunk_avx2<const DAMPED: bool, const ENERGY: bool>(
+    v: &PairView<'_>,
+    base: usize,
+    fxc: &mut [f64],
+    fyc: &mut [f64],
+    ec: &mut [f64],
+) -> bool {
+    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, fxc, fyc, ec)
+}
+
+/// The blocked pair kernel, 4-wide where the CPU has AVX2 (same bits either way).
+fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(
+    v: &PairView<'_>,
+    base: usize,
+    fxc: &mut [f64],
+    fyc: &mut [f64],
+    ec: &mut [f64],
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { pair_chunk_avx2::<DAMPED, ENERGY>(v, base, fxc, fyc, ec) };
+        }
+    }
+    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, fxc, fyc, ec)
 }
 
 /// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
@@ -284,18 +358,7 @@ impl Simulation {
             c: self.coeffs,
         };
         let pair_chunk = |(c, ((fxc, fyc), ec)): (usize, PairChunk<'_>)| {
-            let base = c * CHUNK;
-            let mut bad = false;
-            for k in 0..fxc.len() {
-                let (fx, fy, e, co) = pair_force::<DAMPED, ENERGY>(&view, base + k);
-                fxc[k] = fx;
-                fyc[k] = fy;
-                if ENERGY {
-                    ec[k] = e;
-                }
-                bad |= co;
-            }
-            bad
+            pair_chunk_dispatch::<DAMPED, ENERGY>(&view, c * CHUNK, fxc, fyc, ec)
         };
         let (pfx, pfy, pe) = (&mut self.pfx, &mut self.pfy, &mut self.pe);
         let coincident = if parallel {
@@ -571,4 +634,57 @@ fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
         }
     }
     SimError::CoincidentDisks { id_a: 0, id_b: 0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The vectorized and the portable pair kernels give the same bits.
+    #[test]
+    fn blocked_kernel_paths_agree_bitwise() {
+        let mut rng = crate::rng::Rng::new(9);
+        let n = 300;
+        let mut u = || rng.uniform();
+        let x: Vec<f64> = (0..n).map(|_| 10.0 * u()).collect();
+        let y: Vec<f64> = (0..n).map(|_| 10.0 * u()).collect();
+        let vx: Vec<f64> = (0..n).map(|_| u() - 0.5).collect();
+        let vy: Vec<f64> = (0..n).map(|_| u() - 0.5).collect();
+        let r: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 0.5 } else { 0.7 }).collect();
+        let m: Vec<f64> = (0..n).map(|_| 0.5 + u()).collect();
+        let (mut pa, mut pb) = (Vec::new(), Vec::new());
+        for a in 0..n as u32 {
+            for b in a + 1..n as u32 {
+                pa.push(a);
+                pb.push(b);
+            }
+        }
+        let p = SimParams::default();
+        let view = PairView { x: &x, y: &y, vx: &vx, vy: &vy, r: &r, m: &m, pa: &pa, pb: &pb, c: Coefficients::from(&p) };
+        let np = pa.len();
+        let run = |dispatch: bool| {
+            let (mut fx, mut fy, mut e) = (vec![0.0; np], vec![0.0; np], vec![0.0; np]);
+            let bad = if dispatch {
+                pair_chunk_dispatch::<true, true>(&view, 0, &mut fx, &mut fy, &mut e)
+            } else {
+                pair_chunk_blocked::<true, true>(&view, 0, &mut fx, &mut fy, &mut e)
+            };
+            (bad, fx.iter().chain(&fy).chain(&e).map(|v| v.to_bits()).collect::<Vec<_>>())
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(a.1.iter().any(|&v| v != 0));
+        assert_eq!(a, b);
+        // And the scalar kernel on one touching pair.
+        let k = (0..np).find(|&k| {
+            let (i, j) = (pa[k] as usize, pb[k] as usize);
+            (x[i] - x[j]).powi(2) + (y[i] - y[j]).powi(2) < (r[i] + r[j]).powi(2)
+        });
+        if let Some(k) = k {
+            let (i, j) = (pa[k] as usize, pb[k] as usize);
+            let del = [x[i] - x[j], y[i] - y[j]];
+            let rsq = del[0] * del[0] + del[1] * del[1];
+            let ccel = hertz_disk_disk::<true>(del, rsq, [vx[i] - vx[j], vy[i] - vy[j]], r[i], r[j], m[i], m[j], &view.c);
+            assert_eq!((del[0] * ccel).to_bits(), a.1[k]);
+        }
+    }
 }
