@@ -93,6 +93,15 @@ pub struct FitOptions {
     pub kappa_starts: Vec<f64>,
     /// `gamma0` starts (default 0.3, 1, 3).
     pub gamma0_starts: Vec<f64>,
+    /// Upper bound of `kappa`; `None` (default) = `pi / (2 max dchi)`, where the band spacing
+    /// `dchi` still samples a wavelength with 4 points. Beyond it the profile, evaluated at the
+    /// band centres, aliases: a wavenumber larger by `2 pi / dchi` fits the samples as well, and
+    /// such alias minima can have a lower `chi^2` than the true one.
+    pub kappa_max: Option<f64>,
+    /// Range of a fitted `eps` (default [-2, 3]): beyond it `gamma(chi)` spans many decades
+    /// across the annulus, which no measured profile supports and which makes the exact model
+    /// needlessly stiff.
+    pub eps_range: (f64, f64),
     /// Levenberg–Marquardt iterations per start (default 200).
     pub max_iterations: usize,
     /// Accuracy of the exact model.
@@ -111,6 +120,8 @@ impl FitOptions {
             scaling: None,
             kappa_starts: (0..9).map(|k| 0.25 + (12.0 - 0.25) * k as f64 / 8.0).collect(),
             gamma0_starts: vec![0.3, 1.0, 3.0],
+            kappa_max: None,
+            eps_range: (-2.0, 3.0),
             max_iterations: 200,
             bvp: BvpOptions::default(),
         }
@@ -135,6 +146,10 @@ pub enum FitFlag {
     KappaAtZero,
     /// `gamma0` sits at its bound 0.
     Gamma0AtZero,
+    /// `kappa` sits at its upper bound ([`FitOptions::kappa_max`]).
+    KappaAtUpperBound,
+    /// A fitted `eps` sits at an end of [`FitOptions::eps_range`].
+    EpsAtBound,
     /// The normal matrix is singular: errors are NaN.
     SingularCovariance,
     /// Another start ended in a different minimum (`kappa` more than 3 standard errors away)
@@ -172,8 +187,12 @@ pub struct FitResult {
     pub delta2_err: f64,
     /// Names of the free parameters, the order of `covariance`.
     pub names: Vec<&'static str>,
-    /// Covariance of the free parameters (row-major, `names.len()` squared).
+    /// Covariance of the free parameters (row-major, `names.len()` squared), boundary-value
+    /// noise included.
     pub covariance: Vec<f64>,
+    /// The Jacobian-only covariance, without the propagated noise of fixed `delta1`, `delta2`
+    /// (equal to `covariance` with [`DeltaMode::Free`]); kept to show how much too small it is.
+    pub covariance_fit_only: Vec<f64>,
     /// Weighted sum of squared residuals.
     pub chi2: f64,
     /// Degrees of freedom (residuals minus free parameters).
@@ -218,6 +237,7 @@ struct Problem<'a> {
     free: Vec<usize>,
     /// Natural parameters, fixed ones at their values.
     base: [f64; 5],
+    kappa_max: f64,
 }
 
 impl Problem<'_> {
@@ -262,6 +282,21 @@ impl Problem<'_> {
             .collect()
     }
 
+    /// Columns `d r / d p_j` by forward differences from `r0 = r(p)`: half the cost of central
+    /// differences, accurate enough to steer the iterations (not used for the covariance).
+    fn jacobian_forward(&self, p: &[f64; 5], r0: &[f64], slots: &[usize]) -> Result<Vec<Vec<f64>>, AnalysisError> {
+        slots
+            .iter()
+            .map(|&j| {
+                let h = 10.0 * self.step(p, j);
+                let mut a = *p;
+                a[j] += h;
+                let ra = self.residuals(&a)?;
+                Ok(ra.iter().zip(r0).map(|(x, y)| (x - y) / h).collect())
+            })
+            .collect()
+    }
+
     fn to_natural(&self, u: &[f64]) -> [f64; 5] {
         let mut p = self.base;
         for (&j, &v) in self.free.iter().zip(u) {
@@ -294,7 +329,7 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
     let mut c = cost(&r);
     let mut lambda = 1e-3;
     for it in 0..pr.opts.max_iterations {
-        let jp = pr.jacobian(&p, &pr.free)?;
+        let jp = pr.jacobian_forward(&p, &r, &pr.free)?;
         // Chain rule to the internal parameters.
         let ju: Vec<Vec<f64>> = jp
             .iter()
@@ -307,11 +342,18 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
             .collect();
         let a = Matrix::gram(&ju);
         let grad: Vec<f64> = ju.iter().map(|col| col.iter().zip(&r).map(|(j, r)| j * r).sum()).collect();
-        let gnorm = grad.iter().fold(0.0_f64, |s, g| s.max(g.abs()));
-        if gnorm <= 1e-12 * (c + f64::MIN_POSITIVE).sqrt() * (2.0 * c).sqrt() || c < 1e-30 {
+        let dmax = (0..m).map(|i| a.get(i, i)).fold(0.0_f64, f64::max);
+        // Decrease of the cost a full Gauss-Newton step predicts: scale-free convergence test.
+        let predicted = {
+            let mut reg = a.clone();
+            for i in 0..m {
+                reg.add(i, i, 1e-14 * dmax + f64::MIN_POSITIVE);
+            }
+            reg.solve(&grad, "Gauss-Newton prediction").map(|x| 0.5 * x.iter().zip(&grad).map(|(x, g)| x * g).sum::<f64>()).unwrap_or(f64::INFINITY)
+        };
+        if predicted <= 1e-14 * c || c == 0.0 {
             return Ok(Run { p, cost: c, convergence: Convergence::Converged, iterations: it });
         }
-        let dmax = (0..m).map(|i| a.get(i, i)).fold(0.0_f64, f64::max);
         loop {
             let mut damped = a.clone();
             for i in 0..m {
@@ -330,7 +372,15 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
             };
             let un: Vec<f64> = u.iter().zip(&delta).map(|(a, b)| a + b).collect();
             let pn = pr.to_natural(&un);
-            let trial = pr.residuals(&pn).map(|rn| (cost(&rn), rn));
+            // The upper bound of kappa acts by rejecting steps across it.
+            let (elo, ehi) = pr.opts.eps_range;
+            let trial = if pn[KAPPA] > pr.kappa_max {
+                Err(AnalysisError::InvalidParameter { name: "kappa", value: pn[KAPPA], reason: "above kappa_max" })
+            } else if !(elo..=ehi).contains(&pn[EPS]) {
+                Err(AnalysisError::InvalidParameter { name: "eps", value: pn[EPS], reason: "outside eps_range" })
+            } else {
+                pr.residuals(&pn).map(|rn| (cost(&rn), rn))
+            };
             match trial {
                 Ok((cn, rn)) if cn.is_finite() && cn < c => {
                     let small_step = delta.iter().zip(&u).all(|(d, x)| d.abs() <= 1e-10 * (x.abs() + 1e-10));
@@ -348,9 +398,9 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
                 _ => {
                     lambda *= 10.0;
                     if lambda > 1e16 {
-                        // No descent along the (well-resolved) gradient: a numerical minimum
-                        // when the gradient is tiny relative to the cost, else a stall.
-                        let conv = if gnorm <= 1e-6 * (2.0 * c).max(1e-300) { Convergence::Converged } else { Convergence::Stalled };
+                        // No step lowers the cost: a numerical minimum when the predicted gain
+                        // is negligible (model round-off), else a stall.
+                        let conv = if predicted <= 1e-8 * c { Convergence::Converged } else { Convergence::Stalled };
                         return Ok(Run { p, cost: c, convergence: conv, iterations: it });
                     }
                 }
@@ -388,7 +438,15 @@ fn validate(data: &ProfileData) -> Result<(Vec<f64>, Vec<f64>, bool), AnalysisEr
             check_err("g_err", ge)?;
             Ok((fe.clone(), ge.clone(), true))
         }
-        (None, None) => Ok((vec![1.0; n], vec![1.0; n], false)),
+        (None, None) => {
+            // Without error bars every point weighs the same; the common scale (the largest
+            // |f|, |g|) keeps the cost O(1) and cancels from the residual-scaled covariance.
+            let s0 = data.f.iter().chain(&data.g).fold(0.0_f64, |m, v| m.max(v.abs()));
+            if !(s0 > 0.0) {
+                return Err(AnalysisError::InvalidParameter { name: "f, g", value: s0, reason: "profile is identically zero" });
+            }
+            Ok((vec![s0; n], vec![s0; n], false))
+        }
         _ => Err(AnalysisError::InvalidParameter { name: "f_err/g_err", value: f64::NAN, reason: "give both error columns or neither" }),
     }
 }
@@ -417,8 +475,9 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         EpsMode::Fixed(e) => (e, false),
         EpsMode::Free(e) => (e, true),
     };
-    if !eps0.is_finite() {
-        return Err(AnalysisError::InvalidParameter { name: "eps", value: eps0, reason: "must be finite" });
+    let (elo, ehi) = opts.eps_range;
+    if !(eps0.is_finite() && (!eps_free || (elo..=ehi).contains(&eps0))) {
+        return Err(AnalysisError::InvalidParameter { name: "eps", value: eps0, reason: "must be finite (and inside eps_range when fitted)" });
     }
     let first = if opts.deltas == DeltaMode::FirstBand { 1 } else { 0 };
     let mut free = vec![KAPPA, GAMMA0];
@@ -432,6 +491,13 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     if points <= free.len() {
         return Err(AnalysisError::TooFewPoints { points, parameters: free.len() });
     }
+    let spacing = data.chi.windows(2).map(|w| w[1] - w[0]).fold(0.0_f64, f64::max);
+    let kappa_max = match opts.kappa_max {
+        Some(k) if k.is_finite() && k > 0.0 => k,
+        Some(k) => return Err(AnalysisError::InvalidParameter { name: "kappa_max", value: k, reason: "must be finite and > 0" }),
+        None if spacing > 0.0 => std::f64::consts::PI / (2.0 * spacing),
+        None => f64::INFINITY,
+    };
     let scaling = opts.scaling.unwrap_or(if has_errors { CovarianceScaling::Absolute } else { CovarianceScaling::Residual });
     let pr = Problem {
         data,
@@ -442,6 +508,7 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         sg: sg_all[first..].to_vec(),
         free: free.clone(),
         base: [0.0, 0.0, eps0, -data.f[0], data.g[0]],
+        kappa_max,
     };
 
     let mut runs = Vec::new();
@@ -451,7 +518,7 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         for &g0 in &opts.gamma0_starts {
             tried += 1;
             let mut start = pr.base;
-            start[KAPPA] = k0.max(0.0);
+            start[KAPPA] = k0.clamp(0.0, kappa_max);
             start[GAMMA0] = g0.max(0.0);
             match levenberg_marquardt(&pr, start) {
                 Ok(run) if run.cost.is_finite() => runs.push(run),
@@ -479,6 +546,7 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     let jac = pr.jacobian(&p, &free)?;
     let a = Matrix::gram(&jac);
     let mut cov = vec![f64::NAN; m * m];
+    let mut cov_fit_only = cov.clone();
     let (mut d1_err, mut d2_err) = (f64::NAN, f64::NAN);
     match a.inverse("fit covariance") {
         Ok(ainv) => {
@@ -487,6 +555,7 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
                     cov[i * m + j] = s2 * ainv.get(i, j);
                 }
             }
+            cov_fit_only = cov.clone();
             if opts.deltas == DeltaMode::FirstBand {
                 // Noise of the fixed boundary values: var(delta1) = f_err[0]^2, var(delta2) =
                 // g_err[0]^2 (times the residual scale).
@@ -518,6 +587,12 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     if p[GAMMA0] < 1e-8 {
         flags.push(FitFlag::Gamma0AtZero);
     }
+    if eps_free && (p[EPS] - elo < 1e-6 * (ehi - elo) || ehi - p[EPS] < 1e-6 * (ehi - elo)) {
+        flags.push(FitFlag::EpsAtBound);
+    }
+    if p[KAPPA] > 0.999 * kappa_max {
+        flags.push(FitFlag::KappaAtUpperBound);
+    }
     if kappa_err.is_finite() {
         let other = runs
             .iter()
@@ -539,6 +614,7 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         delta2_err: d2_err,
         names: free.iter().map(|&j| NAMES[j]).collect(),
         covariance: cov,
+        covariance_fit_only: cov_fit_only,
         chi2,
         dof,
         chi2_dof,

@@ -6,9 +6,10 @@
 //! first-derivative term). One solution `w` with `w(s=0) = 0`, `w_s(0) = 1` spans the solutions
 //! that vanish at `chi = 1`, so `z(chi) = d w(chi) / w(chi_in)`: a single shooting, no root
 //! finding. `w` is integrated by classical RK4 on a grid whose nodes include every requested
-//! `chi`; the grid is refined by halving until the Richardson estimate of the finer solution's
-//! error, `max |r_2N - r_N| / 15` relative to `max |r|` (`r = w / w(chi_in)`), is below the
-//! tolerance, and the extrapolated `(16 r_2N - r_N) / 15` is returned (more accurate still).
+//! `chi`; the grid is refined by halving, each pair of successive grids is Richardson-
+//! extrapolated, `E = (16 r_2N - r_N) / 15` (`r = w / w(chi_in)`), and refinement stops when two
+//! successive extrapolations differ by less than the tolerance relative to `max |r|`; the newer
+//! extrapolation is returned (its error is smaller still, by about 2^5).
 
 use crate::C64;
 use crate::error::AnalysisError;
@@ -35,10 +36,10 @@ impl Default for BvpOptions {
 pub struct BvpSolution {
     /// `z(chi)` at the requested points.
     pub z: Vec<C64>,
-    /// Relative Richardson error estimate of the finer grid's solution (an upper bound, in
-    /// practice, of the returned extrapolated values' error).
+    /// Relative change between the last two extrapolations (an upper bound, in practice, of the
+    /// returned values' error).
     pub error_estimate: f64,
-    /// RK4 steps of the finer grid.
+    /// RK4 steps of the finest grid.
     pub steps: usize,
 }
 
@@ -127,6 +128,11 @@ impl Path {
     }
 }
 
+/// Richardson extrapolation of two RK4 solutions, the second on a grid twice as fine.
+fn extrapolate(coarse: &[Vec<C64>; 2], fine: &[Vec<C64>; 2]) -> [Vec<C64>; 2] {
+    [0, 1].map(|k| coarse[k].iter().zip(&fine[k]).map(|(c, f)| (f * 16.0 - c) / 15.0).collect())
+}
+
 /// Solves the BVP and returns `z` at each `chi` (each finite and > 0; points outside
 /// `[chi_in, 1]` are integrated the same way).
 pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolution, AnalysisError> {
@@ -159,18 +165,23 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
         Ok([wd.iter().map(|w| w / w_in).collect(), wu.iter().map(|w| w / w_in).collect()])
     };
 
-    let mut level = 0u32;
-    let mut coarse = ratios(level)?;
+    // Level L has 2^L times the coarsest steps. E_L = (16 r_{L+1} - r_L) / 15 removes RK4's
+    // h^4 error term; the change between successive E_L estimates the error of the older one
+    // (the newer one, of order h^5, is more accurate still, by about 2^5).
+    let mut r_cur = ratios(1)?;
+    let mut e_prev = extrapolate(&ratios(0)?, &r_cur);
+    let mut level = 1u32;
     loop {
         let steps = paths[0].steps(level + 1) + paths[1].steps(level + 1);
-        let fine = ratios(level + 1)?;
+        let r_next = ratios(level + 1)?;
+        let e_next = extrapolate(&r_cur, &r_next);
         let mut diff = 0.0_f64;
         let mut scale = 0.0_f64;
-        for (c, f) in coarse.iter().flatten().zip(fine.iter().flatten()) {
+        for (c, f) in e_prev.iter().flatten().zip(e_next.iter().flatten()) {
             diff = diff.max((f - c).norm());
             scale = scale.max(f.norm());
         }
-        let estimate = diff / 15.0 / scale;
+        let estimate = diff / scale;
         if estimate <= opts.tol {
             let b = p.boundary();
             let lookup = |s: f64| -> C64 {
@@ -179,7 +190,7 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
                 }
                 let (k, nodes) = if s < 0.0 { (0, &paths[0].nodes) } else { (1, &paths[1].nodes) };
                 let j = nodes.iter().position(|&x| x == s).unwrap_or(0);
-                b * (fine[k][j] * 16.0 - coarse[k][j]) / 15.0
+                b * e_next[k][j]
             };
             let z = chi.iter().map(|c| lookup(c.ln())).collect();
             return Ok(BvpSolution { z, error_estimate: estimate, steps });
@@ -187,7 +198,8 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
         if 2 * steps > opts.max_steps {
             return Err(AnalysisError::BvpNotConverged { estimate, tol: opts.tol, steps });
         }
-        coarse = fine;
+        r_cur = r_next;
+        e_prev = e_next;
         level += 1;
     }
 }
