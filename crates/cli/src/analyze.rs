@@ -106,6 +106,8 @@ struct AnalyzeOutput {
     band_lo: Vec<f64>,
     band_hi: Vec<f64>,
     band_count: Vec<usize>,
+    /// Mean reference chi of the disks in each band.
+    band_mean_chi: Vec<f64>,
     /// The radial fundamental (the fitted profile): f, g and their errors per band.
     f: Vec<f64>,
     g: Vec<f64>,
@@ -263,6 +265,7 @@ fn render(a: &AnalyzeArgs, m: &MeasuredProfiles, times: &[(u64, f64)], first: us
         band_lo: m.bands.iter().map(|b| b.lo).collect(),
         band_hi: m.bands.iter().map(|b| b.hi).collect(),
         band_count: m.bands.iter().map(|b| b.count).collect(),
+        band_mean_chi: m.bands.iter().map(|b| b.mean_chi).collect(),
         f: m.radial.iter().map(|b| b.f).collect(),
         g: m.radial.iter().map(|b| b.g).collect(),
         f_err: m.radial.iter().map(|b| b.f_err).collect(),
