@@ -41,13 +41,33 @@ pub fn hertz_disk_disk<const DAMPED: bool>(
     mj: f64,
     c: &Coefficients,
 ) -> f64 {
+    hertz_disk_disk_meff::<DAMPED>(del, rsq, dv, ri, rj, effective_mass(mi, mj), c)
+}
+
+/// `m_eff = m_i m_j / (m_i + m_j)`, as LAMMPS computes it.
+#[inline(always)]
+pub fn effective_mass(mi: f64, mj: f64) -> f64 {
+    mi * mj / (mi + mj)
+}
+
+/// [`hertz_disk_disk`] with the effective mass given (the same bits when `meff` is
+/// [`effective_mass`] of the two masses).
+#[inline(always)]
+pub fn hertz_disk_disk_meff<const DAMPED: bool>(
+    del: [f64; 2],
+    rsq: f64,
+    dv: [f64; 2],
+    ri: f64,
+    rj: f64,
+    meff: f64,
+    c: &Coefficients,
+) -> f64 {
     let radsum = ri + rj;
     let r = rsq.sqrt();
     let rinv = 1.0 / r;
     let damp = if DAMPED {
         let rsqinv = 1.0 / rsq;
         let vnnr = dv[0] * del[0] + dv[1] * del[1];
-        let meff = mi * mj / (mi + mj);
         meff * c.gamma_n * vnnr * rsqinv
     } else {
         0.0

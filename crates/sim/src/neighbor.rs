@@ -16,6 +16,8 @@ pub(crate) struct NeighborList {
     /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`.
     pub pair_a: Vec<u32>,
     pub pair_b: Vec<u32>,
+    /// Effective mass of each pair (masses change only through a rebuild).
+    pub pair_meff: Vec<f64>,
     /// Parallel to `neigh`: `(k << 1) | s`, the pair of that entry, `s = 1` when the row's disk
     /// is `pair_b[k]` (it gets minus the pair force).
     pub incidence: Vec<u32>,
@@ -164,6 +166,7 @@ impl NeighborList {
         // Half list and incidence: pair numbers in row order of the lower storage index.
         self.pair_a.clear();
         self.pair_b.clear();
+        self.pair_meff.clear();
         self.incidence.clear();
         self.incidence.resize(self.neigh.len(), u32::MAX);
         for i in 0..n {
@@ -176,6 +179,7 @@ impl NeighborList {
                 let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
                 self.pair_a.push(a as u32);
                 self.pair_b.push(b as u32);
+                self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
                 self.incidence[e] = (k << 1) | u32::from(b == i);
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
                 if let Some(f) = row_j.clone().find(|&f| self.neigh[f] as usize == i) {

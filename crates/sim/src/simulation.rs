@@ -2,7 +2,7 @@
 //! in the order of LAMMPS `fix nve/sphere`.
 
 use crate::contact::{
-    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk, hertz_disk_disk_energy,
+    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk_energy, hertz_disk_disk_meff,
     hertz_disk_wall, hertz_disk_wall_energy, wall_curvature,
 };
 use crate::error::{Result, SimError, Wall};
@@ -73,9 +73,9 @@ struct PairView<'a> {
     vx: &'a [f64],
     vy: &'a [f64],
     r: &'a [f64],
-    m: &'a [f64],
     pa: &'a [u32],
     pb: &'a [u32],
+    meff: &'a [f64],
     c: Coefficients,
 }
 
@@ -105,8 +105,7 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
         let mut w1 = [0.0f64; B];
         let mut ri = [0.0f64; B];
         let mut rj = [0.0f64; B];
-        let mut mi = [0.0f64; B];
-        let mut mj = [0.0f64; B];
+        let mut me = [0.0f64; B];
         for t in 0..len {
             let k = base + start + t;
             let (a, b) = (v.pa[k] as usize, v.pb[k] as usize);
@@ -115,8 +114,7 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
             if DAMPED {
                 w0[t] = v.vx[a] - v.vx[b];
                 w1[t] = v.vy[a] - v.vy[b];
-                mi[t] = v.m[a];
-                mj[t] = v.m[b];
+                me[t] = v.meff[k];
             }
             ri[t] = v.r[a];
             rj[t] = v.r[b];
@@ -129,7 +127,7 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
             let rsq = del[0] * del[0] + del[1] * del[1];
             let radsum = ri[t] + rj[t];
             let touching = rsq < radsum * radsum;
-            let ccel = hertz_disk_disk::<DAMPED>(del, rsq, [w0[t], w1[t]], ri[t], rj[t], mi[t], mj[t], &c);
+            let ccel = hertz_disk_disk_meff::<DAMPED>(del, rsq, [w0[t], w1[t]], ri[t], rj[t], me[t], &c);
             fx[t] = if touching { del[0] * ccel } else { 0.0 };
             fy[t] = if touching { del[1] * ccel } else { 0.0 };
             if ENERGY {
@@ -352,9 +350,9 @@ impl Simulation {
             vx: &st.vx,
             vy: &st.vy,
             r: &st.radius,
-            m: &st.mass,
             pa: &self.nl.pair_a,
             pb: &self.nl.pair_b,
+            meff: &self.nl.pair_meff,
             c: self.coeffs,
         };
         let pair_chunk = |(c, ((fxc, fyc), ec)): (usize, PairChunk<'_>)| {
@@ -639,6 +637,7 @@ fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::hertz_disk_disk;
 
     /// The vectorized and the portable pair kernels give the same bits.
     #[test]
@@ -660,7 +659,8 @@ mod tests {
             }
         }
         let p = SimParams::default();
-        let view = PairView { x: &x, y: &y, vx: &vx, vy: &vy, r: &r, m: &m, pa: &pa, pb: &pb, c: Coefficients::from(&p) };
+        let meff: Vec<f64> = pa.iter().zip(&pb).map(|(&a, &b)| crate::contact::effective_mass(m[a as usize], m[b as usize])).collect();
+        let view = PairView { x: &x, y: &y, vx: &vx, vy: &vy, r: &r, pa: &pa, pb: &pb, meff: &meff, c: Coefficients::from(&p) };
         let np = pa.len();
         let run = |dispatch: bool| {
             let (mut fx, mut fy, mut e) = (vec![0.0; np], vec![0.0; np], vec![0.0; np]);
