@@ -1,1 +1,493 @@
-//! HDF5 files (filled in by the store issue).
+//! HDF5 files: a small, safe layer over the `hdf5` crate (hdf5-metno, against the system
+//! libhdf5) with atomic creation and a format version in every file.
+//!
+//! A file is written by an [`H5Writer`] under a temporary sibling name (the convention of
+//! [`crate::atomic`]: `.<name>.tmp.<pid>`), closed, synced to stable storage and renamed over
+//! its final name only on [`H5Writer::commit`]; a writer dropped without commit removes its
+//! temporary, so no reader ever sees a half-written file. Every file carries the root
+//! attribute `kappa_format` (unsigned integer): [`H5Reader::open`] refuses a file whose format
+//! is newer than the one the caller supports, and [`H5Writer::create`] refuses to replace one.
+//!
+//! Values are stored in their native HDF5 types: `f64` as IEEE double (so NaN and infinities
+//! round trip bit for bit), `u64`/`i64` as 64-bit integers, `bool` as the HDF5 enum
+//! `FALSE = 0, TRUE = 1` (which h5py reads as `numpy.bool_`), strings as variable-length
+//! UTF-8 (h5py reads `str`), JSON as such a string. Datasets are 1-D, contiguous,
+//! uncompressed: result files are small, and any HDF5 tool reads them.
+//!
+//! All HDF5 calls go through the crate's one global lock; writing one file per task keeps
+//! that from mattering.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use hdf5::types::VarLenUnicode;
+use serde::{Serialize, de::DeserializeOwned};
+
+/// Name of the root attribute holding the format version of a file.
+pub const FORMAT_ATTR: &str = "kappa_format";
+
+/// Errors of HDF5 files; each names the file and, where there is one, the object path.
+#[derive(Debug, thiserror::Error)]
+pub enum H5Error {
+    /// An HDF5 call failed.
+    #[error("HDF5: {op} `{object}` in {file}: {source}")]
+    Hdf5 {
+        /// What was being done (`creating group`, `reading attribute`, ...).
+        op: &'static str,
+        /// The file.
+        file: PathBuf,
+        /// The object path inside the file (`/profiles/radial/f`, `/fits/exact@kappa`).
+        object: String,
+        /// The library's error.
+        source: hdf5::Error,
+    },
+    /// A file-system operation failed.
+    #[error("{op} {file}: {source}")]
+    Io {
+        /// What was being done.
+        op: &'static str,
+        /// The file.
+        file: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file was written by a newer kappa; it is neither read nor overwritten.
+    #[error(
+        "{file} has store format {found}, newer than the {supported} this kappa knows: \
+         refusing to {action} it (use a newer kappa)"
+    )]
+    NewerFormat {
+        /// The file.
+        file: PathBuf,
+        /// Its `kappa_format`.
+        found: u64,
+        /// The newest format this caller supports.
+        supported: u64,
+        /// `read` or `overwrite`.
+        action: &'static str,
+    },
+    /// The file has no `kappa_format` root attribute: not a kappa file.
+    #[error("{file} is not a kappa file (no `kappa_format` root attribute)")]
+    NotKappa {
+        /// The file.
+        file: PathBuf,
+    },
+    /// A JSON attribute could not be encoded or decoded.
+    #[error("JSON in `{object}` of {file}: {source}")]
+    Json {
+        /// The file.
+        file: PathBuf,
+        /// The attribute's path (`/group@name`).
+        object: String,
+        /// The parser's error.
+        source: serde_json::Error,
+    },
+    /// A value does not fit the layout (a string with a NUL byte, a missing object, a
+    /// dataset that is not 1-D, a value out of range).
+    #[error("`{object}` in {file}: {message}")]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// The object path.
+        object: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The temporary sibling `.<name>.tmp.<pid>` of `path`, as [`crate::atomic`] names it (the
+/// pid keeps two processes writing the same file apart).
+fn temporary_for(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp.{}", std::process::id()))
+}
+
+/// Reads the `kappa_format` of an existing file.
+fn format_of(file: &hdf5::File, path: &Path) -> Result<u64, H5Error> {
+    if !file.attr_names().map(|n| n.iter().any(|a| a == FORMAT_ATTR)).unwrap_or(false) {
+        return Err(H5Error::NotKappa { file: path.to_owned() });
+    }
+    let attr = file.attr(FORMAT_ATTR).map_err(|source| H5Error::Hdf5 {
+        op: "opening attribute",
+        file: path.to_owned(),
+        object: format!("/@{FORMAT_ATTR}"),
+        source,
+    })?;
+    attr.read_scalar::<u64>().map_err(|source| H5Error::Hdf5 {
+        op: "reading attribute",
+        file: path.to_owned(),
+        object: format!("/@{FORMAT_ATTR}"),
+        source,
+    })
+}
+
+/// The root group as its own handle: a clone of the file's handle would keep the file open
+/// past [`H5Writer::commit`]'s close.
+fn open_root(file: &hdf5::File, path: &Path) -> Result<H5Group, H5Error> {
+    let group = file.group("/").map_err(|source| H5Error::Hdf5 { op: "opening group", file: path.to_owned(), object: "/".into(), source })?;
+    Ok(H5Group { group, file: path.to_owned(), path: "/".into() })
+}
+
+/// An HDF5 file being written under a temporary name; it appears at its final path only on
+/// [`H5Writer::commit`]. Dropped without commit, it closes and removes its temporary.
+#[derive(Debug)]
+pub struct H5Writer {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<hdf5::File>,
+}
+
+impl H5Writer {
+    /// Starts writing `path` (its directory is created if missing) with root attribute
+    /// `kappa_format = format`.
+    ///
+    /// Refuses ([`H5Error::NewerFormat`]) when `path` already holds a kappa file of a newer
+    /// format: an older kappa never replaces a newer store's files. An existing file that is
+    /// not readable as HDF5 is replaced on commit.
+    pub fn create(path: impl AsRef<Path>, format: u64) -> Result<Self, H5Error> {
+        let path = path.as_ref().to_owned();
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            fs::create_dir_all(dir).map_err(|source| H5Error::Io { op: "creating directory", file: dir.to_owned(), source })?;
+        }
+        if path.exists() {
+            // Only a readable kappa file can veto; anything else is garbage to replace.
+            if let Ok(old) = hdf5::File::open(&path) {
+                if let Ok(found) = format_of(&old, &path) {
+                    if found > format {
+                        return Err(H5Error::NewerFormat { file: path, found, supported: format, action: "overwrite" });
+                    }
+                }
+            }
+        }
+        let tmp = temporary_for(&path);
+        // Strong close: closing the file invalidates every handle still open in it, so commit
+        // really closes the file before syncing and renaming it.
+        let file = hdf5::File::with_options()
+            .with_fapl(|fapl| fapl.fclose_degree(hdf5::file::FileCloseDegree::Strong))
+            .create(&tmp)
+            .map_err(|source| H5Error::Hdf5 { op: "creating file", file: tmp.clone(), object: "/".into(), source })?;
+        let writer = Self { path, tmp, file: Some(file) };
+        writer.root()?.set_u64(FORMAT_ATTR, format)?;
+        Ok(writer)
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The root group `/`.
+    pub fn root(&self) -> Result<H5Group, H5Error> {
+        let file = self.file.as_ref().expect("file open until commit");
+        open_root(file, &self.path)
+    }
+
+    /// Closes the file, syncs it to stable storage and renames it into place (then syncs the
+    /// directory, where the filesystem allows, so that the rename is durable too).
+    pub fn commit(mut self) -> Result<(), H5Error> {
+        let file = self.file.take().expect("file open until commit");
+        let tmp = self.tmp.clone();
+        file.flush().map_err(|source| H5Error::Hdf5 { op: "flushing", file: tmp.clone(), object: "/".into(), source })?;
+        file.close().map_err(|source| H5Error::Hdf5 { op: "closing", file: tmp.clone(), object: "/".into(), source })?;
+        let synced = fs::File::open(&tmp).and_then(|f| f.sync_all());
+        if let Err(source) = synced {
+            let _ = fs::remove_file(&tmp);
+            return Err(H5Error::Io { op: "syncing", file: tmp, source });
+        }
+        if let Err(source) = fs::rename(&tmp, &self.path) {
+            let _ = fs::remove_file(&tmp);
+            return Err(H5Error::Io { op: "renaming into place", file: self.path.clone(), source });
+        }
+        if let Some(dir) = self.path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            // Not every filesystem can sync a directory; the rename has happened either way.
+            if let Ok(d) = fs::File::open(dir) {
+                let _ = d.sync_all();
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Drop for H5Writer {
+    fn drop(&mut self) {
+        if let Some(file) = self.file.take() {
+            let _ = file.close();
+            let _ = fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// A committed HDF5 file opened for reading, its format checked.
+#[derive(Debug)]
+pub struct H5Reader {
+    path: PathBuf,
+    file: hdf5::File,
+    format: u64,
+}
+
+impl H5Reader {
+    /// Opens `path` read-only. Refuses a file without `kappa_format` ([`H5Error::NotKappa`])
+    /// or with a format newer than `supported` ([`H5Error::NewerFormat`]).
+    pub fn open(path: impl AsRef<Path>, supported: u64) -> Result<Self, H5Error> {
+        let path = path.as_ref().to_owned();
+        if !path.exists() {
+            return Err(H5Error::Io {
+                op: "opening",
+                file: path,
+                source: std::io::Error::from(std::io::ErrorKind::NotFound),
+            });
+        }
+        let file = hdf5::File::open(&path).map_err(|source| H5Error::Hdf5 { op: "opening file", file: path.clone(), object: "/".into(), source })?;
+        let format = format_of(&file, &path)?;
+        if format > supported {
+            return Err(H5Error::NewerFormat { file: path, found: format, supported, action: "read" });
+        }
+        Ok(Self { path, file, format })
+    }
+
+    /// The file's `kappa_format`.
+    pub fn format(&self) -> u64 {
+        self.format
+    }
+
+    /// The path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The root group `/`.
+    pub fn root(&self) -> Result<H5Group, H5Error> {
+        open_root(&self.file, &self.path)
+    }
+}
+
+/// A group of an open file, with typed setters (while writing) and getters. Errors name the
+/// file and the object path (`/group/dataset`, attributes as `/group@name`).
+#[derive(Debug, Clone)]
+pub struct H5Group {
+    group: hdf5::Group,
+    file: PathBuf,
+    path: String,
+}
+
+impl H5Group {
+    /// The group's path inside the file (`/`, `/profiles/radial`).
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    fn child(&self, name: &str) -> String {
+        if self.path == "/" { format!("/{name}") } else { format!("{}/{name}", self.path) }
+    }
+
+    fn attr_path(&self, name: &str) -> String {
+        format!("{}@{name}", self.path)
+    }
+
+    fn hdf5_err(&self, op: &'static str, object: String) -> impl FnOnce(hdf5::Error) -> H5Error + '_ {
+        move |source| H5Error::Hdf5 { op, file: self.file.clone(), object, source }
+    }
+
+    fn invalid(&self, object: String, message: impl Into<String>) -> H5Error {
+        H5Error::Invalid { file: self.file.clone(), object, message: message.into() }
+    }
+
+    fn check_name(&self, name: &str) -> Result<(), H5Error> {
+        if name.is_empty() || name.contains('/') || name == "." {
+            return Err(self.invalid(self.child(name), "object names must be non-empty and contain no `/`"));
+        }
+        Ok(())
+    }
+
+    /// Creates the subgroup `name` (a single path component).
+    pub fn create_group(&self, name: &str) -> Result<H5Group, H5Error> {
+        self.check_name(name)?;
+        let path = self.child(name);
+        let group = self.group.create_group(name).map_err(self.hdf5_err("creating group", path.clone()))?;
+        Ok(H5Group { group, file: self.file.clone(), path })
+    }
+
+    /// Opens the subgroup `name`.
+    pub fn group(&self, name: &str) -> Result<H5Group, H5Error> {
+        let path = self.child(name);
+        if !self.has(name) {
+            return Err(self.invalid(path, "no such group"));
+        }
+        let group = self.group.group(name).map_err(self.hdf5_err("opening group", path.clone()))?;
+        Ok(H5Group { group, file: self.file.clone(), path })
+    }
+
+    /// True when a member (group or dataset) `name` exists.
+    pub fn has(&self, name: &str) -> bool {
+        !name.is_empty() && !name.contains('/') && self.group.link_exists(name)
+    }
+
+    /// True when the attribute `name` exists.
+    pub fn has_attr(&self, name: &str) -> bool {
+        self.group.attr_names().map(|n| n.iter().any(|a| a == name)).unwrap_or(false)
+    }
+
+    /// Names of the members (groups and datasets), in HDF5's order (by name).
+    pub fn member_names(&self) -> Result<Vec<String>, H5Error> {
+        self.group.member_names().map_err(self.hdf5_err("listing members of", self.path.clone()))
+    }
+
+    fn set_scalar<T: hdf5::H5Type>(&self, name: &str, value: &T) -> Result<(), H5Error> {
+        let object = self.attr_path(name);
+        let attr = self.group.new_attr::<T>().shape(()).create(name).map_err(self.hdf5_err("creating attribute", object.clone()))?;
+        attr.write_scalar(value).map_err(self.hdf5_err("writing attribute", object))
+    }
+
+    fn get_scalar<T: hdf5::H5Type>(&self, name: &str) -> Result<T, H5Error> {
+        let object = self.attr_path(name);
+        if !self.has_attr(name) {
+            return Err(self.invalid(object, "no such attribute"));
+        }
+        let attr = self.group.attr(name).map_err(self.hdf5_err("opening attribute", object.clone()))?;
+        attr.read_scalar::<T>().map_err(self.hdf5_err("reading attribute", object))
+    }
+
+    /// Writes the scalar `f64` attribute `name` (NaN and infinities kept bit for bit).
+    pub fn set_f64(&self, name: &str, value: f64) -> Result<(), H5Error> {
+        self.set_scalar(name, &value)
+    }
+
+    /// Writes the scalar `u64` attribute `name`.
+    pub fn set_u64(&self, name: &str, value: u64) -> Result<(), H5Error> {
+        self.set_scalar(name, &value)
+    }
+
+    /// Writes the scalar `i64` attribute `name`.
+    pub fn set_i64(&self, name: &str, value: i64) -> Result<(), H5Error> {
+        self.set_scalar(name, &value)
+    }
+
+    /// Writes the scalar boolean attribute `name` (HDF5 enum `FALSE`/`TRUE`).
+    pub fn set_bool(&self, name: &str, value: bool) -> Result<(), H5Error> {
+        self.set_scalar(name, &value)
+    }
+
+    /// Writes the variable-length UTF-8 string attribute `name`; `value` must not contain NUL.
+    pub fn set_str(&self, name: &str, value: &str) -> Result<(), H5Error> {
+        let v = VarLenUnicode::from_str(value).map_err(|e| self.invalid(self.attr_path(name), format!("not storable as an HDF5 string: {e}")))?;
+        self.set_scalar(name, &v)
+    }
+
+    /// Writes `value` as JSON into the string attribute `name`.
+    ///
+    /// JSON has no NaN or infinity (serde_json writes `null`): keep non-finite numbers in
+    /// typed attributes, not here.
+    pub fn set_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> Result<(), H5Error> {
+        let text = serde_json::to_string(value).map_err(|source| H5Error::Json { file: self.file.clone(), object: self.attr_path(name), source })?;
+        self.set_str(name, &text)
+    }
+
+    /// Reads the scalar `f64` attribute `name`.
+    pub fn get_f64(&self, name: &str) -> Result<f64, H5Error> {
+        self.get_scalar(name)
+    }
+
+    /// Reads the scalar `u64` attribute `name`.
+    pub fn get_u64(&self, name: &str) -> Result<u64, H5Error> {
+        self.get_scalar(name)
+    }
+
+    /// Reads the scalar `i64` attribute `name`.
+    pub fn get_i64(&self, name: &str) -> Result<i64, H5Error> {
+        self.get_scalar(name)
+    }
+
+    /// Reads the scalar boolean attribute `name`.
+    pub fn get_bool(&self, name: &str) -> Result<bool, H5Error> {
+        self.get_scalar(name)
+    }
+
+    /// Reads the `u64` attribute `name` as a `u32`, refusing values that do not fit.
+    pub fn get_u32(&self, name: &str) -> Result<u32, H5Error> {
+        let v = self.get_u64(name)?;
+        u32::try_from(v).map_err(|_| self.invalid(self.attr_path(name), format!("{v} does not fit in 32 bits")))
+    }
+
+    /// Reads the `u64` attribute `name` as a `usize`.
+    pub fn get_usize(&self, name: &str) -> Result<usize, H5Error> {
+        let v = self.get_u64(name)?;
+        usize::try_from(v).map_err(|_| self.invalid(self.attr_path(name), format!("{v} does not fit in usize")))
+    }
+
+    /// Reads the string attribute `name`.
+    pub fn get_str(&self, name: &str) -> Result<String, H5Error> {
+        Ok(self.get_scalar::<VarLenUnicode>(name)?.as_str().to_owned())
+    }
+
+    /// Reads the JSON string attribute `name` into a `T`.
+    pub fn get_json<T: DeserializeOwned>(&self, name: &str) -> Result<T, H5Error> {
+        let text = self.get_str(name)?;
+        serde_json::from_str(&text).map_err(|source| H5Error::Json { file: self.file.clone(), object: self.attr_path(name), source })
+    }
+
+    fn write_dataset<T: hdf5::H5Type>(&self, name: &str, values: &[T]) -> Result<(), H5Error> {
+        self.check_name(name)?;
+        let object = self.child(name);
+        let ds = self.group.new_dataset::<T>().shape([values.len()]).create(name).map_err(self.hdf5_err("creating dataset", object.clone()))?;
+        if !values.is_empty() {
+            ds.write_raw(values).map_err(self.hdf5_err("writing dataset", object))?;
+        }
+        Ok(())
+    }
+
+    fn read_dataset<T: hdf5::H5Type>(&self, name: &str) -> Result<Vec<T>, H5Error> {
+        let object = self.child(name);
+        if !self.has(name) {
+            return Err(self.invalid(object, "no such dataset"));
+        }
+        let ds = self.group.dataset(name).map_err(self.hdf5_err("opening dataset", object.clone()))?;
+        if ds.ndim() != 1 {
+            return Err(self.invalid(object, format!("expected a 1-D dataset, found {} dimensions", ds.ndim())));
+        }
+        if ds.size() == 0 {
+            return Ok(Vec::new());
+        }
+        ds.read_raw::<T>().map_err(self.hdf5_err("reading dataset", object))
+    }
+
+    /// Writes the 1-D `f64` dataset `name` (may be empty).
+    pub fn write_f64s(&self, name: &str, values: &[f64]) -> Result<(), H5Error> {
+        self.write_dataset(name, values)
+    }
+
+    /// Writes the 1-D `u64` dataset `name`.
+    pub fn write_u64s(&self, name: &str, values: &[u64]) -> Result<(), H5Error> {
+        self.write_dataset(name, values)
+    }
+
+    /// Writes the 1-D `i64` dataset `name`.
+    pub fn write_i64s(&self, name: &str, values: &[i64]) -> Result<(), H5Error> {
+        self.write_dataset(name, values)
+    }
+
+    /// Writes the 1-D boolean dataset `name` (HDF5 enum `FALSE`/`TRUE`; h5py reads `bool`).
+    pub fn write_bools(&self, name: &str, values: &[bool]) -> Result<(), H5Error> {
+        self.write_dataset(name, values)
+    }
+
+    /// Reads the 1-D `f64` dataset `name`.
+    pub fn read_f64s(&self, name: &str) -> Result<Vec<f64>, H5Error> {
+        self.read_dataset(name)
+    }
+
+    /// Reads the 1-D `u64` dataset `name`.
+    pub fn read_u64s(&self, name: &str) -> Result<Vec<u64>, H5Error> {
+        self.read_dataset(name)
+    }
+
+    /// Reads the 1-D `i64` dataset `name`.
+    pub fn read_i64s(&self, name: &str) -> Result<Vec<i64>, H5Error> {
+        self.read_dataset(name)
+    }
+
+    /// Reads the 1-D boolean dataset `name`.
+    pub fn read_bools(&self, name: &str) -> Result<Vec<bool>, H5Error> {
+        self.read_dataset(name)
+    }
+}
