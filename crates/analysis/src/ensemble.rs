@@ -16,7 +16,7 @@ fn t95(dof: f64) -> Result<f64, AnalysisError> {
 }
 
 /// Summary of a sample of values (e.g. fitted `kappa` over configurations at one `omega`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Summary {
     /// Number of values.
     pub n: usize,
@@ -69,7 +69,7 @@ pub fn summarize_by_omega(omega: &[f64], values: &[f64]) -> Result<Vec<(f64, Sum
 }
 
 /// How the regression's parameter covariance is scaled.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum WeightScaling {
     /// The `sigma` are absolute standard deviations: covariance `(X^T W X)^-1`, normal quantile.
     Absolute,
@@ -79,7 +79,7 @@ pub enum WeightScaling {
 }
 
 /// Result of `y = intercept + slope x`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct LinearFit {
     /// Intercept `a`.
     pub intercept: f64,

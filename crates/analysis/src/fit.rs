@@ -21,7 +21,7 @@ use crate::theory::model::{ModelKind, ModelParams, model_z};
 
 /// A measured (or synthetic) radial profile: `chi` strictly increasing, the first point being
 /// the innermost band.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
 pub struct ProfileData {
     /// `chi = r / r_out` of each band.
     pub chi: Vec<f64>,
@@ -36,7 +36,7 @@ pub struct ProfileData {
 }
 
 /// Where `delta1`, `delta2` come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum DeltaMode {
     /// `delta1 = -f[0]`, `delta2 = g[0]` (SPEC §7, the paper's choice), with their noise
     /// propagated into the errors (default).
@@ -47,7 +47,7 @@ pub enum DeltaMode {
 }
 
 /// Whether the dissipation exponent `eps` is fitted.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum EpsMode {
     /// Held at this value (default 0.5).
     Fixed(f64),
@@ -62,7 +62,7 @@ impl Default for EpsMode {
 }
 
 /// How the covariance is scaled.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum CovarianceScaling {
     /// The profile errors are absolute: covariance `(J^T W J)^-1` (default when errors are
     /// given).
@@ -129,7 +129,7 @@ impl FitOptions {
 }
 
 /// How the best start's Levenberg–Marquardt run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum Convergence {
     /// Relative change of `chi^2` or of the parameters below 1e-10.
     Converged,
@@ -140,7 +140,7 @@ pub enum Convergence {
 }
 
 /// Conditions a caller must see next to the numbers.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum FitFlag {
     /// `kappa` sits at its bound 0: its error is not Gaussian.
     KappaAtZero,
@@ -165,7 +165,7 @@ pub enum FitFlag {
 }
 
 /// Result of [`fit_profile`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FitResult {
     /// Model fitted.
     pub model: ModelKind,

@@ -20,6 +20,10 @@
 //! - [`fit`]: Levenberg–Marquardt multi-start fits of `(kappa, gamma0)`.
 //! - [`ensemble`]: per-`omega` statistics over configurations and linear trends.
 
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN along with the out-of-range values.
+// Index loops mirror the formulas of the small dense algebra they implement.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub mod ensemble;
 pub mod error;
 pub mod fit;
@@ -35,8 +39,10 @@ pub use fit::{
 };
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles,
-    ProfileBuilder,
+    ProfileBuilder, measure_profiles,
 };
+pub use theory::bvp::BvpOptions;
+pub use theory::model::even_chi;
 pub use theory::{ModelKind, ModelParams, TheoryProfile, theory_profile};
 
 /// Complex double, `re + i im`.

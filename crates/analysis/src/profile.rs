@@ -1,7 +1,8 @@
 //! Radial profiles from displacement samples (SPEC §7): bin disks by reference radius into
 //! bands of `chi = r / r_out`, project each displacement on the reference radial and azimuthal
 //! unit vectors, angle-average per band, and fit per band, by least squares over an integer
-//! number of periods, `u(tau) = c + f sin(h omega tau) + g cos(h omega tau)` for `h = 1, 2`.
+//! number of periods, `u(tau) = c + f1 sin(omega tau) + g1 cos(omega tau) + f2 sin(2 omega tau)
+//! + g2 cos(2 omega tau)` (both harmonics in one fit, standard errors from its residuals).
 //!
 //! Streaming: [`ProfileBuilder::add_sample`] folds one sample into the normal equations, so no
 //! frame is kept. Inputs are plain slices, so the simulator and a LAMMPS dump reader feed the
@@ -11,7 +12,7 @@ use crate::error::{AnalysisError, check_finite, check_len};
 use crate::linalg::Matrix;
 
 /// How to cut `chi` into bands.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub enum BandSpec {
     /// `count` bands of equal width from `chi_inner` (typically the inner wall,
     /// `r_in / r_out`) to 1.
@@ -89,7 +90,7 @@ impl Bands {
 }
 
 /// Parameters of a profile measurement.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct LockInParams {
     /// Dimensionless drive frequency `omega = Omega t_c`.
     pub omega: f64,
@@ -105,7 +106,7 @@ pub struct LockInParams {
 }
 
 /// Displacement component.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum Component {
     /// `u_r = u · rhat_ref` (positive outward).
     Radial,
@@ -114,7 +115,7 @@ pub enum Component {
 }
 
 /// Harmonic of the drive.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum Harmonic {
     /// `omega`.
     Fundamental,
@@ -122,17 +123,8 @@ pub enum Harmonic {
     Second,
 }
 
-impl Harmonic {
-    fn multiple(self) -> f64 {
-        match self {
-            Self::Fundamental => 1.0,
-            Self::Second => 2.0,
-        }
-    }
-}
-
 /// Geometry and population of one band.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BandInfo {
     /// Lower edge in `chi`.
     pub lo: f64,
@@ -147,7 +139,7 @@ pub struct BandInfo {
 }
 
 /// Least-squares fit of one band's angle-averaged displacement, in units of `r_out`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BandFit {
     /// Offset `c`.
     pub c: f64,
@@ -155,7 +147,8 @@ pub struct BandFit {
     pub f: f64,
     /// `cos` amplitude `g`.
     pub g: f64,
-    /// Standard error of `c` (from the residuals; assumes uncorrelated residuals).
+    /// Standard error of `c` (from the residuals of the joint two-harmonic fit; assumes
+    /// uncorrelated residuals).
     pub c_err: f64,
     /// Standard error of `f`.
     pub f_err: f64,
@@ -166,7 +159,7 @@ pub struct BandFit {
 }
 
 /// The measured profiles: per band, per component and harmonic, a [`BandFit`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct MeasuredProfiles {
     /// Drive frequency `omega`.
     pub omega: f64,
@@ -216,60 +209,66 @@ impl MeasuredProfiles {
     }
 }
 
-/// Normal equations of `y = c + f sin + g cos`, shared design, per-series right-hand sides.
+/// Basis functions of the per-band model: `1, sin(w tau), cos(w tau), sin(2 w tau), cos(2 w tau)`.
+const NB: usize = 5;
+
+/// Normal equations of `y = c + f1 sin + g1 cos + f2 sin2 + g2 cos2`: shared design,
+/// per-series right-hand sides. Both harmonics are fitted jointly, so that neither inflates
+/// the other's residuals (on whole periods the estimates equal separate fits: the basis is
+/// orthogonal there).
 #[derive(Debug, Clone)]
 struct Normal {
-    xtx: [[f64; 3]; 3],
-    /// Per series: `X^T y` (3) and `sum y^2`.
-    xty: Vec<[f64; 4]>,
+    xtx: [[f64; NB]; NB],
+    /// Per series: `X^T y` (NB) and `sum y^2`.
+    xty: Vec<[f64; NB + 1]>,
 }
 
 impl Normal {
     fn new(series: usize) -> Self {
-        Self { xtx: [[0.0; 3]; 3], xty: vec![[0.0; 4]; series] }
+        Self { xtx: [[0.0; NB]; NB], xty: vec![[0.0; NB + 1]; series] }
     }
 
-    fn add(&mut self, basis: [f64; 3], ys: &[f64]) {
-        for i in 0..3 {
-            for j in 0..3 {
+    fn add(&mut self, basis: [f64; NB], ys: &[f64]) {
+        for i in 0..NB {
+            for j in 0..NB {
                 self.xtx[i][j] += basis[i] * basis[j];
             }
         }
         for (acc, &y) in self.xty.iter_mut().zip(ys) {
-            for i in 0..3 {
+            for i in 0..NB {
                 acc[i] += basis[i] * y;
             }
-            acc[3] += y * y;
+            acc[NB] += y * y;
         }
     }
 
-    fn solve(&self, samples: usize, shift: &[f64]) -> Result<Vec<BandFit>, AnalysisError> {
-        let mut m = Matrix::zeros(3);
-        for i in 0..3 {
-            for j in 0..3 {
+    /// Per series, the fits at `omega` and at `2 omega`.
+    fn solve(&self, samples: usize, shift: &[f64]) -> Result<Vec<(BandFit, BandFit)>, AnalysisError> {
+        let mut m = Matrix::zeros(NB);
+        for i in 0..NB {
+            for j in 0..NB {
                 m.set(i, j, self.xtx[i][j]);
             }
         }
         let inv = m.inverse("lock-in normal equations")?;
-        let dof = samples as f64 - 3.0;
-        self.xty
+        let dof = samples as f64 - NB as f64;
+        Ok(self
+            .xty
             .iter()
             .zip(shift)
             .map(|(acc, &y0)| {
-                let beta: Vec<f64> = (0..3).map(|i| (0..3).map(|j| inv.get(i, j) * acc[j]).sum()).collect();
-                let rss = (acc[3] - (0..3).map(|i| beta[i] * acc[i]).sum::<f64>()).max(0.0);
+                let beta: Vec<f64> = (0..NB).map(|i| (0..NB).map(|j| inv.get(i, j) * acc[j]).sum()).collect();
+                let rss = (acc[NB] - (0..NB).map(|i| beta[i] * acc[i]).sum::<f64>()).max(0.0);
                 let s2 = rss / dof;
-                Ok(BandFit {
-                    c: beta[0] + y0,
-                    f: beta[1],
-                    g: beta[2],
-                    c_err: (s2 * inv.get(0, 0)).sqrt(),
-                    f_err: (s2 * inv.get(1, 1)).sqrt(),
-                    g_err: (s2 * inv.get(2, 2)).sqrt(),
-                    rms_residual: (rss / samples as f64).sqrt(),
-                })
+                let se = |i: usize| (s2 * inv.get(i, i)).sqrt();
+                let rms_residual = (rss / samples as f64).sqrt();
+                let c = beta[0] + y0;
+                (
+                    BandFit { c, f: beta[1], g: beta[2], c_err: se(0), f_err: se(1), g_err: se(2), rms_residual },
+                    BandFit { c, f: beta[3], g: beta[4], c_err: se(0), f_err: se(3), g_err: se(4), rms_residual },
+                )
             })
-            .collect()
+            .collect())
     }
 }
 
@@ -289,7 +288,7 @@ pub struct ProfileBuilder {
     /// Per-band value at the first sample (radial then azimuthal), subtracted before
     /// accumulation so that `sum y^2` does not swamp the residual sum.
     shift: Option<Vec<f64>>,
-    normal: [Normal; 2],
+    normal: Normal,
     scratch: Vec<f64>,
     samples: usize,
     t_first: f64,
@@ -361,7 +360,7 @@ impl ProfileBuilder {
             info,
             outside,
             shift: None,
-            normal: [Normal::new(2 * n), Normal::new(2 * n)],
+            normal: Normal::new(2 * n),
             scratch: vec![0.0; 2 * n],
             samples: 0,
             t_first: 0.0,
@@ -423,10 +422,10 @@ impl ProfileBuilder {
             *v -= s;
         }
         let tau = (t - self.params.t_origin) / self.params.t_c;
-        for (h, normal) in [Harmonic::Fundamental, Harmonic::Second].into_iter().zip(self.normal.iter_mut()) {
-            let phase = h.multiple() * self.params.omega * tau;
-            normal.add([1.0, phase.sin(), phase.cos()], &self.scratch);
-        }
+        let phase = self.params.omega * tau;
+        let (s1, c1) = phase.sin_cos();
+        // sin 2x, cos 2x from sin x, cos x: exact to rounding, one transcendental call less.
+        self.normal.add([1.0, s1, c1, 2.0 * s1 * c1, c1 * c1 - s1 * s1], &self.scratch);
         self.samples += 1;
         self.t_last = t;
         Ok(())
@@ -457,8 +456,9 @@ impl ProfileBuilder {
         let n = self.bands.len();
         let zero = vec![0.0; 2 * n];
         let shift = self.shift.as_ref().unwrap_or(&zero);
-        let w1 = self.normal[0].solve(self.samples, shift)?;
-        let w2 = self.normal[1].solve(self.samples, shift)?;
+        let fits = self.normal.solve(self.samples, shift)?;
+        let w1: Vec<BandFit> = fits.iter().map(|f| f.0).collect();
+        let w2: Vec<BandFit> = fits.iter().map(|f| f.1).collect();
         Ok(MeasuredProfiles {
             omega: self.params.omega,
             samples: self.samples,
@@ -471,6 +471,19 @@ impl ProfileBuilder {
             azimuthal_2w: w2[n..].to_vec(),
         })
     }
+}
+
+/// Measures the profiles of a whole sequence of samples `(t, x, y)` in one call (a wrapper of
+/// [`ProfileBuilder`] for callers that already have an iterator over frames).
+pub fn measure_profiles<'a, I>(ref_x: &[f64], ref_y: &[f64], params: LockInParams, samples: I) -> Result<MeasuredProfiles, AnalysisError>
+where
+    I: IntoIterator<Item = (f64, &'a [f64], &'a [f64])>,
+{
+    let mut b = ProfileBuilder::new(ref_x, ref_y, params)?;
+    for (t, x, y) in samples {
+        b.add_sample(t, x, y)?;
+    }
+    b.finish()
 }
 
 /// Maps particle ids to positions in the reference order, for inputs (LAMMPS dumps) whose rows

@@ -16,7 +16,7 @@ use crate::error::AnalysisError;
 use crate::theory::model::ModelParams;
 
 /// Accuracy controls of the BVP solver.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BvpOptions {
     /// Relative tolerance on the profile (default 1e-9, a margin under the 1e-8 the analysis
     /// needs; the returned extrapolated value is typically far better).

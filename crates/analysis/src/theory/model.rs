@@ -9,7 +9,8 @@ use crate::theory::bvp::{self, BvpOptions};
 use crate::theory::closed;
 
 /// Which theory gives the profile.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ModelKind {
     /// (a) Purely elastic: `kappa = 0`, `gamma = 0` (paper eq. bessel3; `z` real up to the
     /// boundary phase). `kappa`, `gamma0`, `eps` are ignored.
@@ -52,7 +53,7 @@ impl FromStr for ModelKind {
 }
 
 /// Parameters of the screening theory, all dimensionless (SPEC §8).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ModelParams {
     /// Drive frequency `omega = Omega t_c` (> 0).
     pub omega: f64,
@@ -122,7 +123,7 @@ impl ModelParams {
 }
 
 /// A theory profile sampled at given `chi`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TheoryProfile {
     /// The model that produced it.
     pub model: ModelKind,

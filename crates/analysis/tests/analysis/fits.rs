@@ -121,7 +121,7 @@ fn check_pulls(p: &Pulls, n: usize) {
 #[test]
 fn exact_model_fit_recovery_100_profiles() {
     // The default model; 2% noise, errors given (absolute scaling), deltas from the first band.
-    let p = recovery("exact model (default), 2% noise, errors given", 2026_12_13, 100, ModelKind::Exact, true);
+    let p = recovery("exact model (default), 2% noise, errors given", 20_261_213, 100, ModelKind::Exact, true);
     check_pulls(&p, 100);
     // Without propagating the first band's noise the errors are too small.
     assert!(mean_std(&p.kappa_fit_only).1 > mean_std(&p.kappa).1);
