@@ -460,6 +460,11 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         return Err(AnalysisError::InvalidParameter { name: "model", value: f64::NAN, reason: "the elastic model has no parameter to fit; use closed or exact" });
     }
     let (sf_all, sg_all, has_errors) = validate(data)?;
+    for (name, starts) in [("kappa_starts", &opts.kappa_starts), ("gamma0_starts", &opts.gamma0_starts)] {
+        if starts.is_empty() || starts.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(AnalysisError::InvalidParameter { name, value: starts.first().copied().unwrap_or(f64::NAN), reason: "need at least one start, each finite and >= 0" });
+        }
+    }
     let n = data.chi.len();
     if n == 0 {
         return Err(AnalysisError::TooFewPoints { points: 0, parameters: 2 });

@@ -39,7 +39,7 @@ pub use fit::{
 };
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles,
-    ProfileBuilder, measure_profiles,
+    ProfileBuilder, measure_profiles, whole_period_samples,
 };
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;

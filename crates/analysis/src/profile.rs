@@ -473,6 +473,21 @@ impl ProfileBuilder {
     }
 }
 
+/// The largest sample count `m <= available` whose span `m dt` is a whole number (>= 1) of drive
+/// periods `2 pi t_c / omega` (to 1e-6 of a period), for callers that must trim a trajectory
+/// before the lock-in; `None` if no such count exists (the period is not a multiple of `dt`
+/// within that tolerance, or fewer samples than one period).
+pub fn whole_period_samples(available: usize, dt: f64, omega: f64, t_c: f64) -> Option<usize> {
+    if !(dt > 0.0 && omega > 0.0 && t_c > 0.0) || !(dt.is_finite() && omega.is_finite() && t_c.is_finite()) {
+        return None;
+    }
+    let period = 2.0 * std::f64::consts::PI * t_c / omega;
+    (1..=available).rev().find(|&m| {
+        let p = m as f64 * dt / period;
+        p >= 1.0 - 1e-6 && (p - p.round()).abs() <= 1e-6 * p.max(1.0)
+    })
+}
+
 /// Measures the profiles of a whole sequence of samples `(t, x, y)` in one call (a wrapper of
 /// [`ProfileBuilder`] for callers that already have an iterator over frames).
 pub fn measure_profiles<'a, I>(ref_x: &[f64], ref_y: &[f64], params: LockInParams, samples: I) -> Result<MeasuredProfiles, AnalysisError>
@@ -562,6 +577,16 @@ mod tests {
         assert!(Bands::new(&BandSpec::Edges(vec![0.2, 0.2, 0.5])).is_err());
         assert!(Bands::new(&BandSpec::Edges(vec![0.3])).is_err());
         assert!(Bands::new(&BandSpec::Uniform { count: 0, chi_inner: 0.1 }).is_err());
+    }
+
+    #[test]
+    fn whole_period_trimming() {
+        // Period 2 pi (t_c = omega = 1), 20 samples per period.
+        let dt = 2.0 * std::f64::consts::PI / 20.0;
+        assert_eq!(whole_period_samples(75, dt, 1.0, 1.0), Some(60));
+        assert_eq!(whole_period_samples(19, dt, 1.0, 1.0), None);
+        assert_eq!(whole_period_samples(100, 0.3, 1.0, 1.0), None);
+        assert_eq!(whole_period_samples(10, -1.0, 1.0, 1.0), None);
     }
 
     #[test]

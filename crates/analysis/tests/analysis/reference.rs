@@ -187,3 +187,18 @@ fn bad_parameters_are_errors() {
     let res = theory_profile(ModelKind::Elastic, &ModelParams { omega: lo, ..p }, &[0.5]);
     assert!(res.is_err(), "{res:?}");
 }
+
+#[test]
+fn exact_model_outside_the_annulus_and_at_the_walls() {
+    // Points below chi_in and above 1 are integrated the same way; z(1) = 0 and
+    // z(chi_in) = delta2 - i delta1 exactly.
+    let p = paper_params(3.0, 2.0, 0.8, 0.0);
+    let chi = [0.09, 0.12, 0.5, 1.0, 1.1];
+    let zc = closed_form(&p, &chi).unwrap();
+    let ze = bvp::solve(&p, &chi, &BvpOptions::default()).unwrap().z;
+    for (a, b) in zc.iter().zip(&ze) {
+        assert!((a - b).norm() < 1e-9 * p.boundary().norm(), "{a} vs {b}");
+    }
+    assert_eq!(ze[3], C64::new(0.0, 0.0));
+    assert!((ze[1] - p.boundary()).norm() < 1e-14);
+}
