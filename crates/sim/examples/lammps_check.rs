@@ -53,6 +53,26 @@ fn main() {
     std::fs::write(format!("{dir}/in.drive"), deck).unwrap();
     let drive = OscillatingDrive::from_angular_frequency(state.r_in, delta, omega, dt, 0).unwrap();
     let params = SimParams { dt, ..SimParams::default() };
+    if std::env::var_os("KAPPA_TIME").is_some() {
+        // Median of 5 timings of the same drive, on 1 thread (sequential path) and 2 threads.
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut rates: Vec<f64> = (0..5)
+                .map(|_| {
+                    let p = SimParams { parallel_min_disks: if threads == 1 { usize::MAX } else { 4096 }, ..params.clone() };
+                    let mut sim = Simulation::new(state.clone(), p).unwrap();
+                    pool.install(|| {
+                        sim.setup_forces().unwrap();
+                        let t0 = std::time::Instant::now();
+                        drive.run(&mut sim, steps).unwrap();
+                        (n as f64 * steps as f64) / t0.elapsed().as_secs_f64()
+                    })
+                })
+                .collect();
+            rates.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            eprintln!("kappa {threads} thread(s): median {:.3e} particle-steps/s (all {:?})", rates[2], rates.iter().map(|r| format!("{r:.2e}")).collect::<Vec<_>>());
+        }
+    }
     let mut sim = Simulation::new(state, params).unwrap();
     sim.setup_forces().unwrap();
     dump(sim.state(), &format!("{dir}/kappa_0.txt"));

@@ -15,7 +15,7 @@ pub struct BenchResult {
     pub n: usize,
     pub steps: u64,
     pub threads: usize,
-    /// Wall-clock time of the drive steps alone [s].
+    /// Wall-clock time of the drive steps alone \[s\].
     pub seconds: f64,
     /// `n * steps / seconds`.
     pub particle_steps_per_s: f64,

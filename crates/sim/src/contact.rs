@@ -10,9 +10,9 @@ use crate::params::{SimParams, WallModel};
 /// The contact coefficients the kernels need, copied out of [`SimParams`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coefficients {
-    /// `K_n` [force/length^2].
+    /// `K_n` \[force/length^2\].
     pub kn: f64,
-    /// `gamma_n` [1/(time length)].
+    /// `gamma_n` \[1/(time length)\].
     pub gamma_n: f64,
     /// Clamp attractive normal forces at zero.
     pub limit_damping: bool,

@@ -15,20 +15,20 @@ use std::f64::consts::PI;
 /// A sinusoidal drive of the inner wall.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OscillatingDrive {
-    /// Rest radius `rin0` [length].
+    /// Rest radius `rin0` \[length\].
     pub rin0: f64,
-    /// Amplitude `delta` [length]; the wall first moves inward (the `-` sign).
+    /// Amplitude `delta` \[length\]; the wall first moves inward (the `-` sign).
     pub delta: f64,
-    /// Period `2 PI / Omega` [time].
+    /// Period `2 PI / Omega` \[time\].
     pub period: f64,
-    /// Time step [time]: drive time at drive step `n` is `n * dt`.
+    /// Time step \[time\]: drive time at drive step `n` is `n * dt`.
     pub dt: f64,
     /// The state's step count at which the drive time is zero.
     pub origin_step: u64,
 }
 
 impl OscillatingDrive {
-    /// A drive of physical angular frequency `omega` [1/time]; `period = 2 * PI / omega` as the
+    /// A drive of physical angular frequency `omega` \[1/time\]; `period = 2 * PI / omega` as the
     /// deck's `variable period equal 2*PI/OMEGA` gives it.
     pub fn from_angular_frequency(rin0: f64, delta: f64, omega: f64, dt: f64, origin_step: u64) -> Result<Self> {
         if !(omega.is_finite() && omega > 0.0) {
@@ -37,7 +37,7 @@ impl OscillatingDrive {
         Self::from_period(rin0, delta, 2.0 * PI / omega, dt, origin_step)
     }
 
-    /// A drive of the given period [time] (for a deck that writes the period as a number).
+    /// A drive of the given period \[time\] (for a deck that writes the period as a number).
     pub fn from_period(rin0: f64, delta: f64, period: f64, dt: f64, origin_step: u64) -> Result<Self> {
         for (name, value) in [("rin0", rin0), ("delta", delta), ("period", period), ("dt", dt)] {
             if !value.is_finite() {
@@ -53,7 +53,7 @@ impl OscillatingDrive {
         Ok(Self { rin0, delta, period, dt, origin_step })
     }
 
-    /// Drive time of the state's step `step` [time].
+    /// Drive time of the state's step `step` \[time\].
     pub fn time(&self, step: u64) -> f64 {
         step.saturating_sub(self.origin_step) as f64 * self.dt
     }

@@ -14,20 +14,20 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FireParams {
-    /// Stop when `max_i |F_i| < ftol` [force] (default 1e-10).
+    /// Stop when `max_i |F_i| < ftol` \[force\] (default 1e-10).
     pub ftol: f64,
     /// Stop when the relative energy change of one iteration, `|U - U_prev| / (0.5 (|U| +
     /// |U_prev|) + 1e-300)`, is below `etol` (default 0: off).
     pub etol: f64,
     /// Iteration cap (default 1_000_000).
     pub max_iter: u64,
-    /// Initial step [time] (default 0: use the simulation's `dt`).
+    /// Initial step \[time\] (default 0: use the simulation's `dt`).
     pub dt_init: f64,
     /// `dt_max = dt_max_factor * dt_init` (default 10).
     pub dt_max_factor: f64,
     /// `dt_min = dt_min_factor * dt_init` (default 0.02).
     pub dt_min_factor: f64,
-    /// Largest displacement of a disk in one iteration [length] (default 0.05).
+    /// Largest displacement of a disk in one iteration \[length\] (default 0.05).
     pub max_step: f64,
     /// Steps with `P > 0` before `dt` grows, and initial steps before it may shrink (default 20).
     pub n_delay: u64,
@@ -81,9 +81,9 @@ pub enum StopReason {
 pub struct FireReport {
     pub iterations: u64,
     pub force_evaluations: u64,
-    /// `max_i |F_i|` at the end [force].
+    /// `max_i |F_i|` at the end \[force\].
     pub max_force: f64,
-    /// Elastic energy at the end [energy].
+    /// Elastic energy at the end \[energy\].
     pub energy: f64,
     /// Last relative energy change.
     pub relative_energy_change: f64,

@@ -1,12 +1,39 @@
 //! `kappa-sim`: frictionless Hertzian disks between two rigid circles, the inner one oscillating.
 //!
-//! Forces reproduce LAMMPS (`pair_style gran/hertz/history` with `Kt = 0`, `fix wall/gran/region
-//! hertz/history` on two cylinders, `fix viscous`, `fix nve/sphere` + `fix enforce2d`) to
-//! round-off; see `SPEC-lammps.md` for the formulas and quirks. Units: LAMMPS `lj` (see
-//! [`params`]).
+//! Forces reproduce LAMMPS 29 Sep 2021 (`pair_style gran/hertz/history` with `Kt = 0`, two `fix
+//! wall/gran/region hertz/history` on origin-centred cylinders, `fix viscous`, `fix nve/sphere`
+//! with `fix enforce2d`) operation by operation, so that a state driven here and in LAMMPS agrees
+//! to round-off (`SPEC-lammps.md` has the formulas and quirks). Units: LAMMPS `lj` ([`params`]).
 //!
-//! Typical use: [`prepare_packing`] → [`Simulation::new`] → [`Simulation::setup_forces`] →
-//! [`OscillatingDrive::run`] or [`Simulation::step`]; [`minimize`] for equilibria.
+//! # Use
+//! ```no_run
+//! use kappa_sim::*;
+//! # fn main() -> Result<()> {
+//! let (state, report) = prepare_packing(&PackingParams::new(1000, 0.88, 1), &SimParams::default())?;
+//! let mut state = state;
+//! state.r_in += 0.1; // inflate the inner wall
+//! let params = SimParams::default();
+//! let drive = OscillatingDrive::from_angular_frequency(state.r_in, 0.05, 2.0, params.dt, 0)?;
+//! let mut sim = Simulation::new(state, params)?;
+//! sim.setup_forces()?; // LAMMPS `run` setup: forces at step 0
+//! drive.run(&mut sim, 1000)?; // 1000 steps of r_in(t) = r_in0 - delta sin(Omega t)
+//! for disk in sim.state().sorted_by_id() {
+//!     println!("{} {} {} {} {}", disk.id, disk.x, disk.y, disk.fx, disk.fy);
+//! }
+//! # let _ = report; Ok(()) }
+//! ```
+//!
+//! For parity with a LAMMPS data file: [`State::from_arrays`] (ids, positions, velocities,
+//! radii, masses, walls) → [`Simulation::new`] → [`Simulation::setup_forces`] (the step-0
+//! forces, as a dump at step 0) → [`OscillatingDrive::from_angular_frequency`] (deck `variable
+//! period equal 2*PI/OMEGA`) or [`OscillatingDrive::from_period`] (a period written as a number)
+//! with `origin_step` 0 → [`OscillatingDrive::run`] → [`State::sorted_by_id`]; the forces are
+//! those of the last evaluation, as in a LAMMPS dump at that step.
+//!
+//! # Determinism
+//! Pair forces are computed once per pair with the lower id as LAMMPS's `i`, and every disk sums
+//! its pairs in the id order of its partners, walls in id order: the bits do not depend on the
+//! number of threads, the neighbour-list rebuild schedule or the spatial re-sorting.
 
 pub mod bench;
 pub mod contact;

@@ -24,13 +24,13 @@ pub struct PackingParams {
     pub phi: f64,
     /// Seed of the placement RNG.
     pub seed: u64,
-    /// Inner wall radius r0 [length] (default 4).
+    /// Inner wall radius r0 \[length\] (default 4).
     pub r_in: f64,
-    /// Small radius a [length] (default 0.5); half the disks.
+    /// Small radius a \[length\] (default 0.5); half the disks.
     pub radius_small: f64,
-    /// Large radius b [length] (default 0.7); the other half.
+    /// Large radius b \[length\] (default 0.7); the other half.
     pub radius_large: f64,
-    /// Disk mass m [mass] (default 1).
+    /// Disk mass m \[mass\] (default 1).
     pub mass: f64,
     /// Packing fraction of the random placement (default 0.4).
     pub phi_start: f64,
@@ -39,16 +39,16 @@ pub struct PackingParams {
     pub phi_jump: f64,
     /// Packing-fraction increment of each later compression step (default 0.01).
     pub phi_step: f64,
-    /// Force tolerance of the minimizations during compression [force] (default 1e-2).
+    /// Force tolerance of the minimizations during compression \[force\] (default 1e-2).
     pub ftol_compress: f64,
-    /// Force tolerance of the final minimization [force] (default 1e-10).
+    /// Force tolerance of the final minimization \[force\] (default 1e-10).
     pub ftol_final: f64,
     /// Iteration cap of each minimization during compression (default 1000): they need not
     /// converge, the final one does.
     pub compress_max_iter: u64,
     /// Iteration cap of the final minimization (default 1_000_000).
     pub final_max_iter: u64,
-    /// FIRE initial step [time] (default 0: the simulation's `dt`); FIRE may grow it tenfold.
+    /// FIRE initial step \[time\] (default 0: the simulation's `dt`); FIRE may grow it tenfold.
     pub fire_dt: f64,
 }
 

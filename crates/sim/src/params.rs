@@ -1,7 +1,7 @@
 //! Simulation parameters: one flat struct, every field with symbol, unit and default.
 //!
 //! Units are LAMMPS `lj` units throughout: lengths in the units of the radii (0.5, 0.7), masses
-//! in disk masses, time derived (`[time] = sqrt([mass][length]/[force])` with `[force]` the unit
+//! in disk masses, time derived (`[time] = sqrt([mass] [length] / [force])` with `[force]` the unit
 //! in which `K_n d^(3/2) sqrt(R)` is measured).
 
 use crate::error::{Result, SimError};
@@ -25,12 +25,12 @@ pub enum WallModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimParams {
-    /// Normal stiffness `K_n` [force/length^2] (default 2e4; LAMMPS gran/hertz/history `kn`).
+    /// Normal stiffness `K_n` \[force/length^2\] (default 2e4; LAMMPS gran/hertz/history `kn`).
     pub kn: f64,
-    /// Normal damping `gamma_n` [1/(time length)] (default 500; LAMMPS `gamma_n`). The damping
+    /// Normal damping `gamma_n` \[1/(time length)\] (default 500; LAMMPS `gamma_n`). The damping
     /// force is `m_eff gamma_n sqrt(d R_eff) v_n`.
     pub gamma_n: f64,
-    /// Viscous drag `nu` [mass/time] (default 0.9; LAMMPS `fix viscous`): `F = -nu v`, not
+    /// Viscous drag `nu` \[mass/time\] (default 0.9; LAMMPS `fix viscous`): `F = -nu v`, not
     /// scaled by mass.
     pub nu: f64,
     /// Wall contact model (default [`WallModel::Lammps`]).
@@ -38,10 +38,10 @@ pub struct SimParams {
     /// Clamp a contact's normal force at zero when damping would make it attractive
     /// (default false, as LAMMPS `limit_damping` off).
     pub limit_damping: bool,
-    /// Time step `dt` [time] (default 1e-3). [`crate::default_time_step`] derives one from the
+    /// Time step `dt` \[time\] (default 1e-3). [`crate::default_time_step`] derives one from the
     /// Hertz contact time; [`crate::Simulation::new`] rejects an unstable one.
     pub dt: f64,
-    /// Verlet-list skin [length] (default 0.3). Lists are rebuilt when a disk has moved more
+    /// Verlet-list skin \[length\] (default 0.3). Lists are rebuilt when a disk has moved more
     /// than half of it, or the inner wall more than half of it, since the last build.
     pub skin: f64,
     /// Minimum number of steps between two spatial re-sorts of the disks, done at a list

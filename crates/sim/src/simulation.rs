@@ -17,13 +17,13 @@ use serde::{Deserialize, Serialize};
 pub struct WallLoad {
     /// Number of disks touching the wall (centre-to-surface distance < radius).
     pub contacts: u32,
-    /// Total force x the disks exert on the wall [force] (minus the sum of the wall forces on
+    /// Total force x the disks exert on the wall \[force\] (minus the sum of the wall forces on
     /// the disks; damping included).
     pub fx: f64,
-    /// Total force y the disks exert on the wall [force].
+    /// Total force y the disks exert on the wall \[force\].
     pub fy: f64,
     /// Sum over contacts of the normal force pushing the disks away from the wall, into the
-    /// annulus [force]; positive when the wall is compressed.
+    /// annulus \[force\]; positive when the wall is compressed.
     pub normal: f64,
 }
 
@@ -173,7 +173,7 @@ fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(
 
 /// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
 /// non-touching pair never changes a sum that starts at `+0`, so this equals summing contacts
-/// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f[j] -= fx`.
+/// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f\[j\] -= fx`.
 #[inline(always)]
 fn gather(inc: &[u32], pfx: &[f64], pfy: &[f64]) -> (f64, f64) {
     let (mut sx, mut sy) = (0.0, 0.0);
@@ -283,7 +283,7 @@ impl Simulation {
     }
 
     /// Computes and stores the forces in `mode` at the current positions; returns the elastic
-    /// energy `U` [energy].
+    /// energy `U` \[energy\].
     pub fn compute_forces(&mut self, mode: ForceMode) -> Result<f64> {
         self.refresh_neighbors()?;
         match mode {
@@ -310,7 +310,7 @@ impl Simulation {
     }
 
     /// The elastic energy `U = sum (2/5) K_n sqrt(R_eff) d^(5/2)` over disk–disk and disk–wall
-    /// contacts at the current positions (forces left untouched) [energy].
+    /// contacts at the current positions (forces left untouched) \[energy\].
     pub fn potential_energy(&mut self) -> Result<f64> {
         let fx = self.state.fx.clone();
         let fy = self.state.fy.clone();

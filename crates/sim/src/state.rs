@@ -17,28 +17,28 @@ use serde::{Deserialize, Serialize};
 pub struct State {
     /// Stable disk identity (LAMMPS atom id), unique.
     pub id: Vec<u64>,
-    /// Position x [length], origin at the centre of the annulus.
+    /// Position x \[length\], origin at the centre of the annulus.
     pub x: Vec<f64>,
-    /// Position y [length].
+    /// Position y \[length\].
     pub y: Vec<f64>,
-    /// Velocity x [length/time].
+    /// Velocity x \[length/time\].
     pub vx: Vec<f64>,
-    /// Velocity y [length/time].
+    /// Velocity y \[length/time\].
     pub vy: Vec<f64>,
-    /// Force x [force] of the last evaluation (pairs, walls, viscous).
+    /// Force x \[force\] of the last evaluation (pairs, walls, viscous).
     pub fx: Vec<f64>,
-    /// Force y [force] of the last evaluation.
+    /// Force y \[force\] of the last evaluation.
     pub fy: Vec<f64>,
-    /// Disk radius R [length], > 0.
+    /// Disk radius R \[length\], > 0.
     pub radius: Vec<f64>,
-    /// Disk mass m [mass], > 0.
+    /// Disk mass m \[mass\], > 0.
     pub mass: Vec<f64>,
-    /// Inner wall radius r_in [length], set by the caller each step.
+    /// Inner wall radius r_in \[length\], set by the caller each step.
     pub r_in: f64,
-    /// Inner wall radial velocity v_in [length/time] (positive outward); used only by
+    /// Inner wall radial velocity v_in \[length/time\] (positive outward); used only by
     /// [`crate::WallModel::Geometric`].
     pub v_in: f64,
-    /// Outer wall radius r_out [length], fixed.
+    /// Outer wall radius r_out \[length\], fixed.
     pub r_out: f64,
     /// Number of time steps taken so far.
     pub step: u64,
@@ -242,7 +242,7 @@ impl State {
         disks / (self.r_out * self.r_out - self.r_in * self.r_in)
     }
 
-    /// Kinetic energy `sum m v^2 / 2` [energy].
+    /// Kinetic energy `sum m v^2 / 2` \[energy\].
     pub fn kinetic_energy(&self) -> f64 {
         (0..self.len())
             .map(|i| 0.5 * self.mass[i] * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i]))

@@ -12,7 +12,7 @@ use crate::error::{Result, SimError, Wall};
 use crate::simulation::Simulation;
 use serde::{Deserialize, Serialize};
 
-/// Per-disk contact virials [force length], in the simulator's storage order.
+/// Per-disk contact virials \[force length\], in the simulator's storage order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DiskVirials {
     pub xx: Vec<f64>,
@@ -27,11 +27,11 @@ pub struct BandStress {
     pub r_hi: f64,
     /// Disks whose centre is in the band.
     pub disks: usize,
-    /// Radial normal stress [force/length].
+    /// Radial normal stress \[force/length\].
     pub sigma_rr: f64,
-    /// Azimuthal normal stress [force/length].
+    /// Azimuthal normal stress \[force/length\].
     pub sigma_tt: f64,
-    /// Shear stress r-theta [force/length].
+    /// Shear stress r-theta \[force/length\].
     pub sigma_rt: f64,
 }
 
@@ -79,8 +79,8 @@ pub fn disk_virials(sim: &mut Simulation) -> Result<DiskVirials> {
     Ok(DiskVirials { xx, xy, yy })
 }
 
-/// Stress per radial band; `edges` are increasing radii, band `k` is `[edges[k], edges[k+1])`
-/// and has area `pi (edges[k+1]^2 - edges[k]^2)`.
+/// Stress per radial band; `edges` are increasing radii, band `k` is `[edges\[k\], edges[k+1])`
+/// and has area `pi (edges[k+1]^2 - edges\[k\]^2)`.
 pub fn band_stress(sim: &mut Simulation, edges: &[f64]) -> Result<Vec<BandStress>> {
     if edges.len() < 2 || edges.iter().any(|e| !e.is_finite() || *e < 0.0) || edges.windows(2).any(|w| w[0] >= w[1]) {
         return Err(SimError::BadParam {

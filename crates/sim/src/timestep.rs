@@ -20,13 +20,13 @@ use serde::{Deserialize, Serialize};
 pub struct ContactTime {
     /// Number of disk–disk contacts used.
     pub contacts: usize,
-    /// Mean disk–disk overlap [length].
+    /// Mean disk–disk overlap \[length\].
     pub mean_overlap: f64,
-    /// Linearized Hertz contact duration `t_c = pi sqrt(m_eff / k)` at the mean overlap [time].
+    /// Linearized Hertz contact duration `t_c = pi sqrt(m_eff / k)` at the mean overlap \[time\].
     pub t_contact: f64,
-    /// Suggested time step `t_c / 50` [time].
+    /// Suggested time step `t_c / 50` \[time\].
     pub dt_default: f64,
-    /// Largest stable time step `2 / max(w_max, eta_max)` from the Gershgorin bounds [time].
+    /// Largest stable time step `2 / max(w_max, eta_max)` from the Gershgorin bounds \[time\].
     pub dt_limit: f64,
 }
 
