@@ -10,16 +10,16 @@ use crate::state::State;
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct NeighborList {
-    /// Row `i` of the full list is `neigh[offsets\[i\]..offsets[i+1]]`.
+    /// Row `i` of the full list is `neigh[offsets[i]..offsets[i+1]]`.
     pub offsets: Vec<u32>,
     pub neigh: Vec<u32>,
-    /// Half list: pair `k` joins `pair_a\[k\]` and `pair_b\[k\]`, `id[pair_a] < id[pair_b]`.
+    /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`.
     pub pair_a: Vec<u32>,
     pub pair_b: Vec<u32>,
     /// Effective mass of each pair (masses change only through a rebuild).
     pub pair_meff: Vec<f64>,
     /// Parallel to `neigh`: `(k << 1) | s`, the pair of that entry, `s = 1` when the row's disk
-    /// is `pair_b\[k\]` (it gets minus the pair force).
+    /// is `pair_b[k]` (it gets minus the pair force).
     pub incidence: Vec<u32>,
     /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
     pub inner: Vec<u32>,

@@ -173,7 +173,7 @@ fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(
 
 /// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
 /// non-touching pair never changes a sum that starts at `+0`, so this equals summing contacts
-/// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f\[j\] -= fx`.
+/// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f[j] -= fx`.
 #[inline(always)]
 fn gather(inc: &[u32], pfx: &[f64], pfy: &[f64]) -> (f64, f64) {
     let (mut sx, mut sy) = (0.0, 0.0);

@@ -79,8 +79,8 @@ pub fn disk_virials(sim: &mut Simulation) -> Result<DiskVirials> {
     Ok(DiskVirials { xx, xy, yy })
 }
 
-/// Stress per radial band; `edges` are increasing radii, band `k` is `[edges\[k\], edges[k+1])`
-/// and has area `pi (edges[k+1]^2 - edges\[k\]^2)`.
+/// Stress per radial band; `edges` are increasing radii, band `k` is `[edges[k], edges[k+1])`
+/// and has area `pi (edges[k+1]^2 - edges[k]^2)`.
 pub fn band_stress(sim: &mut Simulation, edges: &[f64]) -> Result<Vec<BandStress>> {
     if edges.len() < 2 || edges.iter().any(|e| !e.is_finite() || *e < 0.0) || edges.windows(2).any(|w| w[0] >= w[1]) {
         return Err(SimError::BadParam {
