@@ -14,8 +14,12 @@ use crate::exit::{Fail, Failure, failure};
 use crate::interop::{self, DeckDrive};
 use crate::{output, progress};
 
-/// Drive `r_in = r0 - 0.1 sin(2 pi t / (1000 dt))`, dt = 1e-3, default force field, on a packing
-/// of seed 1 (minimizations capped: speed is measured, not equilibrium).
+/// Particle-steps per second of the drive phase (optionally against LAMMPS).
+///
+/// Times the drive r_in = r0 - 0.1 sin(2 pi t / (1000 dt)), dt = 1e-3, default force field, on a
+/// packing of seed 1 (minimizations capped: speed is measured, not equilibrium). With
+/// --compare-lammps the same packing and drive run in LAMMPS (a deck without dumps, timed by its
+/// `Loop time`); medians over --repeats.
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Number of disks N.

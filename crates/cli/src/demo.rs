@@ -11,8 +11,12 @@ use kappa_sim::{OscillatingDrive, PackingParams, SimParams, Simulation, WallLoad
 use crate::exit::{Fail, Failure, failure};
 use crate::{drive, output, progress};
 
-/// Prepare a packing (SPEC §4), print its contacts, drive r_in(t) = r0 - delta sin(Omega t) from
-/// rest and print steps, speed, wall loads and energies.
+/// Prepare a packing, print its contact statistics, drive the inner wall briefly, summarize.
+///
+/// Random placement, compression to phi with FIRE minimizations (SPEC §4); then a drive
+/// r_in(t) = r0 - delta sin(Omega t) from rest. Prints the contact statistics (mean contact
+/// number, rattlers, isostaticity), the time step, the speed, the wall contacts and forces and
+/// the energies.
 #[derive(Args, Debug)]
 pub struct DemoArgs {
     /// Number of disks N (bidisperse 50:50, radii 0.5 and 0.7).

@@ -57,8 +57,12 @@ impl FitFlags {
     }
 }
 
-/// Fit a profile CSV (header and columns chi,f,g, optionally f_err,g_err; lengths in units of
-/// r_out, chi increasing, the first row the innermost band).
+/// Fit kappa and gamma0 to a measured profile (CSV with chi,f,g[,f_err,g_err]).
+///
+/// The CSV has a header naming the columns chi, f, g and optionally f_err, g_err (any order),
+/// then one row per band, chi increasing (the first row the innermost band); lengths in units
+/// of r_out. Without error columns the errors are scaled by the residuals. delta1 = -f and
+/// delta2 = g of the first row unless --free-deltas. Multi-start Levenberg-Marquardt.
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// The profile CSV.

@@ -15,7 +15,9 @@ use crate::force_field::ForceFieldArgs;
 use crate::interop::{self, DeckDrive};
 use crate::{drive, output, progress};
 
-/// LAMMPS interoperability (atom_style sphere data files, LAMMPS 29 Sep 2021 decks).
+/// LAMMPS interoperability: export a packing and deck, forces and drives of a data file.
+///
+/// Data files are atom_style sphere; decks use the syntax of LAMMPS 29 Sep 2021 (Debian's).
 #[derive(Args, Debug)]
 pub struct LammpsArgs {
     #[command(subcommand)]
@@ -24,16 +26,16 @@ pub struct LammpsArgs {
 
 #[derive(Subcommand, Debug)]
 enum LammpsCommand {
-    /// Prepare a packing and write it as a LAMMPS data file plus an input deck that drives it.
     Export(ExportArgs),
-    /// Per-disk forces (walls and damping included) of a data file's state, as a LAMMPS dump at
-    /// step 0: `id x y vx vy fx fy`, tab-separated, sorted by id, 17 significant digits.
     Forces(ForcesArgs),
-    /// Drive the inner wall r_in(t) = r_in - delta sin(Omega t) for S steps from a data file's
-    /// state; prints the final `id x y vx vy fx fy` (forces of the last evaluation).
     Run(RunArgs),
 }
 
+/// Prepare a packing and write it as a LAMMPS data file plus an input deck that drives it.
+///
+/// Writes DIR/state.data (disks at rest, radius = diameter / 2) and DIR/in.kappa, which reads
+/// it and drives r_in(t) = r0 - delta sin(Omega t) with the same force field, dumping
+/// `id x y vx vy fx fy` to traj.dump. Run it with `cd DIR && lmp -in in.kappa`.
 #[derive(Args, Debug)]
 struct ExportArgs {
     /// Number of disks N (bidisperse 50:50, radii 0.5 and 0.7).
@@ -78,7 +80,7 @@ struct StateArgs {
     /// LAMMPS data file (atom_style sphere; radius = diameter / 2, every mass set to 1).
     #[arg(long, value_name = "FILE")]
     data: PathBuf,
-    /// Inner wall radius r_in [length] (at t = 0 for `run`).
+    /// Inner wall radius r_in [length] (its rest radius, at t = 0, for `run`).
     #[arg(long, value_name = "R")]
     r_in: f64,
     /// Outer wall radius r_out [length].
@@ -91,12 +93,23 @@ struct StateArgs {
     force_field: ForceFieldArgs,
 }
 
+/// Per-disk forces of a data file's state (walls and damping included), as LAMMPS's step-0 dump.
+///
+/// Prints `id x y vx vy fx fy`, tab-separated, one line per disk sorted by id, every float with
+/// 17 significant digits. The damping sees the data file's velocities (zero without a
+/// Velocities section); every mass is 1.
 #[derive(Args, Debug)]
 struct ForcesArgs {
     #[command(flatten)]
     state: StateArgs,
 }
 
+/// Drive the inner wall of a data file's state for S steps; print the final per-disk table.
+///
+/// Drives r_in(t) = r_in - delta sin(Omega t), t = step * dt, starting at t = 0 from the data
+/// file's positions and velocities (zero without a Velocities section), as LAMMPS does reading
+/// the same file. Prints `id x y vx vy fx fy` like `forces`; the forces are those of the last
+/// force evaluation, as in a LAMMPS dump at that step.
 #[derive(Args, Debug)]
 struct RunArgs {
     #[command(flatten)]

@@ -35,19 +35,14 @@ struct Cli {
     command: Command,
 }
 
+/// The commands; each one's help is the doc comment of its argument struct.
 #[derive(clap::Subcommand, Debug)]
 enum Command {
-    /// Prepare a packing, print its contact statistics, drive the inner wall briefly, summarize.
     Demo(demo::DemoArgs),
-    /// LAMMPS interoperability: export a packing and deck, forces and drives of a data file.
     Lammps(lammps::LammpsArgs),
-    /// Particle-steps per second of the drive phase (optionally against LAMMPS).
     Bench(bench::BenchArgs),
-    /// Theory profiles f(chi), g(chi) of the elastic, closed-form or exact model.
     Theory(theory::TheoryArgs),
-    /// Fit kappa and gamma0 to a measured profile (CSV with chi,f,g[,f_err,g_err]).
     Fit(fit::FitArgs),
-    /// Radial profiles and fits from a LAMMPS `dump custom` trajectory.
     Analyze(analyze::AnalyzeArgs),
     /// Print version information.
     Version,

@@ -39,9 +39,11 @@ pub enum Format {
     Json,
 }
 
-/// Profile of `z'' chi^2 + z' chi + (chi^2 [kappa^2 + omega^2 + i gamma(chi) omega] - 1) z = 0`,
-/// `z(chi_in) = delta2 - i delta1`, `z(1) = 0`, `gamma = gamma0 (chi/chi_in)^eps`;
-/// `f = Im z`, `g = Re z`. All quantities dimensionless (lengths in units of r_out).
+/// Theory profiles f(chi), g(chi) of the elastic, closed-form or exact model.
+///
+/// z = g + i f solves chi^2 z'' + chi z' + (chi^2 [kappa^2 + omega^2 + i gamma(chi) omega] - 1) z = 0
+/// with z(chi_in) = delta2 - i delta1, z(1) = 0, gamma(chi) = gamma0 (chi / chi_in)^eps. All
+/// quantities dimensionless (lengths in units of r_out). Flags a model does not use are ignored.
 #[derive(Args, Debug)]
 #[command(group(clap::ArgGroup::new("points_or_chi").required(true).args(["chi", "points"])))]
 pub struct TheoryArgs {
