@@ -44,6 +44,10 @@ def bessel_points():
         omega = rng.uniform(0.5, 7.0)
         gamma = rng.uniform(0.0, 4.0)
         pts.append(chi * np.sqrt(complex(kappa**2 + omega**2, gamma * omega)))
+    # A dense scan along (and just off) the real axis, where the functions oscillate.
+    for x in np.linspace(0.05, 100.0, 240):
+        for y in (0.0, 1e-12, 1e-4):
+            pts.append(complex(x, y))
     # Large arguments and the fourth quadrant for symmetry coverage.
     for _ in range(30):
         r = rng.uniform(10.0, 100.0)
