@@ -25,9 +25,9 @@ use crate::theory::model::{ModelKind, ModelParams, model_z};
 pub struct ProfileData {
     /// `chi = r / r_out` of each band.
     pub chi: Vec<f64>,
-    /// `sin(omega tau)` amplitude `f` [r_out].
+    /// `sin(omega tau)` amplitude `f` (units of r_out).
     pub f: Vec<f64>,
-    /// `cos(omega tau)` amplitude `g` [r_out].
+    /// `cos(omega tau)` amplitude `g` (units of r_out).
     pub g: Vec<f64>,
     /// Standard errors of `f` (weights `1 / f_err^2`); `None` for unit weights.
     pub f_err: Option<Vec<f64>>,

@@ -94,12 +94,12 @@ impl Bands {
 pub struct LockInParams {
     /// Dimensionless drive frequency `omega = Omega t_c`.
     pub omega: f64,
-    /// Time unit `t_c = r_out / c_d` [simulation time]; `tau = (t - t_origin) / t_c`.
+    /// Time unit `t_c = r_out / c_d` (simulation time units); `tau = (t - t_origin) / t_c`.
     pub t_c: f64,
     /// Time at which the drive `r_in = r_in(0) - delta sin(Omega (t - t_origin))` started
-    /// [simulation time] (default 0): the phase origin of `f` and `g`.
+    /// (simulation time units) (default 0): the phase origin of `f` and `g`.
     pub t_origin: f64,
-    /// Outer radius `r_out` [simulation length]: the length unit of `chi` and of the profiles.
+    /// Outer radius `r_out` (simulation length units): the length unit of `chi` and of the profiles.
     pub r_out: f64,
     /// The bands.
     pub bands: BandSpec,
@@ -298,7 +298,7 @@ pub struct ProfileBuilder {
 }
 
 impl ProfileBuilder {
-    /// Bins the reference disks (`ref_x`, `ref_y` [simulation length], centred on the inner
+    /// Bins the reference disks (`ref_x`, `ref_y` (simulation length units), centred on the inner
     /// circle). Errors on bad parameters, NaN, mismatched lengths, a disk at the origin, or an
     /// empty band.
     pub fn new(ref_x: &[f64], ref_y: &[f64], params: LockInParams) -> Result<Self, AnalysisError> {
@@ -380,7 +380,7 @@ impl ProfileBuilder {
         self.samples
     }
 
-    /// Folds in the positions `x`, `y` [simulation length] at time `t` [simulation time], in the
+    /// Folds in the positions `x`, `y` (simulation length units) at time `t` (simulation time units), in the
     /// reference's order. Times must increase strictly and be evenly spaced (checked at
     /// [`finish`](Self::finish)).
     pub fn add_sample(&mut self, t: f64, x: &[f64], y: &[f64]) -> Result<(), AnalysisError> {

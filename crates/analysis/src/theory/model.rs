@@ -66,9 +66,9 @@ pub struct ModelParams {
     /// Inner boundary `chi_in` in (0, 1): where `z = delta2 - i delta1` is imposed, and the
     /// reference point of `gamma(chi)`.
     pub chi_in: f64,
-    /// `delta1 = -f(chi_in)` [r_out].
+    /// `delta1 = -f(chi_in)` (units of r_out).
     pub delta1: f64,
-    /// `delta2 = g(chi_in)` [r_out].
+    /// `delta2 = g(chi_in)` (units of r_out).
     pub delta2: f64,
 }
 
@@ -131,9 +131,9 @@ pub struct TheoryProfile {
     pub params: ModelParams,
     /// `chi = r / r_out`.
     pub chi: Vec<f64>,
-    /// `f(chi) = Im z`, the `sin(omega tau)` amplitude [r_out].
+    /// `f(chi) = Im z`, the `sin(omega tau)` amplitude (units of r_out).
     pub f: Vec<f64>,
-    /// `g(chi) = Re z`, the `cos(omega tau)` amplitude [r_out].
+    /// `g(chi) = Re z`, the `cos(omega tau)` amplitude (units of r_out).
     pub g: Vec<f64>,
 }
 
