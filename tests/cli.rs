@@ -471,6 +471,33 @@ fn analyze_rejects_bad_input() {
     kappa(&args).fails(INPUT, &["garbled.dump:2"]);
 }
 
+/// A real LAMMPS trajectory: a kappa export run by `lmp`, analyzed by `kappa analyze`.
+#[test]
+fn analyze_reads_a_lammps_trajectory() {
+    let Some(lmp) = lmp_for_test("analyze_reads_a_lammps_trajectory") else { return };
+    let dir = scratch();
+    let exp = dir.path().join("exp");
+    let e = kappa(&[
+        "lammps", "export", "--n", "400", "--phi", "0.86", "--seed", "5", "--out", &s(&exp), "--steps", "3000", "--dump-every", "40",
+        "--delta", "0.05", "--omega-phys", "6.283185307179586", "--dt", "0.001", "--json",
+    ])
+    .json();
+    run_deck(&lmp, &exp.join("in.kappa")).expect("LAMMPS runs the exported deck");
+    let r_out = e["r_out"].as_f64().unwrap();
+    let j = kappa(&[
+        "analyze", "--lammps-dump", &s(&exp.join("traj.dump")), "--reference", &s(&exp.join("state.data")), "--r-out", &format!("{r_out:?}"),
+        "--omega-phys", "6.283185307179586", "--t-c", "1", "--dt", "0.001", "--bands", "6", "--skip-periods", "1", "--no-fit", "--json",
+    ])
+    .json();
+    assert_eq!(j["frames_in_dump"], 76);
+    assert_eq!(j["samples"], 50, "two whole periods after the first");
+    assert_eq!(j["last_timestep"], 3000);
+    let f: Vec<f64> = j["f"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    // The wall moves inward first (f < 0), by at most delta; the response decays outward.
+    assert!(f[0] < 0.0 && f[0] > -0.05 / r_out, "f(chi_1) = {} vs -delta / r_out = {}", f[0], -0.05 / r_out);
+    assert!(f[5].abs() < f[0].abs(), "{f:?}");
+}
+
 // ---------------------------------------------------------------------------------------------
 // kappa demo
 
