@@ -8,10 +8,14 @@
 //! turns axes into points and points into [`expand::TaskGraph`] nodes whose ids are content
 //! hashes ([`id`]) of their resolved parameters.
 
+pub mod aggregate;
 pub mod error;
 pub mod expand;
 pub mod id;
 pub mod layout;
+pub mod resolve;
+pub mod run;
+pub mod store;
 pub mod schema;
 pub mod spans;
 pub mod validate;

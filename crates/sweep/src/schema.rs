@@ -117,17 +117,17 @@ impl Default for System {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Packing {
-    /// Packing fraction of the random start (default 0.5).
+    /// Packing fraction of the random, overlap-free start (default 0.4; at most 0.5).
     pub start_phi: f64,
-    /// Compression steps from `start_phi` to `phi` (default 40).
-    pub steps: u32,
-    /// FIRE force tolerance of the final minimization [force] (default 1e-9).
+    /// Packing-fraction increment of each compression step above 0.8 (default 0.01).
+    pub phi_step: f64,
+    /// FIRE force tolerance of the final minimization [force] (default 1e-10).
     pub force_tolerance: f64,
 }
 
 impl Default for Packing {
     fn default() -> Self {
-        Self { start_phi: 0.5, steps: 40, force_tolerance: 1e-9 }
+        Self { start_phi: 0.4, phi_step: 0.01, force_tolerance: 1e-10 }
     }
 }
 

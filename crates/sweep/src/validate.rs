@@ -156,12 +156,10 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
         out.push(problem("system.phi", format!("packing fraction {}: {why}", s.phi), "a packing fraction in (0.80, 0.92); the paper uses about 0.88"));
     }
     let k = &p.packing;
-    if !(k.start_phi.is_finite() && k.start_phi > 0.0 && k.start_phi < s.phi) {
-        out.push(problem("packing.start_phi", format!("{}", k.start_phi), format!("a dilute packing fraction in (0, phi = {})", s.phi)));
+    if !(k.start_phi.is_finite() && k.start_phi > 0.0 && k.start_phi <= 0.5) {
+        out.push(problem("packing.start_phi", format!("{}", k.start_phi), "a dilute packing fraction in (0, 0.5] (random placement without overlaps)"));
     }
-    if k.steps == 0 {
-        out.push(problem("packing.steps", "0 compression steps", "at least 1"));
-    }
+    finite_in("packing.phi_step", k.phi_step, 0.0, 0.05, "a packing-fraction increment", &mut out);
     finite_in("packing.force_tolerance", k.force_tolerance, 0.0, 1.0, "a force tolerance", &mut out);
     let u = &p.units;
     if let Some(c) = u.c_d {

@@ -83,8 +83,8 @@ fn content_ids_are_pinned() {
     assert_eq!(g.packings[0].id, PINNED_PACKING, "packing id of seed 0");
     assert_eq!(g.tasks[0].id, PINNED_TASK, "task id of (seed 0, omega 1.9)");
 }
-const PINNED_PACKING: &str = "93bb11ee7980a0c2ad41ca7ce84fefbd";
-const PINNED_TASK: &str = "5fd64448e166e67643e7220c685a92b4";
+const PINNED_PACKING: &str = "2379e9f30fde0f9c3c5a8439e59a032a";
+const PINNED_TASK: &str = "bb6db21661f03c84132adb49ad558906";
 
 #[test]
 fn ranges_zip_and_extra_axes() {

@@ -1,0 +1,129 @@
+//! From the sweep's resolved parameters to the libraries' own parameter structs: the
+//! simulator's packing and force-field parameters, the moduli measurement, the task spec.
+//! The simulator never sees TOML; this is the only place the two vocabularies meet.
+
+use kappa_moduli::{measure_moduli, random_packing, MeasureParams};
+use kappa_protocol::TaskSpec;
+use kappa_sim::{FireParams, PackingParams, SimParams, WallModel};
+use serde::{Deserialize, Serialize};
+
+use crate::expand::{PackingTask, ProtocolTask};
+use crate::schema::{Execution, ModelName, System, Units, WallModelName};
+
+/// How `c_d` of a packing was obtained, with the moduli behind it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnitsRecord {
+    /// `"measured"` (periodic-box strain-and-relax, `kappa-moduli`) or `"override"`.
+    pub source: String,
+    /// Lamé `lambda` [force/length] (NaN when overridden).
+    pub lambda: f64,
+    /// Shear modulus `mu` [force/length] (NaN when overridden).
+    pub mu: f64,
+    /// Bulk modulus `K = lambda + mu` [force/length] (NaN when overridden).
+    pub bulk: f64,
+    /// Pressure of the measured box [force/length] (NaN when overridden).
+    pub pressure: f64,
+    /// Areal mass density `rho` [mass/length^2] (NaN when overridden).
+    pub density: f64,
+    /// Dilatational speed `c_d` [length/time].
+    pub c_d: f64,
+    /// Relative difference of the simple- and pure-shear moduli (NaN when overridden).
+    pub shear_anisotropy: f64,
+}
+
+/// The simulator's force field for `[system]`; `dt` is filled in later when `system.dt` is
+/// absent (it depends on the packing).
+pub fn sim_params(system: &System) -> SimParams {
+    SimParams {
+        kn: system.kn,
+        gamma_n: system.gamma_n,
+        nu: system.nu,
+        wall_model: match system.wall_model {
+            WallModelName::Lammps => WallModel::Lammps,
+            WallModelName::Geometric => WallModel::Geometric,
+        },
+        limit_damping: system.limit_damping,
+        dt: system.dt.unwrap_or(SimParams::default().dt),
+        ..SimParams::default()
+    }
+}
+
+/// The simulator's packing preparation for a packing task.
+pub fn packing_params(task: &PackingTask) -> PackingParams {
+    let s = &task.system;
+    PackingParams {
+        r_in: s.r0,
+        radius_small: s.radius_small,
+        radius_large: s.radius_large,
+        mass: s.mass,
+        phi_start: task.packing.start_phi,
+        phi_step: task.packing.phi_step,
+        ftol_final: task.packing.force_tolerance,
+        ..PackingParams::new(s.n as usize, s.phi, task.seed)
+    }
+}
+
+/// Measures (or takes from the override) the sound speed of a packing task's material.
+pub fn units(task: &PackingTask) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
+    units_of(&task.system, &task.units, task.seed)
+}
+
+fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
+    if let Some(c_d) = units.c_d {
+        return Ok(UnitsRecord {
+            source: "override".into(),
+            lambda: f64::NAN,
+            mu: f64::NAN,
+            bulk: f64::NAN,
+            pressure: f64::NAN,
+            density: f64::NAN,
+            c_d,
+            shear_anisotropy: f64::NAN,
+        });
+    }
+    // The box's own seed stream, apart from the annulus packing's.
+    let mut disks = random_packing(units.moduli_n as usize, system.phi, (system.radius_small, system.radius_large), system.kn, seed ^ 0x4d4f_4455_4c49_0000)?;
+    let params = MeasureParams { strain: units.moduli_strain, ..MeasureParams::default() };
+    let m = measure_moduli(&mut disks, &params)?;
+    // Masses other than 1 scale the density.
+    let density = m.density * system.mass;
+    Ok(UnitsRecord {
+        source: "measured".into(),
+        lambda: m.lambda,
+        mu: m.mu,
+        bulk: m.bulk,
+        pressure: m.pressure,
+        density,
+        c_d: ((m.lambda + 2.0 * m.mu) / density).sqrt(),
+        shear_anisotropy: m.shear_anisotropy,
+    })
+}
+
+/// The protocol task's spec, given its packing's `c_d` and largest stable time step.
+pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Execution) -> TaskSpec {
+    let mut sim = sim_params(&task.params.system);
+    sim.dt = dt_max;
+    let a = &task.params.analysis;
+    TaskSpec {
+        task_id: task.id.clone(),
+        seed: task.seed,
+        omega: task.omega,
+        c_d,
+        sim,
+        protocol: task.params.protocol.clone(),
+        bands: a.bands as usize,
+        models: a
+            .models
+            .iter()
+            .map(|m| match m {
+                ModelName::Exact => "exact".to_owned(),
+                ModelName::Closed => "closed".to_owned(),
+            })
+            .collect(),
+        eps: a.eps,
+        fit_eps: a.fit_eps,
+        free_deltas: a.free_deltas,
+        fire: FireParams { ftol: task.params.packing.force_tolerance, ..FireParams::default() },
+        checkpoint_every: execution.checkpoint_every,
+    }
+}

@@ -1,0 +1,635 @@
+//! Running a sweep: packings first, then every protocol task whose packing is done, then the
+//! aggregates; in parallel, resumable after any kill, safe with several runners on one store.
+//!
+//! Completion is a per-job record written atomically in the store (the packing file, the
+//! task's result file), keyed by the job's content id, so a runner that dies loses at most the
+//! work since the job's last checkpoint, and the next run picks up exactly what is missing.
+//! Claims are OS advisory locks: two runners never run the same job, and a killed runner
+//! leaves nothing to unlock by hand.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskError, TaskEvent, TaskResult, TaskRunner, TaskSink};
+use kappa_sim::{default_time_step, prepare_packing, PackingReport, Simulation, State};
+use serde::{Deserialize, Serialize};
+
+use crate::expand::{expand, PackingTask, ProtocolTask, TaskGraph};
+use crate::resolve::{self, UnitsRecord};
+use crate::store::{now_unix, Claim, IndexEntry, JobKind, JobStatus, Store, StoreError};
+use crate::validate::LoadedSweep;
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The results directory.
+    pub results: PathBuf,
+    /// Jobs at once (0: the sweep file's `execution.jobs`, and if that is 0, one per core).
+    pub jobs: usize,
+    /// Run failed tasks again.
+    pub retry_failed: bool,
+    /// Set to stop gracefully: running tasks stop at their next checkpoint, nothing new starts.
+    pub stop: Arc<AtomicBool>,
+}
+
+/// What the runner reports while it works.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunEvent {
+    /// The plan: how many jobs, how many already done.
+    Planned {
+        /// Packing jobs.
+        packings: usize,
+        /// Protocol tasks.
+        tasks: usize,
+        /// Jobs already done.
+        done: usize,
+    },
+    /// A job started (or resumed).
+    Started {
+        /// Kind.
+        kind: JobKind,
+        /// Content id.
+        id: String,
+        /// Human label.
+        label: String,
+    },
+    /// A task's progress.
+    Progress {
+        /// Content id.
+        id: String,
+        /// Phase name.
+        phase: String,
+        /// Steps done in the phase.
+        done: u64,
+        /// Steps of the phase.
+        total: u64,
+    },
+    /// A job ended.
+    Finished {
+        /// Kind.
+        kind: JobKind,
+        /// Content id.
+        id: String,
+        /// Human label.
+        label: String,
+        /// How it ended.
+        status: JobStatus,
+        /// Why, for failures and interruptions.
+        message: Option<String>,
+    },
+    /// Another runner holds a job; this one waits for it.
+    Waiting {
+        /// Content id.
+        id: String,
+    },
+}
+
+/// Errors that stop a run (a failing task does not: it is recorded and the rest continue).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The store.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// The sweep file.
+    #[error(transparent)]
+    Sweep(#[from] crate::error::SweepErrors),
+}
+
+/// The prepared packing of one seed, as the tasks read it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackingRecord {
+    /// Content id.
+    pub id: String,
+    /// Seed.
+    pub seed: u64,
+    /// The jammed packing.
+    pub state: State,
+    /// What preparation did.
+    pub report: PackingReport,
+    /// The material's sound speed and moduli.
+    pub units: UnitsRecord,
+    /// Largest time step [time]: `system.dt`, or the default from the contact time.
+    pub dt_max: f64,
+}
+
+/// Where and when a result was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// `kappa <version>`.
+    pub kappa_version: String,
+    /// Git commit of the source, when known.
+    pub git_commit: Option<String>,
+    /// Host name.
+    pub host: String,
+    /// The sweep file's path.
+    pub sweep_file: String,
+    /// The sweep file's text.
+    pub sweep_text: String,
+    /// Start [Unix seconds] (of the run that finished the task).
+    pub started_unix: f64,
+    /// End [Unix seconds].
+    pub finished_unix: f64,
+    /// Wall time of the run that finished it [s].
+    pub wall_seconds: f64,
+}
+
+/// A task's stored result with its provenance and resolved parameters (JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StoredResult {
+    /// The result.
+    pub result: TaskResult,
+    /// Provenance.
+    pub provenance: Provenance,
+    /// Seed of the task.
+    pub seed: u64,
+    /// The resolved parameters, as JSON.
+    pub params_json: String,
+}
+
+/// Persistence of packings and results (postcard, atomic).
+pub mod persist {
+    use super::*;
+
+    /// The packing record's path.
+    pub fn packing_path(store: &Store, id: &str) -> PathBuf {
+        store.job_dir(JobKind::Packing, id).join("packing.bin")
+    }
+
+    /// The task result's path.
+    pub fn result_path(store: &Store, id: &str) -> PathBuf {
+        store.job_dir(JobKind::Task, id).join("result.bin")
+    }
+
+    /// The task checkpoint's path.
+    pub fn checkpoint_path(store: &Store, id: &str) -> PathBuf {
+        store.job_dir(JobKind::Task, id).join("checkpoint.bin")
+    }
+
+    fn write(path: &std::path::Path, bytes: &[u8]) -> Result<(), StoreError> {
+        kappa_store::write_atomic(path, bytes).map_err(|e| StoreError::Corrupt { path: path.to_owned(), message: e.to_string() })
+    }
+
+    fn read<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<Option<T>, StoreError> {
+        match std::fs::read(path) {
+            Ok(bytes) => postcard::from_bytes(&bytes).map(Some).map_err(|e| StoreError::Corrupt { path: path.to_owned(), message: e.to_string() }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(StoreError::Io { op: "reading", path: path.to_owned(), source: e }),
+        }
+    }
+
+    /// Writes a packing record.
+    pub fn save_packing(store: &Store, rec: &PackingRecord) -> Result<(), StoreError> {
+        write(&packing_path(store, &rec.id), &postcard::to_stdvec(rec).expect("serializable"))
+    }
+
+    /// Reads a packing record, if present.
+    pub fn load_packing(store: &Store, id: &str) -> Result<Option<PackingRecord>, StoreError> {
+        read(&packing_path(store, id))
+    }
+
+    /// Writes a task result.
+    pub fn save_result(store: &Store, id: &str, rec: &StoredResult) -> Result<(), StoreError> {
+        write(&result_path(store, id), &postcard::to_stdvec(rec).expect("serializable"))
+    }
+
+    /// Reads a task result, if present.
+    pub fn load_result(store: &Store, id: &str) -> Result<Option<StoredResult>, StoreError> {
+        read(&result_path(store, id))
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Slot {
+    Todo,
+    Running,
+    Done,
+    Failed,
+    /// Claimed by another runner; look again later.
+    Elsewhere,
+}
+
+struct Schedule {
+    packings: Vec<Slot>,
+    tasks: Vec<Slot>,
+}
+
+enum Job {
+    Packing(usize),
+    Task(usize),
+}
+
+fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git").args(["rev-parse", "HEAD"]).current_dir(env!("CARGO_MANIFEST_DIR")).output().ok()?;
+    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
+}
+
+fn label_task(t: &ProtocolTask) -> String {
+    let mut s = format!("seed {}, omega {}", t.seed, t.omega);
+    for (k, v) in &t.axes {
+        s.push_str(&format!(", {k} {v}"));
+    }
+    s
+}
+
+/// Runs every job of the sweep that is not done; returns when all are done, failed, or the
+/// stop flag is set and the running ones have checkpointed.
+pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent) + Sync)) -> Result<RunSummary, RunError> {
+    let graph = expand(loaded)?;
+    let store = Store::open(&opts.results)?;
+    let sweeps = store.root().join("sweeps");
+    kappa_store::write_atomic(sweeps.join(format!("{}.toml", loaded.name())), loaded.text.as_bytes())
+        .map_err(|e| StoreError::Corrupt { path: sweeps.clone(), message: e.to_string() })?;
+    let mut schedule = Schedule { packings: vec![Slot::Todo; graph.packings.len()], tasks: vec![Slot::Todo; graph.tasks.len()] };
+    let mut done = 0;
+    for (i, p) in graph.packings.iter().enumerate() {
+        if persist::packing_path(&store, &p.id).exists() {
+            schedule.packings[i] = Slot::Done;
+            done += 1;
+        }
+    }
+    for (i, t) in graph.tasks.iter().enumerate() {
+        if let Some(r) = persist::load_result(&store, &t.id)? {
+            let failed = matches!(r.result.outcome, Outcome::Failed(_));
+            if failed && opts.retry_failed {
+                let _ = std::fs::remove_file(persist::result_path(&store, &t.id));
+                let _ = std::fs::remove_file(persist::checkpoint_path(&store, &t.id));
+            } else {
+                schedule.tasks[i] = if failed { Slot::Failed } else { Slot::Done };
+                done += 1;
+            }
+        }
+    }
+    // Index entries for what is new.
+    store.update_index(|index| {
+        for p in &graph.packings {
+            index.entry(p.id.clone()).or_insert_with(|| IndexEntry {
+                kind: JobKind::Packing,
+                status: JobStatus::Pending,
+                label: format!("seed {}", p.seed),
+                phase: "packing".into(),
+                flags: 0,
+                updated_unix: now_unix(),
+                error: None,
+            });
+        }
+        for t in &graph.tasks {
+            index.entry(t.id.clone()).or_insert_with(|| IndexEntry {
+                kind: JobKind::Task,
+                status: JobStatus::Pending,
+                label: label_task(t),
+                phase: "pending".into(),
+                flags: 0,
+                updated_unix: now_unix(),
+                error: None,
+            });
+        }
+    })?;
+    on_event(RunEvent::Planned { packings: graph.packings.len(), tasks: graph.tasks.len(), done });
+    let jobs = match (opts.jobs, loaded.file.execution.jobs) {
+        (0, 0) => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        (0, j) => j as usize,
+        (j, _) => j,
+    };
+    let shared = (Mutex::new(schedule), Condvar::new());
+    let provenance = Provenance {
+        kappa_version: format!("kappa {}", env!("CARGO_PKG_VERSION")),
+        git_commit: git_commit(),
+        host: crate::store::host_name(),
+        sweep_file: loaded.path.display().to_string(),
+        sweep_text: loaded.text.clone(),
+        started_unix: now_unix(),
+        finished_unix: 0.0,
+        wall_seconds: 0.0,
+    };
+    let ctx = Ctx { graph: &graph, store: &store, opts, loaded, on_event, provenance };
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1) {
+            scope.spawn(|| worker(&ctx, &shared));
+        }
+    });
+    let schedule = shared.0.into_inner().unwrap_or_else(|e| e.into_inner());
+    Ok(RunSummary {
+        packings_done: schedule.packings.iter().filter(|s| **s == Slot::Done).count(),
+        tasks_done: schedule.tasks.iter().filter(|s| **s == Slot::Done).count(),
+        tasks_failed: schedule.tasks.iter().filter(|s| **s == Slot::Failed).count(),
+        packings: graph.packings.len(),
+        tasks: graph.tasks.len(),
+        stopped: opts.stop.load(Ordering::SeqCst),
+    })
+}
+
+/// What a run achieved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Packings in the sweep.
+    pub packings: usize,
+    /// Packings done.
+    pub packings_done: usize,
+    /// Tasks in the sweep.
+    pub tasks: usize,
+    /// Tasks done.
+    pub tasks_done: usize,
+    /// Tasks failed.
+    pub tasks_failed: usize,
+    /// Whether the run was stopped before the end.
+    pub stopped: bool,
+}
+
+struct Ctx<'a> {
+    graph: &'a TaskGraph,
+    store: &'a Store,
+    opts: &'a RunOptions,
+    loaded: &'a LoadedSweep,
+    on_event: &'a (dyn Fn(RunEvent) + Sync),
+    provenance: Provenance,
+}
+
+fn next_job(graph: &TaskGraph, s: &mut Schedule) -> Option<Job> {
+    // Tasks whose packing is done first (they free the packing's seed soonest), then packings.
+    for (i, t) in graph.tasks.iter().enumerate() {
+        if s.tasks[i] == Slot::Todo {
+            let p = graph.packings.iter().position(|p| p.id == t.packing_id).expect("every task has its packing");
+            if s.packings[p] == Slot::Done {
+                s.tasks[i] = Slot::Running;
+                return Some(Job::Task(i));
+            }
+        }
+    }
+    for i in 0..s.packings.len() {
+        if s.packings[i] == Slot::Todo {
+            s.packings[i] = Slot::Running;
+            return Some(Job::Packing(i));
+        }
+    }
+    None
+}
+
+fn worker(ctx: &Ctx<'_>, shared: &(Mutex<Schedule>, Condvar)) {
+    let (lock, cvar) = shared;
+    loop {
+        if ctx.opts.stop.load(Ordering::SeqCst) {
+            cvar.notify_all();
+            return;
+        }
+        let job = {
+            let mut s = lock.lock().unwrap_or_else(|e| e.into_inner());
+            loop {
+                if let Some(job) = next_job(ctx.graph, &mut s) {
+                    break Some(job);
+                }
+                let busy = s.packings.iter().chain(&s.tasks).any(|x| matches!(x, Slot::Running | Slot::Elsewhere));
+                let blocked = s.tasks.iter().any(|x| *x == Slot::Todo);
+                if !busy && !blocked {
+                    break None;
+                }
+                if !busy && blocked {
+                    // Tasks whose packing failed: nothing can run them.
+                    break None;
+                }
+                // Jobs held elsewhere are looked at again after a pause.
+                let (g, _) = cvar.wait_timeout(s, Duration::from_millis(500)).unwrap_or_else(|e| e.into_inner());
+                s = g;
+                if ctx.opts.stop.load(Ordering::SeqCst) {
+                    break None;
+                }
+                let sched = &mut *s;
+                for slot in sched.packings.iter_mut().chain(sched.tasks.iter_mut()) {
+                    if *slot == Slot::Elsewhere {
+                        *slot = Slot::Todo;
+                    }
+                }
+            }
+        };
+        let Some(job) = job else {
+            cvar.notify_all();
+            return;
+        };
+        let outcome = match job {
+            Job::Packing(i) => run_packing(ctx, &ctx.graph.packings[i]),
+            Job::Task(i) => run_task(ctx, &ctx.graph.tasks[i]),
+        };
+        let mut s = lock.lock().unwrap_or_else(|e| e.into_inner());
+        let slot = match outcome {
+            JobOutcome::Done => Slot::Done,
+            JobOutcome::Failed => Slot::Failed,
+            JobOutcome::Elsewhere => Slot::Elsewhere,
+            // Left to a later run.
+            JobOutcome::Interrupted => Slot::Failed,
+        };
+        match job {
+            Job::Packing(i) => s.packings[i] = slot,
+            Job::Task(i) => s.tasks[i] = slot,
+        }
+        if slot == Slot::Failed
+            && let Job::Packing(i) = job
+        {
+            // A packing that failed dooms its tasks in this run.
+            let id = &ctx.graph.packings[i].id;
+            for (k, t) in ctx.graph.tasks.iter().enumerate() {
+                if &t.packing_id == id && s.tasks[k] == Slot::Todo {
+                    s.tasks[k] = Slot::Failed;
+                }
+            }
+        }
+        cvar.notify_all();
+    }
+}
+
+enum JobOutcome {
+    Done,
+    Failed,
+    Interrupted,
+    Elsewhere,
+}
+
+fn entry(kind: JobKind, status: JobStatus, label: &str, phase: &str, flags: u32, error: Option<String>) -> IndexEntry {
+    IndexEntry { kind, status, label: label.to_owned(), phase: phase.to_owned(), flags, updated_unix: now_unix(), error }
+}
+
+fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
+    let label = format!("seed {}", p.seed);
+    let claim = match ctx.store.claim(JobKind::Packing, &p.id) {
+        Ok(Some(c)) => c,
+        Ok(None) => {
+            (ctx.on_event)(RunEvent::Waiting { id: p.id.clone() });
+            return JobOutcome::Elsewhere;
+        }
+        Err(e) => return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string()),
+    };
+    // Another runner may have finished it between our check and our claim.
+    if persist::packing_path(ctx.store, &p.id).exists() {
+        return JobOutcome::Done;
+    }
+    (ctx.on_event)(RunEvent::Started { kind: JobKind::Packing, id: p.id.clone(), label: label.clone() });
+    let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Running, &label, "packing", 0, None));
+    ctx.store.log(JobKind::Packing, &p.id, "packing started");
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<PackingRecord, String> {
+        let sim_params = resolve::sim_params(&p.system);
+        let (state, report) = prepare_packing(&resolve::packing_params(p), &sim_params).map_err(|e| e.to_string())?;
+        let dt_max = match p.system.dt {
+            Some(dt) => dt,
+            None => default_time_step(&Simulation::new(state.clone(), sim_params).map_err(|e| e.to_string())?),
+        };
+        let units = resolve::units(p).map_err(|e| format!("moduli: {e}"))?;
+        Ok(PackingRecord { id: p.id.clone(), seed: p.seed, state, report, units, dt_max })
+    }));
+    // The claim is held until the record is in place.
+    let _claim = claim;
+    match result {
+        Ok(Ok(rec)) => {
+            if let Err(e) = persist::save_packing(ctx.store, &rec) {
+                return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string());
+            }
+            ctx.store.log(JobKind::Packing, &p.id, &format!("packing done: c_d {} dt_max {}", rec.units.c_d, rec.dt_max));
+            let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Done, &label, "done", 0, None));
+            (ctx.on_event)(RunEvent::Finished { kind: JobKind::Packing, id: p.id.clone(), label, status: JobStatus::Done, message: None });
+            JobOutcome::Done
+        }
+        Ok(Err(msg)) => fail_job(ctx, JobKind::Packing, &p.id, &label, msg),
+        Err(panic) => fail_job(ctx, JobKind::Packing, &p.id, &label, panic_message(&panic)),
+    }
+}
+
+fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
+    let text = panic.downcast_ref::<String>().cloned().or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned())).unwrap_or_default();
+    format!("internal error (panic): {text}")
+}
+
+fn fail_job(ctx: &Ctx<'_>, kind: JobKind, id: &str, label: &str, message: String) -> JobOutcome {
+    ctx.store.log(kind, id, &format!("failed: {message}"));
+    let _ = ctx.store.record(id, entry(kind, JobStatus::Failed, label, "failed", 0, Some(message.clone())));
+    (ctx.on_event)(RunEvent::Finished { kind, id: id.to_owned(), label: label.to_owned(), status: JobStatus::Failed, message: Some(message) });
+    JobOutcome::Failed
+}
+
+/// The task's link to the store and the runner while it runs.
+struct StoreSink<'a> {
+    ctx: &'a Ctx<'a>,
+    claim: &'a Claim,
+    id: String,
+    label: String,
+    phase: String,
+    last_progress: Instant,
+}
+
+impl TaskSink for StoreSink<'_> {
+    fn checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), TaskError> {
+        let path = persist::checkpoint_path(self.ctx.store, &self.id);
+        kappa_store::write_atomic(&path, &checkpoint.to_bytes()).map_err(|e| TaskError::Io { task: self.id.clone(), message: e.to_string() })?;
+        self.claim.heartbeat();
+        let phase = checkpoint.phase.name().to_owned();
+        if phase != self.phase {
+            self.phase = phase.clone();
+            let _ = self.ctx.store.record(&self.id, entry(JobKind::Task, JobStatus::Running, &self.label, &phase, checkpoint.result.flags.len() as u32, None));
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, event: TaskEvent) {
+        match event {
+            TaskEvent::PhaseStarted { phase, done, total } => {
+                self.phase = phase.name().to_owned();
+                self.ctx.store.log(JobKind::Task, &self.id, &format!("phase {phase:?} from step {done} of {total}"));
+                (self.ctx.on_event)(RunEvent::Progress { id: self.id.clone(), phase: self.phase.clone(), done, total });
+            }
+            TaskEvent::Steps { done, total } => {
+                if self.last_progress.elapsed() > Duration::from_millis(200) {
+                    self.last_progress = Instant::now();
+                    (self.ctx.on_event)(RunEvent::Progress { id: self.id.clone(), phase: self.phase.clone(), done, total });
+                }
+            }
+            TaskEvent::Checkpointed => {}
+        }
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.ctx.opts.stop.load(Ordering::SeqCst)
+    }
+}
+
+fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
+    let label = label_task(t);
+    let claim = match ctx.store.claim(JobKind::Task, &t.id) {
+        Ok(Some(c)) => c,
+        Ok(None) => {
+            (ctx.on_event)(RunEvent::Waiting { id: t.id.clone() });
+            return JobOutcome::Elsewhere;
+        }
+        Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string()),
+    };
+    if persist::result_path(ctx.store, &t.id).exists() {
+        return JobOutcome::Done;
+    }
+    let packing = match persist::load_packing(ctx.store, &t.packing_id) {
+        Ok(Some(p)) => p,
+        Ok(None) => return fail_job(ctx, JobKind::Task, &t.id, &label, format!("packing {} is missing", t.packing_id)),
+        Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string()),
+    };
+    (ctx.on_event)(RunEvent::Started { kind: JobKind::Task, id: t.id.clone(), label: label.clone() });
+    let started = now_unix();
+    let spec = resolve::task_spec(t, packing.units.c_d, packing.dt_max, &ctx.loaded.file.execution);
+    let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<TaskEnd, String> {
+        let mut runner = match std::fs::read(persist::checkpoint_path(ctx.store, &t.id)) {
+            Ok(bytes) => {
+                let ckpt = Checkpoint::from_bytes(&bytes).map_err(|e| e.to_string())?;
+                ctx.store.log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {}", ckpt.phase.name()));
+                TaskRunner::resume(&spec, ckpt).map_err(|e| e.to_string())?
+            }
+            Err(_) => TaskRunner::start(spec.clone(), packing.state.clone()).map_err(|e| e.to_string())?,
+        };
+        let mut sink = StoreSink { ctx, claim: &claim, id: t.id.clone(), label: label.clone(), phase: runner.phase().name().to_owned(), last_progress: Instant::now() };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+        pool.install(|| runner.run(&mut sink)).map_err(|e| e.to_string())
+    }));
+    match outcome {
+        Ok(Ok(TaskEnd::Finished(result))) => {
+            let finished = now_unix();
+            let failed = match &result.outcome {
+                Outcome::Failed(f) => Some(format!("{f:?}")),
+                Outcome::Completed => None,
+            };
+            let params_json = serde_json::to_string(&t.params).expect("serializable");
+            let stored = StoredResult {
+                result: *result,
+                provenance: Provenance { started_unix: started, finished_unix: finished, wall_seconds: finished - started, ..ctx.provenance.clone() },
+                seed: t.seed,
+                params_json,
+            };
+            if let Err(e) = persist::save_result(ctx.store, &t.id, &stored) {
+                return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string());
+            }
+            let _ = std::fs::remove_file(persist::checkpoint_path(ctx.store, &t.id));
+            let flags = stored.result.flags.len() as u32;
+            let status = if failed.is_some() { JobStatus::Failed } else { JobStatus::Done };
+            ctx.store.log(JobKind::Task, &t.id, &format!("finished: {status:?} {}", failed.clone().unwrap_or_default()));
+            let _ = ctx.store.record(&t.id, entry(JobKind::Task, status, &label, "done", flags, failed.clone()));
+            (ctx.on_event)(RunEvent::Finished { kind: JobKind::Task, id: t.id.clone(), label, status, message: failed.clone() });
+            if failed.is_some() { JobOutcome::Failed } else { JobOutcome::Done }
+        }
+        Ok(Ok(TaskEnd::Interrupted)) => {
+            ctx.store.log(JobKind::Task, &t.id, "interrupted at a checkpoint");
+            let _ = ctx.store.record(&t.id, entry(JobKind::Task, JobStatus::Interrupted, &label, "interrupted", 0, None));
+            (ctx.on_event)(RunEvent::Finished { kind: JobKind::Task, id: t.id.clone(), label, status: JobStatus::Interrupted, message: None });
+            JobOutcome::Interrupted
+        }
+        Ok(Err(msg)) => fail_job(ctx, JobKind::Task, &t.id, &label, msg),
+        Err(panic) => fail_job(ctx, JobKind::Task, &t.id, &label, panic_message(&panic)),
+    }
+}
+
+/// Results of the finished tasks of a sweep, by task id.
+pub fn collect_results(loaded: &LoadedSweep, results: &std::path::Path) -> Result<BTreeMap<String, StoredResult>, RunError> {
+    let graph = expand(loaded)?;
+    let store = Store::open(results)?;
+    let mut out = BTreeMap::new();
+    for t in &graph.tasks {
+        if let Some(r) = persist::load_result(&store, &t.id)? {
+            out.insert(t.id.clone(), r);
+        }
+    }
+    Ok(out)
+}
