@@ -114,6 +114,10 @@ pub fn report(result: anyhow::Result<()>) -> ExitCode {
         Ok(()) => return ExitCode::SUCCESS,
         Err(e) => e,
     };
+    // A reader that stopped reading (`kappa theory ... | head`) is not a failure.
+    if err.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)) {
+        return ExitCode::SUCCESS;
+    }
     let mut lines = err.chain().map(|c| c.to_string()).filter(|s| !s.is_empty());
     let mut previous = lines.next().unwrap_or_else(|| "unknown failure".into());
     let mut text = format!("error: {previous}");
