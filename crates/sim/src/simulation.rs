@@ -562,22 +562,23 @@ fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64, 
     let (m, fx, fy) = (&st.mass[..], &st.fx[..], &st.fy[..]);
     let body = |(c, (((x, y), vx), vy)): (usize, KickChunk<'_>)| {
         let base = c * CHUNK;
-        let mut worst = 0.0f64;
-        let mut bad = false;
+        // `d2 >= 0` or NaN: as integers its bits order like the values, NaN and infinity above
+        // every finite value, so an integer max (which vectorizes) also flags non-finite ones.
+        let mut worst = 0u64;
+        let (m, fx, fy, x0, y0) = (&m[base..base + x.len()], &fx[base..base + x.len()], &fy[base..base + x.len()], &x0[base..base + x.len()], &y0[base..base + x.len()]);
         for k in 0..x.len() {
-            let i = base + k;
-            let dtfm = dtf / m[i];
-            vx[k] += dtfm * fx[i];
-            vy[k] += dtfm * fy[i];
+            let dtfm = dtf / m[k];
+            vx[k] += dtfm * fx[k];
+            vy[k] += dtfm * fy[k];
             x[k] += dt * vx[k];
             y[k] += dt * vy[k];
-            let dx = x[k] - x0[i];
-            let dy = y[k] - y0[i];
+            let dx = x[k] - x0[k];
+            let dy = y[k] - y0[k];
             let d2 = dx * dx + dy * dy;
-            bad |= !d2.is_finite();
-            worst = worst.max(d2);
+            worst = worst.max(d2.to_bits() & !(1u64 << 63));
         }
-        (worst, bad)
+        let worst = f64::from_bits(worst);
+        (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     };
     let merge = |a: (f64, bool), b: (f64, bool)| (a.0.max(b.0), a.1 | b.1);
     if parallel {

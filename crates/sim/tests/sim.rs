@@ -382,6 +382,12 @@ fn bad_input_is_a_typed_error() {
     assert!(matches!(r, Err(SimError::NonFinite { name: "kn", .. })));
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
     assert!(matches!(sim.step(f64::NAN, 0.0), Err(SimError::NonFinite { name: "r_in", .. })));
+    let r_in = sim.state().r_in;
+    sim.step(r_in, 0.0).unwrap();
+    let id = sim.state().id[17];
+    sim.state_mut().vy[17] = f64::NAN;
+    let e = sim.step(r_in, 0.0);
+    assert!(matches!(e, Err(SimError::NonFiniteDisk { id: i, .. }) if i == id), "{e:?}");
     assert!(matches!(sim.step(100.0, 0.0), Err(SimError::BadWalls { .. })));
 }
 
