@@ -119,17 +119,30 @@ fn convergence_name(c: Convergence) -> &'static str {
     }
 }
 
+/// A flag in words: its variant name split at capitals (`KappaAtUpperBound` -> `kappa at upper
+/// bound`), with its fields. From `Debug`, so that the text follows the library's names.
 fn flag_text(f: &FitFlag) -> String {
-    match f {
-        FitFlag::KappaAtZero => "kappa at its bound 0 (error not Gaussian)".into(),
-        FitFlag::Gamma0AtZero => "gamma0 at its bound 0 (error not Gaussian)".into(),
-        FitFlag::KappaAtUpperBound => "kappa at its upper bound (band spacing cannot resolve more)".into(),
-        FitFlag::SingularCovariance => "singular normal matrix: errors undefined".into(),
-        FitFlag::AmbiguousMinimum { kappa, gamma0, delta_chi2 } => {
-            format!("ambiguous minimum: kappa = {kappa:.4}, gamma0 = {gamma0:.4} has chi2 larger by only {delta_chi2:.3}")
+    debug_in_words(&format!("{f:?}"))
+}
+
+fn debug_in_words(debug: &str) -> String {
+    let (name, fields) = debug.split_at(debug.find([' ', '{', '(']).unwrap_or(debug.len()));
+    let mut words = String::new();
+    for (k, ch) in name.chars().enumerate() {
+        if ch.is_uppercase() && k > 0 {
+            words.push(' ');
         }
-        #[allow(unreachable_patterns)]
-        other => format!("{other:?}"),
+        words.extend(ch.to_lowercase());
+    }
+    format!("{words}{fields}")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn flags_read_as_words() {
+        assert_eq!(super::debug_in_words("KappaAtUpperBound"), "kappa at upper bound");
+        assert_eq!(super::debug_in_words("AmbiguousMinimum { kappa: 1.0 }"), "ambiguous minimum { kappa: 1.0 }");
     }
 }
 

@@ -1,0 +1,447 @@
+//! Sweep commands: `check`, `plan`, `run`, `status`, `explain`, `export csv`.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use kappa_sweep::run::{RunEvent, RunOptions};
+use kappa_sweep::store::{JobKind, JobStatus, Store};
+use kappa_sweep::validate::LoadedSweep;
+
+use crate::exit::{failure, Fail, Failure};
+use crate::output;
+
+/// Validate a sweep file: every problem with its file, line, column, key and what is allowed.
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    /// The sweep file (TOML).
+    pub sweep: PathBuf,
+}
+
+/// Dry run: the task graph, what is done, and the estimated cost.
+#[derive(clap::Args, Debug)]
+pub struct PlanArgs {
+    /// The sweep file (TOML).
+    pub sweep: PathBuf,
+    /// Results directory (default: results/<sweep name>).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+}
+
+/// Run a sweep: every job not done, in parallel, resuming whatever is there.
+///
+/// First Ctrl-C: running tasks stop at their next checkpoint and the run exits cleanly;
+/// second Ctrl-C: exit at once (still resumable from the last checkpoints).
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// The sweep file (TOML).
+    pub sweep: PathBuf,
+    /// Results directory (default: results/<sweep name>).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+    /// Jobs at once (default: the file's `execution.jobs`, else one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Run failed tasks again.
+    #[arg(long)]
+    pub retry_failed: bool,
+}
+
+/// Status of a sweep's jobs, from the store's index.
+#[derive(clap::Args, Debug)]
+pub struct StatusArgs {
+    /// A sweep file (its default results directory) or a results directory.
+    pub target: PathBuf,
+    /// Results directory, when TARGET is a sweep file stored elsewhere.
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+    /// Heartbeat age [s] after which a running job whose claim is gone counts as stale.
+    #[arg(long, default_value_t = 300.0)]
+    pub stale_after: f64,
+    /// One line per job.
+    #[arg(long)]
+    pub verbose: bool,
+}
+
+/// Why a task is, or is not, considered done.
+#[derive(clap::Args, Debug)]
+pub struct ExplainArgs {
+    /// The sweep file.
+    pub sweep: PathBuf,
+    /// A task or packing id (a unique prefix is enough).
+    pub task: String,
+    /// Results directory (default: results/<sweep name>).
+    #[arg(long)]
+    pub results: Option<PathBuf>,
+}
+
+/// Export results as CSV tables.
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    #[command(subcommand)]
+    pub format: ExportFormat,
+}
+
+/// Export formats.
+#[derive(clap::Subcommand, Debug)]
+pub enum ExportFormat {
+    /// `tasks.csv` (one row per task and model) and `points.csv` (one row per point and model).
+    Csv {
+        /// The results directory.
+        results: PathBuf,
+        /// Output directory (default: the results directory).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn draw_target() -> indicatif::ProgressDrawTarget {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() }
+}
+
+fn load(path: &Path) -> anyhow::Result<LoadedSweep> {
+    kappa_sweep::load(path).map_err(|errors| {
+        // The rendered snippets go to stderr; the exit code says "bad input".
+        let handler = miette::GraphicalReportHandler::new();
+        let mut text = String::new();
+        for e in &errors.errors {
+            let _ = handler.render_report(&mut text, e);
+        }
+        eprint!("{text}");
+        failure(Failure::Input, format!("{}: {} problem(s) in the sweep file", path.display(), errors.errors.len()))
+    })
+}
+
+fn results_dir(loaded: &LoadedSweep, explicit: &Option<PathBuf>) -> PathBuf {
+    explicit.clone().unwrap_or_else(|| PathBuf::from("results").join(loaded.name()))
+}
+
+/// `kappa check`.
+pub fn check(args: &CheckArgs) -> anyhow::Result<()> {
+    let loaded = load(&args.sweep)?;
+    let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
+    output::print_line(&format!(
+        "{}: ok: {} packing(s), {} task(s), {} point(s)",
+        args.sweep.display(),
+        graph.packings.len(),
+        graph.tasks.len(),
+        graph.aggregates.len()
+    ))
+}
+
+/// `kappa plan`.
+pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
+    let loaded = load(&args.sweep)?;
+    let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
+    let dir = results_dir(&loaded, &args.results);
+    let store = if dir.exists() { Some(Store::open(&dir).fail(Failure::Input, "opening the results")?) } else { None };
+    let mut out = String::new();
+    out.push_str(&format!("sweep {} -> {}\n", loaded.name(), dir.display()));
+    let mut total_ps = 0.0;
+    let mut todo_ps = 0.0;
+    let mut done = 0;
+    for p in &graph.packings {
+        let have = store.as_ref().is_some_and(|s| kappa_sweep::run::persist::packing_path(s, &p.id).exists());
+        out.push_str(&format!("  packing {}  seed {:<6} N {}  {}\n", &p.id[..12], p.seed, p.system.n, if have { "done" } else { "to do" }));
+    }
+    for t in &graph.tasks {
+        let have = store.as_ref().is_some_and(|s| kappa_sweep::run::persist::result_path(s, &t.id).exists());
+        let packing = store.as_ref().and_then(|s| kappa_sweep::run::persist::load_packing(s, &t.packing_id).ok().flatten());
+        let ps = estimate_particle_steps(t, packing.as_ref());
+        total_ps += ps;
+        if have {
+            done += 1;
+        } else {
+            todo_ps += ps;
+        }
+        out.push_str(&format!("  task    {}  {:<28} ~{:.2e} particle-steps  {}\n", &t.id[..12], label(t), ps, if have { "done" } else { "to do" }));
+    }
+    let rate = calibrate_rate();
+    out.push_str(&format!(
+        "{} of {} tasks done; about {:.2e} particle-steps to do of {:.2e} (drives only; minimizations add to it)\n",
+        done,
+        graph.tasks.len(),
+        todo_ps,
+        total_ps
+    ));
+    out.push_str(&format!("at the calibrated {:.2e} particle-steps/s per job: about {} of compute\n", rate, human_time(todo_ps / rate)));
+    output::print(&out)
+}
+
+fn label(t: &kappa_sweep::ProtocolTask) -> String {
+    let mut s = format!("seed {} omega {}", t.seed, t.omega);
+    for (k, v) in &t.axes {
+        s.push_str(&format!(" {k}={v}"));
+    }
+    s
+}
+
+fn human_time(s: f64) -> String {
+    if !s.is_finite() {
+        return "unknown".into();
+    }
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+/// Drive steps of a task times its disks; from its packing's `c_d` and `dt` when prepared,
+/// else from the defaults (`c_d` about 40, `dt` 1e-3 for the paper's material).
+fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa_sweep::run::PackingRecord>) -> f64 {
+    let s = &t.params.system;
+    let r_out = ((s.radius_small.powi(2) + s.radius_large.powi(2)) * f64::from(s.n) / (2.0 * s.phi) + s.r0 * s.r0).sqrt();
+    let (c_d, dt) = match packing {
+        Some(p) => (p.units.c_d, p.dt_max),
+        None => (t.params.units.c_d.unwrap_or(40.0), s.dt.unwrap_or(1e-3)),
+    };
+    let period = 2.0 * std::f64::consts::PI * r_out / c_d / t.omega;
+    let p = &t.params.protocol;
+    let cycles = f64::from(p.blocks * p.train_cycles + p.measure_cycles);
+    cycles * period / dt * f64::from(s.n)
+}
+
+/// A two-second drive of a 1000-disk packing: this machine's particle-steps/s for one job.
+fn calibrate_rate() -> f64 {
+    kappa_sim::bench_drive(1000, 0.88, 2000, 1).map(|b| b.particle_steps_per_s).unwrap_or(f64::NAN)
+}
+
+/// Installs the Ctrl-C / SIGTERM handler: first signal sets `stop`, second exits at once.
+fn install_stop_handler(stop: Arc<AtomicBool>) {
+    let count = AtomicUsize::new(0);
+    let _ = ctrlc::set_handler(move || {
+        if count.fetch_add(1, Ordering::SeqCst) == 0 {
+            stop.store(true, Ordering::SeqCst);
+            eprintln!("\nstopping: running tasks finish their current checkpoint interval (Ctrl-C again to exit now)");
+        } else {
+            eprintln!("\nexiting now; the run resumes from the last checkpoints");
+            std::process::exit(130);
+        }
+    });
+}
+
+/// `kappa run`.
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let loaded = load(&args.sweep)?;
+    let dir = results_dir(&loaded, &args.results);
+    let stop = Arc::new(AtomicBool::new(false));
+    install_stop_handler(stop.clone());
+    let opts = RunOptions { results: dir.clone(), jobs: args.jobs, retry_failed: args.retry_failed, stop };
+    let multi = MultiProgress::with_draw_target(draw_target());
+    let overall = multi.add(ProgressBar::new(0));
+    overall.set_style(ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} jobs ({elapsed}, eta {eta})").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+    overall.set_message(loaded.name());
+    let bars: Mutex<BTreeMap<String, ProgressBar>> = Mutex::new(BTreeMap::new());
+    let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    let started = std::time::Instant::now();
+    let summary = kappa_sweep::run::run(&loaded, &opts, &|e| match e {
+        RunEvent::Planned { packings, tasks, done } => {
+            overall.set_length((packings + tasks) as u64);
+            overall.set_position(done as u64);
+        }
+        RunEvent::Started { id, label, kind } => {
+            let pb = multi.insert_before(&overall, ProgressBar::new(1));
+            pb.set_style(ProgressStyle::with_template("  {msg:40} [{bar:25}] {pos}/{len} ({per_sec})").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+            pb.set_message(format!("{} {label}", if kind == JobKind::Packing { "packing" } else { "task" }));
+            bars.lock().unwrap_or_else(|e| e.into_inner()).insert(id, pb);
+        }
+        RunEvent::Progress { id, phase, done, total } => {
+            if let Some(pb) = bars.lock().unwrap_or_else(|e| e.into_inner()).get(&id) {
+                pb.set_length(total.max(1));
+                pb.set_position(done);
+                let msg = pb.message();
+                let base = msg.split(" | ").next().unwrap_or("").to_owned();
+                pb.set_message(format!("{base} | {phase}"));
+            }
+        }
+        RunEvent::Finished { id, label, status, message, .. } => {
+            if let Some(pb) = bars.lock().unwrap_or_else(|e| e.into_inner()).remove(&id) {
+                pb.finish_and_clear();
+            }
+            if status != JobStatus::Interrupted {
+                overall.inc(1);
+            }
+            if status == JobStatus::Failed {
+                let line = format!("failed: {label} ({}): {}", &id[..12], message.unwrap_or_default());
+                let _ = multi.println(&line);
+                failures.lock().unwrap_or_else(|e| e.into_inner()).push(line);
+            }
+        }
+        RunEvent::Waiting { .. } => {}
+    })
+    .fail(Failure::Compute, "running the sweep")?;
+    overall.finish_and_clear();
+    let mut text = format!(
+        "{}: {}/{} packings, {}/{} tasks done, {} failed, in {:.1} s; results in {}\n",
+        loaded.name(),
+        summary.packings_done,
+        summary.packings,
+        summary.tasks_done,
+        summary.tasks,
+        summary.tasks_failed,
+        started.elapsed().as_secs_f64(),
+        dir.display()
+    );
+    if summary.stopped {
+        text.push_str("stopped on request: run the same command again to resume\n");
+    }
+    for f in failures.into_inner().unwrap_or_default() {
+        text.push_str(&f);
+        text.push('\n');
+    }
+    output::print(&text)?;
+    if summary.tasks_failed > 0 {
+        return Err(failure(Failure::Compute, format!("{} task(s) failed; see `kappa status {}` and the task logs", summary.tasks_failed, dir.display())));
+    }
+    Ok(())
+}
+
+fn status_dir(args: &StatusArgs) -> anyhow::Result<PathBuf> {
+    if args.target.is_dir() {
+        return Ok(args.target.clone());
+    }
+    let loaded = load(&args.target)?;
+    Ok(results_dir(&loaded, &args.results))
+}
+
+/// `kappa status`.
+pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
+    let dir = status_dir(args)?;
+    if !dir.join("kappa-store.json").exists() {
+        return Err(failure(Failure::Input, format!("{} is not a kappa results directory (nothing has run there yet)", dir.display())));
+    }
+    let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
+    let index = store.index().fail(Failure::Input, "reading the index")?;
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut lines = String::new();
+    for (id, e) in &index {
+        let mut state = match e.status {
+            JobStatus::Pending => "pending",
+            JobStatus::Running => "running",
+            JobStatus::Interrupted => "interrupted",
+            JobStatus::Done => "done",
+            JobStatus::Failed => "failed",
+        };
+        if e.status == JobStatus::Running && !store.is_claimed(e.kind, id) {
+            let age = store.heartbeat_age(e.kind, id).unwrap_or(f64::INFINITY);
+            state = if age > args.stale_after { "stale" } else { "interrupted" };
+        }
+        *counts.entry(state).or_default() += 1;
+        if args.verbose || matches!(state, "failed" | "stale" | "running") {
+            let who = if state == "running" {
+                store.holder(e.kind, id).map(|h| format!(" [pid {} on {}]", h.pid, h.host)).unwrap_or_default()
+            } else {
+                String::new()
+            };
+            lines.push_str(&format!(
+                "  {:<11} {} {:<8} {:<30} phase {:<12} flags {}{}{}\n",
+                state,
+                &id[..12.min(id.len())],
+                if e.kind == JobKind::Packing { "packing" } else { "task" },
+                e.label,
+                e.phase,
+                e.flags,
+                who,
+                e.error.as_ref().map(|m| format!("\n              last error: {m}")).unwrap_or_default()
+            ));
+        }
+    }
+    let total: usize = counts.values().sum();
+    let summary = counts.iter().map(|(k, v)| format!("{v} {k}")).collect::<Vec<_>>().join(", ");
+    output::print(&format!("{}: {total} jobs: {summary}\n{lines}", dir.display()))
+}
+
+/// `kappa explain`.
+pub fn explain(args: &ExplainArgs) -> anyhow::Result<()> {
+    let loaded = load(&args.sweep)?;
+    let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
+    let dir = results_dir(&loaded, &args.results);
+    let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
+    let mut out = String::new();
+    let tasks: Vec<_> = graph.tasks.iter().filter(|t| t.id.starts_with(&args.task)).collect();
+    let packings: Vec<_> = graph.packings.iter().filter(|p| p.id.starts_with(&args.task)).collect();
+    if tasks.len() + packings.len() != 1 {
+        return Err(failure(Failure::Usage, format!("`{}` matches {} jobs of this sweep; give a longer id prefix (see `kappa plan`)", args.task, tasks.len() + packings.len())));
+    }
+    if let Some(p) = packings.first() {
+        let path = kappa_sweep::run::persist::packing_path(&store, &p.id);
+        out.push_str(&format!("packing {} (seed {}): identity = the resolved [system] and [packing] values and the seed\n", p.id, p.seed));
+        out.push_str(&if path.exists() { format!("done: {} exists\n", path.display()) } else { format!("not done: {} does not exist\n", path.display()) });
+    }
+    if let Some(t) = tasks.first() {
+        out.push_str(&format!("task {} ({}): identity = its packing {}, omega, [units], [protocol], [analysis]\n", t.id, label(t), t.packing_id));
+        out.push_str(&format!("resolved parameters: {}\n", serde_json::to_string(&t.params).unwrap_or_default()));
+        let result = kappa_sweep::run::persist::result_path(&store, &t.id);
+        let ckpt = kappa_sweep::run::persist::checkpoint_path(&store, &t.id);
+        match kappa_sweep::run::persist::load_result(&store, &t.id).fail(Failure::Input, "reading the result")? {
+            Some(r) => {
+                out.push_str(&format!("done: {} holds its result ({:?}, {} flag(s)), made by {} on {}\n", result.display(), r.result.outcome, r.result.flags.len(), r.provenance.kappa_version, r.provenance.host));
+                if r.provenance.kappa_version != format!("kappa {}", env!("CARGO_PKG_VERSION")) {
+                    out.push_str("note: made by another kappa version; identity is the parameters only, so it is reused\n");
+                }
+            }
+            None if ckpt.exists() => out.push_str(&format!("not done: resumes from {}\n", ckpt.display())),
+            None => out.push_str(&format!("not done: no result at {} and no checkpoint\n", result.display())),
+        }
+        if store.is_claimed(JobKind::Task, &t.id)
+            && let Some(h) = store.holder(JobKind::Task, &t.id)
+        {
+            out.push_str(&format!("running now: pid {} on {}\n", h.pid, h.host));
+        }
+    }
+    output::print(&out)
+}
+
+/// `kappa export csv`.
+pub fn export(args: &ExportArgs) -> anyhow::Result<()> {
+    let ExportFormat::Csv { results, out } = &args.format;
+    let out = out.clone().unwrap_or_else(|| results.clone());
+    let sweeps = results.join("sweeps");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&sweeps)
+        .fail(Failure::Input, format!("{} has no sweeps/ directory: not a kappa results directory", results.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    let mut tasks = String::from("task_id,seed,omega,outcome,model,kappa,kappa_err,gamma0,gamma0_err,chi2_dof,converged,c_d,t_c,flags\n");
+    let mut points = String::from("point_id,omega,model,count,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,done,failed,members\n");
+    for f in files {
+        let loaded = load(&f)?;
+        let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
+        let results_map = kappa_sweep::run::collect_results(&loaded, results).fail(Failure::Input, "reading results")?;
+        for t in &graph.tasks {
+            let Some(r) = results_map.get(&t.id) else { continue };
+            let flags: Vec<String> = r.result.flags.iter().map(|f| format!("{f:?}").split([' ', '{']).next().unwrap_or("").to_owned()).collect();
+            let outcome = if matches!(r.result.outcome, kappa_protocol::Outcome::Completed) { "completed" } else { "failed" };
+            for fit in &r.result.fits {
+                tasks.push_str(&format!(
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                    t.id, t.seed, t.omega, outcome, fit.model, fit.kappa, fit.kappa_err, fit.gamma0, fit.gamma0_err, fit.chi2_dof, fit.converged, r.result.c_d, r.result.t_c, flags.join(";")
+                ));
+            }
+        }
+        let summary = kappa_sweep::aggregate::summarize_sweep(&graph, &results_map);
+        for p in &summary.points {
+            for (m, s) in &p.models {
+                points.push_str(&format!(
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                    p.id, p.omega, m, s.kappa.count, s.kappa.mean, s.kappa.std, s.kappa.ci95_lo, s.kappa.ci95_hi, s.gamma0.mean, s.gamma0.std, s.gamma0.ci95_lo, s.gamma0.ci95_hi, s.chi2_dof, p.done, p.failed, p.members
+                ));
+            }
+        }
+    }
+    std::fs::create_dir_all(&out).fail(Failure::Output, format!("cannot create {}", out.display()))?;
+    for (name, text) in [("tasks.csv", &tasks), ("points.csv", &points)] {
+        let path = out.join(name);
+        kappa_store::write_atomic(&path, text.as_bytes()).fail(Failure::Output, format!("cannot write {}", path.display()))?;
+    }
+    let mut w = std::io::stdout().lock();
+    writeln!(w, "wrote {} and {}", out.join("tasks.csv").display(), out.join("points.csv").display()).fail(Failure::Output, "stdout")
+}
