@@ -328,6 +328,13 @@ impl H5Group {
         self.group.attr_names().map(|n| n.iter().any(|a| a == name)).unwrap_or(false)
     }
 
+    /// Names of the attributes, in HDF5's order (by name).
+    pub fn attr_names(&self) -> Result<Vec<String>, H5Error> {
+        let mut names = self.group.attr_names().map_err(self.hdf5_err("listing attributes of", self.path.clone()))?;
+        names.sort();
+        Ok(names)
+    }
+
     /// Names of the members (groups and datasets), in HDF5's order (by name).
     pub fn member_names(&self) -> Result<Vec<String>, H5Error> {
         self.group.member_names().map_err(self.hdf5_err("listing members of", self.path.clone()))

@@ -1,0 +1,535 @@
+//! The result-store layout: the three HDF5 files round trip exactly (NaN and failed tasks
+//! included), refuse newer formats and other kinds, leave nothing behind when a write is cut
+//! short, and read in h5py as documented.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::Path;
+use std::process::Command;
+
+use kappa_protocol::phase::{Failure, Flag, Outcome};
+use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
+use kappa_store::h5::{H5Error, H5Writer};
+use kappa_sweep::expand::AggregateTask;
+use kappa_sweep::id::STORE_FORMAT_VERSION;
+use kappa_sweep::layout::{self, LayoutError, PackingRecord, Provenance, UnitsRecord};
+
+/// Debug text distinguishes NaN, infinities and -0.0 and prints every f64 in its shortest
+/// round-trip form: equal text means equal values, NaN included.
+fn same<T: std::fmt::Debug>(a: &T, b: &T) {
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+}
+
+fn provenance() -> Provenance {
+    Provenance {
+        kappa_version: "0.1.0".into(),
+        git_commit: Some("0123abcd".into()),
+        host: "node-7".into(),
+        sweep_file: "workflows/demo.toml".into(),
+        sweep_text: "version = 1\nname = \"demo\"\n[sweep]\nomega = [1.9, 4.44]\n".into(),
+        started_unix: 1_765_000_000.25,
+        finished_unix: 1_765_000_123.5,
+        wall_seconds: 118.75,
+    }
+}
+
+fn series(n: usize, scale: f64) -> BandSeries {
+    let col = |k: f64| (0..n).map(|i| scale * (k + i as f64 * 0.1)).collect::<Vec<_>>();
+    BandSeries { c: col(0.01), f: col(1.0), g: col(-0.5), c_err: col(1e-4), f_err: col(1e-3), g_err: col(2e-3), rms_residual: col(3e-3) }
+}
+
+fn fire(i: u64) -> FireSummary {
+    FireSummary { iterations: 100 + i, max_force: 1e-10 * i as f64, energy: 0.5 + i as f64, converged: i % 2 == 0 }
+}
+
+fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> TaskResult {
+    let n = 4;
+    let mut radial = series(n, 1e-3);
+    radial.f[2] = f64::NAN;
+    radial.g_err[3] = f64::INFINITY;
+    TaskResult {
+        task_id: task_id.into(),
+        outcome: Outcome::Completed,
+        flags: vec![
+            Flag::TrainingNotConverged { max_displacement: 0.02, tolerance: 1e-3 },
+            Flag::MinimizationNotConverged { phase: "train".into(), max_force: 3e-4 },
+            Flag::NotStationary { snapshot: 2, max_distance: f64::NAN, tolerance: 1e-4 },
+            Flag::ContactLost { min_contacts: 3, reference_contacts: 20 },
+            Flag::StrongHarmonic { ratio: 0.31, tolerance: 0.1 },
+            Flag::FitNotConverged { model: "closed".into(), notes: "eps at bound".into() },
+            Flag::StrongAzimuthal { ratio: f64::NAN, tolerance: 0.2 },
+        ],
+        omega,
+        omega_phys: omega / 7.5,
+        c_d: 4.0 / 3.0,
+        t_c: 7.5,
+        r_out: 10.0,
+        r_in_ref: 3.05,
+        dt: 1e-3 / 3.0,
+        steps_per_period: 500,
+        inflate: Some(fire(0)),
+        training: (0..3).map(|b| TrainRecord { block: b, max_displacement: 0.1 / (b + 1) as f64, rms_displacement: 0.03 / (b + 1) as f64, fire: fire(u64::from(b)) }).collect(),
+        periods: (0..2)
+            .map(|p| PeriodRecord { period: p, min_inner_contacts: 18 + p, max_inner_contacts: 22, min_inner_force: 1.5, max_inner_force: 2.5, mean_inner_force: 2.0 + f64::from(p) })
+            .collect(),
+        reference_inner_contacts: 21,
+        profiles: Some(ProfileRecord {
+            chi: vec![0.35, 0.5, 0.65, 0.8],
+            chi_lo: vec![0.3, 0.45, 0.6, 0.75],
+            chi_hi: vec![0.45, 0.6, 0.75, 0.9],
+            chi_mean: vec![0.36, 0.51, 0.66, 0.81],
+            count: vec![40, 55, 70, 85],
+            samples: 200,
+            periods: 10.0,
+            radial,
+            radial_2w: series(n, 1e-5),
+            azimuthal: series(n, 1e-4),
+            azimuthal_2w: series(n, 1e-6),
+        }),
+        harmonic_ratio: 0.031,
+        azimuthal_ratio: f64::NAN,
+        stationarity: (0..2)
+            .map(|s| StationarityRecord { snapshot: s, measure_step: 1234 * u64::from(s + 1), drive_phase: 1.25 * f64::from(s), max_distance: 1e-7, rms_distance: 1e-8, fire: fire(7) })
+            .collect(),
+        fits: vec![
+            FitRecord {
+                model: "exact".into(),
+                kappa: kappa_exact,
+                gamma0: 0.1 * omega,
+                kappa_err: 0.05,
+                gamma0_err: 0.01,
+                eps: 1.0,
+                delta1: 0.005,
+                delta2: -0.001,
+                chi_in: 0.305,
+                chi2_dof: 1.1,
+                dof: 6,
+                converged: true,
+                notes: vec![],
+            },
+            FitRecord {
+                model: "closed".into(),
+                kappa: kappa_closed,
+                gamma0: f64::NAN,
+                kappa_err: f64::NAN,
+                gamma0_err: f64::NAN,
+                eps: 1.5,
+                delta1: 0.005,
+                delta2: 0.0,
+                chi_in: 0.305,
+                chi2_dof: f64::INFINITY,
+                dof: 6,
+                converged: false,
+                notes: vec!["eps at bound".into(), "singular \"Jacobian\"".into()],
+            },
+        ],
+        particle_steps: 123_456_789_012,
+    }
+}
+
+fn failed(task_id: &str, omega: f64) -> TaskResult {
+    TaskResult {
+        task_id: task_id.into(),
+        outcome: Outcome::Failed(Failure::Diverged { phase: "train".into(), message: "NaN velocity of disk 7 at step 1200".into() }),
+        flags: vec![],
+        omega,
+        omega_phys: f64::NAN,
+        c_d: 4.0 / 3.0,
+        t_c: 7.5,
+        r_out: 10.0,
+        r_in_ref: 3.05,
+        dt: 1e-3,
+        steps_per_period: 500,
+        inflate: None,
+        training: vec![],
+        periods: vec![],
+        reference_inner_contacts: 0,
+        profiles: None,
+        harmonic_ratio: f64::NAN,
+        azimuthal_ratio: f64::NAN,
+        stationarity: vec![],
+        fits: vec![],
+        particle_steps: 0,
+    }
+}
+
+const PARAMS: &str = r#"{"id":"t1","packing_id":"p0","seed":3,"omega":1.9,"params":{"system":{"n":500}}}"#;
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.file_type().unwrap().is_dir() {
+            out.extend(listing(&e.path()).into_iter().map(|n| format!("{name}/{n}")));
+        } else {
+            out.push(name);
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn paths_follow_the_documented_tree() {
+    let root = Path::new("/r");
+    assert_eq!(layout::task_dir(root, "ab"), Path::new("/r/tasks/ab"));
+    assert_eq!(layout::result_path(root, "ab"), Path::new("/r/tasks/ab/result.h5"));
+    assert_eq!(layout::packing_dir(root, "cd"), Path::new("/r/packings/cd"));
+    assert_eq!(layout::packing_path(root, "cd"), Path::new("/r/packings/cd/packing.h5"));
+    assert_eq!(layout::summary_path(root), Path::new("/r/summary.h5"));
+}
+
+#[test]
+fn task_result_round_trips_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::result_path(dir.path(), "t1");
+    let result = completed("t1", 1.9, 2.5, f64::NAN);
+    layout::write_task_result(&path, &result, &provenance(), PARAMS).unwrap();
+    let (back, prov, params) = layout::read_task_result(&path).unwrap();
+    same(&back, &result);
+    assert_eq!(prov, provenance());
+    assert_eq!(params, PARAMS);
+    assert_eq!(listing(dir.path()), vec!["tasks/t1/result.h5"]);
+}
+
+#[test]
+fn failed_task_round_trips_with_its_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::result_path(dir.path(), "t2");
+    let result = failed("t2", 4.44);
+    let prov = Provenance { git_commit: None, ..provenance() };
+    layout::write_task_result(&path, &result, &prov, "{}").unwrap();
+    let (back, prov_back, params) = layout::read_task_result(&path).unwrap();
+    same(&back, &result);
+    assert_eq!(back.outcome, result.outcome);
+    assert_eq!(prov_back, prov, "an unknown commit stays unknown");
+    assert_eq!(params, "{}");
+}
+
+fn packing() -> PackingRecord {
+    let n = 5;
+    let f = |k: f64| (0..n).map(|i| k * (i as f64 + 1.0) / 3.0).collect::<Vec<_>>();
+    let mut fx = f(-1e-9);
+    fx[1] = -0.0;
+    PackingRecord {
+        packing_id: "p0".into(),
+        moduli_id: "m0".into(),
+        state: State {
+            id: vec![5, 3, 1, 2, 4],
+            x: f(1.1),
+            y: f(-0.7),
+            vx: f(1e-12),
+            vy: vec![0.0; n],
+            fx,
+            fy: f(2e-9),
+            radius: vec![0.5, 0.7, 0.5, 0.7, 0.5],
+            mass: vec![1.0; n],
+            r_in: 3.0,
+            v_in: 0.0,
+            r_out: 9.876_543_210_123,
+            step: 42,
+        },
+        report: PackingReport {
+            n,
+            phi: 0.88,
+            r_in: 3.0,
+            r_out: 9.876_543_210_123,
+            seed: u64::MAX - 1,
+            compression_steps: 17,
+            fire_iterations: 99_999,
+            final_fire: FireReport { iterations: 321, force_evaluations: 400, max_force: 9e-13, energy: 1.25e-3, relative_energy_change: 1e-16, reason: StopReason::ForceTolerance },
+            contacts: ContactStats {
+                disks: n,
+                pair_contacts: 7,
+                inner_wall_contacts: 2,
+                outer_wall_contacts: 3,
+                mean_contacts: 4.4,
+                rattlers: 1,
+                mean_contacts_non_rattlers: 4.75,
+                isostaticity: 1.0 / 7.0,
+            },
+        },
+        units: UnitsRecord {
+            source: "measured".into(),
+            lambda: 1.5,
+            mu: 0.7,
+            bulk: 2.2,
+            pressure: 1e-3,
+            density: 0.9,
+            c_d: (2.9f64 / 0.9).sqrt(),
+            shear_anisotropy: 0.03,
+        },
+    }
+}
+
+#[test]
+fn packing_round_trips_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::packing_path(dir.path(), "p0");
+    let p = packing();
+    layout::write_packing(&path, &p, &provenance(), r#"{"seed":3}"#).unwrap();
+    let (back, prov, params) = layout::read_packing(&path).unwrap();
+    assert_eq!(back, p);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (a, b) in [(&back.state.x, &p.state.x), (&back.state.fx, &p.state.fx), (&back.state.vx, &p.state.vx)] {
+        assert_eq!(bits(a), bits(b));
+    }
+    assert_eq!(prov, provenance());
+    assert_eq!(params, r#"{"seed":3}"#);
+
+    // An overridden c_d has NaN moduli.
+    let mut o = packing();
+    o.units = UnitsRecord { source: "override".into(), lambda: f64::NAN, mu: f64::NAN, bulk: f64::NAN, pressure: f64::NAN, density: f64::NAN, c_d: 1.0, shear_anisotropy: f64::NAN };
+    o.report.final_fire.reason = StopReason::Stalled;
+    layout::write_packing(&path, &o, &provenance(), "{}").unwrap();
+    same(&layout::read_packing(&path).unwrap().0, &o);
+}
+
+fn aggregate(id: &str, omega: f64, members: &[&str]) -> AggregateTask {
+    AggregateTask { id: id.into(), omega, axes: BTreeMap::new(), members: members.iter().map(|m| m.to_string()).collect() }
+}
+
+/// Three omega points, three seeds each: kappa = 1 + 0.5 omega + noise that averages out.
+fn sweep_results() -> Vec<(AggregateTask, Vec<TaskResult>)> {
+    let omegas = [1.9, 4.44, 6.34];
+    let noise = [-0.1, 0.0, 0.1];
+    omegas
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| {
+            let ids: Vec<String> = (0..3).map(|s| format!("t{i}{s}")).collect();
+            let results: Vec<TaskResult> = (0..3)
+                .map(|s| {
+                    let k = 1.0 + 0.5 * w + noise[s];
+                    // The closed model failed on one seed (NaN), and one task of the last
+                    // point failed outright.
+                    if i == 2 && s == 2 {
+                        failed(&ids[s], w)
+                    } else {
+                        completed(&ids[s], w, k, if s == 0 { f64::NAN } else { 2.0 * k })
+                    }
+                })
+                .collect();
+            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
+            (aggregate(&format!("a{i}"), w, &refs), results)
+        })
+        .collect()
+}
+
+#[test]
+fn summary_statistics_and_trends_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::summary_path(dir.path());
+    let input = sweep_results();
+    let written = layout::write_summary(&path, &input, &provenance()).unwrap();
+    let (back, prov) = layout::read_summary(&path).unwrap();
+    same(&back, &written);
+    assert_eq!(prov, provenance());
+
+    let a0 = &written.aggregates[0];
+    assert_eq!(a0.id, "a0");
+    assert_eq!(a0.members, vec!["t00", "t01", "t02"]);
+    assert_eq!(a0.completed.len(), 3);
+    let exact = a0.models.iter().find(|m| m.model == "exact").unwrap();
+    assert_eq!(exact.kappa.count, 3);
+    assert!((exact.kappa.mean - (1.0 + 0.5 * 1.9)).abs() < 1e-12);
+    assert!((exact.kappa.std - 0.1).abs() < 1e-12);
+    // t_{0.975, 2} = 4.302652729911275 (scipy.stats.t.ppf).
+    assert!((exact.kappa.ci95 - 4.302_652_729_911_275 * 0.1 / 3f64.sqrt()).abs() < 1e-9);
+    let closed = a0.models.iter().find(|m| m.model == "closed").unwrap();
+    assert_eq!(closed.kappa.count, 2, "the NaN fit is left out");
+    assert_eq!(closed.gamma0.count, 0);
+    assert!(closed.gamma0.mean.is_nan());
+
+    let a2 = &written.aggregates[2];
+    assert_eq!(a2.failed, vec!["t22"]);
+    assert_eq!(a2.completed, vec!["t20", "t21"]);
+    let exact2 = a2.models.iter().find(|m| m.model == "exact").unwrap();
+    assert_eq!(exact2.kappa.count, 2);
+
+    let t = written.trends.iter().find(|t| t.model == "exact").unwrap();
+    assert!(t.axes.is_empty());
+    assert_eq!(t.kappa.points, 3);
+    assert!(t.kappa.weighted);
+    assert!(t.kappa.note.is_empty());
+    // The last point's mean is 1 + 0.5 w - 0.05: not exactly on the line, but close.
+    assert!((t.kappa.slope - 0.5).abs() < 0.05, "{:?}", t.kappa);
+    let tc = written.trends.iter().find(|t| t.model == "closed").unwrap();
+    assert!(tc.gamma0.slope.is_nan() && !tc.gamma0.note.is_empty(), "no gamma0 values, no trend: {:?}", tc.gamma0);
+}
+
+#[test]
+fn a_newer_format_is_refused_and_not_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::result_path(dir.path(), "t1");
+    let w = H5Writer::create(&path, u64::from(STORE_FORMAT_VERSION) + 1).unwrap();
+    w.root().unwrap().set_str("kind", "task_result").unwrap();
+    w.commit().unwrap();
+    let e = layout::read_task_result(&path).unwrap_err();
+    assert!(matches!(e, LayoutError::H5(H5Error::NewerFormat { .. })), "{e:?}");
+    let text = e.to_string();
+    assert!(text.contains("newer") && text.contains("result.h5"), "{text}");
+    let e = layout::write_task_result(&path, &failed("t1", 1.0), &provenance(), "{}").unwrap_err();
+    assert!(matches!(e, LayoutError::H5(H5Error::NewerFormat { action: "overwrite", .. })), "{e:?}");
+    assert!(matches!(layout::read_summary(&path), Err(LayoutError::H5(H5Error::NewerFormat { .. }))));
+}
+
+#[test]
+fn a_file_of_another_kind_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("result.h5");
+    layout::write_task_result(&path, &failed("t1", 1.0), &provenance(), "{}").unwrap();
+    match layout::read_packing(&path) {
+        Err(LayoutError::WrongKind { expected, found, .. }) => assert_eq!((expected, found.as_str()), ("packing", "task_result")),
+        other => panic!("expected WrongKind, got {other:?}"),
+    }
+}
+
+#[test]
+fn an_interrupted_write_leaves_no_file_and_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::result_path(dir.path(), "t1");
+    // A model name HDF5 cannot hold fails the write half-way, after the profiles are written.
+    let mut bad = completed("t1", 1.9, 2.5, 3.0);
+    bad.fits[1].model = "closed/form".into();
+    let e = layout::write_task_result(&path, &bad, &provenance(), PARAMS).unwrap_err();
+    assert!(e.to_string().contains("closed/form"), "{e}");
+    assert!(listing(dir.path()).is_empty(), "left behind: {:?}", listing(dir.path()));
+
+    // A failed rewrite keeps the committed file as it was.
+    let good = completed("t1", 1.9, 2.5, 3.0);
+    layout::write_task_result(&path, &good, &provenance(), PARAMS).unwrap();
+    assert!(layout::write_task_result(&path, &bad, &provenance(), PARAMS).is_err());
+    same(&layout::read_task_result(&path).unwrap().0, &good);
+    assert_eq!(listing(dir.path()), vec!["tasks/t1/result.h5"]);
+}
+
+fn python_has_h5py() -> bool {
+    Command::new("python3").args(["-c", "import h5py, numpy"]).output().map(|o| o.status.success()).unwrap_or(false)
+}
+
+/// Reads the documented objects with h5py and checks their values against what was written.
+const H5PY_CHECK: &str = r#"
+import json, math, sys
+import h5py, numpy as np
+
+result_path, summary_path = sys.argv[1], sys.argv[2]
+with h5py.File(result_path, "r") as f:
+    a = f.attrs
+    assert int(a["kappa_format"]) >= 1
+    assert a["kind"] == "task_result", a["kind"]
+    assert a["task_id"] == "t1"
+    assert a["outcome"] == "completed"
+    assert json.loads(a["outcome_json"]) == "Completed"
+    flags = json.loads(a["flags"])
+    assert "ContactLost" in flags[3], flags
+    assert int(f["flags"].attrs["count"]) == 7
+    assert f["flags/3"].attrs["kind"] == "ContactLost"
+    assert int(f["flags/3"].attrs["min_contacts"]) == 3
+    assert math.isnan(f["flags/2"].attrs["max_distance"])
+    assert float(a["omega"]) == 1.9
+    assert abs(float(a["omega_phys"]) - 1.9 / 7.5) < 1e-15
+    for k in ["c_d", "t_c", "r_out", "r_in_ref", "dt", "started_unix", "finished_unix", "wall_seconds"]:
+        assert isinstance(a[k], (float, np.floating)), k
+    assert int(a["steps_per_period"]) == 500
+    assert int(a["seed"]) == 3 and a["packing_id"] == "p0"
+    assert int(a["particle_steps"]) == 123456789012
+    assert a["host"] == "node-7" and a["git_commit"] == "0123abcd"
+    assert "omega = [1.9, 4.44]" in a["sweep_text"]
+    assert json.loads(a["params_json"])["seed"] == 3
+
+    p = f["profiles"]
+    chi = p["chi"][()]
+    assert chi.dtype == np.float64 and chi.shape == (4,)
+    assert np.allclose(chi, [0.35, 0.5, 0.65, 0.8])
+    assert p["count"].dtype == np.uint64 and list(p["count"][()]) == [40, 55, 70, 85]
+    assert int(p.attrs["samples"]) == 200
+    for part in ["radial", "radial_2w", "azimuthal", "azimuthal_2w"]:
+        for ds in ["c", "f", "g", "c_err", "f_err", "g_err", "rms_residual"]:
+            assert p[part][ds].shape == (4,), (part, ds)
+    f_rad = p["radial/f"][()]
+    assert math.isnan(f_rad[2]) and abs(f_rad[0] - 1e-3) < 1e-18
+    assert np.isinf(p["radial/g_err"][3])
+
+    ex = f["fits/exact"].attrs
+    assert float(ex["kappa"]) == 2.5 and int(ex["dof"]) == 6 and int(ex["index"]) == 0
+    assert ex["converged"] == True and isinstance(ex["converged"], (bool, np.bool_))
+    cl = f["fits/closed"].attrs
+    assert math.isnan(cl["gamma0"]) and cl["converged"] == False
+    assert json.loads(cl["notes"]) == ["eps at bound", 'singular "Jacobian"']
+    for k in ["kappa", "gamma0", "kappa_err", "gamma0_err", "eps", "delta1", "delta2", "chi_in", "chi2_dof"]:
+        assert k in ex, k
+
+    d = f["diagnostics"]
+    assert float(d.attrs["harmonic_ratio"]) == 0.031 and math.isnan(d.attrs["azimuthal_ratio"])
+    assert int(d.attrs["reference_inner_contacts"]) == 21
+    assert int(d["inflate"].attrs["iterations"]) == 100
+    t = d["training"]
+    assert list(t["block"][()]) == [0, 1, 2]
+    assert np.allclose(t["max_displacement"][()], [0.1, 0.05, 0.1 / 3])
+    assert list(t["fire_iterations"][()]) == [100, 101, 102]
+    assert t["fire_converged"].dtype == np.bool_ and list(t["fire_converged"][()]) == [True, False, True]
+    assert list(t["rms_displacement"].shape) == [3] and t["fire_max_force"].shape == (3,)
+    per = d["periods"]
+    assert list(per["min_inner_contacts"][()]) == [18, 19]
+    assert np.allclose(per["mean_inner_force"][()], [2.0, 3.0])
+    st = d["stationarity"]
+    assert list(st["measure_step"][()]) == [1234, 2468]
+    assert np.allclose(st["drive_phase"][()], [0.0, 1.25])
+
+with h5py.File(summary_path, "r") as f:
+    assert f.attrs["kind"] == "summary"
+    ids = json.loads(f.attrs["aggregate_ids"])
+    assert ids == ["a0", "a1", "a2"], ids
+    assert json.loads(f.attrs["models"]) == ["exact", "closed"]
+    # kappa(omega) from the per-aggregate groups ...
+    rows = sorted((float(f["aggregates"][i].attrs["omega"]), f["aggregates"][i]["exact"]) for i in ids)
+    omega = [w for w, _ in rows]
+    kappa = [float(g.attrs["kappa_mean"]) for _, g in rows]
+    assert omega == [1.9, 4.44, 6.34]
+    assert np.allclose(kappa, [1.95, 3.22, 4.17 - 0.05]), kappa
+    g0 = f["aggregates/a0/exact"].attrs
+    assert int(g0["kappa_count"]) == 3 and abs(float(g0["kappa_std"]) - 0.1) < 1e-12
+    assert abs(float(g0["kappa_ci95"]) - 4.302652729911275 * 0.1 / math.sqrt(3)) < 1e-9
+    assert json.loads(f["aggregates/a2"].attrs["failed"]) == ["t22"]
+    assert json.loads(f["aggregates/a0"].attrs["members"]) == ["t00", "t01", "t02"]
+    assert int(f["aggregates/a0/closed"].attrs["gamma0_count"]) == 0
+    # ... and from the table.
+    tab = f["table/exact"]
+    assert np.allclose(tab["omega"][()], [1.9, 4.44, 6.34])
+    assert np.allclose(tab["kappa_mean"][()], kappa)
+    assert list(tab["kappa_count"][()]) == [3, 3, 2]
+    for k in ["kappa_std", "kappa_ci95", "gamma0_mean", "gamma0_std", "gamma0_ci95", "gamma0_count"]:
+        assert tab[k].shape == (3,), k
+    tr = f["trends/0/exact/kappa"].attrs
+    assert abs(float(tr["slope"]) - 0.5) < 0.05 and int(tr["points"]) == 3 and tr["weighted"] == True
+    assert tr["note"] == ""
+    for k in ["intercept", "intercept_err", "slope_err", "covariance", "chi2", "dof"]:
+        assert k in tr, k
+    assert math.isnan(f["trends/0/closed/gamma0"].attrs["slope"])
+print("ok")
+"#;
+
+#[test]
+fn h5py_reads_the_documented_layout() {
+    if !python_has_h5py() {
+        assert!(std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"), "python3 `h5py` package missing (tests/setup.sh installs it)");
+        eprintln!("skipped: python3 `h5py` package not installed");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let result = layout::result_path(dir.path(), "t1");
+    layout::write_task_result(&result, &completed("t1", 1.9, 2.5, f64::NAN), &provenance(), PARAMS).unwrap();
+    let summary = layout::summary_path(dir.path());
+    layout::write_summary(&summary, &sweep_results(), &provenance()).unwrap();
+    let out = Command::new("python3").arg("-c").arg(H5PY_CHECK).arg(&result).arg(&summary).output().unwrap();
+    assert!(
+        out.status.success(),
+        "h5py check failed:\nstdout: {}\nstderr: {}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "ok");
+}
