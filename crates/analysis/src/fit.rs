@@ -1,8 +1,9 @@
 //! Fits of the screening theory to measured profiles (SPEC §8): `(kappa, gamma0)`, optionally
 //! `eps` and the boundary values, by Levenberg–Marquardt from a grid of starts.
 //!
-//! - Bounds: `kappa = u^2`, `gamma0 = v^2`, so the search never leaves `kappa, gamma0 >= 0`;
-//!   errors and covariance are reported in the natural parameters.
+//! - Bounds: the models depend on `kappa` only through `kappa^2`, so `kappa = |u|` with `u`
+//!   free is smooth, and a true `kappa = 0` is an ordinary minimum; `gamma0 = v^2 >= 0`. Errors
+//!   and covariance are reported in the natural parameters.
 //! - Multi-start: the profiles oscillate across the annulus, and spurious minima sit one extra
 //!   half-wavelength apart in `sqrt(kappa^2 + omega^2)` (about `pi / (1 - chi_in)`), so the
 //!   default grid has `kappa` from 0.25 to 12 in steps under 1.5 and three `gamma0` starts; the
@@ -142,10 +143,13 @@ pub enum Convergence {
 /// Conditions a caller must see next to the numbers.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum FitFlag {
-    /// `kappa` sits at its bound 0: its error is not Gaussian.
-    KappaAtZero,
-    /// `gamma0` sits at its bound 0.
-    Gamma0AtZero,
+    /// The 95% interval of `kappa^2` reaches 0 (`kappa^2 < 2 sigma(kappa^2)`, i.e.
+    /// `kappa < 4 kappa_err`): the models are smooth in `kappa^2`, not in `kappa`, so near 0 the
+    /// linearized `kappa_err` is not Gaussian (it diverges as `kappa -> 0`); `kappa = 0` is
+    /// compatible with the data.
+    KappaNearZero,
+    /// `gamma0` is within two standard errors of its bound 0 (or at it).
+    Gamma0NearZero,
     /// `kappa` sits at its upper bound ([`FitOptions::kappa_max`]).
     KappaAtUpperBound,
     /// A fitted `eps` sits at an end of [`FitOptions::eps_range`].
@@ -193,11 +197,13 @@ pub struct FitResult {
     /// The Jacobian-only covariance, without the propagated noise of fixed `delta1`, `delta2`
     /// (equal to `covariance` with [`DeltaMode::Free`]); kept to show how much too small it is.
     pub covariance_fit_only: Vec<f64>,
-    /// Weighted sum of squared residuals.
+    /// Sum of squared residuals, weighted by `1 / err^2` when error bars are given, else
+    /// unweighted (units of r_out squared).
     pub chi2: f64,
     /// Degrees of freedom (residuals minus free parameters).
     pub dof: usize,
-    /// `chi2 / dof`.
+    /// `chi2 / dof`: about 1 for a good fit with honest error bars; without error bars, the
+    /// residual variance.
     pub chi2_dof: f64,
     /// The covariance scaling used.
     pub scaling: CovarianceScaling,
@@ -300,13 +306,17 @@ impl Problem<'_> {
     fn to_natural(&self, u: &[f64]) -> [f64; 5] {
         let mut p = self.base;
         for (&j, &v) in self.free.iter().zip(u) {
-            p[j] = if j == KAPPA || j == GAMMA0 { v * v } else { v };
+            p[j] = match j {
+                KAPPA => v.abs(),
+                GAMMA0 => v * v,
+                _ => v,
+            };
         }
         p
     }
 
     fn to_internal(&self, p: &[f64; 5]) -> Vec<f64> {
-        self.free.iter().map(|&j| if j == KAPPA || j == GAMMA0 { p[j].max(0.0).sqrt() } else { p[j] }).collect()
+        self.free.iter().map(|&j| if j == GAMMA0 { p[j].max(0.0).sqrt() } else { p[j] }).collect()
     }
 }
 
@@ -336,7 +346,11 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
             .zip(&pr.free)
             .zip(&u)
             .map(|((col, &j), &uj)| {
-                let d = if j == KAPPA || j == GAMMA0 { 2.0 * uj } else { 1.0 };
+                let d = match j {
+                    KAPPA => if uj < 0.0 { -1.0 } else { 1.0 },
+                    GAMMA0 => 2.0 * uj,
+                    _ => 1.0,
+                };
                 col.iter().map(|v| v * d).collect()
             })
             .collect();
@@ -538,13 +552,16 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         });
     };
     let p = best.p;
-    let chi2 = 2.0 * best.cost;
+    let chi2_internal = 2.0 * best.cost;
     let dof = points - free.len();
-    let chi2_dof = chi2 / dof as f64;
     let s2 = match scaling {
         CovarianceScaling::Absolute => 1.0,
-        CovarianceScaling::Residual => chi2_dof,
+        CovarianceScaling::Residual => chi2_internal / dof as f64,
     };
+    // Without error bars the internal weights are a common scale; report the plain sum of
+    // squared residuals then.
+    let chi2 = if has_errors { chi2_internal } else { chi2_internal * sf_all[0] * sf_all[0] };
+    let chi2_dof = chi2 / dof as f64;
 
     let mut flags = Vec::new();
     let m = free.len();
@@ -586,11 +603,12 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         d2_err = err(DELTA2).unwrap_or(f64::NAN);
     }
     let kappa_err = err(KAPPA).unwrap_or(f64::NAN);
-    if p[KAPPA] < 1e-8 {
-        flags.push(FitFlag::KappaAtZero);
+    let gamma0_err = err(GAMMA0).unwrap_or(f64::NAN);
+    if p[KAPPA] < 1e-8 || p[KAPPA] < 4.0 * kappa_err {
+        flags.push(FitFlag::KappaNearZero);
     }
-    if p[GAMMA0] < 1e-8 {
-        flags.push(FitFlag::Gamma0AtZero);
+    if p[GAMMA0] < 1e-8 || p[GAMMA0] < 2.0 * gamma0_err {
+        flags.push(FitFlag::Gamma0NearZero);
     }
     if eps_free && (p[EPS] - elo < 1e-6 * (ehi - elo) || ehi - p[EPS] < 1e-6 * (ehi - elo)) {
         flags.push(FitFlag::EpsAtBound);
@@ -613,7 +631,7 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
         kappa: p[KAPPA],
         gamma0: p[GAMMA0],
         kappa_err,
-        gamma0_err: err(GAMMA0).unwrap_or(f64::NAN),
+        gamma0_err,
         eps_err: err(EPS),
         delta1_err: d1_err,
         delta2_err: d2_err,

@@ -226,3 +226,29 @@ fn bad_fit_input_is_an_error() {
     let free = FitOptions { chi_in: Some(s.data.chi[0] * 0.9), deltas: DeltaMode::Free, scaling: Some(CovarianceScaling::Residual), ..opts.clone() };
     assert!(fit_profile(&s.data, &free).is_ok(), "another chi_in is fine with free deltas");
 }
+
+#[test]
+fn bounds_are_flagged() {
+    use kappa_analysis::FitFlag;
+    let chi: Vec<f64> = (0..20).map(|k| 0.1 + 0.045 * (k as f64 + 0.5)).collect();
+    // A fixed +-1e-4 (1% of delta1) alternating perturbation stands in for noise.
+    let fit = |truth: ModelParams, opts: FitOptions| {
+        let p = theory_profile(ModelKind::Exact, &truth, &chi).unwrap();
+        let wiggle = |k: usize| if k % 2 == 0 { 1e-4 } else { -1e-4 };
+        let f = p.f.iter().enumerate().map(|(k, v)| v + wiggle(k)).collect();
+        let g = p.g.iter().enumerate().map(|(k, v)| v - wiggle(k / 2)).collect();
+        fit_profile(&ProfileData { chi: chi.clone(), f, g, f_err: None, g_err: None }, &opts).unwrap()
+    };
+    let base = ModelParams { omega: 3.0, kappa: 6.0, gamma0: 0.8, eps: 0.5, chi_in: chi[0], delta1: 0.01, delta2: 0.002 };
+    // The truth beyond the cap: the fit stops at the cap and says so.
+    let r = fit(base, FitOptions { kappa_max: Some(4.0), ..FitOptions::new(3.0) });
+    assert!(r.flags.contains(&FitFlag::KappaAtUpperBound), "{:?}", r.flags);
+    assert!(!r.converged());
+    // An elastic-like truth: kappa = 0 is an ordinary minimum of kappa = |u|, flagged because
+    // the linearized error is meaningless there.
+    let r = fit(ModelParams { kappa: 0.0, ..base }, FitOptions::new(3.0));
+    println!("kappa = 0 truth: kappa {} +- {}, gamma0 {} +- {}, {:?}", r.kappa, r.kappa_err, r.gamma0, r.gamma0_err, r.flags);
+    assert!(r.kappa < 4.0 * r.kappa_err, "{} +- {}", r.kappa, r.kappa_err);
+    assert!(r.flags.contains(&FitFlag::KappaNearZero), "{:?}", r.flags);
+    assert!(((r.gamma0 - 0.8) / r.gamma0_err).abs() < 4.0);
+}
