@@ -153,7 +153,7 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
         )
     };
     out.push_str(&format!(
-        "drive: {} steps in {:.3} s, {:.4e} particle-steps/s ({} thread(s))\n",
+        "  ran {} steps in {:.3} s: {:.4e} particle-steps/s ({} thread(s))\n",
         a.steps,
         seconds,
         a.n as f64 * a.steps as f64 / seconds,
