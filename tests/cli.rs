@@ -264,6 +264,7 @@ fn bench_compares_with_lammps() {
         return;
     }
     let b = kappa(&["bench", "--n", "300", "--phi", "0.85", "--steps", "300", "--compare-lammps", "--json"]).json();
+    assert!(b["lammps_particle_steps_per_s"].is_number() && b["ratio"].is_number(), "{b}");
     let l = &b["lammps"];
     for key in ["particle_steps_per_s", "seconds", "ratio"] {
         assert!(l[key].as_f64().is_some_and(|v| v > 0.0), "bench JSON lacks lammps.{key}: {b}");

@@ -62,6 +62,11 @@ struct BenchReport {
     particle_steps_per_s: f64,
     /// Every repeat's kappa rate.
     runs: Vec<f64>,
+    /// With --compare-lammps: LAMMPS's median rate, and kappa's over it (also in `lammps`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lammps_particle_steps_per_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ratio: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     lammps: Option<LammpsReport>,
 }
@@ -131,6 +136,10 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     }
     pb.finish_and_clear();
     let k = median(kappa.clone());
+    let lammps = lmp.as_ref().map(|_| {
+        let l = median(lammps.clone());
+        LammpsReport { procs: a.lammps_procs, seconds: median(lammps_s), particle_steps_per_s: l, runs: lammps, ratio: k / l }
+    });
     let report = BenchReport {
         n: state.len(),
         phi: a.phi,
@@ -140,10 +149,9 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         seconds: median(kappa_s),
         particle_steps_per_s: k,
         runs: kappa,
-        lammps: lmp.as_ref().map(|_| {
-            let l = median(lammps.clone());
-            LammpsReport { procs: a.lammps_procs, seconds: median(lammps_s), particle_steps_per_s: l, runs: lammps, ratio: k / l }
-        }),
+        lammps_particle_steps_per_s: lammps.as_ref().map(|l| l.particle_steps_per_s),
+        ratio: lammps.as_ref().map(|l| l.ratio),
+        lammps,
     };
     if a.json {
         return output::print_json(&report);
