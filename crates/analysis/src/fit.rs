@@ -347,7 +347,7 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
             .zip(&u)
             .map(|((col, &j), &uj)| {
                 let d = match j {
-                    KAPPA => if uj < 0.0 { -1.0 } else { 1.0 },
+                    KAPPA if uj < 0.0 => -1.0,
                     GAMMA0 => 2.0 * uj,
                     _ => 1.0,
                 };

@@ -478,7 +478,7 @@ impl ProfileBuilder {
 /// before the lock-in; `None` if no such count exists (the period is not a multiple of `dt`
 /// within that tolerance, or fewer samples than one period).
 pub fn whole_period_samples(available: usize, dt: f64, omega: f64, t_c: f64) -> Option<usize> {
-    if !(dt > 0.0 && omega > 0.0 && t_c > 0.0) || !(dt.is_finite() && omega.is_finite() && t_c.is_finite()) {
+    if !(dt > 0.0 && omega > 0.0 && t_c > 0.0 && dt.is_finite() && omega.is_finite() && t_c.is_finite()) {
         return None;
     }
     let period = 2.0 * std::f64::consts::PI * t_c / omega;

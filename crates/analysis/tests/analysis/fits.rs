@@ -234,7 +234,7 @@ fn bounds_are_flagged() {
     // A fixed +-1e-4 (1% of delta1) alternating perturbation stands in for noise.
     let fit = |truth: ModelParams, opts: FitOptions| {
         let p = theory_profile(ModelKind::Exact, &truth, &chi).unwrap();
-        let wiggle = |k: usize| if k % 2 == 0 { 1e-4 } else { -1e-4 };
+        let wiggle = |k: usize| if k.is_multiple_of(2) { 1e-4 } else { -1e-4 };
         let f = p.f.iter().enumerate().map(|(k, v)| v + wiggle(k)).collect();
         let g = p.g.iter().enumerate().map(|(k, v)| v - wiggle(k / 2)).collect();
         fit_profile(&ProfileData { chi: chi.clone(), f, g, f_err: None, g_err: None }, &opts).unwrap()
