@@ -16,6 +16,7 @@ use serde_json::Value;
 /// Exit codes of the CLI (crates/cli/src/exit.rs).
 const USAGE: i32 = 2;
 const INPUT: i32 = 3;
+const OUTPUT: i32 = 6;
 
 /// The outcome of one `kappa` invocation.
 #[derive(Debug)]
@@ -220,6 +221,8 @@ fn lammps_commands_reject_bad_input() {
     kappa(&["lammps", "forces", "--data", &s(&good), "--r-in", "4.5", "--r-out", "10"]).fails(INPUT, &["crossed the inner wall"]);
     kappa(&["lammps", "forces", "--data", &s(&good), "--r-in", "nan", "--r-out", "10"]).fails(INPUT, &["not finite"]);
     kappa(&["lammps", "forces", "--data", &s(&good), "--r-out", "10"]).fails(USAGE, &["--r-in"]);
+    let unwritable = dir.path().join("no/such/dir/forces.tsv");
+    kappa(&["lammps", "forces", "--data", &s(&good), "--r-in", "4", "--r-out", "10", "--out", &s(&unwritable)]).fails(OUTPUT, &["cannot create", "forces.tsv"]);
     let run = ["lammps", "run", "--data", &s(&good), "--r-in", "4", "--r-out", "10", "--delta", "0.05", "--omega-phys", "3", "--steps", "10"];
     kappa(&[&run[..], &["--dt", "1"]].concat()).fails(USAGE, &["beyond stability", "suggested default"]);
     kappa(&[&run[..], &["--dt", "-1e-4"]].concat()).fails(USAGE, &["dt"]);
