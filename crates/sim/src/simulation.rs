@@ -53,8 +53,7 @@ pub struct Simulation {
     pub(crate) loads: WallLoads,
     loads_energy: f64,
     /// Per-pair force and energy buffers, parallel to the half list.
-    pfx: Vec<f64>,
-    pfy: Vec<f64>,
+    pf: Vec<[f64; 2]>,
     pe: Vec<f64>,
 }
 
@@ -64,7 +63,7 @@ const CHUNK: usize = 256;
 type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
 
 /// One chunk of the pair buffers: force x, force y, energy.
-type PairChunk<'a> = ((&'a mut [f64], &'a mut [f64]), &'a mut [f64]);
+type PairChunk<'a> = (&'a mut [[f64; 2]], &'a mut [f64]);
 
 /// Read-only views the pair pass needs.
 struct PairView<'a> {
@@ -89,16 +88,15 @@ struct PairView<'a> {
 fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
     v: &PairView<'_>,
     base: usize,
-    fxc: &mut [f64],
-    fyc: &mut [f64],
+    pfc: &mut [[f64; 2]],
     ec: &mut [f64],
 ) -> bool {
     const B: usize = 64;
     let mut bad = false;
     let c = v.c;
     let mut start = 0;
-    while start < fxc.len() {
-        let len = B.min(fxc.len() - start);
+    while start < pfc.len() {
+        let len = B.min(pfc.len() - start);
         let mut d0 = [0.0f64; B];
         let mut d1 = [0.0f64; B];
         let mut w0 = [0.0f64; B];
@@ -119,8 +117,8 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
             ri[t] = v.r[a];
             rj[t] = v.r[b];
         }
-        let fx = &mut fxc[start..start + len];
-        let fy = &mut fyc[start..start + len];
+        let mut fx = [0.0f64; B];
+        let mut fy = [0.0f64; B];
         let en = &mut ec[start..start + len];
         for t in 0..len {
             let del = [d0[t], d1[t]];
@@ -136,6 +134,9 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
             }
             bad |= touching & (rsq == 0.0);
         }
+        for (t, out) in pfc[start..start + len].iter_mut().enumerate() {
+            *out = [fx[t], fy[t]];
+        }
         start += len;
     }
     bad
@@ -146,42 +147,41 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
 fn pair_chunk_avx2<const DAMPED: bool, const ENERGY: bool>(
     v: &PairView<'_>,
     base: usize,
-    fxc: &mut [f64],
-    fyc: &mut [f64],
+    pfc: &mut [[f64; 2]],
     ec: &mut [f64],
 ) -> bool {
-    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, fxc, fyc, ec)
+    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, pfc, ec)
 }
 
 /// The blocked pair kernel, 4-wide where the CPU has AVX2 (same bits either way).
 fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(
     v: &PairView<'_>,
     base: usize,
-    fxc: &mut [f64],
-    fyc: &mut [f64],
+    pfc: &mut [[f64; 2]],
     ec: &mut [f64],
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { pair_chunk_avx2::<DAMPED, ENERGY>(v, base, fxc, fyc, ec) };
+            return unsafe { pair_chunk_avx2::<DAMPED, ENERGY>(v, base, pfc, ec) };
         }
     }
-    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, fxc, fyc, ec)
+    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, pfc, ec)
 }
 
 /// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
 /// non-touching pair never changes a sum that starts at `+0`, so this equals summing contacts
 /// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f[j] -= fx`.
 #[inline(always)]
-fn gather(inc: &[u32], pfx: &[f64], pfy: &[f64]) -> (f64, f64) {
+fn gather(inc: &[u32], pf: &[[f64; 2]]) -> (f64, f64) {
     let (mut sx, mut sy) = (0.0, 0.0);
     for &e in inc {
         let k = (e >> 1) as usize;
         let flip = u64::from(e & 1) << 63;
-        sx += f64::from_bits(pfx[k].to_bits() ^ flip);
-        sy += f64::from_bits(pfy[k].to_bits() ^ flip);
+        let [fx, fy] = pf[k];
+        sx += f64::from_bits(fx.to_bits() ^ flip);
+        sy += f64::from_bits(fy.to_bits() ^ flip);
     }
     (sx, sy)
 }
@@ -196,7 +196,7 @@ impl Simulation {
         let coeffs = Coefficients::from(&params);
         let mut nl = NeighborList::default();
         nl.build(&mut state, params.skin, params.sort_interval);
-        let sim = Self { state, params, coeffs, nl, loads: WallLoads::default(), loads_energy: 0.0, pfx: Vec::new(), pfy: Vec::new(), pe: Vec::new() };
+        let sim = Self { state, params, coeffs, nl, loads: WallLoads::default(), loads_energy: 0.0, pf: Vec::new(), pe: Vec::new() };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
         Ok(sim)
     }
@@ -340,8 +340,7 @@ impl Simulation {
     fn evaluate_contacts<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
         let parallel = self.parallel();
         let np = self.nl.pair_a.len();
-        self.pfx.resize(np, 0.0);
-        self.pfy.resize(np, 0.0);
+        self.pf.resize(np, [0.0; 2]);
         self.pe.resize(np, 0.0);
         let st = &mut self.state;
         let view = PairView {
@@ -355,15 +354,15 @@ impl Simulation {
             meff: &self.nl.pair_meff,
             c: self.coeffs,
         };
-        let pair_chunk = |(c, ((fxc, fyc), ec)): (usize, PairChunk<'_>)| {
-            pair_chunk_dispatch::<DAMPED, ENERGY>(&view, c * CHUNK, fxc, fyc, ec)
+        let pair_chunk = |(c, (pfc, ec)): (usize, PairChunk<'_>)| {
+            pair_chunk_dispatch::<DAMPED, ENERGY>(&view, c * CHUNK, pfc, ec)
         };
-        let (pfx, pfy, pe) = (&mut self.pfx, &mut self.pfy, &mut self.pe);
+        let (pf, pe) = (&mut self.pf, &mut self.pe);
         let coincident = if parallel {
-            pfx.par_chunks_mut(CHUNK).zip(pfy.par_chunks_mut(CHUNK)).zip(pe.par_chunks_mut(CHUNK)).enumerate().map(pair_chunk).reduce(|| false, |a, b| a || b)
+            pf.par_chunks_mut(CHUNK).zip(pe.par_chunks_mut(CHUNK)).enumerate().map(pair_chunk).reduce(|| false, |a, b| a || b)
         } else {
             let mut bad = false;
-            for chunk in pfx.chunks_mut(CHUNK).zip(pfy.chunks_mut(CHUNK)).zip(pe.chunks_mut(CHUNK)).enumerate() {
+            for chunk in pf.chunks_mut(CHUNK).zip(pe.chunks_mut(CHUNK)).enumerate() {
                 bad |= pair_chunk(chunk);
             }
             bad
@@ -372,12 +371,12 @@ impl Simulation {
             return Err(first_coincident(&self.state, &self.nl));
         }
         let (off, inc) = (&self.nl.offsets, &self.nl.incidence);
-        let (pfx, pfy) = (&self.pfx[..], &self.pfy[..]);
+        let pf = &self.pf[..];
         let gather_chunk = |(c, (fxc, fyc)): (usize, (&mut [f64], &mut [f64]))| {
             let base = c * CHUNK;
             for k in 0..fxc.len() {
                 let i = base + k;
-                let (sx, sy) = gather(&inc[off[i] as usize..off[i + 1] as usize], pfx, pfy);
+                let (sx, sy) = gather(&inc[off[i] as usize..off[i + 1] as usize], pf);
                 fxc[k] = sx;
                 fyc[k] = sy;
             }
@@ -664,13 +663,15 @@ mod tests {
         let view = PairView { x: &x, y: &y, vx: &vx, vy: &vy, r: &r, pa: &pa, pb: &pb, meff: &meff, c: Coefficients::from(&p) };
         let np = pa.len();
         let run = |dispatch: bool| {
-            let (mut fx, mut fy, mut e) = (vec![0.0; np], vec![0.0; np], vec![0.0; np]);
+            let (mut pf, mut e) = (vec![[0.0; 2]; np], vec![0.0; np]);
             let bad = if dispatch {
-                pair_chunk_dispatch::<true, true>(&view, 0, &mut fx, &mut fy, &mut e)
+                pair_chunk_dispatch::<true, true>(&view, 0, &mut pf, &mut e)
             } else {
-                pair_chunk_blocked::<true, true>(&view, 0, &mut fx, &mut fy, &mut e)
+                pair_chunk_blocked::<true, true>(&view, 0, &mut pf, &mut e)
             };
-            (bad, fx.iter().chain(&fy).chain(&e).map(|v| v.to_bits()).collect::<Vec<_>>())
+            let fx = pf.iter().map(|f| f[0]);
+            let fy = pf.iter().map(|f| f[1]);
+            (bad, fx.chain(fy).chain(e.iter().copied()).map(|v| v.to_bits()).collect::<Vec<_>>())
         };
         let (a, b) = (run(true), run(false));
         assert!(a.1.iter().any(|&v| v != 0));
