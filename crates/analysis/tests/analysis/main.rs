@@ -4,6 +4,7 @@
 //! tests/data/gen_reference.py), BVP convergence, fit recovery, and the profile path.
 
 mod common;
+mod ensemble;
 mod fits;
 mod profiles;
 mod reference;

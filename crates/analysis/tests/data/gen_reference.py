@@ -14,6 +14,8 @@ Writes bessel_reference.csv and models_reference.csv next to itself.
   f = Im z.  The exact solution here is built from two fundamental solutions started at chi_in
   (a different construction from the Rust solver, which shoots one solution from chi = 1),
   integrated by DOP853 at rtol 1e-13.
+* ensemble_reference.csv: Student-t 97.5% quantiles and weighted straight-line fits
+  (numpy.polyfit with absolute and residual-scaled covariance).
 """
 import csv
 import os
@@ -158,6 +160,33 @@ def write_models():
                                 p["delta1"], p["delta2"], repr(float(c)), repr(float(zz.imag)), repr(float(zz.real))])
 
 
+def write_ensemble():
+    """Student-t quantiles and weighted linear fits (numpy.polyfit) for the ensemble statistics."""
+    from scipy.stats import t as student_t
+
+    path = os.path.join(HERE, "ensemble_reference.csv")
+    with open(path, "w", newline="") as fh:
+        fh.write(f"# Student-t quantiles and weighted line fits from scipy {scipy.__version__} / numpy {np.__version__}; gen_reference.py\n")
+        w = csv.writer(fh)
+        w.writerow(["kind", "key", "value"])
+        for dof in (1, 2, 3, 5, 9, 10, 29):
+            w.writerow(["t975", dof, repr(float(student_t.ppf(0.975, dof)))])
+        omega = np.array([1.5, 1.9, 2.5, 3.2, 4.44, 5.0, 6.34])
+        kappa = np.array([1.41, 1.83, 2.49, 3.31, 4.52, 4.95, 6.47])
+        sigma = np.array([0.10, 0.12, 0.15, 0.2, 0.25, 0.22, 0.3])
+        w.writerow(["data_x", "", " ".join(repr(float(v)) for v in omega)])
+        w.writerow(["data_y", "", " ".join(repr(float(v)) for v in kappa)])
+        w.writerow(["data_sigma", "", " ".join(repr(float(v)) for v in sigma)])
+        for name, cov in (("absolute", "unscaled"), ("residual", True)):
+            p, c = np.polyfit(omega, kappa, 1, w=1.0 / sigma, cov=cov)
+            w.writerow([name, "slope", repr(float(p[0]))])
+            w.writerow([name, "intercept", repr(float(p[1]))])
+            w.writerow([name, "slope_err", repr(float(np.sqrt(c[0, 0])))])
+            w.writerow([name, "intercept_err", repr(float(np.sqrt(c[1, 1])))])
+            w.writerow([name, "covariance", repr(float(c[0, 1]))])
+
+
 if __name__ == "__main__":
     write_bessel()
     write_models()
+    write_ensemble()
