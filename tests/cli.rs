@@ -324,6 +324,9 @@ fn fit_recovers_the_parameters_of_a_theory_profile() {
     }
     assert_eq!(j["converged"], true, "{j}");
     assert!((j["kappa"].as_f64().unwrap() - 1.8).abs() < 1e-6 && (j["gamma0"].as_f64().unwrap() - 0.75).abs() < 1e-6, "{j}");
+    let free = kappa(&["fit", &s(&profile), "--omega", "1.9", "--free-deltas", "--free-eps", "--eps", "0.3", "--json"]).json();
+    assert!((free["eps"].as_f64().unwrap() - 0.5).abs() < 1e-4 && free["eps_err"].is_number(), "{free}");
+    assert_eq!(free["deltas"], "free");
     let text = kappa(&["fit", &s(&profile), "--omega", "1.9", "--model", "closed"]).ok();
     assert!(text.contains("kappa  =") && text.contains("model closed"), "{text}");
 }

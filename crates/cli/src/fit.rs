@@ -39,9 +39,13 @@ pub struct FitFlags {
     /// propagated into the errors).
     #[arg(long)]
     pub free_deltas: bool,
-    /// Dissipation exponent eps of gamma(chi) = gamma0 (chi / chi_in)^eps (held fixed).
+    /// Dissipation exponent eps of gamma(chi) = gamma0 (chi / chi_in)^eps (the start value with
+    /// --free-eps).
     #[arg(long, default_value_t = 0.5, value_name = "E", allow_negative_numbers = true)]
     pub eps: f64,
+    /// Fit eps too.
+    #[arg(long)]
+    pub free_eps: bool,
 }
 
 impl FitFlags {
@@ -51,7 +55,7 @@ impl FitFlags {
             model: self.model.kind(),
             chi_in,
             deltas: if self.free_deltas { DeltaMode::Free } else { DeltaMode::FirstBand },
-            eps: EpsMode::Fixed(self.eps),
+            eps: if self.free_eps { EpsMode::Free(self.eps) } else { EpsMode::Fixed(self.eps) },
             ..FitOptions::new(omega)
         }
     }
@@ -92,6 +96,8 @@ pub struct FitJson {
     kappa_err: f64,
     gamma0_err: f64,
     eps: f64,
+    /// Standard error of eps when fitted.
+    eps_err: Option<f64>,
     delta1: f64,
     delta2: f64,
     delta1_err: f64,
@@ -157,6 +163,7 @@ impl FitJson {
             kappa_err: r.kappa_err,
             gamma0_err: r.gamma0_err,
             eps: r.params.eps,
+            eps_err: r.eps_err,
             delta1: r.params.delta1,
             delta2: r.params.delta2,
             delta1_err: r.delta1_err,
@@ -182,7 +189,7 @@ impl FitJson {
     /// Human-readable lines.
     pub fn text(&self) -> String {
         let mut s = format!(
-            "fit: model {}, omega = {}, chi_in = {:.6}, eps = {} (fixed), delta1, delta2 {}\n\
+            "fit: model {}, omega = {}, chi_in = {:.6}, eps = {}, delta1, delta2 {}\n\
              kappa  = {:.6} +- {:.6}\n\
              gamma0 = {:.6} +- {:.6}\n\
              delta1 = {:.6e} +- {:.3e}\n\
@@ -191,7 +198,10 @@ impl FitJson {
             self.model,
             self.omega,
             self.chi_in,
-            self.eps,
+            match self.eps_err {
+                Some(e) => format!("{:.6} +- {e:.6} (fitted)", self.eps),
+                None => format!("{} (fixed)", self.eps),
+            },
             if self.deltas == "free" { "fitted" } else { "from the first band" },
             self.kappa,
             self.kappa_err,
