@@ -15,7 +15,8 @@
 //! uncompressed: result files are small, and any HDF5 tool reads them.
 //!
 //! All HDF5 calls go through the crate's one global lock; writing one file per task keeps
-//! that from mattering.
+//! that from mattering. HDF5's own file locks are not used (they need libhdf5 >= 1.10.7 to
+//! be turned off, which Debian's 1.10.8 is): committed files are never modified in place.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -103,6 +104,11 @@ fn temporary_for(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp.{}", std::process::id()))
 }
 
+/// Opens `path` read-only without HDF5's file lock (see [`H5Writer::create`]).
+fn open_unlocked(path: &Path) -> hdf5::Result<hdf5::File> {
+    hdf5::File::with_options().with_fapl(|fapl| fapl.file_locking(false)).open(path)
+}
+
 /// Reads the `kappa_format` of an existing file.
 fn format_of(file: &hdf5::File, path: &Path) -> Result<u64, H5Error> {
     if !file.attr_names().map(|n| n.iter().any(|a| a == FORMAT_ATTR)).unwrap_or(false) {
@@ -152,7 +158,7 @@ impl H5Writer {
         }
         if path.exists() {
             // Only a readable kappa file can veto; anything else is garbage to replace.
-            if let Ok(old) = hdf5::File::open(&path) {
+            if let Ok(old) = open_unlocked(&path) {
                 if let Ok(found) = format_of(&old, &path) {
                     if found > format {
                         return Err(H5Error::NewerFormat { file: path, found, supported: format, action: "overwrite" });
@@ -162,9 +168,12 @@ impl H5Writer {
         }
         let tmp = temporary_for(&path);
         // Strong close: closing the file invalidates every handle still open in it, so commit
-        // really closes the file before syncing and renaming it.
+        // really closes the file before syncing and renaming it. No HDF5 file lock: a file is
+        // immutable once renamed into place, so the lock protects nothing, while a process
+        // spawned during the write would inherit the locked descriptor and keep readers of
+        // the committed file out until it exits (and some network filesystems refuse locks).
         let file = hdf5::File::with_options()
-            .with_fapl(|fapl| fapl.fclose_degree(hdf5::file::FileCloseDegree::Strong))
+            .with_fapl(|fapl| fapl.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
             .create(&tmp)
             .map_err(|source| H5Error::Hdf5 { op: "creating file", file: tmp.clone(), object: "/".into(), source })?;
         let writer = Self { path, tmp, file: Some(file) };
@@ -238,7 +247,7 @@ impl H5Reader {
                 source: std::io::Error::from(std::io::ErrorKind::NotFound),
             });
         }
-        let file = hdf5::File::open(&path).map_err(|source| H5Error::Hdf5 { op: "opening file", file: path.clone(), object: "/".into(), source })?;
+        let file = open_unlocked(&path).map_err(|source| H5Error::Hdf5 { op: "opening file", file: path.clone(), object: "/".into(), source })?;
         let format = format_of(&file, &path)?;
         if format > supported {
             return Err(H5Error::NewerFormat { file: path, found: format, supported, action: "read" });

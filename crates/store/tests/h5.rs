@@ -150,3 +150,26 @@ fn a_dropped_writer_leaves_nothing_behind() {
     assert_eq!(H5Reader::open(&path, FORMAT).unwrap().root().unwrap().get_str("v").unwrap(), "first");
     assert_eq!(entries(dir.path()), vec!["result.h5".to_string()]);
 }
+
+/// Regression: a process spawned while a file was being written inherited HDF5's exclusive
+/// lock on it, and opening the committed file failed with "unable to lock file, errno = 11"
+/// until that process exited (seen when the h5py test ran beside a round trip).
+#[test]
+fn a_process_spawned_during_a_write_does_not_lock_readers_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("result.h5");
+    let w = H5Writer::create(&path, FORMAT).unwrap();
+    w.root().unwrap().write_f64s("x", &[1.0, 2.0]).unwrap();
+    let mut child = match std::process::Command::new("sleep").arg("3").spawn() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("skipped: cannot spawn `sleep`: {e}");
+            return;
+        }
+    };
+    w.commit().unwrap();
+    let opened = H5Reader::open(&path, FORMAT).map(|r| r.root().unwrap().read_f64s("x").unwrap());
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(opened.unwrap(), vec![1.0, 2.0]);
+}

@@ -124,45 +124,43 @@ pub struct Provenance {
     pub started_unix: f64,
     /// `finished_unix`: when it finished [s since the Unix epoch].
     pub finished_unix: f64,
-    /// `wall_seconds`: wall-clock time spent on it, summed over resumed runs [s].
+    /// `wall_seconds`: wall-clock time the runner spent on it [s].
     pub wall_seconds: f64,
 }
 
 /// How `c_d` of a packing was obtained, with the moduli behind it (`/moduli` of
-/// `packing.h5`). In two dimensions moduli are force per length.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct UnitsRecord {
-    /// `"measured"` (periodic-box strain-and-relax) or `"override"` (`c_d` given).
-    pub source: String,
-    /// Lamé `lambda` [force/length] (NaN when overridden).
-    pub lambda: f64,
-    /// Shear modulus `mu` [force/length] (NaN when overridden).
-    pub mu: f64,
-    /// Bulk modulus `K = lambda + mu` [force/length] (NaN when overridden).
-    pub bulk: f64,
-    /// Pressure of the measured box [force/length] (NaN when overridden).
-    pub pressure: f64,
-    /// Areal mass density `rho` [mass/length^2] (NaN when overridden).
-    pub density: f64,
-    /// Dilatational speed `c_d = sqrt((lambda + 2 mu) / rho)` [length/time].
-    pub c_d: f64,
-    /// Relative difference of the simple- and pure-shear moduli (NaN when overridden).
-    pub shear_anisotropy: f64,
-}
+/// `packing.h5`; in two dimensions moduli are force per length).
+pub use crate::resolve::UnitsRecord;
 
-/// A prepared packing as stored in `packing.h5`.
-#[derive(Debug, Clone, PartialEq)]
+/// A prepared packing as stored in `packing.h5`: what every task of its seed starts from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PackingRecord {
     /// Content id of the packing (root attribute `packing_id`).
-    pub packing_id: String,
-    /// Content id of the moduli measurement (root attribute `moduli_id`).
-    pub moduli_id: String,
-    /// The equilibrated packing every task of this seed starts from (`/state`).
+    pub id: String,
+    /// Configuration seed (root attribute `seed`).
+    pub seed: u64,
+    /// The jammed, equilibrated packing (`/state`), bit for bit.
     pub state: State,
     /// What the preparation did (`/report`).
     pub report: PackingReport,
     /// The moduli and `c_d` (`/moduli`).
     pub units: UnitsRecord,
+    /// Largest time step [time] (root attribute `dt_max`): `system.dt`, or the default from
+    /// the contact time.
+    pub dt_max: f64,
+}
+
+/// A task's stored result: `result.h5` as one value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StoredResult {
+    /// The result.
+    pub result: TaskResult,
+    /// Where and when it was made.
+    pub provenance: Provenance,
+    /// Configuration seed of the task (root attribute `seed`).
+    pub seed: u64,
+    /// The resolved parameters as JSON (root attribute `params_json`), stored verbatim.
+    pub params_json: String,
 }
 
 // ---------------------------------------------------------------------------------------
@@ -266,18 +264,14 @@ impl<'a> Table<'a> {
 // tasks/<task_id>/result.h5
 // ---------------------------------------------------------------------------------------
 
-/// Writes one task's result to `path` (normally [`result_path`]) atomically.
-///
-/// `params_json` is the task's resolved parameters as JSON (the runner passes the
-/// `ProtocolTask`); it is stored verbatim, and its top-level `seed` and `packing_id`, when
-/// present, are copied into root attributes of those names for convenience.
+/// Writes a task's stored result to `path` (normally [`result_path`]) atomically.
 ///
 /// Layout of `result.h5` (every object listed; `[]` gives units):
 ///
 /// Root attributes:
 /// - `kappa_format` u64, `kind` = `"task_result"`.
-/// - `task_id` string: the content id; `seed` u64 and `packing_id` string (from
-///   `params_json`, when it has them); `params_json` string (JSON): the resolved parameters.
+/// - `task_id` string: the content id; `seed` u64: the configuration seed; `params_json`
+///   string (JSON): the resolved parameters, verbatim.
 /// - `outcome` string: `"completed"` or `"failed"`; `outcome_json` string (JSON): the full
 ///   outcome, with the failure's kind, phase and message when failed.
 /// - `flags` string (JSON): the flags raised, e.g. `[{"ContactLost": {"min_contacts": 3,
@@ -329,18 +323,41 @@ impl<'a> Table<'a> {
 ///   measurement it was taken at), `drive_phase` [rad], `max_distance`, `rms_distance`
 ///   (from the reference after minimizing) [length], `fire_iterations` u64,
 ///   `fire_max_force` [force], `fire_energy` [energy], `fire_converged` bool.
-pub fn write_task_result(path: impl AsRef<Path>, result: &TaskResult, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
+pub fn write_stored_result(path: impl AsRef<Path>, stored: &StoredResult) -> Result<(), LayoutError> {
+    write_result(path.as_ref(), &stored.result, &stored.provenance, &stored.params_json, Some(stored.seed))
+}
+
+/// Reads a `result.h5` written by [`write_stored_result`]; equal to what was written (NaN
+/// for NaN). A file without `seed` (written by [`write_task_result`] from parameters
+/// without one) is refused.
+pub fn read_stored_result(path: impl AsRef<Path>) -> Result<StoredResult, LayoutError> {
     let path = path.as_ref();
+    let (result, provenance, params_json, seed) = read_result(path)?;
+    let seed = seed.ok_or_else(|| invalid(path, "/@seed", "no seed recorded"))?;
+    Ok(StoredResult { result, provenance, seed, params_json })
+}
+
+/// Writes one task's result to `path` atomically, in the layout of [`write_stored_result`].
+/// `params_json` is stored verbatim; the root attribute `seed` is written when it has a
+/// top-level unsigned `seed` (as a `ProtocolTask`'s JSON has).
+pub fn write_task_result(path: impl AsRef<Path>, result: &TaskResult, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
+    let seed = serde_json::from_str::<serde_json::Value>(params_json).ok().and_then(|v| v.get("seed").and_then(serde_json::Value::as_u64));
+    write_result(path.as_ref(), result, provenance, params_json, seed)
+}
+
+/// Reads a `result.h5`: the result (equal to the one written, NaN for NaN), the provenance
+/// and the parameters' JSON text.
+pub fn read_task_result(path: impl AsRef<Path>) -> Result<(TaskResult, Provenance, String), LayoutError> {
+    let (result, provenance, params_json, _) = read_result(path.as_ref())?;
+    Ok((result, provenance, params_json))
+}
+
+fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, params_json: &str, seed: Option<u64>) -> Result<(), LayoutError> {
     let (w, root) = create(path, KIND_TASK_RESULT)?;
     root.set_str("task_id", &result.task_id)?;
     root.set_str("params_json", params_json)?;
-    if let Ok(params) = serde_json::from_str::<serde_json::Value>(params_json) {
-        if let Some(seed) = params.get("seed").and_then(serde_json::Value::as_u64) {
-            root.set_u64("seed", seed)?;
-        }
-        if let Some(id) = params.get("packing_id").and_then(serde_json::Value::as_str) {
-            root.set_str("packing_id", id)?;
-        }
+    if let Some(seed) = seed {
+        root.set_u64("seed", seed)?;
     }
     root.set_str("outcome", outcome_name(&result.outcome))?;
     root.set_json("outcome_json", &result.outcome)?;
@@ -391,10 +408,7 @@ pub fn write_task_result(path: impl AsRef<Path>, result: &TaskResult, provenance
     Ok(())
 }
 
-/// Reads a `result.h5` written by [`write_task_result`]: the result (equal to the one
-/// written, NaN for NaN), the provenance and the parameters' JSON text.
-pub fn read_task_result(path: impl AsRef<Path>) -> Result<(TaskResult, Provenance, String), LayoutError> {
-    let path = path.as_ref();
+fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u64>), LayoutError> {
     let (_r, root) = open(path, KIND_TASK_RESULT)?;
     let outcome: Outcome = root.get_json("outcome_json")?;
 
@@ -445,7 +459,8 @@ pub fn read_task_result(path: impl AsRef<Path>) -> Result<(TaskResult, Provenanc
         fits: fits.into_iter().map(|(_, f)| f).collect(),
         particle_steps: root.get_u64("particle_steps")?,
     };
-    Ok((result, read_provenance(&root)?, root.get_str("params_json")?))
+    let seed = if root.has_attr("seed") { Some(root.get_u64("seed")?) } else { None };
+    Ok((result, read_provenance(&root)?, root.get_str("params_json")?, seed))
 }
 
 /// `"completed"` or `"failed"`: the `outcome` root attribute.
@@ -695,9 +710,10 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
 ///
 /// Layout of `packing.h5`:
 ///
-/// Root attributes: `kappa_format` u64, `kind` = `"packing"`, `packing_id`, `moduli_id`
-/// strings (content ids), `params_json` string (JSON: the packing task's resolved
-/// parameters), and the provenance attributes of [`write_task_result`].
+/// Root attributes: `kappa_format` u64, `kind` = `"packing"`, `packing_id` string (content
+/// id), `seed` u64, `dt_max` f64 (largest stable time step) [time], `params_json` string
+/// (JSON: the packing task's resolved parameters, verbatim), and the provenance attributes
+/// of [`write_stored_result`].
 ///
 /// `/state` group: the simulator's `State`, bit for bit (tasks start from it). Datasets, one
 /// row per disk in storage order: `id` u64 (stable identity, the LAMMPS atom id), `x`, `y`
@@ -722,8 +738,9 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
 pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
     let path = path.as_ref();
     let (w, root) = create(path, KIND_PACKING)?;
-    root.set_str("packing_id", &packing.packing_id)?;
-    root.set_str("moduli_id", &packing.moduli_id)?;
+    root.set_str("packing_id", &packing.id)?;
+    root.set_u64("seed", packing.seed)?;
+    root.set_f64("dt_max", packing.dt_max)?;
     root.set_str("params_json", params_json)?;
     write_provenance(&root, provenance)?;
 
@@ -848,7 +865,7 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         c_d: g.get_f64("c_d")?,
         shear_anisotropy: g.get_f64("shear_anisotropy")?,
     };
-    let packing = PackingRecord { packing_id: root.get_str("packing_id")?, moduli_id: root.get_str("moduli_id")?, state, report, units };
+    let packing = PackingRecord { id: root.get_str("packing_id")?, seed: root.get_u64("seed")?, state, report, units, dt_max: root.get_f64("dt_max")? };
     Ok((packing, read_provenance(&root)?, root.get_str("params_json")?))
 }
 
@@ -1151,7 +1168,7 @@ fn read_trend(g: &H5Group) -> Result<Trend, H5Error> {
 /// Layout of `summary.h5`:
 ///
 /// Root attributes: `kappa_format` u64, `kind` = `"summary"`, the provenance attributes of
-/// [`write_task_result`], `aggregate_ids` string (JSON list: the aggregates in order),
+/// [`write_stored_result`], `aggregate_ids` string (JSON list: the aggregates in order),
 /// `models` string (JSON list of model names), `axes` string (JSON list of the further
 /// axis paths, empty for a plain omega sweep).
 ///

@@ -13,7 +13,7 @@ use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::h5::{H5Error, H5Writer};
 use kappa_sweep::expand::AggregateTask;
 use kappa_sweep::id::STORE_FORMAT_VERSION;
-use kappa_sweep::layout::{self, LayoutError, PackingRecord, Provenance, UnitsRecord};
+use kappa_sweep::layout::{self, LayoutError, PackingRecord, Provenance, StoredResult, UnitsRecord};
 
 /// Debug text distinguishes NaN, infinities and -0.0 and prints every f64 in its shortest
 /// round-trip form: equal text means equal values, NaN included.
@@ -195,6 +195,19 @@ fn task_result_round_trips_exactly() {
 }
 
 #[test]
+fn stored_result_round_trips_with_its_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::result_path(dir.path(), "t1");
+    let stored = StoredResult { result: completed("t1", 4.44, f64::NAN, 1.0), provenance: provenance(), seed: 17, params_json: r#"{"system":{}}"#.into() };
+    layout::write_stored_result(&path, &stored).unwrap();
+    same(&layout::read_stored_result(&path).unwrap(), &stored);
+    // Without a seed in the parameters there is none in the file, and no StoredResult.
+    layout::write_task_result(&path, &stored.result, &stored.provenance, "{}").unwrap();
+    let e = layout::read_stored_result(&path).unwrap_err().to_string();
+    assert!(e.contains("seed"), "{e}");
+}
+
+#[test]
 fn failed_task_round_trips_with_its_reason() {
     let dir = tempfile::tempdir().unwrap();
     let path = layout::result_path(dir.path(), "t2");
@@ -214,8 +227,8 @@ fn packing() -> PackingRecord {
     let mut fx = f(-1e-9);
     fx[1] = -0.0;
     PackingRecord {
-        packing_id: "p0".into(),
-        moduli_id: "m0".into(),
+        id: "p0".into(),
+        seed: 3,
         state: State {
             id: vec![5, 3, 1, 2, 4],
             x: f(1.1),
@@ -261,6 +274,7 @@ fn packing() -> PackingRecord {
             c_d: (2.9f64 / 0.9).sqrt(),
             shear_anisotropy: 0.03,
         },
+        dt_max: 0.0123,
     }
 }
 
@@ -434,7 +448,7 @@ with h5py.File(result_path, "r") as f:
     for k in ["c_d", "t_c", "r_out", "r_in_ref", "dt", "started_unix", "finished_unix", "wall_seconds"]:
         assert isinstance(a[k], (float, np.floating)), k
     assert int(a["steps_per_period"]) == 500
-    assert int(a["seed"]) == 3 and a["packing_id"] == "p0"
+    assert int(a["seed"]) == 3
     assert int(a["particle_steps"]) == 123456789012
     assert a["host"] == "node-7" and a["git_commit"] == "0123abcd"
     assert "omega = [1.9, 4.44]" in a["sweep_text"]
@@ -521,7 +535,8 @@ fn h5py_reads_the_documented_layout() {
     }
     let dir = tempfile::tempdir().unwrap();
     let result = layout::result_path(dir.path(), "t1");
-    layout::write_task_result(&result, &completed("t1", 1.9, 2.5, f64::NAN), &provenance(), PARAMS).unwrap();
+    let stored = StoredResult { result: completed("t1", 1.9, 2.5, f64::NAN), provenance: provenance(), seed: 3, params_json: PARAMS.into() };
+    layout::write_stored_result(&result, &stored).unwrap();
     let summary = layout::summary_path(dir.path());
     layout::write_summary(&summary, &sweep_results(), &provenance()).unwrap();
     let out = Command::new("python3").arg("-c").arg(H5PY_CHECK).arg(&result).arg(&summary).output().unwrap();
