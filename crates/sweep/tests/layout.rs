@@ -548,3 +548,46 @@ fn h5py_reads_the_documented_layout() {
     );
     assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "ok");
 }
+
+#[test]
+fn summary_with_further_axes_failures_and_missing_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::summary_path(dir.path());
+    let mut input = Vec::new();
+    for (p, phi) in [0.86, 0.88].into_iter().enumerate() {
+        for (i, w) in [1.0, 2.0, 3.0, 4.0].into_iter().enumerate() {
+            let ids: Vec<String> = (0..2).map(|s| format!("t{p}{i}{s}")).collect();
+            let mut agg = aggregate(&format!("a{p}{i}"), w, &[&ids[0], &ids[1], "never-run"]);
+            agg.axes.insert("system.phi".into(), phi);
+            let results = vec![completed(&ids[1], w, 2.0 + phi * w, 1.0), completed(&ids[0], w, 2.2 + phi * w, 1.0)];
+            input.push((agg, results));
+        }
+    }
+    // A point whose tasks all failed.
+    let mut agg = aggregate("dead", 5.0, &["x0", "x1"]);
+    agg.axes.insert("system.phi".into(), 0.9);
+    input.push((agg, vec![failed("x0", 5.0), failed("x1", 5.0)]));
+    let written = layout::write_summary(&path, &input, &provenance()).unwrap();
+    let (back, _) = layout::read_summary(&path).unwrap();
+    same(&back, &written);
+
+    let a = &written.aggregates[0];
+    assert_eq!(a.completed, vec!["t000", "t001"], "member order, not the order given");
+    assert_eq!(a.members.len(), 3);
+    assert!(a.failed.is_empty(), "a member without a result is neither completed nor failed");
+    assert_eq!(a.axes["system.phi"], 0.86);
+    let dead = written.aggregates.last().unwrap();
+    assert_eq!(dead.failed, vec!["x0", "x1"]);
+    assert!(dead.models.iter().all(|m| m.kappa.count == 0 && m.kappa.mean.is_nan()));
+
+    // One series per value of the further axis, each with its own slope.
+    let series: Vec<_> = written.trends.iter().filter(|t| t.model == "exact").collect();
+    assert_eq!(series.len(), 3);
+    for (t, phi) in series.iter().zip([0.86, 0.88]) {
+        assert_eq!(t.axes["system.phi"], phi);
+        assert!((t.kappa.slope - phi).abs() < 1e-9, "{:?}", t.kappa);
+        assert_eq!(t.kappa.points, 4);
+    }
+    assert_eq!(series[2].kappa.points, 0);
+    assert!(!series[2].kappa.note.is_empty());
+}
