@@ -13,7 +13,7 @@ fn target() -> ProgressDrawTarget {
 /// A bar of `len` units, e.g. time steps or frames.
 pub fn bar(len: u64, message: &str) -> ProgressBar {
     let pb = ProgressBar::with_draw_target(Some(len), target());
-    let style = ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({per_sec}, eta {eta})")
+    let style = ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} (elapsed {elapsed}, eta {eta})")
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ");
     pb.set_style(style);
