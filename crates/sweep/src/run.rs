@@ -513,6 +513,62 @@ struct StoreSink<'a> {
     label: String,
     phase: String,
     last_progress: Instant,
+    /// The open trajectory segment (closed at every checkpoint).
+    trajectory: Option<kappa_store::TrajectoryWriter>,
+    trajectory_error: Option<String>,
+}
+
+impl StoreSink<'_> {
+    fn close_segment(&mut self) {
+        if let Some(w) = self.trajectory.take()
+            && let Err(e) = w.finish()
+        {
+            self.trajectory_error.get_or_insert(e.to_string());
+        }
+    }
+
+    fn record_trajectory(&mut self, phase: &kappa_protocol::Phase, sim: &Simulation) -> Result<(), kappa_store::StoreError> {
+        let exec = &self.ctx.loaded.file.execution;
+        let st = sim.state();
+        let step = st.step;
+        let scalars_due = step % exec.trajectory_stride.max(1) == 0;
+        let frame_due = step % exec.frame_stride.max(1) == 0;
+        if !(scalars_due || frame_due) {
+            return Ok(());
+        }
+        if self.trajectory.is_none() {
+            let path = self.ctx.store.job_dir(JobKind::Task, &self.id).join("trajectory").join(format!("{:012}-{}.mcap", step, phase.name()));
+            let mut meta = BTreeMap::new();
+            meta.insert("task_id".to_owned(), self.id.clone());
+            meta.insert("label".to_owned(), self.label.clone());
+            meta.insert("phase".to_owned(), phase.name().to_owned());
+            self.trajectory = Some(kappa_store::TrajectoryWriter::create(path, &meta)?);
+        }
+        let w = self.trajectory.as_mut().expect("opened above");
+        let time = step as f64 * sim.params().dt;
+        if scalars_due {
+            let loads = sim.wall_loads();
+            // The energy on a copy: evaluating it on the running simulator would move its
+            // neighbour-list rebuilds and so its bits.
+            let potential = sim.clone().potential_energy().unwrap_or(f64::NAN);
+            w.write_scalars(&kappa_store::Scalars {
+                step,
+                time,
+                r_in: st.r_in,
+                force_inner: loads.inner.normal,
+                force_outer: loads.outer.normal,
+                contacts_inner: loads.inner.contacts,
+                contacts_outer: loads.outer.contacts,
+                kinetic: st.kinetic_energy(),
+                potential,
+                max_force: st.max_force(),
+            })?;
+        }
+        if frame_due {
+            w.write_frame(&kappa_store::DiskFrame { time, x: &st.x, y: &st.y, radius: &st.radius, r_in: st.r_in, r_out: st.r_out, colouring: kappa_store::Colouring::Species })?;
+        }
+        Ok(())
+    }
 }
 
 impl TaskSink for StoreSink<'_> {
@@ -520,6 +576,7 @@ impl TaskSink for StoreSink<'_> {
         let path = persist::checkpoint_path(self.ctx.store, &self.id);
         kappa_store::write_atomic(&path, &checkpoint.to_bytes()).map_err(|e| TaskError::Io { task: self.id.clone(), message: e.to_string() })?;
         self.claim.heartbeat();
+        self.close_segment();
         let phase = checkpoint.phase.name().to_owned();
         if phase != self.phase {
             self.phase = phase.clone();
@@ -547,6 +604,16 @@ impl TaskSink for StoreSink<'_> {
 
     fn stop_requested(&self) -> bool {
         self.ctx.opts.stop.load(Ordering::SeqCst)
+    }
+
+    fn observe(&mut self, phase: &kappa_protocol::Phase, sim: &Simulation) {
+        if self.ctx.loaded.file.execution.trajectory
+            && self.trajectory_error.is_none()
+            && let Err(e) = self.record_trajectory(phase, sim)
+        {
+            // A trajectory is a diagnostic: losing it is logged, never fatal to the task.
+            self.trajectory_error = Some(e.to_string());
+        }
     }
 }
 
@@ -581,9 +648,23 @@ fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             }
             Err(_) => TaskRunner::start(spec.clone(), packing.state.clone()).map_err(|e| e.to_string())?,
         };
-        let mut sink = StoreSink { ctx, claim: &claim, id: t.id.clone(), label: label.clone(), phase: runner.phase().name().to_owned(), last_progress: Instant::now() };
+        let mut sink = StoreSink {
+            ctx,
+            claim: &claim,
+            id: t.id.clone(),
+            label: label.clone(),
+            phase: runner.phase().name().to_owned(),
+            last_progress: Instant::now(),
+            trajectory: None,
+            trajectory_error: None,
+        };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
-        pool.install(|| runner.run(&mut sink)).map_err(|e| e.to_string())
+        let end = pool.install(|| runner.run(&mut sink)).map_err(|e| e.to_string());
+        sink.close_segment();
+        if let Some(e) = &sink.trajectory_error {
+            ctx.store.log(JobKind::Task, &t.id, &format!("trajectory not recorded: {e}"));
+        }
+        end
     }));
     match outcome {
         Ok(Ok(TaskEnd::Finished(result))) => {

@@ -94,3 +94,24 @@ fn smoke_sweep_runs_resumes_and_extends() {
         assert_eq!(bytes(&second[id]), bytes(r), "task {id} identical after stop and resume");
     }
 }
+
+#[test]
+fn trajectories_are_recorded_in_segments_and_change_no_bit() {
+    let text = smoke();
+    let plain = parse(Path::new("smoke.toml"), &text).unwrap().restrict(Some(1), Some(4.0)).unwrap();
+    let traced_text = text.replace("checkpoint_every = 400", "checkpoint_every = 400\ntrajectory = true\ntrajectory_stride = 50\nframe_stride = 300");
+    let traced = parse(Path::new("smoke.toml"), &traced_text).unwrap().restrict(Some(1), Some(4.0)).unwrap();
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    run(&plain, &opts(a.path()), &|_| {}).unwrap();
+    run(&traced, &opts(b.path()), &|_| {}).unwrap();
+    let ra = collect_results(&plain, a.path()).unwrap();
+    let rb = collect_results(&traced, b.path()).unwrap();
+    assert_eq!(ra.len(), 1);
+    let id = ra.keys().next().unwrap();
+    assert_eq!(bytes(&ra[id]), bytes(&rb[id]), "recording a trajectory changes no result");
+    let seg_dir = b.path().join("tasks").join(id).join("trajectory");
+    let segments: Vec<_> = std::fs::read_dir(&seg_dir).unwrap().map(|e| e.unwrap().path()).collect();
+    assert!(segments.len() > 3, "one segment per checkpoint interval: {segments:?}");
+    assert!(segments.iter().all(|p| p.extension().is_some_and(|e| e == "mcap") && std::fs::metadata(p).unwrap().len() > 100));
+    assert!(!a.path().join("tasks").join(id).join("trajectory").exists());
+}
