@@ -5,6 +5,11 @@ fn main() {
     let steps: u64 = a.get(2).map_or(2000, |v| v.parse().unwrap());
     let threads: usize = a.get(3).map_or(1, |v| v.parse().unwrap());
     let state = kappa_sim::bench_packing(n, 0.88).unwrap();
+    {
+        let mut sim = kappa_sim::Simulation::new(state.clone(), kappa_sim::SimParams::default()).unwrap();
+        sim.setup_forces().unwrap();
+        eprintln!("memory: {} bytes per disk", sim.memory_bytes() / n);
+    }
     for _ in 0..3 {
         let seq = std::env::var_os("SEQ").is_some();
         let params = kappa_sim::SimParams { parallel_min_disks: if seq { usize::MAX } else { 4096 }, ..Default::default() };

@@ -40,6 +40,8 @@ pub fn bench_state(state: State, params: SimParams, steps: u64, threads: usize) 
         .map_err(|e| SimError::ThreadPool { threads, message: e.to_string() })?;
     let n = state.len();
     let dt = params.dt;
+    // One thread: the sequential path (the same bits, without the chunking overhead).
+    let params = if threads <= 1 { SimParams { parallel_min_disks: usize::MAX, ..params } } else { params };
     let drive = OscillatingDrive::from_period(state.r_in, 0.1, 1000.0 * dt, dt, state.step)?;
     let mut sim = Simulation::new(state, params)?;
     pool.install(|| {

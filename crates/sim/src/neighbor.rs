@@ -68,6 +68,28 @@ impl NeighborList {
         (m, bad)
     }
 
+    /// Heap memory held [bytes].
+    pub fn memory_bytes(&self) -> usize {
+        fn cap<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        cap(&self.offsets)
+            + cap(&self.neigh)
+            + cap(&self.pair_a)
+            + cap(&self.pair_b)
+            + cap(&self.pair_meff)
+            + cap(&self.incidence)
+            + cap(&self.inner)
+            + cap(&self.outer)
+            + cap(&self.x0)
+            + cap(&self.y0)
+            + cap(&self.cell_start)
+            + cap(&self.cell_items)
+            + cap(&self.cell_of)
+            + cap(&self.tmp_f64)
+            + cap(&self.tmp_u64)
+    }
+
     /// Displacement reference for the fused integrator loop.
     pub fn reference(&self) -> (&[f64], &[f64]) {
         (&self.x0, &self.y0)

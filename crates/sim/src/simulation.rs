@@ -236,6 +236,15 @@ impl Simulation {
         self.loads
     }
 
+    /// Heap memory held by the state and the scratch [bytes] (divide by N for the memory per
+    /// disk).
+    pub fn memory_bytes(&self) -> usize {
+        let st = &self.state;
+        let per_disk = st.id.capacity() * 8
+            + [&st.x, &st.y, &st.vx, &st.vy, &st.fx, &st.fy, &st.radius, &st.mass].iter().map(|v| v.capacity() * 8).sum::<usize>();
+        per_disk + self.nl.memory_bytes() + self.pf.capacity() * 16 + self.pe.capacity() * 8
+    }
+
     /// Number of neighbour-list builds and spatial re-sorts so far.
     pub fn neighbor_stats(&self) -> (u64, u64) {
         (self.nl.builds, self.nl.sorts)
