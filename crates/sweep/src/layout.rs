@@ -274,7 +274,7 @@ impl<'a> Table<'a> {
 ///   string (JSON): the resolved parameters, verbatim.
 /// - `outcome` string: `"completed"` or `"failed"`; `outcome_json` string (JSON): the full
 ///   outcome, with the failure's kind, phase and message when failed.
-/// - `flags` string (JSON): the flags raised, e.g. `[{"ContactLost": {"min_contacts": 3,
+/// - `flags_json` string (JSON): the flags raised, e.g. `[{"ContactLost": {"min_contacts": 3,
 ///   "reference_contacts": 20}}]` (non-finite numbers as `null`; exact values in `/flags`).
 /// - `omega` f64: dimensionless frequency; `omega_phys` f64: `Omega = omega / t_c` [1/time];
 ///   `c_d` f64: dilatational speed [length/time]; `t_c` f64: `r_out / c_d` [time];
@@ -361,7 +361,7 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     }
     root.set_str("outcome", outcome_name(&result.outcome))?;
     root.set_json("outcome_json", &result.outcome)?;
-    root.set_json("flags", &result.flags)?;
+    root.set_json("flags_json", &result.flags)?;
     root.set_f64("omega", result.omega)?;
     root.set_f64("omega_phys", result.omega_phys)?;
     root.set_f64("c_d", result.c_d)?;

@@ -437,7 +437,7 @@ with h5py.File(result_path, "r") as f:
     assert a["task_id"] == "t1"
     assert a["outcome"] == "completed"
     assert json.loads(a["outcome_json"]) == "Completed"
-    flags = json.loads(a["flags"])
+    flags = json.loads(a["flags_json"])
     assert "ContactLost" in flags[3], flags
     assert int(f["flags"].attrs["count"]) == 7
     assert f["flags/3"].attrs["kind"] == "ContactLost"
