@@ -156,6 +156,12 @@ pub struct BandFit {
     pub g_err: f64,
     /// Root-mean-square residual.
     pub rms_residual: f64,
+    /// Standard error of `f` from the scatter of per-period fits, `std(f_p) / sqrt(P)` over the
+    /// `P` periods: valid also when the residuals are correlated in time (as the band averages
+    /// of a molecular-dynamics run are); `None` with fewer than 2 periods.
+    pub f_err_periods: Option<f64>,
+    /// Standard error of `g` from the per-period scatter.
+    pub g_err_periods: Option<f64>,
 }
 
 /// The measured profiles: per band, per component and harmonic, a [`BandFit`].
@@ -197,7 +203,16 @@ impl MeasuredProfiles {
         self.bands.iter().map(|b| b.centre).collect()
     }
 
-    /// The radial fundamental as fit input (`chi` = band centres, with error bars).
+    /// The radial fundamental as fit input with the per-period error bars (robust to
+    /// correlated residuals); `None` with fewer than 2 periods.
+    pub fn radial_profile_period_errors(&self) -> Option<crate::fit::ProfileData> {
+        let f_err: Option<Vec<f64>> = self.radial.iter().map(|b| b.f_err_periods).collect();
+        let g_err: Option<Vec<f64>> = self.radial.iter().map(|b| b.g_err_periods).collect();
+        Some(crate::fit::ProfileData { f_err: Some(f_err?), g_err: Some(g_err?), ..self.radial_profile() })
+    }
+
+    /// The radial fundamental as fit input (`chi` = band centres, with the residual-based error
+    /// bars).
     pub fn radial_profile(&self) -> crate::fit::ProfileData {
         crate::fit::ProfileData {
             chi: self.chi(),
@@ -242,6 +257,18 @@ impl Normal {
         }
     }
 
+    /// Per series, the coefficients only (for per-period blocks).
+    fn coefficients(&self) -> Result<Vec<[f64; NB]>, AnalysisError> {
+        let mut m = Matrix::zeros(NB);
+        for i in 0..NB {
+            for j in 0..NB {
+                m.set(i, j, self.xtx[i][j]);
+            }
+        }
+        let inv = m.inverse("per-period lock-in")?;
+        Ok(self.xty.iter().map(|acc| std::array::from_fn(|i| (0..NB).map(|j| inv.get(i, j) * acc[j]).sum())).collect())
+    }
+
     /// Per series, the fits at `omega` and at `2 omega`.
     fn solve(&self, samples: usize, shift: &[f64]) -> Result<Vec<(BandFit, BandFit)>, AnalysisError> {
         let mut m = Matrix::zeros(NB);
@@ -264,8 +291,8 @@ impl Normal {
                 let rms_residual = (rss / samples as f64).sqrt();
                 let c = beta[0] + y0;
                 (
-                    BandFit { c, f: beta[1], g: beta[2], c_err: se(0), f_err: se(1), g_err: se(2), rms_residual },
-                    BandFit { c, f: beta[3], g: beta[4], c_err: se(0), f_err: se(3), g_err: se(4), rms_residual },
+                    BandFit { c, f: beta[1], g: beta[2], c_err: se(0), f_err: se(1), g_err: se(2), rms_residual, f_err_periods: None, g_err_periods: None },
+                    BandFit { c, f: beta[3], g: beta[4], c_err: se(0), f_err: se(3), g_err: se(4), rms_residual, f_err_periods: None, g_err_periods: None },
                 )
             })
             .collect())
@@ -289,6 +316,9 @@ pub struct ProfileBuilder {
     /// accumulation so that `sum y^2` does not swamp the residual sum.
     shift: Option<Vec<f64>>,
     normal: Normal,
+    /// One set of normal equations per drive period (index from the first sample), for the
+    /// per-period error estimate.
+    periods: Vec<Normal>,
     scratch: Vec<f64>,
     samples: usize,
     t_first: f64,
@@ -361,6 +391,7 @@ impl ProfileBuilder {
             outside,
             shift: None,
             normal: Normal::new(2 * n),
+            periods: Vec::new(),
             scratch: vec![0.0; 2 * n],
             samples: 0,
             t_first: 0.0,
@@ -425,7 +456,16 @@ impl ProfileBuilder {
         let phase = self.params.omega * tau;
         let (s1, c1) = phase.sin_cos();
         // sin 2x, cos 2x from sin x, cos x: exact to rounding, one transcendental call less.
-        self.normal.add([1.0, s1, c1, 2.0 * s1 * c1, c1 * c1 - s1 * s1], &self.scratch);
+        let basis = [1.0, s1, c1, 2.0 * s1 * c1, c1 * c1 - s1 * s1];
+        self.normal.add(basis, &self.scratch);
+        // Period index of this sample; the small offset keeps a sample that lands on a period
+        // boundary (to rounding) in the period it starts.
+        let period = 2.0 * std::f64::consts::PI * self.params.t_c / self.params.omega;
+        let k = ((t - self.t_first) / period + 1e-9).floor().max(0.0) as usize;
+        while self.periods.len() <= k {
+            self.periods.push(Normal::new(self.scratch.len()));
+        }
+        self.periods[k].add(basis, &self.scratch);
         self.samples += 1;
         self.t_last = t;
         Ok(())
@@ -456,7 +496,26 @@ impl ProfileBuilder {
         let n = self.bands.len();
         let zero = vec![0.0; 2 * n];
         let shift = self.shift.as_ref().unwrap_or(&zero);
-        let fits = self.normal.solve(self.samples, shift)?;
+        let mut fits = self.normal.solve(self.samples, shift)?;
+        // Per-period scatter: only with whole periods (checked above), at least 2 of them.
+        let blocks = self.periods.len();
+        if blocks >= 2 {
+            let coef: Result<Vec<_>, _> = self.periods.iter().map(Normal::coefficients).collect();
+            if let Ok(coef) = coef {
+                let se = |series: usize, i: usize| {
+                    let v: Vec<f64> = coef.iter().map(|c| c[series][i]).collect();
+                    let m = v.iter().sum::<f64>() / blocks as f64;
+                    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (blocks - 1) as f64;
+                    Some((var / blocks as f64).sqrt())
+                };
+                for (series, fit) in fits.iter_mut().enumerate() {
+                    fit.0.f_err_periods = se(series, 1);
+                    fit.0.g_err_periods = se(series, 2);
+                    fit.1.f_err_periods = se(series, 3);
+                    fit.1.g_err_periods = se(series, 4);
+                }
+            }
+        }
         let w1: Vec<BandFit> = fits.iter().map(|f| f.0).collect();
         let w2: Vec<BandFit> = fits.iter().map(|f| f.1).collect();
         Ok(MeasuredProfiles {

@@ -262,3 +262,57 @@ fn theory_field_through_lock_in_and_fit_recovers_kappa_gamma0() {
     assert!((r.kappa / truth.kappa - 1.0).abs() < 0.03, "{r:?}");
     assert!((r.gamma0 / truth.gamma0 - 1.0).abs() < 0.05, "{r:?}");
 }
+
+#[test]
+fn per_period_errors_hold_for_correlated_noise() {
+    // Band-level noise that is correlated in time (AR(1), rho = 0.8 per sample, 20 samples per
+    // period), as band averages of an MD run are: the residual-based errors are too small by
+    // about sqrt(S(omega) / sigma^2) = 1.75, the per-period scatter is not.
+    let mut rng = Rng::new(123);
+    let disks = annulus(&mut rng, 400, 0.1);
+    let bands = 4;
+    let band_of: Vec<usize> = disks.x.iter().zip(&disks.y).map(|(x, y)| (((x.hypot(*y) / R_OUT) - 0.1) / 0.225).floor().min(3.0) as usize).collect();
+    let period = 2.0 * std::f64::consts::PI * T_C / OMEGA;
+    let (per_period, periods) = (20, 10);
+    let rho: f64 = 0.8;
+    let (mut pull_res, mut pull_per, mut white_ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for run in 0..60 {
+        let mut b = ProfileBuilder::new(&disks.x, &disks.y, params(BandSpec::Uniform { count: bands, chi_inner: 0.1 })).unwrap();
+        let mut ar = vec![0.0; bands];
+        let correlated = run % 2 == 0;
+        for k in 0..per_period * periods {
+            let t = 1.0 + period * k as f64 / per_period as f64;
+            for a in ar.iter_mut() {
+                *a = rho * *a + (1.0 - rho * rho).sqrt() * 1e-3 * rng.normal();
+            }
+            let (mut x, mut y) = displaced(&disks, t, &mut rng, if correlated { 0.0 } else { 2e-3 });
+            if correlated {
+                for i in 0..x.len() {
+                    let r = disks.x[i].hypot(disks.y[i]);
+                    x[i] += R_OUT * ar[band_of[i]] * disks.x[i] / r;
+                    y[i] += R_OUT * ar[band_of[i]] * disks.y[i] / r;
+                }
+            }
+            b.add_sample(t, &x, &y).unwrap();
+        }
+        let m = b.finish().unwrap();
+        for (k, band) in m.bands.iter().enumerate() {
+            let fit = &m.radial[k];
+            let per = fit.f_err_periods.unwrap();
+            if correlated {
+                pull_res.push((fit.f - a1(band.mean_chi)) / fit.f_err);
+                pull_per.push((fit.f - a1(band.mean_chi)) / per);
+            } else {
+                white_ratio.push(per / fit.f_err);
+            }
+        }
+        assert!(m.radial_profile_period_errors().is_some());
+    }
+    let std = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (sr, sp, wr) = (std(&pull_res), std(&pull_per), mean(&white_ratio));
+    println!("correlated noise: pull rms with residual errors {sr:.2}, with per-period errors {sp:.2}; white noise: per-period / residual error {wr:.2}");
+    assert!(sr > 1.4, "residual errors should be too small here: {sr}");
+    assert!((0.8..1.35).contains(&sp), "per-period errors should be honest: {sp}");
+    assert!((0.8..1.2).contains(&wr), "white noise: both estimates agree: {wr}");
+}
