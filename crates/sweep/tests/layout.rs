@@ -591,3 +591,66 @@ fn summary_with_further_axes_failures_and_missing_results() {
     assert_eq!(series[2].kappa.points, 0);
     assert!(!series[2].kappa.note.is_empty());
 }
+
+/// The README's "Reading results with h5py" example, verbatim: it must run on a store.
+const README_EXAMPLE: &str = r#"
+import json
+
+import h5py
+import numpy as np
+
+# kappa(omega): one row per omega point, statistics over the configurations.
+with h5py.File("results/summary.h5", "r") as f:
+    table = f["table/exact"]                      # or "table/closed"
+    order = np.argsort(table["omega"][()])
+    omega = table["omega"][()][order]
+    kappa = table["kappa_mean"][()][order]
+    ci95 = table["kappa_ci95"][()][order]        # half-width of the 95% interval
+    n = table["kappa_count"][()][order]
+    for w, k, ci, m in zip(omega, kappa, ci95, n):
+        print(f"omega = {w:5.2f}   kappa = {k:.3f} ± {ci:.3f}   ({m} configurations)")
+    trend = f["trends/0/exact/kappa"].attrs      # series 0: the only one without extra axes
+    print(f"kappa(omega) = {trend['intercept']:.3f} + {trend['slope']:.3f} omega")
+    # A task behind the first omega point.
+    first = json.loads(f.attrs["aggregate_ids"])[0]
+    task_id = json.loads(f["aggregates"][first].attrs["completed"])[0]
+
+# Its radial profile: u(chi, t) = c + f sin(Omega t) + g cos(Omega t), in units of r_out.
+with h5py.File(f"results/tasks/{task_id}/result.h5", "r") as r:
+    print("task", r.attrs["task_id"], "omega", r.attrs["omega"], r.attrs["outcome"])
+    print("flags:", [next(iter(flag)) for flag in json.loads(r.attrs["flags_json"])])
+    chi = r["profiles/chi"][()]
+    f_, g_ = r["profiles/radial/f"][()], r["profiles/radial/g"][()]
+    f_err = r["profiles/radial/f_err"][()]
+    for x, a, b, e in zip(chi, f_, g_, f_err):
+        print(f"chi = {x:.3f}   f = {a: .3e} ± {e:.1e}   g = {b: .3e}")
+    fit = r["fits/exact"].attrs
+    print(f"fit: kappa = {fit['kappa']:.3f} ± {fit['kappa_err']:.3f}, gamma0 = {fit['gamma0']:.3f}")
+"#;
+
+#[test]
+fn the_readme_h5py_example_runs() {
+    if !python_has_h5py() {
+        assert!(std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"), "python3 `h5py` package missing (tests/setup.sh installs it)");
+        eprintln!("skipped: python3 `h5py` package not installed");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("results");
+    let input = sweep_results();
+    for (_, results) in &input {
+        for r in results {
+            let stored = StoredResult { result: r.clone(), provenance: provenance(), seed: 0, params_json: "{}".into() };
+            layout::write_stored_result(layout::result_path(&root, &r.task_id), &stored).unwrap();
+        }
+    }
+    layout::write_summary(layout::summary_path(&root), &input, &provenance()).unwrap();
+    let out = Command::new("python3").arg("-c").arg(README_EXAMPLE).current_dir(dir.path()).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "README example failed:\nstdout: {stdout}\nstderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("omega =  1.90   kappa = 1.950 ±"), "{stdout}");
+    assert!(stdout.contains("kappa(omega) = "), "{stdout}");
+    assert!(stdout.contains("task t00 omega 1.9 completed"), "{stdout}");
+    assert!(stdout.contains("'ContactLost'"), "{stdout}");
+    assert!(stdout.contains("fit: kappa = 1.850"), "{stdout}");
+}
