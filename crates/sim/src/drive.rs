@@ -74,10 +74,6 @@ impl OscillatingDrive {
     /// the forces first: call [`Simulation::setup_forces`] at the start of a run, as LAMMPS
     /// `run` does.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<()> {
-        for _ in 0..steps {
-            let next = sim.state().step + 1;
-            sim.step(self.radius(next), self.radial_velocity(next))?;
-        }
-        Ok(())
+        sim.run_steps(steps, |step| (self.radius(step), self.radial_velocity(step)))
     }
 }

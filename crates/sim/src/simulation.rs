@@ -59,6 +59,9 @@ pub struct Simulation {
 
 const CHUNK: usize = 256;
 
+/// One chunk of x, y, vx, vy, fx, fy.
+type SixChunk<'a> = (((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
+
 /// One chunk of fx, fy, vx, vy.
 type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
 
@@ -513,6 +516,104 @@ impl Simulation {
         self.evaluate_contacts::<true, false>()?;
         self.viscous_and_kick(Some(dtf));
         Ok(())
+    }
+
+    /// `steps` velocity-Verlet steps, the inner wall at `wall(step)` = `(r_in, v_in)` for each
+    /// new step count: the same bits as as many [`Simulation::step`] calls, with the drag and
+    /// final half kick of one step fused with the first half kick and drift of the next (one
+    /// pass over the disks fewer per step). On an error the state is left at a whole step.
+    pub fn run_steps<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F) -> Result<()> {
+        if steps == 0 {
+            return Ok(());
+        }
+        let (r_in, v_in) = wall(self.state.step + 1);
+        check_inner_wall(r_in, v_in, self.state.r_out)?;
+        let dt = self.params.dt;
+        let dtf = 0.5 * dt;
+        let parallel = self.parallel();
+        let (mut max_disp2, mut nonfinite) = if self.nl.is_built_for(self.state.len()) {
+            let (x0, y0) = self.nl.reference();
+            initial_integrate(&mut self.state, x0, y0, dt, dtf, parallel)
+        } else {
+            let (x0, y0) = (self.state.x.clone(), self.state.y.clone());
+            let (_, bad) = initial_integrate(&mut self.state, &x0, &y0, dt, dtf, parallel);
+            (f64::INFINITY, bad)
+        };
+        let mut next = (r_in, v_in);
+        for s in 0..steps {
+            self.state.step += 1;
+            (self.state.r_in, self.state.v_in) = next;
+            self.ensure_neighbors(max_disp2, nonfinite)?;
+            self.evaluate_contacts::<true, false>()?;
+            if s + 1 == steps {
+                self.viscous_and_kick(Some(dtf));
+                break;
+            }
+            next = wall(self.state.step + 1);
+            if let Err(e) = check_inner_wall(next.0, next.1, self.state.r_out) {
+                self.viscous_and_kick(Some(dtf));
+                return Err(e);
+            }
+            (max_disp2, nonfinite) = self.finish_and_start_step(dt, dtf, parallel);
+        }
+        Ok(())
+    }
+
+    /// Drag and final half kick of this step, then first half kick and drift of the next, per
+    /// disk in one pass; returns what [`initial_integrate`] returns.
+    fn finish_and_start_step(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
+        let nu = self.params.nu;
+        let st = &mut self.state;
+        let (x0, y0) = self.nl.reference();
+        let m = &st.mass[..];
+        let body = |(c, (((((x, y), vx), vy), fx), fy)): (usize, SixChunk<'_>)| {
+            let base = c * CHUNK;
+            let len = x.len();
+            let (m, x0, y0) = (&m[base..base + len], &x0[base..base + len], &y0[base..base + len]);
+            let mut worst = 0u64;
+            for k in 0..len {
+                fx[k] -= nu * vx[k];
+                fy[k] -= nu * vy[k];
+                let dtfm = dtf / m[k];
+                vx[k] += dtfm * fx[k];
+                vy[k] += dtfm * fy[k];
+                vx[k] += dtfm * fx[k];
+                vy[k] += dtfm * fy[k];
+                x[k] += dt * vx[k];
+                y[k] += dt * vy[k];
+                let dx = x[k] - x0[k];
+                let dy = y[k] - y0[k];
+                let d2 = dx * dx + dy * dy;
+                worst = worst.max(d2.to_bits() & !(1u64 << 63));
+            }
+            worst
+        };
+        let worst = if parallel {
+            st.x.par_chunks_mut(CHUNK)
+                .zip(st.y.par_chunks_mut(CHUNK))
+                .zip(st.vx.par_chunks_mut(CHUNK))
+                .zip(st.vy.par_chunks_mut(CHUNK))
+                .zip(st.fx.par_chunks_mut(CHUNK))
+                .zip(st.fy.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(body)
+                .reduce(|| 0, u64::max)
+        } else {
+            let mut worst = 0;
+            for chunk in st.x.chunks_mut(CHUNK)
+                .zip(st.y.chunks_mut(CHUNK))
+                .zip(st.vx.chunks_mut(CHUNK))
+                .zip(st.vy.chunks_mut(CHUNK))
+                .zip(st.fx.chunks_mut(CHUNK))
+                .zip(st.fy.chunks_mut(CHUNK))
+                .enumerate()
+            {
+                worst = worst.max(body(chunk));
+            }
+            worst
+        };
+        let worst = f64::from_bits(worst);
+        (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
 
     /// Per-disk contact counts at the current positions (disk–disk and disk–wall, strict

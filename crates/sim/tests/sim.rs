@@ -434,3 +434,21 @@ fn band_stress_is_compressive_and_balances_the_inner_wall() {
     let w = kappa_sim::disk_virials(&mut sim).unwrap();
     assert!(w.xx.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn fused_drive_loop_equals_single_steps_bitwise() {
+    let p = SimParams { sort_interval: 100, ..SimParams::default() };
+    let s = pressed_1000();
+    let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
+    let mut a = Simulation::new(s.clone(), p.clone()).unwrap();
+    a.setup_forces().unwrap();
+    drive.run(&mut a, 700).unwrap();
+    let mut b = Simulation::new(s, p).unwrap();
+    b.setup_forces().unwrap();
+    for _ in 0..700 {
+        let next = b.state().step + 1;
+        b.step(drive.radius(next), drive.radial_velocity(next)).unwrap();
+    }
+    assert_same_bits(a.state(), b.state());
+    assert_eq!(a.state().r_in.to_bits(), b.state().r_in.to_bits());
+}
