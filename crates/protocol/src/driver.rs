@@ -82,7 +82,7 @@ pub enum TaskError {
     Checkpoint(String),
 }
 
-/// Positions of an equilibrium, sorted by disk id.
+/// Positions of an equilibrium, sorted by disk id, with its rattlers marked.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Positions {
     /// Disk ids, increasing.
@@ -91,24 +91,64 @@ pub struct Positions {
     pub x: Vec<f64>,
     /// y [length].
     pub y: Vec<f64>,
+    /// Rattlers of the equilibrium: disks left with fewer than 3 contacts (walls included)
+    /// once the other rattlers are removed, repeatedly. They are held by nothing, so a
+    /// minimization may leave them anywhere in their cage; distances between equilibria are
+    /// taken over the other disks.
+    pub rattler: Vec<bool>,
 }
 
 impl Positions {
-    fn of(state: &State) -> Self {
-        let rows = state.sorted_by_id();
-        Self { id: rows.iter().map(|r| r.id).collect(), x: rows.iter().map(|r| r.x).collect(), y: rows.iter().map(|r| r.y).collect() }
+    fn of(sim: &mut Simulation) -> Result<Self, SimError> {
+        let contacts = sim.contacts()?;
+        let st = sim.state();
+        let n = st.len();
+        // Rattlers by repeated removal, on storage indices.
+        let mut count = contacts.per_disk.clone();
+        let mut rattler = vec![false; n];
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for &(i, j) in &contacts.pairs {
+            neighbours[i as usize].push(j);
+            neighbours[j as usize].push(i);
+        }
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for i in 0..n {
+                if !rattler[i] && count[i] < 3 {
+                    rattler[i] = true;
+                    changed = true;
+                    for &j in &neighbours[i] {
+                        count[j as usize] = count[j as usize].saturating_sub(1);
+                    }
+                }
+            }
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&i| st.id[i]);
+        Ok(Self {
+            id: order.iter().map(|&i| st.id[i]).collect(),
+            x: order.iter().map(|&i| st.x[i]).collect(),
+            y: order.iter().map(|&i| st.y[i]).collect(),
+            rattler: order.iter().map(|&i| rattler[i]).collect(),
+        })
     }
 
-    /// Largest and root-mean-square distance of `state`'s disks from these positions.
+    /// Largest and root-mean-square distance of `state`'s disks from these positions, over
+    /// the disks that are not rattlers here.
     fn distance(&self, state: &State) -> (f64, f64) {
-        let other = Self::of(state);
-        let (mut max, mut sum) = (0.0f64, 0.0);
-        for i in 0..self.id.len() {
-            let d2 = (other.x[i] - self.x[i]).powi(2) + (other.y[i] - self.y[i]).powi(2);
+        let rows = state.sorted_by_id();
+        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
+        for (i, r) in rows.iter().enumerate() {
+            if self.rattler[i] {
+                continue;
+            }
+            let d2 = (r.x - self.x[i]).powi(2) + (r.y - self.y[i]).powi(2);
             max = max.max(d2);
             sum += d2;
+            count += 1;
         }
-        (max.sqrt(), (sum / self.id.len().max(1) as f64).sqrt())
+        (max.sqrt(), (sum / count.max(1) as f64).sqrt())
     }
 }
 
@@ -462,7 +502,7 @@ impl TaskRunner {
         }
         let report = self.relax(None)?;
         self.ckpt.result.inflate = Some(FireSummary::from(&report));
-        self.ckpt.reference = Some(Positions::of(self.sim.state()));
+        self.ckpt.reference = Some(Positions::of(&mut self.sim)?);
         Ok(Some(PhaseReport::Inflated { minimize: Self::summary(&report) }))
     }
 
@@ -514,7 +554,7 @@ impl TaskRunner {
         let report = self.relax(None)?;
         let reference = self.ckpt.reference.as_ref().expect("training follows an equilibrium");
         let (max_displacement, rms_displacement) = reference.distance(self.sim.state());
-        self.ckpt.reference = Some(Positions::of(self.sim.state()));
+        self.ckpt.reference = Some(Positions::of(&mut self.sim)?);
         self.ckpt.result.training.push(TrainRecord { block, max_displacement, rms_displacement, fire: FireSummary::from(&report) });
         Ok(Some(PhaseReport::Trained { block, max_displacement, rms_displacement, minimize: Self::summary(&report) }))
     }

@@ -28,9 +28,11 @@ impl From<&kappa_sim::FireReport> for FireSummary {
 pub struct TrainRecord {
     /// 0-based block index.
     pub block: u32,
-    /// Largest disk displacement from the previous equilibrium [length].
+    /// Largest disk displacement from the previous equilibrium, rattlers of that equilibrium
+    /// excluded [length].
     pub max_displacement: f64,
-    /// Root-mean-square disk displacement from the previous equilibrium [length].
+    /// Root-mean-square disk displacement from the previous equilibrium, rattlers excluded
+    /// [length].
     pub rms_displacement: f64,
     /// The closing minimization.
     pub fire: FireSummary,
@@ -158,9 +160,10 @@ pub struct StationarityRecord {
     pub measure_step: u64,
     /// Drive phase `Omega t mod 2 pi` at the snapshot [rad].
     pub drive_phase: f64,
-    /// Largest disk distance from the reference after minimizing [length].
+    /// Largest disk distance from the reference after minimizing, the reference's rattlers
+    /// excluded [length].
     pub max_distance: f64,
-    /// Root-mean-square disk distance from the reference [length].
+    /// Root-mean-square disk distance from the reference, rattlers excluded [length].
     pub rms_distance: f64,
     /// The minimization.
     pub fire: FireSummary,
