@@ -27,7 +27,7 @@
 pub mod ensemble;
 pub mod error;
 pub mod fit;
-pub mod linalg;
+mod linalg;
 pub mod profile;
 pub mod theory;
 

@@ -16,11 +16,6 @@ impl Matrix {
         Self { n, a: vec![0.0; n * n] }
     }
 
-    /// Size.
-    pub fn n(&self) -> usize {
-        self.n
-    }
-
     /// Element `(i, j)`.
     pub fn get(&self, i: usize, j: usize) -> f64 {
         self.a[i * self.n + j]
