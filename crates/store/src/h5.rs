@@ -158,12 +158,11 @@ impl H5Writer {
         }
         if path.exists() {
             // Only a readable kappa file can veto; anything else is garbage to replace.
-            if let Ok(old) = open_unlocked(&path) {
-                if let Ok(found) = format_of(&old, &path) {
-                    if found > format {
-                        return Err(H5Error::NewerFormat { file: path, found, supported: format, action: "overwrite" });
-                    }
-                }
+            if let Ok(old) = open_unlocked(&path)
+                && let Ok(found) = format_of(&old, &path)
+                && found > format
+            {
+                return Err(H5Error::NewerFormat { file: path, found, supported: format, action: "overwrite" });
             }
         }
         let tmp = temporary_for(&path);

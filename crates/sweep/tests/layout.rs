@@ -40,7 +40,7 @@ fn series(n: usize, scale: f64) -> BandSeries {
 }
 
 fn fire(i: u64) -> FireSummary {
-    FireSummary { iterations: 100 + i, max_force: 1e-10 * i as f64, energy: 0.5 + i as f64, converged: i % 2 == 0 }
+    FireSummary { iterations: 100 + i, max_force: 1e-10 * i as f64, energy: 0.5 + i as f64, converged: i.is_multiple_of(2) }
 }
 
 fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> TaskResult {
