@@ -56,16 +56,16 @@ impl NeighborList {
         if !self.built || self.x0.len() != state.len() {
             return (f64::INFINITY, state.x.iter().chain(&state.y).any(|v| !v.is_finite()));
         }
-        let mut m = 0.0f64;
-        let mut bad = false;
+        // As in the integrator: an integer max over the bits of `d2 >= 0` also catches NaN.
+        let mut worst = 0u64;
         for i in 0..state.len() {
             let dx = state.x[i] - self.x0[i];
             let dy = state.y[i] - self.y0[i];
             let d2 = dx * dx + dy * dy;
-            bad |= !d2.is_finite();
-            m = m.max(d2);
+            worst = worst.max(d2.to_bits() & !(1u64 << 63));
         }
-        (m, bad)
+        let worst = f64::from_bits(worst);
+        (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
 
     /// Heap memory held [bytes].
