@@ -324,14 +324,17 @@ impl Simulation {
     /// The elastic energy `U = sum (2/5) K_n sqrt(R_eff) d^(5/2)` over disk–disk and disk–wall
     /// contacts at the current positions (forces left untouched) \[energy\].
     pub fn potential_energy(&mut self) -> Result<f64> {
+        // A rebuild may re-sort the disks: do it before saving the forces.
+        self.refresh_neighbors()?;
         let fx = self.state.fx.clone();
         let fy = self.state.fy.clone();
-        let loads = self.loads;
-        let u = self.compute_forces(ForceMode::Conservative);
+        let (loads, loads_energy) = (self.loads, self.loads_energy);
+        let result = self.evaluate::<false, true>().map(|()| self.energy_sum());
         self.state.fx = fx;
         self.state.fy = fy;
         self.loads = loads;
-        u
+        self.loads_energy = loads_energy;
+        result
     }
 
     fn energy_sum(&self) -> f64 {

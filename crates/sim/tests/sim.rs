@@ -452,3 +452,28 @@ fn fused_drive_loop_equals_single_steps_bitwise() {
     assert_same_bits(a.state(), b.state());
     assert_eq!(a.state().r_in.to_bits(), b.state().r_in.to_bits());
 }
+
+#[test]
+fn potential_energy_leaves_the_forces_alone_even_across_a_resort() {
+    let p = SimParams { sort_interval: 1, ..SimParams::default() };
+    let s = pressed_1000();
+    let mut sim = Simulation::new(s, p).unwrap();
+    sim.setup_forces().unwrap();
+    let r_in = sim.state().r_in;
+    for _ in 0..50 {
+        sim.step(r_in, 0.0).unwrap();
+    }
+    let before = sim.state().sorted_by_id();
+    // Editing the state invalidates the lists: the energy evaluation rebuilds and re-sorts.
+    for v in sim.state_mut().x.iter_mut() {
+        *v *= 1.0 + 1e-12;
+    }
+    let before: Vec<_> = before.iter().map(|d| (d.id, d.fx, d.fy)).collect();
+    let u = sim.potential_energy().unwrap();
+    assert!(u > 0.0);
+    let after = sim.state().sorted_by_id();
+    for (a, b) in before.iter().zip(&after) {
+        assert_eq!((a.0, a.1.to_bits(), a.2.to_bits()), (b.id, b.fx.to_bits(), b.fy.to_bits()));
+    }
+    assert!(sim.neighbor_stats().1 >= 2, "the test must cross a re-sort");
+}
