@@ -110,7 +110,10 @@ fn help_matches_the_snapshot() {
         std::fs::write(&path, &help).expect("write the snapshot");
     }
     let want = std::fs::read_to_string(&path).expect("tests/cli/kappa-help.txt (KAPPA_UPDATE_SNAPSHOTS=1 writes it)");
-    assert_eq!(help, want, "`kappa --help` changed; rerun with KAPPA_UPDATE_SNAPSHOTS=1 if intended");
+    // clap wraps help to the terminal it finds (or to 100 columns without one): compare the
+    // words, not where the lines break.
+    let words = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert_eq!(words(&help), words(&want), "`kappa --help` changed; rerun with KAPPA_UPDATE_SNAPSHOTS=1 if intended");
 }
 
 #[test]

@@ -17,6 +17,7 @@ mod lammps;
 mod output;
 mod profile_csv;
 mod progress;
+mod sweep;
 mod theory;
 
 use std::process::ExitCode;
@@ -29,7 +30,7 @@ use clap::Parser;
 /// masses in disk masses, time derived); profiles and fits are dimensionless (lengths in units
 /// of r_out, times in units of t_c).
 #[derive(Parser, Debug)]
-#[command(name = "kappa", version, after_help = exit::EXIT_CODES_HELP)]
+#[command(name = "kappa", version, after_help = exit::EXIT_CODES_HELP, term_width = 100)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -44,6 +45,13 @@ enum Command {
     Theory(theory::TheoryArgs),
     Fit(fit::FitArgs),
     Analyze(analyze::AnalyzeArgs),
+    Check(sweep::CheckArgs),
+    Plan(sweep::PlanArgs),
+    Run(sweep::RunArgs),
+    Status(sweep::StatusArgs),
+    Explain(sweep::ExplainArgs),
+    Export(sweep::ExportArgs),
+    Task(sweep::TaskArgs),
     /// Print version information.
     Version,
 }
@@ -58,6 +66,13 @@ pub fn main() -> ExitCode {
         Command::Theory(args) => theory::run(&args),
         Command::Fit(args) => fit::run(&args),
         Command::Analyze(args) => analyze::run(&args),
+        Command::Check(args) => sweep::check(&args),
+        Command::Plan(args) => sweep::plan(&args),
+        Command::Run(args) => sweep::run(&args),
+        Command::Status(args) => sweep::status(&args),
+        Command::Explain(args) => sweep::explain(&args),
+        Command::Export(args) => sweep::export(&args),
+        Command::Task(args) => sweep::task(&args),
         Command::Version => output::print_line(&format!("kappa {}", env!("CARGO_PKG_VERSION"))),
     };
     exit::report(result)
