@@ -229,6 +229,7 @@ impl Simulation {
 
     /// Changes the time step after checking it against the stability limit.
     pub fn set_dt(&mut self, dt: f64) -> Result<()> {
+        self.refresh_neighbors()?;
         crate::timestep::check_time_step(self, dt)?;
         self.params.dt = dt;
         Ok(())

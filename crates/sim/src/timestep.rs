@@ -33,7 +33,8 @@ pub struct ContactTime {
 /// Ratio of the contact time to the default time step.
 pub const STEPS_PER_CONTACT: f64 = 50.0;
 
-/// Contact time, default and largest stable time step of the simulation's current state.
+/// Contact time, default and largest stable time step of the simulation's current state
+/// (its neighbour lists as last built: fresh after [`Simulation::new`] and every step).
 /// With no disk–disk contact the figures use a reference overlap of 1% of the mean radius.
 pub fn contact_time(sim: &Simulation) -> ContactTime {
     let st = &sim.state;
