@@ -252,3 +252,24 @@ fn bounds_are_flagged() {
     assert!(r.flags.contains(&FitFlag::KappaNearZero), "{:?}", r.flags);
     assert!(((r.gamma0 - 0.8) / r.gamma0_err).abs() < 4.0);
 }
+
+#[test]
+fn multi_start_escapes_the_spurious_minima_a_single_start_falls_into() {
+    // The profiles oscillate: from a single start on the wrong side, Levenberg–Marquardt stops
+    // in a spurious minimum (here kappa 9.3 for a true 1.8; 0 for a true 10); the start grid
+    // finds the true one.
+    let chi: Vec<f64> = (0..20).map(|k| 0.1 + 0.045 * (k as f64 + 0.5)).collect();
+    for (omega, kappa, gamma0, k0, g0) in [(1.9, 1.8, 0.75, 9.1, 1.0), (2.0, 10.0, 1.0, 0.25, 0.3)] {
+        let truth = ModelParams { omega, kappa, gamma0, eps: 0.5, chi_in: chi[0], delta1: 0.01, delta2: 0.002 };
+        let p = theory_profile(ModelKind::Exact, &truth, &chi).unwrap();
+        let data = ProfileData { chi: chi.clone(), f: p.f, g: p.g, f_err: None, g_err: None };
+        let single = FitOptions { kappa_starts: vec![k0], gamma0_starts: vec![g0], ..FitOptions::new(omega) };
+        let one = fit_profile(&data, &single).unwrap();
+        let all = fit_profile(&data, &FitOptions::new(omega)).unwrap();
+        println!("truth kappa {kappa}: single start {k0} -> {:.3} (chi2 {:.2e}); grid -> {:.4} (chi2 {:.2e})", one.kappa, one.chi2, all.kappa, all.chi2);
+        assert!((one.kappa / kappa - 1.0).abs() > 0.2, "the single start was meant to fail: {}", one.kappa);
+        assert!(one.chi2 > 1e6 * all.chi2);
+        assert!((all.kappa / kappa - 1.0).abs() < 1e-5, "grid: {} vs {kappa}", all.kappa);
+        assert!(all.converged(), "{:?}", all.flags);
+    }
+}
