@@ -477,3 +477,65 @@ fn potential_energy_leaves_the_forces_alone_even_across_a_resort() {
     }
     assert!(sim.neighbor_stats().1 >= 2, "the test must cross a re-sort");
 }
+
+/// LAMMPS's numbers for a 200-disk pressed packing (`tests/data/lammps_golden.json`, made by
+/// `examples/lammps_golden.rs` with Debian's `lmp`): step-0 forces and the state after 500
+/// drive steps.
+#[test]
+fn matches_the_lammps_golden_file() {
+    #[derive(serde::Deserialize)]
+    struct Row {
+        id: u64,
+        x: f64,
+        y: f64,
+        vx: f64,
+        vy: f64,
+        fx: f64,
+        fy: f64,
+    }
+    #[derive(serde::Deserialize)]
+    #[allow(dead_code)]
+    struct Golden {
+        about: String,
+        lammps: String,
+        r_in: f64,
+        r_out: f64,
+        delta: f64,
+        omega: f64,
+        dt: f64,
+        steps: u64,
+        id: Vec<u64>,
+        x: Vec<f64>,
+        y: Vec<f64>,
+        radius: Vec<f64>,
+        step0: Vec<Row>,
+        final_state: Vec<Row>,
+    }
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lammps_golden.json")).unwrap();
+    let g: Golden = serde_json::from_str(&text).unwrap();
+    let n = g.id.len();
+    let state = State::from_arrays(g.id.clone(), g.x.clone(), g.y.clone(), vec![0.0; n], vec![0.0; n], g.radius.clone(), vec![1.0; n], g.r_in, g.r_out).unwrap();
+    let params = SimParams { dt: g.dt, ..SimParams::default() };
+    let mut sim = Simulation::new(state, params).unwrap();
+    sim.setup_forces().unwrap();
+    let ours = sim.state().sorted_by_id();
+    let fmax = g.step0.iter().map(|r| r.fx.abs().max(r.fy.abs())).fold(0.0, f64::max);
+    let df = ours.iter().zip(&g.step0).map(|(a, b)| {
+        assert_eq!(a.id, b.id);
+        (a.fx - b.fx).abs().max((a.fy - b.fy).abs())
+    }).fold(0.0, f64::max);
+    eprintln!("golden step 0: max |dF| = {df:.3e} of max |F| = {fmax:.3e}");
+    assert!(df <= 1e-12 * fmax, "step-0 forces: {df} vs {fmax}");
+    let drive = OscillatingDrive::from_angular_frequency(g.r_in, g.delta, g.omega, g.dt, 0).unwrap();
+    drive.run(&mut sim, g.steps).unwrap();
+    let ours = sim.state().sorted_by_id();
+    let (mut dx, mut dv, mut df) = (0.0f64, 0.0f64, 0.0f64);
+    for (a, b) in ours.iter().zip(&g.final_state) {
+        assert_eq!(a.id, b.id);
+        dx = dx.max((a.x - b.x).abs()).max((a.y - b.y).abs());
+        dv = dv.max((a.vx - b.vx).abs()).max((a.vy - b.vy).abs());
+        df = df.max((a.fx - b.fx).abs()).max((a.fy - b.fy).abs());
+    }
+    eprintln!("golden after {} steps: max |dx| = {dx:.3e}, |dv| = {dv:.3e}, |dF| = {df:.3e}", g.steps);
+    assert!(dx < 1e-11 && dv < 1e-10, "dx {dx}, dv {dv}");
+}
