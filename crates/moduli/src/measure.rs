@@ -55,15 +55,16 @@ pub struct MeasureParams {
     /// Strain amplitude `e` (default 1e-5): small enough to stay linear, large enough that the
     /// stress change dwarfs the residual forces.
     pub strain: f64,
-    /// FIRE force tolerance [force] (default 1e-11).
+    /// FIRE force tolerance [force] (default 1e-9): the stress error it leaves, about
+    /// `F_res / (a A)`, is some 1e-7 of the stress change of the default strain.
     pub force_tolerance: f64,
-    /// FIRE iteration limit per relaxation (default 200 000).
+    /// FIRE iteration limit per relaxation (default 500 000).
     pub max_iterations: usize,
 }
 
 impl Default for MeasureParams {
     fn default() -> Self {
-        Self { strain: 1e-5, force_tolerance: 1e-11, max_iterations: 200_000 }
+        Self { strain: 1e-5, force_tolerance: 1e-9, max_iterations: 500_000 }
     }
 }
 

@@ -16,8 +16,8 @@ fn compressed_triangular_crystal_matches_the_analytic_moduli() {
         let got = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
         println!("a = {spacing}: lambda {:.9} vs {:.9}, mu {:.9} vs {:.9}, P {:.9} vs {:.9}, c_d {:.9} vs {:.9}",
             got.lambda, expected.lambda, got.mu, expected.mu, got.pressure, expected.pressure, got.c_d, expected.c_d);
-        // Central differences at strain 1e-5 leave an O(1e-10) relative error; the relaxation
-        // residual 1e-11 on forces of order 1..100 is far below that.
+        // Central differences at strain 1e-5 leave an O(1e-7) relative error from the
+        // anharmonic terms; the relaxation residual 1e-9 adds less than that.
         assert!(rel(got.lambda, expected.lambda) < 1e-6, "lambda");
         assert!(rel(got.mu, expected.mu) < 1e-6, "mu");
         assert!(rel(got.pressure, expected.pressure) < 1e-9, "pressure");
@@ -31,7 +31,7 @@ fn compressed_triangular_crystal_matches_the_analytic_moduli() {
 #[test]
 fn amorphous_packing_is_softer_in_shear_than_affine_and_nearly_isotropic() {
     let mut disks = random_packing(400, 0.88, (0.5, 0.7), 2e4, 11).unwrap();
-    let params = MeasureParams { force_tolerance: 1e-10, ..MeasureParams::default() };
+    let params = MeasureParams::default();
     let m = measure_moduli(&mut disks, &params).unwrap();
     println!("{m:?}");
     assert!(m.pressure > 0.0 && m.mu > 0.0 && m.lambda > 0.0);
