@@ -335,6 +335,11 @@ fn fire_minimizes_a_pressed_packing() {
     assert!(r.converged() && r.max_force < 1e-9, "{r:?}");
     assert!(r.energy < u0);
     assert!(sim.state().vx.iter().all(|&v| v == 0.0));
+    // The energy criterion alone stops it too.
+    let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
+    let r = minimize(&mut sim, &FireParams { ftol: 0.0, etol: 1e-10, ..FireParams::default() }).unwrap();
+    assert_eq!(r.reason, kappa_sim::StopReason::EnergyTolerance, "{r:?}");
+    assert!(r.energy < u0 && r.relative_energy_change < 1e-10);
 }
 
 #[test]
@@ -419,7 +424,7 @@ fn drive_radius_follows_lammps_timing() {
 }
 
 #[test]
-fn band_stress_is_compressive_and_balances_the_inner_wall() {
+fn band_stress_is_compressive_and_the_virial_balances_the_walls() {
     let mut sim = Simulation::new(packing_1000().0.clone(), SimParams::default()).unwrap();
     sim.setup_forces().unwrap();
     let st = sim.state().clone();
@@ -431,8 +436,14 @@ fn band_stress_is_compressive_and_balances_the_inner_wall() {
     }
     // Total virial trace equals sum over contacts of del . F: check the per-disk sum against the
     // pressure the walls feel, within the discreteness of the packing (loose).
+    // Virial theorem at equilibrium: sum_i x_i . F_i = 0 splits into the contact virial and the
+    // walls: sum tr W = r_out L_out - r_in L_in (L the normal loads).
     let w = kappa_sim::disk_virials(&mut sim).unwrap();
-    assert!(w.xx.iter().all(|v| v.is_finite()));
+    let trace: f64 = w.xx.iter().zip(&w.yy).map(|(a, b)| a + b).sum();
+    let l = sim.wall_loads();
+    let walls = st.r_out * l.outer.normal - st.r_in * l.inner.normal;
+    eprintln!("virial trace {trace:.6e} vs walls {walls:.6e}");
+    assert!((trace - walls).abs() < 1e-8 * walls.abs(), "{trace} vs {walls}");
 }
 
 #[test]
