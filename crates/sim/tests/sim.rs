@@ -550,3 +550,26 @@ fn matches_the_lammps_golden_file() {
     eprintln!("golden after {} steps: max |dx| = {dx:.3e}, |dv| = {dv:.3e}, |dF| = {df:.3e}", g.steps);
     assert!(dx < 1e-11 && dv < 1e-10, "dx {dx}, dv {dv}");
 }
+
+#[test]
+fn geometric_and_lammps_wall_models_differ_by_a_few_percent() {
+    let run = |model: WallModel| {
+        let p = SimParams { wall_model: model, ..SimParams::default() };
+        let s = pressed_1000();
+        let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.05, 3.0, p.dt, 0).unwrap();
+        let mut sim = Simulation::new(s, p).unwrap();
+        sim.setup_forces().unwrap();
+        let l0 = sim.wall_loads();
+        drive.run(&mut sim, 500).unwrap();
+        (l0, sim.wall_loads())
+    };
+    let (lam0, lam) = run(WallModel::Lammps);
+    let (geo0, geo) = run(WallModel::Geometric);
+    // At rest only the curvature differs: R_eff with +-r instead of +-2r, about 3% in force.
+    for (a, b) in [(lam0.inner.normal, geo0.inner.normal), (lam0.outer.normal, geo0.outer.normal)] {
+        let rel = (a - b).abs() / a;
+        assert!(rel > 1e-4 && rel < 0.1, "relative difference {rel}");
+    }
+    assert!(lam.inner.contacts > 0 && geo.inner.contacts > 0);
+    assert!(lam.inner.normal != geo.inner.normal);
+}
