@@ -9,10 +9,13 @@ need_deb=()
 command -v lmp >/dev/null 2>&1 || need_deb+=(lammps)
 dpkg -s libhdf5-dev >/dev/null 2>&1 || need_deb+=(libhdf5-dev)
 command -v pkg-config >/dev/null 2>&1 || need_deb+=(pkg-config)
+# The report's figures need a font; its test renders the page in headless Chromium.
+dpkg -s fonts-dejavu-core >/dev/null 2>&1 || need_deb+=(fonts-dejavu-core)
+command -v chromium >/dev/null 2>&1 || need_deb+=(chromium)
 
 if [ ${#need_deb[@]} -gt 0 ]; then
   if ! command -v apt-get >/dev/null 2>&1; then
-    echo "kappa setup: not a Debian system; please install: ${need_deb[*]} (LAMMPS with the GRANULAR package, HDF5 1.10+ headers)" >&2
+    echo "kappa setup: not a Debian system; please install: ${need_deb[*]} (LAMMPS with the GRANULAR package, HDF5 1.10.7+ headers, a TrueType font, Chromium)" >&2
   else
     SUDO=""
     if [ "$(id -u)" != 0 ]; then
@@ -30,7 +33,7 @@ fi
 
 # Python packages the tests read results with (h5py, mcap), from PyPI.
 py_need=()
-for mod in numpy mcap; do python3 -c "import $mod" >/dev/null 2>&1 || py_need+=("$mod"); done
+for mod in numpy mcap h5py; do python3 -c "import $mod" >/dev/null 2>&1 || py_need+=("$mod"); done
 if [ ${#py_need[@]} -gt 0 ]; then
   python3 -m pip install -q "${py_need[@]}" || echo "kappa setup: could not pip install ${py_need[*]}; the tests that read results from Python will fail" >&2
 fi

@@ -110,6 +110,7 @@ struct PackingKey<'a> {
     seed: u64,
     system: &'a System,
     packing: &'a Packing,
+    units: &'a Units,
 }
 
 #[derive(Serialize)]
@@ -296,8 +297,9 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
     let mut groups: BTreeMap<String, (f64, BTreeMap<String, f64>, PointParams, Vec<String>)> = BTreeMap::new();
     let mut group_order = Vec::new();
     for p in pts {
-        let packing_id = content_id("packing", &PackingKey { seed: p.seed, system: &p.params.system, packing: &p.params.packing });
-        if !packings.iter().any(|k| k.id == packing_id && k.units == p.params.units) {
+        // The packing file also holds the moduli, so [units] is part of its identity.
+        let packing_id = content_id("packing", &PackingKey { seed: p.seed, system: &p.params.system, packing: &p.params.packing, units: &p.params.units });
+        if !packings.iter().any(|k| k.id == packing_id) {
             let moduli_id = content_id("moduli", &ModuliKey { packing: &packing_id, units: &p.params.units });
             packings.push(PackingTask {
                 id: packing_id.clone(),

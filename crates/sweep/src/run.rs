@@ -13,12 +13,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskError, TaskEvent, TaskResult, TaskRunner, TaskSink};
-use kappa_sim::{default_time_step, prepare_packing, PackingReport, Simulation, State};
-use serde::{Deserialize, Serialize};
+use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink};
+use kappa_sim::{default_time_step, prepare_packing, Simulation};
 
 use crate::expand::{expand, PackingTask, ProtocolTask, TaskGraph};
-use crate::resolve::{self, UnitsRecord};
+use crate::resolve;
 use crate::store::{now_unix, Claim, IndexEntry, JobKind, JobStatus, Store, StoreError};
 use crate::validate::LoadedSweep;
 
@@ -98,69 +97,22 @@ pub enum RunError {
     Sweep(#[from] crate::error::SweepErrors),
 }
 
-/// The prepared packing of one seed, as the tasks read it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PackingRecord {
-    /// Content id.
-    pub id: String,
-    /// Seed.
-    pub seed: u64,
-    /// The jammed packing.
-    pub state: State,
-    /// What preparation did.
-    pub report: PackingReport,
-    /// The material's sound speed and moduli.
-    pub units: UnitsRecord,
-    /// Largest time step [time]: `system.dt`, or the default from the contact time.
-    pub dt_max: f64,
-}
+pub use crate::layout::{PackingRecord, Provenance, StoredResult};
 
-/// Where and when a result was made.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Provenance {
-    /// `kappa <version>`.
-    pub kappa_version: String,
-    /// Git commit of the source, when known.
-    pub git_commit: Option<String>,
-    /// Host name.
-    pub host: String,
-    /// The sweep file's path.
-    pub sweep_file: String,
-    /// The sweep file's text.
-    pub sweep_text: String,
-    /// Start [Unix seconds] (of the run that finished the task).
-    pub started_unix: f64,
-    /// End [Unix seconds].
-    pub finished_unix: f64,
-    /// Wall time of the run that finished it [s].
-    pub wall_seconds: f64,
-}
-
-/// A task's stored result with its provenance and resolved parameters (JSON).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StoredResult {
-    /// The result.
-    pub result: TaskResult,
-    /// Provenance.
-    pub provenance: Provenance,
-    /// Seed of the task.
-    pub seed: u64,
-    /// The resolved parameters, as JSON.
-    pub params_json: String,
-}
-
-/// Persistence of packings and results (postcard, atomic).
+/// Persistence of packings and results: the HDF5 files of [`crate::layout`], written
+/// atomically; checkpoints are postcard files beside them.
 pub mod persist {
     use super::*;
+    use crate::layout;
 
-    /// The packing record's path.
+    /// The packing file's path.
     pub fn packing_path(store: &Store, id: &str) -> PathBuf {
-        store.job_dir(JobKind::Packing, id).join("packing.bin")
+        layout::packing_path(store.root(), id)
     }
 
     /// The task result's path.
     pub fn result_path(store: &Store, id: &str) -> PathBuf {
-        store.job_dir(JobKind::Task, id).join("result.bin")
+        layout::result_path(store.root(), id)
     }
 
     /// The task checkpoint's path.
@@ -168,36 +120,38 @@ pub mod persist {
         store.job_dir(JobKind::Task, id).join("checkpoint.bin")
     }
 
-    fn write(path: &std::path::Path, bytes: &[u8]) -> Result<(), StoreError> {
-        kappa_store::write_atomic(path, bytes).map_err(|e| StoreError::Corrupt { path: path.to_owned(), message: e.to_string() })
+    fn layout_err(path: &std::path::Path, e: layout::LayoutError) -> StoreError {
+        StoreError::Corrupt { path: path.to_owned(), message: e.to_string() }
     }
 
-    fn read<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<Option<T>, StoreError> {
-        match std::fs::read(path) {
-            Ok(bytes) => postcard::from_bytes(&bytes).map(Some).map_err(|e| StoreError::Corrupt { path: path.to_owned(), message: e.to_string() }),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(StoreError::Io { op: "reading", path: path.to_owned(), source: e }),
-        }
+    /// Writes a packing file.
+    pub fn save_packing(store: &Store, rec: &PackingRecord, provenance: &Provenance, params_json: &str) -> Result<(), StoreError> {
+        let path = packing_path(store, &rec.id);
+        layout::write_packing(&path, rec, provenance, params_json).map_err(|e| layout_err(&path, e))
     }
 
-    /// Writes a packing record.
-    pub fn save_packing(store: &Store, rec: &PackingRecord) -> Result<(), StoreError> {
-        write(&packing_path(store, &rec.id), &postcard::to_stdvec(rec).expect("serializable"))
-    }
-
-    /// Reads a packing record, if present.
+    /// Reads a packing file, if present.
     pub fn load_packing(store: &Store, id: &str) -> Result<Option<PackingRecord>, StoreError> {
-        read(&packing_path(store, id))
+        let path = packing_path(store, id);
+        if !path.exists() {
+            return Ok(None);
+        }
+        layout::read_packing(&path).map(|(p, _, _)| Some(p)).map_err(|e| layout_err(&path, e))
     }
 
-    /// Writes a task result.
+    /// Writes a task result file.
     pub fn save_result(store: &Store, id: &str, rec: &StoredResult) -> Result<(), StoreError> {
-        write(&result_path(store, id), &postcard::to_stdvec(rec).expect("serializable"))
+        let path = result_path(store, id);
+        layout::write_stored_result(&path, rec).map_err(|e| layout_err(&path, e))
     }
 
-    /// Reads a task result, if present.
+    /// Reads a task result file, if present.
     pub fn load_result(store: &Store, id: &str) -> Result<Option<StoredResult>, StoreError> {
-        read(&result_path(store, id))
+        let path = result_path(store, id);
+        if !path.exists() {
+            return Ok(None);
+        }
+        layout::read_stored_result(&path).map(Some).map_err(|e| layout_err(&path, e))
     }
 }
 
@@ -304,6 +258,7 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         finished_unix: 0.0,
         wall_seconds: 0.0,
     };
+    let ctx_provenance = provenance.clone();
     let ctx = Ctx { graph: &graph, store: &store, opts, loaded, on_event, provenance };
     std::thread::scope(|scope| {
         for _ in 0..jobs.max(1) {
@@ -311,6 +266,7 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         }
     });
     let schedule = shared.0.into_inner().unwrap_or_else(|e| e.into_inner());
+    write_summary(loaded, &graph, &store, &ctx_provenance)?;
     Ok(RunSummary {
         packings_done: schedule.packings.iter().filter(|s| **s == Slot::Done).count(),
         tasks_done: schedule.tasks.iter().filter(|s| **s == Slot::Done).count(),
@@ -480,7 +436,9 @@ fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     let _claim = claim;
     match result {
         Ok(Ok(rec)) => {
-            if let Err(e) = persist::save_packing(ctx.store, &rec) {
+            let params_json = serde_json::to_string(&(&p.system, &p.packing, &p.units)).expect("serializable");
+            let provenance = Provenance { finished_unix: now_unix(), ..ctx.provenance.clone() };
+            if let Err(e) = persist::save_packing(ctx.store, &rec, &provenance, &params_json) {
                 return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string());
             }
             ctx.store.log(JobKind::Packing, &p.id, &format!("packing done: c_d {} dt_max {}", rec.units.c_d, rec.dt_max));
@@ -700,6 +658,25 @@ fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         Ok(Err(msg)) => fail_job(ctx, JobKind::Task, &t.id, &label, msg),
         Err(panic) => fail_job(ctx, JobKind::Task, &t.id, &label, panic_message(&panic)),
     }
+}
+
+/// Writes `summary.h5` from the results present (a sweep still running gets a partial one).
+fn write_summary(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store, provenance: &Provenance) -> Result<(), RunError> {
+    let _ = loaded;
+    let mut groups = Vec::new();
+    for agg in &graph.aggregates {
+        let mut results = Vec::new();
+        for id in &agg.members {
+            if let Some(r) = persist::load_result(store, id)? {
+                results.push(r.result);
+            }
+        }
+        groups.push((agg.clone(), results));
+    }
+    let path = crate::layout::summary_path(store.root());
+    let provenance = Provenance { finished_unix: now_unix(), ..provenance.clone() };
+    crate::layout::write_summary(&path, &groups, &provenance).map_err(|e| StoreError::Corrupt { path, message: e.to_string() })?;
+    Ok(())
 }
 
 /// Results of the finished tasks of a sweep, by task id.

@@ -83,8 +83,8 @@ fn content_ids_are_pinned() {
     assert_eq!(g.packings[0].id, PINNED_PACKING, "packing id of seed 0");
     assert_eq!(g.tasks[0].id, PINNED_TASK, "task id of (seed 0, omega 1.9)");
 }
-const PINNED_PACKING: &str = "2379e9f30fde0f9c3c5a8439e59a032a";
-const PINNED_TASK: &str = "bb6db21661f03c84132adb49ad558906";
+const PINNED_PACKING: &str = "3f660a3c117bb0296bb2b54514dba59b";
+const PINNED_TASK: &str = "84dacc8afab73bc6a21933f195098ab0";
 
 #[test]
 fn ranges_zip_and_extra_axes() {
