@@ -1,0 +1,189 @@
+//! The summary report of a kappa result store: the paper's figures redrawn from the run (and
+//! its theory figures computed by kappa), with error bars, flags, tables and provenance.
+//!
+//! [`write_report`] reads a results directory (a finished sweep or one still running: what
+//! is missing is listed at the top) and writes into the output directory:
+//! - `index.html`: self-contained (figures inline as SVG data URIs; no network, no outside
+//!   script or style);
+//! - `report.md`: the same content in Markdown, deterministic for a given store apart from the
+//!   wall-time, host and commit rows ([`tables::VOLATILE_ROWS`]);
+//! - `figures/<id>.svg`, `figures/<id>.png` (twice the SVG's pixel size) and
+//!   `figures/<id>.csv` (the plotted data) for every figure;
+//! - `tables/*.csv`: per point, per task, trends, flags, cost, the closed form's deviation.
+//!
+//! The figures need a TrueType font for their text (see [`font`]): without one the report
+//! fails with [`ReportError::NoFont`], naming the package to install.
+
+pub mod document;
+pub mod error;
+pub mod figure;
+pub mod flags;
+pub mod font;
+pub mod measured;
+pub mod plot;
+pub mod store;
+pub mod tables;
+pub mod theory;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub use error::ReportError;
+pub use flags::{Problem, ProblemKind};
+
+use document::{Contents, RenderedFigure, Section};
+use figure::Figure;
+
+/// What [`write_report`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportSummary {
+    /// The output directory.
+    pub out_dir: PathBuf,
+    /// `index.html`.
+    pub index_html: PathBuf,
+    /// `report.md`.
+    pub report_md: PathBuf,
+    /// Every file written, in the order written.
+    pub files: Vec<PathBuf>,
+    /// Figures drawn (each as SVG, PNG and CSV).
+    pub figures: usize,
+    /// Tasks in the sweep.
+    pub tasks_total: usize,
+    /// Tasks that completed.
+    pub tasks_done: usize,
+    /// Tasks without a result yet.
+    pub tasks_missing: usize,
+    /// Tasks that failed.
+    pub tasks_failed: usize,
+    /// Problems by kind (`missing`, `not_stationary`, `contact_lost`, `poor_fit`, ...).
+    pub flags: BTreeMap<String, usize>,
+    /// Every problem listed in the report.
+    pub problems: Vec<Problem>,
+}
+
+/// The default output directory of a results directory: `RESULTS_DIR/report`.
+pub fn default_out_dir(results_dir: &Path) -> PathBuf {
+    results_dir.join("report")
+}
+
+struct Writer {
+    files: Vec<PathBuf>,
+}
+
+impl Writer {
+    fn write(&mut self, path: PathBuf, bytes: &[u8]) -> Result<(), ReportError> {
+        std::fs::write(&path, bytes).map_err(|source| ReportError::Write { path: path.clone(), source })?;
+        self.files.push(path);
+        Ok(())
+    }
+
+    fn mkdir(path: &Path) -> Result<(), ReportError> {
+        std::fs::create_dir_all(path).map_err(|source| ReportError::Write { path: path.to_owned(), source })
+    }
+
+    fn figure(&mut self, dir: &Path, fig: Figure) -> Result<RenderedFigure, ReportError> {
+        let svg = plot::render_svg(&fig)?;
+        self.write(dir.join(format!("{}.svg", fig.id)), svg.as_bytes())?;
+        let png = dir.join(format!("{}.png", fig.id));
+        plot::render_png(&fig, &png)?;
+        self.files.push(png);
+        self.write(dir.join(format!("{}.csv", fig.id)), fig.to_csv().as_bytes())?;
+        Ok(RenderedFigure { figure: fig, svg })
+    }
+}
+
+/// Writes the report of the result store `results_dir` into `out_dir` (created if needed).
+pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary, ReportError> {
+    font::ensure_registered()?;
+    let store = store::read_store(results_dir)?;
+    let problems = flags::problems(&store);
+    let (done, failed, missing) = store.counts();
+
+    let fig_dir = out_dir.join("figures");
+    let table_dir = out_dir.join("tables");
+    Writer::mkdir(&fig_dir)?;
+    Writer::mkdir(&table_dir)?;
+    let mut w = Writer { files: Vec::new() };
+
+    let (fig3b, deviations) = theory::fig_closed_vs_exact()?;
+    let mut theory_figs = Vec::new();
+    for fig in [theory::fig1()?, theory::fig2()?, theory::fig3()?, fig3b] {
+        theory_figs.push(w.figure(&fig_dir, fig)?);
+    }
+    let mut measured_figs = Vec::new();
+    for fig in [measured::fig4(&store), measured::fig5(&store), measured::fig6(&store), measured::fig7(&store)] {
+        measured_figs.push(w.figure(&fig_dir, fig)?);
+    }
+
+    let cost = tables::cost(&store);
+    let csvs: Vec<(&str, String)> = vec![
+        ("tables/points.csv", tables::points_csv(&store)),
+        ("tables/tasks.csv", tables::tasks_csv(&store)),
+        ("tables/trends.csv", tables::trends_csv(&store)),
+        ("tables/flags.csv", tables::flags_csv(&problems)),
+        ("tables/cost.csv", tables::cost_csv(&cost)),
+        ("tables/closed_vs_exact.csv", tables::deviation_csv(&deviations)),
+    ];
+    for (rel, text) in &csvs {
+        w.write(out_dir.join(rel), text.as_bytes())?;
+    }
+
+    let names: Vec<String> = store.sweeps.iter().map(|s| s.name.clone()).collect();
+    let title = format!("kappa report: sweep {}", names.join(", "));
+    let status = format!(
+        "{} of {} tasks done, {} failed, {} missing; {} of {} packings done. Profiles in units of r_out; ω = Ω t_c with t_c = r_out / c_d.{}",
+        done,
+        store.tasks.len(),
+        failed,
+        missing,
+        store.packings_done,
+        store.packings,
+        if missing > 0 { " The sweep is incomplete: the figures and tables show the tasks done so far." } else { "" }
+    );
+    let section = |title: &str, intro: &str, table, csv: Option<&str>| Section { title: title.into(), intro: intro.into(), table, csv: csv.map(str::to_owned) };
+    let contents = Contents {
+        title,
+        status,
+        problems: problems.clone(),
+        theory_table: section(
+            "The closed form's deviation from the exact solution",
+            "Relative deviation of the paper's closed form from the exact solution of the boundary-value problem over χ_in ≤ χ ≤ 1, for the curves of Figs. 2 and 3.",
+            tables::deviation_table(&deviations),
+            Some("tables/closed_vs_exact.csv"),
+        ),
+        theory: theory_figs,
+        measured: measured_figs,
+        tables: vec![
+            section(
+                "Per frequency",
+                "Configurations done, κ and γ₀ as mean ± standard deviation over configurations, mean χ²/dof of the fits, mean amplitude ratios, and flags (tasks per flag).",
+                tables::points_table(&store),
+                Some("tables/points.csv"),
+            ),
+            section("Linear trends", "Weighted fits y = a + b ω of the per-frequency means (weights from the standard deviations; needs three frequencies).", tables::trends_table(&store), Some("tables/trends.csv")),
+            section("Per task", "", tables::tasks_table(&store), Some("tables/tasks.csv")),
+        ],
+        cost: section("Cost", "", tables::cost_table(&cost), Some("tables/cost.csv")),
+        provenance: section("Provenance", "Of the finished tasks; the sweep files the store ran follow.", tables::provenance_table(&store), None),
+        sweeps: store.sweeps.iter().map(|s| (s.relative_path.clone(), s.text.clone())).collect(),
+        csv_files: csvs.iter().map(|(rel, _)| (*rel).to_owned()).collect(),
+    };
+    let report_md = out_dir.join("report.md");
+    w.write(report_md.clone(), document::markdown(&contents).as_bytes())?;
+    let index_html = out_dir.join("index.html");
+    w.write(index_html.clone(), document::html(&contents).as_bytes())?;
+
+    Ok(ReportSummary {
+        out_dir: out_dir.to_owned(),
+        index_html,
+        report_md,
+        files: w.files,
+        figures: contents.theory.len() + contents.measured.len(),
+        tasks_total: store.tasks.len(),
+        tasks_done: done,
+        tasks_missing: missing,
+        tasks_failed: failed,
+        flags: flags::counts(&problems),
+        problems,
+    })
+}

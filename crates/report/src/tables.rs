@@ -1,0 +1,361 @@
+//! The report's tables: for reading (fixed digits, in report.md and index.html) and as CSV
+//! (full precision, for further work).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use kappa_sweep::aggregate::Stat;
+
+use crate::figure::{csv_field, num};
+use crate::flags::Problem;
+use crate::store::{StoreContents, TaskState};
+use crate::theory::Deviation;
+
+/// A table for reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    /// Column headings.
+    pub header: Vec<String>,
+    /// Rows of cells.
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    fn new(header: &[&str]) -> Self {
+        Self { header: header.iter().map(|s| (*s).to_owned()).collect(), rows: Vec::new() }
+    }
+
+    /// As a Markdown table.
+    pub fn markdown(&self) -> String {
+        let esc = |s: &str| s.replace('|', "\\|");
+        let mut out = format!("| {} |\n", self.header.iter().map(|h| esc(h)).collect::<Vec<_>>().join(" | "));
+        out.push_str(&format!("|{}\n", "---|".repeat(self.header.len())));
+        for r in &self.rows {
+            out.push_str(&format!("| {} |\n", r.iter().map(|c| esc(c)).collect::<Vec<_>>().join(" | ")));
+        }
+        out
+    }
+
+    /// As an HTML table.
+    pub fn html(&self) -> String {
+        let mut out = String::from("<table><thead><tr>");
+        for h in &self.header {
+            let _ = write!(out, "<th>{}</th>", html_escape(h));
+        }
+        out.push_str("</tr></thead><tbody>");
+        for r in &self.rows {
+            out.push_str("<tr>");
+            for c in r {
+                let _ = write!(out, "<td>{}</td>", html_escape(c));
+            }
+            out.push_str("</tr>");
+        }
+        out.push_str("</tbody></table>");
+        out
+    }
+}
+
+/// Escapes text for HTML.
+pub fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// `mean ± std` with three decimals; the mean alone when there is no spread; `–` for none.
+pub fn pm(s: &Stat) -> String {
+    match (s.mean.is_finite(), s.std.is_finite()) {
+        (true, true) => format!("{:.3} ± {:.3}", s.mean, s.std),
+        (true, false) => format!("{:.3}", s.mean),
+        _ => "–".into(),
+    }
+}
+
+/// A number with `d` decimals, `–` when not finite.
+pub fn fixed(v: f64, d: usize) -> String {
+    if v.is_finite() { format!("{v:.d$}") } else { "–".into() }
+}
+
+fn flags_text(flags: &BTreeMap<String, usize>) -> String {
+    if flags.is_empty() { "none".into() } else { flags.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ") }
+}
+
+fn mean_of(values: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = values.filter(|v| v.is_finite()).collect();
+    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+/// Per-point ratios (`|2 omega| / |omega|`, azimuthal / radial), averaged over done tasks.
+fn ratios(store: &StoreContents, omega: f64, axes: &BTreeMap<String, f64>) -> (f64, f64) {
+    let done: Vec<_> = store.done().filter(|t| t.task.omega == omega && &t.task.axes == axes).filter_map(|t| t.done()).collect();
+    (mean_of(done.iter().map(|r| r.result.harmonic_ratio)), mean_of(done.iter().map(|r| r.result.azimuthal_ratio)))
+}
+
+/// Per frequency: configurations, `kappa` and `gamma0` per model, `chi^2/dof`, ratios, flags.
+pub fn points_table(store: &StoreContents) -> Table {
+    let mut t = Table::new(&[
+        "ω", "done / configs", "failed", "missing", "κ exact", "γ₀ exact", "χ²/dof exact", "κ closed", "γ₀ closed", "χ²/dof closed", "|2ω|/|ω|", "azim./rad.", "flags",
+    ]);
+    for p in &store.summary.points {
+        let mut w = format!("{:.2}", p.omega);
+        for (k, v) in &p.axes {
+            let _ = write!(w, ", {k} = {v}");
+        }
+        let m = |model: &str, f: fn(&kappa_sweep::aggregate::ModelStats) -> String| p.models.get(model).map(f).unwrap_or_else(|| "–".into());
+        let (h, a) = ratios(store, p.omega, &p.axes);
+        t.rows.push(vec![
+            w,
+            format!("{} / {}", p.done, p.members),
+            p.failed.to_string(),
+            (p.members - p.done - p.failed).to_string(),
+            m("exact", |s| pm(&s.kappa)),
+            m("exact", |s| pm(&s.gamma0)),
+            m("exact", |s| fixed(s.chi2_dof, 2)),
+            m("closed", |s| pm(&s.kappa)),
+            m("closed", |s| pm(&s.gamma0)),
+            m("closed", |s| fixed(s.chi2_dof, 2)),
+            fixed(h, 3),
+            fixed(a, 3),
+            flags_text(&p.flags),
+        ]);
+    }
+    t
+}
+
+/// The linear trends per model.
+pub fn trends_table(store: &StoreContents) -> Table {
+    let mut t = Table::new(&["quantity", "model", "intercept", "slope", "frequencies"]);
+    for (q, trends) in [("κ", &store.summary.kappa_trend), ("γ₀", &store.summary.gamma0_trend)] {
+        for (model, tr) in trends {
+            t.rows.push(vec![q.into(), model.clone(), format!("{:.3} ± {:.3}", tr.intercept, tr.intercept_err), format!("{:.3} ± {:.3}", tr.slope, tr.slope_err), tr.points.to_string()]);
+        }
+    }
+    t
+}
+
+/// Per task: seed, omega, state, fitted values, flags.
+pub fn tasks_table(store: &StoreContents) -> Table {
+    let mut t = Table::new(&["seed", "ω", "state", "κ exact", "γ₀ exact", "χ²/dof exact", "κ closed", "γ₀ closed", "flags"]);
+    for e in &store.tasks {
+        let state = match &e.state {
+            TaskState::Done(_) => "done".to_owned(),
+            TaskState::Failed(_) => "failed".to_owned(),
+            TaskState::Missing { status, .. } => match status {
+                Some(s) => format!("missing ({})", format!("{s:?}").to_lowercase()),
+                None => "missing".into(),
+            },
+        };
+        let fit = |model: &str, f: fn(&kappa_protocol::FitRecord) -> f64, d: usize| e.done().and_then(|r| r.result.fits.iter().find(|x| x.model == model)).map(|x| fixed(f(x), d)).unwrap_or_else(|| "–".into());
+        let flags = e.done().map(|r| {
+            let mut names: Vec<String> = r.result.flags.iter().map(|f| format!("{f:?}").split([' ', '{', '(']).next().unwrap_or("").to_owned()).collect();
+            names.dedup();
+            if names.is_empty() { "none".into() } else { names.join(", ") }
+        });
+        let mut w = format!("{:.2}", e.task.omega);
+        for (k, v) in &e.task.axes {
+            let _ = write!(w, ", {k} = {v}");
+        }
+        t.rows.push(vec![
+            e.task.seed.to_string(),
+            w,
+            state,
+            fit("exact", |x| x.kappa, 3),
+            fit("exact", |x| x.gamma0, 3),
+            fit("exact", |x| x.chi2_dof, 2),
+            fit("closed", |x| x.kappa, 3),
+            fit("closed", |x| x.gamma0, 3),
+            flags.unwrap_or_else(|| "–".into()),
+        ]);
+    }
+    t
+}
+
+/// The closed form's deviation from the exact solution.
+pub fn deviation_table(devs: &[Deviation]) -> Table {
+    let mut t = Table::new(&["ω", "κ", "‖z_closed − z_exact‖₂ / ‖z_exact‖₂", "max |Δz| / max |z_exact|"]);
+    for d in devs {
+        t.rows.push(vec![format!("{}", d.omega), format!("{}", d.kappa), format!("{:.1}%", 100.0 * d.relative_l2), format!("{:.1}%", 100.0 * d.relative_max)]);
+    }
+    t
+}
+
+/// What the run cost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cost {
+    /// Disk-steps of the finished tasks.
+    pub particle_steps: u64,
+    /// Sum of the finished tasks' wall times [s].
+    pub task_seconds: f64,
+    /// From the first task's start to the last task's end [s].
+    pub span_seconds: f64,
+    /// Finished tasks counted.
+    pub tasks: usize,
+}
+
+/// The cost of the finished (done or failed) tasks.
+pub fn cost(store: &StoreContents) -> Cost {
+    let results: Vec<_> = store.tasks.iter().filter_map(|t| t.result()).collect();
+    let start = results.iter().map(|r| r.provenance.started_unix).fold(f64::INFINITY, f64::min);
+    let end = results.iter().map(|r| r.provenance.finished_unix).fold(f64::NEG_INFINITY, f64::max);
+    Cost {
+        particle_steps: results.iter().map(|r| r.result.particle_steps).sum(),
+        task_seconds: results.iter().map(|r| r.provenance.wall_seconds).sum(),
+        span_seconds: if end >= start { end - start } else { f64::NAN },
+        tasks: results.len(),
+    }
+}
+
+/// Lines of the cost table whose values change from run to run (the snapshot test masks them).
+pub const VOLATILE_ROWS: &[&str] = &["wall time, summed over tasks", "wall time, first start to last end", "particle-steps per second of task wall time", "git commit", "host"];
+
+/// The cost table.
+pub fn cost_table(c: &Cost) -> Table {
+    let mut t = Table::new(&["quantity", "value"]);
+    t.rows.push(vec!["finished tasks counted".into(), c.tasks.to_string()]);
+    t.rows.push(vec!["particle-steps (disks × steps, minimizations per force evaluation)".into(), format!("{} ({:.3e})", c.particle_steps, c.particle_steps as f64)]);
+    t.rows.push(vec![VOLATILE_ROWS[0].into(), format!("{:.1} s", c.task_seconds)]);
+    t.rows.push(vec![VOLATILE_ROWS[1].into(), if c.span_seconds.is_finite() { format!("{:.1} s", c.span_seconds) } else { "–".into() }]);
+    t.rows.push(vec![VOLATILE_ROWS[2].into(), if c.task_seconds > 0.0 { format!("{:.3e}", c.particle_steps as f64 / c.task_seconds) } else { "–".into() }]);
+    t
+}
+
+/// Distinct values of a provenance field over the finished tasks, in sorted order.
+fn distinct(store: &StoreContents, f: fn(&kappa_sweep::run::Provenance) -> String) -> String {
+    let set: std::collections::BTreeSet<String> = store.tasks.iter().filter_map(|t| t.result()).map(|r| f(&r.provenance)).collect();
+    if set.is_empty() { "–".into() } else { set.into_iter().collect::<Vec<_>>().join(", ") }
+}
+
+/// Provenance of the finished tasks (the sweep files' text follows the table).
+pub fn provenance_table(store: &StoreContents) -> Table {
+    let mut t = Table::new(&["quantity", "value"]);
+    t.rows.push(vec!["kappa version".into(), distinct(store, |p| p.kappa_version.clone())]);
+    t.rows.push(vec![VOLATILE_ROWS[3].into(), distinct(store, |p| p.git_commit.clone().unwrap_or_else(|| "unknown".into()))]);
+    t.rows.push(vec![VOLATILE_ROWS[4].into(), distinct(store, |p| p.host.clone())]);
+    t.rows.push(vec!["sweep files".into(), store.sweeps.iter().map(|s| format!("{} (name {})", s.relative_path, s.name)).collect::<Vec<_>>().join(", ")]);
+    t.rows.push(vec!["packings done / in the sweep".into(), format!("{} / {}", store.packings_done, store.packings)]);
+    t
+}
+
+/// `tables/points.csv`: one row per point and model.
+pub fn points_csv(store: &StoreContents) -> String {
+    let mut out = String::from("omega,axes,model,members,done,failed,missing,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,unconverged,harmonic_ratio,azimuthal_ratio,flags\n");
+    for p in &store.summary.points {
+        let axes = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(";");
+        let (h, a) = ratios(store, p.omega, &p.axes);
+        let models: Vec<(&str, Option<&kappa_sweep::aggregate::ModelStats>)> = if p.models.is_empty() { vec![("", None)] } else { p.models.iter().map(|(k, v)| (k.as_str(), Some(v))).collect() };
+        for (model, m) in models {
+            let s = |f: fn(&kappa_sweep::aggregate::ModelStats) -> f64| m.map(|m| num(f(m))).unwrap_or_default();
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                num(p.omega),
+                csv_field(&axes),
+                model,
+                p.members,
+                p.done,
+                p.failed,
+                p.members - p.done - p.failed,
+                s(|m| m.kappa.mean),
+                s(|m| m.kappa.std),
+                s(|m| m.kappa.ci95_lo),
+                s(|m| m.kappa.ci95_hi),
+                s(|m| m.gamma0.mean),
+                s(|m| m.gamma0.std),
+                s(|m| m.gamma0.ci95_lo),
+                s(|m| m.gamma0.ci95_hi),
+                s(|m| m.chi2_dof),
+                m.map(|m| m.unconverged.to_string()).unwrap_or_default(),
+                num(h),
+                num(a),
+                csv_field(&flags_text(&p.flags)),
+            );
+        }
+    }
+    out
+}
+
+/// `tables/tasks.csv`: one row per task.
+pub fn tasks_csv(store: &StoreContents) -> String {
+    let mut out = String::from("task_id,seed,omega,axes,state,model,kappa,kappa_err,gamma0,gamma0_err,eps,delta1,delta2,chi_in,chi2_dof,dof,converged,harmonic_ratio,azimuthal_ratio,particle_steps,wall_seconds,flags\n");
+    for e in &store.tasks {
+        let axes = e.task.axes.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(";");
+        let state = match &e.state {
+            TaskState::Done(_) => "done".to_owned(),
+            TaskState::Failed(_) => "failed".to_owned(),
+            TaskState::Missing { status, .. } => status.map(|s| format!("missing:{}", format!("{s:?}").to_lowercase())).unwrap_or_else(|| "missing".into()),
+        };
+        let head = format!("{},{},{},{},{}", e.task.id, e.task.seed, num(e.task.omega), csv_field(&axes), state);
+        let Some(r) = e.result() else {
+            let _ = writeln!(out, "{head},,,,,,,,,,,,,,,,,");
+            continue;
+        };
+        let res = &r.result;
+        let flags = res.flags.iter().map(|f| format!("{f:?}")).collect::<Vec<_>>().join("; ");
+        let tail = format!("{},{},{},{},{}", num(res.harmonic_ratio), num(res.azimuthal_ratio), res.particle_steps, num(r.provenance.wall_seconds), csv_field(&flags));
+        if res.fits.is_empty() {
+            let _ = writeln!(out, "{head},,,,,,,,,,,,{tail}");
+        }
+        for f in &res.fits {
+            let _ = writeln!(
+                out,
+                "{head},{},{},{},{},{},{},{},{},{},{},{},{},{tail}",
+                f.model,
+                num(f.kappa),
+                num(f.kappa_err),
+                num(f.gamma0),
+                num(f.gamma0_err),
+                num(f.eps),
+                num(f.delta1),
+                num(f.delta2),
+                num(f.chi_in),
+                num(f.chi2_dof),
+                f.dof,
+                f.converged
+            );
+        }
+    }
+    out
+}
+
+/// `tables/trends.csv`.
+pub fn trends_csv(store: &StoreContents) -> String {
+    let mut out = String::from("quantity,model,intercept,intercept_err,slope,slope_err,points\n");
+    for (q, trends) in [("kappa", &store.summary.kappa_trend), ("gamma0", &store.summary.gamma0_trend)] {
+        for (model, t) in trends {
+            let _ = writeln!(out, "{q},{model},{},{},{},{},{}", num(t.intercept), num(t.intercept_err), num(t.slope), num(t.slope_err), t.points);
+        }
+    }
+    out
+}
+
+/// `tables/flags.csv`.
+pub fn flags_csv(problems: &[Problem]) -> String {
+    let mut out = String::from("kind,task_id,task,detail\n");
+    for p in problems {
+        let _ = writeln!(out, "{},{},{},{}", p.kind.name(), p.task_id, csv_field(&p.label), csv_field(&p.detail));
+    }
+    out
+}
+
+/// `tables/closed_vs_exact.csv`.
+pub fn deviation_csv(devs: &[Deviation]) -> String {
+    let mut out = String::from("omega,kappa,gamma0,eps,chi_in,delta_chi,relative_l2,relative_max\n");
+    for d in devs {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{}",
+            num(d.omega),
+            num(d.kappa),
+            num(crate::theory::GAMMA0),
+            num(crate::theory::EPS),
+            num(crate::theory::CHI_IN),
+            num(crate::theory::DELTA_CHI),
+            num(d.relative_l2),
+            num(d.relative_max)
+        );
+    }
+    out
+}
+
+/// `tables/cost.csv`.
+pub fn cost_csv(c: &Cost) -> String {
+    format!("tasks,particle_steps,task_wall_seconds,span_wall_seconds\n{},{},{},{}\n", c.tasks, c.particle_steps, num(c.task_seconds), num(c.span_seconds))
+}

@@ -1,0 +1,221 @@
+//! The report on the smoke sweep's store: every promised file, a pinned report.md, a store
+//! with a task missing, and index.html rendered in headless Chromium.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, OnceLock};
+
+use kappa_report::{tables::VOLATILE_ROWS, write_report};
+use kappa_sweep::run::{run, RunOptions};
+use kappa_sweep::validate::parse;
+
+const FIGURES: [&str; 8] = [
+    "fig1_elastic",
+    "fig2_screened_kappa",
+    "fig3_screened_omega",
+    "fig3b_closed_vs_exact",
+    "fig4_measured_vs_fit",
+    "fig5_kappa_gamma0",
+    "fig6_azimuthal",
+    "fig7_harmonic",
+];
+
+fn scratch() -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("kappa-report")
+}
+
+/// The smoke sweep run once per test binary into a fresh store (about 10–20 s).
+fn smoke_store() -> &'static Path {
+    static STORE: OnceLock<PathBuf> = OnceLock::new();
+    STORE.get_or_init(|| {
+        let dir = scratch().join("smoke-store");
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../workflows/smoke.toml");
+        let text = std::fs::read_to_string(&path).expect("workflows/smoke.toml");
+        let loaded = parse(Path::new("workflows/smoke.toml"), &text).expect("the smoke sweep validates");
+        let opts = RunOptions { results: dir.clone(), jobs: 2, retry_failed: false, stop: Arc::new(AtomicBool::new(false)) };
+        let summary = run(&loaded, &opts, &|_| {}).expect("the smoke sweep runs");
+        assert_eq!((summary.tasks_done, summary.tasks_failed), (4, 0), "{summary:?}");
+        dir
+    })
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = scratch().join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn the_report_writes_every_promised_file() {
+    let out = out_dir("report-files");
+    let s = write_report(smoke_store(), &out).expect("report");
+    assert_eq!(s.figures, FIGURES.len());
+    assert_eq!((s.tasks_total, s.tasks_done, s.tasks_failed, s.tasks_missing), (4, 4, 0, 0));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for id in FIGURES {
+        let svg = std::fs::read_to_string(out.join(format!("figures/{id}.svg"))).unwrap();
+        assert!(svg.contains("<svg") && svg.len() > 2000, "{id}.svg is empty");
+        let png = std::fs::read(out.join(format!("figures/{id}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 5000, "{id}.png is empty");
+        let csv = std::fs::read_to_string(out.join(format!("figures/{id}.csv"))).unwrap();
+        assert!(csv.lines().count() > 2, "{id}.csv has no data");
+        assert!(html.contains(&format!("data-figure=\"{id}\"")) && html.contains(&format!("figures/{id}.png")), "{id} not in index.html");
+        assert!(md.contains(&format!("figures/{id}.svg")), "{id} not in report.md");
+    }
+    for t in ["points", "tasks", "trends", "flags", "cost", "closed_vs_exact"] {
+        let p = out.join(format!("tables/{t}.csv"));
+        assert!(std::fs::metadata(&p).is_ok_and(|m| m.len() > 0), "{}", p.display());
+        assert!(md.contains(&format!("tables/{t}.csv")));
+    }
+    // Self-contained: nothing is fetched from elsewhere.
+    for bad in ["http://", "https://", "<link", "src=\"http", "<script src"] {
+        assert!(!html.contains(bad), "index.html contains {bad}");
+    }
+    for p in &s.files {
+        assert!(p.starts_with(&out), "{} written outside the output directory", p.display());
+    }
+}
+
+/// report.md with the rows that differ between runs (wall time, host, commit) masked.
+fn normalise(md: &str) -> String {
+    md.lines()
+        .map(|l| match VOLATILE_ROWS.iter().find(|r| l.starts_with(&format!("| {r} |"))) {
+            Some(r) => format!("| {r} | (varies) |"),
+            None => l.to_owned(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n"
+}
+
+#[test]
+fn report_md_is_pinned_for_the_smoke_store() {
+    let out = out_dir("report-snapshot");
+    write_report(smoke_store(), &out).expect("report");
+    let got = normalise(&std::fs::read_to_string(out.join("report.md")).unwrap());
+    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/report_smoke.md");
+    if std::env::var_os("KAPPA_UPDATE_SNAPSHOTS").is_some_and(|v| v == "1") {
+        std::fs::write(&expected_path, &got).unwrap();
+        eprintln!("updated {}", expected_path.display());
+        return;
+    }
+    let expected = std::fs::read_to_string(&expected_path).unwrap_or_default();
+    if got != expected {
+        let actual = out.join("report.md.normalised");
+        std::fs::write(&actual, &got).unwrap();
+        let first = got.lines().zip(expected.lines()).position(|(a, b)| a != b).unwrap_or(got.lines().count().min(expected.lines().count()));
+        panic!(
+            "report.md differs from {} from line {} on (got {}); rerun with KAPPA_UPDATE_SNAPSHOTS=1 to accept.\n got: {:?}\nwant: {:?}",
+            expected_path.display(),
+            first + 1,
+            actual.display(),
+            got.lines().nth(first),
+            expected.lines().nth(first)
+        );
+    }
+    assert!(!got.contains(env!("CARGO_TARGET_TMPDIR")), "report.md names the test machine's paths");
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), &target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_store_with_a_task_missing_says_so() {
+    let partial = out_dir("partial-store");
+    copy_dir(smoke_store(), &partial);
+    // The last task's result removed, as if it were still running.
+    let text = std::fs::read_to_string(partial.join("sweeps/smoke.toml")).unwrap();
+    let graph = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &text).unwrap()).unwrap();
+    let store = kappa_sweep::store::Store::open(&partial).unwrap();
+    let last = graph.tasks.last().unwrap();
+    std::fs::remove_file(kappa_sweep::run::persist::result_path(&store, &last.id)).unwrap();
+    let out = partial.join("report");
+    let s = write_report(&partial, &out).expect("report on a partial store");
+    assert_eq!((s.tasks_done, s.tasks_missing), (3, 1));
+    assert_eq!(s.flags.get("missing"), Some(&1));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("Missing tasks (no result yet) (1)") && md.contains("1 missing"), "{md}");
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("class=\"flags bad\""));
+}
+
+#[test]
+fn a_directory_that_is_no_store_is_refused() {
+    let dir = out_dir("not-a-store");
+    std::fs::create_dir_all(&dir).unwrap();
+    let err = write_report(&dir, &dir.join("report")).unwrap_err();
+    assert!(err.to_string().contains("not a kappa result store"), "{err}");
+    assert!(!dir.join("kappa-store.json").exists(), "reading must not create a store");
+}
+
+fn chromium() -> Option<PathBuf> {
+    let candidates = [std::env::var_os("KAPPA_CHROMIUM").map(PathBuf::from), Some("/usr/bin/chromium".into()), Some("/usr/bin/chromium-browser".into())];
+    candidates.into_iter().flatten().find(|p| p.is_file())
+}
+
+fn chromium_cmd(exe: &Path, profile: &Path) -> Command {
+    let mut c = Command::new(exe);
+    c.args(["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(["--enable-logging=stderr", "--v=0", "--virtual-time-budget=15000"]);
+    c
+}
+
+fn body_attr(dom: &str, name: &str) -> Option<String> {
+    let body = &dom[dom.find("<body")?..];
+    let tag = &body[..body.find('>')?];
+    let at = tag.find(&format!("{name}=\""))? + name.len() + 2;
+    Some(tag[at..].split('"').next()?.to_owned())
+}
+
+#[test]
+fn index_html_renders_in_headless_chromium() {
+    let Some(exe) = chromium() else {
+        if std::env::var_os("KAPPA_REQUIRE_TOOLS").is_some_and(|v| v == "1") {
+            panic!("chromium is not installed and KAPPA_REQUIRE_TOOLS=1 (apt-get install chromium)");
+        }
+        eprintln!("SKIPPED: chromium not found (apt-get install chromium, or set KAPPA_CHROMIUM)");
+        return;
+    };
+    let out = out_dir("report-chromium");
+    write_report(smoke_store(), &out).expect("report");
+    let url = format!("file://{}", out.join("index.html").canonicalize().unwrap().display());
+
+    let profile = tempfile::tempdir().unwrap();
+    let dump = chromium_cmd(&exe, profile.path()).arg("--dump-dom").arg(&url).output().expect("run chromium");
+    assert!(dump.status.success(), "chromium --dump-dom failed: {}", String::from_utf8_lossy(&dump.stderr));
+    let dom = String::from_utf8_lossy(&dump.stdout);
+    let log = String::from_utf8_lossy(&dump.stderr);
+    assert_eq!(body_attr(&dom, "data-report-ready").as_deref(), Some("yes"), "the page's load handler did not run");
+    assert_eq!(body_attr(&dom, "data-figures-ok").as_deref(), Some(FIGURES.len().to_string().as_str()), "figures that decoded");
+    assert_eq!(body_attr(&dom, "data-figures-broken").as_deref(), Some("0"));
+    assert_eq!(body_attr(&dom, "data-errors").as_deref(), Some("0"), "script errors on the page");
+    let console: Vec<&str> = log.lines().filter(|l| l.contains(":CONSOLE(") || l.contains("Uncaught")).collect();
+    assert!(console.is_empty(), "console output: {console:#?}");
+    for id in FIGURES {
+        assert!(dom.contains(&format!("data-figure=\"{id}\"")), "{id} missing from the rendered DOM");
+    }
+
+    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).parent().unwrap().join("report-screenshot.png");
+    let _ = std::fs::remove_file(&shot);
+    let profile = tempfile::tempdir().unwrap();
+    let r = chromium_cmd(&exe, profile.path()).arg(format!("--screenshot={}", shot.display())).arg("--window-size=1280,4000").arg(&url).output().expect("run chromium");
+    assert!(r.status.success(), "chromium --screenshot failed: {}", String::from_utf8_lossy(&r.stderr));
+    let png = std::fs::read(&shot).expect("screenshot written");
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 50_000, "screenshot is empty ({} bytes)", png.len());
+    println!("screenshot of index.html: {}", shot.display());
+    eprintln!("screenshot of index.html: {}", shot.display());
+}
