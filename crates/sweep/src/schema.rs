@@ -81,7 +81,8 @@ pub struct System {
     pub mass: f64,
     /// Normal stiffness `K_n` [force/length^2] (default 2e4).
     pub kn: f64,
-    /// Normal damping `gamma_n` [1/time] (default 500).
+    /// Normal damping `gamma_n` [1/(time length)] (default 500; the damping force is
+    /// `m_eff gamma_n sqrt(d R_eff) v_n`).
     pub gamma_n: f64,
     /// Viscous damping `nu` [mass/time] (default 0.9; LAMMPS `fix viscous`).
     pub nu: f64,
@@ -257,13 +258,11 @@ pub struct Execution {
     pub trajectory_stride: u64,
     /// Steps between trajectory disk frames (default 2000).
     pub frame_stride: u64,
-    /// Times a failed task is retried by `kappa run --retry-failed` (default 1).
-    pub max_retries: u32,
 }
 
 impl Default for Execution {
     fn default() -> Self {
-        Self { jobs: 0, threads_per_task: 1, checkpoint_every: 100_000, trajectory: false, trajectory_stride: 100, frame_stride: 2000, max_retries: 1 }
+        Self { jobs: 0, threads_per_task: 1, checkpoint_every: 100_000, trajectory: false, trajectory_stride: 100, frame_stride: 2000 }
     }
 }
 
