@@ -283,13 +283,14 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
     .fail(Failure::Compute, "running the sweep")?;
     overall.finish_and_clear();
     let mut text = format!(
-        "{}: {}/{} packings, {}/{} tasks done, {} failed, in {:.1} s; results in {}\n",
+        "{}: {}/{} packings, {}/{} tasks done, {} failed, {} interrupted, in {:.1} s; results in {}\n",
         loaded.name(),
         summary.packings_done,
         summary.packings,
         summary.tasks_done,
         summary.tasks,
         summary.tasks_failed,
+        summary.tasks_interrupted,
         started.elapsed().as_secs_f64(),
         dir.display()
     );

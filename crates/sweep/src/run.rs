@@ -163,6 +163,8 @@ enum Slot {
     Failed,
     /// Claimed by another runner; look again later.
     Elsewhere,
+    /// Stopped at a checkpoint on request; left to the next run.
+    Interrupted,
 }
 
 struct Schedule {
@@ -271,6 +273,7 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         packings_done: schedule.packings.iter().filter(|s| **s == Slot::Done).count(),
         tasks_done: schedule.tasks.iter().filter(|s| **s == Slot::Done).count(),
         tasks_failed: schedule.tasks.iter().filter(|s| **s == Slot::Failed).count(),
+        tasks_interrupted: schedule.tasks.iter().filter(|s| **s == Slot::Interrupted).count(),
         packings: graph.packings.len(),
         tasks: graph.tasks.len(),
         stopped: opts.stop.load(Ordering::SeqCst),
@@ -290,6 +293,8 @@ pub struct RunSummary {
     pub tasks_done: usize,
     /// Tasks failed.
     pub tasks_failed: usize,
+    /// Tasks stopped at a checkpoint (resumed by the next run).
+    pub tasks_interrupted: usize,
     /// Whether the run was stopped before the end.
     pub stopped: bool,
 }
@@ -372,8 +377,7 @@ fn worker(ctx: &Ctx<'_>, shared: &(Mutex<Schedule>, Condvar)) {
             JobOutcome::Done => Slot::Done,
             JobOutcome::Failed => Slot::Failed,
             JobOutcome::Elsewhere => Slot::Elsewhere,
-            // Left to a later run.
-            JobOutcome::Interrupted => Slot::Failed,
+            JobOutcome::Interrupted => Slot::Interrupted,
         };
         match job {
             Job::Packing(i) => s.packings[i] = slot,

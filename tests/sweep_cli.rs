@@ -1,0 +1,114 @@
+//! `kappa run` as a process: killed with SIGKILL at an arbitrary moment and rerun, stopped
+//! with Ctrl-C (SIGINT) and rerun, and run twice at once on one results directory; every time
+//! the results are those of an uninterrupted run, bit for bit, and no task runs twice.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+fn spawn_run(results: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args(["run", repo("workflows/smoke.toml").to_str().unwrap(), "--results", results.to_str().unwrap(), "--jobs", "2"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("kappa runs")
+}
+
+fn run_to_end(results: &Path) -> std::process::Output {
+    let out = spawn_run(results).wait_with_output().unwrap();
+    assert!(out.status.success(), "kappa run failed: {}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+/// Every task's result (without provenance), as text that round-trips its floats exactly.
+fn results(results: &Path) -> Vec<(String, String)> {
+    let loaded = kappa_sweep::load(repo("workflows/smoke.toml")).unwrap();
+    let map = kappa_sweep::run::collect_results(&loaded, results).unwrap();
+    map.into_iter().map(|(id, r)| (id, format!("{:?}", r.result))).collect()
+}
+
+fn reference() -> &'static Vec<(String, String)> {
+    static REF: OnceLock<Vec<(String, String)>> = OnceLock::new();
+    REF.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        run_to_end(dir.path());
+        let r = results(dir.path());
+        assert_eq!(r.len(), 4, "the smoke sweep has four tasks");
+        r
+    })
+}
+
+fn wait_for(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !cond() {
+        assert!(start.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn any_checkpoint(results: &Path) -> bool {
+    std::fs::read_dir(results.join("tasks")).into_iter().flatten().flatten().any(|e| e.path().join("checkpoint.bin").exists())
+}
+
+#[test]
+fn sigkill_at_arbitrary_moments_then_rerun_gives_identical_results() {
+    let want = reference();
+    // Moments spread over the run: during packing, early and late in the tasks.
+    for delay_ms in [700u64, 2500, 5000] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = spawn_run(dir.path());
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        run_to_end(dir.path());
+        assert_eq!(&results(dir.path()), want, "killed after {delay_ms} ms, then resumed");
+        let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten().filter(|e| e.path().join("checkpoint.bin").exists()).collect();
+        assert!(leftovers.is_empty(), "finished tasks keep no checkpoint");
+    }
+}
+
+#[test]
+fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let child = spawn_run(dir.path());
+    let pid = child.id().to_string();
+    wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(dir.path()));
+    let status = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "a graceful stop exits 0: {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("stopped on request"), "{stdout}");
+    let status = Command::new(env!("CARGO_BIN_EXE_kappa")).args(["status", dir.path().to_str().unwrap()]).output().unwrap();
+    assert!(status.status.success());
+    run_to_end(dir.path());
+    assert_eq!(&results(dir.path()), want);
+}
+
+#[test]
+fn two_runners_on_one_store_share_the_work_and_never_run_a_task_twice() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let a = spawn_run(dir.path());
+    let b = spawn_run(dir.path());
+    for child in [a, b] {
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    assert_eq!(&results(dir.path()), want);
+    for entry in std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten() {
+        let log = std::fs::read_to_string(entry.path().join("log.txt")).unwrap();
+        assert_eq!(log.matches("finished:").count(), 1, "task {:?} ran once:\n{log}", entry.file_name());
+    }
+    for entry in std::fs::read_dir(dir.path().join("packings")).unwrap().flatten() {
+        let log = std::fs::read_to_string(entry.path().join("log.txt")).unwrap();
+        assert_eq!(log.matches("packing started").count(), 1, "packing prepared once:\n{log}");
+    }
+}
