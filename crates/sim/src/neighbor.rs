@@ -111,7 +111,10 @@ impl NeighborList {
         let rmax = state.radius.iter().copied().fold(0.0, f64::max);
         let half_box = state.r_out;
         let cutoff = 2.0 * rmax + skin;
-        let nc = ((2.0 * half_box / cutoff).floor() as usize).clamp(1, 1 << 15);
+        // At most about 4 cells per disk: a huge, nearly empty box must not allocate a huge grid
+        // (larger cells stay correct, only slower).
+        let max_side = ((4 * n) as f64).sqrt() as usize + 2;
+        let nc = ((2.0 * half_box / cutoff).floor() as usize).clamp(1, max_side);
         let cell = 2.0 * half_box / nc as f64;
         let inv_cell = 1.0 / cell;
         let ncell = nc * nc;

@@ -400,6 +400,7 @@ fn bad_input_is_a_typed_error() {
 fn default_time_step_is_a_fiftieth_of_the_contact_time() {
     let sim = Simulation::new(packing_1000().0.clone(), SimParams::default()).unwrap();
     let ct = kappa_sim::contact_time(&sim);
+    eprintln!("{ct:?}");
     assert!(ct.contacts > 2000);
     assert!((ct.dt_default - ct.t_contact / 50.0).abs() < 1e-18);
     // The paper's dt = 1e-3 is of that order and stable; the limit is well above the default.
@@ -572,4 +573,13 @@ fn geometric_and_lammps_wall_models_differ_by_a_few_percent() {
     }
     assert!(lam.inner.contacts > 0 && geo.inner.contacts > 0);
     assert!(lam.inner.normal != geo.inner.normal);
+}
+
+#[test]
+fn a_huge_nearly_empty_annulus_is_handled() {
+    let s = State::at_rest(vec![4.6, 5.0e5], vec![0.0, 0.0], vec![0.5, 0.5], vec![1.0; 2], 4.0, 1.0e6).unwrap();
+    let mut sim = Simulation::new(s, SimParams::default()).unwrap();
+    sim.setup_forces().unwrap();
+    assert!(sim.memory_bytes() < 1 << 20);
+    assert!(sim.state().fx.iter().all(|&f| f == 0.0));
 }
