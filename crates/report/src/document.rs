@@ -163,10 +163,14 @@ h3 { margin-bottom: 0.3em; }
 .flags li { font-size: 0.92em; }
 figure { margin: 18px 0 30px; }
 figure img { display: block; max-width: 100%; height: auto; border: 1px solid #e3e3e3; }
+figure img.single { width: 680px; }
 figcaption { font-size: 0.92em; color: #333; margin-top: 6px; }
 figcaption .files { color: #666; }
 table { border-collapse: collapse; font-size: 0.86em; margin: 8px 0 16px; }
 th, td { border: 1px solid #d0d0d0; padding: 3px 8px; text-align: left; vertical-align: top; }
+td { white-space: nowrap; }
+td:last-child { white-space: normal; }
+.table-wrap { overflow-x: auto; }
 th { background: #f3f3f3; }
 tbody tr:nth-child(even) { background: #fafafa; }
 pre { background: #f6f6f6; border: 1px solid #ddd; padding: 8px 12px; overflow-x: auto; font-size: 0.85em; }
@@ -193,11 +197,12 @@ fn figure_html(out: &mut String, r: &RenderedFigure) {
     let data = base64::engine::general_purpose::STANDARD.encode(r.svg.as_bytes());
     let _ = write!(
         out,
-        "<figure id=\"{id}\"><h3>Fig. {n}: {t}</h3><img class=\"figure\" data-figure=\"{id}\" alt=\"Fig. {n}: {t}\" src=\"data:image/svg+xml;base64,{data}\"><figcaption>{c} <span class=\"files\">Files: <a href=\"figures/{id}.svg\">SVG</a> · <a href=\"figures/{id}.png\">PNG</a> · <a href=\"figures/{id}.csv\">data</a></span></figcaption></figure>\n",
+        "<figure id=\"{id}\"><h3>Fig. {n}: {t}</h3><img class=\"figure{single}\" data-figure=\"{id}\" alt=\"Fig. {n}: {t}\" src=\"data:image/svg+xml;base64,{data}\"><figcaption>{c} <span class=\"files\">Files: <a href=\"figures/{id}.svg\">SVG</a> · <a href=\"figures/{id}.png\">PNG</a> · <a href=\"figures/{id}.csv\">data</a></span></figcaption></figure>\n",
         id = f.id,
         n = html_escape(&f.number),
         t = html_escape(&f.title),
         c = html_escape(&f.caption),
+        single = if f.panels.len() == 1 { " single" } else { "" },
     );
 }
 

@@ -18,6 +18,9 @@ const PANEL_W: f64 = 560.0;
 const PANEL_H: f64 = 430.0;
 /// Scale of the PNG files relative to the SVG.
 pub const PNG_SCALE: f64 = 2.0;
+/// plotters writes SVG text at 1/1.24 of the size its raster text gets; the SVG's sizes are
+/// raised by that factor so that both files show the same text.
+const SVG_TEXT: f64 = 1.24;
 
 /// The figure's size in pixels at `scale`.
 pub fn size(fig: &Figure, scale: f64) -> (u32, u32) {
@@ -34,7 +37,7 @@ pub fn render_svg(fig: &Figure) -> Result<String, ReportError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size(fig, 1.0)).into_drawing_area();
-        draw(&root, fig, 1.0).map_err(plot_err(fig))?;
+        draw(&root, fig, Scale { px: 1.0, text: SVG_TEXT }).map_err(plot_err(fig))?;
         root.present().map_err(|e| plot_err(fig)(e.to_string()))?;
     }
     Ok(svg)
@@ -43,11 +46,18 @@ pub fn render_svg(fig: &Figure) -> Result<String, ReportError> {
 /// The figure as a PNG file at `path`.
 pub fn render_png(fig: &Figure, path: &Path) -> Result<(), ReportError> {
     let root = BitMapBackend::new(path, size(fig, PNG_SCALE)).into_drawing_area();
-    draw(&root, fig, PNG_SCALE).map_err(plot_err(fig))?;
+    draw(&root, fig, Scale { px: PNG_SCALE, text: PNG_SCALE }).map_err(plot_err(fig))?;
     root.present().map_err(|e| plot_err(fig)(e.to_string()))
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure, scale: f64) -> Result<(), String> {
+/// Sizes relative to the SVG's pixels: of lines and markers, and of text.
+#[derive(Debug, Clone, Copy)]
+struct Scale {
+    px: f64,
+    text: f64,
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure, scale: Scale) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((1, fig.panels.len().max(1)));
     for (area, panel) in areas.iter().zip(&fig.panels) {
@@ -252,12 +262,14 @@ fn axis_power(lo: f64, hi: f64) -> i32 {
     if m > 0.0 && m < 0.01 { m.log10().floor() as i32 } else { 0 }
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, scale: f64) -> Result<(), String> {
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, sc: Scale) -> Result<(), String> {
+    let scale = sc.px;
+    let text = |size: f64| font(size * sc.text);
     let px = |v: f64| (v * scale).round() as i32;
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let ((x0, x1), (y0, y1)) = ranges(panel);
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, font(17.0 * scale))
+        .caption(&panel.title, text(17.0))
         .margin(px(10.0))
         .margin_right(px(18.0))
         .x_label_area_size(px(50.0))
@@ -275,8 +287,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
         .configure_mesh()
         .x_desc(panel.x_label.as_str())
         .y_desc(y_desc.as_str())
-        .axis_desc_style(font(16.0 * scale))
-        .label_style(font(13.0 * scale))
+        .axis_desc_style(text(16.0))
+        .label_style(text(13.0))
         .x_labels(7)
         .y_labels(7)
         .x_label_formatter(&xf)
@@ -366,7 +378,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
             .position(legend_pos(at))
             .background_style(WHITE.mix(0.88))
             .border_style(RGBColor(170, 170, 170))
-            .label_font(font(13.0 * scale))
+            .label_font(text(13.0))
             .legend_area_size(px(38.0))
             .margin(px(10.0))
             .draw()
@@ -374,7 +386,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
     }
     if !panel.has_data() {
         let (aw, ah) = area.dim_in_pixel();
-        let style = font(16.0 * scale).color(&RGBColor(120, 120, 120)).pos(plotters::style::text_anchor::Pos::new(
+        let style = text(16.0).color(&RGBColor(120, 120, 120)).pos(plotters::style::text_anchor::Pos::new(
             plotters::style::text_anchor::HPos::Center,
             plotters::style::text_anchor::VPos::Center,
         ));

@@ -38,7 +38,7 @@ impl Table {
 
     /// As an HTML table.
     pub fn html(&self) -> String {
-        let mut out = String::from("<table><thead><tr>");
+        let mut out = String::from("<div class=\"table-wrap\"><table><thead><tr>");
         for h in &self.header {
             let _ = write!(out, "<th>{}</th>", html_escape(h));
         }
@@ -50,7 +50,7 @@ impl Table {
             }
             out.push_str("</tr>");
         }
-        out.push_str("</tbody></table>");
+        out.push_str("</tbody></table></div>");
         out
     }
 }
@@ -203,14 +203,23 @@ pub fn cost(store: &StoreContents) -> Cost {
     }
 }
 
-/// Lines of the cost table whose values change from run to run (the snapshot test masks them).
-pub const VOLATILE_ROWS: &[&str] = &["wall time, summed over tasks", "wall time, first start to last end", "particle-steps per second of task wall time", "git commit", "host"];
+/// Rows whose values change from run to run (wall time, host, commit) or with the simulator's
+/// implementation rather than its physics (particle-steps count minimization force evaluations,
+/// which move with neighbour-list details); the snapshot test masks them.
+pub const VOLATILE_ROWS: &[&str] = &[
+    "wall time, summed over tasks",
+    "wall time, first start to last end",
+    "particle-steps per second of task wall time",
+    "git commit",
+    "host",
+    "particle-steps (disks × steps, minimizations per force evaluation)",
+];
 
 /// The cost table.
 pub fn cost_table(c: &Cost) -> Table {
     let mut t = Table::new(&["quantity", "value"]);
     t.rows.push(vec!["finished tasks counted".into(), c.tasks.to_string()]);
-    t.rows.push(vec!["particle-steps (disks × steps, minimizations per force evaluation)".into(), format!("{} ({:.3e})", c.particle_steps, c.particle_steps as f64)]);
+    t.rows.push(vec![VOLATILE_ROWS[5].into(), format!("{} ({:.3e})", c.particle_steps, c.particle_steps as f64)]);
     t.rows.push(vec![VOLATILE_ROWS[0].into(), format!("{:.1} s", c.task_seconds)]);
     t.rows.push(vec![VOLATILE_ROWS[1].into(), if c.span_seconds.is_finite() { format!("{:.1} s", c.span_seconds) } else { "–".into() }]);
     t.rows.push(vec![VOLATILE_ROWS[2].into(), if c.task_seconds > 0.0 { format!("{:.3e}", c.particle_steps as f64 / c.task_seconds) } else { "–".into() }]);
