@@ -196,6 +196,10 @@ impl Simulation {
     pub fn new(mut state: State, params: SimParams) -> Result<Self> {
         params.validate()?;
         state.validate()?;
+        // Neighbour and pair indices are u32, the pair index shifted by one bit.
+        if state.len() > 1 << 27 {
+            return Err(SimError::BadParam { name: "N", value: state.len() as f64, valid: "at most 2^27 disks" });
+        }
         let coeffs = Coefficients::from(&params);
         let mut nl = NeighborList::default();
         nl.build(&mut state, params.skin, params.sort_interval);
