@@ -1,6 +1,15 @@
 //! Packing preparation: seeded random placement in the annulus at a dilute packing fraction,
 //! minimization, then compression of the outer wall in small steps to the target `phi` with a
 //! minimization after each, ending in a jammed packing in mechanical equilibrium.
+//!
+//! The schedule (defaults): random sequential placement without overlap at `phi = 0.4`
+//! (positions uniform in the square, rejected outside the annulus: no trigonometry, portable
+//! bits); one affine radial compression to `phi = 0.8`, below jamming; then steps of 0.01, each an
+//! affine radial map of the disks from `(r_in, r_out)` to `(r_in, r_out')` followed by FIRE to
+//! `max |F| < 1e-2` or 1000 iterations; finally FIRE to `max |F| < 1e-10` in rounds of at most
+//! 5000 iterations. Between rounds, a disk held by one or two contacts of overlap below `1e-4 R`
+//! is moved along its force out of contact: Hertz contacts have zero stiffness at zero overlap,
+//! so FIRE alone approaches the equilibrium of such a caged rattler only as a power law.
 
 use crate::error::{Result, SimError};
 use crate::fire::{FireParams, FireReport, minimize};
