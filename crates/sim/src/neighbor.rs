@@ -68,7 +68,7 @@ impl NeighborList {
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
 
-    /// Heap memory held [bytes].
+    /// Heap memory held, in bytes.
     pub fn memory_bytes(&self) -> usize {
         fn cap<T>(v: &Vec<T>) -> usize {
             v.capacity() * std::mem::size_of::<T>()

@@ -244,7 +244,7 @@ impl Simulation {
         self.loads
     }
 
-    /// Heap memory held by the state and the scratch [bytes] (divide by N for the memory per
+    /// Heap memory held by the state and the scratch, in bytes (divide by N for the memory per
     /// disk).
     pub fn memory_bytes(&self) -> usize {
         let st = &self.state;
