@@ -85,8 +85,9 @@ pub struct FireReport {
     pub max_force: f64,
     /// Elastic energy at the end \[energy\].
     pub energy: f64,
-    /// Last relative energy change.
-    pub relative_energy_change: f64,
+    /// Relative energy change of the last iteration (`None` when `etol` is off and the energy
+    /// was not tracked).
+    pub relative_energy_change: Option<f64>,
     pub reason: StopReason,
 }
 
@@ -125,7 +126,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     let mut energy = sim.compute_conservative(use_energy)?;
     let mut evals = 1u64;
     let mut fmax = max_force(sim);
-    let mut rel = f64::NAN;
+    let mut rel = None;
     let mut dt = dt_init;
     let mut alpha = p.alpha0;
     let mut n_pos = 0u64;
@@ -198,8 +199,9 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         if fmax < p.ftol {
             reason = Some(StopReason::ForceTolerance);
         } else if use_energy {
-            rel = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
-            if rel < p.etol {
+            let change = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
+            rel = Some(change);
+            if change < p.etol {
                 reason = Some(StopReason::EnergyTolerance);
             }
         }

@@ -339,7 +339,7 @@ fn fire_minimizes_a_pressed_packing() {
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
     let r = minimize(&mut sim, &FireParams { ftol: 0.0, etol: 1e-10, ..FireParams::default() }).unwrap();
     assert_eq!(r.reason, kappa_sim::StopReason::EnergyTolerance, "{r:?}");
-    assert!(r.energy < u0 && r.relative_energy_change < 1e-10);
+    assert!(r.energy < u0 && r.relative_energy_change.is_some_and(|c| c < 1e-10));
 }
 
 #[test]
@@ -582,4 +582,17 @@ fn a_huge_nearly_empty_annulus_is_handled() {
     sim.setup_forces().unwrap();
     assert!(sim.memory_bytes() < 1 << 20);
     assert!(sim.state().fx.iter().all(|&f| f == 0.0));
+}
+
+#[test]
+fn packing_is_the_same_on_one_and_two_threads() {
+    let p = SimParams { parallel_min_disks: 1, ..SimParams::default() };
+    let make = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| prepare_packing(&PackingParams::new(300, 0.86, 4), &p).unwrap())
+    };
+    let (a, ra) = make(1);
+    let (b, rb) = make(2);
+    assert_same_bits(&a, &b);
+    assert_eq!(ra, rb);
 }
