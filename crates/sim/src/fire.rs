@@ -85,9 +85,9 @@ pub struct FireReport {
     pub max_force: f64,
     /// Elastic energy at the end \[energy\].
     pub energy: f64,
-    /// Relative energy change of the last iteration (`None` when `etol` is off and the energy
-    /// was not tracked).
-    pub relative_energy_change: Option<f64>,
+    /// Relative energy change of the last iteration (NaN when `etol` is off and the energy was
+    /// not tracked).
+    pub relative_energy_change: f64,
     pub reason: StopReason,
 }
 
@@ -126,7 +126,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     let mut energy = sim.compute_conservative(use_energy)?;
     let mut evals = 1u64;
     let mut fmax = max_force(sim);
-    let mut rel = None;
+    let mut rel = f64::NAN;
     let mut dt = dt_init;
     let mut alpha = p.alpha0;
     let mut n_pos = 0u64;
@@ -200,7 +200,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
             reason = Some(StopReason::ForceTolerance);
         } else if use_energy {
             let change = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
-            rel = Some(change);
+            rel = change;
             if change < p.etol {
                 reason = Some(StopReason::EnergyTolerance);
             }

@@ -339,7 +339,7 @@ fn fire_minimizes_a_pressed_packing() {
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
     let r = minimize(&mut sim, &FireParams { ftol: 0.0, etol: 1e-10, ..FireParams::default() }).unwrap();
     assert_eq!(r.reason, kappa_sim::StopReason::EnergyTolerance, "{r:?}");
-    assert!(r.energy < u0 && r.relative_energy_change.is_some_and(|c| c < 1e-10));
+    assert!(r.energy < u0 && r.relative_energy_change < 1e-10);
 }
 
 #[test]
@@ -594,5 +594,6 @@ fn packing_is_the_same_on_one_and_two_threads() {
     let (a, ra) = make(1);
     let (b, rb) = make(2);
     assert_same_bits(&a, &b);
-    assert_eq!(ra, rb);
+    // Debug text: the reports may hold NaN (an untracked energy change), which is never ==.
+    assert_eq!(format!("{ra:?}"), format!("{rb:?}"));
 }
