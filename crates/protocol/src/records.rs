@@ -70,6 +70,11 @@ pub struct BandSeries {
     pub f_err: Vec<f64>,
     /// Standard errors of `g`.
     pub g_err: Vec<f64>,
+    /// Standard errors of `f` from the scatter of per-period fits (NaN when unavailable):
+    /// honest under the time-correlated noise of MD, which the residual errors are not.
+    pub f_err_periods: Vec<f64>,
+    /// Standard errors of `g` from the per-period fits.
+    pub g_err_periods: Vec<f64>,
     /// Root-mean-square residuals.
     pub rms_residual: Vec<f64>,
 }
@@ -84,6 +89,8 @@ impl BandSeries {
             c_err: col(|b| b.c_err),
             f_err: col(|b| b.f_err),
             g_err: col(|b| b.g_err),
+            f_err_periods: col(|b| b.f_err_periods.unwrap_or(f64::NAN)),
+            g_err_periods: col(|b| b.g_err_periods.unwrap_or(f64::NAN)),
             rms_residual: col(|b| b.rms_residual),
         }
     }
@@ -139,15 +146,14 @@ impl ProfileRecord {
         }
     }
 
-    /// The radial fundamental as input to a fit.
+    /// The radial fundamental as input to a fit, weighted by the per-period errors when every
+    /// band has them (MD noise is correlated in time, so the residual errors understate it),
+    /// else by the residual errors.
     pub fn radial_data(&self) -> kappa_analysis::ProfileData {
-        kappa_analysis::ProfileData {
-            chi: self.chi.clone(),
-            f: self.radial.f.clone(),
-            g: self.radial.g.clone(),
-            f_err: Some(self.radial.f_err.clone()),
-            g_err: Some(self.radial.g_err.clone()),
-        }
+        let periods_ok = self.radial.f_err_periods.iter().chain(&self.radial.g_err_periods).all(|e| e.is_finite() && *e > 0.0)
+            && !self.radial.f_err_periods.is_empty();
+        let (fe, ge) = if periods_ok { (&self.radial.f_err_periods, &self.radial.g_err_periods) } else { (&self.radial.f_err, &self.radial.g_err) };
+        kappa_analysis::ProfileData { chi: self.chi.clone(), f: self.radial.f.clone(), g: self.radial.g.clone(), f_err: Some(fe.clone()), g_err: Some(ge.clone()) }
     }
 }
 

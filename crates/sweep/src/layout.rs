@@ -167,6 +167,30 @@ pub struct StoredResult {
 // Common pieces
 // ---------------------------------------------------------------------------------------
 
+/// A figure that may be absent, stored as NaN when it is (`f64` or `Option<f64>` fields).
+trait OptionalF64: Sized {
+    fn to_f64(self) -> f64;
+    fn from_f64(v: f64) -> Self;
+}
+
+impl OptionalF64 for f64 {
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+}
+
+impl OptionalF64 for Option<f64> {
+    fn to_f64(self) -> f64 {
+        self.unwrap_or(f64::NAN)
+    }
+    fn from_f64(v: f64) -> Self {
+        (!v.is_nan()).then_some(v)
+    }
+}
+
 fn invalid(file: &Path, object: impl Into<String>, message: impl Into<String>) -> LayoutError {
     LayoutError::Invalid { file: file.to_owned(), object: object.into(), message: message.into() }
 }
@@ -300,7 +324,8 @@ impl<'a> Table<'a> {
 /// displacement at `omega`), `radial_2w` (at `2 omega`), `azimuthal`, `azimuthal_2w`, each
 /// with one row per band: datasets `c`, `f`, `g` (lock-in fit `u = c + f sin(Omega t) + g
 /// cos(Omega t)`) [r_out], `c_err`, `f_err`, `g_err` (standard errors) [r_out],
-/// `rms_residual` [r_out].
+/// `rms_residual` [r_out]; `f_err_periods`, `g_err_periods`: standard errors from the scatter
+/// of per-period fits (robust to time-correlated noise; NaN with fewer than 2 periods).
 ///
 /// `/fits/<model>` group per theory model (`exact`, `closed`), attributes: `index` u64
 /// (order of the fits), `kappa` (screening parameter, NaN when the fit failed), `gamma0`
@@ -533,6 +558,8 @@ fn write_series(g: &H5Group, s: &BandSeries) -> Result<(), H5Error> {
     g.write_f64s("c_err", &s.c_err)?;
     g.write_f64s("f_err", &s.f_err)?;
     g.write_f64s("g_err", &s.g_err)?;
+    g.write_f64s("f_err_periods", &s.f_err_periods)?;
+    g.write_f64s("g_err_periods", &s.g_err_periods)?;
     g.write_f64s("rms_residual", &s.rms_residual)
 }
 
@@ -545,6 +572,8 @@ fn read_series(g: &H5Group, file: &Path) -> Result<BandSeries, LayoutError> {
         c_err: t.f64s("c_err")?,
         f_err: t.f64s("f_err")?,
         g_err: t.f64s("g_err")?,
+        f_err_periods: t.f64s("f_err_periods")?,
+        g_err_periods: t.f64s("g_err_periods")?,
         rms_residual: t.f64s("rms_residual")?,
     })
 }
@@ -774,7 +803,7 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     f.set_u64("force_evaluations", r.final_fire.force_evaluations)?;
     f.set_f64("max_force", r.final_fire.max_force)?;
     f.set_f64("energy", r.final_fire.energy)?;
-    f.set_f64("relative_energy_change", r.final_fire.relative_energy_change)?;
+    f.set_f64("relative_energy_change", OptionalF64::to_f64(r.final_fire.relative_energy_change))?;
     f.set_str("reason", stop_reason_name(r.final_fire.reason))?;
     let c = g.create_group("contacts")?;
     c.set_u64("disks", r.contacts.disks as u64)?;
@@ -840,7 +869,7 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
             force_evaluations: f.get_u64("force_evaluations")?,
             max_force: f.get_f64("max_force")?,
             energy: f.get_f64("energy")?,
-            relative_energy_change: f.get_f64("relative_energy_change")?,
+            relative_energy_change: OptionalF64::from_f64(f.get_f64("relative_energy_change")?),
             reason,
         },
         contacts: ContactStats {

@@ -36,7 +36,7 @@ fn provenance() -> Provenance {
 
 fn series(n: usize, scale: f64) -> BandSeries {
     let col = |k: f64| (0..n).map(|i| scale * (k + i as f64 * 0.1)).collect::<Vec<_>>();
-    BandSeries { c: col(0.01), f: col(1.0), g: col(-0.5), c_err: col(1e-4), f_err: col(1e-3), g_err: col(2e-3), rms_residual: col(3e-3) }
+    BandSeries { c: col(0.01), f: col(1.0), g: col(-0.5), c_err: col(1e-4), f_err: col(1e-3), g_err: col(2e-3), f_err_periods: col(4e-3), g_err_periods: col(5e-3), rms_residual: col(3e-3) }
 }
 
 fn fire(i: u64) -> FireSummary {
