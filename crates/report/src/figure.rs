@@ -146,9 +146,19 @@ impl Series {
         Self { label: label.into(), colour, style: Style::Points { marker }, x, y, y_err }
     }
 
+    /// A legend entry without data: explains a line style used by other, unlabelled series.
+    pub fn key(label: impl Into<String>, colour: Colour, dash: Dash) -> Self {
+        Self::line(label, colour, dash, Vec::new(), Vec::new())
+    }
+
     /// Whether any point can be drawn.
     pub fn has_data(&self) -> bool {
         self.x.iter().zip(&self.y).any(|(x, y)| x.is_finite() && y.is_finite())
+    }
+
+    /// Whether it is a legend-only key.
+    pub fn is_key(&self) -> bool {
+        self.x.is_empty() && matches!(self.style, Style::Line { .. }) && !self.label.is_empty()
     }
 }
 
@@ -205,7 +215,7 @@ impl Panel {
         }
     }
 
-    /// Whether any series has data.
+    /// Whether any series has data (legend keys do not count).
     pub fn has_data(&self) -> bool {
         self.series.iter().any(Series::has_data)
     }

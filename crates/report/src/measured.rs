@@ -98,9 +98,9 @@ pub fn fig4(store: &StoreContents) -> Figure {
             };
             match fit_curve(fit, omega) {
                 Ok((chi, cg, cf)) => {
-                    let label = if model == "exact" { format!("exact fit, ω = {omega:.2}") } else { format!("closed form, ω = {omega:.2}") };
-                    g.series.push(Series::line(label.clone(), lc, dash, chi.clone(), cg));
-                    f.series.push(Series::line(label, lc, dash, chi, cf));
+                    // Unlabelled: the colour is the points', the dash the model's (keys below).
+                    g.series.push(Series::line("", lc, dash, chi.clone(), cg));
+                    f.series.push(Series::line("", lc, dash, chi, cf));
                     fitted.push(format!("{model} κ = {}, γ₀ = {}, χ²/dof = {}", f2(fit.kappa), f2(fit.gamma0), f2(fit.chi2_dof)));
                 }
                 Err(e) => notes.push(format!("ω = {omega:.2}: no {model} curve ({e})")),
@@ -110,12 +110,16 @@ pub fn fig4(store: &StoreContents) -> Figure {
     }
     // One legend for both panels, on the one with more room.
     g.legend = LegendAt::Hidden;
+    if !described.is_empty() {
+        f.series.push(Series::key("exact-model fit", Colour::GREY, Dash::Solid));
+        f.series.push(Series::key("closed-form fit", Colour::GREY, Dash::Dashed));
+    }
     if let Some(x) = omegas.first().and_then(|w| representative(store, *w)).and_then(|t| t.done()).and_then(|r| r.result.profiles.as_ref()).and_then(|p| p.chi_lo.first()) {
         g.x_range = Some((*x, 1.0));
         f.x_range = Some((*x, 1.0));
     }
     let mut caption = String::from(
-        "Measured radial profiles (points: lock-in amplitudes of one configuration per frequency, the lowest seed; error bars: their standard errors) against the fitted screening theory: the exact solution with χ-dependent γ (solid) and the paper's closed form (dashed), each with its own fitted κ and γ₀; δ₁, δ₂ from the first band. The legend in (b) holds for both panels. ",
+        "Measured radial profiles (points: lock-in amplitudes of one configuration per frequency, the lowest seed; error bars: their standard errors) against the fitted screening theory: the exact solution with χ-dependent γ (solid lines) and the paper's closed form (dashed), each with its own fitted κ and γ₀ and in the colour of its frequency's points (the paper's: green, orange, light blue); δ₁, δ₂ from the first band. The legend in (b) holds for both panels. ",
     );
     if described.is_empty() {
         caption.push_str("No task has finished yet.");

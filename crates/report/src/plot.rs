@@ -213,7 +213,7 @@ fn legend_pieces(dash: Dash, len: i32) -> [(i32, i32); 3] {
 /// upper left, lower right, lower left). The box's size is estimated from the labels at
 /// scale 1 (13 px text, a plotting area of about 450 × 340 px).
 pub fn auto_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> LegendAt {
-    let labels: Vec<&str> = panel.series.iter().filter(|s| !s.label.is_empty() && s.has_data()).map(|s| s.label.as_str()).collect();
+    let labels: Vec<&str> = panel.series.iter().filter(|s| !s.label.is_empty() && (s.has_data() || s.is_key())).map(|s| s.label.as_str()).collect();
     let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
     let (bw, bh) = (((chars * 7.2 + 64.0) / 450.0).min(0.95), ((labels.len() as f64 * 19.0 + 22.0) / 340.0).min(0.95));
     // Markers weigh more than the samples of a line: a covered point hides data, a covered
@@ -319,6 +319,11 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
                     for piece in dash_polyline(&pix, &pattern) {
                         pieces.push(piece.into_iter().map(|(u, v)| (x0 + u / sx, y0 + v / sy)).collect::<Vec<_>>());
                     }
+                }
+                // A line without data still gets its legend entry (a legend-only key, e.g.
+                // "solid: exact fit" in a figure whose lines take their points' colours).
+                if pieces.is_empty() && s.x.is_empty() {
+                    pieces.push(Vec::new());
                 }
                 for (i, piece) in pieces.into_iter().enumerate() {
                     let anno = chart.draw_series(LineSeries::new(piece, style)).map_err(e)?;

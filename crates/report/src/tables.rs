@@ -63,15 +63,19 @@ pub fn html_escape(s: &str) -> String {
 /// `mean ± std` with three decimals; the mean alone when there is no spread; `–` for none.
 pub fn pm(s: &Stat) -> String {
     match (s.mean.is_finite(), s.std.is_finite()) {
-        (true, true) => format!("{:.3} ± {:.3}", s.mean, s.std),
-        (true, false) => format!("{:.3}", s.mean),
+        (true, true) => format!("{} ± {}", fixed(s.mean, 3), fixed(s.std, 3)),
+        (true, false) => fixed(s.mean, 3),
         _ => "–".into(),
     }
 }
 
-/// A number with `d` decimals, `–` when not finite.
+/// A number with `d` decimals, `–` when not finite; no sign on a value that rounds to zero.
 pub fn fixed(v: f64, d: usize) -> String {
-    if v.is_finite() { format!("{v:.d$}") } else { "–".into() }
+    if !v.is_finite() {
+        return "–".into();
+    }
+    let s = format!("{v:.d$}");
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') { s[1..].to_owned() } else { s }
 }
 
 fn flags_text(flags: &BTreeMap<String, usize>) -> String {
@@ -125,7 +129,7 @@ pub fn trends_table(store: &StoreContents) -> Table {
     let mut t = Table::new(&["quantity", "model", "intercept", "slope", "frequencies"]);
     for (q, trends) in [("κ", &store.summary.kappa_trend), ("γ₀", &store.summary.gamma0_trend)] {
         for (model, tr) in trends {
-            t.rows.push(vec![q.into(), model.clone(), format!("{:.3} ± {:.3}", tr.intercept, tr.intercept_err), format!("{:.3} ± {:.3}", tr.slope, tr.slope_err), tr.points.to_string()]);
+            t.rows.push(vec![q.into(), model.clone(), format!("{} ± {}", fixed(tr.intercept, 3), fixed(tr.intercept_err, 3)), format!("{} ± {}", fixed(tr.slope, 3), fixed(tr.slope_err, 3)), tr.points.to_string()]);
         }
     }
     t
