@@ -26,8 +26,8 @@ pub struct BenchResult {
 pub fn bench_packing(n: usize, phi: f64) -> Result<State> {
     let mut p = PackingParams::new(n, phi, 1);
     p.ftol_final = 1e-6;
-    p.compress_max_iter = 300;
-    p.final_max_iter = 2000;
+    p.compress_max_iter = 200;
+    p.final_max_iter = 1000;
     Ok(prepare_packing(&p, &SimParams::default())?.0)
 }
 
