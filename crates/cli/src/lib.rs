@@ -52,6 +52,7 @@ enum Command {
     Explain(sweep::ExplainArgs),
     Export(sweep::ExportArgs),
     Task(sweep::TaskArgs),
+    Report(sweep::ReportArgs),
     /// Print version information.
     Version,
 }
@@ -73,6 +74,7 @@ pub fn main() -> ExitCode {
         Command::Explain(args) => sweep::explain(&args),
         Command::Export(args) => sweep::export(&args),
         Command::Task(args) => sweep::task(&args),
+        Command::Report(args) => sweep::report(&args),
         Command::Version => output::print_line(&format!("kappa {}", env!("CARGO_PKG_VERSION"))),
     };
     exit::report(result)

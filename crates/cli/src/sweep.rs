@@ -569,3 +569,32 @@ outcome: {:?}
 ", res.particle_steps as f64, r.provenance.wall_seconds));
     s
 }
+
+/// Write the summary report of a results directory: index.html (self-contained), report.md,
+/// every figure as SVG and PNG, CSV tables. Works on a sweep still running, and says what is
+/// missing.
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// The results directory (or a sweep file: its default results directory).
+    pub results: PathBuf,
+    /// Output directory (default: RESULTS/report).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `kappa report`.
+pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
+    let dir = if args.results.is_dir() { args.results.clone() } else { results_dir(&load(&args.results)?, &None) };
+    let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
+    let summary = crate::progress::with_spinner("writing the report", || kappa_report::write_report(&dir, &out))
+        .fail(Failure::Compute, format!("writing the report of {}", dir.display()))?;
+    output::print_line(&format!(
+        "report: {} ({} figures; {} of {} tasks done, {} failed, {} missing)",
+        summary.index_html.display(),
+        summary.figures,
+        summary.tasks_done,
+        summary.tasks_total,
+        summary.tasks_failed,
+        summary.tasks_missing
+    ))
+}

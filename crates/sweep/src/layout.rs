@@ -564,17 +564,21 @@ fn write_series(g: &H5Group, s: &BandSeries) -> Result<(), H5Error> {
 }
 
 fn read_series(g: &H5Group, file: &Path) -> Result<BandSeries, LayoutError> {
+    let has_periods = g.has("f_err_periods");
     let mut t = Table::new(g, file);
+    let f = t.f64s("f")?;
+    // Files written before the per-period errors existed read as NaN there.
+    let periods = |t: &mut Table, name: &str| -> Result<Vec<f64>, LayoutError> { if has_periods { t.f64s(name) } else { Ok(vec![f64::NAN; f.len()]) } };
     Ok(BandSeries {
         c: t.f64s("c")?,
-        f: t.f64s("f")?,
         g: t.f64s("g")?,
         c_err: t.f64s("c_err")?,
         f_err: t.f64s("f_err")?,
         g_err: t.f64s("g_err")?,
-        f_err_periods: t.f64s("f_err_periods")?,
-        g_err_periods: t.f64s("g_err_periods")?,
+        f_err_periods: periods(&mut t, "f_err_periods")?,
+        g_err_periods: periods(&mut t, "g_err_periods")?,
         rms_residual: t.f64s("rms_residual")?,
+        f,
     })
 }
 
