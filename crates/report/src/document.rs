@@ -195,9 +195,9 @@ window.addEventListener('load', function () {
 fn figure_html(out: &mut String, r: &RenderedFigure) {
     let f = &r.figure;
     let data = base64::engine::general_purpose::STANDARD.encode(r.svg.as_bytes());
-    let _ = write!(
+    let _ = writeln!(
         out,
-        "<figure id=\"{id}\"><h3>Fig. {n}: {t}</h3><img class=\"figure{single}\" data-figure=\"{id}\" alt=\"Fig. {n}: {t}\" src=\"data:image/svg+xml;base64,{data}\"><figcaption>{c} <span class=\"files\">Files: <a href=\"figures/{id}.svg\">SVG</a> · <a href=\"figures/{id}.png\">PNG</a> · <a href=\"figures/{id}.csv\">data</a></span></figcaption></figure>\n",
+        "<figure id=\"{id}\"><h3>Fig. {n}: {t}</h3><img class=\"figure{single}\" data-figure=\"{id}\" alt=\"Fig. {n}: {t}\" src=\"data:image/svg+xml;base64,{data}\"><figcaption>{c} <span class=\"files\">Files: <a href=\"figures/{id}.svg\">SVG</a> · <a href=\"figures/{id}.png\">PNG</a> · <a href=\"figures/{id}.csv\">data</a></span></figcaption></figure>",
         id = f.id,
         n = html_escape(&f.number),
         t = html_escape(&f.title),
@@ -230,7 +230,7 @@ pub fn html(c: &Contents) -> String {
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{}</title><style>{STYLE}</style><script>{SCRIPT}</script></head><body>\n",
         html_escape(&c.title)
     );
-    let _ = write!(out, "<h1>{}</h1><p class=\"status\">{}</p>\n", html_escape(&c.title), html_escape(&c.status));
+    let _ = writeln!(out, "<h1>{}</h1><p class=\"status\">{}</p>", html_escape(&c.title), html_escape(&c.status));
     let class = if c.problems.is_empty() { "ok" } else { "bad" };
     let _ = write!(out, "<section class=\"flags {class}\" id=\"flags\"><h2>Flags</h2><p><strong>{}</strong></p>", html_escape(&flag_summary(&c.problems)));
     for (kind, list) in grouped(&c.problems) {
@@ -263,7 +263,7 @@ pub fn html(c: &Contents) -> String {
     out.push_str("<div id=\"provenance\"></div>");
     section_html(&mut out, &c.provenance, "h2");
     for (path, text) in &c.sweeps {
-        let _ = write!(out, "<h3>{}</h3><pre>{}</pre>\n", html_escape(path), html_escape(text.trim_end()));
+        let _ = writeln!(out, "<h3>{}</h3><pre>{}</pre>", html_escape(path), html_escape(text.trim_end()));
     }
     out.push_str("<h2>Files</h2><ul>");
     for f in &c.csv_files {

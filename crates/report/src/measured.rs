@@ -58,8 +58,11 @@ pub fn fig4_omegas(available: &[f64]) -> Vec<f64> {
     chosen
 }
 
+/// A fitted curve: `chi`, `g`, `f`.
+type Curve = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// The fitted curve of a fit record, or why there is none.
-fn fit_curve(fit: &FitRecord, omega: f64) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), String> {
+fn fit_curve(fit: &FitRecord, omega: f64) -> Result<Curve, String> {
     let model: ModelKind = fit.model.parse().map_err(|e| format!("{e}"))?;
     let p = ModelParams { omega, kappa: fit.kappa, gamma0: fit.gamma0, eps: fit.eps, chi_in: fit.chi_in, delta1: fit.delta1, delta2: fit.delta2 };
     let chi = even_chi(fit.chi_in, CURVE_POINTS).map_err(|e| e.to_string())?;

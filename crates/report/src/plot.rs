@@ -110,7 +110,7 @@ fn ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
 
 /// Decimals for tick labels over a span: about three significant figures of the step.
 fn decimals(span: f64) -> usize {
-    if !(span > 0.0) {
+    if span.is_nan() || span <= 0.0 {
         return 2;
     }
     (2.0 - span.log10().floor()).clamp(0.0, 8.0) as usize
@@ -138,7 +138,7 @@ pub fn dash_polyline(points: &[(f64, f64)], pattern: &[f64]) -> Vec<Vec<(f64, f6
         while len - t > left {
             t += left;
             let p = (a.0 + (b.0 - a.0) * t / len, a.1 + (b.1 - a.1) * t / len);
-            if k % 2 == 0 {
+            if k.is_multiple_of(2) {
                 current.push(p);
                 if current.len() >= 2 {
                     out.push(std::mem::take(&mut current));
@@ -151,11 +151,11 @@ pub fn dash_polyline(points: &[(f64, f64)], pattern: &[f64]) -> Vec<Vec<(f64, f6
             left = pattern[k];
         }
         left -= len - t;
-        if k % 2 == 0 {
+        if k.is_multiple_of(2) {
             current.push(b);
         }
     }
-    if k % 2 == 0 && current.len() >= 2 {
+    if k.is_multiple_of(2) && current.len() >= 2 {
         out.push(current);
     }
     out
@@ -190,9 +190,9 @@ fn marker_shape(m: Marker, r: f64) -> Vec<(i32, i32)> {
         Marker::Square => vec![p(-0.85, -0.85), p(0.85, -0.85), p(0.85, 0.85), p(-0.85, 0.85)],
         Marker::Diamond => vec![p(0.0, -1.2), p(1.0, 0.0), p(0.0, 1.2), p(-1.0, 0.0)],
         Marker::Triangle => vec![p(0.0, -1.15), p(1.05, 0.8), p(-1.05, 0.8)],
-        Marker::Star => (0..10).map(|k| {
+        Marker::Star => (0..10u32).map(|k| {
             let a = -std::f64::consts::FRAC_PI_2 + k as f64 * std::f64::consts::PI / 5.0;
-            let rr = if k % 2 == 0 { 1.5 } else { 0.62 };
+            let rr = if k.is_multiple_of(2) { 1.5 } else { 0.62 };
             p(rr * a.cos(), rr * a.sin())
         }).collect(),
     }

@@ -41,6 +41,19 @@ fn smoke_store() -> &'static Path {
     })
 }
 
+/// The report, or `None` (a skip, with a note) when the machine has no font for the figures
+/// and `KAPPA_REQUIRE_TOOLS` is not 1 (tests/setup.sh installs fonts-dejavu-core).
+fn report(results: &Path, out: &Path) -> Option<kappa_report::ReportSummary> {
+    match write_report(results, out) {
+        Ok(s) => Some(s),
+        Err(e @ kappa_report::ReportError::NoFont { .. }) if !std::env::var_os("KAPPA_REQUIRE_TOOLS").is_some_and(|v| v == "1") => {
+            eprintln!("SKIPPED: {e}");
+            None
+        }
+        Err(e) => panic!("report of {}: {e}", results.display()),
+    }
+}
+
 fn out_dir(name: &str) -> PathBuf {
     let d = scratch().join(name);
     let _ = std::fs::remove_dir_all(&d);
@@ -50,7 +63,7 @@ fn out_dir(name: &str) -> PathBuf {
 #[test]
 fn the_report_writes_every_promised_file() {
     let out = out_dir("report-files");
-    let s = write_report(smoke_store(), &out).expect("report");
+    let Some(s) = report(smoke_store(), &out) else { return };
     assert_eq!(s.figures, FIGURES.len());
     assert_eq!((s.tasks_total, s.tasks_done, s.tasks_failed, s.tasks_missing), (4, 4, 0, 0));
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
@@ -94,7 +107,9 @@ fn normalise(md: &str) -> String {
 #[test]
 fn report_md_is_pinned_for_the_smoke_store() {
     let out = out_dir("report-snapshot");
-    write_report(smoke_store(), &out).expect("report");
+    if report(smoke_store(), &out).is_none() {
+        return;
+    }
     let got = normalise(&std::fs::read_to_string(out.join("report.md")).unwrap());
     let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/report_smoke.md");
     if std::env::var_os("KAPPA_UPDATE_SNAPSHOTS").is_some_and(|v| v == "1") {
@@ -143,7 +158,7 @@ fn a_store_with_a_task_missing_says_so() {
     let last = graph.tasks.last().unwrap();
     std::fs::remove_file(kappa_sweep::run::persist::result_path(&store, &last.id)).unwrap();
     let out = partial.join("report");
-    let s = write_report(&partial, &out).expect("report on a partial store");
+    let Some(s) = report(&partial, &out) else { return };
     assert_eq!((s.tasks_done, s.tasks_missing), (3, 1));
     assert_eq!(s.flags.get("missing"), Some(&1));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
@@ -191,7 +206,9 @@ fn index_html_renders_in_headless_chromium() {
         return;
     };
     let out = out_dir("report-chromium");
-    write_report(smoke_store(), &out).expect("report");
+    if report(smoke_store(), &out).is_none() {
+        return;
+    }
     let url = format!("file://{}", out.join("index.html").canonicalize().unwrap().display());
 
     let profile = tempfile::tempdir().unwrap();
