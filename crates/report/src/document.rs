@@ -166,10 +166,10 @@ figure img { display: block; max-width: 100%; height: auto; border: 1px solid #e
 figure img.single { width: 680px; }
 figcaption { font-size: 0.92em; color: #333; margin-top: 6px; }
 figcaption .files { color: #666; }
-table { border-collapse: collapse; font-size: 0.86em; margin: 8px 0 16px; }
-th, td { border: 1px solid #d0d0d0; padding: 3px 8px; text-align: left; vertical-align: top; }
+table { border-collapse: collapse; font-size: 0.82em; margin: 8px 0 16px; }
+th, td { border: 1px solid #d0d0d0; padding: 3px 6px; text-align: left; vertical-align: top; }
 td { white-space: nowrap; }
-td:last-child { white-space: normal; }
+td:last-child { white-space: normal; min-width: 14em; }
 .table-wrap { overflow-x: auto; }
 th { background: #f3f3f3; }
 tbody tr:nth-child(even) { background: #fafafa; }

@@ -156,7 +156,7 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         tables: vec![
             section(
                 "Per frequency",
-                "Configurations done, κ and γ₀ as mean ± standard deviation over configurations, mean χ²/dof of the fits, mean amplitude ratios, and flags (tasks per flag).",
+                "Configurations done (of the sweep's), κ and γ₀ as mean ± standard deviation over configurations, mean χ²/dof of the fits, mean amplitude ratios, and flags (tasks per flag).",
                 tables::points_table(&store),
                 Some("tables/points.csv"),
             ),

@@ -93,10 +93,23 @@ fn ratios(store: &StoreContents, omega: f64, axes: &BTreeMap<String, f64>) -> (f
     (mean_of(done.iter().map(|r| r.result.harmonic_ratio)), mean_of(done.iter().map(|r| r.result.azimuthal_ratio)))
 }
 
+/// `3 of 3`, or `2 of 3 (1 failed)`, `1 of 3 (2 missing)`.
+fn done_cell(done: usize, failed: usize, members: usize) -> String {
+    let missing = members.saturating_sub(done + failed);
+    let mut extra = Vec::new();
+    if failed > 0 {
+        extra.push(format!("{failed} failed"));
+    }
+    if missing > 0 {
+        extra.push(format!("{missing} missing"));
+    }
+    if extra.is_empty() { format!("{done} of {members}") } else { format!("{done} of {members} ({})", extra.join(", ")) }
+}
+
 /// Per frequency: configurations, `kappa` and `gamma0` per model, `chi^2/dof`, ratios, flags.
 pub fn points_table(store: &StoreContents) -> Table {
     let mut t = Table::new(&[
-        "ω", "done / configs", "failed", "missing", "κ exact", "γ₀ exact", "χ²/dof exact", "κ closed", "γ₀ closed", "χ²/dof closed", "|2ω|/|ω|", "azim./rad.", "flags",
+        "ω", "done", "κ exact", "γ₀ exact", "χ²/dof exact", "κ closed", "γ₀ closed", "χ²/dof closed", "|2ω|/|ω|", "azim./rad.", "flags",
     ]);
     for p in &store.summary.points {
         let mut w = format!("{:.2}", p.omega);
@@ -107,9 +120,7 @@ pub fn points_table(store: &StoreContents) -> Table {
         let (h, a) = ratios(store, p.omega, &p.axes);
         t.rows.push(vec![
             w,
-            format!("{} / {}", p.done, p.members),
-            p.failed.to_string(),
-            (p.members - p.done - p.failed).to_string(),
+            done_cell(p.done, p.failed, p.members),
             m("exact", |s| pm(&s.kappa)),
             m("exact", |s| pm(&s.gamma0)),
             m("exact", |s| fixed(s.chi2_dof, 2)),
