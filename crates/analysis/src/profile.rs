@@ -12,7 +12,7 @@ use crate::error::{AnalysisError, check_finite, check_len};
 use crate::linalg::Matrix;
 
 /// How to cut `chi` into bands.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum BandSpec {
     /// `count` bands of equal width from `chi_inner` (typically the inner wall,
     /// `r_in / r_out`) to 1.
@@ -27,7 +27,7 @@ pub enum BandSpec {
 }
 
 /// Resolved band edges in `chi`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Bands {
     edges: Vec<f64>,
 }
@@ -90,7 +90,7 @@ impl Bands {
 }
 
 /// Parameters of a profile measurement.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LockInParams {
     /// Dimensionless drive frequency `omega = Omega t_c`.
     pub omega: f64,
@@ -124,7 +124,7 @@ pub enum Harmonic {
 }
 
 /// Geometry and population of one band.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BandInfo {
     /// Lower edge in `chi`.
     pub lo: f64,
@@ -231,7 +231,7 @@ const NB: usize = 5;
 /// per-series right-hand sides. Both harmonics are fitted jointly, so that neither inflates
 /// the other's residuals (on whole periods the estimates equal separate fits: the basis is
 /// orthogonal there).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Normal {
     xtx: [[f64; NB]; NB],
     /// Per series: `X^T y` (NB) and `sum y^2`.
@@ -299,8 +299,9 @@ impl Normal {
     }
 }
 
-/// Streaming profile measurement against a fixed reference state.
-#[derive(Debug, Clone)]
+/// Streaming profile measurement against a fixed reference state. Serializable, so that a
+/// measurement can be checkpointed halfway and resumed with the same sums.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfileBuilder {
     params: LockInParams,
     bands: Bands,

@@ -25,7 +25,7 @@ use crate::phase::{fail, next, Failure, Flag, MinimizeSummary, Outcome, Phase, P
 use crate::records::{FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused.
-pub const CHECKPOINT_FORMAT: u32 = 1;
+pub const CHECKPOINT_FORMAT: u32 = 2;
 
 /// Everything that defines one task, resolved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -159,6 +159,16 @@ pub struct MeasureProgress {
     pub snapshot_steps: Vec<u64>,
     /// The snapshots taken so far.
     pub snapshots: Vec<State>,
+    /// The lock-in sums so far (while the measurement runs).
+    pub profile: Option<ProfileBuilder>,
+    /// The inner wall over the current, unfinished period.
+    pub period: PeriodAcc,
+    /// The finished periods.
+    pub periods: Vec<PeriodRecord>,
+    /// Fewest inner-wall contacts so far.
+    pub min_contacts: u32,
+    /// Inner-wall contacts of the reference.
+    pub reference_contacts: u32,
 }
 
 /// A task's saved progress.
@@ -571,47 +581,51 @@ impl TaskRunner {
         let start = spp * u64::from(p.transient_cycles);
         let m = self.timing.sample_every;
         let n_samples = (total - start) / m;
-        // The measurement is not checkpointed inside (its lock-in sums are not saved), so a
-        // resumed task starts it again from the reference equilibrium, which the phase-boundary
-        // checkpoint holds: same bits either way.
-        self.ckpt.phase_step = 0;
-        sink.event(TaskEvent::PhaseStarted { phase: Phase::Measure, done: 0, total });
-        let reference_contacts = self.inner_contacts()?;
-        self.ckpt.result.reference_inner_contacts = reference_contacts;
+        let every = self.ckpt.spec.checkpoint_every.max(1);
         let reference = self.ckpt.reference.clone().expect("measurement follows an equilibrium");
-        // Snapshot samples: K distinct indices drawn from the seed, in increasing order.
-        let mut rng = kappa_sim::rng::Rng::new(self.ckpt.spec.seed ^ 0x5354_4154_494f_4e41);
-        let mut picks: Vec<u64> = Vec::new();
-        let k = u64::from(p.stationarity_snapshots).min(n_samples);
-        while (picks.len() as u64) < k {
-            let s = ((rng.uniform() * n_samples as f64) as u64).min(n_samples - 1);
-            if !picks.contains(&s) {
-                picks.push(s);
+        sink.event(TaskEvent::PhaseStarted { phase: Phase::Measure, done: self.ckpt.phase_step, total });
+        if self.ckpt.phase_step == 0 {
+            let reference_contacts = self.inner_contacts()?;
+            // Snapshot samples: K distinct indices drawn from the seed, in increasing order.
+            let mut rng = kappa_sim::rng::Rng::new(self.ckpt.spec.seed ^ 0x5354_4154_494f_4e41);
+            let mut picks: Vec<u64> = Vec::new();
+            let k = u64::from(p.stationarity_snapshots).min(n_samples);
+            while (picks.len() as u64) < k {
+                let s = ((rng.uniform() * n_samples as f64) as u64).min(n_samples - 1);
+                if !picks.contains(&s) {
+                    picks.push(s);
+                }
             }
+            picks.sort_unstable();
+            let lock_in = LockInParams {
+                omega: self.ckpt.spec.omega,
+                t_c: self.timing.t_c,
+                t_origin: 0.0,
+                r_out: self.sim.state().r_out,
+                bands: BandSpec::Uniform { count: self.ckpt.spec.bands, chi_inner: self.rin0 / self.sim.state().r_out },
+            };
+            self.ckpt.measure = MeasureProgress {
+                snapshot_steps: picks.iter().map(|s| start + s * m).collect(),
+                snapshots: Vec::new(),
+                profile: Some(ProfileBuilder::new(&reference.x, &reference.y, lock_in)?),
+                period: PeriodAcc::default(),
+                periods: Vec::new(),
+                min_contacts: u32::MAX,
+                reference_contacts,
+            };
+            self.ckpt.result.reference_inner_contacts = reference_contacts;
+            self.sim.setup_forces()?;
         }
-        picks.sort_unstable();
-        self.ckpt.measure = MeasureProgress { snapshot_steps: picks.iter().map(|s| start + s * m).collect(), snapshots: Vec::new() };
         let ids = IdMap::new(&reference.id)?;
-        let lock_in = LockInParams {
-            omega: self.ckpt.spec.omega,
-            t_c: self.timing.t_c,
-            t_origin: 0.0,
-            r_out: self.sim.state().r_out,
-            bands: BandSpec::Uniform { count: self.ckpt.spec.bands, chi_inner: self.rin0 / self.sim.state().r_out },
-        };
-        let mut profile = ProfileBuilder::new(&reference.x, &reference.y, lock_in)?;
         let (mut bx, mut by) = (Vec::new(), Vec::new());
         let drive = self.drive()?;
-        self.sim.setup_forces()?;
         let phase = Phase::Measure;
-        let mut periods = Vec::new();
-        let mut acc = PeriodAcc::default();
-        let mut min_contacts = u32::MAX;
-        let mut step = 0u64;
+        let mut step = self.ckpt.phase_step;
         loop {
             if step >= start && (step - start) % m == 0 && step < total {
                 let st = self.sim.state();
                 ids.reorder(&st.id, &st.x, &st.y, &mut bx, &mut by)?;
+                let profile = self.ckpt.measure.profile.as_mut().expect("set up at the start of the measurement");
                 profile.add_sample(step as f64 * self.timing.dt, &bx, &by)?;
                 if self.ckpt.measure.snapshot_steps.contains(&step) {
                     self.ckpt.measure.snapshots.push(st.clone());
@@ -623,39 +637,48 @@ impl TaskRunner {
             let next = self.sim.state().step + 1;
             self.sim.step(drive.radius(next), drive.radial_velocity(next))?;
             sink.observe(&phase, &self.sim);
+            self.count(1);
             step += 1;
             if step > start {
                 let inner = self.sim.wall_loads().inner;
-                min_contacts = min_contacts.min(inner.contacts);
-                acc.add(inner.contacts, inner.normal);
+                let mp = &mut self.ckpt.measure;
+                mp.min_contacts = mp.min_contacts.min(inner.contacts);
+                mp.period.add(inner.contacts, inner.normal);
                 if (step - start) % spp == 0 {
-                    periods.push(acc.finish(periods.len() as u32));
-                    acc = PeriodAcc::default();
+                    let record = mp.period.finish(mp.periods.len() as u32);
+                    mp.periods.push(record);
+                    mp.period = PeriodAcc::default();
                 }
             }
             if step % 4096 == 0 {
                 sink.event(TaskEvent::Steps { done: step, total });
             }
+            if step < total && step % every == 0 {
+                self.ckpt.phase_step = step;
+                self.save(sink)?;
+                if sink.stop_requested() {
+                    return Ok(None);
+                }
+            }
         }
-        self.count(total);
-        let measured = profile.finish()?;
+        self.ckpt.phase_step = total;
+        let mp = std::mem::take(&mut self.ckpt.measure);
+        let measured = mp.profile.as_ref().expect("set up at the start of the measurement").finish()?;
         let record = ProfileRecord::from_measured(&measured);
         let fundamental = record.radial.norm();
         let harmonic_ratio = record.radial_2w.norm() / fundamental;
         let azimuthal_ratio = record.azimuthal.norm() / fundamental;
         self.ckpt.result.profiles = Some(record);
-        self.ckpt.result.periods = periods;
+        self.ckpt.result.periods = mp.periods;
         self.ckpt.result.harmonic_ratio = harmonic_ratio;
         self.ckpt.result.azimuthal_ratio = azimuthal_ratio;
-        // Back to the reference equilibrium's wall at rest: the state after the measurement is
-        // not used again.
+        let reference_contacts = mp.reference_contacts;
+        let min_contacts = if mp.min_contacts == u32::MAX { reference_contacts } else { mp.min_contacts };
+        // The snapshots stay for the stationarity phases; the lock-in sums are done with.
+        self.ckpt.measure = MeasureProgress { snapshot_steps: mp.snapshot_steps, snapshots: mp.snapshots, reference_contacts, min_contacts, ..MeasureProgress::default() };
+        // The wall back at its rest radius: the state after the measurement is not used again.
         self.stop_drive()?;
-        Ok(Some(PhaseReport::Measured {
-            min_inner_contacts: if min_contacts == u32::MAX { reference_contacts } else { min_contacts },
-            reference_inner_contacts: reference_contacts,
-            harmonic_ratio,
-            azimuthal_ratio,
-        }))
+        Ok(Some(PhaseReport::Measured { min_inner_contacts: min_contacts, reference_inner_contacts: reference_contacts, harmonic_ratio, azimuthal_ratio }))
     }
 
     fn stationarity(&mut self, snapshot: u32, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
@@ -750,8 +773,8 @@ pub fn fit_model(data: &kappa_analysis::ProfileData, model: &str, spec: &TaskSpe
 }
 
 /// Running figures of the inner wall over one period.
-#[derive(Debug, Clone, Default)]
-struct PeriodAcc {
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PeriodAcc {
     steps: u64,
     min_c: u32,
     max_c: u32,
