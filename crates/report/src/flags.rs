@@ -92,7 +92,7 @@ fn flag_problem(f: &Flag) -> (ProblemKind, String) {
         Flag::ContactLost { min_contacts, reference_contacts } => {
             (ProblemKind::ContactLost, format!("inner-wall contacts fell to {min_contacts} (reference {reference_contacts})"))
         }
-        Flag::FitNotConverged { model, notes } => (ProblemKind::FitNotConverged, format!("{model}: {notes}")),
+        Flag::FitNotConverged { model, notes } => (ProblemKind::FitNotConverged, format!("{model}: {}", readable_notes(notes))),
         Flag::TrainingNotConverged { max_displacement, tolerance } => {
             (ProblemKind::TrainingNotConverged, format!("last block moved {max_displacement:.3e} > tolerance {tolerance:.3e}"))
         }
@@ -100,6 +100,23 @@ fn flag_problem(f: &Flag) -> (ProblemKind, String) {
         Flag::StrongHarmonic { ratio, tolerance } => (ProblemKind::StrongHarmonic, format!("|2ω|/|ω| = {ratio:.3} > {tolerance:.3}")),
         Flag::StrongAzimuthal { ratio, tolerance } => (ProblemKind::StrongAzimuthal, format!("azimuthal/radial = {ratio:.3} > {tolerance:.3}")),
     }
+}
+
+/// The fitter's flag names in words (unknown names are kept as they are).
+fn readable_notes(notes: &str) -> String {
+    const WORDS: &[(&str, &str)] = &[
+        ("KappaNearZero", "κ compatible with 0"),
+        ("Gamma0NearZero", "γ₀ compatible with 0"),
+        ("KappaAtUpperBound", "κ at its upper bound"),
+        ("EpsAtBound", "ε at a bound"),
+        ("SingularCovariance", "singular covariance (no errors)"),
+        ("AmbiguousMinimum", "ambiguous minimum"),
+    ];
+    let mut out = notes.to_owned();
+    for (name, words) in WORDS {
+        out = out.replace(name, words);
+    }
+    out
 }
 
 fn status_word(s: Option<JobStatus>) -> &'static str {
