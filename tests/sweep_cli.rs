@@ -112,3 +112,33 @@ fn two_runners_on_one_store_share_the_work_and_never_run_a_task_twice() {
         assert_eq!(log.matches("packing started").count(), 1, "packing prepared once:\n{log}");
     }
 }
+
+#[test]
+fn a_failing_task_is_recorded_with_its_reason_and_the_rest_complete() {
+    // omega = 900 passes the file's checks, but with this packing's time step its period is
+    // shorter than the contact time: the task refuses to start, and says why.
+    let text = std::fs::read_to_string(repo("workflows/smoke.toml")).unwrap().replace("omega = [2.0, 4.0]", "omega = [2.0, 900.0]").replace("seeds = 2", "seeds = 1");
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = dir.path().join("failing.toml");
+    std::fs::write(&sweep, text).unwrap();
+    let results = dir.path().join("results");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["run", sweep.to_str().unwrap(), "--results", results.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_kappa")).args(&args).output().unwrap()
+    };
+    let out = run(&[]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(4), "a failed task makes the run exit 4: {stdout}");
+    assert!(stdout.contains("1/2 tasks done, 1 failed"), "{stdout}");
+    assert!(stdout.contains("shorter than 50 time steps"), "the failure says why: {stdout}");
+    let status = Command::new(env!("CARGO_BIN_EXE_kappa")).args(["status", results.to_str().unwrap()]).output().unwrap();
+    let status = String::from_utf8_lossy(&status.stdout);
+    assert!(status.contains("1 failed") && status.contains("last error"), "{status}");
+    // A refusal to start writes no result, so a rerun tries it again, as --retry-failed does;
+    // both report it the same way.
+    let out = run(&[]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("0 interrupted"));
+    let out = run(&["--retry-failed"]);
+    assert_eq!(out.status.code(), Some(4));
+}

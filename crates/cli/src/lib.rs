@@ -17,6 +17,7 @@ mod lammps;
 mod output;
 mod profile_csv;
 mod progress;
+mod slurm;
 mod sweep;
 mod theory;
 
@@ -53,6 +54,8 @@ enum Command {
     Export(sweep::ExportArgs),
     Task(sweep::TaskArgs),
     Report(sweep::ReportArgs),
+    Slurm(slurm::SlurmArgs),
+    Clean(sweep::CleanArgs),
     /// Print version information.
     Version,
 }
@@ -75,6 +78,8 @@ pub fn main() -> ExitCode {
         Command::Export(args) => sweep::export(&args),
         Command::Task(args) => sweep::task(&args),
         Command::Report(args) => sweep::report(&args),
+        Command::Slurm(args) => slurm::run(&args),
+        Command::Clean(args) => sweep::clean(&args),
         Command::Version => output::print_line(&format!("kappa {}", env!("CARGO_PKG_VERSION"))),
     };
     exit::report(result)

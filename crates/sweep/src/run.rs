@@ -79,6 +79,11 @@ pub enum RunEvent {
         /// Why, for failures and interruptions.
         message: Option<String>,
     },
+    /// Something the user should know that changes nothing (results made by another kappa).
+    Notice {
+        /// The message.
+        message: String,
+    },
     /// Another runner holds a job; this one waits for it.
     Waiting {
         /// Content id.
@@ -177,12 +182,12 @@ enum Job {
     Task(usize),
 }
 
-fn git_commit() -> Option<String> {
+pub(crate) fn git_commit() -> Option<String> {
     let out = std::process::Command::new("git").args(["rev-parse", "HEAD"]).current_dir(env!("CARGO_MANIFEST_DIR")).output().ok()?;
     out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
 }
 
-fn label_task(t: &ProtocolTask) -> String {
+pub(crate) fn label_task(t: &ProtocolTask) -> String {
     let mut s = format!("seed {}, omega {}", t.seed, t.omega);
     for (k, v) in &t.axes {
         s.push_str(&format!(", {k} {v}"));
@@ -206,8 +211,14 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
             done += 1;
         }
     }
+    let this_version = format!("kappa {}", env!("CARGO_PKG_VERSION"));
+    let this_commit = git_commit();
+    let mut other_code = 0usize;
     for (i, t) in graph.tasks.iter().enumerate() {
         if let Some(r) = persist::load_result(&store, &t.id)? {
+            if r.provenance.kappa_version != this_version || (this_commit.is_some() && r.provenance.git_commit.is_some() && r.provenance.git_commit != this_commit) {
+                other_code += 1;
+            }
             let failed = matches!(r.result.outcome, Outcome::Failed(_));
             if failed && opts.retry_failed {
                 let _ = std::fs::remove_file(persist::result_path(&store, &t.id));
@@ -243,6 +254,12 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
             });
         }
     })?;
+    if other_code > 0 {
+        // Identity is the parameters only: results are reused, and the user is told.
+        on_event(RunEvent::Notice {
+            message: format!("{other_code} finished task(s) were made by another kappa version or commit; they are reused (a task's identity is its parameters; `kappa explain` shows each one's provenance)"),
+        });
+    }
     on_event(RunEvent::Planned { packings: graph.packings.len(), tasks: graph.tasks.len(), done });
     let jobs = match (opts.jobs, loaded.file.execution.jobs) {
         (0, 0) => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
@@ -299,13 +316,13 @@ pub struct RunSummary {
     pub stopped: bool,
 }
 
-struct Ctx<'a> {
-    graph: &'a TaskGraph,
-    store: &'a Store,
-    opts: &'a RunOptions,
-    loaded: &'a LoadedSweep,
-    on_event: &'a (dyn Fn(RunEvent) + Sync),
-    provenance: Provenance,
+pub(crate) struct Ctx<'a> {
+    pub(crate) graph: &'a TaskGraph,
+    pub(crate) store: &'a Store,
+    pub(crate) opts: &'a RunOptions,
+    pub(crate) loaded: &'a LoadedSweep,
+    pub(crate) on_event: &'a (dyn Fn(RunEvent) + Sync),
+    pub(crate) provenance: Provenance,
 }
 
 fn next_job(graph: &TaskGraph, s: &mut Schedule) -> Option<Job> {
@@ -398,7 +415,7 @@ fn worker(ctx: &Ctx<'_>, shared: &(Mutex<Schedule>, Condvar)) {
     }
 }
 
-enum JobOutcome {
+pub(crate) enum JobOutcome {
     Done,
     Failed,
     Interrupted,
@@ -409,7 +426,7 @@ fn entry(kind: JobKind, status: JobStatus, label: &str, phase: &str, flags: u32,
     IndexEntry { kind, status, label: label.to_owned(), phase: phase.to_owned(), flags, updated_unix: now_unix(), error }
 }
 
-fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
+pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     let label = format!("seed {}", p.seed);
     let claim = match ctx.store.claim(JobKind::Packing, &p.id) {
         Ok(Some(c)) => c,
@@ -579,7 +596,7 @@ impl TaskSink for StoreSink<'_> {
     }
 }
 
-fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
+pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
     let label = label_task(t);
     let claim = match ctx.store.claim(JobKind::Task, &t.id) {
         Ok(Some(c)) => c,
@@ -665,7 +682,7 @@ fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
 }
 
 /// Writes `summary.h5` from the results present (a sweep still running gets a partial one).
-fn write_summary(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store, provenance: &Provenance) -> Result<(), RunError> {
+pub(crate) fn write_summary(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store, provenance: &Provenance) -> Result<(), RunError> {
     let _ = loaded;
     let mut groups = Vec::new();
     for agg in &graph.aggregates {
