@@ -108,9 +108,16 @@ fn trend(xs: &[f64], stats: &[&Stat]) -> Option<Trend> {
         if s.mean.is_finite() {
             x.push(*xi);
             y.push(s.mean);
-            w.push(if s.std.is_finite() && s.std > 0.0 { s.std } else { 1.0 });
+            w.push(s.std);
         }
     }
+    // Errors floored at the median error (a point whose fits agree by accident must not pull
+    // the line); unweighted when some point has no usable spread.
+    let mut sorted: Vec<f64> = w.iter().copied().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(f64::total_cmp);
+    let floor = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+    let usable = floor > 0.0 && w.iter().all(|v| v.is_finite() && *v > 0.0);
+    let w: Vec<f64> = if usable { w.iter().map(|v| v.max(floor)).collect() } else { vec![1.0; x.len()] };
     let fit = weighted_linear_fit(&x, &y, Some(&w), WeightScaling::Residual).ok()?;
     Some(Trend { intercept: fit.intercept, intercept_err: fit.intercept_err, slope: fit.slope, slope_err: fit.slope_err, points: x.len() })
 }

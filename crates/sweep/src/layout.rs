@@ -1009,8 +1009,9 @@ pub struct Trend {
     pub dof: u64,
     /// Aggregates used (those with a finite mean).
     pub points: u64,
-    /// Whether the points were weighted by `1 / sem^2` (every point had 2 or more values);
-    /// otherwise unweighted. Either way the covariance is scaled by `chi2 / dof`.
+    /// Whether the points were weighted by `1 / sem^2` (every point had 2 or more values),
+    /// each sem floored at the series' median sem; otherwise unweighted. Either way the
+    /// covariance is scaled by `chi2 / dof`.
     pub weighted: bool,
     /// Why no fit was possible (empty when it was).
     pub note: String,
@@ -1106,9 +1107,15 @@ fn trend(points: &[(f64, Stat)]) -> Trend {
     let used: Vec<&(f64, Stat)> = points.iter().filter(|(w, s)| w.is_finite() && s.mean.is_finite()).collect();
     let x: Vec<f64> = used.iter().map(|(w, _)| *w).collect();
     let y: Vec<f64> = used.iter().map(|(_, s)| s.mean).collect();
-    let sem: Vec<f64> = used.iter().map(|(_, s)| s.sem()).collect();
+    let raw: Vec<f64> = used.iter().map(|(_, s)| s.sem()).collect();
     // Weights only when every point has a usable error bar; mixing would drop points.
-    let weighted = !sem.is_empty() && sem.iter().all(|s| s.is_finite() && *s > 0.0);
+    let weighted = !raw.is_empty() && raw.iter().all(|s| s.is_finite() && *s > 0.0);
+    // A point whose configurations agree by accident (or whose fits all stopped at one value)
+    // must not dominate the line: each error is floored at the series' median error.
+    let mut sorted = raw.clone();
+    sorted.sort_by(f64::total_cmp);
+    let floor = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+    let sem: Vec<f64> = raw.iter().map(|s| s.max(floor)).collect();
     let fit = kappa_analysis::weighted_linear_fit(&x, &y, weighted.then_some(&sem[..]), kappa_analysis::WeightScaling::Residual);
     match fit {
         Ok(f) => Trend {

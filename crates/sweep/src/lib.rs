@@ -17,6 +17,7 @@ pub mod resolve;
 pub mod run;
 pub mod store;
 pub mod schema;
+pub mod slurm;
 pub mod spans;
 pub mod validate;
 
