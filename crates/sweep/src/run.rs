@@ -229,31 +229,7 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
             }
         }
     }
-    // Index entries for what is new.
-    store.update_index(|index| {
-        for p in &graph.packings {
-            index.entry(p.id.clone()).or_insert_with(|| IndexEntry {
-                kind: JobKind::Packing,
-                status: JobStatus::Pending,
-                label: format!("seed {}", p.seed),
-                phase: "packing".into(),
-                flags: 0,
-                updated_unix: now_unix(),
-                error: None,
-            });
-        }
-        for t in &graph.tasks {
-            index.entry(t.id.clone()).or_insert_with(|| IndexEntry {
-                kind: JobKind::Task,
-                status: JobStatus::Pending,
-                label: label_task(t),
-                phase: "pending".into(),
-                flags: 0,
-                updated_unix: now_unix(),
-                error: None,
-            });
-        }
-    })?;
+    register_jobs(&graph, &store)?;
     if other_code > 0 {
         // Identity is the parameters only: results are reused, and the user is told.
         on_event(RunEvent::Notice {
@@ -294,6 +270,34 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         packings: graph.packings.len(),
         tasks: graph.tasks.len(),
         stopped: opts.stop.load(Ordering::SeqCst),
+    })
+}
+
+/// Adds a pending index entry for every job of `graph` the index does not know yet.
+pub(crate) fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), StoreError> {
+    store.update_index(|index| {
+        for p in &graph.packings {
+            index.entry(p.id.clone()).or_insert_with(|| IndexEntry {
+                kind: JobKind::Packing,
+                status: JobStatus::Pending,
+                label: format!("seed {}", p.seed),
+                phase: "packing".into(),
+                flags: 0,
+                updated_unix: now_unix(),
+                error: None,
+            });
+        }
+        for t in &graph.tasks {
+            index.entry(t.id.clone()).or_insert_with(|| IndexEntry {
+                kind: JobKind::Task,
+                status: JobStatus::Pending,
+                label: label_task(t),
+                phase: "pending".into(),
+                flags: 0,
+                updated_unix: now_unix(),
+                error: None,
+            });
+        }
     })
 }
 
