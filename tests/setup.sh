@@ -12,6 +12,9 @@ command -v pkg-config >/dev/null 2>&1 || need_deb+=(pkg-config)
 # The report's figures need a font; its test renders the page in headless Chromium.
 dpkg -s fonts-dejavu-core >/dev/null 2>&1 || need_deb+=(fonts-dejavu-core)
 command -v chromium >/dev/null 2>&1 || need_deb+=(chromium)
+# The Slurm tests start a single-node cluster on localhost.
+dpkg -s slurm-wlm >/dev/null 2>&1 || need_deb+=(slurm-wlm)
+dpkg -s munge >/dev/null 2>&1 || need_deb+=(munge)
 
 if [ ${#need_deb[@]} -gt 0 ]; then
   if ! command -v apt-get >/dev/null 2>&1; then
