@@ -331,7 +331,7 @@ fn a_worker_cancelled_mid_task_resumes_from_its_checkpoint_on_resubmission() {
 }
 
 #[test]
-fn submitting_twice_queues_each_job_once() {
+fn submitting_twice_queues_each_job_once_and_cancel_keeps_what_is_done() {
     let _serial = serial();
     let Some(mut cluster) = Cluster::start() else { return };
     let want = smoke_reference();
@@ -351,6 +351,15 @@ fn submitting_twice_queues_each_job_once() {
     assert_eq!(elements.len(), queued_after.len(), "each element once: {queued_after:?}");
     let subs: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("slurm/submissions.json")).unwrap()).unwrap();
     assert_eq!(subs["submissions"].as_array().unwrap().len(), 1, "one submission recorded");
+    // `kappa slurm cancel` empties the queue and keeps what was done; a third submission
+    // (the only way to run the rest) then completes the sweep.
+    let cancelled = stdout(&cluster.kappa(&["slurm", "cancel", store]));
+    assert!(cancelled.contains("cancelled Slurm job(s)"), "{cancelled}");
+    cluster.wait_queue_empty(Duration::from_secs(120));
+    let status = stdout(&cluster.kappa(&["slurm", "status", store]));
+    assert!(!status.contains(" queued ") && !status.contains(" running "), "{status}");
+    let third = stdout(&cluster.kappa(&["slurm", "submit", sweep.to_str().unwrap(), "--results", store]));
+    assert!(third.contains("submitted"), "{third}");
     cluster.wait_queue_empty(Duration::from_secs(300));
     assert_eq!(&results(&sweep, dir.path()), want);
     for kind in ["tasks", "packings"] {

@@ -65,7 +65,7 @@ pub struct SubmitArgs {
     /// The kappa binary the jobs run (default: this one; it must exist on the compute nodes).
     #[arg(long)]
     pub kappa: Option<PathBuf>,
-    /// Print the scripts and the sbatch commands; submit and write nothing.
+    /// Print the scripts and the sbatch commands; submit nothing, write no script.
     #[arg(long)]
     pub dry_run: bool,
 }
@@ -300,7 +300,7 @@ pub fn status(args: &SlurmStatusArgs) -> anyhow::Result<()> {
             let jobs: Vec<String> = arrays
                 .iter()
                 .map(|(a, st)| match (a.kind, st) {
-                    (slurm::ArrayKind::Summary, Some(s)) => format!("{} {} ({s:?})", a.name, a.slurm_job),
+                    (slurm::ArrayKind::Summary, Some(s)) => format!("{} {} ({s})", a.name, a.slurm_job),
                     _ => format!("{} {}", a.name, a.slurm_job),
                 })
                 .collect();

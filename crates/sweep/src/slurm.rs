@@ -273,6 +273,16 @@ impl SlurmState {
     }
 }
 
+impl std::fmt::Display for SlurmState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SlurmState::Queued(r) => f.write_str(r),
+            SlurmState::Running => f.write_str("RUNNING"),
+            SlurmState::Ended { state, exit_code } => write!(f, "{state}, exit code {exit_code}"),
+        }
+    }
+}
+
 /// Where a Slurm state is known: (array job id, element index; `None` for a plain job).
 pub type SlurmKey = (String, Option<u32>);
 
@@ -486,7 +496,7 @@ pub struct SubmitOptions {
     pub sbatch_args: Vec<String>,
     /// The kappa binary the scripts run (it must exist at this path on the compute nodes).
     pub kappa: PathBuf,
-    /// Print the scripts, submit nothing, write nothing.
+    /// Print the scripts; submit nothing, write no script, manifest or record.
     pub dry_run: bool,
 }
 
@@ -610,10 +620,15 @@ pub fn submit(loaded: &LoadedSweep, opts: &SubmitOptions) -> Result<SubmitReport
     let results = std::path::absolute(&opts.results).map_err(io("resolving", &opts.results))?;
     let store = Store::open(&results)?;
     let sdir = slurm_dir(&store);
-    std::fs::create_dir_all(&sdir).map_err(io("creating", &sdir))?;
-    let lock_path = sdir.join("submit.lock");
-    let lock = OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io("opening", &lock_path))?;
-    lock.lock().map_err(io("locking", &lock_path))?;
+    let lock = if opts.dry_run {
+        None
+    } else {
+        std::fs::create_dir_all(&sdir).map_err(io("creating", &sdir))?;
+        let lock_path = sdir.join("submit.lock");
+        let lock = OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io("opening", &lock_path))?;
+        lock.lock().map_err(io("locking", &lock_path))?;
+        Some(lock)
+    };
     let mut subs = read_submissions(&store)?;
     let queue = if subs.submissions.is_empty() && opts.dry_run { BTreeMap::new() } else { squeue()? };
     let live = live_jobs(&subs, &queue);
@@ -986,6 +1001,51 @@ mod tests {
         assert_eq!(index_list([0, 1, 2, 3, 5, 7, 8, 9]), "0-3,5,7-9");
         assert_eq!(index_list([4]), "4");
         assert_eq!(index_list([]), "");
+    }
+
+    fn smoke_graph() -> TaskGraph {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../workflows/smoke.toml")).unwrap();
+        expand(&crate::validate::parse(Path::new("smoke.toml"), &text).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn a_plan_ties_each_task_to_its_own_packing_and_skips_what_slurm_owns() {
+        let g = smoke_graph();
+        let plan = plan_arrays(&g, &Finished::default(), &BTreeMap::new());
+        let names: Vec<&str> = plan.iter().map(|a| a.name.as_str()).collect();
+        assert_eq!(names, ["packings", "tasks-000", "tasks-001", "summary"]);
+        for a in &plan[1..3] {
+            assert_eq!(a.dependency, Dependency::Corresponding(Upstream::New("packings".into())));
+            for (i, id) in &a.elements {
+                let t = g.tasks.iter().find(|t| &t.id == id).unwrap();
+                assert_eq!(g.packings[*i as usize].id, t.packing_id, "element i runs on the packing of element i");
+            }
+        }
+        // Packing 1 queued in an earlier submission as element 7; packing 0 done; one task done.
+        let mut fin = Finished::default();
+        fin.packings.insert(g.packings[0].id.clone());
+        fin.tasks.insert(g.tasks[0].id.clone());
+        let live = BTreeMap::from([(g.packings[1].id.clone(), ("41".to_owned(), 7))]);
+        let plan = plan_arrays(&g, &fin, &live);
+        assert!(plan.iter().all(|a| a.kind != ArrayKind::Packings), "nothing left to pack");
+        let tasks: Vec<&PlannedArray> = plan.iter().filter(|a| a.kind == ArrayKind::Tasks).collect();
+        assert_eq!(tasks.iter().map(|a| a.elements.len()).sum::<usize>(), 3);
+        for a in &tasks {
+            for (i, id) in &a.elements {
+                let t = g.tasks.iter().find(|t| &t.id == id).unwrap();
+                if t.packing_id == g.packings[1].id {
+                    assert_eq!((*i, &a.dependency), (7, &Dependency::Corresponding(Upstream::Queued("41".into()))));
+                } else {
+                    assert_eq!(a.dependency, Dependency::None);
+                }
+            }
+        }
+        let Some(PlannedArray { dependency: Dependency::AllEnded(after), .. }) = plan.last() else { panic!("summary last") };
+        assert!(after.contains(&Upstream::Queued("41".into())));
+        // Everything finished or queued: nothing at all.
+        let mut all: BTreeMap<String, (String, u32)> = g.tasks.iter().enumerate().map(|(i, t)| (t.id.clone(), ("50".to_owned(), i as u32))).collect();
+        all.extend(live);
+        assert!(plan_arrays(&g, &fin, &all).is_empty());
     }
 
     #[test]
