@@ -252,7 +252,7 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
         }
         RunEvent::Started { id, label, kind } => {
             let pb = multi.insert_before(&overall, ProgressBar::new(1));
-            pb.set_style(ProgressStyle::with_template("  {msg:40} [{bar:25}] {pos}/{len} ({per_sec})").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+            pb.set_style(ProgressStyle::with_template("  {msg:40} [{bar:25}] {pos}/{len} steps ({per_sec}, eta {eta})").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
             pb.set_message(format!("{} {label}", if kind == JobKind::Packing { "packing" } else { "task" }));
             bars.lock().unwrap_or_else(|e| e.into_inner()).insert(id, pb);
         }
