@@ -53,7 +53,8 @@ pub struct SubmitArgs {
     /// CPUs per element (default: the sweep's `execution.threads_per_task`).
     #[arg(long)]
     pub cpus_per_task: Option<u32>,
-    /// Elements of one array running at once (`%M`).
+    /// Elements of one array running at once (`%M`; each array, packings and each point's
+    /// tasks, has its own limit).
     #[arg(long)]
     pub max_running: Option<u32>,
     /// Seconds before the time limit at which a worker gets SIGTERM and checkpoints.
