@@ -270,7 +270,7 @@ pub fn status(args: &SlurmStatusArgs) -> anyhow::Result<()> {
     let mut accounting = true;
     let mut arrays_seen = false;
     for loaded in &sweeps {
-        let (lines, acct, arrays) = slurm::status(loaded, &dir).map_err(|e| slurm_failure(e, "reading the status"))?;
+        let slurm::SweepStatus { jobs: lines, accounting: acct, arrays } = slurm::status(loaded, &dir).map_err(|e| slurm_failure(e, "reading the status"))?;
         accounting &= acct;
         let mut counts: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
         let mut text = String::new();

@@ -413,7 +413,8 @@ pub fn plan_arrays(graph: &TaskGraph, finished: &Finished, live: &BTreeMap<Strin
     let packing_index: BTreeMap<&str, u32> = graph.packings.iter().enumerate().map(|(i, p)| (p.id.as_str(), i as u32)).collect();
     let point_of: BTreeMap<&str, usize> = graph.aggregates.iter().enumerate().flat_map(|(k, a)| a.members.iter().map(move |m| (m.as_str(), k))).collect();
     // (point, upstream) -> groups; an index already used in a group opens the next one.
-    let mut groups: BTreeMap<(usize, Option<Upstream>), Vec<BTreeMap<u32, String>>> = BTreeMap::new();
+    type Elements = BTreeMap<u32, String>;
+    let mut groups: BTreeMap<(usize, Option<Upstream>), Vec<Elements>> = BTreeMap::new();
     for t in &graph.tasks {
         if finished.tasks.contains(&t.id) || live.contains_key(&t.id) {
             continue;
@@ -900,8 +901,19 @@ pub struct JobLine {
     pub slurm: Option<String>,
 }
 
-/// The merged status of every job of a sweep, plus whether accounting answered.
-pub fn status(loaded: &LoadedSweep, results: &Path) -> Result<(Vec<JobLine>, bool, Vec<(SubmittedArray, Option<SlurmState>)>), SlurmError> {
+/// The merged status of a sweep on Slurm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepStatus {
+    /// Every job of the sweep, packings first.
+    pub jobs: Vec<JobLine>,
+    /// Whether `sacct` answered (clusters without accounting only have the queue).
+    pub accounting: bool,
+    /// Every recorded array, oldest first, with the Slurm state of the summary jobs.
+    pub arrays: Vec<(SubmittedArray, Option<SlurmState>)>,
+}
+
+/// The merged status of every job of a sweep.
+pub fn status(loaded: &LoadedSweep, results: &Path) -> Result<SweepStatus, SlurmError> {
     let graph = expand(loaded)?;
     let store = Store::open(results)?;
     let subs = read_submissions(&store)?;
@@ -954,7 +966,7 @@ pub fn status(loaded: &LoadedSweep, results: &Path) -> Result<(Vec<JobLine>, boo
             (a.clone(), st)
         })
         .collect();
-    Ok((lines, accounting, arrays))
+    Ok(SweepStatus { jobs: lines, accounting, arrays })
 }
 
 /// The recorded jobs Slurm still owns (whole arrays, by job id).
