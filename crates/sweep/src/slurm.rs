@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::expand::{expand, TaskGraph};
 use crate::run::{self, persist, JobOutcome, Provenance, RunEvent, RunOptions};
-use crate::store::{now_unix, IndexEntry, JobKind, JobStatus, Store, StoreError};
+use crate::store::{now_unix, JobKind, JobStatus, Store, StoreError};
 use crate::validate::LoadedSweep;
 
 /// Format of the manifest and of `submissions.json`.
@@ -586,30 +586,7 @@ fn script(a: &PlannedArray, name: &str, opts: &SubmitOptions, dir: &Path, manife
 fn index_entries(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store) -> Result<(), SlurmError> {
     let sweeps = store.root().join("sweeps");
     write_atomic(&sweeps.join(format!("{}.toml", loaded.name())), loaded.text.as_bytes())?;
-    store.update_index(|index| {
-        for p in &graph.packings {
-            index.entry(p.id.clone()).or_insert_with(|| IndexEntry {
-                kind: JobKind::Packing,
-                status: JobStatus::Pending,
-                label: format!("seed {}", p.seed),
-                phase: "packing".into(),
-                flags: 0,
-                updated_unix: now_unix(),
-                error: None,
-            });
-        }
-        for t in &graph.tasks {
-            index.entry(t.id.clone()).or_insert_with(|| IndexEntry {
-                kind: JobKind::Task,
-                status: JobStatus::Pending,
-                label: run::label_task(t),
-                phase: "pending".into(),
-                flags: 0,
-                updated_unix: now_unix(),
-                error: None,
-            });
-        }
-    })?;
+    run::register_jobs(graph, store)?;
     Ok(())
 }
 
