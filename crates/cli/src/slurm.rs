@@ -8,6 +8,7 @@ use kappa_sweep::run::RunEvent;
 use kappa_sweep::slurm::{self, ElementOutcome, JobView, SubmitOptions};
 use kappa_sweep::validate::LoadedSweep;
 
+use crate::sweep::{load, results_dir, stored_sweeps};
 use crate::exit::{failure, Fail, Failure};
 use crate::output;
 
@@ -126,34 +127,14 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<()> {
     }
 }
 
-fn load(path: &Path) -> anyhow::Result<LoadedSweep> {
-    kappa_sweep::load(path).map_err(|errors| {
-        let handler = miette::GraphicalReportHandler::new();
-        let mut text = String::new();
-        for e in &errors.errors {
-            let _ = handler.render_report(&mut text, e);
-        }
-        eprint!("{text}");
-        failure(Failure::Input, format!("{}: {} problem(s) in the sweep file", path.display(), errors.errors.len()))
-    })
-}
-
 /// The sweeps and results directory a TARGET names: a sweep file, or a results directory
 /// holding sweeps/*.toml.
 fn targets(target: &Path, results: &Option<PathBuf>) -> anyhow::Result<(Vec<LoadedSweep>, PathBuf)> {
     if target.is_dir() {
-        let sweeps = target.join("sweeps");
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&sweeps)
-            .fail(Failure::Input, format!("{} has no sweeps/ directory: not a kappa results directory", target.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-            .collect();
-        files.sort();
-        let loaded = files.iter().map(|f| load(f)).collect::<anyhow::Result<Vec<_>>>()?;
-        return Ok((loaded, target.to_owned()));
+        return Ok((stored_sweeps(target)?, target.to_owned()));
     }
     let loaded = load(target)?;
-    let dir = results.clone().unwrap_or_else(|| PathBuf::from("results").join(loaded.name()));
+    let dir = results_dir(&loaded, results);
     Ok((vec![loaded], dir))
 }
 
@@ -179,7 +160,7 @@ pub fn submit(args: &SubmitArgs) -> anyhow::Result<()> {
     if args.cpus_per_task == Some(0) {
         return Err(failure(Failure::Usage, "--cpus-per-task must be at least 1"));
     }
-    let results = args.results.clone().unwrap_or_else(|| PathBuf::from("results").join(loaded.name()));
+    let results = results_dir(&loaded, &args.results);
     let kappa = match &args.kappa {
         Some(k) => k.clone(),
         None => std::env::current_exe().fail(Failure::Usage, "cannot find this kappa binary; pass --kappa")?,

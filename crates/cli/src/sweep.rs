@@ -103,7 +103,8 @@ fn draw_target() -> indicatif::ProgressDrawTarget {
     if std::io::stderr().is_terminal() { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() }
 }
 
-fn load(path: &Path) -> anyhow::Result<LoadedSweep> {
+/// Loads a sweep file, rendering each problem with its snippet on stderr.
+pub(crate) fn load(path: &Path) -> anyhow::Result<LoadedSweep> {
     kappa_sweep::load(path).map_err(|errors| {
         // The rendered snippets go to stderr; the exit code says "bad input".
         let handler = miette::GraphicalReportHandler::new();
@@ -116,8 +117,21 @@ fn load(path: &Path) -> anyhow::Result<LoadedSweep> {
     })
 }
 
-fn results_dir(loaded: &LoadedSweep, explicit: &Option<PathBuf>) -> PathBuf {
+/// The results directory: the one given, else `results/<sweep name>`.
+pub(crate) fn results_dir(loaded: &LoadedSweep, explicit: &Option<PathBuf>) -> PathBuf {
     explicit.clone().unwrap_or_else(|| PathBuf::from("results").join(loaded.name()))
+}
+
+/// The sweep files a results directory has run (its `sweeps/*.toml`), loaded, in name order.
+pub(crate) fn stored_sweeps(results: &Path) -> anyhow::Result<Vec<LoadedSweep>> {
+    let sweeps = results.join("sweeps");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&sweeps)
+        .fail(Failure::Input, format!("{} has no sweeps/ directory: not a kappa results directory", results.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files.iter().map(|f| load(f)).collect()
 }
 
 /// `kappa check`.
@@ -411,17 +425,9 @@ pub fn explain(args: &ExplainArgs) -> anyhow::Result<()> {
 pub fn export(args: &ExportArgs) -> anyhow::Result<()> {
     let ExportFormat::Csv { results, out } = &args.format;
     let out = out.clone().unwrap_or_else(|| results.clone());
-    let sweeps = results.join("sweeps");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&sweeps)
-        .fail(Failure::Input, format!("{} has no sweeps/ directory: not a kappa results directory", results.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
     let mut tasks = String::from("task_id,seed,omega,outcome,model,kappa,kappa_err,gamma0,gamma0_err,chi2_dof,converged,c_d,t_c,flags\n");
     let mut points = String::from("point_id,omega,model,count,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,done,failed,members\n");
-    for f in files {
-        let loaded = load(&f)?;
+    for loaded in stored_sweeps(results)? {
         let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
         let results_map = kappa_sweep::run::collect_results(&loaded, results).fail(Failure::Input, "reading results")?;
         for t in &graph.tasks {
