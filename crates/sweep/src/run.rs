@@ -261,7 +261,7 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         }
     });
     let schedule = shared.0.into_inner().unwrap_or_else(|e| e.into_inner());
-    write_summary(loaded, &graph, &store, &ctx_provenance)?;
+    write_summary(&graph, &store, &ctx_provenance)?;
     Ok(RunSummary {
         packings_done: schedule.packings.iter().filter(|s| **s == Slot::Done).count(),
         tasks_done: schedule.tasks.iter().filter(|s| **s == Slot::Done).count(),
@@ -362,13 +362,10 @@ fn worker(ctx: &Ctx<'_>, shared: &(Mutex<Schedule>, Condvar)) {
                 if let Some(job) = next_job(ctx.graph, &mut s) {
                     break Some(job);
                 }
+                // Nothing runnable and nothing running here or elsewhere: what is left (tasks
+                // of a failed packing) cannot run in this pass.
                 let busy = s.packings.iter().chain(&s.tasks).any(|x| matches!(x, Slot::Running | Slot::Elsewhere));
-                let blocked = s.tasks.iter().any(|x| *x == Slot::Todo);
-                if !busy && !blocked {
-                    break None;
-                }
-                if !busy && blocked {
-                    // Tasks whose packing failed: nothing can run them.
+                if !busy {
                     break None;
                 }
                 // Jobs held elsewhere are looked at again after a pause.
@@ -686,8 +683,7 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
 }
 
 /// Writes `summary.h5` from the results present (a sweep still running gets a partial one).
-pub(crate) fn write_summary(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store, provenance: &Provenance) -> Result<(), RunError> {
-    let _ = loaded;
+pub(crate) fn write_summary(graph: &TaskGraph, store: &Store, provenance: &Provenance) -> Result<(), RunError> {
     let mut groups = Vec::new();
     for agg in &graph.aggregates {
         let mut results = Vec::new();

@@ -736,7 +736,7 @@ pub fn run_element(
         wall_seconds: 0.0,
     };
     if a.kind == ArrayKind::Summary {
-        run::write_summary(&loaded, &graph, &store, &provenance).map_err(|e| match e {
+        run::write_summary(&graph, &store, &provenance).map_err(|e| match e {
             run::RunError::Store(s) => SlurmError::Store(s),
             run::RunError::Sweep(s) => SlurmError::Sweep(s),
         })?;
