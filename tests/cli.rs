@@ -44,8 +44,17 @@ impl Run {
     /// Asserts exit code `code` and an `error:` message on stderr containing every `needle`;
     /// a failure never panics (no "panicked" on stderr).
     fn fails(self, code: i32, needles: &[&str]) -> String {
-        assert_eq!(self.code, code, "`kappa {}`: exit code {} (expected {code}); stderr:\n{}", self.args, self.code, self.stderr);
-        assert!(self.stderr.starts_with("error:"), "`kappa {}`: stderr does not start with `error:`:\n{}", self.args, self.stderr);
+        assert_eq!(
+            self.code, code,
+            "`kappa {}`: exit code {} (expected {code}); stderr:\n{}",
+            self.args, self.code, self.stderr
+        );
+        assert!(
+            self.stderr.starts_with("error:"),
+            "`kappa {}`: stderr does not start with `error:`:\n{}",
+            self.args,
+            self.stderr
+        );
         assert!(!self.stderr.contains("panicked"), "`kappa {}` panicked:\n{}", self.args, self.stderr);
         for n in needles {
             assert!(self.stderr.contains(n), "`kappa {}`: stderr lacks `{n}`:\n{}", self.args, self.stderr);
@@ -91,7 +100,11 @@ fn deviation(a: &DiskTable, b: &DiskTable) -> (f64, f64, f64, f64) {
 }
 
 fn last_frame(dump: &Path) -> DiskTable {
-    let last = DumpReader::open(dump).expect("open the dump").map(|f| f.expect("a frame")).last().expect("a frame");
+    let last = DumpReader::open(dump)
+        .expect("open the dump")
+        .map(|f| f.expect("a frame"))
+        .last()
+        .expect("a frame");
     DiskTable::from_frame(&last).expect("vx vy fx fy in the dump")
 }
 
@@ -113,7 +126,11 @@ fn help_matches_the_snapshot() {
     // clap wraps help to the terminal it finds (or to 100 columns without one): compare the
     // words, not where the lines break.
     let words = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
-    assert_eq!(words(&help), words(&want), "`kappa --help` changed; rerun with KAPPA_UPDATE_SNAPSHOTS=1 if intended");
+    assert_eq!(
+        words(&help),
+        words(&want),
+        "`kappa --help` changed; rerun with KAPPA_UPDATE_SNAPSHOTS=1 if intended"
+    );
 }
 
 #[test]
@@ -160,8 +177,25 @@ fn forces_and_run_match_lmp() {
     let exp = dir.path().join("exp");
     let steps = 500;
     let e = kappa(&[
-        "lammps", "export", "--n", "300", "--phi", "0.85", "--seed", "3", "--out", &s(&exp), "--steps", &steps.to_string(),
-        "--dump-every", "250", "--delta", "0.05", "--omega-phys", "5", "--json",
+        "lammps",
+        "export",
+        "--n",
+        "300",
+        "--phi",
+        "0.85",
+        "--seed",
+        "3",
+        "--out",
+        &s(&exp),
+        "--steps",
+        &steps.to_string(),
+        "--dump-every",
+        "250",
+        "--delta",
+        "0.05",
+        "--omega-phys",
+        "5",
+        "--json",
     ])
     .json();
     let (r_in, r_out, dt) = (e["r_in"].as_f64().unwrap(), e["r_out"].as_f64().unwrap(), e["dt"].as_f64().unwrap());
@@ -170,8 +204,22 @@ fn forces_and_run_match_lmp() {
     let data = s(&exp.join("state.data"));
     let g = |v: f64| format!("{v:?}");
     let run = kappa(&[
-        "lammps", "run", "--data", &data, "--r-in", &g(r_in), "--r-out", &g(r_out), "--delta", "0.05", "--omega-phys", "5", "--dt", &g(dt),
-        "--steps", &steps.to_string(),
+        "lammps",
+        "run",
+        "--data",
+        &data,
+        "--r-in",
+        &g(r_in),
+        "--r-out",
+        &g(r_out),
+        "--delta",
+        "0.05",
+        "--omega-phys",
+        "5",
+        "--dt",
+        &g(dt),
+        "--steps",
+        &steps.to_string(),
     ])
     .ok();
     let (dx, dv, df, fmax) = deviation(&table(&run), &last_frame(&exp.join("traj.dump")));
@@ -200,7 +248,19 @@ fn forces_and_run_match_lmp() {
     deck.write(exp.join("forces.in")).unwrap();
     run_deck(&lmp, &exp.join("forces.in")).expect("LAMMPS computes the forces");
     let out_file = dir.path().join("forces.tsv");
-    kappa(&["lammps", "forces", "--data", &data, "--r-in", &g(pressed), "--r-out", &g(r_out), "--out", &s(&out_file)]).ok();
+    kappa(&[
+        "lammps",
+        "forces",
+        "--data",
+        &data,
+        "--r-in",
+        &g(pressed),
+        "--r-out",
+        &g(r_out),
+        "--out",
+        &s(&out_file),
+    ])
+    .ok();
     let kappa_forces = DiskTable::read(&out_file).expect("kappa wrote the table");
     let (dx, _, df, fmax) = deviation(&kappa_forces, &last_frame(&exp.join("forces.dump")));
     eprintln!("pressed step-0 forces: max |dF| = {:.3e} of max |F| = {fmax:.3e}", df / fmax);
@@ -225,20 +285,85 @@ fn lammps_commands_reject_bad_input() {
     kappa(&["lammps", "forces", "--data", &s(&good), "--r-in", "nan", "--r-out", "10"]).fails(INPUT, &["not finite"]);
     kappa(&["lammps", "forces", "--data", &s(&good), "--r-out", "10"]).fails(USAGE, &["--r-in"]);
     let unwritable = dir.path().join("no/such/dir/forces.tsv");
-    kappa(&["lammps", "forces", "--data", &s(&good), "--r-in", "4", "--r-out", "10", "--out", &s(&unwritable)]).fails(OUTPUT, &["cannot create", "forces.tsv"]);
-    let run = ["lammps", "run", "--data", &s(&good), "--r-in", "4", "--r-out", "10", "--delta", "0.05", "--omega-phys", "3", "--steps", "10"];
+    kappa(&[
+        "lammps",
+        "forces",
+        "--data",
+        &s(&good),
+        "--r-in",
+        "4",
+        "--r-out",
+        "10",
+        "--out",
+        &s(&unwritable),
+    ])
+    .fails(OUTPUT, &["cannot create", "forces.tsv"]);
+    let run = [
+        "lammps",
+        "run",
+        "--data",
+        &s(&good),
+        "--r-in",
+        "4",
+        "--r-out",
+        "10",
+        "--delta",
+        "0.05",
+        "--omega-phys",
+        "3",
+        "--steps",
+        "10",
+    ];
     kappa(&[&run[..], &["--dt", "1"]].concat()).fails(USAGE, &["beyond stability", "suggested default"]);
     kappa(&[&run[..], &["--dt", "-1e-4"]].concat()).fails(USAGE, &["dt"]);
     let drive = kappa(&[&run[..], &["--dt", "1e-4"]].concat()).ok();
     assert_eq!(table(&drive).len(), 5);
-    kappa(&["lammps", "export", "--n", "100", "--phi", "0.95", "--seed", "1", "--out", &s(&dir.path().join("x"))]).fails(USAGE, &["phi = 0.95", "cannot be reached"]);
-    kappa(&["lammps", "export", "--n", "0", "--phi", "0.8", "--seed", "1", "--out", &s(&dir.path().join("x"))]).fails(USAGE, &["N must be at least 1"]);
+    kappa(&[
+        "lammps",
+        "export",
+        "--n",
+        "100",
+        "--phi",
+        "0.95",
+        "--seed",
+        "1",
+        "--out",
+        &s(&dir.path().join("x")),
+    ])
+    .fails(USAGE, &["phi = 0.95", "cannot be reached"]);
+    kappa(&[
+        "lammps",
+        "export",
+        "--n",
+        "0",
+        "--phi",
+        "0.8",
+        "--seed",
+        "1",
+        "--out",
+        &s(&dir.path().join("x")),
+    ])
+    .fails(USAGE, &["N must be at least 1"]);
 }
 
 #[test]
 fn export_writes_a_data_file_and_deck() {
     let dir = scratch();
-    let out = kappa(&["lammps", "export", "--n", "100", "--phi", "0.8", "--seed", "2", "--out", &s(dir.path()), "--steps", "200"]).ok();
+    let out = kappa(&[
+        "lammps",
+        "export",
+        "--n",
+        "100",
+        "--phi",
+        "0.8",
+        "--seed",
+        "2",
+        "--out",
+        &s(dir.path()),
+        "--steps",
+        "200",
+    ])
+    .ok();
     assert!(out.contains("lmp -in in.kappa") && out.contains("rattlers"), "{out}");
     let data = DataFile::read(dir.path().join("state.data")).expect("a readable data file");
     assert_eq!(data.atoms.len(), 100);
@@ -282,8 +407,9 @@ fn bench_compares_with_lammps() {
 // ---------------------------------------------------------------------------------------------
 // kappa theory and kappa fit
 
-const THEORY: [&str; 14] =
-    ["theory", "--omega", "1.9", "--kappa", "1.8", "--gamma0", "0.75", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--eps"];
+const THEORY: [&str; 14] = [
+    "theory", "--omega", "1.9", "--kappa", "1.8", "--gamma0", "0.75", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--eps",
+];
 
 #[test]
 fn theory_prints_profiles_with_boundary_values() {
@@ -292,13 +418,18 @@ fn theory_prints_profiles_with_boundary_values() {
     assert_eq!((chi.len(), f.len(), g.len()), (9, 9, 9));
     assert_eq!(j["model"], "exact");
     assert_eq!(j["kappa"], 1.8);
-    assert!((f[0].as_f64().unwrap() + 0.002).abs() < 1e-12 && (g[0].as_f64().unwrap() - 0.0005).abs() < 1e-12, "z(chi_in) = delta2 - i delta1");
+    assert!(
+        (f[0].as_f64().unwrap() + 0.002).abs() < 1e-12 && (g[0].as_f64().unwrap() - 0.0005).abs() < 1e-12,
+        "z(chi_in) = delta2 - i delta1"
+    );
     assert!(f[8].as_f64().unwrap().abs() < 1e-12 && g[8].as_f64().unwrap().abs() < 1e-12, "z(1) = 0");
     let csv = kappa(&[&THEORY[..], &["0.5", "--model", "closed", "--chi", "0.3,0.6"]].concat()).ok();
     assert_eq!(csv.lines().count(), 3, "{csv}");
     assert!(csv.starts_with("chi,f,g\n0.3,"), "{csv}");
     // Elastic needs neither kappa nor gamma0, and ignores them when given.
-    let bare = ["theory", "--model", "elastic", "--omega", "1.9", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--chi", "0.5"];
+    let bare = [
+        "theory", "--model", "elastic", "--omega", "1.9", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--chi", "0.5",
+    ];
     assert_eq!(kappa(&bare).ok(), kappa(&[&bare[..], &["--kappa", "3", "--gamma0", "1"]].concat()).ok());
 }
 
@@ -310,8 +441,10 @@ fn theory_rejects_bad_parameters() {
     kappa(&[&base[..], &["--model", "elastic", "--points", "5", "--chi", "0.3"]].concat()).fails(USAGE, &["cannot be used with"]);
     kappa(&[&base[..], &["--model", "bogus", "--points", "5"]].concat()).fails(USAGE, &["elastic", "closed", "exact"]);
     kappa(&[&base[..], &["--model", "elastic", "--chi", "0.3,-1"]].concat()).fails(USAGE, &["-1"]);
-    kappa(&["theory", "--omega", "1.9", "--chi-in", "1.5", "--delta1", "0.002", "--delta2", "0", "--model", "elastic", "--points", "3"])
-        .fails(USAGE, &["chi_in", "(0, 1)"]);
+    kappa(&[
+        "theory", "--omega", "1.9", "--chi-in", "1.5", "--delta1", "0.002", "--delta2", "0", "--model", "elastic", "--points", "3",
+    ])
+    .fails(USAGE, &["chi_in", "(0, 1)"]);
     kappa(&[&base[..], &["--model", "elastic", "--points", "1"]].concat()).fails(USAGE, &["at least 2"]);
 }
 
@@ -326,7 +459,10 @@ fn fit_recovers_the_parameters_of_a_theory_profile() {
         assert!(j[key].is_number(), "fit JSON lacks {key}: {j}");
     }
     assert_eq!(j["converged"], true, "{j}");
-    assert!((j["kappa"].as_f64().unwrap() - 1.8).abs() < 1e-6 && (j["gamma0"].as_f64().unwrap() - 0.75).abs() < 1e-6, "{j}");
+    assert!(
+        (j["kappa"].as_f64().unwrap() - 1.8).abs() < 1e-6 && (j["gamma0"].as_f64().unwrap() - 0.75).abs() < 1e-6,
+        "{j}"
+    );
     let free = kappa(&["fit", &s(&profile), "--omega", "1.9", "--free-deltas", "--free-eps", "--eps", "0.3", "--json"]).json();
     assert!((free["eps"].as_f64().unwrap() - 0.5).abs() < 1e-4 && free["eps_err"].is_number(), "{free}");
     assert_eq!(free["deltas"], "free");
@@ -394,7 +530,14 @@ fn synthetic(last: u64, drop_row_at: Option<u64>) -> Synthetic {
         }
     }
     let n = id.len();
-    let disks = kappa_lammps::Disks { id: id.clone(), x: x.clone(), y: y.clone(), vx: vec![0.0; n], vy: vec![0.0; n], radius };
+    let disks = kappa_lammps::Disks {
+        id: id.clone(),
+        x: x.clone(),
+        y: y.clone(),
+        vx: vec![0.0; n],
+        vy: vec![0.0; n],
+        radius,
+    };
     let reference = dir.path().join("reference.data");
     DataFile::from_disks(&disks, R_OUT, "synthetic reference").unwrap().write(&reference).unwrap();
     let dump = dir.path().join("traj.dump");
@@ -403,7 +546,18 @@ fn synthetic(last: u64, drop_row_at: Option<u64>) -> Synthetic {
         let t = step as f64 * 0.01;
         let (s, c) = ((2.0 * std::f64::consts::PI * t).sin(), (2.0 * std::f64::consts::PI * t).cos());
         // Rows in reverse id order: the reader must not rely on the dump's row order.
-        let mut f = Frame { timestep: step, time: None, bounds: BoxBounds::default(), id: vec![], x: vec![], y: vec![], vx: None, vy: None, fx: None, fy: None };
+        let mut f = Frame {
+            timestep: step,
+            time: None,
+            bounds: BoxBounds::default(),
+            id: vec![],
+            x: vec![],
+            y: vec![],
+            vx: None,
+            vy: None,
+            fx: None,
+            fy: None,
+        };
         for i in (0..n).rev() {
             if drop_row_at == Some(step) && i == 7 {
                 continue;
@@ -424,9 +578,21 @@ fn synthetic(last: u64, drop_row_at: Option<u64>) -> Synthetic {
 }
 
 fn analyze_args(t: &Synthetic) -> Vec<String> {
-    ["analyze", "--lammps-dump", &s(&t.dump), "--reference", &s(&t.reference), "--r-out", "20", "--omega-phys", "6.283185307179586", "--t-c", "0.5"]
-        .map(String::from)
-        .to_vec()
+    [
+        "analyze",
+        "--lammps-dump",
+        &s(&t.dump),
+        "--reference",
+        &s(&t.reference),
+        "--r-out",
+        "20",
+        "--omega-phys",
+        "6.283185307179586",
+        "--t-c",
+        "0.5",
+    ]
+    .map(String::from)
+    .to_vec()
 }
 
 #[test]
@@ -444,7 +610,12 @@ fn analyze_recovers_an_imposed_displacement_field() {
     for (k, chi) in mean_chi.iter().enumerate() {
         let chi = chi.as_f64().unwrap();
         let (f, g) = (j["f"][k].as_f64().unwrap(), j["g"][k].as_f64().unwrap());
-        assert!((f - a_of(chi)).abs() < 1e-12 && (g - b_of(chi)).abs() < 1e-12, "band {k}: f {f} vs {}, g {g} vs {}", a_of(chi), b_of(chi));
+        assert!(
+            (f - a_of(chi)).abs() < 1e-12 && (g - b_of(chi)).abs() < 1e-12,
+            "band {k}: f {f} vs {}, g {g} vs {}",
+            a_of(chi),
+            b_of(chi)
+        );
         let az = &j["azimuthal"];
         assert!((az["f"][k].as_f64().unwrap() - 0.0003).abs() < 1e-12 && az["g"][k].as_f64().unwrap().abs() < 1e-12);
         assert!(j["radial_2w"]["f"][k].as_f64().unwrap().abs() < 1e-12, "no 2 omega harmonic was imposed");
@@ -484,19 +655,57 @@ fn analyze_rejects_bad_input() {
 /// A real LAMMPS trajectory: a kappa export run by `lmp`, analyzed by `kappa analyze`.
 #[test]
 fn analyze_reads_a_lammps_trajectory() {
-    let Some(lmp) = lmp_for_test("analyze_reads_a_lammps_trajectory") else { return };
+    let Some(lmp) = lmp_for_test("analyze_reads_a_lammps_trajectory") else {
+        return;
+    };
     let dir = scratch();
     let exp = dir.path().join("exp");
     let e = kappa(&[
-        "lammps", "export", "--n", "400", "--phi", "0.86", "--seed", "5", "--out", &s(&exp), "--steps", "3000", "--dump-every", "40",
-        "--delta", "0.05", "--omega-phys", "6.283185307179586", "--dt", "0.001", "--json",
+        "lammps",
+        "export",
+        "--n",
+        "400",
+        "--phi",
+        "0.86",
+        "--seed",
+        "5",
+        "--out",
+        &s(&exp),
+        "--steps",
+        "3000",
+        "--dump-every",
+        "40",
+        "--delta",
+        "0.05",
+        "--omega-phys",
+        "6.283185307179586",
+        "--dt",
+        "0.001",
+        "--json",
     ])
     .json();
     run_deck(&lmp, &exp.join("in.kappa")).expect("LAMMPS runs the exported deck");
     let r_out = e["r_out"].as_f64().unwrap();
     let j = kappa(&[
-        "analyze", "--lammps-dump", &s(&exp.join("traj.dump")), "--reference", &s(&exp.join("state.data")), "--r-out", &format!("{r_out:?}"),
-        "--omega-phys", "6.283185307179586", "--t-c", "1", "--dt", "0.001", "--bands", "6", "--skip-periods", "1", "--no-fit", "--json",
+        "analyze",
+        "--lammps-dump",
+        &s(&exp.join("traj.dump")),
+        "--reference",
+        &s(&exp.join("state.data")),
+        "--r-out",
+        &format!("{r_out:?}"),
+        "--omega-phys",
+        "6.283185307179586",
+        "--t-c",
+        "1",
+        "--dt",
+        "0.001",
+        "--bands",
+        "6",
+        "--skip-periods",
+        "1",
+        "--no-fit",
+        "--json",
     ])
     .json();
     assert_eq!(j["frames_in_dump"], 76);
@@ -514,7 +723,16 @@ fn analyze_reads_a_lammps_trajectory() {
 #[test]
 fn demo_prints_packing_and_drive_summaries() {
     let out = kappa(&["demo", "--n", "200", "--phi", "0.85", "--steps", "500"]).ok();
-    for needle in ["mean contact number", "rattlers", "isostaticity", "500 steps", "particle-steps/s", "inner wall", "outer wall", "energy: kinetic"] {
+    for needle in [
+        "mean contact number",
+        "rattlers",
+        "isostaticity",
+        "500 steps",
+        "particle-steps/s",
+        "inner wall",
+        "outer wall",
+        "energy: kinetic",
+    ] {
         assert!(out.contains(needle), "demo output lacks `{needle}`:\n{out}");
     }
     kappa(&["demo", "--phi", "0.95"]).fails(USAGE, &["phi = 0.95", "cannot be reached"]);

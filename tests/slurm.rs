@@ -31,11 +31,17 @@ fn tool(name: &str) -> Option<PathBuf> {
 }
 
 fn is_root() -> bool {
-    Command::new("id").arg("-u").output().is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
 }
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("a free port")
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
 }
 
 /// The daemons of one test's cluster; dropping it cancels every job and stops them by pid.
@@ -48,9 +54,15 @@ struct Cluster {
 impl Cluster {
     /// Starts the cluster, or says why it cannot (`None`: skip).
     fn start() -> Option<Cluster> {
-        let missing: Vec<&str> = ["munged", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "scancel"].into_iter().filter(|t| tool(t).is_none()).collect();
+        let missing: Vec<&str> = ["munged", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "scancel"]
+            .into_iter()
+            .filter(|t| tool(t).is_none())
+            .collect();
         let why = if !missing.is_empty() {
-            Some(format!("{} not found (apt-get install slurm-wlm munge; tests/setup.sh does it)", missing.join(", ")))
+            Some(format!(
+                "{} not found (apt-get install slurm-wlm munge; tests/setup.sh does it)",
+                missing.join(", ")
+            ))
         } else if !is_root() {
             Some("slurmd must run as root".to_owned())
         } else {
@@ -83,7 +95,11 @@ impl Cluster {
             .replace("@SLURMD_PORT@", &free_port().to_string());
         let conf = d.join("slurm.conf");
         std::fs::write(&conf, conf_text).unwrap();
-        let mut cluster = Cluster { conf: conf.clone(), daemons: Vec::new(), dir };
+        let mut cluster = Cluster {
+            conf: conf.clone(),
+            daemons: Vec::new(),
+            dir,
+        };
         let d = cluster.dir.path().to_owned();
         let log = |name: &str| std::fs::File::create(d.join("log").join(name)).unwrap();
         let socket = d.join("munge-socket/munge.socket");
@@ -147,8 +163,19 @@ impl Cluster {
     }
 
     fn kappa(&self, args: &[&str]) -> Output {
-        let out = self.cmd(env!("CARGO_BIN_EXE_kappa")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).output().unwrap();
-        assert!(out.status.success(), "kappa {args:?} failed: {}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        let out = self
+            .cmd(env!("CARGO_BIN_EXE_kappa"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "kappa {args:?} failed: {}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
         out
     }
 
@@ -160,7 +187,9 @@ impl Cluster {
 
     fn wait_queue_empty(&mut self, timeout: Duration) {
         let conf = self.conf.clone();
-        self.wait("the queue to empty", timeout, || cluster_cmd(&conf, "squeue", &["-h", "-o", "%i"]).is_some_and(|o| o.stdout.iter().all(u8::is_ascii_whitespace)));
+        self.wait("the queue to empty", timeout, || {
+            cluster_cmd(&conf, "squeue", &["-h", "-o", "%i"]).is_some_and(|o| o.stdout.iter().all(u8::is_ascii_whitespace))
+        });
     }
 }
 
@@ -223,7 +252,10 @@ fn results(sweep: &Path, results: &Path) -> Vec<(String, String)> {
 }
 
 fn local_run(sweep: &Path, dir: &Path) -> Vec<(String, String)> {
-    let out = Command::new(env!("CARGO_BIN_EXE_kappa")).args(["run", sweep.to_str().unwrap(), "--results", dir.to_str().unwrap(), "--jobs", "2"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args(["run", sweep.to_str().unwrap(), "--results", dir.to_str().unwrap(), "--jobs", "2"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "kappa run failed: {}", String::from_utf8_lossy(&out.stderr));
     results(sweep, dir)
 }
@@ -251,7 +283,17 @@ fn smoke_sweep_on_slurm_matches_a_local_run() {
     let store = dir.path().to_str().unwrap();
     let sweep = repo("workflows/smoke.toml");
     let started = Instant::now();
-    let out = cluster.kappa(&["slurm", "submit", sweep.to_str().unwrap(), "--results", store, "--max-running", "2", "--time", "10"]);
+    let out = cluster.kappa(&[
+        "slurm",
+        "submit",
+        sweep.to_str().unwrap(),
+        "--results",
+        store,
+        "--max-running",
+        "2",
+        "--time",
+        "10",
+    ]);
     let text = stdout(&out);
     assert!(text.contains("4 array(s) submitted"), "{text}");
     cluster.wait_queue_empty(Duration::from_secs(300));
@@ -262,7 +304,13 @@ fn smoke_sweep_on_slurm_matches_a_local_run() {
     let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
     assert_eq!(m["arrays"].as_array().unwrap().len(), 4, "packings, two task arrays (one per omega), summary");
     let subs: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("slurm/submissions.json")).unwrap()).unwrap();
-    assert!(subs["submissions"][0]["arrays"].as_array().unwrap().iter().all(|a| a["slurm_job"].as_str().is_some_and(|j| !j.is_empty())));
+    assert!(
+        subs["submissions"][0]["arrays"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|a| a["slurm_job"].as_str().is_some_and(|j| !j.is_empty()))
+    );
     let status = stdout(&cluster.kappa(&["slurm", "status", store]));
     assert!(status.contains("6 jobs: 6 done"), "{status}");
     // Every worker ran inside Slurm: the holders name their Slurm jobs.
@@ -307,8 +355,12 @@ fn a_worker_cancelled_mid_task_resumes_from_its_checkpoint_on_resubmission() {
         if !task_dir.join("checkpoint.bin").exists() {
             return false;
         }
-        let Ok(text) = std::fs::read_to_string(task_dir.join("holder.json")) else { return false };
-        let Ok(h) = serde_json::from_str::<serde_json::Value>(&text) else { return false };
+        let Ok(text) = std::fs::read_to_string(task_dir.join("holder.json")) else {
+            return false;
+        };
+        let Ok(h) = serde_json::from_str::<serde_json::Value>(&text) else {
+            return false;
+        };
         job = h["slurm_job"].as_str().unwrap_or("").to_owned();
         !job.is_empty()
     });
@@ -344,7 +396,10 @@ fn submitting_twice_queues_each_job_once_and_cancel_keeps_what_is_done() {
     let second = stdout(&cluster.kappa(&["slurm", "submit", sweep.to_str().unwrap(), "--results", store]));
     let queued_after = cluster.queue();
     assert!(second.contains("nothing to submit"), "{second}");
-    assert!(queued_after.len() <= queued_before.len(), "no new elements: {queued_before:?} then {queued_after:?}");
+    assert!(
+        queued_after.len() <= queued_before.len(),
+        "no new elements: {queued_before:?} then {queued_after:?}"
+    );
     let mut elements = queued_after.clone();
     elements.sort();
     elements.dedup();

@@ -13,7 +13,14 @@ fn repo(rel: &str) -> PathBuf {
 
 fn spawn_run(results: &Path) -> Child {
     Command::new(env!("CARGO_BIN_EXE_kappa"))
-        .args(["run", repo("workflows/smoke.toml").to_str().unwrap(), "--results", results.to_str().unwrap(), "--jobs", "2"])
+        .args([
+            "run",
+            repo("workflows/smoke.toml").to_str().unwrap(),
+            "--results",
+            results.to_str().unwrap(),
+            "--jobs",
+            "2",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -22,7 +29,12 @@ fn spawn_run(results: &Path) -> Child {
 
 fn run_to_end(results: &Path) -> std::process::Output {
     let out = spawn_run(results).wait_with_output().unwrap();
-    assert!(out.status.success(), "kappa run failed: {}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "kappa run failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     out
 }
 
@@ -53,7 +65,11 @@ fn wait_for(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) {
 }
 
 fn any_checkpoint(results: &Path) -> bool {
-    std::fs::read_dir(results.join("tasks")).into_iter().flatten().flatten().any(|e| e.path().join("checkpoint.bin").exists())
+    std::fs::read_dir(results.join("tasks"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .any(|e| e.path().join("checkpoint.bin").exists())
 }
 
 #[test]
@@ -68,7 +84,11 @@ fn sigkill_at_arbitrary_moments_then_rerun_gives_identical_results() {
         let _ = child.wait();
         run_to_end(dir.path());
         assert_eq!(&results(dir.path()), want, "killed after {delay_ms} ms, then resumed");
-        let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten().filter(|e| e.path().join("checkpoint.bin").exists()).collect();
+        let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("tasks"))
+            .unwrap()
+            .flatten()
+            .filter(|e| e.path().join("checkpoint.bin").exists())
+            .collect();
         assert!(leftovers.is_empty(), "finished tasks keep no checkpoint");
     }
 }
@@ -84,9 +104,16 @@ fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
     assert!(status.success());
     let out = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "a graceful stop exits 0: {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "a graceful stop exits 0: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("stopped on request"), "{stdout}");
-    let status = Command::new(env!("CARGO_BIN_EXE_kappa")).args(["status", dir.path().to_str().unwrap()]).output().unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args(["status", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(status.status.success());
     run_to_end(dir.path());
     assert_eq!(&results(dir.path()), want);
@@ -117,7 +144,10 @@ fn two_runners_on_one_store_share_the_work_and_never_run_a_task_twice() {
 fn a_failing_task_is_recorded_with_its_reason_and_the_rest_complete() {
     // omega = 900 passes the file's checks, but with this packing's time step its period is
     // shorter than the contact time: the task refuses to start, and says why.
-    let text = std::fs::read_to_string(repo("workflows/smoke.toml")).unwrap().replace("omega = [2.0, 4.0]", "omega = [2.0, 900.0]").replace("seeds = 2", "seeds = 1");
+    let text = std::fs::read_to_string(repo("workflows/smoke.toml"))
+        .unwrap()
+        .replace("omega = [2.0, 4.0]", "omega = [2.0, 900.0]")
+        .replace("seeds = 2", "seeds = 1");
     let dir = tempfile::tempdir().unwrap();
     let sweep = dir.path().join("failing.toml");
     std::fs::write(&sweep, text).unwrap();
@@ -132,7 +162,10 @@ fn a_failing_task_is_recorded_with_its_reason_and_the_rest_complete() {
     assert_eq!(out.status.code(), Some(4), "a failed task makes the run exit 4: {stdout}");
     assert!(stdout.contains("1/2 tasks done, 1 failed"), "{stdout}");
     assert!(stdout.contains("shorter than 50 time steps"), "the failure says why: {stdout}");
-    let status = Command::new(env!("CARGO_BIN_EXE_kappa")).args(["status", results.to_str().unwrap()]).output().unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args(["status", results.to_str().unwrap()])
+        .output()
+        .unwrap();
     let status = String::from_utf8_lossy(&status.stdout);
     assert!(status.contains("1 failed") && status.contains("last error"), "{status}");
     // A refusal to start writes no result, so a rerun tries it again, as --retry-failed does;

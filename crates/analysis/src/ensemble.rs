@@ -10,8 +10,11 @@ use crate::error::{AnalysisError, check_finite, check_len};
 const Z95: f64 = 1.959_963_984_540_054;
 
 fn t95(dof: f64) -> Result<f64, AnalysisError> {
-    let t = StudentsT::new(0.0, 1.0, dof)
-        .map_err(|_| AnalysisError::InvalidParameter { name: "dof", value: dof, reason: "must be > 0" })?;
+    let t = StudentsT::new(0.0, 1.0, dof).map_err(|_| AnalysisError::InvalidParameter {
+        name: "dof",
+        value: dof,
+        reason: "must be > 0",
+    })?;
     Ok(t.inverse_cdf(0.975))
 }
 
@@ -39,14 +42,26 @@ pub fn summarize(values: &[f64]) -> Result<Summary, AnalysisError> {
     check_finite("values", values)?;
     let n = values.len();
     if n < 2 {
-        return Err(AnalysisError::TooFewValues { what: "a standard deviation", needed: 2, got: n });
+        return Err(AnalysisError::TooFewValues {
+            what: "a standard deviation",
+            needed: 2,
+            got: n,
+        });
     }
     let mean = values.iter().sum::<f64>() / n as f64;
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
     let std = var.sqrt();
     let sem = std / (n as f64).sqrt();
     let t = t95((n - 1) as f64)?;
-    Ok(Summary { n, mean, std, sem, t_quantile: t, ci95_lo: mean - t * sem, ci95_hi: mean + t * sem })
+    Ok(Summary {
+        n,
+        mean,
+        std,
+        sem,
+        t_quantile: t,
+        ci95_lo: mean - t * sem,
+        ci95_hi: mean + t * sem,
+    })
 }
 
 /// Groups `values` by equal `omega` (bitwise equal, as read from one sweep) and summarizes each
@@ -115,29 +130,47 @@ pub fn weighted_linear_fit(x: &[f64], y: &[f64], sigma: Option<&[f64]>, scaling:
             check_len("x vs sigma", n, s.len())?;
             for (index, &v) in s.iter().enumerate() {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(AnalysisError::NonPositiveError { what: "sigma", index, value: v });
+                    return Err(AnalysisError::NonPositiveError {
+                        what: "sigma",
+                        index,
+                        value: v,
+                    });
                 }
             }
             s.iter().map(|v| 1.0 / (v * v)).collect()
         }
         None => {
             if scaling == WeightScaling::Absolute {
-                return Err(AnalysisError::InvalidParameter { name: "sigma", value: f64::NAN, reason: "absolute scaling needs error bars" });
+                return Err(AnalysisError::InvalidParameter {
+                    name: "sigma",
+                    value: f64::NAN,
+                    reason: "absolute scaling needs error bars",
+                });
             }
             vec![1.0; n]
         }
     };
     let needed = if scaling == WeightScaling::Residual { 3 } else { 2 };
     if n < needed {
-        return Err(AnalysisError::TooFewValues { what: "a linear fit", needed, got: n });
+        return Err(AnalysisError::TooFewValues {
+            what: "a linear fit",
+            needed,
+            got: n,
+        });
     }
-    let (sw, swx, swy) = (w.iter().sum::<f64>(), w.iter().zip(x).map(|(w, x)| w * x).sum::<f64>(), w.iter().zip(y).map(|(w, y)| w * y).sum::<f64>());
+    let (sw, swx, swy) = (
+        w.iter().sum::<f64>(),
+        w.iter().zip(x).map(|(w, x)| w * x).sum::<f64>(),
+        w.iter().zip(y).map(|(w, y)| w * y).sum::<f64>(),
+    );
     let (xm, ym) = (swx / sw, swy / sw);
     // Centred sums avoid cancellation when x is far from 0.
     let sxx: f64 = w.iter().zip(x).map(|(w, x)| w * (x - xm).powi(2)).sum();
     let sxy: f64 = w.iter().zip(x).zip(y).map(|((w, x), y)| w * (x - xm) * (y - ym)).sum();
     if !(sxx > 0.0) {
-        return Err(AnalysisError::Singular { what: "linear fit (all x equal)" });
+        return Err(AnalysisError::Singular {
+            what: "linear fit (all x equal)",
+        });
     }
     let slope = sxy / sxx;
     let intercept = ym - slope * xm;

@@ -180,5 +180,9 @@ pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<(), Ana
 
 /// Checks that two lengths agree.
 pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), AnalysisError> {
-    if expected == got { Ok(()) } else { Err(AnalysisError::LengthMismatch { what, expected, got }) }
+    if expected == got {
+        Ok(())
+    } else {
+        Err(AnalysisError::LengthMismatch { what, expected, got })
+    }
 }

@@ -248,7 +248,15 @@ struct Problem<'a> {
 
 impl Problem<'_> {
     fn params(&self, p: &[f64; 5]) -> ModelParams {
-        ModelParams { omega: self.opts.omega, kappa: p[KAPPA], gamma0: p[GAMMA0], eps: p[EPS], chi_in: self.chi_in, delta1: p[DELTA1], delta2: p[DELTA2] }
+        ModelParams {
+            omega: self.opts.omega,
+            kappa: p[KAPPA],
+            gamma0: p[GAMMA0],
+            eps: p[EPS],
+            chi_in: self.chi_in,
+            delta1: p[DELTA1],
+            delta2: p[DELTA2],
+        }
     }
 
     fn residuals(&self, p: &[f64; 5]) -> Result<Vec<f64>, AnalysisError> {
@@ -363,10 +371,17 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
             for i in 0..m {
                 reg.add(i, i, 1e-14 * dmax + f64::MIN_POSITIVE);
             }
-            reg.solve(&grad, "Gauss-Newton prediction").map(|x| 0.5 * x.iter().zip(&grad).map(|(x, g)| x * g).sum::<f64>()).unwrap_or(f64::INFINITY)
+            reg.solve(&grad, "Gauss-Newton prediction")
+                .map(|x| 0.5 * x.iter().zip(&grad).map(|(x, g)| x * g).sum::<f64>())
+                .unwrap_or(f64::INFINITY)
         };
         if predicted <= 1e-14 * c || c == 0.0 {
-            return Ok(Run { p, cost: c, convergence: Convergence::Converged, iterations: it });
+            return Ok(Run {
+                p,
+                cost: c,
+                convergence: Convergence::Converged,
+                iterations: it,
+            });
         }
         loop {
             let mut damped = a.clone();
@@ -379,7 +394,12 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
                 Err(_) => {
                     lambda *= 10.0;
                     if lambda > 1e16 {
-                        return Ok(Run { p, cost: c, convergence: Convergence::Stalled, iterations: it });
+                        return Ok(Run {
+                            p,
+                            cost: c,
+                            convergence: Convergence::Stalled,
+                            iterations: it,
+                        });
                     }
                     continue;
                 }
@@ -389,9 +409,17 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
             // The upper bound of kappa acts by rejecting steps across it.
             let (elo, ehi) = pr.opts.eps_range;
             let trial = if pn[KAPPA] > pr.kappa_max {
-                Err(AnalysisError::InvalidParameter { name: "kappa", value: pn[KAPPA], reason: "above kappa_max" })
+                Err(AnalysisError::InvalidParameter {
+                    name: "kappa",
+                    value: pn[KAPPA],
+                    reason: "above kappa_max",
+                })
             } else if !(elo..=ehi).contains(&pn[EPS]) {
-                Err(AnalysisError::InvalidParameter { name: "eps", value: pn[EPS], reason: "outside eps_range" })
+                Err(AnalysisError::InvalidParameter {
+                    name: "eps",
+                    value: pn[EPS],
+                    reason: "outside eps_range",
+                })
             } else {
                 pr.residuals(&pn).map(|rn| (cost(&rn), rn))
             };
@@ -405,7 +433,12 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
                     c = cn;
                     lambda = (lambda * 0.3).max(1e-12);
                     if small_step || small_gain {
-                        return Ok(Run { p, cost: c, convergence: Convergence::Converged, iterations: it + 1 });
+                        return Ok(Run {
+                            p,
+                            cost: c,
+                            convergence: Convergence::Converged,
+                            iterations: it + 1,
+                        });
                     }
                     break;
                 }
@@ -414,14 +447,28 @@ fn levenberg_marquardt(pr: &Problem<'_>, start: [f64; 5]) -> Result<Run, Analysi
                     if lambda > 1e16 {
                         // No step lowers the cost: a numerical minimum when the predicted gain
                         // is negligible (model round-off), else a stall.
-                        let conv = if predicted <= 1e-8 * c { Convergence::Converged } else { Convergence::Stalled };
-                        return Ok(Run { p, cost: c, convergence: conv, iterations: it });
+                        let conv = if predicted <= 1e-8 * c {
+                            Convergence::Converged
+                        } else {
+                            Convergence::Stalled
+                        };
+                        return Ok(Run {
+                            p,
+                            cost: c,
+                            convergence: conv,
+                            iterations: it,
+                        });
                     }
                 }
             }
         }
     }
-    Ok(Run { p, cost: c, convergence: Convergence::MaxIterations, iterations: pr.opts.max_iterations })
+    Ok(Run {
+        p,
+        cost: c,
+        convergence: Convergence::MaxIterations,
+        iterations: pr.opts.max_iterations,
+    })
 }
 
 fn validate(data: &ProfileData) -> Result<(Vec<f64>, Vec<f64>, bool), AnalysisError> {
@@ -432,10 +479,16 @@ fn validate(data: &ProfileData) -> Result<(Vec<f64>, Vec<f64>, bool), AnalysisEr
     check_finite("f", &data.f)?;
     check_finite("g", &data.g)?;
     if let Some(i) = data.chi.windows(2).position(|w| !(w[1] > w[0])) {
-        return Err(AnalysisError::InvalidBands { detail: format!("chi must increase strictly (index {})", i + 1) });
+        return Err(AnalysisError::InvalidBands {
+            detail: format!("chi must increase strictly (index {})", i + 1),
+        });
     }
     if let Some(i) = data.chi.iter().position(|&c| !(c > 0.0)) {
-        return Err(AnalysisError::InvalidParameter { name: "chi", value: data.chi[i], reason: "must be > 0" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "chi",
+            value: data.chi[i],
+            reason: "must be > 0",
+        });
     }
     let check_err = |what: &'static str, e: &[f64]| -> Result<(), AnalysisError> {
         check_len(what, n, e.len())?;
@@ -457,26 +510,46 @@ fn validate(data: &ProfileData) -> Result<(Vec<f64>, Vec<f64>, bool), AnalysisEr
             // |f|, |g|) keeps the cost O(1) and cancels from the residual-scaled covariance.
             let s0 = data.f.iter().chain(&data.g).fold(0.0_f64, |m, v| m.max(v.abs()));
             if !(s0 > 0.0) {
-                return Err(AnalysisError::InvalidParameter { name: "f, g", value: s0, reason: "profile is identically zero" });
+                return Err(AnalysisError::InvalidParameter {
+                    name: "f, g",
+                    value: s0,
+                    reason: "profile is identically zero",
+                });
             }
             Ok((vec![s0; n], vec![s0; n], false))
         }
-        _ => Err(AnalysisError::InvalidParameter { name: "f_err/g_err", value: f64::NAN, reason: "give both error columns or neither" }),
+        _ => Err(AnalysisError::InvalidParameter {
+            name: "f_err/g_err",
+            value: f64::NAN,
+            reason: "give both error columns or neither",
+        }),
     }
 }
 
 /// Fits `(kappa, gamma0)` (and optionally `eps`, `delta1`, `delta2`) of `opts.model` to `data`.
 pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, AnalysisError> {
     if !(opts.omega.is_finite() && opts.omega > 0.0) {
-        return Err(AnalysisError::InvalidParameter { name: "omega", value: opts.omega, reason: "must be finite and > 0" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "omega",
+            value: opts.omega,
+            reason: "must be finite and > 0",
+        });
     }
     if opts.model == ModelKind::Elastic {
-        return Err(AnalysisError::InvalidParameter { name: "model", value: f64::NAN, reason: "the elastic model has no parameter to fit; use closed or exact" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "model",
+            value: f64::NAN,
+            reason: "the elastic model has no parameter to fit; use closed or exact",
+        });
     }
     let (sf_all, sg_all, has_errors) = validate(data)?;
     for (name, starts) in [("kappa_starts", &opts.kappa_starts), ("gamma0_starts", &opts.gamma0_starts)] {
         if starts.is_empty() || starts.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-            return Err(AnalysisError::InvalidParameter { name, value: starts.first().copied().unwrap_or(f64::NAN), reason: "need at least one start, each finite and >= 0" });
+            return Err(AnalysisError::InvalidParameter {
+                name,
+                value: starts.first().copied().unwrap_or(f64::NAN),
+                reason: "need at least one start, each finite and >= 0",
+            });
         }
     }
     let n = data.chi.len();
@@ -485,10 +558,18 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     }
     let chi_in = opts.chi_in.unwrap_or(data.chi[0]);
     if !(chi_in.is_finite() && chi_in > 0.0 && chi_in < 1.0) {
-        return Err(AnalysisError::InvalidParameter { name: "chi_in", value: chi_in, reason: "must lie in (0, 1)" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "chi_in",
+            value: chi_in,
+            reason: "must lie in (0, 1)",
+        });
     }
     if opts.deltas == DeltaMode::FirstBand && (chi_in - data.chi[0]).abs() > 1e-12 {
-        return Err(AnalysisError::InvalidParameter { name: "chi_in", value: chi_in, reason: "with delta1, delta2 from the first band, chi_in must be the first band's chi; fit the deltas to use another chi_in" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "chi_in",
+            value: chi_in,
+            reason: "with delta1, delta2 from the first band, chi_in must be the first band's chi; fit the deltas to use another chi_in",
+        });
     }
     let (eps0, eps_free) = match opts.eps {
         EpsMode::Fixed(e) => (e, false),
@@ -496,7 +577,11 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     };
     let (elo, ehi) = opts.eps_range;
     if !(eps0.is_finite() && (!eps_free || (elo..=ehi).contains(&eps0))) {
-        return Err(AnalysisError::InvalidParameter { name: "eps", value: eps0, reason: "must be finite (and inside eps_range when fitted)" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "eps",
+            value: eps0,
+            reason: "must be finite (and inside eps_range when fitted)",
+        });
     }
     let first = if opts.deltas == DeltaMode::FirstBand { 1 } else { 0 };
     let mut free = vec![KAPPA, GAMMA0];
@@ -508,16 +593,29 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     }
     let points = 2 * (n - first);
     if points <= free.len() {
-        return Err(AnalysisError::TooFewPoints { points, parameters: free.len() });
+        return Err(AnalysisError::TooFewPoints {
+            points,
+            parameters: free.len(),
+        });
     }
     let spacing = data.chi.windows(2).map(|w| w[1] - w[0]).fold(0.0_f64, f64::max);
     let kappa_max = match opts.kappa_max {
         Some(k) if k.is_finite() && k > 0.0 => k,
-        Some(k) => return Err(AnalysisError::InvalidParameter { name: "kappa_max", value: k, reason: "must be finite and > 0" }),
+        Some(k) => {
+            return Err(AnalysisError::InvalidParameter {
+                name: "kappa_max",
+                value: k,
+                reason: "must be finite and > 0",
+            });
+        }
         None if spacing > 0.0 => std::f64::consts::PI / (2.0 * spacing),
         None => f64::INFINITY,
     };
-    let scaling = opts.scaling.unwrap_or(if has_errors { CovarianceScaling::Absolute } else { CovarianceScaling::Residual });
+    let scaling = opts.scaling.unwrap_or(if has_errors {
+        CovarianceScaling::Absolute
+    } else {
+        CovarianceScaling::Residual
+    });
     let pr = Problem {
         data,
         opts,
@@ -548,7 +646,10 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
     }
     let Some(best) = runs.iter().min_by(|a, b| a.cost.total_cmp(&b.cost)) else {
         return Err(AnalysisError::NoValidStart {
-            last: Box::new(last_err.unwrap_or(AnalysisError::TooFewPoints { points, parameters: free.len() })),
+            last: Box::new(last_err.unwrap_or(AnalysisError::TooFewPoints {
+                points,
+                parameters: free.len(),
+            })),
         });
     };
     let p = best.p;
@@ -587,7 +688,9 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
                 let k = pr.jacobian(&p, &[DELTA1, DELTA2])?;
                 // D = -A^-1 J^T K  (m x 2).
                 let jtk: Vec<[f64; 2]> = jac.iter().map(|col| [0, 1].map(|c| col.iter().zip(&k[c]).map(|(x, y)| x * y).sum())).collect();
-                let d: Vec<[f64; 2]> = (0..m).map(|i| [0, 1].map(|c| -(0..m).map(|l| ainv.get(i, l) * jtk[l][c]).sum::<f64>())).collect();
+                let d: Vec<[f64; 2]> = (0..m)
+                    .map(|i| [0, 1].map(|c| -(0..m).map(|l| ainv.get(i, l) * jtk[l][c]).sum::<f64>()))
+                    .collect();
                 for i in 0..m {
                     for j in 0..m {
                         cov[i * m + j] += d[i][0] * d[j][0] * var[0] + d[i][1] * d[j][1] * var[1];
@@ -622,7 +725,11 @@ pub fn fit_profile(data: &ProfileData, opts: &FitOptions) -> Result<FitResult, A
             .filter(|r| (r.p[KAPPA] - p[KAPPA]).abs() > 3.0 * kappa_err && 2.0 * (r.cost - best.cost) / s2 < 1.0)
             .min_by(|a, b| a.cost.total_cmp(&b.cost));
         if let Some(o) = other {
-            flags.push(FitFlag::AmbiguousMinimum { kappa: o.p[KAPPA], gamma0: o.p[GAMMA0], delta_chi2: 2.0 * (o.cost - best.cost) / s2 });
+            flags.push(FitFlag::AmbiguousMinimum {
+                kappa: o.p[KAPPA],
+                gamma0: o.p[GAMMA0],
+                delta_chi2: 2.0 * (o.cost - best.cost) / s2,
+            });
         }
     }
     Ok(FitResult {

@@ -33,13 +33,9 @@ pub mod theory;
 
 pub use ensemble::{LinearFit, Summary, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
 pub use error::AnalysisError;
-pub use fit::{
-    Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ProfileData,
-    fit_profile,
-};
+pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ProfileData, fit_profile};
 pub use profile::{
-    BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles,
-    ProfileBuilder, measure_profiles, whole_period_samples,
+    BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder, measure_profiles, whole_period_samples,
 };
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;

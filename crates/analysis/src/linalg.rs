@@ -56,9 +56,7 @@ impl Matrix {
             return Err(AnalysisError::Singular { what });
         }
         for k in 0..n {
-            let p = (k..n)
-                .max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))
-                .unwrap_or(k);
+            let p = (k..n).max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs())).unwrap_or(k);
             if a[p * n + k].abs() <= 1e-14 * scale {
                 return Err(AnalysisError::Singular { what });
             }

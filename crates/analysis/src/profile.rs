@@ -38,20 +38,28 @@ impl Bands {
         let edges = match spec {
             BandSpec::Uniform { count, chi_inner } => {
                 if *count == 0 {
-                    return Err(AnalysisError::InvalidBands { detail: "band count must be >= 1".into() });
+                    return Err(AnalysisError::InvalidBands {
+                        detail: "band count must be >= 1".into(),
+                    });
                 }
                 if !(chi_inner.is_finite() && *chi_inner > 0.0 && *chi_inner < 1.0) {
-                    return Err(AnalysisError::InvalidBands { detail: format!("chi_inner = {chi_inner} must lie in (0, 1)") });
+                    return Err(AnalysisError::InvalidBands {
+                        detail: format!("chi_inner = {chi_inner} must lie in (0, 1)"),
+                    });
                 }
                 (0..=*count).map(|k| chi_inner + (1.0 - chi_inner) * k as f64 / *count as f64).collect()
             }
             BandSpec::Edges(e) => e.clone(),
         };
         if edges.len() < 2 {
-            return Err(AnalysisError::InvalidBands { detail: "need at least two edges".into() });
+            return Err(AnalysisError::InvalidBands {
+                detail: "need at least two edges".into(),
+            });
         }
         if !edges.iter().all(|e| e.is_finite() && *e > 0.0) || edges.windows(2).any(|w| !(w[1] > w[0])) {
-            return Err(AnalysisError::InvalidBands { detail: format!("edges must be finite, > 0 and strictly increasing: {edges:?}") });
+            return Err(AnalysisError::InvalidBands {
+                detail: format!("edges must be finite, > 0 and strictly increasing: {edges:?}"),
+            });
         }
         Ok(Self { edges })
     }
@@ -208,7 +216,11 @@ impl MeasuredProfiles {
     pub fn radial_profile_period_errors(&self) -> Option<crate::fit::ProfileData> {
         let f_err: Option<Vec<f64>> = self.radial.iter().map(|b| b.f_err_periods).collect();
         let g_err: Option<Vec<f64>> = self.radial.iter().map(|b| b.g_err_periods).collect();
-        Some(crate::fit::ProfileData { f_err: Some(f_err?), g_err: Some(g_err?), ..self.radial_profile() })
+        Some(crate::fit::ProfileData {
+            f_err: Some(f_err?),
+            g_err: Some(g_err?),
+            ..self.radial_profile()
+        })
     }
 
     /// The radial fundamental as fit input (`chi` = band centres, with the residual-based error
@@ -240,7 +252,10 @@ struct Normal {
 
 impl Normal {
     fn new(series: usize) -> Self {
-        Self { xtx: [[0.0; NB]; NB], xty: vec![[0.0; NB + 1]; series] }
+        Self {
+            xtx: [[0.0; NB]; NB],
+            xty: vec![[0.0; NB + 1]; series],
+        }
     }
 
     fn add(&mut self, basis: [f64; NB], ys: &[f64]) {
@@ -266,7 +281,11 @@ impl Normal {
             }
         }
         let inv = m.inverse("per-period lock-in")?;
-        Ok(self.xty.iter().map(|acc| std::array::from_fn(|i| (0..NB).map(|j| inv.get(i, j) * acc[j]).sum())).collect())
+        Ok(self
+            .xty
+            .iter()
+            .map(|acc| std::array::from_fn(|i| (0..NB).map(|j| inv.get(i, j) * acc[j]).sum()))
+            .collect())
     }
 
     /// Per series, the fits at `omega` and at `2 omega`.
@@ -291,8 +310,28 @@ impl Normal {
                 let rms_residual = (rss / samples as f64).sqrt();
                 let c = beta[0] + y0;
                 (
-                    BandFit { c, f: beta[1], g: beta[2], c_err: se(0), f_err: se(1), g_err: se(2), rms_residual, f_err_periods: None, g_err_periods: None },
-                    BandFit { c, f: beta[3], g: beta[4], c_err: se(0), f_err: se(3), g_err: se(4), rms_residual, f_err_periods: None, g_err_periods: None },
+                    BandFit {
+                        c,
+                        f: beta[1],
+                        g: beta[2],
+                        c_err: se(0),
+                        f_err: se(1),
+                        g_err: se(2),
+                        rms_residual,
+                        f_err_periods: None,
+                        g_err_periods: None,
+                    },
+                    BandFit {
+                        c,
+                        f: beta[3],
+                        g: beta[4],
+                        c_err: se(0),
+                        f_err: se(3),
+                        g_err: se(4),
+                        rms_residual,
+                        f_err_periods: None,
+                        g_err_periods: None,
+                    },
                 )
             })
             .collect())
@@ -359,7 +398,10 @@ impl ProfileBuilder {
         for (i, (&x, &y)) in ref_x.iter().zip(ref_y).enumerate() {
             let r = x.hypot(y);
             if !(r > 0.0) {
-                return Err(AnalysisError::NonFinite { what: "reference position (disk at the origin has no radial direction)", index: i });
+                return Err(AnalysisError::NonFinite {
+                    what: "reference position (disk at the origin has no radial direction)",
+                    index: i,
+                });
             }
             rhat.push([x / r, y / r]);
             let chi = r / params.r_out;
@@ -379,7 +421,13 @@ impl ProfileBuilder {
             if count[k] == 0 {
                 return Err(AnalysisError::EmptyBand { band: k, lo, hi });
             }
-            info.push(BandInfo { lo, hi, centre: bands.centre(k), mean_chi: chi_sum[k] / count[k] as f64, count: count[k] });
+            info.push(BandInfo {
+                lo,
+                hi,
+                centre: bands.centre(k),
+                mean_chi: chi_sum[k] / count[k] as f64,
+                count: count[k],
+            });
         }
         Ok(Self {
             params,
@@ -419,13 +467,20 @@ impl ProfileBuilder {
         check_len("sample x vs reference", self.ref_x.len(), x.len())?;
         check_len("sample y vs reference", self.ref_y.len(), y.len())?;
         if !t.is_finite() {
-            return Err(AnalysisError::NonFinite { what: "sample time", index: self.samples });
+            return Err(AnalysisError::NonFinite {
+                what: "sample time",
+                index: self.samples,
+            });
         }
         check_finite("sample x", x)?;
         check_finite("sample y", y)?;
         if self.samples > 0 {
             if !(t > self.t_last) {
-                return Err(AnalysisError::NonIncreasingTime { index: self.samples, t, previous: self.t_last });
+                return Err(AnalysisError::NonIncreasingTime {
+                    index: self.samples,
+                    t,
+                    previous: self.t_last,
+                });
             }
             let dt = t - self.t_last;
             self.dt_min = self.dt_min.min(dt);
@@ -480,7 +535,10 @@ impl ProfileBuilder {
         }
         let dt = (self.t_last - self.t_first) / (self.samples - 1) as f64;
         if self.dt_max - self.dt_min > 1e-6 * dt {
-            return Err(AnalysisError::NonUniformSampling { min_dt: self.dt_min, max_dt: self.dt_max });
+            return Err(AnalysisError::NonUniformSampling {
+                min_dt: self.dt_min,
+                max_dt: self.dt_max,
+            });
         }
         let period = 2.0 * std::f64::consts::PI * self.params.t_c / self.params.omega;
         let periods = self.samples as f64 * dt / period;
@@ -575,7 +633,9 @@ impl IdMap {
         let mut sorted: Vec<(u64, usize)> = reference_ids.iter().copied().zip(0..).collect();
         sorted.sort_unstable();
         if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
-            return Err(AnalysisError::IdMismatch { detail: format!("id {} appears twice in the reference", w[0].0) });
+            return Err(AnalysisError::IdMismatch {
+                detail: format!("id {} appears twice in the reference", w[0].0),
+            });
         }
         Ok(Self { sorted })
     }
@@ -602,13 +662,14 @@ impl IdMap {
         out_y.resize(ids.len(), f64::NAN);
         let mut seen = vec![false; ids.len()];
         for (row, &id) in ids.iter().enumerate() {
-            let k = self
-                .sorted
-                .binary_search_by_key(&id, |p| p.0)
-                .map_err(|_| AnalysisError::IdMismatch { detail: format!("id {id} (row {row}) is not in the reference") })?;
+            let k = self.sorted.binary_search_by_key(&id, |p| p.0).map_err(|_| AnalysisError::IdMismatch {
+                detail: format!("id {id} (row {row}) is not in the reference"),
+            })?;
             let idx = self.sorted[k].1;
             if seen[idx] {
-                return Err(AnalysisError::IdMismatch { detail: format!("id {id} appears twice in the sample") });
+                return Err(AnalysisError::IdMismatch {
+                    detail: format!("id {id} appears twice in the sample"),
+                });
             }
             seen[idx] = true;
             out_x[idx] = x[row];

@@ -135,7 +135,11 @@ fn frame_time(a: &AnalyzeArgs, f: &Frame) -> anyhow::Result<f64> {
         (None, Some(t)) => Ok(t),
         (None, None) => Err(failure(
             Failure::Usage,
-            format!("{}: frame at time step {} has no ITEM: TIME; give the time step with --dt", a.lammps_dump.display(), f.timestep),
+            format!(
+                "{}: frame at time step {} has no ITEM: TIME; give the time step with --dt",
+                a.lammps_dump.display(),
+                f.timestep
+            ),
         )),
     }
 }
@@ -174,9 +178,21 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
 
     let r_min = reference.x.iter().zip(&reference.y).map(|(x, y)| x.hypot(*y)).fold(f64::INFINITY, f64::min);
     let chi_inner = a.r_in.unwrap_or(r_min) / a.r_out;
-    let params = LockInParams { omega, t_c: a.t_c, t_origin: a.t_origin, r_out: a.r_out, bands: BandSpec::Uniform { count: a.bands, chi_inner } };
-    let mut builder = ProfileBuilder::new(&reference.x, &reference.y, params)
-        .fail(Failure::Usage, format!("cannot bin the reference disks of {} into {} bands from chi = {chi_inner} (check --bands, --r-in, --r-out)", a.reference.display(), a.bands))?;
+    let params = LockInParams {
+        omega,
+        t_c: a.t_c,
+        t_origin: a.t_origin,
+        r_out: a.r_out,
+        bands: BandSpec::Uniform { count: a.bands, chi_inner },
+    };
+    let mut builder = ProfileBuilder::new(&reference.x, &reference.y, params).fail(
+        Failure::Usage,
+        format!(
+            "cannot bin the reference disks of {} into {} bands from chi = {chi_inner} (check --bands, --r-in, --r-out)",
+            a.reference.display(),
+            a.bands
+        ),
+    )?;
     let ids = IdMap::new(&reference.id).fail(Failure::Input, format!("{}: bad atom ids", a.reference.display()))?;
 
     // Pass 2: the chosen frames into the lock-in.
@@ -186,8 +202,14 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let mut k = 0usize;
     while let Some(f) = read_frame(a, reader.next())? {
         if k >= first && k < first + count {
-            ids.reorder(&f.id, &f.x, &f.y, &mut x, &mut y)
-                .fail(Failure::Input, format!("{}: frame at time step {} does not hold the reference's atoms", a.lammps_dump.display(), f.timestep))?;
+            ids.reorder(&f.id, &f.x, &f.y, &mut x, &mut y).fail(
+                Failure::Input,
+                format!(
+                    "{}: frame at time step {} does not hold the reference's atoms",
+                    a.lammps_dump.display(),
+                    f.timestep
+                ),
+            )?;
             builder
                 .add_sample(times[k].1, &x, &y)
                 .fail(Failure::Input, format!("{}: frame at time step {}", a.lammps_dump.display(), f.timestep))?;
@@ -196,7 +218,9 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
         k += 1;
     }
     pb.finish_and_clear();
-    let m = builder.finish().fail(Failure::Input, format!("{}: the chosen frames cannot give a lock-in", a.lammps_dump.display()))?;
+    let m = builder
+        .finish()
+        .fail(Failure::Input, format!("{}: the chosen frames cannot give a lock-in", a.lammps_dump.display()))?;
 
     let (fit, fit_error) = if a.no_fit {
         (None, None)
@@ -210,11 +234,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
         }
     };
     let out = render(a, &m, &times, first, count, fit, fit_error);
-    if a.json {
-        output::print_json(&out)
-    } else {
-        output::print(&text(&out))
-    }
+    if a.json { output::print_json(&out) } else { output::print(&text(&out)) }
 }
 
 /// First frame index and count: after `--skip-periods`, the last whole number of periods.
@@ -226,19 +246,32 @@ fn choose_frames(a: &AnalyzeArgs, times: &[(u64, f64)], period: f64) -> anyhow::
     if usable.len() < 2 {
         return Err(failure(
             Failure::Input,
-            format!("{name}: {} frames, {} of them after the skipped {} periods; at least one whole period of frames is needed", times.len(), usable.len(), a.skip_periods),
+            format!(
+                "{name}: {} frames, {} of them after the skipped {} periods; at least one whole period of frames is needed",
+                times.len(),
+                usable.len(),
+                a.skip_periods
+            ),
         ));
     }
     let ds = usable[1].1 - usable[0].1;
     if !(ds > 0.0) {
-        return Err(failure(Failure::Input, format!("{name}: frame times must increase (time step {} at t = {}, then {} at t = {})", usable[0].0, usable[0].1, usable[1].0, usable[1].1)));
+        return Err(failure(
+            Failure::Input,
+            format!(
+                "{name}: frame times must increase (time step {} at t = {}, then {} at t = {})",
+                usable[0].0, usable[0].1, usable[1].0, usable[1].1
+            ),
+        ));
     }
     let per_period = period / ds;
     let whole = (per_period - per_period.round()).abs() <= 1e-6 * per_period;
     if !whole {
         return Err(failure(
             Failure::Input,
-            format!("{name}: frames every {ds} time units do not divide the drive period {period} ({per_period:.6} frames per period); dump at an interval that divides it"),
+            format!(
+                "{name}: frames every {ds} time units do not divide the drive period {period} ({per_period:.6} frames per period); dump at an interval that divides it"
+            ),
         ));
     }
     let per_period = per_period.round() as usize;
@@ -246,14 +279,26 @@ fn choose_frames(a: &AnalyzeArgs, times: &[(u64, f64)], period: f64) -> anyhow::
     if periods == 0 {
         return Err(failure(
             Failure::Input,
-            format!("{name}: {} usable frames, {} per period: less than one whole drive period", usable.len(), per_period),
+            format!(
+                "{name}: {} usable frames, {} per period: less than one whole drive period",
+                usable.len(),
+                per_period
+            ),
         ));
     }
     let count = periods * per_period;
     Ok((start + usable.len() - count, count))
 }
 
-fn render(a: &AnalyzeArgs, m: &MeasuredProfiles, times: &[(u64, f64)], first: usize, count: usize, fit: Option<FitJson>, fit_error: Option<String>) -> AnalyzeOutput {
+fn render(
+    a: &AnalyzeArgs,
+    m: &MeasuredProfiles,
+    times: &[(u64, f64)],
+    first: usize,
+    count: usize,
+    fit: Option<FitJson>,
+    fit_error: Option<String>,
+) -> AnalyzeOutput {
     AnalyzeOutput {
         omega: m.omega,
         omega_phys: a.omega_phys,
@@ -288,8 +333,24 @@ fn text(o: &AnalyzeOutput) -> String {
         "omega = {} (Omega = {}, t_c = {}), {} samples over {} periods (time steps {}..={} of {} frames); {} disks outside the bands\n\
          profiles in units of r_out = {}; |2w| and |az| are the radial 2 omega and azimuthal omega amplitudes\n\
          {:>9} {:>6} {:>13} {:>10} {:>13} {:>10} {:>10} {:>10}\n",
-        o.omega, o.omega_phys, o.t_c, o.samples, o.periods, o.first_timestep, o.last_timestep, o.frames_in_dump, o.outside, o.r_out,
-        "chi", "disks", "f", "f_err", "g", "g_err", "|2w|", "|az|"
+        o.omega,
+        o.omega_phys,
+        o.t_c,
+        o.samples,
+        o.periods,
+        o.first_timestep,
+        o.last_timestep,
+        o.frames_in_dump,
+        o.outside,
+        o.r_out,
+        "chi",
+        "disks",
+        "f",
+        "f_err",
+        "g",
+        "g_err",
+        "|2w|",
+        "|az|"
     );
     for k in 0..o.chi.len() {
         s.push_str(&format!(

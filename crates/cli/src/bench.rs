@@ -104,17 +104,28 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         return Err(failure(Failure::Usage, "--repeats, --steps and --threads must be at least 1"));
     }
     let lmp = if a.compare_lammps {
-        Some(find_lmp().ok_or_else(|| failure(Failure::Tool, "--compare-lammps: `lmp` not found on PATH nor in $KAPPA_LMP (install Debian's `lammps`)"))?)
+        Some(find_lmp().ok_or_else(|| {
+            failure(
+                Failure::Tool,
+                "--compare-lammps: `lmp` not found on PATH nor in $KAPPA_LMP (install Debian's `lammps`)",
+            )
+        })?)
     } else {
         None
     };
-    let state = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || bench_packing(a.n, a.phi))
-        .with_context(|| format!("cannot prepare a packing of N = {} at phi = {}", a.n, a.phi))?;
+    let state = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || {
+        bench_packing(a.n, a.phi)
+    })
+    .with_context(|| format!("cannot prepare a packing of N = {} at phi = {}", a.n, a.phi))?;
     let params = SimParams::default();
     let lammps_setup = match &lmp {
         Some(_) => {
             let data = interop::data_file_of(&state, "kappa bench packing")?;
-            let drive = DeckDrive { r_in0: state.r_in, delta: 0.1, period: 1000.0 * params.dt };
+            let drive = DeckDrive {
+                r_in0: state.r_in,
+                delta: 0.1,
+                period: 1000.0 * params.dt,
+            };
             let deck = interop::deck_of(&params, state.r_out, drive, DeckRun::Bench { steps: a.steps });
             let dir = Scratch(std::env::temp_dir().join(format!("kappa-bench-{}", std::process::id())));
             Some((data, deck, dir))
@@ -138,7 +149,13 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     let k = median(kappa.clone());
     let lammps = lmp.as_ref().map(|_| {
         let l = median(lammps.clone());
-        LammpsReport { procs: a.lammps_procs, seconds: median(lammps_s), particle_steps_per_s: l, runs: lammps, ratio: k / l }
+        LammpsReport {
+            procs: a.lammps_procs,
+            seconds: median(lammps_s),
+            particle_steps_per_s: l,
+            runs: lammps,
+            ratio: k / l,
+        }
     });
     let report = BenchReport {
         n: state.len(),

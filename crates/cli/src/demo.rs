@@ -54,7 +54,10 @@ struct LoadRange {
 
 impl LoadRange {
     fn new() -> Self {
-        Self { contacts: (u32::MAX, 0), normal: (f64::INFINITY, f64::NEG_INFINITY) }
+        Self {
+            contacts: (u32::MAX, 0),
+            normal: (f64::INFINITY, f64::NEG_INFINITY),
+        }
     }
     fn add(&mut self, l: &WallLoad) {
         self.contacts = (self.contacts.0.min(l.contacts), self.contacts.1.max(l.contacts));
@@ -72,15 +75,20 @@ pub fn run(a: &DemoArgs) -> anyhow::Result<()> {
 }
 
 fn rayon_pool(threads: usize) -> anyhow::Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().fail(Failure::Usage, format!("cannot start {threads} threads"))
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .fail(Failure::Usage, format!("cannot start {threads} threads"))
 }
 
 fn demo(a: &DemoArgs) -> anyhow::Result<()> {
     let mut out = String::new();
     let t0 = Instant::now();
     let pp = PackingParams::new(a.n, a.phi, a.seed);
-    let (mut state, report) = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || prepare_packing(&pp, &SimParams::default()))
-        .with_context(|| format!("cannot prepare a packing of N = {} at phi = {}", a.n, a.phi))?;
+    let (mut state, report) = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || {
+        prepare_packing(&pp, &SimParams::default())
+    })
+    .with_context(|| format!("cannot prepare a packing of N = {} at phi = {}", a.n, a.phi))?;
     let t_pack = t0.elapsed().as_secs_f64();
     let c = &report.contacts;
     out.push_str(&format!(
@@ -118,7 +126,8 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
     let dt = a.dt.unwrap_or(ct.dt_default);
     sim.set_dt(dt).fail(Failure::Usage, format!("--dt {dt} cannot be used on this packing"))?;
     let r0 = sim.state().r_in;
-    let drive_def = OscillatingDrive::from_angular_frequency(r0, a.delta, a.omega_phys, dt, sim.state().step).fail(Failure::Usage, "invalid drive (--delta, --omega-phys)")?;
+    let drive_def = OscillatingDrive::from_angular_frequency(r0, a.delta, a.omega_phys, dt, sim.state().step)
+        .fail(Failure::Usage, "invalid drive (--delta, --omega-phys)")?;
     let period = 2.0 * PI / a.omega_phys;
     out.push_str(&format!(
         "time step: dt = {dt:.4e} (Hertz contact time {:.4e} at mean overlap {:.3e}; stability limit {:.4e})\n\

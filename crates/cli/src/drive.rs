@@ -10,7 +10,9 @@ use crate::progress;
 pub fn drive(sim: &mut Simulation, drive: &OscillatingDrive, steps: u64, mut observe: impl FnMut(&Simulation)) -> anyhow::Result<()> {
     let pb = progress::bar(steps, "drive");
     for k in 0..steps {
-        drive.run(sim, 1).fail(Failure::Compute, format!("the drive failed at step {}", sim.state().step + 1))?;
+        drive
+            .run(sim, 1)
+            .fail(Failure::Compute, format!("the drive failed at step {}", sim.state().step + 1))?;
         observe(sim);
         if k % 256 == 255 {
             pb.set_position(k + 1);

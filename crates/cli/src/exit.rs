@@ -115,7 +115,10 @@ pub fn report(result: anyhow::Result<()>) -> ExitCode {
         Err(e) => e,
     };
     // A reader that stopped reading (`kappa theory ... | head`) is not a failure.
-    if err.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)) {
+    if err
+        .chain()
+        .any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe))
+    {
         return ExitCode::SUCCESS;
     }
     let mut lines = err.chain().map(|c| c.to_string()).filter(|s| !s.is_empty());

@@ -21,7 +21,10 @@ pub fn state_from_data(data: &DataFile, path: &Path, r_in: f64, r_out: f64) -> a
     let n = d.len();
     State::from_arrays(d.id, d.x, d.y, d.vx, d.vy, d.radius, vec![1.0; n], r_in, r_out).fail(
         Failure::Input,
-        format!("{}: the disks and the walls r_in = {r_in}, r_out = {r_out} do not make a valid state", path.display()),
+        format!(
+            "{}: the disks and the walls r_in = {r_in}, r_out = {r_out} do not make a valid state",
+            path.display()
+        ),
     )
 }
 

@@ -167,15 +167,33 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     let mut pp = PackingParams::new(a.n, a.phi, a.seed);
     pp.r_in = a.r_in;
     let params = a.force_field.params(kappa_sim::SimParams::default().dt);
-    let (mut state, report) = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || prepare_packing(&pp, &params))
-        .with_context(|| format!("cannot prepare a packing of N = {} disks at phi = {}", a.n, a.phi))?;
+    let (mut state, report) = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || {
+        prepare_packing(&pp, &params)
+    })
+    .with_context(|| format!("cannot prepare a packing of N = {} disks at phi = {}", a.n, a.phi))?;
     // The deck drives from rest, as the paper's runs start.
     state.vx.iter_mut().chain(state.vy.iter_mut()).for_each(|v| *v = 0.0);
     let dt = resolve_dt(&state, &params, a.dt)?;
     let params = kappa_sim::SimParams { dt, ..params };
     let period = 2.0 * PI / a.omega_phys;
-    let run = if a.steps == 0 { DeckRun::ForcesOnly } else { DeckRun::Drive { steps: a.steps, dump_every: a.dump_every } };
-    let deck = interop::deck_of(&params, state.r_out, DeckDrive { r_in0: state.r_in, delta: a.delta, period }, run);
+    let run = if a.steps == 0 {
+        DeckRun::ForcesOnly
+    } else {
+        DeckRun::Drive {
+            steps: a.steps,
+            dump_every: a.dump_every,
+        }
+    };
+    let deck = interop::deck_of(
+        &params,
+        state.r_out,
+        DeckDrive {
+            r_in0: state.r_in,
+            delta: a.delta,
+            period,
+        },
+        run,
+    );
     let data = interop::data_file_of(&state, &format!("kappa packing N={} phi={} seed={}", a.n, a.phi, a.seed))?;
     let paths = write_export(&a.out, &data, &deck).fail(Failure::Output, format!("cannot export to {}", a.out.display()))?;
     let s = ExportSummary {
@@ -247,7 +265,9 @@ fn load(s: &StateArgs, dt: f64) -> anyhow::Result<Simulation> {
 fn write_table(s: &StateArgs, state: &State) -> anyhow::Result<()> {
     let mut w = output::sink(s.out.as_deref())?;
     let name = s.out.as_ref().map_or_else(|| "stdout".into(), |p| p.display().to_string());
-    interop::table_of(state).write_to(&mut w).fail(Failure::Output, format!("cannot write {name}"))?;
+    interop::table_of(state)
+        .write_to(&mut w)
+        .fail(Failure::Output, format!("cannot write {name}"))?;
     output::finish(w, s.out.as_deref())
 }
 
@@ -263,7 +283,10 @@ fn drive_data(a: &RunArgs) -> anyhow::Result<()> {
     let drive = OscillatingDrive::from_angular_frequency(a.state.r_in, a.delta, a.omega_phys, a.dt, 0)
         .fail(Failure::Usage, "invalid drive (--r-in, --delta, --omega-phys, --dt)")?;
     if a.state.r_in + a.delta.abs() >= a.state.r_out {
-        return Err(failure(Failure::Usage, format!("--r-in {} + |--delta {}| must stay below --r-out {}", a.state.r_in, a.delta, a.state.r_out)));
+        return Err(failure(
+            Failure::Usage,
+            format!("--r-in {} + |--delta {}| must stay below --r-out {}", a.state.r_in, a.delta, a.state.r_out),
+        ));
     }
     sim.setup_forces().fail(Failure::Compute, "cannot compute the initial forces")?;
     drive::drive(&mut sim, &drive, a.steps, |_| {})?;

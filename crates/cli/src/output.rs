@@ -17,7 +17,9 @@ pub fn sink(path: Option<&Path>) -> anyhow::Result<Box<dyn Write>> {
 /// Writes `text` to stdout.
 pub fn print(text: &str) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
-    out.write_all(text.as_bytes()).and_then(|()| out.flush()).fail(Failure::Output, "cannot write to stdout")
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .fail(Failure::Output, "cannot write to stdout")
 }
 
 /// Writes `line` and a newline to stdout.

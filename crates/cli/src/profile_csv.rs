@@ -34,14 +34,21 @@ const COLUMNS: [&str; 5] = ["chi", "f", "g", "f_err", "g_err"];
 
 /// Reads a profile CSV file.
 pub fn read(path: &Path) -> Result<ProfileData, CsvError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CsvError { path: path.to_path_buf(), line: 0, reason: format!("cannot read: {e}") })?;
+    let text = std::fs::read_to_string(path).map_err(|e| CsvError {
+        path: path.to_path_buf(),
+        line: 0,
+        reason: format!("cannot read: {e}"),
+    })?;
     parse(&text, path)
 }
 
 /// Parses profile CSV text; `path` names it in errors.
 pub fn parse(text: &str, path: &Path) -> Result<ProfileData, CsvError> {
-    let err = |line: usize, reason: String| CsvError { path: path.to_path_buf(), line, reason };
+    let err = |line: usize, reason: String| CsvError {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    };
     let mut rows = text
         .lines()
         .enumerate()
@@ -66,7 +73,10 @@ pub fn parse(text: &str, path: &Path) -> Result<ProfileData, CsvError> {
     }
     for required in ["chi", "f", "g"] {
         if !slots.iter().any(|&s| COLUMNS[s] == required) {
-            return Err(err(header_line, format!("the header lacks the column `{required}` (need chi, f, g; optionally f_err, g_err)")));
+            return Err(err(
+                header_line,
+                format!("the header lacks the column `{required}` (need chi, f, g; optionally f_err, g_err)"),
+            ));
         }
     }
     let has = |name: &str| slots.iter().any(|&s| COLUMNS[s] == name);
@@ -85,7 +95,10 @@ pub fn parse(text: &str, path: &Path) -> Result<ProfileData, CsvError> {
                 .parse()
                 .map_err(|_| err(line, format!("column {} ({name}): expected a number, found `{text}`", k + 1)))?;
             if !v.is_finite() {
-                return Err(err(line, format!("column {} ({name}): `{text}` is not finite; NaN and infinities are not allowed", k + 1)));
+                return Err(err(
+                    line,
+                    format!("column {} ({name}): `{text}` is not finite; NaN and infinities are not allowed", k + 1),
+                ));
             }
             if slot >= 3 && v <= 0.0 {
                 return Err(err(line, format!("column {} ({name}): error bar {v} must be > 0", k + 1)));
@@ -94,7 +107,14 @@ pub fn parse(text: &str, path: &Path) -> Result<ProfileData, CsvError> {
                 return Err(err(line, format!("column {} (chi): {v} must be > 0 (chi = r / r_out)", k + 1)));
             }
             if slot == 0 && cols[0].last().is_some_and(|&prev| v <= prev) {
-                return Err(err(line, format!("column {} (chi): {v} does not increase on the previous row's {}; rows must go outward", k + 1, cols[0][cols[0].len() - 1])));
+                return Err(err(
+                    line,
+                    format!(
+                        "column {} (chi): {v} does not increase on the previous row's {}; rows must go outward",
+                        k + 1,
+                        cols[0][cols[0].len() - 1]
+                    ),
+                ));
             }
             cols[slot].push(v);
         }

@@ -8,9 +8,9 @@ use kappa_sweep::run::RunEvent;
 use kappa_sweep::slurm::{self, ElementOutcome, JobView, SubmitOptions};
 use kappa_sweep::validate::LoadedSweep;
 
-use crate::sweep::{load, results_dir, stored_sweeps};
-use crate::exit::{failure, Fail, Failure};
+use crate::exit::{Fail, Failure, failure};
 use crate::output;
+use crate::sweep::{load, results_dir, stored_sweeps};
 
 /// Exit code of a worker stopped at a checkpoint by SIGTERM (sysexits' EX_TEMPFAIL: retry).
 const EXIT_INTERRUPTED: i32 = 75;
@@ -206,7 +206,11 @@ pub fn submit(args: &SubmitArgs) -> anyhow::Result<()> {
         if args.dry_run { "would be submitted" } else { "submitted" },
         report.finished,
         report.already_queued,
-        report.dir.as_ref().map(|d| format!("; scripts and logs in {}", d.display())).unwrap_or_default()
+        report
+            .dir
+            .as_ref()
+            .map(|d| format!("; scripts and logs in {}", d.display()))
+            .unwrap_or_default()
     ));
     output::print(&out)
 }
@@ -251,7 +255,11 @@ pub fn status(args: &SlurmStatusArgs) -> anyhow::Result<()> {
     let mut accounting = true;
     let mut arrays_seen = false;
     for loaded in &sweeps {
-        let slurm::SweepStatus { jobs: lines, accounting: acct, arrays } = slurm::status(loaded, &dir).map_err(|e| slurm_failure(e, "reading the status"))?;
+        let slurm::SweepStatus {
+            jobs: lines,
+            accounting: acct,
+            arrays,
+        } = slurm::status(loaded, &dir).map_err(|e| slurm_failure(e, "reading the status"))?;
         accounting &= acct;
         let mut counts: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
         let mut text = String::new();

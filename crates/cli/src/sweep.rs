@@ -11,7 +11,7 @@ use kappa_sweep::run::{RunEvent, RunOptions};
 use kappa_sweep::store::{JobKind, JobStatus, Store};
 use kappa_sweep::validate::LoadedSweep;
 
-use crate::exit::{failure, Fail, Failure};
+use crate::exit::{Fail, Failure, failure};
 use crate::output;
 
 /// Validate a sweep file: every problem with its file, line, column, key and what is allowed.
@@ -100,7 +100,11 @@ pub enum ExportFormat {
 
 fn draw_target() -> indicatif::ProgressDrawTarget {
     use std::io::IsTerminal;
-    if std::io::stderr().is_terminal() { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() }
+    if std::io::stderr().is_terminal() {
+        indicatif::ProgressDrawTarget::stderr()
+    } else {
+        indicatif::ProgressDrawTarget::hidden()
+    }
 }
 
 /// Loads a sweep file, rendering each problem with its snippet on stderr.
@@ -113,7 +117,10 @@ pub(crate) fn load(path: &Path) -> anyhow::Result<LoadedSweep> {
             let _ = handler.render_report(&mut text, e);
         }
         eprint!("{text}");
-        failure(Failure::Input, format!("{}: {} problem(s) in the sweep file", path.display(), errors.errors.len()))
+        failure(
+            Failure::Input,
+            format!("{}: {} problem(s) in the sweep file", path.display(), errors.errors.len()),
+        )
     })
 }
 
@@ -126,7 +133,10 @@ pub(crate) fn results_dir(loaded: &LoadedSweep, explicit: &Option<PathBuf>) -> P
 pub(crate) fn stored_sweeps(results: &Path) -> anyhow::Result<Vec<LoadedSweep>> {
     let sweeps = results.join("sweeps");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&sweeps)
-        .fail(Failure::Input, format!("{} has no sweeps/ directory: not a kappa results directory", results.display()))?
+        .fail(
+            Failure::Input,
+            format!("{} has no sweeps/ directory: not a kappa results directory", results.display()),
+        )?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
@@ -152,7 +162,11 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     let loaded = load(&args.sweep)?;
     let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
     let dir = results_dir(&loaded, &args.results);
-    let store = if dir.exists() { Some(Store::open(&dir).fail(Failure::Input, "opening the results")?) } else { None };
+    let store = if dir.exists() {
+        Some(Store::open(&dir).fail(Failure::Input, "opening the results")?)
+    } else {
+        None
+    };
     let mut out = String::new();
     out.push_str(&format!("sweep {} -> {}\n", loaded.name(), dir.display()));
     let mut total_ps = 0.0;
@@ -160,11 +174,19 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     let mut done = 0;
     for p in &graph.packings {
         let have = store.as_ref().is_some_and(|s| kappa_sweep::run::persist::packing_path(s, &p.id).exists());
-        out.push_str(&format!("  packing {}  seed {:<6} N {}  {}\n", &p.id[..12], p.seed, p.system.n, if have { "done" } else { "to do" }));
+        out.push_str(&format!(
+            "  packing {}  seed {:<6} N {}  {}\n",
+            &p.id[..12],
+            p.seed,
+            p.system.n,
+            if have { "done" } else { "to do" }
+        ));
     }
     for t in &graph.tasks {
         let have = store.as_ref().is_some_and(|s| kappa_sweep::run::persist::result_path(s, &t.id).exists());
-        let packing = store.as_ref().and_then(|s| kappa_sweep::run::persist::load_packing(s, &t.packing_id).ok().flatten());
+        let packing = store
+            .as_ref()
+            .and_then(|s| kappa_sweep::run::persist::load_packing(s, &t.packing_id).ok().flatten());
         let ps = estimate_particle_steps(t, packing.as_ref());
         total_ps += ps;
         if have {
@@ -172,7 +194,13 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         } else {
             todo_ps += ps;
         }
-        out.push_str(&format!("  task    {}  {:<28} ~{:.2e} particle-steps  {}\n", &t.id[..12], label(t), ps, if have { "done" } else { "to do" }));
+        out.push_str(&format!(
+            "  task    {}  {:<28} ~{:.2e} particle-steps  {}\n",
+            &t.id[..12],
+            label(t),
+            ps,
+            if have { "done" } else { "to do" }
+        ));
     }
     let rate = calibrate_rate();
     out.push_str(&format!(
@@ -182,7 +210,11 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         todo_ps,
         total_ps
     ));
-    out.push_str(&format!("at the calibrated {:.2e} particle-steps/s per job: about {} of compute\n", rate, human_time(todo_ps / rate)));
+    out.push_str(&format!(
+        "at the calibrated {:.2e} particle-steps/s per job: about {} of compute\n",
+        rate,
+        human_time(todo_ps / rate)
+    ));
     output::print(&out)
 }
 
@@ -251,10 +283,19 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: bool) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     install_stop_handler(stop.clone());
-    let opts = RunOptions { results: dir.clone(), jobs, retry_failed, stop };
+    let opts = RunOptions {
+        results: dir.clone(),
+        jobs,
+        retry_failed,
+        stop,
+    };
     let multi = MultiProgress::with_draw_target(draw_target());
     let overall = multi.add(ProgressBar::new(0));
-    overall.set_style(ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} jobs ({elapsed}, eta {eta})").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+    overall.set_style(
+        ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} jobs ({elapsed}, eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
     overall.set_message(loaded.name());
     let bars: Mutex<BTreeMap<String, ProgressBar>> = Mutex::new(BTreeMap::new());
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
@@ -266,7 +307,11 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
         }
         RunEvent::Started { id, label, kind } => {
             let pb = multi.insert_before(&overall, ProgressBar::new(1));
-            pb.set_style(ProgressStyle::with_template("  {msg:40} [{bar:25}] {pos}/{len} steps ({per_sec}, eta {eta})").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+            pb.set_style(
+                ProgressStyle::with_template("  {msg:40} [{bar:25}] {pos}/{len} steps ({per_sec}, eta {eta})")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+            );
             pb.set_message(format!("{} {label}", if kind == JobKind::Packing { "packing" } else { "task" }));
             bars.lock().unwrap_or_else(|e| e.into_inner()).insert(id, pb);
         }
@@ -279,7 +324,9 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
                 pb.set_message(format!("{base} | {phase}"));
             }
         }
-        RunEvent::Finished { id, label, status, message, .. } => {
+        RunEvent::Finished {
+            id, label, status, message, ..
+        } => {
             if let Some(pb) = bars.lock().unwrap_or_else(|e| e.into_inner()).remove(&id) {
                 pb.finish_and_clear();
             }
@@ -320,7 +367,14 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
     }
     output::print(&text)?;
     if summary.tasks_failed > 0 {
-        return Err(failure(Failure::Compute, format!("{} task(s) failed; see `kappa status {}` and the task logs", summary.tasks_failed, dir.display())));
+        return Err(failure(
+            Failure::Compute,
+            format!(
+                "{} task(s) failed; see `kappa status {}` and the task logs",
+                summary.tasks_failed,
+                dir.display()
+            ),
+        ));
     }
     Ok(())
 }
@@ -337,7 +391,10 @@ fn status_dir(args: &StatusArgs) -> anyhow::Result<PathBuf> {
 pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
     let dir = status_dir(args)?;
     if !dir.join("kappa-store.json").exists() {
-        return Err(failure(Failure::Input, format!("{} is not a kappa results directory (nothing has run there yet)", dir.display())));
+        return Err(failure(
+            Failure::Input,
+            format!("{} is not a kappa results directory (nothing has run there yet)", dir.display()),
+        ));
     }
     let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
     let index = store.index().fail(Failure::Input, "reading the index")?;
@@ -390,21 +447,47 @@ pub fn explain(args: &ExplainArgs) -> anyhow::Result<()> {
     let tasks: Vec<_> = graph.tasks.iter().filter(|t| t.id.starts_with(&args.task)).collect();
     let packings: Vec<_> = graph.packings.iter().filter(|p| p.id.starts_with(&args.task)).collect();
     if tasks.len() + packings.len() != 1 {
-        return Err(failure(Failure::Usage, format!("`{}` matches {} jobs of this sweep; give a longer id prefix (see `kappa plan`)", args.task, tasks.len() + packings.len())));
+        return Err(failure(
+            Failure::Usage,
+            format!(
+                "`{}` matches {} jobs of this sweep; give a longer id prefix (see `kappa plan`)",
+                args.task,
+                tasks.len() + packings.len()
+            ),
+        ));
     }
     if let Some(p) = packings.first() {
         let path = kappa_sweep::run::persist::packing_path(&store, &p.id);
-        out.push_str(&format!("packing {} (seed {}): identity = the resolved [system] and [packing] values and the seed\n", p.id, p.seed));
-        out.push_str(&if path.exists() { format!("done: {} exists\n", path.display()) } else { format!("not done: {} does not exist\n", path.display()) });
+        out.push_str(&format!(
+            "packing {} (seed {}): identity = the resolved [system] and [packing] values and the seed\n",
+            p.id, p.seed
+        ));
+        out.push_str(&if path.exists() {
+            format!("done: {} exists\n", path.display())
+        } else {
+            format!("not done: {} does not exist\n", path.display())
+        });
     }
     if let Some(t) = tasks.first() {
-        out.push_str(&format!("task {} ({}): identity = its packing {}, omega, [units], [protocol], [analysis]\n", t.id, label(t), t.packing_id));
+        out.push_str(&format!(
+            "task {} ({}): identity = its packing {}, omega, [units], [protocol], [analysis]\n",
+            t.id,
+            label(t),
+            t.packing_id
+        ));
         out.push_str(&format!("resolved parameters: {}\n", serde_json::to_string(&t.params).unwrap_or_default()));
         let result = kappa_sweep::run::persist::result_path(&store, &t.id);
         let ckpt = kappa_sweep::run::persist::checkpoint_path(&store, &t.id);
         match kappa_sweep::run::persist::load_result(&store, &t.id).fail(Failure::Input, "reading the result")? {
             Some(r) => {
-                out.push_str(&format!("done: {} holds its result ({:?}, {} flag(s)), made by {} on {}\n", result.display(), r.result.outcome, r.result.flags.len(), r.provenance.kappa_version, r.provenance.host));
+                out.push_str(&format!(
+                    "done: {} holds its result ({:?}, {} flag(s)), made by {} on {}\n",
+                    result.display(),
+                    r.result.outcome,
+                    r.result.flags.len(),
+                    r.provenance.kappa_version,
+                    r.provenance.host
+                ));
                 if r.provenance.kappa_version != format!("kappa {}", env!("CARGO_PKG_VERSION")) {
                     out.push_str("note: made by another kappa version; identity is the parameters only, so it is reused\n");
                 }
@@ -426,18 +509,42 @@ pub fn export(args: &ExportArgs) -> anyhow::Result<()> {
     let ExportFormat::Csv { results, out } = &args.format;
     let out = out.clone().unwrap_or_else(|| results.clone());
     let mut tasks = String::from("task_id,seed,omega,outcome,model,kappa,kappa_err,gamma0,gamma0_err,chi2_dof,converged,c_d,t_c,flags\n");
-    let mut points = String::from("point_id,omega,model,count,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,done,failed,members\n");
+    let mut points = String::from(
+        "point_id,omega,model,count,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,done,failed,members\n",
+    );
     for loaded in stored_sweeps(results)? {
         let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
         let results_map = kappa_sweep::run::collect_results(&loaded, results).fail(Failure::Input, "reading results")?;
         for t in &graph.tasks {
             let Some(r) = results_map.get(&t.id) else { continue };
-            let flags: Vec<String> = r.result.flags.iter().map(|f| format!("{f:?}").split([' ', '{']).next().unwrap_or("").to_owned()).collect();
-            let outcome = if matches!(r.result.outcome, kappa_protocol::Outcome::Completed) { "completed" } else { "failed" };
+            let flags: Vec<String> = r
+                .result
+                .flags
+                .iter()
+                .map(|f| format!("{f:?}").split([' ', '{']).next().unwrap_or("").to_owned())
+                .collect();
+            let outcome = if matches!(r.result.outcome, kappa_protocol::Outcome::Completed) {
+                "completed"
+            } else {
+                "failed"
+            };
             for fit in &r.result.fits {
                 tasks.push_str(&format!(
                     "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-                    t.id, t.seed, t.omega, outcome, fit.model, fit.kappa, fit.kappa_err, fit.gamma0, fit.gamma0_err, fit.chi2_dof, fit.converged, r.result.c_d, r.result.t_c, flags.join(";")
+                    t.id,
+                    t.seed,
+                    t.omega,
+                    outcome,
+                    fit.model,
+                    fit.kappa,
+                    fit.kappa_err,
+                    fit.gamma0,
+                    fit.gamma0_err,
+                    fit.chi2_dof,
+                    fit.converged,
+                    r.result.c_d,
+                    r.result.t_c,
+                    flags.join(";")
                 ));
             }
         }
@@ -446,7 +553,22 @@ pub fn export(args: &ExportArgs) -> anyhow::Result<()> {
             for (m, s) in &p.models {
                 points.push_str(&format!(
                     "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-                    p.id, p.omega, m, s.kappa.count, s.kappa.mean, s.kappa.std, s.kappa.ci95_lo, s.kappa.ci95_hi, s.gamma0.mean, s.gamma0.std, s.gamma0.ci95_lo, s.gamma0.ci95_hi, s.chi2_dof, p.done, p.failed, p.members
+                    p.id,
+                    p.omega,
+                    m,
+                    s.kappa.count,
+                    s.kappa.mean,
+                    s.kappa.std,
+                    s.kappa.ci95_lo,
+                    s.kappa.ci95_hi,
+                    s.gamma0.mean,
+                    s.gamma0.std,
+                    s.gamma0.ci95_lo,
+                    s.gamma0.ci95_hi,
+                    s.chi2_dof,
+                    p.done,
+                    p.failed,
+                    p.members
                 ));
             }
         }
@@ -507,7 +629,10 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     if args.resume {
         let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
         if !kappa_sweep::run::persist::checkpoint_path(&store, &t.id).exists() {
-            return Err(failure(Failure::Input, format!("--resume: task {} has no checkpoint in {}", t.id, dir.display())));
+            return Err(failure(
+                Failure::Input,
+                format!("--resume: task {} has no checkpoint in {}", t.id, dir.display()),
+            ));
         }
     }
     let outcome = run_loaded(&one, dir.clone(), 1, false);
@@ -521,30 +646,49 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
 /// A task's result, for a person.
 fn describe(t: &kappa_sweep::ProtocolTask, r: &kappa_sweep::run::StoredResult) -> String {
     let res = &r.result;
-    let mut s = format!("task {} ({})
+    let mut s = format!(
+        "task {} ({})
 outcome: {:?}
-", t.id, label(t), res.outcome);
+",
+        t.id,
+        label(t),
+        res.outcome
+    );
     s.push_str(&format!(
         "units: c_d {:.4} t_c {:.4} omega {} -> Omega {:.5}; dt {:.3e}, {} steps per period
 ",
         res.c_d, res.t_c, res.omega, res.omega_phys, res.dt, res.steps_per_period
     ));
     for tr in &res.training {
-        s.push_str(&format!("training block {:>2}: max displacement {:.3e}, rms {:.3e}, FIRE {} iterations
-", tr.block, tr.max_displacement, tr.rms_displacement, tr.fire.iterations));
+        s.push_str(&format!(
+            "training block {:>2}: max displacement {:.3e}, rms {:.3e}, FIRE {} iterations
+",
+            tr.block, tr.max_displacement, tr.rms_displacement, tr.fire.iterations
+        ));
     }
     for st in &res.stationarity {
-        s.push_str(&format!("stationarity snapshot {} (drive phase {:.2} rad): max distance {:.3e}, rms {:.3e}
-", st.snapshot, st.drive_phase, st.max_distance, st.rms_distance));
+        s.push_str(&format!(
+            "stationarity snapshot {} (drive phase {:.2} rad): max distance {:.3e}, rms {:.3e}
+",
+            st.snapshot, st.drive_phase, st.max_distance, st.rms_distance
+        ));
     }
     let min_c = res.periods.iter().map(|p| p.min_inner_contacts).min().unwrap_or(0);
-    s.push_str(&format!("inner wall: {} contacts at rest, fewest {} while driven
-", res.reference_inner_contacts, min_c));
-    s.push_str(&format!("2 omega / omega = {:.3}, azimuthal / radial = {:.3}
-", res.harmonic_ratio, res.azimuthal_ratio));
+    s.push_str(&format!(
+        "inner wall: {} contacts at rest, fewest {} while driven
+",
+        res.reference_inner_contacts, min_c
+    ));
+    s.push_str(&format!(
+        "2 omega / omega = {:.3}, azimuthal / radial = {:.3}
+",
+        res.harmonic_ratio, res.azimuthal_ratio
+    ));
     if let Some(p) = &res.profiles {
-        s.push_str("     chi          f      f_err          g      g_err   disks
-");
+        s.push_str(
+            "     chi          f      f_err          g      g_err   disks
+",
+        );
         for i in 0..p.chi.len() {
             s.push_str(&format!(
                 "{:8.4} {:10.3e} {:10.2e} {:10.3e} {:10.2e} {:7}
@@ -563,19 +707,30 @@ outcome: {:?}
             f.gamma0,
             f.gamma0_err,
             f.chi2_dof,
-            if f.converged { String::new() } else { format!(" (not converged: {})", f.notes.join("; ")) }
+            if f.converged {
+                String::new()
+            } else {
+                format!(" (not converged: {})", f.notes.join("; "))
+            }
         ));
     }
     if res.flags.is_empty() {
-        s.push_str("flags: none
-");
+        s.push_str(
+            "flags: none
+",
+        );
     }
     for f in &res.flags {
-        s.push_str(&format!("flag: {f:?}
-"));
+        s.push_str(&format!(
+            "flag: {f:?}
+"
+        ));
     }
-    s.push_str(&format!("cost: {:.3e} particle-steps in {:.1} s
-", res.particle_steps as f64, r.provenance.wall_seconds));
+    s.push_str(&format!(
+        "cost: {:.3e} particle-steps in {:.1} s
+",
+        res.particle_steps as f64, r.provenance.wall_seconds
+    ));
     s
 }
 
@@ -593,7 +748,11 @@ pub struct ReportArgs {
 
 /// `kappa report`.
 pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
-    let dir = if args.results.is_dir() { args.results.clone() } else { results_dir(&load(&args.results)?, &None) };
+    let dir = if args.results.is_dir() {
+        args.results.clone()
+    } else {
+        results_dir(&load(&args.results)?, &None)
+    };
     let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
     let summary = crate::progress::with_spinner("writing the report", || kappa_report::write_report(&dir, &out))
         .fail(Failure::Compute, format!("writing the report of {}", dir.display()))?;
@@ -652,7 +811,10 @@ pub fn clean(args: &CleanArgs) -> anyhow::Result<()> {
                 let trajectory = args.trajectories && name == "trajectory";
                 let failed = args.failed
                     && name == "result.h5"
-                    && kappa_sweep::run::persist::load_result(&store, &id).ok().flatten().is_some_and(|r| matches!(r.result.outcome, kappa_protocol::Outcome::Failed(_)));
+                    && kappa_sweep::run::persist::load_result(&store, &id)
+                        .ok()
+                        .flatten()
+                        .is_some_and(|r| matches!(r.result.outcome, kappa_protocol::Outcome::Failed(_)));
                 if temporary || checkpoint || trajectory || failed {
                     doomed.push(path);
                 }

@@ -103,18 +103,32 @@ pub fn run(a: &TheoryArgs) -> anyhow::Result<()> {
     let needed = |v: Option<f64>, flag: &str| match (v, kind) {
         (Some(v), _) => Ok(v),
         (None, ModelKind::Elastic) => Ok(0.0),
-        (None, _) => Err(failure(Failure::Usage, format!("--{flag} is required by the {kind} model (it is ignored only by elastic)"))),
+        (None, _) => Err(failure(
+            Failure::Usage,
+            format!("--{flag} is required by the {kind} model (it is ignored only by elastic)"),
+        )),
     };
     let kappa = needed(a.kappa, "kappa")?;
     let gamma0 = needed(a.gamma0, "gamma0")?;
-    let params = ModelParams { omega: a.omega, kappa, gamma0, eps: a.eps, chi_in: a.chi_in, delta1: a.delta1, delta2: a.delta2 };
+    let params = ModelParams {
+        omega: a.omega,
+        kappa,
+        gamma0,
+        eps: a.eps,
+        chi_in: a.chi_in,
+        delta1: a.delta1,
+        delta2: a.delta2,
+    };
     let chi = match (&a.chi, a.points) {
         (Some(chi), _) => chi.clone(),
         (None, Some(n)) => even_chi(a.chi_in, n).fail(Failure::Usage, "--points")?,
         (None, None) => return Err(failure(Failure::Usage, "give --chi X1,X2,... or --points N")),
     };
     if let Some(i) = chi.iter().position(|c| !(c.is_finite() && *c > 0.0)) {
-        return Err(failure(Failure::Usage, format!("--chi: value {} (number {}) must be finite and > 0", chi[i], i + 1)));
+        return Err(failure(
+            Failure::Usage,
+            format!("--chi: value {} (number {}) must be finite and > 0", chi[i], i + 1),
+        ));
     }
     let p = theory_profile(kind, &params, &chi).with_context(|| format!("cannot evaluate the {kind} model"))?;
     match a.format {

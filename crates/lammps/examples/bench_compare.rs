@@ -17,11 +17,7 @@ use kappa_sim::{SimParams, bench_packing, bench_state};
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
+    if v.len() % 2 == 1 { v[m] } else { 0.5 * (v[m - 1] + v[m]) }
 }
 
 fn main() {
@@ -35,10 +31,7 @@ fn main() {
     let mut dir = std::env::temp_dir().join(format!("kappa-bench-compare-{}", std::process::id()));
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
-        let mut value = || {
-            args.next()
-                .unwrap_or_else(|| panic!("{flag} needs a value"))
-        };
+        let mut value = || args.next().unwrap_or_else(|| panic!("{flag} needs a value"));
         match flag.as_str() {
             "--n" => n = value().parse().expect("--n: an integer"),
             "--phi" => phi = value().parse().expect("--phi: a number"),
@@ -51,15 +44,11 @@ fn main() {
             other => panic!("unknown flag {other}; see the example's doc comment"),
         }
     }
-    let lmp =
-        find_lmp().expect("lmp not found on PATH (install Debian's lammps) nor in $KAPPA_LMP");
+    let lmp = find_lmp().expect("lmp not found on PATH (install Debian's lammps) nor in $KAPPA_LMP");
 
     let t0 = std::time::Instant::now();
     let state = bench_packing(n, phi).expect("kappa prepares the packing");
-    eprintln!(
-        "packing of {n} disks at phi = {phi}: {:.1} s",
-        t0.elapsed().as_secs_f64()
-    );
+    eprintln!("packing of {n} disks at phi = {phi}: {:.1} s", t0.elapsed().as_secs_f64());
 
     let params = SimParams::default();
     let rec = state.sorted_by_id();
@@ -71,8 +60,7 @@ fn main() {
         vy: rec.iter().map(|r| r.vy).collect(),
         radius: rec.iter().map(|r| r.radius).collect(),
     };
-    let data =
-        DataFile::from_disks(&disks, state.r_out, "kappa bench packing").expect("exportable");
+    let data = DataFile::from_disks(&disks, state.r_out, "kappa bench packing").expect("exportable");
     let deck = DeckParams {
         kn: params.kn,
         gamma_n: params.gamma_n,

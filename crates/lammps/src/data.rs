@@ -26,10 +26,7 @@ pub struct BoxBounds {
 impl Default for BoxBounds {
     /// LAMMPS's default when a data file gives no bounds: -0.5 to 0.5 in every direction.
     fn default() -> Self {
-        Self {
-            lo: [-0.5; 3],
-            hi: [0.5; 3],
-        }
+        Self { lo: [-0.5; 3], hi: [0.5; 3] }
     }
 }
 
@@ -108,10 +105,7 @@ impl Disks {
 
     /// Checks equal lengths, positive unique ids, finite values and positive radii.
     pub fn validate(&self) -> Result<(), LammpsError> {
-        let bad = |reason: String| LammpsError::InvalidInput {
-            what: "disks",
-            reason,
-        };
+        let bad = |reason: String| LammpsError::InvalidInput { what: "disks", reason };
         let n = self.id.len();
         for (name, len) in [
             ("x", self.x.len()),
@@ -133,23 +127,14 @@ impl Disks {
             if let Some(first) = seen.insert(id, i) {
                 return Err(bad(format!("id {id} appears at rows {first} and {i}")));
             }
-            for (name, v) in [
-                ("x", self.x[i]),
-                ("y", self.y[i]),
-                ("vx", self.vx[i]),
-                ("vy", self.vy[i]),
-            ] {
+            for (name, v) in [("x", self.x[i]), ("y", self.y[i]), ("vx", self.vx[i]), ("vy", self.vy[i])] {
                 if !v.is_finite() {
-                    return Err(bad(format!(
-                        "row {i} (id {id}): {name} = {v}, must be finite"
-                    )));
+                    return Err(bad(format!("row {i} (id {id}): {name} = {v}, must be finite")));
                 }
             }
             let r = self.radius[i];
             if !(r.is_finite() && r > 0.0) {
-                return Err(bad(format!(
-                    "row {i} (id {id}): radius = {r}, must be positive and finite"
-                )));
+                return Err(bad(format!("row {i} (id {id}): radius = {r}, must be positive and finite")));
             }
         }
         Ok(())
@@ -231,9 +216,7 @@ impl DataFile {
         let mut atoms: Vec<SphereAtom> = (0..disks.len())
             .map(|i| {
                 let r = disks.radius[i];
-                let t = radii
-                    .binary_search_by(|p| p.total_cmp(&r))
-                    .expect("radius is in the list");
+                let t = radii.binary_search_by(|p| p.total_cmp(&r)).expect("radius is in the list");
                 SphereAtom {
                     id: disks.id[i],
                     atom_type: (t + 1) as u32,
@@ -294,13 +277,7 @@ impl DataFile {
             s.clear();
             use std::fmt::Write as _;
             let _ = write!(s, "{} {} ", a.id, a.atom_type);
-            for v in [
-                a.diameter,
-                a.density,
-                a.position[0],
-                a.position[1],
-                a.position[2],
-            ] {
+            for v in [a.diameter, a.density, a.position[0], a.position[1], a.position[2]] {
                 push_g17(&mut s, v);
                 s.push(' ');
             }
@@ -326,16 +303,7 @@ impl DataFile {
 }
 
 /// Header keywords that count things a `sphere` data file for kappa must not have.
-const FORBIDDEN_COUNTS: [&str; 8] = [
-    "bonds",
-    "angles",
-    "dihedrals",
-    "impropers",
-    "ellipsoids",
-    "lines",
-    "triangles",
-    "bodies",
-];
+const FORBIDDEN_COUNTS: [&str; 8] = ["bonds", "angles", "dihedrals", "impropers", "ellipsoids", "lines", "triangles", "bodies"];
 
 struct Parser<R> {
     src: LineSource<R>,
@@ -373,9 +341,7 @@ impl<R: BufRead> Parser<R> {
             match tokens.as_slice() {
                 [n, "atoms"] => natoms = Some(self.src.int(n, "atom count")?),
                 [n, "atom", "types"] => ntypes = Some(self.src.int(n, "atom type count")?),
-                [lo, hi, lo_name, hi_name]
-                    if lo_name.ends_with("lo") && hi_name.ends_with("hi") =>
-                {
+                [lo, hi, lo_name, hi_name] if lo_name.ends_with("lo") && hi_name.ends_with("hi") => {
                     let k = match (*lo_name, *hi_name) {
                         ("xlo", "xhi") => 0,
                         ("ylo", "yhi") => 1,
@@ -386,16 +352,14 @@ impl<R: BufRead> Parser<R> {
                     bounds.hi[k] = self.src.float(hi, "box upper bound")?;
                 }
                 [_, _, _, "xy", "xz", "yz"] => {
-                    return Err(self
-                        .src
-                        .err(ParseErrorKind::Unsupported("a triclinic box".into())));
+                    return Err(self.src.err(ParseErrorKind::Unsupported("a triclinic box".into())));
                 }
                 [n, what] | [n, what, "types"] if FORBIDDEN_COUNTS.contains(what) => {
                     let count: usize = self.src.int(n, "count")?;
                     if count != 0 {
-                        return Err(self.src.err(ParseErrorKind::Unsupported(format!(
-                            "{count} {what} (atom_style sphere has none)"
-                        ))));
+                        return Err(self
+                            .src
+                            .err(ParseErrorKind::Unsupported(format!("{count} {what} (atom_style sphere has none)"))));
                     }
                 }
                 // `extra bond per atom` and friends reserve memory only.
@@ -405,16 +369,8 @@ impl<R: BufRead> Parser<R> {
         };
 
         let last_header_line = self.src.line_no;
-        let natoms = natoms.ok_or_else(|| {
-            self.src
-                .err_at(last_header_line, ParseErrorKind::MissingHeader("N atoms"))
-        })?;
-        let ntypes = ntypes.ok_or_else(|| {
-            self.src.err_at(
-                last_header_line,
-                ParseErrorKind::MissingHeader("N atom types"),
-            )
-        })?;
+        let natoms = natoms.ok_or_else(|| self.src.err_at(last_header_line, ParseErrorKind::MissingHeader("N atoms")))?;
+        let ntypes = ntypes.ok_or_else(|| self.src.err_at(last_header_line, ParseErrorKind::MissingHeader("N atom types")))?;
 
         let mut atoms: Option<Vec<SphereAtom>> = None;
         let mut atom_lines: HashMap<u64, (usize, usize)> = HashMap::new();
@@ -423,24 +379,18 @@ impl<R: BufRead> Parser<R> {
             match sec.name.as_str() {
                 "Atoms" => {
                     if atoms.is_some() {
-                        return Err(self
-                            .src
-                            .err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
+                        return Err(self.src.err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
                     }
                     if let Some(hint) = &sec.hint
                         && hint != "sphere"
                     {
-                        return Err(self
-                            .src
-                            .err_at(sec.line, ParseErrorKind::AtomStyle(hint.clone())));
+                        return Err(self.src.err_at(sec.line, ParseErrorKind::AtomStyle(hint.clone())));
                     }
                     atoms = Some(self.read_atoms(natoms, ntypes, &mut atom_lines)?);
                 }
                 "Velocities" => {
                     if has_velocities {
-                        return Err(self
-                            .src
-                            .err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
+                        return Err(self.src.err_at(sec.line, ParseErrorKind::DuplicateSection(sec.name)));
                     }
                     let Some(atoms) = atoms.as_mut() else {
                         return Err(self.src.err_at(
@@ -454,15 +404,10 @@ impl<R: BufRead> Parser<R> {
                     self.read_velocities(natoms, atoms, &atom_lines)?;
                     has_velocities = true;
                 }
-                "Masses" | "Pair Coeffs" | "Atom Type Labels" => {
-                    self.skip_lines(ntypes, "a per-type section")?
-                }
+                "Masses" | "Pair Coeffs" | "Atom Type Labels" => self.skip_lines(ntypes, "a per-type section")?,
                 "PairIJ Coeffs" => self.skip_lines(ntypes * (ntypes + 1) / 2, "PairIJ Coeffs")?,
                 other => {
-                    return Err(self.src.err_at(
-                        sec.line,
-                        ParseErrorKind::Unsupported(format!("section `{other}`")),
-                    ));
+                    return Err(self.src.err_at(sec.line, ParseErrorKind::Unsupported(format!("section `{other}`"))));
                 }
             }
             section = self.next_section()?;
@@ -520,30 +465,17 @@ impl<R: BufRead> Parser<R> {
     }
 
     /// Moves to the next non-blank line of a section of `expected` lines, `found` read so far.
-    fn next_data_line(
-        &mut self,
-        what: &'static str,
-        expected: usize,
-        found: usize,
-    ) -> Result<(), LammpsError> {
+    fn next_data_line(&mut self, what: &'static str, expected: usize, found: usize) -> Result<(), LammpsError> {
         loop {
             if !self.src.advance()? {
-                return Err(self.src.err(ParseErrorKind::Truncated {
-                    what,
-                    expected,
-                    found,
-                }));
+                return Err(self.src.err(ParseErrorKind::Truncated { what, expected, found }));
             }
             let content = strip_comment(&self.src.buf).trim();
             if content.is_empty() {
                 continue;
             }
             if starts_section(content) {
-                return Err(self.src.err(ParseErrorKind::CountMismatch {
-                    what,
-                    expected,
-                    found,
-                }));
+                return Err(self.src.err(ParseErrorKind::CountMismatch { what, expected, found }));
             }
             return Ok(());
         }
@@ -556,12 +488,7 @@ impl<R: BufRead> Parser<R> {
         Ok(())
     }
 
-    fn read_atoms(
-        &mut self,
-        natoms: usize,
-        ntypes: usize,
-        lines: &mut HashMap<u64, (usize, usize)>,
-    ) -> Result<Vec<SphereAtom>, LammpsError> {
+    fn read_atoms(&mut self, natoms: usize, ntypes: usize, lines: &mut HashMap<u64, (usize, usize)>) -> Result<Vec<SphereAtom>, LammpsError> {
         let mut atoms = Vec::with_capacity(natoms);
         for k in 0..natoms {
             self.next_data_line("the Atoms section", natoms, k)?;
@@ -577,10 +504,7 @@ impl<R: BufRead> Parser<R> {
             let id = src.atom_id(tokens[0])?;
             let t: i64 = src.int(tokens[1], "atom type")?;
             if t < 1 || t as u64 > ntypes as u64 {
-                return Err(src.err(ParseErrorKind::BadType {
-                    found: t,
-                    types: ntypes,
-                }));
+                return Err(src.err(ParseErrorKind::BadType { found: t, types: ntypes }));
             }
             let diameter = src.float(tokens[2], "diameter")?;
             if diameter <= 0.0 {
@@ -590,11 +514,7 @@ impl<R: BufRead> Parser<R> {
                 }));
             }
             let density = src.float(tokens[3], "density")?;
-            let position = [
-                src.float(tokens[4], "x")?,
-                src.float(tokens[5], "y")?,
-                src.float(tokens[6], "z")?,
-            ];
+            let position = [src.float(tokens[4], "x")?, src.float(tokens[5], "y")?, src.float(tokens[6], "z")?];
             let image = if tokens.len() == 10 {
                 [
                     src.int(tokens[7], "image flag ix")?,
@@ -622,12 +542,7 @@ impl<R: BufRead> Parser<R> {
         Ok(atoms)
     }
 
-    fn read_velocities(
-        &mut self,
-        natoms: usize,
-        atoms: &mut [SphereAtom],
-        lines: &HashMap<u64, (usize, usize)>,
-    ) -> Result<(), LammpsError> {
+    fn read_velocities(&mut self, natoms: usize, atoms: &mut [SphereAtom], lines: &HashMap<u64, (usize, usize)>) -> Result<(), LammpsError> {
         let mut seen: HashMap<u64, usize> = HashMap::with_capacity(natoms);
         for k in 0..natoms {
             self.next_data_line("the Velocities section", natoms, k)?;
@@ -642,26 +557,15 @@ impl<R: BufRead> Parser<R> {
             }
             let id = src.atom_id(tokens[0])?;
             let Some(&(index, _)) = lines.get(&id) else {
-                return Err(src.err(ParseErrorKind::UnknownId {
-                    what: "Velocities",
-                    id,
-                }));
+                return Err(src.err(ParseErrorKind::UnknownId { what: "Velocities", id }));
             };
             if let Some(first_line) = seen.insert(id, src.line_no) {
                 return Err(src.err(ParseErrorKind::DuplicateId { id, first_line }));
             }
             let a = &mut atoms[index];
-            a.velocity = [
-                src.float(tokens[1], "vx")?,
-                src.float(tokens[2], "vy")?,
-                src.float(tokens[3], "vz")?,
-            ];
+            a.velocity = [src.float(tokens[1], "vx")?, src.float(tokens[2], "vy")?, src.float(tokens[3], "vz")?];
             if tokens.len() == 7 {
-                a.angular_velocity = [
-                    src.float(tokens[4], "wx")?,
-                    src.float(tokens[5], "wy")?,
-                    src.float(tokens[6], "wz")?,
-                ];
+                a.angular_velocity = [src.float(tokens[4], "wx")?, src.float(tokens[5], "wy")?, src.float(tokens[6], "wz")?];
             }
         }
         Ok(())
@@ -727,16 +631,10 @@ Velocities
         );
         assert_eq!(d.atoms.iter().map(|a| a.id).collect::<Vec<_>>(), [1, 2, 3]);
         let a3 = &d.atoms[2];
-        assert_eq!(
-            (a3.atom_type, a3.radius(), a3.density),
-            (2, 0.7, 0.6960128706642655)
-        );
+        assert_eq!((a3.atom_type, a3.radius(), a3.density), (2, 0.7, 0.6960128706642655));
         assert_eq!(a3.velocity, [-1e-3, 2.0, 0.0]);
         assert_eq!(a3.angular_velocity, [0.0, 0.0, 0.5]);
-        assert_eq!(
-            d.atoms[1].position,
-            [0.5823112552539627, -20.742417870983296, 0.0]
-        );
+        assert_eq!(d.atoms[1].position, [0.5823112552539627, -20.742417870983296, 0.0]);
         assert_eq!(d.atoms[1].image, [0; 3]);
         assert_eq!(d.atoms[1].velocity, [0.5, -0.25, 0.0]);
         assert!(d.has_velocities);
@@ -755,10 +653,7 @@ Velocities
 
     #[test]
     fn skips_masses_and_pair_coeffs() {
-        let text = GOOD.replace(
-            "Atoms # sphere",
-            "Masses\n\n1 1.0\n2 1.0\n\nPair Coeffs # x\n\n1 1\n2 2\n\nAtoms",
-        );
+        let text = GOOD.replace("Atoms # sphere", "Masses\n\n1 1.0\n2 1.0\n\nPair Coeffs # x\n\n1 1\n2 2\n\nAtoms");
         assert_eq!(parse(&text).unwrap().atoms.len(), 3);
     }
 
@@ -789,10 +684,7 @@ Velocities
             assert_eq!(bd.vy[i].to_bits(), disks.vy[j].to_bits());
             assert_eq!(bd.radius[i].to_bits(), disks.radius[j].to_bits());
         }
-        assert_eq!(
-            back.atoms.iter().map(|a| a.atom_type).collect::<Vec<_>>(),
-            [2, 1, 1]
-        );
+        assert_eq!(back.atoms.iter().map(|a| a.atom_type).collect::<Vec<_>>(), [2, 1, 1]);
     }
 
     #[test]
@@ -807,16 +699,10 @@ Velocities
         };
         assert!(DataFile::from_disks(&disks, 5.0, "t").is_ok());
         disks.id[1] = 1;
-        assert!(matches!(
-            DataFile::from_disks(&disks, 5.0, "t"),
-            Err(LammpsError::InvalidInput { .. })
-        ));
+        assert!(matches!(DataFile::from_disks(&disks, 5.0, "t"), Err(LammpsError::InvalidInput { .. })));
         disks.id[1] = 2;
         disks.x[0] = f64::NAN;
-        assert!(matches!(
-            DataFile::from_disks(&disks, 5.0, "t"),
-            Err(LammpsError::InvalidInput { .. })
-        ));
+        assert!(matches!(DataFile::from_disks(&disks, 5.0, "t"), Err(LammpsError::InvalidInput { .. })));
         disks.x[0] = 0.0;
         disks.radius[0] = 0.0;
         assert!(DataFile::from_disks(&disks, 5.0, "t").is_err());
@@ -859,10 +745,7 @@ Velocities
 
     #[test]
     fn section_cut_short_by_the_next_one() {
-        let text = GOOD.replace(
-            "2 1 1 1.9098593171027443 0.5823112552539627 -20.742417870983296 0   # a comment\n",
-            "",
-        );
+        let text = GOOD.replace("2 1 1 1.9098593171027443 0.5823112552539627 -20.742417870983296 0   # a comment\n", "");
         assert_eq!(
             parse_err(&text),
             (
@@ -881,10 +764,7 @@ Velocities
         let text = GOOD.replace("-20.763688815414504 0 0 0 0", "-20.763688815414504 0 0 0");
         let (line, kind) = parse_err(&text);
         assert_eq!(line, 13);
-        assert!(
-            matches!(kind, ParseErrorKind::ColumnCount { found: 9, .. }),
-            "{kind:?}"
-        );
+        assert!(matches!(kind, ParseErrorKind::ColumnCount { found: 9, .. }), "{kind:?}");
     }
 
     #[test]
@@ -922,79 +802,34 @@ Velocities
     #[test]
     fn duplicate_ids() {
         let text = GOOD.replace("\n2 1 1 1.9", "\n1 1 1 1.9");
-        assert_eq!(
-            parse_err(&text),
-            (
-                14,
-                ParseErrorKind::DuplicateId {
-                    id: 1,
-                    first_line: 13
-                }
-            )
-        );
+        assert_eq!(parse_err(&text), (14, ParseErrorKind::DuplicateId { id: 1, first_line: 13 }));
         let text = GOOD.replace("\n2 0.5 -0.25 0", "\n1 0.5 -0.25 0");
-        assert_eq!(
-            parse_err(&text),
-            (
-                19,
-                ParseErrorKind::DuplicateId {
-                    id: 1,
-                    first_line: 18
-                }
-            )
-        );
+        assert_eq!(parse_err(&text), (19, ParseErrorKind::DuplicateId { id: 1, first_line: 18 }));
     }
 
     #[test]
     fn missing_pieces() {
         let no_atoms: String = GOOD.lines().take(8).map(|l| format!("{l}\n")).collect();
-        assert_eq!(
-            parse_err(&no_atoms),
-            (8, ParseErrorKind::MissingSection("Atoms"))
-        );
+        assert_eq!(parse_err(&no_atoms), (8, ParseErrorKind::MissingSection("Atoms")));
         let text = GOOD.replace("3 atoms\n", "");
         assert_eq!(parse_err(&text).1, ParseErrorKind::MissingHeader("N atoms"));
         let text = GOOD.replace("2 atom types\n", "");
-        assert_eq!(
-            parse_err(&text).1,
-            ParseErrorKind::MissingHeader("N atom types")
-        );
+        assert_eq!(parse_err(&text).1, ParseErrorKind::MissingHeader("N atom types"));
         assert_eq!(parse_err("").1, ParseErrorKind::MissingHeader("N atoms"));
     }
 
     #[test]
     fn other_atom_styles_and_sections_are_refused() {
         let text = GOOD.replace("Atoms # sphere", "Atoms # atomic");
-        assert_eq!(
-            parse_err(&text),
-            (10, ParseErrorKind::AtomStyle("atomic".into()))
-        );
+        assert_eq!(parse_err(&text), (10, ParseErrorKind::AtomStyle("atomic".into())));
         let text = GOOD.replace("Velocities", "Bonds");
-        assert!(matches!(
-            parse_err(&text),
-            (16, ParseErrorKind::Unsupported(_))
-        ));
+        assert!(matches!(parse_err(&text), (16, ParseErrorKind::Unsupported(_))));
         let text = GOOD.replace("2 atom types", "2 atom types\n4 bonds");
-        assert!(matches!(
-            parse_err(&text),
-            (5, ParseErrorKind::Unsupported(_))
-        ));
+        assert!(matches!(parse_err(&text), (5, ParseErrorKind::Unsupported(_))));
         let text = GOOD.replace("\n3 2 1.4", "\n3 3 1.4");
-        assert_eq!(
-            parse_err(&text),
-            (12, ParseErrorKind::BadType { found: 3, types: 2 })
-        );
+        assert_eq!(parse_err(&text), (12, ParseErrorKind::BadType { found: 3, types: 2 }));
         let text = GOOD.replace("\n2 0.5 -0.25 0", "\n9 0.5 -0.25 0");
-        assert_eq!(
-            parse_err(&text),
-            (
-                18,
-                ParseErrorKind::UnknownId {
-                    what: "Velocities",
-                    id: 9
-                }
-            )
-        );
+        assert_eq!(parse_err(&text), (18, ParseErrorKind::UnknownId { what: "Velocities", id: 9 }));
         let text = GOOD.replace("\n3 2 1.4", "\n3 2 -1.4");
         assert_eq!(
             parse_err(&text),

@@ -52,21 +52,12 @@ pub struct ExportPaths {
 /// Writes a data file and a deck that reads it into `dir` (created if missing): the data file
 /// under the deck's `data_file` name, the deck as [`EXPORT_DECK_FILE`]. The deck's file names
 /// must be plain names (no directories), so the export directory can be moved as a whole.
-pub fn write_export(
-    dir: &Path,
-    data: &crate::DataFile,
-    deck: &DeckParams,
-) -> Result<ExportPaths, LammpsError> {
-    for (name, f) in [
-        ("data_file", &deck.data_file),
-        ("dump_file", &deck.dump_file),
-    ] {
+pub fn write_export(dir: &Path, data: &crate::DataFile, deck: &DeckParams) -> Result<ExportPaths, LammpsError> {
+    for (name, f) in [("data_file", &deck.data_file), ("dump_file", &deck.dump_file)] {
         if f.contains(['/', '\\']) {
             return Err(LammpsError::InvalidInput {
                 what: "LAMMPS export",
-                reason: format!(
-                    "{name} = {f:?} must be a plain file name inside the export directory"
-                ),
+                reason: format!("{name} = {f:?} must be a plain file name inside the export directory"),
             });
         }
     }
@@ -130,12 +121,7 @@ impl DeckParams {
 
     /// Checks every number, so LAMMPS never sees a deck it would reject or misread.
     pub fn validate(&self) -> Result<(), LammpsError> {
-        let bad = |reason: String| {
-            Err(LammpsError::InvalidInput {
-                what: "input deck",
-                reason,
-            })
-        };
+        let bad = |reason: String| Err(LammpsError::InvalidInput { what: "input deck", reason });
         for (name, v) in [
             ("kn", self.kn),
             ("dt", self.dt),
@@ -147,11 +133,7 @@ impl DeckParams {
                 return bad(format!("{name} = {v}, must be positive and finite"));
             }
         }
-        for (name, v) in [
-            ("gamma_n", self.gamma_n),
-            ("nu", self.nu),
-            ("skin", self.skin),
-        ] {
+        for (name, v) in [("gamma_n", self.gamma_n), ("nu", self.nu), ("skin", self.skin)] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{name} = {v}, must be non-negative and finite"));
             }
@@ -168,15 +150,9 @@ impl DeckParams {
         if let DeckRun::Drive { dump_every: 0, .. } = self.run {
             return bad("dump_every = 0, must be at least 1".into());
         }
-        for (name, f) in [
-            ("data_file", &self.data_file),
-            ("dump_file", &self.dump_file),
-        ] {
-            if f.is_empty() || f.contains(char::is_whitespace) || f.contains(['#', '$', '"', '\''])
-            {
-                return bad(format!(
-                    "{name} = {f:?}: must be non-empty, without spaces, quotes, # or $"
-                ));
+        for (name, f) in [("data_file", &self.data_file), ("dump_file", &self.dump_file)] {
+            if f.is_empty() || f.contains(char::is_whitespace) || f.contains(['#', '$', '"', '\'']) {
+                return bad(format!("{name} = {f:?}: must be non-empty, without spaces, quotes, # or $"));
             }
         }
         Ok(())
@@ -187,11 +163,7 @@ impl DeckParams {
         self.validate()?;
         let g = format_g17;
         let (kn, gn) = (g(self.kn), g(self.gamma_n));
-        let limit = if self.limit_damping {
-            " limit_damping"
-        } else {
-            ""
-        };
+        let limit = if self.limit_damping { " limit_damping" } else { "" };
         let hertz = format!("hertz/history {kn} 0 {gn} 0 0 0{limit}");
         let (steps, dump_every) = match self.run {
             DeckRun::ForcesOnly => (0, Some(1)),
@@ -203,12 +175,8 @@ impl DeckParams {
             d.push_str(s);
             d.push('\n');
         };
-        line(
-            "# kappa: Hertzian disks in an annulus with an oscillating inner wall (LAMMPS 29 Sep 2021 syntax).",
-        );
-        line(
-            "# Tangential stiffness, tangential damping and friction are zero: the contacts are purely normal.",
-        );
+        line("# kappa: Hertzian disks in an annulus with an oscillating inner wall (LAMMPS 29 Sep 2021 syntax).");
+        line("# Tangential stiffness, tangential damping and friction are zero: the contacts are purely normal.");
         line("units lj");
         line("dimension 2");
         line("atom_style sphere");
@@ -229,17 +197,10 @@ impl DeckParams {
             g(self.period)
         ));
         line("region inner cylinder z 0 0 v_rin INF INF side out");
-        line(&format!(
-            "region outer cylinder z 0 0 {} INF INF side in",
-            g(self.r_out)
-        ));
+        line(&format!("region outer cylinder z 0 0 {} INF INF side in", g(self.r_out)));
         line("# Fix order is the force accumulation order: inner wall, outer wall, viscous.");
-        line(&format!(
-            "fix wall_in all wall/gran/region {hertz} region inner"
-        ));
-        line(&format!(
-            "fix wall_out all wall/gran/region {hertz} region outer"
-        ));
+        line(&format!("fix wall_in all wall/gran/region {hertz} region inner"));
+        line(&format!("fix wall_out all wall/gran/region {hertz} region outer"));
         line("fix nve all nve/sphere");
         if self.nu > 0.0 {
             line(&format!("fix visc all viscous {}", g(self.nu)));
@@ -252,10 +213,7 @@ impl DeckParams {
             line(&format!("thermo {}", self.thermo_every));
         }
         if let Some(every) = dump_every {
-            line(&format!(
-                "dump traj all custom {every} {} id x y vx vy fx fy",
-                self.dump_file
-            ));
+            line(&format!("dump traj all custom {every} {} id x y vx vy fx fy", self.dump_file));
             line("dump_modify traj format float %.17g sort id");
         }
         let _ = writeln!(d, "run {steps}");
@@ -291,10 +249,7 @@ mod tests {
             thermo_every: 100,
             data_file: "state.data".into(),
             dump_file: "traj.dump".into(),
-            run: DeckRun::Drive {
-                steps: 1000,
-                dump_every: 500,
-            },
+            run: DeckRun::Drive { steps: 1000, dump_every: 500 },
         }
     }
 
@@ -318,10 +273,7 @@ mod tests {
         let wall_in = d.find("fix wall_in").unwrap();
         let wall_out = d.find("fix wall_out").unwrap();
         let visc = d.find("fix visc").unwrap();
-        assert!(
-            wall_in < wall_out && wall_out < visc,
-            "fix order sets the force order"
-        );
+        assert!(wall_in < wall_out && wall_out < visc, "fix order sets the force order");
         let f = DeckParams {
             run: DeckRun::ForcesOnly,
             ..params()
@@ -341,38 +293,20 @@ mod tests {
     #[test]
     fn refuses_bad_numbers() {
         for p in [
-            DeckParams {
-                dt: 0.0,
-                ..params()
-            },
-            DeckParams {
-                kn: f64::NAN,
-                ..params()
-            },
-            DeckParams {
-                delta: 17.5,
-                ..params()
-            },
-            DeckParams {
-                nu: -1.0,
-                ..params()
-            },
+            DeckParams { dt: 0.0, ..params() },
+            DeckParams { kn: f64::NAN, ..params() },
+            DeckParams { delta: 17.5, ..params() },
+            DeckParams { nu: -1.0, ..params() },
             DeckParams {
                 data_file: "a b".into(),
                 ..params()
             },
             DeckParams {
-                run: DeckRun::Drive {
-                    steps: 10,
-                    dump_every: 0,
-                },
+                run: DeckRun::Drive { steps: 10, dump_every: 0 },
                 ..params()
             },
         ] {
-            assert!(
-                matches!(p.render(), Err(LammpsError::InvalidInput { .. })),
-                "{p:?}"
-            );
+            assert!(matches!(p.render(), Err(LammpsError::InvalidInput { .. })), "{p:?}");
         }
     }
 }

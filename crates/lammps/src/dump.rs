@@ -60,24 +60,17 @@ impl Frame {
             reason,
         };
         if self.id.len() != ids.len() {
-            return Err(mismatch(format!(
-                "{} atoms, the reference has {}",
-                self.id.len(),
-                ids.len()
-            )));
+            return Err(mismatch(format!("{} atoms, the reference has {}", self.id.len(), ids.len())));
         }
         if self.id == ids {
             return Ok((self.x.clone(), self.y.clone()));
         }
-        let index: HashMap<u64, usize> =
-            self.id.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        let index: HashMap<u64, usize> = self.id.iter().enumerate().map(|(i, &id)| (id, i)).collect();
         let mut x = Vec::with_capacity(ids.len());
         let mut y = Vec::with_capacity(ids.len());
         for &id in ids {
             let Some(&i) = index.get(&id) else {
-                return Err(mismatch(format!(
-                    "atom id {id} of the reference is missing"
-                )));
+                return Err(mismatch(format!("atom id {id} of the reference is missing")));
             };
             x.push(self.x[i]);
             y.push(self.y[i]);
@@ -90,15 +83,10 @@ impl Frame {
     /// synthetic trajectories can be made for tests of tools that read LAMMPS dumps.
     pub fn write_to(&self, w: &mut impl Write) -> Result<(), LammpsError> {
         let n = self.id.len();
-        let cols: Vec<(&str, &Vec<f64>)> = [
-            ("vx", &self.vx),
-            ("vy", &self.vy),
-            ("fx", &self.fx),
-            ("fy", &self.fy),
-        ]
-        .into_iter()
-        .filter_map(|(name, c)| c.as_ref().map(|c| (name, c)))
-        .collect();
+        let cols: Vec<(&str, &Vec<f64>)> = [("vx", &self.vx), ("vy", &self.vy), ("fx", &self.fx), ("fy", &self.fy)]
+            .into_iter()
+            .filter_map(|(name, c)| c.as_ref().map(|c| (name, c)))
+            .collect();
         if self.x.len() != n || self.y.len() != n || cols.iter().any(|(_, c)| c.len() != n) {
             return Err(LammpsError::InvalidInput {
                 what: "dump frame",
@@ -129,10 +117,7 @@ impl Frame {
         s.push('\n');
         for i in 0..n {
             s.push_str(&self.id[i].to_string());
-            for v in [self.x[i], self.y[i]]
-                .into_iter()
-                .chain(cols.iter().map(|(_, c)| c[i]))
-            {
+            for v in [self.x[i], self.y[i]].into_iter().chain(cols.iter().map(|(_, c)| c[i])) {
                 s.push(' ');
                 push_g17(&mut s, v);
             }
@@ -154,10 +139,7 @@ impl Frame {
         let permute = |v: &mut Vec<f64>| *v = order.iter().map(|&i| v[i]).collect();
         permute(&mut self.x);
         permute(&mut self.y);
-        for col in [&mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy]
-            .into_iter()
-            .flatten()
-        {
+        for col in [&mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy].into_iter().flatten() {
             permute(col);
         }
         self.id = order.iter().map(|&i| self.id[i]).collect();
@@ -217,20 +199,11 @@ impl<R: BufRead> DumpReader<R> {
     }
 
     /// The next line, which must exist: `what` says what was expected if the file ends.
-    fn require_line(
-        &mut self,
-        what: &'static str,
-        expected: usize,
-        found: usize,
-    ) -> Result<(), LammpsError> {
+    fn require_line(&mut self, what: &'static str, expected: usize, found: usize) -> Result<(), LammpsError> {
         if self.src.advance()? {
             Ok(())
         } else {
-            Err(self.src.err(ParseErrorKind::Truncated {
-                what,
-                expected,
-                found,
-            }))
+            Err(self.src.err(ParseErrorKind::Truncated { what, expected, found }))
         }
     }
 
@@ -245,11 +218,7 @@ impl<R: BufRead> DumpReader<R> {
         }
     }
 
-    fn expect_item(
-        &mut self,
-        name: &'static str,
-        expected: &'static str,
-    ) -> Result<String, LammpsError> {
+    fn expect_item(&mut self, name: &'static str, expected: &'static str) -> Result<String, LammpsError> {
         if !self.next_nonblank()? {
             return Err(self.src.err(ParseErrorKind::Truncated {
                 what: "a dump frame",
@@ -357,20 +326,13 @@ impl<R: BufRead> DumpReader<R> {
             self.require_line("ITEM: ATOMS", n, k)?;
             let src = &self.src;
             let mut count = 0;
-            for (token, col) in src
-                .buf
-                .split_whitespace()
-                .zip(columns.iter().chain(std::iter::repeat(&Column::Other)))
-            {
+            for (token, col) in src.buf.split_whitespace().zip(columns.iter().chain(std::iter::repeat(&Column::Other))) {
                 count += 1;
                 match col {
                     Column::Id => {
                         let id = src.atom_id(token)?;
                         if let Some(first) = first_line.insert(id, src.line_no) {
-                            return Err(src.err(ParseErrorKind::DuplicateId {
-                                id,
-                                first_line: first,
-                            }));
+                            return Err(src.err(ParseErrorKind::DuplicateId { id, first_line: first }));
                         }
                         frame.id.push(id);
                     }
@@ -378,26 +340,10 @@ impl<R: BufRead> DumpReader<R> {
                     Column::Y => frame.y.push(src.float(token, "y")?),
                     Column::Xs => frame.x.push(bounds.lo[0] + src.float(token, "xs")? * lx),
                     Column::Ys => frame.y.push(bounds.lo[1] + src.float(token, "ys")? * ly),
-                    Column::Vx => frame
-                        .vx
-                        .as_mut()
-                        .expect("column present")
-                        .push(src.float(token, "vx")?),
-                    Column::Vy => frame
-                        .vy
-                        .as_mut()
-                        .expect("column present")
-                        .push(src.float(token, "vy")?),
-                    Column::Fx => frame
-                        .fx
-                        .as_mut()
-                        .expect("column present")
-                        .push(src.float(token, "fx")?),
-                    Column::Fy => frame
-                        .fy
-                        .as_mut()
-                        .expect("column present")
-                        .push(src.float(token, "fy")?),
+                    Column::Vx => frame.vx.as_mut().expect("column present").push(src.float(token, "vx")?),
+                    Column::Vy => frame.vy.as_mut().expect("column present").push(src.float(token, "vy")?),
+                    Column::Fx => frame.fx.as_mut().expect("column present").push(src.float(token, "fx")?),
+                    Column::Fy => frame.fy.as_mut().expect("column present").push(src.float(token, "fy")?),
                     Column::Other => {}
                 }
             }
@@ -504,36 +450,19 @@ ITEM: ATOMS id x y vx vy fx fy type
         let mut buf = Vec::new();
         f.write_to(&mut buf).unwrap();
         g.write_to(&mut buf).unwrap();
-        let back: Vec<Frame> = DumpReader::new(buf.as_slice(), "mem")
-            .map(Result::unwrap)
-            .collect();
+        let back: Vec<Frame> = DumpReader::new(buf.as_slice(), "mem").map(Result::unwrap).collect();
         assert_eq!(back, vec![f.clone(), g]);
         f.vx.as_mut().unwrap().pop();
-        assert!(matches!(
-            f.write_to(&mut Vec::new()),
-            Err(LammpsError::InvalidInput { .. })
-        ));
+        assert!(matches!(f.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
     }
 
     #[test]
     fn positions_in_reference_order() {
         let f = frames(TWO_FRAMES).remove(0).unwrap();
-        assert_eq!(
-            f.positions_for(&[1, 2]).unwrap(),
-            (vec![-3.5, 1.5], vec![2.5, -1.5])
-        );
-        assert_eq!(
-            f.positions_for(&[2, 1]).unwrap(),
-            (vec![1.5, -3.5], vec![-1.5, 2.5])
-        );
-        assert!(matches!(
-            f.positions_for(&[1, 3]),
-            Err(LammpsError::IdMismatch { timestep: 0, .. })
-        ));
-        assert!(matches!(
-            f.positions_for(&[1]),
-            Err(LammpsError::IdMismatch { .. })
-        ));
+        assert_eq!(f.positions_for(&[1, 2]).unwrap(), (vec![-3.5, 1.5], vec![2.5, -1.5]));
+        assert_eq!(f.positions_for(&[2, 1]).unwrap(), (vec![1.5, -3.5], vec![-1.5, 2.5]));
+        assert!(matches!(f.positions_for(&[1, 3]), Err(LammpsError::IdMismatch { timestep: 0, .. })));
+        assert!(matches!(f.positions_for(&[1]), Err(LammpsError::IdMismatch { .. })));
     }
 
     #[test]
@@ -548,11 +477,7 @@ ITEM: ATOMS id x y vx vy fx fy type
 
     #[test]
     fn truncated_frame() {
-        let text: String = TWO_FRAMES
-            .lines()
-            .take(21)
-            .map(|l| format!("{l}\n"))
-            .collect();
+        let text: String = TWO_FRAMES.lines().take(21).map(|l| format!("{l}\n")).collect();
         let fs = frames(&text);
         assert!(fs[0].is_ok());
         assert!(matches!(
@@ -567,11 +492,7 @@ ITEM: ATOMS id x y vx vy fx fy type
                 ..
             })
         ));
-        let text: String = TWO_FRAMES
-            .lines()
-            .take(14)
-            .map(|l| format!("{l}\n"))
-            .collect();
+        let text: String = TWO_FRAMES.lines().take(14).map(|l| format!("{l}\n")).collect();
         assert_eq!(
             err_of(&text),
             (
@@ -587,10 +508,7 @@ ITEM: ATOMS id x y vx vy fx fy type
 
     #[test]
     fn wrong_column_count_and_bad_number() {
-        let text = TWO_FRAMES.replace(
-            "0.25 2 -1.5 1.5 0.1 0.2 0.3 1",
-            "0.25 2 -1.5 1.5 0.1 0.2 0.3",
-        );
+        let text = TWO_FRAMES.replace("0.25 2 -1.5 1.5 0.1 0.2 0.3 1", "0.25 2 -1.5 1.5 0.1 0.2 0.3");
         assert_eq!(
             err_of(&text),
             (
@@ -631,28 +549,13 @@ ITEM: ATOMS id x y vx vy fx fy type
         let text = TWO_FRAMES.replace("ITEM: ATOMS fy id y x", "ITEM: ATOMS fy id y q");
         assert_eq!(err_of(&text), (9, ParseErrorKind::MissingColumn("x")));
         let text = TWO_FRAMES.replace("-0.25 1 2.5", "-0.25 2 2.5");
-        assert_eq!(
-            err_of(&text),
-            (
-                11,
-                ParseErrorKind::DuplicateId {
-                    id: 2,
-                    first_line: 10
-                }
-            )
-        );
+        assert_eq!(err_of(&text), (11, ParseErrorKind::DuplicateId { id: 2, first_line: 10 }));
         let text = TWO_FRAMES.replace(
             "ITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff pp\n-25",
             "ITEM: NUMBER OF ATOMS\n2\nITEM: BOX\n-25",
         );
-        assert!(matches!(
-            err_of(&text),
-            (16, ParseErrorKind::Unexpected { .. })
-        ));
+        assert!(matches!(err_of(&text), (16, ParseErrorKind::Unexpected { .. })));
         assert!(frames("").is_empty());
-        assert!(matches!(
-            err_of("hello\n"),
-            (1, ParseErrorKind::Unexpected { .. })
-        ));
+        assert!(matches!(err_of("hello\n"), (1, ParseErrorKind::Unexpected { .. })));
     }
 }

@@ -29,13 +29,10 @@ impl<R: BufRead> LineSource<R> {
     /// Reads the next line into `buf`; `Ok(false)` at the end of the file.
     pub fn advance(&mut self) -> Result<bool, LammpsError> {
         self.buf.clear();
-        let n = self
-            .reader
-            .read_line(&mut self.buf)
-            .map_err(|source| LammpsError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
+        let n = self.reader.read_line(&mut self.buf).map_err(|source| LammpsError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
         if n == 0 {
             return Ok(false);
         }
@@ -72,11 +69,7 @@ impl<R: BufRead> LineSource<R> {
     }
 
     /// Parses an integer token of the current line.
-    pub fn int<T: std::str::FromStr>(
-        &self,
-        token: &str,
-        field: &'static str,
-    ) -> Result<T, LammpsError> {
+    pub fn int<T: std::str::FromStr>(&self, token: &str, field: &'static str) -> Result<T, LammpsError> {
         token.parse().map_err(|_| {
             self.err(ParseErrorKind::BadNumber {
                 field,

@@ -28,9 +28,7 @@ pub fn push_g17(out: &mut String, v: f64) {
     // Rust's precision formatting is correctly rounded, as glibc's printf is; the exponent
     // is taken after rounding to P digits, which is what C's %g rule uses.
     let sci = format!("{:.*e}", (P - 1) as usize, v);
-    let (mantissa, exp) = sci
-        .split_once('e')
-        .expect("`{:e}` output always has an exponent");
+    let (mantissa, exp) = sci.split_once('e').expect("`{:e}` output always has an exponent");
     let exp: i32 = exp.parse().expect("`{:e}` exponent is an integer");
     if !(-4..P).contains(&exp) {
         out.push_str(strip_fraction_zeros(mantissa));
@@ -64,11 +62,7 @@ pub(crate) enum NumberProblem {
 /// Parses a finite `f64`; NaN and infinities are rejected.
 pub(crate) fn parse_finite(token: &str) -> Result<f64, NumberProblem> {
     let v: f64 = token.parse().map_err(|_| NumberProblem::Syntax)?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(NumberProblem::NotFinite)
-    }
+    if v.is_finite() { Ok(v) } else { Err(NumberProblem::NotFinite) }
 }
 
 #[cfg(test)]
@@ -105,9 +99,7 @@ mod tests {
         // A portable LCG over bit patterns: covers every exponent range and sign.
         let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
         for _ in 0..20_000 {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             let v = f64::from_bits(s);
             if !v.is_finite() {
                 continue;

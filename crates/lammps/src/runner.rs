@@ -12,9 +12,7 @@ pub fn find_lmp() -> Option<PathBuf> {
         return Some(PathBuf::from(p));
     }
     let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path)
-        .map(|dir| dir.join("lmp"))
-        .find(|p| p.is_file())
+    std::env::split_paths(&path).map(|dir| dir.join("lmp")).find(|p| p.is_file())
 }
 
 /// For tests that need LAMMPS: the `lmp` to use, or `None` after printing why the test is
@@ -24,14 +22,10 @@ pub fn lmp_for_test(test: &str) -> Option<PathBuf> {
     match find_lmp() {
         Some(lmp) => Some(lmp),
         None if std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() == Ok("1") => {
-            panic!(
-                "{test}: `lmp` not found on PATH (nor $KAPPA_LMP) and KAPPA_REQUIRE_TOOLS=1; install Debian's `lammps`"
-            )
+            panic!("{test}: `lmp` not found on PATH (nor $KAPPA_LMP) and KAPPA_REQUIRE_TOOLS=1; install Debian's `lammps`")
         }
         None => {
-            eprintln!(
-                "note: {test} skipped: `lmp` not found on PATH (install Debian's `lammps`, or set KAPPA_LMP)"
-            );
+            eprintln!("note: {test} skipped: `lmp` not found on PATH (install Debian's `lammps`, or set KAPPA_LMP)");
             None
         }
     }
@@ -61,19 +55,7 @@ impl LoopTime {
         let rest = line.trim().strip_prefix("Loop time of ")?;
         let t: Vec<&str> = rest.split_whitespace().collect();
         match t.as_slice() {
-            [
-                secs,
-                "on",
-                procs,
-                "procs",
-                "for",
-                steps,
-                "steps",
-                "with",
-                atoms,
-                "atoms",
-                ..,
-            ] => Some(Self {
+            [secs, "on", procs, "procs", "for", steps, "steps", "with", atoms, "atoms", ..] => Some(Self {
                 seconds: secs.parse().ok()?,
                 procs: procs.parse().ok()?,
                 steps: steps.parse().ok()?,
@@ -107,11 +89,7 @@ pub fn run_deck(lmp: &Path, deck: &Path) -> Result<LammpsRun, LammpsError> {
 }
 
 /// [`run_deck`] with index-style variables given on the command line (`-var NAME VALUE`).
-pub fn run_deck_with_vars(
-    lmp: &Path,
-    deck: &Path,
-    vars: &[(&str, String)],
-) -> Result<LammpsRun, LammpsError> {
+pub fn run_deck_with_vars(lmp: &Path, deck: &Path, vars: &[(&str, String)]) -> Result<LammpsRun, LammpsError> {
     run(lmp, deck, vars, 1)
 }
 
@@ -120,16 +98,8 @@ pub fn run_deck_mpi(lmp: &Path, deck: &Path, procs: u32) -> Result<LammpsRun, La
     run(lmp, deck, &[], procs.max(1))
 }
 
-fn run(
-    lmp: &Path,
-    deck: &Path,
-    vars: &[(&str, String)],
-    procs: u32,
-) -> Result<LammpsRun, LammpsError> {
-    let dir = deck
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+fn run(lmp: &Path, deck: &Path, vars: &[(&str, String)], procs: u32) -> Result<LammpsRun, LammpsError> {
+    let dir = deck.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = deck.file_name().ok_or_else(|| LammpsError::InvalidInput {
         what: "LAMMPS run",
         reason: format!("deck path {} has no file name", deck.display()),
@@ -138,8 +108,7 @@ fn run(
         let mut c = Command::new("mpirun");
         c.arg("-np").arg(procs.to_string()).arg(lmp);
         // Open MPI refuses to run as root without these (CI runs as root); others ignore them.
-        c.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-            .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+        c.env("OMPI_ALLOW_RUN_AS_ROOT", "1").env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
         (PathBuf::from("mpirun"), c)
     } else {
         (lmp.to_path_buf(), Command::new(lmp))
@@ -147,10 +116,7 @@ fn run(
     cmd.arg("-in")
         .arg(name)
         .args(["-log", "none", "-nocite"])
-        .args(
-            vars.iter()
-                .flat_map(|(name, value)| ["-var", name, value.as_str()]),
-        )
+        .args(vars.iter().flat_map(|(name, value)| ["-var", name, value.as_str()]))
         .current_dir(dir)
         .env("OMP_NUM_THREADS", "1");
     let start = Instant::now();
@@ -192,22 +158,13 @@ pub fn time_deck_mpi(lmp: &Path, deck: &Path, procs: u32) -> Result<LoopTime, La
     run.loop_times
         .last()
         .copied()
-        .ok_or_else(|| LammpsError::NoLoopTime {
-            deck: deck.to_path_buf(),
-        })
+        .ok_or_else(|| LammpsError::NoLoopTime { deck: deck.to_path_buf() })
 }
 
 /// Exports `data` and a [`crate::DeckRun::Bench`] deck into `dir`, runs it on `procs` MPI
 /// processes and returns LAMMPS's timing: the one call behind `kappa bench --compare-lammps`.
 /// `deck.run` is replaced by `Bench { steps }`.
-pub fn bench_lammps(
-    lmp: &Path,
-    dir: &Path,
-    data: &crate::DataFile,
-    deck: &crate::DeckParams,
-    steps: u64,
-    procs: u32,
-) -> Result<LoopTime, LammpsError> {
+pub fn bench_lammps(lmp: &Path, dir: &Path, data: &crate::DataFile, deck: &crate::DeckParams, steps: u64, procs: u32) -> Result<LoopTime, LammpsError> {
     let deck = crate::DeckParams {
         run: crate::DeckRun::Bench { steps },
         ..deck.clone()

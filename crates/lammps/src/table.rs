@@ -95,9 +95,7 @@ impl DiskTable {
         for i in order {
             line.clear();
             line.push_str(&self.id[i].to_string());
-            for v in [
-                self.x[i], self.y[i], self.vx[i], self.vy[i], self.fx[i], self.fy[i],
-            ] {
+            for v in [self.x[i], self.y[i], self.vx[i], self.vy[i], self.fx[i], self.fy[i]] {
                 line.push('\t');
                 push_g17(&mut line, v);
             }
@@ -162,12 +160,7 @@ impl DiskTable {
                 v[k] = src.float(tokens[k + 1], NAMES[k])?;
             }
             t.id.push(id);
-            for (col, val) in [
-                &mut t.x, &mut t.y, &mut t.vx, &mut t.vy, &mut t.fx, &mut t.fy,
-            ]
-            .into_iter()
-            .zip(v)
-            {
+            for (col, val) in [&mut t.x, &mut t.y, &mut t.vx, &mut t.vy, &mut t.fx, &mut t.fy].into_iter().zip(v) {
                 col.push(val);
             }
         }
@@ -198,10 +191,7 @@ mod tests {
         t.write_to(&mut buf).unwrap();
         let text = String::from_utf8(buf.clone()).unwrap();
         let first = text.lines().next().unwrap();
-        assert_eq!(
-            first,
-            "1\t-0.33333333333333331\t2\t0\t4.9406564584124654e-324\t2\t-2"
-        );
+        assert_eq!(first, "1\t-0.33333333333333331\t2\t0\t4.9406564584124654e-324\t2\t-2");
         let back = DiskTable::from_reader(buf.as_slice(), "mem").unwrap();
         assert_eq!(back.id, [1, 2, 3]);
         let j = [1usize, 2, 0];
@@ -225,24 +215,12 @@ mod tests {
             Err(LammpsError::Parse { line, kind, .. }) => (line, kind),
             other => panic!("{other:?}"),
         };
-        assert!(matches!(
-            err("1\t0\t0\t0\t0\t0\n"),
-            (1, ParseErrorKind::ColumnCount { found: 6, .. })
-        ));
+        assert!(matches!(err("1\t0\t0\t0\t0\t0\n"), (1, ParseErrorKind::ColumnCount { found: 6, .. })));
         assert_eq!(
             err("1 0 0 0 0 0 0\n\n2 0 0 0 x 0 0\n"),
-            (
-                3,
-                ParseErrorKind::BadNumber {
-                    field: "vy",
-                    text: "x".into()
-                }
-            )
+            (3, ParseErrorKind::BadNumber { field: "vy", text: "x".into() })
         );
-        assert_eq!(
-            err("2 0 0 0 0 0 0\n1 0 0 0 0 0 0\n"),
-            (2, ParseErrorKind::NotSorted { id: 1, previous: 2 })
-        );
+        assert_eq!(err("2 0 0 0 0 0 0\n1 0 0 0 0 0 0\n"), (2, ParseErrorKind::NotSorted { id: 1, previous: 2 }));
         assert_eq!(
             err("1 0 0 0 0 inf 0\n"),
             (
@@ -255,14 +233,8 @@ mod tests {
         );
         let mut t = sample();
         t.id[0] = 1;
-        assert!(matches!(
-            t.write_to(&mut Vec::new()),
-            Err(LammpsError::InvalidInput { .. })
-        ));
+        assert!(matches!(t.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
         t.fy.pop();
-        assert!(matches!(
-            t.write_to(&mut Vec::new()),
-            Err(LammpsError::InvalidInput { .. })
-        ));
+        assert!(matches!(t.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
     }
 }

@@ -18,9 +18,7 @@ use std::sync::OnceLock;
 
 use kappa_lammps::runner::{lmp_for_test, run_deck, run_deck_with_vars};
 use kappa_lammps::{DataFile, DeckParams, DeckRun, DiskTable, Disks, DumpReader};
-use kappa_sim::{
-    OscillatingDrive, PackingParams, SimParams, Simulation, State, WallModel, prepare_packing,
-};
+use kappa_sim::{OscillatingDrive, PackingParams, SimParams, Simulation, State, WallModel, prepare_packing};
 
 const KN: f64 = 2e4;
 const GAMMA_N: f64 = 500.0;
@@ -79,8 +77,7 @@ fn lammps_packing(lmp: &Path) -> &'static str {
     DATA.get_or_init(|| {
         let dir = Scratch::new("prepare");
         let deck = dir.path("prepare_annulus.in");
-        std::fs::copy(deck_dir().join("prepare_annulus.in"), &deck)
-            .expect("copy the preparation deck");
+        std::fs::copy(deck_dir().join("prepare_annulus.in"), &deck).expect("copy the preparation deck");
         let vars = [
             ("seed", "4242".to_string()),
             ("n_small", "500".to_string()),
@@ -172,10 +169,7 @@ fn run_lammps(lmp: &Path, dir: &Scratch, params: &DeckParams) -> DiskTable {
         DeckRun::ForcesOnly => 0,
         DeckRun::Drive { steps, .. } | DeckRun::Bench { steps } => steps,
     };
-    assert_eq!(
-        last.timestep, want,
-        "the dump's last frame is the run's last step"
-    );
+    assert_eq!(last.timestep, want, "the dump's last frame is the run's last step");
     DiskTable::from_frame(&last).expect("the dump has vx vy fx fy")
 }
 
@@ -199,18 +193,9 @@ fn deviation(state: &State, lammps: &DiskTable) -> Deviation {
     };
     for (i, r) in k.iter().enumerate() {
         assert_eq!(r.id, lammps.id[i], "same ids");
-        d.position = d
-            .position
-            .max((r.x - lammps.x[i]).abs())
-            .max((r.y - lammps.y[i]).abs());
-        d.velocity = d
-            .velocity
-            .max((r.vx - lammps.vx[i]).abs())
-            .max((r.vy - lammps.vy[i]).abs());
-        d.force = d
-            .force
-            .max((r.fx - lammps.fx[i]).abs())
-            .max((r.fy - lammps.fy[i]).abs());
+        d.position = d.position.max((r.x - lammps.x[i]).abs()).max((r.y - lammps.y[i]).abs());
+        d.velocity = d.velocity.max((r.vx - lammps.vx[i]).abs()).max((r.vy - lammps.vy[i]).abs());
+        d.force = d.force.max((r.fx - lammps.fx[i]).abs()).max((r.fy - lammps.fy[i]).abs());
         d.max_force = d.max_force.max(lammps.fx[i].abs()).max(lammps.fy[i].abs());
     }
     d
@@ -240,10 +225,7 @@ fn check_step0_forces(lmp: &Path, dir: &Scratch, state: State, what: &str) {
         loads.outer.contacts,
         d.position
     );
-    assert_eq!(
-        d.position, 0.0,
-        "{what}: LAMMPS read the positions kappa used"
-    );
+    assert_eq!(d.position, 0.0, "{what}: LAMMPS read the positions kappa used");
     assert!(
         d.force <= 1e-12 * d.max_force,
         "{what}: step-0 forces differ by {:.3e} of the largest",
@@ -254,13 +236,10 @@ fn check_step0_forces(lmp: &Path, dir: &Scratch, state: State, what: &str) {
 /// kappa's state after the test drive of `state`.
 fn kappa_drive(state: State, limit_damping: bool) -> State {
     let r_in0 = state.r_in;
-    let mut sim =
-        Simulation::new(state, sim_params_with(limit_damping)).expect("kappa accepts the state");
+    let mut sim = Simulation::new(state, sim_params_with(limit_damping)).expect("kappa accepts the state");
     let drive = OscillatingDrive::from_period(r_in0, DELTA, PERIOD, DT, 0).expect("a valid drive");
     sim.setup_forces().expect("kappa computes forces");
-    drive
-        .run(&mut sim, DRIVE_STEPS)
-        .expect("kappa drives the packing");
+    drive.run(&mut sim, DRIVE_STEPS).expect("kappa drives the packing");
     sim.into_state()
 }
 
@@ -295,16 +274,8 @@ fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
         d.force / d.max_force,
         d.max_force
     );
-    assert!(
-        d.position <= 1e-11,
-        "{what}: positions differ by {:.3e} > 1e-11",
-        d.position
-    );
-    assert!(
-        d.velocity <= 1e-10,
-        "{what}: velocities differ by {:.3e} > 1e-10",
-        d.velocity
-    );
+    assert!(d.position <= 1e-11, "{what}: positions differ by {:.3e} > 1e-11", d.position);
+    assert!(d.velocity <= 1e-10, "{what}: velocities differ by {:.3e} > 1e-10", d.velocity);
 }
 
 /// The kappa packing of the tests: 1000 disks at phi = 0.85 (inner wall at rest radius 4),
@@ -312,23 +283,16 @@ fn check_drive(lmp: &Path, dir: &Scratch, state: State, what: &str) {
 fn kappa_packing() -> &'static State {
     static STATE: OnceLock<State> = OnceLock::new();
     STATE.get_or_init(|| {
-        let (mut state, _) = prepare_packing(&PackingParams::new(1000, 0.85, 7), &sim_params())
-            .expect("kappa prepares a packing");
-        state
-            .vx
-            .iter_mut()
-            .chain(state.vy.iter_mut())
-            .for_each(|v| *v = 0.0);
+        let (mut state, _) = prepare_packing(&PackingParams::new(1000, 0.85, 7), &sim_params()).expect("kappa prepares a packing");
+        state.vx.iter_mut().chain(state.vy.iter_mut()).for_each(|v| *v = 0.0);
         state
     })
 }
 
 /// Exports a kappa state with the crate's writer and reads it back: the state LAMMPS will see.
 fn export(state: &State, dir: &Scratch) -> State {
-    let data = DataFile::from_disks(&disks_of(state), state.r_out, "kappa parity test")
-        .expect("exportable");
-    data.write(dir.path("state.data"))
-        .expect("write the data file");
+    let data = DataFile::from_disks(&disks_of(state), state.r_out, "kappa parity test").expect("exportable");
+    data.write(dir.path("state.data")).expect("write the data file");
     let back = DataFile::read(dir.path("state.data")).expect("read it back");
     assert_eq!(back, data, "the data file round-trips exactly");
     state_from_disks(&back.disks(), state.r_in, state.r_out)
@@ -342,8 +306,7 @@ fn step0_forces_match_lammps_on_a_lammps_packing() {
     let dir = Scratch::new("forces-lammps");
     let text = lammps_packing(&lmp);
     std::fs::write(dir.path("state.data"), text).unwrap();
-    let data =
-        DataFile::parse_str(text, "packing.data").expect("kappa reads LAMMPS's write_data output");
+    let data = DataFile::parse_str(text, "packing.data").expect("kappa reads LAMMPS's write_data output");
     assert!(data.has_velocities);
     // LAMMPS's own file, velocities (small, from the relaxation) included.
     let state = state_from_disks(&data.disks(), LMP_R_IN + PRESS, LMP_R_OUT);
@@ -369,11 +332,7 @@ fn drive_matches_lammps_on_a_lammps_packing() {
     let dir = Scratch::new("drive-lammps");
     let data = DataFile::parse_str(lammps_packing(&lmp), "packing.data").unwrap();
     let mut at_rest = data.disks();
-    at_rest
-        .vx
-        .iter_mut()
-        .chain(at_rest.vy.iter_mut())
-        .for_each(|v| *v = 0.0);
+    at_rest.vx.iter_mut().chain(at_rest.vy.iter_mut()).for_each(|v| *v = 0.0);
     let state = export(&state_from_disks(&at_rest, LMP_R_IN, LMP_R_OUT), &dir);
     check_drive(&lmp, &dir, state, "LAMMPS packing");
 }
@@ -396,11 +355,7 @@ fn drive_with_limit_damping_matches_lammps() {
     let dir = Scratch::new("drive-limit");
     let data = DataFile::parse_str(lammps_packing(&lmp), "packing.data").unwrap();
     let mut at_rest = data.disks();
-    at_rest
-        .vx
-        .iter_mut()
-        .chain(at_rest.vy.iter_mut())
-        .for_each(|v| *v = 0.0);
+    at_rest.vx.iter_mut().chain(at_rest.vy.iter_mut()).for_each(|v| *v = 0.0);
     let state = export(&state_from_disks(&at_rest, LMP_R_IN, LMP_R_OUT), &dir);
     let clamped = kappa_drive(state.clone(), true);
     let unclamped = kappa_drive(state, false);
@@ -412,18 +367,7 @@ fn drive_with_limit_damping_matches_lammps() {
          the clamp itself moves positions by {:.3e}",
         d.position, d.velocity, d.force, effect.position
     );
-    assert!(
-        effect.position > 1e-9,
-        "the drive must make some contact attractive, or this tests nothing"
-    );
-    assert!(
-        d.position <= 1e-11,
-        "positions differ by {:.3e} > 1e-11",
-        d.position
-    );
-    assert!(
-        d.velocity <= 1e-10,
-        "velocities differ by {:.3e} > 1e-10",
-        d.velocity
-    );
+    assert!(effect.position > 1e-9, "the drive must make some contact attractive, or this tests nothing");
+    assert!(d.position <= 1e-11, "positions differ by {:.3e} > 1e-11", d.position);
+    assert!(d.velocity <= 1e-10, "velocities differ by {:.3e} > 1e-10", d.velocity);
 }

@@ -112,10 +112,7 @@ fn check_against_formulas(frame: &kappa_lammps::Frame) {
     assert_eq!((&t.x, &t.y, &t.vx, &t.vy), (&d.x, &d.y, &d.vx, &d.vy));
     let (fx, fy) = reference_forces(&d);
     let fmax = fx.iter().chain(&fy).fold(0.0f64, |m, f| m.max(f.abs()));
-    assert!(
-        fmax > 100.0,
-        "the test state must have real contacts (max |F| = {fmax})"
-    );
+    assert!(fmax > 100.0, "the test state must have real contacts (max |F| = {fmax})");
     for i in 0..d.len() {
         for (lammps, reference, name) in [(t.fx[i], fx[i], "fx"), (t.fy[i], fy[i], "fy")] {
             assert!(
@@ -142,22 +139,10 @@ fn golden_five_disk_dump_from_lammps() {
     }
     let mut rendered = Vec::new();
     data.write_to(&mut rendered).unwrap();
-    let read =
-        |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
-    assert_eq!(
-        read("state.data"),
-        String::from_utf8(rendered).unwrap(),
-        "data file writer changed"
-    );
-    assert_eq!(
-        read("in.kappa"),
-        deck.render().unwrap(),
-        "deck changed: regenerate the golden files"
-    );
-    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump"))
-        .unwrap()
-        .map(Result::unwrap)
-        .collect();
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    assert_eq!(read("state.data"), String::from_utf8(rendered).unwrap(), "data file writer changed");
+    assert_eq!(read("in.kappa"), deck.render().unwrap(), "deck changed: regenerate the golden files");
+    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump")).unwrap().map(Result::unwrap).collect();
     assert_eq!(frames.len(), 1);
     check_against_formulas(&frames[0]);
 }
@@ -173,14 +158,9 @@ fn forces_only_deck_reproduces_the_documented_forces() {
         .unwrap()
         .write(dir.join("state.data"))
         .unwrap();
-    params(DeckRun::ForcesOnly)
-        .write(dir.join("in.forces"))
-        .unwrap();
+    params(DeckRun::ForcesOnly).write(dir.join("in.forces")).unwrap();
     run_deck(&lmp, &dir.join("in.forces")).unwrap();
-    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump"))
-        .unwrap()
-        .map(Result::unwrap)
-        .collect();
+    let frames: Vec<_> = DumpReader::open(dir.join("traj.dump")).unwrap().map(Result::unwrap).collect();
     assert_eq!(frames.len(), 1);
     let t = DiskTable::from_frame(&frames[0]).unwrap();
     assert_eq!(t.id, d.id);
@@ -189,10 +169,7 @@ fn forces_only_deck_reproduces_the_documented_forces() {
     assert_eq!(t.vy, d.vy);
     let (fx, fy) = reference_forces(&d);
     let fmax = fx.iter().chain(&fy).fold(0.0f64, |m, f| m.max(f.abs()));
-    assert!(
-        fmax > 100.0,
-        "the test state must have real contacts (max |F| = {fmax})"
-    );
+    assert!(fmax > 100.0, "the test state must have real contacts (max |F| = {fmax})");
     for i in 0..d.len() {
         for (lammps, reference, name) in [(t.fx[i], fx[i], "fx"), (t.fy[i], fy[i], "fy")] {
             assert!(
@@ -215,19 +192,11 @@ fn drive_deck_runs_and_is_timed() {
         .unwrap()
         .write(dir.join("state.data"))
         .unwrap();
-    params(DeckRun::Drive {
-        steps: 200,
-        dump_every: 100,
-    })
-    .write(dir.join("in.drive"))
-    .unwrap();
+    params(DeckRun::Drive { steps: 200, dump_every: 100 }).write(dir.join("in.drive")).unwrap();
     let lt = time_deck(&lmp, &dir.join("in.drive")).unwrap();
     assert_eq!((lt.steps, lt.atoms, lt.procs), (200, 5, 1));
     assert!(lt.particle_steps_per_s() > 0.0);
-    let steps: Vec<u64> = DumpReader::open(dir.join("traj.dump"))
-        .unwrap()
-        .map(|f| f.unwrap().timestep)
-        .collect();
+    let steps: Vec<u64> = DumpReader::open(dir.join("traj.dump")).unwrap().map(|f| f.unwrap().timestep).collect();
     assert_eq!(steps, [0, 100, 200]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -249,11 +218,7 @@ fn limit_damping_deck_is_accepted() {
     .write(dir.join("in.limit"))
     .unwrap();
     run_deck(&lmp, &dir.join("in.limit")).unwrap();
-    let frame = DumpReader::open(dir.join("traj.dump"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap();
+    let frame = DumpReader::open(dir.join("traj.dump")).unwrap().next().unwrap().unwrap();
     // No contact of this state separates fast enough for the clamp to act.
     check_against_formulas(&frame);
     let _ = std::fs::remove_dir_all(&dir);
@@ -266,21 +231,10 @@ fn bench_exports_and_times_without_a_dump() {
     };
     let dir = scratch("bench");
     let data = DataFile::from_disks(&disks(), R_OUT, "kappa bench test").unwrap();
-    let lt = bench_lammps(
-        &lmp,
-        &dir.join("export"),
-        &data,
-        &params(DeckRun::ForcesOnly),
-        300,
-        1,
-    )
-    .unwrap();
+    let lt = bench_lammps(&lmp, &dir.join("export"), &data, &params(DeckRun::ForcesOnly), 300, 1).unwrap();
     assert_eq!((lt.steps, lt.atoms), (300, 5));
     assert!(lt.particle_steps_per_s().is_finite() && lt.particle_steps_per_s() > 0.0);
     assert!(dir.join("export/state.data").is_file() && dir.join("export/in.kappa").is_file());
-    assert!(
-        !dir.join("export/traj.dump").exists(),
-        "a bench deck writes no dump"
-    );
+    assert!(!dir.join("export/traj.dump").exists(), "a bench deck writes no dump");
     let _ = std::fs::remove_dir_all(&dir);
 }

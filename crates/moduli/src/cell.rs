@@ -1,8 +1,8 @@
 //! A cell grid in reduced coordinates of a periodic box, listing every pair of disks closer
 //! than the interaction range exactly once, in O(N).
 
-use crate::periodic::PeriodicDisks;
 use crate::ModuliError;
+use crate::periodic::PeriodicDisks;
 
 /// Reusable cell-grid scratch (counting sort of disks into cells).
 #[derive(Debug, Clone, Default)]
@@ -23,7 +23,11 @@ impl CellGrid {
         let ncx = (b.width() / range).floor() as usize;
         let ncy = (b.ly / range).floor() as usize;
         if ncx < 3 || ncy < 3 {
-            return Err(ModuliError::BoxTooSmall { width: b.width(), height: b.ly, range });
+            return Err(ModuliError::BoxTooSmall {
+                width: b.width(),
+                height: b.ly,
+                range,
+            });
         }
         self.ncx = ncx;
         self.ncy = ncy;
@@ -102,7 +106,13 @@ mod tests {
             x.push(cx);
             y.push(cy);
         }
-        let disks = PeriodicDisks { cell, x, y, radius: vec![0.7; n], kn: 1.0 };
+        let disks = PeriodicDisks {
+            cell,
+            x,
+            y,
+            radius: vec![0.7; n],
+            kn: 1.0,
+        };
         let range = 1.4;
         let mut grid = CellGrid::default();
         grid.build(&disks, range).unwrap();

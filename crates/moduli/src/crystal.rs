@@ -1,8 +1,8 @@
 //! The compressed triangular crystal of Hertz disks: the validation case with analytic moduli.
 
+use crate::ModuliError;
 use crate::measure::Moduli;
 use crate::periodic::{PeriodicBox, PeriodicDisks};
-use crate::ModuliError;
 
 /// A triangular lattice of equal disks in a periodic box that fits it exactly.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,7 +40,11 @@ impl TriangularCrystal {
         }
         let n = x.len();
         Ok(PeriodicDisks {
-            cell: PeriodicBox { lx: a * self.nx as f64, ly: h * self.ny as f64, xy: 0.0 },
+            cell: PeriodicBox {
+                lx: a * self.nx as f64,
+                ly: h * self.ny as f64,
+                xy: 0.0,
+            },
             x,
             y,
             radius: vec![self.radius; n],

@@ -1,9 +1,9 @@
 //! FIRE 2.0 (Guénolé et al., Comput. Mater. Sci. 175, 109584 (2020), semi-implicit Euler
 //! variant) for disks of unit mass in a fixed periodic box.
 
+use crate::ModuliError;
 use crate::cell::CellGrid;
 use crate::periodic::{Evaluation, PeriodicDisks};
-use crate::ModuliError;
 
 /// FIRE settings; times in simulation time units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,7 +24,13 @@ impl FireParams {
     /// Steps scaled to the stiffest contact: `dt_max` is a tenth of `2 pi / sqrt(k_max)`.
     pub fn for_stiffness(force_tolerance: f64, max_iterations: usize, k_max: f64) -> Self {
         let period = 2.0 * std::f64::consts::PI / k_max.sqrt();
-        Self { force_tolerance, max_iterations, dt_start: 0.02 * period, dt_max: 0.1 * period, dt_min: 1e-4 * period }
+        Self {
+            force_tolerance,
+            max_iterations,
+            dt_start: 0.02 * period,
+            dt_max: 0.1 * period,
+            dt_min: 1e-4 * period,
+        }
     }
 }
 
@@ -44,12 +50,7 @@ fn max_force(ev: &Evaluation) -> f64 {
 }
 
 /// Minimizes the elastic energy at fixed box; leaves the final evaluation in `ev`.
-pub fn minimize(
-    disks: &mut PeriodicDisks,
-    params: &FireParams,
-    grid: &mut CellGrid,
-    ev: &mut Evaluation,
-) -> Result<FireReport, ModuliError> {
+pub fn minimize(disks: &mut PeriodicDisks, params: &FireParams, grid: &mut CellGrid, ev: &mut Evaluation) -> Result<FireReport, ModuliError> {
     const N_DELAY: usize = 20;
     const F_INC: f64 = 1.1;
     const F_DEC: f64 = 0.5;
@@ -65,7 +66,11 @@ pub fn minimize(
     for it in 0..params.max_iterations {
         let fmax = max_force(ev);
         if fmax < params.force_tolerance {
-            return Ok(FireReport { iterations: it, max_force: fmax, converged: true });
+            return Ok(FireReport {
+                iterations: it,
+                max_force: fmax,
+                converged: true,
+            });
         }
         let power: f64 = (0..n).map(|i| ev.fx[i] * vx[i] + ev.fy[i] * vy[i]).sum();
         if power > 0.0 {
@@ -108,5 +113,9 @@ pub fn minimize(
         disks.evaluate(grid, ev)?;
     }
     let fmax = max_force(ev);
-    Ok(FireReport { iterations: params.max_iterations, max_force: fmax, converged: fmax < params.force_tolerance })
+    Ok(FireReport {
+        iterations: params.max_iterations,
+        max_force: fmax,
+        converged: fmax < params.force_tolerance,
+    })
 }

@@ -52,7 +52,7 @@ pub mod measure;
 pub mod periodic;
 
 pub use crystal::TriangularCrystal;
-pub use measure::{measure_moduli, random_packing, MeasureParams, Moduli};
+pub use measure::{MeasureParams, Moduli, measure_moduli, random_packing};
 pub use periodic::{PeriodicBox, PeriodicDisks};
 
 /// Errors of the moduli measurement.

@@ -4,10 +4,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use crate::cell::CellGrid;
-use crate::fire::{minimize, FireParams};
-use crate::periodic::{Evaluation, PeriodicBox, PeriodicDisks, Stress};
 use crate::ModuliError;
+use crate::cell::CellGrid;
+use crate::fire::{FireParams, minimize};
+use crate::periodic::{Evaluation, PeriodicBox, PeriodicDisks, Stress};
 
 /// 2D elastic moduli and the sound speed they give.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -64,7 +64,11 @@ pub struct MeasureParams {
 
 impl Default for MeasureParams {
     fn default() -> Self {
-        Self { strain: 1e-5, force_tolerance: 1e-9, max_iterations: 500_000 }
+        Self {
+            strain: 1e-5,
+            force_tolerance: 1e-9,
+            max_iterations: 500_000,
+        }
     }
 }
 
@@ -82,13 +86,7 @@ fn largest_stiffness(disks: &PeriodicDisks, grid: &mut CellGrid, ev: &mut Evalua
 }
 
 /// Relaxes `disks` to the force tolerance, or says where it stopped.
-fn relax(
-    disks: &mut PeriodicDisks,
-    params: &MeasureParams,
-    label: &'static str,
-    grid: &mut CellGrid,
-    ev: &mut Evaluation,
-) -> Result<Stress, ModuliError> {
+fn relax(disks: &mut PeriodicDisks, params: &MeasureParams, label: &'static str, grid: &mut CellGrid, ev: &mut Evaluation) -> Result<Stress, ModuliError> {
     let k = largest_stiffness(disks, grid, ev)?;
     let fire = FireParams::for_stiffness(params.force_tolerance, params.max_iterations, k);
     let report = minimize(disks, &fire, grid, ev)?;
@@ -107,7 +105,11 @@ fn relax(
 pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Result<Moduli, ModuliError> {
     let e = params.strain;
     if !(e.is_finite() && e > 0.0 && e < 0.01) {
-        return Err(ModuliError::InvalidParameter { field: "strain", value: e.to_string(), expected: "a number in (0, 0.01)".into() });
+        return Err(ModuliError::InvalidParameter {
+            field: "strain",
+            value: e.to_string(),
+            expected: "a number in (0, 0.01)".into(),
+        });
     }
     let mut grid = CellGrid::default();
     let mut ev = Evaluation::default();
@@ -119,7 +121,11 @@ pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Resu
             strained.deform(sign * exx, sign * exy, sign * eyy);
             s[k] = relax(&mut strained, params, label, &mut grid, &mut ev)?;
         }
-        Ok(Stress { xx: (s[0].xx - s[1].xx) / (2.0 * e), yy: (s[0].yy - s[1].yy) / (2.0 * e), xy: (s[0].xy - s[1].xy) / (2.0 * e) })
+        Ok(Stress {
+            xx: (s[0].xx - s[1].xx) / (2.0 * e),
+            yy: (s[0].yy - s[1].yy) / (2.0 * e),
+            xy: (s[0].xy - s[1].xy) / (2.0 * e),
+        })
     };
     let dilation = response(e, 0.0, e, "dilation+", "dilation-")?;
     let simple = response(0.0, e, 0.0, "simple shear+", "simple shear-")?;
@@ -129,20 +135,38 @@ pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Resu
     let mu_simple = simple.xy;
     let mu_pure = (pure.xx - pure.yy) / 4.0;
     let mu = 0.5 * (mu_simple + mu_pure);
-    Ok(Moduli::from_lame(bulk - mu, mu, reference.pressure(), disks.density(), (mu_simple - mu_pure).abs() / mu.abs()))
+    Ok(Moduli::from_lame(
+        bulk - mu,
+        mu,
+        reference.pressure(),
+        disks.density(),
+        (mu_simple - mu_pure).abs() / mu.abs(),
+    ))
 }
 
 /// A random bidisperse packing in a square periodic box: `n` disks, half of radius `radii.0`
 /// and half `radii.1` (the first `n/2` small), at packing fraction `phi`, not yet relaxed.
 pub fn random_packing(n: usize, phi: f64, radii: (f64, f64), kn: f64, seed: u64) -> Result<PeriodicDisks, ModuliError> {
     if n < 2 {
-        return Err(ModuliError::InvalidParameter { field: "n", value: n.to_string(), expected: "at least 2 disks".into() });
+        return Err(ModuliError::InvalidParameter {
+            field: "n",
+            value: n.to_string(),
+            expected: "at least 2 disks".into(),
+        });
     }
     if !(phi > 0.0 && phi < 0.95) {
-        return Err(ModuliError::InvalidParameter { field: "phi", value: phi.to_string(), expected: "a packing fraction in (0, 0.95)".into() });
+        return Err(ModuliError::InvalidParameter {
+            field: "phi",
+            value: phi.to_string(),
+            expected: "a packing fraction in (0, 0.95)".into(),
+        });
     }
     if !(radii.0 > 0.0 && radii.1 > 0.0 && radii.0.is_finite() && radii.1.is_finite()) {
-        return Err(ModuliError::InvalidParameter { field: "radii", value: format!("{radii:?}"), expected: "two finite radii > 0".into() });
+        return Err(ModuliError::InvalidParameter {
+            field: "radii",
+            value: format!("{radii:?}"),
+            expected: "two finite radii > 0".into(),
+        });
     }
     let radius: Vec<f64> = (0..n).map(|i| if i < n / 2 { radii.0 } else { radii.1 }).collect();
     let area: f64 = radius.iter().map(|r| std::f64::consts::PI * r * r).sum::<f64>() / phi;
@@ -154,5 +178,11 @@ pub fn random_packing(n: usize, phi: f64, radii: (f64, f64), kn: f64, seed: u64)
         x.push(side * unit());
         y.push(side * unit());
     }
-    Ok(PeriodicDisks { cell: PeriodicBox { lx: side, ly: side, xy: 0.0 }, x, y, radius, kn })
+    Ok(PeriodicDisks {
+        cell: PeriodicBox { lx: side, ly: side, xy: 0.0 },
+        x,
+        y,
+        radius,
+        kn,
+    })
 }

@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::cell::CellGrid;
 use crate::ModuliError;
+use crate::cell::CellGrid;
 
 /// A periodic 2D box with edge vectors `a = (lx, 0)` and `b = (xy, ly)` [length].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -51,7 +51,11 @@ impl PeriodicBox {
     /// The box after the homogeneous deformation `r -> (I + E) r`, `E = [[exx, exy], [0, eyy]]`.
     pub fn deformed(&self, exx: f64, exy: f64, eyy: f64) -> Self {
         // (I + E) h with h = [[lx, xy], [0, ly]] stays upper triangular because E_yx = 0.
-        Self { lx: (1.0 + exx) * self.lx, xy: (1.0 + exx) * self.xy + exy * self.ly, ly: (1.0 + eyy) * self.ly }
+        Self {
+            lx: (1.0 + exx) * self.lx,
+            xy: (1.0 + exx) * self.xy + exy * self.ly,
+            ly: (1.0 + eyy) * self.ly,
+        }
     }
 }
 
@@ -173,7 +177,11 @@ impl PeriodicDisks {
             out.contacts[j] += 1;
         });
         let area = self.cell.area();
-        out.stress = Stress { xx: sxx / area, yy: syy / area, xy: sxy / area };
+        out.stress = Stress {
+            xx: sxx / area,
+            yy: syy / area,
+            xy: sxy / area,
+        };
         Ok(())
     }
 }

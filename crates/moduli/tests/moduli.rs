@@ -1,7 +1,7 @@
 //! The moduli measurement against the analytic triangular crystal, and its behaviour on an
 //! amorphous packing.
 
-use kappa_moduli::{measure_moduli, random_packing, MeasureParams, TriangularCrystal};
+use kappa_moduli::{MeasureParams, TriangularCrystal, measure_moduli, random_packing};
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -10,12 +10,20 @@ fn rel(a: f64, b: f64) -> f64 {
 #[test]
 fn compressed_triangular_crystal_matches_the_analytic_moduli() {
     for spacing in [0.995, 0.98, 0.95] {
-        let crystal = TriangularCrystal { radius: 0.5, spacing, nx: 12, ny: 12, kn: 2e4 };
+        let crystal = TriangularCrystal {
+            radius: 0.5,
+            spacing,
+            nx: 12,
+            ny: 12,
+            kn: 2e4,
+        };
         let expected = crystal.analytic_moduli();
         let mut disks = crystal.disks().unwrap();
         let got = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
-        println!("a = {spacing}: lambda {:.9} vs {:.9}, mu {:.9} vs {:.9}, P {:.9} vs {:.9}, c_d {:.9} vs {:.9}",
-            got.lambda, expected.lambda, got.mu, expected.mu, got.pressure, expected.pressure, got.c_d, expected.c_d);
+        println!(
+            "a = {spacing}: lambda {:.9} vs {:.9}, mu {:.9} vs {:.9}, P {:.9} vs {:.9}, c_d {:.9} vs {:.9}",
+            got.lambda, expected.lambda, got.mu, expected.mu, got.pressure, expected.pressure, got.c_d, expected.c_d
+        );
         // Central differences at strain 1e-5 leave an O(1e-7) relative error from the
         // anharmonic terms; the relaxation residual 1e-9 adds less than that.
         assert!(rel(got.lambda, expected.lambda) < 1e-6, "lambda");
@@ -46,11 +54,39 @@ fn bad_parameters_are_rejected() {
     assert!(random_packing(1, 0.88, (0.5, 0.7), 2e4, 1).is_err());
     assert!(random_packing(100, 0.99, (0.5, 0.7), 2e4, 1).is_err());
     assert!(random_packing(100, 0.88, (0.0, 0.7), 2e4, 1).is_err());
-    let crystal = TriangularCrystal { radius: 0.5, spacing: 0.98, nx: 12, ny: 11, kn: 2e4 };
+    let crystal = TriangularCrystal {
+        radius: 0.5,
+        spacing: 0.98,
+        nx: 12,
+        ny: 11,
+        kn: 2e4,
+    };
     assert!(crystal.disks().is_err());
-    let mut disks = TriangularCrystal { radius: 0.5, spacing: 0.98, nx: 12, ny: 12, kn: 2e4 }.disks().unwrap();
-    let params = MeasureParams { strain: 0.5, ..MeasureParams::default() };
+    let mut disks = TriangularCrystal {
+        radius: 0.5,
+        spacing: 0.98,
+        nx: 12,
+        ny: 12,
+        kn: 2e4,
+    }
+    .disks()
+    .unwrap();
+    let params = MeasureParams {
+        strain: 0.5,
+        ..MeasureParams::default()
+    };
     assert!(measure_moduli(&mut disks, &params).is_err());
-    let mut tiny = TriangularCrystal { radius: 0.5, spacing: 0.98, nx: 2, ny: 2, kn: 2e4 }.disks().unwrap();
-    assert!(matches!(measure_moduli(&mut tiny, &MeasureParams::default()), Err(kappa_moduli::ModuliError::BoxTooSmall { .. })));
+    let mut tiny = TriangularCrystal {
+        radius: 0.5,
+        spacing: 0.98,
+        nx: 2,
+        ny: 2,
+        kn: 2e4,
+    }
+    .disks()
+    .unwrap();
+    assert!(matches!(
+        measure_moduli(&mut tiny, &MeasureParams::default()),
+        Err(kappa_moduli::ModuliError::BoxTooSmall { .. })
+    ));
 }

@@ -17,11 +17,11 @@
 use std::f64::consts::PI;
 
 use kappa_analysis::{BandSpec, DeltaMode, EpsMode, FitOptions, IdMap, LockInParams, ModelKind, ProfileBuilder};
-use kappa_sim::{minimize, FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State};
+use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, minimize};
 use serde::{Deserialize, Serialize};
 
 use crate::params::ProtocolParams;
-use crate::phase::{fail, next, Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport};
+use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
 use crate::records::{FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused.
@@ -275,7 +275,10 @@ pub struct Timing {
 impl Timing {
     /// Derives the timing of `spec` in an annulus of outer radius `r_out`.
     pub fn new(spec: &TaskSpec, r_out: f64) -> Result<Self, TaskError> {
-        let invalid = |message: String| TaskError::Invalid { task: spec.task_id.clone(), message };
+        let invalid = |message: String| TaskError::Invalid {
+            task: spec.task_id.clone(),
+            message,
+        };
         if !(spec.c_d.is_finite() && spec.c_d > 0.0) {
             return Err(invalid(format!("c_d = {}: need a finite sound speed > 0", spec.c_d)));
         }
@@ -300,9 +303,19 @@ impl Timing {
         let steps_per_period = s * m;
         let total = steps_per_period as f64 * f64::from(spec.protocol.blocks * spec.protocol.train_cycles + spec.protocol.measure_cycles);
         if total > 1e13 {
-            return Err(invalid(format!("omega = {} needs {total:.3e} steps: lower the cycle counts or raise omega", spec.omega)));
+            return Err(invalid(format!(
+                "omega = {} needs {total:.3e} steps: lower the cycle counts or raise omega",
+                spec.omega
+            )));
         }
-        Ok(Self { t_c, omega_phys, period, dt: period / steps_per_period as f64, sample_every: m, steps_per_period })
+        Ok(Self {
+            t_c,
+            omega_phys,
+            period,
+            dt: period / steps_per_period as f64,
+            sample_every: m,
+            steps_per_period,
+        })
     }
 }
 
@@ -348,9 +361,18 @@ type PhaseResult<T> = Result<T, PhaseError>;
 fn failure(phase: &Phase, e: &PhaseError) -> Option<Failure> {
     let name = phase.name().to_owned();
     match e {
-        PhaseError::Sim(e @ SimError::WallCrossed { .. }) => Some(Failure::WallCrossed { phase: name, message: e.to_string() }),
-        PhaseError::Sim(e) => Some(Failure::Diverged { phase: name, message: e.to_string() }),
-        PhaseError::Analysis(e) => Some(Failure::Analysis { phase: name, message: e.to_string() }),
+        PhaseError::Sim(e @ SimError::WallCrossed { .. }) => Some(Failure::WallCrossed {
+            phase: name,
+            message: e.to_string(),
+        }),
+        PhaseError::Sim(e) => Some(Failure::Diverged {
+            phase: name,
+            message: e.to_string(),
+        }),
+        PhaseError::Analysis(e) => Some(Failure::Analysis {
+            phase: name,
+            message: e.to_string(),
+        }),
         PhaseError::Task(_) => None,
     }
 }
@@ -358,7 +380,10 @@ fn failure(phase: &Phase, e: &PhaseError) -> Option<Failure> {
 impl TaskRunner {
     /// Starts `spec` from a prepared packing (walls at `r0` and `r_out`, in equilibrium).
     pub fn start(spec: TaskSpec, packing: State) -> Result<Self, TaskError> {
-        let invalid = |message: String| TaskError::Invalid { task: spec.task_id.clone(), message };
+        let invalid = |message: String| TaskError::Invalid {
+            task: spec.task_id.clone(),
+            message,
+        };
         spec.protocol.validate().map_err(|e| invalid(e.to_string()))?;
         let rmin = packing.radius.iter().copied().fold(f64::INFINITY, f64::min);
         if spec.protocol.amplitude >= rmin {
@@ -375,7 +400,8 @@ impl TaskRunner {
             return Err(invalid(format!("{} bands: at least 3", spec.bands)));
         }
         for m in &spec.models {
-            m.parse::<ModelKind>().map_err(|_| invalid(format!("model `{m}`: expected `exact` or `closed`")))?;
+            m.parse::<ModelKind>()
+                .map_err(|_| invalid(format!("model `{m}`: expected `exact` or `closed`")))?;
         }
         let timing = Timing::new(&spec, packing.r_out)?;
         let mut sim_params = spec.sim.clone();
@@ -423,7 +449,10 @@ impl TaskRunner {
     /// Resumes from a checkpoint; `spec` must be the checkpoint's.
     pub fn resume(spec: &TaskSpec, ckpt: Checkpoint) -> Result<Self, TaskError> {
         if ckpt.spec != *spec {
-            return Err(TaskError::Checkpoint(format!("belongs to another task (or other parameters) than {}", spec.task_id)));
+            return Err(TaskError::Checkpoint(format!(
+                "belongs to another task (or other parameters) than {}",
+                spec.task_id
+            )));
         }
         let timing = Timing::new(spec, ckpt.state.r_out)?;
         let mut sim_params = spec.sim.clone();
@@ -466,7 +495,10 @@ impl TaskRunner {
                 Phase::Stationarity { snapshot } => self.stationarity(*snapshot, sink),
             };
             let transition = match outcome {
-                Ok(Some(report)) => next(&phase, &report, &self.ckpt.spec.protocol).map_err(|e| TaskError::Invalid { task: self.ckpt.spec.task_id.clone(), message: e.to_string() })?,
+                Ok(Some(report)) => next(&phase, &report, &self.ckpt.spec.protocol).map_err(|e| TaskError::Invalid {
+                    task: self.ckpt.spec.task_id.clone(),
+                    message: e.to_string(),
+                })?,
                 Ok(None) => return Ok(TaskEnd::Interrupted),
                 Err(PhaseError::Task(e)) => return Err(e),
                 Err(e) => fail(failure(&phase, &e).expect("simulation and analysis errors are task failures")),
@@ -493,11 +525,18 @@ impl TaskRunner {
     }
 
     fn summary(r: &kappa_sim::FireReport) -> MinimizeSummary {
-        MinimizeSummary { converged: r.converged(), max_force: r.max_force }
+        MinimizeSummary {
+            converged: r.converged(),
+            max_force: r.max_force,
+        }
     }
 
     fn inflate(&mut self, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
-        sink.event(TaskEvent::PhaseStarted { phase: Phase::Inflate, done: 0, total: 0 });
+        sink.event(TaskEvent::PhaseStarted {
+            phase: Phase::Inflate,
+            done: 0,
+            total: 0,
+        });
         let r0 = self.sim.state().r_in;
         let rmin = self.sim.state().radius.iter().copied().fold(f64::INFINITY, f64::min);
         // Steps of at most a quarter of the smallest radius keep the new overlaps small.
@@ -513,7 +552,9 @@ impl TaskRunner {
         let report = self.relax(None)?;
         self.ckpt.result.inflate = Some(FireSummary::from(&report));
         self.ckpt.reference = Some(Positions::of(&mut self.sim)?);
-        Ok(Some(PhaseReport::Inflated { minimize: Self::summary(&report) }))
+        Ok(Some(PhaseReport::Inflated {
+            minimize: Self::summary(&report),
+        }))
     }
 
     fn drive(&self) -> Result<OscillatingDrive, SimError> {
@@ -535,7 +576,10 @@ impl TaskRunner {
             }
             self.ckpt.phase_step += chunk;
             self.count(chunk);
-            sink.event(TaskEvent::Steps { done: self.ckpt.phase_step, total });
+            sink.event(TaskEvent::Steps {
+                done: self.ckpt.phase_step,
+                total,
+            });
             if self.ckpt.phase_step < total && self.ckpt.phase_step % every == 0 {
                 self.save(sink)?;
                 if sink.stop_requested() {
@@ -553,7 +597,11 @@ impl TaskRunner {
 
     fn train(&mut self, block: u32, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
         let total = self.timing.steps_per_period * u64::from(self.ckpt.spec.protocol.train_cycles);
-        sink.event(TaskEvent::PhaseStarted { phase: Phase::Train { block }, done: self.ckpt.phase_step, total });
+        sink.event(TaskEvent::PhaseStarted {
+            phase: Phase::Train { block },
+            done: self.ckpt.phase_step,
+            total,
+        });
         if self.ckpt.phase_step == 0 {
             self.sim.setup_forces()?;
         }
@@ -565,8 +613,18 @@ impl TaskRunner {
         let reference = self.ckpt.reference.as_ref().expect("training follows an equilibrium");
         let (max_displacement, rms_displacement) = reference.distance(self.sim.state());
         self.ckpt.reference = Some(Positions::of(&mut self.sim)?);
-        self.ckpt.result.training.push(TrainRecord { block, max_displacement, rms_displacement, fire: FireSummary::from(&report) });
-        Ok(Some(PhaseReport::Trained { block, max_displacement, rms_displacement, minimize: Self::summary(&report) }))
+        self.ckpt.result.training.push(TrainRecord {
+            block,
+            max_displacement,
+            rms_displacement,
+            fire: FireSummary::from(&report),
+        });
+        Ok(Some(PhaseReport::Trained {
+            block,
+            max_displacement,
+            rms_displacement,
+            minimize: Self::summary(&report),
+        }))
     }
 
     fn inner_contacts(&mut self) -> Result<u32, SimError> {
@@ -583,7 +641,11 @@ impl TaskRunner {
         let n_samples = (total - start) / m;
         let every = self.ckpt.spec.checkpoint_every.max(1);
         let reference = self.ckpt.reference.clone().expect("measurement follows an equilibrium");
-        sink.event(TaskEvent::PhaseStarted { phase: Phase::Measure, done: self.ckpt.phase_step, total });
+        sink.event(TaskEvent::PhaseStarted {
+            phase: Phase::Measure,
+            done: self.ckpt.phase_step,
+            total,
+        });
         if self.ckpt.phase_step == 0 {
             let reference_contacts = self.inner_contacts()?;
             // Snapshot samples: K distinct indices drawn from the seed, in increasing order.
@@ -602,7 +664,10 @@ impl TaskRunner {
                 t_c: self.timing.t_c,
                 t_origin: 0.0,
                 r_out: self.sim.state().r_out,
-                bands: BandSpec::Uniform { count: self.ckpt.spec.bands, chi_inner: self.rin0 / self.sim.state().r_out },
+                bands: BandSpec::Uniform {
+                    count: self.ckpt.spec.bands,
+                    chi_inner: self.rin0 / self.sim.state().r_out,
+                },
             };
             self.ckpt.measure = MeasureProgress {
                 snapshot_steps: picks.iter().map(|s| start + s * m).collect(),
@@ -675,14 +740,29 @@ impl TaskRunner {
         let reference_contacts = mp.reference_contacts;
         let min_contacts = if mp.min_contacts == u32::MAX { reference_contacts } else { mp.min_contacts };
         // The snapshots stay for the stationarity phases; the lock-in sums are done with.
-        self.ckpt.measure = MeasureProgress { snapshot_steps: mp.snapshot_steps, snapshots: mp.snapshots, reference_contacts, min_contacts, ..MeasureProgress::default() };
+        self.ckpt.measure = MeasureProgress {
+            snapshot_steps: mp.snapshot_steps,
+            snapshots: mp.snapshots,
+            reference_contacts,
+            min_contacts,
+            ..MeasureProgress::default()
+        };
         // The wall back at its rest radius: the state after the measurement is not used again.
         self.stop_drive()?;
-        Ok(Some(PhaseReport::Measured { min_inner_contacts: min_contacts, reference_inner_contacts: reference_contacts, harmonic_ratio, azimuthal_ratio }))
+        Ok(Some(PhaseReport::Measured {
+            min_inner_contacts: min_contacts,
+            reference_inner_contacts: reference_contacts,
+            harmonic_ratio,
+            azimuthal_ratio,
+        }))
     }
 
     fn stationarity(&mut self, snapshot: u32, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
-        sink.event(TaskEvent::PhaseStarted { phase: Phase::Stationarity { snapshot }, done: 0, total: 0 });
+        sink.event(TaskEvent::PhaseStarted {
+            phase: Phase::Stationarity { snapshot },
+            done: 0,
+            total: 0,
+        });
         let state = self.ckpt.measure.snapshots[snapshot as usize].clone();
         let measure_step = self.ckpt.measure.snapshot_steps[snapshot as usize];
         let params = self.sim.params().clone();
@@ -694,8 +774,19 @@ impl TaskRunner {
         let reference = self.ckpt.reference.as_ref().expect("stationarity follows the measurement");
         let (max_distance, rms_distance) = reference.distance(self.sim.state());
         let drive_phase = (2.0 * PI * measure_step as f64 / self.timing.steps_per_period as f64) % (2.0 * PI);
-        self.ckpt.result.stationarity.push(StationarityRecord { snapshot, measure_step, drive_phase, max_distance, rms_distance, fire: FireSummary::from(&report) });
-        Ok(Some(PhaseReport::StationarityChecked { snapshot, max_distance, minimize: Self::summary(&report) }))
+        self.ckpt.result.stationarity.push(StationarityRecord {
+            snapshot,
+            measure_step,
+            drive_phase,
+            max_distance,
+            rms_distance,
+            fire: FireSummary::from(&report),
+        });
+        Ok(Some(PhaseReport::StationarityChecked {
+            snapshot,
+            max_distance,
+            minimize: Self::summary(&report),
+        }))
     }
 
     fn finish(&mut self) -> TaskResult {
@@ -711,7 +802,10 @@ impl TaskRunner {
             for name in &self.ckpt.spec.models {
                 let fit = fit_model(&data, name, &self.ckpt.spec);
                 if !fit.converged {
-                    result.flags.push(Flag::FitNotConverged { model: name.clone(), notes: fit.notes.join("; ") });
+                    result.flags.push(Flag::FitNotConverged {
+                        model: name.clone(),
+                        notes: fit.notes.join("; "),
+                    });
                 }
                 result.fits.push(fit);
             }

@@ -12,7 +12,7 @@ pub mod params;
 pub mod phase;
 pub mod records;
 
+pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing};
 pub use params::{ProtocolParams, ProtocolParamsError};
-pub use phase::{fail, next, Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError};
-pub use driver::{Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing, CHECKPOINT_FORMAT};
+pub use phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError, fail, next};
 pub use records::{FitRecord, ProfileRecord, TaskResult};

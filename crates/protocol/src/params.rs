@@ -76,14 +76,22 @@ pub struct ProtocolParamsError {
 }
 
 fn err(field: &'static str, value: impl ToString, expected: impl Into<String>) -> ProtocolParamsError {
-    ProtocolParamsError { field, value: value.to_string(), expected: expected.into() }
+    ProtocolParamsError {
+        field,
+        value: value.to_string(),
+        expected: expected.into(),
+    }
 }
 
 impl ProtocolParams {
     /// Checks every field and combination; the driver never starts on invalid parameters.
     pub fn validate(&self) -> Result<(), ProtocolParamsError> {
         let positive = |field, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(err(field, v, "a finite number > 0")) }
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(field, v, "a finite number > 0"))
+            }
         };
         positive("inflate", self.inflate)?;
         positive("amplitude", self.amplitude)?;
@@ -162,7 +170,11 @@ mod tests {
 
     #[test]
     fn no_training_needs_no_train_cycles() {
-        let p = ProtocolParams { blocks: 0, train_cycles: 0, ..Default::default() };
+        let p = ProtocolParams {
+            blocks: 0,
+            train_cycles: 0,
+            ..Default::default()
+        };
         p.validate().unwrap();
     }
 }

@@ -223,12 +223,18 @@ pub fn next(phase: &Phase, report: &PhaseReport, params: &ProtocolParams) -> Res
             PhaseReport::Measured { .. } => "measured",
             PhaseReport::StationarityChecked { .. } => "stationarity",
         };
-        return Err(TransitionError { phase: phase.clone(), report: name });
+        return Err(TransitionError {
+            phase: phase.clone(),
+            report: name,
+        });
     }
     let mut flags = Vec::new();
     let minimize_flag = |phase: &Phase, m: &MinimizeSummary, flags: &mut Vec<Flag>| {
         if !m.converged {
-            flags.push(Flag::MinimizationNotConverged { phase: phase.name().to_owned(), max_force: m.max_force });
+            flags.push(Flag::MinimizationNotConverged {
+                phase: phase.name().to_owned(),
+                max_force: m.max_force,
+            });
         }
     };
     let after_training = || Phase::Measure;
@@ -237,35 +243,69 @@ pub fn next(phase: &Phase, report: &PhaseReport, params: &ProtocolParams) -> Res
             minimize_flag(phase, minimize, &mut flags);
             if params.blocks > 0 { Phase::Train { block: 0 } } else { after_training() }
         }
-        PhaseReport::Trained { block, max_displacement, ref minimize, .. } => {
+        PhaseReport::Trained {
+            block,
+            max_displacement,
+            ref minimize,
+            ..
+        } => {
             minimize_flag(phase, minimize, &mut flags);
             if block + 1 < params.blocks {
                 Phase::Train { block: block + 1 }
             } else {
                 // Not-a-number compares false: a NaN displacement is never "converged".
                 if !(max_displacement <= params.train_tolerance) {
-                    flags.push(Flag::TrainingNotConverged { max_displacement, tolerance: params.train_tolerance });
+                    flags.push(Flag::TrainingNotConverged {
+                        max_displacement,
+                        tolerance: params.train_tolerance,
+                    });
                 }
                 after_training()
             }
         }
-        PhaseReport::Measured { min_inner_contacts, reference_inner_contacts, harmonic_ratio, azimuthal_ratio } => {
+        PhaseReport::Measured {
+            min_inner_contacts,
+            reference_inner_contacts,
+            harmonic_ratio,
+            azimuthal_ratio,
+        } => {
             let threshold = params.contact_loss_fraction * f64::from(reference_inner_contacts);
             if f64::from(min_inner_contacts) < threshold || (reference_inner_contacts > 0 && min_inner_contacts == 0) {
-                flags.push(Flag::ContactLost { min_contacts: min_inner_contacts, reference_contacts: reference_inner_contacts });
+                flags.push(Flag::ContactLost {
+                    min_contacts: min_inner_contacts,
+                    reference_contacts: reference_inner_contacts,
+                });
             }
             if !(harmonic_ratio <= params.harmonic_tolerance) {
-                flags.push(Flag::StrongHarmonic { ratio: harmonic_ratio, tolerance: params.harmonic_tolerance });
+                flags.push(Flag::StrongHarmonic {
+                    ratio: harmonic_ratio,
+                    tolerance: params.harmonic_tolerance,
+                });
             }
             if !(azimuthal_ratio <= params.azimuthal_tolerance) {
-                flags.push(Flag::StrongAzimuthal { ratio: azimuthal_ratio, tolerance: params.azimuthal_tolerance });
+                flags.push(Flag::StrongAzimuthal {
+                    ratio: azimuthal_ratio,
+                    tolerance: params.azimuthal_tolerance,
+                });
             }
-            if params.stationarity_snapshots > 0 { Phase::Stationarity { snapshot: 0 } } else { Phase::Done(Outcome::Completed) }
+            if params.stationarity_snapshots > 0 {
+                Phase::Stationarity { snapshot: 0 }
+            } else {
+                Phase::Done(Outcome::Completed)
+            }
         }
-        PhaseReport::StationarityChecked { snapshot, max_distance, ref minimize } => {
+        PhaseReport::StationarityChecked {
+            snapshot,
+            max_distance,
+            ref minimize,
+        } => {
             minimize_flag(phase, minimize, &mut flags);
             if !(max_distance <= params.stationarity_tolerance) {
-                flags.push(Flag::NotStationary { snapshot, max_distance, tolerance: params.stationarity_tolerance });
+                flags.push(Flag::NotStationary {
+                    snapshot,
+                    max_distance,
+                    tolerance: params.stationarity_tolerance,
+                });
             }
             if snapshot + 1 < params.stationarity_snapshots {
                 Phase::Stationarity { snapshot: snapshot + 1 }
@@ -279,30 +319,57 @@ pub fn next(phase: &Phase, report: &PhaseReport, params: &ProtocolParams) -> Res
 
 /// The transition of a phase that could not run to its end.
 pub fn fail(failure: Failure) -> Transition {
-    Transition { next: Phase::Done(Outcome::Failed(failure)), flags: Vec::new() }
+    Transition {
+        next: Phase::Done(Outcome::Failed(failure)),
+        flags: Vec::new(),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const OK: MinimizeSummary = MinimizeSummary { converged: true, max_force: 1e-12 };
-    const STUCK: MinimizeSummary = MinimizeSummary { converged: false, max_force: 3e-4 };
+    const OK: MinimizeSummary = MinimizeSummary {
+        converged: true,
+        max_force: 1e-12,
+    };
+    const STUCK: MinimizeSummary = MinimizeSummary {
+        converged: false,
+        max_force: 3e-4,
+    };
 
     fn params(blocks: u32, snapshots: u32) -> ProtocolParams {
-        ProtocolParams { blocks, stationarity_snapshots: snapshots, ..Default::default() }
+        ProtocolParams {
+            blocks,
+            stationarity_snapshots: snapshots,
+            ..Default::default()
+        }
     }
 
     fn trained(block: u32, max_displacement: f64) -> PhaseReport {
-        PhaseReport::Trained { block, max_displacement, rms_displacement: max_displacement / 3.0, minimize: OK }
+        PhaseReport::Trained {
+            block,
+            max_displacement,
+            rms_displacement: max_displacement / 3.0,
+            minimize: OK,
+        }
     }
 
     fn measured_clean() -> PhaseReport {
-        PhaseReport::Measured { min_inner_contacts: 20, reference_inner_contacts: 22, harmonic_ratio: 0.01, azimuthal_ratio: 0.02 }
+        PhaseReport::Measured {
+            min_inner_contacts: 20,
+            reference_inner_contacts: 22,
+            harmonic_ratio: 0.01,
+            azimuthal_ratio: 0.02,
+        }
     }
 
     fn checked(snapshot: u32, max_distance: f64) -> PhaseReport {
-        PhaseReport::StationarityChecked { snapshot, max_distance, minimize: OK }
+        PhaseReport::StationarityChecked {
+            snapshot,
+            max_distance,
+            minimize: OK,
+        }
     }
 
     /// Drives the machine with clean reports and returns the visited phases.
@@ -364,7 +431,13 @@ mod tests {
         assert_eq!(t.next, Phase::Train { block: 1 });
         let t = next(&Phase::Train { block: 1 }, &trained(1, 0.5), &p).unwrap();
         assert_eq!(t.next, Phase::Measure);
-        assert_eq!(t.flags, vec![Flag::TrainingNotConverged { max_displacement: 0.5, tolerance: p.train_tolerance }]);
+        assert_eq!(
+            t.flags,
+            vec![Flag::TrainingNotConverged {
+                max_displacement: 0.5,
+                tolerance: p.train_tolerance
+            }]
+        );
         let t = next(&Phase::Train { block: 1 }, &trained(1, f64::NAN), &p).unwrap();
         assert!(matches!(t.flags[..], [Flag::TrainingNotConverged { .. }]), "NaN is not converged");
         let t = next(&Phase::Train { block: 1 }, &trained(1, p.train_tolerance), &p).unwrap();
@@ -375,33 +448,93 @@ mod tests {
     fn unconverged_minimizations_are_flagged_with_their_phase() {
         let p = params(1, 1);
         let t = next(&Phase::Inflate, &PhaseReport::Inflated { minimize: STUCK }, &p).unwrap();
-        assert_eq!(t.flags, vec![Flag::MinimizationNotConverged { phase: "inflate".into(), max_force: 3e-4 }]);
-        let report = PhaseReport::Trained { block: 0, max_displacement: 0.0, rms_displacement: 0.0, minimize: STUCK };
+        assert_eq!(
+            t.flags,
+            vec![Flag::MinimizationNotConverged {
+                phase: "inflate".into(),
+                max_force: 3e-4
+            }]
+        );
+        let report = PhaseReport::Trained {
+            block: 0,
+            max_displacement: 0.0,
+            rms_displacement: 0.0,
+            minimize: STUCK,
+        };
         let t = next(&Phase::Train { block: 0 }, &report, &p).unwrap();
-        assert_eq!(t.flags, vec![Flag::MinimizationNotConverged { phase: "train".into(), max_force: 3e-4 }]);
-        let report = PhaseReport::StationarityChecked { snapshot: 0, max_distance: 0.0, minimize: STUCK };
+        assert_eq!(
+            t.flags,
+            vec![Flag::MinimizationNotConverged {
+                phase: "train".into(),
+                max_force: 3e-4
+            }]
+        );
+        let report = PhaseReport::StationarityChecked {
+            snapshot: 0,
+            max_distance: 0.0,
+            minimize: STUCK,
+        };
         let t = next(&Phase::Stationarity { snapshot: 0 }, &report, &p).unwrap();
-        assert_eq!(t.flags, vec![Flag::MinimizationNotConverged { phase: "stationarity".into(), max_force: 3e-4 }]);
+        assert_eq!(
+            t.flags,
+            vec![Flag::MinimizationNotConverged {
+                phase: "stationarity".into(),
+                max_force: 3e-4
+            }]
+        );
     }
 
     #[test]
     fn measurement_flags() {
         let p = params(0, 0);
-        let report = PhaseReport::Measured { min_inner_contacts: 0, reference_inner_contacts: 1, harmonic_ratio: 0.5, azimuthal_ratio: f64::NAN };
+        let report = PhaseReport::Measured {
+            min_inner_contacts: 0,
+            reference_inner_contacts: 1,
+            harmonic_ratio: 0.5,
+            azimuthal_ratio: f64::NAN,
+        };
         let t = next(&Phase::Measure, &report, &p).unwrap();
         assert_eq!(t.next, Phase::Done(Outcome::Completed));
         assert_eq!(
             t.flags[..2],
-            [Flag::ContactLost { min_contacts: 0, reference_contacts: 1 }, Flag::StrongHarmonic { ratio: 0.5, tolerance: p.harmonic_tolerance }]
+            [
+                Flag::ContactLost {
+                    min_contacts: 0,
+                    reference_contacts: 1
+                },
+                Flag::StrongHarmonic {
+                    ratio: 0.5,
+                    tolerance: p.harmonic_tolerance
+                }
+            ]
         );
         assert_eq!(t.flags.len(), 3);
         // NaN never equals itself: match the variant and check the ratio is the NaN given.
-        assert!(matches!(t.flags[2], Flag::StrongAzimuthal { ratio, .. } if ratio.is_nan()), "a NaN ratio is flagged");
+        assert!(
+            matches!(t.flags[2], Flag::StrongAzimuthal { ratio, .. } if ratio.is_nan()),
+            "a NaN ratio is flagged"
+        );
         // Half the reference contacts left is the threshold itself: not flagged.
-        let report = PhaseReport::Measured { min_inner_contacts: 10, reference_inner_contacts: 20, harmonic_ratio: 0.0, azimuthal_ratio: 0.0 };
+        let report = PhaseReport::Measured {
+            min_inner_contacts: 10,
+            reference_inner_contacts: 20,
+            harmonic_ratio: 0.0,
+            azimuthal_ratio: 0.0,
+        };
         assert!(next(&Phase::Measure, &report, &p).unwrap().flags.is_empty());
-        let report = PhaseReport::Measured { min_inner_contacts: 9, reference_inner_contacts: 20, harmonic_ratio: 0.0, azimuthal_ratio: 0.0 };
-        assert_eq!(next(&Phase::Measure, &report, &p).unwrap().flags, vec![Flag::ContactLost { min_contacts: 9, reference_contacts: 20 }]);
+        let report = PhaseReport::Measured {
+            min_inner_contacts: 9,
+            reference_inner_contacts: 20,
+            harmonic_ratio: 0.0,
+            azimuthal_ratio: 0.0,
+        };
+        assert_eq!(
+            next(&Phase::Measure, &report, &p).unwrap().flags,
+            vec![Flag::ContactLost {
+                min_contacts: 9,
+                reference_contacts: 20
+            }]
+        );
     }
 
     #[test]
@@ -409,7 +542,14 @@ mod tests {
         let p = params(0, 3);
         let t = next(&Phase::Stationarity { snapshot: 1 }, &checked(1, 0.2), &p).unwrap();
         assert_eq!(t.next, Phase::Stationarity { snapshot: 2 });
-        assert_eq!(t.flags, vec![Flag::NotStationary { snapshot: 1, max_distance: 0.2, tolerance: p.stationarity_tolerance }]);
+        assert_eq!(
+            t.flags,
+            vec![Flag::NotStationary {
+                snapshot: 1,
+                max_distance: 0.2,
+                tolerance: p.stationarity_tolerance
+            }]
+        );
         let t = next(&Phase::Stationarity { snapshot: 2 }, &checked(2, 0.0), &p).unwrap();
         assert_eq!(t.next, Phase::Done(Outcome::Completed));
     }
@@ -442,7 +582,10 @@ mod tests {
 
     #[test]
     fn failure_ends_the_task() {
-        let t = fail(Failure::Diverged { phase: "measure".into(), message: "NaN velocity of disk 7".into() });
+        let t = fail(Failure::Diverged {
+            phase: "measure".into(),
+            message: "NaN velocity of disk 7".into(),
+        });
         assert_eq!(t.next.name(), "failed");
         assert!(t.flags.is_empty());
     }
@@ -456,7 +599,10 @@ mod tests {
             Phase::Measure,
             Phase::Stationarity { snapshot: 2 },
             Phase::Done(Outcome::Completed),
-            Phase::Done(Outcome::Failed(Failure::WallCrossed { phase: "train".into(), message: "disk 3".into() })),
+            Phase::Done(Outcome::Failed(Failure::WallCrossed {
+                phase: "train".into(),
+                message: "disk 3".into(),
+            })),
         ];
         for p in all {
             let text = serde_json::to_string(&p).unwrap();

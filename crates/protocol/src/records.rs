@@ -19,7 +19,12 @@ pub struct FireSummary {
 
 impl From<&kappa_sim::FireReport> for FireSummary {
     fn from(r: &kappa_sim::FireReport) -> Self {
-        Self { iterations: r.iterations, max_force: r.max_force, energy: r.energy, converged: r.converged() }
+        Self {
+            iterations: r.iterations,
+            max_force: r.max_force,
+            energy: r.energy,
+            converged: r.converged(),
+        }
     }
 }
 
@@ -150,10 +155,25 @@ impl ProfileRecord {
     /// band has them (MD noise is correlated in time, so the residual errors understate it),
     /// else by the residual errors.
     pub fn radial_data(&self) -> kappa_analysis::ProfileData {
-        let periods_ok = self.radial.f_err_periods.iter().chain(&self.radial.g_err_periods).all(|e| e.is_finite() && *e > 0.0)
+        let periods_ok = self
+            .radial
+            .f_err_periods
+            .iter()
+            .chain(&self.radial.g_err_periods)
+            .all(|e| e.is_finite() && *e > 0.0)
             && !self.radial.f_err_periods.is_empty();
-        let (fe, ge) = if periods_ok { (&self.radial.f_err_periods, &self.radial.g_err_periods) } else { (&self.radial.f_err, &self.radial.g_err) };
-        kappa_analysis::ProfileData { chi: self.chi.clone(), f: self.radial.f.clone(), g: self.radial.g.clone(), f_err: Some(fe.clone()), g_err: Some(ge.clone()) }
+        let (fe, ge) = if periods_ok {
+            (&self.radial.f_err_periods, &self.radial.g_err_periods)
+        } else {
+            (&self.radial.f_err, &self.radial.g_err)
+        };
+        kappa_analysis::ProfileData {
+            chi: self.chi.clone(),
+            f: self.radial.f.clone(),
+            g: self.radial.g.clone(),
+            f_err: Some(fe.clone()),
+            g_err: Some(ge.clone()),
+        }
     }
 }
 

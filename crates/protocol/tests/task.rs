@@ -2,7 +2,7 @@
 //! bits as an uninterrupted run.
 
 use kappa_protocol::{Checkpoint, ProtocolParams, TaskEnd, TaskError, TaskRunner, TaskSink, TaskSpec};
-use kappa_sim::{default_time_step, prepare_packing, FireParams, PackingParams, SimParams, Simulation, State};
+use kappa_sim::{FireParams, PackingParams, SimParams, Simulation, State, default_time_step, prepare_packing};
 
 fn packing() -> State {
     let (state, _) = prepare_packing(&PackingParams::new(300, 0.88, 7), &SimParams::default()).unwrap();
@@ -34,7 +34,10 @@ fn spec(state: &State) -> TaskSpec {
         eps: 0.5,
         fit_eps: false,
         free_deltas: false,
-        fire: FireParams { ftol: 1e-9, ..FireParams::default() },
+        fire: FireParams {
+            ftol: 1e-9,
+            ..FireParams::default()
+        },
         checkpoint_every: 500,
     }
 }
@@ -71,15 +74,26 @@ fn finished(end: TaskEnd) -> kappa_protocol::TaskResult {
 fn a_small_task_runs_end_to_end_and_resumes_bit_for_bit() {
     let state = packing();
     let spec = spec(&state);
-    let mut all = Recorder { checkpoints: Vec::new(), stop_after: None };
+    let mut all = Recorder {
+        checkpoints: Vec::new(),
+        stop_after: None,
+    };
     let mut runner = TaskRunner::start(spec.clone(), state.clone()).unwrap();
     let result = finished(runner.run(&mut all).unwrap());
     println!("flags {:?}", result.flags);
-    println!("dt {} spp {} training {:?}", result.dt, result.steps_per_period, result.training.iter().map(|t| t.max_displacement).collect::<Vec<_>>());
+    println!(
+        "dt {} spp {} training {:?}",
+        result.dt,
+        result.steps_per_period,
+        result.training.iter().map(|t| t.max_displacement).collect::<Vec<_>>()
+    );
     println!("stationarity {:?}", result.stationarity.iter().map(|s| s.max_distance).collect::<Vec<_>>());
     println!("ratios 2w {} az {}", result.harmonic_ratio, result.azimuthal_ratio);
     for f in &result.fits {
-        println!("fit {} kappa {} +- {} gamma0 {} +- {} chi2/dof {} {:?}", f.model, f.kappa, f.kappa_err, f.gamma0, f.gamma0_err, f.chi2_dof, f.notes);
+        println!(
+            "fit {} kappa {} +- {} gamma0 {} +- {} chi2/dof {} {:?}",
+            f.model, f.kappa, f.kappa_err, f.gamma0, f.gamma0_err, f.chi2_dof, f.notes
+        );
     }
     assert_eq!(result.outcome, kappa_protocol::Outcome::Completed);
     assert_eq!(result.training.len(), 2);
@@ -101,12 +115,18 @@ fn a_small_task_runs_end_to_end_and_resumes_bit_for_bit() {
     for &k in &picks {
         let ckpt = Checkpoint::from_bytes(&all.checkpoints[k]).unwrap();
         let mut resumed = TaskRunner::resume(&spec, ckpt).unwrap();
-        let mut sink = Recorder { checkpoints: Vec::new(), stop_after: None };
+        let mut sink = Recorder {
+            checkpoints: Vec::new(),
+            stop_after: None,
+        };
         let again = finished(resumed.run(&mut sink).unwrap());
         assert_eq!(postcard::to_stdvec(&again).unwrap(), reference, "resumed from checkpoint {k} of {n_ckpt}");
     }
     // A stop request ends the run at a checkpoint; resuming from it completes identically.
-    let mut stopper = Recorder { checkpoints: Vec::new(), stop_after: Some(4) };
+    let mut stopper = Recorder {
+        checkpoints: Vec::new(),
+        stop_after: Some(4),
+    };
     let mut runner = TaskRunner::start(spec.clone(), state).unwrap();
     let mut end = runner.run(&mut stopper).unwrap();
     let mut rounds = 0;
@@ -144,7 +164,10 @@ fn bad_tasks_are_refused_before_any_work() {
     s.models = vec!["elastic?".into()];
     assert!(TaskRunner::start(s, state.clone()).is_err());
     // A checkpoint of another task is refused.
-    let mut rec = Recorder { checkpoints: Vec::new(), stop_after: Some(1) };
+    let mut rec = Recorder {
+        checkpoints: Vec::new(),
+        stop_after: Some(1),
+    };
     let mut r = TaskRunner::start(good.clone(), state).unwrap();
     assert_eq!(r.run(&mut rec).unwrap(), TaskEnd::Interrupted);
     let ckpt = Checkpoint::from_bytes(&rec.checkpoints[0]).unwrap();

@@ -8,7 +8,7 @@ use base64::Engine as _;
 
 use crate::figure::Figure;
 use crate::flags::{Problem, ProblemKind};
-use crate::tables::{html_escape, Table};
+use crate::tables::{Table, html_escape};
 
 /// A figure with its rendered SVG.
 #[derive(Debug, Clone)]
@@ -77,7 +77,11 @@ fn flag_summary(problems: &[Problem]) -> String {
     if problems.is_empty() {
         return "No flags: every task of the sweep finished, stationary, in contact with the inner wall, with converged fits.".into();
     }
-    grouped(problems).iter().map(|(k, v)| format!("{} {}", v.len(), k.name().replace('_', " "))).collect::<Vec<_>>().join(", ")
+    grouped(problems)
+        .iter()
+        .map(|(k, v)| format!("{} {}", v.len(), k.name().replace('_', " ")))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn figure_md(out: &mut String, r: &RenderedFigure) {
@@ -232,7 +236,11 @@ pub fn html(c: &Contents) -> String {
     );
     let _ = writeln!(out, "<h1>{}</h1><p class=\"status\">{}</p>", html_escape(&c.title), html_escape(&c.status));
     let class = if c.problems.is_empty() { "ok" } else { "bad" };
-    let _ = write!(out, "<section class=\"flags {class}\" id=\"flags\"><h2>Flags</h2><p><strong>{}</strong></p>", html_escape(&flag_summary(&c.problems)));
+    let _ = write!(
+        out,
+        "<section class=\"flags {class}\" id=\"flags\"><h2>Flags</h2><p><strong>{}</strong></p>",
+        html_escape(&flag_summary(&c.problems))
+    );
     for (kind, list) in grouped(&c.problems) {
         let _ = write!(out, "<h3>{} ({})</h3><ul>", html_escape(kind.heading()), list.len());
         for p in list.iter().take(LIST_MAX) {

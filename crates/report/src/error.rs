@@ -34,9 +34,7 @@ pub enum ReportError {
         message: String,
     },
     /// No usable font for the figures' text.
-    #[error(
-        "no font for the figures: tried {tried}; install Debian's fonts-dejavu-core (or any TrueType font) or set KAPPA_REPORT_FONT to a .ttf file"
-    )]
+    #[error("no font for the figures: tried {tried}; install Debian's fonts-dejavu-core (or any TrueType font) or set KAPPA_REPORT_FONT to a .ttf file")]
     NoFont {
         /// The paths tried, comma-separated.
         tried: String,

@@ -138,12 +138,26 @@ pub struct Series {
 impl Series {
     /// A line.
     pub fn line(label: impl Into<String>, colour: Colour, dash: Dash, x: Vec<f64>, y: Vec<f64>) -> Self {
-        Self { label: label.into(), colour, style: Style::Line { dash, width: 2 }, x, y, y_err: None }
+        Self {
+            label: label.into(),
+            colour,
+            style: Style::Line { dash, width: 2 },
+            x,
+            y,
+            y_err: None,
+        }
     }
 
     /// Points with optional error bars.
     pub fn points(label: impl Into<String>, colour: Colour, marker: Marker, x: Vec<f64>, y: Vec<f64>, y_err: Option<Vec<f64>>) -> Self {
-        Self { label: label.into(), colour, style: Style::Points { marker }, x, y, y_err }
+        Self {
+            label: label.into(),
+            colour,
+            style: Style::Points { marker },
+            x,
+            y,
+            y_err,
+        }
     }
 
     /// A legend entry without data: explains a line style used by other, unlabelled series.
@@ -259,5 +273,9 @@ pub fn num(v: f64) -> String {
 
 /// A CSV field, quoted when needed.
 pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_owned() }
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
 }

@@ -86,16 +86,26 @@ pub struct Problem {
 
 fn flag_problem(f: &Flag) -> (ProblemKind, String) {
     match f {
-        Flag::NotStationary { snapshot, max_distance, tolerance } => {
-            (ProblemKind::NotStationary, format!("snapshot {snapshot}: max distance {max_distance:.3e} > tolerance {tolerance:.3e}"))
-        }
-        Flag::ContactLost { min_contacts, reference_contacts } => {
-            (ProblemKind::ContactLost, format!("inner-wall contacts fell to {min_contacts} (reference {reference_contacts})"))
-        }
+        Flag::NotStationary {
+            snapshot,
+            max_distance,
+            tolerance,
+        } => (
+            ProblemKind::NotStationary,
+            format!("snapshot {snapshot}: max distance {max_distance:.3e} > tolerance {tolerance:.3e}"),
+        ),
+        Flag::ContactLost {
+            min_contacts,
+            reference_contacts,
+        } => (
+            ProblemKind::ContactLost,
+            format!("inner-wall contacts fell to {min_contacts} (reference {reference_contacts})"),
+        ),
         Flag::FitNotConverged { model, notes } => (ProblemKind::FitNotConverged, format!("{model}: {}", readable_notes(notes))),
-        Flag::TrainingNotConverged { max_displacement, tolerance } => {
-            (ProblemKind::TrainingNotConverged, format!("last block moved {max_displacement:.3e} > tolerance {tolerance:.3e}"))
-        }
+        Flag::TrainingNotConverged { max_displacement, tolerance } => (
+            ProblemKind::TrainingNotConverged,
+            format!("last block moved {max_displacement:.3e} > tolerance {tolerance:.3e}"),
+        ),
         Flag::MinimizationNotConverged { phase, max_force } => (ProblemKind::MinimizationNotConverged, format!("{phase}: residual max force {max_force:.3e}")),
         Flag::StrongHarmonic { ratio, tolerance } => (ProblemKind::StrongHarmonic, format!("|2ω|/|ω| = {ratio:.3} > {tolerance:.3}")),
         Flag::StrongAzimuthal { ratio, tolerance } => (ProblemKind::StrongAzimuthal, format!("azimuthal/radial = {ratio:.3} > {tolerance:.3}")),
@@ -135,7 +145,14 @@ pub fn problems(store: &StoreContents) -> Vec<Problem> {
     let mut out = Vec::new();
     for t in &store.tasks {
         let label = t.label();
-        let mut push = |kind, detail: String| out.push(Problem { kind, task_id: t.task.id.clone(), label: label.clone(), detail });
+        let mut push = |kind, detail: String| {
+            out.push(Problem {
+                kind,
+                task_id: t.task.id.clone(),
+                label: label.clone(),
+                detail,
+            })
+        };
         match &t.state {
             TaskState::Missing { status, phase, error } => {
                 let mut d = status_word(*status).to_owned();
@@ -164,7 +181,9 @@ pub fn problems(store: &StoreContents) -> Vec<Problem> {
                 for fit in &r.result.fits {
                     if fit.chi2_dof.is_finite() && fit.chi2_dof > POOR_FIT_CHI2_DOF {
                         let d = format!("{}: χ²/dof = {:.2}", fit.model, fit.chi2_dof);
-                        seen.entry(ProblemKind::PoorFit).and_modify(|s: &mut String| s.push_str(&format!("; {d}"))).or_insert(d);
+                        seen.entry(ProblemKind::PoorFit)
+                            .and_modify(|s: &mut String| s.push_str(&format!("; {d}")))
+                            .or_insert(d);
                     }
                 }
                 for (kind, detail) in seen {

@@ -138,9 +138,18 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         missing,
         store.packings_done,
         store.packings,
-        if missing > 0 { " The sweep is incomplete: the figures and tables show the tasks done so far." } else { "" }
+        if missing > 0 {
+            " The sweep is incomplete: the figures and tables show the tasks done so far."
+        } else {
+            ""
+        }
     );
-    let section = |title: &str, intro: &str, table, csv: Option<&str>| Section { title: title.into(), intro: intro.into(), table, csv: csv.map(str::to_owned) };
+    let section = |title: &str, intro: &str, table, csv: Option<&str>| Section {
+        title: title.into(),
+        intro: intro.into(),
+        table,
+        csv: csv.map(str::to_owned),
+    };
     let contents = Contents {
         title,
         status,
@@ -160,11 +169,21 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
                 tables::points_table(&store),
                 Some("tables/points.csv"),
             ),
-            section("Linear trends", "Weighted fits y = a + b ω of the per-frequency means (weights from the standard deviations; needs three frequencies).", tables::trends_table(&store), Some("tables/trends.csv")),
+            section(
+                "Linear trends",
+                "Weighted fits y = a + b ω of the per-frequency means (weights from the standard deviations; needs three frequencies).",
+                tables::trends_table(&store),
+                Some("tables/trends.csv"),
+            ),
             section("Per task", "", tables::tasks_table(&store), Some("tables/tasks.csv")),
         ],
         cost: section("Cost", "", tables::cost_table(&cost), Some("tables/cost.csv")),
-        provenance: section("Provenance", "Of the finished tasks; the sweep files the store ran follow.", tables::provenance_table(&store), None),
+        provenance: section(
+            "Provenance",
+            "Of the finished tasks; the sweep files the store ran follow.",
+            tables::provenance_table(&store),
+            None,
+        ),
         sweeps: store.sweeps.iter().map(|s| (s.relative_path.clone(), s.text.clone())).collect(),
         csv_files: csvs.iter().map(|(rel, _)| (*rel).to_owned()).collect(),
     };

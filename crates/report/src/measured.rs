@@ -2,7 +2,7 @@
 //! `kappa(omega)` and `gamma0(omega)` (Fig. 5), the azimuthal (Fig. 6) and `2 omega` (Fig. 7)
 //! components against the radial fundamental.
 
-use kappa_analysis::{even_chi, theory_profile, ModelKind, ModelParams};
+use kappa_analysis::{ModelKind, ModelParams, even_chi, theory_profile};
 use kappa_protocol::records::{BandSeries, FitRecord};
 use kappa_sweep::aggregate::{Stat, Summary};
 
@@ -36,7 +36,14 @@ pub fn representative(store: &StoreContents, omega: f64) -> Option<&TaskEntry> {
 
 /// The frequencies with a representative task, in increasing order.
 pub fn measured_omegas(store: &StoreContents) -> Vec<f64> {
-    let mut w: Vec<f64> = store.summary.points.iter().filter(|p| p.axes.is_empty()).map(|p| p.omega).filter(|&w| representative(store, w).is_some()).collect();
+    let mut w: Vec<f64> = store
+        .summary
+        .points
+        .iter()
+        .filter(|p| p.axes.is_empty())
+        .map(|p| p.omega)
+        .filter(|&w| representative(store, w).is_some())
+        .collect();
     w.sort_by(f64::total_cmp);
     w.dedup();
     w
@@ -50,7 +57,11 @@ pub fn fig4_omegas(available: &[f64]) -> Vec<f64> {
     }
     let mut chosen: Vec<f64> = Vec::new();
     for (target, _, _) in PAPER {
-        if let Some(&w) = available.iter().filter(|w| !chosen.contains(w)).min_by(|a, b| (*a - target).abs().total_cmp(&(*b - target).abs())) {
+        if let Some(&w) = available
+            .iter()
+            .filter(|w| !chosen.contains(w))
+            .min_by(|a, b| (*a - target).abs().total_cmp(&(*b - target).abs()))
+        {
             chosen.push(w);
         }
     }
@@ -64,7 +75,15 @@ type Curve = (Vec<f64>, Vec<f64>, Vec<f64>);
 /// The fitted curve of a fit record, or why there is none.
 fn fit_curve(fit: &FitRecord, omega: f64) -> Result<Curve, String> {
     let model: ModelKind = fit.model.parse().map_err(|e| format!("{e}"))?;
-    let p = ModelParams { omega, kappa: fit.kappa, gamma0: fit.gamma0, eps: fit.eps, chi_in: fit.chi_in, delta1: fit.delta1, delta2: fit.delta2 };
+    let p = ModelParams {
+        omega,
+        kappa: fit.kappa,
+        gamma0: fit.gamma0,
+        eps: fit.eps,
+        chi_in: fit.chi_in,
+        delta1: fit.delta1,
+        delta2: fit.delta2,
+    };
     let chi = even_chi(fit.chi_in, CURVE_POINTS).map_err(|e| e.to_string())?;
     let t = theory_profile(model, &p, &chi).map_err(|e| e.to_string())?;
     Ok((t.chi, t.g, t.f))
@@ -87,12 +106,16 @@ pub fn fig4(store: &StoreContents) -> Figure {
     let mut described = Vec::new();
     for (k, &omega) in omegas.iter().enumerate() {
         let Some(t) = representative(store, omega) else { continue };
-        let Some(prof) = t.done().and_then(|r| r.result.profiles.as_ref()) else { continue };
+        let Some(prof) = t.done().and_then(|r| r.result.profiles.as_ref()) else {
+            continue;
+        };
         let (pc, marker, lc) = FIG4_STYLE[k % FIG4_STYLE.len()];
         let r = &prof.radial;
         let tag = format!("ω = {omega:.2}");
-        g.series.push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.g.clone(), Some(r.g_err.clone())));
-        f.series.push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.f.clone(), Some(r.f_err.clone())));
+        g.series
+            .push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.g.clone(), Some(r.g_err.clone())));
+        f.series
+            .push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.f.clone(), Some(r.f_err.clone())));
         let mut fitted = Vec::new();
         for (model, dash) in [("exact", Dash::Solid), ("closed", Dash::Dashed)] {
             let Some(fit) = fit_of(t, model) else {
@@ -109,7 +132,13 @@ pub fn fig4(store: &StoreContents) -> Figure {
                 Err(e) => notes.push(format!("ω = {omega:.2}: no {model} curve ({e})")),
             }
         }
-        described.push(format!("ω = {omega:.2} (seed {}; {} {}; {})", t.task.seed, pc_name(pc), marker.name(), fitted.join("; ")));
+        described.push(format!(
+            "ω = {omega:.2} (seed {}; {} {}; {})",
+            t.task.seed,
+            pc_name(pc),
+            marker.name(),
+            fitted.join("; ")
+        ));
     }
     // One legend for both panels, on the one with more room.
     g.legend = LegendAt::Hidden;
@@ -117,7 +146,13 @@ pub fn fig4(store: &StoreContents) -> Figure {
         f.series.push(Series::key("exact-model fit", Colour::GREY, Dash::Solid));
         f.series.push(Series::key("closed-form fit", Colour::GREY, Dash::Dashed));
     }
-    if let Some(x) = omegas.first().and_then(|w| representative(store, *w)).and_then(|t| t.done()).and_then(|r| r.result.profiles.as_ref()).and_then(|p| p.chi_lo.first()) {
+    if let Some(x) = omegas
+        .first()
+        .and_then(|w| representative(store, *w))
+        .and_then(|t| t.done())
+        .and_then(|r| r.result.profiles.as_ref())
+        .and_then(|p| p.chi_lo.first())
+    {
         g.x_range = Some((*x, 1.0));
         f.x_range = Some((*x, 1.0));
     }
@@ -131,12 +166,22 @@ pub fn fig4(store: &StoreContents) -> Figure {
         caption.push('.');
     }
     if omegas.len() < 3 && !omegas.is_empty() {
-        caption.push_str(&format!(" The sweep has {} measured frequenc{} (the paper shows three).", omegas.len(), if omegas.len() == 1 { "y" } else { "ies" }));
+        caption.push_str(&format!(
+            " The sweep has {} measured frequenc{} (the paper shows three).",
+            omegas.len(),
+            if omegas.len() == 1 { "y" } else { "ies" }
+        ));
     }
     for n in notes {
         caption.push_str(&format!(" {n}."));
     }
-    Figure { id: "fig4_measured_vs_fit".into(), number: "4".into(), title: "Measured profiles against the fitted theory".into(), caption, panels: vec![g, f] }
+    Figure {
+        id: "fig4_measured_vs_fit".into(),
+        number: "4".into(),
+        title: "Measured profiles against the fitted theory".into(),
+        caption,
+        panels: vec![g, f],
+    }
 }
 
 fn pc_name(c: Colour) -> &'static str {
@@ -174,12 +219,27 @@ pub fn fig5(store: &StoreContents) -> Figure {
     let mut panels = Vec::new();
     let mut trend_text = Vec::new();
     for (title, ylab, pick, trends, paper_idx) in [
-        ("(a) κ(ω)", "κ", (|m: &kappa_sweep::aggregate::ModelStats| &m.kappa) as fn(&_) -> &Stat, &summary.kappa_trend, 1usize),
-        ("(b) γ₀(ω)", "γ₀", |m: &kappa_sweep::aggregate::ModelStats| &m.gamma0, &summary.gamma0_trend, 2usize),
+        (
+            "(a) κ(ω)",
+            "κ",
+            (|m: &kappa_sweep::aggregate::ModelStats| &m.kappa) as fn(&_) -> &Stat,
+            &summary.kappa_trend,
+            1usize,
+        ),
+        (
+            "(b) γ₀(ω)",
+            "γ₀",
+            |m: &kappa_sweep::aggregate::ModelStats| &m.gamma0,
+            &summary.gamma0_trend,
+            2usize,
+        ),
     ] {
         let mut p = Panel::new(title, "ω = Ω t_c", ylab);
         p.x_range = Some(x_range);
-        for (model, colour, marker, dash, dx) in [("exact", Colour::BLUE, Marker::Circle, Dash::Solid, -shift), ("closed", Colour::ORANGE, Marker::Square, Dash::Dashed, shift)] {
+        for (model, colour, marker, dash, dx) in [
+            ("exact", Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
+            ("closed", Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
+        ] {
             let (x, y, e) = stat_series(summary, model, pick, dx);
             let name = if model == "exact" { "exact model" } else { "closed form" };
             p.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)));
@@ -187,7 +247,10 @@ pub fn fig5(store: &StoreContents) -> Figure {
                 let xs = vec![0.0, x_range.1];
                 let ys = xs.iter().map(|w| t.intercept + t.slope * w).collect();
                 p.series.push(Series::line(format!("{name}: linear fit"), colour, dash, xs, ys));
-                trend_text.push(format!("{ylab} ({name}) = ({:.3} ± {:.3}) + ({:.3} ± {:.3}) ω over {} frequencies", t.intercept, t.intercept_err, t.slope, t.slope_err, t.points));
+                trend_text.push(format!(
+                    "{ylab} ({name}) = ({:.3} ± {:.3}) + ({:.3} ± {:.3}) ω over {} frequencies",
+                    t.intercept, t.intercept_err, t.slope, t.slope_err, t.points
+                ));
             }
         }
         let (px, py): (Vec<f64>, Vec<f64>) = PAPER.iter().map(|r| (r.0, if paper_idx == 1 { r.1 } else { r.2 })).unzip();
@@ -203,7 +266,13 @@ pub fn fig5(store: &StoreContents) -> Figure {
         caption.push_str(&trend_text.join("; "));
         caption.push('.');
     }
-    Figure { id: "fig5_kappa_gamma0".into(), number: "5".into(), title: "κ(ω) and γ₀(ω)".into(), caption, panels }
+    Figure {
+        id: "fig5_kappa_gamma0".into(),
+        number: "5".into(),
+        title: "κ(ω) and γ₀(ω)".into(),
+        caption,
+        panels,
+    }
 }
 
 /// What a component figure compares with the radial fundamental.
@@ -234,10 +303,38 @@ fn component_figure(store: &StoreContents, c: &Component) -> Figure {
         Some((omega, seed, r, prof)) => {
             let o = (c.series)(prof);
             let chi = prof.chi.clone();
-            g.series.push(Series::points("g_ω (radial)", c.radial_style.0, c.radial_style.1, chi.clone(), prof.radial.g.clone(), Some(prof.radial.g_err.clone())));
-            f.series.push(Series::points("f_ω (radial)", c.radial_style.0, c.radial_style.1, chi.clone(), prof.radial.f.clone(), Some(prof.radial.f_err.clone())));
-            g.series.push(Series::points(format!("g_{} ({})", c.name.1, c.name.0), c.style.0, c.style.1, chi.clone(), o.g.clone(), Some(o.g_err.clone())));
-            f.series.push(Series::points(format!("f_{} ({})", c.name.1, c.name.0), c.style.0, c.style.1, chi, o.f.clone(), Some(o.f_err.clone())));
+            g.series.push(Series::points(
+                "g_ω (radial)",
+                c.radial_style.0,
+                c.radial_style.1,
+                chi.clone(),
+                prof.radial.g.clone(),
+                Some(prof.radial.g_err.clone()),
+            ));
+            f.series.push(Series::points(
+                "f_ω (radial)",
+                c.radial_style.0,
+                c.radial_style.1,
+                chi.clone(),
+                prof.radial.f.clone(),
+                Some(prof.radial.f_err.clone()),
+            ));
+            g.series.push(Series::points(
+                format!("g_{} ({})", c.name.1, c.name.0),
+                c.style.0,
+                c.style.1,
+                chi.clone(),
+                o.g.clone(),
+                Some(o.g_err.clone()),
+            ));
+            f.series.push(Series::points(
+                format!("f_{} ({})", c.name.1, c.name.0),
+                c.style.0,
+                c.style.1,
+                chi,
+                o.f.clone(),
+                Some(o.f_err.clone()),
+            ));
             if let Some(lo) = prof.chi_lo.first() {
                 g.x_range = Some((*lo, 1.0));
                 f.x_range = Some((*lo, 1.0));
@@ -250,7 +347,13 @@ fn component_figure(store: &StoreContents, c: &Component) -> Figure {
         }
         None => format!("{}: no task has finished yet.", c.what),
     };
-    Figure { id: c.id.into(), number: c.number.into(), title: c.title.into(), caption, panels: vec![g, f] }
+    Figure {
+        id: c.id.into(),
+        number: c.number.into(),
+        title: c.title.into(),
+        caption,
+        panels: vec![g, f],
+    }
 }
 
 /// Paper Fig. 6: azimuthal against radial amplitudes.

@@ -29,7 +29,10 @@ pub fn size(fig: &Figure, scale: f64) -> (u32, u32) {
 }
 
 fn plot_err(fig: &Figure) -> impl Fn(String) -> ReportError + '_ {
-    move |message| ReportError::Plot { figure: fig.id.clone(), message }
+    move |message| ReportError::Plot {
+        figure: fig.id.clone(),
+        message,
+    }
 }
 
 /// The figure as an SVG document.
@@ -46,7 +49,15 @@ pub fn render_svg(fig: &Figure) -> Result<String, ReportError> {
 /// The figure as a PNG file at `path`.
 pub fn render_png(fig: &Figure, path: &Path) -> Result<(), ReportError> {
     let root = BitMapBackend::new(path, size(fig, PNG_SCALE)).into_drawing_area();
-    draw(&root, fig, Scale { px: PNG_SCALE, text: PNG_SCALE }).map_err(plot_err(fig))?;
+    draw(
+        &root,
+        fig,
+        Scale {
+            px: PNG_SCALE,
+            text: PNG_SCALE,
+        },
+    )
+    .map_err(plot_err(fig))?;
     root.present().map_err(|e| plot_err(fig)(e.to_string()))
 }
 
@@ -93,7 +104,9 @@ fn auto_range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 }
 
 fn ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
-    let x = panel.x_range.unwrap_or_else(|| auto_range(panel.series.iter().flat_map(|s| s.x.iter().copied()), 0.03));
+    let x = panel
+        .x_range
+        .unwrap_or_else(|| auto_range(panel.series.iter().flat_map(|s| s.x.iter().copied()), 0.03));
     let y = panel.y_range.unwrap_or_else(|| {
         let vals = panel.series.iter().flat_map(|s| {
             let err = s.y_err.clone().unwrap_or_default();
@@ -119,7 +132,11 @@ fn decimals(span: f64) -> usize {
 fn tick(v: f64, d: usize) -> String {
     let s = format!("{v:.d$}");
     // "-0.00" is zero.
-    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { s.trim_start_matches('-').to_owned() } else { s }
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        s.trim_start_matches('-').to_owned()
+    } else {
+        s
+    }
 }
 
 /// Cuts a polyline (in pixel units) into the "on" pieces of a dash pattern.
@@ -183,18 +200,22 @@ fn finite_runs(s: &Series) -> Vec<Vec<(f64, f64)>> {
 fn marker_shape(m: Marker, r: f64) -> Vec<(i32, i32)> {
     let p = |x: f64, y: f64| ((x * r).round() as i32, (y * r).round() as i32);
     match m {
-        Marker::Circle => (0..16).map(|k| {
-            let a = k as f64 * std::f64::consts::TAU / 16.0;
-            p(a.cos(), a.sin())
-        }).collect(),
+        Marker::Circle => (0..16)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 16.0;
+                p(a.cos(), a.sin())
+            })
+            .collect(),
         Marker::Square => vec![p(-0.85, -0.85), p(0.85, -0.85), p(0.85, 0.85), p(-0.85, 0.85)],
         Marker::Diamond => vec![p(0.0, -1.2), p(1.0, 0.0), p(0.0, 1.2), p(-1.0, 0.0)],
         Marker::Triangle => vec![p(0.0, -1.15), p(1.05, 0.8), p(-1.05, 0.8)],
-        Marker::Star => (0..10u32).map(|k| {
-            let a = -std::f64::consts::FRAC_PI_2 + k as f64 * std::f64::consts::PI / 5.0;
-            let rr = if k.is_multiple_of(2) { 1.5 } else { 0.62 };
-            p(rr * a.cos(), rr * a.sin())
-        }).collect(),
+        Marker::Star => (0..10u32)
+            .map(|k| {
+                let a = -std::f64::consts::FRAC_PI_2 + k as f64 * std::f64::consts::PI / 5.0;
+                let rr = if k.is_multiple_of(2) { 1.5 } else { 0.62 };
+                p(rr * a.cos(), rr * a.sin())
+            })
+            .collect(),
     }
 }
 
@@ -213,9 +234,17 @@ fn legend_pieces(dash: Dash, len: i32) -> [(i32, i32); 3] {
 /// upper left, lower right, lower left). The box's size is estimated from the labels at
 /// scale 1 (13 px text, a plotting area of about 450 × 340 px).
 pub fn auto_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> LegendAt {
-    let labels: Vec<&str> = panel.series.iter().filter(|s| !s.label.is_empty() && (s.has_data() || s.is_key())).map(|s| s.label.as_str()).collect();
+    let labels: Vec<&str> = panel
+        .series
+        .iter()
+        .filter(|s| !s.label.is_empty() && (s.has_data() || s.is_key()))
+        .map(|s| s.label.as_str())
+        .collect();
     let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
-    let (bw, bh) = (((chars * 7.2 + 64.0) / 450.0).min(0.95), ((labels.len() as f64 * 19.0 + 22.0) / 340.0).min(0.95));
+    let (bw, bh) = (
+        ((chars * 7.2 + 64.0) / 450.0).min(0.95),
+        ((labels.len() as f64 * 19.0 + 22.0) / 340.0).min(0.95),
+    );
     // Markers weigh more than the samples of a line: a covered point hides data, a covered
     // stretch of line does not.
     let mut pts: Vec<(f64, f64, usize)> = Vec::new();
@@ -233,8 +262,17 @@ pub fn auto_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> LegendAt {
         (LegendAt::LowerRight, (1.0 - bw, 0.0)),
         (LegendAt::LowerLeft, (0.0, 0.0)),
     ];
-    let covered = |(x0, y0): (f64, f64)| pts.iter().filter(|(u, v, _)| *u >= x0 && *u <= x0 + bw && *v >= y0 && *v <= y0 + bh).map(|p| p.2).sum::<usize>();
-    corners.iter().min_by_key(|(_, c)| covered(*c)).map(|(at, _)| *at).unwrap_or(LegendAt::UpperRight)
+    let covered = |(x0, y0): (f64, f64)| {
+        pts.iter()
+            .filter(|(u, v, _)| *u >= x0 && *u <= x0 + bw && *v >= y0 && *v <= y0 + bh)
+            .map(|p| p.2)
+            .sum::<usize>()
+    };
+    corners
+        .iter()
+        .min_by_key(|(_, c)| covered(*c))
+        .map(|(at, _)| *at)
+        .unwrap_or(LegendAt::UpperRight)
 }
 
 fn legend_pos(at: LegendAt) -> SeriesLabelPosition {
@@ -279,7 +317,11 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
     // Small values are shown as multiples of a power of ten named in the axis label.
     let py = axis_power(y0, y1);
     let unit = 10f64.powi(py);
-    let y_desc = if py == 0 { panel.y_label.clone() } else { format!("{} / 10{}", panel.y_label, superscript(py)) };
+    let y_desc = if py == 0 {
+        panel.y_label.clone()
+    } else {
+        format!("{} / 10{}", panel.y_label, superscript(py))
+    };
     let (dx, dy) = (decimals((x1 - x0) / 5.0), decimals((y1 - y0) / unit / 5.0));
     let xf = move |v: &f64| tick(*v, dx.saturating_sub(1));
     let yf = move |v: &f64| tick(*v / unit, dy.saturating_sub(1));
@@ -300,7 +342,12 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
         .draw()
         .map_err(e)?;
     if panel.zero_line && y0 < 0.0 && y1 > 0.0 {
-        chart.draw_series(LineSeries::new([(x0, 0.0), (x1, 0.0)], RGBColor(150, 150, 150).stroke_width(px(1.0).max(1) as u32))).map_err(e)?;
+        chart
+            .draw_series(LineSeries::new(
+                [(x0, 0.0), (x1, 0.0)],
+                RGBColor(150, 150, 150).stroke_width(px(1.0).max(1) as u32),
+            ))
+            .map_err(e)?;
     }
     let (w, h) = chart.plotting_area().dim_in_pixel();
     let (sx, sy) = (w as f64 / (x1 - x0), h as f64 / (y1 - y0));
@@ -341,43 +388,66 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
                 }
             }
             Style::Points { marker } => {
-                let points: Vec<(f64, f64, f64)> = s
-                    .x
-                    .iter()
-                    .zip(&s.y)
-                    .enumerate()
-                    .filter(|(_, (x, y))| x.is_finite() && y.is_finite())
-                    .map(|(i, (x, y))| (*x, *y, s.y_err.as_ref().and_then(|e| e.get(i)).copied().filter(|e| e.is_finite() && *e > 0.0).unwrap_or(0.0)))
-                    .collect();
+                let points: Vec<(f64, f64, f64)> =
+                    s.x.iter()
+                        .zip(&s.y)
+                        .enumerate()
+                        .filter(|(_, (x, y))| x.is_finite() && y.is_finite())
+                        .map(|(i, (x, y))| {
+                            (
+                                *x,
+                                *y,
+                                s.y_err
+                                    .as_ref()
+                                    .and_then(|e| e.get(i))
+                                    .copied()
+                                    .filter(|e| e.is_finite() && *e > 0.0)
+                                    .unwrap_or(0.0),
+                            )
+                        })
+                        .collect();
                 if points.is_empty() {
                     continue;
                 }
                 let bar = colour.stroke_width(px(1.2).max(1) as u32);
                 let cap = px(4.0);
                 let with_err: Vec<&(f64, f64, f64)> = points.iter().filter(|p| p.2 > 0.0).collect();
-                chart.draw_series(with_err.iter().map(|&&(x, y, err)| PathElement::new(vec![(x, y - err), (x, y + err)], bar))).map_err(e)?;
                 chart
-                    .draw_series(with_err.iter().flat_map(|&&(x, y, err)| {
-                        [y - err, y + err].map(|yy| EmptyElement::at((x, yy)) + PathElement::new(vec![(-cap, 0), (cap, 0)], bar))
-                    }))
+                    .draw_series(with_err.iter().map(|&&(x, y, err)| PathElement::new(vec![(x, y - err), (x, y + err)], bar)))
+                    .map_err(e)?;
+                chart
+                    .draw_series(
+                        with_err.iter().flat_map(|&&(x, y, err)| {
+                            [y - err, y + err].map(|yy| EmptyElement::at((x, yy)) + PathElement::new(vec![(-cap, 0), (cap, 0)], bar))
+                        }),
+                    )
                     .map_err(e)?;
                 let shape = marker_shape(marker, 4.2 * scale);
                 let fill = colour.filled();
                 let edge = BLACK.mix(0.55).stroke_width(px(0.8).max(1) as u32);
                 let outline: Vec<(i32, i32)> = shape.iter().copied().chain(shape.first().copied()).collect();
                 let anno = chart
-                    .draw_series(points.iter().map(|&(x, y, _)| EmptyElement::at((x, y)) + Polygon::new(shape.clone(), fill) + PathElement::new(outline.clone(), edge)))
+                    .draw_series(
+                        points
+                            .iter()
+                            .map(|&(x, y, _)| EmptyElement::at((x, y)) + Polygon::new(shape.clone(), fill) + PathElement::new(outline.clone(), edge)),
+                    )
                     .map_err(e)?;
                 if show_legend && !s.label.is_empty() {
                     let (shape, outline, mid) = (shape.clone(), outline.clone(), px(15.0));
-                    anno.label(s.label.as_str()).legend(move |(x, y)| EmptyElement::at((x + mid, y)) + Polygon::new(shape.clone(), fill) + PathElement::new(outline.clone(), edge));
+                    anno.label(s.label.as_str())
+                        .legend(move |(x, y)| EmptyElement::at((x + mid, y)) + Polygon::new(shape.clone(), fill) + PathElement::new(outline.clone(), edge));
                     labelled += 1;
                 }
             }
         }
     }
     if labelled > 0 {
-        let at = if panel.legend == LegendAt::Auto { auto_corner(panel, (x0, x1), (y0, y1)) } else { panel.legend };
+        let at = if panel.legend == LegendAt::Auto {
+            auto_corner(panel, (x0, x1), (y0, y1))
+        } else {
+            panel.legend
+        };
         chart
             .configure_series_labels()
             .position(legend_pos(at))

@@ -6,11 +6,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use kappa_protocol::Outcome;
-use kappa_sweep::aggregate::{summarize_sweep, Summary};
-use kappa_sweep::run::{collect_results, StoredResult};
+use kappa_sweep::aggregate::{Summary, summarize_sweep};
+use kappa_sweep::run::{StoredResult, collect_results};
 use kappa_sweep::store::{IndexEntry, JobKind, JobStatus, Store};
-use kappa_sweep::validate::{parse, LoadedSweep};
-use kappa_sweep::{expand, ProtocolTask, TaskGraph};
+use kappa_sweep::validate::{LoadedSweep, parse};
+use kappa_sweep::{ProtocolTask, TaskGraph, expand};
 
 use crate::error::ReportError;
 
@@ -117,7 +117,10 @@ impl StoreContents {
 }
 
 fn store_err(path: &Path) -> impl Fn(String) -> ReportError + '_ {
-    move |message| ReportError::Store { path: path.to_owned(), message }
+    move |message| ReportError::Store {
+        path: path.to_owned(),
+        message,
+    }
 }
 
 fn merge(into: &mut TaskGraph, g: TaskGraph) {
@@ -145,7 +148,10 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
     }
     let sweeps_dir = results.join("sweeps");
     let mut files: Vec<PathBuf> = match std::fs::read_dir(&sweeps_dir) {
-        Ok(rd) => rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect(),
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect(),
         Err(_) => Vec::new(),
     };
     files.sort();
@@ -155,21 +161,40 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
     let mut sweeps = Vec::new();
     let mut loaded: Vec<LoadedSweep> = Vec::new();
     for path in &files {
-        let text = std::fs::read_to_string(path).map_err(|e| ReportError::Store { path: path.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ReportError::Store {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let l = parse(Path::new(&name), &text).map_err(|e| ReportError::Sweep { path: path.clone(), message: e.to_string() })?;
-        sweeps.push(SweepSource { relative_path: format!("sweeps/{name}"), name: l.name(), text });
+        let l = parse(Path::new(&name), &text).map_err(|e| ReportError::Sweep {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        sweeps.push(SweepSource {
+            relative_path: format!("sweeps/{name}"),
+            name: l.name(),
+            text,
+        });
         loaded.push(l);
     }
-    let mut graph = TaskGraph { packings: Vec::new(), tasks: Vec::new(), aggregates: Vec::new() };
+    let mut graph = TaskGraph {
+        packings: Vec::new(),
+        tasks: Vec::new(),
+        aggregates: Vec::new(),
+    };
     let mut results_by_id: BTreeMap<String, StoredResult> = BTreeMap::new();
     for l in &loaded {
-        let g = expand(l).map_err(|e| ReportError::Sweep { path: PathBuf::from(&l.path), message: e.to_string() })?;
+        let g = expand(l).map_err(|e| ReportError::Sweep {
+            path: PathBuf::from(&l.path),
+            message: e.to_string(),
+        })?;
         merge(&mut graph, g);
         results_by_id.extend(collect_results(l, results).map_err(|e| store_err(results)(e.to_string()))?);
     }
     // Points are ordered by omega (then further axes) whatever the sweep files' order.
-    graph.aggregates.sort_by(|a, b| a.omega.total_cmp(&b.omega).then_with(|| format!("{:?}", a.axes).cmp(&format!("{:?}", b.axes))));
+    graph
+        .aggregates
+        .sort_by(|a, b| a.omega.total_cmp(&b.omega).then_with(|| format!("{:?}", a.axes).cmp(&format!("{:?}", b.axes))));
     let index: BTreeMap<String, IndexEntry> = Store::open(results).and_then(|s| s.index()).map_err(|e| store_err(results)(e.to_string()))?;
     let tasks = graph
         .tasks
@@ -180,13 +205,28 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
                 Some(r) => TaskState::Done(Box::new(r.clone())),
                 None => {
                     let e = index.get(&t.id);
-                    TaskState::Missing { status: e.map(|e| e.status), phase: e.map(|e| e.phase.clone()), error: e.and_then(|e| e.error.clone()) }
+                    TaskState::Missing {
+                        status: e.map(|e| e.status),
+                        phase: e.map(|e| e.phase.clone()),
+                        error: e.and_then(|e| e.error.clone()),
+                    }
                 }
             };
             TaskEntry { task: t.clone(), state }
         })
         .collect();
-    let packings_done = graph.packings.iter().filter(|p| index.get(&p.id).is_some_and(|e| e.kind == JobKind::Packing && e.status == JobStatus::Done)).count();
+    let packings_done = graph
+        .packings
+        .iter()
+        .filter(|p| index.get(&p.id).is_some_and(|e| e.kind == JobKind::Packing && e.status == JobStatus::Done))
+        .count();
     let summary = summarize_sweep(&graph, &results_by_id);
-    Ok(StoreContents { sweeps, packings: graph.packings.len(), packings_done, summary, tasks, graph })
+    Ok(StoreContents {
+        sweeps,
+        packings: graph.packings.len(),
+        packings_done,
+        summary,
+        tasks,
+        graph,
+    })
 }

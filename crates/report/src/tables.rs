@@ -22,7 +22,10 @@ pub struct Table {
 
 impl Table {
     fn new(header: &[&str]) -> Self {
-        Self { header: header.iter().map(|s| (*s).to_owned()).collect(), rows: Vec::new() }
+        Self {
+            header: header.iter().map(|s| (*s).to_owned()).collect(),
+            rows: Vec::new(),
+        }
     }
 
     /// As a Markdown table.
@@ -75,11 +78,19 @@ pub fn fixed(v: f64, d: usize) -> String {
         return "–".into();
     }
     let s = format!("{v:.d$}");
-    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') { s[1..].to_owned() } else { s }
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+        s[1..].to_owned()
+    } else {
+        s
+    }
 }
 
 fn flags_text(flags: &BTreeMap<String, usize>) -> String {
-    if flags.is_empty() { "none".into() } else { flags.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ") }
+    if flags.is_empty() {
+        "none".into()
+    } else {
+        flags.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+    }
 }
 
 fn mean_of(values: impl Iterator<Item = f64>) -> f64 {
@@ -89,8 +100,15 @@ fn mean_of(values: impl Iterator<Item = f64>) -> f64 {
 
 /// Per-point ratios (`|2 omega| / |omega|`, azimuthal / radial), averaged over done tasks.
 fn ratios(store: &StoreContents, omega: f64, axes: &BTreeMap<String, f64>) -> (f64, f64) {
-    let done: Vec<_> = store.done().filter(|t| t.task.omega == omega && &t.task.axes == axes).filter_map(|t| t.done()).collect();
-    (mean_of(done.iter().map(|r| r.result.harmonic_ratio)), mean_of(done.iter().map(|r| r.result.azimuthal_ratio)))
+    let done: Vec<_> = store
+        .done()
+        .filter(|t| t.task.omega == omega && &t.task.axes == axes)
+        .filter_map(|t| t.done())
+        .collect();
+    (
+        mean_of(done.iter().map(|r| r.result.harmonic_ratio)),
+        mean_of(done.iter().map(|r| r.result.azimuthal_ratio)),
+    )
 }
 
 /// `3 of 3`, or `2 of 3 (1 failed)`, `1 of 3 (2 missing)`.
@@ -103,13 +121,27 @@ fn done_cell(done: usize, failed: usize, members: usize) -> String {
     if missing > 0 {
         extra.push(format!("{missing} missing"));
     }
-    if extra.is_empty() { format!("{done} of {members}") } else { format!("{done} of {members} ({})", extra.join(", ")) }
+    if extra.is_empty() {
+        format!("{done} of {members}")
+    } else {
+        format!("{done} of {members} ({})", extra.join(", "))
+    }
 }
 
 /// Per frequency: configurations, `kappa` and `gamma0` per model, `chi^2/dof`, ratios, flags.
 pub fn points_table(store: &StoreContents) -> Table {
     let mut t = Table::new(&[
-        "ω", "done", "κ exact", "γ₀ exact", "χ²/dof exact", "κ closed", "γ₀ closed", "χ²/dof closed", "|2ω|/|ω|", "azim./rad.", "flags",
+        "ω",
+        "done",
+        "κ exact",
+        "γ₀ exact",
+        "χ²/dof exact",
+        "κ closed",
+        "γ₀ closed",
+        "χ²/dof closed",
+        "|2ω|/|ω|",
+        "azim./rad.",
+        "flags",
     ]);
     for p in &store.summary.points {
         let mut w = format!("{:.2}", p.omega);
@@ -140,7 +172,13 @@ pub fn trends_table(store: &StoreContents) -> Table {
     let mut t = Table::new(&["quantity", "model", "intercept", "slope", "frequencies"]);
     for (q, trends) in [("κ", &store.summary.kappa_trend), ("γ₀", &store.summary.gamma0_trend)] {
         for (model, tr) in trends {
-            t.rows.push(vec![q.into(), model.clone(), format!("{} ± {}", fixed(tr.intercept, 3), fixed(tr.intercept_err, 3)), format!("{} ± {}", fixed(tr.slope, 3), fixed(tr.slope_err, 3)), tr.points.to_string()]);
+            t.rows.push(vec![
+                q.into(),
+                model.clone(),
+                format!("{} ± {}", fixed(tr.intercept, 3), fixed(tr.intercept_err, 3)),
+                format!("{} ± {}", fixed(tr.slope, 3), fixed(tr.slope_err, 3)),
+                tr.points.to_string(),
+            ]);
         }
     }
     t
@@ -158,9 +196,19 @@ pub fn tasks_table(store: &StoreContents) -> Table {
                 None => "missing".into(),
             },
         };
-        let fit = |model: &str, f: fn(&kappa_protocol::FitRecord) -> f64, d: usize| e.done().and_then(|r| r.result.fits.iter().find(|x| x.model == model)).map(|x| fixed(f(x), d)).unwrap_or_else(|| "–".into());
+        let fit = |model: &str, f: fn(&kappa_protocol::FitRecord) -> f64, d: usize| {
+            e.done()
+                .and_then(|r| r.result.fits.iter().find(|x| x.model == model))
+                .map(|x| fixed(f(x), d))
+                .unwrap_or_else(|| "–".into())
+        };
         let flags = e.done().map(|r| {
-            let mut names: Vec<String> = r.result.flags.iter().map(|f| format!("{f:?}").split([' ', '{', '(']).next().unwrap_or("").to_owned()).collect();
+            let mut names: Vec<String> = r
+                .result
+                .flags
+                .iter()
+                .map(|f| format!("{f:?}").split([' ', '{', '(']).next().unwrap_or("").to_owned())
+                .collect();
             names.dedup();
             if names.is_empty() { "none".into() } else { names.join(", ") }
         });
@@ -187,7 +235,12 @@ pub fn tasks_table(store: &StoreContents) -> Table {
 pub fn deviation_table(devs: &[Deviation]) -> Table {
     let mut t = Table::new(&["ω", "κ", "‖z_closed − z_exact‖₂ / ‖z_exact‖₂", "max |Δz| / max |z_exact|"]);
     for d in devs {
-        t.rows.push(vec![format!("{}", d.omega), format!("{}", d.kappa), format!("{:.1}%", 100.0 * d.relative_l2), format!("{:.1}%", 100.0 * d.relative_max)]);
+        t.rows.push(vec![
+            format!("{}", d.omega),
+            format!("{}", d.kappa),
+            format!("{:.1}%", 100.0 * d.relative_l2),
+            format!("{:.1}%", 100.0 * d.relative_max),
+        ]);
     }
     t
 }
@@ -234,37 +287,76 @@ pub const VOLATILE_ROWS: &[&str] = &[
 pub fn cost_table(c: &Cost) -> Table {
     let mut t = Table::new(&["quantity", "value"]);
     t.rows.push(vec!["finished tasks counted".into(), c.tasks.to_string()]);
-    t.rows.push(vec![VOLATILE_ROWS[5].into(), format!("{} ({:.3e})", c.particle_steps, c.particle_steps as f64)]);
+    t.rows
+        .push(vec![VOLATILE_ROWS[5].into(), format!("{} ({:.3e})", c.particle_steps, c.particle_steps as f64)]);
     t.rows.push(vec![VOLATILE_ROWS[0].into(), format!("{:.1} s", c.task_seconds)]);
-    t.rows.push(vec![VOLATILE_ROWS[1].into(), if c.span_seconds.is_finite() { format!("{:.1} s", c.span_seconds) } else { "–".into() }]);
-    t.rows.push(vec![VOLATILE_ROWS[2].into(), if c.task_seconds > 0.0 { format!("{:.3e}", c.particle_steps as f64 / c.task_seconds) } else { "–".into() }]);
+    t.rows.push(vec![
+        VOLATILE_ROWS[1].into(),
+        if c.span_seconds.is_finite() {
+            format!("{:.1} s", c.span_seconds)
+        } else {
+            "–".into()
+        },
+    ]);
+    t.rows.push(vec![
+        VOLATILE_ROWS[2].into(),
+        if c.task_seconds > 0.0 {
+            format!("{:.3e}", c.particle_steps as f64 / c.task_seconds)
+        } else {
+            "–".into()
+        },
+    ]);
     t
 }
 
 /// Distinct values of a provenance field over the finished tasks, in sorted order.
 fn distinct(store: &StoreContents, f: fn(&kappa_sweep::run::Provenance) -> String) -> String {
     let set: std::collections::BTreeSet<String> = store.tasks.iter().filter_map(|t| t.result()).map(|r| f(&r.provenance)).collect();
-    if set.is_empty() { "–".into() } else { set.into_iter().collect::<Vec<_>>().join(", ") }
+    if set.is_empty() {
+        "–".into()
+    } else {
+        set.into_iter().collect::<Vec<_>>().join(", ")
+    }
 }
 
 /// Provenance of the finished tasks (the sweep files' text follows the table).
 pub fn provenance_table(store: &StoreContents) -> Table {
     let mut t = Table::new(&["quantity", "value"]);
     t.rows.push(vec!["kappa version".into(), distinct(store, |p| p.kappa_version.clone())]);
-    t.rows.push(vec![VOLATILE_ROWS[3].into(), distinct(store, |p| p.git_commit.clone().unwrap_or_else(|| "unknown".into()))]);
+    t.rows.push(vec![
+        VOLATILE_ROWS[3].into(),
+        distinct(store, |p| p.git_commit.clone().unwrap_or_else(|| "unknown".into())),
+    ]);
     t.rows.push(vec![VOLATILE_ROWS[4].into(), distinct(store, |p| p.host.clone())]);
-    t.rows.push(vec!["sweep files".into(), store.sweeps.iter().map(|s| format!("{} (name {})", s.relative_path, s.name)).collect::<Vec<_>>().join(", ")]);
-    t.rows.push(vec!["packings done / in the sweep".into(), format!("{} / {}", store.packings_done, store.packings)]);
+    t.rows.push(vec![
+        "sweep files".into(),
+        store
+            .sweeps
+            .iter()
+            .map(|s| format!("{} (name {})", s.relative_path, s.name))
+            .collect::<Vec<_>>()
+            .join(", "),
+    ]);
+    t.rows.push(vec![
+        "packings done / in the sweep".into(),
+        format!("{} / {}", store.packings_done, store.packings),
+    ]);
     t
 }
 
 /// `tables/points.csv`: one row per point and model.
 pub fn points_csv(store: &StoreContents) -> String {
-    let mut out = String::from("omega,axes,model,members,done,failed,missing,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,unconverged,harmonic_ratio,azimuthal_ratio,flags\n");
+    let mut out = String::from(
+        "omega,axes,model,members,done,failed,missing,kappa_mean,kappa_std,kappa_ci95_lo,kappa_ci95_hi,gamma0_mean,gamma0_std,gamma0_ci95_lo,gamma0_ci95_hi,chi2_dof,unconverged,harmonic_ratio,azimuthal_ratio,flags\n",
+    );
     for p in &store.summary.points {
         let axes = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(";");
         let (h, a) = ratios(store, p.omega, &p.axes);
-        let models: Vec<(&str, Option<&kappa_sweep::aggregate::ModelStats>)> = if p.models.is_empty() { vec![("", None)] } else { p.models.iter().map(|(k, v)| (k.as_str(), Some(v))).collect() };
+        let models: Vec<(&str, Option<&kappa_sweep::aggregate::ModelStats>)> = if p.models.is_empty() {
+            vec![("", None)]
+        } else {
+            p.models.iter().map(|(k, v)| (k.as_str(), Some(v))).collect()
+        };
         for (model, m) in models {
             let s = |f: fn(&kappa_sweep::aggregate::ModelStats) -> f64| m.map(|m| num(f(m))).unwrap_or_default();
             let _ = writeln!(
@@ -298,13 +390,17 @@ pub fn points_csv(store: &StoreContents) -> String {
 
 /// `tables/tasks.csv`: one row per task.
 pub fn tasks_csv(store: &StoreContents) -> String {
-    let mut out = String::from("task_id,seed,omega,axes,state,model,kappa,kappa_err,gamma0,gamma0_err,eps,delta1,delta2,chi_in,chi2_dof,dof,converged,harmonic_ratio,azimuthal_ratio,particle_steps,wall_seconds,flags\n");
+    let mut out = String::from(
+        "task_id,seed,omega,axes,state,model,kappa,kappa_err,gamma0,gamma0_err,eps,delta1,delta2,chi_in,chi2_dof,dof,converged,harmonic_ratio,azimuthal_ratio,particle_steps,wall_seconds,flags\n",
+    );
     for e in &store.tasks {
         let axes = e.task.axes.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(";");
         let state = match &e.state {
             TaskState::Done(_) => "done".to_owned(),
             TaskState::Failed(_) => "failed".to_owned(),
-            TaskState::Missing { status, .. } => status.map(|s| format!("missing:{}", format!("{s:?}").to_lowercase())).unwrap_or_else(|| "missing".into()),
+            TaskState::Missing { status, .. } => status
+                .map(|s| format!("missing:{}", format!("{s:?}").to_lowercase()))
+                .unwrap_or_else(|| "missing".into()),
         };
         let head = format!("{},{},{},{},{}", e.task.id, e.task.seed, num(e.task.omega), csv_field(&axes), state);
         let Some(r) = e.result() else {
@@ -313,7 +409,14 @@ pub fn tasks_csv(store: &StoreContents) -> String {
         };
         let res = &r.result;
         let flags = res.flags.iter().map(|f| format!("{f:?}")).collect::<Vec<_>>().join("; ");
-        let tail = format!("{},{},{},{},{}", num(res.harmonic_ratio), num(res.azimuthal_ratio), res.particle_steps, num(r.provenance.wall_seconds), csv_field(&flags));
+        let tail = format!(
+            "{},{},{},{},{}",
+            num(res.harmonic_ratio),
+            num(res.azimuthal_ratio),
+            res.particle_steps,
+            num(r.provenance.wall_seconds),
+            csv_field(&flags)
+        );
         if res.fits.is_empty() {
             let _ = writeln!(out, "{head},,,,,,,,,,,,{tail}");
         }
@@ -344,7 +447,15 @@ pub fn trends_csv(store: &StoreContents) -> String {
     let mut out = String::from("quantity,model,intercept,intercept_err,slope,slope_err,points\n");
     for (q, trends) in [("kappa", &store.summary.kappa_trend), ("gamma0", &store.summary.gamma0_trend)] {
         for (model, t) in trends {
-            let _ = writeln!(out, "{q},{model},{},{},{},{},{}", num(t.intercept), num(t.intercept_err), num(t.slope), num(t.slope_err), t.points);
+            let _ = writeln!(
+                out,
+                "{q},{model},{},{},{},{},{}",
+                num(t.intercept),
+                num(t.intercept_err),
+                num(t.slope),
+                num(t.slope_err),
+                t.points
+            );
         }
     }
     out
@@ -381,5 +492,11 @@ pub fn deviation_csv(devs: &[Deviation]) -> String {
 
 /// `tables/cost.csv`.
 pub fn cost_csv(c: &Cost) -> String {
-    format!("tasks,particle_steps,task_wall_seconds,span_wall_seconds\n{},{},{},{}\n", c.tasks, c.particle_steps, num(c.task_seconds), num(c.span_seconds))
+    format!(
+        "tasks,particle_steps,task_wall_seconds,span_wall_seconds\n{},{},{},{}\n",
+        c.tasks,
+        c.particle_steps,
+        num(c.task_seconds),
+        num(c.span_seconds)
+    )
 }

@@ -5,7 +5,7 @@
 //! disks) has `chi_in` about 0.06. The figures here use `chi_in = 0.1`, the round value, which
 //! leaves the shapes unchanged and is stated in every caption.
 
-use kappa_analysis::{even_chi, theory_profile, ModelKind, ModelParams, TheoryProfile};
+use kappa_analysis::{ModelKind, ModelParams, TheoryProfile, even_chi, theory_profile};
 
 use crate::error::ReportError;
 use crate::figure::{Colour, Dash, Figure, Panel, Series};
@@ -25,11 +25,22 @@ const POINTS: usize = 301;
 pub const CHI: &str = "χ = r / r_out";
 
 fn params(omega: f64, kappa: f64) -> ModelParams {
-    ModelParams { omega, kappa, gamma0: GAMMA0, eps: EPS, chi_in: CHI_IN, delta1: DELTA_CHI, delta2: 0.0 }
+    ModelParams {
+        omega,
+        kappa,
+        gamma0: GAMMA0,
+        eps: EPS,
+        chi_in: CHI_IN,
+        delta1: DELTA_CHI,
+        delta2: 0.0,
+    }
 }
 
 fn profile(model: ModelKind, p: &ModelParams) -> Result<TheoryProfile, ReportError> {
-    let chi = even_chi(p.chi_in, POINTS).map_err(|source| ReportError::Theory { what: "chi grid".into(), source })?;
+    let chi = even_chi(p.chi_in, POINTS).map_err(|source| ReportError::Theory {
+        what: "chi grid".into(),
+        source,
+    })?;
     theory_profile(model, p, &chi).map_err(|source| ReportError::Theory {
         what: format!("{} model at ω = {}, κ = {}", model.name(), p.omega, p.kappa),
         source,
@@ -51,16 +62,46 @@ pub struct Curve {
 
 /// Paper Fig. 2: `kappa = 3, 5, 7` at `omega = 1.5`.
 pub const FIG2: [Curve; 3] = [
-    Curve { omega: 1.5, kappa: 3.0, colour: Colour::GREEN, dash: Dash::DotDashed },
-    Curve { omega: 1.5, kappa: 5.0, colour: Colour::RED, dash: Dash::Dashed },
-    Curve { omega: 1.5, kappa: 7.0, colour: Colour::BLUE, dash: Dash::Solid },
+    Curve {
+        omega: 1.5,
+        kappa: 3.0,
+        colour: Colour::GREEN,
+        dash: Dash::DotDashed,
+    },
+    Curve {
+        omega: 1.5,
+        kappa: 5.0,
+        colour: Colour::RED,
+        dash: Dash::Dashed,
+    },
+    Curve {
+        omega: 1.5,
+        kappa: 7.0,
+        colour: Colour::BLUE,
+        dash: Dash::Solid,
+    },
 ];
 
 /// Paper Fig. 3: `omega = 1.5, 5, 7.5` at `kappa = 7`.
 pub const FIG3: [Curve; 3] = [
-    Curve { omega: 1.5, kappa: 7.0, colour: Colour::DARK_BLUE, dash: Dash::Solid },
-    Curve { omega: 5.0, kappa: 7.0, colour: Colour::LIGHT_BLUE, dash: Dash::Dashed },
-    Curve { omega: 7.5, kappa: 7.0, colour: Colour::CYAN, dash: Dash::DotDashed },
+    Curve {
+        omega: 1.5,
+        kappa: 7.0,
+        colour: Colour::DARK_BLUE,
+        dash: Dash::Solid,
+    },
+    Curve {
+        omega: 5.0,
+        kappa: 7.0,
+        colour: Colour::LIGHT_BLUE,
+        dash: Dash::Dashed,
+    },
+    Curve {
+        omega: 7.5,
+        kappa: 7.0,
+        colour: Colour::CYAN,
+        dash: Dash::DotDashed,
+    },
 ];
 
 fn common() -> String {
@@ -70,7 +111,11 @@ fn common() -> String {
 /// Paper Fig. 1: the elastic `f_omega(chi)` for `omega = 1.5, 5, 7.5`.
 pub fn fig1() -> Result<Figure, ReportError> {
     let mut panel = Panel::new("Elastic f_ω(χ)", CHI, "f_ω(χ)");
-    for (omega, colour, dash) in [(1.5, Colour::GREEN, Dash::DotDashed), (5.0, Colour::RED, Dash::Dashed), (7.5, Colour::BLUE, Dash::Solid)] {
+    for (omega, colour, dash) in [
+        (1.5, Colour::GREEN, Dash::DotDashed),
+        (5.0, Colour::RED, Dash::Dashed),
+        (7.5, Colour::BLUE, Dash::Solid),
+    ] {
         let p = profile(ModelKind::Elastic, &params(omega, 0.0))?;
         panel.series.push(Series::line(format!("ω = {omega}"), colour, dash, p.chi, p.f));
     }
@@ -93,7 +138,13 @@ fn screened(id: &str, number: &str, title: &str, curves: &[Curve], label: impl F
         g.series.push(Series::line(label(c), c.colour, c.dash, p.chi.clone(), p.g));
         f.series.push(Series::line(label(c), c.colour, c.dash, p.chi, p.f));
     }
-    Ok(Figure { id: id.into(), number: number.into(), title: title.into(), caption, panels: vec![g, f] })
+    Ok(Figure {
+        id: id.into(),
+        number: number.into(),
+        title: title.into(),
+        caption,
+        panels: vec![g, f],
+    })
 }
 
 /// Paper Fig. 2.

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
 use kappa_report::{tables::VOLATILE_ROWS, write_report};
-use kappa_sweep::run::{run, RunOptions};
+use kappa_sweep::run::{RunOptions, run};
 use kappa_sweep::validate::parse;
 
 const FIGURES: [&str; 8] = [
@@ -34,7 +34,12 @@ fn smoke_store() -> &'static Path {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../workflows/smoke.toml");
         let text = std::fs::read_to_string(&path).expect("workflows/smoke.toml");
         let loaded = parse(Path::new("workflows/smoke.toml"), &text).expect("the smoke sweep validates");
-        let opts = RunOptions { results: dir.clone(), jobs: 2, retry_failed: false, stop: Arc::new(AtomicBool::new(false)) };
+        let opts = RunOptions {
+            results: dir.clone(),
+            jobs: 2,
+            retry_failed: false,
+            stop: Arc::new(AtomicBool::new(false)),
+        };
         let summary = run(&loaded, &opts, &|_| {}).expect("the smoke sweep runs");
         assert_eq!((summary.tasks_done, summary.tasks_failed), (4, 0), "{summary:?}");
         dir
@@ -75,7 +80,10 @@ fn the_report_writes_every_promised_file() {
         assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 5000, "{id}.png is empty");
         let csv = std::fs::read_to_string(out.join(format!("figures/{id}.csv"))).unwrap();
         assert!(csv.lines().count() > 2, "{id}.csv has no data");
-        assert!(html.contains(&format!("data-figure=\"{id}\"")) && html.contains(&format!("figures/{id}.png")), "{id} not in index.html");
+        assert!(
+            html.contains(&format!("data-figure=\"{id}\"")) && html.contains(&format!("figures/{id}.png")),
+            "{id} not in index.html"
+        );
         assert!(md.contains(&format!("figures/{id}.svg")), "{id} not in report.md");
     }
     for t in ["points", "tasks", "trends", "flags", "cost", "closed_vs_exact"] {
@@ -121,7 +129,11 @@ fn report_md_is_pinned_for_the_smoke_store() {
     if got != expected {
         let actual = out.join("report.md.normalised");
         std::fs::write(&actual, &got).unwrap();
-        let first = got.lines().zip(expected.lines()).position(|(a, b)| a != b).unwrap_or(got.lines().count().min(expected.lines().count()));
+        let first = got
+            .lines()
+            .zip(expected.lines())
+            .position(|(a, b)| a != b)
+            .unwrap_or(got.lines().count().min(expected.lines().count()));
         panic!(
             "report.md differs from {} from line {} on (got {}); rerun with KAPPA_UPDATE_SNAPSHOTS=1 to accept.\n got: {:?}\nwant: {:?}",
             expected_path.display(),
@@ -177,15 +189,29 @@ fn a_directory_that_is_no_store_is_refused() {
 }
 
 fn chromium() -> Option<PathBuf> {
-    let candidates = [std::env::var_os("KAPPA_CHROMIUM").map(PathBuf::from), Some("/usr/bin/chromium".into()), Some("/usr/bin/chromium-browser".into())];
+    let candidates = [
+        std::env::var_os("KAPPA_CHROMIUM").map(PathBuf::from),
+        Some("/usr/bin/chromium".into()),
+        Some("/usr/bin/chromium-browser".into()),
+    ];
     candidates.into_iter().flatten().find(|p| p.is_file())
 }
 
 fn chromium_cmd(exe: &Path, profile: &Path) -> Command {
     let mut c = Command::new(exe);
-    c.args(["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars"])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .args(["--enable-logging=stderr", "--v=0", "--virtual-time-budget=15000"]);
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--hide-scrollbars",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()))
+    .args(["--enable-logging=stderr", "--v=0", "--virtual-time-budget=15000"]);
     c
 }
 
@@ -216,8 +242,16 @@ fn index_html_renders_in_headless_chromium() {
     assert!(dump.status.success(), "chromium --dump-dom failed: {}", String::from_utf8_lossy(&dump.stderr));
     let dom = String::from_utf8_lossy(&dump.stdout);
     let log = String::from_utf8_lossy(&dump.stderr);
-    assert_eq!(body_attr(&dom, "data-report-ready").as_deref(), Some("yes"), "the page's load handler did not run");
-    assert_eq!(body_attr(&dom, "data-figures-ok").as_deref(), Some(FIGURES.len().to_string().as_str()), "figures that decoded");
+    assert_eq!(
+        body_attr(&dom, "data-report-ready").as_deref(),
+        Some("yes"),
+        "the page's load handler did not run"
+    );
+    assert_eq!(
+        body_attr(&dom, "data-figures-ok").as_deref(),
+        Some(FIGURES.len().to_string().as_str()),
+        "figures that decoded"
+    );
     assert_eq!(body_attr(&dom, "data-figures-broken").as_deref(), Some("0"));
     assert_eq!(body_attr(&dom, "data-errors").as_deref(), Some("0"), "script errors on the page");
     let console: Vec<&str> = log.lines().filter(|l| l.contains(":CONSOLE(") || l.contains("Uncaught")).collect();
@@ -229,7 +263,12 @@ fn index_html_renders_in_headless_chromium() {
     let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).parent().unwrap().join("report-screenshot.png");
     let _ = std::fs::remove_file(&shot);
     let profile = tempfile::tempdir().unwrap();
-    let r = chromium_cmd(&exe, profile.path()).arg(format!("--screenshot={}", shot.display())).arg("--window-size=1280,4000").arg(&url).output().expect("run chromium");
+    let r = chromium_cmd(&exe, profile.path())
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg("--window-size=1280,4000")
+        .arg(&url)
+        .output()
+        .expect("run chromium");
     assert!(r.status.success(), "chromium --screenshot failed: {}", String::from_utf8_lossy(&r.stderr));
     let png = std::fs::read(&shot).expect("screenshot written");
     assert!(png.starts_with(b"\x89PNG") && png.len() > 50_000, "screenshot is empty ({} bytes)", png.len());

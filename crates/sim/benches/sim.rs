@@ -23,7 +23,10 @@ fn simulation(n: usize) -> Simulation {
     let mut s = packing(n);
     s.r_in += 0.05;
     // One thread: the sequential path, comparable with one LAMMPS process.
-    let params = SimParams { parallel_min_disks: usize::MAX, ..SimParams::default() };
+    let params = SimParams {
+        parallel_min_disks: usize::MAX,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(s, params).expect("simulation");
     sim.setup_forces().expect("forces");
     sim
@@ -32,7 +35,9 @@ fn simulation(n: usize) -> Simulation {
 #[divan::bench(args = SIZES, sample_count = 20)]
 fn force_pass(bencher: Bencher, n: usize) {
     let mut sim = simulation(n);
-    bencher.counter(divan::counter::ItemsCount::new(n)).bench_local(|| sim.setup_forces().expect("forces"));
+    bencher
+        .counter(divan::counter::ItemsCount::new(n))
+        .bench_local(|| sim.setup_forces().expect("forces"));
 }
 
 #[divan::bench(args = SIZES, sample_count = 20)]
@@ -46,5 +51,7 @@ fn drive_step(bencher: Bencher, n: usize) {
     let mut sim = simulation(n);
     let dt = sim.params().dt;
     let drive = OscillatingDrive::from_period(sim.state().r_in, 0.1, 1000.0 * dt, dt, 0).expect("drive");
-    bencher.counter(divan::counter::ItemsCount::new(n)).bench_local(|| drive.run(&mut sim, 1).expect("step"));
+    bencher
+        .counter(divan::counter::ItemsCount::new(n))
+        .bench_local(|| drive.run(&mut sim, 1).expect("step"));
 }

@@ -21,7 +21,10 @@ fn main() {
     }
     for _ in 0..3 {
         let seq = std::env::var_os("SEQ").is_some();
-        let params = kappa_sim::SimParams { parallel_min_disks: if seq { usize::MAX } else { 4096 }, ..Default::default() };
+        let params = kappa_sim::SimParams {
+            parallel_min_disks: if seq { usize::MAX } else { 4096 },
+            ..Default::default()
+        };
         let r = kappa_sim::bench_state(state.clone(), params, steps, threads).unwrap();
         println!("{}", serde_json::to_string(&r).unwrap());
     }

@@ -29,7 +29,10 @@ fn main() {
     state.r_in += args.get(5).map_or(0.15, |a| a.parse().unwrap());
     eprintln!("packing {:.2}s {:?}", t0.elapsed().as_secs_f64(), report.contacts);
     let l = state.r_out + 1.0;
-    let mut data = format!("kappa packing\n\n{} atoms\n1 atom types\n\n{} {} xlo xhi\n{} {} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n", n, -l, l, -l, l);
+    let mut data = format!(
+        "kappa packing\n\n{} atoms\n1 atom types\n\n{} {} xlo xhi\n{} {} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n",
+        n, -l, l, -l, l
+    );
     for d in state.sorted_by_id() {
         writeln!(data, "{} 1 {:.17e} 1 {:.17e} {:.17e} 0", d.id, 2.0 * d.radius, d.x, d.y).unwrap();
     }
@@ -59,7 +62,10 @@ fn main() {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut rates: Vec<f64> = (0..5)
                 .map(|_| {
-                    let p = SimParams { parallel_min_disks: if threads == 1 { usize::MAX } else { 4096 }, ..params.clone() };
+                    let p = SimParams {
+                        parallel_min_disks: if threads == 1 { usize::MAX } else { 4096 },
+                        ..params.clone()
+                    };
                     let mut sim = Simulation::new(state.clone(), p).unwrap();
                     pool.install(|| {
                         sim.setup_forces().unwrap();
@@ -70,7 +76,11 @@ fn main() {
                 })
                 .collect();
             rates.sort_by(|a, b| a.partial_cmp(b).unwrap());
-            eprintln!("kappa {threads} thread(s): median {:.3e} particle-steps/s (all {:?})", rates[2], rates.iter().map(|r| format!("{r:.2e}")).collect::<Vec<_>>());
+            eprintln!(
+                "kappa {threads} thread(s): median {:.3e} particle-steps/s (all {:?})",
+                rates[2],
+                rates.iter().map(|r| format!("{r:.2e}")).collect::<Vec<_>>()
+            );
         }
     }
     let mut sim = Simulation::new(state, params).unwrap();
@@ -78,6 +88,11 @@ fn main() {
     dump(sim.state(), &format!("{dir}/kappa_0.txt"));
     let t0 = std::time::Instant::now();
     drive.run(&mut sim, steps).unwrap();
-    eprintln!("drive {:.3}s, {:.3e} particle-steps/s, builds {:?}", t0.elapsed().as_secs_f64(), (n as f64 * steps as f64) / t0.elapsed().as_secs_f64(), sim.neighbor_stats());
+    eprintln!(
+        "drive {:.3}s, {:.3e} particle-steps/s, builds {:?}",
+        t0.elapsed().as_secs_f64(),
+        (n as f64 * steps as f64) / t0.elapsed().as_secs_f64(),
+        sim.neighbor_stats()
+    );
     dump(sim.state(), &format!("{dir}/kappa_{steps}.txt"));
 }

@@ -55,7 +55,15 @@ fn parse_dump(text: &str) -> Vec<(u64, Vec<Row>)> {
                 .iter()
                 .map(|l| {
                     let v: Vec<f64> = l.split_whitespace().map(|w| w.parse().expect("number")).collect();
-                    Row { id: v[0] as u64, x: v[1], y: v[2], vx: v[3], vy: v[4], fx: v[5], fy: v[6] }
+                    Row {
+                        id: v[0] as u64,
+                        x: v[1],
+                        y: v[2],
+                        vx: v[3],
+                        vy: v[4],
+                        fx: v[5],
+                        fy: v[6],
+                    }
                 })
                 .collect();
             out.push((step, rows));
@@ -77,7 +85,10 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("kappa-golden-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("scratch dir");
     let l = state.r_out + 1.0;
-    let mut data = format!("kappa golden\n\n{n} atoms\n1 atom types\n\n{} {} xlo xhi\n{} {} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n", -l, l, -l, l);
+    let mut data = format!(
+        "kappa golden\n\n{n} atoms\n1 atom types\n\n{} {} xlo xhi\n{} {} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n",
+        -l, l, -l, l
+    );
     for d in &sorted {
         writeln!(data, "{} 1 {:.17e} 1 {:.17e} {:.17e} 0", d.id, 2.0 * d.radius, d.x, d.y).expect("write");
     }
@@ -99,7 +110,11 @@ fn main() {
         rout = state.r_out
     );
     std::fs::write(dir.join("in.drive"), deck).expect("deck");
-    let out = Command::new("lmp").args(["-in", "in.drive", "-log", "log.lammps"]).current_dir(&dir).output().expect("run lmp");
+    let out = Command::new("lmp")
+        .args(["-in", "in.drive", "-log", "log.lammps"])
+        .current_dir(&dir)
+        .output()
+        .expect("run lmp");
     assert!(out.status.success(), "lmp failed: {}", String::from_utf8_lossy(&out.stderr));
     let version = String::from_utf8_lossy(&out.stdout).lines().next().unwrap_or("").to_string();
     let dump = std::fs::read_to_string(dir.join("dump.txt")).expect("dump");

@@ -37,11 +37,21 @@ pub fn bench_state(state: State, params: SimParams, steps: u64, threads: usize) 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build()
-        .map_err(|e| SimError::ThreadPool { threads, message: e.to_string() })?;
+        .map_err(|e| SimError::ThreadPool {
+            threads,
+            message: e.to_string(),
+        })?;
     let n = state.len();
     let dt = params.dt;
     // One thread: the sequential path (the same bits, without the chunking overhead).
-    let params = if threads <= 1 { SimParams { parallel_min_disks: usize::MAX, ..params } } else { params };
+    let params = if threads <= 1 {
+        SimParams {
+            parallel_min_disks: usize::MAX,
+            ..params
+        }
+    } else {
+        params
+    };
     let drive = OscillatingDrive::from_period(state.r_in, 0.1, 1000.0 * dt, dt, state.step)?;
     let mut sim = Simulation::new(state, params)?;
     pool.install(|| {
@@ -49,7 +59,13 @@ pub fn bench_state(state: State, params: SimParams, steps: u64, threads: usize) 
         let t0 = Instant::now();
         drive.run(&mut sim, steps)?;
         let seconds = t0.elapsed().as_secs_f64();
-        Ok(BenchResult { n, steps, threads: threads.max(1), seconds, particle_steps_per_s: n as f64 * steps as f64 / seconds })
+        Ok(BenchResult {
+            n,
+            steps,
+            threads: threads.max(1),
+            seconds,
+            particle_steps_per_s: n as f64 * steps as f64 / seconds,
+        })
     })
 }
 

@@ -20,7 +20,11 @@ pub struct Coefficients {
 
 impl From<&SimParams> for Coefficients {
     fn from(p: &SimParams) -> Self {
-        Self { kn: p.kn, gamma_n: p.gamma_n, limit_damping: p.limit_damping }
+        Self {
+            kn: p.kn,
+            gamma_n: p.gamma_n,
+            limit_damping: p.limit_damping,
+        }
     }
 }
 
@@ -31,16 +35,7 @@ impl From<&SimParams> for Coefficients {
 /// false` the damping term is zero (the conservative force, same bits as zero velocity).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn hertz_disk_disk<const DAMPED: bool>(
-    del: [f64; 2],
-    rsq: f64,
-    dv: [f64; 2],
-    ri: f64,
-    rj: f64,
-    mi: f64,
-    mj: f64,
-    c: &Coefficients,
-) -> f64 {
+pub fn hertz_disk_disk<const DAMPED: bool>(del: [f64; 2], rsq: f64, dv: [f64; 2], ri: f64, rj: f64, mi: f64, mj: f64, c: &Coefficients) -> f64 {
     hertz_disk_disk_meff::<DAMPED>(del, rsq, dv, ri, rj, effective_mass(mi, mj), c)
 }
 
@@ -53,15 +48,7 @@ pub fn effective_mass(mi: f64, mj: f64) -> f64 {
 /// [`hertz_disk_disk`] with the effective mass given (the same bits when `meff` is
 /// [`effective_mass`] of the two masses).
 #[inline(always)]
-pub fn hertz_disk_disk_meff<const DAMPED: bool>(
-    del: [f64; 2],
-    rsq: f64,
-    dv: [f64; 2],
-    ri: f64,
-    rj: f64,
-    meff: f64,
-    c: &Coefficients,
-) -> f64 {
+pub fn hertz_disk_disk_meff<const DAMPED: bool>(del: [f64; 2], rsq: f64, dv: [f64; 2], ri: f64, rj: f64, meff: f64, c: &Coefficients) -> f64 {
     let radsum = ri + rj;
     let r = rsq.sqrt();
     let rinv = 1.0 / r;
@@ -121,7 +108,11 @@ pub fn disk_wall_geometry(wall: Wall, x: f64, y: f64, ri: f64, wall_radius: f64)
     };
     if delta < ri {
         let s = 1.0 - wall_radius / r;
-        WallGeometry::Contact { delta, del: [x * s, y * s], rhat: [x / r, y / r] }
+        WallGeometry::Contact {
+            delta,
+            del: [x * s, y * s],
+            rhat: [x / r, y / r],
+        }
     } else {
         WallGeometry::Apart
     }
@@ -144,15 +135,7 @@ pub fn wall_curvature(model: WallModel, wall: Wall, wall_radius: f64) -> f64 {
 /// wall point to the centre, `vr = v_i - v_wall`, `rwall` the signed curvature radius. Returns
 /// `ccel`: the force on the disk is `del * ccel`.
 #[inline(always)]
-pub fn hertz_disk_wall<const DAMPED: bool>(
-    delta: f64,
-    del: [f64; 2],
-    vr: [f64; 2],
-    radius: f64,
-    meff: f64,
-    rwall: f64,
-    c: &Coefficients,
-) -> f64 {
+pub fn hertz_disk_wall<const DAMPED: bool>(delta: f64, del: [f64; 2], vr: [f64; 2], radius: f64, meff: f64, rwall: f64, c: &Coefficients) -> f64 {
     let rsq = delta * delta;
     let r = rsq.sqrt();
     let rinv = 1.0 / r;
@@ -184,7 +167,11 @@ pub fn hertz_disk_wall_energy(d: f64, radius: f64, rwall: f64, kn: f64) -> f64 {
 mod tests {
     use super::*;
 
-    const C: Coefficients = Coefficients { kn: 2e4, gamma_n: 500.0, limit_damping: false };
+    const C: Coefficients = Coefficients {
+        kn: 2e4,
+        gamma_n: 500.0,
+        limit_damping: false,
+    };
 
     #[test]
     fn two_disks_by_hand() {

@@ -32,7 +32,11 @@ impl OscillatingDrive {
     /// deck's `variable period equal 2*PI/OMEGA` gives it.
     pub fn from_angular_frequency(rin0: f64, delta: f64, omega: f64, dt: f64, origin_step: u64) -> Result<Self> {
         if !(omega.is_finite() && omega > 0.0) {
-            return Err(SimError::BadParam { name: "omega", value: omega, valid: "must be finite and > 0" });
+            return Err(SimError::BadParam {
+                name: "omega",
+                value: omega,
+                valid: "must be finite and > 0",
+            });
         }
         Self::from_period(rin0, delta, 2.0 * PI / omega, dt, origin_step)
     }
@@ -45,12 +49,26 @@ impl OscillatingDrive {
             }
         }
         if !(rin0 > 0.0 && delta.abs() < rin0) {
-            return Err(SimError::BadParam { name: "delta", value: delta, valid: "need |delta| < rin0, rin0 > 0" });
+            return Err(SimError::BadParam {
+                name: "delta",
+                value: delta,
+                valid: "need |delta| < rin0, rin0 > 0",
+            });
         }
         if period <= 0.0 || dt <= 0.0 {
-            return Err(SimError::BadParam { name: "period", value: period, valid: "period and dt must be > 0" });
+            return Err(SimError::BadParam {
+                name: "period",
+                value: period,
+                valid: "period and dt must be > 0",
+            });
         }
-        Ok(Self { rin0, delta, period, dt, origin_step })
+        Ok(Self {
+            rin0,
+            delta,
+            period,
+            dt,
+            origin_step,
+        })
     }
 
     /// Drive time of the state's step `step` \[time\].

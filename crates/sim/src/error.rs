@@ -70,7 +70,12 @@ pub enum SimError {
         "time step dt = {dt} is beyond stability for this state: need 0 < dt < {limit} \
          ({reason}); the suggested default is {suggested}"
     )]
-    UnstableTimeStep { dt: f64, limit: f64, suggested: f64, reason: &'static str },
+    UnstableTimeStep {
+        dt: f64,
+        limit: f64,
+        suggested: f64,
+        reason: &'static str,
+    },
     /// Random placement could not fit the disks.
     #[error("could not place disk {placed} of {n} without overlap at phi = {phi} after {attempts} attempts")]
     PlacementFailed { placed: usize, n: usize, phi: f64, attempts: u64 },

@@ -112,7 +112,11 @@ fn max_force(sim: &Simulation) -> f64 {
 pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     for (name, value) in [("ftol", p.ftol), ("etol", p.etol), ("max_step", p.max_step), ("dt_init", p.dt_init)] {
         if !(value.is_finite() && value >= 0.0) {
-            return Err(SimError::BadParam { name, value, valid: "must be finite and >= 0" });
+            return Err(SimError::BadParam {
+                name,
+                value,
+                valid: "must be finite and >= 0",
+            });
         }
     }
     let dt_init = if p.dt_init > 0.0 { p.dt_init } else { sim.params.dt };

@@ -147,8 +147,7 @@ impl NeighborList {
             }
         }
 
-        let sort_due = sort_interval > 0
-            && self.last_sort_step.is_none_or(|s| state.step >= s + sort_interval);
+        let sort_due = sort_interval > 0 && self.last_sort_step.is_none_or(|s| state.step >= s + sort_interval);
         if sort_due {
             self.permute(state);
             self.last_sort_step = Some(state.step);

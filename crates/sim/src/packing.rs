@@ -104,11 +104,19 @@ impl PackingParams {
                 return Err(SimError::NonFinite { name, value });
             }
             if value <= 0.0 {
-                return Err(SimError::BadParam { name, value, valid: "must be > 0" });
+                return Err(SimError::BadParam {
+                    name,
+                    value,
+                    valid: "must be > 0",
+                });
             }
         }
         if !(self.phi_start > 0.0 && self.phi_start <= 0.5) {
-            return Err(SimError::BadParam { name: "phi_start", value: self.phi_start, valid: "0 < phi_start <= 0.5 (random placement)" });
+            return Err(SimError::BadParam {
+                name: "phi_start",
+                value: self.phi_start,
+                valid: "0 < phi_start <= 0.5 (random placement)",
+            });
         }
         Ok(())
     }
@@ -235,7 +243,12 @@ fn random_placement(p: &PackingParams, phi0: f64) -> Result<State> {
         loop {
             attempts += 1;
             if attempts > max_attempts {
-                return Err(SimError::PlacementFailed { placed: k, n, phi: phi0, attempts });
+                return Err(SimError::PlacementFailed {
+                    placed: k,
+                    n,
+                    phi: phi0,
+                    attempts,
+                });
             }
             // Uniform in the square, rejected outside the annulus: no trigonometry, so the same
             // bits on every platform.
@@ -348,14 +361,23 @@ pub fn prepare_packing(p: &PackingParams, sim_params: &SimParams) -> Result<(Sta
     let phi0 = p.phi_start.min(p.phi);
     let start = random_placement(p, phi0)?;
     let mut sim = Simulation::new(start, sim_params.clone())?;
-    let mut fire = FireParams { ftol: p.ftol_compress, dt_init: p.fire_dt, max_iter: p.compress_max_iter, ..FireParams::default() };
+    let mut fire = FireParams {
+        ftol: p.ftol_compress,
+        dt_init: p.fire_dt,
+        max_iter: p.compress_max_iter,
+        ..FireParams::default()
+    };
     let mut iterations = minimize(&mut sim, &fire)?.iterations;
     let target = p.phi;
     let mut phi = phi0;
     let mut steps = 0usize;
     let mut first = true;
     while phi < target {
-        phi = if first && p.phi_jump > phi { p.phi_jump.min(target) } else { (phi + p.phi_step).min(target) };
+        phi = if first && p.phi_jump > phi {
+            p.phi_jump.min(target)
+        } else {
+            (phi + p.phi_step).min(target)
+        };
         first = false;
         let r_new = outer_radius(p.n, phi, p.radius_small, p.radius_large, p.r_in);
         compress_affine(sim.state_mut(), r_new);

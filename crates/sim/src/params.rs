@@ -75,7 +75,11 @@ impl SimParams {
             if !value.is_finite() {
                 Err(SimError::NonFinite { name, value })
             } else if value < 0.0 {
-                Err(SimError::BadParam { name, value, valid: "must be >= 0" })
+                Err(SimError::BadParam {
+                    name,
+                    value,
+                    valid: "must be >= 0",
+                })
             } else {
                 Ok(())
             }
@@ -84,7 +88,11 @@ impl SimParams {
             if !value.is_finite() {
                 Err(SimError::NonFinite { name, value })
             } else if value <= 0.0 {
-                Err(SimError::BadParam { name, value, valid: "must be > 0" })
+                Err(SimError::BadParam {
+                    name,
+                    value,
+                    valid: "must be > 0",
+                })
             } else {
                 Ok(())
             }

@@ -2,8 +2,7 @@
 //! in the order of LAMMPS `fix nve/sphere`.
 
 use crate::contact::{
-    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk_energy, hertz_disk_disk_meff,
-    hertz_disk_wall, hertz_disk_wall_energy, wall_curvature,
+    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk_energy, hertz_disk_disk_meff, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature,
 };
 use crate::error::{Result, SimError, Wall};
 use crate::neighbor::NeighborList;
@@ -88,12 +87,7 @@ struct PairView<'a> {
 /// are those of the scalar kernel [`hertz_disk_disk`]. The lower id plays LAMMPS's `i`, so both
 /// disks of a pair see the same bits (Newton's third law holds exactly).
 #[inline(always)]
-fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
-    v: &PairView<'_>,
-    base: usize,
-    pfc: &mut [[f64; 2]],
-    ec: &mut [f64],
-) -> bool {
+fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, base: usize, pfc: &mut [[f64; 2]], ec: &mut [f64]) -> bool {
     const B: usize = 64;
     let mut bad = false;
     let c = v.c;
@@ -147,22 +141,12 @@ fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pair_chunk_avx2<const DAMPED: bool, const ENERGY: bool>(
-    v: &PairView<'_>,
-    base: usize,
-    pfc: &mut [[f64; 2]],
-    ec: &mut [f64],
-) -> bool {
+fn pair_chunk_avx2<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, base: usize, pfc: &mut [[f64; 2]], ec: &mut [f64]) -> bool {
     pair_chunk_blocked::<DAMPED, ENERGY>(v, base, pfc, ec)
 }
 
 /// The blocked pair kernel, 4-wide where the CPU has AVX2 (same bits either way).
-fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(
-    v: &PairView<'_>,
-    base: usize,
-    pfc: &mut [[f64; 2]],
-    ec: &mut [f64],
-) -> bool {
+fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, base: usize, pfc: &mut [[f64; 2]], ec: &mut [f64]) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -198,12 +182,25 @@ impl Simulation {
         state.validate()?;
         // Neighbour and pair indices are u32, the pair index shifted by one bit.
         if state.len() > 1 << 27 {
-            return Err(SimError::BadParam { name: "N", value: state.len() as f64, valid: "at most 2^27 disks" });
+            return Err(SimError::BadParam {
+                name: "N",
+                value: state.len() as f64,
+                valid: "at most 2^27 disks",
+            });
         }
         let coeffs = Coefficients::from(&params);
         let mut nl = NeighborList::default();
         nl.build(&mut state, params.skin, params.sort_interval);
-        let sim = Self { state, params, coeffs, nl, loads: WallLoads::default(), loads_energy: 0.0, pf: Vec::new(), pe: Vec::new() };
+        let sim = Self {
+            state,
+            params,
+            coeffs,
+            nl,
+            loads: WallLoads::default(),
+            loads_energy: 0.0,
+            pf: Vec::new(),
+            pe: Vec::new(),
+        };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
         Ok(sim)
     }
@@ -249,7 +246,10 @@ impl Simulation {
     pub fn memory_bytes(&self) -> usize {
         let st = &self.state;
         let per_disk = st.id.capacity() * 8
-            + [&st.x, &st.y, &st.vx, &st.vy, &st.fx, &st.fy, &st.radius, &st.mass].iter().map(|v| v.capacity() * 8).sum::<usize>();
+            + [&st.x, &st.y, &st.vx, &st.vy, &st.fx, &st.fy, &st.radius, &st.mass]
+                .iter()
+                .map(|v| v.capacity() * 8)
+                .sum::<usize>();
         per_disk + self.nl.memory_bytes() + self.pf.capacity() * 16 + self.pe.capacity() * 8
     }
 
@@ -374,12 +374,14 @@ impl Simulation {
             meff: &self.nl.pair_meff,
             c: self.coeffs,
         };
-        let pair_chunk = |(c, (pfc, ec)): (usize, PairChunk<'_>)| {
-            pair_chunk_dispatch::<DAMPED, ENERGY>(&view, c * CHUNK, pfc, ec)
-        };
+        let pair_chunk = |(c, (pfc, ec)): (usize, PairChunk<'_>)| pair_chunk_dispatch::<DAMPED, ENERGY>(&view, c * CHUNK, pfc, ec);
         let (pf, pe) = (&mut self.pf, &mut self.pe);
         let coincident = if parallel {
-            pf.par_chunks_mut(CHUNK).zip(pe.par_chunks_mut(CHUNK)).enumerate().map(pair_chunk).reduce(|| false, |a, b| a || b)
+            pf.par_chunks_mut(CHUNK)
+                .zip(pe.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(pair_chunk)
+                .reduce(|| false, |a, b| a || b)
         } else {
             let mut bad = false;
             for chunk in pf.chunks_mut(CHUNK).zip(pe.chunks_mut(CHUNK)).enumerate() {
@@ -430,14 +432,16 @@ impl Simulation {
             }
         };
         if parallel {
-            st.fx.par_chunks_mut(CHUNK)
+            st.fx
+                .par_chunks_mut(CHUNK)
                 .zip(st.fy.par_chunks_mut(CHUNK))
                 .zip(st.vx.par_chunks_mut(CHUNK))
                 .zip(st.vy.par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(body);
         } else {
-            st.fx.chunks_mut(CHUNK)
+            st.fx
+                .chunks_mut(CHUNK)
                 .zip(st.fy.chunks_mut(CHUNK))
                 .zip(st.vx.chunks_mut(CHUNK))
                 .zip(st.vy.chunks_mut(CHUNK))
@@ -469,7 +473,12 @@ impl Simulation {
                 match disk_wall_geometry(wall, st.x[i], st.y[i], ri, wall_radius) {
                     WallGeometry::Apart => {}
                     WallGeometry::Crossed { distance } => {
-                        return Err(SimError::WallCrossed { id: st.id[i], wall, distance, wall_radius });
+                        return Err(SimError::WallCrossed {
+                            id: st.id[i],
+                            wall,
+                            distance,
+                            wall_radius,
+                        });
                     }
                     WallGeometry::Contact { delta, del, rhat } => {
                         let vwall = match (model, wall) {
@@ -608,13 +617,14 @@ impl Simulation {
                 .reduce(|| 0, u64::max)
         } else {
             let mut worst = 0;
-            for chunk in st.x.chunks_mut(CHUNK)
-                .zip(st.y.chunks_mut(CHUNK))
-                .zip(st.vx.chunks_mut(CHUNK))
-                .zip(st.vy.chunks_mut(CHUNK))
-                .zip(st.fx.chunks_mut(CHUNK))
-                .zip(st.fy.chunks_mut(CHUNK))
-                .enumerate()
+            for chunk in
+                st.x.chunks_mut(CHUNK)
+                    .zip(st.y.chunks_mut(CHUNK))
+                    .zip(st.vx.chunks_mut(CHUNK))
+                    .zip(st.vy.chunks_mut(CHUNK))
+                    .zip(st.fx.chunks_mut(CHUNK))
+                    .zip(st.fy.chunks_mut(CHUNK))
+                    .enumerate()
             {
                 worst = worst.max(body(chunk));
             }
@@ -682,7 +692,13 @@ fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64, 
         // `d2 >= 0` or NaN: as integers its bits order like the values, NaN and infinity above
         // every finite value, so an integer max (which vectorizes) also flags non-finite ones.
         let mut worst = 0u64;
-        let (m, fx, fy, x0, y0) = (&m[base..base + x.len()], &fx[base..base + x.len()], &fy[base..base + x.len()], &x0[base..base + x.len()], &y0[base..base + x.len()]);
+        let (m, fx, fy, x0, y0) = (
+            &m[base..base + x.len()],
+            &fx[base..base + x.len()],
+            &fy[base..base + x.len()],
+            &x0[base..base + x.len()],
+            &y0[base..base + x.len()],
+        );
         for k in 0..x.len() {
             let dtfm = dtf / m[k];
             vx[k] += dtfm * fx[k];
@@ -708,7 +724,13 @@ fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64, 
             .reduce(|| (0.0, false), merge)
     } else {
         let mut acc = (0.0, false);
-        for chunk in st.x.chunks_mut(CHUNK).zip(st.y.chunks_mut(CHUNK)).zip(st.vx.chunks_mut(CHUNK)).zip(st.vy.chunks_mut(CHUNK)).enumerate() {
+        for chunk in
+            st.x.chunks_mut(CHUNK)
+                .zip(st.y.chunks_mut(CHUNK))
+                .zip(st.vx.chunks_mut(CHUNK))
+                .zip(st.vy.chunks_mut(CHUNK))
+                .enumerate()
+        {
             acc = merge(acc, body(chunk));
         }
         acc
@@ -730,13 +752,23 @@ fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
 
 fn first_nonfinite(st: &State) -> SimError {
     for i in 0..st.len() {
-        for (field, value) in [("x", st.x[i]), ("y", st.y[i]), ("vx", st.vx[i]), ("vy", st.vy[i]), ("fx", st.fx[i]), ("fy", st.fy[i])] {
+        for (field, value) in [
+            ("x", st.x[i]),
+            ("y", st.y[i]),
+            ("vx", st.vx[i]),
+            ("vy", st.vy[i]),
+            ("fx", st.fx[i]),
+            ("fy", st.fy[i]),
+        ] {
             if !value.is_finite() {
                 return SimError::NonFiniteDisk { id: st.id[i], field, value };
             }
         }
     }
-    SimError::NonFinite { name: "position", value: f64::NAN }
+    SimError::NonFinite {
+        name: "position",
+        value: f64::NAN,
+    }
 }
 
 fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
@@ -777,8 +809,22 @@ mod tests {
             }
         }
         let p = SimParams::default();
-        let meff: Vec<f64> = pa.iter().zip(&pb).map(|(&a, &b)| crate::contact::effective_mass(m[a as usize], m[b as usize])).collect();
-        let view = PairView { x: &x, y: &y, vx: &vx, vy: &vy, r: &r, pa: &pa, pb: &pb, meff: &meff, c: Coefficients::from(&p) };
+        let meff: Vec<f64> = pa
+            .iter()
+            .zip(&pb)
+            .map(|(&a, &b)| crate::contact::effective_mass(m[a as usize], m[b as usize]))
+            .collect();
+        let view = PairView {
+            x: &x,
+            y: &y,
+            vx: &vx,
+            vy: &vy,
+            r: &r,
+            pa: &pa,
+            pb: &pb,
+            meff: &meff,
+            c: Coefficients::from(&p),
+        };
         let np = pa.len();
         let run = |dispatch: bool| {
             let (mut pf, mut e) = (vec![[0.0; 2]; np], vec![0.0; np]);

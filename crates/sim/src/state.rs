@@ -61,14 +61,7 @@ pub struct DiskRecord {
 impl State {
     /// Builds a state at rest (zero velocities and forces) from positions, radii and masses,
     /// with ids `1..=N` in the given order.
-    pub fn at_rest(
-        x: Vec<f64>,
-        y: Vec<f64>,
-        radius: Vec<f64>,
-        mass: Vec<f64>,
-        r_in: f64,
-        r_out: f64,
-    ) -> Result<Self> {
+    pub fn at_rest(x: Vec<f64>, y: Vec<f64>, radius: Vec<f64>, mass: Vec<f64>, r_in: f64, r_out: f64) -> Result<Self> {
         let n = x.len();
         let state = Self {
             id: (1..=n as u64).collect(),
@@ -159,7 +152,10 @@ impl State {
             }
         }
         if !(self.r_in > 0.0 && self.r_out > self.r_in) {
-            return Err(SimError::BadWalls { r_in: self.r_in, r_out: self.r_out });
+            return Err(SimError::BadWalls {
+                r_in: self.r_in,
+                r_out: self.r_out,
+            });
         }
         let mut ids = self.id.clone();
         ids.sort_unstable();

@@ -93,7 +93,14 @@ pub fn band_stress(sim: &mut Simulation, edges: &[f64]) -> Result<Vec<BandStress
     let st = sim.state();
     let nb = edges.len() - 1;
     let mut out: Vec<BandStress> = (0..nb)
-        .map(|k| BandStress { r_lo: edges[k], r_hi: edges[k + 1], disks: 0, sigma_rr: 0.0, sigma_tt: 0.0, sigma_rt: 0.0 })
+        .map(|k| BandStress {
+            r_lo: edges[k],
+            r_hi: edges[k + 1],
+            disks: 0,
+            sigma_rr: 0.0,
+            sigma_tt: 0.0,
+            sigma_rt: 0.0,
+        })
         .collect();
     for i in 0..st.len() {
         let d = (st.x[i] * st.x[i] + st.y[i] * st.y[i]).sqrt();

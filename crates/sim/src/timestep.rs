@@ -96,7 +96,13 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
     let t_contact = std::f64::consts::PI * (meff / k).sqrt();
     let rate = w2_max.sqrt().max(eta_max);
     let dt_limit = if rate > 0.0 { 2.0 / rate } else { f64::INFINITY };
-    ContactTime { contacts: count, mean_overlap: mean_d, t_contact, dt_default: t_contact / STEPS_PER_CONTACT, dt_limit }
+    ContactTime {
+        contacts: count,
+        mean_overlap: mean_d,
+        t_contact,
+        dt_default: t_contact / STEPS_PER_CONTACT,
+        dt_limit,
+    }
 }
 
 /// The default time step `t_c / 50` for the simulation's current state.
@@ -111,7 +117,11 @@ pub fn check_time_step(sim: &Simulation, dt: f64) -> Result<()> {
     }
     let ct = contact_time(sim);
     if dt <= 0.0 {
-        return Err(SimError::BadParam { name: "dt", value: dt, valid: "must be > 0" });
+        return Err(SimError::BadParam {
+            name: "dt",
+            value: dt,
+            valid: "must be > 0",
+        });
     }
     // With no contact at all, a step larger than the contact time at the reference overlap
     // would let disks tunnel into each other.

@@ -1,11 +1,8 @@
 //! Physics and determinism tests of the simulator (run in release: `cargo test -p kappa-sim --release`).
 
-use kappa_sim::contact::{
-    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk, hertz_disk_wall, wall_curvature,
-};
+use kappa_sim::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk, hertz_disk_wall, wall_curvature};
 use kappa_sim::{
-    FireParams, ForceMode, OscillatingDrive, PackingParams, SimError, SimParams, Simulation, State,
-    Wall, WallModel, contact_stats, minimize, prepare_packing,
+    FireParams, ForceMode, OscillatingDrive, PackingParams, SimError, SimParams, Simulation, State, Wall, WallModel, contact_stats, minimize, prepare_packing,
 };
 use std::sync::OnceLock;
 
@@ -113,14 +110,25 @@ fn geometric_wall_sees_the_wall_velocity() {
     // Disk at rest on the inner wall that moves outward at 0.3: approach speed 0.3.
     let mut s = State::at_rest(vec![4.4], vec![0.0], vec![0.5], vec![1.0], 4.0, 10.0).unwrap();
     s.v_in = 0.3;
-    let p = SimParams { wall_model: WallModel::Geometric, nu: 0.0, ..SimParams::default() };
+    let p = SimParams {
+        wall_model: WallModel::Geometric,
+        nu: 0.0,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(s.clone(), p).unwrap();
     sim.setup_forces().unwrap();
     let expected = (2e4 * 0.1 + 500.0 * 0.3) * (0.1 * 0.5 * 4.0 / 4.5f64).sqrt();
     let fx = sim.state().fx[0];
     assert!((fx - expected).abs() < 1e-12 * expected, "{fx} vs {expected}");
     // The LAMMPS model ignores the wall velocity and uses the diameter.
-    let mut sim = Simulation::new(s, SimParams { nu: 0.0, ..SimParams::default() }).unwrap();
+    let mut sim = Simulation::new(
+        s,
+        SimParams {
+            nu: 0.0,
+            ..SimParams::default()
+        },
+    )
+    .unwrap();
     sim.setup_forces().unwrap();
     let expected = 2e4 * 0.1 * (0.1 * 0.5 * 8.0 / 8.5f64).sqrt();
     assert!((sim.state().fx[0] - expected).abs() < 1e-12 * expected);
@@ -132,7 +140,14 @@ fn newton_third_law_is_exact_per_pair() {
     let mut s = s;
     s.vx = vec![0.3, -0.2];
     s.vy = vec![-0.1, 0.05];
-    let mut sim = Simulation::new(s, SimParams { nu: 0.0, ..SimParams::default() }).unwrap();
+    let mut sim = Simulation::new(
+        s,
+        SimParams {
+            nu: 0.0,
+            ..SimParams::default()
+        },
+    )
+    .unwrap();
     sim.setup_forces().unwrap();
     let st = sim.state();
     assert!(st.fx[0] != 0.0);
@@ -150,7 +165,10 @@ fn total_force_balances_the_walls() {
     // Pair forces cancel: what is left is what the walls exert, minus the loads' reaction.
     let (wx, wy) = (-(l.inner.fx + l.outer.fx), -(l.inner.fy + l.outer.fy));
     let scale = st.max_force();
-    assert!((sx - wx).abs() < 1e-10 * scale * 1000.0 && (sy - wy).abs() < 1e-10 * scale * 1000.0, "{sx} {wx} {sy} {wy}");
+    assert!(
+        (sx - wx).abs() < 1e-10 * scale * 1000.0 && (sy - wy).abs() < 1e-10 * scale * 1000.0,
+        "{sx} {wx} {sy} {wy}"
+    );
 }
 
 #[test]
@@ -197,7 +215,11 @@ fn energy_gradient_is_the_conservative_force() {
             let mut e = [0.0; 2];
             for (k, sign) in [(0, 1.0), (1, -1.0)] {
                 let s = sim.state_mut();
-                if axis == 0 { s.x[i] = st0.x[i] + sign * h } else { s.y[i] = st0.y[i] + sign * h }
+                if axis == 0 {
+                    s.x[i] = st0.x[i] + sign * h
+                } else {
+                    s.y[i] = st0.y[i] + sign * h
+                }
                 e[k] = sim.potential_energy().unwrap();
             }
             let s = sim.state_mut();
@@ -216,7 +238,12 @@ fn energy_gradient_is_the_conservative_force() {
 
 /// Largest |E(t) - E(0)| / K(0) over `steps` undamped steps of size `dt`.
 fn nve_drift(state: &State, dt: f64, time: f64) -> f64 {
-    let p = SimParams { gamma_n: 0.0, nu: 0.0, dt, ..SimParams::default() };
+    let p = SimParams {
+        gamma_n: 0.0,
+        nu: 0.0,
+        dt,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(state.clone(), p).unwrap();
     sim.setup_forces().unwrap();
     let r_in = sim.state().r_in;
@@ -256,7 +283,11 @@ fn undamped_nve_conserves_energy_to_order_dt_squared() {
 
 #[test]
 fn one_and_two_threads_give_identical_bits() {
-    let p = SimParams { parallel_min_disks: 1, sort_interval: 200, ..SimParams::default() };
+    let p = SimParams {
+        parallel_min_disks: 1,
+        sort_interval: 200,
+        ..SimParams::default()
+    };
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
@@ -276,7 +307,11 @@ fn one_and_two_threads_give_identical_bits() {
 #[test]
 fn resorting_and_rebuild_schedule_do_not_change_bits() {
     let go = |sort_interval: u64, skin: f64| {
-        let p = SimParams { sort_interval, skin, ..SimParams::default() };
+        let p = SimParams {
+            sort_interval,
+            skin,
+            ..SimParams::default()
+        };
         let s = pressed_1000();
         let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
         let mut sim = Simulation::new(s, p).unwrap();
@@ -331,13 +366,28 @@ fn packing_is_jammed_and_fire_converges() {
 fn fire_minimizes_a_pressed_packing() {
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
     let u0 = sim.potential_energy().unwrap();
-    let r = minimize(&mut sim, &FireParams { ftol: 1e-9, ..FireParams::default() }).unwrap();
+    let r = minimize(
+        &mut sim,
+        &FireParams {
+            ftol: 1e-9,
+            ..FireParams::default()
+        },
+    )
+    .unwrap();
     assert!(r.converged() && r.max_force < 1e-9, "{r:?}");
     assert!(r.energy < u0);
     assert!(sim.state().vx.iter().all(|&v| v == 0.0));
     // The energy criterion alone stops it too.
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
-    let r = minimize(&mut sim, &FireParams { ftol: 0.0, etol: 1e-10, ..FireParams::default() }).unwrap();
+    let r = minimize(
+        &mut sim,
+        &FireParams {
+            ftol: 0.0,
+            etol: 1e-10,
+            ..FireParams::default()
+        },
+    )
+    .unwrap();
     assert_eq!(r.reason, kappa_sim::StopReason::EnergyTolerance, "{r:?}");
     assert!(r.energy < u0 && r.relative_energy_change < 1e-10);
 }
@@ -370,20 +420,44 @@ fn bad_input_is_a_typed_error() {
         State::at_rest(x, vec![0.0; n], r, m, r_in, r_out)
     };
     assert_eq!(at(vec![], vec![], vec![], 4.0, 10.0), Err(SimError::NoDisks));
-    assert!(matches!(at(vec![6.0], vec![-0.5], vec![1.0], 4.0, 10.0), Err(SimError::BadRadius { id: 1, .. })));
+    assert!(matches!(
+        at(vec![6.0], vec![-0.5], vec![1.0], 4.0, 10.0),
+        Err(SimError::BadRadius { id: 1, .. })
+    ));
     assert!(matches!(at(vec![6.0], vec![0.5], vec![0.0], 4.0, 10.0), Err(SimError::BadMass { id: 1, .. })));
     assert!(matches!(at(vec![6.0], vec![0.5], vec![1.0], 4.0, 4.0), Err(SimError::BadWalls { .. })));
-    assert!(matches!(at(vec![f64::NAN], vec![0.5], vec![1.0], 4.0, 10.0), Err(SimError::NonFiniteDisk { id: 1, field: "x", .. })));
-    assert!(matches!(at(vec![6.0], vec![0.5], vec![1.0], f64::NAN, 10.0), Err(SimError::NonFinite { name: "r_in", .. })));
+    assert!(matches!(
+        at(vec![f64::NAN], vec![0.5], vec![1.0], 4.0, 10.0),
+        Err(SimError::NonFiniteDisk { id: 1, field: "x", .. })
+    ));
+    assert!(matches!(
+        at(vec![6.0], vec![0.5], vec![1.0], f64::NAN, 10.0),
+        Err(SimError::NonFinite { name: "r_in", .. })
+    ));
     for phi in [0.0, -0.1, 0.91, 1.2, f64::NAN] {
         let r = prepare_packing(&PackingParams::new(10, phi, 1), &SimParams::default());
         assert!(matches!(r, Err(SimError::UnreachablePhi { .. })), "phi {phi}: {r:?}");
     }
-    assert_eq!(prepare_packing(&PackingParams::new(0, 0.8, 1), &SimParams::default()).err(), Some(SimError::NoDisks));
+    assert_eq!(
+        prepare_packing(&PackingParams::new(0, 0.8, 1), &SimParams::default()).err(),
+        Some(SimError::NoDisks)
+    );
     // A time step beyond stability on the pressed packing.
-    let r = Simulation::new(pressed_1000(), SimParams { dt: 0.05, ..SimParams::default() });
+    let r = Simulation::new(
+        pressed_1000(),
+        SimParams {
+            dt: 0.05,
+            ..SimParams::default()
+        },
+    );
     assert!(matches!(r, Err(SimError::UnstableTimeStep { .. })), "{r:?}");
-    let r = Simulation::new(pressed_1000(), SimParams { kn: f64::NAN, ..SimParams::default() });
+    let r = Simulation::new(
+        pressed_1000(),
+        SimParams {
+            kn: f64::NAN,
+            ..SimParams::default()
+        },
+    );
     assert!(matches!(r, Err(SimError::NonFinite { name: "kn", .. })));
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
     assert!(matches!(sim.step(f64::NAN, 0.0), Err(SimError::NonFinite { name: "r_in", .. })));
@@ -449,7 +523,10 @@ fn band_stress_is_compressive_and_the_virial_balances_the_walls() {
 
 #[test]
 fn fused_drive_loop_equals_single_steps_bitwise() {
-    let p = SimParams { sort_interval: 100, ..SimParams::default() };
+    let p = SimParams {
+        sort_interval: 100,
+        ..SimParams::default()
+    };
     let s = pressed_1000();
     let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
     let mut a = Simulation::new(s.clone(), p.clone()).unwrap();
@@ -467,7 +544,10 @@ fn fused_drive_loop_equals_single_steps_bitwise() {
 
 #[test]
 fn potential_energy_leaves_the_forces_alone_even_across_a_resort() {
-    let p = SimParams { sort_interval: 1, ..SimParams::default() };
+    let p = SimParams {
+        sort_interval: 1,
+        ..SimParams::default()
+    };
     let s = pressed_1000();
     let mut sim = Simulation::new(s, p).unwrap();
     sim.setup_forces().unwrap();
@@ -526,16 +606,34 @@ fn matches_the_lammps_golden_file() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lammps_golden.json")).unwrap();
     let g: Golden = serde_json::from_str(&text).unwrap();
     let n = g.id.len();
-    let state = State::from_arrays(g.id.clone(), g.x.clone(), g.y.clone(), vec![0.0; n], vec![0.0; n], g.radius.clone(), vec![1.0; n], g.r_in, g.r_out).unwrap();
-    let params = SimParams { dt: g.dt, ..SimParams::default() };
+    let state = State::from_arrays(
+        g.id.clone(),
+        g.x.clone(),
+        g.y.clone(),
+        vec![0.0; n],
+        vec![0.0; n],
+        g.radius.clone(),
+        vec![1.0; n],
+        g.r_in,
+        g.r_out,
+    )
+    .unwrap();
+    let params = SimParams {
+        dt: g.dt,
+        ..SimParams::default()
+    };
     let mut sim = Simulation::new(state, params).unwrap();
     sim.setup_forces().unwrap();
     let ours = sim.state().sorted_by_id();
     let fmax = g.step0.iter().map(|r| r.fx.abs().max(r.fy.abs())).fold(0.0, f64::max);
-    let df = ours.iter().zip(&g.step0).map(|(a, b)| {
-        assert_eq!(a.id, b.id);
-        (a.fx - b.fx).abs().max((a.fy - b.fy).abs())
-    }).fold(0.0, f64::max);
+    let df = ours
+        .iter()
+        .zip(&g.step0)
+        .map(|(a, b)| {
+            assert_eq!(a.id, b.id);
+            (a.fx - b.fx).abs().max((a.fy - b.fy).abs())
+        })
+        .fold(0.0, f64::max);
     eprintln!("golden step 0: max |dF| = {df:.3e} of max |F| = {fmax:.3e}");
     assert!(df <= 1e-12 * fmax, "step-0 forces: {df} vs {fmax}");
     let drive = OscillatingDrive::from_angular_frequency(g.r_in, g.delta, g.omega, g.dt, 0).unwrap();
@@ -555,7 +653,10 @@ fn matches_the_lammps_golden_file() {
 #[test]
 fn geometric_and_lammps_wall_models_differ_by_a_few_percent() {
     let run = |model: WallModel| {
-        let p = SimParams { wall_model: model, ..SimParams::default() };
+        let p = SimParams {
+            wall_model: model,
+            ..SimParams::default()
+        };
         let s = pressed_1000();
         let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.05, 3.0, p.dt, 0).unwrap();
         let mut sim = Simulation::new(s, p).unwrap();
@@ -586,7 +687,10 @@ fn a_huge_nearly_empty_annulus_is_handled() {
 
 #[test]
 fn packing_is_the_same_on_one_and_two_threads() {
-    let p = SimParams { parallel_min_disks: 1, ..SimParams::default() };
+    let p = SimParams {
+        parallel_min_disks: 1,
+        ..SimParams::default()
+    };
     let make = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| prepare_packing(&PackingParams::new(300, 0.86, 4), &p).unwrap())

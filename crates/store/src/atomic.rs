@@ -7,7 +7,11 @@ use std::path::{Path, PathBuf};
 use crate::StoreError;
 
 fn io<'a>(op: &'static str, path: &'a Path) -> impl FnOnce(io::Error) -> StoreError + 'a {
-    move |source| StoreError::Io { op, path: path.to_owned(), source }
+    move |source| StoreError::Io {
+        op,
+        path: path.to_owned(),
+        source,
+    }
 }
 
 /// A file being written under a temporary name; becomes visible at `path` only on
@@ -30,7 +34,11 @@ impl AtomicFile {
         // The pid keeps two processes writing the same file from sharing a temporary.
         let tmp = path.with_file_name(format!(".{name}.tmp.{}", std::process::id()));
         let file = File::create(&tmp).map_err(io("creating", &tmp))?;
-        Ok(Self { path, tmp, file: Some(BufWriter::new(file)) })
+        Ok(Self {
+            path,
+            tmp,
+            file: Some(BufWriter::new(file)),
+        })
     }
 
     /// The final path.
@@ -41,7 +49,11 @@ impl AtomicFile {
     /// Flushes, syncs and renames into place.
     pub fn commit(mut self) -> Result<(), StoreError> {
         let writer = self.file.take().expect("file present until commit");
-        let file = writer.into_inner().map_err(|e| StoreError::Io { op: "flushing", path: self.tmp.clone(), source: e.into_error() })?;
+        let file = writer.into_inner().map_err(|e| StoreError::Io {
+            op: "flushing",
+            path: self.tmp.clone(),
+            source: e.into_error(),
+        })?;
         file.sync_all().map_err(io("syncing", &self.tmp))?;
         drop(file);
         fs::rename(&self.tmp, &self.path).map_err(io("renaming into place", &self.path))?;

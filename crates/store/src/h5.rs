@@ -131,8 +131,17 @@ fn format_of(file: &hdf5::File, path: &Path) -> Result<u64, H5Error> {
 /// The root group as its own handle: a clone of the file's handle would keep the file open
 /// past [`H5Writer::commit`]'s close.
 fn open_root(file: &hdf5::File, path: &Path) -> Result<H5Group, H5Error> {
-    let group = file.group("/").map_err(|source| H5Error::Hdf5 { op: "opening group", file: path.to_owned(), object: "/".into(), source })?;
-    Ok(H5Group { group, file: path.to_owned(), path: "/".into() })
+    let group = file.group("/").map_err(|source| H5Error::Hdf5 {
+        op: "opening group",
+        file: path.to_owned(),
+        object: "/".into(),
+        source,
+    })?;
+    Ok(H5Group {
+        group,
+        file: path.to_owned(),
+        path: "/".into(),
+    })
 }
 
 /// An HDF5 file being written under a temporary name; it appears at its final path only on
@@ -154,7 +163,11 @@ impl H5Writer {
     pub fn create(path: impl AsRef<Path>, format: u64) -> Result<Self, H5Error> {
         let path = path.as_ref().to_owned();
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            fs::create_dir_all(dir).map_err(|source| H5Error::Io { op: "creating directory", file: dir.to_owned(), source })?;
+            fs::create_dir_all(dir).map_err(|source| H5Error::Io {
+                op: "creating directory",
+                file: dir.to_owned(),
+                source,
+            })?;
         }
         if path.exists() {
             // Only a readable kappa file can veto; anything else is garbage to replace.
@@ -162,7 +175,12 @@ impl H5Writer {
                 && let Ok(found) = format_of(&old, &path)
                 && found > format
             {
-                return Err(H5Error::NewerFormat { file: path, found, supported: format, action: "overwrite" });
+                return Err(H5Error::NewerFormat {
+                    file: path,
+                    found,
+                    supported: format,
+                    action: "overwrite",
+                });
             }
         }
         let tmp = temporary_for(&path);
@@ -174,7 +192,12 @@ impl H5Writer {
         let file = hdf5::File::with_options()
             .with_fapl(|fapl| fapl.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
             .create(&tmp)
-            .map_err(|source| H5Error::Hdf5 { op: "creating file", file: tmp.clone(), object: "/".into(), source })?;
+            .map_err(|source| H5Error::Hdf5 {
+                op: "creating file",
+                file: tmp.clone(),
+                object: "/".into(),
+                source,
+            })?;
         let writer = Self { path, tmp, file: Some(file) };
         writer.root()?.set_u64(FORMAT_ATTR, format)?;
         Ok(writer)
@@ -196,16 +219,34 @@ impl H5Writer {
     pub fn commit(mut self) -> Result<(), H5Error> {
         let file = self.file.take().expect("file open until commit");
         let tmp = self.tmp.clone();
-        file.flush().map_err(|source| H5Error::Hdf5 { op: "flushing", file: tmp.clone(), object: "/".into(), source })?;
-        file.close().map_err(|source| H5Error::Hdf5 { op: "closing", file: tmp.clone(), object: "/".into(), source })?;
+        file.flush().map_err(|source| H5Error::Hdf5 {
+            op: "flushing",
+            file: tmp.clone(),
+            object: "/".into(),
+            source,
+        })?;
+        file.close().map_err(|source| H5Error::Hdf5 {
+            op: "closing",
+            file: tmp.clone(),
+            object: "/".into(),
+            source,
+        })?;
         let synced = fs::File::open(&tmp).and_then(|f| f.sync_all());
         if let Err(source) = synced {
             let _ = fs::remove_file(&tmp);
-            return Err(H5Error::Io { op: "syncing", file: tmp, source });
+            return Err(H5Error::Io {
+                op: "syncing",
+                file: tmp,
+                source,
+            });
         }
         if let Err(source) = fs::rename(&tmp, &self.path) {
             let _ = fs::remove_file(&tmp);
-            return Err(H5Error::Io { op: "renaming into place", file: self.path.clone(), source });
+            return Err(H5Error::Io {
+                op: "renaming into place",
+                file: self.path.clone(),
+                source,
+            });
         }
         if let Some(dir) = self.path.parent().filter(|d| !d.as_os_str().is_empty()) {
             // Not every filesystem can sync a directory; the rename has happened either way.
@@ -246,10 +287,20 @@ impl H5Reader {
                 source: std::io::Error::from(std::io::ErrorKind::NotFound),
             });
         }
-        let file = open_unlocked(&path).map_err(|source| H5Error::Hdf5 { op: "opening file", file: path.clone(), object: "/".into(), source })?;
+        let file = open_unlocked(&path).map_err(|source| H5Error::Hdf5 {
+            op: "opening file",
+            file: path.clone(),
+            object: "/".into(),
+            source,
+        })?;
         let format = format_of(&file, &path)?;
         if format > supported {
-            return Err(H5Error::NewerFormat { file: path, found: format, supported, action: "read" });
+            return Err(H5Error::NewerFormat {
+                file: path,
+                found: format,
+                supported,
+                action: "read",
+            });
         }
         Ok(Self { path, file, format })
     }
@@ -286,7 +337,11 @@ impl H5Group {
     }
 
     fn child(&self, name: &str) -> String {
-        if self.path == "/" { format!("/{name}") } else { format!("{}/{name}", self.path) }
+        if self.path == "/" {
+            format!("/{name}")
+        } else {
+            format!("{}/{name}", self.path)
+        }
     }
 
     fn attr_path(&self, name: &str) -> String {
@@ -294,11 +349,20 @@ impl H5Group {
     }
 
     fn hdf5_err(&self, op: &'static str, object: String) -> impl FnOnce(hdf5::Error) -> H5Error + '_ {
-        move |source| H5Error::Hdf5 { op, file: self.file.clone(), object, source }
+        move |source| H5Error::Hdf5 {
+            op,
+            file: self.file.clone(),
+            object,
+            source,
+        }
     }
 
     fn invalid(&self, object: String, message: impl Into<String>) -> H5Error {
-        H5Error::Invalid { file: self.file.clone(), object, message: message.into() }
+        H5Error::Invalid {
+            file: self.file.clone(),
+            object,
+            message: message.into(),
+        }
     }
 
     fn check_name(&self, name: &str) -> Result<(), H5Error> {
@@ -313,7 +377,11 @@ impl H5Group {
         self.check_name(name)?;
         let path = self.child(name);
         let group = self.group.create_group(name).map_err(self.hdf5_err("creating group", path.clone()))?;
-        Ok(H5Group { group, file: self.file.clone(), path })
+        Ok(H5Group {
+            group,
+            file: self.file.clone(),
+            path,
+        })
     }
 
     /// Opens the subgroup `name`.
@@ -323,7 +391,11 @@ impl H5Group {
             return Err(self.invalid(path, "no such group"));
         }
         let group = self.group.group(name).map_err(self.hdf5_err("opening group", path.clone()))?;
-        Ok(H5Group { group, file: self.file.clone(), path })
+        Ok(H5Group {
+            group,
+            file: self.file.clone(),
+            path,
+        })
     }
 
     /// True when a member (group or dataset) `name` exists.
@@ -350,7 +422,12 @@ impl H5Group {
 
     fn set_scalar<T: hdf5::H5Type>(&self, name: &str, value: &T) -> Result<(), H5Error> {
         let object = self.attr_path(name);
-        let attr = self.group.new_attr::<T>().shape(()).create(name).map_err(self.hdf5_err("creating attribute", object.clone()))?;
+        let attr = self
+            .group
+            .new_attr::<T>()
+            .shape(())
+            .create(name)
+            .map_err(self.hdf5_err("creating attribute", object.clone()))?;
         attr.write_scalar(value).map_err(self.hdf5_err("writing attribute", object))
     }
 
@@ -394,7 +471,11 @@ impl H5Group {
     /// JSON has no NaN or infinity (serde_json writes `null`): keep non-finite numbers in
     /// typed attributes, not here.
     pub fn set_json<T: Serialize + ?Sized>(&self, name: &str, value: &T) -> Result<(), H5Error> {
-        let text = serde_json::to_string(value).map_err(|source| H5Error::Json { file: self.file.clone(), object: self.attr_path(name), source })?;
+        let text = serde_json::to_string(value).map_err(|source| H5Error::Json {
+            file: self.file.clone(),
+            object: self.attr_path(name),
+            source,
+        })?;
         self.set_str(name, &text)
     }
 
@@ -438,13 +519,22 @@ impl H5Group {
     /// Reads the JSON string attribute `name` into a `T`.
     pub fn get_json<T: DeserializeOwned>(&self, name: &str) -> Result<T, H5Error> {
         let text = self.get_str(name)?;
-        serde_json::from_str(&text).map_err(|source| H5Error::Json { file: self.file.clone(), object: self.attr_path(name), source })
+        serde_json::from_str(&text).map_err(|source| H5Error::Json {
+            file: self.file.clone(),
+            object: self.attr_path(name),
+            source,
+        })
     }
 
     fn write_dataset<T: hdf5::H5Type>(&self, name: &str, values: &[T]) -> Result<(), H5Error> {
         self.check_name(name)?;
         let object = self.child(name);
-        let ds = self.group.new_dataset::<T>().shape([values.len()]).create(name).map_err(self.hdf5_err("creating dataset", object.clone()))?;
+        let ds = self
+            .group
+            .new_dataset::<T>()
+            .shape([values.len()])
+            .create(name)
+            .map_err(self.hdf5_err("creating dataset", object.clone()))?;
         if !values.is_empty() {
             ds.write_raw(values).map_err(self.hdf5_err("writing dataset", object))?;
         }

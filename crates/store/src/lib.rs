@@ -10,8 +10,8 @@ pub mod atomic;
 pub mod h5;
 pub mod trajectory;
 
-pub use atomic::{write_atomic, AtomicFile};
-pub use trajectory::{DiskFrame, Scalars, TrajectoryWriter, Colouring};
+pub use atomic::{AtomicFile, write_atomic};
+pub use trajectory::{Colouring, DiskFrame, Scalars, TrajectoryWriter};
 
 /// Errors of the store.
 #[derive(Debug, thiserror::Error)]

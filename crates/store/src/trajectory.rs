@@ -17,8 +17,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::atomic::AtomicFile;
 use crate::StoreError;
+use crate::atomic::AtomicFile;
 
 /// One sample of the run's scalar diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -156,35 +156,65 @@ impl TrajectoryWriter {
         let options = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("");
         let mut writer = options.create(file).map_err(mcap_err)?;
         let scalar_schema = writer.add_schema("kappa.Scalars", "jsonschema", SCALARS_SCHEMA.as_bytes()).map_err(mcap_err)?;
-        let scene_schema = writer.add_schema("foxglove.SceneUpdate", "jsonschema", SCENE_SCHEMA.as_bytes()).map_err(mcap_err)?;
+        let scene_schema = writer
+            .add_schema("foxglove.SceneUpdate", "jsonschema", SCENE_SCHEMA.as_bytes())
+            .map_err(mcap_err)?;
         let none = BTreeMap::new();
         let scalars = writer.add_channel(scalar_schema, "/scalars", "json", &none).map_err(mcap_err)?;
         let disks = writer.add_channel(scene_schema, "/disks", "json", &none).map_err(mcap_err)?;
         writer
-            .write_metadata(&mcap::records::Metadata { name: "kappa".into(), metadata: metadata.clone() })
+            .write_metadata(&mcap::records::Metadata {
+                name: "kappa".into(),
+                metadata: metadata.clone(),
+            })
             .map_err(mcap_err)?;
-        Ok(Self { path, writer, scalars, disks, scalar_seq: 0, frame_seq: 0, buf: String::new() })
+        Ok(Self {
+            path,
+            writer,
+            scalars,
+            disks,
+            scalar_seq: 0,
+            frame_seq: 0,
+            buf: String::new(),
+        })
     }
 
     /// Appends a scalar sample.
     pub fn write_scalars(&mut self, s: &Scalars) -> Result<(), StoreError> {
-        let data = serde_json::to_vec(s).map_err(|e| StoreError::Frame { path: self.path.clone(), message: e.to_string() })?;
+        let data = serde_json::to_vec(s).map_err(|e| StoreError::Frame {
+            path: self.path.clone(),
+            message: e.to_string(),
+        })?;
         let t = log_time(s.time);
-        let header = mcap::records::MessageHeader { channel_id: self.scalars, sequence: self.scalar_seq, log_time: t, publish_time: t };
+        let header = mcap::records::MessageHeader {
+            channel_id: self.scalars,
+            sequence: self.scalar_seq,
+            log_time: t,
+            publish_time: t,
+        };
         self.scalar_seq += 1;
-        self.writer.write_to_known_channel(&header, &data).map_err(|source| StoreError::Mcap { path: self.path.clone(), source })
+        self.writer.write_to_known_channel(&header, &data).map_err(|source| StoreError::Mcap {
+            path: self.path.clone(),
+            source,
+        })
     }
 
     /// Appends a frame of disks.
     pub fn write_frame(&mut self, f: &DiskFrame<'_>) -> Result<(), StoreError> {
         let n = f.x.len();
         if f.y.len() != n || f.radius.len() != n {
-            return Err(StoreError::Frame { path: self.path.clone(), message: format!("frame arrays differ in length: x {n}, y {}, radius {}", f.y.len(), f.radius.len()) });
+            return Err(StoreError::Frame {
+                path: self.path.clone(),
+                message: format!("frame arrays differ in length: x {n}, y {}, radius {}", f.y.len(), f.radius.len()),
+            });
         }
         if let Colouring::Signed { values, .. } = f.colouring
             && values.len() != n
         {
-            return Err(StoreError::Frame { path: self.path.clone(), message: format!("{} colour values for {n} disks", values.len()) });
+            return Err(StoreError::Frame {
+                path: self.path.clone(),
+                message: format!("{} colour values for {n} disks", values.len()),
+            });
         }
         let t = log_time(f.time);
         let (sec, nsec) = (t / 1_000_000_000, t % 1_000_000_000);
@@ -197,7 +227,13 @@ impl TrajectoryWriter {
         );
         for i in 0..n {
             let (r, g, bl) = match f.colouring {
-                Colouring::Species => if f.radius[i] < mean_r { (0.20, 0.45, 0.85) } else { (0.95, 0.55, 0.15) },
+                Colouring::Species => {
+                    if f.radius[i] < mean_r {
+                        (0.20, 0.45, 0.85)
+                    } else {
+                        (0.95, 0.55, 0.15)
+                    }
+                }
                 Colouring::Signed { values, scale } => diverging(values[i] / scale),
             };
             let d = 2.0 * f.radius[i];
@@ -229,14 +265,27 @@ impl TrajectoryWriter {
             b.push_str("]}");
         }
         b.push_str("]}]}");
-        let header = mcap::records::MessageHeader { channel_id: self.disks, sequence: self.frame_seq, log_time: t, publish_time: t };
+        let header = mcap::records::MessageHeader {
+            channel_id: self.disks,
+            sequence: self.frame_seq,
+            log_time: t,
+            publish_time: t,
+        };
         self.frame_seq += 1;
-        self.writer.write_to_known_channel(&header, self.buf.as_bytes()).map_err(|source| StoreError::Mcap { path: self.path.clone(), source })
+        self.writer
+            .write_to_known_channel(&header, self.buf.as_bytes())
+            .map_err(|source| StoreError::Mcap {
+                path: self.path.clone(),
+                source,
+            })
     }
 
     /// Closes the MCAP file (summary, indexes) and moves it into place.
     pub fn finish(mut self) -> Result<PathBuf, StoreError> {
-        self.writer.finish().map_err(|source| StoreError::Mcap { path: self.path.clone(), source })?;
+        self.writer.finish().map_err(|source| StoreError::Mcap {
+            path: self.path.clone(),
+            source,
+        })?;
         let file = self.writer.into_inner();
         file.commit()?;
         Ok(self.path)

@@ -3,12 +3,15 @@
 use std::fs;
 use std::path::Path;
 
-use kappa_store::h5::{H5Error, H5Reader, H5Writer, FORMAT_ATTR};
+use kappa_store::h5::{FORMAT_ATTR, H5Error, H5Reader, H5Writer};
 
 const FORMAT: u64 = 3;
 
 fn entries(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     names.sort();
     names
 }
@@ -59,7 +62,10 @@ fn every_type_round_trips_bit_for_bit() {
     assert!(root.has_attr("text") && !root.has_attr("nope"));
     let sub = root.group("profiles").unwrap().group("radial").unwrap();
     let back = sub.read_f64s("f").unwrap();
-    assert_eq!(back.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), weird.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    assert_eq!(
+        back.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        weird.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
     assert!(sub.read_f64s("none").unwrap().is_empty());
     assert_eq!(sub.read_u64s("count").unwrap(), vec![0, 7, u64::MAX]);
     assert_eq!(sub.read_i64s("offsets").unwrap(), vec![-3, 0, 3]);

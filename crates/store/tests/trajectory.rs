@@ -6,13 +6,20 @@ use std::process::Command;
 use kappa_store::{Colouring, DiskFrame, Scalars, TrajectoryWriter};
 
 fn python_has_mcap() -> bool {
-    Command::new("python3").args(["-c", "import mcap.reader"]).output().map(|o| o.status.success()).unwrap_or(false)
+    Command::new("python3")
+        .args(["-c", "import mcap.reader"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
 }
 
 #[test]
 fn python_mcap_reads_back_counts_schemas_and_values() {
     if !python_has_mcap() {
-        assert!(std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"), "python3 `mcap` package missing (tests/setup.sh installs it)");
+        assert!(
+            std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"),
+            "python3 `mcap` package missing (tests/setup.sh installs it)"
+        );
         eprintln!("skipped: python3 `mcap` package not installed");
         return;
     }
@@ -43,11 +50,32 @@ fn python_mcap_reads_back_counts_schemas_and_values() {
         })
         .unwrap();
         if k % 2 == 0 {
-            let colouring = if k == 0 { Colouring::Species } else { Colouring::Signed { values: &disp, scale: 0.02 } };
-            w.write_frame(&DiskFrame { time: t, x: &x, y: &y, radius: &radius, r_in: 4.5, r_out: 20.0, colouring }).unwrap();
+            let colouring = if k == 0 {
+                Colouring::Species
+            } else {
+                Colouring::Signed { values: &disp, scale: 0.02 }
+            };
+            w.write_frame(&DiskFrame {
+                time: t,
+                x: &x,
+                y: &y,
+                radius: &radius,
+                r_in: 4.5,
+                r_out: 20.0,
+                colouring,
+            })
+            .unwrap();
         }
     }
-    let bad = w.write_frame(&DiskFrame { time: 2.0, x: &x, y: &y[..3], radius: &radius, r_in: 4.5, r_out: 20.0, colouring: Colouring::Species });
+    let bad = w.write_frame(&DiskFrame {
+        time: 2.0,
+        x: &x,
+        y: &y[..3],
+        radius: &radius,
+        r_in: 4.5,
+        r_out: 20.0,
+        colouring: Colouring::Species,
+    });
     assert!(bad.is_err(), "mismatched arrays are an error");
     w.finish().unwrap();
     let script = r#"

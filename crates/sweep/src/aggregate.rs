@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use kappa_analysis::{summarize, weighted_linear_fit, WeightScaling};
+use kappa_analysis::{WeightScaling, summarize, weighted_linear_fit};
 use kappa_protocol::{Flag, Outcome};
 use serde::{Deserialize, Serialize};
 
@@ -28,10 +28,22 @@ pub struct Stat {
 impl Stat {
     fn of(values: &[f64]) -> Self {
         match summarize(values) {
-            Ok(s) => Self { count: s.n, mean: s.mean, std: s.std, ci95_lo: s.ci95_lo, ci95_hi: s.ci95_hi },
+            Ok(s) => Self {
+                count: s.n,
+                mean: s.mean,
+                std: s.std,
+                ci95_lo: s.ci95_lo,
+                ci95_hi: s.ci95_hi,
+            },
             Err(_) => {
                 let mean = if values.len() == 1 { values[0] } else { f64::NAN };
-                Self { count: values.len(), mean, std: f64::NAN, ci95_lo: f64::NAN, ci95_hi: f64::NAN }
+                Self {
+                    count: values.len(),
+                    mean,
+                    std: f64::NAN,
+                    ci95_lo: f64::NAN,
+                    ci95_hi: f64::NAN,
+                }
             }
         }
     }
@@ -117,9 +129,19 @@ fn trend(xs: &[f64], stats: &[&Stat]) -> Option<Trend> {
     sorted.sort_by(f64::total_cmp);
     let floor = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
     let usable = floor > 0.0 && w.iter().all(|v| v.is_finite() && *v > 0.0);
-    let w: Vec<f64> = if usable { w.iter().map(|v| v.max(floor)).collect() } else { vec![1.0; x.len()] };
+    let w: Vec<f64> = if usable {
+        w.iter().map(|v| v.max(floor)).collect()
+    } else {
+        vec![1.0; x.len()]
+    };
     let fit = weighted_linear_fit(&x, &y, Some(&w), WeightScaling::Residual).ok()?;
-    Some(Trend { intercept: fit.intercept, intercept_err: fit.intercept_err, slope: fit.slope, slope_err: fit.slope_err, points: x.len() })
+    Some(Trend {
+        intercept: fit.intercept,
+        intercept_err: fit.intercept_err,
+        slope: fit.slope,
+        slope_err: fit.slope_err,
+        points: x.len(),
+    })
 }
 
 /// Summarizes the results present for `graph`.
@@ -166,7 +188,15 @@ pub fn summarize_sweep(graph: &TaskGraph, results: &BTreeMap<String, StoredResul
         }
         for (model, (k, g, c, unconverged)) in per_model {
             let chi2_dof = if c.is_empty() { f64::NAN } else { c.iter().sum::<f64>() / c.len() as f64 };
-            p.models.insert(model, ModelStats { kappa: Stat::of(&k), gamma0: Stat::of(&g), chi2_dof, unconverged });
+            p.models.insert(
+                model,
+                ModelStats {
+                    kappa: Stat::of(&k),
+                    gamma0: Stat::of(&g),
+                    chi2_dof,
+                    unconverged,
+                },
+            );
         }
         points.push(p);
     }
@@ -186,5 +216,9 @@ pub fn summarize_sweep(graph: &TaskGraph, results: &BTreeMap<String, StoredResul
             gamma0_trend.insert(m.clone(), t);
         }
     }
-    Summary { points, kappa_trend, gamma0_trend }
+    Summary {
+        points,
+        kappa_trend,
+        gamma0_trend,
+    }
 }

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{SweepError, SweepErrors};
 use crate::id::content_id;
 use crate::schema::{Analysis, Packing, System, Units};
-use crate::validate::{check_point, LoadedSweep};
+use crate::validate::{LoadedSweep, check_point};
 
 /// A value of one dimension of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -209,7 +209,15 @@ pub fn points(loaded: &LoadedSweep) -> Result<Vec<Point>, SweepErrors> {
         match name {
             "seeds" => f.sweep.seeds.values().into_iter().map(AxisValue::Seed).collect(),
             "omega" => f.sweep.omega.values().into_iter().map(AxisValue::Number).collect(),
-            other => f.sweep.axes.get(other).map(|a| a.values()).unwrap_or_default().into_iter().map(AxisValue::Number).collect(),
+            other => f
+                .sweep
+                .axes
+                .get(other)
+                .map(|a| a.values())
+                .unwrap_or_default()
+                .into_iter()
+                .map(AxisValue::Number)
+                .collect(),
         }
     };
     let mut dims: Vec<Vec<Vec<(String, AxisValue)>>> = Vec::new();
@@ -264,9 +272,19 @@ pub fn points(loaded: &LoadedSweep) -> Result<Vec<Point>, SweepErrors> {
         if !bad {
             for p in check_point(&params) {
                 // A problem in a parameter that an axis sets points at the axis.
-                let at = if axes.contains_key(&p.path) { format!("sweep.axes.{}", p.path) } else { p.path.clone() };
-                let message = if axes.contains_key(&p.path) { format!("{} (at axis value {})", p.message, axes[&p.path]) } else { p.message.clone() };
-                errors.entry((at.clone(), p.message.clone())).or_insert_with(|| loaded.error(&at, message, p.help.clone()));
+                let at = if axes.contains_key(&p.path) {
+                    format!("sweep.axes.{}", p.path)
+                } else {
+                    p.path.clone()
+                };
+                let message = if axes.contains_key(&p.path) {
+                    format!("{} (at axis value {})", p.message, axes[&p.path])
+                } else {
+                    p.message.clone()
+                };
+                errors
+                    .entry((at.clone(), p.message.clone()))
+                    .or_insert_with(|| loaded.error(&at, message, p.help.clone()));
             }
             out.push(Point { seed, omega, axes, params });
         }
@@ -277,7 +295,9 @@ pub fn points(loaded: &LoadedSweep) -> Result<Vec<Point>, SweepErrors> {
                 if errors.is_empty() {
                     return Ok(out);
                 }
-                return Err(SweepErrors { errors: errors.into_values().collect() });
+                return Err(SweepErrors {
+                    errors: errors.into_values().collect(),
+                });
             }
             d -= 1;
             index[d] += 1;
@@ -298,9 +318,23 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
     let mut group_order = Vec::new();
     for p in pts {
         // The packing file also holds the moduli, so [units] is part of its identity.
-        let packing_id = content_id("packing", &PackingKey { seed: p.seed, system: &p.params.system, packing: &p.params.packing, units: &p.params.units });
+        let packing_id = content_id(
+            "packing",
+            &PackingKey {
+                seed: p.seed,
+                system: &p.params.system,
+                packing: &p.params.packing,
+                units: &p.params.units,
+            },
+        );
         if !packings.iter().any(|k| k.id == packing_id) {
-            let moduli_id = content_id("moduli", &ModuliKey { packing: &packing_id, units: &p.params.units });
+            let moduli_id = content_id(
+                "moduli",
+                &ModuliKey {
+                    packing: &packing_id,
+                    units: &p.params.units,
+                },
+            );
             packings.push(PackingTask {
                 id: packing_id.clone(),
                 moduli_id,
@@ -312,7 +346,13 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
         }
         let id = content_id(
             "task",
-            &TaskKey { packing: &packing_id, omega: p.omega, units: &p.params.units, protocol: &p.params.protocol, analysis: &p.params.analysis },
+            &TaskKey {
+                packing: &packing_id,
+                omega: p.omega,
+                units: &p.params.units,
+                protocol: &p.params.protocol,
+                analysis: &p.params.analysis,
+            },
         );
         let group_key = serde_json::to_string(&(p.omega, &p.axes, &p.params)).expect("serializable");
         let entry = groups.entry(group_key.clone()).or_insert_with(|| {
@@ -320,14 +360,28 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
             (p.omega, p.axes.clone(), p.params.clone(), Vec::new())
         });
         entry.3.push(id.clone());
-        tasks.push(ProtocolTask { id, packing_id, seed: p.seed, omega: p.omega, axes: p.axes, params: p.params });
+        tasks.push(ProtocolTask {
+            id,
+            packing_id,
+            seed: p.seed,
+            omega: p.omega,
+            axes: p.axes,
+            params: p.params,
+        });
     }
     // Aggregations in the order their first member appeared.
     let aggregates = group_order
         .into_iter()
         .map(|k| {
             let (omega, axes, params, members) = groups.remove(&k).expect("present");
-            let id = content_id("aggregate", &AggregateKey { omega, params: &params, members: &members });
+            let id = content_id(
+                "aggregate",
+                &AggregateKey {
+                    omega,
+                    params: &params,
+                    members: &members,
+                },
+            );
             AggregateTask { id, omega, axes, members }
         })
         .collect();

@@ -26,9 +26,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use kappa_protocol::phase::{Flag, Outcome};
-use kappa_protocol::records::{
-    BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord,
-};
+use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::h5::{H5Error, H5Group, H5Reader, H5Writer};
 use serde::{Deserialize, Serialize};
@@ -192,7 +190,11 @@ impl OptionalF64 for Option<f64> {
 }
 
 fn invalid(file: &Path, object: impl Into<String>, message: impl Into<String>) -> LayoutError {
-    LayoutError::Invalid { file: file.to_owned(), object: object.into(), message: message.into() }
+    LayoutError::Invalid {
+        file: file.to_owned(),
+        object: object.into(),
+        message: message.into(),
+    }
 }
 
 fn create(path: &Path, kind: &'static str) -> Result<(H5Writer, H5Group), LayoutError> {
@@ -207,7 +209,11 @@ fn open(path: &Path, kind: &'static str) -> Result<(H5Reader, H5Group), LayoutEr
     let root = r.root()?;
     let found = root.get_str("kind")?;
     if found != kind {
-        return Err(LayoutError::WrongKind { file: path.to_owned(), expected: kind, found });
+        return Err(LayoutError::WrongKind {
+            file: path.to_owned(),
+            expected: kind,
+            found,
+        });
     }
     Ok((r, root))
 }
@@ -252,7 +258,11 @@ impl<'a> Table<'a> {
 
     fn check(&mut self, name: &str, n: usize) -> Result<(), LayoutError> {
         match self.len {
-            Some(len) if len != n => Err(invalid(self.file, format!("{}/{name}", self.g.path()), format!("has {n} rows, the table's other columns {len}"))),
+            Some(len) if len != n => Err(invalid(
+                self.file,
+                format!("{}/{name}", self.g.path()),
+                format!("has {n} rows, the table's other columns {len}"),
+            )),
             _ => {
                 self.len = Some(n);
                 Ok(())
@@ -274,7 +284,10 @@ impl<'a> Table<'a> {
 
     fn u32s(&mut self, name: &str) -> Result<Vec<u32>, LayoutError> {
         let object = format!("{}/{name}", self.g.path());
-        self.u64s(name)?.into_iter().map(|v| u32::try_from(v).map_err(|_| invalid(self.file, object.clone(), format!("{v} does not fit in 32 bits")))).collect()
+        self.u64s(name)?
+            .into_iter()
+            .map(|v| u32::try_from(v).map_err(|_| invalid(self.file, object.clone(), format!("{v} does not fit in 32 bits"))))
+            .collect()
     }
 
     fn bools(&mut self, name: &str) -> Result<Vec<bool>, LayoutError> {
@@ -359,14 +372,21 @@ pub fn read_stored_result(path: impl AsRef<Path>) -> Result<StoredResult, Layout
     let path = path.as_ref();
     let (result, provenance, params_json, seed) = read_result(path)?;
     let seed = seed.ok_or_else(|| invalid(path, "/@seed", "no seed recorded"))?;
-    Ok(StoredResult { result, provenance, seed, params_json })
+    Ok(StoredResult {
+        result,
+        provenance,
+        seed,
+        params_json,
+    })
 }
 
 /// Writes one task's result to `path` atomically, in the layout of [`write_stored_result`].
 /// `params_json` is stored verbatim; the root attribute `seed` is written when it has a
 /// top-level unsigned `seed` (as a `ProtocolTask`'s JSON has).
 pub fn write_task_result(path: impl AsRef<Path>, result: &TaskResult, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
-    let seed = serde_json::from_str::<serde_json::Value>(params_json).ok().and_then(|v| v.get("seed").and_then(serde_json::Value::as_u64));
+    let seed = serde_json::from_str::<serde_json::Value>(params_json)
+        .ok()
+        .and_then(|v| v.get("seed").and_then(serde_json::Value::as_u64));
     write_result(path.as_ref(), result, provenance, params_json, seed)
 }
 
@@ -444,7 +464,11 @@ fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u6
         flags.push(read_flag(&fg.group(&i.to_string())?, path)?);
     }
 
-    let profiles = if root.has("profiles") { Some(read_profiles(&root.group("profiles")?, path)?) } else { None };
+    let profiles = if root.has("profiles") {
+        Some(read_profiles(&root.group("profiles")?, path)?)
+    } else {
+        None
+    };
 
     let fg = root.group("fits")?;
     let mut fits = Vec::new();
@@ -457,7 +481,12 @@ fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u6
     let diag = root.group("diagnostics")?;
     let inflate = if diag.has("inflate") {
         let g = diag.group("inflate")?;
-        Some(FireSummary { iterations: g.get_u64("iterations")?, max_force: g.get_f64("max_force")?, energy: g.get_f64("energy")?, converged: g.get_bool("converged")? })
+        Some(FireSummary {
+            iterations: g.get_u64("iterations")?,
+            max_force: g.get_f64("max_force")?,
+            energy: g.get_f64("energy")?,
+            converged: g.get_bool("converged")?,
+        })
     } else {
         None
     };
@@ -508,13 +537,20 @@ fn write_flag(g: &H5Group, flag: &Flag) -> Result<(), H5Error> {
             g.set_str("phase", phase)?;
             g.set_f64("max_force", *max_force)
         }
-        Flag::NotStationary { snapshot, max_distance, tolerance } => {
+        Flag::NotStationary {
+            snapshot,
+            max_distance,
+            tolerance,
+        } => {
             g.set_str("kind", "NotStationary")?;
             g.set_u64("snapshot", u64::from(*snapshot))?;
             g.set_f64("max_distance", *max_distance)?;
             g.set_f64("tolerance", *tolerance)
         }
-        Flag::ContactLost { min_contacts, reference_contacts } => {
+        Flag::ContactLost {
+            min_contacts,
+            reference_contacts,
+        } => {
             g.set_str("kind", "ContactLost")?;
             g.set_u64("min_contacts", u64::from(*min_contacts))?;
             g.set_u64("reference_contacts", u64::from(*reference_contacts))
@@ -540,13 +576,35 @@ fn write_flag(g: &H5Group, flag: &Flag) -> Result<(), H5Error> {
 fn read_flag(g: &H5Group, file: &Path) -> Result<Flag, LayoutError> {
     let kind = g.get_str("kind")?;
     Ok(match kind.as_str() {
-        "TrainingNotConverged" => Flag::TrainingNotConverged { max_displacement: g.get_f64("max_displacement")?, tolerance: g.get_f64("tolerance")? },
-        "MinimizationNotConverged" => Flag::MinimizationNotConverged { phase: g.get_str("phase")?, max_force: g.get_f64("max_force")? },
-        "NotStationary" => Flag::NotStationary { snapshot: g.get_u32("snapshot")?, max_distance: g.get_f64("max_distance")?, tolerance: g.get_f64("tolerance")? },
-        "ContactLost" => Flag::ContactLost { min_contacts: g.get_u32("min_contacts")?, reference_contacts: g.get_u32("reference_contacts")? },
-        "StrongHarmonic" => Flag::StrongHarmonic { ratio: g.get_f64("ratio")?, tolerance: g.get_f64("tolerance")? },
-        "FitNotConverged" => Flag::FitNotConverged { model: g.get_str("model")?, notes: g.get_str("notes")? },
-        "StrongAzimuthal" => Flag::StrongAzimuthal { ratio: g.get_f64("ratio")?, tolerance: g.get_f64("tolerance")? },
+        "TrainingNotConverged" => Flag::TrainingNotConverged {
+            max_displacement: g.get_f64("max_displacement")?,
+            tolerance: g.get_f64("tolerance")?,
+        },
+        "MinimizationNotConverged" => Flag::MinimizationNotConverged {
+            phase: g.get_str("phase")?,
+            max_force: g.get_f64("max_force")?,
+        },
+        "NotStationary" => Flag::NotStationary {
+            snapshot: g.get_u32("snapshot")?,
+            max_distance: g.get_f64("max_distance")?,
+            tolerance: g.get_f64("tolerance")?,
+        },
+        "ContactLost" => Flag::ContactLost {
+            min_contacts: g.get_u32("min_contacts")?,
+            reference_contacts: g.get_u32("reference_contacts")?,
+        },
+        "StrongHarmonic" => Flag::StrongHarmonic {
+            ratio: g.get_f64("ratio")?,
+            tolerance: g.get_f64("tolerance")?,
+        },
+        "FitNotConverged" => Flag::FitNotConverged {
+            model: g.get_str("model")?,
+            notes: g.get_str("notes")?,
+        },
+        "StrongAzimuthal" => Flag::StrongAzimuthal {
+            ratio: g.get_f64("ratio")?,
+            tolerance: g.get_f64("tolerance")?,
+        },
         other => return Err(invalid(file, format!("{}@kind", g.path()), format!("unknown flag `{other}`"))),
     })
 }
@@ -658,7 +716,14 @@ fn read_fire_columns(t: &mut Table<'_>) -> Result<Vec<FireSummary>, LayoutError>
     let mf = t.f64s("fire_max_force")?;
     let en = t.f64s("fire_energy")?;
     let cv = t.bools("fire_converged")?;
-    Ok((0..it.len()).map(|i| FireSummary { iterations: it[i], max_force: mf[i], energy: en[i], converged: cv[i] }).collect())
+    Ok((0..it.len())
+        .map(|i| FireSummary {
+            iterations: it[i],
+            max_force: mf[i],
+            energy: en[i],
+            converged: cv[i],
+        })
+        .collect())
 }
 
 fn write_training(g: &H5Group, rows: &[TrainRecord]) -> Result<(), H5Error> {
@@ -674,7 +739,14 @@ fn read_training(g: &H5Group, file: &Path) -> Result<Vec<TrainRecord>, LayoutErr
     let maxd = t.f64s("max_displacement")?;
     let rms = t.f64s("rms_displacement")?;
     let fire = read_fire_columns(&mut t)?;
-    Ok((0..block.len()).map(|i| TrainRecord { block: block[i], max_displacement: maxd[i], rms_displacement: rms[i], fire: fire[i] }).collect())
+    Ok((0..block.len())
+        .map(|i| TrainRecord {
+            block: block[i],
+            max_displacement: maxd[i],
+            rms_displacement: rms[i],
+            fire: fire[i],
+        })
+        .collect())
 }
 
 fn write_periods(g: &H5Group, rows: &[PeriodRecord]) -> Result<(), H5Error> {
@@ -858,7 +930,8 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
     let g = root.group("report")?;
     let f = g.group("final_fire")?;
     let reason_text = f.get_str("reason")?;
-    let reason = stop_reason_from_name(&reason_text).ok_or_else(|| invalid(path, "/report/final_fire@reason", format!("unknown stop reason `{reason_text}`")))?;
+    let reason =
+        stop_reason_from_name(&reason_text).ok_or_else(|| invalid(path, "/report/final_fire@reason", format!("unknown stop reason `{reason_text}`")))?;
     let c = g.group("contacts")?;
     let report = PackingReport {
         n: g.get_usize("n")?,
@@ -898,7 +971,14 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         c_d: g.get_f64("c_d")?,
         shear_anisotropy: g.get_f64("shear_anisotropy")?,
     };
-    let packing = PackingRecord { id: root.get_str("packing_id")?, seed: root.get_u64("seed")?, state, report, units, dt_max: root.get_f64("dt_max")? };
+    let packing = PackingRecord {
+        id: root.get_str("packing_id")?,
+        seed: root.get_u64("seed")?,
+        state,
+        report,
+        units,
+        dt_max: root.get_f64("dt_max")?,
+    };
     Ok((packing, read_provenance(&root)?, root.get_str("params_json")?))
 }
 
@@ -945,11 +1025,31 @@ impl Stat {
         let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
         let count = finite.len() as u64;
         match finite.len() {
-            0 => Self { mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, count },
-            1 => Self { mean: finite[0], std: f64::NAN, ci95: f64::NAN, count },
+            0 => Self {
+                mean: f64::NAN,
+                std: f64::NAN,
+                ci95: f64::NAN,
+                count,
+            },
+            1 => Self {
+                mean: finite[0],
+                std: f64::NAN,
+                ci95: f64::NAN,
+                count,
+            },
             _ => match kappa_analysis::summarize(&finite) {
-                Ok(s) => Self { mean: s.mean, std: s.std, ci95: s.t_quantile * s.sem, count },
-                Err(_) => Self { mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, count },
+                Ok(s) => Self {
+                    mean: s.mean,
+                    std: s.std,
+                    ci95: s.t_quantile * s.sem,
+                    count,
+                },
+                Err(_) => Self {
+                    mean: f64::NAN,
+                    std: f64::NAN,
+                    ci95: f64::NAN,
+                    count,
+                },
             },
         }
     }
@@ -1057,7 +1157,11 @@ pub fn summarize(aggregates: &[(AggregateTask, Vec<TaskResult>)]) -> Summary {
         // Member order, whatever the order of the results given.
         let of_member: Vec<&TaskResult> = agg.members.iter().filter_map(|m| results.iter().find(|r| &r.task_id == m)).collect();
         let completed: Vec<&TaskResult> = of_member.iter().copied().filter(|r| r.outcome == Outcome::Completed).collect();
-        let failed = of_member.iter().filter(|r| r.outcome != Outcome::Completed).map(|r| r.task_id.clone()).collect();
+        let failed = of_member
+            .iter()
+            .filter(|r| r.outcome != Outcome::Completed)
+            .map(|r| r.task_id.clone())
+            .collect();
         let models = model_order
             .iter()
             .map(|model| {
@@ -1090,7 +1194,10 @@ pub fn summarize(aggregates: &[(AggregateTask, Vec<TaskResult>)]) -> Summary {
         let members: Vec<&AggregateSummary> = out.iter().filter(|a| &a.axes == axes).collect();
         for model in &model_order {
             let pick = |q: fn(&ModelStats) -> Stat| -> Vec<(f64, Stat)> {
-                members.iter().filter_map(|a| a.models.iter().find(|m| &m.model == model).map(|m| (a.omega, q(m)))).collect()
+                members
+                    .iter()
+                    .filter_map(|a| a.models.iter().find(|m| &m.model == model).map(|m| (a.omega, q(m))))
+                    .collect()
             };
             trends.push(TrendSeries {
                 axes: axes.clone(),
@@ -1330,7 +1437,11 @@ pub fn read_summary(path: impl AsRef<Path>) -> Result<(Summary, Provenance), Lay
         for model in &models {
             if g.has(model) {
                 let mg = g.group(model)?;
-                ms.push(ModelStats { model: model.clone(), kappa: read_stat(&mg, "kappa")?, gamma0: read_stat(&mg, "gamma0")? });
+                ms.push(ModelStats {
+                    model: model.clone(),
+                    kappa: read_stat(&mg, "kappa")?,
+                    gamma0: read_stat(&mg, "gamma0")?,
+                });
             }
         }
         aggregates.push(AggregateSummary {
@@ -1354,7 +1465,12 @@ pub fn read_summary(path: impl AsRef<Path>) -> Result<(Summary, Provenance), Lay
         for model in &models {
             if g.has(model) {
                 let mg = g.group(model)?;
-                trends.push(TrendSeries { axes: axes.clone(), model: model.clone(), kappa: read_trend(&mg.group("kappa")?)?, gamma0: read_trend(&mg.group("gamma0")?)? });
+                trends.push(TrendSeries {
+                    axes: axes.clone(),
+                    model: model.clone(),
+                    kappa: read_trend(&mg.group("kappa")?)?,
+                    gamma0: read_trend(&mg.group("gamma0")?)?,
+                });
             }
         }
     }

@@ -15,13 +15,13 @@ pub mod id;
 pub mod layout;
 pub mod resolve;
 pub mod run;
-pub mod store;
 pub mod schema;
 pub mod slurm;
 pub mod spans;
+pub mod store;
 pub mod validate;
 
 pub use error::{SweepError, SweepErrors};
-pub use expand::{expand, PackingTask, Point, ProtocolTask, TaskGraph};
+pub use expand::{PackingTask, Point, ProtocolTask, TaskGraph, expand};
 pub use schema::SweepFile;
 pub use validate::load;

@@ -2,7 +2,7 @@
 //! simulator's packing and force-field parameters, the moduli measurement, the task spec.
 //! The simulator never sees TOML; this is the only place the two vocabularies meet.
 
-use kappa_moduli::{measure_moduli, random_packing, MeasureParams};
+use kappa_moduli::{MeasureParams, measure_moduli, random_packing};
 use kappa_protocol::TaskSpec;
 use kappa_sim::{FireParams, PackingParams, SimParams, WallModel};
 use serde::{Deserialize, Serialize};
@@ -82,8 +82,17 @@ fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, ka
         });
     }
     // The box's own seed stream, apart from the annulus packing's.
-    let mut disks = random_packing(units.moduli_n as usize, system.phi, (system.radius_small, system.radius_large), system.kn, seed ^ 0x4d4f_4455_4c49_0000)?;
-    let params = MeasureParams { strain: units.moduli_strain, ..MeasureParams::default() };
+    let mut disks = random_packing(
+        units.moduli_n as usize,
+        system.phi,
+        (system.radius_small, system.radius_large),
+        system.kn,
+        seed ^ 0x4d4f_4455_4c49_0000,
+    )?;
+    let params = MeasureParams {
+        strain: units.moduli_strain,
+        ..MeasureParams::default()
+    };
     let m = measure_moduli(&mut disks, &params)?;
     // Masses other than 1 scale the density.
     let density = m.density * system.mass;
@@ -123,7 +132,10 @@ pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Executi
         eps: a.eps,
         fit_eps: a.fit_eps,
         free_deltas: a.free_deltas,
-        fire: FireParams { ftol: task.params.packing.force_tolerance, ..FireParams::default() },
+        fire: FireParams {
+            ftol: task.params.packing.force_tolerance,
+            ..FireParams::default()
+        },
         checkpoint_every: execution.checkpoint_every,
     }
 }

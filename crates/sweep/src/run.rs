@@ -14,11 +14,11 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink};
-use kappa_sim::{default_time_step, prepare_packing, Simulation};
+use kappa_sim::{Simulation, default_time_step, prepare_packing};
 
-use crate::expand::{expand, PackingTask, ProtocolTask, TaskGraph};
+use crate::expand::{PackingTask, ProtocolTask, TaskGraph, expand};
 use crate::resolve;
-use crate::store::{now_unix, Claim, IndexEntry, JobKind, JobStatus, Store, StoreError};
+use crate::store::{Claim, IndexEntry, JobKind, JobStatus, Store, StoreError, now_unix};
 use crate::validate::LoadedSweep;
 
 /// How to run.
@@ -126,7 +126,10 @@ pub mod persist {
     }
 
     fn layout_err(path: &std::path::Path, e: layout::LayoutError) -> StoreError {
-        StoreError::Corrupt { path: path.to_owned(), message: e.to_string() }
+        StoreError::Corrupt {
+            path: path.to_owned(),
+            message: e.to_string(),
+        }
     }
 
     /// Writes a packing file.
@@ -183,7 +186,11 @@ enum Job {
 }
 
 pub(crate) fn git_commit() -> Option<String> {
-    let out = std::process::Command::new("git").args(["rev-parse", "HEAD"]).current_dir(env!("CARGO_MANIFEST_DIR")).output().ok()?;
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()?;
     out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
 }
 
@@ -201,9 +208,14 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
     let graph = expand(loaded)?;
     let store = Store::open(&opts.results)?;
     let sweeps = store.root().join("sweeps");
-    kappa_store::write_atomic(sweeps.join(format!("{}.toml", loaded.name())), loaded.text.as_bytes())
-        .map_err(|e| StoreError::Corrupt { path: sweeps.clone(), message: e.to_string() })?;
-    let mut schedule = Schedule { packings: vec![Slot::Todo; graph.packings.len()], tasks: vec![Slot::Todo; graph.tasks.len()] };
+    kappa_store::write_atomic(sweeps.join(format!("{}.toml", loaded.name())), loaded.text.as_bytes()).map_err(|e| StoreError::Corrupt {
+        path: sweeps.clone(),
+        message: e.to_string(),
+    })?;
+    let mut schedule = Schedule {
+        packings: vec![Slot::Todo; graph.packings.len()],
+        tasks: vec![Slot::Todo; graph.tasks.len()],
+    };
     let mut done = 0;
     for (i, p) in graph.packings.iter().enumerate() {
         if persist::packing_path(&store, &p.id).exists() {
@@ -216,7 +228,9 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
     let mut other_code = 0usize;
     for (i, t) in graph.tasks.iter().enumerate() {
         if let Some(r) = persist::load_result(&store, &t.id)? {
-            if r.provenance.kappa_version != this_version || (this_commit.is_some() && r.provenance.git_commit.is_some() && r.provenance.git_commit != this_commit) {
+            if r.provenance.kappa_version != this_version
+                || (this_commit.is_some() && r.provenance.git_commit.is_some() && r.provenance.git_commit != this_commit)
+            {
                 other_code += 1;
             }
             let failed = matches!(r.result.outcome, Outcome::Failed(_));
@@ -233,10 +247,16 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
     if other_code > 0 {
         // Identity is the parameters only: results are reused, and the user is told.
         on_event(RunEvent::Notice {
-            message: format!("{other_code} finished task(s) were made by another kappa version or commit; they are reused (a task's identity is its parameters; `kappa explain` shows each one's provenance)"),
+            message: format!(
+                "{other_code} finished task(s) were made by another kappa version or commit; they are reused (a task's identity is its parameters; `kappa explain` shows each one's provenance)"
+            ),
         });
     }
-    on_event(RunEvent::Planned { packings: graph.packings.len(), tasks: graph.tasks.len(), done });
+    on_event(RunEvent::Planned {
+        packings: graph.packings.len(),
+        tasks: graph.tasks.len(),
+        done,
+    });
     let jobs = match (opts.jobs, loaded.file.execution.jobs) {
         (0, 0) => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         (0, j) => j as usize,
@@ -254,7 +274,14 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         wall_seconds: 0.0,
     };
     let ctx_provenance = provenance.clone();
-    let ctx = Ctx { graph: &graph, store: &store, opts, loaded, on_event, provenance };
+    let ctx = Ctx {
+        graph: &graph,
+        store: &store,
+        opts,
+        loaded,
+        on_event,
+        provenance,
+    };
     std::thread::scope(|scope| {
         for _ in 0..jobs.max(1) {
             scope.spawn(|| worker(&ctx, &shared));
@@ -424,7 +451,15 @@ pub(crate) enum JobOutcome {
 }
 
 fn entry(kind: JobKind, status: JobStatus, label: &str, phase: &str, flags: u32, error: Option<String>) -> IndexEntry {
-    IndexEntry { kind, status, label: label.to_owned(), phase: phase.to_owned(), flags, updated_unix: now_unix(), error }
+    IndexEntry {
+        kind,
+        status,
+        label: label.to_owned(),
+        phase: phase.to_owned(),
+        flags,
+        updated_unix: now_unix(),
+        error,
+    }
 }
 
 pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
@@ -441,7 +476,11 @@ pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     if persist::packing_path(ctx.store, &p.id).exists() {
         return JobOutcome::Done;
     }
-    (ctx.on_event)(RunEvent::Started { kind: JobKind::Packing, id: p.id.clone(), label: label.clone() });
+    (ctx.on_event)(RunEvent::Started {
+        kind: JobKind::Packing,
+        id: p.id.clone(),
+        label: label.clone(),
+    });
     let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Running, &label, "packing", 0, None));
     ctx.store.log(JobKind::Packing, &p.id, "packing started");
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<PackingRecord, String> {
@@ -452,20 +491,37 @@ pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
             None => default_time_step(&Simulation::new(state.clone(), sim_params).map_err(|e| e.to_string())?),
         };
         let units = resolve::units(p).map_err(|e| format!("moduli: {e}"))?;
-        Ok(PackingRecord { id: p.id.clone(), seed: p.seed, state, report, units, dt_max })
+        Ok(PackingRecord {
+            id: p.id.clone(),
+            seed: p.seed,
+            state,
+            report,
+            units,
+            dt_max,
+        })
     }));
     // The claim is held until the record is in place.
     let _claim = claim;
     match result {
         Ok(Ok(rec)) => {
             let params_json = serde_json::to_string(&(&p.system, &p.packing, &p.units)).expect("serializable");
-            let provenance = Provenance { finished_unix: now_unix(), ..ctx.provenance.clone() };
+            let provenance = Provenance {
+                finished_unix: now_unix(),
+                ..ctx.provenance.clone()
+            };
             if let Err(e) = persist::save_packing(ctx.store, &rec, &provenance, &params_json) {
                 return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string());
             }
-            ctx.store.log(JobKind::Packing, &p.id, &format!("packing done: c_d {} dt_max {}", rec.units.c_d, rec.dt_max));
+            ctx.store
+                .log(JobKind::Packing, &p.id, &format!("packing done: c_d {} dt_max {}", rec.units.c_d, rec.dt_max));
             let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Done, &label, "done", 0, None));
-            (ctx.on_event)(RunEvent::Finished { kind: JobKind::Packing, id: p.id.clone(), label, status: JobStatus::Done, message: None });
+            (ctx.on_event)(RunEvent::Finished {
+                kind: JobKind::Packing,
+                id: p.id.clone(),
+                label,
+                status: JobStatus::Done,
+                message: None,
+            });
             JobOutcome::Done
         }
         Ok(Err(msg)) => fail_job(ctx, JobKind::Packing, &p.id, &label, msg),
@@ -474,14 +530,24 @@ pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
 }
 
 fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
-    let text = panic.downcast_ref::<String>().cloned().or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned())).unwrap_or_default();
+    let text = panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+        .unwrap_or_default();
     format!("internal error (panic): {text}")
 }
 
 fn fail_job(ctx: &Ctx<'_>, kind: JobKind, id: &str, label: &str, message: String) -> JobOutcome {
     ctx.store.log(kind, id, &format!("failed: {message}"));
     let _ = ctx.store.record(id, entry(kind, JobStatus::Failed, label, "failed", 0, Some(message.clone())));
-    (ctx.on_event)(RunEvent::Finished { kind, id: id.to_owned(), label: label.to_owned(), status: JobStatus::Failed, message: Some(message) });
+    (ctx.on_event)(RunEvent::Finished {
+        kind,
+        id: id.to_owned(),
+        label: label.to_owned(),
+        status: JobStatus::Failed,
+        message: Some(message),
+    });
     JobOutcome::Failed
 }
 
@@ -517,7 +583,12 @@ impl StoreSink<'_> {
             return Ok(());
         }
         if self.trajectory.is_none() {
-            let path = self.ctx.store.job_dir(JobKind::Task, &self.id).join("trajectory").join(format!("{:012}-{}.mcap", step, phase.name()));
+            let path = self
+                .ctx
+                .store
+                .job_dir(JobKind::Task, &self.id)
+                .join("trajectory")
+                .join(format!("{:012}-{}.mcap", step, phase.name()));
             let mut meta = BTreeMap::new();
             meta.insert("task_id".to_owned(), self.id.clone());
             meta.insert("label".to_owned(), self.label.clone());
@@ -545,7 +616,15 @@ impl StoreSink<'_> {
             })?;
         }
         if frame_due {
-            w.write_frame(&kappa_store::DiskFrame { time, x: &st.x, y: &st.y, radius: &st.radius, r_in: st.r_in, r_out: st.r_out, colouring: kappa_store::Colouring::Species })?;
+            w.write_frame(&kappa_store::DiskFrame {
+                time,
+                x: &st.x,
+                y: &st.y,
+                radius: &st.radius,
+                r_in: st.r_in,
+                r_out: st.r_out,
+                colouring: kappa_store::Colouring::Species,
+            })?;
         }
         Ok(())
     }
@@ -554,13 +633,26 @@ impl StoreSink<'_> {
 impl TaskSink for StoreSink<'_> {
     fn checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), TaskError> {
         let path = persist::checkpoint_path(self.ctx.store, &self.id);
-        kappa_store::write_atomic(&path, &checkpoint.to_bytes()).map_err(|e| TaskError::Io { task: self.id.clone(), message: e.to_string() })?;
+        kappa_store::write_atomic(&path, &checkpoint.to_bytes()).map_err(|e| TaskError::Io {
+            task: self.id.clone(),
+            message: e.to_string(),
+        })?;
         self.claim.heartbeat();
         self.close_segment();
         let phase = checkpoint.phase.name().to_owned();
         if phase != self.phase {
             self.phase = phase.clone();
-            let _ = self.ctx.store.record(&self.id, entry(JobKind::Task, JobStatus::Running, &self.label, &phase, checkpoint.result.flags.len() as u32, None));
+            let _ = self.ctx.store.record(
+                &self.id,
+                entry(
+                    JobKind::Task,
+                    JobStatus::Running,
+                    &self.label,
+                    &phase,
+                    checkpoint.result.flags.len() as u32,
+                    None,
+                ),
+            );
         }
         Ok(())
     }
@@ -569,13 +661,25 @@ impl TaskSink for StoreSink<'_> {
         match event {
             TaskEvent::PhaseStarted { phase, done, total } => {
                 self.phase = phase.name().to_owned();
-                self.ctx.store.log(JobKind::Task, &self.id, &format!("phase {phase:?} from step {done} of {total}"));
-                (self.ctx.on_event)(RunEvent::Progress { id: self.id.clone(), phase: self.phase.clone(), done, total });
+                self.ctx
+                    .store
+                    .log(JobKind::Task, &self.id, &format!("phase {phase:?} from step {done} of {total}"));
+                (self.ctx.on_event)(RunEvent::Progress {
+                    id: self.id.clone(),
+                    phase: self.phase.clone(),
+                    done,
+                    total,
+                });
             }
             TaskEvent::Steps { done, total } => {
                 if self.last_progress.elapsed() > Duration::from_millis(200) {
                     self.last_progress = Instant::now();
-                    (self.ctx.on_event)(RunEvent::Progress { id: self.id.clone(), phase: self.phase.clone(), done, total });
+                    (self.ctx.on_event)(RunEvent::Progress {
+                        id: self.id.clone(),
+                        phase: self.phase.clone(),
+                        done,
+                        total,
+                    });
                 }
             }
             TaskEvent::Checkpointed => {}
@@ -615,7 +719,11 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         Ok(None) => return fail_job(ctx, JobKind::Task, &t.id, &label, format!("packing {} is missing", t.packing_id)),
         Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string()),
     };
-    (ctx.on_event)(RunEvent::Started { kind: JobKind::Task, id: t.id.clone(), label: label.clone() });
+    (ctx.on_event)(RunEvent::Started {
+        kind: JobKind::Task,
+        id: t.id.clone(),
+        label: label.clone(),
+    });
     let started = now_unix();
     let spec = resolve::task_spec(t, packing.units.c_d, packing.dt_max, &ctx.loaded.file.execution);
     let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
@@ -623,7 +731,8 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         let mut runner = match std::fs::read(persist::checkpoint_path(ctx.store, &t.id)) {
             Ok(bytes) => {
                 let ckpt = Checkpoint::from_bytes(&bytes).map_err(|e| e.to_string())?;
-                ctx.store.log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {}", ckpt.phase.name()));
+                ctx.store
+                    .log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {}", ckpt.phase.name()));
                 TaskRunner::resume(&spec, ckpt).map_err(|e| e.to_string())?
             }
             Err(_) => TaskRunner::start(spec.clone(), packing.state.clone()).map_err(|e| e.to_string())?,
@@ -656,7 +765,12 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             let params_json = serde_json::to_string(&t.params).expect("serializable");
             let stored = StoredResult {
                 result: *result,
-                provenance: Provenance { started_unix: started, finished_unix: finished, wall_seconds: finished - started, ..ctx.provenance.clone() },
+                provenance: Provenance {
+                    started_unix: started,
+                    finished_unix: finished,
+                    wall_seconds: finished - started,
+                    ..ctx.provenance.clone()
+                },
                 seed: t.seed,
                 params_json,
             };
@@ -666,15 +780,30 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             let _ = std::fs::remove_file(persist::checkpoint_path(ctx.store, &t.id));
             let flags = stored.result.flags.len() as u32;
             let status = if failed.is_some() { JobStatus::Failed } else { JobStatus::Done };
-            ctx.store.log(JobKind::Task, &t.id, &format!("finished: {status:?} {}", failed.clone().unwrap_or_default()));
+            ctx.store
+                .log(JobKind::Task, &t.id, &format!("finished: {status:?} {}", failed.clone().unwrap_or_default()));
             let _ = ctx.store.record(&t.id, entry(JobKind::Task, status, &label, "done", flags, failed.clone()));
-            (ctx.on_event)(RunEvent::Finished { kind: JobKind::Task, id: t.id.clone(), label, status, message: failed.clone() });
+            (ctx.on_event)(RunEvent::Finished {
+                kind: JobKind::Task,
+                id: t.id.clone(),
+                label,
+                status,
+                message: failed.clone(),
+            });
             if failed.is_some() { JobOutcome::Failed } else { JobOutcome::Done }
         }
         Ok(Ok(TaskEnd::Interrupted)) => {
             ctx.store.log(JobKind::Task, &t.id, "interrupted at a checkpoint");
-            let _ = ctx.store.record(&t.id, entry(JobKind::Task, JobStatus::Interrupted, &label, "interrupted", 0, None));
-            (ctx.on_event)(RunEvent::Finished { kind: JobKind::Task, id: t.id.clone(), label, status: JobStatus::Interrupted, message: None });
+            let _ = ctx
+                .store
+                .record(&t.id, entry(JobKind::Task, JobStatus::Interrupted, &label, "interrupted", 0, None));
+            (ctx.on_event)(RunEvent::Finished {
+                kind: JobKind::Task,
+                id: t.id.clone(),
+                label,
+                status: JobStatus::Interrupted,
+                message: None,
+            });
             JobOutcome::Interrupted
         }
         Ok(Err(msg)) => fail_job(ctx, JobKind::Task, &t.id, &label, msg),
@@ -695,7 +824,10 @@ pub(crate) fn write_summary(graph: &TaskGraph, store: &Store, provenance: &Prove
         groups.push((agg.clone(), results));
     }
     let path = crate::layout::summary_path(store.root());
-    let provenance = Provenance { finished_unix: now_unix(), ..provenance.clone() };
+    let provenance = Provenance {
+        finished_unix: now_unix(),
+        ..provenance.clone()
+    };
     crate::layout::write_summary(&path, &groups, &provenance).map_err(|e| StoreError::Corrupt { path, message: e.to_string() })?;
     Ok(())
 }

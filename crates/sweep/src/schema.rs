@@ -128,7 +128,11 @@ pub struct Packing {
 
 impl Default for Packing {
     fn default() -> Self {
-        Self { start_phi: 0.4, phi_step: 0.01, force_tolerance: 1e-10 }
+        Self {
+            start_phi: 0.4,
+            phi_step: 0.01,
+            force_tolerance: 1e-10,
+        }
     }
 }
 
@@ -146,7 +150,11 @@ pub struct Units {
 
 impl Default for Units {
     fn default() -> Self {
-        Self { c_d: None, moduli_n: 1000, moduli_strain: 1e-5 }
+        Self {
+            c_d: None,
+            moduli_n: 1000,
+            moduli_strain: 1e-5,
+        }
     }
 }
 
@@ -179,7 +187,13 @@ pub struct Analysis {
 
 impl Default for Analysis {
     fn default() -> Self {
-        Self { bands: 20, models: vec![ModelName::Exact, ModelName::Closed], eps: 0.5, fit_eps: false, free_deltas: false }
+        Self {
+            bands: 20,
+            models: vec![ModelName::Exact, ModelName::Closed],
+            eps: 0.5,
+            fit_eps: false,
+            free_deltas: false,
+        }
     }
 }
 
@@ -262,7 +276,14 @@ pub struct Execution {
 
 impl Default for Execution {
     fn default() -> Self {
-        Self { jobs: 0, threads_per_task: 1, checkpoint_every: 100_000, trajectory: false, trajectory_stride: 100, frame_stride: 2000 }
+        Self {
+            jobs: 0,
+            threads_per_task: 1,
+            checkpoint_every: 100_000,
+            trajectory: false,
+            trajectory_stride: 100,
+            frame_stride: 2000,
+        }
     }
 }
 

@@ -25,9 +25,9 @@ use std::time::Duration;
 use kappa_protocol::Outcome;
 use serde::{Deserialize, Serialize};
 
-use crate::expand::{expand, TaskGraph};
-use crate::run::{self, persist, JobOutcome, Provenance, RunEvent, RunOptions};
-use crate::store::{now_unix, JobKind, JobStatus, Store, StoreError};
+use crate::expand::{TaskGraph, expand};
+use crate::run::{self, JobOutcome, Provenance, RunEvent, RunOptions, persist};
+use crate::store::{JobKind, JobStatus, Store, StoreError, now_unix};
 use crate::validate::LoadedSweep;
 
 /// Format of the manifest and of `submissions.json`.
@@ -96,11 +96,18 @@ pub enum SlurmError {
 }
 
 fn io<'a>(op: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> SlurmError + 'a {
-    move |source| SlurmError::Io { op, path: path.to_owned(), source }
+    move |source| SlurmError::Io {
+        op,
+        path: path.to_owned(),
+        source,
+    }
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SlurmError> {
-    kappa_store::write_atomic(path, bytes).map_err(|e| SlurmError::Corrupt { path: path.to_owned(), message: e.to_string() })
+    kappa_store::write_atomic(path, bytes).map_err(|e| SlurmError::Corrupt {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })
 }
 
 /// What an array runs.
@@ -214,14 +221,27 @@ pub fn read_submissions(store: &Store) -> Result<Submissions, SlurmError> {
     let path = submissions_path(store);
     match std::fs::read_to_string(&path) {
         Ok(text) => {
-            let s: Submissions = serde_json::from_str(&text).map_err(|e| SlurmError::Corrupt { path: path.clone(), message: e.to_string() })?;
+            let s: Submissions = serde_json::from_str(&text).map_err(|e| SlurmError::Corrupt {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
             if s.format > SLURM_FORMAT_VERSION {
-                return Err(SlurmError::Corrupt { path, message: format!("format {} is newer than this kappa's {SLURM_FORMAT_VERSION}", s.format) });
+                return Err(SlurmError::Corrupt {
+                    path,
+                    message: format!("format {} is newer than this kappa's {SLURM_FORMAT_VERSION}", s.format),
+                });
             }
             Ok(s)
         }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Submissions { format: SLURM_FORMAT_VERSION, submissions: Vec::new() }),
-        Err(e) => Err(SlurmError::Io { op: "reading", path, source: e }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Submissions {
+            format: SLURM_FORMAT_VERSION,
+            submissions: Vec::new(),
+        }),
+        Err(e) => Err(SlurmError::Io {
+            op: "reading",
+            path,
+            source: e,
+        }),
     }
 }
 
@@ -232,9 +252,15 @@ fn write_submissions(store: &Store, s: &Submissions) -> Result<(), SlurmError> {
 /// Reads a manifest.
 pub fn read_manifest(path: &Path) -> Result<Manifest, SlurmError> {
     let text = std::fs::read_to_string(path).map_err(io("reading", path))?;
-    let m: Manifest = serde_json::from_str(&text).map_err(|e| SlurmError::Corrupt { path: path.to_owned(), message: e.to_string() })?;
+    let m: Manifest = serde_json::from_str(&text).map_err(|e| SlurmError::Corrupt {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
     if m.format > SLURM_FORMAT_VERSION {
-        return Err(SlurmError::Corrupt { path: path.to_owned(), message: format!("format {} is newer than this kappa's {SLURM_FORMAT_VERSION}", m.format) });
+        return Err(SlurmError::Corrupt {
+            path: path.to_owned(),
+            message: format!("format {} is newer than this kappa's {SLURM_FORMAT_VERSION}", m.format),
+        });
     }
     Ok(m)
 }
@@ -268,7 +294,11 @@ impl SlurmState {
     fn from_squeue(state: &str, reason: &str) -> Self {
         match state {
             "RUNNING" | "CONFIGURING" | "COMPLETING" | "STAGE_OUT" | "SIGNALING" => SlurmState::Running,
-            _ => SlurmState::Queued(if reason.is_empty() || reason == "None" { state.to_owned() } else { format!("{state} ({reason})") }),
+            _ => SlurmState::Queued(if reason.is_empty() || reason == "None" {
+                state.to_owned()
+            } else {
+                format!("{state} ({reason})")
+            }),
         }
     }
 }
@@ -288,7 +318,10 @@ pub type SlurmKey = (String, Option<u32>);
 
 fn run_command(program: &str, args: &[String]) -> Result<String, SlurmError> {
     let command = format!("{program} {}", args.join(" "));
-    let out = Command::new(program).args(args).output().map_err(|e| SlurmError::Command { command: command.clone(), message: e.to_string() })?;
+    let out = Command::new(program).args(args).output().map_err(|e| SlurmError::Command {
+        command: command.clone(),
+        message: e.to_string(),
+    })?;
     if !out.status.success() {
         let mut message = String::from_utf8_lossy(&out.stderr).trim().to_owned();
         if message.is_empty() {
@@ -340,7 +373,10 @@ pub fn parse_sacct(text: &str) -> BTreeMap<SlurmKey, SlurmState> {
         let st = match state.as_str() {
             "PENDING" | "REQUEUED" | "SUSPENDED" => SlurmState::Queued(state.clone()),
             "RUNNING" | "COMPLETING" => SlurmState::Running,
-            _ => SlurmState::Ended { state, exit_code: f[2].to_owned() },
+            _ => SlurmState::Ended {
+                state,
+                exit_code: f[2].to_owned(),
+            },
         };
         out.insert((job, index), st);
     }
@@ -352,7 +388,15 @@ pub fn sacct(jobs: &[String]) -> Option<BTreeMap<SlurmKey, SlurmState>> {
     if jobs.is_empty() {
         return Some(BTreeMap::new());
     }
-    let args = vec!["-n".into(), "-P".into(), "-X".into(), "-o".into(), "JobID,State,ExitCode".into(), "-j".into(), jobs.join(",")];
+    let args = vec![
+        "-n".into(),
+        "-P".into(),
+        "-X".into(),
+        "-o".into(),
+        "JobID,State,ExitCode".into(),
+        "-j".into(),
+        jobs.join(","),
+    ];
     run_command("sacct", &args).ok().map(|t| parse_sacct(&t))
 }
 
@@ -411,7 +455,12 @@ pub fn plan_arrays(graph: &TaskGraph, finished: &Finished, live: &BTreeMap<Strin
         }
     }
     let packing_index: BTreeMap<&str, u32> = graph.packings.iter().enumerate().map(|(i, p)| (p.id.as_str(), i as u32)).collect();
-    let point_of: BTreeMap<&str, usize> = graph.aggregates.iter().enumerate().flat_map(|(k, a)| a.members.iter().map(move |m| (m.as_str(), k))).collect();
+    let point_of: BTreeMap<&str, usize> = graph
+        .aggregates
+        .iter()
+        .enumerate()
+        .flat_map(|(k, a)| a.members.iter().map(move |m| (m.as_str(), k)))
+        .collect();
     // (point, upstream) -> groups; an index already used in a group opens the next one.
     type Elements = BTreeMap<u32, String>;
     let mut groups: BTreeMap<(usize, Option<Upstream>), Vec<Elements>> = BTreeMap::new();
@@ -423,7 +472,11 @@ pub fn plan_arrays(graph: &TaskGraph, finished: &Finished, live: &BTreeMap<Strin
             (Some(Upstream::Queued(job.clone())), *i)
         } else {
             let i = packing_index.get(t.packing_id.as_str()).copied().unwrap_or(0);
-            if packings.contains_key(&i) { (Some(Upstream::New("packings".into())), i) } else { (None, i) }
+            if packings.contains_key(&i) {
+                (Some(Upstream::New("packings".into())), i)
+            } else {
+                (None, i)
+            }
         };
         let point = point_of.get(t.id.as_str()).copied().unwrap_or(usize::MAX);
         let list = groups.entry((point, upstream)).or_default();
@@ -435,7 +488,12 @@ pub fn plan_arrays(graph: &TaskGraph, finished: &Finished, live: &BTreeMap<Strin
         }
     }
     if !packings.is_empty() {
-        arrays.push(PlannedArray { name: "packings".into(), kind: ArrayKind::Packings, elements: packings, dependency: Dependency::None });
+        arrays.push(PlannedArray {
+            name: "packings".into(),
+            kind: ArrayKind::Packings,
+            elements: packings,
+            dependency: Dependency::None,
+        });
     }
     let mut n = 0;
     for ((_, upstream), list) in groups {
@@ -444,7 +502,12 @@ pub fn plan_arrays(graph: &TaskGraph, finished: &Finished, live: &BTreeMap<Strin
                 Some(u) => Dependency::Corresponding(u.clone()),
                 None => Dependency::None,
             };
-            arrays.push(PlannedArray { name: format!("tasks-{n:03}"), kind: ArrayKind::Tasks, elements, dependency });
+            arrays.push(PlannedArray {
+                name: format!("tasks-{n:03}"),
+                kind: ArrayKind::Tasks,
+                elements,
+                dependency,
+            });
             n += 1;
         }
     }
@@ -454,7 +517,12 @@ pub fn plan_arrays(graph: &TaskGraph, finished: &Finished, live: &BTreeMap<Strin
     let mut after: Vec<Upstream> = arrays.iter().map(|a| Upstream::New(a.name.clone())).collect();
     let queued: BTreeSet<&String> = live.values().map(|(j, _)| j).collect();
     after.extend(queued.into_iter().map(|j| Upstream::Queued(j.clone())));
-    arrays.push(PlannedArray { name: "summary".into(), kind: ArrayKind::Summary, elements: BTreeMap::new(), dependency: Dependency::AllEnded(after) });
+    arrays.push(PlannedArray {
+        name: "summary".into(),
+        kind: ArrayKind::Summary,
+        elements: BTreeMap::new(),
+        dependency: Dependency::AllEnded(after),
+    });
     arrays
 }
 
@@ -526,7 +594,10 @@ fn sh_quote(s: &str) -> String {
 
 fn upstream_id(u: &Upstream, submitted: &BTreeMap<String, String>) -> String {
     match u {
-        Upstream::New(name) => submitted.get(name).cloned().unwrap_or_else(|| format!("${{{}}}", name.replace('-', "_").to_uppercase())),
+        Upstream::New(name) => submitted
+            .get(name)
+            .cloned()
+            .unwrap_or_else(|| format!("${{{}}}", name.replace('-', "_").to_uppercase())),
         Upstream::Queued(j) => j.clone(),
     }
 }
@@ -536,22 +607,31 @@ fn dependency_arg(d: &Dependency, submitted: &BTreeMap<String, String>) -> Optio
         Dependency::None => None,
         Dependency::Corresponding(u) => Some(format!("--dependency=aftercorr:{}", upstream_id(u, submitted))),
         Dependency::AllEnded(us) if us.is_empty() => None,
-        Dependency::AllEnded(us) => Some(format!("--dependency=afterany:{}", us.iter().map(|u| upstream_id(u, submitted)).collect::<Vec<_>>().join(":"))),
+        Dependency::AllEnded(us) => Some(format!(
+            "--dependency=afterany:{}",
+            us.iter().map(|u| upstream_id(u, submitted)).collect::<Vec<_>>().join(":")
+        )),
     }
 }
 
 fn script(a: &PlannedArray, name: &str, opts: &SubmitOptions, dir: &Path, manifest: &Path, results: &Path) -> String {
     let mut s = String::from("#!/bin/bash\n");
-    s.push_str(&format!("# kappa sweep `{name}`: {}; generated by `kappa slurm submit`.\n", match a.kind {
-        ArrayKind::Packings => "packings and moduli, one per element",
-        ArrayKind::Tasks => "protocol tasks, one per element; element i runs on the packing of element i",
-        ArrayKind::Summary => "the summary and the report",
-    }));
+    s.push_str(&format!(
+        "# kappa sweep `{name}`: {}; generated by `kappa slurm submit`.\n",
+        match a.kind {
+            ArrayKind::Packings => "packings and moduli, one per element",
+            ArrayKind::Tasks => "protocol tasks, one per element; element i runs on the packing of element i",
+            ArrayKind::Summary => "the summary and the report",
+        }
+    ));
     s.push_str(&format!("#SBATCH --job-name=kappa-{name}-{}\n", a.name));
     if a.kind != ArrayKind::Summary {
         let throttle = opts.max_running.map(|m| format!("%{m}")).unwrap_or_default();
         s.push_str(&format!("#SBATCH --array={}{throttle}\n", index_list(a.elements.keys().copied())));
-        s.push_str(&format!("#SBATCH --output={}\n", dir.join("logs").join(format!("{}-%A_%a.out", a.name)).display()));
+        s.push_str(&format!(
+            "#SBATCH --output={}\n",
+            dir.join("logs").join(format!("{}-%A_%a.out", a.name)).display()
+        ));
         s.push_str(&format!("#SBATCH --cpus-per-task={}\n", opts.cpus_per_task.max(1)));
     } else {
         s.push_str(&format!("#SBATCH --output={}\n", dir.join("logs").join("summary-%j.out").display()));
@@ -603,18 +683,39 @@ pub fn submit(loaded: &LoadedSweep, opts: &SubmitOptions) -> Result<SubmitReport
     } else {
         std::fs::create_dir_all(&sdir).map_err(io("creating", &sdir))?;
         let lock_path = sdir.join("submit.lock");
-        let lock = OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io("opening", &lock_path))?;
+        let lock = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(io("opening", &lock_path))?;
         lock.lock().map_err(io("locking", &lock_path))?;
         Some(lock)
     };
     let mut subs = read_submissions(&store)?;
-    let queue = if subs.submissions.is_empty() && opts.dry_run { BTreeMap::new() } else { squeue()? };
+    let queue = if subs.submissions.is_empty() && opts.dry_run {
+        BTreeMap::new()
+    } else {
+        squeue()?
+    };
     let live = live_jobs(&subs, &queue);
     let fin = finished(&graph, &store);
     let arrays = plan_arrays(&graph, &fin, &live);
-    let already_queued = graph.packings.iter().map(|p| &p.id).chain(graph.tasks.iter().map(|t| &t.id)).filter(|id| live.contains_key(*id)).count();
+    let already_queued = graph
+        .packings
+        .iter()
+        .map(|p| &p.id)
+        .chain(graph.tasks.iter().map(|t| &t.id))
+        .filter(|id| live.contains_key(*id))
+        .count();
     let finished_count = fin.packings.len() + fin.tasks.len();
-    let mut report = SubmitReport { arrays: Vec::new(), scripts: Vec::new(), already_queued, finished: finished_count, dir: None };
+    let mut report = SubmitReport {
+        arrays: Vec::new(),
+        scripts: Vec::new(),
+        already_queued,
+        finished: finished_count,
+        dir: None,
+    };
     if arrays.is_empty() {
         return Ok(report);
     }
@@ -623,7 +724,10 @@ pub fn submit(loaded: &LoadedSweep, opts: &SubmitOptions) -> Result<SubmitReport
     let manifest_path = dir.join("manifest.json");
     let sweep_copy = dir.join("sweep.toml");
     let name = loaded.name();
-    let scripts: Vec<(PathBuf, String)> = arrays.iter().map(|a| (dir.join(format!("{}.sbatch", a.name)), script(a, &name, opts, &dir, &manifest_path, &results))).collect();
+    let scripts: Vec<(PathBuf, String)> = arrays
+        .iter()
+        .map(|a| (dir.join(format!("{}.sbatch", a.name)), script(a, &name, opts, &dir, &manifest_path, &results)))
+        .collect();
     if opts.dry_run {
         let none = BTreeMap::new();
         for (a, (path, text)) in arrays.iter().zip(scripts) {
@@ -635,7 +739,13 @@ pub fn submit(loaded: &LoadedSweep, opts: &SubmitOptions) -> Result<SubmitReport
     }
     std::fs::create_dir_all(dir.join("logs")).map_err(io("creating", &dir))?;
     write_atomic(&sweep_copy, loaded.text.as_bytes())?;
-    let manifest = Manifest { format: SLURM_FORMAT_VERSION, submission: number, sweep: sweep_copy, results: results.clone(), arrays: arrays.clone() };
+    let manifest = Manifest {
+        format: SLURM_FORMAT_VERSION,
+        submission: number,
+        sweep: sweep_copy,
+        results: results.clone(),
+        arrays: arrays.clone(),
+    };
     // The manifest is in place before any element can start.
     write_atomic(&manifest_path, serde_json::to_string_pretty(&manifest).expect("serializable").as_bytes())?;
     for (path, text) in &scripts {
@@ -643,7 +753,12 @@ pub fn submit(loaded: &LoadedSweep, opts: &SubmitOptions) -> Result<SubmitReport
     }
     index_entries(loaded, &graph, &store)?;
     subs.format = SLURM_FORMAT_VERSION;
-    subs.submissions.push(Submission { number, dir: dir.clone(), submitted_unix: now_unix(), arrays: Vec::new() });
+    subs.submissions.push(Submission {
+        number,
+        dir: dir.clone(),
+        submitted_unix: now_unix(),
+        arrays: Vec::new(),
+    });
     write_submissions(&store, &subs)?;
     report.dir = Some(dir.clone());
     let mut submitted: BTreeMap<String, String> = BTreeMap::new();
@@ -657,11 +772,19 @@ pub fn submit(loaded: &LoadedSweep, opts: &SubmitOptions) -> Result<SubmitReport
         let out = run_command("sbatch", &args)?;
         let job = out.trim().split(';').next().unwrap_or("").trim().to_owned();
         if job.is_empty() || !job.chars().all(|c| c.is_ascii_digit()) {
-            return Err(SlurmError::Command { command: cmd, message: format!("unexpected output {out:?}") });
+            return Err(SlurmError::Command {
+                command: cmd,
+                message: format!("unexpected output {out:?}"),
+            });
         }
         submitted.insert(a.name.clone(), job.clone());
         if let Some(last) = subs.submissions.last_mut() {
-            last.arrays.push(SubmittedArray { name: a.name.clone(), kind: a.kind, slurm_job: job.clone(), elements: a.elements.clone() });
+            last.arrays.push(SubmittedArray {
+                name: a.name.clone(),
+                kind: a.kind,
+                slurm_job: job.clone(),
+                elements: a.elements.clone(),
+            });
         }
         write_submissions(&store, &subs)?;
         report.scripts.push((path, text, cmd));
@@ -719,7 +842,12 @@ pub fn run_element(
     let manifest = read_manifest(manifest_path)?;
     let known = || manifest.arrays.iter().map(|a| a.name.clone()).collect::<Vec<_>>().join(", ");
     let Some(a) = manifest.arrays.iter().find(|a| a.name == array) else {
-        return Err(SlurmError::NoElement { manifest: manifest_path.to_owned(), array: array.to_owned(), index, known: known() });
+        return Err(SlurmError::NoElement {
+            manifest: manifest_path.to_owned(),
+            array: array.to_owned(),
+            index,
+            known: known(),
+        });
     };
     let loaded = crate::validate::load(&manifest.sweep)?;
     let graph = expand(&loaded)?;
@@ -744,11 +872,32 @@ pub fn run_element(
     }
     let i = array_index(index)?;
     let Some(id) = a.elements.get(&i) else {
-        return Err(SlurmError::NoElement { manifest: manifest_path.to_owned(), array: array.to_owned(), index: Some(i), known: known() });
+        return Err(SlurmError::NoElement {
+            manifest: manifest_path.to_owned(),
+            array: array.to_owned(),
+            index: Some(i),
+            known: known(),
+        });
     };
-    let opts = RunOptions { results: results.clone(), jobs: 1, retry_failed: false, stop: stop.clone() };
-    let ctx = run::Ctx { graph: &graph, store: &store, opts: &opts, loaded: &loaded, on_event, provenance };
-    let not_in_sweep = || SlurmError::NotInSweep { manifest: manifest_path.to_owned(), id: id.clone(), sweep: manifest.sweep.clone() };
+    let opts = RunOptions {
+        results: results.clone(),
+        jobs: 1,
+        retry_failed: false,
+        stop: stop.clone(),
+    };
+    let ctx = run::Ctx {
+        graph: &graph,
+        store: &store,
+        opts: &opts,
+        loaded: &loaded,
+        on_event,
+        provenance,
+    };
+    let not_in_sweep = || SlurmError::NotInSweep {
+        manifest: manifest_path.to_owned(),
+        id: id.clone(),
+        sweep: manifest.sweep.clone(),
+    };
     loop {
         let outcome = match a.kind {
             ArrayKind::Packings => run::run_packing(&ctx, graph.packings.iter().find(|p| &p.id == id).ok_or_else(not_in_sweep)?),
@@ -767,7 +916,11 @@ pub fn run_element(
                 return Ok(ElementOutcome::Done);
             }
             JobOutcome::Failed => {
-                let message = store.index()?.get(id).and_then(|e| e.error.clone()).unwrap_or_else(|| "failed (see the job's log)".into());
+                let message = store
+                    .index()?
+                    .get(id)
+                    .and_then(|e| e.error.clone())
+                    .unwrap_or_else(|| "failed (see the job's log)".into());
                 return Ok(ElementOutcome::Failed(message));
             }
             JobOutcome::Interrupted => return Ok(ElementOutcome::Interrupted),
@@ -923,7 +1076,11 @@ pub fn status(loaded: &LoadedSweep, results: &Path) -> Result<SweepStatus, Slurm
                 Outcome::Completed => None,
             }),
         };
-        let facts = StoreFacts { finished, index: index.get(&id).map(|e| (e.status, e.error.clone())), claimed: store.is_claimed(kind, &id) };
+        let facts = StoreFacts {
+            finished,
+            index: index.get(&id).map(|e| (e.status, e.error.clone())),
+            claimed: store.is_claimed(kind, &id),
+        };
         let key = element.get(&id);
         let slurm = key.and_then(|k| queue.get(k).or_else(|| acct.get(k)));
         lines.push(JobLine {
@@ -939,11 +1096,22 @@ pub fn status(loaded: &LoadedSweep, results: &Path) -> Result<SweepStatus, Slurm
         .iter()
         .flat_map(|s| s.arrays.iter())
         .map(|a| {
-            let st = if a.kind == ArrayKind::Summary { queue.get(&(a.slurm_job.clone(), None)).or_else(|| acct.get(&(a.slurm_job.clone(), None))).cloned() } else { None };
+            let st = if a.kind == ArrayKind::Summary {
+                queue
+                    .get(&(a.slurm_job.clone(), None))
+                    .or_else(|| acct.get(&(a.slurm_job.clone(), None)))
+                    .cloned()
+            } else {
+                None
+            };
             (a.clone(), st)
         })
         .collect();
-    Ok(SweepStatus { jobs: lines, accounting, arrays })
+    Ok(SweepStatus {
+        jobs: lines,
+        accounting,
+        arrays,
+    })
 }
 
 /// The recorded jobs Slurm still owns (whole arrays, by job id).
@@ -1029,7 +1197,13 @@ mod tests {
                 }
             }
         }
-        let Some(PlannedArray { dependency: Dependency::AllEnded(after), .. }) = plan.last() else { panic!("summary last") };
+        let Some(PlannedArray {
+            dependency: Dependency::AllEnded(after),
+            ..
+        }) = plan.last()
+        else {
+            panic!("summary last")
+        };
         assert!(after.contains(&Upstream::Queued("41".into())));
         // Everything finished or queued: nothing at all.
         let mut all: BTreeMap<String, (String, u32)> = g.tasks.iter().enumerate().map(|(i, t)| (t.id.clone(), ("50".to_owned(), i as u32))).collect();
@@ -1044,26 +1218,61 @@ mod tests {
         assert_eq!(q[&("12".into(), Some(1))], SlurmState::Queued("PENDING (Dependency)".into()));
         assert!(q[&("14".into(), None)].is_live());
         let a = parse_sacct("12_0|COMPLETED|0:0\n12_1|CANCELLED by 0|0:15\n12_[2-4]|PENDING|0:0\n13|TIMEOUT|0:0\n");
-        assert_eq!(a[&("12".into(), Some(1))], SlurmState::Ended { state: "CANCELLED".into(), exit_code: "0:15".into() });
+        assert_eq!(
+            a[&("12".into(), Some(1))],
+            SlurmState::Ended {
+                state: "CANCELLED".into(),
+                exit_code: "0:15".into()
+            }
+        );
         assert_eq!(a.len(), 3);
     }
 
     #[test]
     fn merge_prefers_the_store_for_completion_and_slurm_for_the_queue() {
-        let done = StoreFacts { finished: Some(None), ..Default::default() };
+        let done = StoreFacts {
+            finished: Some(None),
+            ..Default::default()
+        };
         assert_eq!(merge_view(&done, Some(&SlurmState::Running)), JobView::Done);
         let fresh = StoreFacts::default();
         assert_eq!(merge_view(&fresh, None), JobView::Pending);
-        assert_eq!(merge_view(&fresh, Some(&SlurmState::Queued("PENDING".into()))), JobView::Queued("PENDING".into()));
+        assert_eq!(
+            merge_view(&fresh, Some(&SlurmState::Queued("PENDING".into()))),
+            JobView::Queued("PENDING".into())
+        );
         assert_eq!(merge_view(&fresh, Some(&SlurmState::Running)), JobView::Running);
-        let oom = SlurmState::Ended { state: "OUT_OF_MEMORY".into(), exit_code: "0:125".into() };
+        let oom = SlurmState::Ended {
+            state: "OUT_OF_MEMORY".into(),
+            exit_code: "0:125".into(),
+        };
         assert!(matches!(merge_view(&fresh, Some(&oom)), JobView::Failed(m) if m.contains("OUT_OF_MEMORY")));
-        let running = StoreFacts { index: Some((JobStatus::Running, None)), ..Default::default() };
-        assert!(matches!(merge_view(&running, Some(&SlurmState::Ended { state: "TIMEOUT".into(), exit_code: "0:0".into() })), JobView::Stale(Some(m)) if m.contains("TIMEOUT")));
-        assert_eq!(merge_view(&StoreFacts { claimed: true, ..running.clone() }, None), JobView::Running);
-        let stopped = StoreFacts { index: Some((JobStatus::Interrupted, None)), ..Default::default() };
+        let running = StoreFacts {
+            index: Some((JobStatus::Running, None)),
+            ..Default::default()
+        };
+        assert!(
+            matches!(merge_view(&running, Some(&SlurmState::Ended { state: "TIMEOUT".into(), exit_code: "0:0".into() })), JobView::Stale(Some(m)) if m.contains("TIMEOUT"))
+        );
+        assert_eq!(
+            merge_view(
+                &StoreFacts {
+                    claimed: true,
+                    ..running.clone()
+                },
+                None
+            ),
+            JobView::Running
+        );
+        let stopped = StoreFacts {
+            index: Some((JobStatus::Interrupted, None)),
+            ..Default::default()
+        };
         assert_eq!(merge_view(&stopped, None), JobView::Interrupted);
-        let failed = StoreFacts { index: Some((JobStatus::Failed, Some("NaN".into()))), ..Default::default() };
+        let failed = StoreFacts {
+            index: Some((JobStatus::Failed, Some("NaN".into()))),
+            ..Default::default()
+        };
         assert_eq!(merge_view(&failed, None), JobView::Failed("NaN".into()));
     }
 }

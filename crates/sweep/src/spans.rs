@@ -22,7 +22,11 @@ impl SpanMap {
 
     fn walk(&mut self, prefix: &str, table: &toml::de::DeTable<'_>) {
         for (key, value) in table {
-            let path = if prefix.is_empty() { key.get_ref().to_string() } else { format!("{prefix}.{}", key.get_ref()) };
+            let path = if prefix.is_empty() {
+                key.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", key.get_ref())
+            };
             self.keys.insert(path.clone(), (key.span(), value.span()));
             if let toml::de::DeValue::Table(t) = value.get_ref() {
                 self.walk(&path, t);

@@ -45,7 +45,11 @@ pub enum StoreError {
 }
 
 fn io<'a>(op: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> StoreError + 'a {
-    move |source| StoreError::Io { op, path: path.to_owned(), source }
+    move |source| StoreError::Io {
+        op,
+        path: path.to_owned(),
+        source,
+    }
 }
 
 /// Seconds since the Unix epoch.
@@ -153,17 +157,31 @@ impl Store {
         let marker = root.join("kappa-store.json");
         match fs::read_to_string(&marker) {
             Ok(text) => {
-                let m: StoreMarker = serde_json::from_str(&text).map_err(|e| StoreError::Corrupt { path: marker.clone(), message: e.to_string() })?;
+                let m: StoreMarker = serde_json::from_str(&text).map_err(|e| StoreError::Corrupt {
+                    path: marker.clone(),
+                    message: e.to_string(),
+                })?;
                 if m.format > STORE_FORMAT_VERSION {
                     return Err(StoreError::NewerFormat { path: root, found: m.format });
                 }
             }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                let m = StoreMarker { format: STORE_FORMAT_VERSION, created_by: format!("kappa {}", env!("CARGO_PKG_VERSION")) };
-                kappa_store::write_atomic(&marker, serde_json::to_string_pretty(&m).expect("serializable").as_bytes())
-                    .map_err(|e| StoreError::Corrupt { path: marker.clone(), message: e.to_string() })?;
+                let m = StoreMarker {
+                    format: STORE_FORMAT_VERSION,
+                    created_by: format!("kappa {}", env!("CARGO_PKG_VERSION")),
+                };
+                kappa_store::write_atomic(&marker, serde_json::to_string_pretty(&m).expect("serializable").as_bytes()).map_err(|e| StoreError::Corrupt {
+                    path: marker.clone(),
+                    message: e.to_string(),
+                })?;
             }
-            Err(e) => return Err(StoreError::Io { op: "reading", path: marker, source: e }),
+            Err(e) => {
+                return Err(StoreError::Io {
+                    op: "reading",
+                    path: marker,
+                    source: e,
+                });
+            }
         }
         Ok(Self { root })
     }
@@ -183,16 +201,36 @@ impl Store {
         let dir = self.job_dir(kind, id);
         fs::create_dir_all(&dir).map_err(io("creating", &dir))?;
         let path = dir.join("claim.lock");
-        let file = OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(io("opening", &path))?;
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(io("opening", &path))?;
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => return Ok(None),
-            Err(std::fs::TryLockError::Error(e)) => return Err(StoreError::Io { op: "locking", path, source: e }),
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(StoreError::Io {
+                    op: "locking",
+                    path,
+                    source: e,
+                });
+            }
         }
-        let holder = Holder { pid: std::process::id(), host: host_name(), since_unix: now_unix(), slurm_job: std::env::var("SLURM_JOB_ID").ok() };
+        let holder = Holder {
+            pid: std::process::id(),
+            host: host_name(),
+            since_unix: now_unix(),
+            slurm_job: std::env::var("SLURM_JOB_ID").ok(),
+        };
         let claim = Claim { _file: file, dir };
-        kappa_store::write_atomic(claim.dir.join("holder.json"), serde_json::to_string(&holder).expect("serializable").as_bytes())
-            .map_err(|e| StoreError::Corrupt { path: claim.dir.join("holder.json"), message: e.to_string() })?;
+        kappa_store::write_atomic(claim.dir.join("holder.json"), serde_json::to_string(&holder).expect("serializable").as_bytes()).map_err(|e| {
+            StoreError::Corrupt {
+                path: claim.dir.join("holder.json"),
+                message: e.to_string(),
+            }
+        })?;
         claim.heartbeat();
         Ok(Some(claim))
     }
@@ -228,14 +266,23 @@ impl Store {
         match fs::read_to_string(&path) {
             Ok(text) => serde_json::from_str(&text).map_err(|e| StoreError::Corrupt { path, message: e.to_string() }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(BTreeMap::new()),
-            Err(e) => Err(StoreError::Io { op: "reading", path, source: e }),
+            Err(e) => Err(StoreError::Io {
+                op: "reading",
+                path,
+                source: e,
+            }),
         }
     }
 
     /// Applies `f` to the index under the index lock and writes it back atomically.
     pub fn update_index(&self, f: impl FnOnce(&mut BTreeMap<String, IndexEntry>)) -> Result<(), StoreError> {
         let lock_path = self.root.join("index.lock");
-        let lock = OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io("opening", &lock_path))?;
+        let lock = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(io("opening", &lock_path))?;
         lock.lock().map_err(io("locking", &lock_path))?;
         let mut index = self.index()?;
         f(&mut index);
@@ -311,7 +358,18 @@ mod tests {
         let store = Store::open(dir.path()).unwrap();
         for (id, status) in [("a", JobStatus::Running), ("b", JobStatus::Pending), ("a", JobStatus::Done)] {
             store
-                .record(id, IndexEntry { kind: JobKind::Task, status, label: id.into(), phase: "x".into(), flags: 0, updated_unix: 0.0, error: None })
+                .record(
+                    id,
+                    IndexEntry {
+                        kind: JobKind::Task,
+                        status,
+                        label: id.into(),
+                        phase: "x".into(),
+                        flags: 0,
+                        updated_unix: 0.0,
+                        error: None,
+                    },
+                )
                 .unwrap();
         }
         let index = store.index().unwrap();

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{SweepError, SweepErrors};
-use crate::schema::{Axis, Seeds, SweepFile, SWEEP_FORMAT_VERSION};
+use crate::schema::{Axis, SWEEP_FORMAT_VERSION, Seeds, SweepFile};
 use crate::spans::SpanMap;
 
 /// A parsed and validated sweep file.
@@ -22,7 +22,12 @@ pub struct LoadedSweep {
 impl LoadedSweep {
     /// The sweep's name: `name`, else the file stem.
     pub fn name(&self) -> String {
-        self.file.name.clone().unwrap_or_else(|| self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into()))
+        self.file.name.clone().unwrap_or_else(|| {
+            self.path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "sweep".into())
+        })
     }
 
     /// The same sweep with its axes narrowed to one seed and one frequency (ids unchanged:
@@ -38,7 +43,9 @@ impl LoadedSweep {
             (None, _) => return Err(format!("the sweep has {} seeds: choose one with --seed ({seeds:?})", seeds.len())),
         };
         let omega = match (omega, omegas.as_slice()) {
-            (Some(w), _) if omegas.iter().any(|o| (o - w).abs() <= 1e-12 * w.abs()) => *omegas.iter().find(|o| (*o - w).abs() <= 1e-12 * w.abs()).expect("found"),
+            (Some(w), _) if omegas.iter().any(|o| (o - w).abs() <= 1e-12 * w.abs()) => {
+                *omegas.iter().find(|o| (*o - w).abs() <= 1e-12 * w.abs()).expect("found")
+            }
             (Some(w), _) => return Err(format!("omega {w} is not in the sweep (its omegas: {omegas:?})")),
             (None, [only]) => *only,
             (None, _) => return Err(format!("the sweep has {} frequencies: choose one with --omega ({omegas:?})", omegas.len())),
@@ -50,7 +57,11 @@ impl LoadedSweep {
     }
 
     pub(crate) fn error(&self, path: &str, message: impl Into<String>, help: Option<String>) -> SweepError {
-        let span = if self.spans.contains(path) { self.spans.value(path) } else { self.spans.key(path) };
+        let span = if self.spans.contains(path) {
+            self.spans.value(path)
+        } else {
+            self.spans.key(path)
+        };
         SweepError::at(&self.path, &self.text, span, path, message, help)
     }
 }
@@ -67,7 +78,11 @@ pub struct Problem {
 }
 
 fn problem(path: &str, message: impl Into<String>, help: impl Into<String>) -> Problem {
-    Problem { path: path.to_owned(), message: message.into(), help: Some(help.into()) }
+    Problem {
+        path: path.to_owned(),
+        message: message.into(),
+        help: Some(help.into()),
+    }
 }
 
 /// Reads, parses and validates `path`.
@@ -81,7 +96,12 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedSweep, SweepErrors> {
 pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
     let spans = SpanMap::new(text);
     let file: SweepFile = toml::from_str(text).map_err(|e| parse_error(path, text, &spans, &e))?;
-    let loaded = LoadedSweep { path: path.to_owned(), text: text.to_owned(), file, spans };
+    let loaded = LoadedSweep {
+        path: path.to_owned(),
+        text: text.to_owned(),
+        file,
+        spans,
+    };
     let problems = check_file(&loaded.file);
     let mut errors: Vec<SweepError> = problems.into_iter().map(|p| loaded.error(&p.path, p.message, p.help)).collect();
     // The axes are expanded once here so that every point's parameters are checked too.
@@ -125,7 +145,10 @@ fn explain_serde_message(raw: &str) -> (String, Option<String>) {
     }
     if let Some(rest) = raw.strip_prefix("missing field `") {
         let name = rest.split('`').next().unwrap_or(rest);
-        return (format!("missing required key `{name}`"), Some(format!("add `{name} = ...`; see the README's sweep-file reference")));
+        return (
+            format!("missing required key `{name}`"),
+            Some(format!("add `{name} = ...`; see the README's sweep-file reference")),
+        );
     }
     if raw.starts_with("data did not match any variant of untagged enum Axis") {
         return (
@@ -134,7 +157,10 @@ fn explain_serde_message(raw: &str) -> (String, Option<String>) {
         );
     }
     if raw.starts_with("data did not match any variant of untagged enum Seeds") {
-        return ("not a valid seed list".into(), Some("write a count `10` or a list of non-negative integers `[0, 3, 7]`".into()));
+        return (
+            "not a valid seed list".into(),
+            Some("write a count `10` or a list of non-negative integers `[0, 3, 7]`".into()),
+        );
     }
     (raw.to_owned(), None)
 }
@@ -155,7 +181,11 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
     finite_in("system.radius_small", s.radius_small, 0.0, 1e6, "a radius [length]", &mut out);
     finite_in("system.radius_large", s.radius_large, 0.0, 1e6, "a radius [length]", &mut out);
     if s.radius_small > s.radius_large {
-        out.push(problem("system.radius_small", format!("{} is larger than radius_large = {}", s.radius_small, s.radius_large), "radius_small <= radius_large"));
+        out.push(problem(
+            "system.radius_small",
+            format!("{} is larger than radius_large = {}", s.radius_small, s.radius_large),
+            "radius_small <= radius_large",
+        ));
     }
     finite_in("system.r0", s.r0, 0.0, 1e9, "the initial inner radius [length]", &mut out);
     finite_in("system.mass", s.mass, 0.0, 1e12, "a mass", &mut out);
@@ -177,11 +207,19 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
         } else {
             "below jamming (about 0.84 for this mixture) the packing is not a solid"
         };
-        out.push(problem("system.phi", format!("packing fraction {}: {why}", s.phi), "a packing fraction in (0.80, 0.92); the paper uses about 0.88"));
+        out.push(problem(
+            "system.phi",
+            format!("packing fraction {}: {why}", s.phi),
+            "a packing fraction in (0.80, 0.92); the paper uses about 0.88",
+        ));
     }
     let k = &p.packing;
     if !(k.start_phi.is_finite() && k.start_phi > 0.0 && k.start_phi <= 0.5) {
-        out.push(problem("packing.start_phi", format!("{}", k.start_phi), "a dilute packing fraction in (0, 0.5] (random placement without overlaps)"));
+        out.push(problem(
+            "packing.start_phi",
+            format!("{}", k.start_phi),
+            "a dilute packing fraction in (0, 0.5] (random placement without overlaps)",
+        ));
     }
     finite_in("packing.phi_step", k.phi_step, 0.0, 0.05, "a packing-fraction increment", &mut out);
     finite_in("packing.force_tolerance", k.force_tolerance, 0.0, 1.0, "a force tolerance", &mut out);
@@ -203,14 +241,21 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
         out.push(problem(
             "protocol.inflate",
             format!("r0 + inflate + amplitude = {reach:.4} reaches the outer wall region (r_out = {r_out:.4})"),
-            format!("keep r0 + inflate + amplitude below r_out - 4 radius_large = {:.4}", r_out - 4.0 * s.radius_large),
+            format!(
+                "keep r0 + inflate + amplitude below r_out - 4 radius_large = {:.4}",
+                r_out - 4.0 * s.radius_large
+            ),
         ));
     }
     let a = &p.analysis;
     if !(3..=10_000).contains(&a.bands) {
         out.push(problem("analysis.bands", format!("{} bands", a.bands), "between 3 and 10000 bands"));
     } else if f64::from(s.n) / f64::from(a.bands) < 10.0 {
-        out.push(problem("analysis.bands", format!("{} bands for {} disks", a.bands, s.n), "at least 10 disks per band on average"));
+        out.push(problem(
+            "analysis.bands",
+            format!("{} bands for {} disks", a.bands, s.n),
+            "at least 10 disks per band on average",
+        ));
     }
     if a.models.is_empty() {
         out.push(problem("analysis.models", "no model", "a list from [\"exact\", \"closed\"]"));
@@ -219,7 +264,11 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
     m.sort();
     m.dedup();
     if m.len() != a.models.len() {
-        out.push(problem("analysis.models", "a model is listed twice", "each of \"exact\", \"closed\" at most once"));
+        out.push(problem(
+            "analysis.models",
+            "a model is listed twice",
+            "each of \"exact\", \"closed\" at most once",
+        ));
     }
     finite_in("analysis.eps", a.eps, -5.0, 5.0, "the exponent of gamma(chi)", &mut out);
     out
@@ -257,7 +306,11 @@ fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
     let mut sorted = values.clone();
     sorted.sort_by(f64::total_cmp);
     if sorted.windows(2).any(|w| w[0] == w[1]) {
-        out.push(problem(path, "a value appears twice", "distinct values (a repeated value would be the same task)"));
+        out.push(problem(
+            path,
+            "a value appears twice",
+            "distinct values (a repeated value would be the same task)",
+        ));
     }
 }
 
@@ -265,7 +318,11 @@ fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
 pub fn check_file(f: &SweepFile) -> Vec<Problem> {
     let mut out = Vec::new();
     if f.version != SWEEP_FORMAT_VERSION {
-        out.push(problem("version", format!("sweep-file version {}", f.version), format!("this kappa reads version {SWEEP_FORMAT_VERSION}")));
+        out.push(problem(
+            "version",
+            format!("sweep-file version {}", f.version),
+            format!("this kappa reads version {SWEEP_FORMAT_VERSION}"),
+        ));
     }
     check_axis("sweep.omega", &f.sweep.omega, &mut out);
     for v in f.sweep.omega.values() {
@@ -292,7 +349,11 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
     for (name, axis) in &f.sweep.axes {
         let path = format!("sweep.axes.{name}");
         if let Err(help) = crate::expand::check_axis_path(name) {
-            out.push(Problem { path: path.clone(), message: format!("`{name}` is not a scalar parameter"), help: Some(help) });
+            out.push(Problem {
+                path: path.clone(),
+                message: format!("`{name}` is not a scalar parameter"),
+                help: Some(help),
+            });
         }
         check_axis(&path, axis, &mut out);
     }
@@ -300,7 +361,11 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
     for (g, group) in f.sweep.zip.iter().enumerate() {
         let path = "sweep.zip";
         if group.len() < 2 {
-            out.push(problem(path, format!("group {} has {} axis", g + 1, group.len()), "at least two axes per group"));
+            out.push(problem(
+                path,
+                format!("group {} has {} axis", g + 1, group.len()),
+                "at least two axes per group",
+            ));
         }
         let mut len = None;
         for name in group {
@@ -310,8 +375,15 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
                 other => f.sweep.axes.get(other).map(|a| a.values().len()),
             };
             let Some(n) = n else {
-                let known: Vec<String> = ["omega".to_owned(), "seeds".to_owned()].into_iter().chain(f.sweep.axes.keys().cloned()).collect();
-                out.push(problem(path, format!("`{name}` is not an axis of this sweep"), format!("one of {}", known.join(", "))));
+                let known: Vec<String> = ["omega".to_owned(), "seeds".to_owned()]
+                    .into_iter()
+                    .chain(f.sweep.axes.keys().cloned())
+                    .collect();
+                out.push(problem(
+                    path,
+                    format!("`{name}` is not an axis of this sweep"),
+                    format!("one of {}", known.join(", ")),
+                ));
                 continue;
             };
             if !seen.insert(name.clone()) {
@@ -320,7 +392,11 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
             match len {
                 None => len = Some((name.clone(), n)),
                 Some((ref first, m)) if m != n => {
-                    out.push(problem(path, format!("`{name}` has {n} values but `{first}` has {m}"), "zipped axes of equal length"));
+                    out.push(problem(
+                        path,
+                        format!("`{name}` has {n} values but `{first}` has {m}"),
+                        "zipped axes of equal length",
+                    ));
                 }
                 _ => {}
             }

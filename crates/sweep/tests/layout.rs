@@ -36,11 +36,26 @@ fn provenance() -> Provenance {
 
 fn series(n: usize, scale: f64) -> BandSeries {
     let col = |k: f64| (0..n).map(|i| scale * (k + i as f64 * 0.1)).collect::<Vec<_>>();
-    BandSeries { c: col(0.01), f: col(1.0), g: col(-0.5), c_err: col(1e-4), f_err: col(1e-3), g_err: col(2e-3), f_err_periods: col(4e-3), g_err_periods: col(5e-3), rms_residual: col(3e-3) }
+    BandSeries {
+        c: col(0.01),
+        f: col(1.0),
+        g: col(-0.5),
+        c_err: col(1e-4),
+        f_err: col(1e-3),
+        g_err: col(2e-3),
+        f_err_periods: col(4e-3),
+        g_err_periods: col(5e-3),
+        rms_residual: col(3e-3),
+    }
 }
 
 fn fire(i: u64) -> FireSummary {
-    FireSummary { iterations: 100 + i, max_force: 1e-10 * i as f64, energy: 0.5 + i as f64, converged: i.is_multiple_of(2) }
+    FireSummary {
+        iterations: 100 + i,
+        max_force: 1e-10 * i as f64,
+        energy: 0.5 + i as f64,
+        converged: i.is_multiple_of(2),
+    }
 }
 
 fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> TaskResult {
@@ -52,13 +67,32 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
         task_id: task_id.into(),
         outcome: Outcome::Completed,
         flags: vec![
-            Flag::TrainingNotConverged { max_displacement: 0.02, tolerance: 1e-3 },
-            Flag::MinimizationNotConverged { phase: "train".into(), max_force: 3e-4 },
-            Flag::NotStationary { snapshot: 2, max_distance: f64::NAN, tolerance: 1e-4 },
-            Flag::ContactLost { min_contacts: 3, reference_contacts: 20 },
+            Flag::TrainingNotConverged {
+                max_displacement: 0.02,
+                tolerance: 1e-3,
+            },
+            Flag::MinimizationNotConverged {
+                phase: "train".into(),
+                max_force: 3e-4,
+            },
+            Flag::NotStationary {
+                snapshot: 2,
+                max_distance: f64::NAN,
+                tolerance: 1e-4,
+            },
+            Flag::ContactLost {
+                min_contacts: 3,
+                reference_contacts: 20,
+            },
             Flag::StrongHarmonic { ratio: 0.31, tolerance: 0.1 },
-            Flag::FitNotConverged { model: "closed".into(), notes: "eps at bound".into() },
-            Flag::StrongAzimuthal { ratio: f64::NAN, tolerance: 0.2 },
+            Flag::FitNotConverged {
+                model: "closed".into(),
+                notes: "eps at bound".into(),
+            },
+            Flag::StrongAzimuthal {
+                ratio: f64::NAN,
+                tolerance: 0.2,
+            },
         ],
         omega,
         omega_phys: omega / 7.5,
@@ -69,9 +103,23 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
         dt: 1e-3 / 3.0,
         steps_per_period: 500,
         inflate: Some(fire(0)),
-        training: (0..3).map(|b| TrainRecord { block: b, max_displacement: 0.1 / (b + 1) as f64, rms_displacement: 0.03 / (b + 1) as f64, fire: fire(u64::from(b)) }).collect(),
+        training: (0..3)
+            .map(|b| TrainRecord {
+                block: b,
+                max_displacement: 0.1 / (b + 1) as f64,
+                rms_displacement: 0.03 / (b + 1) as f64,
+                fire: fire(u64::from(b)),
+            })
+            .collect(),
         periods: (0..2)
-            .map(|p| PeriodRecord { period: p, min_inner_contacts: 18 + p, max_inner_contacts: 22, min_inner_force: 1.5, max_inner_force: 2.5, mean_inner_force: 2.0 + f64::from(p) })
+            .map(|p| PeriodRecord {
+                period: p,
+                min_inner_contacts: 18 + p,
+                max_inner_contacts: 22,
+                min_inner_force: 1.5,
+                max_inner_force: 2.5,
+                mean_inner_force: 2.0 + f64::from(p),
+            })
             .collect(),
         reference_inner_contacts: 21,
         profiles: Some(ProfileRecord {
@@ -90,7 +138,14 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
         harmonic_ratio: 0.031,
         azimuthal_ratio: f64::NAN,
         stationarity: (0..2)
-            .map(|s| StationarityRecord { snapshot: s, measure_step: 1234 * u64::from(s + 1), drive_phase: 1.25 * f64::from(s), max_distance: 1e-7, rms_distance: 1e-8, fire: fire(7) })
+            .map(|s| StationarityRecord {
+                snapshot: s,
+                measure_step: 1234 * u64::from(s + 1),
+                drive_phase: 1.25 * f64::from(s),
+                max_distance: 1e-7,
+                rms_distance: 1e-8,
+                fire: fire(7),
+            })
             .collect(),
         fits: vec![
             FitRecord {
@@ -131,7 +186,10 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
 fn failed(task_id: &str, omega: f64) -> TaskResult {
     TaskResult {
         task_id: task_id.into(),
-        outcome: Outcome::Failed(Failure::Diverged { phase: "train".into(), message: "NaN velocity of disk 7 at step 1200".into() }),
+        outcome: Outcome::Failed(Failure::Diverged {
+            phase: "train".into(),
+            message: "NaN velocity of disk 7 at step 1200".into(),
+        }),
         flags: vec![],
         omega,
         omega_phys: f64::NAN,
@@ -198,7 +256,12 @@ fn task_result_round_trips_exactly() {
 fn stored_result_round_trips_with_its_seed() {
     let dir = tempfile::tempdir().unwrap();
     let path = layout::result_path(dir.path(), "t1");
-    let stored = StoredResult { result: completed("t1", 4.44, f64::NAN, 1.0), provenance: provenance(), seed: 17, params_json: r#"{"system":{}}"#.into() };
+    let stored = StoredResult {
+        result: completed("t1", 4.44, f64::NAN, 1.0),
+        provenance: provenance(),
+        seed: 17,
+        params_json: r#"{"system":{}}"#.into(),
+    };
     layout::write_stored_result(&path, &stored).unwrap();
     same(&layout::read_stored_result(&path).unwrap(), &stored);
     // Without a seed in the parameters there is none in the file, and no StoredResult.
@@ -212,7 +275,10 @@ fn failed_task_round_trips_with_its_reason() {
     let dir = tempfile::tempdir().unwrap();
     let path = layout::result_path(dir.path(), "t2");
     let result = failed("t2", 4.44);
-    let prov = Provenance { git_commit: None, ..provenance() };
+    let prov = Provenance {
+        git_commit: None,
+        ..provenance()
+    };
     layout::write_task_result(&path, &result, &prov, "{}").unwrap();
     let (back, prov_back, params) = layout::read_task_result(&path).unwrap();
     same(&back, &result);
@@ -252,7 +318,14 @@ fn packing() -> PackingRecord {
             seed: u64::MAX - 1,
             compression_steps: 17,
             fire_iterations: 99_999,
-            final_fire: FireReport { iterations: 321, force_evaluations: 400, max_force: 9e-13, energy: 1.25e-3, relative_energy_change: 1e-16, reason: StopReason::ForceTolerance },
+            final_fire: FireReport {
+                iterations: 321,
+                force_evaluations: 400,
+                max_force: 9e-13,
+                energy: 1.25e-3,
+                relative_energy_change: 1e-16,
+                reason: StopReason::ForceTolerance,
+            },
             contacts: ContactStats {
                 disks: n,
                 pair_contacts: 7,
@@ -295,14 +368,28 @@ fn packing_round_trips_bit_for_bit() {
 
     // An overridden c_d has NaN moduli.
     let mut o = packing();
-    o.units = UnitsRecord { source: "override".into(), lambda: f64::NAN, mu: f64::NAN, bulk: f64::NAN, pressure: f64::NAN, density: f64::NAN, c_d: 1.0, shear_anisotropy: f64::NAN };
+    o.units = UnitsRecord {
+        source: "override".into(),
+        lambda: f64::NAN,
+        mu: f64::NAN,
+        bulk: f64::NAN,
+        pressure: f64::NAN,
+        density: f64::NAN,
+        c_d: 1.0,
+        shear_anisotropy: f64::NAN,
+    };
     o.report.final_fire.reason = StopReason::Stalled;
     layout::write_packing(&path, &o, &provenance(), "{}").unwrap();
     same(&layout::read_packing(&path).unwrap().0, &o);
 }
 
 fn aggregate(id: &str, omega: f64, members: &[&str]) -> AggregateTask {
-    AggregateTask { id: id.into(), omega, axes: BTreeMap::new(), members: members.iter().map(|m| m.to_string()).collect() }
+    AggregateTask {
+        id: id.into(),
+        omega,
+        axes: BTreeMap::new(),
+        members: members.iter().map(|m| m.to_string()).collect(),
+    }
 }
 
 /// Three omega points, three seeds each: kappa = 1 + 0.5 omega + noise that averages out.
@@ -371,7 +458,11 @@ fn summary_statistics_and_trends_round_trip() {
     // The last point's mean is 1 + 0.5 w - 0.05: not exactly on the line, but close.
     assert!((t.kappa.slope - 0.5).abs() < 0.05, "{:?}", t.kappa);
     let tc = written.trends.iter().find(|t| t.model == "closed").unwrap();
-    assert!(tc.gamma0.slope.is_nan() && !tc.gamma0.note.is_empty(), "no gamma0 values, no trend: {:?}", tc.gamma0);
+    assert!(
+        tc.gamma0.slope.is_nan() && !tc.gamma0.note.is_empty(),
+        "no gamma0 values, no trend: {:?}",
+        tc.gamma0
+    );
 }
 
 #[test]
@@ -421,7 +512,11 @@ fn an_interrupted_write_leaves_no_file_and_no_temporary() {
 }
 
 fn python_has_h5py() -> bool {
-    Command::new("python3").args(["-c", "import h5py, numpy"]).output().map(|o| o.status.success()).unwrap_or(false)
+    Command::new("python3")
+        .args(["-c", "import h5py, numpy"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
 }
 
 /// Reads the documented objects with h5py and checks their values against what was written.
@@ -529,13 +624,21 @@ print("ok")
 #[test]
 fn h5py_reads_the_documented_layout() {
     if !python_has_h5py() {
-        assert!(std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"), "python3 `h5py` package missing (tests/setup.sh installs it)");
+        assert!(
+            std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"),
+            "python3 `h5py` package missing (tests/setup.sh installs it)"
+        );
         eprintln!("skipped: python3 `h5py` package not installed");
         return;
     }
     let dir = tempfile::tempdir().unwrap();
     let result = layout::result_path(dir.path(), "t1");
-    let stored = StoredResult { result: completed("t1", 1.9, 2.5, f64::NAN), provenance: provenance(), seed: 3, params_json: PARAMS.into() };
+    let stored = StoredResult {
+        result: completed("t1", 1.9, 2.5, f64::NAN),
+        provenance: provenance(),
+        seed: 3,
+        params_json: PARAMS.into(),
+    };
     layout::write_stored_result(&result, &stored).unwrap();
     let summary = layout::summary_path(dir.path());
     layout::write_summary(&summary, &sweep_results(), &provenance()).unwrap();
@@ -631,7 +734,10 @@ with h5py.File(f"results/tasks/{task_id}/result.h5", "r") as r:
 #[test]
 fn the_readme_h5py_example_runs() {
     if !python_has_h5py() {
-        assert!(std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"), "python3 `h5py` package missing (tests/setup.sh installs it)");
+        assert!(
+            std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"),
+            "python3 `h5py` package missing (tests/setup.sh installs it)"
+        );
         eprintln!("skipped: python3 `h5py` package not installed");
         return;
     }
@@ -640,14 +746,23 @@ fn the_readme_h5py_example_runs() {
     let input = sweep_results();
     for (_, results) in &input {
         for r in results {
-            let stored = StoredResult { result: r.clone(), provenance: provenance(), seed: 0, params_json: "{}".into() };
+            let stored = StoredResult {
+                result: r.clone(),
+                provenance: provenance(),
+                seed: 0,
+                params_json: "{}".into(),
+            };
             layout::write_stored_result(layout::result_path(&root, &r.task_id), &stored).unwrap();
         }
     }
     layout::write_summary(layout::summary_path(&root), &input, &provenance()).unwrap();
     let out = Command::new("python3").arg("-c").arg(README_EXAMPLE).current_dir(dir.path()).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "README example failed:\nstdout: {stdout}\nstderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "README example failed:\nstdout: {stdout}\nstderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("omega =  1.90   kappa = 1.950 ±"), "{stdout}");
     assert!(stdout.contains("kappa(omega) = "), "{stdout}");
     assert!(stdout.contains("task t00 omega 1.9 completed"), "{stdout}");

@@ -2,10 +2,10 @@
 //! added frequency runs only the new tasks, a graceful stop resumes to identical bits.
 
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use kappa_sweep::run::{collect_results, run, RunEvent, RunOptions};
+use kappa_sweep::run::{RunEvent, RunOptions, collect_results, run};
 use kappa_sweep::store::JobKind;
 use kappa_sweep::validate::parse;
 
@@ -14,7 +14,12 @@ fn smoke() -> String {
 }
 
 fn opts(dir: &Path) -> RunOptions {
-    RunOptions { results: dir.to_owned(), jobs: 2, retry_failed: false, stop: Arc::new(AtomicBool::new(false)) }
+    RunOptions {
+        results: dir.to_owned(),
+        jobs: 2,
+        retry_failed: false,
+        stop: Arc::new(AtomicBool::new(false)),
+    }
 }
 
 fn bytes(r: &kappa_sweep::run::StoredResult) -> Vec<u8> {
@@ -99,7 +104,10 @@ fn smoke_sweep_runs_resumes_and_extends() {
 fn trajectories_are_recorded_in_segments_and_change_no_bit() {
     let text = smoke();
     let plain = parse(Path::new("smoke.toml"), &text).unwrap().restrict(Some(1), Some(4.0)).unwrap();
-    let traced_text = text.replace("checkpoint_every = 400", "checkpoint_every = 400\ntrajectory = true\ntrajectory_stride = 50\nframe_stride = 300");
+    let traced_text = text.replace(
+        "checkpoint_every = 400",
+        "checkpoint_every = 400\ntrajectory = true\ntrajectory_stride = 50\nframe_stride = 300",
+    );
     let traced = parse(Path::new("smoke.toml"), &traced_text).unwrap().restrict(Some(1), Some(4.0)).unwrap();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     run(&plain, &opts(a.path()), &|_| {}).unwrap();
@@ -112,6 +120,10 @@ fn trajectories_are_recorded_in_segments_and_change_no_bit() {
     let seg_dir = b.path().join("tasks").join(id).join("trajectory");
     let segments: Vec<_> = std::fs::read_dir(&seg_dir).unwrap().map(|e| e.unwrap().path()).collect();
     assert!(segments.len() > 3, "one segment per checkpoint interval: {segments:?}");
-    assert!(segments.iter().all(|p| p.extension().is_some_and(|e| e == "mcap") && std::fs::metadata(p).unwrap().len() > 100));
+    assert!(
+        segments
+            .iter()
+            .all(|p| p.extension().is_some_and(|e| e == "mcap") && std::fs::metadata(p).unwrap().len() > 100)
+    );
     assert!(!a.path().join("tasks").join(id).join("trajectory").exists());
 }

@@ -49,7 +49,11 @@ fn one_packing_per_seed_one_task_per_point_one_aggregate_per_omega() {
 #[test]
 fn adding_a_frequency_or_seed_reuses_ids_and_physics_changes_them() {
     let g = graph(BASE);
-    let more = graph(&BASE.replace("omega = [1.9, 4.44]", "omega = [1.9, 4.44, 6.34]").replace("seeds = 3", "seeds = 4"));
+    let more = graph(
+        &BASE
+            .replace("omega = [1.9, 4.44]", "omega = [1.9, 4.44, 6.34]")
+            .replace("seeds = 3", "seeds = 4"),
+    );
     for t in &g.tasks {
         assert!(more.tasks.iter().any(|m| m.id == t.id), "task {} reused", t.id);
     }
@@ -65,7 +69,10 @@ fn adding_a_frequency_or_seed_reuses_ids_and_physics_changes_them() {
     }
     // A protocol change keeps the packings but not the tasks.
     let protocol = graph(&BASE.replace("blocks = 2", "blocks = 3"));
-    assert_eq!(protocol.packings.iter().map(|p| &p.id).collect::<Vec<_>>(), g.packings.iter().map(|p| &p.id).collect::<Vec<_>>());
+    assert_eq!(
+        protocol.packings.iter().map(|p| &p.id).collect::<Vec<_>>(),
+        g.packings.iter().map(|p| &p.id).collect::<Vec<_>>()
+    );
     assert!(protocol.tasks.iter().all(|t| !g.tasks.iter().any(|m| m.id == t.id)));
 }
 
@@ -89,8 +96,14 @@ const PINNED_TASK: &str = "84dacc8afab73bc6a21933f195098ab0";
 #[test]
 fn ranges_zip_and_extra_axes() {
     let text = BASE
-        .replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, num = 3 }\nzip = [[\"omega\", \"protocol.amplitude\"]]")
-        .replace("seeds = 3", "seeds = [5, 9]\n[sweep.axes]\n\"protocol.amplitude\" = [0.01, 0.02, 0.03]\n\"analysis.bands\" = [10, 20]");
+        .replace(
+            "omega = [1.9, 4.44]",
+            "omega = { start = 1.0, stop = 2.0, num = 3 }\nzip = [[\"omega\", \"protocol.amplitude\"]]",
+        )
+        .replace(
+            "seeds = 3",
+            "seeds = [5, 9]\n[sweep.axes]\n\"protocol.amplitude\" = [0.01, 0.02, 0.03]\n\"analysis.bands\" = [10, 20]",
+        );
     let g = graph(&text);
     assert_eq!(g.packings.len(), 2);
     assert_eq!(g.tasks.len(), 2 * 3 * 2);
@@ -112,20 +125,86 @@ fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
         (BASE.replace("phi = 0.88", "phi = 0.95"), 7, 7, "system.phi", "0.9069"),
         (BASE.replace("phi = 0.88", "phi = 0.5"), 7, 7, "system.phi", "not a solid"),
         (BASE.replace("n = 500", "n = -3"), 6, 5, "system.n", "invalid value"),
-        (BASE.replace("[protocol]", "[protocol]\ninflate = 0.1\namplitude = 0.2"), 11, 13, "protocol.amplitude", "less than `inflate`"),
-        (BASE.replace("train_cycles = 3", "train_cycles = 0"), 11, 16, "protocol.train_cycles", "at least 1"),
-        (BASE.replace("[protocol]", "[protocol]\ninflate = 40.0"), 10, 11, "protocol.inflate", "outer wall"),
+        (
+            BASE.replace("[protocol]", "[protocol]\ninflate = 0.1\namplitude = 0.2"),
+            11,
+            13,
+            "protocol.amplitude",
+            "less than `inflate`",
+        ),
+        (
+            BASE.replace("train_cycles = 3", "train_cycles = 0"),
+            11,
+            16,
+            "protocol.train_cycles",
+            "at least 1",
+        ),
+        (
+            BASE.replace("[protocol]", "[protocol]\ninflate = 40.0"),
+            10,
+            11,
+            "protocol.inflate",
+            "outer wall",
+        ),
         (BASE.replace("omega = [1.9, 4.44]", "omega = [1.9, -1.0]"), 14, 9, "sweep.omega", "(0, 1000)"),
-        (BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0 }"), 14, 9, "sweep.omega", "not a valid axis"),
+        (
+            BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0 }"),
+            14,
+            9,
+            "sweep.omega",
+            "not a valid axis",
+        ),
         (BASE.replace("seeds = 3", "seeds = 0"), 15, 9, "sweep.seeds", "0 seeds"),
-        (BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"protocol.amplitud\" = [0.1]"), 17, 23, "sweep.axes.protocol.amplitud", "did you mean `protocol.amplitude`"),
-        (BASE.replace("seeds = 3", "seeds = 3\nzip = [[\"omega\", \"seeds\"]]"), 16, 7, "sweep.zip", "equal length"),
+        (
+            BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"protocol.amplitud\" = [0.1]"),
+            17,
+            23,
+            "sweep.axes.protocol.amplitud",
+            "did you mean `protocol.amplitude`",
+        ),
+        (
+            BASE.replace("seeds = 3", "seeds = 3\nzip = [[\"omega\", \"seeds\"]]"),
+            16,
+            7,
+            "sweep.zip",
+            "equal length",
+        ),
         (BASE.replace("version = 1", "version = 2"), 2, 11, "version", "reads version 1"),
-        (BASE.replace("[sweep]\nomega = [1.9, 4.44]\n", "[sweep]\n"), 13, 1, "sweep", "missing required key `omega`"),
-        (BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"protocol.blocks\" = [1.5]"), 17, 21, "sweep.axes.protocol.blocks", "non-negative integers"),
-        (BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"system.phi\" = [0.88, 0.99]"), 17, 16, "sweep.axes.system.phi", "at axis value 0.99"),
-        (BASE.replace("[protocol]", "[analysis]\nbands = 100\n[protocol]"), 10, 9, "analysis.bands", "10 disks per band"),
-        (BASE.replace("name = \"t\"", "name = \"t\"\n[execution]\nthreads_per_task = 0"), 5, 20, "execution.threads_per_task", "at least 1"),
+        (
+            BASE.replace("[sweep]\nomega = [1.9, 4.44]\n", "[sweep]\n"),
+            13,
+            1,
+            "sweep",
+            "missing required key `omega`",
+        ),
+        (
+            BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"protocol.blocks\" = [1.5]"),
+            17,
+            21,
+            "sweep.axes.protocol.blocks",
+            "non-negative integers",
+        ),
+        (
+            BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"system.phi\" = [0.88, 0.99]"),
+            17,
+            16,
+            "sweep.axes.system.phi",
+            "at axis value 0.99",
+        ),
+        (
+            BASE.replace("[protocol]", "[analysis]\nbands = 100\n[protocol]"),
+            10,
+            9,
+            "analysis.bands",
+            "10 disks per band",
+        ),
+        (
+            BASE.replace("name = \"t\"", "name = \"t\"\n[execution]\nthreads_per_task = 0"),
+            5,
+            20,
+            "execution.threads_per_task",
+            "at least 1",
+        ),
         (format!("{BASE}\n[system]\nn = 3\n"), 17, 2, "(file)", "duplicate key"),
     ]
 }
@@ -137,7 +216,11 @@ fn malformed_files_name_line_column_key_and_the_fix() {
             Ok(_) => panic!("case {i} was accepted:\n{text}"),
             Err(e) => e,
         };
-        let e = errors.errors.iter().find(|e| e.key == key).unwrap_or_else(|| panic!("case {i}: no error at `{key}`: {errors}"));
+        let e = errors
+            .errors
+            .iter()
+            .find(|e| e.key == key)
+            .unwrap_or_else(|| panic!("case {i}: no error at `{key}`: {errors}"));
         let full = format!("{e} {}", e.help.clone().unwrap_or_default());
         assert!(full.contains(fragment), "case {i}: `{fragment}` not in: {full}");
         assert_eq!((e.line, e.column), (line, column), "case {i} ({key}): {full}");

@@ -8,8 +8,18 @@ use crate::error::AnalysisError;
 fn wrap(which: &'static str, z: C64, r: Result<C64, complex_bessel::Error>) -> Result<C64, AnalysisError> {
     match r {
         Ok(v) if v.re.is_finite() && v.im.is_finite() => Ok(v),
-        Ok(_) => Err(AnalysisError::Bessel { which, re: z.re, im: z.im, reason: "non-finite result".into() }),
-        Err(e) => Err(AnalysisError::Bessel { which, re: z.re, im: z.im, reason: e.to_string() }),
+        Ok(_) => Err(AnalysisError::Bessel {
+            which,
+            re: z.re,
+            im: z.im,
+            reason: "non-finite result".into(),
+        }),
+        Err(e) => Err(AnalysisError::Bessel {
+            which,
+            re: z.re,
+            im: z.im,
+            reason: e.to_string(),
+        }),
     }
 }
 

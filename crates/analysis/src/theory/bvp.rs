@@ -137,7 +137,11 @@ fn extrapolate(coarse: &[Vec<C64>; 2], fine: &[Vec<C64>; 2]) -> [Vec<C64>; 2] {
 /// `[chi_in, 1]` are integrated the same way).
 pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolution, AnalysisError> {
     if !(opts.tol > 0.0) {
-        return Err(AnalysisError::InvalidParameter { name: "tol", value: opts.tol, reason: "must be > 0" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "tol",
+            value: opts.tol,
+            reason: "must be > 0",
+        });
     }
     let a = Coefficient::new(p);
     let s_in = p.chi_in.ln();
@@ -150,7 +154,12 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
     up.dedup();
     // Largest local wave number sqrt|a| over the path (|a| is monotone between nodes for the
     // parameter ranges of interest; the refinement check guards the rest).
-    let kmax = down.iter().chain(&up).chain(std::iter::once(&0.0)).map(|&s| a.at(s).norm().sqrt()).fold(1.0, f64::max);
+    let kmax = down
+        .iter()
+        .chain(&up)
+        .chain(std::iter::once(&0.0))
+        .map(|&s| a.at(s).norm().sqrt())
+        .fold(1.0, f64::max);
     let paths = [Path::new(down, kmax), Path::new(up, kmax)];
 
     let ratios = |level: u32| -> Result<[Vec<C64>; 2], AnalysisError> {
@@ -193,10 +202,18 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
                 b * e_next[k][j]
             };
             let z = chi.iter().map(|c| lookup(c.ln())).collect();
-            return Ok(BvpSolution { z, error_estimate: estimate, steps });
+            return Ok(BvpSolution {
+                z,
+                error_estimate: estimate,
+                steps,
+            });
         }
         if 2 * steps > opts.max_steps {
-            return Err(AnalysisError::BvpNotConverged { estimate, tol: opts.tol, steps });
+            return Err(AnalysisError::BvpNotConverged {
+                estimate,
+                tol: opts.tol,
+                steps,
+            });
         }
         r_cur = r_next;
         e_prev = e_next;

@@ -118,7 +118,11 @@ impl ModelParams {
 
     /// The elastic limit of these parameters (`kappa = gamma0 = 0`).
     pub fn elastic(&self) -> Self {
-        Self { kappa: 0.0, gamma0: 0.0, ..*self }
+        Self {
+            kappa: 0.0,
+            gamma0: 0.0,
+            ..*self
+        }
     }
 }
 
@@ -140,7 +144,10 @@ pub struct TheoryProfile {
 fn check_chi(chi: &[f64]) -> Result<(), AnalysisError> {
     for (index, &c) in chi.iter().enumerate() {
         if !(c.is_finite() && c > 0.0) {
-            return Err(AnalysisError::NonFinite { what: "chi (must be finite and > 0)", index });
+            return Err(AnalysisError::NonFinite {
+                what: "chi (must be finite and > 0)",
+                index,
+            });
         }
     }
     Ok(())
@@ -175,7 +182,11 @@ pub fn theory_profile(model: ModelKind, params: &ModelParams, chi: &[f64]) -> Re
 /// `n >= 2` evenly spaced points from `chi_in` to 1 inclusive.
 pub fn even_chi(chi_in: f64, n: usize) -> Result<Vec<f64>, AnalysisError> {
     if n < 2 {
-        return Err(AnalysisError::InvalidParameter { name: "points", value: n as f64, reason: "need at least 2" });
+        return Err(AnalysisError::InvalidParameter {
+            name: "points",
+            value: n as f64,
+            reason: "need at least 2",
+        });
     }
     Ok((0..n).map(|k| chi_in + (1.0 - chi_in) * k as f64 / (n - 1) as f64).collect())
 }

@@ -27,7 +27,12 @@ fn student_t_and_line_fits_match_scipy() {
         let want = |key: &str| get(name, key).parse::<f64>().unwrap();
         assert!(close(f.slope, want("slope"), 1e-12), "{name} slope");
         assert!(close(f.intercept, want("intercept"), 1e-11), "{name} intercept");
-        assert!(close(f.slope_err, want("slope_err"), 1e-10), "{name} slope_err {} vs {}", f.slope_err, want("slope_err"));
+        assert!(
+            close(f.slope_err, want("slope_err"), 1e-10),
+            "{name} slope_err {} vs {}",
+            f.slope_err,
+            want("slope_err")
+        );
         assert!(close(f.intercept_err, want("intercept_err"), 1e-10), "{name} intercept_err");
         assert!(close(f.covariance, want("covariance"), 1e-10), "{name} covariance");
         assert!(f.slope_ci95.0 < f.slope && f.slope < f.slope_ci95.1);
@@ -36,9 +41,18 @@ fn student_t_and_line_fits_match_scipy() {
 
 #[test]
 fn bad_ensemble_input_is_an_error() {
-    assert!(weighted_linear_fit(&[1.0, 2.0], &[1.0, 2.0], None, WeightScaling::Residual).is_err(), "no dof left");
-    assert!(weighted_linear_fit(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0], None, WeightScaling::Absolute).is_err(), "absolute needs sigma");
-    assert!(weighted_linear_fit(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0], None, WeightScaling::Residual).is_err(), "all x equal");
+    assert!(
+        weighted_linear_fit(&[1.0, 2.0], &[1.0, 2.0], None, WeightScaling::Residual).is_err(),
+        "no dof left"
+    );
+    assert!(
+        weighted_linear_fit(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0], None, WeightScaling::Absolute).is_err(),
+        "absolute needs sigma"
+    );
+    assert!(
+        weighted_linear_fit(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0], None, WeightScaling::Residual).is_err(),
+        "all x equal"
+    );
     assert!(weighted_linear_fit(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0], Some(&[1.0, 0.0, 1.0]), WeightScaling::Absolute).is_err());
     assert!(weighted_linear_fit(&[1.0, 2.0, 3.0], &[1.0, f64::NAN, 3.0], None, WeightScaling::Residual).is_err());
 }

@@ -35,7 +35,16 @@ fn synthetic(rng: &mut Rng, model: ModelKind, noise: f64, with_errors: bool) -> 
     let f: Vec<f64> = p.f.iter().map(|v| v + sigma * rng.normal()).collect();
     let g: Vec<f64> = p.g.iter().map(|v| v + sigma * rng.normal()).collect();
     let errs = with_errors.then(|| vec![sigma; bands]);
-    Synthetic { truth, data: ProfileData { chi, f, g, f_err: errs.clone(), g_err: errs } }
+    Synthetic {
+        truth,
+        data: ProfileData {
+            chi,
+            f,
+            g,
+            f_err: errs.clone(),
+            g_err: errs,
+        },
+    }
 }
 
 #[derive(Default)]
@@ -79,7 +88,10 @@ fn recovery(label: &str, seed: u64, count: usize, model: ModelKind, with_errors:
         }
         let pk = (r.kappa - s.truth.kappa) / r.kappa_err;
         if pk.abs() > 4.0 || !r.converged() {
-            println!("  outlier: truth {:?}\n    fit kappa {} +- {} gamma0 {} +- {} chi2/dof {} {:?} {:?} starts {:?}", s.truth, r.kappa, r.kappa_err, r.gamma0, r.gamma0_err, r.chi2_dof, r.convergence, r.flags, r.starts);
+            println!(
+                "  outlier: truth {:?}\n    fit kappa {} +- {} gamma0 {} +- {} chi2/dof {} {:?} {:?} starts {:?}",
+                s.truth, r.kappa, r.kappa_err, r.gamma0, r.gamma0_err, r.chi2_dof, r.convergence, r.flags, r.starts
+            );
         }
         pulls.kappa.push((r.kappa - s.truth.kappa) / r.kappa_err);
         pulls.gamma0.push((r.gamma0 - s.truth.gamma0) / r.gamma0_err);
@@ -94,10 +106,19 @@ fn recovery(label: &str, seed: u64, count: usize, model: ModelKind, with_errors:
     let (gm, gs) = mean_std(&pulls.gamma0);
     let (kb, kss) = mean_std(&pulls.kappa_rel);
     let (gb, gss) = mean_std(&pulls.gamma0_rel);
-    println!("fit recovery, {label}: {count} fits in {:.1} s, {not_converged} not converged/flagged", start.elapsed().as_secs_f64());
+    println!(
+        "fit recovery, {label}: {count} fits in {:.1} s, {not_converged} not converged/flagged",
+        start.elapsed().as_secs_f64()
+    );
     println!("  param   | mean rel. bias | rel. spread (std) | median reported rel. err | mean pull | pull std");
-    println!("  kappa   | {kb:+14.4} | {kss:17.4} | {:24.4} | {km:+9.3} | {ks:8.3}", median(&pulls.kappa_err_rel));
-    println!("  gamma0  | {gb:+14.4} | {gss:17.4} | {:24.4} | {gm:+9.3} | {gs:8.3}", median(&pulls.gamma0_err_rel));
+    println!(
+        "  kappa   | {kb:+14.4} | {kss:17.4} | {:24.4} | {km:+9.3} | {ks:8.3}",
+        median(&pulls.kappa_err_rel)
+    );
+    println!(
+        "  gamma0  | {gb:+14.4} | {gss:17.4} | {:24.4} | {gm:+9.3} | {gs:8.3}",
+        median(&pulls.gamma0_err_rel)
+    );
     println!(
         "  pull std with Jacobian-only errors (boundary noise not propagated): kappa {:.3}, gamma0 {:.3}",
         mean_std(&pulls.kappa_fit_only).1,
@@ -172,7 +193,11 @@ fn closed_form_fitted_to_exact_data_underestimates_gamma0() {
     let (mut kr, mut gr) = (Vec::new(), Vec::new());
     for _ in 0..20 {
         let s = synthetic(&mut rng, ModelKind::Exact, 0.0, true);
-        let data = ProfileData { f_err: None, g_err: None, ..s.data };
+        let data = ProfileData {
+            f_err: None,
+            g_err: None,
+            ..s.data
+        };
         let mut opts = FitOptions::new(s.truth.omega);
         opts.model = ModelKind::Closed;
         let r = fit_profile(&data, &opts).unwrap();
@@ -218,12 +243,42 @@ fn bad_fit_input_is_an_error() {
     assert!(fit_profile(&d, &opts).is_err());
     let d = ProfileData { g_err: None, ..s.data.clone() };
     assert!(fit_profile(&d, &opts).is_err());
-    let d = ProfileData { chi: s.data.chi[..2].to_vec(), f: s.data.f[..2].to_vec(), g: s.data.g[..2].to_vec(), f_err: None, g_err: None };
+    let d = ProfileData {
+        chi: s.data.chi[..2].to_vec(),
+        f: s.data.f[..2].to_vec(),
+        g: s.data.g[..2].to_vec(),
+        f_err: None,
+        g_err: None,
+    };
     assert!(fit_profile(&d, &opts).is_err(), "one band after the boundary: 2 residuals for 2 parameters");
-    assert!(fit_profile(&s.data, &FitOptions { model: ModelKind::Elastic, ..opts.clone() }).is_err());
+    assert!(
+        fit_profile(
+            &s.data,
+            &FitOptions {
+                model: ModelKind::Elastic,
+                ..opts.clone()
+            }
+        )
+        .is_err()
+    );
     assert!(fit_profile(&s.data, &FitOptions { omega: -1.0, ..opts.clone() }).is_err());
-    assert!(fit_profile(&s.data, &FitOptions { chi_in: Some(0.05), ..opts.clone() }).is_err(), "chi_in off the first band with fixed deltas");
-    let free = FitOptions { chi_in: Some(s.data.chi[0] * 0.9), deltas: DeltaMode::Free, scaling: Some(CovarianceScaling::Residual), ..opts.clone() };
+    assert!(
+        fit_profile(
+            &s.data,
+            &FitOptions {
+                chi_in: Some(0.05),
+                ..opts.clone()
+            }
+        )
+        .is_err(),
+        "chi_in off the first band with fixed deltas"
+    );
+    let free = FitOptions {
+        chi_in: Some(s.data.chi[0] * 0.9),
+        deltas: DeltaMode::Free,
+        scaling: Some(CovarianceScaling::Residual),
+        ..opts.clone()
+    };
     assert!(fit_profile(&s.data, &free).is_ok(), "another chi_in is fine with free deltas");
 }
 
@@ -237,17 +292,44 @@ fn bounds_are_flagged() {
         let wiggle = |k: usize| if k.is_multiple_of(2) { 1e-4 } else { -1e-4 };
         let f = p.f.iter().enumerate().map(|(k, v)| v + wiggle(k)).collect();
         let g = p.g.iter().enumerate().map(|(k, v)| v - wiggle(k / 2)).collect();
-        fit_profile(&ProfileData { chi: chi.clone(), f, g, f_err: None, g_err: None }, &opts).unwrap()
+        fit_profile(
+            &ProfileData {
+                chi: chi.clone(),
+                f,
+                g,
+                f_err: None,
+                g_err: None,
+            },
+            &opts,
+        )
+        .unwrap()
     };
-    let base = ModelParams { omega: 3.0, kappa: 6.0, gamma0: 0.8, eps: 0.5, chi_in: chi[0], delta1: 0.01, delta2: 0.002 };
+    let base = ModelParams {
+        omega: 3.0,
+        kappa: 6.0,
+        gamma0: 0.8,
+        eps: 0.5,
+        chi_in: chi[0],
+        delta1: 0.01,
+        delta2: 0.002,
+    };
     // The truth beyond the cap: the fit stops at the cap and says so.
-    let r = fit(base, FitOptions { kappa_max: Some(4.0), ..FitOptions::new(3.0) });
+    let r = fit(
+        base,
+        FitOptions {
+            kappa_max: Some(4.0),
+            ..FitOptions::new(3.0)
+        },
+    );
     assert!(r.flags.contains(&FitFlag::KappaAtUpperBound), "{:?}", r.flags);
     assert!(!r.converged());
     // An elastic-like truth: kappa = 0 is an ordinary minimum of kappa = |u|, flagged because
     // the linearized error is meaningless there.
     let r = fit(ModelParams { kappa: 0.0, ..base }, FitOptions::new(3.0));
-    println!("kappa = 0 truth: kappa {} +- {}, gamma0 {} +- {}, {:?}", r.kappa, r.kappa_err, r.gamma0, r.gamma0_err, r.flags);
+    println!(
+        "kappa = 0 truth: kappa {} +- {}, gamma0 {} +- {}, {:?}",
+        r.kappa, r.kappa_err, r.gamma0, r.gamma0_err, r.flags
+    );
     assert!(r.kappa < 4.0 * r.kappa_err, "{} +- {}", r.kappa, r.kappa_err);
     assert!(r.flags.contains(&FitFlag::KappaNearZero), "{:?}", r.flags);
     assert!(((r.gamma0 - 0.8) / r.gamma0_err).abs() < 4.0);
@@ -260,13 +342,34 @@ fn multi_start_escapes_the_spurious_minima_a_single_start_falls_into() {
     // finds the true one.
     let chi: Vec<f64> = (0..20).map(|k| 0.1 + 0.045 * (k as f64 + 0.5)).collect();
     for (omega, kappa, gamma0, k0, g0) in [(1.9, 1.8, 0.75, 9.1, 1.0), (2.0, 10.0, 1.0, 0.25, 0.3)] {
-        let truth = ModelParams { omega, kappa, gamma0, eps: 0.5, chi_in: chi[0], delta1: 0.01, delta2: 0.002 };
+        let truth = ModelParams {
+            omega,
+            kappa,
+            gamma0,
+            eps: 0.5,
+            chi_in: chi[0],
+            delta1: 0.01,
+            delta2: 0.002,
+        };
         let p = theory_profile(ModelKind::Exact, &truth, &chi).unwrap();
-        let data = ProfileData { chi: chi.clone(), f: p.f, g: p.g, f_err: None, g_err: None };
-        let single = FitOptions { kappa_starts: vec![k0], gamma0_starts: vec![g0], ..FitOptions::new(omega) };
+        let data = ProfileData {
+            chi: chi.clone(),
+            f: p.f,
+            g: p.g,
+            f_err: None,
+            g_err: None,
+        };
+        let single = FitOptions {
+            kappa_starts: vec![k0],
+            gamma0_starts: vec![g0],
+            ..FitOptions::new(omega)
+        };
         let one = fit_profile(&data, &single).unwrap();
         let all = fit_profile(&data, &FitOptions::new(omega)).unwrap();
-        println!("truth kappa {kappa}: single start {k0} -> {:.3} (chi2 {:.2e}); grid -> {:.4} (chi2 {:.2e})", one.kappa, one.chi2, all.kappa, all.chi2);
+        println!(
+            "truth kappa {kappa}: single start {k0} -> {:.3} (chi2 {:.2e}); grid -> {:.4} (chi2 {:.2e})",
+            one.kappa, one.chi2, all.kappa, all.chi2
+        );
         assert!((one.kappa / kappa - 1.0).abs() > 0.2, "the single start was meant to fail: {}", one.kappa);
         assert!(one.chi2 > 1e6 * all.chi2);
         assert!((all.kappa / kappa - 1.0).abs() < 1e-5, "grid: {} vs {kappa}", all.kappa);

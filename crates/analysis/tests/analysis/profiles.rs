@@ -41,7 +41,13 @@ fn annulus(rng: &mut Rng, n: usize, chi_lo: f64) -> Disks {
 }
 
 fn params(bands: BandSpec) -> LockInParams {
-    LockInParams { omega: OMEGA, t_c: T_C, t_origin: 1.0, r_out: R_OUT, bands }
+    LockInParams {
+        omega: OMEGA,
+        t_c: T_C,
+        t_origin: 1.0,
+        r_out: R_OUT,
+        bands,
+    }
 }
 
 /// Positions at time `t` under the imposed field, with per-disk noise `sigma` [r_out].
@@ -215,9 +221,15 @@ fn bad_references_are_errors() {
     let mut x = d.x.clone();
     x[0] = f64::INFINITY;
     assert!(ProfileBuilder::new(&x, &d.y, params(BandSpec::Uniform { count: 2, chi_inner: 0.5 })).is_err());
-    let bad = LockInParams { omega: 0.0, ..params(BandSpec::Uniform { count: 2, chi_inner: 0.5 }) };
+    let bad = LockInParams {
+        omega: 0.0,
+        ..params(BandSpec::Uniform { count: 2, chi_inner: 0.5 })
+    };
     assert!(ProfileBuilder::new(&d.x, &d.y, bad).is_err());
-    let bad = LockInParams { r_out: -1.0, ..params(BandSpec::Uniform { count: 2, chi_inner: 0.5 }) };
+    let bad = LockInParams {
+        r_out: -1.0,
+        ..params(BandSpec::Uniform { count: 2, chi_inner: 0.5 })
+    };
     assert!(ProfileBuilder::new(&d.x, &d.y, bad).is_err());
 }
 
@@ -233,10 +245,26 @@ fn theory_field_through_lock_in_and_fit_recovers_kappa_gamma0() {
     let disks = annulus(&mut rng, 20000, chi_wall);
     let bands = 20;
     let w = (1.0 - chi_wall) / bands as f64;
-    let truth = ModelParams { omega: OMEGA, kappa: 3.0, gamma0: 0.9, eps: 0.5, chi_in: chi_wall + 0.5 * w, delta1: 0.01, delta2: 0.002 };
+    let truth = ModelParams {
+        omega: OMEGA,
+        kappa: 3.0,
+        gamma0: 0.9,
+        eps: 0.5,
+        chi_in: chi_wall + 0.5 * w,
+        delta1: 0.01,
+        delta2: 0.002,
+    };
     let chi_disk: Vec<f64> = disks.x.iter().zip(&disks.y).map(|(x, y)| x.hypot(*y) / R_OUT).collect();
     let prof = theory_profile(ModelKind::Exact, &truth, &chi_disk).unwrap();
-    let mut b = ProfileBuilder::new(&disks.x, &disks.y, params(BandSpec::Uniform { count: bands, chi_inner: chi_wall })).unwrap();
+    let mut b = ProfileBuilder::new(
+        &disks.x,
+        &disks.y,
+        params(BandSpec::Uniform {
+            count: bands,
+            chi_inner: chi_wall,
+        }),
+    )
+    .unwrap();
     let period = 2.0 * std::f64::consts::PI * T_C / OMEGA;
     for k in 0..40 {
         let t = 1.0 + period * k as f64 / 20.0;
@@ -256,9 +284,16 @@ fn theory_field_through_lock_in_and_fit_recovers_kappa_gamma0() {
     let data = m.radial_profile();
     assert!(data.f[0] < 0.0, "f(chi_in) = -delta1 < 0");
     // No noise: the lock-in errors are round-off, so fit with unit weights.
-    let data = kappa_analysis::ProfileData { f_err: None, g_err: None, ..data };
+    let data = kappa_analysis::ProfileData {
+        f_err: None,
+        g_err: None,
+        ..data
+    };
     let r = fit_profile(&data, &FitOptions::new(OMEGA)).unwrap();
-    println!("theory field -> lock-in -> exact fit: kappa {:.4} (truth 3), gamma0 {:.4} (truth 0.9)", r.kappa, r.gamma0);
+    println!(
+        "theory field -> lock-in -> exact fit: kappa {:.4} (truth 3), gamma0 {:.4} (truth 0.9)",
+        r.kappa, r.gamma0
+    );
     assert!((r.kappa / truth.kappa - 1.0).abs() < 0.03, "{r:?}");
     assert!((r.gamma0 / truth.gamma0 - 1.0).abs() < 0.05, "{r:?}");
 }
@@ -271,7 +306,12 @@ fn per_period_errors_hold_for_correlated_noise() {
     let mut rng = Rng::new(123);
     let disks = annulus(&mut rng, 400, 0.1);
     let bands = 4;
-    let band_of: Vec<usize> = disks.x.iter().zip(&disks.y).map(|(x, y)| (((x.hypot(*y) / R_OUT) - 0.1) / 0.225).floor().min(3.0) as usize).collect();
+    let band_of: Vec<usize> = disks
+        .x
+        .iter()
+        .zip(&disks.y)
+        .map(|(x, y)| (((x.hypot(*y) / R_OUT) - 0.1) / 0.225).floor().min(3.0) as usize)
+        .collect();
     let period = 2.0 * std::f64::consts::PI * T_C / OMEGA;
     let (per_period, periods) = (20, 10);
     let rho: f64 = 0.8;

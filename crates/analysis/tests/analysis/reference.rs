@@ -44,8 +44,16 @@ fn bessel_matches_scipy() {
             }
         }
     }
-    println!("Bessel J1/Y1 vs SciPy and mpmath over {} arguments ({counted} values away from zeros): max relative error {:.3e} at {}", rows.len(), worst_rel.0, worst_rel.1);
-    println!("Bessel J1/Y1 vs SciPy and mpmath, error relative to the envelope (all values): max {:.3e} at {}", worst_env.0, worst_env.1);
+    println!(
+        "Bessel J1/Y1 vs SciPy and mpmath over {} arguments ({counted} values away from zeros): max relative error {:.3e} at {}",
+        rows.len(),
+        worst_rel.0,
+        worst_rel.1
+    );
+    println!(
+        "Bessel J1/Y1 vs SciPy and mpmath, error relative to the envelope (all values): max {:.3e} at {}",
+        worst_env.0, worst_env.1
+    );
     assert!(rows.len() > 200 && counted > 900);
     assert!(worst_rel.0 < 1e-12, "max relative error {:.3e} at {}", worst_rel.0, worst_rel.1);
     assert!(worst_env.0 < 1e-13, "max envelope-relative error {:.3e} at {}", worst_env.0, worst_env.1);
@@ -66,14 +74,28 @@ fn model_cases() -> Vec<Case> {
     for row in &rows {
         let v = |name| row[c(name)].parse::<f64>().unwrap();
         let model: ModelKind = row[c("model")].parse().unwrap();
-        let params = ModelParams { omega: v("omega"), kappa: v("kappa"), gamma0: v("gamma0"), eps: v("eps"), chi_in: v("chi_in"), delta1: v("delta1"), delta2: v("delta2") };
+        let params = ModelParams {
+            omega: v("omega"),
+            kappa: v("kappa"),
+            gamma0: v("gamma0"),
+            eps: v("eps"),
+            chi_in: v("chi_in"),
+            delta1: v("delta1"),
+            delta2: v("delta2"),
+        };
         match cases.last_mut() {
             Some(last) if (last.model, last.params) == (model, params) => {
                 last.chi.push(v("chi"));
                 last.f.push(v("f"));
                 last.g.push(v("g"));
             }
-            _ => cases.push(Case { model, params, chi: vec![v("chi")], f: vec![v("f")], g: vec![v("g")] }),
+            _ => cases.push(Case {
+                model,
+                params,
+                chi: vec![v("chi")],
+                f: vec![v("f")],
+                g: vec![v("g")],
+            }),
         }
     }
     cases
@@ -82,7 +104,12 @@ fn model_cases() -> Vec<Case> {
 /// Max |z - z_ref| / max |z_ref| over a case.
 fn profile_error(case: &Case, f: &[f64], g: &[f64]) -> f64 {
     let scale = case.f.iter().zip(&case.g).map(|(f, g)| f.hypot(*g)).fold(0.0, f64::max);
-    let diff = f.iter().zip(g).zip(case.f.iter().zip(&case.g)).map(|((f, g), (fr, gr))| (f - fr).hypot(g - gr)).fold(0.0, f64::max);
+    let diff = f
+        .iter()
+        .zip(g)
+        .zip(case.f.iter().zip(&case.g))
+        .map(|((f, g), (fr, gr))| (f - fr).hypot(g - gr))
+        .fold(0.0, f64::max);
     diff / scale
 }
 
@@ -97,7 +124,10 @@ fn model_profiles_match_scipy() {
             ModelKind::Elastic | ModelKind::Closed => 1e-11,
             ModelKind::Exact => 1e-8,
         };
-        println!("{:>7} omega={} kappa={} gamma0={} eps={} chi_in={}: max rel diff vs SciPy {err:.2e}", case.model, case.params.omega, case.params.kappa, case.params.gamma0, case.params.eps, case.params.chi_in);
+        println!(
+            "{:>7} omega={} kappa={} gamma0={} eps={} chi_in={}: max rel diff vs SciPy {err:.2e}",
+            case.model, case.params.omega, case.params.kappa, case.params.gamma0, case.params.eps, case.params.chi_in
+        );
         assert!(err < tol, "{} {:?}: {err:e}", case.model, case.params);
     }
 }
@@ -111,7 +141,10 @@ fn closed_and_exact_differ_for_varying_gamma_and_agree_for_constant() {
         let (closed, exact) = (&pair[1], &pair[2]);
         assert_eq!((closed.model, exact.model), (ModelKind::Closed, ModelKind::Exact));
         let d = profile_error(exact, &closed.f, &closed.g);
-        println!("closed vs exact, omega={} kappa={} gamma0={} eps={}: max rel diff {d:.3}", exact.params.omega, exact.params.kappa, exact.params.gamma0, exact.params.eps);
+        println!(
+            "closed vs exact, omega={} kappa={} gamma0={} eps={}: max rel diff {d:.3}",
+            exact.params.omega, exact.params.kappa, exact.params.gamma0, exact.params.eps
+        );
         if exact.params.eps == 0.0 {
             assert!(d < 1e-8, "eps = 0 must agree: {d:e}");
         } else {
@@ -121,7 +154,15 @@ fn closed_and_exact_differ_for_varying_gamma_and_agree_for_constant() {
 }
 
 fn paper_params(omega: f64, kappa: f64, gamma0: f64, eps: f64) -> ModelParams {
-    ModelParams { omega, kappa, gamma0, eps, chi_in: 0.12, delta1: 0.01, delta2: 0.002 }
+    ModelParams {
+        omega,
+        kappa,
+        gamma0,
+        eps,
+        chi_in: 0.12,
+        delta1: 0.01,
+        delta2: 0.002,
+    }
 }
 
 #[test]
@@ -146,9 +187,28 @@ fn bvp_converges_under_refinement() {
     // Richardson estimates must shrink at RK4's rate.
     let chi: Vec<f64> = (0..25).map(|k| 0.1 + 0.9 * k as f64 / 24.0).collect();
     for (omega, kappa, gamma0, eps) in [(1.9, 1.8, 0.75, 0.5), (6.34, 6.5, 1.0, 0.5), (6.5, 12.0, 1.2, 1.0), (3.0, 0.5, 4.0, 0.5)] {
-        let p = ModelParams { chi_in: 0.1, ..paper_params(omega, kappa, gamma0, eps) };
-        let loose = bvp::solve(&p, &chi, &BvpOptions { tol: 1e-8, ..Default::default() }).unwrap();
-        let tight = bvp::solve(&p, &chi, &BvpOptions { tol: 1e-13, ..Default::default() }).unwrap();
+        let p = ModelParams {
+            chi_in: 0.1,
+            ..paper_params(omega, kappa, gamma0, eps)
+        };
+        let loose = bvp::solve(
+            &p,
+            &chi,
+            &BvpOptions {
+                tol: 1e-8,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let tight = bvp::solve(
+            &p,
+            &chi,
+            &BvpOptions {
+                tol: 1e-13,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let scale = tight.z.iter().map(|z| z.norm()).fold(0.0, f64::max);
         let d = loose.z.iter().zip(&tight.z).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max) / scale;
         println!(
