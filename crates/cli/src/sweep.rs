@@ -409,8 +409,12 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
             JobStatus::Failed => "failed",
         };
         if e.status == JobStatus::Running && !store.is_claimed(e.kind, id) {
-            let age = store.heartbeat_age(e.kind, id).unwrap_or(f64::INFINITY);
-            state = if age > args.stale_after { "stale" } else { "interrupted" };
+            // No heartbeat file at all: the store was copied or cloned from where the job ran
+            // (heartbeats are machine-local scratch); the job resumes on the next run.
+            state = match store.heartbeat_age(e.kind, id) {
+                Some(age) if age > args.stale_after => "stale",
+                _ => "interrupted",
+            };
         }
         *counts.entry(state).or_default() += 1;
         if args.verbose || matches!(state, "failed" | "stale" | "running") {
