@@ -30,6 +30,7 @@ pub mod fit;
 mod linalg;
 pub mod profile;
 pub mod theory;
+pub mod wavenumber;
 
 pub use ensemble::{LinearFit, Summary, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
 pub use error::AnalysisError;
@@ -40,6 +41,7 @@ pub use profile::{
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;
 pub use theory::{ModelKind, ModelParams, TheoryProfile, theory_profile};
+pub use wavenumber::{WavenumberFit, fit_wavenumber};
 
 /// Complex double, `re + i im`.
 pub type C64 = num_complex::Complex<f64>;

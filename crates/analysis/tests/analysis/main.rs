@@ -8,3 +8,4 @@ mod ensemble;
 mod fits;
 mod profiles;
 mod reference;
+mod wavenumber;
