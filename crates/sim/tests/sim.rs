@@ -701,3 +701,134 @@ fn packing_is_the_same_on_one_and_two_threads() {
     // Debug text: the reports may hold NaN (an untracked energy change), which is never ==.
     assert_eq!(format!("{ra:?}"), format!("{rb:?}"));
 }
+
+/// FNV-1a over the bits of every disk's id, position, velocity and force, in id order (the
+/// storage order is not part of the result), then the walls and the step count.
+fn state_hash(s: &State) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |w: u64| {
+        for b in w.to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for d in s.sorted_by_id() {
+        eat(d.id);
+        for v in [d.x, d.y, d.vx, d.vy, d.fx, d.fy] {
+            eat(v.to_bits());
+        }
+    }
+    for v in [s.r_in, s.v_in, s.r_out] {
+        eat(v.to_bits());
+    }
+    eat(s.step);
+    h
+}
+
+/// FNV-1a of a list of words.
+fn words_hash(words: &[u64]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for w in words {
+        for b in w.to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The bits of a drive, FIRE minimizations (force and energy criteria) and a packing are
+/// pinned: optimisations of the force pass, the neighbour lists or the kernels must leave every
+/// one unchanged (a campaign in progress resumes with whatever code is current). The hashes were
+/// computed with the code of commit 095afdb. The drive is the same for every variant; FIRE's
+/// reductions and the energy run in storage order, which the re-sort schedule (interval, and the
+/// skin through the rebuild times and the cell size) fixes, so those are pinned per variant.
+#[test]
+fn pinned_bits_of_drive_fire_and_packing() {
+    const DRIVE: u64 = 0xcc62_2635_e23f_61bc;
+    // (threads, parallel_min_disks, sort_interval, skin, hash of the energy, wall loads and FIRE results)
+    let variants: [(usize, usize, u64, f64, u64); 6] = [
+        (1, usize::MAX, 1000, 0.3, 0x1996_bf76_a81b_7b2c),
+        (1, 1, 1000, 0.3, 0x1996_bf76_a81b_7b2c),
+        (2, 1, 1000, 0.3, 0x1996_bf76_a81b_7b2c),
+        (2, 1, 37, 0.3, 0x9a87_625a_1c68_6277),
+        (1, usize::MAX, 1, 0.1, 0x0490_3758_4800_d114),
+        (2, 1, 250, 0.6, 0x74bc_e8c5_cd0c_2ef8),
+    ];
+    let mut failures = Vec::new();
+    for (threads, parallel_min_disks, sort_interval, skin, expected) in variants {
+        let p = SimParams {
+            parallel_min_disks,
+            sort_interval,
+            skin,
+            ..SimParams::default()
+        };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let (drive, words) = pool.install(|| {
+            let s = pressed_1000();
+            let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
+            let mut sim = Simulation::new(s, p.clone()).unwrap();
+            sim.setup_forces().unwrap();
+            drive.run(&mut sim, 2500).unwrap();
+            let drive = state_hash(sim.state());
+            let u = sim.potential_energy().unwrap();
+            let l = sim.wall_loads();
+            let mut w: Vec<u64> = [u, l.inner.fx, l.inner.fy, l.inner.normal, l.outer.fx, l.outer.fy, l.outer.normal]
+                .map(f64::to_bits)
+                .to_vec();
+            w.extend([u64::from(l.inner.contacts), u64::from(l.outer.contacts)]);
+            let r = minimize(&mut sim, &FireParams::default()).unwrap();
+            w.extend([
+                state_hash(sim.state()),
+                r.iterations,
+                r.force_evaluations,
+                r.energy.to_bits(),
+                r.max_force.to_bits(),
+            ]);
+            let mut sim = Simulation::new(pressed_1000(), p.clone()).unwrap();
+            let e = FireParams {
+                ftol: 0.0,
+                etol: 1e-12,
+                ..FireParams::default()
+            };
+            let r = minimize(&mut sim, &e).unwrap();
+            w.extend([state_hash(sim.state()), r.iterations, r.energy.to_bits(), r.relative_energy_change.to_bits()]);
+            (drive, w)
+        });
+        let got = words_hash(&words);
+        eprintln!("({threads}, {parallel_min_disks}, {sort_interval}, {skin}): drive {drive:#x}, rest {got:#x} {words:x?}");
+        if drive != DRIVE || got != expected {
+            failures.push((threads, parallel_min_disks, sort_interval, skin));
+        }
+    }
+    assert!(failures.is_empty(), "bits changed for {failures:?}");
+}
+
+/// A packing's bits are pinned too (hash of the state and of the report), on one and two threads.
+#[test]
+fn pinned_bits_of_a_packing() {
+    const PACKING: u64 = 0xb91e_cf57_ea22_bf6c;
+    for threads in [1, 2] {
+        let p = SimParams {
+            parallel_min_disks: 1,
+            ..SimParams::default()
+        };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let (s, r) = pool.install(|| prepare_packing(&PackingParams::new(400, 0.88, 21), &p).unwrap());
+        let f = &r.final_fire;
+        let words = [
+            state_hash(&s),
+            r.fire_iterations,
+            r.compression_steps as u64,
+            f.iterations,
+            f.force_evaluations,
+            f.energy.to_bits(),
+            f.max_force.to_bits(),
+            r.contacts.pair_contacts as u64,
+            r.contacts.rattlers as u64,
+        ];
+        let got = words_hash(&words);
+        eprintln!("packing on {threads} thread(s): {got:#x} {words:x?}");
+        assert_eq!(got, PACKING, "packing bits changed on {threads} thread(s)");
+    }
+}
