@@ -44,13 +44,20 @@
 //! `rho = m / A`. Without pre-stress (`F = 0`) this is the known `lambda = mu = sqrt(3) k / 4`
 //! of a triangular spring network. [`crystal::TriangularCrystal::analytic_moduli`] implements
 //! these formulas and the tests compare them with the measurement.
+//!
+//! # The second method: in the annulus
+//! [`annulus`] measures the same moduli in the annulus itself, from the static response to a
+//! small extra inflation of the inner wall (`u_r = A r + B / r` and the incremental virial
+//! stresses per radial band); its module documentation derives the relations and their signs.
 
+pub mod annulus;
 pub mod cell;
 pub mod crystal;
 pub mod fire;
 pub mod measure;
 pub mod periodic;
 
+pub use annulus::{AnnulusFit, AnnulusModuli, AnnulusParams, Band, Difference, LameFit, fit_displacement, fit_moduli, fit_windows, inflate, measure_annulus};
 pub use crystal::TriangularCrystal;
 pub use measure::{MeasureParams, Moduli, measure_moduli, random_packing};
 pub use periodic::{PeriodicBox, PeriodicDisks};
@@ -79,6 +86,14 @@ pub enum ModuliError {
         max_force: f64,
         /// Requested tolerance.
         tolerance: f64,
+    },
+    /// The annulus simulator failed (a disk crossed a wall, a bad state or force field).
+    #[error("annulus moduli, {during}: {source}")]
+    Simulation {
+        /// What was being done.
+        during: &'static str,
+        /// The simulator's error.
+        source: kappa_sim::SimError,
     },
     /// The box is too small for the cell grid (fewer than 3 cells across).
     #[error("periodic box {width:.3} x {height:.3} is too small for interaction range {range:.3}: need at least 3 cells across")]
