@@ -364,6 +364,9 @@ pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> 
         return Err(invalid("inflate", delta, "a finite length >= 0"));
     }
     let r0 = state.r_in;
+    if !(r0 + delta < state.r_out) {
+        return Err(invalid("inflate", delta, "an inflation that leaves r_in + delta < r_out"));
+    }
     let rmin = state.radius.iter().copied().fold(f64::INFINITY, f64::min);
     let mut sim = Simulation::new(state, sim.clone()).map_err(sim_error("building the annulus"))?;
     let increments = if delta > 0.0 { (delta / (0.25 * rmin)).ceil().max(1.0) as u32 } else { 1 };
@@ -673,7 +676,11 @@ pub fn fit_displacement(bands: &[Band]) -> Result<LameFit, ModuliError> {
 /// from the bands' standard errors. `density` [mass/length^2] gives `c_d`.
 pub fn fit_moduli(bands: &[Band], first: usize, last: usize, density: f64) -> Result<AnnulusFit, ModuliError> {
     if first > last || last >= bands.len() {
-        return Err(invalid("bands", format!("{first}..={last} of {}", bands.len()), "a non-empty range of the bands"));
+        return Err(invalid(
+            "bands",
+            format!("{first}..={last} of {}", bands.len()),
+            "a non-empty range of the bands",
+        ));
     }
     if !(density.is_finite() && density > 0.0) {
         return Err(invalid("density", density, "a finite areal density > 0"));
