@@ -814,6 +814,16 @@ impl TaskRunner {
     }
 }
 
+/// The fit options of a task's fits: `model` at `omega`, `eps` fixed or fitted, the boundary
+/// values from the first band or fitted (the `[analysis]` choices).
+pub fn fit_options(model: ModelKind, omega: f64, eps: f64, fit_eps: bool, free_deltas: bool) -> FitOptions {
+    let mut opts = FitOptions::new(omega);
+    opts.model = model;
+    opts.eps = if fit_eps { EpsMode::Free(eps) } else { EpsMode::Fixed(eps) };
+    opts.deltas = if free_deltas { DeltaMode::Free } else { DeltaMode::FirstBand };
+    opts
+}
+
 /// Fits one model to a radial profile, never failing: a failure is a record with NaN values
 /// and the error in its notes.
 pub fn fit_model(data: &kappa_analysis::ProfileData, model: &str, spec: &TaskSpec) -> FitRecord {
@@ -839,10 +849,7 @@ pub fn fit_model(data: &kappa_analysis::ProfileData, model: &str, spec: &TaskSpe
             return rec;
         }
     };
-    let mut opts = FitOptions::new(spec.omega);
-    opts.model = kind;
-    opts.eps = if spec.fit_eps { EpsMode::Free(spec.eps) } else { EpsMode::Fixed(spec.eps) };
-    opts.deltas = if spec.free_deltas { DeltaMode::Free } else { DeltaMode::FirstBand };
+    let opts = fit_options(kind, spec.omega, spec.eps, spec.fit_eps, spec.free_deltas);
     match kappa_analysis::fit_profile(data, &opts) {
         Ok(f) => {
             rec.kappa = f.kappa;

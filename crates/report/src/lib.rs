@@ -24,6 +24,7 @@ pub mod plot;
 pub mod store;
 pub mod tables;
 pub mod theory;
+pub mod wavenumber;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -111,7 +112,15 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         theory_figs.push(w.figure(&fig_dir, fig)?);
     }
     let mut measured_figs = Vec::new();
-    for fig in [measured::fig4(&store), measured::fig5(&store), measured::fig6(&store), measured::fig7(&store)] {
+    let wave_tasks = wavenumber::compute(&store);
+    let wave_points = wavenumber::points(&wave_tasks);
+    for fig in [
+        measured::fig4(&store),
+        measured::fig5(&store),
+        measured::fig6(&store),
+        measured::fig7(&store),
+        wavenumber::figure(&wave_points),
+    ] {
         measured_figs.push(w.figure(&fig_dir, fig)?);
     }
 
@@ -120,6 +129,8 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         ("tables/points.csv", tables::points_csv(&store)),
         ("tables/tasks.csv", tables::tasks_csv(&store)),
         ("tables/trends.csv", tables::trends_csv(&store)),
+        ("tables/wavenumber.csv", wavenumber::points_csv(&wave_points)),
+        ("tables/wavenumber_tasks.csv", wavenumber::tasks_csv(&wave_tasks)),
         ("tables/flags.csv", tables::flags_csv(&problems)),
         ("tables/cost.csv", tables::cost_csv(&cost)),
         ("tables/closed_vs_exact.csv", tables::deviation_csv(&deviations)),
@@ -174,6 +185,12 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
                 "Weighted fits y = a + b ω of the per-frequency means (weights from the standard deviations; needs three frequencies).",
                 tables::trends_table(&store),
                 Some("tables/trends.csv"),
+            ),
+            section(
+                "What the profiles fix",
+                "Per frequency and model, over the configurations: the wavenumber q = √(κ² + ω²) relative to ω, κ² = q² − ω² with its sign (negative: the profile is longer than the elastic wave at the measured c_d, which the bounded fits report as κ = 0), the damping γ₀ω, and the factors by which c_d would have to be larger for κ = 0 or for the paper's κ = ω. Fits of each task's radial profile at ω / 4 (the same model values), see Fig. 8; per task in tables/wavenumber_tasks.csv.",
+                wavenumber::table(&wave_points),
+                Some("tables/wavenumber.csv"),
             ),
             section("Per task", "", tables::tasks_table(&store), Some("tables/tasks.csv")),
         ],

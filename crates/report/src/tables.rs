@@ -21,7 +21,7 @@ pub struct Table {
 }
 
 impl Table {
-    fn new(header: &[&str]) -> Self {
+    pub(crate) fn new(header: &[&str]) -> Self {
         Self {
             header: header.iter().map(|s| (*s).to_owned()).collect(),
             rows: Vec::new(),

@@ -10,7 +10,7 @@ use kappa_report::{tables::VOLATILE_ROWS, write_report};
 use kappa_sweep::run::{RunOptions, run};
 use kappa_sweep::validate::parse;
 
-const FIGURES: [&str; 8] = [
+const FIGURES: [&str; 9] = [
     "fig1_elastic",
     "fig2_screened_kappa",
     "fig3_screened_omega",
@@ -19,6 +19,7 @@ const FIGURES: [&str; 8] = [
     "fig5_kappa_gamma0",
     "fig6_azimuthal",
     "fig7_harmonic",
+    "fig8_wavenumber",
 ];
 
 fn scratch() -> PathBuf {
@@ -86,7 +87,16 @@ fn the_report_writes_every_promised_file() {
         );
         assert!(md.contains(&format!("figures/{id}.svg")), "{id} not in report.md");
     }
-    for t in ["points", "tasks", "trends", "flags", "cost", "closed_vs_exact"] {
+    for t in [
+        "points",
+        "tasks",
+        "trends",
+        "wavenumber",
+        "wavenumber_tasks",
+        "flags",
+        "cost",
+        "closed_vs_exact",
+    ] {
         let p = out.join(format!("tables/{t}.csv"));
         assert!(std::fs::metadata(&p).is_ok_and(|m| m.len() > 0), "{}", p.display());
         assert!(md.contains(&format!("tables/{t}.csv")));

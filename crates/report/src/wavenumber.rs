@@ -1,0 +1,308 @@
+//! Fig. 8 and its tables: what the measured profiles fix without the frequency unit.
+//!
+//! The models depend on `kappa` and `omega` only through the wavenumber
+//! `q = sqrt(kappa^2 + omega^2)` and on `gamma0` only through `gamma0 omega`
+//! ([`kappa_analysis::wavenumber`]). `q / omega = 1` is an unscreened profile at the measured
+//! `c_d`; the paper's `kappa ~ omega` is `q / omega ~ 1.4`; `q / omega < 1` (a `kappa^2 < 0`
+//! that the bounded fit reports as `kappa = 0`) is a medium stiffer than its `c_d` says.
+//! `omega / q` is the factor by which `c_d` would have to be larger for the profile to be
+//! unscreened, `sqrt(2) omega / q` the factor that would make it look like the paper's
+//! `kappa = omega`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use kappa_analysis::{ModelKind, WavenumberFit, fit_wavenumber};
+use rayon::prelude::*;
+
+use crate::figure::{Colour, Figure, Marker, Panel, Series, csv_field, num};
+use crate::measured::PAPER;
+use crate::store::StoreContents;
+use crate::tables::{Table, fixed};
+
+/// One task's wavenumber fit with one model.
+#[derive(Debug, Clone)]
+pub struct TaskWavenumber {
+    /// Configuration seed.
+    pub seed: u64,
+    /// Dimensionless frequency.
+    pub omega: f64,
+    /// Further axis values.
+    pub axes: BTreeMap<String, f64>,
+    /// Model name (`exact`, `closed`).
+    pub model: String,
+    /// The fit, or why there is none.
+    pub fit: Result<WavenumberFit, String>,
+}
+
+/// Mean and sample standard deviation (NaN for fewer than two values).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanStd {
+    /// Values counted.
+    pub count: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation.
+    pub std: f64,
+}
+
+impl MeanStd {
+    fn of(v: &[f64]) -> Self {
+        let n = v.len();
+        let mean = if n == 0 { f64::NAN } else { v.iter().sum::<f64>() / n as f64 };
+        let std = if n < 2 {
+            f64::NAN
+        } else {
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        };
+        Self { count: n, mean, std }
+    }
+
+    fn text(&self, d: usize) -> String {
+        if self.count == 0 {
+            "–".into()
+        } else if self.std.is_finite() {
+            format!("{} ± {}", fixed(self.mean, d), fixed(self.std, d))
+        } else {
+            fixed(self.mean, d)
+        }
+    }
+}
+
+/// Per point and model: the ensemble of the wavenumber fits.
+#[derive(Debug, Clone)]
+pub struct PointWavenumber {
+    /// Dimensionless frequency.
+    pub omega: f64,
+    /// Further axis values.
+    pub axes: BTreeMap<String, f64>,
+    /// Model name.
+    pub model: String,
+    /// `q / omega`.
+    pub q_over_omega: MeanStd,
+    /// `kappa^2 = q^2 - omega^2`.
+    pub kappa2: MeanStd,
+    /// `gamma0 omega`.
+    pub damping: MeanStd,
+    /// `chi^2 / dof`.
+    pub chi2_dof: MeanStd,
+    /// Fits that failed or did not converge (left out of the statistics).
+    pub unusable: usize,
+}
+
+/// Fits every completed task's radial profile with every model it was fitted with (in parallel).
+pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
+    let jobs: Vec<_> = store
+        .done()
+        .flat_map(|t| {
+            let r = t.done().expect("done");
+            r.result.fits.iter().map(move |f| (t, r, f.model.clone()))
+        })
+        .collect();
+    jobs.par_iter()
+        .map(|(t, r, model)| {
+            let a = &t.task.params.analysis;
+            let fit = match (model.parse::<ModelKind>(), &r.result.profiles) {
+                (Err(_), _) => Err(format!("unknown model `{model}`")),
+                (_, None) => Err("no profile".into()),
+                (Ok(kind), Some(p)) => {
+                    let opts = kappa_protocol::fit_options(kind, t.task.omega, a.eps, a.fit_eps, a.free_deltas);
+                    fit_wavenumber(&p.radial_data(), &opts).map_err(|e| e.to_string())
+                }
+            };
+            TaskWavenumber {
+                seed: t.task.seed,
+                omega: t.task.omega,
+                axes: t.task.axes.clone(),
+                model: model.clone(),
+                fit,
+            }
+        })
+        .collect()
+}
+
+/// Groups the task fits by point (in order of first appearance) and model.
+pub fn points(tasks: &[TaskWavenumber]) -> Vec<PointWavenumber> {
+    let mut order: Vec<(u64, BTreeMap<String, f64>, String)> = Vec::new();
+    for t in tasks {
+        let key = (t.omega.to_bits(), t.axes.clone(), t.model.clone());
+        if !order.contains(&key) {
+            order.push(key);
+        }
+    }
+    order
+        .into_iter()
+        .map(|(w, axes, model)| {
+            let members: Vec<&TaskWavenumber> = tasks.iter().filter(|t| t.omega.to_bits() == w && t.axes == axes && t.model == model).collect();
+            let good: Vec<&WavenumberFit> = members.iter().filter_map(|t| t.fit.as_ref().ok()).filter(|f| f.converged()).collect();
+            let col = |f: fn(&WavenumberFit) -> f64| MeanStd::of(&good.iter().map(|x| f(x)).collect::<Vec<_>>());
+            PointWavenumber {
+                omega: f64::from_bits(w),
+                axes,
+                model,
+                q_over_omega: col(|x| x.q / x.omega),
+                kappa2: col(|x| x.kappa2),
+                damping: col(|x| x.damping),
+                chi2_dof: col(|x| x.chi2_dof),
+                unusable: members.len() - good.len(),
+            }
+        })
+        .collect()
+}
+
+fn point_label(omega: f64, axes: &BTreeMap<String, f64>) -> String {
+    let mut w = format!("{omega:.2}");
+    for (k, v) in axes {
+        let _ = write!(w, ", {k} = {v}");
+    }
+    w
+}
+
+/// The per-point table.
+pub fn table(points: &[PointWavenumber]) -> Table {
+    let mut t = Table::new(&[
+        "ω",
+        "model",
+        "fits",
+        "q / ω",
+        "κ² = q² − ω²",
+        "γ₀ω",
+        "χ²/dof",
+        "c_d factor for κ = 0 (ω/q)",
+        "c_d factor for κ = ω (√2 ω/q)",
+    ]);
+    for p in points {
+        let q = p.q_over_omega.mean;
+        t.rows.push(vec![
+            point_label(p.omega, &p.axes),
+            p.model.clone(),
+            if p.unusable > 0 {
+                format!("{} ({} unusable)", p.q_over_omega.count, p.unusable)
+            } else {
+                p.q_over_omega.count.to_string()
+            },
+            p.q_over_omega.text(3),
+            p.kappa2.text(2),
+            p.damping.text(2),
+            p.chi2_dof.text(2),
+            fixed(1.0 / q, 3),
+            fixed(std::f64::consts::SQRT_2 / q, 3),
+        ]);
+    }
+    t
+}
+
+/// The per-point table as CSV.
+pub fn points_csv(points: &[PointWavenumber]) -> String {
+    let mut out =
+        String::from("omega,axes,model,fits,unusable,q_over_omega_mean,q_over_omega_std,kappa2_mean,kappa2_std,damping_mean,damping_std,chi2_dof_mean\n");
+    for p in points {
+        let axes: Vec<String> = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            num(p.omega),
+            csv_field(&axes.join(";")),
+            csv_field(&p.model),
+            p.q_over_omega.count,
+            p.unusable,
+            num(p.q_over_omega.mean),
+            num(p.q_over_omega.std),
+            num(p.kappa2.mean),
+            num(p.kappa2.std),
+            num(p.damping.mean),
+            num(p.damping.std),
+            num(p.chi2_dof.mean),
+        );
+    }
+    out
+}
+
+/// Every task's fit as CSV.
+pub fn tasks_csv(tasks: &[TaskWavenumber]) -> String {
+    let mut out = String::from("seed,omega,axes,model,q,q_err,kappa2,kappa2_err,damping,damping_err,chi2_dof,converged,error\n");
+    for t in tasks {
+        let axes: Vec<String> = t.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let _ = match &t.fit {
+            Ok(f) => writeln!(
+                out,
+                "{},{},{},{},{},{},{},{},{},{},{},{},",
+                t.seed,
+                num(t.omega),
+                csv_field(&axes.join(";")),
+                csv_field(&t.model),
+                num(f.q),
+                num(f.q_err),
+                num(f.kappa2),
+                num(f.kappa2_err),
+                num(f.damping),
+                num(f.damping_err),
+                num(f.chi2_dof),
+                f.converged()
+            ),
+            Err(e) => writeln!(
+                out,
+                "{},{},{},{},,,,,,,,false,{}",
+                t.seed,
+                num(t.omega),
+                csv_field(&axes.join(";")),
+                csv_field(&t.model),
+                csv_field(e)
+            ),
+        };
+    }
+    out
+}
+
+/// Fig. 8: `q / omega` and `gamma0 omega` against `omega` (points without further axes).
+pub fn figure(points: &[PointWavenumber]) -> Figure {
+    let w_max = points.iter().map(|p| p.omega).fold(PAPER[2].0, f64::max);
+    let x_range = (0.0, w_max * 1.08);
+    let shift = 0.012 * w_max;
+    let mut panels = Vec::new();
+    for (title, ylab, pick, paper) in [
+        (
+            "(a) q / ω",
+            "q / ω = √(κ² + ω²) / ω",
+            (|p: &PointWavenumber| p.q_over_omega) as fn(&PointWavenumber) -> MeanStd,
+            PAPER.map(|(w, k, _)| (w, (k * k + w * w).sqrt() / w)),
+        ),
+        ("(b) γ₀ω", "γ₀ ω", |p: &PointWavenumber| p.damping, PAPER.map(|(w, _, g)| (w, g * w))),
+    ] {
+        let mut panel = Panel::new(title, "ω = Ω t_c", ylab);
+        panel.x_range = Some(x_range);
+        for (model, colour, marker, dx) in [
+            ("exact", Colour::BLUE, Marker::Circle, -shift),
+            ("closed", Colour::ORANGE, Marker::Square, shift),
+        ] {
+            let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
+            for p in points.iter().filter(|p| p.model == model && p.axes.is_empty()) {
+                let s = pick(p);
+                x.push(p.omega + dx);
+                y.push(s.mean);
+                e.push(s.std);
+            }
+            let name = if model == "exact" { "exact model" } else { "closed form" };
+            panel.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)));
+        }
+        if panels.is_empty() {
+            panel.series.push(Series::line(
+                "unscreened at the measured c_d (κ = 0)",
+                Colour::BLACK,
+                crate::figure::Dash::Dashed,
+                vec![0.0, x_range.1],
+                vec![1.0, 1.0],
+            ));
+        }
+        let (px, py): (Vec<f64>, Vec<f64>) = paper.iter().copied().unzip();
+        panel.series.push(Series::points("paper (its fits)", Colour::BLACK, Marker::Star, px, py, None));
+        panels.push(panel);
+    }
+    Figure {
+        id: "fig8_wavenumber".into(),
+        number: "8".into(),
+        title: "What the profiles fix: wavenumber and damping".into(),
+        caption: "Every model depends on κ and ω only through the wavenumber q = √(κ² + ω²) and on γ₀ only through γ₀ω; these are what a profile determines, whatever the frequency unit t_c = r_out / c_d. (a) q / ω per frequency, mean ± standard deviation over configurations (blue circles: exact model; orange squares: closed form); the dashed line q / ω = 1 is an unscreened profile at the measured c_d, below it the fitted κ² = q² − ω² is negative (the bounded fit of Fig. 5 reports κ = 0 there); black stars: the paper's fits, √(κ² + ω²) / ω. A c_d larger by a factor s lowers ω to ω / s at the same q. (b) γ₀ω, with the paper's γ₀ω as stars.".into(),
+        panels,
+    }
+}
