@@ -175,3 +175,56 @@ fn a_failing_task_is_recorded_with_its_reason_and_the_rest_complete() {
     let out = run(&["--retry-failed"]);
     assert_eq!(out.status.code(), Some(4));
 }
+
+/// Copies the files a results repository keeps (store marker, sweep files, packings and task
+/// results; no index, checkpoints, heartbeats, holders or locks) from `from` to `to`.
+fn copy_results_only(from: &Path, to: &Path) {
+    for rel in ["kappa-store.json"] {
+        std::fs::copy(from.join(rel), to.join(rel)).unwrap();
+    }
+    for dir in ["sweeps", "packings", "tasks"] {
+        for e in std::fs::read_dir(from.join(dir)).unwrap().flatten() {
+            let p = e.path();
+            if p.is_file() {
+                std::fs::create_dir_all(to.join(dir)).unwrap();
+                std::fs::copy(&p, to.join(dir).join(e.file_name())).unwrap();
+                continue;
+            }
+            for name in ["packing.h5", "result.h5", "log.txt"] {
+                if p.join(name).exists() {
+                    let d = to.join(dir).join(e.file_name());
+                    std::fs::create_dir_all(&d).unwrap();
+                    std::fs::copy(p.join(name), d.join(name)).unwrap();
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_store_copied_without_its_scratch_is_done_and_reruns_nothing() {
+    let a = tempfile::tempdir().unwrap();
+    run_to_end(a.path());
+    let b = tempfile::tempdir().unwrap();
+    copy_results_only(a.path(), b.path());
+    let bytes = |dir: &Path| -> Vec<Vec<u8>> {
+        let mut v: Vec<_> = std::fs::read_dir(dir.join("tasks"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path().join("result.h5"))
+            .collect();
+        v.sort();
+        v.iter().map(|p| std::fs::read(p).unwrap()).collect()
+    };
+    let before = bytes(b.path());
+    run_to_end(b.path());
+    assert_eq!(bytes(b.path()), before, "no task ran again: every result file is unchanged");
+    assert_eq!(results(b.path()), results(a.path()));
+    let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args(["status", b.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&status.stdout);
+    assert!(status.status.success(), "{text}");
+    assert!(text.contains("6 jobs: 6 done"), "two packings and four tasks done: {text}");
+}

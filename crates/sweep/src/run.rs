@@ -302,25 +302,44 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
 
 /// Adds a pending index entry for every job of `graph` the index does not know yet.
 pub(crate) fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), StoreError> {
+    // Jobs new to the index whose result files are already there (a store merged from
+    // elsewhere, or results copied in: ids are content hashes) are recorded as finished.
+    let known = store.index()?;
+    let packing_done: Vec<bool> = graph
+        .packings
+        .iter()
+        .map(|p| !known.contains_key(&p.id) && persist::packing_path(store, &p.id).exists())
+        .collect();
+    let task_outcome: Vec<Option<(JobStatus, u32)>> = graph
+        .tasks
+        .iter()
+        .map(|t| match (!known.contains_key(&t.id)).then(|| persist::load_result(store, &t.id)) {
+            Some(Ok(Some(r))) => {
+                let failed = matches!(r.result.outcome, Outcome::Failed(_));
+                Some((if failed { JobStatus::Failed } else { JobStatus::Done }, r.result.flags.len() as u32))
+            }
+            _ => None,
+        })
+        .collect();
     store.update_index(|index| {
-        for p in &graph.packings {
+        for (p, done) in graph.packings.iter().zip(packing_done) {
             index.entry(p.id.clone()).or_insert_with(|| IndexEntry {
                 kind: JobKind::Packing,
-                status: JobStatus::Pending,
+                status: if done { JobStatus::Done } else { JobStatus::Pending },
                 label: format!("seed {}", p.seed),
-                phase: "packing".into(),
+                phase: if done { "done" } else { "packing" }.into(),
                 flags: 0,
                 updated_unix: now_unix(),
                 error: None,
             });
         }
-        for t in &graph.tasks {
+        for (t, outcome) in graph.tasks.iter().zip(task_outcome) {
             index.entry(t.id.clone()).or_insert_with(|| IndexEntry {
                 kind: JobKind::Task,
-                status: JobStatus::Pending,
+                status: outcome.map(|o| o.0).unwrap_or(JobStatus::Pending),
                 label: label_task(t),
-                phase: "pending".into(),
-                flags: 0,
+                phase: if outcome.is_some() { "done" } else { "pending" }.into(),
+                flags: outcome.map(|o| o.1).unwrap_or(0),
                 updated_unix: now_unix(),
                 error: None,
             });
