@@ -14,6 +14,7 @@ mod fit;
 mod force_field;
 mod interop;
 mod lammps;
+mod moduli;
 mod output;
 mod profile_csv;
 mod progress;
@@ -46,6 +47,7 @@ enum Command {
     Theory(theory::TheoryArgs),
     Fit(fit::FitArgs),
     Analyze(analyze::AnalyzeArgs),
+    Moduli(moduli::ModuliArgs),
     Check(sweep::CheckArgs),
     Plan(sweep::PlanArgs),
     Run(sweep::RunArgs),
@@ -70,6 +72,7 @@ pub fn main() -> ExitCode {
         Command::Theory(args) => theory::run(&args),
         Command::Fit(args) => fit::run(&args),
         Command::Analyze(args) => analyze::run(&args),
+        Command::Moduli(args) => moduli::run(&args),
         Command::Check(args) => sweep::check(&args),
         Command::Plan(args) => sweep::plan(&args),
         Command::Run(args) => sweep::run(&args),

@@ -364,7 +364,7 @@ pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> 
         return Err(invalid("inflate", delta, "a finite length >= 0"));
     }
     let r0 = state.r_in;
-    if !(r0 + delta < state.r_out) {
+    if r0 + delta >= state.r_out {
         return Err(invalid("inflate", delta, "an inflation that leaves r_in + delta < r_out"));
     }
     let rmin = state.radius.iter().copied().fold(f64::INFINITY, f64::min);
@@ -394,6 +394,13 @@ fn invalid(field: &'static str, value: impl ToString, expected: &str) -> ModuliE
     }
 }
 
+impl AnnulusParams {
+    /// Checks the settings against the annulus `state` (walls, radii) before any work.
+    pub fn check(&self, state: &State) -> Result<(), ModuliError> {
+        check_params(state, self)
+    }
+}
+
 fn check_params(state: &State, p: &AnnulusParams) -> Result<(), ModuliError> {
     let gap = state.r_out - state.r_in;
     let rmin = state.radius.iter().copied().fold(f64::INFINITY, f64::min);
@@ -403,7 +410,7 @@ fn check_params(state: &State, p: &AnnulusParams) -> Result<(), ModuliError> {
     if p.bands < 3 {
         return Err(invalid("bands", p.bands, "at least 3 bands"));
     }
-    if !(gap > 0.0) || gap / (p.bands as f64) < 2.0 * rmin {
+    if gap.is_nan() || gap <= 0.0 || gap / (p.bands as f64) < 2.0 * rmin {
         return Err(invalid("bands", p.bands, "bands at least one small-disk diameter wide"));
     }
     if p.window_bands < 2 {
@@ -513,20 +520,19 @@ pub fn measure_annulus(state: &State, sim: &SimParams, p: &AnnulusParams) -> Res
     let mut dev_m = vec![Moments::default(); nb];
     let mut rr0 = vec![0.0; nb];
     let mut tt0 = vec![0.0; nb];
-    let mut band_of = vec![0usize; n];
+    let (mut disk_r, mut disk_u) = (Vec::with_capacity(n), Vec::with_capacity(n));
     let (mut even2, mut odd2) = (0.0, 0.0);
     let mut trace0 = 0.0;
-    for i in 0..n {
+    for (i, &rattles) in rattler.iter().enumerate() {
         let (x0, y0) = (reference.x[i], reference.y[i]);
         let r = x0.hypot(y0);
         let (c, s) = (x0 / r, y0 / r);
         let k = (((r - r_in) / width).floor().max(0.0) as usize).min(nb - 1);
-        band_of[i] = k;
         let (mut ux, mut uy) = (plus.x[i] - x0, plus.y[i] - y0);
         let (mut dxx, mut dxy, mut dyy) = (plus.wxx[i] - reference.wxx[i], plus.wxy[i] - reference.wxy[i], plus.wyy[i] - reference.wyy[i]);
         if let Some(m) = &minus {
             let (vx, vy) = (m.x[i] - x0, m.y[i] - y0);
-            if !rattler[i] {
+            if !rattles {
                 even2 += (0.5 * (ux + vx)).powi(2) + (0.5 * (uy + vy)).powi(2);
                 odd2 += (0.5 * (ux - vx)).powi(2) + (0.5 * (uy - vy)).powi(2);
             }
@@ -536,7 +542,9 @@ pub fn measure_annulus(state: &State, sim: &SimParams, p: &AnnulusParams) -> Res
             dxy = 0.5 * (plus.wxy[i] - m.wxy[i]);
             dyy = 0.5 * (plus.wyy[i] - m.wyy[i]);
         }
-        if !rattler[i] {
+        disk_r.push(r);
+        disk_u.push(ux * c + uy * s);
+        if !rattles {
             r_m[k].add(r);
             inv_m[k].add(1.0 / r);
             ur_m[k].add(ux * c + uy * s);
@@ -588,20 +596,9 @@ pub fn measure_annulus(state: &State, sim: &SimParams, p: &AnnulusParams) -> Res
     let windows = fit_windows(&bands, p.window_bands, density)?;
 
     // Non-affine part: each disk's u_r against the whole-annulus fit.
-    let mut na = 0.0;
-    let mut na_n = 0usize;
-    for i in 0..n {
-        if rattler[i] {
-            continue;
-        }
-        let (x0, y0) = (reference.x[i], reference.y[i]);
-        let r = x0.hypot(y0);
-        let (mut ux, mut uy) = (plus.x[i] - x0, plus.y[i] - y0);
-        if let Some(m) = &minus {
-            ux = 0.5 * (ux - (m.x[i] - x0));
-            uy = 0.5 * (uy - (m.y[i] - y0));
-        }
-        let d = (ux * x0 + uy * y0) / r - whole.displacement.u_r(r);
+    let (mut na, mut na_n) = (0.0, 0usize);
+    for ((&r, &u), _) in disk_r.iter().zip(&disk_u).zip(&rattler).filter(|(_, rat)| !**rat) {
+        let d = u - whole.displacement.u_r(r);
         na += d * d;
         na_n += 1;
     }
