@@ -2,6 +2,7 @@
 
 use crate::drive::OscillatingDrive;
 use crate::error::{Result, SimError};
+use crate::kernel::Kernel;
 use crate::packing::{PackingParams, prepare_packing};
 use crate::params::SimParams;
 use crate::simulation::Simulation;
@@ -19,6 +20,17 @@ pub struct BenchResult {
     pub seconds: f64,
     /// `n * steps / seconds`.
     pub particle_steps_per_s: f64,
+    /// CPU time of the thread that ran the drive \[s\] (Linux; NaN elsewhere): on one thread,
+    /// the time the drive would take on an idle machine, whatever else is running.
+    pub cpu_seconds: f64,
+}
+
+/// CPU time consumed by the calling thread so far \[s\] (NaN where the kernel does not say).
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 
 /// A packing for benchmarks: seed 1, minimizations capped (speed, not equilibrium, is
@@ -34,6 +46,11 @@ pub fn bench_packing(n: usize, phi: f64) -> Result<State> {
 /// Times `steps` steps of the drive `r_in = r0 - 0.1 sin(2 pi t / (1000 dt))` on `state` with
 /// `threads` rayon threads.
 pub fn bench_state(state: State, params: SimParams, steps: u64, threads: usize) -> Result<BenchResult> {
+    bench_state_with(state, params, steps, threads, Kernel::detect())
+}
+
+/// [`bench_state`] with the given pair kernel.
+pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: usize, kernel: Kernel) -> Result<BenchResult> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build()
@@ -54,17 +71,20 @@ pub fn bench_state(state: State, params: SimParams, steps: u64, threads: usize) 
     };
     let drive = OscillatingDrive::from_period(state.r_in, 0.1, 1000.0 * dt, dt, state.step)?;
     let mut sim = Simulation::new(state, params)?;
+    sim.set_kernel(kernel)?;
     pool.install(|| {
         sim.setup_forces()?;
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), thread_cpu_seconds());
         drive.run(&mut sim, steps)?;
         let seconds = t0.elapsed().as_secs_f64();
+        let cpu_seconds = thread_cpu_seconds() - c0;
         Ok(BenchResult {
             n,
             steps,
             threads: threads.max(1),
             seconds,
             particle_steps_per_s: n as f64 * steps as f64 / seconds,
+            cpu_seconds,
         })
     })
 }

@@ -82,6 +82,9 @@ pub enum SimError {
     /// A rayon thread pool could not be built.
     #[error("could not build a thread pool of {threads} threads: {message}")]
     ThreadPool { threads: usize, message: String },
+    /// This CPU cannot run the requested pair kernel.
+    #[error("this CPU does not support the {what} pair kernel")]
+    Unsupported { what: &'static str },
 }
 
 /// Result alias of the crate.

@@ -5,6 +5,7 @@
 //! that force sums run in an order fixed by the ids alone: the forces do not depend on when the
 //! lists were rebuilt, on the storage order, or on the number of threads.
 
+use crate::kernel::PAIR_PAD;
 use crate::state::State;
 
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
@@ -16,8 +17,15 @@ pub(crate) struct NeighborList {
     /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`.
     pub pair_a: Vec<u32>,
     pub pair_b: Vec<u32>,
-    /// Effective mass of each pair (masses change only through a rebuild).
+    /// Effective mass of each pair when the masses differ (they change only through a
+    /// rebuild); empty when every disk has the same mass, `uniform_meff`.
     pub pair_meff: Vec<f64>,
+    pub uniform_meff: Option<f64>,
+    /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
+    /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
+    pub pairs: usize,
+    /// Radii in storage order and one more (index N) for the padding pairs' far record.
+    pub radius: Vec<f64>,
     /// Parallel to `neigh`: `(k << 1) | s`, the pair of that entry, `s = 1` when the row's disk
     /// is `pair_b[k]` (it gets minus the pair force).
     pub incidence: Vec<u32>,
@@ -78,6 +86,7 @@ impl NeighborList {
             + cap(&self.pair_a)
             + cap(&self.pair_b)
             + cap(&self.pair_meff)
+            + cap(&self.radius)
             + cap(&self.incidence)
             + cap(&self.inner)
             + cap(&self.outer)
@@ -191,6 +200,9 @@ impl NeighborList {
         self.pair_a.clear();
         self.pair_b.clear();
         self.pair_meff.clear();
+        let m0 = state.mass.first().copied().unwrap_or(1.0);
+        let uniform = state.mass.iter().all(|m| m.to_bits() == m0.to_bits());
+        self.uniform_meff = uniform.then(|| crate::contact::effective_mass(m0, m0));
         self.incidence.clear();
         self.incidence.resize(self.neigh.len(), u32::MAX);
         for i in 0..n {
@@ -203,7 +215,9 @@ impl NeighborList {
                 let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
                 self.pair_a.push(a as u32);
                 self.pair_b.push(b as u32);
-                self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
+                if !uniform {
+                    self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
+                }
                 self.incidence[e] = (k << 1) | u32::from(b == i);
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
                 if let Some(f) = row_j.clone().find(|&f| self.neigh[f] as usize == i) {
@@ -212,6 +226,17 @@ impl NeighborList {
             }
         }
         debug_assert!(self.incidence.iter().all(|&e| e != u32::MAX));
+        self.pairs = self.pair_a.len();
+        while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
+            self.pair_a.push(0);
+            self.pair_b.push(n as u32);
+            if !uniform {
+                self.pair_meff.push(1.0);
+            }
+        }
+        self.radius.clear();
+        self.radius.extend_from_slice(&state.radius);
+        self.radius.push(1.0);
 
         // Wall candidates.
         self.inner.clear();

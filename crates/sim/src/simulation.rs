@@ -1,10 +1,9 @@
 //! The simulator: state, parameters and scratch together; force evaluation and velocity Verlet
 //! in the order of LAMMPS `fix nve/sphere`.
 
-use crate::contact::{
-    Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk_energy, hertz_disk_disk_meff, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature,
-};
+use crate::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature};
 use crate::error::{Result, SimError, Wall};
+use crate::kernel::{DiskRecord, FAR, Kernel, PairInputs, PairMass, pair_forces};
 use crate::neighbor::NeighborList;
 use crate::params::{SimParams, WallModel};
 use crate::state::State;
@@ -54,6 +53,9 @@ pub struct Simulation {
     /// Per-pair force and energy buffers, parallel to the half list.
     pf: Vec<[f64; 2]>,
     pe: Vec<f64>,
+    /// `[x, y, vx, vy]` per disk (and the far record last), what the pair kernels load.
+    rec: Vec<DiskRecord>,
+    kernel: Kernel,
 }
 
 const CHUNK: usize = 256;
@@ -64,98 +66,8 @@ type SixChunk<'a> = (((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut 
 /// One chunk of fx, fy, vx, vy.
 type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
 
-/// One chunk of the pair buffers: force x, force y, energy.
+/// One chunk of the pair buffers: forces, energies.
 type PairChunk<'a> = (&'a mut [[f64; 2]], &'a mut [f64]);
-
-/// Read-only views the pair pass needs.
-struct PairView<'a> {
-    x: &'a [f64],
-    y: &'a [f64],
-    vx: &'a [f64],
-    vy: &'a [f64],
-    r: &'a [f64],
-    pa: &'a [u32],
-    pb: &'a [u32],
-    meff: &'a [f64],
-    c: Coefficients,
-}
-
-/// Pair forces of one chunk starting at pair `base`, in blocks: the indexed loads first, then
-/// the arithmetic on contiguous lanes without branches, which the compiler vectorizes. Lanes
-/// compute the same IEEE operations in the same order as [`pair_force`] (division and square
-/// root are correctly rounded at any vector width, and no FMA is ever contracted), so the bits
-/// are those of the scalar kernel [`hertz_disk_disk`]. The lower id plays LAMMPS's `i`, so both
-/// disks of a pair see the same bits (Newton's third law holds exactly).
-#[inline(always)]
-fn pair_chunk_blocked<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, base: usize, pfc: &mut [[f64; 2]], ec: &mut [f64]) -> bool {
-    const B: usize = 64;
-    let mut bad = false;
-    let c = v.c;
-    let mut start = 0;
-    while start < pfc.len() {
-        let len = B.min(pfc.len() - start);
-        let mut d0 = [0.0f64; B];
-        let mut d1 = [0.0f64; B];
-        let mut w0 = [0.0f64; B];
-        let mut w1 = [0.0f64; B];
-        let mut ri = [0.0f64; B];
-        let mut rj = [0.0f64; B];
-        let mut me = [0.0f64; B];
-        for t in 0..len {
-            let k = base + start + t;
-            let (a, b) = (v.pa[k] as usize, v.pb[k] as usize);
-            d0[t] = v.x[a] - v.x[b];
-            d1[t] = v.y[a] - v.y[b];
-            if DAMPED {
-                w0[t] = v.vx[a] - v.vx[b];
-                w1[t] = v.vy[a] - v.vy[b];
-                me[t] = v.meff[k];
-            }
-            ri[t] = v.r[a];
-            rj[t] = v.r[b];
-        }
-        let mut fx = [0.0f64; B];
-        let mut fy = [0.0f64; B];
-        let en = &mut ec[start..start + len];
-        for t in 0..len {
-            let del = [d0[t], d1[t]];
-            let rsq = del[0] * del[0] + del[1] * del[1];
-            let radsum = ri[t] + rj[t];
-            let touching = rsq < radsum * radsum;
-            let ccel = hertz_disk_disk_meff::<DAMPED>(del, rsq, [w0[t], w1[t]], ri[t], rj[t], me[t], &c);
-            fx[t] = if touching { del[0] * ccel } else { 0.0 };
-            fy[t] = if touching { del[1] * ccel } else { 0.0 };
-            if ENERGY {
-                let e = hertz_disk_disk_energy(radsum - rsq.sqrt(), ri[t], rj[t], c.kn);
-                en[t] = if touching { e } else { 0.0 };
-            }
-            bad |= touching & (rsq == 0.0);
-        }
-        for (t, out) in pfc[start..start + len].iter_mut().enumerate() {
-            *out = [fx[t], fy[t]];
-        }
-        start += len;
-    }
-    bad
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn pair_chunk_avx2<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, base: usize, pfc: &mut [[f64; 2]], ec: &mut [f64]) -> bool {
-    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, pfc, ec)
-}
-
-/// The blocked pair kernel, 4-wide where the CPU has AVX2 (same bits either way).
-fn pair_chunk_dispatch<const DAMPED: bool, const ENERGY: bool>(v: &PairView<'_>, base: usize, pfc: &mut [[f64; 2]], ec: &mut [f64]) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { pair_chunk_avx2::<DAMPED, ENERGY>(v, base, pfc, ec) };
-        }
-    }
-    pair_chunk_blocked::<DAMPED, ENERGY>(v, base, pfc, ec)
-}
 
 /// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
 /// non-touching pair never changes a sum that starts at `+0`, so this equals summing contacts
@@ -200,6 +112,8 @@ impl Simulation {
             loads_energy: 0.0,
             pf: Vec::new(),
             pe: Vec::new(),
+            rec: Vec::new(),
+            kernel: Kernel::detect(),
         };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
         Ok(sim)
@@ -233,6 +147,21 @@ impl Simulation {
         self.refresh_neighbors()?;
         crate::timestep::check_time_step(self, dt)?;
         self.params.dt = dt;
+        Ok(())
+    }
+
+    /// The pair kernel in use (by default the widest this CPU runs, [`Kernel::detect`]).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Chooses the pair kernel; every kernel gives the same bits, so this changes only the
+    /// speed. Fails with [`SimError::Unsupported`] when this CPU cannot run it.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> Result<()> {
+        if !kernel.is_supported() {
+            return Err(SimError::Unsupported { what: kernel.name() });
+        }
+        self.kernel = kernel;
         Ok(())
     }
 
@@ -361,31 +290,54 @@ impl Simulation {
         let parallel = self.parallel();
         let np = self.nl.pair_a.len();
         self.pf.resize(np, [0.0; 2]);
-        self.pe.resize(np, 0.0);
+        if ENERGY {
+            self.pe.resize(np, 0.0);
+        }
         let st = &mut self.state;
-        let view = PairView {
-            x: &st.x,
-            y: &st.y,
-            vx: &st.vx,
-            vy: &st.vy,
-            r: &st.radius,
+        let n = st.len();
+        self.rec.resize(n + 1, FAR);
+        for (i, r) in self.rec[..n].iter_mut().enumerate() {
+            *r = DiskRecord([st.x[i], st.y[i], st.vx[i], st.vy[i]]);
+        }
+        self.rec[n] = FAR;
+        let inputs = PairInputs {
+            rec: &self.rec,
+            radius: &self.nl.radius,
             pa: &self.nl.pair_a,
             pb: &self.nl.pair_b,
-            meff: &self.nl.pair_meff,
+            mass: match self.nl.uniform_meff {
+                Some(m) => PairMass::Uniform(m),
+                None => PairMass::PerPair(&self.nl.pair_meff),
+            },
             c: self.coeffs,
         };
-        let pair_chunk = |(c, (pfc, ec)): (usize, PairChunk<'_>)| pair_chunk_dispatch::<DAMPED, ENERGY>(&view, c * CHUNK, pfc, ec);
-        let (pf, pe) = (&mut self.pf, &mut self.pe);
+        let kernel = self.kernel;
+        let pair_chunk = |(c, (pfc, ec)): (usize, PairChunk<'_>)| pair_forces::<DAMPED, ENERGY>(kernel, &inputs, c * CHUNK, pfc, ec);
+        let pf = &mut self.pf;
+        let pe: &mut [f64] = if ENERGY { &mut self.pe } else { &mut [] };
         let coincident = if parallel {
-            pf.par_chunks_mut(CHUNK)
-                .zip(pe.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(pair_chunk)
-                .reduce(|| false, |a, b| a || b)
+            if ENERGY {
+                pf.par_chunks_mut(CHUNK)
+                    .zip(pe.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .map(pair_chunk)
+                    .reduce(|| false, |a, b| a || b)
+            } else {
+                pf.par_chunks_mut(CHUNK)
+                    .enumerate()
+                    .map(|(c, pfc)| pair_chunk((c, (pfc, &mut []))))
+                    .reduce(|| false, |a, b| a || b)
+            }
         } else {
             let mut bad = false;
-            for chunk in pf.chunks_mut(CHUNK).zip(pe.chunks_mut(CHUNK)).enumerate() {
-                bad |= pair_chunk(chunk);
+            if ENERGY {
+                for chunk in pf.chunks_mut(CHUNK).zip(pe.chunks_mut(CHUNK)).enumerate() {
+                    bad |= pair_chunk(chunk);
+                }
+            } else {
+                for (c, pfc) in pf.chunks_mut(CHUNK).enumerate() {
+                    bad |= pair_chunk((c, (pfc, &mut [])));
+                }
             }
             bad
         };
@@ -782,75 +734,4 @@ fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
         }
     }
     SimError::CoincidentDisks { id_a: 0, id_b: 0 }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::contact::hertz_disk_disk;
-
-    /// The vectorized and the portable pair kernels give the same bits.
-    #[test]
-    fn blocked_kernel_paths_agree_bitwise() {
-        let mut rng = crate::rng::Rng::new(9);
-        let n = 300;
-        let mut u = || rng.uniform();
-        let x: Vec<f64> = (0..n).map(|_| 10.0 * u()).collect();
-        let y: Vec<f64> = (0..n).map(|_| 10.0 * u()).collect();
-        let vx: Vec<f64> = (0..n).map(|_| u() - 0.5).collect();
-        let vy: Vec<f64> = (0..n).map(|_| u() - 0.5).collect();
-        let r: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 0.5 } else { 0.7 }).collect();
-        let m: Vec<f64> = (0..n).map(|_| 0.5 + u()).collect();
-        let (mut pa, mut pb) = (Vec::new(), Vec::new());
-        for a in 0..n as u32 {
-            for b in a + 1..n as u32 {
-                pa.push(a);
-                pb.push(b);
-            }
-        }
-        let p = SimParams::default();
-        let meff: Vec<f64> = pa
-            .iter()
-            .zip(&pb)
-            .map(|(&a, &b)| crate::contact::effective_mass(m[a as usize], m[b as usize]))
-            .collect();
-        let view = PairView {
-            x: &x,
-            y: &y,
-            vx: &vx,
-            vy: &vy,
-            r: &r,
-            pa: &pa,
-            pb: &pb,
-            meff: &meff,
-            c: Coefficients::from(&p),
-        };
-        let np = pa.len();
-        let run = |dispatch: bool| {
-            let (mut pf, mut e) = (vec![[0.0; 2]; np], vec![0.0; np]);
-            let bad = if dispatch {
-                pair_chunk_dispatch::<true, true>(&view, 0, &mut pf, &mut e)
-            } else {
-                pair_chunk_blocked::<true, true>(&view, 0, &mut pf, &mut e)
-            };
-            let fx = pf.iter().map(|f| f[0]);
-            let fy = pf.iter().map(|f| f[1]);
-            (bad, fx.chain(fy).chain(e.iter().copied()).map(|v| v.to_bits()).collect::<Vec<_>>())
-        };
-        let (a, b) = (run(true), run(false));
-        assert!(a.1.iter().any(|&v| v != 0));
-        assert_eq!(a, b);
-        // And the scalar kernel on one touching pair.
-        let k = (0..np).find(|&k| {
-            let (i, j) = (pa[k] as usize, pb[k] as usize);
-            (x[i] - x[j]).powi(2) + (y[i] - y[j]).powi(2) < (r[i] + r[j]).powi(2)
-        });
-        if let Some(k) = k {
-            let (i, j) = (pa[k] as usize, pb[k] as usize);
-            let del = [x[i] - x[j], y[i] - y[j]];
-            let rsq = del[0] * del[0] + del[1] * del[1];
-            let ccel = hertz_disk_disk::<true>(del, rsq, [vx[i] - vx[j], vy[i] - vy[j]], r[i], r[j], m[i], m[j], &view.c);
-            assert_eq!((del[0] * ccel).to_bits(), a.1[k]);
-        }
-    }
 }

@@ -2,7 +2,8 @@
 
 use kappa_sim::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk, hertz_disk_wall, wall_curvature};
 use kappa_sim::{
-    FireParams, ForceMode, OscillatingDrive, PackingParams, SimError, SimParams, Simulation, State, Wall, WallModel, contact_stats, minimize, prepare_packing,
+    FireParams, ForceMode, Kernel, OscillatingDrive, PackingParams, SimError, SimParams, Simulation, State, Wall, WallModel, contact_stats, minimize,
+    prepare_packing,
 };
 use std::sync::OnceLock;
 
@@ -755,8 +756,17 @@ fn pinned_bits_of_drive_fire_and_packing() {
         (1, usize::MAX, 1, 0.1, 0x0490_3758_4800_d114),
         (2, 1, 250, 0.6, 0x74bc_e8c5_cd0c_2ef8),
     ];
+    let kernels: Vec<Kernel> = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512]
+        .into_iter()
+        .filter(|k| k.is_supported())
+        .collect();
     let mut failures = Vec::new();
-    for (threads, parallel_min_disks, sort_interval, skin, expected) in variants {
+    let runs = variants.iter().enumerate().flat_map(|(v, &t)| {
+        // Every kernel on the default variant and on one more; the detected one elsewhere.
+        let ks: Vec<Kernel> = if v == 0 || v == 4 { kernels.clone() } else { vec![Kernel::detect()] };
+        ks.into_iter().map(move |k| (t, k))
+    });
+    for ((threads, parallel_min_disks, sort_interval, skin, expected), kernel) in runs {
         let p = SimParams {
             parallel_min_disks,
             sort_interval,
@@ -768,6 +778,7 @@ fn pinned_bits_of_drive_fire_and_packing() {
             let s = pressed_1000();
             let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
             let mut sim = Simulation::new(s, p.clone()).unwrap();
+            sim.set_kernel(kernel).unwrap();
             sim.setup_forces().unwrap();
             drive.run(&mut sim, 2500).unwrap();
             let drive = state_hash(sim.state());
@@ -786,6 +797,7 @@ fn pinned_bits_of_drive_fire_and_packing() {
                 r.max_force.to_bits(),
             ]);
             let mut sim = Simulation::new(pressed_1000(), p.clone()).unwrap();
+            sim.set_kernel(kernel).unwrap();
             let e = FireParams {
                 ftol: 0.0,
                 etol: 1e-12,
@@ -796,9 +808,9 @@ fn pinned_bits_of_drive_fire_and_packing() {
             (drive, w)
         });
         let got = words_hash(&words);
-        eprintln!("({threads}, {parallel_min_disks}, {sort_interval}, {skin}): drive {drive:#x}, rest {got:#x} {words:x?}");
+        eprintln!("({threads}, {parallel_min_disks}, {sort_interval}, {skin}) {kernel:?}: drive {drive:#x}, rest {got:#x} {words:x?}");
         if drive != DRIVE || got != expected {
-            failures.push((threads, parallel_min_disks, sort_interval, skin));
+            failures.push((threads, parallel_min_disks, sort_interval, skin, kernel));
         }
     }
     assert!(failures.is_empty(), "bits changed for {failures:?}");

@@ -1,0 +1,447 @@
+//! Disk–disk pair kernels over the half list: a portable one and explicit AVX2 and AVX-512
+//! ones, chosen at run time by CPU feature detection, all with the same bits.
+//!
+//! Every kernel does, per pair and lane, the IEEE operations of [`hertz_disk_disk_meff`] in the
+//! same order: vector division and square root are correctly rounded like their scalar forms,
+//! and no multiply–add is ever fused (the intrinsics are separate `mul` and `add`, which LLVM
+//! never contracts). A lane that does not touch gets `+0`, as the scalar code's `if`.
+//!
+//! [`hertz_disk_disk_meff`]: crate::contact::hertz_disk_disk_meff
+
+use crate::contact::{Coefficients, hertz_disk_disk_energy, hertz_disk_disk_meff};
+use serde::{Deserialize, Serialize};
+
+/// Position and velocity of one disk, `[x, y, vx, vy]`, the unit the SIMD kernels load with
+/// one 32-byte access.
+#[repr(C, align(32))]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct DiskRecord(pub [f64; 4]);
+
+/// A record far from every disk: padding pairs point at it and never touch.
+pub(crate) const FAR: DiskRecord = DiskRecord([1e100, 1e100, 0.0, 0.0]);
+
+/// Pairs are padded to a multiple of this (the widest kernel's lanes).
+pub(crate) const PAIR_PAD: usize = 8;
+
+/// Which pair kernel runs (the results are bitwise the same for all).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Kernel {
+    /// Plain Rust, any CPU.
+    Portable,
+    /// 4 pairs per instruction (x86-64 with AVX2).
+    Avx2,
+    /// 8 pairs per instruction (x86-64 with AVX-512F).
+    Avx512,
+}
+
+impl Kernel {
+    /// The widest kernel this CPU runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Kernel::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Portable
+    }
+
+    /// Whether this CPU runs the kernel.
+    pub fn is_supported(self) -> bool {
+        match self {
+            Kernel::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Lower-case name (`portable`, `avx2`, `avx512`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Portable => "portable",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+}
+
+/// Effective masses of the pairs.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum PairMass<'a> {
+    /// Every disk has the same mass: one `m_eff` for all pairs.
+    Uniform(f64),
+    /// `m_eff` of each pair.
+    PerPair(&'a [f64]),
+}
+
+/// What the pair kernels read. `rec` and `radius` have one extra entry (index N) far from
+/// everything, which padding pairs use.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PairInputs<'a> {
+    pub rec: &'a [DiskRecord],
+    pub radius: &'a [f64],
+    pub pa: &'a [u32],
+    pub pb: &'a [u32],
+    pub mass: PairMass<'a>,
+    pub c: Coefficients,
+}
+
+/// Forces (and energies) of pairs `base..base + out.len()`; returns whether a touching pair
+/// has coincident centres. `out.len()` is a multiple of [`PAIR_PAD`].
+#[inline]
+pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
+    kernel: Kernel,
+    p: &PairInputs<'_>,
+    base: usize,
+    out: &mut [[f64; 2]],
+    en: &mut [f64],
+) -> bool {
+    debug_assert!(out.len().is_multiple_of(PAIR_PAD) && (!ENERGY || en.len() == out.len()));
+    debug_assert!(base + out.len() <= p.pa.len() && p.pa.len() == p.pb.len());
+    match kernel {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: a Kernel other than Portable is only selected where the CPU supports it
+        // (`Simulation::set_kernel` checks), and the indices are in bounds (checked at build).
+        Kernel::Avx512 => unsafe { x86::pairs_avx512::<DAMPED, ENERGY>(p, base, out, en) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Kernel::Avx2 => unsafe { x86::pairs_avx2::<DAMPED, ENERGY>(p, base, out, en) },
+        _ => pairs_portable::<DAMPED, ENERGY>(p, base, out, en),
+    }
+}
+
+/// The reference kernel: one pair at a time, the scalar contact law.
+fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
+    let mut bad = false;
+    for (t, o) in out.iter_mut().enumerate() {
+        let k = base + t;
+        let (a, b) = (p.pa[k] as usize, p.pb[k] as usize);
+        let (ra, rb) = (p.rec[a].0, p.rec[b].0);
+        let (ri, rj) = (p.radius[a], p.radius[b]);
+        let del = [ra[0] - rb[0], ra[1] - rb[1]];
+        let rsq = del[0] * del[0] + del[1] * del[1];
+        let radsum = ri + rj;
+        let touching = rsq < radsum * radsum;
+        let meff = match p.mass {
+            PairMass::Uniform(m) => m,
+            PairMass::PerPair(m) => m[k],
+        };
+        let ccel = hertz_disk_disk_meff::<DAMPED>(del, rsq, [ra[2] - rb[2], ra[3] - rb[3]], ri, rj, meff, &p.c);
+        *o = if touching { [del[0] * ccel, del[1] * ccel] } else { [0.0, 0.0] };
+        if ENERGY {
+            en[t] = if touching {
+                hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, p.c.kn)
+            } else {
+                0.0
+            };
+        }
+        bad |= touching & (rsq == 0.0);
+    }
+    bad
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{PairInputs, PairMass};
+    use std::arch::x86_64::*;
+
+    /// Four pairs per step. `m_eff gamma_n` is `(meff * gamma_n)` as the scalar code's first
+    /// product, `0.4 K_n` likewise for the energy.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn pairs_avx2<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
+        let c = p.c;
+        let rec = p.rec.as_ptr() as *const f64;
+        let rad = p.radius.as_ptr();
+        let one = _mm256_set1_pd(1.0);
+        let zero = _mm256_setzero_pd();
+        let kn = _mm256_set1_pd(c.kn);
+        let gamma = _mm256_set1_pd(c.gamma_n);
+        let kn04 = _mm256_set1_pd(0.4 * c.kn);
+        let mut bad = zero;
+        let mut g = 0;
+        while g < out.len() {
+            let k = base + g;
+            // SAFETY (whole body): k + 3 < pa.len() (out.len() is a multiple of 4, checked by
+            // the caller), every index is < rec.len() == radius.len() (the list's build).
+            unsafe {
+                let ia = _mm_loadu_si128(p.pa.as_ptr().add(k) as *const __m128i);
+                let ib = _mm_loadu_si128(p.pb.as_ptr().add(k) as *const __m128i);
+                let a = [
+                    *p.pa.get_unchecked(k),
+                    *p.pa.get_unchecked(k + 1),
+                    *p.pa.get_unchecked(k + 2),
+                    *p.pa.get_unchecked(k + 3),
+                ];
+                let b = [
+                    *p.pb.get_unchecked(k),
+                    *p.pb.get_unchecked(k + 1),
+                    *p.pb.get_unchecked(k + 2),
+                    *p.pb.get_unchecked(k + 3),
+                ];
+                let ld = |i: u32| _mm256_load_pd(rec.add(4 * i as usize));
+                let (xa, ya, vxa, vya) = transpose4(ld(a[0]), ld(a[1]), ld(a[2]), ld(a[3]));
+                let (xb, yb, vxb, vyb) = transpose4(ld(b[0]), ld(b[1]), ld(b[2]), ld(b[3]));
+                let ri = _mm256_i32gather_pd::<8>(rad, ia);
+                let rj = _mm256_i32gather_pd::<8>(rad, ib);
+                let d0 = _mm256_sub_pd(xa, xb);
+                let d1 = _mm256_sub_pd(ya, yb);
+                let rsq = _mm256_add_pd(_mm256_mul_pd(d0, d0), _mm256_mul_pd(d1, d1));
+                let radsum = _mm256_add_pd(ri, rj);
+                let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(rsq, _mm256_mul_pd(radsum, radsum));
+                let r = _mm256_sqrt_pd(rsq);
+                let rinv = _mm256_div_pd(one, r);
+                let damp = if DAMPED {
+                    let rsqinv = _mm256_div_pd(one, rsq);
+                    let w0 = _mm256_sub_pd(vxa, vxb);
+                    let w1 = _mm256_sub_pd(vya, vyb);
+                    let vnnr = _mm256_add_pd(_mm256_mul_pd(w0, d0), _mm256_mul_pd(w1, d1));
+                    let mg = match p.mass {
+                        PairMass::Uniform(m) => _mm256_set1_pd(m * c.gamma_n),
+                        PairMass::PerPair(m) => _mm256_mul_pd(_mm256_loadu_pd(m.as_ptr().add(k)), gamma),
+                    };
+                    _mm256_mul_pd(_mm256_mul_pd(mg, vnnr), rsqinv)
+                } else {
+                    zero
+                };
+                let overlap = _mm256_sub_pd(radsum, r);
+                let mut ccel = _mm256_sub_pd(_mm256_mul_pd(_mm256_mul_pd(kn, overlap), rinv), damp);
+                let poly = _mm256_sqrt_pd(_mm256_div_pd(_mm256_mul_pd(_mm256_mul_pd(overlap, ri), rj), radsum));
+                ccel = _mm256_mul_pd(ccel, poly);
+                if c.limit_damping {
+                    ccel = _mm256_blendv_pd(ccel, zero, _mm256_cmp_pd::<_CMP_LT_OQ>(ccel, zero));
+                }
+                let fx = _mm256_and_pd(touch, _mm256_mul_pd(d0, ccel));
+                let fy = _mm256_and_pd(touch, _mm256_mul_pd(d1, ccel));
+                let lo = _mm256_unpacklo_pd(fx, fy);
+                let hi = _mm256_unpackhi_pd(fx, fy);
+                let o = out.as_mut_ptr().add(g) as *mut f64;
+                _mm256_storeu_pd(o, _mm256_permute2f128_pd::<0x20>(lo, hi));
+                _mm256_storeu_pd(o.add(4), _mm256_permute2f128_pd::<0x31>(lo, hi));
+                if ENERGY {
+                    let e = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(kn04, overlap), overlap), poly);
+                    _mm256_storeu_pd(en.as_mut_ptr().add(g), _mm256_and_pd(touch, e));
+                }
+                bad = _mm256_or_pd(bad, _mm256_and_pd(touch, _mm256_cmp_pd::<_CMP_EQ_OQ>(rsq, zero)));
+            }
+            g += 4;
+        }
+        _mm256_movemask_pd(bad) != 0
+    }
+
+    /// Rows `[x, y, vx, vy]` of four disks to the four columns.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn transpose4(r0: __m256d, r1: __m256d, r2: __m256d, r3: __m256d) -> (__m256d, __m256d, __m256d, __m256d) {
+        let t0 = _mm256_unpacklo_pd(r0, r1);
+        let t1 = _mm256_unpackhi_pd(r0, r1);
+        let t2 = _mm256_unpacklo_pd(r2, r3);
+        let t3 = _mm256_unpackhi_pd(r2, r3);
+        (
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        )
+    }
+
+    /// Eight pairs per step: the AVX2 kernel's operations on 512-bit vectors.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn pairs_avx512<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
+        let c = p.c;
+        let rec = p.rec.as_ptr() as *const f64;
+        let rad = p.radius.as_ptr();
+        let one = _mm512_set1_pd(1.0);
+        let zero = _mm512_setzero_pd();
+        let kn = _mm512_set1_pd(c.kn);
+        let gamma = _mm512_set1_pd(c.gamma_n);
+        let kn04 = _mm512_set1_pd(0.4 * c.kn);
+        let mut bad: __mmask8 = 0;
+        let mut g = 0;
+        while g < out.len() {
+            let k = base + g;
+            // SAFETY (whole body): as in the AVX2 kernel, with 8 pairs.
+            unsafe {
+                let ia = _mm256_loadu_si256(p.pa.as_ptr().add(k) as *const __m256i);
+                let ib = _mm256_loadu_si256(p.pb.as_ptr().add(k) as *const __m256i);
+                let ld = |s: &[u32]| std::array::from_fn(|t| _mm256_load_pd(rec.add(4 * *s.get_unchecked(k + t) as usize)));
+                let (xa, ya, vxa, vya) = transpose8(ld(p.pa));
+                let (xb, yb, vxb, vyb) = transpose8(ld(p.pb));
+                let ri = _mm512_i32gather_pd::<8>(ia, rad);
+                let rj = _mm512_i32gather_pd::<8>(ib, rad);
+                let d0 = _mm512_sub_pd(xa, xb);
+                let d1 = _mm512_sub_pd(ya, yb);
+                let rsq = _mm512_add_pd(_mm512_mul_pd(d0, d0), _mm512_mul_pd(d1, d1));
+                let radsum = _mm512_add_pd(ri, rj);
+                let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(radsum, radsum));
+                let r = _mm512_sqrt_pd(rsq);
+                let rinv = _mm512_div_pd(one, r);
+                let damp = if DAMPED {
+                    let rsqinv = _mm512_div_pd(one, rsq);
+                    let w0 = _mm512_sub_pd(vxa, vxb);
+                    let w1 = _mm512_sub_pd(vya, vyb);
+                    let vnnr = _mm512_add_pd(_mm512_mul_pd(w0, d0), _mm512_mul_pd(w1, d1));
+                    let mg = match p.mass {
+                        PairMass::Uniform(m) => _mm512_set1_pd(m * c.gamma_n),
+                        PairMass::PerPair(m) => _mm512_mul_pd(_mm512_loadu_pd(m.as_ptr().add(k)), gamma),
+                    };
+                    _mm512_mul_pd(_mm512_mul_pd(mg, vnnr), rsqinv)
+                } else {
+                    zero
+                };
+                let overlap = _mm512_sub_pd(radsum, r);
+                let mut ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, overlap), rinv), damp);
+                let poly = _mm512_sqrt_pd(_mm512_div_pd(_mm512_mul_pd(_mm512_mul_pd(overlap, ri), rj), radsum));
+                ccel = _mm512_mul_pd(ccel, poly);
+                if c.limit_damping {
+                    ccel = _mm512_mask_mov_pd(ccel, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(ccel, zero), zero);
+                }
+                let fx = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d0, ccel));
+                let fy = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d1, ccel));
+                // Interleave to [fx0, fy0, fx1, fy1, ...].
+                let lo = _mm512_unpacklo_pd(fx, fy); // fx0 fy0 fx2 fy2 | fx4 fy4 fx6 fy6
+                let hi = _mm512_unpackhi_pd(fx, fy); // fx1 fy1 fx3 fy3 | fx5 fy5 fx7 fy7
+                let o = out.as_mut_ptr().add(g) as *mut f64;
+                _mm512_storeu_pd(o, _mm512_permutex2var_pd(lo, _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), hi));
+                _mm512_storeu_pd(o.add(8), _mm512_permutex2var_pd(lo, _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15), hi));
+                if ENERGY {
+                    let e = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(kn04, overlap), overlap), poly);
+                    _mm512_storeu_pd(en.as_mut_ptr().add(g), _mm512_maskz_mov_pd(touch, e));
+                }
+                bad |= touch & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(rsq, zero);
+            }
+            g += 8;
+        }
+        bad != 0
+    }
+
+    /// Rows `[x, y, vx, vy]` of eight disks to four columns.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn transpose8(rows: [__m256d; 8]) -> (__m512d, __m512d, __m512d, __m512d) {
+        // Pair rows t and t + 4 in one register: [x_t y_t vx_t vy_t | x_t+4 ...].
+        let q = |t: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(rows[t]), rows[t + 4]);
+        let (q0, q1, q2, q3) = (q(0), q(1), q(2), q(3));
+        let t0 = _mm512_unpacklo_pd(q0, q1); // x0 x1 vx0 vx1 | x4 x5 vx4 vx5
+        let t1 = _mm512_unpackhi_pd(q0, q1); // y0 y1 vy0 vy1 | y4 y5 vy4 vy5
+        let t2 = _mm512_unpacklo_pd(q2, q3); // x2 x3 vx2 vx3 | x6 x7 vx6 vx7
+        let t3 = _mm512_unpackhi_pd(q2, q3);
+        // Gather the 128-bit lanes: x = t0.l0 t2.l0 t0.l2 t2.l2, vx = t0.l1 t2.l1 t0.l3 t2.l3.
+        let ix = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+        let iv = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+        (
+            _mm512_permutex2var_pd(t0, ix, t2),
+            _mm512_permutex2var_pd(t1, ix, t3),
+            _mm512_permutex2var_pd(t0, iv, t2),
+            _mm512_permutex2var_pd(t1, iv, t3),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::SimParams;
+
+    /// All kernels give the bits of the scalar contact law, for touching, non-touching,
+    /// coincident, equal- and unequal-mass pairs, with and without damping, energy and the
+    /// damping limit.
+    #[test]
+    fn kernels_agree_bitwise() {
+        let mut rng = crate::rng::Rng::new(17);
+        let n = 120;
+        let mut u = || rng.uniform();
+        let mut rec: Vec<DiskRecord> = (0..n).map(|_| DiskRecord([6.0 * u(), 6.0 * u(), u() - 0.5, u() - 0.5])).collect();
+        // A coincident pair.
+        rec[7] = rec[3];
+        rec.push(FAR);
+        let mut radius: Vec<f64> = (0..n).map(|k| if k % 3 == 0 { 0.5 } else { 0.5 + 0.4 * u() }).collect();
+        radius.push(0.5);
+        let masses: Vec<f64> = (0..n).map(|_| 0.5 + u()).collect();
+        let (mut pa, mut pb) = (Vec::new(), Vec::new());
+        for a in 0..n as u32 {
+            for b in a + 1..n as u32 {
+                pa.push(a);
+                pb.push(b);
+            }
+        }
+        while !pa.len().is_multiple_of(PAIR_PAD) {
+            pa.push(0);
+            pb.push(n as u32);
+        }
+        let meff: Vec<f64> = pa
+            .iter()
+            .zip(&pb)
+            .map(|(&a, &b)| crate::contact::effective_mass(masses[a as usize], masses[(b as usize).min(n - 1)]))
+            .collect();
+        let np = pa.len();
+        for limit_damping in [false, true] {
+            let c = Coefficients {
+                limit_damping,
+                ..Coefficients::from(&SimParams::default())
+            };
+            for mass in [PairMass::Uniform(0.5), PairMass::PerPair(&meff)] {
+                let p = PairInputs {
+                    rec: &rec,
+                    radius: &radius,
+                    pa: &pa,
+                    pb: &pb,
+                    mass,
+                    c,
+                };
+                let run = |k: Kernel, damped: bool| {
+                    let (mut f, mut e) = (vec![[0.0; 2]; np], vec![0.0; np]);
+                    let bad = if damped {
+                        pair_forces::<true, true>(k, &p, 0, &mut f, &mut e)
+                    } else {
+                        pair_forces::<false, true>(k, &p, 0, &mut f, &mut e)
+                    };
+                    let mut f2 = vec![[0.0; 2]; np];
+                    let bad2 = if damped {
+                        pair_forces::<true, false>(k, &p, 0, &mut f2, &mut [])
+                    } else {
+                        pair_forces::<false, false>(k, &p, 0, &mut f2, &mut [])
+                    };
+                    assert_eq!(bad, bad2);
+                    let bits: Vec<u64> = f.iter().flatten().chain(&e).chain(f2.iter().flatten()).map(|v| v.to_bits()).collect();
+                    (bad, bits)
+                };
+                for damped in [false, true] {
+                    let reference = run(Kernel::Portable, damped);
+                    assert!(reference.0, "the coincident pair is flagged");
+                    assert!(reference.1.iter().filter(|&&b| b != 0).count() > 100);
+                    for k in [Kernel::Avx2, Kernel::Avx512] {
+                        if k.is_supported() {
+                            assert_eq!(run(k, damped), reference, "{k:?} damped {damped} limit {limit_damping}");
+                        }
+                    }
+                }
+                // The portable kernel is the scalar law of the contact module.
+                let mut f = vec![[0.0; 2]; np];
+                pair_forces::<true, false>(Kernel::Portable, &p, 0, &mut f, &mut []);
+                for k in 0..np {
+                    let (a, b) = (pa[k] as usize, pb[k] as usize);
+                    let del = [rec[a].0[0] - rec[b].0[0], rec[a].0[1] - rec[b].0[1]];
+                    let rsq = del[0] * del[0] + del[1] * del[1];
+                    if rsq < (radius[a] + radius[b]).powi(2) {
+                        let m = match mass {
+                            PairMass::Uniform(m) => m,
+                            PairMass::PerPair(m) => m[k],
+                        };
+                        let dv = [rec[a].0[2] - rec[b].0[2], rec[a].0[3] - rec[b].0[3]];
+                        let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, radius[a], radius[b], m, &c);
+                        assert_eq!(f[k][0].to_bits(), (del[0] * ccel).to_bits());
+                    } else {
+                        assert_eq!(f[k], [0.0, 0.0]);
+                    }
+                }
+            }
+        }
+    }
+}
