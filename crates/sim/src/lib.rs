@@ -44,6 +44,7 @@ pub mod kernel;
 mod neighbor;
 pub mod packing;
 pub mod params;
+mod pass;
 pub mod rng;
 pub mod simulation;
 pub mod state;

@@ -26,9 +26,12 @@ pub(crate) struct NeighborList {
     pub pairs: usize,
     /// Radii in storage order and one more (index N) for the padding pairs' far record.
     pub radius: Vec<f64>,
-    /// Parallel to `neigh`: `(k << 1) | s`, the pair of that entry, `s = 1` when the row's disk
-    /// is `pair_b[k]` (it gets minus the pair force).
+    /// Parallel to `neigh`: `2 k`, the pair of that entry as an index into the pair forces
+    /// seen as `[fx, fy]` pairs of f64.
     pub incidence: Vec<u32>,
+    /// Row `i`'s entries `offsets[i]..split[i]` are partners of lower id (the disk is the
+    /// pair's `b`, the force counts negative), `split[i]..offsets[i+1]` of higher id.
+    pub split: Vec<u32>,
     /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
     pub inner: Vec<u32>,
     pub outer: Vec<u32>,
@@ -88,6 +91,7 @@ impl NeighborList {
             + cap(&self.pair_meff)
             + cap(&self.radius)
             + cap(&self.incidence)
+            + cap(&self.split)
             + cap(&self.inner)
             + cap(&self.outer)
             + cap(&self.x0)
@@ -218,14 +222,22 @@ impl NeighborList {
                 if !uniform {
                     self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
                 }
-                self.incidence[e] = (k << 1) | u32::from(b == i);
+                self.incidence[e] = k << 1;
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
                 if let Some(f) = row_j.clone().find(|&f| self.neigh[f] as usize == i) {
-                    self.incidence[f] = (k << 1) | u32::from(b == j);
+                    self.incidence[f] = k << 1;
                 }
             }
         }
         debug_assert!(self.incidence.iter().all(|&e| e != u32::MAX));
+        // A row is in partner-id order, so the partners of lower id (for which this disk is
+        // the pair's `b` and gets minus the pair force) come first.
+        self.split.clear();
+        for i in 0..n {
+            let row = self.offsets[i] as usize..self.offsets[i + 1] as usize;
+            let lower = row.clone().take_while(|&e| state.id[self.neigh[e] as usize] < state.id[i]).count();
+            self.split.push((row.start + lower) as u32);
+        }
         self.pairs = self.pair_a.len();
         while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
             self.pair_a.push(0);

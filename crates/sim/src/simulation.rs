@@ -6,6 +6,7 @@ use crate::error::{Result, SimError, Wall};
 use crate::kernel::{DiskRecord, FAR, Kernel, PairInputs, PairMass, pair_forces};
 use crate::neighbor::NeighborList;
 use crate::params::{SimParams, WallModel};
+use crate::pass::{DiskChunk, PairSums, Step};
 use crate::state::State;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -55,35 +56,25 @@ pub struct Simulation {
     pe: Vec<f64>,
     /// `[x, y, vx, vy]` per disk (and the far record last), what the pair kernels load.
     rec: Vec<DiskRecord>,
+    /// Whether `rec` holds the current positions and velocities (set by the integrator passes,
+    /// which write it, and spent by the next force evaluation).
+    rec_fresh: bool,
     kernel: Kernel,
 }
 
 const CHUNK: usize = 256;
 
-/// One chunk of x, y, vx, vy, fx, fy.
-type SixChunk<'a> = (((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
+/// One chunk of x, y, vx, vy, fx, fy and the records.
+type SevenChunk<'a> = (
+    (((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]),
+    &'a mut [DiskRecord],
+);
 
 /// One chunk of fx, fy, vx, vy.
 type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
 
 /// One chunk of the pair buffers: forces, energies.
 type PairChunk<'a> = (&'a mut [[f64; 2]], &'a mut [f64]);
-
-/// Sum of the pair forces on disk `i`, in the id order of its partners. Adding the `±0` of a
-/// non-touching pair never changes a sum that starts at `+0`, so this equals summing contacts
-/// only; negating the pair force flips its sign bit, exactly as LAMMPS's `f[j] -= fx`.
-#[inline(always)]
-fn gather(inc: &[u32], pf: &[[f64; 2]]) -> (f64, f64) {
-    let (mut sx, mut sy) = (0.0, 0.0);
-    for &e in inc {
-        let k = (e >> 1) as usize;
-        let flip = u64::from(e & 1) << 63;
-        let [fx, fy] = pf[k];
-        sx += f64::from_bits(fx.to_bits() ^ flip);
-        sy += f64::from_bits(fy.to_bits() ^ flip);
-    }
-    (sx, sy)
-}
 
 impl Simulation {
     /// Validates `state` and `params`, checks the time step against the stability limit of
@@ -113,6 +104,7 @@ impl Simulation {
             pf: Vec::new(),
             pe: Vec::new(),
             rec: Vec::new(),
+            rec_fresh: false,
             kernel: Kernel::detect(),
         };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
@@ -211,6 +203,8 @@ impl Simulation {
         }
         if self.nl.needs_rebuild(max_disp2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
             self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval);
+            // A re-sort moves the disks.
+            self.rec_fresh = false;
         }
         Ok(())
     }
@@ -295,11 +289,13 @@ impl Simulation {
         }
         let st = &mut self.state;
         let n = st.len();
-        self.rec.resize(n + 1, FAR);
-        for (i, r) in self.rec[..n].iter_mut().enumerate() {
-            *r = DiskRecord([st.x[i], st.y[i], st.vx[i], st.vy[i]]);
+        if !std::mem::take(&mut self.rec_fresh) || self.rec.len() != n + 1 {
+            self.rec.resize(n + 1, FAR);
+            for (i, r) in self.rec[..n].iter_mut().enumerate() {
+                *r = DiskRecord([st.x[i], st.y[i], st.vx[i], st.vy[i]]);
+            }
+            self.rec[n] = FAR;
         }
-        self.rec[n] = FAR;
         let inputs = PairInputs {
             rec: &self.rec,
             radius: &self.nl.radius,
@@ -344,21 +340,17 @@ impl Simulation {
         if coincident {
             return Err(first_coincident(&self.state, &self.nl));
         }
-        let (off, inc) = (&self.nl.offsets, &self.nl.incidence);
-        let pf = &self.pf[..];
-        let gather_chunk = |(c, (fxc, fyc)): (usize, (&mut [f64], &mut [f64]))| {
-            let base = c * CHUNK;
-            for k in 0..fxc.len() {
-                let i = base + k;
-                let (sx, sy) = gather(&inc[off[i] as usize..off[i + 1] as usize], pf);
-                fxc[k] = sx;
-                fyc[k] = sy;
-            }
+        let where_ = PairSums {
+            off: &self.nl.offsets,
+            split: &self.nl.split,
+            inc: &self.nl.incidence,
+            pf: self.pf.as_flattened(),
         };
+        let sums = |(c, (fxc, fyc)): (usize, (&mut [f64], &mut [f64]))| crate::pass::pair_sums(kernel, where_, c * CHUNK, fxc, fyc);
         if parallel {
-            st.fx.par_chunks_mut(CHUNK).zip(st.fy.par_chunks_mut(CHUNK)).enumerate().for_each(gather_chunk);
+            st.fx.par_chunks_mut(CHUNK).zip(st.fy.par_chunks_mut(CHUNK)).enumerate().for_each(sums);
         } else {
-            st.fx.chunks_mut(CHUNK).zip(st.fy.chunks_mut(CHUNK)).enumerate().for_each(gather_chunk);
+            st.fx.chunks_mut(CHUNK).zip(st.fy.chunks_mut(CHUNK)).enumerate().for_each(sums);
         }
         self.wall_pass::<DAMPED, ENERGY>()?;
         Ok(())
@@ -470,14 +462,7 @@ impl Simulation {
         let dt = self.params.dt;
         let dtf = 0.5 * dt;
         let parallel = self.parallel();
-        let (max_disp2, nonfinite) = if self.nl.is_built_for(self.state.len()) {
-            let (x0, y0) = self.nl.reference();
-            initial_integrate(&mut self.state, x0, y0, dt, dtf, parallel)
-        } else {
-            let (x0, y0) = (self.state.x.clone(), self.state.y.clone());
-            let (_, bad) = initial_integrate(&mut self.state, &x0, &y0, dt, dtf, parallel);
-            (f64::INFINITY, bad)
-        };
+        let (max_disp2, nonfinite) = self.initial_integrate(dt, dtf, parallel);
         self.state.step += 1;
         self.state.r_in = r_in;
         self.state.v_in = v_in;
@@ -500,14 +485,7 @@ impl Simulation {
         let dt = self.params.dt;
         let dtf = 0.5 * dt;
         let parallel = self.parallel();
-        let (mut max_disp2, mut nonfinite) = if self.nl.is_built_for(self.state.len()) {
-            let (x0, y0) = self.nl.reference();
-            initial_integrate(&mut self.state, x0, y0, dt, dtf, parallel)
-        } else {
-            let (x0, y0) = (self.state.x.clone(), self.state.y.clone());
-            let (_, bad) = initial_integrate(&mut self.state, &x0, &y0, dt, dtf, parallel);
-            (f64::INFINITY, bad)
-        };
+        let (mut max_disp2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
         let mut next = (r_in, v_in);
         for s in 0..steps {
             self.state.step += 1;
@@ -529,34 +507,62 @@ impl Simulation {
     }
 
     /// Drag and final half kick of this step, then first half kick and drift of the next, per
-    /// disk in one pass; returns what [`initial_integrate`] returns.
+    /// disk in one pass; returns what [`Simulation::initial_integrate`] returns.
     fn finish_and_start_step(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
-        let nu = self.params.nu;
+        self.kick_drift::<true>(dt, dtf, parallel)
+    }
+
+    /// First half kick and drift of `fix nve/sphere`; returns the largest squared displacement
+    /// from the list's reference positions (a max: the same whatever the chunking) and whether
+    /// any is not finite (then infinity when the list is not built for this state).
+    fn initial_integrate(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
+        if self.nl.is_built_for(self.state.len()) {
+            return self.kick_drift::<false>(dt, dtf, parallel);
+        }
         let st = &mut self.state;
+        for i in 0..st.len() {
+            let dtfm = dtf / st.mass[i];
+            st.vx[i] += dtfm * st.fx[i];
+            st.vy[i] += dtfm * st.fy[i];
+            st.x[i] += dt * st.vx[i];
+            st.y[i] += dt * st.vy[i];
+        }
+        let bad = st.x.iter().chain(&st.y).any(|v| !v.is_finite());
+        (f64::INFINITY, bad)
+    }
+
+    /// [`crate::pass::kick_drift`] over all disks, in chunks (in parallel when `parallel`).
+    fn kick_drift<const FINISH: bool>(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
+        let s = Step { nu: self.params.nu, dt, dtf };
+        let kernel = self.kernel;
+        let st = &mut self.state;
+        let n = st.len();
+        self.rec.resize(n + 1, FAR);
+        self.rec[n] = FAR;
         let (x0, y0) = self.nl.reference();
         let m = &st.mass[..];
-        let body = |(c, (((((x, y), vx), vy), fx), fy)): (usize, SixChunk<'_>)| {
+        let body = |(c, ((((((x, y), vx), vy), fx), fy), rec)): (usize, SevenChunk<'_>)| {
             let base = c * CHUNK;
             let len = x.len();
             let (m, x0, y0) = (&m[base..base + len], &x0[base..base + len], &y0[base..base + len]);
-            let mut worst = 0u64;
-            for k in 0..len {
-                fx[k] -= nu * vx[k];
-                fy[k] -= nu * vy[k];
-                let dtfm = dtf / m[k];
-                vx[k] += dtfm * fx[k];
-                vy[k] += dtfm * fy[k];
-                vx[k] += dtfm * fx[k];
-                vy[k] += dtfm * fy[k];
-                x[k] += dt * vx[k];
-                y[k] += dt * vy[k];
-                let dx = x[k] - x0[k];
-                let dy = y[k] - y0[k];
-                let d2 = dx * dx + dy * dy;
-                worst = worst.max(d2.to_bits() & !(1u64 << 63));
-            }
-            worst
+            crate::pass::kick_drift::<FINISH>(
+                kernel,
+                DiskChunk {
+                    x,
+                    y,
+                    vx,
+                    vy,
+                    fx,
+                    fy,
+                    m,
+                    x0,
+                    y0,
+                    rec,
+                },
+                s,
+            )
         };
+        let rec = &mut self.rec[..n];
         let worst = if parallel {
             st.x.par_chunks_mut(CHUNK)
                 .zip(st.y.par_chunks_mut(CHUNK))
@@ -564,6 +570,7 @@ impl Simulation {
                 .zip(st.vy.par_chunks_mut(CHUNK))
                 .zip(st.fx.par_chunks_mut(CHUNK))
                 .zip(st.fy.par_chunks_mut(CHUNK))
+                .zip(rec.par_chunks_mut(CHUNK))
                 .enumerate()
                 .map(body)
                 .reduce(|| 0, u64::max)
@@ -576,12 +583,14 @@ impl Simulation {
                     .zip(st.vy.chunks_mut(CHUNK))
                     .zip(st.fx.chunks_mut(CHUNK))
                     .zip(st.fy.chunks_mut(CHUNK))
+                    .zip(rec.chunks_mut(CHUNK))
                     .enumerate()
             {
                 worst = worst.max(body(chunk));
             }
             worst
         };
+        self.rec_fresh = true;
         let worst = f64::from_bits(worst);
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
@@ -633,60 +642,6 @@ pub struct Contacts {
     pub wall: Vec<u32>,
     /// Touching pairs `(i, j)`, `i < j`, storage indices.
     pub pairs: Vec<(u32, u32)>,
-}
-
-/// First half kick and drift of `fix nve/sphere`; returns the largest squared displacement
-/// from `(x0, y0)` (a max: the same whatever the chunking) and whether any is not finite.
-fn initial_integrate(st: &mut State, x0: &[f64], y0: &[f64], dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
-    let (m, fx, fy) = (&st.mass[..], &st.fx[..], &st.fy[..]);
-    let body = |(c, (((x, y), vx), vy)): (usize, KickChunk<'_>)| {
-        let base = c * CHUNK;
-        // `d2 >= 0` or NaN: as integers its bits order like the values, NaN and infinity above
-        // every finite value, so an integer max (which vectorizes) also flags non-finite ones.
-        let mut worst = 0u64;
-        let (m, fx, fy, x0, y0) = (
-            &m[base..base + x.len()],
-            &fx[base..base + x.len()],
-            &fy[base..base + x.len()],
-            &x0[base..base + x.len()],
-            &y0[base..base + x.len()],
-        );
-        for k in 0..x.len() {
-            let dtfm = dtf / m[k];
-            vx[k] += dtfm * fx[k];
-            vy[k] += dtfm * fy[k];
-            x[k] += dt * vx[k];
-            y[k] += dt * vy[k];
-            let dx = x[k] - x0[k];
-            let dy = y[k] - y0[k];
-            let d2 = dx * dx + dy * dy;
-            worst = worst.max(d2.to_bits() & !(1u64 << 63));
-        }
-        let worst = f64::from_bits(worst);
-        (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
-    };
-    let merge = |a: (f64, bool), b: (f64, bool)| (a.0.max(b.0), a.1 | b.1);
-    if parallel {
-        st.x.par_chunks_mut(CHUNK)
-            .zip(st.y.par_chunks_mut(CHUNK))
-            .zip(st.vx.par_chunks_mut(CHUNK))
-            .zip(st.vy.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(body)
-            .reduce(|| (0.0, false), merge)
-    } else {
-        let mut acc = (0.0, false);
-        for chunk in
-            st.x.chunks_mut(CHUNK)
-                .zip(st.y.chunks_mut(CHUNK))
-                .zip(st.vx.chunks_mut(CHUNK))
-                .zip(st.vy.chunks_mut(CHUNK))
-                .enumerate()
-        {
-            acc = merge(acc, body(chunk));
-        }
-        acc
-    }
 }
 
 fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {

@@ -1,0 +1,176 @@
+//! Per-disk passes of the step: the integrator's fused kick–drift and the sum of the pair
+//! forces, each compiled three times (portable, AVX2, AVX-512) and run as the simulation's
+//! [`Kernel`] says. The operations are the same in every version (auto-vectorized lanes do each
+//! disk's arithmetic in the same order, and no multiply–add is contracted), so the bits are too.
+
+use crate::kernel::{DiskRecord, Kernel};
+
+/// Calls `$f` in the version compiled for `$kernel`'s instruction set.
+macro_rules! multiversion {
+    ($kernel:expr, $portable:path, $avx2:path, $avx512:path, ($($arg:expr),*)) => {
+        match $kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a kernel is selected only where the CPU supports it (`Kernel::is_supported`).
+            Kernel::Avx512 => unsafe { $avx512($($arg),*) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Kernel::Avx2 => unsafe { $avx2($($arg),*) },
+            _ => $portable($($arg),*),
+        }
+    };
+}
+
+/// Integrator step constants: drag `nu` \[mass/time\], `dt` and `dt/2` \[time\].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Step {
+    pub nu: f64,
+    pub dt: f64,
+    pub dtf: f64,
+}
+
+/// One chunk of the disks' arrays.
+pub(crate) struct DiskChunk<'a> {
+    pub x: &'a mut [f64],
+    pub y: &'a mut [f64],
+    pub vx: &'a mut [f64],
+    pub vy: &'a mut [f64],
+    pub fx: &'a mut [f64],
+    pub fy: &'a mut [f64],
+    pub m: &'a [f64],
+    pub x0: &'a [f64],
+    pub y0: &'a [f64],
+    pub rec: &'a mut [DiskRecord],
+}
+
+/// Largest squared displacement as the bits of `d2 >= 0` or NaN: as integers they order like
+/// the values, NaN and infinity above every finite value, so an integer max (which vectorizes)
+/// also flags non-finite ones.
+#[inline(always)]
+fn worst_bits(worst: u64, d2: f64) -> u64 {
+    worst.max(d2.to_bits() & !(1u64 << 63))
+}
+
+/// `FINISH`: drag and final half kick of this step first (`fix viscous`, then `fix nve/sphere`
+/// `final_integrate`); then the first half kick and drift of the next step; the records get the
+/// new positions and half-step velocities. Returns the largest squared displacement from
+/// `(x0, y0)` as bits ([`worst_bits`]).
+#[inline(always)]
+fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
+    let len = c.x.len();
+    let (x, y, vx, vy, fx, fy) = (
+        &mut c.x[..len],
+        &mut c.y[..len],
+        &mut c.vx[..len],
+        &mut c.vy[..len],
+        &mut c.fx[..len],
+        &mut c.fy[..len],
+    );
+    let (m, x0, y0, rec) = (&c.m[..len], &c.x0[..len], &c.y0[..len], &mut c.rec[..len]);
+    let mut worst = 0u64;
+    for k in 0..len {
+        let dtfm = s.dtf / m[k];
+        if FINISH {
+            fx[k] -= s.nu * vx[k];
+            fy[k] -= s.nu * vy[k];
+            vx[k] += dtfm * fx[k];
+            vy[k] += dtfm * fy[k];
+        }
+        vx[k] += dtfm * fx[k];
+        vy[k] += dtfm * fy[k];
+        x[k] += s.dt * vx[k];
+        y[k] += s.dt * vy[k];
+        rec[k] = DiskRecord([x[k], y[k], vx[k], vy[k]]);
+        let dx = x[k] - x0[k];
+        let dy = y[k] - y0[k];
+        worst = worst_bits(worst, dx * dx + dy * dy);
+    }
+    worst
+}
+
+fn kick_drift_portable<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
+    kick_drift_body::<FINISH>(c, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kick_drift_avx2<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
+    kick_drift_body::<FINISH>(c, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn kick_drift_avx512<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
+    kick_drift_body::<FINISH>(c, s)
+}
+
+/// [`kick_drift_body`] in `kernel`'s instruction set.
+pub(crate) fn kick_drift<const FINISH: bool>(kernel: Kernel, c: DiskChunk<'_>, s: Step) -> u64 {
+    multiversion!(
+        kernel,
+        kick_drift_portable::<FINISH>,
+        kick_drift_avx2::<FINISH>,
+        kick_drift_avx512::<FINISH>,
+        (c, s)
+    )
+}
+
+/// Where the pair forces on disks `first..` are: row `i` of the incidence is
+/// `off[i]..off[i+1]`, its first `split[i] - off[i]` entries count negative; `pf` holds the
+/// forces as `[fx, fy]` f64 pairs.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PairSums<'a> {
+    pub off: &'a [u32],
+    pub split: &'a [u32],
+    pub inc: &'a [u32],
+    pub pf: &'a [f64],
+}
+
+/// The sum of the pair forces on each disk of `first..first + fx.len()`, in the order of its
+/// incidence row (the id order of its partners), from `+0`: first minus the forces of the
+/// partners of lower id (`a - b` is `a + (-b)` exactly), then plus the others.
+#[inline(always)]
+fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    let len = fx.len().min(fy.len());
+    debug_assert!(first + len < p.off.len());
+    debug_assert!(p.inc.iter().all(|&e| (e as usize) + 1 < p.pf.len()));
+    for k in 0..len {
+        let i = first + k;
+        let (a, m, b) = (p.off[i] as usize, p.split[i] as usize, p.off[i + 1] as usize);
+        let (mut sx, mut sy) = (0.0f64, 0.0f64);
+        // SAFETY: every entry indexes a pair inside `pf` (the list's build; asserted in debug
+        // builds), and a <= m <= b <= inc.len() (the offsets).
+        unsafe {
+            for &e in p.inc.get_unchecked(a..m) {
+                sx -= *p.pf.get_unchecked(e as usize);
+                sy -= *p.pf.get_unchecked(e as usize + 1);
+            }
+            for &e in p.inc.get_unchecked(m..b) {
+                sx += *p.pf.get_unchecked(e as usize);
+                sy += *p.pf.get_unchecked(e as usize + 1);
+            }
+        }
+        fx[k] = sx;
+        fy[k] = sy;
+    }
+}
+
+fn pair_sums_portable(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    pair_sums_body(p, first, fx, fy)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_sums_avx2(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    pair_sums_body(p, first, fx, fy)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn pair_sums_avx512(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    pair_sums_body(p, first, fx, fy)
+}
+
+/// [`pair_sums_body`] in `kernel`'s instruction set.
+pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    multiversion!(kernel, pair_sums_portable, pair_sums_avx2, pair_sums_avx512, (p, first, fx, fy))
+}
