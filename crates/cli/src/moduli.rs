@@ -363,6 +363,9 @@ fn measure_box(n: usize, phi: f64, radii: (f64, f64), kn: f64, seed: u64, target
     })
 }
 
+/// Even-to-odd displacement ratio above which the text output says the response was not linear.
+const NONLINEAR_NOTE: f64 = 0.05;
+
 fn fit_row(name: &str, f: &AnnulusFit) -> String {
     let d = &f.displacement;
     format!(
@@ -410,9 +413,15 @@ fn render(input: &str, inflate: f64, m: &AnnulusModuli, linearity: &[AnnulusModu
         fires.join("; ")
     ));
     s.push_str(&format!(
-        "even (nonlinear) part of the displacement / odd part: {:.2e}; rms non-affine u_r / epsilon: {:.3}\n\n",
+        "even (nonlinear) part of the displacement / odd part: {:.2e}; rms non-affine u_r / epsilon: {:.3}\n",
         m.nonlinearity, m.nonaffine_rms
     ));
+    if m.nonlinearity > NONLINEAR_NOTE {
+        s.push_str(&format!(
+            "note: the responses to +epsilon and -epsilon differ by more than {NONLINEAR_NOTE} (a rearrangement in one of them); compare --linearity\n"
+        ));
+    }
+    s.push('\n');
     s.push_str("per band (reference radius; u_r [length], stresses [force/length], tension positive; sigma: incremental virial per band area):\n");
     s.push_str(&format!(
         "{:>4} {:>7} {:>7} {:>7} {:>5} {:>11} {:>9} {:>11} {:>11} {:>9} {:>11} {:>9} {:>8} {:>8}\n",
