@@ -87,6 +87,21 @@ pub enum ModuliError {
         /// Requested tolerance.
         tolerance: f64,
     },
+    /// No strain gave a linear response of a mode: its forward and backward differences
+    /// disagree by more than 5% (a rearrangement under one sign) or the modulus is not positive.
+    #[error(
+        "moduli: the {mode} response is not linear down to strain {strain:e} (forward difference {forward:e}, backward {backward:e}): the box rearranges; measure a larger box or another seed"
+    )]
+    NotLinear {
+        /// The strain mode.
+        mode: &'static str,
+        /// The smallest strain tried.
+        strain: f64,
+        /// `d(stress combination) / strain` from the positive strain.
+        forward: f64,
+        /// The same from the negative strain.
+        backward: f64,
+    },
     /// The annulus simulator failed (a disk crossed a wall, a bad state or force field).
     #[error("annulus moduli, {during}: {source}")]
     Simulation {

@@ -101,6 +101,51 @@ fn relax(disks: &mut PeriodicDisks, params: &MeasureParams, label: &'static str,
     Ok(ev.stress)
 }
 
+/// Largest relative difference of the forward and backward differences of a mode accepted as
+/// a linear response.
+const LINEARITY_TOLERANCE: f64 = 0.05;
+
+/// Strains tried per mode, as fractions of [`MeasureParams::strain`].
+const STRAIN_REDUCTIONS: [f64; 3] = [1.0, 0.1, 0.01];
+
+/// A strain mode of the measurement and the stress combination it probes.
+#[derive(Debug, Clone, Copy)]
+enum Mode {
+    /// `exx = eyy = e`: `d(sxx + syy) = 4 K e`.
+    Dilation,
+    /// `x += e y`: `d sxy = mu e`.
+    SimpleShear,
+    /// `exx = -eyy = e`: `d(sxx - syy) = 4 mu e`.
+    PureShear,
+}
+
+impl Mode {
+    fn labels(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Dilation => ("dilation+", "dilation-"),
+            Self::SimpleShear => ("simple shear+", "simple shear-"),
+            Self::PureShear => ("pure shear+", "pure shear-"),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::Dilation => "dilation",
+            Self::SimpleShear => "simple shear",
+            Self::PureShear => "pure shear",
+        }
+    }
+
+    /// The probed combination of `a - b`.
+    fn project(self, a: &Stress, b: &Stress) -> f64 {
+        match self {
+            Self::Dilation => (a.xx - b.xx) + (a.yy - b.yy),
+            Self::SimpleShear => a.xy - b.xy,
+            Self::PureShear => (a.xx - b.xx) - (a.yy - b.yy),
+        }
+    }
+}
+
 /// Measures `lambda`, `mu` of the material in `disks` (relaxed in place first).
 pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Result<Moduli, ModuliError> {
     let e = params.strain;
@@ -114,22 +159,43 @@ pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Resu
     let mut grid = CellGrid::default();
     let mut ev = Evaluation::default();
     let reference = relax(disks, params, "reference", &mut grid, &mut ev)?;
-    let mut response = |exx: f64, exy: f64, eyy: f64, plus: &'static str, minus: &'static str| -> Result<Stress, ModuliError> {
-        let mut s = [Stress::default(); 2];
-        for (k, (sign, label)) in [(1.0, plus), (-1.0, minus)].into_iter().enumerate() {
-            let mut strained = disks.clone();
-            strained.deform(sign * exx, sign * exy, sign * eyy);
-            s[k] = relax(&mut strained, params, label, &mut grid, &mut ev)?;
+    // Each mode is strained both ways and relaxed. A rearrangement under one sign (a plastic
+    // event: likely at strains of 1e-5 in a few thousand disks) makes the forward and backward
+    // differences disagree and can even make a modulus negative; such a response is measured
+    // again at a tenth of the strain, and refused if no strain gives a linear one.
+    let mut response = |exx: f64, exy: f64, eyy: f64, mode: Mode| -> Result<Stress, ModuliError> {
+        let mut last = (0.0, 0.0, e);
+        for reduction in STRAIN_REDUCTIONS {
+            let ek = e * reduction;
+            let mut s = [Stress::default(); 2];
+            for (k, (sign, label)) in [(1.0, mode.labels().0), (-1.0, mode.labels().1)].into_iter().enumerate() {
+                let mut strained = disks.clone();
+                strained.deform(sign * ek * exx, sign * ek * exy, sign * ek * eyy);
+                s[k] = relax(&mut strained, params, label, &mut grid, &mut ev)?;
+            }
+            let central = Stress {
+                xx: (s[0].xx - s[1].xx) / (2.0 * ek),
+                yy: (s[0].yy - s[1].yy) / (2.0 * ek),
+                xy: (s[0].xy - s[1].xy) / (2.0 * ek),
+            };
+            let forward = mode.project(&s[0], &reference) / ek;
+            let backward = mode.project(&reference, &s[1]) / ek;
+            let c = mode.project(&central, &Stress::default());
+            if c > 0.0 && (forward - backward).abs() <= LINEARITY_TOLERANCE * c {
+                return Ok(central);
+            }
+            last = (forward, backward, ek);
         }
-        Ok(Stress {
-            xx: (s[0].xx - s[1].xx) / (2.0 * e),
-            yy: (s[0].yy - s[1].yy) / (2.0 * e),
-            xy: (s[0].xy - s[1].xy) / (2.0 * e),
+        Err(ModuliError::NotLinear {
+            mode: mode.name(),
+            strain: last.2,
+            forward: last.0,
+            backward: last.1,
         })
     };
-    let dilation = response(e, 0.0, e, "dilation+", "dilation-")?;
-    let simple = response(0.0, e, 0.0, "simple shear+", "simple shear-")?;
-    let pure = response(e, 0.0, -e, "pure shear+", "pure shear-")?;
+    let dilation = response(1.0, 0.0, 1.0, Mode::Dilation)?;
+    let simple = response(0.0, 1.0, 0.0, Mode::SimpleShear)?;
+    let pure = response(1.0, 0.0, -1.0, Mode::PureShear)?;
     let bulk = (dilation.xx + dilation.yy) / 4.0;
     // Simple shear x += g y is eps_xy = g/2: d sigma_xy = 2 mu eps_xy = mu g.
     let mu_simple = simple.xy;

@@ -90,3 +90,17 @@ fn bad_parameters_are_rejected() {
         Err(kappa_moduli::ModuliError::BoxTooSmall { .. })
     ));
 }
+
+/// The box the paper sweep measures for its seed 0 (2000 disks at phi = 0.88, the seed stream
+/// of `kappa_sweep::resolve`) rearranges under one sign of the default strain 1e-5: measured at
+/// that strain alone it gave mu = -322 and a shear anisotropy of 2.9 (c_d 19% low). The
+/// measurement must detect it and measure at a smaller strain.
+#[test]
+fn a_box_that_rearranges_under_the_default_strain_is_measured_at_a_smaller_one() {
+    let mut disks = random_packing(2000, 0.88, (0.5, 0.7), 2e4, 0x4d4f_4455_4c49_0000).unwrap();
+    let m = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
+    println!("seed-0 box: {m:?}");
+    assert!(m.mu > 0.0, "mu = {}", m.mu);
+    assert!(m.shear_anisotropy < 0.5, "shear anisotropy {}", m.shear_anisotropy);
+    assert!(m.mu / m.bulk > 0.05 && m.mu / m.bulk < 0.3, "mu / K = {}", m.mu / m.bulk);
+}
