@@ -8,11 +8,16 @@
 //! `omega / q` is the factor by which `c_d` would have to be larger for the profile to be
 //! unscreened, `sqrt(2) omega / q` the factor that would make it look like the paper's
 //! `kappa = omega`.
+//!
+//! The refits take their band errors from the spread over a frequency's configurations
+//! ([`Weights::Ensemble`]): the per-period errors stored with each task measure the temporal
+//! noise of one configuration's stationary oscillation, not how far one configuration's
+//! band averages scatter about the ensemble-averaged field a continuum theory describes.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use kappa_analysis::{ModelKind, WavenumberFit, fit_wavenumber};
+use kappa_analysis::{FitResult, ModelKind, ProfileData, WavenumberFit, fit_profile, fit_wavenumber};
 use rayon::prelude::*;
 
 use crate::figure::{Colour, Figure, Marker, Panel, Series, csv_field, num};
@@ -20,7 +25,25 @@ use crate::measured::PAPER;
 use crate::store::StoreContents;
 use crate::tables::{Table, fixed};
 
-/// One task's wavenumber fit with one model.
+/// Where a refit's band errors come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Weights {
+    /// The standard deviation over the point's configurations, band by band: the scatter of
+    /// one configuration's profile about the ensemble's, which is what a continuum theory of the
+    /// ensemble-averaged field can be held to (the task's own per-period errors measure only the
+    /// temporal noise of a stationary, deterministic oscillation, orders of magnitude smaller).
+    Ensemble {
+        /// Configurations the spread is taken over.
+        configs: usize,
+    },
+    /// The task's own errors (fewer than [`MIN_ENSEMBLE`] configurations done at its point).
+    Task,
+}
+
+/// Configurations a point needs for ensemble errors.
+pub const MIN_ENSEMBLE: usize = 3;
+
+/// One task's refits with one model.
 #[derive(Debug, Clone)]
 pub struct TaskWavenumber {
     /// Configuration seed.
@@ -31,7 +54,11 @@ pub struct TaskWavenumber {
     pub axes: BTreeMap<String, f64>,
     /// Model name (`exact`, `closed`).
     pub model: String,
-    /// The fit, or why there is none.
+    /// The band errors used.
+    pub weights: Weights,
+    /// The bounded fit (`kappa >= 0`), as the task's own fit but with these errors.
+    pub bounded: Result<FitResult, String>,
+    /// The wavenumber fit, or why there is none.
     pub fit: Result<WavenumberFit, String>,
 }
 
@@ -69,7 +96,7 @@ impl MeanStd {
     }
 }
 
-/// Per point and model: the ensemble of the wavenumber fits.
+/// Per point and model: the ensemble of the refits.
 #[derive(Debug, Clone)]
 pub struct PointWavenumber {
     /// Dimensionless frequency.
@@ -78,36 +105,87 @@ pub struct PointWavenumber {
     pub axes: BTreeMap<String, f64>,
     /// Model name.
     pub model: String,
+    /// The band errors of its tasks' refits.
+    pub weights: Weights,
+    /// Bounded `kappa` (>= 0), with the refits' errors.
+    pub kappa: MeanStd,
+    /// Bounded `gamma0`.
+    pub gamma0: MeanStd,
+    /// `chi^2 / dof` of the bounded refits.
+    pub bounded_chi2_dof: MeanStd,
     /// `q / omega`.
     pub q_over_omega: MeanStd,
     /// `kappa^2 = q^2 - omega^2`.
     pub kappa2: MeanStd,
     /// `gamma0 omega`.
     pub damping: MeanStd,
-    /// `chi^2 / dof`.
+    /// `chi^2 / dof` of the wavenumber fits.
     pub chi2_dof: MeanStd,
-    /// Fits that failed or did not converge (left out of the statistics).
+    /// Wavenumber fits that failed or did not converge (left out of the statistics).
     pub unusable: usize,
 }
 
-/// Fits every completed task's radial profile with every model it was fitted with (in parallel).
+/// The errors of one point's profiles: the per-band standard deviation over its configurations
+/// when there are at least [`MIN_ENSEMBLE`] with identical bands and a nonzero spread in every
+/// band, else `None`.
+fn ensemble_errors(datas: &[ProfileData]) -> Option<(Vec<f64>, Vec<f64>)> {
+    let n = datas.len();
+    if n < MIN_ENSEMBLE || datas.iter().any(|d| d.chi != datas[0].chi) {
+        return None;
+    }
+    let bands = datas[0].chi.len();
+    let spread = |pick: fn(&ProfileData) -> &Vec<f64>| -> Vec<f64> {
+        (0..bands)
+            .map(|b| {
+                let v: Vec<f64> = datas.iter().map(|d| pick(d)[b]).collect();
+                MeanStd::of(&v).std
+            })
+            .collect()
+    };
+    let (fe, ge) = (spread(|d| &d.f), spread(|d| &d.g));
+    fe.iter().chain(&ge).all(|e| e.is_finite() && *e > 0.0).then_some((fe, ge))
+}
+
+/// Refits every completed task's radial profile with every model it was fitted with, with
+/// ensemble errors where its point has enough configurations (in parallel).
 pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
-    let jobs: Vec<_> = store
+    let done: Vec<_> = store
         .done()
-        .flat_map(|t| {
-            let r = t.done().expect("done");
-            r.result.fits.iter().map(move |f| (t, r, f.model.clone()))
-        })
+        .filter_map(|t| Some((t, t.done()?.result.profiles.as_ref()?.radial_data())))
         .collect();
+    let mut jobs = Vec::new();
+    for (t, data) in &done {
+        let peers: Vec<ProfileData> = done
+            .iter()
+            .filter(|(u, _)| u.task.omega.to_bits() == t.task.omega.to_bits() && u.task.axes == t.task.axes)
+            .map(|(_, d)| d.clone())
+            .collect();
+        let (data, weights) = match ensemble_errors(&peers) {
+            Some((fe, ge)) => (
+                ProfileData {
+                    f_err: Some(fe),
+                    g_err: Some(ge),
+                    ..data.clone()
+                },
+                Weights::Ensemble { configs: peers.len() },
+            ),
+            None => (data.clone(), Weights::Task),
+        };
+        for f in &t.done().expect("done").result.fits {
+            jobs.push((*t, data.clone(), weights, f.model.clone()));
+        }
+    }
     jobs.par_iter()
-        .map(|(t, r, model)| {
+        .map(|(t, data, weights, model)| {
             let a = &t.task.params.analysis;
-            let fit = match (model.parse::<ModelKind>(), &r.result.profiles) {
-                (Err(_), _) => Err(format!("unknown model `{model}`")),
-                (_, None) => Err("no profile".into()),
-                (Ok(kind), Some(p)) => {
+            let (bounded, fit) = match model.parse::<ModelKind>() {
+                Err(_) => (Err(format!("unknown model `{model}`")), Err(format!("unknown model `{model}`"))),
+                Ok(kind) => {
                     let opts = kappa_protocol::fit_options(kind, t.task.omega, a.eps, a.fit_eps, a.free_deltas);
-                    fit_wavenumber(&p.radial_data(), &opts).map_err(|e| e.to_string())
+                    (
+                        fit_profile(data, &opts).map_err(|e| e.to_string()),
+                        fit_wavenumber(data, &opts).map_err(|e| e.to_string()),
+                    )
                 }
             };
             TaskWavenumber {
@@ -115,13 +193,15 @@ pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
                 omega: t.task.omega,
                 axes: t.task.axes.clone(),
                 model: model.clone(),
+                weights: *weights,
+                bounded,
                 fit,
             }
         })
         .collect()
 }
 
-/// Groups the task fits by point (in order of first appearance) and model.
+/// Groups the task refits by point (in order of first appearance) and model.
 pub fn points(tasks: &[TaskWavenumber]) -> Vec<PointWavenumber> {
     let mut order: Vec<(u64, BTreeMap<String, f64>, String)> = Vec::new();
     for t in tasks {
@@ -136,10 +216,16 @@ pub fn points(tasks: &[TaskWavenumber]) -> Vec<PointWavenumber> {
             let members: Vec<&TaskWavenumber> = tasks.iter().filter(|t| t.omega.to_bits() == w && t.axes == axes && t.model == model).collect();
             let good: Vec<&WavenumberFit> = members.iter().filter_map(|t| t.fit.as_ref().ok()).filter(|f| f.converged()).collect();
             let col = |f: fn(&WavenumberFit) -> f64| MeanStd::of(&good.iter().map(|x| f(x)).collect::<Vec<_>>());
+            let bounded: Vec<&FitResult> = members.iter().filter_map(|t| t.bounded.as_ref().ok()).collect();
+            let bcol = |f: fn(&FitResult) -> f64| MeanStd::of(&bounded.iter().map(|x| f(x)).collect::<Vec<_>>());
             PointWavenumber {
                 omega: f64::from_bits(w),
                 axes,
                 model,
+                weights: members.first().map(|t| t.weights).unwrap_or(Weights::Task),
+                kappa: bcol(|x| x.kappa),
+                gamma0: bcol(|x| x.gamma0),
+                bounded_chi2_dof: bcol(|x| x.chi2_dof),
                 q_over_omega: col(|x| x.q / x.omega),
                 kappa2: col(|x| x.kappa2),
                 damping: col(|x| x.damping),
@@ -148,6 +234,13 @@ pub fn points(tasks: &[TaskWavenumber]) -> Vec<PointWavenumber> {
             }
         })
         .collect()
+}
+
+fn weights_text(w: Weights) -> String {
+    match w {
+        Weights::Ensemble { configs } => format!("ensemble ({configs})"),
+        Weights::Task => "task".into(),
+    }
 }
 
 fn point_label(omega: f64, axes: &BTreeMap<String, f64>) -> String {
@@ -163,24 +256,30 @@ pub fn table(points: &[PointWavenumber]) -> Table {
     let mut t = Table::new(&[
         "ω",
         "model",
-        "fits",
+        "errors (configs)",
+        "κ",
+        "γ₀",
+        "χ²/dof",
         "q / ω",
         "κ² = q² − ω²",
         "γ₀ω",
-        "χ²/dof",
+        "χ²/dof (q)",
         "c_d factor for κ = 0 (ω/q)",
         "c_d factor for κ = ω (√2 ω/q)",
     ]);
     for p in points {
         let q = p.q_over_omega.mean;
+        let mut weights = weights_text(p.weights);
+        if p.unusable > 0 {
+            let _ = write!(weights, ", {} unusable", p.unusable);
+        }
         t.rows.push(vec![
             point_label(p.omega, &p.axes),
             p.model.clone(),
-            if p.unusable > 0 {
-                format!("{} ({} unusable)", p.q_over_omega.count, p.unusable)
-            } else {
-                p.q_over_omega.count.to_string()
-            },
+            weights,
+            p.kappa.text(3),
+            p.gamma0.text(3),
+            p.bounded_chi2_dof.text(2),
             p.q_over_omega.text(3),
             p.kappa2.text(2),
             p.damping.text(2),
@@ -200,12 +299,18 @@ pub fn points_csv(points: &[PointWavenumber]) -> String {
         let axes: Vec<String> = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             num(p.omega),
             csv_field(&axes.join(";")),
             csv_field(&p.model),
+            csv_field(&weights_text(p.weights)),
             p.q_over_omega.count,
             p.unusable,
+            num(p.kappa.mean),
+            num(p.kappa.std),
+            num(p.gamma0.mean),
+            num(p.gamma0.std),
+            num(p.bounded_chi2_dof.mean),
             num(p.q_over_omega.mean),
             num(p.q_over_omega.std),
             num(p.kappa2.mean),
@@ -220,17 +325,30 @@ pub fn points_csv(points: &[PointWavenumber]) -> String {
 
 /// Every task's fit as CSV.
 pub fn tasks_csv(tasks: &[TaskWavenumber]) -> String {
-    let mut out = String::from("seed,omega,axes,model,q,q_err,kappa2,kappa2_err,damping,damping_err,chi2_dof,converged,error\n");
+    let mut out = String::from(
+        "seed,omega,axes,model,weights,kappa,kappa_err,gamma0,gamma0_err,bounded_chi2_dof,q,q_err,kappa2,kappa2_err,damping,damping_err,chi2_dof,converged,error\n",
+    );
     for t in tasks {
         let axes: Vec<String> = t.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let b = |f: fn(&FitResult) -> f64| t.bounded.as_ref().map(|r| num(f(r))).unwrap_or_default();
+        let _ = write!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},",
+            t.seed,
+            num(t.omega),
+            csv_field(&axes.join(";")),
+            csv_field(&t.model),
+            csv_field(&weights_text(t.weights)),
+            b(|r| r.kappa),
+            b(|r| r.kappa_err),
+            b(|r| r.gamma0),
+            b(|r| r.gamma0_err),
+            b(|r| r.chi2_dof),
+        );
         let _ = match &t.fit {
             Ok(f) => writeln!(
                 out,
-                "{},{},{},{},{},{},{},{},{},{},{},{},",
-                t.seed,
-                num(t.omega),
-                csv_field(&axes.join(";")),
-                csv_field(&t.model),
+                "{},{},{},{},{},{},{},{},",
                 num(f.q),
                 num(f.q_err),
                 num(f.kappa2),
@@ -240,15 +358,7 @@ pub fn tasks_csv(tasks: &[TaskWavenumber]) -> String {
                 num(f.chi2_dof),
                 f.converged()
             ),
-            Err(e) => writeln!(
-                out,
-                "{},{},{},{},,,,,,,,false,{}",
-                t.seed,
-                num(t.omega),
-                csv_field(&axes.join(";")),
-                csv_field(&t.model),
-                csv_field(e)
-            ),
+            Err(e) => writeln!(out, ",,,,,,,false,{}", csv_field(e)),
         };
     }
     out
@@ -302,7 +412,45 @@ pub fn figure(points: &[PointWavenumber]) -> Figure {
         id: "fig8_wavenumber".into(),
         number: "8".into(),
         title: "What the profiles fix: wavenumber and damping".into(),
-        caption: "Every model depends on κ and ω only through the wavenumber q = √(κ² + ω²) and on γ₀ only through γ₀ω; these are what a profile determines, whatever the frequency unit t_c = r_out / c_d. (a) q / ω per frequency, mean ± standard deviation over configurations (blue circles: exact model; orange squares: closed form); the dashed line q / ω = 1 is an unscreened profile at the measured c_d, below it the fitted κ² = q² − ω² is negative (the bounded fit of Fig. 5 reports κ = 0 there); black stars: the paper's fits, √(κ² + ω²) / ω. A c_d larger by a factor s lowers ω to ω / s at the same q. (b) γ₀ω, with the paper's γ₀ω as stars.".into(),
+        caption: "Every model depends on κ and ω only through the wavenumber q = √(κ² + ω²) and on γ₀ only through γ₀ω; these are what a profile determines, whatever the frequency unit t_c = r_out / c_d. Each task's profile refitted with band errors from the spread over the configurations at its frequency (see the table \"Refits with ensemble errors\"). (a) q / ω per frequency, mean ± standard deviation over configurations (blue circles: exact model; orange squares: closed form); the dashed line q / ω = 1 is an unscreened profile at the measured c_d, below it the fitted κ² = q² − ω² is negative (the bounded fit reports κ = 0 there); black stars: the paper's fits, √(κ² + ω²) / ω. A c_d larger by a factor s lowers ω to ω / s at the same q. (b) γ₀ω, with the paper's γ₀ω as stars.".into(),
         panels,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(chi: &[f64], f: &[f64], g: &[f64]) -> ProfileData {
+        ProfileData {
+            chi: chi.to_vec(),
+            f: f.to_vec(),
+            g: g.to_vec(),
+            f_err: None,
+            g_err: None,
+        }
+    }
+
+    #[test]
+    fn ensemble_errors_are_the_per_band_spread_over_configurations() {
+        let chi = [0.1, 0.5];
+        let d = [
+            data(&chi, &[1.0, 4.0], &[0.0, 1.0]),
+            data(&chi, &[2.0, 4.0], &[1.0, 2.0]),
+            data(&chi, &[3.0, 7.0], &[2.0, 6.0]),
+        ];
+        let (fe, ge) = ensemble_errors(&d).unwrap();
+        // Sample standard deviations: f band 0 of 1, 2, 3 is 1; band 1 of 4, 4, 7 is sqrt(3).
+        assert!((fe[0] - 1.0).abs() < 1e-15 && (fe[1] - 3f64.sqrt()).abs() < 1e-15, "{fe:?}");
+        assert!((ge[0] - 1.0).abs() < 1e-15 && (ge[1] - 7f64.sqrt()).abs() < 1e-15, "{ge:?}");
+        assert!(ensemble_errors(&d[..2]).is_none(), "two configurations are too few");
+        let mut other = d.clone();
+        other[2].chi = vec![0.1, 0.6];
+        assert!(ensemble_errors(&other).is_none(), "bands must agree");
+        let mut flat = d.clone();
+        for x in &mut flat {
+            x.g[0] = 0.5;
+        }
+        assert!(ensemble_errors(&flat).is_none(), "a band without spread gives no weight");
     }
 }
