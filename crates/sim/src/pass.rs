@@ -20,12 +20,14 @@ macro_rules! multiversion {
     };
 }
 
-/// Integrator step constants: drag `nu` \[mass/time\], `dt` and `dt/2` \[time\].
+/// Integrator step constants: drag `nu` \[mass/time\], `dt` and `dt/2` \[time\], and the
+/// mass of every disk when all are equal (then `dt/2 / m` is one number, the same bits).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Step {
     pub nu: f64,
     pub dt: f64,
     pub dtf: f64,
+    pub uniform_mass: Option<f64>,
 }
 
 /// One chunk of the disks' arrays.
@@ -56,6 +58,15 @@ fn worst_bits(worst: u64, d2: f64) -> u64 {
 /// `(x0, y0)` as bits ([`worst_bits`]).
 #[inline(always)]
 fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
+    match s.uniform_mass {
+        Some(m) => kick_drift_mass::<FINISH, true>(c, s, s.dtf / m),
+        None => kick_drift_mass::<FINISH, false>(c, s, 0.0),
+    }
+}
+
+/// [`kick_drift_body`] with `dt/2 / m` either `dtfm` for every disk (`UNIFORM`) or per disk.
+#[inline(always)]
+fn kick_drift_mass<const FINISH: bool, const UNIFORM: bool>(c: DiskChunk<'_>, s: Step, dtfm: f64) -> u64 {
     let len = c.x.len();
     let (x, y, vx, vy, fx, fy) = (
         &mut c.x[..len],
@@ -68,7 +79,7 @@ fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
     let (m, x0, y0, rec) = (&c.m[..len], &c.x0[..len], &c.y0[..len], &mut c.rec[..len]);
     let mut worst = 0u64;
     for k in 0..len {
-        let dtfm = s.dtf / m[k];
+        let dtfm = if UNIFORM { dtfm } else { s.dtf / m[k] };
         if FINISH {
             fx[k] -= s.nu * vx[k];
             fy[k] -= s.nu * vy[k];

@@ -533,7 +533,12 @@ impl Simulation {
 
     /// [`crate::pass::kick_drift`] over all disks, in chunks (in parallel when `parallel`).
     fn kick_drift<const FINISH: bool>(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
-        let s = Step { nu: self.params.nu, dt, dtf };
+        let s = Step {
+            nu: self.params.nu,
+            dt,
+            dtf,
+            uniform_mass: self.nl.uniform_meff.map(|_| self.state.mass[0]),
+        };
         let kernel = self.kernel;
         let st = &mut self.state;
         let n = st.len();
