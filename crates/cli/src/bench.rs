@@ -7,7 +7,7 @@ use anyhow::Context as _;
 use clap::Args;
 use kappa_lammps::DeckRun;
 use kappa_lammps::runner::{bench_lammps, find_lmp};
-use kappa_sim::{SimParams, bench_packing, bench_state};
+use kappa_sim::{Kernel, SimParams, Simulation, State, bench_packing, bench_state_with, fire_vs_damped};
 use serde::Serialize;
 
 use crate::exit::{Fail, Failure, failure};
@@ -22,9 +22,30 @@ use crate::{output, progress};
 /// `Loop time`); medians over --repeats.
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Number of disks N.
-    #[arg(long, value_name = "N")]
+    /// Number of disks N (default 10000).
+    #[arg(long, value_name = "N", default_value_t = 10_000)]
     n: usize,
+    /// Time N = 1e3, 1e4, 1e5, 1e6 (one packing each, --budget / N steps) and print the cost
+    /// per particle-step against N = 1e4's and the memory per disk.
+    #[arg(long, conflicts_with_all = ["compare_lammps", "fire"])]
+    scaling: bool,
+    /// With --scaling: particle-steps per repeat (steps = budget / N, at least 20).
+    #[arg(long, default_value_t = 2e7, value_name = "PS")]
+    budget: f64,
+    /// Relax the packing (inner wall pushed out by 0.02) to max |F| < 1e-10 with FIRE and with
+    /// damped dynamics (the drive's damping, walls fixed; at most --max-damped-steps steps) and
+    /// print force evaluations and times.
+    #[arg(long, conflicts_with = "compare_lammps")]
+    fire: bool,
+    /// With --fire: the step cap of damped dynamics.
+    #[arg(long, default_value_t = 200_000, value_name = "S")]
+    max_damped_steps: u64,
+    /// Pair kernel: auto (the widest this CPU runs), portable, avx2, avx512 (same bits).
+    #[arg(long, default_value = "auto", value_name = "K")]
+    kernel: String,
+    /// Keep the prepared packings in DIR (packing-N-PHI.json) and reuse them.
+    #[arg(long, value_name = "DIR")]
+    cache: Option<PathBuf>,
     /// Packing fraction phi.
     #[arg(long, default_value_t = 0.88, value_name = "PHI")]
     phi: f64,
@@ -98,10 +119,148 @@ impl Drop for Scratch {
     }
 }
 
+fn kernel_of(name: &str) -> anyhow::Result<Kernel> {
+    let k = match name {
+        "auto" => Kernel::detect(),
+        "portable" => Kernel::Portable,
+        "avx2" => Kernel::Avx2,
+        "avx512" => Kernel::Avx512,
+        other => return Err(failure(Failure::Usage, format!("--kernel {other}: expected auto, portable, avx2 or avx512"))),
+    };
+    if !k.is_supported() {
+        return Err(failure(Failure::Usage, format!("--kernel {}: this CPU does not support it", k.name())));
+    }
+    Ok(k)
+}
+
+/// The bench packing of `n` disks at `phi`, from `cache` when it holds one.
+fn packing(n: usize, phi: f64, cache: Option<&PathBuf>) -> anyhow::Result<State> {
+    let path = cache.map(|d| d.join(format!("packing-{n}-{phi}.json")));
+    if let Some(p) = path.as_ref().filter(|p| p.exists()) {
+        let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+        return serde_json::from_str(&text).with_context(|| format!("{}: not a packing", p.display()));
+    }
+    let state = progress::with_spinner(&format!("preparing a packing of {n} disks at phi = {phi}"), || bench_packing(n, phi))
+        .with_context(|| format!("cannot prepare a packing of N = {n} at phi = {phi}"))?;
+    if let Some(p) = path {
+        if let Some(dir) = p.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        std::fs::write(&p, serde_json::to_string(&state)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(state)
+}
+
+/// One row of `--scaling`.
+#[derive(Serialize)]
+struct ScalingRow {
+    n: usize,
+    steps: u64,
+    /// Median particle-steps per second.
+    particle_steps_per_s: f64,
+    /// Median wall-clock and thread-CPU nanoseconds per particle-step.
+    ns_per_particle_step: f64,
+    cpu_ns_per_particle_step: f64,
+    /// Heap bytes per disk of the simulator in the drive.
+    bytes_per_disk: f64,
+}
+
+fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
+    let mut rows = Vec::new();
+    for n in [1_000usize, 10_000, 100_000, 1_000_000] {
+        let state = packing(n, a.phi, a.cache.as_ref())?;
+        let steps = ((a.budget / n as f64).round() as u64).max(20);
+        let bytes_per_disk = {
+            let mut sim = Simulation::new(state.clone(), SimParams::default())?;
+            sim.setup_forces()?;
+            kappa_sim::OscillatingDrive::from_period(state.r_in, 0.1, 1.0, 1e-3, 0)?.run(&mut sim, 10)?;
+            sim.memory_bytes() as f64 / n as f64
+        };
+        let (mut rate, mut wall, mut cpu) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..a.repeats {
+            let r = bench_state_with(state.clone(), SimParams::default(), steps, a.threads, kernel).context("kappa's drive failed")?;
+            rate.push(r.particle_steps_per_s);
+            wall.push(r.seconds / (n as f64 * steps as f64) * 1e9);
+            cpu.push(r.cpu_seconds / (n as f64 * steps as f64) * 1e9);
+        }
+        rows.push(ScalingRow {
+            n,
+            steps,
+            particle_steps_per_s: median(rate),
+            ns_per_particle_step: median(wall),
+            cpu_ns_per_particle_step: median(cpu),
+            bytes_per_disk,
+        });
+    }
+    if a.json {
+        return output::print_json(&rows);
+    }
+    let base = rows.iter().find(|r| r.n == 10_000).map_or(f64::NAN, |r| r.ns_per_particle_step);
+    let mut text = format!(
+        "kernel {}, {} thread(s), median of {}\n{:>9} {:>7} {:>14} {:>10} {:>10} {:>9} {:>11}\n",
+        kernel.name(),
+        a.threads,
+        a.repeats,
+        "N",
+        "steps",
+        "p-steps/s",
+        "ns/p-step",
+        "cpu ns",
+        "vs 1e4",
+        "bytes/disk"
+    );
+    for r in &rows {
+        text.push_str(&format!(
+            "{:>9} {:>7} {:>14.4e} {:>10.2} {:>10.2} {:>9.2} {:>11.0}\n",
+            r.n,
+            r.steps,
+            r.particle_steps_per_s,
+            r.ns_per_particle_step,
+            r.cpu_ns_per_particle_step,
+            r.ns_per_particle_step / base,
+            r.bytes_per_disk
+        ));
+    }
+    output::print(&text)
+}
+
+fn relax(a: &BenchArgs) -> anyhow::Result<()> {
+    let mut state = packing(a.n, a.phi, a.cache.as_ref())?;
+    state.r_in += 0.02;
+    let c = progress::with_spinner("FIRE and damped dynamics to max |F| < 1e-10", || {
+        fire_vs_damped(state, SimParams::default(), 1e-10, a.max_damped_steps, 100)
+    })
+    .context("the relaxation failed")?;
+    if a.json {
+        return output::print_json(&c);
+    }
+    output::print(&format!(
+        "n = {}, inner wall pushed out by 0.02, target max |F| < {:e}\nFIRE:            {:>8} force evaluations, {:>8.3} s, residual {:.3e}\ndamped dynamics: {:>8} force evaluations ({} steps + {} checks), {:>8.3} s, residual {:.3e}{}\n",
+        c.n,
+        c.ftol,
+        c.fire_evaluations,
+        c.fire_seconds,
+        c.fire_residual,
+        c.damped_steps + c.damped_checks,
+        c.damped_steps,
+        c.damped_checks,
+        c.damped_seconds,
+        c.damped_residual,
+        if c.damped_converged { "" } else { " (not converged: step cap)" }
+    ))
+}
+
 /// Runs `kappa bench`.
 pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     if a.repeats == 0 || a.steps == 0 || a.threads == 0 {
         return Err(failure(Failure::Usage, "--repeats, --steps and --threads must be at least 1"));
+    }
+    let kernel = kernel_of(&a.kernel)?;
+    if a.scaling {
+        return scaling(a, kernel);
+    }
+    if a.fire {
+        return relax(a);
     }
     let lmp = if a.compare_lammps {
         Some(find_lmp().ok_or_else(|| {
@@ -113,10 +272,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    let state = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || {
-        bench_packing(a.n, a.phi)
-    })
-    .with_context(|| format!("cannot prepare a packing of N = {} at phi = {}", a.n, a.phi))?;
+    let state = packing(a.n, a.phi, a.cache.as_ref())?;
     let params = SimParams::default();
     let lammps_setup = match &lmp {
         Some(_) => {
@@ -135,7 +291,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     let pb = progress::bar(a.repeats as u64, "repeats");
     let (mut kappa, mut kappa_s, mut lammps, mut lammps_s) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..a.repeats {
-        let r = bench_state(state.clone(), params.clone(), a.steps, a.threads).context("kappa's drive failed")?;
+        let r = bench_state_with(state.clone(), params.clone(), a.steps, a.threads, kernel).context("kappa's drive failed")?;
         kappa.push(r.particle_steps_per_s);
         kappa_s.push(r.seconds);
         if let (Some(lmp), Some((data, deck, dir))) = (&lmp, &lammps_setup) {
@@ -174,8 +330,15 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         return output::print_json(&report);
     }
     let mut text = format!(
-        "n = {}, phi = {}, {} steps, median of {}\nkappa  ({} thread(s)): {:.4e} particle-steps/s ({:.3} s)\n",
-        report.n, report.phi, report.steps, report.repeats, report.threads, report.particle_steps_per_s, report.seconds
+        "n = {}, phi = {}, {} steps, median of {}\nkappa  ({} thread(s), {} kernel): {:.4e} particle-steps/s ({:.3} s)\n",
+        report.n,
+        report.phi,
+        report.steps,
+        report.repeats,
+        report.threads,
+        kernel.name(),
+        report.particle_steps_per_s,
+        report.seconds
     );
     if let Some(l) = &report.lammps {
         text.push_str(&format!(

@@ -98,3 +98,74 @@ pub fn bench_drive(n: usize, phi: f64, steps: u64, threads: usize) -> Result<Ben
     let state = bench_packing(n, phi)?;
     bench_state(state, SimParams::default(), steps, threads)
 }
+
+/// FIRE against damped dynamics, from the same state to the same residual.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RelaxComparison {
+    pub n: usize,
+    /// Target `max_i |F_i|` of the elastic forces \[force\].
+    pub ftol: f64,
+    /// FIRE: force evaluations, wall-clock \[s\], final residual \[force\].
+    pub fire_evaluations: u64,
+    pub fire_seconds: f64,
+    pub fire_residual: f64,
+    /// Damped dynamics (velocity Verlet with the drive's damping, `fix viscous` and the normal
+    /// damping, walls fixed): time steps (one force evaluation each), the elastic-force checks
+    /// made every `check_every` steps (an evaluation each), wall-clock \[s\], final residual.
+    pub damped_steps: u64,
+    pub damped_checks: u64,
+    pub damped_seconds: f64,
+    pub damped_residual: f64,
+    /// Whether damped dynamics reached `ftol` within its step cap.
+    pub damped_converged: bool,
+}
+
+/// Relaxes `state` with FIRE (default parameters, `ftol`) and, separately, with damped dynamics
+/// at time step `params.dt` until the elastic residual is below `ftol` or `max_steps` steps.
+pub fn fire_vs_damped(state: State, params: SimParams, ftol: f64, max_steps: u64, check_every: u64) -> Result<RelaxComparison> {
+    let n = state.len();
+    let mut sim = Simulation::new(state.clone(), params.clone())?;
+    let t0 = Instant::now();
+    let r = crate::fire::minimize(
+        &mut sim,
+        &crate::fire::FireParams {
+            ftol,
+            ..crate::fire::FireParams::default()
+        },
+    )?;
+    let fire_seconds = t0.elapsed().as_secs_f64();
+    let mut sim = Simulation::new(state, params)?;
+    let r_in = sim.state().r_in;
+    let t0 = Instant::now();
+    sim.setup_forces()?;
+    let (mut steps, mut checks, mut residual) = (0u64, 0u64, f64::INFINITY);
+    let check_every = check_every.max(1);
+    while steps < max_steps {
+        sim.run_steps(check_every.min(max_steps - steps), |_| (r_in, 0.0))?;
+        steps += check_every.min(max_steps - steps);
+        // The elastic residual at the current positions; the stored (damped) forces are what
+        // the next half kick needs, so they are put back.
+        let (fx, fy) = (sim.state().fx.clone(), sim.state().fy.clone());
+        sim.compute_forces(crate::simulation::ForceMode::Conservative)?;
+        residual = sim.state().max_force();
+        checks += 1;
+        // Not through `state_mut`: the lists stay valid (positions unchanged).
+        sim.state.fx = fx;
+        sim.state.fy = fy;
+        if residual < ftol {
+            break;
+        }
+    }
+    Ok(RelaxComparison {
+        n,
+        ftol,
+        fire_evaluations: r.force_evaluations,
+        fire_seconds,
+        fire_residual: r.max_force,
+        damped_steps: steps,
+        damped_checks: checks,
+        damped_seconds: t0.elapsed().as_secs_f64(),
+        damped_residual: residual,
+        damped_converged: residual < ftol,
+    })
+}

@@ -51,7 +51,7 @@ pub mod state;
 pub mod stress;
 pub mod timestep;
 
-pub use bench::{BenchResult, bench_drive, bench_packing, bench_state};
+pub use bench::{BenchResult, RelaxComparison, bench_drive, bench_packing, bench_state, bench_state_with, fire_vs_damped};
 pub use drive::OscillatingDrive;
 pub use error::{Result, SimError, Wall};
 pub use fire::{FireParams, FireReport, StopReason, minimize};
