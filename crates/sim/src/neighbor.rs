@@ -48,9 +48,8 @@ pub(crate) struct NeighborList {
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     cell_of: Vec<u32>,
-    // Permutation scratch.
-    tmp_f64: Vec<f64>,
-    tmp_u64: Vec<u64>,
+    // Fill cursor per cell.
+    cell_fill: Vec<u32>,
 }
 
 impl NeighborList {
@@ -99,8 +98,7 @@ impl NeighborList {
             + cap(&self.cell_start)
             + cap(&self.cell_items)
             + cap(&self.cell_of)
-            + cap(&self.tmp_f64)
-            + cap(&self.tmp_u64)
+            + cap(&self.cell_fill)
     }
 
     /// Displacement reference for the fused integrator loop.
@@ -150,13 +148,12 @@ impl NeighborList {
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
         {
-            // Reuse tmp_u64 as the fill cursor per cell.
-            self.tmp_u64.clear();
-            self.tmp_u64.extend(self.cell_start[..ncell].iter().map(|&s| s as u64));
+            self.cell_fill.clear();
+            self.cell_fill.extend_from_slice(&self.cell_start[..ncell]);
             for i in 0..n {
                 let c = self.cell_of[i] as usize;
-                self.cell_items[self.tmp_u64[c] as usize] = i as u32;
-                self.tmp_u64[c] += 1;
+                self.cell_items[self.cell_fill[c] as usize] = i as u32;
+                self.cell_fill[c] += 1;
             }
         }
 
@@ -277,36 +274,46 @@ impl NeighborList {
     }
 
     /// Reorders the disks of `state` into cell order (row-major cells, storage order within a
-    /// cell), and the cell scratch with them.
+    /// cell), and the cell scratch with them: new index `k` holds old disk `cell_items[k]`.
+    /// In place, cycle by cycle (a permutation is a product of disjoint cycles), so no array
+    /// is copied; the top bit of `cell_items` marks the places done.
     fn permute(&mut self, state: &mut State) {
+        const DONE: u32 = 1 << 31;
         let n = state.len();
-        let order = &self.cell_items;
-        let tmp = &mut self.tmp_f64;
-        for arr in [
-            &mut state.x,
-            &mut state.y,
-            &mut state.vx,
-            &mut state.vy,
-            &mut state.fx,
-            &mut state.fy,
-            &mut state.radius,
-            &mut state.mass,
-        ] {
-            tmp.clear();
-            tmp.extend(order.iter().map(|&k| arr[k as usize]));
-            std::mem::swap(arr, tmp);
+        let order = &mut self.cell_items;
+        let cells = &mut self.cell_of;
+        let st = state;
+        let take = |st: &State, cells: &[u32], k: usize| {
+            (
+                [st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]],
+                st.id[k],
+                cells[k],
+            )
+        };
+        let put = |st: &mut State, cells: &mut [u32], k: usize, (v, id, c): ([f64; 8], u64, u32)| {
+            [st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
+            st.id[k] = id;
+            cells[k] = c;
+        };
+        for start in 0..n {
+            if order[start] & DONE != 0 {
+                continue;
+            }
+            let first = take(st, cells, start);
+            let mut k = start;
+            loop {
+                let src = order[k] as usize;
+                order[k] |= DONE;
+                if src == start {
+                    put(st, cells, k, first);
+                    break;
+                }
+                let v = take(st, cells, src);
+                put(st, cells, k, v);
+                k = src;
+            }
         }
-        self.tmp_u64.clear();
-        self.tmp_u64.extend(order.iter().map(|&k| state.id[k as usize]));
-        std::mem::swap(&mut state.id, &mut self.tmp_u64);
-        // New index k holds old disk order[k]; cells are contiguous in that order.
-        let mut cells: Vec<u32> = std::mem::take(&mut self.cell_of);
-        self.tmp_u64.clear();
-        self.tmp_u64.extend(order.iter().map(|&k| cells[k as usize] as u64));
-        cells.clear();
-        cells.extend(self.tmp_u64.iter().map(|&c| c as u32));
-        self.cell_of = cells;
-        for (k, item) in self.cell_items.iter_mut().enumerate().take(n) {
+        for (k, item) in order.iter_mut().enumerate().take(n) {
             *item = k as u32;
         }
     }
