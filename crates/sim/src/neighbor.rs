@@ -11,9 +11,9 @@ use crate::state::State;
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct NeighborList {
-    /// Row `i` of the full list is `neigh[offsets[i]..offsets[i+1]]`.
+    /// Row `i` of the full list is `incidence[offsets[i]..offsets[i+1]]` ([`Self::row`] gives
+    /// the partners).
     pub offsets: Vec<u32>,
-    pub neigh: Vec<u32>,
     /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`.
     pub pair_a: Vec<u32>,
     pub pair_b: Vec<u32>,
@@ -26,8 +26,8 @@ pub(crate) struct NeighborList {
     pub pairs: usize,
     /// Radii in storage order and one more (index N) for the padding pairs' far record.
     pub radius: Vec<f64>,
-    /// Parallel to `neigh`: `2 k`, the pair of that entry as an index into the pair forces
-    /// seen as `[fx, fy]` pairs of f64.
+    /// Per row entry: `2 k`, the entry's pair `k` as an index into the pair forces seen as
+    /// `[fx, fy]` pairs of f64.
     pub incidence: Vec<u32>,
     /// Row `i`'s entries `offsets[i]..split[i]` are partners of lower id (the disk is the
     /// pair's `b`, the force counts negative), `split[i]..offsets[i+1]` of higher id.
@@ -84,7 +84,6 @@ impl NeighborList {
             v.capacity() * std::mem::size_of::<T>()
         }
         cap(&self.offsets)
-            + cap(&self.neigh)
             + cap(&self.pair_a)
             + cap(&self.pair_b)
             + cap(&self.pair_meff)
@@ -99,6 +98,15 @@ impl NeighborList {
             + cap(&self.cell_items)
             + cap(&self.cell_of)
             + cap(&self.cell_fill)
+    }
+
+    /// The partners (storage indices) of disk `i`, in id order.
+    pub fn row(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        self.incidence[self.offsets[i] as usize..self.offsets[i + 1] as usize].iter().map(move |&e| {
+            let k = (e >> 1) as usize;
+            let (a, b) = (self.pair_a[k] as usize, self.pair_b[k] as usize);
+            if a == i { b } else { a }
+        })
     }
 
     /// Displacement reference for the fused integrator loop.
@@ -167,14 +175,14 @@ impl NeighborList {
         // Full list, per-pair cutoff R_i + R_j + skin, each row sorted by id.
         self.offsets.clear();
         self.offsets.push(0);
-        self.neigh.clear();
+        self.incidence.clear();
         for i in 0..n {
             let xi = state.x[i];
             let yi = state.y[i];
             let ri = state.radius[i];
             let c = self.cell_of[i] as usize;
             let (cx, cy) = (c % nc, c / nc);
-            let start = self.neigh.len();
+            let start = self.incidence.len();
             for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
                 for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
                     let g = gy * nc + gx;
@@ -187,14 +195,14 @@ impl NeighborList {
                         let dy = yi - state.y[j];
                         let cut = ri + state.radius[j] + skin;
                         if dx * dx + dy * dy < cut * cut {
-                            self.neigh.push(j as u32);
+                            self.incidence.push(j as u32);
                         }
                     }
                 }
             }
             let ids = &state.id;
-            self.neigh[start..].sort_unstable_by_key(|&j| ids[j as usize]);
-            self.offsets.push(self.neigh.len() as u32);
+            self.incidence[start..].sort_unstable_by_key(|&j| ids[j as usize]);
+            self.offsets.push(self.incidence.len() as u32);
         }
 
         // Half list and incidence: pair numbers in row order of the lower storage index.
@@ -204,14 +212,26 @@ impl NeighborList {
         let m0 = state.mass.first().copied().unwrap_or(1.0);
         let uniform = state.mass.iter().all(|m| m.to_bits() == m0.to_bits());
         self.uniform_meff = uniform.then(|| crate::contact::effective_mass(m0, m0));
-        self.incidence.clear();
-        self.incidence.resize(self.neigh.len(), u32::MAX);
+        // A row is in partner-id order, so the partners of lower id (for which this disk is
+        // the pair's `b` and gets minus the pair force) come first.
+        self.split.clear();
+        for i in 0..n {
+            let row = &self.incidence[self.offsets[i] as usize..self.offsets[i + 1] as usize];
+            let lower = row.iter().take_while(|&&j| state.id[j as usize] < state.id[i]).count();
+            self.split.push(self.offsets[i] + lower as u32);
+        }
+        // The rows hold partner indices; each entry becomes its pair's `2 k`, in place. `DONE`
+        // marks the converted entries: a partner of lower storage index converted this row's
+        // entry when its own row was done (the list is symmetric).
+        const DONE: u32 = 1 << 31;
         for i in 0..n {
             for e in self.offsets[i] as usize..self.offsets[i + 1] as usize {
-                let j = self.neigh[e] as usize;
-                if j < i {
+                let v = self.incidence[e];
+                if v & DONE != 0 {
                     continue;
                 }
+                let j = v as usize;
+                debug_assert!(j > i);
                 let k = self.pair_a.len() as u32;
                 let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
                 self.pair_a.push(a as u32);
@@ -219,22 +239,15 @@ impl NeighborList {
                 if !uniform {
                     self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
                 }
-                self.incidence[e] = k << 1;
+                self.incidence[e] = (k << 1) | DONE;
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
-                if let Some(f) = row_j.clone().find(|&f| self.neigh[f] as usize == i) {
-                    self.incidence[f] = k << 1;
+                if let Some(f) = row_j.clone().find(|&f| self.incidence[f] == i as u32) {
+                    self.incidence[f] = (k << 1) | DONE;
                 }
             }
         }
-        debug_assert!(self.incidence.iter().all(|&e| e != u32::MAX));
-        // A row is in partner-id order, so the partners of lower id (for which this disk is
-        // the pair's `b` and gets minus the pair force) come first.
-        self.split.clear();
-        for i in 0..n {
-            let row = self.offsets[i] as usize..self.offsets[i + 1] as usize;
-            let lower = row.clone().take_while(|&e| state.id[self.neigh[e] as usize] < state.id[i]).count();
-            self.split.push((row.start + lower) as u32);
-        }
+        debug_assert!(self.incidence.iter().all(|&e| e & DONE != 0));
+        self.incidence.iter_mut().for_each(|e| *e &= !DONE);
         self.pairs = self.pair_a.len();
         while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
             self.pair_a.push(0);

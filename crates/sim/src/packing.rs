@@ -320,12 +320,11 @@ fn free_weak_rattlers(sim: &mut Simulation) -> Result<usize> {
             continue;
         }
         let ri = st.radius[i];
-        let row = &sim.nl.neigh[sim.nl.offsets[i] as usize..sim.nl.offsets[i + 1] as usize];
+        let row: Vec<usize> = sim.nl.row(i).collect();
         // Largest overlap of disk i at position (x, y), walls included (negative: free).
         let overlap_at = |x: f64, y: f64| {
             let mut worst = f64::NEG_INFINITY;
-            for &j in row {
-                let j = j as usize;
+            for &j in &row {
                 let d = ri + st.radius[j] - ((x - st.x[j]).powi(2) + (y - st.y[j]).powi(2)).sqrt();
                 worst = worst.max(d);
             }

@@ -610,8 +610,7 @@ impl Simulation {
         let mut wall = vec![0u32; n];
         let mut pairs = Vec::new();
         for i in 0..n {
-            for &j in &self.nl.neigh[self.nl.offsets[i] as usize..self.nl.offsets[i + 1] as usize] {
-                let j = j as usize;
+            for j in self.nl.row(i) {
                 if j <= i {
                     continue;
                 }
@@ -685,8 +684,7 @@ fn first_nonfinite(st: &State) -> SimError {
 
 fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
     for i in 0..st.len() {
-        for &j in &nl.neigh[nl.offsets[i] as usize..nl.offsets[i + 1] as usize] {
-            let j = j as usize;
+        for j in nl.row(i) {
             if st.x[i] == st.x[j] && st.y[i] == st.y[j] {
                 let (a, b) = (st.id[i].min(st.id[j]), st.id[i].max(st.id[j]));
                 return SimError::CoincidentDisks { id_a: a, id_b: b };

@@ -44,8 +44,7 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
     let mut stiff = vec![0.0f64; n];
     let mut damp = vec![0.0f64; n];
     for i in 0..n {
-        for &j in &sim.nl.neigh[sim.nl.offsets[i] as usize..sim.nl.offsets[i + 1] as usize] {
-            let j = j as usize;
+        for j in sim.nl.row(i) {
             let dx = st.x[i] - st.x[j];
             let dy = st.y[i] - st.y[j];
             let (ri, rj) = (st.radius[i], st.radius[j]);
