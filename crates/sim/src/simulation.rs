@@ -51,9 +51,10 @@ pub struct Simulation {
     pub(crate) nl: NeighborList,
     pub(crate) loads: WallLoads,
     loads_energy: f64,
-    /// Per-pair force and energy buffers, parallel to the half list.
+    /// Per-pair forces, parallel to the (padded) half list.
     pf: Vec<[f64; 2]>,
-    pe: Vec<f64>,
+    /// Sum of the pair energies of the last evaluation with energy, in pair order.
+    pair_energy: f64,
     /// `[x, y, vx, vy]` per disk (and the far record last), what the pair kernels load.
     rec: Vec<DiskRecord>,
     /// Whether `rec` holds the current positions and velocities (set by the integrator passes,
@@ -72,9 +73,6 @@ type SevenChunk<'a> = (
 
 /// One chunk of fx, fy, vx, vy.
 type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
-
-/// One chunk of the pair buffers: forces, energies.
-type PairChunk<'a> = (&'a mut [[f64; 2]], &'a mut [f64]);
 
 impl Simulation {
     /// Validates `state` and `params`, checks the time step against the stability limit of
@@ -102,7 +100,7 @@ impl Simulation {
             loads: WallLoads::default(),
             loads_energy: 0.0,
             pf: Vec::new(),
-            pe: Vec::new(),
+            pair_energy: 0.0,
             rec: Vec::new(),
             rec_fresh: false,
             kernel: Kernel::detect(),
@@ -171,7 +169,7 @@ impl Simulation {
                 .iter()
                 .map(|v| v.capacity() * 8)
                 .sum::<usize>();
-        per_disk + self.nl.memory_bytes() + self.pf.capacity() * 16 + self.pe.capacity() * 8
+        per_disk + self.nl.memory_bytes() + self.pf.capacity() * 16
     }
 
     /// Number of neighbour-list builds and spatial re-sorts so far.
@@ -267,7 +265,7 @@ impl Simulation {
 
     fn energy_sum(&self) -> f64 {
         // Fixed order: pair order (deterministic for a given history of rebuilds).
-        self.pe.iter().sum::<f64>() + self.loads_energy
+        self.pair_energy + self.loads_energy
     }
 
     /// One force evaluation: pairs, inner wall, outer wall, then (if damped) viscous drag.
@@ -284,9 +282,6 @@ impl Simulation {
         let parallel = self.parallel();
         let np = self.nl.pair_a.len();
         self.pf.resize(np, [0.0; 2]);
-        if ENERGY {
-            self.pe.resize(np, 0.0);
-        }
         let st = &mut self.state;
         let n = st.len();
         if !std::mem::take(&mut self.rec_fresh) || self.rec.len() != n + 1 {
@@ -308,32 +303,28 @@ impl Simulation {
             c: self.coeffs,
         };
         let kernel = self.kernel;
-        let pair_chunk = |(c, (pfc, ec)): (usize, PairChunk<'_>)| pair_forces::<DAMPED, ENERGY>(kernel, &inputs, c * CHUNK, pfc, ec);
         let pf = &mut self.pf;
-        let pe: &mut [f64] = if ENERGY { &mut self.pe } else { &mut [] };
-        let coincident = if parallel {
-            if ENERGY {
-                pf.par_chunks_mut(CHUNK)
-                    .zip(pe.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .map(pair_chunk)
-                    .reduce(|| false, |a, b| a || b)
-            } else {
-                pf.par_chunks_mut(CHUNK)
-                    .enumerate()
-                    .map(|(c, pfc)| pair_chunk((c, (pfc, &mut []))))
-                    .reduce(|| false, |a, b| a || b)
+        let coincident = if ENERGY {
+            // Sequential, chunk by chunk, summing the energies in pair order as they come (the
+            // order of the sum is part of the result; no per-pair energy buffer is kept).
+            let (mut bad, mut energy) = (false, std::iter::empty::<f64>().sum::<f64>());
+            let mut ec = [0.0f64; CHUNK];
+            for (c, pfc) in pf.chunks_mut(CHUNK).enumerate() {
+                let ec = &mut ec[..pfc.len()];
+                bad |= pair_forces::<DAMPED, true>(kernel, &inputs, c * CHUNK, pfc, ec);
+                energy = ec.iter().fold(energy, |a, &e| a + e);
             }
+            self.pair_energy = energy;
+            bad
+        } else if parallel {
+            pf.par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, pfc)| pair_forces::<DAMPED, false>(kernel, &inputs, c * CHUNK, pfc, &mut []))
+                .reduce(|| false, |a, b| a || b)
         } else {
             let mut bad = false;
-            if ENERGY {
-                for chunk in pf.chunks_mut(CHUNK).zip(pe.chunks_mut(CHUNK)).enumerate() {
-                    bad |= pair_chunk(chunk);
-                }
-            } else {
-                for (c, pfc) in pf.chunks_mut(CHUNK).enumerate() {
-                    bad |= pair_chunk((c, (pfc, &mut [])));
-                }
+            for (c, pfc) in pf.chunks_mut(CHUNK).enumerate() {
+                bad |= pair_forces::<DAMPED, false>(kernel, &inputs, c * CHUNK, pfc, &mut []);
             }
             bad
         };
