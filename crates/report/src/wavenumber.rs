@@ -293,8 +293,9 @@ pub fn table(points: &[PointWavenumber]) -> Table {
 
 /// The per-point table as CSV.
 pub fn points_csv(points: &[PointWavenumber]) -> String {
-    let mut out =
-        String::from("omega,axes,model,fits,unusable,q_over_omega_mean,q_over_omega_std,kappa2_mean,kappa2_std,damping_mean,damping_std,chi2_dof_mean\n");
+    let mut out = String::from(
+        "omega,axes,model,weights,fits,unusable,kappa_mean,kappa_std,gamma0_mean,gamma0_std,bounded_chi2_dof_mean,q_over_omega_mean,q_over_omega_std,kappa2_mean,kappa2_std,damping_mean,damping_std,chi2_dof_mean\n",
+    );
     for p in points {
         let axes: Vec<String> = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
         let _ = writeln!(
@@ -452,5 +453,28 @@ mod tests {
             x.g[0] = 0.5;
         }
         assert!(ensemble_errors(&flat).is_none(), "a band without spread gives no weight");
+    }
+
+    #[test]
+    fn csv_rows_have_as_many_fields_as_their_headers() {
+        let tasks: Vec<TaskWavenumber> = (0..2)
+            .map(|seed| TaskWavenumber {
+                seed,
+                omega: 1.9,
+                axes: BTreeMap::from([("protocol.amplitude".to_owned(), 0.05)]),
+                model: "exact".into(),
+                weights: Weights::Task,
+                bounded: Err("no fit".into()),
+                fit: Err("no \"fit\"".into()),
+            })
+            .collect();
+        for text in [points_csv(&points(&tasks)), tasks_csv(&tasks)] {
+            let mut lines = text.lines();
+            let header = lines.next().unwrap().split(',').count();
+            for line in lines {
+                // No field here contains a comma.
+                assert_eq!(line.split(',').count(), header, "{line}");
+            }
+        }
     }
 }
