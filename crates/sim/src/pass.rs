@@ -137,8 +137,8 @@ pub(crate) struct PairSums<'a> {
 }
 
 /// The sum of the pair forces on each disk of `first..first + fx.len()`, in the order of its
-/// incidence row (the id order of its partners), from `+0`: first minus the forces of the
-/// partners of lower id (`a - b` is `a + (-b)` exactly), then plus the others.
+/// incidence row (the id order of its partners), from `+0`: the forces of the partners of lower
+/// id negated (their sign bit flipped, as LAMMPS's `f[j] -= fx`), then the others.
 #[inline(always)]
 fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     let len = fx.len().min(fy.len());
@@ -151,13 +151,12 @@ fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64])
         // SAFETY: every entry indexes a pair inside `pf` (the list's build; asserted in debug
         // builds), and a <= m <= b <= inc.len() (the offsets).
         unsafe {
-            for &e in p.inc.get_unchecked(a..m) {
-                sx -= *p.pf.get_unchecked(e as usize);
-                sy -= *p.pf.get_unchecked(e as usize + 1);
-            }
-            for &e in p.inc.get_unchecked(m..b) {
-                sx += *p.pf.get_unchecked(e as usize);
-                sy += *p.pf.get_unchecked(e as usize + 1);
+            // One loop (one loop exit to mispredict per disk, not two); the first `m - a`
+            // entries are negated by their sign bit.
+            for (t, &e) in p.inc.get_unchecked(a..b).iter().enumerate() {
+                let flip = u64::from(t < m - a) << 63;
+                sx += f64::from_bits(p.pf.get_unchecked(e as usize).to_bits() ^ flip);
+                sy += f64::from_bits(p.pf.get_unchecked(e as usize + 1).to_bits() ^ flip);
             }
         }
         fx[k] = sx;
