@@ -4,7 +4,7 @@
 
 use kappa_analysis::{ModelKind, ModelParams, even_chi, theory_profile};
 use kappa_protocol::records::{BandSeries, FitRecord};
-use kappa_sweep::aggregate::{Stat, Summary};
+use kappa_sweep::aggregate::{Stat, Summary, Trend, TrendSeries};
 
 use crate::figure::{Colour, Dash, Figure, LegendAt, Marker, Panel, Series};
 use crate::store::{StoreContents, TaskEntry};
@@ -218,19 +218,19 @@ pub fn fig5(store: &StoreContents) -> Figure {
     let shift = 0.012 * w_max;
     let mut panels = Vec::new();
     let mut trend_text = Vec::new();
-    for (title, ylab, pick, trends, paper_idx) in [
+    for (title, ylab, pick, trend, paper_idx) in [
         (
             "(a) κ(ω)",
             "κ",
             (|m: &kappa_sweep::aggregate::ModelStats| &m.kappa) as fn(&_) -> &Stat,
-            &summary.kappa_trend,
+            (|t: &TrendSeries| &t.kappa) as fn(&TrendSeries) -> &Trend,
             1usize,
         ),
         (
             "(b) γ₀(ω)",
             "γ₀",
             |m: &kappa_sweep::aggregate::ModelStats| &m.gamma0,
-            &summary.gamma0_trend,
+            |t: &TrendSeries| &t.gamma0,
             2usize,
         ),
     ] {
@@ -243,7 +243,8 @@ pub fn fig5(store: &StoreContents) -> Figure {
             let (x, y, e) = stat_series(summary, model, pick, dx);
             let name = if model == "exact" { "exact model" } else { "closed form" };
             p.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)));
-            if let Some(t) = trends.get(model) {
+            // Fig. 5 is the plain omega series (points without further axes).
+            if let Some(t) = summary.plain_trend(model).map(trend).filter(|t| t.is_fitted()) {
                 let xs = vec![0.0, x_range.1];
                 let ys = xs.iter().map(|w| t.intercept + t.slope * w).collect();
                 p.series.push(Series::line(format!("{name}: linear fit"), colour, dash, xs, ys));

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use kappa_sweep::aggregate::Stat;
+use kappa_sweep::aggregate::{Stat, Trend, TrendSeries};
 
 use crate::figure::{csv_field, num};
 use crate::flags::Problem;
@@ -167,14 +167,32 @@ pub fn points_table(store: &StoreContents) -> Table {
     t
 }
 
-/// The linear trends per model.
+/// The fitted trends of `pick` (`kappa` or `gamma0`), the plain omega series first (by
+/// model), then the series of further axis values in the sweep's order.
+fn fitted_trends(store: &StoreContents, pick: fn(&TrendSeries) -> &Trend) -> Vec<(&TrendSeries, &Trend)> {
+    let trends = &store.summary.trends;
+    let (plain, other): (Vec<&TrendSeries>, Vec<&TrendSeries>) = trends.iter().partition(|t| t.axes.is_empty());
+    plain.into_iter().chain(other).map(|s| (s, pick(s))).filter(|(_, t)| t.is_fitted()).collect()
+}
+
+/// A trend's model, with its series' further axis values when it has any
+/// (`exact, system.phi = 0.86`).
+fn series_label(s: &TrendSeries) -> String {
+    let mut label = s.model.clone();
+    for (k, v) in &s.axes {
+        let _ = write!(label, ", {k} = {v}");
+    }
+    label
+}
+
+/// The linear trends per model (and per series of further axis values).
 pub fn trends_table(store: &StoreContents) -> Table {
     let mut t = Table::new(&["quantity", "model", "intercept", "slope", "frequencies"]);
-    for (q, trends) in [("κ", &store.summary.kappa_trend), ("γ₀", &store.summary.gamma0_trend)] {
-        for (model, tr) in trends {
+    for (q, trend) in [("κ", (|t: &TrendSeries| &t.kappa) as fn(&TrendSeries) -> &Trend), ("γ₀", |t| &t.gamma0)] {
+        for (series, tr) in fitted_trends(store, trend) {
             t.rows.push(vec![
                 q.into(),
-                model.clone(),
+                series_label(series),
                 format!("{} ± {}", fixed(tr.intercept, 3), fixed(tr.intercept_err, 3)),
                 format!("{} ± {}", fixed(tr.slope, 3), fixed(tr.slope_err, 3)),
                 tr.points.to_string(),
@@ -445,11 +463,12 @@ pub fn tasks_csv(store: &StoreContents) -> String {
 /// `tables/trends.csv`.
 pub fn trends_csv(store: &StoreContents) -> String {
     let mut out = String::from("quantity,model,intercept,intercept_err,slope,slope_err,points\n");
-    for (q, trends) in [("kappa", &store.summary.kappa_trend), ("gamma0", &store.summary.gamma0_trend)] {
-        for (model, t) in trends {
+    for (q, trend) in [("kappa", (|t: &TrendSeries| &t.kappa) as fn(&TrendSeries) -> &Trend), ("gamma0", |t| &t.gamma0)] {
+        for (series, t) in fitted_trends(store, trend) {
             let _ = writeln!(
                 out,
-                "{q},{model},{},{},{},{},{}",
+                "{q},{},{},{},{},{},{}",
+                csv_field(&series_label(series)),
                 num(t.intercept),
                 num(t.intercept_err),
                 num(t.slope),

@@ -31,6 +31,7 @@ use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::h5::{H5Error, H5Group, H5Reader, H5Writer};
 use serde::{Deserialize, Serialize};
 
+use crate::aggregate::{ModelStats, PointSummary, Stat, Summary, Trend, TrendSeries, summarize_points};
 use crate::expand::AggregateTask;
 use crate::id::STORE_FORMAT_VERSION;
 
@@ -1005,253 +1006,6 @@ fn stop_reason_from_name(name: &str) -> Option<StopReason> {
 // summary.h5
 // ---------------------------------------------------------------------------------------
 
-/// Statistics of one fitted quantity over the configurations of one point.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Stat {
-    /// Mean (NaN without values).
-    pub mean: f64,
-    /// Sample standard deviation, divisor `n - 1` (NaN with fewer than 2 values).
-    pub std: f64,
-    /// Half-width of the Student-t 95% interval of the mean, `t_{0.975, n-1} std / sqrt(n)`
-    /// (NaN with fewer than 2 values).
-    pub ci95: f64,
-    /// Values used: finite fits of completed tasks.
-    pub count: u64,
-}
-
-impl Stat {
-    /// The statistics of `values`, ignoring non-finite ones.
-    pub fn of(values: &[f64]) -> Self {
-        let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
-        let count = finite.len() as u64;
-        match finite.len() {
-            0 => Self {
-                mean: f64::NAN,
-                std: f64::NAN,
-                ci95: f64::NAN,
-                count,
-            },
-            1 => Self {
-                mean: finite[0],
-                std: f64::NAN,
-                ci95: f64::NAN,
-                count,
-            },
-            _ => match kappa_analysis::summarize(&finite) {
-                Ok(s) => Self {
-                    mean: s.mean,
-                    std: s.std,
-                    ci95: s.t_quantile * s.sem,
-                    count,
-                },
-                Err(_) => Self {
-                    mean: f64::NAN,
-                    std: f64::NAN,
-                    ci95: f64::NAN,
-                    count,
-                },
-            },
-        }
-    }
-
-    /// Standard error of the mean, `std / sqrt(count)` (NaN with fewer than 2 values).
-    pub fn sem(&self) -> f64 {
-        self.std / (self.count as f64).sqrt()
-    }
-}
-
-/// `kappa` and `gamma0` of one theory model over one point's configurations.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ModelStats {
-    /// The model (`exact`, `closed`).
-    pub model: String,
-    /// Screening parameter `kappa`.
-    pub kappa: Stat,
-    /// Dissipation prefactor `gamma0`.
-    pub gamma0: Stat,
-}
-
-/// One aggregate (one omega point over its seeds) in `summary.h5`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AggregateSummary {
-    /// Content id of the aggregation.
-    pub id: String,
-    /// Dimensionless frequency `omega`.
-    pub omega: f64,
-    /// Values of the further sweep axes, by parameter path.
-    pub axes: BTreeMap<String, f64>,
-    /// Ids of the member protocol tasks, in seed order.
-    pub members: Vec<String>,
-    /// Members whose result completed (they contribute to the statistics).
-    pub completed: Vec<String>,
-    /// Members whose result failed.
-    pub failed: Vec<String>,
-    /// Per model, in order of first appearance.
-    pub models: Vec<ModelStats>,
-}
-
-/// A weighted linear trend `y = intercept + slope omega` over a series of aggregates.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Trend {
-    /// Intercept `a` (NaN when no fit was possible).
-    pub intercept: f64,
-    /// Slope `b` [per unit omega].
-    pub slope: f64,
-    /// Standard error of the intercept.
-    pub intercept_err: f64,
-    /// Standard error of the slope.
-    pub slope_err: f64,
-    /// Covariance of intercept and slope.
-    pub covariance: f64,
-    /// Weighted sum of squared residuals.
-    pub chi2: f64,
-    /// Degrees of freedom, points minus 2.
-    pub dof: u64,
-    /// Aggregates used (those with a finite mean).
-    pub points: u64,
-    /// Whether the points were weighted by `1 / sem^2` (every point had 2 or more values),
-    /// each sem floored at the series' median sem; otherwise unweighted. Either way the
-    /// covariance is scaled by `chi2 / dof`.
-    pub weighted: bool,
-    /// Why no fit was possible (empty when it was).
-    pub note: String,
-}
-
-/// The trends of one model over one series (aggregates sharing every axis but `omega`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrendSeries {
-    /// The series' values of the further axes (empty for a plain omega sweep).
-    pub axes: BTreeMap<String, f64>,
-    /// The model.
-    pub model: String,
-    /// `kappa(omega)`.
-    pub kappa: Trend,
-    /// `gamma0(omega)`.
-    pub gamma0: Trend,
-}
-
-/// Everything in `summary.h5` except provenance.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    /// One per aggregate, in the given order.
-    pub aggregates: Vec<AggregateSummary>,
-    /// One per (series, model).
-    pub trends: Vec<TrendSeries>,
-}
-
-/// The summary of aggregates and their members' results (results of tasks that are not
-/// members are ignored; members without a result count as neither completed nor failed).
-pub fn summarize(aggregates: &[(AggregateTask, Vec<TaskResult>)]) -> Summary {
-    let mut model_order: Vec<String> = Vec::new();
-    for (_, results) in aggregates {
-        for r in results {
-            for f in &r.fits {
-                if !model_order.contains(&f.model) {
-                    model_order.push(f.model.clone());
-                }
-            }
-        }
-    }
-    let mut out = Vec::new();
-    for (agg, results) in aggregates {
-        // Member order, whatever the order of the results given.
-        let of_member: Vec<&TaskResult> = agg.members.iter().filter_map(|m| results.iter().find(|r| &r.task_id == m)).collect();
-        let completed: Vec<&TaskResult> = of_member.iter().copied().filter(|r| r.outcome == Outcome::Completed).collect();
-        let failed = of_member
-            .iter()
-            .filter(|r| r.outcome != Outcome::Completed)
-            .map(|r| r.task_id.clone())
-            .collect();
-        let models = model_order
-            .iter()
-            .map(|model| {
-                let fits: Vec<&FitRecord> = completed.iter().flat_map(|r| r.fits.iter().filter(|f| &f.model == model)).collect();
-                ModelStats {
-                    model: model.clone(),
-                    kappa: Stat::of(&fits.iter().map(|f| f.kappa).collect::<Vec<_>>()),
-                    gamma0: Stat::of(&fits.iter().map(|f| f.gamma0).collect::<Vec<_>>()),
-                }
-            })
-            .collect();
-        out.push(AggregateSummary {
-            id: agg.id.clone(),
-            omega: agg.omega,
-            axes: agg.axes.clone(),
-            members: agg.members.clone(),
-            completed: completed.iter().map(|r| r.task_id.clone()).collect(),
-            failed,
-            models,
-        });
-    }
-    let mut series: Vec<&BTreeMap<String, f64>> = Vec::new();
-    for a in &out {
-        if !series.contains(&&a.axes) {
-            series.push(&a.axes);
-        }
-    }
-    let mut trends = Vec::new();
-    for axes in series {
-        let members: Vec<&AggregateSummary> = out.iter().filter(|a| &a.axes == axes).collect();
-        for model in &model_order {
-            let pick = |q: fn(&ModelStats) -> Stat| -> Vec<(f64, Stat)> {
-                members
-                    .iter()
-                    .filter_map(|a| a.models.iter().find(|m| &m.model == model).map(|m| (a.omega, q(m))))
-                    .collect()
-            };
-            trends.push(TrendSeries {
-                axes: axes.clone(),
-                model: model.clone(),
-                kappa: trend(&pick(|m| m.kappa)),
-                gamma0: trend(&pick(|m| m.gamma0)),
-            });
-        }
-    }
-    Summary { aggregates: out, trends }
-}
-
-fn trend(points: &[(f64, Stat)]) -> Trend {
-    let used: Vec<&(f64, Stat)> = points.iter().filter(|(w, s)| w.is_finite() && s.mean.is_finite()).collect();
-    let x: Vec<f64> = used.iter().map(|(w, _)| *w).collect();
-    let y: Vec<f64> = used.iter().map(|(_, s)| s.mean).collect();
-    let raw: Vec<f64> = used.iter().map(|(_, s)| s.sem()).collect();
-    // Weights only when every point has a usable error bar; mixing would drop points.
-    let weighted = !raw.is_empty() && raw.iter().all(|s| s.is_finite() && *s > 0.0);
-    // A point whose configurations agree by accident (or whose fits all stopped at one value)
-    // must not dominate the line: each error is floored at the series' median error.
-    let mut sorted = raw.clone();
-    sorted.sort_by(f64::total_cmp);
-    let floor = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
-    let sem: Vec<f64> = raw.iter().map(|s| s.max(floor)).collect();
-    let fit = kappa_analysis::weighted_linear_fit(&x, &y, weighted.then_some(&sem[..]), kappa_analysis::WeightScaling::Residual);
-    match fit {
-        Ok(f) => Trend {
-            intercept: f.intercept,
-            slope: f.slope,
-            intercept_err: f.intercept_err,
-            slope_err: f.slope_err,
-            covariance: f.covariance,
-            chi2: f.chi2,
-            dof: f.dof as u64,
-            points: used.len() as u64,
-            weighted,
-            note: String::new(),
-        },
-        Err(e) => Trend {
-            intercept: f64::NAN,
-            slope: f64::NAN,
-            intercept_err: f64::NAN,
-            slope_err: f64::NAN,
-            covariance: f64::NAN,
-            chi2: f64::NAN,
-            dof: 0,
-            points: used.len() as u64,
-            weighted,
-            note: e.to_string(),
-        },
-    }
-}
-
 fn write_axes(g: &H5Group, axes: &BTreeMap<String, f64>) -> Result<(), LayoutError> {
     let a = g.create_group("axes")?;
     for (k, v) in axes {
@@ -1269,15 +1023,20 @@ fn write_stat(g: &H5Group, prefix: &str, s: &Stat) -> Result<(), H5Error> {
     g.set_f64(&format!("{prefix}_mean"), s.mean)?;
     g.set_f64(&format!("{prefix}_std"), s.std)?;
     g.set_f64(&format!("{prefix}_ci95"), s.ci95)?;
-    g.set_u64(&format!("{prefix}_count"), s.count)
+    g.set_u64(&format!("{prefix}_count"), s.count as u64)
 }
 
 fn read_stat(g: &H5Group, prefix: &str) -> Result<Stat, H5Error> {
+    let mean = g.get_f64(&format!("{prefix}_mean"))?;
+    let ci95 = g.get_f64(&format!("{prefix}_ci95"))?;
     Ok(Stat {
-        mean: g.get_f64(&format!("{prefix}_mean"))?,
+        count: g.get_u64(&format!("{prefix}_count"))? as usize,
+        mean,
         std: g.get_f64(&format!("{prefix}_std"))?,
-        ci95: g.get_f64(&format!("{prefix}_ci95"))?,
-        count: g.get_u64(&format!("{prefix}_count"))?,
+        ci95,
+        // The interval is symmetric: its ends are what [`Stat::of`] computed, to the bit.
+        ci95_lo: mean - ci95,
+        ci95_hi: mean + ci95,
     })
 }
 
@@ -1288,8 +1047,8 @@ fn write_trend(g: &H5Group, t: &Trend) -> Result<(), H5Error> {
     g.set_f64("slope_err", t.slope_err)?;
     g.set_f64("covariance", t.covariance)?;
     g.set_f64("chi2", t.chi2)?;
-    g.set_u64("dof", t.dof)?;
-    g.set_u64("points", t.points)?;
+    g.set_u64("dof", t.dof as u64)?;
+    g.set_u64("points", t.points as u64)?;
     g.set_bool("weighted", t.weighted)?;
     g.set_str("note", &t.note)
 }
@@ -1302,44 +1061,49 @@ fn read_trend(g: &H5Group) -> Result<Trend, H5Error> {
         slope_err: g.get_f64("slope_err")?,
         covariance: g.get_f64("covariance")?,
         chi2: g.get_f64("chi2")?,
-        dof: g.get_u64("dof")?,
-        points: g.get_u64("points")?,
+        dof: g.get_u64("dof")? as usize,
+        points: g.get_u64("points")? as usize,
         weighted: g.get_bool("weighted")?,
         note: g.get_str("note")?,
     })
 }
 
-/// Summarizes ([`summarize`]) and writes `summary.h5` to `path` (normally
-/// [`summary_path`]) atomically; returns what it wrote.
+/// Summarizes ([`summarize_points`]: the statistics the report and `kappa export csv` show)
+/// and writes `summary.h5` to `path` (normally [`summary_path`]) atomically; returns what it
+/// wrote.
 ///
 /// Layout of `summary.h5`:
 ///
 /// Root attributes: `kappa_format` u64, `kind` = `"summary"`, the provenance attributes of
 /// [`write_stored_result`], `aggregate_ids` string (JSON list: the aggregates in order),
-/// `models` string (JSON list of model names), `axes` string (JSON list of the further
-/// axis paths, empty for a plain omega sweep).
+/// `models` string (JSON list of model names, in name order), `axes` string (JSON list of the
+/// further axis paths, empty for a plain omega sweep).
 ///
 /// `/aggregates/<aggregate_id>` group per omega point, attributes: `omega` f64
 /// (dimensionless), `members`, `completed`, `failed` strings (JSON lists of task ids: all
-/// members in seed order, those completed, those failed); subgroup `axes` with one f64
-/// attribute per further axis path; subgroup `<model>` per model, attributes `kappa_mean`,
-/// `kappa_std` (sample standard deviation), `kappa_ci95` (half-width of the Student-t 95%
-/// interval of the mean), `kappa_count` u64 (finite fits of completed tasks used), and the
-/// same four for `gamma0`. NaN where there are too few values.
+/// members in seed order, those completed, those failed), `flags_json` string (JSON object:
+/// completed members flagged, by flag kind); subgroup `axes` with one f64 attribute per
+/// further axis path; subgroup `<model>` per model of the point's completed fits, attributes
+/// `kappa_mean`, `kappa_std` (sample standard deviation), `kappa_ci95` (half-width of the
+/// Student-t 95% interval of the mean), `kappa_count` u64 (finite fits of completed tasks
+/// used), the same four for `gamma0`, `chi2_dof` f64 (mean of the fits' `chi^2 / dof`) and
+/// `unconverged` u64 (fits that did not converge). NaN where there are too few values.
 ///
 /// `/table/<model>` group: the same statistics as columns, one row per aggregate in the
 /// order of `aggregate_ids`: datasets `omega`, `kappa_mean`, `kappa_std`, `kappa_ci95`,
 /// `kappa_count` u64, `gamma0_mean`, `gamma0_std`, `gamma0_ci95`, `gamma0_count` u64.
 ///
-/// `/trends/<i>` group per series `0`, `1`, ... (aggregates with equal further-axis values;
-/// one series for a plain omega sweep): subgroup `axes` (one f64 attribute per axis path),
-/// and `/trends/<i>/<model>/kappa`, `/trends/<i>/<model>/gamma0` groups with the linear fit
-/// `y = intercept + slope omega` of the means: attributes `intercept`, `slope`,
-/// `intercept_err`, `slope_err` (standard errors, scaled by `chi2 / dof`), `covariance`,
-/// `chi2`, `dof` u64, `points` u64, `weighted` bool (weights `1 / sem^2`), `note` string
-/// (why there is no fit, e.g. fewer than 3 points; empty otherwise).
+/// `/trends/<i>` group per series `0`, `1`, ... (aggregates with equal further-axis values,
+/// in order of first appearance; one series for a plain omega sweep): subgroup `axes` (one
+/// f64 attribute per axis path), and `/trends/<i>/<model>/kappa`,
+/// `/trends/<i>/<model>/gamma0` groups with the linear fit `y = intercept + slope omega` of
+/// the means ([`Trend`]): attributes `intercept`, `slope`, `intercept_err`, `slope_err`
+/// (standard errors, scaled by `chi2 / dof`), `covariance`, `chi2`, `dof` u64, `points` u64,
+/// `weighted` bool (weights `1 / sem^2`, each std floored at the series' median std), `note`
+/// string (why there is no fit, e.g. fewer than 3 points; empty otherwise).
 pub fn write_summary(path: impl AsRef<Path>, aggregates: &[(AggregateTask, Vec<TaskResult>)], provenance: &Provenance) -> Result<Summary, LayoutError> {
-    let summary = summarize(aggregates);
+    let points: Vec<(&AggregateTask, Vec<&TaskResult>)> = aggregates.iter().map(|(a, rs)| (a, rs.iter().collect())).collect();
+    let summary = summarize_points(&points);
     write_summary_record(path.as_ref(), &summary, provenance)?;
     Ok(summary)
 }
@@ -1347,16 +1111,18 @@ pub fn write_summary(path: impl AsRef<Path>, aggregates: &[(AggregateTask, Vec<T
 fn write_summary_record(path: &Path, s: &Summary, provenance: &Provenance) -> Result<(), LayoutError> {
     let (w, root) = create(path, KIND_SUMMARY)?;
     write_provenance(&root, provenance)?;
-    let ids: Vec<&str> = s.aggregates.iter().map(|a| a.id.as_str()).collect();
+    let ids: Vec<&str> = s.points.iter().map(|a| a.id.as_str()).collect();
     root.set_json("aggregate_ids", &ids)?;
-    let mut models: Vec<&str> = Vec::new();
+    let mut models: Vec<&str> = s
+        .points
+        .iter()
+        .flat_map(|p| p.models.keys().map(String::as_str))
+        .chain(s.trends.iter().map(|t| t.model.as_str()))
+        .collect();
+    models.sort_unstable();
+    models.dedup();
     let mut axis_names: Vec<&str> = Vec::new();
-    for a in &s.aggregates {
-        for m in &a.models {
-            if !models.contains(&m.model.as_str()) {
-                models.push(&m.model);
-            }
-        }
+    for a in &s.points {
         for k in a.axes.keys() {
             if !axis_names.contains(&k.as_str()) {
                 axis_names.push(k);
@@ -1367,29 +1133,32 @@ fn write_summary_record(path: &Path, s: &Summary, provenance: &Provenance) -> Re
     root.set_json("axes", &axis_names)?;
 
     let ag = root.create_group("aggregates")?;
-    for a in &s.aggregates {
+    for a in &s.points {
         let g = ag.create_group(&a.id)?;
         g.set_f64("omega", a.omega)?;
-        g.set_json("members", &a.members)?;
-        g.set_json("completed", &a.completed)?;
-        g.set_json("failed", &a.failed)?;
+        g.set_json("members", &a.member_ids)?;
+        g.set_json("completed", &a.done_ids)?;
+        g.set_json("failed", &a.failed_ids)?;
+        g.set_json("flags_json", &a.flags)?;
         write_axes(&g, &a.axes)?;
-        for m in &a.models {
-            let mg = g.create_group(&m.model)?;
+        for (model, m) in &a.models {
+            let mg = g.create_group(model)?;
             write_stat(&mg, "kappa", &m.kappa)?;
             write_stat(&mg, "gamma0", &m.gamma0)?;
+            mg.set_f64("chi2_dof", m.chi2_dof)?;
+            mg.set_u64("unconverged", m.unconverged as u64)?;
         }
     }
 
     let table = root.create_group("table")?;
     for model in &models {
         let g = table.create_group(model)?;
+        let none = Stat::of(&[]);
         let rows: Vec<(f64, Stat, Stat)> = s
-            .aggregates
+            .points
             .iter()
             .map(|a| {
-                let m = a.models.iter().find(|m| m.model == *model);
-                let none = Stat::of(&[]);
+                let m = a.models.get(*model);
                 (a.omega, m.map_or(none, |m| m.kappa), m.map_or(none, |m| m.gamma0))
             })
             .collect();
@@ -1398,7 +1167,7 @@ fn write_summary_record(path: &Path, s: &Summary, provenance: &Provenance) -> Re
             g.write_f64s(&format!("{prefix}_mean"), &rows.iter().map(|r| pick(r).mean).collect::<Vec<_>>())?;
             g.write_f64s(&format!("{prefix}_std"), &rows.iter().map(|r| pick(r).std).collect::<Vec<_>>())?;
             g.write_f64s(&format!("{prefix}_ci95"), &rows.iter().map(|r| pick(r).ci95).collect::<Vec<_>>())?;
-            g.write_u64s(&format!("{prefix}_count"), &rows.iter().map(|r| pick(r).count).collect::<Vec<_>>())?;
+            g.write_u64s(&format!("{prefix}_count"), &rows.iter().map(|r| pick(r).count as u64).collect::<Vec<_>>())?;
         }
     }
 
@@ -1429,27 +1198,36 @@ pub fn read_summary(path: impl AsRef<Path>) -> Result<(Summary, Provenance), Lay
     let ids: Vec<String> = root.get_json("aggregate_ids")?;
     let models: Vec<String> = root.get_json("models")?;
     let ag = root.group("aggregates")?;
-    let mut aggregates = Vec::new();
+    let mut points = Vec::new();
     for id in ids {
         let g = ag.group(&id)?;
         let axes_names = g.group("axes")?.attr_names()?;
-        let mut ms = Vec::new();
+        let mut ms = BTreeMap::new();
         for model in &models {
             if g.has(model) {
                 let mg = g.group(model)?;
-                ms.push(ModelStats {
-                    model: model.clone(),
+                let stats = ModelStats {
                     kappa: read_stat(&mg, "kappa")?,
                     gamma0: read_stat(&mg, "gamma0")?,
-                });
+                    chi2_dof: mg.get_f64("chi2_dof")?,
+                    unconverged: mg.get_u64("unconverged")? as usize,
+                };
+                ms.insert(model.clone(), stats);
             }
         }
-        aggregates.push(AggregateSummary {
+        let member_ids: Vec<String> = g.get_json("members")?;
+        let done_ids: Vec<String> = g.get_json("completed")?;
+        let failed_ids: Vec<String> = g.get_json("failed")?;
+        points.push(PointSummary {
             omega: g.get_f64("omega")?,
             axes: read_axes(&g, &axes_names)?,
-            members: g.get_json("members")?,
-            completed: g.get_json("completed")?,
-            failed: g.get_json("failed")?,
+            members: member_ids.len(),
+            done: done_ids.len(),
+            failed: failed_ids.len(),
+            member_ids,
+            done_ids,
+            failed_ids,
+            flags: g.get_json("flags_json")?,
             models: ms,
             id,
         });
@@ -1474,5 +1252,5 @@ pub fn read_summary(path: impl AsRef<Path>) -> Result<(Summary, Provenance), Lay
             }
         }
     }
-    Ok((Summary { aggregates, trends }, read_provenance(&root)?))
+    Ok((Summary { points, trends }, read_provenance(&root)?))
 }

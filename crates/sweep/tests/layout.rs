@@ -429,25 +429,27 @@ fn summary_statistics_and_trends_round_trip() {
     same(&back, &written);
     assert_eq!(prov, provenance());
 
-    let a0 = &written.aggregates[0];
+    let a0 = &written.points[0];
     assert_eq!(a0.id, "a0");
-    assert_eq!(a0.members, vec!["t00", "t01", "t02"]);
-    assert_eq!(a0.completed.len(), 3);
-    let exact = a0.models.iter().find(|m| m.model == "exact").unwrap();
+    assert_eq!(a0.member_ids, vec!["t00", "t01", "t02"]);
+    assert_eq!((a0.members, a0.done, a0.done_ids.len()), (3, 3, 3));
+    assert_eq!(a0.flags["ContactLost"], 3);
+    let exact = &a0.models["exact"];
+    assert_eq!(exact.chi2_dof, 1.1);
     assert_eq!(exact.kappa.count, 3);
     assert!((exact.kappa.mean - (1.0 + 0.5 * 1.9)).abs() < 1e-12);
     assert!((exact.kappa.std - 0.1).abs() < 1e-12);
-    // t_{0.975, 2} = 4.302652729911275 (scipy.stats.t.ppf).
-    assert!((exact.kappa.ci95 - 4.302_652_729_911_275 * 0.1 / 3f64.sqrt()).abs() < 1e-9);
-    let closed = a0.models.iter().find(|m| m.model == "closed").unwrap();
+    // t_{0.975, 2} = 4.302652729749464 (scipy.stats.t.ppf).
+    assert!((exact.kappa.ci95 - 4.302_652_729_749_464 * 0.1 / 3f64.sqrt()).abs() < 1e-9);
+    let closed = &a0.models["closed"];
     assert_eq!(closed.kappa.count, 2, "the NaN fit is left out");
     assert_eq!(closed.gamma0.count, 0);
     assert!(closed.gamma0.mean.is_nan());
 
-    let a2 = &written.aggregates[2];
-    assert_eq!(a2.failed, vec!["t22"]);
-    assert_eq!(a2.completed, vec!["t20", "t21"]);
-    let exact2 = a2.models.iter().find(|m| m.model == "exact").unwrap();
+    let a2 = &written.points[2];
+    assert_eq!(a2.failed_ids, vec!["t22"]);
+    assert_eq!(a2.done_ids, vec!["t20", "t21"]);
+    let exact2 = &a2.models["exact"];
     assert_eq!(exact2.kappa.count, 2);
 
     let t = written.trends.iter().find(|t| t.model == "exact").unwrap();
@@ -592,7 +594,7 @@ with h5py.File(summary_path, "r") as f:
     assert f.attrs["kind"] == "summary"
     ids = json.loads(f.attrs["aggregate_ids"])
     assert ids == ["a0", "a1", "a2"], ids
-    assert json.loads(f.attrs["models"]) == ["exact", "closed"]
+    assert json.loads(f.attrs["models"]) == ["closed", "exact"]
     # kappa(omega) from the per-aggregate groups ...
     rows = sorted((float(f["aggregates"][i].attrs["omega"]), f["aggregates"][i]["exact"]) for i in ids)
     omega = [w for w, _ in rows]
@@ -601,7 +603,7 @@ with h5py.File(summary_path, "r") as f:
     assert np.allclose(kappa, [1.95, 3.22, 4.17 - 0.05]), kappa
     g0 = f["aggregates/a0/exact"].attrs
     assert int(g0["kappa_count"]) == 3 and abs(float(g0["kappa_std"]) - 0.1) < 1e-12
-    assert abs(float(g0["kappa_ci95"]) - 4.302652729911275 * 0.1 / math.sqrt(3)) < 1e-9
+    assert abs(float(g0["kappa_ci95"]) - 4.302652729749464 * 0.1 / math.sqrt(3)) < 1e-9
     assert json.loads(f["aggregates/a2"].attrs["failed"]) == ["t22"]
     assert json.loads(f["aggregates/a0"].attrs["members"]) == ["t00", "t01", "t02"]
     assert int(f["aggregates/a0/closed"].attrs["gamma0_count"]) == 0
@@ -674,14 +676,14 @@ fn summary_with_further_axes_failures_and_missing_results() {
     let (back, _) = layout::read_summary(&path).unwrap();
     same(&back, &written);
 
-    let a = &written.aggregates[0];
-    assert_eq!(a.completed, vec!["t000", "t001"], "member order, not the order given");
-    assert_eq!(a.members.len(), 3);
-    assert!(a.failed.is_empty(), "a member without a result is neither completed nor failed");
+    let a = &written.points[0];
+    assert_eq!(a.done_ids, vec!["t000", "t001"], "member order, not the order given");
+    assert_eq!(a.member_ids.len(), 3);
+    assert!(a.failed_ids.is_empty(), "a member without a result is neither completed nor failed");
     assert_eq!(a.axes["system.phi"], 0.86);
-    let dead = written.aggregates.last().unwrap();
-    assert_eq!(dead.failed, vec!["x0", "x1"]);
-    assert!(dead.models.iter().all(|m| m.kappa.count == 0 && m.kappa.mean.is_nan()));
+    let dead = written.points.last().unwrap();
+    assert_eq!(dead.failed_ids, vec!["x0", "x1"]);
+    assert!(dead.models.is_empty(), "nothing completed, no statistics");
 
     // One series per value of the further axis, each with its own slope.
     let series: Vec<_> = written.trends.iter().filter(|t| t.model == "exact").collect();
@@ -768,4 +770,86 @@ fn the_readme_h5py_example_runs() {
     assert!(stdout.contains("task t00 omega 1.9 completed"), "{stdout}");
     assert!(stdout.contains("'ContactLost'"), "{stdout}");
     assert!(stdout.contains("fit: kappa = 1.850"), "{stdout}");
+}
+
+/// The conventions of the one ensemble summary (`kappa_sweep::aggregate`), pinned on a
+/// hand-computed example and read back from `summary.h5`: mean and sample std (divisor
+/// n - 1) per point, the Student-t 95% half-width, and the trend of the means weighted by
+/// `1 / sem^2`, each std floored at the series' median std (a point of one configuration
+/// gets that median).
+#[test]
+fn summary_conventions_on_a_hand_computed_example() {
+    // exact-model kappa per configuration at omega = 1, 2, 3, 4 (omega = 3 has one).
+    let values: [(f64, &[f64]); 4] = [(1.0, &[2.0, 2.2, 2.4]), (2.0, &[2.9, 3.1]), (3.0, &[4.1]), (4.0, &[4.8, 5.2])];
+    let input: Vec<(AggregateTask, Vec<TaskResult>)> = values
+        .iter()
+        .enumerate()
+        .map(|(i, (w, ks))| {
+            let ids: Vec<String> = (0..ks.len()).map(|s| format!("t{i}{s}")).collect();
+            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
+            let results = ks.iter().zip(&ids).map(|(k, id)| completed(id, *w, *k, 1.0 + *w)).collect();
+            (aggregate(&format!("a{i}"), *w, &refs), results)
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = layout::summary_path(dir.path());
+    let written = layout::write_summary(&path, &input, &provenance()).unwrap();
+    let (s, _) = layout::read_summary(&path).unwrap();
+    same(&s, &written);
+
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+    // t_{0.975, nu} in closed form: nu = 1, tan(pi (p - 1/2)); nu = 2, (2p - 1) / sqrt(2 p (1 - p)).
+    let t1 = (std::f64::consts::PI * 0.475).tan();
+    let t2 = 0.95 / (2.0 * 0.975 * 0.025f64).sqrt();
+    assert!(close(t1, 12.706_204_736_174_707) && close(t2, 4.302_652_729_749_464));
+    // (mean, std, ci95 half-width, count) by hand.
+    let want = [
+        (2.2, 0.2, t2 * 0.2 / 3f64.sqrt(), 3),
+        (3.0, 0.02f64.sqrt(), t1 * 0.1, 2),
+        (4.1, f64::NAN, f64::NAN, 1),
+        (5.0, 0.08f64.sqrt(), t1 * 0.2, 2),
+    ];
+    for (p, (mean, std, ci95, count)) in s.points.iter().zip(want) {
+        let k = &p.models["exact"].kappa;
+        assert_eq!(k.count, count, "{p:?}");
+        assert!(close(k.mean, mean), "{k:?}");
+        if count == 1 {
+            assert!(k.std.is_nan() && k.ci95.is_nan() && k.ci95_lo.is_nan(), "one configuration, no spread: {k:?}");
+        } else {
+            // The quantile is statrs' numerical inverse: good to 1e-9, not to the last bit.
+            let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+            assert!(close(k.std, std) && near(k.ci95, ci95), "{k:?}");
+            assert!(near(k.ci95_lo, mean - ci95) && near(k.ci95_hi, mean + ci95), "{k:?}");
+            assert!(close(k.ci95_hi - k.mean, k.ci95) && close(k.mean - k.ci95_lo, k.ci95), "symmetric: {k:?}");
+            assert!(close(k.sem(), std / (count as f64).sqrt()), "{k:?}");
+        }
+    }
+
+    // Median std 0.2 (of 0.2, 0.141, 0.283): sigma = 0.2/sqrt(3), 0.2/sqrt(2) (floored),
+    // 0.2 (one configuration), 0.283/sqrt(2) = 0.2; weights 1/sigma^2 = 75, 50, 25, 25.
+    // Weighted means: omega 2, kappa 3.1; S_xx = 75 + 0 + 25 + 100 = 200,
+    // S_xy = 75 (-1)(-0.9) + 0 + 25 (1)(1.0) + 25 (2)(1.9) = 187.5:
+    // slope 187.5 / 200 = 0.9375, intercept 3.1 - 2 0.9375 = 1.225.
+    // Residuals 0.0375, -0.1, 0.0625, 0.025: chi2 = 0.71875, dof 2, scale chi2/dof = 0.359375;
+    // var(slope) = scale / S_xx, var(intercept) = scale (1/175 + 2^2/200), cov = -scale 2/200
+    // (numpy.polyfit(x, y, 1, w=1/sigma, cov=True) agrees).
+    let scale: f64 = 0.71875 / 2.0;
+    let t = &s.plain_trend("exact").unwrap().kappa;
+    assert!(t.weighted && t.is_fitted() && t.points == 4 && t.dof == 2, "{t:?}");
+    assert!(close(t.slope, 0.9375) && close(t.intercept, 1.225), "{t:?}");
+    assert!(close(t.chi2, 0.71875), "{t:?}");
+    assert!(close(t.slope_err, (scale / 200.0).sqrt()), "{t:?}");
+    assert!(close(t.intercept_err, (scale * (1.0 / 175.0 + 4.0 / 200.0)).sqrt()), "{t:?}");
+    assert!(close(t.covariance, -scale * 2.0 / 200.0), "{t:?}");
+    assert!(
+        close(t.slope_err, 0.042_389_562_394_533_09) && close(t.intercept_err, 0.096_130_491_669_248_71),
+        "numpy: {t:?}"
+    );
+
+    // closed-model kappa = 1 + omega in every configuration (exact in binary): no spread
+    // anywhere, so no weights, and the line through the points.
+    let c = &s.plain_trend("closed").unwrap().kappa;
+    assert_eq!(s.points[0].models["closed"].kappa.std, 0.0);
+    assert!(!c.weighted && c.is_fitted() && c.points == 4, "{c:?}");
+    assert!(close(c.slope, 1.0) && close(c.intercept, 1.0) && c.slope_err.abs() < 1e-12, "{c:?}");
 }
