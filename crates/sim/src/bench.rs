@@ -13,8 +13,11 @@ use std::time::Instant;
 /// Measured speed of a drive.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BenchResult {
+    /// Number of disks.
     pub n: usize,
+    /// Drive steps timed.
     pub steps: u64,
+    /// Rayon threads.
     pub threads: usize,
     /// Wall-clock time of the drive steps alone \[s\].
     pub seconds: f64,
@@ -102,19 +105,24 @@ pub fn bench_drive(n: usize, phi: f64, steps: u64, threads: usize) -> Result<Ben
 /// FIRE against damped dynamics, from the same state to the same residual.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RelaxComparison {
+    /// Number of disks.
     pub n: usize,
     /// Target `max_i |F_i|` of the elastic forces \[force\].
     pub ftol: f64,
-    /// FIRE: force evaluations, wall-clock \[s\], final residual \[force\].
+    /// FIRE's force evaluations.
     pub fire_evaluations: u64,
+    /// FIRE's wall-clock time \[s\].
     pub fire_seconds: f64,
+    /// FIRE's final residual `max_i |F_i|` \[force\].
     pub fire_residual: f64,
     /// Damped dynamics (velocity Verlet with the drive's damping, `fix viscous` and the normal
-    /// damping, walls fixed): time steps (one force evaluation each), the elastic-force checks
-    /// made every `check_every` steps (an evaluation each), wall-clock \[s\], final residual.
+    /// damping, walls fixed): time steps, one force evaluation each.
     pub damped_steps: u64,
+    /// Elastic-force checks of damped dynamics, one evaluation each (every `check_every` steps).
     pub damped_checks: u64,
+    /// Damped dynamics' wall-clock time \[s\].
     pub damped_seconds: f64,
+    /// Damped dynamics' final elastic residual \[force\].
     pub damped_residual: f64,
     /// Whether damped dynamics reached `ftol` within its step cap.
     pub damped_converged: bool,
