@@ -205,8 +205,6 @@ fn copy_results_only(from: &Path, to: &Path) {
 fn a_store_copied_without_its_scratch_is_done_and_reruns_nothing() {
     let a = tempfile::tempdir().unwrap();
     run_to_end(a.path());
-    let b = tempfile::tempdir().unwrap();
-    copy_results_only(a.path(), b.path());
     let bytes = |dir: &Path| -> Vec<Vec<u8>> {
         let mut v: Vec<_> = std::fs::read_dir(dir.join("tasks"))
             .unwrap()
@@ -216,15 +214,29 @@ fn a_store_copied_without_its_scratch_is_done_and_reruns_nothing() {
         v.sort();
         v.iter().map(|p| std::fs::read(p).unwrap()).collect()
     };
-    let before = bytes(b.path());
-    run_to_end(b.path());
-    assert_eq!(bytes(b.path()), before, "no task ran again: every result file is unchanged");
-    assert_eq!(results(b.path()), results(a.path()));
-    let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
-        .args(["status", b.path().to_str().unwrap()])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&status.stdout);
-    assert!(status.status.success(), "{text}");
-    assert!(text.contains("6 jobs: 6 done"), "two packings and four tasks done: {text}");
+    // Without an index, and with a stale one that calls every job pending (results merged into a
+    // store whose index predates them).
+    for stale_index in [false, true] {
+        let b = tempfile::tempdir().unwrap();
+        copy_results_only(a.path(), b.path());
+        if stale_index {
+            let index = std::fs::read_to_string(a.path().join("index.json")).unwrap();
+            assert!(index.contains(r#""status":"done""#), "{index}");
+            std::fs::write(b.path().join("index.json"), index.replace(r#""status":"done""#, r#""status":"pending""#)).unwrap();
+        }
+        let before = bytes(b.path());
+        run_to_end(b.path());
+        assert_eq!(bytes(b.path()), before, "no task ran again: every result file is unchanged");
+        assert_eq!(results(b.path()), results(a.path()));
+        let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
+            .args(["status", b.path().to_str().unwrap()])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&status.stdout);
+        assert!(status.status.success(), "{text}");
+        assert!(
+            text.contains("6 jobs: 6 done"),
+            "two packings and four tasks done (stale index: {stale_index}): {text}"
+        );
+    }
 }

@@ -300,30 +300,35 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
     })
 }
 
-/// Adds a pending index entry for every job of `graph` the index does not know yet.
+/// Adds a pending index entry for every job of `graph` the index does not know yet, and
+/// records as finished every job whose result file is there while the index says otherwise and
+/// nobody holds its claim: results merged or copied in from elsewhere (ids are content
+/// hashes), or a store cloned with its index.
 pub(crate) fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), StoreError> {
-    // Jobs new to the index whose result files are already there (a store merged from
-    // elsewhere, or results copied in: ids are content hashes) are recorded as finished.
     let known = store.index()?;
+    let unsettled = |kind: JobKind, id: &str| match known.get(id) {
+        None => true,
+        Some(e) => !matches!(e.status, JobStatus::Done | JobStatus::Failed) && !store.is_claimed(kind, id),
+    };
     let packing_done: Vec<bool> = graph
         .packings
         .iter()
-        .map(|p| !known.contains_key(&p.id) && persist::packing_path(store, &p.id).exists())
+        .map(|p| unsettled(JobKind::Packing, &p.id) && persist::packing_path(store, &p.id).exists())
         .collect();
-    let task_outcome: Vec<Option<(JobStatus, u32)>> = graph
+    let task_outcome: Vec<Option<(JobStatus, u32, Option<String>)>> = graph
         .tasks
         .iter()
-        .map(|t| match (!known.contains_key(&t.id)).then(|| persist::load_result(store, &t.id)) {
-            Some(Ok(Some(r))) => {
-                let failed = matches!(r.result.outcome, Outcome::Failed(_));
-                Some((if failed { JobStatus::Failed } else { JobStatus::Done }, r.result.flags.len() as u32))
-            }
+        .map(|t| match unsettled(JobKind::Task, &t.id).then(|| persist::load_result(store, &t.id)) {
+            Some(Ok(Some(r))) => Some(match &r.result.outcome {
+                Outcome::Failed(f) => (JobStatus::Failed, r.result.flags.len() as u32, Some(format!("{f:?}"))),
+                _ => (JobStatus::Done, r.result.flags.len() as u32, None),
+            }),
             _ => None,
         })
         .collect();
     store.update_index(|index| {
         for (p, done) in graph.packings.iter().zip(packing_done) {
-            index.entry(p.id.clone()).or_insert_with(|| IndexEntry {
+            let entry = IndexEntry {
                 kind: JobKind::Packing,
                 status: if done { JobStatus::Done } else { JobStatus::Pending },
                 label: format!("seed {}", p.seed),
@@ -331,18 +336,30 @@ pub(crate) fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), Stor
                 flags: 0,
                 updated_unix: now_unix(),
                 error: None,
-            });
+            };
+            if done {
+                index.insert(p.id.clone(), entry);
+            } else {
+                index.entry(p.id.clone()).or_insert(entry);
+            }
         }
         for (t, outcome) in graph.tasks.iter().zip(task_outcome) {
-            index.entry(t.id.clone()).or_insert_with(|| IndexEntry {
+            let finished = outcome.is_some();
+            let (status, flags, error) = outcome.unwrap_or((JobStatus::Pending, 0, None));
+            let entry = IndexEntry {
                 kind: JobKind::Task,
-                status: outcome.map(|o| o.0).unwrap_or(JobStatus::Pending),
+                status,
                 label: label_task(t),
-                phase: if outcome.is_some() { "done" } else { "pending" }.into(),
-                flags: outcome.map(|o| o.1).unwrap_or(0),
+                phase: if finished { "done" } else { "pending" }.into(),
+                flags,
                 updated_unix: now_unix(),
-                error: None,
-            });
+                error,
+            };
+            if finished {
+                index.insert(t.id.clone(), entry);
+            } else {
+                index.entry(t.id.clone()).or_insert(entry);
+            }
         }
     })
 }
