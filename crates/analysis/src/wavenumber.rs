@@ -10,10 +10,13 @@
 //! [`fit_wavenumber`] reports `kappa^2 = q^2 - omega^2` with its sign: negative when the medium
 //! looks stiffer than `c_d` says.
 //!
-//! It is the same fit at a reference frequency `omega_ref = omega / 4` (exactly the same model
-//! values for the same `q` and `gamma0 omega`), where `kappa_ref^2 = q^2 - omega_ref^2` is
-//! positive for any `q > omega / 4`; `q`, `gamma0 omega` and their errors follow from
-//! `kappa_ref`, `gamma0_ref` by the chain rule.
+//! It is a fit at a reference frequency `omega_ref = omega / 4`, whose model values are exactly
+//! those at `omega` for the same `q` and `gamma0 omega`, and where
+//! `kappa_ref^2 = q^2 - omega_ref^2` is positive for any `q > omega / 4`; `q`, `gamma0 omega`
+//! and their errors follow from `kappa_ref`, `gamma0_ref` by the chain rule. The fitter's start
+//! grid, its upper bound and its ambiguity test act on `kappa_ref` (close to `q`), not on
+//! `kappa`, so where a profile has several minima this fit can settle in another one than
+//! [`fit_profile`] at `omega`.
 
 use crate::error::AnalysisError;
 use crate::fit::{FitFlag, FitOptions, FitResult, ProfileData, fit_profile};
@@ -40,7 +43,7 @@ pub struct WavenumberFit {
     pub damping: f64,
     /// Standard error of `damping`.
     pub damping_err: f64,
-    /// `chi^2 / dof` of the fit (the same as a converged [`fit_profile`] with `kappa > 0`).
+    /// `chi^2 / dof` of the fit (that of [`fit_profile`] at `omega` when both find the same minimum with `kappa > 0`).
     pub chi2_dof: f64,
     /// `omega_ref` of the reference fit.
     pub omega_ref: f64,

@@ -13,6 +13,14 @@
 //! ([`Weights::Ensemble`]): the per-period errors stored with each task measure the temporal
 //! noise of one configuration's stationary oscillation, not how far one configuration's
 //! band averages scatter about the ensemble-averaged field a continuum theory describes.
+//! The spread includes the task's own profile (without it, two or three peers would give a
+//! Cauchy-like ratio and an unbounded chi^2), so a model that reproduces the ensemble mean has
+//! an expected chi^2 / dof of about (n - 1) / n for n configurations (0.67 for 3, 0.9 for 10),
+//! and no single configuration can stand out by more than (n - 1) / sqrt(n) standard
+//! deviations in a band. With few configurations the band spreads are themselves uncertain
+//! (for n = 3 about a tenth of the bands get weights ten times too large), and the deviations of
+//! neighbouring bands are correlated, which the fit ignores: read chi^2 / dof as a relative
+//! measure between frequencies and models, not as a p-value.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
