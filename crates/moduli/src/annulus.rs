@@ -316,30 +316,9 @@ fn snapshot(sim: &mut Simulation, during: &'static str) -> Result<Snapshot, Modu
 }
 
 /// Rattlers in disk-id order: fewer than 3 contacts (walls included) once the other rattlers
-/// are removed, repeatedly (as `kappa_protocol::Positions` and `kappa_sim::contact_stats`).
+/// are removed, repeatedly ([`kappa_sim::Contacts::rattlers`]).
 fn rattlers(sim: &mut Simulation) -> Result<Vec<bool>, ModuliError> {
-    let contacts = sim.contacts().map_err(sim_error("finding rattlers"))?;
-    let n = contacts.per_disk.len();
-    let mut count = contacts.per_disk.clone();
-    let mut rattler = vec![false; n];
-    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
-    for &(i, j) in &contacts.pairs {
-        neighbours[i as usize].push(j);
-        neighbours[j as usize].push(i);
-    }
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for i in 0..n {
-            if !rattler[i] && count[i] < 3 {
-                rattler[i] = true;
-                changed = true;
-                for &j in &neighbours[i] {
-                    count[j as usize] = count[j as usize].saturating_sub(1);
-                }
-            }
-        }
-    }
+    let (rattler, _) = sim.contacts().map_err(sim_error("finding rattlers"))?.rattlers();
     Ok(id_order(sim.state()).iter().map(|&i| rattler[i]).collect())
 }
 

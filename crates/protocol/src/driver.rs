@@ -104,26 +104,7 @@ impl Positions {
         let st = sim.state();
         let n = st.len();
         // Rattlers by repeated removal, on storage indices.
-        let mut count = contacts.per_disk.clone();
-        let mut rattler = vec![false; n];
-        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for &(i, j) in &contacts.pairs {
-            neighbours[i as usize].push(j);
-            neighbours[j as usize].push(i);
-        }
-        let mut changed = true;
-        while changed {
-            changed = false;
-            for i in 0..n {
-                if !rattler[i] && count[i] < 3 {
-                    rattler[i] = true;
-                    changed = true;
-                    for &j in &neighbours[i] {
-                        count[j as usize] = count[j as usize].saturating_sub(1);
-                    }
-                }
-            }
-        }
+        let (rattler, _) = contacts.rattlers();
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by_key(|&i| st.id[i]);
         Ok(Self {

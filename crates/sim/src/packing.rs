@@ -156,28 +156,7 @@ pub struct ContactStats {
 pub fn contact_stats(sim: &mut Simulation) -> Result<ContactStats> {
     let c = sim.contacts()?;
     let n = c.per_disk.len();
-    let mut count = c.per_disk.clone();
-    let mut rattler = vec![false; n];
-    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
-    for &(i, j) in &c.pairs {
-        adj[i as usize].push(j);
-        adj[j as usize].push(i);
-    }
-    loop {
-        let mut changed = false;
-        for i in 0..n {
-            if !rattler[i] && count[i] < 3 {
-                rattler[i] = true;
-                changed = true;
-                for &j in &adj[i] {
-                    count[j as usize] -= 1;
-                }
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
+    let (rattler, count) = c.rattlers();
     let n_r = rattler.iter().filter(|&&r| r).count();
     let n_nr = n - n_r;
     let total: u64 = c.per_disk.iter().map(|&k| k as u64).sum();

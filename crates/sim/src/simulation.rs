@@ -639,6 +639,37 @@ pub struct Contacts {
     pub pairs: Vec<(u32, u32)>,
 }
 
+impl Contacts {
+    /// Rattlers by repeated removal: a disk with fewer than 3 contacts (d + 1 in two
+    /// dimensions, walls and disks not yet removed counted) is a rattler and removed, until no
+    /// disk is removed. Returns, in storage order, whether each disk is a rattler and its
+    /// contacts that remain (with walls and non-rattlers).
+    pub fn rattlers(&self) -> (Vec<bool>, Vec<u32>) {
+        let n = self.per_disk.len();
+        let mut count = self.per_disk.clone();
+        let mut rattler = vec![false; n];
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for &(i, j) in &self.pairs {
+            neighbours[i as usize].push(j);
+            neighbours[j as usize].push(i);
+        }
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for i in 0..n {
+                if !rattler[i] && count[i] < 3 {
+                    rattler[i] = true;
+                    changed = true;
+                    for &j in &neighbours[i] {
+                        count[j as usize] = count[j as usize].saturating_sub(1);
+                    }
+                }
+            }
+        }
+        (rattler, count)
+    }
+}
+
 fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
     if !r_in.is_finite() {
         return Err(SimError::NonFinite { name: "r_in", value: r_in });
