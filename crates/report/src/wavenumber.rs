@@ -161,21 +161,33 @@ pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
         .done()
         .filter_map(|t| Some((t, t.done()?.result.profiles.as_ref()?.radial_data())))
         .collect();
+    // One spread per point, shared by its members.
+    let mut spreads: Vec<(u64, &BTreeMap<String, f64>, Option<(Vec<f64>, Vec<f64>)>, usize)> = Vec::new();
+    for (t, _) in &done {
+        let (w, axes) = (t.task.omega.to_bits(), &t.task.axes);
+        if !spreads.iter().any(|s| s.0 == w && s.1 == axes) {
+            let peers: Vec<ProfileData> = done
+                .iter()
+                .filter(|(u, _)| u.task.omega.to_bits() == w && &u.task.axes == axes)
+                .map(|(_, d)| d.clone())
+                .collect();
+            spreads.push((w, axes, ensemble_errors(&peers), peers.len()));
+        }
+    }
     let mut jobs = Vec::new();
     for (t, data) in &done {
-        let peers: Vec<ProfileData> = done
+        let (_, _, errors, configs) = spreads
             .iter()
-            .filter(|(u, _)| u.task.omega.to_bits() == t.task.omega.to_bits() && u.task.axes == t.task.axes)
-            .map(|(_, d)| d.clone())
-            .collect();
-        let (data, weights) = match ensemble_errors(&peers) {
+            .find(|s| s.0 == t.task.omega.to_bits() && s.1 == &t.task.axes)
+            .expect("every point has its spread");
+        let (data, weights) = match errors {
             Some((fe, ge)) => (
                 ProfileData {
-                    f_err: Some(fe),
-                    g_err: Some(ge),
+                    f_err: Some(fe.clone()),
+                    g_err: Some(ge.clone()),
                     ..data.clone()
                 },
-                Weights::Ensemble { configs: peers.len() },
+                Weights::Ensemble { configs: *configs },
             ),
             None => (data.clone(), Weights::Task),
         };
