@@ -154,6 +154,10 @@ fn ensemble_errors(datas: &[ProfileData]) -> Option<(Vec<f64>, Vec<f64>)> {
     fe.iter().chain(&ge).all(|e| e.is_finite() && *e > 0.0).then_some((fe, ge))
 }
 
+/// A point's `omega` bits, its further axes, its ensemble errors `(f_err, g_err)` (if any) and
+/// its configuration count.
+type PointSpread<'a> = (u64, &'a BTreeMap<String, f64>, Option<(Vec<f64>, Vec<f64>)>, usize);
+
 /// Refits every completed task's radial profile with every model it was fitted with, with
 /// ensemble errors where its point has enough configurations (in parallel).
 pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
@@ -162,7 +166,7 @@ pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
         .filter_map(|t| Some((t, t.done()?.result.profiles.as_ref()?.radial_data())))
         .collect();
     // One spread per point, shared by its members.
-    let mut spreads: Vec<(u64, &BTreeMap<String, f64>, Option<(Vec<f64>, Vec<f64>)>, usize)> = Vec::new();
+    let mut spreads: Vec<PointSpread<'_>> = Vec::new();
     for (t, _) in &done {
         let (w, axes) = (t.task.omega.to_bits(), &t.task.axes);
         if !spreads.iter().any(|s| s.0 == w && s.1 == axes) {
