@@ -8,6 +8,9 @@
 use crate::kernel::PAIR_PAD;
 use crate::state::State;
 
+/// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
+pub(crate) const BLOCK: usize = 256;
+
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct NeighborList {
@@ -32,6 +35,13 @@ pub(crate) struct NeighborList {
     /// Row `i`'s entries `offsets[i]..split[i]` are partners of lower id (the disk is the
     /// pair's `b`, the force counts negative), `split[i]..offsets[i+1]` of higher id.
     pub split: Vec<u32>,
+    /// Per block of [`BLOCK`] disks (in storage order): the smallest pair index its rows
+    /// refer to and one past the largest (`[u32::MAX, 0]` for a block without partners).
+    pub blocks: Vec<[u32; 2]>,
+    /// Pair forces that must be held at once when the blocks are summed in order and the pairs
+    /// computed in [`BLOCK`]-sized chunks as late as possible: a power of two when smaller
+    /// than the padded half list ([`Self::ring`]), else the whole list rounded up to a chunk.
+    pub window: usize,
     /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
     pub inner: Vec<u32>,
     pub outer: Vec<u32>,
@@ -90,6 +100,7 @@ impl NeighborList {
             + cap(&self.radius)
             + cap(&self.incidence)
             + cap(&self.split)
+            + cap(&self.blocks)
             + cap(&self.inner)
             + cap(&self.outer)
             + cap(&self.x0)
@@ -259,6 +270,7 @@ impl NeighborList {
         self.radius.clear();
         self.radius.extend_from_slice(&state.radius);
         self.radius.push(1.0);
+        self.index_blocks();
 
         // Wall candidates.
         self.inner.clear();
@@ -284,6 +296,38 @@ impl NeighborList {
         self.r_in0 = state.r_in;
         self.built = true;
         self.builds += 1;
+    }
+
+    /// The blocks' pair ranges and the window ([`Self::blocks`], [`Self::window`]). Pairs are
+    /// numbered in row order of their lower storage index, so a block's largest pair index
+    /// grows with the block, and its smallest lags behind by about the storage distance of
+    /// spatial neighbours (a few rows of cells after a re-sort).
+    fn index_blocks(&mut self) {
+        let n = self.offsets.len() - 1;
+        self.blocks.clear();
+        let (mut reach, mut window) = (0usize, 0usize);
+        for first in (0..n).step_by(BLOCK) {
+            let entries = &self.incidence[self.offsets[first] as usize..self.offsets[(first + BLOCK).min(n)] as usize];
+            let (lo, hi) = entries.iter().fold((u32::MAX, 0u32), |(lo, hi), &e| (lo.min(e >> 1), hi.max((e >> 1) + 1)));
+            self.blocks.push([lo, hi]);
+            if hi > lo {
+                reach = reach.max((hi as usize).div_ceil(BLOCK) * BLOCK);
+                window = window.max(reach - lo as usize / BLOCK * BLOCK);
+            }
+        }
+        let whole = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
+        let ring = window.next_power_of_two();
+        self.window = if ring < whole { ring } else { whole };
+    }
+
+    /// The mask that maps a pair's incidence entry `2 k` to its place in a window of forces
+    /// seen as f64 (all ones when the window is the whole list).
+    pub fn ring_mask(&self) -> u32 {
+        if self.window < self.pair_a.len().div_ceil(BLOCK) * BLOCK {
+            (2 * self.window - 1) as u32
+        } else {
+            u32::MAX
+        }
     }
 
     /// Reorders the disks of `state` into cell order (row-major cells, storage order within a

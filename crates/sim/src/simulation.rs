@@ -4,7 +4,7 @@
 use crate::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature};
 use crate::error::{Result, SimError, Wall};
 use crate::kernel::{DiskRecord, FAR, Kernel, PairInputs, PairMass, pair_forces};
-use crate::neighbor::NeighborList;
+use crate::neighbor::{BLOCK, NeighborList};
 use crate::params::{SimParams, WallModel};
 use crate::pass::{DiskChunk, PairSums, Step};
 use crate::state::State;
@@ -51,8 +51,8 @@ pub struct Simulation {
     pub(crate) nl: NeighborList,
     pub(crate) loads: WallLoads,
     loads_energy: f64,
-    /// Per-pair forces, parallel to the (padded) half list.
-    pf: Vec<[f64; 2]>,
+    /// Per slab of disks, a window of the pair forces ([`NeighborList::window`]).
+    rings: Vec<Vec<[f64; 2]>>,
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
     pair_energy: f64,
     /// `[x, y, vx, vy]` per disk (and the far record last), what the pair kernels load.
@@ -70,6 +70,9 @@ type SevenChunk<'a> = (
     (((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]),
     &'a mut [DiskRecord],
 );
+
+/// One slab's fx, fy and its window of pair forces.
+type SlabChunk<'a> = ((&'a mut [f64], &'a mut [f64]), &'a mut Vec<[f64; 2]>);
 
 /// One chunk of fx, fy, vx, vy.
 type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
@@ -99,7 +102,7 @@ impl Simulation {
             nl,
             loads: WallLoads::default(),
             loads_energy: 0.0,
-            pf: Vec::new(),
+            rings: Vec::new(),
             pair_energy: 0.0,
             rec: Vec::new(),
             rec_fresh: false,
@@ -169,7 +172,8 @@ impl Simulation {
                 .iter()
                 .map(|v| v.capacity() * 8)
                 .sum::<usize>();
-        per_disk + self.nl.memory_bytes() + self.pf.capacity() * 16
+        let rings = self.rings.iter().map(|r| r.capacity() * 16).sum::<usize>();
+        per_disk + self.rec.capacity() * std::mem::size_of::<DiskRecord>() + self.nl.memory_bytes() + rings
     }
 
     /// Number of neighbour-list builds and spatial re-sorts so far.
@@ -280,8 +284,6 @@ impl Simulation {
     /// Pairs, inner wall, outer wall (no drag).
     fn evaluate_contacts<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
         let parallel = self.parallel();
-        let np = self.nl.pair_a.len();
-        self.pf.resize(np, [0.0; 2]);
         let st = &mut self.state;
         let n = st.len();
         if !std::mem::take(&mut self.rec_fresh) || self.rec.len() != n + 1 {
@@ -303,45 +305,49 @@ impl Simulation {
             c: self.coeffs,
         };
         let kernel = self.kernel;
-        let pf = &mut self.pf;
-        let coincident = if ENERGY {
-            // Sequential, chunk by chunk, summing the energies in pair order as they come (the
-            // order of the sum is part of the result; no per-pair energy buffer is kept).
-            let (mut bad, mut energy) = (false, std::iter::empty::<f64>().sum::<f64>());
-            let mut ec = [0.0f64; CHUNK];
-            for (c, pfc) in pf.chunks_mut(CHUNK).enumerate() {
-                let ec = &mut ec[..pfc.len()];
-                bad |= pair_forces::<DAMPED, true>(kernel, &inputs, c * CHUNK, pfc, ec);
-                energy = ec.iter().fold(energy, |a, &e| a + e);
-            }
-            self.pair_energy = energy;
-            bad
-        } else if parallel {
-            pf.par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, pfc)| pair_forces::<DAMPED, false>(kernel, &inputs, c * CHUNK, pfc, &mut []))
-                .reduce(|| false, |a, b| a || b)
-        } else {
-            let mut bad = false;
-            for (c, pfc) in pf.chunks_mut(CHUNK).enumerate() {
-                bad |= pair_forces::<DAMPED, false>(kernel, &inputs, c * CHUNK, pfc, &mut []);
-            }
-            bad
+        let nl = &self.nl;
+        let window = nl.window;
+        let mask = nl.ring_mask();
+        let sums = PairSums {
+            off: &nl.offsets,
+            split: &nl.split,
+            inc: &nl.incidence,
+            pf: &[],
+            mask,
         };
+        // Slabs of whole blocks, one per thread, each with its own window of pair forces.
+        let blocks = n.div_ceil(BLOCK);
+        let slabs = if parallel && !ENERGY {
+            rayon::current_num_threads().clamp(1, blocks.max(1))
+        } else {
+            1
+        };
+        let slab_disks = blocks.div_ceil(slabs).max(1) * BLOCK;
+        self.rings.resize_with(slabs, Vec::new);
+        for ring in &mut self.rings {
+            ring.resize(window, [0.0; 2]);
+        }
+        let slab = |(s, ((fx, fy), ring)): (usize, SlabChunk<'_>)| {
+            let mut energy = std::iter::empty::<f64>().sum::<f64>();
+            let bad = fused_slab::<DAMPED, ENERGY>(kernel, &inputs, sums, &nl.blocks, s * slab_disks, fx, fy, ring, &mut energy);
+            (bad, energy)
+        };
+        let (coincident, energy) = if slabs > 1 {
+            st.fx
+                .par_chunks_mut(slab_disks)
+                .zip(st.fy.par_chunks_mut(slab_disks))
+                .zip(self.rings.par_iter_mut())
+                .enumerate()
+                .map(slab)
+                .reduce(|| (false, 0.0), |a, b| (a.0 || b.0, 0.0))
+        } else {
+            slab((0, ((&mut st.fx[..], &mut st.fy[..]), &mut self.rings[0])))
+        };
+        if ENERGY {
+            self.pair_energy = energy;
+        }
         if coincident {
             return Err(first_coincident(&self.state, &self.nl));
-        }
-        let where_ = PairSums {
-            off: &self.nl.offsets,
-            split: &self.nl.split,
-            inc: &self.nl.incidence,
-            pf: self.pf.as_flattened(),
-        };
-        let sums = |(c, (fxc, fyc)): (usize, (&mut [f64], &mut [f64]))| crate::pass::pair_sums(kernel, where_, c * CHUNK, fxc, fyc);
-        if parallel {
-            st.fx.par_chunks_mut(CHUNK).zip(st.fy.par_chunks_mut(CHUNK)).enumerate().for_each(sums);
-        } else {
-            st.fx.chunks_mut(CHUNK).zip(st.fy.chunks_mut(CHUNK)).enumerate().for_each(sums);
         }
         self.wall_pass::<DAMPED, ENERGY>()?;
         Ok(())
@@ -670,6 +676,75 @@ impl Contacts {
     }
 }
 
+/// Pair forces and their sums for the disks `first..first + fx.len()` (whole blocks from a
+/// block boundary): each block's pairs are computed in [`BLOCK`]-sized chunks just before the
+/// block needs them, into `ring` (a window of the pair forces, [`NeighborList::window`]), and
+/// the block's sums read them there. The forces and the order of every sum are those of
+/// computing all pairs first: a pair's force does not depend on where it is stored. With
+/// `ENERGY` (one slab, from disk 0) the energies are summed in pair order into `energy`, and
+/// every chunk is computed exactly once. Returns whether a touching pair has coincident centres.
+#[allow(clippy::too_many_arguments)]
+fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
+    kernel: Kernel,
+    inputs: &PairInputs<'_>,
+    sums: PairSums<'_>,
+    blocks: &[[u32; 2]],
+    first: usize,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    ring: &mut [[f64; 2]],
+    energy: &mut f64,
+) -> bool {
+    let np = inputs.pa.len();
+    let r = ring.len();
+    let mut ec = [0.0f64; BLOCK];
+    let (mut bad, mut end, mut started) = (false, 0usize, false);
+    let mut compute = |end: &mut usize, ring: &mut [[f64; 2]]| {
+        let len = BLOCK.min(np - *end);
+        let slot = *end % r;
+        let out = &mut ring[slot..slot + len];
+        if ENERGY {
+            let ec = &mut ec[..len];
+            bad |= pair_forces::<DAMPED, true>(kernel, inputs, *end, out, ec);
+            *energy = ec.iter().fold(*energy, |a, &e| a + e);
+        } else {
+            bad |= pair_forces::<DAMPED, false>(kernel, inputs, *end, out, &mut []);
+        }
+        *end += len;
+    };
+    for (b, (fxb, fyb)) in fx.chunks_mut(BLOCK).zip(fy.chunks_mut(BLOCK)).enumerate() {
+        let first_disk = first + b * BLOCK;
+        let [lo, hi] = blocks[first_disk / BLOCK];
+        if hi > lo {
+            if !started {
+                end = lo as usize / BLOCK * BLOCK;
+                started = true;
+            }
+            while end < hi as usize {
+                compute(&mut end, ring);
+            }
+        }
+        crate::pass::pair_sums(
+            kernel,
+            PairSums {
+                pf: ring.as_flattened(),
+                ..sums
+            },
+            first_disk,
+            fxb,
+            fyb,
+        );
+    }
+    if ENERGY {
+        debug_assert!(first == 0);
+        // The padding pairs after the last real one (they never touch): summed as before.
+        while end < np {
+            compute(&mut end, ring);
+        }
+    }
+    bad
+}
+
 fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
     if !r_in.is_finite() {
         return Err(SimError::NonFinite { name: "r_in", value: r_in });
@@ -714,4 +789,75 @@ fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
         }
     }
     SimError::CoincidentDisks { id_a: 0, id_b: 0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 6000 disks at random in an annulus (overlapping freely), random velocities, two masses.
+    fn jumble() -> State {
+        let mut rng = crate::rng::Rng::new(5);
+        let (r_in, r_out) = (4.0, 42.0);
+        let (mut x, mut y, mut radius, mut mass) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        while x.len() < 6000 {
+            let (px, py) = ((2.0 * rng.uniform() - 1.0) * r_out, (2.0 * rng.uniform() - 1.0) * r_out);
+            let d = px.hypot(py);
+            if d > r_in + 0.8 && d < r_out - 0.8 {
+                let big = rng.uniform() < 0.5;
+                x.push(px);
+                y.push(py);
+                radius.push(if big { 0.7 } else { 0.5 });
+                mass.push(if big { 1.96 } else { 1.0 });
+            }
+        }
+        let mut s = State::at_rest(x, y, radius, mass, r_in, r_out).unwrap();
+        for (i, (vx, vy)) in s.vx.iter_mut().zip(s.vy.iter_mut()).enumerate() {
+            *vx = (i % 7) as f64 * 0.01 - 0.03;
+            *vy = (i % 5) as f64 * 0.01 - 0.02;
+        }
+        s
+    }
+
+    /// The windowed evaluation (pair forces computed block by block into a small ring) gives
+    /// the bits of holding every pair force at once, with and without damping and energy, on
+    /// one and two threads.
+    #[test]
+    fn windowed_pair_forces_match_the_whole_list() {
+        let p = SimParams {
+            parallel_min_disks: 1,
+            dt: 2e-4,
+            ..SimParams::default()
+        };
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut sim = Simulation::new(jumble(), p.clone()).unwrap();
+                let whole = sim.nl.pair_a.len().div_ceil(BLOCK) * BLOCK;
+                assert!(sim.nl.window < whole / 4, "window {} of {whole}", sim.nl.window);
+                assert_ne!(sim.nl.ring_mask(), u32::MAX);
+                let mut got = Vec::new();
+                for full in [false, true] {
+                    if full {
+                        sim.nl.window = whole;
+                        assert_eq!(sim.nl.ring_mask(), u32::MAX);
+                    }
+                    sim.evaluate_contacts::<true, false>().unwrap();
+                    let damped = (sim.state.fx.clone(), sim.state.fy.clone());
+                    sim.evaluate_contacts::<false, true>().unwrap();
+                    let elastic = (sim.state.fx.clone(), sim.state.fy.clone(), sim.pair_energy);
+                    got.push((damped, elastic));
+                }
+                let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                let ((d0, e0), (d1, e1)) = (&got[0], &got[1]);
+                assert!(d0.0.iter().any(|&f| f != 0.0));
+                assert_eq!(bits(&d0.0), bits(&d1.0));
+                assert_eq!(bits(&d0.1), bits(&d1.1));
+                assert_eq!(bits(&e0.0), bits(&e1.0));
+                assert_eq!(bits(&e0.1), bits(&e1.1));
+                assert_eq!(e0.2.to_bits(), e1.2.to_bits());
+                assert!(e0.2 > 0.0);
+            });
+        }
+    }
 }
