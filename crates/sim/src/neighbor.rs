@@ -11,6 +11,14 @@ use crate::state::State;
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
 pub(crate) const BLOCK: usize = 256;
 
+/// Shrinks `v`'s capacity to its length and 1/16 more when it holds over 1/8 more.
+fn tighten<T>(v: &mut Vec<T>) {
+    let len = v.len();
+    if v.capacity() > len + len / 8 + 64 {
+        v.shrink_to(len + len / 16 + 64);
+    }
+}
+
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct NeighborList {
@@ -54,12 +62,9 @@ pub(crate) struct NeighborList {
     last_sort_step: Option<u64>,
     pub builds: u64,
     pub sorts: u64,
-    // Cell-grid scratch.
+    // Cell-grid scratch: cell `c` holds `cell_items[cell_start[c + 1]..cell_start[c + 2]]`.
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
-    cell_of: Vec<u32>,
-    // Fill cursor per cell.
-    cell_fill: Vec<u32>,
 }
 
 impl NeighborList {
@@ -107,8 +112,6 @@ impl NeighborList {
             + cap(&self.y0)
             + cap(&self.cell_start)
             + cap(&self.cell_items)
-            + cap(&self.cell_of)
-            + cap(&self.cell_fill)
     }
 
     /// The partners (storage indices) of disk `i`, in id order.
@@ -149,33 +152,31 @@ impl NeighborList {
         let inv_cell = 1.0 / cell;
         let ncell = nc * nc;
 
-        // Counting sort of the disks into cells.
-        self.cell_of.clear();
-        self.cell_of.extend((0..n).map(|i| {
-            let cx = (((state.x[i] + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
-            let cy = (((state.y[i] + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
-            (cy * nc + cx) as u32
-        }));
+        // Counting sort of the disks into cells (a disk's cell is recomputed from its position
+        // where needed rather than stored). `cell_start[c + 1]` ends as the start of cell `c`:
+        // the counts are summed into ends, then each disk, last to first, takes the place
+        // before its cell's end (so a cell keeps its disks in storage order).
+        let cell_of = |x: f64, y: f64| {
+            let cx = (((x + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
+            let cy = (((y + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
+            cy * nc + cx
+        };
         self.cell_start.clear();
-        self.cell_start.resize(ncell + 1, 0);
-        for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
+        self.cell_start.resize(ncell + 2, 0);
+        for i in 0..n {
+            self.cell_start[cell_of(state.x[i], state.y[i]) + 1] += 1;
         }
         for c in 0..ncell {
             self.cell_start[c + 1] += self.cell_start[c];
         }
+        self.cell_start[ncell + 1] = n as u32;
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
-        {
-            self.cell_fill.clear();
-            self.cell_fill.extend_from_slice(&self.cell_start[..ncell]);
-            for i in 0..n {
-                let c = self.cell_of[i] as usize;
-                self.cell_items[self.cell_fill[c] as usize] = i as u32;
-                self.cell_fill[c] += 1;
-            }
+        for i in (0..n).rev() {
+            let end = &mut self.cell_start[cell_of(state.x[i], state.y[i]) + 1];
+            *end -= 1;
+            self.cell_items[*end as usize] = i as u32;
         }
-
         let sort_due = sort_interval > 0 && self.last_sort_step.is_none_or(|s| state.step >= s + sort_interval);
         if sort_due {
             self.permute(state);
@@ -183,6 +184,7 @@ impl NeighborList {
             self.sorts += 1;
         }
 
+        let cells = &self.cell_start[1..];
         // Full list, per-pair cutoff R_i + R_j + skin, each row sorted by id.
         self.offsets.clear();
         self.offsets.push(0);
@@ -191,13 +193,13 @@ impl NeighborList {
             let xi = state.x[i];
             let yi = state.y[i];
             let ri = state.radius[i];
-            let c = self.cell_of[i] as usize;
+            let c = cell_of(xi, yi);
             let (cx, cy) = (c % nc, c / nc);
             let start = self.incidence.len();
             for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
                 for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
                     let g = gy * nc + gx;
-                    for &j in &self.cell_items[self.cell_start[g] as usize..self.cell_start[g + 1] as usize] {
+                    for &j in &self.cell_items[cells[g] as usize..cells[g + 1] as usize] {
                         let j = j as usize;
                         if j == i {
                             continue;
@@ -271,6 +273,12 @@ impl NeighborList {
         self.radius.extend_from_slice(&state.radius);
         self.radius.push(1.0);
         self.index_blocks();
+        // The lists grew by doubling: give back what is far beyond a few percent of headroom
+        // (once, after the first build; later builds of a similar size reuse the memory).
+        tighten(&mut self.incidence);
+        tighten(&mut self.pair_a);
+        tighten(&mut self.pair_b);
+        tighten(&mut self.pair_meff);
 
         // Wall candidates.
         self.inner.clear();
@@ -331,42 +339,34 @@ impl NeighborList {
     }
 
     /// Reorders the disks of `state` into cell order (row-major cells, storage order within a
-    /// cell), and the cell scratch with them: new index `k` holds old disk `cell_items[k]`.
+    /// cell): new index `k` holds old disk `cell_items[k]`, which becomes `k`.
     /// In place, cycle by cycle (a permutation is a product of disjoint cycles), so no array
     /// is copied; the top bit of `cell_items` marks the places done.
     fn permute(&mut self, state: &mut State) {
         const DONE: u32 = 1 << 31;
         let n = state.len();
         let order = &mut self.cell_items;
-        let cells = &mut self.cell_of;
         let st = state;
-        let take = |st: &State, cells: &[u32], k: usize| {
-            (
-                [st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]],
-                st.id[k],
-                cells[k],
-            )
-        };
-        let put = |st: &mut State, cells: &mut [u32], k: usize, (v, id, c): ([f64; 8], u64, u32)| {
+        let take = |st: &State, k: usize| ([st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]], st.id[k]);
+        let put = |st: &mut State, k: usize, (v, id): ([f64; 8], u64)| {
             [st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
             st.id[k] = id;
-            cells[k] = c;
         };
         for start in 0..n {
             if order[start] & DONE != 0 {
                 continue;
             }
-            let first = take(st, cells, start);
+            let first = take(st, start);
             let mut k = start;
             loop {
                 let src = order[k] as usize;
                 order[k] |= DONE;
                 if src == start {
-                    put(st, cells, k, first);
+                    put(st, k, first);
                     break;
                 }
-                let v = take(st, cells, src);
-                put(st, cells, k, v);
+                let v = take(st, src);
+                put(st, k, v);
                 k = src;
             }
         }
