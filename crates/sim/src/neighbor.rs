@@ -11,12 +11,66 @@ use crate::state::State;
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
 pub(crate) const BLOCK: usize = 256;
 
-/// Shrinks `v`'s capacity to its length and 1/16 more when it holds over 1/8 more.
-fn tighten<T>(v: &mut Vec<T>) {
+/// Shrinks `v`'s capacity to its length, 1/16 and `extra` more when it holds over 1/8 and
+/// `extra` more.
+fn tighten<T>(v: &mut Vec<T>, extra: usize) {
     let len = v.len();
-    if v.capacity() > len + len / 8 + 64 {
-        v.shrink_to(len + len / 16 + 64);
+    if v.capacity() > len + len / 8 + extra {
+        v.shrink_to(len + len / 16 + extra);
     }
+}
+
+/// The cell grid: `nc` x `nc` square cells of side `1 / inv_cell` over `[-half_box, half_box]^2`.
+struct Grid {
+    nc: usize,
+    half_box: f64,
+    inv_cell: f64,
+    skin: f64,
+}
+
+impl Grid {
+    fn cell_of(&self, x: f64, y: f64) -> usize {
+        let nc = self.nc as isize;
+        let cx = (((x + self.half_box) * self.inv_cell) as isize).clamp(0, nc - 1) as usize;
+        let cy = (((y + self.half_box) * self.inv_cell) as isize).clamp(0, nc - 1) as usize;
+        cy * self.nc + cx
+    }
+}
+
+/// The rows of disks `first..first + lens.len()` (partners within `R_i + R_j + skin`, sorted by
+/// id) one after another into `out`, each row's length into `lens`; the number of entries, or
+/// `None` when `out` is too short. `cells[g]..cells[g + 1]` indexes cell `g`'s disks in `items`.
+fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
+    let nc = grid.nc;
+    let mut at = 0usize;
+    for (k, len) in lens.iter_mut().enumerate() {
+        let i = first + k;
+        let (xi, yi, ri) = (st.x[i], st.y[i], st.radius[i]);
+        let c = grid.cell_of(xi, yi);
+        let (cx, cy) = (c % nc, c / nc);
+        let start = at;
+        for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
+            for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
+                let g = gy * nc + gx;
+                for &j in &items[cells[g] as usize..cells[g + 1] as usize] {
+                    let j = j as usize;
+                    if j == i {
+                        continue;
+                    }
+                    let dx = xi - st.x[j];
+                    let dy = yi - st.y[j];
+                    let cut = ri + st.radius[j] + grid.skin;
+                    if dx * dx + dy * dy < cut * cut {
+                        *out.get_mut(at)? = j as u32;
+                        at += 1;
+                    }
+                }
+            }
+        }
+        out[start..at].sort_unstable_by_key(|&j| st.id[j as usize]);
+        *len = (at - start) as u32;
+    }
+    Some(at)
 }
 
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
@@ -137,8 +191,9 @@ impl NeighborList {
     }
 
     /// Rebuilds everything from `state`, re-sorting the disks spatially first when
-    /// `sort_interval` steps have passed since the last sort (0: never).
-    pub fn build(&mut self, state: &mut State, skin: f64, sort_interval: u64) {
+    /// `sort_interval` steps have passed since the last sort (0: never); the rows are searched
+    /// on two threads when `parallel` (the same list).
+    pub fn build(&mut self, state: &mut State, skin: f64, sort_interval: u64, parallel: bool) {
         let n = state.len();
         self.skin = skin;
         let rmax = state.radius.iter().copied().fold(0.0, f64::max);
@@ -156,15 +211,11 @@ impl NeighborList {
         // where needed rather than stored). `cell_start[c + 1]` ends as the start of cell `c`:
         // the counts are summed into ends, then each disk, last to first, takes the place
         // before its cell's end (so a cell keeps its disks in storage order).
-        let cell_of = |x: f64, y: f64| {
-            let cx = (((x + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
-            let cy = (((y + half_box) * inv_cell) as isize).clamp(0, nc as isize - 1) as usize;
-            cy * nc + cx
-        };
+        let grid = Grid { nc, half_box, inv_cell, skin };
         self.cell_start.clear();
         self.cell_start.resize(ncell + 2, 0);
         for i in 0..n {
-            self.cell_start[cell_of(state.x[i], state.y[i]) + 1] += 1;
+            self.cell_start[grid.cell_of(state.x[i], state.y[i]) + 1] += 1;
         }
         for c in 0..ncell {
             self.cell_start[c + 1] += self.cell_start[c];
@@ -173,7 +224,7 @@ impl NeighborList {
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
         for i in (0..n).rev() {
-            let end = &mut self.cell_start[cell_of(state.x[i], state.y[i]) + 1];
+            let end = &mut self.cell_start[grid.cell_of(state.x[i], state.y[i]) + 1];
             *end -= 1;
             self.cell_items[*end as usize] = i as u32;
         }
@@ -184,38 +235,47 @@ impl NeighborList {
             self.sorts += 1;
         }
 
-        let cells = &self.cell_start[1..];
-        // Full list, per-pair cutoff R_i + R_j + skin, each row sorted by id.
+        // Full list, per-pair cutoff R_i + R_j + skin, each row sorted by id: on two threads
+        // (halves of the disks) when `parallel`, each into its own part of the incidence.
+        let previous = if self.offsets.len() == n + 1 { self.offsets[n] as usize } else { 8 * n };
         self.offsets.clear();
-        self.offsets.push(0);
-        self.incidence.clear();
-        for i in 0..n {
-            let xi = state.x[i];
-            let yi = state.y[i];
-            let ri = state.radius[i];
-            let c = cell_of(xi, yi);
-            let (cx, cy) = (c % nc, c / nc);
-            let start = self.incidence.len();
-            for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
-                for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
-                    let g = gy * nc + gx;
-                    for &j in &self.cell_items[cells[g] as usize..cells[g + 1] as usize] {
-                        let j = j as usize;
-                        if j == i {
-                            continue;
-                        }
-                        let dx = xi - state.x[j];
-                        let dy = yi - state.y[j];
-                        let cut = ri + state.radius[j] + skin;
-                        if dx * dx + dy * dy < cut * cut {
-                            self.incidence.push(j as u32);
-                        }
-                    }
-                }
+        self.offsets.resize(n + 1, 0);
+        let margin = previous / 32 + 256;
+        let want = previous + 2 * margin;
+        if self.incidence.capacity() < want {
+            self.incidence.reserve_exact(want - self.incidence.len());
+        }
+        let mut done = false;
+        if parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1 {
+            let h = n / 2;
+            let split = (previous * h / n + margin).min(self.incidence.capacity());
+            self.incidence.resize(self.incidence.capacity(), 0);
+            let (out1, out2) = self.incidence.split_at_mut(split);
+            let (lens1, lens2) = self.offsets[1..].split_at_mut(h);
+            let (cells, items, st) = (&self.cell_start[1..], &self.cell_items[..], &*state);
+            let (c1, c2) = rayon::join(
+                || search_rows(st, &grid, cells, items, 0, lens1, out1),
+                || search_rows(st, &grid, cells, items, h, lens2, out2),
+            );
+            if let (Some(c1), Some(c2)) = (c1, c2) {
+                self.incidence.copy_within(split..split + c2, c1);
+                self.incidence.truncate(c1 + c2);
+                done = true;
             }
-            let ids = &state.id;
-            self.incidence[start..].sort_unstable_by_key(|&j| ids[j as usize]);
-            self.offsets.push(self.incidence.len() as u32);
+        }
+        while !done {
+            self.incidence.resize(self.incidence.capacity(), 0);
+            let (cells, items) = (&self.cell_start[1..], &self.cell_items[..]);
+            match search_rows(state, &grid, cells, items, 0, &mut self.offsets[1..], &mut self.incidence) {
+                Some(count) => {
+                    self.incidence.truncate(count);
+                    done = true;
+                }
+                None => self.incidence.reserve(self.incidence.len()),
+            }
+        }
+        for i in 0..n {
+            self.offsets[i + 1] += self.offsets[i];
         }
 
         // Half list and incidence: pair numbers in row order of the lower storage index.
@@ -275,10 +335,10 @@ impl NeighborList {
         self.index_blocks();
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
         // (once, after the first build; later builds of a similar size reuse the memory).
-        tighten(&mut self.incidence);
-        tighten(&mut self.pair_a);
-        tighten(&mut self.pair_b);
-        tighten(&mut self.pair_meff);
+        tighten(&mut self.incidence, 512);
+        tighten(&mut self.pair_a, 64);
+        tighten(&mut self.pair_b, 64);
+        tighten(&mut self.pair_meff, 64);
 
         // Wall candidates.
         self.inner.clear();
@@ -373,5 +433,74 @@ impl NeighborList {
         for (k, item) in order.iter_mut().enumerate().take(n) {
             *item = k as u32;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `n` disks at random in an annulus of outer radius `r_out`, overlapping freely.
+    fn disks(n: usize, r_out: f64, seed: u64) -> State {
+        let mut rng = crate::rng::Rng::new(seed);
+        let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+        while x.len() < n {
+            let (px, py) = ((2.0 * rng.uniform() - 1.0) * r_out, (2.0 * rng.uniform() - 1.0) * r_out);
+            let d = px.hypot(py);
+            if d > 2.0 + 0.8 && d < r_out - 0.8 {
+                x.push(px);
+                y.push(py);
+                radius.push(if rng.uniform() < 0.5 { 0.7 } else { 0.5 });
+            }
+        }
+        State::at_rest(x, y, radius, vec![1.0; n], 2.0, r_out).unwrap()
+    }
+
+    fn lists(nl: &NeighborList) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>) {
+        let n = nl.offsets.len() - 1;
+        (
+            nl.offsets.clone(),
+            nl.incidence[..nl.offsets[n] as usize].to_vec(),
+            nl.pair_a.clone(),
+            nl.pair_b.clone(),
+            nl.split.clone(),
+        )
+    }
+
+    /// The rows searched on two threads are the serial ones, also when a build needs far more
+    /// entries than the last (the halves' estimate overflows and the search falls back).
+    #[test]
+    fn two_thread_search_gives_the_serial_list() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        pool.install(|| {
+            let sparse = disks(3000, 60.0, 3);
+            let mut dense = sparse.clone();
+            for (x, y) in dense.x.iter_mut().zip(dense.y.iter_mut()) {
+                // Pulled towards the middle of the annulus: about three times the partners.
+                *x *= 0.6;
+                *y *= 0.6;
+            }
+            dense.r_out = 36.0;
+            dense.r_in = 1.2;
+            for state in [&sparse, &dense] {
+                let (mut a, mut b) = (state.clone(), state.clone());
+                let (mut serial, mut parallel) = (NeighborList::default(), NeighborList::default());
+                serial.build(&mut a, 0.3, 0, false);
+                parallel.build(&mut b, 0.3, 0, true);
+                assert!(parallel.incidence.len() > 3000);
+                assert_eq!(lists(&serial), lists(&parallel));
+            }
+            // One list, sparse then dense: the estimate from the sparse build is too small.
+            let (mut a, mut b) = (sparse.clone(), dense.clone());
+            let mut reused = NeighborList::default();
+            reused.build(&mut a, 0.3, 0, true);
+            let before = reused.incidence.len();
+            reused.build(&mut b, 0.3, 0, true);
+            assert!(reused.incidence.len() > 2 * before, "{before} -> {}", reused.incidence.len());
+            let mut fresh = NeighborList::default();
+            let mut c = dense.clone();
+            fresh.build(&mut c, 0.3, 0, false);
+            assert_eq!(lists(&fresh), lists(&reused));
+        });
     }
 }

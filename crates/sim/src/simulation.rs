@@ -94,7 +94,8 @@ impl Simulation {
         }
         let coeffs = Coefficients::from(&params);
         let mut nl = NeighborList::default();
-        nl.build(&mut state, params.skin, params.sort_interval);
+        let parallel = state.len() >= params.parallel_min_disks;
+        nl.build(&mut state, params.skin, params.sort_interval, parallel);
         let sim = Self {
             state,
             params,
@@ -192,7 +193,8 @@ impl Simulation {
     /// Forces rebuilding the neighbour lists now (done at phase boundaries so that fresh and
     /// resumed runs re-sort at the same points).
     pub fn rebuild_neighbors(&mut self) {
-        self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval);
+        let parallel = self.parallel();
+        self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
     }
 
     fn parallel(&self) -> bool {
@@ -204,7 +206,8 @@ impl Simulation {
             return Err(first_nonfinite(&self.state));
         }
         if self.nl.needs_rebuild(max_disp2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
-            self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval);
+            let parallel = self.parallel();
+            self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
             // A re-sort moves the disks.
             self.rec_fresh = false;
         }
