@@ -456,15 +456,10 @@ mod tests {
         State::at_rest(x, y, radius, vec![1.0; n], 2.0, r_out).unwrap()
     }
 
-    fn lists(nl: &NeighborList) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>) {
+    /// Offsets, incidence, pair ends and splits, one after another.
+    fn lists(nl: &NeighborList) -> Vec<u32> {
         let n = nl.offsets.len() - 1;
-        (
-            nl.offsets.clone(),
-            nl.incidence[..nl.offsets[n] as usize].to_vec(),
-            nl.pair_a.clone(),
-            nl.pair_b.clone(),
-            nl.split.clone(),
-        )
+        [&nl.offsets[..], &nl.incidence[..nl.offsets[n] as usize], &nl.pair_a, &nl.pair_b, &nl.split].concat()
     }
 
     /// The rows searched on two threads are the serial ones, also when a build needs far more
