@@ -38,6 +38,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+# FIRE's iteration cap: kappa's default (crates/sim/src/fire.rs), which the sweep keeps; the
+# force tolerance is the packing's `force_tolerance` (in each task's params_json).
+FIRE_MAX_ITER = 1_000_000
+
 STORE = Path(__file__).resolve().parent
 TABLES = STORE / "report" / "tables"
 LINEARITY_STORE = STORE.parent / "paper-linearity"
@@ -212,6 +216,10 @@ def read_task(path):
             "z": radial["g"][:] + 1j * radial["f"][:],
             "z_err_periods": np.hypot(radial["g_err_periods"][:], radial["f_err_periods"][:]),
             "z_azimuthal": azimuthal["g"][:] + 1j * azimuthal["f"][:],
+            "fire_iterations": np.concatenate([f[f"diagnostics/{ph}/fire_iterations"][:] for ph in ("training", "stationarity")]),
+            "fire_converged": np.concatenate([f[f"diagnostics/{ph}/fire_converged"][:] for ph in ("training", "stationarity")]),
+            "fire_max_force": np.concatenate([f[f"diagnostics/{ph}/fire_max_force"][:] for ph in ("training", "stationarity")]),
+            "fire_ftol": float(json.loads(a["params_json"])["packing"]["force_tolerance"]),
         }
 
 
@@ -590,6 +598,25 @@ def azimuthal_example(data):
     return {"inner": inner, "counts": task["count"][:2], "outer": float(outer.mean())}
 
 
+def fire_summary(data):
+    """The minimizations stopped by the iteration cap: how many, their residuals, their cost."""
+    its = np.concatenate([t["fire_iterations"] for t in data["tasks"]]).astype(float)
+    conv = np.concatenate([t["fire_converged"] for t in data["tasks"]]).astype(bool)
+    force = np.concatenate([t["fire_max_force"] for t in data["tasks"]])
+    capped = its >= FIRE_MAX_ITER
+    others = int((~conv & ~capped).sum())
+    return {
+        "others": f" ({others} more stopped unconverged before the cap)" if others else "",
+        "runs": len(its),
+        "capped": int(capped.sum()),
+        "low": float(force[capped].min()) if capped.any() else float("nan"),
+        "high": float(force[capped].max()) if capped.any() else float("nan"),
+        "share": 100 * its[capped].sum() / its.sum(),
+        "max_iter": FIRE_MAX_ITER,
+        "ftol": data["tasks"][0]["fire_ftol"],
+    }
+
+
 def section_flags(data):
     rows = []
     for om in campaign_omegas(data):
@@ -609,6 +636,7 @@ def section_flags(data):
     counts = f"{example['counts'][0]} and {example['counts'][1]}"
     harmonic = [data["points"][(om, "exact")]["harmonic_ratio"] for om in campaign_omegas(data)]
     lost = sum("ContactLost" in data["points"][(om, "exact")]["flags"] for om in campaign_omegas(data))
+    fire = fire_summary(data)
     contact = ("No task lost contact with the inner wall" if lost == 0
                else "Some tasks lost contact with the inner wall (ContactLost in the table)")
     return f"""
@@ -627,6 +655,17 @@ def section_flags(data):
   displacement is {inner} of the radial one in the two innermost bands ({counts} disks) and
   falls to about {100 * example['outer']:.0f}% beyond chi = {AZIMUTHAL_OUTER_CHI:g}, as disorder noise of a signed average over n disks
   (~1/sqrt(n)) should; the ratio of the whole profiles' norms is dominated by those two bands.
+- **MinimizationNotConverged**: {fire['capped']} of the {fire['runs']} minimizations (training blocks and
+  stationarity snapshots) stopped at FIRE's cap of {fire['max_iter']:,} iterations with max |F| between
+  {sci(fire['low'], 1)} and {sci(fire['high'], 1)}, above ftol = {sci(fire['ftol'], 0)}{fire['others']}; they used {fire['share']:.0f}% of all FIRE iterations.
+  These residuals are at the round-off floor of the forces: a contact's force changes by
+  1.5 K_n sqrt(R_eff) delta^(1/2) (about 3e3 at the typical overlap 0.03) times the spacing of
+  doubles at the disks' positions (1.4e-14 at |x| = 65), about 4e-11 per contact; a disk's sum
+  of five such errors is about 1e-10, and the largest of 10,000 a few times that. A packing of
+  2000 disks (|x| < 30), inflated and minimized for 1e6 iterations, levels off at 2-5e-11, as the
+  estimate says; before that, the slow case is a disk held by two nearly vanishing overlaps (Hertzian
+  stiffness vanishes with the overlap, so it converges only polynomially). The states are
+  minima to within round-off: ftol = 1e-10 is at the limit of double precision at N = 10,000.
 - **FitNotConverged** marks the stored fits whose kappa is compatible with 0 (the fitter's
   KappaNearZero) or did not converge; the values are kept and shown.
 - {contact}, and the 2 omega harmonic stays at {pct_range(min(harmonic), max(harmonic))}.
