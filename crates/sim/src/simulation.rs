@@ -326,8 +326,12 @@ impl Simulation {
             1
         };
         let slab_disks = blocks.div_ceil(slabs).max(1) * BLOCK;
-        self.rings.resize_with(slabs, Vec::new);
-        for ring in &mut self.rings {
+        // Rings are kept when fewer slabs run (an evaluation with energy runs one), so that
+        // alternating evaluations never allocate.
+        if self.rings.len() < slabs {
+            self.rings.resize_with(slabs, Vec::new);
+        }
+        for ring in &mut self.rings[..slabs] {
             ring.resize(window, [0.0; 2]);
         }
         let slab = |(s, ((fx, fy), ring)): (usize, SlabChunk<'_>)| {
@@ -339,7 +343,7 @@ impl Simulation {
             st.fx
                 .par_chunks_mut(slab_disks)
                 .zip(st.fy.par_chunks_mut(slab_disks))
-                .zip(self.rings.par_iter_mut())
+                .zip(self.rings[..slabs].par_iter_mut())
                 .enumerate()
                 .map(slab)
                 .reduce(|| (false, 0.0), |a, b| (a.0 || b.0, 0.0))
