@@ -29,7 +29,8 @@ pub struct BenchArgs {
     /// per particle-step against N = 1e4's and the memory per disk.
     #[arg(long, conflicts_with_all = ["compare_lammps", "fire"])]
     scaling: bool,
-    /// With --scaling: particle-steps per repeat (steps = budget / N, at least 20).
+    /// With --scaling: particle-steps per repeat (steps = budget / N, at least 400, so that
+    /// every N's run includes neighbour rebuilds and re-sorts in their usual proportion).
     #[arg(long, default_value_t = 2e7, value_name = "PS")]
     budget: f64,
     /// Relax the packing (inner wall pushed out by 0.02) to max |F| < 1e-10 with FIRE and with
@@ -133,6 +134,10 @@ fn kernel_of(name: &str) -> anyhow::Result<Kernel> {
     Ok(k)
 }
 
+/// Fewest steps of a `--scaling` run: the drive rebuilds its lists about every 170 steps and
+/// re-sorts every 1000, so shorter runs at large N would time the step without its rebuilds.
+const SCALING_MIN_STEPS: u64 = 400;
+
 /// The bench packing of `n` disks at `phi`, from `cache` when it holds one.
 fn packing(n: usize, phi: f64, cache: Option<&PathBuf>) -> anyhow::Result<State> {
     let path = cache.map(|d| d.join(format!("packing-{n}-{phi}.json")));
@@ -169,7 +174,7 @@ fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     for n in [1_000usize, 10_000, 100_000, 1_000_000] {
         let state = packing(n, a.phi, a.cache.as_ref())?;
-        let steps = ((a.budget / n as f64).round() as u64).max(20);
+        let steps = ((a.budget / n as f64).round() as u64).max(SCALING_MIN_STEPS);
         let bytes_per_disk = {
             let mut sim = Simulation::new(state.clone(), SimParams::default())?;
             sim.setup_forces()?;
