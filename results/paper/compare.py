@@ -46,10 +46,11 @@ STORE = Path(__file__).resolve().parent
 TABLES = STORE / "report" / "tables"
 LINEARITY_STORE = STORE.parent / "paper-linearity"
 
-# LAMMPS's speed on this machine for the same drive, particle-steps/s per process: 6.2e6 on an
-# idle core, 3.7e6 under the campaign's load (docs/performance.md, `kappa bench --compare-lammps`).
+# LAMMPS's speed on this machine for the same drive, particle-steps/s per process: 7.6e6 with
+# both cores free, 3.7e6 under the campaign's load (docs/performance.md, `kappa bench
+# --compare-lammps`).
 LAMMPS_RATE_LOW = 3.7e6
-LAMMPS_RATE_HIGH = 6.2e6
+LAMMPS_RATE_HIGH = 7.6e6
 
 # The paper's closed-form fits: omega -> (kappa, gamma0).
 PAPER_FITS = {1.90: (1.8, 0.75), 4.44: (4.5, 0.9), 6.34: (6.5, 1.0)}
