@@ -182,7 +182,7 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
             ),
             section(
                 "Linear trends",
-                "Weighted fits y = a + b ω of the per-frequency means (weights from the standard errors of the means, std / √n with the std floored at the series' median; errors scaled by χ²/dof; needs three frequencies).",
+                "Weighted fits y = a + b ω of the per-frequency means (weights from the standard errors of the means, std / √n with the std floored at the series' median of the spreads above 1e-3 of its largest; errors scaled by χ²/dof; needs three frequencies).",
                 tables::trends_table(&store),
                 Some("tables/trends.csv"),
             ),

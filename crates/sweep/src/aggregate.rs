@@ -126,11 +126,13 @@ pub struct PointSummary {
 /// series of points.
 ///
 /// Weights `1 / sigma_i^2` with `sigma_i = max(std_i, s_med) / sqrt(n_i)`: the standard error
-/// of the mean, its `std` floored at `s_med`, the median over the series of the positive
-/// sample standard deviations. With 2 to 5 configurations a sample std is itself uncertain
-/// by 35 to 70%, so a point whose configurations agree by accident (or whose fits all stopped
-/// at one bound) must not pull the line; a point of one configuration (no std) gets the
-/// typical single-configuration scatter `s_med`. When no point has a positive std the fit is
+/// of the mean, its `std` floored at `s_med`, the median over the series of the sample
+/// standard deviations that are not degenerate (positive and above [`DEGENERATE`] times the
+/// largest: the fits of a point that all stopped at one bound, `kappa = 0`, agree to
+/// round-off, and such points must not set the floor). With 2 to 5 configurations a sample
+/// std is itself uncertain by 35 to 70%, so a point whose configurations agree by accident (or
+/// whose fits all stopped at one bound) must not pull the line; a point of one configuration
+/// (no std) gets the typical single-configuration scatter `s_med`. When no point has a positive std the fit is
 /// unweighted. Either way the errors are scaled by `chi2 / dof` (the weights are relative:
 /// the floor makes them indicative, not absolute), so 3 points are needed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -200,6 +202,9 @@ fn flag_name(f: &Flag) -> String {
     debug.split([' ', '{', '(']).next().unwrap_or("").to_owned()
 }
 
+/// A sample std below this fraction of a series' largest is degenerate (see [`Trend`]).
+pub const DEGENERATE: f64 = 1e-3;
+
 /// The median of `v` (mean of the two middle values for an even count); `None` when empty.
 fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
@@ -216,7 +221,9 @@ fn trend(points: &[(f64, Stat)]) -> Trend {
     let used: Vec<&(f64, Stat)> = points.iter().filter(|(w, s)| w.is_finite() && s.mean.is_finite()).collect();
     let x: Vec<f64> = used.iter().map(|(w, _)| *w).collect();
     let y: Vec<f64> = used.iter().map(|(_, s)| s.mean).collect();
-    let floor = median(used.iter().map(|(_, s)| s.std).filter(|s| s.is_finite() && *s > 0.0).collect());
+    let spreads: Vec<f64> = used.iter().map(|(_, s)| s.std).filter(|s| s.is_finite() && *s > 0.0).collect();
+    let top = spreads.iter().copied().fold(0.0, f64::max);
+    let floor = median(spreads.into_iter().filter(|&s| s > DEGENERATE * top).collect());
     let sigma: Option<Vec<f64>> = floor.map(|f| {
         used.iter()
             .map(|(_, s)| f64::max(if s.std.is_finite() { s.std } else { 0.0 }, f) / (s.count as f64).sqrt())

@@ -853,3 +853,39 @@ fn summary_conventions_on_a_hand_computed_example() {
     assert!(!c.weighted && c.is_fitted() && c.points == 4, "{c:?}");
     assert!(close(c.slope, 1.0) && close(c.intercept, 1.0) && c.slope_err.abs() < 1e-12, "{c:?}");
 }
+
+/// Points whose fits all stopped at one bound agree to round-off; their spreads must not set
+/// the weights' floor (they would get all the weight, and the line through the bound would
+/// come with an error of zero). Two points have spread 0.2, two spread 1e-7: the floor is the
+/// median of the non-degenerate spreads, 0.2, every point gets sigma = 0.2 / sqrt(3), and the
+/// trend is the unweighted line through the means 1.2, 0.7, 1e-7, 1e-7 at omega = 1, 2, 3, 4:
+/// slope (-1.5 (1.2) - 0.5 (0.7) + 0.5 (1e-7) + 1.5 (1e-7)) / 5 = -0.43 + 4e-8. (With the
+/// floor at the median of all four spreads, 0.1, the pinned points would weigh four times as
+/// much.)
+#[test]
+fn spreads_at_a_bound_do_not_set_the_trend_weights() {
+    let values: [(f64, [f64; 3]); 4] = [
+        (1.0, [1.0, 1.2, 1.4]),
+        (2.0, [0.5, 0.7, 0.9]),
+        (3.0, [0.0, 1e-7, 2e-7]),
+        (4.0, [0.0, 1e-7, 2e-7]),
+    ];
+    let input: Vec<(AggregateTask, Vec<TaskResult>)> = values
+        .iter()
+        .enumerate()
+        .map(|(i, (w, ks))| {
+            let ids: Vec<String> = (0..ks.len()).map(|s| format!("t{i}{s}")).collect();
+            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
+            let results = ks.iter().zip(&ids).map(|(k, id)| completed(id, *w, *k, 1.0 + *w)).collect();
+            (aggregate(&format!("a{i}"), *w, &refs), results)
+        })
+        .collect();
+    let refs: Vec<(&AggregateTask, Vec<&TaskResult>)> = input.iter().map(|(a, rs)| (a, rs.iter().collect())).collect();
+    let s = kappa_sweep::aggregate::summarize_points(&refs);
+    let t = &s.plain_trend("exact").unwrap().kappa;
+    assert!(t.weighted && t.is_fitted() && t.points == 4, "{t:?}");
+    let slope = (-1.5 * 1.2 - 0.5 * 0.7 + 0.5 * 1e-7 + 1.5 * 1e-7) / 5.0;
+    let intercept = (1.2 + 0.7 + 2e-7) / 4.0 - 2.5 * slope;
+    assert!((t.slope - slope).abs() < 1e-12 && (t.intercept - intercept).abs() < 1e-12, "{t:?}");
+    assert!(t.slope_err > 0.05, "a real error bar, not the pinned points' round-off: {t:?}");
+}
