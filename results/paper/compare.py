@@ -717,7 +717,11 @@ def section_differences(data, box):
     sitting = [p for p in points_exact if p["kappa_mean"] < KAPPA_AT_BOUND]
     sitting_spread = decade(statistics.median(p["kappa_std"] for p in sitting)) if sitting else "0"
     kappa_closed_trend = data["trends"][("kappa", "closed")]
+    kappa_exact_trend = data["trends"][("kappa", "exact")]
     kappa_slope = "negative" if kappa_closed_trend["slope"] < 0 else "positive"
+    exact_slope = "negative" if kappa_exact_trend["slope"] < 0 else "positive"
+    slopes = (f"{kappa_exact_trend['slope']:.2f} ± {kappa_exact_trend['slope_err']:.2f} (exact) and "
+              f"{kappa_closed_trend['slope']:.2f} ± {kappa_closed_trend['slope_err']:.2f} (closed form)")
 
     # 4. damping
     damping = [wave(data, om)["damping_mean"] for om in paper_omegas]
@@ -767,9 +771,11 @@ def section_differences(data, box):
    paper's "kappa -> 0 as omega -> 0" is not seen; kappa is largest at the lowest frequency
    and vanishes above omega ≈ {about_onset:g}. At omega = {lowest:g} the annulus holds only {lowest / (2 * math.pi):.2f} of a wavelength, so
    the profile is nearly the static one and its wavenumber is the least well determined.
-   The weighted linear trend of the exact model's kappa is not meaningful ({word(len(sitting))} of its {word(len(points_exact))}
-   points sit at the bound kappa = 0 with a spread of {sitting_spread}, which dominates the weights); the
-   closed form's has a {kappa_slope} slope.
+   The linear trends of kappa have {exact_slope} and {kappa_slope} slopes, {slopes} per unit omega,
+   though a straight line is a poor description of a kappa that falls to the bound and stays
+   there: {word(len(sitting))} of the exact model's {word(len(points_exact))} points sit at kappa = 0 with a spread of
+   {sitting_spread} (the trend's weights leave such spreads out of their floor, so these points
+   weigh as a typical one).
 4. **The damping is about {ratio_text} of the paper's.** gamma0 depends on the frequency unit as kappa
    does (at fixed gamma0 omega it scales with c_d), so the unit-free comparison is gamma0 omega:
    about {', '.join(f'{d:.2f}' for d in damping)} here at omega = {', '.join(f'{om:g}' for om in paper_omegas)} (exact model; the tables give the
