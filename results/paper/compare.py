@@ -720,6 +720,8 @@ def section_differences(data, box):
     kappa_exact_trend = data["trends"][("kappa", "exact")]
     kappa_slope = "negative" if kappa_closed_trend["slope"] < 0 else "positive"
     exact_slope = "negative" if kappa_exact_trend["slope"] < 0 else "positive"
+    slope_words = (f"Both linear trends of kappa have {exact_slope} slopes" if exact_slope == kappa_slope
+                   else f"The linear trends of kappa have {exact_slope} and {kappa_slope} slopes")
     slopes = (f"{kappa_exact_trend['slope']:.2f} ± {kappa_exact_trend['slope_err']:.2f} (exact) and "
               f"{kappa_closed_trend['slope']:.2f} ± {kappa_closed_trend['slope_err']:.2f} (closed form)")
 
@@ -771,7 +773,7 @@ def section_differences(data, box):
    paper's "kappa -> 0 as omega -> 0" is not seen; kappa is largest at the lowest frequency
    and vanishes above omega ≈ {about_onset:g}. At omega = {lowest:g} the annulus holds only {lowest / (2 * math.pi):.2f} of a wavelength, so
    the profile is nearly the static one and its wavenumber is the least well determined.
-   The linear trends of kappa have {exact_slope} and {kappa_slope} slopes, {slopes} per unit omega,
+   {slope_words}, {slopes} per unit omega,
    though a straight line is a poor description of a kappa that falls to the bound and stays
    there: {word(len(sitting))} of the exact model's {word(len(points_exact))} points sit at kappa = 0 with a spread of
    {sitting_spread} (the trend's weights leave such spreads out of their floor, so these points
@@ -795,12 +797,22 @@ def section_cost(data):
     cost = data["cost"]
     steps, wall = cost["particle_steps"], cost["task_wall_seconds"]
     lead = "In all" if is_complete(data) else "So far"
-    text = (f"{lead}: {int(cost['tasks'])} tasks, {steps:.2e} particle-steps of drive, {wall / 3600:.2f} h of task wall time "
+    n_disks = int(data["tasks"][0]["params"]["system"]["n"])
+    fire_evals = sum(float(np.sum(t["fire_iterations"])) for t in data["tasks"])
+    minimizing = n_disks * fire_evals
+    capped = fire_summary(data)["share"]
+    text = (f"{lead}: {int(cost['tasks'])} tasks, {steps:.2e} particle-steps (N times the drive steps plus N times "
+            f"the minimizations' force evaluations: about {steps - minimizing:.1e} of driving and {minimizing:.1e} of "
+            f"minimizing, {capped:.0f}% of the latter in the minimizations stopped by FIRE's cap, see Flags), "
+            f"{wall / 3600:.2f} h of task wall time "
             "(two tasks at a time on this machine's two cores, sharing them with builds), "
-            f"i.e. {steps / wall:.2e} particle-steps/s per task including minimizations. "
+            f"i.e. {steps / wall:.2e} particle-steps/s per task. "
             f"LAMMPS on this machine runs the same drive at {sci(LAMMPS_RATE_LOW)} to {sci(LAMMPS_RATE_HIGH)} particle-steps/s per process "
-            "(`kappa bench --compare-lammps`, docs/performance.md): the same drives alone would take it "
-            f"{steps / LAMMPS_RATE_HIGH / 3600:.1f} to {steps / LAMMPS_RATE_LOW / 3600:.1f} h per process.")
+            "(`kappa bench --compare-lammps`, docs/performance.md): the same particle-steps would take it "
+            f"{steps / LAMMPS_RATE_HIGH / 3600:.1f} to {steps / LAMMPS_RATE_LOW / 3600:.1f} h per process, "
+            "and more, since its minimizers do not act on granular walls and damped dynamics, the "
+            "substitute, took 24 times FIRE's force evaluations in `kappa bench --fire` without reaching "
+            "the tolerance.")
     if not is_complete(data):
         # Each frequency's mean cost per task, times the configurations the sweep has there.
         per_omega = {}
