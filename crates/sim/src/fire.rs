@@ -41,7 +41,18 @@ pub struct FireParams {
     pub f_dec: f64,
     /// `alpha` decay factor (default 0.99).
     pub f_alpha: f64,
+    /// When > 0, also stop (reason [`StopReason::RoundOff`]) once `max_i |F_i|` is below this
+    /// factor times the round-off of the forces themselves
+    /// ([`Simulation::force_round_off`], checked every [`ROUND_OFF_CHECK`] iterations): a
+    /// tolerance below what double precision resolves at these positions cannot be met, and
+    /// the minimizer would spend its `max_iter` hovering at that floor. Default 0: off.
+    #[serde(default)]
+    pub round_off_factor: f64,
 }
+
+/// Iterations between evaluations of the forces' round-off when
+/// [`FireParams::round_off_factor`] is on.
+pub const ROUND_OFF_CHECK: u64 = 1000;
 
 impl Default for FireParams {
     fn default() -> Self {
@@ -59,6 +70,7 @@ impl Default for FireParams {
             f_inc: 1.1,
             f_dec: 0.5,
             f_alpha: 0.99,
+            round_off_factor: 0.0,
         }
     }
 }
@@ -74,6 +86,9 @@ pub enum StopReason {
     MaxIterations,
     /// `n_negative_max` consecutive uphill steps.
     Stalled,
+    /// `max |F|` below [`FireParams::round_off_factor`] times the forces' round-off: the
+    /// state is an equilibrium to within what double precision resolves.
+    RoundOff,
 }
 
 /// What the minimizer did.
@@ -92,9 +107,10 @@ pub struct FireReport {
 }
 
 impl FireReport {
-    /// True when a tolerance (not a cap) stopped the minimizer.
+    /// True when a tolerance (not a cap) stopped the minimizer; reaching the forces'
+    /// round-off ([`StopReason::RoundOff`]) counts.
     pub fn converged(&self) -> bool {
-        matches!(self.reason, StopReason::ForceTolerance | StopReason::EnergyTolerance)
+        matches!(self.reason, StopReason::ForceTolerance | StopReason::EnergyTolerance | StopReason::RoundOff)
     }
 }
 
@@ -110,7 +126,13 @@ fn max_force(sim: &Simulation) -> f64 {
 /// Minimizes the elastic energy at fixed walls. On return the velocities are zero and the
 /// stored forces are those of the final positions (at rest they are the full forces too).
 pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
-    for (name, value) in [("ftol", p.ftol), ("etol", p.etol), ("max_step", p.max_step), ("dt_init", p.dt_init)] {
+    for (name, value) in [
+        ("ftol", p.ftol),
+        ("etol", p.etol),
+        ("max_step", p.max_step),
+        ("dt_init", p.dt_init),
+        ("round_off_factor", p.round_off_factor),
+    ] {
         if !(value.is_finite() && value >= 0.0) {
             return Err(SimError::BadParam {
                 name,
@@ -202,6 +224,8 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         fmax = max_force(sim);
         if fmax < p.ftol {
             reason = Some(StopReason::ForceTolerance);
+        } else if p.round_off_factor > 0.0 && it.is_multiple_of(ROUND_OFF_CHECK) && fmax < p.round_off_factor * sim.force_round_off()? {
+            reason = Some(StopReason::RoundOff);
         } else if use_energy {
             let change = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
             rel = change;

@@ -604,6 +604,54 @@ impl Simulation {
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
 
+    /// The round-off of the conservative forces at the current positions \[force\]: the largest
+    /// over disks of `sqrt(sum_c (k_c u_c)^2)`, where a contact `c` of stiffness
+    /// `k_c = dF/d delta = (3/2) K_n sqrt(R_eff delta)` (Hertz) changes its force by `k_c u_c`
+    /// when its overlap moves by `u_c`, the spacing of doubles at the contact's largest
+    /// coordinate (positions are known to that, and the minimum in exact arithmetic is not
+    /// representable). A minimizer cannot bring `max_i |F_i|` much below this.
+    pub fn force_round_off(&mut self) -> Result<f64> {
+        self.refresh_neighbors()?;
+        let st = &self.state;
+        let kn = self.coeffs.kn;
+        let ulp = |v: f64| {
+            let a = v.abs();
+            a.next_up() - a
+        };
+        let mut var = vec![0.0f64; st.len()];
+        for i in 0..st.len() {
+            for j in self.nl.row(i) {
+                if j <= i {
+                    continue;
+                }
+                let (dx, dy) = (st.x[i] - st.x[j], st.y[i] - st.y[j]);
+                let (ri, rj) = (st.radius[i], st.radius[j]);
+                let d = ri + rj - dx.hypot(dy);
+                if d > 0.0 {
+                    let k = 1.5 * kn * (d * ri * rj / (ri + rj)).sqrt();
+                    let u = ulp(st.x[i].abs().max(st.y[i].abs()).max(st.x[j].abs()).max(st.y[j].abs()));
+                    var[i] += (k * u) * (k * u);
+                    var[j] += (k * u) * (k * u);
+                }
+            }
+        }
+        let model = self.params.wall_model;
+        for (w, list, radius) in [(Wall::Inner, &self.nl.inner, st.r_in), (Wall::Outer, &self.nl.outer, st.r_out)] {
+            let rwall = wall_curvature(model, w, radius);
+            for &i in list {
+                let i = i as usize;
+                if let WallGeometry::Contact { delta, .. } = disk_wall_geometry(w, st.x[i], st.y[i], st.radius[i], radius) {
+                    let ri = st.radius[i];
+                    let d = ri - delta;
+                    let k = 1.5 * kn * (d * ri * rwall / (rwall + ri)).sqrt();
+                    let u = ulp(st.x[i].abs().max(st.y[i].abs()).max(radius));
+                    var[i] += (k * u) * (k * u);
+                }
+            }
+        }
+        Ok(var.into_iter().fold(0.0, f64::max).sqrt())
+    }
+
     /// Per-disk contact counts at the current positions (disk–disk and disk–wall, strict
     /// overlap), and the pair list `(i, j)` in storage indices with `i < j`.
     pub fn contacts(&mut self) -> Result<Contacts> {

@@ -2,8 +2,8 @@
 
 use kappa_sim::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_disk, hertz_disk_wall, wall_curvature};
 use kappa_sim::{
-    FireParams, ForceMode, Kernel, OscillatingDrive, PackingParams, SimError, SimParams, Simulation, State, Wall, WallModel, contact_stats, minimize,
-    prepare_packing,
+    FireParams, ForceMode, Kernel, OscillatingDrive, PackingParams, SimError, SimParams, Simulation, State, StopReason, Wall, WallModel, contact_stats,
+    minimize, prepare_packing,
 };
 use std::sync::OnceLock;
 
@@ -843,4 +843,98 @@ fn pinned_bits_of_a_packing() {
         eprintln!("packing on {threads} thread(s): {got:#x} {words:x?}");
         assert_eq!(got, PACKING, "packing bits changed on {threads} thread(s)");
     }
+}
+
+/// A 2000-disk packing (seed 2) with its inner wall pushed out by Delta = 0.5 sqrt(N / 1e4) and
+/// relaxed to max |F| < 1e-9.
+fn inflated_2000() -> Simulation {
+    let p = SimParams {
+        parallel_min_disks: usize::MAX,
+        ..SimParams::default()
+    };
+    let (s, _) = prepare_packing(&PackingParams::new(2000, 0.88, 2), &p).unwrap();
+    let mut sim = Simulation::new(s, p).unwrap();
+    let r0 = sim.state().r_in;
+    sim.set_inner_wall(r0 + 0.5 * 0.2f64.sqrt(), 0.0).unwrap();
+    let r = minimize(
+        &mut sim,
+        &FireParams {
+            ftol: 1e-9,
+            ..FireParams::default()
+        },
+    )
+    .unwrap();
+    assert!(r.converged(), "{r:?}");
+    sim
+}
+
+/// The forces' round-off estimate against the forces' actual response to moving every
+/// coordinate by -1, 0 or +1 unit in the last place (at random): the largest change of a
+/// disk's force is of the estimate's size.
+#[test]
+fn force_round_off_matches_one_ulp_perturbations() {
+    let mut sim = inflated_2000();
+    let estimate = sim.force_round_off().unwrap();
+    assert!(estimate > 1e-12 && estimate < 1e-9, "{estimate:e}");
+    sim.compute_forces(ForceMode::Conservative).unwrap();
+    let by_id = |s: &State| {
+        let mut v: Vec<(u64, f64, f64)> = (0..s.len()).map(|i| (s.id[i], s.fx[i], s.fy[i])).collect();
+        v.sort_by_key(|t| t.0);
+        v
+    };
+    let reference = by_id(sim.state());
+    let mut rng = kappa_sim::rng::Rng::new(9);
+    let mut largest = 0.0f64;
+    for _ in 0..4 {
+        let mut moved = Simulation::new(sim.state().clone(), sim.params().clone()).unwrap();
+        let st = moved.state_mut();
+        for v in st.x.iter_mut().chain(st.y.iter_mut()) {
+            let u = rng.uniform();
+            *v = if u < 1.0 / 3.0 {
+                v.next_down()
+            } else if u < 2.0 / 3.0 {
+                *v
+            } else {
+                v.next_up()
+            };
+        }
+        moved.compute_forces(ForceMode::Conservative).unwrap();
+        for (a, b) in reference.iter().zip(by_id(moved.state())) {
+            assert_eq!(a.0, b.0);
+            largest = largest.max((a.1 - b.1).hypot(a.2 - b.2));
+        }
+    }
+    let ratio = largest / estimate;
+    eprintln!("largest change {largest:e}, estimate {estimate:e}, ratio {ratio:.2}");
+    assert!((0.3..5.0).contains(&ratio), "largest change {largest:e}, estimate {estimate:e}");
+}
+
+/// With `round_off_factor`, FIRE stops at the forces' round-off instead of hovering there to
+/// `max_iter` when ftol is out of reach; without it the same run ends at the cap.
+#[test]
+fn fire_stops_at_the_round_off_floor() {
+    let mut sim = inflated_2000();
+    let mut capped = sim.clone();
+    let out_of_reach = FireParams {
+        ftol: 1e-14,
+        max_iter: 400_000,
+        round_off_factor: 2.0,
+        ..FireParams::default()
+    };
+    let r = minimize(&mut sim, &out_of_reach).unwrap();
+    let floor = sim.force_round_off().unwrap();
+    eprintln!("{r:?}, floor {floor:e}");
+    assert_eq!(r.reason, StopReason::RoundOff, "{r:?}");
+    assert!(
+        r.converged() && r.iterations < 400_000 && r.iterations % kappa_sim::ROUND_OFF_CHECK == 0,
+        "{r:?}"
+    );
+    assert!(r.max_force < 2.0 * floor && r.max_force > 1e-14, "{r:?}, floor {floor:e}");
+    let off = FireParams {
+        round_off_factor: 0.0,
+        max_iter: 20_000,
+        ..out_of_reach
+    };
+    let r = minimize(&mut capped, &off).unwrap();
+    assert_eq!(r.reason, StopReason::MaxIterations, "{r:?}");
 }

@@ -989,6 +989,7 @@ fn stop_reason_name(r: StopReason) -> &'static str {
         StopReason::EnergyTolerance => "EnergyTolerance",
         StopReason::MaxIterations => "MaxIterations",
         StopReason::Stalled => "Stalled",
+        StopReason::RoundOff => "RoundOff",
     }
 }
 
@@ -998,6 +999,7 @@ fn stop_reason_from_name(name: &str) -> Option<StopReason> {
         "EnergyTolerance" => StopReason::EnergyTolerance,
         "MaxIterations" => StopReason::MaxIterations,
         "Stalled" => StopReason::Stalled,
+        "RoundOff" => StopReason::RoundOff,
         _ => return None,
     })
 }
