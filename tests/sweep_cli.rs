@@ -119,6 +119,39 @@ fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
     assert_eq!(&results(dir.path()), want);
 }
 
+/// A checkpoint this kappa cannot resume (here: damaged, or of an older format) only costs the
+/// time it saved: the task starts over, says so in its log, and ends with the uninterrupted
+/// run's result instead of failing.
+#[test]
+fn an_unreadable_checkpoint_restarts_its_task() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let child = spawn_run(dir.path());
+    let pid = child.id().to_string();
+    wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(dir.path()));
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    assert!(child.wait_with_output().unwrap().status.success());
+    let mut spoiled = 0;
+    for (k, e) in std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten().enumerate() {
+        let ckpt = e.path().join("checkpoint.bin");
+        if ckpt.exists() {
+            // An older format number, or bytes that are not a checkpoint at all.
+            let bytes: &[u8] = if k % 2 == 0 { &[2, 0, 0, 0, 7, 7] } else { b"not a checkpoint" };
+            std::fs::write(&ckpt, bytes).unwrap();
+            spoiled += 1;
+        }
+    }
+    assert!(spoiled > 0);
+    run_to_end(dir.path());
+    assert_eq!(&results(dir.path()), want);
+    let logs: String = std::fs::read_dir(dir.path().join("tasks"))
+        .unwrap()
+        .flatten()
+        .filter_map(|e| std::fs::read_to_string(e.path().join("log.txt")).ok())
+        .collect();
+    assert_eq!(logs.matches("checkpoint not resumable").count(), spoiled, "{logs}");
+}
+
 #[test]
 fn two_runners_on_one_store_share_the_work_and_never_run_a_task_twice() {
     let want = reference();

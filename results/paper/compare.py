@@ -667,6 +667,8 @@ def section_flags(data):
   estimate says; before that, the slow case is a disk held by two nearly vanishing overlaps (Hertzian
   stiffness vanishes with the overlap, so it converges only polynomially). The states are
   minima to within round-off: ftol = 1e-10 is at the limit of double precision at N = 10,000.
+  A sweep can now stop its minimizations at that floor (`[protocol] fire_round_off = 2`); this
+  campaign runs without it, as it started.
 - **FitNotConverged** marks the stored fits whose kappa is compatible with 0 (the fitter's
   KappaNearZero) or did not converge; the values are kept and shown.
 - {contact}, and the 2 omega harmonic stays at {pct_range(min(harmonic), max(harmonic))}.

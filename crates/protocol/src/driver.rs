@@ -24,8 +24,10 @@ use crate::params::ProtocolParams;
 use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
 use crate::records::{FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 
-/// Version of the checkpoint format; a checkpoint of another version is refused.
-pub const CHECKPOINT_FORMAT: u32 = 2;
+/// Version of the checkpoint format; a checkpoint of another version is refused (and the
+/// sweep runner starts that task over). 3: `FireParams::round_off_factor` and
+/// `ProtocolParams::fire_round_off` added.
+pub const CHECKPOINT_FORMAT: u32 = 3;
 
 /// Everything that defines one task, resolved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -4,7 +4,12 @@
 use serde::{Deserialize, Serialize};
 
 /// Everything that fixes the sequence of phases of one task and the thresholds of its flags.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+///
+/// Serialized field by field (see the `Serialize` impl): in human-readable formats (the JSON
+/// of task ids and result files) fields added after the first release are left out at their
+/// defaults, so that sweeps which do not set them keep their task ids; binary formats (the
+/// postcard checkpoints) always carry every field.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProtocolParams {
     /// Static inflation of the inner wall `Delta` [length] (default 0.5): `r_in = r0 + Delta`
@@ -41,6 +46,42 @@ pub struct ProtocolParams {
     pub harmonic_tolerance: f64,
     /// Largest accepted ratio of the azimuthal to the radial fundamental (default 0.1).
     pub azimuthal_tolerance: f64,
+    /// When > 0, the task's minimizations also stop, as converged, once the largest force is
+    /// below this factor times the forces' own round-off at the current positions
+    /// (`kappa_sim::FireParams::round_off_factor`; 2 is a good choice): at N = 10,000 the
+    /// round-off is about 1e-10, so a tolerance of 1e-10 is otherwise met only by chance and
+    /// the rest hover at the floor up to FIRE's iteration cap. Default 0: off, the force
+    /// tolerance alone. Left out of the parameters' serialization when 0, so that sweeps that
+    /// do not set it keep their task ids.
+    pub fire_round_off: f64,
+}
+
+impl Serialize for ProtocolParams {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        // Left out of the ids at its default (0: off): see the type's documentation.
+        let round_off = !s.is_human_readable() || self.fire_round_off != 0.0;
+        let mut st = s.serialize_struct("ProtocolParams", 13 + usize::from(round_off))?;
+        st.serialize_field("inflate", &self.inflate)?;
+        st.serialize_field("amplitude", &self.amplitude)?;
+        st.serialize_field("blocks", &self.blocks)?;
+        st.serialize_field("train_cycles", &self.train_cycles)?;
+        st.serialize_field("measure_cycles", &self.measure_cycles)?;
+        st.serialize_field("transient_cycles", &self.transient_cycles)?;
+        st.serialize_field("samples_per_period", &self.samples_per_period)?;
+        st.serialize_field("stationarity_snapshots", &self.stationarity_snapshots)?;
+        st.serialize_field("train_tolerance", &self.train_tolerance)?;
+        st.serialize_field("stationarity_tolerance", &self.stationarity_tolerance)?;
+        st.serialize_field("contact_loss_fraction", &self.contact_loss_fraction)?;
+        st.serialize_field("harmonic_tolerance", &self.harmonic_tolerance)?;
+        st.serialize_field("azimuthal_tolerance", &self.azimuthal_tolerance)?;
+        if round_off {
+            st.serialize_field("fire_round_off", &self.fire_round_off)?;
+        } else {
+            st.skip_field("fire_round_off")?;
+        }
+        st.end()
+    }
 }
 
 impl Default for ProtocolParams {
@@ -59,6 +100,7 @@ impl Default for ProtocolParams {
             contact_loss_fraction: 0.5,
             harmonic_tolerance: 0.1,
             azimuthal_tolerance: 0.1,
+            fire_round_off: 0.0,
         }
     }
 }
@@ -125,6 +167,13 @@ impl ProtocolParams {
         }
         positive("harmonic_tolerance", self.harmonic_tolerance)?;
         positive("azimuthal_tolerance", self.azimuthal_tolerance)?;
+        if !(self.fire_round_off.is_finite() && (self.fire_round_off == 0.0 || self.fire_round_off >= 1.0)) {
+            return Err(err(
+                "fire_round_off",
+                self.fire_round_off,
+                "0 (off) or a factor >= 1 of the forces' round-off (2 is a good choice)",
+            ));
+        }
         Ok(())
     }
 
@@ -143,10 +192,37 @@ mod tests {
         ProtocolParams::default().validate().unwrap();
     }
 
+    /// JSON leaves `fire_round_off` out at 0 (the ids of sweeps that do not set it) and keeps
+    /// it otherwise; postcard always carries it; both read back what was written. Every other
+    /// field is in the JSON, so the hand-written serialization misses none.
+    #[test]
+    fn serialization_round_trips_and_keeps_the_old_json() {
+        let mut p = ProtocolParams {
+            inflate: 0.25,
+            blocks: 3,
+            ..ProtocolParams::default()
+        };
+        let json = serde_json::to_value(&p).unwrap();
+        let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
+        assert_eq!(keys.len(), 13, "{keys:?}");
+        assert!(!keys.iter().any(|k| *k == "fire_round_off"));
+        assert_eq!(serde_json::from_value::<ProtocolParams>(json).unwrap(), p);
+        p.fire_round_off = 2.0;
+        let json = serde_json::to_string(&p).unwrap();
+        assert!(json.ends_with(r#","fire_round_off":2.0}"#), "{json}");
+        assert_eq!(serde_json::from_str::<ProtocolParams>(&json).unwrap(), p);
+        for q in [ProtocolParams::default(), p] {
+            let bytes = postcard::to_stdvec(&q).unwrap();
+            assert_eq!(postcard::from_bytes::<ProtocolParams>(&bytes).unwrap(), q);
+        }
+    }
+
     #[test]
     fn each_invalid_field_is_named() {
         let cases: Vec<(&str, Box<dyn Fn(&mut ProtocolParams)>)> = vec![
             ("inflate", Box::new(|p| p.inflate = 0.0)),
+            ("fire_round_off", Box::new(|p| p.fire_round_off = 0.5)),
+            ("fire_round_off", Box::new(|p| p.fire_round_off = f64::INFINITY)),
             ("inflate", Box::new(|p| p.inflate = f64::NAN)),
             ("amplitude", Box::new(|p| p.amplitude = -1.0)),
             ("amplitude", Box::new(|p| p.amplitude = p.inflate)),

@@ -178,3 +178,41 @@ fn bad_tasks_are_refused_before_any_work() {
     bytes[0] = 9;
     assert!(Checkpoint::from_bytes(&bytes).is_err(), "another checkpoint format is refused");
 }
+
+/// With `fire_round_off`, a force tolerance out of double precision's reach (1e-15 on 300
+/// disks, whose forces' round-off is about 1e-12) no longer sends every minimization to FIRE's
+/// cap: each stops at the floor, as converged, and the task has no MinimizationNotConverged
+/// flag. The spec reaches FIRE through `TaskSpec::fire`, as the sweep resolves it.
+#[test]
+fn minimizations_stop_at_the_round_off_floor_when_asked() {
+    let state = packing();
+    let mut spec = spec(&state);
+    spec.protocol.fire_round_off = 2.0;
+    spec.fire = FireParams {
+        ftol: 1e-15,
+        round_off_factor: spec.protocol.fire_round_off,
+        max_iter: 300_000,
+        ..FireParams::default()
+    };
+    let mut sink = Recorder {
+        checkpoints: Vec::new(),
+        stop_after: None,
+    };
+    let result = finished(TaskRunner::start(spec, state).unwrap().run(&mut sink).unwrap());
+    assert_eq!(result.outcome, kappa_protocol::Outcome::Completed);
+    let fires: Vec<_> = result
+        .training
+        .iter()
+        .map(|t| &t.fire)
+        .chain(result.stationarity.iter().map(|s| &s.fire))
+        .collect();
+    assert_eq!(fires.len(), 4);
+    for f in &fires {
+        assert!(f.converged && f.iterations < 300_000 && f.max_force > 1e-15 && f.max_force < 1e-10, "{f:?}");
+    }
+    assert!(
+        !result.flags.iter().any(|f| matches!(f, kappa_protocol::Flag::MinimizationNotConverged { .. })),
+        "{:?}",
+        result.flags
+    );
+}

@@ -134,6 +134,7 @@ pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Executi
         free_deltas: a.free_deltas,
         fire: FireParams {
             ftol: task.params.packing.force_tolerance,
+            round_off_factor: task.params.protocol.fire_round_off,
             ..FireParams::default()
         },
         checkpoint_every: execution.checkpoint_every,

@@ -764,14 +764,28 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
     let spec = resolve::task_spec(t, packing.units.c_d, packing.dt_max, &ctx.loaded.file.execution);
     let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<TaskEnd, String> {
-        let mut runner = match std::fs::read(persist::checkpoint_path(ctx.store, &t.id)) {
-            Ok(bytes) => {
-                let ckpt = Checkpoint::from_bytes(&bytes).map_err(|e| e.to_string())?;
-                ctx.store
-                    .log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {}", ckpt.phase.name()));
-                TaskRunner::resume(&spec, ckpt).map_err(|e| e.to_string())?
-            }
-            Err(_) => TaskRunner::start(spec.clone(), packing.state.clone()).map_err(|e| e.to_string())?,
+        // A checkpoint only saves time: one this kappa cannot resume (another format, another
+        // resolved spec, damage) is set aside and the task starts over, which gives the same
+        // result, rather than failing the task.
+        let resumed = match std::fs::read(persist::checkpoint_path(ctx.store, &t.id)) {
+            Ok(bytes) => match Checkpoint::from_bytes(&bytes).and_then(|ckpt| {
+                let phase = ckpt.phase.name().to_owned();
+                TaskRunner::resume(&spec, ckpt).map(|r| (r, phase))
+            }) {
+                Ok((runner, phase)) => {
+                    ctx.store.log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {phase}"));
+                    Some(runner)
+                }
+                Err(e) => {
+                    ctx.store.log(JobKind::Task, &t.id, &format!("checkpoint not resumable ({e}): starting over"));
+                    None
+                }
+            },
+            Err(_) => None,
+        };
+        let mut runner = match resumed {
+            Some(runner) => runner,
+            None => TaskRunner::start(spec.clone(), packing.state.clone()).map_err(|e| e.to_string())?,
         };
         let mut sink = StoreSink {
             ctx,
