@@ -450,6 +450,11 @@ impl TaskRunner {
         self.timing
     }
 
+    /// Flags the task has raised so far (those of the phases done).
+    pub fn flags_so_far(&self) -> usize {
+        self.ckpt.result.flags.len()
+    }
+
     /// The current phase.
     pub fn phase(&self) -> &Phase {
         &self.ckpt.phase

@@ -797,6 +797,12 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             trajectory: None,
             trajectory_error: None,
         };
+        // Running from now on in the index, not only from its first checkpoint: a first phase
+        // can be a long minimization, and `kappa status` would show the task as pending.
+        let flags = runner.flags_so_far() as u32;
+        let _ = ctx
+            .store
+            .record(&t.id, entry(JobKind::Task, JobStatus::Running, &label, &sink.phase, flags, None));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
         let end = pool.install(|| runner.run(&mut sink)).map_err(|e| e.to_string());
         sink.close_segment();
