@@ -487,7 +487,7 @@ def section_linearity(data):
     return f"""## The linear regime
 
 `workflows/paper-linearity.toml` (`results/paper-linearity/`) repeats seed {seed_text} at delta = {others[0]:g}
-and {join_and(f'{d:g}' for d in others[1:])} at omega = {join_and(f'{om:g}' for om in omegas)} (the tasks done so far are compared). Divided by delta, the profiles z = g + i f agree: {'; '.join(agreements)} (relative L2 distance from delta = {reference:g}); the differences do not grow with delta. The 2 omega harmonic grows in proportion
+and {join_and(f'{d:g}' for d in others[1:])} at omega = {join_and(f'{om:g}' for om in omegas)}. Divided by delta, the profiles z = g + i f agree: {'; '.join(agreements)} (relative L2 distance from delta = {reference:g}); the differences do not grow with delta. The 2 omega harmonic grows in proportion
 to delta (its ratio to the fundamental: {harmonics} at omega = {first:g} for delta = {deltas[0]:g},
 {', '.join(f'{d:g}' for d in deltas[1:])}), as a weak quadratic nonlinearity should, and stays at {pct_range(min(at_reference), max(at_reference))} at the chosen
 delta = {reference:g}. {contact}
@@ -685,7 +685,7 @@ def section_differences(data, box):
         sys.exit("compare.py: the exact model's kappa is no longer 0 at the highest frequencies, or 0 "
                  "from the paper's lowest frequency on; items 1-3 of the differences need rewriting")
     # "vanishes above omega ≈ 3": between the last frequency with kappa > 0 and the first without.
-    about_onset = round((onset + before_onset) / 2)
+    about_onset = round((onset + before_onset) / 2, 1)
     screened = [om for om in from_paper if om < onset]
     at_bound = [om for om in omegas if om >= onset]
     high = [om for om in omegas if om >= HIGH_OMEGA - 1e-9]
@@ -782,15 +782,14 @@ def section_differences(data, box):
    weigh as a typical one).
 4. **The damping is about {ratio_text} of the paper's.** gamma0 depends on the frequency unit as kappa
    does (at fixed gamma0 omega it scales with c_d), so the unit-free comparison is gamma0 omega:
-   about {', '.join(f'{d:.2f}' for d in damping)} here at omega = {', '.join(f'{om:g}' for om in paper_omegas)} (exact model; the tables give the
-   current values) against {', '.join(f'{paper_damping(om):.1f}' for om in paper_omegas)} from the paper's fits, {ratio_text} of them. gamma0
+   about {', '.join(f'{d:.2f}' for d in damping)} here at omega = {', '.join(f'{om:g}' for om in paper_omegas)} (exact model) against {', '.join(f'{paper_damping(om):.1f}' for om in paper_omegas)} from the paper's fits, {ratio_text} of them. gamma0
    itself: {min(gamma_closed):.2f} to {max(gamma_closed):.2f} (closed form; paper {', '.join(str(PAPER_FITS[om][1]) for om in paper_omegas)}) and {min(gamma_exact):.2f} to {max(gamma_exact):.2f} (exact model, which
    {exact_trend_word}, slope about {gamma_trend_exact['slope']:.2f} ± {gamma_trend_exact['slope_err']:.2f}; the closed form's {closed_trend_word}).
    For scale, the drag alone (nu = {system['nu']:g} per disk) would be a uniform gamma = nu t_c / m = {drag:.2f}.
 5. **Fit quality.** With ensemble errors a model that reproduces the ensemble mean has
    chi2/dof ≈ (n - 1)/n ({range_text(min(baseline), max(baseline), '.2f')} for the {range_text(min(ensemble_sizes), max(ensemble_sizes), 'd')} configurations done): the fits with
-   kappa^2 free reach {range_text(min(free_all), max(free_all), '.1f')}, within a factor of about {word(factor)} of that baseline (the exact
-   table gives the current values); the spreads of a few configurations are themselves
+   kappa^2 free reach {range_text(min(free_all), max(free_all), '.1f')}, within a factor of about {word(factor)} of that baseline (the second
+   table); the spreads of a few configurations are themselves
    uncertain, so read these as relative.
 """
 
