@@ -212,9 +212,7 @@ fn a_failing_task_is_recorded_with_its_reason_and_the_rest_complete() {
 /// Copies the files a results repository keeps (store marker, sweep files, packings and task
 /// results; no index, checkpoints, heartbeats, holders or locks) from `from` to `to`.
 fn copy_results_only(from: &Path, to: &Path) {
-    for rel in ["kappa-store.json"] {
-        std::fs::copy(from.join(rel), to.join(rel)).unwrap();
-    }
+    std::fs::copy(from.join("kappa-store.json"), to.join("kappa-store.json")).unwrap();
     for dir in ["sweeps", "packings", "tasks"] {
         for e in std::fs::read_dir(from.join(dir)).unwrap().flatten() {
             let p = e.path();

@@ -19,8 +19,9 @@ use crate::{interop, output, progress};
 
 /// Radial profiles and fits from a LAMMPS `dump custom` trajectory.
 ///
-/// Per band of chi = r / r_out (binned by reference radius), fits u(tau) = c + f sin(omega tau)
-/// + g cos(omega tau) to the angle-averaged radial and azimuthal displacements from the
+/// Per band of chi = r / r_out (binned by reference radius), fits
+/// u(tau) = c + f sin(omega tau) + g cos(omega tau) to the angle-averaged radial and azimuthal
+/// displacements from the
 /// reference data file (in units of r_out), at omega and 2 omega, over the last whole number of
 /// drive periods in the dump (after --skip-periods); then fits kappa, gamma0 to the radial
 /// profile. The drive is taken as r_in(t) = r_in(0) - delta sin(Omega (t - t_origin)), and

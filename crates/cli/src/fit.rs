@@ -143,15 +143,6 @@ fn debug_in_words(debug: &str) -> String {
     format!("{words}{fields}")
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn flags_read_as_words() {
-        assert_eq!(super::debug_in_words("KappaAtUpperBound"), "kappa at upper bound");
-        assert_eq!(super::debug_in_words("AmbiguousMinimum { kappa: 1.0 }"), "ambiguous minimum { kappa: 1.0 }");
-    }
-}
-
 impl FitJson {
     pub fn new(r: &FitResult, omega: f64, deltas: DeltaMode) -> Self {
         Self {
@@ -240,4 +231,13 @@ pub fn run(a: &FitArgs) -> anyhow::Result<()> {
     let opts = a.flags.options(a.omega, a.chi_in);
     let r = fit(&data, &opts, &a.profile.display().to_string())?;
     if a.json { output::print_json(&r) } else { output::print(&r.text()) }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn flags_read_as_words() {
+        assert_eq!(super::debug_in_words("KappaAtUpperBound"), "kappa at upper bound");
+        assert_eq!(super::debug_in_words("AmbiguousMinimum { kappa: 1.0 }"), "ambiguous minimum { kappa: 1.0 }");
+    }
 }

@@ -5,6 +5,10 @@
 //! 3 bad input file, 4 computation failed, 5 external tool (LAMMPS) missing or failed,
 //! 6 output could not be written.
 
+// `!(x <= tol)` and `!(x > 0.0)` are used on purpose: they are true for NaN, which must fail
+// every check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod analyze;
 mod bench;
 mod demo;

@@ -22,7 +22,7 @@ pub struct TriangularCrystal {
 impl TriangularCrystal {
     /// The crystal's disks, masses 1.
     pub fn disks(&self) -> Result<PeriodicDisks, ModuliError> {
-        if self.ny % 2 != 0 || self.ny == 0 || self.nx == 0 {
+        if !self.ny.is_multiple_of(2) || self.ny == 0 || self.nx == 0 {
             return Err(ModuliError::InvalidParameter {
                 field: "ny",
                 value: self.ny.to_string(),

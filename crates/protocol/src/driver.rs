@@ -568,7 +568,7 @@ impl TaskRunner {
                 done: self.ckpt.phase_step,
                 total,
             });
-            if self.ckpt.phase_step < total && self.ckpt.phase_step % every == 0 {
+            if self.ckpt.phase_step < total && self.ckpt.phase_step.is_multiple_of(every) {
                 self.save(sink)?;
                 if sink.stop_requested() {
                     return Ok(None);
@@ -675,7 +675,7 @@ impl TaskRunner {
         let phase = Phase::Measure;
         let mut step = self.ckpt.phase_step;
         loop {
-            if step >= start && (step - start) % m == 0 && step < total {
+            if step >= start && (step - start).is_multiple_of(m) && step < total {
                 let st = self.sim.state();
                 ids.reorder(&st.id, &st.x, &st.y, &mut bx, &mut by)?;
                 let profile = self.ckpt.measure.profile.as_mut().expect("set up at the start of the measurement");
@@ -697,16 +697,16 @@ impl TaskRunner {
                 let mp = &mut self.ckpt.measure;
                 mp.min_contacts = mp.min_contacts.min(inner.contacts);
                 mp.period.add(inner.contacts, inner.normal);
-                if (step - start) % spp == 0 {
+                if (step - start).is_multiple_of(spp) {
                     let record = mp.period.finish(mp.periods.len() as u32);
                     mp.periods.push(record);
                     mp.period = PeriodAcc::default();
                 }
             }
-            if step % 4096 == 0 {
+            if step.is_multiple_of(4096) {
                 sink.event(TaskEvent::Steps { done: step, total });
             }
-            if step < total && step % every == 0 {
+            if step < total && step.is_multiple_of(every) {
                 self.ckpt.phase_step = step;
                 self.save(sink)?;
                 if sink.stop_requested() {

@@ -7,6 +7,10 @@
 //! the one pure transition function; the driver that runs each phase on the simulator builds
 //! on it.
 
+// `!(x <= tol)` and `!(x > 0.0)` are used on purpose: they are true for NaN, which must fail
+// every check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod driver;
 pub mod params;
 pub mod phase;

@@ -219,7 +219,8 @@ mod tests {
 
     #[test]
     fn each_invalid_field_is_named() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut ProtocolParams)>)> = vec![
+        type Spoil = Box<dyn Fn(&mut ProtocolParams)>;
+        let cases: Vec<(&str, Spoil)> = vec![
             ("inflate", Box::new(|p| p.inflate = 0.0)),
             ("fire_round_off", Box::new(|p| p.fire_round_off = 0.5)),
             ("fire_round_off", Box::new(|p| p.fire_round_off = f64::INFINITY)),

@@ -52,7 +52,7 @@ fn smoke_store() -> &'static Path {
 fn report(results: &Path, out: &Path) -> Option<kappa_report::ReportSummary> {
     match write_report(results, out) {
         Ok(s) => Some(s),
-        Err(e @ kappa_report::ReportError::NoFont { .. }) if !std::env::var_os("KAPPA_REQUIRE_TOOLS").is_some_and(|v| v == "1") => {
+        Err(e @ kappa_report::ReportError::NoFont { .. }) if std::env::var_os("KAPPA_REQUIRE_TOOLS").is_none_or(|v| v != "1") => {
             eprintln!("SKIPPED: {e}");
             None
         }

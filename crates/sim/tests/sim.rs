@@ -926,7 +926,7 @@ fn fire_stops_at_the_round_off_floor() {
     eprintln!("{r:?}, floor {floor:e}");
     assert_eq!(r.reason, StopReason::RoundOff, "{r:?}");
     assert!(
-        r.converged() && r.iterations < 400_000 && r.iterations % kappa_sim::ROUND_OFF_CHECK == 0,
+        r.converged() && r.iterations < 400_000 && r.iterations.is_multiple_of(kappa_sim::ROUND_OFF_CHECK),
         "{r:?}"
     );
     assert!(r.max_force < 2.0 * floor && r.max_force > 1e-14, "{r:?}, floor {floor:e}");

@@ -19,6 +19,10 @@ enum AxisValue {
     Number(f64),
 }
 
+/// A point's aggregation while the graph is built: `omega`, its further axes, its
+/// parameters and its members' task ids.
+type Group = (f64, BTreeMap<String, f64>, PointParams, Vec<String>);
+
 /// Every parameter of one point except the seed and `omega`, fully resolved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PointParams {
@@ -314,7 +318,7 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
     let pts = points(loaded)?;
     let mut packings: Vec<PackingTask> = Vec::new();
     let mut tasks = Vec::new();
-    let mut groups: BTreeMap<String, (f64, BTreeMap<String, f64>, PointParams, Vec<String>)> = BTreeMap::new();
+    let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     let mut group_order = Vec::new();
     for p in pts {
         // The packing file also holds the moduli, so [units] is part of its identity.

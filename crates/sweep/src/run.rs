@@ -613,8 +613,8 @@ impl StoreSink<'_> {
         let exec = &self.ctx.loaded.file.execution;
         let st = sim.state();
         let step = st.step;
-        let scalars_due = step % exec.trajectory_stride.max(1) == 0;
-        let frame_due = step % exec.frame_stride.max(1) == 0;
+        let scalars_due = step.is_multiple_of(exec.trajectory_stride.max(1));
+        let frame_due = step.is_multiple_of(exec.frame_stride.max(1));
         if !(scalars_due || frame_due) {
             return Ok(());
         }

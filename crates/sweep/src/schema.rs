@@ -301,7 +301,7 @@ impl Axis {
                 let mut v = Vec::new();
                 if step > 0.0 && step.is_finite() && start.is_finite() && stop.is_finite() {
                     let count = ((stop - start) / step * (1.0 + 1e-9) + 1e-9).floor();
-                    if count >= 0.0 && count < 1e6 {
+                    if (0.0..1e6).contains(&count) {
                         for i in 0..=count as u64 {
                             v.push(start + step * i as f64);
                         }
