@@ -72,6 +72,16 @@ fn any_checkpoint(results: &Path) -> bool {
         .any(|e| e.path().join("checkpoint.bin").exists())
 }
 
+/// Starts a run, sends it Ctrl-C (SIGINT) once a first checkpoint is written, and returns what
+/// it printed when it stopped.
+fn interrupt_at_first_checkpoint(results: &Path) -> std::process::Output {
+    let child = spawn_run(results);
+    let pid = child.id().to_string();
+    wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(results));
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    child.wait_with_output().unwrap()
+}
+
 #[test]
 fn sigkill_at_arbitrary_moments_then_rerun_gives_identical_results() {
     let want = reference();
@@ -97,12 +107,7 @@ fn sigkill_at_arbitrary_moments_then_rerun_gives_identical_results() {
 fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
     let want = reference();
     let dir = tempfile::tempdir().unwrap();
-    let child = spawn_run(dir.path());
-    let pid = child.id().to_string();
-    wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(dir.path()));
-    let status = Command::new("kill").args(["-INT", &pid]).status().unwrap();
-    assert!(status.success());
-    let out = child.wait_with_output().unwrap();
+    let out = interrupt_at_first_checkpoint(dir.path());
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -126,11 +131,7 @@ fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
 fn an_unreadable_checkpoint_restarts_its_task() {
     let want = reference();
     let dir = tempfile::tempdir().unwrap();
-    let child = spawn_run(dir.path());
-    let pid = child.id().to_string();
-    wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(dir.path()));
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
-    assert!(child.wait_with_output().unwrap().status.success());
+    assert!(interrupt_at_first_checkpoint(dir.path()).status.success());
     let mut spoiled = 0;
     for (k, e) in std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten().enumerate() {
         let ckpt = e.path().join("checkpoint.bin");

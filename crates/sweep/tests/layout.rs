@@ -772,6 +772,21 @@ fn the_readme_h5py_example_runs() {
     assert!(stdout.contains("fit: kappa = 1.850"), "{stdout}");
 }
 
+/// One point per `(omega, kappas)`: a configuration per exact-model kappa (closed-model kappa
+/// `1 + omega`), task ids `t<point><configuration>`, aggregate ids `a<point>`.
+fn ensemble(values: &[(f64, &[f64])]) -> Vec<(AggregateTask, Vec<TaskResult>)> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(i, (w, ks))| {
+            let ids: Vec<String> = (0..ks.len()).map(|s| format!("t{i}{s}")).collect();
+            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
+            let results = ks.iter().zip(&ids).map(|(k, id)| completed(id, *w, *k, 1.0 + *w)).collect();
+            (aggregate(&format!("a{i}"), *w, &refs), results)
+        })
+        .collect()
+}
+
 /// The conventions of the one ensemble summary (`kappa_sweep::aggregate`), pinned on a
 /// hand-computed example and read back from `summary.h5`: mean and sample std (divisor
 /// n - 1) per point, the Student-t 95% half-width, and the trend of the means weighted by
@@ -781,16 +796,7 @@ fn the_readme_h5py_example_runs() {
 fn summary_conventions_on_a_hand_computed_example() {
     // exact-model kappa per configuration at omega = 1, 2, 3, 4 (omega = 3 has one).
     let values: [(f64, &[f64]); 4] = [(1.0, &[2.0, 2.2, 2.4]), (2.0, &[2.9, 3.1]), (3.0, &[4.1]), (4.0, &[4.8, 5.2])];
-    let input: Vec<(AggregateTask, Vec<TaskResult>)> = values
-        .iter()
-        .enumerate()
-        .map(|(i, (w, ks))| {
-            let ids: Vec<String> = (0..ks.len()).map(|s| format!("t{i}{s}")).collect();
-            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
-            let results = ks.iter().zip(&ids).map(|(k, id)| completed(id, *w, *k, 1.0 + *w)).collect();
-            (aggregate(&format!("a{i}"), *w, &refs), results)
-        })
-        .collect();
+    let input = ensemble(&values);
     let dir = tempfile::tempdir().unwrap();
     let path = layout::summary_path(dir.path());
     let written = layout::write_summary(&path, &input, &provenance()).unwrap();
@@ -864,22 +870,13 @@ fn summary_conventions_on_a_hand_computed_example() {
 /// much.)
 #[test]
 fn spreads_at_a_bound_do_not_set_the_trend_weights() {
-    let values: [(f64, [f64; 3]); 4] = [
-        (1.0, [1.0, 1.2, 1.4]),
-        (2.0, [0.5, 0.7, 0.9]),
-        (3.0, [0.0, 1e-7, 2e-7]),
-        (4.0, [0.0, 1e-7, 2e-7]),
+    let values: [(f64, &[f64]); 4] = [
+        (1.0, &[1.0, 1.2, 1.4]),
+        (2.0, &[0.5, 0.7, 0.9]),
+        (3.0, &[0.0, 1e-7, 2e-7]),
+        (4.0, &[0.0, 1e-7, 2e-7]),
     ];
-    let input: Vec<(AggregateTask, Vec<TaskResult>)> = values
-        .iter()
-        .enumerate()
-        .map(|(i, (w, ks))| {
-            let ids: Vec<String> = (0..ks.len()).map(|s| format!("t{i}{s}")).collect();
-            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
-            let results = ks.iter().zip(&ids).map(|(k, id)| completed(id, *w, *k, 1.0 + *w)).collect();
-            (aggregate(&format!("a{i}"), *w, &refs), results)
-        })
-        .collect();
+    let input = ensemble(&values);
     let refs: Vec<(&AggregateTask, Vec<&TaskResult>)> = input.iter().map(|(a, rs)| (a, rs.iter().collect())).collect();
     let s = kappa_sweep::aggregate::summarize_points(&refs);
     let t = &s.plain_trend("exact").unwrap().kappa;
