@@ -200,13 +200,14 @@ def read_task(path):
     """What the prose needs from one task's result.h5."""
     with h5py.File(path, "r") as f:
         a = f.attrs
+        params = json.loads(a["params_json"])
         radial, azimuthal = f["profiles/radial"], f["profiles/azimuthal"]
         return {
             "seed": int(a["seed"]),
             "omega": float(a["omega"]),
             "dt": float(a["dt"]),
             "steps_per_period": int(a["steps_per_period"]),
-            "params": json.loads(a["params_json"]),
+            "params": params,
             "flags": flag_kinds(f),
             "last_block_move": float(f["diagnostics/training/max_displacement"][-1]),
             "snapshot_max": f["diagnostics/stationarity/max_distance"][:],
@@ -220,7 +221,7 @@ def read_task(path):
             "fire_iterations": np.concatenate([f[f"diagnostics/{ph}/fire_iterations"][:] for ph in ("training", "stationarity")]),
             "fire_converged": np.concatenate([f[f"diagnostics/{ph}/fire_converged"][:] for ph in ("training", "stationarity")]),
             "fire_max_force": np.concatenate([f[f"diagnostics/{ph}/fire_max_force"][:] for ph in ("training", "stationarity")]),
-            "fire_ftol": float(json.loads(a["params_json"])["packing"]["force_tolerance"]),
+            "fire_ftol": float(params["packing"]["force_tolerance"]),
         }
 
 

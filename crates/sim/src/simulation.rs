@@ -319,7 +319,7 @@ impl Simulation {
             mask,
         };
         // Slabs of whole blocks, one per thread, each with its own window of pair forces.
-        let blocks = n.div_ceil(BLOCK);
+        let blocks = nl.blocks.len();
         let slabs = if parallel && !ENERGY {
             rayon::current_num_threads().clamp(1, blocks.max(1))
         } else {
@@ -611,7 +611,8 @@ impl Simulation {
     /// coordinate (positions are known to that, and the minimum in exact arithmetic is not
     /// representable). A minimizer cannot bring `max_i |F_i|` much below this.
     pub fn force_round_off(&mut self) -> Result<f64> {
-        self.refresh_neighbors()?;
+        // The touching pairs (and a rebuilt list when one is due).
+        let pairs = self.contacts()?.pairs;
         let st = &self.state;
         let kn = self.coeffs.kn;
         let ulp = |v: f64| {
@@ -619,21 +620,13 @@ impl Simulation {
             a.next_up() - a
         };
         let mut var = vec![0.0f64; st.len()];
-        for i in 0..st.len() {
-            for j in self.nl.row(i) {
-                if j <= i {
-                    continue;
-                }
-                let (dx, dy) = (st.x[i] - st.x[j], st.y[i] - st.y[j]);
-                let (ri, rj) = (st.radius[i], st.radius[j]);
-                let d = ri + rj - dx.hypot(dy);
-                if d > 0.0 {
-                    let k = 1.5 * kn * (d * ri * rj / (ri + rj)).sqrt();
-                    let u = ulp(st.x[i].abs().max(st.y[i].abs()).max(st.x[j].abs()).max(st.y[j].abs()));
-                    var[i] += (k * u) * (k * u);
-                    var[j] += (k * u) * (k * u);
-                }
-            }
+        for (i, j) in pairs.into_iter().map(|(i, j)| (i as usize, j as usize)) {
+            let (ri, rj) = (st.radius[i], st.radius[j]);
+            let d = ri + rj - (st.x[i] - st.x[j]).hypot(st.y[i] - st.y[j]);
+            let k = 1.5 * kn * (d.max(0.0) * ri * rj / (ri + rj)).sqrt();
+            let u = ulp(st.x[i].abs().max(st.y[i].abs()).max(st.x[j].abs()).max(st.y[j].abs()));
+            var[i] += (k * u) * (k * u);
+            var[j] += (k * u) * (k * u);
         }
         let model = self.params.wall_model;
         for (w, list, radius) in [(Wall::Inner, &self.nl.inner, st.r_in), (Wall::Outer, &self.nl.outer, st.r_out)] {
