@@ -93,8 +93,10 @@ pub(crate) struct PairInputs<'a> {
     pub c: Coefficients,
 }
 
-/// Forces (and energies) of pairs `base..base + out.len()`; returns whether a touching pair
-/// has coincident centres. `out.len()` is a multiple of [`PAIR_PAD`].
+/// Forces (and energies) of pairs `base..base + out.len() / 2`; returns whether a touching
+/// pair has coincident centres. Pair `base + t` writes its force `f` (on its `a`) to
+/// `out[2 t]` and `-f` (sign bits flipped, exactly the force on its `b`) to `out[2 t + 1]`, so
+/// that the sums only add. `out.len() / 2` is a multiple of [`PAIR_PAD`].
 #[inline]
 pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
     kernel: Kernel,
@@ -103,8 +105,8 @@ pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
     out: &mut [[f64; 2]],
     en: &mut [f64],
 ) -> bool {
-    debug_assert!(out.len().is_multiple_of(PAIR_PAD) && (!ENERGY || en.len() == out.len()));
-    debug_assert!(base + out.len() <= p.pa.len() && p.pa.len() == p.pb.len());
+    debug_assert!(out.len().is_multiple_of(2 * PAIR_PAD) && (!ENERGY || 2 * en.len() == out.len()));
+    debug_assert!(base + out.len() / 2 <= p.pa.len() && p.pa.len() == p.pb.len());
     match kernel {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: a Kernel other than Portable is only selected where the CPU supports it
@@ -120,7 +122,7 @@ pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
 /// The reference kernel: one pair at a time, the scalar contact law.
 fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
     let mut bad = false;
-    for (t, o) in out.iter_mut().enumerate() {
+    for (t, o) in out.chunks_exact_mut(2).enumerate() {
         let k = base + t;
         let (a, b) = (p.pa[k] as usize, p.pb[k] as usize);
         let (ra, rb) = (p.rec[a].0, p.rec[b].0);
@@ -134,7 +136,9 @@ fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, ba
             PairMass::PerPair(m) => m[k],
         };
         let ccel = hertz_disk_disk_meff::<DAMPED>(del, rsq, [ra[2] - rb[2], ra[3] - rb[3]], ri, rj, meff, &p.c);
-        *o = if touching { [del[0] * ccel, del[1] * ccel] } else { [0.0, 0.0] };
+        let f = if touching { [del[0] * ccel, del[1] * ccel] } else { [0.0, 0.0] };
+        o[0] = f;
+        o[1] = [-f[0], -f[1]];
         if ENERGY {
             en[t] = if touching {
                 hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, p.c.kn)
@@ -164,9 +168,10 @@ mod x86 {
         let kn = _mm256_set1_pd(c.kn);
         let gamma = _mm256_set1_pd(c.gamma_n);
         let kn04 = _mm256_set1_pd(0.4 * c.kn);
+        let sign = _mm256_set1_pd(-0.0);
         let mut bad = zero;
         let mut g = 0;
-        while g < out.len() {
+        while 2 * g < out.len() {
             let k = base + g;
             // SAFETY (whole body): k + 3 < pa.len() (out.len() is a multiple of 4, checked by
             // the caller), every index is < rec.len() == radius.len() (the list's build).
@@ -219,11 +224,15 @@ mod x86 {
                 }
                 let fx = _mm256_and_pd(touch, _mm256_mul_pd(d0, ccel));
                 let fy = _mm256_and_pd(touch, _mm256_mul_pd(d1, ccel));
-                let lo = _mm256_unpacklo_pd(fx, fy);
-                let hi = _mm256_unpackhi_pd(fx, fy);
-                let o = out.as_mut_ptr().add(g) as *mut f64;
-                _mm256_storeu_pd(o, _mm256_permute2f128_pd::<0x20>(lo, hi));
-                _mm256_storeu_pd(o.add(4), _mm256_permute2f128_pd::<0x31>(lo, hi));
+                // [fx_t, fy_t, -fx_t, -fy_t] per pair t.
+                let lo = _mm256_unpacklo_pd(fx, fy); // fx0 fy0 | fx2 fy2
+                let hi = _mm256_unpackhi_pd(fx, fy); // fx1 fy1 | fx3 fy3
+                let (nlo, nhi) = (_mm256_xor_pd(lo, sign), _mm256_xor_pd(hi, sign));
+                let o = out.as_mut_ptr().add(2 * g) as *mut f64;
+                _mm256_storeu_pd(o, _mm256_permute2f128_pd::<0x20>(lo, nlo));
+                _mm256_storeu_pd(o.add(4), _mm256_permute2f128_pd::<0x20>(hi, nhi));
+                _mm256_storeu_pd(o.add(8), _mm256_permute2f128_pd::<0x31>(lo, nlo));
+                _mm256_storeu_pd(o.add(12), _mm256_permute2f128_pd::<0x31>(hi, nhi));
                 if ENERGY {
                     let e = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(kn04, overlap), overlap), poly);
                     _mm256_storeu_pd(en.as_mut_ptr().add(g), _mm256_and_pd(touch, e));
@@ -262,9 +271,10 @@ mod x86 {
         let kn = _mm512_set1_pd(c.kn);
         let gamma = _mm512_set1_pd(c.gamma_n);
         let kn04 = _mm512_set1_pd(0.4 * c.kn);
+        let sign = _mm512_set1_epi64(i64::MIN);
         let mut bad: __mmask8 = 0;
         let mut g = 0;
-        while g < out.len() {
+        while 2 * g < out.len() {
             let k = base + g;
             // SAFETY (whole body): as in the AVX2 kernel, with 8 pairs.
             unsafe {
@@ -304,12 +314,24 @@ mod x86 {
                 }
                 let fx = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d0, ccel));
                 let fy = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d1, ccel));
-                // Interleave to [fx0, fy0, fx1, fy1, ...].
+                // [fx_t, fy_t, -fx_t, -fy_t] per pair t.
                 let lo = _mm512_unpacklo_pd(fx, fy); // fx0 fy0 fx2 fy2 | fx4 fy4 fx6 fy6
                 let hi = _mm512_unpackhi_pd(fx, fy); // fx1 fy1 fx3 fy3 | fx5 fy5 fx7 fy7
-                let o = out.as_mut_ptr().add(g) as *mut f64;
-                _mm512_storeu_pd(o, _mm512_permutex2var_pd(lo, _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), hi));
-                _mm512_storeu_pd(o.add(8), _mm512_permutex2var_pd(lo, _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15), hi));
+                // (`vxorpd` on 512 bits is AVX-512DQ; the integer xor is AVX-512F.)
+                let neg = |v: __m512d| _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(v), sign));
+                let (nlo, nhi) = (neg(lo), neg(hi));
+                let o = out.as_mut_ptr().add(2 * g) as *mut f64;
+                // 128-bit lane q of `lo` is pair 2q's force (pairs 0, 2, 4, 6), of `hi` pair 2q + 1's.
+                let (i0, i1) = (_mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15));
+                let (e, od) = (_mm512_permutex2var_pd(lo, i0, nlo), _mm512_permutex2var_pd(hi, i0, nhi));
+                let (e2, od2) = (_mm512_permutex2var_pd(lo, i1, nlo), _mm512_permutex2var_pd(hi, i1, nhi));
+                // e = pairs 0 and 2 as [f, -f], od = pairs 1 and 3; e2, od2 pairs 4, 6 and 5, 7.
+                let (p01, p23) = (_mm512_shuffle_f64x2::<0b01_00_01_00>(e, od), _mm512_shuffle_f64x2::<0b11_10_11_10>(e, od));
+                let (p45, p67) = (_mm512_shuffle_f64x2::<0b01_00_01_00>(e2, od2), _mm512_shuffle_f64x2::<0b11_10_11_10>(e2, od2));
+                _mm512_storeu_pd(o, p01);
+                _mm512_storeu_pd(o.add(8), p23);
+                _mm512_storeu_pd(o.add(16), p45);
+                _mm512_storeu_pd(o.add(24), p67);
                 if ENERGY {
                     let e = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(kn04, overlap), overlap), poly);
                     _mm512_storeu_pd(en.as_mut_ptr().add(g), _mm512_maskz_mov_pd(touch, e));
@@ -396,13 +418,13 @@ mod tests {
                     c,
                 };
                 let run = |k: Kernel, damped: bool| {
-                    let (mut f, mut e) = (vec![[0.0; 2]; np], vec![0.0; np]);
+                    let (mut f, mut e) = (vec![[0.0; 2]; 2 * np], vec![0.0; np]);
                     let bad = if damped {
                         pair_forces::<true, true>(k, &p, 0, &mut f, &mut e)
                     } else {
                         pair_forces::<false, true>(k, &p, 0, &mut f, &mut e)
                     };
-                    let mut f2 = vec![[0.0; 2]; np];
+                    let mut f2 = vec![[0.0; 2]; 2 * np];
                     let bad2 = if damped {
                         pair_forces::<true, false>(k, &p, 0, &mut f2, &mut [])
                     } else {
@@ -423,9 +445,12 @@ mod tests {
                     }
                 }
                 // The portable kernel is the scalar law of the contact module.
-                let mut f = vec![[0.0; 2]; np];
+                let mut f = vec![[0.0; 2]; 2 * np];
                 pair_forces::<true, false>(Kernel::Portable, &p, 0, &mut f, &mut []);
                 for k in 0..np {
+                    // The second slot is the first with its sign bits flipped.
+                    let flipped = f[2 * k].map(|v| f64::from_bits(v.to_bits() ^ (1 << 63)));
+                    assert_eq!(f[2 * k + 1].map(f64::to_bits), flipped.map(f64::to_bits));
                     let (a, b) = (pa[k] as usize, pb[k] as usize);
                     let del = [rec[a].0[0] - rec[b].0[0], rec[a].0[1] - rec[b].0[1]];
                     let rsq = del[0] * del[0] + del[1] * del[1];
@@ -436,9 +461,10 @@ mod tests {
                         };
                         let dv = [rec[a].0[2] - rec[b].0[2], rec[a].0[3] - rec[b].0[3]];
                         let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, radius[a], radius[b], m, &c);
-                        assert_eq!(f[k][0].to_bits(), (del[0] * ccel).to_bits());
+                        assert_eq!(f[2 * k][0].to_bits(), (del[0] * ccel).to_bits());
+                        assert_eq!(f[2 * k][1].to_bits(), (del[1] * ccel).to_bits());
                     } else {
-                        assert_eq!(f[k], [0.0, 0.0]);
+                        assert_eq!(f[2 * k].map(f64::to_bits), [0, 0]);
                     }
                 }
             }

@@ -91,12 +91,11 @@ pub(crate) struct NeighborList {
     pub pairs: usize,
     /// Radii in storage order and one more (index N) for the padding pairs' far record.
     pub radius: Vec<f64>,
-    /// Per row entry: `2 k`, the entry's pair `k` as an index into the pair forces seen as
-    /// `[fx, fy]` pairs of f64.
+    /// Per row entry: `2 k + s`, the entry's pair `k` and `s = 1` when the disk is the pair's
+    /// `b` (the partner has the lower id; the force counts negative): the slot of the pair
+    /// forces that holds the force as this disk feels it ([`crate::pass::PairSums`]). A row
+    /// is in partner-id order, so its entries with `s = 1` come first.
     pub incidence: Vec<u32>,
-    /// Row `i`'s entries `offsets[i]..split[i]` are partners of lower id (the disk is the
-    /// pair's `b`, the force counts negative), `split[i]..offsets[i+1]` of higher id.
-    pub split: Vec<u32>,
     /// Per block of [`BLOCK`] disks (in storage order): the smallest pair index its rows
     /// refer to and one past the largest (`[u32::MAX, 0]` for a block without partners).
     pub blocks: Vec<[u32; 2]>,
@@ -158,7 +157,6 @@ impl NeighborList {
             + cap(&self.pair_meff)
             + cap(&self.radius)
             + cap(&self.incidence)
-            + cap(&self.split)
             + cap(&self.blocks)
             + cap(&self.inner)
             + cap(&self.outer)
@@ -285,17 +283,10 @@ impl NeighborList {
         let m0 = state.mass.first().copied().unwrap_or(1.0);
         let uniform = state.mass.iter().all(|m| m.to_bits() == m0.to_bits());
         self.uniform_meff = uniform.then(|| crate::contact::effective_mass(m0, m0));
-        // A row is in partner-id order, so the partners of lower id (for which this disk is
-        // the pair's `b` and gets minus the pair force) come first.
-        self.split.clear();
-        for i in 0..n {
-            let row = &self.incidence[self.offsets[i] as usize..self.offsets[i + 1] as usize];
-            let lower = row.iter().take_while(|&&j| state.id[j as usize] < state.id[i]).count();
-            self.split.push(self.offsets[i] + lower as u32);
-        }
-        // The rows hold partner indices; each entry becomes its pair's `2 k`, in place. `DONE`
-        // marks the converted entries: a partner of lower storage index converted this row's
-        // entry when its own row was done (the list is symmetric).
+        // The rows hold partner indices; each entry becomes its pair's `2 k + s`, in place
+        // (`s = 1` in the row of the pair's `b`). `DONE` marks the converted entries: a partner
+        // of lower storage index converted this row's entry when its own row was done (the
+        // list is symmetric).
         const DONE: u32 = 1 << 31;
         for i in 0..n {
             for e in self.offsets[i] as usize..self.offsets[i + 1] as usize {
@@ -306,16 +297,17 @@ impl NeighborList {
                 let j = v as usize;
                 debug_assert!(j > i);
                 let k = self.pair_a.len() as u32;
-                let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
+                let i_is_a = state.id[i] < state.id[j];
+                let (a, b) = if i_is_a { (i, j) } else { (j, i) };
                 self.pair_a.push(a as u32);
                 self.pair_b.push(b as u32);
                 if !uniform {
                     self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
                 }
-                self.incidence[e] = (k << 1) | DONE;
+                self.incidence[e] = (k << 1) | u32::from(!i_is_a) | DONE;
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
                 if let Some(f) = row_j.clone().find(|&f| self.incidence[f] == i as u32) {
-                    self.incidence[f] = (k << 1) | DONE;
+                    self.incidence[f] = (k << 1) | u32::from(i_is_a) | DONE;
                 }
             }
         }
@@ -388,8 +380,8 @@ impl NeighborList {
         self.window = if ring < whole { ring } else { whole };
     }
 
-    /// The mask that maps a pair's incidence entry `2 k` to its place in a window of forces
-    /// seen as f64 (all ones when the window is the whole list).
+    /// The mask that maps an incidence entry `2 k + s` to its slot in a window of pair forces
+    /// (two slots per pair; all ones when the window is the whole list).
     pub fn ring_mask(&self) -> u32 {
         if self.window < self.pair_a.len().div_ceil(BLOCK) * BLOCK {
             (2 * self.window - 1) as u32
@@ -456,10 +448,10 @@ mod tests {
         State::at_rest(x, y, radius, vec![1.0; n], 2.0, r_out).unwrap()
     }
 
-    /// Offsets, incidence, pair ends and splits, one after another.
+    /// Offsets, incidence and pair ends, one after another.
     fn lists(nl: &NeighborList) -> Vec<u32> {
         let n = nl.offsets.len() - 1;
-        [&nl.offsets[..], &nl.incidence[..nl.offsets[n] as usize], &nl.pair_a, &nl.pair_b, &nl.split].concat()
+        [&nl.offsets[..], &nl.incidence[..nl.offsets[n] as usize], &nl.pair_a, &nl.pair_b].concat()
     }
 
     /// The rows searched on two threads are the serial ones, also when a build needs far more

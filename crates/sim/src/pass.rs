@@ -126,40 +126,38 @@ pub(crate) fn kick_drift<const FINISH: bool>(kernel: Kernel, c: DiskChunk<'_>, s
 }
 
 /// Where the pair forces on disks `first..` are: row `i` of the incidence is
-/// `off[i]..off[i+1]`, its first `split[i] - off[i]` entries count negative; an entry `e` is
-/// the pair's force at `pf[e & mask]` and `pf[(e & mask) + 1]` (a window of the pair forces,
-/// or all of them when `mask` is all ones).
+/// `off[i]..off[i+1]`; an entry `e` is the slot `pf[e & mask]` (a window of the pair forces,
+/// or all of them when `mask` is all ones) that holds its pair's force as this disk feels it:
+/// pair `k`'s slots are `2 k` (the force on its `a`) and `2 k + 1` (the same with the sign
+/// bits flipped, on its `b`), see [`crate::kernel::pair_forces`].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PairSums<'a> {
     pub off: &'a [u32],
-    pub split: &'a [u32],
     pub inc: &'a [u32],
-    pub pf: &'a [f64],
+    pub pf: &'a [[f64; 2]],
     pub mask: u32,
 }
 
 /// The sum of the pair forces on each disk of `first..first + fx.len()`, in the order of its
 /// incidence row (the id order of its partners), from `+0`: the forces of the partners of lower
-/// id negated (their sign bit flipped, as LAMMPS's `f[j] -= fx`), then the others.
+/// id negated (their sign bits flipped, as LAMMPS's `f[j] -= fx`: the kernel wrote them so),
+/// then the others.
 #[inline(always)]
 fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     let len = fx.len().min(fy.len());
     debug_assert!(first + len < p.off.len());
-    debug_assert!(p.inc.iter().all(|&e| ((e & p.mask) as usize) + 1 < p.pf.len()));
+    debug_assert!(p.inc.iter().all(|&e| ((e & p.mask) as usize) < p.pf.len()));
     for k in 0..len {
         let i = first + k;
-        let (a, m, b) = (p.off[i] as usize, p.split[i] as usize, p.off[i + 1] as usize);
+        let (a, b) = (p.off[i] as usize, p.off[i + 1] as usize);
         let (mut sx, mut sy) = (0.0f64, 0.0f64);
-        // SAFETY: every masked entry indexes a pair inside `pf` (the list's build and the
-        // window's size; asserted in debug builds), and a <= m <= b <= inc.len() (the offsets).
+        // SAFETY: every masked entry indexes a slot inside `pf` (the list's build and the
+        // window's size; asserted in debug builds), and a <= b <= inc.len() (the offsets).
         unsafe {
-            // One loop (one loop exit to mispredict per disk, not two); the first `m - a`
-            // entries are negated by their sign bit.
-            for (t, &e) in p.inc.get_unchecked(a..b).iter().enumerate() {
-                let e = e & p.mask;
-                let flip = u64::from(t < m - a) << 63;
-                sx += f64::from_bits(p.pf.get_unchecked(e as usize).to_bits() ^ flip);
-                sy += f64::from_bits(p.pf.get_unchecked(e as usize + 1).to_bits() ^ flip);
+            for &e in p.inc.get_unchecked(a..b) {
+                let f = p.pf.get_unchecked((e & p.mask) as usize);
+                sx += f[0];
+                sy += f[1];
             }
         }
         fx[k] = sx;

@@ -51,7 +51,8 @@ pub struct Simulation {
     pub(crate) nl: NeighborList,
     pub(crate) loads: WallLoads,
     loads_energy: f64,
-    /// Per slab of disks, a window of the pair forces ([`NeighborList::window`]).
+    /// Per slab of disks, a window of the pair forces ([`NeighborList::window`]), two slots
+    /// per pair (`f` and `-f`).
     rings: Vec<Vec<[f64; 2]>>,
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
     pair_energy: f64,
@@ -313,7 +314,6 @@ impl Simulation {
         let mask = nl.ring_mask();
         let sums = PairSums {
             off: &nl.offsets,
-            split: &nl.split,
             inc: &nl.incidence,
             pf: &[],
             mask,
@@ -332,7 +332,7 @@ impl Simulation {
             self.rings.resize_with(slabs, Vec::new);
         }
         for ring in &mut self.rings[..slabs] {
-            ring.resize(window, [0.0; 2]);
+            ring.resize(2 * window, [0.0; 2]);
         }
         let slab = |(s, ((fx, fy), ring)): (usize, SlabChunk<'_>)| {
             let mut energy = std::iter::empty::<f64>().sum::<f64>();
@@ -744,13 +744,14 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     energy: &mut f64,
 ) -> bool {
     let np = inputs.pa.len();
-    let r = ring.len();
+    // Pairs in the window (two slots each).
+    let r = ring.len() / 2;
     let mut ec = [0.0f64; BLOCK];
     let (mut bad, mut end, mut started) = (false, 0usize, false);
     let mut compute = |end: &mut usize, ring: &mut [[f64; 2]]| {
         let len = BLOCK.min(np - *end);
-        let slot = *end % r;
-        let out = &mut ring[slot..slot + len];
+        let slot = 2 * (*end % r);
+        let out = &mut ring[slot..slot + 2 * len];
         if ENERGY {
             let ec = &mut ec[..len];
             bad |= pair_forces::<DAMPED, true>(kernel, inputs, *end, out, ec);
@@ -774,10 +775,7 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
         }
         crate::pass::pair_sums(
             kernel,
-            PairSums {
-                pf: ring.as_flattened(),
-                ..sums
-            },
+            PairSums { pf: ring, ..sums },
             first_disk,
             fxb,
             fyb,
