@@ -653,9 +653,15 @@ impl IdMap {
     /// Writes `x`, `y` (rows labelled by `ids`) into `out_x`, `out_y` in reference order.
     /// Errors unless `ids` is a permutation of the reference ids.
     pub fn reorder(&self, ids: &[u64], x: &[f64], y: &[f64], out_x: &mut Vec<f64>, out_y: &mut Vec<f64>) -> Result<(), AnalysisError> {
-        check_len("sample ids vs reference", self.sorted.len(), ids.len())?;
         check_len("sample x vs ids", ids.len(), x.len())?;
         check_len("sample y vs ids", ids.len(), y.len())?;
+        self.reorder_points(ids, |row| [x[row], y[row]], out_x, out_y)
+    }
+
+    /// [`IdMap::reorder`] with row `r`'s position given by `point(r)`, for `r` in
+    /// `0..ids.len()` (a sample held as records rather than as two arrays).
+    pub fn reorder_points(&self, ids: &[u64], point: impl Fn(usize) -> [f64; 2], out_x: &mut Vec<f64>, out_y: &mut Vec<f64>) -> Result<(), AnalysisError> {
+        check_len("sample ids vs reference", self.sorted.len(), ids.len())?;
         out_x.clear();
         out_x.resize(ids.len(), f64::NAN);
         out_y.clear();
@@ -672,8 +678,7 @@ impl IdMap {
                 });
             }
             seen[idx] = true;
-            out_x[idx] = x[row];
-            out_y[idx] = y[row];
+            [out_x[idx], out_y[idx]] = point(row);
         }
         Ok(())
     }

@@ -120,7 +120,7 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
     output::print(&out)?;
     out.clear();
 
-    state.vx.iter_mut().chain(state.vy.iter_mut()).for_each(|v| *v = 0.0);
+    state.zero_velocities();
     let mut sim = Simulation::new(state, SimParams::default()).context("the packing is not a valid simulation")?;
     let ct = contact_time(&sim);
     let dt = a.dt.unwrap_or(ct.dt_default);

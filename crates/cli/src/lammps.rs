@@ -172,7 +172,7 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     })
     .with_context(|| format!("cannot prepare a packing of N = {} disks at phi = {}", a.n, a.phi))?;
     // The deck drives from rest, as the paper's runs start.
-    state.vx.iter_mut().chain(state.vy.iter_mut()).for_each(|v| *v = 0.0);
+    state.zero_velocities();
     let dt = resolve_dt(&state, &params, a.dt)?;
     let params = kappa_sim::SimParams { dt, ..params };
     let period = 2.0 * PI / a.omega_phys;

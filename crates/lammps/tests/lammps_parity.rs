@@ -284,7 +284,7 @@ fn kappa_packing() -> &'static State {
     static STATE: OnceLock<State> = OnceLock::new();
     STATE.get_or_init(|| {
         let (mut state, _) = prepare_packing(&PackingParams::new(1000, 0.85, 7), &sim_params()).expect("kappa prepares a packing");
-        state.vx.iter_mut().chain(state.vy.iter_mut()).for_each(|v| *v = 0.0);
+        state.zero_velocities();
         state
     })
 }

@@ -307,8 +307,8 @@ fn snapshot(sim: &mut Simulation, during: &'static str) -> Result<Snapshot, Modu
     let pick = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<f64>>();
     Ok(Snapshot {
         id: order.iter().map(|&i| st.id[i]).collect(),
-        x: pick(&st.x),
-        y: pick(&st.y),
+        x: order.iter().map(|&i| st.x(i)).collect(),
+        y: order.iter().map(|&i| st.y(i)).collect(),
         wxx: pick(&w.xx),
         wxy: pick(&w.xy),
         wyy: pick(&w.yy),
@@ -409,10 +409,10 @@ fn perturbed(reference: &State, sim: &SimParams, p: &AnnulusParams, sign: f64, l
     let a = sign * p.epsilon * r_in / (r_in * r_in - r_out * r_out);
     let b = -a * r_out * r_out;
     for i in 0..state.len() {
-        let r = state.x[i].hypot(state.y[i]);
+        let [x, y] = state.position(i);
+        let r = x.hypot(y);
         let scale = (a * r + b / r) / r;
-        state.x[i] += scale * state.x[i];
-        state.y[i] += scale * state.y[i];
+        state.set_position(i, [x + scale * x, y + scale * y]);
     }
     let mut sim = Simulation::new(state, sim.clone()).map_err(sim_error(label))?;
     sim.set_inner_wall(r_in + sign * p.epsilon, 0.0).map_err(sim_error(label))?;

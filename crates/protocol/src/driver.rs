@@ -111,8 +111,8 @@ impl Positions {
         order.sort_by_key(|&i| st.id[i]);
         Ok(Self {
             id: order.iter().map(|&i| st.id[i]).collect(),
-            x: order.iter().map(|&i| st.x[i]).collect(),
-            y: order.iter().map(|&i| st.y[i]).collect(),
+            x: order.iter().map(|&i| st.x(i)).collect(),
+            y: order.iter().map(|&i| st.y(i)).collect(),
             rattler: order.iter().map(|&i| rattler[i]).collect(),
         })
     }
@@ -677,7 +677,7 @@ impl TaskRunner {
         loop {
             if step >= start && (step - start).is_multiple_of(m) && step < total {
                 let st = self.sim.state();
-                ids.reorder(&st.id, &st.x, &st.y, &mut bx, &mut by)?;
+                ids.reorder_points(&st.id, |row| st.position(row), &mut bx, &mut by)?;
                 let profile = self.ckpt.measure.profile.as_mut().expect("set up at the start of the measurement");
                 profile.add_sample(step as f64 * self.timing.dt, &bx, &by)?;
                 if self.ckpt.measure.snapshot_steps.contains(&step) {

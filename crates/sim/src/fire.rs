@@ -146,8 +146,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     let dt_min = p.dt_min_factor * dt_init;
     let use_energy = p.etol > 0.0;
     let n = sim.state.len();
-    sim.state.vx.iter_mut().for_each(|v| *v = 0.0);
-    sim.state.vy.iter_mut().for_each(|v| *v = 0.0);
+    sim.state.zero_velocities();
 
     let mut energy = sim.compute_conservative(use_energy)?;
     let mut evals = 1u64;
@@ -168,7 +167,8 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         let st = &mut sim.state;
         let mut power = 0.0;
         for i in 0..n {
-            power += st.fx[i] * st.vx[i] + st.fy[i] * st.vy[i];
+            let v = &st.pv[i].0;
+            power += st.fx[i] * v[2] + st.fy[i] * v[3];
         }
         if power > 0.0 {
             n_pos += 1;
@@ -188,35 +188,39 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
                 dt *= p.f_dec;
                 alpha = p.alpha0;
             }
-            for i in 0..n {
-                st.x[i] -= 0.5 * dt * st.vx[i];
-                st.y[i] -= 0.5 * dt * st.vy[i];
-                st.vx[i] = 0.0;
-                st.vy[i] = 0.0;
+            for d in &mut st.pv[..n] {
+                let d = &mut d.0;
+                d[0] -= 0.5 * dt * d[2];
+                d[1] -= 0.5 * dt * d[3];
+                d[2] = 0.0;
+                d[3] = 0.0;
             }
         }
         // Semi-implicit Euler, then FIRE mixing with the updated velocity.
         let (mut vv, mut ff) = (0.0, 0.0);
         for i in 0..n {
             let inv_m = 1.0 / st.mass[i];
-            st.vx[i] += dt * st.fx[i] * inv_m;
-            st.vy[i] += dt * st.fy[i] * inv_m;
-            vv += st.vx[i] * st.vx[i] + st.vy[i] * st.vy[i];
+            let d = &mut st.pv[i].0;
+            d[2] += dt * st.fx[i] * inv_m;
+            d[3] += dt * st.fy[i] * inv_m;
+            vv += d[2] * d[2] + d[3] * d[3];
             ff += st.fx[i] * st.fx[i] + st.fy[i] * st.fy[i];
         }
         let mix = if ff > 0.0 { alpha * (vv / ff).sqrt() } else { 0.0 };
         let keep = 1.0 - alpha;
         let mut v2max = 0.0f64;
         for i in 0..n {
-            st.vx[i] = keep * st.vx[i] + mix * st.fx[i];
-            st.vy[i] = keep * st.vy[i] + mix * st.fy[i];
-            v2max = v2max.max(st.vx[i] * st.vx[i] + st.vy[i] * st.vy[i]);
+            let d = &mut st.pv[i].0;
+            d[2] = keep * d[2] + mix * st.fx[i];
+            d[3] = keep * d[3] + mix * st.fy[i];
+            v2max = v2max.max(d[2] * d[2] + d[3] * d[3]);
         }
         let vmax = v2max.sqrt();
         let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };
-        for i in 0..n {
-            st.x[i] += dtx * st.vx[i];
-            st.y[i] += dtx * st.vy[i];
+        for d in &mut st.pv[..n] {
+            let d = &mut d.0;
+            d[0] += dtx * d[2];
+            d[1] += dtx * d[3];
         }
         let previous = energy;
         energy = sim.compute_conservative(use_energy)?;
@@ -234,9 +238,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
             }
         }
     }
-    let st = &mut sim.state;
-    st.vx.iter_mut().for_each(|v| *v = 0.0);
-    st.vy.iter_mut().for_each(|v| *v = 0.0);
+    sim.state.zero_velocities();
     if !use_energy {
         energy = sim.compute_conservative(true)?;
         evals += 1;

@@ -9,16 +9,8 @@
 //! [`hertz_disk_disk_meff`]: crate::contact::hertz_disk_disk_meff
 
 use crate::contact::{Coefficients, hertz_disk_disk_energy, hertz_disk_disk_meff};
+use crate::state::PosVel;
 use serde::{Deserialize, Serialize};
-
-/// Position and velocity of one disk, `[x, y, vx, vy]`, the unit the SIMD kernels load with
-/// one 32-byte access.
-#[repr(C, align(32))]
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct DiskRecord(pub [f64; 4]);
-
-/// A record far from every disk: padding pairs point at it and never touch.
-pub(crate) const FAR: DiskRecord = DiskRecord([1e100, 1e100, 0.0, 0.0]);
 
 /// Pairs are padded to a multiple of this (the widest kernel's lanes).
 pub(crate) const PAIR_PAD: usize = 8;
@@ -81,11 +73,12 @@ pub(crate) enum PairMass<'a> {
     PerPair(&'a [f64]),
 }
 
-/// What the pair kernels read. `rec` and `radius` have one extra entry (index N) far from
-/// everything, which padding pairs use.
+/// What the pair kernels read. `rec` has one extra entry (index N) far from everything, which
+/// padding pairs use; `radius` has N, and a pair's `b` past it reads the last (the far record
+/// never touches, whatever its radius).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PairInputs<'a> {
-    pub rec: &'a [DiskRecord],
+    pub rec: &'a [PosVel],
     pub radius: &'a [f64],
     pub pa: &'a [u32],
     pub pb: &'a [u32],
@@ -126,7 +119,7 @@ fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, ba
         let k = base + t;
         let (a, b) = (p.pa[k] as usize, p.pb[k] as usize);
         let (ra, rb) = (p.rec[a].0, p.rec[b].0);
-        let (ri, rj) = (p.radius[a], p.radius[b]);
+        let (ri, rj) = (p.radius[a], p.radius[b.min(p.radius.len() - 1)]);
         let del = [ra[0] - rb[0], ra[1] - rb[1]];
         let rsq = del[0] * del[0] + del[1] * del[1];
         let radsum = ri + rj;
@@ -169,6 +162,7 @@ mod x86 {
         let gamma = _mm256_set1_pd(c.gamma_n);
         let kn04 = _mm256_set1_pd(0.4 * c.kn);
         let sign = _mm256_set1_pd(-0.0);
+        let last = _mm_set1_epi32(p.radius.len() as i32 - 1);
         let mut bad = zero;
         let mut g = 0;
         while 2 * g < out.len() {
@@ -177,7 +171,7 @@ mod x86 {
             // the caller), every index is < rec.len() == radius.len() (the list's build).
             unsafe {
                 let ia = _mm_loadu_si128(p.pa.as_ptr().add(k) as *const __m128i);
-                let ib = _mm_loadu_si128(p.pb.as_ptr().add(k) as *const __m128i);
+                let ib = _mm_min_epu32(_mm_loadu_si128(p.pb.as_ptr().add(k) as *const __m128i), last);
                 let a = [
                     *p.pa.get_unchecked(k),
                     *p.pa.get_unchecked(k + 1),
@@ -272,6 +266,7 @@ mod x86 {
         let gamma = _mm512_set1_pd(c.gamma_n);
         let kn04 = _mm512_set1_pd(0.4 * c.kn);
         let sign = _mm512_set1_epi64(i64::MIN);
+        let last = _mm256_set1_epi32(p.radius.len() as i32 - 1);
         let mut bad: __mmask8 = 0;
         let mut g = 0;
         while 2 * g < out.len() {
@@ -279,7 +274,7 @@ mod x86 {
             // SAFETY (whole body): as in the AVX2 kernel, with 8 pairs.
             unsafe {
                 let ia = _mm256_loadu_si256(p.pa.as_ptr().add(k) as *const __m256i);
-                let ib = _mm256_loadu_si256(p.pb.as_ptr().add(k) as *const __m256i);
+                let ib = _mm256_min_epu32(_mm256_loadu_si256(p.pb.as_ptr().add(k) as *const __m256i), last);
                 let ld = |s: &[u32]| std::array::from_fn(|t| _mm256_load_pd(rec.add(4 * *s.get_unchecked(k + t) as usize)));
                 let (xa, ya, vxa, vya) = transpose8(ld(p.pa));
                 let (xb, yb, vxb, vyb) = transpose8(ld(p.pb));
@@ -370,6 +365,7 @@ mod x86 {
 mod tests {
     use super::*;
     use crate::params::SimParams;
+    use crate::state::FAR;
 
     /// All kernels give the bits of the scalar contact law, for touching, non-touching,
     /// coincident, equal- and unequal-mass pairs, with and without damping, energy and the
@@ -379,12 +375,11 @@ mod tests {
         let mut rng = crate::rng::Rng::new(17);
         let n = 120;
         let mut u = || rng.uniform();
-        let mut rec: Vec<DiskRecord> = (0..n).map(|_| DiskRecord([6.0 * u(), 6.0 * u(), u() - 0.5, u() - 0.5])).collect();
+        let mut rec: Vec<PosVel> = (0..n).map(|_| PosVel([6.0 * u(), 6.0 * u(), u() - 0.5, u() - 0.5])).collect();
         // A coincident pair.
         rec[7] = rec[3];
         rec.push(FAR);
-        let mut radius: Vec<f64> = (0..n).map(|k| if k % 3 == 0 { 0.5 } else { 0.5 + 0.4 * u() }).collect();
-        radius.push(0.5);
+        let radius: Vec<f64> = (0..n).map(|k| if k % 3 == 0 { 0.5 } else { 0.5 + 0.4 * u() }).collect();
         let masses: Vec<f64> = (0..n).map(|_| 0.5 + u()).collect();
         let (mut pa, mut pb) = (Vec::new(), Vec::new());
         for a in 0..n as u32 {
@@ -454,13 +449,15 @@ mod tests {
                     let (a, b) = (pa[k] as usize, pb[k] as usize);
                     let del = [rec[a].0[0] - rec[b].0[0], rec[a].0[1] - rec[b].0[1]];
                     let rsq = del[0] * del[0] + del[1] * del[1];
-                    if rsq < (radius[a] + radius[b]).powi(2) {
+                    // Padding pairs' `b` is the far record, with the last disk's radius.
+                    let (ra, rb) = (radius[a], radius[b.min(n - 1)]);
+                    if rsq < (ra + rb).powi(2) {
                         let m = match mass {
                             PairMass::Uniform(m) => m,
                             PairMass::PerPair(m) => m[k],
                         };
                         let dv = [rec[a].0[2] - rec[b].0[2], rec[a].0[3] - rec[b].0[3]];
-                        let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, radius[a], radius[b], m, &c);
+                        let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, ra, rb, m, &c);
                         assert_eq!(f[2 * k][0].to_bits(), (del[0] * ccel).to_bits());
                         assert_eq!(f[2 * k][1].to_bits(), (del[1] * ccel).to_bits());
                     } else {

@@ -6,7 +6,7 @@
 //! lists were rebuilt, on the storage order, or on the number of threads.
 
 use crate::kernel::PAIR_PAD;
-use crate::state::State;
+use crate::state::{PosVel, State};
 
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
 pub(crate) const BLOCK: usize = 256;
@@ -45,7 +45,8 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
     let mut at = 0usize;
     for (k, len) in lens.iter_mut().enumerate() {
         let i = first + k;
-        let (xi, yi, ri) = (st.x[i], st.y[i], st.radius[i]);
+        let [xi, yi, _, _] = st.pv[i].0;
+        let ri = st.radius[i];
         let c = grid.cell_of(xi, yi);
         let (cx, cy) = (c % nc, c / nc);
         let start = at;
@@ -57,8 +58,9 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
                     if j == i {
                         continue;
                     }
-                    let dx = xi - st.x[j];
-                    let dy = yi - st.y[j];
+                    let [xj, yj, _, _] = st.pv[j].0;
+                    let dx = xi - xj;
+                    let dy = yi - yj;
                     let cut = ri + st.radius[j] + grid.skin;
                     if dx * dx + dy * dy < cut * cut {
                         *out.get_mut(at)? = j as u32;
@@ -89,8 +91,6 @@ pub(crate) struct NeighborList {
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
     pub pairs: usize,
-    /// Radii in storage order and one more (index N) for the padding pairs' far record.
-    pub radius: Vec<f64>,
     /// Per row entry: `2 k + s`, the entry's pair `k` and `s = 1` when the disk is the pair's
     /// `b` (the partner has the lower id; the force counts negative): the slot of the pair
     /// forces that holds the force as this disk feels it ([`crate::pass::PairSums`]). A row
@@ -132,13 +132,14 @@ impl NeighborList {
     /// Largest squared displacement since the last build, and whether a position is not finite.
     pub fn max_displacement2(&self, state: &State) -> (f64, bool) {
         if !self.built || self.x0.len() != state.len() {
-            return (f64::INFINITY, state.x.iter().chain(&state.y).any(|v| !v.is_finite()));
+            return (f64::INFINITY, state.xs().chain(state.ys()).any(|v| !v.is_finite()));
         }
         // As in the integrator: an integer max over the bits of `d2 >= 0` also catches NaN.
         let mut worst = 0u64;
         for i in 0..state.len() {
-            let dx = state.x[i] - self.x0[i];
-            let dy = state.y[i] - self.y0[i];
+            let [x, y, _, _] = state.pv[i].0;
+            let dx = x - self.x0[i];
+            let dy = y - self.y0[i];
             let d2 = dx * dx + dy * dy;
             worst = worst.max(d2.to_bits() & !(1u64 << 63));
         }
@@ -146,24 +147,21 @@ impl NeighborList {
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
 
-    /// Heap memory held, in bytes.
-    pub fn memory_bytes(&self) -> usize {
+    /// Heap memory held, in bytes, by part: the half list (pair ends and masses), the
+    /// incidence and its row offsets, the reference positions, the cell grid, the block
+    /// ranges and the wall candidates.
+    pub fn memory_parts(&self) -> [(&'static str, usize); 6] {
         fn cap<T>(v: &Vec<T>) -> usize {
             v.capacity() * std::mem::size_of::<T>()
         }
-        cap(&self.offsets)
-            + cap(&self.pair_a)
-            + cap(&self.pair_b)
-            + cap(&self.pair_meff)
-            + cap(&self.radius)
-            + cap(&self.incidence)
-            + cap(&self.blocks)
-            + cap(&self.inner)
-            + cap(&self.outer)
-            + cap(&self.x0)
-            + cap(&self.y0)
-            + cap(&self.cell_start)
-            + cap(&self.cell_items)
+        [
+            ("half list", cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff)),
+            ("incidence", cap(&self.incidence) + cap(&self.offsets)),
+            ("reference positions", cap(&self.x0) + cap(&self.y0)),
+            ("cell grid", cap(&self.cell_start) + cap(&self.cell_items)),
+            ("blocks", cap(&self.blocks)),
+            ("wall candidates", cap(&self.inner) + cap(&self.outer)),
+        ]
     }
 
     /// The partners (storage indices) of disk `i`, in id order.
@@ -213,7 +211,8 @@ impl NeighborList {
         self.cell_start.clear();
         self.cell_start.resize(ncell + 2, 0);
         for i in 0..n {
-            self.cell_start[grid.cell_of(state.x[i], state.y[i]) + 1] += 1;
+            let [x, y, _, _] = state.pv[i].0;
+            self.cell_start[grid.cell_of(x, y) + 1] += 1;
         }
         for c in 0..ncell {
             self.cell_start[c + 1] += self.cell_start[c];
@@ -222,7 +221,8 @@ impl NeighborList {
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
         for i in (0..n).rev() {
-            let end = &mut self.cell_start[grid.cell_of(state.x[i], state.y[i]) + 1];
+            let [x, y, _, _] = state.pv[i].0;
+            let end = &mut self.cell_start[grid.cell_of(x, y) + 1];
             *end -= 1;
             self.cell_items[*end as usize] = i as u32;
         }
@@ -321,9 +321,6 @@ impl NeighborList {
                 self.pair_meff.push(1.0);
             }
         }
-        self.radius.clear();
-        self.radius.extend_from_slice(&state.radius);
-        self.radius.push(1.0);
         self.index_blocks();
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
         // (once, after the first build; later builds of a similar size reuse the memory).
@@ -336,7 +333,8 @@ impl NeighborList {
         self.inner.clear();
         self.outer.clear();
         for i in 0..n {
-            let dist = (state.x[i] * state.x[i] + state.y[i] * state.y[i]).sqrt();
+            let [x, y, _, _] = state.pv[i].0;
+            let dist = (x * x + y * y).sqrt();
             let reach = state.radius[i] + skin;
             if dist < state.r_in + reach {
                 self.inner.push(i as u32);
@@ -350,9 +348,9 @@ impl NeighborList {
         self.outer.sort_unstable_by_key(|&i| ids[i as usize]);
 
         self.x0.clear();
-        self.x0.extend_from_slice(&state.x);
+        self.x0.extend(state.xs());
         self.y0.clear();
-        self.y0.extend_from_slice(&state.y);
+        self.y0.extend(state.ys());
         self.r_in0 = state.r_in;
         self.built = true;
         self.builds += 1;
@@ -399,9 +397,10 @@ impl NeighborList {
         let n = state.len();
         let order = &mut self.cell_items;
         let st = state;
-        let take = |st: &State, k: usize| ([st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]], st.id[k]);
-        let put = |st: &mut State, k: usize, (v, id): ([f64; 8], u64)| {
-            [st.x[k], st.y[k], st.vx[k], st.vy[k], st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
+        let take = |st: &State, k: usize| (st.pv[k], [st.fx[k], st.fy[k], st.radius[k], st.mass[k]], st.id[k]);
+        let put = |st: &mut State, k: usize, (pv, v, id): (PosVel, [f64; 4], u64)| {
+            st.pv[k] = pv;
+            [st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
             st.id[k] = id;
         };
         for start in 0..n {
@@ -462,10 +461,10 @@ mod tests {
         pool.install(|| {
             let sparse = disks(3000, 60.0, 3);
             let mut dense = sparse.clone();
-            for (x, y) in dense.x.iter_mut().zip(dense.y.iter_mut()) {
+            for i in 0..dense.len() {
                 // Pulled towards the middle of the annulus: about three times the partners.
-                *x *= 0.6;
-                *y *= 0.6;
+                let [x, y] = dense.position(i);
+                dense.set_position(i, [x * 0.6, y * 0.6]);
             }
             dense.r_out = 36.0;
             dense.r_in = 1.2;

@@ -169,7 +169,7 @@ pub fn contact_stats(sim: &mut Simulation) -> Result<ContactStats> {
         let mut outer = 0;
         for i in 0..n {
             if c.wall[i] > 0 {
-                let d = (st.x[i] * st.x[i] + st.y[i] * st.y[i]).sqrt();
+                let d = (st.x(i) * st.x(i) + st.y(i) * st.y(i)).sqrt();
                 if d - st.r_in < st.r_out - d { inner += 1 } else { outer += 1 }
             }
         }
@@ -271,10 +271,10 @@ fn compress_affine(st: &mut State, r_new: f64) {
     let r_in = st.r_in;
     let s = (r_new - r_in) / (st.r_out - r_in);
     for i in 0..st.len() {
-        let d = (st.x[i] * st.x[i] + st.y[i] * st.y[i]).sqrt();
+        let [x, y] = st.position(i);
+        let d = (x * x + y * y).sqrt();
         let k = (r_in + (d - r_in) * s) / d;
-        st.x[i] *= k;
-        st.y[i] *= k;
+        st.set_position(i, [x * k, y * k]);
     }
     st.r_out = r_new;
 }
@@ -304,22 +304,21 @@ fn free_weak_rattlers(sim: &mut Simulation) -> Result<usize> {
         let overlap_at = |x: f64, y: f64| {
             let mut worst = f64::NEG_INFINITY;
             for &j in &row {
-                let d = ri + st.radius[j] - ((x - st.x[j]).powi(2) + (y - st.y[j]).powi(2)).sqrt();
+                let d = ri + st.radius[j] - ((x - st.x(j)).powi(2) + (y - st.y(j)).powi(2)).sqrt();
                 worst = worst.max(d);
             }
             let r = (x * x + y * y).sqrt();
             worst.max(ri - (r - st.r_in)).max(ri - (st.r_out - r))
         };
-        if overlap_at(st.x[i], st.y[i]) > 1e-4 * ri {
+        if overlap_at(st.x(i), st.y(i)) > 1e-4 * ri {
             continue;
         }
         let (ux, uy) = (fx / f, fy / f);
         let mut s = 1e-7;
         while s <= 0.1 {
-            let (x, y) = (st.x[i] + s * ux, st.y[i] + s * uy);
+            let (x, y) = (st.x(i) + s * ux, st.y(i) + s * uy);
             if overlap_at(x, y) < 0.0 {
-                sim.state.x[i] = x;
-                sim.state.y[i] = y;
+                sim.state.set_position(i, [x, y]);
                 moved += 1;
                 break;
             }

@@ -3,7 +3,8 @@
 //! [`Kernel`] says. The operations are the same in every version (auto-vectorized lanes do each
 //! disk's arithmetic in the same order, and no multiply–add is contracted), so the bits are too.
 
-use crate::kernel::{DiskRecord, Kernel};
+use crate::kernel::Kernel;
+use crate::state::PosVel;
 
 /// Calls `$f` in the version compiled for `$kernel`'s instruction set.
 macro_rules! multiversion {
@@ -32,16 +33,12 @@ pub(crate) struct Step {
 
 /// One chunk of the disks' arrays.
 pub(crate) struct DiskChunk<'a> {
-    pub x: &'a mut [f64],
-    pub y: &'a mut [f64],
-    pub vx: &'a mut [f64],
-    pub vy: &'a mut [f64],
+    pub pv: &'a mut [PosVel],
     pub fx: &'a mut [f64],
     pub fy: &'a mut [f64],
     pub m: &'a [f64],
     pub x0: &'a [f64],
     pub y0: &'a [f64],
-    pub rec: &'a mut [DiskRecord],
 }
 
 /// Largest squared displacement as the bits of `d2 >= 0` or NaN: as integers they order like
@@ -53,9 +50,8 @@ fn worst_bits(worst: u64, d2: f64) -> u64 {
 }
 
 /// `FINISH`: drag and final half kick of this step first (`fix viscous`, then `fix nve/sphere`
-/// `final_integrate`); then the first half kick and drift of the next step; the records get the
-/// new positions and half-step velocities. Returns the largest squared displacement from
-/// `(x0, y0)` as bits ([`worst_bits`]).
+/// `final_integrate`); then the first half kick and drift of the next step, in the records.
+/// Returns the largest squared displacement from `(x0, y0)` as bits ([`worst_bits`]).
 #[inline(always)]
 fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
     match s.uniform_mass {
@@ -67,32 +63,26 @@ fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
 /// [`kick_drift_body`] with `dt/2 / m` either `dtfm` for every disk (`UNIFORM`) or per disk.
 #[inline(always)]
 fn kick_drift_mass<const FINISH: bool, const UNIFORM: bool>(c: DiskChunk<'_>, s: Step, dtfm: f64) -> u64 {
-    let len = c.x.len();
-    let (x, y, vx, vy, fx, fy) = (
-        &mut c.x[..len],
-        &mut c.y[..len],
-        &mut c.vx[..len],
-        &mut c.vy[..len],
-        &mut c.fx[..len],
-        &mut c.fy[..len],
-    );
-    let (m, x0, y0, rec) = (&c.m[..len], &c.x0[..len], &c.y0[..len], &mut c.rec[..len]);
+    let len = c.pv.len();
+    let (pv, fx, fy) = (&mut c.pv[..len], &mut c.fx[..len], &mut c.fy[..len]);
+    let (m, x0, y0) = (&c.m[..len], &c.x0[..len], &c.y0[..len]);
     let mut worst = 0u64;
     for k in 0..len {
         let dtfm = if UNIFORM { dtfm } else { s.dtf / m[k] };
+        let [mut x, mut y, mut vx, mut vy] = pv[k].0;
         if FINISH {
-            fx[k] -= s.nu * vx[k];
-            fy[k] -= s.nu * vy[k];
-            vx[k] += dtfm * fx[k];
-            vy[k] += dtfm * fy[k];
+            fx[k] -= s.nu * vx;
+            fy[k] -= s.nu * vy;
+            vx += dtfm * fx[k];
+            vy += dtfm * fy[k];
         }
-        vx[k] += dtfm * fx[k];
-        vy[k] += dtfm * fy[k];
-        x[k] += s.dt * vx[k];
-        y[k] += s.dt * vy[k];
-        rec[k] = DiskRecord([x[k], y[k], vx[k], vy[k]]);
-        let dx = x[k] - x0[k];
-        let dy = y[k] - y0[k];
+        vx += dtfm * fx[k];
+        vy += dtfm * fy[k];
+        x += s.dt * vx;
+        y += s.dt * vy;
+        pv[k] = PosVel([x, y, vx, vy]);
+        let dx = x - x0[k];
+        let dy = y - y0[k];
         worst = worst_bits(worst, dx * dx + dy * dy);
     }
     worst

@@ -3,11 +3,11 @@
 
 use crate::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature};
 use crate::error::{Result, SimError, Wall};
-use crate::kernel::{DiskRecord, FAR, Kernel, PairInputs, PairMass, pair_forces};
+use crate::kernel::{Kernel, PairInputs, PairMass, pair_forces};
 use crate::neighbor::{BLOCK, NeighborList};
 use crate::params::{SimParams, WallModel};
 use crate::pass::{DiskChunk, PairSums, Step};
-use crate::state::State;
+use crate::state::{PosVel, State};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -56,27 +56,19 @@ pub struct Simulation {
     rings: Vec<Vec<[f64; 2]>>,
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
     pair_energy: f64,
-    /// `[x, y, vx, vy]` per disk (and the far record last), what the pair kernels load.
-    rec: Vec<DiskRecord>,
-    /// Whether `rec` holds the current positions and velocities (set by the integrator passes,
-    /// which write it, and spent by the next force evaluation).
-    rec_fresh: bool,
     kernel: Kernel,
 }
 
 const CHUNK: usize = 256;
 
-/// One chunk of x, y, vx, vy, fx, fy and the records.
-type SevenChunk<'a> = (
-    (((((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]), &'a mut [f64]),
-    &'a mut [DiskRecord],
-);
+/// One chunk of the records, fx and fy.
+type DiskChunks<'a> = ((&'a mut [PosVel], &'a mut [f64]), &'a mut [f64]);
 
 /// One slab's fx, fy and its window of pair forces.
 type SlabChunk<'a> = ((&'a mut [f64], &'a mut [f64]), &'a mut Vec<[f64; 2]>);
 
-/// One chunk of fx, fy, vx, vy.
-type KickChunk<'a> = (((&'a mut [f64], &'a mut [f64]), &'a mut [f64]), &'a mut [f64]);
+/// One chunk of fx, fy and the records.
+type KickChunk<'a> = ((&'a mut [f64], &'a mut [f64]), &'a mut [PosVel]);
 
 impl Simulation {
     /// Validates `state` and `params`, checks the time step against the stability limit of
@@ -106,8 +98,6 @@ impl Simulation {
             loads_energy: 0.0,
             rings: Vec::new(),
             pair_energy: 0.0,
-            rec: Vec::new(),
-            rec_fresh: false,
             kernel: Kernel::detect(),
         };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
@@ -166,16 +156,29 @@ impl Simulation {
     }
 
     /// Heap memory held by the state and the scratch, in bytes (divide by N for the memory per
-    /// disk).
+    /// disk): the sum of [`Simulation::memory_parts`].
     pub fn memory_bytes(&self) -> usize {
+        self.memory_parts().iter().map(|p| p.1).sum()
+    }
+
+    /// Heap memory by part, in bytes, capacities as allocated: the state's records
+    /// (`[x, y, vx, vy]`), forces, radii, masses and ids, the window of pair forces, and the
+    /// neighbour search's lists and scratch.
+    pub fn memory_parts(&self) -> Vec<(&'static str, usize)> {
+        fn cap<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
         let st = &self.state;
-        let per_disk = st.id.capacity() * 8
-            + [&st.x, &st.y, &st.vx, &st.vy, &st.fx, &st.fy, &st.radius, &st.mass]
-                .iter()
-                .map(|v| v.capacity() * 8)
-                .sum::<usize>();
-        let rings = self.rings.iter().map(|r| r.capacity() * 16).sum::<usize>();
-        per_disk + self.rec.capacity() * std::mem::size_of::<DiskRecord>() + self.nl.memory_bytes() + rings
+        let mut parts = vec![
+            ("records", cap(&st.pv)),
+            ("forces", cap(&st.fx) + cap(&st.fy)),
+            ("radii", cap(&st.radius)),
+            ("masses", cap(&st.mass)),
+            ("ids", cap(&st.id)),
+            ("force window", self.rings.iter().map(cap).sum()),
+        ];
+        parts.extend(self.nl.memory_parts());
+        parts
     }
 
     /// Number of neighbour-list builds and spatial re-sorts so far.
@@ -209,8 +212,6 @@ impl Simulation {
         if self.nl.needs_rebuild(max_disp2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
             let parallel = self.parallel();
             self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
-            // A re-sort moves the disks.
-            self.rec_fresh = false;
         }
         Ok(())
     }
@@ -289,17 +290,9 @@ impl Simulation {
     fn evaluate_contacts<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
         let parallel = self.parallel();
         let st = &mut self.state;
-        let n = st.len();
-        if !std::mem::take(&mut self.rec_fresh) || self.rec.len() != n + 1 {
-            self.rec.resize(n + 1, FAR);
-            for (i, r) in self.rec[..n].iter_mut().enumerate() {
-                *r = DiskRecord([st.x[i], st.y[i], st.vx[i], st.vy[i]]);
-            }
-            self.rec[n] = FAR;
-        }
         let inputs = PairInputs {
-            rec: &self.rec,
-            radius: &self.nl.radius,
+            rec: &st.pv,
+            radius: &st.radius,
             pa: &self.nl.pair_a,
             pb: &self.nl.pair_b,
             mass: match self.nl.uniform_meff {
@@ -366,33 +359,34 @@ impl Simulation {
         let nu = self.params.nu;
         let parallel = self.parallel();
         let st = &mut self.state;
+        let n = st.len();
         let m = &st.mass[..];
-        let body = |(c, (((fx, fy), vx), vy)): (usize, KickChunk<'_>)| {
+        let body = |(c, ((fx, fy), pv)): (usize, KickChunk<'_>)| {
             let base = c * CHUNK;
             for k in 0..fx.len() {
-                fx[k] -= nu * vx[k];
-                fy[k] -= nu * vy[k];
+                let v = &mut pv[k].0;
+                fx[k] -= nu * v[2];
+                fy[k] -= nu * v[3];
                 if let Some(dtf) = kick {
                     let dtfm = dtf / m[base + k];
-                    vx[k] += dtfm * fx[k];
-                    vy[k] += dtfm * fy[k];
+                    v[2] += dtfm * fx[k];
+                    v[3] += dtfm * fy[k];
                 }
             }
         };
+        let pv = &mut st.pv[..n];
         if parallel {
             st.fx
                 .par_chunks_mut(CHUNK)
                 .zip(st.fy.par_chunks_mut(CHUNK))
-                .zip(st.vx.par_chunks_mut(CHUNK))
-                .zip(st.vy.par_chunks_mut(CHUNK))
+                .zip(pv.par_chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(body);
         } else {
             st.fx
                 .chunks_mut(CHUNK)
                 .zip(st.fy.chunks_mut(CHUNK))
-                .zip(st.vx.chunks_mut(CHUNK))
-                .zip(st.vy.chunks_mut(CHUNK))
+                .zip(pv.chunks_mut(CHUNK))
                 .enumerate()
                 .for_each(body);
         }
@@ -418,7 +412,8 @@ impl Simulation {
             for &i in list {
                 let i = i as usize;
                 let ri = st.radius[i];
-                match disk_wall_geometry(wall, st.x[i], st.y[i], ri, wall_radius) {
+                let [x, y, vx, vy] = st.pv[i].0;
+                match disk_wall_geometry(wall, x, y, ri, wall_radius) {
                     WallGeometry::Apart => {}
                     WallGeometry::Crossed { distance } => {
                         return Err(SimError::WallCrossed {
@@ -433,7 +428,7 @@ impl Simulation {
                             (WallModel::Geometric, Wall::Inner) => [st.v_in * rhat[0], st.v_in * rhat[1]],
                             _ => [0.0, 0.0],
                         };
-                        let vr = [st.vx[i] - vwall[0], st.vy[i] - vwall[1]];
+                        let vr = [vx - vwall[0], vy - vwall[1]];
                         let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass[i], rwall, &c);
                         let (fwx, fwy) = (del[0] * ccel, del[1] * ccel);
                         st.fx[i] += fwx;
@@ -524,14 +519,16 @@ impl Simulation {
             return self.kick_drift::<false>(dt, dtf, parallel);
         }
         let st = &mut self.state;
-        for i in 0..st.len() {
+        let n = st.len();
+        for i in 0..n {
             let dtfm = dtf / st.mass[i];
-            st.vx[i] += dtfm * st.fx[i];
-            st.vy[i] += dtfm * st.fy[i];
-            st.x[i] += dt * st.vx[i];
-            st.y[i] += dt * st.vy[i];
+            let d = &mut st.pv[i].0;
+            d[2] += dtfm * st.fx[i];
+            d[3] += dtfm * st.fy[i];
+            d[0] += dt * d[2];
+            d[1] += dt * d[3];
         }
-        let bad = st.x.iter().chain(&st.y).any(|v| !v.is_finite());
+        let bad = st.pv[..n].iter().any(|d| !(d.0[0].is_finite() && d.0[1].is_finite()));
         (f64::INFINITY, bad)
     }
 
@@ -546,60 +543,29 @@ impl Simulation {
         let kernel = self.kernel;
         let st = &mut self.state;
         let n = st.len();
-        self.rec.resize(n + 1, FAR);
-        self.rec[n] = FAR;
         let (x0, y0) = self.nl.reference();
         let m = &st.mass[..];
-        let body = |(c, ((((((x, y), vx), vy), fx), fy), rec)): (usize, SevenChunk<'_>)| {
+        let body = |(c, ((pv, fx), fy)): (usize, DiskChunks<'_>)| {
             let base = c * CHUNK;
-            let len = x.len();
+            let len = pv.len();
             let (m, x0, y0) = (&m[base..base + len], &x0[base..base + len], &y0[base..base + len]);
-            crate::pass::kick_drift::<FINISH>(
-                kernel,
-                DiskChunk {
-                    x,
-                    y,
-                    vx,
-                    vy,
-                    fx,
-                    fy,
-                    m,
-                    x0,
-                    y0,
-                    rec,
-                },
-                s,
-            )
+            crate::pass::kick_drift::<FINISH>(kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, s)
         };
-        let rec = &mut self.rec[..n];
+        let pv = &mut st.pv[..n];
         let worst = if parallel {
-            st.x.par_chunks_mut(CHUNK)
-                .zip(st.y.par_chunks_mut(CHUNK))
-                .zip(st.vx.par_chunks_mut(CHUNK))
-                .zip(st.vy.par_chunks_mut(CHUNK))
+            pv.par_chunks_mut(CHUNK)
                 .zip(st.fx.par_chunks_mut(CHUNK))
                 .zip(st.fy.par_chunks_mut(CHUNK))
-                .zip(rec.par_chunks_mut(CHUNK))
                 .enumerate()
                 .map(body)
                 .reduce(|| 0, u64::max)
         } else {
             let mut worst = 0;
-            for chunk in
-                st.x.chunks_mut(CHUNK)
-                    .zip(st.y.chunks_mut(CHUNK))
-                    .zip(st.vx.chunks_mut(CHUNK))
-                    .zip(st.vy.chunks_mut(CHUNK))
-                    .zip(st.fx.chunks_mut(CHUNK))
-                    .zip(st.fy.chunks_mut(CHUNK))
-                    .zip(rec.chunks_mut(CHUNK))
-                    .enumerate()
-            {
+            for chunk in pv.chunks_mut(CHUNK).zip(st.fx.chunks_mut(CHUNK)).zip(st.fy.chunks_mut(CHUNK)).enumerate() {
                 worst = worst.max(body(chunk));
             }
             worst
         };
-        self.rec_fresh = true;
         let worst = f64::from_bits(worst);
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
@@ -622,9 +588,9 @@ impl Simulation {
         let mut var = vec![0.0f64; st.len()];
         for (i, j) in pairs.into_iter().map(|(i, j)| (i as usize, j as usize)) {
             let (ri, rj) = (st.radius[i], st.radius[j]);
-            let d = ri + rj - (st.x[i] - st.x[j]).hypot(st.y[i] - st.y[j]);
+            let d = ri + rj - (st.x(i) - st.x(j)).hypot(st.y(i) - st.y(j));
             let k = 1.5 * kn * (d.max(0.0) * ri * rj / (ri + rj)).sqrt();
-            let u = ulp(st.x[i].abs().max(st.y[i].abs()).max(st.x[j].abs()).max(st.y[j].abs()));
+            let u = ulp(st.x(i).abs().max(st.y(i).abs()).max(st.x(j).abs()).max(st.y(j).abs()));
             var[i] += (k * u) * (k * u);
             var[j] += (k * u) * (k * u);
         }
@@ -633,11 +599,11 @@ impl Simulation {
             let rwall = wall_curvature(model, w, radius);
             for &i in list {
                 let i = i as usize;
-                if let WallGeometry::Contact { delta, .. } = disk_wall_geometry(w, st.x[i], st.y[i], st.radius[i], radius) {
+                if let WallGeometry::Contact { delta, .. } = disk_wall_geometry(w, st.x(i), st.y(i), st.radius[i], radius) {
                     let ri = st.radius[i];
                     let d = ri - delta;
                     let k = 1.5 * kn * (d * ri * rwall / (rwall + ri)).sqrt();
-                    let u = ulp(st.x[i].abs().max(st.y[i].abs()).max(radius));
+                    let u = ulp(st.x(i).abs().max(st.y(i).abs()).max(radius));
                     var[i] += (k * u) * (k * u);
                 }
             }
@@ -659,8 +625,8 @@ impl Simulation {
                 if j <= i {
                     continue;
                 }
-                let dx = st.x[i] - st.x[j];
-                let dy = st.y[i] - st.y[j];
+                let dx = st.x(i) - st.x(j);
+                let dy = st.y(i) - st.y(j);
                 let radsum = st.radius[i] + st.radius[j];
                 if dx * dx + dy * dy < radsum * radsum {
                     per_disk[i] += 1;
@@ -672,7 +638,7 @@ impl Simulation {
         for (w, list, radius) in [(Wall::Inner, &self.nl.inner, st.r_in), (Wall::Outer, &self.nl.outer, st.r_out)] {
             for &i in list {
                 let i = i as usize;
-                if let WallGeometry::Contact { .. } = disk_wall_geometry(w, st.x[i], st.y[i], st.radius[i], radius) {
+                if let WallGeometry::Contact { .. } = disk_wall_geometry(w, st.x(i), st.y(i), st.radius[i], radius) {
                     per_disk[i] += 1;
                     wall[i] += 1;
                 }
@@ -773,13 +739,7 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
                 compute(&mut end, ring);
             }
         }
-        crate::pass::pair_sums(
-            kernel,
-            PairSums { pf: ring, ..sums },
-            first_disk,
-            fxb,
-            fyb,
-        );
+        crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, fxb, fyb);
     }
     if ENERGY {
         debug_assert!(first == 0);
@@ -807,10 +767,10 @@ fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
 fn first_nonfinite(st: &State) -> SimError {
     for i in 0..st.len() {
         for (field, value) in [
-            ("x", st.x[i]),
-            ("y", st.y[i]),
-            ("vx", st.vx[i]),
-            ("vy", st.vy[i]),
+            ("x", st.x(i)),
+            ("y", st.y(i)),
+            ("vx", st.vx(i)),
+            ("vy", st.vy(i)),
             ("fx", st.fx[i]),
             ("fy", st.fy[i]),
         ] {
@@ -828,7 +788,7 @@ fn first_nonfinite(st: &State) -> SimError {
 fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
     for i in 0..st.len() {
         for j in nl.row(i) {
-            if st.x[i] == st.x[j] && st.y[i] == st.y[j] {
+            if st.x(i) == st.x(j) && st.y(i) == st.y(j) {
                 let (a, b) = (st.id[i].min(st.id[j]), st.id[i].max(st.id[j]));
                 return SimError::CoincidentDisks { id_a: a, id_b: b };
             }
@@ -858,9 +818,8 @@ mod tests {
             }
         }
         let mut s = State::at_rest(x, y, radius, mass, r_in, r_out).unwrap();
-        for (i, (vx, vy)) in s.vx.iter_mut().zip(s.vy.iter_mut()).enumerate() {
-            *vx = (i % 7) as f64 * 0.01 - 0.03;
-            *vy = (i % 5) as f64 * 0.01 - 0.02;
+        for i in 0..s.len() {
+            s.set_velocity(i, [(i % 7) as f64 * 0.01 - 0.03, (i % 5) as f64 * 0.01 - 0.02]);
         }
         s
     }

@@ -1,30 +1,39 @@
-//! The serializable state of the system, in structure-of-arrays form.
+//! The serializable state of the system.
 //!
-//! The arrays are in the simulator's current storage order, which it changes when it re-sorts
-//! the disks spatially; `id` is the stable identity (the LAMMPS atom id). Use
+//! The disks are in the simulator's current storage order, which it changes when it re-sorts
+//! them spatially; `id` is the stable identity (the LAMMPS atom id). Use
 //! [`State::sorted_by_id`] to read per-disk values in a fixed order.
+//!
+//! Positions and velocities are held once, as one `[x, y, vx, vy]` record per disk: the unit
+//! the pair kernels load (one 32-byte access per disk) and the integrator updates. Read them
+//! with [`State::x`], [`State::position`], [`State::xs`] and the like. Serialized, a state is
+//! the plain arrays `id, x, y, vx, vy, fx, fy, radius, mass` and the walls and step.
 
 use crate::error::{Result, SimError};
 use serde::{Deserialize, Serialize};
+
+/// Position and velocity of one disk, `[x, y, vx, vy]`, the unit the SIMD kernels load with
+/// one 32-byte access.
+#[repr(C, align(32))]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct PosVel(pub [f64; 4]);
+
+/// A record far from every disk: the state keeps one after the last disk, and the pair
+/// kernels' padding pairs point at it and never touch.
+pub(crate) const FAR: PosVel = PosVel([1e100, 1e100, 0.0, 0.0]);
 
 /// Positions, velocities, forces, radii and masses of the disks plus the two walls.
 ///
 /// The forces are those of the last force evaluation, and are part of the state because the
 /// damping they contain saw the half-step velocity, which the state does not keep: velocity
 /// Verlet resumed from `(x, v)` alone would not give the same bits.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct State {
     /// Stable disk identity (LAMMPS atom id), unique.
     pub id: Vec<u64>,
-    /// Position x \[length\], origin at the centre of the annulus.
-    pub x: Vec<f64>,
-    /// Position y \[length\].
-    pub y: Vec<f64>,
-    /// Velocity x \[length/time\].
-    pub vx: Vec<f64>,
-    /// Velocity y \[length/time\].
-    pub vy: Vec<f64>,
+    /// `[x, y, vx, vy]` per disk \[length, length/time\], origin at the centre of the annulus,
+    /// and [`FAR`] at index N.
+    pub(crate) pv: Vec<PosVel>,
     /// Force x \[force\] of the last evaluation (pairs, walls, viscous).
     pub fx: Vec<f64>,
     /// Force y \[force\] of the last evaluation.
@@ -58,28 +67,94 @@ pub struct DiskRecord {
     pub mass: f64,
 }
 
+/// The serialized form of a [`State`]: every per-disk quantity as its own array.
+#[derive(Serialize, Deserialize)]
+#[serde(rename = "State", deny_unknown_fields)]
+struct StateArrays<X> {
+    id: Vec<u64>,
+    x: X,
+    y: X,
+    vx: X,
+    vy: X,
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    radius: Vec<f64>,
+    mass: Vec<f64>,
+    r_in: f64,
+    v_in: f64,
+    r_out: f64,
+    step: u64,
+}
+
+/// Component `c` of the records, serialized as a sequence without a copy.
+struct Column<'a>(&'a [PosVel], usize);
+
+impl Serialize for Column<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+        serializer.collect_seq(self.0.iter().map(|r| r.0[self.1]))
+    }
+}
+
+impl Serialize for State {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+        let disks = &self.pv[..self.len().min(self.pv.len())];
+        StateArrays {
+            id: self.id.clone(),
+            x: Column(disks, 0),
+            y: Column(disks, 1),
+            vx: Column(disks, 2),
+            vy: Column(disks, 3),
+            fx: self.fx.clone(),
+            fy: self.fy.clone(),
+            radius: self.radius.clone(),
+            mass: self.mass.clone(),
+            r_in: self.r_in,
+            v_in: self.v_in,
+            r_out: self.r_out,
+            step: self.step,
+        }
+        .serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for State {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
+        let a = StateArrays::<Vec<f64>>::deserialize(deserializer)?;
+        let n = a.id.len();
+        for (field, len) in [("x", a.x.len()), ("y", a.y.len()), ("vx", a.vx.len()), ("vy", a.vy.len())] {
+            if len != n {
+                return Err(serde::de::Error::custom(format!("state field `{field}` has {len} values, `id` has {n}")));
+            }
+        }
+        Ok(Self {
+            pv: records(&a.x, &a.y, &a.vx, &a.vy),
+            id: a.id,
+            fx: a.fx,
+            fy: a.fy,
+            radius: a.radius,
+            mass: a.mass,
+            r_in: a.r_in,
+            v_in: a.v_in,
+            r_out: a.r_out,
+            step: a.step,
+        })
+    }
+}
+
+/// The records of equally long columns, and [`FAR`] last.
+fn records(x: &[f64], y: &[f64], vx: &[f64], vy: &[f64]) -> Vec<PosVel> {
+    let mut pv = Vec::with_capacity(x.len() + 1);
+    pv.extend((0..x.len()).map(|i| PosVel([x[i], y[i], vx[i], vy[i]])));
+    pv.push(FAR);
+    pv
+}
+
 impl State {
     /// Builds a state at rest (zero velocities and forces) from positions, radii and masses,
     /// with ids `1..=N` in the given order.
     pub fn at_rest(x: Vec<f64>, y: Vec<f64>, radius: Vec<f64>, mass: Vec<f64>, r_in: f64, r_out: f64) -> Result<Self> {
         let n = x.len();
-        let state = Self {
-            id: (1..=n as u64).collect(),
-            x,
-            y,
-            vx: vec![0.0; n],
-            vy: vec![0.0; n],
-            fx: vec![0.0; n],
-            fy: vec![0.0; n],
-            radius,
-            mass,
-            r_in,
-            v_in: 0.0,
-            r_out,
-            step: 0,
-        };
-        state.validate()?;
-        Ok(state)
+        Self::from_arrays((1..=n as u64).collect(), x, y, vec![0.0; n], vec![0.0; n], radius, mass, r_in, r_out)
     }
 
     /// Builds a state from full arrays (ids, positions, velocities, radii, masses); forces zero.
@@ -96,12 +171,17 @@ impl State {
         r_out: f64,
     ) -> Result<Self> {
         let n = id.len();
+        if n == 0 {
+            return Err(SimError::NoDisks);
+        }
+        for (field, len) in [("x", x.len()), ("y", y.len()), ("vx", vx.len()), ("vy", vy.len())] {
+            if len != n {
+                return Err(SimError::LengthMismatch { field, got: len, expected: n });
+            }
+        }
         let state = Self {
             id,
-            x,
-            y,
-            vx,
-            vy,
+            pv: records(&x, &y, &vx, &vy),
             fx: vec![0.0; n],
             fy: vec![0.0; n],
             radius,
@@ -113,6 +193,149 @@ impl State {
         };
         state.validate()?;
         Ok(state)
+    }
+
+    /// Assembles a state from every array and scalar as they are (a file's contents, bit for
+    /// bit); fails only when an array's length differs from `id`'s. Call [`State::validate`]
+    /// for the other checks.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        id: Vec<u64>,
+        [x, y, vx, vy]: [Vec<f64>; 4],
+        [fx, fy, radius, mass]: [Vec<f64>; 4],
+        r_in: f64,
+        v_in: f64,
+        r_out: f64,
+        step: u64,
+    ) -> Result<Self> {
+        let n = id.len();
+        for (field, len) in [
+            ("x", x.len()),
+            ("y", y.len()),
+            ("vx", vx.len()),
+            ("vy", vy.len()),
+            ("fx", fx.len()),
+            ("fy", fy.len()),
+            ("radius", radius.len()),
+            ("mass", mass.len()),
+        ] {
+            if len != n {
+                return Err(SimError::LengthMismatch { field, got: len, expected: n });
+            }
+        }
+        Ok(Self {
+            id,
+            pv: records(&x, &y, &vx, &vy),
+            fx,
+            fy,
+            radius,
+            mass,
+            r_in,
+            v_in,
+            r_out,
+            step,
+        })
+    }
+
+    /// Position x of disk `i` (storage order) \[length\].
+    #[inline]
+    pub fn x(&self, i: usize) -> f64 {
+        self.disk(i)[0]
+    }
+
+    /// Position y of disk `i` \[length\].
+    #[inline]
+    pub fn y(&self, i: usize) -> f64 {
+        self.disk(i)[1]
+    }
+
+    /// Velocity x of disk `i` \[length/time\].
+    #[inline]
+    pub fn vx(&self, i: usize) -> f64 {
+        self.disk(i)[2]
+    }
+
+    /// Velocity y of disk `i` \[length/time\].
+    #[inline]
+    pub fn vy(&self, i: usize) -> f64 {
+        self.disk(i)[3]
+    }
+
+    /// `[x, y]` of disk `i` \[length\].
+    #[inline]
+    pub fn position(&self, i: usize) -> [f64; 2] {
+        let d = self.disk(i);
+        [d[0], d[1]]
+    }
+
+    /// `[vx, vy]` of disk `i` \[length/time\].
+    #[inline]
+    pub fn velocity(&self, i: usize) -> [f64; 2] {
+        let d = self.disk(i);
+        [d[2], d[3]]
+    }
+
+    /// Sets the position of disk `i` \[length\] (a simulation holding the state rebuilds its
+    /// lists, see [`crate::Simulation::state_mut`]).
+    #[inline]
+    pub fn set_position(&mut self, i: usize, [x, y]: [f64; 2]) {
+        let d = self.disk_mut(i);
+        d[0] = x;
+        d[1] = y;
+    }
+
+    /// Sets the velocity of disk `i` \[length/time\].
+    #[inline]
+    pub fn set_velocity(&mut self, i: usize, [vx, vy]: [f64; 2]) {
+        let d = self.disk_mut(i);
+        d[2] = vx;
+        d[3] = vy;
+    }
+
+    /// Sets every velocity to zero.
+    pub fn zero_velocities(&mut self) {
+        let n = self.len();
+        for d in &mut self.pv[..n] {
+            d.0[2] = 0.0;
+            d.0[3] = 0.0;
+        }
+    }
+
+    /// The positions x in storage order \[length\].
+    pub fn xs(&self) -> impl ExactSizeIterator<Item = f64> + Clone + '_ {
+        self.column(0)
+    }
+
+    /// The positions y in storage order \[length\].
+    pub fn ys(&self) -> impl ExactSizeIterator<Item = f64> + Clone + '_ {
+        self.column(1)
+    }
+
+    /// The velocities x in storage order \[length/time\].
+    pub fn vxs(&self) -> impl ExactSizeIterator<Item = f64> + Clone + '_ {
+        self.column(2)
+    }
+
+    /// The velocities y in storage order \[length/time\].
+    pub fn vys(&self) -> impl ExactSizeIterator<Item = f64> + Clone + '_ {
+        self.column(3)
+    }
+
+    /// `[x, y, vx, vy]` of disk `i`.
+    #[inline]
+    fn disk(&self, i: usize) -> &[f64; 4] {
+        assert!(i < self.len(), "disk {i} of {}", self.len());
+        &self.pv[i].0
+    }
+
+    #[inline]
+    fn disk_mut(&mut self, i: usize) -> &mut [f64; 4] {
+        assert!(i < self.len(), "disk {i} of {}", self.len());
+        &mut self.pv[i].0
+    }
+
+    fn column(&self, c: usize) -> impl ExactSizeIterator<Item = f64> + Clone + '_ {
+        self.pv[..self.len()].iter().map(move |r| r.0[c])
     }
 
     /// Number of disks.
@@ -132,11 +355,14 @@ impl State {
         if n == 0 {
             return Err(SimError::NoDisks);
         }
+        if self.pv.len() != n + 1 {
+            return Err(SimError::LengthMismatch {
+                field: "x",
+                got: self.pv.len().saturating_sub(1),
+                expected: n,
+            });
+        }
         for (field, len) in [
-            ("x", self.x.len()),
-            ("y", self.y.len()),
-            ("vx", self.vx.len()),
-            ("vy", self.vy.len()),
             ("fx", self.fx.len()),
             ("fy", self.fy.len()),
             ("radius", self.radius.len()),
@@ -164,14 +390,8 @@ impl State {
         }
         for i in 0..n {
             let id = self.id[i];
-            for (field, value) in [
-                ("x", self.x[i]),
-                ("y", self.y[i]),
-                ("vx", self.vx[i]),
-                ("vy", self.vy[i]),
-                ("fx", self.fx[i]),
-                ("fy", self.fy[i]),
-            ] {
+            let [x, y, vx, vy] = self.pv[i].0;
+            for (field, value) in [("x", x), ("y", y), ("vx", vx), ("vy", vy), ("fx", self.fx[i]), ("fy", self.fy[i])] {
                 if !value.is_finite() {
                     return Err(SimError::NonFiniteDisk { id, field, value });
                 }
@@ -192,7 +412,8 @@ impl State {
     /// is not strictly between the walls.
     pub fn check_inside_walls(&self) -> Result<()> {
         for i in 0..self.len() {
-            let dist = (self.x[i] * self.x[i] + self.y[i] * self.y[i]).sqrt();
+            let [x, y] = self.position(i);
+            let dist = (x * x + y * y).sqrt();
             if dist <= self.r_in {
                 return Err(SimError::WallCrossed {
                     id: self.id[i],
@@ -218,10 +439,10 @@ impl State {
         let mut out: Vec<DiskRecord> = (0..self.len())
             .map(|i| DiskRecord {
                 id: self.id[i],
-                x: self.x[i],
-                y: self.y[i],
-                vx: self.vx[i],
-                vy: self.vy[i],
+                x: self.x(i),
+                y: self.y(i),
+                vx: self.vx(i),
+                vy: self.vy(i),
                 fx: self.fx[i],
                 fy: self.fy[i],
                 radius: self.radius[i],
@@ -241,7 +462,10 @@ impl State {
     /// Kinetic energy `sum m v^2 / 2` \[energy\].
     pub fn kinetic_energy(&self) -> f64 {
         (0..self.len())
-            .map(|i| 0.5 * self.mass[i] * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i]))
+            .map(|i| {
+                let [vx, vy] = self.velocity(i);
+                0.5 * self.mass[i] * (vx * vx + vy * vy)
+            })
             .sum()
     }
 

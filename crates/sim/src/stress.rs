@@ -46,7 +46,7 @@ pub fn disk_virials(sim: &mut Simulation) -> Result<DiskVirials> {
     for &(i, j) in &contacts.pairs {
         let (i, j) = (i as usize, j as usize);
         let (a, b) = if st.id[i] < st.id[j] { (i, j) } else { (j, i) };
-        let del = [st.x[a] - st.x[b], st.y[a] - st.y[b]];
+        let del = [st.x(a) - st.x(b), st.y(a) - st.y(b)];
         let rsq = del[0] * del[0] + del[1] * del[1];
         let ccel = hertz_disk_disk::<false>(del, rsq, [0.0, 0.0], st.radius[a], st.radius[b], st.mass[a], st.mass[b], &c);
         let f = [del[0] * ccel, del[1] * ccel];
@@ -67,7 +67,7 @@ pub fn disk_virials(sim: &mut Simulation) -> Result<DiskVirials> {
             if contacts.wall[i] == 0 {
                 continue;
             }
-            if let WallGeometry::Contact { delta, del, .. } = disk_wall_geometry(wall, st.x[i], st.y[i], st.radius[i], radius) {
+            if let WallGeometry::Contact { delta, del, .. } = disk_wall_geometry(wall, st.x(i), st.y(i), st.radius[i], radius) {
                 let ccel = hertz_disk_wall::<false>(delta, del, [0.0, 0.0], st.radius[i], st.mass[i], rwall, &c);
                 let f = [del[0] * ccel, del[1] * ccel];
                 xx[i] += del[0] * f[0];
@@ -103,13 +103,13 @@ pub fn band_stress(sim: &mut Simulation, edges: &[f64]) -> Result<Vec<BandStress
         })
         .collect();
     for i in 0..st.len() {
-        let d = (st.x[i] * st.x[i] + st.y[i] * st.y[i]).sqrt();
+        let d = (st.x(i) * st.x(i) + st.y(i) * st.y(i)).sqrt();
         let k = edges.partition_point(|&e| e <= d);
         if k == 0 || k > nb {
             continue;
         }
         let b = &mut out[k - 1];
-        let (c, s) = (st.x[i] / d, st.y[i] / d);
+        let (c, s) = (st.x(i) / d, st.y(i) / d);
         // W is symmetric for central forces; use its xy part for both off-diagonals.
         let (wxx, wxy, wyy) = (w.xx[i], w.xy[i], w.yy[i]);
         b.disks += 1;

@@ -45,8 +45,8 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
     let mut damp = vec![0.0f64; n];
     for i in 0..n {
         for j in sim.nl.row(i) {
-            let dx = st.x[i] - st.x[j];
-            let dy = st.y[i] - st.y[j];
+            let dx = st.x(i) - st.x(j);
+            let dy = st.y(i) - st.y(j);
             let (ri, rj) = (st.radius[i], st.radius[j]);
             let d = ri + rj - (dx * dx + dy * dy).sqrt();
             if d <= 0.0 {
@@ -73,7 +73,7 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
         for &i in list {
             let i = i as usize;
             let ri = st.radius[i];
-            if let WallGeometry::Contact { delta, .. } = disk_wall_geometry(wall, st.x[i], st.y[i], ri, radius) {
+            if let WallGeometry::Contact { delta, .. } = disk_wall_geometry(wall, st.x(i), st.y(i), ri, radius) {
                 let reff = ri * rwall / (rwall + ri);
                 let d = ri - delta;
                 stiff[i] += 1.5 * p.kn * (reff * d).sqrt() / st.mass[i];

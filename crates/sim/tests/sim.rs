@@ -52,11 +52,11 @@ fn brute_force(s: &State, p: &SimParams) -> Vec<(u64, f64, f64)> {
                 continue;
             }
             let (a, b, sign) = if s.id[i] < s.id[j] { (i, j, 1.0) } else { (j, i, -1.0) };
-            let del = [s.x[a] - s.x[b], s.y[a] - s.y[b]];
+            let del = [s.x(a) - s.x(b), s.y(a) - s.y(b)];
             let rsq = del[0] * del[0] + del[1] * del[1];
             let radsum = s.radius[a] + s.radius[b];
             if rsq < radsum * radsum {
-                let dv = [s.vx[a] - s.vx[b], s.vy[a] - s.vy[b]];
+                let dv = [s.vx(a) - s.vx(b), s.vy(a) - s.vy(b)];
                 let ccel = hertz_disk_disk::<true>(del, rsq, dv, s.radius[a], s.radius[b], s.mass[a], s.mass[b], &c);
                 if sign > 0.0 {
                     fx += del[0] * ccel;
@@ -68,15 +68,15 @@ fn brute_force(s: &State, p: &SimParams) -> Vec<(u64, f64, f64)> {
             }
         }
         for (wall, radius) in [(Wall::Inner, s.r_in), (Wall::Outer, s.r_out)] {
-            if let WallGeometry::Contact { delta, del, .. } = disk_wall_geometry(wall, s.x[i], s.y[i], s.radius[i], radius) {
+            if let WallGeometry::Contact { delta, del, .. } = disk_wall_geometry(wall, s.x(i), s.y(i), s.radius[i], radius) {
                 let rwall = wall_curvature(WallModel::Lammps, wall, radius);
-                let ccel = hertz_disk_wall::<true>(delta, del, [s.vx[i], s.vy[i]], s.radius[i], s.mass[i], rwall, &c);
+                let ccel = hertz_disk_wall::<true>(delta, del, [s.vx(i), s.vy(i)], s.radius[i], s.mass[i], rwall, &c);
                 fx += del[0] * ccel;
                 fy += del[1] * ccel;
             }
         }
-        fx -= p.nu * s.vx[i];
-        fy -= p.nu * s.vy[i];
+        fx -= p.nu * s.vx(i);
+        fy -= p.nu * s.vy(i);
         out.push((s.id[i], fx, fy));
     }
     out.sort_by_key(|t| t.0);
@@ -139,8 +139,8 @@ fn geometric_wall_sees_the_wall_velocity() {
 fn newton_third_law_is_exact_per_pair() {
     let s = State::at_rest(vec![6.0, 7.13], vec![1.0, 1.27], vec![0.5, 0.7], vec![1.0, 1.3], 4.0, 20.0).unwrap();
     let mut s = s;
-    s.vx = vec![0.3, -0.2];
-    s.vy = vec![-0.1, 0.05];
+    s.set_velocity(0, [0.3, -0.1]);
+    s.set_velocity(1, [-0.2, 0.05]);
     let mut sim = Simulation::new(
         s,
         SimParams {
@@ -204,7 +204,7 @@ fn energy_gradient_is_the_conservative_force() {
     // Disks with contacts at both walls and in the bulk.
     let mut picks: Vec<usize> = Vec::new();
     for i in 0..st0.len() {
-        let d = (st0.x[i].powi(2) + st0.y[i].powi(2)).sqrt();
+        let d = (st0.x(i).powi(2) + st0.y(i).powi(2)).sqrt();
         if (d < st0.r_in + 0.6 && picks.len() < 3) || (d > st0.r_out - 0.6 && picks.len() < 6) || i % 97 == 0 {
             picks.push(i);
         }
@@ -217,15 +217,14 @@ fn energy_gradient_is_the_conservative_force() {
             for (k, sign) in [(0, 1.0), (1, -1.0)] {
                 let s = sim.state_mut();
                 if axis == 0 {
-                    s.x[i] = st0.x[i] + sign * h
+                    s.set_position(i, [st0.x(i) + sign * h, st0.y(i)]);
                 } else {
-                    s.y[i] = st0.y[i] + sign * h
+                    s.set_position(i, [st0.x(i), st0.y(i) + sign * h]);
                 }
                 e[k] = sim.potential_energy().unwrap();
             }
             let s = sim.state_mut();
-            s.x[i] = st0.x[i];
-            s.y[i] = st0.y[i];
+            s.set_position(i, st0.position(i));
             let fd = -(e[0] - e[1]) / (2.0 * h);
             let f = if axis == 0 { st0.fx[i] } else { st0.fy[i] };
             let err = (fd - f).abs() / f.abs().max(1.0);
@@ -268,8 +267,9 @@ fn undamped_nve_conserves_energy_to_order_dt_squared() {
     let mut s = packing_1000().0.clone();
     let mut rng = kappa_sim::rng::Rng::new(5);
     for i in 0..s.len() {
-        s.vx[i] = 0.1 * (rng.uniform() - 0.5) * 3f64.sqrt();
-        s.vy[i] = 0.1 * (rng.uniform() - 0.5) * 3f64.sqrt();
+        let vx = 0.1 * (rng.uniform() - 0.5) * 3f64.sqrt();
+        let vy = 0.1 * (rng.uniform() - 0.5) * 3f64.sqrt();
+        s.set_velocity(i, [vx, vy]);
     }
     let time = 2.0; // about 40 contact times
     let d1 = nve_drift(&s, 1e-3, time);
@@ -302,7 +302,11 @@ fn one_and_two_threads_give_identical_bits() {
     };
     let (a, b) = (run(1), run(2));
     assert_same_bits(&a, &b);
-    assert_eq!(bits(&a.x), bits(&b.x), "storage order must agree too");
+    assert_eq!(
+        bits(&a.xs().collect::<Vec<_>>()),
+        bits(&b.xs().collect::<Vec<_>>()),
+        "storage order must agree too"
+    );
 }
 
 #[test]
@@ -377,7 +381,7 @@ fn fire_minimizes_a_pressed_packing() {
     .unwrap();
     assert!(r.converged() && r.max_force < 1e-9, "{r:?}");
     assert!(r.energy < u0);
-    assert!(sim.state().vx.iter().all(|&v| v == 0.0));
+    assert!(sim.state().vxs().all(|v| v == 0.0));
     // The energy criterion alone stops it too.
     let mut sim = Simulation::new(pressed_1000(), SimParams::default()).unwrap();
     let r = minimize(
@@ -397,7 +401,8 @@ fn fire_minimizes_a_pressed_packing() {
 fn disk_crossing_a_wall_is_an_error_naming_it() {
     let s = State::at_rest(vec![4.6, 8.0], vec![0.0, 0.0], vec![0.5, 0.5], vec![1.0; 2], 4.0, 10.0).unwrap();
     let mut sim = Simulation::new(s, SimParams::default()).unwrap();
-    sim.state_mut().vx[0] = -1000.0;
+    let v = sim.state().velocity(0);
+    sim.state_mut().set_velocity(0, [-1000.0, v[1]]);
     let mut err = None;
     for _ in 0..10 {
         if let Err(e) = sim.step(4.0, 0.0) {
@@ -465,7 +470,8 @@ fn bad_input_is_a_typed_error() {
     let r_in = sim.state().r_in;
     sim.step(r_in, 0.0).unwrap();
     let id = sim.state().id[17];
-    sim.state_mut().vy[17] = f64::NAN;
+    let v = sim.state().velocity(17);
+    sim.state_mut().set_velocity(17, [v[0], f64::NAN]);
     let e = sim.step(r_in, 0.0);
     assert!(matches!(e, Err(SimError::NonFiniteDisk { id: i, .. }) if i == id), "{e:?}");
     assert!(matches!(sim.step(100.0, 0.0), Err(SimError::BadWalls { .. })));
@@ -558,8 +564,10 @@ fn potential_energy_leaves_the_forces_alone_even_across_a_resort() {
     }
     let before = sim.state().sorted_by_id();
     // Editing the state invalidates the lists: the energy evaluation rebuilds and re-sorts.
-    for v in sim.state_mut().x.iter_mut() {
-        *v *= 1.0 + 1e-12;
+    let st = sim.state_mut();
+    for i in 0..st.len() {
+        let [x, y] = st.position(i);
+        st.set_position(i, [x * (1.0 + 1e-12), y]);
     }
     let before: Vec<_> = before.iter().map(|d| (d.id, d.fx, d.fy)).collect();
     let u = sim.potential_energy().unwrap();
@@ -888,15 +896,23 @@ fn force_round_off_matches_one_ulp_perturbations() {
     for _ in 0..4 {
         let mut moved = Simulation::new(sim.state().clone(), sim.params().clone()).unwrap();
         let st = moved.state_mut();
-        for v in st.x.iter_mut().chain(st.y.iter_mut()) {
+        // Every x, then every y, by -1, 0 or +1 ulp.
+        let mut nudge = |v: f64| {
             let u = rng.uniform();
-            *v = if u < 1.0 / 3.0 {
+            if u < 1.0 / 3.0 {
                 v.next_down()
             } else if u < 2.0 / 3.0 {
-                *v
+                v
             } else {
                 v.next_up()
-            };
+            }
+        };
+        for axis in 0..2 {
+            for i in 0..st.len() {
+                let mut p = st.position(i);
+                p[axis] = nudge(p[axis]);
+                st.set_position(i, p);
+            }
         }
         moved.compute_forces(ForceMode::Conservative).unwrap();
         for (a, b) in reference.iter().zip(by_id(moved.state())) {

@@ -853,10 +853,10 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     let s = &packing.state;
     let g = root.create_group("state")?;
     g.write_u64s("id", &s.id)?;
-    g.write_f64s("x", &s.x)?;
-    g.write_f64s("y", &s.y)?;
-    g.write_f64s("vx", &s.vx)?;
-    g.write_f64s("vy", &s.vy)?;
+    g.write_f64s("x", &s.xs().collect::<Vec<_>>())?;
+    g.write_f64s("y", &s.ys().collect::<Vec<_>>())?;
+    g.write_f64s("vx", &s.vxs().collect::<Vec<_>>())?;
+    g.write_f64s("vy", &s.vys().collect::<Vec<_>>())?;
     g.write_f64s("fx", &s.fx)?;
     g.write_f64s("fy", &s.fy)?;
     g.write_f64s("radius", &s.radius)?;
@@ -913,21 +913,16 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
     let (_r, root) = open(path, KIND_PACKING)?;
     let g = root.group("state")?;
     let mut t = Table::new(&g, path);
-    let state = State {
-        id: t.u64s("id")?,
-        x: t.f64s("x")?,
-        y: t.f64s("y")?,
-        vx: t.f64s("vx")?,
-        vy: t.f64s("vy")?,
-        fx: t.f64s("fx")?,
-        fy: t.f64s("fy")?,
-        radius: t.f64s("radius")?,
-        mass: t.f64s("mass")?,
-        r_in: g.get_f64("r_in")?,
-        v_in: g.get_f64("v_in")?,
-        r_out: g.get_f64("r_out")?,
-        step: g.get_u64("step")?,
-    };
+    let state = State::from_parts(
+        t.u64s("id")?,
+        [t.f64s("x")?, t.f64s("y")?, t.f64s("vx")?, t.f64s("vy")?],
+        [t.f64s("fx")?, t.f64s("fy")?, t.f64s("radius")?, t.f64s("mass")?],
+        g.get_f64("r_in")?,
+        g.get_f64("v_in")?,
+        g.get_f64("r_out")?,
+        g.get_u64("step")?,
+    )
+    .map_err(|e| invalid(path, "/state", e.to_string()))?;
     let g = root.group("report")?;
     let f = g.group("final_fire")?;
     let reason_text = f.get_str("reason")?;

@@ -652,10 +652,11 @@ impl StoreSink<'_> {
             })?;
         }
         if frame_due {
+            let (x, y): (Vec<f64>, Vec<f64>) = (st.xs().collect(), st.ys().collect());
             w.write_frame(&kappa_store::DiskFrame {
                 time,
-                x: &st.x,
-                y: &st.y,
+                x: &x,
+                y: &y,
                 radius: &st.radius,
                 r_in: st.r_in,
                 r_out: st.r_out,

@@ -295,21 +295,16 @@ fn packing() -> PackingRecord {
     PackingRecord {
         id: "p0".into(),
         seed: 3,
-        state: State {
-            id: vec![5, 3, 1, 2, 4],
-            x: f(1.1),
-            y: f(-0.7),
-            vx: f(1e-12),
-            vy: vec![0.0; n],
-            fx,
-            fy: f(2e-9),
-            radius: vec![0.5, 0.7, 0.5, 0.7, 0.5],
-            mass: vec![1.0; n],
-            r_in: 3.0,
-            v_in: 0.0,
-            r_out: 9.876_543_210_123,
-            step: 42,
-        },
+        state: State::from_parts(
+            vec![5, 3, 1, 2, 4],
+            [f(1.1), f(-0.7), f(1e-12), vec![0.0; n]],
+            [fx, f(2e-9), vec![0.5, 0.7, 0.5, 0.7, 0.5], vec![1.0; n]],
+            3.0,
+            0.0,
+            9.876_543_210_123,
+            42,
+        )
+        .unwrap(),
         report: PackingReport {
             n,
             phi: 0.88,
@@ -360,7 +355,9 @@ fn packing_round_trips_bit_for_bit() {
     let (back, prov, params) = layout::read_packing(&path).unwrap();
     assert_eq!(back, p);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    for (a, b) in [(&back.state.x, &p.state.x), (&back.state.fx, &p.state.fx), (&back.state.vx, &p.state.vx)] {
+    let (x, xb) = (p.state.xs().collect::<Vec<_>>(), back.state.xs().collect::<Vec<_>>());
+    let (vx, vxb) = (p.state.vxs().collect::<Vec<_>>(), back.state.vxs().collect::<Vec<_>>());
+    for (a, b) in [(&xb, &x), (&back.state.fx, &p.state.fx), (&vxb, &vx)] {
         assert_eq!(bits(a), bits(b));
     }
     assert_eq!(prov, provenance());
