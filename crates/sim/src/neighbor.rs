@@ -115,9 +115,9 @@ pub(crate) struct NeighborList {
     last_sort_step: Option<u64>,
     pub builds: u64,
     pub sorts: u64,
-    // Cell-grid scratch: cell `c` holds `cell_items[cell_start[c + 1]..cell_start[c + 2]]`.
+    // Cell-grid scratch: cell `c` holds `items[cell_start[c + 1]..cell_start[c + 2]]`, where
+    // `items` is the memory of `pair_a` while the list is built (it is rebuilt afterwards).
     cell_start: Vec<u32>,
-    cell_items: Vec<u32>,
 }
 
 impl NeighborList {
@@ -158,7 +158,7 @@ impl NeighborList {
             ("half list", cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff)),
             ("incidence", cap(&self.incidence) + cap(&self.offsets)),
             ("reference positions", cap(&self.x0) + cap(&self.y0)),
-            ("cell grid", cap(&self.cell_start) + cap(&self.cell_items)),
+            ("cell grid", cap(&self.cell_start)),
             ("blocks", cap(&self.blocks)),
             ("wall candidates", cap(&self.inner) + cap(&self.outer)),
         ]
@@ -218,17 +218,19 @@ impl NeighborList {
             self.cell_start[c + 1] += self.cell_start[c];
         }
         self.cell_start[ncell + 1] = n as u32;
-        self.cell_items.clear();
-        self.cell_items.resize(n, 0);
+        // The disks of the cells in the memory of the half list, which is rebuilt below.
+        let mut items = std::mem::take(&mut self.pair_a);
+        items.clear();
+        items.resize(n, 0);
         for i in (0..n).rev() {
             let [x, y, _, _] = state.pv[i].0;
             let end = &mut self.cell_start[grid.cell_of(x, y) + 1];
             *end -= 1;
-            self.cell_items[*end as usize] = i as u32;
+            items[*end as usize] = i as u32;
         }
         let sort_due = sort_interval > 0 && self.last_sort_step.is_none_or(|s| state.step >= s + sort_interval);
         if sort_due {
-            self.permute(state);
+            permute(state, &mut items);
             self.last_sort_step = Some(state.step);
             self.sorts += 1;
         }
@@ -250,7 +252,7 @@ impl NeighborList {
             self.incidence.resize(self.incidence.capacity(), 0);
             let (out1, out2) = self.incidence.split_at_mut(split);
             let (lens1, lens2) = self.offsets[1..].split_at_mut(h);
-            let (cells, items, st) = (&self.cell_start[1..], &self.cell_items[..], &*state);
+            let (cells, items, st) = (&self.cell_start[1..], &items[..], &*state);
             let (c1, c2) = rayon::join(
                 || search_rows(st, &grid, cells, items, 0, lens1, out1),
                 || search_rows(st, &grid, cells, items, h, lens2, out2),
@@ -263,8 +265,8 @@ impl NeighborList {
         }
         while !done {
             self.incidence.resize(self.incidence.capacity(), 0);
-            let (cells, items) = (&self.cell_start[1..], &self.cell_items[..]);
-            match search_rows(state, &grid, cells, items, 0, &mut self.offsets[1..], &mut self.incidence) {
+            let cells = &self.cell_start[1..];
+            match search_rows(state, &grid, cells, &items, 0, &mut self.offsets[1..], &mut self.incidence) {
                 Some(count) => {
                     self.incidence.truncate(count);
                     done = true;
@@ -277,7 +279,8 @@ impl NeighborList {
         }
 
         // Half list and incidence: pair numbers in row order of the lower storage index.
-        self.pair_a.clear();
+        items.clear();
+        self.pair_a = items;
         self.pair_b.clear();
         self.pair_meff.clear();
         let m0 = state.mass.first().copied().unwrap_or(1.0);
@@ -325,7 +328,9 @@ impl NeighborList {
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
         // (once, after the first build; later builds of a similar size reuse the memory).
         tighten(&mut self.incidence, 512);
-        tighten(&mut self.pair_a, 64);
+        // (`pair_a` keeps room for the cells' N disks of the next build.)
+        let room = 64 + n.saturating_sub(self.pair_a.len());
+        tighten(&mut self.pair_a, room);
         tighten(&mut self.pair_b, 64);
         tighten(&mut self.pair_meff, 64);
 
@@ -388,42 +393,42 @@ impl NeighborList {
         }
     }
 
-    /// Reorders the disks of `state` into cell order (row-major cells, storage order within a
-    /// cell): new index `k` holds old disk `cell_items[k]`, which becomes `k`.
-    /// In place, cycle by cycle (a permutation is a product of disjoint cycles), so no array
-    /// is copied; the top bit of `cell_items` marks the places done.
-    fn permute(&mut self, state: &mut State) {
-        const DONE: u32 = 1 << 31;
-        let n = state.len();
-        let order = &mut self.cell_items;
-        let st = state;
-        let take = |st: &State, k: usize| (st.pv[k], [st.fx[k], st.fy[k], st.radius[k], st.mass[k]], st.id[k]);
-        let put = |st: &mut State, k: usize, (pv, v, id): (PosVel, [f64; 4], u64)| {
-            st.pv[k] = pv;
-            [st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
-            st.id[k] = id;
-        };
-        for start in 0..n {
-            if order[start] & DONE != 0 {
-                continue;
-            }
-            let first = take(st, start);
-            let mut k = start;
-            loop {
-                let src = order[k] as usize;
-                order[k] |= DONE;
-                if src == start {
-                    put(st, k, first);
-                    break;
-                }
-                let v = take(st, src);
-                put(st, k, v);
-                k = src;
-            }
+}
+
+/// Reorders the disks of `state` into cell order (row-major cells, storage order within a
+/// cell): new index `k` holds old disk `order[k]`, which becomes `k`.
+/// In place, cycle by cycle (a permutation is a product of disjoint cycles), so no array
+/// is copied; the top bit of `order` marks the places done (it ends as the identity).
+fn permute(state: &mut State, order: &mut [u32]) {
+    const DONE: u32 = 1 << 31;
+    let n = state.len();
+    let st = state;
+    let take = |st: &State, k: usize| (st.pv[k], [st.fx[k], st.fy[k], st.radius[k], st.mass[k]], st.id[k]);
+    let put = |st: &mut State, k: usize, (pv, v, id): (PosVel, [f64; 4], u64)| {
+        st.pv[k] = pv;
+        [st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
+        st.id[k] = id;
+    };
+    for start in 0..n {
+        if order[start] & DONE != 0 {
+            continue;
         }
-        for (k, item) in order.iter_mut().enumerate().take(n) {
-            *item = k as u32;
+        let first = take(st, start);
+        let mut k = start;
+        loop {
+            let src = order[k] as usize;
+            order[k] |= DONE;
+            if src == start {
+                put(st, k, first);
+                break;
+            }
+            let v = take(st, src);
+            put(st, k, v);
+            k = src;
         }
+    }
+    for (k, item) in order.iter_mut().enumerate().take(n) {
+        *item = k as u32;
     }
 }
 
