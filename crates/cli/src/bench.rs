@@ -7,7 +7,7 @@ use anyhow::Context as _;
 use clap::Args;
 use kappa_lammps::DeckRun;
 use kappa_lammps::runner::{bench_lammps, find_lmp};
-use kappa_sim::{Kernel, SimParams, Simulation, State, bench_packing, bench_state_with, fire_vs_damped};
+use kappa_sim::{Kernel, SimParams, State, bench_packing, bench_state_with, fire_vs_damped};
 use serde::Serialize;
 
 use crate::exit::{Fail, Failure, failure};
@@ -84,6 +84,8 @@ struct BenchReport {
     particle_steps_per_s: f64,
     /// Every repeat's kappa rate.
     runs: Vec<f64>,
+    /// Heap bytes per disk of kappa's simulator at the end of the drive.
+    bytes_per_disk: f64,
     /// With --compare-lammps: LAMMPS's median rate, and kappa's over it (also in `lammps`).
     #[serde(skip_serializing_if = "Option::is_none")]
     lammps_particle_steps_per_s: Option<f64>,
@@ -166,7 +168,7 @@ struct ScalingRow {
     /// Median wall-clock and thread-CPU nanoseconds per particle-step.
     ns_per_particle_step: f64,
     cpu_ns_per_particle_step: f64,
-    /// Heap bytes per disk of the simulator in the drive.
+    /// Heap bytes per disk of the simulator at the end of the drive, on these threads.
     bytes_per_disk: f64,
 }
 
@@ -175,15 +177,10 @@ fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
     for n in [1_000usize, 10_000, 100_000, 1_000_000] {
         let state = packing(n, a.phi, a.cache.as_ref())?;
         let steps = ((a.budget / n as f64).round() as u64).max(SCALING_MIN_STEPS);
-        let bytes_per_disk = {
-            let mut sim = Simulation::new(state.clone(), SimParams::default())?;
-            sim.setup_forces()?;
-            kappa_sim::OscillatingDrive::from_period(state.r_in, 0.1, 1.0, 1e-3, 0)?.run(&mut sim, 10)?;
-            sim.memory_bytes() as f64 / n as f64
-        };
-        let (mut rate, mut wall, mut cpu) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut rate, mut wall, mut cpu, mut bytes_per_disk) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
         for _ in 0..a.repeats {
             let r = bench_state_with(state.clone(), SimParams::default(), steps, a.threads, kernel).context("kappa's drive failed")?;
+            bytes_per_disk = r.memory_bytes as f64 / n as f64;
             rate.push(r.particle_steps_per_s);
             wall.push(r.seconds / (n as f64 * steps as f64) * 1e9);
             cpu.push(r.cpu_seconds / (n as f64 * steps as f64) * 1e9);
@@ -295,8 +292,10 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
     };
     let pb = progress::bar(a.repeats as u64, "repeats");
     let (mut kappa, mut kappa_s, mut lammps, mut lammps_s) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut bytes_per_disk = 0.0;
     for _ in 0..a.repeats {
         let r = bench_state_with(state.clone(), params.clone(), a.steps, a.threads, kernel).context("kappa's drive failed")?;
+        bytes_per_disk = r.memory_bytes as f64 / r.n as f64;
         kappa.push(r.particle_steps_per_s);
         kappa_s.push(r.seconds);
         if let (Some(lmp), Some((data, deck, dir))) = (&lmp, &lammps_setup) {
@@ -327,6 +326,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         seconds: median(kappa_s),
         particle_steps_per_s: k,
         runs: kappa,
+        bytes_per_disk,
         lammps_particle_steps_per_s: lammps.as_ref().map(|l| l.particle_steps_per_s),
         ratio: lammps.as_ref().map(|l| l.ratio),
         lammps,
@@ -335,7 +335,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         return output::print_json(&report);
     }
     let mut text = format!(
-        "n = {}, phi = {}, {} steps, median of {}\nkappa  ({} thread(s), {} kernel): {:.4e} particle-steps/s ({:.3} s)\n",
+        "n = {}, phi = {}, {} steps, median of {}\nkappa  ({} thread(s), {} kernel): {:.4e} particle-steps/s ({:.3} s), {:.0} bytes per disk\n",
         report.n,
         report.phi,
         report.steps,
@@ -343,7 +343,8 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         report.threads,
         kernel.name(),
         report.particle_steps_per_s,
-        report.seconds
+        report.seconds,
+        report.bytes_per_disk
     );
     if let Some(l) = &report.lammps {
         text.push_str(&format!(

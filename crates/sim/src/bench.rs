@@ -26,6 +26,9 @@ pub struct BenchResult {
     /// CPU time of the thread that ran the drive \[s\] (Linux; NaN elsewhere): on one thread,
     /// the time the drive would take on an idle machine, whatever else is running.
     pub cpu_seconds: f64,
+    /// Heap memory the simulation holds at the end of the drive \[bytes\]
+    /// ([`Simulation::memory_bytes`], on these threads).
+    pub memory_bytes: usize,
 }
 
 /// CPU time consumed by the calling thread so far \[s\] (NaN where the kernel does not say).
@@ -83,6 +86,12 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
         let cpu_seconds = thread_cpu_seconds() - c0;
         if std::env::var_os("KAPPA_BENCH_VERBOSE").is_some() {
             eprintln!("neighbour builds, sorts: {:?}", sim.neighbor_stats());
+            let parts: Vec<String> = sim
+                .memory_parts()
+                .iter()
+                .map(|(name, b)| format!("{name} {:.1}", *b as f64 / n as f64))
+                .collect();
+            eprintln!("bytes per disk: {}", parts.join(", "));
         }
         Ok(BenchResult {
             n,
@@ -91,6 +100,7 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
             seconds,
             particle_steps_per_s: n as f64 * steps as f64 / seconds,
             cpu_seconds,
+            memory_bytes: sim.memory_bytes(),
         })
     })
 }

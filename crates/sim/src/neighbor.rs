@@ -392,7 +392,6 @@ impl NeighborList {
             u32::MAX
         }
     }
-
 }
 
 /// Reorders the disks of `state` into cell order (row-major cells, storage order within a
