@@ -541,7 +541,7 @@ pub fn measure_annulus(state: &State, sim: &SimParams, p: &AnnulusParams) -> Res
         trace0 += reference.wxx[i] + reference.wyy[i];
     }
     let area_total = std::f64::consts::PI * (r_out * r_out - r_in * r_in);
-    let mass: f64 = ref_state.mass.iter().sum();
+    let mass: f64 = ref_state.masses().sum();
     let density = mass / area_total;
     let bands: Vec<Band> = (0..nb)
         .map(|k| {

@@ -199,7 +199,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         // Semi-implicit Euler, then FIRE mixing with the updated velocity.
         let (mut vv, mut ff) = (0.0, 0.0);
         for i in 0..n {
-            let inv_m = 1.0 / st.mass[i];
+            let inv_m = 1.0 / st.mass(i);
             let d = &mut st.pv[i].0;
             d[2] += dt * st.fx[i] * inv_m;
             d[3] += dt * st.fy[i] * inv_m;

@@ -283,9 +283,8 @@ impl NeighborList {
         self.pair_a = items;
         self.pair_b.clear();
         self.pair_meff.clear();
-        let m0 = state.mass.first().copied().unwrap_or(1.0);
-        let uniform = state.mass.iter().all(|m| m.to_bits() == m0.to_bits());
-        self.uniform_meff = uniform.then(|| crate::contact::effective_mass(m0, m0));
+        let uniform = state.uniform_mass().is_some();
+        self.uniform_meff = state.uniform_mass().map(|m0| crate::contact::effective_mass(m0, m0));
         // The rows hold partner indices; each entry becomes its pair's `2 k + s`, in place
         // (`s = 1` in the row of the pair's `b`). `DONE` marks the converted entries: a partner
         // of lower storage index converted this row's entry when its own row was done (the
@@ -305,7 +304,7 @@ impl NeighborList {
                 self.pair_a.push(a as u32);
                 self.pair_b.push(b as u32);
                 if !uniform {
-                    self.pair_meff.push(crate::contact::effective_mass(state.mass[a], state.mass[b]));
+                    self.pair_meff.push(crate::contact::effective_mass(state.mass(a), state.mass(b)));
                 }
                 self.incidence[e] = (k << 1) | u32::from(!i_is_a) | DONE;
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
@@ -402,10 +401,18 @@ fn permute(state: &mut State, order: &mut [u32]) {
     const DONE: u32 = 1 << 31;
     let n = state.len();
     let st = state;
-    let take = |st: &State, k: usize| (st.pv[k], [st.fx[k], st.fy[k], st.radius[k], st.mass[k]], st.id[k]);
+    // (Equal masses are held once and need no moving.)
+    let per_disk = st.uniform_mass().is_none();
+    let take = |st: &State, k: usize| {
+        let m = if per_disk { st.mass[k] } else { 0.0 };
+        (st.pv[k], [st.fx[k], st.fy[k], st.radius[k], m], st.id[k])
+    };
     let put = |st: &mut State, k: usize, (pv, v, id): (PosVel, [f64; 4], u64)| {
         st.pv[k] = pv;
-        [st.fx[k], st.fy[k], st.radius[k], st.mass[k]] = v;
+        [st.fx[k], st.fy[k], st.radius[k]] = [v[0], v[1], v[2]];
+        if per_disk {
+            st.mass[k] = v[3];
+        }
         st.id[k] = id;
     };
     for start in 0..n {
@@ -455,6 +462,27 @@ mod tests {
     fn lists(nl: &NeighborList) -> Vec<u32> {
         let n = nl.offsets.len() - 1;
         [&nl.offsets[..], &nl.incidence[..nl.offsets[n] as usize], &nl.pair_a, &nl.pair_b].concat()
+    }
+
+    /// A re-sort moves every disk's values with it: per-disk masses, and equal masses held
+    /// once stay so.
+    #[test]
+    fn resort_keeps_each_disks_values() {
+        let base = disks(2000, 40.0, 7);
+        let masses: Vec<f64> = (0..base.len()).map(|i| if i % 3 == 0 { 1.96 } else { 1.0 }).collect();
+        let xs: Vec<f64> = base.xs().collect();
+        let ys: Vec<f64> = base.ys().collect();
+        let mixed = State::at_rest(xs, ys, base.radius.clone(), masses, base.r_in, base.r_out).unwrap();
+        for state in [base, mixed] {
+            let before = state.sorted_by_id();
+            let mut moved = state.clone();
+            let mut nl = NeighborList::default();
+            nl.build(&mut moved, 0.3, 1, false);
+            assert_eq!(nl.sorts, 1);
+            assert_ne!(moved.id, state.id, "the disks were re-sorted");
+            assert_eq!(moved.sorted_by_id(), before);
+            assert_eq!(moved.uniform_mass(), state.uniform_mass());
+        }
     }
 
     /// The rows searched on two threads are the serial ones, also when a build needs far more

@@ -36,6 +36,7 @@ pub(crate) struct DiskChunk<'a> {
     pub pv: &'a mut [PosVel],
     pub fx: &'a mut [f64],
     pub fy: &'a mut [f64],
+    /// Per-disk masses, empty when [`Step::uniform_mass`] is set.
     pub m: &'a [f64],
     pub x0: &'a [f64],
     pub y0: &'a [f64],
@@ -65,7 +66,8 @@ fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
 fn kick_drift_mass<const FINISH: bool, const UNIFORM: bool>(c: DiskChunk<'_>, s: Step, dtfm: f64) -> u64 {
     let len = c.pv.len();
     let (pv, fx, fy) = (&mut c.pv[..len], &mut c.fx[..len], &mut c.fy[..len]);
-    let (m, x0, y0) = (&c.m[..len], &c.x0[..len], &c.y0[..len]);
+    let m = if UNIFORM { c.m } else { &c.m[..len] };
+    let (x0, y0) = (&c.x0[..len], &c.y0[..len]);
     let mut worst = 0u64;
     for k in 0..len {
         let dtfm = if UNIFORM { dtfm } else { s.dtf / m[k] };

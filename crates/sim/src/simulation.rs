@@ -173,7 +173,7 @@ impl Simulation {
             ("records", cap(&st.pv)),
             ("forces", cap(&st.fx) + cap(&st.fy)),
             ("radii", cap(&st.radius)),
-            ("masses", cap(&st.mass)),
+            ("masses", cap(st.mass_storage())),
             ("ids", cap(&st.id)),
             ("force window", self.rings.iter().map(cap).sum()),
         ];
@@ -360,7 +360,7 @@ impl Simulation {
         let parallel = self.parallel();
         let st = &mut self.state;
         let n = st.len();
-        let m = &st.mass[..];
+        let (m, uniform) = (&st.mass[..], st.uniform_mass());
         let body = |(c, ((fx, fy), pv)): (usize, KickChunk<'_>)| {
             let base = c * CHUNK;
             for k in 0..fx.len() {
@@ -368,7 +368,7 @@ impl Simulation {
                 fx[k] -= nu * v[2];
                 fy[k] -= nu * v[3];
                 if let Some(dtf) = kick {
-                    let dtfm = dtf / m[base + k];
+                    let dtfm = dtf / uniform.unwrap_or_else(|| m[base + k]);
                     v[2] += dtfm * fx[k];
                     v[3] += dtfm * fy[k];
                 }
@@ -429,7 +429,7 @@ impl Simulation {
                             _ => [0.0, 0.0],
                         };
                         let vr = [vx - vwall[0], vy - vwall[1]];
-                        let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass[i], rwall, &c);
+                        let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass(i), rwall, &c);
                         let (fwx, fwy) = (del[0] * ccel, del[1] * ccel);
                         st.fx[i] += fwx;
                         st.fy[i] += fwy;
@@ -521,7 +521,7 @@ impl Simulation {
         let st = &mut self.state;
         let n = st.len();
         for i in 0..n {
-            let dtfm = dtf / st.mass[i];
+            let dtfm = dtf / st.mass(i);
             let d = &mut st.pv[i].0;
             d[2] += dtfm * st.fx[i];
             d[3] += dtfm * st.fy[i];
@@ -538,7 +538,7 @@ impl Simulation {
             nu: self.params.nu,
             dt,
             dtf,
-            uniform_mass: self.nl.uniform_meff.map(|_| self.state.mass[0]),
+            uniform_mass: self.state.uniform_mass(),
         };
         let kernel = self.kernel;
         let st = &mut self.state;
@@ -548,7 +548,9 @@ impl Simulation {
         let body = |(c, ((pv, fx), fy)): (usize, DiskChunks<'_>)| {
             let base = c * CHUNK;
             let len = pv.len();
-            let (m, x0, y0) = (&m[base..base + len], &x0[base..base + len], &y0[base..base + len]);
+            // (One mass for all when they are equal: the chunk gets none.)
+            let m = if s.uniform_mass.is_some() { &[][..] } else { &m[base..base + len] };
+            let (x0, y0) = (&x0[base..base + len], &y0[base..base + len]);
             crate::pass::kick_drift::<FINISH>(kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, s)
         };
         let pv = &mut st.pv[..n];

@@ -40,8 +40,9 @@ pub struct State {
     pub fy: Vec<f64>,
     /// Disk radius R \[length\], > 0.
     pub radius: Vec<f64>,
-    /// Disk mass m \[mass\], > 0.
-    pub mass: Vec<f64>,
+    /// Disk mass m \[mass\], > 0: one entry when every disk has the same (see
+    /// [`State::mass`], [`State::uniform_mass`]), else one per disk.
+    pub(crate) mass: Vec<f64>,
     /// Inner wall radius r_in \[length\], set by the caller each step.
     pub r_in: f64,
     /// Inner wall radial velocity v_in \[length/time\] (positive outward); used only by
@@ -67,15 +68,15 @@ pub struct DiskRecord {
     pub mass: f64,
 }
 
-/// The serialized form of a [`State`]: every per-disk quantity as its own array.
-#[derive(Serialize, Deserialize)]
+/// The serialized form of a [`State`], as read: every per-disk quantity as its own array.
+#[derive(Deserialize)]
 #[serde(rename = "State", deny_unknown_fields)]
-struct StateArrays<X> {
+struct StateIn {
     id: Vec<u64>,
-    x: X,
-    y: X,
-    vx: X,
-    vy: X,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
     fx: Vec<f64>,
     fy: Vec<f64>,
     radius: Vec<f64>,
@@ -86,28 +87,46 @@ struct StateArrays<X> {
     step: u64,
 }
 
-/// Component `c` of the records, serialized as a sequence without a copy.
-struct Column<'a>(&'a [PosVel], usize);
+/// The same fields, as written, borrowed from the state (no copy).
+#[derive(Serialize)]
+#[serde(rename = "State", bound = "X: Iterator<Item = f64> + Clone, M: Iterator<Item = f64> + Clone")]
+struct StateOut<'a, X, M> {
+    id: &'a [u64],
+    x: Column<X>,
+    y: Column<X>,
+    vx: Column<X>,
+    vy: Column<X>,
+    fx: &'a [f64],
+    fy: &'a [f64],
+    radius: &'a [f64],
+    mass: Column<M>,
+    r_in: f64,
+    v_in: f64,
+    r_out: f64,
+    step: u64,
+}
 
-impl Serialize for Column<'_> {
+/// A sequence serialized from an iterator.
+struct Column<I>(I);
+
+impl<I: Iterator<Item = f64> + Clone> Serialize for Column<I> {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
-        serializer.collect_seq(self.0.iter().map(|r| r.0[self.1]))
+        serializer.collect_seq(self.0.clone())
     }
 }
 
 impl Serialize for State {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
-        let disks = &self.pv[..self.len().min(self.pv.len())];
-        StateArrays {
-            id: self.id.clone(),
-            x: Column(disks, 0),
-            y: Column(disks, 1),
-            vx: Column(disks, 2),
-            vy: Column(disks, 3),
-            fx: self.fx.clone(),
-            fy: self.fy.clone(),
-            radius: self.radius.clone(),
-            mass: self.mass.clone(),
+        StateOut {
+            id: &self.id,
+            x: Column(self.column(0)),
+            y: Column(self.column(1)),
+            vx: Column(self.column(2)),
+            vy: Column(self.column(3)),
+            fx: &self.fx,
+            fy: &self.fy,
+            radius: &self.radius,
+            mass: Column(self.masses()),
             r_in: self.r_in,
             v_in: self.v_in,
             r_out: self.r_out,
@@ -119,25 +138,18 @@ impl Serialize for State {
 
 impl<'de> Deserialize<'de> for State {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
-        let a = StateArrays::<Vec<f64>>::deserialize(deserializer)?;
-        let n = a.id.len();
-        for (field, len) in [("x", a.x.len()), ("y", a.y.len()), ("vx", a.vx.len()), ("vy", a.vy.len())] {
-            if len != n {
-                return Err(serde::de::Error::custom(format!("state field `{field}` has {len} values, `id` has {n}")));
-            }
-        }
-        Ok(Self {
-            pv: records(&a.x, &a.y, &a.vx, &a.vy),
-            id: a.id,
-            fx: a.fx,
-            fy: a.fy,
-            radius: a.radius,
-            mass: a.mass,
-            r_in: a.r_in,
-            v_in: a.v_in,
-            r_out: a.r_out,
-            step: a.step,
-        })
+        let a = StateIn::deserialize(deserializer)?;
+        Self::from_parts(a.id, [a.x, a.y, a.vx, a.vy], [a.fx, a.fy, a.radius, a.mass], a.r_in, a.v_in, a.r_out, a.step)
+            .map_err(|e| serde::de::Error::custom(format!("state: {e}")))
+    }
+}
+
+/// One mass when every disk has the same, bit for bit (then the state keeps one number),
+/// else all of them.
+fn compact_masses(mass: Vec<f64>) -> Vec<f64> {
+    match mass.first() {
+        Some(&m0) if mass.iter().all(|m| m.to_bits() == m0.to_bits()) => vec![m0],
+        _ => mass,
     }
 }
 
@@ -171,26 +183,7 @@ impl State {
         r_out: f64,
     ) -> Result<Self> {
         let n = id.len();
-        if n == 0 {
-            return Err(SimError::NoDisks);
-        }
-        for (field, len) in [("x", x.len()), ("y", y.len()), ("vx", vx.len()), ("vy", vy.len())] {
-            if len != n {
-                return Err(SimError::LengthMismatch { field, got: len, expected: n });
-            }
-        }
-        let state = Self {
-            id,
-            pv: records(&x, &y, &vx, &vy),
-            fx: vec![0.0; n],
-            fy: vec![0.0; n],
-            radius,
-            mass,
-            r_in,
-            v_in: 0.0,
-            r_out,
-            step: 0,
-        };
+        let state = Self::from_parts(id, [x, y, vx, vy], [vec![0.0; n], vec![0.0; n], radius, mass], r_in, 0.0, r_out, 0)?;
         state.validate()?;
         Ok(state)
     }
@@ -229,12 +222,36 @@ impl State {
             fx,
             fy,
             radius,
-            mass,
+            mass: compact_masses(mass),
             r_in,
             v_in,
             r_out,
             step,
         })
+    }
+
+    /// Mass of disk `i` \[mass\].
+    #[inline]
+    pub fn mass(&self, i: usize) -> f64 {
+        assert!(i < self.len(), "disk {i} of {}", self.len());
+        if self.mass.len() == 1 { self.mass[0] } else { self.mass[i] }
+    }
+
+    /// The masses in storage order \[mass\].
+    pub fn masses(&self) -> impl ExactSizeIterator<Item = f64> + Clone + '_ {
+        let uniform = self.uniform_mass();
+        (0..self.len()).map(move |i| uniform.unwrap_or_else(|| self.mass[i]))
+    }
+
+    /// The mass of every disk when all are the same (bit for bit) \[mass\].
+    #[inline]
+    pub fn uniform_mass(&self) -> Option<f64> {
+        (self.mass.len() == 1).then(|| self.mass[0])
+    }
+
+    /// The masses as stored: one when [`State::uniform_mass`], else one per disk.
+    pub(crate) fn mass_storage(&self) -> &Vec<f64> {
+        &self.mass
     }
 
     /// Position x of disk `i` (storage order) \[length\].
@@ -366,7 +383,7 @@ impl State {
             ("fx", self.fx.len()),
             ("fy", self.fy.len()),
             ("radius", self.radius.len()),
-            ("mass", self.mass.len()),
+            ("mass", if self.mass.len() == 1 { n } else { self.mass.len() }),
         ] {
             if len != n {
                 return Err(SimError::LengthMismatch { field, got: len, expected: n });
@@ -400,7 +417,7 @@ impl State {
             if !(r.is_finite() && r > 0.0) {
                 return Err(SimError::BadRadius { id, value: r });
             }
-            let m = self.mass[i];
+            let m = self.mass(i);
             if !(m.is_finite() && m > 0.0) {
                 return Err(SimError::BadMass { id, value: m });
             }
@@ -446,7 +463,7 @@ impl State {
                 fx: self.fx[i],
                 fy: self.fy[i],
                 radius: self.radius[i],
-                mass: self.mass[i],
+                mass: self.mass(i),
             })
             .collect();
         out.sort_unstable_by_key(|d| d.id);
@@ -464,7 +481,7 @@ impl State {
         (0..self.len())
             .map(|i| {
                 let [vx, vy] = self.velocity(i);
-                0.5 * self.mass[i] * (vx * vx + vy * vy)
+                0.5 * self.mass(i) * (vx * vx + vy * vy)
             })
             .sum()
     }
@@ -474,5 +491,43 @@ impl State {
         (0..self.len())
             .map(|i| (self.fx[i] * self.fx[i] + self.fy[i] * self.fy[i]).sqrt())
             .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn three(mass: Vec<f64>) -> State {
+        let mut s = State::at_rest(vec![1.0, -2.0, 0.5], vec![2.0, 0.25, -3.0], vec![0.5, 0.7, 0.5], mass, 0.5, 10.0).unwrap();
+        s.set_velocity(1, [0.125, -0.5]);
+        s.fx[2] = 3.0;
+        s
+    }
+
+    /// A state serializes as the plain arrays, every disk's mass included, in the field order
+    /// of the files written before the records (JSON and postcard read back bit for bit), and
+    /// equal masses are held once.
+    #[test]
+    fn serialized_form_is_the_plain_arrays() {
+        let json = r#"{"id":[1,2,3],"x":[1.0,-2.0,0.5],"y":[2.0,0.25,-3.0],"vx":[0.0,0.125,0.0],"vy":[0.0,-0.5,0.0],"fx":[0.0,0.0,3.0],"fy":[0.0,0.0,0.0],"radius":[0.5,0.7,0.5],"mass":[1.0,1.0,1.0],"r_in":0.5,"v_in":0.0,"r_out":10.0,"step":0}"#;
+        let uniform = three(vec![1.0; 3]);
+        assert_eq!(uniform.uniform_mass(), Some(1.0));
+        assert_eq!(uniform.mass_storage().len(), 1);
+        assert_eq!(serde_json::to_string(&uniform).unwrap(), json);
+        assert_eq!(serde_json::from_str::<State>(json).unwrap(), uniform);
+        let mixed = three(vec![1.0, 1.96, 1.0]);
+        assert_eq!(mixed.uniform_mass(), None);
+        assert_eq!(mixed.masses().collect::<Vec<_>>(), [1.0, 1.96, 1.0]);
+        let text = serde_json::to_string(&mixed).unwrap();
+        assert!(text.contains(r#""mass":[1.0,1.96,1.0]"#), "{text}");
+        for s in [uniform, mixed] {
+            let bytes = postcard::to_allocvec(&s).unwrap();
+            assert_eq!(postcard::from_bytes::<State>(&bytes).unwrap(), s);
+        }
+        // Arrays of the wrong length are refused when read.
+        let short = json.replace(r#""vy":[0.0,-0.5,0.0]"#, r#""vy":[0.0,-0.5]"#);
+        let err = serde_json::from_str::<State>(&short).unwrap_err().to_string();
+        assert!(err.contains("vy"), "{err}");
     }
 }

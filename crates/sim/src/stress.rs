@@ -48,7 +48,7 @@ pub fn disk_virials(sim: &mut Simulation) -> Result<DiskVirials> {
         let (a, b) = if st.id[i] < st.id[j] { (i, j) } else { (j, i) };
         let del = [st.x(a) - st.x(b), st.y(a) - st.y(b)];
         let rsq = del[0] * del[0] + del[1] * del[1];
-        let ccel = hertz_disk_disk::<false>(del, rsq, [0.0, 0.0], st.radius[a], st.radius[b], st.mass[a], st.mass[b], &c);
+        let ccel = hertz_disk_disk::<false>(del, rsq, [0.0, 0.0], st.radius[a], st.radius[b], st.mass(a), st.mass(b), &c);
         let f = [del[0] * ccel, del[1] * ccel];
         // del and F flip together for the partner: both get the same half.
         for k in [a, b] {
@@ -68,7 +68,7 @@ pub fn disk_virials(sim: &mut Simulation) -> Result<DiskVirials> {
                 continue;
             }
             if let WallGeometry::Contact { delta, del, .. } = disk_wall_geometry(wall, st.x(i), st.y(i), st.radius[i], radius) {
-                let ccel = hertz_disk_wall::<false>(delta, del, [0.0, 0.0], st.radius[i], st.mass[i], rwall, &c);
+                let ccel = hertz_disk_wall::<false>(delta, del, [0.0, 0.0], st.radius[i], st.mass(i), rwall, &c);
                 let f = [del[0] * ccel, del[1] * ccel];
                 xx[i] += del[0] * f[0];
                 xy[i] += del[0] * f[1];

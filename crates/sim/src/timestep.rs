@@ -53,7 +53,7 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
                 continue;
             }
             let reff = ri * rj / (ri + rj);
-            let (mi, mj) = (st.mass[i], st.mass[j]);
+            let (mi, mj) = (st.mass(i), st.mass(j));
             let meff = mi * mj / (mi + mj);
             let k = 1.5 * p.kn * (reff * d).sqrt();
             let c = meff * p.gamma_n * (reff * d).sqrt();
@@ -76,19 +76,19 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
             if let WallGeometry::Contact { delta, .. } = disk_wall_geometry(wall, st.x(i), st.y(i), ri, radius) {
                 let reff = ri * rwall / (rwall + ri);
                 let d = ri - delta;
-                stiff[i] += 1.5 * p.kn * (reff * d).sqrt() / st.mass[i];
+                stiff[i] += 1.5 * p.kn * (reff * d).sqrt() / st.mass(i);
                 damp[i] += p.gamma_n * (reff * d).sqrt();
             }
         }
     }
     let w2_max = stiff.iter().copied().fold(0.0, f64::max);
-    let eta_max = (0..n).map(|i| damp[i] + p.nu / st.mass[i]).fold(0.0, f64::max);
+    let eta_max = (0..n).map(|i| damp[i] + p.nu / st.mass(i)).fold(0.0, f64::max);
     let (mean_d, reff, meff) = if count > 0 {
         let c = count as f64;
         (sum_d / c, sum_reff / c, sum_meff / c)
     } else {
         let rmean = st.radius.iter().sum::<f64>() / n as f64;
-        let mmean = st.mass.iter().sum::<f64>() / n as f64;
+        let mmean = st.masses().sum::<f64>() / n as f64;
         (0.01 * rmean, 0.5 * rmean, 0.5 * mmean)
     };
     let k = 1.5 * p.kn * (reff * mean_d).sqrt();

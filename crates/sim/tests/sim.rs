@@ -57,7 +57,7 @@ fn brute_force(s: &State, p: &SimParams) -> Vec<(u64, f64, f64)> {
             let radsum = s.radius[a] + s.radius[b];
             if rsq < radsum * radsum {
                 let dv = [s.vx(a) - s.vx(b), s.vy(a) - s.vy(b)];
-                let ccel = hertz_disk_disk::<true>(del, rsq, dv, s.radius[a], s.radius[b], s.mass[a], s.mass[b], &c);
+                let ccel = hertz_disk_disk::<true>(del, rsq, dv, s.radius[a], s.radius[b], s.mass(a), s.mass(b), &c);
                 if sign > 0.0 {
                     fx += del[0] * ccel;
                     fy += del[1] * ccel;
@@ -70,7 +70,7 @@ fn brute_force(s: &State, p: &SimParams) -> Vec<(u64, f64, f64)> {
         for (wall, radius) in [(Wall::Inner, s.r_in), (Wall::Outer, s.r_out)] {
             if let WallGeometry::Contact { delta, del, .. } = disk_wall_geometry(wall, s.x(i), s.y(i), s.radius[i], radius) {
                 let rwall = wall_curvature(WallModel::Lammps, wall, radius);
-                let ccel = hertz_disk_wall::<true>(delta, del, [s.vx(i), s.vy(i)], s.radius[i], s.mass[i], rwall, &c);
+                let ccel = hertz_disk_wall::<true>(delta, del, [s.vx(i), s.vy(i)], s.radius[i], s.mass(i), rwall, &c);
                 fx += del[0] * ccel;
                 fy += del[1] * ccel;
             }

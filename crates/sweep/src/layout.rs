@@ -860,7 +860,7 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     g.write_f64s("fx", &s.fx)?;
     g.write_f64s("fy", &s.fy)?;
     g.write_f64s("radius", &s.radius)?;
-    g.write_f64s("mass", &s.mass)?;
+    g.write_f64s("mass", &s.masses().collect::<Vec<_>>())?;
     g.set_f64("r_in", s.r_in)?;
     g.set_f64("v_in", s.v_in)?;
     g.set_f64("r_out", s.r_out)?;
