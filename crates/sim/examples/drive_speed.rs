@@ -1,5 +1,9 @@
 //! Drive speed on a fresh packing: `cargo run --release -p kappa-sim --example drive_speed -- N STEPS THREADS [KERNEL]`.
 //! KAPPA_STATE=FILE caches the packing (JSON); prints wall and thread-CPU time per particle-step.
+// As the `kappa` binary: large arrays on transparent huge pages.
+#[global_allocator]
+static ALLOC: kappa_sim::alloc::HugePages = kappa_sim::alloc::HugePages;
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let n: usize = a.get(1).map_or(10000, |v| v.parse().unwrap());

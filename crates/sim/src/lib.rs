@@ -35,6 +35,7 @@
 //! its pairs in the id order of its partners, walls in id order: the bits do not depend on the
 //! number of threads, the neighbour-list rebuild schedule or the spatial re-sorting.
 
+pub mod alloc;
 pub mod bench;
 pub mod contact;
 pub mod drive;
