@@ -173,27 +173,38 @@ struct ScalingRow {
 }
 
 fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
-    let mut rows = Vec::new();
-    for n in [1_000usize, 10_000, 100_000, 1_000_000] {
-        let state = packing(n, a.phi, a.cache.as_ref())?;
-        let steps = ((a.budget / n as f64).round() as u64).max(SCALING_MIN_STEPS);
-        let (mut rate, mut wall, mut cpu, mut bytes_per_disk) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
-        for _ in 0..a.repeats {
-            let r = bench_state_with(state.clone(), SimParams::default(), steps, a.threads, kernel).context("kappa's drive failed")?;
-            bytes_per_disk = r.memory_bytes as f64 / n as f64;
+    const SIZES: [usize; 4] = [1_000, 10_000, 100_000, 1_000_000];
+    let states = SIZES.iter().map(|&n| packing(n, a.phi, a.cache.as_ref())).collect::<anyhow::Result<Vec<_>>>()?;
+    let steps: Vec<u64> = SIZES.iter().map(|&n| ((a.budget / n as f64).round() as u64).max(SCALING_MIN_STEPS)).collect();
+    // Repeats outermost, sizes inside: every size sees the same spells of a shared host's
+    // load, so the ratios between sizes hold better than their absolute values.
+    let mut runs = vec![(Vec::new(), Vec::new(), Vec::new(), 0.0); SIZES.len()];
+    let pb = progress::bar((a.repeats * SIZES.len()) as u64, "drives");
+    for _ in 0..a.repeats {
+        for (k, &n) in SIZES.iter().enumerate() {
+            let r = bench_state_with(states[k].clone(), SimParams::default(), steps[k], a.threads, kernel).context("kappa's drive failed")?;
+            let (rate, wall, cpu, bytes) = &mut runs[k];
+            *bytes = r.memory_bytes as f64 / n as f64;
             rate.push(r.particle_steps_per_s);
-            wall.push(r.seconds / (n as f64 * steps as f64) * 1e9);
-            cpu.push(r.cpu_seconds / (n as f64 * steps as f64) * 1e9);
+            wall.push(r.seconds / (n as f64 * steps[k] as f64) * 1e9);
+            cpu.push(r.cpu_seconds / (n as f64 * steps[k] as f64) * 1e9);
+            pb.inc(1);
         }
-        rows.push(ScalingRow {
+    }
+    pb.finish_and_clear();
+    let rows: Vec<ScalingRow> = SIZES
+        .iter()
+        .zip(steps)
+        .zip(runs)
+        .map(|((&n, steps), (rate, wall, cpu, bytes_per_disk))| ScalingRow {
             n,
             steps,
             particle_steps_per_s: median(rate),
             ns_per_particle_step: median(wall),
             cpu_ns_per_particle_step: median(cpu),
             bytes_per_disk,
-        });
-    }
+        })
+        .collect();
     if a.json {
         return output::print_json(&rows);
     }
