@@ -139,21 +139,48 @@ fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64])
     let len = fx.len().min(fy.len());
     debug_assert!(first + len < p.off.len());
     debug_assert!(p.inc.iter().all(|&e| ((e & p.mask) as usize) < p.pf.len()));
-    for k in 0..len {
+    // SAFETY (every access below): every masked entry indexes a slot inside `pf` (the list's
+    // build and the window's size; asserted in debug builds), and the offsets are
+    // nondecreasing and at most inc.len(), for the rows first..first + len + 1.
+    let add = |s: &mut [f64; 2], e: u32| unsafe {
+        let f = p.pf.get_unchecked((e & p.mask) as usize);
+        s[0] += f[0];
+        s[1] += f[1];
+    };
+    // Two rows side by side (two independent add chains, one loop exit for both over their
+    // common length); each row's own sum keeps its order.
+    let mut k = 0;
+    while k + 1 < len {
         let i = first + k;
-        let (a, b) = (p.off[i] as usize, p.off[i + 1] as usize);
-        let (mut sx, mut sy) = (0.0f64, 0.0f64);
-        // SAFETY: every masked entry indexes a slot inside `pf` (the list's build and the
-        // window's size; asserted in debug builds), and a <= b <= inc.len() (the offsets).
+        let (a, m, b) = (p.off[i] as usize, p.off[i + 1] as usize, p.off[i + 2] as usize);
+        let common = (m - a).min(b - m);
+        let (mut s0, mut s1) = ([0.0f64; 2], [0.0f64; 2]);
         unsafe {
-            for &e in p.inc.get_unchecked(a..b) {
-                let f = p.pf.get_unchecked((e & p.mask) as usize);
-                sx += f[0];
-                sy += f[1];
+            for t in 0..common {
+                add(&mut s0, *p.inc.get_unchecked(a + t));
+                add(&mut s1, *p.inc.get_unchecked(m + t));
+            }
+            for &e in p.inc.get_unchecked(a + common..m) {
+                add(&mut s0, e);
+            }
+            for &e in p.inc.get_unchecked(m + common..b) {
+                add(&mut s1, e);
             }
         }
-        fx[k] = sx;
-        fy[k] = sy;
+        [fx[k], fy[k]] = s0;
+        [fx[k + 1], fy[k + 1]] = s1;
+        k += 2;
+    }
+    if k < len {
+        let i = first + k;
+        let (a, b) = (p.off[i] as usize, p.off[i + 1] as usize);
+        let mut s0 = [0.0f64; 2];
+        unsafe {
+            for &e in p.inc.get_unchecked(a..b) {
+                add(&mut s0, e);
+            }
+        }
+        [fx[k], fy[k]] = s0;
     }
 }
 
@@ -176,4 +203,50 @@ fn pair_sums_avx512(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64
 /// [`pair_sums_body`] in `kernel`'s instruction set.
 pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     multiversion!(kernel, pair_sums_portable, pair_sums_avx2, pair_sums_avx512, (p, first, fx, fy))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows summed two at a time (and the last alone when their number is odd) give each
+    /// row's sum in its own order, in every instruction set, from any first row.
+    #[test]
+    fn pair_sums_are_each_rows_sum_in_order() {
+        let mut rng = crate::rng::Rng::new(11);
+        let rows = 41;
+        let mut off = vec![0u32];
+        for _ in 0..rows {
+            let len = (rng.uniform() * 11.0) as u32;
+            off.push(off.last().unwrap() + len);
+        }
+        let slots = 64usize;
+        let pf: Vec<[f64; 2]> = (0..slots).map(|_| [rng.uniform() - 0.5, 1e-3 * (rng.uniform() - 0.5)]).collect();
+        let inc: Vec<u32> = (0..*off.last().unwrap()).map(|_| (rng.uniform() * 1e6) as u32).collect();
+        let mask = (slots - 1) as u32;
+        let p = PairSums {
+            off: &off,
+            inc: &inc,
+            pf: &pf,
+            mask,
+        };
+        for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512] {
+            if !kernel.is_supported() {
+                continue;
+            }
+            for (first, len) in [(0, rows), (3, 1), (5, 2), (7, 9), (0, 40)] {
+                let (mut fx, mut fy) = (vec![f64::NAN; len], vec![f64::NAN; len]);
+                pair_sums(kernel, p, first, &mut fx, &mut fy);
+                for k in 0..len {
+                    let i = first + k;
+                    let (mut sx, mut sy) = (0.0f64, 0.0f64);
+                    for &e in &inc[off[i] as usize..off[i + 1] as usize] {
+                        sx += pf[(e & mask) as usize][0];
+                        sy += pf[(e & mask) as usize][1];
+                    }
+                    assert_eq!((fx[k].to_bits(), fy[k].to_bits()), (sx.to_bits(), sy.to_bits()), "{kernel:?} row {i}");
+                }
+            }
+        }
+    }
 }
