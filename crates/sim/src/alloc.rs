@@ -64,12 +64,16 @@ unsafe impl GlobalAlloc for HugePages {
             // SAFETY: as in `alloc`.
             return unsafe { System.alloc_zeroed(layout) };
         }
-        // SAFETY: as in `alloc`.
-        let ptr = unsafe { System.alloc_zeroed(large(layout)) };
-        if !ptr.is_null() {
-            advise(ptr, layout.size());
+        // Marked first, then zeroed, so that the zeroing faults in huge pages (the system's
+        // zeroed allocation at this alignment writes the zeros itself, before any mark).
+        // SAFETY: as in `alloc`; the block is `layout.size()` bytes long.
+        unsafe {
+            let ptr = self.alloc(layout);
+            if !ptr.is_null() {
+                std::ptr::write_bytes(ptr, 0, layout.size());
+            }
+            ptr
         }
-        ptr
     }
 
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -148,31 +152,40 @@ mod tests {
         let a = HugePages;
         let layout = Layout::from_size_align(4 * HUGE_PAGE, 8).unwrap();
         // SAFETY: a layout of nonzero size, freed with it.
-        unsafe {
-            let p = a.alloc(layout);
-            for off in (0..layout.size()).step_by(4096) {
-                *p.add(off) = 1;
-            }
-            let start = p as usize;
-            let smaps = std::fs::read_to_string("/proc/self/smaps").unwrap();
-            // The mapping that contains the block, and its AnonHugePages line.
-            let mut huge_kb = None;
-            let mut inside = false;
-            for line in smaps.lines() {
-                if let Some((range, _)) = line.split_once(' ')
-                    && let Some((lo, hi)) = range.split_once('-')
-                    && let (Ok(lo), Ok(hi)) = (usize::from_str_radix(lo, 16), usize::from_str_radix(hi, 16))
-                {
-                    inside = lo <= start && start < hi;
-                    continue;
+        for zeroed in [false, true] {
+            unsafe {
+                let p = if zeroed { a.alloc_zeroed(layout) } else { a.alloc(layout) };
+                if !zeroed {
+                    for off in (0..layout.size()).step_by(4096) {
+                        *p.add(off) = 1;
+                    }
                 }
-                if inside && let Some(v) = line.strip_prefix("AnonHugePages:") {
-                    huge_kb = v.trim().trim_end_matches("kB").trim().parse::<usize>().ok();
-                }
+                let huge_kb = huge_kb_under(p).expect("the block's mapping is in smaps");
+                a.dealloc(p, layout);
+                assert!(huge_kb >= 2048, "{huge_kb} kB of huge pages under a marked 8 MiB block (zeroed: {zeroed})");
             }
-            a.dealloc(p, layout);
-            let huge_kb = huge_kb.expect("the block's mapping is in smaps");
-            assert!(huge_kb >= 2048, "{huge_kb} kB of huge pages under a marked 8 MiB block");
         }
+    }
+
+    /// The AnonHugePages of the mapping that holds `p` \[kB\].
+    #[cfg(target_os = "linux")]
+    fn huge_kb_under(p: *mut u8) -> Option<usize> {
+        let start = p as usize;
+        let smaps = std::fs::read_to_string("/proc/self/smaps").unwrap();
+        let (mut huge_kb, mut inside) = (None, false);
+        for line in smaps.lines() {
+            // A mapping's header line is `lo-hi perms ...`; its fields follow.
+            if let Some((range, _)) = line.split_once(' ')
+                && let Some((lo, hi)) = range.split_once('-')
+                && let (Ok(lo), Ok(hi)) = (usize::from_str_radix(lo, 16), usize::from_str_radix(hi, 16))
+            {
+                inside = lo <= start && start < hi;
+                continue;
+            }
+            if inside && let Some(v) = line.strip_prefix("AnonHugePages:") {
+                huge_kb = v.trim().trim_end_matches("kB").trim().parse::<usize>().ok();
+            }
+        }
+        huge_kb
     }
 }
