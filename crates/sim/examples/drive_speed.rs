@@ -29,12 +29,7 @@ fn main() {
         let mut sim = kappa_sim::Simulation::new(state.clone(), kappa_sim::SimParams::default()).unwrap();
         sim.setup_forces().unwrap();
         eprintln!("memory: {} bytes per disk", sim.memory_bytes() / n);
-        let parts: Vec<String> = sim
-            .memory_parts()
-            .iter()
-            .map(|(name, b)| format!("{name} {:.1}", *b as f64 / n as f64))
-            .collect();
-        eprintln!("  {}", parts.join(", "));
+        eprintln!("  {}", kappa_sim::bench::memory_summary(&sim));
     }
     let reps: usize = std::env::var("REPS").ok().map_or(3, |v| v.parse().unwrap());
     for _ in 0..reps {

@@ -86,12 +86,7 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
         let cpu_seconds = thread_cpu_seconds() - c0;
         if std::env::var_os("KAPPA_BENCH_VERBOSE").is_some() {
             eprintln!("neighbour builds, sorts: {:?}", sim.neighbor_stats());
-            let parts: Vec<String> = sim
-                .memory_parts()
-                .iter()
-                .map(|(name, b)| format!("{name} {:.1}", *b as f64 / n as f64))
-                .collect();
-            eprintln!("bytes per disk: {}", parts.join(", "));
+            eprintln!("bytes per disk: {}", memory_summary(&sim));
         }
         Ok(BenchResult {
             n,
@@ -103,6 +98,13 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
             memory_bytes: sim.memory_bytes(),
         })
     })
+}
+
+/// [`Simulation::memory_parts`] per disk, as `name bytes, ...` (one decimal).
+pub fn memory_summary(sim: &Simulation) -> String {
+    let n = sim.state().len().max(1) as f64;
+    let parts: Vec<String> = sim.memory_parts().iter().map(|(name, b)| format!("{name} {:.1}", *b as f64 / n)).collect();
+    parts.join(", ")
 }
 
 /// Prepares a packing of `n` disks at `phi` and times `steps` drive steps (dt = 1e-3) on
