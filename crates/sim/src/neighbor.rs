@@ -42,28 +42,37 @@ impl Grid {
 /// `None` when `out` is too short. `cells[g]..cells[g + 1]` indexes cell `g`'s disks in `items`.
 fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
     let nc = grid.nc;
+    let (pv, radius) = (&st.pv[..st.len()], &st.radius[..st.len()]);
     let mut at = 0usize;
     for (k, len) in lens.iter_mut().enumerate() {
         let i = first + k;
-        let [xi, yi, _, _] = st.pv[i].0;
-        let ri = st.radius[i];
+        let [xi, yi, _, _] = pv[i].0;
+        let ri = radius[i];
         let c = grid.cell_of(xi, yi);
         let (cx, cy) = (c % nc, c / nc);
         let start = at;
+        // The three cells of a stencil row are consecutive in `items` (row-major cells).
+        let (gx0, gx1) = (cx.saturating_sub(1), (cx + 1).min(nc - 1));
         for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
-            for gx in cx.saturating_sub(1)..=(cx + 1).min(nc - 1) {
-                let g = gy * nc + gx;
-                for &j in &items[cells[g] as usize..cells[g + 1] as usize] {
-                    let j = j as usize;
-                    if j == i {
-                        continue;
-                    }
-                    let [xj, yj, _, _] = st.pv[j].0;
-                    let dx = xi - xj;
-                    let dy = yi - yj;
-                    let cut = ri + st.radius[j] + grid.skin;
-                    if dx * dx + dy * dy < cut * cut {
-                        *out.get_mut(at)? = j as u32;
+            let candidates = &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize];
+            let touches = |j: usize| {
+                let [xj, yj, _, _] = pv[j].0;
+                let dx = xi - xj;
+                let dy = yi - yj;
+                let cut = ri + radius[j] + grid.skin;
+                (dx * dx + dy * dy < cut * cut) & (j != i)
+            };
+            if at + candidates.len() <= out.len() {
+                // Every candidate is written and the cursor advances past the partners only:
+                // no branch on the distance test.
+                for &j in candidates {
+                    out[at] = j;
+                    at += usize::from(touches(j as usize));
+                }
+            } else {
+                for &j in candidates {
+                    if touches(j as usize) {
+                        *out.get_mut(at)? = j;
                         at += 1;
                     }
                 }
@@ -483,6 +492,72 @@ mod tests {
             assert_eq!(moved.sorted_by_id(), before);
             assert_eq!(moved.uniform_mass(), state.uniform_mass());
         }
+    }
+
+    /// The searched rows are every pair within `R_i + R_j + skin`, sorted by id, whatever the
+    /// room left in the output: with room for every candidate (the unchecked path), with room
+    /// for exactly the partners (the last rows take the checked path), and with one entry too
+    /// few (`None`).
+    #[test]
+    fn searched_rows_are_the_brute_force_rows() {
+        let mut state = disks(1500, 28.0, 5);
+        let mut nl = NeighborList::default();
+        nl.build(&mut state, 0.3, 1, false);
+        let n = state.len();
+        let mut want: Vec<Vec<u32>> = (0..n)
+            .map(|i| {
+                let [xi, yi] = state.position(i);
+                (0..n as u32)
+                    .filter(|&j| {
+                        let [xj, yj] = state.position(j as usize);
+                        let cut = state.radius[i] + state.radius[j as usize] + 0.3;
+                        j as usize != i && (xi - xj) * (xi - xj) + (yi - yj) * (yi - yj) < cut * cut
+                    })
+                    .collect()
+            })
+            .collect();
+        for row in &mut want {
+            row.sort_unstable_by_key(|&j| state.id[j as usize]);
+        }
+        let total: usize = want.iter().map(Vec::len).sum();
+        assert!(total > 4 * n, "{total} entries");
+        // The grid of the build, with the disks of the cells in storage order (after its re-sort).
+        let rmax = state.radius.iter().copied().fold(0.0, f64::max);
+        let nc = ((2.0 * state.r_out / (2.0 * rmax + 0.3)).floor() as usize).clamp(1, ((4 * n) as f64).sqrt() as usize + 2);
+        let grid = Grid {
+            nc,
+            half_box: state.r_out,
+            inv_cell: nc as f64 / (2.0 * state.r_out),
+            skin: 0.3,
+        };
+        let mut cells = vec![0u32; nc * nc + 1];
+        for i in 0..n {
+            let [x, y] = state.position(i);
+            cells[grid.cell_of(x, y) + 1] += 1;
+        }
+        for c in 0..nc * nc {
+            cells[c + 1] += cells[c];
+        }
+        let mut fill = cells.clone();
+        let mut items = vec![0u32; n];
+        for i in 0..n {
+            let [x, y] = state.position(i);
+            let c = grid.cell_of(x, y);
+            items[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        for room in [total + 100, total] {
+            let (mut lens, mut out) = (vec![0u32; n], vec![u32::MAX; room]);
+            assert_eq!(search_rows(&state, &grid, &cells, &items, 0, &mut lens, &mut out), Some(total));
+            let mut at = 0;
+            for (i, row) in want.iter().enumerate() {
+                assert_eq!(lens[i] as usize, row.len(), "row {i}");
+                assert_eq!(&out[at..at + row.len()], &row[..], "row {i}");
+                at += row.len();
+            }
+        }
+        let (mut lens, mut out) = (vec![0u32; n], vec![0u32; total - 1]);
+        assert_eq!(search_rows(&state, &grid, &cells, &items, 0, &mut lens, &mut out), None);
     }
 
     /// The rows searched on two threads are the serial ones, also when a build needs far more
