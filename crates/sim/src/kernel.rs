@@ -64,6 +64,23 @@ impl Kernel {
     }
 }
 
+/// The slot of pair `k`'s force as its `a` (`s = 0`) or its `b` (`s = 1`, the force with its
+/// sign bits flipped) feels it. Pairs come in groups of 8 with 16 slots each: the forces of
+/// the group's pairs 0, 2, 4, 6, then 1, 3, 5, 7, then the same two runs flipped — the order
+/// in which the AVX-512 kernel's unpack leaves them, so it stores them without a permute.
+#[inline]
+pub(crate) fn slot(k: usize, s: usize) -> usize {
+    let t = k & 7;
+    2 * (k & !7) + 8 * s + 4 * (t & 1) + (t >> 1)
+}
+
+/// The pair `k` and side `s` of slot `e` (the inverse of [`slot`]).
+#[inline]
+pub(crate) fn pair_of_slot(e: usize) -> (usize, usize) {
+    let pos = e & 15;
+    (8 * (e >> 4) + ((pos & 3) << 1 | (pos >> 2) & 1), pos >> 3)
+}
+
 /// Effective masses of the pairs.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum PairMass<'a> {
@@ -88,8 +105,9 @@ pub(crate) struct PairInputs<'a> {
 
 /// Forces (and energies) of pairs `base..base + out.len() / 2`; returns whether a touching
 /// pair has coincident centres. Pair `base + t` writes its force `f` (on its `a`) to
-/// `out[2 t]` and `-f` (sign bits flipped, exactly the force on its `b`) to `out[2 t + 1]`, so
-/// that the sums only add. `out.len() / 2` is a multiple of [`PAIR_PAD`].
+/// `out[slot(t, 0)]` and `-f` (sign bits flipped, exactly the force on its `b`) to
+/// `out[slot(t, 1)]` ([`slot`]), so that the sums only add. `base` and `out.len() / 2` are
+/// multiples of [`PAIR_PAD`].
 #[inline]
 pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
     kernel: Kernel,
@@ -100,6 +118,7 @@ pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
 ) -> bool {
     debug_assert!(out.len().is_multiple_of(2 * PAIR_PAD) && (!ENERGY || 2 * en.len() == out.len()));
     debug_assert!(base + out.len() / 2 <= p.pa.len() && p.pa.len() == p.pb.len());
+    debug_assert!(base.is_multiple_of(PAIR_PAD));
     match kernel {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: a Kernel other than Portable is only selected where the CPU supports it
@@ -115,7 +134,7 @@ pub(crate) fn pair_forces<const DAMPED: bool, const ENERGY: bool>(
 /// The reference kernel: one pair at a time, the scalar contact law.
 fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
     let mut bad = false;
-    for (t, o) in out.chunks_exact_mut(2).enumerate() {
+    for t in 0..out.len() / 2 {
         let k = base + t;
         let (a, b) = (p.pa[k] as usize, p.pb[k] as usize);
         let (ra, rb) = (p.rec[a].0, p.rec[b].0);
@@ -130,8 +149,8 @@ fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, ba
         };
         let ccel = hertz_disk_disk_meff::<DAMPED>(del, rsq, [ra[2] - rb[2], ra[3] - rb[3]], ri, rj, meff, &p.c);
         let f = if touching { [del[0] * ccel, del[1] * ccel] } else { [0.0, 0.0] };
-        o[0] = f;
-        o[1] = [-f[0], -f[1]];
+        out[slot(t, 0)] = f;
+        out[slot(t, 1)] = [-f[0], -f[1]];
         if ENERGY {
             en[t] = if touching {
                 hertz_disk_disk_energy(radsum - rsq.sqrt(), ri, rj, p.c.kn)
@@ -218,15 +237,17 @@ mod x86 {
                 }
                 let fx = _mm256_and_pd(touch, _mm256_mul_pd(d0, ccel));
                 let fy = _mm256_and_pd(touch, _mm256_mul_pd(d1, ccel));
-                // [fx_t, fy_t, -fx_t, -fy_t] per pair t.
+                // Pairs h, h + 2 and h + 1, h + 3 of this half h = 4 (g / 4 % 2) of a group of
+                // 8, in their places of the group's slots (`slot`): [0, 2, 4, 6], [1, 3, 5, 7],
+                // then the same flipped.
                 let lo = _mm256_unpacklo_pd(fx, fy); // fx0 fy0 | fx2 fy2
                 let hi = _mm256_unpackhi_pd(fx, fy); // fx1 fy1 | fx3 fy3
                 let (nlo, nhi) = (_mm256_xor_pd(lo, sign), _mm256_xor_pd(hi, sign));
-                let o = out.as_mut_ptr().add(2 * g) as *mut f64;
-                _mm256_storeu_pd(o, _mm256_permute2f128_pd::<0x20>(lo, nlo));
-                _mm256_storeu_pd(o.add(4), _mm256_permute2f128_pd::<0x20>(hi, nhi));
-                _mm256_storeu_pd(o.add(8), _mm256_permute2f128_pd::<0x31>(lo, nlo));
-                _mm256_storeu_pd(o.add(12), _mm256_permute2f128_pd::<0x31>(hi, nhi));
+                let o = (out.as_mut_ptr().add(2 * (g & !7)) as *mut f64).add(4 * ((g >> 2) & 1));
+                _mm256_storeu_pd(o, lo);
+                _mm256_storeu_pd(o.add(8), hi);
+                _mm256_storeu_pd(o.add(16), nlo);
+                _mm256_storeu_pd(o.add(24), nhi);
                 if ENERGY {
                     let e = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(kn04, overlap), overlap), poly);
                     _mm256_storeu_pd(en.as_mut_ptr().add(g), _mm256_and_pd(touch, e));
@@ -309,24 +330,16 @@ mod x86 {
                 }
                 let fx = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d0, ccel));
                 let fy = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d1, ccel));
-                // [fx_t, fy_t, -fx_t, -fy_t] per pair t.
+                // The group's slots (`slot`): pairs [0, 2, 4, 6], [1, 3, 5, 7], then flipped.
                 let lo = _mm512_unpacklo_pd(fx, fy); // fx0 fy0 fx2 fy2 | fx4 fy4 fx6 fy6
                 let hi = _mm512_unpackhi_pd(fx, fy); // fx1 fy1 fx3 fy3 | fx5 fy5 fx7 fy7
                 // (`vxorpd` on 512 bits is AVX-512DQ; the integer xor is AVX-512F.)
                 let neg = |v: __m512d| _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(v), sign));
-                let (nlo, nhi) = (neg(lo), neg(hi));
                 let o = out.as_mut_ptr().add(2 * g) as *mut f64;
-                // 128-bit lane q of `lo` is pair 2q's force (pairs 0, 2, 4, 6), of `hi` pair 2q + 1's.
-                let (i0, i1) = (_mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11), _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15));
-                let (e, od) = (_mm512_permutex2var_pd(lo, i0, nlo), _mm512_permutex2var_pd(hi, i0, nhi));
-                let (e2, od2) = (_mm512_permutex2var_pd(lo, i1, nlo), _mm512_permutex2var_pd(hi, i1, nhi));
-                // e = pairs 0 and 2 as [f, -f], od = pairs 1 and 3; e2, od2 pairs 4, 6 and 5, 7.
-                let (p01, p23) = (_mm512_shuffle_f64x2::<0b01_00_01_00>(e, od), _mm512_shuffle_f64x2::<0b11_10_11_10>(e, od));
-                let (p45, p67) = (_mm512_shuffle_f64x2::<0b01_00_01_00>(e2, od2), _mm512_shuffle_f64x2::<0b11_10_11_10>(e2, od2));
-                _mm512_storeu_pd(o, p01);
-                _mm512_storeu_pd(o.add(8), p23);
-                _mm512_storeu_pd(o.add(16), p45);
-                _mm512_storeu_pd(o.add(24), p67);
+                _mm512_storeu_pd(o, lo);
+                _mm512_storeu_pd(o.add(8), hi);
+                _mm512_storeu_pd(o.add(16), neg(lo));
+                _mm512_storeu_pd(o.add(24), neg(hi));
                 if ENERGY {
                     let e = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(kn04, overlap), overlap), poly);
                     _mm512_storeu_pd(en.as_mut_ptr().add(g), _mm512_maskz_mov_pd(touch, e));
@@ -366,6 +379,25 @@ mod tests {
     use super::*;
     use crate::params::SimParams;
     use crate::state::FAR;
+
+    /// Slots number the pairs' two sides one to one, group by group, and invert.
+    #[test]
+    fn slots_are_a_bijection_within_each_group() {
+        for g in 0..4 {
+            let mut seen = [false; 16];
+            for t in 0..8 {
+                for s in 0..2 {
+                    let e = slot(8 * g + t, s);
+                    assert_eq!(e / 16, g, "pair {} side {s}", 8 * g + t);
+                    assert!(!std::mem::replace(&mut seen[e % 16], true));
+                    assert_eq!(pair_of_slot(e), (8 * g + t, s));
+                }
+            }
+        }
+        // The AVX-512 unpack order: even pairs, odd pairs, then the flipped ones.
+        let order: Vec<usize> = (0..16).map(|e| pair_of_slot(e).0).collect();
+        assert_eq!(order, [0, 2, 4, 6, 1, 3, 5, 7, 0, 2, 4, 6, 1, 3, 5, 7]);
+    }
 
     /// All kernels give the bits of the scalar contact law, for touching, non-touching,
     /// coincident, equal- and unequal-mass pairs, with and without damping, energy and the
@@ -444,8 +476,8 @@ mod tests {
                 pair_forces::<true, false>(Kernel::Portable, &p, 0, &mut f, &mut []);
                 for k in 0..np {
                     // The second slot is the first with its sign bits flipped.
-                    let flipped = f[2 * k].map(|v| f64::from_bits(v.to_bits() ^ (1 << 63)));
-                    assert_eq!(f[2 * k + 1].map(f64::to_bits), flipped.map(f64::to_bits));
+                    let flipped = f[slot(k, 0)].map(|v| f64::from_bits(v.to_bits() ^ (1 << 63)));
+                    assert_eq!(f[slot(k, 1)].map(f64::to_bits), flipped.map(f64::to_bits));
                     let (a, b) = (pa[k] as usize, pb[k] as usize);
                     let del = [rec[a].0[0] - rec[b].0[0], rec[a].0[1] - rec[b].0[1]];
                     let rsq = del[0] * del[0] + del[1] * del[1];
@@ -458,10 +490,10 @@ mod tests {
                         };
                         let dv = [rec[a].0[2] - rec[b].0[2], rec[a].0[3] - rec[b].0[3]];
                         let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, ra, rb, m, &c);
-                        assert_eq!(f[2 * k][0].to_bits(), (del[0] * ccel).to_bits());
-                        assert_eq!(f[2 * k][1].to_bits(), (del[1] * ccel).to_bits());
+                        assert_eq!(f[slot(k, 0)][0].to_bits(), (del[0] * ccel).to_bits());
+                        assert_eq!(f[slot(k, 0)][1].to_bits(), (del[1] * ccel).to_bits());
                     } else {
-                        assert_eq!(f[2 * k].map(f64::to_bits), [0, 0]);
+                        assert_eq!(f[slot(k, 0)].map(f64::to_bits), [0, 0]);
                     }
                 }
             }

@@ -5,7 +5,7 @@
 //! that force sums run in an order fixed by the ids alone: the forces do not depend on when the
 //! lists were rebuilt, on the storage order, or on the number of threads.
 
-use crate::kernel::PAIR_PAD;
+use crate::kernel::{PAIR_PAD, slot};
 use crate::state::{PosVel, State};
 
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
@@ -100,10 +100,10 @@ pub(crate) struct NeighborList {
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
     pub pairs: usize,
-    /// Per row entry: `2 k + s`, the entry's pair `k` and `s = 1` when the disk is the pair's
-    /// `b` (the partner has the lower id; the force counts negative): the slot of the pair
-    /// forces that holds the force as this disk feels it ([`crate::pass::PairSums`]). A row
-    /// is in partner-id order, so its entries with `s = 1` come first.
+    /// Per row entry: [`slot`]`(k, s)`, for the entry's pair `k` and `s = 1` when the disk is
+    /// the pair's `b` (the partner has the lower id; the force counts negative): the slot of
+    /// the pair forces that holds the force as this disk feels it ([`crate::pass::PairSums`]).
+    /// A row is in partner-id order, so its entries with `s = 1` come first.
     pub incidence: Vec<u32>,
     /// Per block of [`BLOCK`] disks (in storage order): the smallest pair index its rows
     /// refer to and one past the largest (`[u32::MAX, 0]` for a block without partners).
@@ -176,7 +176,7 @@ impl NeighborList {
     /// The partners (storage indices) of disk `i`, in id order.
     pub fn row(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
         self.incidence[self.offsets[i] as usize..self.offsets[i + 1] as usize].iter().map(move |&e| {
-            let k = (e >> 1) as usize;
+            let (k, _) = crate::kernel::pair_of_slot(e as usize);
             let (a, b) = (self.pair_a[k] as usize, self.pair_b[k] as usize);
             if a == i { b } else { a }
         })
@@ -294,7 +294,7 @@ impl NeighborList {
         self.pair_meff.clear();
         let uniform = state.uniform_mass().is_some();
         self.uniform_meff = state.uniform_mass().map(|m0| crate::contact::effective_mass(m0, m0));
-        // The rows hold partner indices; each entry becomes its pair's `2 k + s`, in place
+        // The rows hold partner indices; each entry becomes its pair's `slot(k, s)`, in place
         // (`s = 1` in the row of the pair's `b`). `DONE` marks the converted entries: a partner
         // of lower storage index converted this row's entry when its own row was done (the
         // list is symmetric).
@@ -315,10 +315,10 @@ impl NeighborList {
                 if !uniform {
                     self.pair_meff.push(crate::contact::effective_mass(state.mass(a), state.mass(b)));
                 }
-                self.incidence[e] = (k << 1) | u32::from(!i_is_a) | DONE;
+                self.incidence[e] = slot(k as usize, usize::from(!i_is_a)) as u32 | DONE;
                 let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
                 if let Some(f) = row_j.clone().find(|&f| self.incidence[f] == i as u32) {
-                    self.incidence[f] = (k << 1) | u32::from(i_is_a) | DONE;
+                    self.incidence[f] = slot(k as usize, usize::from(i_is_a)) as u32 | DONE;
                 }
             }
         }
@@ -379,7 +379,10 @@ impl NeighborList {
         let (mut reach, mut window) = (0usize, 0usize);
         for first in (0..n).step_by(BLOCK) {
             let entries = &self.incidence[self.offsets[first] as usize..self.offsets[(first + BLOCK).min(n)] as usize];
-            let (lo, hi) = entries.iter().fold((u32::MAX, 0u32), |(lo, hi), &e| (lo.min(e >> 1), hi.max((e >> 1) + 1)));
+            let (lo, hi) = entries.iter().fold((u32::MAX, 0u32), |(lo, hi), &e| {
+                let k = crate::kernel::pair_of_slot(e as usize).0 as u32;
+                (lo.min(k), hi.max(k + 1))
+            });
             self.blocks.push([lo, hi]);
             if hi > lo {
                 reach = reach.max((hi as usize).div_ceil(BLOCK) * BLOCK);
@@ -391,8 +394,9 @@ impl NeighborList {
         self.window = if ring < whole { ring } else { whole };
     }
 
-    /// The mask that maps an incidence entry `2 k + s` to its slot in a window of pair forces
-    /// (two slots per pair; all ones when the window is the whole list).
+    /// The mask that maps an incidence entry `slot(k, s)` to its slot in a window of pair
+    /// forces (two slots per pair, in groups of 8 pairs; all ones when the window is the whole
+    /// list).
     pub fn ring_mask(&self) -> u32 {
         if self.window < self.pair_a.len().div_ceil(BLOCK) * BLOCK {
             (2 * self.window - 1) as u32

@@ -120,8 +120,9 @@ pub(crate) fn kick_drift<const FINISH: bool>(kernel: Kernel, c: DiskChunk<'_>, s
 /// Where the pair forces on disks `first..` are: row `i` of the incidence is
 /// `off[i]..off[i+1]`; an entry `e` is the slot `pf[e & mask]` (a window of the pair forces,
 /// or all of them when `mask` is all ones) that holds its pair's force as this disk feels it:
-/// pair `k`'s slots are `2 k` (the force on its `a`) and `2 k + 1` (the same with the sign
-/// bits flipped, on its `b`), see [`crate::kernel::pair_forces`].
+/// pair `k`'s slots are `slot(k, 0)` (the force on its `a`) and `slot(k, 1)` (the same with
+/// the sign bits flipped, on its `b`), see [`crate::kernel::slot`] and
+/// [`crate::kernel::pair_forces`].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PairSums<'a> {
     pub off: &'a [u32],
