@@ -203,13 +203,12 @@ mod x86 {
                     *p.pb.get_unchecked(k + 2),
                     *p.pb.get_unchecked(k + 3),
                 ];
-                let ld = |i: u32| _mm256_load_pd(rec.add(4 * i as usize));
-                let (xa, ya, vxa, vya) = transpose4(ld(a[0]), ld(a[1]), ld(a[2]), ld(a[3]));
-                let (xb, yb, vxb, vyb) = transpose4(ld(b[0]), ld(b[1]), ld(b[2]), ld(b[3]));
+                // Each pair's record difference `a - b` = [dx, dy, dvx, dvy] (the scalar code's
+                // subtractions), then one transpose.
+                let ld = |t: usize| _mm256_sub_pd(_mm256_load_pd(rec.add(4 * a[t] as usize)), _mm256_load_pd(rec.add(4 * b[t] as usize)));
+                let (d0, d1, w0, w1) = transpose4(ld(0), ld(1), ld(2), ld(3));
                 let ri = _mm256_i32gather_pd::<8>(rad, ia);
                 let rj = _mm256_i32gather_pd::<8>(rad, ib);
-                let d0 = _mm256_sub_pd(xa, xb);
-                let d1 = _mm256_sub_pd(ya, yb);
                 let rsq = _mm256_add_pd(_mm256_mul_pd(d0, d0), _mm256_mul_pd(d1, d1));
                 let radsum = _mm256_add_pd(ri, rj);
                 let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(rsq, _mm256_mul_pd(radsum, radsum));
@@ -217,8 +216,6 @@ mod x86 {
                 let rinv = _mm256_div_pd(one, r);
                 let damp = if DAMPED {
                     let rsqinv = _mm256_div_pd(one, rsq);
-                    let w0 = _mm256_sub_pd(vxa, vxb);
-                    let w1 = _mm256_sub_pd(vya, vyb);
                     let vnnr = _mm256_add_pd(_mm256_mul_pd(w0, d0), _mm256_mul_pd(w1, d1));
                     let mg = match p.mass {
                         PairMass::Uniform(m) => _mm256_set1_pd(m * c.gamma_n),
@@ -259,7 +256,7 @@ mod x86 {
         _mm256_movemask_pd(bad) != 0
     }
 
-    /// Rows `[x, y, vx, vy]` of four disks to the four columns.
+    /// Four rows `[x, y, vx, vy]` (record differences) to the four columns.
     #[inline]
     #[target_feature(enable = "avx2")]
     fn transpose4(r0: __m256d, r1: __m256d, r2: __m256d, r3: __m256d) -> (__m256d, __m256d, __m256d, __m256d) {
@@ -296,13 +293,12 @@ mod x86 {
             unsafe {
                 let ia = _mm256_loadu_si256(p.pa.as_ptr().add(k) as *const __m256i);
                 let ib = _mm256_min_epu32(_mm256_loadu_si256(p.pb.as_ptr().add(k) as *const __m256i), last);
-                let ld = |s: &[u32]| std::array::from_fn(|t| _mm256_load_pd(rec.add(4 * *s.get_unchecked(k + t) as usize)));
-                let (xa, ya, vxa, vya) = transpose8(ld(p.pa));
-                let (xb, yb, vxb, vyb) = transpose8(ld(p.pb));
+                // Each pair's record difference `a - b` = [dx, dy, dvx, dvy] (the scalar code's
+                // subtractions), then one transpose.
+                let ld = |s: &[u32], t: usize| _mm256_load_pd(rec.add(4 * *s.get_unchecked(k + t) as usize));
+                let (d0, d1, w0, w1) = transpose8(std::array::from_fn(|t| _mm256_sub_pd(ld(p.pa, t), ld(p.pb, t))));
                 let ri = _mm512_i32gather_pd::<8>(ia, rad);
                 let rj = _mm512_i32gather_pd::<8>(ib, rad);
-                let d0 = _mm512_sub_pd(xa, xb);
-                let d1 = _mm512_sub_pd(ya, yb);
                 let rsq = _mm512_add_pd(_mm512_mul_pd(d0, d0), _mm512_mul_pd(d1, d1));
                 let radsum = _mm512_add_pd(ri, rj);
                 let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(radsum, radsum));
@@ -310,8 +306,6 @@ mod x86 {
                 let rinv = _mm512_div_pd(one, r);
                 let damp = if DAMPED {
                     let rsqinv = _mm512_div_pd(one, rsq);
-                    let w0 = _mm512_sub_pd(vxa, vxb);
-                    let w1 = _mm512_sub_pd(vya, vyb);
                     let vnnr = _mm512_add_pd(_mm512_mul_pd(w0, d0), _mm512_mul_pd(w1, d1));
                     let mg = match p.mass {
                         PairMass::Uniform(m) => _mm512_set1_pd(m * c.gamma_n),
@@ -351,7 +345,7 @@ mod x86 {
         bad != 0
     }
 
-    /// Rows `[x, y, vx, vy]` of eight disks to four columns.
+    /// Eight rows `[x, y, vx, vy]` (record differences) to four columns.
     #[inline]
     #[target_feature(enable = "avx512f")]
     fn transpose8(rows: [__m256d; 8]) -> (__m512d, __m512d, __m512d, __m512d) {
