@@ -90,18 +90,25 @@ pub(crate) enum PairMass<'a> {
     PerPair(&'a [f64]),
 }
 
-/// What the pair kernels read. `rec` has one extra entry (index N) far from everything, which
-/// padding pairs use; `radius` has N, and a pair's `b` past it reads the last (the far record
-/// never touches, whatever its radius).
+/// What the pair kernels read. `rec` points to N + 1 records, the last (index N) far from
+/// everything, which padding pairs use; `radius` has N, and a pair's `b` past it reads the
+/// last (the far record never touches, whatever its radius). The records are a raw pointer
+/// because a force pass that advances the disks block by block writes records while it still
+/// reads others: the pass guarantees that no record is read while it is written (see
+/// `Simulation::evaluate_contacts`).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PairInputs<'a> {
-    pub rec: &'a [PosVel],
+    pub rec: *const PosVel,
     pub radius: &'a [f64],
     pub pa: &'a [u32],
     pub pb: &'a [u32],
     pub mass: PairMass<'a>,
     pub c: Coefficients,
 }
+
+// SAFETY: the records behind `rec` are only read, and only where no thread writes them at the
+// same time (the force pass's contract above); everything else is shared references.
+unsafe impl Sync for PairInputs<'_> {}
 
 /// Forces (and energies) of pairs `base..base + out.len() / 2`; returns whether a touching
 /// pair has coincident centres. Pair `base + t` writes its force `f` (on its `a`) to
@@ -137,7 +144,9 @@ fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, ba
     for t in 0..out.len() / 2 {
         let k = base + t;
         let (a, b) = (p.pa[k] as usize, p.pb[k] as usize);
-        let (ra, rb) = (p.rec[a].0, p.rec[b].0);
+        debug_assert!(a < p.radius.len() && b <= p.radius.len());
+        // SAFETY: indices are at most N (the list's build), and `rec` holds N + 1 records.
+        let (ra, rb) = unsafe { ((*p.rec.add(a)).0, (*p.rec.add(b)).0) };
         let (ri, rj) = (p.radius[a], p.radius[b.min(p.radius.len() - 1)]);
         let del = [ra[0] - rb[0], ra[1] - rb[1]];
         let rsq = del[0] * del[0] + del[1] * del[1];
@@ -173,7 +182,7 @@ mod x86 {
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn pairs_avx2<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
         let c = p.c;
-        let rec = p.rec.as_ptr() as *const f64;
+        let rec = p.rec as *const f64;
         let rad = p.radius.as_ptr();
         let one = _mm256_set1_pd(1.0);
         let zero = _mm256_setzero_pd();
@@ -276,7 +285,7 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn pairs_avx512<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, base: usize, out: &mut [[f64; 2]], en: &mut [f64]) -> bool {
         let c = p.c;
-        let rec = p.rec.as_ptr() as *const f64;
+        let rec = p.rec as *const f64;
         let rad = p.radius.as_ptr();
         let one = _mm512_set1_pd(1.0);
         let zero = _mm512_setzero_pd();
@@ -431,7 +440,7 @@ mod tests {
             };
             for mass in [PairMass::Uniform(0.5), PairMass::PerPair(&meff)] {
                 let p = PairInputs {
-                    rec: &rec,
+                    rec: rec.as_ptr(),
                     radius: &radius,
                     pa: &pa,
                     pb: &pb,

@@ -115,6 +115,13 @@ pub(crate) struct NeighborList {
     /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
     pub inner: Vec<u32>,
     pub outer: Vec<u32>,
+    /// Both walls' candidates in storage order, as indices into `inner` followed by `outer`
+    /// (a disk on both lists: inner first): where a force pass adds the wall forces, block by
+    /// block, in the order the wall loops would.
+    pub walls_by_index: Vec<u32>,
+    /// Per chunk of [`BLOCK`] pairs: the largest storage index read by the pairs of this chunk
+    /// and every earlier one (padding excluded).
+    pub chunk_reach: Vec<u32>,
     /// Positions and inner-wall radius at the last build.
     x0: Vec<f64>,
     y0: Vec<f64>,
@@ -168,8 +175,8 @@ impl NeighborList {
             ("incidence", cap(&self.incidence) + cap(&self.offsets)),
             ("reference positions", cap(&self.x0) + cap(&self.y0)),
             ("cell grid", cap(&self.cell_start)),
-            ("blocks", cap(&self.blocks)),
-            ("wall candidates", cap(&self.inner) + cap(&self.outer)),
+            ("blocks", cap(&self.blocks) + cap(&self.chunk_reach)),
+            ("wall candidates", cap(&self.inner) + cap(&self.outer) + cap(&self.walls_by_index)),
         ]
     }
 
@@ -359,6 +366,10 @@ impl NeighborList {
         let ids = &state.id;
         self.inner.sort_unstable_by_key(|&i| ids[i as usize]);
         self.outer.sort_unstable_by_key(|&i| ids[i as usize]);
+        self.walls_by_index.clear();
+        self.walls_by_index.extend(0..(self.inner.len() + self.outer.len()) as u32);
+        let (inner, outer) = (&self.inner, &self.outer);
+        self.walls_by_index.sort_unstable_by_key(|&c| (wall_candidate(inner, outer, c), c));
 
         self.x0.clear();
         self.x0.extend(state.xs());
@@ -389,6 +400,14 @@ impl NeighborList {
                 window = window.max(reach - lo as usize / BLOCK * BLOCK);
             }
         }
+        self.chunk_reach.clear();
+        let mut reach_disk = 0u32;
+        for c0 in (0..self.pairs).step_by(BLOCK) {
+            for k in c0..(c0 + BLOCK).min(self.pairs) {
+                reach_disk = reach_disk.max(self.pair_a[k]).max(self.pair_b[k]);
+            }
+            self.chunk_reach.push(reach_disk);
+        }
         let whole = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
         let ring = window.next_power_of_two();
         self.window = if ring < whole { ring } else { whole };
@@ -404,6 +423,12 @@ impl NeighborList {
             u32::MAX
         }
     }
+}
+
+/// The storage index of wall candidate `c` of `inner` followed by `outer`.
+pub(crate) fn wall_candidate(inner: &[u32], outer: &[u32], c: u32) -> u32 {
+    let c = c as usize;
+    if c < inner.len() { inner[c] } else { outer[c - inner.len()] }
 }
 
 /// Reorders the disks of `state` into cell order (row-major cells, storage order within a

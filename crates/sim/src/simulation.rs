@@ -4,7 +4,7 @@
 use crate::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature};
 use crate::error::{Result, SimError, Wall};
 use crate::kernel::{Kernel, PairInputs, PairMass, pair_forces};
-use crate::neighbor::{BLOCK, NeighborList};
+use crate::neighbor::{BLOCK, NeighborList, wall_candidate};
 use crate::params::{SimParams, WallModel};
 use crate::pass::{DiskChunk, PairSums, Step};
 use crate::state::{PosVel, State};
@@ -51,6 +51,9 @@ pub struct Simulation {
     pub(crate) nl: NeighborList,
     pub(crate) loads: WallLoads,
     loads_energy: f64,
+    /// Wall forces of the last evaluation per wall candidate (`nl.inner`, then `nl.outer`;
+    /// `None` apart), added to the disks block by block.
+    wall_f: Vec<Option<[f64; 2]>>,
     /// Per slab of disks, a window of the pair forces ([`NeighborList::window`]), two slots
     /// per pair (`f` and `-f`).
     rings: Vec<Vec<[f64; 2]>>,
@@ -96,6 +99,7 @@ impl Simulation {
             nl,
             loads: WallLoads::default(),
             loads_energy: 0.0,
+            wall_f: Vec::new(),
             rings: Vec::new(),
             pair_energy: 0.0,
             kernel: Kernel::detect(),
@@ -176,6 +180,7 @@ impl Simulation {
             ("masses", cap(st.mass_storage())),
             ("ids", cap(&st.id)),
             ("force window", self.rings.iter().map(cap).sum()),
+            ("wall forces", cap(&self.wall_f)),
         ];
         parts.extend(self.nl.memory_parts());
         parts
@@ -279,19 +284,36 @@ impl Simulation {
 
     /// One force evaluation: pairs, inner wall, outer wall, then (if damped) viscous drag.
     fn evaluate<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
-        self.evaluate_contacts::<DAMPED, ENERGY>()?;
+        self.evaluate_contacts::<DAMPED, ENERGY>(None)?;
         if DAMPED {
             self.viscous_and_kick(None);
         }
         Ok(())
     }
 
-    /// Pairs, inner wall, outer wall (no drag).
-    fn evaluate_contacts<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
+    /// Pairs, inner wall, outer wall (no drag). With `advance`, each disk then gets the drag,
+    /// this step's final half kick and the next step's first half kick and drift
+    /// ([`crate::pass::kick_drift`] with `FINISH`) as soon as its forces are complete, block by
+    /// block while the pass goes on (its records and forces are still in cache); returns the
+    /// largest squared displacement from the list's reference positions as bits, as
+    /// [`crate::pass::kick_drift`] does (0 without `advance`).
+    ///
+    /// No record is read while it is written: once a block's forces are complete no later pair
+    /// of its slab reads its disks (pairs are numbered in row order of their lower storage
+    /// index, and the pairs of the block's rows come before the block's sums), and the disks a
+    /// slab shares with another (read by the other's pairs: [`kick_range`]) are advanced after
+    /// all slabs are done. On a coincident-pair error with `advance` the disks already advanced
+    /// stay so (the state is no longer at a whole step; the error names the two disks).
+    fn evaluate_contacts<const DAMPED: bool, const ENERGY: bool>(&mut self, advance: Option<Step>) -> Result<u64> {
+        debug_assert!(!(ENERGY && advance.is_some()));
+        self.wall_forces::<DAMPED, ENERGY>()?;
         let parallel = self.parallel();
+        let uniform = self.state.uniform_mass().is_some();
+        let n = self.state.len();
         let st = &mut self.state;
+        let pv = st.pv.as_mut_ptr();
         let inputs = PairInputs {
-            rec: &st.pv,
+            rec: pv,
             radius: &st.radius,
             pa: &self.nl.pair_a,
             pb: &self.nl.pair_b,
@@ -311,6 +333,21 @@ impl Simulation {
             pf: &[],
             mask,
         };
+        let walls = WallAdds {
+            order: &nl.walls_by_index,
+            inner: &nl.inner,
+            outer: &nl.outer,
+            f: &self.wall_f,
+        };
+        let (x0, y0) = nl.reference();
+        let adv = advance.map(|step| Advance {
+            step,
+            kernel,
+            pv,
+            m: if uniform { &[] } else { &st.mass[..] },
+            x0,
+            y0,
+        });
         // Slabs of whole blocks, one per thread, each with its own window of pair forces.
         let blocks = nl.blocks.len();
         let slabs = if parallel && !ENERGY {
@@ -329,17 +366,18 @@ impl Simulation {
         }
         let slab = |(s, ((fx, fy), ring)): (usize, SlabChunk<'_>)| {
             let mut energy = std::iter::empty::<f64>().sum::<f64>();
-            let bad = fused_slab::<DAMPED, ENERGY>(kernel, &inputs, sums, &nl.blocks, s * slab_disks, fx, fy, ring, &mut energy);
-            (bad, energy)
+            let advance = adv.as_ref().map(|a| (a, kick_range(nl, n, slab_disks, slabs, s)));
+            let (bad, worst) = fused_slab::<DAMPED, ENERGY>(kernel, &inputs, sums, &nl.blocks, s * slab_disks, fx, fy, ring, &mut energy, walls, advance);
+            (bad, energy, worst)
         };
-        let (coincident, energy) = if slabs > 1 {
+        let (coincident, energy, mut worst) = if slabs > 1 {
             st.fx
                 .par_chunks_mut(slab_disks)
                 .zip(st.fy.par_chunks_mut(slab_disks))
                 .zip(self.rings[..slabs].par_iter_mut())
                 .enumerate()
                 .map(slab)
-                .reduce(|| (false, 0.0), |a, b| (a.0 || b.0, 0.0))
+                .reduce(|| (false, 0.0, 0), |a, b| (a.0 || b.0, 0.0, a.2.max(b.2)))
         } else {
             slab((0, ((&mut st.fx[..], &mut st.fy[..]), &mut self.rings[0])))
         };
@@ -349,8 +387,21 @@ impl Simulation {
         if coincident {
             return Err(first_coincident(&self.state, &self.nl));
         }
-        self.wall_pass::<DAMPED, ENERGY>()?;
-        Ok(())
+        if let Some(a) = &adv {
+            // The disks each slab shared with another, now that no pair reads them.
+            for s in 0..slabs {
+                let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
+                let kick = kick_range(nl, n, slab_disks, slabs, s);
+                for r in [slab.start..kick.start, kick.end..slab.end] {
+                    if r.start < r.end {
+                        // SAFETY: no other reference to these records is alive (the pass is over).
+                        let pv = unsafe { std::slice::from_raw_parts_mut(a.pv.add(r.start), r.len()) };
+                        worst = worst.max(a.advance(pv, &mut st.fx[r.clone()], &mut st.fy[r.clone()], r.start));
+                    }
+                }
+            }
+        }
+        Ok(worst)
     }
 
     /// `f -= nu v` (LAMMPS `fix viscous`, the last force contribution), fused with the final
@@ -392,13 +443,15 @@ impl Simulation {
         }
     }
 
-    /// Disk–wall forces over the candidate lists, inner wall first, in id order.
-    fn wall_pass<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
+    /// Disk–wall forces over the candidate lists, inner wall first, in id order, into
+    /// `wall_f` (the force pass adds them to the disks), and the walls' loads and energy.
+    fn wall_forces<const DAMPED: bool, const ENERGY: bool>(&mut self) -> Result<()> {
         let model = self.params.wall_model;
         let c = self.coeffs;
-        let st = &mut self.state;
+        let st = &self.state;
         let mut energy = 0.0;
         let mut loads = WallLoads::default();
+        self.wall_f.clear();
         for wall in [Wall::Inner, Wall::Outer] {
             let (list, wall_radius) = match wall {
                 Wall::Inner => (&self.nl.inner, st.r_in),
@@ -414,7 +467,7 @@ impl Simulation {
                 let ri = st.radius[i];
                 let [x, y, vx, vy] = st.pv[i].0;
                 match disk_wall_geometry(wall, x, y, ri, wall_radius) {
-                    WallGeometry::Apart => {}
+                    WallGeometry::Apart => self.wall_f.push(None),
                     WallGeometry::Crossed { distance } => {
                         return Err(SimError::WallCrossed {
                             id: st.id[i],
@@ -431,8 +484,7 @@ impl Simulation {
                         let vr = [vx - vwall[0], vy - vwall[1]];
                         let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass(i), rwall, &c);
                         let (fwx, fwy) = (del[0] * ccel, del[1] * ccel);
-                        st.fx[i] += fwx;
-                        st.fy[i] += fwy;
+                        self.wall_f.push(Some([fwx, fwy]));
                         load.contacts += 1;
                         load.fx -= fwx;
                         load.fy -= fwy;
@@ -466,15 +518,17 @@ impl Simulation {
         self.state.r_in = r_in;
         self.state.v_in = v_in;
         self.ensure_neighbors(max_disp2, nonfinite)?;
-        self.evaluate_contacts::<true, false>()?;
+        self.evaluate_contacts::<true, false>(None)?;
         self.viscous_and_kick(Some(dtf));
         Ok(())
     }
 
     /// `steps` velocity-Verlet steps, the inner wall at `wall(step)` = `(r_in, v_in)` for each
     /// new step count: the same bits as as many [`Simulation::step`] calls, with the drag and
-    /// final half kick of one step fused with the first half kick and drift of the next (one
-    /// pass over the disks fewer per step). On an error the state is left at a whole step.
+    /// final half kick of one step and the first half kick and drift of the next done in the
+    /// force pass, block by block as each disk's forces are complete (no pass of their own).
+    /// On an error the state is left at a whole step, except when two touching disks have the
+    /// same centre ([`SimError::CoincidentDisks`]): then some disks may already be advanced.
     pub fn run_steps<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F) -> Result<()> {
         if steps == 0 {
             return Ok(());
@@ -486,29 +540,32 @@ impl Simulation {
         let parallel = self.parallel();
         let (mut max_disp2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
         let mut next = (r_in, v_in);
+        let advance = Step {
+            nu: self.params.nu,
+            dt,
+            dtf,
+            uniform_mass: self.state.uniform_mass(),
+        };
         for s in 0..steps {
             self.state.step += 1;
             (self.state.r_in, self.state.v_in) = next;
             self.ensure_neighbors(max_disp2, nonfinite)?;
-            self.evaluate_contacts::<true, false>()?;
-            if s + 1 == steps {
-                self.viscous_and_kick(Some(dtf));
-                break;
+            if s + 1 < steps {
+                next = wall(self.state.step + 1);
+                if check_inner_wall(next.0, next.1, self.state.r_out).is_ok() {
+                    // Forces, then drag and final half kick of this step and first half kick
+                    // and drift of the next, disk by disk in the same pass.
+                    (max_disp2, nonfinite) = displacement(self.evaluate_contacts::<true, false>(Some(advance))?);
+                    continue;
+                }
             }
-            next = wall(self.state.step + 1);
-            if let Err(e) = check_inner_wall(next.0, next.1, self.state.r_out) {
-                self.viscous_and_kick(Some(dtf));
-                return Err(e);
+            self.evaluate_contacts::<true, false>(None)?;
+            self.viscous_and_kick(Some(dtf));
+            if s + 1 < steps {
+                return check_inner_wall(next.0, next.1, self.state.r_out);
             }
-            (max_disp2, nonfinite) = self.finish_and_start_step(dt, dtf, parallel);
         }
         Ok(())
-    }
-
-    /// Drag and final half kick of this step, then first half kick and drift of the next, per
-    /// disk in one pass; returns what [`Simulation::initial_integrate`] returns.
-    fn finish_and_start_step(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
-        self.kick_drift::<true>(dt, dtf, parallel)
     }
 
     /// First half kick and drift of `fix nve/sphere`; returns the largest squared displacement
@@ -568,8 +625,7 @@ impl Simulation {
             }
             worst
         };
-        let worst = f64::from_bits(worst);
-        (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
+        displacement(worst)
     }
 
     /// The round-off of the conservative forces at the current positions \[force\]: the largest
@@ -692,13 +748,87 @@ impl Contacts {
     }
 }
 
+/// The largest squared displacement and whether it is not finite, from its bits as the
+/// integrator returns them ([`crate::pass::kick_drift`]).
+fn displacement(worst: u64) -> (f64, bool) {
+    let worst = f64::from_bits(worst);
+    (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
+}
+
+/// The wall forces a force pass adds, candidate by candidate in storage order.
+#[derive(Clone, Copy)]
+struct WallAdds<'a> {
+    /// `NeighborList::walls_by_index`: indices into `inner` followed by `outer`.
+    order: &'a [u32],
+    inner: &'a [u32],
+    outer: &'a [u32],
+    /// Per candidate (the same indices): its wall force, `None` apart.
+    f: &'a [Option<[f64; 2]>],
+}
+
+/// What a force pass needs to advance the disks once their forces are complete.
+struct Advance<'a> {
+    step: Step,
+    kernel: Kernel,
+    /// The records of all disks (written only where no pair reads them at the same time).
+    pv: *mut PosVel,
+    /// Per-disk masses, empty when all are equal.
+    m: &'a [f64],
+    x0: &'a [f64],
+    y0: &'a [f64],
+}
+
+// SAFETY: `pv` is written only through disjoint slices, each by one thread, and never where a
+// pair reads it at the same time (`Simulation::evaluate_contacts`); the rest is shared references.
+unsafe impl Sync for Advance<'_> {}
+
+impl Advance<'_> {
+    /// [`crate::pass::kick_drift`] with `FINISH` on the disks `first..first + pv.len()`.
+    fn advance(&self, pv: &mut [PosVel], fx: &mut [f64], fy: &mut [f64], first: usize) -> u64 {
+        let r = first..first + pv.len();
+        let m = if self.m.is_empty() { self.m } else { &self.m[r.clone()] };
+        let (x0, y0) = (&self.x0[r.clone()], &self.y0[r]);
+        crate::pass::kick_drift::<true>(self.kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, self.step)
+    }
+}
+
+/// The disks of slab `s` (of `slabs`, `slab_disks` each) that no other slab's pairs read, so
+/// that it may advance them during the pass: the slab without the disks up to the largest
+/// index the earlier slabs' pairs read ([`NeighborList::chunk_reach`]), and without those from
+/// the lowest row (the pair's lower storage index) of the later slabs' first pairs. The
+/// padding pairs read disk 0, so with more than one slab it is left to the end too.
+fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: usize) -> std::ops::Range<usize> {
+    let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
+    if slabs == 1 {
+        return slab;
+    }
+    let mut start = slab.start.max(1);
+    let before = &nl.blocks[..slab.start / BLOCK];
+    if let Some(hi) = before.iter().filter(|b| b[1] > b[0]).map(|b| b[1] as usize).max() {
+        let chunk = (hi.div_ceil(BLOCK) - 1).min(nl.chunk_reach.len() - 1);
+        start = start.max(nl.chunk_reach[chunk] as usize + 1);
+    }
+    let mut end = slab.end;
+    let after = &nl.blocks[slab.end.div_ceil(BLOCK).min(nl.blocks.len())..];
+    if let Some(lo) = after.iter().filter(|b| b[1] > b[0]).map(|b| b[0] as usize).min() {
+        let k = lo / BLOCK * BLOCK;
+        if k < nl.pairs {
+            end = end.min(nl.pair_a[k].min(nl.pair_b[k]) as usize);
+        }
+    }
+    start.min(slab.end)..end.max(start.min(slab.end))
+}
+
 /// Pair forces and their sums for the disks `first..first + fx.len()` (whole blocks from a
 /// block boundary): each block's pairs are computed in [`BLOCK`]-sized chunks just before the
 /// block needs them, into `ring` (a window of the pair forces, [`NeighborList::window`]), and
-/// the block's sums read them there. The forces and the order of every sum are those of
-/// computing all pairs first: a pair's force does not depend on where it is stored. With
-/// `ENERGY` (one slab, from disk 0) the energies are summed in pair order into `energy`, and
-/// every chunk is computed exactly once. Returns whether a touching pair has coincident centres.
+/// the block's sums read them there; then the block's wall forces are added, and with
+/// `advance` its disks in the given range are advanced (until a coincident pair is found).
+/// The forces and the order of every sum are those of computing all pairs first: a pair's
+/// force does not depend on where it is stored. With `ENERGY` (one slab, from disk 0) the
+/// energies are summed in pair order into `energy`, and every chunk is computed exactly
+/// once. Returns whether a touching pair has coincident centres, and the advanced disks'
+/// largest squared displacement as bits.
 #[allow(clippy::too_many_arguments)]
 fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     kernel: Kernel,
@@ -710,47 +840,73 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     fy: &mut [f64],
     ring: &mut [[f64; 2]],
     energy: &mut f64,
-) -> bool {
+    walls: WallAdds<'_>,
+    advance: Option<(&Advance<'_>, std::ops::Range<usize>)>,
+) -> (bool, u64) {
     let np = inputs.pa.len();
     // Pairs in the window (two slots each).
     let r = ring.len() / 2;
     let mut ec = [0.0f64; BLOCK];
-    let (mut bad, mut end, mut started) = (false, 0usize, false);
-    let mut compute = |end: &mut usize, ring: &mut [[f64; 2]]| {
+    let mut bad = false;
+    let mut compute = |end: &mut usize, ring: &mut [[f64; 2]], bad: &mut bool| {
         let len = BLOCK.min(np - *end);
         let slot = 2 * (*end % r);
         let out = &mut ring[slot..slot + 2 * len];
         if ENERGY {
             let ec = &mut ec[..len];
-            bad |= pair_forces::<DAMPED, true>(kernel, inputs, *end, out, ec);
+            *bad |= pair_forces::<DAMPED, true>(kernel, inputs, *end, out, ec);
             *energy = ec.iter().fold(*energy, |a, &e| a + e);
         } else {
-            bad |= pair_forces::<DAMPED, false>(kernel, inputs, *end, out, &mut []);
+            *bad |= pair_forces::<DAMPED, false>(kernel, inputs, *end, out, &mut []);
         }
         *end += len;
     };
+    // The slab's first pair: the smallest that any of its blocks needs.
+    let mine = &blocks[first / BLOCK..(first + fx.len()).div_ceil(BLOCK)];
+    let mut end = mine.iter().filter(|b| b[1] > b[0]).map(|b| b[0] as usize).min().unwrap_or(0) / BLOCK * BLOCK;
+    let mut wc = walls.order.partition_point(|&c| (wall_candidate(walls.inner, walls.outer, c) as usize) < first);
+    let mut worst = 0u64;
     for (b, (fxb, fyb)) in fx.chunks_mut(BLOCK).zip(fy.chunks_mut(BLOCK)).enumerate() {
         let first_disk = first + b * BLOCK;
+        let last_disk = first_disk + fxb.len();
         let [lo, hi] = blocks[first_disk / BLOCK];
         if hi > lo {
-            if !started {
-                end = lo as usize / BLOCK * BLOCK;
-                started = true;
-            }
             while end < hi as usize {
-                compute(&mut end, ring);
+                compute(&mut end, ring, &mut bad);
             }
         }
         crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, fxb, fyb);
+        // The block's wall forces, inner wall first: as adding them after all pairs.
+        while let Some(&c) = walls.order.get(wc) {
+            let i = wall_candidate(walls.inner, walls.outer, c) as usize;
+            if i >= last_disk {
+                break;
+            }
+            if let Some([wx, wy]) = walls.f[c as usize] {
+                fxb[i - first_disk] += wx;
+                fyb[i - first_disk] += wy;
+            }
+            wc += 1;
+        }
+        if let Some((adv, kick)) = &advance {
+            let (lo, hi) = (first_disk.max(kick.start), last_disk.min(kick.end));
+            if lo < hi && !bad {
+                // SAFETY: these records are this slab's and no pair reads them any more (see
+                // `Simulation::evaluate_contacts`); no other reference to them is alive.
+                let pv = unsafe { std::slice::from_raw_parts_mut(adv.pv.add(lo), hi - lo) };
+                let (fxs, fys) = (&mut fxb[lo - first_disk..hi - first_disk], &mut fyb[lo - first_disk..hi - first_disk]);
+                worst = worst.max(adv.advance(pv, fxs, fys, lo));
+            }
+        }
     }
     if ENERGY {
         debug_assert!(first == 0);
         // The padding pairs after the last real one (they never touch): summed as before.
         while end < np {
-            compute(&mut end, ring);
+            compute(&mut end, ring, &mut bad);
         }
     }
-    bad
+    (bad, worst)
 }
 
 fn check_inner_wall(r_in: f64, v_in: f64, r_out: f64) -> Result<()> {
@@ -849,9 +1005,9 @@ mod tests {
                         sim.nl.window = whole;
                         assert_eq!(sim.nl.ring_mask(), u32::MAX);
                     }
-                    sim.evaluate_contacts::<true, false>().unwrap();
+                    sim.evaluate_contacts::<true, false>(None).unwrap();
                     let damped = (sim.state.fx.clone(), sim.state.fy.clone());
-                    sim.evaluate_contacts::<false, true>().unwrap();
+                    sim.evaluate_contacts::<false, true>(None).unwrap();
                     let elastic = (sim.state.fx.clone(), sim.state.fy.clone(), sim.pair_energy);
                     got.push((damped, elastic));
                 }
@@ -865,6 +1021,52 @@ mod tests {
                 assert_eq!(e0.2.to_bits(), e1.2.to_bits());
                 assert!(e0.2 > 0.0);
             });
+        }
+    }
+
+    /// A slab advances during the pass only disks that no other slab's pairs read: for 2 to 5
+    /// slabs of a jumbled state (and of it re-sorted), the disks read by the pairs each slab
+    /// computes (as `fused_slab` does, padding included) are outside every other slab's
+    /// [`kick_range`], and once sorted the ranges leave out little.
+    #[test]
+    fn kick_ranges_avoid_every_record_another_slab_reads() {
+        for sort_interval in [0, 1] {
+            let p = SimParams {
+                sort_interval,
+                dt: 2e-4,
+                ..SimParams::default()
+            };
+            let sim = Simulation::new(jumble(), p).unwrap();
+            let (nl, n) = (&sim.nl, sim.state.len());
+            let np = nl.pair_a.len();
+            for slabs in 2..=5 {
+                let slab_disks = nl.blocks.len().div_ceil(slabs) * BLOCK;
+                let mut kept = 0;
+                for s in 0..slabs {
+                    let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
+                    let mine = &nl.blocks[slab.start / BLOCK..slab.end.div_ceil(BLOCK)];
+                    let Some(lo) = mine.iter().filter(|b| b[1] > b[0]).map(|b| b[0] as usize).min() else {
+                        continue;
+                    };
+                    let hi = mine.iter().map(|b| b[1] as usize).max().unwrap();
+                    let pairs = lo / BLOCK * BLOCK..(hi.div_ceil(BLOCK) * BLOCK).min(np);
+                    for t in (0..slabs).filter(|&t| t != s) {
+                        let kick = kick_range(nl, n, slab_disks, slabs, t);
+                        for k in pairs.clone() {
+                            for d in [nl.pair_a[k] as usize, nl.pair_b[k] as usize] {
+                                assert!(!kick.contains(&d), "{slabs} slabs: slab {s} reads disk {d} that slab {t} advances ({kick:?})");
+                            }
+                        }
+                    }
+                }
+                for t in 0..slabs {
+                    kept += kick_range(nl, n, slab_disks, slabs, t).len();
+                }
+                // (Unsorted, a disk's partners are anywhere in storage and little is kept.)
+                if sort_interval > 0 {
+                    assert!(kept > n * 2 / 3, "{slabs} slabs advance only {kept} of {n} disks in the pass");
+                }
+            }
         }
     }
 }
