@@ -308,7 +308,6 @@ impl Simulation {
         debug_assert!(!(ENERGY && advance.is_some()));
         self.wall_forces::<DAMPED, ENERGY>()?;
         let parallel = self.parallel();
-        let uniform = self.state.uniform_mass().is_some();
         let n = self.state.len();
         let st = &mut self.state;
         let pv = st.pv.as_mut_ptr();
@@ -339,14 +338,9 @@ impl Simulation {
             outer: &nl.outer,
             f: &self.wall_f,
         };
-        let (x0, y0) = nl.reference();
         let adv = advance.map(|step| Advance {
-            step,
-            kernel,
+            kick: Kick::new(step, kernel, &st.mass, nl.reference()),
             pv,
-            m: if uniform { &[] } else { &st.mass[..] },
-            x0,
-            y0,
         });
         // Slabs of whole blocks, one per thread, each with its own window of pair forces.
         let blocks = nl.blocks.len();
@@ -394,9 +388,8 @@ impl Simulation {
                 let kick = kick_range(nl, n, slab_disks, slabs, s);
                 for r in [slab.start..kick.start, kick.end..slab.end] {
                     if r.start < r.end {
-                        // SAFETY: no other reference to these records is alive (the pass is over).
-                        let pv = unsafe { std::slice::from_raw_parts_mut(a.pv.add(r.start), r.len()) };
-                        worst = worst.max(a.advance(pv, &mut st.fx[r.clone()], &mut st.fy[r.clone()], r.start));
+                        // SAFETY: the pass is over: no pair reads these records any more.
+                        worst = worst.max(unsafe { a.advance(r.clone(), &mut st.fx[r.clone()], &mut st.fy[r]) });
                     }
                 }
             }
@@ -540,12 +533,7 @@ impl Simulation {
         let parallel = self.parallel();
         let (mut max_disp2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
         let mut next = (r_in, v_in);
-        let advance = Step {
-            nu: self.params.nu,
-            dt,
-            dtf,
-            uniform_mass: self.state.uniform_mass(),
-        };
+        let advance = self.integrator_step(dt, dtf);
         for s in 0..steps {
             self.state.step += 1;
             (self.state.r_in, self.state.v_in) = next;
@@ -573,7 +561,7 @@ impl Simulation {
     /// any is not finite (then infinity when the list is not built for this state).
     fn initial_integrate(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
         if self.nl.is_built_for(self.state.len()) {
-            return self.kick_drift::<false>(dt, dtf, parallel);
+            return self.first_kick_drift(dt, dtf, parallel);
         }
         let st = &mut self.state;
         let n = st.len();
@@ -589,27 +577,24 @@ impl Simulation {
         (f64::INFINITY, bad)
     }
 
-    /// [`crate::pass::kick_drift`] over all disks, in chunks (in parallel when `parallel`).
-    fn kick_drift<const FINISH: bool>(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
-        let s = Step {
+    /// The integrator's constants for a step of `dt` (`dtf = dt / 2`).
+    fn integrator_step(&self, dt: f64, dtf: f64) -> Step {
+        Step {
             nu: self.params.nu,
             dt,
             dtf,
             uniform_mass: self.state.uniform_mass(),
-        };
-        let kernel = self.kernel;
+        }
+    }
+
+    /// The first half kick and drift ([`crate::pass::kick_drift`] without `FINISH`) over all
+    /// disks, in chunks (in parallel when `parallel`).
+    fn first_kick_drift(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
+        let step = self.integrator_step(dt, dtf);
         let st = &mut self.state;
         let n = st.len();
-        let (x0, y0) = self.nl.reference();
-        let m = &st.mass[..];
-        let body = |(c, ((pv, fx), fy)): (usize, DiskChunks<'_>)| {
-            let base = c * CHUNK;
-            let len = pv.len();
-            // (One mass for all when they are equal: the chunk gets none.)
-            let m = if s.uniform_mass.is_some() { &[][..] } else { &m[base..base + len] };
-            let (x0, y0) = (&x0[base..base + len], &y0[base..base + len]);
-            crate::pass::kick_drift::<FINISH>(kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, s)
-        };
+        let kick = Kick::new(step, self.kernel, &st.mass, self.nl.reference());
+        let body = |(c, ((pv, fx), fy)): (usize, DiskChunks<'_>)| kick.run::<false>(pv, fx, fy, c * CHUNK);
         let pv = &mut st.pv[..n];
         let worst = if parallel {
             pv.par_chunks_mut(CHUNK)
@@ -766,16 +751,40 @@ struct WallAdds<'a> {
     f: &'a [Option<[f64; 2]>],
 }
 
-/// What a force pass needs to advance the disks once their forces are complete.
-struct Advance<'a> {
+/// What the integrator's per-disk pass reads besides the disks' records and forces.
+struct Kick<'a> {
     step: Step,
     kernel: Kernel,
-    /// The records of all disks (written only where no pair reads them at the same time).
-    pv: *mut PosVel,
     /// Per-disk masses, empty when all are equal.
     m: &'a [f64],
+    /// The list's reference positions.
     x0: &'a [f64],
     y0: &'a [f64],
+}
+
+impl<'a> Kick<'a> {
+    /// With the masses as the state stores them (one when all are equal).
+    fn new(step: Step, kernel: Kernel, mass: &'a [f64], (x0, y0): (&'a [f64], &'a [f64])) -> Self {
+        let m = if step.uniform_mass.is_some() { &[][..] } else { mass };
+        Kick { step, kernel, m, x0, y0 }
+    }
+
+    /// [`crate::pass::kick_drift`] on the disks `first..first + pv.len()`; returns the largest
+    /// squared displacement as bits.
+    fn run<const FINISH: bool>(&self, pv: &mut [PosVel], fx: &mut [f64], fy: &mut [f64], first: usize) -> u64 {
+        let r = first..first + pv.len();
+        let m = if self.m.is_empty() { self.m } else { &self.m[r.clone()] };
+        let (x0, y0) = (&self.x0[r.clone()], &self.y0[r]);
+        crate::pass::kick_drift::<FINISH>(self.kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, self.step)
+    }
+}
+
+/// What a force pass needs to advance the disks once their forces are complete: the drag and
+/// both half kicks and the drift ([`Kick::run`] with `FINISH`), on the records behind `pv`.
+struct Advance<'a> {
+    kick: Kick<'a>,
+    /// The records of all disks (written only where no pair reads them at the same time).
+    pv: *mut PosVel,
 }
 
 // SAFETY: `pv` is written only through disjoint slices, each by one thread, and never where a
@@ -783,12 +792,14 @@ struct Advance<'a> {
 unsafe impl Sync for Advance<'_> {}
 
 impl Advance<'_> {
-    /// [`crate::pass::kick_drift`] with `FINISH` on the disks `first..first + pv.len()`.
-    fn advance(&self, pv: &mut [PosVel], fx: &mut [f64], fy: &mut [f64], first: usize) -> u64 {
-        let r = first..first + pv.len();
-        let m = if self.m.is_empty() { self.m } else { &self.m[r.clone()] };
-        let (x0, y0) = (&self.x0[r.clone()], &self.y0[r]);
-        crate::pass::kick_drift::<true>(self.kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, self.step)
+    /// Advances the disks `r`, whose forces are in `fx`, `fy`.
+    ///
+    /// # Safety
+    /// No other reference to the records `r` is alive and no other thread reads them.
+    unsafe fn advance(&self, r: std::ops::Range<usize>, fx: &mut [f64], fy: &mut [f64]) -> u64 {
+        // SAFETY: as the caller guarantees; `r` is inside the records (it indexes fx, fy too).
+        let pv = unsafe { std::slice::from_raw_parts_mut(self.pv.add(r.start), r.len()) };
+        self.kick.run::<true>(pv, fx, fy, r.start)
     }
 }
 
@@ -891,11 +902,10 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
         if let Some((adv, kick)) = &advance {
             let (lo, hi) = (first_disk.max(kick.start), last_disk.min(kick.end));
             if lo < hi && !bad {
+                let (fxs, fys) = (&mut fxb[lo - first_disk..hi - first_disk], &mut fyb[lo - first_disk..hi - first_disk]);
                 // SAFETY: these records are this slab's and no pair reads them any more (see
                 // `Simulation::evaluate_contacts`); no other reference to them is alive.
-                let pv = unsafe { std::slice::from_raw_parts_mut(adv.pv.add(lo), hi - lo) };
-                let (fxs, fys) = (&mut fxb[lo - first_disk..hi - first_disk], &mut fyb[lo - first_disk..hi - first_disk]);
-                worst = worst.max(adv.advance(pv, fxs, fys, lo));
+                worst = worst.max(unsafe { adv.advance(lo..hi, fxs, fys) });
             }
         }
     }
