@@ -296,7 +296,9 @@ impl Simulation {
     /// ([`crate::pass::kick_drift`] with `FINISH`) as soon as its forces are complete, block by
     /// block while the pass goes on (its records and forces are still in cache); returns the
     /// largest squared displacement from the list's reference positions as bits, as
-    /// [`crate::pass::kick_drift`] does (0 without `advance`).
+    /// [`crate::pass::kick_drift`] does (0 without `advance`). With `advance` the state's
+    /// force arrays keep only the forces of the disks advanced after the slabs (the others'
+    /// are used in the pass and dropped); without, they hold every disk's.
     ///
     /// No record is read while it is written: once a block's forces are complete no later pair
     /// of its slab reads its disks (pairs are numbered in row order of their lower storage
@@ -522,6 +524,8 @@ impl Simulation {
     /// force pass, block by block as each disk's forces are complete (no pass of their own).
     /// On an error the state is left at a whole step, except when two touching disks have the
     /// same centre ([`SimError::CoincidentDisks`]): then some disks may already be advanced.
+    /// After an error its forces (`fx`, `fy`) are not those of one step; after a run that
+    /// returns `Ok` they are the last step's, drag included, as after [`Simulation::step`].
     pub fn run_steps<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F) -> Result<()> {
         if steps == 0 {
             return Ok(());
@@ -835,6 +839,7 @@ fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: u
 /// block needs them, into `ring` (a window of the pair forces, [`NeighborList::window`]), and
 /// the block's sums read them there; then the block's wall forces are added, and with
 /// `advance` its disks in the given range are advanced (until a coincident pair is found).
+/// The forces go to `fx`, `fy` except those of the disks advanced here.
 /// The forces and the order of every sum are those of computing all pairs first: a pair's
 /// force does not depend on where it is stored. With `ENERGY` (one slab, from disk 0) the
 /// energies are summed in pair order into `energy`, and every chunk is computed exactly
@@ -877,16 +882,22 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     let mut end = mine.iter().filter(|b| b[1] > b[0]).map(|b| b[0] as usize).min().unwrap_or(0) / BLOCK * BLOCK;
     let mut wc = walls.order.partition_point(|&c| (wall_candidate(walls.inner, walls.outer, c) as usize) < first);
     let mut worst = 0u64;
+    // A block's forces are summed here; with `advance` only the disks advanced after the pass
+    // go to `fx`, `fy` (the others' forces are not needed after their advance, so the force
+    // arrays are not streamed through memory every step).
+    let (mut bx, mut by) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
     for (b, (fxb, fyb)) in fx.chunks_mut(BLOCK).zip(fy.chunks_mut(BLOCK)).enumerate() {
         let first_disk = first + b * BLOCK;
-        let last_disk = first_disk + fxb.len();
+        let len = fxb.len();
+        let last_disk = first_disk + len;
+        let (bx, by) = (&mut bx[..len], &mut by[..len]);
         let [lo, hi] = blocks[first_disk / BLOCK];
         if hi > lo {
             while end < hi as usize {
                 compute(&mut end, ring, &mut bad);
             }
         }
-        crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, fxb, fyb);
+        crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, bx, by);
         // The block's wall forces, inner wall first: as adding them after all pairs.
         while let Some(&c) = walls.order.get(wc) {
             let i = wall_candidate(walls.inner, walls.outer, c) as usize;
@@ -894,19 +905,25 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
                 break;
             }
             if let Some([wx, wy]) = walls.f[c as usize] {
-                fxb[i - first_disk] += wx;
-                fyb[i - first_disk] += wy;
+                bx[i - first_disk] += wx;
+                by[i - first_disk] += wy;
             }
             wc += 1;
         }
+        // The disks advanced now: `first_disk + kept`.
+        let mut kept = 0..0;
         if let Some((adv, kick)) = &advance {
             let (lo, hi) = (first_disk.max(kick.start), last_disk.min(kick.end));
             if lo < hi && !bad {
-                let (fxs, fys) = (&mut fxb[lo - first_disk..hi - first_disk], &mut fyb[lo - first_disk..hi - first_disk]);
+                kept = lo - first_disk..hi - first_disk;
                 // SAFETY: these records are this slab's and no pair reads them any more (see
                 // `Simulation::evaluate_contacts`); no other reference to them is alive.
-                worst = worst.max(unsafe { adv.advance(lo..hi, fxs, fys) });
+                worst = worst.max(unsafe { adv.advance(lo..hi, &mut bx[kept.clone()], &mut by[kept.clone()]) });
             }
+        }
+        for r in [0..kept.start, kept.end..len] {
+            fxb[r.clone()].copy_from_slice(&bx[r.clone()]);
+            fyb[r.clone()].copy_from_slice(&by[r]);
         }
     }
     if ENERGY {
