@@ -298,40 +298,70 @@ impl NeighborList {
         items.clear();
         self.pair_a = items;
         self.pair_b.clear();
-        self.pair_meff.clear();
-        let uniform = state.uniform_mass().is_some();
-        self.uniform_meff = state.uniform_mass().map(|m0| crate::contact::effective_mass(m0, m0));
         // The rows hold partner indices; each entry becomes its pair's `slot(k, s)`, in place
         // (`s = 1` in the row of the pair's `b`). `DONE` marks the converted entries: a partner
         // of lower storage index converted this row's entry when its own row was done (the
-        // list is symmetric).
+        // list is symmetric, so there are half as many pairs as entries). The loop has no
+        // branch on the entries (but for rows longer than `SCAN`, which are rare): an entry
+        // already done takes the steps of a pair of the disk with itself, whose writes change
+        // nothing and whose pair number is not kept.
         const DONE: u32 = 1 << 31;
+        let pairs = self.offsets[n] as usize / 2;
+        self.pair_a.resize(pairs + 1, 0);
+        self.pair_b.resize(pairs + 1, 0);
+        // Room to read any row's first `SCAN` entries.
+        const SCAN: usize = 8;
+        let entries = self.incidence.len();
+        self.incidence.resize(entries + SCAN, 0);
+        let (inc, off, id) = (&mut self.incidence[..], &self.offsets[..], &state.id[..]);
+        let (pa, pb) = (&mut self.pair_a[..], &mut self.pair_b[..]);
+        let mut k = 0usize;
+        // Selects by masks (all ones or zero), so that no branch depends on the entries.
+        let pick = |m: usize, yes: usize, no: usize| no ^ ((no ^ yes) & m);
         for i in 0..n {
-            for e in self.offsets[i] as usize..self.offsets[i + 1] as usize {
-                let v = self.incidence[e];
-                if v & DONE != 0 {
-                    continue;
-                }
-                let j = v as usize;
-                debug_assert!(j > i);
-                let k = self.pair_a.len() as u32;
-                let i_is_a = state.id[i] < state.id[j];
+            for e in off[i] as usize..off[i + 1] as usize {
+                let v = inc[e];
+                let new = usize::from(v & DONE == 0).wrapping_neg();
+                let j = pick(new, v as usize, i);
+                let i_is_a = id[i] < id[j];
                 let (a, b) = if i_is_a { (i, j) } else { (j, i) };
-                self.pair_a.push(a as u32);
-                self.pair_b.push(b as u32);
-                if !uniform {
-                    self.pair_meff.push(crate::contact::effective_mass(state.mass(a), state.mass(b)));
+                pa[k] = a as u32;
+                pb[k] = b as u32;
+                inc[e] = pick(new, slot(k, usize::from(!i_is_a)) | DONE as usize, v as usize) as u32;
+                // The partner's entry for `i`: the one raw entry of row `j` equal to `i`. An entry
+                // done scans nothing (the padding, never written here, so that no load waits on
+                // the store just made to this row) and writes `e` again.
+                let (r0, len) = (pick(new, off[j] as usize, entries), pick(new, (off[j + 1] - off[j]) as usize, 0));
+                let mut f = e;
+                if len <= SCAN {
+                    let hits = inc[r0..r0 + SCAN].iter().enumerate().fold(0u32, |h, (t, &w)| h | u32::from(w == i as u32) << t);
+                    let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
+                    f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
+                } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w == i as u32) {
+                    f = r0 + t;
                 }
-                self.incidence[e] = slot(k as usize, usize::from(!i_is_a)) as u32 | DONE;
-                let row_j = self.offsets[j] as usize..self.offsets[j + 1] as usize;
-                if let Some(f) = row_j.clone().find(|&f| self.incidence[f] == i as u32) {
-                    self.incidence[f] = slot(k as usize, usize::from(i_is_a)) as u32 | DONE;
-                }
+                inc[f] = pick(new, slot(k, usize::from(i_is_a)) | DONE as usize, inc[f] as usize) as u32;
+                k += new & 1;
             }
         }
+        debug_assert_eq!(k, pairs);
+        self.incidence.truncate(entries);
         debug_assert!(self.incidence.iter().all(|&e| e & DONE != 0));
         self.incidence.iter_mut().for_each(|e| *e &= !DONE);
-        self.pairs = self.pair_a.len();
+        self.pair_a.truncate(pairs);
+        self.pair_b.truncate(pairs);
+        self.pair_meff.clear();
+        let uniform = state.uniform_mass().is_some();
+        self.uniform_meff = state.uniform_mass().map(|m0| crate::contact::effective_mass(m0, m0));
+        if !uniform {
+            let (pa, pb) = (&self.pair_a, &self.pair_b);
+            self.pair_meff.extend(
+                pa.iter()
+                    .zip(pb)
+                    .map(|(&a, &b)| crate::contact::effective_mass(state.mass(a as usize), state.mass(b as usize))),
+            );
+        }
+        self.pairs = pairs;
         while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
             self.pair_a.push(0);
             self.pair_b.push(n as u32);
@@ -520,6 +550,57 @@ mod tests {
             assert_ne!(moved.id, state.id, "the disks were re-sorted");
             assert_eq!(moved.sorted_by_id(), before);
             assert_eq!(moved.uniform_mass(), state.uniform_mass());
+        }
+    }
+
+    /// The half list numbers the pairs in row order of their lower storage index, each
+    /// pair's `a` the disk of lower id, and each row entry names its pair's slot on its side:
+    /// against a numbering written out from brute-force rows, on a state dense enough for
+    /// rows longer than the numbering's scan.
+    #[test]
+    fn pairs_are_numbered_in_row_order() {
+        for (n, r_out) in [(1500, 28.0), (1200, 17.0)] {
+            let mut state = disks(n, r_out, 9);
+            let mut nl = NeighborList::default();
+            nl.build(&mut state, 0.3, 1, false);
+            let n = state.len();
+            let rows: Vec<Vec<usize>> = (0..n)
+                .map(|i| {
+                    let [xi, yi] = state.position(i);
+                    let mut row: Vec<usize> = (0..n)
+                        .filter(|&j| {
+                            let [xj, yj] = state.position(j);
+                            let cut = state.radius[i] + state.radius[j] + 0.3;
+                            j != i && (xi - xj) * (xi - xj) + (yi - yj) * (yi - yj) < cut * cut
+                        })
+                        .collect();
+                    row.sort_unstable_by_key(|&j| state.id[j]);
+                    row
+                })
+                .collect();
+            let (mut pa, mut pb, mut number) = (Vec::new(), Vec::new(), std::collections::HashMap::new());
+            for (i, row) in rows.iter().enumerate() {
+                for &j in row.iter().filter(|&&j| j > i) {
+                    number.insert((i, j), pa.len());
+                    let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
+                    pa.push(a as u32);
+                    pb.push(b as u32);
+                }
+            }
+            let longest = rows.iter().map(Vec::len).max().unwrap();
+            assert!(longest > 8, "longest row {longest}: the scan's fallback is not reached");
+            assert_eq!(nl.pairs, pa.len());
+            assert_eq!((&nl.pair_a[..nl.pairs], &nl.pair_b[..nl.pairs]), (&pa[..], &pb[..]));
+            let incidence: Vec<u32> = rows
+                .iter()
+                .enumerate()
+                .flat_map(|(i, row)| row.iter().map(move |&j| (i, j)))
+                .map(|(i, j)| {
+                    let k = number[&(i.min(j), i.max(j))];
+                    slot(k, usize::from(pb[k] as usize == i)) as u32
+                })
+                .collect();
+            assert_eq!(nl.incidence, incidence);
         }
     }
 
