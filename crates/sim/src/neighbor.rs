@@ -103,8 +103,13 @@ pub(crate) struct NeighborList {
     /// Per row entry: [`slot`]`(k, s)`, for the entry's pair `k` and `s = 1` when the disk is
     /// the pair's `b` (the partner has the lower id; the force counts negative): the slot of
     /// the pair forces that holds the force as this disk feels it ([`crate::pass::PairSums`]).
-    /// A row is in partner-id order, so its entries with `s = 1` come first.
-    pub incidence: Vec<u32>,
+    /// A row is in partner-id order, so its entries with `s = 1` come first. After a build
+    /// whose window of pair forces has at most 2^15 pairs the entries are [`Self::narrow`]:
+    /// the memory holds them as `u16`, already reduced to their slot in the window
+    /// ([`Self::entries`] reads either form, [`Self::full_slot`] restores `slot(k, s)`).
+    incidence: Vec<u32>,
+    /// Whether the incidence holds `u16` window slots instead of `u32` slots.
+    narrow: bool,
     /// Per block of [`BLOCK`] disks (in storage order): the smallest pair index its rows
     /// refer to and one past the largest (`[u32::MAX, 0]` for a block without partners).
     pub blocks: Vec<[u32; 2]>,
@@ -182,11 +187,78 @@ impl NeighborList {
 
     /// The partners (storage indices) of disk `i`, in id order.
     pub fn row(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
-        self.incidence[self.offsets[i] as usize..self.offsets[i + 1] as usize].iter().map(move |&e| {
-            let (k, _) = crate::kernel::pair_of_slot(e as usize);
+        (self.offsets[i] as usize..self.offsets[i + 1] as usize).map(move |e| {
+            let (k, _) = crate::kernel::pair_of_slot(self.full_slot(i, e));
             let (a, b) = (self.pair_a[k] as usize, self.pair_b[k] as usize);
             if a == i { b } else { a }
         })
+    }
+
+    /// The row entries as the force pass reads them.
+    pub fn entries(&self) -> Entries<'_> {
+        let len = self.offsets.last().map_or(0, |&l| l as usize);
+        if self.narrow {
+            // SAFETY: a narrow incidence holds `len` u16 values at the start of its buffer
+            // (`narrow_incidence`), which has room for 2 len of them, at a u32 alignment.
+            Entries::Narrow(unsafe { std::slice::from_raw_parts(self.incidence.as_ptr() as *const u16, len) })
+        } else {
+            Entries::Wide {
+                inc: &self.incidence[..len],
+                mask: self.ring_mask(),
+            }
+        }
+    }
+
+    /// Entry `e` (of row `i`) as `slot(k, s)` of its pair `k` and side `s`: a narrow entry is
+    /// the slot of `k` modulo the window, and the pairs of `i`'s block span less than a window
+    /// from the block's smallest, so `k` is that smallest plus the entry's distance from it
+    /// modulo the window.
+    pub fn full_slot(&self, i: usize, e: usize) -> usize {
+        match self.entries() {
+            Entries::Wide { inc, .. } => inc[e] as usize,
+            // The window is the whole list: the entries are the slots.
+            Entries::Narrow(inc) if self.ring_mask() == u32::MAX => inc[e] as usize,
+            Entries::Narrow(inc) => {
+                let (k, s) = crate::kernel::pair_of_slot(inc[e] as usize);
+                let lo = self.blocks[i / BLOCK][0] as usize;
+                slot(lo + (k.wrapping_sub(lo) & (self.window - 1)), s)
+            }
+        }
+    }
+
+    /// Makes the window the whole list, with wide entries (for tests that compare the two).
+    #[cfg(test)]
+    pub fn use_whole_list(&mut self) {
+        let n = self.offsets.len() - 1;
+        let slots: Vec<u32> = (0..n)
+            .flat_map(|i| (self.offsets[i] as usize..self.offsets[i + 1] as usize).map(move |e| (i, e)))
+            .map(|(i, e)| self.full_slot(i, e) as u32)
+            .collect();
+        self.incidence = slots;
+        self.narrow = false;
+        self.window = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
+    }
+
+    /// Stores the entries as `u16` window slots when they fit, in place (each `u16` goes to
+    /// the first half of the buffer, never over a `u32` not yet read): the force pass then
+    /// reads half the bytes per entry and no mask.
+    fn narrow_incidence(&mut self) {
+        self.narrow = false;
+        if 2 * self.window > 1 << 16 {
+            return;
+        }
+        let mask = self.ring_mask();
+        let len = self.incidence.len();
+        let p = self.incidence.as_mut_ptr();
+        for t in 0..len {
+            // SAFETY: `t < len` u32 values are in the buffer; the u16 at byte 2t ends at or
+            // before byte 4t + 2 of the u32 just read, and every u32 before it has been read.
+            unsafe {
+                let v = *p.add(t) & mask;
+                *(p as *mut u16).add(t) = v as u16;
+            }
+        }
+        self.narrow = true;
     }
 
     /// Displacement reference for the fused integrator loop.
@@ -253,6 +325,8 @@ impl NeighborList {
 
         // Full list, per-pair cutoff R_i + R_j + skin, each row sorted by id: on two threads
         // (halves of the disks) when `parallel`, each into its own part of the incidence.
+        // The incidence's memory is u32 scratch again (its narrow entries are not read).
+        self.narrow = false;
         let previous = if self.offsets.len() == n + 1 { self.offsets[n] as usize } else { 8 * n };
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
@@ -373,6 +447,7 @@ impl NeighborList {
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
         // (once, after the first build; later builds of a similar size reuse the memory).
         tighten(&mut self.incidence, 512);
+        self.narrow_incidence();
         // (`pair_a` keeps room for the cells' N disks of the next build.)
         let room = 64 + n.saturating_sub(self.pair_a.len());
         tighten(&mut self.pair_a, room);
@@ -455,6 +530,14 @@ impl NeighborList {
     }
 }
 
+/// The row entries of a [`NeighborList`] as the force pass reads them: `slot(k, s)` under the
+/// window's mask, or the same already reduced, as `u16`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Entries<'a> {
+    Wide { inc: &'a [u32], mask: u32 },
+    Narrow(&'a [u16]),
+}
+
 /// The storage index of wall candidate `c` of `inner` followed by `outer`.
 pub(crate) fn wall_candidate(inner: &[u32], outer: &[u32], c: u32) -> u32 {
     let c = c as usize;
@@ -526,10 +609,18 @@ mod tests {
         State::at_rest(x, y, radius, vec![1.0; n], 2.0, r_out).unwrap()
     }
 
+    /// Every row entry as `slot(k, s)`.
+    fn slots(nl: &NeighborList) -> Vec<u32> {
+        let n = nl.offsets.len() - 1;
+        (0..n)
+            .flat_map(|i| (nl.offsets[i] as usize..nl.offsets[i + 1] as usize).map(move |e| nl.full_slot(i, e) as u32))
+            .collect()
+    }
+
     /// Offsets, incidence and pair ends, one after another.
     fn lists(nl: &NeighborList) -> Vec<u32> {
         let n = nl.offsets.len() - 1;
-        [&nl.offsets[..], &nl.incidence[..nl.offsets[n] as usize], &nl.pair_a, &nl.pair_b].concat()
+        [&nl.offsets[..], &slots(nl)[..], &nl.pair_a, &nl.pair_b].concat()
     }
 
     /// A re-sort moves every disk's values with it: per-disk masses, and equal masses held
@@ -555,14 +646,18 @@ mod tests {
 
     /// The half list numbers the pairs in row order of their lower storage index, each
     /// pair's `a` the disk of lower id, and each row entry names its pair's slot on its side:
-    /// against a numbering written out from brute-force rows, on a state dense enough for
-    /// rows longer than the numbering's scan.
+    /// against a numbering written out from brute-force rows, on states dense enough for
+    /// rows longer than the numbering's scan. The entries are read back from their narrow
+    /// form, in a window and in a whole list of a length that is not a power of two.
     #[test]
     fn pairs_are_numbered_in_row_order() {
-        for (n, r_out) in [(1500, 28.0), (1200, 17.0)] {
+        for (n, r_out, whole) in [(1500, 28.0, false), (1200, 17.0, false), (250, 9.0, true)] {
             let mut state = disks(n, r_out, 9);
             let mut nl = NeighborList::default();
             nl.build(&mut state, 0.3, 1, false);
+            // Narrow entries either way, a window or the whole list.
+            assert!(nl.narrow);
+            assert_eq!(nl.ring_mask() == u32::MAX, whole);
             let n = state.len();
             let rows: Vec<Vec<usize>> = (0..n)
                 .map(|i| {
@@ -588,7 +683,7 @@ mod tests {
                 }
             }
             let longest = rows.iter().map(Vec::len).max().unwrap();
-            assert!(longest > 8, "longest row {longest}: the scan's fallback is not reached");
+            assert!(whole || longest > 8, "longest row {longest}: the scan's fallback is not reached");
             assert_eq!(nl.pairs, pa.len());
             assert_eq!((&nl.pair_a[..nl.pairs], &nl.pair_b[..nl.pairs]), (&pa[..], &pb[..]));
             let incidence: Vec<u32> = rows
@@ -600,7 +695,7 @@ mod tests {
                     slot(k, usize::from(pb[k] as usize == i)) as u32
                 })
                 .collect();
-            assert_eq!(nl.incidence, incidence);
+            assert_eq!(slots(&nl), incidence);
         }
     }
 

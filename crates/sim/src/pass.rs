@@ -4,6 +4,7 @@
 //! disk's arithmetic in the same order, and no multiply–add is contracted), so the bits are too.
 
 use crate::kernel::Kernel;
+use crate::neighbor::Entries;
 use crate::state::PosVel;
 
 /// Calls `$f` in the version compiled for `$kernel`'s instruction set.
@@ -119,16 +120,43 @@ pub(crate) fn kick_drift<const FINISH: bool>(kernel: Kernel, c: DiskChunk<'_>, s
 
 /// Where the pair forces on disks `first..` are: row `i` of the incidence is
 /// `off[i]..off[i+1]`; an entry `e` is the slot `pf[e & mask]` (a window of the pair forces,
-/// or all of them when `mask` is all ones) that holds its pair's force as this disk feels it:
-/// pair `k`'s slots are `slot(k, 0)` (the force on its `a`) and `slot(k, 1)` (the same with
-/// the sign bits flipped, on its `b`), see [`crate::kernel::slot`] and
-/// [`crate::kernel::pair_forces`].
+/// or all of them when `mask` is all ones; a narrow entry is the slot itself) that holds its
+/// pair's force as this disk feels it: pair `k`'s slots are `slot(k, 0)` (the force on its
+/// `a`) and `slot(k, 1)` (the same with the sign bits flipped, on its `b`), see
+/// [`crate::kernel::slot`] and [`crate::kernel::pair_forces`].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PairSums<'a> {
     pub off: &'a [u32],
-    pub inc: &'a [u32],
+    pub inc: Entries<'a>,
     pub pf: &'a [[f64; 2]],
-    pub mask: u32,
+}
+
+/// A row entry of either width: its slot in the window of pair forces.
+trait Entry: Copy {
+    fn slot(self, mask: u32) -> usize;
+}
+
+impl Entry for u32 {
+    #[inline(always)]
+    fn slot(self, mask: u32) -> usize {
+        (self & mask) as usize
+    }
+}
+
+impl Entry for u16 {
+    #[inline(always)]
+    fn slot(self, _: u32) -> usize {
+        self as usize
+    }
+}
+
+/// [`PairSums`] with the entries of one width.
+#[derive(Clone, Copy)]
+struct Sums<'a, E> {
+    off: &'a [u32],
+    inc: &'a [E],
+    mask: u32,
+    pf: &'a [[f64; 2]],
 }
 
 /// The sum of the pair forces on each disk of `first..first + fx.len()`, in the order of its
@@ -136,15 +164,15 @@ pub(crate) struct PairSums<'a> {
 /// id negated (their sign bits flipped, as LAMMPS's `f[j] -= fx`: the kernel wrote them so),
 /// then the others.
 #[inline(always)]
-fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+fn pair_sums_body<E: Entry>(p: Sums<'_, E>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     let len = fx.len().min(fy.len());
     debug_assert!(first + len < p.off.len());
-    debug_assert!(p.inc.iter().all(|&e| ((e & p.mask) as usize) < p.pf.len()));
+    debug_assert!(p.inc.iter().all(|&e| e.slot(p.mask) < p.pf.len()));
     // SAFETY (every access below): every masked entry indexes a slot inside `pf` (the list's
     // build and the window's size; asserted in debug builds), and the offsets are
     // nondecreasing and at most inc.len(), for the rows first..first + len + 1.
-    let add = |s: &mut [f64; 2], e: u32| unsafe {
-        let f = p.pf.get_unchecked((e & p.mask) as usize);
+    let add = |s: &mut [f64; 2], e: E| unsafe {
+        let f = p.pf.get_unchecked(e.slot(p.mask));
         s[0] += f[0];
         s[1] += f[1];
     };
@@ -185,25 +213,35 @@ fn pair_sums_body(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64])
     }
 }
 
-fn pair_sums_portable(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+fn pair_sums_portable<E: Entry>(p: Sums<'_, E>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     pair_sums_body(p, first, fx, fy)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pair_sums_avx2(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+fn pair_sums_avx2<E: Entry>(p: Sums<'_, E>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     pair_sums_body(p, first, fx, fy)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn pair_sums_avx512(p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
+fn pair_sums_avx512<E: Entry>(p: Sums<'_, E>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     pair_sums_body(p, first, fx, fy)
 }
 
 /// [`pair_sums_body`] in `kernel`'s instruction set.
 pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
-    multiversion!(kernel, pair_sums_portable, pair_sums_avx2, pair_sums_avx512, (p, first, fx, fy))
+    let (off, pf) = (p.off, p.pf);
+    match p.inc {
+        Entries::Wide { inc, mask } => {
+            let p = Sums { off, inc, mask, pf };
+            multiversion!(kernel, pair_sums_portable, pair_sums_avx2, pair_sums_avx512, (p, first, fx, fy))
+        }
+        Entries::Narrow(inc) => {
+            let p = Sums { off, inc, mask: 0, pf };
+            multiversion!(kernel, pair_sums_portable, pair_sums_avx2, pair_sums_avx512, (p, first, fx, fy))
+        }
+    }
 }
 
 #[cfg(test)]
@@ -211,7 +249,8 @@ mod tests {
     use super::*;
 
     /// Rows summed two at a time (and the last alone when their number is odd) give each
-    /// row's sum in its own order, in every instruction set, from any first row.
+    /// row's sum in its own order, in every instruction set, from any first row, with wide
+    /// (masked) and narrow entries.
     #[test]
     fn pair_sums_are_each_rows_sum_in_order() {
         let mut rng = crate::rng::Rng::new(11);
@@ -225,13 +264,20 @@ mod tests {
         let pf: Vec<[f64; 2]> = (0..slots).map(|_| [rng.uniform() - 0.5, 1e-3 * (rng.uniform() - 0.5)]).collect();
         let inc: Vec<u32> = (0..*off.last().unwrap()).map(|_| (rng.uniform() * 1e6) as u32).collect();
         let mask = (slots - 1) as u32;
-        let p = PairSums {
+        let narrow: Vec<u16> = inc.iter().map(|&e| (e & mask) as u16).collect();
+        let wide = PairSums {
             off: &off,
-            inc: &inc,
+            inc: Entries::Wide { inc: &inc, mask },
             pf: &pf,
-            mask,
         };
-        for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512] {
+        let narrow = PairSums {
+            inc: Entries::Narrow(&narrow),
+            ..wide
+        };
+        for (kernel, p) in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512]
+            .into_iter()
+            .flat_map(|k| [(k, wide), (k, narrow)])
+        {
             if !kernel.is_supported() {
                 continue;
             }

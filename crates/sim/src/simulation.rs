@@ -327,12 +327,10 @@ impl Simulation {
         let kernel = self.kernel;
         let nl = &self.nl;
         let window = nl.window;
-        let mask = nl.ring_mask();
         let sums = PairSums {
             off: &nl.offsets,
-            inc: &nl.incidence,
+            inc: nl.entries(),
             pf: &[],
-            mask,
         };
         let walls = WallAdds {
             order: &nl.walls_by_index,
@@ -985,6 +983,7 @@ fn first_coincident(st: &State, nl: &NeighborList) -> SimError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbor::Entries;
 
     /// 6000 disks at random in an annulus (overlapping freely), random velocities, two masses.
     fn jumble() -> State {
@@ -1009,9 +1008,9 @@ mod tests {
         s
     }
 
-    /// The windowed evaluation (pair forces computed block by block into a small ring) gives
-    /// the bits of holding every pair force at once, with and without damping and energy, on
-    /// one and two threads.
+    /// The windowed evaluation (pair forces computed block by block into a small ring, the
+    /// narrow entries) gives the bits of holding every pair force at once (wide entries), with
+    /// and without damping and energy, on one and two threads.
     #[test]
     fn windowed_pair_forces_match_the_whole_list() {
         let p = SimParams {
@@ -1029,7 +1028,8 @@ mod tests {
                 let mut got = Vec::new();
                 for full in [false, true] {
                     if full {
-                        sim.nl.window = whole;
+                        assert!(matches!(sim.nl.entries(), Entries::Narrow(_)));
+                        sim.nl.use_whole_list();
                         assert_eq!(sim.nl.ring_mask(), u32::MAX);
                     }
                     sim.evaluate_contacts::<true, false>(None).unwrap();
