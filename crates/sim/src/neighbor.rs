@@ -619,7 +619,6 @@ mod tests {
 
     /// Offsets, incidence and pair ends, one after another.
     fn lists(nl: &NeighborList) -> Vec<u32> {
-        let n = nl.offsets.len() - 1;
         [&nl.offsets[..], &slots(nl)[..], &nl.pair_a, &nl.pair_b].concat()
     }
 
