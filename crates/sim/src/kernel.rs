@@ -293,21 +293,28 @@ mod x86 {
         let gamma = _mm512_set1_pd(c.gamma_n);
         let kn04 = _mm512_set1_pd(0.4 * c.kn);
         let sign = _mm512_set1_epi64(i64::MIN);
-        let last = _mm256_set1_epi32(p.radius.len() as i32 - 1);
+        let last = p.radius.len() - 1;
         let mut bad: __mmask8 = 0;
         let mut g = 0;
         while 2 * g < out.len() {
             let k = base + g;
             // SAFETY (whole body): as in the AVX2 kernel, with 8 pairs.
             unsafe {
-                let ia = _mm256_loadu_si256(p.pa.as_ptr().add(k) as *const __m256i);
-                let ib = _mm256_min_epu32(_mm256_loadu_si256(p.pb.as_ptr().add(k) as *const __m256i), last);
                 // Each pair's record difference `a - b` = [dx, dy, dvx, dvy] (the scalar code's
                 // subtractions), then one transpose.
                 let ld = |s: &[u32], t: usize| _mm256_load_pd(rec.add(4 * *s.get_unchecked(k + t) as usize));
                 let (d0, d1, w0, w1) = transpose8(std::array::from_fn(|t| _mm256_sub_pd(ld(p.pa, t), ld(p.pb, t))));
-                let ri = _mm512_i32gather_pd::<8>(ia, rad);
-                let rj = _mm512_i32gather_pd::<8>(ib, rad);
+                // The radii one by one (cheaper than two gathers on some processors), the
+                // padding pairs' `b` (the far record, index N) reading the last disk's.
+                let radii = |s: &[u32], clamp: usize| {
+                    let r = |t: usize| rad.add((*s.get_unchecked(k + t) as usize).min(clamp));
+                    let q = |t: usize| _mm_loadh_pd(_mm_load_sd(r(t)), r(t + 1));
+                    let lo = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(q(0)), q(2));
+                    let hi = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(q(4)), q(6));
+                    _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo), hi)
+                };
+                let ri = radii(p.pa, usize::MAX);
+                let rj = radii(p.pb, last);
                 let rsq = _mm512_add_pd(_mm512_mul_pd(d0, d0), _mm512_mul_pd(d1, d1));
                 let radsum = _mm512_add_pd(ri, rj);
                 let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(radsum, radsum));
