@@ -73,14 +73,19 @@ fn kick_drift_mass<const FINISH: bool, const UNIFORM: bool>(c: DiskChunk<'_>, s:
     for k in 0..len {
         let dtfm = if UNIFORM { dtfm } else { s.dtf / m[k] };
         let [mut x, mut y, mut vx, mut vy] = pv[k].0;
+        // The force is read once and, with the drag, written once (storing it and loading it
+        // back stalls the load on some processors).
+        let (mut f0, mut f1) = (fx[k], fy[k]);
         if FINISH {
-            fx[k] -= s.nu * vx;
-            fy[k] -= s.nu * vy;
-            vx += dtfm * fx[k];
-            vy += dtfm * fy[k];
+            f0 -= s.nu * vx;
+            f1 -= s.nu * vy;
+            vx += dtfm * f0;
+            vy += dtfm * f1;
+            fx[k] = f0;
+            fy[k] = f1;
         }
-        vx += dtfm * fx[k];
-        vy += dtfm * fy[k];
+        vx += dtfm * f0;
+        vy += dtfm * f1;
         x += s.dt * vx;
         y += s.dt * vy;
         pv[k] = PosVel([x, y, vx, vy]);
