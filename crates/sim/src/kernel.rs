@@ -221,6 +221,19 @@ mod x86 {
                 let rsq = _mm256_add_pd(_mm256_mul_pd(d0, d0), _mm256_mul_pd(d1, d1));
                 let radsum = _mm256_add_pd(ri, rj);
                 let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(rsq, _mm256_mul_pd(radsum, radsum));
+                let o = (out.as_mut_ptr().add(2 * (g & !7)) as *mut f64).add(4 * ((g >> 2) & 1));
+                if _mm256_movemask_pd(touch) == 0 {
+                    // No pair of these touches: +0 forces and -0 flips, as below.
+                    _mm256_storeu_pd(o, zero);
+                    _mm256_storeu_pd(o.add(8), zero);
+                    _mm256_storeu_pd(o.add(16), sign);
+                    _mm256_storeu_pd(o.add(24), sign);
+                    if ENERGY {
+                        _mm256_storeu_pd(en.as_mut_ptr().add(g), zero);
+                    }
+                    g += 4;
+                    continue;
+                }
                 let r = _mm256_sqrt_pd(rsq);
                 let rinv = _mm256_div_pd(one, r);
                 let damp = if DAMPED {
@@ -249,7 +262,6 @@ mod x86 {
                 let lo = _mm256_unpacklo_pd(fx, fy); // fx0 fy0 | fx2 fy2
                 let hi = _mm256_unpackhi_pd(fx, fy); // fx1 fy1 | fx3 fy3
                 let (nlo, nhi) = (_mm256_xor_pd(lo, sign), _mm256_xor_pd(hi, sign));
-                let o = (out.as_mut_ptr().add(2 * (g & !7)) as *mut f64).add(4 * ((g >> 2) & 1));
                 _mm256_storeu_pd(o, lo);
                 _mm256_storeu_pd(o.add(8), hi);
                 _mm256_storeu_pd(o.add(16), nlo);
@@ -318,6 +330,21 @@ mod x86 {
                 let rsq = _mm512_add_pd(_mm512_mul_pd(d0, d0), _mm512_mul_pd(d1, d1));
                 let radsum = _mm512_add_pd(ri, rj);
                 let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(radsum, radsum));
+                let o = out.as_mut_ptr().add(2 * g) as *mut f64;
+                if touch == 0 {
+                    // No pair of the group touches: the forces are +0 and their flips -0, as
+                    // below (the list puts the pairs apart at its build together).
+                    let nz = _mm512_castsi512_pd(sign);
+                    _mm512_storeu_pd(o, zero);
+                    _mm512_storeu_pd(o.add(8), zero);
+                    _mm512_storeu_pd(o.add(16), nz);
+                    _mm512_storeu_pd(o.add(24), nz);
+                    if ENERGY {
+                        _mm512_storeu_pd(en.as_mut_ptr().add(g), zero);
+                    }
+                    g += 8;
+                    continue;
+                }
                 let r = _mm512_sqrt_pd(rsq);
                 let rinv = _mm512_div_pd(one, r);
                 let damp = if DAMPED {
@@ -345,7 +372,6 @@ mod x86 {
                 let hi = _mm512_unpackhi_pd(fx, fy); // fx1 fy1 fx3 fy3 | fx5 fy5 fx7 fy7
                 // (`vxorpd` on 512 bits is AVX-512DQ; the integer xor is AVX-512F.)
                 let neg = |v: __m512d| _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(v), sign));
-                let o = out.as_mut_ptr().add(2 * g) as *mut f64;
                 _mm512_storeu_pd(o, lo);
                 _mm512_storeu_pd(o.add(8), hi);
                 _mm512_storeu_pd(o.add(16), neg(lo));

@@ -90,7 +90,9 @@ pub(crate) struct NeighborList {
     /// Row `i` of the full list is `incidence[offsets[i]..offsets[i+1]]` ([`Self::row`] gives
     /// the partners).
     pub offsets: Vec<u32>,
-    /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`.
+    /// Half list: pair `k` joins `pair_a[k]` and `pair_b[k]`, `id[pair_a] < id[pair_b]`,
+    /// numbered block by block (of [`BLOCK`] disks) of the pairs' lower storage index, in a
+    /// block those touching at the build first ([`Self::own`]).
     pub pair_a: Vec<u32>,
     pub pair_b: Vec<u32>,
     /// Effective mass of each pair when the masses differ (they change only through a
@@ -124,6 +126,16 @@ pub(crate) struct NeighborList {
     /// (a disk on both lists: inner first): where a force pass adds the wall forces, block by
     /// block, in the order the wall loops would.
     pub walls_by_index: Vec<u32>,
+    /// Per block: its own pairs' first number and how many of them touched at the build
+    /// (numbered first; [`NeighborList::build`]).
+    pub own: Vec<[u32; 2]>,
+    /// Bit `p` (in row order of the pairs, the order of numbering without the split): whether
+    /// that pair touched at the build, so that a sum over the pairs can be taken in row order
+    /// ([`NeighborList::row_order`]).
+    touched: Vec<u64>,
+    /// Per chunk of [`BLOCK`] pairs: the smallest storage index read by the pairs of this chunk
+    /// and every later one (padding excluded).
+    pub chunk_floor: Vec<u32>,
     /// Per chunk of [`BLOCK`] pairs: the largest storage index read by the pairs of this chunk
     /// and every earlier one (padding excluded).
     pub chunk_reach: Vec<u32>,
@@ -180,7 +192,10 @@ impl NeighborList {
             ("incidence", cap(&self.incidence) + cap(&self.offsets)),
             ("reference positions", cap(&self.x0) + cap(&self.y0)),
             ("cell grid", cap(&self.cell_start)),
-            ("blocks", cap(&self.blocks) + cap(&self.chunk_reach)),
+            (
+                "blocks",
+                cap(&self.blocks) + cap(&self.chunk_reach) + cap(&self.chunk_floor) + cap(&self.own) + cap(&self.touched),
+            ),
             ("wall candidates", cap(&self.inner) + cap(&self.outer) + cap(&self.walls_by_index)),
         ]
     }
@@ -192,6 +207,23 @@ impl NeighborList {
             let (a, b) = (self.pair_a[k] as usize, self.pair_b[k] as usize);
             if a == i { b } else { a }
         })
+    }
+
+    /// The pair numbers of block `b`'s own pairs in row order (the order they would have
+    /// without the split of [`Self::own`]), for `f` in that order.
+    pub fn row_order(&self, b: usize, mut f: impl FnMut(usize)) {
+        let [start, touching] = self.own[b];
+        let end = self.own.get(b + 1).map_or(self.pairs, |o| o[0] as usize);
+        let (mut t, mut u) = (start as usize, (start + touching) as usize);
+        for p in start as usize..end {
+            if self.touched[p / 64] >> (p % 64) & 1 == 1 {
+                f(t);
+                t += 1;
+            } else {
+                f(u);
+                u += 1;
+            }
+        }
     }
 
     /// The row entries as the force pass reads them.
@@ -368,7 +400,7 @@ impl NeighborList {
             self.offsets[i + 1] += self.offsets[i];
         }
 
-        // Half list and incidence: pair numbers in row order of the lower storage index.
+        // Half list and incidence: pair numbers block by block of the lower storage index.
         items.clear();
         self.pair_a = items;
         self.pair_b.clear();
@@ -389,35 +421,75 @@ impl NeighborList {
         self.incidence.resize(entries + SCAN, 0);
         let (inc, off, id) = (&mut self.incidence[..], &self.offsets[..], &state.id[..]);
         let (pa, pb) = (&mut self.pair_a[..], &mut self.pair_b[..]);
-        let mut k = 0usize;
         // Selects by masks (all ones or zero), so that no branch depends on the entries.
         let pick = |m: usize, yes: usize, no: usize| no ^ ((no ^ yes) & m);
-        for i in 0..n {
-            for e in off[i] as usize..off[i + 1] as usize {
-                let v = inc[e];
-                let new = usize::from(v & DONE == 0).wrapping_neg();
-                let j = pick(new, v as usize, i);
-                let i_is_a = id[i] < id[j];
-                let (a, b) = if i_is_a { (i, j) } else { (j, i) };
-                pa[k] = a as u32;
-                pb[k] = b as u32;
-                inc[e] = pick(new, slot(k, usize::from(!i_is_a)) | DONE as usize, v as usize) as u32;
-                // The partner's entry for `i`: the one raw entry of row `j` equal to `i`. An entry
-                // done scans nothing (the padding, never written here, so that no load waits on
-                // the store just made to this row) and writes `e` again.
-                let (r0, len) = (pick(new, off[j] as usize, entries), pick(new, (off[j + 1] - off[j]) as usize, 0));
-                let mut f = e;
-                if len <= SCAN {
-                    let hits = inc[r0..r0 + SCAN].iter().enumerate().fold(0u32, |h, (t, &w)| h | u32::from(w == i as u32) << t);
-                    let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
-                    f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
-                } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w == i as u32) {
-                    f = r0 + t;
+        // Whether disks `i` and `j` touch now (only an ordering hint: see below).
+        let (pv, radius) = (&state.pv[..], &state.radius[..]);
+        let touch = |i: usize, j: usize| {
+            let ([xi, yi, _, _], [xj, yj, _, _]) = (pv[i].0, pv[j].0);
+            let (dx, dy, rs) = (xi - xj, yi - yj, radius[i] + radius[j]);
+            dx * dx + dy * dy < rs * rs
+        };
+        // Each block's own pairs (those of its rows' partners of higher storage index) are
+        // numbered together, those touching at the build first, then the others, each in row
+        // order: the kernels skip a group of pairs none of which touches, and most of the
+        // others stay apart until the next build.
+        let mut base = 0usize;
+        self.own.clear();
+        self.touched.clear();
+        // (One word more: a done entry after the last pair indexes it, setting nothing.)
+        self.touched.resize(pairs / 64 + 1, 0);
+        for b0 in (0..n).step_by(BLOCK) {
+            let rows = b0..(b0 + BLOCK).min(n);
+            let (mut touching, mut total) = (0usize, 0usize);
+            for i in rows.clone() {
+                for &v in &inc[off[i] as usize..off[i + 1] as usize] {
+                    let new = (v & DONE == 0) & (v as usize > i);
+                    total += usize::from(new);
+                    touching += usize::from(new && touch(i, v as usize));
                 }
-                inc[f] = pick(new, slot(k, usize::from(i_is_a)) | DONE as usize, inc[f] as usize) as u32;
-                k += new & 1;
             }
+            self.own.push([base as u32, touching as u32]);
+            let (mut kt, mut kn) = (base, base + touching);
+            // The row-order number of the next new pair.
+            let mut o = base;
+            for i in rows {
+                for e in off[i] as usize..off[i + 1] as usize {
+                    let v = inc[e];
+                    let new = usize::from(v & DONE == 0).wrapping_neg();
+                    let j = pick(new, v as usize, i);
+                    let t = usize::from(touch(i, j)).wrapping_neg();
+                    // A done entry writes its pair ends to the spare place after the last pair.
+                    let k = pick(new, pick(t, kt, kn), pairs);
+                    let i_is_a = id[i] < id[j];
+                    let (a, b) = if i_is_a { (i, j) } else { (j, i) };
+                    pa[k] = a as u32;
+                    pb[k] = b as u32;
+                    inc[e] = pick(new, slot(k, usize::from(!i_is_a)) | DONE as usize, v as usize) as u32;
+                    // The partner's entry for `i`: the one raw entry of row `j` equal to `i`. An
+                    // entry done scans nothing (the padding, never written here, so that no load
+                    // waits on the store just made to this row) and writes `e` again.
+                    let (r0, len) = (pick(new, off[j] as usize, entries), pick(new, (off[j + 1] - off[j]) as usize, 0));
+                    let mut f = e;
+                    if len <= SCAN {
+                        let hits = inc[r0..r0 + SCAN].iter().enumerate().fold(0u32, |h, (t, &w)| h | u32::from(w == i as u32) << t);
+                        let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
+                        f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
+                    } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w == i as u32) {
+                        f = r0 + t;
+                    }
+                    inc[f] = pick(new, slot(k, usize::from(i_is_a)) | DONE as usize, inc[f] as usize) as u32;
+                    // (A done entry sets no bit: `new & t` is 0.)
+                    self.touched[o / 64] |= ((new & t & 1) as u64) << (o % 64);
+                    o += new & 1;
+                    kt += new & t & 1;
+                    kn += new & !t & 1;
+                }
+            }
+            debug_assert_eq!((kt, kn), (base + touching, base + total));
+            base += total;
         }
+        let k = base;
         debug_assert_eq!(k, pairs);
         self.incidence.truncate(entries);
         debug_assert!(self.incidence.iter().all(|&e| e & DONE != 0));
@@ -486,7 +558,7 @@ impl NeighborList {
     }
 
     /// The blocks' pair ranges and the window ([`Self::blocks`], [`Self::window`]). Pairs are
-    /// numbered in row order of their lower storage index, so a block's largest pair index
+    /// numbered block by block of their lower storage index, so a block's largest pair index
     /// grows with the block, and its smallest lags behind by about the storage distance of
     /// spatial neighbours (a few rows of cells after a re-sort).
     fn index_blocks(&mut self) {
@@ -512,6 +584,15 @@ impl NeighborList {
                 reach_disk = reach_disk.max(self.pair_a[k]).max(self.pair_b[k]);
             }
             self.chunk_reach.push(reach_disk);
+        }
+        self.chunk_floor.clear();
+        self.chunk_floor.resize(self.chunk_reach.len(), u32::MAX);
+        let mut floor = u32::MAX;
+        for c in (0..self.chunk_reach.len()).rev() {
+            for k in c * BLOCK..((c + 1) * BLOCK).min(self.pairs) {
+                floor = floor.min(self.pair_a[k]).min(self.pair_b[k]);
+            }
+            self.chunk_floor[c] = floor;
         }
         let whole = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
         let ring = window.next_power_of_two();
@@ -643,11 +724,13 @@ mod tests {
         }
     }
 
-    /// The half list numbers the pairs in row order of their lower storage index, each
-    /// pair's `a` the disk of lower id, and each row entry names its pair's slot on its side:
-    /// against a numbering written out from brute-force rows, on states dense enough for
-    /// rows longer than the numbering's scan. The entries are read back from their narrow
-    /// form, in a window and in a whole list of a length that is not a power of two.
+    /// The half list numbers the pairs block by block of their lower storage index, in each
+    /// block those touching first, each part in row order; each pair's `a` is the disk of
+    /// lower id, each row entry names its pair's slot on its side, and `row_order` gives back
+    /// the row order: against a numbering written out from brute-force rows, on states dense
+    /// enough for rows longer than the numbering's scan. The entries are read back from
+    /// their narrow form, in a window and in a whole list of a length that is not a power of
+    /// two.
     #[test]
     fn pairs_are_numbered_in_row_order() {
         for (n, r_out, whole) in [(1500, 28.0, false), (1200, 17.0, false), (250, 9.0, true)] {
@@ -672,15 +755,37 @@ mod tests {
                     row
                 })
                 .collect();
-            let (mut pa, mut pb, mut number) = (Vec::new(), Vec::new(), std::collections::HashMap::new());
-            for (i, row) in rows.iter().enumerate() {
-                for &j in row.iter().filter(|&&j| j > i) {
+            let (mut pa, mut pb, mut number, mut in_row_order) = (Vec::new(), Vec::new(), std::collections::HashMap::new(), Vec::new());
+            let touch = |i: usize, j: usize| {
+                let ([xi, yi], [xj, yj]) = (state.position(i), state.position(j));
+                let rs = state.radius[i] + state.radius[j];
+                (xi - xj) * (xi - xj) + (yi - yj) * (yi - yj) < rs * rs
+            };
+            let mut split = 0;
+            for b0 in (0..n).step_by(BLOCK) {
+                let own: Vec<(usize, usize)> = (b0..(b0 + BLOCK).min(n))
+                    .flat_map(|i| rows[i].iter().filter(move |&&j| j > i).map(move |&j| (i, j)))
+                    .collect();
+                let first = pa.len();
+                for (i, j) in own
+                    .iter()
+                    .copied()
+                    .filter(|&(i, j)| touch(i, j))
+                    .chain(own.iter().copied().filter(|&(i, j)| !touch(i, j)))
+                {
                     number.insert((i, j), pa.len());
                     let (a, b) = if state.id[i] < state.id[j] { (i, j) } else { (j, i) };
                     pa.push(a as u32);
                     pb.push(b as u32);
                 }
+                // Both parts non-empty somewhere, so that the split is tested.
+                split += usize::from(own.iter().any(|&(i, j)| touch(i, j)) && own.iter().any(|&(i, j)| !touch(i, j)));
+                in_row_order.extend(own.iter().map(|p| number[p]));
+                let mut got = Vec::new();
+                nl.row_order(b0 / BLOCK, |k| got.push(k));
+                assert_eq!(got, in_row_order[first..], "block {}", b0 / BLOCK);
             }
+            assert!(split > 0);
             let longest = rows.iter().map(Vec::len).max().unwrap();
             assert!(whole || longest > 8, "longest row {longest}: the scan's fallback is not reached");
             assert_eq!(nl.pairs, pa.len());

@@ -57,6 +57,8 @@ pub struct Simulation {
     /// Per slab of disks, a window of the pair forces ([`NeighborList::window`]), two slots
     /// per pair (`f` and `-f`).
     rings: Vec<Vec<[f64; 2]>>,
+    /// The window of pair energies of an evaluation with energy (empty until one runs).
+    energy_ring: Vec<f64>,
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
     pair_energy: f64,
     kernel: Kernel,
@@ -101,6 +103,7 @@ impl Simulation {
             loads_energy: 0.0,
             wall_f: Vec::new(),
             rings: Vec::new(),
+            energy_ring: Vec::new(),
             pair_energy: 0.0,
             kernel: Kernel::detect(),
         };
@@ -179,7 +182,7 @@ impl Simulation {
             ("radii", cap(&st.radius)),
             ("masses", cap(st.mass_storage())),
             ("ids", cap(&st.id)),
-            ("force window", self.rings.iter().map(cap).sum()),
+            ("force window", self.rings.iter().map(cap).sum::<usize>() + cap(&self.energy_ring)),
             ("wall forces", cap(&self.wall_f)),
         ];
         parts.extend(self.nl.memory_parts());
@@ -301,7 +304,7 @@ impl Simulation {
     /// are used in the pass and dropped); without, they hold every disk's.
     ///
     /// No record is read while it is written: once a block's forces are complete no later pair
-    /// of its slab reads its disks (pairs are numbered in row order of their lower storage
+    /// of its slab reads its disks (pairs are numbered block by block of their lower storage
     /// index, and the pairs of the block's rows come before the block's sums), and the disks a
     /// slab shares with another (read by the other's pairs: [`kick_range`]) are advanced after
     /// all slabs are done. On a coincident-pair error with `advance` the disks already advanced
@@ -358,10 +361,15 @@ impl Simulation {
         for ring in &mut self.rings[..slabs] {
             ring.resize(2 * window, [0.0; 2]);
         }
-        let slab = |(s, ((fx, fy), ring)): (usize, SlabChunk<'_>)| {
+        if ENERGY {
+            self.energy_ring.resize(window, 0.0);
+        }
+        // (`eng`: the ring of pair energies, which only an evaluation with energy, on one slab,
+        // takes.)
+        let slab = |(s, ((fx, fy), ring)): (usize, SlabChunk<'_>), eng: &mut [f64]| {
             let mut energy = std::iter::empty::<f64>().sum::<f64>();
             let advance = adv.as_ref().map(|a| (a, kick_range(nl, n, slab_disks, slabs, s)));
-            let (bad, worst) = fused_slab::<DAMPED, ENERGY>(kernel, &inputs, sums, &nl.blocks, s * slab_disks, fx, fy, ring, &mut energy, walls, advance);
+            let (bad, worst) = fused_slab::<DAMPED, ENERGY>(kernel, &inputs, sums, nl, s * slab_disks, fx, fy, ring, (&mut energy, eng), walls, advance);
             (bad, energy, worst)
         };
         let (coincident, energy, mut worst) = if slabs > 1 {
@@ -370,10 +378,10 @@ impl Simulation {
                 .zip(st.fy.par_chunks_mut(slab_disks))
                 .zip(self.rings[..slabs].par_iter_mut())
                 .enumerate()
-                .map(slab)
+                .map(|chunk| slab(chunk, &mut []))
                 .reduce(|| (false, 0.0, 0), |a, b| (a.0 || b.0, 0.0, a.2.max(b.2)))
         } else {
-            slab((0, ((&mut st.fx[..], &mut st.fy[..]), &mut self.rings[0])))
+            slab((0, ((&mut st.fx[..], &mut st.fy[..]), &mut self.rings[0])), &mut self.energy_ring[..])
         };
         if ENERGY {
             self.pair_energy = energy;
@@ -808,7 +816,7 @@ impl Advance<'_> {
 /// The disks of slab `s` (of `slabs`, `slab_disks` each) that no other slab's pairs read, so
 /// that it may advance them during the pass: the slab without the disks up to the largest
 /// index the earlier slabs' pairs read ([`NeighborList::chunk_reach`]), and without those from
-/// the lowest row (the pair's lower storage index) of the later slabs' first pairs. The
+/// the smallest storage index that the later slabs' pairs read ([`NeighborList::chunk_floor`]). The
 /// padding pairs read disk 0, so with more than one slab it is left to the end too.
 fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: usize) -> std::ops::Range<usize> {
     let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
@@ -824,9 +832,9 @@ fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: u
     let mut end = slab.end;
     let after = &nl.blocks[slab.end.div_ceil(BLOCK).min(nl.blocks.len())..];
     if let Some(lo) = after.iter().filter(|b| b[1] > b[0]).map(|b| b[0] as usize).min() {
-        let k = lo / BLOCK * BLOCK;
-        if k < nl.pairs {
-            end = end.min(nl.pair_a[k].min(nl.pair_b[k]) as usize);
+        // The later slab reads the pairs from the chunk of `lo` on.
+        if let Some(&floor) = nl.chunk_floor.get(lo / BLOCK) {
+            end = end.min(floor as usize);
         }
     }
     start.min(slab.end)..end.max(start.min(slab.end))
@@ -848,28 +856,30 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     kernel: Kernel,
     inputs: &PairInputs<'_>,
     sums: PairSums<'_>,
-    blocks: &[[u32; 2]],
+    nl: &NeighborList,
     first: usize,
     fx: &mut [f64],
     fy: &mut [f64],
     ring: &mut [[f64; 2]],
-    energy: &mut f64,
+    (energy, eng): (&mut f64, &mut [f64]),
     walls: WallAdds<'_>,
     advance: Option<(&Advance<'_>, std::ops::Range<usize>)>,
 ) -> (bool, u64) {
+    let blocks = &nl.blocks[..];
     let np = inputs.pa.len();
     // Pairs in the window (two slots each).
     let r = ring.len() / 2;
+    debug_assert!(!ENERGY || eng.len() == r);
     let mut ec = [0.0f64; BLOCK];
     let mut bad = false;
-    let mut compute = |end: &mut usize, ring: &mut [[f64; 2]], bad: &mut bool| {
+    let mut compute = |end: &mut usize, ring: &mut [[f64; 2]], eng: &mut [f64], bad: &mut bool| {
         let len = BLOCK.min(np - *end);
         let slot = 2 * (*end % r);
         let out = &mut ring[slot..slot + 2 * len];
         if ENERGY {
             let ec = &mut ec[..len];
             *bad |= pair_forces::<DAMPED, true>(kernel, inputs, *end, out, ec);
-            *energy = ec.iter().fold(*energy, |a, &e| a + e);
+            eng[*end % r..*end % r + len].copy_from_slice(ec);
         } else {
             *bad |= pair_forces::<DAMPED, false>(kernel, inputs, *end, out, &mut []);
         }
@@ -892,8 +902,13 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
         let [lo, hi] = blocks[first_disk / BLOCK];
         if hi > lo {
             while end < hi as usize {
-                compute(&mut end, ring, &mut bad);
+                compute(&mut end, ring, eng, &mut bad);
             }
+        }
+        if ENERGY {
+            // The block's own pairs are computed (its rows name them all): their energies in
+            // row order, the order of summing all pairs in their numbering without the split.
+            nl.row_order(first_disk / BLOCK, |k| *energy += eng[k % r]);
         }
         crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, bx, by);
         // The block's wall forces, inner wall first: as adding them after all pairs.
@@ -924,13 +939,7 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
             fyb[r.clone()].copy_from_slice(&by[r]);
         }
     }
-    if ENERGY {
-        debug_assert!(first == 0);
-        // The padding pairs after the last real one (they never touch): summed as before.
-        while end < np {
-            compute(&mut end, ring, &mut bad);
-        }
-    }
+    debug_assert!(!ENERGY || first == 0);
     (bad, worst)
 }
 
