@@ -37,9 +37,14 @@ impl Grid {
     }
 }
 
+/// Marks a searched row entry whose two disks touch (`|x_i - x_j| < R_i + R_j`) at the
+/// search: a bit no storage index reaches.
+const TOUCH: u32 = 1 << 30;
+
 /// The rows of disks `first..first + lens.len()` (partners within `R_i + R_j + skin`, sorted by
-/// id) one after another into `out`, each row's length into `lens`; the number of entries, or
-/// `None` when `out` is too short. `cells[g]..cells[g + 1]` indexes cell `g`'s disks in `items`.
+/// id; [`TOUCH`] marks the partners that touch) one after another into `out`, each row's length
+/// into `lens`; the number of entries, or `None` when `out` is too short. `cells[g]..cells[g +
+/// 1]` indexes cell `g`'s disks in `items`.
 fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
     let nc = grid.nc;
     let (pv, radius) = (&st.pv[..st.len()], &st.radius[..st.len()]);
@@ -55,30 +60,33 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
         let (gx0, gx1) = (cx.saturating_sub(1), (cx + 1).min(nc - 1));
         for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
             let candidates = &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize];
-            let touches = |j: usize| {
-                let [xj, yj, _, _] = pv[j].0;
+            // Whether `j` is a partner, and the entry: `j`, with `TOUCH` when the two touch now.
+            let partner = |j: u32| {
+                let [xj, yj, _, _] = pv[j as usize].0;
                 let dx = xi - xj;
                 let dy = yi - yj;
-                let cut = ri + radius[j] + grid.skin;
-                (dx * dx + dy * dy < cut * cut) & (j != i)
+                let (rsq, rs) = (dx * dx + dy * dy, ri + radius[j as usize]);
+                let cut = rs + grid.skin;
+                ((rsq < cut * cut) & (j as usize != i), j | (u32::from(rsq < rs * rs) * TOUCH))
             };
             if at + candidates.len() <= out.len() {
                 // Every candidate is written and the cursor advances past the partners only:
                 // no branch on the distance test.
                 for &j in candidates {
-                    out[at] = j;
-                    at += usize::from(touches(j as usize));
+                    let (yes, entry) = partner(j);
+                    out[at] = entry;
+                    at += usize::from(yes);
                 }
             } else {
                 for &j in candidates {
-                    if touches(j as usize) {
-                        *out.get_mut(at)? = j;
+                    if let (true, entry) = partner(j) {
+                        *out.get_mut(at)? = entry;
                         at += 1;
                     }
                 }
             }
         }
-        out[start..at].sort_unstable_by_key(|&j| st.id[j as usize]);
+        out[start..at].sort_unstable_by_key(|&j| st.id[(j & !TOUCH) as usize]);
         *len = (at - start) as u32;
     }
     Some(at)
@@ -412,6 +420,7 @@ impl NeighborList {
         // already done takes the steps of a pair of the disk with itself, whose writes change
         // nothing and whose pair number is not kept.
         const DONE: u32 = 1 << 31;
+        debug_assert!(n < TOUCH as usize);
         let pairs = self.offsets[n] as usize / 2;
         self.pair_a.resize(pairs + 1, 0);
         self.pair_b.resize(pairs + 1, 0);
@@ -423,13 +432,6 @@ impl NeighborList {
         let (pa, pb) = (&mut self.pair_a[..], &mut self.pair_b[..]);
         // Selects by masks (all ones or zero), so that no branch depends on the entries.
         let pick = |m: usize, yes: usize, no: usize| no ^ ((no ^ yes) & m);
-        // Whether disks `i` and `j` touch now (only an ordering hint: see below).
-        let (pv, radius) = (&state.pv[..], &state.radius[..]);
-        let touch = |i: usize, j: usize| {
-            let ([xi, yi, _, _], [xj, yj, _, _]) = (pv[i].0, pv[j].0);
-            let (dx, dy, rs) = (xi - xj, yi - yj, radius[i] + radius[j]);
-            dx * dx + dy * dy < rs * rs
-        };
         // Each block's own pairs (those of its rows' partners of higher storage index) are
         // numbered together, those touching at the build first, then the others, each in row
         // order: the kernels skip a group of pairs none of which touches, and most of the
@@ -441,12 +443,14 @@ impl NeighborList {
         self.touched.resize(pairs / 64 + 1, 0);
         for b0 in (0..n).step_by(BLOCK) {
             let rows = b0..(b0 + BLOCK).min(n);
+            // First the block's new pairs are counted, and those touching at the search
+            // (`TOUCH`, the ordering hint: its test is the kernels' up to rounding).
             let (mut touching, mut total) = (0usize, 0usize);
             for i in rows.clone() {
                 for &v in &inc[off[i] as usize..off[i + 1] as usize] {
-                    let new = (v & DONE == 0) & (v as usize > i);
+                    let new = (v & DONE == 0) & ((v & !TOUCH) as usize > i);
                     total += usize::from(new);
-                    touching += usize::from(new && touch(i, v as usize));
+                    touching += usize::from(new & (v & TOUCH != 0));
                 }
             }
             self.own.push([base as u32, touching as u32]);
@@ -457,8 +461,8 @@ impl NeighborList {
                 for e in off[i] as usize..off[i + 1] as usize {
                     let v = inc[e];
                     let new = usize::from(v & DONE == 0).wrapping_neg();
-                    let j = pick(new, v as usize, i);
-                    let t = usize::from(touch(i, j)).wrapping_neg();
+                    let t = usize::from(v & TOUCH != 0).wrapping_neg();
+                    let j = pick(new, (v & !TOUCH) as usize, i);
                     // A done entry writes its pair ends to the spare place after the last pair.
                     let k = pick(new, pick(t, kt, kn), pairs);
                     let i_is_a = id[i] < id[j];
@@ -472,10 +476,13 @@ impl NeighborList {
                     let (r0, len) = (pick(new, off[j] as usize, entries), pick(new, (off[j + 1] - off[j]) as usize, 0));
                     let mut f = e;
                     if len <= SCAN {
-                        let hits = inc[r0..r0 + SCAN].iter().enumerate().fold(0u32, |h, (t, &w)| h | u32::from(w == i as u32) << t);
+                        let hits = inc[r0..r0 + SCAN]
+                            .iter()
+                            .enumerate()
+                            .fold(0u32, |h, (t, &w)| h | u32::from(w & !TOUCH == i as u32) << t);
                         let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
                         f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
-                    } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w == i as u32) {
+                    } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w & !TOUCH == i as u32) {
                         f = r0 + t;
                     }
                     inc[f] = pick(new, slot(k, usize::from(i_is_a)) | DONE as usize, inc[f] as usize) as u32;
@@ -803,10 +810,10 @@ mod tests {
         }
     }
 
-    /// The searched rows are every pair within `R_i + R_j + skin`, sorted by id, whatever the
-    /// room left in the output: with room for every candidate (the unchecked path), with room
-    /// for exactly the partners (the last rows take the checked path), and with one entry too
-    /// few (`None`).
+    /// The searched rows are every pair within `R_i + R_j + skin`, sorted by id, those touching
+    /// marked, whatever the room left in the output: with room for every candidate (the
+    /// unchecked path), with room for exactly the partners (the last rows take the checked
+    /// path), and with one entry too few (`None`).
     #[test]
     fn searched_rows_are_the_brute_force_rows() {
         let mut state = disks(1500, 28.0, 5);
@@ -825,11 +832,20 @@ mod tests {
                     .collect()
             })
             .collect();
-        for row in &mut want {
+        for (i, row) in want.iter_mut().enumerate() {
             row.sort_unstable_by_key(|&j| state.id[j as usize]);
+            // The partners that touch are marked.
+            let [xi, yi] = state.position(i);
+            for j in row.iter_mut() {
+                let [xj, yj] = state.position(*j as usize);
+                let rs = state.radius[i] + state.radius[*j as usize];
+                *j |= u32::from((xi - xj) * (xi - xj) + (yi - yj) * (yi - yj) < rs * rs) * TOUCH;
+            }
         }
         let total: usize = want.iter().map(Vec::len).sum();
         assert!(total > 4 * n, "{total} entries");
+        let marked = want.iter().flatten().filter(|&&j| j & TOUCH != 0).count();
+        assert!(marked > 0 && marked < total, "{marked} of {total} touch");
         // The grid of the build, with the disks of the cells in storage order (after its re-sort).
         let rmax = state.radius.iter().copied().fold(0.0, f64::max);
         let nc = ((2.0 * state.r_out / (2.0 * rmax + 0.3)).floor() as usize).clamp(1, ((4 * n) as f64).sqrt() as usize + 2);
