@@ -218,18 +218,23 @@ impl NeighborList {
     }
 
     /// The pair numbers of block `b`'s own pairs in row order (the order they would have
-    /// without the split of [`Self::own`]), for `f` in that order.
-    pub fn row_order(&self, b: usize, mut f: impl FnMut(usize)) {
+    /// without the split of [`Self::own`]), modulo `r` (a window's length), for `f` in that
+    /// order.
+    pub fn row_order(&self, b: usize, r: usize, mut f: impl FnMut(usize)) {
         let [start, touching] = self.own[b];
         let end = self.own.get(b + 1).map_or(self.pairs, |o| o[0] as usize);
-        let (mut t, mut u) = (start as usize, (start + touching) as usize);
+        // The two parts' next numbers, modulo `r` (one division each per block).
+        let (mut t, mut u) = (start as usize % r, (start + touching) as usize % r);
+        let next = |k: &mut usize| {
+            let now = *k;
+            *k = if now + 1 == r { 0 } else { now + 1 };
+            now
+        };
         for p in start as usize..end {
             if self.touched[p / 64] >> (p % 64) & 1 == 1 {
-                f(t);
-                t += 1;
+                f(next(&mut t));
             } else {
-                f(u);
-                u += 1;
+                f(next(&mut u));
             }
         }
     }
@@ -789,7 +794,7 @@ mod tests {
                 split += usize::from(own.iter().any(|&(i, j)| touch(i, j)) && own.iter().any(|&(i, j)| !touch(i, j)));
                 in_row_order.extend(own.iter().map(|p| number[p]));
                 let mut got = Vec::new();
-                nl.row_order(b0 / BLOCK, |k| got.push(k));
+                nl.row_order(b0 / BLOCK, usize::MAX, |k| got.push(k));
                 assert_eq!(got, in_row_order[first..], "block {}", b0 / BLOCK);
             }
             assert!(split > 0);

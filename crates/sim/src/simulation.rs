@@ -908,7 +908,7 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
         if ENERGY {
             // The block's own pairs are computed (its rows name them all): their energies in
             // row order, the order of summing all pairs in their numbering without the split.
-            nl.row_order(first_disk / BLOCK, |k| *energy += eng[k % r]);
+            nl.row_order(first_disk / BLOCK, r, |k| *energy += eng[k]);
         }
         crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, bx, by);
         // The block's wall forces, inner wall first: as adding them after all pairs.
