@@ -223,6 +223,10 @@ impl NeighborList {
     pub fn row_order(&self, b: usize, r: usize, mut f: impl FnMut(usize)) {
         let [start, touching] = self.own[b];
         let end = self.own.get(b + 1).map_or(self.pairs, |o| o[0] as usize);
+        if end == start as usize {
+            // (Also when there are no pairs at all, and no window: `r` is 0.)
+            return;
+        }
         // The two parts' next numbers, modulo `r` (one division each per block).
         let (mut t, mut u) = (start as usize % r, (start + touching) as usize % r);
         let next = |k: &mut usize| {

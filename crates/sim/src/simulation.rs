@@ -848,7 +848,7 @@ fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: u
 /// The forces go to `fx`, `fy` except those of the disks advanced here.
 /// The forces and the order of every sum are those of computing all pairs first: a pair's
 /// force does not depend on where it is stored. With `ENERGY` (one slab, from disk 0) the
-/// energies are summed in pair order into `energy`, and every chunk is computed exactly
+/// energies are summed in pair order into `energy`, and every chunk a block needs is computed exactly
 /// once. Returns whether a touching pair has coincident centres, and the advanced disks'
 /// largest squared displacement as bits.
 #[allow(clippy::too_many_arguments)]
@@ -1015,6 +1015,20 @@ mod tests {
             s.set_velocity(i, [(i % 7) as f64 * 0.01 - 0.03, (i % 5) as f64 * 0.01 - 0.02]);
         }
         s
+    }
+
+    /// Disks too far apart for any pair: the forces and the energy are zero, and a drive runs.
+    #[test]
+    fn a_state_without_pairs_has_zero_energy() {
+        let x: Vec<f64> = (0..40).map(|k| 8.0 * ((k as f64) * 0.157).cos()).collect();
+        let y: Vec<f64> = (0..40).map(|k| 8.0 * ((k as f64) * 0.157).sin()).collect();
+        let state = State::at_rest(x, y, vec![0.1; 40], vec![1.0; 40], 2.0, 12.0).unwrap();
+        let mut sim = Simulation::new(state, SimParams::default()).unwrap();
+        assert_eq!(sim.nl.pairs, 0);
+        assert_eq!(sim.potential_energy().unwrap(), 0.0);
+        sim.setup_forces().unwrap();
+        sim.run_steps(10, |_| (2.0, 0.0)).unwrap();
+        assert!(sim.state.fx.iter().chain(&sim.state.fy).all(|&f| f == 0.0));
     }
 
     /// The windowed evaluation (pair forces computed block by block into a small ring, the
