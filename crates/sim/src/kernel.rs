@@ -222,40 +222,40 @@ mod x86 {
                 let radsum = _mm256_add_pd(ri, rj);
                 let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(rsq, _mm256_mul_pd(radsum, radsum));
                 let o = (out.as_mut_ptr().add(2 * (g & !7)) as *mut f64).add(4 * ((g >> 2) & 1));
-                if _mm256_movemask_pd(touch) == 0 {
-                    // No pair of these touches: +0 forces and -0 flips, as below.
-                    _mm256_storeu_pd(o, zero);
-                    _mm256_storeu_pd(o.add(8), zero);
-                    _mm256_storeu_pd(o.add(16), sign);
-                    _mm256_storeu_pd(o.add(24), sign);
-                    if ENERGY {
-                        _mm256_storeu_pd(en.as_mut_ptr().add(g), zero);
-                    }
-                    g += 4;
-                    continue;
-                }
-                let r = _mm256_sqrt_pd(rsq);
-                let rinv = _mm256_div_pd(one, r);
-                let damp = if DAMPED {
-                    let rsqinv = _mm256_div_pd(one, rsq);
-                    let vnnr = _mm256_add_pd(_mm256_mul_pd(w0, d0), _mm256_mul_pd(w1, d1));
-                    let mg = match p.mass {
-                        PairMass::Uniform(m) => _mm256_set1_pd(m * c.gamma_n),
-                        PairMass::PerPair(m) => _mm256_mul_pd(_mm256_loadu_pd(m.as_ptr().add(k)), gamma),
-                    };
-                    _mm256_mul_pd(_mm256_mul_pd(mg, vnnr), rsqinv)
+                // No pair of these touches (the list puts the pairs apart at its build
+                // together): the forces are +0 without the divisions and square roots.
+                let (fx, fy, e) = if _mm256_movemask_pd(touch) == 0 {
+                    (zero, zero, zero)
                 } else {
-                    zero
+                    let r = _mm256_sqrt_pd(rsq);
+                    let rinv = _mm256_div_pd(one, r);
+                    let damp = if DAMPED {
+                        let rsqinv = _mm256_div_pd(one, rsq);
+                        let vnnr = _mm256_add_pd(_mm256_mul_pd(w0, d0), _mm256_mul_pd(w1, d1));
+                        let mg = match p.mass {
+                            PairMass::Uniform(m) => _mm256_set1_pd(m * c.gamma_n),
+                            PairMass::PerPair(m) => _mm256_mul_pd(_mm256_loadu_pd(m.as_ptr().add(k)), gamma),
+                        };
+                        _mm256_mul_pd(_mm256_mul_pd(mg, vnnr), rsqinv)
+                    } else {
+                        zero
+                    };
+                    let overlap = _mm256_sub_pd(radsum, r);
+                    let mut ccel = _mm256_sub_pd(_mm256_mul_pd(_mm256_mul_pd(kn, overlap), rinv), damp);
+                    let poly = _mm256_sqrt_pd(_mm256_div_pd(_mm256_mul_pd(_mm256_mul_pd(overlap, ri), rj), radsum));
+                    ccel = _mm256_mul_pd(ccel, poly);
+                    if c.limit_damping {
+                        ccel = _mm256_blendv_pd(ccel, zero, _mm256_cmp_pd::<_CMP_LT_OQ>(ccel, zero));
+                    }
+                    let fx = _mm256_and_pd(touch, _mm256_mul_pd(d0, ccel));
+                    let fy = _mm256_and_pd(touch, _mm256_mul_pd(d1, ccel));
+                    let e = if ENERGY {
+                        _mm256_and_pd(touch, _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(kn04, overlap), overlap), poly))
+                    } else {
+                        zero
+                    };
+                    (fx, fy, e)
                 };
-                let overlap = _mm256_sub_pd(radsum, r);
-                let mut ccel = _mm256_sub_pd(_mm256_mul_pd(_mm256_mul_pd(kn, overlap), rinv), damp);
-                let poly = _mm256_sqrt_pd(_mm256_div_pd(_mm256_mul_pd(_mm256_mul_pd(overlap, ri), rj), radsum));
-                ccel = _mm256_mul_pd(ccel, poly);
-                if c.limit_damping {
-                    ccel = _mm256_blendv_pd(ccel, zero, _mm256_cmp_pd::<_CMP_LT_OQ>(ccel, zero));
-                }
-                let fx = _mm256_and_pd(touch, _mm256_mul_pd(d0, ccel));
-                let fy = _mm256_and_pd(touch, _mm256_mul_pd(d1, ccel));
                 // Pairs h, h + 2 and h + 1, h + 3 of this half h = 4 (g / 4 % 2) of a group of
                 // 8, in their places of the group's slots (`slot`): [0, 2, 4, 6], [1, 3, 5, 7],
                 // then the same flipped.
@@ -267,8 +267,7 @@ mod x86 {
                 _mm256_storeu_pd(o.add(16), nlo);
                 _mm256_storeu_pd(o.add(24), nhi);
                 if ENERGY {
-                    let e = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(kn04, overlap), overlap), poly);
-                    _mm256_storeu_pd(en.as_mut_ptr().add(g), _mm256_and_pd(touch, e));
+                    _mm256_storeu_pd(en.as_mut_ptr().add(g), e);
                 }
                 bad = _mm256_or_pd(bad, _mm256_and_pd(touch, _mm256_cmp_pd::<_CMP_EQ_OQ>(rsq, zero)));
             }
@@ -331,42 +330,40 @@ mod x86 {
                 let radsum = _mm512_add_pd(ri, rj);
                 let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(radsum, radsum));
                 let o = out.as_mut_ptr().add(2 * g) as *mut f64;
-                if touch == 0 {
-                    // No pair of the group touches: the forces are +0 and their flips -0, as
-                    // below (the list puts the pairs apart at its build together).
-                    let nz = _mm512_castsi512_pd(sign);
-                    _mm512_storeu_pd(o, zero);
-                    _mm512_storeu_pd(o.add(8), zero);
-                    _mm512_storeu_pd(o.add(16), nz);
-                    _mm512_storeu_pd(o.add(24), nz);
-                    if ENERGY {
-                        _mm512_storeu_pd(en.as_mut_ptr().add(g), zero);
-                    }
-                    g += 8;
-                    continue;
-                }
-                let r = _mm512_sqrt_pd(rsq);
-                let rinv = _mm512_div_pd(one, r);
-                let damp = if DAMPED {
-                    let rsqinv = _mm512_div_pd(one, rsq);
-                    let vnnr = _mm512_add_pd(_mm512_mul_pd(w0, d0), _mm512_mul_pd(w1, d1));
-                    let mg = match p.mass {
-                        PairMass::Uniform(m) => _mm512_set1_pd(m * c.gamma_n),
-                        PairMass::PerPair(m) => _mm512_mul_pd(_mm512_loadu_pd(m.as_ptr().add(k)), gamma),
-                    };
-                    _mm512_mul_pd(_mm512_mul_pd(mg, vnnr), rsqinv)
+                // No pair of the group touches (the list puts the pairs apart at its build
+                // together): the forces are +0 without the divisions and square roots.
+                let (fx, fy, e) = if touch == 0 {
+                    (zero, zero, zero)
                 } else {
-                    zero
+                    let r = _mm512_sqrt_pd(rsq);
+                    let rinv = _mm512_div_pd(one, r);
+                    let damp = if DAMPED {
+                        let rsqinv = _mm512_div_pd(one, rsq);
+                        let vnnr = _mm512_add_pd(_mm512_mul_pd(w0, d0), _mm512_mul_pd(w1, d1));
+                        let mg = match p.mass {
+                            PairMass::Uniform(m) => _mm512_set1_pd(m * c.gamma_n),
+                            PairMass::PerPair(m) => _mm512_mul_pd(_mm512_loadu_pd(m.as_ptr().add(k)), gamma),
+                        };
+                        _mm512_mul_pd(_mm512_mul_pd(mg, vnnr), rsqinv)
+                    } else {
+                        zero
+                    };
+                    let overlap = _mm512_sub_pd(radsum, r);
+                    let mut ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, overlap), rinv), damp);
+                    let poly = _mm512_sqrt_pd(_mm512_div_pd(_mm512_mul_pd(_mm512_mul_pd(overlap, ri), rj), radsum));
+                    ccel = _mm512_mul_pd(ccel, poly);
+                    if c.limit_damping {
+                        ccel = _mm512_mask_mov_pd(ccel, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(ccel, zero), zero);
+                    }
+                    let fx = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d0, ccel));
+                    let fy = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d1, ccel));
+                    let e = if ENERGY {
+                        _mm512_maskz_mov_pd(touch, _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(kn04, overlap), overlap), poly))
+                    } else {
+                        zero
+                    };
+                    (fx, fy, e)
                 };
-                let overlap = _mm512_sub_pd(radsum, r);
-                let mut ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, overlap), rinv), damp);
-                let poly = _mm512_sqrt_pd(_mm512_div_pd(_mm512_mul_pd(_mm512_mul_pd(overlap, ri), rj), radsum));
-                ccel = _mm512_mul_pd(ccel, poly);
-                if c.limit_damping {
-                    ccel = _mm512_mask_mov_pd(ccel, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(ccel, zero), zero);
-                }
-                let fx = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d0, ccel));
-                let fy = _mm512_maskz_mov_pd(touch, _mm512_mul_pd(d1, ccel));
                 // The group's slots (`slot`): pairs [0, 2, 4, 6], [1, 3, 5, 7], then flipped.
                 let lo = _mm512_unpacklo_pd(fx, fy); // fx0 fy0 fx2 fy2 | fx4 fy4 fx6 fy6
                 let hi = _mm512_unpackhi_pd(fx, fy); // fx1 fy1 fx3 fy3 | fx5 fy5 fx7 fy7
@@ -377,8 +374,7 @@ mod x86 {
                 _mm512_storeu_pd(o.add(16), neg(lo));
                 _mm512_storeu_pd(o.add(24), neg(hi));
                 if ENERGY {
-                    let e = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(kn04, overlap), overlap), poly);
-                    _mm512_storeu_pd(en.as_mut_ptr().add(g), _mm512_maskz_mov_pd(touch, e));
+                    _mm512_storeu_pd(en.as_mut_ptr().add(g), e);
                 }
                 bad |= touch & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(rsq, zero);
             }
