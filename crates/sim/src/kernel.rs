@@ -81,6 +81,41 @@ pub(crate) fn pair_of_slot(e: usize) -> (usize, usize) {
     (8 * (e >> 4) + ((pos & 3) << 1 | (pos >> 2) & 1), pos >> 3)
 }
 
+/// The radii of a packing with at most four distinct ones, by class, and each pair's two
+/// classes: the kernels look the radii up in a register instead of loading them disk by disk.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RadiusClasses<'a> {
+    /// Per pair `k`: the class of its `a` in the low four bits, of its `b` in the high four.
+    pub pair: &'a [u8],
+    /// The radius of each class \[length\] (the same bits as the state's radii).
+    pub radius: [f64; 4],
+}
+
+/// The distinct radii (by their bits) when there are at most four, in order of first
+/// appearance, the rest of the table repeating the first; `None` for more.
+pub(crate) fn radius_table(radius: &[f64]) -> Option<[f64; 4]> {
+    let first = *radius.first()?;
+    let mut t = [first; 4];
+    let mut k = 1;
+    for &r in radius {
+        if !t[..k].iter().any(|v| v.to_bits() == r.to_bits()) {
+            *t.get_mut(k)? = r;
+            k += 1;
+        }
+    }
+    Some(t)
+}
+
+/// The class of radius `r` in `table` ([`radius_table`] of radii that include `r`).
+#[inline]
+pub(crate) fn radius_class(table: &[f64; 4], r: f64) -> u8 {
+    let hit = |c: usize| u8::from(table[c].to_bits() == r.to_bits());
+    // (The first match: the table's unused entries repeat its first.)
+    let c = if hit(0) == 1 { 0 } else { hit(1) + 2 * hit(2) + 3 * hit(3) };
+    debug_assert_eq!(table[c as usize].to_bits(), r.to_bits());
+    c
+}
+
 /// Effective masses of the pairs.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum PairMass<'a> {
@@ -104,6 +139,8 @@ pub(crate) struct PairInputs<'a> {
     pub pb: &'a [u32],
     pub mass: PairMass<'a>,
     pub c: Coefficients,
+    /// The radii by class, when the list has them (the portable kernel reads `radius`).
+    pub classes: Option<RadiusClasses<'a>>,
 }
 
 // SAFETY: the records behind `rec` are only read, and only where no thread writes them at the
@@ -191,6 +228,10 @@ mod x86 {
         let kn04 = _mm256_set1_pd(0.4 * c.kn);
         let sign = _mm256_set1_pd(-0.0);
         let last = _mm_set1_epi32(p.radius.len() as i32 - 1);
+        let classes = p.classes.map(|c| {
+            let t = c.radius;
+            (c.pair.as_ptr(), _mm256_castpd_si256(_mm256_setr_pd(t[0], t[1], t[2], t[3])))
+        });
         let mut bad = zero;
         let mut g = 0;
         while 2 * g < out.len() {
@@ -216,8 +257,19 @@ mod x86 {
                 // subtractions), then one transpose.
                 let ld = |t: usize| _mm256_sub_pd(_mm256_load_pd(rec.add(4 * a[t] as usize)), _mm256_load_pd(rec.add(4 * b[t] as usize)));
                 let (d0, d1, w0, w1) = transpose4(ld(0), ld(1), ld(2), ld(3));
-                let ri = _mm256_i32gather_pd::<8>(rad, ia);
-                let rj = _mm256_i32gather_pd::<8>(rad, ib);
+                let (ri, rj) = match classes {
+                    // Lane l's 32-bit halves 2c, 2c + 1 of the table (`permutevar8x32` reads
+                    // the low 3 bits: a's class is the byte's low bits, times 2).
+                    Some((cls, table)) => {
+                        let c = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128((cls.add(k) as *const i32).read_unaligned()));
+                        let look = |lo: __m256i| {
+                            let idx = _mm256_or_si256(lo, _mm256_slli_epi64::<32>(_mm256_add_epi64(lo, _mm256_set1_epi64x(1))));
+                            _mm256_castsi256_pd(_mm256_permutevar8x32_epi32(table, idx))
+                        };
+                        (look(_mm256_slli_epi64::<1>(c)), look(_mm256_slli_epi64::<1>(_mm256_srli_epi64::<4>(c))))
+                    }
+                    None => (_mm256_i32gather_pd::<8>(rad, ia), _mm256_i32gather_pd::<8>(rad, ib)),
+                };
                 let rsq = _mm256_add_pd(_mm256_mul_pd(d0, d0), _mm256_mul_pd(d1, d1));
                 let radsum = _mm256_add_pd(ri, rj);
                 let touch = _mm256_cmp_pd::<_CMP_LT_OQ>(rsq, _mm256_mul_pd(radsum, radsum));
@@ -305,6 +357,10 @@ mod x86 {
         let kn04 = _mm512_set1_pd(0.4 * c.kn);
         let sign = _mm512_set1_epi64(i64::MIN);
         let last = p.radius.len() - 1;
+        let classes = p.classes.map(|c| {
+            let t = c.radius;
+            (c.pair.as_ptr(), _mm512_setr_pd(t[0], t[1], t[2], t[3], t[0], t[1], t[2], t[3]))
+        });
         let mut bad: __mmask8 = 0;
         let mut g = 0;
         while 2 * g < out.len() {
@@ -324,8 +380,14 @@ mod x86 {
                     let hi = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(q(4)), q(6));
                     _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo), hi)
                 };
-                let ri = radii(p.pa, usize::MAX);
-                let rj = radii(p.pb, last);
+                let (ri, rj) = match classes {
+                    // (`permutexvar` reads the low 3 bits of each index: a's class.)
+                    Some((cls, table)) => {
+                        let c = _mm512_cvtepu8_epi64(_mm_loadl_epi64(cls.add(k) as *const __m128i));
+                        (_mm512_permutexvar_pd(c, table), _mm512_permutexvar_pd(_mm512_srli_epi64::<4>(c), table))
+                    }
+                    None => (radii(p.pa, usize::MAX), radii(p.pb, last)),
+                };
                 let rsq = _mm512_add_pd(_mm512_mul_pd(d0, d0), _mm512_mul_pd(d1, d1));
                 let radsum = _mm512_add_pd(ri, rj);
                 let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(radsum, radsum));
@@ -431,6 +493,24 @@ mod tests {
         assert_eq!(order, [0, 2, 4, 6, 1, 3, 5, 7, 0, 2, 4, 6, 1, 3, 5, 7]);
     }
 
+    /// The table holds up to four radii by their bits, and each radius's class names it.
+    #[test]
+    fn radius_classes_name_the_radii() {
+        assert_eq!(radius_table(&[]), None);
+        let t = radius_table(&[0.7, 0.5, 0.7, 0.5]).unwrap();
+        assert_eq!(t, [0.7, 0.5, 0.7, 0.7]);
+        assert_eq!((radius_class(&t, 0.7), radius_class(&t, 0.5)), (0, 1));
+        let r = [1.0, 2.0, 3.0, 4.0, 4.0, 1.0];
+        let t = radius_table(&r).unwrap();
+        for x in r {
+            assert_eq!(t[radius_class(&t, x) as usize].to_bits(), x.to_bits());
+        }
+        assert_eq!(radius_table(&[1.0, 2.0, 3.0, 4.0, 5.0]), None);
+        // Equal values with other bits are other radii.
+        let t = radius_table(&[0.0, -0.0]).unwrap();
+        assert_eq!([t[0].to_bits(), t[1].to_bits()], [0.0f64.to_bits(), (-0.0f64).to_bits()]);
+    }
+
     /// All kernels give the bits of the scalar contact law, for touching, non-touching,
     /// coincident, equal- and unequal-mass pairs, with and without damping, energy and the
     /// damping limit.
@@ -443,89 +523,104 @@ mod tests {
         // A coincident pair.
         rec[7] = rec[3];
         rec.push(FAR);
-        let radius: Vec<f64> = (0..n).map(|k| if k % 3 == 0 { 0.5 } else { 0.5 + 0.4 * u() }).collect();
         let masses: Vec<f64> = (0..n).map(|_| 0.5 + u()).collect();
-        let (mut pa, mut pb) = (Vec::new(), Vec::new());
-        for a in 0..n as u32 {
-            for b in a + 1..n as u32 {
-                pa.push(a);
-                pb.push(b);
+        let poly: Vec<f64> = (0..n).map(|k| if k % 3 == 0 { 0.5 } else { 0.5 + 0.4 * u() }).collect();
+        let four: Vec<f64> = (0..n).map(|k| [0.5, 0.55, 0.7, 0.62][k % 4]).collect();
+        // Any radii (the kernels load them), and four (they look them up by class).
+        for radius in [poly, four] {
+            let (mut pa, mut pb) = (Vec::new(), Vec::new());
+            for a in 0..n as u32 {
+                for b in a + 1..n as u32 {
+                    pa.push(a);
+                    pb.push(b);
+                }
             }
-        }
-        while !pa.len().is_multiple_of(PAIR_PAD) {
-            pa.push(0);
-            pb.push(n as u32);
-        }
-        let meff: Vec<f64> = pa
-            .iter()
-            .zip(&pb)
-            .map(|(&a, &b)| crate::contact::effective_mass(masses[a as usize], masses[(b as usize).min(n - 1)]))
-            .collect();
-        let np = pa.len();
-        for limit_damping in [false, true] {
-            let c = Coefficients {
-                limit_damping,
-                ..Coefficients::from(&SimParams::default())
+            while !pa.len().is_multiple_of(PAIR_PAD) {
+                pa.push(0);
+                pb.push(n as u32);
+            }
+            let meff: Vec<f64> = pa
+                .iter()
+                .zip(&pb)
+                .map(|(&a, &b)| crate::contact::effective_mass(masses[a as usize], masses[(b as usize).min(n - 1)]))
+                .collect();
+            let np = pa.len();
+            let classes = radius_table(&radius);
+            assert_eq!(classes.is_some(), radius[1..4] == [0.55, 0.7, 0.62]);
+            let pair_class: Vec<u8> = match &classes {
+                Some(t) => pa
+                    .iter()
+                    .zip(&pb)
+                    .map(|(&a, &b)| radius_class(t, radius[a as usize]) | radius_class(t, radius[(b as usize).min(n - 1)]) << 4)
+                    .collect(),
+                None => Vec::new(),
             };
-            for mass in [PairMass::Uniform(0.5), PairMass::PerPair(&meff)] {
-                let p = PairInputs {
-                    rec: rec.as_ptr(),
-                    radius: &radius,
-                    pa: &pa,
-                    pb: &pb,
-                    mass,
-                    c,
+            for limit_damping in [false, true] {
+                let c = Coefficients {
+                    limit_damping,
+                    ..Coefficients::from(&SimParams::default())
                 };
-                let run = |k: Kernel, damped: bool| {
-                    let (mut f, mut e) = (vec![[0.0; 2]; 2 * np], vec![0.0; np]);
-                    let bad = if damped {
-                        pair_forces::<true, true>(k, &p, 0, &mut f, &mut e)
-                    } else {
-                        pair_forces::<false, true>(k, &p, 0, &mut f, &mut e)
+                for mass in [PairMass::Uniform(0.5), PairMass::PerPair(&meff)] {
+                    let p = PairInputs {
+                        rec: rec.as_ptr(),
+                        radius: &radius,
+                        pa: &pa,
+                        pb: &pb,
+                        mass,
+                        c,
+                        classes: classes.map(|radius| RadiusClasses { pair: &pair_class, radius }),
                     };
-                    let mut f2 = vec![[0.0; 2]; 2 * np];
-                    let bad2 = if damped {
-                        pair_forces::<true, false>(k, &p, 0, &mut f2, &mut [])
-                    } else {
-                        pair_forces::<false, false>(k, &p, 0, &mut f2, &mut [])
+                    let run = |k: Kernel, damped: bool| {
+                        let (mut f, mut e) = (vec![[0.0; 2]; 2 * np], vec![0.0; np]);
+                        let bad = if damped {
+                            pair_forces::<true, true>(k, &p, 0, &mut f, &mut e)
+                        } else {
+                            pair_forces::<false, true>(k, &p, 0, &mut f, &mut e)
+                        };
+                        let mut f2 = vec![[0.0; 2]; 2 * np];
+                        let bad2 = if damped {
+                            pair_forces::<true, false>(k, &p, 0, &mut f2, &mut [])
+                        } else {
+                            pair_forces::<false, false>(k, &p, 0, &mut f2, &mut [])
+                        };
+                        assert_eq!(bad, bad2);
+                        let bits: Vec<u64> = f.iter().flatten().chain(&e).chain(f2.iter().flatten()).map(|v| v.to_bits()).collect();
+                        (bad, bits)
                     };
-                    assert_eq!(bad, bad2);
-                    let bits: Vec<u64> = f.iter().flatten().chain(&e).chain(f2.iter().flatten()).map(|v| v.to_bits()).collect();
-                    (bad, bits)
-                };
-                for damped in [false, true] {
-                    let reference = run(Kernel::Portable, damped);
-                    assert!(reference.0, "the coincident pair is flagged");
-                    assert!(reference.1.iter().filter(|&&b| b != 0).count() > 100);
-                    for k in [Kernel::Avx2, Kernel::Avx512] {
-                        if k.is_supported() {
-                            assert_eq!(run(k, damped), reference, "{k:?} damped {damped} limit {limit_damping}");
+                    for damped in [false, true] {
+                        let reference = run(Kernel::Portable, damped);
+                        assert!(reference.0, "the coincident pair is flagged");
+                        assert!(reference.1.iter().filter(|&&b| b != 0).count() > 100);
+                        for k in [Kernel::Avx2, Kernel::Avx512] {
+                            if k.is_supported() {
+                                assert_eq!(run(k, damped), reference, "{k:?} damped {damped} limit {limit_damping}");
+                            }
                         }
                     }
-                }
-                // The portable kernel is the scalar law of the contact module.
-                let mut f = vec![[0.0; 2]; 2 * np];
-                pair_forces::<true, false>(Kernel::Portable, &p, 0, &mut f, &mut []);
-                for k in 0..np {
-                    // The second slot is the first with its sign bits flipped.
-                    let flipped = f[slot(k, 0)].map(|v| f64::from_bits(v.to_bits() ^ (1 << 63)));
-                    assert_eq!(f[slot(k, 1)].map(f64::to_bits), flipped.map(f64::to_bits));
-                    let (a, b) = (pa[k] as usize, pb[k] as usize);
-                    let del = [rec[a].0[0] - rec[b].0[0], rec[a].0[1] - rec[b].0[1]];
-                    let rsq = del[0] * del[0] + del[1] * del[1];
-                    // Padding pairs' `b` is the far record, with the last disk's radius.
-                    let (ra, rb) = (radius[a], radius[b.min(n - 1)]);
-                    if rsq < (ra + rb).powi(2) {
-                        let m = match mass {
-                            PairMass::Uniform(m) => m,
-                            PairMass::PerPair(m) => m[k],
-                        };
-                        let dv = [rec[a].0[2] - rec[b].0[2], rec[a].0[3] - rec[b].0[3]];
-                        let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, ra, rb, m, &c);
-                        assert_eq!(f[slot(k, 0)][0].to_bits(), (del[0] * ccel).to_bits());
-                        assert_eq!(f[slot(k, 0)][1].to_bits(), (del[1] * ccel).to_bits());
-                    } else {
-                        assert_eq!(f[slot(k, 0)].map(f64::to_bits), [0, 0]);
+                    // The portable kernel is the scalar law of the contact module.
+                    let mut f = vec![[0.0; 2]; 2 * np];
+                    pair_forces::<true, false>(Kernel::Portable, &p, 0, &mut f, &mut []);
+                    for k in 0..np {
+                        // The second slot is the first with its sign bits flipped.
+                        let flipped = f[slot(k, 0)].map(|v| f64::from_bits(v.to_bits() ^ (1 << 63)));
+                        assert_eq!(f[slot(k, 1)].map(f64::to_bits), flipped.map(f64::to_bits));
+                        let (a, b) = (pa[k] as usize, pb[k] as usize);
+                        let del = [rec[a].0[0] - rec[b].0[0], rec[a].0[1] - rec[b].0[1]];
+                        let rsq = del[0] * del[0] + del[1] * del[1];
+                        // Padding pairs' `b` is the far record, with the last disk's radius.
+                        let (ra, rb) = (radius[a], radius[b.min(n - 1)]);
+                        if rsq < (ra + rb).powi(2) {
+                            let m = match mass {
+                                PairMass::Uniform(m) => m,
+                                PairMass::PerPair(m) => m[k],
+                            };
+                            let dv = [rec[a].0[2] - rec[b].0[2], rec[a].0[3] - rec[b].0[3]];
+                            let ccel = hertz_disk_disk_meff::<true>(del, rsq, dv, ra, rb, m, &c);
+                            assert_eq!(f[slot(k, 0)][0].to_bits(), (del[0] * ccel).to_bits());
+                            assert_eq!(f[slot(k, 0)][1].to_bits(), (del[1] * ccel).to_bits());
+                        } else {
+                            assert_eq!(f[slot(k, 0)].map(f64::to_bits), [0, 0]);
+                        }
                     }
                 }
             }

@@ -5,7 +5,7 @@
 //! that force sums run in an order fixed by the ids alone: the forces do not depend on when the
 //! lists were rebuilt, on the storage order, or on the number of threads.
 
-use crate::kernel::{PAIR_PAD, slot};
+use crate::kernel::{PAIR_PAD, radius_class, radius_table, slot};
 use crate::state::{PosVel, State};
 
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
@@ -107,6 +107,10 @@ pub(crate) struct NeighborList {
     /// rebuild); empty when every disk has the same mass, `uniform_meff`.
     pub pair_meff: Vec<f64>,
     pub uniform_meff: Option<f64>,
+    /// The radii by class when the state has at most four distinct ones, and then each
+    /// pair's classes ([`crate::kernel::RadiusClasses`]); set at the build.
+    pub class_radius: Option<[f64; 4]>,
+    pub pair_class: Vec<u8>,
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
     pub pairs: usize,
@@ -188,7 +192,7 @@ impl NeighborList {
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
 
-    /// Heap memory held, in bytes, by part: the half list (pair ends and masses), the
+    /// Heap memory held, in bytes, by part: the half list (pair ends, masses and radius classes), the
     /// incidence and its row offsets, the reference positions, the cell grid, the block
     /// ranges and the wall candidates.
     pub fn memory_parts(&self) -> [(&'static str, usize); 6] {
@@ -196,7 +200,10 @@ impl NeighborList {
             v.capacity() * std::mem::size_of::<T>()
         }
         [
-            ("half list", cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff)),
+            (
+                "half list",
+                cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff) + cap(&self.pair_class),
+            ),
             ("incidence", cap(&self.incidence) + cap(&self.offsets)),
             ("reference positions", cap(&self.x0) + cap(&self.y0)),
             ("cell grid", cap(&self.cell_start)),
@@ -531,6 +538,13 @@ impl NeighborList {
                 self.pair_meff.push(1.0);
             }
         }
+        self.class_radius = radius_table(&state.radius);
+        self.pair_class.clear();
+        if let Some(t) = &self.class_radius {
+            let class = |i: u32| radius_class(t, state.radius[(i as usize).min(n - 1)]);
+            let (pa, pb) = (&self.pair_a, &self.pair_b);
+            self.pair_class.extend(pa.iter().zip(pb).map(|(&a, &b)| class(a) | class(b) << 4));
+        }
         self.index_blocks();
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
         // (once, after the first build; later builds of a similar size reuse the memory).
@@ -541,6 +555,7 @@ impl NeighborList {
         tighten(&mut self.pair_a, room);
         tighten(&mut self.pair_b, 64);
         tighten(&mut self.pair_meff, 64);
+        tighten(&mut self.pair_class, 64);
 
         // Wall candidates.
         self.inner.clear();

@@ -3,7 +3,7 @@
 
 use crate::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature};
 use crate::error::{Result, SimError, Wall};
-use crate::kernel::{Kernel, PairInputs, PairMass, pair_forces};
+use crate::kernel::{Kernel, PairInputs, PairMass, RadiusClasses, pair_forces};
 use crate::neighbor::{BLOCK, NeighborList, wall_candidate};
 use crate::params::{SimParams, WallModel};
 use crate::pass::{DiskChunk, PairSums, Step};
@@ -326,6 +326,10 @@ impl Simulation {
                 None => PairMass::PerPair(&self.nl.pair_meff),
             },
             c: self.coeffs,
+            classes: self.nl.class_radius.map(|radius| RadiusClasses {
+                pair: &self.nl.pair_class,
+                radius,
+            }),
         };
         let kernel = self.kernel;
         let nl = &self.nl;
