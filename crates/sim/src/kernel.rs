@@ -3,8 +3,11 @@
 //!
 //! Every kernel does, per pair and lane, the IEEE operations of [`hertz_disk_disk_meff`] in the
 //! same order: vector division and square root are correctly rounded like their scalar forms,
-//! and no multiply–add is ever fused (the intrinsics are separate `mul` and `add`, which LLVM
-//! never contracts). A lane that does not touch gets `+0`, as the scalar code's `if`.
+//! and no multiply–add of the contact law is ever fused (the intrinsics are separate `mul` and
+//! `add`, which LLVM never contracts). The one use of fused multiply–adds is the AVX-512
+//! kernel's division by a radius sum known at the list's build, which they compute correctly
+//! rounded, the division's bits ([`exact_quotients`]). A lane that does not touch gets `+0`,
+//! as the scalar code's `if`.
 //!
 //! [`hertz_disk_disk_meff`]: crate::contact::hertz_disk_disk_meff
 
@@ -85,10 +88,55 @@ pub(crate) fn pair_of_slot(e: usize) -> (usize, usize) {
 /// classes: the kernels look the radii up in a register instead of loading them disk by disk.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct RadiusClasses<'a> {
-    /// Per pair `k`: the class of its `a` in the low four bits, of its `b` in the high four.
+    /// Per pair `k`: the class of its `a` in bits 0–1, of its `b` in bits 2–3.
     pub pair: &'a [u8],
     /// The radius of each class \[length\] (the same bits as the state's radii).
     pub radius: [f64; 4],
+    /// Per pair of classes `a | b << 2`: `1 / (r_a + r_b)` correctly rounded when the sum's
+    /// quotients are exact without a division ([`exact_quotients`]), else 0 (the AVX-512
+    /// kernel divides for a group with such a pair) \[1/length\].
+    pub recip: [f64; 16],
+}
+
+/// [`RadiusClasses::recip`] of the classes' radii; all 0 unless every radius is in `[2^-200,
+/// 2^200]`. In that range every quotient the kernel takes for a touching pair is normal, as
+/// [`exact_quotients`] requires: its dividend `((r_a + r_b - r) r_a) r_b` is 0 or at least the
+/// last place of `r_a + r_b` times `r_a r_b`.
+pub(crate) fn class_reciprocals(radius: &[f64; 4]) -> [f64; 16] {
+    let sane = radius.iter().all(|r| (2f64.powi(-200)..=2f64.powi(200)).contains(r));
+    std::array::from_fn(|c| {
+        if sane {
+            exact_quotients(radius[c & 3] + radius[c >> 2]).unwrap_or(0.0)
+        } else {
+            0.0
+        }
+    })
+}
+
+/// `RN(1/s)` when, for every `a` with `a` and `a / s` normal, `q0 + (a - q0 s) y` with `q0 =
+/// RN(a y)`, `y = RN(1/s)`, the remainder and the sum each one fused multiply–add, is `RN(a /
+/// s)`, the correctly rounded quotient; `None` when that is not proven.
+///
+/// The proof (round to nearest; `delta = s y - 1`, exact, `|delta| <= 2^-53`; `Q = a / s` in
+/// `[2^e, 2^(e+1))`, `u = ulp(Q) = 2^(e-52)`; `d = 2^53 |delta|`; `m` the significand of `s`
+/// in `[1, 2)`):
+/// - `a y = Q (1 + delta)`, so `|Q - q0| < u max(2d, d + 1/2)`, below `u` when `d < 1/2`:
+///   `q0` is faithful, and the remainder `a - q0 s` is then exact.
+/// - Before its rounding the fused `q0 + (a - q0 s) y` is `v = Q + delta (Q - q0)`.
+/// - A rounding boundary (a midpoint between doubles) is never nearer `Q` than `u / (2^53
+///   m)`: `a - mid s` is a non-zero multiple of `2^(e-53)` times the last place of `s` (a
+///   midpoint has 54 significant bits, so `a = mid s` would need more than 53). A
+///   representable `Q` is at least `u / 4` from every boundary.
+/// - So `RN(v) = RN(Q)` when `d max(2d, d + 1/2) m < 1`, checked here with a margin.
+pub(crate) fn exact_quotients(s: f64) -> Option<f64> {
+    if !s.is_normal() || s < 0.0 {
+        return None;
+    }
+    let y = 1.0 / s;
+    let d = s.mul_add(y, -1.0).abs() * 2f64.powi(53);
+    // The significand, exactly: the exponent field replaced by that of 1.
+    let m = f64::from_bits(s.to_bits() & ((1 << 52) - 1) | 1023 << 52);
+    (d < 0.5 && d * (2.0 * d).max(d + 0.5) * m < 0.999).then_some(y)
 }
 
 /// The distinct radii (by their bits) when there are at most four, in order of first
@@ -114,6 +162,14 @@ pub(crate) fn radius_class(table: &[f64; 4], r: f64) -> u8 {
     let c = if hit(0) == 1 { 0 } else { hit(1) + 2 * hit(2) + 3 * hit(3) };
     debug_assert_eq!(table[c as usize].to_bits(), r.to_bits());
     c
+}
+
+/// `a / s` as the AVX-512 kernel computes it from `y` = [`exact_quotients`]`(s)`: `q0 = a y`,
+/// then `q0 + (a - q0 s) y`, each fused product rounded once.
+#[cfg(test)]
+fn quotient(a: f64, s: f64, y: f64) -> f64 {
+    let q0 = a * y;
+    (-q0).mul_add(s, a).mul_add(y, q0)
 }
 
 /// Effective masses of the pairs.
@@ -266,7 +322,7 @@ mod x86 {
                             let idx = _mm256_or_si256(lo, _mm256_slli_epi64::<32>(_mm256_add_epi64(lo, _mm256_set1_epi64x(1))));
                             _mm256_castsi256_pd(_mm256_permutevar8x32_epi32(table, idx))
                         };
-                        (look(_mm256_slli_epi64::<1>(c)), look(_mm256_slli_epi64::<1>(_mm256_srli_epi64::<4>(c))))
+                        (look(_mm256_slli_epi64::<1>(c)), look(_mm256_slli_epi64::<1>(_mm256_srli_epi64::<2>(c))))
                     }
                     None => (_mm256_i32gather_pd::<8>(rad, ia), _mm256_i32gather_pd::<8>(rad, ib)),
                 };
@@ -361,6 +417,13 @@ mod x86 {
             let t = c.radius;
             (c.pair.as_ptr(), _mm512_setr_pd(t[0], t[1], t[2], t[3], t[0], t[1], t[2], t[3]))
         });
+        let recip = p.classes.map(|c| {
+            let y = c.recip;
+            (
+                _mm512_setr_pd(y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]),
+                _mm512_setr_pd(y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]),
+            )
+        });
         let mut bad: __mmask8 = 0;
         let mut g = 0;
         while 2 * g < out.len() {
@@ -380,13 +443,14 @@ mod x86 {
                     let hi = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(q(4)), q(6));
                     _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo), hi)
                 };
-                let (ri, rj) = match classes {
-                    // (`permutexvar` reads the low 3 bits of each index: a's class.)
+                let (ri, rj, cls) = match classes {
+                    // (`permutexvar` reads the low 3 bits of each index: a's class, and b's
+                    // lowest bit, which picks the same radius in the table's upper half.)
                     Some((cls, table)) => {
                         let c = _mm512_cvtepu8_epi64(_mm_loadl_epi64(cls.add(k) as *const __m128i));
-                        (_mm512_permutexvar_pd(c, table), _mm512_permutexvar_pd(_mm512_srli_epi64::<4>(c), table))
+                        (_mm512_permutexvar_pd(c, table), _mm512_permutexvar_pd(_mm512_srli_epi64::<2>(c), table), c)
                     }
-                    None => (radii(p.pa, usize::MAX), radii(p.pb, last)),
+                    None => (radii(p.pa, usize::MAX), radii(p.pb, last), _mm512_setzero_si512()),
                 };
                 let rsq = _mm512_add_pd(_mm512_mul_pd(d0, d0), _mm512_mul_pd(d1, d1));
                 let radsum = _mm512_add_pd(ri, rj);
@@ -412,7 +476,20 @@ mod x86 {
                     };
                     let overlap = _mm512_sub_pd(radsum, r);
                     let mut ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, overlap), rinv), damp);
-                    let poly = _mm512_sqrt_pd(_mm512_div_pd(_mm512_mul_pd(_mm512_mul_pd(overlap, ri), rj), radsum));
+                    let num = _mm512_mul_pd(_mm512_mul_pd(overlap, ri), rj);
+                    // `num / radsum` without a division where the pair's classes allow it
+                    // (`exact_quotients`; their reciprocal is 0 where they do not).
+                    let y = match recip {
+                        Some((lo, hi)) => _mm512_permutex2var_pd(lo, cls, hi),
+                        None => zero,
+                    };
+                    let quot = if touch & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(y, zero) == 0 {
+                        let q0 = _mm512_mul_pd(num, y);
+                        _mm512_fmadd_pd(_mm512_fnmadd_pd(q0, radsum, num), y, q0)
+                    } else {
+                        _mm512_div_pd(num, radsum)
+                    };
+                    let poly = _mm512_sqrt_pd(quot);
                     ccel = _mm512_mul_pd(ccel, poly);
                     if c.limit_damping {
                         ccel = _mm512_mask_mov_pd(ccel, _mm512_cmp_pd_mask::<_CMP_LT_OQ>(ccel, zero), zero);
@@ -493,6 +570,42 @@ mod tests {
         assert_eq!(order, [0, 2, 4, 6, 1, 3, 5, 7, 0, 2, 4, 6, 1, 3, 5, 7]);
     }
 
+    /// The quotient without a division is the division's, bit for bit, for each divisor that
+    /// [`exact_quotients`] accepts (the bench packing's radius sums and random ones, in several
+    /// binades): random dividends, and the hard cases, dividends whose quotient lies next to
+    /// a rounding boundary (a midpoint between two doubles).
+    #[test]
+    fn quotients_without_a_division_are_correctly_rounded() {
+        let mut rng = crate::rng::Rng::new(5);
+        let mut divisors = vec![1.0, 1.05, 1.1, 1.12, 1.17, 1.32, 0.5 + 0.5, 0.5 + 0.7, 0.7 + 0.7];
+        divisors.extend((0..60).map(|k| (1.0 + rng.uniform()) * 2f64.powi(k % 7 - 3)));
+        let mut checked = 0;
+        for s in divisors {
+            let Some(y) = exact_quotients(s) else { continue };
+            for t in 0..3000 {
+                let q = (1.0 + rng.uniform()) * 2f64.powi(t % 61 - 30);
+                // `a = RN(mid s)` for the midpoint `mid = q + ulp(q) / 2` (one rounding: the
+                // half ulp times `s` is exact), and its neighbours.
+                let half = (f64::from_bits(q.to_bits() + 1) - q) / 2.0;
+                let a = q.mul_add(s, half * s);
+                for a in [a, a.next_up(), a.next_down(), q * (0.5 + rng.uniform())] {
+                    assert_eq!(quotient(a, s, y).to_bits(), (a / s).to_bits(), "{a:e} / {s:e}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 400_000, "{checked}");
+        // A power of two is exact; 1.25, whose reciprocal is half an ulp of `1/s` off, is not
+        // proven (`d = 1/2`).
+        assert_eq!(exact_quotients(2.0), Some(0.5));
+        assert_eq!(exact_quotients(1.25), None);
+        assert_eq!(exact_quotients(-1.2), None);
+        // The bench packing's radii: every sum without a division; radii out of range: none.
+        let y = class_reciprocals(&[0.5, 0.7, 0.5, 0.5]);
+        assert_eq!([y[0], y[1], y[4], y[5]], [1.0, 1.0 / 1.2, 1.0 / 1.2, 1.0 / 1.4]);
+        assert_eq!(class_reciprocals(&[0.5, 1e-70, 0.5, 0.5]), [0.0; 16]);
+    }
+
     /// The table holds up to four radii by their bits, and each radius's class names it.
     #[test]
     fn radius_classes_name_the_radii() {
@@ -551,7 +664,7 @@ mod tests {
                 Some(t) => pa
                     .iter()
                     .zip(&pb)
-                    .map(|(&a, &b)| radius_class(t, radius[a as usize]) | radius_class(t, radius[(b as usize).min(n - 1)]) << 4)
+                    .map(|(&a, &b)| radius_class(t, radius[a as usize]) | radius_class(t, radius[(b as usize).min(n - 1)]) << 2)
                     .collect(),
                 None => Vec::new(),
             };
@@ -568,7 +681,11 @@ mod tests {
                         pb: &pb,
                         mass,
                         c,
-                        classes: classes.map(|radius| RadiusClasses { pair: &pair_class, radius }),
+                        classes: classes.map(|radius| RadiusClasses {
+                            pair: &pair_class,
+                            radius,
+                            recip: class_reciprocals(&radius),
+                        }),
                     };
                     let run = |k: Kernel, damped: bool| {
                         let (mut f, mut e) = (vec![[0.0; 2]; 2 * np], vec![0.0; np]);

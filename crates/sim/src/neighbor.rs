@@ -5,7 +5,7 @@
 //! that force sums run in an order fixed by the ids alone: the forces do not depend on when the
 //! lists were rebuilt, on the storage order, or on the number of threads.
 
-use crate::kernel::{PAIR_PAD, radius_class, radius_table, slot};
+use crate::kernel::{PAIR_PAD, class_reciprocals, radius_class, radius_table, slot};
 use crate::state::{PosVel, State};
 
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
@@ -111,6 +111,7 @@ pub(crate) struct NeighborList {
     /// pair's classes ([`crate::kernel::RadiusClasses`]); set at the build.
     pub class_radius: Option<[f64; 4]>,
     pub pair_class: Vec<u8>,
+    pub class_recip: [f64; 16],
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
     pub pairs: usize,
@@ -539,11 +540,12 @@ impl NeighborList {
             }
         }
         self.class_radius = radius_table(&state.radius);
+        self.class_recip = self.class_radius.as_ref().map_or([0.0; 16], class_reciprocals);
         self.pair_class.clear();
         if let Some(t) = &self.class_radius {
             let class = |i: u32| radius_class(t, state.radius[(i as usize).min(n - 1)]);
             let (pa, pb) = (&self.pair_a, &self.pair_b);
-            self.pair_class.extend(pa.iter().zip(pb).map(|(&a, &b)| class(a) | class(b) << 4));
+            self.pair_class.extend(pa.iter().zip(pb).map(|(&a, &b)| class(a) | class(b) << 2));
         }
         self.index_blocks();
         // The lists grew by doubling: give back what is far beyond a few percent of headroom

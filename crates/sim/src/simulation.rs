@@ -329,6 +329,7 @@ impl Simulation {
             classes: self.nl.class_radius.map(|radius| RadiusClasses {
                 pair: &self.nl.pair_class,
                 radius,
+                recip: self.nl.class_recip,
             }),
         };
         let kernel = self.kernel;
