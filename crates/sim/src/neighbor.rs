@@ -155,6 +155,14 @@ pub(crate) struct NeighborList {
     /// Positions and inner-wall radius at the last build.
     x0: Vec<f64>,
     y0: Vec<f64>,
+    /// An upper bound on every disk's displacement from `(x0, y0)` \[length\]: the drifts'
+    /// lengths summed since the build or the last time the displacements were computed.
+    moved: f64,
+    /// How many times the displacements were computed (`Simulation::refresh_neighbors`).
+    pub checks: u64,
+    /// Computes the displacements every step instead of bounding them (tests).
+    #[cfg(test)]
+    pub exact_every_step: bool,
     r_in0: f64,
     skin: f64,
     built: bool,
@@ -319,8 +327,25 @@ impl NeighborList {
     }
 
     /// Displacement reference for the fused integrator loop.
-    pub fn reference(&self) -> (&[f64], &[f64]) {
-        (&self.x0, &self.y0)
+    /// Adds a drift of squared length at most `drift2` of every disk to the bound on the
+    /// displacements since the build (positions within `r_out` of the centre, so that each
+    /// drift's rounding is below `4 eps (r_out + 1)`); returns whether the bound proves that
+    /// no disk has moved half the skin (then [`Self::needs_rebuild`] would say no for the
+    /// displacements themselves).
+    pub fn add_drift(&mut self, drift2: f64, r_out: f64) -> bool {
+        self.moved += drift2.sqrt() * (1.0 + 1e-9) + 4.0 * f64::EPSILON * (r_out + 1.0);
+        #[cfg(test)]
+        if self.exact_every_step {
+            return false;
+        }
+        // (A NaN bound proves nothing.)
+        self.moved < 0.5 * self.skin * (1.0 - 1e-9) * (1.0 - 1e-9)
+    }
+
+    /// Restarts the bound on the displacements since the build from the largest squared one,
+    /// `d2` ([`Self::max_displacement2`]).
+    pub fn set_moved(&mut self, d2: f64, r_out: f64) {
+        self.moved = d2.sqrt() * (1.0 + 1e-9) + 4.0 * f64::EPSILON * (r_out + 1.0);
     }
 
     pub fn is_built_for(&self, n: usize) -> bool {
@@ -581,6 +606,7 @@ impl NeighborList {
         let (inner, outer) = (&self.inner, &self.outer);
         self.walls_by_index.sort_unstable_by_key(|&c| (wall_candidate(inner, outer, c), c));
 
+        self.moved = 0.0;
         self.x0.clear();
         self.x0.extend(state.xs());
         self.y0.clear();

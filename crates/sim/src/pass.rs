@@ -39,12 +39,10 @@ pub(crate) struct DiskChunk<'a> {
     pub fy: &'a mut [f64],
     /// Per-disk masses, empty when [`Step::uniform_mass`] is set.
     pub m: &'a [f64],
-    pub x0: &'a [f64],
-    pub y0: &'a [f64],
 }
 
-/// Largest squared displacement as the bits of `d2 >= 0` or NaN: as integers they order like
-/// the values, NaN and infinity above every finite value, so an integer max (which vectorizes)
+/// Largest squared drift as the bits of `d2 >= 0` or NaN: as integers they order like the
+/// values, NaN and infinity above every finite value, so an integer max (which vectorizes)
 /// also flags non-finite ones.
 #[inline(always)]
 fn worst_bits(worst: u64, d2: f64) -> u64 {
@@ -53,7 +51,9 @@ fn worst_bits(worst: u64, d2: f64) -> u64 {
 
 /// `FINISH`: drag and final half kick of this step first (`fix viscous`, then `fix nve/sphere`
 /// `final_integrate`); then the first half kick and drift of the next step, in the records.
-/// Returns the largest squared displacement from `(x0, y0)` as bits ([`worst_bits`]).
+/// Returns the largest squared length of a drift, `(dt vx)^2 + (dt vy)^2` with the products the
+/// drift adds, as bits ([`worst_bits`]): what the neighbour list's bound on the displacements
+/// since its build grows by ([`crate::neighbor::NeighborList::add_drift`]).
 #[inline(always)]
 fn kick_drift_body<const FINISH: bool>(c: DiskChunk<'_>, s: Step) -> u64 {
     match s.uniform_mass {
@@ -68,7 +68,6 @@ fn kick_drift_mass<const FINISH: bool, const UNIFORM: bool>(c: DiskChunk<'_>, s:
     let len = c.pv.len();
     let (pv, fx, fy) = (&mut c.pv[..len], &mut c.fx[..len], &mut c.fy[..len]);
     let m = if UNIFORM { c.m } else { &c.m[..len] };
-    let (x0, y0) = (&c.x0[..len], &c.y0[..len]);
     let mut worst = 0u64;
     for k in 0..len {
         let dtfm = if UNIFORM { dtfm } else { s.dtf / m[k] };
@@ -86,11 +85,10 @@ fn kick_drift_mass<const FINISH: bool, const UNIFORM: bool>(c: DiskChunk<'_>, s:
         }
         vx += dtfm * f0;
         vy += dtfm * f1;
-        x += s.dt * vx;
-        y += s.dt * vy;
+        let (dx, dy) = (s.dt * vx, s.dt * vy);
+        x += dx;
+        y += dy;
         pv[k] = PosVel([x, y, vx, vy]);
-        let dx = x - x0[k];
-        let dy = y - y0[k];
         worst = worst_bits(worst, dx * dx + dy * dy);
     }
     worst

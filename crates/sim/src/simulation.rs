@@ -213,20 +213,36 @@ impl Simulation {
         self.state.len() >= self.params.parallel_min_disks
     }
 
-    fn ensure_neighbors(&mut self, max_disp2: f64, nonfinite: bool) -> Result<()> {
+    /// Rebuilds the list when a disk has moved more than half the skin since its build (or the
+    /// inner wall has, or the list is not built), after the disks moved by drifts of squared
+    /// length at most `drift2` (non-finite: an error). The displacements are only computed
+    /// when the list's bound on them ([`NeighborList::add_drift`]) cannot rule a rebuild out:
+    /// the same decisions as computing them every step.
+    fn ensure_neighbors(&mut self, drift2: f64, nonfinite: bool) -> Result<()> {
         if nonfinite {
             return Err(first_nonfinite(&self.state));
         }
-        if self.nl.needs_rebuild(max_disp2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
-            let parallel = self.parallel();
-            self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
+        let built = self.nl.is_built_for(self.state.len());
+        if built && !self.nl.needs_rebuild(0.0, self.state.r_in) && self.nl.add_drift(drift2, self.state.r_out) {
+            return Ok(());
         }
-        Ok(())
+        self.refresh_neighbors()
     }
 
+    /// [`Self::ensure_neighbors`] with the displacements computed.
     fn refresh_neighbors(&mut self) -> Result<()> {
         let (d2, bad) = self.nl.max_displacement2(&self.state);
-        self.ensure_neighbors(d2, bad)
+        self.nl.checks += 1;
+        if bad {
+            return Err(first_nonfinite(&self.state));
+        }
+        if self.nl.needs_rebuild(d2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
+            let parallel = self.parallel();
+            self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
+        } else {
+            self.nl.set_moved(d2, self.state.r_out);
+        }
+        Ok(())
     }
 
     /// LAMMPS `run` setup: the full forces (damping on the current velocities) at the current
@@ -298,8 +314,8 @@ impl Simulation {
     /// this step's final half kick and the next step's first half kick and drift
     /// ([`crate::pass::kick_drift`] with `FINISH`) as soon as its forces are complete, block by
     /// block while the pass goes on (its records and forces are still in cache); returns the
-    /// largest squared displacement from the list's reference positions as bits, as
-    /// [`crate::pass::kick_drift`] does (0 without `advance`). With `advance` the state's
+    /// largest squared drift as bits, as [`crate::pass::kick_drift`] does (0 without
+    /// `advance`). With `advance` the state's
     /// force arrays keep only the forces of the disks advanced after the slabs (the others'
     /// are used in the pass and dropped); without, they hold every disk's.
     ///
@@ -347,7 +363,7 @@ impl Simulation {
             f: &self.wall_f,
         };
         let adv = advance.map(|step| Advance {
-            kick: Kick::new(step, kernel, &st.mass, nl.reference()),
+            kick: Kick::new(step, kernel, &st.mass),
             pv,
         });
         // Slabs of whole blocks, one per thread, each with its own window of pair forces.
@@ -519,11 +535,11 @@ impl Simulation {
         let dt = self.params.dt;
         let dtf = 0.5 * dt;
         let parallel = self.parallel();
-        let (max_disp2, nonfinite) = self.initial_integrate(dt, dtf, parallel);
+        let (drift2, nonfinite) = self.initial_integrate(dt, dtf, parallel);
         self.state.step += 1;
         self.state.r_in = r_in;
         self.state.v_in = v_in;
-        self.ensure_neighbors(max_disp2, nonfinite)?;
+        self.ensure_neighbors(drift2, nonfinite)?;
         self.evaluate_contacts::<true, false>(None)?;
         self.viscous_and_kick(Some(dtf));
         Ok(())
@@ -546,19 +562,19 @@ impl Simulation {
         let dt = self.params.dt;
         let dtf = 0.5 * dt;
         let parallel = self.parallel();
-        let (mut max_disp2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
+        let (mut drift2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
         let mut next = (r_in, v_in);
         let advance = self.integrator_step(dt, dtf);
         for s in 0..steps {
             self.state.step += 1;
             (self.state.r_in, self.state.v_in) = next;
-            self.ensure_neighbors(max_disp2, nonfinite)?;
+            self.ensure_neighbors(drift2, nonfinite)?;
             if s + 1 < steps {
                 next = wall(self.state.step + 1);
                 if check_inner_wall(next.0, next.1, self.state.r_out).is_ok() {
                     // Forces, then drag and final half kick of this step and first half kick
                     // and drift of the next, disk by disk in the same pass.
-                    (max_disp2, nonfinite) = displacement(self.evaluate_contacts::<true, false>(Some(advance))?);
+                    (drift2, nonfinite) = drift(self.evaluate_contacts::<true, false>(Some(advance))?);
                     continue;
                 }
             }
@@ -571,9 +587,9 @@ impl Simulation {
         Ok(())
     }
 
-    /// First half kick and drift of `fix nve/sphere`; returns the largest squared displacement
-    /// from the list's reference positions (a max: the same whatever the chunking) and whether
-    /// any is not finite (then infinity when the list is not built for this state).
+    /// First half kick and drift of `fix nve/sphere`; returns the largest squared drift (a max:
+    /// the same whatever the chunking) and whether any is not finite (infinity when the list is
+    /// not built for this state, and whether a position is not finite).
     fn initial_integrate(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
         if self.nl.is_built_for(self.state.len()) {
             return self.first_kick_drift(dt, dtf, parallel);
@@ -608,7 +624,7 @@ impl Simulation {
         let step = self.integrator_step(dt, dtf);
         let st = &mut self.state;
         let n = st.len();
-        let kick = Kick::new(step, self.kernel, &st.mass, self.nl.reference());
+        let kick = Kick::new(step, self.kernel, &st.mass);
         let body = |(c, ((pv, fx), fy)): (usize, DiskChunks<'_>)| kick.run::<false>(pv, fx, fy, c * CHUNK);
         let pv = &mut st.pv[..n];
         let worst = if parallel {
@@ -625,7 +641,7 @@ impl Simulation {
             }
             worst
         };
-        displacement(worst)
+        drift(worst)
     }
 
     /// The round-off of the conservative forces at the current positions \[force\]: the largest
@@ -748,9 +764,9 @@ impl Contacts {
     }
 }
 
-/// The largest squared displacement and whether it is not finite, from its bits as the
-/// integrator returns them ([`crate::pass::kick_drift`]).
-fn displacement(worst: u64) -> (f64, bool) {
+/// The largest squared drift and whether it is not finite, from its bits as the integrator
+/// returns them ([`crate::pass::kick_drift`]).
+fn drift(worst: u64) -> (f64, bool) {
     let worst = f64::from_bits(worst);
     (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
 }
@@ -772,25 +788,20 @@ struct Kick<'a> {
     kernel: Kernel,
     /// Per-disk masses, empty when all are equal.
     m: &'a [f64],
-    /// The list's reference positions.
-    x0: &'a [f64],
-    y0: &'a [f64],
 }
 
 impl<'a> Kick<'a> {
     /// With the masses as the state stores them (one when all are equal).
-    fn new(step: Step, kernel: Kernel, mass: &'a [f64], (x0, y0): (&'a [f64], &'a [f64])) -> Self {
+    fn new(step: Step, kernel: Kernel, mass: &'a [f64]) -> Self {
         let m = if step.uniform_mass.is_some() { &[][..] } else { mass };
-        Kick { step, kernel, m, x0, y0 }
+        Kick { step, kernel, m }
     }
 
     /// [`crate::pass::kick_drift`] on the disks `first..first + pv.len()`; returns the largest
-    /// squared displacement as bits.
+    /// squared drift as bits.
     fn run<const FINISH: bool>(&self, pv: &mut [PosVel], fx: &mut [f64], fy: &mut [f64], first: usize) -> u64 {
-        let r = first..first + pv.len();
-        let m = if self.m.is_empty() { self.m } else { &self.m[r.clone()] };
-        let (x0, y0) = (&self.x0[r.clone()], &self.y0[r]);
-        crate::pass::kick_drift::<FINISH>(self.kernel, DiskChunk { pv, fx, fy, m, x0, y0 }, self.step)
+        let m = if self.m.is_empty() { self.m } else { &self.m[first..first + pv.len()] };
+        crate::pass::kick_drift::<FINISH>(self.kernel, DiskChunk { pv, fx, fy, m }, self.step)
     }
 }
 
@@ -855,7 +866,7 @@ fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: u
 /// force does not depend on where it is stored. With `ENERGY` (one slab, from disk 0) the
 /// energies are summed in pair order into `energy`, and every chunk a block needs is computed exactly
 /// once. Returns whether a touching pair has coincident centres, and the advanced disks'
-/// largest squared displacement as bits.
+/// largest squared drift as bits.
 #[allow(clippy::too_many_arguments)]
 fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     kernel: Kernel,
@@ -1020,6 +1031,42 @@ mod tests {
             s.set_velocity(i, [(i % 7) as f64 * 0.01 - 0.03, (i % 5) as f64 * 0.01 - 0.02]);
         }
         s
+    }
+
+    /// The bound on the displacements takes the rebuild decisions of computing them every
+    /// step (the same builds at the same steps, the same bits), through single steps and the
+    /// fused drive, with a moving inner wall; and it leaves out most of the computations.
+    #[test]
+    fn the_drift_bound_keeps_every_rebuild_step() {
+        let p = SimParams {
+            dt: 2e-4,
+            ..SimParams::default()
+        };
+        let wall = |s: u64| (4.0 + 0.3 * (s as f64 * 0.004).sin(), 0.3 * 0.004 / 2e-4 * (s as f64 * 0.004).cos());
+        let mut sims = [false, true].map(|exact| {
+            let mut sim = Simulation::new(jumble(), p.clone()).unwrap();
+            sim.nl.exact_every_step = exact;
+            sim.setup_forces().unwrap();
+            sim
+        });
+        for s in 1..=400 {
+            for sim in &mut sims {
+                let (r, v) = wall(s);
+                sim.step(r, v).unwrap();
+            }
+            assert_eq!(sims[0].nl.builds, sims[1].nl.builds, "step {s}");
+        }
+        for _ in 0..20 {
+            for sim in &mut sims {
+                sim.run_steps(37, wall).unwrap();
+            }
+            assert_eq!(sims[0].nl.builds, sims[1].nl.builds, "step {}", sims[0].state.step);
+        }
+        let bits = |sim: &Simulation| sim.state.pv.iter().flat_map(|d| d.0).map(f64::to_bits).collect::<Vec<_>>();
+        assert_eq!(bits(&sims[0]), bits(&sims[1]));
+        let [a, b] = [&sims[0].nl, &sims[1].nl];
+        assert!(a.builds >= 10, "{} builds", a.builds);
+        assert!(3 * a.checks < b.checks, "{} of {} checks", a.checks, b.checks);
     }
 
     /// Disks too far apart for any pair: the forces and the energy are zero, and a drive runs.
