@@ -111,6 +111,8 @@ pub(crate) struct NeighborList {
     /// pair's classes ([`crate::kernel::RadiusClasses`]); set at the build.
     pub class_radius: Option<[f64; 4]>,
     pub pair_class: Vec<u8>,
+    /// Each disk's radius class (scratch of the build).
+    disk_class: Vec<u8>,
     pub class_recip: [f64; 16],
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
@@ -211,7 +213,7 @@ impl NeighborList {
         [
             (
                 "half list",
-                cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff) + cap(&self.pair_class),
+                cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff) + cap(&self.pair_class) + cap(&self.disk_class),
             ),
             ("incidence", cap(&self.incidence) + cap(&self.offsets)),
             ("reference positions", cap(&self.x0) + cap(&self.y0)),
@@ -567,10 +569,13 @@ impl NeighborList {
         self.class_radius = radius_table(&state.radius);
         self.class_recip = self.class_radius.as_ref().map_or([0.0; 16], class_reciprocals);
         self.pair_class.clear();
+        self.disk_class.clear();
         if let Some(t) = &self.class_radius {
-            let class = |i: u32| radius_class(t, state.radius[(i as usize).min(n - 1)]);
-            let (pa, pb) = (&self.pair_a, &self.pair_b);
-            self.pair_class.extend(pa.iter().zip(pb).map(|(&a, &b)| class(a) | class(b) << 2));
+            self.disk_class.extend(state.radius.iter().map(|&r| radius_class(t, r)));
+            // (The padding pairs' `b`, the far record, has the last disk's radius.)
+            let (pa, pb, dc) = (&self.pair_a, &self.pair_b, &self.disk_class[..]);
+            self.pair_class
+                .extend(pa.iter().zip(pb).map(|(&a, &b)| dc[a as usize] | dc[(b as usize).min(n - 1)] << 2));
         }
         self.index_blocks();
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
@@ -583,6 +588,7 @@ impl NeighborList {
         tighten(&mut self.pair_b, 64);
         tighten(&mut self.pair_meff, 64);
         tighten(&mut self.pair_class, 64);
+        tighten(&mut self.disk_class, 64);
 
         // Wall candidates.
         self.inner.clear();
