@@ -179,9 +179,46 @@ fn pair_sums_body<E: Entry>(p: Sums<'_, E>, first: usize, fx: &mut [f64], fy: &m
         s[0] += f[0];
         s[1] += f[1];
     };
-    // Two rows side by side (two independent add chains, one loop exit for both over their
-    // common length); each row's own sum keeps its order.
+    // Four rows side by side (four independent add chains, one loop exit for all over their
+    // common length, then each row's rest), then two; each row's own sum keeps its order.
     let mut k = 0;
+    while k + 3 < len {
+        let i = first + k;
+        let o = [
+            p.off[i] as usize,
+            p.off[i + 1] as usize,
+            p.off[i + 2] as usize,
+            p.off[i + 3] as usize,
+            p.off[i + 4] as usize,
+        ];
+        let common = (o[1] - o[0]).min(o[2] - o[1]).min(o[3] - o[2]).min(o[4] - o[3]);
+        let (mut s0, mut s1, mut s2, mut s3) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2], [0.0f64; 2]);
+        unsafe {
+            for t in 0..common {
+                add(&mut s0, *p.inc.get_unchecked(o[0] + t));
+                add(&mut s1, *p.inc.get_unchecked(o[1] + t));
+                add(&mut s2, *p.inc.get_unchecked(o[2] + t));
+                add(&mut s3, *p.inc.get_unchecked(o[3] + t));
+            }
+            for &e in p.inc.get_unchecked(o[0] + common..o[1]) {
+                add(&mut s0, e);
+            }
+            for &e in p.inc.get_unchecked(o[1] + common..o[2]) {
+                add(&mut s1, e);
+            }
+            for &e in p.inc.get_unchecked(o[2] + common..o[3]) {
+                add(&mut s2, e);
+            }
+            for &e in p.inc.get_unchecked(o[3] + common..o[4]) {
+                add(&mut s3, e);
+            }
+        }
+        [fx[k], fy[k]] = s0;
+        [fx[k + 1], fy[k + 1]] = s1;
+        [fx[k + 2], fy[k + 2]] = s2;
+        [fx[k + 3], fy[k + 3]] = s3;
+        k += 4;
+    }
     while k + 1 < len {
         let i = first + k;
         let (a, m, b) = (p.off[i] as usize, p.off[i + 1] as usize, p.off[i + 2] as usize);
@@ -251,8 +288,8 @@ pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut 
 mod tests {
     use super::*;
 
-    /// Rows summed two at a time (and the last alone when their number is odd) give each
-    /// row's sum in its own order, in every instruction set, from any first row, with wide
+    /// Rows summed four or two at a time (and the last alone when their number is odd) give
+    /// each row's sum in its own order, in every instruction set, from any first row, with wide
     /// (masked) and narrow entries.
     #[test]
     fn pair_sums_are_each_rows_sum_in_order() {
@@ -284,7 +321,8 @@ mod tests {
             if !kernel.is_supported() {
                 continue;
             }
-            for (first, len) in [(0, rows), (3, 1), (5, 2), (7, 9), (0, 40)] {
+            // (Four rows at a time, then two, then one: every remainder.)
+            for (first, len) in [(0, rows), (3, 1), (5, 2), (1, 3), (7, 9), (2, 6), (11, 7), (0, 40)] {
                 let (mut fx, mut fy) = (vec![f64::NAN; len], vec![f64::NAN; len]);
                 pair_sums(kernel, p, first, &mut fx, &mut fy);
                 for k in 0..len {
