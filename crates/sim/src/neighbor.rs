@@ -26,6 +26,8 @@ struct Grid {
     half_box: f64,
     inv_cell: f64,
     skin: f64,
+    /// Rows of up to 8 sorted by [`sort8_avx512`].
+    sort8: bool,
 }
 
 impl Grid {
@@ -86,10 +88,58 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
                 }
             }
         }
-        out[start..at].sort_unstable_by_key(|&j| st.id[(j & !TOUCH) as usize]);
+        sort_row(&mut out[start..at], &st.id, grid.sort8);
         *len = (at - start) as u32;
     }
     Some(at)
+}
+
+/// Sorts a row's entries by their partners' ids: a row of up to 8 with a sorting network on
+/// AVX-512 when `sort8` (the CPU has it and every id is below 2^32), else by comparisons.
+#[inline]
+fn sort_row(row: &mut [u32], id: &[u64], sort8: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if sort8 && row.len() <= 8 {
+        // SAFETY: `sort8` is set only where the CPU has AVX-512F.
+        unsafe { sort8_avx512(row, id) };
+        return;
+    }
+    let _ = sort8;
+    row.sort_unstable_by_key(|&j| id[(j & !TOUCH) as usize]);
+}
+
+/// [`sort_row`] of at most 8 entries: keys `id << 32 | entry` (ids below 2^32, unique, so
+/// the order is the ids'), padded with the largest key, through the 6 compare–exchange
+/// layers of a bitonic network on one register.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn sort8_avx512(row: &mut [u32], id: &[u64]) {
+    use std::arch::x86_64::*;
+    debug_assert!(row.len() <= 8);
+    let mut keys = [u64::MAX; 8];
+    for (k, &e) in keys.iter_mut().zip(row.iter()) {
+        *k = id[(e & !TOUCH) as usize] << 32 | u64::from(e);
+    }
+    // SAFETY: 8 keys, 8 lanes.
+    let mut v = unsafe { _mm512_loadu_si512(keys.as_ptr().cast()) };
+    // (Partner lane `i ^ d`, and the lanes that keep the larger key, per layer.)
+    const LAYERS: [(i64, u8); 6] = [
+        (1, 0b0110_0110),
+        (2, 0b0011_1100),
+        (1, 0b0101_1010),
+        (4, 0b1111_0000),
+        (2, 0b1100_1100),
+        (1, 0b1010_1010),
+    ];
+    for (d, upper) in LAYERS {
+        let idx = _mm512_xor_si512(_mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7), _mm512_set1_epi64(d));
+        let p = _mm512_permutexvar_epi64(idx, v);
+        v = _mm512_mask_blend_epi64(upper, _mm512_min_epu64(v, p), _mm512_max_epu64(v, p));
+    }
+    let mut sorted = [0u32; 8];
+    // SAFETY: 8 lanes to 8 u32.
+    unsafe { _mm256_storeu_si256(sorted.as_mut_ptr().cast(), _mm512_cvtepi64_epi32(v)) };
+    row.copy_from_slice(&sorted[..row.len()]);
 }
 
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
@@ -379,7 +429,17 @@ impl NeighborList {
         // where needed rather than stored). `cell_start[c + 1]` ends as the start of cell `c`:
         // the counts are summed into ends, then each disk, last to first, takes the place
         // before its cell's end (so a cell keeps its disks in storage order).
-        let grid = Grid { nc, half_box, inv_cell, skin };
+        #[cfg(target_arch = "x86_64")]
+        let sort8 = std::arch::is_x86_feature_detected!("avx512f") && state.id.iter().all(|&i| i < 1 << 32);
+        #[cfg(not(target_arch = "x86_64"))]
+        let sort8 = false;
+        let grid = Grid {
+            nc,
+            half_box,
+            inv_cell,
+            skin,
+            sort8,
+        };
         self.cell_start.clear();
         self.cell_start.resize(ncell + 2, 0);
         for i in 0..n {
@@ -912,6 +972,7 @@ mod tests {
             half_box: state.r_out,
             inv_cell: nc as f64 / (2.0 * state.r_out),
             skin: 0.3,
+            sort8: false,
         };
         let mut cells = vec![0u32; nc * nc + 1];
         for i in 0..n {
@@ -929,7 +990,18 @@ mod tests {
             items[fill[c] as usize] = i as u32;
             fill[c] += 1;
         }
-        for room in [total + 100, total] {
+        // Rows sorted by comparisons, and (where the CPU has AVX-512) those of up to 8 by the
+        // sorting network.
+        #[cfg(target_arch = "x86_64")]
+        let networks: &[bool] = if std::arch::is_x86_feature_detected!("avx512f") {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let networks: &[bool] = &[false];
+        for (&sort8, room) in networks.iter().flat_map(|s| [(s, total + 100), (s, total)]) {
+            let grid = Grid { sort8, ..grid };
             let (mut lens, mut out) = (vec![0u32; n], vec![u32::MAX; room]);
             assert_eq!(search_rows(&state, &grid, &cells, &items, 0, &mut lens, &mut out), Some(total));
             let mut at = 0;
