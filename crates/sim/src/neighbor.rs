@@ -163,6 +163,7 @@ pub(crate) struct NeighborList {
     pub pair_class: Vec<u8>,
     /// Each disk's radius class (scratch of the build).
     disk_class: Vec<u8>,
+    /// [`crate::kernel::RadiusClasses::recip`] of `class_radius` (all 0 without classes).
     pub class_recip: [f64; 16],
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
@@ -378,7 +379,6 @@ impl NeighborList {
         self.narrow = true;
     }
 
-    /// Displacement reference for the fused integrator loop.
     /// Adds a drift of squared length at most `drift2` of every disk to the bound on the
     /// displacements since the build (positions within `r_out` of the centre, so that each
     /// drift's rounding is below `4 eps (r_out + 1)`); returns whether the bound proves that

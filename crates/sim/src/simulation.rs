@@ -588,8 +588,8 @@ impl Simulation {
     }
 
     /// First half kick and drift of `fix nve/sphere`; returns the largest squared drift (a max:
-    /// the same whatever the chunking) and whether any is not finite (infinity when the list is
-    /// not built for this state, and whether a position is not finite).
+    /// the same whatever the chunking) and whether it is not finite; when the list is not built
+    /// for this state, infinity and whether a position is not finite.
     fn initial_integrate(&mut self, dt: f64, dtf: f64, parallel: bool) -> (f64, bool) {
         if self.nl.is_built_for(self.state.len()) {
             return self.first_kick_drift(dt, dtf, parallel);
