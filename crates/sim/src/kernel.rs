@@ -266,6 +266,9 @@ fn pairs_portable<const DAMPED: bool, const ENERGY: bool>(p: &PairInputs<'_>, ba
 }
 
 #[cfg(target_arch = "x86_64")]
+pub(crate) use x86::transpose8;
+
+#[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::{PairInputs, PairMass};
     use std::arch::x86_64::*;
@@ -522,10 +525,10 @@ mod x86 {
         bad != 0
     }
 
-    /// Eight rows `[x, y, vx, vy]` (record differences) to four columns.
+    /// Eight rows `[x, y, vx, vy]` (record differences, or records) to four columns.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    fn transpose8(rows: [__m256d; 8]) -> (__m512d, __m512d, __m512d, __m512d) {
+    pub(crate) fn transpose8(rows: [__m256d; 8]) -> (__m512d, __m512d, __m512d, __m512d) {
         // Pair rows t and t + 4 in one register: [x_t y_t vx_t vy_t | x_t+4 ...].
         let q = |t: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(rows[t]), rows[t + 4]);
         let (q0, q1, q2, q3) = (q(0), q(1), q(2), q(3));

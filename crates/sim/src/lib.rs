@@ -51,6 +51,8 @@ pub mod simulation;
 pub mod state;
 pub mod stress;
 pub mod timestep;
+#[cfg(target_arch = "x86_64")]
+mod walls;
 
 pub use bench::{BenchResult, RelaxComparison, bench_drive, bench_packing, bench_state, bench_state_with, fire_vs_damped};
 pub use drive::OscillatingDrive;

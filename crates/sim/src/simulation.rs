@@ -484,6 +484,20 @@ impl Simulation {
                 Wall::Inner => &mut loads.inner,
                 Wall::Outer => &mut loads.outer,
             };
+            #[cfg(target_arch = "x86_64")]
+            if !ENERGY && self.kernel == Kernel::Avx512 {
+                let side = crate::walls::WallSide {
+                    wall,
+                    radius: wall_radius,
+                    rwall,
+                    moving: matches!((model, wall), (WallModel::Geometric, Wall::Inner)).then_some(st.v_in),
+                };
+                // SAFETY: the AVX-512 kernel is selected only where the CPU has it; the
+                // candidates are disks of the state (the list's build).
+                if unsafe { crate::walls::wall_forces_avx512::<DAMPED>(st, list, side, &c, &mut self.wall_f, load) } {
+                    continue;
+                }
+            }
             for &i in list {
                 let i = i as usize;
                 let ri = st.radius[i];
@@ -1067,6 +1081,78 @@ mod tests {
         let [a, b] = [&sims[0].nl, &sims[1].nl];
         assert!(a.builds >= 10, "{} builds", a.builds);
         assert!(3 * a.checks < b.checks, "{} of {} checks", a.checks, b.checks);
+    }
+
+    /// The AVX-512 wall forces (`crate::walls`) are the scalar loop's, bit for bit: the forces
+    /// and both walls' loads, for both wall models, with and without damping and the damping
+    /// limit, a moving inner wall, equal and unequal masses, candidates touching and apart;
+    /// and a disk across a wall is the scalar loop's error.
+    #[test]
+    fn vector_wall_forces_are_the_scalar_loops() {
+        if !Kernel::Avx512.is_supported() {
+            return;
+        }
+        let (r_in, r_out) = (4.0, 12.0);
+        let mut rng = crate::rng::Rng::new(3);
+        let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..150 {
+            let a = k as f64 * 0.7;
+            let r = if k % 2 == 0 { 0.5 } else { 0.7 };
+            // Alternately by the inner and the outer wall, from 0.8 r inside the wall's reach
+            // to 1.2 r (apart).
+            let gap = r * (0.8 + 0.4 * rng.uniform());
+            let d = if k % 4 < 2 { r_in + gap } else { r_out - gap };
+            x.push(d * a.cos());
+            y.push(d * a.sin());
+            radius.push(r);
+        }
+        let n = x.len();
+        for masses in [vec![1.37; n], (0..n).map(|k| [1.3, 0.77, 2.9][k % 3]).collect()] {
+            let mut state = State::at_rest(x.clone(), y.clone(), radius.clone(), masses, r_in, r_out).unwrap();
+            for i in 0..n {
+                state.set_velocity(i, [rng.uniform() - 0.5, rng.uniform() - 0.5]);
+            }
+            for (model, limit_damping) in [(WallModel::Lammps, false), (WallModel::Geometric, false), (WallModel::Geometric, true)] {
+                let p = SimParams {
+                    wall_model: model,
+                    limit_damping,
+                    dt: 1e-4,
+                    ..SimParams::default()
+                };
+                let run = |kernel: Kernel, damped: bool| {
+                    let mut sim = Simulation::new(state.clone(), p.clone()).unwrap();
+                    sim.set_kernel(kernel).unwrap();
+                    sim.set_inner_wall(r_in, 0.3).unwrap();
+                    if damped {
+                        sim.setup_forces().unwrap();
+                    } else {
+                        sim.compute_conservative(false).unwrap();
+                    }
+                    let l = sim.wall_loads();
+                    let loads = [l.inner, l.outer].map(|w| (w.contacts, [w.fx, w.fy, w.normal].map(f64::to_bits)));
+                    let f: Vec<u64> = sim.state.fx.iter().chain(&sim.state.fy).map(|v| v.to_bits()).collect();
+                    (loads, f)
+                };
+                for damped in [true, false] {
+                    let scalar = run(Kernel::Portable, damped);
+                    assert!(scalar.0[0].0 > 10 && scalar.0[1].0 > 10, "{:?}", scalar.0);
+                    assert_eq!(run(Kernel::Avx512, damped), scalar, "{model:?} limit {limit_damping} damped {damped}");
+                }
+            }
+        }
+        // A disk across the outer wall: the same error either way.
+        let two = State::at_rest(vec![5.0, 11.9], vec![0.0, 0.0], vec![0.5; 2], vec![1.0; 2], r_in, r_out).unwrap();
+        let errors: Vec<String> = [Kernel::Portable, Kernel::Avx512]
+            .into_iter()
+            .map(|k| {
+                let mut sim = Simulation::new(two.clone(), SimParams::default()).unwrap();
+                sim.set_kernel(k).unwrap();
+                sim.state_mut().set_position(1, [12.1, 0.0]);
+                format!("{:?}", sim.setup_forces().unwrap_err())
+            })
+            .collect();
+        assert_eq!(errors[0], errors[1]);
+        assert!(errors[0].contains("WallCrossed"), "{}", errors[0]);
     }
 
     /// Disks too far apart for any pair: the forces and the energy are zero, and a drive runs.
