@@ -60,7 +60,7 @@ fn wait_for(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) {
     let start = Instant::now();
     while !cond() {
         assert!(start.elapsed() < timeout, "timed out waiting for {what}");
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(2));
     }
 }
 
@@ -130,8 +130,16 @@ fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
 #[test]
 fn an_unreadable_checkpoint_restarts_its_task() {
     let want = reference();
-    let dir = tempfile::tempdir().unwrap();
-    assert!(interrupt_at_first_checkpoint(dir.path()).status.success());
+    // A task can still finish between its first checkpoint and the stop (then it keeps no
+    // checkpoint): interrupt fresh runs until one stops with a checkpoint left.
+    let dir = (0..10)
+        .map(|_| {
+            let dir = tempfile::tempdir().unwrap();
+            assert!(interrupt_at_first_checkpoint(dir.path()).status.success());
+            dir
+        })
+        .find(|dir| any_checkpoint(dir.path()))
+        .expect("an interrupted run that leaves a checkpoint");
     let mut spoiled = 0;
     for (k, e) in std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten().enumerate() {
         let ckpt = e.path().join("checkpoint.bin");
