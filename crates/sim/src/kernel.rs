@@ -84,12 +84,10 @@ pub(crate) fn pair_of_slot(e: usize) -> (usize, usize) {
     (8 * (e >> 4) + ((pos & 3) << 1 | (pos >> 2) & 1), pos >> 3)
 }
 
-/// The radii of a packing with at most four distinct ones, by class, and each pair's two
-/// classes: the kernels look the radii up in a register instead of loading them disk by disk.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct RadiusClasses<'a> {
-    /// Per pair `k`: the class of its `a` in bits 0–1, of its `b` in bits 2–3.
-    pub pair: &'a [u8],
+/// The radii of a packing with at most four distinct ones, by class, and the reciprocals of
+/// their sums.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ClassTable {
     /// The radius of each class \[length\] (the same bits as the state's radii).
     pub radius: [f64; 4],
     /// Per pair of classes `a | b << 2`: `1 / (r_a + r_b)` correctly rounded when the sum's
@@ -98,7 +96,28 @@ pub(crate) struct RadiusClasses<'a> {
     pub recip: [f64; 16],
 }
 
-/// [`RadiusClasses::recip`] of the classes' radii; all 0 unless every radius is in `[2^-200,
+impl ClassTable {
+    /// The table of `radius` ([`radius_table`], [`class_reciprocals`]); `None` for more than
+    /// four distinct radii.
+    pub fn of_radii(radius: &[f64]) -> Option<Self> {
+        let radius = radius_table(radius)?;
+        Some(ClassTable {
+            radius,
+            recip: class_reciprocals(&radius),
+        })
+    }
+}
+
+/// Each pair's two radius classes and the classes' table: the kernels look the radii up in a
+/// register instead of loading them disk by disk.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RadiusClasses<'a> {
+    /// Per pair `k`: the class of its `a` in bits 0–1, of its `b` in bits 2–3.
+    pub pair: &'a [u8],
+    pub table: ClassTable,
+}
+
+/// [`ClassTable::recip`] of the classes' radii; all 0 unless every radius is in `[2^-200,
 /// 2^200]`. In that range every quotient the kernel takes for a touching pair is normal, as
 /// [`exact_quotients`] requires: its dividend `((r_a + r_b - r) r_a) r_b` is 0 or at least the
 /// last place of `r_a + r_b` times `r_a r_b`.
@@ -288,7 +307,7 @@ mod x86 {
         let sign = _mm256_set1_pd(-0.0);
         let last = _mm_set1_epi32(p.radius.len() as i32 - 1);
         let classes = p.classes.map(|c| {
-            let t = c.radius;
+            let t = c.table.radius;
             (c.pair.as_ptr(), _mm256_castpd_si256(_mm256_setr_pd(t[0], t[1], t[2], t[3])))
         });
         let mut bad = zero;
@@ -298,8 +317,6 @@ mod x86 {
             // SAFETY (whole body): k + 3 < pa.len() (out.len() is a multiple of 4, checked by
             // the caller), every index is < rec.len() == radius.len() (the list's build).
             unsafe {
-                let ia = _mm_loadu_si128(p.pa.as_ptr().add(k) as *const __m128i);
-                let ib = _mm_min_epu32(_mm_loadu_si128(p.pb.as_ptr().add(k) as *const __m128i), last);
                 let a = [
                     *p.pa.get_unchecked(k),
                     *p.pa.get_unchecked(k + 1),
@@ -327,7 +344,11 @@ mod x86 {
                         };
                         (look(_mm256_slli_epi64::<1>(c)), look(_mm256_slli_epi64::<1>(_mm256_srli_epi64::<2>(c))))
                     }
-                    None => (_mm256_i32gather_pd::<8>(rad, ia), _mm256_i32gather_pd::<8>(rad, ib)),
+                    None => {
+                        let ia = _mm_loadu_si128(p.pa.as_ptr().add(k) as *const __m128i);
+                        let ib = _mm_min_epu32(_mm_loadu_si128(p.pb.as_ptr().add(k) as *const __m128i), last);
+                        (_mm256_i32gather_pd::<8>(rad, ia), _mm256_i32gather_pd::<8>(rad, ib))
+                    }
                 };
                 let rsq = _mm256_add_pd(_mm256_mul_pd(d0, d0), _mm256_mul_pd(d1, d1));
                 let radsum = _mm256_add_pd(ri, rj);
@@ -416,16 +437,13 @@ mod x86 {
         let kn04 = _mm512_set1_pd(0.4 * c.kn);
         let sign = _mm512_set1_epi64(i64::MIN);
         let last = p.radius.len() - 1;
+        // The classes' radii, and their sums' reciprocals in two registers (lo, hi).
         let classes = p.classes.map(|c| {
-            let t = c.radius;
-            (c.pair.as_ptr(), _mm512_setr_pd(t[0], t[1], t[2], t[3], t[0], t[1], t[2], t[3]))
-        });
-        let recip = p.classes.map(|c| {
-            let y = c.recip;
-            (
-                _mm512_setr_pd(y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]),
-                _mm512_setr_pd(y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]),
-            )
+            let (t, y) = (c.table.radius, c.table.recip);
+            let table = _mm512_setr_pd(t[0], t[1], t[2], t[3], t[0], t[1], t[2], t[3]);
+            let lo = _mm512_setr_pd(y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]);
+            let hi = _mm512_setr_pd(y[8], y[9], y[10], y[11], y[12], y[13], y[14], y[15]);
+            (c.pair.as_ptr(), table, lo, hi)
         });
         let mut bad: __mmask8 = 0;
         let mut g = 0;
@@ -449,7 +467,7 @@ mod x86 {
                 let (ri, rj, cls) = match classes {
                     // (`permutexvar` reads the low 3 bits of each index: a's class, and b's
                     // lowest bit, which picks the same radius in the table's upper half.)
-                    Some((cls, table)) => {
+                    Some((cls, table, ..)) => {
                         let c = _mm512_cvtepu8_epi64(_mm_loadl_epi64(cls.add(k) as *const __m128i));
                         (_mm512_permutexvar_pd(c, table), _mm512_permutexvar_pd(_mm512_srli_epi64::<2>(c), table), c)
                     }
@@ -482,8 +500,8 @@ mod x86 {
                     let num = _mm512_mul_pd(_mm512_mul_pd(overlap, ri), rj);
                     // `num / radsum` without a division where the pair's classes allow it
                     // (`exact_quotients`; their reciprocal is 0 where they do not).
-                    let y = match recip {
-                        Some((lo, hi)) => _mm512_permutex2var_pd(lo, cls, hi),
+                    let y = match classes {
+                        Some((_, _, lo, hi)) => _mm512_permutex2var_pd(lo, cls, hi),
                         None => zero,
                     };
                     let quot = if touch & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(y, zero) == 0 {
@@ -661,13 +679,13 @@ mod tests {
                 .map(|(&a, &b)| crate::contact::effective_mass(masses[a as usize], masses[(b as usize).min(n - 1)]))
                 .collect();
             let np = pa.len();
-            let classes = radius_table(&radius);
+            let classes = ClassTable::of_radii(&radius);
             assert_eq!(classes.is_some(), radius[1..4] == [0.55, 0.7, 0.62]);
             let pair_class: Vec<u8> = match &classes {
                 Some(t) => pa
                     .iter()
                     .zip(&pb)
-                    .map(|(&a, &b)| radius_class(t, radius[a as usize]) | radius_class(t, radius[(b as usize).min(n - 1)]) << 2)
+                    .map(|(&a, &b)| radius_class(&t.radius, radius[a as usize]) | radius_class(&t.radius, radius[(b as usize).min(n - 1)]) << 2)
                     .collect(),
                 None => Vec::new(),
             };
@@ -684,11 +702,7 @@ mod tests {
                         pb: &pb,
                         mass,
                         c,
-                        classes: classes.map(|radius| RadiusClasses {
-                            pair: &pair_class,
-                            radius,
-                            recip: class_reciprocals(&radius),
-                        }),
+                        classes: classes.map(|table| RadiusClasses { pair: &pair_class, table }),
                     };
                     let run = |k: Kernel, damped: bool| {
                         let (mut f, mut e) = (vec![[0.0; 2]; 2 * np], vec![0.0; np]);

@@ -5,7 +5,7 @@
 //! that force sums run in an order fixed by the ids alone: the forces do not depend on when the
 //! lists were rebuilt, on the storage order, or on the number of threads.
 
-use crate::kernel::{PAIR_PAD, class_reciprocals, radius_class, radius_table, slot};
+use crate::kernel::{ClassTable, PAIR_PAD, radius_class, slot};
 use crate::state::{PosVel, State};
 
 /// Disks per block of the pair sums, and pairs per chunk of the pair kernel.
@@ -94,6 +94,12 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
     Some(at)
 }
 
+/// A length of at least `sqrt(len2)` plus a position's rounding within `r_out` of the centre
+/// ([`NeighborList::add_drift`]).
+fn above(len2: f64, r_out: f64) -> f64 {
+    len2.sqrt() * (1.0 + 1e-9) + 4.0 * f64::EPSILON * (r_out + 1.0)
+}
+
 /// Sorts a row's entries by their partners' ids: a row of up to 8 with a sorting network on
 /// AVX-512 when `sort8` (the CPU has it and every id is below 2^32), else by comparisons.
 #[inline]
@@ -157,14 +163,12 @@ pub(crate) struct NeighborList {
     /// rebuild); empty when every disk has the same mass, `uniform_meff`.
     pub pair_meff: Vec<f64>,
     pub uniform_meff: Option<f64>,
-    /// The radii by class when the state has at most four distinct ones, and then each
+    /// The radius classes when the state has at most four distinct radii, and then each
     /// pair's classes ([`crate::kernel::RadiusClasses`]); set at the build.
-    pub class_radius: Option<[f64; 4]>,
+    pub class_table: Option<ClassTable>,
     pub pair_class: Vec<u8>,
     /// Each disk's radius class (scratch of the build).
     disk_class: Vec<u8>,
-    /// [`crate::kernel::RadiusClasses::recip`] of `class_radius` (all 0 without classes).
-    pub class_recip: [f64; 16],
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
     /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
     pub pairs: usize,
@@ -385,7 +389,7 @@ impl NeighborList {
     /// no disk has moved half the skin (then [`Self::needs_rebuild`] would say no for the
     /// displacements themselves).
     pub fn add_drift(&mut self, drift2: f64, r_out: f64) -> bool {
-        self.moved += drift2.sqrt() * (1.0 + 1e-9) + 4.0 * f64::EPSILON * (r_out + 1.0);
+        self.moved += above(drift2, r_out);
         #[cfg(test)]
         if self.exact_every_step {
             return false;
@@ -397,7 +401,7 @@ impl NeighborList {
     /// Restarts the bound on the displacements since the build from the largest squared one,
     /// `d2` ([`Self::max_displacement2`]).
     pub fn set_moved(&mut self, d2: f64, r_out: f64) {
-        self.moved = d2.sqrt() * (1.0 + 1e-9) + 4.0 * f64::EPSILON * (r_out + 1.0);
+        self.moved = above(d2, r_out);
     }
 
     pub fn is_built_for(&self, n: usize) -> bool {
@@ -626,12 +630,11 @@ impl NeighborList {
                 self.pair_meff.push(1.0);
             }
         }
-        self.class_radius = radius_table(&state.radius);
-        self.class_recip = self.class_radius.as_ref().map_or([0.0; 16], class_reciprocals);
+        self.class_table = ClassTable::of_radii(&state.radius);
         self.pair_class.clear();
         self.disk_class.clear();
-        if let Some(t) = &self.class_radius {
-            self.disk_class.extend(state.radius.iter().map(|&r| radius_class(t, r)));
+        if let Some(t) = &self.class_table {
+            self.disk_class.extend(state.radius.iter().map(|&r| radius_class(&t.radius, r)));
             // (The padding pairs' `b`, the far record, has the last disk's radius.)
             let (pa, pb, dc) = (&self.pair_a, &self.pair_b, &self.disk_class[..]);
             self.pair_class

@@ -26,6 +26,22 @@ pub struct WallLoad {
     pub normal: f64,
 }
 
+impl WallLoad {
+    /// Counts a contact whose force on the disk is `f`, with `radial` its component along the
+    /// unit vector from the centre to the disk: the wall feels `-f`, and the normal force is
+    /// `radial` on the inner wall, `-radial` on the outer one.
+    #[inline]
+    pub(crate) fn add_contact(&mut self, wall: Wall, f: [f64; 2], radial: f64) {
+        self.contacts += 1;
+        self.fx -= f[0];
+        self.fy -= f[1];
+        self.normal += match wall {
+            Wall::Inner => radial,
+            Wall::Outer => -radial,
+        };
+    }
+}
+
 /// Loads of both walls.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct WallLoads {
@@ -342,10 +358,9 @@ impl Simulation {
                 None => PairMass::PerPair(&self.nl.pair_meff),
             },
             c: self.coeffs,
-            classes: self.nl.class_radius.map(|radius| RadiusClasses {
+            classes: self.nl.class_table.map(|table| RadiusClasses {
                 pair: &self.nl.pair_class,
-                radius,
-                recip: self.nl.class_recip,
+                table,
             }),
         };
         let kernel = self.kernel;
@@ -521,14 +536,7 @@ impl Simulation {
                         let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass(i), rwall, &c);
                         let (fwx, fwy) = (del[0] * ccel, del[1] * ccel);
                         self.wall_f.push(Some([fwx, fwy]));
-                        load.contacts += 1;
-                        load.fx -= fwx;
-                        load.fy -= fwy;
-                        let radial = fwx * rhat[0] + fwy * rhat[1];
-                        load.normal += match wall {
-                            Wall::Inner => radial,
-                            Wall::Outer => -radial,
-                        };
+                        load.add_contact(wall, [fwx, fwy], fwx * rhat[0] + fwy * rhat[1]);
                         if ENERGY {
                             energy += hertz_disk_wall_energy(ri - delta, ri, rwall, c.kn);
                         }

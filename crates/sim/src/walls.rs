@@ -112,13 +112,7 @@ pub(crate) unsafe fn wall_forces_avx512<const DAMPED: bool>(
                 continue;
             }
             out.push(Some([fwx, fwy]));
-            sum.contacts += 1;
-            sum.fx -= fwx;
-            sum.fy -= fwy;
-            sum.normal += match side.wall {
-                Wall::Inner => radial,
-                Wall::Outer => -radial,
-            };
+            sum.add_contact(side.wall, [fwx, fwy], radial);
         }
     }
     *load = sum;
