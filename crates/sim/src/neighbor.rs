@@ -220,6 +220,9 @@ pub(crate) struct NeighborList {
     /// Computes the displacements every step instead of bounding them (tests).
     #[cfg(test)]
     pub exact_every_step: bool,
+    /// Predicts every sweep of several steps clear of list checks (tests of the restarts).
+    #[cfg(test)]
+    pub predict_clear: bool,
     r_in0: f64,
     skin: f64,
     built: bool,
@@ -402,6 +405,30 @@ impl NeighborList {
     /// `d2` ([`Self::max_displacement2`]).
     pub fn set_moved(&mut self, d2: f64, r_out: f64) {
         self.moved = above(d2, r_out);
+    }
+
+    /// Whether [`Self::add_drift`] would still prove every disk within half the skin after
+    /// `steps` more drifts of squared length `drift2`.
+    pub fn bound_clear_after(&self, steps: usize, drift2: f64, r_out: f64) -> bool {
+        let mut moved = self.moved;
+        for _ in 0..steps {
+            moved += above(drift2, r_out);
+        }
+        #[cfg(test)]
+        if self.predict_clear {
+            return true;
+        }
+        moved < 0.5 * self.skin * (1.0 - 1e-9) * (1.0 - 1e-9)
+    }
+
+    /// The bound on the displacements as it is right after a build (zero).
+    pub(crate) fn restart_bound(&mut self) {
+        self.moved = 0.0;
+    }
+
+    /// The positions at the last build (storage order).
+    pub(crate) fn build_positions(&self) -> (&[f64], &[f64]) {
+        (&self.x0, &self.y0)
     }
 
     pub fn is_built_for(&self, n: usize) -> bool {

@@ -78,6 +78,13 @@ pub struct Simulation {
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
     pair_energy: f64,
     kernel: Kernel,
+    /// Steps per sweep of a run and the fewest disks for more than one
+    /// ([`Simulation::set_steps_per_sweep`]).
+    sweep: (usize, usize),
+    /// Sweeps of several steps taken, and how many of them were undone by a restart.
+    sweeps: (u64, u64),
+    /// The memory of a run's inner-wall schedule ([`WallSchedule`]).
+    wall_schedule: std::collections::VecDeque<(f64, f64)>,
 }
 
 const CHUNK: usize = 256;
@@ -122,6 +129,9 @@ impl Simulation {
             energy_ring: Vec::new(),
             pair_energy: 0.0,
             kernel: Kernel::detect(),
+            sweep: (STEPS_PER_SWEEP, SWEEP_MIN_DISKS),
+            sweeps: (0, 0),
+            wall_schedule: Default::default(),
         };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
         Ok(sim)
@@ -505,7 +515,7 @@ impl Simulation {
                     wall,
                     radius: wall_radius,
                     rwall,
-                    moving: matches!((model, wall), (WallModel::Geometric, Wall::Inner)).then_some(st.v_in),
+                    moving: moving_wall(model, wall, st.v_in),
                 };
                 // SAFETY: the AVX-512 kernel is selected only where the CPU has it; the
                 // candidates are disks of the state (the list's build).
@@ -513,13 +523,18 @@ impl Simulation {
                     continue;
                 }
             }
+            let side = WallOf {
+                wall,
+                radius: wall_radius,
+                rwall,
+                moving: moving_wall(model, wall, st.v_in),
+            };
             for &i in list {
                 let i = i as usize;
                 let ri = st.radius[i];
-                let [x, y, vx, vy] = st.pv[i].0;
-                match disk_wall_geometry(wall, x, y, ri, wall_radius) {
-                    WallGeometry::Apart => self.wall_f.push(None),
-                    WallGeometry::Crossed { distance } => {
+                match side.contact::<DAMPED>(st.pv[i].0, ri, st.mass(i), &c) {
+                    Ok(None) => self.wall_f.push(None),
+                    Err(distance) => {
                         return Err(SimError::WallCrossed {
                             id: st.id[i],
                             wall,
@@ -527,14 +542,7 @@ impl Simulation {
                             wall_radius,
                         });
                     }
-                    WallGeometry::Contact { delta, del, rhat } => {
-                        let vwall = match (model, wall) {
-                            (WallModel::Geometric, Wall::Inner) => [st.v_in * rhat[0], st.v_in * rhat[1]],
-                            _ => [0.0, 0.0],
-                        };
-                        let vr = [vx - vwall[0], vy - vwall[1]];
-                        let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, st.mass(i), rwall, &c);
-                        let (fwx, fwy) = (del[0] * ccel, del[1] * ccel);
+                    Ok(Some(WallContact { f: [fwx, fwy], rhat, delta })) => {
                         self.wall_f.push(Some([fwx, fwy]));
                         load.add_contact(wall, [fwx, fwy], fwx * rhat[0] + fwy * rhat[1]);
                         if ENERGY {
@@ -579,32 +587,118 @@ impl Simulation {
         if steps == 0 {
             return Ok(());
         }
-        let (r_in, v_in) = wall(self.state.step + 1);
+        let mut schedule = WallSchedule {
+            first: self.state.step + 1,
+            values: std::mem::take(&mut self.wall_schedule),
+        };
+        schedule.values.clear();
+        let done = self.run_scheduled(steps, &mut wall, &mut schedule);
+        self.wall_schedule = schedule.values;
+        done
+    }
+
+    /// [`Simulation::run_steps`] with the walls from `schedule`.
+    fn run_scheduled<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F, schedule: &mut WallSchedule) -> Result<()> {
+        let (r_in, v_in) = schedule.get(self.state.step + 1, &mut wall);
         check_inner_wall(r_in, v_in, self.state.r_out)?;
         let dt = self.params.dt;
         let dtf = 0.5 * dt;
         let parallel = self.parallel();
         let (mut drift2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
-        let mut next = (r_in, v_in);
         let advance = self.integrator_step(dt, dtf);
-        for s in 0..steps {
-            self.state.step += 1;
-            (self.state.r_in, self.state.v_in) = next;
-            self.ensure_neighbors(drift2, nonfinite)?;
+        // Several steps per sweep (from the first build of this run, whose state a restart
+        // goes back to if a sweep crosses a list check), or one.
+        let per_sweep = self.steps_per_sweep();
+        let mut restart: Option<Restart> = None;
+        let mut resumed = false;
+        let mut s = 0;
+        while s < steps {
+            if resumed {
+                // Back at a build: its list check is done.
+                resumed = false;
+            } else {
+                self.state.step += 1;
+                (self.state.r_in, self.state.v_in) = schedule.get(self.state.step, &mut wall);
+                let builds = self.nl.builds;
+                self.ensure_neighbors(drift2, nonfinite)?;
+                if per_sweep > 1 && self.nl.builds != builds {
+                    restart = Some(self.keep_restart(s));
+                    schedule.keep_from(self.state.step);
+                } else if restart.is_none() {
+                    schedule.keep_from(self.state.step);
+                }
+            }
             if s + 1 < steps {
-                next = wall(self.state.step + 1);
+                let step = self.state.step;
+                let next = schedule.get(step + 1, &mut wall);
                 if check_inner_wall(next.0, next.1, self.state.r_out).is_ok() {
+                    // The steps this sweep may take: the run's last is a pass of its own, and
+                    // no wall of a later step may be invalid or call for a rebuild.
+                    let mut k = 1;
+                    if restart.is_some() {
+                        let most = (per_sweep as u64).min(steps - 1 - s) as usize;
+                        while k < most {
+                            let (r_in, _) = schedule.get(step + k as u64, &mut wall);
+                            let (nr, nv) = schedule.get(step + k as u64 + 1, &mut wall);
+                            if check_inner_wall(nr, nv, self.state.r_out).is_err() || self.nl.needs_rebuild(0.0, r_in) {
+                                break;
+                            }
+                            k += 1;
+                        }
+                        while k > 1 && !self.sweep_looks_clear(k - 1, drift2) {
+                            k -= 1;
+                        }
+                    }
+                    if k > 1 {
+                        let mut later = [(0.0, 0.0); MAX_STEPS_PER_SWEEP];
+                        for (j, w) in later[..k - 1].iter_mut().enumerate() {
+                            *w = schedule.get(step + j as u64 + 1, &mut wall);
+                        }
+                        let walls = &later[..k - 1];
+                        let swept = self.sweep(walls, advance)?;
+                        // The checks between the sweep's steps, as a run of single steps would
+                        // take them: each must find nothing to do.
+                        let mut clear = swept.is_some();
+                        if let Some(worst) = &swept {
+                            for j in 0..k - 1 {
+                                let (d2, bad) = drift(worst[j]);
+                                if bad || self.nl.needs_rebuild(0.0, walls[j].0) || !self.nl.add_drift(d2, self.state.r_out) {
+                                    clear = false;
+                                    break;
+                                }
+                            }
+                        }
+                        self.sweeps.0 += 1;
+                        if clear {
+                            let worst = swept.unwrap_or([0; MAX_STEPS_PER_SWEEP]);
+                            (drift2, nonfinite) = drift(worst[k - 1]);
+                            // (The next step's walls are set as it begins.)
+                            self.state.step = step + k as u64 - 1;
+                            s += k as u64;
+                            continue;
+                        }
+                        // Back to the build, and single steps from there to the next.
+                        self.sweeps.1 += 1;
+                        let r = restart.take().unwrap_or_else(|| unreachable!("a sweep runs only after a build"));
+                        self.restart(&r);
+                        s = r.s;
+                        resumed = true;
+                        continue;
+                    }
                     // Forces, then drag and final half kick of this step and first half kick
                     // and drift of the next, disk by disk in the same pass.
                     (drift2, nonfinite) = drift(self.evaluate_contacts::<true, false>(Some(advance))?);
+                    s += 1;
                     continue;
                 }
             }
             self.evaluate_contacts::<true, false>(None)?;
             self.viscous_and_kick(Some(dtf));
             if s + 1 < steps {
+                let next = schedule.get(self.state.step + 1, &mut wall);
                 return check_inner_wall(next.0, next.1, self.state.r_out);
             }
+            s += 1;
         }
         Ok(())
     }
@@ -1091,6 +1185,75 @@ mod tests {
         assert!(3 * a.checks < b.checks, "{} of {} checks", a.checks, b.checks);
     }
 
+    /// Runs that advance several steps per sweep over the disks give the bits of single
+    /// steps: positions, velocities, forces, wall loads and the same builds, re-sorts and
+    /// checks, for 2 to 8 steps per sweep, two masses, a moving inner wall (both wall models),
+    /// runs of several lengths, every kernel; and so do sweeps that cross a list check and are undone (the
+    /// prediction that they will not forced).
+    #[test]
+    fn sweeps_of_several_steps_are_single_steps() {
+        let p = SimParams {
+            dt: 2e-4,
+            parallel_min_disks: usize::MAX,
+            ..SimParams::default()
+        };
+        let wall = |s: u64| (4.0 + 0.3 * (s as f64 * 0.004).sin(), 0.3 * 0.004 / 2e-4 * (s as f64 * 0.004).cos());
+        let kernels: Vec<Kernel> = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512]
+            .into_iter()
+            .filter(|k| k.is_supported())
+            .collect();
+        let bits = |sim: &Simulation| {
+            let st = &sim.state;
+            let mut b: Vec<u64> = st.pv.iter().flat_map(|d| d.0).map(f64::to_bits).collect();
+            b.extend(st.fx.iter().chain(&st.fy).map(|v| v.to_bits()));
+            let l = sim.wall_loads();
+            b.extend([l.inner.fx, l.inner.fy, l.outer.fx, l.outer.fy].map(f64::to_bits));
+            b.extend([st.step, sim.nl.builds, sim.nl.sorts, sim.nl.checks]);
+            b
+        };
+        let run = |kernel: Kernel, model: WallModel, per_sweep: usize, forced: bool| {
+            let p = SimParams {
+                wall_model: model,
+                ..p.clone()
+            };
+            let mut sim = Simulation::new(jumble(), p).unwrap();
+            sim.set_kernel(kernel).unwrap();
+            sim.set_steps_per_sweep(per_sweep, 0).unwrap();
+            sim.nl.predict_clear = forced;
+            sim.setup_forces().unwrap();
+            for steps in [700, 1, 2, 333, 900] {
+                sim.run_steps(steps, wall).unwrap();
+            }
+            sim
+        };
+        let cases = kernels
+            .iter()
+            .map(|&k| (k, WallModel::Lammps))
+            .chain([(Kernel::detect(), WallModel::Geometric)]);
+        for (kernel, model) in cases {
+            let single = run(kernel, model, 1, false);
+            assert_eq!(single.sweep_stats(), (0, 0));
+            assert!(
+                single.nl.builds >= 8 && single.nl.sorts >= 2,
+                "{} builds, {} sorts",
+                single.nl.builds,
+                single.nl.sorts
+            );
+            for (per_sweep, forced) in [(2, false), (3, false), (4, false), (8, false), (4, true)] {
+                let sim = run(kernel, model, per_sweep, forced);
+                let (sweeps, restarts) = sim.sweep_stats();
+                assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
+                assert!(
+                    bits(&sim) == bits(&single),
+                    "{kernel:?}, {model:?}, {per_sweep} steps per sweep, forced {forced}: other bits"
+                );
+                if forced {
+                    assert!(restarts > 3, "{kernel:?}: {restarts} restarts");
+                }
+            }
+        }
+    }
+
     /// The AVX-512 wall forces (`crate::walls`) are the scalar loop's, bit for bit: the forces
     /// and both walls' loads, for both wall models, with and without damping and the damping
     /// limit, a moving inner wall, equal and unequal masses, candidates touching and apart;
@@ -1264,5 +1427,393 @@ mod tests {
                 }
             }
         }
+    }
+}
+
+/// From this many disks on a run on one thread advances several steps per sweep over the
+/// disks (below, the state fits in the caches and one step per sweep is as fast).
+pub const SWEEP_MIN_DISKS: usize = 50_000;
+
+/// A sweep of several steps is taken when the displacements' bound stays clear of a list
+/// check with each drift this many times as long as the last (the drifts change little from
+/// step to step; a sweep that crosses a check anyway is undone, which costs time, not bits).
+const SWEEP_DRIFT_GROWTH: f64 = 1.5;
+
+/// Steps per sweep by default ([`Simulation::set_steps_per_sweep`]).
+pub const STEPS_PER_SWEEP: usize = 6;
+
+/// The most steps one sweep over the disks advances ([`Simulation::set_steps_per_sweep`]).
+pub const MAX_STEPS_PER_SWEEP: usize = 8;
+
+/// A wall as one step's force pass sees it.
+#[derive(Debug, Clone, Copy)]
+struct WallOf {
+    wall: Wall,
+    radius: f64,
+    rwall: f64,
+    /// The radial velocity of a wall whose motion the contacts feel.
+    moving: Option<f64>,
+}
+
+/// A disk's contact with a wall.
+struct WallContact {
+    /// The wall's force on the disk \[force\].
+    f: [f64; 2],
+    /// The unit vector from the centre to the disk.
+    rhat: [f64; 2],
+    /// The disk's distance from the wall's surface \[length\].
+    delta: f64,
+}
+
+/// The radial velocity the contacts with `wall` feel (the inner wall of the geometric model).
+fn moving_wall(model: WallModel, wall: Wall, v_in: f64) -> Option<f64> {
+    matches!((model, wall), (WallModel::Geometric, Wall::Inner)).then_some(v_in)
+}
+
+impl WallOf {
+    /// The wall of `model` at radius `radius` (moving at `v_in` if it is the inner wall).
+    fn new(model: WallModel, wall: Wall, radius: f64, v_in: f64) -> Self {
+        WallOf {
+            wall,
+            radius,
+            rwall: wall_curvature(model, wall, radius),
+            moving: moving_wall(model, wall, v_in),
+        }
+    }
+
+    /// The contact of a disk `[x, y, vx, vy]` of radius `ri` and mass `m` with this wall
+    /// (`None` apart), or the distance by which its centre has crossed it.
+    #[inline]
+    fn contact<const DAMPED: bool>(&self, [x, y, vx, vy]: [f64; 4], ri: f64, m: f64, c: &Coefficients) -> std::result::Result<Option<WallContact>, f64> {
+        match disk_wall_geometry(self.wall, x, y, ri, self.radius) {
+            WallGeometry::Apart => Ok(None),
+            WallGeometry::Crossed { distance } => Err(distance),
+            WallGeometry::Contact { delta, del, rhat } => {
+                let vwall = match self.moving {
+                    Some(v) => [v * rhat[0], v * rhat[1]],
+                    None => [0.0, 0.0],
+                };
+                let vr = [vx - vwall[0], vy - vwall[1]];
+                let ccel = hertz_disk_wall::<DAMPED>(delta, del, vr, ri, m, self.rwall, c);
+                Ok(Some(WallContact {
+                    f: [del[0] * ccel, del[1] * ccel],
+                    rhat,
+                    delta,
+                }))
+            }
+        }
+    }
+}
+
+/// Where a run can restart from when a sweep of several steps turns out to have crossed a
+/// list check ([`Simulation::run_steps`]): the last build, whose positions the list keeps
+/// (`x0`, `y0`), with the velocities then (held in the state's force arrays, which a fused
+/// run does not use between its first and last step).
+#[derive(Debug, Clone, Copy)]
+struct Restart {
+    /// The run's step index and the state's step count at the build.
+    s: u64,
+    step: u64,
+    r_in: f64,
+    v_in: f64,
+    checks: u64,
+}
+
+/// The inner wall's `(r_in, v_in)` by step, each asked of the caller once, kept from a
+/// step on for a restart.
+struct WallSchedule {
+    /// The step of `values[0]`.
+    first: u64,
+    values: std::collections::VecDeque<(f64, f64)>,
+}
+
+impl WallSchedule {
+    fn get<F: FnMut(u64) -> (f64, f64)>(&mut self, step: u64, wall: &mut F) -> (f64, f64) {
+        debug_assert!(step >= self.first);
+        while self.first + (self.values.len() as u64) <= step {
+            let k = self.first + self.values.len() as u64;
+            self.values.push_back(wall(k));
+        }
+        self.values[(step - self.first) as usize]
+    }
+
+    /// Forgets the values before `step`.
+    fn keep_from(&mut self, step: u64) {
+        while self.first < step && !self.values.is_empty() {
+            self.values.pop_front();
+            self.first += 1;
+        }
+        self.first = self.first.max(step);
+    }
+}
+
+/// One step of a sweep: its window of pair forces, the next chunk of pairs and wall
+/// candidate, the next block, and what it found.
+#[derive(Clone, Copy, Default)]
+struct Wave {
+    end: usize,
+    wc: usize,
+    next: usize,
+    /// The walls of this step (for every step of the sweep but the first, whose wall forces
+    /// are computed before it).
+    walls: Option<[WallOf; 2]>,
+    worst: u64,
+    /// A coincident touching pair or a crossed wall.
+    failed: bool,
+}
+
+/// What a sweep's blocks read.
+struct SweepInputs<'a> {
+    kernel: Kernel,
+    pairs: PairInputs<'a>,
+    sums: PairSums<'a>,
+    nl: &'a NeighborList,
+    n: usize,
+    walls: WallAdds<'a>,
+    adv: Advance<'a>,
+    radius: &'a [f64],
+    mass: &'a [f64],
+    c: Coefficients,
+}
+
+impl SweepInputs<'_> {
+    /// The largest storage index (plus one) that `w`'s next block reads: its disks, and the
+    /// partners of every pair computed up to the end of its own.
+    fn reach(&self, w: &Wave) -> usize {
+        let b = w.next;
+        let last = ((b + 1) * BLOCK).min(self.n);
+        let [lo, hi] = self.nl.blocks[b];
+        let upto = if hi > lo { (hi as usize).max(w.end) } else { w.end };
+        let reach = &self.nl.chunk_reach;
+        let r = if upto == 0 || reach.is_empty() {
+            0
+        } else {
+            reach[((upto - 1) / BLOCK).min(reach.len() - 1)] as usize + 1
+        };
+        r.max(last)
+    }
+
+    /// `w`'s next block: its pairs, sums, wall forces and advance, as [`fused_slab`] does it.
+    fn block(&self, w: &mut Wave, ring: &mut [[f64; 2]]) {
+        let np = self.pairs.pa.len();
+        let r = ring.len() / 2;
+        let b = w.next;
+        w.next += 1;
+        let first_disk = b * BLOCK;
+        let last_disk = (first_disk + BLOCK).min(self.n);
+        let len = last_disk - first_disk;
+        let [lo, hi] = self.nl.blocks[b];
+        if hi > lo {
+            while w.end < hi as usize {
+                let l = BLOCK.min(np - w.end);
+                let slot = 2 * (w.end % r);
+                w.failed |= pair_forces::<true, false>(self.kernel, &self.pairs, w.end, &mut ring[slot..slot + 2 * l], &mut []);
+                w.end += l;
+            }
+        }
+        let (mut bx, mut by) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
+        let (bx, by) = (&mut bx[..len], &mut by[..len]);
+        crate::pass::pair_sums(self.kernel, PairSums { pf: ring, ..self.sums }, first_disk, bx, by);
+        let walls = self.walls;
+        while let Some(&c) = walls.order.get(w.wc) {
+            let i = wall_candidate(walls.inner, walls.outer, c) as usize;
+            if i >= last_disk {
+                break;
+            }
+            let f = match &w.walls {
+                None => walls.f[c as usize],
+                Some(sides) => {
+                    let side = &sides[usize::from(c as usize >= walls.inner.len())];
+                    let m = if self.mass.len() == 1 { self.mass[0] } else { self.mass[i] };
+                    // SAFETY: `i` is a disk of the state; its record is not being written.
+                    let rec = unsafe { (*self.adv.pv.add(i)).0 };
+                    match side.contact::<true>(rec, self.radius[i], m, &self.c) {
+                        Ok(c) => c.map(|c| c.f),
+                        Err(_) => {
+                            w.failed = true;
+                            None
+                        }
+                    }
+                }
+            };
+            if let Some([wx, wy]) = f {
+                bx[i - first_disk] += wx;
+                by[i - first_disk] += wy;
+            }
+            w.wc += 1;
+        }
+        if !w.failed {
+            // SAFETY: no pair of this or a later step still to be computed reads these
+            // records at their current step (the waves' gating in `Simulation::sweep`).
+            w.worst = w.worst.max(unsafe { self.adv.advance(first_disk..last_disk, bx, by) });
+        }
+    }
+}
+
+impl Simulation {
+    /// Sets how many steps one sweep over the disks may advance in [`Simulation::run_steps`]
+    /// (1 to [`MAX_STEPS_PER_SWEEP`]) and from how many disks on; the defaults are
+    /// [`STEPS_PER_SWEEP`] and [`SWEEP_MIN_DISKS`]. Only speed depends on it, never a bit of the results.
+    pub fn set_steps_per_sweep(&mut self, steps: usize, min_disks: usize) -> Result<()> {
+        if !(1..=MAX_STEPS_PER_SWEEP).contains(&steps) {
+            return Err(SimError::BadParam {
+                name: "steps per sweep",
+                value: steps as f64,
+                valid: "1 to 8 (MAX_STEPS_PER_SWEEP)",
+            });
+        }
+        self.sweep = (steps, min_disks);
+        Ok(())
+    }
+
+    /// Sweeps of several steps taken so far, and how many of them crossed a list check (then
+    /// the run went back to its last build and on in single steps).
+    pub fn sweep_stats(&self) -> (u64, u64) {
+        self.sweeps
+    }
+
+    /// Steps per sweep for this state: several on one thread from the size on where the
+    /// state no longer fits in the caches, else one.
+    fn steps_per_sweep(&self) -> usize {
+        let (steps, min_disks) = self.sweep;
+        // (A force pass runs one slab per thread: a sweep runs one.)
+        let one_slab = !self.parallel() || rayon::current_num_threads() == 1;
+        if !one_slab || self.state.len() < min_disks.max(1) { 1 } else { steps }
+    }
+
+    /// Whether the list's bound on the displacements is sure, with room to spare, to stay
+    /// below half the skin over `steps` more drifts like the last (`drift2`), so that a sweep
+    /// of `steps + 1` steps is unlikely to cross a check.
+    fn sweep_looks_clear(&self, steps: usize, drift2: f64) -> bool {
+        // Each drift taken as SWEEP_DRIFT_GROWTH times as long as the last.
+        const G2: f64 = SWEEP_DRIFT_GROWTH * SWEEP_DRIFT_GROWTH;
+        self.nl.bound_clear_after(steps, G2 * drift2, self.state.r_out)
+    }
+
+    /// Steps `k` = `walls.len() + 1` steps in one sweep over the disks: the forces of this
+    /// step (the state's walls), the drag, kicks and drift of each, and the forces of the
+    /// next `k - 1` steps at the walls `walls` (their `(r_in, v_in)`), each step's blocks
+    /// following the previous step's as soon as every record they read has moved on. Each
+    /// disk gets the operations of `k` fused steps in their order, so the bits are those of
+    /// `k` force passes, provided no list check falls between them (the caller's to verify).
+    /// Returns each step's largest squared drift as bits, or `None` when a step found a
+    /// coincident touching pair or a crossed wall (the caller restarts; the state is then
+    /// partly advanced).
+    fn sweep(&mut self, walls: &[(f64, f64)], advance: Step) -> Result<Option<[u64; MAX_STEPS_PER_SWEEP]>> {
+        let k = walls.len() + 1;
+        debug_assert!(k <= MAX_STEPS_PER_SWEEP && (!self.parallel() || rayon::current_num_threads() == 1));
+        self.wall_forces::<true, false>()?;
+        let model = self.params.wall_model;
+        let r_out = self.state.r_out;
+        let window = self.nl.window;
+        if self.rings.len() < k {
+            self.rings.resize_with(k, Vec::new);
+        }
+        for ring in &mut self.rings[..k] {
+            ring.resize(2 * window, [0.0; 2]);
+        }
+        let st = &mut self.state;
+        let pv = st.pv.as_mut_ptr();
+        let nl = &self.nl;
+        let inputs = SweepInputs {
+            kernel: self.kernel,
+            pairs: PairInputs {
+                rec: pv,
+                radius: &st.radius,
+                pa: &nl.pair_a,
+                pb: &nl.pair_b,
+                mass: match nl.uniform_meff {
+                    Some(m) => PairMass::Uniform(m),
+                    None => PairMass::PerPair(&nl.pair_meff),
+                },
+                c: self.coeffs,
+                classes: nl.class_table.map(|table| RadiusClasses { pair: &nl.pair_class, table }),
+            },
+            sums: PairSums {
+                off: &nl.offsets,
+                inc: nl.entries(),
+                pf: &[],
+            },
+            nl,
+            n: st.len(),
+            walls: WallAdds {
+                order: &nl.walls_by_index,
+                inner: &nl.inner,
+                outer: &nl.outer,
+                f: &self.wall_f,
+            },
+            adv: Advance {
+                kick: Kick::new(advance, self.kernel, &st.mass),
+                pv,
+            },
+            radius: &st.radius,
+            mass: &st.mass,
+            c: self.coeffs,
+        };
+        let mut waves = [Wave::default(); MAX_STEPS_PER_SWEEP];
+        for (w, &(r_in, v_in)) in waves[1..k].iter_mut().zip(walls) {
+            w.walls = Some([WallOf::new(model, Wall::Inner, r_in, v_in), WallOf::new(model, Wall::Outer, r_out, v_in)]);
+        }
+        let rings = &mut self.rings[..k];
+        let blocks = inputs.n.div_ceil(BLOCK);
+        // Each step takes its next block when the step before has advanced every record the
+        // block reads (a step's pairs read only disks from its block on, so the later steps'
+        // advances never touch what an earlier step still reads).
+        while waves[k - 1].next < blocks {
+            for j in 0..k {
+                if waves[j].next >= blocks {
+                    continue;
+                }
+                if j > 0 {
+                    let ahead = &waves[j - 1];
+                    let done = (ahead.next * BLOCK).min(inputs.n);
+                    if ahead.next < blocks && inputs.reach(&waves[j]) > done {
+                        continue;
+                    }
+                }
+                inputs.block(&mut waves[j], &mut rings[j]);
+                if waves[j].failed {
+                    return Ok(None);
+                }
+            }
+        }
+        let mut worst = [0u64; MAX_STEPS_PER_SWEEP];
+        for (w, wave) in worst.iter_mut().zip(&waves[..k]) {
+            *w = wave.worst;
+        }
+        Ok(Some(worst))
+    }
+
+    /// The state of the last build for a restart of a run from it (the velocities go to the
+    /// force arrays).
+    fn keep_restart(&mut self, s: u64) -> Restart {
+        let st = &mut self.state;
+        let n = st.len();
+        for (i, d) in st.pv[..n].iter().enumerate() {
+            st.fx[i] = d.0[2];
+            st.fy[i] = d.0[3];
+        }
+        Restart {
+            s,
+            step: st.step,
+            r_in: st.r_in,
+            v_in: st.v_in,
+            checks: self.nl.checks,
+        }
+    }
+
+    /// Puts the state back to the build kept in `r`.
+    fn restart(&mut self, r: &Restart) {
+        let st = &mut self.state;
+        let (x0, y0) = self.nl.build_positions();
+        let n = st.len();
+        for (i, d) in st.pv[..n].iter_mut().enumerate() {
+            d.0 = [x0[i], y0[i], st.fx[i], st.fy[i]];
+        }
+        st.step = r.step;
+        st.r_in = r.r_in;
+        st.v_in = r.v_in;
+        self.nl.restart_bound();
+        self.nl.checks = r.checks;
     }
 }

@@ -1,5 +1,6 @@
 //! The step loop allocates nothing once its scratch has grown: a drive, FIRE iterations and
-//! alternating evaluations with and without energy, on one thread and on two, counted by a
+//! alternating evaluations with and without energy, on one thread (one step per sweep and
+//! several) and on two, counted by a
 //! global allocator (this file is its own test binary, so nothing else runs under it).
 
 use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimParams, Simulation, bench_packing, minimize};
@@ -48,7 +49,8 @@ fn allocations(f: impl FnOnce()) -> u64 {
 #[test]
 fn the_step_loop_does_not_allocate() {
     let packing = bench_packing(2000, 0.88).unwrap();
-    for (threads, parallel_min_disks) in [(1, usize::MAX), (2, 1)] {
+    // (One thread, one step per sweep and several; two threads.)
+    for (threads, parallel_min_disks, per_sweep) in [(1, usize::MAX, 1), (1, usize::MAX, 6), (2, 1, 1)] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let p = SimParams {
@@ -57,6 +59,7 @@ fn the_step_loop_does_not_allocate() {
                 ..SimParams::default()
             };
             let mut sim = Simulation::new(packing.clone(), p.clone()).unwrap();
+            sim.set_steps_per_sweep(per_sweep, 0).unwrap();
             sim.setup_forces().unwrap();
             let drive = OscillatingDrive::from_angular_frequency(sim.state().r_in, 0.3, 2.0, p.dt, 0).unwrap();
             let fire = FireParams {
@@ -79,6 +82,7 @@ fn the_step_loop_does_not_allocate() {
             let mut rebuilds = 0;
             let n = allocations(|| rebuilds = work(&mut sim));
             assert!(rebuilds >= 3, "the counted run rebuilt the lists {rebuilds} times");
+            assert_eq!(sim.sweep_stats().0 > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
             assert_eq!(n, 0, "{threads} thread(s): {n} allocations in the step loop");
         });
     }

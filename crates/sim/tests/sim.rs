@@ -772,9 +772,11 @@ fn pinned_bits_of_drive_fire_and_packing() {
     let runs = variants.iter().enumerate().flat_map(|(v, &t)| {
         // Every kernel on the default variant and on one more; the detected one elsewhere.
         let ks: Vec<Kernel> = if v == 0 || v == 4 { kernels.clone() } else { vec![Kernel::detect()] };
-        ks.into_iter().map(move |k| (t, k))
+        // On one thread, also with several steps per sweep (from any number of disks).
+        let sweeps: &[usize] = if t.0 == 1 { &[1, 6] } else { &[1] };
+        ks.into_iter().flat_map(move |k| sweeps.iter().map(move |&per_sweep| (t, k, per_sweep)))
     });
-    for ((threads, parallel_min_disks, sort_interval, skin, expected), kernel) in runs {
+    for ((threads, parallel_min_disks, sort_interval, skin, expected), kernel, per_sweep) in runs {
         let p = SimParams {
             parallel_min_disks,
             sort_interval,
@@ -787,8 +789,10 @@ fn pinned_bits_of_drive_fire_and_packing() {
             let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
             let mut sim = Simulation::new(s, p.clone()).unwrap();
             sim.set_kernel(kernel).unwrap();
+            sim.set_steps_per_sweep(per_sweep, 0).unwrap();
             sim.setup_forces().unwrap();
             drive.run(&mut sim, 2500).unwrap();
+            assert_eq!(sim.sweep_stats().0 > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
             let drive = state_hash(sim.state());
             let u = sim.potential_energy().unwrap();
             let l = sim.wall_loads();
@@ -816,9 +820,9 @@ fn pinned_bits_of_drive_fire_and_packing() {
             (drive, w)
         });
         let got = words_hash(&words);
-        eprintln!("({threads}, {parallel_min_disks}, {sort_interval}, {skin}) {kernel:?}: drive {drive:#x}, rest {got:#x} {words:x?}");
+        eprintln!("({threads}, {parallel_min_disks}, {sort_interval}, {skin}) {kernel:?}, {per_sweep} per sweep: drive {drive:#x}, rest {got:#x} {words:x?}");
         if drive != DRIVE || got != expected {
-            failures.push((threads, parallel_min_disks, sort_interval, skin, kernel));
+            failures.push((threads, parallel_min_disks, sort_interval, skin, kernel, per_sweep));
         }
     }
     assert!(failures.is_empty(), "bits changed for {failures:?}");
