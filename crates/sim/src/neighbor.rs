@@ -170,7 +170,7 @@ pub(crate) struct NeighborList {
     /// Each disk's radius class (scratch of the build).
     disk_class: Vec<u8>,
     /// Number of real pairs; `pair_a`, `pair_b` are padded to a multiple of
-    /// [`PAIR_PAD`] with pairs `(0, N)` that never touch.
+    /// [`PAIR_PAD`] with pairs `(N - 1, N)` that never touch.
     pub pairs: usize,
     /// Per row entry: [`slot`]`(k, s)`, for the entry's pair `k` and `s = 1` when the disk is
     /// the pair's `b` (the partner has the lower id; the force counts negative): the slot of
@@ -229,6 +229,8 @@ pub(crate) struct NeighborList {
     last_sort_step: Option<u64>,
     pub builds: u64,
     pub sorts: u64,
+    /// Wall-clock time spent in builds, re-sorts included \[s\].
+    pub build_seconds: f64,
     // Cell-grid scratch: cell `c` holds `items[cell_start[c + 1]..cell_start[c + 2]]`, where
     // `items` is the memory of `pair_a` while the list is built (it is rebuilt afterwards).
     cell_start: Vec<u32>,
@@ -443,6 +445,12 @@ impl NeighborList {
     /// `sort_interval` steps have passed since the last sort (0: never); the rows are searched
     /// on two threads when `parallel` (the same list).
     pub fn build(&mut self, state: &mut State, skin: f64, sort_interval: u64, parallel: bool) {
+        let t0 = std::time::Instant::now();
+        self.build_inner(state, skin, sort_interval, parallel);
+        self.build_seconds += t0.elapsed().as_secs_f64();
+    }
+
+    fn build_inner(&mut self, state: &mut State, skin: f64, sort_interval: u64, parallel: bool) {
         let n = state.len();
         self.skin = skin;
         let rmax = state.radius.iter().copied().fold(0.0, f64::max);
@@ -651,7 +659,7 @@ impl NeighborList {
         }
         self.pairs = pairs;
         while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
-            self.pair_a.push(0);
+            self.pair_a.push(n as u32 - 1);
             self.pair_b.push(n as u32);
             if !uniform {
                 self.pair_meff.push(1.0);

@@ -10,6 +10,7 @@ use crate::pass::{DiskChunk, PairSums, Step};
 use crate::state::{PosVel, State};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// What one wall felt in the last force evaluation.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -85,6 +86,11 @@ pub struct Simulation {
     sweeps: (u64, u64),
     /// The memory of a run's inner-wall schedule ([`WallSchedule`]).
     wall_schedule: std::collections::VecDeque<(f64, f64)>,
+    /// The velocities at the last build of the disks a pass on several slabs advances after
+    /// them ([`Restart`]).
+    restart_aside: Vec<[f64; 2]>,
+    /// Those disks, as ranges of storage indices.
+    restart_ranges: Vec<std::ops::Range<usize>>,
 }
 
 const CHUNK: usize = 256;
@@ -132,6 +138,8 @@ impl Simulation {
             sweep: (STEPS_PER_SWEEP, SWEEP_MIN_DISKS),
             sweeps: (0, 0),
             wall_schedule: Default::default(),
+            restart_aside: Vec::new(),
+            restart_ranges: Vec::new(),
         };
         crate::timestep::check_time_step(&sim, sim.params.dt)?;
         Ok(sim)
@@ -949,19 +957,19 @@ impl Advance<'_> {
 /// that it may advance them during the pass: the slab without the disks up to the largest
 /// index the earlier slabs' pairs read ([`NeighborList::chunk_reach`]), and without those from
 /// the smallest storage index that the later slabs' pairs read ([`NeighborList::chunk_floor`]). The
-/// padding pairs read disk 0, so with more than one slab it is left to the end too.
+/// padding pairs read the last disk, so with more than one slab it is left to the end too.
 fn kick_range(nl: &NeighborList, n: usize, slab_disks: usize, slabs: usize, s: usize) -> std::ops::Range<usize> {
     let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
     if slabs == 1 {
         return slab;
     }
-    let mut start = slab.start.max(1);
+    let mut start = slab.start;
     let before = &nl.blocks[..slab.start / BLOCK];
     if let Some(hi) = before.iter().filter(|b| b[1] > b[0]).map(|b| b[1] as usize).max() {
         let chunk = (hi.div_ceil(BLOCK) - 1).min(nl.chunk_reach.len() - 1);
         start = start.max(nl.chunk_reach[chunk] as usize + 1);
     }
-    let mut end = slab.end;
+    let mut end = slab.end.min(n - 1);
     let after = &nl.blocks[slab.end.div_ceil(BLOCK).min(nl.blocks.len())..];
     if let Some(lo) = after.iter().filter(|b| b[1] > b[0]).map(|b| b[0] as usize).min() {
         // The later slab reads the pairs from the chunk of `lo` on.
@@ -1187,8 +1195,8 @@ mod tests {
 
     /// Runs that advance several steps per sweep over the disks give the bits of single
     /// steps: positions, velocities, forces, wall loads and the same builds, re-sorts and
-    /// checks, for 2 to 8 steps per sweep, two masses, a moving inner wall (both wall models),
-    /// runs of several lengths, every kernel; and so do sweeps that cross a list check and are undone (the
+    /// checks, for 2 to 8 steps per sweep, on one thread and on two, two masses, a moving inner
+    /// wall (both wall models), runs of several lengths, every kernel; and so do sweeps that cross a list check and are undone (the
     /// prediction that they will not forced).
     #[test]
     fn sweeps_of_several_steps_are_single_steps() {
@@ -1211,27 +1219,32 @@ mod tests {
             b.extend([st.step, sim.nl.builds, sim.nl.sorts, sim.nl.checks]);
             b
         };
-        let run = |kernel: Kernel, model: WallModel, per_sweep: usize, forced: bool| {
+        // (On two threads: two slabs for single steps, the sweeps' steps in two groups.)
+        let run = |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool| {
             let p = SimParams {
                 wall_model: model,
+                parallel_min_disks: if threads > 1 { 1 } else { usize::MAX },
                 ..p.clone()
             };
-            let mut sim = Simulation::new(jumble(), p).unwrap();
-            sim.set_kernel(kernel).unwrap();
-            sim.set_steps_per_sweep(per_sweep, 0).unwrap();
-            sim.nl.predict_clear = forced;
-            sim.setup_forces().unwrap();
-            for steps in [700, 1, 2, 333, 900] {
-                sim.run_steps(steps, wall).unwrap();
-            }
-            sim
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut sim = Simulation::new(jumble(), p).unwrap();
+                sim.set_kernel(kernel).unwrap();
+                sim.set_steps_per_sweep(per_sweep, 0).unwrap();
+                sim.nl.predict_clear = forced;
+                sim.setup_forces().unwrap();
+                for steps in [700, 1, 2, 333, 900] {
+                    sim.run_steps(steps, wall).unwrap();
+                }
+                sim
+            })
         };
         let cases = kernels
             .iter()
             .map(|&k| (k, WallModel::Lammps))
             .chain([(Kernel::detect(), WallModel::Geometric)]);
         for (kernel, model) in cases {
-            let single = run(kernel, model, 1, false);
+            let single = run(kernel, model, 1, 1, false);
             assert_eq!(single.sweep_stats(), (0, 0));
             assert!(
                 single.nl.builds >= 8 && single.nl.sorts >= 2,
@@ -1239,13 +1252,22 @@ mod tests {
                 single.nl.builds,
                 single.nl.sorts
             );
-            for (per_sweep, forced) in [(2, false), (3, false), (4, false), (8, false), (4, true)] {
-                let sim = run(kernel, model, per_sweep, forced);
+            let both = [1, 2];
+            let threads: &[usize] = if kernel == Kernel::detect() && model == WallModel::Lammps {
+                &both
+            } else {
+                &both[..1]
+            };
+            let variants = threads
+                .iter()
+                .flat_map(|&t| [(t, 2, false), (t, 3, false), (t, 4, false), (t, 8, false), (t, 4, true), (t, 6, true)]);
+            for (threads, per_sweep, forced) in variants {
+                let sim = run(kernel, model, threads, per_sweep, forced);
                 let (sweeps, restarts) = sim.sweep_stats();
                 assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
                 assert!(
                     bits(&sim) == bits(&single),
-                    "{kernel:?}, {model:?}, {per_sweep} steps per sweep, forced {forced}: other bits"
+                    "{kernel:?}, {model:?}, {threads} thread(s), {per_sweep} steps per sweep, forced {forced}: other bits"
                 );
                 if forced {
                     assert!(restarts > 3, "{kernel:?}: {restarts} restarts");
@@ -1585,12 +1607,75 @@ impl SweepInputs<'_> {
         let [lo, hi] = self.nl.blocks[b];
         let upto = if hi > lo { (hi as usize).max(w.end) } else { w.end };
         let reach = &self.nl.chunk_reach;
+        if upto.div_ceil(BLOCK) * BLOCK > self.nl.pairs {
+            // The chunks computed by then include the padding pairs, which read the last disk.
+            return self.n;
+        }
         let r = if upto == 0 || reach.is_empty() {
             0
         } else {
             reach[((upto - 1) / BLOCK).min(reach.len() - 1)] as usize + 1
         };
         r.max(last)
+    }
+
+    /// Runs the steps `waves` (with their windows `rings`) over every block, each step's next
+    /// block as soon as the step before has advanced what it reads: the step before the first
+    /// is another thread's, whose progress (blocks done) is `after`; this group's last step
+    /// publishes its progress in `publish`. A step that fails sets `abort`, which stops all.
+    fn run_group(&self, waves: &mut [Wave], rings: &mut [Vec<[f64; 2]>], after: Option<&AtomicUsize>, publish: Option<&AtomicUsize>, abort: &AtomicBool) {
+        let blocks = self.n.div_ceil(BLOCK);
+        let m = waves.len();
+        let mut idle = 0u32;
+        while waves[m - 1].next < blocks {
+            if abort.load(Ordering::Relaxed) {
+                break;
+            }
+            let mut moved = false;
+            for j in 0..m {
+                if waves[j].next >= blocks {
+                    continue;
+                }
+                let ahead = if j > 0 {
+                    Some(waves[j - 1].next)
+                } else {
+                    after.map(|p| p.load(Ordering::Acquire))
+                };
+                if let Some(ahead) = ahead
+                    && ahead < blocks
+                    && self.reach(&waves[j]) > (ahead * BLOCK).min(self.n)
+                {
+                    continue;
+                }
+                self.block(&mut waves[j], &mut rings[j]);
+                moved = true;
+                if waves[j].failed {
+                    abort.store(true, Ordering::Relaxed);
+                    break;
+                }
+                if j == m - 1
+                    && let Some(p) = publish
+                {
+                    // (Release: the records this block advanced are visible to whoever sees it.)
+                    p.store(waves[j].next, Ordering::Release);
+                }
+            }
+            if moved {
+                idle = 0;
+            } else {
+                // Waiting for the other thread's step.
+                idle += 1;
+                if idle < 1 << 12 {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+        }
+        if let Some(p) = publish {
+            // Done (or stopped): the other thread never waits past this.
+            p.store(blocks, Ordering::Release);
+        }
     }
 
     /// `w`'s next block: its pairs, sums, wall forces and advance, as [`fused_slab`] does it.
@@ -1672,13 +1757,11 @@ impl Simulation {
         self.sweeps
     }
 
-    /// Steps per sweep for this state: several on one thread from the size on where the
-    /// state no longer fits in the caches, else one.
+    /// Steps per sweep for this state: several from the size on where the state no longer
+    /// fits in the caches, else one.
     fn steps_per_sweep(&self) -> usize {
         let (steps, min_disks) = self.sweep;
-        // (A force pass runs one slab per thread: a sweep runs one.)
-        let one_slab = !self.parallel() || rayon::current_num_threads() == 1;
-        if !one_slab || self.state.len() < min_disks.max(1) { 1 } else { steps }
+        if self.state.len() < min_disks.max(1) { 1 } else { steps }
     }
 
     /// Whether the list's bound on the displacements is sure, with room to spare, to stay
@@ -1701,7 +1784,8 @@ impl Simulation {
     /// partly advanced).
     fn sweep(&mut self, walls: &[(f64, f64)], advance: Step) -> Result<Option<[u64; MAX_STEPS_PER_SWEEP]>> {
         let k = walls.len() + 1;
-        debug_assert!(k <= MAX_STEPS_PER_SWEEP && (!self.parallel() || rayon::current_num_threads() == 1));
+        debug_assert!(k <= MAX_STEPS_PER_SWEEP);
+        let parallel = self.parallel();
         self.wall_forces::<true, false>()?;
         let model = self.params.wall_model;
         let r_out = self.state.r_out;
@@ -1755,27 +1839,28 @@ impl Simulation {
             w.walls = Some([WallOf::new(model, Wall::Inner, r_in, v_in), WallOf::new(model, Wall::Outer, r_out, v_in)]);
         }
         let rings = &mut self.rings[..k];
-        let blocks = inputs.n.div_ceil(BLOCK);
         // Each step takes its next block when the step before has advanced every record the
         // block reads (a step's pairs read only disks from its block on, so the later steps'
-        // advances never touch what an earlier step still reads).
-        while waves[k - 1].next < blocks {
-            for j in 0..k {
-                if waves[j].next >= blocks {
-                    continue;
-                }
-                if j > 0 {
-                    let ahead = &waves[j - 1];
-                    let done = (ahead.next * BLOCK).min(inputs.n);
-                    if ahead.next < blocks && inputs.reach(&waves[j]) > done {
-                        continue;
-                    }
-                }
-                inputs.block(&mut waves[j], &mut rings[j]);
-                if waves[j].failed {
-                    return Ok(None);
-                }
-            }
+        // advances never touch what an earlier step still reads). On two threads or more, the
+        // first half of the steps run on this thread and the rest on another, following it
+        // (the records pass from one core to the other once a sweep).
+        let split = if parallel && rayon::current_num_threads() >= 2 { k / 2 } else { 0 };
+        let abort = AtomicBool::new(false);
+        if split == 0 {
+            inputs.run_group(&mut waves[..k], rings, None, None, &abort);
+        } else {
+            let progress = AtomicUsize::new(0);
+            let (w0, w1) = waves[..k].split_at_mut(split);
+            let (r0, r1) = rings.split_at_mut(split);
+            // (`join` runs the first here; the second runs on another thread when one is free,
+            // else here after the first: it only ever waits for the first.)
+            rayon::join(
+                || inputs.run_group(w0, r0, None, Some(&progress), &abort),
+                || inputs.run_group(w1, r1, Some(&progress), None, &abort),
+            );
+        }
+        if abort.load(Ordering::Relaxed) {
+            return Ok(None);
         }
         let mut worst = [0u64; MAX_STEPS_PER_SWEEP];
         for (w, wave) in worst.iter_mut().zip(&waves[..k]) {
@@ -1793,17 +1878,56 @@ impl Simulation {
             st.fx[i] = d.0[2];
             st.fy[i] = d.0[3];
         }
+        // The disks a force pass on several slabs advances after it keep their forces in the
+        // force arrays meanwhile: their velocities are kept aside.
+        let mut ranges = std::mem::take(&mut self.restart_ranges);
+        self.deferred_disks(&mut ranges);
+        self.restart_aside.clear();
+        for r in &ranges {
+            self.restart_aside.extend(r.clone().map(|i| [self.state.fx[i], self.state.fy[i]]));
+        }
+        self.restart_ranges = ranges;
         Restart {
             s,
-            step: st.step,
-            r_in: st.r_in,
-            v_in: st.v_in,
+            step: self.state.step,
+            r_in: self.state.r_in,
+            v_in: self.state.v_in,
             checks: self.nl.checks,
+        }
+    }
+
+    /// The disks that a fused force pass ([`Simulation::evaluate_contacts`] with an advance)
+    /// advances after its slabs, when it runs several: at most two ranges per slab.
+    fn deferred_disks(&self, out: &mut Vec<std::ops::Range<usize>>) {
+        out.clear();
+        let n = self.state.len();
+        let blocks = self.nl.blocks.len();
+        let slabs = if self.parallel() {
+            rayon::current_num_threads().clamp(1, blocks.max(1))
+        } else {
+            1
+        };
+        let slab_disks = blocks.div_ceil(slabs).max(1) * BLOCK;
+        if slabs > 1 {
+            for s in 0..slabs {
+                let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
+                let kick = kick_range(&self.nl, n, slab_disks, slabs, s);
+                out.extend([slab.start..kick.start, kick.end..slab.end]);
+            }
         }
     }
 
     /// Puts the state back to the build kept in `r`.
     fn restart(&mut self, r: &Restart) {
+        // (The same disks as when kept: the list and the slabs are the same.)
+        let mut aside = self.restart_aside.iter();
+        for range in &self.restart_ranges {
+            for i in range.clone() {
+                let [vx, vy] = *aside.next().unwrap_or_else(|| unreachable!("kept for the same disks"));
+                self.state.fx[i] = vx;
+                self.state.fy[i] = vy;
+            }
+        }
         let st = &mut self.state;
         let (x0, y0) = self.nl.build_positions();
         let n = st.len();
