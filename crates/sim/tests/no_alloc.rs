@@ -1,6 +1,6 @@
 //! The step loop allocates nothing once its scratch has grown: a drive, FIRE iterations and
-//! alternating evaluations with and without energy, on one thread (one step per sweep and
-//! several) and on two, counted by a
+//! alternating evaluations with and without energy, on one thread and on two (one step per
+//! sweep and several), counted by a
 //! global allocator (this file is its own test binary, so nothing else runs under it).
 
 use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimParams, Simulation, bench_packing, minimize};
@@ -49,8 +49,8 @@ fn allocations(f: impl FnOnce()) -> u64 {
 #[test]
 fn the_step_loop_does_not_allocate() {
     let packing = bench_packing(2000, 0.88).unwrap();
-    // (One thread, one step per sweep and several; two threads.)
-    for (threads, parallel_min_disks, per_sweep) in [(1, usize::MAX, 1), (1, usize::MAX, 6), (2, 1, 1)] {
+    // (One thread and two, one step per sweep and several.)
+    for (threads, parallel_min_disks, per_sweep) in [(1, usize::MAX, 1), (1, usize::MAX, 6), (2, 1, 1), (2, 1, 6)] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let p = SimParams {
