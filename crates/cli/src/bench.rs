@@ -29,8 +29,9 @@ pub struct BenchArgs {
     /// per particle-step against N = 1e4's and the memory per disk.
     #[arg(long, conflicts_with_all = ["compare_lammps", "fire"])]
     scaling: bool,
-    /// With --scaling: particle-steps per repeat (steps = budget / N, at least 400, so that
-    /// every N's run includes neighbour rebuilds and re-sorts in their usual proportion).
+    /// With --scaling: particle-steps per repeat (steps = budget / N, at least 1000, one period
+    /// of the drive, so that every N's run includes each phase of the drive, neighbour rebuilds
+    /// and re-sorts in their usual proportion).
     #[arg(long, default_value_t = 2e7, value_name = "PS")]
     budget: f64,
     /// Relax the packing (inner wall pushed out by 0.02) to max |F| < 1e-10 with FIRE and with
@@ -136,9 +137,11 @@ fn kernel_of(name: &str) -> anyhow::Result<Kernel> {
     Ok(k)
 }
 
-/// Fewest steps of a `--scaling` run: the drive rebuilds its lists about every 170 steps and
-/// re-sorts every 1000, so shorter runs at large N would time the step without its rebuilds.
-const SCALING_MIN_STEPS: u64 = 400;
+/// Fewest steps of a `--scaling` run: one period of the drive (1000 dt), so that every size
+/// sees each of its phases (the lists are rebuilt more often where the wall moves fastest)
+/// and a re-sort (every 1000 steps), and the several steps per sweep that a run takes from
+/// its first rebuild on weigh as in a long run.
+const SCALING_MIN_STEPS: u64 = 1000;
 
 /// The bench packing of `n` disks at `phi`, from `cache` when it holds one.
 fn packing(n: usize, phi: f64, cache: Option<&PathBuf>) -> anyhow::Result<State> {

@@ -83,7 +83,7 @@ pub struct Simulation {
     /// ([`Simulation::set_steps_per_sweep`]).
     sweep: (usize, usize),
     /// Sweeps of several steps taken, and how many of them were undone by a restart.
-    sweeps: (u64, u64),
+    sweeps: SweepStats,
     /// The memory of a run's inner-wall schedule ([`WallSchedule`]).
     wall_schedule: std::collections::VecDeque<(f64, f64)>,
     /// The velocities at the last build of the disks a pass on several slabs advances after
@@ -136,7 +136,7 @@ impl Simulation {
             pair_energy: 0.0,
             kernel: Kernel::detect(),
             sweep: (STEPS_PER_SWEEP, SWEEP_MIN_DISKS),
-            sweeps: (0, 0),
+            sweeps: SweepStats::default(),
             wall_schedule: Default::default(),
             restart_aside: Vec::new(),
             restart_ranges: Vec::new(),
@@ -676,8 +676,9 @@ impl Simulation {
                                 }
                             }
                         }
-                        self.sweeps.0 += 1;
+                        self.sweeps.sweeps += 1;
                         if clear {
+                            self.sweeps.steps += k as u64;
                             let worst = swept.unwrap_or([0; MAX_STEPS_PER_SWEEP]);
                             (drift2, nonfinite) = drift(worst[k - 1]);
                             // (The next step's walls are set as it begins.)
@@ -686,7 +687,7 @@ impl Simulation {
                             continue;
                         }
                         // Back to the build, and single steps from there to the next.
-                        self.sweeps.1 += 1;
+                        self.sweeps.restarts += 1;
                         let r = restart.take().unwrap_or_else(|| unreachable!("a sweep runs only after a build"));
                         self.restart(&r);
                         s = r.s;
@@ -1245,7 +1246,7 @@ mod tests {
             .chain([(Kernel::detect(), WallModel::Geometric)]);
         for (kernel, model) in cases {
             let single = run(kernel, model, 1, 1, false);
-            assert_eq!(single.sweep_stats(), (0, 0));
+            assert_eq!(single.sweep_stats(), SweepStats::default());
             assert!(
                 single.nl.builds >= 8 && single.nl.sorts >= 2,
                 "{} builds, {} sorts",
@@ -1263,7 +1264,7 @@ mod tests {
                 .flat_map(|&t| [(t, 2, false), (t, 3, false), (t, 4, false), (t, 8, false), (t, 4, true), (t, 6, true)]);
             for (threads, per_sweep, forced) in variants {
                 let sim = run(kernel, model, threads, per_sweep, forced);
-                let (sweeps, restarts) = sim.sweep_stats();
+                let SweepStats { sweeps, restarts, .. } = sim.sweep_stats();
                 assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
                 assert!(
                     bits(&sim) == bits(&single),
@@ -1450,6 +1451,18 @@ mod tests {
             }
         }
     }
+}
+
+/// What the sweeps of several steps of a simulation did ([`Simulation::sweep_stats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SweepStats {
+    /// Sweeps of several steps taken.
+    pub sweeps: u64,
+    /// Steps they advanced (those of the sweeps undone not counted).
+    pub steps: u64,
+    /// Sweeps that crossed a list check and were undone (the run went back to its last build
+    /// and on in single steps).
+    pub restarts: u64,
 }
 
 /// From this many disks on a run on one thread advances several steps per sweep over the
@@ -1751,9 +1764,8 @@ impl Simulation {
         Ok(())
     }
 
-    /// Sweeps of several steps taken so far, and how many of them crossed a list check (then
-    /// the run went back to its last build and on in single steps).
-    pub fn sweep_stats(&self) -> (u64, u64) {
+    /// What the sweeps of several steps did so far.
+    pub fn sweep_stats(&self) -> SweepStats {
         self.sweeps
     }
 

@@ -82,7 +82,7 @@ fn the_step_loop_does_not_allocate() {
             let mut rebuilds = 0;
             let n = allocations(|| rebuilds = work(&mut sim));
             assert!(rebuilds >= 3, "the counted run rebuilt the lists {rebuilds} times");
-            assert_eq!(sim.sweep_stats().0 > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
+            assert_eq!(sim.sweep_stats().sweeps > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
             assert_eq!(n, 0, "{threads} thread(s): {n} allocations in the step loop");
         });
     }

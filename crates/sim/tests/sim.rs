@@ -792,7 +792,7 @@ fn pinned_bits_of_drive_fire_and_packing() {
             sim.set_steps_per_sweep(per_sweep, 0).unwrap();
             sim.setup_forces().unwrap();
             drive.run(&mut sim, 2500).unwrap();
-            assert_eq!(sim.sweep_stats().0 > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
+            assert_eq!(sim.sweep_stats().sweeps > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
             let drive = state_hash(sim.state());
             let u = sim.potential_energy().unwrap();
             let l = sim.wall_loads();
