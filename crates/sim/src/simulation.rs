@@ -82,7 +82,7 @@ pub struct Simulation {
     /// Steps per sweep of a run and the fewest disks for more than one
     /// ([`Simulation::set_steps_per_sweep`]).
     sweep: (usize, usize),
-    /// Sweeps of several steps taken, and how many of them were undone by a restart.
+    /// What the sweeps of several steps did ([`Simulation::sweep_stats`]).
     sweeps: SweepStats,
     /// The memory of a run's inner-wall schedule ([`WallSchedule`]).
     wall_schedule: std::collections::VecDeque<(f64, f64)>,
@@ -664,22 +664,18 @@ impl Simulation {
                         }
                         let walls = &later[..k - 1];
                         let swept = self.sweep(walls, advance)?;
+                        self.sweeps.sweeps += 1;
                         // The checks between the sweep's steps, as a run of single steps would
                         // take them: each must find nothing to do.
-                        let mut clear = swept.is_some();
-                        if let Some(worst) = &swept {
-                            for j in 0..k - 1 {
+                        let r_out = self.state.r_out;
+                        let clear = swept.filter(|worst| {
+                            (0..k - 1).all(|j| {
                                 let (d2, bad) = drift(worst[j]);
-                                if bad || self.nl.needs_rebuild(0.0, walls[j].0) || !self.nl.add_drift(d2, self.state.r_out) {
-                                    clear = false;
-                                    break;
-                                }
-                            }
-                        }
-                        self.sweeps.sweeps += 1;
-                        if clear {
+                                !bad && !self.nl.needs_rebuild(0.0, walls[j].0) && self.nl.add_drift(d2, r_out)
+                            })
+                        });
+                        if let Some(worst) = clear {
                             self.sweeps.steps += k as u64;
-                            let worst = swept.unwrap_or([0; MAX_STEPS_PER_SWEEP]);
                             (drift2, nonfinite) = drift(worst[k - 1]);
                             // (The next step's walls are set as it begins.)
                             self.state.step = step + k as u64 - 1;
@@ -1197,8 +1193,8 @@ mod tests {
     /// Runs that advance several steps per sweep over the disks give the bits of single
     /// steps: positions, velocities, forces, wall loads and the same builds, re-sorts and
     /// checks, for 2 to 8 steps per sweep, on one thread and on two, two masses, a moving inner
-    /// wall (both wall models), runs of several lengths, every kernel; and so do sweeps that cross a list check and are undone (the
-    /// prediction that they will not forced).
+    /// wall (both wall models), runs of several lengths, every kernel; and so do sweeps that
+    /// cross a list check and are undone (the prediction that they will not, forced).
     #[test]
     fn sweeps_of_several_steps_are_single_steps() {
         let p = SimParams {
@@ -1543,7 +1539,8 @@ impl WallOf {
 /// Where a run can restart from when a sweep of several steps turns out to have crossed a
 /// list check ([`Simulation::run_steps`]): the last build, whose positions the list keeps
 /// (`x0`, `y0`), with the velocities then (held in the state's force arrays, which a fused
-/// run does not use between its first and last step).
+/// run does not use between its first and last step, but for the disks a pass on several
+/// slabs advances after them: theirs are kept aside, `Simulation::restart_aside`).
 #[derive(Debug, Clone, Copy)]
 struct Restart {
     /// The run's step index and the state's step count at the build.
@@ -1563,6 +1560,8 @@ struct WallSchedule {
 }
 
 impl WallSchedule {
+    /// The wall at `step` (not before the first kept), asking `wall` for the steps up to it
+    /// that it was not asked for yet, in order.
     fn get<F: FnMut(u64) -> (f64, f64)>(&mut self, step: u64, wall: &mut F) -> (f64, f64) {
         debug_assert!(step >= self.first);
         while self.first + (self.values.len() as u64) <= step {
@@ -1582,8 +1581,8 @@ impl WallSchedule {
     }
 }
 
-/// One step of a sweep: its window of pair forces, the next chunk of pairs and wall
-/// candidate, the next block, and what it found.
+/// One step of a sweep (its window of pair forces is kept beside it): the next pair to
+/// compute, the next wall candidate, the next block, and what it found.
 #[derive(Clone, Copy, Default)]
 struct Wave {
     end: usize,
