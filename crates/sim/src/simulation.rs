@@ -366,55 +366,18 @@ impl Simulation {
         let n = self.state.len();
         let st = &mut self.state;
         let pv = st.pv.as_mut_ptr();
-        let inputs = PairInputs {
-            rec: pv,
-            radius: &st.radius,
-            pa: &self.nl.pair_a,
-            pb: &self.nl.pair_b,
-            mass: match self.nl.uniform_meff {
-                Some(m) => PairMass::Uniform(m),
-                None => PairMass::PerPair(&self.nl.pair_meff),
-            },
-            c: self.coeffs,
-            classes: self.nl.class_table.map(|table| RadiusClasses {
-                pair: &self.nl.pair_class,
-                table,
-            }),
-        };
+        let inputs = pair_inputs(pv, &st.radius, &self.nl, self.coeffs);
         let kernel = self.kernel;
         let nl = &self.nl;
         let window = nl.window;
-        let sums = PairSums {
-            off: &nl.offsets,
-            inc: nl.entries(),
-            pf: &[],
-        };
-        let walls = WallAdds {
-            order: &nl.walls_by_index,
-            inner: &nl.inner,
-            outer: &nl.outer,
-            f: &self.wall_f,
-        };
+        let (sums, walls) = (sums_of(nl), wall_adds(nl, &self.wall_f));
         let adv = advance.map(|step| Advance {
             kick: Kick::new(step, kernel, &st.mass),
             pv,
         });
         // Slabs of whole blocks, one per thread, each with its own window of pair forces.
-        let blocks = nl.blocks.len();
-        let slabs = if parallel && !ENERGY {
-            rayon::current_num_threads().clamp(1, blocks.max(1))
-        } else {
-            1
-        };
-        let slab_disks = blocks.div_ceil(slabs).max(1) * BLOCK;
-        // Rings are kept when fewer slabs run (an evaluation with energy runs one), so that
-        // alternating evaluations never allocate.
-        if self.rings.len() < slabs {
-            self.rings.resize_with(slabs, Vec::new);
-        }
-        for ring in &mut self.rings[..slabs] {
-            ring.resize(2 * window, [0.0; 2]);
-        }
+        let (slabs, slab_disks) = slab_layout(nl, parallel && !ENERGY);
+        ensure_rings(&mut self.rings, slabs, window);
         if ENERGY {
             self.energy_ring.resize(window, 0.0);
         }
@@ -445,15 +408,9 @@ impl Simulation {
         }
         if let Some(a) = &adv {
             // The disks each slab shared with another, now that no pair reads them.
-            for s in 0..slabs {
-                let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
-                let kick = kick_range(nl, n, slab_disks, slabs, s);
-                for r in [slab.start..kick.start, kick.end..slab.end] {
-                    if r.start < r.end {
-                        // SAFETY: the pass is over: no pair reads these records any more.
-                        worst = worst.max(unsafe { a.advance(r.clone(), &mut st.fx[r.clone()], &mut st.fy[r]) });
-                    }
-                }
+            for r in deferred_ranges(nl, n, slabs, slab_disks) {
+                // SAFETY: the pass is over: no pair reads these records any more.
+                worst = worst.max(unsafe { a.advance(r.clone(), &mut st.fx[r.clone()], &mut st.fy[r]) });
             }
         }
         Ok(worst)
@@ -512,31 +469,19 @@ impl Simulation {
                 Wall::Inner => (&self.nl.inner, st.r_in),
                 Wall::Outer => (&self.nl.outer, st.r_out),
             };
-            let rwall = wall_curvature(model, wall, wall_radius);
+            let side = WallSide::new(model, wall, wall_radius, st.v_in);
             let load = match wall {
                 Wall::Inner => &mut loads.inner,
                 Wall::Outer => &mut loads.outer,
             };
             #[cfg(target_arch = "x86_64")]
             if !ENERGY && self.kernel == Kernel::Avx512 {
-                let side = crate::walls::WallSide {
-                    wall,
-                    radius: wall_radius,
-                    rwall,
-                    moving: moving_wall(model, wall, st.v_in),
-                };
                 // SAFETY: the AVX-512 kernel is selected only where the CPU has it; the
                 // candidates are disks of the state (the list's build).
                 if unsafe { crate::walls::wall_forces_avx512::<DAMPED>(st, list, side, &c, &mut self.wall_f, load) } {
                     continue;
                 }
             }
-            let side = WallOf {
-                wall,
-                radius: wall_radius,
-                rwall,
-                moving: moving_wall(model, wall, st.v_in),
-            };
             for &i in list {
                 let i = i as usize;
                 let ri = st.radius[i];
@@ -554,7 +499,7 @@ impl Simulation {
                         self.wall_f.push(Some([fwx, fwy]));
                         load.add_contact(wall, [fwx, fwy], fwx * rhat[0] + fwy * rhat[1]);
                         if ENERGY {
-                            energy += hertz_disk_wall_energy(ri - delta, ri, rwall, c.kn);
+                            energy += hertz_disk_wall_energy(ri - delta, ri, side.rwall, c.kn);
                         }
                     }
                 }
@@ -903,6 +848,27 @@ struct WallAdds<'a> {
     f: &'a [Option<[f64; 2]>],
 }
 
+impl WallAdds<'_> {
+    /// Adds to `bx`, `by` (the forces of the disks `first_disk..first_disk + bx.len()`) the
+    /// wall forces of their candidates from the cursor `wc` on, inner wall first, as adding
+    /// them after all pairs; `force(c, i)` gives candidate `c`'s force on disk `i`.
+    #[inline(always)]
+    fn add_block(&self, wc: &mut usize, first_disk: usize, bx: &mut [f64], by: &mut [f64], mut force: impl FnMut(u32, usize) -> Option<[f64; 2]>) {
+        let last_disk = first_disk + bx.len();
+        while let Some(&c) = self.order.get(*wc) {
+            let i = wall_candidate(self.inner, self.outer, c) as usize;
+            if i >= last_disk {
+                break;
+            }
+            if let Some([wx, wy]) = force(c, i) {
+                bx[i - first_disk] += wx;
+                by[i - first_disk] += wy;
+            }
+            *wc += 1;
+        }
+    }
+}
+
 /// What the integrator's per-disk pass reads besides the disks' records and forces.
 struct Kick<'a> {
     step: Step,
@@ -947,6 +913,73 @@ impl Advance<'_> {
         // SAFETY: as the caller guarantees; `r` is inside the records (it indexes fx, fy too).
         let pv = unsafe { std::slice::from_raw_parts_mut(self.pv.add(r.start), r.len()) };
         self.kick.run::<true>(pv, fx, fy, r.start)
+    }
+}
+
+/// How many slabs of whole blocks a force pass runs (one per thread when `parallel`), and
+/// their size in disks.
+fn slab_layout(nl: &NeighborList, parallel: bool) -> (usize, usize) {
+    let blocks = nl.blocks.len();
+    let slabs = if parallel { rayon::current_num_threads().clamp(1, blocks.max(1)) } else { 1 };
+    (slabs, blocks.div_ceil(slabs).max(1) * BLOCK)
+}
+
+/// The disks a fused pass on `slabs` slabs advances after them, because another slab's pairs
+/// read them ([`kick_range`]): nonempty ranges of storage indices.
+fn deferred_ranges(nl: &NeighborList, n: usize, slabs: usize, slab_disks: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+    (0..slabs)
+        .flat_map(move |s| {
+            let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
+            let kick = kick_range(nl, n, slab_disks, slabs, s);
+            [slab.start..kick.start, kick.end..slab.end]
+        })
+        .filter(|r| r.start < r.end)
+}
+
+/// At least `count` windows of `window` pair forces (two slots each) in `rings`. Rings are
+/// kept when fewer are needed (an evaluation with energy runs one slab, a sweep of several
+/// steps runs a window per step), so that alternating passes never allocate.
+fn ensure_rings(rings: &mut Vec<Vec<[f64; 2]>>, count: usize, window: usize) {
+    if rings.len() < count {
+        rings.resize_with(count, Vec::new);
+    }
+    for ring in &mut rings[..count] {
+        ring.resize(2 * window, [0.0; 2]);
+    }
+}
+
+/// The incidence rows of the pair sums (the window of forces given per slab).
+fn sums_of(nl: &NeighborList) -> PairSums<'_> {
+    PairSums {
+        off: &nl.offsets,
+        inc: nl.entries(),
+        pf: &[],
+    }
+}
+
+/// The wall forces `f` of the list's candidates, as a force pass adds them.
+fn wall_adds<'a>(nl: &'a NeighborList, f: &'a [Option<[f64; 2]>]) -> WallAdds<'a> {
+    WallAdds {
+        order: &nl.walls_by_index,
+        inner: &nl.inner,
+        outer: &nl.outer,
+        f,
+    }
+}
+
+/// What the pair kernels read: the records behind `rec`, the radii and the list's pairs.
+fn pair_inputs<'a>(rec: *mut PosVel, radius: &'a [f64], nl: &'a NeighborList, c: Coefficients) -> PairInputs<'a> {
+    PairInputs {
+        rec,
+        radius,
+        pa: &nl.pair_a,
+        pb: &nl.pair_b,
+        mass: match nl.uniform_meff {
+            Some(m) => PairMass::Uniform(m),
+            None => PairMass::PerPair(&nl.pair_meff),
+        },
+        c,
+        classes: nl.class_table.map(|table| RadiusClasses { pair: &nl.pair_class, table }),
     }
 }
 
@@ -1049,17 +1082,7 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
         }
         crate::pass::pair_sums(kernel, PairSums { pf: ring, ..sums }, first_disk, bx, by);
         // The block's wall forces, inner wall first: as adding them after all pairs.
-        while let Some(&c) = walls.order.get(wc) {
-            let i = wall_candidate(walls.inner, walls.outer, c) as usize;
-            if i >= last_disk {
-                break;
-            }
-            if let Some([wx, wy]) = walls.f[c as usize] {
-                bx[i - first_disk] += wx;
-                by[i - first_disk] += wy;
-            }
-            wc += 1;
-        }
+        walls.add_block(&mut wc, first_disk, bx, by, |c, _| walls.f[c as usize]);
         // The disks advanced now: `first_disk + kept`.
         let mut kept = 0..0;
         if let Some((adv, kick)) = &advance {
@@ -1461,8 +1484,8 @@ pub struct SweepStats {
     pub restarts: u64,
 }
 
-/// From this many disks on a run on one thread advances several steps per sweep over the
-/// disks (below, the state fits in the caches and one step per sweep is as fast).
+/// From this many disks on a run advances several steps per sweep over the disks (below,
+/// the state fits in the caches and one step per sweep is as fast).
 pub const SWEEP_MIN_DISKS: usize = 50_000;
 
 /// A sweep of several steps is taken when the displacements' bound stays clear of a list
@@ -1476,14 +1499,18 @@ pub const STEPS_PER_SWEEP: usize = 6;
 /// The most steps one sweep over the disks advances ([`Simulation::set_steps_per_sweep`]).
 pub const MAX_STEPS_PER_SWEEP: usize = 8;
 
-/// A wall as one step's force pass sees it.
+/// A wall as one step's force pass sees it (the scalar loop, and the AVX-512 one in
+/// `crate::walls`).
 #[derive(Debug, Clone, Copy)]
-struct WallOf {
-    wall: Wall,
-    radius: f64,
-    rwall: f64,
-    /// The radial velocity of a wall whose motion the contacts feel.
-    moving: Option<f64>,
+pub(crate) struct WallSide {
+    pub wall: Wall,
+    /// The wall's radius \[length\].
+    pub radius: f64,
+    /// Its signed curvature radius in `R_eff` ([`wall_curvature`]) \[length\].
+    pub rwall: f64,
+    /// The wall's radial velocity when the contact sees it (the geometric model's inner wall)
+    /// \[length/time\].
+    pub moving: Option<f64>,
 }
 
 /// A disk's contact with a wall.
@@ -1496,19 +1523,15 @@ struct WallContact {
     delta: f64,
 }
 
-/// The radial velocity the contacts with `wall` feel (the inner wall of the geometric model).
-fn moving_wall(model: WallModel, wall: Wall, v_in: f64) -> Option<f64> {
-    matches!((model, wall), (WallModel::Geometric, Wall::Inner)).then_some(v_in)
-}
-
-impl WallOf {
+impl WallSide {
     /// The wall of `model` at radius `radius` (moving at `v_in` if it is the inner wall).
     fn new(model: WallModel, wall: Wall, radius: f64, v_in: f64) -> Self {
-        WallOf {
+        WallSide {
             wall,
             radius,
             rwall: wall_curvature(model, wall, radius),
-            moving: moving_wall(model, wall, v_in),
+            // (Only the geometric model's inner wall moves under the contacts.)
+            moving: matches!((model, wall), (WallModel::Geometric, Wall::Inner)).then_some(v_in),
         }
     }
 
@@ -1590,7 +1613,7 @@ struct Wave {
     next: usize,
     /// The walls of this step (for every step of the sweep but the first, whose wall forces
     /// are computed before it).
-    walls: Option<[WallOf; 2]>,
+    walls: Option<[WallSide; 2]>,
     worst: u64,
     /// A coincident touching pair or a crossed wall.
     failed: bool,
@@ -1605,9 +1628,6 @@ struct SweepInputs<'a> {
     n: usize,
     walls: WallAdds<'a>,
     adv: Advance<'a>,
-    radius: &'a [f64],
-    mass: &'a [f64],
-    c: Coefficients,
 }
 
 impl SweepInputs<'_> {
@@ -1712,33 +1732,24 @@ impl SweepInputs<'_> {
         let (bx, by) = (&mut bx[..len], &mut by[..len]);
         crate::pass::pair_sums(self.kernel, PairSums { pf: ring, ..self.sums }, first_disk, bx, by);
         let walls = self.walls;
-        while let Some(&c) = walls.order.get(w.wc) {
-            let i = wall_candidate(walls.inner, walls.outer, c) as usize;
-            if i >= last_disk {
-                break;
-            }
-            let f = match &w.walls {
-                None => walls.f[c as usize],
-                Some(sides) => {
-                    let side = &sides[usize::from(c as usize >= walls.inner.len())];
-                    let m = if self.mass.len() == 1 { self.mass[0] } else { self.mass[i] };
-                    // SAFETY: `i` is a disk of the state; its record is not being written.
-                    let rec = unsafe { (*self.adv.pv.add(i)).0 };
-                    match side.contact::<true>(rec, self.radius[i], m, &self.c) {
-                        Ok(c) => c.map(|c| c.f),
-                        Err(_) => {
-                            w.failed = true;
-                            None
-                        }
+        let (sides, failed) = (w.walls, &mut w.failed);
+        walls.add_block(&mut w.wc, first_disk, bx, by, |c, i| match &sides {
+            None => walls.f[c as usize],
+            Some(sides) => {
+                let side = &sides[usize::from(c as usize >= walls.inner.len())];
+                let kick = &self.adv.kick;
+                let m = kick.step.uniform_mass.unwrap_or_else(|| kick.m[i]);
+                // SAFETY: `i` is a disk of the state; its record is not being written.
+                let rec = unsafe { (*self.adv.pv.add(i)).0 };
+                match side.contact::<true>(rec, self.pairs.radius[i], m, &self.pairs.c) {
+                    Ok(c) => c.map(|c| c.f),
+                    Err(_) => {
+                        *failed = true;
+                        None
                     }
                 }
-            };
-            if let Some([wx, wy]) = f {
-                bx[i - first_disk] += wx;
-                by[i - first_disk] += wy;
             }
-            w.wc += 1;
-        }
+        });
         if !w.failed {
             // SAFETY: no pair of this or a later step still to be computed reads these
             // records at their current step (the waves' gating in `Simulation::sweep`).
@@ -1800,54 +1811,25 @@ impl Simulation {
         self.wall_forces::<true, false>()?;
         let model = self.params.wall_model;
         let r_out = self.state.r_out;
-        let window = self.nl.window;
-        if self.rings.len() < k {
-            self.rings.resize_with(k, Vec::new);
-        }
-        for ring in &mut self.rings[..k] {
-            ring.resize(2 * window, [0.0; 2]);
-        }
+        ensure_rings(&mut self.rings, k, self.nl.window);
         let st = &mut self.state;
         let pv = st.pv.as_mut_ptr();
         let nl = &self.nl;
         let inputs = SweepInputs {
             kernel: self.kernel,
-            pairs: PairInputs {
-                rec: pv,
-                radius: &st.radius,
-                pa: &nl.pair_a,
-                pb: &nl.pair_b,
-                mass: match nl.uniform_meff {
-                    Some(m) => PairMass::Uniform(m),
-                    None => PairMass::PerPair(&nl.pair_meff),
-                },
-                c: self.coeffs,
-                classes: nl.class_table.map(|table| RadiusClasses { pair: &nl.pair_class, table }),
-            },
-            sums: PairSums {
-                off: &nl.offsets,
-                inc: nl.entries(),
-                pf: &[],
-            },
+            pairs: pair_inputs(pv, &st.radius, nl, self.coeffs),
+            sums: sums_of(nl),
             nl,
             n: st.len(),
-            walls: WallAdds {
-                order: &nl.walls_by_index,
-                inner: &nl.inner,
-                outer: &nl.outer,
-                f: &self.wall_f,
-            },
+            walls: wall_adds(nl, &self.wall_f),
             adv: Advance {
                 kick: Kick::new(advance, self.kernel, &st.mass),
                 pv,
             },
-            radius: &st.radius,
-            mass: &st.mass,
-            c: self.coeffs,
         };
         let mut waves = [Wave::default(); MAX_STEPS_PER_SWEEP];
         for (w, &(r_in, v_in)) in waves[1..k].iter_mut().zip(walls) {
-            w.walls = Some([WallOf::new(model, Wall::Inner, r_in, v_in), WallOf::new(model, Wall::Outer, r_out, v_in)]);
+            w.walls = Some([WallSide::new(model, Wall::Inner, r_in, v_in), WallSide::new(model, Wall::Outer, r_out, v_in)]);
         }
         let rings = &mut self.rings[..k];
         // Each step takes its next block when the step before has advanced every record the
@@ -1910,22 +1892,9 @@ impl Simulation {
     /// The disks that a fused force pass ([`Simulation::evaluate_contacts`] with an advance)
     /// advances after its slabs, when it runs several: at most two ranges per slab.
     fn deferred_disks(&self, out: &mut Vec<std::ops::Range<usize>>) {
+        let (slabs, slab_disks) = slab_layout(&self.nl, self.parallel());
         out.clear();
-        let n = self.state.len();
-        let blocks = self.nl.blocks.len();
-        let slabs = if self.parallel() {
-            rayon::current_num_threads().clamp(1, blocks.max(1))
-        } else {
-            1
-        };
-        let slab_disks = blocks.div_ceil(slabs).max(1) * BLOCK;
-        if slabs > 1 {
-            for s in 0..slabs {
-                let slab = (s * slab_disks).min(n)..((s + 1) * slab_disks).min(n);
-                let kick = kick_range(&self.nl, n, slab_disks, slabs, s);
-                out.extend([slab.start..kick.start, kick.end..slab.end]);
-            }
-        }
+        out.extend(deferred_ranges(&self.nl, self.state.len(), slabs, slab_disks));
     }
 
     /// Puts the state back to the build kept in `r`.

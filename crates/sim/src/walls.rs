@@ -8,21 +8,8 @@
 
 use crate::contact::Coefficients;
 use crate::error::Wall;
-use crate::simulation::WallLoad;
+use crate::simulation::{WallLoad, WallSide};
 use crate::state::State;
-
-/// The wall whose candidates [`wall_forces_avx512`] takes.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct WallSide {
-    pub wall: Wall,
-    /// The wall's radius \[length\].
-    pub radius: f64,
-    /// Its signed curvature radius in `R_eff` ([`crate::contact::wall_curvature`]) \[length\].
-    pub rwall: f64,
-    /// The wall's radial velocity when the contact sees it (the geometric model's inner wall)
-    /// \[length/time\].
-    pub moving: Option<f64>,
-}
 
 /// The forces on the disks `candidates` from `side`, pushed to `out` in order (`None` apart)
 /// and added to `load`, as the scalar loop of `Simulation::wall_forces` does; `false`, with
