@@ -86,11 +86,7 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
         let cpu_seconds = thread_cpu_seconds() - c0;
         if std::env::var_os("KAPPA_BENCH_VERBOSE").is_some() {
             eprintln!("neighbour builds, sorts: {:?}, displacement checks {}", sim.neighbor_stats(), sim.nl.checks);
-            eprintln!(
-                "sweeps of several steps, undone: {:?}; time in builds {:.3} s",
-                sim.sweep_stats(),
-                sim.nl.build_seconds
-            );
+            eprintln!("sweeps of several steps: {:?}; time in builds {:.3} s", sim.sweep_stats(), sim.nl.build_seconds);
             eprintln!("bytes per disk: {}", memory_summary(&sim));
         }
         Ok(BenchResult {

@@ -399,8 +399,13 @@ impl NeighborList {
         if self.exact_every_step {
             return false;
         }
-        // (A NaN bound proves nothing.)
-        self.moved < 0.5 * self.skin * (1.0 - 1e-9) * (1.0 - 1e-9)
+        self.proves_clear(self.moved)
+    }
+
+    /// Whether a bound `moved` on every displacement proves them all within half the skin
+    /// (with a margin for the round-off of `needs_rebuild`'s test; a NaN bound proves nothing).
+    fn proves_clear(&self, moved: f64) -> bool {
+        moved < 0.5 * self.skin * (1.0 - 1e-9) * (1.0 - 1e-9)
     }
 
     /// Restarts the bound on the displacements since the build from the largest squared one,
@@ -420,7 +425,7 @@ impl NeighborList {
         if self.predict_clear {
             return true;
         }
-        moved < 0.5 * self.skin * (1.0 - 1e-9) * (1.0 - 1e-9)
+        self.proves_clear(moved)
     }
 
     /// The bound on the displacements as it is right after a build (zero).
