@@ -561,25 +561,18 @@ impl NeighborList {
         self.pair_a = items;
         self.pair_b.clear();
         // The rows hold partner indices; each entry becomes its pair's `slot(k, s)`, in place
-        // (`s = 1` in the row of the pair's `b`). `DONE` marks the converted entries: a partner
-        // of lower storage index converted this row's entry when its own row was done (the
-        // list is symmetric, so there are half as many pairs as entries). The loop has no
-        // branch on the entries (but for rows longer than `SCAN`, which are rare): an entry
-        // already done takes the steps of a pair of the disk with itself, whose writes change
-        // nothing and whose pair number is not kept.
-        const DONE: u32 = 1 << 31;
+        // (`s = 1` in the row of the pair's `b`). `DONE` marks the converted entries. A row's
+        // new pairs are its partners of higher storage index (the list is symmetric, so there
+        // are half as many pairs as entries): each block's new entries are gathered first, with
+        // no branch on the entries, and then each converts its own entry and its partner's.
         debug_assert!(n < TOUCH as usize);
         let pairs = self.offsets[n] as usize / 2;
         self.pair_a.resize(pairs + 1, 0);
         self.pair_b.resize(pairs + 1, 0);
-        // Room to read any row's first `SCAN` entries.
-        const SCAN: usize = 8;
         let entries = self.incidence.len();
         self.incidence.resize(entries + SCAN, 0);
         let (inc, off, id) = (&mut self.incidence[..], &self.offsets[..], &state.id[..]);
         let (pa, pb) = (&mut self.pair_a[..], &mut self.pair_b[..]);
-        // Selects by masks (all ones or zero), so that no branch depends on the entries.
-        let pick = |m: usize, yes: usize, no: usize| no ^ ((no ^ yes) & m);
         // Each block's own pairs (those of its rows' partners of higher storage index) are
         // numbered together, those touching at the build first, then the others, each in row
         // order: the kernels skip a group of pairs none of which touches, and most of the
@@ -587,8 +580,12 @@ impl NeighborList {
         let mut base = 0usize;
         self.own.clear();
         self.touched.clear();
-        // (One word more: a done entry after the last pair indexes it, setting nothing.)
-        self.touched.resize(pairs / 64 + 1, 0);
+        self.touched.resize(pairs.div_ceil(64), 0);
+        let touched = &mut self.touched[..];
+        // The gathered new entries (entry, row) of part of a block.
+        let mut gathered = [[0u32; 2]; GATHER];
+        // The touch bits of the pairs `word * 64..` in row order, not yet stored.
+        let (mut word, mut bits) = (0usize, 0u64);
         for b0 in (0..n).step_by(BLOCK) {
             let rows = b0..(b0 + BLOCK).min(n);
             // First the block's new pairs are counted, and those touching at the search
@@ -602,47 +599,33 @@ impl NeighborList {
                 }
             }
             self.own.push([base as u32, touching as u32]);
-            let (mut kt, mut kn) = (base, base + touching);
-            // The row-order number of the next new pair.
-            let mut o = base;
+            let mut at = Numbering {
+                kt: base,
+                kn: base + touching,
+                o: base,
+                word,
+                bits,
+            };
+            let mut g = 0usize;
             for i in rows {
                 for e in off[i] as usize..off[i + 1] as usize {
                     let v = inc[e];
-                    let new = usize::from(v & DONE == 0).wrapping_neg();
-                    let t = usize::from(v & TOUCH != 0).wrapping_neg();
-                    let j = pick(new, (v & !TOUCH) as usize, i);
-                    // A done entry writes its pair ends to the spare place after the last pair.
-                    let k = pick(new, pick(t, kt, kn), pairs);
-                    let i_is_a = id[i] < id[j];
-                    let (a, b) = if i_is_a { (i, j) } else { (j, i) };
-                    pa[k] = a as u32;
-                    pb[k] = b as u32;
-                    inc[e] = pick(new, slot(k, usize::from(!i_is_a)) | DONE as usize, v as usize) as u32;
-                    // The partner's entry for `i`: the one raw entry of row `j` equal to `i`. An
-                    // entry done scans nothing (the padding, never written here, so that no load
-                    // waits on the store just made to this row) and writes `e` again.
-                    let (r0, len) = (pick(new, off[j] as usize, entries), pick(new, (off[j + 1] - off[j]) as usize, 0));
-                    let mut f = e;
-                    if len <= SCAN {
-                        let hits = inc[r0..r0 + SCAN]
-                            .iter()
-                            .enumerate()
-                            .fold(0u32, |h, (t, &w)| h | u32::from(w & !TOUCH == i as u32) << t);
-                        let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
-                        f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
-                    } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w & !TOUCH == i as u32) {
-                        f = r0 + t;
+                    let new = (v & DONE == 0) & ((v & !TOUCH) as usize > i);
+                    gathered[g] = [e as u32, i as u32];
+                    g += usize::from(new);
+                    if g == GATHER {
+                        at.convert(&gathered, inc, off, id, pa, pb, touched);
+                        g = 0;
                     }
-                    inc[f] = pick(new, slot(k, usize::from(i_is_a)) | DONE as usize, inc[f] as usize) as u32;
-                    // (A done entry sets no bit: `new & t` is 0.)
-                    self.touched[o / 64] |= ((new & t & 1) as u64) << (o % 64);
-                    o += new & 1;
-                    kt += new & t & 1;
-                    kn += new & !t & 1;
                 }
             }
-            debug_assert_eq!((kt, kn), (base + touching, base + total));
+            at.convert(&gathered[..g], inc, off, id, pa, pb, touched);
+            (word, bits) = (at.word, at.bits);
+            debug_assert_eq!((at.kt, at.kn), (base + touching, base + total));
             base += total;
+        }
+        if let Some(w) = touched.get_mut(word) {
+            *w |= bits;
         }
         let k = base;
         debug_assert_eq!(k, pairs);
@@ -785,6 +768,69 @@ impl NeighborList {
 pub(crate) enum Entries<'a> {
     Wide { inc: &'a [u32], mask: u32 },
     Narrow(&'a [u16]),
+}
+
+/// How many entries of a block's new pairs are gathered before they are converted.
+const GATHER: usize = 2048;
+/// Marks a converted entry of the incidence while the pairs are numbered.
+const DONE: u32 = 1 << 31;
+/// Room after the incidence to read any row's first `SCAN` entries.
+const SCAN: usize = 8;
+
+/// Where the numbering of a block's new pairs stands: the next numbers of a touching and of
+/// an other pair, the row-order number of the next pair, and the touch bits of the pairs
+/// `word * 64..` in row order, not yet stored.
+struct Numbering {
+    kt: usize,
+    kn: usize,
+    o: usize,
+    word: usize,
+    bits: u64,
+}
+
+impl Numbering {
+    /// Numbers the new pairs of the `gathered` (entry, row) in order: writes their ends and
+    /// turns their two entries into `slot(k, s) | DONE`.
+    #[allow(clippy::too_many_arguments)]
+    fn convert(&mut self, gathered: &[[u32; 2]], inc: &mut [u32], off: &[u32], id: &[u64], pa: &mut [u32], pb: &mut [u32], touched: &mut [u64]) {
+        // Selects by masks (all ones or zero), so that no branch depends on the entries.
+        let pick = |m: usize, yes: usize, no: usize| no ^ ((no ^ yes) & m);
+        for &[e, i] in gathered {
+            let (e, i) = (e as usize, i as usize);
+            let v = inc[e];
+            let t = usize::from(v & TOUCH != 0).wrapping_neg();
+            let j = (v & !TOUCH) as usize;
+            let k = pick(t, self.kt, self.kn);
+            let i_is_a = id[i] < id[j];
+            let (a, b) = if i_is_a { (i, j) } else { (j, i) };
+            pa[k] = a as u32;
+            pb[k] = b as u32;
+            inc[e] = (slot(k, usize::from(!i_is_a)) | DONE as usize) as u32;
+            // The partner's entry for `i`: the one raw entry of row `j` equal to `i`.
+            let (r0, len) = (off[j] as usize, (off[j + 1] - off[j]) as usize);
+            let mut f = e;
+            if len <= SCAN {
+                let hits = inc[r0..r0 + SCAN]
+                    .iter()
+                    .enumerate()
+                    .fold(0u32, |h, (t, &w)| h | u32::from(w & !TOUCH == i as u32) << t);
+                let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
+                f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
+            } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w & !TOUCH == i as u32) {
+                f = r0 + t;
+            }
+            debug_assert_ne!(f, e, "the list is symmetric");
+            inc[f] = (slot(k, usize::from(i_is_a)) | DONE as usize) as u32;
+            if self.o / 64 != self.word {
+                touched[self.word] |= self.bits;
+                (self.word, self.bits) = (self.o / 64, 0);
+            }
+            self.bits |= ((t & 1) as u64) << (self.o % 64);
+            self.o += 1;
+            self.kt += t & 1;
+            self.kn += !t & 1;
+        }
+    }
 }
 
 /// The storage index of wall candidate `c` of `inner` followed by `outer`.
