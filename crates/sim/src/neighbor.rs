@@ -203,6 +203,8 @@ pub(crate) struct NeighborList {
     /// that pair touched at the build, so that a sum over the pairs can be taken in row order
     /// ([`NeighborList::row_order`]).
     touched: Vec<u64>,
+    /// Scratch of a build on two threads: the pairs whose partner entry the first half left.
+    cross: Vec<u32>,
     /// Per chunk of [`BLOCK`] pairs: the smallest storage index read by the pairs of this chunk
     /// and every later one (padding excluded).
     pub chunk_floor: Vec<u32>,
@@ -280,7 +282,7 @@ impl NeighborList {
             ("cell grid", cap(&self.cell_start)),
             (
                 "blocks",
-                cap(&self.blocks) + cap(&self.chunk_reach) + cap(&self.chunk_floor) + cap(&self.own) + cap(&self.touched),
+                cap(&self.blocks) + cap(&self.chunk_reach) + cap(&self.chunk_floor) + cap(&self.own) + cap(&self.touched) + cap(&self.cross),
             ),
             ("wall candidates", cap(&self.inner) + cap(&self.outer) + cap(&self.walls_by_index)),
         ]
@@ -567,84 +569,120 @@ impl NeighborList {
         // no branch on the entries, and then each converts its own entry and its partner's.
         debug_assert!(n < TOUCH as usize);
         let pairs = self.offsets[n] as usize / 2;
-        self.pair_a.resize(pairs + 1, 0);
-        self.pair_b.resize(pairs + 1, 0);
+        self.pair_a.resize(pairs, 0);
+        self.pair_b.resize(pairs, 0);
         let entries = self.incidence.len();
         self.incidence.resize(entries + SCAN, 0);
-        let (inc, off, id) = (&mut self.incidence[..], &self.offsets[..], &state.id[..]);
-        let (pa, pb) = (&mut self.pair_a[..], &mut self.pair_b[..]);
+        // Per pair, also its effective mass (unless all disks have one mass) and its radius
+        // classes (when there are at most four radii).
+        let uniform = state.uniform_mass().is_some();
+        self.uniform_meff = state.uniform_mass().map(|m0| crate::contact::effective_mass(m0, m0));
+        self.pair_meff.clear();
+        self.pair_meff.resize(if uniform { 0 } else { pairs }, 0.0);
+        self.class_table = ClassTable::of_radii(&state.radius);
+        self.disk_class.clear();
+        self.pair_class.clear();
+        if let Some(t) = &self.class_table {
+            self.disk_class.extend(state.radius.iter().map(|&r| radius_class(&t.radius, r)));
+            self.pair_class.resize(pairs, 0);
+        }
+        let disks = Disks {
+            id: &state.id,
+            mass: (!uniform).then(|| &state.mass_storage()[..]),
+            class: self.class_table.map(|_| &self.disk_class[..]),
+        };
+        let (inc, off) = (&mut self.incidence[..], &self.offsets[..]);
         // Each block's own pairs (those of its rows' partners of higher storage index) are
         // numbered together, those touching at the build first, then the others, each in row
         // order: the kernels skip a group of pairs none of which touches, and most of the
         // others stay apart until the next build.
-        let mut base = 0usize;
+        // First each block's new pairs are counted, and those touching at the search (`TOUCH`,
+        // the ordering hint: its test is the kernels' up to rounding), on two threads (halves of
+        // the blocks) when `parallel`; then the numbering, on two threads the same way. The
+        // first half leaves the partner entries of its pairs with the second half's rows, the
+        // cross pairs, to be converted after both.
+        let blocks = n.div_ceil(BLOCK);
+        let split = if parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1 {
+            blocks / 2
+        } else {
+            blocks
+        };
         self.own.clear();
-        self.touched.clear();
-        self.touched.resize(pairs.div_ceil(64), 0);
-        let touched = &mut self.touched[..];
-        // The gathered new entries (entry, row) of part of a block.
-        let mut gathered = [[0u32; 2]; GATHER];
-        // The touch bits of the pairs `word * 64..` in row order, not yet stored.
-        let (mut word, mut bits) = (0usize, 0u64);
-        for b0 in (0..n).step_by(BLOCK) {
-            let rows = b0..(b0 + BLOCK).min(n);
-            // First the block's new pairs are counted, and those touching at the search
-            // (`TOUCH`, the ordering hint: its test is the kernels' up to rounding).
-            let (mut touching, mut total) = (0usize, 0usize);
-            for i in rows.clone() {
-                for &v in &inc[off[i] as usize..off[i + 1] as usize] {
-                    let new = (v & DONE == 0) & ((v & !TOUCH) as usize > i);
-                    total += usize::from(new);
-                    touching += usize::from(new & (v & TOUCH != 0));
-                }
+        self.own.resize(blocks, [0, 0]);
+        {
+            let (own1, own2) = self.own.split_at_mut(split);
+            let inc = &*inc;
+            if split < blocks {
+                rayon::join(|| count_new(inc, off, 0, own1), || count_new(inc, off, split, own2));
+            } else {
+                count_new(inc, off, 0, own1);
             }
-            self.own.push([base as u32, touching as u32]);
-            let mut at = Numbering {
-                kt: base,
-                kn: base + touching,
-                o: base,
-                word,
-                bits,
-            };
-            let mut g = 0usize;
-            for i in rows {
-                for e in off[i] as usize..off[i + 1] as usize {
-                    let v = inc[e];
-                    let new = (v & DONE == 0) & ((v & !TOUCH) as usize > i);
-                    gathered[g] = [e as u32, i as u32];
-                    g += usize::from(new);
-                    if g == GATHER {
-                        at.convert(&gathered, inc, off, id, pa, pb, touched);
-                        g = 0;
-                    }
-                }
-            }
-            at.convert(&gathered[..g], inc, off, id, pa, pb, touched);
-            (word, bits) = (at.word, at.bits);
-            debug_assert_eq!((at.kt, at.kn), (base + touching, base + total));
+        }
+        let mut base = 0u32;
+        for own in &mut self.own {
+            let total = own[0];
+            own[0] = base;
             base += total;
         }
-        if let Some(w) = touched.get_mut(word) {
-            *w |= bits;
+        debug_assert_eq!(base as usize, pairs);
+        self.touched.clear();
+        self.touched.resize(pairs.div_ceil(64), 0);
+        let k_split = self.own.get(split).map_or(pairs, |o| o[0] as usize);
+        let (e_split, w_split) = (off[(split * BLOCK).min(n)] as usize, k_split / 64);
+        let (inc1, inc2) = inc.split_at_mut(e_split);
+        let (out1, out2) = PairOut::split(&mut self.pair_a, &mut self.pair_b, &mut self.pair_meff, &mut self.pair_class, k_split);
+        let (touched1, touched2) = self.touched.split_at_mut(w_split);
+        let (own, cross) = (&self.own[..], &mut self.cross);
+        // Room for as many cross pairs as twice the last build's, so that a build allocates
+        // nothing unless the disks were mixed up.
+        cross.reserve(2 * cross.len() + 64);
+        cross.clear();
+        let first = Numbering {
+            kt: 0,
+            kn: 0,
+            o: 0,
+            word: 0,
+            bits: 0,
+            e0: 0,
+            k0: 0,
+            w0: 0,
+            rows: (split * BLOCK).min(n),
+        };
+        let second = Numbering {
+            kt: 0,
+            kn: 0,
+            o: k_split,
+            word: w_split,
+            bits: 0,
+            e0: e_split,
+            k0: k_split,
+            w0: w_split,
+            rows: n,
+        };
+        let (first, second) = if split < blocks {
+            rayon::join(
+                || first.number(0..split, own, inc1, off, disks, out1, touched1, Some(cross)),
+                || second.number(split..blocks, own, inc2, off, disks, out2, touched2, None),
+            )
+        } else {
+            (first.number(0..split, own, inc1, off, disks, out1, touched1, None), second)
+        };
+        for at in [&first, &second] {
+            if let Some(w) = self.touched.get_mut(at.word) {
+                *w |= at.bits;
+            }
         }
-        let k = base;
-        debug_assert_eq!(k, pairs);
+        for &k in &self.cross {
+            let k = k as usize;
+            let (a, b) = (self.pair_a[k] as usize, self.pair_b[k] as usize);
+            let (i, j) = (a.min(b), a.max(b));
+            let row = &mut self.incidence[off[j] as usize..off[j + 1] as usize];
+            let f = row.iter().position(|&w| w & !TOUCH == i as u32).expect("the list is symmetric");
+            row[f] = (slot(k, usize::from(i == a)) | DONE as usize) as u32;
+        }
         self.incidence.truncate(entries);
         debug_assert!(self.incidence.iter().all(|&e| e & DONE != 0));
         self.incidence.iter_mut().for_each(|e| *e &= !DONE);
-        self.pair_a.truncate(pairs);
-        self.pair_b.truncate(pairs);
-        self.pair_meff.clear();
-        let uniform = state.uniform_mass().is_some();
-        self.uniform_meff = state.uniform_mass().map(|m0| crate::contact::effective_mass(m0, m0));
-        if !uniform {
-            let (pa, pb) = (&self.pair_a, &self.pair_b);
-            self.pair_meff.extend(
-                pa.iter()
-                    .zip(pb)
-                    .map(|(&a, &b)| crate::contact::effective_mass(state.mass(a as usize), state.mass(b as usize))),
-            );
-        }
         self.pairs = pairs;
         while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
             self.pair_a.push(n as u32 - 1);
@@ -652,16 +690,10 @@ impl NeighborList {
             if !uniform {
                 self.pair_meff.push(1.0);
             }
-        }
-        self.class_table = ClassTable::of_radii(&state.radius);
-        self.pair_class.clear();
-        self.disk_class.clear();
-        if let Some(t) = &self.class_table {
-            self.disk_class.extend(state.radius.iter().map(|&r| radius_class(&t.radius, r)));
             // (The padding pairs' `b`, the far record, has the last disk's radius.)
-            let (pa, pb, dc) = (&self.pair_a, &self.pair_b, &self.disk_class[..]);
-            self.pair_class
-                .extend(pa.iter().zip(pb).map(|(&a, &b)| dc[a as usize] | dc[(b as usize).min(n - 1)] << 2));
+            if self.class_table.is_some() {
+                self.pair_class.push(self.disk_class[n - 1] | self.disk_class[n - 1] << 2);
+            }
         }
         self.index_blocks();
         // The lists grew by doubling: give back what is far beyond a few percent of headroom
@@ -777,52 +809,184 @@ const DONE: u32 = 1 << 31;
 /// Room after the incidence to read any row's first `SCAN` entries.
 const SCAN: usize = 8;
 
-/// Where the numbering of a block's new pairs stands: the next numbers of a touching and of
-/// an other pair, the row-order number of the next pair, and the touch bits of the pairs
-/// `word * 64..` in row order, not yet stored.
+/// Each block's new pairs (partners of higher storage index) and the touching ones among
+/// them, as `own[b - first] = [total, touching]`, from the raw rows (partner indices).
+fn count_new(inc: &[u32], off: &[u32], first: usize, own: &mut [[u32; 2]]) {
+    let n = off.len() - 1;
+    for (b, own) in (first..).zip(own) {
+        let (mut touching, mut total) = (0u32, 0u32);
+        for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+            for &v in &inc[off[i] as usize..off[i + 1] as usize] {
+                let new = (v & !TOUCH) as usize > i;
+                total += u32::from(new);
+                touching += u32::from(new & (v & TOUCH != 0));
+            }
+        }
+        *own = [total, touching];
+    }
+}
+
+/// What the numbering reads of each disk: its id, and its mass and radius class when the
+/// pairs keep their own.
+#[derive(Clone, Copy)]
+struct Disks<'a> {
+    id: &'a [u64],
+    mass: Option<&'a [f64]>,
+    class: Option<&'a [u8]>,
+}
+
+/// What the numbering writes of each pair of a range: its ends, and its effective mass and
+/// radius classes (empty when not kept).
+struct PairOut<'a> {
+    a: &'a mut [u32],
+    b: &'a mut [u32],
+    meff: &'a mut [f64],
+    class: &'a mut [u8],
+}
+
+impl<'a> PairOut<'a> {
+    /// The pairs before `k` and the others.
+    fn split(a: &'a mut [u32], b: &'a mut [u32], meff: &'a mut [f64], class: &'a mut [u8], k: usize) -> (Self, Self) {
+        let (a1, a2) = a.split_at_mut(k);
+        let (b1, b2) = b.split_at_mut(k);
+        let (m1, m2) = meff.split_at_mut(k.min(meff.len()));
+        let (c1, c2) = class.split_at_mut(k.min(class.len()));
+        (
+            PairOut {
+                a: a1,
+                b: b1,
+                meff: m1,
+                class: c1,
+            },
+            PairOut {
+                a: a2,
+                b: b2,
+                meff: m2,
+                class: c2,
+            },
+        )
+    }
+
+    /// Pair `k` of this range has ends `a` and `b`.
+    #[inline]
+    fn set(&mut self, k: usize, a: usize, b: usize, disks: Disks) {
+        self.a[k] = a as u32;
+        self.b[k] = b as u32;
+        if let Some(m) = disks.mass {
+            self.meff[k] = crate::contact::effective_mass(m[a], m[b]);
+        }
+        if let Some(c) = disks.class {
+            self.class[k] = c[a] | c[b] << 2;
+        }
+    }
+}
+
+/// Where a numbering of the new pairs of consecutive blocks stands: the next numbers of a
+/// touching and of an other pair, the row-order number of the next pair, and the touch bits
+/// of the pairs `word * 64..` in row order, not yet stored. It holds the incidence from entry
+/// `e0` on, the pair ends from pair `k0` on and the touch bits from word `w0` on, and the rows
+/// below `rows`: a pair with a partner from `rows` on is a cross pair, whose partner entry is
+/// left for later.
 struct Numbering {
     kt: usize,
     kn: usize,
     o: usize,
     word: usize,
     bits: u64,
+    e0: usize,
+    k0: usize,
+    w0: usize,
+    rows: usize,
 }
 
 impl Numbering {
-    /// Numbers the new pairs of the `gathered` (entry, row) in order: writes their ends and
-    /// turns their two entries into `slot(k, s) | DONE`.
+    /// Numbers the new pairs of `blocks` (`own[b] = [first pair, touching pairs]`), the cross
+    /// pairs' numbers into `cross`.
     #[allow(clippy::too_many_arguments)]
-    fn convert(&mut self, gathered: &[[u32; 2]], inc: &mut [u32], off: &[u32], id: &[u64], pa: &mut [u32], pb: &mut [u32], touched: &mut [u64]) {
+    fn number(
+        mut self,
+        blocks: std::ops::Range<usize>,
+        own: &[[u32; 2]],
+        inc: &mut [u32],
+        off: &[u32],
+        disks: Disks,
+        mut out: PairOut,
+        touched: &mut [u64],
+        mut cross: Option<&mut Vec<u32>>,
+    ) -> Self {
+        let n = off.len() - 1;
+        // The gathered new entries (entry, row) of part of a block.
+        let mut gathered = [[0u32; 2]; GATHER];
+        for b in blocks {
+            let [base, touching] = own[b].map(|x| x as usize);
+            debug_assert_eq!(self.o, base);
+            (self.kt, self.kn) = (base, base + touching);
+            let mut g = 0usize;
+            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                for e in off[i] as usize..off[i + 1] as usize {
+                    let v = inc[e - self.e0];
+                    let new = (v & DONE == 0) & ((v & !TOUCH) as usize > i);
+                    gathered[g] = [e as u32, i as u32];
+                    g += usize::from(new);
+                    if g == GATHER {
+                        self.convert(&gathered, inc, off, disks, &mut out, touched, &mut cross);
+                        g = 0;
+                    }
+                }
+            }
+            self.convert(&gathered[..g], inc, off, disks, &mut out, touched, &mut cross);
+            debug_assert_eq!(self.kt, base + touching);
+            debug_assert!(own.get(b + 1).is_none_or(|o| o[0] as usize == self.kn));
+        }
+        self
+    }
+
+    /// Numbers the new pairs of the `gathered` (entry, row) in order: writes their ends and
+    /// turns their two entries into `slot(k, s) | DONE` (a cross pair's own entry only).
+    #[allow(clippy::too_many_arguments)]
+    fn convert(
+        &mut self,
+        gathered: &[[u32; 2]],
+        inc: &mut [u32],
+        off: &[u32],
+        disks: Disks,
+        out: &mut PairOut,
+        touched: &mut [u64],
+        cross: &mut Option<&mut Vec<u32>>,
+    ) {
         // Selects by masks (all ones or zero), so that no branch depends on the entries.
         let pick = |m: usize, yes: usize, no: usize| no ^ ((no ^ yes) & m);
         for &[e, i] in gathered {
-            let (e, i) = (e as usize, i as usize);
+            let (e, i) = (e as usize - self.e0, i as usize);
             let v = inc[e];
             let t = usize::from(v & TOUCH != 0).wrapping_neg();
             let j = (v & !TOUCH) as usize;
             let k = pick(t, self.kt, self.kn);
-            let i_is_a = id[i] < id[j];
+            let i_is_a = disks.id[i] < disks.id[j];
             let (a, b) = if i_is_a { (i, j) } else { (j, i) };
-            pa[k] = a as u32;
-            pb[k] = b as u32;
+            out.set(k - self.k0, a, b, disks);
             inc[e] = (slot(k, usize::from(!i_is_a)) | DONE as usize) as u32;
-            // The partner's entry for `i`: the one raw entry of row `j` equal to `i`.
-            let (r0, len) = (off[j] as usize, (off[j + 1] - off[j]) as usize);
-            let mut f = e;
-            if len <= SCAN {
-                let hits = inc[r0..r0 + SCAN]
-                    .iter()
-                    .enumerate()
-                    .fold(0u32, |h, (t, &w)| h | u32::from(w & !TOUCH == i as u32) << t);
-                let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
-                f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
-            } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w & !TOUCH == i as u32) {
-                f = r0 + t;
+            if j < self.rows {
+                // The partner's entry for `i`: the one raw entry of row `j` equal to `i`.
+                let (r0, len) = (off[j] as usize - self.e0, (off[j + 1] - off[j]) as usize);
+                let mut f = e;
+                if len <= SCAN && r0 + SCAN <= inc.len() {
+                    let hits = inc[r0..r0 + SCAN]
+                        .iter()
+                        .enumerate()
+                        .fold(0u32, |h, (t, &w)| h | u32::from(w & !TOUCH == i as u32) << t);
+                    let t = (hits & ((1 << len) - 1) | 1 << SCAN).trailing_zeros() as usize;
+                    f = pick(usize::from(t < SCAN).wrapping_neg(), r0 + t, e);
+                } else if let Some(t) = inc[r0..r0 + len].iter().position(|&w| w & !TOUCH == i as u32) {
+                    f = r0 + t;
+                }
+                debug_assert_ne!(f, e, "the list is symmetric");
+                inc[f] = (slot(k, usize::from(i_is_a)) | DONE as usize) as u32;
+            } else if let Some(cross) = cross {
+                cross.push(k as u32);
             }
-            debug_assert_ne!(f, e, "the list is symmetric");
-            inc[f] = (slot(k, usize::from(i_is_a)) | DONE as usize) as u32;
             if self.o / 64 != self.word {
-                touched[self.word] |= self.bits;
+                touched[self.word - self.w0] |= self.bits;
                 (self.word, self.bits) = (self.o / 64, 0);
             }
             self.bits |= ((t & 1) as u64) << (self.o % 64);
@@ -912,9 +1076,14 @@ mod tests {
             .collect()
     }
 
-    /// Offsets, incidence and pair ends, one after another.
+    /// Offsets, incidence, pair ends, the blocks' own pairs and the touch bits, one after
+    /// another.
     fn lists(nl: &NeighborList) -> Vec<u32> {
-        [&nl.offsets[..], &slots(nl)[..], &nl.pair_a, &nl.pair_b].concat()
+        let own: Vec<u32> = nl.own.iter().flatten().copied().collect();
+        let touched: Vec<u32> = nl.touched.iter().flat_map(|&w| [w as u32, (w >> 32) as u32]).collect();
+        let meff: Vec<u32> = nl.pair_meff.iter().flat_map(|m| [m.to_bits() as u32, (m.to_bits() >> 32) as u32]).collect();
+        let class: Vec<u32> = nl.pair_class.iter().map(|&c| u32::from(c)).collect();
+        [&nl.offsets[..], &slots(nl)[..], &nl.pair_a, &nl.pair_b, &own, &touched, &meff, &class].concat()
     }
 
     /// A re-sort moves every disk's values with it: per-disk masses, and equal masses held
@@ -1119,13 +1288,24 @@ mod tests {
             }
             dense.r_out = 36.0;
             dense.r_in = 1.2;
-            for state in [&sparse, &dense] {
+            // Masses by area, so that each pair keeps its own effective mass.
+            let by_area = |s: &State| {
+                let mass = s.radius.iter().map(|r| r * r).collect();
+                State::at_rest(s.xs().collect(), s.ys().collect(), s.radius.clone(), mass, s.r_in, s.r_out).unwrap()
+            };
+            let (heavy, uniform) = (by_area(&dense), sparse.uniform_mass().is_some());
+            assert!(uniform && heavy.uniform_mass().is_none());
+            // Unsorted (most pairs cross the halves) and sorted into cells (few do).
+            for (state, sort) in [(&sparse, 0), (&heavy, 0), (&sparse, 1), (&heavy, 1)] {
                 let (mut a, mut b) = (state.clone(), state.clone());
                 let (mut serial, mut parallel) = (NeighborList::default(), NeighborList::default());
-                serial.build(&mut a, 0.3, 0, false);
-                parallel.build(&mut b, 0.3, 0, true);
+                serial.build(&mut a, 0.3, sort, false);
+                parallel.build(&mut b, 0.3, sort, true);
                 assert!(parallel.incidence.len() > 3000);
+                assert!(!parallel.cross.is_empty());
+                assert!(parallel.class_table.is_some());
                 assert_eq!(lists(&serial), lists(&parallel));
+                assert_eq!(a.id, b.id);
             }
             // One list, sparse then dense: the estimate from the sparse build is too small.
             let (mut a, mut b) = (sparse.clone(), dense.clone());
