@@ -225,6 +225,10 @@ pub(crate) struct NeighborList {
     /// Predicts every sweep of several steps clear of list checks (tests of the restarts).
     #[cfg(test)]
     pub predict_clear: bool,
+    /// Builds at a long run's first step as a run with sweeps does, on single steps too
+    /// (tests of the sweeps).
+    #[cfg(test)]
+    pub early_build: bool,
     r_in0: f64,
     skin: f64,
     built: bool,

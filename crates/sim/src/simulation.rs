@@ -560,7 +560,8 @@ impl Simulation {
         let (mut drift2, mut nonfinite) = self.initial_integrate(dt, dtf, parallel);
         let advance = self.integrator_step(dt, dtf);
         // Several steps per sweep (from the first build of this run, whose state a restart
-        // goes back to if a sweep crosses a list check), or one.
+        // goes back to if a sweep crosses a list check; a long run builds at its first step),
+        // or one.
         let per_sweep = self.steps_per_sweep();
         let mut restart: Option<Restart> = None;
         let mut resumed = false;
@@ -574,6 +575,11 @@ impl Simulation {
                 (self.state.r_in, self.state.v_in) = schedule.get(self.state.step, &mut wall);
                 let builds = self.nl.builds;
                 self.ensure_neighbors(drift2, nonfinite)?;
+                if s == 0 && self.nl.builds == builds && self.builds_early(per_sweep, steps) {
+                    let parallel = self.parallel();
+                    self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
+                    self.sweeps.early_builds += 1;
+                }
                 if per_sweep > 1 && self.nl.builds != builds {
                     restart = Some(self.keep_restart(s));
                     schedule.keep_from(self.state.step);
@@ -1240,7 +1246,7 @@ mod tests {
             b
         };
         // (On two threads: two slabs for single steps, the sweeps' steps in two groups.)
-        let run = |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool| {
+        let run = |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool, early: bool| {
             let p = SimParams {
                 wall_model: model,
                 parallel_min_disks: if threads > 1 { 1 } else { usize::MAX },
@@ -1252,6 +1258,7 @@ mod tests {
                 sim.set_kernel(kernel).unwrap();
                 sim.set_steps_per_sweep(per_sweep, 0).unwrap();
                 sim.nl.predict_clear = forced;
+                sim.nl.early_build = early;
                 sim.setup_forces().unwrap();
                 for steps in [700, 1, 2, 333, 900] {
                     sim.run_steps(steps, wall).unwrap();
@@ -1264,8 +1271,36 @@ mod tests {
             .map(|&k| (k, WallModel::Lammps))
             .chain([(Kernel::detect(), WallModel::Geometric)]);
         for (kernel, model) in cases {
-            let single = run(kernel, model, 1, 1, false);
-            assert_eq!(single.sweep_stats(), SweepStats::default());
+            // Single steps with the sweeps' early builds (three runs are long enough), and
+            // without: the same state.
+            let single = run(kernel, model, 1, 1, false, true);
+            let early_builds = 3;
+            assert_eq!(
+                single.sweep_stats(),
+                SweepStats {
+                    early_builds,
+                    ..SweepStats::default()
+                }
+            );
+            let plain = run(kernel, model, 1, 1, false, false);
+            assert_eq!(plain.sweep_stats(), SweepStats::default());
+            // (Disk by disk in id order: the lists were re-sorted at other steps.)
+            let by_id = |sim: &Simulation| {
+                let st = &sim.state;
+                let mut disks: Vec<(u64, [u64; 6])> = (0..st.len())
+                    .map(|i| {
+                        (
+                            st.id[i],
+                            [st.pv[i].0[0], st.pv[i].0[1], st.pv[i].0[2], st.pv[i].0[3], st.fx[i], st.fy[i]].map(f64::to_bits),
+                        )
+                    })
+                    .collect();
+                disks.sort_unstable();
+                let l = sim.wall_loads();
+                (disks, [l.inner.fx, l.inner.fy, l.outer.fx, l.outer.fy].map(f64::to_bits), st.step)
+            };
+            assert!(by_id(&plain) == by_id(&single), "{kernel:?}, {model:?}: the early builds changed bits");
+            assert!(plain.nl.builds < single.nl.builds);
             assert!(
                 single.nl.builds >= 8 && single.nl.sorts >= 2,
                 "{} builds, {} sorts",
@@ -1282,8 +1317,9 @@ mod tests {
                 .iter()
                 .flat_map(|&t| [(t, 2, false), (t, 3, false), (t, 4, false), (t, 8, false), (t, 4, true), (t, 6, true)]);
             for (threads, per_sweep, forced) in variants {
-                let sim = run(kernel, model, threads, per_sweep, forced);
+                let sim = run(kernel, model, threads, per_sweep, forced, false);
                 let SweepStats { sweeps, restarts, .. } = sim.sweep_stats();
+                assert_eq!(sim.sweep_stats().early_builds, early_builds);
                 assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
                 assert!(
                     bits(&sim) == bits(&single),
@@ -1482,6 +1518,9 @@ pub struct SweepStats {
     /// Sweeps that crossed a list check and were undone (the run went back to its last build
     /// and on in single steps).
     pub restarts: u64,
+    /// Lists built at a run's first step (of at least [`EARLY_BUILD_MIN_STEPS`]) so that its
+    /// sweeps start there, when the list was not due for a rebuild.
+    pub early_builds: u64,
 }
 
 /// From this many disks on a run advances several steps per sweep over the disks (below,
@@ -1492,6 +1531,13 @@ pub const SWEEP_MIN_DISKS: usize = 50_000;
 /// check with each drift this many times as long as the last (the drifts change little from
 /// step to step; a sweep that crosses a check anyway is undone, which costs time, not bits).
 const SWEEP_DRIFT_GROWTH: f64 = 1.5;
+
+/// A run of at least this many steps with several steps per sweep rebuilds the list at its
+/// first step (unless that step rebuilds it anyway): the sweeps start from a build of the
+/// run, and the list's own next build may be a few hundred steps away. A build costs about
+/// as much as the time the sweeps save over a few dozen steps; where the list is built
+/// changes no bit.
+pub const EARLY_BUILD_MIN_STEPS: u64 = 100;
 
 /// Steps per sweep by default ([`Simulation::set_steps_per_sweep`]).
 pub const STEPS_PER_SWEEP: usize = 6;
@@ -1784,6 +1830,14 @@ impl Simulation {
     fn steps_per_sweep(&self) -> usize {
         let (steps, min_disks) = self.sweep;
         if self.state.len() < min_disks.max(1) { 1 } else { steps }
+    }
+
+    /// Whether a run of `steps` steps, `per_sweep` per sweep, builds the list at its first
+    /// step ([`EARLY_BUILD_MIN_STEPS`]).
+    fn builds_early(&self, per_sweep: usize, steps: u64) -> bool {
+        #[cfg(test)]
+        let per_sweep = if self.nl.early_build { per_sweep.max(2) } else { per_sweep };
+        per_sweep > 1 && steps >= EARLY_BUILD_MIN_STEPS
     }
 
     /// Whether the list's bound on the displacements is sure, with room to spare, to stay
