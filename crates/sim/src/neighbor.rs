@@ -229,6 +229,10 @@ pub(crate) struct NeighborList {
     /// (tests of the sweeps).
     #[cfg(test)]
     pub early_build: bool,
+    /// Starts the second thread of a sweep's rounds only after the first is done, as when
+    /// the pool has no thread free (tests of the sweeps).
+    #[cfg(test)]
+    pub second_late: bool,
     r_in0: f64,
     skin: f64,
     built: bool,

@@ -10,6 +10,7 @@ use crate::pass::{DiskChunk, PairSums, Step};
 use crate::state::{PosVel, State};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// What one wall felt in the last force evaluation.
@@ -595,7 +596,7 @@ impl Simulation {
                     // no wall of a later step may be invalid or call for a rebuild.
                     let mut k = 1;
                     if restart.is_some() {
-                        let most = (per_sweep as u64).min(steps - 1 - s) as usize;
+                        let most = ((self.sweep_threads() * per_sweep) as u64).min(steps - 1 - s) as usize;
                         while k < most {
                             let (r_in, _) = schedule.get(step + k as u64, &mut wall);
                             let (nr, nv) = schedule.get(step + k as u64 + 1, &mut wall);
@@ -609,7 +610,7 @@ impl Simulation {
                         }
                     }
                     if k > 1 {
-                        let mut later = [(0.0, 0.0); MAX_STEPS_PER_SWEEP];
+                        let mut later = [(0.0, 0.0); MAX_SWEEP_STEPS];
                         for (j, w) in later[..k - 1].iter_mut().enumerate() {
                             *w = schedule.get(step + j as u64 + 1, &mut wall);
                         }
@@ -1245,8 +1246,9 @@ mod tests {
             b.extend([st.step, sim.nl.builds, sim.nl.sorts, sim.nl.checks]);
             b
         };
-        // (On two threads: two slabs for single steps, the sweeps' steps in two groups.)
-        let run = |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool, early: bool| {
+        // (On two threads: two slabs for single steps, the sweeps' steps in rounds.)
+        // (`late`: the second thread of a sweep's rounds starts when the first is done.)
+        let run = |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool, early: bool, late: bool| {
             let p = SimParams {
                 wall_model: model,
                 parallel_min_disks: if threads > 1 { 1 } else { usize::MAX },
@@ -1259,6 +1261,7 @@ mod tests {
                 sim.set_steps_per_sweep(per_sweep, 0).unwrap();
                 sim.nl.predict_clear = forced;
                 sim.nl.early_build = early;
+                sim.nl.second_late = late;
                 sim.setup_forces().unwrap();
                 for steps in [700, 1, 2, 333, 900] {
                     sim.run_steps(steps, wall).unwrap();
@@ -1273,7 +1276,7 @@ mod tests {
         for (kernel, model) in cases {
             // Single steps with the sweeps' early builds (three runs are long enough), and
             // without: the same state.
-            let single = run(kernel, model, 1, 1, false, true);
+            let single = run(kernel, model, 1, 1, false, true, false);
             let early_builds = 3;
             assert_eq!(
                 single.sweep_stats(),
@@ -1282,7 +1285,7 @@ mod tests {
                     ..SweepStats::default()
                 }
             );
-            let plain = run(kernel, model, 1, 1, false, false);
+            let plain = run(kernel, model, 1, 1, false, false, false);
             assert_eq!(plain.sweep_stats(), SweepStats::default());
             // (Disk by disk in id order: the lists were re-sorted at other steps.)
             let by_id = |sim: &Simulation| {
@@ -1313,17 +1316,33 @@ mod tests {
             } else {
                 &both[..1]
             };
+            // On two threads also with the second thread late to start (the first then takes
+            // every round).
             let variants = threads
                 .iter()
-                .flat_map(|&t| [(t, 2, false), (t, 3, false), (t, 4, false), (t, 8, false), (t, 4, true), (t, 6, true)]);
-            for (threads, per_sweep, forced) in variants {
-                let sim = run(kernel, model, threads, per_sweep, forced, false);
-                let SweepStats { sweeps, restarts, .. } = sim.sweep_stats();
+                .flat_map(|&t| {
+                    [
+                        (t, 2, false, false),
+                        (t, 3, false, false),
+                        (t, 4, false, false),
+                        (t, 8, false, false),
+                        (t, 4, true, false),
+                        (t, 6, true, false),
+                    ]
+                })
+                .chain(threads.iter().filter(|&&t| t == 2).flat_map(|&t| [(t, 6, false, true), (t, 3, true, true)]));
+            for (threads, per_sweep, forced, late) in variants {
+                let sim = run(kernel, model, threads, per_sweep, forced, false, late);
+                let SweepStats { sweeps, steps, restarts, .. } = sim.sweep_stats();
                 assert_eq!(sim.sweep_stats().early_builds, early_builds);
                 assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
+                // (On two threads most sweeps take twice the steps per sweep, in rounds.)
+                if threads == 2 && !forced {
+                    assert!(steps > sweeps * per_sweep as u64, "{steps} steps in {sweeps} sweeps");
+                }
                 assert!(
                     bits(&sim) == bits(&single),
-                    "{kernel:?}, {model:?}, {threads} thread(s), {per_sweep} steps per sweep, forced {forced}: other bits"
+                    "{kernel:?}, {model:?}, {threads} thread(s), {per_sweep} steps per sweep, forced {forced}, late {late}: other bits"
                 );
                 if forced {
                     assert!(restarts > 3, "{kernel:?}: {restarts} restarts");
@@ -1545,6 +1564,14 @@ pub const STEPS_PER_SWEEP: usize = 6;
 /// The most steps one sweep over the disks advances ([`Simulation::set_steps_per_sweep`]).
 pub const MAX_STEPS_PER_SWEEP: usize = 8;
 
+/// On two threads a sweep may take twice the steps per sweep, in rounds: the threads take
+/// turns, each with its half of the windows, so that one thread starts its next round while
+/// the other finishes its last.
+const MAX_SWEEP_STEPS: usize = 2 * MAX_STEPS_PER_SWEEP;
+
+/// The most rounds of a sweep on two threads (two per thread).
+const MAX_ROUNDS: usize = 4;
+
 /// A wall as one step's force pass sees it (the scalar loop, and the AVX-512 one in
 /// `crate::walls`).
 #[derive(Debug, Clone, Copy)]
@@ -1674,6 +1701,83 @@ struct SweepInputs<'a> {
     n: usize,
     walls: WallAdds<'a>,
     adv: Advance<'a>,
+}
+
+/// The rounds of a sweep on two threads: consecutive steps, taken in turn by the calling
+/// thread (even rounds, the first of the windows) and another (odd rounds, the rest), each
+/// round following the one before through its progress counter.
+struct Rounds<'w> {
+    waves: [Mutex<&'w mut [Wave]>; MAX_ROUNDS],
+    count: usize,
+    /// A round is run by the thread that claims it: the other thread claims its rounds in
+    /// order and stops at the first it finds taken; this thread takes any round the other
+    /// has not claimed when it gets there (so that it never waits for a thread that is not
+    /// running, when the pool has none free), and then all the rest.
+    claimed: [AtomicBool; MAX_ROUNDS],
+    progress: [AtomicUsize; MAX_ROUNDS],
+}
+
+impl<'w> Rounds<'w> {
+    /// The steps of `waves` in rounds of `sizes[0]`, `sizes[1]`, `sizes[0]`, ... steps.
+    fn new(mut waves: &'w mut [Wave], sizes: [usize; 2]) -> Self {
+        let mut rounds: [Mutex<&'w mut [Wave]>; MAX_ROUNDS] = Default::default();
+        let mut count = 0;
+        debug_assert!(sizes[0] > 0 && sizes[1] > 0 && waves.len() <= MAX_ROUNDS / 2 * (sizes[0] + sizes[1]));
+        while !waves.is_empty() {
+            let (round, rest) = waves.split_at_mut(sizes[count % 2].min(waves.len()));
+            rounds[count] = Mutex::new(round);
+            waves = rest;
+            count += 1;
+        }
+        Rounds {
+            waves: rounds,
+            count,
+            claimed: Default::default(),
+            progress: Default::default(),
+        }
+    }
+
+    /// Runs the rounds, round `r` with the windows `rings[r % 2]`; with `late`, the other
+    /// thread starts only after this one is done (tests).
+    fn run(&self, inputs: &SweepInputs, rings: [&mut [Vec<[f64; 2]>]; 2], abort: &AtomicBool, late: bool) {
+        let rings = rings.map(Mutex::new);
+        let round = |r: usize| {
+            // (Uncontended: a round runs after the one before it on the same windows is done,
+            // as its last block waits for the whole step before it.)
+            let mut waves = self.waves[r].lock().unwrap_or_else(|e| e.into_inner());
+            let mut rings = rings[r % 2].lock().unwrap_or_else(|e| e.into_inner());
+            let after = r.checked_sub(1).map(|q| &self.progress[q]);
+            let publish = (r + 1 < self.count).then(|| &self.progress[r]);
+            inputs.run_group(&mut waves, &mut rings, after, publish, abort);
+        };
+        let claim = |r: usize| self.claimed[r].compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire).is_ok();
+        let skip_all = AtomicBool::new(false);
+        // (`join` runs the first here; the second runs on another thread when one is free,
+        // else here after the first, when it finds every round taken.)
+        rayon::join(
+            || {
+                for r in 0..self.count {
+                    if r % 2 == 0 || claim(r) {
+                        round(r);
+                    }
+                }
+                skip_all.store(late, Ordering::Release);
+            },
+            || {
+                if late {
+                    while !skip_all.load(Ordering::Acquire) {
+                        std::hint::spin_loop();
+                    }
+                }
+                for r in (1..self.count).step_by(2) {
+                    if !claim(r) {
+                        break;
+                    }
+                    round(r);
+                }
+            },
+        );
+    }
 }
 
 impl SweepInputs<'_> {
@@ -1806,8 +1910,9 @@ impl SweepInputs<'_> {
 
 impl Simulation {
     /// Sets how many steps one sweep over the disks may advance in [`Simulation::run_steps`]
-    /// (1 to [`MAX_STEPS_PER_SWEEP`]) and from how many disks on; the defaults are
-    /// [`STEPS_PER_SWEEP`] and [`SWEEP_MIN_DISKS`]. Only speed depends on it, never a bit of the results.
+    /// (1 to [`MAX_STEPS_PER_SWEEP`]; on two threads a sweep takes up to twice as many, in
+    /// rounds) and from how many disks on; the defaults are [`STEPS_PER_SWEEP`] and
+    /// [`SWEEP_MIN_DISKS`]. Only speed depends on it, never a bit of the results.
     pub fn set_steps_per_sweep(&mut self, steps: usize, min_disks: usize) -> Result<()> {
         if !(1..=MAX_STEPS_PER_SWEEP).contains(&steps) {
             return Err(SimError::BadParam {
@@ -1830,6 +1935,12 @@ impl Simulation {
     fn steps_per_sweep(&self) -> usize {
         let (steps, min_disks) = self.sweep;
         if self.state.len() < min_disks.max(1) { 1 } else { steps }
+    }
+
+    /// The threads a sweep runs on: two when the force pass is parallel and the pool has two
+    /// or more, else one.
+    fn sweep_threads(&self) -> usize {
+        if self.parallel() && rayon::current_num_threads() >= 2 { 2 } else { 1 }
     }
 
     /// Whether a run of `steps` steps, `per_sweep` per sweep, builds the list at its first
@@ -1858,14 +1969,24 @@ impl Simulation {
     /// Returns each step's largest squared drift as bits, or `None` when a step found a
     /// coincident touching pair or a crossed wall (the caller restarts; the state is then
     /// partly advanced).
-    fn sweep(&mut self, walls: &[(f64, f64)], advance: Step) -> Result<Option<[u64; MAX_STEPS_PER_SWEEP]>> {
+    fn sweep(&mut self, walls: &[(f64, f64)], advance: Step) -> Result<Option<[u64; MAX_SWEEP_STEPS]>> {
         let k = walls.len() + 1;
-        debug_assert!(k <= MAX_STEPS_PER_SWEEP);
-        let parallel = self.parallel();
+        let per_sweep = self.steps_per_sweep();
+        let two = self.sweep_threads() == 2;
+        debug_assert!(k <= if two { 2 * per_sweep } else { per_sweep });
         self.wall_forces::<true, false>()?;
         let model = self.params.wall_model;
         let r_out = self.state.r_out;
-        ensure_rings(&mut self.rings, k, self.nl.window);
+        // The windows: one per step, or on two threads at most one per step of a sweep of
+        // `per_sweep` steps (each thread's rounds use its half in turn).
+        let (first, second) = if !two {
+            (k, 0)
+        } else if k <= per_sweep {
+            (k / 2, k - k / 2)
+        } else {
+            (per_sweep / 2, per_sweep - per_sweep / 2)
+        };
+        ensure_rings(&mut self.rings, first + second, self.nl.window);
         let st = &mut self.state;
         let pv = st.pv.as_mut_ptr();
         let nl = &self.nl;
@@ -1881,35 +2002,30 @@ impl Simulation {
                 pv,
             },
         };
-        let mut waves = [Wave::default(); MAX_STEPS_PER_SWEEP];
+        let mut waves = [Wave::default(); MAX_SWEEP_STEPS];
         for (w, &(r_in, v_in)) in waves[1..k].iter_mut().zip(walls) {
             w.walls = Some([WallSide::new(model, Wall::Inner, r_in, v_in), WallSide::new(model, Wall::Outer, r_out, v_in)]);
         }
-        let rings = &mut self.rings[..k];
         // Each step takes its next block when the step before has advanced every record the
-        // block reads (a step's pairs read only disks from its block on, so the later steps'
+        // block reads (a step's pairs read only disks from their block on, so the later steps'
         // advances never touch what an earlier step still reads). On two threads or more, the
-        // first half of the steps run on this thread and the rest on another, following it
-        // (the records pass from one core to the other once a sweep).
-        let split = if parallel && rayon::current_num_threads() >= 2 { k / 2 } else { 0 };
+        // steps go in rounds: the first on this thread, the next on another, following it,
+        // and so on in turn (the records pass from one core to the other once a round).
         let abort = AtomicBool::new(false);
-        if split == 0 {
-            inputs.run_group(&mut waves[..k], rings, None, None, &abort);
+        let (ring0, ring1) = self.rings[..first + second].split_at_mut(first);
+        if !two {
+            inputs.run_group(&mut waves[..k], ring0, None, None, &abort);
         } else {
-            let progress = AtomicUsize::new(0);
-            let (w0, w1) = waves[..k].split_at_mut(split);
-            let (r0, r1) = rings.split_at_mut(split);
-            // (`join` runs the first here; the second runs on another thread when one is free,
-            // else here after the first: it only ever waits for the first.)
-            rayon::join(
-                || inputs.run_group(w0, r0, None, Some(&progress), &abort),
-                || inputs.run_group(w1, r1, Some(&progress), None, &abort),
-            );
+            #[cfg(test)]
+            let late = self.nl.second_late;
+            #[cfg(not(test))]
+            let late = false;
+            Rounds::new(&mut waves[..k], [first, second]).run(&inputs, [ring0, ring1], &abort, late);
         }
         if abort.load(Ordering::Relaxed) {
             return Ok(None);
         }
-        let mut worst = [0u64; MAX_STEPS_PER_SWEEP];
+        let mut worst = [0u64; MAX_SWEEP_STEPS];
         for (w, wave) in worst.iter_mut().zip(&waves[..k]) {
             *w = wave.worst;
         }
