@@ -255,20 +255,28 @@ impl NeighborList {
         !self.built || max_disp2 > half * half || (r_in - self.r_in0).abs() > half
     }
 
-    /// Largest squared displacement since the last build, and whether a position is not finite.
-    pub fn max_displacement2(&self, state: &State) -> (f64, bool) {
-        if !self.built || self.x0.len() != state.len() {
+    /// Largest squared displacement since the last build, and whether a position is not finite
+    /// (over halves of the disks on two threads when `parallel`: the same max).
+    pub fn max_displacement2(&self, state: &State, parallel: bool) -> (f64, bool) {
+        let n = state.len();
+        if !self.built || self.x0.len() != n {
             return (f64::INFINITY, state.xs().chain(state.ys()).any(|v| !v.is_finite()));
         }
         // As in the integrator: an integer max over the bits of `d2 >= 0` also catches NaN.
-        let mut worst = 0u64;
-        for i in 0..state.len() {
-            let [x, y, _, _] = state.pv[i].0;
-            let dx = x - self.x0[i];
-            let dy = y - self.y0[i];
-            let d2 = dx * dx + dy * dy;
-            worst = worst.max(d2.to_bits() & !(1u64 << 63));
-        }
+        let worst_of = |range: std::ops::Range<usize>| {
+            let (pv, x0, y0) = (&state.pv[range.clone()], &self.x0[range.clone()], &self.y0[range]);
+            pv.iter().zip(x0).zip(y0).fold(0u64, |worst, ((d, &x0), &y0)| {
+                let [x, y, _, _] = d.0;
+                let (dx, dy) = (x - x0, y - y0);
+                worst.max((dx * dx + dy * dy).to_bits() & !(1u64 << 63))
+            })
+        };
+        let worst = if parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1 {
+            let (a, b) = rayon::join(|| worst_of(0..n / 2), || worst_of(n / 2..n));
+            a.max(b)
+        } else {
+            worst_of(0..n)
+        };
         let worst = f64::from_bits(worst);
         (if worst.is_finite() { worst } else { 0.0 }, !worst.is_finite())
     }
@@ -688,6 +696,38 @@ impl NeighborList {
             let f = row.iter().position(|&w| w & !TOUCH == i as u32).expect("the list is symmetric");
             row[f] = (slot(k, usize::from(i == a)) | DONE as usize) as u32;
         }
+        // The rest: the list's tail (its done marks cleared, padding, block ranges, narrow
+        // entries) and, on the other thread when `parallel`, the wall candidates and the
+        // reference positions, which read only the state.
+        let mut walls = WallLists {
+            inner: std::mem::take(&mut self.inner),
+            outer: std::mem::take(&mut self.outer),
+            by_index: std::mem::take(&mut self.walls_by_index),
+            x0: std::mem::take(&mut self.x0),
+            y0: std::mem::take(&mut self.y0),
+        };
+        let st = &*state;
+        if split < blocks {
+            rayon::join(|| self.finish(entries, pairs, uniform), || walls.fill(st, skin));
+        } else {
+            self.finish(entries, pairs, uniform);
+            walls.fill(st, skin);
+        }
+        self.inner = walls.inner;
+        self.outer = walls.outer;
+        self.walls_by_index = walls.by_index;
+        self.x0 = walls.x0;
+        self.y0 = walls.y0;
+        self.moved = 0.0;
+        self.r_in0 = state.r_in;
+        self.built = true;
+        self.builds += 1;
+    }
+
+    /// The list's tail once the pairs are numbered: the entries' done marks cleared, the
+    /// padding pairs, the block ranges and window, the memory tightened, narrow entries.
+    fn finish(&mut self, entries: usize, pairs: usize, uniform: bool) {
+        let n = self.offsets.len() - 1;
         self.incidence.truncate(entries);
         debug_assert!(self.incidence.iter().all(|&e| e & DONE != 0));
         self.incidence.iter_mut().for_each(|e| *e &= !DONE);
@@ -715,37 +755,6 @@ impl NeighborList {
         tighten(&mut self.pair_meff, 64);
         tighten(&mut self.pair_class, 64);
         tighten(&mut self.disk_class, 64);
-
-        // Wall candidates.
-        self.inner.clear();
-        self.outer.clear();
-        for i in 0..n {
-            let [x, y, _, _] = state.pv[i].0;
-            let dist = (x * x + y * y).sqrt();
-            let reach = state.radius[i] + skin;
-            if dist < state.r_in + reach {
-                self.inner.push(i as u32);
-            }
-            if dist > state.r_out - reach {
-                self.outer.push(i as u32);
-            }
-        }
-        let ids = &state.id;
-        self.inner.sort_unstable_by_key(|&i| ids[i as usize]);
-        self.outer.sort_unstable_by_key(|&i| ids[i as usize]);
-        self.walls_by_index.clear();
-        self.walls_by_index.extend(0..(self.inner.len() + self.outer.len()) as u32);
-        let (inner, outer) = (&self.inner, &self.outer);
-        self.walls_by_index.sort_unstable_by_key(|&c| (wall_candidate(inner, outer, c), c));
-
-        self.moved = 0.0;
-        self.x0.clear();
-        self.x0.extend(state.xs());
-        self.y0.clear();
-        self.y0.extend(state.ys());
-        self.r_in0 = state.r_in;
-        self.built = true;
-        self.builds += 1;
     }
 
     /// The blocks' pair ranges and the window ([`Self::blocks`], [`Self::window`]). Pairs are
@@ -816,6 +825,47 @@ const GATHER: usize = 2048;
 const DONE: u32 = 1 << 31;
 /// Room after the incidence to read any row's first `SCAN` entries.
 const SCAN: usize = 8;
+
+/// The wall candidates of a build (storage indices, each wall's sorted by id, and all of
+/// them in storage order as indices into `inner` followed by `outer`) and its reference
+/// positions.
+struct WallLists {
+    inner: Vec<u32>,
+    outer: Vec<u32>,
+    by_index: Vec<u32>,
+    x0: Vec<f64>,
+    y0: Vec<f64>,
+}
+
+impl WallLists {
+    /// From the state, for a list of skin `skin`.
+    fn fill(&mut self, state: &State, skin: f64) {
+        self.inner.clear();
+        self.outer.clear();
+        for i in 0..state.len() {
+            let [x, y, _, _] = state.pv[i].0;
+            let dist = (x * x + y * y).sqrt();
+            let reach = state.radius[i] + skin;
+            if dist < state.r_in + reach {
+                self.inner.push(i as u32);
+            }
+            if dist > state.r_out - reach {
+                self.outer.push(i as u32);
+            }
+        }
+        let ids = &state.id;
+        self.inner.sort_unstable_by_key(|&i| ids[i as usize]);
+        self.outer.sort_unstable_by_key(|&i| ids[i as usize]);
+        self.by_index.clear();
+        self.by_index.extend(0..(self.inner.len() + self.outer.len()) as u32);
+        let (inner, outer) = (&self.inner, &self.outer);
+        self.by_index.sort_unstable_by_key(|&c| (wall_candidate(inner, outer, c), c));
+        self.x0.clear();
+        self.x0.extend(state.xs());
+        self.y0.clear();
+        self.y0.extend(state.ys());
+    }
+}
 
 /// Each block's new pairs (partners of higher storage index) and the touching ones among
 /// them, as `own[b - first] = [total, touching]`, from the raw rows (partner indices).
@@ -1084,14 +1134,33 @@ mod tests {
             .collect()
     }
 
-    /// Offsets, incidence, pair ends, the blocks' own pairs and the touch bits, one after
-    /// another.
+    /// Offsets, incidence, pair ends, the blocks' own pairs, the touch bits, the pairs' masses
+    /// and classes, the wall candidates and the reference positions, one after another.
     fn lists(nl: &NeighborList) -> Vec<u32> {
         let own: Vec<u32> = nl.own.iter().flatten().copied().collect();
         let touched: Vec<u32> = nl.touched.iter().flat_map(|&w| [w as u32, (w >> 32) as u32]).collect();
         let meff: Vec<u32> = nl.pair_meff.iter().flat_map(|m| [m.to_bits() as u32, (m.to_bits() >> 32) as u32]).collect();
         let class: Vec<u32> = nl.pair_class.iter().map(|&c| u32::from(c)).collect();
-        [&nl.offsets[..], &slots(nl)[..], &nl.pair_a, &nl.pair_b, &own, &touched, &meff, &class].concat()
+        let x0: Vec<u32> = nl
+            .x0
+            .iter()
+            .chain(&nl.y0)
+            .flat_map(|v| [v.to_bits() as u32, (v.to_bits() >> 32) as u32])
+            .collect();
+        let walls = [&nl.inner[..], &[u32::MAX], &nl.outer, &[u32::MAX], &nl.walls_by_index].concat();
+        [
+            &nl.offsets[..],
+            &slots(nl)[..],
+            &nl.pair_a,
+            &nl.pair_b,
+            &own,
+            &touched,
+            &meff,
+            &class,
+            &walls,
+            &x0,
+        ]
+        .concat()
     }
 
     /// A re-sort moves every disk's values with it: per-disk masses, and equal masses held
@@ -1311,7 +1380,7 @@ mod tests {
                 parallel.build(&mut b, 0.3, sort, true);
                 assert!(parallel.incidence.len() > 3000);
                 assert!(!parallel.cross.is_empty());
-                assert!(parallel.class_table.is_some());
+                assert!(parallel.class_table.is_some() && !parallel.outer.is_empty());
                 assert_eq!(lists(&serial), lists(&parallel));
                 assert_eq!(a.id, b.id);
             }

@@ -266,13 +266,13 @@ impl Simulation {
 
     /// [`Self::ensure_neighbors`] with the displacements computed.
     fn refresh_neighbors(&mut self) -> Result<()> {
-        let (d2, bad) = self.nl.max_displacement2(&self.state);
+        let parallel = self.parallel();
+        let (d2, bad) = self.nl.max_displacement2(&self.state, parallel);
         self.nl.checks += 1;
         if bad {
             return Err(first_nonfinite(&self.state));
         }
         if self.nl.needs_rebuild(d2, self.state.r_in) || !self.nl.is_built_for(self.state.len()) {
-            let parallel = self.parallel();
             self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
         } else {
             self.nl.set_moved(d2, self.state.r_out);
