@@ -596,7 +596,12 @@ impl Simulation {
                     // no wall of a later step may be invalid or call for a rebuild.
                     let mut k = 1;
                     if restart.is_some() {
-                        let most = ((self.sweep_threads() * per_sweep) as u64).min(steps - 1 - s) as usize;
+                        let most = if self.sweep_threads() == 2 {
+                            TWO_THREAD_SWEEPS * per_sweep
+                        } else {
+                            per_sweep
+                        };
+                        let most = (most as u64).min(steps - 1 - s) as usize;
                         while k < most {
                             let (r_in, _) = schedule.get(step + k as u64, &mut wall);
                             let (nr, nv) = schedule.get(step + k as u64 + 1, &mut wall);
@@ -1336,7 +1341,7 @@ mod tests {
                 let SweepStats { sweeps, steps, restarts, .. } = sim.sweep_stats();
                 assert_eq!(sim.sweep_stats().early_builds, early_builds);
                 assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
-                // (On two threads most sweeps take twice the steps per sweep, in rounds.)
+                // (On two threads most sweeps take more than the steps per sweep, in rounds.)
                 if threads == 2 && !forced {
                     assert!(steps > sweeps * per_sweep as u64, "{steps} steps in {sweeps} sweeps");
                 }
@@ -1564,13 +1569,17 @@ pub const STEPS_PER_SWEEP: usize = 6;
 /// The most steps one sweep over the disks advances ([`Simulation::set_steps_per_sweep`]).
 pub const MAX_STEPS_PER_SWEEP: usize = 8;
 
-/// On two threads a sweep may take twice the steps per sweep, in rounds: the threads take
-/// turns, each with its half of the windows, so that one thread starts its next round while
-/// the other finishes its last.
-const MAX_SWEEP_STEPS: usize = 2 * MAX_STEPS_PER_SWEEP;
+/// On two threads a sweep may take this many times the steps per sweep, in rounds of about
+/// half the steps per sweep: the threads take turns, each with its half of the windows, so
+/// that one thread starts its next round while the other finishes its last, and the threads
+/// wait for each other at the end of a sweep once per so many steps.
+const TWO_THREAD_SWEEPS: usize = 4;
 
-/// The most rounds of a sweep on two threads (two per thread).
-const MAX_ROUNDS: usize = 4;
+/// The most steps of a sweep.
+const MAX_SWEEP_STEPS: usize = TWO_THREAD_SWEEPS * MAX_STEPS_PER_SWEEP;
+
+/// The most rounds of a sweep on two threads.
+const MAX_ROUNDS: usize = 2 * TWO_THREAD_SWEEPS;
 
 /// A wall as one step's force pass sees it (the scalar loop, and the AVX-512 one in
 /// `crate::walls`).
@@ -1910,8 +1919,8 @@ impl SweepInputs<'_> {
 
 impl Simulation {
     /// Sets how many steps one sweep over the disks may advance in [`Simulation::run_steps`]
-    /// (1 to [`MAX_STEPS_PER_SWEEP`]; on two threads a sweep takes up to twice as many, in
-    /// rounds) and from how many disks on; the defaults are [`STEPS_PER_SWEEP`] and
+    /// (1 to [`MAX_STEPS_PER_SWEEP`]; on two threads a sweep takes up to four times as many,
+    /// in rounds) and from how many disks on; the defaults are [`STEPS_PER_SWEEP`] and
     /// [`SWEEP_MIN_DISKS`]. Only speed depends on it, never a bit of the results.
     pub fn set_steps_per_sweep(&mut self, steps: usize, min_disks: usize) -> Result<()> {
         if !(1..=MAX_STEPS_PER_SWEEP).contains(&steps) {
@@ -1973,7 +1982,7 @@ impl Simulation {
         let k = walls.len() + 1;
         let per_sweep = self.steps_per_sweep();
         let two = self.sweep_threads() == 2;
-        debug_assert!(k <= if two { 2 * per_sweep } else { per_sweep });
+        debug_assert!(k <= if two { TWO_THREAD_SWEEPS * per_sweep } else { per_sweep });
         self.wall_forces::<true, false>()?;
         let model = self.params.wall_model;
         let r_out = self.state.r_out;
