@@ -1760,7 +1760,7 @@ impl<'w> Rounds<'w> {
             inputs.run_group(&mut waves, &mut rings, after, publish, abort);
         };
         let claim = |r: usize| self.claimed[r].compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire).is_ok();
-        let skip_all = AtomicBool::new(false);
+        let first_done = AtomicBool::new(false);
         // (`join` runs the first here; the second runs on another thread when one is free,
         // else here after the first, when it finds every round taken.)
         rayon::join(
@@ -1770,11 +1770,11 @@ impl<'w> Rounds<'w> {
                         round(r);
                     }
                 }
-                skip_all.store(late, Ordering::Release);
+                first_done.store(true, Ordering::Release);
             },
             || {
                 if late {
-                    while !skip_all.load(Ordering::Acquire) {
+                    while !first_done.load(Ordering::Acquire) {
                         std::hint::spin_loop();
                     }
                 }
