@@ -94,6 +94,12 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
     Some(at)
 }
 
+/// Whether a pass over `n` disks runs on two threads: when `parallel`, the pool has two or
+/// more and there are at least two blocks.
+fn on_two_threads(parallel: bool, n: usize) -> bool {
+    parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1
+}
+
 /// A length of at least `sqrt(len2)` plus a position's rounding within `r_out` of the centre
 /// ([`NeighborList::add_drift`]).
 fn above(len2: f64, r_out: f64) -> f64 {
@@ -271,7 +277,7 @@ impl NeighborList {
                 worst.max((dx * dx + dy * dy).to_bits() & !(1u64 << 63))
             })
         };
-        let worst = if parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1 {
+        let worst = if on_two_threads(parallel, n) {
             let (a, b) = rayon::join(|| worst_of(0..n / 2), || worst_of(n / 2..n));
             a.max(b)
         } else {
@@ -542,7 +548,7 @@ impl NeighborList {
             self.incidence.reserve_exact(want - self.incidence.len());
         }
         let mut done = false;
-        if parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1 {
+        if on_two_threads(parallel, n) {
             let h = n / 2;
             let split = (previous * h / n + margin).min(self.incidence.capacity());
             self.incidence.resize(self.incidence.capacity(), 0);
@@ -618,11 +624,7 @@ impl NeighborList {
         // first half leaves the partner entries of its pairs with the second half's rows, the
         // cross pairs, to be converted after both.
         let blocks = n.div_ceil(BLOCK);
-        let split = if parallel && n >= 2 * BLOCK && rayon::current_num_threads() > 1 {
-            blocks / 2
-        } else {
-            blocks
-        };
+        let split = if on_two_threads(parallel, n) { blocks / 2 } else { blocks };
         self.own.clear();
         self.own.resize(blocks, [0, 0]);
         {
@@ -651,30 +653,11 @@ impl NeighborList {
         let (own, cross) = (&self.own[..], &mut self.cross);
         // Room for as many cross pairs as twice the last build's, so that a build allocates
         // nothing unless the disks were mixed up.
-        cross.reserve(2 * cross.len() + 64);
+        let last = cross.len();
         cross.clear();
-        let first = Numbering {
-            kt: 0,
-            kn: 0,
-            o: 0,
-            word: 0,
-            bits: 0,
-            e0: 0,
-            k0: 0,
-            w0: 0,
-            rows: (split * BLOCK).min(n),
-        };
-        let second = Numbering {
-            kt: 0,
-            kn: 0,
-            o: k_split,
-            word: w_split,
-            bits: 0,
-            e0: e_split,
-            k0: k_split,
-            w0: w_split,
-            rows: n,
-        };
+        cross.reserve(2 * last + 64);
+        let first = Numbering::new(0, 0, (split * BLOCK).min(n));
+        let second = Numbering::new(k_split, e_split, n);
         let (first, second) = if split < blocks {
             rayon::join(
                 || first.number(0..split, own, inc1, off, disks, out1, touched1, Some(cross)),
@@ -708,9 +691,9 @@ impl NeighborList {
         };
         let st = &*state;
         if split < blocks {
-            rayon::join(|| self.finish(entries, pairs, uniform), || walls.fill(st, skin));
+            rayon::join(|| self.finish(entries, pairs), || walls.fill(st, skin));
         } else {
-            self.finish(entries, pairs, uniform);
+            self.finish(entries, pairs);
             walls.fill(st, skin);
         }
         self.inner = walls.inner;
@@ -726,7 +709,7 @@ impl NeighborList {
 
     /// The list's tail once the pairs are numbered: the entries' done marks cleared, the
     /// padding pairs, the block ranges and window, the memory tightened, narrow entries.
-    fn finish(&mut self, entries: usize, pairs: usize, uniform: bool) {
+    fn finish(&mut self, entries: usize, pairs: usize) {
         let n = self.offsets.len() - 1;
         self.incidence.truncate(entries);
         debug_assert!(self.incidence.iter().all(|&e| e & DONE != 0));
@@ -735,7 +718,7 @@ impl NeighborList {
         while !self.pair_a.len().is_multiple_of(PAIR_PAD) {
             self.pair_a.push(n as u32 - 1);
             self.pair_b.push(n as u32);
-            if !uniform {
+            if self.uniform_meff.is_none() {
                 self.pair_meff.push(1.0);
             }
             // (The padding pairs' `b`, the far record, has the last disk's radius.)
@@ -958,6 +941,23 @@ struct Numbering {
 }
 
 impl Numbering {
+    /// A numbering from pair `k0` on (its touch bits from word `k0 / 64` on) over the
+    /// incidence from entry `e0` on and the rows below `rows`.
+    fn new(k0: usize, e0: usize, rows: usize) -> Self {
+        Numbering {
+            // (Set by each block.)
+            kt: 0,
+            kn: 0,
+            o: k0,
+            word: k0 / 64,
+            bits: 0,
+            e0,
+            k0,
+            w0: k0 / 64,
+            rows,
+        }
+    }
+
     /// Numbers the new pairs of `blocks` (`own[b] = [first pair, touching pairs]`), the cross
     /// pairs' numbers into `cross`.
     #[allow(clippy::too_many_arguments)]

@@ -577,8 +577,7 @@ impl Simulation {
                 let builds = self.nl.builds;
                 self.ensure_neighbors(drift2, nonfinite)?;
                 if s == 0 && self.nl.builds == builds && self.builds_early(per_sweep, steps) {
-                    let parallel = self.parallel();
-                    self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
+                    self.rebuild_neighbors();
                     self.sweeps.early_builds += 1;
                 }
                 if per_sweep > 1 && self.nl.builds != builds {
