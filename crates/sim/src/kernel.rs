@@ -164,10 +164,19 @@ pub(crate) fn radius_table(radius: &[f64]) -> Option<[f64; 4]> {
     let first = *radius.first()?;
     let mut t = [first; 4];
     let mut k = 1;
-    for &r in radius {
-        if !t[..k].iter().any(|v| v.to_bits() == r.to_bits()) {
-            *t.get_mut(k)? = r;
-            k += 1;
+    // Whether `t` holds `r` (against all four: the entries not yet set repeat the first).
+    let known = |t: &[f64; 4], r: f64| t.iter().fold(false, |hit, v| hit | (v.to_bits() == r.to_bits()));
+    // A chunk is first tested as a whole, with no branch (the radii of a packing alternate
+    // at random), and searched radius by radius only when it holds a new one.
+    for chunk in radius.chunks(64) {
+        if chunk.iter().fold(true, |all, &r| all & known(&t, r)) {
+            continue;
+        }
+        for &r in chunk {
+            if !known(&t, r) {
+                *t.get_mut(k)? = r;
+                k += 1;
+            }
         }
     }
     Some(t)
@@ -177,8 +186,9 @@ pub(crate) fn radius_table(radius: &[f64]) -> Option<[f64; 4]> {
 #[inline]
 pub(crate) fn radius_class(table: &[f64; 4], r: f64) -> u8 {
     let hit = |c: usize| u8::from(table[c].to_bits() == r.to_bits());
-    // (The first match: the table's unused entries repeat its first.)
-    let c = if hit(0) == 1 { 0 } else { hit(1) + 2 * hit(2) + 3 * hit(3) };
+    // (The first match: the table's unused entries repeat its first. No branch: the radii of
+    // a packing alternate at random.)
+    let c = (1 - hit(0)) * (hit(1) + 2 * hit(2) + 3 * hit(3));
     debug_assert_eq!(table[c as usize].to_bits(), r.to_bits());
     c
 }
