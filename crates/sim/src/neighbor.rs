@@ -195,6 +195,16 @@ pub(crate) struct NeighborList {
     /// computed in [`BLOCK`]-sized chunks as late as possible: a power of two when smaller
     /// than the padded half list ([`Self::ring`]), else the whole list rounded up to a chunk.
     pub window: usize,
+    /// Per block: the smallest pair index of its rows and of every later block's
+    /// (`u32::MAX` for none): what a pass down the blocks computes by the time it sums it.
+    pub block_floor: Vec<u32>,
+    /// Per block: one past the largest pair index its rows or an earlier block's refer to,
+    /// rounded up to a chunk of [`BLOCK`] pairs (0 for none).
+    pub block_top: Vec<u32>,
+    /// Whether a pass down the blocks, computing the pairs in chunks as late as possible, and
+    /// a pass up to a block below where it stopped, holding the pairs of the one before in its
+    /// window, fit in [`Self::window`] (`crate::simulation` splits a sweep in halves then).
+    pub window_fits_down: bool,
     /// Disks that may touch the inner / outer wall before the next rebuild, sorted by id.
     pub inner: Vec<u32>,
     pub outer: Vec<u32>,
@@ -239,6 +249,13 @@ pub(crate) struct NeighborList {
     /// the pool has no thread free (tests of the sweeps).
     #[cfg(test)]
     pub second_late: bool,
+    /// Runs every sweep on two threads in rounds, never split in halves (tests of both).
+    #[cfg(test)]
+    pub rounds_only: bool,
+    /// Splits every sweep on two threads first at this block, and moves the middle up and
+    /// back by turns instead of to balance the halves (tests).
+    #[cfg(test)]
+    pub split_middle: Option<usize>,
     r_in0: f64,
     skin: f64,
     built: bool,
@@ -304,7 +321,14 @@ impl NeighborList {
             ("cell grid", cap(&self.cell_start)),
             (
                 "blocks",
-                cap(&self.blocks) + cap(&self.chunk_reach) + cap(&self.chunk_floor) + cap(&self.own) + cap(&self.touched) + cap(&self.cross),
+                cap(&self.blocks)
+                    + cap(&self.block_floor)
+                    + cap(&self.block_top)
+                    + cap(&self.chunk_reach)
+                    + cap(&self.chunk_floor)
+                    + cap(&self.own)
+                    + cap(&self.touched)
+                    + cap(&self.cross),
             ),
             ("wall candidates", cap(&self.inner) + cap(&self.outer) + cap(&self.walls_by_index)),
         ]
@@ -780,6 +804,31 @@ impl NeighborList {
         let whole = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
         let ring = window.next_power_of_two();
         self.window = if ring < whole { ring } else { whole };
+        // Down the blocks: at block `e` a pass has computed the chunks from the floor of `e`
+        // up and holds them to the highest pair any block up to `e` refers to (that also
+        // covers a pass up from below `e` that takes over the chunks from `e`'s floor on).
+        self.block_floor.clear();
+        self.block_floor.resize(self.blocks.len(), u32::MAX);
+        let mut floor = u32::MAX;
+        for (b, &[lo, hi]) in self.blocks.iter().enumerate().rev() {
+            if hi > lo {
+                floor = floor.min(lo);
+            }
+            self.block_floor[b] = floor;
+        }
+        let mut top = 0usize;
+        let mut down = 0usize;
+        self.block_top.clear();
+        for (&[lo, hi], &floor) in self.blocks.iter().zip(&self.block_floor) {
+            if hi > lo {
+                top = top.max((hi as usize).div_ceil(BLOCK) * BLOCK);
+            }
+            self.block_top.push(top as u32);
+            if floor != u32::MAX {
+                down = down.max(top.saturating_sub(floor as usize / BLOCK * BLOCK));
+            }
+        }
+        self.window_fits_down = down <= self.window;
     }
 
     /// The mask that maps an incidence entry `slot(k, s)` to its slot in a window of pair

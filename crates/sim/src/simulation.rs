@@ -75,6 +75,10 @@ pub struct Simulation {
     /// Per slab of disks, a window of the pair forces ([`NeighborList::window`]), two slots
     /// per pair (`f` and `-f`).
     rings: Vec<Vec<[f64; 2]>>,
+    /// A split sweep's copies of the upper half's windows for the fill ([`Halves`]).
+    fill_copies: Vec<Vec<[f64; 2]>>,
+    /// The blocks and the middle block of the last split sweep ([`Halves`]).
+    split: (usize, usize),
     /// The window of pair energies of an evaluation with energy (empty until one runs).
     energy_ring: Vec<f64>,
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
@@ -133,6 +137,8 @@ impl Simulation {
             loads_energy: 0.0,
             wall_f: Vec::new(),
             rings: Vec::new(),
+            fill_copies: Vec::new(),
+            split: (0, 0),
             energy_ring: Vec::new(),
             pair_energy: 0.0,
             kernel: Kernel::detect(),
@@ -217,7 +223,10 @@ impl Simulation {
             ("radii", cap(&st.radius)),
             ("masses", cap(st.mass_storage())),
             ("ids", cap(&st.id)),
-            ("force window", self.rings.iter().map(cap).sum::<usize>() + cap(&self.energy_ring)),
+            (
+                "force window",
+                self.rings.iter().chain(&self.fill_copies).map(cap).sum::<usize>() + cap(&self.energy_ring),
+            ),
             ("wall forces", cap(&self.wall_f)),
         ];
         parts.extend(self.nl.memory_parts());
@@ -860,6 +869,12 @@ struct WallAdds<'a> {
 }
 
 impl WallAdds<'_> {
+    /// The cursor of the first candidate at or after disk `first_disk` (in storage order).
+    fn cursor(&self, first_disk: usize) -> usize {
+        self.order
+            .partition_point(|&c| (wall_candidate(self.inner, self.outer, c) as usize) < first_disk)
+    }
+
     /// Adds to `bx`, `by` (the forces of the disks `first_disk..first_disk + bx.len()`) the
     /// wall forces of their candidates from the cursor `wc` on, inner wall first, as adding
     /// them after all pairs; `force(c, i)` gives candidate `c`'s force on disk `i`.
@@ -1250,29 +1265,35 @@ mod tests {
             b.extend([st.step, sim.nl.builds, sim.nl.sorts, sim.nl.checks]);
             b
         };
-        // (On two threads: two slabs for single steps, the sweeps' steps in rounds.)
-        // (`late`: the second thread of a sweep's rounds starts when the first is done.)
-        let run = |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool, early: bool, late: bool| {
-            let p = SimParams {
-                wall_model: model,
-                parallel_min_disks: if threads > 1 { 1 } else { usize::MAX },
-                ..p.clone()
+        // (On two threads: two slabs for single steps, the sweeps' steps split in halves of
+        // the blocks or, with `rounds`, in rounds.)
+        // (`late`: the second thread of a sweep starts when the first is done.)
+        // (`middle`: the split's first middle block, which then goes up and back by turns,
+        // instead of moving to balance the halves.)
+        let run =
+            |kernel: Kernel, model: WallModel, threads: usize, per_sweep: usize, forced: bool, early: bool, late: bool, rounds: bool, middle: Option<usize>| {
+                let p = SimParams {
+                    wall_model: model,
+                    parallel_min_disks: if threads > 1 { 1 } else { usize::MAX },
+                    ..p.clone()
+                };
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let mut sim = Simulation::new(jumble(), p).unwrap();
+                    sim.set_kernel(kernel).unwrap();
+                    sim.set_steps_per_sweep(per_sweep, 0).unwrap();
+                    sim.nl.predict_clear = forced;
+                    sim.nl.early_build = early;
+                    sim.nl.second_late = late;
+                    sim.nl.rounds_only = rounds;
+                    sim.nl.split_middle = middle;
+                    sim.setup_forces().unwrap();
+                    for steps in [700, 1, 2, 333, 900] {
+                        sim.run_steps(steps, wall).unwrap();
+                    }
+                    sim
+                })
             };
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| {
-                let mut sim = Simulation::new(jumble(), p).unwrap();
-                sim.set_kernel(kernel).unwrap();
-                sim.set_steps_per_sweep(per_sweep, 0).unwrap();
-                sim.nl.predict_clear = forced;
-                sim.nl.early_build = early;
-                sim.nl.second_late = late;
-                sim.setup_forces().unwrap();
-                for steps in [700, 1, 2, 333, 900] {
-                    sim.run_steps(steps, wall).unwrap();
-                }
-                sim
-            })
-        };
         let cases = kernels
             .iter()
             .map(|&k| (k, WallModel::Lammps))
@@ -1280,7 +1301,7 @@ mod tests {
         for (kernel, model) in cases {
             // Single steps with the sweeps' early builds (three runs are long enough), and
             // without: the same state.
-            let single = run(kernel, model, 1, 1, false, true, false);
+            let single = run(kernel, model, 1, 1, false, true, false, false, None);
             let early_builds = 3;
             assert_eq!(
                 single.sweep_stats(),
@@ -1289,7 +1310,7 @@ mod tests {
                     ..SweepStats::default()
                 }
             );
-            let plain = run(kernel, model, 1, 1, false, false, false);
+            let plain = run(kernel, model, 1, 1, false, false, false, false, None);
             assert_eq!(plain.sweep_stats(), SweepStats::default());
             // (Disk by disk in id order: the lists were re-sorted at other steps.)
             let by_id = |sim: &Simulation| {
@@ -1320,33 +1341,57 @@ mod tests {
             } else {
                 &both[..1]
             };
-            // On two threads also with the second thread late to start (the first then takes
-            // every round).
+            // On two threads split and in rounds, also with the second thread late to start
+            // (the first then takes the upper halves, or every round), and split at fixed
+            // middles (6, 8 and 16 of 24 blocks, and 4 blocks up by turns).
             let variants = threads
                 .iter()
                 .flat_map(|&t| {
                     [
-                        (t, 2, false, false),
-                        (t, 3, false, false),
-                        (t, 4, false, false),
-                        (t, 8, false, false),
-                        (t, 4, true, false),
-                        (t, 6, true, false),
+                        (t, 2, false, false, false, None),
+                        (t, 3, false, false, false, None),
+                        (t, 4, false, false, false, None),
+                        (t, 8, false, false, false, None),
+                        (t, 4, true, false, false, None),
+                        (t, 6, true, false, false, None),
                     ]
                 })
-                .chain(threads.iter().filter(|&&t| t == 2).flat_map(|&t| [(t, 6, false, true), (t, 3, true, true)]));
-            for (threads, per_sweep, forced, late) in variants {
-                let sim = run(kernel, model, threads, per_sweep, forced, false, late);
-                let SweepStats { sweeps, steps, restarts, .. } = sim.sweep_stats();
+                .chain(threads.iter().filter(|&&t| t == 2).flat_map(|&t| {
+                    [
+                        (t, 6, false, true, false, None),
+                        (t, 3, true, true, false, None),
+                        (t, 6, false, false, true, None),
+                        (t, 4, true, false, true, None),
+                        (t, 6, false, true, true, None),
+                        (t, 6, false, false, false, Some(6)),
+                        (t, 6, false, false, false, Some(16)),
+                        (t, 2, false, false, false, Some(8)),
+                    ]
+                }));
+            for (threads, per_sweep, forced, late, rounds, middle) in variants {
+                let sim = run(kernel, model, threads, per_sweep, forced, false, late, rounds, middle);
+                let SweepStats {
+                    sweeps,
+                    steps,
+                    restarts,
+                    split_passes,
+                    ..
+                } = sim.sweep_stats();
                 assert_eq!(sim.sweep_stats().early_builds, early_builds);
                 assert!(sweeps > 50, "{kernel:?} {per_sweep} per sweep: {sweeps} sweeps");
-                // (On two threads most sweeps take more than the steps per sweep, in rounds.)
+                // (On two threads most sweeps take more than the steps per sweep, split in
+                // passes of half of them, or in rounds.)
                 if threads == 2 && !forced {
                     assert!(steps > sweeps * per_sweep as u64, "{steps} steps in {sweeps} sweeps");
                 }
+                if threads == 2 && !rounds {
+                    assert!(split_passes >= 2 * sweeps, "{split_passes} split passes in {sweeps} sweeps");
+                } else {
+                    assert_eq!(split_passes, 0);
+                }
                 assert!(
                     bits(&sim) == bits(&single),
-                    "{kernel:?}, {model:?}, {threads} thread(s), {per_sweep} steps per sweep, forced {forced}, late {late}: other bits"
+                    "{kernel:?}, {model:?}, {threads} thread(s), {per_sweep} steps per sweep, forced {forced}, late {late}, rounds {rounds}, middle {middle:?}: other bits"
                 );
                 if forced {
                     assert!(restarts > 3, "{kernel:?}: {restarts} restarts");
@@ -1544,6 +1589,9 @@ pub struct SweepStats {
     /// Lists built at a run's first step (of at least [`EARLY_BUILD_MIN_STEPS`]) so that its
     /// sweeps start there, when the list was not due for a rebuild.
     pub early_builds: u64,
+    /// Passes of sweeps on two threads split in halves of the blocks, one per thread (the
+    /// rest went in rounds, when the list's window does not allow the split).
+    pub split_passes: u64,
 }
 
 /// From this many disks on a run advances several steps per sweep over the disks (below,
@@ -1573,6 +1621,12 @@ pub const MAX_STEPS_PER_SWEEP: usize = 8;
 /// that one thread starts its next round while the other finishes its last, and the threads
 /// wait for each other at the end of a sweep once per so many steps.
 const TWO_THREAD_SWEEPS: usize = 4;
+
+/// From this many blocks on a sweep on two threads may be split in halves of the blocks.
+const SPLIT_MIN_BLOCKS: usize = 8;
+
+/// The most blocks by which a split sweep's middle moves from one pass to the next.
+const MAX_MIDDLE_SHIFT: usize = 4;
 
 /// The most steps of a sweep.
 const MAX_SWEEP_STEPS: usize = TWO_THREAD_SWEEPS * MAX_STEPS_PER_SWEEP;
@@ -1700,6 +1754,18 @@ struct Wave {
     failed: bool,
 }
 
+/// One step of a sweep's upper half on two threads, going down the blocks: the blocks from
+/// `next` on are done, and the pairs from `end` (a chunk's start) on are computed.
+#[derive(Clone, Copy)]
+struct DownWave {
+    next: usize,
+    end: usize,
+    /// As [`Wave::walls`].
+    walls: Option<[WallSide; 2]>,
+    worst: u64,
+    failed: bool,
+}
+
 /// What a sweep's blocks read.
 struct SweepInputs<'a> {
     kernel: Kernel,
@@ -1788,6 +1854,258 @@ impl<'w> Rounds<'w> {
     }
 }
 
+/// A sweep on two threads split in halves of the blocks, in passes of a few steps: the
+/// calling thread takes the lower half up the blocks, another the upper half down, neither
+/// reading what the other writes; then the calling thread fills in the gap that both leave
+/// around the middle (its disks were the halves' partners at the step before), while the
+/// other goes on with the next pass's upper half, down to where the gap starts until it is
+/// filled. The calling thread moves the middle between passes so that the halves take as
+/// long, its own with the fill.
+struct Halves<'w> {
+    /// The lower half's steps, `steps` in passes of `per_pass`.
+    waves: Mutex<&'w mut [Wave]>,
+    steps: usize,
+    per_pass: usize,
+    passes: usize,
+    /// The upper half's side: its windows, and of its last pass its steps where they
+    /// stopped and its time, and the copies of its windows that the fill reads. (One of
+    /// each: the upper half's next pass ends only after the fill of this one.)
+    upper: Mutex<&'w mut [Vec<[f64; 2]>]>,
+    result: Mutex<UpperPass>,
+    copies: Mutex<&'w mut [Vec<[f64; 2]>]>,
+    /// Each step's walls (as [`Wave::walls`]).
+    walls: [Option<[WallSide; 2]>; MAX_SWEEP_STEPS],
+    /// Passes the upper half has done (its results published), and passes filled.
+    upper_done: AtomicUsize,
+    filled: AtomicUsize,
+    /// The middle block of each pass (set before the pass before is marked filled).
+    middle: [AtomicUsize; MAX_SWEEP_STEPS],
+    /// Whether the upper half runs on the other thread (claimed by it on starting) or here
+    /// (claimed here, when it had not started by the time its first pass was wanted).
+    claimed: AtomicBool,
+    /// Whether the middle, instead of balancing the halves, goes by turns from where it was
+    /// first to the most above it and back (tests).
+    fixed: bool,
+}
+
+/// The middle block at which every split sweep is split, when fixed (tests).
+fn fixed_middle(nl: &NeighborList) -> Option<usize> {
+    #[cfg(test)]
+    return nl.split_middle;
+    #[cfg(not(test))]
+    {
+        let _ = nl;
+        None
+    }
+}
+
+/// What the upper half of one pass of a split sweep left.
+#[derive(Clone, Copy)]
+struct UpperPass {
+    waves: [DownWave; MAX_STEPS_PER_SWEEP],
+    /// Its time, without the waits for the fill \[s\].
+    busy: f64,
+}
+
+impl<'w> Halves<'w> {
+    /// The `waves` in passes of `per_pass` steps, the upper half with the windows `upper`
+    /// (at least `per_pass`) and `copies` (grown to `per_pass`), the middle first at block
+    /// `middle`.
+    fn new(waves: &'w mut [Wave], per_pass: usize, upper: &'w mut [Vec<[f64; 2]>], copies: &'w mut Vec<Vec<[f64; 2]>>, middle: usize, fixed: bool) -> Self {
+        let mut walls = [None; MAX_SWEEP_STEPS];
+        for (w, wave) in walls.iter_mut().zip(waves.iter()) {
+            *w = wave.walls;
+        }
+        let passes = waves.len().div_ceil(per_pass);
+        if copies.len() < per_pass {
+            copies.resize_with(per_pass, Vec::new);
+        }
+        let none = UpperPass {
+            waves: [DownWave {
+                next: 0,
+                end: 0,
+                walls: None,
+                worst: 0,
+                failed: false,
+            }; MAX_STEPS_PER_SWEEP],
+            busy: 0.0,
+        };
+        let halves = Halves {
+            steps: waves.len(),
+            waves: Mutex::new(waves),
+            per_pass,
+            passes,
+            upper: Mutex::new(&mut upper[..per_pass]),
+            result: Mutex::new(none),
+            copies: Mutex::new(&mut copies[..per_pass]),
+            walls,
+            upper_done: AtomicUsize::new(0),
+            filled: AtomicUsize::new(0),
+            middle: Default::default(),
+            claimed: AtomicBool::new(false),
+            fixed,
+        };
+        halves.middle[0].store(middle, Ordering::Relaxed);
+        halves
+    }
+
+    /// The steps of pass `p`.
+    fn steps(&self, p: usize) -> std::ops::Range<usize> {
+        p * self.per_pass..((p + 1) * self.per_pass).min(self.steps)
+    }
+
+    /// The upper half of pass `p`, from the last block down, then its results and copies.
+    fn upper_pass(&self, inputs: &SweepInputs, p: usize, abort: &AtomicBool) {
+        let t0 = std::time::Instant::now();
+        let blocks = inputs.n.div_ceil(BLOCK);
+        let top = inputs.pairs.pa.len().div_ceil(BLOCK) * BLOCK;
+        let steps = self.steps(p);
+        let mut down = [DownWave {
+            next: blocks,
+            end: top,
+            walls: None,
+            worst: 0,
+            failed: false,
+        }; MAX_STEPS_PER_SWEEP];
+        for (d, w) in down.iter_mut().zip(&self.walls[steps.clone()]) {
+            d.walls = *w;
+        }
+        let down = &mut down[..steps.len()];
+        // Before the pass before is filled, the first step goes no lower than where that
+        // pass's last step of this half stopped (what lies below is the gap), nor than this
+        // pass's middle may be (it is set with the fill).
+        let floor = if p == 0 {
+            0
+        } else {
+            let r = self.result.lock().unwrap_or_else(|e| e.into_inner());
+            let stopped = r.waves[..self.steps(p - 1).len()].iter().map(|d| d.next).max().unwrap_or(0);
+            stopped.max(self.middle[p - 1].load(Ordering::Relaxed) + MAX_MIDDLE_SHIFT)
+        };
+        let mut rings = self.upper.lock().unwrap_or_else(|e| e.into_inner());
+        let limit = || {
+            if self.filled.load(Ordering::Acquire) >= p {
+                (self.middle[p].load(Ordering::Relaxed), true)
+            } else {
+                (floor, false)
+            }
+        };
+        let waited = inputs.run_upper(down, &mut rings, limit, abort);
+        {
+            let mut copies = self.copies.lock().unwrap_or_else(|e| e.into_inner());
+            for ((d, ring), copy) in down.iter().zip(rings.iter()).zip(copies.iter_mut()) {
+                inputs.copy_for_fill(d, ring, copy);
+            }
+        }
+        let mut r = self.result.lock().unwrap_or_else(|e| e.into_inner());
+        r.waves[..down.len()].copy_from_slice(down);
+        r.busy = t0.elapsed().as_secs_f64() - waited;
+        drop(r);
+        // (Release: the records this pass advanced are visible to whoever sees it.)
+        self.upper_done.store(p + 1, Ordering::Release);
+    }
+
+    /// Runs the passes with the lower half's windows `rings`; with `late`, the other thread
+    /// starts only after this one is done (tests). Returns the middle block for the next
+    /// sweep.
+    fn run(&self, inputs: &SweepInputs, rings: &mut [Vec<[f64; 2]>], abort: &AtomicBool, late: bool) -> usize {
+        let blocks = inputs.n.div_ceil(BLOCK);
+        let first_done = AtomicBool::new(false);
+        let mut next_middle = self.middle[0].load(Ordering::Relaxed);
+        rayon::join(
+            || {
+                let mut waves = self.waves.lock().unwrap_or_else(|e| e.into_inner());
+                let mut here = false;
+                for p in 0..self.passes {
+                    let t0 = std::time::Instant::now();
+                    let h = self.middle[p].load(Ordering::Relaxed);
+                    let steps = self.steps(p);
+                    inputs.run_lower(&mut waves[steps.clone()], rings, h, abort);
+                    let lower = t0.elapsed().as_secs_f64();
+                    // The upper half of this pass: done on the other thread, or here when
+                    // that thread has not started (then every pass's is done here).
+                    if !here && self.upper_done.load(Ordering::Acquire) <= p && !self.claimed.swap(true, Ordering::AcqRel) {
+                        here = true;
+                    }
+                    if here && !abort.load(Ordering::Relaxed) {
+                        self.upper_pass(inputs, p, abort);
+                    }
+                    let mut idle = 0u32;
+                    while self.upper_done.load(Ordering::Acquire) <= p && !abort.load(Ordering::Relaxed) {
+                        idle += 1;
+                        if idle < 1 << 12 {
+                            std::hint::spin_loop();
+                        } else {
+                            std::thread::yield_now();
+                        }
+                    }
+                    if abort.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let t1 = std::time::Instant::now();
+                    let (down, busy) = {
+                        let r = self.result.lock().unwrap_or_else(|e| e.into_inner());
+                        (r.waves, r.busy)
+                    };
+                    let down = &down[..steps.len()];
+                    {
+                        let copies = self.copies.lock().unwrap_or_else(|e| e.into_inner());
+                        inputs.fill(&mut waves[steps.clone()], rings, down, &copies);
+                    }
+                    for (w, d) in waves[steps.clone()].iter_mut().zip(down) {
+                        w.worst = w.worst.max(d.worst);
+                        w.failed |= d.failed;
+                        if w.failed {
+                            abort.store(true, Ordering::Relaxed);
+                        }
+                    }
+                    // The next middle: a block moves from the slower half's side per
+                    // difference in time of about a block's steps on both.
+                    let mine = lower + t1.elapsed().as_secs_f64();
+                    let per_block = (mine + busy) / (steps.len() * blocks) as f64;
+                    let most = MAX_MIDDLE_SHIFT as f64;
+                    let shift = ((busy - mine) / (2.0 * steps.len() as f64 * per_block.max(1e-12))).round().clamp(-most, most) as isize;
+                    next_middle = if self.fixed {
+                        // (Up and back, the most it may move.)
+                        if p % 2 == 0 {
+                            h + MAX_MIDDLE_SHIFT
+                        } else {
+                            h.saturating_sub(MAX_MIDDLE_SHIFT)
+                        }
+                    } else {
+                        h.saturating_add_signed(shift).clamp(blocks / 4, blocks - blocks / 4)
+                    };
+                    if p + 1 < self.passes {
+                        self.middle[p + 1].store(next_middle, Ordering::Relaxed);
+                    }
+                    // (Release: the gap's records are visible to the upper half's next pass.)
+                    self.filled.store(p + 1, Ordering::Release);
+                    if abort.load(Ordering::Relaxed) {
+                        break;
+                    }
+                }
+                first_done.store(true, Ordering::Release);
+            },
+            || {
+                if late {
+                    while !first_done.load(Ordering::Acquire) {
+                        std::hint::spin_loop();
+                    }
+                }
+                if self.claimed.swap(true, Ordering::AcqRel) {
+                    return;
+                }
+                for p in 0..self.passes {
+                    if abort.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    self.upper_pass(inputs, p, abort);
+                }
+            },
+        );
+        next_middle
+    }
+}
+
 impl SweepInputs<'_> {
     /// The largest storage index (plus one) that `w`'s next block reads: its disks, and the
     /// partners of every pair computed up to the end of its own.
@@ -1870,28 +2188,91 @@ impl SweepInputs<'_> {
 
     /// `w`'s next block: its pairs, sums, wall forces and advance, as [`fused_slab`] does it.
     fn block(&self, w: &mut Wave, ring: &mut [[f64; 2]]) {
+        self.block_taking(w, ring, None);
+    }
+
+    /// [`Self::block`], but the chunks of pairs from `from.1` on are copied from `from.0`
+    /// (their slots from pair `from.1` on, where a step going down the blocks computed them)
+    /// instead of computed.
+    #[inline(always)]
+    fn block_taking(&self, w: &mut Wave, ring: &mut [[f64; 2]], from: Option<(&[[f64; 2]], usize)>) {
         let np = self.pairs.pa.len();
         let r = ring.len() / 2;
         let b = w.next;
         w.next += 1;
-        let first_disk = b * BLOCK;
-        let last_disk = (first_disk + BLOCK).min(self.n);
-        let len = last_disk - first_disk;
         let [lo, hi] = self.nl.blocks[b];
         if hi > lo {
             while w.end < hi as usize {
                 let l = BLOCK.min(np - w.end);
                 let slot = 2 * (w.end % r);
-                w.failed |= pair_forces::<true, false>(self.kernel, &self.pairs, w.end, &mut ring[slot..slot + 2 * l], &mut []);
+                match from {
+                    Some((src, start)) if w.end >= start => {
+                        // (A copy too short cannot be, by `NeighborList::window_fits_down`; it
+                        // would fail the sweep, which the run then undoes.)
+                        let at = 2 * (w.end - start);
+                        match src.get(at..at + 2 * l) {
+                            Some(src) => ring[slot..slot + 2 * l].copy_from_slice(src),
+                            None => w.failed = true,
+                        }
+                    }
+                    _ => w.failed |= pair_forces::<true, false>(self.kernel, &self.pairs, w.end, &mut ring[slot..slot + 2 * l], &mut []),
+                }
                 w.end += l;
             }
         }
+        self.sum_and_advance(b, ring, &mut w.wc, w.walls, &mut w.failed, &mut w.worst);
+    }
+
+    /// The smallest storage index that a step going down, `w`, reads at its next block
+    /// (`w.next - 1`): its disks, and the partners of the pairs it computes there.
+    fn floor_read(&self, w: &DownWave) -> usize {
+        let b = w.next - 1;
+        let first = b * BLOCK;
+        let floor = self.nl.block_floor[b];
+        let start = if floor == u32::MAX { w.end } else { floor as usize / BLOCK * BLOCK };
+        if start < w.end {
+            (self.nl.chunk_floor[start / BLOCK] as usize).min(first)
+        } else {
+            first
+        }
+    }
+
+    /// `w`'s next block going down (`w.next - 1`): the chunks of pairs down to the block's
+    /// floor ([`NeighborList::block_floor`]: every pair of its rows is then computed), its
+    /// sums, wall forces and advance.
+    fn block_down(&self, w: &mut DownWave, ring: &mut [[f64; 2]]) {
+        let np = self.pairs.pa.len();
+        let r = ring.len() / 2;
+        let b = w.next - 1;
+        w.next = b;
+        let floor = self.nl.block_floor[b];
+        if floor != u32::MAX {
+            let start = floor as usize / BLOCK * BLOCK;
+            while w.end > start {
+                let c = w.end - BLOCK;
+                let l = BLOCK.min(np - c);
+                let slot = 2 * (c % r);
+                w.failed |= pair_forces::<true, false>(self.kernel, &self.pairs, c, &mut ring[slot..slot + 2 * l], &mut []);
+                w.end = c;
+            }
+        }
+        let mut wc = self.walls.cursor(b * BLOCK);
+        self.sum_and_advance(b, ring, &mut wc, w.walls, &mut w.failed, &mut w.worst);
+    }
+
+    /// Block `b`'s pair sums (from the window `ring`), wall forces (its candidates from the
+    /// cursor `wc` on; the precomputed ones when `sides` is `None`, the sweep's first step)
+    /// and advance; a crossed wall sets `failed`, and then nothing is advanced.
+    #[inline(always)]
+    fn sum_and_advance(&self, b: usize, ring: &[[f64; 2]], wc: &mut usize, sides: Option<[WallSide; 2]>, failed: &mut bool, worst: &mut u64) {
+        let first_disk = b * BLOCK;
+        let last_disk = (first_disk + BLOCK).min(self.n);
+        let len = last_disk - first_disk;
         let (mut bx, mut by) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
         let (bx, by) = (&mut bx[..len], &mut by[..len]);
         crate::pass::pair_sums(self.kernel, PairSums { pf: ring, ..self.sums }, first_disk, bx, by);
         let walls = self.walls;
-        let (sides, failed) = (w.walls, &mut w.failed);
-        walls.add_block(&mut w.wc, first_disk, bx, by, |c, i| match &sides {
+        walls.add_block(wc, first_disk, bx, by, |c, i| match &sides {
             None => walls.f[c as usize],
             Some(sides) => {
                 let side = &sides[usize::from(c as usize >= walls.inner.len())];
@@ -1908,10 +2289,124 @@ impl SweepInputs<'_> {
                 }
             }
         });
-        if !w.failed {
+        if !*failed {
             // SAFETY: no pair of this or a later step still to be computed reads these
             // records at their current step (the waves' gating in `Simulation::sweep`).
-            w.worst = w.worst.max(unsafe { self.adv.advance(first_disk..last_disk, bx, by) });
+            *worst = (*worst).max(unsafe { self.adv.advance(first_disk..last_disk, bx, by) });
+        }
+    }
+
+    /// The steps `waves` of a split sweep's lower half: up the blocks below `h`, each step's
+    /// next block as soon as the step before has advanced what it reads, and each stopping
+    /// where it would read what the step before did not advance (the first: block `h` on).
+    fn run_lower(&self, waves: &mut [Wave], rings: &mut [Vec<[f64; 2]>], h: usize, abort: &AtomicBool) {
+        let m = waves.len();
+        let mut done = [false; MAX_STEPS_PER_SWEEP];
+        while !done[m - 1] && !abort.load(Ordering::Relaxed) {
+            for j in 0..m {
+                if done[j] {
+                    continue;
+                }
+                let (ahead, before_done) = if j == 0 { (h, true) } else { (waves[j - 1].next, done[j - 1]) };
+                if waves[j].next < ahead && self.reach(&waves[j]) <= ahead * BLOCK {
+                    self.block(&mut waves[j], &mut rings[j]);
+                    if waves[j].failed {
+                        abort.store(true, Ordering::Relaxed);
+                        return;
+                    }
+                } else if before_done {
+                    done[j] = true;
+                }
+            }
+        }
+    }
+
+    /// The steps `waves` of a split sweep's upper half: down the blocks from the last, as
+    /// [`Self::run_lower`] goes up. The first step reads nothing below the block `limit()`
+    /// gives, which may move down until it says it is final; it stops only there.
+    fn run_upper(&self, waves: &mut [DownWave], rings: &mut [Vec<[f64; 2]>], limit: impl Fn() -> (usize, bool), abort: &AtomicBool) -> f64 {
+        let m = waves.len();
+        let mut done = [false; MAX_STEPS_PER_SWEEP];
+        let mut idle = 0u32;
+        let (mut waited, mut since) = (0.0, None::<std::time::Instant>);
+        while !done[m - 1] && !abort.load(Ordering::Relaxed) {
+            let mut moved = false;
+            for j in 0..m {
+                if done[j] {
+                    continue;
+                }
+                let (ahead, before_done) = if j == 0 { limit() } else { (waves[j - 1].next, done[j - 1]) };
+                if waves[j].next > ahead && self.floor_read(&waves[j]) >= ahead * BLOCK {
+                    self.block_down(&mut waves[j], &mut rings[j]);
+                    moved = true;
+                    if waves[j].failed {
+                        abort.store(true, Ordering::Relaxed);
+                        return waited;
+                    }
+                } else if before_done {
+                    done[j] = true;
+                    moved = true;
+                }
+            }
+            if moved {
+                idle = 0;
+                if let Some(t) = since.take() {
+                    waited += t.elapsed().as_secs_f64();
+                }
+            } else {
+                // Waiting for the other half's gap to be filled.
+                since.get_or_insert_with(std::time::Instant::now);
+                idle += 1;
+                if idle < 1 << 12 {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+        }
+        if let Some(t) = since {
+            waited += t.elapsed().as_secs_f64();
+        }
+        waited
+    }
+
+    /// Completes a split sweep's steps between where its halves stopped: step by step (each
+    /// complete before the next), up the blocks from where the lower half's step `up[j]`
+    /// stopped to where the upper half's `down[j]` did. The pairs below come from the lower
+    /// half's windows `rings` (the step goes on in them), those the upper half computed from
+    /// `copies[j]` (its window's slots from pair `down[j].end` on); the rest, between the two,
+    /// join only disks of the gap.
+    fn fill(&self, up: &mut [Wave], rings: &mut [Vec<[f64; 2]>], down: &[DownWave], copies: &[Vec<[f64; 2]>]) {
+        for ((w, ring), (d, copy)) in up.iter_mut().zip(rings.iter_mut()).zip(down.iter().zip(copies)) {
+            debug_assert!(w.next <= d.next && w.end <= d.end);
+            while w.next < d.next && !w.failed {
+                self.block_taking(w, ring, Some((copy, d.end)));
+            }
+        }
+    }
+
+    /// Copies from the window `ring` of the upper half's step `d` what the gap below it will
+    /// read ([`Self::fill`]): the slots of the pairs from `d.end` to the highest that a block
+    /// below `d.next` refers to.
+    fn copy_for_fill(&self, d: &DownWave, ring: &[[f64; 2]], copy: &mut Vec<[f64; 2]>) {
+        copy.clear();
+        if d.next == 0 || d.next * BLOCK >= self.n {
+            return;
+        }
+        let r = ring.len() / 2;
+        let np = self.pairs.pa.len();
+        let need = (self.nl.block_top[d.next - 1] as usize).min(np).min(d.end + r);
+        // (The copies are held between sweeps: they grow by an eighth at a time, not doubled.)
+        let len = 2 * need.saturating_sub(d.end);
+        if copy.capacity() < len {
+            copy.reserve_exact(len + len / 8);
+        }
+        let mut c = d.end;
+        while c < need {
+            let l = BLOCK.min(np - c);
+            let slot = 2 * (c % r);
+            copy.extend_from_slice(&ring[slot..slot + 2 * l]);
+            c += l;
         }
     }
 }
@@ -2021,13 +2516,25 @@ impl Simulation {
         // and so on in turn (the records pass from one core to the other once a round).
         let abort = AtomicBool::new(false);
         let (ring0, ring1) = self.rings[..first + second].split_at_mut(first);
+        #[cfg(test)]
+        let (late, rounds_only) = (self.nl.second_late, self.nl.rounds_only);
+        #[cfg(not(test))]
+        let (late, rounds_only) = (false, false);
+        let blocks = inputs.n.div_ceil(BLOCK);
         if !two {
             inputs.run_group(&mut waves[..k], ring0, None, None, &abort);
+        } else if nl.window_fits_down && blocks >= SPLIT_MIN_BLOCKS && !rounds_only {
+            let (mut copies, mut split) = (std::mem::take(&mut self.fill_copies), self.split);
+            if split.0 != blocks {
+                split = (blocks, blocks / 2);
+            }
+            let fixed = fixed_middle(nl);
+            let halves = Halves::new(&mut waves[..k], first, ring1, &mut copies, fixed.unwrap_or(split.1), fixed.is_some());
+            split.1 = halves.run(&inputs, ring0, &abort, late);
+            self.sweeps.split_passes += halves.passes as u64;
+            self.split = split;
+            self.fill_copies = copies;
         } else {
-            #[cfg(test)]
-            let late = self.nl.second_late;
-            #[cfg(not(test))]
-            let late = false;
             Rounds::new(&mut waves[..k], [first, second]).run(&inputs, [ring0, ring1], &abort, late);
         }
         if abort.load(Ordering::Relaxed) {
