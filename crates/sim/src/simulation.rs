@@ -869,12 +869,6 @@ struct WallAdds<'a> {
 }
 
 impl WallAdds<'_> {
-    /// The cursor of the first candidate at or after disk `first_disk` (in storage order).
-    fn cursor(&self, first_disk: usize) -> usize {
-        self.order
-            .partition_point(|&c| (wall_candidate(self.inner, self.outer, c) as usize) < first_disk)
-    }
-
     /// Adds to `bx`, `by` (the forces of the disks `first_disk..first_disk + bx.len()`) the
     /// wall forces of their candidates from the cursor `wc` on, inner wall first, as adding
     /// them after all pairs; `force(c, i)` gives candidate `c`'s force on disk `i`.
@@ -1760,6 +1754,8 @@ struct Wave {
 struct DownWave {
     next: usize,
     end: usize,
+    /// The first wall candidate of the blocks done ([`WallAdds::order`]).
+    wc: usize,
     /// As [`Wave::walls`].
     walls: Option<[WallSide; 2]>,
     worst: u64,
@@ -1924,6 +1920,7 @@ impl<'w> Halves<'w> {
             waves: [DownWave {
                 next: 0,
                 end: 0,
+                wc: 0,
                 walls: None,
                 worst: 0,
                 failed: false,
@@ -1963,6 +1960,7 @@ impl<'w> Halves<'w> {
         let mut down = [DownWave {
             next: blocks,
             end: top,
+            wc: inputs.walls.order.len(),
             walls: None,
             worst: 0,
             failed: false,
@@ -2256,7 +2254,12 @@ impl SweepInputs<'_> {
                 w.end = c;
             }
         }
-        let mut wc = self.walls.cursor(b * BLOCK);
+        // (The wall candidates' cursor moves down to the block's first candidate.)
+        let walls = &self.walls;
+        while w.wc > 0 && wall_candidate(walls.inner, walls.outer, walls.order[w.wc - 1]) as usize >= b * BLOCK {
+            w.wc -= 1;
+        }
+        let mut wc = w.wc;
         self.sum_and_advance(b, ring, &mut wc, w.walls, &mut w.failed, &mut w.worst);
     }
 
