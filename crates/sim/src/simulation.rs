@@ -77,8 +77,9 @@ pub struct Simulation {
     rings: Vec<Vec<[f64; 2]>>,
     /// A split sweep's copies of the upper half's windows for the fill ([`Halves`]).
     fill_copies: Vec<Vec<[f64; 2]>>,
-    /// The blocks and the middle block of the last split sweep ([`Halves`]).
-    split: (usize, usize),
+    /// The blocks of the last split sweep, and the middle of its passes and its first pass's
+    /// offset from it ([`Halves`]).
+    split: (usize, usize, isize),
     /// The window of pair energies of an evaluation with energy (empty until one runs).
     energy_ring: Vec<f64>,
     /// Sum of the pair energies of the last evaluation with energy, in pair order.
@@ -138,7 +139,7 @@ impl Simulation {
             wall_f: Vec::new(),
             rings: Vec::new(),
             fill_copies: Vec::new(),
-            split: (0, 0),
+            split: (0, 0, 0),
             energy_ring: Vec::new(),
             pair_energy: 0.0,
             kernel: Kernel::detect(),
@@ -1879,6 +1880,11 @@ struct Halves<'w> {
     /// Whether the upper half runs on the other thread (claimed by it on starting) or here
     /// (claimed here, when it had not started by the time its first pass was wanted).
     claimed: AtomicBool,
+    /// The middle block of the passes after the first, and how many blocks above it the
+    /// first pass's is (as the last sweep left them).
+    base: usize,
+    lead: isize,
+    blocks: usize,
     /// Whether the middle, instead of balancing the halves, goes by turns from where it was
     /// first to the most above it and back (tests).
     fixed: bool,
@@ -1899,15 +1905,24 @@ fn fixed_middle(nl: &NeighborList) -> Option<usize> {
 #[derive(Clone, Copy)]
 struct UpperPass {
     waves: [DownWave; MAX_STEPS_PER_SWEEP],
-    /// Its time, without the waits for the fill \[s\].
+    /// Its time, without the waits for the fill \[s\], and when it ended.
     busy: f64,
+    ended: Option<std::time::Instant>,
 }
 
 impl<'w> Halves<'w> {
-    /// The `waves` in passes of `per_pass` steps, the upper half with the windows `upper`
-    /// (at least `per_pass`) and `copies` (grown to `per_pass`), the middle first at block
-    /// `middle`.
-    fn new(waves: &'w mut [Wave], per_pass: usize, upper: &'w mut [Vec<[f64; 2]>], copies: &'w mut Vec<Vec<[f64; 2]>>, middle: usize, fixed: bool) -> Self {
+    /// The `waves` in passes of `per_pass` steps over `blocks` blocks, the upper half with the
+    /// windows `upper` (at least `per_pass`) and `copies` (grown to `per_pass`), the middle
+    /// at `base` but in the first pass `lead` blocks above it.
+    fn new(
+        waves: &'w mut [Wave],
+        per_pass: usize,
+        upper: &'w mut [Vec<[f64; 2]>],
+        copies: &'w mut Vec<Vec<[f64; 2]>>,
+        (base, lead): (usize, isize),
+        blocks: usize,
+        fixed: bool,
+    ) -> Self {
         let mut walls = [None; MAX_SWEEP_STEPS];
         for (w, wave) in walls.iter_mut().zip(waves.iter()) {
             *w = wave.walls;
@@ -1926,6 +1941,7 @@ impl<'w> Halves<'w> {
                 failed: false,
             }; MAX_STEPS_PER_SWEEP],
             busy: 0.0,
+            ended: None,
         };
         let halves = Halves {
             steps: waves.len(),
@@ -1940,9 +1956,13 @@ impl<'w> Halves<'w> {
             filled: AtomicUsize::new(0),
             middle: Default::default(),
             claimed: AtomicBool::new(false),
+            base,
+            lead,
+            blocks,
             fixed,
         };
-        halves.middle[0].store(middle, Ordering::Relaxed);
+        let blocks = halves.blocks;
+        halves.middle[0].store(base.saturating_add_signed(lead).clamp(blocks / 8, blocks - blocks / 8), Ordering::Relaxed);
         halves
     }
 
@@ -1997,6 +2017,7 @@ impl<'w> Halves<'w> {
         let mut r = self.result.lock().unwrap_or_else(|e| e.into_inner());
         r.waves[..down.len()].copy_from_slice(down);
         r.busy = t0.elapsed().as_secs_f64() - waited;
+        r.ended = Some(std::time::Instant::now());
         drop(r);
         // (Release: the records this pass advanced are visible to whoever sees it.)
         self.upper_done.store(p + 1, Ordering::Release);
@@ -2005,10 +2026,10 @@ impl<'w> Halves<'w> {
     /// Runs the passes with the lower half's windows `rings`; with `late`, the other thread
     /// starts only after this one is done (tests). Returns the middle block for the next
     /// sweep.
-    fn run(&self, inputs: &SweepInputs, rings: &mut [Vec<[f64; 2]>], abort: &AtomicBool, late: bool) -> usize {
+    fn run(&self, inputs: &SweepInputs, rings: &mut [Vec<[f64; 2]>], abort: &AtomicBool, late: bool) -> (usize, isize) {
         let blocks = inputs.n.div_ceil(BLOCK);
         let first_done = AtomicBool::new(false);
-        let mut next_middle = self.middle[0].load(Ordering::Relaxed);
+        let (mut base, mut lead) = (self.base, self.lead);
         rayon::join(
             || {
                 let mut waves = self.waves.lock().unwrap_or_else(|e| e.into_inner());
@@ -2019,6 +2040,7 @@ impl<'w> Halves<'w> {
                     let steps = self.steps(p);
                     inputs.run_lower(&mut waves[steps.clone()], rings, h, abort);
                     let lower = t0.elapsed().as_secs_f64();
+                    let lower_ended = std::time::Instant::now();
                     // The upper half of this pass: done on the other thread, or here when
                     // that thread has not started (then every pass's is done here).
                     if !here && self.upper_done.load(Ordering::Acquire) <= p && !self.claimed.swap(true, Ordering::AcqRel) {
@@ -2040,9 +2062,9 @@ impl<'w> Halves<'w> {
                         break;
                     }
                     let t1 = std::time::Instant::now();
-                    let (down, busy) = {
+                    let (down, busy, ended) = {
                         let r = self.result.lock().unwrap_or_else(|e| e.into_inner());
-                        (r.waves, r.busy)
+                        (r.waves, r.busy, r.ended)
                     };
                     let down = &down[..steps.len()];
                     {
@@ -2057,12 +2079,26 @@ impl<'w> Halves<'w> {
                         }
                     }
                     // The next middle: a block moves from the slower half's side per
-                    // difference in time of about a block's steps on both.
+                    // difference in time of about a block's steps on both. After the first
+                    // pass the upper half starts each pass while this thread fills the gap of
+                    // the one before, and those passes set the middle (`base`). The first,
+                    // which the upper half starts with no such lead and later, has its own
+                    // offset from it (`lead`), set by when the two halves ended.
                     let mine = lower + t1.elapsed().as_secs_f64();
-                    let per_block = (mine + busy) / (steps.len() * blocks) as f64;
-                    let most = MAX_MIDDLE_SHIFT as f64;
-                    let shift = ((busy - mine) / (2.0 * steps.len() as f64 * per_block.max(1e-12))).round().clamp(-most, most) as isize;
-                    next_middle = if self.fixed {
+                    let per_block = (2.0 * steps.len() as f64 * (mine + busy) / (steps.len() * blocks) as f64).max(1e-12);
+                    let most = MAX_MIDDLE_SHIFT as isize;
+                    if p == 0 {
+                        if let (Some(ended), false) = (ended, here) {
+                            let late = ended.saturating_duration_since(lower_ended).as_secs_f64() - lower_ended.saturating_duration_since(ended).as_secs_f64();
+                            lead = (lead + (late / per_block).round() as isize).clamp(-most, (blocks / 8) as isize);
+                        }
+                    } else {
+                        base = base
+                            .saturating_add_signed(((busy - mine) / per_block).round() as isize)
+                            .clamp(h.saturating_sub(MAX_MIDDLE_SHIFT), h + MAX_MIDDLE_SHIFT);
+                    }
+                    base = base.clamp(blocks / 4, blocks - blocks / 4);
+                    let next = if self.fixed {
                         // (Up and back, the most it may move.)
                         if p % 2 == 0 {
                             h + MAX_MIDDLE_SHIFT
@@ -2070,10 +2106,11 @@ impl<'w> Halves<'w> {
                             h.saturating_sub(MAX_MIDDLE_SHIFT)
                         }
                     } else {
-                        h.saturating_add_signed(shift).clamp(blocks / 4, blocks - blocks / 4)
+                        base
                     };
+                    debug_assert!(next <= h + MAX_MIDDLE_SHIFT);
                     if p + 1 < self.passes {
-                        self.middle[p + 1].store(next_middle, Ordering::Relaxed);
+                        self.middle[p + 1].store(next, Ordering::Relaxed);
                     }
                     // (Release: the gap's records are visible to the upper half's next pass.)
                     self.filled.store(p + 1, Ordering::Release);
@@ -2100,7 +2137,7 @@ impl<'w> Halves<'w> {
                 }
             },
         );
-        next_middle
+        (base, lead)
     }
 }
 
@@ -2529,11 +2566,12 @@ impl Simulation {
         } else if nl.window_fits_down && blocks >= SPLIT_MIN_BLOCKS && !rounds_only {
             let (mut copies, mut split) = (std::mem::take(&mut self.fill_copies), self.split);
             if split.0 != blocks {
-                split = (blocks, blocks / 2);
+                split = (blocks, blocks / 2, 0);
             }
             let fixed = fixed_middle(nl);
-            let halves = Halves::new(&mut waves[..k], first, ring1, &mut copies, fixed.unwrap_or(split.1), fixed.is_some());
-            split.1 = halves.run(&inputs, ring0, &abort, late);
+            let start = fixed.map_or((split.1, split.2), |m| (m, 0));
+            let halves = Halves::new(&mut waves[..k], first, ring1, &mut copies, start, blocks, fixed.is_some());
+            (split.1, split.2) = halves.run(&inputs, ring0, &abort, late);
             self.sweeps.split_passes += halves.passes as u64;
             self.split = split;
             self.fill_copies = copies;
