@@ -192,8 +192,9 @@ pub(crate) struct NeighborList {
     /// refer to and one past the largest (`[u32::MAX, 0]` for a block without partners).
     pub blocks: Vec<[u32; 2]>,
     /// Pair forces that must be held at once when the blocks are summed in order and the pairs
-    /// computed in [`BLOCK`]-sized chunks as late as possible: a power of two when smaller
-    /// than the padded half list ([`Self::ring`]), else the whole list rounded up to a chunk.
+    /// computed in [`BLOCK`]-sized chunks as late as possible, a multiple of a chunk (and a
+    /// power of two when the entries are wide), when smaller than the padded half list
+    /// ([`Self::ring_mask`]), else the whole list rounded up to a chunk.
     pub window: usize,
     /// Per block: the smallest pair index of its rows and of every later block's
     /// (`u32::MAX` for none): what a pass down the blocks computes by the time it sums it.
@@ -395,8 +396,8 @@ impl NeighborList {
             Entries::Narrow(inc) if self.ring_mask() == u32::MAX => inc[e] as usize,
             Entries::Narrow(inc) => {
                 let (k, s) = crate::kernel::pair_of_slot(inc[e] as usize);
-                let lo = self.blocks[i / BLOCK][0] as usize;
-                slot(lo + (k.wrapping_sub(lo) & (self.window - 1)), s)
+                let (lo, w) = (self.blocks[i / BLOCK][0] as usize, self.window);
+                slot(lo + (k + w - lo % w) % w, s)
             }
         }
     }
@@ -422,14 +423,22 @@ impl NeighborList {
         if 2 * self.window > 1 << 16 {
             return;
         }
-        let mask = self.ring_mask();
+        // Each entry modulo the window's slots (the window need not be a power of two; an
+        // entry of the whole list is below them already), by two multiplications: with
+        // `m = floor(2^64 / d) + 1`, `e mod d` is the high half of `(m e mod 2^64) d` for every
+        // 32-bit `e` and `d` (Lemire, Kaser and Kurz, "Faster remainder by direct
+        // computation", 2019).
+        let d = (2 * self.window).max(1) as u64;
+        let m = (u64::MAX / d).wrapping_add(1);
         let len = self.incidence.len();
         let p = self.incidence.as_mut_ptr();
         for t in 0..len {
             // SAFETY: `t < len` u32 values are in the buffer; the u16 at byte 2t ends at or
             // before byte 4t + 2 of the u32 just read, and every u32 before it has been read.
             unsafe {
-                let v = *p.add(t) & mask;
+                let e = u64::from(*p.add(t));
+                let v = ((u128::from(m.wrapping_mul(e)) * u128::from(d)) >> 64) as u32;
+                debug_assert_eq!(u64::from(v), e % d);
                 *(p as *mut u16).add(t) = v as u16;
             }
         }
@@ -802,7 +811,9 @@ impl NeighborList {
             self.chunk_floor[c] = floor;
         }
         let whole = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
-        let ring = window.next_power_of_two();
+        // (Narrow entries are reduced at the build, so their window need be no power of two;
+        // wide ones are masked as they are read.)
+        let ring = if 2 * window <= 1 << 16 { window } else { window.next_power_of_two() };
         self.window = if ring < whole { ring } else { whole };
         // Down the blocks: at block `e` a pass has computed the chunks from the floor of `e`
         // up and holds them to the highest pair any block up to `e` refers to (that also
@@ -833,7 +844,8 @@ impl NeighborList {
 
     /// The mask that maps an incidence entry `slot(k, s)` to its slot in a window of pair
     /// forces (two slots per pair, in groups of 8 pairs; all ones when the window is the whole
-    /// list).
+    /// list). A mask only when the window is a power of two, as it is when the entries are
+    /// wide ([`Self::narrow_incidence`]).
     pub fn ring_mask(&self) -> u32 {
         if self.window < self.pair_a.len().div_ceil(BLOCK) * BLOCK {
             (2 * self.window - 1) as u32
@@ -1238,17 +1250,19 @@ mod tests {
     /// lower id, each row entry names its pair's slot on its side, and `row_order` gives back
     /// the row order: against a numbering written out from brute-force rows, on states dense
     /// enough for rows longer than the numbering's scan. The entries are read back from
-    /// their narrow form, in a window and in a whole list of a length that is not a power of
-    /// two.
+    /// their narrow form, in a window and in a whole list, each of a length that is not a
+    /// power of two.
     #[test]
     fn pairs_are_numbered_in_row_order() {
         for (n, r_out, whole) in [(1500, 28.0, false), (1200, 17.0, false), (250, 9.0, true)] {
             let mut state = disks(n, r_out, 9);
             let mut nl = NeighborList::default();
             nl.build(&mut state, 0.3, 1, false);
-            // Narrow entries either way, a window or the whole list.
+            // Narrow entries either way, a window (of a length that is no power of two) or
+            // the whole list.
             assert!(nl.narrow);
             assert_eq!(nl.ring_mask() == u32::MAX, whole);
+            assert!(whole || !nl.window.is_power_of_two(), "window {}", nl.window);
             let n = state.len();
             let rows: Vec<Vec<usize>> = (0..n)
                 .map(|i| {

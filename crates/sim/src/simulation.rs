@@ -1954,7 +1954,7 @@ impl<'w> Halves<'w> {
             walls,
             upper_done: AtomicUsize::new(0),
             filled: AtomicUsize::new(0),
-            middle: Default::default(),
+            middle: std::array::from_fn(|_| AtomicUsize::new(0)),
             claimed: AtomicBool::new(false),
             base,
             lead,
