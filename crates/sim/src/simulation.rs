@@ -390,7 +390,7 @@ impl Simulation {
         let (slabs, slab_disks) = slab_layout(nl, parallel && !ENERGY);
         ensure_rings(&mut self.rings, slabs, window);
         if ENERGY {
-            self.energy_ring.resize(window, 0.0);
+            resize_window(&mut self.energy_ring, window, 0.0);
         }
         // (`eng`: the ring of pair energies, which only an evaluation with energy, on one slab,
         // takes.)
@@ -965,8 +965,17 @@ fn ensure_rings(rings: &mut Vec<Vec<[f64; 2]>>, count: usize, window: usize) {
         rings.resize_with(count, Vec::new);
     }
     for ring in &mut rings[..count] {
-        ring.resize(2 * window, [0.0; 2]);
+        resize_window(ring, 2 * window, [0.0; 2]);
     }
+}
+
+/// Resizes a window's memory to `len`, growing it by a 32nd more than that (not doubled,
+/// as `Vec::resize` would: a window's length changes from build to build).
+fn resize_window<T: Clone>(v: &mut Vec<T>, len: usize, fill: T) {
+    if v.capacity() < len {
+        v.reserve_exact(len + len / 32 - v.len());
+    }
+    v.resize(len, fill);
 }
 
 /// The incidence rows of the pair sums (the window of forces given per slab).
