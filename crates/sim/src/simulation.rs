@@ -969,13 +969,18 @@ fn ensure_rings(rings: &mut Vec<Vec<[f64; 2]>>, count: usize, window: usize) {
     }
 }
 
-/// Resizes a window's memory to `len`, growing it by a 32nd more than that (not doubled,
-/// as `Vec::resize` would: a window's length changes from build to build).
+/// Resizes a window's memory to `len` ([`reserve_window`]).
 fn resize_window<T: Clone>(v: &mut Vec<T>, len: usize, fill: T) {
+    reserve_window(v, len);
+    v.resize(len, fill);
+}
+
+/// Makes room for `len` values in a window's memory, growing it by a 32nd more than that
+/// (not doubled, as `Vec` would: a window's length changes from build to build).
+fn reserve_window<T>(v: &mut Vec<T>, len: usize) {
     if v.capacity() < len {
         v.reserve_exact(len + len / 32 - v.len());
     }
-    v.resize(len, fill);
 }
 
 /// The incidence rows of the pair sums (the window of forces given per slab).
@@ -1760,7 +1765,7 @@ struct Wave {
 
 /// One step of a sweep's upper half on two threads, going down the blocks: the blocks from
 /// `next` on are done, and the pairs from `end` (a chunk's start) on are computed.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct DownWave {
     next: usize,
     end: usize,
@@ -1899,6 +1904,17 @@ struct Halves<'w> {
     fixed: bool,
 }
 
+/// One more wait of a thread for another (`idle` of them in a row): a spin, or from the
+/// 4096th on, the core handed to the system.
+fn back_off(idle: &mut u32) {
+    *idle += 1;
+    if *idle < 1 << 12 {
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
+    }
+}
+
 /// The middle block at which every split sweep is split, when fixed (tests).
 fn fixed_middle(nl: &NeighborList) -> Option<usize> {
     #[cfg(test)]
@@ -1941,14 +1957,7 @@ impl<'w> Halves<'w> {
             copies.resize_with(per_pass, Vec::new);
         }
         let none = UpperPass {
-            waves: [DownWave {
-                next: 0,
-                end: 0,
-                wc: 0,
-                walls: None,
-                worst: 0,
-                failed: false,
-            }; MAX_STEPS_PER_SWEEP],
+            waves: [DownWave::default(); MAX_STEPS_PER_SWEEP],
             busy: 0.0,
             ended: None,
         };
@@ -1970,7 +1979,6 @@ impl<'w> Halves<'w> {
             blocks,
             fixed,
         };
-        let blocks = halves.blocks;
         halves.middle[0].store(base.saturating_add_signed(lead).clamp(blocks / 8, blocks - blocks / 8), Ordering::Relaxed);
         halves
     }
@@ -1983,16 +1991,13 @@ impl<'w> Halves<'w> {
     /// The upper half of pass `p`, from the last block down, then its results and copies.
     fn upper_pass(&self, inputs: &SweepInputs, p: usize, abort: &AtomicBool) {
         let t0 = std::time::Instant::now();
-        let blocks = inputs.n.div_ceil(BLOCK);
         let top = inputs.pairs.pa.len().div_ceil(BLOCK) * BLOCK;
         let steps = self.steps(p);
         let mut down = [DownWave {
-            next: blocks,
+            next: self.blocks,
             end: top,
             wc: inputs.walls.order.len(),
-            walls: None,
-            worst: 0,
-            failed: false,
+            ..DownWave::default()
         }; MAX_STEPS_PER_SWEEP];
         for (d, w) in down.iter_mut().zip(&self.walls[steps.clone()]) {
             d.walls = *w;
@@ -2033,10 +2038,10 @@ impl<'w> Halves<'w> {
     }
 
     /// Runs the passes with the lower half's windows `rings`; with `late`, the other thread
-    /// starts only after this one is done (tests). Returns the middle block for the next
-    /// sweep.
+    /// starts only after this one is done (tests). Returns the middle and the first pass's
+    /// offset for the next sweep.
     fn run(&self, inputs: &SweepInputs, rings: &mut [Vec<[f64; 2]>], abort: &AtomicBool, late: bool) -> (usize, isize) {
-        let blocks = inputs.n.div_ceil(BLOCK);
+        let blocks = self.blocks;
         let first_done = AtomicBool::new(false);
         let (mut base, mut lead) = (self.base, self.lead);
         rayon::join(
@@ -2060,12 +2065,7 @@ impl<'w> Halves<'w> {
                     }
                     let mut idle = 0u32;
                     while self.upper_done.load(Ordering::Acquire) <= p && !abort.load(Ordering::Relaxed) {
-                        idle += 1;
-                        if idle < 1 << 12 {
-                            std::hint::spin_loop();
-                        } else {
-                            std::thread::yield_now();
-                        }
+                        back_off(&mut idle);
                     }
                     if abort.load(Ordering::Relaxed) {
                         break;
@@ -2094,7 +2094,9 @@ impl<'w> Halves<'w> {
                     // which the upper half starts with no such lead and later, has its own
                     // offset from it (`lead`), set by when the two halves ended.
                     let mine = lower + t1.elapsed().as_secs_f64();
-                    let per_block = (2.0 * steps.len() as f64 * (mine + busy) / (steps.len() * blocks) as f64).max(1e-12);
+                    // (Moving the middle by a block moves a block's steps from one half's time
+                    // to the other's: about twice their time over the difference.)
+                    let per_block = (2.0 * (mine + busy) / blocks as f64).max(1e-12);
                     let most = MAX_MIDDLE_SHIFT as isize;
                     if p == 0 {
                         if let (Some(ended), false) = (ended, here) {
@@ -2216,12 +2218,7 @@ impl SweepInputs<'_> {
                 idle = 0;
             } else {
                 // Waiting for the other thread's step.
-                idle += 1;
-                if idle < 1 << 12 {
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
+                back_off(&mut idle);
             }
         }
         if let Some(p) = publish {
@@ -2405,12 +2402,7 @@ impl SweepInputs<'_> {
             } else {
                 // Waiting for the other half's gap to be filled.
                 since.get_or_insert_with(std::time::Instant::now);
-                idle += 1;
-                if idle < 1 << 12 {
-                    std::hint::spin_loop();
-                } else {
-                    std::thread::yield_now();
-                }
+                back_off(&mut idle);
             }
         }
         if let Some(t) = since {
@@ -2445,11 +2437,8 @@ impl SweepInputs<'_> {
         let r = ring.len() / 2;
         let np = self.pairs.pa.len();
         let need = (self.nl.block_top[d.next - 1] as usize).min(np).min(d.end + r);
-        // (The copies are held between sweeps: they grow by an eighth at a time, not doubled.)
-        let len = 2 * need.saturating_sub(d.end);
-        if copy.capacity() < len {
-            copy.reserve_exact(len + len / 8);
-        }
+        // (The copies are held between sweeps, and grow as the windows do.)
+        reserve_window(copy, 2 * need.saturating_sub(d.end));
         let mut c = d.end;
         while c < need {
             let l = BLOCK.min(np - c);
@@ -2561,8 +2550,10 @@ impl Simulation {
         // Each step takes its next block when the step before has advanced every record the
         // block reads (a step's pairs read only disks from their block on, so the later steps'
         // advances never touch what an earlier step still reads). On two threads or more, the
-        // steps go in rounds: the first on this thread, the next on another, following it,
-        // and so on in turn (the records pass from one core to the other once a round).
+        // sweep is split in halves of the blocks ([`Halves`]), or where the list's window does
+        // not allow that, the steps go in rounds: the first on this thread, the next on
+        // another, following it, and so on in turn (the records pass from one core to the
+        // other once a round).
         let abort = AtomicBool::new(false);
         let (ring0, ring1) = self.rings[..first + second].split_at_mut(first);
         #[cfg(test)]
