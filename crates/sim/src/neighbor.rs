@@ -28,6 +28,9 @@ struct Grid {
     skin: f64,
     /// Rows of up to 8 sorted by [`sort8_avx512`].
     sort8: bool,
+    /// Candidates tested 8 at a time by [`search_rows_avx512`] (the CPU has AVX-512F and VL,
+    /// and every storage index times 4 fits an `i32`).
+    simd: bool,
 }
 
 impl Grid {
@@ -48,6 +51,11 @@ const TOUCH: u32 = 1 << 30;
 /// into `lens`; the number of entries, or `None` when `out` is too short. `cells[g]..cells[g +
 /// 1]` indexes cell `g`'s disks in `items`.
 fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
+    #[cfg(target_arch = "x86_64")]
+    if grid.simd {
+        // SAFETY: `simd` is set only where the CPU has AVX-512F and VL and `4 N < 2^31`.
+        return unsafe { search_rows_avx512(st, grid, cells, items, first, lens, out) };
+    }
     let nc = grid.nc;
     let (pv, radius) = (&st.pv[..st.len()], &st.radius[..st.len()]);
     let mut at = 0usize;
@@ -94,6 +102,85 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
     Some(at)
 }
 
+/// [`search_rows`] with the candidates of a stencil row tested 8 at a time: their positions
+/// and radii gathered, the same operations as the scalar test in each lane (no fused
+/// multiply–add), the partners' entries compressed into the row. The same rows, bit for bit.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,popcnt")]
+unsafe fn search_rows_avx512(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
+    use std::arch::x86_64::*;
+    let nc = grid.nc;
+    let n = st.len();
+    debug_assert!(4 * (n + 1) < i32::MAX as usize);
+    let (pv, radius) = (&st.pv[..n], &st.radius[..n]);
+    let (xs, rs_ptr) = (pv.as_ptr().cast::<f64>(), radius.as_ptr());
+    let (skin, touch_bit) = (_mm512_set1_pd(grid.skin), _mm256_set1_epi32(TOUCH as i32));
+    let mut at = 0usize;
+    for (k, len) in lens.iter_mut().enumerate() {
+        let i = first + k;
+        let [xi, yi, _, _] = pv[i].0;
+        let ri = radius[i];
+        let (vxi, vyi, vri, vi) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi), _mm512_set1_pd(ri), _mm256_set1_epi32(i as i32));
+        let c = grid.cell_of(xi, yi);
+        let (cx, cy) = (c % nc, c / nc);
+        let start = at;
+        let (gx0, gx1) = (cx.saturating_sub(1), (cx + 1).min(nc - 1));
+        for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
+            let candidates = &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize];
+            for group in candidates.chunks(8) {
+                let valid: __mmask8 = (1u16 << group.len()).wrapping_sub(1) as u8;
+                // SAFETY: the masked lanes are not read; every index in `items` is a disk of
+                // the state, so the gathers stay inside `pv` and `radius`.
+                unsafe {
+                    let j = _mm256_maskz_loadu_epi32(valid, group.as_ptr().cast());
+                    let j0 = group[0] as usize;
+                    let run = _mm256_add_epi32(_mm256_set1_epi32(j0 as i32), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+                    let (xj, yj, rj) = if _mm256_mask_cmpeq_epi32_mask(valid, j, run) == valid {
+                        // Consecutive disks (as the cells hold them after a re-sort): their
+                        // records and radii are loaded, not gathered.
+                        let rec = xs.add(4 * j0);
+                        let two = |k: u32| -> __mmask8 { (((valid >> (2 * k)) & 1) * 0x0f) | (((valid >> (2 * k + 1)) & 1) * 0xf0) };
+                        let r0 = _mm512_maskz_loadu_pd(two(0), rec);
+                        let r1 = _mm512_maskz_loadu_pd(two(1), rec.wrapping_add(8));
+                        let r2 = _mm512_maskz_loadu_pd(two(2), rec.wrapping_add(16));
+                        let r3 = _mm512_maskz_loadu_pd(two(3), rec.wrapping_add(24));
+                        let pairs = _mm512_setr_epi64(0, 1, 4, 5, 8, 9, 12, 13);
+                        let (a, b) = (_mm512_permutex2var_pd(r0, pairs, r1), _mm512_permutex2var_pd(r2, pairs, r3));
+                        let xj = _mm512_permutex2var_pd(a, _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14), b);
+                        let yj = _mm512_permutex2var_pd(a, _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15), b);
+                        (xj, yj, _mm512_maskz_loadu_pd(valid, rs_ptr.add(j0)))
+                    } else {
+                        let j4 = _mm256_slli_epi32::<2>(j);
+                        let zero = _mm512_setzero_pd();
+                        (
+                            _mm512_mask_i32gather_pd::<8>(zero, valid, j4, xs),
+                            _mm512_mask_i32gather_pd::<8>(zero, valid, j4, xs.add(1)),
+                            _mm512_mask_i32gather_pd::<8>(zero, valid, j, rs_ptr),
+                        )
+                    };
+                    let dx = _mm512_sub_pd(vxi, xj);
+                    let dy = _mm512_sub_pd(vyi, yj);
+                    let rsq = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+                    let rs = _mm512_add_pd(vri, rj);
+                    let cut = _mm512_add_pd(rs, skin);
+                    let partner = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(valid, rsq, _mm512_mul_pd(cut, cut)) & _mm256_cmpneq_epi32_mask(j, vi);
+                    let touch = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rsq, _mm512_mul_pd(rs, rs));
+                    let entry = _mm256_mask_or_epi32(j, touch, j, touch_bit);
+                    let count = partner.count_ones() as usize;
+                    if at + count > out.len() {
+                        return None;
+                    }
+                    _mm256_mask_compressstoreu_epi32(out.as_mut_ptr().add(at).cast(), partner, entry);
+                    at += count;
+                }
+            }
+        }
+        sort_row(&mut out[start..at], &st.id, grid.sort8);
+        *len = (at - start) as u32;
+    }
+    Some(at)
+}
+
 /// Whether a pass over `n` disks runs on two threads: when `parallel`, the pool has two or
 /// more and there are at least two blocks.
 fn on_two_threads(parallel: bool, n: usize) -> bool {
@@ -124,16 +211,25 @@ fn sort_row(row: &mut [u32], id: &[u64], sort8: bool) {
 /// the order is the ids'), padded with the largest key, through the 6 compare–exchange
 /// layers of a bitonic network on one register.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,avx512vl")]
 unsafe fn sort8_avx512(row: &mut [u32], id: &[u64]) {
     use std::arch::x86_64::*;
     debug_assert!(row.len() <= 8);
-    let mut keys = [u64::MAX; 8];
-    for (k, &e) in keys.iter_mut().zip(row.iter()) {
-        *k = id[(e & !TOUCH) as usize] << 32 | u64::from(e);
-    }
-    // SAFETY: 8 keys, 8 lanes.
-    let mut v = unsafe { _mm512_loadu_si512(keys.as_ptr().cast()) };
+    debug_assert!(row.iter().all(|&e| ((e & !TOUCH) as usize) < id.len()));
+    let m: __mmask8 = (1u16 << row.len()).wrapping_sub(1) as u8;
+    // SAFETY: only the row's lanes are loaded, gathered and stored; each entry (without its
+    // touch bit) is a disk, an index into `id`.
+    let mut v = unsafe {
+        let e = _mm256_maskz_loadu_epi32(m, row.as_ptr().cast());
+        let ids = _mm512_mask_i32gather_epi64::<8>(
+            _mm512_setzero_si512(),
+            m,
+            _mm256_and_si256(e, _mm256_set1_epi32(!TOUCH as i32)),
+            id.as_ptr().cast(),
+        );
+        let keys = _mm512_or_si512(_mm512_slli_epi64::<32>(ids), _mm512_cvtepu32_epi64(e));
+        _mm512_mask_mov_epi64(_mm512_set1_epi64(-1), m, keys)
+    };
     // (Partner lane `i ^ d`, and the lanes that keep the larger key, per layer.)
     const LAYERS: [(i64, u8); 6] = [
         (1, 0b0110_0110),
@@ -148,10 +244,8 @@ unsafe fn sort8_avx512(row: &mut [u32], id: &[u64]) {
         let p = _mm512_permutexvar_epi64(idx, v);
         v = _mm512_mask_blend_epi64(upper, _mm512_min_epu64(v, p), _mm512_max_epu64(v, p));
     }
-    let mut sorted = [0u32; 8];
-    // SAFETY: 8 lanes to 8 u32.
-    unsafe { _mm256_storeu_si256(sorted.as_mut_ptr().cast(), _mm512_cvtepi64_epi32(v)) };
-    row.copy_from_slice(&sorted[..row.len()]);
+    // SAFETY: the row's lanes to the row.
+    unsafe { _mm256_mask_storeu_epi32(row.as_mut_ptr().cast(), m, _mm512_cvtepi64_epi32(v)) };
 }
 
 /// Scratch memory of the neighbour search. Rebuilt from the [`State`]; never serialized.
@@ -531,15 +625,18 @@ impl NeighborList {
         // the counts are summed into ends, then each disk, last to first, takes the place
         // before its cell's end (so a cell keeps its disks in storage order).
         #[cfg(target_arch = "x86_64")]
-        let sort8 = std::arch::is_x86_feature_detected!("avx512f") && state.id.iter().all(|&i| i < 1 << 32);
+        let sort8 = std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl") && state.id.iter().all(|&i| i < 1 << 32);
+        #[cfg(target_arch = "x86_64")]
+        let simd = std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl") && 4 * (n + 1) < i32::MAX as usize;
         #[cfg(not(target_arch = "x86_64"))]
-        let sort8 = false;
+        let (sort8, simd) = (false, false);
         let grid = Grid {
             nc,
             half_box,
             inv_cell,
             skin,
             sort8,
+            simd,
         };
         self.cell_start.clear();
         self.cell_start.resize(ncell + 2, 0);
@@ -1329,12 +1426,25 @@ mod tests {
     /// The searched rows are every pair within `R_i + R_j + skin`, sorted by id, those touching
     /// marked, whatever the room left in the output: with room for every candidate (the
     /// unchecked path), with room for exactly the partners (the last rows take the checked
-    /// path), and with one entry too few (`None`).
+    /// path), and with one entry too few (`None`). The disks are in cell order (the vector
+    /// search loads each candidate group's records), in random order (it gathers them), and in
+    /// cell order with a third of them moved since (both).
     #[test]
     fn searched_rows_are_the_brute_force_rows() {
-        let mut state = disks(1500, 28.0, 5);
-        let mut nl = NeighborList::default();
-        nl.build(&mut state, 0.3, 1, false);
+        let mut sorted = disks(1500, 28.0, 5);
+        NeighborList::default().build(&mut sorted, 0.3, 1, false);
+        let mut moved = sorted.clone();
+        let mut rng = crate::rng::Rng::new(9);
+        for i in (0..moved.len()).step_by(3) {
+            let [x, y] = moved.position(i);
+            moved.set_position(i, [x + 2.0 * (rng.uniform() - 0.5), y + 2.0 * (rng.uniform() - 0.5)]);
+        }
+        for state in [sorted, disks(1500, 28.0, 5), moved] {
+            check_search(&state);
+        }
+    }
+
+    fn check_search(state: &State) {
         let n = state.len();
         let mut want: Vec<Vec<u32>> = (0..n)
             .map(|i| {
@@ -1371,6 +1481,7 @@ mod tests {
             inv_cell: nc as f64 / (2.0 * state.r_out),
             skin: 0.3,
             sort8: false,
+            simd: false,
         };
         let mut cells = vec![0u32; nc * nc + 1];
         for i in 0..n {
@@ -1388,20 +1499,20 @@ mod tests {
             items[fill[c] as usize] = i as u32;
             fill[c] += 1;
         }
-        // Rows sorted by comparisons, and (where the CPU has AVX-512) those of up to 8 by the
-        // sorting network.
+        // Candidates tested one by one and rows sorted by comparisons, and (where the CPU has
+        // AVX-512) candidates tested 8 at a time and rows of up to 8 sorted by the network.
         #[cfg(target_arch = "x86_64")]
-        let networks: &[bool] = if std::arch::is_x86_feature_detected!("avx512f") {
-            &[false, true]
+        let vectors: &[(bool, bool)] = if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl") {
+            &[(false, false), (true, false), (false, true), (true, true)]
         } else {
-            &[false]
+            &[(false, false)]
         };
         #[cfg(not(target_arch = "x86_64"))]
-        let networks: &[bool] = &[false];
-        for (&sort8, room) in networks.iter().flat_map(|s| [(s, total + 100), (s, total)]) {
-            let grid = Grid { sort8, ..grid };
+        let vectors: &[(bool, bool)] = &[(false, false)];
+        for (&(sort8, simd), room) in vectors.iter().flat_map(|s| [(s, total + 100), (s, total)]) {
+            let grid = Grid { sort8, simd, ..grid };
             let (mut lens, mut out) = (vec![0u32; n], vec![u32::MAX; room]);
-            assert_eq!(search_rows(&state, &grid, &cells, &items, 0, &mut lens, &mut out), Some(total));
+            assert_eq!(search_rows(state, &grid, &cells, &items, 0, &mut lens, &mut out), Some(total));
             let mut at = 0;
             for (i, row) in want.iter().enumerate() {
                 assert_eq!(lens[i] as usize, row.len(), "row {i}");
@@ -1409,8 +1520,11 @@ mod tests {
                 at += row.len();
             }
         }
-        let (mut lens, mut out) = (vec![0u32; n], vec![0u32; total - 1]);
-        assert_eq!(search_rows(&state, &grid, &cells, &items, 0, &mut lens, &mut out), None);
+        for &(sort8, simd) in vectors {
+            let grid = Grid { sort8, simd, ..grid };
+            let (mut lens, mut out) = (vec![0u32; n], vec![0u32; total - 1]);
+            assert_eq!(search_rows(state, &grid, &cells, &items, 0, &mut lens, &mut out), None);
+        }
     }
 
     /// The rows searched on two threads are the serial ones, also when a build needs far more
