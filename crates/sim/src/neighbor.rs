@@ -28,8 +28,9 @@ struct Grid {
     skin: f64,
     /// Rows of up to 8 sorted by [`sort8_avx512`].
     sort8: bool,
-    /// Candidates tested 8 at a time by [`search_rows_avx512`] (the CPU has AVX-512F and VL,
+    /// Candidates tested 8 at a time by `search_rows_avx512` (the CPU has AVX-512F and VL,
     /// and every storage index times 4 fits an `i32`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     simd: bool,
 }
 
