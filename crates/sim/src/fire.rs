@@ -114,13 +114,35 @@ impl FireReport {
     }
 }
 
+/// `max_i |F_i|` \[force\] (NaN when a force is).
 fn max_force(sim: &Simulation) -> f64 {
     let st = &sim.state;
-    let mut m2 = 0.0f64;
-    for i in 0..st.len() {
-        m2 = m2.max(st.fx[i] * st.fx[i] + st.fy[i] * st.fy[i]);
+    let m2 = st.fx.iter().zip(&st.fy).fold(0u64, |m2, (&fx, &fy)| max_bits(m2, fx * fx + fy * fy));
+    f64::from_bits(m2).sqrt()
+}
+
+/// What an iteration needs of the forces just computed, in one pass over the disks:
+/// `max_i |F_i|` (NaN when a force is), the power `P = F . v` and `F . F` (both summed in
+/// storage order).
+fn force_pass(sim: &Simulation) -> (f64, f64, f64) {
+    let st = &sim.state;
+    let (mut m2, mut power, mut ff) = (0u64, 0.0, 0.0);
+    for ((d, &fx), &fy) in st.pv[..st.len()].iter().zip(&st.fx).zip(&st.fy) {
+        let v = &d.0;
+        m2 = max_bits(m2, fx * fx + fy * fy);
+        power += fx * v[2] + fy * v[3];
+        ff += fx * fx + fy * fy;
     }
-    m2.sqrt()
+    (f64::from_bits(m2).sqrt(), power, ff)
+}
+
+/// The larger of `worst` (bits of a value `>= 0` or NaN) and `x >= 0` or NaN, as bits: an
+/// integer max, for `x >= 0` the same as the float's, and a NaN (whose bits exceed every
+/// other's) is kept. (`f64::max` drops a NaN, and its fix-up for NaN made it the slowest link
+/// of the minimizer's passes.)
+#[inline(always)]
+fn max_bits(worst: u64, x: f64) -> u64 {
+    worst.max(x.to_bits() & !(1u64 << 63))
 }
 
 /// Minimizes the elastic energy at fixed walls. On return the velocities are zero and the
@@ -150,7 +172,9 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
 
     let mut energy = sim.compute_conservative(use_energy)?;
     let mut evals = 1u64;
-    let mut fmax = max_force(sim);
+    let (mut fmax, mut power, mut ff) = force_pass(sim);
+    // 1 / m when every disk has the same mass (the same number each division would give).
+    let inv_uniform = sim.state.uniform_mass().map(|m| 1.0 / m);
     let mut rel = f64::NAN;
     let mut dt = dt_init;
     let mut alpha = p.alpha0;
@@ -165,11 +189,8 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         }
         it += 1;
         let st = &mut sim.state;
-        let mut power = 0.0;
-        for i in 0..n {
-            let v = &st.pv[i].0;
-            power += st.fx[i] * v[2] + st.fy[i] * v[3];
-        }
+        // Squared lengths of this iteration's two position updates, for the list's bound.
+        let mut drifts = [0.0f64; 2];
         if power > 0.0 {
             n_pos += 1;
             n_neg = 0;
@@ -188,44 +209,63 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
                 dt *= p.f_dec;
                 alpha = p.alpha0;
             }
+            let mut worst = 0u64;
             for d in &mut st.pv[..n] {
                 let d = &mut d.0;
-                d[0] -= 0.5 * dt * d[2];
-                d[1] -= 0.5 * dt * d[3];
+                let (dx, dy) = (0.5 * dt * d[2], 0.5 * dt * d[3]);
+                d[0] -= dx;
+                d[1] -= dy;
                 d[2] = 0.0;
                 d[3] = 0.0;
+                worst = max_bits(worst, dx * dx + dy * dy);
             }
+            drifts[0] = f64::from_bits(worst);
         }
         // Semi-implicit Euler, then FIRE mixing with the updated velocity.
-        let (mut vv, mut ff) = (0.0, 0.0);
-        for i in 0..n {
-            let inv_m = 1.0 / st.mass(i);
-            let d = &mut st.pv[i].0;
-            d[2] += dt * st.fx[i] * inv_m;
-            d[3] += dt * st.fy[i] * inv_m;
-            vv += d[2] * d[2] + d[3] * d[3];
-            ff += st.fx[i] * st.fx[i] + st.fy[i] * st.fy[i];
+        let mut vv = 0.0;
+        match inv_uniform {
+            Some(inv_m) => {
+                for ((d, &fx), &fy) in st.pv[..n].iter_mut().zip(&st.fx).zip(&st.fy) {
+                    let d = &mut d.0;
+                    d[2] += dt * fx * inv_m;
+                    d[3] += dt * fy * inv_m;
+                    vv += d[2] * d[2] + d[3] * d[3];
+                }
+            }
+            None => {
+                for i in 0..n {
+                    let inv_m = 1.0 / st.mass(i);
+                    let d = &mut st.pv[i].0;
+                    d[2] += dt * st.fx[i] * inv_m;
+                    d[3] += dt * st.fy[i] * inv_m;
+                    vv += d[2] * d[2] + d[3] * d[3];
+                }
+            }
         }
         let mix = if ff > 0.0 { alpha * (vv / ff).sqrt() } else { 0.0 };
         let keep = 1.0 - alpha;
-        let mut v2max = 0.0f64;
-        for i in 0..n {
-            let d = &mut st.pv[i].0;
-            d[2] = keep * d[2] + mix * st.fx[i];
-            d[3] = keep * d[3] + mix * st.fy[i];
-            v2max = v2max.max(d[2] * d[2] + d[3] * d[3]);
+        let mut v2max = 0u64;
+        for ((d, &fx), &fy) in st.pv[..n].iter_mut().zip(&st.fx).zip(&st.fy) {
+            let d = &mut d.0;
+            d[2] = keep * d[2] + mix * fx;
+            d[3] = keep * d[3] + mix * fy;
+            v2max = max_bits(v2max, d[2] * d[2] + d[3] * d[3]);
         }
-        let vmax = v2max.sqrt();
+        let vmax = f64::from_bits(v2max).sqrt();
         let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };
+        let mut worst = 0u64;
         for d in &mut st.pv[..n] {
             let d = &mut d.0;
-            d[0] += dtx * d[2];
-            d[1] += dtx * d[3];
+            let (dx, dy) = (dtx * d[2], dtx * d[3]);
+            d[0] += dx;
+            d[1] += dy;
+            worst = max_bits(worst, dx * dx + dy * dy);
         }
+        drifts[1] = f64::from_bits(worst);
         let previous = energy;
-        energy = sim.compute_conservative(use_energy)?;
+        energy = sim.compute_conservative_after(use_energy, drifts)?;
         evals += 1;
-        fmax = max_force(sim);
+        (fmax, power, ff) = force_pass(sim);
         if fmax < p.ftol {
             reason = Some(StopReason::ForceTolerance);
         } else if p.round_off_factor > 0.0 && it.is_multiple_of(ROUND_OFF_CHECK) && fmax < p.round_off_factor * sim.force_round_off()? {
@@ -252,4 +292,87 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         relative_energy_change: rel,
         reason: reason.unwrap_or(StopReason::MaxIterations),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::SimParams;
+    use crate::state::State;
+
+    /// The minimizer computes the displacements for the list only when the bound on them cannot
+    /// rule a rebuild out, and that changes nothing: with the displacements computed every
+    /// iteration, the same rebuilds and re-sorts (one at every rebuild), iterations, report and
+    /// bits.
+    #[test]
+    fn bounded_list_checks_give_the_bits_of_checks_every_iteration() {
+        let mut rng = crate::rng::Rng::new(3);
+        let (r_in, r_out, n) = (2.0, 16.0, 600);
+        let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+        while x.len() < n {
+            let (px, py) = ((2.0 * rng.uniform() - 1.0) * r_out, (2.0 * rng.uniform() - 1.0) * r_out);
+            let d = px.hypot(py);
+            if d > r_in + 0.8 && d < r_out - 0.8 {
+                x.push(px);
+                y.push(py);
+                radius.push(if rng.uniform() < 0.5 { 0.7 } else { 0.5 });
+            }
+        }
+        // Random places at phi = 0.88: overlaps everywhere, so the disks move and the lists
+        // are rebuilt many times.
+        let state = State::at_rest(x, y, radius, vec![1.0; n], r_in, r_out).unwrap();
+        let params = SimParams {
+            sort_interval: 1,
+            dt: 2e-4,
+            ..SimParams::default()
+        };
+        let run = |exact: bool| {
+            let mut sim = Simulation::new(state.clone(), params.clone()).unwrap();
+            sim.nl.exact_every_step = exact;
+            let fire = FireParams {
+                ftol: 1e-6,
+                max_iter: 4000,
+                ..FireParams::default()
+            };
+            let r = minimize(&mut sim, &fire).unwrap();
+            let stats = (sim.neighbor_stats(), sim.nl.checks);
+            (format!("{r:?}"), stats, format!("{:?}", sim.into_state()))
+        };
+        let (exact, bounded) = (run(true), run(false));
+        assert_eq!(exact.0, bounded.0);
+        assert_eq!(exact.1.0, bounded.1.0, "builds and re-sorts");
+        assert!(bounded.1.0.0 > 20, "{:?}", bounded.1);
+        assert!(bounded.1.1 < exact.1.1 / 2, "checks {} against {}", bounded.1.1, exact.1.1);
+        assert_eq!(exact.2, bounded.2);
+    }
+
+    /// Two disks that overlap by half a radius fly apart along a line, so that the bound on the
+    /// displacements, a sum of each iteration's largest drifts, is nearly their displacement:
+    /// a bound that left out a drift, or part of one, would be caught under it
+    /// (`Simulation::compute_conservative_after` asserts the bound in tests).
+    #[test]
+    fn the_bound_on_the_displacements_holds_when_it_is_tight() {
+        let state = State::at_rest(vec![-0.3, 0.3], vec![10.0, 10.0], vec![0.5, 0.5], vec![1.0; 2], 2.0, 30.0).unwrap();
+        let mut sim = Simulation::new(
+            state,
+            SimParams {
+                dt: 2e-4,
+                ..SimParams::default()
+            },
+        )
+        .unwrap();
+        let r = minimize(
+            &mut sim,
+            &FireParams {
+                ftol: 1e-12,
+                max_iter: 20_000,
+                ..FireParams::default()
+            },
+        )
+        .unwrap();
+        let [x0, _] = sim.state().position(0);
+        let [x1, _] = sim.state().position(1);
+        assert!(x1 - x0 >= 1.0 && r.converged(), "{r:?}, apart by {}", x1 - x0);
+        assert!(sim.neighbor_stats().0 > 1, "{:?}", sim.neighbor_stats());
+    }
 }

@@ -580,6 +580,12 @@ impl NeighborList {
         self.proves_clear(moved)
     }
 
+    /// The bound on every disk's displacement since the build \[length\] (tests).
+    #[cfg(test)]
+    pub(crate) fn moved_bound(&self) -> f64 {
+        self.moved
+    }
+
     /// The bound on the displacements as it is right after a build (zero).
     pub(crate) fn restart_bound(&mut self) {
         self.moved = 0.0;

@@ -316,6 +316,36 @@ impl Simulation {
     /// Conservative forces without the energy, for the minimizer's inner loop.
     pub(crate) fn compute_conservative(&mut self, with_energy: bool) -> Result<f64> {
         self.refresh_neighbors()?;
+        self.conservative(with_energy)
+    }
+
+    /// [`Self::compute_conservative`] after the disks moved, since the last evaluation, by
+    /// position updates whose drifts have squared lengths at most `drifts` (0 for none; a NaN
+    /// or infinite one ends in the error of a non-finite position): the displacements are
+    /// computed only when the list's bound on them cannot rule a rebuild out, as in a run
+    /// ([`Self::ensure_neighbors`]), so the same rebuilds, at the same iterations.
+    pub(crate) fn compute_conservative_after(&mut self, with_energy: bool, drifts: [f64; 2]) -> Result<f64> {
+        let built = self.nl.is_built_for(self.state.len());
+        let r_out = self.state.r_out;
+        let clear = built && !self.nl.needs_rebuild(0.0, self.state.r_in) && drifts.iter().fold(true, |clear, &d2| self.nl.add_drift(d2, r_out) & clear);
+        if !clear {
+            self.refresh_neighbors()?;
+        }
+        #[cfg(test)]
+        if clear {
+            // The bound holds: every displacement since the build is within it.
+            let (d2, _) = self.nl.max_displacement2(&self.state, false);
+            assert!(
+                d2.sqrt() <= self.nl.moved_bound(),
+                "displacement {} over the bound {}",
+                d2.sqrt(),
+                self.nl.moved_bound()
+            );
+        }
+        self.conservative(with_energy)
+    }
+
+    fn conservative(&mut self, with_energy: bool) -> Result<f64> {
         if with_energy {
             self.evaluate::<false, true>()?;
             Ok(self.energy_sum())
