@@ -302,8 +302,7 @@ mod tests {
 
     /// The minimizer computes the displacements for the list only when the bound on them cannot
     /// rule a rebuild out, and that changes nothing: with the displacements computed every
-    /// iteration, the same rebuilds and re-sorts (one at every rebuild), iterations, report and
-    /// bits.
+    /// iteration, the same rebuilds, iterations, report and bits.
     #[test]
     fn bounded_list_checks_give_the_bits_of_checks_every_iteration() {
         let mut rng = crate::rng::Rng::new(3);
@@ -322,7 +321,6 @@ mod tests {
         // are rebuilt many times.
         let state = State::at_rest(x, y, radius, vec![1.0; n], r_in, r_out).unwrap();
         let params = SimParams {
-            sort_interval: 1,
             dt: 2e-4,
             ..SimParams::default()
         };
@@ -340,15 +338,15 @@ mod tests {
         };
         let (exact, bounded) = (run(true), run(false));
         assert_eq!(exact.0, bounded.0);
-        assert_eq!(exact.1.0, bounded.1.0, "builds and re-sorts");
+        assert_eq!(exact.1.0, bounded.1.0, "builds and sorts");
         assert!(bounded.1.0.0 > 20, "{:?}", bounded.1);
         assert!(bounded.1.1 < exact.1.1 / 2, "checks {} against {}", bounded.1.1, exact.1.1);
         assert_eq!(exact.2, bounded.2);
     }
 
-    /// Two disks that overlap by half a radius fly apart along a line, so that the bound on the
+    /// Two disks that overlap by 0.4 fly apart along a line, so that the bound on the
     /// displacements, a sum of each iteration's largest drifts, is nearly their displacement:
-    /// a bound that left out a drift, or part of one, would be caught under it
+    /// a bound that left out part of a step's drift would fall under it
     /// (`Simulation::compute_conservative_after` asserts the bound in tests).
     #[test]
     fn the_bound_on_the_displacements_holds_when_it_is_tight() {

@@ -104,8 +104,9 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
 }
 
 /// [`search_rows`] with the candidates of a stencil row tested 8 at a time: their positions
-/// and radii gathered, the same operations as the scalar test in each lane (no fused
-/// multiply–add), the partners' entries compressed into the row. The same rows, bit for bit.
+/// and radii loaded (when they are consecutive disks) or gathered, the same operations as the
+/// scalar test in each lane (no fused multiply–add), the partners' entries compressed into the
+/// row. The same rows, bit for bit.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,popcnt")]
 unsafe fn search_rows_avx512(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
