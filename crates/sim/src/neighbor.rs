@@ -116,7 +116,7 @@ unsafe fn search_rows_avx512(st: &State, grid: &Grid, cells: &[u32], items: &[u3
     debug_assert!(4 * (n + 1) < i32::MAX as usize);
     let (pv, radius) = (&st.pv[..n], &st.radius[..n]);
     let (xs, rs_ptr) = (pv.as_ptr().cast::<f64>(), radius.as_ptr());
-    let (skin, touch_bit) = (_mm512_set1_pd(grid.skin), _mm256_set1_epi32(TOUCH as i32));
+    let (skin, touch_bit, vn) = (_mm512_set1_pd(grid.skin), _mm256_set1_epi32(TOUCH as i32), _mm256_set1_epi32(n as i32));
     let mut at = 0usize;
     for (k, len) in lens.iter_mut().enumerate() {
         let i = first + k;
@@ -131,10 +131,11 @@ unsafe fn search_rows_avx512(st: &State, grid: &Grid, cells: &[u32], items: &[u3
             let candidates = &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize];
             for group in candidates.chunks(8) {
                 let valid: __mmask8 = (1u16 << group.len()).wrapping_sub(1) as u8;
-                // SAFETY: the masked lanes are not read; every index in `items` is a disk of
-                // the state, so the gathers stay inside `pv` and `radius`.
+                // SAFETY: the masked lanes are not read, and the others are checked to be disks
+                // of the state: the loads and gathers stay inside `pv` and `radius`.
                 unsafe {
                     let j = _mm256_maskz_loadu_epi32(valid, group.as_ptr().cast());
+                    assert!(_mm256_mask_cmplt_epu32_mask(valid, j, vn) == valid, "a cell's disk past the {n} disks");
                     let j0 = group[0] as usize;
                     let run = _mm256_add_epi32(_mm256_set1_epi32(j0 as i32), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
                     let (xj, yj, rj) = if _mm256_mask_cmpeq_epi32_mask(valid, j, run) == valid {
@@ -217,18 +218,18 @@ fn sort_row(row: &mut [u32], id: &[u64], sort8: bool) {
 unsafe fn sort8_avx512(row: &mut [u32], id: &[u64]) {
     use std::arch::x86_64::*;
     debug_assert!(row.len() <= 8);
-    debug_assert!(row.iter().all(|&e| ((e & !TOUCH) as usize) < id.len()));
     let m: __mmask8 = (1u16 << row.len()).wrapping_sub(1) as u8;
-    // SAFETY: only the row's lanes are loaded, gathered and stored; each entry (without its
-    // touch bit) is a disk, an index into `id`.
+    // SAFETY: only the row's lanes are loaded, gathered and stored, and each entry (without its
+    // touch bit) is checked to index `id` before the gather.
     let mut v = unsafe {
         let e = _mm256_maskz_loadu_epi32(m, row.as_ptr().cast());
-        let ids = _mm512_mask_i32gather_epi64::<8>(
-            _mm512_setzero_si512(),
-            m,
-            _mm256_and_si256(e, _mm256_set1_epi32(!TOUCH as i32)),
-            id.as_ptr().cast(),
+        let j = _mm256_and_si256(e, _mm256_set1_epi32(!TOUCH as i32));
+        let len = id.len().min(u32::MAX as usize) as u32;
+        assert!(
+            _mm256_mask_cmplt_epu32_mask(m, j, _mm256_set1_epi32(len as i32)) == m,
+            "a row entry past the {len} disks"
         );
+        let ids = _mm512_mask_i32gather_epi64::<8>(_mm512_setzero_si512(), m, j, id.as_ptr().cast());
         let keys = _mm512_or_si512(_mm512_slli_epi64::<32>(ids), _mm512_cvtepu32_epi64(e));
         _mm512_mask_mov_epi64(_mm512_set1_epi64(-1), m, keys)
     };
