@@ -318,8 +318,15 @@ mod tests {
             }
         }
         // Random places at phi = 0.88: overlaps everywhere, so the disks move and the lists
-        // are rebuilt many times.
-        let state = State::at_rest(x, y, radius, vec![1.0; n], r_in, r_out).unwrap();
+        // are rebuilt many times. Equal masses, and masses by area (each disk's own 1 / m).
+        let by_area: Vec<f64> = radius.iter().map(|r| 2.0 * r * r).collect();
+        for mass in [vec![1.0; n], by_area] {
+            let state = State::at_rest(x.clone(), y.clone(), radius.clone(), mass, r_in, r_out).unwrap();
+            check_bounded_checks(&state);
+        }
+    }
+
+    fn check_bounded_checks(state: &State) {
         let params = SimParams {
             dt: 2e-4,
             ..SimParams::default()
