@@ -173,6 +173,10 @@ struct ScalingRow {
     cpu_ns_per_particle_step: f64,
     /// Heap bytes per disk of the simulator at the end of the drive, on these threads.
     bytes_per_disk: f64,
+    /// Steps per neighbour-list rebuild (of the first repeat: the same every repeat).
+    steps_per_rebuild: f64,
+    /// Median wall-clock nanoseconds per particle-step spent in the rebuilds.
+    rebuild_ns_per_particle_step: f64,
 }
 
 fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
@@ -181,16 +185,19 @@ fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
     let steps: Vec<u64> = SIZES.iter().map(|&n| ((a.budget / n as f64).round() as u64).max(SCALING_MIN_STEPS)).collect();
     // Repeats outermost, sizes inside: every size sees the same spells of a shared host's
     // load, so the ratios between sizes hold better than their absolute values.
-    let mut runs = vec![(Vec::new(), Vec::new(), Vec::new(), 0.0); SIZES.len()];
+    let mut runs = vec![(Vec::new(), Vec::new(), Vec::new(), 0.0, (0u64, Vec::new())); SIZES.len()];
     let pb = progress::bar((a.repeats * SIZES.len()) as u64, "drives");
     for _ in 0..a.repeats {
         for (k, &n) in SIZES.iter().enumerate() {
             let r = bench_state_with(states[k].clone(), SimParams::default(), steps[k], a.threads, kernel).context("kappa's drive failed")?;
-            let (rate, wall, cpu, bytes) = &mut runs[k];
+            let (rate, wall, cpu, bytes, (rebuilds, rebuild_ns)) = &mut runs[k];
+            let ps = n as f64 * steps[k] as f64;
             *bytes = r.memory_bytes as f64 / n as f64;
             rate.push(r.particle_steps_per_s);
-            wall.push(r.seconds / (n as f64 * steps[k] as f64) * 1e9);
-            cpu.push(r.cpu_seconds / (n as f64 * steps[k] as f64) * 1e9);
+            wall.push(r.seconds / ps * 1e9);
+            cpu.push(r.cpu_seconds / ps * 1e9);
+            *rebuilds = r.rebuilds;
+            rebuild_ns.push(r.rebuild_seconds / ps * 1e9);
             pb.inc(1);
         }
     }
@@ -199,13 +206,15 @@ fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
         .iter()
         .zip(steps)
         .zip(runs)
-        .map(|((&n, steps), (rate, wall, cpu, bytes_per_disk))| ScalingRow {
+        .map(|((&n, steps), (rate, wall, cpu, bytes_per_disk, (rebuilds, rebuild_ns)))| ScalingRow {
             n,
             steps,
             particle_steps_per_s: median(rate),
             ns_per_particle_step: median(wall),
             cpu_ns_per_particle_step: median(cpu),
             bytes_per_disk,
+            steps_per_rebuild: steps as f64 / rebuilds as f64,
+            rebuild_ns_per_particle_step: median(rebuild_ns),
         })
         .collect();
     if a.json {
@@ -213,7 +222,7 @@ fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
     }
     let base = rows.iter().find(|r| r.n == 10_000).map_or(f64::NAN, |r| r.ns_per_particle_step);
     let mut text = format!(
-        "kernel {}, {} thread(s), median of {}\n{:>9} {:>7} {:>14} {:>10} {:>10} {:>9} {:>11}\n",
+        "kernel {}, {} thread(s), median of {}\n{:>9} {:>7} {:>14} {:>10} {:>10} {:>9} {:>11} {:>14} {:>10}\n",
         kernel.name(),
         a.threads,
         a.repeats,
@@ -223,18 +232,22 @@ fn scaling(a: &BenchArgs, kernel: Kernel) -> anyhow::Result<()> {
         "ns/p-step",
         "cpu ns",
         "vs 1e4",
-        "bytes/disk"
+        "bytes/disk",
+        "steps/rebuild",
+        "rebuild ns"
     );
     for r in &rows {
         text.push_str(&format!(
-            "{:>9} {:>7} {:>14.4e} {:>10.2} {:>10.2} {:>9.2} {:>11.0}\n",
+            "{:>9} {:>7} {:>14.4e} {:>10.2} {:>10.2} {:>9.2} {:>11.0} {:>14.0} {:>10.2}\n",
             r.n,
             r.steps,
             r.particle_steps_per_s,
             r.ns_per_particle_step,
             r.cpu_ns_per_particle_step,
             r.ns_per_particle_step / base,
-            r.bytes_per_disk
+            r.bytes_per_disk,
+            r.steps_per_rebuild,
+            r.rebuild_ns_per_particle_step
         ));
     }
     output::print(&text)

@@ -29,6 +29,10 @@ pub struct BenchResult {
     /// Heap memory the simulation holds at the end of the drive \[bytes\]
     /// ([`Simulation::memory_bytes`], on these threads).
     pub memory_bytes: usize,
+    /// Neighbour-list rebuilds during the timed steps.
+    pub rebuilds: u64,
+    /// Wall-clock time of those rebuilds (re-sorts included) \[s\], part of `seconds`.
+    pub rebuild_seconds: f64,
 }
 
 /// CPU time consumed by the calling thread so far \[s\] (NaN where the kernel does not say).
@@ -80,6 +84,7 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
     sim.set_kernel(kernel)?;
     pool.install(|| {
         sim.setup_forces()?;
+        let (builds0, build_seconds0) = (sim.nl.builds, sim.nl.build_seconds);
         let (t0, c0) = (Instant::now(), thread_cpu_seconds());
         drive.run(&mut sim, steps)?;
         let seconds = t0.elapsed().as_secs_f64();
@@ -97,6 +102,8 @@ pub fn bench_state_with(state: State, params: SimParams, steps: u64, threads: us
             particle_steps_per_s: n as f64 * steps as f64 / seconds,
             cpu_seconds,
             memory_bytes: sim.memory_bytes(),
+            rebuilds: sim.nl.builds - builds0,
+            rebuild_seconds: sim.nl.build_seconds - build_seconds0,
         })
     })
 }
@@ -189,4 +196,23 @@ pub fn fire_vs_damped(state: State, params: SimParams, ftol: f64, max_steps: u64
         damped_residual: residual,
         damped_converged: residual < ftol,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rebuilds counted are those of the timed steps: the run's first step builds the list
+    /// (a long run does), and the drive moves the disks enough for more; their time is part of
+    /// the drive's.
+    #[test]
+    fn a_bench_counts_the_rebuilds_of_its_timed_steps() {
+        let state = bench_packing(400, 0.85).unwrap();
+        let short = bench_state(state.clone(), SimParams::default(), 50, 1).unwrap();
+        let long = bench_state(state, SimParams::default(), 3000, 1).unwrap();
+        assert_eq!(short.rebuilds, 0, "{short:?}");
+        assert_eq!(short.rebuild_seconds, 0.0);
+        assert!(long.rebuilds >= 2, "{long:?}");
+        assert!(long.rebuild_seconds > 0.0 && long.rebuild_seconds < long.seconds, "{long:?}");
+    }
 }
