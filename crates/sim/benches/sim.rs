@@ -1,8 +1,8 @@
-//! Bench harness: force pass, neighbour rebuild and full drive step at N = 1e3, 1e4, 1e5
-//! (`cargo bench -p kappa-sim`), on one thread, comparable with one LAMMPS process.
+//! Bench harness: force pass, neighbour rebuild, full drive step and FIRE iterations at N = 1e3,
+//! 1e4, 1e5 (`cargo bench -p kappa-sim`), on one thread, comparable with one LAMMPS process.
 
 use divan::Bencher;
-use kappa_sim::{OscillatingDrive, SimParams, Simulation, State, bench_packing};
+use kappa_sim::{FireParams, OscillatingDrive, SimParams, Simulation, State, bench_packing, minimize};
 use std::collections::BTreeMap;
 use std::sync::{Mutex, OnceLock};
 
@@ -54,4 +54,25 @@ fn drive_step(bencher: Bencher, n: usize) {
     bencher
         .counter(divan::counter::ItemsCount::new(n))
         .bench_local(|| drive.run(&mut sim, 1).expect("step"));
+}
+
+/// 100 FIRE iterations from the packing with the inner wall pushed out by 0.02 (as `kappa bench
+/// --fire`), counted per disk and iteration (the minimizer's first and last evaluations are in
+/// the time too).
+#[divan::bench(args = SIZES, sample_count = 10)]
+fn fire_iterations(bencher: Bencher, n: usize) {
+    let mut state = packing(n);
+    state.r_in += 0.02;
+    let params = SimParams {
+        parallel_min_disks: usize::MAX,
+        ..SimParams::default()
+    };
+    let fire = FireParams {
+        max_iter: 100,
+        ..FireParams::default()
+    };
+    bencher
+        .counter(divan::counter::ItemsCount::new(100 * n))
+        .with_inputs(|| Simulation::new(state.clone(), params.clone()).expect("simulation"))
+        .bench_local_values(|mut sim| minimize(&mut sim, &fire).expect("minimization"));
 }
