@@ -41,6 +41,18 @@ impl Grid {
         let cy = (((y + self.half_box) * self.inv_cell) as isize).clamp(0, nc - 1) as usize;
         cy * self.nc + cx
     }
+
+    /// The candidates of a disk at `(x, y)`: the disks of the three rows of its 3 x 3 stencil of
+    /// cells, each row's three cells consecutive in `items` (row-major cells; `cells[g]..cells[g
+    /// + 1]` indexes cell `g`'s disks).
+    #[inline(always)]
+    fn stencil<'a>(&self, cells: &'a [u32], items: &'a [u32], x: f64, y: f64) -> impl Iterator<Item = &'a [u32]> + use<'a> {
+        let nc = self.nc;
+        let c = self.cell_of(x, y);
+        let (cx, cy) = (c % nc, c / nc);
+        let (gx0, gx1) = (cx.saturating_sub(1), (cx + 1).min(nc - 1));
+        (cy.saturating_sub(1)..=(cy + 1).min(nc - 1)).map(move |gy| &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize])
+    }
 }
 
 /// Marks a searched row entry whose two disks touch (`|x_i - x_j| < R_i + R_j`) at the
@@ -57,20 +69,14 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
         // SAFETY: `simd` is set only where the CPU has AVX-512F and VL and `4 N < 2^31`.
         return unsafe { search_rows_avx512(st, grid, cells, items, first, lens, out) };
     }
-    let nc = grid.nc;
     let (pv, radius) = (&st.pv[..st.len()], &st.radius[..st.len()]);
     let mut at = 0usize;
     for (k, len) in lens.iter_mut().enumerate() {
         let i = first + k;
         let [xi, yi, _, _] = pv[i].0;
         let ri = radius[i];
-        let c = grid.cell_of(xi, yi);
-        let (cx, cy) = (c % nc, c / nc);
         let start = at;
-        // The three cells of a stencil row are consecutive in `items` (row-major cells).
-        let (gx0, gx1) = (cx.saturating_sub(1), (cx + 1).min(nc - 1));
-        for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
-            let candidates = &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize];
+        for candidates in grid.stencil(cells, items, xi, yi) {
             // Whether `j` is a partner, and the entry: `j`, with `TOUCH` when the two touch now.
             let partner = |j: u32| {
                 let [xj, yj, _, _] = pv[j as usize].0;
@@ -111,7 +117,6 @@ fn search_rows(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usi
 #[target_feature(enable = "avx512f,avx512vl,popcnt")]
 unsafe fn search_rows_avx512(st: &State, grid: &Grid, cells: &[u32], items: &[u32], first: usize, lens: &mut [u32], out: &mut [u32]) -> Option<usize> {
     use std::arch::x86_64::*;
-    let nc = grid.nc;
     let n = st.len();
     debug_assert!(4 * (n + 1) < i32::MAX as usize);
     let (pv, radius) = (&st.pv[..n], &st.radius[..n]);
@@ -123,12 +128,8 @@ unsafe fn search_rows_avx512(st: &State, grid: &Grid, cells: &[u32], items: &[u3
         let [xi, yi, _, _] = pv[i].0;
         let ri = radius[i];
         let (vxi, vyi, vri, vi) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi), _mm512_set1_pd(ri), _mm256_set1_epi32(i as i32));
-        let c = grid.cell_of(xi, yi);
-        let (cx, cy) = (c % nc, c / nc);
         let start = at;
-        let (gx0, gx1) = (cx.saturating_sub(1), (cx + 1).min(nc - 1));
-        for gy in cy.saturating_sub(1)..=(cy + 1).min(nc - 1) {
-            let candidates = &items[cells[gy * nc + gx0] as usize..cells[gy * nc + gx1 + 1] as usize];
+        for candidates in grid.stencil(cells, items, xi, yi) {
             for group in candidates.chunks(8) {
                 let valid: __mmask8 = (1u16 << group.len()).wrapping_sub(1) as u8;
                 // SAFETY: the masked lanes are not read, and the others are checked to be disks
