@@ -348,7 +348,7 @@ mod tests {
     /// Two disks that overlap by 0.4 fly apart along a line, so that the bound on the
     /// displacements, a sum of each iteration's largest drifts, is nearly their displacement:
     /// a bound that left out part of a step's drift would fall under it
-    /// (`Simulation::compute_conservative_after` asserts the bound in tests).
+    /// (`Simulation::ensure_neighbors` asserts the bound in tests).
     #[test]
     fn the_bound_on_the_displacements_holds_when_it_is_tight() {
         let state = State::at_rest(vec![-0.3, 0.3], vec![10.0, 10.0], vec![0.5, 0.5], vec![1.0; 2], 2.0, 30.0).unwrap();

@@ -269,6 +269,17 @@ impl Simulation {
         }
         let built = self.nl.is_built_for(self.state.len());
         if built && !self.nl.needs_rebuild(0.0, self.state.r_in) && self.nl.add_drift(drift2, self.state.r_out) {
+            #[cfg(test)]
+            {
+                // The bound holds: every displacement since the build is within it.
+                let (d2, _) = self.nl.max_displacement2(&self.state, false);
+                assert!(
+                    d2.sqrt() <= self.nl.moved_bound(),
+                    "displacement {} over the bound {}",
+                    d2.sqrt(),
+                    self.nl.moved_bound()
+                );
+            }
             return Ok(());
         }
         self.refresh_neighbors()
@@ -325,23 +336,10 @@ impl Simulation {
     /// computed only when the list's bound on them cannot rule a rebuild out, as in a run
     /// ([`Self::ensure_neighbors`]), so the same rebuilds, at the same iterations.
     pub(crate) fn compute_conservative_after(&mut self, with_energy: bool, drifts: [f64; 2]) -> Result<f64> {
-        let built = self.nl.is_built_for(self.state.len());
-        let r_out = self.state.r_out;
-        let clear = built && !self.nl.needs_rebuild(0.0, self.state.r_in) && drifts.iter().fold(true, |clear, &d2| self.nl.add_drift(d2, r_out) & clear);
-        if !clear {
-            self.refresh_neighbors()?;
-        }
-        #[cfg(test)]
-        if clear {
-            // The bound holds: every displacement since the build is within it.
-            let (d2, _) = self.nl.max_displacement2(&self.state, false);
-            assert!(
-                d2.sqrt() <= self.nl.moved_bound(),
-                "displacement {} over the bound {}",
-                d2.sqrt(),
-                self.nl.moved_bound()
-            );
-        }
+        // The first drift into the bound (a refresh, if one comes, restarts it), the second
+        // as a run's step adds its drift.
+        self.nl.add_drift(drifts[0], self.state.r_out);
+        self.ensure_neighbors(drifts[1], false)?;
         self.conservative(with_energy)
     }
 
