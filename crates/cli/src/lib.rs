@@ -1,8 +1,8 @@
 //! The `kappa` command line: argument parsing, rendering and exit codes only; the work lives in
 //! the library crates. One module per command group; this file only wires them together.
 //!
-//! Exit codes (see [`exit`]): 0 success, 1 unexpected failure, 2 bad usage or parameter value,
-//! 3 bad input file, 4 computation failed, 5 external tool (LAMMPS) missing or failed,
+//! Exit codes (the `exit` module): 0 success, 1 unexpected failure, 2 bad usage or parameter
+//! value, 3 bad input file, 4 computation failed, 5 external tool (LAMMPS) missing or failed,
 //! 6 output could not be written.
 
 // `!(x <= tol)` and `!(x > 0.0)` are used on purpose: they are true for NaN, which must fail

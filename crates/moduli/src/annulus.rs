@@ -80,7 +80,7 @@ pub enum Difference {
 /// Settings of the annulus measurement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AnnulusParams {
-    /// Extra inflation `epsilon` of the inner wall [length] (default 1e-3). Must be small
+    /// Extra inflation `epsilon` of the inner wall \[length\] (default 1e-3). Must be small
     /// against the disk radii and the overlaps' scale; check linearity with `epsilon/2`, `2 epsilon`.
     pub epsilon: f64,
     /// Number of equal-width radial bands between `r_in` and `r_out` (default 20, >= 3).
@@ -90,7 +90,7 @@ pub struct AnnulusParams {
     /// How the response is differenced (default [`Difference::Central`]).
     pub difference: Difference,
     /// FIRE of the reference and perturbed minimizations (default: kappa-sim's, `ftol` 1e-10
-    /// [force], the packings' tolerance; contact-force increments are about 1e-3 at the default
+    /// \[force\], the packings' tolerance; contact-force increments are about 1e-3 at the default
     /// `epsilon`).
     pub fire: FireParams,
 }
@@ -110,11 +110,11 @@ impl Default for AnnulusParams {
 /// The incremental response of one radial band `r_lo <= R < r_hi` of reference radii.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Band {
-    /// Inner edge [length].
+    /// Inner edge \[length\].
     pub r_lo: f64,
-    /// Outer edge [length].
+    /// Outer edge \[length\].
     pub r_hi: f64,
-    /// Mean reference radius `<R>` of the band's non-rattlers [length] (band centre if none).
+    /// Mean reference radius `<R>` of the band's non-rattlers \[length\] (band centre if none).
     pub r: f64,
     /// Mean `<1/R>` over the same disks [1/length].
     pub inv_r: f64,
@@ -122,11 +122,12 @@ pub struct Band {
     pub count: usize,
     /// All disks whose reference centre is in the band (the stress sums).
     pub disks: usize,
-    /// Mean radial displacement `u_r`, outward positive [length].
+    /// Mean radial displacement `u_r`, outward positive \[length\].
     pub u_r: f64,
-    /// Standard error of `u_r` from the disk-to-disk scatter [length] (NaN with fewer than 2 disks).
+    /// Standard error of `u_r` from the disk-to-disk scatter \[length\] (NaN with fewer than 2
+    /// disks).
     pub u_r_err: f64,
-    /// Mean azimuthal displacement (counter-clockwise positive) [length]: a rigid rotation
+    /// Mean azimuthal displacement (counter-clockwise positive) \[length\]: a rigid rotation
     /// the frictionless walls allow, not part of the axisymmetric response.
     pub u_t: f64,
     /// Incremental radial stress, virial change per reference band area, tension positive
@@ -169,7 +170,7 @@ impl Band {
 /// Fit of `u_r = A r + B / r` to band means.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LameFit {
-    /// `A` [dimensionless]: `tr e = 2A`.
+    /// `A` \[dimensionless\]: `tr e = 2A`.
     pub a: f64,
     /// Standard error of `A` (scaled by `sqrt(chi2/dof)` when that exceeds 1).
     pub a_err: f64,
@@ -183,12 +184,12 @@ pub struct LameFit {
     pub chi2: f64,
     /// Degrees of freedom, bands fitted minus 2.
     pub dof: usize,
-    /// Root-mean-square residual `u_k - model_k` [length].
+    /// Root-mean-square residual `u_k - model_k` \[length\].
     pub rms_residual: f64,
 }
 
 impl LameFit {
-    /// `A r + B / r` [length].
+    /// `A r + B / r` \[length\].
     pub fn u_r(&self, r: f64) -> f64 {
         self.a * r + self.b / r
     }
@@ -201,9 +202,9 @@ pub struct AnnulusFit {
     pub first_band: usize,
     /// Last band used (inclusive).
     pub last_band: usize,
-    /// Inner edge of the first band [length].
+    /// Inner edge of the first band \[length\].
     pub r_lo: f64,
-    /// Outer edge of the last band [length].
+    /// Outer edge of the last band \[length\].
     pub r_hi: f64,
     /// The displacement fit.
     pub displacement: LameFit,
@@ -240,13 +241,13 @@ pub struct AnnulusFit {
 pub struct AnnulusModuli {
     /// Number of disks.
     pub n: usize,
-    /// The extra inflation [length].
+    /// The extra inflation \[length\].
     pub epsilon: f64,
     /// How the response was differenced.
     pub difference: Difference,
-    /// Inner wall radius of the reference [length].
+    /// Inner wall radius of the reference \[length\].
     pub r_in: f64,
-    /// Outer wall radius [length].
+    /// Outer wall radius \[length\].
     pub r_out: f64,
     /// Areal mass density `sum m / (pi (r_out^2 - r_in^2))` [mass/length^2].
     pub density: f64,
@@ -255,7 +256,7 @@ pub struct AnnulusModuli {
     /// Rattlers of the reference (excluded from the `u_r` averages).
     pub rattlers: usize,
     /// The continuum prediction `A = epsilon r_in / (r_in^2 - r_out^2)` of a homogeneous solid
-    /// with these walls [dimensionless].
+    /// with these walls \[dimensionless\].
     pub a_walls: f64,
     /// The continuum prediction `B = -A r_out^2` [length^2].
     pub b_walls: f64,
@@ -335,7 +336,7 @@ fn relax(sim: &mut Simulation, fire: &FireParams, label: &'static str) -> Result
     Ok(report)
 }
 
-/// Inflates the inner wall of `state` by `delta` [length] and minimizes, as the protocol's
+/// Inflates the inner wall of `state` by `delta` \[length\] and minimizes, as the protocol's
 /// inflation phase does: steps of at most a quarter of the smallest radius, each minimized to
 /// a loose tolerance (`min(1e4 ftol, 1e-4)`), the last one to `fire.ftol`.
 pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> Result<(State, FireReport), ModuliError> {

@@ -7,9 +7,9 @@ use crate::periodic::{PeriodicBox, PeriodicDisks};
 /// A triangular lattice of equal disks in a periodic box that fits it exactly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TriangularCrystal {
-    /// Disk radius `R` [length].
+    /// Disk radius `R` \[length\].
     pub radius: f64,
-    /// Lattice spacing `a` [length]; `a < 2R` compresses the crystal.
+    /// Lattice spacing `a` \[length\]; `a < 2R` compresses the crystal.
     pub spacing: f64,
     /// Lattice rows along x.
     pub nx: usize,

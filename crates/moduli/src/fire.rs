@@ -8,15 +8,15 @@ use crate::periodic::{Evaluation, PeriodicDisks};
 /// FIRE settings; times in simulation time units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FireParams {
-    /// Stop when the largest force on any disk is below this [force].
+    /// Stop when the largest force on any disk is below this \[force\].
     pub force_tolerance: f64,
     /// Iteration limit.
     pub max_iterations: usize,
-    /// Initial time step [time].
+    /// Initial time step \[time\].
     pub dt_start: f64,
-    /// Largest time step [time].
+    /// Largest time step \[time\].
     pub dt_max: f64,
-    /// Smallest time step [time].
+    /// Smallest time step \[time\].
     pub dt_min: f64,
 }
 
@@ -39,7 +39,7 @@ impl FireParams {
 pub struct FireReport {
     /// Iterations done.
     pub iterations: usize,
-    /// Largest residual force [force].
+    /// Largest residual force \[force\].
     pub max_force: f64,
     /// Whether `max_force < force_tolerance`.
     pub converged: bool,

@@ -43,7 +43,7 @@ impl Moduli {
         }
     }
 
-    /// The characteristic time `t_c = r_out / c_d` [time] of an annulus of outer radius `r_out`.
+    /// The characteristic time `t_c = r_out / c_d` \[time\] of an annulus of outer radius `r_out`.
     pub fn t_c(&self, r_out: f64) -> f64 {
         r_out / self.c_d
     }
@@ -55,7 +55,7 @@ pub struct MeasureParams {
     /// Strain amplitude `e` (default 1e-5): small enough to stay linear, large enough that the
     /// stress change dwarfs the residual forces.
     pub strain: f64,
-    /// FIRE force tolerance [force] (default 1e-9): the stress error it leaves, about
+    /// FIRE force tolerance \[force\] (default 1e-9): the stress error it leaves, about
     /// `F_res / (a A)`, is some 1e-7 of the stress change of the default strain.
     pub force_tolerance: f64,
     /// FIRE iteration limit per relaxation (default 500 000).

@@ -6,14 +6,14 @@ use serde::{Deserialize, Serialize};
 use crate::ModuliError;
 use crate::cell::CellGrid;
 
-/// A periodic 2D box with edge vectors `a = (lx, 0)` and `b = (xy, ly)` [length].
+/// A periodic 2D box with edge vectors `a = (lx, 0)` and `b = (xy, ly)` \[length\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PeriodicBox {
-    /// Length of the first edge, along x [length].
+    /// Length of the first edge, along x \[length\].
     pub lx: f64,
-    /// Height of the box, along y [length].
+    /// Height of the box, along y \[length\].
     pub ly: f64,
-    /// Tilt: x component of the second edge [length] (0 for a rectangle).
+    /// Tilt: x component of the second edge \[length\] (0 for a rectangle).
     pub xy: f64,
 }
 
@@ -42,7 +42,7 @@ impl PeriodicBox {
         self.to_cartesian(sx, sy)
     }
 
-    /// Width of the box perpendicular to its second edge [length]: how far apart the two
+    /// Width of the box perpendicular to its second edge \[length\]: how far apart the two
     /// faces crossed by the x axis are.
     pub fn width(&self) -> f64 {
         self.area() / self.xy.hypot(self.ly)
@@ -82,11 +82,11 @@ impl Stress {
 pub struct PeriodicDisks {
     /// The box.
     pub cell: PeriodicBox,
-    /// x positions [length].
+    /// x positions \[length\].
     pub x: Vec<f64>,
-    /// y positions [length].
+    /// y positions \[length\].
     pub y: Vec<f64>,
-    /// Radii [length].
+    /// Radii \[length\].
     pub radius: Vec<f64>,
     /// Normal stiffness `K_n` [force/length^2] (LAMMPS gran/hertz/history kn).
     pub kn: f64,
@@ -95,11 +95,11 @@ pub struct PeriodicDisks {
 /// Forces, energy and stress of one configuration.
 #[derive(Debug, Clone, Default)]
 pub struct Evaluation {
-    /// x forces [force].
+    /// x forces \[force\].
     pub fx: Vec<f64>,
-    /// y forces [force].
+    /// y forces \[force\].
     pub fy: Vec<f64>,
-    /// Elastic energy `sum (2/5) K_n sqrt(R_eff) d^(5/2)` [energy].
+    /// Elastic energy `sum (2/5) K_n sqrt(R_eff) d^(5/2)` \[energy\].
     pub energy: f64,
     /// Virial stress.
     pub stress: Stress,

@@ -40,7 +40,7 @@ pub struct TaskSpec {
     pub omega: f64,
     /// Dilatational speed `c_d` [length/time] of the packing.
     pub c_d: f64,
-    /// Force field; `sim.dt` is the largest time step allowed [time].
+    /// Force field; `sim.dt` is the largest time step allowed \[time\].
     pub sim: SimParams,
     /// The protocol.
     pub protocol: ProtocolParams,
@@ -89,9 +89,9 @@ pub enum TaskError {
 pub struct Positions {
     /// Disk ids, increasing.
     pub id: Vec<u64>,
-    /// x [length].
+    /// x \[length\].
     pub x: Vec<f64>,
-    /// y [length].
+    /// y \[length\].
     pub y: Vec<f64>,
     /// Rattlers of the equilibrium: disks left with fewer than 3 contacts (walls included)
     /// once the other rattlers are removed, repeatedly. They are held by nothing, so a
@@ -241,13 +241,13 @@ pub enum TaskEnd {
 /// Timing derived from the spec: the step and the phases' lengths.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timing {
-    /// `t_c = r_out / c_d` [time].
+    /// `t_c = r_out / c_d` \[time\].
     pub t_c: f64,
     /// `Omega = omega / t_c` [1/time].
     pub omega_phys: f64,
-    /// Drive period [time].
+    /// Drive period \[time\].
     pub period: f64,
-    /// Time step [time].
+    /// Time step \[time\].
     pub dt: f64,
     /// Steps between samples.
     pub sample_every: u64,

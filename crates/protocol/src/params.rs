@@ -12,10 +12,10 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProtocolParams {
-    /// Static inflation of the inner wall `Delta` [length] (default 0.5): `r_in = r0 + Delta`
+    /// Static inflation of the inner wall `Delta` \[length\] (default 0.5): `r_in = r0 + Delta`
     /// before training. Must be positive.
     pub inflate: f64,
-    /// Drive amplitude `delta` [length] (default 0.05): `r_in(t) = r_in(0) - delta sin(Omega t)`.
+    /// Drive amplitude `delta` \[length\] (default 0.05): `r_in(t) = r_in(0) - delta sin(Omega t)`.
     /// Must be positive and smaller than `inflate` (the wall never recedes past `r0`).
     pub amplitude: f64,
     /// Training blocks `B` (default 10, the paper's): each drives `train_cycles` periods and then
@@ -33,10 +33,10 @@ pub struct ProtocolParams {
     /// Stationarity snapshots `K` (default 3): minimizations from random phases of the
     /// measurement. Zero skips the check.
     pub stationarity_snapshots: u32,
-    /// Training tolerance [length] (default 1e-3): the last block's largest disk displacement
+    /// Training tolerance \[length\] (default 1e-3): the last block's largest disk displacement
     /// between successive equilibria must be below it, else the task is flagged.
     pub train_tolerance: f64,
-    /// Stationarity tolerance [length] (default 1e-3): largest distance of a snapshot's
+    /// Stationarity tolerance \[length\] (default 1e-3): largest distance of a snapshot's
     /// minimized state from the reference equilibrium.
     pub stationarity_tolerance: f64,
     /// Contact loss threshold (default 0.5): the task is flagged when, at some sample of the

@@ -83,25 +83,25 @@ pub enum Failure {
 pub enum Flag {
     /// The last training block still moved the equilibrium by more than the tolerance.
     TrainingNotConverged {
-        /// Largest disk displacement between the last two equilibria [length].
+        /// Largest disk displacement between the last two equilibria \[length\].
         max_displacement: f64,
-        /// The tolerance [length].
+        /// The tolerance \[length\].
         tolerance: f64,
     },
     /// A minimization stopped on its iteration limit rather than on its criteria.
     MinimizationNotConverged {
         /// The phase's name.
         phase: String,
-        /// The residual largest force [force].
+        /// The residual largest force \[force\].
         max_force: f64,
     },
     /// A stationarity snapshot minimized to a different equilibrium.
     NotStationary {
         /// 0-based snapshot index.
         snapshot: u32,
-        /// Largest disk distance from the reference [length].
+        /// Largest disk distance from the reference \[length\].
         max_distance: f64,
-        /// The tolerance [length].
+        /// The tolerance \[length\].
         tolerance: f64,
     },
     /// Disks lost contact with the receding inner wall: a hole opened (nonlinear regime).
@@ -139,7 +139,7 @@ pub enum Flag {
 pub struct MinimizeSummary {
     /// Whether it stopped on its convergence criteria (not on its iteration limit).
     pub converged: bool,
-    /// Residual largest force on any disk [force].
+    /// Residual largest force on any disk \[force\].
     pub max_force: f64,
 }
 
@@ -155,9 +155,9 @@ pub enum PhaseReport {
     Trained {
         /// 0-based block index.
         block: u32,
-        /// Largest disk displacement from the previous equilibrium [length].
+        /// Largest disk displacement from the previous equilibrium \[length\].
         max_displacement: f64,
-        /// Root-mean-square disk displacement from the previous equilibrium [length].
+        /// Root-mean-square disk displacement from the previous equilibrium \[length\].
         rms_displacement: f64,
         /// The block's closing minimization.
         minimize: MinimizeSummary,
@@ -177,7 +177,7 @@ pub enum PhaseReport {
     StationarityChecked {
         /// 0-based snapshot index.
         snapshot: u32,
-        /// Largest disk distance from the reference after minimizing [length].
+        /// Largest disk distance from the reference after minimizing \[length\].
         max_distance: f64,
         /// The minimization.
         minimize: MinimizeSummary,

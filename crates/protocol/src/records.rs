@@ -9,9 +9,9 @@ use crate::phase::{Flag, Outcome};
 pub struct FireSummary {
     /// FIRE iterations.
     pub iterations: u64,
-    /// Residual largest force [force].
+    /// Residual largest force \[force\].
     pub max_force: f64,
-    /// Elastic energy at the end [energy].
+    /// Elastic energy at the end \[energy\].
     pub energy: f64,
     /// Whether a tolerance (not the iteration cap) stopped it.
     pub converged: bool,
@@ -34,10 +34,10 @@ pub struct TrainRecord {
     /// 0-based block index.
     pub block: u32,
     /// Largest disk displacement from the previous equilibrium, rattlers of that equilibrium
-    /// excluded [length].
+    /// excluded \[length\].
     pub max_displacement: f64,
     /// Root-mean-square disk displacement from the previous equilibrium, rattlers excluded
-    /// [length].
+    /// \[length\].
     pub rms_displacement: f64,
     /// The closing minimization.
     pub fire: FireSummary,
@@ -52,15 +52,15 @@ pub struct PeriodRecord {
     pub min_inner_contacts: u32,
     /// Most disks touching the inner wall at any step.
     pub max_inner_contacts: u32,
-    /// Smallest total normal force on the inner wall [force].
+    /// Smallest total normal force on the inner wall \[force\].
     pub min_inner_force: f64,
-    /// Largest total normal force on the inner wall [force].
+    /// Largest total normal force on the inner wall \[force\].
     pub max_inner_force: f64,
-    /// Mean total normal force on the inner wall [force].
+    /// Mean total normal force on the inner wall \[force\].
     pub mean_inner_force: f64,
 }
 
-/// One band series: per band, the lock-in fit `c + f sin + g cos` [r_out].
+/// One band series: per band, the lock-in fit `c + f sin + g cos` \[r_out\].
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct BandSeries {
     /// Offsets `c`.
@@ -184,12 +184,12 @@ pub struct StationarityRecord {
     pub snapshot: u32,
     /// Step of the measurement (from its start) the snapshot was taken at.
     pub measure_step: u64,
-    /// Drive phase `Omega t mod 2 pi` at the snapshot [rad].
+    /// Drive phase `Omega t mod 2 pi` at the snapshot \[rad\].
     pub drive_phase: f64,
     /// Largest disk distance from the reference after minimizing, the reference's rattlers
-    /// excluded [length].
+    /// excluded \[length\].
     pub max_distance: f64,
-    /// Root-mean-square disk distance from the reference, rattlers excluded [length].
+    /// Root-mean-square disk distance from the reference, rattlers excluded \[length\].
     pub rms_distance: f64,
     /// The minimization.
     pub fire: FireSummary,
@@ -210,9 +210,9 @@ pub struct FitRecord {
     pub gamma0_err: f64,
     /// Exponent `eps` used (or fitted).
     pub eps: f64,
-    /// Boundary value `delta1` [r_out].
+    /// Boundary value `delta1` \[r_out\].
     pub delta1: f64,
-    /// Boundary value `delta2` [r_out].
+    /// Boundary value `delta2` \[r_out\].
     pub delta2: f64,
     /// Inner boundary `chi_in`.
     pub chi_in: f64,
@@ -241,13 +241,13 @@ pub struct TaskResult {
     pub omega_phys: f64,
     /// Dilatational speed `c_d` [length/time].
     pub c_d: f64,
-    /// Time unit `t_c = r_out / c_d` [time].
+    /// Time unit `t_c = r_out / c_d` \[time\].
     pub t_c: f64,
-    /// Outer radius [length].
+    /// Outer radius \[length\].
     pub r_out: f64,
-    /// Inner radius of the reference, `r0 + Delta` [length].
+    /// Inner radius of the reference, `r0 + Delta` \[length\].
     pub r_in_ref: f64,
-    /// Time step used [time] (chosen so that a period is `steps_per_period` steps).
+    /// Time step used \[time\] (chosen so that a period is `steps_per_period` steps).
     pub dt: f64,
     /// Steps per drive period.
     pub steps_per_period: u64,

@@ -108,7 +108,7 @@ pub enum Style {
     Line {
         /// Dash pattern.
         dash: Dash,
-        /// Width at scale 1 [px].
+        /// Width at scale 1 \[px\].
         width: u32,
     },
     /// Markers, with vertical error bars when the series has them.

@@ -268,9 +268,9 @@ pub fn deviation_table(devs: &[Deviation]) -> Table {
 pub struct Cost {
     /// Disk-steps of the finished tasks.
     pub particle_steps: u64,
-    /// Sum of the finished tasks' wall times [s].
+    /// Sum of the finished tasks' wall times \[s\].
     pub task_seconds: f64,
-    /// From the first task's start to the last task's end [s].
+    /// From the first task's start to the last task's end \[s\].
     pub span_seconds: f64,
     /// Finished tasks counted.
     pub tasks: usize,

@@ -6,8 +6,8 @@
 //! and no multiply–add of the contact law is ever fused (the intrinsics are separate `mul` and
 //! `add`, which LLVM never contracts). The one use of fused multiply–adds is the AVX-512
 //! kernel's division by a radius sum known at the list's build, which they compute correctly
-//! rounded, the division's bits ([`exact_quotients`]). A lane that does not touch gets `+0`,
-//! as the scalar code's `if`.
+//! rounded, the division's bits (the module's `exact_quotients`). A lane that does not touch
+//! gets `+0`, as the scalar code's `if`.
 //!
 //! [`hertz_disk_disk_meff`]: crate::contact::hertz_disk_disk_meff
 

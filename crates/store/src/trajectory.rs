@@ -25,23 +25,23 @@ use crate::atomic::AtomicFile;
 pub struct Scalars {
     /// Time step index.
     pub step: u64,
-    /// Simulation time [time].
+    /// Simulation time \[time\].
     pub time: f64,
-    /// Inner wall radius `r_in` [length].
+    /// Inner wall radius `r_in` \[length\].
     pub r_in: f64,
-    /// Total radial force of the disks on the inner wall, outward positive [force].
+    /// Total radial force of the disks on the inner wall, outward positive \[force\].
     pub force_inner: f64,
-    /// Total radial force of the disks on the outer wall, outward positive [force].
+    /// Total radial force of the disks on the outer wall, outward positive \[force\].
     pub force_outer: f64,
     /// Disks touching the inner wall.
     pub contacts_inner: u32,
     /// Disks touching the outer wall.
     pub contacts_outer: u32,
-    /// Kinetic energy [energy].
+    /// Kinetic energy \[energy\].
     pub kinetic: f64,
-    /// Elastic (Hertz) energy [energy].
+    /// Elastic (Hertz) energy \[energy\].
     pub potential: f64,
-    /// Largest force on any disk [force].
+    /// Largest force on any disk \[force\].
     pub max_force: f64,
 }
 
@@ -114,17 +114,17 @@ pub enum Colouring<'a> {
 /// One frame of disks.
 #[derive(Debug, Clone, Copy)]
 pub struct DiskFrame<'a> {
-    /// Simulation time [time].
+    /// Simulation time \[time\].
     pub time: f64,
-    /// Centres, x [length].
+    /// Centres, x \[length\].
     pub x: &'a [f64],
-    /// Centres, y [length].
+    /// Centres, y \[length\].
     pub y: &'a [f64],
-    /// Radii [length].
+    /// Radii \[length\].
     pub radius: &'a [f64],
-    /// Inner wall radius [length].
+    /// Inner wall radius \[length\].
     pub r_in: f64,
-    /// Outer wall radius [length].
+    /// Outer wall radius \[length\].
     pub r_out: f64,
     /// Colours.
     pub colouring: Colouring<'a>,

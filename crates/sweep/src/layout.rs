@@ -123,7 +123,7 @@ pub struct Provenance {
     pub started_unix: f64,
     /// `finished_unix`: when it finished [s since the Unix epoch].
     pub finished_unix: f64,
-    /// `wall_seconds`: wall-clock time the runner spent on it [s].
+    /// `wall_seconds`: wall-clock time the runner spent on it \[s\].
     pub wall_seconds: f64,
 }
 
@@ -144,7 +144,7 @@ pub struct PackingRecord {
     pub report: PackingReport,
     /// The moduli and `c_d` (`/moduli`).
     pub units: UnitsRecord,
-    /// Largest time step [time] (root attribute `dt_max`): `system.dt`, or the default from
+    /// Largest time step \[time\] (root attribute `dt_max`): `system.dt`, or the default from
     /// the contact time.
     pub dt_max: f64,
 }
@@ -315,20 +315,20 @@ impl<'a> Table<'a> {
 /// - `flags_json` string (JSON): the flags raised, e.g. `[{"ContactLost": {"min_contacts": 3,
 ///   "reference_contacts": 20}}]` (non-finite numbers as `null`; exact values in `/flags`).
 /// - `omega` f64: dimensionless frequency; `omega_phys` f64: `Omega = omega / t_c` [1/time];
-///   `c_d` f64: dilatational speed [length/time]; `t_c` f64: `r_out / c_d` [time];
-///   `r_out` f64: outer radius [length]; `r_in_ref` f64: inner radius of the reference,
-///   `r0 + Delta` [length]; `dt` f64: time step [time]; `steps_per_period` u64;
+///   `c_d` f64: dilatational speed [length/time]; `t_c` f64: `r_out / c_d` \[time\];
+///   `r_out` f64: outer radius \[length\]; `r_in_ref` f64: inner radius of the reference,
+///   `r0 + Delta` \[length\]; `dt` f64: time step \[time\]; `steps_per_period` u64;
 ///   `particle_steps` u64: disk-steps integrated (minimizations counted per force evaluation).
 /// - Provenance: `kappa_version`, `git_commit` (absent when unknown), `host`, `sweep_file`,
 ///   `sweep_text` strings; `started_unix`, `finished_unix` f64 [s since the epoch];
-///   `wall_seconds` f64 [s].
+///   `wall_seconds` f64 \[s\].
 ///
 /// `/flags` group: attribute `count` u64; one subgroup per flag, `0`, `1`, ... in the order
 /// raised, with attribute `kind` (the variant: `TrainingNotConverged`,
 /// `MinimizationNotConverged`, `NotStationary`, `ContactLost`, `StrongHarmonic`,
 /// `FitNotConverged`, `StrongAzimuthal`) and the variant's fields as attributes:
-/// `max_displacement` [length], `tolerance` (in the unit of the value it bounds), `phase`,
-/// `max_force` [force], `snapshot` u64, `max_distance` [length], `min_contacts` u64,
+/// `max_displacement` \[length\], `tolerance` (in the unit of the value it bounds), `phase`,
+/// `max_force` \[force\], `snapshot` u64, `max_distance` \[length\], `min_contacts` u64,
 /// `reference_contacts` u64, `ratio` (dimensionless), `model`, `notes`.
 ///
 /// `/profiles` group (absent when the task failed before measuring), bands of `chi = r /
@@ -337,31 +337,31 @@ impl<'a> Table<'a> {
 /// u64 (samples used), `periods` f64 (drive periods covered). Subgroups `radial` (radial
 /// displacement at `omega`), `radial_2w` (at `2 omega`), `azimuthal`, `azimuthal_2w`, each
 /// with one row per band: datasets `c`, `f`, `g` (lock-in fit `u = c + f sin(Omega t) + g
-/// cos(Omega t)`) [r_out], `c_err`, `f_err`, `g_err` (standard errors) [r_out],
-/// `rms_residual` [r_out]; `f_err_periods`, `g_err_periods`: standard errors from the scatter
+/// cos(Omega t)`) \[r_out\], `c_err`, `f_err`, `g_err` (standard errors) \[r_out\],
+/// `rms_residual` \[r_out\]; `f_err_periods`, `g_err_periods`: standard errors from the scatter
 /// of per-period fits (robust to time-correlated noise; NaN with fewer than 2 periods).
 ///
 /// `/fits/<model>` group per theory model (`exact`, `closed`), attributes: `index` u64
 /// (order of the fits), `kappa` (screening parameter, NaN when the fit failed), `gamma0`
 /// (dissipation prefactor), `kappa_err`, `gamma0_err` (standard errors), `eps` (exponent),
-/// `delta1`, `delta2` (boundary values) [r_out], `chi_in` (inner boundary), `chi2_dof`,
+/// `delta1`, `delta2` (boundary values) \[r_out\], `chi_in` (inner boundary), `chi2_dof`,
 /// `dof` u64, `converged` bool, `notes` string (JSON list of strings).
 ///
 /// `/diagnostics` group, attributes `harmonic_ratio` (`|u_2omega| / |u_omega|`),
 /// `azimuthal_ratio` (azimuthal / radial at `omega`), `reference_inner_contacts` u64 (disks
 /// touching the inner wall in the reference equilibrium); subgroups:
 /// - `inflate` (absent when inflation did not finish): attributes `iterations` u64,
-///   `max_force` [force], `energy` [energy], `converged` bool of the final minimization.
+///   `max_force` \[force\], `energy` \[energy\], `converged` bool of the final minimization.
 /// - `training`, one row per block: `block` u64, `max_displacement`, `rms_displacement`
-///   (from the previous equilibrium) [length], `fire_iterations` u64, `fire_max_force`
-///   [force], `fire_energy` [energy], `fire_converged` bool.
+///   (from the previous equilibrium) \[length\], `fire_iterations` u64, `fire_max_force`
+///   \[force\], `fire_energy` \[energy\], `fire_converged` bool.
 /// - `periods`, one row per analysed drive period: `period` u64, `min_inner_contacts`,
 ///   `max_inner_contacts` u64, `min_inner_force`, `max_inner_force`, `mean_inner_force`
-///   (total normal force on the inner wall) [force].
+///   (total normal force on the inner wall) \[force\].
 /// - `stationarity`, one row per snapshot: `snapshot` u64, `measure_step` u64 (step of the
-///   measurement it was taken at), `drive_phase` [rad], `max_distance`, `rms_distance`
-///   (from the reference after minimizing) [length], `fire_iterations` u64,
-///   `fire_max_force` [force], `fire_energy` [energy], `fire_converged` bool.
+///   measurement it was taken at), `drive_phase` \[rad\], `max_distance`, `rms_distance`
+///   (from the reference after minimizing) \[length\], `fire_iterations` u64,
+///   `fire_max_force` \[force\], `fire_energy` \[energy\], `fire_converged` bool.
 pub fn write_stored_result(path: impl AsRef<Path>, stored: &StoredResult) -> Result<(), LayoutError> {
     write_result(path.as_ref(), &stored.result, &stored.provenance, &stored.params_json, Some(stored.seed))
 }
@@ -817,21 +817,21 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
 /// Layout of `packing.h5`:
 ///
 /// Root attributes: `kappa_format` u64, `kind` = `"packing"`, `packing_id` string (content
-/// id), `seed` u64, `dt_max` f64 (largest stable time step) [time], `params_json` string
+/// id), `seed` u64, `dt_max` f64 (largest stable time step) \[time\], `params_json` string
 /// (JSON: the packing task's resolved parameters, verbatim), and the provenance attributes
 /// of [`write_stored_result`].
 ///
 /// `/state` group: the simulator's `State`, bit for bit (tasks start from it). Datasets, one
 /// row per disk in storage order: `id` u64 (stable identity, the LAMMPS atom id), `x`, `y`
-/// (centre, origin at the annulus centre) [length], `vx`, `vy` [length/time], `fx`, `fy`
-/// (forces of the last evaluation) [force], `radius` [length], `mass` [mass]. Attributes:
-/// `r_in` (inner wall radius) [length], `v_in` (inner wall radial velocity, outward
-/// positive) [length/time], `r_out` (outer wall radius) [length], `step` u64 (steps taken).
+/// (centre, origin at the annulus centre) \[length\], `vx`, `vy` [length/time], `fx`, `fy`
+/// (forces of the last evaluation) \[force\], `radius` \[length\], `mass` \[mass\]. Attributes:
+/// `r_in` (inner wall radius) \[length\], `v_in` (inner wall radial velocity, outward
+/// positive) [length/time], `r_out` (outer wall radius) \[length\], `step` u64 (steps taken).
 ///
 /// `/report` group (`PackingReport`), attributes: `n` u64 (disks), `phi` (packing fraction),
-/// `r_in`, `r_out` [length], `seed` u64, `compression_steps` u64, `fire_iterations` u64
+/// `r_in`, `r_out` \[length\], `seed` u64, `compression_steps` u64, `fire_iterations` u64
 /// (summed over all minimizations). Subgroup `final_fire` (the last minimization):
-/// `iterations` u64, `force_evaluations` u64, `max_force` [force], `energy` [energy],
+/// `iterations` u64, `force_evaluations` u64, `max_force` \[force\], `energy` \[energy\],
 /// `relative_energy_change`, `reason` string (`ForceTolerance`, `EnergyTolerance`,
 /// `MaxIterations`, `Stalled`). Subgroup `contacts`: `disks`, `pair_contacts`,
 /// `inner_wall_contacts`, `outer_wall_contacts`, `rattlers` u64; `mean_contacts`,

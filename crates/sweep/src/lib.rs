@@ -4,9 +4,9 @@
 //!
 //! The layers, as in the rest of kappa: [`schema`] is what the user wrote (serde structs that
 //! reject unknown keys, with every default in one place); [`validate`] checks each value and
-//! combination against the source text, so errors point at the offending key; [`expand`]
-//! turns axes into points and points into [`expand::TaskGraph`] nodes whose ids are content
-//! hashes ([`id`]) of their resolved parameters.
+//! combination against the source text, so errors point at the offending key;
+//! [`expand`](mod@expand) turns axes into points and points into [`expand::TaskGraph`] nodes
+//! whose ids are content hashes ([`id`]) of their resolved parameters.
 
 pub mod aggregate;
 pub mod error;

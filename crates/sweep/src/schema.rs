@@ -71,13 +71,13 @@ pub struct System {
     pub n: u32,
     /// Packing fraction `phi` (default 0.88): fixes `r_out = sqrt((a^2 + b^2) N / (2 phi) + r0^2)`.
     pub phi: f64,
-    /// Initial inner radius `r0` [length] (default 4).
+    /// Initial inner radius `r0` \[length\] (default 4).
     pub r0: f64,
-    /// Small radius `a` [length] (default 0.5); half the disks.
+    /// Small radius `a` \[length\] (default 0.5); half the disks.
     pub radius_small: f64,
-    /// Large radius `b` [length] (default 0.7); the other half.
+    /// Large radius `b` \[length\] (default 0.7); the other half.
     pub radius_large: f64,
-    /// Disk mass `m` [mass] (default 1).
+    /// Disk mass `m` \[mass\] (default 1).
     pub mass: f64,
     /// Normal stiffness `K_n` [force/length^2] (default 2e4).
     pub kn: f64,
@@ -90,7 +90,7 @@ pub struct System {
     pub wall_model: WallModelName,
     /// Clamp contact forces at zero so damping never attracts (default false, as LAMMPS).
     pub limit_damping: bool,
-    /// Time step `dt` [time] (default: 1/50 of the Hertz contact time at the packing's
+    /// Time step `dt` \[time\] (default: 1/50 of the Hertz contact time at the packing's
     /// overlaps, computed per packing).
     pub dt: Option<f64>,
 }
@@ -122,7 +122,7 @@ pub struct Packing {
     pub start_phi: f64,
     /// Packing-fraction increment of each compression step above 0.8 (default 0.01).
     pub phi_step: f64,
-    /// FIRE force tolerance of the final minimization [force] (default 1e-10).
+    /// FIRE force tolerance of the final minimization \[force\] (default 1e-10).
     pub force_tolerance: f64,
 }
 
