@@ -281,11 +281,23 @@ pub(crate) struct NeighborList {
     /// the pair forces that holds the force as this disk feels it ([`crate::pass::PairSums`]).
     /// A row is in partner-id order, so its entries with `s = 1` come first. After a build
     /// whose window of pair forces has at most 2^15 pairs the entries are [`Self::narrow`]:
-    /// the memory holds them as `u16`, already reduced to their slot in the window
-    /// ([`Self::entries`] reads either form, [`Self::full_slot`] restores `slot(k, s)`).
+    /// the memory holds them as `u16`, already reduced to their slot in the window, and
+    /// mostly [`Self::padded`] ([`Self::entries`] reads every form, [`Self::full_slot`]
+    /// restores `slot(k, s)`).
     incidence: Vec<u32>,
     /// Whether the incidence holds `u16` window slots instead of `u32` slots.
     narrow: bool,
+    /// Whether the narrow entries are in rows of [`PAD`]: row `i`'s first [`PAD`] entries at
+    /// `8 i..`, past its end the slot [`Self::zero_slot`] (which holds `-0.0`, and `x + -0.0`
+    /// is `x`), its entries past the [`PAD`]th in [`Self::overflow`]. The sums then run a
+    /// fixed number of adds per row instead of a loop whose end the processor mispredicts.
+    padded: bool,
+    /// The smallest window (pairs) whose entries are padded, when not [`PAD_MIN_WINDOW`].
+    pub pad_min_window: Option<usize>,
+    /// The entries of padded rows past their [`PAD`]th, row after row.
+    overflow: Vec<u16>,
+    /// Per block of [`BLOCK`] rows: where its rows' entries in [`Self::overflow`] start.
+    overflow_start: Vec<u32>,
     /// Per block of [`BLOCK`] disks (in storage order): the smallest pair index its rows
     /// refer to and one past the largest (`[u32::MAX, 0]` for a block without partners).
     pub blocks: Vec<[u32; 2]>,
@@ -415,7 +427,10 @@ impl NeighborList {
                 "half list",
                 cap(&self.pair_a) + cap(&self.pair_b) + cap(&self.pair_meff) + cap(&self.pair_class) + cap(&self.disk_class),
             ),
-            ("incidence", cap(&self.incidence) + cap(&self.offsets)),
+            (
+                "incidence",
+                cap(&self.incidence) + cap(&self.offsets) + cap(&self.overflow) + cap(&self.overflow_start),
+            ),
             ("reference positions", cap(&self.x0) + cap(&self.y0)),
             ("cell grid", cap(&self.cell_start)),
             (
@@ -471,7 +486,18 @@ impl NeighborList {
     /// The row entries as the force pass reads them.
     pub fn entries(&self) -> Entries<'_> {
         let len = self.offsets.last().map_or(0, |&l| l as usize);
-        if self.narrow {
+        if self.padded {
+            let rows = self.offsets.len() - 1;
+            // SAFETY: a padded incidence holds `PAD` u16 values per row at the start of its
+            // buffer (`narrow_incidence`: at most `len` u32 values long), at a u32 alignment.
+            let pad = unsafe { std::slice::from_raw_parts(self.incidence.as_ptr() as *const u16, PAD * rows) };
+            Entries::Padded(Padded {
+                off: &self.offsets,
+                pad,
+                overflow: &self.overflow,
+                overflow_start: &self.overflow_start,
+            })
+        } else if self.narrow {
             // SAFETY: a narrow incidence holds `len` u16 values at the start of its buffer
             // (`narrow_incidence`), which has room for 2 len of them, at a u32 alignment.
             Entries::Narrow(unsafe { std::slice::from_raw_parts(self.incidence.as_ptr() as *const u16, len) })
@@ -488,16 +514,43 @@ impl NeighborList {
     /// from the block's smallest, so `k` is that smallest plus the entry's distance from it
     /// modulo the window.
     pub fn full_slot(&self, i: usize, e: usize) -> usize {
-        match self.entries() {
-            Entries::Wide { inc, .. } => inc[e] as usize,
+        let v = match self.entries() {
+            Entries::Wide { inc, .. } => return inc[e] as usize,
+            Entries::Narrow(inc) => inc[e] as usize,
+            Entries::Padded(p) => p.entry(i, e - self.offsets[i] as usize) as usize,
+        };
+        if self.ring_mask() == u32::MAX {
             // The window is the whole list: the entries are the slots.
-            Entries::Narrow(inc) if self.ring_mask() == u32::MAX => inc[e] as usize,
-            Entries::Narrow(inc) => {
-                let (k, s) = crate::kernel::pair_of_slot(inc[e] as usize);
-                let (lo, w) = (self.blocks[i / BLOCK][0] as usize, self.window);
-                slot(lo + (k + w - lo % w) % w, s)
-            }
+            return v;
         }
+        let (k, s) = crate::kernel::pair_of_slot(v);
+        let (lo, w) = (self.blocks[i / BLOCK][0] as usize, self.window);
+        slot(lo + (k + w - lo % w) % w, s)
+    }
+
+    /// Whether the entries are in padded rows ([`Self::padded`]).
+    pub fn is_padded(&self) -> bool {
+        self.padded
+    }
+
+    /// The slot after the window that holds `-0.0` for the padding of [`Self::padded`] rows
+    /// (the windows have [`ZERO_SLOTS`] slots past their pairs').
+    pub fn zero_slot(&self) -> usize {
+        2 * self.window
+    }
+
+    /// Stores padded entries as unpadded narrow ones (for tests that compare the two).
+    #[cfg(test)]
+    pub fn use_unpadded_entries(&mut self) {
+        let Entries::Padded(p) = self.entries() else { return };
+        let n = self.offsets.len() - 1;
+        let flat: Vec<u16> = (0..n)
+            .flat_map(|i| (0..(self.offsets[i + 1] - self.offsets[i]) as usize).map(move |t| (i, t)))
+            .map(|(i, t)| p.entry(i, t))
+            .collect();
+        // SAFETY: the buffer holds at least `flat.len()` u32 values, so twice as many u16.
+        unsafe { std::ptr::copy_nonoverlapping(flat.as_ptr(), self.incidence.as_mut_ptr() as *mut u16, flat.len()) };
+        self.padded = false;
     }
 
     /// Makes the window the whole list, with wide entries (for tests that compare the two).
@@ -510,15 +563,23 @@ impl NeighborList {
             .collect();
         self.incidence = slots;
         self.narrow = false;
+        self.padded = false;
         self.window = self.pair_a.len().div_ceil(BLOCK) * BLOCK;
     }
 
     /// Stores the entries as `u16` window slots when they fit, in place (each `u16` goes to
     /// the first half of the buffer, never over a `u32` not yet read): the force pass then
-    /// reads half the bytes per entry and no mask.
+    /// reads half the bytes per entry and no mask. In rows of [`PAD`] when the zero slot
+    /// fits too and the rows are long enough for that to be done in place
+    /// ([`Self::pad_incidence`]).
     fn narrow_incidence(&mut self) {
         self.narrow = false;
+        self.padded = false;
         if 2 * self.window > 1 << 16 {
+            return;
+        }
+        let pad_from = self.pad_min_window.unwrap_or(PAD_MIN_WINDOW);
+        if self.window >= pad_from && 2 * self.window < 1 << 16 && self.pad_incidence() {
             return;
         }
         // Each entry modulo the window's slots (the window need not be a power of two; an
@@ -541,6 +602,61 @@ impl NeighborList {
             }
         }
         self.narrow = true;
+    }
+
+    /// The narrow entries in rows of [`PAD`] ([`Self::padded`]), in place, when the rows
+    /// have at least 4 entries on average (else the padding would be most of the work).
+    /// Row `i`'s `u16` values end at byte `16 (i + 1)`; the `u32` entries are first moved up
+    /// by the largest `4 (i + 1) - offsets[i + 1]`, so that they never end past a `u32` of a
+    /// later row (each row is read before it is written). Returns whether it did.
+    fn pad_incidence(&mut self) -> bool {
+        let n = self.offsets.len() - 1;
+        let len = self.offsets[n] as usize;
+        if len < 4 * n {
+            return false;
+        }
+        let shift = self.offsets[1..]
+            .iter()
+            .enumerate()
+            .map(|(i, &end)| (4 * (i + 1)).saturating_sub(end as usize))
+            .max()
+            .unwrap_or(0);
+        self.incidence.truncate(len);
+        self.incidence.resize(len + shift, 0);
+        self.incidence.copy_within(0..len, shift);
+        // As in `narrow_incidence`: each entry modulo the window's slots.
+        let d = (2 * self.window).max(1) as u64;
+        let m = (u64::MAX / d).wrapping_add(1);
+        let reduce = |e: u32| ((u128::from(m.wrapping_mul(u64::from(e))) * u128::from(d)) >> 64) as u16;
+        let zero = self.zero_slot() as u16;
+        self.overflow.clear();
+        self.overflow_start.clear();
+        let p = self.incidence.as_mut_ptr();
+        for i in 0..n {
+            if i % BLOCK == 0 {
+                self.overflow_start.push(self.overflow.len() as u32);
+            }
+            let (a, b) = (self.offsets[i] as usize + shift, self.offsets[i + 1] as usize + shift);
+            let mut row = [zero; PAD];
+            for (t, e) in (a..b).enumerate() {
+                // SAFETY: `e < b <= len + shift`: a u32 of row `i`, not yet written over (the
+                // rows before `i` end their u16 values at byte `16 i <= 4 a`).
+                let raw = unsafe { *p.add(e) };
+                let v = reduce(raw);
+                debug_assert_eq!(u64::from(v), u64::from(raw) % d);
+                match row.get_mut(t) {
+                    Some(slot) => *slot = v,
+                    None => self.overflow.push(v),
+                }
+            }
+            // SAFETY: bytes `16 i..16 (i + 1)` of the buffer, before the first u32 of row
+            // `i + 1` (byte `4 b >= 16 (i + 1)` by the shift), so inside its `len + shift`
+            // u32 values.
+            unsafe { std::ptr::copy_nonoverlapping(row.as_ptr(), (p as *mut u16).add(PAD * i), PAD) };
+        }
+        self.narrow = true;
+        self.padded = true;
+        true
     }
 
     /// Adds a drift of squared length at most `drift2` of every disk to the bound on the
@@ -679,6 +795,7 @@ impl NeighborList {
         // (halves of the disks) when `parallel`, each into its own part of the incidence.
         // The incidence's memory is u32 scratch again (its narrow entries are not read).
         self.narrow = false;
+        self.padded = false;
         let previous = if self.offsets.len() == n + 1 { self.offsets[n] as usize } else { 8 * n };
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
@@ -968,6 +1085,55 @@ impl NeighborList {
 pub(crate) enum Entries<'a> {
     Wide { inc: &'a [u32], mask: u32 },
     Narrow(&'a [u16]),
+    Padded(Padded<'a>),
+}
+
+/// Entries per row of a padded incidence ([`NeighborList::padded`]): the most that the
+/// packings' rows have, with few exceptions.
+pub(crate) const PAD: usize = 8;
+
+/// The smallest window of pair forces, in pairs, whose entries are padded by default: 64 KiB
+/// of forces, more than an L1 data cache of 48 KiB. In smaller windows the slots the sums
+/// read are in L1, a mispredicted row end costs little, and the padding's extra adds (8 per
+/// row against 5.5 entries on average) are the larger cost: on the bench packings (Zen 5, one
+/// thread) padding took N = 1e3 and 1e4 (windows of 1,280 and 1,536 pairs) from 6.7 and
+/// 5.95 ns a particle-step to 7.2 and 6.4, and 1e5 and 1e6 (2,816 and 5,888) from 7.16 and
+/// 8.3 to 6.84 and 7.25.
+pub(crate) const PAD_MIN_WINDOW: usize = 2048;
+
+/// Slots of a window of pair forces past its pairs' (the first holds `-0.0`,
+/// [`NeighborList::zero_slot`]).
+pub(crate) const ZERO_SLOTS: usize = 8;
+
+/// A padded incidence ([`NeighborList::padded`]) with its row offsets.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Padded<'a> {
+    pub off: &'a [u32],
+    /// [`PAD`] narrow entries per row.
+    pub pad: &'a [u16],
+    pub overflow: &'a [u16],
+    pub overflow_start: &'a [u32],
+}
+
+impl Padded<'_> {
+    /// Where the entries of row `i` past its [`PAD`]th start in `overflow`.
+    pub fn overflow_of(&self, i: usize) -> usize {
+        let first = i / BLOCK * BLOCK;
+        let before: usize = (first..i)
+            .map(|r| (self.off[r + 1] - self.off[r]) as usize)
+            .map(|l| l.saturating_sub(PAD))
+            .sum();
+        self.overflow_start[i / BLOCK] as usize + before
+    }
+
+    /// Entry `t` of row `i`.
+    pub fn entry(&self, i: usize, t: usize) -> u16 {
+        if t < PAD {
+            self.pad[PAD * i + t]
+        } else {
+            self.overflow[self.overflow_of(i) + t - PAD]
+        }
+    }
 }
 
 /// How many entries of a block's new pairs are gathered before they are converted.
@@ -1358,16 +1524,21 @@ mod tests {
     /// the row order: against a numbering written out from brute-force rows, on states dense
     /// enough for rows longer than the numbering's scan. The entries are read back from
     /// their narrow form, in a window and in a whole list, each of a length that is not a
-    /// power of two.
+    /// power of two, padded and not.
     #[test]
     fn pairs_are_numbered_in_row_order() {
-        for (n, r_out, whole) in [(1500, 28.0, false), (1200, 17.0, false), (250, 9.0, true)] {
+        let cases = [(1500, 28.0, false), (1200, 17.0, false), (250, 9.0, true)];
+        for ((n, r_out, whole), padded) in cases.into_iter().flat_map(|c| [(c, false), (c, true)]) {
             let mut state = disks(n, r_out, 9);
-            let mut nl = NeighborList::default();
+            let mut nl = NeighborList {
+                pad_min_window: Some(if padded { 0 } else { usize::MAX }),
+                ..NeighborList::default()
+            };
             nl.build(&mut state, 0.3, 1, false);
             // Narrow entries either way, a window (of a length that is no power of two) or
-            // the whole list.
+            // the whole list; in rows of 8 (the longer rows' rest apart) or not.
             assert!(nl.narrow);
+            assert_eq!(nl.padded, padded);
             assert_eq!(nl.ring_mask() == u32::MAX, whole);
             assert!(whole || !nl.window.is_power_of_two(), "window {}", nl.window);
             let n = state.len();

@@ -4,7 +4,7 @@
 //! disk's arithmetic in the same order, and no multiply–add is contracted), so the bits are too.
 
 use crate::kernel::Kernel;
-use crate::neighbor::Entries;
+use crate::neighbor::{Entries, PAD, Padded};
 use crate::state::PosVel;
 
 /// Calls `$f` in the version compiled for `$kernel`'s instruction set.
@@ -269,10 +269,83 @@ fn pair_sums_avx512<E: Entry>(p: Sums<'_, E>, first: usize, fx: &mut [f64], fy: 
     pair_sums_body(p, first, fx, fy)
 }
 
+/// The sums of [`pair_sums_body`] from a padded incidence ([`Padded`]): four rows side by
+/// side through their [`PAD`] entries, a fixed number of adds with no loop exit that depends
+/// on the row (the padding adds `-0.0`: `x + -0.0` is `x`, so the bits stay), then each row's
+/// entries past the [`PAD`]th in order. With rows a window's length apart in storage (large
+/// N), the slots the sums load are in L2, and a mispredicted exit each few entries had kept
+/// the processor from loading ahead.
+#[inline(always)]
+fn padded_sums_body(p: Padded<'_>, pf: &[[f64; 2]], first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    let len = fx.len().min(fy.len());
+    debug_assert!(first + len < p.off.len() && p.pad.len() >= PAD * (first + len));
+    debug_assert!(p.pad.iter().chain(p.overflow).all(|&e| (e as usize) < pf.len()));
+    // SAFETY (every access below): every entry indexes a slot inside `pf` (the list's build,
+    // the window's size and its zero slot; asserted in debug builds), the padded rows
+    // `first..first + len` are in `pad`, and their entries past the PADth in `overflow`.
+    let add = |s: &mut [f64; 2], e: u16| unsafe {
+        let f = pf.get_unchecked(e as usize);
+        s[0] += f[0];
+        s[1] += f[1];
+    };
+    let mut ovf = p.overflow_of(first);
+    let mut rest = |s: &mut [f64; 2], i: usize| {
+        let l = (p.off[i + 1] - p.off[i]) as usize;
+        if l > PAD {
+            for t in 0..l - PAD {
+                add(s, unsafe { *p.overflow.get_unchecked(ovf + t) });
+            }
+            ovf += l - PAD;
+        }
+    };
+    let mut k = 0;
+    while k + 3 < len {
+        let i = first + k;
+        let mut s = [[0.0f64; 2]; 4];
+        for t in 0..PAD {
+            for (r, s) in s.iter_mut().enumerate() {
+                add(s, unsafe { *p.pad.get_unchecked(PAD * (i + r) + t) });
+            }
+        }
+        for (r, s) in s.iter_mut().enumerate() {
+            rest(s, i + r);
+            [fx[k + r], fy[k + r]] = *s;
+        }
+        k += 4;
+    }
+    while k < len {
+        let i = first + k;
+        let mut s = [0.0f64; 2];
+        for t in 0..PAD {
+            add(&mut s, unsafe { *p.pad.get_unchecked(PAD * i + t) });
+        }
+        rest(&mut s, i);
+        [fx[k], fy[k]] = s;
+        k += 1;
+    }
+}
+
+fn padded_sums_portable(p: Padded<'_>, pf: &[[f64; 2]], first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    padded_sums_body(p, pf, first, fx, fy)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn padded_sums_avx2(p: Padded<'_>, pf: &[[f64; 2]], first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    padded_sums_body(p, pf, first, fx, fy)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn padded_sums_avx512(p: Padded<'_>, pf: &[[f64; 2]], first: usize, fx: &mut [f64], fy: &mut [f64]) {
+    padded_sums_body(p, pf, first, fx, fy)
+}
+
 /// [`pair_sums_body`] in `kernel`'s instruction set.
 pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut [f64], fy: &mut [f64]) {
     let (off, pf) = (p.off, p.pf);
     match p.inc {
+        Entries::Padded(pad) => multiversion!(kernel, padded_sums_portable, padded_sums_avx2, padded_sums_avx512, (pad, pf, first, fx, fy)),
         Entries::Wide { inc, mask } => {
             let p = Sums { off, inc, mask, pf };
             multiversion!(kernel, pair_sums_portable, pair_sums_avx2, pair_sums_avx512, (p, first, fx, fy))
@@ -287,6 +360,65 @@ pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Padded rows give each row's sum in its own order, bit for bit, in every instruction
+    /// set: rows of 0 to 13 entries (those past the 8th from the overflow), over several
+    /// blocks (each with its own overflow start), from the first row of any block and from
+    /// rows inside one, with slots of both signs and zeros of both signs.
+    #[test]
+    fn padded_sums_are_each_rows_sum_in_order() {
+        use crate::neighbor::BLOCK;
+        let mut rng = crate::rng::Rng::new(12);
+        let rows = 2 * BLOCK + 37;
+        let slots = 200usize;
+        let mut pf: Vec<[f64; 2]> = (0..slots).map(|_| [rng.uniform() - 0.5, 1e-3 * (rng.uniform() - 0.5)]).collect();
+        pf[3] = [0.0, -0.0];
+        pf[4] = [-0.0, 0.0];
+        pf.push([-0.0, -0.0]);
+        let zero = slots as u16;
+        let (mut off, mut inc) = (vec![0u32], Vec::new());
+        let (mut pad, mut overflow, mut overflow_start) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..rows {
+            if i % BLOCK == 0 {
+                overflow_start.push(overflow.len() as u32);
+            }
+            let len = (rng.uniform() * 14.0) as usize;
+            let row: Vec<u16> = (0..len).map(|_| (rng.uniform() * slots as f64) as u16).collect();
+            inc.extend_from_slice(&row);
+            off.push(inc.len() as u32);
+            pad.extend((0..PAD).map(|t| row.get(t).copied().unwrap_or(zero)));
+            overflow.extend(row.iter().skip(PAD));
+        }
+        assert!(off.windows(2).any(|w| w[1] - w[0] > PAD as u32) && off.windows(2).any(|w| w[1] == w[0]));
+        let p = PairSums {
+            off: &off,
+            inc: Entries::Padded(Padded {
+                off: &off,
+                pad: &pad,
+                overflow: &overflow,
+                overflow_start: &overflow_start,
+            }),
+            pf: &pf,
+        };
+        for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512] {
+            if !kernel.is_supported() {
+                continue;
+            }
+            for (first, len) in [(0, BLOCK), (BLOCK, BLOCK), (2 * BLOCK, 37), (5, 3), (BLOCK + 9, 30), (0, 1)] {
+                let (mut fx, mut fy) = (vec![f64::NAN; len], vec![f64::NAN; len]);
+                pair_sums(kernel, p, first, &mut fx, &mut fy);
+                for k in 0..len {
+                    let i = first + k;
+                    let (mut sx, mut sy) = (0.0f64, 0.0f64);
+                    for &e in &inc[off[i] as usize..off[i + 1] as usize] {
+                        sx += pf[e as usize][0];
+                        sy += pf[e as usize][1];
+                    }
+                    assert_eq!((fx[k].to_bits(), fy[k].to_bits()), (sx.to_bits(), sy.to_bits()), "{kernel:?} row {i}");
+                }
+            }
+        }
+    }
 
     /// Rows summed four or two at a time (and the last alone when their number is odd) give
     /// each row's sum in its own order, in every instruction set, from any first row, with wide

@@ -4,7 +4,7 @@
 use crate::contact::{Coefficients, WallGeometry, disk_wall_geometry, hertz_disk_wall, hertz_disk_wall_energy, wall_curvature};
 use crate::error::{Result, SimError, Wall};
 use crate::kernel::{Kernel, PairInputs, PairMass, RadiusClasses, pair_forces};
-use crate::neighbor::{BLOCK, NeighborList, wall_candidate};
+use crate::neighbor::{BLOCK, NeighborList, ZERO_SLOTS, wall_candidate};
 use crate::params::{SimParams, WallModel};
 use crate::pass::{DiskChunk, PairSums, Step};
 use crate::state::{PosVel, State};
@@ -985,7 +985,8 @@ fn deferred_ranges(nl: &NeighborList, n: usize, slabs: usize, slab_disks: usize)
         .filter(|r| r.start < r.end)
 }
 
-/// At least `count` windows of `window` pair forces (two slots each) in `rings`. Rings are
+/// At least `count` windows of `window` pair forces (two slots each, then
+/// [`ZERO_SLOTS`], the first `-0.0`: [`NeighborList::zero_slot`]) in `rings`. Rings are
 /// kept when fewer are needed (an evaluation with energy runs one slab, a sweep of several
 /// steps runs a window per step), so that alternating passes never allocate.
 fn ensure_rings(rings: &mut Vec<Vec<[f64; 2]>>, count: usize, window: usize) {
@@ -993,8 +994,14 @@ fn ensure_rings(rings: &mut Vec<Vec<[f64; 2]>>, count: usize, window: usize) {
         rings.resize_with(count, Vec::new);
     }
     for ring in &mut rings[..count] {
-        resize_window(ring, 2 * window, [0.0; 2]);
+        resize_window(ring, 2 * window + ZERO_SLOTS, [0.0; 2]);
+        ring[2 * window] = [-0.0; 2];
     }
+}
+
+/// The pairs a window of [`ensure_rings`] holds.
+fn ring_pairs(ring: &[[f64; 2]]) -> usize {
+    (ring.len() - ZERO_SLOTS) / 2
 }
 
 /// Resizes a window's memory to `len` ([`reserve_window`]).
@@ -1101,7 +1108,7 @@ fn fused_slab<const DAMPED: bool, const ENERGY: bool>(
     let blocks = &nl.blocks[..];
     let np = inputs.pa.len();
     // Pairs in the window (two slots each).
-    let r = ring.len() / 2;
+    let r = ring_pairs(ring);
     debug_assert!(!ENERGY || eng.len() == r);
     let mut ec = [0.0f64; BLOCK];
     let mut bad = false;
@@ -1537,15 +1544,24 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let mut sim = Simulation::new(jumble(), p.clone()).unwrap();
+                sim.set_padded_rows_from(0);
+                sim.rebuild_neighbors();
                 let whole = sim.nl.pair_a.len().div_ceil(BLOCK) * BLOCK;
                 assert!(sim.nl.window < whole / 4, "window {} of {whole}", sim.nl.window);
                 assert_ne!(sim.nl.ring_mask(), u32::MAX);
                 let mut got = Vec::new();
-                for full in [false, true] {
-                    if full {
-                        assert!(matches!(sim.nl.entries(), Entries::Narrow(_)));
-                        sim.nl.use_whole_list();
-                        assert_eq!(sim.nl.ring_mask(), u32::MAX);
+                // Padded entries (as built), then unpadded narrow ones, then the whole list.
+                for form in 0..3 {
+                    match form {
+                        0 => assert!(matches!(sim.nl.entries(), Entries::Padded(_))),
+                        1 => {
+                            sim.nl.use_unpadded_entries();
+                            assert!(matches!(sim.nl.entries(), Entries::Narrow(_)));
+                        }
+                        _ => {
+                            sim.nl.use_whole_list();
+                            assert_eq!(sim.nl.ring_mask(), u32::MAX);
+                        }
                     }
                     sim.evaluate_contacts::<true, false>(None).unwrap();
                     let damped = (sim.state.fx.clone(), sim.state.fy.clone());
@@ -1554,14 +1570,16 @@ mod tests {
                     got.push((damped, elastic));
                 }
                 let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-                let ((d0, e0), (d1, e1)) = (&got[0], &got[1]);
+                let (d0, e0) = &got[0];
                 assert!(d0.0.iter().any(|&f| f != 0.0));
-                assert_eq!(bits(&d0.0), bits(&d1.0));
-                assert_eq!(bits(&d0.1), bits(&d1.1));
-                assert_eq!(bits(&e0.0), bits(&e1.0));
-                assert_eq!(bits(&e0.1), bits(&e1.1));
-                assert_eq!(e0.2.to_bits(), e1.2.to_bits());
                 assert!(e0.2 > 0.0);
+                for (d1, e1) in &got[1..] {
+                    assert_eq!(bits(&d0.0), bits(&d1.0));
+                    assert_eq!(bits(&d0.1), bits(&d1.1));
+                    assert_eq!(bits(&e0.0), bits(&e1.0));
+                    assert_eq!(bits(&e0.1), bits(&e1.1));
+                    assert_eq!(e0.2.to_bits(), e1.2.to_bits());
+                }
             });
         }
     }
@@ -2266,7 +2284,7 @@ impl SweepInputs<'_> {
     #[inline(always)]
     fn block_taking(&self, w: &mut Wave, ring: &mut [[f64; 2]], from: Option<(&[[f64; 2]], usize)>) {
         let np = self.pairs.pa.len();
-        let r = ring.len() / 2;
+        let r = ring_pairs(ring);
         let b = w.next;
         w.next += 1;
         let [lo, hi] = self.nl.blocks[b];
@@ -2311,7 +2329,7 @@ impl SweepInputs<'_> {
     /// sums, wall forces and advance.
     fn block_down(&self, w: &mut DownWave, ring: &mut [[f64; 2]]) {
         let np = self.pairs.pa.len();
-        let r = ring.len() / 2;
+        let r = ring_pairs(ring);
         let b = w.next - 1;
         w.next = b;
         let floor = self.nl.block_floor[b];
@@ -2462,7 +2480,7 @@ impl SweepInputs<'_> {
         if d.next == 0 || d.next * BLOCK >= self.n {
             return;
         }
-        let r = ring.len() / 2;
+        let r = ring_pairs(ring);
         let np = self.pairs.pa.len();
         let need = (self.nl.block_top[d.next - 1] as usize).min(np).min(d.end + r);
         // (The copies are held between sweeps, and grow as the windows do.)
@@ -2478,6 +2496,20 @@ impl SweepInputs<'_> {
 }
 
 impl Simulation {
+    /// Pads the rows of the pair sums to a fixed length, so that the sums run a fixed number
+    /// of adds per row, from windows of `min_window` pairs of forces on, from the next build
+    /// of the neighbour list; the default is 2048 pairs (64 KiB of forces). Only speed
+    /// depends on it, never a bit of the results.
+    pub fn set_padded_rows_from(&mut self, min_window: usize) {
+        self.nl.pad_min_window = Some(min_window);
+    }
+
+    /// Whether the last build of the neighbour list padded the rows of the pair sums
+    /// ([`Simulation::set_padded_rows_from`]; rows shorter than 4 entries on average are not).
+    pub fn rows_padded(&self) -> bool {
+        self.nl.is_padded()
+    }
+
     /// Sets how many steps one sweep over the disks may advance in [`Simulation::run_steps`]
     /// (1 to [`MAX_STEPS_PER_SWEEP`]; on two threads a sweep takes up to four times as many,
     /// in rounds) and from how many disks on; the defaults are [`STEPS_PER_SWEEP`] and

@@ -774,9 +774,12 @@ fn pinned_bits_of_drive_fire_and_packing() {
         let ks: Vec<Kernel> = if v == 0 || v == 4 { kernels.clone() } else { vec![Kernel::detect()] };
         // On one thread, also with several steps per sweep (from any number of disks).
         let sweeps: &[usize] = if t.0 == 1 { &[1, 6] } else { &[1] };
-        ks.into_iter().flat_map(move |k| sweeps.iter().map(move |&per_sweep| (t, k, per_sweep)))
+        // And with the rows of the pair sums padded (by default only in large windows).
+        ks.into_iter()
+            .flat_map(move |k| sweeps.iter().flat_map(move |&per_sweep| [false, true].map(|padded| (t, k, per_sweep, padded))))
     });
-    for ((threads, parallel_min_disks, sort_interval, skin, expected), kernel, per_sweep) in runs {
+    let mut padded_runs = 0;
+    for ((threads, parallel_min_disks, sort_interval, skin, expected), kernel, per_sweep, padded) in runs {
         let p = SimParams {
             parallel_min_disks,
             sort_interval,
@@ -784,14 +787,18 @@ fn pinned_bits_of_drive_fire_and_packing() {
             ..SimParams::default()
         };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let (drive, words) = pool.install(|| {
+        let (drive, words, was_padded) = pool.install(|| {
             let s = pressed_1000();
             let drive = OscillatingDrive::from_angular_frequency(s.r_in, 0.15, 3.0, p.dt, 0).unwrap();
             let mut sim = Simulation::new(s, p.clone()).unwrap();
             sim.set_kernel(kernel).unwrap();
             sim.set_steps_per_sweep(per_sweep, 0).unwrap();
+            if padded {
+                sim.set_padded_rows_from(0);
+            }
             sim.setup_forces().unwrap();
             drive.run(&mut sim, 2500).unwrap();
+            let was_padded = sim.rows_padded();
             assert_eq!(sim.sweep_stats().sweeps > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
             let drive = state_hash(sim.state());
             let u = sim.potential_energy().unwrap();
@@ -810,6 +817,9 @@ fn pinned_bits_of_drive_fire_and_packing() {
             ]);
             let mut sim = Simulation::new(pressed_1000(), p.clone()).unwrap();
             sim.set_kernel(kernel).unwrap();
+            if padded {
+                sim.set_padded_rows_from(0);
+            }
             let e = FireParams {
                 ftol: 0.0,
                 etol: 1e-12,
@@ -817,15 +827,21 @@ fn pinned_bits_of_drive_fire_and_packing() {
             };
             let r = minimize(&mut sim, &e).unwrap();
             w.extend([state_hash(sim.state()), r.iterations, r.energy.to_bits(), r.relative_energy_change.to_bits()]);
-            (drive, w)
+            (drive, w, was_padded)
         });
+        assert!(!was_padded || padded, "padded by default in a small window");
+        padded_runs += usize::from(was_padded);
         let got = words_hash(&words);
-        eprintln!("({threads}, {parallel_min_disks}, {sort_interval}, {skin}) {kernel:?}, {per_sweep} per sweep: drive {drive:#x}, rest {got:#x} {words:x?}");
+        eprintln!(
+            "({threads}, {parallel_min_disks}, {sort_interval}, {skin}) {kernel:?}, {per_sweep} per sweep, padded {was_padded}: drive {drive:#x}, rest {got:#x} {words:x?}"
+        );
         if drive != DRIVE || got != expected {
-            failures.push((threads, parallel_min_disks, sort_interval, skin, kernel, per_sweep));
+            failures.push((threads, parallel_min_disks, sort_interval, skin, kernel, per_sweep, padded));
         }
     }
     assert!(failures.is_empty(), "bits changed for {failures:?}");
+    // (Rows are padded where they have at least 4 entries on average, as all of these do.)
+    assert!(padded_runs >= 10, "{padded_runs} padded runs");
 }
 
 /// A packing's bits are pinned too (hash of the state and of the report), on one and two threads.
