@@ -7,7 +7,7 @@ use anyhow::Context as _;
 use clap::Args;
 use kappa_lammps::DeckRun;
 use kappa_lammps::runner::{bench_lammps, find_lmp};
-use kappa_sim::{Kernel, SimParams, State, bench_packing, bench_state_with, fire_vs_damped};
+use kappa_sim::{Kernel, SimParams, State, bench_packing, bench_packing_file, bench_state_with, fire_vs_damped};
 use serde::Serialize;
 
 use crate::exit::{Fail, Failure, failure};
@@ -45,7 +45,7 @@ pub struct BenchArgs {
     /// Pair kernel: auto (the widest this CPU runs), portable, avx2, avx512 (same bits).
     #[arg(long, default_value = "auto", value_name = "K")]
     kernel: String,
-    /// Keep the prepared packings in DIR (packing-N-PHI.json) and reuse them.
+    /// Keep the prepared packings in DIR (packing-N-PHI-ftol1e-3.json) and reuse them.
     #[arg(long, value_name = "DIR")]
     cache: Option<PathBuf>,
     /// Packing fraction phi.
@@ -145,7 +145,7 @@ const SCALING_MIN_STEPS: u64 = 1000;
 
 /// The bench packing of `n` disks at `phi`, from `cache` when it holds one.
 fn packing(n: usize, phi: f64, cache: Option<&PathBuf>) -> anyhow::Result<State> {
-    let path = cache.map(|d| d.join(format!("packing-{n}-{phi}.json")));
+    let path = cache.map(|d| d.join(bench_packing_file(n, phi)));
     if let Some(p) = path.as_ref().filter(|p| p.exists()) {
         let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
         return serde_json::from_str(&text).with_context(|| format!("{}: not a packing", p.display()));

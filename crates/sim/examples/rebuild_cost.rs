@@ -1,12 +1,12 @@
 //! Cost of one neighbour-list rebuild per disk at N = 1e4, 1e5, 1e6 on one thread:
 //! `cargo run --release -p kappa-sim --example rebuild_cost -- DIR`, where DIR holds the cached
-//! bench packings `packing-N-0.88.json` (`kappa bench --scaling --cache DIR` writes them).
+//! bench packings `packing-N-0.88-ftol1e-3.json` (`kappa bench --scaling --cache DIR` writes them).
 use std::time::Instant;
 
 fn main() {
     let dir = std::env::args().nth(1).unwrap_or_else(|| "/tmp/packings".into());
     for n in [10_000usize, 100_000, 1_000_000] {
-        let path = format!("{dir}/packing-{n}-0.88.json");
+        let path = format!("{dir}/{}", kappa_sim::bench_packing_file(n, 0.88));
         let Ok(text) = std::fs::read_to_string(&path) else {
             eprintln!("{path}: missing, skipped");
             continue;

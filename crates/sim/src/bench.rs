@@ -43,14 +43,26 @@ fn thread_cpu_seconds() -> f64 {
         .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 
-/// A packing for benchmarks: seed 1, minimizations capped (speed, not equilibrium, is
-/// measured; the contact network is that of a packing at `phi`).
+/// The largest residual force \[force\] of a [`bench_packing`], at every N.
+pub const BENCH_FTOL: f64 = 1e-3;
+
+/// A packing for benchmarks: seed 1, the compression's minimizations capped, the last one
+/// to max |F| < [`BENCH_FTOL`] at every N, so that every size starts the drive at rest, as
+/// a protocol's drive does. (With the last minimization capped at 1000 iterations, as
+/// before, the packing of 1e6 disks kept residual forces of 121 against 2.25 at 1e4, and
+/// the disks still flying apart in it rebuilt the list three times as often in the drive.)
+/// Preparing it takes about 20 minutes at 1e6 (73,000 iterations), seconds up to 1e5.
 pub fn bench_packing(n: usize, phi: f64) -> Result<State> {
     let mut p = PackingParams::new(n, phi, 1);
-    p.ftol_final = 1e-6;
+    p.ftol_final = BENCH_FTOL;
     p.compress_max_iter = 200;
-    p.final_max_iter = 1000;
     Ok(prepare_packing(&p, &SimParams::default())?.0)
+}
+
+/// The file name under which `kappa bench --cache` keeps a [`bench_packing`] (it names the
+/// residual, so that packings minimized otherwise are not reused).
+pub fn bench_packing_file(n: usize, phi: f64) -> String {
+    format!("packing-{n}-{phi}-ftol{BENCH_FTOL:e}.json")
 }
 
 /// Times `steps` steps of the drive `r_in = r0 - 0.1 sin(2 pi t / (1000 dt))` on `state` with
@@ -201,6 +213,19 @@ pub fn fire_vs_damped(state: State, params: SimParams, ftol: f64, max_steps: u64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A bench packing is at rest to [`BENCH_FTOL`] (its forces computed afresh), and its
+    /// cache file names that tolerance.
+    #[test]
+    fn a_bench_packing_is_minimized_to_its_tolerance() {
+        let state = bench_packing(600, 0.88).unwrap();
+        let mut sim = Simulation::new(state, SimParams::default()).unwrap();
+        sim.setup_forces().unwrap();
+        let st = sim.state();
+        let max = (0..st.len()).map(|i| st.fx[i].hypot(st.fy[i])).fold(0.0, f64::max);
+        assert!(max < BENCH_FTOL && max > 0.0, "max |F| {max}");
+        assert_eq!(bench_packing_file(600, 0.88), "packing-600-0.88-ftol1e-3.json");
+    }
 
     /// The rebuilds counted are those of the timed steps: the run's first step builds the list
     /// (a long run does), and the drive moves the disks enough for more; their time is part of

@@ -54,7 +54,7 @@ pub mod timestep;
 #[cfg(target_arch = "x86_64")]
 mod walls;
 
-pub use bench::{BenchResult, RelaxComparison, bench_drive, bench_packing, bench_state, bench_state_with, fire_vs_damped};
+pub use bench::{BENCH_FTOL, BenchResult, RelaxComparison, bench_drive, bench_packing, bench_packing_file, bench_state, bench_state_with, fire_vs_damped};
 pub use drive::OscillatingDrive;
 pub use error::{Result, SimError, Wall};
 pub use fire::{FireParams, FireReport, ROUND_OFF_CHECK, StopReason, minimize};

@@ -802,7 +802,9 @@ impl NeighborList {
         let margin = previous / 32 + 256;
         let want = previous + 2 * margin;
         if self.incidence.capacity() < want {
-            self.incidence.reserve_exact(want - self.incidence.len());
+            // (With a 32nd more: a list that grows a little at every build, as in a packing
+            // being squeezed, would otherwise be moved at every build; `tighten` keeps it.)
+            self.incidence.reserve_exact(want + want / 32 - self.incidence.len());
         }
         let mut done = false;
         if on_two_threads(parallel, n) {

@@ -49,8 +49,10 @@ fn allocations(f: impl FnOnce()) -> u64 {
 #[test]
 fn the_step_loop_does_not_allocate() {
     let packing = bench_packing(2000, 0.88).unwrap();
-    // (One thread and two, one step per sweep and several.)
-    for (threads, parallel_min_disks, per_sweep) in [(1, usize::MAX, 1), (1, usize::MAX, 6), (2, 1, 1), (2, 1, 6)] {
+    // (One thread and two, one step per sweep and several, the rows of the sums padded as
+    // in large windows and not.)
+    let runs = [(1, usize::MAX, 1), (1, usize::MAX, 6), (2, 1, 1), (2, 1, 6)];
+    for ((threads, parallel_min_disks, per_sweep), padded) in runs.into_iter().flat_map(|r| [(r, false), (r, true)]) {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let p = SimParams {
@@ -60,6 +62,9 @@ fn the_step_loop_does_not_allocate() {
             };
             let mut sim = Simulation::new(packing.clone(), p.clone()).unwrap();
             sim.set_steps_per_sweep(per_sweep, 0).unwrap();
+            if padded {
+                sim.set_padded_rows_from(0);
+            }
             sim.setup_forces().unwrap();
             let drive = OscillatingDrive::from_angular_frequency(sim.state().r_in, 0.3, 2.0, p.dt, 0).unwrap();
             let fire = FireParams {
@@ -78,12 +83,15 @@ fn the_step_loop_does_not_allocate() {
                 minimize(sim, &fire).unwrap();
                 sim.neighbor_stats().0 - builds
             };
+            // (Twice: this packing's lists still reach new sizes in the first round.)
+            work(&mut sim);
             work(&mut sim);
             let mut rebuilds = 0;
             let n = allocations(|| rebuilds = work(&mut sim));
             assert!(rebuilds >= 3, "the counted run rebuilt the lists {rebuilds} times");
             assert_eq!(sim.sweep_stats().sweeps > 0, per_sweep > 1, "{:?} sweeps", sim.sweep_stats());
-            assert_eq!(n, 0, "{threads} thread(s): {n} allocations in the step loop");
+            assert_eq!(sim.rows_padded(), padded);
+            assert_eq!(n, 0, "{threads} thread(s), padded {padded}: {n} allocations in the step loop");
         });
     }
 }
