@@ -51,7 +51,7 @@ pub const BENCH_FTOL: f64 = 1e-3;
 /// a protocol's drive does. (With the last minimization capped at 1000 iterations, as
 /// before, the packing of 1e6 disks kept residual forces of 121 against 2.25 at 1e4, and
 /// the disks still flying apart in it rebuilt the list three times as often in the drive.)
-/// Preparing it takes about 20 minutes at 1e6 (73,000 iterations), seconds up to 1e5.
+/// Preparing it takes about 25 minutes at 1e6, seconds up to 1e5.
 pub fn bench_packing(n: usize, phi: f64) -> Result<State> {
     let mut p = PackingParams::new(n, phi, 1);
     p.ftol_final = BENCH_FTOL;
