@@ -489,7 +489,7 @@ impl NeighborList {
         if self.padded {
             let rows = self.offsets.len() - 1;
             // SAFETY: a padded incidence holds `PAD` u16 values per row at the start of its
-            // buffer (`narrow_incidence`: at most `len` u32 values long), at a u32 alignment.
+            // buffer (`pad_incidence`: at least 4 u32 values per row), at a u32 alignment.
             let pad = unsafe { std::slice::from_raw_parts(self.incidence.as_ptr() as *const u16, PAD * rows) };
             Entries::Padded(Padded {
                 off: &self.offsets,
@@ -802,8 +802,8 @@ impl NeighborList {
         let margin = previous / 32 + 256;
         let want = previous + 2 * margin;
         if self.incidence.capacity() < want {
-            // (With a 32nd more: a list that grows a little at every build, as in a packing
-            // being squeezed, would otherwise be moved at every build; `tighten` keeps it.)
+            // (With a 32nd more, which `tighten` keeps: a list that grows a little at every
+            // build would otherwise be moved at every build.)
             self.incidence.reserve_exact(want + want / 32 - self.incidence.len());
         }
         let mut done = false;
