@@ -582,26 +582,33 @@ impl NeighborList {
         if self.window >= pad_from && 2 * self.window < 1 << 16 && self.pad_incidence() {
             return;
         }
-        // Each entry modulo the window's slots (the window need not be a power of two; an
-        // entry of the whole list is below them already), by two multiplications: with
-        // `m = floor(2^64 / d) + 1`, `e mod d` is the high half of `(m e mod 2^64) d` for every
-        // 32-bit `e` and `d` (Lemire, Kaser and Kurz, "Faster remainder by direct
-        // computation", 2019).
-        let d = (2 * self.window).max(1) as u64;
-        let m = (u64::MAX / d).wrapping_add(1);
+        let reduce = self.slot_in_window();
         let len = self.incidence.len();
         let p = self.incidence.as_mut_ptr();
         for t in 0..len {
             // SAFETY: `t < len` u32 values are in the buffer; the u16 at byte 2t ends at or
             // before byte 4t + 2 of the u32 just read, and every u32 before it has been read.
             unsafe {
-                let e = u64::from(*p.add(t));
-                let v = ((u128::from(m.wrapping_mul(e)) * u128::from(d)) >> 64) as u32;
-                debug_assert_eq!(u64::from(v), e % d);
-                *(p as *mut u16).add(t) = v as u16;
+                let v = reduce(*p.add(t));
+                *(p as *mut u16).add(t) = v;
             }
         }
         self.narrow = true;
+    }
+
+    /// An entry `slot(k, s)` as its `u16` slot in the window: modulo the window's slots (the
+    /// window need not be a power of two; an entry of the whole list is below them already),
+    /// by two multiplications: with `m = floor(2^64 / d) + 1`, `e mod d` is the high half of
+    /// `(m e mod 2^64) d` for every 32-bit `e` and `d` (Lemire, Kaser and Kurz, "Faster
+    /// remainder by direct computation", 2019). For windows of at most 2^15 pairs.
+    fn slot_in_window(&self) -> impl Fn(u32) -> u16 + use<> {
+        let d = (2 * self.window).max(1) as u64;
+        let m = (u64::MAX / d).wrapping_add(1);
+        move |e| {
+            let v = ((u128::from(m.wrapping_mul(u64::from(e))) * u128::from(d)) >> 64) as u16;
+            debug_assert_eq!(u64::from(v), u64::from(e) % d);
+            v
+        }
     }
 
     /// The narrow entries in rows of [`PAD`] ([`Self::padded`]), in place, when the rows
@@ -624,10 +631,7 @@ impl NeighborList {
         self.incidence.truncate(len);
         self.incidence.resize(len + shift, 0);
         self.incidence.copy_within(0..len, shift);
-        // As in `narrow_incidence`: each entry modulo the window's slots.
-        let d = (2 * self.window).max(1) as u64;
-        let m = (u64::MAX / d).wrapping_add(1);
-        let reduce = |e: u32| ((u128::from(m.wrapping_mul(u64::from(e))) * u128::from(d)) >> 64) as u16;
+        let reduce = self.slot_in_window();
         let zero = self.zero_slot() as u16;
         self.overflow.clear();
         self.overflow_start.clear();
@@ -641,9 +645,7 @@ impl NeighborList {
             for (t, e) in (a..b).enumerate() {
                 // SAFETY: `e < b <= len + shift`: a u32 of row `i`, not yet written over (the
                 // rows before `i` end their u16 values at byte `16 i <= 4 a`).
-                let raw = unsafe { *p.add(e) };
-                let v = reduce(raw);
-                debug_assert_eq!(u64::from(v), u64::from(raw) % d);
+                let v = reduce(unsafe { *p.add(e) });
                 match row.get_mut(t) {
                     Some(slot) => *slot = v,
                     None => self.overflow.push(v),

@@ -361,6 +361,22 @@ pub(crate) fn pair_sums(kernel: Kernel, p: PairSums<'_>, first: usize, fx: &mut 
 mod tests {
     use super::*;
 
+    /// Asserts that `pair_sums` gives rows `first..first + len` of `p` each row's sum of
+    /// `pf` over `slots(i)` in order, from `+0`, bit for bit.
+    fn assert_rows_summed_in_order(kernel: Kernel, p: PairSums<'_>, first: usize, len: usize, slots: impl Fn(usize) -> Vec<usize>) {
+        let (mut fx, mut fy) = (vec![f64::NAN; len], vec![f64::NAN; len]);
+        pair_sums(kernel, p, first, &mut fx, &mut fy);
+        for k in 0..len {
+            let i = first + k;
+            let (mut sx, mut sy) = (0.0f64, 0.0f64);
+            for e in slots(i) {
+                sx += p.pf[e][0];
+                sy += p.pf[e][1];
+            }
+            assert_eq!((fx[k].to_bits(), fy[k].to_bits()), (sx.to_bits(), sy.to_bits()), "{kernel:?} row {i}");
+        }
+    }
+
     /// Padded rows give each row's sum in its own order, bit for bit, in every instruction
     /// set: rows of 0 to 13 entries (those past the 8th from the overflow), over several
     /// blocks (each with its own overflow start), from the first row of any block and from
@@ -405,17 +421,9 @@ mod tests {
                 continue;
             }
             for (first, len) in [(0, BLOCK), (BLOCK, BLOCK), (2 * BLOCK, 37), (5, 3), (BLOCK + 9, 30), (0, 1)] {
-                let (mut fx, mut fy) = (vec![f64::NAN; len], vec![f64::NAN; len]);
-                pair_sums(kernel, p, first, &mut fx, &mut fy);
-                for k in 0..len {
-                    let i = first + k;
-                    let (mut sx, mut sy) = (0.0f64, 0.0f64);
-                    for &e in &inc[off[i] as usize..off[i + 1] as usize] {
-                        sx += pf[e as usize][0];
-                        sy += pf[e as usize][1];
-                    }
-                    assert_eq!((fx[k].to_bits(), fy[k].to_bits()), (sx.to_bits(), sy.to_bits()), "{kernel:?} row {i}");
-                }
+                assert_rows_summed_in_order(kernel, p, first, len, |i| {
+                    inc[off[i] as usize..off[i + 1] as usize].iter().map(|&e| e as usize).collect()
+                });
             }
         }
     }
@@ -455,17 +463,9 @@ mod tests {
             }
             // (Four rows at a time, then two, then one: every remainder.)
             for (first, len) in [(0, rows), (3, 1), (5, 2), (1, 3), (7, 9), (2, 6), (11, 7), (0, 40)] {
-                let (mut fx, mut fy) = (vec![f64::NAN; len], vec![f64::NAN; len]);
-                pair_sums(kernel, p, first, &mut fx, &mut fy);
-                for k in 0..len {
-                    let i = first + k;
-                    let (mut sx, mut sy) = (0.0f64, 0.0f64);
-                    for &e in &inc[off[i] as usize..off[i + 1] as usize] {
-                        sx += pf[(e & mask) as usize][0];
-                        sy += pf[(e & mask) as usize][1];
-                    }
-                    assert_eq!((fx[k].to_bits(), fy[k].to_bits()), (sx.to_bits(), sy.to_bits()), "{kernel:?} row {i}");
-                }
+                assert_rows_summed_in_order(kernel, p, first, len, |i| {
+                    inc[off[i] as usize..off[i + 1] as usize].iter().map(|&e| (e & mask) as usize).collect()
+                });
             }
         }
     }
