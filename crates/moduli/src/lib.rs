@@ -50,6 +50,7 @@
 //! small extra inflation of the inner wall (`u_r = A r + B / r` and the incremental virial
 //! stresses per radial band); its module documentation derives the relations and their signs.
 
+pub mod affine;
 pub mod annulus;
 pub mod cell;
 pub mod crystal;
@@ -57,6 +58,7 @@ pub mod fire;
 pub mod measure;
 pub mod periodic;
 
+pub use affine::{affine_moduli, affine_response};
 pub use annulus::{AnnulusFit, AnnulusModuli, AnnulusParams, Band, Difference, LameFit, fit_displacement, fit_moduli, fit_windows, inflate, measure_annulus};
 pub use crystal::TriangularCrystal;
 pub use measure::{MeasureParams, Moduli, measure_moduli, random_packing};

@@ -1,7 +1,9 @@
 //! The moduli measurement against the analytic triangular crystal, and its behaviour on an
 //! amorphous packing.
 
-use kappa_moduli::{MeasureParams, TriangularCrystal, measure_moduli, random_packing};
+use kappa_moduli::cell::CellGrid;
+use kappa_moduli::periodic::{Evaluation, PeriodicDisks};
+use kappa_moduli::{MeasureParams, TriangularCrystal, affine_moduli, affine_response, measure_moduli, random_packing};
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -103,4 +105,74 @@ fn a_box_that_rearranges_under_the_default_strain_is_measured_at_a_smaller_one()
     assert!(m.mu > 0.0, "mu = {}", m.mu);
     assert!(m.shear_anisotropy < 0.5, "shear anisotropy {}", m.shear_anisotropy);
     assert!(m.mu / m.bulk > 0.05 && m.mu / m.bulk < 0.3, "mu / K = {}", m.mu / m.bulk);
+}
+
+#[test]
+fn affine_moduli_of_the_triangular_crystal_equal_its_analytic_and_relaxed_moduli() {
+    for spacing in [0.995, 0.98, 0.95] {
+        let crystal = TriangularCrystal {
+            radius: 0.5,
+            spacing,
+            nx: 12,
+            ny: 12,
+            kn: 2e4,
+        };
+        let expected = crystal.analytic_moduli();
+        let mut disks = crystal.disks().unwrap();
+        let affine = affine_moduli(&disks).unwrap();
+        // Every site is a centre of inversion: nothing relaxes, and the Born sums are the
+        // analytic lattice sums, to round-off.
+        assert!(rel(affine.lambda, expected.lambda) < 1e-12, "lambda {} vs {}", affine.lambda, expected.lambda);
+        assert!(rel(affine.mu, expected.mu) < 1e-12, "mu {} vs {}", affine.mu, expected.mu);
+        assert!(rel(affine.c_d, expected.c_d) < 1e-12, "c_d");
+        assert!(rel(affine.pressure, expected.pressure) < 1e-12, "pressure");
+        assert!(affine.shear_anisotropy < 1e-12);
+        // The strain-and-relax measurement agrees to its own truncation error (see above).
+        let relaxed = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
+        assert!(rel(relaxed.c_d, affine.c_d) < 1e-6, "relaxed {} affine {}", relaxed.c_d, affine.c_d);
+        assert!(rel(relaxed.mu, affine.mu) < 1e-6, "relaxed {} affine {}", relaxed.mu, affine.mu);
+    }
+}
+
+/// The virial stress of `disks` strained by `e` along a mode, without relaxing.
+fn affinely_strained_stress(disks: &PeriodicDisks, e: f64, mode: (f64, f64, f64)) -> kappa_moduli::periodic::Stress {
+    let mut strained = disks.clone();
+    strained.deform(e * mode.0, e * mode.1, e * mode.2);
+    let mut ev = Evaluation::default();
+    strained.evaluate(&mut CellGrid::default(), &mut ev).unwrap();
+    ev.stress
+}
+
+#[test]
+fn affine_response_of_an_amorphous_box_equals_a_finite_difference_affine_strain() {
+    let mut disks = random_packing(400, 0.88, (0.5, 0.7), 2e4, 11).unwrap();
+    measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
+    let e = 1e-7;
+    for mode in [(1.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, -1.0), (0.3, -0.7, 0.2)] {
+        let born = affine_response(&disks, mode.0, mode.1, mode.2).unwrap();
+        let plus = affinely_strained_stress(&disks, e, mode);
+        let minus = affinely_strained_stress(&disks, -e, mode);
+        let fd = [(plus.xx - minus.xx) / (2.0 * e), (plus.yy - minus.yy) / (2.0 * e), (plus.xy - minus.xy) / (2.0 * e)];
+        let scale = born.xx.abs().max(born.yy.abs()).max(born.xy.abs());
+        for (got, want) in [born.xx, born.yy, born.xy].into_iter().zip(fd) {
+            assert!((got - want).abs() < 1e-6 * scale, "mode {mode:?}: Born {got} vs finite difference {want} (scale {scale})");
+        }
+    }
+}
+
+#[test]
+fn affine_moduli_of_an_amorphous_packing_exceed_the_relaxed_ones() {
+    let mut disks = random_packing(400, 0.88, (0.5, 0.7), 2e4, 11).unwrap();
+    let relaxed = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
+    let affine = affine_moduli(&disks).unwrap();
+    println!(
+        "affine / relaxed: c_d {:.4}, mu {:.4}, K {:.4}",
+        affine.c_d / relaxed.c_d,
+        affine.mu / relaxed.mu,
+        affine.bulk / relaxed.bulk
+    );
+    assert_eq!(affine.pressure.to_bits(), relaxed.pressure.to_bits(), "the same reference state");
+    assert!(affine.mu > relaxed.mu && affine.bulk > relaxed.bulk && affine.c_d > relaxed.c_d);
+    // Non-affine relaxation softens shear far more than compression in a jammed packing.
+    assert!(affine.mu / relaxed.mu > affine.bulk / relaxed.bulk);
 }
