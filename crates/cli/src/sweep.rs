@@ -246,7 +246,7 @@ fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa
     let r_out = ((s.radius_small.powi(2) + s.radius_large.powi(2)) * f64::from(s.n) / (2.0 * s.phi) + s.r0 * s.r0).sqrt();
     let (c_d, dt) = match packing {
         Some(p) => (p.units.c_d, p.dt_max),
-        None => (t.params.units.c_d.unwrap_or(40.0), s.dt.unwrap_or(1e-3)),
+        None => (t.params.units.c_d.value().unwrap_or(40.0), s.dt.unwrap_or(1e-3)),
     };
     let period = 2.0 * std::f64::consts::PI * r_out / c_d / t.omega;
     let p = &t.params.protocol;

@@ -321,14 +321,19 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     let mut group_order = Vec::new();
     for p in pts {
-        // The packing file also holds the moduli, so [units] is part of its identity.
+        // The packing file also holds the moduli, so [units] is part of its identity; not
+        // the convention a task takes from them (every measured one is stored).
+        let packing_units = Units {
+            c_d: p.params.units.c_d.packing_key(),
+            ..p.params.units.clone()
+        };
         let packing_id = content_id(
             "packing",
             &PackingKey {
                 seed: p.seed,
                 system: &p.params.system,
                 packing: &p.params.packing,
-                units: &p.params.units,
+                units: &packing_units,
             },
         );
         if !packings.iter().any(|k| k.id == packing_id) {
@@ -336,7 +341,7 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
                 "moduli",
                 &ModuliKey {
                     packing: &packing_id,
-                    units: &p.params.units,
+                    units: &packing_units,
                 },
             );
             packings.push(PackingTask {
@@ -345,7 +350,7 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
                 seed: p.seed,
                 system: p.params.system.clone(),
                 packing: p.params.packing.clone(),
-                units: p.params.units.clone(),
+                units: packing_units,
             });
         }
         let id = content_id(

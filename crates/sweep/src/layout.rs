@@ -29,6 +29,7 @@ use kappa_protocol::phase::{Flag, Outcome};
 use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::h5::{H5Error, H5Group, H5Reader, H5Writer};
+use kappa_moduli::Moduli;
 use serde::{Deserialize, Serialize};
 
 use crate::aggregate::{ModelStats, PointSummary, Stat, Summary, Trend, TrendSeries, summarize_points};
@@ -841,6 +842,8 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
 /// `/moduli` group ([`UnitsRecord`]), attributes: `source` string (`measured` or
 /// `override`), `lambda`, `mu`, `bulk`, `pressure` [force/length], `density`
 /// [mass/length^2], `c_d` [length/time], `shear_anisotropy` (NaN where not measured).
+/// Subgroup `affine` (when measured): the affine (Born) moduli of the same box at the same
+/// state, the same attributes.
 pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
     let path = path.as_ref();
     let (w, root) = create(path, KIND_PACKING)?;
@@ -902,6 +905,9 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     g.set_f64("density", u.density)?;
     g.set_f64("c_d", u.c_d)?;
     g.set_f64("shear_anisotropy", u.shear_anisotropy)?;
+    if let Some(a) = &u.affine {
+        write_moduli(&g.create_group("affine")?, a)?;
+    }
     w.commit()?;
     Ok(())
 }
@@ -966,6 +972,7 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         density: g.get_f64("density")?,
         c_d: g.get_f64("c_d")?,
         shear_anisotropy: g.get_f64("shear_anisotropy")?,
+        affine: if g.has("affine") { Some(read_moduli(&g.group("affine")?)?) } else { None },
     };
     let packing = PackingRecord {
         id: root.get_str("packing_id")?,
@@ -976,6 +983,31 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         dt_max: root.get_f64("dt_max")?,
     };
     Ok((packing, read_provenance(&root)?, root.get_str("params_json")?))
+}
+
+/// One set of moduli as attributes: `lambda`, `mu`, `bulk`, `pressure` [force/length],
+/// `density` [mass/length^2], `c_d` [length/time], `shear_anisotropy`.
+fn write_moduli(g: &H5Group, m: &Moduli) -> Result<(), LayoutError> {
+    g.set_f64("lambda", m.lambda)?;
+    g.set_f64("mu", m.mu)?;
+    g.set_f64("bulk", m.bulk)?;
+    g.set_f64("pressure", m.pressure)?;
+    g.set_f64("density", m.density)?;
+    g.set_f64("c_d", m.c_d)?;
+    g.set_f64("shear_anisotropy", m.shear_anisotropy)?;
+    Ok(())
+}
+
+fn read_moduli(g: &H5Group) -> Result<Moduli, LayoutError> {
+    Ok(Moduli {
+        lambda: g.get_f64("lambda")?,
+        mu: g.get_f64("mu")?,
+        bulk: g.get_f64("bulk")?,
+        pressure: g.get_f64("pressure")?,
+        density: g.get_f64("density")?,
+        c_d: g.get_f64("c_d")?,
+        shear_anisotropy: g.get_f64("shear_anisotropy")?,
+    })
 }
 
 fn stop_reason_name(r: StopReason) -> &'static str {

@@ -2,13 +2,13 @@
 //! simulator's packing and force-field parameters, the moduli measurement, the task spec.
 //! The simulator never sees TOML; this is the only place the two vocabularies meet.
 
-use kappa_moduli::{MeasureParams, measure_moduli, random_packing};
+use kappa_moduli::{MeasureParams, Moduli, affine_moduli, measure_moduli, random_packing};
 use kappa_protocol::TaskSpec;
 use kappa_sim::{FireParams, PackingParams, SimParams, WallModel};
 use serde::{Deserialize, Serialize};
 
 use crate::expand::{PackingTask, ProtocolTask};
-use crate::schema::{Execution, ModelName, System, Units, WallModelName};
+use crate::schema::{Execution, ModelName, SoundSpeed, System, Units, WallModelName};
 
 /// How `c_d` of a packing was obtained, with the moduli behind it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -29,6 +29,25 @@ pub struct UnitsRecord {
     pub c_d: f64,
     /// Relative difference of the simple- and pure-shear moduli (NaN when overridden).
     pub shear_anisotropy: f64,
+    /// The affine (Born) moduli of the same box at the same state, `/moduli/affine` (absent
+    /// when overridden, and in packings stored before they were measured: `kappa moduli
+    /// --add-affine` adds them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub affine: Option<Moduli>,
+}
+
+impl UnitsRecord {
+    /// The sound speed \[length/time\] a task takes under the convention `c_d`.
+    pub fn c_d_for(&self, c_d: SoundSpeed) -> Result<f64, String> {
+        match c_d {
+            SoundSpeed::Value(v) => Ok(v),
+            SoundSpeed::Relaxed if self.source == "measured" => Ok(self.c_d),
+            SoundSpeed::Affine => self.affine.map(|m| m.c_d).ok_or_else(|| {
+                "[units] c_d = \"affine\", but this packing holds no affine moduli (stored before they were measured): run `kappa moduli --add-affine RESULTS_DIR`".to_owned()
+            }),
+            SoundSpeed::Relaxed => Err(format!("[units] c_d = \"relaxed\", but this packing's c_d is {} ({})", self.c_d, self.source)),
+        }
+    }
 }
 
 /// The simulator's force field for `[system]`; `dt` is filled in later when `system.dt` is
@@ -69,7 +88,7 @@ pub fn units(task: &PackingTask) -> Result<UnitsRecord, kappa_moduli::ModuliErro
 }
 
 fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
-    if let Some(c_d) = units.c_d {
+    if let SoundSpeed::Value(c_d) = units.c_d {
         return Ok(UnitsRecord {
             source: "override".into(),
             lambda: f64::NAN,
@@ -79,6 +98,7 @@ fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, ka
             density: f64::NAN,
             c_d,
             shear_anisotropy: f64::NAN,
+            affine: None,
         });
     }
     // The box's own seed stream, apart from the annulus packing's.
@@ -94,6 +114,8 @@ fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, ka
         ..MeasureParams::default()
     };
     let m = measure_moduli(&mut disks, &params)?;
+    // The disks are at the relaxed reference state: the affine moduli are of the same state.
+    let a = affine_moduli(&disks)?;
     // Masses other than 1 scale the density.
     let density = m.density * system.mass;
     Ok(UnitsRecord {
@@ -105,6 +127,7 @@ fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, ka
         density,
         c_d: ((m.lambda + 2.0 * m.mu) / density).sqrt(),
         shear_anisotropy: m.shear_anisotropy,
+        affine: Some(Moduli::from_lame(a.lambda, a.mu, a.pressure, density, a.shear_anisotropy)),
     })
 }
 

@@ -762,7 +762,11 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         label: label.clone(),
     });
     let started = now_unix();
-    let spec = resolve::task_spec(t, packing.units.c_d, packing.dt_max, &ctx.loaded.file.execution);
+    let c_d = match packing.units.c_d_for(t.params.units.c_d) {
+        Ok(c_d) => c_d,
+        Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e),
+    };
+    let spec = resolve::task_spec(t, c_d, packing.dt_max, &ctx.loaded.file.execution);
     let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<TaskEnd, String> {
         // A checkpoint only saves time: one this kappa cannot resume (another format, another

@@ -140,8 +140,9 @@ impl Default for Packing {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Units {
-    /// Explicit `c_d` [length/time]; when absent it is measured per seed (default: measured).
-    pub c_d: Option<f64>,
+    /// Which `c_d` sets the unit (default `"relaxed"`): `"relaxed"` or `"affine"` moduli of
+    /// the seed's periodic box, or a number [length/time].
+    pub c_d: SoundSpeed,
     /// Disks in the periodic box of the moduli measurement (default 1000).
     pub moduli_n: u32,
     /// Strain amplitude of the moduli measurement (default 1e-5).
@@ -151,10 +152,98 @@ pub struct Units {
 impl Default for Units {
     fn default() -> Self {
         Self {
-            c_d: None,
+            c_d: SoundSpeed::Relaxed,
             moduli_n: 1000,
             moduli_strain: 1e-5,
         }
+    }
+}
+
+/// `[units] c_d`: the convention, or the value, of the sound speed that sets the unit of time.
+///
+/// Serialized as the task ids have always seen it: `"relaxed"` as an absent value (`null`),
+/// a number as itself, a named convention as its name. So the default's ids never change,
+/// and another convention is another task (its physical drive frequency differs).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum SoundSpeed {
+    /// `c_d` from the relaxed (strain-and-relax) moduli of the seed's periodic box.
+    #[default]
+    Relaxed,
+    /// `c_d` from the affine (Born) moduli of the same box at the same state.
+    Affine,
+    /// This value [length/time]; nothing is measured.
+    Value(f64),
+}
+
+impl SoundSpeed {
+    /// The names a sweep file may give, in the order error messages list them.
+    pub const NAMES: [&'static str; 2] = ["relaxed", "affine"];
+
+    /// The explicit value, when one is given.
+    pub fn value(self) -> Option<f64> {
+        match self {
+            Self::Value(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// Whether the packing's moduli are measured (every named convention; not an explicit value).
+    pub fn is_measured(self) -> bool {
+        !matches!(self, Self::Value(_))
+    }
+
+    /// What the packing key sees: the moduli stored with a packing do not depend on which
+    /// convention a task then takes from them, so every named one is keyed as `"relaxed"`.
+    pub fn packing_key(self) -> Self {
+        match self {
+            Self::Value(v) => Self::Value(v),
+            _ => Self::Relaxed,
+        }
+    }
+}
+
+impl Serialize for SoundSpeed {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::Relaxed => s.serialize_none(),
+            Self::Affine => s.serialize_str("affine"),
+            Self::Value(v) => s.serialize_f64(*v),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SoundSpeed {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visit;
+        impl serde::de::Visitor<'_> for Visit {
+            type Value = SoundSpeed;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"relaxed\", \"affine\" or a sound speed [length/time]")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<SoundSpeed, E> {
+                Ok(SoundSpeed::Value(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<SoundSpeed, E> {
+                Ok(SoundSpeed::Value(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<SoundSpeed, E> {
+                Ok(SoundSpeed::Value(v as f64))
+            }
+            fn visit_unit<E: serde::de::Error>(self) -> Result<SoundSpeed, E> {
+                Ok(SoundSpeed::Relaxed)
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<SoundSpeed, E> {
+                match v {
+                    "relaxed" => Ok(SoundSpeed::Relaxed),
+                    "affine" => Ok(SoundSpeed::Affine),
+                    "annulus" => Err(E::custom(
+                        "c_d = \"annulus\" is not a sweep unit: the annulus' moduli depend on the protocol's inflation; measure them with `kappa moduli --packing` and relabel a store with `kappa report --units annulus`",
+                    )),
+                    other => Err(E::unknown_variant(other, &Self::Value::NAMES)),
+                }
+            }
+        }
+        d.deserialize_any(Visit)
     }
 }
 

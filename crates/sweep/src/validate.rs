@@ -224,7 +224,7 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
     finite_in("packing.phi_step", k.phi_step, 0.0, 0.05, "a packing-fraction increment", &mut out);
     finite_in("packing.force_tolerance", k.force_tolerance, 0.0, 1.0, "a force tolerance", &mut out);
     let u = &p.units;
-    if let Some(c) = u.c_d {
+    if let Some(c) = u.c_d.value() {
         finite_in("units.c_d", c, 0.0, 1e12, "a sound speed [length/time]; leave it out to measure it", &mut out);
     }
     if !(100..=1_000_000).contains(&u.moduli_n) {
