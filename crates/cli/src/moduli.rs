@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use kappa_moduli::{
-    AnnulusFit, AnnulusModuli, AnnulusParams, Difference, MeasureParams, Moduli, ModuliError, inflate, measure_annulus, measure_moduli, random_packing,
+    AnnulusFit, AnnulusModuli, AnnulusParams, Difference, MeasureParams, Moduli, ModuliError, affine_moduli, inflate, measure_annulus, measure_moduli, random_packing,
 };
 use kappa_sim::{FireParams, PackingParams, SimParams, Simulation, State, WallModel, default_time_step, prepare_packing};
 use kappa_sweep::layout::read_packing;
@@ -74,7 +74,18 @@ pub struct ModuliArgs {
     /// Rayon threads of the force pass (results are bitwise the same for any count).
     #[arg(long, default_value_t = 1, value_name = "T")]
     threads: usize,
-    /// Print JSON.
+    /// Skip the annulus measurement: print only the periodic-box moduli (relaxed and affine).
+    #[arg(long)]
+    no_annulus: bool,
+    /// Add the affine moduli to every packing of the results directory DIR stored without
+    /// them (regenerates each packing's box from its seed, checks that the relaxed moduli come
+    /// out as stored, and rewrites packing.h5 atomically; packings that have them are left
+    /// alone). Nothing else is measured.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["packing", "measure_box", "box_at_pressure", "linearity", "no_annulus"])]
+    add_affine: Option<PathBuf>,
+    /// Print JSON: one object with `relaxed`, `affine`, `annulus` and `box_at_pressure` (each
+    /// with lambda, mu, c_d; null when not available or not measured), then the annulus
+    /// measurement in detail.
     #[arg(long)]
     json: bool,
 }
@@ -121,6 +132,44 @@ impl BoxModuli {
     }
 }
 
+/// The moduli of the annulus in the same terms as a box's: the interior fit (without the
+/// wall bands) when there is one, else the whole annulus.
+#[derive(Debug, Clone, Serialize)]
+struct AnnulusConvention {
+    /// `interior` or `whole`.
+    fit: &'static str,
+    lambda: f64,
+    lambda_err: f64,
+    mu: f64,
+    mu_err: f64,
+    bulk: f64,
+    bulk_err: f64,
+    pressure: f64,
+    c_d: f64,
+    c_d_err: f64,
+}
+
+impl AnnulusConvention {
+    fn of(m: &AnnulusModuli) -> Self {
+        let (fit, f) = match &m.interior {
+            Some(f) => ("interior", f),
+            None => ("whole", &m.whole),
+        };
+        Self {
+            fit,
+            lambda: f.lambda,
+            lambda_err: f.lambda_err,
+            mu: f.mu,
+            mu_err: f.mu_err,
+            bulk: f.bulk,
+            bulk_err: f.bulk_err,
+            pressure: f.pressure,
+            c_d: f.c_d,
+            c_d_err: f.c_d_err,
+        }
+    }
+}
+
 /// The packing the measurement starts from.
 struct Input {
     description: String,
@@ -129,16 +178,25 @@ struct Input {
     phi: f64,
     seed: u64,
     stored_box: Option<BoxModuli>,
+    stored_affine: Option<BoxModuli>,
 }
 
-/// JSON output.
+/// JSON output: every sound-speed convention side by side, then the details.
 #[derive(Serialize)]
 struct Report<'a> {
     input: String,
     inflate: f64,
-    annulus: &'a AnnulusModuli,
+    /// The periodic box's relaxed (strain-and-relax) moduli: the sweep's default unit.
+    relaxed: Option<BoxModuli>,
+    /// The same box's affine (Born) moduli.
+    affine: Option<BoxModuli>,
+    /// The annulus' static moduli (null with --no-annulus).
+    annulus: Option<AnnulusConvention>,
+    /// A box dilated to the annulus' pressure (with --box-at-pressure).
+    box_at_pressure: Option<BoxModuli>,
+    /// The annulus measurement in full.
+    annulus_measurement: Option<&'a AnnulusModuli>,
     linearity: Vec<&'a AnnulusModuli>,
-    boxes: Vec<BoxModuli>,
 }
 
 /// Runs `kappa moduli`.
@@ -163,6 +221,9 @@ pub fn run(a: &ModuliArgs) -> anyhow::Result<()> {
 }
 
 fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
+    if let Some(dir) = &a.add_affine {
+        return add_affine(dir);
+    }
     let params = AnnulusParams {
         epsilon: a.epsilon,
         bands: a.bands,
@@ -180,6 +241,10 @@ fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
         Some(path) => from_file(path)?,
         None => prepared(a)?,
     };
+    if a.no_annulus {
+        let (relaxed, affine, at_pressure) = box_conventions(a, &input, None)?;
+        return report(a, &input, None, &[], relaxed, affine, at_pressure);
+    }
     let mut after = input.state.clone();
     after.r_in += a.inflate;
     params
@@ -207,25 +272,80 @@ fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
             })?);
         }
     }
-    let mut boxes: Vec<BoxModuli> = input.stored_box.clone().into_iter().collect();
+    let target = main.interior.as_ref().unwrap_or(&main.whole).pressure;
+    let (relaxed, affine, at_pressure) = box_conventions(a, &input, Some(target))?;
+    report(a, &input, Some(&main), &linearity, relaxed, affine, at_pressure)
+}
+
+/// The box's relaxed and affine moduli (stored, or measured with --measure-box or without a
+/// packing file) and, with --box-at-pressure, a box dilated to the annulus' pressure `target`.
+fn box_conventions(a: &ModuliArgs, input: &Input, target: Option<f64>) -> anyhow::Result<(Option<BoxModuli>, Option<BoxModuli>, Option<BoxModuli>)> {
     let radii = radii(&input.state);
-    if a.measure_box || (a.packing.is_none() && !a.box_at_pressure) {
-        boxes.push(measure_box(a.box_n, input.phi, radii, input.sim.kn, input.seed, None)?);
+    let (mut relaxed, mut affine) = (input.stored_box.clone(), input.stored_affine.clone());
+    if a.measure_box || a.packing.is_none() {
+        let (r, f) = measure_box(a.box_n, input.phi, radii, input.sim.kn, input.seed, None)?;
+        (relaxed, affine) = (Some(r), Some(f));
     }
-    if a.box_at_pressure {
-        let target = main.interior.as_ref().unwrap_or(&main.whole).pressure;
-        boxes.push(measure_box(a.box_n, input.phi, radii, input.sim.kn, input.seed, Some(target))?);
-    }
+    let at_pressure = match (a.box_at_pressure, target) {
+        (true, Some(p)) => Some(measure_box(a.box_n, input.phi, radii, input.sim.kn, input.seed, Some(p))?.0),
+        (true, None) => return Err(failure(Failure::Usage, "--box-at-pressure needs the annulus measurement (without --no-annulus)")),
+        (false, _) => None,
+    };
+    Ok((relaxed, affine, at_pressure))
+}
+
+fn report(
+    a: &ModuliArgs,
+    input: &Input,
+    main: Option<&AnnulusModuli>,
+    linearity: &[AnnulusModuli],
+    relaxed: Option<BoxModuli>,
+    affine: Option<BoxModuli>,
+    box_at_pressure: Option<BoxModuli>,
+) -> anyhow::Result<()> {
     if a.json {
         return output::print_json(&Report {
-            input: input.description,
+            input: input.description.clone(),
             inflate: a.inflate,
-            annulus: &main,
+            relaxed,
+            affine,
+            annulus: main.map(AnnulusConvention::of),
+            box_at_pressure,
+            annulus_measurement: main,
             linearity: linearity.iter().collect(),
-            boxes,
         });
     }
-    output::print(&render(&input.description, a.inflate, &main, &linearity, &boxes))
+    let boxes: Vec<BoxModuli> = [relaxed, affine, box_at_pressure].into_iter().flatten().collect();
+    output::print(&render(&input.description, a.inflate, main, linearity, &boxes))
+}
+
+/// `--add-affine DIR`.
+fn add_affine(dir: &Path) -> anyhow::Result<()> {
+    use kappa_sweep::backfill::{self, Added};
+    let files = backfill::packing_files(dir).fail(Failure::Input, format!("{}: cannot list its packings", dir.display()))?;
+    if files.is_empty() {
+        return Err(failure(Failure::Input, format!("{}: no packings/<id>/packing.h5 in it", dir.display())));
+    }
+    let mut lines = String::new();
+    for (k, file) in files.iter().enumerate() {
+        let added = progress::with_spinner(&format!("packing {} of {}: {}", k + 1, files.len(), file.display()), || backfill::add_affine(file));
+        let class = match &added {
+            Err(backfill::BackfillError::Layout(_) | backfill::BackfillError::Params { .. }) => Failure::Input,
+            _ => Failure::Compute,
+        };
+        let line = match added.fail(class, format!("cannot add the affine moduli to {}", file.display()))? {
+            Added::Stored { c_d, relaxed, relaxed_drift } => format!(
+                "{}: affine c_d {c_d:.4}, relaxed {relaxed:.4} (ratio {:.4}; relaxed re-measured within {relaxed_drift:.1e})",
+                file.display(),
+                c_d / relaxed
+            ),
+            Added::Present => format!("{}: has its affine moduli already", file.display()),
+            Added::Overridden => format!("{}: its c_d was given, not measured: nothing to add", file.display()),
+        };
+        lines.push_str(&line);
+        lines.push('\n');
+    }
+    output::print(&lines)
 }
 
 /// The exit class of a moduli error: settings no measurement can use are usage errors.
@@ -257,6 +377,7 @@ fn prepared(a: &ModuliArgs) -> anyhow::Result<Input> {
         phi: a.phi,
         seed: a.seed,
         stored_box: None,
+        stored_affine: None,
     })
 }
 
@@ -329,6 +450,10 @@ fn from_file(path: &Path) -> anyhow::Result<Input> {
             c_d: u.c_d,
             shear_anisotropy: u.shear_anisotropy,
         }),
+        stored_affine: u.affine.as_ref().map(|m| BoxModuli {
+            n: None,
+            ..BoxModuli::of(m, "packing file /moduli/affine", 0, packing.report.phi)
+        }),
         state: packing.state,
         sim,
     })
@@ -336,17 +461,20 @@ fn from_file(path: &Path) -> anyhow::Result<Input> {
 
 /// The box the sweep measures for `seed` (same seed stream, strain and tolerance); with
 /// `target`, dilated first to that pressure [force/length] by the strain its bulk modulus says.
-fn measure_box(n: usize, phi: f64, radii: (f64, f64), kn: f64, seed: u64, target: Option<f64>) -> anyhow::Result<BoxModuli> {
+fn measure_box(n: usize, phi: f64, radii: (f64, f64), kn: f64, seed: u64, target: Option<f64>) -> anyhow::Result<(BoxModuli, BoxModuli)> {
     let what = match target {
         None => format!("periodic box of {n} disks at phi = {phi}"),
         Some(p) => format!("periodic box of {n} disks dilated to P = {p:.3}"),
     };
     let mut disks = random_packing(n, phi, radii, kn, seed ^ 0x4d4f_4455_4c49_0000).fail(Failure::Usage, &what)?;
     let params = MeasureParams::default();
-    progress::with_spinner(&format!("moduli of a {what}"), || -> anyhow::Result<BoxModuli> {
+    let affine_of = |disks: &kappa_moduli::PeriodicDisks, source: &str, phi: f64| -> anyhow::Result<BoxModuli> {
+        Ok(BoxModuli::of(&affine_moduli(disks).fail(Failure::Compute, &what)?, source, n, phi))
+    };
+    progress::with_spinner(&format!("moduli of a {what}"), || -> anyhow::Result<(BoxModuli, BoxModuli)> {
         let m = measure_moduli(&mut disks, &params).fail(Failure::Compute, &what)?;
         let Some(p) = target else {
-            return Ok(BoxModuli::of(&m, "measured", n, phi));
+            return Ok((BoxModuli::of(&m, "measured", n, phi), affine_of(&disks, "measured, affine", phi)?));
         };
         let e = -(p - m.pressure) / (2.0 * m.bulk);
         if !(e.is_finite() && e.abs() < 0.05) {
@@ -354,11 +482,10 @@ fn measure_box(n: usize, phi: f64, radii: (f64, f64), kn: f64, seed: u64, target
         }
         disks.deform(e, 0.0, e);
         let m = measure_moduli(&mut disks, &params).fail(Failure::Compute, &what)?;
-        Ok(BoxModuli::of(
-            &m,
-            "measured, dilated to the annulus' interior pressure",
-            n,
-            disks.packing_fraction(),
+        let phi = disks.packing_fraction();
+        Ok((
+            BoxModuli::of(&m, "measured, dilated to the annulus' interior pressure", n, phi),
+            affine_of(&disks, "measured, affine, dilated to the annulus' interior pressure", phi)?,
         ))
     })
 }
@@ -394,8 +521,17 @@ fn fit_row(name: &str, f: &AnnulusFit) -> String {
     )
 }
 
-fn render(input: &str, inflate: f64, m: &AnnulusModuli, linearity: &[AnnulusModuli], boxes: &[BoxModuli]) -> String {
+fn render(input: &str, inflate: f64, m: Option<&AnnulusModuli>, linearity: &[AnnulusModuli], boxes: &[BoxModuli]) -> String {
     let mut s = String::new();
+    match m {
+        Some(m) => render_annulus(&mut s, input, inflate, m, linearity),
+        None => s.push_str(&format!("{input}: periodic-box moduli only (--no-annulus)\n")),
+    }
+    render_boxes(&mut s, m, boxes);
+    s
+}
+
+fn render_annulus(s: &mut String, input: &str, inflate: f64, m: &AnnulusModuli, linearity: &[AnnulusModuli]) {
     s.push_str(&format!(
         "annulus: {input}, inflated by {inflate}: N = {}, r_in = {:.4}, r_out = {:.4}, rho = {:.5} [mass/length^2], P = {:.3} [force/length], {} rattlers\n",
         m.n, m.r_in, m.r_out, m.density, m.pressure, m.rattlers
@@ -469,6 +605,9 @@ fn render(input: &str, inflate: f64, m: &AnnulusModuli, linearity: &[AnnulusModu
             s.push_str(&fit_row("interior", f));
         }
     }
+}
+
+fn render_boxes(s: &mut String, m: Option<&AnnulusModuli>, boxes: &[BoxModuli]) {
     for b in boxes {
         s.push_str(&format!(
             "\nperiodic box ({}{}), phi = {:.4}: lambda = {:.1}, mu = {:.1}, K = {:.1}, P = {:.3}, rho = {:.5}, c_d = {:.3}, shear anisotropy {:.3}\n",
@@ -483,6 +622,7 @@ fn render(input: &str, inflate: f64, m: &AnnulusModuli, linearity: &[AnnulusModu
             b.c_d,
             b.shear_anisotropy
         ));
+        let Some(m) = m else { continue };
         let ratio = |f: &AnnulusFit| format!("{:.4} +- {:.4}", f.c_d / b.c_d, f.c_d_err / b.c_d);
         s.push_str(&format!("  c_d annulus / box: whole {}", ratio(&m.whole)));
         if let Some(f) = &m.interior {
@@ -490,7 +630,6 @@ fn render(input: &str, inflate: f64, m: &AnnulusModuli, linearity: &[AnnulusModu
         }
         s.push('\n');
     }
-    s
 }
 
 #[cfg(test)]

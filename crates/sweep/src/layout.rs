@@ -843,7 +843,9 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
 /// `override`), `lambda`, `mu`, `bulk`, `pressure` [force/length], `density`
 /// [mass/length^2], `c_d` [length/time], `shear_anisotropy` (NaN where not measured).
 /// Subgroup `affine` (when measured): the affine (Born) moduli of the same box at the same
-/// state, the same attributes.
+/// state, the same attributes, and `added` (string) when they were added to a packing stored
+/// without them (`kappa moduli --add-affine`: by which kappa, when, how well the relaxed
+/// moduli were reproduced).
 pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
     let path = path.as_ref();
     let (w, root) = create(path, KIND_PACKING)?;
@@ -906,7 +908,11 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     g.set_f64("c_d", u.c_d)?;
     g.set_f64("shear_anisotropy", u.shear_anisotropy)?;
     if let Some(a) = &u.affine {
-        write_moduli(&g.create_group("affine")?, a)?;
+        let affine = g.create_group("affine")?;
+        write_moduli(&affine, a)?;
+        if let Some(added) = &u.affine_added {
+            affine.set_str("added", added)?;
+        }
     }
     w.commit()?;
     Ok(())
@@ -973,6 +979,10 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         c_d: g.get_f64("c_d")?,
         shear_anisotropy: g.get_f64("shear_anisotropy")?,
         affine: if g.has("affine") { Some(read_moduli(&g.group("affine")?)?) } else { None },
+        affine_added: match g.has("affine") && g.group("affine")?.has_attr("added") {
+            true => Some(g.group("affine")?.get_str("added")?),
+            false => None,
+        },
     };
     let packing = PackingRecord {
         id: root.get_str("packing_id")?,

@@ -9,6 +9,7 @@
 //! whose ids are content hashes ([`id`]) of their resolved parameters.
 
 pub mod aggregate;
+pub mod backfill;
 pub mod error;
 pub mod expand;
 pub mod id;

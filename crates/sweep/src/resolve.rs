@@ -34,6 +34,10 @@ pub struct UnitsRecord {
     /// --add-affine` adds them).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub affine: Option<Moduli>,
+    /// How the affine moduli came to a packing stored without them (`/moduli/affine@added`);
+    /// absent when they were measured with the packing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub affine_added: Option<String>,
 }
 
 impl UnitsRecord {
@@ -87,7 +91,7 @@ pub fn units(task: &PackingTask) -> Result<UnitsRecord, kappa_moduli::ModuliErro
     units_of(&task.system, &task.units, task.seed)
 }
 
-fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
+pub(crate) fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
     if let SoundSpeed::Value(c_d) = units.c_d {
         return Ok(UnitsRecord {
             source: "override".into(),
@@ -99,6 +103,7 @@ fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, ka
             c_d,
             shear_anisotropy: f64::NAN,
             affine: None,
+            affine_added: None,
         });
     }
     // The box's own seed stream, apart from the annulus packing's.
@@ -128,6 +133,7 @@ fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, ka
         c_d: ((m.lambda + 2.0 * m.mu) / density).sqrt(),
         shear_anisotropy: m.shear_anisotropy,
         affine: Some(Moduli::from_lame(a.lambda, a.mu, a.pressure, density, a.shear_anisotropy)),
+        affine_added: None,
     })
 }
 

@@ -342,6 +342,7 @@ fn packing() -> PackingRecord {
             c_d: (2.9f64 / 0.9).sqrt(),
             shear_anisotropy: 0.03,
             affine: Some(kappa_moduli::Moduli::from_lame(2.5, 1.9, 1e-3, 0.9, 0.01)),
+            affine_added: Some("added later".into()),
         },
         dt_max: 0.0123,
     }
@@ -376,6 +377,7 @@ fn packing_round_trips_bit_for_bit() {
         c_d: 1.0,
         shear_anisotropy: f64::NAN,
         affine: None,
+        affine_added: None,
     };
     o.report.final_fire.reason = StopReason::Stalled;
     layout::write_packing(&path, &o, &provenance(), "{}").unwrap();
