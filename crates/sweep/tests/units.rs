@@ -1,8 +1,14 @@
 //! `[units] c_d`: the named conventions and a value, and what they do to identities.
 
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
+use kappa_sweep::backfill::{self, Added};
+use kappa_sweep::layout;
+use kappa_sweep::run::{RunEvent, RunOptions, collect_results, run};
 use kappa_sweep::schema::SoundSpeed;
+use kappa_sweep::store::JobKind;
 use kappa_sweep::validate::parse;
 
 const BASE: &str = r#"
@@ -67,4 +73,81 @@ fn unknown_and_annulus_conventions_are_errors_that_say_what_is_allowed() {
     }
     let e = parse(Path::new("u.toml"), &with_units("c_d = -3.0")).unwrap_err().to_string();
     assert!(e.contains("units.c_d"), "{e}");
+}
+
+fn smoke_with(units: &str) -> String {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../workflows/smoke.toml")).unwrap();
+    text.replace("[units]\nmoduli_n = 200", &format!("[units]\nmoduli_n = 200\n{units}"))
+        .replace("omega = [2.0, 4.0]\nseeds = 2", "omega = [2.0]\nseeds = 1")
+}
+
+fn run_quietly(loaded: &kappa_sweep::validate::LoadedSweep, dir: &Path) -> Vec<JobKind> {
+    let started = std::sync::Mutex::new(Vec::new());
+    let opts = RunOptions {
+        results: dir.to_owned(),
+        jobs: 1,
+        retry_failed: false,
+        stop: Arc::new(AtomicBool::new(false)),
+    };
+    let summary = run(loaded, &opts, &|e| {
+        if let RunEvent::Started { kind, .. } = e {
+            started.lock().unwrap().push(kind);
+        }
+    })
+    .unwrap();
+    assert_eq!(summary.tasks_failed, 0, "{summary:?}");
+    started.into_inner().unwrap()
+}
+
+#[test]
+fn an_affine_sweep_drives_at_the_affine_c_d_of_a_packing_the_relaxed_sweep_shares() {
+    let dir = tempfile::tempdir().unwrap();
+    let affine = parse(Path::new("smoke.toml"), &smoke_with("c_d = \"affine\"")).unwrap();
+    assert_eq!(run_quietly(&affine, dir.path()), vec![JobKind::Packing, JobKind::Task]);
+    let graph = kappa_sweep::expand(&affine).unwrap();
+    let (packing, _, _) = layout::read_packing(layout::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
+    let stored_affine = packing.units.affine.expect("a measured packing stores its affine moduli");
+    assert!(stored_affine.c_d > packing.units.c_d, "affine {} relaxed {}", stored_affine.c_d, packing.units.c_d);
+    let results = collect_results(&affine, dir.path()).unwrap();
+    let result = results.values().next().unwrap();
+    assert_eq!(result.result.c_d.to_bits(), stored_affine.c_d.to_bits(), "the task's unit is the affine c_d");
+
+    // The relaxed sweep reuses the packing and runs its own task at the relaxed c_d.
+    let relaxed = parse(Path::new("smoke.toml"), &smoke_with("")).unwrap();
+    assert_eq!(run_quietly(&relaxed, dir.path()), vec![JobKind::Task]);
+    let results = collect_results(&relaxed, dir.path()).unwrap();
+    assert_eq!(results.values().next().unwrap().result.c_d.to_bits(), packing.units.c_d.to_bits());
+}
+
+#[test]
+fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_different_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let loaded = parse(Path::new("smoke.toml"), &smoke_with("")).unwrap();
+    run_quietly(&loaded, dir.path());
+    let graph = kappa_sweep::expand(&loaded).unwrap();
+    let path = layout::packing_path(dir.path(), &graph.packings[0].id);
+    let (measured, provenance, params_json) = layout::read_packing(&path).unwrap();
+    // A packing as stored before the affine moduli were measured.
+    let mut old = measured.clone();
+    old.units.affine = None;
+    layout::write_packing(&path, &old, &provenance, &params_json).unwrap();
+    assert_eq!(backfill::packing_files(dir.path()).unwrap(), vec![path.clone()]);
+
+    let Added::Stored { c_d, relaxed, relaxed_drift } = backfill::add_affine(&path).unwrap() else { panic!("not added") };
+    assert_eq!(relaxed_drift, 0.0, "the same box, measured again bit for bit");
+    assert_eq!(relaxed.to_bits(), measured.units.c_d.to_bits());
+    let (back, provenance_back, params_back) = layout::read_packing(&path).unwrap();
+    assert_eq!(back.units.affine, measured.units.affine, "the same affine moduli as measured with the packing");
+    assert_eq!(c_d.to_bits(), measured.units.affine.unwrap().c_d.to_bits());
+    assert!(back.units.affine_added.as_deref().unwrap().contains("kappa moduli --add-affine"));
+    assert_eq!((back.state, provenance_back, params_back), (measured.state, provenance, params_json.clone()));
+    assert_eq!(backfill::add_affine(&path).unwrap(), Added::Present, "idempotent");
+
+    // A stored c_d that the box does not give back: refused, and the file is left as it was.
+    let mut tampered = old.clone();
+    tampered.units.c_d *= 1.01;
+    layout::write_packing(&path, &tampered, &layout::read_packing(&path).unwrap().1, &params_json).unwrap();
+    let e = backfill::add_affine(&path).unwrap_err().to_string();
+    assert!(e.contains("differs from the stored") && e.contains("packing.h5"), "{e}");
+    assert_eq!(layout::read_packing(&path).unwrap().0.units.affine, None);
 }
