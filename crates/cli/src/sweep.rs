@@ -745,9 +745,15 @@ outcome: {:?}
 pub struct ReportArgs {
     /// The results directory (or a sweep file: its default results directory).
     pub results: PathBuf,
-    /// Output directory (default: RESULTS/report).
+    /// Output directory (default: RESULTS/report, or RESULTS/report-UNITS with --units).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write the report in another unit of time, without rerunning or changing the store:
+    /// `relaxed` (each packing's relaxed c_d: what a default sweep drives with), `affine`
+    /// (its affine c_d), or `scale:S` (S times the c_d each task ran with, omega' = omega / S).
+    /// Every profile is relabelled and refitted.
+    #[arg(long, value_name = "UNITS", value_parser = clap::builder::ValueParser::new(|s: &str| s.parse::<kappa_report::units::ReportUnits>()))]
+    pub units: Option<kappa_report::units::ReportUnits>,
 }
 
 /// `kappa report`.
@@ -757,8 +763,11 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
     } else {
         results_dir(&load(&args.results)?, &None)
     };
-    let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
-    let summary = crate::progress::with_spinner("writing the report", || kappa_report::write_report(&dir, &out))
+    let out = args.out.clone().unwrap_or_else(|| match args.units {
+        None => dir.join("report"),
+        Some(u) => dir.join(format!("report-{}", u.name().replace(':', "-"))),
+    });
+    let summary = crate::progress::with_spinner("writing the report", || kappa_report::write_report_in(&dir, &out, args.units))
         .fail(Failure::Compute, format!("writing the report of {}", dir.display()))?;
     output::print_line(&format!(
         "report: {} ({} figures; {} of {} tasks done, {} failed, {} missing)",

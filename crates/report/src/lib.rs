@@ -21,9 +21,11 @@ pub mod flags;
 pub mod font;
 pub mod measured;
 pub mod plot;
+pub mod reconcile;
 pub mod store;
 pub mod tables;
 pub mod theory;
+pub mod units;
 pub mod wavenumber;
 
 use std::collections::BTreeMap;
@@ -95,8 +97,19 @@ impl Writer {
 
 /// Writes the report of the result store `results_dir` into `out_dir` (created if needed).
 pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary, ReportError> {
+    write_report_in(results_dir, out_dir, None)
+}
+
+/// [`write_report`] in another unit of time (`Some`): every profile relabelled and refitted
+/// ([`units::relabel`]); the store is not modified.
+pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<units::ReportUnits>) -> Result<ReportSummary, ReportError> {
     font::ensure_registered()?;
-    let store = store::read_store(results_dir)?;
+    let mut store = store::read_store(results_dir)?;
+    let relabel = match in_units {
+        Some(u) => Some(units::relabel(&mut store, results_dir, u)?),
+        None => None,
+    };
+    let store = store;
     let problems = flags::problems(&store);
     let (done, failed, missing) = store.counts();
 
@@ -123,6 +136,14 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
     ] {
         measured_figs.push(w.figure(&fig_dir, fig)?);
     }
+    // The scale is relative to the relaxed unit: a report in another unit has no such axis.
+    let reconciliation = match in_units {
+        None | Some(units::ReportUnits::Relaxed) => reconcile::from_store(&store, results_dir, &wave_points),
+        Some(_) => None,
+    };
+    if let Some(r) = &reconciliation {
+        measured_figs.push(w.figure(&fig_dir, r.figure())?);
+    }
 
     let cost = tables::cost(&store);
     let csvs: Vec<(&str, String)> = vec![
@@ -135,6 +156,10 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         ("tables/cost.csv", tables::cost_csv(&cost)),
         ("tables/closed_vs_exact.csv", tables::deviation_csv(&deviations)),
     ];
+    let mut csvs = csvs;
+    if let Some(r) = &reconciliation {
+        csvs.push(("tables/reconcile_scan.csv", r.curve_csv()));
+    }
     for (rel, text) in &csvs {
         w.write(out_dir.join(rel), text.as_bytes())?;
     }
@@ -154,14 +179,14 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         } else {
             ""
         }
-    );
+    ) + &relabel.as_ref().map(units::Relabel::sentence).unwrap_or_default();
     let section = |title: &str, intro: &str, table, csv: Option<&str>| Section {
         title: title.into(),
         intro: intro.into(),
         table,
         csv: csv.map(str::to_owned),
     };
-    let contents = Contents {
+    let mut contents = Contents {
         title,
         status,
         problems: problems.clone(),
@@ -204,6 +229,21 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
         sweeps: store.sweeps.iter().map(|s| (s.relative_path.clone(), s.text.clone())).collect(),
         csv_files: csvs.iter().map(|(rel, _)| (*rel).to_owned()).collect(),
     };
+    if let Some(r) = &reconciliation {
+        // After the refits whose points it uses.
+        let at = contents.tables.len().saturating_sub(1);
+        contents.tables.insert(at, section("The scale that reconciles the paper", &r.answer(), r.paper_table(), Some("tables/reconcile_scan.csv")));
+        contents.tables.insert(
+            at + 1,
+            section(
+                "Sound-speed conventions on the axis of s",
+                "s = the convention's c_d over the relaxed one (mean ± standard deviation over the configurations where it varies); χ² of the paper's figures in that unit, where s lies in the scanned range. See Fig. 9.",
+                r.conventions_table(),
+                None,
+            ),
+        );
+    }
+    let contents = contents;
     let report_md = out_dir.join("report.md");
     w.write(report_md.clone(), document::markdown(&contents).as_bytes())?;
     let index_html = out_dir.join("index.html");

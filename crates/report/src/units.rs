@@ -1,0 +1,241 @@
+//! A report in another unit of time: every stored profile relabelled and refitted, the store
+//! untouched.
+//!
+//! Profiles are stored in `chi = r / r_out`; only the label `omega = Omega t_c` of a profile
+//! depends on which `c_d` sets `t_c = r_out / c_d`. Under another sound speed `c_d'` a task
+//! driven at `Omega` has `omega' = omega c_d / c_d'`. All members of a point (one nominal
+//! `omega`, several configurations) take one factor, the mean of theirs, so that the
+//! ensemble is still one frequency; for a fixed scale it is exact, for the affine unit the
+//! configurations' factors differ by their spread of `c_d^aff / c_d` (reported).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::str::FromStr;
+
+use kappa_protocol::Flag;
+use kappa_protocol::FitRecord;
+use kappa_protocol::driver::fit_model;
+use kappa_sweep::aggregate::summarize_sweep;
+use kappa_sweep::layout::{UnitsRecord, packing_path, read_packing};
+use kappa_sweep::resolve::task_spec;
+use kappa_sweep::run::StoredResult;
+use kappa_sweep::schema::Execution;
+
+use crate::error::ReportError;
+use crate::store::{StoreContents, TaskState};
+
+/// The unit of time a report is written in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReportUnits {
+    /// The relaxed moduli's `c_d` of each packing (what a default sweep drives with).
+    Relaxed,
+    /// The affine moduli's `c_d` of each packing.
+    Affine,
+    /// `s` times the `c_d` each task was driven with: `omega' = omega / s`.
+    Scale(f64),
+}
+
+impl FromStr for ReportUnits {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let expected = "expected `relaxed`, `affine` or `scale:S` (S > 0, the ratio of the unit's c_d to the c_d each task was driven with)";
+        match s {
+            "relaxed" => Ok(Self::Relaxed),
+            "affine" => Ok(Self::Affine),
+            "annulus" => Err(format!(
+                "`annulus`: the stored packings hold no annulus moduli; measure them with `kappa moduli --packing P` and use `scale:S` with S = c_d(annulus) / c_d; {expected}"
+            )),
+            _ => match s.strip_prefix("scale:").map(str::parse::<f64>) {
+                Some(Ok(v)) if v.is_finite() && v > 0.0 => Ok(Self::Scale(v)),
+                _ => Err(format!("`{s}`: {expected}")),
+            },
+        }
+    }
+}
+
+impl ReportUnits {
+    /// Its name on the command line (`relaxed`, `affine`, `scale:1.41`).
+    pub fn name(self) -> String {
+        match self {
+            Self::Relaxed => "relaxed".into(),
+            Self::Affine => "affine".into(),
+            Self::Scale(s) => format!("scale:{s}"),
+        }
+    }
+
+    /// One line for the report's status.
+    pub fn describe(self) -> String {
+        match self {
+            Self::Relaxed => "c_d from each packing's relaxed moduli".into(),
+            Self::Affine => "c_d from each packing's affine (Born) moduli".into(),
+            Self::Scale(s) => format!("c_d = {s} times the c_d each task was driven with (ω = ω_stored / {s})"),
+        }
+    }
+
+    /// The sound speed of this unit for a task driven at `c_d_used` on a packing whose moduli
+    /// are `units` (`None`: not available).
+    fn c_d(self, c_d_used: f64, units: &UnitsRecord) -> Option<f64> {
+        match self {
+            Self::Relaxed => (units.source == "measured").then_some(units.c_d),
+            Self::Affine => units.affine.map(|m| m.c_d),
+            Self::Scale(s) => Some(s * c_d_used),
+        }
+    }
+}
+
+/// How one point was relabelled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointRelabel {
+    /// The stored `omega`.
+    pub stored_omega: f64,
+    /// The factor `omega' / omega` (the mean of the members').
+    pub factor: f64,
+    /// The members' factors' standard deviation (0 for one member or a fixed scale).
+    pub factor_std: f64,
+    /// Members with a result.
+    pub members: usize,
+}
+
+/// What [`relabel`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Relabel {
+    /// The unit.
+    pub units: ReportUnits,
+    /// Per point, in the store's point order.
+    pub points: Vec<PointRelabel>,
+}
+
+impl Relabel {
+    /// A sentence for the report's status line.
+    pub fn sentence(&self) -> String {
+        let factors: Vec<f64> = self.points.iter().map(|p| p.factor).collect();
+        let lo = factors.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = factors.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let spread = self.points.iter().map(|p| p.factor_std).fold(0.0, f64::max);
+        let range = if (hi - lo).abs() < 1e-12 { format!("{lo:.4}") } else { format!("{lo:.4}-{hi:.4}") };
+        format!(
+            " Unit: {} (`--units {}`): every profile relabelled ω' = {range} ω and refitted (the configurations' own factors spread by at most {spread:.4}); the store is unchanged.",
+            self.units.describe(),
+            self.units.name()
+        )
+    }
+}
+
+/// The task's `c_d` under its own sweep's convention, from its packing.
+fn c_d_used(result: &StoredResult) -> f64 {
+    result.result.c_d
+}
+
+/// Relabels and refits every task of `store` (read from `results_dir`) in `units`.
+pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits) -> Result<Relabel, ReportError> {
+    let err = |message: String| ReportError::Store {
+        path: results_dir.to_owned(),
+        message,
+    };
+    let mut packings: BTreeMap<String, UnitsRecord> = BTreeMap::new();
+    if !matches!(units, ReportUnits::Scale(_)) {
+        for p in &store.graph.packings {
+            let path = packing_path(results_dir, &p.id);
+            if path.is_file() {
+                let (rec, _, _) = read_packing(&path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+                packings.insert(p.id.clone(), rec.units);
+            }
+        }
+    }
+    // The factor of each task with a result.
+    let mut factor_of: BTreeMap<String, f64> = BTreeMap::new();
+    for t in &store.tasks {
+        let Some(r) = t.result() else { continue };
+        let used = c_d_used(r);
+        let new = match units {
+            ReportUnits::Scale(s) => s * used,
+            _ => {
+                let u = packings
+                    .get(&t.task.packing_id)
+                    .ok_or_else(|| err(format!("task {} ({}): its packing {} is not in the store", t.task.id, t.label(), t.task.packing_id)))?;
+                units.c_d(used, u).ok_or_else(|| {
+                    err(format!(
+                        "task {} ({}): packing {} holds no {} moduli (stored before they were measured: `kappa moduli --add-affine {}` adds them)",
+                        t.task.id,
+                        t.label(),
+                        t.task.packing_id,
+                        units.name(),
+                        results_dir.display()
+                    ))
+                })?
+            }
+        };
+        factor_of.insert(t.task.id.clone(), used / new);
+    }
+    let mut points = Vec::new();
+    let mut new_omega: BTreeMap<String, (f64, f64)> = BTreeMap::new();
+    for agg in &mut store.graph.aggregates {
+        let f: Vec<f64> = agg.members.iter().filter_map(|id| factor_of.get(id).copied()).collect();
+        let (factor, factor_std) = match units {
+            ReportUnits::Scale(s) => (1.0 / s, 0.0),
+            _ if f.is_empty() => (1.0, 0.0),
+            _ => {
+                let mean = f.iter().sum::<f64>() / f.len() as f64;
+                let var = f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (f.len().max(2) - 1) as f64;
+                (mean, if f.len() > 1 { var.sqrt() } else { 0.0 })
+            }
+        };
+        points.push(PointRelabel {
+            stored_omega: agg.omega,
+            factor,
+            factor_std,
+            members: f.len(),
+        });
+        let omega = agg.omega * factor;
+        for id in &agg.members {
+            new_omega.insert(id.clone(), (omega, factor));
+        }
+        agg.omega = omega;
+    }
+    for t in &mut store.graph.tasks {
+        if let Some(&(w, _)) = new_omega.get(&t.id) {
+            t.omega = w;
+        }
+    }
+    let mut results: BTreeMap<String, StoredResult> = BTreeMap::new();
+    for entry in &mut store.tasks {
+        let Some(&(omega, factor)) = new_omega.get(&entry.task.id) else { continue };
+        entry.task.omega = omega;
+        let task = entry.task.clone();
+        if let TaskState::Done(r) | TaskState::Failed(r) = &mut entry.state {
+            refit(&task, r, omega, factor);
+            results.insert(task.id.clone(), (**r).clone());
+        }
+    }
+    store.summary = summarize_sweep(&store.graph, &results);
+    Ok(Relabel { units, points })
+}
+
+/// `r` relabelled to `omega = factor omega_stored` with its fits (and their flags) redone
+/// there.
+fn refit(task: &kappa_sweep::ProtocolTask, r: &mut StoredResult, omega: f64, factor: f64) {
+    let res = &mut r.result;
+    let c_d = res.c_d / factor;
+    res.c_d = c_d;
+    res.t_c = res.r_out / c_d;
+    res.omega = omega;
+    let Some(profiles) = &res.profiles else { return };
+    if res.fits.is_empty() {
+        return;
+    }
+    let mut spec = task_spec(task, c_d, res.dt, &Execution::default());
+    spec.omega = omega;
+    let data = profiles.radial_data();
+    let fits: Vec<FitRecord> = res.fits.iter().map(|f| fit_model(&data, &f.model, &spec)).collect();
+    res.flags.retain(|f| !matches!(f, Flag::FitNotConverged { .. }));
+    for f in &fits {
+        if !f.converged {
+            res.flags.push(Flag::FitNotConverged {
+                model: f.model.clone(),
+                notes: f.notes.join("; "),
+            });
+        }
+    }
+    res.fits = fits;
+}
