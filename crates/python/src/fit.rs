@@ -17,7 +17,8 @@ fn to_vec(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
 /// `free_eps`, `chi_in = chi[0]` unless given. Without `f_err`, `g_err` the errors are scaled
 /// by the residuals.
 ///
-/// Returns the library's `FitResult` as a dict (its fields, NaN kept) plus `converged`.
+/// Returns the library's `FitResult` as a dict (its fields, NaN kept) plus `converged`,
+/// `omega` and `deltas` (`first_band` or `free`), as `kappa fit --json` prints them.
 #[pyfunction]
 #[pyo3(signature = (chi, f, g, omega, *, f_err=None, g_err=None, model="exact", chi_in=None, free_deltas=false, eps=0.5, free_eps=false))]
 #[allow(clippy::too_many_arguments)]
@@ -36,9 +37,6 @@ pub fn fit<'py>(
     free_eps: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let kind: ModelKind = model.parse().map_err(|e| error::to_py("invalid model", &e))?;
-    if f_err.is_some() != g_err.is_some() {
-        return Err(error::input("give both f_err and g_err, or neither".into()));
-    }
     let data = ProfileData {
         chi: to_vec(&chi),
         f: to_vec(&f),
@@ -59,6 +57,6 @@ pub fn fit<'py>(
     let out = pythonize::pythonize(py, &result)?.cast_into::<PyDict>()?;
     out.set_item("converged", result.converged())?;
     out.set_item("omega", opts.omega)?;
-    out.set_item("free_deltas", free_deltas)?;
+    out.set_item("deltas", if free_deltas { "free" } else { "first_band" })?;
     Ok(out)
 }

@@ -32,9 +32,9 @@ __all__ = [
 
 
 def _floats(name, values, ndim=None):
-    """``values`` as a contiguous float64 array (a copy only when needed)."""
+    """``values`` as a float64 array (a copy only when needed)."""
     try:
-        a = np.ascontiguousarray(values, dtype=np.float64)
+        a = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name}: expected numbers, got {values!r} ({e})") from None
     if ndim is not None and a.ndim != ndim:
@@ -55,7 +55,7 @@ def theory(model, chi, *, omega, kappa=None, gamma0=None, eps=0.5, chi_in, delta
     c = _floats("chi", chi)
     f, g = _kappa.theory(
         model,
-        c.ravel(),
+        np.ascontiguousarray(c.ravel()),
         omega=omega,
         kappa=kappa,
         gamma0=gamma0,
@@ -78,8 +78,8 @@ def fit(chi, f, g, omega, f_err=None, g_err=None, *, model="exact", chi_in=None,
     residuals without error bars. Returns a :class:`FitResult`. The GIL is released while
     fitting.
     """
-    arrays = [_floats(n, v, 1) for n, v in (("chi", chi), ("f", f), ("g", g))]
-    errs = [None if v is None else _floats(n, v, 1) for n, v in (("f_err", f_err), ("g_err", g_err))]
+    arrays = [np.ascontiguousarray(_floats(n, v, 1)) for n, v in (("chi", chi), ("f", f), ("g", g))]
+    errs = [None if v is None else np.ascontiguousarray(_floats(n, v, 1)) for n, v in (("f_err", f_err), ("g_err", g_err))]
     raw = _kappa.fit(
         *arrays,
         omega,

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import re
+
 import numpy as np
+
+
+def _snake(name):
+    """A Rust variant name as the command line's JSON spells it (`MaxIterations` -> `max_iterations`)."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
 def _flag(raw):
@@ -21,8 +28,11 @@ class FitResult:
 
     ``covariance`` is over ``names`` (the free parameters, in that order), the propagated
     noise of fixed ``delta1``, ``delta2`` included; ``covariance_fit_only`` leaves it out.
-    ``chi2`` is weighted by ``1 / err^2`` when error bars were given; ``converged`` is true when
-    the best start converged and nothing is flagged. ``flags`` are dicts with a ``kind``
+    ``deltas`` is ``first_band`` or ``free``; ``chi2`` is weighted by ``1 / err^2`` when error
+    bars were given, and the covariance is then ``absolute`` (its ``scaling``), else
+    ``residual`` (scaled by ``chi2 / dof``); ``convergence`` is ``converged``,
+    ``max_iterations`` or ``stalled``, and ``converged`` is true when the best start converged
+    and nothing is flagged. ``flags`` are dicts with a ``kind``
     (``KappaNearZero``, ``Gamma0NearZero``, ``KappaAtUpperBound``, ``EpsAtBound``,
     ``SingularCovariance``, ``AmbiguousMinimum``) and the flag's fields.
     """
@@ -40,7 +50,7 @@ class FitResult:
     delta2: float
     delta1_err: float
     delta2_err: float
-    free_deltas: bool
+    deltas: str
     names: tuple
     covariance: np.ndarray
     covariance_fit_only: np.ndarray
@@ -76,15 +86,15 @@ class FitResult:
             delta2=params["delta2"],
             delta1_err=raw["delta1_err"],
             delta2_err=raw["delta2_err"],
-            free_deltas=raw["free_deltas"],
+            deltas=raw["deltas"],
             names=names,
             covariance=np.array(raw["covariance"], dtype=np.float64).reshape(n, n),
             covariance_fit_only=np.array(raw["covariance_fit_only"], dtype=np.float64).reshape(n, n),
             chi2=raw["chi2"],
             dof=raw["dof"],
             chi2_dof=raw["chi2_dof"],
-            scaling=raw["scaling"],
-            convergence=raw["convergence"],
+            scaling=_snake(raw["scaling"]),
+            convergence=_snake(raw["convergence"]),
             converged=raw["converged"],
             flags=tuple(_flag(f) for f in raw["flags"]),
             starts_tried=tried,
