@@ -259,6 +259,8 @@ class Store:
                 cols = {k: d[()] for k, d in table[model].items() if getattr(d, "ndim", None) == 1}
                 df = pd.DataFrame(cols)
                 df.insert(0, "model", model)
+                if "omega" in df:
+                    df.insert(1, "omega", df.pop("omega"))
                 frames.append(df)
         if not frames:
             return pd.DataFrame(columns=["model", "omega"])
