@@ -126,6 +126,12 @@ class Store:
             raise StoreError(f"{path}: a `{found}` file, not a `{kind}` file")
         return f
 
+    def _open_summary(self):
+        path = self.path / "summary.h5"
+        if not path.is_file():
+            raise StoreError(f"{path}: no summary (kappa run writes it when the sweep's tasks are done)")
+        return self._open(path, "summary")
+
     def _index(self):
         index = self.path / "index.json"
         if not index.is_file():
@@ -249,11 +255,8 @@ class Store:
         sorted by model and omega."""
         import pandas as pd
 
-        path = self.path / "summary.h5"
-        if not path.is_file():
-            raise StoreError(f"{path}: no summary (kappa run writes it when the sweep's tasks are done)")
         frames = []
-        with self._open(path, "summary") as f:
+        with self._open_summary() as f:
             table = f.get("table")
             for model in table.keys() if table is not None else []:
                 cols = {k: d[()] for k, d in table[model].items() if getattr(d, "ndim", None) == 1}
@@ -273,11 +276,8 @@ class Store:
         ``chi2``, ``dof``, ``points``, ``weighted``, ``note`` (``/trends/<i>/<model>/<q>``)."""
         import pandas as pd
 
-        path = self.path / "summary.h5"
-        if not path.is_file():
-            raise StoreError(f"{path}: no summary (kappa run writes it when the sweep's tasks are done)")
         rows = []
-        with self._open(path, "summary") as f:
+        with self._open_summary() as f:
             trends = f.get("trends")
             for series in trends.keys() if trends is not None else []:
                 for model, group in trends[series].items():
