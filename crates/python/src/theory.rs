@@ -6,6 +6,9 @@ use pyo3::prelude::*;
 
 use crate::error;
 
+/// `(f, g)` as numpy arrays.
+type Profile<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// `(f, g)` of `model` ("elastic", "closed" or "exact") at the points `chi` (each > 0).
 ///
 /// `kappa` and `gamma0` are required by closed and exact and ignored by elastic, as on the
@@ -25,7 +28,7 @@ pub fn theory<'py>(
     chi_in: f64,
     delta1: f64,
     delta2: f64,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Profile<'py>> {
     let kind: ModelKind = model.parse().map_err(|e| error::to_py("invalid model", &e))?;
     // The command line's rule: only elastic may leave kappa and gamma0 out.
     let needed = |v: Option<f64>, name: &str| match (v, kind) {
