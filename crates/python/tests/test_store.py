@@ -210,3 +210,29 @@ def test_a_store_without_summary_says_how_to_get_one(small):
     (small / "summary.h5").unlink()
     with pytest.raises(kappa.StoreError, match="no summary"):
         kappa.open_store(small).summary()
+
+
+def test_packings_hold_the_c_d_every_task_of_their_seed_used(store, paper):
+    pk = store.packings()
+    assert len(pk) == len(list((paper / "packings").iterdir())) == 10
+    assert sorted(pk["seed"]) == list(range(10))
+    assert set(pk["moduli.source"]) == {"measured"}
+    by_seed = pk.set_index("seed")["moduli.c_d"]
+    t = store.tasks
+    assert (t["c_d"] == t["seed"].map(by_seed)).all()
+    assert (pk["report.contacts.disks"] == 10000).all()
+
+
+def test_moduli_fields_the_layout_may_gain_are_read(paper, tmp_path):
+    root = tmp_path / "s"
+    root.mkdir()
+    shutil.copy(paper / "kappa-store.json", root)
+    src = next((paper / "packings").iterdir())
+    shutil.copytree(src, root / "packings" / src.name)
+    with h5py.File(root / "packings" / src.name / "packing.h5", "r+") as f:
+        f["moduli"].attrs["lambda_affine"] = 1500.0
+        f["moduli"].create_group("affine").attrs["mu"] = 200.0
+        f.attrs["checksum"] = "sha256:89ab"
+    pk = kappa.open_store(root).packings()
+    assert pk.loc[src.name, "moduli.lambda_affine"] == 1500.0
+    assert pk.loc[src.name, "moduli.affine.mu"] == 200.0

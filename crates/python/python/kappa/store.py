@@ -80,12 +80,21 @@ def _flag_kinds(flags):
     return [f if isinstance(f, str) else next(iter(f)) for f in flags]
 
 
+def _group_attrs(group, prefix):
+    """The attributes of ``group`` and of the groups below it, keyed ``prefix.sub.attr``."""
+    out = {f"{prefix}.{k}": _scalar(v) for k, v in group.attrs.items()}
+    for name, sub in group.items():
+        if hasattr(sub, "keys"):
+            out.update(_group_attrs(sub, f"{prefix}.{name}"))
+    return out
+
+
 class Store:
     """A results directory (``kappa run``'s ``results/<sweep>``), read-only.
 
     ``tasks`` is a DataFrame with one row per task; ``profile(task_id)`` an xarray Dataset of
     one task's radial and azimuthal profiles; ``summary()`` and ``trends()`` DataFrames of
-    ``summary.h5``.
+    ``summary.h5``; ``packings()`` a DataFrame of the prepared packings and their moduli.
     """
 
     def __init__(self, path):
@@ -208,6 +217,32 @@ class Store:
                         for k, v in values.items():
                             row[f"{table}.{k}"] = v
         return row
+
+    def packings(self):
+        """One row per prepared packing (index ``packing_id``): ``seed``, ``dt_max`` [time], and
+        every attribute of its groups but ``/state`` under the group's path:
+        ``moduli.c_d`` [length/time], ``moduli.lambda``, ``moduli.mu``, ``moduli.bulk``,
+        ``moduli.pressure`` [force/length], ``moduli.density`` [mass/length^2],
+        ``moduli.source``, ``report.contacts.mean_contacts``, ``report.final_fire.max_force``,
+        ... (whatever the file holds, new fields included)."""
+        import pandas as pd
+
+        rows = []
+        root = self.path / "packings"
+        for d in sorted(root.iterdir()) if root.is_dir() else []:
+            path = d / "packing.h5"
+            if not path.is_file():
+                continue
+            with self._open(path, "packing") as f:
+                row = {"packing_id": _scalar(f.attrs.get("packing_id", d.name))}
+                row.update({k: _scalar(f.attrs[k]) if k in f.attrs else math.nan for k in ("seed", "dt_max")})
+                for name, group in f.items():
+                    if name != "state" and hasattr(group, "attrs") and hasattr(group, "keys"):
+                        row.update(_group_attrs(group, name))
+            rows.append(row)
+        if not rows:
+            return pd.DataFrame(columns=["packing_id", "seed", "dt_max"]).set_index("packing_id")
+        return pd.DataFrame(rows).set_index("packing_id")
 
     def profile(self, task_id):
         """The profiles of task ``task_id`` as an xarray Dataset.
