@@ -149,3 +149,40 @@ def test_theory_releases_the_gil():
     seconds, pause = largest_pause_of_this_thread(lambda: kappa.theory("exact", chi, **PARAMS))
     assert seconds > 20 * sys.getswitchinterval(), f"the call took {seconds:.3f} s: too short to tell"
     assert pause < seconds / 4, f"this thread paused {pause:.3f} s of the call's {seconds:.3f} s: the GIL was held"
+
+
+def elastic_resonance(chi_in):
+    """The first omega where the elastic annulus resonates (the profile's denominator vanishes),
+    by bisection on the sign change of f(0.5) through its pole; the first omega at which the
+    model reports the resonance."""
+    p = {"chi_in": chi_in, "delta1": 1.0, "delta2": 0.0}
+
+    def f(w):
+        return float(kappa.theory("elastic", 0.5, omega=w, **p)[0])
+
+    grid = np.arange(1.0, 6.0, 0.01)
+    values = [f(w) for w in grid]
+    k = next(k for k in range(len(grid) - 1) if values[k] * values[k + 1] < 0 and min(abs(values[k]), abs(values[k + 1])) > 1)
+    lo, hi = grid[k], grid[k + 1]
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        try:
+            v = f(mid)
+        except kappa.ComputationError:
+            return float(mid)
+        lo, hi = (mid, hi) if v * f(lo) > 0 else (lo, mid)
+    pytest.fail(f"no resonance reported in [{lo}, {hi}]")
+
+
+def test_a_resonant_annulus_raises_computation_error_with_the_cli_message(cli):
+    omega = elastic_resonance(0.2)
+    # Elastic modes of an annulus with chi_in = 0.2 sit near omega = pi / (1 - chi_in) = 3.9 and above.
+    assert 3.9 < omega < 4.5
+    for model in ("elastic", "exact"):
+        with pytest.raises(kappa.ComputationError) as e:
+            kappa.theory(model, [0.5], omega=omega, kappa=0.0, gamma0=0.0, chi_in=0.2, delta1=1.0, delta2=0.0)
+        assert str(e.value).startswith(f"cannot evaluate the {model} model: boundary-value problem is resonant")
+        assert isinstance(e.value, RuntimeError) and not isinstance(e.value, ValueError)
+        r = cli("theory", "--model", model, f"--omega={omega!r}", "--kappa=0", "--gamma0=0", "--chi-in=0.2", "--delta1=1", "--delta2=0", "--chi=0.5")
+        assert r.returncode == 4
+        assert str(e.value) == cli_message(r.stderr)
