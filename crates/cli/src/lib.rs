@@ -22,6 +22,7 @@ mod moduli;
 mod output;
 mod profile_csv;
 mod progress;
+mod reconcile;
 mod slurm;
 mod sweep;
 mod theory;
@@ -60,6 +61,7 @@ enum Command {
     Export(sweep::ExportArgs),
     Task(sweep::TaskArgs),
     Report(sweep::ReportArgs),
+    Reconcile(reconcile::ReconcileArgs),
     Slurm(slurm::SlurmArgs),
     Clean(sweep::CleanArgs),
     /// Print version information.
@@ -85,6 +87,7 @@ pub fn main() -> ExitCode {
         Command::Export(args) => sweep::export(&args),
         Command::Task(args) => sweep::task(&args),
         Command::Report(args) => sweep::report(&args),
+        Command::Reconcile(args) => reconcile::run(&args),
         Command::Slurm(args) => slurm::run(&args),
         Command::Clean(args) => sweep::clean(&args),
         Command::Version => output::print_line(&format!("kappa {}", env!("CARGO_PKG_VERSION"))),

@@ -100,6 +100,46 @@ pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary,
     write_report_in(results_dir, out_dir, None)
 }
 
+/// The reconciling scale of several stores' measured frequencies together ([`reconcile`]),
+/// written into `out_dir`: `reconcile.md`, Fig. 9 (SVG, PNG, CSV) in `figures/` and the tables
+/// `tables/reconcile_*.csv`. The stores are read, never changed.
+pub fn write_reconciliation(stores: &[&Path], out_dir: &Path) -> Result<reconcile::Reconciliation, ReportError> {
+    font::ensure_registered()?;
+    let mut sets = Vec::new();
+    let mut inputs = reconcile::ConventionInputs::default();
+    let mut names = Vec::new();
+    for dir in stores {
+        let store = store::read_store(dir)?;
+        let points = wavenumber::points(&wavenumber::compute(&store));
+        sets.push(reconcile::Measured::from_points(&points));
+        inputs.add(&store, dir);
+        names.push(dir.display().to_string());
+    }
+    let r = reconcile::reconcile(reconcile::merge(sets), inputs.conventions()).ok_or_else(|| ReportError::Store {
+        path: stores.first().map(|p| p.to_path_buf()).unwrap_or_default(),
+        message: "fewer than two frequencies with an exact-model wavenumber fit: nothing to scan".into(),
+    })?;
+    let (fig_dir, table_dir) = (out_dir.join("figures"), out_dir.join("tables"));
+    Writer::mkdir(&fig_dir)?;
+    Writer::mkdir(&table_dir)?;
+    let mut w = Writer { files: Vec::new() };
+    let fig = w.figure(&fig_dir, r.figure())?;
+    for (rel, text) in r.csvs() {
+        w.write(out_dir.join(rel), text.as_bytes())?;
+    }
+    let md = format!(
+        "# The scale that reconciles the paper\n\nStores: {}.\n\n{}\n\n{}\n## Sound-speed conventions on the axis of s\n\n{}\n![Fig. 9](figures/{}.svg)\n\n{}\n",
+        names.join(", "),
+        r.answer(),
+        r.paper_table().markdown(),
+        r.conventions_table().markdown(),
+        fig.figure.id,
+        fig.figure.caption
+    );
+    w.write(out_dir.join("reconcile.md"), md.as_bytes())?;
+    Ok(r)
+}
+
 /// [`write_report`] in another unit of time (`Some`): every profile relabelled and refitted
 /// ([`units::relabel`]); the store is not modified.
 pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<units::ReportUnits>) -> Result<ReportSummary, ReportError> {
@@ -158,7 +198,7 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     ];
     let mut csvs = csvs;
     if let Some(r) = &reconciliation {
-        csvs.push(("tables/reconcile_scan.csv", r.curve_csv()));
+        csvs.extend(r.csvs());
     }
     for (rel, text) in &csvs {
         w.write(out_dir.join(rel), text.as_bytes())?;
@@ -232,14 +272,14 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     if let Some(r) = &reconciliation {
         // After the refits whose points it uses.
         let at = contents.tables.len().saturating_sub(1);
-        contents.tables.insert(at, section("The scale that reconciles the paper", &r.answer(), r.paper_table(), Some("tables/reconcile_scan.csv")));
+        contents.tables.insert(at, section("The scale that reconciles the paper", &r.answer(), r.paper_table(), Some("tables/reconcile_paper.csv")));
         contents.tables.insert(
             at + 1,
             section(
                 "Sound-speed conventions on the axis of s",
                 "s = the convention's c_d over the relaxed one (mean ± standard deviation over the configurations where it varies); χ² of the paper's figures in that unit, where s lies in the scanned range. See Fig. 9.",
                 r.conventions_table(),
-                None,
+                Some("tables/reconcile_conventions.csv"),
             ),
         );
     }

@@ -247,6 +247,60 @@ impl Reconciliation {
         t
     }
 
+    /// The answer as CSV rows `key,value`.
+    pub fn summary_csv(&self) -> String {
+        let m = |f: fn(&Measured) -> f64, v: Option<&Measured>| v.map_or(f64::NAN, f);
+        let rows = [
+            ("s_best", self.best.0),
+            ("chi2_best", self.best.1),
+            ("dof", 5.0),
+            ("s_lo", self.interval.0),
+            ("s_hi", self.interval.1),
+            ("measured_frequencies", self.measured.len() as f64),
+            ("omega_min", m(|x| x.omega, self.measured.first())),
+            ("omega_max", m(|x| x.omega, self.measured.last())),
+            ("paper_relative_error", PAPER_RELATIVE_ERROR),
+        ];
+        let mut out = String::from("key,value\n");
+        for (k, v) in rows {
+            out.push_str(&format!("{k},{}\n", crate::figure::num(v)));
+        }
+        out
+    }
+
+    /// [`Self::paper_table`] as CSV, full precision.
+    pub fn paper_csv(&self) -> String {
+        let mut out = String::from("unit,s,omega_paper,kappa,gamma0,kappa2,paper_kappa,paper_gamma0,extrapolated\n");
+        for (name, scale) in self.shown_scales() {
+            for ((w, k, g, k2, ex), p) in self.at_paper(scale).into_iter().zip(PAPER) {
+                let n = crate::figure::num;
+                out.push_str(&format!("{},{},{},{},{},{},{},{},{ex}\n", crate::figure::csv_field(&name), n(scale), n(w), n(k), n(g), n(k2), n(p.1), n(p.2)));
+            }
+        }
+        out
+    }
+
+    /// [`Self::conventions_table`] as CSV, full precision.
+    pub fn conventions_csv(&self) -> String {
+        let mut out = String::from("convention,s,s_std,chi2\n");
+        for c in &self.conventions {
+            let chi2 = if c.s >= SCAN.0 && c.s <= SCAN.1 { misfit(&self.measured, c.s).map_or(f64::NAN, |m| m.0) } else { f64::NAN };
+            let n = crate::figure::num;
+            out.push_str(&format!("{},{},{},{}\n", crate::figure::csv_field(&c.name), n(c.s), n(c.s_std), n(chi2)));
+        }
+        out
+    }
+
+    /// The four CSV tables, by their path in a report.
+    pub fn csvs(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("tables/reconcile_summary.csv", self.summary_csv()),
+            ("tables/reconcile_scan.csv", self.curve_csv()),
+            ("tables/reconcile_paper.csv", self.paper_csv()),
+            ("tables/reconcile_conventions.csv", self.conventions_csv()),
+        ]
+    }
+
     /// The scan as CSV: `s,chi2,extrapolated`.
     pub fn curve_csv(&self) -> String {
         let mut out = String::from("s,chi2,paper_points_extrapolated\n");
@@ -326,33 +380,70 @@ pub fn conventions(affine_ratios: &[f64], r_out_over_gap: &[f64], shear_over_dil
         s_std: f64::NAN,
     });
     out.push(Convention {
-        name: "κ = ω from an unscreened wave (q = √2 ω)".into(),
+        name: "reference: an unscreened wave read as κ = ω (q = √2 ω)".into(),
         s: std::f64::consts::SQRT_2,
         s_std: f64::NAN,
     });
     out
 }
 
-/// The reconciliation of a store's own points, with the conventions its packings and results
-/// give (a packing file that cannot be read only leaves its configuration out).
-pub fn from_store(store: &StoreContents, results_dir: &Path, points: &[PointWavenumber]) -> Option<Reconciliation> {
-    let (mut affine, mut shear, mut gap) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
-    for p in &store.graph.packings {
-        let Ok((rec, _, _)) = read_packing(packing_path(results_dir, &p.id)) else { continue };
-        let u = &rec.units;
-        if u.source == "measured" {
-            if let Some(a) = &u.affine {
-                affine.insert(p.id.clone(), a.c_d / u.c_d);
+/// What the conventions are computed from, per configuration (packing id): the affine over
+/// the relaxed `c_d`, `r_out / (r_out - r_in)`, and the shear over the dilatational speed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ConventionInputs {
+    affine: BTreeMap<String, f64>,
+    gap: BTreeMap<String, f64>,
+    shear: BTreeMap<String, f64>,
+}
+
+impl ConventionInputs {
+    /// Adds a store's packings (a packing file that cannot be read leaves its configuration
+    /// out) and finished tasks.
+    pub fn add(&mut self, store: &StoreContents, results_dir: &Path) {
+        for p in &store.graph.packings {
+            let Ok((rec, _, _)) = read_packing(packing_path(results_dir, &p.id)) else { continue };
+            let u = &rec.units;
+            if u.source == "measured" {
+                if let Some(a) = &u.affine {
+                    self.affine.insert(p.id.clone(), a.c_d / u.c_d);
+                }
+                self.shear.insert(p.id.clone(), (u.mu / (u.lambda + 2.0 * u.mu)).sqrt());
             }
-            shear.insert(p.id.clone(), (u.mu / (u.lambda + 2.0 * u.mu)).sqrt());
+        }
+        for t in store.done() {
+            let r = &t.done().expect("done").result;
+            self.gap.insert(t.task.packing_id.clone(), r.r_out / (r.r_out - r.r_in_ref));
         }
     }
-    for t in store.done() {
-        let r = &t.done().expect("done").result;
-        gap.insert(t.task.packing_id.clone(), r.r_out / (r.r_out - r.r_in_ref));
+
+    /// The conventions.
+    pub fn conventions(&self) -> Vec<Convention> {
+        let values = |m: &BTreeMap<String, f64>| m.values().copied().filter(|v| v.is_finite()).collect::<Vec<f64>>();
+        conventions(&values(&self.affine), &values(&self.gap), &values(&self.shear))
     }
-    let values = |m: &BTreeMap<String, f64>| m.values().copied().filter(|v| v.is_finite()).collect::<Vec<f64>>();
-    reconcile(Measured::from_points(points), conventions(&values(&affine), &values(&gap), &values(&shear)))
+}
+
+/// The reconciliation of a store's own points, with the conventions its packings and results
+/// give.
+pub fn from_store(store: &StoreContents, results_dir: &Path, points: &[PointWavenumber]) -> Option<Reconciliation> {
+    let mut inputs = ConventionInputs::default();
+    inputs.add(store, results_dir);
+    reconcile(Measured::from_points(points), inputs.conventions())
+}
+
+/// Measured points of several stores merged in `omega` order (a frequency already present is
+/// taken from the first store that has it).
+pub fn merge(sets: Vec<Vec<Measured>>) -> Vec<Measured> {
+    let mut all: Vec<Measured> = Vec::new();
+    for set in sets {
+        for m in set {
+            if !all.iter().any(|a| a.omega == m.omega) {
+                all.push(m);
+            }
+        }
+    }
+    all.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    all
 }
 
 #[cfg(test)]

@@ -6,11 +6,11 @@ use std::process::Command;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
-use kappa_report::{tables::VOLATILE_ROWS, write_report};
+use kappa_report::tables::VOLATILE_ROWS;
 use kappa_sweep::run::{RunOptions, run};
 use kappa_sweep::validate::parse;
 
-const FIGURES: [&str; 9] = [
+const FIGURES: [&str; 10] = [
     "fig1_elastic",
     "fig2_screened_kappa",
     "fig3_screened_omega",
@@ -20,6 +20,7 @@ const FIGURES: [&str; 9] = [
     "fig6_azimuthal",
     "fig7_harmonic",
     "fig8_wavenumber",
+    "fig9_reconciling_scale",
 ];
 
 fn scratch() -> PathBuf {
@@ -50,13 +51,22 @@ fn smoke_store() -> &'static Path {
 /// The report, or `None` (a skip, with a note) when the machine has no font for the figures
 /// and `KAPPA_REQUIRE_TOOLS` is not 1 (tests/setup.sh installs fonts-dejavu-core).
 fn report(results: &Path, out: &Path) -> Option<kappa_report::ReportSummary> {
-    match write_report(results, out) {
+    report_with(results, out, None)
+}
+
+/// [`report`] in the unit `units` (`kappa report --units`).
+fn report_in(results: &Path, out: &Path, units: &str) -> Option<kappa_report::ReportSummary> {
+    report_with(results, out, Some(units.parse().unwrap()))
+}
+
+fn report_with(results: &Path, out: &Path, units: Option<kappa_report::units::ReportUnits>) -> Option<kappa_report::ReportSummary> {
+    match kappa_report::write_report_in(results, out, units) {
         Ok(s) => Some(s),
         Err(e @ kappa_report::ReportError::NoFont { .. }) if std::env::var_os("KAPPA_REQUIRE_TOOLS").is_none_or(|v| v != "1") => {
             eprintln!("SKIPPED: {e}");
             None
         }
-        Err(e) => panic!("report of {}: {e}", results.display()),
+        Err(e) => panic!("report of {} in {units:?}: {e}", results.display()),
     }
 }
 
@@ -193,7 +203,7 @@ fn a_store_with_a_task_missing_says_so() {
 fn a_directory_that_is_no_store_is_refused() {
     let dir = out_dir("not-a-store");
     std::fs::create_dir_all(&dir).unwrap();
-    let err = write_report(&dir, &dir.join("report")).unwrap_err();
+    let err = kappa_report::write_report(&dir, &dir.join("report")).unwrap_err();
     assert!(err.to_string().contains("not a kappa result store"), "{err}");
     assert!(!dir.join("kappa-store.json").exists(), "reading must not create a store");
 }
@@ -284,4 +294,83 @@ fn index_html_renders_in_headless_chromium() {
     assert!(png.starts_with(b"\x89PNG") && png.len() > 50_000, "screenshot is empty ({} bytes)", png.len());
     println!("screenshot of index.html: {}", shot.display());
     eprintln!("screenshot of index.html: {}", shot.display());
+}
+
+/// The default report of the smoke store, written once per test binary (`None`: no font).
+fn default_report() -> Option<PathBuf> {
+    static DIR: OnceLock<Option<PathBuf>> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let out = out_dir("units-default");
+        report(smoke_store(), &out).map(|_| out)
+    })
+    .clone()
+}
+
+/// The rows of a CSV table as fields (the tables quote only their last field).
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+#[test]
+fn a_report_in_relaxed_units_refits_every_task_to_the_default_reports_bits() {
+    let relaxed = out_dir("units-relaxed");
+    let Some(default) = default_report() else { return };
+    report_in(smoke_store(), &relaxed, "relaxed").unwrap();
+    for dir in ["tables", "figures"] {
+        let mut names: Vec<_> = std::fs::read_dir(default.join(dir)).unwrap().map(|e| e.unwrap().file_name()).collect();
+        names.sort();
+        assert!(names.len() > 8, "{dir}: {names:?}");
+        for name in names {
+            let (a, b) = (default.join(dir).join(&name), relaxed.join(dir).join(&name));
+            assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(), "{} differs from {}", b.display(), a.display());
+        }
+    }
+    let (a, b) = (std::fs::read_to_string(default.join("report.md")).unwrap(), std::fs::read_to_string(relaxed.join("report.md")).unwrap());
+    let sentence = " Unit: c_d from each packing's relaxed moduli (`--units relaxed`): every profile relabelled ω' = 1.0000 ω and refitted (the configurations' own factors spread by at most 0.0000); the store is unchanged.";
+    assert!(b.contains(sentence), "the unit is stated");
+    assert_eq!(normalise(&b.replace(sentence, "")), normalise(&a));
+}
+
+#[test]
+fn a_report_at_scale_s_puts_every_point_at_omega_over_s_with_the_same_wavenumbers() {
+    let scaled = out_dir("units-scale-2");
+    let Some(default) = default_report() else { return };
+    report_in(smoke_store(), &scaled, "scale:2").unwrap();
+    let omegas = |dir: &Path| csv_rows(&dir.join("tables/points.csv")).iter().map(|r| r[0].parse::<f64>().unwrap()).collect::<Vec<_>>();
+    let (before, after) = (omegas(default.as_path()), omegas(&scaled));
+    assert_eq!(after, before.iter().map(|w| w * 0.5).collect::<Vec<_>>());
+    // The models see kappa and omega only through q^2 = kappa^2 + omega^2 and gamma0 only
+    // through gamma0 omega: the profile fixes q and gamma0 omega whatever the unit.
+    let waves = |dir: &Path| csv_rows(&dir.join("tables/wavenumber_tasks.csv"));
+    for (a, b) in waves(default.as_path()).iter().zip(waves(&scaled)) {
+        assert_eq!((&a[0], &a[3]), (&b[0], &b[3]), "the same task and model");
+        for col in [10, 14] {
+            let (x, y) = (a[col].parse::<f64>().unwrap(), b[col].parse::<f64>().unwrap());
+            assert!((x - y).abs() <= 1e-5 * x.abs(), "column {col} of task {:?}: {x} vs {y}", &a[..4]);
+        }
+    }
+    // The bounded fits are redone at omega / 2, not carried over.
+    let kappa = |dir: &Path| csv_rows(&dir.join("tables/points.csv")).iter().map(|r| r[7].clone()).collect::<Vec<_>>();
+    assert_ne!(kappa(default.as_path()), kappa(&scaled));
+}
+
+#[test]
+fn a_report_in_affine_units_relabels_by_each_packings_affine_c_d() {
+    let affine = out_dir("units-affine");
+    let Some(default) = default_report() else { return };
+    report_in(smoke_store(), &affine, "affine").unwrap();
+    let md = std::fs::read_to_string(affine.join("report.md")).unwrap();
+    assert!(md.contains("affine (Born) moduli (`--units affine`)"), "the unit is stated");
+    let omegas = |dir: &Path| csv_rows(&dir.join("tables/points.csv")).iter().map(|r| r[0].parse::<f64>().unwrap()).collect::<Vec<_>>();
+    for (w, w_aff) in omegas(default.as_path()).into_iter().zip(omegas(&affine)) {
+        // Affine moduli are stiffer: c_d is larger, t_c shorter, so every label is smaller.
+        assert!(w_aff < w && w_aff > 0.5 * w, "{w} -> {w_aff}");
+    }
+    assert!("scale:0".parse::<kappa_report::units::ReportUnits>().unwrap_err().contains("scale:S"));
+    assert!("annulus".parse::<kappa_report::units::ReportUnits>().unwrap_err().contains("kappa moduli"));
 }
