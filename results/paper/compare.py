@@ -14,7 +14,12 @@ here; every number that depends on the data is computed from:
   shear anisotropy) and r_out;
 - results/paper-linearity/: the amplitude check (profiles and 2 omega harmonic ratios).
 
-Regenerate the report first (`kappa report results/paper`), then run, from any directory:
+- results/paper/reconcile/tables/reconcile_*.csv, written by `kappa reconcile results/paper
+  results/paper-high`: the scale s of c_d that reconciles the paper, and the conventions on
+  its axis (results/paper-high holds the same experiment at omega = 8 to 12.7).
+
+Regenerate the report and the reconciliation first (`kappa report results/paper && kappa
+reconcile results/paper results/paper-high`), then run, from any directory:
 
     python3 results/paper/compare.py            # overwrites results/paper/COMPARISON.md
     python3 results/paper/compare.py -o FILE    # writes FILE instead
@@ -44,6 +49,7 @@ FIRE_MAX_ITER = 1_000_000
 
 STORE = Path(__file__).resolve().parent
 TABLES = STORE / "report" / "tables"
+RECONCILE = STORE / "reconcile" / "tables"
 LINEARITY_STORE = STORE.parent / "paper-linearity"
 
 # LAMMPS's speed on this machine for the same drive, particle-steps/s per process: 7.6e6 with
@@ -237,6 +243,8 @@ def read_packing(path):
             "seed": int(f.attrs["seed"]),
             "r_out": float(f["report"].attrs["r_out"]),
             "c_d": float(m["c_d"]),
+            "affine_c_d": float(f["moduli/affine"].attrs["c_d"]) if "affine" in f["moduli"] else math.nan,
+            "affine_mu": float(f["moduli/affine"].attrs["mu"]) if "affine" in f["moduli"] else math.nan,
             "mu": float(m["mu"]),
             "pressure": float(m["pressure"]),
             "shear_anisotropy": float(m["shear_anisotropy"]),
@@ -267,6 +275,11 @@ def load_campaign():
         "trends": {(r["quantity"], r["model"]): r for r in read_csv(TABLES / "trends.csv")},
         "trend_rows": read_csv(TABLES / "trends.csv"),
         "cost": read_csv(TABLES / "cost.csv")[0],
+        "reconcile": {
+            "summary": {r["key"]: r["value"] for r in read_csv(RECONCILE / "reconcile_summary.csv")},
+            "paper": read_csv(RECONCILE / "reconcile_paper.csv"),
+            "conventions": read_csv(RECONCILE / "reconcile_conventions.csv"),
+        },
     }
 
 
@@ -440,6 +453,16 @@ def section_units(data, box):
     ratios = annulus["ratios"] - 1
     whole = [f"{ANNULUS_CD[s][0]:.1f} ± {ANNULUS_CD[s][1]:.1f}" for s in ANNULUS_CD]
     no_walls = [f"{ANNULUS_CD_NO_WALLS[s][0]:.1f} ± {ANNULUS_CD_NO_WALLS[s][1]:.1f}" for s in ANNULUS_CD_NO_WALLS]
+    packings = sorted(box["by_seed"].values(), key=lambda p: p["seed"])
+    affine = np.array([p["affine_c_d"] for p in packings])
+    ratios_aff = np.array([p["affine_c_d"] / p["c_d"] for p in packings])
+    mu_ratios = np.array([p["affine_mu"] / p["mu"] for p in packings])
+    if not np.all(np.isfinite(affine)):
+        sys.exit("compare.py: a packing has no affine moduli: run `kappa moduli --add-affine results/paper`")
+    affine_text = f"{affine.mean():.2f} ± {affine.std(ddof=1):.2f}"
+    ratio_text = range_text(ratios_aff.min(), ratios_aff.max(), ".3f")
+    ratio_mean, ratio_std = float(ratios_aff.mean()), float(ratios_aff.std(ddof=1))
+    mu_ratio_text = range_text(mu_ratios.min(), mu_ratios.max(), ".1f")
     return f"""Units. c_d is measured per configuration in a periodic box of 2000 disks at the same phi
 (strain and relax, ±1e-5, each mode checked for linearity): c_d = {box['mean']:.2f} ± {box['std']:.2f} over the {n} configurations{so_far} ({values}), one box has a strongly anisotropic shear response (simple and pure shear moduli differ by {aniso['anisotropy']:.2f} of their mean, mu = {aniso['mu']:.0f} against about {round(aniso['mu_others'], -1):.0f} for the others), which lowers its c_d by about {100 * aniso['cd_drop']:.0f}%; both modes passed the linearity check, so it is presumably the finite box's anisotropy, and averaging over several boxes would be the remedy; so t_c = r_out / c_d = {box['t_c']:.2f}
 and Omega = omega / t_c. The time step is 1/50 of the Hertz contact time, lowered so that a
@@ -459,6 +482,12 @@ whole annulus ({no_walls[0]}, {no_walls[1]} without the wall bands), {pct(ratios
 compressed to the annulus' pressure ({ANNULUS_PRESSURE[0]:.1f} and {ANNULUS_PRESSURE[1]:.1f} against {annulus['box_pressure']:.1f} at phi = 0.88; the walls make
 the bulk denser than the nominal phi) agrees with the annulus within 0-1.5%. u_r fits
 A r + B / r with chi2/dof 0.2-0.6, so the static limit of the theory holds.
+
+The same boxes without relaxation (affine, or Born, moduli: every disk follows the strain;
+`kappa moduli --add-affine`, which regenerated each box from its seed and got the stored
+relaxed c_d back bit for bit) are stiffer: c_d = {affine_text}, {ratio_text} times the relaxed one
+(mean {ratio_mean:.3f} ± {ratio_std:.3f}); the shear modulus is {mu_ratio_text} times the relaxed one, the
+non-affine relaxation that a jammed packing's shear response is known for.
 """
 
 
@@ -761,9 +790,9 @@ def section_differences(data, box):
    omega = {onset:g} on. To read kappa ≈ omega out of these profiles, c_d would have to be {min(factors):.1f} to
    {max(factors):.1f} times the measured one (the last column of the report's table, for omega ≥ {lowest_paper:g}); the
    box and the annulus, two independent measurements, agree on c_d within {pct(agree)}%. The paper does
-   not say how its c_d was obtained or at which phi, Delta and delta it ran; moduli taken
-   without relaxation (affine), which overestimate a jammed packing's, would give a larger
-   c_d, but whether that is the explanation cannot be told from the text.
+   not say how its c_d was obtained or at which phi, Delta and delta it ran. Moduli taken
+   without relaxation (affine), which overestimate a jammed packing's, give a larger c_d, but
+   not large enough: see "Which unit of time reproduces the paper" below.
 2. **Slightly stiffer than c_d at high frequency.** From omega = {high[0]:g} on, q / omega = {q_high_lo} to
    {q_high_hi} with a spread of {range_text(min(spread), max(spread), '.2f')} over configurations, so kappa^2 = q^2 - omega^2 is
    significantly negative (about {kappa2_first:.0f} at {high[0]:g} to {kappa2_last:.0f} at {high[-1]:g}): the profile is about {100 * longer:.0f}% longer than
@@ -792,6 +821,80 @@ def section_differences(data, box):
    kappa^2 free reach {range_text(min(free_all), max(free_all), '.1f')}, within a factor of about {word(factor)} of that baseline (the second
    table); the spreads of a few configurations are themselves
    uncertain, so read these as relative.
+"""
+
+
+def section_reconcile(data):
+    rec = data["reconcile"]
+    summary = rec["summary"]
+    s_best, lo, hi = summary["s_best"], summary["s_lo"], summary["s_hi"]
+    chi2, dof = summary["chi2_best"], int(summary["dof"])
+    affine = next(r for r in rec["conventions"] if r["convention"].startswith("affine"))
+    rows = []
+    for r in rec["paper"]:
+        kappa = f"{r['kappa']:.2f}" if isinstance(r["kappa"], float) and math.isfinite(r["kappa"]) else "0 (κ² < 0)"
+        rows.append(table_row([r["unit"], f"{r['omega_paper']:.2f}", kappa, f"{r['gamma0']:.2f}",
+                               f"{r['paper_kappa']:g}", f"{r['paper_gamma0']:g}",
+                               "yes" if r["extrapolated"] in (True, "true") else "no"]))
+    conv_rows = []
+    for r in rec["conventions"]:
+        on = 1.0 <= r["s"] <= 2.0
+        spread = f" ± {r['s_std']:.3f}" if isinstance(r["s_std"], float) and math.isfinite(r["s_std"]) else ""
+        chi = f"{r['chi2']:.1f}" if on and isinstance(r["chi2"], float) and math.isfinite(r["chi2"]) else ""
+        conv_rows.append(table_row([r["convention"], f"{r['s']:.3f}{spread}", "yes" if on else "no", chi]))
+    best_rows = [r for r in rec["paper"] if "best" in r["unit"]]
+    aff_rows = [r for r in rec["paper"] if "affine" in r["unit"]]
+    kfmt = lambda r: f"{r['kappa']:.1f}" if isinstance(r["kappa"], float) and math.isfinite(r["kappa"]) else "0"
+    kb = ", ".join(kfmt(r) for r in best_rows)
+    gb = ", ".join(f"{r['gamma0']:.2f}" for r in best_rows)
+    ka = ", ".join(kfmt(r) for r in aff_rows)
+    ga = ", ".join(f"{r['gamma0']:.2f}" for r in aff_rows)
+    n_meas = int(summary["measured_frequencies"])
+    # The 95% quantile of chi2 with 5 degrees of freedom.
+    chi2_95 = {5: 11.07}[dof]
+    fit_word = (f"No single scale reproduces both kappa and gamma0 at all three frequencies within the assumed "
+                f"uncertainty (chi2 = {chi2:.1f} > {chi2_95}, the 95% point for {dof} degrees of freedom)." if chi2 > chi2_95 else
+                f"At s* all six figures agree with the paper's within the assumed uncertainty (chi2 = {chi2:.1f} ≤ {chi2_95}, "
+                f"the 95% point for {dof} degrees of freedom).")
+    high = load_index(STORE.parent / "paper-high")
+    high_tasks = [v for v in high.values() if v["kind"] == "task"]
+    high_done, high_total = sum(v["status"] == "done" for v in high_tasks), len(high_tasks)
+    return f"""
+## Which unit of time reproduces the paper
+
+Every model depends on kappa and omega only through q^2 = kappa^2 + omega^2 and on gamma0 only
+through gamma0 omega, so a profile fixes q and gamma0 omega whatever c_d is; only the label
+omega = Omega r_out / c_d depends on it. If the paper's c_d was s times the relaxed one used
+here, its omega is kappa's omega / s, and the same profiles read kappa = sqrt(q^2 - (omega/s)^2),
+gamma0 = gamma0 omega / (omega / s). `kappa reconcile results/paper results/paper-high` scans s over
+[1, 2] with the {n_meas} measured frequencies (omega = {summary['omega_min']:g} to {summary['omega_max']:g}; results/paper-high
+runs the same experiment at omega = 8 to 12.7, so that the paper's 6.34 is measured, not
+extrapolated, up to s = 2), comparing the paper's q and gamma0 omega at its three frequencies
+(taken with a {100 * summary['paper_relative_error']:.0f}% uncertainty, assumed: the paper gives none in numbers) with the
+ensemble means and their standard errors:
+
+- **The best scale is s* = {s_best:.3f}** (the interval where chi2 ≤ chi2_min + 1: {lo:.3f} to {hi:.3f}), with
+  chi2 = {chi2:.1f} for {dof} degrees of freedom: with a c_d {100 * (s_best - 1):.0f}% above the relaxed one these
+  profiles come closest to the paper's fits, kappa = {kb} at omega = 1.90, 4.44, 6.34 (paper 1.8,
+  4.5, 6.5) and gamma0 = {gb} (paper 0.75, 0.9, 1.0).
+- **The affine moduli fall short of it**: s = {affine['s']:.3f} ± {affine['s_std']:.3f} over the configurations gives
+  kappa = {ka} and gamma0 = {ga} at the paper's frequencies (chi2 = {affine['chi2']:.1f}).
+- {fit_word}
+- results/paper-high has {high_done} of its {high_total} tasks done; its frequencies' errors come from
+  the configurations done so far (none for a single one), so s* will move as it completes.
+
+| unit | omega (paper's) | kappa | gamma0 | paper kappa | paper gamma0 | extrapolated |
+|---|---|---|---|---|---|---|
+{chr(10).join(rows)}
+
+Where the known conventions fall (s = their c_d over the relaxed one):
+
+| convention | s | on [1, 2] | chi2 there |
+|---|---|---|---|
+{chr(10).join(conv_rows)}
+
+The report's Fig. 9 (`results/paper/reconcile/figures/fig9_reconciling_scale.svg`) shows the scan
+and kappa(omega), gamma0(omega) in the units s = 1, affine and s*.
 """
 
 
@@ -841,7 +944,7 @@ def render(data):
         section_units(data, box),
         section_linearity(data),
         section_fits(data) + section_wavenumber(data) + section_trends(data) + section_flags(data)
-        + section_differences(data, box) + section_cost(data),
+        + section_differences(data, box) + section_reconcile(data) + section_cost(data),
     ])
 
 
