@@ -738,3 +738,20 @@ fn demo_prints_packing_and_drive_summaries() {
     kappa(&["demo", "--phi", "0.95"]).fails(USAGE, &["phi = 0.95", "cannot be reached"]);
     kappa(&["demo", "--n", "100", "--dt", "5"]).fails(USAGE, &["--dt 5", "beyond stability"]);
 }
+
+#[test]
+fn moduli_json_gives_the_relaxed_and_affine_box_side_by_side_and_no_annulus_without_it() {
+    let v = kappa(&["moduli", "--phi", "0.88", "--no-annulus", "--box-n", "300", "--json"]).json();
+    let (relaxed, affine) = (&v["relaxed"], &v["affine"]);
+    for key in ["lambda", "mu", "c_d"] {
+        assert!(relaxed[key].as_f64().unwrap() > 0.0 && affine[key].as_f64().unwrap() > 0.0, "{key}: {v}");
+    }
+    // The same box at the same state: the same pressure, and stiffer without relaxation.
+    assert_eq!(relaxed["pressure"], affine["pressure"]);
+    assert!(affine["c_d"].as_f64().unwrap() > relaxed["c_d"].as_f64().unwrap());
+    assert!(v["annulus"].is_null() && v["box_at_pressure"].is_null() && v["annulus_measurement"].is_null());
+    // --box-at-pressure needs the annulus measurement; --add-affine needs a store.
+    kappa(&["moduli", "--no-annulus", "--box-at-pressure"]).fails(USAGE, &["--box-at-pressure"]);
+    let dir = scratch();
+    kappa(&["moduli", "--add-affine", dir.path().to_str().unwrap()]).fails(INPUT, &["cannot list its packings"]);
+}

@@ -75,7 +75,7 @@ pub struct ModuliArgs {
     #[arg(long, default_value_t = 1, value_name = "T")]
     threads: usize,
     /// Skip the annulus measurement: print only the periodic-box moduli (relaxed and affine).
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["box_at_pressure", "linearity"])]
     no_annulus: bool,
     /// Add the affine moduli to every packing of the results directory DIR stored without
     /// them (regenerates each packing's box from its seed, checks that the relaxed moduli come
@@ -173,7 +173,10 @@ impl AnnulusConvention {
 /// The packing the measurement starts from.
 struct Input {
     description: String,
-    state: State,
+    /// The annulus packing (absent for the box alone).
+    state: Option<State>,
+    /// The small and large radii [length].
+    radii: (f64, f64),
     sim: SimParams,
     phi: f64,
     seed: u64,
@@ -239,19 +242,22 @@ fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
     };
     let input = match &a.packing {
         Some(path) => from_file(path)?,
+        // The box alone needs no annulus packing: only its composition and force field.
+        None if a.no_annulus => box_only(a),
         None => prepared(a)?,
     };
     if a.no_annulus {
         let (relaxed, affine, at_pressure) = box_conventions(a, &input, None)?;
         return report(a, &input, None, &[], relaxed, affine, at_pressure);
     }
-    let mut after = input.state.clone();
+    let packing = input.state.clone().expect("the annulus measurement has a packing");
+    let mut after = packing.clone();
     after.r_in += a.inflate;
     params
         .check(&after)
         .fail(Failure::Usage, format!("the measurement settings for {}", input.description))?;
     let inflated = progress::with_spinner(&format!("inflating the inner wall by {}", a.inflate), || {
-        inflate(input.state.clone(), &input.sim, a.inflate, &params.fire)
+        inflate(packing.clone(), &input.sim, a.inflate, &params.fire)
     });
     let class = inflated.as_ref().err().map_or(Failure::Compute, failure_of);
     let (state, _) = inflated.fail(class, format!("cannot inflate {} by {}", input.description, a.inflate))?;
@@ -280,7 +286,7 @@ fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
 /// The box's relaxed and affine moduli (stored, or measured with --measure-box or without a
 /// packing file) and, with --box-at-pressure, a box dilated to the annulus' pressure `target`.
 fn box_conventions(a: &ModuliArgs, input: &Input, target: Option<f64>) -> anyhow::Result<(Option<BoxModuli>, Option<BoxModuli>, Option<BoxModuli>)> {
-    let radii = radii(&input.state);
+    let radii = input.radii;
     let (mut relaxed, mut affine) = (input.stored_box.clone(), input.stored_affine.clone());
     if a.measure_box || a.packing.is_none() {
         let (r, f) = measure_box(a.box_n, input.phi, radii, input.sim.kn, input.seed, None)?;
@@ -288,8 +294,7 @@ fn box_conventions(a: &ModuliArgs, input: &Input, target: Option<f64>) -> anyhow
     }
     let at_pressure = match (a.box_at_pressure, target) {
         (true, Some(p)) => Some(measure_box(a.box_n, input.phi, radii, input.sim.kn, input.seed, Some(p))?.0),
-        (true, None) => return Err(failure(Failure::Usage, "--box-at-pressure needs the annulus measurement (without --no-annulus)")),
-        (false, _) => None,
+        (_, None) | (false, _) => None,
     };
     Ok((relaxed, affine, at_pressure))
 }
@@ -372,13 +377,30 @@ fn prepared(a: &ModuliArgs) -> anyhow::Result<Input> {
     let dt = default_time_step(&Simulation::new(state.clone(), base.clone()).fail(Failure::Compute, "the prepared packing")?);
     Ok(Input {
         description: format!("a packing of N = {}, phi = {}, seed {}", a.n, a.phi, a.seed),
-        state,
+        radii: radii(&state),
+        state: Some(state),
         sim: SimParams { dt, ..base },
         phi: a.phi,
         seed: a.seed,
         stored_box: None,
         stored_affine: None,
     })
+}
+
+/// The input of `--no-annulus` without a packing file: the paper's disks (radii 0.5 and 0.7,
+/// masses 1) and force field, nothing prepared.
+fn box_only(a: &ModuliArgs) -> Input {
+    let pp = PackingParams::new(a.n, a.phi, a.seed);
+    Input {
+        description: format!("a periodic box of phi = {}, seed {}", a.phi, a.seed),
+        state: None,
+        radii: (pp.radius_small, pp.radius_large),
+        sim: SimParams::default(),
+        phi: a.phi,
+        seed: a.seed,
+        stored_box: None,
+        stored_affine: None,
+    }
 }
 
 /// The force field of a packing file: its `params_json` (`[system, packing, units]`), the
@@ -454,7 +476,8 @@ fn from_file(path: &Path) -> anyhow::Result<Input> {
             n: None,
             ..BoxModuli::of(m, "packing file /moduli/affine", 0, packing.report.phi)
         }),
-        state: packing.state,
+        radii: radii(&packing.state),
+        state: Some(packing.state),
         sim,
     })
 }
