@@ -17,17 +17,21 @@
 use std::f64::consts::PI;
 
 use kappa_analysis::{BandSpec, DeltaMode, EpsMode, FitOptions, IdMap, LockInParams, ModelKind, ProfileBuilder};
-use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, minimize};
+use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads, minimize};
 use serde::{Deserialize, Serialize};
 
 use crate::params::ProtocolParams;
 use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
 use crate::records::{FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+use crate::stepping::{Stepping, Watch, advance};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused (and the
 /// sweep runner starts that task over). 3: `FireParams::round_off_factor` and
 /// `ProtocolParams::fire_round_off` added.
 pub const CHECKPOINT_FORMAT: u32 = 3;
+
+/// Measurement steps between progress events.
+const PROGRESS_EVERY: u64 = 4096;
 
 /// Everything that defines one task, resolved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -225,7 +229,14 @@ pub trait TaskSink {
     fn stop_requested(&self) -> bool {
         false
     }
-    /// Called after every drive step; trajectories sample here.
+    /// The drive steps [`TaskSink::observe`] is called after: those whose step count (the
+    /// state's) is a multiple of this; `None` (the default), none, so that drives run from one
+    /// checkpoint to the next without stopping.
+    fn observe_every(&self) -> Option<u64> {
+        None
+    }
+    /// Called after the drive steps [`TaskSink::observe_every`] asks for; trajectories sample
+    /// here.
     fn observe(&mut self, _phase: &Phase, _sim: &Simulation) {}
 }
 
@@ -308,6 +319,7 @@ pub struct TaskRunner {
     sim: Simulation,
     timing: Timing,
     rin0: f64,
+    stepping: Stepping,
 }
 
 /// Why a phase stopped before its end.
@@ -415,7 +427,8 @@ impl TaskRunner {
         };
         let mut state = packing;
         state.step = 0;
-        let sim = Simulation::new(state.clone(), sim_params).map_err(|e| invalid(e.to_string()))?;
+        let stepping = Stepping::default();
+        let sim = stepping.simulation(state.clone(), sim_params).map_err(|e| invalid(e.to_string()))?;
         let ckpt = Checkpoint {
             format: CHECKPOINT_FORMAT,
             spec,
@@ -426,7 +439,13 @@ impl TaskRunner {
             result,
             measure: MeasureProgress::default(),
         };
-        Ok(Self { ckpt, sim, timing, rin0 })
+        Ok(Self {
+            ckpt,
+            sim,
+            timing,
+            rin0,
+            stepping,
+        })
     }
 
     /// Resumes from a checkpoint; `spec` must be the checkpoint's.
@@ -440,9 +459,28 @@ impl TaskRunner {
         let timing = Timing::new(spec, ckpt.state.r_out)?;
         let mut sim_params = spec.sim.clone();
         sim_params.dt = timing.dt;
-        let sim = Simulation::new(ckpt.state.clone(), sim_params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
+        let stepping = Stepping::default();
+        let sim = stepping.simulation(ckpt.state.clone(), sim_params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
         let rin0 = ckpt.result.r_in_ref;
-        Ok(Self { ckpt, sim, timing, rin0 })
+        Ok(Self {
+            ckpt,
+            sim,
+            timing,
+            rin0,
+            stepping,
+        })
+    }
+
+    /// The same runner with its drives advanced by `stepping` (the default: runs of steps on
+    /// the multi-step engine); the results have the same bits whichever it is.
+    pub fn with_stepping(mut self, stepping: Stepping) -> Result<Self, TaskError> {
+        self.stepping = stepping;
+        let (state, params) = (self.sim.state().clone(), self.sim.params().clone());
+        self.sim = stepping.simulation(state, params).map_err(|e| TaskError::Invalid {
+            task: self.ckpt.spec.task_id.clone(),
+            message: e.to_string(),
+        })?;
+        Ok(self)
     }
 
     /// The timing in force.
@@ -465,7 +503,7 @@ impl TaskRunner {
     fn save(&mut self, sink: &mut dyn TaskSink) -> Result<(), TaskError> {
         self.ckpt.state = self.sim.state().clone();
         let params = self.sim.params().clone();
-        self.sim = Simulation::new(self.ckpt.state.clone(), params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
+        self.sim = self.stepping.simulation(self.ckpt.state.clone(), params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
         sink.checkpoint(&self.ckpt)?;
         sink.event(TaskEvent::Checkpointed);
         Ok(())
@@ -557,11 +595,14 @@ impl TaskRunner {
         let phase = self.ckpt.phase.clone();
         while self.ckpt.phase_step < total {
             let chunk = (every - self.ckpt.phase_step % every).min(total - self.ckpt.phase_step);
-            for _ in 0..chunk {
-                let next = self.sim.state().step + 1;
-                self.sim.step(drive.radius(next), drive.radial_velocity(next))?;
-                sink.observe(&phase, &self.sim);
-            }
+            let observe_every = sink.observe_every().map(|e| e.max(1));
+            let mut watch = Watch {
+                phase: &phase,
+                every: observe_every,
+                observe: &mut |p, sim| sink.observe(p, sim),
+                loads: None,
+            };
+            advance(&mut self.sim, self.stepping, &drive, chunk, &mut watch)?;
             self.ckpt.phase_step += chunk;
             self.count(chunk);
             sink.event(TaskEvent::Steps {
@@ -673,6 +714,7 @@ impl TaskRunner {
         let (mut bx, mut by) = (Vec::new(), Vec::new());
         let drive = self.drive()?;
         let phase = Phase::Measure;
+        let origin = drive.origin_step;
         let mut step = self.ckpt.phase_step;
         loop {
             if step >= start && (step - start).is_multiple_of(m) && step < total {
@@ -687,23 +729,33 @@ impl TaskRunner {
             if step == total {
                 break;
             }
-            let next = self.sim.state().step + 1;
-            self.sim.step(drive.radius(next), drive.radial_velocity(next))?;
-            sink.observe(&phase, &self.sim);
-            self.count(1);
-            step += 1;
-            if step > start {
-                let inner = self.sim.wall_loads().inner;
-                let mp = &mut self.ckpt.measure;
+            // On to the next sample, checkpoint, progress report or the end, whichever is first.
+            let next_sample = if step < start { start } else { step + m - (step - start) % m };
+            let to = next_sample.min((step / every + 1) * every).min((step / PROGRESS_EVERY + 1) * PROGRESS_EVERY).min(total);
+            // Each step's inner-wall contacts, once past the transient (`to <= start` before).
+            let mp = &mut self.ckpt.measure;
+            let mut wall = |state_step: u64, loads: &WallLoads| {
+                let s = state_step - origin;
+                let inner = loads.inner;
                 mp.min_contacts = mp.min_contacts.min(inner.contacts);
                 mp.period.add(inner.contacts, inner.normal);
-                if (step - start).is_multiple_of(spp) {
+                if (s - start).is_multiple_of(spp) {
                     let record = mp.period.finish(mp.periods.len() as u32);
                     mp.periods.push(record);
                     mp.period = PeriodAcc::default();
                 }
-            }
-            if step.is_multiple_of(4096) {
+            };
+            let observe_every = sink.observe_every().map(|e| e.max(1));
+            let mut watch = Watch {
+                phase: &phase,
+                every: observe_every,
+                observe: &mut |p, sim| sink.observe(p, sim),
+                loads: if to > start { Some(&mut wall) } else { None },
+            };
+            advance(&mut self.sim, self.stepping, &drive, to - step, &mut watch)?;
+            self.count(to - step);
+            step = to;
+            if step.is_multiple_of(PROGRESS_EVERY) {
                 sink.event(TaskEvent::Steps { done: step, total });
             }
             if step < total && step.is_multiple_of(every) {
@@ -754,7 +806,7 @@ impl TaskRunner {
         let state = self.ckpt.measure.snapshots[snapshot as usize].clone();
         let measure_step = self.ckpt.measure.snapshot_steps[snapshot as usize];
         let params = self.sim.params().clone();
-        self.sim = Simulation::new(state, params)?;
+        self.sim = self.stepping.simulation(state, params)?;
         // "Stopping the oscillations at any point": the wall returns to its rest radius and the
         // packing is minimized; it must come back to the reference equilibrium.
         self.stop_drive()?;

@@ -1,7 +1,7 @@
 //! One task end to end on a small packing, and resume from every checkpoint giving the same
 //! bits as an uninterrupted run.
 
-use kappa_protocol::{Checkpoint, ProtocolParams, TaskEnd, TaskError, TaskRunner, TaskSink, TaskSpec};
+use kappa_protocol::{Checkpoint, ProtocolParams, Stepping, TaskEnd, TaskError, TaskRunner, TaskSink, TaskSpec};
 use kappa_sim::{FireParams, PackingParams, SimParams, Simulation, State, default_time_step, prepare_packing};
 
 fn packing() -> State {
@@ -215,4 +215,69 @@ fn minimizations_stop_at_the_round_off_floor_when_asked() {
         "{:?}",
         result.flags
     );
+}
+
+/// Keeps every checkpoint, and at every `every`-th step of the drives the step, the phase and
+/// the bits of the positions, velocities, forces and wall loads the sink is shown.
+struct Watcher {
+    every: Option<u64>,
+    checkpoints: Vec<Vec<u8>>,
+    seen: Vec<(u64, String, Vec<u64>)>,
+}
+
+impl TaskSink for Watcher {
+    fn checkpoint(&mut self, c: &Checkpoint) -> Result<(), TaskError> {
+        self.checkpoints.push(c.to_bytes());
+        Ok(())
+    }
+    fn observe_every(&self) -> Option<u64> {
+        self.every
+    }
+    fn observe(&mut self, phase: &kappa_protocol::Phase, sim: &Simulation) {
+        let st = sim.state();
+        let mut bits: Vec<u64> = (0..st.len()).flat_map(|i| [st.x(i), st.y(i), st.fx[i], st.fy[i]]).map(f64::to_bits).collect();
+        let l = sim.wall_loads();
+        bits.extend([l.inner.normal, l.outer.normal].map(f64::to_bits));
+        bits.extend([u64::from(l.inner.contacts), u64::from(l.outer.contacts)]);
+        self.seen.push((st.step, phase.name().to_owned(), bits));
+    }
+}
+
+/// A whole task driven one step at a time and in runs of steps on the multi-step engine (one
+/// fused pass per step, and sweeps of six steps forced on these 300 disks) gives the same
+/// result bit for bit (every number of it: profiles, per-period inner-wall contacts and forces,
+/// training and stationarity records, fits), the same checkpoints byte for byte, and shows its
+/// sink the same simulator at the steps the sink asks for.
+#[test]
+fn a_task_driven_in_runs_of_steps_is_the_task_driven_step_by_step() {
+    let state = packing();
+    let spec = spec(&state);
+    let drive = |stepping: Stepping, every: Option<u64>| {
+        let mut sink = Watcher {
+            every,
+            checkpoints: Vec::new(),
+            seen: Vec::new(),
+        };
+        let runner = TaskRunner::start(spec.clone(), state.clone()).unwrap().with_stepping(stepping).unwrap();
+        let mut runner = runner;
+        let result = finished(runner.run(&mut sink).unwrap());
+        (postcard::to_stdvec(&result).unwrap(), sink, result)
+    };
+    let (single, single_sink, result) = drive(Stepping::Single, Some(1));
+    assert_eq!(result.outcome, kappa_protocol::Outcome::Completed);
+    assert_eq!(result.periods.len(), 2);
+    let drive_steps = result.steps_per_period * u64::from(spec.protocol.blocks * spec.protocol.train_cycles + spec.protocol.measure_cycles);
+    assert_eq!(single_sink.seen.len() as u64, drive_steps, "every drive step observed");
+    let sweeps = Stepping::Runs {
+        steps_per_sweep: 6,
+        sweep_min_disks: 0,
+    };
+    for (stepping, every) in [(Stepping::default(), None), (sweeps, None), (sweeps, Some(7)), (Stepping::default(), Some(50))] {
+        let (runs, sink, _) = drive(stepping, every);
+        assert!(runs == single, "{stepping:?}, observed every {every:?}: another result");
+        assert!(sink.checkpoints == single_sink.checkpoints, "{stepping:?}, observed every {every:?}: other checkpoints");
+        let expected: Vec<_> = single_sink.seen.iter().filter(|s| every.is_some_and(|e| s.0.is_multiple_of(e))).collect();
+        assert!(!expected.is_empty() || every.is_none());
+        assert!(sink.seen.iter().eq(expected), "{stepping:?}, observed every {every:?}: other observations");
+    }
 }

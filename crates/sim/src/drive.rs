@@ -8,7 +8,7 @@
 //! `f64::sin` calls the platform libm, glibc on Linux, as LAMMPS does).
 
 use crate::error::{Result, SimError};
-use crate::simulation::Simulation;
+use crate::simulation::{Simulation, WallLoads};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -93,5 +93,10 @@ impl OscillatingDrive {
     /// `run` does.
     pub fn run(&self, sim: &mut Simulation, steps: u64) -> Result<()> {
         sim.run_steps(steps, |step| (self.radius(step), self.radial_velocity(step)))
+    }
+
+    /// [`Self::run`], with each step's wall loads to `loads` ([`Simulation::run_steps_observed`]).
+    pub fn run_observed(&self, sim: &mut Simulation, steps: u64, loads: &mut dyn FnMut(u64, &WallLoads)) -> Result<()> {
+        sim.run_steps_observed(steps, |step| (self.radius(step), self.radial_velocity(step)), loads)
     }
 }

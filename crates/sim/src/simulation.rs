@@ -575,7 +575,21 @@ impl Simulation {
     /// same centre ([`SimError::CoincidentDisks`]): then some disks may already be advanced.
     /// After an error its forces (`fx`, `fy`) are not those of one step; after a run that
     /// returns `Ok` they are the last step's, drag included, as after [`Simulation::step`].
-    pub fn run_steps<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F) -> Result<()> {
+    pub fn run_steps<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, wall: F) -> Result<()> {
+        self.run_with(steps, wall, None)
+    }
+
+    /// [`Simulation::run_steps`], calling `loads(step, wall_loads)` after each step's force
+    /// evaluation with the walls' loads of that step (the new step count and what
+    /// [`Simulation::wall_loads`] returns after as many [`Simulation::step`] calls): a
+    /// measurement's per-step wall contacts without a pass of its own. A sweep of several steps
+    /// keeps only its first step's loads, so such a run takes one step per sweep (the fused
+    /// force pass); the bits are those of [`Simulation::run_steps`].
+    pub fn run_steps_observed<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, wall: F, loads: &mut dyn FnMut(u64, &WallLoads)) -> Result<()> {
+        self.run_with(steps, wall, Some(loads))
+    }
+
+    fn run_with<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F, loads: Option<&mut dyn FnMut(u64, &WallLoads)>) -> Result<()> {
         if steps == 0 {
             return Ok(());
         }
@@ -584,13 +598,20 @@ impl Simulation {
             values: std::mem::take(&mut self.wall_schedule),
         };
         schedule.values.clear();
-        let done = self.run_scheduled(steps, &mut wall, &mut schedule);
+        let done = self.run_scheduled(steps, &mut wall, &mut schedule, loads);
         self.wall_schedule = schedule.values;
         done
     }
 
-    /// [`Simulation::run_steps`] with the walls from `schedule`.
-    fn run_scheduled<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F, schedule: &mut WallSchedule) -> Result<()> {
+    /// [`Simulation::run_steps`] with the walls from `schedule`, and each step's wall loads to
+    /// `observe` when given.
+    fn run_scheduled<F: FnMut(u64) -> (f64, f64)>(
+        &mut self,
+        steps: u64,
+        mut wall: F,
+        schedule: &mut WallSchedule,
+        mut observe: Option<&mut dyn FnMut(u64, &WallLoads)>,
+    ) -> Result<()> {
         let (r_in, v_in) = schedule.get(self.state.step + 1, &mut wall);
         check_inner_wall(r_in, v_in, self.state.r_out)?;
         let dt = self.params.dt;
@@ -601,7 +622,7 @@ impl Simulation {
         // Several steps per sweep (from the first build of this run, whose state a restart
         // goes back to if a sweep crosses a list check; a long run builds at its first step),
         // or one.
-        let per_sweep = self.steps_per_sweep();
+        let per_sweep = if observe.is_some() { 1 } else { self.steps_per_sweep() };
         let mut restart: Option<Restart> = None;
         let mut resumed = false;
         let mut s = 0;
@@ -687,12 +708,18 @@ impl Simulation {
                     // Forces, then drag and final half kick of this step and first half kick
                     // and drift of the next, disk by disk in the same pass.
                     (drift2, nonfinite) = drift(self.evaluate_contacts::<true, false>(Some(advance))?);
+                    if let Some(f) = observe.as_mut() {
+                        f(self.state.step, &self.loads);
+                    }
                     s += 1;
                     continue;
                 }
             }
             self.evaluate_contacts::<true, false>(None)?;
             self.viscous_and_kick(Some(dtf));
+            if let Some(f) = observe.as_mut() {
+                f(self.state.step, &self.loads);
+            }
             if s + 1 < steps {
                 let next = schedule.get(self.state.step + 1, &mut wall);
                 return check_inner_wall(next.0, next.1, self.state.r_out);
@@ -1441,6 +1468,51 @@ mod tests {
                     assert!(restarts > 3, "{kernel:?}: {restarts} restarts");
                 }
             }
+        }
+    }
+
+    /// A run that observes each step's wall loads gives, step by step, the loads that single
+    /// steps leave (both walls, every field), and ends in their bits, on one thread and two,
+    /// with several steps per sweep asked for (an observed run takes one per sweep).
+    #[test]
+    fn observed_runs_report_each_steps_wall_loads_as_single_steps() {
+        let wall = |s: u64| (4.0 + 0.3 * (s as f64 * 0.004).sin(), 0.3 * 0.004 / 2e-4 * (s as f64 * 0.004).cos());
+        let key = |l: &WallLoads| [l.inner, l.outer].map(|w| (w.contacts, [w.fx, w.fy, w.normal].map(f64::to_bits)));
+        let bits = |sim: &Simulation| {
+            let st = &sim.state;
+            let mut b: Vec<u64> = st.pv.iter().flat_map(|d| d.0).map(f64::to_bits).collect();
+            b.extend(st.fx.iter().chain(&st.fy).map(|v| v.to_bits()));
+            b.extend([st.step, sim.nl.builds]);
+            b
+        };
+        for threads in [1, 2] {
+            let p = SimParams {
+                dt: 2e-4,
+                parallel_min_disks: if threads > 1 { 1 } else { usize::MAX },
+                ..SimParams::default()
+            };
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut single = Simulation::new(jumble(), p.clone()).unwrap();
+                single.setup_forces().unwrap();
+                let mut expected = Vec::new();
+                for s in 1..=600 {
+                    let (r, v) = wall(s);
+                    single.step(r, v).unwrap();
+                    expected.push((s, key(&single.wall_loads())));
+                }
+                let mut run = Simulation::new(jumble(), p).unwrap();
+                run.set_steps_per_sweep(6, 0).unwrap();
+                run.setup_forces().unwrap();
+                let mut seen = Vec::new();
+                for steps in [1, 299, 2, 298] {
+                    run.run_steps_observed(steps, wall, &mut |step, l| seen.push((step, key(l)))).unwrap();
+                }
+                assert!(expected.iter().any(|(_, k)| k[0].0 > 0), "the inner wall is touched");
+                assert!(seen == expected, "{threads} thread(s): other loads");
+                assert!(bits(&run) == bits(&single), "{threads} thread(s): other bits");
+                assert_eq!(run.sweep_stats().sweeps, 0);
+            });
         }
     }
 

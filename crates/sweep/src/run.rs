@@ -727,6 +727,16 @@ impl TaskSink for StoreSink<'_> {
         self.ctx.opts.stop.load(Ordering::SeqCst)
     }
 
+    fn observe_every(&self) -> Option<u64> {
+        // Every step a scalar or a frame is due at: the strides' greatest common divisor.
+        let exec = &self.ctx.loaded.file.execution;
+        let (mut a, mut b) = (exec.trajectory_stride.max(1), exec.frame_stride.max(1));
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        (exec.trajectory && self.trajectory_error.is_none()).then_some(a)
+    }
+
     fn observe(&mut self, phase: &kappa_protocol::Phase, sim: &Simulation) {
         if self.ctx.loaded.file.execution.trajectory
             && self.trajectory_error.is_none()
