@@ -146,11 +146,15 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
     sim.setup_forces().fail(Failure::Compute, "cannot compute the initial forces")?;
     let (mut inner, mut outer) = (LoadRange::new(), LoadRange::new());
     let t1 = Instant::now();
-    drive::drive(&mut sim, &drive_def, a.steps, |s| {
-        let l = s.wall_loads();
-        inner.add(&l.inner);
-        outer.add(&l.outer);
-    })?;
+    drive::drive(
+        &mut sim,
+        &drive_def,
+        a.steps,
+        Some(&mut |_, l| {
+            inner.add(&l.inner);
+            outer.add(&l.outer);
+        }),
+    )?;
     let seconds = t1.elapsed().as_secs_f64();
     let loads = sim.wall_loads();
     let kinetic = sim.state().kinetic_energy();

@@ -289,6 +289,6 @@ fn drive_data(a: &RunArgs) -> anyhow::Result<()> {
         ));
     }
     sim.setup_forces().fail(Failure::Compute, "cannot compute the initial forces")?;
-    drive::drive(&mut sim, &drive, a.steps, |_| {})?;
+    drive::drive(&mut sim, &drive, a.steps, None)?;
     write_table(&a.state, sim.state())
 }

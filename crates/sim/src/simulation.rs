@@ -254,8 +254,10 @@ impl Simulation {
         self.nl.build(&mut self.state, self.params.skin, self.params.sort_interval, parallel);
     }
 
+    /// Whether the passes run in parallel chunks: from `parallel_min_disks` disks on, when the
+    /// pool they run in has more than one thread (on one, the chunks only cost time).
     fn parallel(&self) -> bool {
-        self.state.len() >= self.params.parallel_min_disks
+        self.state.len() >= self.params.parallel_min_disks && rayon::current_num_threads() > 1
     }
 
     /// Rebuilds the list when a disk has moved more than half the skin since its build (or the
