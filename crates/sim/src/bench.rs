@@ -36,7 +36,7 @@ pub struct BenchResult {
 }
 
 /// CPU time consumed by the calling thread so far \[s\] (NaN where the kernel does not say).
-fn thread_cpu_seconds() -> f64 {
+pub fn thread_cpu_seconds() -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
         .ok()
         .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
