@@ -45,8 +45,19 @@ pub struct FireReport {
     pub converged: bool,
 }
 
-fn max_force(ev: &Evaluation) -> f64 {
-    ev.fx.iter().zip(&ev.fy).map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max)
+/// The largest `hypot(fx, fy)` over the disks \[force\], with `hypot` (a call into libm) only on
+/// the disks whose `fx^2 + fy^2` is within a relative 1e-12 of the largest: the others' norms
+/// are smaller (the square is within two roundings of the exact value, `hypot` within one).
+pub(crate) fn max_force(ev: &Evaluation) -> f64 {
+    let norm2 = |(a, b): (&f64, &f64)| a * a + b * b;
+    let largest = ev.fx.iter().zip(&ev.fy).map(norm2).fold(0.0, f64::max);
+    let floor = largest * (1.0 - 1e-12);
+    ev.fx
+        .iter()
+        .zip(&ev.fy)
+        .filter(|&f| !(norm2(f) < floor))
+        .map(|(a, b)| a.hypot(*b))
+        .fold(0.0, f64::max)
 }
 
 /// Minimizes the elastic energy at fixed box; leaves the final evaluation in `ev`.
@@ -66,6 +77,8 @@ pub fn minimize(disks: &mut PeriodicDisks, params: &FireParams, grid: &mut CellG
     for it in 0..params.max_iterations {
         let fmax = max_force(ev);
         if fmax < params.force_tolerance {
+            // The steps evaluate forces only: the stress and energy of where it stopped.
+            disks.evaluate(grid, ev)?;
             return Ok(FireReport {
                 iterations: it,
                 max_force: fmax,
@@ -110,12 +123,47 @@ pub fn minimize(disks: &mut PeriodicDisks, params: &FireParams, grid: &mut CellG
             disks.x[i] += dt * vx[i];
             disks.y[i] += dt * vy[i];
         }
-        disks.evaluate(grid, ev)?;
+        disks.evaluate_forces(grid, ev)?;
     }
+    disks.evaluate(grid, ev)?;
     let fmax = max_force(ev);
     Ok(FireReport {
         iterations: params.max_iterations,
         max_force: fmax,
         converged: fmax < params.force_tolerance,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `max_force` is the largest `hypot` over all disks, bit for bit, with near ties,
+    /// zeros, tiny and huge forces.
+    #[test]
+    fn max_force_is_the_largest_hypot() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for scale in [0.0, 1e-300, 1e-9, 1.0, 3e5, 1e200] {
+            for n in [1, 2, 7, 500] {
+                let mut ev = Evaluation::default();
+                for _ in 0..n {
+                    ev.fx.push(scale * u());
+                    ev.fy.push(scale * u());
+                }
+                // A near tie: the last disk's force, turned.
+                if let (Some(&a), Some(&b)) = (ev.fx.last(), ev.fy.last()) {
+                    ev.fx.push(b);
+                    ev.fy.push(a.next_up());
+                }
+                let expected = ev.fx.iter().zip(&ev.fy).map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max);
+                assert_eq!(max_force(&ev).to_bits(), expected.to_bits(), "scale {scale:e}, {n} disks");
+            }
+        }
+    }
 }

@@ -78,7 +78,7 @@ fn largest_stiffness(disks: &PeriodicDisks, grid: &mut CellGrid, ev: &mut Evalua
     disks.evaluate(grid, ev)?;
     let rmax = disks.radius.iter().copied().fold(0.0, f64::max);
     let zmax = ev.contacts.iter().copied().max().unwrap_or(0).max(1) as f64;
-    let fmax = ev.fx.iter().zip(&ev.fy).map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max);
+    let fmax = crate::fire::max_force(ev);
     // d from the largest force on one contact: F = K_n sqrt(R_eff) d^(3/2).
     let reff = rmax / 2.0;
     let d = (fmax.max(disks.kn * 1e-6) / (disks.kn * reff.sqrt())).powf(2.0 / 3.0).min(rmax);

@@ -37,8 +37,8 @@ impl PeriodicBox {
     /// The minimum-image separation of `(dx, dy)`.
     pub fn minimum_image(&self, dx: f64, dy: f64) -> (f64, f64) {
         let (mut sx, mut sy) = self.to_reduced(dx, dy);
-        sx -= sx.round();
-        sy -= sy.round();
+        sx -= round_half_away(sx);
+        sy -= round_half_away(sy);
         self.to_cartesian(sx, sy)
     }
 
@@ -56,6 +56,26 @@ impl PeriodicBox {
             xy: (1.0 + exx) * self.xy + exy * self.ly,
             ly: (1.0 + eyy) * self.ly,
         }
+    }
+}
+
+/// `x.round()` (halves away from zero, the sign of zero kept) without the call into libm
+/// that `f64::round` makes where the CPU's rounding instruction is not enabled: below 2^52
+/// the truncation through an integer is exact, and so is `x` minus it.
+#[inline]
+fn round_half_away(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = (x as i64 as f64).copysign(x);
+        let d = x - t;
+        if d >= 0.5 {
+            t + 1.0
+        } else if d <= -0.5 {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x.round()
     }
 }
 
@@ -139,19 +159,31 @@ impl PeriodicDisks {
 
     /// Computes forces, energy, stress and contact numbers into `out`.
     pub fn evaluate(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
+        self.evaluate_with::<true>(grid, out)
+    }
+
+    /// Computes the forces into `out` (what a minimization's steps need), the same bits as
+    /// [`Self::evaluate`]'s; energy, stress and contacts are left as they were.
+    pub fn evaluate_forces(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
+        self.evaluate_with::<false>(grid, out)
+    }
+
+    fn evaluate_with<const FULL: bool>(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
         let n = self.len();
         out.fx.clear();
         out.fx.resize(n, 0.0);
         out.fy.clear();
         out.fy.resize(n, 0.0);
-        out.contacts.clear();
-        out.contacts.resize(n, 0);
-        out.energy = 0.0;
+        if FULL {
+            out.contacts.clear();
+            out.contacts.resize(n, 0);
+            out.energy = 0.0;
+        }
         let range = 2.0 * self.radius.iter().copied().fold(0.0, f64::max);
         grid.build(self, range)?;
         let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
         let kn = self.kn;
-        grid.for_each_pair(|i, j| {
+        grid.for_each_near_pair(|i, j| {
             let (dx, dy) = self.cell.minimum_image(self.x[i] - self.x[j], self.y[i] - self.y[j]);
             let rsq = dx * dx + dy * dy;
             let radsum = self.radius[i] + self.radius[j];
@@ -168,20 +200,24 @@ impl PeriodicDisks {
             out.fy[i] += force * ny;
             out.fx[j] -= force * nx;
             out.fy[j] -= force * ny;
-            out.energy += 0.4 * kn * reff.sqrt() * overlap * overlap * overlap.sqrt();
-            // Virial: sigma = -(1/A) sum_pairs r_ij (x) f_ij with f_ij = force n on i.
-            sxx -= dx * force * nx;
-            syy -= dy * force * ny;
-            sxy -= dx * force * ny;
-            out.contacts[i] += 1;
-            out.contacts[j] += 1;
+            if FULL {
+                out.energy += 0.4 * kn * reff.sqrt() * overlap * overlap * overlap.sqrt();
+                // Virial: sigma = -(1/A) sum_pairs r_ij (x) f_ij with f_ij = force n on i.
+                sxx -= dx * force * nx;
+                syy -= dy * force * ny;
+                sxy -= dx * force * ny;
+                out.contacts[i] += 1;
+                out.contacts[j] += 1;
+            }
         });
-        let area = self.cell.area();
-        out.stress = Stress {
-            xx: sxx / area,
-            yy: syy / area,
-            xy: sxy / area,
-        };
+        if FULL {
+            let area = self.cell.area();
+            out.stress = Stress {
+                xx: sxx / area,
+                yy: syy / area,
+                xy: sxy / area,
+            };
+        }
         Ok(())
     }
 }
@@ -198,6 +234,36 @@ mod tests {
         // Crossing the top face shifts x by the tilt.
         let (dx, dy) = b.minimum_image(1.0, 7.5);
         assert!((dx - 0.0).abs() < 1e-12 && (dy + 0.5).abs() < 1e-12, "{dx} {dy}");
+    }
+
+    /// `round_half_away` is `f64::round`, bit for bit: halves, their neighbours, signed zeros,
+    /// integers, values from 2^52 on, infinities and NaN.
+    #[test]
+    fn round_half_away_is_f64_round() {
+        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994, 3.0, -7.0];
+        values.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 4503599627370496.0, -4503599627370497.0, 1e300, f64::MIN_POSITIVE]);
+        for k in -4000..4000 {
+            let v = f64::from(k) * 0.25;
+            values.extend([v, v.next_up(), v.next_down(), v * 1.0001, -v / 3.0]);
+        }
+        values.extend((0..60).map(|e| 2f64.powi(e) + 0.5));
+        for v in values {
+            assert_eq!(round_half_away(v).to_bits(), v.round().to_bits(), "{v:e}");
+        }
+    }
+
+    /// The forces of a minimization's steps are the full evaluation's, bit for bit.
+    #[test]
+    fn forces_alone_are_the_full_evaluations() {
+        let disks = crate::measure::random_packing(500, 0.88, (0.5, 0.7), 2e4, 9).unwrap();
+        let mut grid = CellGrid::default();
+        let (mut full, mut forces) = (Evaluation::default(), Evaluation::default());
+        disks.evaluate(&mut grid, &mut full).unwrap();
+        disks.evaluate_forces(&mut grid, &mut forces).unwrap();
+        assert!(full.contacts.iter().sum::<u32>() > 500);
+        let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&full.fx), bits(&forces.fx));
+        assert_eq!(bits(&full.fy), bits(&forces.fy));
     }
 
     #[test]
