@@ -20,7 +20,21 @@ pub struct CellGrid {
     wrapped: Vec<[f64; 3]>,
     /// The box's edge vectors `a = (lx, 0)`, `b = (xy, ly)`: `[lx, xy, ly]`.
     edges: [f64; 3],
+    /// The pairs that can touch ([`Self::near_pairs`]), `[i, j]` in the order of
+    /// [`Self::for_each_pair`], the positions they were listed at, and the box's bits, the
+    /// range's and the disk count then (`None`: not listed for the current cells).
+    near: Vec<[u32; 2]>,
+    listed_at: (Vec<f64>, Vec<f64>, Vec<f64>),
+    listed_for: Option<([u64; 3], u64, usize)>,
+    /// Listings of the near pairs so far.
+    pub(crate) listings: u64,
 }
+
+/// How much farther apart than their contact distance two disks may be when the near pairs
+/// are listed \[length\]: the list holds while no disk has moved by half of it (and none into
+/// another cell). A small skin: a minimization's late steps, most of them, move the disks by
+/// far less.
+const NEAR_SKIN: f64 = 0.05;
 
 /// How much closer than their contact distance two disks may look, as the grid places them,
 /// and still be handed on \[length\]: far above the round-off of the wrapped positions (about
@@ -42,20 +56,16 @@ impl CellGrid {
         }
         self.ncx = ncx;
         self.ncy = ncy;
+        self.listed_for = None;
         let n = disks.len();
         self.cell_of.clear();
         self.unsorted.clear();
         self.start.clear();
         self.start.resize(ncx * ncy + 1, 0);
         for i in 0..n {
-            let (mut sx, mut sy) = b.to_reduced(disks.x[i], disks.y[i]);
-            sx -= sx.floor();
-            sy -= sy.floor();
-            let cx = ((sx * ncx as f64) as usize).min(ncx - 1);
-            let cy = ((sy * ncy as f64) as usize).min(ncy - 1);
-            let c = cy * ncx + cx;
+            let (c, wrapped) = self.cell_index(disks, i);
             self.cell_of.push(c);
-            self.unsorted.push(b.to_cartesian(sx, sy));
+            self.unsorted.push(wrapped);
             self.start[c + 1] += 1;
         }
         for c in 0..ncx * ncy {
@@ -76,26 +86,79 @@ impl CellGrid {
         Ok(())
     }
 
+    /// The cell of disk `i` of `disks` in the grid's current layout, and its position wrapped
+    /// into the box.
+    fn cell_index(&self, disks: &PeriodicDisks, i: usize) -> (usize, (f64, f64)) {
+        let b = disks.cell;
+        let (ncx, ncy) = (self.ncx, self.ncy);
+        let (mut sx, mut sy) = b.to_reduced(disks.x[i], disks.y[i]);
+        sx -= sx.floor();
+        sy -= sy.floor();
+        let cx = ((sx * ncx as f64) as usize).min(ncx - 1);
+        let cy = ((sy * ncy as f64) as usize).min(ncy - 1);
+        (cy * ncx + cx, b.to_cartesian(sx, sy))
+    }
+
     /// Calls `f(i, j)` once for every unordered pair of disks in the same or adjacent cells.
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
         self.for_each_candidate(|k, l, _| f(self.order[k], self.order[l]));
     }
 
-    /// [`Self::for_each_pair`] without the pairs that are clearly apart: those whose
-    /// separation, as the cells place the two disks (their wrapped positions, the neighbour
-    /// cell's image), exceeds the sum of their radii by more than [`NEAR_SLACK`]. Every pair
-    /// closer than its contact distance is still handed on, in the same order, so a sum over
-    /// the pairs that touch is the same, bit for bit; the others cost a few operations
-    /// instead of a minimum image.
-    pub fn for_each_near_pair(&self, mut f: impl FnMut(usize, usize)) {
+    /// The pairs of [`Self::for_each_pair`] for `disks` (cells at least `range` wide) that
+    /// can touch, as `[i, j]` in its order: every pair closer than its contact distance is
+    /// there, in the same order, so a sum over the pairs that touch is the same, bit for bit,
+    /// and most pairs apart are not. The list is that of the last call while it is sure to
+    /// hold: the same box, range and radii, none of the disks moved by half of [`NEAR_SKIN`] since it was
+    /// made (the pairs apart by less than their contact distance plus the skin) nor into
+    /// another cell (which would change the order); else the disks are sorted into cells again
+    /// and it is made anew.
+    pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&[[u32; 2]], ModuliError> {
+        if !self.near_pairs_hold(disks, range) {
+            self.build(disks, range)?;
+            self.list_near_pairs(disks, range);
+        }
+        Ok(&self.near)
+    }
+
+    fn near_pairs_hold(&self, disks: &PeriodicDisks, range: f64) -> bool {
+        let b = disks.cell;
+        if self.listed_for != Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len())) {
+            return false;
+        }
+        let (x0, y0, r0) = &self.listed_at;
+        if *r0 != disks.radius {
+            return false;
+        }
+        let limit = 0.25 * NEAR_SKIN * NEAR_SKIN;
+        (0..disks.len()).all(|i| {
+            let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
+            // (Negated: a position that is not a number relists.)
+            !(dx * dx + dy * dy > limit) && dx.is_finite() && dy.is_finite() && self.cell_index(disks, i).0 == self.cell_of[i]
+        })
+    }
+
+    /// Lists the near pairs of the cells just built: those whose separation, as the cells
+    /// place the two disks (their wrapped positions, the neighbour cell's image), is below
+    /// the sum of their radii plus [`NEAR_SKIN`] and [`NEAR_SLACK`].
+    fn list_near_pairs(&mut self, disks: &PeriodicDisks, range: f64) {
+        let mut near = std::mem::take(&mut self.near);
+        near.clear();
         self.for_each_candidate(|k, l, shift| {
             let (p, q) = (&self.wrapped[k], &self.wrapped[l]);
             let (dx, dy) = (p[0] - q[0] - shift[0], p[1] - q[1] - shift[1]);
-            let reach = p[2] + q[2] + NEAR_SLACK;
+            let reach = p[2] + q[2] + NEAR_SKIN + NEAR_SLACK;
             if dx * dx + dy * dy < reach * reach {
-                f(self.order[k], self.order[l]);
+                near.push([self.order[k] as u32, self.order[l] as u32]);
             }
         });
+        self.near = near;
+        let (x0, y0, r0) = &mut self.listed_at;
+        x0.clone_from(&disks.x);
+        y0.clone_from(&disks.y);
+        r0.clone_from(&disks.radius);
+        let b = disks.cell;
+        self.listed_for = Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len()));
+        self.listings += 1;
     }
 
     /// Calls `f(k, l, shift)` for every unordered pair of entries `k`, `l` of `order` in the
@@ -177,8 +240,9 @@ mod tests {
 
     /// The near pairs are the pairs of `for_each_pair`, in its order, less some that do not
     /// touch: every pair closer than its contact distance (by the minimum image) is among
-    /// them, in a sheared box, with disks of two radii placed up to two boxes outside it,
-    /// and most pairs apart are not.
+    /// them, in a sheared box, with disks of two radii placed up to two boxes outside it; and
+    /// so they stay while the list is kept (small moves) and when it is made again (a move
+    /// by more than half the skin, a disk into another cell, another box).
     #[test]
     fn near_pairs_are_the_touching_pairs_in_the_same_order() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -192,23 +256,43 @@ mod tests {
             y.push(cy);
             radius.push(if k % 2 == 0 { 0.5 } else { 0.7 });
         }
-        let disks = PeriodicDisks { cell, x, y, radius, kn: 1.0 };
+        let mut disks = PeriodicDisks { cell, x, y, radius, kn: 1.0 };
         let mut grid = CellGrid::default();
-        grid.build(&disks, 1.4).unwrap();
-        let (mut all, mut near) = (Vec::new(), Vec::new());
-        grid.for_each_pair(|i, j| all.push((i, j)));
-        grid.for_each_near_pair(|i, j| near.push((i, j)));
-        let touching = |&(i, j): &(usize, usize)| {
-            let (dx, dy) = cell.minimum_image(disks.x[i] - disks.x[j], disks.y[i] - disks.y[j]);
-            let radsum = disks.radius[i] + disks.radius[j];
-            dx * dx + dy * dy < radsum * radsum
+        let check = |disks: &PeriodicDisks, grid: &mut CellGrid| {
+            let near: Vec<(usize, usize)> = grid.near_pairs(disks, 1.4).unwrap().iter().map(|&[i, j]| (i as usize, j as usize)).collect();
+            let mut fresh = CellGrid::default();
+            fresh.build(disks, 1.4).unwrap();
+            let mut all = Vec::new();
+            fresh.for_each_pair(|i, j| all.push((i, j)));
+            let touching = |&(i, j): &(usize, usize)| {
+                let (dx, dy) = disks.cell.minimum_image(disks.x[i] - disks.x[j], disks.y[i] - disks.y[j]);
+                let radsum = disks.radius[i] + disks.radius[j];
+                dx * dx + dy * dy < radsum * radsum
+            };
+            let touch: Vec<_> = all.iter().copied().filter(touching).collect();
+            assert!(touch.len() > 50, "{} touching pairs", touch.len());
+            assert_eq!(near.iter().copied().filter(touching).collect::<Vec<_>>(), touch, "every touching pair, in order");
+            assert!(all.len() > 2 * near.len(), "{} pairs, {} near", all.len(), near.len());
         };
-        let kept: Vec<_> = all.iter().copied().filter(|p| near.contains(p)).collect();
-        assert_eq!(kept, near, "a subsequence of the pairs, in their order");
-        let touch: Vec<_> = all.iter().copied().filter(touching).collect();
-        assert!(touch.len() > 50, "{} touching pairs", touch.len());
-        assert_eq!(near.iter().copied().filter(touching).collect::<Vec<_>>(), touch, "every touching pair");
-        assert!(near.len() < touch.len() + touch.len() / 10, "{} near pairs for {} touching", near.len(), touch.len());
-        assert!(all.len() > 3 * near.len(), "{} pairs, {} near", all.len(), near.len());
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, 1);
+        // Moves well inside the skin keep the list unless a disk changed cells.
+        for step in 0..20 {
+            for i in 0..n {
+                disks.x[i] += 1e-3 * (u() - 0.5);
+                disks.y[i] += 1e-3 * (u() - 0.5);
+            }
+            check(&disks, &mut grid);
+            assert!(grid.listings <= 2 + step, "{} listings", grid.listings);
+        }
+        let kept = grid.listings;
+        assert!(kept < 12, "the list kept through most of the small moves: {kept} listings in 21 calls");
+        // One disk moved by more than half the skin; then another box.
+        disks.x[7] += 0.03;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 1);
+        disks.deform(1e-3, 2e-3, -1e-3);
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 2);
     }
 }

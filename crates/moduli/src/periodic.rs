@@ -180,15 +180,15 @@ impl PeriodicDisks {
             out.energy = 0.0;
         }
         let range = 2.0 * self.radius.iter().copied().fold(0.0, f64::max);
-        grid.build(self, range)?;
         let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
         let kn = self.kn;
-        grid.for_each_near_pair(|i, j| {
+        for &[i, j] in grid.near_pairs(self, range)? {
+            let (i, j) = (i as usize, j as usize);
             let (dx, dy) = self.cell.minimum_image(self.x[i] - self.x[j], self.y[i] - self.y[j]);
             let rsq = dx * dx + dy * dy;
             let radsum = self.radius[i] + self.radius[j];
             if rsq >= radsum * radsum {
-                return;
+                continue;
             }
             let r = rsq.sqrt();
             let overlap = radsum - r;
@@ -209,7 +209,7 @@ impl PeriodicDisks {
                 out.contacts[i] += 1;
                 out.contacts[j] += 1;
             }
-        });
+        }
         if FULL {
             let area = self.cell.area();
             out.stress = Stress {
