@@ -25,6 +25,9 @@ pub struct CellGrid {
     /// range's and the disk count then (`None`: not listed for the current cells).
     near: Vec<[u32; 2]>,
     listed_at: (Vec<f64>, Vec<f64>, Vec<f64>),
+    /// Per disk, the squared distance it may move from where the list was made and keep it:
+    /// half the skin, or less near a face of its cell.
+    allowed: Vec<f64>,
     listed_for: Option<([u64; 3], u64, usize)>,
     /// Listings of the near pairs so far.
     pub(crate) listings: u64,
@@ -108,10 +111,10 @@ impl CellGrid {
     /// can touch, as `[i, j]` in its order: every pair closer than its contact distance is
     /// there, in the same order, so a sum over the pairs that touch is the same, bit for bit,
     /// and most pairs apart are not. The list is that of the last call while it is sure to
-    /// hold: the same box, range and radii, none of the disks moved by half of [`NEAR_SKIN`] since it was
-    /// made (the pairs apart by less than their contact distance plus the skin) nor into
-    /// another cell (which would change the order); else the disks are sorted into cells again
-    /// and it is made anew.
+    /// hold: the same box, range and radii, none of the disks moved by half of [`NEAR_SKIN`]
+    /// since it was made (the pairs apart by less than their contact distance plus the skin)
+    /// nor so close to a face of its cell that it might have crossed it (which would change
+    /// the order); else the disks are sorted into cells again and it is made anew.
     pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&[[u32; 2]], ModuliError> {
         if !self.near_pairs_hold(disks, range) {
             self.build(disks, range)?;
@@ -129,12 +132,29 @@ impl CellGrid {
         if *r0 != disks.radius {
             return false;
         }
-        let limit = 0.25 * NEAR_SKIN * NEAR_SKIN;
         (0..disks.len()).all(|i| {
             let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
             // (Negated: a position that is not a number relists.)
-            !(dx * dx + dy * dy > limit) && dx.is_finite() && dy.is_finite() && self.cell_index(disks, i).0 == self.cell_of[i]
+            !(dx * dx + dy * dy > self.allowed[i])
         })
+    }
+
+    /// The squared distance disk `i` of `disks` (in the cells just built) may move and stay
+    /// within half the skin and in its cell: a move by `d` changes its reduced coordinates by
+    /// at most `d (1 + |xy| / ly) / lx` and `d / ly`; the margin from the cell's faces is
+    /// shrunk far beyond the round-off of the reduced coordinates.
+    fn allowed_move(&self, disks: &PeriodicDisks, i: usize) -> f64 {
+        let b = disks.cell;
+        let (ncx, ncy) = (self.ncx as f64, self.ncy as f64);
+        let (mut sx, mut sy) = b.to_reduced(disks.x[i], disks.y[i]);
+        sx -= sx.floor();
+        sy -= sy.floor();
+        let c = self.cell_of[i];
+        let (fx, fy) = (sx * ncx - (c % self.ncx) as f64, sy * ncy - (c / self.ncx) as f64);
+        let to_x = fx.min(1.0 - fx) / ncx * b.lx / (1.0 + b.xy.abs() / b.ly);
+        let to_y = fy.min(1.0 - fy) / ncy * b.ly;
+        let d = (to_x.min(to_y) * (1.0 - 1e-6) - 1e-9).clamp(0.0, 0.5 * NEAR_SKIN);
+        d * d
     }
 
     /// Lists the near pairs of the cells just built: those whose separation, as the cells
@@ -156,6 +176,10 @@ impl CellGrid {
         x0.clone_from(&disks.x);
         y0.clone_from(&disks.y);
         r0.clone_from(&disks.radius);
+        let mut allowed = std::mem::take(&mut self.allowed);
+        allowed.clear();
+        allowed.extend((0..disks.len()).map(|i| self.allowed_move(disks, i)));
+        self.allowed = allowed;
         let b = disks.cell;
         self.listed_for = Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len()));
         self.listings += 1;
@@ -279,14 +303,26 @@ mod tests {
         // Moves well inside the skin keep the list unless a disk changed cells.
         for step in 0..20 {
             for i in 0..n {
-                disks.x[i] += 1e-3 * (u() - 0.5);
-                disks.y[i] += 1e-3 * (u() - 0.5);
+                disks.x[i] += 1e-5 * (u() - 0.5);
+                disks.y[i] += 1e-5 * (u() - 0.5);
             }
             check(&disks, &mut grid);
             assert!(grid.listings <= 2 + step, "{} listings", grid.listings);
         }
         let kept = grid.listings;
-        assert!(kept < 12, "the list kept through most of the small moves: {kept} listings in 21 calls");
+        assert!(kept < 6, "the list kept through most of the small moves: {kept} listings in 21 calls");
+        // A disk just inside a face of its cell, listed; then just across it.
+        let (_, sy) = disks.cell.to_reduced(disks.x[11], disks.y[11]);
+        let sy = sy - sy.floor();
+        (disks.x[11], disks.y[11]) = disks.cell.to_cartesian(1.0 / grid.ncx as f64 - 1e-9, sy);
+        check(&disks, &mut grid);
+        let cell = grid.cell_of[11];
+        let before = grid.listings;
+        disks.x[11] += 1e-7;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, before + 1);
+        assert_ne!(grid.cell_of[11], cell, "the disk is in the next cell");
+        let kept = grid.listings;
         // One disk moved by more than half the skin; then another box.
         disks.x[7] += 0.03;
         check(&disks, &mut grid);
