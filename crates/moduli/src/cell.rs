@@ -295,7 +295,11 @@ mod tests {
             };
             let touch: Vec<_> = all.iter().copied().filter(touching).collect();
             assert!(touch.len() > 50, "{} touching pairs", touch.len());
-            assert_eq!(near.iter().copied().filter(touching).collect::<Vec<_>>(), touch, "every touching pair, in order");
+            assert_eq!(
+                near.iter().copied().filter(touching).collect::<Vec<_>>(),
+                touch,
+                "every touching pair, in order"
+            );
             assert!(all.len() > 2 * near.len(), "{} pairs, {} near", all.len(), near.len());
         };
         check(&disks, &mut grid);

@@ -241,7 +241,15 @@ mod tests {
     #[test]
     fn round_half_away_is_f64_round() {
         let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994, 3.0, -7.0];
-        values.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 4503599627370496.0, -4503599627370497.0, 1e300, f64::MIN_POSITIVE]);
+        values.extend([
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            4503599627370496.0,
+            -4503599627370497.0,
+            1e300,
+            f64::MIN_POSITIVE,
+        ]);
         for k in -4000..4000 {
             let v = f64::from(k) * 0.25;
             values.extend([v, v.next_up(), v.next_down(), v * 1.0001, -v / 3.0]);

@@ -80,17 +80,27 @@ fn main() {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let (mut bench, mut runs, mut single) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..repeats {
-        let b = pool.install(|| bench_state_with(packing.clone(), sim.clone(), 2000, 1, Kernel::detect())).expect("bench");
+        let b = pool
+            .install(|| bench_state_with(packing.clone(), sim.clone(), 2000, 1, Kernel::detect()))
+            .expect("bench");
         bench.push(n as f64 * b.steps as f64 / b.cpu_seconds);
         for (stepping, out) in [(Stepping::default(), &mut runs), (Stepping::Single, &mut single)] {
             let mut clock = MeasureClock::default();
-            let mut runner = TaskRunner::start(spec.clone(), packing.clone()).expect("task").with_stepping(stepping).expect("stepping");
+            let mut runner = TaskRunner::start(spec.clone(), packing.clone())
+                .expect("task")
+                .with_stepping(stepping)
+                .expect("stepping");
             let steps = runner.timing().steps_per_period * u64::from(spec.protocol.measure_cycles);
             pool.install(|| runner.run(&mut clock)).expect("run");
             out.push(n as f64 * steps as f64 / clock.cpu);
             eprintln!("{stepping:?}: measurement {steps} steps, {:.3} s CPU, {:.3} s wall", clock.cpu, clock.wall);
         }
-        eprintln!("bench {:.4e}, runs {:.4e}, single {:.4e} particle-steps/s", bench.last().unwrap(), runs.last().unwrap(), single.last().unwrap());
+        eprintln!(
+            "bench {:.4e}, runs {:.4e}, single {:.4e} particle-steps/s",
+            bench.last().unwrap(),
+            runs.last().unwrap(),
+            single.last().unwrap()
+        );
     }
     let ratio = |a: &[f64], b: &[f64]| median(a.iter().zip(b).map(|(x, y)| x / y).collect());
     println!(

@@ -427,8 +427,7 @@ impl TaskRunner {
         };
         let mut state = packing;
         state.step = 0;
-        let stepping = Stepping::default();
-        let sim = stepping.simulation(state.clone(), sim_params).map_err(|e| invalid(e.to_string()))?;
+        let task = spec.task_id.clone();
         let ckpt = Checkpoint {
             format: CHECKPOINT_FORMAT,
             spec,
@@ -439,13 +438,7 @@ impl TaskRunner {
             result,
             measure: MeasureProgress::default(),
         };
-        Ok(Self {
-            ckpt,
-            sim,
-            timing,
-            rin0,
-            stepping,
-        })
+        Self::assemble(ckpt, timing, sim_params, rin0).map_err(|e| TaskError::Invalid { task, message: e.to_string() })
     }
 
     /// Resumes from a checkpoint; `spec` must be the checkpoint's.
@@ -459,9 +452,15 @@ impl TaskRunner {
         let timing = Timing::new(spec, ckpt.state.r_out)?;
         let mut sim_params = spec.sim.clone();
         sim_params.dt = timing.dt;
-        let stepping = Stepping::default();
-        let sim = stepping.simulation(ckpt.state.clone(), sim_params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
         let rin0 = ckpt.result.r_in_ref;
+        Self::assemble(ckpt, timing, sim_params, rin0).map_err(|e| TaskError::Checkpoint(e.to_string()))
+    }
+
+    /// A runner of `ckpt`, its simulator built from the checkpoint's state, with the default
+    /// stepping.
+    fn assemble(ckpt: Checkpoint, timing: Timing, params: SimParams, rin0: f64) -> Result<Self, SimError> {
+        let stepping = Stepping::default();
+        let sim = stepping.simulation(ckpt.state.clone(), params)?;
         Ok(Self {
             ckpt,
             sim,
@@ -503,7 +502,10 @@ impl TaskRunner {
     fn save(&mut self, sink: &mut dyn TaskSink) -> Result<(), TaskError> {
         self.ckpt.state = self.sim.state().clone();
         let params = self.sim.params().clone();
-        self.sim = self.stepping.simulation(self.ckpt.state.clone(), params).map_err(|e| TaskError::Checkpoint(e.to_string()))?;
+        self.sim = self
+            .stepping
+            .simulation(self.ckpt.state.clone(), params)
+            .map_err(|e| TaskError::Checkpoint(e.to_string()))?;
         sink.checkpoint(&self.ckpt)?;
         sink.event(TaskEvent::Checkpointed);
         Ok(())
@@ -731,7 +733,10 @@ impl TaskRunner {
             }
             // On to the next sample, checkpoint, progress report or the end, whichever is first.
             let next_sample = if step < start { start } else { step + m - (step - start) % m };
-            let to = next_sample.min((step / every + 1) * every).min((step / PROGRESS_EVERY + 1) * PROGRESS_EVERY).min(total);
+            let to = next_sample
+                .min((step / every + 1) * every)
+                .min((step / PROGRESS_EVERY + 1) * PROGRESS_EVERY)
+                .min(total);
             // Each step's inner-wall contacts, once past the transient (`to <= start` before).
             let mp = &mut self.ckpt.measure;
             let mut wall = |state_step: u64, loads: &WallLoads| {

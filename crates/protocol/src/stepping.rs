@@ -57,7 +57,13 @@ pub(crate) struct Watch<'a> {
 }
 
 /// Advances `sim` by `steps` steps of `drive` with `stepping`, calling `watch` where due.
-pub(crate) fn advance(sim: &mut Simulation, stepping: Stepping, drive: &OscillatingDrive, steps: u64, watch: &mut Watch<'_>) -> std::result::Result<(), SimError> {
+pub(crate) fn advance(
+    sim: &mut Simulation,
+    stepping: Stepping,
+    drive: &OscillatingDrive,
+    steps: u64,
+    watch: &mut Watch<'_>,
+) -> std::result::Result<(), SimError> {
     let end = sim.state().step + steps;
     while sim.state().step < end {
         let now = sim.state().step;

@@ -275,7 +275,10 @@ fn a_task_driven_in_runs_of_steps_is_the_task_driven_step_by_step() {
     for (stepping, every) in [(Stepping::default(), None), (sweeps, None), (sweeps, Some(7)), (Stepping::default(), Some(50))] {
         let (runs, sink, _) = drive(stepping, every);
         assert!(runs == single, "{stepping:?}, observed every {every:?}: another result");
-        assert!(sink.checkpoints == single_sink.checkpoints, "{stepping:?}, observed every {every:?}: other checkpoints");
+        assert!(
+            sink.checkpoints == single_sink.checkpoints,
+            "{stepping:?}, observed every {every:?}: other checkpoints"
+        );
         let expected: Vec<_> = single_sink.seen.iter().filter(|s| every.is_some_and(|e| s.0.is_multiple_of(e))).collect();
         assert!(!expected.is_empty() || every.is_none());
         assert!(sink.seen.iter().eq(expected), "{stepping:?}, observed every {every:?}: other observations");
