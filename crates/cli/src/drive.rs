@@ -2,7 +2,7 @@
 //! ([`OscillatingDrive::run`]), optionally with each step's wall loads; the bits are those of
 //! one run of all the steps.
 
-use kappa_sim::{OscillatingDrive, Simulation, WallLoads};
+use kappa_sim::{LoadObserver, OscillatingDrive, Simulation};
 
 use crate::exit::{Fail, Failure};
 use crate::progress;
@@ -13,7 +13,7 @@ const STEPS_PER_UPDATE: u64 = 4096;
 
 /// Advances `sim` by `steps` drive steps, calling `loads(step, wall_loads)` after each step's
 /// forces when given.
-pub fn drive(sim: &mut Simulation, drive: &OscillatingDrive, steps: u64, mut loads: Option<&mut dyn FnMut(u64, &WallLoads)>) -> anyhow::Result<()> {
+pub fn drive(sim: &mut Simulation, drive: &OscillatingDrive, steps: u64, mut loads: Option<LoadObserver<'_>>) -> anyhow::Result<()> {
     let pb = progress::bar(steps, "drive");
     let mut done = 0;
     while done < steps {

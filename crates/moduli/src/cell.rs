@@ -134,8 +134,8 @@ impl CellGrid {
         }
         (0..disks.len()).all(|i| {
             let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
-            // (Negated: a position that is not a number relists.)
-            !(dx * dx + dy * dy > self.allowed[i])
+            // (False for a position that is not a number: it relists.)
+            dx * dx + dy * dy <= self.allowed[i]
         })
     }
 

@@ -48,6 +48,8 @@ pub struct FireReport {
 /// The largest `hypot(fx, fy)` over the disks \[force\], with `hypot` (a call into libm) only on
 /// the disks whose `fx^2 + fy^2` is within a relative 1e-12 of the largest: the others' norms
 /// are smaller (the square is within two roundings of the exact value, `hypot` within one).
+// `!(norm2 < floor)` keeps a disk whose square is NaN (hypot(inf, NaN) is inf).
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub(crate) fn max_force(ev: &Evaluation) -> f64 {
     let norm2 = |(a, b): (&f64, &f64)| a * a + b * b;
     let largest = ev.fx.iter().zip(&ev.fy).map(norm2).fold(0.0, f64::max);

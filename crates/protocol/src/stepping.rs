@@ -4,7 +4,7 @@
 //! are checked against). Both give the same bits.
 
 use kappa_sim::simulation::{STEPS_PER_SWEEP, SWEEP_MIN_DISKS};
-use kappa_sim::{OscillatingDrive, Result, SimError, SimParams, Simulation, State, WallLoads};
+use kappa_sim::{LoadObserver, OscillatingDrive, Result, SimError, SimParams, Simulation, State};
 
 use crate::phase::Phase;
 
@@ -53,7 +53,7 @@ pub(crate) struct Watch<'a> {
     pub phase: &'a Phase,
     pub every: Option<u64>,
     pub observe: &'a mut dyn FnMut(&Phase, &Simulation),
-    pub loads: Option<&'a mut dyn FnMut(u64, &WallLoads)>,
+    pub loads: Option<LoadObserver<'a>>,
 }
 
 /// Advances `sim` by `steps` steps of `drive` with `stepping`, calling `watch` where due.

@@ -8,7 +8,7 @@
 //! `f64::sin` calls the platform libm, glibc on Linux, as LAMMPS does).
 
 use crate::error::{Result, SimError};
-use crate::simulation::{Simulation, WallLoads};
+use crate::simulation::{LoadObserver, Simulation};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -96,7 +96,7 @@ impl OscillatingDrive {
     }
 
     /// [`Self::run`], with each step's wall loads to `loads` ([`Simulation::run_steps_observed`]).
-    pub fn run_observed(&self, sim: &mut Simulation, steps: u64, loads: &mut dyn FnMut(u64, &WallLoads)) -> Result<()> {
+    pub fn run_observed(&self, sim: &mut Simulation, steps: u64, loads: LoadObserver<'_>) -> Result<()> {
         sim.run_steps_observed(steps, |step| (self.radius(step), self.radial_velocity(step)), loads)
     }
 }

@@ -61,7 +61,7 @@ pub use fire::{FireParams, FireReport, ROUND_OFF_CHECK, StopReason, minimize};
 pub use kernel::Kernel;
 pub use packing::{ContactStats, PHI_MAX, PackingParams, PackingReport, contact_stats, outer_radius, prepare_packing};
 pub use params::{SimParams, WallModel};
-pub use simulation::{Contacts, ForceMode, Simulation, SweepStats, WallLoad, WallLoads};
+pub use simulation::{Contacts, ForceMode, LoadObserver, Simulation, SweepStats, WallLoad, WallLoads};
 pub use state::{DiskRecord, State};
 pub use stress::{BandStress, DiskVirials, band_stress, disk_virials};
 pub use timestep::{ContactTime, check_time_step, contact_time, default_time_step};

@@ -51,6 +51,10 @@ pub struct WallLoads {
     pub outer: WallLoad,
 }
 
+/// What a run calls after each step's force evaluation with the step count and the walls'
+/// loads ([`Simulation::run_steps_observed`]).
+pub type LoadObserver<'a> = &'a mut dyn FnMut(u64, &WallLoads);
+
 /// Which parts of the force field an evaluation includes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ForceMode {
@@ -587,11 +591,11 @@ impl Simulation {
     /// measurement's per-step wall contacts without a pass of its own. A sweep of several steps
     /// keeps only its first step's loads, so such a run takes one step per sweep (the fused
     /// force pass); the bits are those of [`Simulation::run_steps`].
-    pub fn run_steps_observed<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, wall: F, loads: &mut dyn FnMut(u64, &WallLoads)) -> Result<()> {
+    pub fn run_steps_observed<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, wall: F, loads: LoadObserver<'_>) -> Result<()> {
         self.run_with(steps, wall, Some(loads))
     }
 
-    fn run_with<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F, loads: Option<&mut dyn FnMut(u64, &WallLoads)>) -> Result<()> {
+    fn run_with<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, mut wall: F, loads: Option<LoadObserver<'_>>) -> Result<()> {
         if steps == 0 {
             return Ok(());
         }
@@ -612,7 +616,7 @@ impl Simulation {
         steps: u64,
         mut wall: F,
         schedule: &mut WallSchedule,
-        mut observe: Option<&mut dyn FnMut(u64, &WallLoads)>,
+        mut observe: Option<LoadObserver<'_>>,
     ) -> Result<()> {
         let (r_in, v_in) = schedule.get(self.state.step + 1, &mut wall);
         check_inner_wall(r_in, v_in, self.state.r_out)?;
