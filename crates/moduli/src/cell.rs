@@ -14,7 +14,35 @@ pub struct CellGrid {
     /// Disk indices sorted by cell.
     order: Vec<usize>,
     cell_of: Vec<usize>,
+    /// Per disk, its position wrapped into the box \[length\].
+    unsorted: Vec<(f64, f64)>,
+    /// Per entry of `order`: the disk's position wrapped into the box \[length\] and its radius.
+    wrapped: Vec<[f64; 3]>,
+    /// The box's edge vectors `a = (lx, 0)`, `b = (xy, ly)`: `[lx, xy, ly]`.
+    edges: [f64; 3],
+    /// The pairs that can touch ([`Self::near_pairs`]), `[i, j]` in the order of
+    /// [`Self::for_each_pair`], the positions they were listed at, and the box's bits, the
+    /// range's and the disk count then (`None`: not listed for the current cells).
+    near: Vec<[u32; 2]>,
+    listed_at: (Vec<f64>, Vec<f64>, Vec<f64>),
+    /// Per disk, the squared distance it may move from where the list was made and keep it:
+    /// half the skin, or less near a face of its cell.
+    allowed: Vec<f64>,
+    listed_for: Option<([u64; 3], u64, usize)>,
+    /// Listings of the near pairs so far.
+    pub(crate) listings: u64,
 }
+
+/// How much farther apart than their contact distance two disks may be when the near pairs
+/// are listed \[length\]: the list holds while no disk has moved by half of it (and none into
+/// another cell). A small skin: a minimization's late steps, most of them, move the disks by
+/// far less.
+const NEAR_SKIN: f64 = 0.05;
+
+/// How much closer than their contact distance two disks may look, as the grid places them,
+/// and still be handed on \[length\]: far above the round-off of the wrapped positions (about
+/// 1e-14 of the box), far below any separation that matters.
+const NEAR_SLACK: f64 = 1e-6;
 
 impl CellGrid {
     /// Sorts the disks into cells at least `range` wide in every direction.
@@ -31,18 +59,16 @@ impl CellGrid {
         }
         self.ncx = ncx;
         self.ncy = ncy;
+        self.listed_for = None;
         let n = disks.len();
         self.cell_of.clear();
+        self.unsorted.clear();
         self.start.clear();
         self.start.resize(ncx * ncy + 1, 0);
         for i in 0..n {
-            let (mut sx, mut sy) = b.to_reduced(disks.x[i], disks.y[i]);
-            sx -= sx.floor();
-            sy -= sy.floor();
-            let cx = ((sx * ncx as f64) as usize).min(ncx - 1);
-            let cy = ((sy * ncy as f64) as usize).min(ncy - 1);
-            let c = cy * ncx + cx;
+            let (c, wrapped) = self.cell_index(disks, i);
             self.cell_of.push(c);
+            self.unsorted.push(wrapped);
             self.start[c + 1] += 1;
         }
         for c in 0..ncx * ncy {
@@ -50,35 +76,139 @@ impl CellGrid {
         }
         self.order.clear();
         self.order.resize(n, 0);
+        self.wrapped.clear();
+        self.wrapped.resize(n, [0.0; 3]);
         let mut fill = self.start.clone();
         for (i, &c) in self.cell_of.iter().enumerate() {
+            let (wx, wy) = self.unsorted[i];
             self.order[fill[c]] = i;
+            self.wrapped[fill[c]] = [wx, wy, disks.radius[i]];
             fill[c] += 1;
         }
+        self.edges = [b.lx, b.xy, b.ly];
         Ok(())
+    }
+
+    /// The cell of disk `i` of `disks` in the grid's current layout, and its position wrapped
+    /// into the box.
+    fn cell_index(&self, disks: &PeriodicDisks, i: usize) -> (usize, (f64, f64)) {
+        let b = disks.cell;
+        let (ncx, ncy) = (self.ncx, self.ncy);
+        let (mut sx, mut sy) = b.to_reduced(disks.x[i], disks.y[i]);
+        sx -= sx.floor();
+        sy -= sy.floor();
+        let cx = ((sx * ncx as f64) as usize).min(ncx - 1);
+        let cy = ((sy * ncy as f64) as usize).min(ncy - 1);
+        (cy * ncx + cx, b.to_cartesian(sx, sy))
     }
 
     /// Calls `f(i, j)` once for every unordered pair of disks in the same or adjacent cells.
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
+        self.for_each_candidate(|k, l, _| f(self.order[k], self.order[l]));
+    }
+
+    /// The pairs of [`Self::for_each_pair`] for `disks` (cells at least `range` wide) that
+    /// can touch, as `[i, j]` in its order: every pair closer than its contact distance is
+    /// there, in the same order, so a sum over the pairs that touch is the same, bit for bit,
+    /// and most pairs apart are not. The list is that of the last call while it is sure to
+    /// hold: the same box, range and radii, none of the disks moved by half of [`NEAR_SKIN`]
+    /// since it was made (the pairs apart by less than their contact distance plus the skin)
+    /// nor so close to a face of its cell that it might have crossed it (which would change
+    /// the order); else the disks are sorted into cells again and it is made anew.
+    pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&[[u32; 2]], ModuliError> {
+        if !self.near_pairs_hold(disks, range) {
+            self.build(disks, range)?;
+            self.list_near_pairs(disks, range);
+        }
+        Ok(&self.near)
+    }
+
+    fn near_pairs_hold(&self, disks: &PeriodicDisks, range: f64) -> bool {
+        let b = disks.cell;
+        if self.listed_for != Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len())) {
+            return false;
+        }
+        let (x0, y0, r0) = &self.listed_at;
+        if *r0 != disks.radius {
+            return false;
+        }
+        (0..disks.len()).all(|i| {
+            let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
+            // (False for a position that is not a number: it relists.)
+            dx * dx + dy * dy <= self.allowed[i]
+        })
+    }
+
+    /// The squared distance disk `i` of `disks` (in the cells just built) may move and stay
+    /// within half the skin and in its cell: a move by `d` changes its reduced coordinates by
+    /// at most `d (1 + |xy| / ly) / lx` and `d / ly`; the margin from the cell's faces is
+    /// shrunk far beyond the round-off of the reduced coordinates.
+    fn allowed_move(&self, disks: &PeriodicDisks, i: usize) -> f64 {
+        let b = disks.cell;
+        let (ncx, ncy) = (self.ncx as f64, self.ncy as f64);
+        let (mut sx, mut sy) = b.to_reduced(disks.x[i], disks.y[i]);
+        sx -= sx.floor();
+        sy -= sy.floor();
+        let c = self.cell_of[i];
+        let (fx, fy) = (sx * ncx - (c % self.ncx) as f64, sy * ncy - (c / self.ncx) as f64);
+        let to_x = fx.min(1.0 - fx) / ncx * b.lx / (1.0 + b.xy.abs() / b.ly);
+        let to_y = fy.min(1.0 - fy) / ncy * b.ly;
+        let d = (to_x.min(to_y) * (1.0 - 1e-6) - 1e-9).clamp(0.0, 0.5 * NEAR_SKIN);
+        d * d
+    }
+
+    /// Lists the near pairs of the cells just built: those whose separation, as the cells
+    /// place the two disks (their wrapped positions, the neighbour cell's image), is below
+    /// the sum of their radii plus [`NEAR_SKIN`] and [`NEAR_SLACK`].
+    fn list_near_pairs(&mut self, disks: &PeriodicDisks, range: f64) {
+        let mut near = std::mem::take(&mut self.near);
+        near.clear();
+        self.for_each_candidate(|k, l, shift| {
+            let (p, q) = (&self.wrapped[k], &self.wrapped[l]);
+            let (dx, dy) = (p[0] - q[0] - shift[0], p[1] - q[1] - shift[1]);
+            let reach = p[2] + q[2] + NEAR_SKIN + NEAR_SLACK;
+            if dx * dx + dy * dy < reach * reach {
+                near.push([self.order[k] as u32, self.order[l] as u32]);
+            }
+        });
+        self.near = near;
+        let (x0, y0, r0) = &mut self.listed_at;
+        x0.clone_from(&disks.x);
+        y0.clone_from(&disks.y);
+        r0.clone_from(&disks.radius);
+        let mut allowed = std::mem::take(&mut self.allowed);
+        allowed.clear();
+        allowed.extend((0..disks.len()).map(|i| self.allowed_move(disks, i)));
+        self.allowed = allowed;
+        let b = disks.cell;
+        self.listed_for = Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len()));
+        self.listings += 1;
+    }
+
+    /// Calls `f(k, l, shift)` for every unordered pair of entries `k`, `l` of `order` in the
+    /// same or adjacent cells, with `shift` the offset of the image of `l`'s cell next to
+    /// `k`'s from its place in the box (an edge vector or two where the stencil wraps).
+    #[inline(always)]
+    fn for_each_candidate(&self, mut f: impl FnMut(usize, usize, [f64; 2])) {
         let (ncx, ncy) = (self.ncx as isize, self.ncy as isize);
+        let [lx, xy, ly] = self.edges;
         for cy in 0..ncy {
             for cx in 0..ncx {
                 let c = (cy * ncx + cx) as usize;
-                let own = &self.order[self.start[c]..self.start[c + 1]];
-                for (k, &i) in own.iter().enumerate() {
-                    for &j in &own[k + 1..] {
-                        f(i, j);
+                let (lo, hi) = (self.start[c], self.start[c + 1]);
+                for k in lo..hi {
+                    for l in k + 1..hi {
+                        f(k, l, [0.0, 0.0]);
                     }
                 }
                 // Half stencil: each pair of distinct cells is visited from one side only.
                 for (ox, oy) in [(1, 0), (-1, 1), (0, 1), (1, 1)] {
-                    let nx = (cx + ox).rem_euclid(ncx);
-                    let ny = (cy + oy).rem_euclid(ncy);
-                    let d = (ny * ncx + nx) as usize;
-                    let other = &self.order[self.start[d]..self.start[d + 1]];
-                    for &i in own {
-                        for &j in other {
-                            f(i, j);
+                    let (wrap_x, wrap_y) = ((cx + ox).div_euclid(ncx) as f64, (cy + oy).div_euclid(ncy) as f64);
+                    let shift = [wrap_x * lx + wrap_y * xy, wrap_y * ly];
+                    let d = ((cy + oy).rem_euclid(ncy) * ncx + (cx + ox).rem_euclid(ncx)) as usize;
+                    for k in lo..hi {
+                        for l in self.start[d]..self.start[d + 1] {
+                            f(k, l, shift);
                         }
                     }
                 }
@@ -130,5 +260,79 @@ mod tests {
         }
         assert!(expected > 100);
         assert!(seen.values().all(|&c| c == 1), "no pair visited twice");
+    }
+
+    /// The near pairs are the pairs of `for_each_pair`, in its order, less some that do not
+    /// touch: every pair closer than its contact distance (by the minimum image) is among
+    /// them, in a sheared box, with disks of two radii placed up to two boxes outside it; and
+    /// so they stay while the list is kept (small moves) and when it is made again (a move
+    /// by more than half the skin, a disk into another cell, another box).
+    #[test]
+    fn near_pairs_are_the_touching_pairs_in_the_same_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut u = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let cell = PeriodicBox { lx: 11.0, ly: 9.5, xy: -1.3 };
+        let n = 400;
+        let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..n {
+            let (cx, cy) = cell.to_cartesian(5.0 * u() - 2.0, 5.0 * u() - 2.0);
+            x.push(cx);
+            y.push(cy);
+            radius.push(if k % 2 == 0 { 0.5 } else { 0.7 });
+        }
+        let mut disks = PeriodicDisks { cell, x, y, radius, kn: 1.0 };
+        let mut grid = CellGrid::default();
+        let check = |disks: &PeriodicDisks, grid: &mut CellGrid| {
+            let near: Vec<(usize, usize)> = grid.near_pairs(disks, 1.4).unwrap().iter().map(|&[i, j]| (i as usize, j as usize)).collect();
+            let mut fresh = CellGrid::default();
+            fresh.build(disks, 1.4).unwrap();
+            let mut all = Vec::new();
+            fresh.for_each_pair(|i, j| all.push((i, j)));
+            let touching = |&(i, j): &(usize, usize)| {
+                let (dx, dy) = disks.cell.minimum_image(disks.x[i] - disks.x[j], disks.y[i] - disks.y[j]);
+                let radsum = disks.radius[i] + disks.radius[j];
+                dx * dx + dy * dy < radsum * radsum
+            };
+            let touch: Vec<_> = all.iter().copied().filter(touching).collect();
+            assert!(touch.len() > 50, "{} touching pairs", touch.len());
+            assert_eq!(
+                near.iter().copied().filter(touching).collect::<Vec<_>>(),
+                touch,
+                "every touching pair, in order"
+            );
+            assert!(all.len() > 2 * near.len(), "{} pairs, {} near", all.len(), near.len());
+        };
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, 1);
+        // Moves well inside the skin keep the list unless a disk changed cells.
+        for step in 0..20 {
+            for i in 0..n {
+                disks.x[i] += 1e-5 * (u() - 0.5);
+                disks.y[i] += 1e-5 * (u() - 0.5);
+            }
+            check(&disks, &mut grid);
+            assert!(grid.listings <= 2 + step, "{} listings", grid.listings);
+        }
+        let kept = grid.listings;
+        assert!(kept < 6, "the list kept through most of the small moves: {kept} listings in 21 calls");
+        // A disk just inside a face of its cell, listed; then just across it.
+        let (_, sy) = disks.cell.to_reduced(disks.x[11], disks.y[11]);
+        let sy = sy - sy.floor();
+        (disks.x[11], disks.y[11]) = disks.cell.to_cartesian(1.0 / grid.ncx as f64 - 1e-9, sy);
+        check(&disks, &mut grid);
+        let cell = grid.cell_of[11];
+        let before = grid.listings;
+        disks.x[11] += 1e-7;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, before + 1);
+        assert_ne!(grid.cell_of[11], cell, "the disk is in the next cell");
+        let kept = grid.listings;
+        // One disk moved by more than half the skin; then another box.
+        disks.x[7] += 0.03;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 1);
+        disks.deform(1e-3, 2e-3, -1e-3);
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 2);
     }
 }
