@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use kappa_moduli::{
-    AnnulusFit, AnnulusModuli, AnnulusParams, Difference, MeasureParams, Moduli, ModuliError, affine_moduli, inflate, measure_annulus, measure_moduli, random_packing,
+    AnnulusFit, AnnulusModuli, AnnulusParams, AnnulusSummary, Difference, MeasureParams, Moduli, ModuliError, affine_moduli, inflate, measure_annulus, measure_moduli, random_packing,
 };
 use kappa_sim::{FireParams, PackingParams, SimParams, Simulation, State, WallModel, default_time_step, prepare_packing};
 use kappa_sweep::layout::read_packing;
@@ -132,44 +132,6 @@ impl BoxModuli {
     }
 }
 
-/// The moduli of the annulus in the same terms as a box's: the interior fit (without the
-/// wall bands) when there is one, else the whole annulus.
-#[derive(Debug, Clone, Serialize)]
-struct AnnulusConvention {
-    /// `interior` or `whole`.
-    fit: &'static str,
-    lambda: f64,
-    lambda_err: f64,
-    mu: f64,
-    mu_err: f64,
-    bulk: f64,
-    bulk_err: f64,
-    pressure: f64,
-    c_d: f64,
-    c_d_err: f64,
-}
-
-impl AnnulusConvention {
-    fn of(m: &AnnulusModuli) -> Self {
-        let (fit, f) = match &m.interior {
-            Some(f) => ("interior", f),
-            None => ("whole", &m.whole),
-        };
-        Self {
-            fit,
-            lambda: f.lambda,
-            lambda_err: f.lambda_err,
-            mu: f.mu,
-            mu_err: f.mu_err,
-            bulk: f.bulk,
-            bulk_err: f.bulk_err,
-            pressure: f.pressure,
-            c_d: f.c_d,
-            c_d_err: f.c_d_err,
-        }
-    }
-}
-
 /// The packing the measurement starts from.
 struct Input {
     description: String,
@@ -194,7 +156,7 @@ struct Report<'a> {
     /// The same box's affine (Born) moduli.
     affine: Option<BoxModuli>,
     /// The annulus' static moduli (null with --no-annulus).
-    annulus: Option<AnnulusConvention>,
+    annulus: Option<AnnulusSummary>,
     /// A box dilated to the annulus' pressure (with --box-at-pressure).
     box_at_pressure: Option<BoxModuli>,
     /// The annulus measurement in full.
@@ -314,7 +276,7 @@ fn report(
             inflate: a.inflate,
             relaxed,
             affine,
-            annulus: main.map(AnnulusConvention::of),
+            annulus: main.map(|m| AnnulusSummary::of(m, a.inflate)),
             box_at_pressure,
             annulus_measurement: main,
             linearity: linearity.iter().collect(),

@@ -107,6 +107,79 @@ impl Default for AnnulusParams {
     }
 }
 
+/// The annulus' static moduli in the terms of a periodic box's: the fit without the wall bands
+/// when there is one, else the whole annulus' (what a sweep stores and `kappa moduli --json`
+/// prints as `annulus`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AnnulusSummary {
+    /// The inner wall's inflation `Delta` before the measurement \[length\].
+    pub inflate: f64,
+    /// Whether the interior fit (without the two wall bands) was taken.
+    pub interior: bool,
+    /// `lambda` and its error \[force/length\].
+    pub lambda: f64,
+    /// Error of `lambda`.
+    pub lambda_err: f64,
+    /// `mu` \[force/length\].
+    pub mu: f64,
+    /// Error of `mu`.
+    pub mu_err: f64,
+    /// `K = lambda + mu` \[force/length\].
+    pub bulk: f64,
+    /// Error of `K`.
+    pub bulk_err: f64,
+    /// Mean pressure of the fitted bands \[force/length\].
+    pub pressure: f64,
+    /// Areal mass density \[mass/length^2\].
+    pub density: f64,
+    /// `c_d = sqrt((lambda + 2 mu) / rho)` \[length/time\].
+    pub c_d: f64,
+    /// Error of `c_d`.
+    pub c_d_err: f64,
+}
+
+impl AnnulusSummary {
+    /// The summary of a measurement made after inflating by `inflate`.
+    pub fn of(m: &AnnulusModuli, inflate: f64) -> Self {
+        let (interior, f) = match &m.interior {
+            Some(f) => (true, f),
+            None => (false, &m.whole),
+        };
+        Self {
+            inflate,
+            interior,
+            lambda: f.lambda,
+            lambda_err: f.lambda_err,
+            mu: f.mu,
+            mu_err: f.mu_err,
+            bulk: f.bulk,
+            bulk_err: f.bulk_err,
+            pressure: f.pressure,
+            density: f.density,
+            c_d: f.c_d,
+            c_d_err: f.c_d_err,
+        }
+    }
+}
+
+/// Inflates `state`'s inner wall by `inflate`, minimizes, and measures the annulus' moduli with
+/// the default [`AnnulusParams`] (and `fire`), in as many of the default 20 bands as the
+/// annulus holds at one small-disk diameter each (at least 3).
+pub fn annulus_summary(state: State, sim: &SimParams, inflate: f64, fire: &FireParams) -> Result<AnnulusSummary, ModuliError> {
+    let (inflated, _) = self::inflate(state, sim, inflate, fire)?;
+    let defaults = AnnulusParams::default();
+    let rmin = inflated.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    let fit = ((inflated.r_out - inflated.r_in) / (2.0 * rmin)).floor() as usize;
+    let bands = defaults.bands.min(fit).max(3);
+    let params = AnnulusParams {
+        bands,
+        window_bands: defaults.window_bands.min(bands.max(2) / 2).max(2),
+        fire: fire.clone(),
+        ..defaults
+    };
+    Ok(AnnulusSummary::of(&measure_annulus(&inflated, sim, &params)?, inflate))
+}
+
 /// The incremental response of one radial band `r_lo <= R < r_hi` of reference radii.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Band {

@@ -31,6 +31,9 @@ pub enum ReportUnits {
     Relaxed,
     /// The affine moduli's `c_d` of each packing.
     Affine,
+    /// The annulus' own static `c_d` of each packing (stored when its sweep had `[units]
+    /// annulus = true`).
+    Annulus,
     /// `s` times the `c_d` each task was driven with: `omega' = omega / s`.
     Scale(f64),
 }
@@ -39,13 +42,11 @@ impl FromStr for ReportUnits {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
-        let expected = "expected `relaxed`, `affine` or `scale:S` (S > 0, the ratio of the unit's c_d to the c_d each task was driven with)";
+        let expected = "expected `relaxed`, `affine`, `annulus` or `scale:S` (S > 0, the ratio of the unit's c_d to the c_d each task was driven with)";
         match s {
             "relaxed" => Ok(Self::Relaxed),
             "affine" => Ok(Self::Affine),
-            "annulus" => Err(format!(
-                "`annulus`: the stored packings hold no annulus moduli; measure them with `kappa moduli --packing P` and use `scale:S` with S = c_d(annulus) / c_d; {expected}"
-            )),
+            "annulus" => Ok(Self::Annulus),
             _ => match s.strip_prefix("scale:").map(str::parse::<f64>) {
                 Some(Ok(v)) if v.is_finite() && v > 0.0 => Ok(Self::Scale(v)),
                 _ => Err(format!("`{s}`: {expected}")),
@@ -60,6 +61,7 @@ impl ReportUnits {
         match self {
             Self::Relaxed => "relaxed".into(),
             Self::Affine => "affine".into(),
+            Self::Annulus => "annulus".into(),
             Self::Scale(s) => format!("scale:{s}"),
         }
     }
@@ -69,6 +71,7 @@ impl ReportUnits {
         match self {
             Self::Relaxed => "c_d from each packing's relaxed moduli".into(),
             Self::Affine => "c_d from each packing's affine (Born) moduli".into(),
+            Self::Annulus => "c_d from each packing's static moduli in the annulus itself".into(),
             Self::Scale(s) => format!("c_d = {s} times the c_d each task was driven with (ω = ω_stored / {s})"),
         }
     }
@@ -79,6 +82,7 @@ impl ReportUnits {
         match self {
             Self::Relaxed => (units.source == "measured").then_some(units.c_d),
             Self::Affine => units.affine.map(|m| m.c_d),
+            Self::Annulus => units.annulus.map(|m| m.c_d),
             Self::Scale(s) => Some(s * c_d_used),
         }
     }
@@ -156,12 +160,15 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
                     .ok_or_else(|| err(format!("task {} ({}): its packing {} is not in the store", t.task.id, t.label(), t.task.packing_id)))?;
                 units.c_d(used, u).ok_or_else(|| {
                     err(format!(
-                        "task {} ({}): packing {} holds no {} moduli (stored before they were measured: `kappa moduli --add-affine {}` adds them)",
+                        "task {} ({}): packing {} holds no {} moduli ({})",
                         t.task.id,
                         t.label(),
                         t.task.packing_id,
                         units.name(),
-                        results_dir.display()
+                        match units {
+                            ReportUnits::Annulus => "a sweep measures them with `[units] annulus = true`".to_owned(),
+                            _ => format!("stored before they were measured: `kappa moduli --add-affine {}` adds them", results_dir.display()),
+                        }
                     ))
                 })?
             }

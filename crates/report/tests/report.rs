@@ -372,5 +372,7 @@ fn a_report_in_affine_units_relabels_by_each_packings_affine_c_d() {
         assert!(w_aff < w && w_aff > 0.5 * w, "{w} -> {w_aff}");
     }
     assert!("scale:0".parse::<kappa_report::units::ReportUnits>().unwrap_err().contains("scale:S"));
-    assert!("annulus".parse::<kappa_report::units::ReportUnits>().unwrap_err().contains("kappa moduli"));
+    // The smoke sweep does not measure the annulus: refused, saying how to get it.
+    let e = kappa_report::write_report_in(smoke_store(), &out_dir("units-annulus"), Some("annulus".parse().unwrap())).unwrap_err();
+    assert!(e.to_string().contains("[units] annulus = true"), "{e}");
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SweepError, SweepErrors};
 use crate::id::content_id;
-use crate::schema::{Analysis, Packing, System, Units};
+use crate::schema::{Analysis, Packing, SoundSpeed, System, Units};
 use crate::validate::{LoadedSweep, check_point};
 
 /// A value of one dimension of the grid.
@@ -325,6 +325,7 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
         // the convention a task takes from them (every measured one is stored).
         let packing_units = Units {
             c_d: p.params.units.c_d.packing_key(),
+            annulus: p.params.units.annulus || p.params.units.c_d == SoundSpeed::Annulus,
             ..p.params.units.clone()
         };
         let packing_id = content_id(

@@ -29,7 +29,7 @@ use kappa_protocol::phase::{Flag, Outcome};
 use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::h5::{H5Error, H5Group, H5Reader, H5Writer};
-use kappa_moduli::Moduli;
+use kappa_moduli::{AnnulusSummary, Moduli};
 use serde::{Deserialize, Serialize};
 
 use crate::aggregate::{ModelStats, PointSummary, Stat, Summary, Trend, TrendSeries, summarize_points};
@@ -845,7 +845,10 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
 /// Subgroup `affine` (when measured): the affine (Born) moduli of the same box at the same
 /// state, the same attributes, and `added` (string) when they were added to a packing stored
 /// without them (`kappa moduli --add-affine`: by which kappa, when, how well the relaxed
-/// moduli were reproduced).
+/// moduli were reproduced). Subgroup `annulus` (when `[units] annulus` measured it): the
+/// annulus' own static moduli after the inflation `inflate` \[length\], `interior` (bool:
+/// the fit without the wall bands), `lambda`, `mu`, `bulk`, `pressure` [force/length] each
+/// with `*_err`, `density` [mass/length^2], `c_d`, `c_d_err` [length/time].
 pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
     let path = path.as_ref();
     let (w, root) = create(path, KIND_PACKING)?;
@@ -912,6 +915,25 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
         write_moduli(&affine, a)?;
         if let Some(added) = &u.affine_added {
             affine.set_str("added", added)?;
+        }
+    }
+    if let Some(a) = &u.annulus {
+        let g = g.create_group("annulus")?;
+        g.set_f64("inflate", a.inflate)?;
+        g.set_bool("interior", a.interior)?;
+        for (name, v) in [
+            ("lambda", a.lambda),
+            ("lambda_err", a.lambda_err),
+            ("mu", a.mu),
+            ("mu_err", a.mu_err),
+            ("bulk", a.bulk),
+            ("bulk_err", a.bulk_err),
+            ("pressure", a.pressure),
+            ("density", a.density),
+            ("c_d", a.c_d),
+            ("c_d_err", a.c_d_err),
+        ] {
+            g.set_f64(name, v)?;
         }
     }
     w.commit()?;
@@ -981,6 +1003,26 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         affine: if g.has("affine") { Some(read_moduli(&g.group("affine")?)?) } else { None },
         affine_added: match g.has("affine") && g.group("affine")?.has_attr("added") {
             true => Some(g.group("affine")?.get_str("added")?),
+            false => None,
+        },
+        annulus: match g.has("annulus") {
+            true => {
+                let a = g.group("annulus")?;
+                Some(AnnulusSummary {
+                    inflate: a.get_f64("inflate")?,
+                    interior: a.get_bool("interior")?,
+                    lambda: a.get_f64("lambda")?,
+                    lambda_err: a.get_f64("lambda_err")?,
+                    mu: a.get_f64("mu")?,
+                    mu_err: a.get_f64("mu_err")?,
+                    bulk: a.get_f64("bulk")?,
+                    bulk_err: a.get_f64("bulk_err")?,
+                    pressure: a.get_f64("pressure")?,
+                    density: a.get_f64("density")?,
+                    c_d: a.get_f64("c_d")?,
+                    c_d_err: a.get_f64("c_d_err")?,
+                })
+            }
             false => None,
         },
     };

@@ -2,7 +2,7 @@
 //! simulator's packing and force-field parameters, the moduli measurement, the task spec.
 //! The simulator never sees TOML; this is the only place the two vocabularies meet.
 
-use kappa_moduli::{MeasureParams, Moduli, affine_moduli, measure_moduli, random_packing};
+use kappa_moduli::{AnnulusSummary, MeasureParams, Moduli, affine_moduli, annulus_summary, measure_moduli, random_packing};
 use kappa_protocol::TaskSpec;
 use kappa_sim::{FireParams, PackingParams, SimParams, WallModel};
 use serde::{Deserialize, Serialize};
@@ -38,6 +38,9 @@ pub struct UnitsRecord {
     /// absent when they were measured with the packing.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub affine_added: Option<String>,
+    /// The annulus' own static moduli (`/moduli/annulus`), when `[units] annulus` measured them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub annulus: Option<AnnulusSummary>,
 }
 
 impl UnitsRecord {
@@ -49,6 +52,10 @@ impl UnitsRecord {
             SoundSpeed::Affine => self.affine.map(|m| m.c_d).ok_or_else(|| {
                 "[units] c_d = \"affine\", but this packing holds no affine moduli (stored before they were measured): run `kappa moduli --add-affine RESULTS_DIR`".to_owned()
             }),
+            SoundSpeed::Annulus => self
+                .annulus
+                .map(|a| a.c_d)
+                .ok_or_else(|| "[units] c_d = \"annulus\", but this packing holds no annulus moduli".to_owned()),
             SoundSpeed::Relaxed => Err(format!("[units] c_d = \"relaxed\", but this packing's c_d is {} ({})", self.c_d, self.source)),
         }
     }
@@ -104,6 +111,7 @@ pub(crate) fn units_of(system: &System, units: &Units, seed: u64) -> Result<Unit
             shear_anisotropy: f64::NAN,
             affine: None,
             affine_added: None,
+            annulus: None,
         });
     }
     // The box's own seed stream, apart from the annulus packing's.
@@ -134,7 +142,22 @@ pub(crate) fn units_of(system: &System, units: &Units, seed: u64) -> Result<Unit
         shear_anisotropy: m.shear_anisotropy,
         affine: Some(Moduli::from_lame(a.lambda, a.mu, a.pressure, density, a.shear_anisotropy)),
         affine_added: None,
+        annulus: None,
     })
+}
+
+/// The annulus' static moduli of a prepared packing (`[units] annulus`), with the packing
+/// tolerance's FIRE and the time step the tasks use.
+pub fn annulus_units(task: &PackingTask, state: &kappa_sim::State, dt_max: f64) -> Result<AnnulusSummary, kappa_moduli::ModuliError> {
+    let sim = SimParams {
+        dt: dt_max,
+        ..sim_params(&task.system)
+    };
+    let fire = FireParams {
+        ftol: task.packing.force_tolerance,
+        ..FireParams::default()
+    };
+    annulus_summary(state.clone(), &sim, task.units.annulus_inflate, &fire)
 }
 
 /// The protocol task's spec, given its packing's `c_d` and largest stable time step.

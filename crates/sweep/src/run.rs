@@ -526,7 +526,10 @@ pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
             Some(dt) => dt,
             None => default_time_step(&Simulation::new(state.clone(), sim_params).map_err(|e| e.to_string())?),
         };
-        let units = resolve::units(p).map_err(|e| format!("moduli: {e}"))?;
+        let mut units = resolve::units(p).map_err(|e| format!("moduli: {e}"))?;
+        if p.units.annulus {
+            units.annulus = Some(resolve::annulus_units(p, &state, dt_max).map_err(|e| format!("annulus moduli: {e}"))?);
+        }
         Ok(PackingRecord {
             id: p.id.clone(),
             seed: p.seed,

@@ -141,12 +141,29 @@ impl Default for Packing {
 #[serde(deny_unknown_fields, default)]
 pub struct Units {
     /// Which `c_d` sets the unit (default `"relaxed"`): `"relaxed"` or `"affine"` moduli of
-    /// the seed's periodic box, or a number [length/time].
+    /// the seed's periodic box, `"annulus"` (the annulus' own static moduli), or a number
+    /// [length/time].
     pub c_d: SoundSpeed,
     /// Disks in the periodic box of the moduli measurement (default 1000).
     pub moduli_n: u32,
     /// Strain amplitude of the moduli measurement (default 1e-5).
     pub moduli_strain: f64,
+    /// Also measure each packing's static moduli in the annulus itself (default false; implied
+    /// by `c_d = "annulus"`): inflate the inner wall by `annulus_inflate`, minimize, and take
+    /// the response to a small extra inflation (about as long as the packing's preparation).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub annulus: bool,
+    /// The inflation `Delta` before the annulus measurement \[length\] (default 0.5, the
+    /// protocol's default `inflate`: give the protocol's own).
+    #[serde(skip_serializing_if = "is_default_annulus_inflate")]
+    pub annulus_inflate: f64,
+}
+
+/// [`Units::annulus_inflate`]'s default.
+pub const DEFAULT_ANNULUS_INFLATE: f64 = 0.5;
+
+fn is_default_annulus_inflate(v: &f64) -> bool {
+    v.to_bits() == DEFAULT_ANNULUS_INFLATE.to_bits()
 }
 
 impl Default for Units {
@@ -155,6 +172,8 @@ impl Default for Units {
             c_d: SoundSpeed::Relaxed,
             moduli_n: 1000,
             moduli_strain: 1e-5,
+            annulus: false,
+            annulus_inflate: DEFAULT_ANNULUS_INFLATE,
         }
     }
 }
@@ -171,13 +190,15 @@ pub enum SoundSpeed {
     Relaxed,
     /// `c_d` from the affine (Born) moduli of the same box at the same state.
     Affine,
+    /// `c_d` from the static moduli of the annulus itself (`[units] annulus`).
+    Annulus,
     /// This value [length/time]; nothing is measured.
     Value(f64),
 }
 
 impl SoundSpeed {
     /// The names a sweep file may give, in the order error messages list them.
-    pub const NAMES: [&'static str; 2] = ["relaxed", "affine"];
+    pub const NAMES: [&'static str; 3] = ["relaxed", "affine", "annulus"];
 
     /// The explicit value, when one is given.
     pub fn value(self) -> Option<f64> {
@@ -207,6 +228,7 @@ impl Serialize for SoundSpeed {
         match self {
             Self::Relaxed => s.serialize_none(),
             Self::Affine => s.serialize_str("affine"),
+            Self::Annulus => s.serialize_str("annulus"),
             Self::Value(v) => s.serialize_f64(*v),
         }
     }
@@ -218,7 +240,7 @@ impl<'de> Deserialize<'de> for SoundSpeed {
         impl serde::de::Visitor<'_> for Visit {
             type Value = SoundSpeed;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("\"relaxed\", \"affine\" or a sound speed [length/time]")
+                f.write_str("\"relaxed\", \"affine\", \"annulus\" or a sound speed [length/time]")
             }
             fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<SoundSpeed, E> {
                 Ok(SoundSpeed::Value(v))
@@ -236,9 +258,7 @@ impl<'de> Deserialize<'de> for SoundSpeed {
                 match v {
                     "relaxed" => Ok(SoundSpeed::Relaxed),
                     "affine" => Ok(SoundSpeed::Affine),
-                    "annulus" => Err(E::custom(
-                        "c_d = \"annulus\" is not a sweep unit: the annulus' moduli depend on the protocol's inflation; measure them with `kappa moduli --packing` and relabel a store with `kappa report --units annulus`",
-                    )),
+                    "annulus" => Ok(SoundSpeed::Annulus),
                     other => Err(E::unknown_variant(other, &Self::Value::NAMES)),
                 }
             }

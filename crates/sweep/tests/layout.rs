@@ -343,6 +343,20 @@ fn packing() -> PackingRecord {
             shear_anisotropy: 0.03,
             affine: Some(kappa_moduli::Moduli::from_lame(2.5, 1.9, 1e-3, 0.9, 0.01)),
             affine_added: Some("added later".into()),
+            annulus: Some(kappa_moduli::AnnulusSummary {
+                inflate: 0.5,
+                interior: true,
+                lambda: 1.4,
+                lambda_err: 0.1,
+                mu: 0.6,
+                mu_err: 0.05,
+                bulk: 2.0,
+                bulk_err: 0.1,
+                pressure: 1.1e-3,
+                density: 0.9,
+                c_d: 1.8,
+                c_d_err: 0.02,
+            }),
         },
         dt_max: 0.0123,
     }
@@ -378,6 +392,7 @@ fn packing_round_trips_bit_for_bit() {
         shear_anisotropy: f64::NAN,
         affine: None,
         affine_added: None,
+        annulus: None,
     };
     o.report.final_fire.reason = StopReason::Stalled;
     layout::write_packing(&path, &o, &provenance(), "{}").unwrap();

@@ -65,8 +65,8 @@ fn a_value_makes_new_packings_and_tasks_and_an_integer_is_a_value() {
 }
 
 #[test]
-fn unknown_and_annulus_conventions_are_errors_that_say_what_is_allowed() {
-    for (value, fragment) in [("\"afine\"", "relaxed"), ("\"annulus\"", "kappa moduli --packing"), ("true", "a sound speed")] {
+fn unknown_conventions_are_errors_that_say_what_is_allowed() {
+    for (value, fragment) in [("\"afine\"", "annulus"), ("true", "a sound speed")] {
         let e = parse(Path::new("u.toml"), &with_units(&format!("c_d = {value}"))).unwrap_err();
         let text = e.to_string();
         assert!(text.contains("u.toml:") && text.contains("units.c_d") && text.contains(fragment), "{value}: {text}");
@@ -150,4 +150,22 @@ fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_di
     let e = backfill::add_affine(&path).unwrap_err().to_string();
     assert!(e.contains("differs from the stored") && e.contains("packing.h5"), "{e}");
     assert_eq!(layout::read_packing(&path).unwrap().0.units.affine, None);
+}
+
+#[test]
+fn an_annulus_sweep_stores_the_annulus_moduli_and_drives_at_their_c_d() {
+    let dir = tempfile::tempdir().unwrap();
+    let annulus = parse(Path::new("smoke.toml"), &smoke_with("c_d = \"annulus\"\nannulus_inflate = 0.3")).unwrap();
+    run_quietly(&annulus, dir.path());
+    let graph = kappa_sweep::expand(&annulus).unwrap();
+    assert!(graph.packings[0].units.annulus, "c_d = \"annulus\" implies measuring it");
+    let relaxed = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &smoke_with("")).unwrap()).unwrap();
+    assert_ne!(graph.packings[0].id, relaxed.packings[0].id, "a packing that holds more is another packing");
+    let (packing, _, _) = layout::read_packing(layout::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
+    let a = packing.units.annulus.expect("the annulus moduli are stored");
+    assert_eq!(a.inflate, 0.3);
+    // The annulus' c_d is the box's within the measurement's scatter at this small size.
+    assert!(a.c_d > 0.5 * packing.units.c_d && a.c_d < 2.0 * packing.units.c_d, "annulus {a:?} box {}", packing.units.c_d);
+    let results = collect_results(&annulus, dir.path()).unwrap();
+    assert_eq!(results.values().next().unwrap().result.c_d.to_bits(), a.c_d.to_bits());
 }
