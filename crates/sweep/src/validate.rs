@@ -1,6 +1,7 @@
 //! Loading a sweep file: parse, then check every value and combination, reporting each
 //! problem at its key with what would be valid. No run starts on a file with any problem.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{SweepError, SweepErrors};
@@ -102,7 +103,16 @@ pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
         file,
         spans,
     };
-    let problems = check_file(&loaded.file);
+    let mut problems = check_file(&loaded.file);
+    if loaded.file.name.is_none()
+        && let Err(message) = check_name(&loaded.name())
+    {
+        problems.push(problem(
+            "name",
+            format!("the file's stem is the sweep's name, and {message}"),
+            format!("add `name = \"...\"` ({NAME_RULE}) or rename the file"),
+        ));
+    }
     let mut errors: Vec<SweepError> = problems.into_iter().map(|p| loaded.error(&p.path, p.message, p.help)).collect();
     // The axes are expanded once here so that every point's parameters are checked too.
     if errors.is_empty()
@@ -167,7 +177,8 @@ fn explain_serde_message(raw: &str) -> (String, Option<String>) {
 
 fn finite_in(path: &str, v: f64, lo: f64, hi: f64, what: &str, out: &mut Vec<Problem>) {
     if !(v.is_finite() && v > lo && v < hi) {
-        out.push(problem(path, format!("{v} is out of range"), format!("{what}: a number in ({lo}, {hi})")));
+        let message = if v.is_nan() { "NaN is not a number".to_owned() } else { format!("{v} is out of range") };
+        out.push(problem(path, message, format!("{what}: a number in ({lo}, {hi})")));
     }
 }
 
@@ -200,17 +211,22 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
         finite_in("system.dt", dt, 0.0, 1.0, "a time step [time]; leave it out for the default", &mut out);
     }
     // Jamming of this 50:50 mixture of size ratio 1.4 is near phi = 0.84; the triangular
-    // close packing of equal disks, 0.9069, bounds what small overlaps can reach.
-    if !(s.phi.is_finite() && s.phi > 0.80 && s.phi < 0.92) {
-        let why = if s.phi.is_finite() && s.phi >= 0.92 {
-            "no disk packing reaches it without overlaps of the order of the radii (triangular close packing is 0.9069)"
+    // close packing of equal disks, 0.9069 (PHI_MAX), is where the packing preparation stops.
+    let phi_max = kappa_sim::PHI_MAX;
+    if !(s.phi.is_finite() && s.phi > 0.80 && s.phi < phi_max) {
+        let why = if s.phi.is_nan() {
+            "not a number (NaN)".to_owned()
+        } else if s.phi.is_infinite() {
+            "not finite".to_owned()
+        } else if s.phi >= phi_max {
+            format!("at or above {phi_max:.4}, the triangular close packing: no disk packing reaches it")
         } else {
-            "below jamming (about 0.84 for this mixture) the packing is not a solid"
+            "below jamming (about 0.84 for this mixture) the packing is not a solid".to_owned()
         };
         out.push(problem(
             "system.phi",
             format!("packing fraction {}: {why}", s.phi),
-            "a packing fraction in (0.80, 0.92); the paper uses about 0.88",
+            format!("a packing fraction in (0.80, {phi_max:.4}); the paper uses about 0.88"),
         ));
     }
     let k = &p.packing;
@@ -274,7 +290,54 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
     out
 }
 
+/// Most values one axis may have: the axes are materialized when a file is checked, and a
+/// sweep of more frequencies than this is a typo, not a plan.
+pub const MAX_AXIS_VALUES: usize = 100_000;
+
+/// Most tasks (points of the product of the axes) one sweep may have.
+pub const MAX_TASKS: usize = 1_000_000;
+
+/// How many values `axis` has, computed without materializing them (`None`: more than
+/// [`MAX_AXIS_VALUES`], or a range that is not finite).
+pub fn axis_len(axis: &Axis) -> Option<usize> {
+    let n = match *axis {
+        Axis::List(ref v) => v.len(),
+        Axis::Linspace { num, .. } => num as usize,
+        Axis::Range { start, stop, step } => {
+            let count = (stop - start) / step;
+            if !(count.is_finite() && count < MAX_AXIS_VALUES as f64) {
+                return None;
+            }
+            // The exact count is the schema's; the range is small enough to build.
+            axis.values().len()
+        }
+    };
+    (n <= MAX_AXIS_VALUES).then_some(n)
+}
+
+/// The number of points of the axes of `lengths` (by name) with `zip`'s groups advancing
+/// together (a group counts as its longest member), `None` on overflow.
+fn task_count(lengths: &BTreeMap<String, usize>, zip: &[Vec<String>]) -> Option<usize> {
+    let mut free = lengths.clone();
+    let mut count = 1usize;
+    for group in zip {
+        let longest = group.iter().filter_map(|name| free.remove(name)).max().unwrap_or(1);
+        count = count.checked_mul(longest.max(1))?;
+    }
+    free.values().try_fold(count, |acc, &n| acc.checked_mul(n.max(1)))
+}
+
 fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
+    if let Axis::Linspace { num, .. } = *axis
+        && num as usize > MAX_AXIS_VALUES
+    {
+        out.push(problem(
+            path,
+            format!("`num` = {num}: more than {MAX_AXIS_VALUES} values"),
+            format!("at most {MAX_AXIS_VALUES} values per axis (split the sweep into several files)"),
+        ));
+        return;
+    }
     match *axis {
         Axis::Linspace { start, stop, num } => {
             if num < 1 {
@@ -289,8 +352,13 @@ fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
                 out.push(problem(path, format!("`step` = {step}"), "a step > 0"));
             } else if !(start.is_finite() && stop.is_finite() && stop >= start) {
                 out.push(problem(path, format!("`start` = {start}, `stop` = {stop}"), "finite values with stop >= start"));
-            } else if (stop - start) / step > 1e5 {
-                out.push(problem(path, "more than 100000 values", "a coarser step"));
+            } else if axis_len(axis).is_none() {
+                out.push(problem(
+                    path,
+                    format!("more than {MAX_AXIS_VALUES} values"),
+                    format!("a coarser step: at most {MAX_AXIS_VALUES} values per axis"),
+                ));
+                return;
             }
         }
         Axis::List(ref v) => {
@@ -314,9 +382,33 @@ fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
     }
 }
 
+/// Longest sweep name: it becomes a file name (`sweeps/<name>.toml`) and part of Slurm job
+/// names, well inside every filesystem's 255 bytes.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// What a sweep name may be, for error messages.
+pub const NAME_RULE: &str = "1 to 64 ASCII letters, digits, `.`, `_` or `-`, starting with a letter or a digit";
+
+/// Checks that `name` is a single safe path component: it names `sweeps/<name>.toml` in the
+/// results directory and Slurm jobs, so no separator, no `..`, nothing a shell or an
+/// `#SBATCH` line would read specially.
+pub fn check_name(name: &str) -> Result<(), String> {
+    let first_ok = name.chars().next().is_some_and(|c| c.is_ascii_alphanumeric());
+    let chars_ok = name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'));
+    if !first_ok || !chars_ok || name.len() > MAX_NAME_LEN {
+        return Err(format!("{name:?} is not a valid sweep name"));
+    }
+    Ok(())
+}
+
 /// Checks the parts of a file that are not the parameters of one point.
 pub fn check_file(f: &SweepFile) -> Vec<Problem> {
     let mut out = Vec::new();
+    if let Some(name) = &f.name
+        && let Err(message) = check_name(name)
+    {
+        out.push(problem("name", message, NAME_RULE));
+    }
     if f.version != SWEEP_FORMAT_VERSION {
         out.push(problem(
             "version",
@@ -325,6 +417,30 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
         ));
     }
     check_axis("sweep.omega", &f.sweep.omega, &mut out);
+    for (name, axis) in &f.sweep.axes {
+        check_axis(&format!("sweep.axes.{name}"), axis, &mut out);
+    }
+    // Everything below materializes the axes: not before their sizes are known to be bounded.
+    let mut lengths = BTreeMap::new();
+    for (name, axis) in std::iter::once(("omega", &f.sweep.omega)).chain(f.sweep.axes.iter().map(|(k, a)| (k.as_str(), a))) {
+        let Some(n) = axis_len(axis) else {
+            return out;
+        };
+        lengths.insert(name.to_owned(), n);
+    }
+    let seeds = match &f.sweep.seeds {
+        Seeds::Count(n) => usize::try_from(*n).unwrap_or(usize::MAX),
+        Seeds::List(v) => v.len(),
+    };
+    lengths.insert("seeds".to_owned(), seeds);
+    if task_count(&lengths, &f.sweep.zip).is_none_or(|n| n > MAX_TASKS) {
+        out.push(problem(
+            "sweep",
+            "more tasks than one sweep file may hold (the product of its axes)",
+            format!("at most {MAX_TASKS} tasks per sweep file (split the sweep into several files)"),
+        ));
+        return out;
+    }
     for v in f.sweep.omega.values() {
         if !(v > 0.0 && v < 1e3) {
             out.push(problem("sweep.omega", format!("omega = {v}"), "dimensionless frequencies in (0, 1000)"));
@@ -346,7 +462,7 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
         }
         _ => {}
     }
-    for (name, axis) in &f.sweep.axes {
+    for name in f.sweep.axes.keys() {
         let path = format!("sweep.axes.{name}");
         if let Err(help) = crate::expand::check_axis_path(name) {
             out.push(Problem {
@@ -355,7 +471,6 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
                 help: Some(help),
             });
         }
-        check_axis(&path, axis, &mut out);
     }
     let mut seen = std::collections::BTreeSet::new();
     for (g, group) in f.sweep.zip.iter().enumerate() {

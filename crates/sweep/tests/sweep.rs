@@ -206,6 +206,32 @@ fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
             "at least 1",
         ),
         (format!("{BASE}\n[system]\nn = 3\n"), 17, 2, "(file)", "duplicate key"),
+        (BASE.replace("phi = 0.88", "phi = nan"), 7, 7, "system.phi", "not a number (NaN)"),
+        (BASE.replace("phi = 0.88", "phi = 0.91"), 7, 7, "system.phi", "triangular close packing"),
+        (BASE.replace("name = \"t\"", "name = \"/tmp/x/victim\""), 3, 8, "name", "not a valid sweep name"),
+        (BASE.replace("name = \"t\"", "name = \"../../../escaped\""), 3, 8, "name", "starting with a letter or a digit"),
+        (
+            BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, num = 1000000000 }"),
+            14,
+            9,
+            "sweep.omega",
+            "more than 100000 values",
+        ),
+        (
+            BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"system.r0\" = { start = 1.0, stop = 2.0, step = 1e-12 }"),
+            17,
+            15,
+            "sweep.axes.system.r0",
+            "at most 100000 values",
+        ),
+        (
+            BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, num = 100000 }")
+                .replace("seeds = 3", "seeds = 100"),
+            13,
+            1,
+            "sweep",
+            "at most 1000000 tasks",
+        ),
     ]
 }
 
@@ -226,4 +252,41 @@ fn malformed_files_name_line_column_key_and_the_fix() {
         assert_eq!((e.line, e.column), (line, column), "case {i} ({key}): {full}");
         assert!(full.starts_with("bad.toml:"), "case {i}: names the file: {full}");
     }
+}
+
+/// Names that are not one safe path component: each used to pass `check` and then write
+/// `sweeps/<name>.toml` outside the results directory, break the report, or fail mid-run
+/// with ENAMETOOLONG.
+#[test]
+fn a_sweep_name_is_one_safe_path_component() {
+    let long = "a".repeat(300);
+    for bad in ["/tmp/x/victim", "../../../escaped", "..", ".hidden", "a/b", "a b", "x\ntouch /tmp/x", "$(id)", "`id`", "a;b", "", long.as_str()] {
+        let text = BASE.replace("name = \"t\"", &format!("name = {}", toml_string(bad)));
+        let e = parse(Path::new("bad.toml"), &text).err().unwrap_or_else(|| panic!("{bad:?} was accepted"));
+        assert!(e.errors.iter().any(|e| e.key == "name"), "{bad:?}: {e}");
+    }
+    for good in ["paper", "paper-linearity", "run_2.b", "A1"] {
+        let text = BASE.replace("name = \"t\"", &format!("name = {}", toml_string(good)));
+        assert!(parse(Path::new("good.toml"), &text).is_ok(), "{good:?} was refused");
+    }
+    // Without `name`, the file's stem is the name: it is held to the same rule.
+    let unnamed = BASE.replace("name = \"t\"\n", "");
+    assert!(parse(Path::new("dir/good-stem.toml"), &unnamed).is_ok());
+    let e = parse(Path::new("dir/bad stem.toml"), &unnamed).unwrap_err();
+    assert!(e.to_string().contains("add `name"), "{e}");
+}
+
+fn toml_string(s: &str) -> String {
+    format!("\"{}\"", s.escape_default())
+}
+
+/// `num = 1e9` used to allocate 8 GB while the file was being checked; now the size is
+/// refused before anything is built, quickly.
+#[test]
+fn a_billion_omegas_are_refused_before_they_are_built() {
+    let text = BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, num = 4000000000 }");
+    let started = std::time::Instant::now();
+    let e = parse(Path::new("big.toml"), &text).unwrap_err();
+    assert!(e.to_string().contains("more than 100000 values"), "{e}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(5), "the check built the axis");
 }
