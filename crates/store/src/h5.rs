@@ -14,6 +14,13 @@
 //! UTF-8 (h5py reads `str`), JSON as such a string. Datasets are 1-D, contiguous,
 //! uncompressed: result files are small, and any HDF5 tool reads them.
 //!
+//! Every file also carries the root attribute `content_sha256`: a SHA-256, in hex, over every
+//! group, dataset and attribute but itself, in a canonical order (object paths sorted; each
+//! value with its type and length), written by [`H5Writer::commit`] and checked by
+//! [`H5Reader::verify`]. A flipped bit anywhere in a value, or a truncated file, fails the
+//! check; a file from before the checksum existed has none and reads as
+//! [`Integrity::Unverified`].
+//!
 //! All HDF5 calls go through the crate's one global lock; writing one file per task keeps
 //! that from mattering. HDF5's own file locks are not used (they need libhdf5 >= 1.10.7 to
 //! be turned off, which Debian's 1.10.8 is): committed files are never modified in place.
@@ -27,6 +34,18 @@ use serde::{Serialize, de::DeserializeOwned};
 
 /// Name of the root attribute holding the format version of a file.
 pub const FORMAT_ATTR: &str = "kappa_format";
+
+/// Name of the root attribute holding the checksum of a file's content (hex SHA-256).
+pub const DIGEST_ATTR: &str = "content_sha256";
+
+/// What the checksum of a file says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrity {
+    /// The content matches its `content_sha256`.
+    Verified,
+    /// The file has no `content_sha256` (written before files carried one): read, not proven.
+    Unverified,
+}
 
 /// Errors of HDF5 files; each names the file and, where there is one, the object path.
 #[derive(Debug, thiserror::Error)]
@@ -52,6 +71,17 @@ pub enum H5Error {
         file: PathBuf,
         /// The OS error.
         source: std::io::Error,
+    },
+    /// The content does not match the checksum written with it: the file was damaged or
+    /// altered after it was committed.
+    #[error("{file} is damaged: its content hashes to {computed}, not to the {stored} written with it")]
+    Checksum {
+        /// The file.
+        file: PathBuf,
+        /// `content_sha256` as stored.
+        stored: String,
+        /// What the content hashes to now.
+        computed: String,
     },
     /// The file was written by a newer kappa; it is neither read nor overwritten.
     #[error(
@@ -217,6 +247,8 @@ impl H5Writer {
     /// Closes the file, syncs it to stable storage and renames it into place (then syncs the
     /// directory, where the filesystem allows, so that the rename is durable too).
     pub fn commit(mut self) -> Result<(), H5Error> {
+        let digest = content_digest(self.file.as_ref().expect("file open until commit"), &self.tmp)?;
+        self.root()?.set_str(DIGEST_ATTR, &digest)?;
         let file = self.file.take().expect("file open until commit");
         let tmp = self.tmp.clone();
         file.flush().map_err(|source| H5Error::Hdf5 {
@@ -319,6 +351,128 @@ impl H5Reader {
     pub fn root(&self) -> Result<H5Group, H5Error> {
         open_root(&self.file, &self.path)
     }
+
+    /// Checks the content against its `content_sha256` ([`H5Error::Checksum`] when they
+    /// differ; [`Integrity::Unverified`] for a file without one).
+    pub fn verify(&self) -> Result<Integrity, H5Error> {
+        let root = self.root()?;
+        if !root.has_attr(DIGEST_ATTR) {
+            return Ok(Integrity::Unverified);
+        }
+        let stored = root.get_str(DIGEST_ATTR)?;
+        let computed = content_digest(&self.file, &self.path)?;
+        if stored != computed {
+            return Err(H5Error::Checksum {
+                file: self.path.clone(),
+                stored,
+                computed,
+            });
+        }
+        Ok(Integrity::Verified)
+    }
+}
+
+/// The hex SHA-256 of a file's content: every object under `/` in sorted order, each value
+/// tagged with its path, type and length, `content_sha256` itself left out.
+fn content_digest(file: &hdf5::File, path: &Path) -> Result<String, H5Error> {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    let group = file.group("/").map_err(|source| H5Error::Hdf5 {
+        op: "opening group",
+        file: path.to_owned(),
+        object: "/".into(),
+        source,
+    })?;
+    digest_group(&mut h, &group, "/", path)?;
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+fn digest_group(h: &mut sha2::Sha256, group: &hdf5::Group, object: &str, file: &Path) -> Result<(), H5Error> {
+    let err = |op: &'static str, object: String| {
+        let file = file.to_owned();
+        move |source| H5Error::Hdf5 { op, file, object, source }
+    };
+    feed(h, b"group", object.as_bytes());
+    let mut attrs = group.attr_names().map_err(err("listing attributes of", object.to_owned()))?;
+    attrs.sort();
+    for name in attrs.iter().filter(|n| !(object == "/" && n.as_str() == DIGEST_ATTR)) {
+        let at = format!("{object}@{name}");
+        let attr = group.attr(name).map_err(err("opening attribute", at.clone()))?;
+        digest_container(h, &attr, &at, file)?;
+    }
+    let mut members = group.member_names().map_err(err("listing members of", object.to_owned()))?;
+    members.sort();
+    for name in &members {
+        let child = if object == "/" { format!("/{name}") } else { format!("{object}/{name}") };
+        match group.loc_type_by_name(name).map_err(err("inspecting", child.clone()))? {
+            hdf5::LocationType::Group => {
+                let g = group.group(name).map_err(err("opening group", child.clone()))?;
+                digest_group(h, &g, &child, file)?;
+            }
+            hdf5::LocationType::Dataset => {
+                let ds = group.dataset(name).map_err(err("opening dataset", child.clone()))?;
+                digest_container(h, &ds, &child, file)?;
+            }
+            other => {
+                return Err(H5Error::Invalid {
+                    file: file.to_owned(),
+                    object: child,
+                    message: format!("a {other:?} has no place in a kappa file"),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Feeds a tag and a length-prefixed byte string (so that no two sequences of values hash
+/// alike by running into each other).
+fn feed(h: &mut sha2::Sha256, tag: &[u8], bytes: &[u8]) {
+    use sha2::Digest;
+    h.update((tag.len() as u64).to_le_bytes());
+    h.update(tag);
+    h.update((bytes.len() as u64).to_le_bytes());
+    h.update(bytes);
+}
+
+/// One attribute or dataset: its path, then its values by type (the types kappa writes).
+fn digest_container(h: &mut sha2::Sha256, c: &hdf5::Container, object: &str, file: &Path) -> Result<(), H5Error> {
+    use hdf5::types::{FloatSize, IntSize, TypeDescriptor as TD};
+    let err = |op: &'static str| {
+        let (file, object) = (file.to_owned(), object.to_owned());
+        move |source| H5Error::Hdf5 { op, file, object, source }
+    };
+    feed(h, b"object", object.as_bytes());
+    let shape: Vec<u8> = c.shape().iter().flat_map(|d| (*d as u64).to_le_bytes()).collect();
+    feed(h, b"shape", &shape);
+    let td = c.dtype().and_then(|t| t.to_descriptor()).map_err(err("reading the type of"))?;
+    if c.size() == 0 {
+        feed(h, format!("{td}").as_bytes(), &[]);
+        return Ok(());
+    }
+    let bytes: Vec<u8> = match td {
+        TD::Float(FloatSize::U8) => c.read_raw::<f64>().map_err(err("reading"))?.iter().flat_map(|v| v.to_bits().to_le_bytes()).collect(),
+        TD::Unsigned(IntSize::U8) => c.read_raw::<u64>().map_err(err("reading"))?.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        TD::Integer(IntSize::U8) => c.read_raw::<i64>().map_err(err("reading"))?.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        TD::Boolean => c.read_raw::<bool>().map_err(err("reading"))?.iter().map(|&v| u8::from(v)).collect(),
+        TD::VarLenUnicode => {
+            let mut out = Vec::new();
+            for v in c.read_raw::<VarLenUnicode>().map_err(err("reading"))? {
+                out.extend((v.len() as u64).to_le_bytes());
+                out.extend(v.as_bytes());
+            }
+            out
+        }
+        other => {
+            return Err(H5Error::Invalid {
+                file: file.to_owned(),
+                object: object.to_owned(),
+                message: format!("type {other} is not one kappa writes"),
+            });
+        }
+    };
+    feed(h, format!("{td}").as_bytes(), &bytes);
+    Ok(())
 }
 
 /// A group of an open file, with typed setters (while writing) and getters. Errors name the

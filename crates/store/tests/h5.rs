@@ -3,7 +3,7 @@
 use std::fs;
 use std::path::Path;
 
-use kappa_store::h5::{FORMAT_ATTR, H5Error, H5Reader, H5Writer};
+use kappa_store::h5::{DIGEST_ATTR, FORMAT_ATTR, H5Error, H5Reader, H5Writer, Integrity};
 
 const FORMAT: u64 = 3;
 
@@ -178,4 +178,59 @@ fn a_process_spawned_during_a_write_does_not_lock_readers_out() {
     let _ = child.kill();
     let _ = child.wait();
     assert_eq!(opened.unwrap(), vec![1.0, 2.0]);
+}
+
+/// A file with a value of every type kappa writes, committed at `path`.
+fn write_sample(path: &Path) {
+    let w = H5Writer::create(path, FORMAT).unwrap();
+    let root = w.root().unwrap();
+    root.set_str("task_id", "abc").unwrap();
+    root.set_u64("seed", 7).unwrap();
+    root.set_bool("ok", true).unwrap();
+    let g = root.create_group("fits").unwrap();
+    g.set_f64("kappa", 0.97).unwrap();
+    g.write_f64s("profile", &[1.0, 2.0, 0.973_251_234_567_89]).unwrap();
+    g.write_i64s("offsets", &[-1, 2]).unwrap();
+    g.write_bools("flags", &[true, false]).unwrap();
+    w.commit().unwrap();
+}
+
+#[test]
+fn a_committed_file_verifies_against_its_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("result.h5");
+    write_sample(&path);
+    let r = H5Reader::open(&path, FORMAT).unwrap();
+    assert!(r.root().unwrap().has_attr(DIGEST_ATTR));
+    assert_eq!(r.verify().unwrap(), Integrity::Verified);
+}
+
+/// A flipped bit in a stored value (here the last byte of one f64 of a dataset) used to be
+/// read as the truth; the checksum now refuses it, naming the file.
+#[test]
+fn a_flipped_bit_in_a_value_fails_the_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("result.h5");
+    write_sample(&path);
+    let mut bytes = fs::read(&path).unwrap();
+    let needle = 0.973_251_234_567_89f64.to_le_bytes();
+    let at = bytes.windows(8).position(|w| w == needle).expect("the value is stored raw");
+    bytes[at] ^= 0x01;
+    fs::write(&path, &bytes).unwrap();
+    let r = H5Reader::open(&path, FORMAT).unwrap();
+    match r.verify() {
+        Err(e @ H5Error::Checksum { .. }) => assert!(e.to_string().contains("result.h5"), "{e}"),
+        other => panic!("expected a checksum error, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_file_without_a_checksum_reads_as_unverified() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.h5");
+    let f = hdf5::File::create(&path).unwrap();
+    f.new_attr::<u64>().shape(()).create(FORMAT_ATTR).unwrap().write_scalar(&FORMAT).unwrap();
+    drop(f);
+    let r = H5Reader::open(&path, FORMAT).unwrap();
+    assert_eq!(r.verify().unwrap(), Integrity::Unverified);
 }
