@@ -72,14 +72,23 @@ fn any_checkpoint(results: &Path) -> bool {
         .any(|e| e.path().join("checkpoint.bin").exists())
 }
 
-/// Starts a run, sends it Ctrl-C (SIGINT) once a first checkpoint is written, and returns what
-/// it printed when it stopped.
-fn interrupt_at_first_checkpoint(results: &Path) -> std::process::Output {
+/// Starts a run, sends it `signal` (`-INT`: Ctrl-C) once a first checkpoint is written, and
+/// returns what it printed when it stopped.
+fn signal_at_first_checkpoint(results: &Path, signal: &str) -> std::process::Output {
     let child = spawn_run(results);
     let pid = child.id().to_string();
     wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(results));
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    assert!(Command::new("kill").args([signal, &pid]).status().unwrap().success());
     child.wait_with_output().unwrap()
+}
+
+fn interrupt_at_first_checkpoint(results: &Path) -> std::process::Output {
+    signal_at_first_checkpoint(results, "-INT")
+}
+
+/// An interrupted run exits 128 + the signal (unless nothing was left to do when it stopped).
+fn stopped_or_done(out: &std::process::Output, code: i32) -> bool {
+    out.status.success() || out.status.code() == Some(code)
 }
 
 #[test]
@@ -108,13 +117,10 @@ fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
     let want = reference();
     let dir = tempfile::tempdir().unwrap();
     let out = interrupt_at_first_checkpoint(dir.path());
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "a graceful stop exits 0: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(stdout.contains("stopped on request"), "{stdout}");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    // It used to exit 0 with the sweep unfinished.
+    assert_eq!(out.status.code(), Some(130), "a run stopped by SIGINT exits 130: {stdout}\n{stderr}");
+    assert!(stderr.contains("resume with `kappa run"), "{stderr}");
     let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
         .args(["status", dir.path().to_str().unwrap()])
         .output()
@@ -135,7 +141,7 @@ fn an_unreadable_checkpoint_restarts_its_task() {
     let dir = (0..10)
         .map(|_| {
             let dir = tempfile::tempdir().unwrap();
-            assert!(interrupt_at_first_checkpoint(dir.path()).status.success());
+            assert!(stopped_or_done(&interrupt_at_first_checkpoint(dir.path()), 130));
             dir
         })
         .find(|dir| any_checkpoint(dir.path()))
@@ -159,6 +165,19 @@ fn an_unreadable_checkpoint_restarts_its_task() {
         .filter_map(|e| std::fs::read_to_string(e.path().join("log.txt")).ok())
         .collect();
     assert_eq!(logs.matches("checkpoint not resumable").count(), spoiled, "{logs}");
+}
+
+/// SIGTERM (a scheduler's stop) used to end the run with exit 0 and the sweep unfinished.
+#[test]
+fn sigterm_stops_at_a_checkpoint_exits_143_and_says_how_to_resume() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let out = signal_at_first_checkpoint(dir.path(), "-TERM");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{stderr}");
+    assert!(stderr.contains("resume with `kappa run") && stderr.contains(dir.path().to_str().unwrap()), "{stderr}");
+    run_to_end(dir.path());
+    assert_eq!(&results(dir.path()), want);
 }
 
 #[test]

@@ -13,7 +13,8 @@ use kappa_sim::SimError;
 
 /// The `--help` epilogue listing the exit codes.
 pub const EXIT_CODES_HELP: &str = "Exit codes: 0 success, 1 unexpected failure, 2 bad usage or parameter value, \
-3 bad input file, 4 computation failed, 5 LAMMPS missing or failed, 6 output not written.";
+3 bad input file, 4 computation failed, 5 LAMMPS missing or failed, 6 output not written, \
+130 interrupted by SIGINT (Ctrl-C), 143 interrupted by SIGTERM (the run resumes where it stopped).";
 
 /// What kind of failure, and so which exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,6 +29,28 @@ pub enum Failure {
     Tool,
     /// An output file or stream that could not be written (exit 6).
     Output,
+    /// Stopped by a signal before the work was done (exit 128 + the signal: 130 for
+    /// SIGINT, 143 for SIGTERM, as a shell reports a process the signal killed).
+    Interrupted(StopSignal),
+}
+
+/// The signal that stopped a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopSignal {
+    /// SIGINT (Ctrl-C).
+    Interrupt,
+    /// SIGTERM (a scheduler, `kill`).
+    Terminate,
+}
+
+impl StopSignal {
+    /// The exit code of a process stopped by this signal: 128 + its number.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Self::Interrupt => 130,
+            Self::Terminate => 143,
+        }
+    }
 }
 
 impl Failure {
@@ -38,6 +61,7 @@ impl Failure {
             Self::Compute => 4,
             Self::Tool => 5,
             Self::Output => 6,
+            Self::Interrupted(sig) => sig.exit_code(),
         }
     }
 }

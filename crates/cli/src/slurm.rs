@@ -233,7 +233,7 @@ pub fn worker(args: &WorkerArgs) -> anyhow::Result<()> {
     let on_event = |e: RunEvent| match e {
         RunEvent::Started { kind, id, label } => eprintln!("started {kind:?} {id} ({label})"),
         RunEvent::Finished { kind, id, status, message, .. } => eprintln!("finished {kind:?} {id}: {status:?} {}", message.unwrap_or_default()),
-        RunEvent::Waiting { id } => eprintln!("waiting: {id} is held by another runner"),
+        RunEvent::Waiting { id, holder } => eprintln!("waiting: {id} is held by {holder}"),
         _ => {}
     };
     let outcome = slurm::run_element(&args.manifest, &args.array, args.index, args.results.as_deref(), stop, &on_event)

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::{Arc, Mutex};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -11,7 +11,7 @@ use kappa_sweep::run::{RunEvent, RunOptions};
 use kappa_sweep::store::{JobKind, JobStatus, Store};
 use kappa_sweep::validate::LoadedSweep;
 
-use crate::exit::{Fail, Failure, failure};
+use crate::exit::{Fail, Failure, StopSignal, failure};
 use crate::output;
 
 /// Validate a sweep file: every problem with its file, line, column, key and what is allowed.
@@ -259,28 +259,52 @@ fn calibrate_rate() -> f64 {
     kappa_sim::bench_drive(1000, 0.88, 2000, 1).map(|b| b.particle_steps_per_s).unwrap_or(f64::NAN)
 }
 
-/// Installs the Ctrl-C / SIGTERM handler: first signal sets `stop`, second exits at once.
+/// The signal that asked the run to stop (0: none yet; else its number).
+static STOPPED_BY: AtomicI32 = AtomicI32::new(0);
+
+/// Installs the SIGINT / SIGTERM handler: the first signal sets `stop` (and is remembered for
+/// the exit code), a second exits at once with 128 + its number.
 fn install_stop_handler(stop: Arc<AtomicBool>) {
-    let count = AtomicUsize::new(0);
-    let _ = ctrlc::set_handler(move || {
-        if count.fetch_add(1, Ordering::SeqCst) == 0 {
-            stop.store(true, Ordering::SeqCst);
-            eprintln!("\nstopping: running tasks finish their current checkpoint interval (Ctrl-C again to exit now)");
-        } else {
-            eprintln!("\nexiting now; the run resumes from the last checkpoints");
-            std::process::exit(130);
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        for sig in signals.forever() {
+            if STOPPED_BY.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst).is_ok() {
+                stop.store(true, Ordering::SeqCst);
+                eprintln!("\nstopping: running tasks finish their current checkpoint interval (Ctrl-C again to exit now)");
+            } else {
+                eprintln!("\nexiting now; the run resumes from the last checkpoints");
+                std::process::exit(128 + sig);
+            }
         }
     });
+}
+
+/// The signal that stopped the run, if one did.
+fn stop_signal() -> Option<StopSignal> {
+    match STOPPED_BY.load(Ordering::SeqCst) {
+        signal_hook::consts::SIGINT => Some(StopSignal::Interrupt),
+        signal_hook::consts::SIGTERM => Some(StopSignal::Terminate),
+        _ => None,
+    }
 }
 
 /// `kappa run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = load(&args.sweep)?;
     let dir = results_dir(&loaded, &args.results);
-    run_loaded(&loaded, dir, args.jobs, args.retry_failed)
+    let resume = format!(
+        "kappa run {} --results {}",
+        kappa_sweep::slurm::sh_quote(&args.sweep.display().to_string()),
+        kappa_sweep::slurm::sh_quote(&dir.display().to_string())
+    );
+    run_loaded(&loaded, dir, args.jobs, args.retry_failed, &resume)
 }
 
-fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: bool) -> anyhow::Result<()> {
+/// Runs a sweep with progress on stderr; `resume` is the command that continues it.
+fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: bool, resume: &str) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     install_stop_handler(stop.clone());
     let opts = RunOptions {
@@ -299,6 +323,7 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
     overall.set_message(loaded.name());
     let bars: Mutex<BTreeMap<String, ProgressBar>> = Mutex::new(BTreeMap::new());
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    let waited: Mutex<std::collections::BTreeSet<String>> = Mutex::default();
     let started = std::time::Instant::now();
     let summary = kappa_sweep::run::run(loaded, &opts, &|e| match e {
         RunEvent::Planned { packings, tasks, done } => {
@@ -342,7 +367,12 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
         RunEvent::Notice { message } => {
             let _ = multi.println(format!("note: {message}"));
         }
-        RunEvent::Waiting { .. } => {}
+        RunEvent::Waiting { id, holder } => {
+            // Said once per job: the runner looks again every half second.
+            if waited.lock().unwrap_or_else(|e| e.into_inner()).insert(id.clone()) {
+                let _ = multi.println(format!("waiting: job {} is held by {holder}", &id[..12.min(id.len())]));
+            }
+        }
     })
     .fail(Failure::Compute, "running the sweep")?;
     overall.finish_and_clear();
@@ -358,14 +388,19 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
         started.elapsed().as_secs_f64(),
         dir.display()
     );
-    if summary.stopped {
-        text.push_str("stopped on request: run the same command again to resume\n");
-    }
     for f in failures.into_inner().unwrap_or_default() {
         text.push_str(&f);
         text.push('\n');
     }
     output::print(&text)?;
+    let unfinished = (summary.packings - summary.packings_done) + (summary.tasks - summary.tasks_done - summary.tasks_failed);
+    if summary.stopped && unfinished > 0 {
+        let why = format!("stopped before the end ({unfinished} job(s) not done, kept at their last checkpoints); resume with `{resume}`");
+        return Err(match stop_signal() {
+            Some(sig) => failure(Failure::Interrupted(sig), why),
+            None => failure(Failure::Compute, why),
+        });
+    }
     if summary.tasks_failed > 0 {
         return Err(failure(
             Failure::Compute,
@@ -639,7 +674,7 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
             ));
         }
     }
-    let outcome = run_loaded(&one, dir.clone(), 1, false);
+    let outcome = run_loaded(&one, dir.clone(), 1, false, "the same `kappa task` command (with --resume to insist on the checkpoint)");
     let results = kappa_sweep::run::collect_results(&one, &dir).fail(Failure::Input, "reading the result")?;
     if let Some(r) = results.get(&t.id) {
         output::print(&describe(&t, r))?;

@@ -12,6 +12,9 @@
 //! renamed into place when complete), so a file that exists is whole. Every file has the
 //! root attributes `kappa_format` (u64, [`STORE_FORMAT_VERSION`]) and `kind` (string:
 //! `task_result`, `packing`, `summary`); a file of a newer format is never read or replaced.
+//! Every file also has `content_sha256` ([`kappa_store::h5`]), checked before anything is
+//! read from it; identity (a result's `task_id`, a packing's `packing_id`) is checked against
+//! the directory it sits in by [`crate::run::persist`].
 //!
 //! Units: lengths in the simulation's length unit (disk radii are O(1)), times in its time
 //! unit, forces in its force unit (the `[system]` of the sweep file); profiles and boundary
@@ -207,6 +210,9 @@ fn create(path: &Path, kind: &'static str) -> Result<(H5Writer, H5Group), Layout
 
 fn open(path: &Path, kind: &'static str) -> Result<(H5Reader, H5Group), LayoutError> {
     let r = H5Reader::open(path, u64::from(STORE_FORMAT_VERSION))?;
+    // Nothing is read from a file whose content fails its checksum (files written before
+    // checksums have none and are read as they are).
+    r.verify()?;
     let root = r.root()?;
     let found = root.get_str("kind")?;
     if found != kind {

@@ -88,6 +88,8 @@ pub enum RunEvent {
     Waiting {
         /// Content id.
         id: String,
+        /// Who holds it and since when, with its last heartbeat, as far as the store says.
+        holder: String,
     },
 }
 
@@ -138,13 +140,51 @@ pub mod persist {
         layout::write_packing(&path, rec, provenance, params_json).map_err(|e| layout_err(&path, e))
     }
 
-    /// Reads a packing file, if present.
-    pub fn load_packing(store: &Store, id: &str) -> Result<Option<PackingRecord>, StoreError> {
-        let path = packing_path(store, id);
+    /// Whether a failure to read a store file means the file is damaged (and is to be set
+    /// aside and its job redone) rather than unreadable for a reason of its own: a newer
+    /// format is never touched, and an I/O error (permissions, a full disk) is reported.
+    fn is_damage(e: &layout::LayoutError) -> bool {
+        !matches!(
+            e,
+            layout::LayoutError::H5(kappa_store::h5::H5Error::NewerFormat { .. } | kappa_store::h5::H5Error::Io { .. })
+        )
+    }
+
+    /// Reads a file with `read`, checks what it says it is with `identity`, and on damage
+    /// (a checksum that fails, a truncated file, another job's file) quarantines it: the
+    /// job then reads as not done, so that it runs again.
+    fn load_checked<T>(
+        store: &Store,
+        id: &str,
+        path: &std::path::Path,
+        read: impl FnOnce(&std::path::Path) -> Result<T, layout::LayoutError>,
+        identity: impl FnOnce(&T) -> Option<String>,
+    ) -> Result<Option<T>, StoreError> {
         if !path.exists() {
             return Ok(None);
         }
-        layout::read_packing(&path).map(|(p, _, _)| Some(p)).map_err(|e| layout_err(&path, e))
+        let reason = match read(path) {
+            Ok(v) => match identity(&v) {
+                None => return Ok(Some(v)),
+                Some(other) => other,
+            },
+            Err(e) if is_damage(&e) => e.to_string(),
+            Err(e) => return Err(layout_err(path, e)),
+        };
+        store.quarantine(id, path, &reason)?;
+        Ok(None)
+    }
+
+    /// Reads a packing file, if present and sound (see [`load_result`]).
+    pub fn load_packing(store: &Store, id: &str) -> Result<Option<PackingRecord>, StoreError> {
+        let path = packing_path(store, id);
+        load_checked(
+            store,
+            id,
+            &path,
+            |p| layout::read_packing(p).map(|(rec, _, _)| rec),
+            |rec| (rec.id != id).then(|| format!("it holds packing {} (seed {}), not {id}", rec.id, rec.seed)),
+        )
     }
 
     /// Writes a task result file.
@@ -153,13 +193,58 @@ pub mod persist {
         layout::write_stored_result(&path, rec).map_err(|e| layout_err(&path, e))
     }
 
-    /// Reads a task result file, if present.
+    /// Reads a task result file, if present and sound: its checksum holds (or it predates
+    /// checksums) and it is the result of task `id`. A damaged or misplaced file is moved to
+    /// `quarantine/` (a store notice says so) and reads as absent, so the task runs again.
     pub fn load_result(store: &Store, id: &str) -> Result<Option<StoredResult>, StoreError> {
         let path = result_path(store, id);
-        if !path.exists() {
-            return Ok(None);
+        load_checked(store, id, &path, |p| layout::read_stored_result(p), |r| {
+            (r.result.task_id != id).then(|| format!("it holds the result of task {} (omega {}), not of {id}", r.result.task_id, r.result.omega))
+        })
+    }
+
+    /// Magic opening a checkpoint file that carries its task id and checksum.
+    const CHECKPOINT_MAGIC: &[u8; 24] = b"kappa checkpoint sha256\n";
+
+    fn checkpoint_digest(id: &str, payload: &[u8]) -> [u8; 32] {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        h.update((id.len() as u64).to_le_bytes());
+        h.update(id.as_bytes());
+        h.update(payload);
+        h.finalize().into()
+    }
+
+    /// A checkpoint's bytes as stored: the magic, the SHA-256 of the task id and the payload,
+    /// the id's length (u32 LE) and the id, then the payload.
+    pub fn seal_checkpoint(id: &str, payload: &[u8]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(payload.len() + 64 + id.len());
+        out.extend_from_slice(CHECKPOINT_MAGIC);
+        out.extend_from_slice(&checkpoint_digest(id, payload));
+        out.extend_from_slice(&(id.len() as u32).to_le_bytes());
+        out.extend_from_slice(id.as_bytes());
+        out.extend_from_slice(payload);
+        out
+    }
+
+    /// The payload of a stored checkpoint of task `id`, its checksum and id checked; a
+    /// checkpoint from before checksums (no magic) is returned as it is, unverified.
+    pub fn open_checkpoint<'a>(id: &str, bytes: &'a [u8]) -> Result<(&'a [u8], kappa_store::h5::Integrity), String> {
+        let Some(rest) = bytes.strip_prefix(CHECKPOINT_MAGIC.as_slice()) else {
+            return Ok((bytes, kappa_store::h5::Integrity::Unverified));
+        };
+        let truncated = || "truncated checkpoint".to_owned();
+        let (digest, rest) = rest.split_at_checked(32).ok_or_else(truncated)?;
+        let (len, rest) = rest.split_at_checked(4).ok_or_else(truncated)?;
+        let len = u32::from_le_bytes(len.try_into().expect("4 bytes")) as usize;
+        let (stored_id, payload) = rest.split_at_checked(len).ok_or_else(truncated)?;
+        if stored_id != id.as_bytes() {
+            return Err(format!("the checkpoint of task {}, not of {id}", String::from_utf8_lossy(stored_id)));
         }
-        layout::read_stored_result(&path).map(Some).map_err(|e| layout_err(&path, e))
+        if digest != checkpoint_digest(id, payload) {
+            return Err("its content does not match its checksum (damaged)".into());
+        }
+        Ok((payload, kappa_store::h5::Integrity::Verified))
     }
 }
 
@@ -185,14 +270,14 @@ enum Job {
     Task(usize),
 }
 
+/// The source commit this kappa was built from (`build.rs`; `None` outside a git checkout).
 pub(crate) fn git_commit() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .ok()?;
-    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
+    option_env!("KAPPA_GIT_COMMIT").filter(|c| !c.is_empty()).map(str::to_owned)
 }
+
+/// Most jobs at once per core: more only adds memory and contention (a job is one task's
+/// threads at full speed).
+pub const MAX_JOBS_PER_CORE: usize = 4;
 
 pub(crate) fn label_task(t: &ProtocolTask) -> String {
     let mut s = format!("seed {}, omega {}", t.seed, t.omega);
@@ -207,18 +292,20 @@ pub(crate) fn label_task(t: &ProtocolTask) -> String {
 pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent) + Sync)) -> Result<RunSummary, RunError> {
     let graph = expand(loaded)?;
     let store = Store::open(&opts.results)?;
-    let sweeps = store.root().join("sweeps");
-    kappa_store::write_atomic(sweeps.join(format!("{}.toml", loaded.name())), loaded.text.as_bytes()).map_err(|e| StoreError::Corrupt {
-        path: sweeps.clone(),
-        message: e.to_string(),
-    })?;
+    store_sweep_copy(loaded, &store)?;
+    let leaked = store.remove_leaked_temporaries();
+    if leaked > 0 {
+        on_event(RunEvent::Notice {
+            message: format!("removed {leaked} temporary file(s) left by an interrupted write"),
+        });
+    }
     let mut schedule = Schedule {
         packings: vec![Slot::Todo; graph.packings.len()],
         tasks: vec![Slot::Todo; graph.tasks.len()],
     };
     let mut done = 0;
     for (i, p) in graph.packings.iter().enumerate() {
-        if persist::packing_path(&store, &p.id).exists() {
+        if persist::load_packing(&store, &p.id)?.is_some() {
             schedule.packings[i] = Slot::Done;
             done += 1;
         }
@@ -244,6 +331,9 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         }
     }
     register_jobs(&graph, &store)?;
+    for message in store.take_notices() {
+        on_event(RunEvent::Notice { message });
+    }
     if other_code > 0 {
         // Identity is the parameters only: results are reused, and the user is told.
         on_event(RunEvent::Notice {
@@ -257,11 +347,18 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         tasks: graph.tasks.len(),
         done,
     });
-    let jobs = match (opts.jobs, loaded.file.execution.jobs) {
-        (0, 0) => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let asked = match (opts.jobs, loaded.file.execution.jobs) {
+        (0, 0) => cores,
         (0, j) => j as usize,
         (j, _) => j,
     };
+    let jobs = asked.min(MAX_JOBS_PER_CORE * cores);
+    if jobs < asked {
+        on_event(RunEvent::Notice {
+            message: format!("{asked} jobs at once asked for; running {jobs} ({MAX_JOBS_PER_CORE} per core on {cores} cores)"),
+        });
+    }
     let shared = (Mutex::new(schedule), Condvar::new());
     let provenance = Provenance {
         kappa_version: format!("kappa {}", env!("CARGO_PKG_VERSION")),
@@ -289,6 +386,9 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
     });
     let schedule = shared.0.into_inner().unwrap_or_else(|e| e.into_inner());
     write_summary(&graph, &store, &ctx_provenance)?;
+    for message in store.take_notices() {
+        on_event(RunEvent::Notice { message });
+    }
     Ok(RunSummary {
         packings_done: schedule.packings.iter().filter(|s| **s == Slot::Done).count(),
         tasks_done: schedule.tasks.iter().filter(|s| **s == Slot::Done).count(),
@@ -297,6 +397,16 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
         packings: graph.packings.len(),
         tasks: graph.tasks.len(),
         stopped: opts.stop.load(Ordering::SeqCst),
+    })
+}
+
+/// Keeps the sweep's text as `sweeps/<name>.toml` in the store (the name is one safe path
+/// component, and the path is checked to stay inside the store).
+pub(crate) fn store_sweep_copy(loaded: &LoadedSweep, store: &Store) -> Result<(), StoreError> {
+    let path = store.contained(&store.root().join("sweeps").join(format!("{}.toml", loaded.name())))?;
+    kappa_store::write_atomic(&path, loaded.text.as_bytes()).map_err(|e| StoreError::Corrupt {
+        path: path.clone(),
+        message: e.to_string(),
     })
 }
 
@@ -313,7 +423,7 @@ pub(crate) fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), Stor
     let packing_done: Vec<bool> = graph
         .packings
         .iter()
-        .map(|p| unsettled(JobKind::Packing, &p.id) && persist::packing_path(store, &p.id).exists())
+        .map(|p| unsettled(JobKind::Packing, &p.id) && matches!(persist::load_packing(store, &p.id), Ok(Some(_))))
         .collect();
     let task_outcome: Vec<Option<(JobStatus, u32, Option<String>)>> = graph
         .tasks
@@ -486,6 +596,27 @@ pub(crate) enum JobOutcome {
     Elsewhere,
 }
 
+/// "pid 4242 on node7 since 2026-12-24T14:03:11Z, last heartbeat 12 s ago".
+pub fn describe_holder(store: &Store, kind: JobKind, id: &str) -> String {
+    let Some(h) = store.holder(kind, id) else {
+        return "a process that has not recorded itself yet".into();
+    };
+    let mut s = format!("pid {} on {} since {}", h.pid, h.host, utc_time(h.since_unix));
+    if let Some(job) = &h.slurm_job {
+        s.push_str(&format!(" (Slurm job {job})"));
+    }
+    if let Some(age) = store.heartbeat_age(kind, id) {
+        s.push_str(&format!(", last heartbeat {age:.0} s ago"));
+    }
+    s
+}
+
+/// RFC 3339 time (UTC, seconds) of a Unix time.
+fn utc_time(unix: f64) -> String {
+    let t = std::time::UNIX_EPOCH + Duration::from_secs_f64(unix.max(0.0));
+    humantime::format_rfc3339_seconds(t).to_string()
+}
+
 fn entry(kind: JobKind, status: JobStatus, label: &str, phase: &str, flags: u32, error: Option<String>) -> IndexEntry {
     IndexEntry {
         kind,
@@ -503,7 +634,10 @@ pub(crate) fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     let claim = match ctx.store.claim(JobKind::Packing, &p.id) {
         Ok(Some(c)) => c,
         Ok(None) => {
-            (ctx.on_event)(RunEvent::Waiting { id: p.id.clone() });
+            (ctx.on_event)(RunEvent::Waiting {
+                id: p.id.clone(),
+                holder: describe_holder(ctx.store, JobKind::Packing, &p.id),
+            });
             return JobOutcome::Elsewhere;
         }
         Err(e) => return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string()),
@@ -670,7 +804,7 @@ impl StoreSink<'_> {
 impl TaskSink for StoreSink<'_> {
     fn checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), TaskError> {
         let path = persist::checkpoint_path(self.ctx.store, &self.id);
-        kappa_store::write_atomic(&path, &checkpoint.to_bytes()).map_err(|e| TaskError::Io {
+        kappa_store::write_atomic(&path, &persist::seal_checkpoint(&self.id, &checkpoint.to_bytes())).map_err(|e| TaskError::Io {
             task: self.id.clone(),
             message: e.to_string(),
         })?;
@@ -743,7 +877,10 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
     let claim = match ctx.store.claim(JobKind::Task, &t.id) {
         Ok(Some(c)) => c,
         Ok(None) => {
-            (ctx.on_event)(RunEvent::Waiting { id: t.id.clone() });
+            (ctx.on_event)(RunEvent::Waiting {
+                id: t.id.clone(),
+                holder: describe_holder(ctx.store, JobKind::Task, &t.id),
+            });
             return JobOutcome::Elsewhere;
         }
         Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string()),
@@ -768,19 +905,30 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         // A checkpoint only saves time: one this kappa cannot resume (another format, another
         // resolved spec, damage) is set aside and the task starts over, which gives the same
         // result, rather than failing the task.
-        let resumed = match std::fs::read(persist::checkpoint_path(ctx.store, &t.id)) {
-            Ok(bytes) => match Checkpoint::from_bytes(&bytes).and_then(|ckpt| {
-                let phase = ckpt.phase.name().to_owned();
-                TaskRunner::resume(&spec, ckpt).map(|r| (r, phase))
-            }) {
-                Ok((runner, phase)) => {
-                    ctx.store.log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {phase}"));
-                    Some(runner)
-                }
-                Err(e) => {
-                    ctx.store.log(JobKind::Task, &t.id, &format!("checkpoint not resumable ({e}): starting over"));
+        // A checkpoint whose checksum fails is quarantined (kept for inspection), never resumed.
+        let ckpt_path = persist::checkpoint_path(ctx.store, &t.id);
+        let resumed = match std::fs::read(&ckpt_path) {
+            Ok(bytes) => match persist::open_checkpoint(&t.id, &bytes) {
+                Err(why) => {
+                    ctx.store.log(JobKind::Task, &t.id, &format!("checkpoint refused ({why}): starting over"));
+                    let _ = ctx.store.quarantine_file(&ckpt_path, &why);
                     None
                 }
+                Ok((payload, integrity)) => match Checkpoint::from_bytes(payload).and_then(|ckpt| {
+                    let phase = ckpt.phase.name().to_owned();
+                    TaskRunner::resume(&spec, ckpt).map(|r| (r, phase))
+                }) {
+                    Ok((runner, phase)) => {
+                        let unverified = if integrity == kappa_store::h5::Integrity::Unverified { " (written without a checksum: unverified)" } else { "" };
+                        ctx.store
+                            .log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {phase}{unverified}"));
+                        Some(runner)
+                    }
+                    Err(e) => {
+                        ctx.store.log(JobKind::Task, &t.id, &format!("checkpoint not resumable ({e}): starting over"));
+                        None
+                    }
+                },
             },
             Err(_) => None,
         };

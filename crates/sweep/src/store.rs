@@ -2,11 +2,19 @@
 //! with OS advisory locks (they vanish with the process that held them, so a kill never
 //! leaves a stale lock), heartbeats, and a compact index updated atomically so that `status`
 //! reads one file instead of walking every task directory.
+//!
+//! Nothing in the directory is trusted: every path written is checked to resolve inside the
+//! store ([`Store::contained`]), the files kappa appends to or locks are opened without
+//! following symbolic links, a damaged file is moved aside to `quarantine/` (never deleted,
+//! [`Store::quarantine`]) so that its job runs again, and a damaged `index.json` (a cache of
+//! what the files say) is set aside and rebuilt.
 
 use std::collections::BTreeMap;
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
@@ -33,6 +41,14 @@ pub enum StoreError {
         path: PathBuf,
         /// Its format.
         found: u32,
+    },
+    /// A path that would leave the results directory, or a symbolic link kappa did not make.
+    #[error("{path}: {message}; refusing to write there")]
+    Escapes {
+        /// The path.
+        path: PathBuf,
+        /// Where it leads.
+        message: String,
     },
     /// A store file that does not parse.
     #[error("{path}: {message}")]
@@ -143,10 +159,29 @@ pub struct IndexEntry {
     pub error: Option<String>,
 }
 
+/// Directory of damaged files moved aside, under the results root.
+pub const QUARANTINE_DIR: &str = "quarantine";
+
+/// Opens `path` for writing (created when absent) without following a symbolic link at it.
+fn open_nofollow(path: &Path, append: bool) -> std::io::Result<File> {
+    let mut o = OpenOptions::new();
+    o.create(true).custom_flags(libc::O_NOFOLLOW);
+    if append {
+        o.append(true);
+    } else {
+        o.write(true).truncate(false);
+    }
+    o.open(path)
+}
+
 /// The results directory.
 #[derive(Debug, Clone)]
 pub struct Store {
     root: PathBuf,
+    /// `root` with every symbolic link resolved: what every written path must stay under.
+    canonical: PathBuf,
+    /// What was set aside or rebuilt since the last [`Store::take_notices`], one line each.
+    notices: Arc<Mutex<Vec<String>>>,
 }
 
 impl Store {
@@ -183,12 +218,121 @@ impl Store {
                 });
             }
         }
-        Ok(Self { root })
+        let canonical = fs::canonicalize(&root).map_err(io("resolving", &root))?;
+        Ok(Self {
+            root,
+            canonical,
+            notices: Arc::default(),
+        })
     }
 
     /// The store's directory.
     pub fn root(&self) -> &Path {
         &self.root
+    }
+
+    /// Checks that `path` (under [`root`](Self::root)) really is inside the store once every
+    /// link is resolved, creating its directory; refuses ([`StoreError::Escapes`]) a path
+    /// whose directory resolves elsewhere (a planted link to a directory) or that is itself
+    /// a symbolic link. Returns the path to write.
+    pub fn contained(&self, path: &Path) -> Result<PathBuf, StoreError> {
+        let escapes = |message: String| StoreError::Escapes {
+            path: path.to_owned(),
+            message,
+        };
+        let rel = path.strip_prefix(&self.root).map_err(|_| escapes(format!("not under {}", self.root.display())))?;
+        if rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+            return Err(escapes("a `..` or an absolute component".into()));
+        }
+        let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else {
+            return Err(escapes("no file name".into()));
+        };
+        fs::create_dir_all(dir).map_err(io("creating", dir))?;
+        let real = fs::canonicalize(dir).map_err(io("resolving", dir))?;
+        if !real.starts_with(&self.canonical) {
+            return Err(escapes(format!("its directory resolves to {}, outside {}", real.display(), self.canonical.display())));
+        }
+        let full = real.join(name);
+        if fs::symlink_metadata(&full).is_ok_and(|m| m.file_type().is_symlink()) {
+            return Err(escapes("a symbolic link kappa did not make".into()));
+        }
+        Ok(full)
+    }
+
+    /// Lines saying what was set aside or rebuilt since the last call (for the runner's
+    /// notices and `kappa status`).
+    pub fn take_notices(&self) -> Vec<String> {
+        std::mem::take(&mut *self.notices.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    fn notice(&self, line: String) {
+        self.notices.lock().unwrap_or_else(|e| e.into_inner()).push(line);
+    }
+
+    /// Moves the damaged file `path` aside to `quarantine/` (never deleting it), with a
+    /// `.why.txt` beside it saying why, and returns where it went. A file another runner has
+    /// moved already is not an error (`None`).
+    pub fn quarantine_file(&self, path: &Path, reason: &str) -> Result<Option<PathBuf>, StoreError> {
+        let rel = path.strip_prefix(&self.root).unwrap_or(path).to_string_lossy().replace('/', "--");
+        let stamp = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+        let dest = self.contained(&self.root.join(QUARANTINE_DIR).join(format!("{rel}.{stamp}")))?;
+        match fs::rename(path, &dest) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => {
+                return Err(StoreError::Io {
+                    op: "moving aside",
+                    path: path.to_owned(),
+                    source: e,
+                });
+            }
+        }
+        let why = dest.with_file_name(format!("{rel}.{stamp}.why.txt"));
+        let _ = kappa_store::write_atomic(&why, format!("{}\n{reason}\n", path.display()).as_bytes());
+        let shown = dest.strip_prefix(&self.canonical).unwrap_or(&dest);
+        self.notice(format!("{} is damaged ({reason}): moved to {}", path.display(), self.root.join(shown).display()));
+        Ok(Some(dest))
+    }
+
+    /// Quarantines the damaged file of job `id` ([`quarantine_file`](Self::quarantine_file))
+    /// and marks the job pending in the index, so that it runs again.
+    pub fn quarantine(&self, id: &str, path: &Path, reason: &str) -> Result<(), StoreError> {
+        self.quarantine_file(path, reason)?;
+        self.update_index(|index| {
+            if let Some(e) = index.get_mut(id) {
+                e.status = JobStatus::Pending;
+                e.phase = "pending".into();
+                e.error = Some(format!("damaged file set aside: {reason}"));
+                e.updated_unix = now_unix();
+            }
+        })
+    }
+
+    /// Removes the temporaries (`.<name>.tmp.<pid>`) that a killed writer left in the job
+    /// directories and the root, except those of live processes; returns how many.
+    pub fn remove_leaked_temporaries(&self) -> usize {
+        let mut dirs = vec![self.root.clone()];
+        for kind in [JobKind::Packing, JobKind::Task] {
+            if let Ok(rd) = fs::read_dir(self.root.join(kind.dir())) {
+                dirs.extend(rd.flatten().filter(|e| e.file_type().is_ok_and(|t| t.is_dir())).map(|e| e.path()));
+            }
+        }
+        let mut removed = 0;
+        for dir in dirs {
+            let Ok(rd) = fs::read_dir(&dir) else { continue };
+            for e in rd.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let Some(pid) = temporary_pid(&name) else { continue };
+                // A live writer's temporary is in use (`/proc/<pid>` exists while it runs).
+                if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+                    continue;
+                }
+                if fs::remove_file(e.path()).is_ok() {
+                    removed += 1;
+                }
+            }
+        }
+        removed
     }
 
     /// The directory of a job.
@@ -200,13 +344,8 @@ impl Store {
     pub fn claim(&self, kind: JobKind, id: &str) -> Result<Option<Claim>, StoreError> {
         let dir = self.job_dir(kind, id);
         fs::create_dir_all(&dir).map_err(io("creating", &dir))?;
-        let path = dir.join("claim.lock");
-        let file = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(io("opening", &path))?;
+        let path = self.contained(&dir.join("claim.lock"))?;
+        let file = open_nofollow(&path, false).map_err(io("opening", &path))?;
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => return Ok(None),
@@ -238,7 +377,7 @@ impl Store {
     /// Whether some live process holds the claim of a job (probes the lock).
     pub fn is_claimed(&self, kind: JobKind, id: &str) -> bool {
         let path = self.job_dir(kind, id).join("claim.lock");
-        match OpenOptions::new().write(true).open(&path) {
+        match OpenOptions::new().write(true).custom_flags(libc::O_NOFOLLOW).open(&path) {
             Ok(f) => matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock)),
             Err(_) => false,
         }
@@ -260,11 +399,19 @@ impl Store {
         self.root.join("index.json")
     }
 
-    /// Reads the index (empty when absent).
+    /// Reads the index (empty when absent). A damaged index is moved aside (a notice says
+    /// so) and read as empty: it only caches what the job files say, and the next
+    /// registration of the sweep's jobs ([`crate::run::register_jobs`]) fills it again.
     pub fn index(&self) -> Result<BTreeMap<String, IndexEntry>, StoreError> {
         let path = self.index_path();
         match fs::read_to_string(&path) {
-            Ok(text) => serde_json::from_str(&text).map_err(|e| StoreError::Corrupt { path, message: e.to_string() }),
+            Ok(text) => match serde_json::from_str(&text) {
+                Ok(index) => Ok(index),
+                Err(e) => {
+                    self.quarantine_file(&path, &format!("not a valid index: {e}; rebuilt from the job files"))?;
+                    Ok(BTreeMap::new())
+                }
+            },
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(BTreeMap::new()),
             Err(e) => Err(StoreError::Io {
                 op: "reading",
@@ -276,13 +423,8 @@ impl Store {
 
     /// Applies `f` to the index under the index lock and writes it back atomically.
     pub fn update_index(&self, f: impl FnOnce(&mut BTreeMap<String, IndexEntry>)) -> Result<(), StoreError> {
-        let lock_path = self.root.join("index.lock");
-        let lock = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_path)
-            .map_err(io("opening", &lock_path))?;
+        let lock_path = self.contained(&self.root.join("index.lock"))?;
+        let lock = open_nofollow(&lock_path, false).map_err(io("opening", &lock_path))?;
         lock.lock().map_err(io("locking", &lock_path))?;
         let mut index = self.index()?;
         f(&mut index);
@@ -301,11 +443,20 @@ impl Store {
 
     /// Appends a line to a job's log.
     pub fn log(&self, kind: JobKind, id: &str, line: &str) {
-        let path = self.job_dir(kind, id).join("log.txt");
-        if let Ok(mut f) = OpenOptions::new().create(true).append(true).open(path) {
+        let Ok(path) = self.contained(&self.job_dir(kind, id).join("log.txt")) else {
+            return;
+        };
+        if let Ok(mut f) = open_nofollow(&path, true) {
             let _ = writeln!(f, "{:.3} {line}", now_unix());
         }
     }
+}
+
+/// The pid of a temporary named `.<name>.tmp.<pid>` ([`kappa_store::atomic`]'s convention).
+fn temporary_pid(name: &str) -> Option<u32> {
+    let (head, pid) = name.rsplit_once(".tmp.")?;
+    (head.starts_with('.') && head.len() > 1).then_some(())?;
+    pid.parse().ok()
 }
 
 /// A held claim on a job; released when dropped (or when the process dies).

@@ -127,3 +127,151 @@ fn trajectories_are_recorded_in_segments_and_change_no_bit() {
     );
     assert!(!a.path().join("tasks").join(id).join("trajectory").exists());
 }
+
+/// One seed of the smoke sweep: one packing, the tasks at omega 2 and 4.
+fn one_seed() -> kappa_sweep::validate::LoadedSweep {
+    parse(Path::new("smoke.toml"), &smoke().replace("seeds = 2", "seeds = [1]")).unwrap()
+}
+
+/// Runs `loaded` on `dir`; returns the jobs started and the notices.
+fn run_noting(loaded: &kappa_sweep::validate::LoadedSweep, o: &RunOptions) -> (Vec<JobKind>, Vec<String>) {
+    let started = std::sync::Mutex::new(Vec::new());
+    let notices = std::sync::Mutex::new(Vec::new());
+    let s = run(loaded, o, &|e| match e {
+        RunEvent::Started { kind, .. } => started.lock().unwrap().push(kind),
+        RunEvent::Notice { message } => notices.lock().unwrap().push(message),
+        _ => {}
+    })
+    .unwrap();
+    assert_eq!(s.tasks_failed, 0, "{s:?}");
+    (started.into_inner().unwrap(), notices.into_inner().unwrap())
+}
+
+fn quarantined(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir.join("quarantine"))
+        .map(|rd| rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| !n.ends_with(".why.txt")).collect())
+        .unwrap_or_default();
+    names.sort();
+    names
+}
+
+/// The reproductions of "results that lie" and "one damaged file blocks a sweep forever":
+/// another task's result in a task's directory, a flipped bit in a stored fit, a truncated
+/// result, a truncated packing, a corrupt index and a flipped bit in a checkpoint. Each used
+/// to be believed (or to stop every later run); each is now moved to `quarantine/` with a
+/// notice, its job is redone, and the store ends as a clean run leaves it, bit for bit.
+#[test]
+fn damaged_or_misplaced_files_are_set_aside_and_redone_to_the_same_bits() {
+    let loaded = one_seed();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    assert_eq!(run_noting(&loaded, &opts(d)).0.len(), 3);
+    let reference = collect_results(&loaded, d).unwrap();
+    let ids: Vec<String> = reference.keys().cloned().collect();
+    let (a, b) = (&ids[0], &ids[1]);
+    let result = |id: &str| d.join("tasks").join(id).join("result.h5");
+    let same_as_reference = || {
+        let now = collect_results(&loaded, d).unwrap();
+        assert_eq!(now.len(), 2);
+        for (id, r) in &reference {
+            assert_eq!(bytes(&now[id]), bytes(r), "task {id}");
+        }
+    };
+
+    // Another task's result in a's directory.
+    std::fs::copy(result(b), result(a)).unwrap();
+    let (started, notices) = run_noting(&loaded, &opts(d));
+    assert_eq!(started, [JobKind::Task], "{notices:?}");
+    assert!(notices.iter().any(|n| n.contains(&format!("it holds the result of task {b}"))), "{notices:?}");
+    same_as_reference();
+
+    // A flipped bit in a's stored kappa.
+    let kappa = reference[a].result.fits[0].kappa.to_le_bytes();
+    let mut bytes_a = std::fs::read(result(a)).unwrap();
+    let at = bytes_a.windows(8).position(|w| w == kappa).expect("kappa stored raw");
+    bytes_a[at + 7] ^= 0x40;
+    std::fs::write(result(a), &bytes_a).unwrap();
+    assert!(!collect_results(&loaded, d).unwrap().contains_key(a), "a damaged result is not believed");
+    let (started, _) = run_noting(&loaded, &opts(d));
+    assert_eq!(started, [JobKind::Task]);
+    same_as_reference();
+
+    // A truncated result, and a truncated packing under a missing result.
+    let full = std::fs::read(result(a)).unwrap();
+    std::fs::write(result(a), &full[..full.len() / 2]).unwrap();
+    let (started, _) = run_noting(&loaded, &opts(d));
+    assert_eq!(started, [JobKind::Task]);
+    same_as_reference();
+    let packing = std::fs::read_dir(d.join("packings")).unwrap().next().unwrap().unwrap().path().join("packing.h5");
+    let full = std::fs::read(&packing).unwrap();
+    std::fs::write(&packing, &full[..full.len() / 3]).unwrap();
+    std::fs::remove_file(result(a)).unwrap();
+    let (started, notices) = run_noting(&loaded, &opts(d));
+    assert_eq!(started, [JobKind::Packing, JobKind::Task], "the packing is made again: {notices:?}");
+    same_as_reference();
+
+    // A corrupt index.
+    std::fs::write(d.join("index.json"), b"{\"truncated").unwrap();
+    let (started, notices) = run_noting(&loaded, &opts(d));
+    assert!(started.is_empty());
+    assert!(notices.iter().any(|n| n.contains("index.json")), "{notices:?}");
+    let index = kappa_sweep::store::Store::open(d).unwrap().index().unwrap();
+    assert_eq!(index.len(), 3, "rebuilt from the files");
+    assert!(index.values().all(|e| e.status == kappa_sweep::store::JobStatus::Done), "{index:?}");
+
+    // A flipped bit in a checkpoint: stop a's rerun at its first checkpoint, damage it.
+    std::fs::remove_file(result(a)).unwrap();
+    let o = opts(d);
+    let stop = o.stop.clone();
+    let s = run(&loaded, &o, &|e| {
+        if let RunEvent::Started { kind: JobKind::Task, .. } = e {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap();
+    assert!(s.stopped && s.tasks_interrupted == 1, "{s:?}");
+    let ckpt = d.join("tasks").join(a).join("checkpoint.bin");
+    let mut c = std::fs::read(&ckpt).unwrap();
+    let mid = c.len() / 2;
+    c[mid] ^= 0x10;
+    std::fs::write(&ckpt, &c).unwrap();
+    let (started, _) = run_noting(&loaded, &opts(d));
+    assert_eq!(started, [JobKind::Task]);
+    same_as_reference();
+    let log = std::fs::read_to_string(d.join("tasks").join(a).join("log.txt")).unwrap();
+    assert!(log.contains("checkpoint refused"), "{log}");
+    let q = quarantined(d);
+    for what in ["index.json", "checkpoint.bin", "packing.h5"] {
+        assert!(q.iter().any(|n| n.contains(what)), "{what} kept in quarantine/: {q:?}");
+    }
+    assert_eq!(q.iter().filter(|n| n.contains("result.h5")).count(), 3, "{q:?}");
+}
+
+/// Symbolic links planted in the results directory were followed (`log.txt` appended to
+/// any file), and leaked temporaries stayed forever.
+#[test]
+fn planted_links_are_not_followed_and_leaked_temporaries_are_removed() {
+    let loaded = one_seed().restrict(Some(1), Some(4.0)).unwrap();
+    let graph = kappa_sweep::expand(&loaded).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let outside = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let victim = outside.path().join("victim.txt");
+    std::fs::write(&victim, "untouched").unwrap();
+    let task_dir = d.join("tasks").join(&graph.tasks[0].id);
+    std::fs::create_dir_all(&task_dir).unwrap();
+    std::os::unix::fs::symlink(&victim, task_dir.join("log.txt")).unwrap();
+    let leaked = task_dir.join(".result.h5.tmp.4194303");
+    std::fs::write(&leaked, "half a file").unwrap();
+    let (started, notices) = run_noting(&loaded, &opts(d));
+    assert_eq!(started.len(), 2);
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "untouched");
+    assert!(!leaked.exists(), "{notices:?}");
+    assert!(notices.iter().any(|n| n.contains("temporary")), "{notices:?}");
+    // A `sweeps` directory that leads outside the store is refused before anything is written.
+    let d2 = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink(outside.path(), d2.path().join("sweeps")).unwrap();
+    let e = run(&loaded, &opts(d2.path()), &|_| {}).unwrap_err().to_string();
+    assert!(e.contains("outside"), "{e}");
+    assert!(!outside.path().join("smoke.toml").exists());
+}
