@@ -299,3 +299,37 @@ fn a_store_copied_without_its_scratch_is_done_and_reruns_nothing() {
         );
     }
 }
+
+fn kappa(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_kappa")).args(args).output().unwrap()
+}
+
+/// A truncated `result.h5` used to show as done in `status` and to stop every later `run`
+/// (exit 4); a corrupt `index.json` stopped `status`, `run` and `report` until deleted by
+/// hand; `clean` left the temporaries of interrupted writes in the root. Now `status` sets
+/// the damaged file aside and says so, the index is rebuilt, `run` redoes the task to the
+/// same bits, and `clean` removes the leaked temporary.
+#[test]
+fn status_run_and_clean_get_past_damaged_files() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    run_to_end(dir.path());
+    let task = std::fs::read_dir(dir.path().join("tasks")).unwrap().next().unwrap().unwrap().path();
+    let full = std::fs::read(task.join("result.h5")).unwrap();
+    std::fs::write(task.join("result.h5"), &full[..full.len() / 2]).unwrap();
+    std::fs::write(dir.path().join("index.json"), b"{\"truncated").unwrap();
+    let status = kappa(&["status", d]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&status.stdout), String::from_utf8_lossy(&status.stderr));
+    assert!(status.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("6 jobs: 5 done, 1 pending"), "{stdout}\n{stderr}");
+    assert!(stderr.contains("result.h5 is damaged") && stderr.contains("index.json is damaged"), "{stderr}");
+    run_to_end(dir.path());
+    assert_eq!(&results(dir.path()), want);
+    assert!(String::from_utf8_lossy(&kappa(&["status", d]).stdout).contains("6 jobs: 6 done"));
+    let leaked = dir.path().join(".index.json.tmp.4194302");
+    std::fs::write(&leaked, b"{").unwrap();
+    let clean = kappa(&["clean", d]);
+    assert!(clean.status.success(), "{}", String::from_utf8_lossy(&clean.stderr));
+    assert!(!leaked.exists(), "{}", String::from_utf8_lossy(&clean.stdout));
+}

@@ -432,6 +432,11 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
         ));
     }
     let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
+    // Finished jobs are believed only once their files verify; damaged ones are set aside.
+    let unverified = kappa_sweep::run::verify_index(&store).fail(Failure::Input, "checking the results")?;
+    for notice in store.take_notices() {
+        eprintln!("note: {notice}");
+    }
     let index = store.index().fail(Failure::Input, "reading the index")?;
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
     let mut lines = String::new();
@@ -473,7 +478,12 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
     }
     let total: usize = counts.values().sum();
     let summary = counts.iter().map(|(k, v)| format!("{v} {k}")).collect::<Vec<_>>().join(", ");
-    output::print(&format!("{}: {total} jobs: {summary}\n{lines}", dir.display()))
+    let unverified = if unverified > 0 {
+        format!(" ({unverified} finished job(s) written without a checksum: read, not verified)")
+    } else {
+        String::new()
+    };
+    output::print(&format!("{}: {total} jobs: {summary}{unverified}\n{lines}", dir.display()))
 }
 
 /// `kappa explain`.
@@ -845,7 +855,6 @@ pub fn clean(args: &CleanArgs) -> anyhow::Result<()> {
             for f in std::fs::read_dir(job.path()).into_iter().flatten().flatten() {
                 let name = f.file_name().to_string_lossy().into_owned();
                 let path = f.path();
-                let temporary = name.starts_with('.') && name.contains(".tmp.");
                 let checkpoint = args.checkpoints && name == "checkpoint.bin";
                 let trajectory = args.trajectories && name == "trajectory";
                 let failed = args.failed
@@ -854,12 +863,14 @@ pub fn clean(args: &CleanArgs) -> anyhow::Result<()> {
                         .ok()
                         .flatten()
                         .is_some_and(|r| matches!(r.result.outcome, kappa_protocol::Outcome::Failed(_)));
-                if temporary || checkpoint || trajectory || failed {
+                if checkpoint || trajectory || failed {
                     doomed.push(path);
                 }
             }
         }
     }
+    // Temporaries of writers that are gone, wherever the store keeps files.
+    doomed.extend(store.leaked_temporaries());
     let mut text = String::new();
     for p in &doomed {
         text.push_str(&format!("{} {}\n", if args.dry_run { "would delete" } else { "deleting" }, p.display()));

@@ -474,6 +474,46 @@ pub(crate) fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), Stor
     })
 }
 
+/// Makes the index say what the files say: rebuilt from the sweeps kept in the store when it
+/// is missing or was damaged, and every job it records as finished checked against its file
+/// ([`persist::load_result`], [`persist::load_packing`]: a damaged file is quarantined and
+/// its job marked pending). For `kappa status`, which reads nothing else.
+/// Returns how many finished jobs' files predate checksums (read, but not verifiable).
+pub fn verify_index(store: &Store) -> Result<usize, RunError> {
+    let index = store.index()?;
+    if index.is_empty() {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(store.root().join("sweeps"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        for f in files {
+            register_jobs(&expand(&crate::validate::load(&f)?)?, store)?;
+        }
+    }
+    let mut unverified = 0;
+    for (id, e) in store.index()? {
+        if matches!(e.status, JobStatus::Done | JobStatus::Failed) {
+            let (sound, path) = match e.kind {
+                JobKind::Task => (persist::load_result(store, &id)?.is_some(), persist::result_path(store, &id)),
+                JobKind::Packing => (persist::load_packing(store, &id)?.is_some(), persist::packing_path(store, &id)),
+            };
+            let checksummed = || {
+                kappa_store::h5::H5Reader::open(&path, u64::from(crate::id::STORE_FORMAT_VERSION))
+                    .and_then(|r| r.root())
+                    .is_ok_and(|root| root.has_attr(kappa_store::h5::DIGEST_ATTR))
+            };
+            if sound && !checksummed() {
+                unverified += 1;
+            }
+        }
+    }
+    Ok(unverified)
+}
+
 /// What a run achieved.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {

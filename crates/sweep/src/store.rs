@@ -308,31 +308,34 @@ impl Store {
         })
     }
 
-    /// Removes the temporaries (`.<name>.tmp.<pid>`) that a killed writer left in the job
-    /// directories and the root, except those of live processes; returns how many.
-    pub fn remove_leaked_temporaries(&self) -> usize {
-        let mut dirs = vec![self.root.clone()];
+    /// The temporaries (`.<name>.tmp.<pid>`) that killed writers left in the root, `sweeps/`
+    /// and the job directories: those whose process is gone (a live writer's is in use).
+    pub fn leaked_temporaries(&self) -> Vec<PathBuf> {
+        let mut dirs = vec![self.root.clone(), self.root.join("sweeps")];
         for kind in [JobKind::Packing, JobKind::Task] {
             if let Ok(rd) = fs::read_dir(self.root.join(kind.dir())) {
                 dirs.extend(rd.flatten().filter(|e| e.file_type().is_ok_and(|t| t.is_dir())).map(|e| e.path()));
             }
         }
-        let mut removed = 0;
+        let mut out = Vec::new();
         for dir in dirs {
             let Ok(rd) = fs::read_dir(&dir) else { continue };
             for e in rd.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
                 let Some(pid) = temporary_pid(&name) else { continue };
-                // A live writer's temporary is in use (`/proc/<pid>` exists while it runs).
-                if pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
-                    continue;
-                }
-                if fs::remove_file(e.path()).is_ok() {
-                    removed += 1;
+                // `/proc/<pid>` exists while the writer runs.
+                if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+                    out.push(e.path());
                 }
             }
         }
-        removed
+        out.sort();
+        out
+    }
+
+    /// Removes [`leaked_temporaries`](Self::leaked_temporaries); returns how many.
+    pub fn remove_leaked_temporaries(&self) -> usize {
+        self.leaked_temporaries().into_iter().filter(|p| fs::remove_file(p).is_ok()).count()
     }
 
     /// The directory of a job.
