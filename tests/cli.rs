@@ -448,6 +448,14 @@ fn theory_rejects_bad_parameters() {
     kappa(&[&base[..], &["--model", "elastic", "--points", "1"]].concat()).fails(USAGE, &["at least 2"]);
 }
 
+/// `--eps 100` used to hang the exact model's solver, and `--points 1e12` to allocate.
+#[test]
+fn theory_refuses_sizes_that_would_hang_or_exhaust_memory() {
+    let base = ["theory", "--omega", "1.9", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--kappa", "1", "--gamma0", "1"];
+    kappa(&[&base[..], &["--eps", "100", "--points", "5"]].concat()).fails(USAGE, &["--eps 100", "[-5, 5]"]);
+    kappa(&[&base[..], &["--points", "1000000000000"]].concat()).fails(USAGE, &["at most 100000"]);
+}
+
 #[test]
 fn fit_recovers_the_parameters_of_a_theory_profile() {
     let dir = scratch();
@@ -490,6 +498,10 @@ fn fit_rejects_bad_csv() {
     let few = write("few.csv", "chi,f,g\n0.2,-0.002,0.0005\n0.5,-0.001,0.0002\n");
     kappa(&["fit", &few, "--omega", "1.9"]).fails(4, &["degrees of freedom"]);
     kappa(&["fit", &few, "--omega", "-1"]).fails(USAGE, &["omega"]);
+    // 1e5 rows used to run for minutes; past 2000 the file is refused at the first extra row.
+    let rows: String = (0..2001).map(|k| format!("{},-0.001,0.0002\n", 0.2 + 0.0001 * f64::from(k))).collect();
+    let many = write("many.csv", &format!("chi,f,g\n{rows}"));
+    kappa(&["fit", &many, "--omega", "1.9"]).fails(INPUT, &["many.csv:2002", "more than 2000 data rows"]);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -32,6 +32,10 @@ impl std::error::Error for CsvError {}
 
 const COLUMNS: [&str; 5] = ["chi", "f", "g", "f_err", "g_err"];
 
+/// Most data rows a profile may have: the fit's time grows faster than the rows (1000 rows
+/// take about 1.4 s, 10000 about 50 s), and a radial profile has far fewer bands.
+pub const MAX_ROWS: usize = 2_000;
+
 /// Reads a profile CSV file.
 pub fn read(path: &Path) -> Result<ProfileData, CsvError> {
     let text = std::fs::read_to_string(path).map_err(|e| CsvError {
@@ -85,6 +89,12 @@ pub fn parse(text: &str, path: &Path) -> Result<ProfileData, CsvError> {
     }
     let mut cols: [Vec<f64>; 5] = Default::default();
     for (line, row) in rows {
+        if cols[0].len() == MAX_ROWS {
+            return Err(err(
+                line,
+                format!("more than {MAX_ROWS} data rows: the fit stays interactive up to that many (10000 rows take about a minute); average neighbouring rows"),
+            ));
+        }
         let fields: Vec<&str> = row.split(',').map(str::trim).collect();
         if fields.len() != slots.len() {
             return Err(err(line, format!("{} fields, the header has {} ({})", fields.len(), slots.len(), header)));

@@ -97,6 +97,12 @@ struct TheoryOutput<'a> {
     g: &'a [f64],
 }
 
+/// Largest |eps| accepted (the sweep file's `analysis.eps` range).
+const MAX_EPS: f64 = 5.0;
+
+/// Most points of one profile.
+const MAX_POINTS: usize = 100_000;
+
 /// Runs `kappa theory`.
 pub fn run(a: &TheoryArgs) -> anyhow::Result<()> {
     let kind = a.model.kind();
@@ -108,6 +114,11 @@ pub fn run(a: &TheoryArgs) -> anyhow::Result<()> {
             format!("--{flag} is required by the {kind} model (it is ignored only by elastic)"),
         )),
     };
+    // Beyond these the exact model's stiffness (gamma0 chi_in^-eps) makes the solver take
+    // minutes or fail; the sweep file allows the same range of eps.
+    if !(a.eps.is_finite() && a.eps.abs() <= MAX_EPS) {
+        return Err(failure(Failure::Usage, format!("--eps {}: give an exponent in [-{MAX_EPS}, {MAX_EPS}]", a.eps)));
+    }
     let kappa = needed(a.kappa, "kappa")?;
     let gamma0 = needed(a.gamma0, "gamma0")?;
     let params = ModelParams {
@@ -121,9 +132,13 @@ pub fn run(a: &TheoryArgs) -> anyhow::Result<()> {
     };
     let chi = match (&a.chi, a.points) {
         (Some(chi), _) => chi.clone(),
+        (None, Some(n)) if n > MAX_POINTS => return Err(failure(Failure::Usage, format!("--points {n}: at most {MAX_POINTS}"))),
         (None, Some(n)) => even_chi(a.chi_in, n).fail(Failure::Usage, "--points")?,
         (None, None) => return Err(failure(Failure::Usage, "give --chi X1,X2,... or --points N")),
     };
+    if chi.len() > MAX_POINTS {
+        return Err(failure(Failure::Usage, format!("{} points: at most {MAX_POINTS}", chi.len())));
+    }
     if let Some(i) = chi.iter().position(|c| !(c.is_finite() && *c > 0.0)) {
         return Err(failure(
             Failure::Usage,

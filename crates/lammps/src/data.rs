@@ -11,7 +11,7 @@ use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::Path;
 
 use crate::error::{LammpsError, ParseErrorKind};
-use crate::lines::{LineSource, strip_comment};
+use crate::lines::{LineSource, preallocation, strip_comment};
 use crate::number::push_g17;
 
 /// An orthogonal simulation box.
@@ -339,7 +339,7 @@ impl<R: BufRead> Parser<R> {
             }
             let tokens: Vec<&str> = content.split_whitespace().collect();
             match tokens.as_slice() {
-                [n, "atoms"] => natoms = Some(self.src.int(n, "atom count")?),
+                [n, "atoms"] => natoms = Some(self.src.atom_count(n, "atom count")?),
                 [n, "atom", "types"] => ntypes = Some(self.src.int(n, "atom type count")?),
                 [lo, hi, lo_name, hi_name] if lo_name.ends_with("lo") && hi_name.ends_with("hi") => {
                     let k = match (*lo_name, *hi_name) {
@@ -489,7 +489,7 @@ impl<R: BufRead> Parser<R> {
     }
 
     fn read_atoms(&mut self, natoms: usize, ntypes: usize, lines: &mut HashMap<u64, (usize, usize)>) -> Result<Vec<SphereAtom>, LammpsError> {
-        let mut atoms = Vec::with_capacity(natoms);
+        let mut atoms = Vec::with_capacity(preallocation(natoms));
         for k in 0..natoms {
             self.next_data_line("the Atoms section", natoms, k)?;
             let src = &self.src;
@@ -543,7 +543,7 @@ impl<R: BufRead> Parser<R> {
     }
 
     fn read_velocities(&mut self, natoms: usize, atoms: &mut [SphereAtom], lines: &HashMap<u64, (usize, usize)>) -> Result<(), LammpsError> {
-        let mut seen: HashMap<u64, usize> = HashMap::with_capacity(natoms);
+        let mut seen: HashMap<u64, usize> = HashMap::with_capacity(preallocation(natoms));
         for k in 0..natoms {
             self.next_data_line("the Velocities section", natoms, k)?;
             let src = &self.src;
@@ -843,5 +843,22 @@ Velocities
         );
         let text = GOOD.replace("\n3 2 1.4", "\n0 2 1.4");
         assert_eq!(parse_err(&text), (12, ParseErrorKind::BadId("0".into())));
+    }
+
+    /// "99999999999999 atoms" used to abort on the allocation of the Atoms section.
+    #[test]
+    fn a_huge_atom_count_is_refused_at_its_header_line() {
+        let text = GOOD.replace("3 atoms", "99999999999999 atoms");
+        assert_eq!(
+            parse_err(&text),
+            (
+                3,
+                ParseErrorKind::TooMany {
+                    field: "atom count",
+                    found: 99_999_999_999_999,
+                    limit: 50_000_000
+                }
+            )
+        );
     }
 }

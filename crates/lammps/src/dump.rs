@@ -12,7 +12,7 @@ use std::path::Path;
 
 use crate::data::BoxBounds;
 use crate::error::{LammpsError, ParseErrorKind};
-use crate::lines::LineSource;
+use crate::lines::{LineSource, preallocation};
 use crate::number::push_g17;
 
 /// One frame of a dump, rows in file order.
@@ -262,7 +262,7 @@ impl<R: BufRead> DumpReader<R> {
 
         self.expect_item("NUMBER OF ATOMS", "`ITEM: NUMBER OF ATOMS`")?;
         self.require_line("ITEM: NUMBER OF ATOMS", 1, 0)?;
-        let n: usize = self.src.int(self.src.buf.trim(), "atom count")?;
+        let n = self.src.atom_count(self.src.buf.trim(), "atom count")?;
 
         self.expect_item("BOX BOUNDS", "`ITEM: BOX BOUNDS`")?;
         let mut bounds = BoxBounds::default();
@@ -307,21 +307,29 @@ impl<R: BufRead> DumpReader<R> {
         if !has(Column::Y) && !has(Column::Ys) {
             return Err(self.src.err(ParseErrorKind::MissingColumn("y")));
         }
-        let opt = |c: Column| has(c).then(|| Vec::with_capacity(n));
+        let cap = preallocation(n);
+        let opt = |c: Column| has(c).then(|| Vec::with_capacity(cap));
         let mut frame = Frame {
             timestep,
             time,
             bounds,
-            id: Vec::with_capacity(n),
-            x: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
+            id: Vec::with_capacity(cap),
+            x: Vec::with_capacity(cap),
+            y: Vec::with_capacity(cap),
             vx: opt(Column::Vx),
             vy: opt(Column::Vy),
             fx: opt(Column::Fx),
             fy: opt(Column::Fy),
         };
         let (lx, ly) = (bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1]);
-        let mut first_line: HashMap<u64, usize> = HashMap::with_capacity(n);
+        let mut first_line: HashMap<u64, usize> = HashMap::with_capacity(cap);
+        // A position more than a box length outside the box is not one LAMMPS writes (atoms
+        // leaving a fixed boundary are lost); believed, it turns into absurd profiles.
+        let inside = |field: &'static str, v: f64, k: usize| {
+            let (lo, hi) = (bounds.lo[k], bounds.hi[k]);
+            let len = hi - lo;
+            if v >= lo - len && v <= hi + len { Ok(v) } else { Err(ParseErrorKind::OutsideBox { field, value: v, lo, hi }) }
+        };
         for k in 0..n {
             self.require_line("ITEM: ATOMS", n, k)?;
             let src = &self.src;
@@ -336,10 +344,10 @@ impl<R: BufRead> DumpReader<R> {
                         }
                         frame.id.push(id);
                     }
-                    Column::X => frame.x.push(src.float(token, "x")?),
-                    Column::Y => frame.y.push(src.float(token, "y")?),
-                    Column::Xs => frame.x.push(bounds.lo[0] + src.float(token, "xs")? * lx),
-                    Column::Ys => frame.y.push(bounds.lo[1] + src.float(token, "ys")? * ly),
+                    Column::X => frame.x.push(inside("x", src.float(token, "x")?, 0).map_err(|k| src.err(k))?),
+                    Column::Y => frame.y.push(inside("y", src.float(token, "y")?, 1).map_err(|k| src.err(k))?),
+                    Column::Xs => frame.x.push(inside("x", bounds.lo[0] + src.float(token, "xs")? * lx, 0).map_err(|k| src.err(k))?),
+                    Column::Ys => frame.y.push(inside("y", bounds.lo[1] + src.float(token, "ys")? * ly, 1).map_err(|k| src.err(k))?),
                     Column::Vx => frame.vx.as_mut().expect("column present").push(src.float(token, "vx")?),
                     Column::Vy => frame.vy.as_mut().expect("column present").push(src.float(token, "vy")?),
                     Column::Fx => frame.fx.as_mut().expect("column present").push(src.float(token, "fx")?),
@@ -557,5 +565,46 @@ ITEM: ATOMS id x y vx vy fx fy type
         assert!(matches!(err_of(&text), (16, ParseErrorKind::Unexpected { .. })));
         assert!(frames("").is_empty());
         assert!(matches!(err_of("hello\n"), (1, ParseErrorKind::Unexpected { .. })));
+    }
+
+    /// `NUMBER OF ATOMS` of 1e18 used to abort on the allocation; now it is refused at its
+    /// line, and a count within the limit that the file does not live up to is a truncation.
+    #[test]
+    fn huge_atom_counts_are_refused_before_any_allocation() {
+        let text = TWO_FRAMES.replacen("ITEM: NUMBER OF ATOMS\n2", "ITEM: NUMBER OF ATOMS\n1000000000000000000", 1);
+        assert_eq!(
+            err_of(&text),
+            (
+                4,
+                ParseErrorKind::TooMany {
+                    field: "atom count",
+                    found: 1_000_000_000_000_000_000,
+                    limit: 50_000_000
+                }
+            )
+        );
+        let text = TWO_FRAMES.replacen("ITEM: NUMBER OF ATOMS\n2", "ITEM: NUMBER OF ATOMS\n49999999", 1);
+        assert!(matches!(frames(&text)[0], Err(LammpsError::Parse { line: 12.., .. })), "{:?}", frames(&text)[0]);
+    }
+
+    /// An atom at x = 1e300 used to give a band amplitude of 8e294 with error 0.
+    #[test]
+    fn a_position_far_outside_the_box_is_an_error() {
+        let text = TWO_FRAMES.replacen("0.25 2 -1.5 1.5", "0.25 2 -1.5 1e300", 1);
+        assert_eq!(
+            err_of(&text),
+            (
+                10,
+                ParseErrorKind::OutsideBox {
+                    field: "x",
+                    value: 1e300,
+                    lo: -25.0,
+                    hi: 25.0
+                }
+            )
+        );
+        // Just outside the box (an atom between two dumps' wall updates) is still read.
+        let text = TWO_FRAMES.replacen("0.25 2 -1.5 1.5", "0.25 2 -1.5 26.0", 1);
+        assert!(frames(&text).iter().all(Result::is_ok));
     }
 }

@@ -97,6 +97,29 @@ pub enum ParseErrorKind {
         /// Its value.
         value: f64,
     },
+    /// A count larger than kappa reads: it would be allocated before the lines it promises
+    /// are read.
+    #[error("{field} is {found}, more than the {limit} kappa reads (as many disks as a sweep's system.n allows)")]
+    TooMany {
+        /// The quantity (`atom count`).
+        field: &'static str,
+        /// The count in the file.
+        found: u64,
+        /// The largest accepted.
+        limit: u64,
+    },
+    /// A coordinate far outside the box the frame declares: not a position LAMMPS writes.
+    #[error("{field} = {value} is outside the box [{lo}, {hi}] by more than the box's own length")]
+    OutsideBox {
+        /// `x` or `y`.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// The box's lower bound.
+        lo: f64,
+        /// The box's upper bound.
+        hi: f64,
+    },
     /// A line has the wrong number of columns.
     #[error("{what}: expected {expected} columns, found {found}")]
     ColumnCount {

@@ -6,6 +6,16 @@ use std::path::{Path, PathBuf};
 use crate::error::{LammpsError, ParseErrorKind};
 use crate::number::{NumberProblem, parse_finite};
 
+/// Most atoms a dump frame or a data file may declare (the largest `system.n` of a sweep):
+/// counts are checked against it before anything is allocated for them.
+pub const MAX_ATOMS: usize = 50_000_000;
+
+/// Entries allocated ahead for a declared count: the rest grows as lines are read, so a
+/// count the file does not live up to costs nothing.
+pub(crate) fn preallocation(n: usize) -> usize {
+    n.min(1 << 16)
+}
+
 /// A reader that keeps the current 1-based line number and one reusable line buffer.
 pub(crate) struct LineSource<R> {
     reader: R,
@@ -76,6 +86,19 @@ impl<R: BufRead> LineSource<R> {
                 text: token.to_string(),
             })
         })
+    }
+
+    /// Parses an atom count of the current line, at most [`MAX_ATOMS`].
+    pub fn atom_count(&self, token: &str, field: &'static str) -> Result<usize, LammpsError> {
+        let n: u64 = self.int(token, field)?;
+        if n > MAX_ATOMS as u64 {
+            return Err(self.err(ParseErrorKind::TooMany {
+                field,
+                found: n,
+                limit: MAX_ATOMS as u64,
+            }));
+        }
+        Ok(n as usize)
     }
 
     /// Parses an atom id (a positive integer) of the current line.
