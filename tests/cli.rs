@@ -750,3 +750,39 @@ fn demo_prints_packing_and_drive_summaries() {
     kappa(&["demo", "--phi", "0.95"]).fails(USAGE, &["phi = 0.95", "cannot be reached"]);
     kappa(&["demo", "--n", "100", "--dt", "5"]).fails(USAGE, &["--dt 5", "beyond stability"]);
 }
+
+// ---------------------------------------------------------------------------------------------
+// kappa check on hostile sweep files
+
+/// `name = "/tmp/x/victim"` and `"../../../escaped"` passed `kappa check` (and `run` then wrote
+/// outside the store); `num = 1e9` aborted `check` on an 8 GB allocation. Each now fails
+/// cleanly, at its line, with exit 3.
+#[test]
+fn check_refuses_escaping_names_and_huge_axes() {
+    let dir = scratch();
+    let smoke = std::fs::read_to_string(repo("workflows/smoke.toml")).unwrap();
+    let write = |name: &str, text: String| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        s(&p)
+    };
+    // Sweep-file errors render with their snippet (miette), not as `error: ...`.
+    let refused = |f: &str, needles: &[&str]| {
+        let r = kappa(&["check", f]);
+        assert_eq!(r.code, INPUT, "{r:?}");
+        assert!(!r.stderr.contains("panicked"), "{r:?}");
+        for n in needles {
+            assert!(r.stderr.contains(n), "stderr lacks `{n}`: {}", r.stderr);
+        }
+    };
+    for bad in ["/tmp/x/victim", "../../../escaped"] {
+        let f = write("named.toml", smoke.replace("name = \"smoke\"", &format!("name = {bad:?}")));
+        refused(&f, &["named.toml:4", "name", "not a valid sweep name"]);
+    }
+    let f = write("huge.toml", smoke.replace("omega = [2.0, 4.0]", "omega = { start = 1.0, stop = 2.0, num = 1000000000 }"));
+    let started = std::time::Instant::now();
+    refused(&f, &["huge.toml", "sweep.omega", "more than 100000 values"]);
+    assert!(started.elapsed() < std::time::Duration::from_secs(10));
+    let f = write("nan.toml", smoke.replace("phi = 0.88", "phi = nan"));
+    refused(&f, &["system.phi", "NaN"]);
+}

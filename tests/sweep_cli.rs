@@ -333,3 +333,32 @@ fn status_run_and_clean_get_past_damaged_files() {
     assert!(clean.status.success(), "{}", String::from_utf8_lossy(&clean.stderr));
     assert!(!leaked.exists(), "{}", String::from_utf8_lossy(&clean.stdout));
 }
+
+/// `git_commit` was read at run time by asking git in the source directory: a binary run
+/// elsewhere, or without git, recorded another commit or none. It is now the commit the
+/// binary was built from, whatever PATH holds when it runs.
+#[test]
+fn provenance_carries_the_commit_the_binary_was_built_from() {
+    let head = Command::new("git").args(["rev-parse", "HEAD"]).current_dir(repo(".")).output().unwrap();
+    let head = String::from_utf8_lossy(&head.stdout).trim().to_owned();
+    assert_eq!(head.len(), 40, "the tests run in a git checkout");
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args([
+            "task",
+            repo("workflows/smoke.toml").to_str().unwrap(),
+            "--seed",
+            "0",
+            "--omega",
+            "4",
+            "--results",
+            dir.path().to_str().unwrap(),
+        ])
+        .env("PATH", "")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let task = std::fs::read_dir(dir.path().join("tasks")).unwrap().next().unwrap().unwrap().path();
+    let stored = kappa_sweep::layout::read_stored_result(task.join("result.h5")).unwrap();
+    assert_eq!(stored.provenance.git_commit.as_deref(), Some(head.as_str()));
+}

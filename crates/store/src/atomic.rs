@@ -33,7 +33,10 @@ impl AtomicFile {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         // The pid keeps two processes writing the same file from sharing a temporary.
         let tmp = path.with_file_name(format!(".{name}.tmp.{}", std::process::id()));
-        let file = File::create(&tmp).map_err(io("creating", &tmp))?;
+        // A stale temporary of a dead process with this pid, or a link planted under its
+        // name, is removed first: the temporary is always a new file of this writer's.
+        let _ = fs::remove_file(&tmp);
+        let file = fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(io("creating", &tmp))?;
         Ok(Self {
             path,
             tmp,
@@ -101,6 +104,19 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<(), StoreErr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A link planted under the temporary's name used to be written through.
+    #[test]
+    fn a_link_at_the_temporary_name_is_not_written_through() {
+        let dir = tempfile::tempdir().unwrap();
+        let victim = dir.path().join("victim");
+        fs::write(&victim, b"untouched").unwrap();
+        let path = dir.path().join("result.json");
+        std::os::unix::fs::symlink(&victim, dir.path().join(format!(".result.json.tmp.{}", std::process::id()))).unwrap();
+        write_atomic(&path, b"new").unwrap();
+        assert_eq!(fs::read(&victim).unwrap(), b"untouched");
+        assert_eq!(fs::read(&path).unwrap(), b"new");
+    }
 
     #[test]
     fn replaces_whole_or_not_at_all() {

@@ -214,6 +214,8 @@ impl H5Writer {
             }
         }
         let tmp = temporary_for(&path);
+        // HDF5 truncates through a link: whatever is at the temporary's name goes first.
+        let _ = fs::remove_file(&tmp);
         // Strong close: closing the file invalidates every handle still open in it, so commit
         // really closes the file before syncing and renaming it. No HDF5 file lock: a file is
         // immutable once renamed into place, so the lock protects nothing, while a process

@@ -275,3 +275,35 @@ fn planted_links_are_not_followed_and_leaked_temporaries_are_removed() {
     assert!(e.contains("outside"), "{e}");
     assert!(!outside.path().join("smoke.toml").exists());
 }
+
+/// A runner stopped with SIGSTOP made a second runner wait forever without a word; the
+/// waiting runner now names the holder (pid, host, since when, last heartbeat). And `--jobs
+/// 100000` started 100000 threads; it is capped with a notice.
+#[test]
+fn a_waiting_runner_names_the_holder_and_jobs_are_capped() {
+    let loaded = one_seed().restrict(Some(1), Some(4.0)).unwrap();
+    let graph = kappa_sweep::expand(&loaded).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let store = kappa_sweep::store::Store::open(dir.path()).unwrap();
+    let held = store.claim(JobKind::Packing, &graph.packings[0].id).unwrap().unwrap();
+    let mut o = opts(dir.path());
+    o.jobs = 100_000;
+    let stop = o.stop.clone();
+    let waiting = std::sync::Mutex::new(Vec::new());
+    let notices = std::sync::Mutex::new(Vec::new());
+    run(&loaded, &o, &|e| match e {
+        RunEvent::Waiting { holder, .. } => {
+            waiting.lock().unwrap().push(holder);
+            stop.store(true, Ordering::SeqCst);
+        }
+        RunEvent::Notice { message } => notices.lock().unwrap().push(message),
+        _ => {}
+    })
+    .unwrap();
+    drop(held);
+    let waiting = waiting.into_inner().unwrap();
+    let who = waiting.first().expect("a Waiting event");
+    assert!(who.contains(&format!("pid {}", std::process::id())) && who.contains(" since ") && who.contains("heartbeat"), "{who}");
+    let notices = notices.into_inner().unwrap();
+    assert!(notices.iter().any(|n| n.starts_with("100000 jobs at once asked for; running")), "{notices:?}");
+}
