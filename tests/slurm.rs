@@ -322,6 +322,31 @@ fn smoke_sweep_on_slurm_matches_a_local_run() {
     assert!(again.contains("nothing to submit (6 job(s) finished"), "{again}");
 }
 
+/// A results path with spaces, quotes, `$()`, backticks, `;` and `#` used to go into the
+/// scripts unquoted (`--chdir`, `--output`): sbatch split it, and the shell ran what it held.
+/// Now Slurm runs the sweep there, to a local run's results, and nothing in the path runs.
+#[test]
+fn a_results_path_full_of_shell_syntax_is_only_a_path() {
+    let _serial = serial();
+    let Some(mut cluster) = Cluster::start() else { return };
+    let want = smoke_reference();
+    let scratch = tempfile::tempdir().unwrap();
+    std::fs::set_permissions(scratch.path(), std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let store = scratch.path().join("we ird 'q\" $(touch pwned1) `touch pwned2`; touch pwned3 #x");
+    let sweep = repo("workflows/smoke.toml");
+    let out = cluster.kappa(&["slurm", "submit", sweep.to_str().unwrap(), "--results", store.to_str().unwrap(), "--time", "10"]);
+    assert!(stdout(&out).contains("4 array(s) submitted"), "{}", stdout(&out));
+    cluster.wait_queue_empty(Duration::from_secs(300));
+    assert_eq!(&results(&sweep, &store), want);
+    let logs = store.join("slurm/submissions/0001/logs");
+    assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 7, "one log per element (2 packings, 4 tasks) and the summary's");
+    for dir in [scratch.path(), store.as_path(), Path::new("/")] {
+        for n in 1..=3 {
+            assert!(!dir.join(format!("pwned{n}")).exists(), "pwned{n} created in {}", dir.display());
+        }
+    }
+}
+
 /// A sweep of one task long enough (about 10 s of driving) to be caught mid-task.
 fn slow_sweep(dir: &Path) -> PathBuf {
     let text = std::fs::read_to_string(repo("workflows/smoke.toml"))
