@@ -662,6 +662,23 @@ fn analyze_rejects_bad_input() {
     args[2] = s(&garbled);
     args.extend(["--dt", "0.01"].map(String::from));
     kappa(&args).fails(INPUT, &["garbled.dump:2"]);
+    // An atom at x = 1e300 in the last frame used to give a band amplitude of 8e294 with
+    // error 0 and exit 0.
+    let t = synthetic(300, None);
+    let text = std::fs::read_to_string(&t.dump).unwrap();
+    let atoms = text.rfind("ITEM: ATOMS").unwrap();
+    let line_start = atoms + text[atoms..].find('\n').unwrap() + 1;
+    let line_end = line_start + text[line_start..].find('\n').unwrap();
+    let mut fields: Vec<&str> = text[line_start..line_end].split_whitespace().collect();
+    let header: Vec<&str> = text[atoms..line_start].split_whitespace().skip(2).collect();
+    let x = header.iter().position(|c| *c == "x").unwrap();
+    fields[x] = "1e300";
+    let far = t.dir.path().join("far.dump");
+    std::fs::write(&far, format!("{}{}{}", &text[..line_start], fields.join(" "), &text[line_end..])).unwrap();
+    let mut args = analyze_args(&t);
+    args[2] = s(&far);
+    args.extend(["--dt", "0.01", "--no-fit"].map(String::from));
+    kappa(&args).fails(INPUT, &["far.dump", "outside the annulus", "1e300"]);
 }
 
 /// A real LAMMPS trajectory: a kappa export run by `lmp`, analyzed by `kappa analyze`.

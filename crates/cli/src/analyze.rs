@@ -203,6 +203,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
     let mut k = 0usize;
     while let Some(f) = read_frame(a, reader.next())? {
         if k >= first && k < first + count {
+            check_inside(a, &f)?;
             ids.reorder(&f.id, &f.x, &f.y, &mut x, &mut y).fail(
                 Failure::Input,
                 format!(
@@ -239,6 +240,31 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<()> {
 }
 
 /// First frame index and count: after `--skip-periods`, the last whole number of periods.
+/// Farthest a disk may be from the centre, in units of r_out: every disk of the annulus is
+/// inside the outer wall (a little beyond, by an overlap); one far outside is a damaged or a
+/// foreign dump, and read as a position it makes absurd profiles (x = 1e300 once gave a band
+/// amplitude of 8e294 with error 0).
+const MAX_RADIUS: f64 = 2.0;
+
+fn check_inside(a: &AnalyzeArgs, f: &Frame) -> anyhow::Result<()> {
+    let far = (0..f.id.len()).find(|&i| !(f.x[i].hypot(f.y[i]) <= MAX_RADIUS * a.r_out));
+    match far {
+        None => Ok(()),
+        Some(i) => Err(failure(
+            Failure::Input,
+            format!(
+                "{}: frame at time step {}: atom {} at ({:?}, {:?}) is outside the annulus (r_out = {}); a disk is never more than {MAX_RADIUS} r_out from the centre",
+                a.lammps_dump.display(),
+                f.timestep,
+                f.id[i],
+                f.x[i],
+                f.y[i],
+                a.r_out
+            ),
+        )),
+    }
+}
+
 fn choose_frames(a: &AnalyzeArgs, times: &[(u64, f64)], period: f64) -> anyhow::Result<(usize, usize)> {
     let name = a.lammps_dump.display();
     let start_t = a.t_origin + a.skip_periods * period;

@@ -323,13 +323,6 @@ impl<R: BufRead> DumpReader<R> {
         };
         let (lx, ly) = (bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1]);
         let mut first_line: HashMap<u64, usize> = HashMap::with_capacity(cap);
-        // A position more than a box length outside the box is not one LAMMPS writes (atoms
-        // leaving a fixed boundary are lost); believed, it turns into absurd profiles.
-        let inside = |field: &'static str, v: f64, k: usize| {
-            let (lo, hi) = (bounds.lo[k], bounds.hi[k]);
-            let len = hi - lo;
-            if v >= lo - len && v <= hi + len { Ok(v) } else { Err(ParseErrorKind::OutsideBox { field, value: v, lo, hi }) }
-        };
         for k in 0..n {
             self.require_line("ITEM: ATOMS", n, k)?;
             let src = &self.src;
@@ -344,10 +337,10 @@ impl<R: BufRead> DumpReader<R> {
                         }
                         frame.id.push(id);
                     }
-                    Column::X => frame.x.push(inside("x", src.float(token, "x")?, 0).map_err(|k| src.err(k))?),
-                    Column::Y => frame.y.push(inside("y", src.float(token, "y")?, 1).map_err(|k| src.err(k))?),
-                    Column::Xs => frame.x.push(inside("x", bounds.lo[0] + src.float(token, "xs")? * lx, 0).map_err(|k| src.err(k))?),
-                    Column::Ys => frame.y.push(inside("y", bounds.lo[1] + src.float(token, "ys")? * ly, 1).map_err(|k| src.err(k))?),
+                    Column::X => frame.x.push(src.float(token, "x")?),
+                    Column::Y => frame.y.push(src.float(token, "y")?),
+                    Column::Xs => frame.x.push(bounds.lo[0] + src.float(token, "xs")? * lx),
+                    Column::Ys => frame.y.push(bounds.lo[1] + src.float(token, "ys")? * ly),
                     Column::Vx => frame.vx.as_mut().expect("column present").push(src.float(token, "vx")?),
                     Column::Vy => frame.vy.as_mut().expect("column present").push(src.float(token, "vy")?),
                     Column::Fx => frame.fx.as_mut().expect("column present").push(src.float(token, "fx")?),
@@ -587,24 +580,4 @@ ITEM: ATOMS id x y vx vy fx fy type
         assert!(matches!(frames(&text)[0], Err(LammpsError::Parse { line: 12.., .. })), "{:?}", frames(&text)[0]);
     }
 
-    /// An atom at x = 1e300 used to give a band amplitude of 8e294 with error 0.
-    #[test]
-    fn a_position_far_outside_the_box_is_an_error() {
-        let text = TWO_FRAMES.replacen("0.25 2 -1.5 1.5", "0.25 2 -1.5 1e300", 1);
-        assert_eq!(
-            err_of(&text),
-            (
-                10,
-                ParseErrorKind::OutsideBox {
-                    field: "x",
-                    value: 1e300,
-                    lo: -25.0,
-                    hi: 25.0
-                }
-            )
-        );
-        // Just outside the box (an atom between two dumps' wall updates) is still read.
-        let text = TWO_FRAMES.replacen("0.25 2 -1.5 1.5", "0.25 2 -1.5 26.0", 1);
-        assert!(frames(&text).iter().all(Result::is_ok));
-    }
 }

@@ -108,18 +108,6 @@ pub enum ParseErrorKind {
         /// The largest accepted.
         limit: u64,
     },
-    /// A coordinate far outside the box the frame declares: not a position LAMMPS writes.
-    #[error("{field} = {value} is outside the box [{lo}, {hi}] by more than the box's own length")]
-    OutsideBox {
-        /// `x` or `y`.
-        field: &'static str,
-        /// The value.
-        value: f64,
-        /// The box's lower bound.
-        lo: f64,
-        /// The box's upper bound.
-        hi: f64,
-    },
     /// A line has the wrong number of columns.
     #[error("{what}: expected {expected} columns, found {found}")]
     ColumnCount {
