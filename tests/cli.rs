@@ -448,6 +448,14 @@ fn theory_rejects_bad_parameters() {
     kappa(&[&base[..], &["--model", "elastic", "--points", "1"]].concat()).fails(USAGE, &["at least 2"]);
 }
 
+/// `--eps 100` used to hang the exact model's solver, and `--points 1e12` to allocate.
+#[test]
+fn theory_refuses_sizes_that_would_hang_or_exhaust_memory() {
+    let base = ["theory", "--omega", "1.9", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--kappa", "1", "--gamma0", "1"];
+    kappa(&[&base[..], &["--eps", "100", "--points", "5"]].concat()).fails(USAGE, &["--eps 100", "[-5, 5]"]);
+    kappa(&[&base[..], &["--points", "1000000000000"]].concat()).fails(USAGE, &["at most 100000"]);
+}
+
 #[test]
 fn fit_recovers_the_parameters_of_a_theory_profile() {
     let dir = scratch();
@@ -490,6 +498,10 @@ fn fit_rejects_bad_csv() {
     let few = write("few.csv", "chi,f,g\n0.2,-0.002,0.0005\n0.5,-0.001,0.0002\n");
     kappa(&["fit", &few, "--omega", "1.9"]).fails(4, &["degrees of freedom"]);
     kappa(&["fit", &few, "--omega", "-1"]).fails(USAGE, &["omega"]);
+    // 1e5 rows used to run for minutes; past 2000 the file is refused at the first extra row.
+    let rows: String = (0..2001).map(|k| format!("{},-0.001,0.0002\n", 0.2 + 0.0001 * f64::from(k))).collect();
+    let many = write("many.csv", &format!("chi,f,g\n{rows}"));
+    kappa(&["fit", &many, "--omega", "1.9"]).fails(INPUT, &["many.csv:2002", "more than 2000 data rows"]);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -650,6 +662,23 @@ fn analyze_rejects_bad_input() {
     args[2] = s(&garbled);
     args.extend(["--dt", "0.01"].map(String::from));
     kappa(&args).fails(INPUT, &["garbled.dump:2"]);
+    // An atom at x = 1e300 in the last frame used to give a band amplitude of 8e294 with
+    // error 0 and exit 0.
+    let t = synthetic(300, None);
+    let text = std::fs::read_to_string(&t.dump).unwrap();
+    let atoms = text.rfind("ITEM: ATOMS").unwrap();
+    let line_start = atoms + text[atoms..].find('\n').unwrap() + 1;
+    let line_end = line_start + text[line_start..].find('\n').unwrap();
+    let mut fields: Vec<&str> = text[line_start..line_end].split_whitespace().collect();
+    let header: Vec<&str> = text[atoms..line_start].split_whitespace().skip(2).collect();
+    let x = header.iter().position(|c| *c == "x").unwrap();
+    fields[x] = "1e300";
+    let far = t.dir.path().join("far.dump");
+    std::fs::write(&far, format!("{}{}{}", &text[..line_start], fields.join(" "), &text[line_end..])).unwrap();
+    let mut args = analyze_args(&t);
+    args[2] = s(&far);
+    args.extend(["--dt", "0.01", "--no-fit"].map(String::from));
+    kappa(&args).fails(INPUT, &["far.dump", "outside the annulus", "1e300"]);
 }
 
 /// A real LAMMPS trajectory: a kappa export run by `lmp`, analyzed by `kappa analyze`.
@@ -754,4 +783,40 @@ fn moduli_json_gives_the_relaxed_and_affine_box_side_by_side_and_no_annulus_with
     kappa(&["moduli", "--no-annulus", "--box-at-pressure"]).fails(USAGE, &["--box-at-pressure"]);
     let dir = scratch();
     kappa(&["moduli", "--add-affine", dir.path().to_str().unwrap()]).fails(INPUT, &["cannot list its packings"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// kappa check on hostile sweep files
+
+/// `name = "/tmp/x/victim"` and `"../../../escaped"` passed `kappa check` (and `run` then wrote
+/// outside the store); `num = 1e9` aborted `check` on an 8 GB allocation. Each now fails
+/// cleanly, at its line, with exit 3.
+#[test]
+fn check_refuses_escaping_names_and_huge_axes() {
+    let dir = scratch();
+    let smoke = std::fs::read_to_string(repo("workflows/smoke.toml")).unwrap();
+    let write = |name: &str, text: String| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        s(&p)
+    };
+    // Sweep-file errors render with their snippet (miette), not as `error: ...`.
+    let refused = |f: &str, needles: &[&str]| {
+        let r = kappa(&["check", f]);
+        assert_eq!(r.code, INPUT, "{r:?}");
+        assert!(!r.stderr.contains("panicked"), "{r:?}");
+        for n in needles {
+            assert!(r.stderr.contains(n), "stderr lacks `{n}`: {}", r.stderr);
+        }
+    };
+    for bad in ["/tmp/x/victim", "../../../escaped"] {
+        let f = write("named.toml", smoke.replace("name = \"smoke\"", &format!("name = {bad:?}")));
+        refused(&f, &["named.toml:4", "name", "not a valid sweep name"]);
+    }
+    let f = write("huge.toml", smoke.replace("omega = [2.0, 4.0]", "omega = { start = 1.0, stop = 2.0, num = 1000000000 }"));
+    let started = std::time::Instant::now();
+    refused(&f, &["huge.toml", "sweep.omega", "more than 100000 values"]);
+    assert!(started.elapsed() < std::time::Duration::from_secs(10));
+    let f = write("nan.toml", smoke.replace("phi = 0.88", "phi = nan"));
+    refused(&f, &["system.phi", "NaN"]);
 }

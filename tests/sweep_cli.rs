@@ -72,14 +72,23 @@ fn any_checkpoint(results: &Path) -> bool {
         .any(|e| e.path().join("checkpoint.bin").exists())
 }
 
-/// Starts a run, sends it Ctrl-C (SIGINT) once a first checkpoint is written, and returns what
-/// it printed when it stopped.
-fn interrupt_at_first_checkpoint(results: &Path) -> std::process::Output {
+/// Starts a run, sends it `signal` (`-INT`: Ctrl-C) once a first checkpoint is written, and
+/// returns what it printed when it stopped.
+fn signal_at_first_checkpoint(results: &Path, signal: &str) -> std::process::Output {
     let child = spawn_run(results);
     let pid = child.id().to_string();
     wait_for("a first checkpoint", Duration::from_secs(120), || any_checkpoint(results));
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    assert!(Command::new("kill").args([signal, &pid]).status().unwrap().success());
     child.wait_with_output().unwrap()
+}
+
+fn interrupt_at_first_checkpoint(results: &Path) -> std::process::Output {
+    signal_at_first_checkpoint(results, "-INT")
+}
+
+/// An interrupted run exits 128 + the signal (unless nothing was left to do when it stopped).
+fn stopped_or_done(out: &std::process::Output, code: i32) -> bool {
+    out.status.success() || out.status.code() == Some(code)
 }
 
 #[test]
@@ -108,13 +117,10 @@ fn ctrl_c_stops_at_a_checkpoint_and_the_rerun_completes() {
     let want = reference();
     let dir = tempfile::tempdir().unwrap();
     let out = interrupt_at_first_checkpoint(dir.path());
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "a graceful stop exits 0: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(stdout.contains("stopped on request"), "{stdout}");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    // It used to exit 0 with the sweep unfinished.
+    assert_eq!(out.status.code(), Some(130), "a run stopped by SIGINT exits 130: {stdout}\n{stderr}");
+    assert!(stderr.contains("resume with `kappa run"), "{stderr}");
     let status = Command::new(env!("CARGO_BIN_EXE_kappa"))
         .args(["status", dir.path().to_str().unwrap()])
         .output()
@@ -135,7 +141,7 @@ fn an_unreadable_checkpoint_restarts_its_task() {
     let dir = (0..10)
         .map(|_| {
             let dir = tempfile::tempdir().unwrap();
-            assert!(interrupt_at_first_checkpoint(dir.path()).status.success());
+            assert!(stopped_or_done(&interrupt_at_first_checkpoint(dir.path()), 130));
             dir
         })
         .find(|dir| any_checkpoint(dir.path()))
@@ -159,6 +165,19 @@ fn an_unreadable_checkpoint_restarts_its_task() {
         .filter_map(|e| std::fs::read_to_string(e.path().join("log.txt")).ok())
         .collect();
     assert_eq!(logs.matches("checkpoint not resumable").count(), spoiled, "{logs}");
+}
+
+/// SIGTERM (a scheduler's stop) used to end the run with exit 0 and the sweep unfinished.
+#[test]
+fn sigterm_stops_at_a_checkpoint_exits_143_and_says_how_to_resume() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let out = signal_at_first_checkpoint(dir.path(), "-TERM");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{stderr}");
+    assert!(stderr.contains("resume with `kappa run") && stderr.contains(dir.path().to_str().unwrap()), "{stderr}");
+    run_to_end(dir.path());
+    assert_eq!(&results(dir.path()), want);
 }
 
 #[test]
@@ -279,4 +298,67 @@ fn a_store_copied_without_its_scratch_is_done_and_reruns_nothing() {
             "two packings and four tasks done (stale index: {stale_index}): {text}"
         );
     }
+}
+
+fn kappa(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_kappa")).args(args).output().unwrap()
+}
+
+/// A truncated `result.h5` used to show as done in `status` and to stop every later `run`
+/// (exit 4); a corrupt `index.json` stopped `status`, `run` and `report` until deleted by
+/// hand; `clean` left the temporaries of interrupted writes in the root. Now `status` sets
+/// the damaged file aside and says so, the index is rebuilt, `run` redoes the task to the
+/// same bits, and `clean` removes the leaked temporary.
+#[test]
+fn status_run_and_clean_get_past_damaged_files() {
+    let want = reference();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    run_to_end(dir.path());
+    let task = std::fs::read_dir(dir.path().join("tasks")).unwrap().next().unwrap().unwrap().path();
+    let full = std::fs::read(task.join("result.h5")).unwrap();
+    std::fs::write(task.join("result.h5"), &full[..full.len() / 2]).unwrap();
+    std::fs::write(dir.path().join("index.json"), b"{\"truncated").unwrap();
+    let status = kappa(&["status", d]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&status.stdout), String::from_utf8_lossy(&status.stderr));
+    assert!(status.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("6 jobs: 5 done, 1 pending"), "{stdout}\n{stderr}");
+    assert!(stderr.contains("result.h5 is damaged") && stderr.contains("index.json is damaged"), "{stderr}");
+    run_to_end(dir.path());
+    assert_eq!(&results(dir.path()), want);
+    assert!(String::from_utf8_lossy(&kappa(&["status", d]).stdout).contains("6 jobs: 6 done"));
+    let leaked = dir.path().join(".index.json.tmp.4194302");
+    std::fs::write(&leaked, b"{").unwrap();
+    let clean = kappa(&["clean", d]);
+    assert!(clean.status.success(), "{}", String::from_utf8_lossy(&clean.stderr));
+    assert!(!leaked.exists(), "{}", String::from_utf8_lossy(&clean.stdout));
+}
+
+/// `git_commit` was read at run time by asking git in the source directory: a binary run
+/// elsewhere, or without git, recorded another commit or none. It is now the commit the
+/// binary was built from, whatever PATH holds when it runs.
+#[test]
+fn provenance_carries_the_commit_the_binary_was_built_from() {
+    let head = Command::new("git").args(["rev-parse", "HEAD"]).current_dir(repo(".")).output().unwrap();
+    let head = String::from_utf8_lossy(&head.stdout).trim().to_owned();
+    assert_eq!(head.len(), 40, "the tests run in a git checkout");
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_kappa"))
+        .args([
+            "task",
+            repo("workflows/smoke.toml").to_str().unwrap(),
+            "--seed",
+            "0",
+            "--omega",
+            "4",
+            "--results",
+            dir.path().to_str().unwrap(),
+        ])
+        .env("PATH", "")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let task = std::fs::read_dir(dir.path().join("tasks")).unwrap().next().unwrap().unwrap().path();
+    let stored = kappa_sweep::layout::read_stored_result(task.join("result.h5")).unwrap();
+    assert_eq!(stored.provenance.git_commit.as_deref(), Some(head.as_str()));
 }

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use crate::data::BoxBounds;
 use crate::error::{LammpsError, ParseErrorKind};
-use crate::lines::LineSource;
+use crate::lines::{LineSource, preallocation};
 use crate::number::push_g17;
 
 /// One frame of a dump, rows in file order.
@@ -262,7 +262,7 @@ impl<R: BufRead> DumpReader<R> {
 
         self.expect_item("NUMBER OF ATOMS", "`ITEM: NUMBER OF ATOMS`")?;
         self.require_line("ITEM: NUMBER OF ATOMS", 1, 0)?;
-        let n: usize = self.src.int(self.src.buf.trim(), "atom count")?;
+        let n = self.src.atom_count(self.src.buf.trim(), "atom count")?;
 
         self.expect_item("BOX BOUNDS", "`ITEM: BOX BOUNDS`")?;
         let mut bounds = BoxBounds::default();
@@ -307,21 +307,22 @@ impl<R: BufRead> DumpReader<R> {
         if !has(Column::Y) && !has(Column::Ys) {
             return Err(self.src.err(ParseErrorKind::MissingColumn("y")));
         }
-        let opt = |c: Column| has(c).then(|| Vec::with_capacity(n));
+        let cap = preallocation(n);
+        let opt = |c: Column| has(c).then(|| Vec::with_capacity(cap));
         let mut frame = Frame {
             timestep,
             time,
             bounds,
-            id: Vec::with_capacity(n),
-            x: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
+            id: Vec::with_capacity(cap),
+            x: Vec::with_capacity(cap),
+            y: Vec::with_capacity(cap),
             vx: opt(Column::Vx),
             vy: opt(Column::Vy),
             fx: opt(Column::Fx),
             fy: opt(Column::Fy),
         };
         let (lx, ly) = (bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1]);
-        let mut first_line: HashMap<u64, usize> = HashMap::with_capacity(n);
+        let mut first_line: HashMap<u64, usize> = HashMap::with_capacity(cap);
         for k in 0..n {
             self.require_line("ITEM: ATOMS", n, k)?;
             let src = &self.src;
@@ -558,4 +559,25 @@ ITEM: ATOMS id x y vx vy fx fy type
         assert!(frames("").is_empty());
         assert!(matches!(err_of("hello\n"), (1, ParseErrorKind::Unexpected { .. })));
     }
+
+    /// `NUMBER OF ATOMS` of 1e18 used to abort on the allocation; now it is refused at its
+    /// line, and a count within the limit that the file does not live up to is a truncation.
+    #[test]
+    fn huge_atom_counts_are_refused_before_any_allocation() {
+        let text = TWO_FRAMES.replacen("ITEM: NUMBER OF ATOMS\n2", "ITEM: NUMBER OF ATOMS\n1000000000000000000", 1);
+        assert_eq!(
+            err_of(&text),
+            (
+                4,
+                ParseErrorKind::TooMany {
+                    field: "atom count",
+                    found: 1_000_000_000_000_000_000,
+                    limit: 50_000_000
+                }
+            )
+        );
+        let text = TWO_FRAMES.replacen("ITEM: NUMBER OF ATOMS\n2", "ITEM: NUMBER OF ATOMS\n49999999", 1);
+        assert!(matches!(frames(&text)[0], Err(LammpsError::Parse { line: 12.., .. })), "{:?}", frames(&text)[0]);
+    }
+
 }
