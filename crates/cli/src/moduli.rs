@@ -83,6 +83,11 @@ pub struct ModuliArgs {
     /// alone). Nothing else is measured.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["packing", "measure_box", "box_at_pressure", "linearity", "no_annulus"])]
     add_affine: Option<PathBuf>,
+    /// Add the annulus' static moduli (after --inflate) to every packing of the results
+    /// directory DIR stored without them, as `[units] annulus = true` would have (rewrites
+    /// packing.h5 atomically; packings that have them are left alone).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["packing", "measure_box", "box_at_pressure", "linearity", "no_annulus", "add_affine"])]
+    add_annulus: Option<PathBuf>,
     /// Print JSON: one object with `relaxed`, `affine`, `annulus` and `box_at_pressure` (each
     /// with lambda, mu, c_d; null when not available or not measured), then the annulus
     /// measurement in detail.
@@ -187,7 +192,10 @@ pub fn run(a: &ModuliArgs) -> anyhow::Result<()> {
 
 fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
     if let Some(dir) = &a.add_affine {
-        return add_affine(dir);
+        return add_to_store(dir, "affine", kappa_sweep::backfill::add_affine);
+    }
+    if let Some(dir) = &a.add_annulus {
+        return add_to_store(dir, "annulus", |p| kappa_sweep::backfill::add_annulus(p, a.inflate));
     }
     let params = AnnulusParams {
         epsilon: a.epsilon,
@@ -286,8 +294,8 @@ fn report(
     output::print(&render(&input.description, a.inflate, main, linearity, &boxes))
 }
 
-/// `--add-affine DIR`.
-fn add_affine(dir: &Path) -> anyhow::Result<()> {
+/// `--add-affine DIR` and `--add-annulus DIR`: `add` on every packing file of the store.
+fn add_to_store(dir: &Path, what: &str, add: impl Fn(&Path) -> Result<kappa_sweep::backfill::Added, kappa_sweep::backfill::BackfillError>) -> anyhow::Result<()> {
     use kappa_sweep::backfill::{self, Added};
     let files = backfill::packing_files(dir).fail(Failure::Input, format!("{}: cannot list its packings", dir.display()))?;
     if files.is_empty() {
@@ -295,18 +303,19 @@ fn add_affine(dir: &Path) -> anyhow::Result<()> {
     }
     let mut lines = String::new();
     for (k, file) in files.iter().enumerate() {
-        let added = progress::with_spinner(&format!("packing {} of {}: {}", k + 1, files.len(), file.display()), || backfill::add_affine(file));
+        let added = progress::with_spinner(&format!("packing {} of {}: {}", k + 1, files.len(), file.display()), || add(file));
         let class = match &added {
             Err(backfill::BackfillError::Layout(_) | backfill::BackfillError::Params { .. }) => Failure::Input,
             _ => Failure::Compute,
         };
-        let line = match added.fail(class, format!("cannot add the affine moduli to {}", file.display()))? {
+        let line = match added.fail(class, format!("cannot add the {what} moduli to {}", file.display()))? {
             Added::Stored { c_d, relaxed, relaxed_drift } => format!(
-                "{}: affine c_d {c_d:.4}, relaxed {relaxed:.4} (ratio {:.4}; relaxed re-measured within {relaxed_drift:.1e})",
+                "{}: {what} c_d {c_d:.4}, relaxed {relaxed:.4} (ratio {:.4}{})",
                 file.display(),
-                c_d / relaxed
+                c_d / relaxed,
+                relaxed_drift.map(|d| format!("; relaxed re-measured within {d:.1e}")).unwrap_or_default()
             ),
-            Added::Present => format!("{}: has its affine moduli already", file.display()),
+            Added::Present => format!("{}: has its {what} moduli already", file.display()),
             Added::Overridden => format!("{}: its c_d was given, not measured: nothing to add", file.display()),
         };
         lines.push_str(&line);

@@ -354,21 +354,26 @@ impl Reconciliation {
     }
 }
 
+/// A convention whose `s` is the mean of per-configuration values (`values` not empty).
+fn convention(name: &str, values: &[f64]) -> Convention {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let std = if values.len() > 1 { (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { f64::NAN };
+    Convention {
+        name: name.into(),
+        s: mean,
+        s_std: std,
+    }
+}
+
 /// The conventions that need no measurement beyond the store's tasks and packings: the affine
 /// moduli (per packing), `r_out - r_in` as the length of `t_c`, `omega` in cycles, the shear
 /// speed, and the profile-only reference `kappa = omega` (`s = sqrt 2` for an unscreened wave).
 pub fn conventions(affine_ratios: &[f64], r_out_over_gap: &[f64], shear_over_dilatational: &[f64]) -> Vec<Convention> {
-    let stat = |v: &[f64]| -> (f64, f64) {
-        let n = v.len() as f64;
-        let mean = v.iter().sum::<f64>() / n;
-        let std = if v.len() > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { f64::NAN };
-        (mean, std)
-    };
     let mut out = Vec::new();
     let mut push = |name: &str, v: &[f64]| {
         if !v.is_empty() {
-            let (s, s_std) = stat(v);
-            out.push(Convention { name: name.into(), s, s_std });
+            out.push(convention(name, v));
         }
     };
     push("affine (Born) moduli", affine_ratios);
@@ -392,6 +397,7 @@ pub fn conventions(affine_ratios: &[f64], r_out_over_gap: &[f64], shear_over_dil
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ConventionInputs {
     affine: BTreeMap<String, f64>,
+    annulus: BTreeMap<String, f64>,
     gap: BTreeMap<String, f64>,
     shear: BTreeMap<String, f64>,
 }
@@ -407,6 +413,9 @@ impl ConventionInputs {
                 if let Some(a) = &u.affine {
                     self.affine.insert(p.id.clone(), a.c_d / u.c_d);
                 }
+                if let Some(a) = &u.annulus {
+                    self.annulus.insert(p.id.clone(), a.c_d / u.c_d);
+                }
                 self.shear.insert(p.id.clone(), (u.mu / (u.lambda + 2.0 * u.mu)).sqrt());
             }
         }
@@ -419,7 +428,12 @@ impl ConventionInputs {
     /// The conventions.
     pub fn conventions(&self) -> Vec<Convention> {
         let values = |m: &BTreeMap<String, f64>| m.values().copied().filter(|v| v.is_finite()).collect::<Vec<f64>>();
-        conventions(&values(&self.affine), &values(&self.gap), &values(&self.shear))
+        let mut c = conventions(&values(&self.affine), &values(&self.gap), &values(&self.shear));
+        let annulus = values(&self.annulus);
+        if !annulus.is_empty() {
+            c.insert(1, convention("annulus' own static moduli", &annulus));
+        }
+        c
     }
 }
 

@@ -1,4 +1,4 @@
-//! Adding the affine moduli to packings stored before they were measured.
+//! Adding the affine (and the annulus') moduli to packings stored before they were measured.
 //!
 //! A packing's periodic box is a function of its stored parameters and seed, so the
 //! measurement is repeated exactly: the relaxed moduli are measured again and must agree with
@@ -27,8 +27,8 @@ pub enum Added {
         c_d: f64,
         /// Stored relaxed `c_d` \[length/time\].
         relaxed: f64,
-        /// `|c_d(re-measured) / c_d(stored) - 1|`.
-        relaxed_drift: f64,
+        /// `|c_d(re-measured) / c_d(stored) - 1|` of the relaxed box, when it was measured again.
+        relaxed_drift: Option<f64>,
     },
     /// The file had them already.
     Present,
@@ -129,6 +129,45 @@ pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
     Ok(Added::Stored {
         c_d: affine.c_d,
         relaxed: stored,
-        relaxed_drift: drift,
+        relaxed_drift: Some(drift),
+    })
+}
+
+/// Adds the annulus' static moduli after the inflation `inflate` \[length\] to the packing
+/// file `path` if it lacks them (measured on its stored state with its stored force field,
+/// as `[units] annulus` would have in the packing stage).
+pub fn add_annulus(path: &Path, inflate: f64) -> Result<Added, BackfillError> {
+    let (mut packing, provenance, params_json) = layout::read_packing(path)?;
+    if packing.units.annulus.is_some() {
+        return Ok(Added::Present);
+    }
+    let params = |message: String| BackfillError::Params {
+        file: path.to_owned(),
+        message,
+    };
+    let (system, packing_params, units): (System, Packing, Units) =
+        serde_json::from_str(&params_json).map_err(|e| params(format!("not the [system, packing, units] of a packing ({e})")))?;
+    let task = crate::expand::PackingTask {
+        id: packing.id.clone(),
+        moduli_id: String::new(),
+        seed: packing.seed,
+        system,
+        packing: packing_params,
+        units: Units {
+            annulus: true,
+            annulus_inflate: inflate,
+            ..units
+        },
+    };
+    let a = resolve::annulus_units(&task, &packing.state, packing.dt_max).map_err(|source| BackfillError::Moduli {
+        file: path.to_owned(),
+        source,
+    })?;
+    packing.units.annulus = Some(a);
+    layout::write_packing(path, &packing, &provenance, &params_json)?;
+    Ok(Added::Stored {
+        c_d: a.c_d,
+        relaxed: packing.units.c_d,
+        relaxed_drift: None,
     })
 }

@@ -134,7 +134,7 @@ fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_di
     assert_eq!(backfill::packing_files(dir.path()).unwrap(), vec![path.clone()]);
 
     let Added::Stored { c_d, relaxed, relaxed_drift } = backfill::add_affine(&path).unwrap() else { panic!("not added") };
-    assert_eq!(relaxed_drift, 0.0, "the same box, measured again bit for bit");
+    assert_eq!(relaxed_drift, Some(0.0), "the same box, measured again bit for bit");
     assert_eq!(relaxed.to_bits(), measured.units.c_d.to_bits());
     let (back, provenance_back, params_back) = layout::read_packing(&path).unwrap();
     assert_eq!(back.units.affine, measured.units.affine, "the same affine moduli as measured with the packing");
@@ -168,4 +168,19 @@ fn an_annulus_sweep_stores_the_annulus_moduli_and_drives_at_their_c_d() {
     assert!(a.c_d > 0.5 * packing.units.c_d && a.c_d < 2.0 * packing.units.c_d, "annulus {a:?} box {}", packing.units.c_d);
     let results = collect_results(&annulus, dir.path()).unwrap();
     assert_eq!(results.values().next().unwrap().result.c_d.to_bits(), a.c_d.to_bits());
+}
+
+#[test]
+fn add_annulus_gives_an_old_packing_what_the_packing_stage_would_have_stored() {
+    let dir = tempfile::tempdir().unwrap();
+    let relaxed = parse(Path::new("smoke.toml"), &smoke_with("")).unwrap();
+    let annulus = parse(Path::new("smoke.toml"), &smoke_with("annulus = true\nannulus_inflate = 0.3")).unwrap();
+    run_quietly(&relaxed, dir.path());
+    run_quietly(&annulus, dir.path());
+    let id = |l: &kappa_sweep::validate::LoadedSweep| kappa_sweep::expand(l).unwrap().packings[0].id.clone();
+    let (old, new) = (layout::packing_path(dir.path(), &id(&relaxed)), layout::packing_path(dir.path(), &id(&annulus)));
+    let measured = layout::read_packing(&new).unwrap().0.units.annulus.expect("measured in the packing stage");
+    assert!(matches!(backfill::add_annulus(&old, 0.3).unwrap(), Added::Stored { relaxed_drift: None, .. }));
+    assert_eq!(layout::read_packing(&old).unwrap().0.units.annulus, Some(measured), "the same state, the same measurement");
+    assert_eq!(backfill::add_annulus(&old, 0.3).unwrap(), Added::Present, "idempotent");
 }
