@@ -61,13 +61,6 @@ LAMMPS_RATE_HIGH = 7.6e6
 # The paper's closed-form fits: omega -> (kappa, gamma0).
 PAPER_FITS = {1.90: (1.8, 0.75), 4.44: (4.5, 0.9), 6.34: (6.5, 1.0)}
 
-# The static c_d of the annulus (`kappa moduli` on the seed 0 and seed 1 packings after the
-# inflation Delta; not kept in the result store): seed -> (mean, std) over the whole annulus
-# and without the wall bands.
-ANNULUS_CD = {0: (44.2, 0.7), 1: (44.8, 0.5)}
-ANNULUS_CD_NO_WALLS = {0: (44.7, 0.9), 1: (45.4, 0.5)}
-# The annulus' pressure in those measurements (seed 0, seed 1).
-ANNULUS_PRESSURE = (37.7, 38.3)
 
 # The task whose bands the StrongAzimuthal note describes (its two innermost bands hold 83 and
 # 137 disks).
@@ -244,6 +237,9 @@ def read_packing(path):
             "r_out": float(f["report"].attrs["r_out"]),
             "c_d": float(m["c_d"]),
             "affine_c_d": float(f["moduli/affine"].attrs["c_d"]) if "affine" in f["moduli"] else math.nan,
+            "annulus_c_d": float(f["moduli/annulus"].attrs["c_d"]) if "annulus" in f["moduli"] else math.nan,
+            "annulus_c_d_err": float(f["moduli/annulus"].attrs["c_d_err"]) if "annulus" in f["moduli"] else math.nan,
+            "annulus_pressure": float(f["moduli/annulus"].attrs["pressure"]) if "annulus" in f["moduli"] else math.nan,
             "affine_mu": float(f["moduli/affine"].attrs["mu"]) if "affine" in f["moduli"] else math.nan,
             "mu": float(m["mu"]),
             "pressure": float(m["pressure"]),
@@ -331,13 +327,17 @@ def box_cd(data):
 
 
 def annulus_vs_box(box):
-    """The annulus' static c_d over the box's, per seed and variant; box pressure."""
-    ratios = []
-    for table in (ANNULUS_CD, ANNULUS_CD_NO_WALLS):
-        for seed, (cd, _) in table.items():
-            ratios.append(cd / box["by_seed"][seed]["c_d"])
-    pressure = np.mean([box["by_seed"][s]["pressure"] for s in ANNULUS_CD])
-    return {"ratios": np.array(ratios), "box_pressure": float(pressure)}
+    """The annulus' static c_d (stored per packing, interior fit) over the box's; pressures."""
+    packings = [p for p in box["by_seed"].values() if math.isfinite(p["annulus_c_d"])]
+    if not packings:
+        sys.exit("compare.py: no packing has annulus moduli: run `kappa moduli --add-annulus results/paper`")
+    return {
+        "ratios": np.array([p["annulus_c_d"] / p["c_d"] for p in packings]),
+        "values": np.array([p["annulus_c_d"] for p in packings]),
+        "errors": np.array([p["annulus_c_d_err"] for p in packings]),
+        "pressure": np.array([p["annulus_pressure"] for p in packings]),
+        "box_pressure": float(np.mean([p["pressure"] for p in packings])),
+    }
 
 
 def anisotropic_box(box):
@@ -451,8 +451,6 @@ def section_units(data, box):
     steps_lo = most_common([t["steps_per_period"] for t in data["tasks"] if t["omega"] == lo_om])
     steps_hi = most_common([t["steps_per_period"] for t in data["tasks"] if t["omega"] == hi_om])
     ratios = annulus["ratios"] - 1
-    whole = [f"{ANNULUS_CD[s][0]:.1f} ± {ANNULUS_CD[s][1]:.1f}" for s in ANNULUS_CD]
-    no_walls = [f"{ANNULUS_CD_NO_WALLS[s][0]:.1f} ± {ANNULUS_CD_NO_WALLS[s][1]:.1f}" for s in ANNULUS_CD_NO_WALLS]
     packings = sorted(box["by_seed"].values(), key=lambda p: p["seed"])
     affine = np.array([p["affine_c_d"] for p in packings])
     ratios_aff = np.array([p["affine_c_d"] / p["c_d"] for p in packings])
@@ -475,12 +473,13 @@ checks that the forward and backward differences of each mode agree within 5% an
 measures again at a tenth of the strain (a regression test pins that box); seed 0 was rerun.
 Seed 1's box, measured before the check was added, gives the same bits with it.
 
-The annulus itself agrees with the box: the static method of SPEC §5 (`kappa moduli`: a small
-extra inflation, u_r = A r + B / r and the incremental virial stresses per band) gives, on the
-seed 0 and seed 1 packings after the inflation Delta, c_d = {whole[0]} and {whole[1]} over the
-whole annulus ({no_walls[0]}, {no_walls[1]} without the wall bands), {pct(ratios.min())}-{pct(ratios.max())}% above the box; a box
-compressed to the annulus' pressure ({ANNULUS_PRESSURE[0]:.1f} and {ANNULUS_PRESSURE[1]:.1f} against {annulus['box_pressure']:.1f} at phi = 0.88; the walls make
-the bulk denser than the nominal phi) agrees with the annulus within 0-1.5%. u_r fits
+The annulus itself agrees with the box: the static method of SPEC §5 (a small extra inflation,
+u_r = A r + B / r and the incremental virial stresses per band, without the two wall bands;
+stored in every packing by `kappa moduli --add-annulus results/paper`) gives, after the
+inflation Delta, c_d = {annulus['values'].mean():.2f} ± {annulus['values'].std(ddof=1):.2f} over the {len(annulus['values'])} configurations (each measured to about
+± {np.median(annulus['errors']):.1f}), {pct(ratios.min())}-{pct(ratios.max())}% above its own box. Its pressure, {annulus['pressure'].min():.1f}-{annulus['pressure'].max():.1f}, is above the box's
+{annulus['box_pressure']:.1f} at phi = 0.88 (the walls make the bulk denser than the nominal phi); on seeds 0 and 1 a box
+compressed to the annulus' pressure agreed with the annulus within 0-1.5%, and u_r fitted
 A r + B / r with chi2/dof 0.2-0.6, so the static limit of the theory holds.
 
 The same boxes without relaxation (affine, or Born, moduli: every disk follows the strain;
