@@ -107,18 +107,11 @@ pub fn affine_response(disks: &PeriodicDisks, exx: f64, exy: f64, eyy: f64) -> R
 /// `mu` (their mean; their spread is `shear_anisotropy`).
 pub fn affine_moduli(disks: &PeriodicDisks) -> Result<Moduli, ModuliError> {
     let sums = BornSums::of(disks, &mut CellGrid::default())?;
-    let dilation = sums.response(1.0, 0.0, 1.0);
-    let simple = sums.response(0.0, 1.0, 0.0);
-    let pure = sums.response(1.0, 0.0, -1.0);
-    let bulk = (dilation.xx + dilation.yy) / 4.0;
-    let mu_simple = simple.xy;
-    let mu_pure = (pure.xx - pure.yy) / 4.0;
-    let mu = 0.5 * (mu_simple + mu_pure);
-    Ok(Moduli::from_lame(
-        bulk - mu,
-        mu,
+    Ok(Moduli::from_modes(
+        &sums.response(1.0, 0.0, 1.0),
+        &sums.response(0.0, 1.0, 0.0),
+        &sums.response(1.0, 0.0, -1.0),
         sums.stress.pressure(),
         disks.density(),
-        (mu_simple - mu_pure).abs() / mu.abs(),
     ))
 }

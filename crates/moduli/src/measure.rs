@@ -43,6 +43,18 @@ impl Moduli {
         }
     }
 
+    /// The moduli from the stress responses per unit strain of the three modes (dilation
+    /// `exx = eyy`, simple shear `x += g y`, pure shear `exx = -eyy`): `K` from the first, `mu`
+    /// the mean of the two shears' (their spread is `shear_anisotropy`).
+    pub fn from_modes(dilation: &Stress, simple: &Stress, pure: &Stress, pressure: f64, density: f64) -> Self {
+        let bulk = (dilation.xx + dilation.yy) / 4.0;
+        // Simple shear x += g y is eps_xy = g/2: d sigma_xy = 2 mu eps_xy = mu g.
+        let mu_simple = simple.xy;
+        let mu_pure = (pure.xx - pure.yy) / 4.0;
+        let mu = 0.5 * (mu_simple + mu_pure);
+        Self::from_lame(bulk - mu, mu, pressure, density, (mu_simple - mu_pure).abs() / mu.abs())
+    }
+
     /// The characteristic time `t_c = r_out / c_d` \[time\] of an annulus of outer radius `r_out`.
     pub fn t_c(&self, r_out: f64) -> f64 {
         r_out / self.c_d
@@ -196,18 +208,7 @@ pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Resu
     let dilation = response(1.0, 0.0, 1.0, Mode::Dilation)?;
     let simple = response(0.0, 1.0, 0.0, Mode::SimpleShear)?;
     let pure = response(1.0, 0.0, -1.0, Mode::PureShear)?;
-    let bulk = (dilation.xx + dilation.yy) / 4.0;
-    // Simple shear x += g y is eps_xy = g/2: d sigma_xy = 2 mu eps_xy = mu g.
-    let mu_simple = simple.xy;
-    let mu_pure = (pure.xx - pure.yy) / 4.0;
-    let mu = 0.5 * (mu_simple + mu_pure);
-    Ok(Moduli::from_lame(
-        bulk - mu,
-        mu,
-        reference.pressure(),
-        disks.density(),
-        (mu_simple - mu_pure).abs() / mu.abs(),
-    ))
+    Ok(Moduli::from_modes(&dilation, &simple, &pure, reference.pressure(), disks.density()))
 }
 
 /// A random bidisperse packing in a square periodic box: `n` disks, half of radius `radii.0`

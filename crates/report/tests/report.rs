@@ -346,14 +346,23 @@ fn a_report_at_scale_s_puts_every_point_at_omega_over_s_with_the_same_wavenumber
     assert_eq!(after, before.iter().map(|w| w * 0.5).collect::<Vec<_>>());
     // The models see kappa and omega only through q^2 = kappa^2 + omega^2 and gamma0 only
     // through gamma0 omega: the profile fixes q and gamma0 omega whatever the unit.
+    // (Fits that resolve no damping at all, gamma0 omega < 1e-3, sit at a bound of the search,
+    // which is set in units of omega; they are left out.)
     let waves = |dir: &Path| csv_rows(&dir.join("tables/wavenumber_tasks.csv"));
+    let mut compared = 0;
     for (a, b) in waves(default.as_path()).iter().zip(waves(&scaled)) {
         assert_eq!((&a[0], &a[3]), (&b[0], &b[3]), "the same task and model");
+        let damping = |r: &[String]| r[14].parse::<f64>().unwrap();
+        if damping(a) < 1e-3 || damping(b) < 1e-3 {
+            continue;
+        }
         for col in [10, 14] {
             let (x, y) = (a[col].parse::<f64>().unwrap(), b[col].parse::<f64>().unwrap());
             assert!((x - y).abs() <= 1e-5 * x.abs(), "column {col} of task {:?}: {x} vs {y}", &a[..4]);
         }
+        compared += 1;
     }
+    assert!(compared >= 4, "only {compared} fits compared");
     // The bounded fits are redone at omega / 2, not carried over.
     let kappa = |dir: &Path| csv_rows(&dir.join("tables/points.csv")).iter().map(|r| r[7].clone()).collect::<Vec<_>>();
     assert_ne!(kappa(default.as_path()), kappa(&scaled));

@@ -11,22 +11,6 @@ use kappa_sweep::schema::SoundSpeed;
 use kappa_sweep::store::JobKind;
 use kappa_sweep::validate::parse;
 
-const BASE: &str = r#"
-version = 1
-name = "t"
-
-[system]
-n = 500
-phi = 0.88
-
-[protocol]
-blocks = 2
-train_cycles = 3
-
-[sweep]
-omega = [1.9, 4.44]
-seeds = 2
-"#;
 
 fn graph(text: &str) -> kappa_sweep::TaskGraph {
     let loaded = parse(Path::new("t.toml"), text).unwrap_or_else(|e| panic!("{e}"));
@@ -34,7 +18,7 @@ fn graph(text: &str) -> kappa_sweep::TaskGraph {
 }
 
 fn with_units(units: &str) -> String {
-    format!("{BASE}\n[units]\n{units}\n")
+    smoke_with(units)
 }
 
 fn ids(g: &kappa_sweep::TaskGraph) -> (Vec<String>, Vec<String>) {
@@ -43,12 +27,12 @@ fn ids(g: &kappa_sweep::TaskGraph) -> (Vec<String>, Vec<String>) {
 
 #[test]
 fn relaxed_spelled_out_keeps_every_id_of_the_default() {
-    assert_eq!(ids(&graph(&with_units("c_d = \"relaxed\""))), ids(&graph(BASE)));
+    assert_eq!(ids(&graph(&with_units("c_d = \"relaxed\""))), ids(&graph(&smoke_with(""))));
 }
 
 #[test]
 fn affine_makes_new_tasks_on_the_same_packings() {
-    let (packings, tasks) = ids(&graph(BASE));
+    let (packings, tasks) = ids(&graph(&smoke_with("")));
     let (affine_packings, affine_tasks) = ids(&graph(&with_units("c_d = \"affine\"")));
     assert_eq!(affine_packings, packings, "a packing stores every measured convention");
     assert!(affine_tasks.iter().all(|t| !tasks.contains(t)), "another unit is another drive frequency");
@@ -57,7 +41,7 @@ fn affine_makes_new_tasks_on_the_same_packings() {
 
 #[test]
 fn a_value_makes_new_packings_and_tasks_and_an_integer_is_a_value() {
-    let (packings, tasks) = ids(&graph(BASE));
+    let (packings, tasks) = ids(&graph(&smoke_with("")));
     let (value_packings, value_tasks) = ids(&graph(&with_units("c_d = 45.0")));
     assert!(value_packings.iter().all(|p| !packings.contains(p)), "nothing is measured for a given c_d");
     assert!(value_tasks.iter().all(|t| !tasks.contains(t)));
