@@ -231,8 +231,11 @@ def test_moduli_fields_the_layout_may_gain_are_read(paper, tmp_path):
     shutil.copytree(src, root / "packings" / src.name)
     with h5py.File(root / "packings" / src.name / "packing.h5", "r+") as f:
         f["moduli"].attrs["lambda_affine"] = 1500.0
-        f["moduli"].create_group("affine").attrs["mu"] = 200.0
+        f["moduli"].create_group("future").attrs["mu"] = 200.0
         f.attrs["checksum"] = "sha256:89ab"
     pk = kappa.open_store(root).packings()
     assert pk.loc[src.name, "moduli.lambda_affine"] == 1500.0
-    assert pk.loc[src.name, "moduli.affine.mu"] == 200.0
+    assert pk.loc[src.name, "moduli.future.mu"] == 200.0
+    # The groups the layout has gained since: the box's affine moduli, the annulus' own.
+    assert pk.loc[src.name, "moduli.affine.c_d"] > pk.loc[src.name, "moduli.c_d"]
+    assert pk.loc[src.name, "moduli.annulus.c_d"] > 0

@@ -108,6 +108,14 @@ fn section_md(out: &mut String, s: &Section, level: &str) {
     }
 }
 
+/// A code fence longer than any run of backticks in `text` (at least three), so that nothing
+/// in a sweep file's text (a comment holding ``` and then HTML, say) can end the block early:
+/// the text is shown as text, never rendered.
+fn code_fence(text: &str) -> String {
+    let longest = text.split(|c| c != '`').map(str::len).max().unwrap_or(0);
+    "`".repeat(longest.max(2) + 1)
+}
+
 /// `report.md`.
 pub fn markdown(c: &Contents) -> String {
     let mut out = String::new();
@@ -143,7 +151,8 @@ pub fn markdown(c: &Contents) -> String {
     section_md(&mut out, &c.cost, "##");
     section_md(&mut out, &c.provenance, "##");
     for (path, text) in &c.sweeps {
-        let _ = writeln!(out, "### {path}\n\n```toml\n{}\n```\n", text.trim_end());
+        let fence = code_fence(text);
+        let _ = writeln!(out, "### {path}\n\n{fence}toml\n{}\n{fence}\n", text.trim_end());
     }
     out.push_str("## Files\n\n");
     for f in &c.csv_files {
@@ -279,4 +288,20 @@ pub fn html(c: &Contents) -> String {
     }
     out.push_str("</ul></body></html>\n");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sweep_text_holding_a_fence_and_html_stays_inside_its_code_block() {
+        let text = "# note: ```\n# <script>alert(1)</script>\nversion = 1\n";
+        let fence = code_fence(text);
+        assert_eq!(fence, "````");
+        // No line of the text is the fence or longer: CommonMark closes a block only there.
+        assert!(text.lines().all(|l| !l.trim_start().starts_with(&fence)));
+        assert_eq!(code_fence("version = 1"), "```");
+        assert_eq!(code_fence("a `b` ``c``````"), "```````");
+    }
 }

@@ -353,7 +353,7 @@ fn a_report_at_scale_s_puts_every_point_at_omega_over_s_with_the_same_wavenumber
     for (a, b) in waves(default.as_path()).iter().zip(waves(&scaled)) {
         assert_eq!((&a[0], &a[3]), (&b[0], &b[3]), "the same task and model");
         let damping = |r: &[String]| r[14].parse::<f64>().unwrap();
-        if damping(a) < 1e-3 || damping(b) < 1e-3 {
+        if damping(a) < 1e-3 || damping(&b) < 1e-3 {
             continue;
         }
         for col in [10, 14] {
