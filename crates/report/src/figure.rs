@@ -133,6 +133,9 @@ pub struct Series {
     pub y: Vec<f64>,
     /// Symmetric vertical error bars (one standard deviation or standard error; the caption says which).
     pub y_err: Option<Vec<f64>>,
+    /// A horizontal offset for display only (side by side markers at one abscissa): drawn
+    /// at `x + x_shift`, written to the figure's CSV at `x`, the true value.
+    pub x_shift: f64,
 }
 
 impl Series {
@@ -145,6 +148,7 @@ impl Series {
             x,
             y,
             y_err: None,
+            x_shift: 0.0,
         }
     }
 
@@ -157,7 +161,18 @@ impl Series {
             x,
             y,
             y_err,
+            x_shift: 0.0,
         }
+    }
+
+    /// The same series drawn `dx` to the right (see [`Series::x_shift`]).
+    pub fn shifted(self, dx: f64) -> Self {
+        Self { x_shift: dx, ..self }
+    }
+
+    /// The abscissae as drawn.
+    pub fn drawn_x(&self) -> impl Iterator<Item = f64> + '_ {
+        self.x.iter().map(move |x| x + self.x_shift)
     }
 
     /// A legend entry without data: explains a line style used by other, unlabelled series.

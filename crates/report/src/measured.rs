@@ -195,12 +195,12 @@ fn pc_name(c: Colour) -> &'static str {
     }
 }
 
-fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_sweep::aggregate::ModelStats) -> &Stat, shift: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_sweep::aggregate::ModelStats) -> &Stat) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
     for p in summary.points.iter().filter(|p| p.axes.is_empty()) {
         if let Some(m) = p.models.get(model) {
             let s = pick(m);
-            x.push(p.omega + shift);
+            x.push(p.omega);
             y.push(s.mean);
             e.push(s.std);
         }
@@ -240,9 +240,9 @@ pub fn fig5(store: &StoreContents) -> Figure {
             ("exact", Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
             ("closed", Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
         ] {
-            let (x, y, e) = stat_series(summary, model, pick, dx);
+            let (x, y, e) = stat_series(summary, model, pick);
             let name = if model == "exact" { "exact model" } else { "closed form" };
-            p.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)));
+            p.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
             // Fig. 5 is the plain omega series (points without further axes).
             if let Some(t) = summary.plain_trend(model).map(trend).filter(|t| t.is_fitted()) {
                 let xs = vec![0.0, x_range.1];

@@ -106,7 +106,7 @@ fn auto_range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 fn ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     let x = panel
         .x_range
-        .unwrap_or_else(|| auto_range(panel.series.iter().flat_map(|s| s.x.iter().copied()), 0.03));
+        .unwrap_or_else(|| auto_range(panel.series.iter().flat_map(Series::drawn_x), 0.03));
     let y = panel.y_range.unwrap_or_else(|| {
         let vals = panel.series.iter().flat_map(|s| {
             let err = s.y_err.clone().unwrap_or_default();
@@ -182,7 +182,7 @@ pub fn dash_polyline(points: &[(f64, f64)], pattern: &[f64]) -> Vec<Vec<(f64, f6
 fn finite_runs(s: &Series) -> Vec<Vec<(f64, f64)>> {
     let mut runs = Vec::new();
     let mut run = Vec::new();
-    for (&x, &y) in s.x.iter().zip(&s.y) {
+    for (x, &y) in s.drawn_x().zip(&s.y) {
         if x.is_finite() && y.is_finite() {
             run.push((x, y));
         } else if !run.is_empty() {
@@ -250,7 +250,7 @@ pub fn auto_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> LegendAt {
     let mut pts: Vec<(f64, f64, usize)> = Vec::new();
     for s in &panel.series {
         let weight = if matches!(s.style, Style::Points { .. }) { 8 } else { 1 };
-        for (&px, &py) in s.x.iter().zip(&s.y) {
+        for (px, &py) in s.drawn_x().zip(&s.y) {
             if px.is_finite() && py.is_finite() {
                 pts.push(((px - x.0) / (x.1 - x.0), (py - y.0) / (y.1 - y.0), weight));
             }
@@ -389,13 +389,13 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
             }
             Style::Points { marker } => {
                 let points: Vec<(f64, f64, f64)> =
-                    s.x.iter()
+                    s.drawn_x()
                         .zip(&s.y)
                         .enumerate()
                         .filter(|(_, (x, y))| x.is_finite() && y.is_finite())
                         .map(|(i, (x, y))| {
                             (
-                                *x,
+                                x,
                                 *y,
                                 s.y_err
                                     .as_ref()

@@ -413,12 +413,12 @@ pub fn figure(points: &[PointWavenumber]) -> Figure {
             let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
             for p in points.iter().filter(|p| p.model == model && p.axes.is_empty()) {
                 let s = pick(p);
-                x.push(p.omega + dx);
+                x.push(p.omega);
                 y.push(s.mean);
                 e.push(s.std);
             }
             let name = if model == "exact" { "exact model" } else { "closed form" };
-            panel.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)));
+            panel.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
         }
         if panels.is_empty() {
             panel.series.push(Series::line(

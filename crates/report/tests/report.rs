@@ -346,14 +346,17 @@ fn a_report_at_scale_s_puts_every_point_at_omega_over_s_with_the_same_wavenumber
     assert_eq!(after, before.iter().map(|w| w * 0.5).collect::<Vec<_>>());
     // The models see kappa and omega only through q^2 = kappa^2 + omega^2 and gamma0 only
     // through gamma0 omega: the profile fixes q and gamma0 omega whatever the unit.
-    // (Fits that resolve no damping at all, gamma0 omega < 1e-3, sit at a bound of the search,
-    // which is set in units of omega; they are left out.)
+    // (Fits that resolve no damping, gamma0 omega < 1e-3, or whose q sits at the search's lower
+    // bound, which is set in units of omega (q / omega < 0.1), are left out.)
     let waves = |dir: &Path| csv_rows(&dir.join("tables/wavenumber_tasks.csv"));
     let mut compared = 0;
     for (a, b) in waves(default.as_path()).iter().zip(waves(&scaled)) {
         assert_eq!((&a[0], &a[3]), (&b[0], &b[3]), "the same task and model");
-        let damping = |r: &[String]| r[14].parse::<f64>().unwrap();
-        if damping(a) < 1e-3 || damping(&b) < 1e-3 {
+        let degenerate = |r: &[String]| {
+            let v = |c: usize| r[c].parse::<f64>().unwrap();
+            v(14) < 1e-3 || v(10) < 0.1 * v(1)
+        };
+        if degenerate(a) || degenerate(&b) {
             continue;
         }
         for col in [10, 14] {
@@ -384,4 +387,18 @@ fn a_report_in_affine_units_relabels_by_each_packings_affine_c_d() {
     // The smoke sweep does not measure the annulus: refused, saying how to get it.
     let e = kappa_report::write_report_in(smoke_store(), &out_dir("units-annulus"), Some("annulus".parse().unwrap())).unwrap_err();
     assert!(e.to_string().contains("[units] annulus = true"), "{e}");
+}
+
+#[test]
+fn figure_csvs_hold_the_true_frequencies_not_the_display_offsets() {
+    let Some(default) = default_report() else { return };
+    let omegas: Vec<String> = csv_rows(&default.join("tables/points.csv")).iter().map(|r| r[0].clone()).collect();
+    for fig in ["fig5_kappa_gamma0", "fig8_wavenumber"] {
+        let rows = csv_rows(&default.join(format!("figures/{fig}.csv")));
+        let points: Vec<&Vec<String>> = rows.iter().filter(|r| r[1].contains("mean ± std")).collect();
+        assert!(points.len() >= 4, "{fig}: {points:?}");
+        for r in points {
+            assert!(omegas.contains(&r[2]), "{fig}: x = {} is not a measured omega ({omegas:?})", r[2]);
+        }
+    }
 }

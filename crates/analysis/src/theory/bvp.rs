@@ -83,7 +83,9 @@ impl Path {
         let base = nodes
             .iter()
             .map(|&s| {
-                let n = ((s - prev).abs() * kmax / 0.2).ceil().max(1.0) as usize;
+                // Capped so that a huge wave number cannot overflow the step counts: such a
+                // path is refused by `solve` before it is integrated.
+                let n = ((s - prev).abs() * kmax / 0.2).ceil().clamp(1.0, 1e15) as usize;
                 prev = s;
                 n
             })
@@ -92,7 +94,7 @@ impl Path {
     }
 
     fn steps(&self, level: u32) -> usize {
-        self.base.iter().map(|n| n << level).sum()
+        self.base.iter().map(|n| n.saturating_mul(1 << level)).fold(0, usize::saturating_add)
     }
 
     /// `w` at every node, and max |w| along the way.
@@ -161,6 +163,16 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
         .map(|&s| a.at(s).norm().sqrt())
         .fold(1.0, f64::max);
     let paths = [Path::new(down, kmax), Path::new(up, kmax)];
+    // The first estimate integrates levels 0 to 2; a wave number that needs more than
+    // max_steps for them (kappa of 1e6 and more, which a fit may try) cannot be resolved.
+    let first = paths[0].steps(2).saturating_add(paths[1].steps(2));
+    if first > opts.max_steps {
+        return Err(AnalysisError::BvpNotConverged {
+            estimate: f64::NAN,
+            tol: opts.tol,
+            steps: first,
+        });
+    }
 
     let ratios = |level: u32| -> Result<[Vec<C64>; 2], AnalysisError> {
         let (wd, wmax) = paths[0].integrate(&a, level);
@@ -191,6 +203,12 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
             scale = scale.max(f.norm());
         }
         let estimate = diff / scale;
+        // A solution that overflows (a wave number so large that w grows past f64 across the
+        // annulus) gives a NaN or infinite estimate that no refinement can cure: fail at once
+        // instead of doubling the grid up to max_steps.
+        if !estimate.is_finite() {
+            return Err(AnalysisError::BvpNotConverged { estimate, tol: opts.tol, steps });
+        }
         if estimate <= opts.tol {
             let b = p.boundary();
             let lookup = |s: f64| -> C64 {
@@ -218,5 +236,33 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
         r_cur = r_next;
         e_prev = e_next;
         level += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fit that tried a huge kappa made the coarsest grid `|ds| kmax / 0.2` steps long
+    /// (saturating to usize::MAX for kappa ~ 1e300): an integration that never ended. Such a
+    /// wave number now fails before anything is integrated.
+    #[test]
+    fn a_huge_wave_number_fails_at_once_instead_of_integrating_forever() {
+        let p = ModelParams {
+            omega: 2.0,
+            kappa: 1e12,
+            gamma0: 0.5,
+            eps: 0.5,
+            chi_in: 0.2,
+            delta1: 1e-3,
+            delta2: 0.0,
+        };
+        match solve(&p, &[0.5, 1.0], &BvpOptions::default()) {
+            Err(AnalysisError::BvpNotConverged { estimate, steps, .. }) => {
+                assert!(!estimate.is_finite(), "estimate {estimate}");
+                assert!(steps > BvpOptions::default().max_steps, "{steps} steps");
+            }
+            other => panic!("expected a quick failure, got {other:?}"),
+        }
     }
 }
