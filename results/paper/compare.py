@@ -858,6 +858,16 @@ def section_reconcile(data):
     high = load_index(STORE.parent / "paper-high")
     high_tasks = [v for v in high.values() if v["kind"] == "task"]
     high_done, high_total = sum(v["status"] == "done" for v in high_tasks), len(high_tasks)
+    lost = 0
+    for tid, v in high.items():
+        if v["kind"] == "task" and v["status"] == "done":
+            with h5py.File(STORE.parent / "paper-high" / "tasks" / tid / "result.h5", "r") as f:
+                lost += any("ContactLost" in flag for flag in json.loads(f.attrs["flags_json"]))
+    lost_word = "no task there lost contact with the inner wall" if lost == 0 else f"{word(lost)} of its tasks lost contact with the inner wall"
+    high_word = (f"results/paper-high is complete ({high_total} tasks, {word(len({v['label'].split(',')[0] for v in high_tasks}))} configurations); "
+                 f"{lost_word}." if high_done == high_total else
+                 f"results/paper-high has {high_done} of its {high_total} tasks done; its frequencies' errors come from "
+                 "the configurations done so far (none for a single one), so s* will move as it completes.")
     return f"""
 ## Which unit of time reproduces the paper
 
@@ -879,8 +889,7 @@ ensemble means and their standard errors:
 - **The affine moduli fall short of it**: s = {affine['s']:.3f} ± {affine['s_std']:.3f} over the configurations gives
   kappa = {ka} and gamma0 = {ga} at the paper's frequencies (chi2 = {affine['chi2']:.1f}).
 - {fit_word}
-- results/paper-high has {high_done} of its {high_total} tasks done; its frequencies' errors come from
-  the configurations done so far (none for a single one), so s* will move as it completes.
+- {high_word}
 
 | unit | omega (paper's) | kappa | gamma0 | paper kappa | paper gamma0 | extrapolated |
 |---|---|---|---|---|---|---|
