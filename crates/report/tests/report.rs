@@ -394,11 +394,14 @@ fn figure_csvs_hold_the_true_frequencies_not_the_display_offsets() {
     let Some(default) = default_report() else { return };
     let omegas: Vec<String> = csv_rows(&default.join("tables/points.csv")).iter().map(|r| r[0].clone()).collect();
     for fig in ["fig5_kappa_gamma0", "fig8_wavenumber"] {
+        // Rows `panel,series,x,y,y_err`; the series label is quoted and holds a comma, so the
+        // abscissa is read from the end.
         let rows = csv_rows(&default.join(format!("figures/{fig}.csv")));
-        let points: Vec<&Vec<String>> = rows.iter().filter(|r| r[1].contains("mean ± std")).collect();
+        let points: Vec<&Vec<String>> = rows.iter().filter(|r| r.iter().any(|f| f.contains("mean ± std"))).collect();
         assert!(points.len() >= 4, "{fig}: {points:?}");
         for r in points {
-            assert!(omegas.contains(&r[2]), "{fig}: x = {} is not a measured omega ({omegas:?})", r[2]);
+            let x = &r[r.len() - 3];
+            assert!(omegas.contains(x), "{fig}: x = {x} is not a measured omega ({omegas:?})");
         }
     }
 }
