@@ -9,16 +9,21 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
+/// Triangular crystals of 144 disks of radius 0.5 at three compressions.
+fn compressed_crystals() -> impl Iterator<Item = TriangularCrystal> {
+    [0.995, 0.98, 0.95].into_iter().map(|spacing| TriangularCrystal {
+        radius: 0.5,
+        spacing,
+        nx: 12,
+        ny: 12,
+        kn: 2e4,
+    })
+}
+
 #[test]
 fn compressed_triangular_crystal_matches_the_analytic_moduli() {
-    for spacing in [0.995, 0.98, 0.95] {
-        let crystal = TriangularCrystal {
-            radius: 0.5,
-            spacing,
-            nx: 12,
-            ny: 12,
-            kn: 2e4,
-        };
+    for crystal in compressed_crystals() {
+        let spacing = crystal.spacing;
         let expected = crystal.analytic_moduli();
         let mut disks = crystal.disks().unwrap();
         let got = measure_moduli(&mut disks, &MeasureParams::default()).unwrap();
@@ -109,14 +114,7 @@ fn a_box_that_rearranges_under_the_default_strain_is_measured_at_a_smaller_one()
 
 #[test]
 fn affine_moduli_of_the_triangular_crystal_equal_its_analytic_and_relaxed_moduli() {
-    for spacing in [0.995, 0.98, 0.95] {
-        let crystal = TriangularCrystal {
-            radius: 0.5,
-            spacing,
-            nx: 12,
-            ny: 12,
-            kn: 2e4,
-        };
+    for crystal in compressed_crystals() {
         let expected = crystal.analytic_moduli();
         let mut disks = crystal.disks().unwrap();
         let affine = affine_moduli(&disks).unwrap();
@@ -152,10 +150,17 @@ fn affine_response_of_an_amorphous_box_equals_a_finite_difference_affine_strain(
         let born = affine_response(&disks, mode.0, mode.1, mode.2).unwrap();
         let plus = affinely_strained_stress(&disks, e, mode);
         let minus = affinely_strained_stress(&disks, -e, mode);
-        let fd = [(plus.xx - minus.xx) / (2.0 * e), (plus.yy - minus.yy) / (2.0 * e), (plus.xy - minus.xy) / (2.0 * e)];
+        let fd = [
+            (plus.xx - minus.xx) / (2.0 * e),
+            (plus.yy - minus.yy) / (2.0 * e),
+            (plus.xy - minus.xy) / (2.0 * e),
+        ];
         let scale = born.xx.abs().max(born.yy.abs()).max(born.xy.abs());
         for (got, want) in [born.xx, born.yy, born.xy].into_iter().zip(fd) {
-            assert!((got - want).abs() < 1e-6 * scale, "mode {mode:?}: Born {got} vs finite difference {want} (scale {scale})");
+            assert!(
+                (got - want).abs() < 1e-6 * scale,
+                "mode {mode:?}: Born {got} vs finite difference {want} (scale {scale})"
+            );
         }
     }
 }

@@ -149,7 +149,6 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         Some(u) => Some(units::relabel(&mut store, results_dir, u)?),
         None => None,
     };
-    let store = store;
     let problems = flags::problems(&store);
     let (done, failed, missing) = store.counts();
 
@@ -186,7 +185,7 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     }
 
     let cost = tables::cost(&store);
-    let csvs: Vec<(&str, String)> = vec![
+    let mut csvs: Vec<(&str, String)> = vec![
         ("tables/points.csv", tables::points_csv(&store)),
         ("tables/tasks.csv", tables::tasks_csv(&store)),
         ("tables/trends.csv", tables::trends_csv(&store)),
@@ -196,7 +195,6 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         ("tables/cost.csv", tables::cost_csv(&cost)),
         ("tables/closed_vs_exact.csv", tables::deviation_csv(&deviations)),
     ];
-    let mut csvs = csvs;
     if let Some(r) = &reconciliation {
         csvs.extend(r.csvs());
     }
@@ -272,7 +270,15 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     if let Some(r) = &reconciliation {
         // After the refits whose points it uses.
         let at = contents.tables.len().saturating_sub(1);
-        contents.tables.insert(at, section("The scale that reconciles the paper", &r.answer(), r.paper_table(), Some("tables/reconcile_paper.csv")));
+        contents.tables.insert(
+            at,
+            section(
+                "The scale that reconciles the paper",
+                &r.answer(),
+                r.paper_table(),
+                Some("tables/reconcile_paper.csv"),
+            ),
+        );
         contents.tables.insert(
             at + 1,
             section(
@@ -283,7 +289,6 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
             ),
         );
     }
-    let contents = contents;
     let report_md = out_dir.join("report.md");
     w.write(report_md.clone(), document::markdown(&contents).as_bytes())?;
     let index_html = out_dir.join("index.html");

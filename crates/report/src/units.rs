@@ -12,14 +12,14 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::str::FromStr;
 
-use kappa_protocol::Flag;
 use kappa_protocol::FitRecord;
+use kappa_protocol::Flag;
 use kappa_protocol::driver::fit_model;
 use kappa_sweep::aggregate::summarize_sweep;
 use kappa_sweep::layout::{UnitsRecord, packing_path, read_packing};
 use kappa_sweep::resolve::task_spec;
 use kappa_sweep::run::StoredResult;
-use kappa_sweep::schema::Execution;
+use kappa_sweep::schema::{Execution, SoundSpeed};
 
 use crate::error::ReportError;
 use crate::store::{StoreContents, TaskState};
@@ -76,14 +76,22 @@ impl ReportUnits {
         }
     }
 
-    /// The sound speed of this unit for a task driven at `c_d_used` on a packing whose moduli
-    /// are `units` (`None`: not available).
-    fn c_d(self, c_d_used: f64, units: &UnitsRecord) -> Option<f64> {
+    /// The fixed ratio of this unit's `c_d` to the tasks' own (1 for a convention, whose
+    /// ratio is each packing's).
+    fn scale(self) -> f64 {
         match self {
-            Self::Relaxed => (units.source == "measured").then_some(units.c_d),
-            Self::Affine => units.affine.map(|m| m.c_d),
-            Self::Annulus => units.annulus.map(|m| m.c_d),
-            Self::Scale(s) => Some(s * c_d_used),
+            Self::Scale(s) => s,
+            _ => 1.0,
+        }
+    }
+
+    /// The sweep's convention this unit takes from each packing (`None` for a fixed scale).
+    fn convention(self) -> Option<SoundSpeed> {
+        match self {
+            Self::Relaxed => Some(SoundSpeed::Relaxed),
+            Self::Affine => Some(SoundSpeed::Affine),
+            Self::Annulus => Some(SoundSpeed::Annulus),
+            Self::Scale(_) => None,
         }
     }
 }
@@ -117,18 +125,17 @@ impl Relabel {
         let lo = factors.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = factors.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let spread = self.points.iter().map(|p| p.factor_std).fold(0.0, f64::max);
-        let range = if (hi - lo).abs() < 1e-12 { format!("{lo:.4}") } else { format!("{lo:.4}-{hi:.4}") };
+        let range = if (hi - lo).abs() < 1e-12 {
+            format!("{lo:.4}")
+        } else {
+            format!("{lo:.4}-{hi:.4}")
+        };
         format!(
             " Unit: {} (`--units {}`): every profile relabelled ω' = {range} ω and refitted (the configurations' own factors spread by at most {spread:.4}); the store is unchanged.",
             self.units.describe(),
             self.units.name()
         )
     }
-}
-
-/// The task's `c_d` under its own sweep's convention, from its packing.
-fn c_d_used(result: &StoredResult) -> f64 {
-    result.result.c_d
 }
 
 /// Relabels and refits every task of `store` (read from `results_dir`) in `units`.
@@ -151,14 +158,19 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
     let mut factor_of: BTreeMap<String, f64> = BTreeMap::new();
     for t in &store.tasks {
         let Some(r) = t.result() else { continue };
-        let used = c_d_used(r);
-        let new = match units {
-            ReportUnits::Scale(s) => s * used,
-            _ => {
-                let u = packings
-                    .get(&t.task.packing_id)
-                    .ok_or_else(|| err(format!("task {} ({}): its packing {} is not in the store", t.task.id, t.label(), t.task.packing_id)))?;
-                units.c_d(used, u).ok_or_else(|| {
+        let used = r.result.c_d;
+        let new = match units.convention() {
+            None => units.scale() * used,
+            Some(convention) => {
+                let u = packings.get(&t.task.packing_id).ok_or_else(|| {
+                    err(format!(
+                        "task {} ({}): its packing {} is not in the store",
+                        t.task.id,
+                        t.label(),
+                        t.task.packing_id
+                    ))
+                })?;
+                u.c_d_for(convention).map_err(|_| {
                     err(format!(
                         "task {} ({}): packing {} holds no {} moduli ({})",
                         t.task.id,
@@ -167,7 +179,10 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
                         units.name(),
                         match units {
                             ReportUnits::Annulus => "a sweep measures them with `[units] annulus = true`".to_owned(),
-                            _ => format!("stored before they were measured: `kappa moduli --add-affine {}` adds them", results_dir.display()),
+                            _ => format!(
+                                "stored before they were measured: `kappa moduli --add-affine {}` adds them",
+                                results_dir.display()
+                            ),
                         }
                     ))
                 })?

@@ -85,6 +85,14 @@ pub fn packing_files(results_dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// The `[system, packing, units]` a packing file keeps as `params_json`.
+fn stored_params(path: &Path, params_json: &str) -> Result<(System, Packing, Units), BackfillError> {
+    serde_json::from_str(params_json).map_err(|e| BackfillError::Params {
+        file: path.to_owned(),
+        message: format!("not the [system, packing, units] of a packing ({e})"),
+    })
+}
+
 /// Adds the affine moduli to the packing file `path` if it lacks them.
 pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
     let (mut packing, provenance, params_json) = layout::read_packing(path)?;
@@ -94,19 +102,14 @@ pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
     if packing.units.source != "measured" {
         return Ok(Added::Overridden);
     }
-    let params = |message: String| BackfillError::Params {
-        file: path.to_owned(),
-        message,
-    };
-    let (system, _packing, units): (System, Packing, Units) =
-        serde_json::from_str(&params_json).map_err(|e| params(format!("not the [system, packing, units] of a packing ({e})")))?;
+    let (system, _packing, units) = stored_params(path, &params_json)?;
     if units.c_d != SoundSpeed::Relaxed {
-        return Err(params(format!("units.c_d is {:?}, but the moduli are stored as measured", units.c_d)));
+        return Err(BackfillError::Params {
+            file: path.to_owned(),
+            message: format!("units.c_d is {:?}, but the moduli are stored as measured", units.c_d),
+        });
     }
-    let again = resolve::units_of(&system, &units, packing.seed).map_err(|source| BackfillError::Moduli {
-        file: path.to_owned(),
-        source,
-    })?;
+    let again = resolve::units_of(&system, &units, packing.seed).map_err(|source| BackfillError::Moduli { file: path.to_owned(), source })?;
     let stored = packing.units.c_d;
     let drift = (again.c_d / stored - 1.0).abs();
     if !(drift <= SAME_MEASUREMENT) {
@@ -123,7 +126,9 @@ pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
         "added by `kappa moduli --add-affine` (kappa {}{}) at unix time {:.0}; the relaxed c_d re-measured on the regenerated box differs from the stored one by {drift:.2e} (relative)",
         env!("CARGO_PKG_VERSION"),
         crate::run::git_commit().map(|c| format!(", commit {c}")).unwrap_or_default(),
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64()),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64()),
     ));
     layout::write_packing(path, &packing, &provenance, &params_json)?;
     Ok(Added::Stored {
@@ -141,12 +146,7 @@ pub fn add_annulus(path: &Path, inflate: f64) -> Result<Added, BackfillError> {
     if packing.units.annulus.is_some() {
         return Ok(Added::Present);
     }
-    let params = |message: String| BackfillError::Params {
-        file: path.to_owned(),
-        message,
-    };
-    let (system, packing_params, units): (System, Packing, Units) =
-        serde_json::from_str(&params_json).map_err(|e| params(format!("not the [system, packing, units] of a packing ({e})")))?;
+    let (system, packing_params, units) = stored_params(path, &params_json)?;
     let task = crate::expand::PackingTask {
         id: packing.id.clone(),
         moduli_id: String::new(),
@@ -159,10 +159,7 @@ pub fn add_annulus(path: &Path, inflate: f64) -> Result<Added, BackfillError> {
             ..units
         },
     };
-    let a = resolve::annulus_units(&task, &packing.state, packing.dt_max).map_err(|source| BackfillError::Moduli {
-        file: path.to_owned(),
-        source,
-    })?;
+    let a = resolve::annulus_units(&task, &packing.state, packing.dt_max).map_err(|source| BackfillError::Moduli { file: path.to_owned(), source })?;
     packing.units.annulus = Some(a);
     layout::write_packing(path, &packing, &provenance, &params_json)?;
     Ok(Added::Stored {
