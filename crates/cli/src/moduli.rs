@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use kappa_moduli::{
-    AnnulusFit, AnnulusModuli, AnnulusParams, AnnulusSummary, Difference, MeasureParams, Moduli, ModuliError, affine_moduli, inflate, measure_annulus, measure_moduli, random_packing,
+    AnnulusFit, AnnulusModuli, AnnulusParams, AnnulusSummary, Difference, MeasureParams, Moduli, ModuliError, affine_moduli, inflate, measure_annulus,
+    measure_moduli, random_packing,
 };
 use kappa_sim::{FireParams, PackingParams, SimParams, Simulation, State, WallModel, default_time_step, prepare_packing};
 use kappa_sweep::layout::read_packing;
@@ -295,7 +296,11 @@ fn report(
 }
 
 /// `--add-affine DIR` and `--add-annulus DIR`: `add` on every packing file of the store.
-fn add_to_store(dir: &Path, what: &str, add: impl Fn(&Path) -> Result<kappa_sweep::backfill::Added, kappa_sweep::backfill::BackfillError>) -> anyhow::Result<()> {
+fn add_to_store(
+    dir: &Path,
+    what: &str,
+    add: impl Fn(&Path) -> Result<kappa_sweep::backfill::Added, kappa_sweep::backfill::BackfillError>,
+) -> anyhow::Result<()> {
     use kappa_sweep::backfill::{self, Added};
     let files = backfill::packing_files(dir).fail(Failure::Input, format!("{}: cannot list its packings", dir.display()))?;
     if files.is_empty() {

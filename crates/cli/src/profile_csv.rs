@@ -92,7 +92,9 @@ pub fn parse(text: &str, path: &Path) -> Result<ProfileData, CsvError> {
         if cols[0].len() == MAX_ROWS {
             return Err(err(
                 line,
-                format!("more than {MAX_ROWS} data rows: the fit stays interactive up to that many (10000 rows take about a minute); average neighbouring rows"),
+                format!(
+                    "more than {MAX_ROWS} data rows: the fit stays interactive up to that many (10000 rows take about a minute); average neighbouring rows"
+                ),
             ));
         }
         let fields: Vec<&str> = row.split(',').map(str::trim).collect();

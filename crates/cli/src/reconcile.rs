@@ -29,8 +29,16 @@ pub struct ReconcileArgs {
 pub fn run(a: &ReconcileArgs) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.stores[0].join("reconcile"));
     let stores: Vec<&std::path::Path> = a.stores.iter().map(PathBuf::as_path).collect();
-    let r = progress::with_spinner("refitting the stores' profiles and scanning s", || kappa_report::write_reconciliation(&stores, &out))
-        .fail(Failure::Compute, format!("reconciling {}", a.stores.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")))?;
+    let r = progress::with_spinner("refitting the stores' profiles and scanning s", || {
+        kappa_report::write_reconciliation(&stores, &out)
+    })
+    .fail(
+        Failure::Compute,
+        format!(
+            "reconciling {}",
+            a.stores.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        ),
+    )?;
     output::print_line(&format!(
         "s* = {:.3} (chi2 {:.1}, interval {:.3} to {:.3}) from {} frequencies; {}",
         r.best.0,

@@ -684,7 +684,13 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
             ));
         }
     }
-    let outcome = run_loaded(&one, dir.clone(), 1, false, "the same `kappa task` command (with --resume to insist on the checkpoint)");
+    let outcome = run_loaded(
+        &one,
+        dir.clone(),
+        1,
+        false,
+        "the same `kappa task` command (with --resume to insist on the checkpoint)",
+    );
     let results = kappa_sweep::run::collect_results(&one, &dir).fail(Failure::Input, "reading the result")?;
     if let Some(r) = results.get(&t.id) {
         output::print(&describe(&t, r))?;

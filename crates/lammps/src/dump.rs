@@ -579,5 +579,4 @@ ITEM: ATOMS id x y vx vy fx fy type
         let text = TWO_FRAMES.replacen("ITEM: NUMBER OF ATOMS\n2", "ITEM: NUMBER OF ATOMS\n49999999", 1);
         assert!(matches!(frames(&text)[0], Err(LammpsError::Parse { line: 12.., .. })), "{:?}", frames(&text)[0]);
     }
-
 }

@@ -59,7 +59,10 @@ pub mod measure;
 pub mod periodic;
 
 pub use affine::{affine_moduli, affine_response};
-pub use annulus::{AnnulusFit, AnnulusModuli, AnnulusParams, AnnulusSummary, annulus_summary, Band, Difference, LameFit, fit_displacement, fit_moduli, fit_windows, inflate, measure_annulus};
+pub use annulus::{
+    AnnulusFit, AnnulusModuli, AnnulusParams, AnnulusSummary, Band, Difference, LameFit, annulus_summary, fit_displacement, fit_moduli, fit_windows, inflate,
+    measure_annulus,
+};
 pub use crystal::TriangularCrystal;
 pub use measure::{MeasureParams, Moduli, measure_moduli, random_packing};
 pub use periodic::{PeriodicBox, PeriodicDisks};

@@ -242,7 +242,8 @@ pub fn fig5(store: &StoreContents) -> Figure {
         ] {
             let (x, y, e) = stat_series(summary, model, pick);
             let name = if model == "exact" { "exact model" } else { "closed form" };
-            p.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
+            p.series
+                .push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
             // Fig. 5 is the plain omega series (points without further axes).
             if let Some(t) = summary.plain_trend(model).map(trend).filter(|t| t.is_fitted()) {
                 let xs = vec![0.0, x_range.1];

@@ -104,9 +104,7 @@ fn auto_range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 }
 
 fn ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
-    let x = panel
-        .x_range
-        .unwrap_or_else(|| auto_range(panel.series.iter().flat_map(Series::drawn_x), 0.03));
+    let x = panel.x_range.unwrap_or_else(|| auto_range(panel.series.iter().flat_map(Series::drawn_x), 0.03));
     let y = panel.y_range.unwrap_or_else(|| {
         let vals = panel.series.iter().flat_map(|s| {
             let err = s.y_err.clone().unwrap_or_default();
@@ -388,24 +386,24 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, 
                 }
             }
             Style::Points { marker } => {
-                let points: Vec<(f64, f64, f64)> =
-                    s.drawn_x()
-                        .zip(&s.y)
-                        .enumerate()
-                        .filter(|(_, (x, y))| x.is_finite() && y.is_finite())
-                        .map(|(i, (x, y))| {
-                            (
-                                x,
-                                *y,
-                                s.y_err
-                                    .as_ref()
-                                    .and_then(|e| e.get(i))
-                                    .copied()
-                                    .filter(|e| e.is_finite() && *e > 0.0)
-                                    .unwrap_or(0.0),
-                            )
-                        })
-                        .collect();
+                let points: Vec<(f64, f64, f64)> = s
+                    .drawn_x()
+                    .zip(&s.y)
+                    .enumerate()
+                    .filter(|(_, (x, y))| x.is_finite() && y.is_finite())
+                    .map(|(i, (x, y))| {
+                        (
+                            x,
+                            *y,
+                            s.y_err
+                                .as_ref()
+                                .and_then(|e| e.get(i))
+                                .copied()
+                                .filter(|e| e.is_finite() && *e > 0.0)
+                                .unwrap_or(0.0),
+                        )
+                    })
+                    .collect();
                 if points.is_empty() {
                     continue;
                 }

@@ -19,9 +19,9 @@ use std::path::Path;
 use kappa_sweep::layout::{packing_path, read_packing};
 
 use crate::figure::{Colour, Dash, Figure, Marker, Panel, Series};
-use crate::tables::Table;
 use crate::measured::PAPER;
 use crate::store::StoreContents;
+use crate::tables::Table;
 use crate::wavenumber::PointWavenumber;
 
 /// Relative uncertainty assumed for the paper's `kappa` and `gamma0`.
@@ -52,7 +52,13 @@ impl Measured {
             .iter()
             .filter(|p| p.model == "exact" && p.axes.is_empty() && p.q_over_omega.mean.is_finite() && p.damping.mean.is_finite())
             .map(|p| {
-                let se = |s: &crate::wavenumber::MeanStd| if s.count > 1 && s.std.is_finite() { s.std / (s.count as f64).sqrt() } else { f64::NAN };
+                let se = |s: &crate::wavenumber::MeanStd| {
+                    if s.count > 1 && s.std.is_finite() {
+                        s.std / (s.count as f64).sqrt()
+                    } else {
+                        f64::NAN
+                    }
+                };
                 Measured {
                     omega: p.omega,
                     q: p.q_over_omega.mean * p.omega,
@@ -89,7 +95,15 @@ pub fn at_label(m: &[Measured], w: f64) -> Option<AtLabel> {
     let lerp = |x: f64, y: f64| x + t * (y - x);
     // Errors: interpolated between, the end's own beyond (an extrapolation adds a model error
     // that is not counted: the table marks it).
-    let err = |x: f64, y: f64| if (0.0..=1.0).contains(&t) { lerp(x, y) } else if t < 0.0 { x } else { y };
+    let err = |x: f64, y: f64| {
+        if (0.0..=1.0).contains(&t) {
+            lerp(x, y)
+        } else if t < 0.0 {
+            x
+        } else {
+            y
+        }
+    };
     Some(AtLabel {
         value: Measured {
             omega: w,
@@ -163,7 +177,10 @@ pub fn reconcile(measured: Vec<Measured>, conventions: Vec<Convention>) -> Optio
         .collect();
     let best = curve.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map(|c| (c.0, c.1))?;
     let inside: Vec<f64> = curve.iter().filter(|c| c.1 <= best.1 + 1.0).map(|c| c.0).collect();
-    let interval = (inside.iter().copied().fold(f64::INFINITY, f64::min), inside.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    let interval = (
+        inside.iter().copied().fold(f64::INFINITY, f64::min),
+        inside.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
     Some(Reconciliation {
         measured,
         curve,
@@ -240,9 +257,18 @@ impl Reconciliation {
         let mut t = Table::new(&["convention", "s", "on [1, 2]", "χ² there"]);
         for c in &self.conventions {
             let on = c.s >= SCAN.0 && c.s <= SCAN.1;
-            let chi2 = if on { misfit(&self.measured, c.s).map_or(String::new(), |m| format!("{:.1}", m.0)) } else { String::new() };
+            let chi2 = if on {
+                misfit(&self.measured, c.s).map_or(String::new(), |m| format!("{:.1}", m.0))
+            } else {
+                String::new()
+            };
             let spread = if c.s_std.is_finite() { format!(" ± {:.3}", c.s_std) } else { String::new() };
-            t.rows.push(vec![c.name.clone(), format!("{:.3}{spread}", c.s), (if on { "yes" } else { "no" }).to_owned(), chi2]);
+            t.rows.push(vec![
+                c.name.clone(),
+                format!("{:.3}{spread}", c.s),
+                (if on { "yes" } else { "no" }).to_owned(),
+                chi2,
+            ]);
         }
         t
     }
@@ -274,7 +300,17 @@ impl Reconciliation {
         for (name, scale) in self.shown_scales() {
             for ((w, k, g, k2, ex), p) in self.at_paper(scale).into_iter().zip(PAPER) {
                 let n = crate::figure::num;
-                out.push_str(&format!("{},{},{},{},{},{},{},{},{ex}\n", crate::figure::csv_field(&name), n(scale), n(w), n(k), n(g), n(k2), n(p.1), n(p.2)));
+                out.push_str(&format!(
+                    "{},{},{},{},{},{},{},{},{ex}\n",
+                    crate::figure::csv_field(&name),
+                    n(scale),
+                    n(w),
+                    n(k),
+                    n(g),
+                    n(k2),
+                    n(p.1),
+                    n(p.2)
+                ));
             }
         }
         out
@@ -284,7 +320,11 @@ impl Reconciliation {
     pub fn conventions_csv(&self) -> String {
         let mut out = String::from("convention,s,s_std,chi2\n");
         for c in &self.conventions {
-            let chi2 = if c.s >= SCAN.0 && c.s <= SCAN.1 { misfit(&self.measured, c.s).map_or(f64::NAN, |m| m.0) } else { f64::NAN };
+            let chi2 = if c.s >= SCAN.0 && c.s <= SCAN.1 {
+                misfit(&self.measured, c.s).map_or(f64::NAN, |m| m.0)
+            } else {
+                f64::NAN
+            };
             let n = crate::figure::num;
             out.push_str(&format!("{},{},{},{}\n", crate::figure::csv_field(&c.name), n(c.s), n(c.s_std), n(chi2)));
         }
@@ -320,9 +360,17 @@ impl Reconciliation {
         a.series.push(Series::line("χ²(s)", Colour::BLUE, Dash::Solid, xs, ys));
         let colours = [Colour::ORANGE, Colour::GREEN, Colour::RED, Colour::PURPLE, Colour::GREY];
         for (c, colour) in self.conventions.iter().filter(|c| c.s >= SCAN.0 && c.s <= SCAN.1).zip(colours) {
-            a.series.push(Series::line(c.name.clone(), colour, Dash::Dashed, vec![c.s, c.s], vec![0.0, top]));
+            a.series
+                .push(Series::line(c.name.clone(), colour, Dash::Dashed, vec![c.s, c.s], vec![0.0, top]));
         }
-        a.series.push(Series::points(format!("s* = {:.3}", self.best.0), Colour::BLACK, Marker::Star, vec![self.best.0], vec![self.best.1], None));
+        a.series.push(Series::points(
+            format!("s* = {:.3}", self.best.0),
+            Colour::BLACK,
+            Marker::Star,
+            vec![self.best.0],
+            vec![self.best.1],
+            None,
+        ));
         let mut b = Panel::new("(b) κ in the paper's unit", "ω (paper's unit) = ω / s", "κ");
         let mut c = Panel::new("(c) γ₀ in the paper's unit", "ω (paper's unit) = ω / s", "γ₀");
         for ((name, scale), (colour, marker)) in self.shown_scales().into_iter().zip([
@@ -338,7 +386,8 @@ impl Reconciliation {
             c.series.push(Series::points(name, colour, marker, w, gamma0, Some(gamma0_err)));
         }
         let (pw, pk, pg): (Vec<f64>, Vec<f64>, Vec<f64>) = (PAPER.map(|p| p.0).to_vec(), PAPER.map(|p| p.1).to_vec(), PAPER.map(|p| p.2).to_vec());
-        b.series.push(Series::points("paper (its fits)", Colour::BLACK, Marker::Star, pw.clone(), pk, None));
+        b.series
+            .push(Series::points("paper (its fits)", Colour::BLACK, Marker::Star, pw.clone(), pk, None));
         c.series.push(Series::points("paper (its fits)", Colour::BLACK, Marker::Star, pw, pg, None));
         c.legend = crate::figure::LegendAt::Hidden;
         Figure {
@@ -358,7 +407,11 @@ impl Reconciliation {
 fn convention(name: &str, values: &[f64]) -> Convention {
     let n = values.len() as f64;
     let mean = values.iter().sum::<f64>() / n;
-    let std = if values.len() > 1 { (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { f64::NAN };
+    let std = if values.len() > 1 {
+        (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        f64::NAN
+    };
     Convention {
         name: name.into(),
         s: mean,
@@ -407,7 +460,9 @@ impl ConventionInputs {
     /// out) and finished tasks.
     pub fn add(&mut self, store: &StoreContents, results_dir: &Path) {
         for p in &store.graph.packings {
-            let Ok((rec, _, _)) = read_packing(packing_path(results_dir, &p.id)) else { continue };
+            let Ok((rec, _, _)) = read_packing(packing_path(results_dir, &p.id)) else {
+                continue;
+            };
             let u = &rec.units;
             if u.source == "measured" {
                 if let Some(a) = &u.affine {
@@ -474,7 +529,13 @@ mod tests {
             .iter()
             .map(|&p| {
                 let (q, _, d, _) = paper_invariants(p);
-                Measured { omega: s0 * p.0, q, q_err: 0.01 * q, damping: d, damping_err: 0.01 * d }
+                Measured {
+                    omega: s0 * p.0,
+                    q,
+                    q_err: 0.01 * q,
+                    damping: d,
+                    damping_err: 0.01 * d,
+                }
             })
             .collect();
         let r = reconcile(measured, conventions(&[1.2, 1.22], &[1.07], &[0.37])).unwrap();
@@ -493,8 +554,20 @@ mod tests {
     #[test]
     fn labels_beyond_the_measured_ones_are_extrapolated_and_say_so() {
         let m = [
-            Measured { omega: 1.0, q: 1.0, q_err: 0.1, damping: 1.0, damping_err: 0.1 },
-            Measured { omega: 2.0, q: 2.2, q_err: 0.1, damping: 2.0, damping_err: 0.2 },
+            Measured {
+                omega: 1.0,
+                q: 1.0,
+                q_err: 0.1,
+                damping: 1.0,
+                damping_err: 0.1,
+            },
+            Measured {
+                omega: 2.0,
+                q: 2.2,
+                q_err: 0.1,
+                damping: 2.0,
+                damping_err: 0.2,
+            },
         ];
         let at = at_label(&m, 3.0).unwrap();
         assert!(at.extrapolated);

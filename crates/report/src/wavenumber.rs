@@ -418,7 +418,9 @@ pub fn figure(points: &[PointWavenumber]) -> Figure {
                 e.push(s.std);
             }
             let name = if model == "exact" { "exact model" } else { "closed form" };
-            panel.series.push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
+            panel
+                .series
+                .push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
         }
         if panels.is_empty() {
             panel.series.push(Series::line(

@@ -327,10 +327,18 @@ fn a_report_in_relaxed_units_refits_every_task_to_the_default_reports_bits() {
         assert!(names.len() > 8, "{dir}: {names:?}");
         for name in names {
             let (a, b) = (default.join(dir).join(&name), relaxed.join(dir).join(&name));
-            assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(), "{} differs from {}", b.display(), a.display());
+            assert!(
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+                "{} differs from {}",
+                b.display(),
+                a.display()
+            );
         }
     }
-    let (a, b) = (std::fs::read_to_string(default.join("report.md")).unwrap(), std::fs::read_to_string(relaxed.join("report.md")).unwrap());
+    let (a, b) = (
+        std::fs::read_to_string(default.join("report.md")).unwrap(),
+        std::fs::read_to_string(relaxed.join("report.md")).unwrap(),
+    );
     let sentence = " Unit: c_d from each packing's relaxed moduli (`--units relaxed`): every profile relabelled ω' = 1.0000 ω and refitted (the configurations' own factors spread by at most 0.0000); the store is unchanged.";
     assert!(b.contains(sentence), "the unit is stated");
     assert_eq!(normalise(&b.replace(sentence, "")), normalise(&a));
@@ -341,7 +349,12 @@ fn a_report_at_scale_s_puts_every_point_at_omega_over_s_with_the_same_wavenumber
     let scaled = out_dir("units-scale-2");
     let Some(default) = default_report() else { return };
     report_in(smoke_store(), &scaled, "scale:2").unwrap();
-    let omegas = |dir: &Path| csv_rows(&dir.join("tables/points.csv")).iter().map(|r| r[0].parse::<f64>().unwrap()).collect::<Vec<_>>();
+    let omegas = |dir: &Path| {
+        csv_rows(&dir.join("tables/points.csv"))
+            .iter()
+            .map(|r| r[0].parse::<f64>().unwrap())
+            .collect::<Vec<_>>()
+    };
     let (before, after) = (omegas(default.as_path()), omegas(&scaled));
     assert_eq!(after, before.iter().map(|w| w * 0.5).collect::<Vec<_>>());
     // The models see kappa and omega only through q^2 = kappa^2 + omega^2 and gamma0 only
@@ -378,7 +391,12 @@ fn a_report_in_affine_units_relabels_by_each_packings_affine_c_d() {
     report_in(smoke_store(), &affine, "affine").unwrap();
     let md = std::fs::read_to_string(affine.join("report.md")).unwrap();
     assert!(md.contains("affine (Born) moduli (`--units affine`)"), "the unit is stated");
-    let omegas = |dir: &Path| csv_rows(&dir.join("tables/points.csv")).iter().map(|r| r[0].parse::<f64>().unwrap()).collect::<Vec<_>>();
+    let omegas = |dir: &Path| {
+        csv_rows(&dir.join("tables/points.csv"))
+            .iter()
+            .map(|r| r[0].parse::<f64>().unwrap())
+            .collect::<Vec<_>>()
+    };
     for (w, w_aff) in omegas(default.as_path()).into_iter().zip(omegas(&affine)) {
         // Affine moduli are stiffer: c_d is larger, t_c shorter, so every label is smaller.
         assert!(w_aff < w && w_aff > 0.5 * w, "{w} -> {w_aff}");

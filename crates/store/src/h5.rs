@@ -453,7 +453,12 @@ fn digest_container(h: &mut sha2::Sha256, c: &hdf5::Container, object: &str, fil
         return Ok(());
     }
     let bytes: Vec<u8> = match td {
-        TD::Float(FloatSize::U8) => c.read_raw::<f64>().map_err(err("reading"))?.iter().flat_map(|v| v.to_bits().to_le_bytes()).collect(),
+        TD::Float(FloatSize::U8) => c
+            .read_raw::<f64>()
+            .map_err(err("reading"))?
+            .iter()
+            .flat_map(|v| v.to_bits().to_le_bytes())
+            .collect(),
         TD::Unsigned(IntSize::U8) => c.read_raw::<u64>().map_err(err("reading"))?.iter().flat_map(|v| v.to_le_bytes()).collect(),
         TD::Integer(IntSize::U8) => c.read_raw::<i64>().map_err(err("reading"))?.iter().flat_map(|v| v.to_le_bytes()).collect(),
         TD::Boolean => c.read_raw::<bool>().map_err(err("reading"))?.iter().map(|&v| u8::from(v)).collect(),

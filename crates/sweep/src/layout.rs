@@ -28,11 +28,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use kappa_moduli::{AnnulusSummary, Moduli};
 use kappa_protocol::phase::{Flag, Outcome};
 use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::h5::{H5Error, H5Group, H5Reader, H5Writer};
-use kappa_moduli::{AnnulusSummary, Moduli};
 use serde::{Deserialize, Serialize};
 
 use crate::aggregate::{ModelStats, PointSummary, Stat, Summary, Trend, TrendSeries, summarize_points};

@@ -198,9 +198,13 @@ pub mod persist {
     /// `quarantine/` (a store notice says so) and reads as absent, so the task runs again.
     pub fn load_result(store: &Store, id: &str) -> Result<Option<StoredResult>, StoreError> {
         let path = result_path(store, id);
-        load_checked(store, id, &path, |p| layout::read_stored_result(p), |r| {
-            (r.result.task_id != id).then(|| format!("it holds the result of task {} (omega {}), not of {id}", r.result.task_id, r.result.omega))
-        })
+        load_checked(
+            store,
+            id,
+            &path,
+            |p| layout::read_stored_result(p),
+            |r| (r.result.task_id != id).then(|| format!("it holds the result of task {} (omega {}), not of {id}", r.result.task_id, r.result.omega)),
+        )
     }
 
     /// Magic opening a checkpoint file that carries its task id and checksum.
@@ -976,7 +980,11 @@ pub(crate) fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
                     TaskRunner::resume(&spec, ckpt).map(|r| (r, phase))
                 }) {
                     Ok((runner, phase)) => {
-                        let unverified = if integrity == kappa_store::h5::Integrity::Unverified { " (written without a checksum: unverified)" } else { "" };
+                        let unverified = if integrity == kappa_store::h5::Integrity::Unverified {
+                            " (written without a checksum: unverified)"
+                        } else {
+                            ""
+                        };
                         ctx.store
                             .log(JobKind::Task, &t.id, &format!("resuming from checkpoint in phase {phase}{unverified}"));
                         Some(runner)

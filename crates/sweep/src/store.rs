@@ -240,7 +240,9 @@ impl Store {
             path: path.to_owned(),
             message,
         };
-        let rel = path.strip_prefix(&self.root).map_err(|_| escapes(format!("not under {}", self.root.display())))?;
+        let rel = path
+            .strip_prefix(&self.root)
+            .map_err(|_| escapes(format!("not under {}", self.root.display())))?;
         if rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
             return Err(escapes("a `..` or an absolute component".into()));
         }
@@ -250,7 +252,11 @@ impl Store {
         fs::create_dir_all(dir).map_err(io("creating", dir))?;
         let real = fs::canonicalize(dir).map_err(io("resolving", dir))?;
         if !real.starts_with(&self.canonical) {
-            return Err(escapes(format!("its directory resolves to {}, outside {}", real.display(), self.canonical.display())));
+            return Err(escapes(format!(
+                "its directory resolves to {}, outside {}",
+                real.display(),
+                self.canonical.display()
+            )));
         }
         let full = real.join(name);
         if fs::symlink_metadata(&full).is_ok_and(|m| m.file_type().is_symlink()) {
@@ -290,7 +296,11 @@ impl Store {
         let why = dest.with_file_name(format!("{rel}.{stamp}.why.txt"));
         let _ = kappa_store::write_atomic(&why, format!("{}\n{reason}\n", path.display()).as_bytes());
         let shown = dest.strip_prefix(&self.canonical).unwrap_or(&dest);
-        self.notice(format!("{} is damaged ({reason}): moved to {}", path.display(), self.root.join(shown).display()));
+        self.notice(format!(
+            "{} is damaged ({reason}): moved to {}",
+            path.display(),
+            self.root.join(shown).display()
+        ));
         Ok(Some(dest))
     }
 

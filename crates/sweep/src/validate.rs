@@ -177,7 +177,11 @@ fn explain_serde_message(raw: &str) -> (String, Option<String>) {
 
 fn finite_in(path: &str, v: f64, lo: f64, hi: f64, what: &str, out: &mut Vec<Problem>) {
     if !(v.is_finite() && v > lo && v < hi) {
-        let message = if v.is_nan() { "NaN is not a number".to_owned() } else { format!("{v} is out of range") };
+        let message = if v.is_nan() {
+            "NaN is not a number".to_owned()
+        } else {
+            format!("{v} is out of range")
+        };
         out.push(problem(path, message, format!("{what}: a number in ({lo}, {hi})")));
     }
 }
@@ -247,7 +251,14 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
         out.push(problem("units.moduli_n", format!("{}", u.moduli_n), "between 100 and 1,000,000 disks"));
     }
     finite_in("units.moduli_strain", u.moduli_strain, 0.0, 0.01, "a small strain", &mut out);
-    finite_in("units.annulus_inflate", u.annulus_inflate, 0.0, 10.0, "the inner wall's inflation before the annulus measurement [length]", &mut out);
+    finite_in(
+        "units.annulus_inflate",
+        u.annulus_inflate,
+        0.0,
+        10.0,
+        "the inner wall's inflation before the annulus measurement [length]",
+        &mut out,
+    );
     if let Err(e) = p.protocol.validate() {
         out.push(problem(&format!("protocol.{}", e.field), format!("{} is not allowed", e.value), e.expected));
     }

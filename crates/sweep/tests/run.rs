@@ -149,7 +149,11 @@ fn run_noting(loaded: &kappa_sweep::validate::LoadedSweep, o: &RunOptions) -> (V
 
 fn quarantined(dir: &Path) -> Vec<String> {
     let mut names: Vec<String> = std::fs::read_dir(dir.join("quarantine"))
-        .map(|rd| rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| !n.ends_with(".why.txt")).collect())
+        .map(|rd| {
+            rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .filter(|n| !n.ends_with(".why.txt"))
+                .collect()
+        })
         .unwrap_or_default();
     names.sort();
     names
@@ -202,7 +206,13 @@ fn damaged_or_misplaced_files_are_set_aside_and_redone_to_the_same_bits() {
     let (started, _) = run_noting(&loaded, &opts(d));
     assert_eq!(started, [JobKind::Task]);
     same_as_reference();
-    let packing = std::fs::read_dir(d.join("packings")).unwrap().next().unwrap().unwrap().path().join("packing.h5");
+    let packing = std::fs::read_dir(d.join("packings"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+        .join("packing.h5");
     let full = std::fs::read(&packing).unwrap();
     std::fs::write(&packing, &full[..full.len() / 3]).unwrap();
     std::fs::remove_file(result(a)).unwrap();
@@ -303,7 +313,10 @@ fn a_waiting_runner_names_the_holder_and_jobs_are_capped() {
     drop(held);
     let waiting = waiting.into_inner().unwrap();
     let who = waiting.first().expect("a Waiting event");
-    assert!(who.contains(&format!("pid {}", std::process::id())) && who.contains(" since ") && who.contains("heartbeat"), "{who}");
+    assert!(
+        who.contains(&format!("pid {}", std::process::id())) && who.contains(" since ") && who.contains("heartbeat"),
+        "{who}"
+    );
     let notices = notices.into_inner().unwrap();
     assert!(notices.iter().any(|n| n.starts_with("100000 jobs at once asked for; running")), "{notices:?}");
 }

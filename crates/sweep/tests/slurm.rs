@@ -71,7 +71,11 @@ fn hostile_names_and_paths_reach_sbatch_and_the_shell_as_plain_text() {
     // The "kappa" of the scripts records its arguments, one per line.
     let argv = scratch.path().join("argv.txt");
     let kappa = base.join("fake kappa");
-    std::fs::write(&kappa, format!("#!/bin/sh\nfor a in \"$@\"; do printf '%s\\n' \"$a\" >> '{}'; done\n", argv.display())).unwrap();
+    std::fs::write(
+        &kappa,
+        format!("#!/bin/sh\nfor a in \"$@\"; do printf '%s\\n' \"$a\" >> '{}'; done\n", argv.display()),
+    )
+    .unwrap();
     std::fs::set_permissions(&kappa, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
     let report = submit(&smoke("smoke\ntouch pwned4"), &options(&results, &kappa)).unwrap();
     assert_eq!(report.scripts.len(), 4, "packings, two task arrays, summary");
@@ -87,7 +91,10 @@ fn hostile_names_and_paths_reach_sbatch_and_the_shell_as_plain_text() {
             .map(|l| sbatch_parse(&l["#SBATCH ".len()..]))
             .collect();
         assert!(directives.iter().all(|d| d.len() == 1), "{directives:?}");
-        assert!(!lines[2 + directives.len()..].iter().any(|l| l.starts_with("#SBATCH")), "no directive after the block: {text}");
+        assert!(
+            !lines[2 + directives.len()..].iter().any(|l| l.starts_with("#SBATCH")),
+            "no directive after the block: {text}"
+        );
         let args: Vec<&str> = directives.iter().map(|d| d[0].as_str()).collect();
         let logs = dir.join("logs").display().to_string().replace('%', "%%");
         let output = match a.kind {
@@ -108,7 +115,12 @@ fn hostile_names_and_paths_reach_sbatch_and_the_shell_as_plain_text() {
         }
         // The shell runs the body with every argument intact, and nothing else.
         let _ = std::fs::remove_file(&argv);
-        let out = std::process::Command::new("bash").arg("-c").arg(text).current_dir(scratch.path()).output().unwrap();
+        let out = std::process::Command::new("bash")
+            .arg("-c")
+            .arg(text)
+            .current_dir(scratch.path())
+            .output()
+            .unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let mut want: Vec<String> = ["slurm", "worker", "--manifest"].map(String::from).into();
         want.push(manifest.display().to_string());
@@ -130,7 +142,16 @@ fn a_control_character_in_a_path_or_an_option_is_refused() {
     let scratch = tempfile::tempdir().unwrap();
     let bad_results = scratch.path().join("r\ntouch x");
     let e = submit(&smoke("smoke"), &options(&bad_results, Path::new("/usr/bin/kappa"))).unwrap_err();
-    assert!(matches!(e, SlurmError::Unscriptable { what: "the results directory", .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            SlurmError::Unscriptable {
+                what: "the results directory",
+                ..
+            }
+        ),
+        "{e}"
+    );
     let mut opts = options(&scratch.path().join("r"), &PathBuf::from("/usr/bin/kappa"));
     opts.sbatch_args.push("--account=x\n#SBATCH --wrap=id".into());
     let e = submit(&smoke("smoke"), &opts).unwrap_err();

@@ -209,7 +209,13 @@ fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
         (BASE.replace("phi = 0.88", "phi = nan"), 7, 7, "system.phi", "not a number (NaN)"),
         (BASE.replace("phi = 0.88", "phi = 0.91"), 7, 7, "system.phi", "triangular close packing"),
         (BASE.replace("name = \"t\"", "name = \"/tmp/x/victim\""), 3, 8, "name", "not a valid sweep name"),
-        (BASE.replace("name = \"t\"", "name = \"../../../escaped\""), 3, 8, "name", "starting with a letter or a digit"),
+        (
+            BASE.replace("name = \"t\"", "name = \"../../../escaped\""),
+            3,
+            8,
+            "name",
+            "starting with a letter or a digit",
+        ),
         (
             BASE.replace("omega = [1.9, 4.44]", "omega = { start = 1.0, stop = 2.0, num = 1000000000 }"),
             14,
@@ -218,7 +224,10 @@ fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
             "more than 100000 values",
         ),
         (
-            BASE.replace("seeds = 3", "seeds = 3\n[sweep.axes]\n\"system.r0\" = { start = 1.0, stop = 2.0, step = 1e-12 }"),
+            BASE.replace(
+                "seeds = 3",
+                "seeds = 3\n[sweep.axes]\n\"system.r0\" = { start = 1.0, stop = 2.0, step = 1e-12 }",
+            ),
             17,
             15,
             "sweep.axes.system.r0",
@@ -260,7 +269,20 @@ fn malformed_files_name_line_column_key_and_the_fix() {
 #[test]
 fn a_sweep_name_is_one_safe_path_component() {
     let long = "a".repeat(300);
-    for bad in ["/tmp/x/victim", "../../../escaped", "..", ".hidden", "a/b", "a b", "x\ntouch /tmp/x", "$(id)", "`id`", "a;b", "", long.as_str()] {
+    for bad in [
+        "/tmp/x/victim",
+        "../../../escaped",
+        "..",
+        ".hidden",
+        "a/b",
+        "a b",
+        "x\ntouch /tmp/x",
+        "$(id)",
+        "`id`",
+        "a;b",
+        "",
+        long.as_str(),
+    ] {
         let text = BASE.replace("name = \"t\"", &format!("name = {}", toml_string(bad)));
         let e = parse(Path::new("bad.toml"), &text).err().unwrap_or_else(|| panic!("{bad:?} was accepted"));
         assert!(e.errors.iter().any(|e| e.key == "name"), "{bad:?}: {e}");

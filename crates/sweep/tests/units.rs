@@ -11,7 +11,6 @@ use kappa_sweep::schema::SoundSpeed;
 use kappa_sweep::store::JobKind;
 use kappa_sweep::validate::parse;
 
-
 fn graph(text: &str) -> kappa_sweep::TaskGraph {
     let loaded = parse(Path::new("t.toml"), text).unwrap_or_else(|e| panic!("{e}"));
     kappa_sweep::expand(&loaded).unwrap()
@@ -22,7 +21,10 @@ fn with_units(units: &str) -> String {
 }
 
 fn ids(g: &kappa_sweep::TaskGraph) -> (Vec<String>, Vec<String>) {
-    (g.packings.iter().map(|p| p.id.clone()).collect(), g.tasks.iter().map(|t| t.id.clone()).collect())
+    (
+        g.packings.iter().map(|p| p.id.clone()).collect(),
+        g.tasks.iter().map(|t| t.id.clone()).collect(),
+    )
 }
 
 #[test]
@@ -53,7 +55,10 @@ fn unknown_conventions_are_errors_that_say_what_is_allowed() {
     for (value, fragment) in [("\"afine\"", "annulus"), ("true", "a sound speed")] {
         let e = parse(Path::new("u.toml"), &with_units(&format!("c_d = {value}"))).unwrap_err();
         let text = e.to_string();
-        assert!(text.contains("u.toml:") && text.contains("units.c_d") && text.contains(fragment), "{value}: {text}");
+        assert!(
+            text.contains("u.toml:") && text.contains("units.c_d") && text.contains(fragment),
+            "{value}: {text}"
+        );
     }
     let e = parse(Path::new("u.toml"), &with_units("c_d = -3.0")).unwrap_err().to_string();
     assert!(e.contains("units.c_d"), "{e}");
@@ -91,7 +96,12 @@ fn an_affine_sweep_drives_at_the_affine_c_d_of_a_packing_the_relaxed_sweep_share
     let graph = kappa_sweep::expand(&affine).unwrap();
     let (packing, _, _) = layout::read_packing(layout::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
     let stored_affine = packing.units.affine.expect("a measured packing stores its affine moduli");
-    assert!(stored_affine.c_d > packing.units.c_d, "affine {} relaxed {}", stored_affine.c_d, packing.units.c_d);
+    assert!(
+        stored_affine.c_d > packing.units.c_d,
+        "affine {} relaxed {}",
+        stored_affine.c_d,
+        packing.units.c_d
+    );
     let results = collect_results(&affine, dir.path()).unwrap();
     let result = results.values().next().unwrap();
     assert_eq!(result.result.c_d.to_bits(), stored_affine.c_d.to_bits(), "the task's unit is the affine c_d");
@@ -117,7 +127,9 @@ fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_di
     layout::write_packing(&path, &old, &provenance, &params_json).unwrap();
     assert_eq!(backfill::packing_files(dir.path()).unwrap(), vec![path.clone()]);
 
-    let Added::Stored { c_d, relaxed, relaxed_drift } = backfill::add_affine(&path).unwrap() else { panic!("not added") };
+    let Added::Stored { c_d, relaxed, relaxed_drift } = backfill::add_affine(&path).unwrap() else {
+        panic!("not added")
+    };
     assert_eq!(relaxed_drift, Some(0.0), "the same box, measured again bit for bit");
     assert_eq!(relaxed.to_bits(), measured.units.c_d.to_bits());
     let (back, provenance_back, params_back) = layout::read_packing(&path).unwrap();
@@ -149,7 +161,11 @@ fn an_annulus_sweep_stores_the_annulus_moduli_and_drives_at_their_c_d() {
     let a = packing.units.annulus.expect("the annulus moduli are stored");
     assert_eq!(a.inflate, 0.3);
     // The annulus' c_d is the box's within the measurement's scatter at this small size.
-    assert!(a.c_d > 0.5 * packing.units.c_d && a.c_d < 2.0 * packing.units.c_d, "annulus {a:?} box {}", packing.units.c_d);
+    assert!(
+        a.c_d > 0.5 * packing.units.c_d && a.c_d < 2.0 * packing.units.c_d,
+        "annulus {a:?} box {}",
+        packing.units.c_d
+    );
     let results = collect_results(&annulus, dir.path()).unwrap();
     assert_eq!(results.values().next().unwrap().result.c_d.to_bits(), a.c_d.to_bits());
 }
@@ -165,6 +181,10 @@ fn add_annulus_gives_an_old_packing_what_the_packing_stage_would_have_stored() {
     let (old, new) = (layout::packing_path(dir.path(), &id(&relaxed)), layout::packing_path(dir.path(), &id(&annulus)));
     let measured = layout::read_packing(&new).unwrap().0.units.annulus.expect("measured in the packing stage");
     assert!(matches!(backfill::add_annulus(&old, 0.3).unwrap(), Added::Stored { relaxed_drift: None, .. }));
-    assert_eq!(layout::read_packing(&old).unwrap().0.units.annulus, Some(measured), "the same state, the same measurement");
+    assert_eq!(
+        layout::read_packing(&old).unwrap().0.units.annulus,
+        Some(measured),
+        "the same state, the same measurement"
+    );
     assert_eq!(backfill::add_annulus(&old, 0.3).unwrap(), Added::Present, "idempotent");
 }

@@ -207,7 +207,11 @@ pub fn solve(p: &ModelParams, chi: &[f64], opts: &BvpOptions) -> Result<BvpSolut
         // annulus) gives a NaN or infinite estimate that no refinement can cure: fail at once
         // instead of doubling the grid up to max_steps.
         if !estimate.is_finite() {
-            return Err(AnalysisError::BvpNotConverged { estimate, tol: opts.tol, steps });
+            return Err(AnalysisError::BvpNotConverged {
+                estimate,
+                tol: opts.tol,
+                steps,
+            });
         }
         if estimate <= opts.tol {
             let b = p.boundary();
