@@ -451,7 +451,9 @@ fn theory_rejects_bad_parameters() {
 /// `--eps 100` used to hang the exact model's solver, and `--points 1e12` to allocate.
 #[test]
 fn theory_refuses_sizes_that_would_hang_or_exhaust_memory() {
-    let base = ["theory", "--omega", "1.9", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--kappa", "1", "--gamma0", "1"];
+    let base = [
+        "theory", "--omega", "1.9", "--chi-in", "0.2", "--delta1", "0.002", "--delta2", "0.0005", "--kappa", "1", "--gamma0", "1",
+    ];
     kappa(&[&base[..], &["--eps", "100", "--points", "5"]].concat()).fails(USAGE, &["--eps 100", "[-5, 5]"]);
     kappa(&[&base[..], &["--points", "1000000000000"]].concat()).fails(USAGE, &["at most 100000"]);
 }
@@ -813,7 +815,10 @@ fn check_refuses_escaping_names_and_huge_axes() {
         let f = write("named.toml", smoke.replace("name = \"smoke\"", &format!("name = {bad:?}")));
         refused(&f, &["named.toml:4", "name", "not a valid sweep name"]);
     }
-    let f = write("huge.toml", smoke.replace("omega = [2.0, 4.0]", "omega = { start = 1.0, stop = 2.0, num = 1000000000 }"));
+    let f = write(
+        "huge.toml",
+        smoke.replace("omega = [2.0, 4.0]", "omega = { start = 1.0, stop = 2.0, num = 1000000000 }"),
+    );
     let started = std::time::Instant::now();
     refused(&f, &["huge.toml", "sweep.omega", "more than 100000 values"]);
     assert!(started.elapsed() < std::time::Duration::from_secs(10));

@@ -339,7 +339,11 @@ fn a_results_path_full_of_shell_syntax_is_only_a_path() {
     cluster.wait_queue_empty(Duration::from_secs(300));
     assert_eq!(&results(&sweep, &store), want);
     let logs = store.join("slurm/submissions/0001/logs");
-    assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 7, "one log per element (2 packings, 4 tasks) and the summary's");
+    assert_eq!(
+        std::fs::read_dir(&logs).unwrap().count(),
+        7,
+        "one log per element (2 packings, 4 tasks) and the summary's"
+    );
     for dir in [scratch.path(), store.as_path(), Path::new("/")] {
         for n in 1..=3 {
             assert!(!dir.join(format!("pwned{n}")).exists(), "pwned{n} created in {}", dir.display());

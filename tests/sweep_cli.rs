@@ -175,7 +175,10 @@ fn sigterm_stops_at_a_checkpoint_exits_143_and_says_how_to_resume() {
     let out = signal_at_first_checkpoint(dir.path(), "-TERM");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(143), "{stderr}");
-    assert!(stderr.contains("resume with `kappa run") && stderr.contains(dir.path().to_str().unwrap()), "{stderr}");
+    assert!(
+        stderr.contains("resume with `kappa run") && stderr.contains(dir.path().to_str().unwrap()),
+        "{stderr}"
+    );
     run_to_end(dir.path());
     assert_eq!(&results(dir.path()), want);
 }
