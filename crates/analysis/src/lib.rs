@@ -19,6 +19,7 @@
 //! - [`theory`]: complex Bessel functions and the three models (elastic, closed form, exact BVP).
 //! - [`fit`]: Levenberg–Marquardt multi-start fits of `(kappa, gamma0)`.
 //! - [`ensemble`]: per-`omega` statistics over configurations and linear trends.
+//! - [`statics`]: the static limit (one inflation, no drive) and its fit of `kappa^2`.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN along with the out-of-range values.
 // Index loops mirror the formulas of the small dense algebra they implement.
@@ -29,6 +30,7 @@ pub mod error;
 pub mod fit;
 mod linalg;
 pub mod profile;
+pub mod statics;
 pub mod theory;
 pub mod wavenumber;
 
@@ -38,6 +40,7 @@ pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOp
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder, measure_profiles, whole_period_samples,
 };
+pub use statics::{StaticData, StaticFit, StaticFitOptions, fit_static, static_profile};
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;
 pub use theory::{ModelKind, ModelParams, TheoryProfile, theory_profile};

@@ -8,4 +8,5 @@ mod ensemble;
 mod fits;
 mod profiles;
 mod reference;
+mod statics;
 mod wavenumber;
