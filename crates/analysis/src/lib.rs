@@ -19,6 +19,7 @@
 //! - [`theory`]: complex Bessel functions and the three models (elastic, closed form, exact BVP).
 //! - [`fit`]: Levenberg–Marquardt multi-start fits of `(kappa, gamma0)`.
 //! - [`ensemble`]: per-`omega` statistics over configurations and linear trends.
+//! - [`plasticity`]: how many disks' equilibrium moved between two equilibria, and how far.
 //! - [`statics`]: the static limit (one inflation, no drive) and its fit of `kappa^2`.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN along with the out-of-range values.
@@ -29,6 +30,7 @@ pub mod ensemble;
 pub mod error;
 pub mod fit;
 mod linalg;
+pub mod plasticity;
 pub mod profile;
 pub mod statics;
 pub mod theory;
@@ -37,10 +39,11 @@ pub mod wavenumber;
 pub use ensemble::{LinearFit, Summary, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
 pub use error::AnalysisError;
 pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ProfileData, fit_profile};
+pub use plasticity::{ACTIVITY_QUANTILES, PlasticActivity, plastic_activity};
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder, measure_profiles, whole_period_samples,
 };
-pub use statics::{StaticData, StaticFit, StaticFitOptions, fit_static, static_profile};
+pub use statics::{StaticData, StaticFit, StaticFitOptions, fit_static, static_bands, static_profile};
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;
 pub use theory::{ModelKind, ModelParams, TheoryProfile, theory_profile};

@@ -86,6 +86,84 @@ pub struct StaticFit {
     pub iterations: usize,
 }
 
+/// Band-averaged radial displacements between a reference configuration and a displaced one:
+/// `n_bands` bands of equal width in reference `chi` between the inner wall and `r_out`; per
+/// band the mean `u_r / r_out` of the disks `include` selects (`None`: all), its standard
+/// error from the disk-to-disk scatter, and the disks' mean `chi` as the band's position.
+/// Returns the profile and the number of disks per band.
+#[allow(clippy::too_many_arguments)]
+pub fn static_bands(
+    ref_x: &[f64],
+    ref_y: &[f64],
+    x: &[f64],
+    y: &[f64],
+    include: Option<&[bool]>,
+    r_out: f64,
+    (r_wall, delta): (f64, f64),
+    n_bands: usize,
+) -> Result<(StaticData, Vec<usize>), AnalysisError> {
+    let n = ref_x.len();
+    for (what, len) in [
+        ("ref_y", ref_y.len()),
+        ("x", x.len()),
+        ("y", y.len()),
+        ("include", include.map_or(n, <[bool]>::len)),
+    ] {
+        if len != n {
+            return Err(AnalysisError::LengthMismatch { what, expected: n, got: len });
+        }
+    }
+    if !(r_out > 0.0 && r_out.is_finite()) {
+        return Err(invalid("r_out", r_out, "must be a positive length"));
+    }
+    let chi_wall = r_wall / r_out;
+    if !(chi_wall > 0.0 && chi_wall < 1.0) {
+        return Err(invalid("r_wall", r_wall, "must lie in (0, r_out)"));
+    }
+    if n_bands < 2 {
+        return Err(invalid("n_bands", n_bands as f64, "at least 2 bands"));
+    }
+    let width = (1.0 - chi_wall) / n_bands as f64;
+    // Per band: count, sum chi, sum u, sum u^2.
+    let mut acc = vec![(0usize, 0.0, 0.0, 0.0); n_bands];
+    for i in 0..n {
+        if include.is_some_and(|m| !m[i]) {
+            continue;
+        }
+        let r = ref_x[i].hypot(ref_y[i]);
+        let u = ((x[i] - ref_x[i]) * ref_x[i] + (y[i] - ref_y[i]) * ref_y[i]) / r / r_out;
+        if !(r.is_finite() && u.is_finite()) {
+            return Err(AnalysisError::NonFinite { what: "positions", index: i });
+        }
+        let chi = r / r_out;
+        let band = (((chi - chi_wall) / width).floor().max(0.0) as usize).min(n_bands - 1);
+        let a = &mut acc[band];
+        *a = (a.0 + 1, a.1 + chi, a.2 + u, a.3 + u * u);
+    }
+    let mut data = StaticData {
+        chi: Vec::new(),
+        u: Vec::new(),
+        err: Vec::new(),
+        chi_wall,
+        u_wall: delta / r_out,
+    };
+    let mut counts = Vec::with_capacity(n_bands);
+    for (b, &(count, sc, su, su2)) in acc.iter().enumerate() {
+        if count < 2 {
+            let lo = chi_wall + width * b as f64;
+            return Err(AnalysisError::EmptyBand { band: b, lo, hi: lo + width });
+        }
+        let k = count as f64;
+        let mean = su / k;
+        let var = ((su2 - k * mean * mean) / (k - 1.0)).max(0.0);
+        data.chi.push(sc / k);
+        data.u.push(mean);
+        data.err.push((var / k).sqrt().max(f64::MIN_POSITIVE));
+        counts.push(count);
+    }
+    Ok((data, counts))
+}
+
 fn invalid(name: &'static str, value: f64, reason: &'static str) -> AnalysisError {
     AnalysisError::InvalidParameter { name, value, reason }
 }

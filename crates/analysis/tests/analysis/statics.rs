@@ -155,3 +155,34 @@ impl WithErr for StaticData {
         self
     }
 }
+
+#[test]
+fn static_bands_average_the_radial_part_and_ignore_the_azimuthal() {
+    // Disks uniform in an annulus r in (4, 60), displaced by u = c r rhat + w r thetahat: the band
+    // mean of u_r / r_out is c times the band's mean chi, whatever the rotation w.
+    let (r_out, c, w) = (60.0, 1e-3, 5e-3);
+    let mut rng = Rng::new(7);
+    let (mut rx, mut ry, mut x, mut y) = (vec![], vec![], vec![], vec![]);
+    for _ in 0..5000 {
+        let r = (16.0 + rng.uniform() * (r_out * r_out - 16.0)).sqrt();
+        let t = rng.uniform() * std::f64::consts::TAU;
+        let (px, py) = (r * t.cos(), r * t.sin());
+        rx.push(px);
+        ry.push(py);
+        x.push(px + c * px - w * py);
+        y.push(py + c * py + w * px);
+    }
+    let skip: Vec<bool> = (0..5000).map(|i| i % 100 != 0).collect();
+    let (data, counts) = kappa_analysis::static_bands(&rx, &ry, &x, &y, Some(&skip), r_out, (4.0, 0.5), 12).unwrap();
+    assert_eq!(counts.iter().sum::<usize>(), 4950);
+    assert!((data.chi_wall - 4.0 / 60.0).abs() < 1e-15 && (data.u_wall - 0.5 / 60.0).abs() < 1e-15);
+    for b in 0..12 {
+        assert!((data.u[b] - c * data.chi[b]).abs() < 1e-12, "band {b}: {} vs {}", data.u[b], c * data.chi[b]);
+        assert!(data.chi[b] > data.chi_wall + (1.0 - data.chi_wall) * b as f64 / 12.0);
+    }
+    // Too many bands for the disks: a band is empty, and the error says which.
+    assert!(matches!(
+        kappa_analysis::static_bands(&rx[..3], &ry[..3], &x[..3], &y[..3], None, r_out, (4.0, 0.5), 12),
+        Err(AnalysisError::EmptyBand { .. })
+    ));
+}
