@@ -9,6 +9,13 @@
 //! combination of `I1` and `K1` (anti-screening), so that "`kappa^2` compatible with 0" is a
 //! two-sided question and its significance `kappa^2 / sigma` is signed. At `kappa^2 = 0`, `W`
 //! is the elastic `chi - 1/chi`, i.e. `u = A r + B / r`, with no free parameter.
+//!
+//! Two ways to tie the profile to the walls ([`StaticBoundary`]). `Walls` fixes both values,
+//! as the continuum problem states them. `Free` (the default) fits the two amplitudes of
+//! `u = c1 J1(s chi) + c2 Y1(s chi)` with `kappa^2` (the elastic limit is `A r + B / r` with `A`,
+//! `B` free), so only the *shape* of `u_r(r)` decides: the disks next to a wall sit a radius
+//! away from it and a band average near it is not the wall's displacement (the paper's
+//! `delta1 != delta_chi`), and a wrong boundary value read as screening biases `kappa^2`.
 
 use crate::C64;
 use crate::error::AnalysisError;
@@ -30,9 +37,23 @@ pub struct StaticData {
     pub u_wall: f64,
 }
 
+/// How the profile is tied to the walls.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum StaticBoundary {
+    /// `u(chi_w) = u_w`, `u(1) = 0`: one free parameter (`kappa^2`), none for the elastic
+    /// solution.
+    Walls,
+    /// Both amplitudes fitted with `kappa^2` (three parameters; the elastic `A r + B / r` has
+    /// two): the shape alone decides (default).
+    #[default]
+    Free,
+}
+
 /// Options of [`fit_static`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct StaticFitOptions {
+    /// How the profile is tied to the walls (default [`StaticBoundary::Free`]).
+    pub boundary: StaticBoundary,
     /// Largest `|kappa|` scanned on the screening side; `None` (default) = `pi / (2 max dchi)`,
     /// where the band spacing still samples a wavelength with four points (beyond it the
     /// profile at the band positions aliases).
@@ -42,17 +63,18 @@ pub struct StaticFitOptions {
     pub antiscreening_max: f64,
     /// Points of the starting scan in signed `kappa` (default 400).
     pub scan_points: usize,
-    /// Gauss–Newton iterations from the best scan point (default 50).
+    /// Golden-section iterations from the best scan point (default 100).
     pub max_iterations: usize,
 }
 
 impl Default for StaticFitOptions {
     fn default() -> Self {
         Self {
+            boundary: StaticBoundary::Free,
             kappa_max: None,
             antiscreening_max: 10.0,
             scan_points: 400,
-            max_iterations: 50,
+            max_iterations: 100,
         }
     }
 }
@@ -72,17 +94,24 @@ pub struct StaticFit {
     /// Signed `kappa` at `kappa2 -/+ kappa2_err`: a one-sigma interval that stays meaningful
     /// where `kappa2` is compatible with 0.
     pub kappa_interval: (f64, f64),
-    /// `chi^2` of the screened fit, with `dof = bands - 1`.
+    /// The boundary treatment of this fit.
+    pub boundary: StaticBoundary,
+    /// Fitted amplitudes `(c1, c2)` of the basis [`static_basis`] at `kappa2` with
+    /// [`StaticBoundary::Free`]; `None` with the walls' values.
+    pub amplitudes: Option<(f64, f64)>,
+    /// `chi^2` of the screened fit.
     pub chi2: f64,
-    /// Degrees of freedom of the screened fit.
+    /// Its degrees of freedom: bands less 1 (walls) or 3 (free).
     pub dof: usize,
-    /// `chi^2` of the elastic solution (no free parameter, `dof = bands`).
+    /// `chi^2` of the elastic solution with the same boundary treatment.
     pub chi2_elastic: f64,
+    /// Its degrees of freedom: bands (walls) or bands less 2 (free, `A r + B / r`).
+    pub dof_elastic: usize,
     /// Whether `kappa2_err` was scaled up by `sqrt(chi2 / dof)`.
     pub scaled: bool,
     /// Another local minimum of the scan lies within 1 of the best `chi^2`.
     pub ambiguous: bool,
-    /// Gauss–Newton iterations taken.
+    /// Golden-section iterations taken.
     pub iterations: usize,
 }
 
@@ -239,26 +268,78 @@ fn check(data: &StaticData) -> Result<(), AnalysisError> {
     Ok(())
 }
 
-fn chi2_of(data: &StaticData, kappa2: f64) -> Result<f64, AnalysisError> {
-    let model = static_profile(kappa2, data.chi_wall, data.u_wall, &data.chi)?;
-    Ok(model.iter().zip(&data.u).zip(&data.err).map(|((m, u), e)| ((u - m) / e).powi(2)).sum())
+/// The real basis of the screened solutions at `kappa2`: `J1(s chi)`, `Y1(s chi)` for a
+/// positive `kappa2`; for a negative one, with `x = sqrt(-kappa2) chi`, `Im J1(i x) = I1(x)` and
+/// `Im Y1(i x) = (2/pi) K1(x)` (`Y1(i x) = (2i/pi) K1(x) - I1(x)`); `chi`, `1/chi` at 0.
+pub fn static_basis(kappa2: f64, chi: &[f64]) -> Result<(Vec<f64>, Vec<f64>), AnalysisError> {
+    if kappa2 == 0.0 {
+        return Ok((chi.to_vec(), chi.iter().map(|c| 1.0 / c).collect()));
+    }
+    let s = C64::new(kappa2, 0.0).sqrt();
+    let first = |z: C64| j1(z).map(|v| if kappa2 > 0.0 { v.re } else { v.im });
+    let b1 = chi.iter().map(|&c| first(s * c)).collect::<Result<_, _>>()?;
+    let second = |z: C64| y1(z).map(|v| if kappa2 > 0.0 { v.re } else { v.im });
+    let b2 = chi.iter().map(|&c| second(s * c)).collect::<Result<_, _>>()?;
+    Ok((b1, b2))
 }
 
-/// `chi^2` at `kappa2`, or infinity where the profile is undefined (a resonance of the
-/// screened equation, `W(chi_w) = 0`): the scan steps over such points.
-fn chi2_or_inf(data: &StaticData, kappa2: f64) -> Result<f64, AnalysisError> {
-    match chi2_of(data, kappa2) {
-        Err(AnalysisError::Resonant { .. }) => Ok(f64::INFINITY),
-        r => r,
+/// Weighted least squares of `u = c1 b1 + c2 b2`, columns scaled to unit norm first (near
+/// `kappa2 = 0` the two differ in size by `kappa2`). Returns `chi^2` and `(c1, c2)`.
+fn two_amplitudes(data: &StaticData, b1: &[f64], b2: &[f64]) -> (f64, (f64, f64)) {
+    let w: Vec<f64> = data.err.iter().map(|e| 1.0 / e).collect();
+    let norm = |b: &[f64]| b.iter().zip(&w).map(|(x, w)| (x * w).powi(2)).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
+    let (n1, n2) = (norm(b1), norm(b2));
+    let (mut a11, mut a12, mut a22, mut r1, mut r2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..data.u.len() {
+        let (x1, x2, y) = (b1[i] * w[i] / n1, b2[i] * w[i] / n2, data.u[i] * w[i]);
+        a11 += x1 * x1;
+        a12 += x1 * x2;
+        a22 += x2 * x2;
+        r1 += x1 * y;
+        r2 += x2 * y;
+    }
+    let det = a11 * a22 - a12 * a12;
+    let (c1, c2) = if det > 1e-14 {
+        ((a22 * r1 - a12 * r2) / det, (a11 * r2 - a12 * r1) / det)
+    } else {
+        (r1 / a11, 0.0)
+    };
+    let chi2 = (0..data.u.len())
+        .map(|i| ((data.u[i] - c1 * b1[i] / n1 - c2 * b2[i] / n2) * w[i]).powi(2))
+        .sum();
+    (chi2, (c1 / n1, c2 / n2))
+}
+
+/// `chi^2` at `kappa2` (and the amplitudes, when free), or infinity where the walls' profile is
+/// undefined (a resonance, `W(chi_w) = 0`): the scan steps over such points.
+fn chi2_at(data: &StaticData, kappa2: f64, boundary: StaticBoundary) -> Result<(f64, Option<(f64, f64)>), AnalysisError> {
+    match boundary {
+        StaticBoundary::Walls => match static_profile(kappa2, data.chi_wall, data.u_wall, &data.chi) {
+            Ok(model) => Ok((model.iter().zip(&data.u).zip(&data.err).map(|((m, u), e)| ((u - m) / e).powi(2)).sum(), None)),
+            Err(AnalysisError::Resonant { .. }) => Ok((f64::INFINITY, None)),
+            Err(e) => Err(e),
+        },
+        StaticBoundary::Free => {
+            let (b1, b2) = static_basis(kappa2, &data.chi)?;
+            let (chi2, c) = two_amplitudes(data, &b1, &b2);
+            Ok((chi2, Some(c)))
+        }
     }
 }
 
-/// Fits `kappa^2` of the static screened profile to a measured one (weighted least squares,
-/// the walls' values fixed). A scan in signed `kappa` finds the basin, Gauss–Newton refines
-/// it, and the error is the curvature's.
+/// Fits `kappa^2` of the static screened profile to a measured one by weighted least squares
+/// (amplitudes profiled out when free). A scan in signed `kappa` finds the basin, a golden
+/// section refines it, and the error is the curvature of `chi^2`: `sigma^2 = 2 / chi2''`.
 pub fn fit_static(data: &StaticData, opts: &StaticFitOptions) -> Result<StaticFit, AnalysisError> {
     check(data)?;
     let n = data.chi.len();
+    let free = match opts.boundary {
+        StaticBoundary::Walls => 1,
+        StaticBoundary::Free => 3,
+    };
+    if n <= free {
+        return Err(AnalysisError::TooFewPoints { points: n, parameters: free });
+    }
     let max_gap = std::iter::once(data.chi[0] - data.chi_wall)
         .chain(data.chi.windows(2).map(|w| w[1] - w[0]))
         .fold(0.0, f64::max);
@@ -266,75 +347,64 @@ pub fn fit_static(data: &StaticData, opts: &StaticFitOptions) -> Result<StaticFi
     if !(kappa_max > 0.0) || !(opts.antiscreening_max >= 0.0) || opts.scan_points < 3 {
         return Err(invalid("kappa_max", kappa_max, "scan range must be positive, with at least 3 points"));
     }
-    // Scan signed kappa: kappa2 = s |s|, uniform in s, so the oscillating screened side is
-    // sampled evenly in wavenumber.
+    let chi2 = |k2: f64| chi2_at(data, k2, opts.boundary).map(|(c, _)| c);
+    // Scan signed kappa, k2 = s |s|, uniform in s: the oscillating screened side is sampled
+    // evenly in wavenumber.
     let lo = -opts.antiscreening_max;
     let step = (kappa_max - lo) / (opts.scan_points - 1) as f64;
     let scan: Vec<(f64, f64)> = (0..opts.scan_points)
-        .map(|i| {
-            let s = lo + step * i as f64;
-            let k2 = s * s.abs();
-            chi2_or_inf(data, k2).map(|c| (k2, c))
-        })
+        .map(|i| lo + step * i as f64)
+        .map(|s| chi2(s * s.abs()).map(|c| (s, c)))
         .collect::<Result<_, _>>()?;
     let best = (0..scan.len()).min_by(|&a, &b| scan[a].1.total_cmp(&scan[b].1)).expect("scan_points >= 3");
-    let ambiguous =
-        (1..scan.len() - 1).any(|i| i.abs_diff(best) > 1 && scan[i].1 <= scan[i - 1].1 && scan[i].1 <= scan[i + 1].1 && scan[i].1 < scan[best].1 + 1.0);
-    let (mut k2, mut chi2) = scan[best];
-    if !chi2.is_finite() {
+    if !scan[best].1.is_finite() {
         return Err(AnalysisError::Resonant { relative: 0.0 });
     }
-    // Gauss–Newton in kappa2 with a numerical Jacobian, step halving on an uphill step.
-    let jacobian = |k2: f64| -> Result<(Vec<f64>, Vec<f64>), AnalysisError> {
-        let h = 1e-6 * k2.abs().max(1.0);
-        let m = static_profile(k2, data.chi_wall, data.u_wall, &data.chi)?;
-        let hi = static_profile(k2 + h, data.chi_wall, data.u_wall, &data.chi)?;
-        let lo = static_profile(k2 - h, data.chi_wall, data.u_wall, &data.chi)?;
-        Ok((m, hi.iter().zip(&lo).map(|(a, b)| (a - b) / (2.0 * h)).collect()))
-    };
+    let ambiguous =
+        (1..scan.len() - 1).any(|i| i.abs_diff(best) > 1 && scan[i].1 <= scan[i - 1].1 && scan[i].1 <= scan[i + 1].1 && scan[i].1 < scan[best].1 + 1.0);
+    // Golden section in s over the best point's neighbours.
+    let (mut a, mut b) = (scan[best.saturating_sub(1)].0, scan[(best + 1).min(scan.len() - 1)].0);
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let f = |s: f64| chi2(s * s.abs());
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (f(x1)?, f(x2)?);
     let mut iterations = 0;
-    let mut curvature = f64::NAN;
-    while iterations < opts.max_iterations {
+    while iterations < opts.max_iterations && (b - a) > 1e-10 * (1.0 + a.abs().max(b.abs())) {
         iterations += 1;
-        let (m, d) = jacobian(k2)?;
-        let (mut jtj, mut jtr) = (0.0, 0.0);
-        for i in 0..n {
-            let w = 1.0 / (data.err[i] * data.err[i]);
-            jtj += w * d[i] * d[i];
-            jtr += w * d[i] * (data.u[i] - m[i]);
-        }
-        curvature = jtj;
-        if !(jtj > 0.0) {
-            break;
-        }
-        let mut delta = jtr / jtj;
-        let mut improved = false;
-        for _ in 0..30 {
-            let trial = k2 + delta;
-            let c = chi2_or_inf(data, trial)?;
-            if c <= chi2 {
-                improved = (chi2 - c) > 1e-12 * chi2.max(1e-300) || delta.abs() > 1e-12 * k2.abs().max(1.0);
-                k2 = trial;
-                chi2 = c;
-                break;
-            }
-            delta *= 0.5;
-        }
-        if !improved {
-            break;
+        if f1 < f2 {
+            (b, x2, f2) = (x2, x1, f1);
+            x1 = b - g * (b - a);
+            f1 = f(x1)?;
+        } else {
+            (a, x1, f1) = (x1, x2, f2);
+            x2 = a + g * (b - a);
+            f2 = f(x2)?;
         }
     }
-    if !(curvature > 0.0) {
+    let s_best = if f1 < f2 { x1 } else { x2 };
+    let k2 = s_best * s_best.abs();
+    let (c0, amplitudes) = chi2_at(data, k2, opts.boundary)?;
+    // Curvature in kappa2 by central differences, the step then set to half the error found.
+    let mut h = 1e-3 * k2.abs().max(1.0);
+    let mut curvature = f64::NAN;
+    for _ in 0..2 {
+        curvature = (chi2(k2 + h)? + chi2(k2 - h)? - 2.0 * c0) / (h * h);
+        if !(curvature > 0.0 && curvature.is_finite()) {
+            break;
+        }
+        h = 0.5 * (2.0 / curvature).sqrt();
+    }
+    if !(curvature > 0.0 && curvature.is_finite()) {
         return Err(AnalysisError::InvalidParameter {
             name: "kappa2",
             value: k2,
-            reason: "the profile does not depend on kappa2 here: no error can be given",
+            reason: "chi^2 has no minimum in kappa2 here: no error can be given",
         });
     }
-    let dof = n - 1;
-    let factor = (chi2 / dof as f64).sqrt();
+    let dof = n - free;
+    let factor = (c0 / dof as f64).sqrt();
     let scaled = factor > 1.0;
-    let kappa2_err = curvature.recip().sqrt() * factor.max(1.0);
+    let kappa2_err = (2.0 / curvature).sqrt() * factor.max(1.0);
     let signed_sqrt = |x: f64| x.signum() * x.abs().sqrt();
     Ok(StaticFit {
         kappa2: k2,
@@ -342,9 +412,12 @@ pub fn fit_static(data: &StaticData, opts: &StaticFitOptions) -> Result<StaticFi
         significance: k2 / kappa2_err,
         kappa: signed_sqrt(k2),
         kappa_interval: (signed_sqrt(k2 - kappa2_err), signed_sqrt(k2 + kappa2_err)),
-        chi2,
+        boundary: opts.boundary,
+        amplitudes,
+        chi2: c0,
         dof,
-        chi2_elastic: chi2_of(data, 0.0)?,
+        chi2_elastic: chi2(0.0)?,
+        dof_elastic: n - (free - 1),
         scaled,
         ambiguous,
         iterations,

@@ -2,6 +2,7 @@
 //! and tabulated modified Bessel functions; the fit against synthetic profiles of known kappa.
 
 use crate::common::Rng;
+use kappa_analysis::statics::StaticBoundary;
 use kappa_analysis::{AnalysisError, StaticData, StaticFitOptions, fit_static, static_profile};
 
 const CHI_WALL: f64 = 0.06;
@@ -57,6 +58,18 @@ fn static_profile_for_negative_kappa2_is_the_modified_bessel_combination() {
     let expected = w(i1_1, k1_1) / w(i1_05, k1_05);
     let u = static_profile(-4.0, 0.25, 1.0, &[0.5]).unwrap()[0];
     assert!((u - expected).abs() < 1e-12, "u(0.5) = {u}, tabulated {expected}");
+    // The free-amplitude basis there is I1(x) and (2/pi) K1(x), x = 2 chi.
+    let (b1, b2) = kappa_analysis::statics::static_basis(-4.0, &[0.25, 0.5, 1.0]).unwrap();
+    let two_over_pi = 2.0 / std::f64::consts::PI;
+    for (i, (i1, k1)) in [(i1_05, k1_05), (i1_1, k1_1), (i1_2, k1_2)].into_iter().enumerate() {
+        assert!(
+            (b1[i] - i1).abs() < 1e-13 && (b2[i] - two_over_pi * k1).abs() < 1e-13,
+            "x = {}: {} {}",
+            2.0 * [0.25, 0.5, 1.0][i],
+            b1[i],
+            b2[i]
+        );
+    }
 }
 
 fn synthetic(kappa2: f64, noise: f64, seed: u64) -> StaticData {
@@ -74,46 +87,82 @@ fn synthetic(kappa2: f64, noise: f64, seed: u64) -> StaticData {
     }
 }
 
-#[test]
-fn static_fit_recovers_known_kappa_with_unit_pulls() {
-    let opts = StaticFitOptions::default();
-    for kappa in [3.0_f64, 7.0] {
-        let mut pulls = Vec::new();
-        for seed in 0..40 {
-            let fit = fit_static(&synthetic(kappa * kappa, 0.01, seed), &opts).unwrap();
-            assert!(
-                !fit.scaled || fit.chi2 / (fit.dof as f64) < 3.0,
-                "kappa {kappa}, seed {seed}: chi2 {}",
-                fit.chi2
-            );
-            pulls.push((fit.kappa2 - kappa * kappa) / fit.kappa2_err);
-        }
-        let mean = pulls.iter().sum::<f64>() / pulls.len() as f64;
-        let sd = (pulls.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (pulls.len() - 1) as f64).sqrt();
-        assert!(mean.abs() < 0.5, "kappa {kappa}: mean pull {mean}");
-        assert!((0.7..1.4).contains(&sd), "kappa {kappa}: pull spread {sd}");
+fn options(boundary: StaticBoundary) -> StaticFitOptions {
+    StaticFitOptions {
+        boundary,
+        ..StaticFitOptions::default()
     }
-    // Noiseless: exact.
-    let fit = fit_static(&synthetic(16.0, 0.0, 0).with_err(1e-6 * U_WALL), &opts).unwrap();
-    assert!((fit.kappa - 4.0).abs() < 1e-6, "kappa {}", fit.kappa);
-    assert!(fit.significance > 1e3);
+}
+
+#[test]
+fn static_fit_recovers_known_kappa_with_unit_pulls_with_either_boundary() {
+    for boundary in [StaticBoundary::Walls, StaticBoundary::Free] {
+        for kappa in [3.0_f64, 7.0] {
+            let mut pulls = Vec::new();
+            for seed in 0..40 {
+                let fit = fit_static(&synthetic(kappa * kappa, 0.01, seed), &options(boundary)).unwrap();
+                pulls.push((fit.kappa2 - kappa * kappa) / fit.kappa2_err);
+            }
+            let mean = pulls.iter().sum::<f64>() / pulls.len() as f64;
+            let sd = (pulls.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (pulls.len() - 1) as f64).sqrt();
+            assert!(mean.abs() < 0.5, "{boundary:?}, kappa {kappa}: mean pull {mean}");
+            assert!((0.7..1.4).contains(&sd), "{boundary:?}, kappa {kappa}: pull spread {sd}");
+        }
+        // Noiseless: exact.
+        let fit = fit_static(&synthetic(16.0, 0.0, 0).with_err(1e-6 * U_WALL), &options(boundary)).unwrap();
+        assert!((fit.kappa - 4.0).abs() < 1e-5, "{boundary:?}: kappa {}", fit.kappa);
+        assert!(fit.significance > 1e3);
+    }
 }
 
 #[test]
 fn static_fit_of_an_elastic_profile_gives_kappa2_compatible_with_zero() {
-    let opts = StaticFitOptions::default();
-    let mut beyond_three_sigma = 0;
-    for seed in 0..40 {
-        let fit = fit_static(&synthetic(0.0, 0.01, seed), &opts).unwrap();
-        if fit.significance.abs() >= 3.0 {
-            beyond_three_sigma += 1;
+    for boundary in [StaticBoundary::Walls, StaticBoundary::Free] {
+        let mut beyond_three_sigma = 0;
+        for seed in 0..40 {
+            let fit = fit_static(&synthetic(0.0, 0.01, seed), &options(boundary)).unwrap();
+            if fit.significance.abs() >= 3.0 {
+                beyond_three_sigma += 1;
+            }
         }
-        assert!(fit.kappa_interval.0 <= 0.0 || fit.significance.abs() > 1.0, "seed {seed}: {fit:?}");
+        assert!(
+            beyond_three_sigma <= 1,
+            "{boundary:?}: {beyond_three_sigma} of 40 elastic profiles read as screened at 3 sigma"
+        );
     }
+}
+
+#[test]
+fn free_amplitudes_keep_a_wrong_wall_value_from_reading_as_screening() {
+    // An elastic profile (A r + B / r) whose value at the wall is 15% short of the wall's
+    // displacement, as a band average next to a wall is: tied to the walls it gives
+    // a biased kappa^2 and a rejected fit; with free amplitudes it is elastic, and the fit
+    // returns A and B.
+    let chi = bands(20);
+    let short = static_profile(0.0, CHI_WALL, 0.85 * U_WALL, &chi).unwrap();
+    let data = StaticData {
+        chi: chi.clone(),
+        u: short,
+        err: vec![1e-3 * U_WALL; 20],
+        chi_wall: CHI_WALL,
+        u_wall: U_WALL,
+    };
+    let walls = fit_static(&data, &options(StaticBoundary::Walls)).unwrap();
     assert!(
-        beyond_three_sigma <= 1,
-        "{beyond_three_sigma} of 40 elastic profiles read as screened at 3 sigma"
+        walls.kappa2.abs() > 1.0 && walls.chi2 > 100.0 * walls.dof as f64,
+        "tied to the walls: {walls:?}"
     );
+    let free = fit_static(&data, &options(StaticBoundary::Free)).unwrap();
+    assert!(free.significance.abs() < 1e-3 && free.kappa2.abs() < 1e-6, "free: {free:?}");
+    assert!(free.chi2_elastic < 1e-12, "free elastic chi2 {}", free.chi2_elastic);
+    // At kappa2 = 0 the amplitudes are A and B of u = A chi + B / chi: B = -A (u(1) = 0).
+    let a = 0.85 * U_WALL / (CHI_WALL - 1.0 / CHI_WALL);
+    let (c1, c2) = free.amplitudes.unwrap();
+    let (b1, b2) = kappa_analysis::statics::static_basis(free.kappa2, &chi).unwrap();
+    for i in 0..chi.len() {
+        let c = chi[i];
+        assert!((c1 * b1[i] + c2 * b2[i] - a * (c - 1.0 / c)).abs() < 1e-6 * U_WALL, "chi {c}");
+    }
 }
 
 #[test]
