@@ -23,7 +23,7 @@ use crate::theory::bessel::{j1, y1};
 
 /// A measured static profile: band positions, displacements and their errors, all in units
 /// of `r_out`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct StaticData {
     /// Band positions `chi = r / r_out` (reference radii), increasing, inside `(chi_w, 1)`.
     pub chi: Vec<f64>,

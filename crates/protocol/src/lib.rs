@@ -15,10 +15,12 @@ pub mod driver;
 pub mod params;
 pub mod phase;
 pub mod records;
+pub mod statics;
 pub mod stepping;
 
 pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing, fit_options};
 pub use params::{ProtocolParams, ProtocolParamsError};
 pub use phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError, fail, next};
 pub use records::{FitRecord, ProfileRecord, TaskResult};
+pub use statics::{StaticError, StaticOutcome, StaticParams, run_static};
 pub use stepping::Stepping;
