@@ -1,7 +1,7 @@
 //! The static experiment: one inflation of the inner wall, no drive (`docs/physics.md` §10).
 //!
 //! From a prepared packing at `r0`, the inner wall is inflated by `Delta` in steps and the disks
-//! minimized; the radial displacement against the pre-inflation state is band-averaged over the
+//! minimized (`kappa_moduli::annulus::inflate`); the radial displacement against the pre-inflation state is band-averaged over the
 //! non-rattlers and fitted with the static limit of the screening theory
 //! (`kappa_analysis::statics`). The inflation's plastic activity is the non-affine part of each
 //! disk's move: its displacement less the band's mean radial field at its place, counted beyond
@@ -10,7 +10,7 @@
 
 use kappa_analysis::statics::{StaticBoundary, StaticData, StaticFit, StaticFitOptions, fit_static, static_bands};
 use kappa_analysis::{AnalysisError, PlasticActivity, plastic_activity};
-use kappa_sim::{FireParams, SimError, SimParams, Simulation, State};
+use kappa_sim::{FireParams, FireReport, SimError, SimParams, Simulation, State};
 use serde::{Deserialize, Serialize};
 
 /// Settings of a static experiment.
@@ -18,10 +18,6 @@ use serde::{Deserialize, Serialize};
 pub struct StaticParams {
     /// Inflation `Delta` of the inner wall \[length\]: `r_in = r0 + Delta`. Positive.
     pub inflate: f64,
-    /// Largest wall move per inflation step \[length\] (default 0.125, a quarter of the small
-    /// radius, as the dynamic protocol's inflation): each step is minimized to a loose
-    /// tolerance, the last one fully.
-    pub step: f64,
     /// Equal-width radial bands between the inner wall's reference position and `r_out`
     /// (default 20, as the dynamic analysis).
     pub bands: usize,
@@ -36,7 +32,6 @@ impl Default for StaticParams {
     fn default() -> Self {
         Self {
             inflate: 0.5,
-            step: 0.125,
             bands: 20,
             activity_threshold: 0.05,
             fire: FireParams {
@@ -62,12 +57,8 @@ pub struct StaticOutcome {
     pub activity: PlasticActivity,
     /// Rattlers of the reference packing, left out of the profile and the activity.
     pub rattlers: usize,
-    /// Inflation steps taken.
-    pub steps: u32,
-    /// FIRE iterations over all steps.
-    pub fire_iterations: u64,
-    /// Largest force left by the final minimization \[force\].
-    pub max_force: f64,
+    /// The final minimization of the inflation.
+    pub fire: FireReport,
 }
 
 /// Why a static experiment could not run.
@@ -91,14 +82,9 @@ pub enum StaticError {
         /// The cause.
         source: SimError,
     },
-    /// The final minimization did not converge.
-    #[error("static experiment: the inflated packing did not relax (max |F| = {max_force:e} after {iterations} iterations)")]
-    NotRelaxed {
-        /// Largest force left \[force\].
-        max_force: f64,
-        /// Iterations of the final minimization.
-        iterations: u64,
-    },
+    /// The inflation failed or did not relax.
+    #[error("static experiment, inflation: {0}")]
+    Inflation(#[from] kappa_moduli::ModuliError),
     /// The profile or its fit failed.
     #[error("static experiment, analysis: {0}")]
     Analysis(#[from] AnalysisError),
@@ -125,9 +111,6 @@ pub fn run_static(packing: &State, sim_params: &SimParams, p: &StaticParams) -> 
     if !(p.inflate > 0.0 && r0 + p.inflate < packing.r_out) {
         return invalid("inflate", p.inflate, "a positive length with r0 + inflate < r_out");
     }
-    if !(p.step > 0.0 && p.step.is_finite()) {
-        return invalid("step", p.step, "a positive length");
-    }
     if p.bands < 4 {
         return invalid("bands", p.bands as f64, "at least 4 (the free-amplitude fit has 3 parameters)");
     }
@@ -136,28 +119,10 @@ pub fn run_static(packing: &State, sim_params: &SimParams, p: &StaticParams) -> 
     let (rattler, _) = sim.contacts().map_err(sim_error("finding rattlers"))?.rattlers();
     let keep: Vec<bool> = order0.iter().map(|&i| !rattler[i]).collect();
 
-    let steps = (p.inflate / p.step).ceil().max(1.0) as u32;
-    let loose = FireParams {
-        ftol: (p.fire.ftol * 1e4).min(1e-4),
-        ..p.fire.clone()
-    };
-    let (mut fire_iterations, mut max_force) = (0, f64::NAN);
-    for k in 1..=steps {
-        let r = r0 + p.inflate * f64::from(k) / f64::from(steps);
-        sim.set_inner_wall(r, 0.0).map_err(sim_error("inflating"))?;
-        sim.state().check_inside_walls().map_err(sim_error("inflating"))?;
-        let fire = if k == steps { &p.fire } else { &loose };
-        let report = kappa_sim::minimize(&mut sim, fire).map_err(sim_error("minimizing"))?;
-        fire_iterations += report.iterations;
-        max_force = report.max_force;
-        if k == steps && !report.converged() {
-            return Err(StaticError::NotRelaxed {
-                max_force: report.max_force,
-                iterations: report.iterations,
-            });
-        }
-    }
-    let state = sim.into_state();
+    drop(sim);
+    // The inflation of the annulus measurement: steps of a quarter of the small radius, each
+    // minimized loosely, the last one to `p.fire`.
+    let (state, fire) = kappa_moduli::annulus::inflate(packing.clone(), sim_params, p.inflate, &p.fire)?;
     let (_, x, y) = by_id(&state);
 
     let (profile, band_counts) = static_bands(&rx, &ry, &x, &y, Some(&keep), state.r_out, (r0, p.inflate), p.bands)?;
@@ -188,8 +153,6 @@ pub fn run_static(packing: &State, sim_params: &SimParams, p: &StaticParams) -> 
         walls_fit,
         activity,
         rattlers: keep.iter().filter(|k| !**k).count(),
-        steps,
-        fire_iterations,
-        max_force,
+        fire,
     })
 }

@@ -61,7 +61,7 @@ fn large_inflation_rearranges_the_packing() {
         },
     )
     .unwrap();
-    assert!(out.steps == 8, "steps {}", out.steps);
+    assert!(out.fire.converged(), "{:?}", out.fire);
     assert!(out.activity.moved > 10, "{:?}", out.activity);
     assert!(out.activity.max > out.activity.threshold);
 }
@@ -76,7 +76,9 @@ fn static_experiment_gives_the_same_bits_twice() {
     };
     let a = run_static(&state, &SimParams::default(), &p).unwrap();
     let b = run_static(&state, &SimParams::default(), &p).unwrap();
-    assert_eq!(a, b);
+    // Debug prints every f64 in its shortest round-trip form, so equal text is equal bits (and
+    // a NaN, such as an untracked energy change, compares equal to itself).
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
 }
 
 #[test]
@@ -99,10 +101,10 @@ fn static_experiment_refuses_unusable_settings() {
         ),
         (
             StaticParams {
-                step: f64::NAN,
+                inflate: f64::NAN,
                 ..StaticParams::default()
             },
-            "step",
+            "inflate",
         ),
         (
             StaticParams {
