@@ -30,6 +30,19 @@
 //! with `origin_step` 0 → [`OscillatingDrive::run`] → [`State::sorted_by_id`]; the forces are
 //! those of the last evaluation, as in a LAMMPS dump at that step.
 //!
+//! # Layout
+//! - [`params`], [`state`], [`error`]: the parameters, the disks and walls (the checkpoint), errors.
+//! - [`contact`]: the pair and wall contact laws; [`kernel`] and `pass`: the vectorized pair
+//!   forces and per-disk sums and kicks.
+//! - `neighbor`: the Verlet list (grid, search, numbering, incidence, wall candidates, re-sort).
+//! - `walls`: a wall as a force pass sees it ([`WallLoad`], the scalar and AVX-512 wall loops).
+//! - [`simulation`]: the [`Simulation`] struct, its scratch apart from its state, force
+//!   evaluation, velocity Verlet, contacts, the time-step check ([`timestep`] has the math).
+//! - `multistep`: runs of many steps, sweeps of several steps over the disks on one or two
+//!   threads, the wall schedule and restarts.
+//! - [`drive`], [`fire`], [`packing`], [`stress`], [`bench`]: the oscillating drive, FIRE, packing
+//!   preparation, virials, benchmarks.
+//!
 //! # Determinism
 //! Pair forces are computed once per pair with the lower id as LAMMPS's `i`, and every disk sums
 //! its pairs in the id order of its partners, walls in id order: the bits do not depend on the
@@ -42,6 +55,7 @@ pub mod drive;
 pub mod error;
 pub mod fire;
 pub mod kernel;
+mod multistep;
 mod neighbor;
 pub mod packing;
 pub mod params;
@@ -51,7 +65,6 @@ pub mod simulation;
 pub mod state;
 pub mod stress;
 pub mod timestep;
-#[cfg(target_arch = "x86_64")]
 mod walls;
 
 pub use bench::{BENCH_FTOL, BenchResult, RelaxComparison, bench_drive, bench_packing, bench_packing_file, bench_state, bench_state_with, fire_vs_damped};
@@ -61,7 +74,7 @@ pub use fire::{FireParams, FireReport, ROUND_OFF_CHECK, StopReason, minimize};
 pub use kernel::Kernel;
 pub use packing::{ContactStats, PHI_MAX, PackingParams, PackingReport, contact_stats, outer_radius, prepare_packing};
 pub use params::{SimParams, WallModel};
-pub use simulation::{Contacts, ForceMode, LoadObserver, Simulation, SweepStats, WallLoad, WallLoads};
+pub use simulation::{Contacts, ForceMode, LoadObserver, Simulation, SweepStats, WallLoad, WallLoads, check_time_step, contact_time, default_time_step};
 pub use state::{DiskRecord, State};
 pub use stress::{BandStress, DiskVirials, band_stress, disk_virials};
-pub use timestep::{ContactTime, check_time_step, contact_time, default_time_step};
+pub use timestep::ContactTime;

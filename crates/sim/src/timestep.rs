@@ -12,7 +12,9 @@
 
 use crate::contact::{WallGeometry, disk_wall_geometry, wall_curvature};
 use crate::error::{Result, SimError, Wall};
-use crate::simulation::Simulation;
+use crate::neighbor::NeighborList;
+use crate::params::SimParams;
+use crate::state::State;
 use serde::{Deserialize, Serialize};
 
 /// Contact-time figures of a state.
@@ -33,18 +35,17 @@ pub struct ContactTime {
 /// Ratio of the contact time to the default time step.
 pub const STEPS_PER_CONTACT: f64 = 50.0;
 
-/// Contact time, default and largest stable time step of the simulation's current state
-/// (its neighbour lists as last built: fresh after [`Simulation::new`] and every step).
-/// With no disk–disk contact the figures use a reference overlap of 1% of the mean radius.
-pub fn contact_time(sim: &Simulation) -> ContactTime {
-    let st = &sim.state;
-    let p = &sim.params;
+/// Contact time, default and largest stable time step of the state `st` under `p`, its
+/// contacts found through the neighbour lists `nl` (as last built). With no disk–disk contact
+/// the figures use a reference overlap of 1% of the mean radius. (The public form, on a
+/// simulation, is [`crate::contact_time`].)
+pub(crate) fn contact_time_of(st: &State, p: &SimParams, nl: &NeighborList) -> ContactTime {
     let n = st.len();
     let (mut count, mut sum_d, mut sum_reff, mut sum_meff) = (0usize, 0.0, 0.0, 0.0);
     let mut stiff = vec![0.0f64; n];
     let mut damp = vec![0.0f64; n];
     for i in 0..n {
-        for j in sim.nl.row(i) {
+        for j in nl.row(i) {
             let dx = st.x(i) - st.x(j);
             let dy = st.y(i) - st.y(j);
             let (ri, rj) = (st.radius[i], st.radius[j]);
@@ -68,7 +69,7 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
             }
         }
     }
-    for (wall, list, radius) in [(Wall::Inner, &sim.nl.inner, st.r_in), (Wall::Outer, &sim.nl.outer, st.r_out)] {
+    for (wall, list, radius) in [(Wall::Inner, &nl.inner, st.r_in), (Wall::Outer, &nl.outer, st.r_out)] {
         let rwall = wall_curvature(p.wall_model, wall, radius);
         for &i in list {
             let i = i as usize;
@@ -104,17 +105,13 @@ pub fn contact_time(sim: &Simulation) -> ContactTime {
     }
 }
 
-/// The default time step `t_c / 50` for the simulation's current state.
-pub fn default_time_step(sim: &Simulation) -> f64 {
-    contact_time(sim).dt_default
-}
-
-/// Rejects a `dt` that is not finite and positive or beyond the stability limit of this state.
-pub fn check_time_step(sim: &Simulation, dt: f64) -> Result<()> {
+/// Rejects a `dt` that is not finite and positive or beyond the stability limit of the state
+/// ([`contact_time_of`]).
+pub(crate) fn check_time_step_of(st: &State, p: &SimParams, nl: &NeighborList, dt: f64) -> Result<()> {
     if !dt.is_finite() {
         return Err(SimError::NonFinite { name: "dt", value: dt });
     }
-    let ct = contact_time(sim);
+    let ct = contact_time_of(st, p, nl);
     if dt <= 0.0 {
         return Err(SimError::BadParam {
             name: "dt",

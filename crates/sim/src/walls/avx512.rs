@@ -6,9 +6,10 @@
 //! [`disk_wall_geometry`]: crate::contact::disk_wall_geometry
 //! [`hertz_disk_wall`]: crate::contact::hertz_disk_wall
 
+use super::load::WallLoad;
+use super::side::WallSide;
 use crate::contact::Coefficients;
 use crate::error::Wall;
-use crate::simulation::{WallLoad, WallSide};
 use crate::state::State;
 
 /// The forces on the disks `candidates` from `side`, pushed to `out` in order (`None` apart)
