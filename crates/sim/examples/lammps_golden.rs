@@ -5,39 +5,12 @@
 //! `cargo run --release -p kappa-sim --example lammps_golden` (needs `lmp` on PATH).
 
 use kappa_sim::{PackingParams, SimParams, prepare_packing};
-use serde::Serialize;
 use std::fmt::Write as _;
 use std::process::Command;
 
-/// One disk as LAMMPS dumped it.
-#[derive(Serialize)]
-struct Row {
-    id: u64,
-    x: f64,
-    y: f64,
-    vx: f64,
-    vy: f64,
-    fx: f64,
-    fy: f64,
-}
-
-#[derive(Serialize)]
-struct Golden {
-    about: &'static str,
-    lammps: String,
-    r_in: f64,
-    r_out: f64,
-    delta: f64,
-    omega: f64,
-    dt: f64,
-    steps: u64,
-    id: Vec<u64>,
-    x: Vec<f64>,
-    y: Vec<f64>,
-    radius: Vec<f64>,
-    step0: Vec<Row>,
-    final_state: Vec<Row>,
-}
+#[path = "../tests/support/golden.rs"]
+mod golden;
+use golden::{Golden, Row};
 
 fn parse_dump(text: &str) -> Vec<(u64, Vec<Row>)> {
     let lines: Vec<&str> = text.lines().collect();
@@ -124,7 +97,7 @@ fn main() {
     let (s0, step0) = frames.pop().expect("step-0 frame");
     assert_eq!((s0, s1), (0, steps));
     let golden = Golden {
-        about: "LAMMPS reference for kappa-sim's parity test; regenerate with `cargo run --release -p kappa-sim --example lammps_golden`",
+        about: "LAMMPS reference for kappa-sim's parity test; regenerate with `cargo run --release -p kappa-sim --example lammps_golden`".into(),
         lammps: version,
         r_in: state.r_in,
         r_out: state.r_out,

@@ -7,6 +7,9 @@ use kappa_sim::{
 };
 use std::sync::OnceLock;
 
+#[path = "support/golden.rs"]
+mod golden;
+
 /// One 1000-disk packing at phi = 0.88, shared by the tests of this binary.
 fn packing_1000() -> &'static (State, kappa_sim::PackingReport) {
     static P: OnceLock<(State, kappa_sim::PackingReport)> = OnceLock::new();
@@ -584,36 +587,8 @@ fn potential_energy_leaves_the_forces_alone_even_across_a_resort() {
 /// drive steps.
 #[test]
 fn matches_the_lammps_golden_file() {
-    #[derive(serde::Deserialize)]
-    struct Row {
-        id: u64,
-        x: f64,
-        y: f64,
-        vx: f64,
-        vy: f64,
-        fx: f64,
-        fy: f64,
-    }
-    #[derive(serde::Deserialize)]
-    #[allow(dead_code)]
-    struct Golden {
-        about: String,
-        lammps: String,
-        r_in: f64,
-        r_out: f64,
-        delta: f64,
-        omega: f64,
-        dt: f64,
-        steps: u64,
-        id: Vec<u64>,
-        x: Vec<f64>,
-        y: Vec<f64>,
-        radius: Vec<f64>,
-        step0: Vec<Row>,
-        final_state: Vec<Row>,
-    }
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/lammps_golden.json")).unwrap();
-    let g: Golden = serde_json::from_str(&text).unwrap();
+    let g: golden::Golden = serde_json::from_str(&text).unwrap();
     let n = g.id.len();
     let state = State::from_arrays(
         g.id.clone(),
