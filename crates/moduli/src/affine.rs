@@ -18,7 +18,7 @@
 use crate::ModuliError;
 use crate::cell::CellGrid;
 use crate::measure::Moduli;
-use crate::periodic::{PeriodicDisks, Stress};
+use crate::periodic::{HertzContact, PeriodicDisks, Stress};
 
 /// The pair sums the first-order response is built from.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -37,19 +37,10 @@ impl BornSums {
         let mut c = [0.0; 5];
         let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
         grid.for_each_pair(|i, j| {
-            let (dx, dy) = disks.cell.minimum_image(disks.x[i] - disks.x[j], disks.y[i] - disks.y[j]);
-            let rsq = dx * dx + dy * dy;
-            let radsum = disks.radius[i] + disks.radius[j];
-            if rsq >= radsum * radsum {
+            let Some(HertzContact { dx, dy, r, root, force, .. }) = disks.hertz_contact(i, j) else {
                 return;
-            }
-            let r = rsq.sqrt();
-            let d = radsum - r;
-            let reff = disks.radius[i] * disks.radius[j] / radsum;
-            // LAMMPS gran/hertz/history without damping: F = K_n d sqrt(d R_eff), and
-            // k = dF/dd = (3/2) K_n sqrt(d R_eff).
-            let root = (d * reff).sqrt();
-            let force = kn * d * root;
+            };
+            // The stiffness of F = K_n d sqrt(d R_eff): k = dF/dd = (3/2) K_n sqrt(d R_eff).
             let stiffness = 1.5 * kn * root;
             let (nx, ny) = (dx / r, dy / r);
             let w = stiffness * r * r + force * r;

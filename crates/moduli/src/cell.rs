@@ -1,5 +1,9 @@
 //! A cell grid in reduced coordinates of a periodic box, listing every pair of disks closer
 //! than the interaction range exactly once, in O(N).
+//!
+//! Kept apart from kappa-sim's neighbour list on purpose: that one is the annulus's (no
+//! periodic images; wall candidates; rows in id order for LAMMPS's summation order), this
+//! one lists the minimum images of a sheared periodic box.
 
 use crate::ModuliError;
 use crate::periodic::PeriodicDisks;

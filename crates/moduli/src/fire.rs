@@ -1,5 +1,10 @@
 //! FIRE 2.0 (Guénolé et al., Comput. Mater. Sci. 175, 109584 (2020), semi-implicit Euler
 //! variant) for disks of unit mass in a fixed periodic box.
+//!
+//! Kept apart from `kappa_sim::fire` on purpose: that one minimizes a `Simulation` between
+//! walls (per-disk masses, a cap on each step's displacement, the neighbour list's drift
+//! bound), this one a periodic box of unit masses, and the relaxed moduli stored in results
+//! are this algorithm's bits.
 
 use crate::ModuliError;
 use crate::cell::CellGrid;

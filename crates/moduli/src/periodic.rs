@@ -127,7 +127,54 @@ pub struct Evaluation {
     pub contacts: Vec<u32>,
 }
 
+/// A touching pair of the box ([`PeriodicDisks::hertz_contact`]): what the force, the
+/// energy, the virial and the Born sums are built from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HertzContact {
+    /// Minimum-image separation `x_i - x_j` \[length\].
+    pub dx: f64,
+    pub dy: f64,
+    /// Its length \[length\].
+    pub r: f64,
+    /// Overlap `d = R_i + R_j - r > 0` \[length\].
+    pub overlap: f64,
+    /// `R_eff = R_i R_j / (R_i + R_j)` \[length\].
+    pub reff: f64,
+    /// `sqrt(d R_eff)` \[length\].
+    pub root: f64,
+    /// Repulsive force `F = K_n d sqrt(d R_eff)` \[force\].
+    pub force: f64,
+}
+
 impl PeriodicDisks {
+    /// The contact of disks `i` and `j` (minimum image), `None` when they do not touch. The
+    /// law is LAMMPS gran/hertz/history's without damping, `F = K_n d sqrt(d R_eff)`, written
+    /// as a magnitude along the unit vector rather than as kappa-sim's `del * ccel`
+    /// ([`kappa_sim::contact::hertz_disk_disk`]): the same to round-off (tested) but not the
+    /// same bits, and the relaxed moduli stored in results are this form's.
+    #[inline(always)]
+    pub(crate) fn hertz_contact(&self, i: usize, j: usize) -> Option<HertzContact> {
+        let (dx, dy) = self.cell.minimum_image(self.x[i] - self.x[j], self.y[i] - self.y[j]);
+        let rsq = dx * dx + dy * dy;
+        let radsum = self.radius[i] + self.radius[j];
+        if rsq >= radsum * radsum {
+            return None;
+        }
+        let r = rsq.sqrt();
+        let overlap = radsum - r;
+        let reff = self.radius[i] * self.radius[j] / radsum;
+        let root = (overlap * reff).sqrt();
+        Some(HertzContact {
+            dx,
+            dy,
+            r,
+            overlap,
+            reff,
+            root,
+            force: self.kn * overlap * root,
+        })
+    }
+
     /// Number of disks.
     pub fn len(&self) -> usize {
         self.x.len()
@@ -184,17 +231,18 @@ impl PeriodicDisks {
         let kn = self.kn;
         for &[i, j] in grid.near_pairs(self, range)? {
             let (i, j) = (i as usize, j as usize);
-            let (dx, dy) = self.cell.minimum_image(self.x[i] - self.x[j], self.y[i] - self.y[j]);
-            let rsq = dx * dx + dy * dy;
-            let radsum = self.radius[i] + self.radius[j];
-            if rsq >= radsum * radsum {
+            let Some(HertzContact {
+                dx,
+                dy,
+                r,
+                overlap,
+                reff,
+                force,
+                ..
+            }) = self.hertz_contact(i, j)
+            else {
                 continue;
-            }
-            let r = rsq.sqrt();
-            let overlap = radsum - r;
-            let reff = self.radius[i] * self.radius[j] / radsum;
-            // Same law as LAMMPS gran/hertz/history without damping: F = K_n d sqrt(d R_eff).
-            let force = kn * overlap * (overlap * reff).sqrt();
+            };
             let (nx, ny) = (dx / r, dy / r);
             out.fx[i] += force * nx;
             out.fy[i] += force * ny;
@@ -272,6 +320,49 @@ mod tests {
         let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&full.fx), bits(&forces.fx));
         assert_eq!(bits(&full.fy), bits(&forces.fy));
+    }
+
+    /// The box's Hertz law is kappa-sim's, LAMMPS's `del * ccel` without damping
+    /// ([`kappa_sim::contact::hertz_disk_disk`]) and its energy
+    /// ([`kappa_sim::contact::hertz_disk_disk_energy`]), to round-off: over random touching
+    /// pairs of radii 0.3 to 0.9 and overlaps up to 20% of the smaller, in a box whose images
+    /// do not reach them, force vectors and energies agree within 1e-14 of their size.
+    #[test]
+    fn hertz_contact_is_kappa_sims_law_to_round_off() {
+        use kappa_sim::contact::{Coefficients, hertz_disk_disk, hertz_disk_disk_energy};
+        use rand_chacha::ChaCha8Rng;
+        use rand_core::{RngCore, SeedableRng};
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut u = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let kn = 2e4;
+        let c = Coefficients {
+            kn,
+            gamma_n: 0.0,
+            limit_damping: false,
+        };
+        let (mut worst_f, mut worst_u) = (0.0f64, 0.0f64);
+        for _ in 0..10_000 {
+            let (ri, rj) = (0.3 + 0.6 * u(), 0.3 + 0.6 * u());
+            let dist = (ri + rj) - 0.2 * ri.min(rj) * u().max(1e-6);
+            let angle = 2.0 * std::f64::consts::PI * u();
+            let (x0, y0) = (50.0 * u(), 50.0 * u());
+            let disks = PeriodicDisks {
+                cell: PeriodicBox { lx: 100.0, ly: 100.0, xy: 0.0 },
+                x: vec![x0 + dist * angle.cos(), x0],
+                y: vec![y0 + dist * angle.sin(), y0],
+                radius: vec![ri, rj],
+                kn,
+            };
+            let h = disks.hertz_contact(0, 1).expect("the pair touches");
+            let del = [h.dx, h.dy];
+            let ccel = hertz_disk_disk::<false>(del, h.dx * h.dx + h.dy * h.dy, [0.0; 2], ri, rj, 1.0, 1.0, &c);
+            let ours = [h.force * h.dx / h.r, h.force * h.dy / h.r];
+            worst_f = worst_f.max((ours[0] - del[0] * ccel).hypot(ours[1] - del[1] * ccel) / h.force);
+            let energy = 0.4 * kn * h.reff.sqrt() * h.overlap * h.overlap * h.overlap.sqrt();
+            let theirs = hertz_disk_disk_energy(h.overlap, ri, rj, kn);
+            worst_u = worst_u.max((energy - theirs).abs() / theirs);
+        }
+        assert!(worst_f < 1e-14 && worst_u < 1e-14, "force {worst_f:e}, energy {worst_u:e}");
     }
 
     #[test]
