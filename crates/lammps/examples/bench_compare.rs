@@ -11,7 +11,8 @@
 use std::path::PathBuf;
 
 use kappa_lammps::runner::{bench_lammps, find_lmp};
-use kappa_lammps::{DataFile, DeckParams, DeckRun, Disks};
+use kappa_lammps::state::{DeckDrive, deck_of, disks_of};
+use kappa_lammps::{DataFile, DeckRun};
 use kappa_sim::{SimParams, bench_packing, bench_state};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -51,32 +52,13 @@ fn main() {
     eprintln!("packing of {n} disks at phi = {phi}: {:.1} s", t0.elapsed().as_secs_f64());
 
     let params = SimParams::default();
-    let rec = state.sorted_by_id();
-    let disks = Disks {
-        id: rec.iter().map(|r| r.id).collect(),
-        x: rec.iter().map(|r| r.x).collect(),
-        y: rec.iter().map(|r| r.y).collect(),
-        vx: rec.iter().map(|r| r.vx).collect(),
-        vy: rec.iter().map(|r| r.vy).collect(),
-        radius: rec.iter().map(|r| r.radius).collect(),
-    };
-    let data = DataFile::from_disks(&disks, state.r_out, "kappa bench packing").expect("exportable");
-    let deck = DeckParams {
-        kn: params.kn,
-        gamma_n: params.gamma_n,
-        limit_damping: params.limit_damping,
-        nu: params.nu,
-        dt: params.dt,
+    let data = DataFile::from_disks(&disks_of(&state), state.r_out, "kappa bench packing").expect("exportable");
+    let drive = DeckDrive {
         r_in0: state.r_in,
-        r_out: state.r_out,
         delta: 0.1,
         period: 1000.0 * params.dt,
-        skin: params.skin,
-        thermo_every: 0,
-        data_file: "state.data".into(),
-        dump_file: "traj.dump".into(),
-        run: DeckRun::Bench { steps },
     };
+    let deck = deck_of(&params, state.r_out, drive, DeckRun::Bench { steps });
 
     let mut kappa = Vec::new();
     let mut lammps = Vec::new();

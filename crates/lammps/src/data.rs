@@ -76,6 +76,7 @@ pub struct DataFile {
 /// Disks in structure-of-arrays form: the exchange type between this crate and a simulator.
 ///
 /// All vectors have the same length; row `i` is one disk. Masses are not carried: kappa's are 1.
+/// (A result with forces is a [`crate::DiskTable`]: another set of columns, kept apart.)
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Disks {
     /// Atom ids (positive, unique).

@@ -1,13 +1,15 @@
 //! LAMMPS interoperability for kappa, as pure file formats plus a thin runner for `lmp`.
 //!
-//! Nothing here knows the simulator: the crate reads and writes text, and the caller converts
-//! to and from its own state.
+//! The file formats know nothing of the simulator: they read and write text. [`state`] alone
+//! converts between them and kappa-sim's `State` and `SimParams`.
 //!
 //! - [`data`]: LAMMPS data files with `atom_style sphere` (read and write).
 //! - [`deck`]: an input deck that runs kappa's physics in LAMMPS (29 Sep 2021 syntax).
 //! - [`dump`]: streaming reader of `dump custom` text trajectories.
 //! - [`table`]: kappa's per-disk text output, `id x y vx vy fx fy`, and its reader.
 //! - [`runner`]: locate `lmp`, run a deck, read the loop time from its log.
+//! - [`state`]: a state of the disks of a data file, the disks and table of a state, a deck of
+//!   the simulator's parameters.
 //! - [`number`]: exact float formatting (`%.17g`) and checked number parsing.
 //!
 //! Units are LAMMPS `lj` throughout, as in the rest of kappa; nothing is converted here.
@@ -19,6 +21,7 @@ pub mod error;
 mod lines;
 pub mod number;
 pub mod runner;
+pub mod state;
 pub mod table;
 
 pub use data::{BoxBounds, DataFile, Disks, SphereAtom};

@@ -11,6 +11,9 @@ use crate::lines::{LineSource, strip_comment};
 use crate::number::push_g17;
 
 /// Per-disk positions, velocities and forces, structure of arrays.
+///
+/// Kept apart from [`crate::Disks`] on purpose: a table is a result (forces, no radii), read
+/// from and compared with a LAMMPS dump; `Disks` is a state to export (radii, no forces).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct DiskTable {
     /// Atom ids.

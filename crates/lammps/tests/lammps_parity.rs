@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use kappa_lammps::runner::{lmp_for_test, run_deck, run_deck_with_vars};
+use kappa_lammps::state::{DeckDrive, deck_of, disks_of, state_of};
 use kappa_lammps::{DataFile, DeckParams, DeckRun, DiskTable, Disks, DumpReader};
 use kappa_sim::{OscillatingDrive, PackingParams, SimParams, Simulation, State, WallModel, prepare_packing};
 
@@ -108,51 +109,19 @@ fn sim_params_with(limit_damping: bool) -> SimParams {
     }
 }
 
-/// A kappa state from a data file's disks, every mass 1 (SPEC §1).
+/// A kappa state from a data file's disks, every mass 1.
 fn state_from_disks(d: &Disks, r_in: f64, r_out: f64) -> State {
-    State::from_arrays(
-        d.id.clone(),
-        d.x.clone(),
-        d.y.clone(),
-        d.vx.clone(),
-        d.vy.clone(),
-        d.radius.clone(),
-        vec![1.0; d.len()],
-        r_in,
-        r_out,
-    )
-    .expect("a valid state")
+    state_of(d, r_in, r_out).expect("a valid state")
 }
 
-fn disks_of(state: &State) -> Disks {
-    let rec = state.sorted_by_id();
-    Disks {
-        id: rec.iter().map(|r| r.id).collect(),
-        x: rec.iter().map(|r| r.x).collect(),
-        y: rec.iter().map(|r| r.y).collect(),
-        vx: rec.iter().map(|r| r.vx).collect(),
-        vy: rec.iter().map(|r| r.vy).collect(),
-        radius: rec.iter().map(|r| r.radius).collect(),
-    }
-}
-
+/// The deck of the tests' force field and drive.
 fn deck(r_in0: f64, r_out: f64, run: DeckRun) -> DeckParams {
-    DeckParams {
-        kn: KN,
-        gamma_n: GAMMA_N,
-        limit_damping: false,
-        nu: NU,
-        dt: DT,
+    let drive = DeckDrive {
         r_in0,
-        r_out,
         delta: DELTA,
         period: PERIOD,
-        skin: SKIN,
-        thermo_every: 0,
-        data_file: "state.data".into(),
-        dump_file: "traj.dump".into(),
-        run,
-    }
+    };
+    deck_of(&sim_params(), r_out, drive, run)
 }
 
 /// Runs a deck on `dir/state.data`; returns the dump frame of the last step, sorted by id.

@@ -15,6 +15,16 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// A scratch directory holding the test state as `state.data`, the decks' data file.
+fn scratch_with_state(name: &str) -> PathBuf {
+    let dir = scratch(name);
+    DataFile::from_disks(&disks(), R_OUT, "kappa deck test")
+        .unwrap()
+        .write(dir.join("state.data"))
+        .unwrap();
+    dir
+}
+
 const KN: f64 = 2e4;
 const GN: f64 = 500.0;
 const NU: f64 = 0.9;
@@ -152,12 +162,8 @@ fn forces_only_deck_reproduces_the_documented_forces() {
     let Some(lmp) = lmp_for_test("forces_only_deck_reproduces_the_documented_forces") else {
         return;
     };
-    let dir = scratch("forces");
+    let dir = scratch_with_state("forces");
     let d = disks();
-    DataFile::from_disks(&d, R_OUT, "kappa deck test")
-        .unwrap()
-        .write(dir.join("state.data"))
-        .unwrap();
     params(DeckRun::ForcesOnly).write(dir.join("in.forces")).unwrap();
     run_deck(&lmp, &dir.join("in.forces")).unwrap();
     let frames: Vec<_> = DumpReader::open(dir.join("traj.dump")).unwrap().map(Result::unwrap).collect();
@@ -187,11 +193,7 @@ fn drive_deck_runs_and_is_timed() {
     let Some(lmp) = lmp_for_test("drive_deck_runs_and_is_timed") else {
         return;
     };
-    let dir = scratch("drive");
-    DataFile::from_disks(&disks(), R_OUT, "kappa deck test")
-        .unwrap()
-        .write(dir.join("state.data"))
-        .unwrap();
+    let dir = scratch_with_state("drive");
     params(DeckRun::Drive { steps: 200, dump_every: 100 }).write(dir.join("in.drive")).unwrap();
     let lt = time_deck(&lmp, &dir.join("in.drive")).unwrap();
     assert_eq!((lt.steps, lt.atoms, lt.procs), (200, 5, 1));
@@ -206,11 +208,7 @@ fn limit_damping_deck_is_accepted() {
     let Some(lmp) = lmp_for_test("limit_damping_deck_is_accepted") else {
         return;
     };
-    let dir = scratch("limit");
-    DataFile::from_disks(&disks(), R_OUT, "kappa deck test")
-        .unwrap()
-        .write(dir.join("state.data"))
-        .unwrap();
+    let dir = scratch_with_state("limit");
     DeckParams {
         limit_damping: true,
         ..params(DeckRun::ForcesOnly)
