@@ -1,16 +1,16 @@
-//! Writes a packing as a LAMMPS data file plus a drive deck, and kappa's own forces and states
-//! at step 0 and after the drive, for a numerical comparison with `lmp` by hand:
+//! Writes a packing as a LAMMPS data file plus a drive deck (`DIR/state.data`, `DIR/in.kappa`,
+//! which dumps `traj.dump`: [`kappa_lammps::write_export`]), and kappa's own forces and states
+//! at step 0 and after the drive (`kappa_0.txt`, `kappa_STEPS.txt`, the per-disk table
+//! `id x y vx vy fx fy`), for a numerical comparison with `lmp` by hand:
 //! `cargo run --release -p kappa-sim --example lammps_check -- N PHI STEPS DIR`.
 
+use kappa_lammps::state::{DeckDrive, deck_of, disks_of, table_of};
+use kappa_lammps::{DataFile, DeckParams, DeckRun, write_export};
 use kappa_sim::{OscillatingDrive, PackingParams, SimParams, Simulation, State, prepare_packing};
-use std::fmt::Write as _;
 
+/// kappa's state as the per-disk table `id x y vx vy fx fy` at `path`.
 fn dump(state: &State, path: &str) {
-    let mut s = String::new();
-    for d in state.sorted_by_id() {
-        writeln!(s, "{} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", d.id, d.x, d.y, d.vx, d.vy, d.fx, d.fy).unwrap();
-    }
-    std::fs::write(path, s).unwrap();
+    table_of(state).write(path).unwrap();
 }
 
 fn main() {
@@ -28,34 +28,19 @@ fn main() {
     // Inflate the inner wall so that the state is pressed by both walls, far from equilibrium.
     state.r_in += args.get(5).map_or(0.15, |a| a.parse().unwrap());
     eprintln!("packing {:.2}s {:?}", t0.elapsed().as_secs_f64(), report.contacts);
-    let l = state.r_out + 1.0;
-    let mut data = format!(
-        "kappa packing\n\n{} atoms\n1 atom types\n\n{} {} xlo xhi\n{} {} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n",
-        n, -l, l, -l, l
-    );
-    for d in state.sorted_by_id() {
-        writeln!(data, "{} 1 {:.17e} 1 {:.17e} {:.17e} 0", d.id, 2.0 * d.radius, d.x, d.y).unwrap();
-    }
-    std::fs::write(format!("{dir}/data.lmp"), data).unwrap();
-    let deck = format!(
-        "units lj\ndimension 2\natom_style sphere\nboundary f f p\nnewton off\ncomm_modify vel yes\n\
-         read_data data.lmp\nset group all mass 1.0\n\
-         variable rin0 equal {rin0:.17e}\nvariable delta equal {delta:.17e}\nvariable omega equal {omega:.17e}\n\
-         variable period equal 2*PI/v_omega\nvariable rin equal v_rin0-v_delta*sin(2*PI*time/v_period)\n\
-         region inner cylinder z 0 0 v_rin INF INF side out units box\n\
-         region outer cylinder z 0 0 {rout:.17e} INF INF side in units box\n\
-         pair_style gran/hertz/history 2e4 0 500 0 0 0\npair_coeff * *\nneighbor 0.3 bin\ntimestep {dt:.17e}\n\
-         fix 1 all wall/gran/region hertz/history 2e4 0 500 0 0 0 region inner\n\
-         fix 2 all wall/gran/region hertz/history 2e4 0 500 0 0 0 region outer\n\
-         fix 3 all nve/sphere\nfix 4 all viscous 0.9\nfix 5 all enforce2d\n\
-         dump 1 all custom {steps} dump.txt id x y vx vy fx fy\ndump_modify 1 format float %.17g sort id\n\
-         thermo 100\nrun {steps}\n",
-        rin0 = state.r_in,
-        rout = state.r_out
-    );
-    std::fs::write(format!("{dir}/in.drive"), deck).unwrap();
-    let drive = OscillatingDrive::from_angular_frequency(state.r_in, delta, omega, dt, 0).unwrap();
     let params = SimParams { dt, ..SimParams::default() };
+    let data = DataFile::from_disks(&disks_of(&state), state.r_out, "kappa packing").unwrap();
+    let wall = DeckDrive {
+        r_in0: state.r_in,
+        delta,
+        period: DeckParams::period_of(omega),
+    };
+    let deck = DeckParams {
+        thermo_every: 100,
+        ..deck_of(&params, state.r_out, wall, DeckRun::Drive { steps, dump_every: steps })
+    };
+    write_export(std::path::Path::new(&dir), &data, &deck).unwrap();
+    let drive = OscillatingDrive::from_angular_frequency(state.r_in, delta, omega, dt, 0).unwrap();
     if std::env::var_os("KAPPA_TIME").is_some() {
         // Median of 5 timings of the same drive, on 1 thread (sequential path) and 2 threads.
         for threads in [1usize, 2] {
