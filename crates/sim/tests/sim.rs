@@ -86,6 +86,18 @@ fn brute_force(s: &State, p: &SimParams) -> Vec<(u64, f64, f64)> {
     out
 }
 
+/// A simulation of `s` with the default force field but no viscous drag, its step-0 forces
+/// computed.
+fn forces_without_drag(s: State) -> Simulation {
+    let p = SimParams {
+        nu: 0.0,
+        ..SimParams::default()
+    };
+    let mut sim = Simulation::new(s, p).unwrap();
+    sim.setup_forces().unwrap();
+    sim
+}
+
 #[test]
 fn two_disks_and_walls_by_hand() {
     // Disk 1 (R 0.5) touches the inner wall (r_in 4) and disk 2 (R 0.7); disk 3 touches the
@@ -125,15 +137,7 @@ fn geometric_wall_sees_the_wall_velocity() {
     let fx = sim.state().fx[0];
     assert!((fx - expected).abs() < 1e-12 * expected, "{fx} vs {expected}");
     // The LAMMPS model ignores the wall velocity and uses the diameter.
-    let mut sim = Simulation::new(
-        s,
-        SimParams {
-            nu: 0.0,
-            ..SimParams::default()
-        },
-    )
-    .unwrap();
-    sim.setup_forces().unwrap();
+    let sim = forces_without_drag(s);
     let expected = 2e4 * 0.1 * (0.1 * 0.5 * 8.0 / 8.5f64).sqrt();
     assert!((sim.state().fx[0] - expected).abs() < 1e-12 * expected);
 }
@@ -144,15 +148,7 @@ fn newton_third_law_is_exact_per_pair() {
     let mut s = s;
     s.set_velocity(0, [0.3, -0.1]);
     s.set_velocity(1, [-0.2, 0.05]);
-    let mut sim = Simulation::new(
-        s,
-        SimParams {
-            nu: 0.0,
-            ..SimParams::default()
-        },
-    )
-    .unwrap();
-    sim.setup_forces().unwrap();
+    let sim = forces_without_drag(s);
     let st = sim.state();
     assert!(st.fx[0] != 0.0);
     assert_eq!(st.fx[0].to_bits(), (-st.fx[1]).to_bits());
