@@ -4,7 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// One disk as LAMMPS dumped it (`id x y vx vy fx fy`).
+/// One disk as LAMMPS dumped it (`id x y vx vy fx fy`). Not a `kappa_sim::DiskRecord`: a
+/// dump row has no radius and mass, and the file's rows are this shape.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Row {
     pub id: u64,
