@@ -50,6 +50,16 @@
 //! small extra inflation of the inner wall (`u_r = A r + B / r` and the incremental virial
 //! stresses per radial band); its module documentation derives the relations and their signs.
 
+//!
+//! # Layout
+//! - [`periodic`]: the periodic, possibly sheared box, its disks, the Hertz contact, forces,
+//!   energy and virial stress; [`cell`]: the box's cell grid and near-pair list; [`fire`]: FIRE
+//!   at fixed box.
+//! - [`measure`]: the relaxed (strain-and-relax) moduli and the random packing of the box;
+//!   [`affine`]: the affine (Born) moduli of the same state; [`crystal`]: the compressed
+//!   triangular crystal and its analytic moduli.
+//! - [`annulus`]: the static moduli measured in the annulus itself, on kappa-sim's simulator.
+
 pub mod affine;
 pub mod annulus;
 pub mod cell;

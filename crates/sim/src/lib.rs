@@ -40,7 +40,7 @@
 //!   evaluation, velocity Verlet, contacts, the time-step check ([`timestep`] has the math).
 //! - `multistep`: runs of many steps, sweeps of several steps over the disks on one or two
 //!   threads, the wall schedule and restarts.
-//! - [`drive`], [`fire`], [`packing`], [`stress`], [`bench`]: the oscillating drive, FIRE, packing
+//! - [`drive`], [`fire`], [`packing`], [`stress`], [`bench`](mod@bench): the oscillating drive, FIRE, packing
 //!   preparation, virials, benchmarks.
 //!
 //! # Determinism

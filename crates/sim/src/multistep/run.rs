@@ -16,7 +16,7 @@ impl Simulation {
     /// final half kick of one step and the first half kick and drift of the next done in the
     /// force pass, block by block as each disk's forces are complete (no pass of their own).
     /// On an error the state is left at a whole step, except when two touching disks have the
-    /// same centre ([`SimError::CoincidentDisks`]): then some disks may already be advanced.
+    /// same centre ([`SimError::CoincidentDisks`](crate::SimError::CoincidentDisks)): then some disks may already be advanced.
     /// After an error its forces (`fx`, `fy`) are not those of one step; after a run that
     /// returns `Ok` they are the last step's, drag included, as after [`Simulation::step`].
     pub fn run_steps<F: FnMut(u64) -> (f64, f64)>(&mut self, steps: u64, wall: F) -> Result<()> {

@@ -1,7 +1,7 @@
 //! How a run advances several steps per sweep over the disks: its settings, its statistics and
 //! the limits that size the sweeps' fixed arrays.
 
-/// What the sweeps of several steps of a simulation did ([`Simulation::sweep_stats`]).
+/// What the sweeps of several steps of a simulation did ([`Simulation::sweep_stats`](crate::Simulation::sweep_stats)).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SweepStats {
     /// Sweeps of several steps taken.
@@ -35,10 +35,10 @@ pub(crate) const SWEEP_DRIFT_GROWTH: f64 = 1.5;
 /// changes no bit.
 pub const EARLY_BUILD_MIN_STEPS: u64 = 100;
 
-/// Steps per sweep by default ([`Simulation::set_steps_per_sweep`]).
+/// Steps per sweep by default ([`Simulation::set_steps_per_sweep`](crate::Simulation::set_steps_per_sweep)).
 pub const STEPS_PER_SWEEP: usize = 6;
 
-/// The most steps one sweep over the disks advances ([`Simulation::set_steps_per_sweep`]).
+/// The most steps one sweep over the disks advances ([`Simulation::set_steps_per_sweep`](crate::Simulation::set_steps_per_sweep)).
 pub const MAX_STEPS_PER_SWEEP: usize = 8;
 
 /// On two threads a sweep may take this many times the steps per sweep, in rounds of about

@@ -20,8 +20,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 impl Simulation {
     /// Sets how many steps one sweep over the disks may advance in [`Simulation::run_steps`]
     /// (1 to [`MAX_STEPS_PER_SWEEP`]; on two threads a sweep takes up to four times as many,
-    /// in rounds) and from how many disks on; the defaults are [`STEPS_PER_SWEEP`] and
-    /// [`SWEEP_MIN_DISKS`]. Only speed depends on it, never a bit of the results.
+    /// in rounds) and from how many disks on; the defaults are [`STEPS_PER_SWEEP`](crate::simulation::STEPS_PER_SWEEP) and
+    /// [`SWEEP_MIN_DISKS`](crate::simulation::SWEEP_MIN_DISKS). Only speed depends on it, never a bit of the results.
     pub fn set_steps_per_sweep(&mut self, steps: usize, min_disks: usize) -> Result<()> {
         if !(1..=MAX_STEPS_PER_SWEEP).contains(&steps) {
             return Err(SimError::BadParam {

@@ -1,7 +1,7 @@
-//! The simulator: state, parameters and scratch together ([`api`]); force evaluation
-//! ([`forces`], the fused slab pass in [`slab`]) and velocity Verlet ([`integrate`]) in the
-//! order of LAMMPS `fix nve/sphere`; the contacts of a configuration ([`contacts`]); the time
-//! step of a state ([`stability`]). Runs of many steps are [`crate::multistep`]'s.
+//! The simulator: state, parameters and scratch together (`api`); force evaluation (`forces`,
+//! the fused slab pass in `slab`) and velocity Verlet (`integrate`) in the order of LAMMPS
+//! `fix nve/sphere`; the contacts of a configuration (`contacts`); the time step of a state
+//! (`stability`). Runs of many steps are `crate::multistep`'s.
 
 pub(crate) mod advance;
 pub(crate) mod api;

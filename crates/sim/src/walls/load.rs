@@ -42,5 +42,5 @@ pub struct WallLoads {
 }
 
 /// What a run calls after each step's force evaluation with the step count and the walls'
-/// loads ([`Simulation::run_steps_observed`]).
+/// loads ([`Simulation::run_steps_observed`](crate::Simulation::run_steps_observed)).
 pub type LoadObserver<'a> = &'a mut dyn FnMut(u64, &WallLoads);
