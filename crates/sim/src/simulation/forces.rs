@@ -200,6 +200,8 @@ impl Simulation {
             }
         };
         let pv = &mut st.pv[..n];
+        // (One loop in two spellings, kept: rayon's parallel chunks and the plain ones, the
+        // same body, whose bits do not depend on which runs.)
         if parallel {
             st.fx
                 .par_chunks_mut(CHUNK)
