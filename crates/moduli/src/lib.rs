@@ -53,8 +53,8 @@
 //!
 //! # Layout
 //! - [`periodic`]: the periodic, possibly sheared box, its disks, the Hertz contact, forces,
-//!   energy and virial stress; [`cell`]: the box's cell grid and near-pair list; [`fire`]: FIRE
-//!   at fixed box.
+//!   energy and virial stress (their evaluation in `evaluate`); [`cell`]: the box's cell grid
+//!   and near-pair list; [`fire`]: FIRE at fixed box.
 //! - [`measure`]: the relaxed (strain-and-relax) moduli and the random packing of the box;
 //!   [`affine`]: the affine (Born) moduli of the same state; [`crystal`]: the compressed
 //!   triangular crystal and its analytic moduli.
@@ -64,6 +64,7 @@ pub mod affine;
 pub mod annulus;
 pub mod cell;
 pub mod crystal;
+mod evaluate;
 pub mod fire;
 pub mod measure;
 pub mod periodic;
