@@ -247,7 +247,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 /// Every task's result (without provenance), as text that round-trips its floats exactly.
 fn results(sweep: &Path, results: &Path) -> Vec<(String, String)> {
     let loaded = kappa_sweep::load(sweep).unwrap();
-    let map = kappa_sweep::run::collect_results(&loaded, results).unwrap();
+    let map = kappa_runner::run::collect_results(&loaded, results).unwrap();
     map.into_iter().map(|(id, r)| (id, format!("{:?}", r.result))).collect()
 }
 

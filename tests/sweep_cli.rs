@@ -41,7 +41,7 @@ fn run_to_end(results: &Path) -> std::process::Output {
 /// Every task's result (without provenance), as text that round-trips its floats exactly.
 fn results(results: &Path) -> Vec<(String, String)> {
     let loaded = kappa_sweep::load(repo("workflows/smoke.toml")).unwrap();
-    let map = kappa_sweep::run::collect_results(&loaded, results).unwrap();
+    let map = kappa_runner::run::collect_results(&loaded, results).unwrap();
     map.into_iter().map(|(id, r)| (id, format!("{:?}", r.result))).collect()
 }
 
@@ -362,6 +362,6 @@ fn provenance_carries_the_commit_the_binary_was_built_from() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let task = std::fs::read_dir(dir.path().join("tasks")).unwrap().next().unwrap().unwrap().path();
-    let stored = kappa_sweep::layout::read_stored_result(task.join("result.h5")).unwrap();
+    let stored = kappa_store::read_stored_result(task.join("result.h5")).unwrap();
     assert_eq!(stored.provenance.git_commit.as_deref(), Some(head.as_str()));
 }

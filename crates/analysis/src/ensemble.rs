@@ -2,6 +2,7 @@
 //! deviation (the paper's error bars) and a Student-t 95% interval of the mean; weighted linear
 //! regression `y = a + b omega` with intervals on slope and intercept.
 
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use crate::error::{AnalysisError, check_finite, check_len};
@@ -196,6 +197,181 @@ pub fn weighted_linear_fit(x: &[f64], y: &[f64], sigma: Option<&[f64]>, scaling:
         dof,
         scaling,
     })
+}
+
+// ---------------------------------------------------------------------------------------
+// Per-point statistics over configurations and the linear trends of their means: what a
+// sweep's summary holds for each model (computed once, read by the runner and the report).
+//
+// - The spread is the sample standard deviation (divisor `n - 1`): the paper's error bars
+//   are the scatter between configurations, not the uncertainty of the mean.
+// - The interval is the Student-t 95% interval of the mean, `mean ± t_{0.975, n-1} std /
+//   sqrt(n)`: with 2 to 5 configurations the normal quantile would understate it by a
+//   factor 1.3 to 6.5.
+// - A trend `y = a + b omega` is fitted to the means, so each point is weighted by the
+//   standard error of its mean, `sem = std / sqrt(n)` (a point of 8 configurations knows
+//   its mean twice as well as one of 2, whatever the scatter).
+// ---------------------------------------------------------------------------------------
+
+/// Mean, spread and 95% interval of one fitted quantity (`kappa` or `gamma0`, dimensionless)
+/// over the configurations of one point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Stat {
+    /// Configurations counted: completed members whose fit gave a finite value.
+    pub count: usize,
+    /// Mean over the configurations (NaN without values).
+    pub mean: f64,
+    /// Sample standard deviation, divisor `n - 1` (the paper's error bars); NaN with fewer than
+    /// 2 values.
+    pub std: f64,
+    /// Half-width of the Student-t 95% interval of the mean, `t_{0.975, n-1} std / sqrt(n)`
+    /// (NaN with fewer than 2 values).
+    pub ci95: f64,
+    /// Lower end of that interval, `mean - ci95`.
+    pub ci95_lo: f64,
+    /// Upper end, `mean + ci95`.
+    pub ci95_hi: f64,
+}
+
+impl Stat {
+    /// The statistics of the finite entries of `values` (non-finite ones are left out).
+    pub fn of(values: &[f64]) -> Self {
+        let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        let nan = Self {
+            count: finite.len(),
+            mean: f64::NAN,
+            std: f64::NAN,
+            ci95: f64::NAN,
+            ci95_lo: f64::NAN,
+            ci95_hi: f64::NAN,
+        };
+        match finite.len() {
+            0 => nan,
+            1 => Self { mean: finite[0], ..nan },
+            _ => match summarize(&finite) {
+                Ok(s) => {
+                    let half = s.t_quantile * s.sem;
+                    Self {
+                        count: s.n,
+                        mean: s.mean,
+                        std: s.std,
+                        ci95: half,
+                        ci95_lo: s.mean - half,
+                        ci95_hi: s.mean + half,
+                    }
+                }
+                Err(_) => nan,
+            },
+        }
+    }
+
+    /// Standard error of the mean, `std / sqrt(count)` (NaN with fewer than 2 values).
+    pub fn sem(&self) -> f64 {
+        self.std / (self.count as f64).sqrt()
+    }
+}
+
+/// A weighted linear trend `y = intercept + slope omega` of the per-point means over one
+/// series of points.
+///
+/// Weights `1 / sigma_i^2` with `sigma_i = max(std_i, s_med) / sqrt(n_i)`: the standard error
+/// of the mean, its `std` floored at `s_med`, the median over the series of the sample
+/// standard deviations that are not degenerate (positive and above [`DEGENERATE`] times the
+/// largest: the fits of a point that all stopped at one bound, `kappa = 0`, agree to
+/// round-off, and such points must not set the floor). With 2 to 5 configurations a sample
+/// std is itself uncertain by 35 to 70%, so a point whose configurations agree by accident (or
+/// whose fits all stopped at one bound) must not pull the line; a point of one configuration
+/// (no std) gets the typical single-configuration scatter `s_med`. When no point has a positive std the fit is
+/// unweighted. Either way the errors are scaled by `chi2 / dof` (the weights are relative:
+/// the floor makes them indicative, not absolute), so 3 points are needed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trend {
+    /// Intercept `a`, the quantity at `omega = 0` (NaN when no fit was possible).
+    pub intercept: f64,
+    /// Standard error of the intercept.
+    pub intercept_err: f64,
+    /// Slope `b` [per unit omega].
+    pub slope: f64,
+    /// Standard error of the slope [per unit omega].
+    pub slope_err: f64,
+    /// Covariance of intercept and slope [per unit omega].
+    pub covariance: f64,
+    /// Weighted sum of squared residuals (before scaling).
+    pub chi2: f64,
+    /// Degrees of freedom, points minus 2.
+    pub dof: usize,
+    /// Points used (those with a finite mean).
+    pub points: usize,
+    /// Whether the points were weighted as above (false: unweighted).
+    pub weighted: bool,
+    /// Why no fit was possible (empty when it was).
+    pub note: String,
+}
+
+impl Trend {
+    /// Whether there is a fit (a fit needs 3 points with distinct `omega`).
+    pub fn is_fitted(&self) -> bool {
+        self.note.is_empty()
+    }
+}
+
+/// A sample std below this fraction of a series' largest is degenerate (see [`Trend`]).
+pub const DEGENERATE: f64 = 1e-3;
+
+/// The median of `v` (mean of the two middle values for an even count); `None` when empty.
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(v[n / 2]),
+        _ => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
+    }
+}
+
+impl Trend {
+    /// The trend of the means of `points` (`omega`, statistics); see [`Trend`] for the weights.
+    pub fn fit(points: &[(f64, Stat)]) -> Trend {
+        let used: Vec<&(f64, Stat)> = points.iter().filter(|(w, s)| w.is_finite() && s.mean.is_finite()).collect();
+        let x: Vec<f64> = used.iter().map(|(w, _)| *w).collect();
+        let y: Vec<f64> = used.iter().map(|(_, s)| s.mean).collect();
+        let spreads: Vec<f64> = used.iter().map(|(_, s)| s.std).filter(|s| s.is_finite() && *s > 0.0).collect();
+        let top = spreads.iter().copied().fold(0.0, f64::max);
+        let floor = median(spreads.into_iter().filter(|&s| s > DEGENERATE * top).collect());
+        let sigma: Option<Vec<f64>> = floor.map(|f| {
+            used.iter()
+                .map(|(_, s)| f64::max(if s.std.is_finite() { s.std } else { 0.0 }, f) / (s.count as f64).sqrt())
+                .collect()
+        });
+        let fit = weighted_linear_fit(&x, &y, sigma.as_deref(), WeightScaling::Residual);
+        let weighted = sigma.is_some();
+        match fit {
+            Ok(f) => Trend {
+                intercept: f.intercept,
+                intercept_err: f.intercept_err,
+                slope: f.slope,
+                slope_err: f.slope_err,
+                covariance: f.covariance,
+                chi2: f.chi2,
+                dof: f.dof,
+                points: used.len(),
+                weighted,
+                note: String::new(),
+            },
+            Err(e) => Trend {
+                intercept: f64::NAN,
+                intercept_err: f64::NAN,
+                slope: f64::NAN,
+                slope_err: f64::NAN,
+                covariance: f64::NAN,
+                chi2: f64::NAN,
+                dof: 0,
+                points: used.len(),
+                weighted,
+                note: e.to_string(),
+            },
+        }
+    }
 }
 
 #[cfg(test)]

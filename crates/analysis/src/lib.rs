@@ -32,7 +32,7 @@ pub mod profile;
 pub mod theory;
 pub mod wavenumber;
 
-pub use ensemble::{LinearFit, Summary, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
+pub use ensemble::{DEGENERATE, LinearFit, Stat, Summary, Trend, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
 pub use error::AnalysisError;
 pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ProfileData, fit_profile};
 pub use profile::{

@@ -9,7 +9,7 @@ use kappa_moduli::{
     measure_moduli, random_packing,
 };
 use kappa_sim::{FireParams, PackingParams, SimParams, Simulation, State, WallModel, default_time_step, prepare_packing};
-use kappa_sweep::layout::read_packing;
+use kappa_store::read_packing;
 use serde::Serialize;
 
 use crate::exit::{Fail, Failure, failure};
@@ -193,10 +193,10 @@ pub fn run(a: &ModuliArgs) -> anyhow::Result<()> {
 
 fn moduli(a: &ModuliArgs) -> anyhow::Result<()> {
     if let Some(dir) = &a.add_affine {
-        return add_to_store(dir, "affine", kappa_sweep::backfill::add_affine);
+        return add_to_store(dir, "affine", kappa_runner::backfill::add_affine);
     }
     if let Some(dir) = &a.add_annulus {
-        return add_to_store(dir, "annulus", |p| kappa_sweep::backfill::add_annulus(p, a.inflate));
+        return add_to_store(dir, "annulus", |p| kappa_runner::backfill::add_annulus(p, a.inflate));
     }
     let params = AnnulusParams {
         epsilon: a.epsilon,
@@ -299,9 +299,9 @@ fn report(
 fn add_to_store(
     dir: &Path,
     what: &str,
-    add: impl Fn(&Path) -> Result<kappa_sweep::backfill::Added, kappa_sweep::backfill::BackfillError>,
+    add: impl Fn(&Path) -> Result<kappa_runner::backfill::Added, kappa_runner::backfill::BackfillError>,
 ) -> anyhow::Result<()> {
-    use kappa_sweep::backfill::{self, Added};
+    use kappa_runner::backfill::{self, Added};
     let files = backfill::packing_files(dir).fail(Failure::Input, format!("{}: cannot list its packings", dir.display()))?;
     if files.is_empty() {
         return Err(failure(Failure::Input, format!("{}: no packings/<id>/packing.h5 in it", dir.display())));

@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use kappa_sweep::run::RunEvent;
-use kappa_sweep::slurm::{self, ElementOutcome, JobView, SubmitOptions};
+use kappa_runner::run::RunEvent;
+use kappa_slurm::{self as slurm, ElementOutcome, JobView, SubmitOptions};
 use kappa_sweep::validate::LoadedSweep;
 
 use crate::exit::{Fail, Failure, failure};

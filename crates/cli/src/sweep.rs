@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::{Arc, Mutex};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use kappa_sweep::run::{RunEvent, RunOptions};
-use kappa_sweep::store::{JobKind, JobStatus, Store};
+use kappa_runner::run::{RunEvent, RunOptions};
+use kappa_runner::store::{JobKind, JobStatus, Store};
 use kappa_sweep::validate::LoadedSweep;
 
 use crate::exit::{Fail, Failure, StopSignal, failure};
@@ -173,7 +173,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     let mut todo_ps = 0.0;
     let mut done = 0;
     for p in &graph.packings {
-        let have = store.as_ref().is_some_and(|s| kappa_sweep::run::persist::packing_path(s, &p.id).exists());
+        let have = store.as_ref().is_some_and(|s| kappa_runner::persist::packing_path(s, &p.id).exists());
         out.push_str(&format!(
             "  packing {}  seed {:<6} N {}  {}\n",
             &p.id[..12],
@@ -183,10 +183,10 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         ));
     }
     for t in &graph.tasks {
-        let have = store.as_ref().is_some_and(|s| kappa_sweep::run::persist::result_path(s, &t.id).exists());
+        let have = store.as_ref().is_some_and(|s| kappa_runner::persist::result_path(s, &t.id).exists());
         let packing = store
             .as_ref()
-            .and_then(|s| kappa_sweep::run::persist::load_packing(s, &t.packing_id).ok().flatten());
+            .and_then(|s| kappa_runner::persist::load_packing(s, &t.packing_id).ok().flatten());
         let ps = estimate_particle_steps(t, packing.as_ref());
         total_ps += ps;
         if have {
@@ -241,7 +241,7 @@ fn human_time(s: f64) -> String {
 
 /// Drive steps of a task times its disks; from its packing's `c_d` and `dt` when prepared,
 /// else from the defaults (`c_d` about 40, `dt` 1e-3 for the paper's material).
-fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa_sweep::run::PackingRecord>) -> f64 {
+fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa_store::PackingRecord>) -> f64 {
     let s = &t.params.system;
     let r_out = ((s.radius_small.powi(2) + s.radius_large.powi(2)) * f64::from(s.n) / (2.0 * s.phi) + s.r0 * s.r0).sqrt();
     let (c_d, dt) = match packing {
@@ -297,8 +297,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let dir = results_dir(&loaded, &args.results);
     let resume = format!(
         "kappa run {} --results {}",
-        kappa_sweep::slurm::sh_quote(&args.sweep.display().to_string()),
-        kappa_sweep::slurm::sh_quote(&dir.display().to_string())
+        kappa_slurm::sh_quote(&args.sweep.display().to_string()),
+        kappa_slurm::sh_quote(&dir.display().to_string())
     );
     run_loaded(&loaded, dir, args.jobs, args.retry_failed, &resume)
 }
@@ -325,7 +325,7 @@ fn run_loaded(loaded: &LoadedSweep, dir: PathBuf, jobs: usize, retry_failed: boo
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
     let waited: Mutex<std::collections::BTreeSet<String>> = Mutex::default();
     let started = std::time::Instant::now();
-    let summary = kappa_sweep::run::run(loaded, &opts, &|e| match e {
+    let summary = kappa_runner::run::run(loaded, &opts, &|e| match e {
         RunEvent::Planned { packings, tasks, done } => {
             overall.set_length((packings + tasks) as u64);
             overall.set_position(done as u64);
@@ -433,7 +433,7 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
     }
     let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
     // Finished jobs are believed only once their files verify; damaged ones are set aside.
-    let unverified = kappa_sweep::run::verify_index(&store).fail(Failure::Input, "checking the results")?;
+    let unverified = kappa_runner::run::verify_index(&store).fail(Failure::Input, "checking the results")?;
     for notice in store.take_notices() {
         eprintln!("note: {notice}");
     }
@@ -506,7 +506,7 @@ pub fn explain(args: &ExplainArgs) -> anyhow::Result<()> {
         ));
     }
     if let Some(p) = packings.first() {
-        let path = kappa_sweep::run::persist::packing_path(&store, &p.id);
+        let path = kappa_runner::persist::packing_path(&store, &p.id);
         out.push_str(&format!(
             "packing {} (seed {}): identity = the resolved [system] and [packing] values and the seed\n",
             p.id, p.seed
@@ -525,9 +525,9 @@ pub fn explain(args: &ExplainArgs) -> anyhow::Result<()> {
             t.packing_id
         ));
         out.push_str(&format!("resolved parameters: {}\n", serde_json::to_string(&t.params).unwrap_or_default()));
-        let result = kappa_sweep::run::persist::result_path(&store, &t.id);
-        let ckpt = kappa_sweep::run::persist::checkpoint_path(&store, &t.id);
-        match kappa_sweep::run::persist::load_result(&store, &t.id).fail(Failure::Input, "reading the result")? {
+        let result = kappa_runner::persist::result_path(&store, &t.id);
+        let ckpt = kappa_runner::persist::checkpoint_path(&store, &t.id);
+        match kappa_runner::persist::load_result(&store, &t.id).fail(Failure::Input, "reading the result")? {
             Some(r) => {
                 out.push_str(&format!(
                     "done: {} holds its result ({:?}, {} flag(s)), made by {} on {}\n",
@@ -563,7 +563,7 @@ pub fn export(args: &ExportArgs) -> anyhow::Result<()> {
     );
     for loaded in stored_sweeps(results)? {
         let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
-        let results_map = kappa_sweep::run::collect_results(&loaded, results).fail(Failure::Input, "reading results")?;
+        let results_map = kappa_runner::run::collect_results(&loaded, results).fail(Failure::Input, "reading results")?;
         for t in &graph.tasks {
             let Some(r) = results_map.get(&t.id) else { continue };
             let flags: Vec<String> = r
@@ -597,7 +597,7 @@ pub fn export(args: &ExportArgs) -> anyhow::Result<()> {
                 ));
             }
         }
-        let summary = kappa_sweep::aggregate::summarize_sweep(&graph, &results_map);
+        let summary = kappa_runner::run::summarize_sweep(&graph, &results_map);
         for p in &summary.points {
             for (m, s) in &p.models {
                 points.push_str(&format!(
@@ -677,7 +677,7 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     let dir = results_dir(&loaded, &args.results);
     if args.resume {
         let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
-        if !kappa_sweep::run::persist::checkpoint_path(&store, &t.id).exists() {
+        if !kappa_runner::persist::checkpoint_path(&store, &t.id).exists() {
             return Err(failure(
                 Failure::Input,
                 format!("--resume: task {} has no checkpoint in {}", t.id, dir.display()),
@@ -691,7 +691,7 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
         false,
         "the same `kappa task` command (with --resume to insist on the checkpoint)",
     );
-    let results = kappa_sweep::run::collect_results(&one, &dir).fail(Failure::Input, "reading the result")?;
+    let results = kappa_runner::run::collect_results(&one, &dir).fail(Failure::Input, "reading the result")?;
     if let Some(r) = results.get(&t.id) {
         output::print(&describe(&t, r))?;
     }
@@ -699,7 +699,7 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
 }
 
 /// A task's result, for a person.
-fn describe(t: &kappa_sweep::ProtocolTask, r: &kappa_sweep::run::StoredResult) -> String {
+fn describe(t: &kappa_sweep::ProtocolTask, r: &kappa_store::StoredResult) -> String {
     let res = &r.result;
     let mut s = format!(
         "task {} ({})
@@ -874,7 +874,7 @@ pub fn clean(args: &CleanArgs) -> anyhow::Result<()> {
                 let trajectory = args.trajectories && name == "trajectory";
                 let failed = args.failed
                     && name == "result.h5"
-                    && kappa_sweep::run::persist::load_result(&store, &id)
+                    && kappa_runner::persist::load_result(&store, &id)
                         .ok()
                         .flatten()
                         .is_some_and(|r| matches!(r.result.outcome, kappa_protocol::Outcome::Failed(_)));

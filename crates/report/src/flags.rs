@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use kappa_protocol::{Flag, Outcome};
-use kappa_sweep::store::JobStatus;
+use kappa_runner::store::JobStatus;
 
 use crate::store::{StoreContents, TaskState};
 

@@ -4,7 +4,10 @@
 
 use kappa_analysis::{ModelKind, ModelParams, even_chi, theory_profile};
 use kappa_protocol::records::{BandSeries, FitRecord};
-use kappa_sweep::aggregate::{Stat, Summary, Trend, TrendSeries};
+use {
+    kappa_analysis::{Stat, Trend},
+    kappa_store::{Summary, TrendSeries},
+};
 
 use crate::figure::{Colour, Dash, Figure, LegendAt, Marker, Panel, Series};
 use crate::store::{StoreContents, TaskEntry};
@@ -195,7 +198,7 @@ fn pc_name(c: Colour) -> &'static str {
     }
 }
 
-fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_sweep::aggregate::ModelStats) -> &Stat) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_store::ModelStats) -> &Stat) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
     for p in summary.points.iter().filter(|p| p.axes.is_empty()) {
         if let Some(m) = p.models.get(model) {
@@ -222,17 +225,11 @@ pub fn fig5(store: &StoreContents) -> Figure {
         (
             "(a) κ(ω)",
             "κ",
-            (|m: &kappa_sweep::aggregate::ModelStats| &m.kappa) as fn(&_) -> &Stat,
+            (|m: &kappa_store::ModelStats| &m.kappa) as fn(&_) -> &Stat,
             (|t: &TrendSeries| &t.kappa) as fn(&TrendSeries) -> &Trend,
             1usize,
         ),
-        (
-            "(b) γ₀(ω)",
-            "γ₀",
-            |m: &kappa_sweep::aggregate::ModelStats| &m.gamma0,
-            |t: &TrendSeries| &t.gamma0,
-            2usize,
-        ),
+        ("(b) γ₀(ω)", "γ₀", |m: &kappa_store::ModelStats| &m.gamma0, |t: &TrendSeries| &t.gamma0, 2usize),
     ] {
         let mut p = Panel::new(title, "ω = Ω t_c", ylab);
         p.x_range = Some(x_range);

@@ -16,7 +16,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use kappa_sweep::layout::{packing_path, read_packing};
+use kappa_store::{paths::packing_path, read_packing};
 
 use crate::figure::{Colour, Dash, Figure, Marker, Panel, Series};
 use crate::measured::PAPER;

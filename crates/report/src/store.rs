@@ -6,11 +6,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use kappa_protocol::Outcome;
-use kappa_sweep::aggregate::{Summary, summarize_sweep};
-use kappa_sweep::run::{StoredResult, collect_results};
-use kappa_sweep::store::{IndexEntry, JobKind, JobStatus, Store};
+use kappa_runner::store::{IndexEntry, JobKind, JobStatus, Store};
 use kappa_sweep::validate::{LoadedSweep, parse};
 use kappa_sweep::{ProtocolTask, TaskGraph, expand};
+use {kappa_runner::run::collect_results, kappa_store::StoredResult};
+use {kappa_runner::run::summarize_sweep, kappa_store::Summary};
 
 use crate::error::ReportError;
 

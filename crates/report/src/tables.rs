@@ -4,7 +4,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use kappa_sweep::aggregate::{Stat, Trend, TrendSeries};
+use {
+    kappa_analysis::{Stat, Trend},
+    kappa_store::TrendSeries,
+};
 
 use crate::figure::{csv_field, num};
 use crate::flags::Problem;
@@ -148,7 +151,7 @@ pub fn points_table(store: &StoreContents) -> Table {
         for (k, v) in &p.axes {
             let _ = write!(w, ", {k} = {v}");
         }
-        let m = |model: &str, f: fn(&kappa_sweep::aggregate::ModelStats) -> String| p.models.get(model).map(f).unwrap_or_else(|| "–".into());
+        let m = |model: &str, f: fn(&kappa_store::ModelStats) -> String| p.models.get(model).map(f).unwrap_or_else(|| "–".into());
         let (h, a) = ratios(store, p.omega, &p.axes);
         t.rows.push(vec![
             w,
@@ -328,7 +331,7 @@ pub fn cost_table(c: &Cost) -> Table {
 }
 
 /// Distinct values of a provenance field over the finished tasks, in sorted order.
-fn distinct(store: &StoreContents, f: fn(&kappa_sweep::run::Provenance) -> String) -> String {
+fn distinct(store: &StoreContents, f: fn(&kappa_store::Provenance) -> String) -> String {
     let set: std::collections::BTreeSet<String> = store.tasks.iter().filter_map(|t| t.result()).map(|r| f(&r.provenance)).collect();
     if set.is_empty() {
         "–".into()
@@ -370,13 +373,13 @@ pub fn points_csv(store: &StoreContents) -> String {
     for p in &store.summary.points {
         let axes = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(";");
         let (h, a) = ratios(store, p.omega, &p.axes);
-        let models: Vec<(&str, Option<&kappa_sweep::aggregate::ModelStats>)> = if p.models.is_empty() {
+        let models: Vec<(&str, Option<&kappa_store::ModelStats>)> = if p.models.is_empty() {
             vec![("", None)]
         } else {
             p.models.iter().map(|(k, v)| (k.as_str(), Some(v))).collect()
         };
         for (model, m) in models {
-            let s = |f: fn(&kappa_sweep::aggregate::ModelStats) -> f64| m.map(|m| num(f(m))).unwrap_or_default();
+            let s = |f: fn(&kappa_store::ModelStats) -> f64| m.map(|m| num(f(m))).unwrap_or_default();
             let _ = writeln!(
                 out,
                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",

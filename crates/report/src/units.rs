@@ -15,10 +15,10 @@ use std::str::FromStr;
 use kappa_protocol::FitRecord;
 use kappa_protocol::Flag;
 use kappa_protocol::driver::fit_model;
-use kappa_sweep::aggregate::summarize_sweep;
-use kappa_sweep::layout::{UnitsRecord, packing_path, read_packing};
+use kappa_runner::run::summarize_sweep;
+use kappa_store::StoredResult;
+use kappa_store::{UnitsRecord, paths::packing_path, read_packing};
 use kappa_sweep::resolve::task_spec;
-use kappa_sweep::run::StoredResult;
 use kappa_sweep::schema::{Execution, SoundSpeed};
 
 use crate::error::ReportError;
@@ -170,7 +170,7 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
                         t.task.packing_id
                     ))
                 })?;
-                u.c_d_for(convention).map_err(|_| {
+                kappa_sweep::resolve::c_d_for(u, convention).map_err(|_| {
                     err(format!(
                         "task {} ({}): packing {} holds no {} moduli ({})",
                         t.task.id,

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
 use kappa_report::tables::VOLATILE_ROWS;
-use kappa_sweep::run::{RunOptions, run};
+use kappa_runner::run::{RunOptions, run};
 use kappa_sweep::validate::parse;
 
 const FIGURES: [&str; 10] = [
@@ -186,9 +186,9 @@ fn a_store_with_a_task_missing_says_so() {
     // The last task's result removed, as if it were still running.
     let text = std::fs::read_to_string(partial.join("sweeps/smoke.toml")).unwrap();
     let graph = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &text).unwrap()).unwrap();
-    let store = kappa_sweep::store::Store::open(&partial).unwrap();
+    let store = kappa_runner::store::Store::open(&partial).unwrap();
     let last = graph.tasks.last().unwrap();
-    std::fs::remove_file(kappa_sweep::run::persist::result_path(&store, &last.id)).unwrap();
+    std::fs::remove_file(kappa_runner::persist::result_path(&store, &last.id)).unwrap();
     let out = partial.join("report");
     let Some(s) = report(&partial, &out) else { return };
     assert_eq!((s.tasks_done, s.tasks_missing), (3, 1));

@@ -85,18 +85,8 @@ pub struct ProtocolTask {
     pub params: PointParams,
 }
 
-/// The ensemble of one point over its seeds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AggregateTask {
-    /// Content id (the point's parameters without seed, plus its members).
-    pub id: String,
-    /// Dimensionless frequency.
-    pub omega: f64,
-    /// Further axis values.
-    pub axes: BTreeMap<String, f64>,
-    /// Ids of its protocol tasks, in seed order.
-    pub members: Vec<String>,
-}
+/// The ensemble of one point over its seeds (the summary groups results by it).
+pub use kappa_store::AggregateTask;
 
 /// The whole graph, in a deterministic order.
 #[derive(Debug, Clone, PartialEq, Serialize)]

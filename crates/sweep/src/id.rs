@@ -6,8 +6,8 @@ use serde::Serialize;
 use sha2::{Digest, Sha256};
 
 /// Version of the result-store format; part of every id, so a new format never mistakes an
-/// old result for its own.
-pub const STORE_FORMAT_VERSION: u32 = 1;
+/// old result for its own (defined by the store).
+pub use kappa_store::STORE_FORMAT_VERSION;
 
 /// The id of a `kind` of task with parameters `params`: the first 16 bytes of
 /// `SHA-256("kappa/<format>/<kind>\0" + canonical JSON)`, in hex.

@@ -4,22 +4,18 @@
 //!
 //! The layers, as in the rest of kappa: [`schema`] is what the user wrote (serde structs that
 //! reject unknown keys, with every default in one place); [`validate`] checks each value and
-//! combination against the source text, so errors point at the offending key;
-//! [`expand`](mod@expand) turns axes into points and points into [`expand::TaskGraph`] nodes
-//! whose ids are content hashes ([`id`]) of their resolved parameters.
+//! combination against the source text ([`spans`]), so errors point at the offending key
+//! ([`error`]); [`expand`](mod@expand) turns axes into points and points into
+//! [`expand::TaskGraph`] nodes whose ids are content hashes ([`id`]) of their resolved
+//! parameters; [`resolve`] turns those parameters into the simulator's, the moduli
+//! measurement's and the protocol's own structs. Running the graph is `kappa-runner`'s.
 
-pub mod aggregate;
-pub mod backfill;
 pub mod error;
 pub mod expand;
 pub mod id;
-pub mod layout;
 pub mod resolve;
-pub mod run;
 pub mod schema;
-pub mod slurm;
 pub mod spans;
-pub mod store;
 pub mod validate;
 
 pub use error::{SweepError, SweepErrors};

@@ -5,61 +5,10 @@
 use kappa_moduli::{AnnulusSummary, MeasureParams, Moduli, affine_moduli, annulus_summary, measure_moduli, random_packing};
 use kappa_protocol::TaskSpec;
 use kappa_sim::{FireParams, PackingParams, SimParams, WallModel};
-use serde::{Deserialize, Serialize};
+use kappa_store::packing_file::UnitsRecord;
 
 use crate::expand::{PackingTask, ProtocolTask};
 use crate::schema::{Execution, ModelName, SoundSpeed, System, Units, WallModelName};
-
-/// How `c_d` of a packing was obtained, with the moduli behind it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct UnitsRecord {
-    /// `"measured"` (periodic-box strain-and-relax, `kappa-moduli`) or `"override"`.
-    pub source: String,
-    /// Lamé `lambda` [force/length] (NaN when overridden).
-    pub lambda: f64,
-    /// Shear modulus `mu` [force/length] (NaN when overridden).
-    pub mu: f64,
-    /// Bulk modulus `K = lambda + mu` [force/length] (NaN when overridden).
-    pub bulk: f64,
-    /// Pressure of the measured box [force/length] (NaN when overridden).
-    pub pressure: f64,
-    /// Areal mass density `rho` [mass/length^2] (NaN when overridden).
-    pub density: f64,
-    /// Dilatational speed `c_d` [length/time].
-    pub c_d: f64,
-    /// Relative difference of the simple- and pure-shear moduli (NaN when overridden).
-    pub shear_anisotropy: f64,
-    /// The affine (Born) moduli of the same box at the same state, `/moduli/affine` (absent
-    /// when overridden, and in packings stored before they were measured: `kappa moduli
-    /// --add-affine` adds them).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub affine: Option<Moduli>,
-    /// How the affine moduli came to a packing stored without them (`/moduli/affine@added`);
-    /// absent when they were measured with the packing.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub affine_added: Option<String>,
-    /// The annulus' own static moduli (`/moduli/annulus`), when `[units] annulus` measured them.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub annulus: Option<AnnulusSummary>,
-}
-
-impl UnitsRecord {
-    /// The sound speed \[length/time\] a task takes under the convention `c_d`.
-    pub fn c_d_for(&self, c_d: SoundSpeed) -> Result<f64, String> {
-        match c_d {
-            SoundSpeed::Value(v) => Ok(v),
-            SoundSpeed::Relaxed if self.source == "measured" => Ok(self.c_d),
-            SoundSpeed::Affine => self.affine.map(|m| m.c_d).ok_or_else(|| {
-                "[units] c_d = \"affine\", but this packing holds no affine moduli (stored before they were measured): run `kappa moduli --add-affine RESULTS_DIR`".to_owned()
-            }),
-            SoundSpeed::Annulus => self
-                .annulus
-                .map(|a| a.c_d)
-                .ok_or_else(|| "[units] c_d = \"annulus\", but this packing holds no annulus moduli".to_owned()),
-            SoundSpeed::Relaxed => Err(format!("[units] c_d = \"relaxed\", but this packing's c_d is {} ({})", self.c_d, self.source)),
-        }
-    }
-}
 
 /// The simulator's force field for `[system]`; `dt` is filled in later when `system.dt` is
 /// absent (it depends on the packing).
@@ -98,7 +47,8 @@ pub fn units(task: &PackingTask) -> Result<UnitsRecord, kappa_moduli::ModuliErro
     units_of(&task.system, &task.units, task.seed)
 }
 
-pub(crate) fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
+/// [`units`] of a packing's `[system]`, `[units]` and seed, as stored with it.
+pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
     if let SoundSpeed::Value(c_d) = units.c_d {
         return Ok(UnitsRecord {
             source: "override".into(),
@@ -190,5 +140,22 @@ pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Executi
             ..FireParams::default()
         },
         checkpoint_every: execution.checkpoint_every,
+    }
+}
+
+/// The sound speed \[length/time\] a task takes under the convention `c_d`, from its
+/// packing's stored moduli.
+pub fn c_d_for(units: &UnitsRecord, c_d: SoundSpeed) -> Result<f64, String> {
+    match c_d {
+        SoundSpeed::Value(v) => Ok(v),
+        SoundSpeed::Relaxed if units.source == "measured" => Ok(units.c_d),
+        SoundSpeed::Affine => units.affine.map(|m| m.c_d).ok_or_else(|| {
+            "[units] c_d = \"affine\", but this packing holds no affine moduli (stored before they were measured): run `kappa moduli --add-affine RESULTS_DIR`".to_owned()
+        }),
+        SoundSpeed::Annulus => units
+            .annulus
+            .map(|a| a.c_d)
+            .ok_or_else(|| "[units] c_d = \"annulus\", but this packing holds no annulus moduli".to_owned()),
+        SoundSpeed::Relaxed => Err(format!("[units] c_d = \"relaxed\", but this packing's c_d is {} ({})", units.c_d, units.source)),
     }
 }

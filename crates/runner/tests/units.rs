@@ -4,11 +4,11 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use kappa_sweep::backfill::{self, Added};
-use kappa_sweep::layout;
-use kappa_sweep::run::{RunEvent, RunOptions, collect_results, run};
+use kappa_runner::backfill::{self, Added};
+use kappa_runner::run::{RunEvent, RunOptions, collect_results, run};
+use kappa_runner::store::JobKind;
+use kappa_store::paths;
 use kappa_sweep::schema::SoundSpeed;
-use kappa_sweep::store::JobKind;
 use kappa_sweep::validate::parse;
 
 fn graph(text: &str) -> kappa_sweep::TaskGraph {
@@ -94,7 +94,7 @@ fn an_affine_sweep_drives_at_the_affine_c_d_of_a_packing_the_relaxed_sweep_share
     let affine = parse(Path::new("smoke.toml"), &smoke_with("c_d = \"affine\"")).unwrap();
     assert_eq!(run_quietly(&affine, dir.path()), vec![JobKind::Packing, JobKind::Task]);
     let graph = kappa_sweep::expand(&affine).unwrap();
-    let (packing, _, _) = layout::read_packing(layout::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
+    let (packing, _, _) = kappa_store::read_packing(paths::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
     let stored_affine = packing.units.affine.expect("a measured packing stores its affine moduli");
     assert!(
         stored_affine.c_d > packing.units.c_d,
@@ -119,12 +119,12 @@ fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_di
     let loaded = parse(Path::new("smoke.toml"), &smoke_with("")).unwrap();
     run_quietly(&loaded, dir.path());
     let graph = kappa_sweep::expand(&loaded).unwrap();
-    let path = layout::packing_path(dir.path(), &graph.packings[0].id);
-    let (measured, provenance, params_json) = layout::read_packing(&path).unwrap();
+    let path = paths::packing_path(dir.path(), &graph.packings[0].id);
+    let (measured, provenance, params_json) = kappa_store::read_packing(&path).unwrap();
     // A packing as stored before the affine moduli were measured.
     let mut old = measured.clone();
     old.units.affine = None;
-    layout::write_packing(&path, &old, &provenance, &params_json).unwrap();
+    kappa_store::write_packing(&path, &old, &provenance, &params_json).unwrap();
     assert_eq!(backfill::packing_files(dir.path()).unwrap(), vec![path.clone()]);
 
     let Added::Stored { c_d, relaxed, relaxed_drift } = backfill::add_affine(&path).unwrap() else {
@@ -132,7 +132,7 @@ fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_di
     };
     assert_eq!(relaxed_drift, Some(0.0), "the same box, measured again bit for bit");
     assert_eq!(relaxed.to_bits(), measured.units.c_d.to_bits());
-    let (back, provenance_back, params_back) = layout::read_packing(&path).unwrap();
+    let (back, provenance_back, params_back) = kappa_store::read_packing(&path).unwrap();
     assert_eq!(back.units.affine, measured.units.affine, "the same affine moduli as measured with the packing");
     assert_eq!(c_d.to_bits(), measured.units.affine.unwrap().c_d.to_bits());
     assert!(back.units.affine_added.as_deref().unwrap().contains("kappa moduli --add-affine"));
@@ -142,10 +142,10 @@ fn add_affine_restores_the_affine_moduli_of_an_old_packing_once_and_refuses_a_di
     // A stored c_d that the box does not give back: refused, and the file is left as it was.
     let mut tampered = old.clone();
     tampered.units.c_d *= 1.01;
-    layout::write_packing(&path, &tampered, &layout::read_packing(&path).unwrap().1, &params_json).unwrap();
+    kappa_store::write_packing(&path, &tampered, &kappa_store::read_packing(&path).unwrap().1, &params_json).unwrap();
     let e = backfill::add_affine(&path).unwrap_err().to_string();
     assert!(e.contains("differs from the stored") && e.contains("packing.h5"), "{e}");
-    assert_eq!(layout::read_packing(&path).unwrap().0.units.affine, None);
+    assert_eq!(kappa_store::read_packing(&path).unwrap().0.units.affine, None);
 }
 
 #[test]
@@ -157,7 +157,7 @@ fn an_annulus_sweep_stores_the_annulus_moduli_and_drives_at_their_c_d() {
     assert!(graph.packings[0].units.annulus, "c_d = \"annulus\" implies measuring it");
     let relaxed = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &smoke_with("")).unwrap()).unwrap();
     assert_ne!(graph.packings[0].id, relaxed.packings[0].id, "a packing that holds more is another packing");
-    let (packing, _, _) = layout::read_packing(layout::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
+    let (packing, _, _) = kappa_store::read_packing(paths::packing_path(dir.path(), &graph.packings[0].id)).unwrap();
     let a = packing.units.annulus.expect("the annulus moduli are stored");
     assert_eq!(a.inflate, 0.3);
     // The annulus' c_d is the box's within the measurement's scatter at this small size.
@@ -178,11 +178,11 @@ fn add_annulus_gives_an_old_packing_what_the_packing_stage_would_have_stored() {
     run_quietly(&relaxed, dir.path());
     run_quietly(&annulus, dir.path());
     let id = |l: &kappa_sweep::validate::LoadedSweep| kappa_sweep::expand(l).unwrap().packings[0].id.clone();
-    let (old, new) = (layout::packing_path(dir.path(), &id(&relaxed)), layout::packing_path(dir.path(), &id(&annulus)));
-    let measured = layout::read_packing(&new).unwrap().0.units.annulus.expect("measured in the packing stage");
+    let (old, new) = (paths::packing_path(dir.path(), &id(&relaxed)), paths::packing_path(dir.path(), &id(&annulus)));
+    let measured = kappa_store::read_packing(&new).unwrap().0.units.annulus.expect("measured in the packing stage");
     assert!(matches!(backfill::add_annulus(&old, 0.3).unwrap(), Added::Stored { relaxed_drift: None, .. }));
     assert_eq!(
-        layout::read_packing(&old).unwrap().0.units.annulus,
+        kappa_store::read_packing(&old).unwrap().0.units.annulus,
         Some(measured),
         "the same state, the same measurement"
     );

@@ -5,8 +5,8 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use kappa_sweep::run::{RunEvent, RunOptions, collect_results, run};
-use kappa_sweep::store::JobKind;
+use kappa_runner::run::{RunEvent, RunOptions, collect_results, run};
+use kappa_runner::store::JobKind;
 use kappa_sweep::validate::parse;
 
 fn smoke() -> String {
@@ -22,7 +22,7 @@ fn opts(dir: &Path) -> RunOptions {
     }
 }
 
-fn bytes(r: &kappa_sweep::run::StoredResult) -> Vec<u8> {
+fn bytes(r: &kappa_store::StoredResult) -> Vec<u8> {
     postcard::to_stdvec(&r.result).unwrap()
 }
 
@@ -69,7 +69,7 @@ fn smoke_sweep_runs_resumes_and_extends() {
     })
     .unwrap();
     assert_eq!(*started.lock().unwrap(), vec![JobKind::Task, JobKind::Task]);
-    let index = kappa_sweep::store::Store::open(dir.path()).unwrap().index().unwrap();
+    let index = kappa_runner::store::Store::open(dir.path()).unwrap().index().unwrap();
     assert_eq!(index.len(), 2 + 6);
 
     // A graceful stop in the middle, then a resume, gives the same bits.
@@ -225,9 +225,9 @@ fn damaged_or_misplaced_files_are_set_aside_and_redone_to_the_same_bits() {
     let (started, notices) = run_noting(&loaded, &opts(d));
     assert!(started.is_empty());
     assert!(notices.iter().any(|n| n.contains("index.json")), "{notices:?}");
-    let index = kappa_sweep::store::Store::open(d).unwrap().index().unwrap();
+    let index = kappa_runner::store::Store::open(d).unwrap().index().unwrap();
     assert_eq!(index.len(), 3, "rebuilt from the files");
-    assert!(index.values().all(|e| e.status == kappa_sweep::store::JobStatus::Done), "{index:?}");
+    assert!(index.values().all(|e| e.status == kappa_runner::store::JobStatus::Done), "{index:?}");
 
     // A flipped bit in a checkpoint: stop a's rerun at its first checkpoint, damage it.
     std::fs::remove_file(result(a)).unwrap();
@@ -294,7 +294,7 @@ fn a_waiting_runner_names_the_holder_and_jobs_are_capped() {
     let loaded = one_seed().restrict(Some(1), Some(4.0)).unwrap();
     let graph = kappa_sweep::expand(&loaded).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let store = kappa_sweep::store::Store::open(dir.path()).unwrap();
+    let store = kappa_runner::store::Store::open(dir.path()).unwrap();
     let held = store.claim(JobKind::Packing, &graph.packings[0].id).unwrap().unwrap();
     let mut o = opts(dir.path());
     o.jobs = 100_000;

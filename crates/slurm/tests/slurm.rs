@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use kappa_sweep::slurm::{ArrayKind, SlurmError, SubmitOptions, submit};
+use kappa_slurm::{ArrayKind, SlurmError, SubmitOptions, submit};
 use kappa_sweep::validate::LoadedSweep;
 
 /// The arguments of one `#SBATCH` line as sbatch reads them (src/sbatch/opt.c,

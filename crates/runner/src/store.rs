@@ -19,7 +19,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 
-use crate::id::STORE_FORMAT_VERSION;
+use kappa_store::STORE_FORMAT_VERSION;
+use kappa_store::paths::{PACKINGS_DIR, TASKS_DIR};
 
 /// Errors of the store.
 #[derive(Debug, thiserror::Error)]
@@ -118,8 +119,8 @@ pub enum JobKind {
 impl JobKind {
     fn dir(self) -> &'static str {
         match self {
-            JobKind::Packing => "packings",
-            JobKind::Task => "tasks",
+            JobKind::Packing => PACKINGS_DIR,
+            JobKind::Task => TASKS_DIR,
         }
     }
 }

@@ -10,10 +10,11 @@ use std::process::Command;
 use kappa_protocol::phase::{Failure, Flag, Outcome};
 use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
+use kappa_store::AggregateTask;
+use kappa_store::STORE_FORMAT_VERSION;
 use kappa_store::h5::{H5Error, H5Writer};
-use kappa_sweep::expand::AggregateTask;
-use kappa_sweep::id::STORE_FORMAT_VERSION;
-use kappa_sweep::layout::{self, LayoutError, PackingRecord, Provenance, StoredResult, UnitsRecord};
+use kappa_store::paths;
+use kappa_store::{LayoutError, PackingRecord, Provenance, StoredResult, UnitsRecord};
 
 /// Debug text distinguishes NaN, infinities and -0.0 and prints every f64 in its shortest
 /// round-trip form: equal text means equal values, NaN included.
@@ -232,20 +233,20 @@ fn listing(dir: &Path) -> Vec<String> {
 #[test]
 fn paths_follow_the_documented_tree() {
     let root = Path::new("/r");
-    assert_eq!(layout::task_dir(root, "ab"), Path::new("/r/tasks/ab"));
-    assert_eq!(layout::result_path(root, "ab"), Path::new("/r/tasks/ab/result.h5"));
-    assert_eq!(layout::packing_dir(root, "cd"), Path::new("/r/packings/cd"));
-    assert_eq!(layout::packing_path(root, "cd"), Path::new("/r/packings/cd/packing.h5"));
-    assert_eq!(layout::summary_path(root), Path::new("/r/summary.h5"));
+    assert_eq!(paths::task_dir(root, "ab"), Path::new("/r/tasks/ab"));
+    assert_eq!(paths::result_path(root, "ab"), Path::new("/r/tasks/ab/result.h5"));
+    assert_eq!(paths::packing_dir(root, "cd"), Path::new("/r/packings/cd"));
+    assert_eq!(paths::packing_path(root, "cd"), Path::new("/r/packings/cd/packing.h5"));
+    assert_eq!(paths::summary_path(root), Path::new("/r/summary.h5"));
 }
 
 #[test]
 fn task_result_round_trips_exactly() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::result_path(dir.path(), "t1");
+    let path = paths::result_path(dir.path(), "t1");
     let result = completed("t1", 1.9, 2.5, f64::NAN);
-    layout::write_task_result(&path, &result, &provenance(), PARAMS).unwrap();
-    let (back, prov, params) = layout::read_task_result(&path).unwrap();
+    kappa_store::write_task_result(&path, &result, &provenance(), PARAMS).unwrap();
+    let (back, prov, params) = kappa_store::read_task_result(&path).unwrap();
     same(&back, &result);
     assert_eq!(prov, provenance());
     assert_eq!(params, PARAMS);
@@ -255,32 +256,32 @@ fn task_result_round_trips_exactly() {
 #[test]
 fn stored_result_round_trips_with_its_seed() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::result_path(dir.path(), "t1");
+    let path = paths::result_path(dir.path(), "t1");
     let stored = StoredResult {
         result: completed("t1", 4.44, f64::NAN, 1.0),
         provenance: provenance(),
         seed: 17,
         params_json: r#"{"system":{}}"#.into(),
     };
-    layout::write_stored_result(&path, &stored).unwrap();
-    same(&layout::read_stored_result(&path).unwrap(), &stored);
+    kappa_store::write_stored_result(&path, &stored).unwrap();
+    same(&kappa_store::read_stored_result(&path).unwrap(), &stored);
     // Without a seed in the parameters there is none in the file, and no StoredResult.
-    layout::write_task_result(&path, &stored.result, &stored.provenance, "{}").unwrap();
-    let e = layout::read_stored_result(&path).unwrap_err().to_string();
+    kappa_store::write_task_result(&path, &stored.result, &stored.provenance, "{}").unwrap();
+    let e = kappa_store::read_stored_result(&path).unwrap_err().to_string();
     assert!(e.contains("seed"), "{e}");
 }
 
 #[test]
 fn failed_task_round_trips_with_its_reason() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::result_path(dir.path(), "t2");
+    let path = paths::result_path(dir.path(), "t2");
     let result = failed("t2", 4.44);
     let prov = Provenance {
         git_commit: None,
         ..provenance()
     };
-    layout::write_task_result(&path, &result, &prov, "{}").unwrap();
-    let (back, prov_back, params) = layout::read_task_result(&path).unwrap();
+    kappa_store::write_task_result(&path, &result, &prov, "{}").unwrap();
+    let (back, prov_back, params) = kappa_store::read_task_result(&path).unwrap();
     same(&back, &result);
     assert_eq!(back.outcome, result.outcome);
     assert_eq!(prov_back, prov, "an unknown commit stays unknown");
@@ -365,10 +366,10 @@ fn packing() -> PackingRecord {
 #[test]
 fn packing_round_trips_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::packing_path(dir.path(), "p0");
+    let path = paths::packing_path(dir.path(), "p0");
     let p = packing();
-    layout::write_packing(&path, &p, &provenance(), r#"{"seed":3}"#).unwrap();
-    let (back, prov, params) = layout::read_packing(&path).unwrap();
+    kappa_store::write_packing(&path, &p, &provenance(), r#"{"seed":3}"#).unwrap();
+    let (back, prov, params) = kappa_store::read_packing(&path).unwrap();
     assert_eq!(back, p);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     let (x, xb) = (p.state.xs().collect::<Vec<_>>(), back.state.xs().collect::<Vec<_>>());
@@ -395,8 +396,8 @@ fn packing_round_trips_bit_for_bit() {
         annulus: None,
     };
     o.report.final_fire.reason = StopReason::Stalled;
-    layout::write_packing(&path, &o, &provenance(), "{}").unwrap();
-    same(&layout::read_packing(&path).unwrap().0, &o);
+    kappa_store::write_packing(&path, &o, &provenance(), "{}").unwrap();
+    same(&kappa_store::read_packing(&path).unwrap().0, &o);
 }
 
 fn aggregate(id: &str, omega: f64, members: &[&str]) -> AggregateTask {
@@ -438,10 +439,10 @@ fn sweep_results() -> Vec<(AggregateTask, Vec<TaskResult>)> {
 #[test]
 fn summary_statistics_and_trends_round_trip() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::summary_path(dir.path());
+    let path = paths::summary_path(dir.path());
     let input = sweep_results();
-    let written = layout::write_summary(&path, &input, &provenance()).unwrap();
-    let (back, prov) = layout::read_summary(&path).unwrap();
+    let written = kappa_store::write_summary(&path, &input, &provenance()).unwrap();
+    let (back, prov) = kappa_store::read_summary(&path).unwrap();
     same(&back, &written);
     assert_eq!(prov, provenance());
 
@@ -486,25 +487,25 @@ fn summary_statistics_and_trends_round_trip() {
 #[test]
 fn a_newer_format_is_refused_and_not_overwritten() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::result_path(dir.path(), "t1");
+    let path = paths::result_path(dir.path(), "t1");
     let w = H5Writer::create(&path, u64::from(STORE_FORMAT_VERSION) + 1).unwrap();
     w.root().unwrap().set_str("kind", "task_result").unwrap();
     w.commit().unwrap();
-    let e = layout::read_task_result(&path).unwrap_err();
+    let e = kappa_store::read_task_result(&path).unwrap_err();
     assert!(matches!(e, LayoutError::H5(H5Error::NewerFormat { .. })), "{e:?}");
     let text = e.to_string();
     assert!(text.contains("newer") && text.contains("result.h5"), "{text}");
-    let e = layout::write_task_result(&path, &failed("t1", 1.0), &provenance(), "{}").unwrap_err();
+    let e = kappa_store::write_task_result(&path, &failed("t1", 1.0), &provenance(), "{}").unwrap_err();
     assert!(matches!(e, LayoutError::H5(H5Error::NewerFormat { action: "overwrite", .. })), "{e:?}");
-    assert!(matches!(layout::read_summary(&path), Err(LayoutError::H5(H5Error::NewerFormat { .. }))));
+    assert!(matches!(kappa_store::read_summary(&path), Err(LayoutError::H5(H5Error::NewerFormat { .. }))));
 }
 
 #[test]
 fn a_file_of_another_kind_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("result.h5");
-    layout::write_task_result(&path, &failed("t1", 1.0), &provenance(), "{}").unwrap();
-    match layout::read_packing(&path) {
+    kappa_store::write_task_result(&path, &failed("t1", 1.0), &provenance(), "{}").unwrap();
+    match kappa_store::read_packing(&path) {
         Err(LayoutError::WrongKind { expected, found, .. }) => assert_eq!((expected, found.as_str()), ("packing", "task_result")),
         other => panic!("expected WrongKind, got {other:?}"),
     }
@@ -513,19 +514,19 @@ fn a_file_of_another_kind_is_refused() {
 #[test]
 fn an_interrupted_write_leaves_no_file_and_no_temporary() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::result_path(dir.path(), "t1");
+    let path = paths::result_path(dir.path(), "t1");
     // A model name HDF5 cannot hold fails the write half-way, after the profiles are written.
     let mut bad = completed("t1", 1.9, 2.5, 3.0);
     bad.fits[1].model = "closed/form".into();
-    let e = layout::write_task_result(&path, &bad, &provenance(), PARAMS).unwrap_err();
+    let e = kappa_store::write_task_result(&path, &bad, &provenance(), PARAMS).unwrap_err();
     assert!(e.to_string().contains("closed/form"), "{e}");
     assert!(listing(dir.path()).is_empty(), "left behind: {:?}", listing(dir.path()));
 
     // A failed rewrite keeps the committed file as it was.
     let good = completed("t1", 1.9, 2.5, 3.0);
-    layout::write_task_result(&path, &good, &provenance(), PARAMS).unwrap();
-    assert!(layout::write_task_result(&path, &bad, &provenance(), PARAMS).is_err());
-    same(&layout::read_task_result(&path).unwrap().0, &good);
+    kappa_store::write_task_result(&path, &good, &provenance(), PARAMS).unwrap();
+    assert!(kappa_store::write_task_result(&path, &bad, &provenance(), PARAMS).is_err());
+    same(&kappa_store::read_task_result(&path).unwrap().0, &good);
     assert_eq!(listing(dir.path()), vec!["tasks/t1/result.h5"]);
 }
 
@@ -650,16 +651,16 @@ fn h5py_reads_the_documented_layout() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let result = layout::result_path(dir.path(), "t1");
+    let result = paths::result_path(dir.path(), "t1");
     let stored = StoredResult {
         result: completed("t1", 1.9, 2.5, f64::NAN),
         provenance: provenance(),
         seed: 3,
         params_json: PARAMS.into(),
     };
-    layout::write_stored_result(&result, &stored).unwrap();
-    let summary = layout::summary_path(dir.path());
-    layout::write_summary(&summary, &sweep_results(), &provenance()).unwrap();
+    kappa_store::write_stored_result(&result, &stored).unwrap();
+    let summary = paths::summary_path(dir.path());
+    kappa_store::write_summary(&summary, &sweep_results(), &provenance()).unwrap();
     let out = Command::new("python3").arg("-c").arg(H5PY_CHECK).arg(&result).arg(&summary).output().unwrap();
     assert!(
         out.status.success(),
@@ -673,7 +674,7 @@ fn h5py_reads_the_documented_layout() {
 #[test]
 fn summary_with_further_axes_failures_and_missing_results() {
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::summary_path(dir.path());
+    let path = paths::summary_path(dir.path());
     let mut input = Vec::new();
     for (p, phi) in [0.86, 0.88].into_iter().enumerate() {
         for (i, w) in [1.0, 2.0, 3.0, 4.0].into_iter().enumerate() {
@@ -688,8 +689,8 @@ fn summary_with_further_axes_failures_and_missing_results() {
     let mut agg = aggregate("dead", 5.0, &["x0", "x1"]);
     agg.axes.insert("system.phi".into(), 0.9);
     input.push((agg, vec![failed("x0", 5.0), failed("x1", 5.0)]));
-    let written = layout::write_summary(&path, &input, &provenance()).unwrap();
-    let (back, _) = layout::read_summary(&path).unwrap();
+    let written = kappa_store::write_summary(&path, &input, &provenance()).unwrap();
+    let (back, _) = kappa_store::read_summary(&path).unwrap();
     same(&back, &written);
 
     let a = &written.points[0];
@@ -770,10 +771,10 @@ fn the_readme_h5py_example_runs() {
                 seed: 0,
                 params_json: "{}".into(),
             };
-            layout::write_stored_result(layout::result_path(&root, &r.task_id), &stored).unwrap();
+            kappa_store::write_stored_result(paths::result_path(&root, &r.task_id), &stored).unwrap();
         }
     }
-    layout::write_summary(layout::summary_path(&root), &input, &provenance()).unwrap();
+    kappa_store::write_summary(paths::summary_path(&root), &input, &provenance()).unwrap();
     let out = Command::new("python3").arg("-c").arg(README_EXAMPLE).current_dir(dir.path()).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -803,7 +804,7 @@ fn ensemble(values: &[(f64, &[f64])]) -> Vec<(AggregateTask, Vec<TaskResult>)> {
         .collect()
 }
 
-/// The conventions of the one ensemble summary (`kappa_sweep::aggregate`), pinned on a
+/// The conventions of the one ensemble summary (`kappa_store::summary`), pinned on a
 /// hand-computed example and read back from `summary.h5`: mean and sample std (divisor
 /// n - 1) per point, the Student-t 95% half-width, and the trend of the means weighted by
 /// `1 / sem^2`, each std floored at the series' median std (a point of one configuration
@@ -814,9 +815,9 @@ fn summary_conventions_on_a_hand_computed_example() {
     let values: [(f64, &[f64]); 4] = [(1.0, &[2.0, 2.2, 2.4]), (2.0, &[2.9, 3.1]), (3.0, &[4.1]), (4.0, &[4.8, 5.2])];
     let input = ensemble(&values);
     let dir = tempfile::tempdir().unwrap();
-    let path = layout::summary_path(dir.path());
-    let written = layout::write_summary(&path, &input, &provenance()).unwrap();
-    let (s, _) = layout::read_summary(&path).unwrap();
+    let path = paths::summary_path(dir.path());
+    let written = kappa_store::write_summary(&path, &input, &provenance()).unwrap();
+    let (s, _) = kappa_store::read_summary(&path).unwrap();
     same(&s, &written);
 
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
@@ -894,7 +895,7 @@ fn spreads_at_a_bound_do_not_set_the_trend_weights() {
     ];
     let input = ensemble(&values);
     let refs: Vec<(&AggregateTask, Vec<&TaskResult>)> = input.iter().map(|(a, rs)| (a, rs.iter().collect())).collect();
-    let s = kappa_sweep::aggregate::summarize_points(&refs);
+    let s = kappa_store::summarize_points(&refs);
     let t = &s.plain_trend("exact").unwrap().kappa;
     assert!(t.weighted && t.is_fitted() && t.points == 4, "{t:?}");
     let slope = (-1.5 * 1.2 - 0.5 * 0.7 + 0.5 * 1e-7 + 1.5 * 1e-7) / 5.0;

@@ -9,9 +9,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::layout::{self, LayoutError, PACKINGS_DIR};
-use crate::resolve;
-use crate::schema::{Packing, SoundSpeed, System, Units};
+use kappa_store::LayoutError;
+use kappa_store::paths::PACKINGS_DIR;
+use kappa_sweep::resolve;
+use kappa_sweep::schema::{Packing, SoundSpeed, System, Units};
 
 /// Largest relative difference between the stored and the re-measured relaxed `c_d` accepted
 /// as the same measurement (round-off of a FIRE minimization that takes another path).
@@ -95,7 +96,7 @@ fn stored_params(path: &Path, params_json: &str) -> Result<(System, Packing, Uni
 
 /// Adds the affine moduli to the packing file `path` if it lacks them.
 pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
-    let (mut packing, provenance, params_json) = layout::read_packing(path)?;
+    let (mut packing, provenance, params_json) = kappa_store::read_packing(path)?;
     if packing.units.affine.is_some() {
         return Ok(Added::Present);
     }
@@ -125,12 +126,12 @@ pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
     packing.units.affine_added = Some(format!(
         "added by `kappa moduli --add-affine` (kappa {}{}) at unix time {:.0}; the relaxed c_d re-measured on the regenerated box differs from the stored one by {drift:.2e} (relative)",
         env!("CARGO_PKG_VERSION"),
-        crate::run::git_commit().map(|c| format!(", commit {c}")).unwrap_or_default(),
+        crate::context::git_commit().map(|c| format!(", commit {c}")).unwrap_or_default(),
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0.0, |d| d.as_secs_f64()),
     ));
-    layout::write_packing(path, &packing, &provenance, &params_json)?;
+    kappa_store::write_packing(path, &packing, &provenance, &params_json)?;
     Ok(Added::Stored {
         c_d: affine.c_d,
         relaxed: stored,
@@ -142,12 +143,12 @@ pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
 /// file `path` if it lacks them (measured on its stored state with its stored force field,
 /// as `[units] annulus` would have in the packing stage).
 pub fn add_annulus(path: &Path, inflate: f64) -> Result<Added, BackfillError> {
-    let (mut packing, provenance, params_json) = layout::read_packing(path)?;
+    let (mut packing, provenance, params_json) = kappa_store::read_packing(path)?;
     if packing.units.annulus.is_some() {
         return Ok(Added::Present);
     }
     let (system, packing_params, units) = stored_params(path, &params_json)?;
-    let task = crate::expand::PackingTask {
+    let task = kappa_sweep::expand::PackingTask {
         id: packing.id.clone(),
         moduli_id: String::new(),
         seed: packing.seed,
@@ -161,7 +162,7 @@ pub fn add_annulus(path: &Path, inflate: f64) -> Result<Added, BackfillError> {
     };
     let a = resolve::annulus_units(&task, &packing.state, packing.dt_max).map_err(|source| BackfillError::Moduli { file: path.to_owned(), source })?;
     packing.units.annulus = Some(a);
-    layout::write_packing(path, &packing, &provenance, &params_json)?;
+    kappa_store::write_packing(path, &packing, &provenance, &params_json)?;
     Ok(Added::Stored {
         c_d: a.c_d,
         relaxed: packing.units.c_d,
