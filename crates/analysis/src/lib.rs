@@ -18,6 +18,7 @@
 //! - [`profile`]: band binning, radial/azimuthal projection, streaming lock-in.
 //! - [`theory`]: complex Bessel functions and the three models (elastic, closed form, exact BVP).
 //! - [`fit`]: Levenberg–Marquardt multi-start fits of `(kappa, gamma0)`.
+//! - [`record`]: one model's fit as a task records it, with the `[analysis]` settings.
 //! - [`ensemble`]: per-`omega` statistics over configurations and linear trends.
 
 // `!(x > 0.0)` is deliberate throughout: it rejects NaN along with the out-of-range values.
@@ -29,6 +30,7 @@ pub mod error;
 pub mod fit;
 mod linalg;
 pub mod profile;
+pub mod record;
 pub mod theory;
 pub mod wavenumber;
 
@@ -38,6 +40,7 @@ pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOp
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder, measure_profiles, whole_period_samples,
 };
+pub use record::{FitRecord, FitSettings, fit_model};
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;
 pub use theory::{ModelKind, ModelParams, TheoryProfile, theory_profile};

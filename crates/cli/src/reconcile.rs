@@ -29,6 +29,9 @@ pub struct ReconcileArgs {
 pub fn run(a: &ReconcileArgs) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.stores[0].join("reconcile"));
     let stores: Vec<&std::path::Path> = a.stores.iter().map(PathBuf::as_path).collect();
+    for dir in &stores {
+        kappa_runner::plan::ensure_plans(dir).fail(Failure::Compute, format!("reading the sweeps kept in {}", dir.display()))?;
+    }
     let r = progress::with_spinner("refitting the stores' profiles and scanning s", || {
         kappa_report::write_reconciliation(&stores, &out)
     })

@@ -818,6 +818,9 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<()> {
         None => dir.join("report"),
         Some(u) => dir.join(format!("report-{}", u.name().replace(':', "-"))),
     });
+    // A store kept before sweep plans existed gets them from its sweep texts (the report reads
+    // the plans only).
+    kappa_runner::plan::ensure_plans(&dir).fail(Failure::Compute, format!("reading the sweeps kept in {}", dir.display()))?;
     let summary = crate::progress::with_spinner("writing the report", || kappa_report::write_report_in(&dir, &out, args.units))
         .fail(Failure::Compute, format!("writing the report of {}", dir.display()))?;
     output::print_line(&format!(

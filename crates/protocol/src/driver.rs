@@ -16,13 +16,13 @@
 
 use std::f64::consts::PI;
 
-use kappa_analysis::{BandSpec, DeltaMode, EpsMode, FitOptions, IdMap, LockInParams, ModelKind, ProfileBuilder};
+use kappa_analysis::{BandSpec, IdMap, LockInParams, ModelKind, ProfileBuilder};
 use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads, minimize};
 use serde::{Deserialize, Serialize};
 
 use crate::params::ProtocolParams;
 use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
-use crate::records::{FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+use crate::records::{FireSummary, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use crate::stepping::{Stepping, Watch, advance};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused (and the
@@ -62,6 +62,17 @@ pub struct TaskSpec {
     pub fire: FireParams,
     /// Steps between checkpoints inside drives.
     pub checkpoint_every: u64,
+}
+
+impl TaskSpec {
+    /// The `[analysis]` settings its fits are made with.
+    pub fn fit_settings(&self) -> kappa_analysis::FitSettings {
+        kappa_analysis::FitSettings {
+            eps: self.eps,
+            fit_eps: self.fit_eps,
+            free_deltas: self.free_deltas,
+        }
+    }
 }
 
 /// Errors that stop the driver itself (as opposed to a task that fails, which is a result).
@@ -845,7 +856,7 @@ impl TaskRunner {
         {
             let data = profiles.radial_data();
             for name in &self.ckpt.spec.models {
-                let fit = fit_model(&data, name, &self.ckpt.spec);
+                let fit = kappa_analysis::fit_model(&data, name, self.ckpt.spec.omega, &self.ckpt.spec.fit_settings());
                 if !fit.converged {
                     result.flags.push(Flag::FitNotConverged {
                         model: name.clone(),
@@ -857,65 +868,6 @@ impl TaskRunner {
         }
         result
     }
-}
-
-/// The fit options of a task's fits: `model` at `omega`, `eps` fixed or fitted, the boundary
-/// values from the first band or fitted (the `[analysis]` choices).
-pub fn fit_options(model: ModelKind, omega: f64, eps: f64, fit_eps: bool, free_deltas: bool) -> FitOptions {
-    let mut opts = FitOptions::new(omega);
-    opts.model = model;
-    opts.eps = if fit_eps { EpsMode::Free(eps) } else { EpsMode::Fixed(eps) };
-    opts.deltas = if free_deltas { DeltaMode::Free } else { DeltaMode::FirstBand };
-    opts
-}
-
-/// Fits one model to a radial profile, never failing: a failure is a record with NaN values
-/// and the error in its notes.
-pub fn fit_model(data: &kappa_analysis::ProfileData, model: &str, spec: &TaskSpec) -> FitRecord {
-    let mut rec = FitRecord {
-        model: model.to_owned(),
-        kappa: f64::NAN,
-        gamma0: f64::NAN,
-        kappa_err: f64::NAN,
-        gamma0_err: f64::NAN,
-        eps: spec.eps,
-        delta1: f64::NAN,
-        delta2: f64::NAN,
-        chi_in: data.chi.first().copied().unwrap_or(f64::NAN),
-        chi2_dof: f64::NAN,
-        dof: 0,
-        converged: false,
-        notes: Vec::new(),
-    };
-    let kind = match model.parse::<ModelKind>() {
-        Ok(k) => k,
-        Err(_) => {
-            rec.notes.push(format!("unknown model `{model}`"));
-            return rec;
-        }
-    };
-    let opts = fit_options(kind, spec.omega, spec.eps, spec.fit_eps, spec.free_deltas);
-    match kappa_analysis::fit_profile(data, &opts) {
-        Ok(f) => {
-            rec.kappa = f.kappa;
-            rec.gamma0 = f.gamma0;
-            rec.kappa_err = f.kappa_err;
-            rec.gamma0_err = f.gamma0_err;
-            rec.eps = f.params.eps;
-            rec.delta1 = f.params.delta1;
-            rec.delta2 = f.params.delta2;
-            rec.chi_in = f.params.chi_in;
-            rec.chi2_dof = f.chi2_dof;
-            rec.dof = f.dof as u64;
-            rec.converged = f.converged();
-            if !matches!(f.convergence, kappa_analysis::Convergence::Converged) {
-                rec.notes.push(format!("{:?}", f.convergence));
-            }
-            rec.notes.extend(f.flags.iter().map(|fl| format!("{fl:?}")));
-        }
-        Err(e) => rec.notes.push(e.to_string()),
-    }
-    rec
 }
 
 /// Running figures of the inner wall over one period.

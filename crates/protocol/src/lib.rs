@@ -17,7 +17,7 @@ pub mod phase;
 pub mod records;
 pub mod stepping;
 
-pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing, fit_options};
+pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing};
 pub use params::{ProtocolParams, ProtocolParamsError};
 pub use phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError, fail, next};
 pub use records::{FitRecord, ProfileRecord, TaskResult};

@@ -195,36 +195,8 @@ pub struct StationarityRecord {
     pub fire: FireSummary,
 }
 
-/// A fit of one theory model to the radial profile.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FitRecord {
-    /// `"exact"` or `"closed"`.
-    pub model: String,
-    /// Screening parameter `kappa` (NaN when the fit failed).
-    pub kappa: f64,
-    /// Dissipation prefactor `gamma0`.
-    pub gamma0: f64,
-    /// Standard error of `kappa`.
-    pub kappa_err: f64,
-    /// Standard error of `gamma0`.
-    pub gamma0_err: f64,
-    /// Exponent `eps` used (or fitted).
-    pub eps: f64,
-    /// Boundary value `delta1` \[r_out\].
-    pub delta1: f64,
-    /// Boundary value `delta2` \[r_out\].
-    pub delta2: f64,
-    /// Inner boundary `chi_in`.
-    pub chi_in: f64,
-    /// `chi^2 / dof`.
-    pub chi2_dof: f64,
-    /// Degrees of freedom.
-    pub dof: u64,
-    /// Whether the fit converged with nothing flagged.
-    pub converged: bool,
-    /// The fit's flags and errors, as text.
-    pub notes: Vec<String>,
-}
+/// A fit of one theory model to the radial profile (kept by the analysis, which makes it).
+pub use kappa_analysis::FitRecord;
 
 /// Everything a finished (or failed) task produced.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

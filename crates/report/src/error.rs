@@ -17,6 +17,12 @@ pub enum ReportError {
         /// The store's `sweeps` directory.
         path: PathBuf,
     },
+    /// A stored sweep without its plan (kept by a kappa from before plans).
+    #[error("{path} is missing: the store was written before sweep plans existed; `kappa status` or `kappa report` on it adds them")]
+    NoPlan {
+        /// The plan file expected.
+        path: PathBuf,
+    },
     /// A stored sweep file that no longer validates.
     #[error("the stored sweep file {path} does not load: {message}")]
     Sweep {

@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use kappa_protocol::{Flag, Outcome};
-use kappa_runner::store::JobStatus;
+use kappa_store::index::JobStatus;
+use kappa_store::records::{Flag, Outcome};
 
 use crate::store::{StoreContents, TaskState};
 

@@ -217,7 +217,8 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         } else {
             ""
         }
-    ) + &relabel.as_ref().map(units::Relabel::sentence).unwrap_or_default();
+    ) + store.summary_note.as_deref().unwrap_or_default()
+        + &relabel.as_ref().map(units::Relabel::sentence).unwrap_or_default();
     let section = |title: &str, intro: &str, table, csv: Option<&str>| Section {
         title: title.into(),
         intro: intro.into(),

@@ -3,7 +3,7 @@
 //! components against the radial fundamental.
 
 use kappa_analysis::{ModelKind, ModelParams, even_chi, theory_profile};
-use kappa_protocol::records::{BandSeries, FitRecord};
+use kappa_store::records::{BandSeries, FitRecord};
 use {
     kappa_analysis::{Stat, Trend},
     kappa_store::{Summary, TrendSeries},
@@ -280,9 +280,9 @@ struct Component {
     number: &'static str,
     title: &'static str,
     /// The compared series of a profile record.
-    series: fn(&kappa_protocol::ProfileRecord) -> &BandSeries,
+    series: fn(&kappa_store::records::ProfileRecord) -> &BandSeries,
     /// The amplitude ratio the task recorded for it.
-    ratio: fn(&kappa_protocol::TaskResult) -> f64,
+    ratio: fn(&kappa_store::records::TaskResult) -> f64,
     /// Its name in legends: `g_ω (azimuthal)` is `("azimuthal", "ω")`.
     name: (&'static str, &'static str),
     style: (Colour, Marker),

@@ -1,16 +1,15 @@
-//! What a report reads from a result store: the sweep files the store ran, their merged task
-//! graph, the results present, and the index's word on the tasks without a result (pending,
-//! running, interrupted). A store whose sweep is still running is read as it stands.
+//! What a report reads from a result store: the sweeps the store ran (their text and the
+//! plans the runner kept of them: packings, tasks, points), the results present, the index's
+//! word on the tasks without a result (pending, running, interrupted), and `summary.h5`. A
+//! store whose sweep is still running is read as it stands.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use kappa_protocol::Outcome;
-use kappa_runner::store::{IndexEntry, JobKind, JobStatus, Store};
-use kappa_sweep::validate::{LoadedSweep, parse};
-use kappa_sweep::{ProtocolTask, TaskGraph, expand};
-use {kappa_runner::run::collect_results, kappa_store::StoredResult};
-use {kappa_runner::run::summarize_sweep, kappa_store::Summary};
+use kappa_store::index::{IndexEntry, JobKind, JobStatus, read_index};
+use kappa_store::plan::{PlannedPacking, PlannedTask, SweepPlan, read_plan, sweep_names, sweep_text_path};
+use kappa_store::records::{Outcome, TaskResult};
+use kappa_store::{AggregateTask, StoredResult, Summary, paths, read_stored_result, read_summary, summarize_points};
 
 use crate::error::ReportError;
 
@@ -35,8 +34,8 @@ pub enum TaskState {
 /// One task of the merged graph with its state.
 #[derive(Debug, Clone)]
 pub struct TaskEntry {
-    /// The task.
-    pub task: ProtocolTask,
+    /// The task, as its sweep's plan has it.
+    pub task: PlannedTask,
     /// Its state.
     pub state: TaskState,
 }
@@ -84,8 +83,8 @@ pub struct SweepSource {
 pub struct StoreContents {
     /// The sweep files, in file-name order.
     pub sweeps: Vec<SweepSource>,
-    /// The merged task graph.
-    pub graph: TaskGraph,
+    /// The sweeps' packings, tasks and points, merged.
+    pub graph: Graph,
     /// Every task, in graph order.
     pub tasks: Vec<TaskEntry>,
     /// Packings in the graph.
@@ -94,6 +93,32 @@ pub struct StoreContents {
     pub packings_done: usize,
     /// Per-point statistics and trends over the completed tasks.
     pub summary: Summary,
+    /// Why these statistics differ from `summary.h5`'s (it was written before some of the
+    /// results present, or from others); `None` when they agree or there is none.
+    pub summary_note: Option<String>,
+}
+
+/// The packings, tasks and points of every sweep of a store, each once.
+#[derive(Debug, Clone, Default)]
+pub struct Graph {
+    /// Packings.
+    pub packings: Vec<PlannedPacking>,
+    /// Protocol tasks.
+    pub tasks: Vec<PlannedTask>,
+    /// Points (omega and further axes) with their member tasks.
+    pub aggregates: Vec<AggregateTask>,
+}
+
+impl Graph {
+    /// The summary of the results present ([`summarize_points`], the runner's computation).
+    pub fn summarize(&self, results: &BTreeMap<String, StoredResult>) -> Summary {
+        let points: Vec<(&AggregateTask, Vec<&TaskResult>)> = self
+            .aggregates
+            .iter()
+            .map(|agg| (agg, agg.members.iter().filter_map(|id| results.get(id)).map(|r| &r.result).collect()))
+            .collect();
+        summarize_points(&points)
+    }
 }
 
 impl StoreContents {
@@ -123,22 +148,47 @@ fn store_err(path: &Path) -> impl Fn(String) -> ReportError + '_ {
     }
 }
 
-fn merge(into: &mut TaskGraph, g: TaskGraph) {
-    for p in g.packings {
+fn merge(into: &mut Graph, plan: SweepPlan) {
+    for p in plan.packings {
         if !into.packings.iter().any(|q| q.id == p.id) {
             into.packings.push(p);
         }
     }
-    for t in g.tasks {
+    for t in plan.tasks {
         if !into.tasks.iter().any(|q| q.id == t.id) {
             into.tasks.push(t);
         }
     }
-    for a in g.aggregates {
+    for a in plan.aggregates {
         if !into.aggregates.iter().any(|q| q.id == a.id) {
             into.aggregates.push(a);
         }
     }
+}
+
+/// Where the statistics of `ours` differ from those `summary.h5` holds for the same points.
+fn disagreement(results: &Path, ours: &Summary) -> Option<String> {
+    let path = paths::summary_path(results);
+    if !path.is_file() {
+        return None;
+    }
+    let stored = match read_summary(&path) {
+        Ok((s, _)) => s,
+        Err(e) => return Some(format!(" summary.h5 could not be read ({e}); the statistics here are of the results present.")),
+    };
+    // The members counted and the statistics of kappa and gamma0 (what every summary.h5 holds).
+    let key = |p: &kappa_store::PointSummary| {
+        let stats: Vec<_> = p.models.iter().map(|(m, s)| (m, s.kappa, s.gamma0)).collect();
+        format!("{:?}", (&p.done_ids, &p.failed_ids, stats))
+    };
+    let differ = stored
+        .points
+        .iter()
+        .filter(|s| ours.points.iter().find(|p| p.id == s.id).is_none_or(|p| key(p) != key(s)))
+        .count();
+    (differ > 0).then(|| {
+        format!(" summary.h5 disagrees at {differ} of its {} points (written before some of the results present, or from others); the statistics here are of the results present.", stored.points.len())
+    })
 }
 
 /// Reads a result store (it must exist; nothing is created or changed in it).
@@ -146,56 +196,53 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
     if !results.join("kappa-store.json").is_file() {
         return Err(ReportError::NotAStore { path: results.to_owned() });
     }
-    let sweeps_dir = results.join("sweeps");
-    let mut files: Vec<PathBuf> = match std::fs::read_dir(&sweeps_dir) {
-        Ok(rd) => rd
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-            .collect(),
-        Err(_) => Vec::new(),
-    };
-    files.sort();
-    if files.is_empty() {
-        return Err(ReportError::NoSweep { path: sweeps_dir });
+    let names = sweep_names(results);
+    if names.is_empty() {
+        return Err(ReportError::NoSweep {
+            path: results.join(kappa_store::plan::SWEEPS_DIR),
+        });
     }
     let mut sweeps = Vec::new();
-    let mut loaded: Vec<LoadedSweep> = Vec::new();
-    for path in &files {
-        let text = std::fs::read_to_string(path).map_err(|e| ReportError::Store {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let l = parse(Path::new(&name), &text).map_err(|e| ReportError::Sweep {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
+    let mut graph = Graph::default();
+    for name in &names {
+        let path = sweep_text_path(results, name);
+        let text = std::fs::read_to_string(&path).map_err(|e| store_err(&path)(e.to_string()))?;
+        let plan = read_plan(results, name)
+            .map_err(|message| ReportError::Sweep { path: path.clone(), message })?
+            .ok_or_else(|| ReportError::NoPlan {
+                path: kappa_store::plan::plan_path(results, name),
+            })?;
         sweeps.push(SweepSource {
-            relative_path: format!("sweeps/{name}"),
-            name: l.name(),
+            relative_path: format!("{}/{name}.toml", kappa_store::plan::SWEEPS_DIR),
+            name: name.clone(),
             text,
         });
-        loaded.push(l);
+        merge(&mut graph, plan);
     }
-    let mut graph = TaskGraph {
-        packings: Vec::new(),
-        tasks: Vec::new(),
-        aggregates: Vec::new(),
-    };
     let mut results_by_id: BTreeMap<String, StoredResult> = BTreeMap::new();
-    for l in &loaded {
-        let g = expand(l).map_err(|e| ReportError::Sweep {
-            path: PathBuf::from(&l.path),
-            message: e.to_string(),
-        })?;
-        merge(&mut graph, g);
-        results_by_id.extend(collect_results(l, results).map_err(|e| store_err(results)(e.to_string()))?);
+    let mut unreadable: BTreeMap<String, String> = BTreeMap::new();
+    for t in &graph.tasks {
+        let path = paths::result_path(results, &t.id);
+        if !path.is_file() {
+            continue;
+        }
+        match read_stored_result(&path) {
+            Ok(r) if r.result.task_id == t.id => {
+                results_by_id.insert(t.id.clone(), r);
+            }
+            Ok(r) => {
+                unreadable.insert(t.id.clone(), format!("{} holds the result of task {}", path.display(), r.result.task_id));
+            }
+            Err(e) => {
+                unreadable.insert(t.id.clone(), e.to_string());
+            }
+        }
     }
     // Points are ordered by omega (then further axes) whatever the sweep files' order.
     graph
         .aggregates
         .sort_by(|a, b| a.omega.total_cmp(&b.omega).then_with(|| format!("{:?}", a.axes).cmp(&format!("{:?}", b.axes))));
-    let index: BTreeMap<String, IndexEntry> = Store::open(results).and_then(|s| s.index()).map_err(|e| store_err(results)(e.to_string()))?;
+    let index: BTreeMap<String, IndexEntry> = read_index(results).map_err(store_err(results))?;
     let tasks = graph
         .tasks
         .iter()
@@ -208,7 +255,7 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
                     TaskState::Missing {
                         status: e.map(|e| e.status),
                         phase: e.map(|e| e.phase.clone()),
-                        error: e.and_then(|e| e.error.clone()),
+                        error: unreadable.get(&t.id).cloned().or_else(|| e.and_then(|e| e.error.clone())),
                     }
                 }
             };
@@ -220,12 +267,14 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
         .iter()
         .filter(|p| index.get(&p.id).is_some_and(|e| e.kind == JobKind::Packing && e.status == JobStatus::Done))
         .count();
-    let summary = summarize_sweep(&graph, &results_by_id);
+    let summary = graph.summarize(&results_by_id);
+    let summary_note = disagreement(results, &summary);
     Ok(StoreContents {
         sweeps,
         packings: graph.packings.len(),
         packings_done,
         summary,
+        summary_note,
         tasks,
         graph,
     })

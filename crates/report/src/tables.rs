@@ -217,7 +217,7 @@ pub fn tasks_table(store: &StoreContents) -> Table {
                 None => "missing".into(),
             },
         };
-        let fit = |model: &str, f: fn(&kappa_protocol::FitRecord) -> f64, d: usize| {
+        let fit = |model: &str, f: fn(&kappa_store::records::FitRecord) -> f64, d: usize| {
             e.done()
                 .and_then(|r| r.result.fits.iter().find(|x| x.model == model))
                 .map(|x| fixed(f(x), d))

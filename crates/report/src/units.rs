@@ -12,14 +12,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::str::FromStr;
 
-use kappa_protocol::FitRecord;
-use kappa_protocol::Flag;
-use kappa_protocol::driver::fit_model;
-use kappa_runner::run::summarize_sweep;
+use kappa_analysis::fit_model;
 use kappa_store::StoredResult;
+use kappa_store::plan::PlannedTask;
+use kappa_store::records::{FitRecord, Flag};
 use kappa_store::{UnitsRecord, paths::packing_path, read_packing};
-use kappa_sweep::resolve::task_spec;
-use kappa_sweep::schema::{Execution, SoundSpeed};
 
 use crate::error::ReportError;
 use crate::store::{StoreContents, TaskState};
@@ -85,12 +82,13 @@ impl ReportUnits {
         }
     }
 
-    /// The sweep's convention this unit takes from each packing (`None` for a fixed scale).
-    fn convention(self) -> Option<SoundSpeed> {
+    /// The `c_d` this unit takes from a packing's moduli (`None` when the packing does not
+    /// hold it, and for a fixed scale, which takes none).
+    fn c_d_of(self, u: &UnitsRecord) -> Option<f64> {
         match self {
-            Self::Relaxed => Some(SoundSpeed::Relaxed),
-            Self::Affine => Some(SoundSpeed::Affine),
-            Self::Annulus => Some(SoundSpeed::Annulus),
+            Self::Relaxed => u.relaxed_c_d(),
+            Self::Affine => u.affine_c_d(),
+            Self::Annulus => u.annulus_c_d(),
             Self::Scale(_) => None,
         }
     }
@@ -159,9 +157,9 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
     for t in &store.tasks {
         let Some(r) = t.result() else { continue };
         let used = r.result.c_d;
-        let new = match units.convention() {
-            None => units.scale() * used,
-            Some(convention) => {
+        let new = match units {
+            ReportUnits::Scale(_) => units.scale() * used,
+            _ => {
                 let u = packings.get(&t.task.packing_id).ok_or_else(|| {
                     err(format!(
                         "task {} ({}): its packing {} is not in the store",
@@ -170,7 +168,7 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
                         t.task.packing_id
                     ))
                 })?;
-                kappa_sweep::resolve::c_d_for(u, convention).map_err(|_| {
+                units.c_d_of(u).ok_or_else(|| {
                     err(format!(
                         "task {} ({}): packing {} holds no {} moduli ({})",
                         t.task.id,
@@ -230,13 +228,13 @@ pub fn relabel(store: &mut StoreContents, results_dir: &Path, units: ReportUnits
             results.insert(task.id.clone(), (**r).clone());
         }
     }
-    store.summary = summarize_sweep(&store.graph, &results);
+    store.summary = store.graph.summarize(&results);
     Ok(Relabel { units, points })
 }
 
 /// `r` relabelled to `omega = factor omega_stored` with its fits (and their flags) redone
 /// there.
-fn refit(task: &kappa_sweep::ProtocolTask, r: &mut StoredResult, omega: f64, factor: f64) {
+fn refit(task: &PlannedTask, r: &mut StoredResult, omega: f64, factor: f64) {
     let res = &mut r.result;
     let c_d = res.c_d / factor;
     res.c_d = c_d;
@@ -246,10 +244,8 @@ fn refit(task: &kappa_sweep::ProtocolTask, r: &mut StoredResult, omega: f64, fac
     if res.fits.is_empty() {
         return;
     }
-    let mut spec = task_spec(task, c_d, res.dt, &Execution::default());
-    spec.omega = omega;
     let data = profiles.radial_data();
-    let fits: Vec<FitRecord> = res.fits.iter().map(|f| fit_model(&data, &f.model, &spec)).collect();
+    let fits: Vec<FitRecord> = res.fits.iter().map(|f| fit_model(&data, &f.model, omega, &task.fit)).collect();
     res.flags.retain(|f| !matches!(f, Flag::FitNotConverged { .. }));
     for f in &fits {
         if !f.converged {

@@ -201,11 +201,11 @@ pub fn compute(store: &StoreContents) -> Vec<TaskWavenumber> {
     }
     jobs.par_iter()
         .map(|(t, data, weights, model)| {
-            let a = &t.task.params.analysis;
+            let a = &t.task.fit;
             let (bounded, fit) = match model.parse::<ModelKind>() {
                 Err(_) => (Err(format!("unknown model `{model}`")), Err(format!("unknown model `{model}`"))),
                 Ok(kind) => {
-                    let opts = kappa_protocol::fit_options(kind, t.task.omega, a.eps, a.fit_eps, a.free_deltas);
+                    let opts = a.options(kind, t.task.omega);
                     (
                         fit_profile(data, &opts).map_err(|e| e.to_string()),
                         fit_wavenumber(data, &opts).map_err(|e| e.to_string()),

@@ -10,12 +10,14 @@
 //! - [`context`]: the options, events and context every job shares.
 //! - [`job`]: one packing or one protocol task under its claim; [`sink`]: a running task's
 //!   checkpoints, progress and trajectory.
+//! - [`plan`]: each sweep's plan, what the report reads of it.
 //! - [`backfill`]: the affine and annulus moduli added to packings stored without them.
 
 pub mod backfill;
 pub mod context;
 pub mod job;
 pub mod persist;
+pub mod plan;
 pub mod run;
 pub mod sink;
 pub mod store;

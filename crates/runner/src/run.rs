@@ -65,7 +65,7 @@ pub const MAX_JOBS_PER_CORE: usize = 4;
 pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent) + Sync)) -> Result<RunSummary, RunError> {
     let graph = expand(loaded)?;
     let store = Store::open(&opts.results)?;
-    store_sweep_copy(loaded, &store)?;
+    store_sweep_copy(loaded, &graph, &store)?;
     let leaked = store.remove_leaked_temporaries();
     if leaked > 0 {
         on_event(RunEvent::Notice {
@@ -173,14 +173,19 @@ pub fn run(loaded: &LoadedSweep, opts: &RunOptions, on_event: &(dyn Fn(RunEvent)
     })
 }
 
-/// Keeps the sweep's text as `sweeps/<name>.toml` in the store (the name is one safe path
-/// component, and the path is checked to stay inside the store).
-pub fn store_sweep_copy(loaded: &LoadedSweep, store: &Store) -> Result<(), StoreError> {
-    let path = store.contained(&store.root().join("sweeps").join(format!("{}.toml", loaded.name())))?;
-    kappa_store::write_atomic(&path, loaded.text.as_bytes()).map_err(|e| StoreError::Corrupt {
-        path: path.clone(),
-        message: e.to_string(),
-    })
+/// Keeps the sweep's text as `sweeps/<name>.toml` in the store, and its plan (what the report
+/// reads) as `sweeps/<name>.plan.json` (the name is one safe path component, and the paths
+/// are checked to stay inside the store).
+pub fn store_sweep_copy(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store) -> Result<(), StoreError> {
+    let name = loaded.name();
+    let path = store.contained(&kappa_store::plan::sweep_text_path(store.root(), &name))?;
+    let corrupt = |path: &std::path::Path| {
+        let path = path.to_owned();
+        move |e: kappa_store::StoreError| StoreError::Corrupt { path, message: e.to_string() }
+    };
+    kappa_store::write_atomic(&path, loaded.text.as_bytes()).map_err(corrupt(&path))?;
+    let plan_path = store.contained(&kappa_store::plan::plan_path(store.root(), &name))?;
+    kappa_store::plan::write_plan(store.root(), &crate::plan::plan_of(&name, graph)).map_err(corrupt(&plan_path))
 }
 
 /// Adds a pending index entry for every job of `graph` the index does not know yet, and
@@ -253,6 +258,7 @@ pub fn register_jobs(graph: &TaskGraph, store: &Store) -> Result<(), StoreError>
 /// its job marked pending). For `kappa status`, which reads nothing else.
 /// Returns how many finished jobs' files predate checksums (read, but not verifiable).
 pub fn verify_index(store: &Store) -> Result<usize, RunError> {
+    crate::plan::ensure_plans(store.root())?;
     let index = store.index()?;
     if index.is_empty() {
         let mut files: Vec<PathBuf> = std::fs::read_dir(store.root().join("sweeps"))

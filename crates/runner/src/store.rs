@@ -20,7 +20,6 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 
 use kappa_store::STORE_FORMAT_VERSION;
-use kappa_store::paths::{PACKINGS_DIR, TASKS_DIR};
 
 /// Errors of the store.
 #[derive(Debug, thiserror::Error)]
@@ -106,59 +105,7 @@ pub struct Holder {
     pub slurm_job: Option<String>,
 }
 
-/// Kinds of job in the store.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum JobKind {
-    /// A packing and its moduli.
-    Packing,
-    /// A protocol task.
-    Task,
-}
-
-impl JobKind {
-    fn dir(self) -> &'static str {
-        match self {
-            JobKind::Packing => PACKINGS_DIR,
-            JobKind::Task => TASKS_DIR,
-        }
-    }
-}
-
-/// A job's status as recorded in the index.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum JobStatus {
-    /// Not started.
-    Pending,
-    /// Claimed and running (or stale, if its claim is no longer held).
-    Running,
-    /// Stopped at a checkpoint; resumes on the next run.
-    Interrupted,
-    /// Finished with a result.
-    Done,
-    /// Finished with a failure (its result says why).
-    Failed,
-}
-
-/// One line of the index.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IndexEntry {
-    /// Packing or task.
-    pub kind: JobKind,
-    /// Status.
-    pub status: JobStatus,
-    /// Human label (`seed 3, omega 1.9`).
-    pub label: String,
-    /// Current or last phase.
-    pub phase: String,
-    /// Number of flags raised.
-    pub flags: u32,
-    /// Last update [Unix seconds].
-    pub updated_unix: f64,
-    /// Last error, for failures.
-    pub error: Option<String>,
-}
+pub use kappa_store::index::{IndexEntry, JobKind, JobStatus};
 
 /// Directory of damaged files moved aside, under the results root.
 pub const QUARANTINE_DIR: &str = "quarantine";
@@ -410,7 +357,7 @@ impl Store {
     }
 
     fn index_path(&self) -> PathBuf {
-        self.root.join("index.json")
+        self.root.join(kappa_store::index::INDEX_FILE)
     }
 
     /// Reads the index (empty when absent). A damaged index is moved aside (a notice says

@@ -180,7 +180,7 @@ fn script(a: &PlannedArray, name: &str, opts: &SubmitOptions, dir: &Path, manife
 }
 
 fn index_entries(loaded: &LoadedSweep, graph: &TaskGraph, store: &Store) -> Result<(), SlurmError> {
-    run::store_sweep_copy(loaded, store)?;
+    run::store_sweep_copy(loaded, graph, store)?;
     run::register_jobs(graph, store)?;
     Ok(())
 }

@@ -8,20 +8,30 @@
 //! task ([`result_file`]), one `packing.h5` per prepared packing ([`packing_file`]) and one
 //! `summary.h5` ([`summary_file`]) with the per-point statistics and trends that
 //! [`summary::summarize_points`] computes; [`layout`] holds what the three files share
-//! (kinds, format, provenance, errors) and [`h5`] the typed HDF5 access under them.
+//! (kinds, format, provenance, errors) and [`h5`] the typed HDF5 access under them. The
+//! runner's [`index`] and each sweep's [`plan`] (what it asks of the store) are JSON beside
+//! them; [`records`] names the protocol's records the files hold.
 //! Trajectories ([`trajectory`]) are MCAP files with zstd chunks, one per segment of a run
 //! (a segment ends at each checkpoint, so a resumed run continues with a new segment and no
 //! frame is written twice).
 
 pub mod atomic;
 pub mod h5;
+pub mod index;
 pub mod layout;
 pub mod packing_file;
 pub mod paths;
+pub mod plan;
 pub mod result_file;
 pub mod summary;
 pub mod summary_file;
 pub mod trajectory;
+
+/// The records the store's files hold, as the protocol defines them.
+pub mod records {
+    pub use kappa_protocol::phase::{Failure, Flag, Outcome};
+    pub use kappa_protocol::records::*;
+}
 
 pub use atomic::{AtomicFile, write_atomic};
 pub use layout::{LayoutError, Provenance};

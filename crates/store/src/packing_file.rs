@@ -45,6 +45,23 @@ pub struct UnitsRecord {
     pub annulus: Option<AnnulusSummary>,
 }
 
+impl UnitsRecord {
+    /// The relaxed (measured) `c_d` \[length/time\]; `None` when `c_d` was given, not measured.
+    pub fn relaxed_c_d(&self) -> Option<f64> {
+        (self.source == "measured").then_some(self.c_d)
+    }
+
+    /// The affine moduli's `c_d`, when the packing holds them.
+    pub fn affine_c_d(&self) -> Option<f64> {
+        self.affine.map(|m| m.c_d)
+    }
+
+    /// The annulus' own static `c_d`, when the packing holds it.
+    pub fn annulus_c_d(&self) -> Option<f64> {
+        self.annulus.map(|a| a.c_d)
+    }
+}
+
 /// A prepared packing as stored in `packing.h5`: what every task of its seed starts from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PackingRecord {

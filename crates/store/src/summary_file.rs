@@ -216,8 +216,9 @@ pub fn read_summary(path: impl AsRef<Path>) -> Result<(Summary, Provenance), Lay
                 let stats = ModelStats {
                     kappa: read_stat(&mg, "kappa")?,
                     gamma0: read_stat(&mg, "gamma0")?,
-                    chi2_dof: mg.get_f64("chi2_dof")?,
-                    unconverged: mg.get_u64("unconverged")? as usize,
+                    // Summaries written before these existed read as unknown.
+                    chi2_dof: if mg.has_attr("chi2_dof") { mg.get_f64("chi2_dof")? } else { f64::NAN },
+                    unconverged: if mg.has_attr("unconverged") { mg.get_u64("unconverged")? as usize } else { 0 },
                 };
                 ms.insert(model.clone(), stats);
             }
@@ -234,7 +235,11 @@ pub fn read_summary(path: impl AsRef<Path>) -> Result<(Summary, Provenance), Lay
             member_ids,
             done_ids,
             failed_ids,
-            flags: g.get_json("flags_json")?,
+            flags: if g.has_attr("flags_json") {
+                g.get_json("flags_json")?
+            } else {
+                BTreeMap::new()
+            },
             models: ms,
             id,
         });

@@ -33,7 +33,7 @@ fn smoke_store() -> &'static Path {
     STORE.get_or_init(|| {
         let dir = scratch().join("smoke-store");
         let _ = std::fs::remove_dir_all(&dir);
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../workflows/smoke.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("workflows/smoke.toml");
         let text = std::fs::read_to_string(&path).expect("workflows/smoke.toml");
         let loaded = parse(Path::new("workflows/smoke.toml"), &text).expect("the smoke sweep validates");
         let opts = RunOptions {
@@ -139,7 +139,7 @@ fn report_md_is_pinned_for_the_smoke_store() {
         return;
     }
     let got = normalise(&std::fs::read_to_string(out.join("report.md")).unwrap());
-    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/report_smoke.md");
+    let expected_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/report/report_smoke.md");
     if std::env::var_os("KAPPA_UPDATE_SNAPSHOTS").is_some_and(|v| v == "1") {
         std::fs::write(&expected_path, &got).unwrap();
         eprintln!("updated {}", expected_path.display());
@@ -180,7 +180,7 @@ fn copy_dir(from: &Path, to: &Path) {
 }
 
 #[test]
-fn a_store_with_a_task_missing_says_so() {
+fn a_store_with_a_task_missing_says_so_and_that_summary_h5_disagrees() {
     let partial = out_dir("partial-store");
     copy_dir(smoke_store(), &partial);
     // The last task's result removed, as if it were still running.
@@ -195,8 +195,47 @@ fn a_store_with_a_task_missing_says_so() {
     assert_eq!(s.flags.get("missing"), Some(&1));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("Missing tasks (no result yet) (1)") && md.contains("1 missing"), "{md}");
+    // summary.h5 was written with the result now gone: the report says its statistics differ.
+    assert!(md.contains("summary.h5 disagrees at 1 of its 2 points"), "{md}");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("class=\"flags bad\""));
+}
+
+#[test]
+fn the_reports_statistics_are_those_of_summary_h5_on_a_finished_store() {
+    let contents = kappa_report::store::read_store(smoke_store()).unwrap();
+    assert_eq!(contents.summary_note, None);
+    let (stored, _) = kappa_store::read_summary(smoke_store().join("summary.h5")).unwrap();
+    for p in &stored.points {
+        let ours = contents
+            .summary
+            .points
+            .iter()
+            .find(|q| q.id == p.id)
+            .expect("every stored point is in the report");
+        assert_eq!(format!("{:?}", ours), format!("{:?}", p), "point {}", p.id);
+    }
+}
+
+#[test]
+fn a_store_kept_before_plans_is_refused_by_the_report_and_planned_again_by_the_runner() {
+    let old = out_dir("store-without-plans");
+    copy_dir(smoke_store(), &old);
+    let plan = old.join("sweeps/smoke.plan.json");
+    let written_by_the_run = std::fs::read_to_string(&plan).unwrap();
+    std::fs::remove_file(&plan).unwrap();
+    let err = kappa_report::write_report(&old, &old.join("report")).unwrap_err();
+    assert!(
+        err.to_string().contains("smoke.plan.json is missing") && err.to_string().contains("kappa status"),
+        "{err}"
+    );
+    let plans = kappa_runner::plan::ensure_plans(&old).unwrap();
+    assert_eq!(plans.len(), 1);
+    assert_eq!(
+        std::fs::read_to_string(&plan).unwrap(),
+        written_by_the_run,
+        "the plan made from the kept text is the run's"
+    );
 }
 
 #[test]
