@@ -33,7 +33,7 @@ impl FitSettings {
 /// A fit of one theory model to the radial profile.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FitRecord {
-    /// `"exact"` or `"closed"`.
+    /// The model's name ([`ModelKind::name`]: `"exact"`, `"closed"`), as stored.
     pub model: String,
     /// Screening parameter `kappa` (NaN when the fit failed).
     pub kappa: f64,
@@ -63,9 +63,9 @@ pub struct FitRecord {
 
 /// Fits one model to a radial profile at `omega`, never failing: a failure is a record with
 /// NaN values and the error in its notes.
-pub fn fit_model(data: &ProfileData, model: &str, omega: f64, settings: &FitSettings) -> FitRecord {
+pub fn fit_model(data: &ProfileData, model: ModelKind, omega: f64, settings: &FitSettings) -> FitRecord {
     let mut rec = FitRecord {
-        model: model.to_owned(),
+        model: model.name().to_owned(),
         kappa: f64::NAN,
         gamma0: f64::NAN,
         kappa_err: f64::NAN,
@@ -79,14 +79,7 @@ pub fn fit_model(data: &ProfileData, model: &str, omega: f64, settings: &FitSett
         converged: false,
         notes: Vec::new(),
     };
-    let kind = match model.parse::<ModelKind>() {
-        Ok(k) => k,
-        Err(_) => {
-            rec.notes.push(format!("unknown model `{model}`"));
-            return rec;
-        }
-    };
-    match fit_profile(data, &settings.options(kind, omega)) {
+    match fit_profile(data, &settings.options(model, omega)) {
         Ok(f) => {
             rec.kappa = f.kappa;
             rec.gamma0 = f.gamma0;

@@ -4,37 +4,19 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use kappa_analysis::{Convergence, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ModelKind, ProfileData, fit_profile};
 use serde::Serialize;
 
 use crate::exit::{Fail, Failure};
 use crate::{output, profile_csv};
 
-/// The models a fit can use.
-#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FitModel {
-    /// The paper's closed form (biased when gamma varies with chi: gamma0 about 0.7x too small).
-    Closed,
-    /// The exact boundary-value problem (the default).
-    Exact,
-}
-
-impl FitModel {
-    pub fn kind(self) -> ModelKind {
-        match self {
-            Self::Closed => ModelKind::Closed,
-            Self::Exact => ModelKind::Exact,
-        }
-    }
-}
-
 /// Fit options shared by `fit` and `analyze`.
 #[derive(Args, Debug, Clone)]
 pub struct FitFlags {
     /// Model fitted.
-    #[arg(long, value_enum, default_value_t = FitModel::Exact)]
-    pub model: FitModel,
+    #[arg(long, value_parser = crate::model_arg::fitted_model(), default_value = "exact")]
+    pub model: ModelKind,
     /// Fit delta1, delta2 too, instead of taking them from the first band (whose noise is then
     /// propagated into the errors).
     #[arg(long)]
@@ -52,7 +34,7 @@ impl FitFlags {
     /// The library's options at `omega`.
     pub fn options(&self, omega: f64, chi_in: Option<f64>) -> FitOptions {
         FitOptions {
-            model: self.model.kind(),
+            model: self.model,
             chi_in,
             deltas: if self.free_deltas { DeltaMode::Free } else { DeltaMode::FirstBand },
             eps: if self.free_eps { EpsMode::Free(self.eps) } else { EpsMode::Fixed(self.eps) },

@@ -18,6 +18,7 @@ mod fit;
 mod force_field;
 mod interop;
 mod lammps;
+mod model_arg;
 mod moduli;
 mod output;
 mod profile_csv;

@@ -9,27 +9,6 @@ use serde::Serialize;
 use crate::exit::{Fail, Failure, failure};
 use crate::output;
 
-/// The three models of SPEC §8.
-#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ModelArg {
-    /// Purely elastic: kappa = gamma0 = 0 (uses omega, chi_in, delta1, delta2 only).
-    Elastic,
-    /// The paper's closed form G J1(zeta) + H Y1(zeta) (exact only for eps = 0).
-    Closed,
-    /// The exact solution of the boundary-value problem with chi-dependent gamma.
-    Exact,
-}
-
-impl ModelArg {
-    pub fn kind(self) -> ModelKind {
-        match self {
-            Self::Elastic => ModelKind::Elastic,
-            Self::Closed => ModelKind::Closed,
-            Self::Exact => ModelKind::Exact,
-        }
-    }
-}
-
 /// Output format of tables.
 #[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
@@ -48,8 +27,8 @@ pub enum Format {
 #[command(group(clap::ArgGroup::new("points_or_chi").required(true).args(["chi", "points"])))]
 pub struct TheoryArgs {
     /// Model.
-    #[arg(long, value_enum, default_value_t = ModelArg::Exact)]
-    model: ModelArg,
+    #[arg(long, value_parser = crate::model_arg::any_model(), default_value = "exact")]
+    model: ModelKind,
     /// Dimensionless drive frequency omega = Omega t_c (> 0).
     #[arg(long, value_name = "W")]
     omega: f64,
@@ -105,7 +84,7 @@ const MAX_POINTS: usize = 100_000;
 
 /// Runs `kappa theory`.
 pub fn run(a: &TheoryArgs) -> anyhow::Result<()> {
-    let kind = a.model.kind();
+    let kind = a.model;
     let needed = |v: Option<f64>, flag: &str| match (v, kind) {
         (Some(v), _) => Ok(v),
         (None, ModelKind::Elastic) => Ok(0.0),

@@ -67,7 +67,7 @@ fn main() {
             ..ProtocolParams::default()
         },
         bands: 20,
-        models: vec!["closed".into()],
+        models: vec![kappa_analysis::ModelKind::Closed],
         eps: 0.5,
         fit_eps: false,
         free_deltas: false,

@@ -50,8 +50,8 @@ pub struct TaskSpec {
     pub protocol: ProtocolParams,
     /// Radial bands of the profiles.
     pub bands: usize,
-    /// Models fitted, headline first.
-    pub models: Vec<String>,
+    /// Models fitted, headline first (serialized as their names, as the strings they replaced).
+    pub models: Vec<ModelKind>,
     /// Exponent `eps` of `gamma(chi)`.
     pub eps: f64,
     /// Fit `eps` too.
@@ -405,9 +405,8 @@ impl TaskRunner {
         if spec.bands < 3 {
             return Err(invalid(format!("{} bands: at least 3", spec.bands)));
         }
-        for m in &spec.models {
-            m.parse::<ModelKind>()
-                .map_err(|_| invalid(format!("model `{m}`: expected `exact` or `closed`")))?;
+        if let Some(m) = spec.models.iter().find(|m| !m.is_fitted()) {
+            return Err(invalid(format!("model `{m}` is not fitted by tasks")));
         }
         let timing = Timing::new(&spec, packing.r_out)?;
         let mut sim_params = spec.sim.clone();
@@ -856,10 +855,10 @@ impl TaskRunner {
         {
             let data = profiles.radial_data();
             for name in &self.ckpt.spec.models {
-                let fit = kappa_analysis::fit_model(&data, name, self.ckpt.spec.omega, &self.ckpt.spec.fit_settings());
+                let fit = kappa_analysis::fit_model(&data, *name, self.ckpt.spec.omega, &self.ckpt.spec.fit_settings());
                 if !fit.converged {
                     result.flags.push(Flag::FitNotConverged {
-                        model: name.clone(),
+                        model: name.name().to_owned(),
                         notes: fit.notes.join("; "),
                     });
                 }

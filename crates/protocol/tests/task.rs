@@ -30,7 +30,7 @@ fn spec(state: &State) -> TaskSpec {
             ..ProtocolParams::default()
         },
         bands: 6,
-        models: vec!["exact".into(), "closed".into()],
+        models: vec![kappa_analysis::ModelKind::Exact, kappa_analysis::ModelKind::Closed],
         eps: 0.5,
         fit_eps: false,
         free_deltas: false,
@@ -161,7 +161,7 @@ fn bad_tasks_are_refused_before_any_work() {
     s.protocol.inflate = 40.0;
     assert!(TaskRunner::start(s, state.clone()).is_err());
     let mut s = good.clone();
-    s.models = vec!["elastic?".into()];
+    s.models = vec![kappa_analysis::ModelKind::Elastic];
     assert!(TaskRunner::start(s, state.clone()).is_err());
     // A checkpoint of another task is refused.
     let mut rec = Recorder {
@@ -283,4 +283,22 @@ fn a_task_driven_in_runs_of_steps_is_the_task_driven_step_by_step() {
         assert!(!expected.is_empty() || every.is_none());
         assert!(sink.seen.iter().eq(expected), "{stepping:?}, observed every {every:?}: other observations");
     }
+}
+
+#[test]
+fn task_spec_models_serialize_as_the_strings_they_replaced() {
+    use kappa_analysis::ModelKind;
+    let typed = vec![ModelKind::Exact, ModelKind::Closed];
+    let strings = vec!["exact".to_owned(), "closed".to_owned()];
+    // Checkpoints (postcard) and stored parameters (JSON) hold the same bytes as before.
+    assert_eq!(postcard::to_stdvec(&typed).unwrap(), postcard::to_stdvec(&strings).unwrap());
+    assert_eq!(serde_json::to_string(&typed).unwrap(), serde_json::to_string(&strings).unwrap());
+    let back: Vec<ModelKind> = postcard::from_bytes(&postcard::to_stdvec(&strings).unwrap()).unwrap();
+    assert_eq!(back, typed);
+    assert!(
+        serde_json::from_str::<ModelKind>("\"bvp\"")
+            .unwrap_err()
+            .to_string()
+            .contains("valid: elastic, closed, exact")
+    );
 }

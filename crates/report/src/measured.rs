@@ -120,7 +120,8 @@ pub fn fig4(store: &StoreContents) -> Figure {
         f.series
             .push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.f.clone(), Some(r.f_err.clone())));
         let mut fitted = Vec::new();
-        for (model, dash) in [("exact", Dash::Solid), ("closed", Dash::Dashed)] {
+        for (kind, dash) in ModelKind::FITTED.into_iter().zip([Dash::Solid, Dash::Dashed]) {
+            let model = kind.name();
             let Some(fit) = fit_of(t, model) else {
                 notes.push(format!("ω = {omega:.2}: no {model} fit recorded"));
                 continue;
@@ -233,12 +234,14 @@ pub fn fig5(store: &StoreContents) -> Figure {
     ] {
         let mut p = Panel::new(title, "ω = Ω t_c", ylab);
         p.x_range = Some(x_range);
-        for (model, colour, marker, dash, dx) in [
-            ("exact", Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
-            ("closed", Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
-        ] {
+        // One style per fitted model, in the registry's order.
+        let styles = [
+            (Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
+            (Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
+        ];
+        for (kind, (colour, marker, dash, dx)) in ModelKind::FITTED.into_iter().zip(styles) {
+            let (model, name) = (kind.name(), kind.label());
             let (x, y, e) = stat_series(summary, model, pick);
-            let name = if model == "exact" { "exact model" } else { "closed form" };
             p.series
                 .push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
             // Fig. 5 is the plain omega series (points without further axes).

@@ -245,7 +245,15 @@ fn refit(task: &PlannedTask, r: &mut StoredResult, omega: f64, factor: f64) {
         return;
     }
     let data = profiles.radial_data();
-    let fits: Vec<FitRecord> = res.fits.iter().map(|f| fit_model(&data, &f.model, omega, &task.fit)).collect();
+    // A fit of a model this kappa does not know is kept as stored.
+    let fits: Vec<FitRecord> = res
+        .fits
+        .iter()
+        .map(|f| match f.model.parse() {
+            Ok(model) => fit_model(&data, model, omega, &task.fit),
+            Err(_) => f.clone(),
+        })
+        .collect();
     res.flags.retain(|f| !matches!(f, Flag::FitNotConverged { .. }));
     for f in &fits {
         if !f.converged {

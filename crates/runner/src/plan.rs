@@ -5,7 +5,7 @@ use std::path::Path;
 
 use kappa_store::plan::{PLAN_FORMAT_VERSION, PlannedPacking, PlannedTask, SweepPlan, read_plan, sweep_names, sweep_text_path, write_plan};
 use kappa_sweep::expand::{TaskGraph, expand};
-use kappa_sweep::resolve::{fit_settings, model_names};
+use kappa_sweep::resolve::fit_settings;
 use kappa_sweep::validate::parse;
 
 use crate::run::RunError;
@@ -33,7 +33,7 @@ pub fn plan_of(name: &str, graph: &TaskGraph) -> SweepPlan {
                 seed: t.seed,
                 omega: t.omega,
                 axes: t.axes.clone(),
-                models: model_names(&t.params.analysis),
+                models: t.params.analysis.models.clone(),
                 fit: fit_settings(&t.params.analysis),
             })
             .collect(),

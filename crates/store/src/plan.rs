@@ -9,7 +9,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use kappa_analysis::FitSettings;
+use kappa_analysis::{FitSettings, ModelKind};
 use serde::{Deserialize, Serialize};
 
 use crate::summary::AggregateTask;
@@ -43,7 +43,7 @@ pub struct PlannedTask {
     /// Further axis values, by parameter path.
     pub axes: BTreeMap<String, f64>,
     /// The models it fits, in order (`[analysis] models`).
-    pub models: Vec<String>,
+    pub models: Vec<ModelKind>,
     /// The settings of its fits (`[analysis]`).
     pub fit: FitSettings,
 }

@@ -8,7 +8,7 @@ use kappa_sim::{FireParams, PackingParams, SimParams, WallModel};
 use kappa_store::packing_file::UnitsRecord;
 
 use crate::expand::{PackingTask, ProtocolTask};
-use crate::schema::{Analysis, Execution, ModelName, SoundSpeed, System, Units, WallModelName};
+use crate::schema::{Analysis, Execution, SoundSpeed, System, Units, WallModelName};
 
 /// The simulator's force field for `[system]`; `dt` is filled in later when `system.dt` is
 /// absent (it depends on the packing).
@@ -123,7 +123,7 @@ pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Executi
         sim,
         protocol: task.params.protocol.clone(),
         bands: a.bands as usize,
-        models: model_names(a),
+        models: a.models.clone(),
         eps: a.eps,
         fit_eps: a.fit_eps,
         free_deltas: a.free_deltas,
@@ -150,17 +150,6 @@ pub fn c_d_for(units: &UnitsRecord, c_d: SoundSpeed) -> Result<f64, String> {
             .ok_or_else(|| "[units] c_d = \"annulus\", but this packing holds no annulus moduli".to_owned()),
         SoundSpeed::Relaxed => Err(format!("[units] c_d = \"relaxed\", but this packing's c_d is {} ({})", units.c_d, units.source)),
     }
-}
-
-/// The names of the models `[analysis]` fits, in order (as tasks and their results name them).
-pub fn model_names(a: &Analysis) -> Vec<String> {
-    a.models
-        .iter()
-        .map(|m| match m {
-            ModelName::Exact => "exact".to_owned(),
-            ModelName::Closed => "closed".to_owned(),
-        })
-        .collect()
 }
 
 /// The settings of a task's fits under `[analysis]`.

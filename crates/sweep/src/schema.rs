@@ -14,6 +14,7 @@
 
 use std::collections::BTreeMap;
 
+use kappa_analysis::ModelKind;
 use kappa_protocol::ProtocolParams;
 use serde::{Deserialize, Serialize};
 
@@ -267,16 +268,6 @@ impl<'de> Deserialize<'de> for SoundSpeed {
     }
 }
 
-/// Theory model used in fits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ModelName {
-    /// The exact solution of the boundary-value problem with `chi`-dependent `gamma`.
-    Exact,
-    /// The paper's closed form (exact only for constant `gamma`).
-    Closed,
-}
-
 /// `[analysis]`: radial bands and fits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -284,7 +275,7 @@ pub struct Analysis {
     /// Number of equal-width radial bands from the inner wall to `r_out` (default 20).
     pub bands: u32,
     /// Models to fit (default `["exact", "closed"]`; the first is the headline).
-    pub models: Vec<ModelName>,
+    pub models: Vec<ModelKind>,
     /// Exponent `eps` of `gamma(chi) = gamma0 (chi / chi_in)^eps` (default 0.5).
     pub eps: f64,
     /// Fit `eps` too (default false).
@@ -298,7 +289,7 @@ impl Default for Analysis {
     fn default() -> Self {
         Self {
             bands: 20,
-            models: vec![ModelName::Exact, ModelName::Closed],
+            models: vec![ModelKind::Exact, ModelKind::Closed],
             eps: 0.5,
             fit_eps: false,
             free_deltas: false,

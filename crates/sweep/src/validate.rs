@@ -285,8 +285,15 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
             "at least 10 disks per band on average",
         ));
     }
+    let fitted = || {
+        let names: Vec<String> = kappa_analysis::ModelKind::FITTED.iter().map(|m| format!("\"{m}\"")).collect();
+        format!("a list from [{}]", names.join(", "))
+    };
     if a.models.is_empty() {
-        out.push(problem("analysis.models", "no model", "a list from [\"exact\", \"closed\"]"));
+        out.push(problem("analysis.models", "no model", &fitted()));
+    }
+    for m in a.models.iter().filter(|m| !m.is_fitted()) {
+        out.push(problem("analysis.models", format!("\"{m}\" is not fitted by tasks"), &fitted()));
     }
     let mut m = a.models.clone();
     m.sort();

@@ -199,6 +199,20 @@ fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
             "10 disks per band",
         ),
         (
+            BASE.replace("[protocol]", "[analysis]\nmodels = [\"elastic\"]\n[protocol]"),
+            10,
+            10,
+            "analysis.models",
+            "a list from [\"exact\", \"closed\"]",
+        ),
+        (
+            BASE.replace("[protocol]", "[analysis]\nmodels = [\"bvp\"]\n[protocol]"),
+            10,
+            10,
+            "analysis.models",
+            "unknown model `bvp`",
+        ),
+        (
             BASE.replace("name = \"t\"", "name = \"t\"\n[execution]\nthreads_per_task = 0"),
             5,
             20,

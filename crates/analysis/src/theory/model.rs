@@ -8,9 +8,14 @@ use crate::error::AnalysisError;
 use crate::theory::bvp::{self, BvpOptions};
 use crate::theory::closed;
 
-/// Which theory gives the profile.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
+/// Which theory gives the profile: the one model identifier from the sweep file (`[analysis]
+/// models`) through the task spec, the stored fits (`/fits/<name>`) and the CLI to the
+/// report. It serializes as its [`name`](Self::name) (a string in JSON, TOML and postcard
+/// alike, so stored names and checkpoints are those of plain strings). A new model is a
+/// variant here, its arms in [`model_z`] and the methods below, and its place in
+/// [`ModelKind::ALL`] (and [`ModelKind::FITTED`] when tasks fit it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(into = "&'static str", try_from = "String")]
 pub enum ModelKind {
     /// (a) Purely elastic: `kappa = 0`, `gamma = 0` (paper eq. bessel3; `z` real up to the
     /// boundary phase). `kappa`, `gamma0`, `eps` are ignored.
@@ -24,13 +29,57 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    /// The name used on the command line and in outputs.
+    /// Every model, in the order the CLI lists them.
+    pub const ALL: [ModelKind; 3] = [Self::Elastic, Self::Closed, Self::Exact];
+
+    /// The models a task fits to its profiles (`kappa` and `gamma0` free), headline first.
+    pub const FITTED: [ModelKind; 2] = [Self::Exact, Self::Closed];
+
+    /// The name used in sweep files, on the command line, in stores and outputs.
     pub fn name(self) -> &'static str {
         match self {
             Self::Elastic => "elastic",
             Self::Closed => "closed",
             Self::Exact => "exact",
         }
+    }
+
+    /// How figures and tables call it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Elastic => "elastic",
+            Self::Closed => "closed form",
+            Self::Exact => "exact model",
+        }
+    }
+
+    /// One line on what it is (the CLI's help for its value).
+    pub fn description(self) -> &'static str {
+        match self {
+            Self::Elastic => "Purely elastic: kappa = gamma0 = 0 (uses omega, chi_in, delta1, delta2 only)",
+            Self::Closed => {
+                "The paper's closed form G J1(zeta) + H Y1(zeta) (exact only for eps = 0; fitted where gamma varies with chi, gamma0 comes out about 0.7x too small)"
+            }
+            Self::Exact => "The exact solution of the boundary-value problem with chi-dependent gamma",
+        }
+    }
+
+    /// Whether tasks fit it ([`ModelKind::FITTED`]).
+    pub fn is_fitted(self) -> bool {
+        Self::FITTED.contains(&self)
+    }
+}
+
+impl From<ModelKind> for &'static str {
+    fn from(m: ModelKind) -> Self {
+        m.name()
+    }
+}
+
+impl TryFrom<String> for ModelKind {
+    type Error = AnalysisError;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        s.parse()
     }
 }
 
@@ -43,12 +92,10 @@ impl fmt::Display for ModelKind {
 impl FromStr for ModelKind {
     type Err = AnalysisError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "elastic" => Ok(Self::Elastic),
-            "closed" => Ok(Self::Closed),
-            "exact" => Ok(Self::Exact),
-            _ => Err(AnalysisError::UnknownModel { name: s.to_string() }),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| AnalysisError::UnknownModel { name: s.to_string() })
     }
 }
 
