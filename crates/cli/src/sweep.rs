@@ -243,12 +243,12 @@ fn human_time(s: f64) -> String {
 /// else from the defaults (`c_d` about 40, `dt` 1e-3 for the paper's material).
 fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa_store::PackingRecord>) -> f64 {
     let s = &t.params.system;
-    let r_out = ((s.radius_small.powi(2) + s.radius_large.powi(2)) * f64::from(s.n) / (2.0 * s.phi) + s.r0 * s.r0).sqrt();
+    let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
     let (c_d, dt) = match packing {
         Some(p) => (p.units.c_d, p.dt_max),
         None => (t.params.units.c_d.value().unwrap_or(40.0), s.dt.unwrap_or(1e-3)),
     };
-    let period = 2.0 * std::f64::consts::PI * r_out / c_d / t.omega;
+    let period = kappa_protocol::driver::drive_period(t.omega, r_out, c_d);
     let p = &t.params.protocol;
     let cycles = f64::from(p.blocks * p.train_cycles + p.measure_cycles);
     cycles * period / dt * f64::from(s.n)

@@ -277,6 +277,14 @@ pub struct Timing {
     pub steps_per_period: u64,
 }
 
+/// The drive period `2 pi / Omega` \[time\] of the dimensionless frequency `omega` in an
+/// annulus of outer radius `r_out` at sound speed `c_d` (`Omega = omega / t_c`, `t_c = r_out /
+/// c_d`).
+pub fn drive_period(omega: f64, r_out: f64, c_d: f64) -> f64 {
+    let t_c = r_out / c_d;
+    2.0 * PI / (omega / t_c)
+}
+
 impl Timing {
     /// Derives the timing of `spec` in an annulus of outer radius `r_out`.
     pub fn new(spec: &TaskSpec, r_out: f64) -> Result<Self, TaskError> {
@@ -292,7 +300,7 @@ impl Timing {
         }
         let t_c = r_out / spec.c_d;
         let omega_phys = spec.omega / t_c;
-        let period = 2.0 * PI / omega_phys;
+        let period = drive_period(spec.omega, r_out, spec.c_d);
         let dt_max = spec.sim.dt;
         // The Hertz contact time is about 50 steps of the default dt: a period shorter than
         // that drives faster than a disk can respond.

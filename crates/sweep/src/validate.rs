@@ -263,7 +263,7 @@ pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
         out.push(problem(&format!("protocol.{}", e.field), format!("{} is not allowed", e.value), e.expected));
     }
     // Geometry: the inflated, oscillating inner wall must stay well inside the outer one.
-    let r_out = ((s.radius_small.powi(2) + s.radius_large.powi(2)) * f64::from(s.n) / (2.0 * s.phi) + s.r0 * s.r0).sqrt();
+    let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
     let reach = s.r0 + p.protocol.inflate + p.protocol.amplitude;
     if r_out.is_finite() && reach > r_out - 4.0 * s.radius_large {
         out.push(problem(
