@@ -5,12 +5,13 @@
 use std::collections::BTreeMap;
 
 use kappa_protocol::ProtocolParams;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::error::{SweepError, SweepErrors};
 use crate::id::content_id;
+use crate::loaded::LoadedSweep;
+use crate::point::check_point;
 use crate::schema::{Analysis, Packing, SoundSpeed, System, Units};
-use crate::validate::{LoadedSweep, check_point};
 
 /// A value of one dimension of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,20 +24,7 @@ enum AxisValue {
 /// parameters and its members' task ids.
 type Group = (f64, BTreeMap<String, f64>, PointParams, Vec<String>);
 
-/// Every parameter of one point except the seed and `omega`, fully resolved.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PointParams {
-    /// The material and container.
-    pub system: System,
-    /// Packing preparation.
-    pub packing: Packing,
-    /// Units.
-    pub units: Units,
-    /// Protocol.
-    pub protocol: ProtocolParams,
-    /// Analysis.
-    pub analysis: Analysis,
-}
+pub use crate::point::{PointParams, axis_paths, check_axis_path};
 
 /// One combination of axis values.
 #[derive(Debug, Clone, PartialEq)]
@@ -127,48 +115,6 @@ struct AggregateKey<'a> {
     omega: f64,
     params: &'a PointParams,
     members: &'a [String],
-}
-
-/// The parameters that an axis may vary: every numeric (or optional numeric) field of
-/// `[system]`, `[packing]`, `[units]`, `[protocol]` and `[analysis]`.
-pub fn axis_paths() -> Vec<String> {
-    let defaults = PointParams {
-        system: System::default(),
-        packing: Packing::default(),
-        units: Units::default(),
-        protocol: ProtocolParams::default(),
-        analysis: Analysis::default(),
-    };
-    let v = serde_json::to_value(defaults).expect("serializable");
-    let mut out = Vec::new();
-    if let serde_json::Value::Object(sections) = v {
-        for (section, fields) in sections {
-            if let serde_json::Value::Object(fields) = fields {
-                for (k, val) in fields {
-                    if val.is_number() || val.is_null() {
-                        out.push(format!("{section}.{k}"));
-                    }
-                }
-            }
-        }
-    }
-    out
-}
-
-/// `Ok` when `name` is an axis path, else the help text naming the nearest valid one.
-pub fn check_axis_path(name: &str) -> Result<(), String> {
-    let paths = axis_paths();
-    if paths.iter().any(|p| p == name) {
-        return Ok(());
-    }
-    if name == "omega" || name == "seeds" {
-        return Err(format!("`{name}` has its own key in [sweep]"));
-    }
-    let nearest = paths.iter().min_by_key(|p| strsim::damerau_levenshtein(name, p));
-    Err(match nearest {
-        Some(n) if strsim::damerau_levenshtein(name, n) <= 4 => format!("did you mean `{n}`? axes may be any of: {}", paths.join(", ")),
-        _ => format!("axes may be any of: {}", paths.join(", ")),
-    })
 }
 
 fn apply_override(params: &PointParams, path: &str, value: f64) -> Result<PointParams, String> {

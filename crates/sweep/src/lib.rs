@@ -4,8 +4,8 @@
 //!
 //! The layers, as in the rest of kappa: [`schema`] is what the user wrote (serde structs that
 //! reject unknown keys, with every default in one place); [`validate`] checks each value and
-//! combination against the source text ([`spans`]), so errors point at the offending key
-//! ([`error`]); [`expand`](mod@expand) turns axes into points and points into
+//! combination against the source text ([`spans`], [`loaded`]), so errors point at the
+//! offending key ([`error`]; a point's own checks are [`point`]'s); [`expand`](mod@expand) turns axes into points and points into
 //! [`expand::TaskGraph`] nodes whose ids are content hashes ([`id`]) of their resolved
 //! parameters; [`resolve`] turns those parameters into the simulator's, the moduli
 //! measurement's and the protocol's own structs. Running the graph is `kappa-runner`'s.
@@ -13,6 +13,8 @@
 pub mod error;
 pub mod expand;
 pub mod id;
+pub mod loaded;
+pub mod point;
 pub mod resolve;
 pub mod schema;
 pub mod spans;

@@ -2,89 +2,15 @@
 //! problem at its key with what would be valid. No run starts on a file with any problem.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::error::{SweepError, SweepErrors};
 use crate::schema::{Axis, SWEEP_FORMAT_VERSION, Seeds, SweepFile};
 use crate::spans::SpanMap;
 
-/// A parsed and validated sweep file.
-#[derive(Debug, Clone)]
-pub struct LoadedSweep {
-    /// Where it was read from.
-    pub path: PathBuf,
-    /// Its text, verbatim (stored with every result for provenance).
-    pub text: String,
-    /// Its content.
-    pub file: SweepFile,
-    pub(crate) spans: SpanMap,
-}
-
-impl LoadedSweep {
-    /// The sweep's name: `name`, else the file stem.
-    pub fn name(&self) -> String {
-        self.file.name.clone().unwrap_or_else(|| {
-            self.path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "sweep".into())
-        })
-    }
-
-    /// The same sweep with its axes narrowed to one seed and one frequency (ids unchanged:
-    /// they depend on the resolved parameters only). Errors name what the sweep offers.
-    pub fn restrict(&self, seed: Option<u64>, omega: Option<f64>) -> Result<LoadedSweep, String> {
-        let mut out = self.clone();
-        let seeds = self.file.sweep.seeds.values();
-        let omegas = self.file.sweep.omega.values();
-        let seed = match (seed, seeds.as_slice()) {
-            (Some(s), _) if seeds.contains(&s) => s,
-            (Some(s), _) => return Err(format!("seed {s} is not in the sweep (its seeds: {seeds:?})")),
-            (None, [only]) => *only,
-            (None, _) => return Err(format!("the sweep has {} seeds: choose one with --seed ({seeds:?})", seeds.len())),
-        };
-        let omega = match (omega, omegas.as_slice()) {
-            (Some(w), _) if omegas.iter().any(|o| (o - w).abs() <= 1e-12 * w.abs()) => {
-                *omegas.iter().find(|o| (*o - w).abs() <= 1e-12 * w.abs()).expect("found")
-            }
-            (Some(w), _) => return Err(format!("omega {w} is not in the sweep (its omegas: {omegas:?})")),
-            (None, [only]) => *only,
-            (None, _) => return Err(format!("the sweep has {} frequencies: choose one with --omega ({omegas:?})", omegas.len())),
-        };
-        out.file.sweep.seeds = crate::schema::Seeds::List(vec![seed]);
-        out.file.sweep.omega = Axis::List(vec![omega]);
-        out.file.sweep.zip.retain(|g| !g.iter().any(|a| a == "omega" || a == "seeds"));
-        Ok(out)
-    }
-
-    pub(crate) fn error(&self, path: &str, message: impl Into<String>, help: Option<String>) -> SweepError {
-        let span = if self.spans.contains(path) {
-            self.spans.value(path)
-        } else {
-            self.spans.key(path)
-        };
-        SweepError::at(&self.path, &self.text, span, path, message, help)
-    }
-}
-
-/// One problem found by a check, before it is placed in the text.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Problem {
-    /// Dotted key path.
-    pub path: String,
-    /// What is wrong.
-    pub message: String,
-    /// What would be valid.
-    pub help: Option<String>,
-}
-
-fn problem(path: &str, message: impl Into<String>, help: impl Into<String>) -> Problem {
-    Problem {
-        path: path.to_owned(),
-        message: message.into(),
-        help: Some(help.into()),
-    }
-}
+pub use crate::loaded::LoadedSweep;
+use crate::point::problem;
+pub use crate::point::{Problem, check_point};
 
 /// Reads, parses and validates `path`.
 pub fn load(path: impl AsRef<Path>) -> Result<LoadedSweep, SweepErrors> {
@@ -173,140 +99,6 @@ fn explain_serde_message(raw: &str) -> (String, Option<String>) {
         );
     }
     (raw.to_owned(), None)
-}
-
-fn finite_in(path: &str, v: f64, lo: f64, hi: f64, what: &str, out: &mut Vec<Problem>) {
-    if !(v.is_finite() && v > lo && v < hi) {
-        let message = if v.is_nan() {
-            "NaN is not a number".to_owned()
-        } else {
-            format!("{v} is out of range")
-        };
-        out.push(problem(path, message, format!("{what}: a number in ({lo}, {hi})")));
-    }
-}
-
-/// Checks the values of one fully resolved point (the file's values with axis overrides).
-pub fn check_point(p: &crate::expand::PointParams) -> Vec<Problem> {
-    let mut out = Vec::new();
-    let s = &p.system;
-    if !(10..=50_000_000).contains(&s.n) {
-        out.push(problem("system.n", format!("{} disks", s.n), "between 10 and 50,000,000 disks"));
-    }
-    finite_in("system.radius_small", s.radius_small, 0.0, 1e6, "a radius [length]", &mut out);
-    finite_in("system.radius_large", s.radius_large, 0.0, 1e6, "a radius [length]", &mut out);
-    if s.radius_small > s.radius_large {
-        out.push(problem(
-            "system.radius_small",
-            format!("{} is larger than radius_large = {}", s.radius_small, s.radius_large),
-            "radius_small <= radius_large",
-        ));
-    }
-    finite_in("system.r0", s.r0, 0.0, 1e9, "the initial inner radius [length]", &mut out);
-    finite_in("system.mass", s.mass, 0.0, 1e12, "a mass", &mut out);
-    finite_in("system.kn", s.kn, 0.0, 1e15, "a stiffness [force/length^2]", &mut out);
-    if !(s.gamma_n.is_finite() && s.gamma_n >= 0.0) {
-        out.push(problem("system.gamma_n", format!("{}", s.gamma_n), "a damping rate >= 0 [1/time]"));
-    }
-    if !(s.nu.is_finite() && s.nu >= 0.0) {
-        out.push(problem("system.nu", format!("{}", s.nu), "a viscous coefficient >= 0 [mass/time]"));
-    }
-    if let Some(dt) = s.dt {
-        finite_in("system.dt", dt, 0.0, 1.0, "a time step [time]; leave it out for the default", &mut out);
-    }
-    // Jamming of this 50:50 mixture of size ratio 1.4 is near phi = 0.84; the triangular
-    // close packing of equal disks, 0.9069 (PHI_MAX), is where the packing preparation stops.
-    let phi_max = kappa_sim::PHI_MAX;
-    if !(s.phi.is_finite() && s.phi > 0.80 && s.phi < phi_max) {
-        let why = if s.phi.is_nan() {
-            "not a number (NaN)".to_owned()
-        } else if s.phi.is_infinite() {
-            "not finite".to_owned()
-        } else if s.phi >= phi_max {
-            format!("at or above {phi_max:.4}, the triangular close packing: no disk packing reaches it")
-        } else {
-            "below jamming (about 0.84 for this mixture) the packing is not a solid".to_owned()
-        };
-        out.push(problem(
-            "system.phi",
-            format!("packing fraction {}: {why}", s.phi),
-            format!("a packing fraction in (0.80, {phi_max:.4}); the paper uses about 0.88"),
-        ));
-    }
-    let k = &p.packing;
-    if !(k.start_phi.is_finite() && k.start_phi > 0.0 && k.start_phi <= 0.5) {
-        out.push(problem(
-            "packing.start_phi",
-            format!("{}", k.start_phi),
-            "a dilute packing fraction in (0, 0.5] (random placement without overlaps)",
-        ));
-    }
-    finite_in("packing.phi_step", k.phi_step, 0.0, 0.05, "a packing-fraction increment", &mut out);
-    finite_in("packing.force_tolerance", k.force_tolerance, 0.0, 1.0, "a force tolerance", &mut out);
-    let u = &p.units;
-    if let Some(c) = u.c_d.value() {
-        finite_in("units.c_d", c, 0.0, 1e12, "a sound speed [length/time]; leave it out to measure it", &mut out);
-    }
-    if !(100..=1_000_000).contains(&u.moduli_n) {
-        out.push(problem("units.moduli_n", format!("{}", u.moduli_n), "between 100 and 1,000,000 disks"));
-    }
-    finite_in("units.moduli_strain", u.moduli_strain, 0.0, 0.01, "a small strain", &mut out);
-    finite_in(
-        "units.annulus_inflate",
-        u.annulus_inflate,
-        0.0,
-        10.0,
-        "the inner wall's inflation before the annulus measurement [length]",
-        &mut out,
-    );
-    if let Err(e) = p.protocol.validate() {
-        out.push(problem(&format!("protocol.{}", e.field), format!("{} is not allowed", e.value), e.expected));
-    }
-    // Geometry: the inflated, oscillating inner wall must stay well inside the outer one.
-    let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
-    let reach = s.r0 + p.protocol.inflate + p.protocol.amplitude;
-    if r_out.is_finite() && reach > r_out - 4.0 * s.radius_large {
-        out.push(problem(
-            "protocol.inflate",
-            format!("r0 + inflate + amplitude = {reach:.4} reaches the outer wall region (r_out = {r_out:.4})"),
-            format!(
-                "keep r0 + inflate + amplitude below r_out - 4 radius_large = {:.4}",
-                r_out - 4.0 * s.radius_large
-            ),
-        ));
-    }
-    let a = &p.analysis;
-    if !(3..=10_000).contains(&a.bands) {
-        out.push(problem("analysis.bands", format!("{} bands", a.bands), "between 3 and 10000 bands"));
-    } else if f64::from(s.n) / f64::from(a.bands) < 10.0 {
-        out.push(problem(
-            "analysis.bands",
-            format!("{} bands for {} disks", a.bands, s.n),
-            "at least 10 disks per band on average",
-        ));
-    }
-    let fitted = || {
-        let names: Vec<String> = kappa_analysis::ModelKind::FITTED.iter().map(|m| format!("\"{m}\"")).collect();
-        format!("a list from [{}]", names.join(", "))
-    };
-    if a.models.is_empty() {
-        out.push(problem("analysis.models", "no model", &fitted()));
-    }
-    for m in a.models.iter().filter(|m| !m.is_fitted()) {
-        out.push(problem("analysis.models", format!("\"{m}\" is not fitted by tasks"), &fitted()));
-    }
-    let mut m = a.models.clone();
-    m.sort();
-    m.dedup();
-    if m.len() != a.models.len() {
-        out.push(problem(
-            "analysis.models",
-            "a model is listed twice",
-            "each of \"exact\", \"closed\" at most once",
-        ));
-    }
-    finite_in("analysis.eps", a.eps, -5.0, 5.0, "the exponent of gamma(chi)", &mut out);
-    out
 }
 
 /// Most values one axis may have: the axes are materialized when a file is checked, and a
@@ -483,7 +275,7 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
     }
     for name in f.sweep.axes.keys() {
         let path = format!("sweep.axes.{name}");
-        if let Err(help) = crate::expand::check_axis_path(name) {
+        if let Err(help) = crate::point::check_axis_path(name) {
             out.push(Problem {
                 path: path.clone(),
                 message: format!("`{name}` is not a scalar parameter"),
