@@ -10,7 +10,7 @@ use kappa_store::Provenance;
 use kappa_sweep::expand::{ProtocolTask, TaskGraph};
 use kappa_sweep::validate::LoadedSweep;
 
-use crate::store::{IndexEntry, JobKind, JobStatus, Store, now_unix};
+use crate::store::{IndexEntry, JobKind, JobStatus, Store, StoreError, now_unix};
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -139,4 +139,15 @@ pub(crate) fn entry(kind: JobKind, status: JobStatus, label: &str, phase: &str, 
         updated_unix: now_unix(),
         error,
     }
+}
+
+/// Errors that stop a run (a failing task does not: it is recorded and the rest continue).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The store.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// The sweep file.
+    #[error(transparent)]
+    Sweep(#[from] kappa_sweep::SweepErrors),
 }

@@ -8,7 +8,7 @@ use kappa_sweep::expand::{TaskGraph, expand};
 use kappa_sweep::resolve::fit_settings;
 use kappa_sweep::validate::parse;
 
-use crate::run::RunError;
+use crate::context::RunError;
 use crate::store::StoreError;
 
 /// The plan of sweep `name` whose task graph is `graph`.

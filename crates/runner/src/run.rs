@@ -18,21 +18,10 @@ use kappa_store::{Provenance, StoredResult};
 use kappa_sweep::expand::{TaskGraph, expand};
 use kappa_sweep::validate::LoadedSweep;
 
-pub use crate::context::{Ctx, RunEvent, RunOptions, describe_holder, git_commit, label_task};
+pub use crate::context::{Ctx, RunError, RunEvent, RunOptions, describe_holder, git_commit, label_task};
 use crate::job::{JobOutcome, run_packing, run_task};
 use crate::persist;
 use crate::store::{IndexEntry, JobKind, JobStatus, Store, StoreError, now_unix};
-
-/// Errors that stop a run (a failing task does not: it is recorded and the rest continue).
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The store.
-    #[error(transparent)]
-    Store(#[from] StoreError),
-    /// The sweep file.
-    #[error(transparent)]
-    Sweep(#[from] kappa_sweep::SweepErrors),
-}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Slot {
