@@ -18,6 +18,7 @@
 //! - [`profile`]: band binning, radial/azimuthal projection, streaming lock-in.
 //! - [`theory`]: complex Bessel functions and the three models (elastic, closed form, exact BVP).
 //! - [`fit`]: Levenberg–Marquardt multi-start fits of `(kappa, gamma0)`.
+//! - [`record`]: one model's fit as a task records it, with the `[analysis]` settings.
 //! - [`ensemble`]: per-`omega` statistics over configurations and linear trends.
 //! - [`plasticity`]: how many disks' equilibrium moved between two equilibria, and how far.
 //! - [`statics`]: the static limit (one inflation, no drive) and its fit of `kappa^2`.
@@ -32,17 +33,19 @@ pub mod fit;
 mod linalg;
 pub mod plasticity;
 pub mod profile;
+pub mod record;
 pub mod statics;
 pub mod theory;
 pub mod wavenumber;
 
-pub use ensemble::{LinearFit, Summary, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
+pub use ensemble::{DEGENERATE, LinearFit, Stat, Summary, Trend, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
 pub use error::AnalysisError;
 pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ProfileData, fit_profile};
 pub use plasticity::{ACTIVITY_QUANTILES, PlasticActivity, plastic_activity};
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder, measure_profiles, whole_period_samples,
 };
+pub use record::{FitRecord, FitSettings, fit_model};
 pub use statics::{StaticData, StaticFit, StaticFitOptions, fit_static, static_bands, static_profile};
 pub use theory::bvp::BvpOptions;
 pub use theory::model::even_chi;

@@ -3,8 +3,11 @@
 //! components against the radial fundamental.
 
 use kappa_analysis::{ModelKind, ModelParams, even_chi, theory_profile};
-use kappa_protocol::records::{BandSeries, FitRecord};
-use kappa_sweep::aggregate::{Stat, Summary, Trend, TrendSeries};
+use kappa_store::records::{BandSeries, FitRecord};
+use {
+    kappa_analysis::{Stat, Trend},
+    kappa_store::{Summary, TrendSeries},
+};
 
 use crate::figure::{Colour, Dash, Figure, LegendAt, Marker, Panel, Series};
 use crate::store::{StoreContents, TaskEntry};
@@ -117,7 +120,8 @@ pub fn fig4(store: &StoreContents) -> Figure {
         f.series
             .push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.f.clone(), Some(r.f_err.clone())));
         let mut fitted = Vec::new();
-        for (model, dash) in [("exact", Dash::Solid), ("closed", Dash::Dashed)] {
+        for (kind, dash) in ModelKind::FITTED.into_iter().zip([Dash::Solid, Dash::Dashed]) {
+            let model = kind.name();
             let Some(fit) = fit_of(t, model) else {
                 notes.push(format!("ω = {omega:.2}: no {model} fit recorded"));
                 continue;
@@ -195,7 +199,7 @@ fn pc_name(c: Colour) -> &'static str {
     }
 }
 
-fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_sweep::aggregate::ModelStats) -> &Stat) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_store::ModelStats) -> &Stat) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
     for p in summary.points.iter().filter(|p| p.axes.is_empty()) {
         if let Some(m) = p.models.get(model) {
@@ -222,26 +226,22 @@ pub fn fig5(store: &StoreContents) -> Figure {
         (
             "(a) κ(ω)",
             "κ",
-            (|m: &kappa_sweep::aggregate::ModelStats| &m.kappa) as fn(&_) -> &Stat,
+            (|m: &kappa_store::ModelStats| &m.kappa) as fn(&_) -> &Stat,
             (|t: &TrendSeries| &t.kappa) as fn(&TrendSeries) -> &Trend,
             1usize,
         ),
-        (
-            "(b) γ₀(ω)",
-            "γ₀",
-            |m: &kappa_sweep::aggregate::ModelStats| &m.gamma0,
-            |t: &TrendSeries| &t.gamma0,
-            2usize,
-        ),
+        ("(b) γ₀(ω)", "γ₀", |m: &kappa_store::ModelStats| &m.gamma0, |t: &TrendSeries| &t.gamma0, 2usize),
     ] {
         let mut p = Panel::new(title, "ω = Ω t_c", ylab);
         p.x_range = Some(x_range);
-        for (model, colour, marker, dash, dx) in [
-            ("exact", Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
-            ("closed", Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
-        ] {
+        // One style per fitted model, in the registry's order.
+        let styles = [
+            (Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
+            (Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
+        ];
+        for (kind, (colour, marker, dash, dx)) in ModelKind::FITTED.into_iter().zip(styles) {
+            let (model, name) = (kind.name(), kind.label());
             let (x, y, e) = stat_series(summary, model, pick);
-            let name = if model == "exact" { "exact model" } else { "closed form" };
             p.series
                 .push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
             // Fig. 5 is the plain omega series (points without further axes).
@@ -283,9 +283,9 @@ struct Component {
     number: &'static str,
     title: &'static str,
     /// The compared series of a profile record.
-    series: fn(&kappa_protocol::ProfileRecord) -> &BandSeries,
+    series: fn(&kappa_store::records::ProfileRecord) -> &BandSeries,
     /// The amplitude ratio the task recorded for it.
-    ratio: fn(&kappa_protocol::TaskResult) -> f64,
+    ratio: fn(&kappa_store::records::TaskResult) -> f64,
     /// Its name in legends: `g_ω (azimuthal)` is `("azimuthal", "ω")`.
     name: (&'static str, &'static str),
     style: (Colour, Marker),
