@@ -1,4 +1,4 @@
-//! Statistics over configurations (SPEC §8): per `omega` the mean, the sample standard
+//! Statistics over configurations (docs/physics.md §8): per `omega` the mean, the sample standard
 //! deviation (the paper's error bars) and a Student-t 95% interval of the mean; weighted linear
 //! regression `y = a + b omega` with intervals on slope and intercept.
 

@@ -1,4 +1,4 @@
-//! Fits of the screening theory to measured profiles (SPEC §8): `(kappa, gamma0)`, optionally
+//! Fits of the screening theory to measured profiles (docs/physics.md §8): `(kappa, gamma0)`, optionally
 //! `eps` and the boundary values, by Levenberg–Marquardt from a grid of starts.
 //!
 //! - Bounds: the models depend on `kappa` only through `kappa^2`, so `kappa = |u|` with `u`
@@ -39,7 +39,7 @@ pub struct ProfileData {
 /// Where `delta1`, `delta2` come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum DeltaMode {
-    /// `delta1 = -f[0]`, `delta2 = g[0]` (SPEC §7, the paper's choice), with their noise
+    /// `delta1 = -f[0]`, `delta2 = g[0]` (docs/physics.md §7, the paper's choice), with their noise
     /// propagated into the errors (default).
     #[default]
     FirstBand,

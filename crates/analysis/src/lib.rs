@@ -1,14 +1,14 @@
 //! Analysis for kappa: from displacement samples to radial profiles, the screening theory's
 //! profiles, fits of `kappa` and `gamma0` with honest errors, and ensemble statistics.
 //!
-//! # Units (SPEC §5, §7)
+//! # Units (docs/physics.md §5, §7)
 //! Lengths are in units of the outer radius `r_out` (`chi = r / r_out`, displacements
 //! `u / r_out`), times in units of `t_c = r_out / c_d` (`tau = t / t_c`), and the drive
 //! frequency `omega = Omega t_c` is dimensionless. The profile constructor takes positions and
 //! times in simulation units together with `r_out` and `t_c` and converts once, at its input;
 //! everything downstream of it (theory, fits) is dimensionless.
 //!
-//! # Sign conventions (SPEC §8)
+//! # Sign conventions (docs/physics.md §8)
 //! A measured band displacement is `u(tau) = c + f sin(omega tau) + g cos(omega tau)`; the
 //! complex profile is `z = g + i f`, so that `u - c = Re[z exp(-i omega tau)]`. The drive
 //! `r_in(t) = r_in(0) - delta sin(Omega t)` gives `f(chi_in) = -delta1 < 0`,

@@ -1,4 +1,4 @@
-//! Radial profiles from displacement samples (SPEC §7): bin disks by reference radius into
+//! Radial profiles from displacement samples (docs/physics.md §7): bin disks by reference radius into
 //! bands of `chi = r / r_out`, project each displacement on the reference radial and azimuthal
 //! unit vectors, angle-average per band, and fit per band, by least squares over an integer
 //! number of periods, `u(tau) = c + f1 sin(omega tau) + g1 cos(omega tau) + f2 sin(2 omega tau)

@@ -1,7 +1,7 @@
 //! What a measured profile fixes regardless of the frequency unit: its wavenumber
 //! `q = sqrt(kappa^2 + omega^2)` and its damping `gamma0 omega`.
 //!
-//! Every model (SPEC §8) depends on `kappa` and `omega` only through `kappa^2 + omega^2` (the
+//! Every model (docs/physics.md §8) depends on `kappa` and `omega` only through `kappa^2 + omega^2` (the
 //! real part of `zeta^2 / chi^2`) and on `gamma0` only through `gamma0 omega` (its imaginary
 //! part). A fit therefore determines `q` and `gamma0 omega`; the split of `q^2` into `kappa^2`
 //! and `omega^2` rests on the frequency unit `t_c = r_out / c_d`, i.e. on the measured `c_d`.

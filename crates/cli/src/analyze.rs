@@ -1,4 +1,4 @@
-//! `kappa analyze`: radial profiles (SPEC §7) and fits (SPEC §8) from a LAMMPS `dump custom`
+//! `kappa analyze`: radial profiles (docs/physics.md §7) and fits (docs/physics.md §8) from a LAMMPS `dump custom`
 //! trajectory against a reference data file.
 //!
 //! The dump is read twice, streaming: once for the frame times, to choose the frames (after

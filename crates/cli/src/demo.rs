@@ -13,7 +13,7 @@ use crate::{drive, output, progress};
 
 /// Prepare a packing, print its contact statistics, drive the inner wall briefly, summarize.
 ///
-/// Random placement, compression to phi with FIRE minimizations (SPEC §4); then a drive
+/// Random placement, compression to phi with FIRE minimizations (docs/physics.md §4); then a drive
 /// r_in(t) = r0 - delta sin(Omega t) from rest. Prints the contact statistics (mean contact
 /// number, rattlers, isostaticity), the time step, the speed, the wall contacts and forces and
 /// the energies.

@@ -1,4 +1,4 @@
-//! `kappa fit`: `(kappa, gamma0)` fitted to a measured profile (SPEC §8), and the rendering of
+//! `kappa fit`: `(kappa, gamma0)` fitted to a measured profile (docs/physics.md §8), and the rendering of
 //! a fit that `kappa analyze` shares.
 
 use std::path::PathBuf;

@@ -4,7 +4,7 @@
 use clap::Args;
 use kappa_sim::{SimParams, WallModel};
 
-/// Force field (defaults: SPEC §2, the paper's LAMMPS runs).
+/// Force field (defaults: docs/physics.md §2, the paper's LAMMPS runs).
 #[derive(Args, Debug, Clone)]
 pub struct ForceFieldArgs {
     /// Normal stiffness K_n [force/length^2] (LAMMPS gran/hertz/history Kn).

@@ -1,6 +1,6 @@
 //! Conversions between kappa's [`State`] and the LAMMPS file types ([`kappa_lammps::state`],
 //! as the parity tests make them), with the CLI's errors: a data file's disks become a state
-//! with every mass 1 (SPEC §1; the decks `set group all mass 1.0`), and a state is written
+//! with every mass 1 (docs/physics.md §1; the decks `set group all mass 1.0`), and a state is written
 //! back sorted by id.
 
 use std::path::Path;

@@ -1,4 +1,4 @@
-//! `kappa moduli`: the material's moduli measured in the annulus itself (SPEC §5, second
+//! `kappa moduli`: the material's moduli measured in the annulus itself (docs/physics.md §5, second
 //! method; `kappa_moduli::annulus`), next to the periodic-box values the sweep uses.
 
 use std::path::{Path, PathBuf};

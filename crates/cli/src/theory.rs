@@ -1,4 +1,4 @@
-//! `kappa theory`: a model's profile `f(chi)`, `g(chi)` at given points (SPEC §8).
+//! `kappa theory`: a model's profile `f(chi)`, `g(chi)` at given points (docs/physics.md §8).
 
 use anyhow::Context as _;
 use clap::{Args, ValueEnum};

@@ -3,7 +3,7 @@
 //! The `Atoms` lines are `id type diameter density x y z [ix iy iz]`, the optional
 //! `Velocities` lines `id vx vy vz [wx wy wz]`. Comments (`#` to the end of a line), blank
 //! lines and any atom order are accepted. A disk's radius is half its diameter; LAMMPS's mass
-//! would be `4/3 pi r^3 density`, but kappa forces every mass to 1 (SPEC §1), so the density is
+//! would be `4/3 pi r^3 density`, but kappa forces every mass to 1 (docs/physics.md §1), so the density is
 //! only carried along.
 
 use std::collections::HashMap;

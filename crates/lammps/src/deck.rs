@@ -1,6 +1,6 @@
 //! An input deck that runs kappa's physics in LAMMPS (syntax of LAMMPS 29 Sep 2021, Debian's).
 //!
-//! The deck is what `SPEC-lammps.md` describes: `gran/hertz/history` disks with zero
+//! The deck is what `docs/lammps.md` describes: `gran/hertz/history` disks with zero
 //! tangential stiffness and friction, two `fix wall/gran/region` on origin-centred cylinders
 //! (the inner one `side out` with radius `v_rin`, the outer one `side in`), `fix nve/sphere`,
 //! `fix viscous`, `fix enforce2d`, every mass set to 1. The inner radius follows

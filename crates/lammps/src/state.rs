@@ -1,6 +1,6 @@
 //! kappa-sim's [`State`] and [`SimParams`] as this crate's types, one definition for the CLI,
 //! the parity tests and the examples: a data file's disks become a state with every mass 1
-//! (SPEC §1; the decks `set group all mass 1.0`), a state's disks and per-disk table are taken
+//! (docs/physics.md §1; the decks `set group all mass 1.0`), a state's disks and per-disk table are taken
 //! sorted by id, and a deck takes its force field from the simulator's parameters.
 
 use kappa_sim::{SimError, SimParams, State};

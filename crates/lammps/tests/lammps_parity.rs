@@ -8,7 +8,7 @@
 //!    velocities within 1e-10 of the LAMMPS dump at step 1000 (forces reported).
 //!
 //! LAMMPS's own round-off floor (changing only the pair summation order) is about 1e-14 in
-//! positions, 4e-13 in velocities and 5e-11 in forces after such a drive (SPEC-lammps.md), so
+//! positions, 4e-13 in velocities and 5e-11 in forces after such a drive (docs/lammps.md), so
 //! the tolerances leave a margin of about 100x over a correct reimplementation.
 //! Each test prints its measured deviations. Without `lmp` the tests print a note and pass,
 //! unless KAPPA_REQUIRE_TOOLS=1 (CI), where they fail.

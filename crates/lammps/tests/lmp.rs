@@ -1,6 +1,6 @@
 //! The deck against real LAMMPS, on states small enough to check by hand: a pair of
 //! overlapping disks, and disks pressed into each wall, with velocities, so that every force
-//! term of SPEC-lammps.md (elastic, damping, viscous, the walls' signed-diameter curvature)
+//! term of docs/lammps.md (elastic, damping, viscous, the walls' signed-diameter curvature)
 //! is exercised. Skips when `lmp` is absent, unless KAPPA_REQUIRE_TOOLS=1.
 
 use std::path::PathBuf;
@@ -44,7 +44,7 @@ fn disks() -> Disks {
     }
 }
 
-/// SPEC-lammps.md's formulas, in LAMMPS's operation order (pairs, inner wall, outer wall, viscous).
+/// docs/lammps.md's formulas, in LAMMPS's operation order (pairs, inner wall, outer wall, viscous).
 fn reference_forces(d: &Disks) -> (Vec<f64>, Vec<f64>) {
     let n = d.len();
     let (mut fx, mut fy) = (vec![0.0; n], vec![0.0; n]);

@@ -1,5 +1,5 @@
 //! Moduli measured in the annulus itself: a small static extra inflation of the inner wall and
-//! the incremental displacement and stress it causes (SPEC §5, second method).
+//! the incremental displacement and stress it causes (docs/physics.md §5, second method).
 //!
 //! # Method
 //! From an equilibrium annulus (walls `r_in`, `r_out`, typically just after the protocol's

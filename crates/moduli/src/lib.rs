@@ -1,6 +1,6 @@
 //! Elastic moduli of a Hertz-disk material, measured, and the units they define.
 //!
-//! The screening theory is written in the units of the material itself (SPEC §5): lengths in
+//! The screening theory is written in the units of the material itself (docs/physics.md §5): lengths in
 //! `r_out`, times in `t_c = r_out / c_d`, with the dilatational speed
 //! `c_d = sqrt((lambda + 2 mu) / rho)` built from the 2D Lamé coefficients of the packing and
 //! its areal mass density `rho`. This crate measures `lambda` and `mu`.

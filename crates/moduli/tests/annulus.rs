@@ -1,4 +1,4 @@
-//! The annulus method (SPEC §5, second method) on a real packing: `u_r` has the continuum form
+//! The annulus method (docs/physics.md §5, second method) on a real packing: `u_r` has the continuum form
 //! `A r + B/r`, the response is linear in `epsilon`, and the moduli agree with the periodic-box
 //! method (`measure_moduli`) on the same material at the same pressure.
 //!

@@ -1,6 +1,6 @@
 //! The measurement protocol of one (seed, omega) task, as a serializable state machine.
 //!
-//! SPEC §6: inflate the inner wall and equilibrate; train in `B` blocks (drive, then
+//! docs/physics.md §6: inflate the inner wall and equilibrate; train in `B` blocks (drive, then
 //! equilibrate, recording how far each new equilibrium is from the previous one); measure
 //! from the last equilibrium; minimize from `K` snapshots taken at random phases of the
 //! measurement and check that each returns to the reference. [`phase`] holds the states and

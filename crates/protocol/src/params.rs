@@ -1,4 +1,4 @@
-//! Protocol parameters (SPEC §6), in simulation length units (the disks' radii are 0.5, 0.7)
+//! Protocol parameters (docs/physics.md §6), in simulation length units (the disks' radii are 0.5, 0.7)
 //! and drive cycles. The physical frequency comes from the task, not from here.
 
 use serde::{Deserialize, Serialize};

@@ -3,7 +3,7 @@
 //! Forces reproduce LAMMPS 29 Sep 2021 (`pair_style gran/hertz/history` with `Kt = 0`, two `fix
 //! wall/gran/region hertz/history` on origin-centred cylinders, `fix viscous`, `fix nve/sphere`
 //! with `fix enforce2d`) operation by operation, so that a state driven here and in LAMMPS agrees
-//! to round-off (`SPEC-lammps.md` has the formulas and quirks). Units: LAMMPS `lj` ([`params`]).
+//! to round-off (`docs/lammps.md` has the formulas and quirks). Units: LAMMPS `lj` ([`params`]).
 //!
 //! # Use
 //! ```no_run

@@ -122,7 +122,7 @@ impl PackingParams {
     }
 }
 
-/// `r_out = sqrt((a^2 + b^2) N / (2 phi) + r0^2)` (SPEC §1).
+/// `r_out = sqrt((a^2 + b^2) N / (2 phi) + r0^2)` (docs/physics.md §1).
 pub fn outer_radius(n: usize, phi: f64, a: f64, b: f64, r0: f64) -> f64 {
     ((a * a + b * b) * n as f64 / (2.0 * phi) + r0 * r0).sqrt()
 }

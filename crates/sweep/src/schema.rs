@@ -6,8 +6,8 @@
 //! [system]      # the material and its container
 //! [packing]     # how each seed's packing is prepared
 //! [units]       # how c_d (hence t_c and the physical frequency) is obtained
-//! [protocol]    # SPEC §6: inflation, training, measurement, checks
-//! [analysis]    # SPEC §7-8: bands and fits
+//! [protocol]    # docs/physics.md §6: inflation, training, measurement, checks
+//! [analysis]    # docs/physics.md §7-8: bands and fits
 //! [sweep]       # the axes: omega, seeds, and any other scalar parameter
 //! [execution]   # how to run; never part of a task's identity
 //! ```

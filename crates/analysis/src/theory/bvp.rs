@@ -1,4 +1,4 @@
-//! Model (c): the exact solution of the boundary-value problem (SPEC §8)
+//! Model (c): the exact solution of the boundary-value problem (docs/physics.md §8)
 //! `chi^2 z'' + chi z' + (chi^2 q(chi) - 1) z = 0`, `q = kappa^2 + omega^2 + i gamma(chi) omega`,
 //! `z(chi_in) = delta2 - i delta1`, `z(1) = 0`, with `gamma(chi) = gamma0 (chi/chi_in)^eps`.
 //!

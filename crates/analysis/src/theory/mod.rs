@@ -1,4 +1,4 @@
-//! The screening theory of SPEC §8: complex Bessel functions and the three profile models.
+//! The screening theory of docs/physics.md §8: complex Bessel functions and the three profile models.
 
 pub mod bessel;
 pub mod bvp;

@@ -1,4 +1,4 @@
-//! The three profile models of SPEC §8 behind one entry point.
+//! The three profile models of docs/physics.md §8 behind one entry point.
 
 use std::fmt;
 use std::str::FromStr;
@@ -99,7 +99,7 @@ impl FromStr for ModelKind {
     }
 }
 
-/// Parameters of the screening theory, all dimensionless (SPEC §8).
+/// Parameters of the screening theory, all dimensionless (docs/physics.md §8).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ModelParams {
     /// Drive frequency `omega = Omega t_c` (> 0).

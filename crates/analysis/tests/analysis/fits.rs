@@ -187,7 +187,7 @@ fn free_deltas_and_free_eps_recover_the_truth() {
 
 #[test]
 fn closed_form_fitted_to_exact_data_underestimates_gamma0() {
-    // SPEC §8: the closed form is not exact for chi-dependent gamma; fitted to exact-model data
+    // docs/physics.md §8: the closed form is not exact for chi-dependent gamma; fitted to exact-model data
     // it returns a gamma0 well below the truth while kappa stays close.
     let mut rng = Rng::new(11);
     let (mut kr, mut gr) = (Vec::new(), Vec::new());

@@ -134,7 +134,7 @@ fn model_profiles_match_scipy() {
 
 #[test]
 fn closed_and_exact_differ_for_varying_gamma_and_agree_for_constant() {
-    // For the paper's parameters the closed form is an approximation (SPEC §8: typically 8%, up
+    // For the paper's parameters the closed form is an approximation (docs/physics.md §8: typically 8%, up
     // to 30%); report the size of the difference for each reference set.
     let cases = model_cases();
     for pair in cases.chunks(3) {

@@ -7,7 +7,7 @@ Writes bessel_reference.csv and models_reference.csv next to itself.
 * bessel_reference.csv: J1(zeta), Y1(zeta) for complex zeta from SciPy (AMOS zbesj/zbesy),
   |zeta| up to 100, including arguments within 1e-10 of the real axis and at the real zeros of
   J1; also the same from mpmath at 40 digits (columns *_mp_*), an independent check.
-* models_reference.csv: f(chi), g(chi) of the three models of SPEC section 8:
+* models_reference.csv: f(chi), g(chi) of the three models of docs/physics.md §8:
   elastic (eq. bessel3), the paper's closed form z = G J1(zeta) + H Y1(zeta), and the exact
   solution of chi^2 z'' + chi z' + (chi^2 [kappa^2 + omega^2 + i gamma(chi) omega] - 1) z = 0,
   gamma(chi) = gamma0 (chi/chi_in)^eps, z(chi_in) = delta2 - i delta1, z(1) = 0, g = Re z,
