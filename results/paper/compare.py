@@ -473,7 +473,7 @@ checks that the forward and backward differences of each mode agree within 5% an
 measures again at a tenth of the strain (a regression test pins that box); seed 0 was rerun.
 Seed 1's box, measured before the check was added, gives the same bits with it.
 
-The annulus itself agrees with the box: the static method of SPEC §5 (a small extra inflation,
+The annulus itself agrees with the box: the static method of docs/physics.md §5 (a small extra inflation,
 u_r = A r + B / r and the incremental virial stresses per band, without the two wall bands;
 stored in every packing by `kappa moduli --add-annulus results/paper`) gives, after the
 inflation Delta, c_d = {annulus['values'].mean():.2f} ± {annulus['values'].std(ddof=1):.2f} over the {len(annulus['values'])} configurations (each measured to about
