@@ -115,6 +115,13 @@ pub struct StaticFit {
     pub iterations: usize,
 }
 
+/// The band of [`static_bands`] that reference position `chi` falls in: `n_bands` equal widths
+/// between `chi_wall` and 1, positions outside them counted in the nearest edge band.
+pub fn static_band(chi: f64, chi_wall: f64, n_bands: usize) -> usize {
+    let width = (1.0 - chi_wall) / n_bands as f64;
+    (((chi - chi_wall) / width).floor().max(0.0) as usize).min(n_bands - 1)
+}
+
 /// Band-averaged radial displacements between a reference configuration and a displaced one:
 /// `n_bands` bands of equal width in reference `chi` between the inner wall and `r_out`; per
 /// band the mean `u_r / r_out` of the disks `include` selects (`None`: all), its standard
@@ -165,7 +172,7 @@ pub fn static_bands(
             return Err(AnalysisError::NonFinite { what: "positions", index: i });
         }
         let chi = r / r_out;
-        let band = (((chi - chi_wall) / width).floor().max(0.0) as usize).min(n_bands - 1);
+        let band = static_band(chi, chi_wall, n_bands);
         let a = &mut acc[band];
         *a = (a.0 + 1, a.1 + chi, a.2 + u, a.3 + u * u);
     }

@@ -8,7 +8,7 @@
 //! a threshold (a rearrangement moves a disk by a fraction of its size; an elastic response
 //! does not).
 
-use kappa_analysis::statics::{StaticBoundary, StaticData, StaticFit, StaticFitOptions, fit_static, static_bands};
+use kappa_analysis::statics::{StaticBoundary, StaticData, StaticFit, StaticFitOptions, fit_static, static_band, static_bands};
 use kappa_analysis::{AnalysisError, PlasticActivity, plastic_activity};
 use kappa_sim::{FireParams, FireReport, SimError, SimParams, Simulation, State};
 use serde::{Deserialize, Serialize};
@@ -136,11 +136,10 @@ pub fn run_static(packing: &State, sim_params: &SimParams, p: &StaticParams) -> 
     )?;
 
     // Non-affine moves: each disk's displacement less its band's mean radial field.
-    let width = (1.0 - profile.chi_wall) / p.bands as f64;
     let (mut dx, mut dy) = (Vec::with_capacity(x.len()), Vec::with_capacity(x.len()));
     for i in 0..x.len() {
         let r = rx[i].hypot(ry[i]);
-        let band = (((r / state.r_out - profile.chi_wall) / width).floor().max(0.0) as usize).min(p.bands - 1);
+        let band = static_band(r / state.r_out, profile.chi_wall, p.bands);
         let u = profile.u[band] * state.r_out;
         dx.push(x[i] - rx[i] - u * rx[i] / r);
         dy.push(y[i] - ry[i] - u * ry[i] / r);
