@@ -47,6 +47,15 @@ pub fn units(task: &PackingTask) -> Result<UnitsRecord, kappa_moduli::ModuliErro
     units_of(&task.system, &task.units, task.seed)
 }
 
+/// Boxes drawn at most for one packing's moduli before its measurement is refused.
+pub const MODULI_BOX_DRAWS: u64 = 4;
+
+/// Seed of the `draw`-th moduli box of the packing seed `seed` (draw 0 is the first box, the
+/// one every packing measured before boxes were redrawn).
+pub fn moduli_box_seed(seed: u64, draw: u64) -> u64 {
+    (seed ^ 0x4d4f_4455_4c49_0000).wrapping_add(draw << 40)
+}
+
 /// [`units`] of a packing's `[system]`, `[units]` and seed, as stored with it.
 pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
     if let SoundSpeed::Value(c_d) = units.c_d {
@@ -64,19 +73,29 @@ pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord
             annulus: None,
         });
     }
-    // The box's own seed stream, apart from the annulus packing's.
-    let mut disks = random_packing(
-        units.moduli_n as usize,
-        system.phi,
-        (system.radius_small, system.radius_large),
-        system.kn,
-        seed ^ 0x4d4f_4455_4c49_0000,
-    )?;
     let params = MeasureParams {
         strain: units.moduli_strain,
         ..MeasureParams::default()
     };
-    let m = measure_moduli(&mut disks, &params)?;
+    // The box's own seed stream, apart from the annulus packing's. Near jamming a 2000-disk
+    // box can be unstable under one strain mode (a non-positive or one-sided modulus): that box
+    // is a finite-size draw, not the material, so the next boxes of the stream are measured,
+    // up to MODULI_BOX_DRAWS in all (docs/physics.md §5). Deterministic, so resumes agree.
+    let mut draw = 0;
+    let (m, disks) = loop {
+        let mut disks = random_packing(
+            units.moduli_n as usize,
+            system.phi,
+            (system.radius_small, system.radius_large),
+            system.kn,
+            moduli_box_seed(seed, draw),
+        )?;
+        match measure_moduli(&mut disks, &params) {
+            Ok(m) => break (m, disks),
+            Err(kappa_moduli::ModuliError::NotLinear { .. }) if draw + 1 < MODULI_BOX_DRAWS => draw += 1,
+            Err(e) => return Err(e),
+        }
+    };
     // The disks are at the relaxed reference state: the affine moduli are of the same state.
     let a = affine_moduli(&disks)?;
     // Masses other than 1 scale the density.

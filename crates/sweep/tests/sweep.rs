@@ -326,3 +326,33 @@ fn a_billion_omegas_are_refused_before_they_are_built() {
     assert!(e.to_string().contains("more than 100000 values"), "{e}");
     assert!(started.elapsed() < std::time::Duration::from_secs(5), "the check built the axis");
 }
+
+/// The regime map's packing at phi = 0.845, seed 1: its first 2000-disk moduli box has a
+/// negative pure-shear modulus (-8.7 both ways at strain 1e-7). The measurement draws the next
+/// box of the seed stream instead of refusing the packing, and the next box is linear.
+#[test]
+fn a_moduli_box_unstable_near_jamming_is_replaced_by_the_next_draw() {
+    let text = BASE.replace("phi = 0.88", "phi = 0.845") + "\n[units]\nmoduli_n = 2000\n";
+    let loaded = parse(Path::new("t.toml"), &text).unwrap_or_else(|e| panic!("{e}"));
+    let system = &loaded.file.system;
+    let units = &loaded.file.units;
+    // The first draw alone is refused as not linear.
+    let mut first = kappa_moduli::random_packing(
+        units.moduli_n as usize,
+        system.phi,
+        (system.radius_small, system.radius_large),
+        system.kn,
+        kappa_sweep::resolve::moduli_box_seed(1, 0),
+    )
+    .unwrap();
+    let params = kappa_moduli::MeasureParams {
+        strain: units.moduli_strain,
+        ..kappa_moduli::MeasureParams::default()
+    };
+    let refused = kappa_moduli::measure_moduli(&mut first, &params);
+    assert!(matches!(refused, Err(kappa_moduli::ModuliError::NotLinear { .. })), "{refused:?}");
+    // The packing's units come from a later draw, with positive moduli.
+    let u = kappa_sweep::resolve::units_of(system, units, 1).unwrap();
+    assert!(u.mu > 0.0 && u.bulk > u.mu, "mu {} K {}", u.mu, u.bulk);
+    assert!(u.c_d.is_finite() && u.c_d > 0.0);
+}
