@@ -41,7 +41,7 @@ pub mod wavenumber;
 pub use ensemble::{DEGENERATE, LinearFit, Stat, Summary, Trend, WeightScaling, summarize, summarize_by_omega, weighted_linear_fit};
 pub use error::AnalysisError;
 pub use fit::{Convergence, CovarianceScaling, DeltaMode, EpsMode, FitFlag, FitOptions, FitResult, ProfileData, fit_profile};
-pub use plasticity::{ACTIVITY_QUANTILES, PlasticActivity, plastic_activity};
+pub use plasticity::{ACTIVITY_QUANTILES, ACTIVITY_THRESHOLD_RADII, PlasticActivity, plastic_activity};
 pub use profile::{
     BandFit, BandInfo, BandSpec, Bands, Component, Harmonic, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder, measure_profiles, whole_period_samples,
 };

@@ -9,11 +9,14 @@
 
 use crate::error::AnalysisError;
 
+/// The default threshold of a move, in units of the small disks' radius: a tenth of it.
+pub const ACTIVITY_THRESHOLD_RADII: f64 = 0.1;
+
 /// Quantiles reported by [`PlasticActivity`], as fractions.
 pub const ACTIVITY_QUANTILES: [f64; 4] = [0.5, 0.9, 0.99, 0.999];
 
 /// How far the disks' equilibrium positions moved between two equilibria.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PlasticActivity {
     /// Threshold \[length\]: a disk "moved" when its displacement exceeds it.
     pub threshold: f64,

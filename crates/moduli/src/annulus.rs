@@ -411,7 +411,8 @@ fn relax(sim: &mut Simulation, fire: &FireParams, label: &'static str) -> Result
 
 /// Inflates the inner wall of `state` by `delta` \[length\] and minimizes, as the protocol's
 /// inflation phase does: steps of at most a quarter of the smallest radius, each minimized to
-/// a loose tolerance (`min(1e4 ftol, 1e-4)`), the last one to `fire.ftol`.
+/// a loose tolerance (`min(1e4 ftol, 1e-4)`), the last one to `fire.ftol`. The report is the
+/// last minimization's, except `force_evaluations`, which counts every step's.
 pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> Result<(State, FireReport), ModuliError> {
     if !(delta.is_finite() && delta >= 0.0) {
         return Err(invalid("inflate", delta, "a finite length >= 0"));
@@ -427,15 +428,17 @@ pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> 
         ftol: (fire.ftol * 1e4).min(1e-4),
         ..fire.clone()
     };
+    let mut evaluations = 0;
     for k in 1..increments {
         let r = r0 + delta * f64::from(k) / f64::from(increments);
         sim.set_inner_wall(r, 0.0).map_err(sim_error("inflating"))?;
         sim.state().check_inside_walls().map_err(sim_error("inflating"))?;
-        minimize(&mut sim, &loose).map_err(sim_error("inflating"))?;
+        evaluations += minimize(&mut sim, &loose).map_err(sim_error("inflating"))?.force_evaluations;
     }
     sim.set_inner_wall(r0 + delta, 0.0).map_err(sim_error("inflating"))?;
     sim.state().check_inside_walls().map_err(sim_error("inflating"))?;
-    let report = relax(&mut sim, fire, "inflation")?;
+    let mut report = relax(&mut sim, fire, "inflation")?;
+    report.force_evaluations += evaluations;
     Ok((sim.into_state(), report))
 }
 

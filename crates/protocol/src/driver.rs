@@ -16,7 +16,7 @@
 
 use std::f64::consts::PI;
 
-use kappa_analysis::{BandSpec, IdMap, LockInParams, ModelKind, ProfileBuilder};
+use kappa_analysis::{ACTIVITY_THRESHOLD_RADII, BandSpec, IdMap, LockInParams, ModelKind, PlasticActivity, ProfileBuilder, plastic_activity};
 use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads, minimize};
 use serde::{Deserialize, Serialize};
 
@@ -27,8 +27,9 @@ use crate::stepping::{Stepping, Watch, advance};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused (and the
 /// sweep runner starts that task over). 3: `FireParams::round_off_factor` and
-/// `ProtocolParams::fire_round_off` added.
-pub const CHECKPOINT_FORMAT: u32 = 3;
+/// `ProtocolParams::fire_round_off` added. 4: plastic activity of the training blocks and
+/// stationarity snapshots, `TaskResult::statics`.
+pub const CHECKPOINT_FORMAT: u32 = 4;
 
 /// Measurement steps between progress events.
 const PROGRESS_EVERY: u64 = 4096;
@@ -147,6 +148,18 @@ impl Positions {
             count += 1;
         }
         (max.sqrt(), (sum / count.max(1) as f64).sqrt())
+    }
+
+    /// The plastic activity of `state` against these positions, over the disks that are not
+    /// rattlers here, counted beyond a tenth of the smallest radius (`None` if there is no
+    /// such disk or a position is not finite: the distances above still say it).
+    fn activity(&self, state: &State) -> Option<PlasticActivity> {
+        let rows = state.sorted_by_id();
+        let small = rows.iter().map(|r| r.radius).fold(f64::INFINITY, f64::min);
+        let dx: Vec<f64> = rows.iter().zip(&self.x).map(|(r, x)| r.x - x).collect();
+        let dy: Vec<f64> = rows.iter().zip(&self.y).map(|(r, y)| r.y - y).collect();
+        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
+        plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok()
     }
 }
 
@@ -442,6 +455,7 @@ impl TaskRunner {
             stationarity: Vec::new(),
             fits: Vec::new(),
             particle_steps: 0,
+            statics: None,
         };
         let mut state = packing;
         state.step = 0;
@@ -661,11 +675,13 @@ impl TaskRunner {
         let report = self.relax(None)?;
         let reference = self.ckpt.reference.as_ref().expect("training follows an equilibrium");
         let (max_displacement, rms_displacement) = reference.distance(self.sim.state());
+        let activity = reference.activity(self.sim.state());
         self.ckpt.reference = Some(Positions::of(&mut self.sim)?);
         self.ckpt.result.training.push(TrainRecord {
             block,
             max_displacement,
             rms_displacement,
+            activity,
             fire: FireSummary::from(&report),
         });
         Ok(Some(PhaseReport::Trained {
@@ -836,6 +852,7 @@ impl TaskRunner {
         let report = self.relax(None)?;
         let reference = self.ckpt.reference.as_ref().expect("stationarity follows the measurement");
         let (max_distance, rms_distance) = reference.distance(self.sim.state());
+        let activity = reference.activity(self.sim.state());
         let drive_phase = (2.0 * PI * measure_step as f64 / self.timing.steps_per_period as f64) % (2.0 * PI);
         self.ckpt.result.stationarity.push(StationarityRecord {
             snapshot,
@@ -843,6 +860,7 @@ impl TaskRunner {
             drive_phase,
             max_distance,
             rms_distance,
+            activity,
             fire: FireSummary::from(&report),
         });
         Ok(Some(PhaseReport::StationarityChecked {

@@ -21,6 +21,6 @@ pub mod stepping;
 pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing};
 pub use params::{ProtocolParams, ProtocolParamsError};
 pub use phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError, fail, next};
-pub use records::{FitRecord, ProfileRecord, TaskResult};
-pub use statics::{StaticError, StaticOutcome, StaticParams, run_static};
+pub use records::{FitRecord, ProfileRecord, StaticFitRecord, StaticRecord, TaskResult};
+pub use statics::{StaticError, StaticOutcome, StaticParams, run_static, static_result};
 pub use stepping::Stepping;

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use kappa_analysis::PlasticActivity;
+
 use crate::phase::{Flag, Outcome};
 
 /// A minimization's figures.
@@ -39,6 +41,9 @@ pub struct TrainRecord {
     /// Root-mean-square disk displacement from the previous equilibrium, rattlers excluded
     /// \[length\].
     pub rms_displacement: f64,
+    /// The block's plastic activity: the same displacements counted beyond a tenth of the
+    /// small radius, with their quantiles (`None` in results from before it was recorded).
+    pub activity: Option<PlasticActivity>,
     /// The closing minimization.
     pub fire: FireSummary,
 }
@@ -191,6 +196,10 @@ pub struct StationarityRecord {
     pub max_distance: f64,
     /// Root-mean-square disk distance from the reference, rattlers excluded \[length\].
     pub rms_distance: f64,
+    /// The distances counted beyond a tenth of the small radius, with their quantiles: how
+    /// many disks the drive moved to another equilibrium (`None` in results from before it
+    /// was recorded).
+    pub activity: Option<PlasticActivity>,
     /// The minimization.
     pub fire: FireSummary,
 }
@@ -243,4 +252,66 @@ pub struct TaskResult {
     pub fits: Vec<FitRecord>,
     /// Disk-steps integrated (N times steps, minimizations counted per force evaluation).
     pub particle_steps: u64,
+    /// The static experiment's measurement (`None` for a dynamic task, whose profile and
+    /// fits are above).
+    pub statics: Option<StaticRecord>,
+}
+
+/// What a static experiment measured (`docs/physics.md` §10), as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StaticRecord {
+    /// Inflation `Delta` of the inner wall \[length\].
+    pub inflate: f64,
+    /// Band positions `chi = r / r_out` of the reference.
+    pub chi: Vec<f64>,
+    /// Band-mean radial displacement `u_r / r_out`.
+    pub u: Vec<f64>,
+    /// Standard errors of `u`.
+    pub u_err: Vec<f64>,
+    /// Non-rattlers per band.
+    pub band_counts: Vec<u64>,
+    /// The screened fit with free amplitudes (the shape alone decides).
+    pub fit: StaticFitRecord,
+    /// The screened fit tied to the walls' values (biased by the wall's boundary layer).
+    pub walls_fit: StaticFitRecord,
+    /// Non-affine moves of the non-rattlers during the inflation.
+    pub activity: PlasticActivity,
+    /// Rattlers of the reference packing, left out of the profile and the activity.
+    pub rattlers: u64,
+}
+
+/// One static fit, as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StaticFitRecord {
+    /// `kappa^2` \[1 / r_out^2\]; negative is anti-screening.
+    pub kappa2: f64,
+    /// Its standard error.
+    pub kappa2_err: f64,
+    /// Signed `kappa` \[1 / r_out\].
+    pub kappa: f64,
+    /// `chi^2` of the screened fit and its degrees of freedom.
+    pub chi2: f64,
+    /// Degrees of freedom of `chi2`.
+    pub dof: u64,
+    /// `chi^2` of the elastic solution with the same boundary treatment.
+    pub chi2_elastic: f64,
+    /// Degrees of freedom of `chi2_elastic`.
+    pub dof_elastic: u64,
+    /// Whether `kappa2_err` was scaled up by `sqrt(chi2 / dof)`.
+    pub scaled: bool,
+}
+
+impl From<&kappa_analysis::statics::StaticFit> for StaticFitRecord {
+    fn from(f: &kappa_analysis::statics::StaticFit) -> Self {
+        Self {
+            kappa2: f.kappa2,
+            kappa2_err: f.kappa2_err,
+            kappa: f.kappa,
+            chi2: f.chi2,
+            dof: f.dof as u64,
+            chi2_elastic: f.chi2_elastic,
+            dof_elastic: f.dof_elastic as u64,
+            scaled: f.scaled,
+        }
+    }
 }

@@ -13,6 +13,9 @@ use kappa_analysis::{AnalysisError, PlasticActivity, plastic_activity};
 use kappa_sim::{FireParams, FireReport, SimError, SimParams, Simulation, State};
 use serde::{Deserialize, Serialize};
 
+use crate::phase::{Flag, Outcome};
+use crate::records::{FireSummary, StaticFitRecord, StaticRecord, TaskResult};
+
 /// Settings of a static experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StaticParams {
@@ -153,5 +156,61 @@ pub fn run_static(packing: &State, sim_params: &SimParams, p: &StaticParams) -> 
         activity,
         rattlers: keep.iter().filter(|k| !**k).count(),
         fire,
+    })
+}
+
+impl StaticOutcome {
+    /// The stored form of the measurement of an inflation by `inflate`.
+    pub fn record(&self, inflate: f64) -> StaticRecord {
+        StaticRecord {
+            inflate,
+            chi: self.profile.chi.clone(),
+            u: self.profile.u.clone(),
+            u_err: self.profile.err.clone(),
+            band_counts: self.band_counts.iter().map(|&c| c as u64).collect(),
+            fit: StaticFitRecord::from(&self.fit),
+            walls_fit: StaticFitRecord::from(&self.walls_fit),
+            activity: self.activity.clone(),
+            rattlers: self.rattlers as u64,
+        }
+    }
+}
+
+/// A static task's result: the experiment run on `packing`, wrapped with the figures every
+/// task stores (`omega` is 0, the static limit; no drive, profiles or dynamic fits). `c_d` is
+/// the packing's sound speed, kept so that the static and dynamic results share their units.
+pub fn static_result(task_id: &str, packing: &State, sim_params: &SimParams, p: &StaticParams, c_d: f64) -> Result<TaskResult, StaticError> {
+    let outcome = run_static(packing, sim_params, p)?;
+    let mut flags = Vec::new();
+    if !outcome.fire.converged() {
+        flags.push(Flag::MinimizationNotConverged {
+            phase: "inflate".into(),
+            max_force: outcome.fire.max_force,
+        });
+    }
+    let r_out = packing.r_out;
+    Ok(TaskResult {
+        task_id: task_id.to_owned(),
+        outcome: Outcome::Completed,
+        flags,
+        omega: 0.0,
+        omega_phys: 0.0,
+        c_d,
+        t_c: r_out / c_d,
+        r_out,
+        r_in_ref: packing.r_in + p.inflate,
+        dt: sim_params.dt,
+        steps_per_period: 0,
+        inflate: Some(FireSummary::from(&outcome.fire)),
+        training: Vec::new(),
+        periods: Vec::new(),
+        reference_inner_contacts: 0,
+        profiles: None,
+        harmonic_ratio: f64::NAN,
+        azimuthal_ratio: f64::NAN,
+        stationarity: Vec::new(),
+        fits: Vec::new(),
+        particle_steps: outcome.fire.force_evaluations * packing.len() as u64,
+        statics: Some(outcome.record(p.inflate)),
     })
 }

@@ -90,7 +90,11 @@ pub fn git_commit() -> Option<String> {
 }
 
 pub fn label_task(t: &ProtocolTask) -> String {
-    let mut s = format!("seed {}, omega {}", t.seed, t.omega);
+    let mut s = if t.params.experiment.is_dynamic() {
+        format!("seed {}, omega {}", t.seed, t.omega)
+    } else {
+        format!("seed {}, static", t.seed)
+    };
     for (k, v) in &t.axes {
         s.push_str(&format!(", {k} {v}"));
     }

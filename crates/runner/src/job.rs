@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskRunner};
+use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskResult, TaskRunner};
 use kappa_sim::{Simulation, default_time_step, prepare_packing};
 use kappa_store::h5::Integrity;
 use kappa_store::{PackingRecord, Provenance, StoredResult};
@@ -148,6 +148,10 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         Ok(c_d) => c_d,
         Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e),
     };
+    if !t.params.experiment.is_dynamic() {
+        let _claim = claim;
+        return run_static_task(ctx, t, &label, &packing, c_d, started);
+    }
     let spec = resolve::task_spec(t, c_d, packing.dt_max, &ctx.loaded.file.execution);
     let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<TaskEnd, String> {
@@ -214,42 +218,7 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         end
     }));
     match outcome {
-        Ok(Ok(TaskEnd::Finished(result))) => {
-            let finished = now_unix();
-            let failed = match &result.outcome {
-                Outcome::Failed(f) => Some(format!("{f:?}")),
-                Outcome::Completed => None,
-            };
-            let params_json = serde_json::to_string(&t.params).expect("serializable");
-            let stored = StoredResult {
-                result: *result,
-                provenance: Provenance {
-                    started_unix: started,
-                    finished_unix: finished,
-                    wall_seconds: finished - started,
-                    ..ctx.provenance.clone()
-                },
-                seed: t.seed,
-                params_json,
-            };
-            if let Err(e) = persist::save_result(ctx.store, &t.id, &stored) {
-                return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string());
-            }
-            let _ = std::fs::remove_file(persist::checkpoint_path(ctx.store, &t.id));
-            let flags = stored.result.flags.len() as u32;
-            let status = if failed.is_some() { JobStatus::Failed } else { JobStatus::Done };
-            ctx.store
-                .log(JobKind::Task, &t.id, &format!("finished: {status:?} {}", failed.clone().unwrap_or_default()));
-            let _ = ctx.store.record(&t.id, entry(JobKind::Task, status, &label, "done", flags, failed.clone()));
-            (ctx.on_event)(RunEvent::Finished {
-                kind: JobKind::Task,
-                id: t.id.clone(),
-                label,
-                status,
-                message: failed.clone(),
-            });
-            if failed.is_some() { JobOutcome::Failed } else { JobOutcome::Done }
-        }
+        Ok(Ok(TaskEnd::Finished(result))) => finish_task(ctx, t, label, started, *result),
         Ok(Ok(TaskEnd::Interrupted)) => {
             ctx.store.log(JobKind::Task, &t.id, "interrupted at a checkpoint");
             let _ = ctx
@@ -266,5 +235,62 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         }
         Ok(Err(msg)) => fail_job(ctx, JobKind::Task, &t.id, &label, msg),
         Err(panic) => fail_job(ctx, JobKind::Task, &t.id, &label, panic_message(&panic)),
+    }
+}
+
+/// Stores a finished task's result and records its end.
+fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, started: f64, result: TaskResult) -> JobOutcome {
+    let finished = now_unix();
+    let failed = match &result.outcome {
+        Outcome::Failed(f) => Some(format!("{f:?}")),
+        Outcome::Completed => None,
+    };
+    let params_json = serde_json::to_string(&t.params).expect("serializable");
+    let stored = StoredResult {
+        result,
+        provenance: Provenance {
+            started_unix: started,
+            finished_unix: finished,
+            wall_seconds: finished - started,
+            ..ctx.provenance.clone()
+        },
+        seed: t.seed,
+        params_json,
+    };
+    if let Err(e) = persist::save_result(ctx.store, &t.id, &stored) {
+        return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string());
+    }
+    let _ = std::fs::remove_file(persist::checkpoint_path(ctx.store, &t.id));
+    let flags = stored.result.flags.len() as u32;
+    let status = if failed.is_some() { JobStatus::Failed } else { JobStatus::Done };
+    ctx.store
+        .log(JobKind::Task, &t.id, &format!("finished: {status:?} {}", failed.clone().unwrap_or_default()));
+    let _ = ctx.store.record(&t.id, entry(JobKind::Task, status, &label, "done", flags, failed.clone()));
+    (ctx.on_event)(RunEvent::Finished {
+        kind: JobKind::Task,
+        id: t.id.clone(),
+        label,
+        status,
+        message: failed.clone(),
+    });
+    if failed.is_some() { JobOutcome::Failed } else { JobOutcome::Done }
+}
+
+/// Runs a static task (one inflation and its minimization: no checkpoint, it is short) and
+/// stores its result.
+fn run_static_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: &str, packing: &PackingRecord, c_d: f64, started: f64) -> JobOutcome {
+    let _ = ctx.store.record(&t.id, entry(JobKind::Task, JobStatus::Running, label, "static", 0, None));
+    let sim = kappa_sim::SimParams {
+        dt: packing.dt_max,
+        ..resolve::sim_params(&t.params.system)
+    };
+    let params = resolve::static_params(t);
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        kappa_protocol::static_result(&t.id, &packing.state, &sim, &params, c_d).map_err(|e| e.to_string())
+    }));
+    match outcome {
+        Ok(Ok(result)) => finish_task(ctx, t, label.to_owned(), started, result),
+        Ok(Err(msg)) => fail_job(ctx, JobKind::Task, &t.id, label, msg),
+        Err(panic) => fail_job(ctx, JobKind::Task, &t.id, label, panic_message(&panic)),
     }
 }

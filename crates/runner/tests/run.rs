@@ -47,6 +47,15 @@ fn smoke_sweep_runs_resumes_and_extends() {
     assert_eq!(first.len(), 4);
     for r in first.values() {
         assert!(r.result.profiles.is_some());
+        // Every training block and stationarity snapshot records its plastic activity.
+        assert!(
+            r.result
+                .training
+                .iter()
+                .chain([])
+                .all(|t| t.activity.as_ref().is_some_and(|a| a.threshold == 0.05))
+        );
+        assert!(r.result.stationarity.iter().all(|s| s.activity.is_some()));
         assert_eq!(r.result.fits.len(), 2);
         assert!(r.result.c_d > 1.0 && r.result.c_d < 1000.0, "measured c_d {}", r.result.c_d);
     }
@@ -319,4 +328,48 @@ fn a_waiting_runner_names_the_holder_and_jobs_are_capped() {
     );
     let notices = notices.into_inner().unwrap();
     assert!(notices.iter().any(|n| n.starts_with("100000 jobs at once asked for; running")), "{notices:?}");
+}
+
+/// A static sweep with the smoke sweep's system: it shares the smoke sweep's packings (same
+/// ids), runs one task per (seed, Delta) at omega 0, and stores the inflation's profile, both
+/// static fits and its plastic activity; a frequency or a drive axis in it is refused.
+#[test]
+fn a_static_sweep_shares_the_packings_and_stores_profile_fits_and_activity() {
+    let dynamic = smoke();
+    let text = dynamic
+        .replace("omega = [2.0, 4.0]\n", "")
+        .replace("[sweep]\n", "[experiment]\nkind = \"static\"\n\n[sweep]\n")
+        + "\n[sweep.axes]\n\"protocol.inflate\" = [0.1, 0.4]\n";
+    let loaded = parse(Path::new("smoke-static.toml"), &text).unwrap_or_else(|e| panic!("{e}"));
+    let graph = kappa_sweep::expand(&loaded).unwrap();
+    let smoke_graph = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &dynamic).unwrap()).unwrap();
+    let ids = |g: &kappa_sweep::TaskGraph| g.packings.iter().map(|p| p.id.clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&graph), ids(&smoke_graph), "the static sweep reuses the dynamic sweep's packings");
+    assert_eq!(graph.tasks.len(), 4);
+    assert!(graph.tasks.iter().all(|t| t.omega == 0.0 && !smoke_graph.tasks.iter().any(|d| d.id == t.id)));
+
+    let dir = tempfile::tempdir().unwrap();
+    let summary = run(&loaded, &opts(dir.path()), &|_| {}).unwrap();
+    assert_eq!((summary.packings_done, summary.tasks_done, summary.tasks_failed), (2, 4, 0), "{summary:?}");
+    let results = collect_results(&loaded, dir.path()).unwrap();
+    for t in &graph.tasks {
+        let r = &results[&t.id].result;
+        let s = r.statics.as_ref().expect("a static task stores its /static group");
+        assert_eq!(s.inflate, t.params.protocol.inflate);
+        assert_eq!((s.chi.len(), s.u.len(), s.band_counts.len()), (6, 6, 6));
+        // The inflated wall pushes the disks outward, most near it.
+        assert!(s.u[0] > s.u[5] && s.u[0] > 0.0, "u {:?}", s.u);
+        assert!(s.fit.kappa2.is_finite() && s.fit.dof == 3 && s.walls_fit.dof == 5);
+        assert!(s.activity.threshold == 0.05 && s.activity.max > 0.0);
+        assert!(r.profiles.is_none() && r.fits.is_empty() && r.particle_steps > 0);
+    }
+
+    for (bad, key) in [
+        (text.replace("[sweep]\n", "[sweep]\nomega = [2.0]\n"), "sweep.omega"),
+        (text.clone() + "\"protocol.amplitude\" = [0.01, 0.02]\n", "sweep.axes.protocol.amplitude"),
+        (dynamic.replace("omega = [2.0, 4.0]\n", ""), "sweep"),
+    ] {
+        let e = parse(Path::new("bad.toml"), &bad).unwrap_err().to_string();
+        assert!(e.contains(key), "{key}: {e}");
+    }
 }

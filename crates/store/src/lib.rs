@@ -23,6 +23,7 @@ pub mod packing_file;
 pub mod paths;
 pub mod plan;
 pub mod result_file;
+pub mod static_file;
 pub mod summary;
 pub mod summary_file;
 pub mod trajectory;

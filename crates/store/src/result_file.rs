@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::h5::{H5Error, H5Group};
 use crate::layout::{LayoutError, Provenance, Table, create, invalid, open, read_provenance, write_provenance};
 use crate::paths::KIND_TASK_RESULT;
+use crate::static_file::{read_activity_columns, read_static, write_activity_columns, write_static};
 
 /// A task's stored result: `result.h5` as one value.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,14 +76,20 @@ pub struct StoredResult {
 ///   `max_force` \[force\], `energy` \[energy\], `converged` bool of the final minimization.
 /// - `training`, one row per block: `block` u64, `max_displacement`, `rms_displacement`
 ///   (from the previous equilibrium) \[length\], `fire_iterations` u64, `fire_max_force`
-///   \[force\], `fire_energy` \[energy\], `fire_converged` bool.
+///   \[force\], `fire_energy` \[energy\], `fire_converged` bool; and the blocks' plastic
+///   activity (`moved`, ...; see [`crate::static_file`]), absent in older results.
 /// - `periods`, one row per analysed drive period: `period` u64, `min_inner_contacts`,
 ///   `max_inner_contacts` u64, `min_inner_force`, `max_inner_force`, `mean_inner_force`
 ///   (total normal force on the inner wall) \[force\].
 /// - `stationarity`, one row per snapshot: `snapshot` u64, `measure_step` u64 (step of the
 ///   measurement it was taken at), `drive_phase` \[rad\], `max_distance`, `rms_distance`
 ///   (from the reference after minimizing) \[length\], `fire_iterations` u64,
-///   `fire_max_force` \[force\], `fire_energy` \[energy\], `fire_converged` bool.
+///   `fire_max_force` \[force\], `fire_energy` \[energy\], `fire_converged` bool; and the
+///   snapshots' plastic activity (`moved`, ...), absent in older results.
+///
+/// `/static` group (a static task only; its `omega` is 0 and it has no profiles or fits):
+/// the inflation's band profile, its static fits and its plastic activity
+/// ([`crate::static_file`]).
 pub fn write_stored_result(path: impl AsRef<Path>, stored: &StoredResult) -> Result<(), LayoutError> {
     write_result(path.as_ref(), &stored.result, &stored.provenance, &stored.params_json, Some(stored.seed))
 }
@@ -171,6 +178,9 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     write_training(&diag.create_group("training")?, &result.training)?;
     write_periods(&diag.create_group("periods")?, &result.periods)?;
     write_stationarity(&diag.create_group("stationarity")?, &result.stationarity)?;
+    if let Some(statics) = &result.statics {
+        write_static(&root.create_group("static")?, statics)?;
+    }
     w.commit()?;
     Ok(())
 }
@@ -234,6 +244,7 @@ fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u6
         stationarity: read_stationarity(&diag.group("stationarity")?, path)?,
         fits: fits.into_iter().map(|(_, f)| f).collect(),
         particle_steps: root.get_u64("particle_steps")?,
+        statics: read_static(&root, path)?,
     };
     let seed = if root.has_attr("seed") { Some(root.get_u64("seed")?) } else { None };
     Ok((result, read_provenance(&root)?, root.get_str("params_json")?, seed))
@@ -452,6 +463,7 @@ fn write_training(g: &H5Group, rows: &[TrainRecord]) -> Result<(), H5Error> {
     g.write_u64s("block", &rows.iter().map(|r| u64::from(r.block)).collect::<Vec<_>>())?;
     g.write_f64s("max_displacement", &rows.iter().map(|r| r.max_displacement).collect::<Vec<_>>())?;
     g.write_f64s("rms_displacement", &rows.iter().map(|r| r.rms_displacement).collect::<Vec<_>>())?;
+    write_activity_columns(g, rows.iter().map(|r| r.activity.as_ref()))?;
     write_fire_columns(g, rows.iter().map(|r| &r.fire))
 }
 
@@ -461,11 +473,13 @@ fn read_training(g: &H5Group, file: &Path) -> Result<Vec<TrainRecord>, LayoutErr
     let maxd = t.f64s("max_displacement")?;
     let rms = t.f64s("rms_displacement")?;
     let fire = read_fire_columns(&mut t)?;
+    let activity = read_activity_columns(g, block.len(), file)?;
     Ok((0..block.len())
         .map(|i| TrainRecord {
             block: block[i],
             max_displacement: maxd[i],
             rms_displacement: rms[i],
+            activity: activity[i].clone(),
             fire: fire[i],
         })
         .collect())
@@ -506,6 +520,7 @@ fn write_stationarity(g: &H5Group, rows: &[StationarityRecord]) -> Result<(), H5
     g.write_f64s("drive_phase", &rows.iter().map(|r| r.drive_phase).collect::<Vec<_>>())?;
     g.write_f64s("max_distance", &rows.iter().map(|r| r.max_distance).collect::<Vec<_>>())?;
     g.write_f64s("rms_distance", &rows.iter().map(|r| r.rms_distance).collect::<Vec<_>>())?;
+    write_activity_columns(g, rows.iter().map(|r| r.activity.as_ref()))?;
     write_fire_columns(g, rows.iter().map(|r| &r.fire))
 }
 
@@ -517,6 +532,7 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
     let maxd = t.f64s("max_distance")?;
     let rms = t.f64s("rms_distance")?;
     let fire = read_fire_columns(&mut t)?;
+    let activity = read_activity_columns(g, snapshot.len(), file)?;
     Ok((0..snapshot.len())
         .map(|i| StationarityRecord {
             snapshot: snapshot[i],
@@ -524,6 +540,7 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
             drive_phase: phase[i],
             max_distance: maxd[i],
             rms_distance: rms[i],
+            activity: activity[i].clone(),
             fire: fire[i],
         })
         .collect())

@@ -15,6 +15,7 @@ use kappa_store::STORE_FORMAT_VERSION;
 use kappa_store::h5::{H5Error, H5Writer};
 use kappa_store::paths;
 use kappa_store::{LayoutError, PackingRecord, Provenance, StoredResult, UnitsRecord};
+use kappa_store::{read_task_result, write_task_result};
 
 /// Debug text distinguishes NaN, infinities and -0.0 and prints every f64 in its shortest
 /// round-trip form: equal text means equal values, NaN included.
@@ -109,6 +110,7 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
                 block: b,
                 max_displacement: 0.1 / (b + 1) as f64,
                 rms_displacement: 0.03 / (b + 1) as f64,
+                activity: Some(activity(b as usize)),
                 fire: fire(u64::from(b)),
             })
             .collect(),
@@ -145,6 +147,7 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
                 drive_phase: 1.25 * f64::from(s),
                 max_distance: 1e-7,
                 rms_distance: 1e-8,
+                activity: None,
                 fire: fire(7),
             })
             .collect(),
@@ -181,6 +184,18 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
             },
         ],
         particle_steps: 123_456_789_012,
+        statics: None,
+    }
+}
+
+fn activity(moved: usize) -> kappa_analysis::PlasticActivity {
+    kappa_analysis::PlasticActivity {
+        threshold: 0.05,
+        moved,
+        fraction: moved as f64 / 9000.0,
+        max: 0.3 + moved as f64,
+        rms: 0.01,
+        quantiles: [1e-4, 1e-3, 0.02, 0.2],
     }
 }
 
@@ -210,6 +225,7 @@ fn failed(task_id: &str, omega: f64) -> TaskResult {
         stationarity: vec![],
         fits: vec![],
         particle_steps: 0,
+        statics: None,
     }
 }
 
@@ -902,4 +918,66 @@ fn spreads_at_a_bound_do_not_set_the_trend_weights() {
     let intercept = (1.2 + 0.7 + 2e-7) / 4.0 - 2.5 * slope;
     assert!((t.slope - slope).abs() < 1e-12 && (t.intercept - intercept).abs() < 1e-12, "{t:?}");
     assert!(t.slope_err > 0.05, "a real error bar, not the pinned points' round-off: {t:?}");
+}
+
+/// A static task's result: its `/static` group (profile, both fits, activity) reads back as
+/// written, and a dynamic result has none.
+#[test]
+fn static_result_round_trips_its_profile_fits_and_activity() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("result.h5");
+    let fit = |k2: f64| kappa_protocol::StaticFitRecord {
+        kappa2: k2,
+        kappa2_err: 0.3,
+        kappa: k2.signum() * k2.abs().sqrt(),
+        chi2: 12.5,
+        dof: 17,
+        chi2_elastic: 14.0,
+        dof_elastic: 18,
+        scaled: false,
+    };
+    let mut result = failed("static-task", 0.0);
+    result.outcome = Outcome::Completed;
+    result.statics = Some(kappa_protocol::StaticRecord {
+        inflate: 0.5,
+        chi: vec![0.3, 0.5, 0.7, 0.9],
+        u: vec![0.02, 0.01, 0.004, 0.001],
+        u_err: vec![1e-4, 2e-4, 3e-4, f64::NAN],
+        band_counts: vec![400, 500, 600, 700],
+        fit: fit(-1.5),
+        walls_fit: fit(4.0),
+        activity: activity(12),
+        rattlers: 31,
+    });
+    write_task_result(&path, &result, &provenance(), "{}").unwrap();
+    let (back, _, _) = read_task_result(&path).unwrap();
+    let (a, b) = (result.statics.as_ref().unwrap(), back.statics.as_ref().unwrap());
+    assert_eq!(a.chi, b.chi);
+    assert_eq!(a.u, b.u);
+    assert!(b.u_err[3].is_nan() && a.u_err[..3] == b.u_err[..3]);
+    assert_eq!(
+        (&a.band_counts, &a.fit, &a.walls_fit, &a.activity, a.rattlers),
+        (&b.band_counts, &b.fit, &b.walls_fit, &b.activity, b.rattlers)
+    );
+    assert_eq!(a.inflate, b.inflate);
+    let dynamic = dir.path().join("dynamic.h5");
+    write_task_result(&dynamic, &failed("dynamic-task", 2.0), &provenance(), "{}").unwrap();
+    assert!(read_task_result(&dynamic).unwrap().0.statics.is_none());
+}
+
+/// A result written before plastic activity was recorded (the committed paper campaign) reads
+/// with no activity in its training and stationarity rows, and no static group.
+#[test]
+fn results_from_before_plastic_activity_read_without_it() {
+    let tasks = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/paper/tasks");
+    let dir = std::fs::read_dir(&tasks)
+        .unwrap()
+        .flatten()
+        .find(|e| e.path().join("result.h5").exists())
+        .unwrap();
+    let (r, _, _) = read_task_result(dir.path().join("result.h5")).unwrap();
+    assert!(!r.training.is_empty(), "the paper's tasks were trained");
+    assert!(r.training.iter().all(|t| t.activity.is_none()));
+    assert!(r.stationarity.iter().all(|s| s.activity.is_none()));
+    assert!(r.statics.is_none());
 }

@@ -110,6 +110,14 @@ struct TaskKey<'a> {
     analysis: &'a Analysis,
 }
 
+/// What a static task's result depends on besides its packing (`used_by_static`).
+#[derive(Serialize)]
+struct StaticKey {
+    inflate: f64,
+    fire_round_off: f64,
+    bands: u32,
+}
+
 #[derive(Serialize)]
 struct AggregateKey<'a> {
     omega: f64,
@@ -141,6 +149,7 @@ pub fn points(loaded: &LoadedSweep) -> Result<Vec<Point>, SweepErrors> {
         units: f.units.clone(),
         protocol: f.protocol.clone(),
         analysis: f.analysis.clone(),
+        experiment: f.experiment,
     };
     // Each dimension is a list of assignments; a zip group is one dimension.
     let mut names: Vec<String> = vec!["seeds".into(), "omega".into()];
@@ -148,6 +157,8 @@ pub fn points(loaded: &LoadedSweep) -> Result<Vec<Point>, SweepErrors> {
     let values_of = |name: &str| -> Vec<AxisValue> {
         match name {
             "seeds" => f.sweep.seeds.values().into_iter().map(AxisValue::Seed).collect(),
+            // A static experiment's one point per combination stands at omega = 0, its limit.
+            "omega" if !f.experiment.is_dynamic() => vec![AxisValue::Number(0.0)],
             "omega" => f.sweep.omega.values().into_iter().map(AxisValue::Number).collect(),
             other => f
                 .sweep
@@ -290,16 +301,30 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
                 units: packing_units,
             });
         }
-        let id = content_id(
-            "task",
-            &TaskKey {
-                packing: &packing_id,
-                omega: p.omega,
-                units: &p.params.units,
-                protocol: &p.params.protocol,
-                analysis: &p.params.analysis,
-            },
-        );
+        let id = if p.params.experiment.is_dynamic() {
+            content_id(
+                "task",
+                &TaskKey {
+                    packing: &packing_id,
+                    omega: p.omega,
+                    units: &p.params.units,
+                    protocol: &p.params.protocol,
+                    analysis: &p.params.analysis,
+                },
+            )
+        } else {
+            content_id(
+                "static",
+                &(
+                    &packing_id,
+                    StaticKey {
+                        inflate: p.params.protocol.inflate,
+                        fire_round_off: p.params.protocol.fire_round_off,
+                        bands: p.params.analysis.bands,
+                    },
+                ),
+            )
+        };
         let group_key = serde_json::to_string(&(p.omega, &p.axes, &p.params)).expect("serializable");
         let entry = groups.entry(group_key.clone()).or_insert_with(|| {
             group_order.push(group_key.clone());

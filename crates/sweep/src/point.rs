@@ -4,7 +4,7 @@
 use kappa_protocol::ProtocolParams;
 use serde::{Deserialize, Serialize};
 
-use crate::schema::{Analysis, Packing, System, Units};
+use crate::schema::{Analysis, Experiment, Packing, System, Units};
 
 /// Every parameter of one point except the seed and `omega`, fully resolved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -19,6 +19,10 @@ pub struct PointParams {
     pub protocol: ProtocolParams,
     /// Analysis.
     pub analysis: Analysis,
+    /// The experiment (absent from the serialization when dynamic, so that the dynamic
+    /// points serialize, and their aggregates are named, as before the static kind existed).
+    #[serde(default, skip_serializing_if = "Experiment::is_dynamic")]
+    pub experiment: Experiment,
 }
 
 /// One problem found by a check, before it is placed in the text.
@@ -124,12 +128,26 @@ pub fn check_point(p: &PointParams) -> Vec<Problem> {
         "the inner wall's inflation before the annulus measurement [length]",
         &mut out,
     );
-    if let Err(e) = p.protocol.validate() {
-        out.push(problem(&format!("protocol.{}", e.field), format!("{} is not allowed", e.value), e.expected));
+    // The drive's settings are checked only where there is a drive; a static inflation needs
+    // a positive `inflate` (and the reach below, with no amplitude).
+    if p.experiment.is_dynamic() {
+        if let Err(e) = p.protocol.validate() {
+            out.push(problem(&format!("protocol.{}", e.field), format!("{} is not allowed", e.value), e.expected));
+        }
+    } else {
+        finite_in(
+            "protocol.inflate",
+            p.protocol.inflate,
+            0.0,
+            1e9,
+            "the static inflation Delta [length]",
+            &mut out,
+        );
     }
     // Geometry: the inflated, oscillating inner wall must stay well inside the outer one.
     let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
-    let reach = s.r0 + p.protocol.inflate + p.protocol.amplitude;
+    let amplitude = if p.experiment.is_dynamic() { p.protocol.amplitude } else { 0.0 };
+    let reach = s.r0 + p.protocol.inflate + amplitude;
     if r_out.is_finite() && reach > r_out - 4.0 * s.radius_large {
         out.push(problem(
             "protocol.inflate",
@@ -174,6 +192,15 @@ pub fn check_point(p: &PointParams) -> Vec<Problem> {
     out
 }
 
+/// The parameters a static experiment uses besides `[system]`, `[packing]` and `[units]`:
+/// the only `[protocol]` and `[analysis]` axes a static sweep may have.
+pub const STATIC_PARAMETERS: [&str; 3] = ["protocol.inflate", "protocol.fire_round_off", "analysis.bands"];
+
+/// Whether a static experiment's result depends on the parameter at `path`.
+pub fn used_by_static(path: &str) -> bool {
+    path.starts_with("system.") || path.starts_with("packing.") || path.starts_with("units.") || STATIC_PARAMETERS.contains(&path)
+}
+
 /// The parameters that an axis may vary: every numeric (or optional numeric) field of
 /// `[system]`, `[packing]`, `[units]`, `[protocol]` and `[analysis]`.
 pub fn axis_paths() -> Vec<String> {
@@ -183,6 +210,7 @@ pub fn axis_paths() -> Vec<String> {
         units: Units::default(),
         protocol: ProtocolParams::default(),
         analysis: Analysis::default(),
+        experiment: Experiment::default(),
     };
     let v = serde_json::to_value(defaults).expect("serializable");
     let mut out = Vec::new();

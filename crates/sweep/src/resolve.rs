@@ -179,3 +179,20 @@ pub fn fit_settings(a: &Analysis) -> kappa_analysis::FitSettings {
         free_deltas: a.free_deltas,
     }
 }
+
+/// The static experiment's settings of a static task: its inflation, bands, the packing
+/// tolerance's FIRE with the protocol's round-off factor, and a threshold of a tenth of the
+/// small radius (`kappa_analysis::ACTIVITY_THRESHOLD_RADII`).
+pub fn static_params(task: &ProtocolTask) -> kappa_protocol::StaticParams {
+    let p = &task.params;
+    kappa_protocol::StaticParams {
+        inflate: p.protocol.inflate,
+        bands: p.analysis.bands as usize,
+        activity_threshold: kappa_analysis::ACTIVITY_THRESHOLD_RADII * p.system.radius_small,
+        fire: FireParams {
+            ftol: p.packing.force_tolerance,
+            round_off_factor: p.protocol.fire_round_off,
+            ..FireParams::default()
+        },
+    }
+}

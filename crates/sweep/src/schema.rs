@@ -8,6 +8,7 @@
 //! [units]       # how c_d (hence t_c and the physical frequency) is obtained
 //! [protocol]    # docs/physics.md §6: inflation, training, measurement, checks
 //! [analysis]    # docs/physics.md §7-8: bands and fits
+//! [experiment]  # what a task does: the driven annulus (default) or one static inflation
 //! [sweep]       # the axes: omega, seeds, and any other scalar parameter
 //! [execution]   # how to run; never part of a task's identity
 //! ```
@@ -45,11 +46,42 @@ pub struct SweepFile {
     /// Profiles and fits.
     #[serde(default)]
     pub analysis: Analysis,
+    /// What each task does with its packing.
+    #[serde(default)]
+    pub experiment: Experiment,
     /// The axes of the sweep.
     pub sweep: Sweep,
     /// How to run.
     #[serde(default)]
     pub execution: Execution,
+}
+
+/// `[experiment]`: what a task does with its packing (`docs/physics.md` §6, §10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Experiment {
+    /// `"dynamic"` (default): inflate, train, drive at `omega`, measure the profiles.
+    /// `"static"`: inflate the inner wall once by `protocol.inflate`, minimize, measure the
+    /// static displacement field; no frequency, so `[sweep] omega` is left out.
+    pub kind: ExperimentKind,
+}
+
+impl Experiment {
+    /// Whether this is the default, driven experiment (which keeps the ids it always had).
+    pub fn is_dynamic(&self) -> bool {
+        self.kind == ExperimentKind::Dynamic
+    }
+}
+
+/// The kinds of experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ExperimentKind {
+    /// The paper's oscillating inner wall.
+    #[default]
+    Dynamic,
+    /// One static inflation of the inner wall.
+    Static,
 }
 
 /// Contact model of the walls.
@@ -337,7 +369,9 @@ pub enum Seeds {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sweep {
-    /// Dimensionless frequencies `omega = Omega t_c` (required).
+    /// Dimensionless frequencies `omega = Omega t_c` (required by a dynamic experiment; a
+    /// static one has none).
+    #[serde(default = "no_omega")]
     pub omega: Axis,
     /// Configuration seeds (default 1: seed 0).
     #[serde(default = "one_seed")]
@@ -349,6 +383,10 @@ pub struct Sweep {
     /// "protocol.amplitude"]]`); the axes of a group must have equal lengths.
     #[serde(default)]
     pub zip: Vec<Vec<String>>,
+}
+
+fn no_omega() -> Axis {
+    Axis::List(Vec::new())
 }
 
 fn one_seed() -> Seeds {

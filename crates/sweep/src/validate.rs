@@ -212,6 +212,39 @@ pub fn check_name(name: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// The frequency axis and the other axes against the experiment's kind: a dynamic experiment
+/// needs frequencies, a static one has none and varies only what it uses.
+fn check_experiment(f: &SweepFile, out: &mut Vec<Problem>) {
+    let has_omega = !matches!(&f.sweep.omega, Axis::List(v) if v.is_empty());
+    if f.experiment.is_dynamic() {
+        if !has_omega {
+            out.push(problem(
+                "sweep",
+                "missing required key `omega`",
+                "a dynamic experiment needs `omega = [...]` in [sweep] (or `kind = \"static\"` in [experiment])",
+            ));
+        }
+        return;
+    }
+    if has_omega {
+        out.push(problem(
+            "sweep.omega",
+            "a static experiment has no frequency",
+            "leave `omega` out of a sweep whose [experiment] kind is \"static\"",
+        ));
+    }
+    for name in f.sweep.axes.keys().filter(|n| !crate::point::used_by_static(n)) {
+        out.push(problem(
+            &format!("sweep.axes.{name}"),
+            format!("a static experiment does not use `{name}`"),
+            format!(
+                "a static sweep varies [system], [packing], [units] or {}",
+                crate::point::STATIC_PARAMETERS.join(", ")
+            ),
+        ));
+    }
+}
+
 /// Checks the parts of a file that are not the parameters of one point.
 pub fn check_file(f: &SweepFile) -> Vec<Problem> {
     let mut out = Vec::new();
@@ -227,7 +260,11 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
             format!("this kappa reads version {SWEEP_FORMAT_VERSION}"),
         ));
     }
-    check_axis("sweep.omega", &f.sweep.omega, &mut out);
+    // An absent `omega` is an empty list: `check_experiment` says whether that is allowed.
+    if !matches!(&f.sweep.omega, Axis::List(v) if v.is_empty()) {
+        check_axis("sweep.omega", &f.sweep.omega, &mut out);
+    }
+    check_experiment(f, &mut out);
     for (name, axis) in &f.sweep.axes {
         check_axis(&format!("sweep.axes.{name}"), axis, &mut out);
     }
@@ -238,6 +275,10 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
             return out;
         };
         lengths.insert(name.to_owned(), n);
+    }
+    // A static sweep has one (absent) frequency per point.
+    if !f.experiment.is_dynamic() {
+        lengths.insert("omega".to_owned(), 1);
     }
     let seeds = match &f.sweep.seeds {
         Seeds::Count(n) => usize::try_from(*n).unwrap_or(usize::MAX),
