@@ -32,11 +32,77 @@ use std::str::FromStr;
 use hdf5::types::VarLenUnicode;
 use serde::{Serialize, de::DeserializeOwned};
 
+use crate::units::Quantity;
+
 /// Name of the root attribute holding the format version of a file.
 pub const FORMAT_ATTR: &str = "kappa_format";
 
 /// Name of the root attribute holding the checksum of a file's content (hex SHA-256).
 pub const DIGEST_ATTR: &str = "content_sha256";
+
+/// Suffix of the string attribute that holds the unit of a numeric attribute: `omega` has
+/// its unit in `omega_units` ([`crate::units`]).
+pub const UNITS_SUFFIX: &str = "_units";
+
+/// The attributes HDF5's dimension-scale API keeps on datasets: they hold file addresses and
+/// fixed-length strings, so the checksum covers what they mean instead (which datasets are
+/// scales, by what name, and which scale each dimension has), not their bytes.
+const SCALE_ATTRS: [&str; 4] = ["CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST"];
+
+/// HDF5's dimension scales (the high-level library, `H5DS`, which hdf5-metno does not wrap):
+/// what netCDF-4 readers (h5netcdf, xarray) take as named dimensions.
+mod scales {
+    use std::ffi::{c_char, c_int, c_uint, c_void};
+
+    use hdf5_sys::h5::{herr_t, htri_t};
+    use hdf5_sys::h5i::hid_t;
+
+    pub type Visitor = extern "C" fn(did: hid_t, dim: c_uint, dsid: hid_t, data: *mut c_void) -> herr_t;
+
+    #[link(name = "hdf5_hl")]
+    unsafe extern "C" {
+        pub fn H5DSset_scale(dsid: hid_t, dimname: *const c_char) -> herr_t;
+        pub fn H5DSattach_scale(did: hid_t, dsid: hid_t, idx: c_uint) -> herr_t;
+        pub fn H5DSis_scale(did: hid_t) -> htri_t;
+        pub fn H5DSget_scale_name(did: hid_t, name: *mut c_char, size: usize) -> isize;
+        pub fn H5DSiterate_scales(did: hid_t, dim: c_uint, idx: *mut c_int, visitor: Visitor, data: *mut c_void) -> herr_t;
+    }
+
+    /// The path of every scale attached to each dimension of `did`, as text
+    /// (`0:/profiles/chi;`), with `scale:NAME;` first when `did` is a scale itself.
+    pub fn describe(did: hid_t, ndim: usize) -> String {
+        extern "C" fn visit(_did: hid_t, _dim: c_uint, dsid: hid_t, data: *mut c_void) -> herr_t {
+            // SAFETY: `data` is the `Vec<String>` passed below, alive for the iteration.
+            let out = unsafe { &mut *(data as *mut Vec<String>) };
+            let mut buf = vec![0u8; 1024];
+            // SAFETY: the buffer holds `buf.len()` bytes; HDF5 writes a NUL-terminated name.
+            let n = unsafe { hdf5_sys::h5i::H5Iget_name(dsid, buf.as_mut_ptr().cast(), buf.len()) };
+            buf.truncate(n.max(0) as usize);
+            out.push(String::from_utf8_lossy(&buf).into_owned());
+            0
+        }
+        hdf5::sync::sync(|| {
+            let mut text = String::new();
+            // SAFETY: `did` is an open dataset of the caller; buffers are sized as passed.
+            unsafe {
+                if H5DSis_scale(did) > 0 {
+                    let mut buf = vec![0u8; 1024];
+                    let n = H5DSget_scale_name(did, buf.as_mut_ptr().cast(), buf.len());
+                    buf.truncate(n.max(0) as usize);
+                    text.push_str(&format!("scale:{};", String::from_utf8_lossy(&buf)));
+                }
+                for dim in 0..ndim {
+                    let mut names: Vec<String> = Vec::new();
+                    H5DSiterate_scales(did, dim as c_uint, std::ptr::null_mut(), visit, (&mut names as *mut Vec<String>).cast());
+                    for name in names {
+                        text.push_str(&format!("{dim}:{name};"));
+                    }
+                }
+            }
+            text
+        })
+    }
+}
 
 /// What the checksum of a file says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -414,6 +480,7 @@ fn digest_group(h: &mut sha2::Sha256, group: &hdf5::Group, object: &str, file: &
             hdf5::LocationType::Dataset => {
                 let ds = group.dataset(name).map_err(err("opening dataset", child.clone()))?;
                 digest_container(h, &ds, &child, file)?;
+                digest_dataset_attrs(h, &ds, &child, file)?;
             }
             other => {
                 return Err(H5Error::Invalid {
@@ -423,6 +490,32 @@ fn digest_group(h: &mut sha2::Sha256, group: &hdf5::Group, object: &str, file: &
                 });
             }
         }
+    }
+    Ok(())
+}
+
+/// A dataset's attributes (`units`, `long_name`; files written before datasets had
+/// attributes feed nothing here, so their checksums hold), and its dimension scales by
+/// meaning ([`SCALE_ATTRS`]).
+fn digest_dataset_attrs(h: &mut sha2::Sha256, ds: &hdf5::Dataset, object: &str, file: &Path) -> Result<(), H5Error> {
+    let err = |op: &'static str, object: String| {
+        let file = file.to_owned();
+        move |source| H5Error::Hdf5 { op, file, object, source }
+    };
+    let mut attrs = ds.attr_names().map_err(err("listing attributes of", object.to_owned()))?;
+    attrs.sort();
+    let mut scaled = false;
+    for name in &attrs {
+        if SCALE_ATTRS.contains(&name.as_str()) {
+            scaled = true;
+            continue;
+        }
+        let at = format!("{object}@{name}");
+        let attr = ds.attr(name).map_err(err("opening attribute", at.clone()))?;
+        digest_container(h, &attr, &at, file)?;
+    }
+    if scaled {
+        feed(h, b"dimension_scales", scales::describe(ds.id(), ds.ndim()).as_bytes());
     }
     Ok(())
 }
@@ -640,6 +733,76 @@ impl H5Group {
         self.set_str(name, &text)
     }
 
+    /// Writes the `f64` attribute `name` and its unit as the string attribute `name_units`.
+    pub fn set_f64_in(&self, name: &str, value: f64, q: &Quantity) -> Result<(), H5Error> {
+        self.set_f64(name, value)?;
+        self.set_str(&format!("{name}{UNITS_SUFFIX}"), q.units)
+    }
+
+    /// Writes the `u64` attribute `name` and its unit as the string attribute `name_units`.
+    pub fn set_u64_in(&self, name: &str, value: u64, q: &Quantity) -> Result<(), H5Error> {
+        self.set_u64(name, value)?;
+        self.set_str(&format!("{name}{UNITS_SUFFIX}"), q.units)
+    }
+
+    /// Writes the list of strings `values` as a 1-D string attribute `name` (h5py reads an
+    /// array of `str`; an empty list is an attribute of length 0).
+    pub fn set_strs<S: AsRef<str>>(&self, name: &str, values: &[S]) -> Result<(), H5Error> {
+        let object = self.attr_path(name);
+        let v = values
+            .iter()
+            .map(|s| VarLenUnicode::from_str(s.as_ref()).map_err(|e| self.invalid(object.clone(), format!("not storable as an HDF5 string: {e}"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let attr = self
+            .group
+            .new_attr::<VarLenUnicode>()
+            .shape([v.len()])
+            .create(name)
+            .map_err(self.hdf5_err("creating attribute", object.clone()))?;
+        if !v.is_empty() {
+            attr.write_raw(&v).map_err(self.hdf5_err("writing attribute", object))?;
+        }
+        Ok(())
+    }
+
+    /// True when the attribute `name` is a scalar (not an array).
+    pub fn attr_is_scalar(&self, name: &str) -> Result<bool, H5Error> {
+        let object = self.attr_path(name);
+        let attr = self.group.attr(name).map_err(self.hdf5_err("opening attribute", object))?;
+        Ok(attr.ndim() == 0)
+    }
+
+    /// True when the attribute `name` holds numbers (floating-point or integer; booleans
+    /// and strings are not).
+    pub fn attr_is_number(&self, name: &str) -> Result<bool, H5Error> {
+        use hdf5::types::TypeDescriptor as TD;
+        let object = self.attr_path(name);
+        let attr = self.group.attr(name).map_err(self.hdf5_err("opening attribute", object.clone()))?;
+        let td = attr
+            .dtype()
+            .and_then(|t| t.to_descriptor())
+            .map_err(self.hdf5_err("reading the type of", object))?;
+        Ok(matches!(td, TD::Float(_) | TD::Integer(_) | TD::Unsigned(_)))
+    }
+
+    /// Reads the list of strings `name`: a 1-D string attribute ([`H5Group::set_strs`]), or,
+    /// as files written before lists were arrays hold it, a string attribute with a JSON list.
+    pub fn get_strs(&self, name: &str) -> Result<Vec<String>, H5Error> {
+        let object = self.attr_path(name);
+        if !self.has_attr(name) {
+            return Err(self.invalid(object, "no such attribute"));
+        }
+        let attr = self.group.attr(name).map_err(self.hdf5_err("opening attribute", object.clone()))?;
+        if attr.ndim() == 0 {
+            return self.get_json(name);
+        }
+        if attr.size() == 0 {
+            return Ok(Vec::new());
+        }
+        let v = attr.read_raw::<VarLenUnicode>().map_err(self.hdf5_err("reading attribute", object))?;
+        Ok(v.iter().map(|s| s.as_str().to_owned()).collect())
+    }
+
     /// Reads the scalar `f64` attribute `name`.
     pub fn get_f64(&self, name: &str) -> Result<f64, H5Error> {
         self.get_scalar(name)
@@ -715,6 +878,112 @@ impl H5Group {
             return Ok(Vec::new());
         }
         ds.read_raw::<T>().map_err(self.hdf5_err("reading dataset", object))
+    }
+
+    /// Gives the dataset `name` the string attributes `units` and `long_name` of `q`.
+    fn label(&self, name: &str, q: &Quantity) -> Result<(), H5Error> {
+        let object = self.child(name);
+        let ds = self.group.dataset(name).map_err(self.hdf5_err("opening dataset", object.clone()))?;
+        for (attr, text) in [("units", q.units), ("long_name", q.long_name)] {
+            let at = format!("{object}@{attr}");
+            let v = VarLenUnicode::from_str(text).map_err(|e| self.invalid(at.clone(), format!("not storable as an HDF5 string: {e}")))?;
+            let a = ds
+                .new_attr::<VarLenUnicode>()
+                .shape(())
+                .create(attr)
+                .map_err(self.hdf5_err("creating attribute", at.clone()))?;
+            a.write_scalar(&v).map_err(self.hdf5_err("writing attribute", at))?;
+        }
+        Ok(())
+    }
+
+    /// Writes the 1-D `f64` dataset `name` with the `units` and `long_name` of `q`.
+    pub fn write_f64s_in(&self, name: &str, values: &[f64], q: &Quantity) -> Result<(), H5Error> {
+        self.write_dataset(name, values)?;
+        self.label(name, q)
+    }
+
+    /// Writes the 1-D `u64` dataset `name` with the `units` and `long_name` of `q`.
+    pub fn write_u64s_in(&self, name: &str, values: &[u64], q: &Quantity) -> Result<(), H5Error> {
+        self.write_dataset(name, values)?;
+        self.label(name, q)
+    }
+
+    /// Writes the 1-D boolean dataset `name` with the `long_name` of `q` and `units` `1`.
+    pub fn write_bools_in(&self, name: &str, values: &[bool], q: &Quantity) -> Result<(), H5Error> {
+        self.write_dataset(name, values)?;
+        self.label(name, q)
+    }
+
+    /// Makes the 1-D dataset `name` a dimension scale named `name` (`CLASS =
+    /// "DIMENSION_SCALE"`, `NAME`): a netCDF-4 reader takes it as the dimension `name` and its
+    /// coordinate.
+    pub fn make_scale(&self, name: &str) -> Result<(), H5Error> {
+        let object = self.child(name);
+        let ds = self.group.dataset(name).map_err(self.hdf5_err("opening dataset", object.clone()))?;
+        let cname = std::ffi::CString::new(name).map_err(|_| self.invalid(object.clone(), "a NUL in the name"))?;
+        // SAFETY: `ds` is an open dataset; the name is NUL-terminated.
+        let status = hdf5::sync::sync(|| unsafe { scales::H5DSset_scale(ds.id(), cname.as_ptr()) });
+        if status < 0 {
+            return Err(self.invalid(object, "H5DSset_scale failed"));
+        }
+        Ok(())
+    }
+
+    /// Attaches the dimension scale `scale` of group `owner` (made by [`H5Group::make_scale`])
+    /// to the only dimension of the 1-D dataset `name` of this group.
+    pub fn attach_scale(&self, name: &str, owner: &H5Group, scale: &str) -> Result<(), H5Error> {
+        let object = self.child(name);
+        let ds = self.group.dataset(name).map_err(self.hdf5_err("opening dataset", object.clone()))?;
+        let sc = owner.group.dataset(scale).map_err(owner.hdf5_err("opening dataset", owner.child(scale)))?;
+        // SAFETY: both are open datasets of one file.
+        let status = hdf5::sync::sync(|| unsafe { scales::H5DSattach_scale(ds.id(), sc.id(), 0) });
+        if status < 0 {
+            return Err(self.invalid(object, format!("H5DSattach_scale of {} failed", owner.child(scale))));
+        }
+        Ok(())
+    }
+
+    /// Attaches the scale `scale` of this group to every other 1-D dataset of this group
+    /// and of `also` (subgroups whose rows are the scale's).
+    pub fn attach_scale_to_all(&self, scale: &str, also: &[&H5Group]) -> Result<(), H5Error> {
+        for g in std::iter::once(self).chain(also.iter().copied()) {
+            for name in g.member_names()? {
+                if (g.path != self.path || name != scale) && g.is_dataset(&name) && g.group.dataset(&name).is_ok_and(|d| d.ndim() == 1) {
+                    g.attach_scale(&name, self, scale)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The string attribute `attr` of the dataset `name` (`units`, `long_name`).
+    pub fn dataset_attr_str(&self, name: &str, attr: &str) -> Result<String, H5Error> {
+        let object = format!("{}@{attr}", self.child(name));
+        let ds = self.group.dataset(name).map_err(self.hdf5_err("opening dataset", object.clone()))?;
+        let a = ds.attr(attr).map_err(self.hdf5_err("opening attribute", object.clone()))?;
+        Ok(a.read_scalar::<VarLenUnicode>()
+            .map_err(self.hdf5_err("reading attribute", object))?
+            .as_str()
+            .to_owned())
+    }
+
+    /// The attribute names of the dataset `name`, sorted.
+    pub fn dataset_attr_names(&self, name: &str) -> Result<Vec<String>, H5Error> {
+        let object = self.child(name);
+        let ds = self.group.dataset(name).map_err(self.hdf5_err("opening dataset", object.clone()))?;
+        let mut names = ds.attr_names().map_err(self.hdf5_err("listing attributes of", object))?;
+        names.sort();
+        Ok(names)
+    }
+
+    /// The names of the datasets of this group (the members that are not groups).
+    pub fn dataset_names(&self) -> Result<Vec<String>, H5Error> {
+        Ok(self.member_names()?.into_iter().filter(|n| self.is_dataset(n)).collect())
+    }
+
+    fn is_dataset(&self, name: &str) -> bool {
+        matches!(self.group.loc_type_by_name(name), Ok(hdf5::LocationType::Dataset))
     }
 
     /// Writes the 1-D `f64` dataset `name` (may be empty).

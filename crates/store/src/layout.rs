@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::STORE_FORMAT_VERSION;
 use crate::h5::{H5Error, H5Group, H5Reader, H5Writer};
+use crate::units;
 
 /// Errors reading or writing the store's files.
 #[derive(Debug, thiserror::Error)]
@@ -74,8 +75,6 @@ pub struct Provenance {
     /// `wall_seconds`: wall-clock time the runner spent on it \[s\].
     pub wall_seconds: f64,
 }
-
-/// How `c_d` of a packing was obtained, with the moduli behind it (`/moduli` of
 
 /// A figure that may be absent, stored as NaN when it is (`f64` or `Option<f64>` fields).
 pub(crate) trait OptionalF64: Sized {
@@ -141,9 +140,9 @@ pub(crate) fn write_provenance(g: &H5Group, p: &Provenance) -> Result<(), H5Erro
     g.set_str("host", &p.host)?;
     g.set_str("sweep_file", &p.sweep_file)?;
     g.set_str("sweep_text", &p.sweep_text)?;
-    g.set_f64("started_unix", p.started_unix)?;
-    g.set_f64("finished_unix", p.finished_unix)?;
-    g.set_f64("wall_seconds", p.wall_seconds)
+    g.set_f64_in("started_unix", p.started_unix, &units::STARTED_UNIX)?;
+    g.set_f64_in("finished_unix", p.finished_unix, &units::FINISHED_UNIX)?;
+    g.set_f64_in("wall_seconds", p.wall_seconds, &units::WALL_SECONDS)
 }
 
 pub(crate) fn read_provenance(g: &H5Group) -> Result<Provenance, H5Error> {

@@ -26,6 +26,7 @@ pub mod result_file;
 pub mod summary;
 pub mod summary_file;
 pub mod trajectory;
+pub mod units;
 
 /// The records the store's files hold, as the protocol defines them.
 pub mod records {
@@ -40,10 +41,13 @@ pub use result_file::{StoredResult, read_stored_result, read_task_result, write_
 pub use summary::{AggregateTask, ModelStats, PointSummary, Summary, TrendSeries, summarize_points};
 pub use summary_file::{read_summary, write_summary};
 pub use trajectory::{Colouring, DiskFrame, Scalars, TrajectoryWriter};
+pub use units::Quantity;
 
 /// Version of the result-store format: the `kappa_format` attribute of every file and
 /// `kappa-store.json`, and part of every content id, so a new format never mistakes an old
-/// result for its own.
+/// result for its own. Units, dimension scales and string-array lists (docs/store.md) came
+/// without a new version: they are additive or read both ways, and a new version would
+/// change every task id.
 pub const STORE_FORMAT_VERSION: u32 = 1;
 
 /// Errors of the store.

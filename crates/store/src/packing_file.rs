@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::h5::H5Group;
 use crate::layout::{LayoutError, OptionalF64, Provenance, Table, create, invalid, open, read_provenance, write_provenance};
 use crate::paths::KIND_PACKING;
+use crate::units::{self, Quantity};
 
 /// How `c_d` of a packing was obtained, with the moduli behind it (`/moduli` of
 /// `packing.h5`; in two dimensions moduli are force per length).
@@ -82,7 +83,8 @@ pub struct PackingRecord {
 
 /// Writes a prepared packing to `path` (normally [`crate::paths::packing_path`]) atomically.
 ///
-/// Layout of `packing.h5`:
+/// Layout of `packing.h5` (units, as in [`crate::result_file::write_stored_result`], in the
+/// file too; `/state` has `id` as its dimension scale):
 ///
 /// Root attributes: `kappa_format` u64, `kind` = `"packing"`, `packing_id` string (content
 /// id), `seed` u64, `dt_max` f64 (largest stable time step) \[time\], `params_json` string
@@ -120,63 +122,78 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     let path = path.as_ref();
     let (w, root) = create(path, KIND_PACKING)?;
     root.set_str("packing_id", &packing.id)?;
-    root.set_u64("seed", packing.seed)?;
-    root.set_f64("dt_max", packing.dt_max)?;
+    root.set_u64_in("seed", packing.seed, &units::SEED)?;
+    root.set_f64_in("dt_max", packing.dt_max, &units::DT_MAX)?;
     root.set_str("params_json", params_json)?;
     write_provenance(&root, provenance)?;
 
     let s = &packing.state;
     let g = root.create_group("state")?;
-    g.write_u64s("id", &s.id)?;
-    g.write_f64s("x", &s.xs().collect::<Vec<_>>())?;
-    g.write_f64s("y", &s.ys().collect::<Vec<_>>())?;
-    g.write_f64s("vx", &s.vxs().collect::<Vec<_>>())?;
-    g.write_f64s("vy", &s.vys().collect::<Vec<_>>())?;
-    g.write_f64s("fx", &s.fx)?;
-    g.write_f64s("fy", &s.fy)?;
-    g.write_f64s("radius", &s.radius)?;
-    g.write_f64s("mass", &s.masses().collect::<Vec<_>>())?;
-    g.set_f64("r_in", s.r_in)?;
-    g.set_f64("v_in", s.v_in)?;
-    g.set_f64("r_out", s.r_out)?;
-    g.set_u64("step", s.step)?;
+    g.write_u64s_in("id", &s.id, &units::DISK_ID)?;
+    g.write_f64s_in("x", &s.xs().collect::<Vec<_>>(), &units::X)?;
+    g.write_f64s_in("y", &s.ys().collect::<Vec<_>>(), &units::Y)?;
+    g.write_f64s_in("vx", &s.vxs().collect::<Vec<_>>(), &units::VX)?;
+    g.write_f64s_in("vy", &s.vys().collect::<Vec<_>>(), &units::VY)?;
+    g.write_f64s_in("fx", &s.fx, &units::FX)?;
+    g.write_f64s_in("fy", &s.fy, &units::FY)?;
+    g.write_f64s_in("radius", &s.radius, &units::RADIUS)?;
+    g.write_f64s_in("mass", &s.masses().collect::<Vec<_>>(), &units::MASS)?;
+    // One row per disk: the disk's id is the dimension of every column.
+    g.make_scale("id")?;
+    g.attach_scale_to_all("id", &[])?;
+    g.set_f64_in("r_in", s.r_in, &units::R_IN)?;
+    g.set_f64_in("v_in", s.v_in, &units::V_IN)?;
+    g.set_f64_in("r_out", s.r_out, &units::R_OUT)?;
+    g.set_u64_in("step", s.step, &units::STEP)?;
 
     let r = &packing.report;
     let g = root.create_group("report")?;
-    g.set_u64("n", r.n as u64)?;
-    g.set_f64("phi", r.phi)?;
-    g.set_f64("r_in", r.r_in)?;
-    g.set_f64("r_out", r.r_out)?;
-    g.set_u64("seed", r.seed)?;
-    g.set_u64("compression_steps", r.compression_steps as u64)?;
-    g.set_u64("fire_iterations", r.fire_iterations)?;
+    g.set_u64_in("n", r.n as u64, &units::DISKS)?;
+    g.set_f64_in("phi", r.phi, &units::PHI)?;
+    g.set_f64_in("r_in", r.r_in, &units::R_IN)?;
+    g.set_f64_in("r_out", r.r_out, &units::R_OUT)?;
+    g.set_u64_in("seed", r.seed, &units::SEED)?;
+    g.set_u64_in("compression_steps", r.compression_steps as u64, &units::COMPRESSION_STEPS)?;
+    g.set_u64_in("fire_iterations", r.fire_iterations, &units::FIRE_ITERATIONS)?;
     let f = g.create_group("final_fire")?;
-    f.set_u64("iterations", r.final_fire.iterations)?;
-    f.set_u64("force_evaluations", r.final_fire.force_evaluations)?;
-    f.set_f64("max_force", r.final_fire.max_force)?;
-    f.set_f64("energy", r.final_fire.energy)?;
-    f.set_f64("relative_energy_change", OptionalF64::to_f64(r.final_fire.relative_energy_change))?;
+    f.set_u64_in("iterations", r.final_fire.iterations, &units::FIRE_ITERATIONS)?;
+    f.set_u64_in("force_evaluations", r.final_fire.force_evaluations, &units::FIRE_FORCE_EVALUATIONS)?;
+    f.set_f64_in("max_force", r.final_fire.max_force, &units::FIRE_MAX_FORCE)?;
+    f.set_f64_in("energy", r.final_fire.energy, &units::FIRE_ENERGY)?;
+    f.set_f64_in(
+        "relative_energy_change",
+        OptionalF64::to_f64(r.final_fire.relative_energy_change),
+        &units::RELATIVE_ENERGY_CHANGE,
+    )?;
     f.set_str("reason", stop_reason_name(r.final_fire.reason))?;
     let c = g.create_group("contacts")?;
-    c.set_u64("disks", r.contacts.disks as u64)?;
-    c.set_u64("pair_contacts", r.contacts.pair_contacts as u64)?;
-    c.set_u64("inner_wall_contacts", r.contacts.inner_wall_contacts as u64)?;
-    c.set_u64("outer_wall_contacts", r.contacts.outer_wall_contacts as u64)?;
-    c.set_f64("mean_contacts", r.contacts.mean_contacts)?;
-    c.set_u64("rattlers", r.contacts.rattlers as u64)?;
-    c.set_f64("mean_contacts_non_rattlers", r.contacts.mean_contacts_non_rattlers)?;
-    c.set_f64("isostaticity", r.contacts.isostaticity)?;
+    c.set_u64_in("disks", r.contacts.disks as u64, &units::DISKS)?;
+    c.set_u64_in("pair_contacts", r.contacts.pair_contacts as u64, &units::PAIR_CONTACTS)?;
+    c.set_u64_in("inner_wall_contacts", r.contacts.inner_wall_contacts as u64, &units::INNER_WALL_CONTACTS)?;
+    c.set_u64_in("outer_wall_contacts", r.contacts.outer_wall_contacts as u64, &units::OUTER_WALL_CONTACTS)?;
+    c.set_f64_in("mean_contacts", r.contacts.mean_contacts, &units::MEAN_CONTACTS)?;
+    c.set_u64_in("rattlers", r.contacts.rattlers as u64, &units::RATTLERS)?;
+    c.set_f64_in(
+        "mean_contacts_non_rattlers",
+        r.contacts.mean_contacts_non_rattlers,
+        &units::MEAN_CONTACTS_NON_RATTLERS,
+    )?;
+    c.set_f64_in("isostaticity", r.contacts.isostaticity, &units::ISOSTATICITY)?;
 
     let u = &packing.units;
     let g = root.create_group("moduli")?;
     g.set_str("source", &u.source)?;
-    g.set_f64("lambda", u.lambda)?;
-    g.set_f64("mu", u.mu)?;
-    g.set_f64("bulk", u.bulk)?;
-    g.set_f64("pressure", u.pressure)?;
-    g.set_f64("density", u.density)?;
-    g.set_f64("c_d", u.c_d)?;
-    g.set_f64("shear_anisotropy", u.shear_anisotropy)?;
+    for (name, v, q) in [
+        ("lambda", u.lambda, &units::LAMBDA),
+        ("mu", u.mu, &units::MU),
+        ("bulk", u.bulk, &units::BULK),
+        ("pressure", u.pressure, &units::PRESSURE),
+        ("density", u.density, &units::DENSITY),
+        ("c_d", u.c_d, &units::C_D),
+        ("shear_anisotropy", u.shear_anisotropy, &units::SHEAR_ANISOTROPY),
+    ] {
+        g.set_f64_in(name, v, q)?;
+    }
     if let Some(a) = &u.affine {
         let affine = g.create_group("affine")?;
         write_moduli(&affine, a)?;
@@ -186,21 +203,22 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     }
     if let Some(a) = &u.annulus {
         let g = g.create_group("annulus")?;
-        g.set_f64("inflate", a.inflate)?;
+        g.set_f64_in("inflate", a.inflate, &units::ANNULUS_INFLATE)?;
         g.set_bool("interior", a.interior)?;
-        for (name, v) in [
-            ("lambda", a.lambda),
-            ("lambda_err", a.lambda_err),
-            ("mu", a.mu),
-            ("mu_err", a.mu_err),
-            ("bulk", a.bulk),
-            ("bulk_err", a.bulk_err),
-            ("pressure", a.pressure),
-            ("density", a.density),
-            ("c_d", a.c_d),
-            ("c_d_err", a.c_d_err),
-        ] {
-            g.set_f64(name, v)?;
+        let rows: [(&str, f64, &Quantity); 10] = [
+            ("lambda", a.lambda, &units::LAMBDA),
+            ("lambda_err", a.lambda_err, &units::LAMBDA_ERR),
+            ("mu", a.mu, &units::MU),
+            ("mu_err", a.mu_err, &units::MU_ERR),
+            ("bulk", a.bulk, &units::BULK),
+            ("bulk_err", a.bulk_err, &units::BULK_ERR),
+            ("pressure", a.pressure, &units::PRESSURE),
+            ("density", a.density, &units::DENSITY),
+            ("c_d", a.c_d, &units::C_D),
+            ("c_d_err", a.c_d_err, &units::C_D_ERR),
+        ];
+        for (name, v, q) in rows {
+            g.set_f64_in(name, v, q)?;
         }
     }
     w.commit()?;
@@ -307,13 +325,13 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
 /// One set of moduli as attributes: `lambda`, `mu`, `bulk`, `pressure` [force/length],
 /// `density` [mass/length^2], `c_d` [length/time], `shear_anisotropy`.
 fn write_moduli(g: &H5Group, m: &Moduli) -> Result<(), LayoutError> {
-    g.set_f64("lambda", m.lambda)?;
-    g.set_f64("mu", m.mu)?;
-    g.set_f64("bulk", m.bulk)?;
-    g.set_f64("pressure", m.pressure)?;
-    g.set_f64("density", m.density)?;
-    g.set_f64("c_d", m.c_d)?;
-    g.set_f64("shear_anisotropy", m.shear_anisotropy)?;
+    g.set_f64_in("lambda", m.lambda, &units::LAMBDA)?;
+    g.set_f64_in("mu", m.mu, &units::MU)?;
+    g.set_f64_in("bulk", m.bulk, &units::BULK)?;
+    g.set_f64_in("pressure", m.pressure, &units::PRESSURE)?;
+    g.set_f64_in("density", m.density, &units::DENSITY)?;
+    g.set_f64_in("c_d", m.c_d, &units::C_D)?;
+    g.set_f64_in("shear_anisotropy", m.shear_anisotropy, &units::SHEAR_ANISOTROPY)?;
     Ok(())
 }
 

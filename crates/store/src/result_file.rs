@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::h5::{H5Error, H5Group};
 use crate::layout::{LayoutError, Provenance, Table, create, invalid, open, read_provenance, write_provenance};
 use crate::paths::KIND_TASK_RESULT;
+use crate::units;
 
 /// A task's stored result: `result.h5` as one value.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,7 +26,11 @@ pub struct StoredResult {
 
 /// Writes a task's stored result to `path` (normally [`crate::paths::result_path`]) atomically.
 ///
-/// Layout of `result.h5` (every object listed; `[]` gives units):
+/// Layout of `result.h5` (every object listed; `[]` gives units, which the file carries too:
+/// every dataset its `units` and `long_name`, every numeric attribute `x` its `x_units`, from
+/// [`crate::units`]; the columns of `/profiles` and of the diagnostics tables have their row
+/// coordinate, `chi`, `block`, `period`, `snapshot`, as a dimension scale; lists are string
+/// arrays; docs/store.md):
 ///
 /// Root attributes:
 /// - `kappa_format` u64, `kind` = `"task_result"`.
@@ -50,7 +55,8 @@ pub struct StoredResult {
 /// `FitNotConverged`, `StrongAzimuthal`) and the variant's fields as attributes:
 /// `max_displacement` \[length\], `tolerance` (in the unit of the value it bounds), `phase`,
 /// `max_force` \[force\], `snapshot` u64, `max_distance` \[length\], `min_contacts` u64,
-/// `reference_contacts` u64, `ratio` (dimensionless), `model`, `notes`.
+/// `reference_contacts` u64, `ratio` (dimensionless), `model`, `notes` (string list: the fit's
+/// notes; one string in files written before lists were arrays).
 ///
 /// `/profiles` group (absent when the task failed before measuring), bands of `chi = r /
 /// r_out`: datasets `chi` (band centres), `chi_lo`, `chi_hi` (edges), `chi_mean` (mean
@@ -66,7 +72,7 @@ pub struct StoredResult {
 /// (order of the fits), `kappa` (screening parameter, NaN when the fit failed), `gamma0`
 /// (dissipation prefactor), `kappa_err`, `gamma0_err` (standard errors), `eps` (exponent),
 /// `delta1`, `delta2` (boundary values) \[r_out\], `chi_in` (inner boundary), `chi2_dof`,
-/// `dof` u64, `converged` bool, `notes` string (JSON list of strings).
+/// `dof` u64, `converged` bool, `notes` (string list; JSON text in older files).
 ///
 /// `/diagnostics` group, attributes `harmonic_ratio` (`|u_2omega| / |u_omega|`),
 /// `azimuthal_ratio` (azimuthal / radial at `omega`), `reference_inner_contacts` u64 (disks
@@ -124,24 +130,24 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     root.set_str("task_id", &result.task_id)?;
     root.set_str("params_json", params_json)?;
     if let Some(seed) = seed {
-        root.set_u64("seed", seed)?;
+        root.set_u64_in("seed", seed, &units::SEED)?;
     }
     root.set_str("outcome", outcome_name(&result.outcome))?;
     root.set_json("outcome_json", &result.outcome)?;
     root.set_json("flags_json", &result.flags)?;
-    root.set_f64("omega", result.omega)?;
-    root.set_f64("omega_phys", result.omega_phys)?;
-    root.set_f64("c_d", result.c_d)?;
-    root.set_f64("t_c", result.t_c)?;
-    root.set_f64("r_out", result.r_out)?;
-    root.set_f64("r_in_ref", result.r_in_ref)?;
-    root.set_f64("dt", result.dt)?;
-    root.set_u64("steps_per_period", result.steps_per_period)?;
-    root.set_u64("particle_steps", result.particle_steps)?;
+    root.set_f64_in("omega", result.omega, &units::OMEGA)?;
+    root.set_f64_in("omega_phys", result.omega_phys, &units::OMEGA_PHYS)?;
+    root.set_f64_in("c_d", result.c_d, &units::C_D)?;
+    root.set_f64_in("t_c", result.t_c, &units::T_C)?;
+    root.set_f64_in("r_out", result.r_out, &units::R_OUT)?;
+    root.set_f64_in("r_in_ref", result.r_in_ref, &units::R_IN_REF)?;
+    root.set_f64_in("dt", result.dt, &units::DT)?;
+    root.set_u64_in("steps_per_period", result.steps_per_period, &units::STEPS_PER_PERIOD)?;
+    root.set_u64_in("particle_steps", result.particle_steps, &units::PARTICLE_STEPS)?;
     write_provenance(&root, provenance)?;
 
     let flags = root.create_group("flags")?;
-    flags.set_u64("count", result.flags.len() as u64)?;
+    flags.set_u64_in("count", result.flags.len() as u64, &units::FLAG_COUNT)?;
     for (i, flag) in result.flags.iter().enumerate() {
         write_flag(&flags.create_group(&i.to_string())?, flag)?;
     }
@@ -153,19 +159,23 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     let fits = root.create_group("fits")?;
     for (i, fit) in result.fits.iter().enumerate() {
         let g = fits.create_group(&fit.model)?;
-        g.set_u64("index", i as u64)?;
+        g.set_u64_in("index", i as u64, &units::FIT_INDEX)?;
         write_fit(&g, fit)?;
     }
 
     let diag = root.create_group("diagnostics")?;
-    diag.set_f64("harmonic_ratio", result.harmonic_ratio)?;
-    diag.set_f64("azimuthal_ratio", result.azimuthal_ratio)?;
-    diag.set_u64("reference_inner_contacts", u64::from(result.reference_inner_contacts))?;
+    diag.set_f64_in("harmonic_ratio", result.harmonic_ratio, &units::HARMONIC_RATIO)?;
+    diag.set_f64_in("azimuthal_ratio", result.azimuthal_ratio, &units::AZIMUTHAL_RATIO)?;
+    diag.set_u64_in(
+        "reference_inner_contacts",
+        u64::from(result.reference_inner_contacts),
+        &units::REFERENCE_INNER_CONTACTS,
+    )?;
     if let Some(f) = &result.inflate {
         let g = diag.create_group("inflate")?;
-        g.set_u64("iterations", f.iterations)?;
-        g.set_f64("max_force", f.max_force)?;
-        g.set_f64("energy", f.energy)?;
+        g.set_u64_in("iterations", f.iterations, &units::FIRE_ITERATIONS)?;
+        g.set_f64_in("max_force", f.max_force, &units::FIRE_MAX_FORCE)?;
+        g.set_f64_in("energy", f.energy, &units::FIRE_ENERGY)?;
         g.set_bool("converged", f.converged)?;
     }
     write_training(&diag.create_group("training")?, &result.training)?;
@@ -251,13 +261,13 @@ fn write_flag(g: &H5Group, flag: &Flag) -> Result<(), H5Error> {
     match flag {
         Flag::TrainingNotConverged { max_displacement, tolerance } => {
             g.set_str("kind", "TrainingNotConverged")?;
-            g.set_f64("max_displacement", *max_displacement)?;
-            g.set_f64("tolerance", *tolerance)
+            g.set_f64_in("max_displacement", *max_displacement, &units::MAX_DISPLACEMENT)?;
+            g.set_f64_in("tolerance", *tolerance, &units::PROTOCOL_TRAIN_TOLERANCE)
         }
         Flag::MinimizationNotConverged { phase, max_force } => {
             g.set_str("kind", "MinimizationNotConverged")?;
             g.set_str("phase", phase)?;
-            g.set_f64("max_force", *max_force)
+            g.set_f64_in("max_force", *max_force, &units::MAX_FORCE)
         }
         Flag::NotStationary {
             snapshot,
@@ -265,32 +275,39 @@ fn write_flag(g: &H5Group, flag: &Flag) -> Result<(), H5Error> {
             tolerance,
         } => {
             g.set_str("kind", "NotStationary")?;
-            g.set_u64("snapshot", u64::from(*snapshot))?;
-            g.set_f64("max_distance", *max_distance)?;
-            g.set_f64("tolerance", *tolerance)
+            g.set_u64_in("snapshot", u64::from(*snapshot), &units::SNAPSHOT)?;
+            g.set_f64_in("max_distance", *max_distance, &units::MAX_DISTANCE)?;
+            g.set_f64_in("tolerance", *tolerance, &units::PROTOCOL_STATIONARITY_TOLERANCE)
         }
         Flag::ContactLost {
             min_contacts,
             reference_contacts,
         } => {
             g.set_str("kind", "ContactLost")?;
-            g.set_u64("min_contacts", u64::from(*min_contacts))?;
-            g.set_u64("reference_contacts", u64::from(*reference_contacts))
+            g.set_u64_in("min_contacts", u64::from(*min_contacts), &units::MIN_CONTACTS)?;
+            g.set_u64_in("reference_contacts", u64::from(*reference_contacts), &units::REFERENCE_CONTACTS)
         }
         Flag::StrongHarmonic { ratio, tolerance } => {
             g.set_str("kind", "StrongHarmonic")?;
-            g.set_f64("ratio", *ratio)?;
-            g.set_f64("tolerance", *tolerance)
+            g.set_f64_in("ratio", *ratio, &units::HARMONIC_RATIO)?;
+            g.set_f64_in("tolerance", *tolerance, &units::PROTOCOL_HARMONIC_TOLERANCE)
         }
         Flag::FitNotConverged { model, notes } => {
             g.set_str("kind", "FitNotConverged")?;
             g.set_str("model", model)?;
-            g.set_str("notes", notes)
+            // A list of strings, as a fit's `notes`: the protocol joined the fit's notes
+            // with "; ", so splitting there gives them back (and joining, this string).
+            let notes: Vec<&str> = if notes.is_empty() {
+                Vec::new()
+            } else {
+                notes.split(NOTE_SEPARATOR).collect()
+            };
+            g.set_strs("notes", &notes)
         }
         Flag::StrongAzimuthal { ratio, tolerance } => {
             g.set_str("kind", "StrongAzimuthal")?;
-            g.set_f64("ratio", *ratio)?;
-            g.set_f64("tolerance", *tolerance)
+            g.set_f64_in("ratio", *ratio, &units::AZIMUTHAL_RATIO)?;
+            g.set_f64_in("tolerance", *tolerance, &units::PROTOCOL_AZIMUTHAL_TOLERANCE)
         }
     }
 }
@@ -321,7 +338,7 @@ fn read_flag(g: &H5Group, file: &Path) -> Result<Flag, LayoutError> {
         },
         "FitNotConverged" => Flag::FitNotConverged {
             model: g.get_str("model")?,
-            notes: g.get_str("notes")?,
+            notes: read_flag_notes(g)?,
         },
         "StrongAzimuthal" => Flag::StrongAzimuthal {
             ratio: g.get_f64("ratio")?,
@@ -331,16 +348,27 @@ fn read_flag(g: &H5Group, file: &Path) -> Result<Flag, LayoutError> {
     })
 }
 
+/// How the protocol joins a fit's notes into its `FitNotConverged` flag.
+const NOTE_SEPARATOR: &str = "; ";
+
+/// A flag's `notes`: a string list, or one string in files written before lists were arrays.
+fn read_flag_notes(g: &H5Group) -> Result<String, H5Error> {
+    if g.attr_is_scalar("notes")? {
+        return g.get_str("notes");
+    }
+    Ok(g.get_strs("notes")?.join(NOTE_SEPARATOR))
+}
+
 fn write_series(g: &H5Group, s: &BandSeries) -> Result<(), H5Error> {
-    g.write_f64s("c", &s.c)?;
-    g.write_f64s("f", &s.f)?;
-    g.write_f64s("g", &s.g)?;
-    g.write_f64s("c_err", &s.c_err)?;
-    g.write_f64s("f_err", &s.f_err)?;
-    g.write_f64s("g_err", &s.g_err)?;
-    g.write_f64s("f_err_periods", &s.f_err_periods)?;
-    g.write_f64s("g_err_periods", &s.g_err_periods)?;
-    g.write_f64s("rms_residual", &s.rms_residual)
+    g.write_f64s_in("c", &s.c, &units::LOCKIN_C)?;
+    g.write_f64s_in("f", &s.f, &units::LOCKIN_F)?;
+    g.write_f64s_in("g", &s.g, &units::LOCKIN_G)?;
+    g.write_f64s_in("c_err", &s.c_err, &units::LOCKIN_C_ERR)?;
+    g.write_f64s_in("f_err", &s.f_err, &units::LOCKIN_F_ERR)?;
+    g.write_f64s_in("g_err", &s.g_err, &units::LOCKIN_G_ERR)?;
+    g.write_f64s_in("f_err_periods", &s.f_err_periods, &units::LOCKIN_F_ERR_PERIODS)?;
+    g.write_f64s_in("g_err_periods", &s.g_err_periods, &units::LOCKIN_G_ERR_PERIODS)?;
+    g.write_f64s_in("rms_residual", &s.rms_residual, &units::RMS_RESIDUAL)
 }
 
 fn read_series(g: &H5Group, file: &Path) -> Result<BandSeries, LayoutError> {
@@ -363,17 +391,25 @@ fn read_series(g: &H5Group, file: &Path) -> Result<BandSeries, LayoutError> {
 }
 
 fn write_profiles(g: &H5Group, p: &ProfileRecord) -> Result<(), H5Error> {
-    g.write_f64s("chi", &p.chi)?;
-    g.write_f64s("chi_lo", &p.chi_lo)?;
-    g.write_f64s("chi_hi", &p.chi_hi)?;
-    g.write_f64s("chi_mean", &p.chi_mean)?;
-    g.write_u64s("count", &p.count)?;
-    g.set_u64("samples", p.samples)?;
-    g.set_f64("periods", p.periods)?;
-    write_series(&g.create_group("radial")?, &p.radial)?;
-    write_series(&g.create_group("radial_2w")?, &p.radial_2w)?;
-    write_series(&g.create_group("azimuthal")?, &p.azimuthal)?;
-    write_series(&g.create_group("azimuthal_2w")?, &p.azimuthal_2w)
+    g.write_f64s_in("chi", &p.chi, &units::CHI)?;
+    g.write_f64s_in("chi_lo", &p.chi_lo, &units::CHI_LO)?;
+    g.write_f64s_in("chi_hi", &p.chi_hi, &units::CHI_HI)?;
+    g.write_f64s_in("chi_mean", &p.chi_mean, &units::CHI_MEAN)?;
+    g.write_u64s_in("count", &p.count, &units::BAND_COUNT)?;
+    g.set_u64_in("samples", p.samples, &units::SAMPLES)?;
+    g.set_f64_in("periods", p.periods, &units::PERIODS)?;
+    let parts = [
+        (g.create_group("radial")?, &p.radial),
+        (g.create_group("radial_2w")?, &p.radial_2w),
+        (g.create_group("azimuthal")?, &p.azimuthal),
+        (g.create_group("azimuthal_2w")?, &p.azimuthal_2w),
+    ];
+    for (part, series) in &parts {
+        write_series(part, series)?;
+    }
+    // One row per band everywhere: `chi` is the dimension of every column of the profiles.
+    g.make_scale("chi")?;
+    g.attach_scale_to_all("chi", &parts.iter().map(|(part, _)| part).collect::<Vec<_>>())
 }
 
 fn read_profiles(g: &H5Group, file: &Path) -> Result<ProfileRecord, LayoutError> {
@@ -394,18 +430,18 @@ fn read_profiles(g: &H5Group, file: &Path) -> Result<ProfileRecord, LayoutError>
 }
 
 fn write_fit(g: &H5Group, f: &FitRecord) -> Result<(), H5Error> {
-    g.set_f64("kappa", f.kappa)?;
-    g.set_f64("gamma0", f.gamma0)?;
-    g.set_f64("kappa_err", f.kappa_err)?;
-    g.set_f64("gamma0_err", f.gamma0_err)?;
-    g.set_f64("eps", f.eps)?;
-    g.set_f64("delta1", f.delta1)?;
-    g.set_f64("delta2", f.delta2)?;
-    g.set_f64("chi_in", f.chi_in)?;
-    g.set_f64("chi2_dof", f.chi2_dof)?;
-    g.set_u64("dof", f.dof)?;
+    g.set_f64_in("kappa", f.kappa, &units::KAPPA)?;
+    g.set_f64_in("gamma0", f.gamma0, &units::GAMMA0)?;
+    g.set_f64_in("kappa_err", f.kappa_err, &units::KAPPA_ERR)?;
+    g.set_f64_in("gamma0_err", f.gamma0_err, &units::GAMMA0_ERR)?;
+    g.set_f64_in("eps", f.eps, &units::EPS)?;
+    g.set_f64_in("delta1", f.delta1, &units::DELTA1)?;
+    g.set_f64_in("delta2", f.delta2, &units::DELTA2)?;
+    g.set_f64_in("chi_in", f.chi_in, &units::CHI_IN)?;
+    g.set_f64_in("chi2_dof", f.chi2_dof, &units::CHI2_DOF)?;
+    g.set_u64_in("dof", f.dof, &units::DOF)?;
     g.set_bool("converged", f.converged)?;
-    g.set_json("notes", &f.notes)
+    g.set_strs("notes", &f.notes)
 }
 
 fn read_fit(g: &H5Group, model: String) -> Result<FitRecord, H5Error> {
@@ -422,15 +458,23 @@ fn read_fit(g: &H5Group, model: String) -> Result<FitRecord, H5Error> {
         chi2_dof: g.get_f64("chi2_dof")?,
         dof: g.get_u64("dof")?,
         converged: g.get_bool("converged")?,
-        notes: g.get_json("notes")?,
+        notes: g.get_strs("notes")?,
     })
 }
 
 fn write_fire_columns<'a>(g: &H5Group, fires: impl Iterator<Item = &'a FireSummary> + Clone) -> Result<(), H5Error> {
-    g.write_u64s("fire_iterations", &fires.clone().map(|f| f.iterations).collect::<Vec<_>>())?;
-    g.write_f64s("fire_max_force", &fires.clone().map(|f| f.max_force).collect::<Vec<_>>())?;
-    g.write_f64s("fire_energy", &fires.clone().map(|f| f.energy).collect::<Vec<_>>())?;
-    g.write_bools("fire_converged", &fires.map(|f| f.converged).collect::<Vec<_>>())
+    g.write_u64s_in(
+        "fire_iterations",
+        &fires.clone().map(|f| f.iterations).collect::<Vec<_>>(),
+        &units::FIRE_ITERATIONS,
+    )?;
+    g.write_f64s_in(
+        "fire_max_force",
+        &fires.clone().map(|f| f.max_force).collect::<Vec<_>>(),
+        &units::FIRE_MAX_FORCE,
+    )?;
+    g.write_f64s_in("fire_energy", &fires.clone().map(|f| f.energy).collect::<Vec<_>>(), &units::FIRE_ENERGY)?;
+    g.write_bools_in("fire_converged", &fires.map(|f| f.converged).collect::<Vec<_>>(), &units::FIRE_CONVERGED)
 }
 
 fn read_fire_columns(t: &mut Table<'_>) -> Result<Vec<FireSummary>, LayoutError> {
@@ -449,10 +493,20 @@ fn read_fire_columns(t: &mut Table<'_>) -> Result<Vec<FireSummary>, LayoutError>
 }
 
 fn write_training(g: &H5Group, rows: &[TrainRecord]) -> Result<(), H5Error> {
-    g.write_u64s("block", &rows.iter().map(|r| u64::from(r.block)).collect::<Vec<_>>())?;
-    g.write_f64s("max_displacement", &rows.iter().map(|r| r.max_displacement).collect::<Vec<_>>())?;
-    g.write_f64s("rms_displacement", &rows.iter().map(|r| r.rms_displacement).collect::<Vec<_>>())?;
-    write_fire_columns(g, rows.iter().map(|r| &r.fire))
+    g.write_u64s_in("block", &rows.iter().map(|r| u64::from(r.block)).collect::<Vec<_>>(), &units::BLOCK)?;
+    g.write_f64s_in(
+        "max_displacement",
+        &rows.iter().map(|r| r.max_displacement).collect::<Vec<_>>(),
+        &units::MAX_DISPLACEMENT,
+    )?;
+    g.write_f64s_in(
+        "rms_displacement",
+        &rows.iter().map(|r| r.rms_displacement).collect::<Vec<_>>(),
+        &units::RMS_DISPLACEMENT,
+    )?;
+    write_fire_columns(g, rows.iter().map(|r| &r.fire))?;
+    g.make_scale("block")?;
+    g.attach_scale_to_all("block", &[])
 }
 
 fn read_training(g: &H5Group, file: &Path) -> Result<Vec<TrainRecord>, LayoutError> {
@@ -472,12 +526,34 @@ fn read_training(g: &H5Group, file: &Path) -> Result<Vec<TrainRecord>, LayoutErr
 }
 
 fn write_periods(g: &H5Group, rows: &[PeriodRecord]) -> Result<(), H5Error> {
-    g.write_u64s("period", &rows.iter().map(|r| u64::from(r.period)).collect::<Vec<_>>())?;
-    g.write_u64s("min_inner_contacts", &rows.iter().map(|r| u64::from(r.min_inner_contacts)).collect::<Vec<_>>())?;
-    g.write_u64s("max_inner_contacts", &rows.iter().map(|r| u64::from(r.max_inner_contacts)).collect::<Vec<_>>())?;
-    g.write_f64s("min_inner_force", &rows.iter().map(|r| r.min_inner_force).collect::<Vec<_>>())?;
-    g.write_f64s("max_inner_force", &rows.iter().map(|r| r.max_inner_force).collect::<Vec<_>>())?;
-    g.write_f64s("mean_inner_force", &rows.iter().map(|r| r.mean_inner_force).collect::<Vec<_>>())
+    g.write_u64s_in("period", &rows.iter().map(|r| u64::from(r.period)).collect::<Vec<_>>(), &units::PERIOD)?;
+    g.write_u64s_in(
+        "min_inner_contacts",
+        &rows.iter().map(|r| u64::from(r.min_inner_contacts)).collect::<Vec<_>>(),
+        &units::MIN_INNER_CONTACTS,
+    )?;
+    g.write_u64s_in(
+        "max_inner_contacts",
+        &rows.iter().map(|r| u64::from(r.max_inner_contacts)).collect::<Vec<_>>(),
+        &units::MAX_INNER_CONTACTS,
+    )?;
+    g.write_f64s_in(
+        "min_inner_force",
+        &rows.iter().map(|r| r.min_inner_force).collect::<Vec<_>>(),
+        &units::MIN_INNER_FORCE,
+    )?;
+    g.write_f64s_in(
+        "max_inner_force",
+        &rows.iter().map(|r| r.max_inner_force).collect::<Vec<_>>(),
+        &units::MAX_INNER_FORCE,
+    )?;
+    g.write_f64s_in(
+        "mean_inner_force",
+        &rows.iter().map(|r| r.mean_inner_force).collect::<Vec<_>>(),
+        &units::MEAN_INNER_FORCE,
+    )?;
+    g.make_scale("period")?;
+    g.attach_scale_to_all("period", &[])
 }
 
 fn read_periods(g: &H5Group, file: &Path) -> Result<Vec<PeriodRecord>, LayoutError> {
@@ -501,12 +577,14 @@ fn read_periods(g: &H5Group, file: &Path) -> Result<Vec<PeriodRecord>, LayoutErr
 }
 
 fn write_stationarity(g: &H5Group, rows: &[StationarityRecord]) -> Result<(), H5Error> {
-    g.write_u64s("snapshot", &rows.iter().map(|r| u64::from(r.snapshot)).collect::<Vec<_>>())?;
-    g.write_u64s("measure_step", &rows.iter().map(|r| r.measure_step).collect::<Vec<_>>())?;
-    g.write_f64s("drive_phase", &rows.iter().map(|r| r.drive_phase).collect::<Vec<_>>())?;
-    g.write_f64s("max_distance", &rows.iter().map(|r| r.max_distance).collect::<Vec<_>>())?;
-    g.write_f64s("rms_distance", &rows.iter().map(|r| r.rms_distance).collect::<Vec<_>>())?;
-    write_fire_columns(g, rows.iter().map(|r| &r.fire))
+    g.write_u64s_in("snapshot", &rows.iter().map(|r| u64::from(r.snapshot)).collect::<Vec<_>>(), &units::SNAPSHOT)?;
+    g.write_u64s_in("measure_step", &rows.iter().map(|r| r.measure_step).collect::<Vec<_>>(), &units::MEASURE_STEP)?;
+    g.write_f64s_in("drive_phase", &rows.iter().map(|r| r.drive_phase).collect::<Vec<_>>(), &units::DRIVE_PHASE)?;
+    g.write_f64s_in("max_distance", &rows.iter().map(|r| r.max_distance).collect::<Vec<_>>(), &units::MAX_DISTANCE)?;
+    g.write_f64s_in("rms_distance", &rows.iter().map(|r| r.rms_distance).collect::<Vec<_>>(), &units::RMS_DISTANCE)?;
+    write_fire_columns(g, rows.iter().map(|r| &r.fire))?;
+    g.make_scale("snapshot")?;
+    g.attach_scale_to_all("snapshot", &[])
 }
 
 fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>, LayoutError> {

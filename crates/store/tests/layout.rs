@@ -586,7 +586,7 @@ with h5py.File(result_path, "r") as f:
     assert ex["converged"] == True and isinstance(ex["converged"], (bool, np.bool_))
     cl = f["fits/closed"].attrs
     assert math.isnan(cl["gamma0"]) and cl["converged"] == False
-    assert json.loads(cl["notes"]) == ["eps at bound", 'singular "Jacobian"']
+    assert list(cl["notes"]) == ["eps at bound", 'singular "Jacobian"']
     for k in ["kappa", "gamma0", "kappa_err", "gamma0_err", "eps", "delta1", "delta2", "chi_in", "chi2_dof"]:
         assert k in ex, k
 
@@ -609,9 +609,9 @@ with h5py.File(result_path, "r") as f:
 
 with h5py.File(summary_path, "r") as f:
     assert f.attrs["kind"] == "summary"
-    ids = json.loads(f.attrs["aggregate_ids"])
+    ids = list(f.attrs["aggregate_ids"])
     assert ids == ["a0", "a1", "a2"], ids
-    assert json.loads(f.attrs["models"]) == ["closed", "exact"]
+    assert list(f.attrs["models"]) == ["closed", "exact"]
     # kappa(omega) from the per-aggregate groups ...
     rows = sorted((float(f["aggregates"][i].attrs["omega"]), f["aggregates"][i]["exact"]) for i in ids)
     omega = [w for w, _ in rows]
@@ -621,8 +621,9 @@ with h5py.File(summary_path, "r") as f:
     g0 = f["aggregates/a0/exact"].attrs
     assert int(g0["kappa_count"]) == 3 and abs(float(g0["kappa_std"]) - 0.1) < 1e-12
     assert abs(float(g0["kappa_ci95"]) - 4.302652729749464 * 0.1 / math.sqrt(3)) < 1e-9
-    assert json.loads(f["aggregates/a2"].attrs["failed"]) == ["t22"]
-    assert json.loads(f["aggregates/a0"].attrs["members"]) == ["t00", "t01", "t02"]
+    assert list(f["aggregates/a2"].attrs["failed"]) == ["t22"]
+    assert list(f["aggregates/a0"].attrs["members"]) == ["t00", "t01", "t02"]
+    assert list(f["aggregates/a0"].attrs["completed"]) == ["t00", "t01", "t02"]
     assert int(f["aggregates/a0/closed"].attrs["gamma0_count"]) == 0
     # ... and from the table.
     tab = f["table/exact"]
@@ -734,8 +735,8 @@ with h5py.File("results/summary.h5", "r") as f:
     trend = f["trends/0/exact/kappa"].attrs      # series 0: the only one without extra axes
     print(f"kappa(omega) = {trend['intercept']:.3f} + {trend['slope']:.3f} omega")
     # A task behind the first omega point.
-    first = json.loads(f.attrs["aggregate_ids"])[0]
-    task_id = json.loads(f["aggregates"][first].attrs["completed"])[0]
+    first = f.attrs["aggregate_ids"][0]           # lists are string arrays
+    task_id = f["aggregates"][first].attrs["completed"][0]
 
 # Its radial profile: u(chi, t) = c + f sin(Omega t) + g cos(Omega t), in units of r_out.
 with h5py.File(f"results/tasks/{task_id}/result.h5", "r") as r:
@@ -902,4 +903,292 @@ fn spreads_at_a_bound_do_not_set_the_trend_weights() {
     let intercept = (1.2 + 0.7 + 2e-7) / 4.0 - 2.5 * slope;
     assert!((t.slope - slope).abs() < 1e-12 && (t.intercept - intercept).abs() < 1e-12, "{t:?}");
     assert!(t.slope_err > 0.05, "a real error bar, not the pinned points' round-off: {t:?}");
+}
+
+/// Every object of a kappa file, read with kappa's own reader: `(path, is a dataset, its
+/// attribute names)`, groups before their members.
+fn walk(path: &Path) -> Vec<(String, bool, Vec<String>)> {
+    fn visit(g: &kappa_store::h5::H5Group, out: &mut Vec<(String, bool, Vec<String>)>) {
+        out.push((g.path().to_owned(), false, g.attr_names().unwrap()));
+        let datasets = g.dataset_names().unwrap();
+        for name in g.member_names().unwrap() {
+            let child = if g.path() == "/" {
+                format!("/{name}")
+            } else {
+                format!("{}/{name}", g.path())
+            };
+            if datasets.contains(&name) {
+                out.push((child, true, g.dataset_attr_names(&name).unwrap()));
+            } else {
+                visit(&g.group(&name).unwrap(), out);
+            }
+        }
+    }
+    let r = kappa_store::h5::H5Reader::open(path, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    let mut out = Vec::new();
+    visit(&r.root().unwrap(), &mut out);
+    out
+}
+
+/// A result with every flag and profile, a packing with affine and annulus moduli, and a
+/// summary, written into `dir`: every kind of object the store writes.
+fn full_store(dir: &Path) -> [std::path::PathBuf; 3] {
+    let result = paths::result_path(dir, "t1");
+    let stored = StoredResult {
+        result: completed("t1", 1.9, 2.5, f64::NAN),
+        provenance: provenance(),
+        seed: 3,
+        params_json: PARAMS.into(),
+    };
+    kappa_store::write_stored_result(&result, &stored).unwrap();
+    let packing_path = paths::packing_path(dir, "p0");
+    kappa_store::write_packing(&packing_path, &packing(), &provenance(), "{}").unwrap();
+    let summary = paths::summary_path(dir);
+    kappa_store::write_summary(&summary, &sweep_results(), &provenance()).unwrap();
+    [result, packing_path, summary]
+}
+
+/// The group of `object` in the file at `path` and the object's last name.
+fn parent_of(path: &Path, object: &str) -> (kappa_store::h5::H5Reader, String, String) {
+    let r = kappa_store::h5::H5Reader::open(path, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    let (parent, name) = object.rsplit_once('/').unwrap();
+    (r, if parent.is_empty() { "/".into() } else { parent.to_owned() }, name.to_owned())
+}
+
+fn open_group(r: &kappa_store::h5::H5Reader, path: &str) -> kappa_store::h5::H5Group {
+    path.split('/').filter(|p| !p.is_empty()).fold(r.root().unwrap(), |g, p| g.group(p).unwrap())
+}
+
+#[test]
+fn every_dataset_has_units_and_a_long_name_and_every_numeric_attribute_its_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let known: Vec<&str> = kappa_store::units::ALL.iter().map(|q| q.units).collect();
+    let (mut datasets, mut numbers) = (0, 0);
+    for file in full_store(dir.path()) {
+        let reader = kappa_store::h5::H5Reader::open(&file, u64::from(STORE_FORMAT_VERSION)).unwrap();
+        for (object, is_dataset, attrs) in walk(&file) {
+            if is_dataset {
+                let (_r, parent, name) = parent_of(&file, &object);
+                let g = open_group(&reader, &parent);
+                let units = g
+                    .dataset_attr_str(&name, "units")
+                    .unwrap_or_else(|e| panic!("{object} in {}: {e}", file.display()));
+                assert!(known.contains(&units.as_str()), "{object}: unit `{units}` is not the table's");
+                assert!(!g.dataset_attr_str(&name, "long_name").unwrap().is_empty(), "{object}");
+                datasets += 1;
+                continue;
+            }
+            let g = open_group(&reader, &object);
+            for a in &attrs {
+                if a == "kappa_format" || !g.attr_is_number(a).unwrap() {
+                    continue;
+                }
+                let units = g
+                    .get_str(&format!("{a}_units"))
+                    .unwrap_or_else(|e| panic!("{object}@{a} in {}: {e}", file.display()));
+                assert!(known.contains(&units.as_str()), "{object}@{a}: unit `{units}` is not the table's");
+                numbers += 1;
+            }
+        }
+    }
+    // The walk saw the objects: profiles, tables, state columns; root, fit, moduli figures.
+    assert!(datasets > 60 && numbers > 150, "{datasets} datasets, {numbers} numeric attributes");
+}
+
+#[test]
+fn profiles_tables_and_disks_carry_their_row_coordinate_as_a_dimension_scale() {
+    let dir = tempfile::tempdir().unwrap();
+    let [result, packing_path, summary] = full_store(dir.path());
+    let expect = [
+        (
+            &result,
+            "/profiles",
+            "chi",
+            vec![
+                "/profiles/chi_lo",
+                "/profiles/count",
+                "/profiles/radial/f",
+                "/profiles/azimuthal_2w/rms_residual",
+            ],
+        ),
+        (&result, "/diagnostics/training", "block", vec!["/diagnostics/training/fire_converged"]),
+        (&result, "/diagnostics/periods", "period", vec!["/diagnostics/periods/mean_inner_force"]),
+        (&result, "/diagnostics/stationarity", "snapshot", vec!["/diagnostics/stationarity/drive_phase"]),
+        (&packing_path, "/state", "id", vec!["/state/x", "/state/mass"]),
+        (&summary, "/table/exact", "omega", vec!["/table/exact/kappa_mean", "/table/exact/gamma0_count"]),
+    ];
+    for (file, group, scale, users) in expect {
+        let objects = walk(file);
+        let attrs = |path: &str| objects.iter().find(|(p, _, _)| p == path).unwrap_or_else(|| panic!("no {path}")).2.clone();
+        let scale_attrs = attrs(&format!("{group}/{scale}"));
+        assert!(
+            scale_attrs.contains(&"CLASS".into()) && scale_attrs.contains(&"REFERENCE_LIST".into()),
+            "{group}/{scale}: {scale_attrs:?}"
+        );
+        for user in users {
+            assert!(attrs(user).contains(&"DIMENSION_LIST".into()), "{user} has no dimension scale");
+        }
+    }
+    // The checksum covers the attachments and still verifies.
+    for file in [&result, &packing_path, &summary] {
+        let r = kappa_store::h5::H5Reader::open(file, u64::from(STORE_FORMAT_VERSION)).unwrap();
+        assert_eq!(r.verify().unwrap(), kappa_store::h5::Integrity::Verified);
+    }
+}
+
+#[test]
+fn lists_are_string_arrays_and_notes_one_type_everywhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let [result, _, summary] = full_store(dir.path());
+    let r = kappa_store::h5::H5Reader::open(&summary, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    let root = r.root().unwrap();
+    for a in ["aggregate_ids", "models", "axes"] {
+        assert!(!root.attr_is_scalar(a).unwrap(), "/@{a} is a scalar");
+    }
+    let a0 = open_group(&r, "/aggregates/a0");
+    for a in ["members", "completed", "failed"] {
+        assert!(!a0.attr_is_scalar(a).unwrap(), "/aggregates/a0@{a} is a scalar");
+    }
+    assert_eq!(a0.get_strs("failed").unwrap(), Vec::<String>::new());
+    let r = kappa_store::h5::H5Reader::open(&result, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    let fit = open_group(&r, "/fits/closed");
+    assert_eq!(fit.get_strs("notes").unwrap(), ["eps at bound", "singular \"Jacobian\""]);
+    let flags = open_group(&r, "/flags");
+    let with_notes: Vec<_> = (0..flags.get_u64("count").unwrap())
+        .map(|i| flags.group(&i.to_string()).unwrap())
+        .filter(|g| g.has_attr("notes"))
+        .collect();
+    assert!(!with_notes.is_empty());
+    for g in with_notes {
+        assert!(!g.attr_is_scalar("notes").unwrap(), "{}@notes is a scalar", g.path());
+    }
+}
+
+/// `results/paper`, committed, written before units, dimension scales and string arrays.
+fn committed_paper() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/paper")
+}
+
+#[test]
+fn committed_stores_of_the_older_format_still_read() {
+    let root = committed_paper();
+    let summary = paths::summary_path(&root);
+    // The file really is of the older layout: its lists are JSON strings.
+    let r = kappa_store::h5::H5Reader::open(&summary, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    assert!(r.root().unwrap().attr_is_scalar("aggregate_ids").unwrap());
+    drop(r);
+    let (s, _) = kappa_store::read_summary(&summary).unwrap();
+    assert_eq!(s.points.len(), 8);
+    assert!(
+        s.points
+            .iter()
+            .all(|p| p.member_ids.len() == 10 && p.done_ids.len() == 10 && p.failed_ids.is_empty())
+    );
+    assert!(!s.trends.is_empty());
+    let task = &s.points[0].done_ids[0];
+    let stored = kappa_store::read_stored_result(paths::result_path(&root, task)).unwrap();
+    assert_eq!(&stored.result.task_id, task);
+    assert!(stored.result.profiles.is_some() && !stored.result.fits.is_empty());
+    let packing_id = serde_json::from_str::<serde_json::Value>(&stored.params_json).unwrap()["packing_id"]
+        .as_str()
+        .map(str::to_owned);
+    let packing_id = packing_id.unwrap_or_else(|| {
+        fs::read_dir(root.join("packings"))
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .file_name()
+            .into_string()
+            .unwrap()
+    });
+    let (p, _, _) = kappa_store::read_packing(paths::packing_path(&root, &packing_id)).unwrap();
+    assert_eq!(p.state.id.len(), 10_000);
+}
+
+/// The README's store section as `(file name, object pattern, documented names)`, one per
+/// table row: names are the backticked identifiers of the row's content (`<axis>`: any).
+fn readme_layout() -> Vec<(String, String, Vec<String>)> {
+    let readme = fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
+    let start = readme.find("## Result store layout").expect("README has a store section");
+    let section = &readme[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
+    let ticked = |text: &str| -> Vec<String> { text.split('`').skip(1).step_by(2).map(str::to_owned).collect() };
+    let mut file = String::new();
+    let mut rows = Vec::new();
+    for line in section.lines() {
+        if let Some(name) = line.strip_prefix("**`").and_then(|l| l.split('`').next()) {
+            file = name.rsplit('/').next().unwrap().to_owned();
+        }
+        let cells: Vec<&str> = line.split('|').collect();
+        if file.is_empty() || cells.len() != 4 || !cells[1].trim().starts_with('`') {
+            continue;
+        }
+        let names = ticked(cells[2])
+            .into_iter()
+            .filter(|n| n.starts_with('<') || (!n.is_empty() && n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')))
+            .collect();
+        rows.push((file.clone(), ticked(cells[1])[0].clone(), names));
+    }
+    rows
+}
+
+/// Whether the object path `path` matches the README's pattern (`<model>`: any name,
+/// `{a,b}`: one of them).
+fn matches_pattern(pattern: &str, path: &str) -> bool {
+    let (p, o): (Vec<&str>, Vec<&str>) = (pattern.split('/').collect(), path.split('/').collect());
+    p.len() == o.len()
+        && p.iter().zip(&o).all(|(p, o)| match p.strip_prefix('{').and_then(|p| p.strip_suffix('}')) {
+            Some(alternatives) => alternatives.split(',').any(|a| a == *o),
+            None => p.starts_with('<') || p == o,
+        })
+        || (pattern == "/" && path == "/")
+}
+
+#[test]
+fn the_readme_store_section_lists_every_group_attribute_and_dataset_of_the_files() {
+    let rows = readme_layout();
+    let dir = tempfile::tempdir().unwrap();
+    let files = full_store(dir.path());
+    for name in ["result.h5", "packing.h5", "summary.h5"] {
+        let file = files.iter().find(|f| f.ends_with(name)).unwrap();
+        let rows: Vec<_> = rows.iter().filter(|(f, _, _)| f == name).collect();
+        assert!(rows.len() > 5, "README documents {name} in {} rows", rows.len());
+        let objects = walk(file);
+        let groups: Vec<&(String, bool, Vec<String>)> = objects.iter().filter(|(_, d, _)| !d).collect();
+        // What each group holds: attributes (units siblings aside) and members.
+        let held = |group: &str| -> Vec<String> {
+            let (_, _, attrs) = groups.iter().find(|(p, _, _)| p == group).unwrap();
+            let prefix = if group == "/" { "/".to_owned() } else { format!("{group}/") };
+            let members = objects
+                .iter()
+                .filter_map(|(p, _, _)| p.strip_prefix(&prefix).filter(|rest| !rest.is_empty() && !rest.contains('/')));
+            attrs
+                .iter()
+                .filter(|a| !a.strip_suffix("_units").is_some_and(|base| attrs.iter().any(|b| b == base)))
+                .map(String::as_str)
+                .chain(members)
+                .map(str::to_owned)
+                .collect()
+        };
+        for (path, _, _) in &groups {
+            let documented: Vec<&(String, String, Vec<String>)> = rows.iter().copied().filter(|(_, p, _)| matches_pattern(p, path)).collect();
+            assert!(!documented.is_empty(), "{name}: the README has no row for group {path}");
+            let any = documented.iter().any(|(_, _, names)| names.iter().any(|n| n.starts_with('<')));
+            for member in held(path) {
+                let child = if path == "/" { format!("/{member}") } else { format!("{path}/{member}") };
+                let in_row = documented.iter().any(|(_, _, names)| names.contains(&member));
+                let own_row = groups.iter().any(|(p, _, _)| *p == child) && rows.iter().any(|(_, p, _)| matches_pattern(p, &child));
+                assert!(in_row || own_row || any, "{name}: {child} is not in the README's row for {path}");
+            }
+        }
+        for (_, pattern, names) in &rows {
+            let instances: Vec<&String> = groups.iter().map(|(p, _, _)| p).filter(|p| matches_pattern(pattern, p)).collect();
+            assert!(!instances.is_empty(), "{name}: the README's {pattern} is not in the file");
+            let all: Vec<String> = instances.iter().flat_map(|p| held(p)).collect();
+            for n in names.iter().filter(|n| !n.starts_with('<')) {
+                assert!(all.contains(n), "{name}: the README lists `{n}` in {pattern}, the file has {all:?}");
+            }
+        }
+    }
 }
