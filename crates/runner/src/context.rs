@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use kappa_store::Provenance;
 use kappa_sweep::expand::{ProtocolTask, TaskGraph};
@@ -106,6 +106,35 @@ pub struct Ctx<'a> {
     pub loaded: &'a LoadedSweep,
     pub on_event: &'a (dyn Fn(RunEvent) + Sync),
     pub provenance: Provenance,
+}
+
+/// When one job (a packing, a task, the summary) started: the time of day its file records
+/// and a monotonic clock for its duration, so each file's times are its own job's, not the
+/// run's.
+pub struct JobClock {
+    started_unix: f64,
+    start: Instant,
+}
+
+impl JobClock {
+    /// Starts the clock now.
+    pub fn start() -> Self {
+        Self {
+            started_unix: now_unix(),
+            start: Instant::now(),
+        }
+    }
+
+    /// The run's provenance with this job's `started_unix`, `finished_unix` (now) and
+    /// `wall_seconds` (elapsed on the monotonic clock).
+    pub fn provenance(&self, run: &Provenance) -> Provenance {
+        Provenance {
+            started_unix: self.started_unix,
+            finished_unix: now_unix(),
+            wall_seconds: self.start.elapsed().as_secs_f64(),
+            ..run.clone()
+        }
+    }
 }
 
 /// "pid 4242 on node7 since 2026-12-24T14:03:11Z, last heartbeat 12 s ago".

@@ -6,14 +6,14 @@ use std::time::Instant;
 use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskRunner};
 use kappa_sim::{Simulation, default_time_step, prepare_packing};
 use kappa_store::h5::Integrity;
-use kappa_store::{PackingRecord, Provenance, StoredResult};
+use kappa_store::{PackingRecord, StoredResult};
 use kappa_sweep::expand::{PackingTask, ProtocolTask};
 use kappa_sweep::resolve;
 
-use crate::context::{Ctx, RunEvent, describe_holder, entry, label_task};
+use crate::context::{Ctx, JobClock, RunEvent, describe_holder, entry, label_task};
 use crate::persist;
 use crate::sink::StoreSink;
-use crate::store::{JobKind, JobStatus, now_unix};
+use crate::store::{JobKind, JobStatus};
 
 pub enum JobOutcome {
     Done,
@@ -46,6 +46,7 @@ pub fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     });
     let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Running, &label, "packing", 0, None));
     ctx.store.log(JobKind::Packing, &p.id, "packing started");
+    let clock = JobClock::start();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<PackingRecord, String> {
         let sim_params = resolve::sim_params(&p.system);
         let (state, report) = prepare_packing(&resolve::packing_params(p), &sim_params).map_err(|e| e.to_string())?;
@@ -71,10 +72,7 @@ pub fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     match result {
         Ok(Ok(rec)) => {
             let params_json = serde_json::to_string(&(&p.system, &p.packing, &p.units)).expect("serializable");
-            let provenance = Provenance {
-                finished_unix: now_unix(),
-                ..ctx.provenance.clone()
-            };
+            let provenance = clock.provenance(&ctx.provenance);
             if let Err(e) = persist::save_packing(ctx.store, &rec, &provenance, &params_json) {
                 return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string());
             }
@@ -143,7 +141,7 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         id: t.id.clone(),
         label: label.clone(),
     });
-    let started = now_unix();
+    let clock = JobClock::start();
     let c_d = match resolve::c_d_for(&packing.units, t.params.units.c_d) {
         Ok(c_d) => c_d,
         Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e),
@@ -215,7 +213,6 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
     }));
     match outcome {
         Ok(Ok(TaskEnd::Finished(result))) => {
-            let finished = now_unix();
             let failed = match &result.outcome {
                 Outcome::Failed(f) => Some(format!("{f:?}")),
                 Outcome::Completed => None,
@@ -223,12 +220,7 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             let params_json = serde_json::to_string(&t.params).expect("serializable");
             let stored = StoredResult {
                 result: *result,
-                provenance: Provenance {
-                    started_unix: started,
-                    finished_unix: finished,
-                    wall_seconds: finished - started,
-                    ..ctx.provenance.clone()
-                },
+                provenance: clock.provenance(&ctx.provenance),
                 seed: t.seed,
                 params_json,
             };

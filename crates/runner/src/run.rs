@@ -390,6 +390,7 @@ fn worker(ctx: &Ctx<'_>, shared: &(Mutex<Schedule>, Condvar)) {
 
 /// Writes `summary.h5` from the results present (a sweep still running gets a partial one).
 pub fn write_summary(graph: &TaskGraph, store: &Store, provenance: &Provenance) -> Result<(), RunError> {
+    let clock = crate::context::JobClock::start();
     let mut groups = Vec::new();
     for agg in &graph.aggregates {
         let mut results = Vec::new();
@@ -401,10 +402,7 @@ pub fn write_summary(graph: &TaskGraph, store: &Store, provenance: &Provenance) 
         groups.push((agg.clone(), results));
     }
     let path = kappa_store::paths::summary_path(store.root());
-    let provenance = Provenance {
-        finished_unix: now_unix(),
-        ..provenance.clone()
-    };
+    let provenance = clock.provenance(provenance);
     kappa_store::write_summary(&path, &groups, &provenance).map_err(|e| StoreError::Corrupt { path, message: e.to_string() })?;
     Ok(())
 }
