@@ -48,3 +48,23 @@ def paper():
     if not (path / "kappa-store.json").is_file():
         pytest.fail(f"{path}: the paper's results directory is missing from the checkout")
     return path
+
+
+@pytest.fixture(scope="session")
+def smoke_store(cli, tmp_path_factory):
+    """A store written by this kappa: `kappa run workflows/smoke.toml` (two packings, four
+    tasks, the summary; well under a minute)."""
+    out = tmp_path_factory.mktemp("smoke") / "results"
+    r = cli("run", ROOT / "workflows" / "smoke.toml", "--results", out, "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def require(module):
+    """``module`` imported, or the test skipped (failed in CI, with KAPPA_REQUIRE_TOOLS=1)."""
+    try:
+        return __import__(module)
+    except ImportError:
+        if os.environ.get("KAPPA_REQUIRE_TOOLS") == "1":
+            pytest.fail(f"python package `{module}` missing (.ci/run installs it)")
+        pytest.skip(f"python package `{module}` not installed")

@@ -86,8 +86,9 @@ def test_profile_is_a_dataset_with_dims_units_and_the_file_values(store, paper):
     assert ds.sizes == {"harmonic": 2, "chi": 20}
     assert ds["harmonic"].values.tolist() == [1, 2]
     assert ds["radial_f"].dims == ("harmonic", "chi")
-    assert ds["radial_f"].attrs["units"] == "r_out" and ds["chi"].attrs["units"] == "1 (r / r_out)"
-    assert ds["count"].attrs["units"] == "disks"
+    # results/paper predates units in the files: the package gives the store's table's strings.
+    assert ds["radial_f"].attrs["units"] == "r_out" and ds["chi"].attrs["units"] == "r_out"
+    assert ds["count"].attrs["units"] == "1"
     with h5py.File(paper / "tasks" / TASK / "result.h5", "r") as r:
         assert np.array_equal(ds["chi"].values, r["profiles/chi"][()])
         for comp in ("radial", "azimuthal"):

@@ -5,7 +5,10 @@ Read with h5py following the documented layout (README "Result store layout",
 carries no HDF5 library of its own, so a process that also imports h5py never holds two
 libhdf5 builds, and the native module stays the theory and the fits alone. Reading is
 defensive: attributes, datasets and groups the layout may gain are kept or ignored, never an
-error; an absent optional one reads as NaN.
+error; an absent optional one reads as NaN. Units are the store's own: a dataset's ``units``
+and ``long_name`` attributes, a numeric attribute ``x``'s sibling ``x_units`` (collected into
+``attrs["units"]``, not made columns); stores written before files carried them get the same
+strings from the table below (kappa-store's ``units.rs``).
 """
 
 import json
@@ -21,8 +24,17 @@ from .errors import StoreError
 #: ``kappa_format``); a newer store is refused, as the command line refuses it.
 STORE_FORMAT = 1
 
-#: Units of a profile's quantities (README: profiles in units of r_out).
+#: Suffix of the attribute that holds a numeric attribute's unit (``omega_units``).
+_UNITS_SUFFIX = "_units"
+
+#: Units of a profile's quantities (README: profiles in units of r_out), for files written
+#: before datasets carried ``units``: kappa-store's table (``crates/store/src/units.rs``).
 _UNITS = {
+    "chi": "r_out",
+    "chi_lo": "r_out",
+    "chi_hi": "r_out",
+    "chi_mean": "r_out",
+    "count": "1",
     "c": "r_out",
     "f": "r_out",
     "g": "r_out",
@@ -34,10 +46,11 @@ _UNITS = {
     "rms_residual": "r_out",
 }
 
-#: Root attributes of result.h5 copied into the task table, with their units.
+#: Root attributes of result.h5 copied into the task table, with their units (kappa-store's
+#: table; ``""`` for the non-numeric ``outcome``).
 _TASK_ATTRS = {
-    "seed": "",
-    "omega": "1 (Omega t_c)",
+    "seed": "1",
+    "omega": "1",
     "omega_phys": "1/time",
     "outcome": "",
     "c_d": "length/time",
@@ -45,9 +58,24 @@ _TASK_ATTRS = {
     "r_out": "length",
     "r_in_ref": "length",
     "dt": "time",
-    "steps_per_period": "",
-    "particle_steps": "",
+    "steps_per_period": "1",
+    "particle_steps": "1",
     "wall_seconds": "s",
+}
+
+#: Units of a fit's attributes, for files written before attributes carried ``x_units``.
+_FIT_UNITS = {
+    "index": "1",
+    "kappa": "1/r_out",
+    "kappa_err": "1/r_out",
+    "gamma0": "1",
+    "gamma0_err": "1",
+    "eps": "1",
+    "delta1": "r_out",
+    "delta2": "r_out",
+    "chi_in": "r_out",
+    "chi2_dof": "1",
+    "dof": "1",
 }
 
 
@@ -68,6 +96,34 @@ def _scalar(v):
     return v
 
 
+def _value(v):
+    """An HDF5 attribute as a plain Python value; a string array (kappa's lists) as a list."""
+    if isinstance(v, np.ndarray):
+        return [_scalar(x) for x in v.tolist()]
+    return _scalar(v)
+
+
+def _str_list(v, where):
+    """A list of strings: a string array, or the JSON text older files hold it as."""
+    v = _value(v)
+    if isinstance(v, str):
+        v = _json(v, where)
+    if not isinstance(v, list):
+        raise StoreError(f"{where}: expected a list of strings, found {v!r}")
+    return [str(x) for x in v]
+
+
+def _split_units(attrs):
+    """``(values, units)`` of a group's attributes: each ``x_units`` moved to ``units[x]``."""
+    values, units = {}, {}
+    for k, v in attrs.items():
+        if k.endswith(_UNITS_SUFFIX) and k[: -len(_UNITS_SUFFIX)] in attrs:
+            units[k[: -len(_UNITS_SUFFIX)]] = _scalar(v)
+        else:
+            values[k] = _value(v)
+    return values, units
+
+
 def _json(text, where):
     try:
         return json.loads(text)
@@ -80,13 +136,26 @@ def _flag_kinds(flags):
     return [f if isinstance(f, str) else next(iter(f)) for f in flags]
 
 
-def _group_attrs(group, prefix):
-    """The attributes of ``group`` and of the groups below it, keyed ``prefix.sub.attr``."""
-    out = {f"{prefix}.{k}": _scalar(v) for k, v in group.attrs.items()}
+def _group_attrs(group, prefix, units=None):
+    """The attributes of ``group`` and of the groups below it, keyed ``prefix.sub.attr``; their
+    units go into ``units`` under the same keys."""
+    values, found = _split_units(group.attrs)
+    out = {f"{prefix}.{k}": v for k, v in values.items()}
+    if units is not None:
+        units.update({f"{prefix}.{k}": u for k, u in found.items()})
     for name, sub in group.items():
         if hasattr(sub, "keys"):
-            out.update(_group_attrs(sub, f"{prefix}.{name}"))
+            out.update(_group_attrs(sub, f"{prefix}.{name}", units))
     return out
+
+
+def _labels(dataset, name, long_name=None):
+    """``units`` and ``long_name`` of the dataset ``name``: its own attributes, else the
+    table's unit and ``long_name`` (for files written before datasets carried them)."""
+    a = dataset.attrs if dataset is not None else {}
+    units = _scalar(a["units"]) if "units" in a else _UNITS.get(name, "r_out")
+    long_name = _scalar(a["long_name"]) if "long_name" in a else (long_name or name)
+    return {"units": units, "long_name": long_name}
 
 
 class Store:
@@ -185,31 +254,36 @@ class Store:
 
         index = self._index()
         rows = []
+        units = {k: u for k, u in _TASK_ATTRS.items() if u}
         for task_id in self.task_ids():
             entry = index.get(task_id, {})
             row = {"task_id": task_id, "status": entry.get("status"), "label": entry.get("label")}
             path = self.path / "tasks" / task_id / "result.h5"
             if path.is_file():
-                row.update(self._task_row(path))
+                row.update(self._task_row(path, units))
             rows.append(row)
         df = pd.DataFrame(rows)
         if df.empty:
             df = pd.DataFrame(columns=["task_id", "status", "label"])
         df = df.set_index("task_id")
-        df.attrs["units"] = {k: u for k, u in _TASK_ATTRS.items() if u}
+        df.attrs["units"] = units
         return df
 
-    def _task_row(self, path):
+    def _task_row(self, path, units):
         with self._open(path, "task_result") as f:
             a = f.attrs
             row = {k: _scalar(a[k]) if k in a else math.nan for k in _TASK_ATTRS}
+            units.update({k: _scalar(a[f"{k}{_UNITS_SUFFIX}"]) for k in _TASK_ATTRS if f"{k}{_UNITS_SUFFIX}" in a})
             flags = _json(_scalar(a["flags_json"]), f"{path}: attribute flags_json") if "flags_json" in a else []
             row["flags"] = _flag_kinds(flags)
             row["n_flags"] = len(flags)
             fits = f.get("fits")
             for model in fits.keys() if fits is not None else []:
-                for k, v in fits[model].attrs.items():
-                    row[f"{model}_{k}"] = _scalar(v)
+                values, found = _split_units(fits[model].attrs)
+                for k, v in values.items():
+                    row[f"{model}_{k}"] = _str_list(v, f"{path}: /fits/{model}@notes") if k == "notes" else v
+                    if k in _FIT_UNITS or k in found:
+                        units[f"{model}_{k}"] = found.get(k, _FIT_UNITS.get(k))
             if "params_json" in a:
                 params = _json(_scalar(a["params_json"]), f"{path}: attribute params_json")
                 for table, values in params.items():
@@ -228,6 +302,7 @@ class Store:
         import pandas as pd
 
         rows = []
+        units = {}
         root = self.path / "packings"
         for d in sorted(root.iterdir()) if root.is_dir() else []:
             path = d / "packing.h5"
@@ -238,11 +313,13 @@ class Store:
                 row.update({k: _scalar(f.attrs[k]) if k in f.attrs else math.nan for k in ("seed", "dt_max")})
                 for name, group in f.items():
                     if name != "state" and hasattr(group, "attrs") and hasattr(group, "keys"):
-                        row.update(_group_attrs(group, name))
+                        row.update(_group_attrs(group, name, units))
             rows.append(row)
         if not rows:
             return pd.DataFrame(columns=["packing_id", "seed", "dt_max"]).set_index("packing_id")
-        return pd.DataFrame(rows).set_index("packing_id")
+        df = pd.DataFrame(rows).set_index("packing_id")
+        df.attrs["units"] = units
+        return df
 
     def profile(self, task_id):
         """The profiles of task ``task_id`` as an xarray Dataset.
@@ -262,25 +339,26 @@ class Store:
                 raise StoreError(f"{path}: no /profiles/chi (a failed task has no profile)")
             p = f["profiles"]
             chi = p["chi"][()]
-            coords = {"chi": ("chi", chi, {"units": "1 (r / r_out)", "long_name": "band centre"}), "harmonic": ("harmonic", [1, 2], {"units": "omega"})}
-            for name, long_name in (("chi_lo", "band inner edge"), ("chi_hi", "band outer edge"), ("chi_mean", "mean chi of the band's disks")):
+            coords = {"chi": ("chi", chi, _labels(p["chi"], "chi", "band centre, chi = r / r_out")), "harmonic": ("harmonic", [1, 2], {"units": "1", "long_name": "harmonic of omega"})}
+            for name, long_name in (("chi_lo", "band inner edge"), ("chi_hi", "band outer edge"), ("chi_mean", "mean reference chi of the band's disks"), ("count", "disks per band")):
                 if name in p:
-                    coords[name] = ("chi", p[name][()], {"units": "1 (r / r_out)", "long_name": long_name})
-            if "count" in p:
-                coords["count"] = ("chi", p["count"][()], {"units": "disks", "long_name": "disks per band"})
+                    coords[name] = ("chi", p[name][()], _labels(p[name], name, long_name))
             data = {}
             for component in ("radial", "azimuthal"):
                 groups = [p.get(component), p.get(f"{component}_2w")]
                 names = sorted({n for g in groups if g is not None for n, d in g.items() if getattr(d, "shape", None) == chi.shape})
                 for q in names:
                     rows = [g[q][()].astype(np.float64) if g is not None and q in g else np.full(chi.shape, np.nan) for g in groups]
-                    attrs = {"units": _UNITS.get(q, "r_out"), "long_name": f"{component} lock-in {q}"}
-                    data[f"{component}_{q}"] = (("harmonic", "chi"), np.stack(rows), attrs)
+                    first = next((g[q] for g in groups if g is not None and q in g), None)
+                    labels = _labels(first, q)
+                    labels["long_name"] = f"{component}: {labels['long_name']}"
+                    data[f"{component}_{q}"] = (("harmonic", "chi"), np.stack(rows), labels)
             attrs = {k: _scalar(v) for k, v in f.attrs.items() if k in _TASK_ATTRS or k == "task_id"}
-            attrs.update({f"profiles_{k}": _scalar(v) for k, v in p.attrs.items()})
+            attrs.update({f"profiles_{k}": v for k, v in _split_units(p.attrs)[0].items()})
             fits = f.get("fits")
             for model in fits.keys() if fits is not None else []:
-                attrs.update({f"{model}_{k}": _scalar(v) for k, v in fits[model].attrs.items()})
+                values, _ = _split_units(fits[model].attrs)
+                attrs.update({f"{model}_{k}": (_str_list(v, f"{path}: /fits/{model}@notes") if k == "notes" else v) for k, v in values.items()})
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def summary(self):
@@ -320,7 +398,7 @@ class Store:
                         continue
                     for quantity, t in group.items():
                         row = {"series": int(series) if series.isdigit() else series, "model": model, "quantity": quantity}
-                        row.update({k: _scalar(v) for k, v in t.attrs.items()})
+                        row.update(_split_units(t.attrs)[0])
                         rows.append(row)
         return pd.DataFrame(rows)
 
