@@ -6,14 +6,14 @@ use std::time::Instant;
 use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskResult, TaskRunner};
 use kappa_sim::{Simulation, default_time_step, prepare_packing};
 use kappa_store::h5::Integrity;
-use kappa_store::{PackingRecord, Provenance, StoredResult};
+use kappa_store::{PackingRecord, StoredResult};
 use kappa_sweep::expand::{PackingTask, ProtocolTask};
 use kappa_sweep::resolve;
 
-use crate::context::{Ctx, RunEvent, describe_holder, entry, label_task};
+use crate::context::{Ctx, JobClock, RunEvent, describe_holder, entry, label_task};
 use crate::persist;
 use crate::sink::StoreSink;
-use crate::store::{JobKind, JobStatus, now_unix};
+use crate::store::{JobKind, JobStatus};
 
 pub enum JobOutcome {
     Done,
@@ -46,6 +46,7 @@ pub fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     });
     let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Running, &label, "packing", 0, None));
     ctx.store.log(JobKind::Packing, &p.id, "packing started");
+    let clock = JobClock::start();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<PackingRecord, String> {
         let sim_params = resolve::sim_params(&p.system);
         let (state, report) = prepare_packing(&resolve::packing_params(p), &sim_params).map_err(|e| e.to_string())?;
@@ -71,10 +72,7 @@ pub fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     match result {
         Ok(Ok(rec)) => {
             let params_json = serde_json::to_string(&(&p.system, &p.packing, &p.units)).expect("serializable");
-            let provenance = Provenance {
-                finished_unix: now_unix(),
-                ..ctx.provenance.clone()
-            };
+            let provenance = clock.provenance(&ctx.provenance);
             if let Err(e) = persist::save_packing(ctx.store, &rec, &provenance, &params_json) {
                 return fail_job(ctx, JobKind::Packing, &p.id, &label, e.to_string());
             }
@@ -143,14 +141,14 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         id: t.id.clone(),
         label: label.clone(),
     });
-    let started = now_unix();
+    let clock = JobClock::start();
     let c_d = match resolve::c_d_for(&packing.units, t.params.units.c_d) {
         Ok(c_d) => c_d,
         Err(e) => return fail_job(ctx, JobKind::Task, &t.id, &label, e),
     };
     if !t.params.experiment.is_dynamic() {
         let _claim = claim;
-        return run_static_task(ctx, t, &label, &packing, c_d, started);
+        return run_static_task(ctx, t, &label, &packing, c_d, &clock);
     }
     let spec = resolve::task_spec(t, c_d, packing.dt_max, &ctx.loaded.file.execution);
     let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
@@ -218,7 +216,7 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         end
     }));
     match outcome {
-        Ok(Ok(TaskEnd::Finished(result))) => finish_task(ctx, t, label, started, *result),
+        Ok(Ok(TaskEnd::Finished(result))) => finish_task(ctx, t, label, &clock, *result),
         Ok(Ok(TaskEnd::Interrupted)) => {
             ctx.store.log(JobKind::Task, &t.id, "interrupted at a checkpoint");
             let _ = ctx
@@ -239,8 +237,7 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
 }
 
 /// Stores a finished task's result and records its end.
-fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, started: f64, result: TaskResult) -> JobOutcome {
-    let finished = now_unix();
+fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, clock: &JobClock, result: TaskResult) -> JobOutcome {
     let failed = match &result.outcome {
         Outcome::Failed(f) => Some(format!("{f:?}")),
         Outcome::Completed => None,
@@ -248,12 +245,7 @@ fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, started: f64, res
     let params_json = serde_json::to_string(&t.params).expect("serializable");
     let stored = StoredResult {
         result,
-        provenance: Provenance {
-            started_unix: started,
-            finished_unix: finished,
-            wall_seconds: finished - started,
-            ..ctx.provenance.clone()
-        },
+        provenance: clock.provenance(&ctx.provenance),
         seed: t.seed,
         params_json,
     };
@@ -278,7 +270,7 @@ fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, started: f64, res
 
 /// Runs a static task (one inflation and its minimization: no checkpoint, it is short) and
 /// stores its result.
-fn run_static_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: &str, packing: &PackingRecord, c_d: f64, started: f64) -> JobOutcome {
+fn run_static_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: &str, packing: &PackingRecord, c_d: f64, clock: &JobClock) -> JobOutcome {
     let _ = ctx.store.record(&t.id, entry(JobKind::Task, JobStatus::Running, label, "static", 0, None));
     let sim = kappa_sim::SimParams {
         dt: packing.dt_max,
@@ -289,7 +281,7 @@ fn run_static_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: &str, packing: &Packi
         kappa_protocol::static_result(&t.id, &packing.state, &sim, &params, c_d).map_err(|e| e.to_string())
     }));
     match outcome {
-        Ok(Ok(result)) => finish_task(ctx, t, label.to_owned(), started, result),
+        Ok(Ok(result)) => finish_task(ctx, t, label.to_owned(), clock, result),
         Ok(Err(msg)) => fail_job(ctx, JobKind::Task, &t.id, label, msg),
         Err(panic) => fail_job(ctx, JobKind::Task, &t.id, label, panic_message(&panic)),
     }

@@ -9,6 +9,7 @@ use kappa_analysis::{ACTIVITY_QUANTILES, PlasticActivity};
 use crate::h5::{H5Error, H5Group};
 use crate::layout::{LayoutError, invalid};
 use crate::records::{StaticFitRecord, StaticRecord};
+use crate::units;
 
 /// Column names of the activity quantiles, in the order of [`ACTIVITY_QUANTILES`].
 const QUANTILE_COLUMNS: [&str; 4] = ["moved_q50", "moved_q90", "moved_q99", "moved_q999"];
@@ -21,13 +22,17 @@ pub(crate) fn write_activity_columns<'a>(g: &H5Group, rows: impl Iterator<Item =
     let Some(rows) = rows.collect::<Option<Vec<_>>>() else {
         return Ok(());
     };
-    g.write_u64s("moved", &rows.iter().map(|a| a.moved as u64).collect::<Vec<_>>())?;
-    g.write_f64s("moved_fraction", &rows.iter().map(|a| a.fraction).collect::<Vec<_>>())?;
-    g.write_f64s("moved_threshold", &rows.iter().map(|a| a.threshold).collect::<Vec<_>>())?;
-    g.write_f64s("moved_max", &rows.iter().map(|a| a.max).collect::<Vec<_>>())?;
-    g.write_f64s("moved_rms", &rows.iter().map(|a| a.rms).collect::<Vec<_>>())?;
+    g.write_u64s_in("moved", &rows.iter().map(|a| a.moved as u64).collect::<Vec<_>>(), &units::MOVED)?;
+    g.write_f64s_in("moved_fraction", &rows.iter().map(|a| a.fraction).collect::<Vec<_>>(), &units::MOVED_FRACTION)?;
+    g.write_f64s_in(
+        "moved_threshold",
+        &rows.iter().map(|a| a.threshold).collect::<Vec<_>>(),
+        &units::MOVED_THRESHOLD,
+    )?;
+    g.write_f64s_in("moved_max", &rows.iter().map(|a| a.max).collect::<Vec<_>>(), &units::MOVED_MAX)?;
+    g.write_f64s_in("moved_rms", &rows.iter().map(|a| a.rms).collect::<Vec<_>>(), &units::MOVED_RMS)?;
     for (k, name) in QUANTILE_COLUMNS.iter().enumerate() {
-        g.write_f64s(name, &rows.iter().map(|a| a.quantiles[k]).collect::<Vec<_>>())?;
+        g.write_f64s_in(name, &rows.iter().map(|a| a.quantiles[k]).collect::<Vec<_>>(), &units::MOVED_QUANTILE)?;
     }
     Ok(())
 }
@@ -81,34 +86,36 @@ pub(crate) fn read_activity_columns(g: &H5Group, rows: usize, file: &Path) -> Re
 /// attributes `kappa2` \[1/r_out^2\], `kappa2_err`, `kappa` \[1/r_out\], `chi2`, `dof` u64,
 /// `chi2_elastic`, `dof_elastic` u64, `scaled` bool; subgroup `activity` with attributes
 /// `moved` u64, `fraction`, `threshold`, `max`, `rms` \[length\] and `quantiles` (dataset, at
-/// the fractions of the attribute-less dataset `quantile_levels`) \[length\].
+/// the fractions of the dataset `quantile_levels`) \[length\].
 pub(crate) fn write_static(g: &H5Group, s: &StaticRecord) -> Result<(), H5Error> {
-    g.set_f64("inflate", s.inflate)?;
-    g.set_u64("rattlers", s.rattlers)?;
-    g.write_f64s("chi", &s.chi)?;
-    g.write_f64s("u", &s.u)?;
-    g.write_f64s("u_err", &s.u_err)?;
-    g.write_u64s("band_counts", &s.band_counts)?;
+    g.set_f64_in("inflate", s.inflate, &units::INFLATE)?;
+    g.set_u64_in("rattlers", s.rattlers, &units::RATTLERS)?;
+    g.write_f64s_in("chi", &s.chi, &units::CHI)?;
+    g.write_f64s_in("u", &s.u, &units::STATIC_U)?;
+    g.write_f64s_in("u_err", &s.u_err, &units::STATIC_U_ERR)?;
+    g.write_u64s_in("band_counts", &s.band_counts, &units::BAND_COUNT)?;
+    g.make_scale("chi")?;
+    g.attach_scale_to_all("chi", &[])?;
     write_static_fit(&g.create_group("fit")?, &s.fit)?;
     write_static_fit(&g.create_group("walls_fit")?, &s.walls_fit)?;
     let a = g.create_group("activity")?;
-    a.set_u64("moved", s.activity.moved as u64)?;
-    a.set_f64("fraction", s.activity.fraction)?;
-    a.set_f64("threshold", s.activity.threshold)?;
-    a.set_f64("max", s.activity.max)?;
-    a.set_f64("rms", s.activity.rms)?;
-    a.write_f64s("quantiles", &s.activity.quantiles)?;
-    a.write_f64s("quantile_levels", &ACTIVITY_QUANTILES)
+    a.set_u64_in("moved", s.activity.moved as u64, &units::MOVED)?;
+    a.set_f64_in("fraction", s.activity.fraction, &units::MOVED_FRACTION)?;
+    a.set_f64_in("threshold", s.activity.threshold, &units::MOVED_THRESHOLD)?;
+    a.set_f64_in("max", s.activity.max, &units::MOVED_MAX)?;
+    a.set_f64_in("rms", s.activity.rms, &units::MOVED_RMS)?;
+    a.write_f64s_in("quantiles", &s.activity.quantiles, &units::MOVED_QUANTILE)?;
+    a.write_f64s_in("quantile_levels", &ACTIVITY_QUANTILES, &units::QUANTILE_LEVEL)
 }
 
 fn write_static_fit(g: &H5Group, f: &StaticFitRecord) -> Result<(), H5Error> {
-    g.set_f64("kappa2", f.kappa2)?;
-    g.set_f64("kappa2_err", f.kappa2_err)?;
-    g.set_f64("kappa", f.kappa)?;
-    g.set_f64("chi2", f.chi2)?;
-    g.set_u64("dof", f.dof)?;
-    g.set_f64("chi2_elastic", f.chi2_elastic)?;
-    g.set_u64("dof_elastic", f.dof_elastic)?;
+    g.set_f64_in("kappa2", f.kappa2, &units::KAPPA2)?;
+    g.set_f64_in("kappa2_err", f.kappa2_err, &units::KAPPA2_ERR)?;
+    g.set_f64_in("kappa", f.kappa, &units::KAPPA)?;
+    g.set_f64_in("chi2", f.chi2, &units::CHI2)?;
+    g.set_u64_in("dof", f.dof, &units::DOF)?;
+    g.set_f64_in("chi2_elastic", f.chi2_elastic, &units::CHI2_ELASTIC)?;
+    g.set_u64_in("dof_elastic", f.dof_elastic, &units::DOF_ELASTIC)?;
     g.set_bool("scaled", f.scaled)
 }
 
