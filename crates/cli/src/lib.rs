@@ -24,21 +24,22 @@ mod output;
 mod profile_csv;
 mod progress;
 mod reconcile;
+mod shell;
 mod slurm;
 mod sweep;
 mod theory;
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 
 /// Dynamic screening by plasticity in amorphous solids: simulate, measure, fit, report.
 ///
 /// Units are LAMMPS `lj` units throughout (lengths in the units of the disk radii 0.5 and 0.7,
 /// masses in disk masses, time derived); profiles and fits are dimensionless (lengths in units
 /// of r_out, times in units of t_c).
-#[derive(Parser, Debug)]
-#[command(name = "kappa", version, after_help = exit::EXIT_CODES_HELP, term_width = 100)]
+#[derive(clap::Parser, Debug)]
+#[command(name = "kappa", after_help = exit::EXIT_CODES_HELP, term_width = 100)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -65,13 +66,28 @@ enum Command {
     Reconcile(reconcile::ReconcileArgs),
     Slurm(slurm::SlurmArgs),
     Clean(sweep::CleanArgs),
-    /// Print version information.
+    Completions(shell::CompletionsArgs),
+    Man(shell::ManArgs),
+    /// Print version information (with the commit the binary was built from).
     Version,
+}
+
+/// `0.1.0 (commit <sha>)`: the package version and the commit the binary was built from, the
+/// one every stored file's provenance records (embedded by crates/runner/build.rs).
+fn version() -> String {
+    let commit = kappa_runner::run::git_commit().unwrap_or_else(|| "unknown".into());
+    format!("{} (commit {commit})", env!("CARGO_PKG_VERSION"))
+}
+
+/// The whole command line as clap sees it, version included (also what the completions and
+/// the man page are generated from).
+pub(crate) fn command() -> clap::Command {
+    Cli::command().version(version())
 }
 
 /// Runs the command line; maps errors to exit codes.
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = Cli::from_arg_matches(&command().get_matches()).unwrap_or_else(|e| e.exit());
     let result = match cli.command {
         Command::Demo(args) => demo::run(&args),
         Command::Lammps(args) => lammps::run(&args),
@@ -91,7 +107,9 @@ pub fn main() -> ExitCode {
         Command::Reconcile(args) => reconcile::run(&args),
         Command::Slurm(args) => slurm::run(&args),
         Command::Clean(args) => sweep::clean(&args),
-        Command::Version => output::print_line(&format!("kappa {}", env!("CARGO_PKG_VERSION"))),
+        Command::Completions(args) => shell::completions(&args),
+        Command::Man(args) => shell::man(&args),
+        Command::Version => output::print_line(&format!("kappa {}", version())),
     };
     exit::report(result)
 }
