@@ -19,10 +19,93 @@ pub fn load(path: impl AsRef<Path>) -> Result<LoadedSweep, SweepErrors> {
     parse(path, &text)
 }
 
-/// Parses and validates `text` as the content of `path`.
+/// Most keys set aside in one pass over a file before its other problems are looked for.
+const MAX_KEY_ERRORS: usize = 32;
+
+/// Deserializes `text`, collecting every key-level problem (a bad value, an unknown key) in one
+/// pass: each offending key, with its value and any table under it, is blanked out (spaces, so
+/// every other key keeps its line and column) and the text is read again, the key taking its
+/// default; a required key takes a placeholder instead. `None` when a problem leaves nothing to
+/// read on (a syntax error, a table that cannot be set aside).
+fn deserialize_all(path: &Path, text: &str, spans: &SpanMap, errors: &mut Vec<SweepError>) -> Option<SweepFile> {
+    let mut current = text.to_owned();
+    let mut blanked: Vec<(String, std::ops::Range<usize>)> = Vec::new();
+    for _ in 0..MAX_KEY_ERRORS {
+        let e = match toml::from_str::<SweepFile>(&current) {
+            Ok(file) => return Some(file),
+            Err(e) => e,
+        };
+        // A required key is missing because its bad value was blanked (and already reported):
+        // a valid placeholder goes where it was, so that the rest can still be read.
+        if let Some(name) = e.message().strip_prefix("missing field `").and_then(|r| r.split('`').next())
+            && let Some((key, lines)) = blanked.iter().find(|(b, _)| b == name || b.ends_with(&format!(".{name}")))
+        {
+            let stand_in = REQUIRED_PLACEHOLDERS.iter().find(|(k, _)| k == key).map(|(_, v)| *v)?;
+            if stand_in.len() > lines.len() || current[lines.clone()].contains('=') {
+                return None;
+            }
+            current.replace_range(lines.start..lines.start + stand_in.len(), stand_in);
+            continue;
+        }
+        let span = e.span().unwrap_or(0..0);
+        let key = spans.path_at(span.start);
+        errors.extend(parse_error(path, text, spans, &e).errors);
+        let extent = key.as_deref().and_then(|k| key_extent(&current, k))?;
+        let lines = blank_lines(&mut current, extent);
+        blanked.push((key.expect("an extent has a key"), lines));
+    }
+    None
+}
+
+/// What a required key reads as once its bad value is set aside (short enough to fit the line
+/// it replaces).
+const REQUIRED_PLACEHOLDERS: [(&str, &str); 2] = [("version", "version=1"), ("sweep.omega", "omega=[1]")];
+
+/// The bytes `path` occupies in `text`: from its key to the end of its value and of every key
+/// and value under it (a `[table]` ends where its last key does).
+fn key_extent(text: &str, path: &str) -> Option<std::ops::Range<usize>> {
+    fn end_of(v: &toml::Spanned<toml::de::DeValue<'_>>) -> usize {
+        match v.get_ref() {
+            toml::de::DeValue::Table(t) => t.iter().map(|(k, v)| k.span().end.max(end_of(v))).fold(v.span().end, usize::max),
+            _ => v.span().end,
+        }
+    }
+    fn find(table: &toml::de::DeTable<'_>, rest: &str) -> Option<std::ops::Range<usize>> {
+        table.iter().find_map(|(k, v)| {
+            let name = k.get_ref();
+            if rest == name.as_ref() {
+                Some(k.span().start..end_of(v).max(k.span().end))
+            } else if let (Some(deeper), toml::de::DeValue::Table(t)) = (rest.strip_prefix(&format!("{name}.")), v.get_ref()) {
+                find(t, deeper)
+            } else {
+                None
+            }
+        })
+    }
+    let doc = toml::de::DeTable::parse(text).ok()?;
+    find(doc.get_ref(), path)
+}
+
+/// Replaces the whole lines covering `range` with spaces, newlines kept; returns those lines.
+fn blank_lines(text: &mut String, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+    let start = text[..range.start].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[range.end.max(range.start)..]
+        .find('\n')
+        .map_or(text.len(), |i| range.end.max(range.start) + i);
+    // One byte per byte, so that every later offset stays put.
+    let blank: String = text.as_bytes()[start..end].iter().map(|&b| if b == b'\n' { '\n' } else { ' ' }).collect();
+    text.replace_range(start..end, &blank);
+    start..end
+}
+
+/// Parses and validates `text` as the content of `path`, reporting every problem in one pass:
+/// those of keys (bad values, unknown keys), of the file, and of each point's parameters.
 pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
     let spans = SpanMap::new(text);
-    let file: SweepFile = toml::from_str(text).map_err(|e| parse_error(path, text, &spans, &e))?;
+    let mut errors = Vec::new();
+    let Some(file) = deserialize_all(path, text, &spans, &mut errors) else {
+        return Err(SweepErrors { errors });
+    };
     let loaded = LoadedSweep {
         path: path.to_owned(),
         text: text.to_owned(),
@@ -39,9 +122,10 @@ pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
             format!("add `name = \"...\"` ({NAME_RULE}) or rename the file"),
         ));
     }
-    let mut errors: Vec<SweepError> = problems.into_iter().map(|p| loaded.error(&p.path, p.message, p.help)).collect();
-    // The axes are expanded once here so that every point's parameters are checked too.
-    if errors.is_empty()
+    errors.extend(problems.into_iter().map(|p| loaded.error(&p.path, p.message, p.help)));
+    // The axes are expanded once here so that every point's parameters are checked too, as
+    // long as they are small enough to materialize.
+    if axes_bounded(&loaded.file)
         && let Err(e) = crate::expand::expand(&loaded)
     {
         errors.extend(e.errors);
@@ -50,6 +134,8 @@ pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
         Ok(loaded)
     } else {
         errors.sort_by_key(|e| (e.line, e.column));
+        // A key set aside and then checked at its default can be named twice.
+        errors.dedup_by(|a, b| (a.line, a.column, &a.key, &a.message) == (b.line, b.column, &b.key, &b.message));
         Err(SweepErrors { errors })
     }
 }
@@ -98,6 +184,19 @@ fn explain_serde_message(raw: &str) -> (String, Option<String>) {
             Some("write a count `10` or a list of non-negative integers `[0, 3, 7]`".into()),
         );
     }
+    if let Some(rest) = raw.strip_prefix("invalid type: ")
+        && let Some((found, expected)) = rest.split_once(", expected ")
+    {
+        let valid = match expected {
+            "u32" | "u64" | "usize" => "a non-negative integer",
+            "f64" | "f32" => "a number",
+            "a boolean" => "`true` or `false`",
+            "a string" => "a quoted string",
+            "a sequence" => "a list `[...]`",
+            other => other,
+        };
+        return (format!("invalid type: {found}"), Some(format!("expected {valid}")));
+    }
     (raw.to_owned(), None)
 }
 
@@ -136,6 +235,26 @@ fn task_count(lengths: &BTreeMap<String, usize>, zip: &[Vec<String>]) -> Option<
         count = count.checked_mul(longest.max(1))?;
     }
     free.values().try_fold(count, |acc, &n| acc.checked_mul(n.max(1)))
+}
+
+/// The number of values of each axis (`omega`, `seeds` and the further ones), `None` when one
+/// is too long to materialize.
+fn axis_lengths(f: &SweepFile) -> Option<BTreeMap<String, usize>> {
+    let mut lengths = BTreeMap::new();
+    for (name, axis) in std::iter::once(("omega", &f.sweep.omega)).chain(f.sweep.axes.iter().map(|(k, a)| (k.as_str(), a))) {
+        lengths.insert(name.to_owned(), axis_len(axis)?);
+    }
+    let seeds = match &f.sweep.seeds {
+        Seeds::Count(n) => usize::try_from(*n).unwrap_or(usize::MAX),
+        Seeds::List(v) => v.len(),
+    };
+    lengths.insert("seeds".to_owned(), seeds);
+    Some(lengths)
+}
+
+/// Whether the sweep's points are few enough to expand (and so to check one by one).
+fn axes_bounded(f: &SweepFile) -> bool {
+    axis_lengths(f).and_then(|l| task_count(&l, &f.sweep.zip)).is_some_and(|n| n <= MAX_TASKS)
 }
 
 fn check_axis(path: &str, axis: &Axis, out: &mut Vec<Problem>) {
@@ -232,18 +351,9 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
         check_axis(&format!("sweep.axes.{name}"), axis, &mut out);
     }
     // Everything below materializes the axes: not before their sizes are known to be bounded.
-    let mut lengths = BTreeMap::new();
-    for (name, axis) in std::iter::once(("omega", &f.sweep.omega)).chain(f.sweep.axes.iter().map(|(k, a)| (k.as_str(), a))) {
-        let Some(n) = axis_len(axis) else {
-            return out;
-        };
-        lengths.insert(name.to_owned(), n);
-    }
-    let seeds = match &f.sweep.seeds {
-        Seeds::Count(n) => usize::try_from(*n).unwrap_or(usize::MAX),
-        Seeds::List(v) => v.len(),
+    let Some(lengths) = axis_lengths(f) else {
+        return out;
     };
-    lengths.insert("seeds".to_owned(), seeds);
     if task_count(&lengths, &f.sweep.zip).is_none_or(|n| n > MAX_TASKS) {
         out.push(problem(
             "sweep",
