@@ -22,13 +22,18 @@ pub struct CheckArgs {
 }
 
 /// Dry run: the task graph, what is done, and the estimated cost.
+///
+/// Given a results directory, the plan of every sweep run into it (its `sweeps/*.toml`).
 #[derive(clap::Args, Debug)]
 pub struct PlanArgs {
-    /// The sweep file (TOML).
-    pub sweep: PathBuf,
-    /// Results directory (default: results/<sweep name>).
+    /// A sweep file (TOML) or a results directory.
+    pub target: PathBuf,
+    /// Results directory, when TARGET is a sweep file (default: results/<sweep name>).
     #[arg(long)]
     pub results: Option<PathBuf>,
+    /// Print the plan as JSON (schema: docs/cli-json.md).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Run a sweep: every job not done, in parallel, resuming whatever is there.
@@ -64,18 +69,25 @@ pub struct StatusArgs {
     /// One line per job.
     #[arg(long)]
     pub verbose: bool,
+    /// Print the status as JSON, every job included (schema: docs/cli-json.md).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Why a task is, or is not, considered done.
 #[derive(clap::Args, Debug)]
 pub struct ExplainArgs {
-    /// The sweep file.
-    pub sweep: PathBuf,
+    /// A sweep file or a results directory (then the job is looked for in every sweep run
+    /// into it).
+    pub target: PathBuf,
     /// A task or packing id (a unique prefix is enough).
     pub task: String,
-    /// Results directory (default: results/<sweep name>).
+    /// Results directory, when TARGET is a sweep file (default: results/<sweep name>).
     #[arg(long)]
     pub results: Option<PathBuf>,
+    /// Print the explanation as JSON (schema: docs/cli-json.md).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Export results as CSV tables.
@@ -144,6 +156,25 @@ pub(crate) fn stored_sweeps(results: &Path) -> anyhow::Result<Vec<LoadedSweep>> 
     files.iter().map(|f| load(f)).collect()
 }
 
+/// The sweeps a command works on and their results directory: a sweep file's own sweep, or
+/// every sweep a results directory has run.
+fn target_sweeps(target: &Path, results: &Option<PathBuf>) -> anyhow::Result<(Vec<LoadedSweep>, PathBuf)> {
+    if target.is_dir() {
+        if let Some(r) = results
+            && r != target
+        {
+            return Err(failure(
+                Failure::Usage,
+                format!("{} is a results directory: --results {} names another one", target.display(), r.display()),
+            ));
+        }
+        return Ok((stored_sweeps(target)?, target.to_owned()));
+    }
+    let loaded = load(target)?;
+    let dir = results_dir(&loaded, results);
+    Ok((vec![loaded], dir))
+}
+
 /// `kappa check`.
 pub fn check(args: &CheckArgs) -> anyhow::Result<()> {
     let loaded = load(&args.sweep)?;
@@ -157,63 +188,142 @@ pub fn check(args: &CheckArgs) -> anyhow::Result<()> {
     ))
 }
 
+/// `kappa plan --json`: what `kappa plan` prints, as data (docs/cli-json.md).
+#[derive(serde::Serialize)]
+struct PlanJson {
+    results: PathBuf,
+    sweeps: Vec<SweepPlanJson>,
+    tasks: usize,
+    tasks_done: usize,
+    particle_steps: f64,
+    particle_steps_to_do: f64,
+    /// This machine's calibrated particle-steps per second of one job (null if unmeasured).
+    particle_steps_per_s: Option<f64>,
+    seconds_to_do: Option<f64>,
+}
+
+#[derive(serde::Serialize)]
+struct SweepPlanJson {
+    name: String,
+    file: PathBuf,
+    packings: Vec<PackingPlanJson>,
+    tasks: Vec<TaskPlanJson>,
+}
+
+#[derive(serde::Serialize)]
+struct PackingPlanJson {
+    id: String,
+    seed: u64,
+    n: u32,
+    done: bool,
+}
+
+#[derive(serde::Serialize)]
+struct TaskPlanJson {
+    id: String,
+    packing_id: String,
+    seed: u64,
+    omega: f64,
+    axes: BTreeMap<String, f64>,
+    label: String,
+    particle_steps: f64,
+    done: bool,
+}
+
+/// A finite number, else `None` (JSON has no NaN).
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
 /// `kappa plan`.
 pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
-    let loaded = load(&args.sweep)?;
-    let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
-    let dir = results_dir(&loaded, &args.results);
+    let (sweeps, dir) = target_sweeps(&args.target, &args.results)?;
     let store = if dir.exists() {
         Some(Store::open(&dir).fail(Failure::Input, "opening the results")?)
     } else {
         None
     };
+    let mut plans = Vec::new();
+    for loaded in &sweeps {
+        let graph = kappa_sweep::expand(loaded).fail(Failure::Input, format!("expanding the sweep {}", loaded.path.display()))?;
+        let packings = graph
+            .packings
+            .iter()
+            .map(|p| PackingPlanJson {
+                id: p.id.clone(),
+                seed: p.seed,
+                n: p.system.n,
+                done: store.as_ref().is_some_and(|s| kappa_runner::persist::packing_path(s, &p.id).exists()),
+            })
+            .collect();
+        let tasks = graph
+            .tasks
+            .iter()
+            .map(|t| {
+                let packing = store
+                    .as_ref()
+                    .and_then(|s| kappa_runner::persist::load_packing(s, &t.packing_id).ok().flatten());
+                TaskPlanJson {
+                    id: t.id.clone(),
+                    packing_id: t.packing_id.clone(),
+                    seed: t.seed,
+                    omega: t.omega,
+                    axes: t.axes.clone(),
+                    label: label(t),
+                    particle_steps: estimate_particle_steps(t, packing.as_ref()),
+                    done: store.as_ref().is_some_and(|s| kappa_runner::persist::result_path(s, &t.id).exists()),
+                }
+            })
+            .collect();
+        plans.push(SweepPlanJson {
+            name: loaded.name(),
+            file: loaded.path.clone(),
+            packings,
+            tasks,
+        });
+    }
+    let all = || plans.iter().flat_map(|p| &p.tasks);
+    let particle_steps: f64 = all().map(|t| t.particle_steps).sum();
+    let to_do: f64 = all().filter(|t| !t.done).map(|t| t.particle_steps).sum();
+    let rate = finite(calibrate_rate());
+    let plan = PlanJson {
+        results: dir,
+        tasks: all().count(),
+        tasks_done: all().filter(|t| t.done).count(),
+        particle_steps,
+        particle_steps_to_do: to_do,
+        particle_steps_per_s: rate,
+        seconds_to_do: rate.and_then(|r| finite(to_do / r)),
+        sweeps: plans,
+    };
+    if args.json {
+        return output::print_json(&plan);
+    }
+    let state = |done: bool| if done { "done" } else { "to do" };
     let mut out = String::new();
-    out.push_str(&format!("sweep {} -> {}\n", loaded.name(), dir.display()));
-    let mut total_ps = 0.0;
-    let mut todo_ps = 0.0;
-    let mut done = 0;
-    for p in &graph.packings {
-        let have = store.as_ref().is_some_and(|s| kappa_runner::persist::packing_path(s, &p.id).exists());
-        out.push_str(&format!(
-            "  packing {}  seed {:<6} N {}  {}\n",
-            &p.id[..12],
-            p.seed,
-            p.system.n,
-            if have { "done" } else { "to do" }
-        ));
-    }
-    for t in &graph.tasks {
-        let have = store.as_ref().is_some_and(|s| kappa_runner::persist::result_path(s, &t.id).exists());
-        let packing = store
-            .as_ref()
-            .and_then(|s| kappa_runner::persist::load_packing(s, &t.packing_id).ok().flatten());
-        let ps = estimate_particle_steps(t, packing.as_ref());
-        total_ps += ps;
-        if have {
-            done += 1;
-        } else {
-            todo_ps += ps;
+    for p in &plan.sweeps {
+        out.push_str(&format!("sweep {} -> {}\n", p.name, plan.results.display()));
+        for k in &p.packings {
+            out.push_str(&format!("  packing {}  seed {:<6} N {}  {}\n", &k.id[..12], k.seed, k.n, state(k.done)));
         }
-        out.push_str(&format!(
-            "  task    {}  {:<28} ~{:.2e} particle-steps  {}\n",
-            &t.id[..12],
-            label(t),
-            ps,
-            if have { "done" } else { "to do" }
-        ));
+        for t in &p.tasks {
+            out.push_str(&format!(
+                "  task    {}  {:<28} ~{:.2e} particle-steps  {}\n",
+                &t.id[..12],
+                t.label,
+                t.particle_steps,
+                state(t.done)
+            ));
+        }
     }
-    let rate = calibrate_rate();
     out.push_str(&format!(
         "{} of {} tasks done; about {:.2e} particle-steps to do of {:.2e} (drives only; minimizations add to it)\n",
-        done,
-        graph.tasks.len(),
-        todo_ps,
-        total_ps
+        plan.tasks_done, plan.tasks, plan.particle_steps_to_do, plan.particle_steps
     ));
     out.push_str(&format!(
         "at the calibrated {:.2e} particle-steps/s per job: about {} of compute\n",
-        rate,
-        human_time(todo_ps / rate)
+        plan.particle_steps_per_s.unwrap_or(f64::NAN),
+        human_time(plan.seconds_to_do.unwrap_or(f64::NAN))
     ));
     output::print(&out)
 }
@@ -422,6 +532,45 @@ fn status_dir(args: &StatusArgs) -> anyhow::Result<PathBuf> {
     Ok(results_dir(&loaded, &args.results))
 }
 
+/// Who holds a running job, in `--json` output.
+#[derive(serde::Serialize)]
+struct HolderJson {
+    pid: u32,
+    host: String,
+}
+
+impl From<kappa_runner::store::Holder> for HolderJson {
+    fn from(h: kappa_runner::store::Holder) -> Self {
+        Self { pid: h.pid, host: h.host }
+    }
+}
+
+/// `kappa status --json` (docs/cli-json.md).
+#[derive(serde::Serialize)]
+struct StatusJson {
+    results: PathBuf,
+    total: usize,
+    counts: BTreeMap<&'static str, usize>,
+    unverified: usize,
+    jobs: Vec<JobJson>,
+}
+
+#[derive(serde::Serialize)]
+struct JobJson {
+    id: String,
+    kind: &'static str,
+    state: &'static str,
+    label: String,
+    phase: String,
+    flags: u32,
+    holder: Option<HolderJson>,
+    error: Option<String>,
+}
+
+fn kind_name(kind: JobKind) -> &'static str {
+    if kind == JobKind::Packing { "packing" } else { "task" }
+}
+
 /// `kappa status`.
 pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
     let dir = status_dir(args)?;
@@ -438,8 +587,8 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
         eprintln!("note: {notice}");
     }
     let index = store.index().fail(Failure::Input, "reading the index")?;
-    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
-    let mut lines = String::new();
+    let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
+    let mut jobs = Vec::new();
     for (id, e) in &index {
         let mut state = match e.status {
             JobStatus::Pending => "pending",
@@ -457,98 +606,223 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
             };
         }
         *counts.entry(state).or_default() += 1;
-        if args.verbose || matches!(state, "failed" | "stale" | "running") {
-            let who = if state == "running" {
-                store.holder(e.kind, id).map(|h| format!(" [pid {} on {}]", h.pid, h.host)).unwrap_or_default()
+        jobs.push(JobJson {
+            id: id.clone(),
+            kind: kind_name(e.kind),
+            state,
+            label: e.label.clone(),
+            phase: e.phase.clone(),
+            flags: e.flags,
+            holder: if state == "running" {
+                store.holder(e.kind, id).map(HolderJson::from)
             } else {
-                String::new()
-            };
-            lines.push_str(&format!(
-                "  {:<11} {} {:<8} {:<30} phase {:<12} flags {}{}{}\n",
-                state,
-                &id[..12.min(id.len())],
-                if e.kind == JobKind::Packing { "packing" } else { "task" },
-                e.label,
-                e.phase,
-                e.flags,
-                who,
-                e.error.as_ref().map(|m| format!("\n              last error: {m}")).unwrap_or_default()
-            ));
-        }
+                None
+            },
+            error: e.error.clone(),
+        });
     }
-    let total: usize = counts.values().sum();
-    let summary = counts.iter().map(|(k, v)| format!("{v} {k}")).collect::<Vec<_>>().join(", ");
-    let unverified = if unverified > 0 {
-        format!(" ({unverified} finished job(s) written without a checksum: read, not verified)")
+    let status = StatusJson {
+        results: dir,
+        total: counts.values().sum(),
+        counts,
+        unverified,
+        jobs,
+    };
+    if args.json {
+        return output::print_json(&status);
+    }
+    let mut lines = String::new();
+    for j in status.jobs.iter().filter(|j| args.verbose || matches!(j.state, "failed" | "stale" | "running")) {
+        lines.push_str(&format!(
+            "  {:<11} {} {:<8} {:<30} phase {:<12} flags {}{}{}\n",
+            j.state,
+            &j.id[..12.min(j.id.len())],
+            j.kind,
+            j.label,
+            j.phase,
+            j.flags,
+            j.holder.as_ref().map(|h| format!(" [pid {} on {}]", h.pid, h.host)).unwrap_or_default(),
+            j.error.as_ref().map(|m| format!("\n              last error: {m}")).unwrap_or_default()
+        ));
+    }
+    let summary = status.counts.iter().map(|(k, v)| format!("{v} {k}")).collect::<Vec<_>>().join(", ");
+    let unverified = if status.unverified > 0 {
+        format!(" ({} finished job(s) written without a checksum: read, not verified)", status.unverified)
     } else {
         String::new()
     };
-    output::print(&format!("{}: {total} jobs: {summary}{unverified}\n{lines}", dir.display()))
+    output::print(&format!("{}: {} jobs: {summary}{unverified}\n{lines}", status.results.display(), status.total))
+}
+
+/// `kappa explain --json` (docs/cli-json.md).
+#[derive(serde::Serialize)]
+struct ExplainJson {
+    sweep: String,
+    results: PathBuf,
+    kind: &'static str,
+    id: String,
+    seed: u64,
+    /// What the id is a hash of.
+    identity: String,
+    /// `done`, `resumable` (a checkpoint exists) or `not started`.
+    state: &'static str,
+    /// Where the result (`result.h5`, `packing.h5`) is or will be.
+    result: PathBuf,
+    checkpoint: Option<PathBuf>,
+    packing_id: Option<String>,
+    omega: Option<f64>,
+    axes: Option<BTreeMap<String, f64>>,
+    params: Option<serde_json::Value>,
+    outcome: Option<String>,
+    flags: Option<usize>,
+    made_by: Option<MadeByJson>,
+    running: Option<HolderJson>,
+}
+
+#[derive(serde::Serialize)]
+struct MadeByJson {
+    kappa_version: String,
+    git_commit: Option<String>,
+    host: String,
+    /// Made by another kappa version: reused all the same (identity is the parameters).
+    other_version: bool,
 }
 
 /// `kappa explain`.
 pub fn explain(args: &ExplainArgs) -> anyhow::Result<()> {
-    let loaded = load(&args.sweep)?;
-    let graph = kappa_sweep::expand(&loaded).fail(Failure::Input, "expanding the sweep")?;
-    let dir = results_dir(&loaded, &args.results);
+    let (sweeps, dir) = target_sweeps(&args.target, &args.results)?;
     let store = Store::open(&dir).fail(Failure::Input, "opening the results")?;
-    let mut out = String::new();
-    let tasks: Vec<_> = graph.tasks.iter().filter(|t| t.id.starts_with(&args.task)).collect();
-    let packings: Vec<_> = graph.packings.iter().filter(|p| p.id.starts_with(&args.task)).collect();
-    if tasks.len() + packings.len() != 1 {
+    // A job may belong to several sweeps of one store: it is the same job (same id).
+    let mut found: BTreeMap<String, (&LoadedSweep, Option<kappa_sweep::ProtocolTask>, Option<kappa_sweep::PackingTask>)> = BTreeMap::new();
+    for loaded in &sweeps {
+        let graph = kappa_sweep::expand(loaded).fail(Failure::Input, format!("expanding the sweep {}", loaded.path.display()))?;
+        for t in graph.tasks.into_iter().filter(|t| t.id.starts_with(&args.task)) {
+            found.entry(t.id.clone()).or_insert((loaded, Some(t), None));
+        }
+        for p in graph.packings.into_iter().filter(|p| p.id.starts_with(&args.task)) {
+            found.entry(p.id.clone()).or_insert((loaded, None, Some(p)));
+        }
+    }
+    if found.len() != 1 {
+        let whose = if sweeps.len() == 1 { "this sweep" } else { "the sweeps of this store" };
         return Err(failure(
             Failure::Usage,
             format!(
-                "`{}` matches {} jobs of this sweep; give a longer id prefix (see `kappa plan`)",
+                "`{}` matches {} jobs of {whose}; give a longer id prefix (see `kappa plan`)",
                 args.task,
-                tasks.len() + packings.len()
+                found.len()
             ),
         ));
     }
-    if let Some(p) = packings.first() {
-        let path = kappa_runner::persist::packing_path(&store, &p.id);
-        out.push_str(&format!(
-            "packing {} (seed {}): identity = the resolved [system] and [packing] values and the seed\n",
-            p.id, p.seed
-        ));
-        out.push_str(&if path.exists() {
-            format!("done: {} exists\n", path.display())
-        } else {
-            format!("not done: {} does not exist\n", path.display())
-        });
+    let (_, (loaded, task, packing)) = found.into_iter().next().expect("one match");
+    let e = match (task, packing) {
+        (_, Some(p)) => {
+            let path = kappa_runner::persist::packing_path(&store, &p.id);
+            ExplainJson {
+                sweep: loaded.name(),
+                results: dir.clone(),
+                kind: "packing",
+                id: p.id.clone(),
+                seed: p.seed,
+                identity: "the resolved [system] and [packing] values and the seed".into(),
+                state: if path.exists() { "done" } else { "not started" },
+                result: path,
+                checkpoint: None,
+                packing_id: None,
+                omega: None,
+                axes: None,
+                params: None,
+                outcome: None,
+                flags: None,
+                made_by: None,
+                running: store
+                    .is_claimed(JobKind::Packing, &p.id)
+                    .then(|| store.holder(JobKind::Packing, &p.id))
+                    .flatten()
+                    .map(HolderJson::from),
+            }
+        }
+        (Some(t), None) => {
+            let result = kappa_runner::persist::result_path(&store, &t.id);
+            let ckpt = kappa_runner::persist::checkpoint_path(&store, &t.id);
+            let stored = kappa_runner::persist::load_result(&store, &t.id).fail(Failure::Input, "reading the result")?;
+            let this_version = format!("kappa {}", env!("CARGO_PKG_VERSION"));
+            ExplainJson {
+                sweep: loaded.name(),
+                results: dir.clone(),
+                kind: "task",
+                id: t.id.clone(),
+                seed: t.seed,
+                identity: format!("its packing {}, omega, [units], [protocol], [analysis]", t.packing_id),
+                state: match &stored {
+                    Some(_) => "done",
+                    None if ckpt.exists() => "resumable",
+                    None => "not started",
+                },
+                result,
+                checkpoint: (stored.is_none() && ckpt.exists()).then_some(ckpt),
+                packing_id: Some(t.packing_id.clone()),
+                omega: Some(t.omega),
+                axes: Some(t.axes.clone()),
+                params: Some(serde_json::to_value(&t.params).fail(Failure::Output, "rendering the parameters")?),
+                outcome: stored.as_ref().map(|r| format!("{:?}", r.result.outcome)),
+                flags: stored.as_ref().map(|r| r.result.flags.len()),
+                made_by: stored.as_ref().map(|r| MadeByJson {
+                    kappa_version: r.provenance.kappa_version.clone(),
+                    git_commit: r.provenance.git_commit.clone(),
+                    host: r.provenance.host.clone(),
+                    other_version: r.provenance.kappa_version != this_version,
+                }),
+                running: store
+                    .is_claimed(JobKind::Task, &t.id)
+                    .then(|| store.holder(JobKind::Task, &t.id))
+                    .flatten()
+                    .map(HolderJson::from),
+            }
+        }
+        (None, None) => unreachable!("every match is a task or a packing"),
+    };
+    if args.json {
+        return output::print_json(&e);
     }
-    if let Some(t) = tasks.first() {
+    let mut out = String::new();
+    if e.kind == "packing" {
+        out.push_str(&format!("packing {} (seed {}): identity = {}\n", e.id, e.seed, e.identity));
+        out.push_str(&if e.state == "done" {
+            format!("done: {} exists\n", e.result.display())
+        } else {
+            format!("not done: {} does not exist\n", e.result.display())
+        });
+    } else {
+        let mut label = format!("seed {} omega {}", e.seed, e.omega.unwrap_or(f64::NAN));
+        for (k, v) in e.axes.iter().flatten() {
+            label.push_str(&format!(" {k}={v}"));
+        }
+        out.push_str(&format!("task {} ({label}): identity = {}\n", e.id, e.identity));
         out.push_str(&format!(
-            "task {} ({}): identity = its packing {}, omega, [units], [protocol], [analysis]\n",
-            t.id,
-            label(t),
-            t.packing_id
+            "resolved parameters: {}\n",
+            e.params.as_ref().map(|p| p.to_string()).unwrap_or_default()
         ));
-        out.push_str(&format!("resolved parameters: {}\n", serde_json::to_string(&t.params).unwrap_or_default()));
-        let result = kappa_runner::persist::result_path(&store, &t.id);
-        let ckpt = kappa_runner::persist::checkpoint_path(&store, &t.id);
-        match kappa_runner::persist::load_result(&store, &t.id).fail(Failure::Input, "reading the result")? {
-            Some(r) => {
+        match (&e.made_by, &e.checkpoint) {
+            (Some(m), _) => {
                 out.push_str(&format!(
-                    "done: {} holds its result ({:?}, {} flag(s)), made by {} on {}\n",
-                    result.display(),
-                    r.result.outcome,
-                    r.result.flags.len(),
-                    r.provenance.kappa_version,
-                    r.provenance.host
+                    "done: {} holds its result ({}, {} flag(s)), made by {} on {}\n",
+                    e.result.display(),
+                    e.outcome.as_deref().unwrap_or(""),
+                    e.flags.unwrap_or(0),
+                    m.kappa_version,
+                    m.host
                 ));
-                if r.provenance.kappa_version != format!("kappa {}", env!("CARGO_PKG_VERSION")) {
+                if m.other_version {
                     out.push_str("note: made by another kappa version; identity is the parameters only, so it is reused\n");
                 }
             }
-            None if ckpt.exists() => out.push_str(&format!("not done: resumes from {}\n", ckpt.display())),
-            None => out.push_str(&format!("not done: no result at {} and no checkpoint\n", result.display())),
+            (None, Some(ckpt)) => out.push_str(&format!("not done: resumes from {}\n", ckpt.display())),
+            (None, None) => out.push_str(&format!("not done: no result at {} and no checkpoint\n", e.result.display())),
         }
-        if store.is_claimed(JobKind::Task, &t.id)
-            && let Some(h) = store.holder(JobKind::Task, &t.id)
-        {
-            out.push_str(&format!("running now: pid {} on {}\n", h.pid, h.host));
-        }
+    }
+    if let Some(h) = &e.running {
+        out.push_str(&format!("running now: pid {} on {}\n", h.pid, h.host));
     }
     output::print(&out)
 }
