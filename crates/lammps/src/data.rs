@@ -142,6 +142,24 @@ impl Disks {
     }
 }
 
+/// LAMMPS atom types of disks of these radii: the distinct radii numbered in increasing order
+/// (type 1 the smallest), as in kappa's data files and trajectories.
+pub fn atom_types(radius: &[f64]) -> Vec<u32> {
+    let mut radii: Vec<f64> = radius.to_vec();
+    radii.sort_by(f64::total_cmp);
+    radii.dedup();
+    radius
+        .iter()
+        .map(|r| radii.binary_search_by(|p| p.total_cmp(r)).map_or(0, |t| t as u32 + 1))
+        .collect()
+}
+
+/// Half the side of the square box around an outer wall of radius `r_out`: `r_out` plus the
+/// largest diameter (room for a disk that presses into the outer wall).
+pub fn box_half_width(radius: &[f64], r_out: f64) -> f64 {
+    r_out + 2.0 * radius.iter().copied().fold(0.0, f64::max)
+}
+
 impl DataFile {
     /// Reads a data file from disk.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, LammpsError> {
@@ -209,18 +227,14 @@ impl DataFile {
                 reason: "the title must be a single line".into(),
             });
         }
-        let mut radii: Vec<f64> = disks.radius.clone();
-        radii.sort_by(f64::total_cmp);
-        radii.dedup();
-        let max_d = 2.0 * radii.last().copied().unwrap_or(0.0);
-        let h = r_out + max_d;
+        let types = atom_types(&disks.radius);
+        let h = box_half_width(&disks.radius, r_out);
         let mut atoms: Vec<SphereAtom> = (0..disks.len())
             .map(|i| {
                 let r = disks.radius[i];
-                let t = radii.binary_search_by(|p| p.total_cmp(&r)).expect("radius is in the list");
                 SphereAtom {
                     id: disks.id[i],
-                    atom_type: (t + 1) as u32,
+                    atom_type: types[i],
                     diameter: 2.0 * r,
                     density: 1.0 / (4.0 * std::f64::consts::PI / 3.0 * r * r * r),
                     position: [disks.x[i], disks.y[i], 0.0],
@@ -233,7 +247,7 @@ impl DataFile {
         atoms.sort_by_key(|a| a.id);
         Ok(Self {
             title: title.to_string(),
-            atom_types: radii.len().max(1),
+            atom_types: types.iter().copied().max().unwrap_or(1) as usize,
             bounds: BoxBounds {
                 lo: [-h, -h, -0.5],
                 hi: [h, h, 0.5],

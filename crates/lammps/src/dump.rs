@@ -3,8 +3,16 @@
 //! A frame is `ITEM: TIMESTEP`, `ITEM: NUMBER OF ATOMS`, `ITEM: BOX BOUNDS ...` and
 //! `ITEM: ATOMS <columns>`, optionally preceded by `ITEM: UNITS` and `ITEM: TIME`. The columns
 //! may come in any order; `id` and a position (`x`/`y`, or `xu`/`yu`, or scaled `xs`/`ys`) are
-//! required, `vx vy fx fy` are read when present, anything else is skipped. [`DumpReader`]
-//! yields one [`Frame`] at a time, so a long trajectory is never held whole in memory.
+//! required, `type radius vx vy fx fy` are read when present, anything else is skipped.
+//! [`DumpReader`] yields one [`Frame`] at a time, so a long trajectory is never held whole in
+//! memory.
+//!
+//! kappa's own trajectories carry the wall radii on the box line, after the boundary flags:
+//! `ITEM: BOX BOUNDS ff ff pp r_in=4.25 r_out=20.5` ([`Walls`]). That line is the one place
+//! every reader tolerates extra words: LAMMPS's `read_dump`/`rerun` look only at the character
+//! after `BOX BOUNDS ` (an `x` would mean a triclinic box) and take every other line at a fixed
+//! position, and OVITO takes the first three words as periodicity flags, while its format check
+//! wants `ITEM: TIMESTEP`, `UNITS` or `TIME` on the first line (so no `#` comment above it).
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Write};
@@ -15,6 +23,15 @@ use crate::error::{LammpsError, ParseErrorKind};
 use crate::lines::{LineSource, preallocation};
 use crate::number::push_g17;
 
+/// The two walls of the annulus, centred at the origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Walls {
+    /// Inner wall radius r_in \[length\].
+    pub r_in: f64,
+    /// Outer wall radius r_out \[length\].
+    pub r_out: f64,
+}
+
 /// One frame of a dump, rows in file order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
@@ -24,8 +41,14 @@ pub struct Frame {
     pub time: Option<f64>,
     /// The box (lower and upper bounds; tilt factors of a triclinic box are not kept).
     pub bounds: BoxBounds,
+    /// The walls, when the box line carries them (kappa's trajectories).
+    pub walls: Option<Walls>,
     /// Atom ids.
     pub id: Vec<u64>,
+    /// Atom types, when dumped (kappa's: 1 the small disks, 2 the large).
+    pub atom_type: Option<Vec<u32>>,
+    /// Radii \[length\], when dumped.
+    pub radius: Option<Vec<f64>>,
     /// Position x \[length\] (unscaled).
     pub x: Vec<f64>,
     /// Position y \[length\] (unscaled).
@@ -78,16 +101,23 @@ impl Frame {
         Ok((x, y))
     }
 
-    /// Writes the frame as LAMMPS `dump custom` text (`ITEM: TIME` when `time` is set; columns
-    /// `id x y` then whichever of `vx vy fx fy` are present; floats as `%.17g`), so that
-    /// synthetic trajectories can be made for tests of tools that read LAMMPS dumps.
+    /// Writes the frame as LAMMPS `dump custom` text (`ITEM: TIME` when `time` is set, the
+    /// walls on the box line when set; columns `id`, `type` and `radius` when present, `x y`,
+    /// then whichever of `vx vy fx fy` are present; floats as `%.17g`): kappa's trajectories
+    /// for OVITO and LAMMPS, and synthetic ones for tests of tools that read LAMMPS dumps.
     pub fn write_to(&self, w: &mut impl Write) -> Result<(), LammpsError> {
         let n = self.id.len();
         let cols: Vec<(&str, &Vec<f64>)> = [("vx", &self.vx), ("vy", &self.vy), ("fx", &self.fx), ("fy", &self.fy)]
             .into_iter()
             .filter_map(|(name, c)| c.as_ref().map(|c| (name, c)))
             .collect();
-        if self.x.len() != n || self.y.len() != n || cols.iter().any(|(_, c)| c.len() != n) {
+        let short = |len: Option<usize>| len.is_some_and(|l| l != n);
+        if self.x.len() != n
+            || self.y.len() != n
+            || cols.iter().any(|(_, c)| c.len() != n)
+            || short(self.atom_type.as_ref().map(Vec::len))
+            || short(self.radius.as_ref().map(Vec::len))
+        {
             return Err(LammpsError::InvalidInput {
                 what: "dump frame",
                 reason: format!("every column must have {n} entries, one per id"),
@@ -100,16 +130,30 @@ impl Frame {
             s.push('\n');
         }
         s.push_str(&format!(
-            "ITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff pp\n",
+            "ITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff pp",
             self.timestep
         ));
+        if let Some(walls) = self.walls {
+            s.push_str(" r_in=");
+            push_g17(&mut s, walls.r_in);
+            s.push_str(" r_out=");
+            push_g17(&mut s, walls.r_out);
+        }
+        s.push('\n');
         for k in 0..3 {
             push_g17(&mut s, self.bounds.lo[k]);
             s.push(' ');
             push_g17(&mut s, self.bounds.hi[k]);
             s.push('\n');
         }
-        s.push_str("ITEM: ATOMS id x y");
+        s.push_str("ITEM: ATOMS id");
+        if self.atom_type.is_some() {
+            s.push_str(" type");
+        }
+        if self.radius.is_some() {
+            s.push_str(" radius");
+        }
+        s.push_str(" x y");
         for (name, _) in &cols {
             s.push(' ');
             s.push_str(name);
@@ -117,7 +161,12 @@ impl Frame {
         s.push('\n');
         for i in 0..n {
             s.push_str(&self.id[i].to_string());
-            for v in [self.x[i], self.y[i]].into_iter().chain(cols.iter().map(|(_, c)| c[i])) {
+            if let Some(t) = &self.atom_type {
+                s.push(' ');
+                s.push_str(&t[i].to_string());
+            }
+            let radius = self.radius.as_ref().map(|r| r[i]);
+            for v in radius.into_iter().chain([self.x[i], self.y[i]]).chain(cols.iter().map(|(_, c)| c[i])) {
                 s.push(' ');
                 push_g17(&mut s, v);
             }
@@ -139,8 +188,11 @@ impl Frame {
         let permute = |v: &mut Vec<f64>| *v = order.iter().map(|&i| v[i]).collect();
         permute(&mut self.x);
         permute(&mut self.y);
-        for col in [&mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy].into_iter().flatten() {
+        for col in [&mut self.radius, &mut self.vx, &mut self.vy, &mut self.fx, &mut self.fy].into_iter().flatten() {
             permute(col);
+        }
+        if let Some(t) = &mut self.atom_type {
+            *t = order.iter().map(|&i| t[i]).collect();
         }
         self.id = order.iter().map(|&i| self.id[i]).collect();
     }
@@ -150,6 +202,8 @@ impl Frame {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Column {
     Id,
+    Type,
+    Radius,
     X,
     Y,
     Xs,
@@ -237,6 +291,19 @@ impl<R: BufRead> DumpReader<R> {
         }
     }
 
+    /// The walls named after the box's boundary flags (`r_in=R r_out=R`), if both are there.
+    fn walls(&self, rest: &str) -> Result<Option<Walls>, LammpsError> {
+        let (mut r_in, mut r_out) = (None, None);
+        for word in rest.split_whitespace() {
+            if let Some(v) = word.strip_prefix("r_in=") {
+                r_in = Some(self.src.float(v, "r_in")?);
+            } else if let Some(v) = word.strip_prefix("r_out=") {
+                r_out = Some(self.src.float(v, "r_out")?);
+            }
+        }
+        Ok(r_in.zip(r_out).map(|(r_in, r_out)| Walls { r_in, r_out }))
+    }
+
     fn read_frame(&mut self) -> Result<Option<Frame>, LammpsError> {
         if !self.next_nonblank()? {
             return Ok(None);
@@ -264,7 +331,8 @@ impl<R: BufRead> DumpReader<R> {
         self.require_line("ITEM: NUMBER OF ATOMS", 1, 0)?;
         let n = self.src.atom_count(self.src.buf.trim(), "atom count")?;
 
-        self.expect_item("BOX BOUNDS", "`ITEM: BOX BOUNDS`")?;
+        let box_item = self.expect_item("BOX BOUNDS", "`ITEM: BOX BOUNDS`")?;
+        let walls = self.walls(&box_item["BOX BOUNDS".len()..])?;
         let mut bounds = BoxBounds::default();
         for k in 0..3 {
             self.require_line("ITEM: BOX BOUNDS", 3, k)?;
@@ -286,6 +354,8 @@ impl<R: BufRead> DumpReader<R> {
             .iter()
             .map(|c| match *c {
                 "id" => Column::Id,
+                "type" => Column::Type,
+                "radius" => Column::Radius,
                 "x" | "xu" => Column::X,
                 "y" | "yu" => Column::Y,
                 "xs" | "xsu" => Column::Xs,
@@ -313,7 +383,10 @@ impl<R: BufRead> DumpReader<R> {
             timestep,
             time,
             bounds,
+            walls,
             id: Vec::with_capacity(cap),
+            atom_type: has(Column::Type).then(|| Vec::with_capacity(cap)),
+            radius: opt(Column::Radius),
             x: Vec::with_capacity(cap),
             y: Vec::with_capacity(cap),
             vx: opt(Column::Vx),
@@ -337,6 +410,11 @@ impl<R: BufRead> DumpReader<R> {
                         }
                         frame.id.push(id);
                     }
+                    Column::Type => {
+                        let t = src.int(token, "type")?;
+                        frame.atom_type.as_mut().expect("column present").push(t);
+                    }
+                    Column::Radius => frame.radius.as_mut().expect("column present").push(src.float(token, "radius")?),
                     Column::X => frame.x.push(src.float(token, "x")?),
                     Column::Y => frame.y.push(src.float(token, "y")?),
                     Column::Xs => frame.x.push(bounds.lo[0] + src.float(token, "xs")? * lx),
@@ -454,6 +532,35 @@ ITEM: ATOMS id x y vx vy fx fy type
         let back: Vec<Frame> = DumpReader::new(buf.as_slice(), "mem").map(Result::unwrap).collect();
         assert_eq!(back, vec![f.clone(), g]);
         f.vx.as_mut().unwrap().pop();
+        assert!(matches!(f.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
+    }
+
+    /// kappa's trajectory frames: types, radii and the walls come back exactly, and the walls
+    /// ride on the box line after the three boundary flags, where LAMMPS and OVITO ignore them.
+    #[test]
+    fn types_radii_and_walls_read_back_exactly() {
+        let mut f = frames(TWO_FRAMES).remove(0).unwrap();
+        f.atom_type = Some(vec![2, 1]);
+        f.radius = Some(vec![0.7, 0.5]);
+        f.walls = Some(Walls {
+            r_in: 4.0 + 1.0 / 3.0,
+            r_out: 25.0,
+        });
+        f.time = Some(0.5);
+        let mut buf = Vec::new();
+        f.write_to(&mut buf).unwrap();
+        let text = String::from_utf8(buf.clone()).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0..2], ["ITEM: TIME", "0.5"]);
+        assert_eq!(lines[6], "ITEM: BOX BOUNDS ff ff pp r_in=4.333333333333333 r_out=25");
+        assert_eq!(lines[10], "ITEM: ATOMS id type radius x y vx vy fx fy");
+        let back: Vec<Frame> = DumpReader::new(buf.as_slice(), "mem").map(Result::unwrap).collect();
+        assert_eq!(back, vec![f.clone()]);
+        // A box line without walls reads as none; a bad wall radius is refused at its line.
+        assert_eq!(frames(TWO_FRAMES)[0].as_ref().unwrap().walls, None);
+        let bad = text.replace("r_in=4.333333333333333", "r_in=four");
+        assert!(matches!(err_of(&bad), (7, ParseErrorKind::BadNumber { field: "r_in", .. })));
+        f.radius.as_mut().unwrap().pop();
         assert!(matches!(f.write_to(&mut Vec::new()), Err(LammpsError::InvalidInput { .. })));
     }
 
