@@ -1,5 +1,6 @@
 //! The task's link to the store and the runner while it runs: checkpoints written sealed
-//! and atomically, progress and phase changes recorded in the index, trajectories in MCAP.
+//! and atomically, progress and phase changes recorded in the index, trajectories (MCAP, LAMMPS
+//! dumps).
 
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
@@ -49,12 +50,12 @@ impl StoreSink<'_> {
                 .store
                 .job_dir(JobKind::Task, &self.id)
                 .join("trajectory")
-                .join(format!("{:012}-{}.mcap", step, phase.name()));
+                .join(format!("{:012}-{}", step, phase.name()));
             let mut meta = BTreeMap::new();
             meta.insert("task_id".to_owned(), self.id.clone());
             meta.insert("label".to_owned(), self.label.clone());
             meta.insert("phase".to_owned(), phase.name().to_owned());
-            self.trajectory = Some(kappa_store::TrajectoryWriter::create(path, &meta)?);
+            self.trajectory = Some(kappa_store::TrajectoryWriter::create_segment(path, &meta, exec.trajectory)?);
         }
         let w = self.trajectory.as_mut().expect("opened above");
         let time = step as f64 * sim.params().dt;
@@ -78,6 +79,12 @@ impl StoreSink<'_> {
         }
         if frame_due {
             let (x, y): (Vec<f64>, Vec<f64>) = (st.xs().collect(), st.ys().collect());
+            // Velocities only for a LAMMPS dump, the one format that holds them.
+            let (vx, vy): (Vec<f64>, Vec<f64>) = if exec.trajectory.lammps_dump() {
+                (st.vxs().collect(), st.vys().collect())
+            } else {
+                (Vec::new(), Vec::new())
+            };
             w.write_frame(&kappa_store::DiskFrame {
                 time,
                 x: &x,
@@ -86,6 +93,14 @@ impl StoreSink<'_> {
                 r_in: st.r_in,
                 r_out: st.r_out,
                 colouring: kappa_store::Colouring::Species,
+                motion: exec.trajectory.lammps_dump().then_some(kappa_store::Motion {
+                    step,
+                    id: &st.id,
+                    vx: &vx,
+                    vy: &vy,
+                    fx: &st.fx,
+                    fy: &st.fy,
+                }),
             })?;
         }
         Ok(())
@@ -159,11 +174,11 @@ impl TaskSink for StoreSink<'_> {
         while b != 0 {
             (a, b) = (b, a % b);
         }
-        (exec.trajectory && self.trajectory_error.is_none()).then_some(a)
+        (exec.trajectory.records() && self.trajectory_error.is_none()).then_some(a)
     }
 
     fn observe(&mut self, phase: &kappa_protocol::Phase, sim: &Simulation) {
-        if self.ctx.loaded.file.execution.trajectory
+        if self.ctx.loaded.file.execution.trajectory.records()
             && self.trajectory_error.is_none()
             && let Err(e) = self.record_trajectory(phase, sim)
         {

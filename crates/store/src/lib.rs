@@ -26,6 +26,7 @@ pub mod result_file;
 pub mod summary;
 pub mod summary_file;
 pub mod trajectory;
+mod trajectory_dump;
 
 /// The records the store's files hold, as the protocol defines them.
 pub mod records {
@@ -39,7 +40,7 @@ pub use packing_file::{PackingRecord, UnitsRecord, read_packing, write_packing};
 pub use result_file::{StoredResult, read_stored_result, read_task_result, write_stored_result, write_task_result};
 pub use summary::{AggregateTask, ModelStats, PointSummary, Summary, TrendSeries, summarize_points};
 pub use summary_file::{read_summary, write_summary};
-pub use trajectory::{Colouring, DiskFrame, Scalars, TrajectoryWriter};
+pub use trajectory::{Colouring, DiskFrame, Motion, Scalars, TrajectoryFormat, TrajectoryWriter};
 
 /// Version of the result-store format: the `kappa_format` attribute of every file and
 /// `kappa-store.json`, and part of every content id, so a new format never mistakes an old

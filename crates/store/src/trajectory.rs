@@ -1,4 +1,6 @@
-//! Trajectories as MCAP files (zstd chunks), for Foxglove and the `mcap` Python package.
+//! Trajectories as MCAP files (zstd chunks), for Foxglove and the `mcap` Python package, and
+//! as LAMMPS text dumps for OVITO ([`TrajectoryFormat`]; the dump writer is
+//! `trajectory_dump.rs`).
 //!
 //! Two channels:
 //! - `/scalars` (JSON, schema `kappa.Scalars`): time, inner radius, wall forces and contact
@@ -19,6 +21,66 @@ use serde::{Deserialize, Serialize};
 
 use crate::StoreError;
 use crate::atomic::AtomicFile;
+
+/// Which trajectory files a task records (`[execution] trajectory` of a sweep file).
+///
+/// Written as `"none"`, `"mcap"`, `"lammps-dump"` or `"both"`; `true` reads as `"mcap"` and
+/// `false` as `"none"`, the meanings they had when the key was a switch for MCAP alone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrajectoryFormat {
+    /// No trajectory.
+    #[default]
+    None,
+    /// MCAP (`*.mcap`: Foxglove, the `mcap` Python package).
+    Mcap,
+    /// LAMMPS `dump custom` text (`*.dump`: OVITO, LAMMPS's `read_dump`).
+    LammpsDump,
+    /// Both files for every segment.
+    Both,
+}
+
+impl TrajectoryFormat {
+    /// Whether anything is recorded.
+    pub fn records(self) -> bool {
+        self != Self::None
+    }
+
+    /// Whether MCAP files are written.
+    pub fn mcap(self) -> bool {
+        matches!(self, Self::Mcap | Self::Both)
+    }
+
+    /// Whether LAMMPS dumps are written.
+    pub fn lammps_dump(self) -> bool {
+        matches!(self, Self::LammpsDump | Self::Both)
+    }
+}
+
+impl<'de> Deserialize<'de> for TrajectoryFormat {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = TrajectoryFormat;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(r#""mcap", "lammps-dump", "both", "none", or true (mcap) / false (none)"#)
+            }
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<Self::Value, E> {
+                Ok(if v { TrajectoryFormat::Mcap } else { TrajectoryFormat::None })
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                match v {
+                    "none" => Ok(TrajectoryFormat::None),
+                    "mcap" => Ok(TrajectoryFormat::Mcap),
+                    "lammps-dump" => Ok(TrajectoryFormat::LammpsDump),
+                    "both" => Ok(TrajectoryFormat::Both),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
 
 /// One sample of the run's scalar diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -128,10 +190,36 @@ pub struct DiskFrame<'a> {
     pub r_out: f64,
     /// Colours.
     pub colouring: Colouring<'a>,
+    /// The disks' ids, velocities and forces, which a LAMMPS dump holds (MCAP does not).
+    pub motion: Option<Motion<'a>>,
 }
 
-/// Writes one trajectory segment; the file appears at its path only on [`finish`](Self::finish).
+/// What a LAMMPS dump frame holds beyond positions and radii, in the frame's disk order.
+#[derive(Debug, Clone, Copy)]
+pub struct Motion<'a> {
+    /// Time step index.
+    pub step: u64,
+    /// Disk ids (LAMMPS atom ids).
+    pub id: &'a [u64],
+    /// Velocities x \[length/time\].
+    pub vx: &'a [f64],
+    /// Velocities y \[length/time\].
+    pub vy: &'a [f64],
+    /// Forces x of the last evaluation \[force\].
+    pub fx: &'a [f64],
+    /// Forces y of the last evaluation \[force\].
+    pub fy: &'a [f64],
+}
+
+/// Writes one trajectory segment, in MCAP, as a LAMMPS dump, or both; the files appear at
+/// their paths only on [`finish`](Self::finish).
 pub struct TrajectoryWriter {
+    mcap: Option<McapSegment>,
+    dump: Option<crate::trajectory_dump::DumpSegment>,
+}
+
+/// One MCAP segment.
+struct McapSegment {
     path: PathBuf,
     writer: mcap::Writer<AtomicFile>,
     scalars: u16,
@@ -147,10 +235,60 @@ fn log_time(time: f64) -> u64 {
 }
 
 impl TrajectoryWriter {
-    /// Starts a segment at `path`, with `metadata` (task id, parameters) as an MCAP metadata
-    /// record named `kappa`.
+    /// Starts an MCAP segment at `path`, with `metadata` (task id, parameters) as an MCAP
+    /// metadata record named `kappa`.
     pub fn create(path: impl AsRef<Path>, metadata: &BTreeMap<String, String>) -> Result<Self, StoreError> {
-        let path = path.as_ref().to_owned();
+        Ok(Self {
+            mcap: Some(McapSegment::create(path.as_ref(), metadata)?),
+            dump: None,
+        })
+    }
+
+    /// Starts a segment in `format`: `<stem>.mcap` (with `metadata`) and/or `<stem>.dump`.
+    pub fn create_segment(stem: impl AsRef<Path>, metadata: &BTreeMap<String, String>, format: TrajectoryFormat) -> Result<Self, StoreError> {
+        let stem = stem.as_ref();
+        let with = |ext: &str| PathBuf::from(format!("{}.{ext}", stem.display()));
+        Ok(Self {
+            mcap: format.mcap().then(|| McapSegment::create(&with("mcap"), metadata)).transpose()?,
+            dump: format
+                .lammps_dump()
+                .then(|| crate::trajectory_dump::DumpSegment::create(&with("dump")))
+                .transpose()?,
+        })
+    }
+
+    /// Appends a scalar sample (MCAP only: a dump holds disks).
+    pub fn write_scalars(&mut self, s: &Scalars) -> Result<(), StoreError> {
+        self.mcap.as_mut().map_or(Ok(()), |m| m.write_scalars(s))
+    }
+
+    /// Appends a frame of disks to every file of the segment.
+    pub fn write_frame(&mut self, f: &DiskFrame<'_>) -> Result<(), StoreError> {
+        if let Some(m) = &mut self.mcap {
+            m.write_frame(f)?;
+        }
+        if let Some(d) = &mut self.dump {
+            d.write(f)?;
+        }
+        Ok(())
+    }
+
+    /// Closes the segment's files and moves them into place; returns their paths.
+    pub fn finish(self) -> Result<Vec<PathBuf>, StoreError> {
+        let mut paths = Vec::new();
+        if let Some(m) = self.mcap {
+            paths.push(m.finish()?);
+        }
+        if let Some(d) = self.dump {
+            paths.push(d.finish()?);
+        }
+        Ok(paths)
+    }
+}
+
+impl McapSegment {
+    fn create(path: &Path, metadata: &BTreeMap<String, String>) -> Result<Self, StoreError> {
+        let path = path.to_owned();
         let file = AtomicFile::create(&path)?;
         let mcap_err = |source| StoreError::Mcap { path: path.clone(), source };
         let options = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("");
@@ -179,8 +317,7 @@ impl TrajectoryWriter {
         })
     }
 
-    /// Appends a scalar sample.
-    pub fn write_scalars(&mut self, s: &Scalars) -> Result<(), StoreError> {
+    fn write_scalars(&mut self, s: &Scalars) -> Result<(), StoreError> {
         let data = serde_json::to_vec(s).map_err(|e| StoreError::Frame {
             path: self.path.clone(),
             message: e.to_string(),
@@ -199,8 +336,7 @@ impl TrajectoryWriter {
         })
     }
 
-    /// Appends a frame of disks.
-    pub fn write_frame(&mut self, f: &DiskFrame<'_>) -> Result<(), StoreError> {
+    fn write_frame(&mut self, f: &DiskFrame<'_>) -> Result<(), StoreError> {
         let n = f.x.len();
         if f.y.len() != n || f.radius.len() != n {
             return Err(StoreError::Frame {
@@ -281,7 +417,7 @@ impl TrajectoryWriter {
     }
 
     /// Closes the MCAP file (summary, indexes) and moves it into place.
-    pub fn finish(mut self) -> Result<PathBuf, StoreError> {
+    fn finish(mut self) -> Result<PathBuf, StoreError> {
         self.writer.finish().map_err(|source| StoreError::Mcap {
             path: self.path.clone(),
             source,

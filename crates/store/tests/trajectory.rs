@@ -63,6 +63,7 @@ fn python_mcap_reads_back_counts_schemas_and_values() {
                 r_in: 4.5,
                 r_out: 20.0,
                 colouring,
+                motion: None,
             })
             .unwrap();
         }
@@ -75,6 +76,7 @@ fn python_mcap_reads_back_counts_schemas_and_values() {
         r_in: 4.5,
         r_out: 20.0,
         colouring: Colouring::Species,
+        motion: None,
     });
     assert!(bad.is_err(), "mismatched arrays are an error");
     w.finish().unwrap();

@@ -366,8 +366,9 @@ pub struct Execution {
     pub threads_per_task: u32,
     /// Steps between checkpoints inside long phases (default 100000).
     pub checkpoint_every: u64,
-    /// Record trajectories in MCAP (default false).
-    pub trajectory: bool,
+    /// Record trajectories: `"mcap"`, `"lammps-dump"`, `"both"` or `"none"` (default; `true`
+    /// still means `"mcap"`, `false` `"none"`).
+    pub trajectory: kappa_store::TrajectoryFormat,
     /// Steps between trajectory scalar samples (default 100).
     pub trajectory_stride: u64,
     /// Steps between trajectory disk frames (default 2000).
@@ -380,7 +381,7 @@ impl Default for Execution {
             jobs: 0,
             threads_per_task: 1,
             checkpoint_every: 100_000,
-            trajectory: false,
+            trajectory: kappa_store::TrajectoryFormat::None,
             trajectory_stride: 100,
             frame_stride: 2000,
         }
