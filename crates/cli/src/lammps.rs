@@ -36,17 +36,23 @@ enum LammpsCommand {
 /// Writes DIR/state.data (disks at rest, radius = diameter / 2) and DIR/in.kappa, which reads
 /// it and drives r_in(t) = r0 - delta sin(Omega t) with the same force field, dumping
 /// `id x y vx vy fx fy` to traj.dump. Run it with `cd DIR && lmp -in in.kappa`.
+///
+/// With --packing, writes a stored packing instead (DIR/state.data only: positions, radii and
+/// velocities as stored), for `kappa lammps forces|run`, OVITO or a deck of one's own.
 #[derive(Args, Debug)]
 struct ExportArgs {
+    /// A stored packing: a results directory's packings/<id>/packing.h5 (or its directory).
+    #[arg(long, value_name = "P", conflicts_with_all = ["n", "phi", "seed"])]
+    packing: Option<PathBuf>,
     /// Number of disks N (bidisperse 50:50, radii 0.5 and 0.7).
-    #[arg(long, value_name = "N")]
-    n: usize,
+    #[arg(long, value_name = "N", required_unless_present = "packing")]
+    n: Option<usize>,
     /// Packing fraction phi; fixes r_out = sqrt((a^2 + b^2) N / (2 phi) + r0^2).
-    #[arg(long, value_name = "PHI")]
-    phi: f64,
+    #[arg(long, value_name = "PHI", required_unless_present = "packing")]
+    phi: Option<f64>,
     /// Seed of the random placement.
-    #[arg(long, value_name = "S")]
-    seed: u64,
+    #[arg(long, value_name = "S", required_unless_present = "packing")]
+    seed: Option<u64>,
     /// Directory to write state.data and in.kappa into (created if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -157,20 +163,84 @@ struct ExportSummary {
     packing: PackingReport,
 }
 
+/// What `export --packing` wrote.
+#[derive(Serialize)]
+struct PackingExportSummary {
+    data: PathBuf,
+    packing: PathBuf,
+    packing_id: String,
+    seed: u64,
+    n: usize,
+    r_in: f64,
+    r_out: f64,
+}
+
+/// `export --packing`: a stored packing's disks as DIR/state.data.
+fn export_stored(path: &std::path::Path, a: &ExportArgs) -> anyhow::Result<()> {
+    let file = if path.is_dir() { path.join("packing.h5") } else { path.to_owned() };
+    if !file.is_file() {
+        return Err(failure(
+            Failure::Input,
+            format!(
+                "{}: no such packing file (give packings/<id>/packing.h5 of a results directory)",
+                file.display()
+            ),
+        ));
+    }
+    let (packing, _provenance, _params) = kappa_store::read_packing(&file).fail(Failure::Input, format!("cannot read packing {}", file.display()))?;
+    let state = &packing.state;
+    let title = format!("kappa stored packing {} seed={} N={}", packing.id, packing.seed, state.len());
+    let data = interop::data_file_of(state, &title)?;
+    std::fs::create_dir_all(&a.out).fail(Failure::Output, format!("cannot create {}", a.out.display()))?;
+    let out = a.out.join(kappa_lammps::deck::EXPORT_DATA_FILE);
+    data.write(&out).fail(Failure::Output, format!("cannot write {}", out.display()))?;
+    let s = PackingExportSummary {
+        data: out,
+        packing: file,
+        packing_id: packing.id.clone(),
+        seed: packing.seed,
+        n: state.len(),
+        r_in: state.r_in,
+        r_out: state.r_out,
+    };
+    if a.json {
+        return output::print_json(&s);
+    }
+    output::print(&format!(
+        "wrote {} from {} (packing {}, seed {}, N = {}, r_in = {}, r_out = {:.17})\n\
+         its forces: kappa lammps forces --data {} --r-in {} --r-out {:.17}\n",
+        s.data.display(),
+        s.packing.display(),
+        s.packing_id,
+        s.seed,
+        s.n,
+        s.r_in,
+        s.r_out,
+        s.data.display(),
+        s.r_in,
+        s.r_out
+    ))
+}
+
 fn export(a: &ExportArgs) -> anyhow::Result<()> {
+    let (n, phi, seed) = match (&a.packing, a.n, a.phi, a.seed) {
+        (Some(p), ..) => return export_stored(p, a),
+        (None, Some(n), Some(phi), Some(seed)) => (n, phi, seed),
+        _ => return Err(failure(Failure::Usage, "give --n, --phi and --seed, or --packing")),
+    };
     if a.dump_every == 0 {
         return Err(failure(Failure::Usage, "--dump-every must be at least 1"));
     }
     if !(a.omega_phys.is_finite() && a.omega_phys > 0.0) {
         return Err(failure(Failure::Usage, format!("--omega-phys = {}: must be finite and > 0", a.omega_phys)));
     }
-    let mut pp = PackingParams::new(a.n, a.phi, a.seed);
+    let mut pp = PackingParams::new(n, phi, seed);
     pp.r_in = a.r_in;
     let params = a.force_field.params(kappa_sim::SimParams::default().dt);
-    let (mut state, report) = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", a.n, a.phi), || {
+    let (mut state, report) = progress::with_spinner(&format!("preparing a packing of {} disks at phi = {}", n, phi), || {
         prepare_packing(&pp, &params)
     })
-    .with_context(|| format!("cannot prepare a packing of N = {} disks at phi = {}", a.n, a.phi))?;
+    .with_context(|| format!("cannot prepare a packing of N = {} disks at phi = {}", n, phi))?;
     // The deck drives from rest, as the paper's runs start.
     state.zero_velocities();
     let dt = resolve_dt(&state, &params, a.dt)?;
@@ -194,15 +264,15 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         },
         run,
     );
-    let data = interop::data_file_of(&state, &format!("kappa packing N={} phi={} seed={}", a.n, a.phi, a.seed))?;
+    let data = interop::data_file_of(&state, &format!("kappa packing N={} phi={} seed={}", n, phi, seed))?;
     let paths = write_export(&a.out, &data, &deck).fail(Failure::Output, format!("cannot export to {}", a.out.display()))?;
     let s = ExportSummary {
         dir: a.out.clone(),
         data: paths.data,
         deck: paths.deck,
-        n: a.n,
-        phi: a.phi,
-        seed: a.seed,
+        n,
+        phi,
+        seed,
         r_in: state.r_in,
         r_out: state.r_out,
         dt,
