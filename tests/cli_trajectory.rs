@@ -120,7 +120,11 @@ fn lammps_reads_the_dump(dump: &Path, scratch: &Path) {
         want.timestep
     );
     std::fs::write(scratch.join("in.read"), deck).unwrap();
-    let out = Command::new(lmp).args(["-in", "in.read", "-log", "none"]).current_dir(scratch).output().unwrap();
+    let out = Command::new(lmp)
+        .args(["-in", "in.read", "-log", "none"])
+        .current_dir(scratch)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "lmp refused the dump:\n{}", String::from_utf8_lossy(&out.stdout));
     let mut back = DumpReader::open(scratch.join("back.dump")).unwrap().next().unwrap().unwrap();
     back.sort_by_id();
