@@ -27,6 +27,7 @@ pub mod static_file;
 pub mod summary;
 pub mod summary_file;
 pub mod trajectory;
+mod trajectory_dump;
 pub mod units;
 
 /// The records the store's files hold, as the protocol defines them.
@@ -41,7 +42,7 @@ pub use packing_file::{PackingRecord, UnitsRecord, read_packing, write_packing};
 pub use result_file::{StoredResult, read_stored_result, read_task_result, write_stored_result, write_task_result};
 pub use summary::{AggregateTask, ModelStats, PointSummary, Summary, TrendSeries, summarize_points};
 pub use summary_file::{read_summary, write_summary};
-pub use trajectory::{Colouring, DiskFrame, Scalars, TrajectoryWriter};
+pub use trajectory::{Colouring, DiskFrame, Motion, Scalars, TrajectoryFormat, TrajectoryWriter};
 pub use units::Quantity;
 
 /// Version of the result-store format: the `kappa_format` attribute of every file and
