@@ -17,8 +17,10 @@
 pub mod document;
 pub mod error;
 pub mod figure;
+pub mod findings;
 pub mod flags;
 pub mod font;
+pub mod map;
 pub mod measured;
 pub mod plot;
 pub mod reconcile;
@@ -140,6 +142,29 @@ pub fn write_reconciliation(stores: &[&Path], out_dir: &Path) -> Result<reconcil
     Ok(r)
 }
 
+/// `FINDINGS.md` of the regime map in `results_dir`, with the contact-loss scans of the
+/// stores `contact`, written to `out` (the stores are read, never changed).
+pub fn write_findings(results_dir: &Path, contact: &[&Path], out: &Path) -> Result<String, ReportError> {
+    let map_of = |dir: &Path| -> Result<map::RegimeMap, ReportError> {
+        let store = store::read_store(dir)?;
+        map::RegimeMap::of(&store, &wavenumber::compute(&store)).ok_or_else(|| ReportError::Store {
+            path: dir.to_owned(),
+            message: "no regime map: its tasks vary none of system.phi, protocol.amplitude, protocol.blocks and it holds no static task".into(),
+        })
+    };
+    let main = map_of(results_dir)?;
+    let others = contact
+        .iter()
+        .map(|d| Ok((d.display().to_string(), map_of(d)?)))
+        .collect::<Result<Vec<_>, ReportError>>()?;
+    let text = findings::findings(&main, &results_dir.display().to_string(), &others);
+    kappa_store::write_atomic(out, text.as_bytes()).map_err(|e| ReportError::Write {
+        path: out.to_owned(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    Ok(text)
+}
+
 /// [`write_report`] in another unit of time (`Some`): every profile relabelled and refitted
 /// ([`units::relabel`]); the store is not modified.
 pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<units::ReportUnits>) -> Result<ReportSummary, ReportError> {
@@ -183,6 +208,10 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     if let Some(r) = &reconciliation {
         measured_figs.push(w.figure(&fig_dir, r.figure())?);
     }
+    let regime_map = map::RegimeMap::of(&store, &wave_tasks);
+    for fig in regime_map.iter().flat_map(map::RegimeMap::figures) {
+        measured_figs.push(w.figure(&fig_dir, fig)?);
+    }
 
     let cost = tables::cost(&store);
     let mut csvs: Vec<(&str, String)> = vec![
@@ -197,6 +226,11 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     ];
     if let Some(r) = &reconciliation {
         csvs.extend(r.csvs());
+    }
+    if let Some(m) = &regime_map {
+        csvs.push(("tables/map_dynamic.csv", map::RegimeMap::csv(&m.dynamic_table())));
+        csvs.push(("tables/map_static.csv", map::RegimeMap::csv(&m.static_table())));
+        csvs.push(("tables/map_contact.csv", map::RegimeMap::csv(&m.contact_table())));
     }
     for (rel, text) in &csvs {
         w.write(out_dir.join(rel), text.as_bytes())?;
@@ -289,6 +323,32 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
                 Some("tables/reconcile_conventions.csv"),
             ),
         );
+    }
+    if let Some(m) = &regime_map {
+        // The map first among the tables: it is the store's answer when it has one.
+        let map_sections = [
+            section(
+                "Regime map: the driven annulus",
+                "Per point of the map (packing fraction φ, amplitude δ, training blocks B, frequency ω) over its configurations: q/ω and κ² = q² − ω² of the exact model's wavenumber fits (with ensemble band errors), mean ± standard error, and their significance (q/ω − 1 and κ² over the standard error); γ₀ω; configurations in which a stationarity snapshot minimized to another equilibrium (a disk moved by more than a tenth of the small radius), and with the ContactLost flag; the largest move of the last training block. See Figs. M1–M3.",
+                m.dynamic_table(),
+                Some("tables/map_dynamic.csv"),
+            ),
+            section(
+                "Regime map: the static control",
+                "Static tasks (one inflation Δ, no drive) per (φ, Δ): κ² of the free-amplitude static fit, mean ± standard error over configurations and its significance; the mean of the fits' own significances (the fits' errors miss the spatially correlated non-affine field: the ensemble decides); the fraction of non-rattlers moved non-affinely beyond a tenth of the small radius. See Fig. M4.",
+                m.static_table(),
+                Some("tables/map_static.csv"),
+            ),
+            section(
+                "Regime map: contact loss",
+                "Per (φ, δ, B): the frequencies run and the lowest at which some configuration lost contact with the inner wall (the ContactLost flag: fewer than half the reference's wall contacts at some sample).",
+                m.contact_table(),
+                Some("tables/map_contact.csv"),
+            ),
+        ];
+        for (i, s) in map_sections.into_iter().enumerate() {
+            contents.tables.insert(i, s);
+        }
     }
     let report_md = out_dir.join("report.md");
     w.write(report_md.clone(), document::markdown(&contents).as_bytes())?;

@@ -1,0 +1,426 @@
+//! The regime map of a store: where, over packing fraction, drive amplitude and training, the
+//! profiles are screened (`kappa^2 > 0`) and how much the packing rearranged; the static
+//! control (one inflation, `kappa^2` against `Delta`); where the inner wall loses contact.
+//!
+//! Made for any store whose tasks vary `system.phi`, `protocol.amplitude` or
+//! `protocol.blocks`, or that holds static tasks (`docs/physics.md` §6, §10). Every number is
+//! an ensemble over configurations: mean, sample standard deviation and the standard error of
+//! the mean, `std / sqrt(n)`, from which a significance is the mean over its standard error.
+
+use std::collections::BTreeMap;
+
+use crate::figure::{Colour, Figure, Marker, Panel, Series};
+use crate::store::StoreContents;
+use crate::tables::{Table, fixed};
+use crate::wavenumber::TaskWavenumber;
+
+/// A move beyond this fraction of the small radius is a rearrangement (as the store's
+/// activity columns count it, `kappa_analysis::ACTIVITY_THRESHOLD_RADII`).
+pub const REARRANGED_RADII: f64 = kappa_analysis::ACTIVITY_THRESHOLD_RADII;
+
+/// Mean, sample standard deviation and count of a set of values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ensemble {
+    /// Values counted.
+    pub n: usize,
+    /// Mean (NaN for none).
+    pub mean: f64,
+    /// Sample standard deviation (NaN for fewer than two).
+    pub std: f64,
+}
+
+impl Ensemble {
+    /// Of the finite values of `v`.
+    pub fn of(v: impl IntoIterator<Item = f64>) -> Self {
+        let v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+        let n = v.len();
+        let mean = if n == 0 { f64::NAN } else { v.iter().sum::<f64>() / n as f64 };
+        let std = if n < 2 {
+            f64::NAN
+        } else {
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        };
+        Self { n, mean, std }
+    }
+
+    /// Standard error of the mean.
+    pub fn sem(&self) -> f64 {
+        self.std / (self.n as f64).sqrt()
+    }
+
+    /// `(mean - reference) / sem`: how many standard errors the mean is from `reference`.
+    pub fn significance(&self, reference: f64) -> f64 {
+        (self.mean - reference) / self.sem()
+    }
+
+    fn text(&self, d: usize) -> String {
+        match self.n {
+            0 => "–".into(),
+            1 => fixed(self.mean, d),
+            _ => format!("{} ± {}", fixed(self.mean, d), fixed(self.sem(), d)),
+        }
+    }
+}
+
+/// One point of the dynamic map over its configurations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DynamicCell {
+    /// Packing fraction.
+    pub phi: f64,
+    /// Drive amplitude `delta` \[length\].
+    pub amplitude: f64,
+    /// Training blocks.
+    pub blocks: u32,
+    /// Dimensionless frequency.
+    pub omega: f64,
+    /// Configurations with a result.
+    pub done: usize,
+    /// `q / omega` of the exact model's wavenumber fits.
+    pub q_over_omega: Ensemble,
+    /// `kappa^2 = q^2 - omega^2`.
+    pub kappa2: Ensemble,
+    /// `gamma0 omega`.
+    pub damping: Ensemble,
+    /// Configurations in which a stationarity snapshot minimized to another equilibrium
+    /// (a disk moved by more than a tenth of the small radius): rearranged while driven.
+    pub rearranged: usize,
+    /// Configurations with the `ContactLost` flag.
+    pub contact_lost: usize,
+    /// Largest move of the last training block \[length\] (NaN untrained).
+    pub last_block_max: Ensemble,
+}
+
+/// One point of the static control over its configurations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticCell {
+    /// Packing fraction.
+    pub phi: f64,
+    /// Inflation `Delta` \[length\].
+    pub inflate: f64,
+    /// `kappa^2` of the free-amplitude fits \[1/r_out^2\].
+    pub kappa2: Ensemble,
+    /// Mean per-configuration significance `kappa2 / kappa2_err` (the fit's own errors).
+    pub fit_significance: Ensemble,
+    /// Fraction of the non-rattlers whose non-affine move exceeded the threshold.
+    pub moved_fraction: Ensemble,
+}
+
+/// The map of a store.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RegimeMap {
+    /// Dynamic points, ordered by (blocks, amplitude, phi, omega).
+    pub dynamic: Vec<DynamicCell>,
+    /// Static points, ordered by (phi, inflate).
+    pub statics: Vec<StaticCell>,
+}
+
+fn number(v: &serde_json::Value, pointer: &str) -> f64 {
+    v.pointer(pointer).and_then(serde_json::Value::as_f64).unwrap_or(f64::NAN)
+}
+
+type Key = (u64, u64, u32, u64);
+
+impl RegimeMap {
+    /// The map of `store`, with the exact model's wavenumber refits `waves` (`None` when the
+    /// store varies none of the map's axes and holds no static task).
+    pub fn of(store: &StoreContents, waves: &[TaskWavenumber]) -> Option<Self> {
+        let mut dynamic: BTreeMap<Key, Vec<(&kappa_store::StoredResult, Option<&TaskWavenumber>)>> = BTreeMap::new();
+        let mut statics: BTreeMap<(u64, u64), Vec<&kappa_store::StoredResult>> = BTreeMap::new();
+        let mut axes_seen = false;
+        for t in store.done() {
+            let r = t.done().expect("done");
+            let params: serde_json::Value = serde_json::from_str(&r.params_json).unwrap_or_default();
+            let phi = number(&params, "/system/phi");
+            if r.result.statics.is_some() {
+                statics
+                    .entry((phi.to_bits(), number(&params, "/protocol/inflate").to_bits()))
+                    .or_default()
+                    .push(r);
+                continue;
+            }
+            axes_seen |= ["system.phi", "protocol.amplitude", "protocol.blocks"]
+                .iter()
+                .any(|a| t.task.axes.contains_key(*a));
+            let key = (
+                phi.to_bits(),
+                number(&params, "/protocol/amplitude").to_bits(),
+                number(&params, "/protocol/blocks") as u32,
+                t.task.omega.to_bits(),
+            );
+            let wave = waves
+                .iter()
+                .find(|w| w.model == "exact" && w.seed == t.task.seed && w.omega == t.task.omega && w.axes == t.task.axes);
+            dynamic.entry(key).or_default().push((r, wave));
+        }
+        if !axes_seen && statics.is_empty() {
+            return None;
+        }
+        let mut map = RegimeMap::default();
+        if axes_seen {
+            for ((phi, amplitude, blocks, omega), members) in dynamic {
+                let fits: Vec<_> = members
+                    .iter()
+                    .filter_map(|(_, w)| w.and_then(|w| w.fit.as_ref().ok()))
+                    .filter(|f| f.converged())
+                    .collect();
+                let small = |r: &kappa_store::StoredResult| {
+                    let p: serde_json::Value = serde_json::from_str(&r.params_json).unwrap_or_default();
+                    number(&p, "/system/radius_small")
+                };
+                map.dynamic.push(DynamicCell {
+                    phi: f64::from_bits(phi),
+                    amplitude: f64::from_bits(amplitude),
+                    blocks,
+                    omega: f64::from_bits(omega),
+                    done: members.len(),
+                    q_over_omega: Ensemble::of(fits.iter().map(|f| f.q / f.omega)),
+                    kappa2: Ensemble::of(fits.iter().map(|f| f.kappa2)),
+                    damping: Ensemble::of(fits.iter().map(|f| f.damping)),
+                    rearranged: members
+                        .iter()
+                        .filter(|(r, _)| r.result.stationarity.iter().any(|s| s.max_distance > REARRANGED_RADII * small(r)))
+                        .count(),
+                    contact_lost: members
+                        .iter()
+                        .filter(|(r, _)| r.result.flags.iter().any(|f| matches!(f, kappa_store::records::Flag::ContactLost { .. })))
+                        .count(),
+                    last_block_max: Ensemble::of(members.iter().filter_map(|(r, _)| r.result.training.last().map(|b| b.max_displacement))),
+                });
+            }
+            map.dynamic.sort_by(|a, b| {
+                (a.blocks, a.amplitude, a.phi, a.omega)
+                    .partial_cmp(&(b.blocks, b.amplitude, b.phi, b.omega))
+                    .expect("finite axes")
+            });
+        }
+        for ((phi, inflate), members) in statics {
+            let s: Vec<_> = members.iter().filter_map(|r| r.result.statics.as_ref()).collect();
+            map.statics.push(StaticCell {
+                phi: f64::from_bits(phi),
+                inflate: f64::from_bits(inflate),
+                kappa2: Ensemble::of(s.iter().map(|s| s.fit.kappa2)),
+                fit_significance: Ensemble::of(s.iter().map(|s| s.fit.kappa2 / s.fit.kappa2_err)),
+                moved_fraction: Ensemble::of(s.iter().map(|s| s.activity.fraction)),
+            });
+        }
+        map.statics
+            .sort_by(|a, b| (a.phi, a.inflate).partial_cmp(&(b.phi, b.inflate)).expect("finite axes"));
+        Some(map)
+    }
+
+    /// Per (phi, amplitude, blocks): the frequencies run and the lowest at which some
+    /// configuration lost contact with the inner wall (`None`: none did).
+    pub fn contact_onsets(&self) -> Vec<(f64, f64, u32, Vec<f64>, Option<f64>)> {
+        let mut out: Vec<(f64, f64, u32, Vec<f64>, Option<f64>)> = Vec::new();
+        for c in &self.dynamic {
+            match out.iter_mut().find(|o| (o.0, o.1, o.2) == (c.phi, c.amplitude, c.blocks)) {
+                Some(o) => o.3.push(c.omega),
+                None => out.push((c.phi, c.amplitude, c.blocks, vec![c.omega], None)),
+            }
+            if c.contact_lost > 0 {
+                let o = out.iter_mut().find(|o| (o.0, o.1, o.2) == (c.phi, c.amplitude, c.blocks)).expect("pushed");
+                o.4 = Some(o.4.map_or(c.omega, |w: f64| w.min(c.omega)));
+            }
+        }
+        out
+    }
+
+    /// The dynamic cell with the most significant `kappa^2 > 0`, if any has an error.
+    pub fn most_screened(&self) -> Option<&DynamicCell> {
+        self.dynamic
+            .iter()
+            .filter(|c| c.kappa2.significance(0.0).is_finite())
+            .max_by(|a, b| a.kappa2.significance(0.0).total_cmp(&b.kappa2.significance(0.0)))
+    }
+
+    /// The dynamic table.
+    pub fn dynamic_table(&self) -> Table {
+        let mut t = Table::new(&[
+            "φ",
+            "δ",
+            "B",
+            "ω",
+            "n",
+            "q/ω",
+            "(q/ω − 1)/σ",
+            "κ²",
+            "κ²/σ",
+            "γ₀ω",
+            "rearranged",
+            "contact lost",
+            "last block max move",
+        ]);
+        for c in &self.dynamic {
+            t.rows.push(vec![
+                fixed(c.phi, 3),
+                fixed(c.amplitude, 2),
+                c.blocks.to_string(),
+                fixed(c.omega, 2),
+                c.done.to_string(),
+                c.q_over_omega.text(3),
+                fixed(c.q_over_omega.significance(1.0), 1),
+                c.kappa2.text(2),
+                fixed(c.kappa2.significance(0.0), 1),
+                c.damping.text(3),
+                format!("{}/{}", c.rearranged, c.done),
+                format!("{}/{}", c.contact_lost, c.done),
+                c.last_block_max.text(3),
+            ]);
+        }
+        t
+    }
+
+    /// The static table.
+    pub fn static_table(&self) -> Table {
+        let mut t = Table::new(&["φ", "Δ", "n", "κ² [1/r_out²]", "κ²/σ (ensemble)", "mean κ²/σ (per fit)", "moved fraction"]);
+        for c in &self.statics {
+            t.rows.push(vec![
+                fixed(c.phi, 3),
+                fixed(c.inflate, 2),
+                c.kappa2.n.to_string(),
+                c.kappa2.text(2),
+                fixed(c.kappa2.significance(0.0), 1),
+                fixed(c.fit_significance.mean, 1),
+                c.moved_fraction.text(3),
+            ]);
+        }
+        t
+    }
+
+    /// The contact-loss table.
+    pub fn contact_table(&self) -> Table {
+        let mut t = Table::new(&["φ", "δ", "B", "ω run", "lowest ω with contact lost"]);
+        for (phi, amp, blocks, omegas, onset) in self.contact_onsets() {
+            t.rows.push(vec![
+                fixed(phi, 3),
+                fixed(amp, 2),
+                blocks.to_string(),
+                omegas.iter().map(|w| fixed(*w, 2)).collect::<Vec<_>>().join(", "),
+                onset.map_or("none".into(), |w| fixed(w, 2)),
+            ]);
+        }
+        t
+    }
+
+    /// CSV of a table.
+    pub fn csv(table: &Table) -> String {
+        let mut out = table.header.join(",") + "\n";
+        for r in &table.rows {
+            out.push_str(&r.iter().map(|c| crate::figure::csv_field(c)).collect::<Vec<_>>().join(","));
+            out.push('\n');
+        }
+        out
+    }
+
+    /// The map's figures: `q/omega` and `gamma0 omega` over phi (one panel per omega), the
+    /// rearranged fraction, the static `kappa^2` against `Delta`.
+    pub fn figures(&self) -> Vec<Figure> {
+        let mut figs = Vec::new();
+        if !self.dynamic.is_empty() {
+            figs.push(self.dynamic_figure("map_q", "M1", "q/ω over the regime map", "q / ω − 1", |c| {
+                (c.q_over_omega.mean - 1.0, c.q_over_omega.sem())
+            }));
+            figs.push(self.dynamic_figure("map_damping", "M2", "γ₀ω over the regime map", "γ₀ω", |c| {
+                (c.damping.mean, c.damping.sem())
+            }));
+            figs.push(self.dynamic_figure(
+                "map_rearranged",
+                "M3",
+                "Rearranged while driven",
+                "fraction of configurations rearranged",
+                |c| (c.rearranged as f64 / c.done.max(1) as f64, f64::NAN),
+            ));
+        }
+        if !self.statics.is_empty() {
+            figs.push(self.static_figure());
+        }
+        figs
+    }
+
+    fn dynamic_figure(&self, id: &str, number: &str, title: &str, y_label: &str, y: impl Fn(&DynamicCell) -> (f64, f64)) -> Figure {
+        let mut omegas: Vec<f64> = self.dynamic.iter().map(|c| c.omega).collect();
+        omegas.sort_by(f64::total_cmp);
+        omegas.dedup();
+        let mut lines: Vec<(f64, u32)> = self.dynamic.iter().map(|c| (c.amplitude, c.blocks)).collect();
+        lines.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+        lines.dedup();
+        let colours = [Colour::BLUE, Colour::ORANGE, Colour::RED, Colour::GREEN, Colour::PURPLE, Colour::BROWN];
+        let panels = omegas
+            .iter()
+            .enumerate()
+            .map(|(k, &w)| {
+                let mut p = Panel::new(format!("({}) ω = {}", (b'a' + k as u8) as char, fixed(w, 2)), "packing fraction φ", y_label);
+                for (i, &(amp, blocks)) in lines.iter().enumerate() {
+                    let cells: Vec<&DynamicCell> = self
+                        .dynamic
+                        .iter()
+                        .filter(|c| c.omega == w && c.amplitude == amp && c.blocks == blocks)
+                        .collect();
+                    let (ys, es): (Vec<f64>, Vec<f64>) = cells.iter().map(|c| y(c)).unzip();
+                    let err = es.iter().any(|e| e.is_finite()).then_some(es);
+                    let marker = if blocks == 0 { Marker::Circle } else { Marker::Square };
+                    let amps: Vec<f64> = lines.iter().map(|l| l.0).collect();
+                    let colour = colours[amps.iter().position(|a| *a == amp).unwrap_or(0) % colours.len()];
+                    p.series.push(
+                        Series::points(
+                            if k == 0 { format!("δ = {amp}, B = {blocks}") } else { String::new() },
+                            colour,
+                            marker,
+                            cells.iter().map(|c| c.phi).collect(),
+                            ys,
+                            err,
+                        )
+                        .shifted(0.002 * (i as f64 - (lines.len() as f64 - 1.0) / 2.0)),
+                    );
+                }
+                p
+            })
+            .collect();
+        Figure {
+            id: id.into(),
+            number: number.into(),
+            title: title.into(),
+            caption: format!(
+                "{title} against the packing fraction, one panel per frequency; colours: drive amplitude δ; circles untrained (B = 0), squares trained (B blocks). Error bars: standard error of the mean over configurations (none where fewer than two). Markers are set side by side for display; the CSV holds the true φ."
+            ),
+            panels,
+        }
+    }
+
+    fn static_figure(&self) -> Figure {
+        let mut phis: Vec<f64> = self.statics.iter().map(|c| c.phi).collect();
+        phis.sort_by(f64::total_cmp);
+        phis.dedup();
+        let colours = [Colour::BLUE, Colour::ORANGE, Colour::RED, Colour::GREEN, Colour::PURPLE, Colour::BROWN];
+        let mut a = Panel::new("(a) static κ²", "inflation Δ [length]", "κ² [1/r_out²]");
+        let mut b = Panel::new("(b) disks moved non-affinely", "inflation Δ [length]", "moved fraction");
+        for (i, &phi) in phis.iter().enumerate() {
+            let cells: Vec<&StaticCell> = self.statics.iter().filter(|c| c.phi == phi).collect();
+            let x: Vec<f64> = cells.iter().map(|c| c.inflate).collect();
+            let colour = colours[i % colours.len()];
+            a.series.push(Series::points(
+                format!("φ = {phi}"),
+                colour,
+                Marker::Circle,
+                x.clone(),
+                cells.iter().map(|c| c.kappa2.mean).collect(),
+                Some(cells.iter().map(|c| c.kappa2.sem()).collect()),
+            ));
+            b.series.push(Series::points(
+                String::new(),
+                colour,
+                Marker::Circle,
+                x,
+                cells.iter().map(|c| c.moved_fraction.mean).collect(),
+                Some(cells.iter().map(|c| c.moved_fraction.sem()).collect()),
+            ));
+        }
+        Figure {
+            id: "map_static".into(),
+            number: "M4".into(),
+            title: "The static control: one inflation".into(),
+            caption: "(a) κ² of the static screened fit (both amplitudes free) against the inflation Δ, one colour per packing fraction: mean over configurations, error bars the standard error of the mean; κ² > 0 is screening, < 0 anti-screening. (b) Fraction of the non-rattlers whose non-affine move exceeded a tenth of the small radius.".into(),
+            panels: vec![a, b],
+        }
+    }
+}
