@@ -180,7 +180,7 @@ fn copy_dir(from: &Path, to: &Path) {
 }
 
 #[test]
-fn a_store_with_a_task_missing_says_so_and_that_summary_h5_disagrees() {
+fn a_store_with_a_task_missing_says_so_and_its_summary_h5_is_rewritten_without_it() {
     let partial = out_dir("partial-store");
     copy_dir(smoke_store(), &partial);
     // The last task's result removed, as if it were still running.
@@ -195,10 +195,175 @@ fn a_store_with_a_task_missing_says_so_and_that_summary_h5_disagrees() {
     assert_eq!(s.flags.get("missing"), Some(&1));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("Missing tasks (no result yet) (1)") && md.contains("1 missing"), "{md}");
-    // summary.h5 was written with the result now gone: the report says its statistics differ.
-    assert!(md.contains("summary.h5 disagrees at 1 of its 2 points"), "{md}");
+    // summary.h5 was written with the result now gone: the report says so and rewrites it.
+    assert!(
+        md.contains("summary.h5 was rewritten from the results present (summary.h5 disagrees at 1 of its 2 points"),
+        "{md}"
+    );
+    assert_eq!(s.summary_h5, Some(kappa_report::store::SummarySync::Rewritten));
+    let (stored, _) = kappa_store::read_summary(partial.join("summary.h5")).unwrap();
+    let counted: usize = stored.points.iter().map(|p| p.done).sum();
+    assert_eq!(counted, 3, "summary.h5 counts the three results present");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("class=\"flags bad\""));
+}
+
+/// The points and trends of a summary, each as text, sorted: two summaries agree when these do.
+fn summary_text(s: &kappa_store::Summary) -> (Vec<String>, Vec<String>) {
+    let mut points: Vec<String> = s.points.iter().map(|p| format!("{p:?}")).collect();
+    let mut trends: Vec<String> = s.trends.iter().map(|t| format!("{t:?}")).collect();
+    points.sort();
+    trends.sort();
+    (points, trends)
+}
+
+/// A summary.h5 written from other inputs than the store's results: every exact-model kappa
+/// of the first point's results raised by 0.5, as an older analysis (another trend weighting,
+/// another fit) would have left it.
+fn write_stale_summary(dir: &Path) {
+    let contents = kappa_report::store::read_store(dir).unwrap();
+    let first = contents.graph.aggregates.first().unwrap().id.clone();
+    let inputs: Vec<(kappa_store::AggregateTask, Vec<kappa_store::records::TaskResult>)> = contents
+        .graph
+        .aggregates
+        .iter()
+        .map(|a| {
+            let mut results: Vec<_> = a
+                .members
+                .iter()
+                .filter_map(|m| contents.tasks.iter().find(|t| &t.task.id == m)?.result().map(|r| r.result.clone()))
+                .collect();
+            if a.id == first {
+                for r in &mut results {
+                    for f in r.fits.iter_mut().filter(|f| f.model == "exact") {
+                        f.kappa += 0.5;
+                    }
+                }
+            }
+            (a.clone(), results)
+        })
+        .collect();
+    let provenance = kappa_store::Provenance {
+        kappa_version: "kappa 0.0.0".into(),
+        git_commit: None,
+        host: "elsewhere".into(),
+        sweep_file: "sweeps/smoke.toml".into(),
+        sweep_text: String::new(),
+        started_unix: 0.0,
+        finished_unix: 0.0,
+        wall_seconds: 0.0,
+    };
+    kappa_store::write_summary(dir.join("summary.h5"), &inputs, &provenance).unwrap();
+}
+
+#[test]
+fn after_a_change_of_the_aggregate_inputs_the_report_and_summary_h5_agree() {
+    let dir = out_dir("stale-summary-store");
+    copy_dir(smoke_store(), &dir);
+    write_stale_summary(&dir);
+    let (stale, _) = kappa_store::read_summary(dir.join("summary.h5")).unwrap();
+    let fresh = kappa_report::store::read_store(&dir).unwrap().summary;
+    assert_ne!(summary_text(&stale), summary_text(&fresh), "the stale summary differs from the results");
+
+    let out = dir.join("report");
+    let Some(s) = report(&dir, &out) else { return };
+    assert_eq!(s.summary_h5, Some(kappa_report::store::SummarySync::Rewritten));
+    let (stored, provenance) = kappa_store::read_summary(dir.join("summary.h5")).unwrap();
+    assert_eq!(summary_text(&stored), summary_text(&fresh), "summary.h5 holds the report's statistics");
+    assert_ne!(provenance.host, "elsewhere", "the rewritten file carries the report's provenance");
+    assert!(provenance.finished_unix >= provenance.started_unix && provenance.started_unix > 0.0);
+    // What the report shows is what summary.h5 now holds: every point's kappa and gamma0 per
+    // model (the smoke sweep's two frequencies are too few for a trend).
+    let mut compared = 0;
+    for r in csv_rows(&out.join("tables/points.csv")) {
+        let omega: f64 = r[0].parse().unwrap();
+        let p = stored.points.iter().find(|p| p.omega == omega).expect("the point is in summary.h5");
+        let m = &p.models[&r[2]];
+        // The CSV's ten significant digits.
+        let num = kappa_report::figure::num;
+        assert_eq!(
+            (r[7].as_str(), r[11].as_str()),
+            (num(m.kappa.mean).as_str(), num(m.gamma0.mean).as_str()),
+            "{r:?}"
+        );
+        compared += 1;
+    }
+    assert!(compared >= 4, "{compared} rows compared");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("summary.h5 was rewritten from the results present"), "{md}");
+
+    // A second report finds them in agreement and leaves the file as it is.
+    let bytes = std::fs::read(dir.join("summary.h5")).unwrap();
+    let again = report(&dir, &dir.join("report-again")).unwrap();
+    assert_eq!(again.summary_h5, Some(kappa_report::store::SummarySync::Agreed));
+    assert_eq!(std::fs::read(dir.join("summary.h5")).unwrap(), bytes, "an agreeing summary.h5 is not rewritten");
+}
+
+#[test]
+fn a_report_in_another_unit_leaves_a_stale_summary_h5_alone() {
+    let dir = out_dir("stale-summary-units");
+    copy_dir(smoke_store(), &dir);
+    write_stale_summary(&dir);
+    let bytes = std::fs::read(dir.join("summary.h5")).unwrap();
+    let Some(s) = report_in(&dir, &dir.join("report-scale"), "scale:2") else {
+        return;
+    };
+    assert_eq!(s.summary_h5, None);
+    assert_eq!(
+        std::fs::read(dir.join("summary.h5")).unwrap(),
+        bytes,
+        "summary.h5 stays in the store's own unit"
+    );
+}
+
+#[test]
+fn the_first_screen_shows_the_answer_before_the_profiles_and_the_flag_digest() {
+    let Some(dir) = default_report() else { return };
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    let at = |needle: &str| html.find(needle).unwrap_or_else(|| panic!("{needle} not in index.html"));
+    let (verdict, answer_fig, flags, profiles, theory) = (
+        at("<p class=\"verdict\">"),
+        at("data-figure=\"fig5_kappa_gamma0\""),
+        at("id=\"flags\""),
+        at("data-figure=\"fig4_measured_vs_fit\""),
+        at("data-figure=\"fig1_elastic\""),
+    );
+    assert!(verdict < answer_fig, "the verdict leads");
+    assert!(answer_fig < flags, "kappa(omega), gamma0(omega) come before the flag digest");
+    assert!(answer_fig < profiles, "and before the profiles");
+    assert!(flags < profiles && profiles < theory, "then the flags, the profiles, the theory");
+    // The table against the paper follows the figure, before the flags.
+    let paper = at("<h3>Against the paper</h3>");
+    assert!(answer_fig < paper && paper < flags);
+    // The flags' details are folded.
+    let details = html[flags..].find("<details>").map(|i| i + flags);
+    if let Some(d) = details {
+        assert!(d < profiles, "the details belong to the digest");
+    }
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let at_md = |needle: &str| md.find(needle).unwrap_or_else(|| panic!("{needle} not in report.md"));
+    assert!(at_md("## The answer") < at_md("figures/fig5_kappa_gamma0.svg"));
+    assert!(at_md("figures/fig5_kappa_gamma0.svg") < at_md("## Flags"));
+    assert!(at_md("## Flags") < at_md("figures/fig4_measured_vs_fit.svg"));
+    assert!(at_md("figures/fig4_measured_vs_fit.svg") < at_md("## Theory"));
+}
+
+#[test]
+fn no_task_is_flagged_for_its_per_period_chi2_alone() {
+    let Some(dir) = default_report() else { return };
+    // Every task's own chi^2/dof is far above 10 (per-period errors): none of that is a flag.
+    let tasks = std::fs::read_to_string(dir.join("tables/tasks.csv")).unwrap();
+    let huge = tasks
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(14).and_then(|c| c.parse::<f64>().ok()).is_some_and(|c| c > 10.0))
+        .count();
+    assert!(huge > 0, "the smoke store's per-period chi^2 are large (the premise)");
+    let flags = std::fs::read_to_string(dir.join("tables/flags.csv")).unwrap();
+    for l in flags.lines().skip(1).filter(|l| l.starts_with("poor_fit,")) {
+        assert!(l.contains("against ensemble errors"), "a poor fit is judged against ensemble errors: {l}");
+    }
+    assert!(!flags.contains("κ compatible with 0"), "a kappa at 0 is a result, not a flag");
 }
 
 #[test]

@@ -1,6 +1,11 @@
 //! The two documents: `report.md` (deterministic for a given store, apart from the cost and
 //! provenance rows named in [`crate::tables::VOLATILE_ROWS`]) and the self-contained
 //! `index.html` (figures inline as SVG data URIs, no script or style from outside).
+//!
+//! Both read in the same order, the answer first: the status line, the answer (the verdict,
+//! Fig. 5 with `q / omega`, the table against the paper), the further sections of
+//! [`Contents::after_answer`], the flag digest (details folded), the profiles and the run's
+//! other figures, the tables, the theory figures, cost and provenance.
 
 use std::fmt::Write as _;
 
@@ -32,6 +37,46 @@ pub struct Section {
     pub csv: Option<String>,
 }
 
+/// The first screen: what the run says about the paper's question.
+#[derive(Debug, Clone)]
+pub struct Answer {
+    /// The verdict, one paragraph computed from the numbers ([`crate::answer::verdict`]).
+    pub verdict: String,
+    /// `kappa(omega)`, `gamma0(omega)` and `q / omega` (Fig. 5).
+    pub figure: RenderedFigure,
+    /// The run beside the paper's fits.
+    pub table: Section,
+}
+
+/// A section of its own between the answer and the flags (a regime map, say): a heading, a
+/// paragraph, figures and tables.
+#[derive(Debug, Clone)]
+pub struct Part {
+    /// Anchor of the section in index.html.
+    pub id: String,
+    /// Heading.
+    pub title: String,
+    /// Text before the figures.
+    pub intro: String,
+    /// Figures.
+    pub figures: Vec<RenderedFigure>,
+    /// Tables, after the figures.
+    pub tables: Vec<Section>,
+}
+
+/// The flags as a digest: counts per point and kind, each kind in a line, details folded.
+#[derive(Debug, Clone)]
+pub struct Digest {
+    /// Every problem, by kind.
+    pub problems: Vec<Problem>,
+    /// Tasks in the sweep.
+    pub tasks: usize,
+    /// Counts per point (rows) and kind (columns) ([`crate::flags::digest_table`]).
+    pub table: Table,
+    /// How the fits are judged, and where they cannot be.
+    pub note: String,
+}
+
 /// Everything the documents show, in order.
 #[derive(Debug, Clone)]
 pub struct Contents {
@@ -39,13 +84,17 @@ pub struct Contents {
     pub title: String,
     /// One-paragraph status line.
     pub status: String,
-    /// The problems.
-    pub problems: Vec<Problem>,
+    /// The answer, first.
+    pub answer: Answer,
+    /// Sections shown after the answer and before the flags, in order.
+    pub after_answer: Vec<Part>,
+    /// The flags.
+    pub digest: Digest,
     /// Theory figures.
     pub theory: Vec<RenderedFigure>,
     /// Table beside the theory figures (closed form against exact).
     pub theory_table: Section,
-    /// Figures of the run.
+    /// Figures of the run after the answer's: the profiles first.
     pub measured: Vec<RenderedFigure>,
     /// Result tables.
     pub tables: Vec<Section>,
@@ -73,15 +122,24 @@ fn grouped(problems: &[Problem]) -> Vec<(ProblemKind, Vec<&Problem>)> {
 /// Problems listed in full up to this many per kind; the rest are counted (all are in flags.csv).
 const LIST_MAX: usize = 25;
 
-fn flag_summary(problems: &[Problem]) -> String {
-    if problems.is_empty() {
-        return "No flags: every task of the sweep finished, stationary, in contact with the inner wall, with converged fits.".into();
+fn flag_summary(d: &Digest) -> String {
+    if d.problems.is_empty() {
+        return "No flags: every task of the sweep finished, stationary, in contact with the inner wall, with fits that converged and follow the ensemble's profiles.".into();
     }
-    grouped(problems)
+    let mut tasks: Vec<&str> = d.problems.iter().map(|p| p.task_id.as_str()).collect();
+    tasks.sort_unstable();
+    tasks.dedup();
+    let kinds = grouped(&d.problems)
         .iter()
         .map(|(k, v)| format!("{} {}", v.len(), k.name().replace('_', " ")))
         .collect::<Vec<_>>()
-        .join(", ")
+        .join(", ");
+    format!("{} of {} tasks flagged: {kinds}.", tasks.len(), d.tasks)
+}
+
+/// The kinds present, each with its one-line meaning.
+fn kinds_explained(d: &Digest) -> Vec<(ProblemKind, &'static str)> {
+    grouped(&d.problems).iter().map(|(k, _)| (*k, k.explain())).collect()
 }
 
 fn figure_md(out: &mut String, r: &RenderedFigure) {
@@ -116,16 +174,49 @@ fn code_fence(text: &str) -> String {
     "`".repeat(longest.max(2) + 1)
 }
 
+fn part_md(out: &mut String, p: &Part) {
+    let _ = writeln!(out, "## {}\n", p.title);
+    if !p.intro.is_empty() {
+        let _ = writeln!(out, "{}\n", p.intro);
+    }
+    for f in &p.figures {
+        figure_md(out, f);
+    }
+    for s in &p.tables {
+        section_md(out, s, "###");
+    }
+}
+
 /// `report.md`.
 pub fn markdown(c: &Contents) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "# {}\n", c.title);
     let _ = writeln!(out, "{}\n", c.status);
-    let _ = writeln!(out, "> **Flags:** {}\n", flag_summary(&c.problems));
-    if !c.problems.is_empty() {
-        out.push_str("## Flags\n\n");
-        for (kind, list) in grouped(&c.problems) {
-            let _ = writeln!(out, "### {} ({})\n", kind.heading(), list.len());
+    out.push_str("## The answer\n\n");
+    let _ = writeln!(out, "{}\n", c.answer.verdict);
+    figure_md(&mut out, &c.answer.figure);
+    section_md(&mut out, &c.answer.table, "###");
+    for p in &c.after_answer {
+        part_md(&mut out, p);
+    }
+    let d = &c.digest;
+    out.push_str("## Flags\n\n");
+    let _ = writeln!(out, "{}\n", flag_summary(d));
+    if !d.problems.is_empty() {
+        out.push_str(&d.table.markdown());
+        out.push('\n');
+        for (k, what) in kinds_explained(d) {
+            let _ = writeln!(out, "- **{}**: {what}", k.name().replace('_', " "));
+        }
+        out.push('\n');
+    }
+    if !d.note.is_empty() {
+        let _ = writeln!(out, "{}\n", d.note);
+    }
+    if !d.problems.is_empty() {
+        let _ = writeln!(out, "<details><summary>Every flag, task by task ({})</summary>\n", d.problems.len());
+        for (kind, list) in grouped(&d.problems) {
+            let _ = writeln!(out, "#### {} ({})\n", kind.heading(), list.len());
             for p in list.iter().take(LIST_MAX) {
                 let _ = writeln!(out, "- {}: {}", p.label, p.detail);
             }
@@ -134,13 +225,9 @@ pub fn markdown(c: &Contents) -> String {
             }
             out.push('\n');
         }
+        out.push_str("</details>\n\n");
     }
-    out.push_str("## Theory\n\n");
-    for f in &c.theory {
-        figure_md(&mut out, f);
-    }
-    section_md(&mut out, &c.theory_table, "###");
-    out.push_str("## The run\n\n");
+    out.push_str("## The profiles and the rest of the run\n\n");
     for f in &c.measured {
         figure_md(&mut out, f);
     }
@@ -148,6 +235,11 @@ pub fn markdown(c: &Contents) -> String {
     for s in &c.tables {
         section_md(&mut out, s, "###");
     }
+    out.push_str("## Theory\n\n");
+    for f in &c.theory {
+        figure_md(&mut out, f);
+    }
+    section_md(&mut out, &c.theory_table, "###");
     section_md(&mut out, &c.cost, "##");
     section_md(&mut out, &c.provenance, "##");
     for (path, text) in &c.sweeps {
@@ -167,9 +259,15 @@ h1 { font-size: 1.6em; margin-bottom: 0.2em; }
 h2 { border-bottom: 1px solid #ccc; padding-bottom: 4px; margin-top: 2em; }
 h3 { margin-bottom: 0.3em; }
 .status { color: #333; }
+.verdict { font-size: 1.05em; background: #f4f7fb; border-left: 4px solid #1f50b4; padding: 8px 14px; margin: 8px 0 12px; }
+#answer figure { margin: 8px 0 12px; }
+#answer h2 { margin-top: 0.6em; }
 .flags { border: 2px solid; border-radius: 6px; padding: 10px 16px; margin: 16px 0 24px; }
 .flags.bad { border-color: #c62828; background: #fdecea; }
+.flags.some { border-color: #b08400; background: #fdf8e6; }
 .flags.ok { border-color: #2e7d32; background: #edf7ed; }
+.flags details { margin-top: 8px; }
+.flags summary { cursor: pointer; font-weight: bold; }
 .flags h2 { border: none; margin: 0 0 6px; font-size: 1.2em; }
 .flags h3 { font-size: 1em; margin: 10px 0 2px; }
 .flags ul { margin: 2px 0; padding-left: 22px; }
@@ -235,6 +333,67 @@ fn section_html(out: &mut String, s: &Section, level: &str) {
     out.push('\n');
 }
 
+fn part_html(out: &mut String, p: &Part) {
+    let _ = write!(out, "<section id=\"{}\"><h2>{}</h2>", html_escape(&p.id), html_escape(&p.title));
+    if !p.intro.is_empty() {
+        let _ = write!(out, "<p>{}</p>", html_escape(&p.intro));
+    }
+    for f in &p.figures {
+        figure_html(out, f);
+    }
+    for s in &p.tables {
+        section_html(out, s, "h3");
+    }
+    out.push_str("</section>\n");
+}
+
+fn digest_html(out: &mut String, d: &Digest) {
+    // Red when tasks are missing or failed (the sweep is not whole), amber for other flags.
+    let class = if d.problems.is_empty() {
+        "ok"
+    } else if d.problems.iter().any(|p| matches!(p.kind, ProblemKind::Missing | ProblemKind::Failed)) {
+        "bad"
+    } else {
+        "some"
+    };
+    let _ = write!(
+        out,
+        "<section class=\"flags {class}\" id=\"flags\"><h2>Flags</h2><p><strong>{}</strong></p>",
+        html_escape(&flag_summary(d))
+    );
+    if !d.problems.is_empty() {
+        out.push_str(&d.table.html());
+        out.push_str("<ul>");
+        for (k, what) in kinds_explained(d) {
+            let _ = write!(
+                out,
+                "<li><strong>{}</strong>: {}</li>",
+                html_escape(&k.name().replace('_', " ")),
+                html_escape(what)
+            );
+        }
+        out.push_str("</ul>");
+    }
+    if !d.note.is_empty() {
+        let _ = write!(out, "<p>{}</p>", html_escape(&d.note));
+    }
+    if !d.problems.is_empty() {
+        let _ = write!(out, "<details><summary>Every flag, task by task ({})</summary>", d.problems.len());
+        for (kind, list) in grouped(&d.problems) {
+            let _ = write!(out, "<h3>{} ({})</h3><ul>", html_escape(kind.heading()), list.len());
+            for p in list.iter().take(LIST_MAX) {
+                let _ = write!(out, "<li><strong>{}</strong>: {}</li>", html_escape(&p.label), html_escape(&p.detail));
+            }
+            if list.len() > LIST_MAX {
+                let _ = write!(out, "<li>… and {} more (tables/flags.csv)</li>", list.len() - LIST_MAX);
+            }
+            out.push_str("</ul>");
+        }
+        out.push_str("</details>");
+    }
+    out.push_str("</section>\n");
+}
+
 /// `index.html`.
 pub fn html(c: &Contents) -> String {
     let mut out = String::new();
@@ -244,30 +403,33 @@ pub fn html(c: &Contents) -> String {
         html_escape(&c.title)
     );
     let _ = writeln!(out, "<h1>{}</h1><p class=\"status\">{}</p>", html_escape(&c.title), html_escape(&c.status));
-    let class = if c.problems.is_empty() { "ok" } else { "bad" };
-    let _ = write!(
-        out,
-        "<section class=\"flags {class}\" id=\"flags\"><h2>Flags</h2><p><strong>{}</strong></p>",
-        html_escape(&flag_summary(&c.problems))
-    );
-    for (kind, list) in grouped(&c.problems) {
-        let _ = write!(out, "<h3>{} ({})</h3><ul>", html_escape(kind.heading()), list.len());
-        for p in list.iter().take(LIST_MAX) {
-            let _ = write!(out, "<li><strong>{}</strong>: {}</li>", html_escape(&p.label), html_escape(&p.detail));
-        }
-        if list.len() > LIST_MAX {
-            let _ = write!(out, "<li>… and {} more (tables/flags.csv)</li>", list.len() - LIST_MAX);
-        }
-        out.push_str("</ul>");
-    }
+    out.push_str("<section id=\"answer\"><h2>The answer</h2>");
+    let _ = write!(out, "<p class=\"verdict\">{}</p>", html_escape(&c.answer.verdict));
+    figure_html(&mut out, &c.answer.figure);
+    section_html(&mut out, &c.answer.table, "h3");
     out.push_str("</section>\n");
-    out.push_str("<nav><a href=\"#theory\">Theory</a><a href=\"#run\">The run</a><a href=\"#tables\">Tables</a><a href=\"#cost\">Cost</a><a href=\"#provenance\">Provenance</a></nav>\n");
-    out.push_str("<h2 id=\"theory\">Theory</h2>\n");
-    for f in &c.theory {
-        figure_html(&mut out, f);
+    let mut nav = vec![("answer".to_owned(), "The answer".to_owned())];
+    nav.extend(c.after_answer.iter().map(|p| (p.id.clone(), p.title.clone())));
+    for (id, name) in [
+        ("flags", "Flags"),
+        ("run", "The profiles"),
+        ("tables", "Tables"),
+        ("theory", "Theory"),
+        ("cost", "Cost"),
+        ("provenance", "Provenance"),
+    ] {
+        nav.push((id.into(), name.into()));
     }
-    section_html(&mut out, &c.theory_table, "h3");
-    out.push_str("<h2 id=\"run\">The run</h2>\n");
+    out.push_str("<nav>");
+    for (id, name) in &nav {
+        let _ = write!(out, "<a href=\"#{}\">{}</a>", html_escape(id), html_escape(name));
+    }
+    out.push_str("</nav>\n");
+    for p in &c.after_answer {
+        part_html(&mut out, p);
+    }
+    digest_html(&mut out, &c.digest);
+    out.push_str("<h2 id=\"run\">The profiles and the rest of the run</h2>\n");
     for f in &c.measured {
         figure_html(&mut out, f);
     }
@@ -275,6 +437,11 @@ pub fn html(c: &Contents) -> String {
     for s in &c.tables {
         section_html(&mut out, s, "h3");
     }
+    out.push_str("<h2 id=\"theory\">Theory</h2>\n");
+    for f in &c.theory {
+        figure_html(&mut out, f);
+    }
+    section_html(&mut out, &c.theory_table, "h3");
     out.push_str("<div id=\"cost\"></div>");
     section_html(&mut out, &c.cost, "h2");
     out.push_str("<div id=\"provenance\"></div>");

@@ -294,3 +294,25 @@ pub fn csv_field(s: &str) -> String {
         s.to_owned()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shifted_series_is_drawn_apart_but_written_to_csv_at_its_true_abscissa() {
+        let s = Series::points("m", Colour::BLUE, Marker::Circle, vec![1.9, 4.44], vec![1.0, 2.0], None).shifted(0.076);
+        assert_eq!(s.drawn_x().collect::<Vec<_>>(), vec![1.9 + 0.076, 4.44 + 0.076]);
+        let mut p = Panel::new("(a)", "ω", "κ");
+        p.series.push(s);
+        let fig = Figure {
+            id: "f".into(),
+            number: "1".into(),
+            title: "t".into(),
+            caption: String::new(),
+            panels: vec![p],
+        };
+        let xs: Vec<String> = fig.to_csv().lines().skip(1).map(|l| l.split(',').nth(2).unwrap().to_owned()).collect();
+        assert_eq!(xs, vec![num(1.9), num(4.44)]);
+    }
+}

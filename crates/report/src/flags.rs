@@ -1,16 +1,30 @@
-//! The problems a reader must see first: missing and failed tasks, and the flags of the
-//! finished ones (non-stationary, contact lost, fits that did not converge or fit poorly).
+//! The problems of a run: missing and failed tasks, and the flags of the finished ones
+//! (non-stationary, contact lost, fits that did not converge or miss the ensemble's profile),
+//! with their digest (counts per point and kind, each kind explained in a line).
+//!
+//! A fit's quality is judged against ensemble errors: the refits of [`crate::wavenumber`], whose
+//! band errors are the spread over a point's configurations. The tasks' own `chi^2/dof` use
+//! per-period errors, which measure the timing noise of a deterministic oscillation, not the
+//! disorder a continuum theory averages over; they are shown in the tables, never flagged. A
+//! fitter's note that `kappa` or `gamma0` is compatible with 0 is a result (the answer section
+//! reports it), not a problem.
 
 use std::collections::BTreeMap;
 
 use kappa_store::index::JobStatus;
 use kappa_store::records::{Flag, Outcome};
 
-use crate::store::{StoreContents, TaskState};
+use crate::store::{StoreContents, TaskEntry, TaskState};
+use crate::tables::Table;
+use crate::wavenumber::{TaskWavenumber, Weights};
 
-/// `chi^2/dof` above which a fit is called poor. The lock-in errors of the bands are
-/// statistical only, so a value of a few is expected; ten means the model misses the data.
+/// `chi^2/dof` against ensemble errors above which a fit is called poor. A model that
+/// reproduces the ensemble mean has about `(n - 1) / n`, and with few configurations the band
+/// spreads are themselves uncertain (a few is not unusual); ten means the model misses the data.
 pub const POOR_FIT_CHI2_DOF: f64 = 10.0;
+
+/// The fitter's notes that are results rather than problems.
+const RESULT_NOTES: [&str; 2] = ["KappaNearZero", "Gamma0NearZero"];
 
 /// Kinds of problem, in the order the report lists them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -23,10 +37,12 @@ pub enum ProblemKind {
     NotStationary,
     /// Disks lost contact with the inner wall.
     ContactLost,
-    /// A theory fit did not converge.
+    /// A theory fit did not converge (beyond notes that are results, [`RESULT_NOTES`]).
     FitNotConverged,
-    /// A fit whose `chi^2/dof` exceeds [`POOR_FIT_CHI2_DOF`].
+    /// A fit whose `chi^2/dof` against ensemble errors exceeds [`POOR_FIT_CHI2_DOF`]: the free
+    /// wavenumber fit, so that the model itself misses the profile.
     PoorFit,
+
     /// Training did not converge.
     TrainingNotConverged,
     /// A minimization stopped on its iteration limit.
@@ -47,6 +63,7 @@ impl ProblemKind {
             Self::ContactLost => "contact_lost",
             Self::FitNotConverged => "fit_not_converged",
             Self::PoorFit => "poor_fit",
+
             Self::TrainingNotConverged => "training_not_converged",
             Self::MinimizationNotConverged => "minimization_not_converged",
             Self::StrongHarmonic => "strong_harmonic",
@@ -62,11 +79,32 @@ impl ProblemKind {
             Self::NotStationary => "Not stationary (a snapshot minimized to another equilibrium)",
             Self::ContactLost => "Contact lost with the inner wall (a hole opened)",
             Self::FitNotConverged => "Fits not converged cleanly (the fitter's flags)",
-            Self::PoorFit => "Poor fits (χ²/dof > 10)",
+            Self::PoorFit => "Poor fits against ensemble errors (χ²/dof > 10)",
+
             Self::TrainingNotConverged => "Training not converged",
             Self::MinimizationNotConverged => "Minimizations stopped on their iteration limit",
             Self::StrongHarmonic => "Strong 2ω harmonic",
             Self::StrongAzimuthal => "Strong azimuthal response",
+        }
+    }
+
+    /// What the kind means, in one line.
+    pub fn explain(self) -> &'static str {
+        match self {
+            Self::Missing => "no result yet: pending, running or interrupted (the next run resumes it).",
+            Self::Failed => "the task stopped with an error (a disk crossing a wall, a blow-up); its reason is recorded, `--retry-failed` runs it again.",
+            Self::NotStationary => {
+                "a stationarity snapshot minimized farther from the reference equilibrium than the tolerance: a rearrangement during the measurement (often one loose disk)."
+            }
+            Self::ContactLost => {
+                "fewer than the set fraction of the inner wall's contacts remained: a gap opened, outside the linear regime the theory describes."
+            }
+            Self::FitNotConverged => "the fitter flagged its result (singular covariance, an ambiguous minimum, a parameter at a bound other than κ = 0).",
+            Self::PoorFit => "the model with a free wavenumber misses the profile by more than ten times the spread of the configurations' profiles.",
+            Self::TrainingNotConverged => "the last training block still moved a disk by more than the tolerance between equilibria.",
+            Self::MinimizationNotConverged => "a minimization stopped on its iteration limit, above the force tolerance.",
+            Self::StrongHarmonic => "the 2ω component exceeds the set fraction of the fundamental: a nonlinear response.",
+            Self::StrongAzimuthal => "the azimuthal response exceeds the set fraction of the radial one.",
         }
     }
 }
@@ -102,6 +140,7 @@ fn flag_problem(f: &Flag) -> (ProblemKind, String) {
             format!("inner-wall contacts fell to {min_contacts} (reference {reference_contacts})"),
         ),
         Flag::FitNotConverged { model, notes } => (ProblemKind::FitNotConverged, format!("{model}: {}", readable_notes(notes))),
+
         Flag::TrainingNotConverged { max_displacement, tolerance } => (
             ProblemKind::TrainingNotConverged,
             format!("last block moved {max_displacement:.3e} > tolerance {tolerance:.3e}"),
@@ -140,8 +179,34 @@ fn status_word(s: Option<JobStatus>) -> &'static str {
     }
 }
 
-/// Every problem, by kind then in task order.
-pub fn problems(store: &StoreContents) -> Vec<Problem> {
+/// Whether a fitter's notes (`KappaNearZero; AmbiguousMinimum`) hold anything but results.
+fn notes_are_problems(notes: &str) -> bool {
+    notes.split(';').map(str::trim).any(|n| !n.is_empty() && !RESULT_NOTES.contains(&n))
+}
+
+/// The ensemble refits of a task (those with ensemble errors only).
+fn ensemble_refits<'a>(t: &'a TaskEntry, waves: &'a [TaskWavenumber]) -> impl Iterator<Item = &'a TaskWavenumber> {
+    waves.iter().filter(move |w| {
+        w.seed == t.task.seed && w.omega.to_bits() == t.task.omega.to_bits() && w.axes == t.task.axes && matches!(w.weights, Weights::Ensemble { .. })
+    })
+}
+
+/// The fit-quality problem of a task, judged by its refits with ensemble errors: a model whose
+/// free-wavenumber fit misses the profile. (A bounded fit that stops at `kappa = 0` and misses a
+/// profile that wants `kappa^2 < 0` is the answer, not a problem: the verdict says it.)
+fn fit_quality(t: &TaskEntry, waves: &[TaskWavenumber]) -> Option<String> {
+    let poor: Vec<String> = ensemble_refits(t, waves)
+        .filter_map(|w| {
+            let f = w.fit.as_ref().ok().filter(|f| f.converged())?;
+            (f.chi2_dof > POOR_FIT_CHI2_DOF).then(|| format!("{}: χ²/dof = {:.1} against ensemble errors", w.model, f.chi2_dof))
+        })
+        .collect();
+    (!poor.is_empty()).then(|| poor.join("; "))
+}
+
+/// Every problem, by kind then in task order; `waves` are the refits with ensemble errors
+/// ([`crate::wavenumber::compute`]) that judge the fits.
+pub fn problems(store: &StoreContents, waves: &[TaskWavenumber]) -> Vec<Problem> {
     let mut out = Vec::new();
     for t in &store.tasks {
         let label = t.label();
@@ -175,16 +240,14 @@ pub fn problems(store: &StoreContents) -> Vec<Problem> {
                 // One line per kind and task: the first flag of a kind speaks for the others.
                 let mut seen = BTreeMap::new();
                 for f in &r.result.flags {
+                    if matches!(f, Flag::FitNotConverged { notes, .. } if !notes_are_problems(notes)) {
+                        continue;
+                    }
                     let (kind, detail) = flag_problem(f);
                     seen.entry(kind).or_insert(detail);
                 }
-                for fit in &r.result.fits {
-                    if fit.chi2_dof.is_finite() && fit.chi2_dof > POOR_FIT_CHI2_DOF {
-                        let d = format!("{}: χ²/dof = {:.2}", fit.model, fit.chi2_dof);
-                        seen.entry(ProblemKind::PoorFit)
-                            .and_modify(|s: &mut String| s.push_str(&format!("; {d}")))
-                            .or_insert(d);
-                    }
+                if let Some(detail) = fit_quality(t, waves) {
+                    seen.insert(ProblemKind::PoorFit, detail);
                 }
                 for (kind, detail) in seen {
                     push(kind, detail);
@@ -196,6 +259,47 @@ pub fn problems(store: &StoreContents) -> Vec<Problem> {
     out
 }
 
+/// The digest of the problems: one row per point (omega and further axes) with a problem, one
+/// column per kind present, each cell the tasks of that point with that kind.
+pub fn digest_table(store: &StoreContents, problems: &[Problem]) -> Table {
+    let mut kinds: Vec<ProblemKind> = problems.iter().map(|p| p.kind).collect();
+    kinds.sort();
+    kinds.dedup();
+    let mut header = vec!["ω".to_owned(), "tasks".to_owned()];
+    header.extend(kinds.iter().map(|k| k.name().replace('_', " ")));
+    let mut t = Table { header, rows: Vec::new() };
+    for p in &store.summary.points {
+        let here: Vec<&Problem> = problems.iter().filter(|q| p.member_ids.contains(&q.task_id)).collect();
+        if here.is_empty() {
+            continue;
+        }
+        let mut row = vec![crate::tables::point_label(p.omega, &p.axes), p.members.to_string()];
+        for k in &kinds {
+            let n = here.iter().filter(|q| q.kind == *k).count();
+            row.push(if n == 0 { String::new() } else { n.to_string() });
+        }
+        t.rows.push(row);
+    }
+    t
+}
+
+/// The points whose fits cannot be judged against ensemble errors (fewer than
+/// [`crate::wavenumber::MIN_ENSEMBLE`] configurations done), as labels.
+pub fn unjudged_points(store: &StoreContents, waves: &[TaskWavenumber]) -> Vec<String> {
+    store
+        .summary
+        .points
+        .iter()
+        .filter(|p| p.done > 0)
+        .filter(|p| {
+            !waves
+                .iter()
+                .any(|w| w.omega.to_bits() == p.omega.to_bits() && w.axes == p.axes && matches!(w.weights, Weights::Ensemble { .. }))
+        })
+        .map(|p| crate::tables::point_label(p.omega, &p.axes))
+        .collect()
+}
+
 /// Problems counted by kind name.
 pub fn counts(problems: &[Problem]) -> BTreeMap<String, usize> {
     let mut m = BTreeMap::new();
@@ -203,4 +307,38 @@ pub fn counts(problems: &[Problem]) -> BTreeMap<String, usize> {
         *m.entry(p.kind.name().to_owned()).or_default() += 1;
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fitter_notes_that_kappa_or_gamma0_are_zero_are_results_not_problems() {
+        assert!(!notes_are_problems("KappaNearZero"));
+        assert!(!notes_are_problems("KappaNearZero; Gamma0NearZero"));
+        assert!(notes_are_problems("KappaNearZero; AmbiguousMinimum"));
+        assert!(notes_are_problems("SingularCovariance"));
+        assert!(!notes_are_problems(""));
+    }
+
+    #[test]
+    fn every_kind_is_explained_in_one_line() {
+        use ProblemKind::*;
+        for k in [
+            Missing,
+            Failed,
+            NotStationary,
+            ContactLost,
+            FitNotConverged,
+            PoorFit,
+            TrainingNotConverged,
+            MinimizationNotConverged,
+            StrongHarmonic,
+            StrongAzimuthal,
+        ] {
+            let e = k.explain();
+            assert!(!e.is_empty() && !e.contains('\n') && e.ends_with('.'), "{}: {e}", k.name());
+        }
+    }
 }

@@ -14,6 +14,7 @@
 //! The figures need a TrueType font for their text (see [`font`]): without one the report
 //! fails with [`ReportError::NoFont`], naming the package to install.
 
+pub mod answer;
 pub mod document;
 pub mod error;
 pub mod figure;
@@ -34,7 +35,7 @@ use std::path::{Path, PathBuf};
 pub use error::ReportError;
 pub use flags::{Problem, ProblemKind};
 
-use document::{Contents, RenderedFigure, Section};
+use document::{Answer, Contents, Digest, Part, RenderedFigure, Section};
 use figure::Figure;
 
 /// What [`write_report`] did.
@@ -62,6 +63,11 @@ pub struct ReportSummary {
     pub flags: BTreeMap<String, usize>,
     /// Every problem listed in the report.
     pub problems: Vec<Problem>,
+    /// What became of `summary.h5` ([`store::sync_summary`]); `None` for a report in another
+    /// unit, which leaves it alone.
+    pub summary_h5: Option<store::SummarySync>,
+    /// The answer's verdict ([`answer::verdict`]).
+    pub verdict: String,
 }
 
 /// The default output directory of a results directory: `RESULTS_DIR/report`.
@@ -95,7 +101,8 @@ impl Writer {
     }
 }
 
-/// Writes the report of the result store `results_dir` into `out_dir` (created if needed).
+/// Writes the report of the result store `results_dir` into `out_dir` (created if needed),
+/// and rewrites the store's `summary.h5` when it holds other statistics than the report's.
 pub fn write_report(results_dir: &Path, out_dir: &Path) -> Result<ReportSummary, ReportError> {
     write_report_in(results_dir, out_dir, None)
 }
@@ -141,7 +148,7 @@ pub fn write_reconciliation(stores: &[&Path], out_dir: &Path) -> Result<reconcil
 }
 
 /// [`write_report`] in another unit of time (`Some`): every profile relabelled and refitted
-/// ([`units::relabel`]); the store is not modified.
+/// ([`units::relabel`]); the store is not modified (`summary.h5` stays in the store's unit).
 pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<units::ReportUnits>) -> Result<ReportSummary, ReportError> {
     font::ensure_registered()?;
     let mut store = store::read_store(results_dir)?;
@@ -149,7 +156,11 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         Some(u) => Some(units::relabel(&mut store, results_dir, u)?),
         None => None,
     };
-    let problems = flags::problems(&store);
+    // One source of truth: summary.h5 gets the statistics shown here (in the store's own unit).
+    let summary_h5 = in_units.is_none().then(|| store::sync_summary(results_dir, &mut store));
+    let wave_tasks = wavenumber::compute(&store);
+    let wave_points = wavenumber::points(&wave_tasks);
+    let problems = flags::problems(&store, &wave_tasks);
     let (done, failed, missing) = store.counts();
 
     let fig_dir = out_dir.join("figures");
@@ -163,12 +174,10 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
     for fig in [theory::fig1()?, theory::fig2()?, theory::fig3()?, fig3b] {
         theory_figs.push(w.figure(&fig_dir, fig)?);
     }
+    let answer_fig = w.figure(&fig_dir, measured::fig5(&store, &wave_points))?;
     let mut measured_figs = Vec::new();
-    let wave_tasks = wavenumber::compute(&store);
-    let wave_points = wavenumber::points(&wave_tasks);
     for fig in [
         measured::fig4(&store),
-        measured::fig5(&store),
         measured::fig6(&store),
         measured::fig7(&store),
         wavenumber::figure(&wave_points),
@@ -225,10 +234,47 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         table,
         csv: csv.map(str::to_owned),
     };
+    let model = answer::headline_model(&store);
+    let verdict = answer::verdict(&wave_points, &model);
+    let answer = Answer {
+        verdict: verdict.clone(),
+        figure: answer_fig,
+        table: section(
+            "Against the paper",
+            &format!(
+                "The paper's fits (its closed form) beside the run's nearest frequency within 5%: κ and γ₀ of the {model} model, mean ± standard deviation over configurations (the fits of Fig. 5 (a), (b), bounded at κ ≥ 0), and q / ω of the refits with ensemble errors (Fig. 5 (c)). The closed form's values are in the tables below."
+            ),
+            answer::paper_table(&store, &wave_points, &model),
+            None,
+        ),
+    };
+    // Sections between the answer and the flags, in order: a further section of the report (a
+    // regime map, say) is pushed here.
+    let after_answer: Vec<Part> = Vec::new();
+    let unjudged = flags::unjudged_points(&store, &wave_tasks);
+    let mut note = format!(
+        "Fit quality is judged against ensemble errors: each profile refitted with band errors from the spread over its frequency's configurations (the table \"Refits with ensemble errors\"), poor above χ²/dof = {}. The χ²/dof the tasks recorded use per-period errors, which measure the timing noise of one configuration's deterministic oscillation rather than the disorder the theory averages over; they are shown in the tables as what they are, not flagged. A fit's κ or γ₀ compatible with 0 is a result (the answer above), not a flag.",
+        flags::POOR_FIT_CHI2_DOF
+    );
+    if !unjudged.is_empty() {
+        note.push_str(&format!(
+            " At ω = {} fewer than {} configurations are done: no ensemble errors, so the fits are not judged there.",
+            tables::join_labels(&unjudged),
+            wavenumber::MIN_ENSEMBLE
+        ));
+    }
+    let digest = Digest {
+        table: flags::digest_table(&store, &problems),
+        problems: problems.clone(),
+        tasks: store.tasks.len(),
+        note,
+    };
     let mut contents = Contents {
         title,
         status,
-        problems: problems.clone(),
+        answer,
+        after_answer,
+        digest,
         theory_table: section(
             "The closed form's deviation from the exact solution",
             "Relative deviation of the paper's closed form from the exact solution of the boundary-value problem over χ_in ≤ χ ≤ 1, for the curves of Figs. 2 and 3.",
@@ -240,7 +286,7 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         tables: vec![
             section(
                 "Per frequency",
-                "Configurations done (of the sweep's), κ and γ₀ as mean ± standard deviation over configurations, mean χ²/dof of the fits, mean amplitude ratios, and flags (tasks per flag).",
+                "Configurations done (of the sweep's), κ and γ₀ as mean ± standard deviation over configurations, mean χ²/dof of the tasks' fits, mean amplitude ratios, and the flags the tasks recorded (tasks per flag). The χ²/dof here use each task's per-period errors, the timing noise of a deterministic oscillation: they are large by construction and say nothing of the model; the refits with ensemble errors below judge it.",
                 tables::points_table(&store),
                 Some("tables/points.csv"),
             ),
@@ -300,12 +346,14 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         index_html,
         report_md,
         files: w.files,
-        figures: contents.theory.len() + contents.measured.len(),
+        figures: contents.theory.len() + contents.measured.len() + 1 + contents.after_answer.iter().map(|p| p.figures.len()).sum::<usize>(),
         tasks_total: store.tasks.len(),
         tasks_done: done,
         tasks_missing: missing,
         tasks_failed: failed,
         flags: flags::counts(&problems),
         problems,
+        summary_h5,
+        verdict,
     })
 }

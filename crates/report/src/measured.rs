@@ -12,6 +12,7 @@ use {
 use crate::figure::{Colour, Dash, Figure, LegendAt, Marker, Panel, Series};
 use crate::store::{StoreContents, TaskEntry};
 use crate::theory::CHI;
+use crate::wavenumber::PointWavenumber;
 
 /// The paper's fits (its Figs. 4 and 5): `(omega, kappa, gamma0)`.
 pub const PAPER: [(f64, f64, f64); 3] = [(1.90, 1.8, 0.75), (4.44, 4.5, 0.9), (6.34, 6.5, 1.0)];
@@ -212,9 +213,10 @@ fn stat_series(summary: &Summary, model: &str, pick: fn(&kappa_store::ModelStats
     (x, y, e)
 }
 
-/// Paper Fig. 5: `kappa(omega)`, `gamma0(omega)` per model with the linear trends and the
-/// paper's values.
-pub fn fig5(store: &StoreContents) -> Figure {
+/// Paper Fig. 5, the report's first figure: `kappa(omega)`, `gamma0(omega)` per model with the
+/// linear trends and the paper's values, and (c) `q / omega` of the refits with ensemble errors
+/// (`waves`), which holds the sign of `kappa^2` that the bounded fits cannot show.
+pub fn fig5(store: &StoreContents, waves: &[PointWavenumber]) -> Figure {
     let summary = &store.summary;
     let w_max = summary.points.iter().map(|p| p.omega).fold(PAPER[2].0, f64::max);
     let x_range = (0.0, w_max * 1.08);
@@ -259,8 +261,28 @@ pub fn fig5(store: &StoreContents) -> Figure {
         p.series.push(Series::points("paper (its fits)", Colour::BLACK, Marker::Star, px, py, None));
         panels.push(p);
     }
+    let mut q = Panel::new("(c) q / ω", "ω = Ω t_c", "q / ω = √(κ² + ω²) / ω");
+    q.x_range = Some(x_range);
+    for (kind, (colour, marker, dx)) in ModelKind::FITTED
+        .into_iter()
+        .zip([(Colour::BLUE, Marker::Circle, -shift), (Colour::ORANGE, Marker::Square, shift)])
+    {
+        let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
+        for w in waves.iter().filter(|w| w.model == kind.name() && w.axes.is_empty()) {
+            x.push(w.omega);
+            y.push(w.q_over_omega.mean);
+            e.push(w.q_over_omega.std);
+        }
+        q.series
+            .push(Series::points(format!("{}, mean ± std", kind.label()), colour, marker, x, y, Some(e)).shifted(dx));
+    }
+    q.series
+        .push(Series::line("κ = 0", Colour::BLACK, Dash::Dashed, vec![0.0, x_range.1], vec![1.0, 1.0]));
+    let (px, py): (Vec<f64>, Vec<f64>) = PAPER.iter().map(|(w, k, _)| (*w, (k * k + w * w).sqrt() / w)).unzip();
+    q.series.push(Series::points("paper (its fits)", Colour::BLACK, Marker::Star, px, py, None));
+    panels.push(q);
     let mut caption = String::from(
-        "The frequency dependence of (a) the screening parameter κ and (b) the damping prefactor γ₀, fitted per configuration and averaged over the configurations done at each ω (points; error bars: the standard deviation over configurations, the paper's error bars; none where one configuration is done). Blue circles: the exact model; orange squares: the closed form (shifted by ±1.2% of the largest ω for legibility). Lines: weighted linear fits (solid exact, dashed closed form). Black stars: the paper's values at ω = 1.90, 4.44, 6.34 (κ = 1.8, 4.5, 6.5; γ₀ = 0.75, 0.9, 1.0), fitted with its closed form. ",
+        "The frequency dependence of (a) the screening parameter κ and (b) the damping prefactor γ₀, fitted per configuration and averaged over the configurations done at each ω (points; error bars: the standard deviation over configurations, the paper's error bars; none where one configuration is done). Blue circles: the exact model; orange squares: the closed form (drawn ±1.2% of the largest ω apart for legibility; the data file holds the true ω). Lines: weighted linear fits (solid exact, dashed closed form). Black stars: the paper's values at ω = 1.90, 4.44, 6.34 (κ = 1.8, 4.5, 6.5; γ₀ = 0.75, 0.9, 1.0), fitted with its closed form. (c) The wavenumber q = √(κ² + ω²) over ω, from each profile refitted with a free wavenumber and band errors from the spread over the configurations (Fig. 8): 1 (dashed) is an unscreened wave at the measured c_d, below it κ² < 0, which the fits of (a) report as κ = 0; the paper's fits give the stars. ",
     );
     if trend_text.is_empty() {
         caption.push_str("No linear fit yet: it needs at least three frequencies with results.");
@@ -271,7 +293,7 @@ pub fn fig5(store: &StoreContents) -> Figure {
     Figure {
         id: "fig5_kappa_gamma0".into(),
         number: "5".into(),
-        title: "κ(ω) and γ₀(ω)".into(),
+        title: "κ(ω), γ₀(ω) and q / ω".into(),
         caption,
         panels,
     }

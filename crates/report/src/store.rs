@@ -1,7 +1,9 @@
 //! What a report reads from a result store: the sweeps the store ran (their text and the
 //! plans the runner kept of them: packings, tasks, points), the results present, the index's
 //! word on the tasks without a result (pending, running, interrupted), and `summary.h5`. A
-//! store whose sweep is still running is read as it stands.
+//! store whose sweep is still running is read as it stands. [`sync_summary`] rewrites
+//! `summary.h5` from the statistics the report shows when it holds others, so that the two
+//! never disagree.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -9,7 +11,7 @@ use std::path::Path;
 use kappa_store::index::{IndexEntry, JobKind, JobStatus, read_index};
 use kappa_store::plan::{PlannedPacking, PlannedTask, SweepPlan, read_plan, sweep_names, sweep_text_path};
 use kappa_store::records::{Outcome, TaskResult};
-use kappa_store::{AggregateTask, StoredResult, Summary, paths, read_stored_result, read_summary, summarize_points};
+use kappa_store::{AggregateTask, Provenance, StoredResult, Summary, paths, read_stored_result, read_summary, summarize_points, write_summary};
 
 use crate::error::ReportError;
 
@@ -96,6 +98,8 @@ pub struct StoreContents {
     /// Why these statistics differ from `summary.h5`'s (it was written before some of the
     /// results present, or from others); `None` when they agree or there is none.
     pub summary_note: Option<String>,
+    /// `summary.h5` as read: `None` when there is none or it could not be read.
+    pub stored_summary: Option<Summary>,
 }
 
 /// The packings, tasks and points of every sweep of a store, each once.
@@ -105,19 +109,25 @@ pub struct Graph {
     pub packings: Vec<PlannedPacking>,
     /// Protocol tasks.
     pub tasks: Vec<PlannedTask>,
-    /// Points (omega and further axes) with their member tasks.
+    /// Points (omega and further axes) with their member tasks, in the plans' order.
     pub aggregates: Vec<AggregateTask>,
 }
 
 impl Graph {
-    /// The summary of the results present ([`summarize_points`], the runner's computation).
+    /// The summary of the results present ([`summarize_points`], the runner's computation), in
+    /// the plans' order of the points as the runner's is (the trends' sums, hence their bits,
+    /// follow it); its points are then ordered by omega (then further axes) for the report.
     pub fn summarize(&self, results: &BTreeMap<String, StoredResult>) -> Summary {
         let points: Vec<(&AggregateTask, Vec<&TaskResult>)> = self
             .aggregates
             .iter()
             .map(|agg| (agg, agg.members.iter().filter_map(|id| results.get(id)).map(|r| &r.result).collect()))
             .collect();
-        summarize_points(&points)
+        let mut summary = summarize_points(&points);
+        summary
+            .points
+            .sort_by(|a, b| a.omega.total_cmp(&b.omega).then_with(|| format!("{:?}", a.axes).cmp(&format!("{:?}", b.axes))));
+        summary
     }
 }
 
@@ -166,15 +176,20 @@ fn merge(into: &mut Graph, plan: SweepPlan) {
     }
 }
 
-/// Where the statistics of `ours` differ from those `summary.h5` holds for the same points.
-fn disagreement(results: &Path, ours: &Summary) -> Option<String> {
+/// `summary.h5` as stored, and where its statistics differ from `ours` (`None`: they agree).
+fn disagreement(results: &Path, ours: &Summary) -> (Option<Summary>, Option<String>) {
     let path = paths::summary_path(results);
     if !path.is_file() {
-        return None;
+        return (None, None);
     }
     let stored = match read_summary(&path) {
         Ok((s, _)) => s,
-        Err(e) => return Some(format!(" summary.h5 could not be read ({e}); the statistics here are of the results present.")),
+        Err(e) => {
+            return (
+                None,
+                Some(format!(" summary.h5 could not be read ({e}); the statistics here are of the results present.")),
+            );
+        }
     };
     // The members counted and the statistics of kappa and gamma0 (what every summary.h5 holds).
     let key = |p: &kappa_store::PointSummary| {
@@ -186,12 +201,125 @@ fn disagreement(results: &Path, ours: &Summary) -> Option<String> {
         .iter()
         .filter(|s| ours.points.iter().find(|p| p.id == s.id).is_none_or(|p| key(p) != key(s)))
         .count();
-    (differ > 0).then(|| {
+    let note = (differ > 0).then(|| {
         format!(" summary.h5 disagrees at {differ} of its {} points (written before some of the results present, or from others); the statistics here are of the results present.", stored.points.len())
-    })
+    });
+    (Some(stored), note)
 }
 
-/// Reads a result store (it must exist; nothing is created or changed in it).
+/// Whether two summaries hold the same statistics and trends, to the bit, whatever the order of
+/// their points and series.
+pub fn same_summary(a: &Summary, b: &Summary) -> bool {
+    let points = |s: &Summary| {
+        let mut v: Vec<String> = s.points.iter().map(|p| format!("{p:?}")).collect();
+        v.sort();
+        v
+    };
+    let trends = |s: &Summary| {
+        let mut v: Vec<String> = s.trends.iter().map(|t| format!("{t:?}")).collect();
+        v.sort();
+        v
+    };
+    points(a) == points(b) && trends(a) == trends(b)
+}
+
+/// What [`sync_summary`] did to `summary.h5`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SummarySync {
+    /// It already held these statistics: left as it was.
+    Agreed,
+    /// Written (it was missing, unreadable, or held other statistics).
+    Rewritten,
+    /// It could not be written (a read-only store, say): why.
+    Failed(String),
+}
+
+/// The report's own provenance for a `summary.h5` it writes: this kappa (and the commit it was
+/// built from), this host, the store's sweep files, and the time the summary took.
+fn summary_provenance(store: &StoreContents, started_unix: f64) -> Provenance {
+    let now = now_unix();
+    let text = match store.sweeps.as_slice() {
+        [one] => one.text.clone(),
+        many => many.iter().map(|s| format!("# {}\n{}", s.relative_path, s.text)).collect::<Vec<_>>().join("\n"),
+    };
+    Provenance {
+        kappa_version: format!("kappa {}", env!("CARGO_PKG_VERSION")),
+        git_commit: option_env!("KAPPA_GIT_COMMIT").filter(|c| !c.is_empty()).map(str::to_owned),
+        host: std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .map(|s| s.trim().to_owned())
+            .filter(|s| !s.is_empty())
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .unwrap_or_else(|| "unknown".into()),
+        sweep_file: store.sweeps.iter().map(|s| s.relative_path.clone()).collect::<Vec<_>>().join(", "),
+        sweep_text: text,
+        started_unix,
+        finished_unix: now,
+        wall_seconds: (now - started_unix).max(0.0),
+    }
+}
+
+fn now_unix() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// Makes `summary.h5` hold the statistics the report shows: when it is missing, unreadable or
+/// differs from [`StoreContents::summary`], it is written again (atomically, by
+/// [`kappa_store::write_summary`], from the same aggregates and results), and
+/// [`StoreContents::summary_note`] says so. One summary, whatever wrote it last: the runner at the
+/// end of a run, or the report after a change of the results or of the analysis.
+pub fn sync_summary(results: &Path, store: &mut StoreContents) -> SummarySync {
+    if store.stored_summary.as_ref().is_some_and(|s| same_summary(s, &store.summary)) {
+        return SummarySync::Agreed;
+    }
+    let started = now_unix();
+    let by_id: BTreeMap<&str, &TaskResult> = store.tasks.iter().filter_map(|t| Some((t.task.id.as_str(), &t.result()?.result))).collect();
+    let inputs: Vec<(AggregateTask, Vec<TaskResult>)> = store
+        .graph
+        .aggregates
+        .iter()
+        .map(|a| {
+            (
+                a.clone(),
+                a.members.iter().filter_map(|m| by_id.get(m.as_str()).map(|r| (*r).clone())).collect(),
+            )
+        })
+        .collect();
+    let path = paths::summary_path(results);
+    let why = match (&store.stored_summary, &store.summary_note) {
+        (None, None) => "it was missing".to_owned(),
+        (_, Some(note)) => note
+            .trim()
+            .trim_end_matches('.')
+            .replace("; the statistics here are of the results present", "")
+            .to_owned(),
+        (Some(_), None) => "its trends or fit statistics differed from these (computed by another version of the analysis)".to_owned(),
+    };
+    match write_summary(&path, &inputs, &summary_provenance(store, started)) {
+        Ok(written) if same_summary(&written, &store.summary) => {
+            store.summary_note = Some(format!(" summary.h5 was rewritten from the results present ({why})."));
+            store.stored_summary = Some(written);
+            SummarySync::Rewritten
+        }
+        Ok(_) => {
+            let message = "the summary written differs from the report's (aggregates in another order)".to_owned();
+            store.summary_note = Some(format!(" summary.h5 was rewritten, but {message}."));
+            SummarySync::Failed(message)
+        }
+        Err(e) => {
+            let message = e.to_string();
+            let before = store.summary_note.clone().unwrap_or_default();
+            store.summary_note = Some(format!("{before} summary.h5 could not be rewritten ({message})."));
+            SummarySync::Failed(message)
+        }
+    }
+}
+
+/// Reads a result store (it must exist; nothing is created or changed in it: [`sync_summary`]
+/// is what writes).
 pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
     if !results.join("kappa-store.json").is_file() {
         return Err(ReportError::NotAStore { path: results.to_owned() });
@@ -238,10 +366,6 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
             }
         }
     }
-    // Points are ordered by omega (then further axes) whatever the sweep files' order.
-    graph
-        .aggregates
-        .sort_by(|a, b| a.omega.total_cmp(&b.omega).then_with(|| format!("{:?}", a.axes).cmp(&format!("{:?}", b.axes))));
     let index: BTreeMap<String, IndexEntry> = read_index(results).map_err(store_err(results))?;
     let tasks = graph
         .tasks
@@ -268,13 +392,14 @@ pub fn read_store(results: &Path) -> Result<StoreContents, ReportError> {
         .filter(|p| index.get(&p.id).is_some_and(|e| e.kind == JobKind::Packing && e.status == JobStatus::Done))
         .count();
     let summary = graph.summarize(&results_by_id);
-    let summary_note = disagreement(results, &summary);
+    let (stored_summary, summary_note) = disagreement(results, &summary);
     Ok(StoreContents {
         sweeps,
         packings: graph.packings.len(),
         packings_done,
         summary,
         summary_note,
+        stored_summary,
         tasks,
         graph,
     })

@@ -88,6 +88,26 @@ pub fn fixed(v: f64, d: usize) -> String {
     }
 }
 
+/// A point as the tables name it: `1.90`, or `1.90, protocol.amplitude = 0.02`.
+pub fn point_label(omega: f64, axes: &BTreeMap<String, f64>) -> String {
+    let mut w = format!("{omega:.2}");
+    for (k, v) in axes {
+        let _ = write!(w, ", {k} = {v}");
+    }
+    w
+}
+
+/// Point labels as a list in words: `1.90, 2.50 and 3.20` (`; ` between labels that hold
+/// commas of their own).
+pub fn join_labels(labels: &[String]) -> String {
+    let sep = if labels.iter().any(|l| l.contains(',')) { "; " } else { ", " };
+    match labels {
+        [] => String::new(),
+        [one] => one.clone(),
+        [init @ .., last] => format!("{} and {last}", init.join(sep)),
+    }
+}
+
 fn flags_text(flags: &BTreeMap<String, usize>) -> String {
     if flags.is_empty() {
         "none".into()
@@ -138,10 +158,10 @@ pub fn points_table(store: &StoreContents) -> Table {
         "done",
         "κ exact",
         "γ₀ exact",
-        "χ²/dof exact",
+        "χ²/dof exact (per-period errors)",
         "κ closed",
         "γ₀ closed",
-        "χ²/dof closed",
+        "χ²/dof closed (per-period errors)",
         "|2ω|/|ω|",
         "azim./rad.",
         "flags",
@@ -207,7 +227,17 @@ pub fn trends_table(store: &StoreContents) -> Table {
 
 /// Per task: seed, omega, state, fitted values, flags.
 pub fn tasks_table(store: &StoreContents) -> Table {
-    let mut t = Table::new(&["seed", "ω", "state", "κ exact", "γ₀ exact", "χ²/dof exact", "κ closed", "γ₀ closed", "flags"]);
+    let mut t = Table::new(&[
+        "seed",
+        "ω",
+        "state",
+        "κ exact",
+        "γ₀ exact",
+        "χ²/dof exact (per-period errors)",
+        "κ closed",
+        "γ₀ closed",
+        "flags",
+    ]);
     for e in &store.tasks {
         let state = match &e.state {
             TaskState::Done(_) => "done".to_owned(),

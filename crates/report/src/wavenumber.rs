@@ -31,7 +31,7 @@ use rayon::prelude::*;
 use crate::figure::{Colour, Figure, Marker, Panel, Series, csv_field, num};
 use crate::measured::PAPER;
 use crate::store::StoreContents;
-use crate::tables::{Table, fixed};
+use crate::tables::{Table, fixed, point_label};
 
 /// Where a refit's band errors come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,7 +93,8 @@ impl MeanStd {
         Self { count: n, mean, std }
     }
 
-    fn text(&self, d: usize) -> String {
+    /// `mean ± std` with `d` decimals, the mean alone without a spread, `–` for none.
+    pub fn text(&self, d: usize) -> String {
         if self.count == 0 {
             "–".into()
         } else if self.std.is_finite() {
@@ -265,14 +266,6 @@ fn weights_text(w: Weights) -> String {
         Weights::Ensemble { configs } => format!("ensemble ({configs})"),
         Weights::Task => "task".into(),
     }
-}
-
-fn point_label(omega: f64, axes: &BTreeMap<String, f64>) -> String {
-    let mut w = format!("{omega:.2}");
-    for (k, v) in axes {
-        let _ = write!(w, ", {k} = {v}");
-    }
-    w
 }
 
 /// The per-point table.
