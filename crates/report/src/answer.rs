@@ -171,7 +171,10 @@ pub fn verdict(points: &[PointWavenumber], model: &str) -> String {
         }
     }
     if !unjudged.is_empty() {
-        parts.push(format!("not judged at ω = {} (fewer than two converged fits: no spread to judge by)", omegas(&unjudged)));
+        parts.push(format!(
+            "not judged at ω = {} (fewer than two converged fits: no spread to judge by)",
+            omegas(&unjudged)
+        ));
     }
     out.push_str(&match parts.as_slice() {
         [one] => one.clone(),
@@ -200,15 +203,19 @@ pub fn verdict(points: &[PointWavenumber], model: &str) -> String {
         );
     }
     let ratio = |j: &&Judged| j.kappa2.sqrt() / j.omega;
+    // Where kappa^2 < 0 the wave is longer than the elastic one at the measured c_d.
+    let longer = extreme(&neg, |j| j.q_over_omega, false).map(|m| {
+        format!(
+            "up to {:.0}% longer than the elastic one at the measured c_d where κ² < 0 (a medium stiffer than its c_d says)",
+            100.0 * (1.0 / m.q_over_omega - 1.0)
+        )
+    });
     let conclusion = if judged_count == 0 {
         "with one configuration per frequency the run cannot tell screening from the scatter of the disorder".to_owned()
     } else if pos.is_empty() {
-        match extreme(&neg, |j| j.q_over_omega, false) {
+        match &longer {
             None => "the profiles are a damped elastic wave at the measured c_d, without screening".to_owned(),
-            Some(m) => format!(
-                "the profiles are a damped wave without screening, up to {:.0}% longer than the elastic one at the measured c_d where κ² < 0 (a medium stiffer than its c_d says)",
-                100.0 * (1.0 / m.q_over_omega - 1.0)
-            ),
+            Some(l) => format!("the profiles are a damped wave without screening, {l}"),
         }
     } else if pos.len() == judged_count {
         let lo = pos.iter().map(ratio).fold(f64::INFINITY, f64::min);
@@ -217,8 +224,12 @@ pub fn verdict(points: &[PointWavenumber], model: &str) -> String {
     } else {
         let hi = pos.iter().map(ratio).fold(f64::NEG_INFINITY, f64::max);
         format!(
-            "screening is significant only at ω = {} (κ/ω up to {hi:.2}); at the other frequencies the profiles are a damped elastic wave",
-            omegas(&pos)
+            "screening is significant only at ω = {} (κ/ω up to {hi:.2}); at the other frequencies the profiles are a damped {}",
+            omegas(&pos),
+            match &longer {
+                None => "elastic wave".to_owned(),
+                Some(l) => format!("wave without screening, {l}"),
+            }
         )
     };
     out.push_str(&conclusion);
@@ -315,6 +326,11 @@ mod tests {
         assert!(v.contains("positive at ω = 1.00 (up to κ²/σ = 6.0"), "{v}");
         assert!(v.contains("negative at ω = 6.34 (down to κ²/σ = -7.5 at ω = 6.34)"), "{v}");
         assert!(v.contains("screening is significant only at ω = 1.00"), "{v}");
+        // q / omega = sqrt(6.34^2 - 3) / 6.34 = 0.962 at the negative point: 4% longer.
+        assert!(
+            v.contains("at the other frequencies the profiles are a damped wave without screening, up to 4% longer"),
+            "{v}"
+        );
     }
 
     #[test]
@@ -329,7 +345,10 @@ mod tests {
     #[test]
     fn one_configuration_per_frequency_gives_no_verdict_on_screening() {
         let v = verdict(&[point(1.9, 3.0, f64::NAN, 1)], "exact");
-        assert!(v.contains("not judged at ω = 1.90 (fewer than two converged fits: no spread to judge by)"), "{v}");
+        assert!(
+            v.contains("not judged at ω = 1.90 (fewer than two converged fits: no spread to judge by)"),
+            "{v}"
+        );
         assert!(v.contains("cannot tell screening from the scatter"), "{v}");
     }
 

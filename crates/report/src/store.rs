@@ -296,7 +296,7 @@ pub fn sync_summary(results: &Path, store: &mut StoreContents) -> SummarySync {
             .trim_end_matches('.')
             .replace("; the statistics here are of the results present", "")
             .to_owned(),
-        (Some(_), None) => "its trends or fit statistics differed from these (computed by another version of the analysis)".to_owned(),
+        (Some(_), None) => "it held other trends or fit statistics, from another version of the analysis or of the store's format".to_owned(),
     };
     match write_summary(&path, &inputs, &summary_provenance(store, started)) {
         Ok(written) if same_summary(&written, &store.summary) => {
