@@ -7,6 +7,7 @@
 //! configurations (the disorder the theory averages over), never the per-period errors of one
 //! configuration. The table sets the run beside the paper's three fits.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use crate::measured::PAPER;
@@ -131,18 +132,54 @@ fn paper_sentence() -> String {
 /// frequency, what `q / omega` is, what that makes of the profiles, and the paper's claim
 /// beside it. Every number is computed from `points`.
 pub fn verdict(points: &[PointWavenumber], model: &str) -> String {
-    let judged: Vec<Judged> = points.iter().filter(|p| p.model == model && p.axes.is_empty()).map(judge).collect();
-    if judged.is_empty() {
+    let mine: Vec<&PointWavenumber> = points.iter().filter(|p| p.model == model).collect();
+    // One series per set of further-axis values, the plain omega series first.
+    let mut series: Vec<&BTreeMap<String, f64>> = Vec::new();
+    for p in &mine {
+        if !series.contains(&&p.axes) {
+            series.push(&p.axes);
+        }
+    }
+    series.sort_by_key(|a| !a.is_empty());
+    let all: Vec<Judged> = mine.iter().map(|p| judge(p)).collect();
+    if all.is_empty() {
         return format!("No frequency has a {model}-model fit yet: no verdict. {}", paper_sentence());
     }
+    let mut out = format!(
+        "From each configuration's profile refitted with a free wavenumber ({model} model, {} per ω; σ is the standard error of the mean over configurations, and |κ²|/σ ≥ {SIGNIFICANT} counts as significant)",
+        configs_text(&all)
+    );
+    match series.as_slice() {
+        [axes] if axes.is_empty() => {
+            let _ = write!(out, ", {}", series_verdict(&all));
+        }
+        _ => {
+            out.push_str(": ");
+            for axes in &series {
+                let judged: Vec<Judged> = mine.iter().filter(|p| &&p.axes == axes).map(|p| judge(p)).collect();
+                let label = if axes.is_empty() {
+                    "without further axes".to_owned()
+                } else {
+                    axes.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
+                };
+                let _ = write!(out, "at {label}, {} ", series_verdict(&judged));
+            }
+            out.pop();
+        }
+    }
+    out.push(' ');
+    out.push_str(&paper_sentence());
+    out
+}
+
+/// The verdict on one series of points (`kappa^2 = ... is ...; q/omega = ...: what the profiles
+/// are.`).
+fn series_verdict(judged: &[Judged]) -> String {
     let of = |c: Class| judged.iter().filter(|j| j.class == c).collect::<Vec<_>>();
     let (zero, pos, neg, unjudged) = (of(Class::Zero), of(Class::Positive), of(Class::Negative), of(Class::Unjudged));
     let abs_z = |j: &Judged| j.z.abs();
     let z = |j: &Judged| j.z;
-    let mut out = format!(
-        "From each configuration's profile refitted with a free wavenumber ({model} model, {} per ω; σ is the standard error of the mean over configurations, and |κ²|/σ ≥ {SIGNIFICANT} counts as significant), κ² = q² − ω² is ",
-        configs_text(&judged)
-    );
+    let mut out = String::from("κ² = q² − ω² is ");
     let judged_count = judged.len() - unjudged.len();
     let mut parts = Vec::new();
     if judged_count > 0 && zero.len() == judged_count {
@@ -233,8 +270,7 @@ pub fn verdict(points: &[PointWavenumber], model: &str) -> String {
         )
     };
     out.push_str(&conclusion);
-    out.push_str(". ");
-    out.push_str(&paper_sentence());
+    out.push('.');
     out
 }
 
@@ -272,8 +308,6 @@ pub fn paper_table(store: &StoreContents, points: &[PointWavenumber], model: &st
 
 #[cfg(test)]
 mod tests {
-    use std::collections::BTreeMap;
-
     use super::*;
     use crate::wavenumber::{MeanStd, Weights};
 
@@ -343,6 +377,25 @@ mod tests {
     }
 
     #[test]
+    fn a_store_with_further_axes_gets_a_verdict_per_series() {
+        let at = |amp: f64, p: PointWavenumber| PointWavenumber {
+            axes: BTreeMap::from([("protocol.amplitude".to_owned(), amp)]),
+            ..p
+        };
+        let v = verdict(
+            &[
+                at(0.2, point(1.9, 0.1, 0.9, 9)),
+                at(0.45, point(1.9, 4.0, 0.9, 9)),
+                at(0.2, point(4.44, 0.2, 0.9, 9)),
+            ],
+            "exact",
+        );
+        assert!(v.contains("at protocol.amplitude = 0.2, κ² = q² − ω² is compatible with 0 at every ω"), "{v}");
+        assert!(v.contains("at protocol.amplitude = 0.45, κ² = q² − ω² is positive at ω = 1.90"), "{v}");
+        assert!(!v.contains("no verdict"), "{v}");
+    }
+
+    #[test]
     fn one_configuration_per_frequency_gives_no_verdict_on_screening() {
         let v = verdict(&[point(1.9, 3.0, f64::NAN, 1)], "exact");
         assert!(
@@ -353,12 +406,10 @@ mod tests {
     }
 
     #[test]
-    fn points_of_another_model_or_with_further_axes_are_not_the_verdicts() {
+    fn points_of_another_model_are_not_the_verdicts() {
         let mut other = point(1.9, 4.0, 0.9, 9);
         other.model = "closed".into();
-        let mut axis = point(1.9, 4.0, 0.9, 9);
-        axis.axes.insert("protocol.amplitude".into(), 0.02);
-        let v = verdict(&[other, axis, point(4.44, 0.0, 0.9, 9)], "exact");
+        let v = verdict(&[other, point(4.44, 0.0, 0.9, 9)], "exact");
         assert!(v.contains("compatible with 0 at every ω") && v.contains("over 1 frequency"), "{v}");
     }
 }
