@@ -155,14 +155,16 @@ pub fn verdict(points: &[PointWavenumber], model: &str) -> String {
         }
         _ => {
             out.push_str(": ");
-            for axes in &series {
+            for (i, axes) in series.iter().enumerate() {
                 let judged: Vec<Judged> = mine.iter().filter(|p| &&p.axes == axes).map(|p| judge(p)).collect();
                 let label = if axes.is_empty() {
                     "without further axes".to_owned()
                 } else {
                     axes.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
                 };
-                let _ = write!(out, "at {label}, {} ", series_verdict(&judged));
+                // The first clause follows the colon; the others open sentences.
+                let at = if i == 0 { "at" } else { "At" };
+                let _ = write!(out, "{at} {label}, {} ", series_verdict(&judged));
             }
             out.pop();
         }
@@ -391,7 +393,7 @@ mod tests {
             "exact",
         );
         assert!(v.contains("at protocol.amplitude = 0.2, κ² = q² − ω² is compatible with 0 at every ω"), "{v}");
-        assert!(v.contains("at protocol.amplitude = 0.45, κ² = q² − ω² is positive at ω = 1.90"), "{v}");
+        assert!(v.contains(". At protocol.amplitude = 0.45, κ² = q² − ω² is positive at ω = 1.90"), "{v}");
         assert!(!v.contains("no verdict"), "{v}");
     }
 
