@@ -14,6 +14,7 @@ mod bench;
 mod demo;
 mod drive;
 mod exit;
+mod findings;
 mod fit;
 mod force_field;
 mod interop;
@@ -64,6 +65,7 @@ enum Command {
     Task(sweep::TaskArgs),
     Report(sweep::ReportArgs),
     Reconcile(reconcile::ReconcileArgs),
+    Findings(findings::FindingsArgs),
     Slurm(slurm::SlurmArgs),
     Clean(sweep::CleanArgs),
     Completions(shell::CompletionsArgs),
@@ -105,6 +107,7 @@ pub fn main() -> ExitCode {
         Command::Task(args) => sweep::task(&args),
         Command::Report(args) => sweep::report(&args),
         Command::Reconcile(args) => reconcile::run(&args),
+        Command::Findings(args) => findings::run(&args),
         Command::Slurm(args) => slurm::run(&args),
         Command::Clean(args) => sweep::clean(&args),
         Command::Completions(args) => shell::completions(&args),
