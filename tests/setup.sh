@@ -35,10 +35,10 @@ if [ ${#need_deb[@]} -gt 0 ]; then
 fi
 
 # Python packages the tests read results with (h5py, mcap), and those of the `kappa` Python
-# package (crates/python): maturin builds it, pandas and xarray hold what it reads, matplotlib
+# package (crates/python): maturin builds it, pandas and xarray (with h5netcdf) hold what it reads, matplotlib
 # draws its example, pytest runs its tests. From PyPI.
 py_need=()
-for mod in numpy mcap h5py maturin pandas xarray matplotlib pytest; do python3 -c "import $mod" >/dev/null 2>&1 || py_need+=("$mod"); done
+for mod in numpy mcap h5py h5netcdf maturin pandas xarray matplotlib pytest; do python3 -c "import $mod" >/dev/null 2>&1 || py_need+=("$mod"); done
 if [ ${#py_need[@]} -gt 0 ]; then
   python3 -m pip install -q "${py_need[@]}" || echo "kappa setup: could not pip install ${py_need[*]}; the tests that read results from Python will fail" >&2
 fi
