@@ -321,15 +321,25 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         plan.tasks_done, plan.tasks, plan.particle_steps_to_do, plan.particle_steps
     ));
     out.push_str(&format!(
-        "at the calibrated {:.2e} particle-steps/s per job: about {} of compute\n",
+        "at the calibrated {:.2e} particle-steps/s per job: about {} of compute for the drives\n",
         plan.particle_steps_per_s.unwrap_or(f64::NAN),
         human_time(plan.seconds_to_do.unwrap_or(f64::NAN))
     ));
+    let statics = plan.sweeps.iter().flat_map(|p| &p.tasks).filter(|t| t.label.contains(" static")).count();
+    if statics > 0 {
+        out.push_str(&format!(
+            "{statics} static task(s) are minimizations only, not estimated (seconds to a few minutes each at 10,000 disks)\n"
+        ));
+    }
     output::print(&out)
 }
 
 fn label(t: &kappa_sweep::ProtocolTask) -> String {
-    let mut s = format!("seed {} omega {}", t.seed, t.omega);
+    let mut s = if t.params.experiment.is_dynamic() {
+        format!("seed {} omega {}", t.seed, t.omega)
+    } else {
+        format!("seed {} static", t.seed)
+    };
     for (k, v) in &t.axes {
         s.push_str(&format!(" {k}={v}"));
     }
@@ -352,6 +362,10 @@ fn human_time(s: f64) -> String {
 /// Drive steps of a task times its disks; from its packing's `c_d` and `dt` when prepared,
 /// else from the defaults (`c_d` about 40, `dt` 1e-3 for the paper's material).
 fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa_store::PackingRecord>) -> f64 {
+    // A static task has no drive: only minimizations, which the estimate leaves out.
+    if !t.params.experiment.is_dynamic() {
+        return 0.0;
+    }
     let s = &t.params.system;
     let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
     let (c_d, dt) = match packing {
