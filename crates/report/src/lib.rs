@@ -162,7 +162,10 @@ pub fn write_findings(results_dir: &Path, contact: &[&Path], out: &Path) -> Resu
     let main = map_of(results_dir)?;
     let others = contact
         .iter()
-        .map(|d| Ok((d.display().to_string(), map_of(d)?)))
+        .map(|d| {
+            let store = store::read_store(d)?;
+            Ok((d.display().to_string(), map::RegimeMap::of_all(&store, &wavenumber::compute(&store))))
+        })
         .collect::<Result<Vec<_>, ReportError>>()?;
     let text = findings::findings(&main, &results_dir.display().to_string(), &others);
     kappa_store::write_atomic(out, text.as_bytes()).map_err(|e| ReportError::Write {

@@ -124,6 +124,16 @@ impl RegimeMap {
     /// The map of `store`, with the exact model's wavenumber refits `waves` (`None` when the
     /// store varies none of the map's axes and holds no static task).
     pub fn of(store: &StoreContents, waves: &[TaskWavenumber]) -> Option<Self> {
+        Self::build(store, waves, false)
+    }
+
+    /// The map of every task of `store`, whether or not it varies the map's axes (for a
+    /// store that only adds frequencies to a map's point, such as its contact-loss scan).
+    pub fn of_all(store: &StoreContents, waves: &[TaskWavenumber]) -> Self {
+        Self::build(store, waves, true).unwrap_or_default()
+    }
+
+    fn build(store: &StoreContents, waves: &[TaskWavenumber], all: bool) -> Option<Self> {
         let mut dynamic: BTreeMap<Key, Vec<(&kappa_store::StoredResult, Option<&TaskWavenumber>)>> = BTreeMap::new();
         let mut statics: BTreeMap<(u64, u64), Vec<&kappa_store::StoredResult>> = BTreeMap::new();
         let mut axes_seen = false;
@@ -138,9 +148,10 @@ impl RegimeMap {
                     .push(r);
                 continue;
             }
-            axes_seen |= ["system.phi", "protocol.amplitude", "protocol.blocks"]
-                .iter()
-                .any(|a| t.task.axes.contains_key(*a));
+            axes_seen |= all
+                || ["system.phi", "protocol.amplitude", "protocol.blocks"]
+                    .iter()
+                    .any(|a| t.task.axes.contains_key(*a));
             let key = (
                 phi.to_bits(),
                 number(&params, "/protocol/amplitude").to_bits(),
@@ -422,5 +433,49 @@ impl RegimeMap {
             caption: "(a) κ² of the static screened fit (both amplitudes free) against the inflation Δ, one colour per packing fraction: mean over configurations, error bars the standard error of the mean; κ² > 0 is screening, < 0 anti-screening. (b) Fraction of the non-rattlers whose non-affine move exceeded a tenth of the small radius.".into(),
             panels: vec![a, b],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ensemble_mean_sem_and_significance_of_a_hand_computed_set() {
+        let e = Ensemble::of([1.0, 2.0, 3.0, f64::NAN]);
+        assert_eq!((e.n, e.mean, e.std), (3, 2.0, 1.0));
+        assert!((e.sem() - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+        assert!((e.significance(1.0) - 3f64.sqrt()).abs() < 1e-12);
+        assert!(Ensemble::of([4.0]).std.is_nan());
+    }
+
+    #[test]
+    fn the_contact_onset_is_the_lowest_frequency_any_configuration_lost_contact() {
+        let cell = |omega: f64, lost: usize| DynamicCell {
+            phi: 0.88,
+            amplitude: 0.2,
+            blocks: 10,
+            omega,
+            done: 3,
+            q_over_omega: Ensemble::of([]),
+            kappa2: Ensemble::of([]),
+            damping: Ensemble::of([]),
+            rearranged: 0,
+            contact_lost: lost,
+            last_block_max: Ensemble::of([]),
+        };
+        let map = RegimeMap {
+            dynamic: vec![cell(1.9, 0), cell(8.0, 1), cell(9.5, 3), cell(12.7, 3)],
+            statics: vec![],
+        };
+        let onsets = map.contact_onsets();
+        assert_eq!(onsets.len(), 1);
+        assert_eq!(onsets[0].3, vec![1.9, 8.0, 9.5, 12.7]);
+        assert_eq!(onsets[0].4, Some(8.0));
+        let none = RegimeMap {
+            dynamic: vec![cell(1.9, 0)],
+            statics: vec![],
+        };
+        assert_eq!(none.contact_onsets()[0].4, None);
     }
 }
