@@ -10,7 +10,7 @@ pub struct ForceFieldArgs {
     /// Normal stiffness K_n [force/length^2] (LAMMPS gran/hertz/history Kn).
     #[arg(long, default_value_t = 2e4, value_name = "KN")]
     pub kn: f64,
-    /// Normal damping gamma_n [1/(time length^(1/2))] (LAMMPS gamma_n).
+    /// Normal damping gamma_n [1/(time length)] (LAMMPS gamma_n).
     #[arg(long, default_value_t = 500.0, value_name = "GAMMA")]
     pub gamma_n: f64,
     /// Viscous drag nu [mass/time] on every disk (LAMMPS fix viscous); 0 for none.

@@ -83,7 +83,7 @@ pub fn write_export(dir: &Path, data: &crate::DataFile, deck: &DeckParams) -> Re
 pub struct DeckParams {
     /// Normal stiffness K_n \[force/length^2\] (kappa's default 2e4; `gran/hertz/history` Kn).
     pub kn: f64,
-    /// Normal damping gamma_n \[1/(time length^(1/2))\] (kappa's default 500; LAMMPS gamma_n).
+    /// Normal damping gamma_n \[1/(time length)\] (kappa's default 500; LAMMPS gamma_n).
     pub gamma_n: f64,
     /// Clamp each contact's normal force at zero when damping would make it attractive
     /// (LAMMPS `limit_damping` on the pair style and both wall fixes; kappa's default false,

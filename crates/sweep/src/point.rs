@@ -55,6 +55,11 @@ fn finite_in(path: &str, v: f64, lo: f64, hi: f64, what: &str, out: &mut Vec<Pro
     }
 }
 
+/// The unit of a sweep-file key, from the store's one table of units.
+fn unit(key: &str) -> &'static str {
+    kappa_store::units::units_of(key).unwrap_or("?")
+}
+
 /// Checks the values of one fully resolved point (the file's values with axis overrides).
 pub fn check_point(p: &PointParams) -> Vec<Problem> {
     let mut out = Vec::new();
@@ -62,8 +67,22 @@ pub fn check_point(p: &PointParams) -> Vec<Problem> {
     if !(10..=50_000_000).contains(&s.n) {
         out.push(problem("system.n", format!("{} disks", s.n), "between 10 and 50,000,000 disks"));
     }
-    finite_in("system.radius_small", s.radius_small, 0.0, 1e6, "a radius [length]", &mut out);
-    finite_in("system.radius_large", s.radius_large, 0.0, 1e6, "a radius [length]", &mut out);
+    finite_in(
+        "system.radius_small",
+        s.radius_small,
+        0.0,
+        1e6,
+        &format!("a radius [{}]", unit("system.radius_small")),
+        &mut out,
+    );
+    finite_in(
+        "system.radius_large",
+        s.radius_large,
+        0.0,
+        1e6,
+        &format!("a radius [{}]", unit("system.radius_large")),
+        &mut out,
+    );
     if s.radius_small > s.radius_large {
         out.push(problem(
             "system.radius_small",
@@ -71,14 +90,29 @@ pub fn check_point(p: &PointParams) -> Vec<Problem> {
             "radius_small <= radius_large",
         ));
     }
-    finite_in("system.r0", s.r0, 0.0, 1e9, "the initial inner radius [length]", &mut out);
+    finite_in(
+        "system.r0",
+        s.r0,
+        0.0,
+        1e9,
+        &format!("the initial inner radius [{}]", unit("system.r0")),
+        &mut out,
+    );
     finite_in("system.mass", s.mass, 0.0, 1e12, "a mass", &mut out);
-    finite_in("system.kn", s.kn, 0.0, 1e15, "a stiffness [force/length^2]", &mut out);
+    finite_in("system.kn", s.kn, 0.0, 1e15, &format!("a stiffness [{}]", unit("system.kn")), &mut out);
     if !(s.gamma_n.is_finite() && s.gamma_n >= 0.0) {
-        out.push(problem("system.gamma_n", format!("{}", s.gamma_n), "a damping rate >= 0 [1/time]"));
+        out.push(problem(
+            "system.gamma_n",
+            format!("{}", s.gamma_n),
+            format!("a damping coefficient >= 0 [{}]", unit("system.gamma_n")),
+        ));
     }
     if !(s.nu.is_finite() && s.nu >= 0.0) {
-        out.push(problem("system.nu", format!("{}", s.nu), "a viscous coefficient >= 0 [mass/time]"));
+        out.push(problem(
+            "system.nu",
+            format!("{}", s.nu),
+            format!("a viscous coefficient >= 0 [{}]", unit("system.nu")),
+        ));
     }
     if let Some(dt) = s.dt {
         finite_in("system.dt", dt, 0.0, 1.0, "a time step [time]; leave it out for the default", &mut out);

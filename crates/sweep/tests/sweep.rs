@@ -356,3 +356,15 @@ fn a_moduli_box_unstable_near_jamming_is_replaced_by_the_next_draw() {
     assert!(u.mu > 0.0 && u.bulk > u.mu, "mu {} K {}", u.mu, u.bulk);
     assert!(u.c_d.is_finite() && u.c_d > 0.0);
 }
+
+/// A refused value's help gives its unit from the store's one table of units (gamma_n was
+/// written three ways before there was one).
+#[test]
+fn a_refused_values_unit_is_the_unit_tables() {
+    let text = BASE.replace("phi = 0.88", "phi = 0.88\ngamma_n = -1.0\nkn = -2.0");
+    let e = parse(Path::new("t.toml"), &text).unwrap_err().to_string();
+    for key in ["system.gamma_n", "system.kn"] {
+        let unit = kappa_store::units::units_of(key).unwrap();
+        assert!(e.contains(&format!("[{unit}]")), "{key}: [{unit}] not in {e}");
+    }
+}
