@@ -245,6 +245,20 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
                 "this pipeline detects screening, but not where the static papers put it."
             }
         );
+        if map.static_by_seed.len() > 1 {
+            let _ = writeln!(
+                out,
+                "\nBy configuration (the fits' own κ²/σ over every φ and Δ; the packings of one seed at different φ are compressed from the same random placement): {}.",
+                map.static_by_seed
+                    .iter()
+                    .map(|s| format!(
+                        "seed {}: mean {:.1}, {} of {} fits at ≤ −3σ and {} at ≥ +3σ",
+                        s.seed, s.significance.mean, s.below, s.significance.n, s.above
+                    ))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
+        }
         let _ = writeln!(
             out,
             "The moved fraction counts non-affine moves beyond a tenth of the small radius; an elastic response's non-affine part also grows in proportion to Δ, so at large Δ it is an upper bound on rearrangement."
@@ -352,6 +366,7 @@ mod tests {
                 fit_significance: Ensemble { n: 6, mean: 3.0, std: 1.0 },
                 moved_fraction: Ensemble { n: 6, mean: 0.1, std: 0.01 },
             }],
+            static_by_seed: vec![],
         };
         let text = findings(&map, "results/x", &[]);
         assert!(text.contains("**κ² > 0 at ≥ 3σ at 1 points:**"), "{text}");

@@ -112,6 +112,23 @@ pub struct RegimeMap {
     pub dynamic: Vec<DynamicCell>,
     /// Static points, ordered by (phi, inflate).
     pub statics: Vec<StaticCell>,
+    /// Per configuration seed, the significance `kappa2 / kappa2_err` of its static fits over
+    /// every (phi, Delta): whether a configuration's sign of `kappa^2` is its own (the seeds of
+    /// different phi are compressed from the same random placement).
+    pub static_by_seed: Vec<SeedStatics>,
+}
+
+/// One configuration seed's static fits over every (phi, Delta).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedStatics {
+    /// The seed.
+    pub seed: u64,
+    /// The fits' own significances `kappa2 / kappa2_err`.
+    pub significance: Ensemble,
+    /// Fits at or below -3 of their errors.
+    pub below: usize,
+    /// Fits at or above +3 of their errors.
+    pub above: usize,
 }
 
 fn number(v: &serde_json::Value, pointer: &str) -> f64 {
@@ -204,6 +221,20 @@ impl RegimeMap {
                     .expect("finite axes")
             });
         }
+        let mut by_seed: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+        for r in statics.values().flatten() {
+            let s = r.result.statics.as_ref().expect("static");
+            by_seed.entry(r.seed).or_default().push(s.fit.kappa2 / s.fit.kappa2_err);
+        }
+        map.static_by_seed = by_seed
+            .into_iter()
+            .map(|(seed, v)| SeedStatics {
+                seed,
+                below: v.iter().filter(|s| **s <= -3.0).count(),
+                above: v.iter().filter(|s| **s >= 3.0).count(),
+                significance: Ensemble::of(v),
+            })
+            .collect();
         for ((phi, inflate), members) in statics {
             let s: Vec<_> = members.iter().filter_map(|r| r.result.statics.as_ref()).collect();
             map.statics.push(StaticCell {
@@ -466,7 +497,7 @@ mod tests {
         };
         let map = RegimeMap {
             dynamic: vec![cell(1.9, 0), cell(8.0, 1), cell(9.5, 3), cell(12.7, 3)],
-            statics: vec![],
+            ..RegimeMap::default()
         };
         let onsets = map.contact_onsets();
         assert_eq!(onsets.len(), 1);
@@ -474,7 +505,7 @@ mod tests {
         assert_eq!(onsets[0].4, Some(8.0));
         let none = RegimeMap {
             dynamic: vec![cell(1.9, 0)],
-            statics: vec![],
+            ..RegimeMap::default()
         };
         assert_eq!(none.contact_onsets()[0].4, None);
     }
