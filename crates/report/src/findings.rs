@@ -248,7 +248,7 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
         if map.static_by_seed.len() > 1 {
             let _ = writeln!(
                 out,
-                "\nBy configuration (the fits' own κ²/σ over every φ and Δ; the packings of one seed at different φ are compressed from the same random placement): {}.",
+                "\nBy configuration (the fits' own κ²/σ over every φ and Δ; the packings of one seed at different φ are drawn from the same random-number stream): {}.",
                 map.static_by_seed
                     .iter()
                     .map(|s| format!(

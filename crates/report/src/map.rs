@@ -114,7 +114,7 @@ pub struct RegimeMap {
     pub statics: Vec<StaticCell>,
     /// Per configuration seed, the significance `kappa2 / kappa2_err` of its static fits over
     /// every (phi, Delta): whether a configuration's sign of `kappa^2` is its own (the seeds of
-    /// different phi are compressed from the same random placement).
+    /// different phi are drawn from the same random-number stream).
     pub static_by_seed: Vec<SeedStatics>,
 }
 
