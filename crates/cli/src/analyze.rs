@@ -9,9 +9,11 @@ use std::f64::consts::PI;
 use std::path::PathBuf;
 
 use clap::Args;
-use kappa_analysis::{BandFit, BandSpec, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder};
+use kappa_analysis::{BandSpec, IdMap, LockInParams, MeasuredProfiles, ProfileBuilder};
 use kappa_lammps::{DumpReader, Frame};
-use serde::Serialize;
+use kappa_protocol::records::BandSeries;
+use serde::ser::SerializeStruct;
+use serde::{Serialize, Serializer};
 
 use crate::exit::{Fail, Failure, failure};
 use crate::fit::{FitFlags, FitJson};
@@ -69,30 +71,24 @@ pub struct AnalyzeArgs {
     json: bool,
 }
 
-#[derive(Serialize)]
-struct Component {
-    c: Vec<f64>,
-    f: Vec<f64>,
-    g: Vec<f64>,
-    c_err: Vec<f64>,
-    f_err: Vec<f64>,
-    g_err: Vec<f64>,
-    rms_residual: Vec<f64>,
-}
-
-impl Component {
-    fn of(fits: &[BandFit]) -> Self {
-        let col = |get: fn(&BandFit) -> f64| fits.iter().map(get).collect();
-        Self {
-            c: col(|b| b.c),
-            f: col(|b| b.f),
-            g: col(|b| b.g),
-            c_err: col(|b| b.c_err),
-            f_err: col(|b| b.f_err),
-            g_err: col(|b| b.g_err),
-            rms_residual: col(|b| b.rms_residual),
-        }
+/// A band series as `kappa analyze` prints it: the protocol's `BandSeries` (one conversion from
+/// the lock-in fits, shared with the task records) without its per-period errors, which a dump's
+/// analysis has never printed.
+fn residual_columns<S: Serializer>(b: &BandSeries, s: S) -> Result<S::Ok, S::Error> {
+    let columns = [
+        ("c", &b.c),
+        ("f", &b.f),
+        ("g", &b.g),
+        ("c_err", &b.c_err),
+        ("f_err", &b.f_err),
+        ("g_err", &b.g_err),
+        ("rms_residual", &b.rms_residual),
+    ];
+    let mut st = s.serialize_struct("Component", columns.len())?;
+    for (name, column) in columns {
+        st.serialize_field(name, column)?;
     }
+    st.end()
 }
 
 #[derive(Serialize)]
@@ -118,10 +114,14 @@ struct AnalyzeOutput {
     g: Vec<f64>,
     f_err: Vec<f64>,
     g_err: Vec<f64>,
-    radial: Component,
-    radial_2w: Component,
-    azimuthal: Component,
-    azimuthal_2w: Component,
+    #[serde(serialize_with = "residual_columns")]
+    radial: BandSeries,
+    #[serde(serialize_with = "residual_columns")]
+    radial_2w: BandSeries,
+    #[serde(serialize_with = "residual_columns")]
+    azimuthal: BandSeries,
+    #[serde(serialize_with = "residual_columns")]
+    azimuthal_2w: BandSeries,
     fit: Option<FitJson>,
     fit_error: Option<String>,
 }
@@ -346,10 +346,10 @@ fn render(
         g: m.radial.iter().map(|b| b.g).collect(),
         f_err: m.radial.iter().map(|b| b.f_err).collect(),
         g_err: m.radial.iter().map(|b| b.g_err).collect(),
-        radial: Component::of(&m.radial),
-        radial_2w: Component::of(&m.radial_2w),
-        azimuthal: Component::of(&m.azimuthal),
-        azimuthal_2w: Component::of(&m.azimuthal_2w),
+        radial: BandSeries::from_fits(&m.radial),
+        radial_2w: BandSeries::from_fits(&m.radial_2w),
+        azimuthal: BandSeries::from_fits(&m.azimuthal),
+        azimuthal_2w: BandSeries::from_fits(&m.azimuthal_2w),
         fit,
         fit_error,
     }

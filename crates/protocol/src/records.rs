@@ -90,7 +90,9 @@ pub struct BandSeries {
 }
 
 impl BandSeries {
-    fn from_fits(fits: &[kappa_analysis::BandFit]) -> Self {
+    /// Per band, the columns of the analysis crate's lock-in fits (a missing per-period error
+    /// becomes NaN).
+    pub fn from_fits(fits: &[kappa_analysis::BandFit]) -> Self {
         let col = |f: fn(&kappa_analysis::BandFit) -> f64| fits.iter().map(f).collect();
         Self {
             c: col(|b| b.c),
