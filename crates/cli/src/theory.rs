@@ -61,16 +61,13 @@ pub struct TheoryArgs {
     format: Format,
 }
 
+/// The JSON output: the model, its parameters (the analysis crate's `ModelParams`, flattened so
+/// that its fields stand at the top level as before) and the profile.
 #[derive(Serialize)]
 struct TheoryOutput<'a> {
     model: &'static str,
-    omega: f64,
-    kappa: f64,
-    gamma0: f64,
-    eps: f64,
-    chi_in: f64,
-    delta1: f64,
-    delta2: f64,
+    #[serde(flatten)]
+    params: &'a ModelParams,
     chi: &'a [f64],
     f: &'a [f64],
     g: &'a [f64],
@@ -128,13 +125,7 @@ pub fn run(a: &TheoryArgs) -> anyhow::Result<()> {
     match a.format {
         Format::Json => output::print_json(&TheoryOutput {
             model: kind.name(),
-            omega: a.omega,
-            kappa,
-            gamma0,
-            eps: a.eps,
-            chi_in: a.chi_in,
-            delta1: a.delta1,
-            delta2: a.delta2,
+            params: &params,
             chi: &p.chi,
             f: &p.f,
             g: &p.g,
