@@ -1,13 +1,13 @@
 //! `kappa demo`: the main job until the sweep engine exists. A packing, its contact statistics,
 //! a short drive of the inner wall, and a summary.
 
-use std::f64::consts::PI;
 use std::time::Instant;
 
 use anyhow::Context as _;
 use clap::Args;
 use kappa_sim::{OscillatingDrive, PackingParams, SimParams, Simulation, WallLoad, contact_time, prepare_packing};
 
+use crate::drive_args::DriveArgs;
 use crate::exit::{Fail, Failure, failure};
 use crate::{drive, output, progress};
 
@@ -31,15 +31,8 @@ pub struct DemoArgs {
     /// Drive steps.
     #[arg(long, default_value_t = 10_000, value_name = "S")]
     steps: u64,
-    /// Drive amplitude delta [length].
-    #[arg(long, default_value_t = 0.05, value_name = "D")]
-    delta: f64,
-    /// Physical angular frequency Omega [1/time] (default 2 pi: period 1).
-    #[arg(long, default_value_t = 2.0 * PI, value_name = "W")]
-    omega_phys: f64,
-    /// Time step [time] (default: 1/50 of the packing's Hertz contact time).
-    #[arg(long, value_name = "DT")]
-    dt: Option<f64>,
+    #[command(flatten)]
+    drive: DriveArgs,
     /// Rayon threads of the force pass (results are bitwise the same for any count).
     #[arg(long, default_value_t = 1, value_name = "T")]
     threads: usize,
@@ -123,20 +116,20 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
     state.zero_velocities();
     let mut sim = Simulation::new(state, SimParams::default()).context("the packing is not a valid simulation")?;
     let ct = contact_time(&sim);
-    let dt = a.dt.unwrap_or(ct.dt_default);
+    let dt = a.drive.dt.unwrap_or(ct.dt_default);
     sim.set_dt(dt).fail(Failure::Usage, format!("--dt {dt} cannot be used on this packing"))?;
     let r0 = sim.state().r_in;
-    let drive_def = OscillatingDrive::from_angular_frequency(r0, a.delta, a.omega_phys, dt, sim.state().step)
+    let drive_def = OscillatingDrive::from_angular_frequency(r0, a.drive.delta, a.drive.omega_phys, dt, sim.state().step)
         .fail(Failure::Usage, "invalid drive (--delta, --omega-phys)")?;
-    let period = 2.0 * PI / a.omega_phys;
+    let period = a.drive.period();
     out.push_str(&format!(
         "time step: dt = {dt:.4e} (Hertz contact time {:.4e} at mean overlap {:.3e}; stability limit {:.4e})\n\
          drive: r_in(t) = {r0} - {} sin({:.6} t), {} steps = {:.3} periods\n",
         ct.t_contact,
         ct.mean_overlap,
         ct.dt_limit,
-        a.delta,
-        a.omega_phys,
+        a.drive.delta,
+        a.drive.omega_phys,
         a.steps,
         a.steps as f64 * dt / period
     ));

@@ -1,7 +1,6 @@
 //! `kappa lammps export|forces|run`: a packing and a deck for LAMMPS, and kappa's forces and
 //! drives of any LAMMPS data file, printed as LAMMPS would dump them.
 
-use std::f64::consts::PI;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
@@ -10,6 +9,7 @@ use kappa_lammps::{DeckRun, write_export};
 use kappa_sim::{OscillatingDrive, PackingParams, PackingReport, Simulation, State, default_time_step, prepare_packing};
 use serde::Serialize;
 
+use crate::drive_args::DriveArgs;
 use crate::exit::{Fail, Failure, failure};
 use crate::force_field::ForceFieldArgs;
 use crate::interop::{self, DeckDrive};
@@ -59,15 +59,8 @@ struct ExportArgs {
     /// Inner wall radius at rest r0 [length].
     #[arg(long, default_value_t = 4.0, value_name = "R0")]
     r_in: f64,
-    /// Drive amplitude delta [length]: r_in(t) = r0 - delta sin(Omega t).
-    #[arg(long, default_value_t = 0.05, value_name = "D")]
-    delta: f64,
-    /// Physical angular frequency Omega of the drive [1/time].
-    #[arg(long, default_value_t = 2.0 * PI, value_name = "W")]
-    omega_phys: f64,
-    /// Time step [time]; default: 1/50 of the Hertz contact time of the packing.
-    #[arg(long, value_name = "DT")]
-    dt: Option<f64>,
+    #[command(flatten)]
+    drive: DriveArgs,
     /// Number of drive steps the deck runs (0: one force evaluation, `run 0`).
     #[arg(long, default_value_t = 1000, value_name = "S")]
     steps: u64,
@@ -231,8 +224,11 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     if a.dump_every == 0 {
         return Err(failure(Failure::Usage, "--dump-every must be at least 1"));
     }
-    if !(a.omega_phys.is_finite() && a.omega_phys > 0.0) {
-        return Err(failure(Failure::Usage, format!("--omega-phys = {}: must be finite and > 0", a.omega_phys)));
+    if !(a.drive.omega_phys.is_finite() && a.drive.omega_phys > 0.0) {
+        return Err(failure(
+            Failure::Usage,
+            format!("--omega-phys = {}: must be finite and > 0", a.drive.omega_phys),
+        ));
     }
     let mut pp = PackingParams::new(n, phi, seed);
     pp.r_in = a.r_in;
@@ -243,9 +239,9 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
     .with_context(|| format!("cannot prepare a packing of N = {} disks at phi = {}", n, phi))?;
     // The deck drives from rest, as the paper's runs start.
     state.zero_velocities();
-    let dt = resolve_dt(&state, &params, a.dt)?;
+    let dt = resolve_dt(&state, &params, a.drive.dt)?;
     let params = kappa_sim::SimParams { dt, ..params };
-    let period = 2.0 * PI / a.omega_phys;
+    let period = a.drive.period();
     let run = if a.steps == 0 {
         DeckRun::ForcesOnly
     } else {
@@ -259,7 +255,7 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         state.r_out,
         DeckDrive {
             r_in0: state.r_in,
-            delta: a.delta,
+            delta: a.drive.delta,
             period,
         },
         run,
@@ -276,8 +272,8 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         r_in: state.r_in,
         r_out: state.r_out,
         dt,
-        delta: a.delta,
-        omega_phys: a.omega_phys,
+        delta: a.drive.delta,
+        omega_phys: a.drive.omega_phys,
         period,
         steps: a.steps,
         dump_every: a.dump_every,

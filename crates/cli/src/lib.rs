@@ -13,6 +13,7 @@ mod analyze;
 mod bench;
 mod demo;
 mod drive;
+mod drive_args;
 mod exit;
 mod findings;
 mod fit;
