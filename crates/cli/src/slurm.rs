@@ -1,16 +1,15 @@
 //! `kappa slurm`: submit a sweep as job arrays, the array-element worker, status, cancel.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use kappa_runner::run::RunEvent;
 use kappa_slurm::{self as slurm, ElementOutcome, JobView, SubmitOptions};
-use kappa_sweep::validate::LoadedSweep;
 
 use crate::exit::{Fail, Failure, failure};
 use crate::output;
-use crate::sweep::{load, results_dir, stored_sweeps};
+use crate::sweep::{load, results_dir, sweeps_at};
 
 /// Exit code of a worker stopped at a checkpoint by SIGTERM (sysexits' EX_TEMPFAIL: retry).
 const EXIT_INTERRUPTED: i32 = 75;
@@ -127,17 +126,6 @@ pub fn run(args: &SlurmArgs) -> anyhow::Result<()> {
     }
 }
 
-/// The sweeps and results directory a TARGET names: a sweep file, or a results directory
-/// holding sweeps/*.toml.
-fn targets(target: &Path, results: &Option<PathBuf>) -> anyhow::Result<(Vec<LoadedSweep>, PathBuf)> {
-    if target.is_dir() {
-        return Ok((stored_sweeps(target)?, target.to_owned()));
-    }
-    let loaded = load(target)?;
-    let dir = results_dir(&loaded, results);
-    Ok((vec![loaded], dir))
-}
-
 fn slurm_failure(e: slurm::SlurmError, what: &str) -> anyhow::Error {
     let class = match &e {
         slurm::SlurmError::Command { .. } => Failure::Tool,
@@ -250,7 +238,7 @@ pub fn worker(args: &WorkerArgs) -> anyhow::Result<()> {
 
 /// `kappa slurm status`.
 pub fn status(args: &SlurmStatusArgs) -> anyhow::Result<()> {
-    let (sweeps, dir) = targets(&args.target, &args.results)?;
+    let (sweeps, dir) = sweeps_at(&args.target, &args.results)?;
     let mut out = String::new();
     let mut accounting = true;
     let mut arrays_seen = false;
@@ -305,7 +293,7 @@ pub fn status(args: &SlurmStatusArgs) -> anyhow::Result<()> {
 
 /// `kappa slurm cancel`.
 pub fn cancel(args: &CancelArgs) -> anyhow::Result<()> {
-    let (_, dir) = targets(&args.target, &args.results)?;
+    let (_, dir) = sweeps_at(&args.target, &args.results)?;
     let jobs = slurm::cancel(&dir).map_err(|e| slurm_failure(e, "cancelling"))?;
     if jobs.is_empty() {
         return output::print_line(&format!("{}: no queued or running Slurm jobs", dir.display()));

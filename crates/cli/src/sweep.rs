@@ -159,15 +159,23 @@ pub(crate) fn stored_sweeps(results: &Path) -> anyhow::Result<Vec<LoadedSweep>> 
 /// The sweeps a command works on and their results directory: a sweep file's own sweep, or
 /// every sweep a results directory has run.
 fn target_sweeps(target: &Path, results: &Option<PathBuf>) -> anyhow::Result<(Vec<LoadedSweep>, PathBuf)> {
+    if target.is_dir()
+        && let Some(r) = results
+        && r != target
+    {
+        return Err(failure(
+            Failure::Usage,
+            format!("{} is a results directory: --results {} names another one", target.display(), r.display()),
+        ));
+    }
+    sweeps_at(target, results)
+}
+
+/// The sweeps a TARGET names and their results directory, `--results` taken only with a sweep
+/// file (`target_sweeps` above also refuses one that names another results directory; `kappa
+/// slurm` calls this directly and ignores it).
+pub(crate) fn sweeps_at(target: &Path, results: &Option<PathBuf>) -> anyhow::Result<(Vec<LoadedSweep>, PathBuf)> {
     if target.is_dir() {
-        if let Some(r) = results
-            && r != target
-        {
-            return Err(failure(
-                Failure::Usage,
-                format!("{} is a results directory: --results {} names another one", target.display(), r.display()),
-            ));
-        }
         return Ok((stored_sweeps(target)?, target.to_owned()));
     }
     let loaded = load(target)?;
