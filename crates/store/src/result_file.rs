@@ -10,7 +10,7 @@ use crate::h5::{H5Error, H5Group};
 use crate::layout::{LayoutError, Provenance, Table, create, invalid, open, read_provenance, write_provenance};
 use crate::paths::KIND_TASK_RESULT;
 use crate::static_file::{read_activity_columns, read_static, write_activity_columns, write_static};
-use crate::units;
+use crate::units::{self, Quantity};
 
 /// A task's stored result: `result.h5` as one value.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -473,19 +473,37 @@ fn read_fit(g: &H5Group, model: String) -> Result<FitRecord, H5Error> {
     })
 }
 
-fn write_fire_columns<'a>(g: &H5Group, fires: impl Iterator<Item = &'a FireSummary> + Clone) -> Result<(), H5Error> {
-    g.write_u64s_in(
-        "fire_iterations",
-        &fires.clone().map(|f| f.iterations).collect::<Vec<_>>(),
-        &units::FIRE_ITERATIONS,
-    )?;
-    g.write_f64s_in(
-        "fire_max_force",
-        &fires.clone().map(|f| f.max_force).collect::<Vec<_>>(),
-        &units::FIRE_MAX_FORCE,
-    )?;
-    g.write_f64s_in("fire_energy", &fires.clone().map(|f| f.energy).collect::<Vec<_>>(), &units::FIRE_ENERGY)?;
-    g.write_bools_in("fire_converged", &fires.map(|f| f.converged).collect::<Vec<_>>(), &units::FIRE_CONVERGED)
+/// Writes the columns of a table of rows, one 1-D dataset per field (the writing side of
+/// [`Table`]): each column is one line of its name, its field and its quantity, in the order the
+/// file lays them out.
+pub(crate) struct Columns<'a, R> {
+    g: &'a H5Group,
+    rows: &'a [R],
+}
+
+impl<'a, R> Columns<'a, R> {
+    pub(crate) fn new(g: &'a H5Group, rows: &'a [R]) -> Self {
+        Self { g, rows }
+    }
+
+    pub(crate) fn f64s(&self, name: &str, field: impl Fn(&R) -> f64, q: &Quantity) -> Result<(), H5Error> {
+        self.g.write_f64s_in(name, &self.rows.iter().map(field).collect::<Vec<_>>(), q)
+    }
+
+    pub(crate) fn u64s(&self, name: &str, field: impl Fn(&R) -> u64, q: &Quantity) -> Result<(), H5Error> {
+        self.g.write_u64s_in(name, &self.rows.iter().map(field).collect::<Vec<_>>(), q)
+    }
+
+    pub(crate) fn bools(&self, name: &str, field: impl Fn(&R) -> bool, q: &Quantity) -> Result<(), H5Error> {
+        self.g.write_bools_in(name, &self.rows.iter().map(field).collect::<Vec<_>>(), q)
+    }
+}
+
+fn write_fire_columns<R>(t: &Columns<'_, R>, fire: impl Fn(&R) -> &FireSummary) -> Result<(), H5Error> {
+    t.u64s("fire_iterations", |r| fire(r).iterations, &units::FIRE_ITERATIONS)?;
+    t.f64s("fire_max_force", |r| fire(r).max_force, &units::FIRE_MAX_FORCE)?;
+    t.f64s("fire_energy", |r| fire(r).energy, &units::FIRE_ENERGY)?;
+    t.bools("fire_converged", |r| fire(r).converged, &units::FIRE_CONVERGED)
 }
 
 fn read_fire_columns(t: &mut Table<'_>) -> Result<Vec<FireSummary>, LayoutError> {
@@ -504,19 +522,12 @@ fn read_fire_columns(t: &mut Table<'_>) -> Result<Vec<FireSummary>, LayoutError>
 }
 
 fn write_training(g: &H5Group, rows: &[TrainRecord]) -> Result<(), H5Error> {
-    g.write_u64s_in("block", &rows.iter().map(|r| u64::from(r.block)).collect::<Vec<_>>(), &units::BLOCK)?;
-    g.write_f64s_in(
-        "max_displacement",
-        &rows.iter().map(|r| r.max_displacement).collect::<Vec<_>>(),
-        &units::MAX_DISPLACEMENT,
-    )?;
-    g.write_f64s_in(
-        "rms_displacement",
-        &rows.iter().map(|r| r.rms_displacement).collect::<Vec<_>>(),
-        &units::RMS_DISPLACEMENT,
-    )?;
+    let t = Columns::new(g, rows);
+    t.u64s("block", |r| r.block.into(), &units::BLOCK)?;
+    t.f64s("max_displacement", |r| r.max_displacement, &units::MAX_DISPLACEMENT)?;
+    t.f64s("rms_displacement", |r| r.rms_displacement, &units::RMS_DISPLACEMENT)?;
     write_activity_columns(g, rows.iter().map(|r| r.activity.as_ref()))?;
-    write_fire_columns(g, rows.iter().map(|r| &r.fire))?;
+    write_fire_columns(&t, |r| &r.fire)?;
     g.make_scale("block")?;
     g.attach_scale_to_all("block", &[])
 }
@@ -540,32 +551,13 @@ fn read_training(g: &H5Group, file: &Path) -> Result<Vec<TrainRecord>, LayoutErr
 }
 
 fn write_periods(g: &H5Group, rows: &[PeriodRecord]) -> Result<(), H5Error> {
-    g.write_u64s_in("period", &rows.iter().map(|r| u64::from(r.period)).collect::<Vec<_>>(), &units::PERIOD)?;
-    g.write_u64s_in(
-        "min_inner_contacts",
-        &rows.iter().map(|r| u64::from(r.min_inner_contacts)).collect::<Vec<_>>(),
-        &units::MIN_INNER_CONTACTS,
-    )?;
-    g.write_u64s_in(
-        "max_inner_contacts",
-        &rows.iter().map(|r| u64::from(r.max_inner_contacts)).collect::<Vec<_>>(),
-        &units::MAX_INNER_CONTACTS,
-    )?;
-    g.write_f64s_in(
-        "min_inner_force",
-        &rows.iter().map(|r| r.min_inner_force).collect::<Vec<_>>(),
-        &units::MIN_INNER_FORCE,
-    )?;
-    g.write_f64s_in(
-        "max_inner_force",
-        &rows.iter().map(|r| r.max_inner_force).collect::<Vec<_>>(),
-        &units::MAX_INNER_FORCE,
-    )?;
-    g.write_f64s_in(
-        "mean_inner_force",
-        &rows.iter().map(|r| r.mean_inner_force).collect::<Vec<_>>(),
-        &units::MEAN_INNER_FORCE,
-    )?;
+    let t = Columns::new(g, rows);
+    t.u64s("period", |r| r.period.into(), &units::PERIOD)?;
+    t.u64s("min_inner_contacts", |r| r.min_inner_contacts.into(), &units::MIN_INNER_CONTACTS)?;
+    t.u64s("max_inner_contacts", |r| r.max_inner_contacts.into(), &units::MAX_INNER_CONTACTS)?;
+    t.f64s("min_inner_force", |r| r.min_inner_force, &units::MIN_INNER_FORCE)?;
+    t.f64s("max_inner_force", |r| r.max_inner_force, &units::MAX_INNER_FORCE)?;
+    t.f64s("mean_inner_force", |r| r.mean_inner_force, &units::MEAN_INNER_FORCE)?;
     g.make_scale("period")?;
     g.attach_scale_to_all("period", &[])
 }
@@ -591,13 +583,14 @@ fn read_periods(g: &H5Group, file: &Path) -> Result<Vec<PeriodRecord>, LayoutErr
 }
 
 fn write_stationarity(g: &H5Group, rows: &[StationarityRecord]) -> Result<(), H5Error> {
-    g.write_u64s_in("snapshot", &rows.iter().map(|r| u64::from(r.snapshot)).collect::<Vec<_>>(), &units::SNAPSHOT)?;
-    g.write_u64s_in("measure_step", &rows.iter().map(|r| r.measure_step).collect::<Vec<_>>(), &units::MEASURE_STEP)?;
-    g.write_f64s_in("drive_phase", &rows.iter().map(|r| r.drive_phase).collect::<Vec<_>>(), &units::DRIVE_PHASE)?;
-    g.write_f64s_in("max_distance", &rows.iter().map(|r| r.max_distance).collect::<Vec<_>>(), &units::MAX_DISTANCE)?;
-    g.write_f64s_in("rms_distance", &rows.iter().map(|r| r.rms_distance).collect::<Vec<_>>(), &units::RMS_DISTANCE)?;
+    let t = Columns::new(g, rows);
+    t.u64s("snapshot", |r| r.snapshot.into(), &units::SNAPSHOT)?;
+    t.u64s("measure_step", |r| r.measure_step, &units::MEASURE_STEP)?;
+    t.f64s("drive_phase", |r| r.drive_phase, &units::DRIVE_PHASE)?;
+    t.f64s("max_distance", |r| r.max_distance, &units::MAX_DISTANCE)?;
+    t.f64s("rms_distance", |r| r.rms_distance, &units::RMS_DISTANCE)?;
     write_activity_columns(g, rows.iter().map(|r| r.activity.as_ref()))?;
-    write_fire_columns(g, rows.iter().map(|r| &r.fire))?;
+    write_fire_columns(&t, |r| &r.fire)?;
     g.make_scale("snapshot")?;
     g.attach_scale_to_all("snapshot", &[])
 }
