@@ -26,6 +26,28 @@ const FIG4_STYLE: [(Colour, Marker, Colour); 5] = [
     (Colour::BROWN, Marker::Star, Colour::BROWN),
 ];
 
+/// How the figures draw a fitted model: its points' colour and marker, its line's dash, and on
+/// which side of the others its points stand at one omega (a multiple of the figure's shift).
+#[derive(Clone, Copy)]
+struct ModelStyle {
+    colour: Colour,
+    marker: Marker,
+    dash: Dash,
+    side: f64,
+}
+
+/// Each model's style, in one place (Figs. 4 and 5 draw the fitted ones): the exact model in blue
+/// circles and solid lines, the closed form in orange squares and dashed lines; elastic, which
+/// no task fits, has one so that every model does.
+fn model_style(kind: ModelKind) -> ModelStyle {
+    let style = |colour, marker, dash, side| ModelStyle { colour, marker, dash, side };
+    match kind {
+        ModelKind::Exact => style(Colour::BLUE, Marker::Circle, Dash::Solid, -1.0),
+        ModelKind::Closed => style(Colour::ORANGE, Marker::Square, Dash::Dashed, 1.0),
+        ModelKind::Elastic => style(Colour::GREEN, Marker::Diamond, Dash::Dotted, 0.0),
+    }
+}
+
 /// Points of a fitted curve.
 const CURVE_POINTS: usize = 201;
 
@@ -121,8 +143,8 @@ pub fn fig4(store: &StoreContents) -> Figure {
         f.series
             .push(Series::points(tag.clone(), pc, marker, prof.chi.clone(), r.f.clone(), Some(r.f_err.clone())));
         let mut fitted = Vec::new();
-        for (kind, dash) in ModelKind::FITTED.into_iter().zip([Dash::Solid, Dash::Dashed]) {
-            let model = kind.name();
+        for kind in ModelKind::FITTED {
+            let (model, dash) = (kind.name(), model_style(kind).dash);
             let Some(fit) = fit_of(t, model) else {
                 notes.push(format!("ω = {omega:.2}: no {model} fit recorded"));
                 continue;
@@ -236,13 +258,10 @@ pub fn fig5(store: &StoreContents, waves: &[PointWavenumber]) -> Figure {
     ] {
         let mut p = Panel::new(title, "ω = Ω t_c", ylab);
         p.x_range = Some(x_range);
-        // One style per fitted model, in the registry's order.
-        let styles = [
-            (Colour::BLUE, Marker::Circle, Dash::Solid, -shift),
-            (Colour::ORANGE, Marker::Square, Dash::Dashed, shift),
-        ];
-        for (kind, (colour, marker, dash, dx)) in ModelKind::FITTED.into_iter().zip(styles) {
+        for kind in ModelKind::FITTED {
             let (model, name) = (kind.name(), kind.label());
+            let ModelStyle { colour, marker, dash, side } = model_style(kind);
+            let dx = side * shift;
             let (x, y, e) = stat_series(summary, model, pick);
             p.series
                 .push(Series::points(format!("{name}, mean ± std"), colour, marker, x, y, Some(e)).shifted(dx));
@@ -263,10 +282,9 @@ pub fn fig5(store: &StoreContents, waves: &[PointWavenumber]) -> Figure {
     }
     let mut q = Panel::new("(c) q / ω", "ω = Ω t_c", "q / ω = √(κ² + ω²) / ω");
     q.x_range = Some(x_range);
-    for (kind, (colour, marker, dx)) in ModelKind::FITTED
-        .into_iter()
-        .zip([(Colour::BLUE, Marker::Circle, -shift), (Colour::ORANGE, Marker::Square, shift)])
-    {
+    for kind in ModelKind::FITTED {
+        let ModelStyle { colour, marker, side, .. } = model_style(kind);
+        let dx = side * shift;
         let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
         for w in waves.iter().filter(|w| w.model == kind.name() && w.axes.is_empty()) {
             x.push(w.omega);
@@ -326,39 +344,14 @@ fn component_figure(store: &StoreContents, c: &Component) -> Figure {
     let caption = match found {
         Some((omega, seed, r, prof)) => {
             let o = (c.series)(prof);
-            let chi = prof.chi.clone();
-            g.series.push(Series::points(
-                "g_ω (radial)",
-                c.radial_style.0,
-                c.radial_style.1,
-                chi.clone(),
-                prof.radial.g.clone(),
-                Some(prof.radial.g_err.clone()),
-            ));
-            f.series.push(Series::points(
-                "f_ω (radial)",
-                c.radial_style.0,
-                c.radial_style.1,
-                chi.clone(),
-                prof.radial.f.clone(),
-                Some(prof.radial.f_err.clone()),
-            ));
-            g.series.push(Series::points(
-                format!("g_{} ({})", c.name.1, c.name.0),
-                c.style.0,
-                c.style.1,
-                chi.clone(),
-                o.g.clone(),
-                Some(o.g_err.clone()),
-            ));
-            f.series.push(Series::points(
-                format!("f_{} ({})", c.name.1, c.name.0),
-                c.style.0,
-                c.style.1,
-                chi,
-                o.f.clone(),
-                Some(o.f_err.clone()),
-            ));
+            // The radial fundamental first, then the compared series, each in both panels.
+            for ((part, harmonic), (colour, marker), s) in [(("radial", "ω"), c.radial_style, &prof.radial), (c.name, c.style, o)] {
+                let label = |component: &str| format!("{component}_{harmonic} ({part})");
+                g.series
+                    .push(Series::points(label("g"), colour, marker, prof.chi.clone(), s.g.clone(), Some(s.g_err.clone())));
+                f.series
+                    .push(Series::points(label("f"), colour, marker, prof.chi.clone(), s.f.clone(), Some(s.f_err.clone())));
+            }
             if let Some(lo) = prof.chi_lo.first() {
                 g.x_range = Some((*lo, 1.0));
                 f.x_range = Some((*lo, 1.0));

@@ -16,6 +16,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use kappa_analysis::ModelKind;
 use kappa_store::{paths::packing_path, read_packing};
 
 use crate::figure::{Colour, Dash, Figure, Marker, Panel, Series};
@@ -50,7 +51,7 @@ impl Measured {
     pub fn from_points(points: &[PointWavenumber]) -> Vec<Measured> {
         let mut m: Vec<Measured> = points
             .iter()
-            .filter(|p| p.model == "exact" && p.axes.is_empty() && p.q_over_omega.mean.is_finite() && p.damping.mean.is_finite())
+            .filter(|p| p.model == ModelKind::Exact.name() && p.axes.is_empty() && p.q_over_omega.mean.is_finite() && p.damping.mean.is_finite())
             .map(|p| {
                 let se = |s: &crate::wavenumber::MeanStd| {
                     if s.count > 1 && s.std.is_finite() {

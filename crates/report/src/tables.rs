@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use {
-    kappa_analysis::{Stat, Trend},
+    kappa_analysis::{ModelKind, Stat, Trend},
     kappa_store::TrendSeries,
 };
 
@@ -153,19 +153,12 @@ fn done_cell(done: usize, failed: usize, members: usize) -> String {
 
 /// Per frequency: configurations, `kappa` and `gamma0` per model, `chi^2/dof`, ratios, flags.
 pub fn points_table(store: &StoreContents) -> Table {
-    let mut t = Table::new(&[
-        "ω",
-        "done",
-        "κ exact",
-        "γ₀ exact",
-        "χ²/dof exact (per-period errors)",
-        "κ closed",
-        "γ₀ closed",
-        "χ²/dof closed (per-period errors)",
-        "|2ω|/|ω|",
-        "azim./rad.",
-        "flags",
-    ]);
+    let mut header = vec!["ω".to_owned(), "done".to_owned()];
+    for kind in ModelKind::FITTED {
+        header.extend([format!("κ {kind}"), format!("γ₀ {kind}"), format!("χ²/dof {kind} (per-period errors)")]);
+    }
+    header.extend(["|2ω|/|ω|", "azim./rad.", "flags"].map(String::from));
+    let mut t = Table { header, rows: Vec::new() };
     for p in &store.summary.points {
         let mut w = format!("{:.2}", p.omega);
         for (k, v) in &p.axes {
@@ -173,19 +166,13 @@ pub fn points_table(store: &StoreContents) -> Table {
         }
         let m = |model: &str, f: fn(&kappa_store::ModelStats) -> String| p.models.get(model).map(f).unwrap_or_else(|| "–".into());
         let (h, a) = ratios(store, p.omega, &p.axes);
-        t.rows.push(vec![
-            w,
-            done_cell(p.done, p.failed, p.members),
-            m("exact", |s| pm(&s.kappa)),
-            m("exact", |s| pm(&s.gamma0)),
-            m("exact", |s| fixed(s.chi2_dof, 2)),
-            m("closed", |s| pm(&s.kappa)),
-            m("closed", |s| pm(&s.gamma0)),
-            m("closed", |s| fixed(s.chi2_dof, 2)),
-            fixed(h, 3),
-            fixed(a, 3),
-            flags_text(&p.flags),
-        ]);
+        let mut row = vec![w, done_cell(p.done, p.failed, p.members)];
+        for kind in ModelKind::FITTED {
+            let model = kind.name();
+            row.extend([m(model, |s| pm(&s.kappa)), m(model, |s| pm(&s.gamma0)), m(model, |s| fixed(s.chi2_dof, 2))]);
+        }
+        row.extend([fixed(h, 3), fixed(a, 3), flags_text(&p.flags)]);
+        t.rows.push(row);
     }
     t
 }
@@ -227,17 +214,18 @@ pub fn trends_table(store: &StoreContents) -> Table {
 
 /// Per task: seed, omega, state, fitted values, flags.
 pub fn tasks_table(store: &StoreContents) -> Table {
-    let mut t = Table::new(&[
-        "seed",
-        "ω",
-        "state",
-        "κ exact",
-        "γ₀ exact",
-        "χ²/dof exact (per-period errors)",
-        "κ closed",
-        "γ₀ closed",
-        "flags",
-    ]);
+    // Per task, chi^2/dof of the headline model only, to keep the table narrow (the points
+    // table has every model's).
+    let headline = ModelKind::FITTED[0];
+    let mut header = vec!["seed".to_owned(), "ω".to_owned(), "state".to_owned()];
+    for kind in ModelKind::FITTED {
+        header.extend([format!("κ {kind}"), format!("γ₀ {kind}")]);
+        if kind == headline {
+            header.push(format!("χ²/dof {kind} (per-period errors)"));
+        }
+    }
+    header.push("flags".to_owned());
+    let mut t = Table { header, rows: Vec::new() };
     for e in &store.tasks {
         let state = match &e.state {
             TaskState::Done(_) => "done".to_owned(),
@@ -267,17 +255,16 @@ pub fn tasks_table(store: &StoreContents) -> Table {
         for (k, v) in &e.task.axes {
             let _ = write!(w, ", {k} = {v}");
         }
-        t.rows.push(vec![
-            e.task.seed.to_string(),
-            w,
-            state,
-            fit("exact", |x| x.kappa, 3),
-            fit("exact", |x| x.gamma0, 3),
-            fit("exact", |x| x.chi2_dof, 2),
-            fit("closed", |x| x.kappa, 3),
-            fit("closed", |x| x.gamma0, 3),
-            flags.unwrap_or_else(|| "–".into()),
-        ]);
+        let mut row = vec![e.task.seed.to_string(), w, state];
+        for kind in ModelKind::FITTED {
+            let model = kind.name();
+            row.extend([fit(model, |x| x.kappa, 3), fit(model, |x| x.gamma0, 3)]);
+            if kind == headline {
+                row.push(fit(model, |x| x.chi2_dof, 2));
+            }
+        }
+        row.push(flags.unwrap_or_else(|| "–".into()));
+        t.rows.push(row);
     }
     t
 }
