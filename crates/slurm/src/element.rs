@@ -13,8 +13,8 @@ use kappa_runner::store::{JobKind, Store, now_unix};
 use kappa_store::Provenance;
 use kappa_sweep::expand::expand;
 
-use crate::error::*;
-use crate::manifest::*;
+use crate::error::SlurmError;
+use crate::manifest::{ArrayKind, read_manifest};
 
 /// How one array element ended.
 #[derive(Debug, Clone, PartialEq)]

@@ -24,7 +24,10 @@ pub mod submit;
 
 pub use element::{ElementOutcome, array_index, run_element};
 pub use error::SlurmError;
-pub use manifest::*;
+pub use manifest::{
+    ArrayKind, Dependency, Manifest, PlannedArray, SLURM_FORMAT_VERSION, Submission, Submissions, SubmittedArray, Upstream, read_manifest, read_submissions,
+    slurm_dir,
+};
 pub use plan::{Finished, finished, index_list, plan_arrays};
 pub use queue::{SlurmKey, SlurmState, live_jobs, parse_sacct, parse_squeue, sacct, squeue};
 pub use status::{JobLine, JobView, StoreFacts, SweepStatus, cancel, live_submitted, merge_view, status};

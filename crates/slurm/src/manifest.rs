@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use kappa_runner::store::Store;
 use serde::{Deserialize, Serialize};
 
-use crate::error::*;
+use crate::error::{SlurmError, io, write_atomic};
 
 /// Format of the manifest and of `submissions.json`.
 pub const SLURM_FORMAT_VERSION: u32 = 1;

@@ -7,7 +7,7 @@ use kappa_runner::persist;
 use kappa_runner::store::Store;
 use kappa_sweep::expand::TaskGraph;
 
-use crate::manifest::*;
+use crate::manifest::{ArrayKind, Dependency, PlannedArray, Upstream};
 
 /// What the store says is finished.
 #[derive(Debug, Clone, Default, PartialEq)]

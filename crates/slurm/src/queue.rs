@@ -3,8 +3,8 @@
 use std::collections::BTreeMap;
 use std::process::Command;
 
-use crate::error::*;
-use crate::manifest::*;
+use crate::error::SlurmError;
+use crate::manifest::Submissions;
 
 /// A job state as Slurm reports it (`squeue %T`, `sacct State`), reduced to what matters here.
 #[derive(Debug, Clone, PartialEq, Eq)]

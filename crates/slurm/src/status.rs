@@ -10,9 +10,9 @@ use kappa_runner::store::{JobKind, JobStatus, Store};
 use kappa_sweep::expand::expand;
 use kappa_sweep::validate::LoadedSweep;
 
-use crate::error::*;
-use crate::manifest::*;
-use crate::queue::*;
+use crate::error::SlurmError;
+use crate::manifest::{ArrayKind, SubmittedArray, read_submissions};
+use crate::queue::{SlurmKey, SlurmState, run_command, sacct, squeue};
 
 /// A job's state, merged from the store and Slurm.
 #[derive(Debug, Clone, PartialEq)]

@@ -9,10 +9,12 @@ use kappa_runner::store::{Store, now_unix};
 use kappa_sweep::expand::{TaskGraph, expand};
 use kappa_sweep::validate::LoadedSweep;
 
-use crate::error::*;
-use crate::manifest::*;
-use crate::plan::*;
-use crate::queue::*;
+use crate::error::{SlurmError, io, write_atomic};
+use crate::manifest::{
+    ArrayKind, Dependency, Manifest, PlannedArray, SLURM_FORMAT_VERSION, Submission, SubmittedArray, Upstream, read_submissions, slurm_dir, write_submissions,
+};
+use crate::plan::{finished, index_list, plan_arrays};
+use crate::queue::{live_jobs, run_command, squeue};
 
 /// How to submit: every value explicit (the CLI resolves the defaults).
 #[derive(Debug, Clone, PartialEq)]

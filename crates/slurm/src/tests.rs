@@ -6,7 +6,9 @@ use std::path::Path;
 use kappa_runner::store::JobStatus;
 use kappa_sweep::expand::{TaskGraph, expand};
 
-use crate::*;
+use crate::{
+    ArrayKind, Dependency, Finished, JobView, PlannedArray, SlurmState, StoreFacts, Upstream, index_list, merge_view, parse_sacct, parse_squeue, plan_arrays,
+};
 
 #[test]
 fn index_lists_compress_runs() {
