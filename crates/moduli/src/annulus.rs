@@ -412,7 +412,8 @@ fn relax(sim: &mut Simulation, fire: &FireParams, label: &'static str) -> Result
 /// Inflates the inner wall of `state` by `delta` \[length\] and minimizes, as the protocol's
 /// inflation phase does: steps of at most a quarter of the smallest radius, each minimized to
 /// a loose tolerance (`min(1e4 ftol, 1e-4)`), the last one to `fire.ftol`. The report is the
-/// last minimization's, except `force_evaluations`, which counts every step's.
+/// last minimization's, except `force_evaluations`, which counts every step's. The protocol's
+/// driver keeps its own copy of these steps (its `inflate` says why: the records would change).
 pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> Result<(State, FireReport), ModuliError> {
     if !(delta.is_finite() && delta >= 0.0) {
         return Err(invalid("inflate", delta, "a finite length >= 0"));

@@ -591,6 +591,12 @@ impl TaskRunner {
         }
     }
 
+    /// The inflation phase. `kappa_moduli::annulus::inflate` steps the same way but stays a
+    /// separate copy on purpose, as calling it would change the stored bits: this phase
+    /// minimizes once more at full tolerance after the last step and records that
+    /// minimization (the moduli's records the last step's, with every step's force
+    /// evaluations), keeps going when a minimization does not converge (the moduli's fails),
+    /// and runs on the task's own `Simulation` rather than on a new one built from the state.
     fn inflate(&mut self, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
         sink.event(TaskEvent::PhaseStarted {
             phase: Phase::Inflate,
