@@ -181,3 +181,80 @@ fn affine_moduli_of_an_amorphous_packing_exceed_the_relaxed_ones() {
     // Non-affine relaxation softens shear far more than compression in a jammed packing.
     assert!(affine.mu / relaxed.mu > affine.bulk / relaxed.bulk);
 }
+
+// kappa-moduli keeps its own cell grid and FIRE beside kappa-sim's (see the module docs of
+// `cell` and `fire`); the tests below hold each stated difference, and that the two FIREs agree
+// where both apply.
+
+/// Two disks of radius 0.5 at x = 0.2 and x = 9.9 (y = 5): 9.7 apart directly, 0.3 apart
+/// through the periodic boundary of a 10 x 10 box.
+const ACROSS_THE_BOUNDARY: [(f64, f64); 2] = [(0.2, 5.0), (9.9, 5.0)];
+
+#[test]
+fn the_box_grid_pairs_disks_across_the_periodic_boundary_where_the_annulus_list_sees_none() {
+    let (x, y): (Vec<f64>, Vec<f64>) = ACROSS_THE_BOUNDARY.into_iter().unzip();
+    // A sheared box: the tilt moves the images in x but not across the x faces.
+    let cell = kappa_moduli::periodic::PeriodicBox { lx: 10.0, ly: 10.0, xy: 1.5 };
+    let disks = PeriodicDisks {
+        cell,
+        x: x.clone(),
+        y: y.clone(),
+        radius: vec![0.5; 2],
+        kn: 2e4,
+    };
+    let mut grid = CellGrid::default();
+    assert_eq!(grid.near_pairs(&disks, 1.0).unwrap(), &[[0, 1]], "the minimum image is listed");
+    let mut ev = Evaluation::default();
+    disks.evaluate(&mut grid, &mut ev).unwrap();
+    assert_eq!(ev.contacts, [1, 1]);
+    assert!(ev.energy > 0.0);
+
+    // kappa-sim's list is the annulus's: the same two disks between walls far from them do not
+    // touch, so it cannot stand in for the box's grid.
+    let (x, y) = (x.iter().map(|x| x + 5.0).collect(), y.iter().map(|y| y + 5.0).collect());
+    let state = kappa_sim::state::State::at_rest(x, y, vec![0.5; 2], vec![1.0; 2], 1.0, 20.0).unwrap();
+    let mut sim = kappa_sim::Simulation::new(state, kappa_sim::SimParams::default()).unwrap();
+    sim.setup_forces().unwrap();
+    assert_eq!(sim.potential_energy().unwrap(), 0.0);
+    assert_eq!(sim.state().max_force(), 0.0);
+}
+
+#[test]
+fn both_fires_remove_the_overlap_of_an_isolated_pair() {
+    // Radii 0.5 and 0.7 at 1.1 apart: an overlap of 0.1, far from any wall or image.
+    let (radius, separation) = (vec![0.5, 0.7], 1.1);
+    let contact = 1.2;
+    let tolerance = 1e-10;
+
+    let cell = kappa_moduli::periodic::PeriodicBox { lx: 20.0, ly: 20.0, xy: 0.0 };
+    let mut disks = PeriodicDisks {
+        cell,
+        x: vec![9.0, 9.0 + separation],
+        y: vec![10.0; 2],
+        radius: radius.clone(),
+        kn: 2e4,
+    };
+    let params = kappa_moduli::fire::FireParams::for_stiffness(tolerance, 1_000_000, 2e4);
+    let (mut grid, mut ev) = (CellGrid::default(), Evaluation::default());
+    let report = kappa_moduli::fire::minimize(&mut disks, &params, &mut grid, &mut ev).unwrap();
+    assert!(report.converged, "{report:?}");
+    let in_box = cell.minimum_image(disks.x[1] - disks.x[0], disks.y[1] - disks.y[0]);
+
+    let state = kappa_sim::state::State::at_rest(vec![10.0, 10.0 + separation], vec![0.0; 2], radius, vec![1.0; 2], 1.0, 30.0).unwrap();
+    let mut sim = kappa_sim::Simulation::new(state, kappa_sim::SimParams::default()).unwrap();
+    let fire = kappa_sim::FireParams {
+        ftol: tolerance,
+        ..Default::default()
+    };
+    let sim_report = kappa_sim::minimize(&mut sim, &fire).unwrap();
+    assert!(sim_report.converged(), "{sim_report:?}");
+    let s = sim.state();
+    let in_annulus = (s.x(1) - s.x(0), s.y(1) - s.y(0));
+
+    // Both end with the forces below the tolerance, so with an overlap of at most
+    // (F / (K_n sqrt(R_eff)))^(2/3), about 1e-9 here.
+    for (what, (dx, dy)) in [("box", in_box), ("annulus", in_annulus)] {
+        let d = dx.hypot(dy);
+        assert!(d > contact - 1e-8, "{what}: the pair is still {d} apart, overlapping by {}", contact - d);
+    }
+}
