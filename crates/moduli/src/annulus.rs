@@ -415,6 +415,22 @@ fn relax(sim: &mut Simulation, fire: &FireParams, label: &'static str) -> Result
 /// last minimization's, except `force_evaluations`, which counts every step's. The protocol's
 /// driver keeps its own copy of these steps (its `inflate` says why: the records would change).
 pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> Result<(State, FireReport), ModuliError> {
+    let (state, report) = inflate_unchecked(state, sim, delta, fire)?;
+    if !report.converged() {
+        return Err(ModuliError::NotRelaxed {
+            strain: "inflation",
+            iterations: report.iterations as usize,
+            max_force: report.max_force,
+            tolerance: fire.ftol,
+        });
+    }
+    Ok((state, report))
+}
+
+/// [`inflate`], with the final minimization's report returned whether or not it converged
+/// (the static experiment records a minimization stopped at its iteration cap a hair above
+/// the tolerance as a flag, not as a failure).
+pub fn inflate_unchecked(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> Result<(State, FireReport), ModuliError> {
     if !(delta.is_finite() && delta >= 0.0) {
         return Err(invalid("inflate", delta, "a finite length >= 0"));
     }
@@ -438,7 +454,7 @@ pub fn inflate(state: State, sim: &SimParams, delta: f64, fire: &FireParams) -> 
     }
     sim.set_inner_wall(r0 + delta, 0.0).map_err(sim_error("inflating"))?;
     sim.state().check_inside_walls().map_err(sim_error("inflating"))?;
-    let mut report = relax(&mut sim, fire, "inflation")?;
+    let mut report = minimize(&mut sim, fire).map_err(sim_error("inflation"))?;
     report.force_evaluations += evaluations;
     Ok((sim.into_state(), report))
 }

@@ -124,8 +124,8 @@ pub fn run_static(packing: &State, sim_params: &SimParams, p: &StaticParams) -> 
 
     drop(sim);
     // The inflation of the annulus measurement: steps of a quarter of the small radius, each
-    // minimized loosely, the last one to `p.fire`.
-    let (state, fire) = kappa_moduli::annulus::inflate(packing.clone(), sim_params, p.inflate, &p.fire)?;
+    // minimized loosely, the last one to `p.fire` (not converged: flagged by `static_result`).
+    let (state, fire) = kappa_moduli::annulus::inflate_unchecked(packing.clone(), sim_params, p.inflate, &p.fire)?;
     let (_, x, y) = by_id(&state);
 
     let (profile, band_counts) = static_bands(&rx, &ry, &x, &y, Some(&keep), state.r_out, (r0, p.inflate), p.bands)?;

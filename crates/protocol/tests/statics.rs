@@ -120,3 +120,31 @@ fn static_experiment_refuses_unusable_settings() {
         }
     }
 }
+
+/// An inflation whose final minimization stops at its iteration cap (here a cap of 50) is a
+/// result with the MinimizationNotConverged flag, not a failed task; the annulus measurement's
+/// `inflate` still refuses it.
+#[test]
+fn an_unconverged_inflation_is_a_flagged_result_not_a_failure() {
+    let state = packing(300, 5);
+    let p = StaticParams {
+        inflate: 0.2,
+        bands: 6,
+        fire: kappa_sim::FireParams {
+            max_iter: 50,
+            ..StaticParams::default().fire
+        },
+        ..StaticParams::default()
+    };
+    let r = kappa_protocol::static_result("t", &state, &SimParams::default(), &p, 20.0).unwrap();
+    assert!(r.statics.is_some());
+    assert!(
+        r.flags.iter().any(|f| matches!(f, kappa_protocol::Flag::MinimizationNotConverged { .. })),
+        "{:?}",
+        r.flags
+    );
+    assert!(matches!(
+        kappa_moduli::annulus::inflate(state, &SimParams::default(), 0.2, &p.fire),
+        Err(kappa_moduli::ModuliError::NotRelaxed { .. })
+    ));
+}

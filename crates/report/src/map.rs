@@ -380,50 +380,67 @@ impl RegimeMap {
     }
 
     fn dynamic_figure(&self, id: &str, number: &str, title: &str, y_label: &str, y: impl Fn(&DynamicCell) -> (f64, f64)) -> Figure {
-        let mut omegas: Vec<f64> = self.dynamic.iter().map(|c| c.omega).collect();
-        omegas.sort_by(f64::total_cmp);
-        omegas.dedup();
+        let distinct = |f: fn(&DynamicCell) -> f64| {
+            let mut v: Vec<f64> = self.dynamic.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        };
+        // Over phi, a panel per omega; a store at one phi (an amplitude or frequency scan) is
+        // drawn over omega instead, in one panel.
+        let by_phi = distinct(|c| c.phi).len() > 1;
+        let (panel_of, x_of, x_label, spread): (fn(&DynamicCell) -> f64, fn(&DynamicCell) -> f64, &str, f64) = if by_phi {
+            (|c| c.omega, |c| c.phi, "packing fraction φ", 0.002)
+        } else {
+            (|c| c.phi, |c| c.omega, "frequency ω", 0.06)
+        };
         let mut lines: Vec<(f64, u32)> = self.dynamic.iter().map(|c| (c.amplitude, c.blocks)).collect();
         lines.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
         lines.dedup();
-        let colours = [Colour::BLUE, Colour::ORANGE, Colour::RED, Colour::GREEN, Colour::PURPLE, Colour::BROWN];
-        let panels = omegas
+        let amps: Vec<f64> = distinct(|c| c.amplitude);
+        let colours = [Colour::BLUE, Colour::RED, Colour::PURPLE, Colour::ORANGE, Colour::GREEN, Colour::BROWN];
+        let panels = distinct(panel_of)
             .iter()
             .enumerate()
-            .map(|(k, &w)| {
-                let mut p = Panel::new(format!("({}) ω = {}", (b'a' + k as u8) as char, fixed(w, 2)), "packing fraction φ", y_label);
+            .map(|(k, &v)| {
+                let name = if by_phi { format!("ω = {}", fixed(v, 2)) } else { format!("φ = {v}") };
+                let mut p = Panel::new(format!("({}) {name}", (b'a' + k as u8) as char), x_label, y_label);
                 for (i, &(amp, blocks)) in lines.iter().enumerate() {
                     let cells: Vec<&DynamicCell> = self
                         .dynamic
                         .iter()
-                        .filter(|c| c.omega == w && c.amplitude == amp && c.blocks == blocks)
+                        .filter(|c| panel_of(c) == v && c.amplitude == amp && c.blocks == blocks)
                         .collect();
                     let (ys, es): (Vec<f64>, Vec<f64>) = cells.iter().map(|c| y(c)).unzip();
                     let err = es.iter().any(|e| e.is_finite()).then_some(es);
                     let marker = if blocks == 0 { Marker::Circle } else { Marker::Square };
-                    let amps: Vec<f64> = lines.iter().map(|l| l.0).collect();
                     let colour = colours[amps.iter().position(|a| *a == amp).unwrap_or(0) % colours.len()];
                     p.series.push(
                         Series::points(
                             if k == 0 { format!("δ = {amp}, B = {blocks}") } else { String::new() },
                             colour,
                             marker,
-                            cells.iter().map(|c| c.phi).collect(),
+                            cells.iter().map(|c| x_of(c)).collect(),
                             ys,
                             err,
                         )
-                        .shifted(0.002 * (i as f64 - (lines.len() as f64 - 1.0) / 2.0)),
+                        .shifted(spread * (i as f64 - (lines.len() as f64 - 1.0) / 2.0)),
                     );
                 }
                 p
             })
             .collect();
+        let layout = if by_phi {
+            "against the packing fraction, one panel per frequency"
+        } else {
+            "against the frequency"
+        };
         Figure {
             id: id.into(),
             number: number.into(),
             title: title.into(),
             caption: format!(
-                "{title} against the packing fraction, one panel per frequency; colours: drive amplitude δ; circles untrained (B = 0), squares trained (B blocks). Error bars: standard error of the mean over configurations (none where fewer than two). Markers are set side by side for display; the CSV holds the true φ."
+                "{title} {layout}; colours: drive amplitude δ; circles untrained (B = 0), squares trained (B blocks). Error bars: standard error of the mean over configurations (none where fewer than two). Markers are set side by side for display; the CSV holds the true values."
             ),
             panels,
         }
