@@ -13,7 +13,7 @@ pub const DETECTION_SIGMA: f64 = 3.0;
 
 /// Configurations a point needs before its significance counts as a detection (with fewer,
 /// the standard error of the mean is itself too uncertain).
-pub const DETECTION_CONFIGS: usize = 3;
+pub const DETECTION_CONFIGS: usize = crate::map::MIN_SIGNIFICANCE_CONFIGS;
 
 /// Whether `e` is `sigma`-significant in the direction of `sign` with enough configurations.
 fn detected(e: &Ensemble, sign: f64) -> bool {
@@ -217,7 +217,7 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
                 c.kappa2.n,
                 fixed(c.kappa2.mean, 2),
                 fixed(c.kappa2.sem(), 2),
-                fixed(c.kappa2.significance(0.0), 1),
+                c.kappa2.significance_text(0.0),
                 fixed(c.moved_fraction.mean, 3)
             );
         }

@@ -298,13 +298,13 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
             tables: vec![
             section(
                 "Regime map: the driven annulus",
-                "Per point of the map (packing fraction φ, amplitude δ, training blocks B, frequency ω) over its configurations: q/ω and κ² = q² − ω² of the exact model's wavenumber fits (with ensemble band errors), mean ± standard error, and their significance (q/ω − 1 and κ² over the standard error); γ₀ω; configurations in which a stationarity snapshot minimized to another equilibrium (a disk moved by more than a tenth of the small radius), and with the ContactLost flag; the largest move of the last training block. See Figs. M1–M3.",
+                "Per point of the map (packing fraction φ, amplitude δ, training blocks B, frequency ω) over its configurations: q/ω and κ² = q² − ω² of the exact model's wavenumber fits (with ensemble band errors), mean ± standard error, and their significance (q/ω − 1 and κ² over the standard error, shown with three or more configurations); γ₀ω; configurations in which a stationarity snapshot minimized to another equilibrium (a disk moved by more than a tenth of the small radius), and with the ContactLost flag; the largest move of the last training block. See Figs. M1–M3.",
                 m.dynamic_table(),
                 Some("tables/map_dynamic.csv"),
             ),
             section(
                 "Regime map: the static control",
-                "Static tasks (one inflation Δ, no drive) per (φ, Δ): κ² of the free-amplitude static fit, mean ± standard error over configurations and its significance; the mean of the fits' own significances (the fits' errors miss the spatially correlated non-affine field: the ensemble decides); the fraction of non-rattlers moved non-affinely beyond a tenth of the small radius. See Fig. M4.",
+                "Static tasks (one inflation Δ, no drive) per (φ, Δ): κ² of the free-amplitude static fit, mean ± standard error over configurations and its significance (with three or more); the mean of the fits' own significances (the fits' errors miss the spatially correlated non-affine field: the ensemble decides); the fraction of non-rattlers moved non-affinely beyond a tenth of the small radius. See Fig. M4.",
                 m.static_table(),
                 Some("tables/map_static.csv"),
             ),

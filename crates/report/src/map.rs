@@ -18,6 +18,9 @@ use crate::wavenumber::TaskWavenumber;
 /// activity columns count it, `kappa_analysis::ACTIVITY_THRESHOLD_RADII`).
 pub const REARRANGED_RADII: f64 = kappa_analysis::ACTIVITY_THRESHOLD_RADII;
 
+/// Configurations a significance needs to be shown or to count as a detection.
+pub const MIN_SIGNIFICANCE_CONFIGS: usize = 3;
+
 /// Mean, sample standard deviation and count of a set of values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ensemble {
@@ -51,6 +54,16 @@ impl Ensemble {
     /// `(mean - reference) / sem`: how many standard errors the mean is from `reference`.
     pub fn significance(&self, reference: f64) -> f64 {
         (self.mean - reference) / self.sem()
+    }
+
+    /// [`Ensemble::significance`] to one decimal, or "–" with fewer than
+    /// [`MIN_SIGNIFICANCE_CONFIGS`] values (two values can agree by chance to a tiny spread).
+    pub fn significance_text(&self, reference: f64) -> String {
+        if self.n < MIN_SIGNIFICANCE_CONFIGS {
+            "–".into()
+        } else {
+            fixed(self.significance(reference), 1)
+        }
     }
 
     fn text(&self, d: usize) -> String {
@@ -300,9 +313,9 @@ impl RegimeMap {
                 fixed(c.omega, 2),
                 c.done.to_string(),
                 c.q_over_omega.text(3),
-                fixed(c.q_over_omega.significance(1.0), 1),
+                c.q_over_omega.significance_text(1.0),
                 c.kappa2.text(2),
-                fixed(c.kappa2.significance(0.0), 1),
+                c.kappa2.significance_text(0.0),
                 c.damping.text(3),
                 format!("{}/{}", c.rearranged, c.done),
                 format!("{}/{}", c.contact_lost, c.done),
@@ -321,7 +334,7 @@ impl RegimeMap {
                 fixed(c.inflate, 2),
                 c.kappa2.n.to_string(),
                 c.kappa2.text(2),
-                fixed(c.kappa2.significance(0.0), 1),
+                c.kappa2.significance_text(0.0),
                 fixed(c.fit_significance.mean, 1),
                 c.moved_fraction.text(3),
             ]);
