@@ -80,7 +80,7 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
             out,
             "\n**Screening (κ² > 0 at ≥ {DETECTION_SIGMA}σ) appears nowhere in the map.**{}",
             best.map(|c| format!(
-                " The most positive κ² is {} ± {} ({:.1}σ, {} configurations) at {}, where q/ω = {} ± {}.",
+                " The most positive κ² is {} ± {} ({:.2}σ, {} configurations) at {}, where q/ω = {} ± {}.",
                 fixed(c.kappa2.mean, 2),
                 fixed(c.kappa2.sem(), 2),
                 c.kappa2.significance(0.0),
