@@ -77,10 +77,11 @@ pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord
         strain: units.moduli_strain,
         ..MeasureParams::default()
     };
-    // The box's own seed stream, apart from the annulus packing's. Near jamming a 2000-disk
-    // box can be unstable under one strain mode (a non-positive or one-sided modulus): that box
-    // is a finite-size draw, not the material, so the next boxes of the stream are measured,
-    // up to MODULI_BOX_DRAWS in all (docs/physics.md §5). Deterministic, so resumes agree.
+    // The box's own seed stream, apart from the annulus packing's. A 2000-disk box can be
+    // unstable under one strain mode near jamming (a non-positive or one-sided modulus), or fail
+    // to relax within FIRE's cap near close packing: that box is a finite-size draw, not the
+    // material, so the next boxes of the stream are measured, up to MODULI_BOX_DRAWS in all
+    // (docs/physics.md §5). Deterministic, so resumes agree.
     let mut draw = 0;
     let (m, disks) = loop {
         let mut disks = random_packing(
@@ -92,7 +93,7 @@ pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord
         )?;
         match measure_moduli(&mut disks, &params) {
             Ok(m) => break (m, disks),
-            Err(kappa_moduli::ModuliError::NotLinear { .. }) if draw + 1 < MODULI_BOX_DRAWS => draw += 1,
+            Err(kappa_moduli::ModuliError::NotLinear { .. } | kappa_moduli::ModuliError::NotRelaxed { .. }) if draw + 1 < MODULI_BOX_DRAWS => draw += 1,
             Err(e) => return Err(e),
         }
     };

@@ -368,3 +368,29 @@ fn a_refused_values_unit_is_the_unit_tables() {
         assert!(e.contains(&format!("[{unit}]")), "{key}: [{unit}] not in {e}");
     }
 }
+
+/// The static control's packing at phi = 0.90, seed 3: its first 2000-disk moduli box does not
+/// relax within FIRE's cap (max |F| 5e-8 against 1e-9 after 5e5 iterations). The measurement
+/// draws the next box instead of refusing the packing.
+#[test]
+fn a_moduli_box_that_does_not_relax_is_replaced_by_the_next_draw() {
+    let text = BASE.replace("phi = 0.88", "phi = 0.9") + "\n[units]\nmoduli_n = 2000\n";
+    let loaded = parse(Path::new("t.toml"), &text).unwrap_or_else(|e| panic!("{e}"));
+    let (system, units) = (&loaded.file.system, &loaded.file.units);
+    let mut first = kappa_moduli::random_packing(
+        units.moduli_n as usize,
+        system.phi,
+        (system.radius_small, system.radius_large),
+        system.kn,
+        kappa_sweep::resolve::moduli_box_seed(3, 0),
+    )
+    .unwrap();
+    let params = kappa_moduli::MeasureParams {
+        strain: units.moduli_strain,
+        ..kappa_moduli::MeasureParams::default()
+    };
+    let refused = kappa_moduli::measure_moduli(&mut first, &params);
+    assert!(matches!(refused, Err(kappa_moduli::ModuliError::NotRelaxed { .. })), "{refused:?}");
+    let u = kappa_sweep::resolve::units_of(system, units, 3).unwrap();
+    assert!(u.mu > 0.0 && u.bulk > u.mu && u.c_d.is_finite(), "{u:?}");
+}
