@@ -244,13 +244,8 @@ fn summary_provenance(store: &StoreContents, started_unix: f64) -> Provenance {
     };
     Provenance {
         kappa_version: format!("kappa {}", env!("CARGO_PKG_VERSION")),
-        git_commit: option_env!("KAPPA_GIT_COMMIT").filter(|c| !c.is_empty()).map(str::to_owned),
-        host: std::fs::read_to_string("/proc/sys/kernel/hostname")
-            .ok()
-            .map(|s| s.trim().to_owned())
-            .filter(|s| !s.is_empty())
-            .or_else(|| std::env::var("HOSTNAME").ok())
-            .unwrap_or_else(|| "unknown".into()),
+        git_commit: kappa_store::layout::build_commit(),
+        host: kappa_store::layout::host_name(),
         sweep_file: store.sweeps.iter().map(|s| s.relative_path.clone()).collect::<Vec<_>>().join(", "),
         sweep_text: text,
         started_unix,

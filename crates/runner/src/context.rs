@@ -84,10 +84,8 @@ pub enum RunEvent {
     },
 }
 
-/// The source commit this kappa was built from (`build.rs`; `None` outside a git checkout).
-pub fn git_commit() -> Option<String> {
-    option_env!("KAPPA_GIT_COMMIT").filter(|c| !c.is_empty()).map(str::to_owned)
-}
+/// The source commit this kappa was built from (kappa-store's `build.rs`).
+pub use kappa_store::layout::build_commit as git_commit;
 
 pub fn label_task(t: &ProtocolTask) -> String {
     let mut s = if t.params.experiment.is_dynamic() {

@@ -74,14 +74,7 @@ pub fn now_unix() -> f64 {
 }
 
 /// This machine's host name (for claims and provenance).
-pub fn host_name() -> String {
-    fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .map(|s| s.trim().to_owned())
-        .filter(|s| !s.is_empty())
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .unwrap_or_else(|| "unknown".into())
-}
+pub use kappa_store::layout::host_name;
 
 /// `kappa-store.json`: what kind of directory this is.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

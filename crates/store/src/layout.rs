@@ -76,6 +76,21 @@ pub struct Provenance {
     pub wall_seconds: f64,
 }
 
+/// The source commit this kappa was built from (`build.rs`; `None` outside a git checkout).
+pub fn build_commit() -> Option<String> {
+    option_env!("KAPPA_GIT_COMMIT").filter(|c| !c.is_empty()).map(str::to_owned)
+}
+
+/// This machine's host name (for claims and provenance).
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|s| s.trim().to_owned())
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "unknown".into())
+}
+
 /// A figure that may be absent, stored as NaN when it is (`f64` or `Option<f64>` fields).
 pub(crate) trait OptionalF64: Sized {
     fn to_f64(self) -> f64;

@@ -1,5 +1,6 @@
-//! Embeds the source commit (`KAPPA_GIT_COMMIT`) for the provenance of every stored file: the
-//! commit the binary was built from, not whatever repository it later runs in.
+//! Embeds the source commit (`KAPPA_GIT_COMMIT`) for the provenance of every stored file
+//! (`kappa_store::layout::build_commit`, which the runner and the report both call): the commit
+//! the binary was built from, not whatever repository it later runs in.
 
 use std::path::PathBuf;
 use std::process::Command;
