@@ -22,14 +22,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::ProtocolParams;
 use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
-use crate::records::{FireSummary, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+use crate::records::{FireSummary, PeriodRecord, ProfileRecord, StationarityRecord, StroboscopicRecord, TaskResult, TrainRecord};
 use crate::stepping::{Stepping, Watch, advance};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused (and the
 /// sweep runner starts that task over). 3: `FireParams::round_off_factor` and
 /// `ProtocolParams::fire_round_off` added. 4: plastic activity of the training blocks and
-/// stationarity snapshots, `TaskResult::statics`.
-pub const CHECKPOINT_FORMAT: u32 = 4;
+/// stationarity snapshots, `TaskResult::statics`. 5: the stroboscopic comparison
+/// (`TaskResult::stroboscopic`, `MeasureProgress::strobe`).
+pub const CHECKPOINT_FORMAT: u32 = 5;
 
 /// Measurement steps between progress events.
 const PROGRESS_EVERY: u64 = 4096;
@@ -161,6 +162,41 @@ impl Positions {
         let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
         plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok()
     }
+
+    /// The stroboscopic record of the configuration `(x, y)` (in these positions' order)
+    /// against `earlier`, one period before it, over the disks that are not rattlers here;
+    /// moves are counted beyond a tenth of `small`.
+    fn stroboscopic(&self, earlier: &Strobe, x: &[f64], y: &[f64], small: f64, period: u32, measure_step: u64) -> StroboscopicRecord {
+        let dx: Vec<f64> = x.iter().zip(&earlier.x).map(|(a, b)| a - b).collect();
+        let dy: Vec<f64> = y.iter().zip(&earlier.y).map(|(a, b)| a - b).collect();
+        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
+        for i in 0..dx.len() {
+            if !self.rattler[i] {
+                let d2 = dx[i] * dx[i] + dy[i] * dy[i];
+                max = max.max(d2);
+                sum += d2;
+                count += 1;
+            }
+        }
+        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
+        StroboscopicRecord {
+            period,
+            measure_step,
+            max_distance: max.sqrt(),
+            rms_distance: (sum / count.max(1) as f64).sqrt(),
+            activity: plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok(),
+        }
+    }
+}
+
+/// The configuration at the start of the current analysed period, in the reference's order
+/// of disk ids: what the next period's end is compared with.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Strobe {
+    /// x \[length\].
+    pub x: Vec<f64>,
+    /// y \[length\].
+    pub y: Vec<f64>,
 }
 
 /// Progress inside the measurement that a checkpoint must carry.
@@ -180,6 +216,9 @@ pub struct MeasureProgress {
     pub min_contacts: u32,
     /// Inner-wall contacts of the reference.
     pub reference_contacts: u32,
+    /// The configuration at the start of the current analysed period (`None` before the
+    /// transient ends).
+    pub strobe: Option<Strobe>,
 }
 
 /// A task's saved progress.
@@ -453,6 +492,7 @@ impl TaskRunner {
             harmonic_ratio: f64::NAN,
             azimuthal_ratio: f64::NAN,
             stationarity: Vec::new(),
+            stroboscopic: Vec::new(),
             fits: Vec::new(),
             particle_steps: 0,
             statics: None,
@@ -748,11 +788,13 @@ impl TaskRunner {
                 periods: Vec::new(),
                 min_contacts: u32::MAX,
                 reference_contacts,
+                strobe: None,
             };
             self.ckpt.result.reference_inner_contacts = reference_contacts;
             self.sim.setup_forces()?;
         }
         let ids = IdMap::new(&reference.id)?;
+        let small = self.sim.state().radius.iter().copied().fold(f64::INFINITY, f64::min);
         let (mut bx, mut by) = (Vec::new(), Vec::new());
         let drive = self.drive()?;
         let phase = Phase::Measure;
@@ -766,6 +808,19 @@ impl TaskRunner {
                 profile.add_sample(step as f64 * self.timing.dt, &bx, &by)?;
                 if self.ckpt.measure.snapshot_steps.contains(&step) {
                     self.ckpt.measure.snapshots.push(st.clone());
+                }
+            }
+            // The stroboscopic comparison at each analysed period's end, the last included.
+            if step >= start && (step - start).is_multiple_of(spp) {
+                if step == total {
+                    let st = self.sim.state();
+                    ids.reorder_points(&st.id, |row| st.position(row), &mut bx, &mut by)?;
+                }
+                let strobe = Strobe { x: bx.clone(), y: by.clone() };
+                if let Some(earlier) = self.ckpt.measure.strobe.replace(strobe) {
+                    let period = self.ckpt.result.stroboscopic.len() as u32;
+                    let record = reference.stroboscopic(&earlier, &bx, &by, small, period, step);
+                    self.ckpt.result.stroboscopic.push(record);
                 }
             }
             if step == total {

@@ -18,9 +18,9 @@ pub mod records;
 pub mod statics;
 pub mod stepping;
 
-pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing};
+pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, Strobe, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing};
 pub use params::{ProtocolParams, ProtocolParamsError};
 pub use phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError, fail, next};
-pub use records::{FitRecord, ProfileRecord, StaticFitRecord, StaticRecord, TaskResult};
+pub use records::{FitRecord, ProfileRecord, StaticFitRecord, StaticRecord, StroboscopicRecord, TaskResult};
 pub use statics::{StaticError, StaticOutcome, StaticParams, run_static, static_result};
 pub use stepping::Stepping;

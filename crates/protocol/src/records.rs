@@ -206,6 +206,26 @@ pub struct StationarityRecord {
     pub fire: FireSummary,
 }
 
+/// The configuration at the end of one analysed drive period against the one a period
+/// earlier, at the same drive phase and without minimizing (the stroboscopic irreversibility):
+/// a periodic, reversible response moves no disk, a rearrangement during that period moves
+/// some by a fraction of their size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StroboscopicRecord {
+    /// 0-based analysed period that ended here.
+    pub period: u32,
+    /// Step of the measurement (from its start) at the period's end.
+    pub measure_step: u64,
+    /// Largest disk distance from the configuration one period earlier, the reference's
+    /// rattlers excluded \[length\].
+    pub max_distance: f64,
+    /// Root-mean-square of the same distances \[length\].
+    pub rms_distance: f64,
+    /// The same distances counted beyond a tenth of the small radius, with their quantiles
+    /// (`None` when they are not finite).
+    pub activity: Option<PlasticActivity>,
+}
+
 /// A fit of one theory model to the radial profile (kept by the analysis, which makes it).
 pub use kappa_analysis::FitRecord;
 
@@ -250,6 +270,8 @@ pub struct TaskResult {
     pub azimuthal_ratio: f64,
     /// Stationarity snapshots.
     pub stationarity: Vec<StationarityRecord>,
+    /// The stroboscopic comparison of the measurement: one row per analysed period.
+    pub stroboscopic: Vec<StroboscopicRecord>,
     /// Fits, one per model.
     pub fits: Vec<FitRecord>,
     /// Disk-steps integrated (N times steps, minimizations counted per force evaluation).

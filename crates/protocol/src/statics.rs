@@ -209,6 +209,7 @@ pub fn static_result(task_id: &str, packing: &State, sim_params: &SimParams, p: 
         harmonic_ratio: f64::NAN,
         azimuthal_ratio: f64::NAN,
         stationarity: Vec::new(),
+        stroboscopic: Vec::new(),
         fits: Vec::new(),
         particle_steps: outcome.fire.force_evaluations * packing.len() as u64,
         statics: Some(outcome.record(p.inflate)),

@@ -302,3 +302,92 @@ fn task_spec_models_serialize_as_the_strings_they_replaced() {
             .contains("valid: elastic, closed, exact")
     );
 }
+
+/// Keeps every checkpoint and, in the measurement, the positions by disk id at every
+/// `every`-th step.
+struct Strobes {
+    every: u64,
+    checkpoints: Vec<Vec<u8>>,
+    seen: Vec<(u64, Vec<(f64, f64)>)>,
+}
+
+impl TaskSink for Strobes {
+    fn checkpoint(&mut self, c: &Checkpoint) -> Result<(), TaskError> {
+        self.checkpoints.push(c.to_bytes());
+        Ok(())
+    }
+    fn observe_every(&self) -> Option<u64> {
+        Some(self.every)
+    }
+    fn observe(&mut self, phase: &kappa_protocol::Phase, sim: &Simulation) {
+        if *phase == kappa_protocol::Phase::Measure {
+            let rows = sim.state().sorted_by_id();
+            self.seen.push((sim.state().step, rows.iter().map(|r| (r.x, r.y)).collect()));
+        }
+    }
+}
+
+/// The stroboscopic irreversibility is what it says: for each analysed period, the distances
+/// between the configuration at its end and the one a period earlier (seen by a sink at the
+/// same steps), over the reference's non-rattlers, with the moves beyond a tenth of the small
+/// radius counted; one row per analysed period.
+#[test]
+fn the_stroboscopic_record_is_the_distance_between_the_configurations_one_period_apart() {
+    let state = packing();
+    let spec = spec(&state);
+    let runner = TaskRunner::start(spec.clone(), state.clone()).unwrap();
+    let spp = runner.timing().steps_per_period;
+    let mut sink = Strobes {
+        every: spp,
+        checkpoints: Vec::new(),
+        seen: Vec::new(),
+    };
+    let mut runner = runner;
+    let result = finished(runner.run(&mut sink).unwrap());
+    assert_eq!(result.outcome, kappa_protocol::Outcome::Completed);
+    let analysed = spec.protocol.measure_cycles - spec.protocol.transient_cycles;
+    assert_eq!(result.stroboscopic.len(), analysed as usize);
+    // The reference's rattlers, from a checkpoint of the measurement.
+    let reference = sink
+        .checkpoints
+        .iter()
+        .map(|b| Checkpoint::from_bytes(b).unwrap())
+        .find(|c| c.phase == kappa_protocol::Phase::Measure)
+        .and_then(|c| c.reference)
+        .expect("a checkpoint inside the measurement");
+    // The sink sees the measurement at every period's end: the transient's and each analysed one's.
+    assert_eq!(sink.seen.len() as u32, spec.protocol.measure_cycles);
+    let small = spec_radius_small(&state);
+    for (k, record) in result.stroboscopic.iter().enumerate() {
+        let (earlier, later) = (
+            &sink.seen[k + spec.protocol.transient_cycles as usize - 1].1,
+            &sink.seen[k + spec.protocol.transient_cycles as usize].1,
+        );
+        assert_eq!(record.period, k as u32);
+        assert_eq!(record.measure_step, spp * (u64::from(spec.protocol.transient_cycles) + 1 + k as u64));
+        let d: Vec<f64> = (0..earlier.len())
+            .filter(|&i| !reference.rattler[i])
+            .map(|i| ((later[i].0 - earlier[i].0).powi(2) + (later[i].1 - earlier[i].1).powi(2)).sqrt())
+            .collect();
+        let max = d.iter().copied().fold(0.0f64, f64::max);
+        let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        assert!(max > 0.0, "period {k}: the drive moves the disks between its ends");
+        assert!(
+            (record.max_distance - max).abs() <= 1e-12 * max,
+            "period {k}: max {} against {max}",
+            record.max_distance
+        );
+        assert!(
+            (record.rms_distance - rms).abs() <= 1e-12 * rms,
+            "period {k}: rms {} against {rms}",
+            record.rms_distance
+        );
+        let activity = record.activity.as_ref().expect("finite distances have an activity");
+        assert_eq!(activity.moved, d.iter().filter(|&&x| x > 0.1 * small).count(), "period {k}");
+        assert_eq!(activity.threshold, 0.1 * small);
+    }
+}
+
+fn spec_radius_small(state: &State) -> f64 {
+    state.radius.iter().copied().fold(f64::INFINITY, f64::min)
+}

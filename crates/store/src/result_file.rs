@@ -3,7 +3,9 @@
 use std::path::Path;
 
 use kappa_protocol::phase::{Flag, Outcome};
-use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+use kappa_protocol::records::{
+    BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, StroboscopicRecord, TaskResult, TrainRecord,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::h5::{H5Error, H5Group};
@@ -92,6 +94,11 @@ pub struct StoredResult {
 ///   (from the reference after minimizing) \[length\], `fire_iterations` u64,
 ///   `fire_max_force` \[force\], `fire_energy` \[energy\], `fire_converged` bool; and the
 ///   snapshots' plastic activity (`moved`, ...), absent in older results.
+/// - `stroboscopic`, one row per analysed period (absent in older results): `period` u64,
+///   `measure_step` u64 (the measurement's step at the period's end), `max_distance`,
+///   `rms_distance` \[length\] (from the configuration one period earlier, at the same drive
+///   phase, not minimized, the reference's rattlers excluded); and the same distances'
+///   activity (`moved`, ...), the disks that moved beyond the threshold within that period.
 ///
 /// `/static` group (a static task only; its `omega` is 0 and it has no profiles or fits):
 /// the inflation's band profile, its static fits and its plastic activity
@@ -188,6 +195,7 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     write_training(&diag.create_group("training")?, &result.training)?;
     write_periods(&diag.create_group("periods")?, &result.periods)?;
     write_stationarity(&diag.create_group("stationarity")?, &result.stationarity)?;
+    write_stroboscopic(&diag.create_group("stroboscopic")?, &result.stroboscopic)?;
     if let Some(statics) = &result.statics {
         write_static(&root.create_group("static")?, statics)?;
     }
@@ -252,6 +260,11 @@ fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u6
         harmonic_ratio: diag.get_f64("harmonic_ratio")?,
         azimuthal_ratio: diag.get_f64("azimuthal_ratio")?,
         stationarity: read_stationarity(&diag.group("stationarity")?, path)?,
+        stroboscopic: if diag.has("stroboscopic") {
+            read_stroboscopic(&diag.group("stroboscopic")?, path)?
+        } else {
+            Vec::new()
+        },
         fits: fits.into_iter().map(|(_, f)| f).collect(),
         particle_steps: root.get_u64("particle_steps")?,
         statics: read_static(&root, path)?,
@@ -613,6 +626,35 @@ fn read_stationarity(g: &H5Group, file: &Path) -> Result<Vec<StationarityRecord>
             rms_distance: rms[i],
             activity: activity[i].clone(),
             fire: fire[i],
+        })
+        .collect())
+}
+
+fn write_stroboscopic(g: &H5Group, rows: &[StroboscopicRecord]) -> Result<(), H5Error> {
+    let t = Columns::new(g, rows);
+    t.u64s("period", |r| r.period.into(), &units::PERIOD)?;
+    t.u64s("measure_step", |r| r.measure_step, &units::MEASURE_STEP)?;
+    t.f64s("max_distance", |r| r.max_distance, &units::STROBE_MAX_DISTANCE)?;
+    t.f64s("rms_distance", |r| r.rms_distance, &units::STROBE_RMS_DISTANCE)?;
+    write_activity_columns(g, rows.iter().map(|r| r.activity.as_ref()))?;
+    g.make_scale("period")?;
+    g.attach_scale_to_all("period", &[])
+}
+
+fn read_stroboscopic(g: &H5Group, file: &Path) -> Result<Vec<StroboscopicRecord>, LayoutError> {
+    let mut t = Table::new(g, file);
+    let period = t.u32s("period")?;
+    let step = t.u64s("measure_step")?;
+    let maxd = t.f64s("max_distance")?;
+    let rms = t.f64s("rms_distance")?;
+    let activity = read_activity_columns(g, period.len(), file)?;
+    Ok((0..period.len())
+        .map(|i| StroboscopicRecord {
+            period: period[i],
+            measure_step: step[i],
+            max_distance: maxd[i],
+            rms_distance: rms[i],
+            activity: activity[i].clone(),
         })
         .collect())
 }

@@ -62,6 +62,8 @@ quantities! {
     SNAPSHOT = "snapshot", "1", "stationarity snapshot";
     MAX_DISTANCE = "max_distance", "length", "largest distance from the reference equilibrium";
     RMS_DISTANCE = "rms_distance", "length", "rms distance from the reference equilibrium";
+    STROBE_MAX_DISTANCE = "strobe_max_distance", "length", "largest distance from the configuration one drive period earlier";
+    STROBE_RMS_DISTANCE = "strobe_rms_distance", "length", "rms distance from the configuration one drive period earlier";
     MIN_CONTACTS = "min_contacts", "1", "fewest inner-wall contacts";
     REFERENCE_CONTACTS = "reference_contacts", "1", "inner-wall contacts of the reference";
     HARMONIC_RATIO = "harmonic_ratio", "1", "|u_2omega| / |u_omega|";

@@ -8,7 +8,9 @@ use std::path::Path;
 use std::process::Command;
 
 use kappa_protocol::phase::{Failure, Flag, Outcome};
-use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
+use kappa_protocol::records::{
+    BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, StroboscopicRecord, TaskResult, TrainRecord,
+};
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use kappa_store::AggregateTask;
 use kappa_store::STORE_FORMAT_VERSION;
@@ -151,6 +153,22 @@ fn completed(task_id: &str, omega: f64, kappa_exact: f64, kappa_closed: f64) -> 
                 fire: fire(7),
             })
             .collect(),
+        stroboscopic: (0..3)
+            .map(|p| StroboscopicRecord {
+                period: p,
+                measure_step: 4096 * u64::from(p + 3),
+                max_distance: 0.2 * f64::from(p),
+                rms_distance: 1e-3 * f64::from(p + 1),
+                activity: Some(kappa_analysis::PlasticActivity {
+                    threshold: 0.05,
+                    moved: p as usize,
+                    fraction: 1e-4 * f64::from(p),
+                    max: 0.2 * f64::from(p),
+                    rms: 1e-3 * f64::from(p + 1),
+                    quantiles: [1e-4, 2e-4, 3e-4, 0.1 * f64::from(p)],
+                }),
+            })
+            .collect(),
         fits: vec![
             FitRecord {
                 model: "exact".into(),
@@ -223,6 +241,7 @@ fn failed(task_id: &str, omega: f64) -> TaskResult {
         harmonic_ratio: f64::NAN,
         azimuthal_ratio: f64::NAN,
         stationarity: vec![],
+        stroboscopic: vec![],
         fits: vec![],
         particle_steps: 0,
         statics: None,
