@@ -208,6 +208,32 @@ fn a_store_with_a_task_missing_says_so_and_its_summary_h5_is_rewritten_without_i
     assert!(html.contains("class=\"flags bad\""));
 }
 
+/// A task the index calls failed, without a result file (an error outside the protocol's
+/// outcomes, as when a disk crosses the returning wall), is counted as failed in the
+/// report's status line and summary, not as missing.
+#[test]
+fn a_task_failed_per_the_index_without_a_result_counts_as_failed_not_missing() {
+    let partial = out_dir("failed-store");
+    copy_dir(smoke_store(), &partial);
+    let text = std::fs::read_to_string(partial.join("sweeps/smoke.toml")).unwrap();
+    let graph = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &text).unwrap()).unwrap();
+    let store = kappa_runner::store::Store::open(&partial).unwrap();
+    let last = graph.tasks.last().unwrap();
+    std::fs::remove_file(kappa_runner::persist::result_path(&store, &last.id)).unwrap();
+    let index_path = partial.join("index.json");
+    let mut index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&index_path).unwrap()).unwrap();
+    let entry = index.get_mut(&last.id).expect("the task is in the index");
+    entry["status"] = serde_json::json!("failed");
+    entry["error"] = serde_json::json!("checkpoint: disk id 7 has crossed the inner wall");
+    std::fs::write(&index_path, serde_json::to_string_pretty(&index).unwrap()).unwrap();
+    let out = partial.join("report");
+    let Some(s) = report(&partial, &out) else { return };
+    assert_eq!((s.tasks_done, s.tasks_failed, s.tasks_missing), (3, 1, 0));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("3 of 4 tasks done, 1 failed, 0 missing"), "{md}");
+    assert!(md.contains("has crossed the inner wall"), "the failure's reason is shown");
+}
+
 /// The points and trends of a summary, each as text, sorted: two summaries agree when these do.
 fn summary_text(s: &kappa_store::Summary) -> (Vec<String>, Vec<String>) {
     let mut points: Vec<String> = s.points.iter().map(|p| format!("{p:?}")).collect();

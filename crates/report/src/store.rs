@@ -137,13 +137,15 @@ impl StoreContents {
         self.tasks.iter().filter(|t| matches!(t.state, TaskState::Done(_)))
     }
 
-    /// Counts of (done, failed, missing) tasks.
+    /// Counts of (done, failed, missing) tasks. A task the index calls failed without a
+    /// result file (an error the protocol does not record as an outcome) is failed, not
+    /// missing: the next run does not redo it unless asked to.
     pub fn counts(&self) -> (usize, usize, usize) {
         let mut c = (0, 0, 0);
         for t in &self.tasks {
             match t.state {
                 TaskState::Done(_) => c.0 += 1,
-                TaskState::Failed(_) => c.1 += 1,
+                TaskState::Failed(_) | TaskState::Missing { status: Some(JobStatus::Failed), .. } => c.1 += 1,
                 TaskState::Missing { .. } => c.2 += 1,
             }
         }
