@@ -6,6 +6,7 @@
 //! one lists the minimum images of a sheared periodic box.
 
 use crate::ModuliError;
+use crate::pair_forces::{PairKernel, add_pair_forces};
 use crate::periodic::PeriodicDisks;
 
 /// Reusable cell-grid scratch (counting sort of disks into cells).
@@ -24,10 +25,10 @@ pub struct CellGrid {
     wrapped: Vec<[f64; 3]>,
     /// The box's edge vectors `a = (lx, 0)`, `b = (xy, ly)`: `[lx, xy, ly]`.
     edges: [f64; 3],
-    /// The pairs that can touch ([`Self::near_pairs`]), `[i, j]` in the order of
+    /// The pairs that can touch ([`Self::near_pairs`]), in the order of
     /// [`Self::for_each_pair`], the positions they were listed at, and the box's bits, the
     /// range's and the disk count then (`None`: not listed for the current cells).
-    near: Vec<[u32; 2]>,
+    near: NearPairs,
     listed_at: (Vec<f64>, Vec<f64>, Vec<f64>),
     /// Per disk, the squared distance it may move from where the list was made and keep it:
     /// half the skin, or less near a face of its cell.
@@ -35,6 +36,76 @@ pub struct CellGrid {
     listed_for: Option<([u64; 3], u64, usize)>,
     /// Listings of the near pairs so far.
     pub(crate) listings: u64,
+    /// How the forces of the near pairs are computed (the same bits whichever).
+    kernel: PairKernel,
+}
+
+/// The pairs of disks that can touch, in the cell grid's order ([`CellGrid::near_pairs`]),
+/// with what their contact needs of their radii: the pair loop reads them in lanes.
+#[derive(Debug, Clone, Default)]
+pub struct NearPairs {
+    /// First disk of each pair.
+    i: Vec<u32>,
+    /// Second disk of each pair.
+    j: Vec<u32>,
+    /// `R_i + R_j` \[length\].
+    radsum: Vec<f64>,
+    /// `R_eff = R_i R_j / (R_i + R_j)` \[length\], divided once per listing rather than once per
+    /// evaluation (the same operation, so the same bits).
+    reff: Vec<f64>,
+    /// How many disks the indices are of: every index is below it.
+    disks: usize,
+}
+
+impl NearPairs {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+
+    /// The pairs `[i, j]`, in order.
+    pub fn pairs(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
+        self.i.iter().zip(&self.j).map(|(&i, &j)| [i, j])
+    }
+
+    /// First disks, second disks, `R_i + R_j`, `R_eff`, and the number of disks every index
+    /// is below.
+    pub(crate) fn columns(&self) -> (&[u32], &[u32], &[f64], &[f64], usize) {
+        (&self.i, &self.j, &self.radsum, &self.reff, self.disks)
+    }
+
+    /// A list of the given pairs of disks of radii `radius`, in that order.
+    #[cfg(test)]
+    pub(crate) fn of_pairs(pairs: &[[usize; 2]], radius: &[f64]) -> Self {
+        let mut near = Self::default();
+        near.clear(radius.len());
+        for &[i, j] in pairs {
+            near.push(i, j, radius);
+        }
+        near
+    }
+
+    fn clear(&mut self, disks: usize) {
+        self.i.clear();
+        self.j.clear();
+        self.radsum.clear();
+        self.reff.clear();
+        self.disks = disks;
+    }
+
+    fn push(&mut self, i: usize, j: usize, radius: &[f64]) {
+        debug_assert!(i < self.disks && j < self.disks && i != j);
+        let radsum = radius[i] + radius[j];
+        self.i.push(i as u32);
+        self.j.push(j as u32);
+        self.radsum.push(radsum);
+        self.reff.push(radius[i] * radius[j] / radsum);
+    }
 }
 
 /// How much farther apart than their contact distance two disks may be when the near pairs
@@ -49,6 +120,18 @@ const NEAR_SKIN: f64 = 0.05;
 const NEAR_SLACK: f64 = 1e-6;
 
 impl CellGrid {
+    /// An empty grid whose evaluations compute the pair forces with `kernel` (one this CPU
+    /// lacks falls back to the scalar one); [`CellGrid::default`] takes
+    /// [`PairKernel::detect`]'s.
+    pub fn with_kernel(kernel: PairKernel) -> Self {
+        Self { kernel, ..Self::default() }
+    }
+
+    /// The kernel of the pair forces.
+    pub fn kernel(&self) -> PairKernel {
+        self.kernel
+    }
+
     /// Sorts the disks into cells at least `range` wide in every direction.
     pub fn build(&mut self, disks: &PeriodicDisks, range: f64) -> Result<(), ModuliError> {
         let b = disks.cell;
@@ -61,10 +144,18 @@ impl CellGrid {
                 range,
             });
         }
+        let n = disks.len();
+        // The pair lists hold indices as u32 and the pair loop's lanes gather by i32.
+        if n > i32::MAX as usize {
+            return Err(ModuliError::InvalidParameter {
+                field: "n",
+                value: n.to_string(),
+                expected: format!("at most {} disks in a box", i32::MAX),
+            });
+        }
         self.ncx = ncx;
         self.ncy = ncy;
         self.listed_for = None;
-        let n = disks.len();
         self.cell_of.clear();
         self.unsorted.clear();
         self.start.clear();
@@ -119,12 +210,25 @@ impl CellGrid {
     /// since it was made (the pairs apart by less than their contact distance plus the skin)
     /// nor so close to a face of its cell that it might have crossed it (which would change
     /// the order); else the disks are sorted into cells again and it is made anew.
-    pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&[[u32; 2]], ModuliError> {
+    pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&NearPairs, ModuliError> {
         if !self.near_pairs_hold(disks, range) {
             self.build(disks, range)?;
             self.list_near_pairs(disks, range);
         }
         Ok(&self.near)
+    }
+
+    /// The forces of the pairs touching at the disks' contact range into `fx`, `fy`, summed
+    /// pair by pair in the list's order with the grid's [`PairKernel`].
+    pub(crate) fn contact_forces(&mut self, disks: &PeriodicDisks, fx: &mut Vec<f64>, fy: &mut Vec<f64>) -> Result<(), ModuliError> {
+        let range = 2.0 * disks.radius.iter().copied().fold(0.0, f64::max);
+        self.near_pairs(disks, range)?;
+        fx.clear();
+        fx.resize(disks.len(), 0.0);
+        fy.clear();
+        fy.resize(disks.len(), 0.0);
+        add_pair_forces(self.kernel, disks, &self.near, fx, fy);
+        Ok(())
     }
 
     fn near_pairs_hold(&self, disks: &PeriodicDisks, range: f64) -> bool {
@@ -166,13 +270,13 @@ impl CellGrid {
     /// the sum of their radii plus [`NEAR_SKIN`] and [`NEAR_SLACK`].
     fn list_near_pairs(&mut self, disks: &PeriodicDisks, range: f64) {
         let mut near = std::mem::take(&mut self.near);
-        near.clear();
+        near.clear(disks.len());
         self.for_each_candidate(|k, l, shift| {
             let (p, q) = (&self.wrapped[k], &self.wrapped[l]);
             let (dx, dy) = (p[0] - q[0] - shift[0], p[1] - q[1] - shift[1]);
             let reach = p[2] + q[2] + NEAR_SKIN + NEAR_SLACK;
             if dx * dx + dy * dy < reach * reach {
-                near.push([self.order[k] as u32, self.order[l] as u32]);
+                near.push(self.order[k], self.order[l], &disks.radius);
             }
         });
         self.near = near;
@@ -287,7 +391,7 @@ mod tests {
         let mut disks = PeriodicDisks { cell, x, y, radius, kn: 1.0 };
         let mut grid = CellGrid::default();
         let check = |disks: &PeriodicDisks, grid: &mut CellGrid| {
-            let near: Vec<(usize, usize)> = grid.near_pairs(disks, 1.4).unwrap().iter().map(|&[i, j]| (i as usize, j as usize)).collect();
+            let near: Vec<(usize, usize)> = grid.near_pairs(disks, 1.4).unwrap().pairs().map(|[i, j]| (i as usize, j as usize)).collect();
             let mut fresh = CellGrid::default();
             fresh.build(disks, 1.4).unwrap();
             let mut all = Vec::new();

@@ -3,36 +3,38 @@
 
 use crate::ModuliError;
 use crate::cell::CellGrid;
-use crate::periodic::{Evaluation, HertzContact, PeriodicDisks, Stress};
+use crate::periodic::{Evaluation, HertzContact, PeriodicDisks, Stress, hertz_contact_at};
 
 impl PeriodicDisks {
     /// Computes forces, energy, stress and contact numbers into `out`.
     pub fn evaluate(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
-        self.evaluate_with::<true>(grid, out)
+        self.evaluate_full(grid, out)
     }
 
     /// Computes the forces into `out` (what a minimization's steps need), the same bits as
-    /// [`Self::evaluate`]'s; energy, stress and contacts are left as they were.
+    /// [`Self::evaluate`]'s, with the grid's [`PairKernel`]; energy, stress and contacts are
+    /// left as they were.
     pub fn evaluate_forces(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
-        self.evaluate_with::<false>(grid, out)
+        grid.contact_forces(self, &mut out.fx, &mut out.fy)
     }
 
-    fn evaluate_with<const FULL: bool>(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
+    /// The reference loop, one pair at a time: forces, and with them energy, stress and
+    /// contact numbers.
+    fn evaluate_full(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
         let n = self.len();
         out.fx.clear();
         out.fx.resize(n, 0.0);
         out.fy.clear();
         out.fy.resize(n, 0.0);
-        if FULL {
-            out.contacts.clear();
-            out.contacts.resize(n, 0);
-            out.energy = 0.0;
-        }
-        let range = 2.0 * self.radius.iter().copied().fold(0.0, f64::max);
+        out.contacts.clear();
+        out.contacts.resize(n, 0);
+        out.energy = 0.0;
         let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
         let kn = self.kn;
-        for &[i, j] in grid.near_pairs(self, range)? {
-            let (i, j) = (i as usize, j as usize);
+        let range = 2.0 * self.radius.iter().copied().fold(0.0, f64::max);
+        let (pi, pj, radsum, reff, _) = grid.near_pairs(self, range)?.columns();
+        for k in 0..pi.len() {
+            let (i, j) = (pi[k] as usize, pj[k] as usize);
             let Some(HertzContact {
                 dx,
                 dy,
@@ -41,7 +43,7 @@ impl PeriodicDisks {
                 reff,
                 force,
                 ..
-            }) = self.hertz_contact(i, j)
+            }) = hertz_contact_at(&self.cell, kn, self.x[i] - self.x[j], self.y[i] - self.y[j], radsum[k], reff[k])
             else {
                 continue;
             };
@@ -50,24 +52,20 @@ impl PeriodicDisks {
             out.fy[i] += force * ny;
             out.fx[j] -= force * nx;
             out.fy[j] -= force * ny;
-            if FULL {
-                out.energy += 0.4 * kn * reff.sqrt() * overlap * overlap * overlap.sqrt();
-                // Virial: sigma = -(1/A) sum_pairs r_ij (x) f_ij with f_ij = force n on i.
-                sxx -= dx * force * nx;
-                syy -= dy * force * ny;
-                sxy -= dx * force * ny;
-                out.contacts[i] += 1;
-                out.contacts[j] += 1;
-            }
+            out.energy += 0.4 * kn * reff.sqrt() * overlap * overlap * overlap.sqrt();
+            // Virial: sigma = -(1/A) sum_pairs r_ij (x) f_ij with f_ij = force n on i.
+            sxx -= dx * force * nx;
+            syy -= dy * force * ny;
+            sxy -= dx * force * ny;
+            out.contacts[i] += 1;
+            out.contacts[j] += 1;
         }
-        if FULL {
-            let area = self.cell.area();
-            out.stress = Stress {
-                xx: sxx / area,
-                yy: syy / area,
-                xy: sxy / area,
-            };
-        }
+        let area = self.cell.area();
+        out.stress = Stress {
+            xx: sxx / area,
+            yy: syy / area,
+            xy: sxy / area,
+        };
         Ok(())
     }
 }
@@ -75,20 +73,42 @@ impl PeriodicDisks {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pair_forces::PairKernel;
     use crate::periodic::PeriodicBox;
 
-    /// The forces of a minimization's steps are the full evaluation's, bit for bit.
+    /// The forces of a minimization's steps are the full (scalar) evaluation's, bit for bit,
+    /// with every pair kernel: on a random box with large overlaps, the same box sheared and
+    /// its disks pushed out of it, and a compressed triangular crystal (exact zero components
+    /// along its rows).
     #[test]
-    fn forces_alone_are_the_full_evaluations() {
-        let disks = crate::measure::random_packing(500, 0.88, (0.5, 0.7), 2e4, 9).unwrap();
-        let mut grid = CellGrid::default();
-        let (mut full, mut forces) = (Evaluation::default(), Evaluation::default());
-        disks.evaluate(&mut grid, &mut full).unwrap();
-        disks.evaluate_forces(&mut grid, &mut forces).unwrap();
-        assert!(full.contacts.iter().sum::<u32>() > 500);
+    fn forces_alone_are_the_full_evaluations_with_every_kernel() {
+        let random = crate::measure::random_packing(500, 0.88, (0.5, 0.7), 2e4, 9).unwrap();
+        let mut sheared = random.clone();
+        sheared.deform(0.01, 0.3, -0.02);
+        for (k, x) in sheared.x.iter_mut().enumerate() {
+            *x += [0.0, 3.0 * sheared.cell.lx, -sheared.cell.lx][k % 3];
+        }
+        let crystal = crate::crystal::TriangularCrystal {
+            radius: 0.5,
+            spacing: 0.98,
+            nx: 12,
+            ny: 12,
+            kn: 2e4,
+        }
+        .disks()
+        .unwrap();
         let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&full.fx), bits(&forces.fx));
-        assert_eq!(bits(&full.fy), bits(&forces.fy));
+        for (what, disks) in [("random", &random), ("sheared", &sheared), ("crystal", &crystal)] {
+            let mut full = Evaluation::default();
+            disks.evaluate(&mut CellGrid::with_kernel(PairKernel::Scalar), &mut full).unwrap();
+            assert!(full.contacts.iter().sum::<u32>() > 500, "{what}");
+            for kernel in PairKernel::ALL {
+                let mut forces = Evaluation::default();
+                disks.evaluate_forces(&mut CellGrid::with_kernel(kernel), &mut forces).unwrap();
+                assert_eq!(bits(&full.fx), bits(&forces.fx), "{what}, {kernel:?}");
+                assert_eq!(bits(&full.fy), bits(&forces.fy), "{what}, {kernel:?}");
+            }
+        }
     }
 
     /// The box's Hertz law is kappa-sim's, LAMMPS's `del * ccel` without damping

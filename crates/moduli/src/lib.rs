@@ -54,7 +54,8 @@
 //! # Layout
 //! - [`periodic`]: the periodic, possibly sheared box, its disks, the Hertz contact, forces,
 //!   energy and virial stress (their evaluation in `evaluate`); [`cell`]: the box's cell grid
-//!   and near-pair list; [`fire`]: FIRE at fixed box.
+//!   and near-pair list; [`pair_forces`]: the near pairs' forces, in SIMD lanes where the CPU
+//!   has them (the same bits); [`fire`]: FIRE at fixed box.
 //! - [`measure`]: the relaxed (strain-and-relax) moduli and the random packing of the box;
 //!   [`affine`]: the affine (Born) moduli of the same state; [`crystal`]: the compressed
 //!   triangular crystal and its analytic moduli.
@@ -67,6 +68,7 @@ pub mod crystal;
 mod evaluate;
 pub mod fire;
 pub mod measure;
+pub mod pair_forces;
 pub mod periodic;
 
 pub use affine::{affine_moduli, affine_response};
@@ -75,7 +77,8 @@ pub use annulus::{
     measure_annulus,
 };
 pub use crystal::TriangularCrystal;
-pub use measure::{MeasureParams, Moduli, measure_moduli, random_packing};
+pub use measure::{MeasureParams, Moduli, measure_moduli, measure_moduli_with_kernel, random_packing};
+pub use pair_forces::PairKernel;
 pub use periodic::{PeriodicBox, PeriodicDisks};
 
 /// Errors of the moduli measurement.

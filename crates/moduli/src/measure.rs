@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::ModuliError;
 use crate::cell::CellGrid;
 use crate::fire::{FireParams, minimize};
+use crate::pair_forces::PairKernel;
 use crate::periodic::{Evaluation, PeriodicBox, PeriodicDisks, Stress};
 
 /// 2D elastic moduli and the sound speed they give.
@@ -158,8 +159,15 @@ impl Mode {
     }
 }
 
-/// Measures `lambda`, `mu` of the material in `disks` (relaxed in place first).
+/// Measures `lambda`, `mu` of the material in `disks` (relaxed in place first), with the
+/// widest [`PairKernel`] of this CPU.
 pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Result<Moduli, ModuliError> {
+    measure_moduli_with_kernel(disks, params, PairKernel::detect())
+}
+
+/// [`measure_moduli`] with the pair forces computed by `kernel`: the same bits whichever (a
+/// kernel this CPU lacks falls back to the scalar one); tests compare them.
+pub fn measure_moduli_with_kernel(disks: &mut PeriodicDisks, params: &MeasureParams, kernel: PairKernel) -> Result<Moduli, ModuliError> {
     let e = params.strain;
     if !(e.is_finite() && e > 0.0 && e < 0.01) {
         return Err(ModuliError::InvalidParameter {
@@ -168,7 +176,7 @@ pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Resu
             expected: "a number in (0, 0.01)".into(),
         });
     }
-    let mut grid = CellGrid::default();
+    let mut grid = CellGrid::with_kernel(kernel);
     let mut ev = Evaluation::default();
     let reference = relax(disks, params, "reference", &mut grid, &mut ev)?;
     // Each mode is strained both ways and relaxed. A rearrangement under one sign (a plastic

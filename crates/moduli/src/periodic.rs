@@ -60,7 +60,7 @@ impl PeriodicBox {
 /// that `f64::round` makes where the CPU's rounding instruction is not enabled: below 2^52
 /// the truncation through an integer is exact, and so is `x` minus it.
 #[inline]
-fn round_half_away(x: f64) -> f64 {
+pub(crate) fn round_half_away(x: f64) -> f64 {
     if x.abs() < 4_503_599_627_370_496.0 {
         let t = (x as i64 as f64).copysign(x);
         let d = x - t;
@@ -143,6 +143,31 @@ pub(crate) struct HertzContact {
     pub force: f64,
 }
 
+/// The contact of two disks whose positions differ by `(dx, dy)` (any image) in `cell`, with
+/// `radsum = R_i + R_j` and `reff = R_i R_j / radsum`; `None` when they do not touch (and a
+/// contact of NaNs for a separation that is not a number). The pair loop's lanes
+/// (`pair_forces`) do these operations in this order, so their bits are these.
+#[inline(always)]
+pub(crate) fn hertz_contact_at(cell: &PeriodicBox, kn: f64, dx: f64, dy: f64, radsum: f64, reff: f64) -> Option<HertzContact> {
+    let (dx, dy) = cell.minimum_image(dx, dy);
+    let rsq = dx * dx + dy * dy;
+    if rsq >= radsum * radsum {
+        return None;
+    }
+    let r = rsq.sqrt();
+    let overlap = radsum - r;
+    let root = (overlap * reff).sqrt();
+    Some(HertzContact {
+        dx,
+        dy,
+        r,
+        overlap,
+        reff,
+        root,
+        force: kn * overlap * root,
+    })
+}
+
 impl PeriodicDisks {
     /// The contact of disks `i` and `j` (minimum image), `None` when they do not touch. The
     /// law is LAMMPS gran/hertz/history's without damping, `F = K_n d sqrt(d R_eff)`, written
@@ -151,25 +176,9 @@ impl PeriodicDisks {
     /// same bits, and the relaxed moduli stored in results are this form's.
     #[inline(always)]
     pub(crate) fn hertz_contact(&self, i: usize, j: usize) -> Option<HertzContact> {
-        let (dx, dy) = self.cell.minimum_image(self.x[i] - self.x[j], self.y[i] - self.y[j]);
-        let rsq = dx * dx + dy * dy;
         let radsum = self.radius[i] + self.radius[j];
-        if rsq >= radsum * radsum {
-            return None;
-        }
-        let r = rsq.sqrt();
-        let overlap = radsum - r;
         let reff = self.radius[i] * self.radius[j] / radsum;
-        let root = (overlap * reff).sqrt();
-        Some(HertzContact {
-            dx,
-            dy,
-            r,
-            overlap,
-            reff,
-            root,
-            force: self.kn * overlap * root,
-        })
+        hertz_contact_at(&self.cell, self.kn, self.x[i] - self.x[j], self.y[i] - self.y[j], radsum, reff)
     }
 
     /// Number of disks.

@@ -3,7 +3,7 @@
 
 use kappa_moduli::cell::CellGrid;
 use kappa_moduli::periodic::{Evaluation, PeriodicDisks};
-use kappa_moduli::{MeasureParams, TriangularCrystal, affine_moduli, affine_response, measure_moduli, random_packing};
+use kappa_moduli::{MeasureParams, PairKernel, TriangularCrystal, affine_moduli, affine_response, measure_moduli, measure_moduli_with_kernel, random_packing};
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -112,6 +112,53 @@ fn a_box_that_rearranges_under_the_default_strain_is_measured_at_a_smaller_one()
     assert!(m.mu / m.bulk > 0.05 && m.mu / m.bulk < 0.3, "mu / K = {}", m.mu / m.bulk);
 }
 
+/// Two boxes' relaxed and affine moduli as measured at 838fd00, before the pair forces were
+/// computed in SIMD lanes and FIRE's sums fused: `(n, seed, [lambda, mu, c_d, pressure,
+/// shear anisotropy], [affine lambda, affine mu])`, as bits.
+const MODULI_BEFORE_THE_LANES: [(usize, u64, [u64; 5], [u64; 2]); 2] = [
+    (
+        400,
+        11,
+        [
+            0x4091ccf65340ed41,
+            0x40660df18bec01ba,
+            0x4046329319efaf89,
+            0x4042cb84a02805a2,
+            0x3fc40c0f8029f816,
+        ],
+        [0x4088af5bfaf095d6, 0x40865f89fbcb2d36],
+    ),
+    (
+        300,
+        5,
+        [
+            0x4090bcdb4ab6cbbc,
+            0x4065487d62ffea0e,
+            0x4045976bb67dea53,
+            0x403f4090bf443614,
+            0x3fd93cbc54eb9404,
+        ],
+        [0x40870f9b81f70928, 0x4085258f526cd7f4],
+    ),
+];
+
+/// Stored moduli must stay reproducible (`kappa moduli --add-affine` re-measures and refuses a
+/// drift): a whole measurement gives the bits it gave before the lanes, with every pair
+/// kernel, the scalar one forced whatever the CPU (a kernel it lacks falls back to scalar).
+#[test]
+fn a_measurement_gives_the_moduli_bits_of_before_the_lanes_with_every_pair_kernel() {
+    for (n, seed, relaxed, affine) in MODULI_BEFORE_THE_LANES {
+        for kernel in PairKernel::ALL {
+            let mut disks = random_packing(n, 0.88, (0.5, 0.7), 2e4, seed).unwrap();
+            let m = measure_moduli_with_kernel(&mut disks, &MeasureParams::default(), kernel).unwrap();
+            let a = affine_moduli(&disks).unwrap();
+            let got = [m.lambda, m.mu, m.c_d, m.pressure, m.shear_anisotropy].map(f64::to_bits);
+            assert_eq!(got, relaxed, "{n} disks, seed {seed}, {kernel:?} (available: {})", kernel.is_available());
+            assert_eq!([a.lambda, a.mu].map(f64::to_bits), affine, "{n} disks, seed {seed}, {kernel:?}: affine");
+        }
+    }
+}
+
 #[test]
 fn affine_moduli_of_the_triangular_crystal_equal_its_analytic_and_relaxed_moduli() {
     for crystal in compressed_crystals() {
@@ -203,7 +250,11 @@ fn the_box_grid_pairs_disks_across_the_periodic_boundary_where_the_annulus_list_
         kn: 2e4,
     };
     let mut grid = CellGrid::default();
-    assert_eq!(grid.near_pairs(&disks, 1.0).unwrap(), &[[0, 1]], "the minimum image is listed");
+    assert_eq!(
+        grid.near_pairs(&disks, 1.0).unwrap().pairs().collect::<Vec<_>>(),
+        [[0, 1]],
+        "the minimum image is listed"
+    );
     let mut ev = Evaluation::default();
     disks.evaluate(&mut grid, &mut ev).unwrap();
     assert_eq!(ev.contacts, [1, 1]);
