@@ -33,7 +33,12 @@ pub struct CellGrid {
     /// Per disk, the squared distance it may move from where the list was made and keep it:
     /// half the skin, or less near a face of its cell.
     allowed: Vec<f64>,
+    /// The disks listed nearer a face of their cell than [`WATCHED_MARGIN`]: they may move by
+    /// half the skin and their cells are checked instead.
+    watched: Vec<usize>,
     listed_for: Option<([u64; 3], u64, usize)>,
+    /// The range of the list when it is the disks' contact range ([`contact_range`]).
+    contact_range: Option<f64>,
     /// Listings of the near pairs so far.
     pub(crate) listings: u64,
     /// How the forces of the near pairs are computed (the same bits whichever).
@@ -108,11 +113,21 @@ impl NearPairs {
     }
 }
 
+/// The interaction range of disks of radii `radius`: twice the largest \[length\].
+pub(crate) fn contact_range(radius: &[f64]) -> f64 {
+    2.0 * radius.iter().copied().fold(0.0, f64::max)
+}
+
 /// How much farther apart than their contact distance two disks may be when the near pairs
 /// are listed \[length\]: the list holds while no disk has moved by half of it (and none into
 /// another cell). A small skin: a minimization's late steps, most of them, move the disks by
 /// far less.
 const NEAR_SKIN: f64 = 0.05;
+
+/// A disk listed nearer a face of its cell than this \[length\] is watched: each check of the
+/// list finds its cell (two divisions) rather than bound its move by the margin, which it
+/// would soon exceed. About one disk in a hundred.
+const WATCHED_MARGIN: f64 = 0.05 * NEAR_SKIN;
 
 /// How much closer than their contact distance two disks may look, as the grid places them,
 /// and still be handed on \[length\]: far above the round-off of the wrapped positions (about
@@ -208,8 +223,9 @@ impl CellGrid {
     /// and most pairs apart are not. The list is that of the last call while it is sure to
     /// hold: the same box, range and radii, none of the disks moved by half of [`NEAR_SKIN`]
     /// since it was made (the pairs apart by less than their contact distance plus the skin)
-    /// nor so close to a face of its cell that it might have crossed it (which would change
-    /// the order); else the disks are sorted into cells again and it is made anew.
+    /// nor into another cell (which would change the order: a disk's move is bounded by its
+    /// margin from its cell's faces, and its cell found again where it exceeds it); else the
+    /// disks are sorted into cells again and it is made anew.
     pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&NearPairs, ModuliError> {
         if !self.near_pairs_hold(disks, range) {
             self.build(disks, range)?;
@@ -218,11 +234,20 @@ impl CellGrid {
         Ok(&self.near)
     }
 
+    /// [`Self::near_pairs`] at the disks' contact range, twice their largest radius, which is
+    /// taken only when the list is made anew (while the list holds, the radii are those it
+    /// was made for).
+    pub(crate) fn contact_pairs(&mut self, disks: &PeriodicDisks) -> Result<&NearPairs, ModuliError> {
+        match self.contact_range {
+            Some(range) if self.near_pairs_hold(disks, range) => Ok(&self.near),
+            _ => self.near_pairs(disks, contact_range(&disks.radius)),
+        }
+    }
+
     /// The forces of the pairs touching at the disks' contact range into `fx`, `fy`, summed
     /// pair by pair in the list's order with the grid's [`PairKernel`].
     pub(crate) fn contact_forces(&mut self, disks: &PeriodicDisks, fx: &mut Vec<f64>, fy: &mut Vec<f64>) -> Result<(), ModuliError> {
-        let range = 2.0 * disks.radius.iter().copied().fold(0.0, f64::max);
-        self.near_pairs(disks, range)?;
+        self.contact_pairs(disks)?;
         fx.clear();
         fx.resize(disks.len(), 0.0);
         fy.clear();
@@ -237,17 +262,40 @@ impl CellGrid {
             return false;
         }
         let (x0, y0, r0) = &self.listed_at;
-        if *r0 != disks.radius {
+        // One pass without an early exit, which the compiler runs in lanes: the radii the
+        // same bits, and every disk within its allowed move (false for a position that is not
+        // a number: it relists).
+        let (mut same_radii, mut within) = (true, true);
+        for ((((x, y), r), (x0, y0)), (r0, allowed)) in disks
+            .x
+            .iter()
+            .zip(&disks.y)
+            .zip(&disks.radius)
+            .zip(x0.iter().zip(y0))
+            .zip(r0.iter().zip(&self.allowed))
+        {
+            let (dx, dy) = (x - x0, y - y0);
+            within &= dx * dx + dy * dy <= *allowed;
+            same_radii &= r.to_bits() == r0.to_bits();
+        }
+        if !same_radii {
             return false;
         }
-        (0..disks.len()).all(|i| {
-            let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
-            // (False for a position that is not a number: it relists.)
-            dx * dx + dy * dy <= self.allowed[i]
-        })
+        // A disk that moved beyond its margin keeps the list if it is still within half the
+        // skin and in the cell it was listed in: the cells, hence the order, are then those
+        // of a grid made anew. The watched disks are always checked so.
+        let half_skin = 0.5 * NEAR_SKIN;
+        let in_its_cell = |i: usize| self.cell_index(disks, i).0 == self.cell_of[i];
+        let moved_within = within
+            || (0..disks.len()).all(|i| {
+                let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
+                let d2 = dx * dx + dy * dy;
+                d2 <= self.allowed[i] || (d2 <= half_skin * half_skin && in_its_cell(i))
+            });
+        moved_within && self.watched.iter().all(|&i| in_its_cell(i))
     }
 
-    /// The squared distance disk `i` of `disks` (in the cells just built) may move and stay
+    /// The distance disk `i` of `disks` (in the cells just built) may move and stay
     /// within half the skin and in its cell: a move by `d` changes its reduced coordinates by
     /// at most `d (1 + |xy| / ly) / lx` and `d / ly`; the margin from the cell's faces is
     /// shrunk far beyond the round-off of the reduced coordinates.
@@ -261,8 +309,7 @@ impl CellGrid {
         let (fx, fy) = (sx * ncx - (c % self.ncx) as f64, sy * ncy - (c / self.ncx) as f64);
         let to_x = fx.min(1.0 - fx) / ncx * b.lx / (1.0 + b.xy.abs() / b.ly);
         let to_y = fy.min(1.0 - fy) / ncy * b.ly;
-        let d = (to_x.min(to_y) * (1.0 - 1e-6) - 1e-9).clamp(0.0, 0.5 * NEAR_SKIN);
-        d * d
+        (to_x.min(to_y) * (1.0 - 1e-6) - 1e-9).clamp(0.0, 0.5 * NEAR_SKIN)
     }
 
     /// Lists the near pairs of the cells just built: those whose separation, as the cells
@@ -284,12 +331,23 @@ impl CellGrid {
         x0.clone_from(&disks.x);
         y0.clone_from(&disks.y);
         r0.clone_from(&disks.radius);
-        let mut allowed = std::mem::take(&mut self.allowed);
+        let (mut allowed, mut watched) = (std::mem::take(&mut self.allowed), std::mem::take(&mut self.watched));
         allowed.clear();
-        allowed.extend((0..disks.len()).map(|i| self.allowed_move(disks, i)));
-        self.allowed = allowed;
+        watched.clear();
+        let half_skin = 0.5 * NEAR_SKIN;
+        for i in 0..disks.len() {
+            let d = self.allowed_move(disks, i);
+            if d < WATCHED_MARGIN {
+                watched.push(i);
+                allowed.push(half_skin * half_skin);
+            } else {
+                allowed.push(d * d);
+            }
+        }
+        (self.allowed, self.watched) = (allowed, watched);
         let b = disks.cell;
         self.listed_for = Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len()));
+        self.contact_range = Some(range).filter(|r| r.to_bits() == contact_range(&disks.radius).to_bits());
         self.listings += 1;
     }
 
@@ -434,6 +492,42 @@ mod tests {
         check(&disks, &mut grid);
         assert_eq!(grid.listings, before + 1);
         assert_ne!(grid.cell_of[11], cell, "the disk is in the next cell");
+        // Moved on into that cell by more than its margin (it is watched) but less than
+        // half the skin: kept.
+        assert!(grid.watched.contains(&11), "a disk 1e-7 from a face is watched");
+        let kept = grid.listings;
+        disks.x[11] += 0.01;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept, "a watched disk that stays in its cell keeps the list");
+        // A disk 0.01 from the left face of its cell, not watched: moved away from the face
+        // by more than its margin, within half the skin, it keeps the list; moved back across
+        // the face (by less than half the skin from where it was listed), it does not.
+        let (ncx, ncy) = (grid.ncx as f64, grid.ncy as f64);
+        let (left, middle) = (3.0 / ncx + 0.01 / disks.cell.lx, 2.5 / ncy);
+        (disks.x[13], disks.y[13]) = disks.cell.to_cartesian(left, middle);
+        check(&disks, &mut grid);
+        assert!(
+            !grid.watched.contains(&13) && grid.allowed[13] < 0.01 * 0.01,
+            "margin {}",
+            grid.allowed[13].sqrt()
+        );
+        let kept = grid.listings;
+        disks.x[13] += 0.015;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept, "a disk past its margin but in its cell keeps the list");
+        disks.x[13] -= 0.03;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 1, "a disk into the next cell makes it anew");
+        // A watched disk into the next cell while another disk is past its margin.
+        (disks.x[11], disks.y[11]) = disks.cell.to_cartesian(1.0 / ncx - 1e-9, middle);
+        (disks.x[13], disks.y[13]) = disks.cell.to_cartesian(left, middle);
+        check(&disks, &mut grid);
+        assert!(grid.watched.contains(&11) && !grid.watched.contains(&13));
+        let kept = grid.listings;
+        disks.x[13] += 0.015;
+        disks.x[11] += 1e-7;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 1, "a watched disk into the next cell makes it anew");
         let kept = grid.listings;
         // One disk moved by more than half the skin; then another box.
         disks.x[7] += 0.03;

@@ -31,8 +31,7 @@ impl PeriodicDisks {
         out.energy = 0.0;
         let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
         let kn = self.kn;
-        let range = 2.0 * self.radius.iter().copied().fold(0.0, f64::max);
-        let (pi, pj, radsum, reff, _) = grid.near_pairs(self, range)?.columns();
+        let (pi, pj, radsum, reff, _) = grid.contact_pairs(self)?.columns();
         for k in 0..pi.len() {
             let (i, j) = (pi[k] as usize, pj[k] as usize);
             let Some(HertzContact {
