@@ -6,8 +6,9 @@
 //! one lists the minimum images of a sheared periodic box.
 
 use crate::ModuliError;
-use crate::pair_forces::{PairKernel, add_pair_forces};
+use crate::pair_forces::add_pair_forces;
 use crate::periodic::PeriodicDisks;
+use kappa_sim::Kernel;
 
 /// Reusable cell-grid scratch (counting sort of disks into cells).
 #[derive(Debug, Clone, Default)]
@@ -41,8 +42,9 @@ pub struct CellGrid {
     contact_range: Option<f64>,
     /// Listings of the near pairs so far.
     pub(crate) listings: u64,
-    /// How the forces of the near pairs are computed (the same bits whichever).
-    kernel: PairKernel,
+    /// How the forces of the near pairs are computed (the same bits whichever; `None`: the
+    /// widest this CPU has).
+    kernel: Option<Kernel>,
 }
 
 /// The pairs of disks that can touch, in the cell grid's order ([`CellGrid::near_pairs`]),
@@ -136,15 +138,18 @@ const NEAR_SLACK: f64 = 1e-6;
 
 impl CellGrid {
     /// An empty grid whose evaluations compute the pair forces with `kernel` (one this CPU
-    /// lacks falls back to the scalar one); [`CellGrid::default`] takes
-    /// [`PairKernel::detect`]'s.
-    pub fn with_kernel(kernel: PairKernel) -> Self {
-        Self { kernel, ..Self::default() }
+    /// lacks falls back to the portable one); [`CellGrid::default`] takes
+    /// [`Kernel::detect`]'s.
+    pub fn with_kernel(kernel: Kernel) -> Self {
+        Self {
+            kernel: Some(kernel),
+            ..Self::default()
+        }
     }
 
     /// The kernel of the pair forces.
-    pub fn kernel(&self) -> PairKernel {
-        self.kernel
+    pub fn kernel(&self) -> Kernel {
+        self.kernel.unwrap_or_else(Kernel::detect)
     }
 
     /// Sorts the disks into cells at least `range` wide in every direction.
@@ -245,14 +250,14 @@ impl CellGrid {
     }
 
     /// The forces of the pairs touching at the disks' contact range into `fx`, `fy`, summed
-    /// pair by pair in the list's order with the grid's [`PairKernel`].
+    /// pair by pair in the list's order with the grid's [`Kernel`].
     pub(crate) fn contact_forces(&mut self, disks: &PeriodicDisks, fx: &mut Vec<f64>, fy: &mut Vec<f64>) -> Result<(), ModuliError> {
         self.contact_pairs(disks)?;
         fx.clear();
         fx.resize(disks.len(), 0.0);
         fy.clear();
         fy.resize(disks.len(), 0.0);
-        add_pair_forces(self.kernel, disks, &self.near, fx, fy);
+        add_pair_forces(self.kernel(), disks, &self.near, fx, fy);
         Ok(())
     }
 

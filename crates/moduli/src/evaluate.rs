@@ -12,7 +12,7 @@ impl PeriodicDisks {
     }
 
     /// Computes the forces into `out` (what a minimization's steps need), the same bits as
-    /// [`Self::evaluate`]'s, with the grid's [`PairKernel`]; energy, stress and contacts are
+    /// [`Self::evaluate`]'s, with the grid's [`kappa_sim::Kernel`]; energy, stress and contacts are
     /// left as they were.
     pub fn evaluate_forces(&self, grid: &mut CellGrid, out: &mut Evaluation) -> Result<(), ModuliError> {
         grid.contact_forces(self, &mut out.fx, &mut out.fy)
@@ -72,8 +72,8 @@ impl PeriodicDisks {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pair_forces::PairKernel;
     use crate::periodic::PeriodicBox;
+    use kappa_sim::Kernel;
 
     /// The forces of a minimization's steps are the full (scalar) evaluation's, bit for bit,
     /// with every pair kernel: on a random box with large overlaps, the same box sheared and
@@ -99,9 +99,9 @@ mod tests {
         let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         for (what, disks) in [("random", &random), ("sheared", &sheared), ("crystal", &crystal)] {
             let mut full = Evaluation::default();
-            disks.evaluate(&mut CellGrid::with_kernel(PairKernel::Scalar), &mut full).unwrap();
+            disks.evaluate(&mut CellGrid::with_kernel(Kernel::Portable), &mut full).unwrap();
             assert!(full.contacts.iter().sum::<u32>() > 500, "{what}");
-            for kernel in PairKernel::ALL {
+            for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512] {
                 let mut forces = Evaluation::default();
                 disks.evaluate_forces(&mut CellGrid::with_kernel(kernel), &mut forces).unwrap();
                 assert_eq!(bits(&full.fx), bits(&forces.fx), "{what}, {kernel:?}");

@@ -54,7 +54,7 @@
 //! # Layout
 //! - [`periodic`]: the periodic, possibly sheared box, its disks, the Hertz contact, forces,
 //!   energy and virial stress (their evaluation in `evaluate`); [`cell`]: the box's cell grid
-//!   and near-pair list; [`pair_forces`]: the near pairs' forces, in SIMD lanes where the CPU
+//!   and near-pair list; `pair_forces`: the near pairs' forces, in SIMD lanes where the CPU
 //!   has them (the same bits); [`fire`]: FIRE at fixed box.
 //! - [`measure`]: the relaxed (strain-and-relax) moduli and the random packing of the box;
 //!   [`affine`]: the affine (Born) moduli of the same state; [`crystal`]: the compressed
@@ -68,7 +68,7 @@ pub mod crystal;
 mod evaluate;
 pub mod fire;
 pub mod measure;
-pub mod pair_forces;
+mod pair_forces;
 pub mod periodic;
 
 pub use affine::{affine_moduli, affine_response};
@@ -78,7 +78,6 @@ pub use annulus::{
 };
 pub use crystal::TriangularCrystal;
 pub use measure::{MeasureParams, Moduli, measure_moduli, measure_moduli_with_kernel, random_packing};
-pub use pair_forces::PairKernel;
 pub use periodic::{PeriodicBox, PeriodicDisks};
 
 /// Errors of the moduli measurement.

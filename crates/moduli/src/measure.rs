@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 use crate::ModuliError;
 use crate::cell::CellGrid;
 use crate::fire::{FireParams, minimize};
-use crate::pair_forces::PairKernel;
 use crate::periodic::{Evaluation, PeriodicBox, PeriodicDisks, Stress};
+use kappa_sim::Kernel;
 
 /// 2D elastic moduli and the sound speed they give.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -160,14 +160,14 @@ impl Mode {
 }
 
 /// Measures `lambda`, `mu` of the material in `disks` (relaxed in place first), with the
-/// widest [`PairKernel`] of this CPU.
+/// widest pair [`Kernel`] of this CPU.
 pub fn measure_moduli(disks: &mut PeriodicDisks, params: &MeasureParams) -> Result<Moduli, ModuliError> {
-    measure_moduli_with_kernel(disks, params, PairKernel::detect())
+    measure_moduli_with_kernel(disks, params, Kernel::detect())
 }
 
 /// [`measure_moduli`] with the pair forces computed by `kernel`: the same bits whichever (a
-/// kernel this CPU lacks falls back to the scalar one); tests compare them.
-pub fn measure_moduli_with_kernel(disks: &mut PeriodicDisks, params: &MeasureParams, kernel: PairKernel) -> Result<Moduli, ModuliError> {
+/// kernel this CPU lacks falls back to the portable one); tests compare them.
+pub fn measure_moduli_with_kernel(disks: &mut PeriodicDisks, params: &MeasureParams, kernel: Kernel) -> Result<Moduli, ModuliError> {
     let e = params.strain;
     if !(e.is_finite() && e > 0.0 && e < 0.01) {
         return Err(ModuliError::InvalidParameter {

@@ -5,61 +5,22 @@
 //! rounds each of them exactly as scalar code does. So several pairs are computed at once, in
 //! the order of operations of [`hertz_contact_at`], and their forces are then added into the
 //! disks one pair at a time in the list's order, as the scalar loop does: every kernel gives
-//! the same bits. Which lanes the CPU has is found at run time; each kernel can also be asked
-//! for by name, so that tests compare them all on any machine that has them.
+//! the same bits. The kernels are named as kappa-sim's ([`Kernel`]: portable, AVX2, AVX-512F),
+//! the widest the CPU has found at run time; each can also be asked for, so that tests compare
+//! them all on any machine that has them, and run the portable one on every machine.
 
 use crate::cell::NearPairs;
 use crate::periodic::{PeriodicDisks, hertz_contact_at};
-
-/// How the pair forces are computed. Every kernel gives the same bits; they differ in speed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PairKernel {
-    /// One pair at a time, on any CPU.
-    Scalar,
-    /// Four pairs at a time in AVX2 lanes (x86-64).
-    Avx2,
-    /// Eight pairs at a time in AVX-512F lanes (x86-64).
-    Avx512,
-}
-
-impl PairKernel {
-    /// Every kernel, available here or not.
-    pub const ALL: [Self; 3] = [Self::Scalar, Self::Avx2, Self::Avx512];
-
-    /// The widest kernel this CPU runs.
-    pub fn detect() -> Self {
-        [Self::Avx512, Self::Avx2].into_iter().find(|k| k.is_available()).unwrap_or(Self::Scalar)
-    }
-
-    /// Whether this CPU runs the kernel.
-    pub fn is_available(self) -> bool {
-        match self {
-            Self::Scalar => true,
-            #[cfg(target_arch = "x86_64")]
-            Self::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(target_arch = "x86_64")]
-            Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-            #[cfg(not(target_arch = "x86_64"))]
-            Self::Avx2 | Self::Avx512 => false,
-        }
-    }
-}
-
-impl Default for PairKernel {
-    /// [`PairKernel::detect`].
-    fn default() -> Self {
-        Self::detect()
-    }
-}
+use kappa_sim::Kernel;
 
 /// Adds the force of every touching pair of `near` on its first disk to `fx[i], fy[i]` and
 /// subtracts it from `fx[j], fy[j]`, pair by pair in order, for `disks`. A kernel this CPU
-/// lacks falls back to the scalar one.
+/// lacks falls back to the portable one.
 ///
 /// # Panics
 /// If the arrays' lengths differ from the number of disks `near` was listed for (a
 /// programming error: the callers size them from the same disks).
-pub(crate) fn add_pair_forces(kernel: PairKernel, disks: &PeriodicDisks, near: &NearPairs, fx: &mut [f64], fy: &mut [f64]) {
+pub(crate) fn add_pair_forces(kernel: Kernel, disks: &PeriodicDisks, near: &NearPairs, fx: &mut [f64], fy: &mut [f64]) {
     let listed = near.columns().4;
     assert!(
         disks.x.len() == listed && disks.y.len() == listed && fx.len() == listed && fy.len() == listed,
@@ -72,13 +33,13 @@ pub(crate) fn add_pair_forces(kernel: PairKernel, disks: &PeriodicDisks, near: &
     let (cell, kn, x, y) = (&disks.cell, disks.kn, disks.x.as_slice(), disks.y.as_slice());
     let lanes_done = match kernel {
         #[cfg(target_arch = "x86_64")]
-        PairKernel::Avx512 if kernel.is_available() => {
+        Kernel::Avx512 if kernel.is_supported() => {
             // SAFETY: the CPU has AVX-512F (checked just above), and every index of `near` is
             // below `listed`, the length of all four arrays (asserted above).
             unsafe { x86::add_pair_forces_avx512(cell, kn, x, y, near, fx, fy) }
         }
         #[cfg(target_arch = "x86_64")]
-        PairKernel::Avx2 if kernel.is_available() => {
+        Kernel::Avx2 if kernel.is_supported() => {
             // SAFETY: as above, with AVX2.
             unsafe { x86::add_pair_forces_avx2(cell, kn, x, y, near, fx, fy) }
         }
@@ -87,7 +48,7 @@ pub(crate) fn add_pair_forces(kernel: PairKernel, disks: &PeriodicDisks, near: &
     add_pair_forces_scalar(disks, near, lanes_done, fx, fy);
 }
 
-/// The scalar kernel, from pair `from` on (the lanes' remainder, or all of them).
+/// The portable kernel, one pair at a time, from pair `from` on (the lanes' remainder, or all of them).
 fn add_pair_forces_scalar(disks: &PeriodicDisks, near: &NearPairs, from: usize, fx: &mut [f64], fy: &mut [f64]) {
     let (cell, kn, x, y) = (&disks.cell, disks.kn, &disks.x, &disks.y);
     let (pi, pj, radsum, reff, _) = near.columns();
@@ -282,8 +243,11 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_core::{RngCore, SeedableRng};
 
+    /// Every kernel, available here or not.
+    const KERNELS: [Kernel; 3] = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512];
+
     /// The forces of `pairs` with `kernel`, as bits.
-    fn forces(kernel: PairKernel, cell: &PeriodicBox, x: &[f64], y: &[f64], radius: &[f64], pairs: &[[usize; 2]]) -> Vec<u64> {
+    fn forces(kernel: Kernel, cell: &PeriodicBox, x: &[f64], y: &[f64], radius: &[f64], pairs: &[[usize; 2]]) -> Vec<u64> {
         let near = NearPairs::of_pairs(pairs, radius);
         let disks = PeriodicDisks {
             cell: *cell,
@@ -297,7 +261,7 @@ mod tests {
         fx.iter().chain(&fy).map(|f| f.to_bits()).collect()
     }
 
-    /// Every kernel the CPU has gives the scalar kernel's forces, bit for bit, for pairs of
+    /// Every kernel the CPU has gives the portable kernel's forces, bit for bit, for pairs of
     /// any separation: up to three boxes apart in a sheared box, with reduced coordinates at
     /// exact halves and their neighbours (the rounding's ties), exact zeros, pairs that touch
     /// and pairs that do not, in runs of every length modulo the lanes (the scalar remainder).
@@ -341,9 +305,9 @@ mod tests {
         for box_ in [cell, sheared] {
             for count in [pairs.len(), pairs.len() - 1, pairs.len() - 3, 7, 13] {
                 let pairs = &pairs[..count];
-                let scalar = forces(PairKernel::Scalar, &box_, &x, &y, &radius, pairs);
+                let scalar = forces(Kernel::Portable, &box_, &x, &y, &radius, pairs);
                 assert!(scalar.iter().any(|&f| f != 0), "some pairs touch");
-                for kernel in PairKernel::ALL.into_iter().filter(|k| k.is_available()) {
+                for kernel in KERNELS.into_iter().filter(|k| k.is_supported()) {
                     let lanes = forces(kernel, &box_, &x, &y, &radius, pairs);
                     let differ = lanes.iter().zip(&scalar).filter(|(a, b)| a != b).count();
                     assert_eq!(differ, 0, "{kernel:?}, {box_:?}, {count} pairs: {differ} force components differ");
@@ -352,15 +316,15 @@ mod tests {
         }
     }
 
-    /// A kernel the CPU lacks falls back to the scalar one, so it can be asked for anywhere.
+    /// A kernel the CPU lacks falls back to the portable one, so it can be asked for anywhere.
     #[test]
     fn every_kernel_runs_on_any_cpu() {
         let cell = PeriodicBox { lx: 10.0, ly: 10.0, xy: 0.0 };
         let (x, y, radius) = (vec![1.0, 1.9, 9.8], vec![5.0, 5.0, 5.0], vec![0.5; 3]);
-        let scalar = forces(PairKernel::Scalar, &cell, &x, &y, &radius, &[[0, 1], [0, 2], [1, 2]]);
-        for kernel in PairKernel::ALL {
+        let scalar = forces(Kernel::Portable, &cell, &x, &y, &radius, &[[0, 1], [0, 2], [1, 2]]);
+        for kernel in KERNELS {
             assert_eq!(forces(kernel, &cell, &x, &y, &radius, &[[0, 1], [0, 2], [1, 2]]), scalar, "{kernel:?}");
         }
-        assert!(PairKernel::detect().is_available() && PairKernel::Scalar.is_available());
+        assert!(Kernel::detect().is_supported() && Kernel::Portable.is_supported());
     }
 }

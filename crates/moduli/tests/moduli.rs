@@ -3,7 +3,8 @@
 
 use kappa_moduli::cell::CellGrid;
 use kappa_moduli::periodic::{Evaluation, PeriodicDisks};
-use kappa_moduli::{MeasureParams, PairKernel, TriangularCrystal, affine_moduli, affine_response, measure_moduli, measure_moduli_with_kernel, random_packing};
+use kappa_moduli::{MeasureParams, TriangularCrystal, affine_moduli, affine_response, measure_moduli, measure_moduli_with_kernel, random_packing};
+use kappa_sim::Kernel;
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -144,16 +145,16 @@ const MODULI_BEFORE_THE_LANES: [(usize, u64, [u64; 5], [u64; 2]); 2] = [
 
 /// Stored moduli must stay reproducible (`kappa moduli --add-affine` re-measures and refuses a
 /// drift): a whole measurement gives the bits it gave before the lanes, with every pair
-/// kernel, the scalar one forced whatever the CPU (a kernel it lacks falls back to scalar).
+/// kernel, the portable one forced whatever the CPU (a kernel it lacks falls back to it).
 #[test]
 fn a_measurement_gives_the_moduli_bits_of_before_the_lanes_with_every_pair_kernel() {
     for (n, seed, relaxed, affine) in MODULI_BEFORE_THE_LANES {
-        for kernel in PairKernel::ALL {
+        for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512] {
             let mut disks = random_packing(n, 0.88, (0.5, 0.7), 2e4, seed).unwrap();
             let m = measure_moduli_with_kernel(&mut disks, &MeasureParams::default(), kernel).unwrap();
             let a = affine_moduli(&disks).unwrap();
             let got = [m.lambda, m.mu, m.c_d, m.pressure, m.shear_anisotropy].map(f64::to_bits);
-            assert_eq!(got, relaxed, "{n} disks, seed {seed}, {kernel:?} (available: {})", kernel.is_available());
+            assert_eq!(got, relaxed, "{n} disks, seed {seed}, {kernel:?} (available: {})", kernel.is_supported());
             assert_eq!([a.lambda, a.mu].map(f64::to_bits), affine, "{n} disks, seed {seed}, {kernel:?}: affine");
         }
     }
