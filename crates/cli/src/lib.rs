@@ -111,8 +111,8 @@ pub fn main() -> ExitCode {
         Command::Findings(args) => findings::run(&args),
         Command::Slurm(args) => slurm::run(&args),
         Command::Clean(args) => sweep::clean(&args),
-        Command::Completions(args) => shell::completions(&args),
-        Command::Man(args) => shell::man(&args),
+        Command::Completions(args) => shell::completions(&args, command()),
+        Command::Man(args) => shell::man(&args, command()),
         Command::Version => output::print_line(&format!("kappa {}", version())),
     };
     exit::report(result)

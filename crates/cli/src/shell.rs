@@ -29,17 +29,16 @@ pub struct ManArgs {
     pub out: Option<PathBuf>,
 }
 
-/// `kappa completions`.
-pub fn completions(args: &CompletionsArgs) -> anyhow::Result<()> {
-    let mut cmd = crate::command();
+/// `kappa completions` of the command line `cmd` (given by the caller, so that this file does
+/// not import the one that dispatches to it).
+pub fn completions(args: &CompletionsArgs, mut cmd: clap::Command) -> anyhow::Result<()> {
     let mut text = Vec::new();
     clap_complete::generate(args.shell, &mut cmd, "kappa", &mut text);
     output::print(&String::from_utf8_lossy(&text))
 }
 
-/// `kappa man`.
-pub fn man(args: &ManArgs) -> anyhow::Result<()> {
-    let cmd = crate::command();
+/// `kappa man` of the command line `cmd`.
+pub fn man(args: &ManArgs, cmd: clap::Command) -> anyhow::Result<()> {
     match &args.out {
         Some(dir) => {
             std::fs::create_dir_all(dir).fail(Failure::Output, format!("cannot create {}", dir.display()))?;

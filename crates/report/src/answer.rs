@@ -10,9 +10,9 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use crate::measured::PAPER;
 use crate::store::StoreContents;
 use crate::tables::{Table, fixed, join_labels, pm};
+use crate::theory::PAPER;
 use crate::wavenumber::PointWavenumber;
 
 /// `|kappa^2| / sigma` from which `kappa^2` is called different from 0.

@@ -10,10 +10,12 @@
 //! reports it), not a problem.
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 
 use kappa_store::index::JobStatus;
 use kappa_store::records::{Flag, Outcome};
 
+use crate::figure::csv_field;
 use crate::store::{StoreContents, TaskEntry, TaskState};
 use crate::tables::Table;
 use crate::wavenumber::{TaskWavenumber, Weights};
@@ -307,6 +309,15 @@ pub fn counts(problems: &[Problem]) -> BTreeMap<String, usize> {
         *m.entry(p.kind.name().to_owned()).or_default() += 1;
     }
     m
+}
+
+/// `tables/flags.csv`.
+pub fn flags_csv(problems: &[Problem]) -> String {
+    let mut out = String::from("kind,task_id,task,detail\n");
+    for p in problems {
+        let _ = writeln!(out, "{},{},{},{}", p.kind.name(), p.task_id, csv_field(&p.label), csv_field(&p.detail));
+    }
+    out
 }
 
 #[cfg(test)]

@@ -233,7 +233,7 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         ("tables/trends.csv", tables::trends_csv(&store)),
         ("tables/wavenumber.csv", wavenumber::points_csv(&wave_points)),
         ("tables/wavenumber_tasks.csv", wavenumber::tasks_csv(&wave_tasks)),
-        ("tables/flags.csv", tables::flags_csv(&problems)),
+        ("tables/flags.csv", flags::flags_csv(&problems)),
         ("tables/cost.csv", tables::cost_csv(&cost)),
         ("tables/closed_vs_exact.csv", tables::deviation_csv(&deviations)),
     ];

@@ -11,11 +11,8 @@ use {
 
 use crate::figure::{Colour, Dash, Figure, LegendAt, Marker, Panel, Series};
 use crate::store::{StoreContents, TaskEntry};
-use crate::theory::CHI;
+use crate::theory::{CHI, PAPER};
 use crate::wavenumber::PointWavenumber;
-
-/// The paper's fits (its Figs. 4 and 5): `(omega, kappa, gamma0)`.
-pub const PAPER: [(f64, f64, f64); 3] = [(1.90, 1.8, 0.75), (4.44, 4.5, 0.9), (6.34, 6.5, 1.0)];
 
 /// Styles of the frequencies of Fig. 4, as in the paper: points, then the fitted line's colour.
 const FIG4_STYLE: [(Colour, Marker, Colour); 5] = [

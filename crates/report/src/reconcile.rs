@@ -20,9 +20,9 @@ use kappa_analysis::ModelKind;
 use kappa_store::{paths::packing_path, read_packing};
 
 use crate::figure::{Colour, Dash, Figure, Marker, Panel, Series};
-use crate::measured::PAPER;
 use crate::store::StoreContents;
 use crate::tables::Table;
+use crate::theory::PAPER;
 use crate::wavenumber::PointWavenumber;
 
 /// Relative uncertainty assumed for the paper's `kappa` and `gamma0`.

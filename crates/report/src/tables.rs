@@ -10,7 +10,6 @@ use {
 };
 
 use crate::figure::{csv_field, num};
-use crate::flags::Problem;
 use crate::store::{StoreContents, TaskState};
 use crate::theory::Deviation;
 
@@ -496,15 +495,6 @@ pub fn trends_csv(store: &StoreContents) -> String {
                 t.points
             );
         }
-    }
-    out
-}
-
-/// `tables/flags.csv`.
-pub fn flags_csv(problems: &[Problem]) -> String {
-    let mut out = String::from("kind,task_id,task,detail\n");
-    for p in problems {
-        let _ = writeln!(out, "{},{},{},{}", p.kind.name(), p.task_id, csv_field(&p.label), csv_field(&p.detail));
     }
     out
 }

@@ -24,6 +24,9 @@ const POINTS: usize = 301;
 /// `chi` axis label.
 pub const CHI: &str = "χ = r / r_out";
 
+/// The paper's fits (its Figs. 4 and 5): `(omega, kappa, gamma0)`.
+pub const PAPER: [(f64, f64, f64); 3] = [(1.90, 1.8, 0.75), (4.44, 4.5, 0.9), (6.34, 6.5, 1.0)];
+
 fn params(omega: f64, kappa: f64) -> ModelParams {
     ModelParams {
         omega,

@@ -29,9 +29,9 @@ use kappa_analysis::{FitResult, ModelKind, ProfileData, WavenumberFit, fit_profi
 use rayon::prelude::*;
 
 use crate::figure::{Colour, Figure, Marker, Panel, Series, csv_field, num};
-use crate::measured::PAPER;
 use crate::store::StoreContents;
 use crate::tables::{Table, fixed, point_label};
+use crate::theory::PAPER;
 
 /// Where a refit's band errors come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -28,6 +28,7 @@ pub mod summary;
 pub mod summary_file;
 pub mod trajectory;
 mod trajectory_dump;
+mod trajectory_frame;
 pub mod units;
 
 /// The records the store's files hold, as the protocol defines them.

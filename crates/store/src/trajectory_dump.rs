@@ -8,7 +8,7 @@ use kappa_lammps::{BoxBounds, Frame, Walls};
 
 use crate::StoreError;
 use crate::atomic::AtomicFile;
-use crate::trajectory::DiskFrame;
+use crate::trajectory_frame::DiskFrame;
 
 /// One dump segment; the file appears at its path only on [`finish`](Self::finish).
 pub(crate) struct DumpSegment {

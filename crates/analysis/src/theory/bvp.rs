@@ -13,7 +13,7 @@
 
 use crate::C64;
 use crate::error::AnalysisError;
-use crate::theory::model::ModelParams;
+use crate::theory::params::ModelParams;
 
 /// Accuracy controls of the BVP solver.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

@@ -7,7 +7,7 @@
 use crate::C64;
 use crate::error::AnalysisError;
 use crate::theory::bessel::{j1, y1};
-use crate::theory::model::ModelParams;
+use crate::theory::params::ModelParams;
 
 /// `zeta(chi) = chi sqrt(q(chi))`, principal square root (Im >= 0 for `gamma0 >= 0`).
 pub fn zeta(p: &ModelParams, chi: f64) -> C64 {

@@ -4,5 +4,6 @@ pub mod bessel;
 pub mod bvp;
 pub mod closed;
 pub mod model;
+pub mod params;
 
 pub use model::{ModelKind, ModelParams, TheoryProfile, model_z, theory_profile};
