@@ -265,9 +265,40 @@ impl Stat {
         }
     }
 
+    /// The statistics of `count` values of mean `mean` and sample standard deviation `std`
+    /// (the 95% interval from them; NaN with fewer than 2).
+    pub fn from_moments(count: usize, mean: f64, std: f64) -> Self {
+        let half = if count >= 2 {
+            t95((count - 1) as f64).map_or(f64::NAN, |t| t * std / (count as f64).sqrt())
+        } else {
+            f64::NAN
+        };
+        Self {
+            count,
+            mean,
+            std,
+            ci95: half,
+            ci95_lo: mean - half,
+            ci95_hi: mean + half,
+        }
+    }
+
     /// Standard error of the mean, `std / sqrt(count)` (NaN with fewer than 2 values).
     pub fn sem(&self) -> f64 {
         self.std / (self.count as f64).sqrt()
+    }
+
+    /// `(mean - reference) / sem`: how many standard errors the mean lies from `reference`
+    /// (NaN with fewer than 2 values).
+    pub fn significance(&self, reference: f64) -> f64 {
+        (self.mean - reference) / self.sem()
+    }
+}
+
+impl FromIterator<f64> for Stat {
+    /// [`Stat::of`] the values.
+    fn from_iter<I: IntoIterator<Item = f64>>(values: I) -> Self {
+        Self::of(&values.into_iter().collect::<Vec<_>>())
     }
 }
 

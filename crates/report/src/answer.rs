@@ -302,7 +302,7 @@ pub fn paper_table(store: &StoreContents, points: &[PointWavenumber], model: &st
             format!("{g:.2}"),
             stats.map(|s| pm(&s.gamma0)).unwrap_or_else(|| "–".into()),
             fixed((k * k + w * w).sqrt() / w, 3),
-            wave.map(|p| p.q_over_omega.text(3)).unwrap_or_else(|| "–".into()),
+            wave.map(|p| crate::wavenumber::mean_std_text(&p.q_over_omega, 3)).unwrap_or_else(|| "–".into()),
         ]);
     }
     t
@@ -311,11 +311,12 @@ pub fn paper_table(store: &StoreContents, points: &[PointWavenumber], model: &st
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wavenumber::{MeanStd, Weights};
+    use crate::wavenumber::Weights;
+    use kappa_analysis::Stat;
 
     /// A point whose `n` refits give `kappa^2 = mean ± std` and `q / omega` to match.
     fn point(omega: f64, mean: f64, std: f64, n: usize) -> PointWavenumber {
-        let ms = |mean: f64, std: f64| MeanStd { count: n, mean, std };
+        let ms = |mean: f64, std: f64| Stat::from_moments(n, mean, std);
         PointWavenumber {
             omega,
             axes: BTreeMap::new(),

@@ -5,7 +5,9 @@
 
 use std::fmt::Write as _;
 
-use crate::map::{DynamicCell, Ensemble, RegimeMap};
+use kappa_analysis::Stat;
+
+use crate::map::{DynamicCell, RegimeMap, significance_text};
 use crate::tables::fixed;
 
 /// A detection: a mean this many standard errors from its reference.
@@ -16,8 +18,8 @@ pub const DETECTION_SIGMA: f64 = 3.0;
 pub const DETECTION_CONFIGS: usize = crate::map::MIN_SIGNIFICANCE_CONFIGS;
 
 /// Whether `e` is `sigma`-significant in the direction of `sign` with enough configurations.
-fn detected(e: &Ensemble, sign: f64) -> bool {
-    e.n >= DETECTION_CONFIGS && sign * e.significance(0.0) >= DETECTION_SIGMA
+fn detected(e: &Stat, sign: f64) -> bool {
+    e.count >= DETECTION_CONFIGS && sign * e.significance(0.0) >= DETECTION_SIGMA
 }
 
 /// The highest frequency the paper ran: "increasing the frequency too much results in the
@@ -31,8 +33,8 @@ fn cell_name(c: &DynamicCell) -> String {
     format!("φ = {}, δ = {}, B = {}, ω = {}", c.phi, c.amplitude, c.blocks, c.omega)
 }
 
-fn pooled(cells: &[&DynamicCell], f: impl Fn(&DynamicCell) -> f64) -> Ensemble {
-    Ensemble::of(cells.iter().map(|c| f(c)))
+fn pooled(cells: &[&DynamicCell], f: impl Fn(&DynamicCell) -> f64) -> Stat {
+    cells.iter().map(|c| f(c)).collect()
 }
 
 fn distinct(v: impl Iterator<Item = f64>) -> Vec<f64> {
@@ -84,7 +86,7 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
                 fixed(c.kappa2.mean, 2),
                 fixed(c.kappa2.sem(), 2),
                 c.kappa2.significance(0.0),
-                c.kappa2.n,
+                c.kappa2.count,
                 cell_name(c),
                 fixed(c.q_over_omega.mean, 3),
                 fixed(c.q_over_omega.sem(), 3)
@@ -166,8 +168,8 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
         })
         .collect();
     if !pairs.is_empty() {
-        let diff = Ensemble::of(pairs.iter().map(|(u, t)| t.q_over_omega.mean - u.q_over_omega.mean));
-        let combined = Ensemble::of(
+        let diff = Stat::from_iter(pairs.iter().map(|(u, t)| t.q_over_omega.mean - u.q_over_omega.mean));
+        let combined = Stat::from_iter(
             pairs
                 .iter()
                 .map(|(u, t)| (t.q_over_omega.mean - u.q_over_omega.mean) / t.q_over_omega.sem().hypot(u.q_over_omega.sem())),
@@ -214,10 +216,10 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
                 "| {} | {} | {} | {} ± {} | {} | {} |",
                 c.phi,
                 c.inflate,
-                c.kappa2.n,
+                c.kappa2.count,
                 fixed(c.kappa2.mean, 2),
                 fixed(c.kappa2.sem(), 2),
-                c.kappa2.significance_text(0.0),
+                significance_text(&c.kappa2, 0.0),
                 fixed(c.moved_fraction.mean, 3)
             );
         }
@@ -253,7 +255,7 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
                     .iter()
                     .map(|s| format!(
                         "seed {}: mean {:.1}, {} of {} fits at ≤ −3σ and {} at ≥ +3σ",
-                        s.seed, s.significance.mean, s.below, s.significance.n, s.above
+                        s.seed, s.significance.mean, s.below, s.significance.count, s.above
                     ))
                     .collect::<Vec<_>>()
                     .join("; ")
@@ -339,7 +341,7 @@ mod tests {
     use crate::map::{DynamicCell, StaticCell};
 
     fn cell(phi: f64, kappa2: (f64, f64), blocks: u32) -> DynamicCell {
-        let e = |m: f64, s: f64| Ensemble { n: 4, mean: m, std: s * 2.0 };
+        let e = |m: f64, s: f64| Stat::from_moments(4, m, s * 2.0);
         DynamicCell {
             phi,
             amplitude: 0.05,
@@ -362,9 +364,9 @@ mod tests {
             statics: vec![StaticCell {
                 phi: 0.845,
                 inflate: 0.5,
-                kappa2: Ensemble { n: 6, mean: 3.0, std: 1.2 },
-                fit_significance: Ensemble { n: 6, mean: 3.0, std: 1.0 },
-                moved_fraction: Ensemble { n: 6, mean: 0.1, std: 0.01 },
+                kappa2: Stat::from_moments(6, 3.0, 1.2),
+                fit_significance: Stat::from_moments(6, 3.0, 1.0),
+                moved_fraction: Stat::from_moments(6, 0.1, 0.01),
             }],
             static_by_seed: vec![],
         };

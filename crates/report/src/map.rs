@@ -9,6 +9,8 @@
 
 use std::collections::BTreeMap;
 
+use kappa_analysis::Stat;
+
 use crate::figure::{Colour, Figure, Marker, Panel, Series};
 use crate::store::StoreContents;
 use crate::tables::{Table, fixed};
@@ -21,57 +23,22 @@ pub const REARRANGED_RADII: f64 = kappa_analysis::ACTIVITY_THRESHOLD_RADII;
 /// Configurations a significance needs to be shown or to count as a detection.
 pub const MIN_SIGNIFICANCE_CONFIGS: usize = 3;
 
-/// Mean, sample standard deviation and count of a set of values.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Ensemble {
-    /// Values counted.
-    pub n: usize,
-    /// Mean (NaN for none).
-    pub mean: f64,
-    /// Sample standard deviation (NaN for fewer than two).
-    pub std: f64,
+/// `mean ± sem` with `d` decimals, the mean alone for one value, "–" for none.
+fn mean_sem_text(s: &Stat, d: usize) -> String {
+    match s.count {
+        0 => "–".into(),
+        1 => fixed(s.mean, d),
+        _ => format!("{} ± {}", fixed(s.mean, d), fixed(s.sem(), d)),
+    }
 }
 
-impl Ensemble {
-    /// Of the finite values of `v`.
-    pub fn of(v: impl IntoIterator<Item = f64>) -> Self {
-        let v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
-        let n = v.len();
-        let mean = if n == 0 { f64::NAN } else { v.iter().sum::<f64>() / n as f64 };
-        let std = if n < 2 {
-            f64::NAN
-        } else {
-            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-        };
-        Self { n, mean, std }
-    }
-
-    /// Standard error of the mean.
-    pub fn sem(&self) -> f64 {
-        self.std / (self.n as f64).sqrt()
-    }
-
-    /// `(mean - reference) / sem`: how many standard errors the mean is from `reference`.
-    pub fn significance(&self, reference: f64) -> f64 {
-        (self.mean - reference) / self.sem()
-    }
-
-    /// [`Ensemble::significance`] to one decimal, or "–" with fewer than
-    /// [`MIN_SIGNIFICANCE_CONFIGS`] values (two values can agree by chance to a tiny spread).
-    pub fn significance_text(&self, reference: f64) -> String {
-        if self.n < MIN_SIGNIFICANCE_CONFIGS {
-            "–".into()
-        } else {
-            fixed(self.significance(reference), 1)
-        }
-    }
-
-    fn text(&self, d: usize) -> String {
-        match self.n {
-            0 => "–".into(),
-            1 => fixed(self.mean, d),
-            _ => format!("{} ± {}", fixed(self.mean, d), fixed(self.sem(), d)),
-        }
+/// [`Stat::significance`] to one decimal, or "–" with fewer than
+/// [`MIN_SIGNIFICANCE_CONFIGS`] values (two values can agree by chance to a tiny spread).
+pub fn significance_text(s: &Stat, reference: f64) -> String {
+    if s.count < MIN_SIGNIFICANCE_CONFIGS {
+        "–".into()
+    } else {
+        fixed(s.significance(reference), 1)
     }
 }
 
@@ -89,18 +56,18 @@ pub struct DynamicCell {
     /// Configurations with a result.
     pub done: usize,
     /// `q / omega` of the exact model's wavenumber fits.
-    pub q_over_omega: Ensemble,
+    pub q_over_omega: Stat,
     /// `kappa^2 = q^2 - omega^2`.
-    pub kappa2: Ensemble,
+    pub kappa2: Stat,
     /// `gamma0 omega`.
-    pub damping: Ensemble,
+    pub damping: Stat,
     /// Configurations in which a stationarity snapshot minimized to another equilibrium
     /// (a disk moved by more than a tenth of the small radius): rearranged while driven.
     pub rearranged: usize,
     /// Configurations with the `ContactLost` flag.
     pub contact_lost: usize,
     /// Largest move of the last training block \[length\] (NaN untrained).
-    pub last_block_max: Ensemble,
+    pub last_block_max: Stat,
 }
 
 /// One point of the static control over its configurations.
@@ -111,11 +78,11 @@ pub struct StaticCell {
     /// Inflation `Delta` \[length\].
     pub inflate: f64,
     /// `kappa^2` of the free-amplitude fits \[1/r_out^2\].
-    pub kappa2: Ensemble,
+    pub kappa2: Stat,
     /// Mean per-configuration significance `kappa2 / kappa2_err` (the fit's own errors).
-    pub fit_significance: Ensemble,
+    pub fit_significance: Stat,
     /// Fraction of the non-rattlers whose non-affine move exceeded the threshold.
-    pub moved_fraction: Ensemble,
+    pub moved_fraction: Stat,
 }
 
 /// The map of a store.
@@ -137,7 +104,7 @@ pub struct SeedStatics {
     /// The seed.
     pub seed: u64,
     /// The fits' own significances `kappa2 / kappa2_err`.
-    pub significance: Ensemble,
+    pub significance: Stat,
     /// Fits at or below -3 of their errors.
     pub below: usize,
     /// Fits at or above +3 of their errors.
@@ -149,6 +116,10 @@ fn number(v: &serde_json::Value, pointer: &str) -> f64 {
 }
 
 type Key = (u64, u64, u32, u64);
+
+/// A dynamic cell's member: its result, its refit and its small radius (the scale of a
+/// rearrangement), its parameters read once.
+type Member<'a> = (&'a kappa_store::StoredResult, Option<&'a TaskWavenumber>, f64);
 
 impl RegimeMap {
     /// The map of `store`, with the exact model's wavenumber refits `waves` (`None` when the
@@ -164,7 +135,7 @@ impl RegimeMap {
     }
 
     fn build(store: &StoreContents, waves: &[TaskWavenumber], all: bool) -> Option<Self> {
-        let mut dynamic: BTreeMap<Key, Vec<(&kappa_store::StoredResult, Option<&TaskWavenumber>)>> = BTreeMap::new();
+        let mut dynamic: BTreeMap<Key, Vec<Member<'_>>> = BTreeMap::new();
         let mut statics: BTreeMap<(u64, u64), Vec<&kappa_store::StoredResult>> = BTreeMap::new();
         let mut axes_seen = false;
         for t in store.done() {
@@ -191,7 +162,7 @@ impl RegimeMap {
             let wave = waves
                 .iter()
                 .find(|w| w.model == "exact" && w.seed == t.task.seed && w.omega == t.task.omega && w.axes == t.task.axes);
-            dynamic.entry(key).or_default().push((r, wave));
+            dynamic.entry(key).or_default().push((r, wave, number(&params, "/system/radius_small")));
         }
         if !axes_seen && statics.is_empty() {
             return None;
@@ -201,31 +172,27 @@ impl RegimeMap {
             for ((phi, amplitude, blocks, omega), members) in dynamic {
                 let fits: Vec<_> = members
                     .iter()
-                    .filter_map(|(_, w)| w.and_then(|w| w.fit.as_ref().ok()))
+                    .filter_map(|(_, w, _)| w.and_then(|w| w.fit.as_ref().ok()))
                     .filter(|f| f.converged())
                     .collect();
-                let small = |r: &kappa_store::StoredResult| {
-                    let p: serde_json::Value = serde_json::from_str(&r.params_json).unwrap_or_default();
-                    number(&p, "/system/radius_small")
-                };
                 map.dynamic.push(DynamicCell {
                     phi: f64::from_bits(phi),
                     amplitude: f64::from_bits(amplitude),
                     blocks,
                     omega: f64::from_bits(omega),
                     done: members.len(),
-                    q_over_omega: Ensemble::of(fits.iter().map(|f| f.q / f.omega)),
-                    kappa2: Ensemble::of(fits.iter().map(|f| f.kappa2)),
-                    damping: Ensemble::of(fits.iter().map(|f| f.damping)),
+                    q_over_omega: Stat::from_iter(fits.iter().map(|f| f.q / f.omega)),
+                    kappa2: Stat::from_iter(fits.iter().map(|f| f.kappa2)),
+                    damping: Stat::from_iter(fits.iter().map(|f| f.damping)),
                     rearranged: members
                         .iter()
-                        .filter(|(r, _)| r.result.stationarity.iter().any(|s| s.max_distance > REARRANGED_RADII * small(r)))
+                        .filter(|(r, _, small)| r.result.stationarity.iter().any(|s| s.max_distance > REARRANGED_RADII * small))
                         .count(),
                     contact_lost: members
                         .iter()
-                        .filter(|(r, _)| r.result.flags.iter().any(|f| matches!(f, kappa_store::records::Flag::ContactLost { .. })))
+                        .filter(|(r, _, _)| r.result.flags.iter().any(|f| matches!(f, kappa_store::records::Flag::ContactLost { .. })))
                         .count(),
-                    last_block_max: Ensemble::of(members.iter().filter_map(|(r, _)| r.result.training.last().map(|b| b.max_displacement))),
+                    last_block_max: Stat::from_iter(members.iter().filter_map(|(r, _, _)| r.result.training.last().map(|b| b.max_displacement))),
                 });
             }
             map.dynamic.sort_by(|a, b| {
@@ -245,7 +212,7 @@ impl RegimeMap {
                 seed,
                 below: v.iter().filter(|s| **s <= -3.0).count(),
                 above: v.iter().filter(|s| **s >= 3.0).count(),
-                significance: Ensemble::of(v),
+                significance: Stat::from_iter(v),
             })
             .collect();
         for ((phi, inflate), members) in statics {
@@ -253,9 +220,9 @@ impl RegimeMap {
             map.statics.push(StaticCell {
                 phi: f64::from_bits(phi),
                 inflate: f64::from_bits(inflate),
-                kappa2: Ensemble::of(s.iter().map(|s| s.fit.kappa2)),
-                fit_significance: Ensemble::of(s.iter().map(|s| s.fit.kappa2 / s.fit.kappa2_err)),
-                moved_fraction: Ensemble::of(s.iter().map(|s| s.activity.fraction)),
+                kappa2: Stat::from_iter(s.iter().map(|s| s.fit.kappa2)),
+                fit_significance: Stat::from_iter(s.iter().map(|s| s.fit.kappa2 / s.fit.kappa2_err)),
+                moved_fraction: Stat::from_iter(s.iter().map(|s| s.activity.fraction)),
             });
         }
         map.statics
@@ -312,14 +279,14 @@ impl RegimeMap {
                 c.blocks.to_string(),
                 fixed(c.omega, 2),
                 c.done.to_string(),
-                c.q_over_omega.text(3),
-                c.q_over_omega.significance_text(1.0),
-                c.kappa2.text(2),
-                c.kappa2.significance_text(0.0),
-                c.damping.text(3),
+                mean_sem_text(&c.q_over_omega, 3),
+                significance_text(&c.q_over_omega, 1.0),
+                mean_sem_text(&c.kappa2, 2),
+                significance_text(&c.kappa2, 0.0),
+                mean_sem_text(&c.damping, 3),
                 format!("{}/{}", c.rearranged, c.done),
                 format!("{}/{}", c.contact_lost, c.done),
-                c.last_block_max.text(3),
+                mean_sem_text(&c.last_block_max, 3),
             ]);
         }
         t
@@ -332,11 +299,11 @@ impl RegimeMap {
             t.rows.push(vec![
                 fixed(c.phi, 3),
                 fixed(c.inflate, 2),
-                c.kappa2.n.to_string(),
-                c.kappa2.text(2),
-                c.kappa2.significance_text(0.0),
+                c.kappa2.count.to_string(),
+                mean_sem_text(&c.kappa2, 2),
+                significance_text(&c.kappa2, 0.0),
                 fixed(c.fit_significance.mean, 1),
-                c.moved_fraction.text(3),
+                mean_sem_text(&c.moved_fraction, 3),
             ]);
         }
         t
@@ -502,15 +469,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ensemble_mean_sem_and_significance_of_a_hand_computed_set() {
-        let e = Ensemble::of([1.0, 2.0, 3.0, f64::NAN]);
-        assert_eq!((e.n, e.mean, e.std), (3, 2.0, 1.0));
-        assert!((e.sem() - 1.0 / 3f64.sqrt()).abs() < 1e-15);
-        assert!((e.significance(1.0) - 3f64.sqrt()).abs() < 1e-12);
-        assert!(Ensemble::of([4.0]).std.is_nan());
-    }
-
-    #[test]
     fn the_contact_onset_is_the_lowest_frequency_any_configuration_lost_contact() {
         let cell = |omega: f64, lost: usize| DynamicCell {
             phi: 0.88,
@@ -518,12 +476,12 @@ mod tests {
             blocks: 10,
             omega,
             done: 3,
-            q_over_omega: Ensemble::of([]),
-            kappa2: Ensemble::of([]),
-            damping: Ensemble::of([]),
+            q_over_omega: Stat::of(&[]),
+            kappa2: Stat::of(&[]),
+            damping: Stat::of(&[]),
             rearranged: 0,
             contact_lost: lost,
-            last_block_max: Ensemble::of([]),
+            last_block_max: Stat::of(&[]),
         };
         let map = RegimeMap {
             dynamic: vec![cell(1.9, 0), cell(8.0, 1), cell(9.5, 3), cell(12.7, 3)],

@@ -52,21 +52,12 @@ impl Measured {
         let mut m: Vec<Measured> = points
             .iter()
             .filter(|p| p.model == ModelKind::Exact.name() && p.axes.is_empty() && p.q_over_omega.mean.is_finite() && p.damping.mean.is_finite())
-            .map(|p| {
-                let se = |s: &crate::wavenumber::MeanStd| {
-                    if s.count > 1 && s.std.is_finite() {
-                        s.std / (s.count as f64).sqrt()
-                    } else {
-                        f64::NAN
-                    }
-                };
-                Measured {
-                    omega: p.omega,
-                    q: p.q_over_omega.mean * p.omega,
-                    q_err: se(&p.q_over_omega) * p.omega,
-                    damping: p.damping.mean,
-                    damping_err: se(&p.damping),
-                }
+            .map(|p| Measured {
+                omega: p.omega,
+                q: p.q_over_omega.mean * p.omega,
+                q_err: p.q_over_omega.sem() * p.omega,
+                damping: p.damping.mean,
+                damping_err: p.damping.sem(),
             })
             .collect();
         m.sort_by(|a, b| a.omega.total_cmp(&b.omega));

@@ -25,7 +25,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use kappa_analysis::{FitResult, ModelKind, ProfileData, WavenumberFit, fit_profile, fit_wavenumber};
+use kappa_analysis::{FitResult, ModelKind, ProfileData, Stat, WavenumberFit, fit_profile, fit_wavenumber};
 use rayon::prelude::*;
 
 use crate::figure::{Colour, Figure, Marker, Panel, Series, csv_field, num};
@@ -70,38 +70,24 @@ pub struct TaskWavenumber {
     pub fit: Result<WavenumberFit, String>,
 }
 
-/// Mean and sample standard deviation (NaN for fewer than two values).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeanStd {
-    /// Values counted.
-    pub count: usize,
-    /// Mean.
-    pub mean: f64,
-    /// Sample standard deviation.
-    pub std: f64,
+/// `mean ± std` with `d` decimals, the mean alone without a spread, `–` for none.
+pub fn mean_std_text(s: &Stat, d: usize) -> String {
+    if s.count == 0 {
+        "–".into()
+    } else if s.std.is_finite() {
+        format!("{} ± {}", fixed(s.mean, d), fixed(s.std, d))
+    } else {
+        fixed(s.mean, d)
+    }
 }
 
-impl MeanStd {
-    fn of(v: &[f64]) -> Self {
-        let n = v.len();
-        let mean = if n == 0 { f64::NAN } else { v.iter().sum::<f64>() / n as f64 };
-        let std = if n < 2 {
-            f64::NAN
-        } else {
-            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-        };
-        Self { count: n, mean, std }
-    }
-
-    /// `mean ± std` with `d` decimals, the mean alone without a spread, `–` for none.
-    pub fn text(&self, d: usize) -> String {
-        if self.count == 0 {
-            "–".into()
-        } else if self.std.is_finite() {
-            format!("{} ± {}", fixed(self.mean, d), fixed(self.std, d))
-        } else {
-            fixed(self.mean, d)
-        }
+/// [`Stat`] of `v`, where a value that is not finite makes the mean and spread NaN (counted,
+/// not dropped as [`Stat::of`] drops it): a column with a bad refit shows that it has one.
+fn all_or_none(v: &[f64]) -> Stat {
+    if v.iter().all(|x| x.is_finite()) {
+        Stat::of(v)
+    } else {
+        Stat::from_moments(v.len(), f64::NAN, f64::NAN)
     }
 }
 
@@ -117,19 +103,19 @@ pub struct PointWavenumber {
     /// The band errors of its tasks' refits.
     pub weights: Weights,
     /// Bounded `kappa` (>= 0), with the refits' errors.
-    pub kappa: MeanStd,
+    pub kappa: Stat,
     /// Bounded `gamma0`.
-    pub gamma0: MeanStd,
+    pub gamma0: Stat,
     /// `chi^2 / dof` of the bounded refits.
-    pub bounded_chi2_dof: MeanStd,
+    pub bounded_chi2_dof: Stat,
     /// `q / omega`.
-    pub q_over_omega: MeanStd,
+    pub q_over_omega: Stat,
     /// `kappa^2 = q^2 - omega^2`.
-    pub kappa2: MeanStd,
+    pub kappa2: Stat,
     /// `gamma0 omega`.
-    pub damping: MeanStd,
+    pub damping: Stat,
     /// `chi^2 / dof` of the wavenumber fits.
-    pub chi2_dof: MeanStd,
+    pub chi2_dof: Stat,
     /// Wavenumber fits that failed or did not converge (left out of the statistics).
     pub unusable: usize,
 }
@@ -147,7 +133,7 @@ fn ensemble_errors(datas: &[ProfileData]) -> Option<(Vec<f64>, Vec<f64>)> {
         (0..bands)
             .map(|b| {
                 let v: Vec<f64> = datas.iter().map(|d| pick(d)[b]).collect();
-                MeanStd::of(&v).std
+                all_or_none(&v).std
             })
             .collect()
     };
@@ -240,9 +226,9 @@ pub fn points(tasks: &[TaskWavenumber]) -> Vec<PointWavenumber> {
         .map(|(w, axes, model)| {
             let members: Vec<&TaskWavenumber> = tasks.iter().filter(|t| t.omega.to_bits() == w && t.axes == axes && t.model == model).collect();
             let good: Vec<&WavenumberFit> = members.iter().filter_map(|t| t.fit.as_ref().ok()).filter(|f| f.converged()).collect();
-            let col = |f: fn(&WavenumberFit) -> f64| MeanStd::of(&good.iter().map(|x| f(x)).collect::<Vec<_>>());
+            let col = |f: fn(&WavenumberFit) -> f64| all_or_none(&good.iter().map(|x| f(x)).collect::<Vec<_>>());
             let bounded: Vec<&FitResult> = members.iter().filter_map(|t| t.bounded.as_ref().ok()).collect();
-            let bcol = |f: fn(&FitResult) -> f64| MeanStd::of(&bounded.iter().map(|x| f(x)).collect::<Vec<_>>());
+            let bcol = |f: fn(&FitResult) -> f64| all_or_none(&bounded.iter().map(|x| f(x)).collect::<Vec<_>>());
             PointWavenumber {
                 omega: f64::from_bits(w),
                 axes,
@@ -294,13 +280,13 @@ pub fn table(points: &[PointWavenumber]) -> Table {
             point_label(p.omega, &p.axes),
             p.model.clone(),
             weights,
-            p.kappa.text(3),
-            p.gamma0.text(3),
-            p.bounded_chi2_dof.text(2),
-            p.q_over_omega.text(3),
-            p.kappa2.text(2),
-            p.damping.text(2),
-            p.chi2_dof.text(2),
+            mean_std_text(&p.kappa, 3),
+            mean_std_text(&p.gamma0, 3),
+            mean_std_text(&p.bounded_chi2_dof, 2),
+            mean_std_text(&p.q_over_omega, 3),
+            mean_std_text(&p.kappa2, 2),
+            mean_std_text(&p.damping, 2),
+            mean_std_text(&p.chi2_dof, 2),
             fixed(1.0 / q, 3),
             fixed(std::f64::consts::SQRT_2 / q, 3),
         ]);
@@ -392,7 +378,7 @@ pub fn figure(points: &[PointWavenumber]) -> Figure {
         (
             "(a) q / ω",
             "q / ω = √(κ² + ω²) / ω",
-            (|p: &PointWavenumber| p.q_over_omega) as fn(&PointWavenumber) -> MeanStd,
+            (|p: &PointWavenumber| p.q_over_omega) as fn(&PointWavenumber) -> Stat,
             PAPER.map(|(w, k, _)| (w, (k * k + w * w).sqrt() / w)),
         ),
         ("(b) γ₀ω", "γ₀ ω", |p: &PointWavenumber| p.damping, PAPER.map(|(w, _, g)| (w, g * w))),

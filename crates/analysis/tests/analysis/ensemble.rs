@@ -56,3 +56,19 @@ fn bad_ensemble_input_is_an_error() {
     assert!(weighted_linear_fit(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0], Some(&[1.0, 0.0, 1.0]), WeightScaling::Absolute).is_err());
     assert!(weighted_linear_fit(&[1.0, 2.0, 3.0], &[1.0, f64::NAN, 3.0], None, WeightScaling::Residual).is_err());
 }
+
+/// The report's regime map and refit tables used to keep their own mean-and-spread types;
+/// `Stat` is the one now: of the finite values, with the standard error and a significance.
+#[test]
+fn stat_of_finite_values_gives_mean_sem_and_significance() {
+    let s: kappa_analysis::Stat = [1.0, 2.0, 3.0, f64::NAN].into_iter().collect();
+    assert_eq!((s.count, s.mean, s.std), (3, 2.0, 1.0));
+    assert!((s.sem() - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+    assert!((s.significance(1.0) - 3f64.sqrt()).abs() < 1e-12);
+    let one = kappa_analysis::Stat::of(&[4.0]);
+    assert!(one.std.is_nan() && one.significance(0.0).is_nan());
+    // From its moments, the same interval as from the values.
+    let m = kappa_analysis::Stat::from_moments(s.count, s.mean, s.std);
+    assert!((m.ci95 - s.ci95).abs() < 1e-15 && m.ci95_lo == s.mean - m.ci95, "{m:?} vs {s:?}");
+    assert!(kappa_analysis::Stat::from_moments(1, 2.0, f64::NAN).ci95.is_nan());
+}
