@@ -7,7 +7,7 @@ use std::path::Path;
 use kappa_analysis::{ACTIVITY_QUANTILES, PlasticActivity};
 
 use crate::h5::{H5Error, H5Group};
-use crate::layout::{LayoutError, invalid};
+use crate::layout::{LayoutError, Table, invalid};
 use crate::records::{StaticFitRecord, StaticRecord};
 use crate::units;
 
@@ -22,17 +22,16 @@ pub(crate) fn write_activity_columns<'a>(g: &H5Group, rows: impl Iterator<Item =
     let Some(rows) = rows.collect::<Option<Vec<_>>>() else {
         return Ok(());
     };
+    // `result_file::Columns` does this for the other columns, but result_file.rs imports this
+    // file: using it here would put the two files in a circle.
+    let column = |name: &str, field: &dyn Fn(&PlasticActivity) -> f64, q| g.write_f64s_in(name, &rows.iter().map(|a| field(a)).collect::<Vec<_>>(), q);
     g.write_u64s_in("moved", &rows.iter().map(|a| a.moved as u64).collect::<Vec<_>>(), &units::MOVED)?;
-    g.write_f64s_in("moved_fraction", &rows.iter().map(|a| a.fraction).collect::<Vec<_>>(), &units::MOVED_FRACTION)?;
-    g.write_f64s_in(
-        "moved_threshold",
-        &rows.iter().map(|a| a.threshold).collect::<Vec<_>>(),
-        &units::MOVED_THRESHOLD,
-    )?;
-    g.write_f64s_in("moved_max", &rows.iter().map(|a| a.max).collect::<Vec<_>>(), &units::MOVED_MAX)?;
-    g.write_f64s_in("moved_rms", &rows.iter().map(|a| a.rms).collect::<Vec<_>>(), &units::MOVED_RMS)?;
+    column("moved_fraction", &|a| a.fraction, &units::MOVED_FRACTION)?;
+    column("moved_threshold", &|a| a.threshold, &units::MOVED_THRESHOLD)?;
+    column("moved_max", &|a| a.max, &units::MOVED_MAX)?;
+    column("moved_rms", &|a| a.rms, &units::MOVED_RMS)?;
     for (k, name) in QUANTILE_COLUMNS.iter().enumerate() {
-        g.write_f64s_in(name, &rows.iter().map(|a| a.quantiles[k]).collect::<Vec<_>>(), &units::MOVED_QUANTILE)?;
+        column(name, &|a| a.quantiles[k], &units::MOVED_QUANTILE)?;
     }
     Ok(())
 }
@@ -43,14 +42,9 @@ pub(crate) fn read_activity_columns(g: &H5Group, rows: usize, file: &Path) -> Re
     if !g.has("moved") {
         return Ok(vec![None; rows]);
     }
-    let column = |name: &str| -> Result<Vec<f64>, LayoutError> {
-        let v = g.read_f64s(name)?;
-        if v.len() != rows {
-            return Err(invalid(file, format!("{}/{name}", g.path()), format!("{} rows, the table has {rows}", v.len())));
-        }
-        Ok(v)
-    };
-    let moved = g.read_u64s("moved")?;
+    // The table checks the activity columns against each other, `moved` against the rows.
+    let mut t = Table::new(g, file);
+    let moved = t.u64s("moved")?;
     if moved.len() != rows {
         return Err(invalid(
             file,
@@ -59,12 +53,12 @@ pub(crate) fn read_activity_columns(g: &H5Group, rows: usize, file: &Path) -> Re
         ));
     }
     let (fraction, threshold, max, rms) = (
-        column("moved_fraction")?,
-        column("moved_threshold")?,
-        column("moved_max")?,
-        column("moved_rms")?,
+        t.f64s("moved_fraction")?,
+        t.f64s("moved_threshold")?,
+        t.f64s("moved_max")?,
+        t.f64s("moved_rms")?,
     );
-    let q: Vec<Vec<f64>> = QUANTILE_COLUMNS.iter().map(|n| column(n)).collect::<Result<_, _>>()?;
+    let q: Vec<Vec<f64>> = QUANTILE_COLUMNS.iter().map(|n| t.f64s(n)).collect::<Result<_, _>>()?;
     Ok((0..rows)
         .map(|i| {
             Some(PlasticActivity {
