@@ -389,6 +389,13 @@ fn no_omega() -> Axis {
     Axis::List(Vec::new())
 }
 
+impl Sweep {
+    /// Whether the file gives frequencies: an absent `omega` reads as an empty list.
+    pub fn has_omega(&self) -> bool {
+        !matches!(&self.omega, Axis::List(v) if v.is_empty())
+    }
+}
+
 fn one_seed() -> Seeds {
     Seeds::Count(1)
 }

@@ -342,9 +342,8 @@ pub fn check_name(name: &str) -> Result<(), String> {
 /// The frequency axis and the other axes against the experiment's kind: a dynamic experiment
 /// needs frequencies, a static one has none and varies only what it uses.
 fn check_experiment(f: &SweepFile, out: &mut Vec<Problem>) {
-    let has_omega = !matches!(&f.sweep.omega, Axis::List(v) if v.is_empty());
     if f.experiment.is_dynamic() {
-        if !has_omega {
+        if !f.sweep.has_omega() {
             out.push(problem(
                 "sweep",
                 "missing required key `omega`",
@@ -353,7 +352,7 @@ fn check_experiment(f: &SweepFile, out: &mut Vec<Problem>) {
         }
         return;
     }
-    if has_omega {
+    if f.sweep.has_omega() {
         out.push(problem(
             "sweep.omega",
             "a static experiment has no frequency",
@@ -387,8 +386,8 @@ pub fn check_file(f: &SweepFile) -> Vec<Problem> {
             format!("this kappa reads version {SWEEP_FORMAT_VERSION}"),
         ));
     }
-    // An absent `omega` is an empty list: `check_experiment` says whether that is allowed.
-    if !matches!(&f.sweep.omega, Axis::List(v) if v.is_empty()) {
+    // `check_experiment` says whether an absent `omega` is allowed.
+    if f.sweep.has_omega() {
         check_axis("sweep.omega", &f.sweep.omega, &mut out);
     }
     check_experiment(f, &mut out);
