@@ -272,11 +272,7 @@ fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, clock: &JobClock,
 /// stores its result.
 fn run_static_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: &str, packing: &PackingRecord, c_d: f64, clock: &JobClock) -> JobOutcome {
     let _ = ctx.store.record(&t.id, entry(JobKind::Task, JobStatus::Running, label, "static", 0, None));
-    let sim = kappa_sim::SimParams {
-        dt: packing.dt_max,
-        ..resolve::sim_params(&t.params.system)
-    };
-    let params = resolve::static_params(t);
+    let (sim, params) = resolve::static_params(t, packing.dt_max);
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         kappa_protocol::static_result(&t.id, &packing.state, &sim, &params, c_d).map_err(|e| e.to_string())
     }));

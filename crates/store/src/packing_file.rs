@@ -14,6 +14,10 @@ use crate::units::{self, Quantity};
 
 /// How `c_d` of a packing was obtained, with the moduli behind it (`/moduli` of
 /// `packing.h5`; in two dimensions moduli are force per length).
+///
+/// The relaxed moduli are [`Moduli`]'s fields kept flat ([`UnitsRecord::relaxed`] gives them
+/// as one), because they are `/moduli`'s own attributes and the JSON of `kappa explain`, and
+/// NaN when `c_d` was given instead of measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UnitsRecord {
     /// `"measured"` (periodic-box strain-and-relax, `kappa-moduli`) or `"override"`.
@@ -47,6 +51,36 @@ pub struct UnitsRecord {
 }
 
 impl UnitsRecord {
+    /// The record of `source` with the relaxed moduli `m`, and no affine or annulus ones.
+    pub fn with_relaxed(source: &str, m: Moduli) -> Self {
+        Self {
+            source: source.to_owned(),
+            lambda: m.lambda,
+            mu: m.mu,
+            bulk: m.bulk,
+            pressure: m.pressure,
+            density: m.density,
+            c_d: m.c_d,
+            shear_anisotropy: m.shear_anisotropy,
+            affine: None,
+            affine_added: None,
+            annulus: None,
+        }
+    }
+
+    /// The relaxed moduli (NaN but `c_d` when `c_d` was given).
+    pub fn relaxed(&self) -> Moduli {
+        Moduli {
+            lambda: self.lambda,
+            mu: self.mu,
+            bulk: self.bulk,
+            pressure: self.pressure,
+            density: self.density,
+            c_d: self.c_d,
+            shear_anisotropy: self.shear_anisotropy,
+        }
+    }
+
     /// The relaxed (measured) `c_d` \[length/time\]; `None` when `c_d` was given, not measured.
     pub fn relaxed_c_d(&self) -> Option<f64> {
         (self.source == "measured").then_some(self.c_d)
@@ -183,17 +217,7 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
     let u = &packing.units;
     let g = root.create_group("moduli")?;
     g.set_str("source", &u.source)?;
-    for (name, v, q) in [
-        ("lambda", u.lambda, &units::LAMBDA),
-        ("mu", u.mu, &units::MU),
-        ("bulk", u.bulk, &units::BULK),
-        ("pressure", u.pressure, &units::PRESSURE),
-        ("density", u.density, &units::DENSITY),
-        ("c_d", u.c_d, &units::C_D),
-        ("shear_anisotropy", u.shear_anisotropy, &units::SHEAR_ANISOTROPY),
-    ] {
-        g.set_f64_in(name, v, q)?;
-    }
+    write_moduli(&g, &u.relaxed())?;
     if let Some(a) = &u.affine {
         let affine = g.create_group("affine")?;
         write_moduli(&affine, a)?;
@@ -277,14 +301,6 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
     };
     let g = root.group("moduli")?;
     let units = UnitsRecord {
-        source: g.get_str("source")?,
-        lambda: g.get_f64("lambda")?,
-        mu: g.get_f64("mu")?,
-        bulk: g.get_f64("bulk")?,
-        pressure: g.get_f64("pressure")?,
-        density: g.get_f64("density")?,
-        c_d: g.get_f64("c_d")?,
-        shear_anisotropy: g.get_f64("shear_anisotropy")?,
         affine: if g.has("affine") { Some(read_moduli(&g.group("affine")?)?) } else { None },
         affine_added: match g.has("affine") && g.group("affine")?.has_attr("added") {
             true => Some(g.group("affine")?.get_str("added")?),
@@ -310,6 +326,7 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
             }
             false => None,
         },
+        ..UnitsRecord::with_relaxed(&g.get_str("source")?, read_moduli(&g)?)
     };
     let packing = PackingRecord {
         id: root.get_str("packing_id")?,

@@ -59,8 +59,7 @@ pub fn moduli_box_seed(seed: u64, draw: u64) -> u64 {
 /// [`units`] of a packing's `[system]`, `[units]` and seed, as stored with it.
 pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord, kappa_moduli::ModuliError> {
     if let SoundSpeed::Value(c_d) = units.c_d {
-        return Ok(UnitsRecord {
-            source: "override".into(),
+        let unmeasured = Moduli {
             lambda: f64::NAN,
             mu: f64::NAN,
             bulk: f64::NAN,
@@ -68,10 +67,8 @@ pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord
             density: f64::NAN,
             c_d,
             shear_anisotropy: f64::NAN,
-            affine: None,
-            affine_added: None,
-            annulus: None,
-        });
+        };
+        return Ok(UnitsRecord::with_relaxed("override", unmeasured));
     }
     let params = MeasureParams {
         strain: units.moduli_strain,
@@ -101,18 +98,14 @@ pub fn units_of(system: &System, units: &Units, seed: u64) -> Result<UnitsRecord
     let a = affine_moduli(&disks)?;
     // Masses other than 1 scale the density.
     let density = m.density * system.mass;
-    Ok(UnitsRecord {
-        source: "measured".into(),
-        lambda: m.lambda,
-        mu: m.mu,
-        bulk: m.bulk,
-        pressure: m.pressure,
+    let relaxed = Moduli {
         density,
         c_d: ((m.lambda + 2.0 * m.mu) / density).sqrt(),
-        shear_anisotropy: m.shear_anisotropy,
+        ..m
+    };
+    Ok(UnitsRecord {
         affine: Some(Moduli::from_lame(a.lambda, a.mu, a.pressure, density, a.shear_anisotropy)),
-        affine_added: None,
-        annulus: None,
+        ..UnitsRecord::with_relaxed("measured", relaxed)
     })
 }
 
@@ -130,10 +123,26 @@ pub fn annulus_units(task: &PackingTask, state: &kappa_sim::State, dt_max: f64) 
     annulus_summary(state.clone(), &sim, task.units.annulus_inflate, &fire)
 }
 
+/// The force field and minimizer of a protocol task, dynamic or static: `[system]` at its
+/// packing's time step `dt_max`, and FIRE to the packing's force tolerance with the
+/// protocol's round-off factor.
+pub fn task_physics(task: &ProtocolTask, dt_max: f64) -> (SimParams, FireParams) {
+    let p = &task.params;
+    let sim = SimParams {
+        dt: dt_max,
+        ..sim_params(&p.system)
+    };
+    let fire = FireParams {
+        ftol: p.packing.force_tolerance,
+        round_off_factor: p.protocol.fire_round_off,
+        ..FireParams::default()
+    };
+    (sim, fire)
+}
+
 /// The protocol task's spec, given its packing's `c_d` and largest stable time step.
 pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Execution) -> TaskSpec {
-    let mut sim = sim_params(&task.params.system);
-    sim.dt = dt_max;
+    let (sim, fire) = task_physics(task, dt_max);
     let a = &task.params.analysis;
     TaskSpec {
         task_id: task.id.clone(),
@@ -147,11 +156,7 @@ pub fn task_spec(task: &ProtocolTask, c_d: f64, dt_max: f64, execution: &Executi
         eps: a.eps,
         fit_eps: a.fit_eps,
         free_deltas: a.free_deltas,
-        fire: FireParams {
-            ftol: task.params.packing.force_tolerance,
-            round_off_factor: task.params.protocol.fire_round_off,
-            ..FireParams::default()
-        },
+        fire,
         checkpoint_every: execution.checkpoint_every,
     }
 }
@@ -181,19 +186,17 @@ pub fn fit_settings(a: &Analysis) -> kappa_analysis::FitSettings {
     }
 }
 
-/// The static experiment's settings of a static task: its inflation, bands, the packing
-/// tolerance's FIRE with the protocol's round-off factor, and a threshold of a tenth of the
-/// small radius (`kappa_analysis::ACTIVITY_THRESHOLD_RADII`).
-pub fn static_params(task: &ProtocolTask) -> kappa_protocol::StaticParams {
+/// The static experiment of a static task, given its packing's time step: the simulator's
+/// parameters and the experiment's settings (its inflation, bands, [`task_physics`]' FIRE,
+/// and a threshold of a tenth of the small radius, `kappa_analysis::ACTIVITY_THRESHOLD_RADII`).
+pub fn static_params(task: &ProtocolTask, dt_max: f64) -> (SimParams, kappa_protocol::StaticParams) {
     let p = &task.params;
-    kappa_protocol::StaticParams {
+    let (sim, fire) = task_physics(task, dt_max);
+    let params = kappa_protocol::StaticParams {
         inflate: p.protocol.inflate,
         bands: p.analysis.bands as usize,
         activity_threshold: kappa_analysis::ACTIVITY_THRESHOLD_RADII * p.system.radius_small,
-        fire: FireParams {
-            ftol: p.packing.force_tolerance,
-            round_off_factor: p.protocol.fire_round_off,
-            ..FireParams::default()
-        },
-    }
+        fire,
+    };
+    (sim, params)
 }
