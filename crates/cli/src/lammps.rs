@@ -168,6 +168,67 @@ struct PackingExportSummary {
     r_out: f64,
 }
 
+/// What `export --packing` prints.
+impl std::fmt::Display for PackingExportSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = self;
+        write!(
+            f,
+            "wrote {} from {} (packing {}, seed {}, N = {}, r_in = {}, r_out = {:.17})\n\
+             its forces: kappa lammps forces --data {} --r-in {} --r-out {:.17}\n",
+            s.data.display(),
+            s.packing.display(),
+            s.packing_id,
+            s.seed,
+            s.n,
+            s.r_in,
+            s.r_out,
+            s.data.display(),
+            s.r_in,
+            s.r_out
+        )
+    }
+}
+
+/// What `export` prints.
+impl std::fmt::Display for ExportSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = self;
+        let c = &s.packing.contacts;
+        write!(
+            f,
+            "wrote {} and {}\n\
+             packing: N = {}, phi = {}, seed {}, r_in = {}, r_out = {:.17}\n\
+             contacts: mean {:.4}, {} rattlers, mean over non-rattlers {:.4}, isostaticity {:.4}\n\
+             deck: dt = {:e}, delta = {}, Omega = {} (period {}), {} steps, dump every {}\n\
+             run it with: cd {} && lmp -in in.kappa\n",
+            s.data.display(),
+            s.deck.display(),
+            s.n,
+            s.phi,
+            s.seed,
+            s.r_in,
+            s.r_out,
+            c.mean_contacts,
+            c.rattlers,
+            c.mean_contacts_non_rattlers,
+            c.isostaticity,
+            s.dt,
+            s.delta,
+            s.omega_phys,
+            s.period,
+            s.steps,
+            s.dump_every,
+            s.dir.display(),
+        )
+    }
+}
+
+/// Prints what an export wrote: its JSON with `--json`, else its text.
+fn print_summary(s: &(impl Serialize + std::fmt::Display), json: bool) -> anyhow::Result<()> {
+    if json { output::print_json(s) } else { output::print(&s.to_string()) }
+}
+
 /// `export --packing`: a stored packing's disks as DIR/state.data.
 fn export_stored(path: &std::path::Path, a: &ExportArgs) -> anyhow::Result<()> {
     let file = if path.is_dir() { path.join("packing.h5") } else { path.to_owned() };
@@ -196,23 +257,7 @@ fn export_stored(path: &std::path::Path, a: &ExportArgs) -> anyhow::Result<()> {
         r_in: state.r_in,
         r_out: state.r_out,
     };
-    if a.json {
-        return output::print_json(&s);
-    }
-    output::print(&format!(
-        "wrote {} from {} (packing {}, seed {}, N = {}, r_in = {}, r_out = {:.17})\n\
-         its forces: kappa lammps forces --data {} --r-in {} --r-out {:.17}\n",
-        s.data.display(),
-        s.packing.display(),
-        s.packing_id,
-        s.seed,
-        s.n,
-        s.r_in,
-        s.r_out,
-        s.data.display(),
-        s.r_in,
-        s.r_out
-    ))
+    print_summary(&s, a.json)
 }
 
 fn export(a: &ExportArgs) -> anyhow::Result<()> {
@@ -279,35 +324,7 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
         dump_every: a.dump_every,
         packing: report,
     };
-    if a.json {
-        return output::print_json(&s);
-    }
-    let c = &s.packing.contacts;
-    output::print(&format!(
-        "wrote {} and {}\n\
-         packing: N = {}, phi = {}, seed {}, r_in = {}, r_out = {:.17}\n\
-         contacts: mean {:.4}, {} rattlers, mean over non-rattlers {:.4}, isostaticity {:.4}\n\
-         deck: dt = {:e}, delta = {}, Omega = {} (period {}), {} steps, dump every {}\n\
-         run it with: cd {} && lmp -in in.kappa\n",
-        s.data.display(),
-        s.deck.display(),
-        s.n,
-        s.phi,
-        s.seed,
-        s.r_in,
-        s.r_out,
-        c.mean_contacts,
-        c.rattlers,
-        c.mean_contacts_non_rattlers,
-        c.isostaticity,
-        s.dt,
-        s.delta,
-        s.omega_phys,
-        s.period,
-        s.steps,
-        s.dump_every,
-        s.dir.display(),
-    ))
+    print_summary(&s, a.json)
 }
 
 /// `--dt` checked against the state's stability limit, or the state's default time step.
