@@ -20,6 +20,10 @@ pub struct FindingsArgs {
     /// Further stores whose contact-loss onsets are reported too (repeatable).
     #[arg(long, value_name = "STORE")]
     contact: Vec<PathBuf>,
+    /// Further stores whose stroboscopic records (each analysed period's end against the one
+    /// before) are reported too (repeatable).
+    #[arg(long, value_name = "STORE")]
+    strobe: Vec<PathBuf>,
     /// Output file (default: RESULTS/FINDINGS.md).
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
@@ -28,11 +32,14 @@ pub struct FindingsArgs {
 /// Runs `kappa findings`.
 pub fn run(a: &FindingsArgs) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.results.join("FINDINGS.md"));
-    for dir in std::iter::once(&a.results).chain(&a.contact) {
+    for dir in std::iter::once(&a.results).chain(&a.contact).chain(&a.strobe) {
         kappa_runner::plan::ensure_plans(dir).fail(Failure::Compute, format!("reading the sweeps kept in {}", dir.display()))?;
     }
     let contact: Vec<&std::path::Path> = a.contact.iter().map(PathBuf::as_path).collect();
-    progress::with_spinner("refitting the stores' profiles", || kappa_report::write_findings(&a.results, &contact, &out))
-        .fail(Failure::Compute, format!("the findings of {}", a.results.display()))?;
+    let strobe: Vec<&std::path::Path> = a.strobe.iter().map(PathBuf::as_path).collect();
+    progress::with_spinner("refitting the stores' profiles", || {
+        kappa_report::write_findings(&a.results, &contact, &strobe, &out)
+    })
+    .fail(Failure::Compute, format!("the findings of {}", a.results.display()))?;
     output::print_line(&format!("findings: {}", out.display()))
 }

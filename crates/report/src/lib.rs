@@ -151,7 +151,7 @@ pub fn write_reconciliation(stores: &[&Path], out_dir: &Path) -> Result<reconcil
 
 /// `FINDINGS.md` of the regime map in `results_dir`, with the contact-loss scans of the
 /// stores `contact`, written to `out` (the stores are read, never changed).
-pub fn write_findings(results_dir: &Path, contact: &[&Path], out: &Path) -> Result<String, ReportError> {
+pub fn write_findings(results_dir: &Path, contact: &[&Path], strobe: &[&Path], out: &Path) -> Result<String, ReportError> {
     let map_of = |dir: &Path| -> Result<map::RegimeMap, ReportError> {
         let store = store::read_store(dir)?;
         map::RegimeMap::of(&store, &wavenumber::compute(&store)).ok_or_else(|| ReportError::Store {
@@ -160,14 +160,15 @@ pub fn write_findings(results_dir: &Path, contact: &[&Path], out: &Path) -> Resu
         })
     };
     let main = map_of(results_dir)?;
-    let others = contact
-        .iter()
-        .map(|d| {
-            let store = store::read_store(d)?;
-            Ok((d.display().to_string(), map::RegimeMap::of_all(&store, &wavenumber::compute(&store))))
-        })
-        .collect::<Result<Vec<_>, ReportError>>()?;
-    let text = findings::findings(&main, &results_dir.display().to_string(), &others);
+    let maps = |dirs: &[&Path]| {
+        dirs.iter()
+            .map(|d| {
+                let store = store::read_store(d)?;
+                Ok((d.display().to_string(), map::RegimeMap::of_all(&store, &wavenumber::compute(&store))))
+            })
+            .collect::<Result<Vec<_>, ReportError>>()
+    };
+    let text = findings::findings(&main, &results_dir.display().to_string(), &maps(contact)?, &maps(strobe)?);
     kappa_store::write_atomic(out, text.as_bytes()).map_err(|e| ReportError::Write {
         path: out.to_owned(),
         source: std::io::Error::other(e.to_string()),

@@ -68,6 +68,16 @@ pub struct DynamicCell {
     pub contact_lost: usize,
     /// Largest move of the last training block \[length\] (NaN untrained).
     pub last_block_max: Stat,
+    /// Configurations with a stroboscopic record (results from before it have none).
+    pub strobe_recorded: usize,
+    /// Configurations in which some disk moved by more than a tenth of the small radius from
+    /// one analysed period's end to the next, at the same drive phase: irreversible while
+    /// driven (the stationarity count above also counts a relaxation into a neighbouring
+    /// equilibrium once the drive stops).
+    pub irreversible: usize,
+    /// Per configuration with a record, the mean over its analysed periods of the fraction
+    /// of disks that moved so.
+    pub strobe_moved: Stat,
 }
 
 /// One point of the static control over its configurations.
@@ -193,6 +203,15 @@ impl RegimeMap {
                         .filter(|(r, _, _)| r.result.flags.iter().any(|f| matches!(f, kappa_store::records::Flag::ContactLost { .. })))
                         .count(),
                     last_block_max: Stat::from_iter(members.iter().filter_map(|(r, _, _)| r.result.training.last().map(|b| b.max_displacement))),
+                    strobe_recorded: members.iter().filter(|(r, _, _)| !r.result.stroboscopic.is_empty()).count(),
+                    irreversible: members
+                        .iter()
+                        .filter(|(r, _, small)| r.result.stroboscopic.iter().any(|s| s.max_distance > REARRANGED_RADII * small))
+                        .count(),
+                    strobe_moved: Stat::from_iter(members.iter().filter_map(|(r, _, _)| {
+                        let f: Vec<f64> = r.result.stroboscopic.iter().filter_map(|s| s.activity.as_ref().map(|a| a.fraction)).collect();
+                        (!f.is_empty()).then(|| f.iter().sum::<f64>() / f.len() as f64)
+                    })),
                 });
             }
             map.dynamic.sort_by(|a, b| {
@@ -271,6 +290,8 @@ impl RegimeMap {
             "rearranged",
             "contact lost",
             "last block max move",
+            "irreversible (stroboscopic)",
+            "moved per period",
         ]);
         for c in &self.dynamic {
             t.rows.push(vec![
@@ -287,6 +308,12 @@ impl RegimeMap {
                 format!("{}/{}", c.rearranged, c.done),
                 format!("{}/{}", c.contact_lost, c.done),
                 mean_sem_text(&c.last_block_max, 3),
+                if c.strobe_recorded == 0 {
+                    "–".into()
+                } else {
+                    format!("{}/{}", c.irreversible, c.strobe_recorded)
+                },
+                mean_sem_text(&c.strobe_moved, 4),
             ]);
         }
         t
@@ -482,6 +509,9 @@ mod tests {
             rearranged: 0,
             contact_lost: lost,
             last_block_max: Stat::of(&[]),
+            strobe_recorded: 0,
+            irreversible: 0,
+            strobe_moved: Stat::of(&[]),
         };
         let map = RegimeMap {
             dynamic: vec![cell(1.9, 0), cell(8.0, 1), cell(9.5, 3), cell(12.7, 3)],

@@ -145,7 +145,11 @@ impl StoreContents {
         for t in &self.tasks {
             match t.state {
                 TaskState::Done(_) => c.0 += 1,
-                TaskState::Failed(_) | TaskState::Missing { status: Some(JobStatus::Failed), .. } => c.1 += 1,
+                TaskState::Failed(_)
+                | TaskState::Missing {
+                    status: Some(JobStatus::Failed),
+                    ..
+                } => c.1 += 1,
                 TaskState::Missing { .. } => c.2 += 1,
             }
         }
