@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use kappa_analysis::Stat;
 
-use crate::map::{DynamicCell, RegimeMap, significance_text};
+use crate::map::{DynamicCell, RegimeMap, scientific, significance_text};
 use crate::tables::fixed;
 
 /// A detection: a mean this many standard errors from its reference.
@@ -373,7 +373,7 @@ fn stroboscopic<'a>(out: &mut String, maps: impl Iterator<Item = (&'a str, &'a R
             c.strobe_recorded,
             c.irreversible,
             c.strobe_recorded,
-            fixed(c.strobe_moved.mean, 4),
+            scientific(c.strobe_moved.mean),
             c.rearranged,
             c.done,
             fixed(c.q_over_omega.mean, 3)
@@ -453,7 +453,7 @@ mod tests {
             text.contains("At 1 points no disk moved irreversibly while a stationarity snapshot still minimized"),
             "{text}"
         );
-        assert!(text.contains("| results/x | 0.845 | 0.45 | 0 | 1.9 | 1 | 1/1 | 0.0353 | 1/4 |"), "{text}");
+        assert!(text.contains("| results/x | 0.845 | 0.45 | 0 | 1.9 | 1 | 1/1 | 3.5e-2 | 1/4 |"), "{text}");
         let none = findings(
             &RegimeMap {
                 dynamic: vec![cell(0.88, (0.0, 0.1), 0)],

@@ -32,6 +32,16 @@ fn mean_sem_text(s: &Stat, d: usize) -> String {
     }
 }
 
+/// A small non-negative number (a moved fraction) in scientific notation with two figures,
+/// `0` for zero, `–` when not finite: fixed decimals would show one disk in 10,000 as zero.
+pub fn scientific(v: f64) -> String {
+    match v {
+        v if !v.is_finite() => "–".into(),
+        0.0 => "0".into(),
+        v => format!("{v:.1e}"),
+    }
+}
+
 /// [`Stat::significance`] to one decimal, or "–" with fewer than
 /// [`MIN_SIGNIFICANCE_CONFIGS`] values (two values can agree by chance to a tiny spread).
 pub fn significance_text(s: &Stat, reference: f64) -> String {
@@ -313,7 +323,11 @@ impl RegimeMap {
                 } else {
                     format!("{}/{}", c.irreversible, c.strobe_recorded)
                 },
-                mean_sem_text(&c.strobe_moved, 4),
+                match c.strobe_moved.count {
+                    0 => "–".into(),
+                    1 => scientific(c.strobe_moved.mean),
+                    _ => format!("{} ± {}", scientific(c.strobe_moved.mean), scientific(c.strobe_moved.sem())),
+                },
             ]);
         }
         t
