@@ -207,10 +207,10 @@ pub fn check_point(p: &PointParams) -> Vec<Problem> {
         format!("a list from [{}]", names.join(", "))
     };
     if a.models.is_empty() {
-        out.push(problem("analysis.models", "no model", &fitted()));
+        out.push(problem("analysis.models", "no model", fitted()));
     }
     for m in a.models.iter().filter(|m| !m.is_fitted()) {
-        out.push(problem("analysis.models", format!("\"{m}\" is not fitted by tasks"), &fitted()));
+        out.push(problem("analysis.models", format!("\"{m}\" is not fitted by tasks"), fitted()));
     }
     let mut m = a.models.clone();
     m.sort();

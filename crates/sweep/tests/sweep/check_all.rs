@@ -5,24 +5,12 @@ use std::path::Path;
 
 use kappa_sweep::validate::parse;
 
-const GOOD: &str = r#"version = 1
-name = "t"
+use crate::BASE;
 
-[system]
-n = 500
-phi = 0.88
-
-[protocol]
-blocks = 2
-train_cycles = 3
-
-[analysis]
-bands = 10
-
-[sweep]
-omega = [1.9, 4.44]
-seeds = 3
-"#;
+/// [`BASE`] with its bands given, for the tests that replace them.
+fn good() -> String {
+    BASE.replace("[sweep]", "[analysis]\nbands = 10\n\n[sweep]")
+}
 
 /// (line, column, key, a fragment of message or help) of each error, in file order.
 fn problems(text: &str) -> Vec<(usize, usize, String, String)> {
@@ -39,7 +27,7 @@ fn problems(text: &str) -> Vec<(usize, usize, String, String)> {
 
 #[test]
 fn a_bad_value_an_unknown_key_and_a_nan_are_all_reported_at_once() {
-    let text = GOOD
+    let text = good()
         .replace("phi = 0.88", "phi = nan")
         .replace("train_cycles = 3", "train_cycle = 3")
         .replace("bands = 10", "bands = \"ten\"");
@@ -47,9 +35,9 @@ fn a_bad_value_an_unknown_key_and_a_nan_are_all_reported_at_once() {
     let keys: Vec<&str> = found.iter().map(|p| p.2.as_str()).collect();
     assert_eq!(keys, ["system.phi", "protocol.train_cycle", "analysis.bands"], "{found:?}");
     let want = [
-        (6, 7, "a packing fraction in (0.80"),
-        (10, 1, "did you mean `train_cycles`?"),
-        (13, 9, "expected a non-negative integer"),
+        (7, 7, "a packing fraction in (0.80"),
+        (11, 1, "did you mean `train_cycles`?"),
+        (14, 9, "expected a non-negative integer"),
     ];
     for ((line, column, fragment), got) in want.iter().zip(&found) {
         assert_eq!((got.0, got.1), (*line, *column), "{got:?}");
@@ -61,18 +49,18 @@ fn a_bad_value_an_unknown_key_and_a_nan_are_all_reported_at_once() {
 /// when the bad key is a whole unknown table whose keys would otherwise join the table above.
 #[test]
 fn an_unknown_table_is_set_aside_whole_and_the_rest_still_checked() {
-    let text = GOOD.replace("[protocol]", "[sytem]\nn = 3\n\n[protocol]").replace("seeds = 3", "seeds = 0");
+    let text = good().replace("[protocol]", "[sytem]\nn = 3\n\n[protocol]").replace("seeds = 3", "seeds = 0");
     let found = problems(&text);
     let keys: Vec<&str> = found.iter().map(|p| p.2.as_str()).collect();
     assert_eq!(keys, ["sytem", "sweep.seeds"], "{found:?}");
-    assert_eq!((found[0].0, found[1].0), (8, 20), "{found:?}");
+    assert_eq!((found[0].0, found[1].0), (9, 21), "{found:?}");
     assert!(found[0].3.contains("did you mean `system`?"), "{found:?}");
 }
 
 /// A required key with a bad value is reported once, not again as missing.
 #[test]
 fn a_bad_required_key_is_not_reported_again_as_missing() {
-    let text = GOOD.replace("omega = [1.9, 4.44]", "omega = \"fast\"").replace("n = 500", "nn = 500");
+    let text = good().replace("omega = [1.9, 4.44]", "omega = \"fast\"").replace("n = 500", "nn = 500");
     let found = problems(&text);
     let keys: Vec<&str> = found.iter().map(|p| p.2.as_str()).collect();
     assert_eq!(keys, ["system.nn", "sweep.omega"], "{found:?}");
@@ -81,6 +69,6 @@ fn a_bad_required_key_is_not_reported_again_as_missing() {
 
 #[test]
 fn a_good_file_still_parses() {
-    let loaded = parse(Path::new("good.toml"), GOOD).unwrap_or_else(|e| panic!("{e}"));
+    let loaded = parse(Path::new("good.toml"), &good()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(loaded.file.system.n, 500);
 }

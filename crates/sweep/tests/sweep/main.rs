@@ -1,10 +1,14 @@
-//! Sweep files: expansion, content ids, and the messages for malformed files.
+//! Sweep files: expansion, content ids, and the messages for malformed files (and, in
+//! `check_all`, all of them in one pass).
+
+mod check_all;
 
 use std::path::Path;
 
 use kappa_sweep::validate::parse;
 
-const BASE: &str = r#"
+/// The sweep every test varies: 500 disks at the paper's phi, two frequencies, three seeds.
+pub(crate) const BASE: &str = r#"
 version = 1
 name = "t"
 
