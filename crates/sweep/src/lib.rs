@@ -8,7 +8,8 @@
 //! offending key ([`error`]; a point's own checks are [`point`]'s); [`expand`](mod@expand) turns axes into points and points into
 //! [`expand::TaskGraph`] nodes whose ids are content hashes ([`id`]) of their resolved
 //! parameters; [`resolve`] turns those parameters into the simulator's, the moduli
-//! measurement's and the protocol's own structs. Running the graph is `kappa-runner`'s.
+//! measurement's and the protocol's own structs; [`stability`] holds each time step to the
+//! bound the run will, on small probe packings. Running the graph is `kappa-runner`'s.
 
 pub mod error;
 pub mod expand;
@@ -18,6 +19,7 @@ pub mod point;
 pub mod resolve;
 pub mod schema;
 pub mod spans;
+pub mod stability;
 pub mod validate;
 
 pub use error::{SweepError, SweepErrors};

@@ -129,10 +129,13 @@ pub fn parse(path: &Path, text: &str) -> Result<LoadedSweep, SweepErrors> {
     errors.extend(problems.into_iter().map(|p| loaded.error(&p.path, p.message, p.help)));
     // The axes are expanded once here so that every point's parameters are checked too, as
     // long as they are small enough to materialize.
-    if axes_bounded(&loaded.file)
-        && let Err(e) = crate::expand::expand(&loaded)
-    {
-        errors.extend(e.errors);
+    if axes_bounded(&loaded.file) {
+        match crate::expand::expand(&loaded) {
+            Err(e) => errors.extend(e.errors),
+            // The time step is checked on probe packings, once every value is known to be valid.
+            Ok(graph) if errors.is_empty() => errors.extend(crate::stability::check_time_steps(&loaded, &graph)),
+            Ok(_) => {}
+        }
     }
     if errors.is_empty() {
         Ok(loaded)

@@ -1,7 +1,9 @@
-//! Sweep files: expansion, content ids, and the messages for malformed files (and, in
-//! `check_all`, all of them in one pass).
+//! Sweep files: expansion, content ids, the messages for malformed files (and, in
+//! `check_all`, all of them in one pass), and the time step held to the run's bound
+//! (`stability`).
 
 mod check_all;
+mod stability;
 
 use std::path::Path;
 
