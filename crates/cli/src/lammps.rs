@@ -190,7 +190,7 @@ impl std::fmt::Display for PackingExportSummary {
     }
 }
 
-/// What `export` prints.
+/// What `export` prints (alike in shape to the packing export's text, another text).
 impl std::fmt::Display for ExportSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let s = self;

@@ -103,7 +103,8 @@ enum DifferenceArg {
     Forward,
 }
 
-/// Periodic-box moduli, from a packing file or measured.
+/// Periodic-box moduli, from a packing file or measured. Flat, as its JSON is; [`BoxModuli::of`]
+/// is where a `Moduli` is copied in.
 #[derive(Debug, Clone, Serialize)]
 struct BoxModuli {
     /// `packing file /moduli (measured)`, `measured`, ...
@@ -437,16 +438,8 @@ fn from_file(path: &Path) -> anyhow::Result<Input> {
         phi: packing.report.phi,
         seed: packing.seed,
         stored_box: Some(BoxModuli {
-            source: format!("packing file /moduli ({})", u.source),
             n: None,
-            phi: packing.report.phi,
-            lambda: u.lambda,
-            mu: u.mu,
-            bulk: u.bulk,
-            pressure: u.pressure,
-            density: u.density,
-            c_d: u.c_d,
-            shear_anisotropy: u.shear_anisotropy,
+            ..BoxModuli::of(&u.relaxed(), &format!("packing file /moduli ({})", u.source), 0, packing.report.phi)
         }),
         stored_affine: u.affine.as_ref().map(|m| BoxModuli {
             n: None,

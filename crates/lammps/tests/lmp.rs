@@ -163,28 +163,11 @@ fn forces_only_deck_reproduces_the_documented_forces() {
         return;
     };
     let dir = scratch_with_state("forces");
-    let d = disks();
     params(DeckRun::ForcesOnly).write(dir.join("in.forces")).unwrap();
     run_deck(&lmp, &dir.join("in.forces")).unwrap();
     let frames: Vec<_> = DumpReader::open(dir.join("traj.dump")).unwrap().map(Result::unwrap).collect();
     assert_eq!(frames.len(), 1);
-    let t = DiskTable::from_frame(&frames[0]).unwrap();
-    assert_eq!(t.id, d.id);
-    // The state reaches LAMMPS and comes back unchanged.
-    assert_eq!(t.x, d.x);
-    assert_eq!(t.vy, d.vy);
-    let (fx, fy) = reference_forces(&d);
-    let fmax = fx.iter().chain(&fy).fold(0.0f64, |m, f| m.max(f.abs()));
-    assert!(fmax > 100.0, "the test state must have real contacts (max |F| = {fmax})");
-    for i in 0..d.len() {
-        for (lammps, reference, name) in [(t.fx[i], fx[i], "fx"), (t.fy[i], fy[i], "fy")] {
-            assert!(
-                (lammps - reference).abs() <= 1e-13 * fmax,
-                "disk {}: {name} LAMMPS {lammps:e} vs formula {reference:e}",
-                d.id[i]
-            );
-        }
-    }
+    check_against_formulas(&frames[0]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -336,6 +336,7 @@ mod tests {
     #[test]
     fn every_kind_is_explained_in_one_line() {
         use ProblemKind::*;
+        // The enum's variants again, written out: the test names each kind it judges.
         for k in [
             Missing,
             Failed,

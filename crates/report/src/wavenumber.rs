@@ -301,6 +301,7 @@ pub fn points_csv(points: &[PointWavenumber]) -> String {
     );
     for p in points {
         let axes: Vec<String> = p.axes.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        // One argument per column of the header, in its order (alike in shape, not merged).
         let _ = writeln!(
             out,
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",

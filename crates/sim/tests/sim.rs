@@ -855,6 +855,7 @@ fn inflated_2000() -> Simulation {
     let mut sim = Simulation::new(s, p).unwrap();
     let r0 = sim.state().r_in;
     sim.set_inner_wall(r0 + 0.5 * 0.2f64.sqrt(), 0.0).unwrap();
+    // The same call as `fire_minimizes_a_pressed_packing`'s: one API, used twice.
     let r = minimize(
         &mut sim,
         &FireParams {

@@ -554,6 +554,19 @@ fn python_has_h5py() -> bool {
         .unwrap_or(false)
 }
 
+/// Whether python3 has h5py; without it a test is skipped, unless `KAPPA_REQUIRE_TOOLS=1`.
+fn h5py_or_skip() -> bool {
+    if python_has_h5py() {
+        return true;
+    }
+    assert!(
+        std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"),
+        "python3 `h5py` package missing (tests/setup.sh installs it)"
+    );
+    eprintln!("skipped: python3 `h5py` package not installed");
+    false
+}
+
 /// Reads the documented objects with h5py and checks their values against what was written.
 const H5PY_CHECK: &str = r#"
 import json, math, sys
@@ -659,12 +672,7 @@ print("ok")
 
 #[test]
 fn h5py_reads_the_documented_layout() {
-    if !python_has_h5py() {
-        assert!(
-            std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"),
-            "python3 `h5py` package missing (tests/setup.sh installs it)"
-        );
-        eprintln!("skipped: python3 `h5py` package not installed");
+    if !h5py_or_skip() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -769,12 +777,7 @@ with h5py.File(f"results/tasks/{task_id}/result.h5", "r") as r:
 
 #[test]
 fn the_readme_h5py_example_runs() {
-    if !python_has_h5py() {
-        assert!(
-            std::env::var("KAPPA_REQUIRE_TOOLS").as_deref() != Ok("1"),
-            "python3 `h5py` package missing (tests/setup.sh installs it)"
-        );
-        eprintln!("skipped: python3 `h5py` package not installed");
+    if !h5py_or_skip() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

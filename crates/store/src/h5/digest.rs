@@ -6,6 +6,7 @@ use std::path::Path;
 use hdf5::types::VarLenUnicode;
 
 use super::error::H5Error;
+use super::group::open_root;
 use super::scales;
 
 /// Name of the root attribute holding the checksum of a file's content (hex SHA-256).
@@ -21,13 +22,7 @@ const SCALE_ATTRS: [&str; 4] = ["CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LI
 pub(super) fn content_digest(file: &hdf5::File, path: &Path) -> Result<String, H5Error> {
     use sha2::{Digest, Sha256};
     let mut h = Sha256::new();
-    let group = file.group("/").map_err(|source| H5Error::Hdf5 {
-        op: "opening group",
-        file: path.to_owned(),
-        object: "/".into(),
-        source,
-    })?;
-    digest_group(&mut h, &group, "/", path)?;
+    digest_group(&mut h, open_root(file, path)?.handle(), "/", path)?;
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 

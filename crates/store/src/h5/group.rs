@@ -40,6 +40,11 @@ pub struct H5Group {
 }
 
 impl H5Group {
+    /// The library's handle, for the checksum's walk over the file.
+    pub(super) fn handle(&self) -> &hdf5::Group {
+        &self.group
+    }
+
     /// The group's path inside the file (`/`, `/profiles/radial`).
     pub fn path(&self) -> &str {
         &self.path

@@ -123,7 +123,8 @@ fn ranges_zip_and_extra_axes() {
     assert_eq!(omegas, vec![1.0, 1.25, 1.5, 1.75, 2.0]);
 }
 
-/// (file text, expected line, expected column, expected key, a fragment of message or help)
+/// (file text, expected line, expected column, expected key, a fragment of message or help):
+/// one case a row, alike in shape by design.
 fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
     vec![
         (BASE.replace("phi = 0.88", "phii = 0.88"), 7, 1, "system.phii", "did you mean `phi`"),
