@@ -1,10 +1,16 @@
-//! Sweep files: expansion, content ids, and the messages for malformed files.
+//! Sweep files: expansion, content ids, the messages for malformed files (and, in
+//! `check_all`, all of them in one pass), and the time step held to the run's bound
+//! (`stability`).
+
+mod check_all;
+mod stability;
 
 use std::path::Path;
 
 use kappa_sweep::validate::parse;
 
-const BASE: &str = r#"
+/// The sweep every test varies: 500 disks at the paper's phi, two frequencies, three seeds.
+pub(crate) const BASE: &str = r#"
 version = 1
 name = "t"
 
@@ -117,7 +123,8 @@ fn ranges_zip_and_extra_axes() {
     assert_eq!(omegas, vec![1.0, 1.25, 1.5, 1.75, 2.0]);
 }
 
-/// (file text, expected line, expected column, expected key, a fragment of message or help)
+/// (file text, expected line, expected column, expected key, a fragment of message or help):
+/// one case a row, alike in shape by design.
 fn bad_cases() -> Vec<(String, usize, usize, &'static str, &'static str)> {
     vec![
         (BASE.replace("phi = 0.88", "phii = 0.88"), 7, 1, "system.phii", "did you mean `phi`"),
