@@ -11,6 +11,7 @@
 // every check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod cost;
 pub mod driver;
 pub mod params;
 pub mod phase;
@@ -18,6 +19,7 @@ pub mod records;
 pub mod statics;
 pub mod stepping;
 
+pub use cost::{CostMeter, CostPhase, JobCost, PhaseCost};
 pub use driver::{CHECKPOINT_FORMAT, Checkpoint, Positions, TaskEnd, TaskError, TaskEvent, TaskRunner, TaskSink, TaskSpec, Timing};
 pub use params::{ProtocolParams, ProtocolParamsError};
 pub use phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, Transition, TransitionError, fail, next};

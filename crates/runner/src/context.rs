@@ -116,6 +116,7 @@ pub struct Ctx<'a> {
 pub struct JobClock {
     started_unix: f64,
     start: Instant,
+    cpu: f64,
 }
 
 impl JobClock {
@@ -124,7 +125,19 @@ impl JobClock {
         Self {
             started_unix: now_unix(),
             start: Instant::now(),
+            cpu: kappa_protocol::cost::job_cpu_seconds(),
         }
+    }
+
+    /// Wall-clock time since the start \[s\].
+    pub fn elapsed(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// CPU time of the calling thread (and of its pool's) since the start \[s\]; meaningful
+    /// on the thread that started the clock.
+    pub fn cpu_elapsed(&self) -> f64 {
+        kappa_protocol::cost::job_cpu_seconds() - self.cpu
     }
 
     /// The run's provenance with this job's `started_unix`, `finished_unix` (now) and

@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use kappa_protocol::cost::JobCost;
 use kappa_store::h5::{H5Error, Integrity};
 use kappa_store::{LayoutError, PackingRecord, Provenance, StoredResult, paths};
 
@@ -23,6 +24,38 @@ pub fn result_path(store: &Store, id: &str) -> PathBuf {
 /// The task checkpoint's path.
 pub fn checkpoint_path(store: &Store, id: &str) -> PathBuf {
     store.job_dir(JobKind::Task, id).join("checkpoint.bin")
+}
+
+/// The cost of a task's sessions up to its last checkpoint (`cost.json` beside it): what a
+/// resumed task adds its new session to. Kept out of the checkpoint, whose bytes a resumed run
+/// must reproduce, because timing is not deterministic.
+pub fn session_cost_path(store: &Store, id: &str) -> PathBuf {
+    store.job_dir(JobKind::Task, id).join("cost.json")
+}
+
+/// Writes the cost of a task's sessions so far, atomically.
+pub fn save_session_cost(store: &Store, id: &str, cost: &JobCost) -> Result<(), StoreError> {
+    let path = session_cost_path(store, id);
+    let text = serde_json::to_vec(cost).expect("a cost always serializes");
+    kappa_store::write_atomic(&path, &text).map_err(|e| StoreError::Corrupt {
+        path,
+        message: e.to_string(),
+    })
+}
+
+/// The cost of a task's earlier sessions: `None` when there is none, or when the file cannot
+/// be read (a cost only informs: the task is not held up for it, and the reason is returned
+/// for its log).
+pub fn load_session_cost(store: &Store, id: &str) -> (Option<JobCost>, Option<String>) {
+    let path = session_cost_path(store, id);
+    match std::fs::read(&path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => (None, None),
+        Err(e) => (None, Some(format!("{}: {e}", path.display()))),
+        Ok(bytes) => match serde_json::from_slice(&bytes) {
+            Ok(cost) => (Some(cost), None),
+            Err(e) => (None, Some(format!("{}: {e}", path.display()))),
+        },
+    }
 }
 
 fn layout_err(path: &Path, e: LayoutError) -> StoreError {

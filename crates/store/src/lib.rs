@@ -16,6 +16,7 @@
 //! frame is written twice).
 
 pub mod atomic;
+pub mod cost_file;
 pub mod h5;
 pub mod index;
 pub mod layout;
@@ -37,6 +38,7 @@ pub mod records {
 }
 
 pub use atomic::{AtomicFile, write_atomic};
+pub use cost_file::{read_cost_of, write_cost};
 pub use layout::{LayoutError, Provenance};
 pub use packing_file::{PackingRecord, UnitsRecord, read_packing, write_packing};
 pub use result_file::{StoredResult, read_stored_result, read_task_result, write_stored_result, write_task_result};

@@ -4,9 +4,11 @@
 use std::path::Path;
 
 use kappa_moduli::{AnnulusSummary, Moduli};
+use kappa_protocol::cost::JobCost;
 use kappa_sim::{ContactStats, FireReport, PackingReport, State, StopReason};
 use serde::{Deserialize, Serialize};
 
+use crate::cost_file::{read_cost, write_cost};
 use crate::h5::H5Group;
 use crate::layout::{LayoutError, OptionalF64, Provenance, Table, create, invalid, open, read_provenance, write_provenance};
 use crate::paths::KIND_PACKING;
@@ -79,6 +81,10 @@ pub struct PackingRecord {
     /// Largest time step \[time\] (root attribute `dt_max`): `system.dt`, or the default from
     /// the contact time.
     pub dt_max: f64,
+    /// What preparing it and measuring its moduli cost (`/cost`; `None` in packings stored
+    /// before costs were kept). Timing, not physics: kept out of every comparison of packings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost: Option<JobCost>,
 }
 
 /// Writes a prepared packing to `path` (normally [`crate::paths::packing_path`]) atomically.
@@ -118,6 +124,9 @@ pub struct PackingRecord {
 /// annulus' own static moduli after the inflation `inflate` \[length\], `interior` (bool:
 /// the fit without the wall bands), `lambda`, `mu`, `bulk`, `pressure` [force/length] each
 /// with `*_err`, `density` [mass/length^2], `c_d`, `c_d_err` [length/time].
+///
+/// `/cost` group (absent in packings stored before costs were kept): the phases
+/// `preparation` and `moduli` ([`crate::cost_file`]).
 pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance: &Provenance, params_json: &str) -> Result<(), LayoutError> {
     let path = path.as_ref();
     let (w, root) = create(path, KIND_PACKING)?;
@@ -221,6 +230,9 @@ pub fn write_packing(path: impl AsRef<Path>, packing: &PackingRecord, provenance
             g.set_f64_in(name, v, q)?;
         }
     }
+    if let Some(cost) = &packing.cost {
+        write_cost(&root, cost)?;
+    }
     w.commit()?;
     Ok(())
 }
@@ -318,6 +330,7 @@ pub fn read_packing(path: impl AsRef<Path>) -> Result<(PackingRecord, Provenance
         report,
         units,
         dt_max: root.get_f64("dt_max")?,
+        cost: read_cost(&root)?,
     };
     Ok((packing, read_provenance(&root)?, root.get_str("params_json")?))
 }

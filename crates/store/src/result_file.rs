@@ -2,10 +2,12 @@
 
 use std::path::Path;
 
+use kappa_protocol::cost::JobCost;
 use kappa_protocol::phase::{Flag, Outcome};
 use kappa_protocol::records::{BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use serde::{Deserialize, Serialize};
 
+use crate::cost_file::{read_cost, write_cost};
 use crate::h5::{H5Error, H5Group};
 use crate::layout::{LayoutError, Provenance, Table, create, invalid, open, read_provenance, write_provenance};
 use crate::paths::KIND_TASK_RESULT;
@@ -23,6 +25,11 @@ pub struct StoredResult {
     pub seed: u64,
     /// The resolved parameters as JSON (root attribute `params_json`), stored verbatim.
     pub params_json: String,
+    /// What the task cost, summed over its sessions (`/cost`; `None` in results stored before
+    /// costs were kept). Timing, not physics: kept apart from `result`, as `provenance` is, so
+    /// that comparisons of results leave it out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost: Option<JobCost>,
 }
 
 /// Writes a task's stored result to `path` (normally [`crate::paths::result_path`]) atomically.
@@ -96,8 +103,11 @@ pub struct StoredResult {
 /// `/static` group (a static task only; its `omega` is 0 and it has no profiles or fits):
 /// the inflation's band profile, its static fits and its plastic activity
 /// ([`crate::static_file`]).
+///
+/// `/cost` group (absent in results stored before costs were kept): the task's cost per
+/// phase, summed over its sessions ([`crate::cost_file`]).
 pub fn write_stored_result(path: impl AsRef<Path>, stored: &StoredResult) -> Result<(), LayoutError> {
-    write_result(path.as_ref(), &stored.result, &stored.provenance, &stored.params_json, Some(stored.seed))
+    write_result(path.as_ref(), &stored.result, &stored.provenance, &stored.params_json, Some(stored.seed), stored.cost.as_ref())
 }
 
 /// Reads a `result.h5` written by [`write_stored_result`]; equal to what was written (NaN
@@ -105,13 +115,14 @@ pub fn write_stored_result(path: impl AsRef<Path>, stored: &StoredResult) -> Res
 /// without one) is refused.
 pub fn read_stored_result(path: impl AsRef<Path>) -> Result<StoredResult, LayoutError> {
     let path = path.as_ref();
-    let (result, provenance, params_json, seed) = read_result(path)?;
+    let (result, provenance, params_json, seed, cost) = read_result(path)?;
     let seed = seed.ok_or_else(|| invalid(path, "/@seed", "no seed recorded"))?;
     Ok(StoredResult {
         result,
         provenance,
         seed,
         params_json,
+        cost,
     })
 }
 
@@ -122,17 +133,24 @@ pub fn write_task_result(path: impl AsRef<Path>, result: &TaskResult, provenance
     let seed = serde_json::from_str::<serde_json::Value>(params_json)
         .ok()
         .and_then(|v| v.get("seed").and_then(serde_json::Value::as_u64));
-    write_result(path.as_ref(), result, provenance, params_json, seed)
+    write_result(path.as_ref(), result, provenance, params_json, seed, None)
 }
 
 /// Reads a `result.h5`: the result (equal to the one written, NaN for NaN), the provenance
 /// and the parameters' JSON text.
 pub fn read_task_result(path: impl AsRef<Path>) -> Result<(TaskResult, Provenance, String), LayoutError> {
-    let (result, provenance, params_json, _) = read_result(path.as_ref())?;
+    let (result, provenance, params_json, _, _) = read_result(path.as_ref())?;
     Ok((result, provenance, params_json))
 }
 
-fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, params_json: &str, seed: Option<u64>) -> Result<(), LayoutError> {
+fn write_result(
+    path: &Path,
+    result: &TaskResult,
+    provenance: &Provenance,
+    params_json: &str,
+    seed: Option<u64>,
+    cost: Option<&JobCost>,
+) -> Result<(), LayoutError> {
     let (w, root) = create(path, KIND_TASK_RESULT)?;
     root.set_str("task_id", &result.task_id)?;
     root.set_str("params_json", params_json)?;
@@ -152,6 +170,9 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     root.set_u64_in("steps_per_period", result.steps_per_period, &units::STEPS_PER_PERIOD)?;
     root.set_u64_in("particle_steps", result.particle_steps, &units::PARTICLE_STEPS)?;
     write_provenance(&root, provenance)?;
+    if let Some(cost) = cost {
+        write_cost(&root, cost)?;
+    }
 
     let flags = root.create_group("flags")?;
     flags.set_u64_in("count", result.flags.len() as u64, &units::FLAG_COUNT)?;
@@ -195,7 +216,10 @@ fn write_result(path: &Path, result: &TaskResult, provenance: &Provenance, param
     Ok(())
 }
 
-fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u64>), LayoutError> {
+/// What `result.h5` holds: the result, provenance, parameters' JSON, seed and cost.
+type ResultParts = (TaskResult, Provenance, String, Option<u64>, Option<JobCost>);
+
+fn read_result(path: &Path) -> Result<ResultParts, LayoutError> {
     let (_r, root) = open(path, KIND_TASK_RESULT)?;
     let outcome: Outcome = root.get_json("outcome_json")?;
 
@@ -257,7 +281,7 @@ fn read_result(path: &Path) -> Result<(TaskResult, Provenance, String, Option<u6
         statics: read_static(&root, path)?,
     };
     let seed = if root.has_attr("seed") { Some(root.get_u64("seed")?) } else { None };
-    Ok((result, read_provenance(&root)?, root.get_str("params_json")?, seed))
+    Ok((result, read_provenance(&root)?, root.get_str("params_json")?, seed, read_cost(&root)?))
 }
 
 /// `"completed"` or `"failed"`: the `outcome` root attribute.

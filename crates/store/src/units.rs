@@ -54,6 +54,14 @@ quantities! {
     STARTED_UNIX = "started_unix", "seconds since 1970-01-01 00:00:00 UTC", "start of the job";
     FINISHED_UNIX = "finished_unix", "seconds since 1970-01-01 00:00:00 UTC", "end of the job";
     WALL_SECONDS = "wall_seconds", "s", "wall-clock time of the job";
+    // --- cost (`/cost`: per job, summed over its sessions, and per phase) ---------------------
+    COST_SESSIONS = "cost_sessions", "1", "runs the job took (one, plus one per resume)";
+    COST_WALL_SECONDS = "cost_wall_seconds", "s", "wall-clock time of the job, summed over its sessions";
+    CPU_SECONDS = "cpu_seconds", "s", "CPU time of the job's threads";
+    PHASE_WALL_SECONDS = "phase_wall_seconds", "s", "wall-clock time of the phase";
+    PHASE_CPU_SECONDS = "phase_cpu_seconds", "s", "CPU time of the phase's threads";
+    DRIVE_PARTICLE_STEPS = "drive_particle_steps", "1", "disk-steps of driving (disks times drive steps)";
+    COST_DISKS = "cost_disks", "1", "disks the phase works on";
     // --- flags ---------------------------------------------------------------------------------
     FLAG_COUNT = "flag_count", "1", "flags raised";
     MAX_DISPLACEMENT = "max_displacement", "length", "largest displacement from the previous equilibrium";
