@@ -267,7 +267,12 @@ mod tests {
         let b = JobCost {
             sessions: 1,
             wall_seconds: 5.0,
-            phases: [(CostPhase::Train, phase(4.0, 50, Some(7))), (CostPhase::Measure, phase(1.0, 30, Some(0))), (CostPhase::Moduli, phase(1.0, 0, Some(3)))].into(),
+            phases: [
+                (CostPhase::Train, phase(4.0, 50, Some(7))),
+                (CostPhase::Measure, phase(1.0, 30, Some(0))),
+                (CostPhase::Moduli, phase(1.0, 0, Some(3))),
+            ]
+            .into(),
         };
         a.add(&b);
         assert_eq!(a.sessions, 2);

@@ -20,6 +20,7 @@ use kappa_analysis::{ACTIVITY_THRESHOLD_RADII, BandSpec, IdMap, LockInParams, Mo
 use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads, minimize};
 use serde::{Deserialize, Serialize};
 
+use crate::cost::{CostMeter, CostPhase, JobCost};
 use crate::params::ProtocolParams;
 use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
 use crate::records::{FireSummary, PeriodRecord, ProfileRecord, StationarityRecord, StroboscopicRecord, TaskResult, TrainRecord};
@@ -301,6 +302,10 @@ pub trait TaskSink {
     /// Called after the drive steps [`TaskSink::observe_every`] asks for; trajectories sample
     /// here.
     fn observe(&mut self, _phase: &Phase, _sim: &Simulation) {}
+    /// After every checkpoint: what this session has cost so far (since the task started or
+    /// resumed), per phase. Kept apart from the checkpoint, which must not depend on timing
+    /// ([`crate::cost`]).
+    fn cost(&mut self, _session: &JobCost) {}
 }
 
 /// How a run of the driver ended.
@@ -391,6 +396,8 @@ pub struct TaskRunner {
     timing: Timing,
     rin0: f64,
     stepping: Stepping,
+    /// This session's cost, outside the checkpoint.
+    meter: CostMeter,
 }
 
 /// Why a phase stopped before its end.
@@ -473,9 +480,6 @@ impl TaskRunner {
         sim_params.dt = timing.dt;
         let r_out = packing.r_out;
         let result = TaskResult {
-            task_id: spec.task_id.clone(),
-            outcome: Outcome::Completed,
-            flags: Vec::new(),
             omega: spec.omega,
             omega_phys: timing.omega_phys,
             c_d: spec.c_d,
@@ -484,18 +488,7 @@ impl TaskRunner {
             r_in_ref: rin0,
             dt: timing.dt,
             steps_per_period: timing.steps_per_period,
-            inflate: None,
-            training: Vec::new(),
-            periods: Vec::new(),
-            reference_inner_contacts: 0,
-            profiles: None,
-            harmonic_ratio: f64::NAN,
-            azimuthal_ratio: f64::NAN,
-            stationarity: Vec::new(),
-            stroboscopic: Vec::new(),
-            fits: Vec::new(),
-            particle_steps: 0,
-            statics: None,
+            ..TaskResult::new(&spec.task_id)
         };
         let mut state = packing;
         state.step = 0;
@@ -533,12 +526,14 @@ impl TaskRunner {
     fn assemble(ckpt: Checkpoint, timing: Timing, params: SimParams, rin0: f64) -> Result<Self, SimError> {
         let stepping = Stepping::default();
         let sim = stepping.simulation(ckpt.state.clone(), params)?;
+        let meter = CostMeter::start(ckpt.state.len() as u64);
         Ok(Self {
             ckpt,
             sim,
             timing,
             rin0,
             stepping,
+            meter,
         })
     }
 
@@ -569,6 +564,11 @@ impl TaskRunner {
         &self.ckpt.phase
     }
 
+    /// What this session (since the runner was started or resumed) has cost, per phase.
+    pub fn cost(&self) -> JobCost {
+        self.meter.session()
+    }
+
     /// Saves progress: the state goes into the checkpoint and the simulator is rebuilt from
     /// it, exactly as a resumed run would build it.
     fn save(&mut self, sink: &mut dyn TaskSink) -> Result<(), TaskError> {
@@ -578,7 +578,9 @@ impl TaskRunner {
             .stepping
             .simulation(self.ckpt.state.clone(), params)
             .map_err(|e| TaskError::Checkpoint(e.to_string()))?;
+        self.meter.charge(CostPhase::of(&self.ckpt.phase));
         sink.checkpoint(&self.ckpt)?;
+        sink.cost(&self.meter.session());
         sink.event(TaskEvent::Checkpointed);
         Ok(())
     }
@@ -588,12 +590,18 @@ impl TaskRunner {
         loop {
             let phase = self.ckpt.phase.clone();
             let outcome = match &phase {
-                Phase::Done(_) => return Ok(TaskEnd::Finished(Box::new(self.finish()))),
+                Phase::Done(_) => {
+                    let result = self.finish();
+                    self.meter.charge(CostPhase::Fit);
+                    return Ok(TaskEnd::Finished(Box::new(result)));
+                }
                 Phase::Inflate => self.inflate(sink),
                 Phase::Train { block } => self.train(*block, sink),
                 Phase::Measure => self.measure(sink),
                 Phase::Stationarity { snapshot } => self.stationarity(*snapshot, sink),
             };
+            // The phase's time up to here is its own, not the next phase's.
+            self.meter.charge(CostPhase::of(&phase));
             let transition = match outcome {
                 Ok(Some(report)) => next(&phase, &report, &self.ckpt.spec.protocol).map_err(|e| TaskError::Invalid {
                     task: self.ckpt.spec.task_id.clone(),
@@ -614,6 +622,12 @@ impl TaskRunner {
         self.ckpt.result.particle_steps += steps * self.sim.state().len() as u64;
     }
 
+    /// Counts `steps` drive steps, in the result and in this session's cost.
+    fn drove(&mut self, steps: u64) {
+        self.count(steps);
+        self.meter.drive(CostPhase::of(&self.ckpt.phase), steps);
+    }
+
     fn relax(&mut self, ftol: Option<f64>) -> Result<kappa_sim::FireReport, SimError> {
         let mut fire = self.ckpt.spec.fire.clone();
         if let Some(f) = ftol {
@@ -621,6 +635,7 @@ impl TaskRunner {
         }
         let report = minimize(&mut self.sim, &fire)?;
         self.count(report.force_evaluations);
+        self.meter.minimize(CostPhase::of(&self.ckpt.phase), report.force_evaluations);
         Ok(report)
     }
 
@@ -684,7 +699,7 @@ impl TaskRunner {
             };
             advance(&mut self.sim, self.stepping, &drive, chunk, &mut watch)?;
             self.ckpt.phase_step += chunk;
-            self.count(chunk);
+            self.drove(chunk);
             sink.event(TaskEvent::Steps {
                 done: self.ckpt.phase_step,
                 total,
@@ -853,7 +868,7 @@ impl TaskRunner {
                 loads: if to > start { Some(&mut wall) } else { None },
             };
             advance(&mut self.sim, self.stepping, &drive, to - step, &mut watch)?;
-            self.count(to - step);
+            self.drove(to - step);
             step = to;
             if step.is_multiple_of(PROGRESS_EVERY) {
                 sink.event(TaskEvent::Steps { done: step, total });

@@ -281,6 +281,40 @@ pub struct TaskResult {
     pub statics: Option<StaticRecord>,
 }
 
+impl TaskResult {
+    /// A result before anything has run: completed so far, no flags, records, profiles or
+    /// fits, no disk-steps. The frequency, units and time step are NaN (steps per period 0)
+    /// until set: the driver and the static experiment set them with struct-update syntax
+    /// (`TaskResult { omega, .., ..TaskResult::new(id) }`), so a field added here is added once.
+    pub fn new(task_id: &str) -> Self {
+        Self {
+            task_id: task_id.to_owned(),
+            outcome: Outcome::Completed,
+            flags: Vec::new(),
+            omega: f64::NAN,
+            omega_phys: f64::NAN,
+            c_d: f64::NAN,
+            t_c: f64::NAN,
+            r_out: f64::NAN,
+            r_in_ref: f64::NAN,
+            dt: f64::NAN,
+            steps_per_period: 0,
+            inflate: None,
+            training: Vec::new(),
+            periods: Vec::new(),
+            reference_inner_contacts: 0,
+            profiles: None,
+            harmonic_ratio: f64::NAN,
+            azimuthal_ratio: f64::NAN,
+            stationarity: Vec::new(),
+            stroboscopic: Vec::new(),
+            fits: Vec::new(),
+            particle_steps: 0,
+            statics: None,
+        }
+    }
+}
+
 /// What a static experiment measured (`docs/physics.md` §10), as stored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StaticRecord {

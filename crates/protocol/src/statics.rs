@@ -13,7 +13,7 @@ use kappa_analysis::{AnalysisError, PlasticActivity, plastic_activity};
 use kappa_sim::{FireParams, FireReport, SimError, SimParams, Simulation, State};
 use serde::{Deserialize, Serialize};
 
-use crate::phase::{Flag, Outcome};
+use crate::phase::Flag;
 use crate::records::{FireSummary, StaticFitRecord, StaticRecord, TaskResult};
 
 /// Settings of a static experiment.
@@ -190,8 +190,6 @@ pub fn static_result(task_id: &str, packing: &State, sim_params: &SimParams, p: 
     }
     let r_out = packing.r_out;
     Ok(TaskResult {
-        task_id: task_id.to_owned(),
-        outcome: Outcome::Completed,
         flags,
         omega: 0.0,
         omega_phys: 0.0,
@@ -200,18 +198,9 @@ pub fn static_result(task_id: &str, packing: &State, sim_params: &SimParams, p: 
         r_out,
         r_in_ref: packing.r_in + p.inflate,
         dt: sim_params.dt,
-        steps_per_period: 0,
         inflate: Some(FireSummary::from(&outcome.fire)),
-        training: Vec::new(),
-        periods: Vec::new(),
-        reference_inner_contacts: 0,
-        profiles: None,
-        harmonic_ratio: f64::NAN,
-        azimuthal_ratio: f64::NAN,
-        stationarity: Vec::new(),
-        stroboscopic: Vec::new(),
-        fits: Vec::new(),
         particle_steps: outcome.fire.force_evaluations * packing.len() as u64,
         statics: Some(outcome.record(p.inflate)),
+        ..TaskResult::new(task_id)
     })
 }

@@ -391,3 +391,110 @@ fn the_stroboscopic_record_is_the_distance_between_the_configurations_one_period
 fn spec_radius_small(state: &State) -> f64 {
     state.radius.iter().copied().fold(f64::INFINITY, f64::min)
 }
+
+/// Keeps every checkpoint and the session cost handed over after each; asks to stop after
+/// `stop_after` checkpoints.
+struct CostRecorder {
+    checkpoints: usize,
+    stop_after: Option<usize>,
+    last_checkpoint: Option<Vec<u8>>,
+    costs: Vec<kappa_protocol::JobCost>,
+}
+
+impl TaskSink for CostRecorder {
+    fn checkpoint(&mut self, c: &Checkpoint) -> Result<(), TaskError> {
+        self.checkpoints += 1;
+        self.last_checkpoint = Some(c.to_bytes());
+        Ok(())
+    }
+    fn stop_requested(&self) -> bool {
+        self.stop_after.is_some_and(|n| self.checkpoints >= n)
+    }
+    fn cost(&mut self, session: &kappa_protocol::JobCost) {
+        self.costs.push(session.clone());
+    }
+}
+
+/// The counts of a cost, per phase: what must not depend on timing or on where a run was cut.
+fn counts(c: &kappa_protocol::JobCost) -> Vec<(kappa_protocol::CostPhase, u64, Option<u64>)> {
+    c.phases.iter().map(|(p, c)| (*p, c.particle_steps, c.force_evaluations)).collect()
+}
+
+/// A task's cost per phase: the drive's disk-steps in train and measure (the protocol's steps
+/// times the disks), FIRE's evaluations in every minimizing phase, the two adding up to the
+/// result's `particle_steps`; the sink is handed the session's cost after every checkpoint;
+/// and a task stopped and resumed three times or more has, summed over its sessions, the counts
+/// of the task that ran through (each session counts from its checkpoint to its last one).
+#[test]
+fn a_task_cost_per_phase_adds_up_to_its_particle_steps_and_over_resumed_sessions_to_one_run() {
+    use kappa_protocol::CostPhase;
+    let state = packing();
+    let spec = spec(&state);
+    let n = state.len() as u64;
+    let mut sink = CostRecorder {
+        checkpoints: 0,
+        stop_after: None,
+        last_checkpoint: None,
+        costs: Vec::new(),
+    };
+    let mut runner = TaskRunner::start(spec.clone(), state.clone()).unwrap();
+    let result = finished(runner.run(&mut sink).unwrap());
+    let whole = runner.cost();
+    assert_eq!(sink.costs.len(), sink.checkpoints, "one cost per checkpoint");
+    assert_eq!(whole.sessions, 1);
+    let phases: Vec<CostPhase> = whole.phases.keys().copied().collect();
+    assert_eq!(
+        phases,
+        [
+            CostPhase::Inflate,
+            CostPhase::Train,
+            CostPhase::Measure,
+            CostPhase::Stationarity,
+            CostPhase::Fit
+        ]
+    );
+    let p = &spec.protocol;
+    let spp = result.steps_per_period;
+    assert_eq!(whole.phases[&CostPhase::Train].particle_steps, u64::from(p.blocks * p.train_cycles) * spp * n);
+    assert_eq!(whole.phases[&CostPhase::Measure].particle_steps, u64::from(p.measure_cycles) * spp * n);
+    assert_eq!(whole.phases[&CostPhase::Measure].force_evaluations, Some(0));
+    assert!(whole.phases[&CostPhase::Inflate].force_evaluations.unwrap() > 0);
+    assert_eq!(whole.particle_steps() + whole.force_evaluations() * n, result.particle_steps);
+    assert!(whole.phases.values().all(|c| c.wall_seconds >= 0.0 && c.disks == n));
+
+    let mut sink = CostRecorder {
+        checkpoints: 0,
+        stop_after: Some(3),
+        last_checkpoint: None,
+        costs: Vec::new(),
+    };
+    let mut runner = TaskRunner::start(spec.clone(), state).unwrap();
+    let mut summed = kappa_protocol::JobCost::default();
+    let mut sessions = 0;
+    while runner.run(&mut sink).unwrap() == TaskEnd::Interrupted {
+        // What a runner keeps of an interrupted session: its cost at its last checkpoint.
+        summed.add(sink.costs.last().unwrap());
+        sessions += 1;
+        sink.stop_after = Some(sink.checkpoints + 4);
+        let ckpt = Checkpoint::from_bytes(sink.last_checkpoint.as_ref().unwrap()).unwrap();
+        runner = TaskRunner::resume(&spec, ckpt).unwrap();
+    }
+    summed.add(&runner.cost());
+    assert!(sessions >= 3, "{sessions} interruptions");
+    assert_eq!(summed.sessions, sessions + 1);
+    assert_eq!(counts(&summed), counts(&whole));
+}
+
+/// The one constructor of a result (the driver's start and the static experiment build on it):
+/// completed, nothing recorded, the frame's numbers unknown until set.
+#[test]
+fn a_new_task_result_is_completed_with_nothing_recorded_and_its_frame_unset() {
+    let r = kappa_protocol::TaskResult::new("t");
+    assert_eq!(
+        (r.task_id.as_str(), &r.outcome, r.particle_steps, r.steps_per_period),
+        ("t", &kappa_protocol::Outcome::Completed, 0, 0)
+    );
+    assert!(r.flags.is_empty() && r.training.is_empty() && r.periods.is_empty() && r.stationarity.is_empty());
+    assert!(r.stroboscopic.is_empty() && r.fits.is_empty() && r.profiles.is_none() && r.statics.is_none() && r.inflate.is_none());
+    assert!([r.omega, r.omega_phys, r.c_d, r.t_c, r.r_out, r.r_in_ref, r.dt].iter().all(|x| x.is_nan()));
+}
