@@ -206,6 +206,13 @@ impl CostMeter {
         }
     }
 
+    /// Takes now as the last charge, charging nothing: for a meter that goes on on another
+    /// thread than the one it was started on (a task built on the runner's thread, run in its
+    /// pool), whose CPU clock is that thread's.
+    pub fn mark(&mut self) {
+        (self.wall, self.cpu) = (Instant::now(), job_cpu_seconds());
+    }
+
     fn phase(&mut self, phase: CostPhase) -> &mut PhaseCost {
         let disks = self.disks;
         self.phases.entry(phase).or_insert_with(|| PhaseCost::zero(disks))
@@ -231,6 +238,14 @@ impl CostMeter {
     pub fn minimize(&mut self, phase: CostPhase, evaluations: u64) {
         let p = self.phase(phase);
         p.force_evaluations = Some(p.force_evaluations.unwrap_or(0) + evaluations);
+    }
+
+    /// Marks `phase` as run on `disks` disks (not the job's) with its force evaluations not
+    /// counted: the moduli, whose box minimizes out of the meter's sight.
+    pub fn uncounted(&mut self, phase: CostPhase, disks: u64) {
+        let p = self.phase(phase);
+        p.disks = disks;
+        p.force_evaluations = None;
     }
 
     /// The session so far, as one session of a job whose own wall time is its phases'.

@@ -587,6 +587,8 @@ impl TaskRunner {
 
     /// Runs until `Done` or until the sink asks to stop.
     pub fn run(&mut self, sink: &mut dyn TaskSink) -> Result<TaskEnd, TaskError> {
+        // The CPU clock is the running thread's: start counting on it.
+        self.meter.mark();
         loop {
             let phase = self.ckpt.phase.clone();
             let outcome = match &phase {

@@ -226,7 +226,16 @@ pub fn write_report_in(results_dir: &Path, out_dir: &Path, in_units: Option<unit
         map_figs.push(w.figure(&fig_dir, fig)?);
     }
 
-    let cost = tables::cost(&store);
+    // The prepared packings' stored costs (a packing stored before costs were kept has none).
+    let packing_costs: Vec<Option<kappa_store::cost_file::JobCost>> = store
+        .graph
+        .packings
+        .iter()
+        .map(|p| kappa_store::paths::packing_path(results_dir, &p.id))
+        .filter(|path| path.is_file())
+        .map(|path| kappa_store::read_cost_of(&path).ok().flatten())
+        .collect();
+    let cost = tables::cost(&store, &packing_costs);
     let mut csvs: Vec<(&str, String)> = vec![
         ("tables/points.csv", tables::points_csv(&store)),
         ("tables/tasks.csv", tables::tasks_csv(&store)),

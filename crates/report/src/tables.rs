@@ -9,6 +9,8 @@ use {
     kappa_store::TrendSeries,
 };
 
+use kappa_store::cost_file::{CostPhase, JobCost};
+
 use crate::figure::{csv_field, num};
 use crate::flags::Problem;
 use crate::store::{StoreContents, TaskState};
@@ -294,19 +296,51 @@ pub struct Cost {
     pub span_seconds: f64,
     /// Finished tasks counted.
     pub tasks: usize,
+    /// The stored costs of the finished tasks that have one (`/cost`), summed per phase.
+    pub task_cost: JobCost,
+    /// Finished tasks with a stored cost (those stored before costs were kept have none).
+    pub tasks_with_cost: usize,
+    /// The stored costs of the prepared packings that have one, summed per phase.
+    pub packing_cost: JobCost,
+    /// Prepared packings with a stored cost.
+    pub packings_with_cost: usize,
+    /// Prepared packings counted.
+    pub packings: usize,
 }
 
-/// The cost of the finished (done or failed) tasks.
-pub fn cost(store: &StoreContents) -> Cost {
+/// The cost of the finished (done or failed) tasks, and of the prepared packings (their
+/// stored costs, `None` for one stored before costs were kept).
+pub fn cost(store: &StoreContents, packing_costs: &[Option<JobCost>]) -> Cost {
     let results: Vec<_> = store.tasks.iter().filter_map(|t| t.result()).collect();
     let start = results.iter().map(|r| r.provenance.started_unix).fold(f64::INFINITY, f64::min);
     let end = results.iter().map(|r| r.provenance.finished_unix).fold(f64::NEG_INFINITY, f64::max);
+    let sum = |costs: &mut dyn Iterator<Item = &JobCost>| {
+        let mut total = JobCost::default();
+        let mut n = 0;
+        for c in costs {
+            total.add(c);
+            n += 1;
+        }
+        (total, n)
+    };
+    let (task_cost, tasks_with_cost) = sum(&mut results.iter().filter_map(|r| r.cost.as_ref()));
+    let (packing_cost, packings_with_cost) = sum(&mut packing_costs.iter().flatten());
     Cost {
         particle_steps: results.iter().map(|r| r.result.particle_steps).sum(),
         task_seconds: results.iter().map(|r| r.provenance.wall_seconds).sum(),
         span_seconds: if end >= start { end - start } else { f64::NAN },
         tasks: results.len(),
+        task_cost,
+        tasks_with_cost,
+        packing_cost,
+        packings_with_cost,
+        packings: packing_costs.len(),
     }
+}
+
+/// The cost table's row label of a phase (one of [`VOLATILE_ROWS`]).
+fn phase_row(phase: CostPhase) -> &'static str {
+    VOLATILE_ROWS[6 + CostPhase::ALL.iter().position(|p| *p == phase).expect("every phase is listed")]
 }
 
 /// Rows whose values change from run to run (wall time, host, commit) or with the simulator's
@@ -319,9 +353,27 @@ pub const VOLATILE_ROWS: &[&str] = &[
     "git commit",
     "host",
     "particle-steps (disks × steps, minimizations per force evaluation)",
+    // The stored costs' phases, in `CostPhase::ALL`'s order; then the totals.
+    "phase preparation",
+    "phase moduli",
+    "phase inflate",
+    "phase train",
+    "phase measure",
+    "phase stationarity",
+    "phase fit",
+    "phase static",
+    "CPU time, summed over tasks",
+    "CPU time of the packings (preparation and moduli)",
 ];
 
-/// The cost table.
+/// `s` seconds to one decimal, or "—" when unknown.
+fn seconds(s: f64) -> String {
+    if s.is_finite() { format!("{s:.1} s") } else { "—".into() }
+}
+
+/// The cost table: the tasks' wall time and disk-steps (every result has them), then what the
+/// stored costs say ("—" where no job has one): CPU time, and per phase wall and CPU seconds,
+/// drive disk-steps and FIRE force evaluations, over the tasks and packings that have one.
 pub fn cost_table(c: &Cost) -> Table {
     let mut t = Table::new(&["quantity", "value"]);
     t.rows.push(vec!["finished tasks counted".into(), c.tasks.to_string()]);
@@ -344,6 +396,33 @@ pub fn cost_table(c: &Cost) -> Table {
             "–".into()
         },
     ]);
+    t.rows.push(vec![
+        "finished tasks with a stored cost".into(),
+        format!("{} of {}", c.tasks_with_cost, c.tasks),
+    ]);
+    let cpu = |cost: &JobCost, n: usize| if n > 0 { seconds(cost.cpu_seconds()) } else { "—".into() };
+    t.rows.push(vec![VOLATILE_ROWS[14].into(), cpu(&c.task_cost, c.tasks_with_cost)]);
+    t.rows.push(vec![
+        "prepared packings with a stored cost".into(),
+        format!("{} of {}", c.packings_with_cost, c.packings),
+    ]);
+    t.rows.push(vec![VOLATILE_ROWS[15].into(), cpu(&c.packing_cost, c.packings_with_cost)]);
+    for phase in CostPhase::ALL {
+        let Some(p) = c.task_cost.phases.get(&phase).or_else(|| c.packing_cost.phases.get(&phase)) else {
+            continue;
+        };
+        let count = |n: u64| if n == 0 { "0".to_owned() } else { format!("{:.3e}", n as f64) };
+        let evaluations = p.force_evaluations.map_or_else(|| "not counted".to_owned(), count);
+        t.rows.push(vec![
+            phase_row(phase).into(),
+            format!(
+                "wall {}, CPU {}; disk-steps of driving {}; FIRE force evaluations {evaluations}",
+                seconds(p.wall_seconds),
+                seconds(p.cpu_seconds),
+                count(p.particle_steps)
+            ),
+        ]);
+    }
     t
 }
 
@@ -529,13 +608,35 @@ pub fn deviation_csv(devs: &[Deviation]) -> String {
     out
 }
 
-/// `tables/cost.csv`.
+/// `tables/cost.csv`: one row; per phase its wall and CPU seconds, drive disk-steps and FIRE
+/// force evaluations, empty where no stored cost has the phase (or does not count them).
 pub fn cost_csv(c: &Cost) -> String {
-    format!(
-        "tasks,particle_steps,task_wall_seconds,span_wall_seconds\n{},{},{},{}\n",
+    let mut header = String::from(
+        "tasks,particle_steps,task_wall_seconds,span_wall_seconds,tasks_with_cost,task_cpu_seconds,packings,packings_with_cost,packing_cpu_seconds",
+    );
+    let known = |cost: &JobCost, n: usize| if n > 0 { num(cost.cpu_seconds()) } else { String::new() };
+    let mut row = format!(
+        "{},{},{},{},{},{},{},{},{}",
         c.tasks,
         c.particle_steps,
         num(c.task_seconds),
-        num(c.span_seconds)
-    )
+        num(c.span_seconds),
+        c.tasks_with_cost,
+        known(&c.task_cost, c.tasks_with_cost),
+        c.packings,
+        c.packings_with_cost,
+        known(&c.packing_cost, c.packings_with_cost)
+    );
+    for phase in CostPhase::ALL {
+        let name = phase.name();
+        let _ = write!(header, ",{name}_wall_seconds,{name}_cpu_seconds,{name}_particle_steps,{name}_force_evaluations");
+        match c.task_cost.phases.get(&phase).or_else(|| c.packing_cost.phases.get(&phase)) {
+            Some(p) => {
+                let evaluations = p.force_evaluations.map(|e| e.to_string()).unwrap_or_default();
+                let _ = write!(row, ",{},{},{},{evaluations}", num(p.wall_seconds), num(p.cpu_seconds), p.particle_steps);
+            }
+            None => row.push_str(",,,,"),
+        }
+    }
+    format!("{header}\n{row}\n")
 }

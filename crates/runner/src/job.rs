@@ -3,6 +3,7 @@
 
 use std::time::Instant;
 
+use kappa_protocol::cost::{CostMeter, CostPhase, JobCost, PhaseCost};
 use kappa_protocol::{Checkpoint, Outcome, TaskEnd, TaskResult, TaskRunner};
 use kappa_sim::{Simulation, default_time_step, prepare_packing};
 use kappa_store::h5::Integrity;
@@ -47,17 +48,27 @@ pub fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
     let _ = ctx.store.record(&p.id, entry(JobKind::Packing, JobStatus::Running, &label, "packing", 0, None));
     ctx.store.log(JobKind::Packing, &p.id, "packing started");
     let clock = JobClock::start();
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<PackingRecord, String> {
+    // In a pool of `threads_per_task` threads, as a task: the CPU time its cost records is its
+    // own, and packings made at once do not share rayon's global pool.
+    let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
+    let prepare = || -> Result<PackingRecord, String> {
+        let mut meter = CostMeter::start(u64::from(p.system.n));
         let sim_params = resolve::sim_params(&p.system);
         let (state, report) = prepare_packing(&resolve::packing_params(p), &sim_params).map_err(|e| e.to_string())?;
+        // The report counts FIRE iterations, one force evaluation each (the one more each
+        // minimization starts with is not counted).
+        meter.minimize(CostPhase::Preparation, report.fire_iterations);
         let dt_max = match p.system.dt {
             Some(dt) => dt,
             None => default_time_step(&Simulation::new(state.clone(), sim_params).map_err(|e| e.to_string())?),
         };
+        meter.charge(CostPhase::Preparation);
         let mut units = resolve::units(p).map_err(|e| format!("moduli: {e}"))?;
         if p.units.annulus {
             units.annulus = Some(resolve::annulus_units(p, &state, dt_max).map_err(|e| format!("annulus moduli: {e}"))?);
         }
+        meter.charge(CostPhase::Moduli);
+        meter.uncounted(CostPhase::Moduli, u64::from(p.units.moduli_n));
         Ok(PackingRecord {
             id: p.id.clone(),
             seed: p.seed,
@@ -65,12 +76,20 @@ pub fn run_packing(ctx: &Ctx<'_>, p: &PackingTask) -> JobOutcome {
             report,
             units,
             dt_max,
+            cost: Some(meter.session()),
         })
+    };
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+        pool.install(prepare)
     }));
     // The claim is held until the record is in place.
     let _claim = claim;
     match result {
-        Ok(Ok(rec)) => {
+        Ok(Ok(mut rec)) => {
+            if let Some(cost) = &mut rec.cost {
+                cost.wall_seconds = clock.elapsed();
+            }
             let params_json = serde_json::to_string(&(&p.system, &p.packing, &p.units)).expect("serializable");
             let provenance = clock.provenance(&ctx.provenance);
             if let Err(e) = persist::save_packing(ctx.store, &rec, &provenance, &params_json) {
@@ -152,7 +171,7 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
     }
     let spec = resolve::task_spec(t, c_d, packing.dt_max, &ctx.loaded.file.execution);
     let threads = ctx.loaded.file.execution.threads_per_task.max(1) as usize;
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<TaskEnd, String> {
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> Result<(TaskEnd, JobCost), String> {
         // A checkpoint only saves time: one this kappa cannot resume (another format, another
         // resolved spec, damage) is set aside and the task starts over, which gives the same
         // result, rather than failing the task.
@@ -187,6 +206,22 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             },
             Err(_) => None,
         };
+        // A resumed task's cost adds this session to those before it; a task started over
+        // counts from nothing.
+        let cost_before = if resumed.is_some() {
+            let (before, unreadable) = persist::load_session_cost(ctx.store, &t.id);
+            if let Some(why) = unreadable {
+                ctx.store.log(
+                    JobKind::Task,
+                    &t.id,
+                    &format!("cost of the earlier sessions not read ({why}): counting this one only"),
+                );
+            }
+            before.unwrap_or_default()
+        } else {
+            let _ = std::fs::remove_file(persist::session_cost_path(ctx.store, &t.id));
+            JobCost::default()
+        };
         let mut runner = match resumed {
             Some(runner) => runner,
             None => TaskRunner::start(spec.clone(), packing.state.clone()).map_err(|e| e.to_string())?,
@@ -200,6 +235,8 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
             last_progress: Instant::now(),
             trajectory: None,
             trajectory_error: None,
+            clock: &clock,
+            cost_before: cost_before.clone(),
         };
         // Running from now on in the index, not only from its first checkpoint: a first phase
         // can be a long minimization, and `kappa status` would show the task as pending.
@@ -213,11 +250,13 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
         if let Some(e) = &sink.trajectory_error {
             ctx.store.log(JobKind::Task, &t.id, &format!("trajectory not recorded: {e}"));
         }
-        end
+        let mut cost = cost_before;
+        cost.add(&StoreSink::session_cost(&clock, &runner.cost()));
+        end.map(|end| (end, cost))
     }));
     match outcome {
-        Ok(Ok(TaskEnd::Finished(result))) => finish_task(ctx, t, label, &clock, *result),
-        Ok(Ok(TaskEnd::Interrupted)) => {
+        Ok(Ok((TaskEnd::Finished(result), cost))) => store_task(ctx, t, label, &clock, *result, cost),
+        Ok(Ok((TaskEnd::Interrupted, _))) => {
             ctx.store.log(JobKind::Task, &t.id, "interrupted at a checkpoint");
             let _ = ctx
                 .store
@@ -236,8 +275,28 @@ pub fn run_task(ctx: &Ctx<'_>, t: &ProtocolTask) -> JobOutcome {
     }
 }
 
-/// Stores a finished task's result and records its end.
+/// Stores a finished static task's result and records its end. The static experiment runs
+/// in one session on this thread: its cost is the clock's, its force evaluations the result's
+/// disk-steps per disk (a static task's disk-steps are its minimization's force evaluations).
 fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, clock: &JobClock, result: TaskResult) -> JobOutcome {
+    let disks = u64::from(t.params.system.n).max(1);
+    let phase = PhaseCost {
+        wall_seconds: clock.elapsed(),
+        cpu_seconds: clock.cpu_elapsed(),
+        particle_steps: 0,
+        force_evaluations: Some(result.particle_steps / disks),
+        disks,
+    };
+    let cost = JobCost {
+        sessions: 1,
+        wall_seconds: phase.wall_seconds,
+        phases: [(CostPhase::Static, phase)].into(),
+    };
+    store_task(ctx, t, label, clock, result, cost)
+}
+
+/// Stores a finished task's result with its cost and records its end.
+fn store_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, clock: &JobClock, result: TaskResult, cost: JobCost) -> JobOutcome {
     let failed = match &result.outcome {
         Outcome::Failed(f) => Some(format!("{f:?}")),
         Outcome::Completed => None,
@@ -248,11 +307,13 @@ fn finish_task(ctx: &Ctx<'_>, t: &ProtocolTask, label: String, clock: &JobClock,
         provenance: clock.provenance(&ctx.provenance),
         seed: t.seed,
         params_json,
+        cost: Some(cost),
     };
     if let Err(e) = persist::save_result(ctx.store, &t.id, &stored) {
         return fail_job(ctx, JobKind::Task, &t.id, &label, e.to_string());
     }
     let _ = std::fs::remove_file(persist::checkpoint_path(ctx.store, &t.id));
+    let _ = std::fs::remove_file(persist::session_cost_path(ctx.store, &t.id));
     let flags = stored.result.flags.len() as u32;
     let status = if failed.is_some() { JobStatus::Failed } else { JobStatus::Done };
     ctx.store

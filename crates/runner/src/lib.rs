@@ -11,10 +11,13 @@
 //! - [`job`]: one packing or one protocol task under its claim; [`sink`]: a running task's
 //!   checkpoints, progress and trajectory.
 //! - [`plan`]: each sweep's plan, what the report reads of it.
+//! - [`estimate`]: what the jobs of a plan will cost, from the stored costs or a calibration,
+//!   and the wall time of `J` jobs at once.
 //! - [`backfill`]: the affine and annulus moduli added to packings stored without them.
 
 pub mod backfill;
 pub mod context;
+pub mod estimate;
 pub mod job;
 pub mod persist;
 pub mod plan;

@@ -37,10 +37,7 @@ pub fn session_cost_path(store: &Store, id: &str) -> PathBuf {
 pub fn save_session_cost(store: &Store, id: &str, cost: &JobCost) -> Result<(), StoreError> {
     let path = session_cost_path(store, id);
     let text = serde_json::to_vec(cost).expect("a cost always serializes");
-    kappa_store::write_atomic(&path, &text).map_err(|e| StoreError::Corrupt {
-        path,
-        message: e.to_string(),
-    })
+    kappa_store::write_atomic(&path, &text).map_err(|e| StoreError::Corrupt { path, message: e.to_string() })
 }
 
 /// The cost of a task's earlier sessions: `None` when there is none, or when the file cannot

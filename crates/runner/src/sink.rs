@@ -6,10 +6,11 @@ use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
+use kappa_protocol::cost::JobCost;
 use kappa_protocol::{Checkpoint, TaskError, TaskEvent, TaskSink};
 use kappa_sim::Simulation;
 
-use crate::context::{Ctx, RunEvent, entry};
+use crate::context::{Ctx, JobClock, RunEvent, entry};
 use crate::persist;
 use crate::store::{Claim, JobKind, JobStatus};
 
@@ -24,9 +25,22 @@ pub(crate) struct StoreSink<'a> {
     /// The open trajectory segment (closed at every checkpoint).
     pub(crate) trajectory: Option<kappa_store::TrajectoryWriter>,
     pub(crate) trajectory_error: Option<String>,
+    /// This session's clock: its wall time is the session's in the cost.
+    pub(crate) clock: &'a JobClock,
+    /// The cost of the sessions before this one (a resumed task's; nothing for a new one).
+    pub(crate) cost_before: JobCost,
 }
 
 impl StoreSink<'_> {
+    /// The driver's cost of this session, with the session's own wall time (its phases, and
+    /// loading the packing and the checkpoint, writing files) from its clock.
+    pub(crate) fn session_cost(clock: &JobClock, driver: &JobCost) -> JobCost {
+        JobCost {
+            wall_seconds: clock.elapsed(),
+            ..driver.clone()
+        }
+    }
+
     pub(crate) fn close_segment(&mut self) {
         if let Some(w) = self.trajectory.take()
             && let Err(e) = w.finish()
@@ -160,6 +174,17 @@ impl TaskSink for StoreSink<'_> {
                 }
             }
             TaskEvent::Checkpointed => {}
+        }
+    }
+
+    fn cost(&mut self, session: &JobCost) {
+        // Beside the checkpoint just written: what a resumed session adds itself to.
+        let mut cost = self.cost_before.clone();
+        cost.add(&Self::session_cost(self.clock, session));
+        if let Err(e) = persist::save_session_cost(self.ctx.store, &self.id, &cost) {
+            self.ctx
+                .store
+                .log(JobKind::Task, &self.id, &format!("cost not kept beside the checkpoint: {e}"));
         }
     }
 

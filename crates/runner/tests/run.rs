@@ -373,3 +373,67 @@ fn a_static_sweep_shares_the_packings_and_stores_profile_fits_and_activity() {
         assert!(e.contains(key), "{key}: {e}");
     }
 }
+
+/// The counts of a stored cost, per phase (what must not depend on timing or on stops).
+fn counts(c: &kappa_protocol::JobCost) -> Vec<(kappa_protocol::CostPhase, u64, Option<u64>, u64)> {
+    c.phases.iter().map(|(p, c)| (*p, c.particle_steps, c.force_evaluations, c.disks)).collect()
+}
+
+/// A task's stored cost (`/cost`): one session with every phase when it runs through; a task
+/// stopped at a checkpoint keeps its session's cost beside the checkpoint (`cost.json`), and
+/// once resumed and finished stores two sessions whose counts are the uninterrupted run's,
+/// the file beside the checkpoint gone. A packing stores its preparation and its moduli.
+#[test]
+fn a_stopped_and_resumed_task_stores_the_sum_of_its_sessions_with_the_counts_of_one_run() {
+    use kappa_protocol::CostPhase;
+    let one = parse(Path::new("smoke.toml"), &smoke()).unwrap().restrict(Some(1), Some(2.0)).unwrap();
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    run(&one, &opts(a.path()), &|_| {}).unwrap();
+    let through = collect_results(&one, a.path()).unwrap().into_values().next().unwrap();
+    let whole = through.cost.clone().expect("a new result has a cost");
+    assert_eq!(whole.sessions, 1);
+    let phases: Vec<CostPhase> = whole.phases.keys().copied().collect();
+    assert_eq!(
+        phases,
+        [
+            CostPhase::Inflate,
+            CostPhase::Train,
+            CostPhase::Measure,
+            CostPhase::Stationarity,
+            CostPhase::Fit
+        ]
+    );
+    assert_eq!(whole.particle_steps() + whole.force_evaluations() * 240, through.result.particle_steps);
+    assert!(whole.wall_seconds >= whole.phases.values().map(|p| p.wall_seconds).sum::<f64>() && whole.wall_seconds > 0.0);
+    assert!(whole.cpu_seconds() > 0.0, "CPU time is counted on Linux");
+    let packing_dir = std::fs::read_dir(a.path().join("packings")).unwrap().next().unwrap().unwrap().path();
+    let (rec, _, _) = kappa_store::read_packing(packing_dir.join("packing.h5")).unwrap();
+    let pc = rec.cost.expect("a new packing has a cost");
+    assert_eq!(pc.phases.keys().copied().collect::<Vec<_>>(), [CostPhase::Preparation, CostPhase::Moduli]);
+    assert_eq!(pc.phases[&CostPhase::Preparation].force_evaluations, Some(rec.report.fire_iterations));
+    assert_eq!(
+        (pc.phases[&CostPhase::Moduli].force_evaluations, pc.phases[&CostPhase::Moduli].disks),
+        (None, 200)
+    );
+
+    // Stopped at its first checkpoint inside a drive (asked as it starts), then resumed.
+    let o = opts(b.path());
+    let stop = o.stop.clone();
+    let s = run(&one, &o, &|e| {
+        if let RunEvent::Started { kind: JobKind::Task, .. } = e {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap();
+    assert_eq!(s.tasks_interrupted, 1, "{s:?}");
+    let task_dir = std::fs::read_dir(b.path().join("tasks")).unwrap().next().unwrap().unwrap().path();
+    let kept: kappa_protocol::JobCost = serde_json::from_slice(&std::fs::read(task_dir.join("cost.json")).unwrap()).unwrap();
+    assert_eq!(kept.sessions, 1);
+    run(&one, &opts(b.path()), &|_| {}).unwrap();
+    let resumed = collect_results(&one, b.path()).unwrap().into_values().next().unwrap();
+    assert_eq!(bytes(&resumed), bytes(&through), "the cost changes no bit of the result");
+    let cost = resumed.cost.unwrap();
+    assert_eq!(cost.sessions, 2);
+    assert_eq!(counts(&cost), counts(&whole));
+    assert!(!task_dir.join("cost.json").exists() && !task_dir.join("checkpoint.bin").exists());
+}

@@ -16,7 +16,7 @@
 
 use std::path::Path;
 
-use kappa_protocol::cost::{CostPhase, JobCost, PhaseCost};
+pub use kappa_protocol::cost::{CostPhase, JobCost, PhaseCost};
 
 use crate::STORE_FORMAT_VERSION;
 use crate::h5::{H5Error, H5Group, H5Reader};
@@ -63,7 +63,11 @@ pub fn read_cost(root: &H5Group) -> Result<Option<JobCost>, H5Error> {
                 wall_seconds: p.get_f64("wall_seconds")?,
                 cpu_seconds: p.get_f64("cpu_seconds")?,
                 particle_steps: p.get_u64("particle_steps")?,
-                force_evaluations: if p.has_attr("force_evaluations") { Some(p.get_u64("force_evaluations")?) } else { None },
+                force_evaluations: if p.has_attr("force_evaluations") {
+                    Some(p.get_u64("force_evaluations")?)
+                } else {
+                    None
+                },
                 disks: p.get_u64("disks")?,
             },
         );

@@ -114,7 +114,14 @@ pub struct StoredResult {
 /// `/cost` group (absent in results stored before costs were kept): the task's cost per
 /// phase, summed over its sessions ([`crate::cost_file`]).
 pub fn write_stored_result(path: impl AsRef<Path>, stored: &StoredResult) -> Result<(), LayoutError> {
-    write_result(path.as_ref(), &stored.result, &stored.provenance, &stored.params_json, Some(stored.seed), stored.cost.as_ref())
+    write_result(
+        path.as_ref(),
+        &stored.result,
+        &stored.provenance,
+        &stored.params_json,
+        Some(stored.seed),
+        stored.cost.as_ref(),
+    )
 }
 
 /// Reads a `result.h5` written by [`write_stored_result`]; equal to what was written (NaN

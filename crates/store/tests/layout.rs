@@ -7,6 +7,7 @@ use std::fs;
 use std::path::Path;
 use std::process::Command;
 
+use kappa_protocol::cost::{CostPhase, JobCost, PhaseCost};
 use kappa_protocol::phase::{Failure, Flag, Outcome};
 use kappa_protocol::records::{
     BandSeries, FireSummary, FitRecord, PeriodRecord, ProfileRecord, StationarityRecord, StroboscopicRecord, TaskResult, TrainRecord,
@@ -297,6 +298,7 @@ fn stored_result_round_trips_with_its_seed() {
         provenance: provenance(),
         seed: 17,
         params_json: r#"{"system":{}}"#.into(),
+        cost: Some(task_cost()),
     };
     kappa_store::write_stored_result(&path, &stored).unwrap();
     same(&kappa_store::read_stored_result(&path).unwrap(), &stored);
@@ -395,7 +397,80 @@ fn packing() -> PackingRecord {
             }),
         },
         dt_max: 0.0123,
+        cost: Some(JobCost {
+            sessions: 1,
+            wall_seconds: 21.5,
+            phases: [
+                (CostPhase::Preparation, phase_cost(1.85, 0, Some(17_532), 10_000)),
+                (CostPhase::Moduli, phase_cost(19.5, 0, None, 2000)),
+            ]
+            .into(),
+        }),
     }
+}
+
+fn phase_cost(wall: f64, particle_steps: u64, force_evaluations: Option<u64>, disks: u64) -> PhaseCost {
+    PhaseCost {
+        wall_seconds: wall,
+        cpu_seconds: wall * 0.75,
+        particle_steps,
+        force_evaluations,
+        disks,
+    }
+}
+
+/// A resumed task's cost: two sessions, one phase's CPU time unknown.
+fn task_cost() -> JobCost {
+    let mut measure = phase_cost(40.0, 1_010_000_000, Some(0), 10_000);
+    measure.cpu_seconds = f64::NAN;
+    JobCost {
+        sessions: 2,
+        wall_seconds: 75.25,
+        phases: [
+            (CostPhase::Inflate, phase_cost(3.0, 0, Some(40_000), 10_000)),
+            (CostPhase::Train, phase_cost(30.0, 900_000_000, Some(33_000), 10_000)),
+            (CostPhase::Measure, measure),
+            (CostPhase::Stationarity, phase_cost(2.0, 0, Some(9_900), 10_000)),
+            (CostPhase::Fit, phase_cost(0.25, 0, Some(0), 10_000)),
+        ]
+        .into(),
+    }
+}
+
+/// A result or packing stored before costs were kept (no `/cost`) reads as having no cost,
+/// not as an error; a stored cost reads back as written, attribute by attribute and with its
+/// totals, and can be read alone.
+#[test]
+fn a_cost_round_trips_and_a_file_without_one_reads_as_no_cost() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = paths::result_path(dir.path(), "t1");
+    let mut stored = StoredResult {
+        result: completed("t1", 4.44, 1.0, 1.0),
+        provenance: provenance(),
+        seed: 17,
+        params_json: "{}".into(),
+        cost: None,
+    };
+    kappa_store::write_stored_result(&path, &stored).unwrap();
+    assert_eq!(kappa_store::read_stored_result(&path).unwrap().cost, None);
+    assert_eq!(kappa_store::read_cost_of(&path).unwrap(), None);
+    stored.cost = Some(task_cost());
+    kappa_store::write_stored_result(&path, &stored).unwrap();
+    same(&kappa_store::read_cost_of(&path).unwrap(), &stored.cost);
+    let reader = kappa_store::h5::H5Reader::open(&path, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    let g = reader.root().unwrap().group("cost").unwrap();
+    assert_eq!(g.get_u64("sessions").unwrap(), 2);
+    assert_eq!(g.get_u64("particle_steps").unwrap(), 1_910_000_000);
+    assert_eq!(g.get_u64("force_evaluations").unwrap(), 82_900);
+    assert!(g.get_f64("cpu_seconds").unwrap().is_nan(), "a phase's unknown CPU time makes the total unknown");
+    assert_eq!(g.get_str("wall_seconds_units").unwrap(), "s");
+    let packing_path = paths::packing_path(dir.path(), "p0");
+    let mut p = packing();
+    p.cost = None;
+    kappa_store::write_packing(&packing_path, &p, &provenance(), "{}").unwrap();
+    assert_eq!(kappa_store::read_packing(&packing_path).unwrap().0.cost, None);
+    let moduli = kappa_store::h5::H5Reader::open(&packing_path, u64::from(STORE_FORMAT_VERSION)).unwrap();
+    assert!(!moduli.root().unwrap().has("cost"));
 }
 
 #[test]
@@ -693,6 +768,7 @@ fn h5py_reads_the_documented_layout() {
         provenance: provenance(),
         seed: 3,
         params_json: PARAMS.into(),
+        cost: None,
     };
     kappa_store::write_stored_result(&result, &stored).unwrap();
     let summary = paths::summary_path(dir.path());
@@ -806,6 +882,7 @@ fn the_readme_h5py_example_runs() {
                 provenance: provenance(),
                 seed: 0,
                 params_json: "{}".into(),
+                cost: None,
             };
             kappa_store::write_stored_result(paths::result_path(&root, &r.task_id), &stored).unwrap();
         }
@@ -1044,6 +1121,7 @@ fn full_store(dir: &Path) -> [std::path::PathBuf; 3] {
         provenance: provenance(),
         seed: 3,
         params_json: PARAMS.into(),
+        cost: Some(task_cost()),
     };
     kappa_store::write_stored_result(&result, &stored).unwrap();
     let packing_path = paths::packing_path(dir, "p0");

@@ -46,7 +46,8 @@ pub fn clean(args: &CleanArgs) -> anyhow::Result<()> {
             for f in std::fs::read_dir(job.path()).into_iter().flatten().flatten() {
                 let name = f.file_name().to_string_lossy().into_owned();
                 let path = f.path();
-                let checkpoint = args.checkpoints && name == "checkpoint.bin";
+                // A checkpoint's session cost goes with it: the task then counts from nothing.
+                let checkpoint = args.checkpoints && (name == "checkpoint.bin" || name == "cost.json");
                 let trajectory = args.trajectories && name == "trajectory";
                 let failed = args.failed
                     && name == "result.h5"

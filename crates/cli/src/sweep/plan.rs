@@ -1,8 +1,10 @@
 //! `kappa plan`: the task graph, what is done, and the estimated cost.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
+use kappa_protocol::cost::CostPhase;
+use kappa_runner::estimate::{Estimator, Finished, PlannedJob, Rate, RateSource, packing_work, task_work};
 use kappa_runner::store::Store;
 
 use crate::exit::{Fail, Failure};
@@ -12,7 +14,9 @@ use super::load::{label, target_sweeps};
 
 /// Dry run: the task graph, what is done, and the estimated cost.
 ///
-/// Given a results directory, the plan of every sweep run into it (its `sweeps/*.toml`).
+/// Given a results directory, the plan of every sweep run into it (its `sweeps/*.toml`). The
+/// estimate is per phase, at the rates of the jobs already finished there (their stored costs),
+/// else of a few seconds' calibration on this machine; the output says which.
 #[derive(clap::Args, Debug)]
 pub struct PlanArgs {
     /// A sweep file (TOML) or a results directory.
@@ -20,6 +24,10 @@ pub struct PlanArgs {
     /// Results directory, when TARGET is a sweep file (default: results/<sweep name>).
     #[arg(long)]
     pub results: Option<PathBuf>,
+    /// Jobs at once the wall time is estimated for (default: the file's `execution.jobs`, else
+    /// one per core, as `kappa run`).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
     /// Print the plan as JSON (schema: docs/cli-json.md).
     #[arg(long)]
     pub json: bool,
@@ -34,9 +42,53 @@ struct PlanJson {
     tasks_done: usize,
     particle_steps: f64,
     particle_steps_to_do: f64,
-    /// This machine's calibrated particle-steps per second of one job (null if unmeasured).
+    /// The measurement's disk-steps per CPU second of one job (null if unmeasured).
     particle_steps_per_s: Option<f64>,
+    /// CPU seconds of everything to do (packings, minimizations, drives, fits).
     seconds_to_do: Option<f64>,
+    cpu_seconds_to_do: Option<f64>,
+    cpu_seconds_to_do_by_phase: BTreeMap<&'static str, Option<f64>>,
+    jobs: usize,
+    cores: usize,
+    wall_seconds_to_do: Option<f64>,
+    /// This machine's load average over the last minute (null where unknown): a wall time on
+    /// a loaded machine is longer than the estimate.
+    load_average: Option<f64>,
+    calibration: CalibrationJson,
+}
+
+#[derive(serde::Serialize)]
+struct CalibrationJson {
+    /// `stored`, `this machine` or `stored and this machine`.
+    source: &'static str,
+    tasks_with_cost: usize,
+    packings_with_cost: usize,
+    measure: RateJson,
+    train: RateJson,
+    fire: RateJson,
+}
+
+#[derive(serde::Serialize)]
+struct RateJson {
+    per_cpu_second: Option<f64>,
+    /// `stored` or `this machine`.
+    source: &'static str,
+}
+
+impl From<Rate> for RateJson {
+    fn from(r: Rate) -> Self {
+        Self {
+            per_cpu_second: finite(r.per_cpu_second),
+            source: source_name(r.source),
+        }
+    }
+}
+
+fn source_name(s: RateSource) -> &'static str {
+    match s {
+        RateSource::Stored(_) => "stored",
+        RateSource::ThisMachine => "this machine",
+    }
 }
 
 #[derive(serde::Serialize)]
@@ -53,6 +105,8 @@ struct PackingPlanJson {
     seed: u64,
     n: u32,
     done: bool,
+    /// Estimated CPU seconds (null when done).
+    cpu_seconds: Option<f64>,
 }
 
 #[derive(serde::Serialize)]
@@ -65,6 +119,8 @@ struct TaskPlanJson {
     label: String,
     particle_steps: f64,
     done: bool,
+    /// Estimated CPU seconds (null when done).
+    cpu_seconds: Option<f64>,
 }
 
 /// A finite number, else `None` (JSON has no NaN).
@@ -80,38 +136,104 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    let graphs = sweeps
+        .iter()
+        .map(|loaded| kappa_sweep::expand(loaded).fail(Failure::Input, format!("expanding the sweep {}", loaded.path.display())))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    // What is done, with the costs stored with it (each job once, whatever sweeps share it).
+    let mut finished = Finished::default();
+    let mut packings_done = BTreeSet::new();
+    let mut tasks_done = BTreeSet::new();
+    let mut packing_records = BTreeMap::new();
+    if let Some(s) = &store {
+        for p in graphs.iter().flat_map(|g| &g.packings) {
+            let path = kappa_runner::persist::packing_path(s, &p.id);
+            if packings_done.contains(&p.id) || !path.exists() {
+                continue;
+            }
+            packings_done.insert(p.id.clone());
+            if let Ok(Some(cost)) = kappa_store::read_cost_of(&path) {
+                finished.packings.push((packing_work(p), cost));
+            }
+            if let Ok(Some(rec)) = kappa_runner::persist::load_packing(s, &p.id) {
+                packing_records.insert(p.id.clone(), rec);
+            }
+        }
+        for t in graphs.iter().flat_map(|g| &g.tasks) {
+            let path = kappa_runner::persist::result_path(s, &t.id);
+            if tasks_done.contains(&t.id) || !path.exists() {
+                continue;
+            }
+            tasks_done.insert(t.id.clone());
+            if let Ok(Some(cost)) = kappa_store::read_cost_of(&path) {
+                finished.tasks.push((task_work(t, packing_records.get(&t.packing_id)), cost));
+            }
+        }
+    }
+    let (tasks_with_cost, packings_with_cost) = (finished.tasks.len(), finished.packings.len());
+    let estimator = Estimator::new(finished, || {
+        crate::progress::with_spinner("calibrating on this machine", kappa_runner::estimate::calibrate_this_machine)
+            .map_err(|e| eprintln!("note: calibration on this machine failed: {e}"))
+            .ok()
+    });
+    let mut by_phase: BTreeMap<CostPhase, f64> = BTreeMap::new();
+    let mut scheduled: Vec<PlannedJob> = Vec::new();
+    let mut packing_index: BTreeMap<String, usize> = BTreeMap::new();
+    let mut scheduled_tasks: BTreeSet<String> = BTreeSet::new();
     let mut plans = Vec::new();
-    for loaded in &sweeps {
-        let graph = kappa_sweep::expand(loaded).fail(Failure::Input, format!("expanding the sweep {}", loaded.path.display()))?;
-        let packings = graph
-            .packings
-            .iter()
-            .map(|p| PackingPlanJson {
+    for (loaded, graph) in sweeps.iter().zip(&graphs) {
+        let mut packings = Vec::new();
+        for p in &graph.packings {
+            let done = packings_done.contains(&p.id);
+            let cost = estimator.packing(&packing_work(p));
+            let seconds: f64 = cost.values().sum();
+            if !packing_index.contains_key(&p.id) {
+                packing_index.insert(p.id.clone(), packing_index.len());
+                scheduled.push(PlannedJob::Packing { cpu_seconds: seconds, done });
+                if !done {
+                    for (phase, s) in &cost {
+                        *by_phase.entry(*phase).or_default() += s;
+                    }
+                }
+            }
+            packings.push(PackingPlanJson {
                 id: p.id.clone(),
                 seed: p.seed,
                 n: p.system.n,
-                done: store.as_ref().is_some_and(|s| kappa_runner::persist::packing_path(s, &p.id).exists()),
-            })
-            .collect();
-        let tasks = graph
-            .tasks
-            .iter()
-            .map(|t| {
-                let packing = store
-                    .as_ref()
-                    .and_then(|s| kappa_runner::persist::load_packing(s, &t.packing_id).ok().flatten());
-                TaskPlanJson {
-                    id: t.id.clone(),
-                    packing_id: t.packing_id.clone(),
-                    seed: t.seed,
-                    omega: t.omega,
-                    axes: t.axes.clone(),
-                    label: label(t),
-                    particle_steps: estimate_particle_steps(t, packing.as_ref()),
-                    done: store.as_ref().is_some_and(|s| kappa_runner::persist::result_path(s, &t.id).exists()),
+                done,
+                cpu_seconds: if done { None } else { finite(seconds) },
+            });
+        }
+        let mut tasks = Vec::new();
+        for t in &graph.tasks {
+            let done = tasks_done.contains(&t.id);
+            let work = task_work(t, packing_records.get(&t.packing_id));
+            let cost = estimator.task(&work);
+            let seconds: f64 = cost.values().sum();
+            if scheduled_tasks.insert(t.id.clone()) {
+                scheduled.push(PlannedJob::Task {
+                    packing: packing_index[&t.packing_id],
+                    cpu_seconds: seconds,
+                    done,
+                });
+                if !done {
+                    for (phase, s) in &cost {
+                        *by_phase.entry(*phase).or_default() += s;
+                    }
                 }
-            })
-            .collect();
+            }
+            tasks.push(TaskPlanJson {
+                id: t.id.clone(),
+                packing_id: t.packing_id.clone(),
+                seed: t.seed,
+                omega: t.omega,
+                axes: t.axes.clone(),
+                label: label(t),
+                particle_steps: work.train_particle_steps + work.measure_particle_steps,
+                done,
+                cpu_seconds: if done { None } else { finite(seconds) },
+            });
+        }
         plans.push(SweepPlanJson {
             name: loaded.name(),
             file: loaded.path.clone(),
@@ -119,29 +241,76 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
             tasks,
         });
     }
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let asked = match (args.jobs, sweeps.first().map_or(0, |s| s.file.execution.jobs)) {
+        (0, 0) => cores,
+        (0, j) => j as usize,
+        (j, _) => j,
+    };
+    let jobs = asked.min(kappa_runner::run::MAX_JOBS_PER_CORE * cores);
     let all = || plans.iter().flat_map(|p| &p.tasks);
     let particle_steps: f64 = all().map(|t| t.particle_steps).sum();
     let to_do: f64 = all().filter(|t| !t.done).map(|t| t.particle_steps).sum();
-    let rate = finite(calibrate_rate());
+    let cpu_to_do = finite(by_phase.values().sum());
+    let stored = |r: Rate| matches!(r.source, RateSource::Stored(_));
+    let rates = [estimator.measure_drive, estimator.train_drive, estimator.fire];
+    let source = match (rates.iter().all(|r| stored(*r)) && packings_with_cost > 0, rates.iter().any(|r| stored(*r))) {
+        (true, _) => "stored",
+        (false, true) => "stored and this machine",
+        (false, false) => "this machine",
+    };
     let plan = PlanJson {
         results: dir,
         tasks: all().count(),
         tasks_done: all().filter(|t| t.done).count(),
         particle_steps,
         particle_steps_to_do: to_do,
-        particle_steps_per_s: rate,
-        seconds_to_do: rate.and_then(|r| finite(to_do / r)),
+        particle_steps_per_s: finite(estimator.measure_drive.per_cpu_second),
+        seconds_to_do: cpu_to_do,
+        cpu_seconds_to_do: cpu_to_do,
+        cpu_seconds_to_do_by_phase: by_phase.iter().map(|(p, s)| (p.name(), finite(*s))).collect(),
+        jobs,
+        cores,
+        wall_seconds_to_do: finite(kappa_runner::estimate::wall_seconds(&scheduled, jobs, cores)),
+        load_average: std::fs::read_to_string("/proc/loadavg")
+            .ok()
+            .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok())),
+        calibration: CalibrationJson {
+            source,
+            tasks_with_cost,
+            packings_with_cost,
+            measure: estimator.measure_drive.into(),
+            train: estimator.train_drive.into(),
+            fire: estimator.fire.into(),
+        },
         sweeps: plans,
     };
     if args.json {
         return output::print_json(&plan);
     }
-    let state = |done: bool| if done { "done" } else { "to do" };
+    output::print(&render(&plan))
+}
+
+/// The plan for a person.
+fn render(plan: &PlanJson) -> String {
+    let state = |done: bool, seconds: Option<f64>| {
+        if done {
+            "done".to_owned()
+        } else {
+            format!("to do, ~{}", human_time(seconds.unwrap_or(f64::NAN)))
+        }
+    };
     let mut out = String::new();
     for p in &plan.sweeps {
         out.push_str(&format!("sweep {} -> {}\n", p.name, plan.results.display()));
         for k in &p.packings {
-            out.push_str(&format!("  packing {}  seed {:<6} N {}  {}\n", &k.id[..12], k.seed, k.n, state(k.done)));
+            out.push_str(&format!(
+                "  packing {}  seed {:<6} N {}  {}\n",
+                &k.id[..12],
+                k.seed,
+                k.n,
+                state(k.done, k.cpu_seconds)
+            ));
         }
         for t in &p.tasks {
             out.push_str(&format!(
@@ -149,26 +318,74 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
                 &t.id[..12],
                 t.label,
                 t.particle_steps,
-                state(t.done)
+                state(t.done, t.cpu_seconds)
             ));
         }
     }
     out.push_str(&format!(
-        "{} of {} tasks done; about {:.2e} particle-steps to do of {:.2e} (drives only; minimizations add to it)\n",
+        "{} of {} tasks done; about {:.2e} particle-steps of driving to do of {:.2e}\n",
         plan.tasks_done, plan.tasks, plan.particle_steps_to_do, plan.particle_steps
     ));
+    let phases = CostPhase::ALL
+        .iter()
+        .filter_map(|p| {
+            plan.cpu_seconds_to_do_by_phase
+                .get(p.name())
+                .map(|s| format!("{} {}", p.name(), human_time(s.unwrap_or(f64::NAN))))
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
     out.push_str(&format!(
-        "at the calibrated {:.2e} particle-steps/s per job: about {} of compute for the drives\n",
-        plan.particle_steps_per_s.unwrap_or(f64::NAN),
-        human_time(plan.seconds_to_do.unwrap_or(f64::NAN))
+        "to do: about {} of CPU for one job ({})\n",
+        human_time(plan.cpu_seconds_to_do.unwrap_or(f64::NAN)),
+        if phases.is_empty() { "nothing".to_owned() } else { phases }
     ));
-    let statics = plan.sweeps.iter().flat_map(|p| &p.tasks).filter(|t| t.label.contains(" static")).count();
-    if statics > 0 {
+    out.push_str(&format!(
+        "with {} job(s) at once on {} core(s): about {} of wall time on an otherwise idle machine\n",
+        plan.jobs,
+        plan.cores,
+        human_time(plan.wall_seconds_to_do.unwrap_or(f64::NAN))
+    ));
+    if let Some(load) = plan.load_average.filter(|l| *l > 0.5 * plan.cores as f64) {
         out.push_str(&format!(
-            "{statics} static task(s) are minimizations only, not estimated (seconds to a few minutes each at 10,000 disks)\n"
+            "note: this machine's load average is {load:.1} on {} core(s): a run now takes longer than that\n",
+            plan.cores
         ));
     }
-    output::print(&out)
+    let c = &plan.calibration;
+    let rate = |r: &RateJson| {
+        format!(
+            "{} ({})",
+            r.per_cpu_second.map_or_else(|| "unknown".to_owned(), |v| format!("{v:.2e}")),
+            r.source
+        )
+    };
+    let whence = match c.source {
+        "stored" => format!(
+            "the costs stored with {} finished task(s) and {} packing(s) in {}",
+            c.tasks_with_cost,
+            c.packings_with_cost,
+            plan.results.display()
+        ),
+        "this machine" => format!(
+            "this machine, measured now (no finished job in {} has a cost): a drive of 1000 disks, a packing of 240 with a moduli box of 200, minimizations assumed ({:.0} force evaluations at 1000 disks)",
+            plan.results.display(),
+            kappa_runner::estimate::assumed_evaluations(1000)
+        ),
+        _ => format!(
+            "the costs of {} finished task(s) and {} packing(s) in {}, and this machine for the rest (measured now)",
+            c.tasks_with_cost,
+            c.packings_with_cost,
+            plan.results.display()
+        ),
+    };
+    out.push_str(&format!(
+        "calibration: {whence}; per CPU second: measurement {} disk-steps, training {}, FIRE {} disk force evaluations\n",
+        rate(&c.measure),
+        rate(&c.train),
+        rate(&c.fire)
+    ));
+    out
 }
 
 fn human_time(s: f64) -> String {
@@ -176,34 +393,10 @@ fn human_time(s: f64) -> String {
         return "unknown".into();
     }
     if s < 120.0 {
-        format!("{s:.0} s")
+        format!("{s:.1} s")
     } else if s < 7200.0 {
         format!("{:.1} min", s / 60.0)
     } else {
         format!("{:.1} h", s / 3600.0)
     }
-}
-
-/// Drive steps of a task times its disks; from its packing's `c_d` and `dt` when prepared,
-/// else from the defaults (`c_d` about 40, `dt` 1e-3 for the paper's material).
-fn estimate_particle_steps(t: &kappa_sweep::ProtocolTask, packing: Option<&kappa_store::PackingRecord>) -> f64 {
-    // A static task has no drive: only minimizations, which the estimate leaves out.
-    if !t.params.experiment.is_dynamic() {
-        return 0.0;
-    }
-    let s = &t.params.system;
-    let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
-    let (c_d, dt) = match packing {
-        Some(p) => (p.units.c_d, p.dt_max),
-        None => (t.params.units.c_d.value().unwrap_or(40.0), s.dt.unwrap_or(1e-3)),
-    };
-    let period = kappa_protocol::driver::drive_period(t.omega, r_out, c_d);
-    let p = &t.params.protocol;
-    let cycles = f64::from(p.blocks * p.train_cycles + p.measure_cycles);
-    cycles * period / dt * f64::from(s.n)
-}
-
-/// A two-second drive of a 1000-disk packing: this machine's particle-steps/s for one job.
-fn calibrate_rate() -> f64 {
-    kappa_sim::bench_drive(1000, 0.88, 2000, 1).map(|b| b.particle_steps_per_s).unwrap_or(f64::NAN)
 }

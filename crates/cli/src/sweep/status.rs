@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use kappa_protocol::cost::{CostPhase, JobCost};
 use kappa_runner::store::{JobKind, JobStatus, Store};
 
 use crate::exit::{Fail, Failure, failure};
@@ -57,7 +58,97 @@ struct StatusJson {
     total: usize,
     counts: BTreeMap<&'static str, usize>,
     unverified: usize,
+    /// What the finished jobs cost, summed (null when none has a stored cost).
+    cost: Option<CostJson>,
     jobs: Vec<JobJson>,
+}
+
+/// The finished jobs' costs, summed over jobs and per phase.
+#[derive(serde::Serialize)]
+struct CostJson {
+    jobs_with_cost: usize,
+    /// Finished jobs stored before costs were kept.
+    jobs_without_cost: usize,
+    wall_seconds: Option<f64>,
+    cpu_seconds: Option<f64>,
+    particle_steps: u64,
+    force_evaluations: u64,
+    phases: BTreeMap<&'static str, PhaseCostJson>,
+}
+
+#[derive(serde::Serialize)]
+struct PhaseCostJson {
+    wall_seconds: Option<f64>,
+    cpu_seconds: Option<f64>,
+    particle_steps: u64,
+    force_evaluations: Option<u64>,
+}
+
+/// One job's cost, in `--json` output.
+#[derive(serde::Serialize)]
+struct JobCostJson {
+    sessions: u32,
+    wall_seconds: Option<f64>,
+    cpu_seconds: Option<f64>,
+}
+
+/// A finite number, else `None` (JSON has no NaN).
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+impl CostJson {
+    fn of(total: &JobCost, with: usize, without: usize) -> Self {
+        Self {
+            jobs_with_cost: with,
+            jobs_without_cost: without,
+            wall_seconds: finite(total.wall_seconds),
+            cpu_seconds: finite(total.cpu_seconds()),
+            particle_steps: total.particle_steps(),
+            force_evaluations: total.force_evaluations(),
+            phases: total
+                .phases
+                .iter()
+                .map(|(p, c)| {
+                    (
+                        p.name(),
+                        PhaseCostJson {
+                            wall_seconds: finite(c.wall_seconds),
+                            cpu_seconds: finite(c.cpu_seconds),
+                            particle_steps: c.particle_steps,
+                            force_evaluations: c.force_evaluations,
+                        },
+                    )
+                })
+                .collect(),
+        }
+    }
+
+    /// Two lines for a person: the totals, then each phase's wall and CPU seconds.
+    fn render(&self) -> String {
+        let s = |x: Option<f64>| x.map_or_else(|| "—".to_owned(), |v| format!("{v:.1}"));
+        let mut out = format!(
+            "cost of {} finished job(s): {} s wall (summed over jobs), {} s CPU, {:.3e} particle-steps of driving, {:.3e} FIRE force evaluations",
+            self.jobs_with_cost,
+            s(self.wall_seconds),
+            s(self.cpu_seconds),
+            self.particle_steps as f64,
+            self.force_evaluations as f64
+        );
+        if self.jobs_without_cost > 0 {
+            out.push_str(&format!(" ({} more stored before costs were kept: —)", self.jobs_without_cost));
+        }
+        let phases: Vec<String> = CostPhase::ALL
+            .iter()
+            .filter_map(|p| {
+                self.phases
+                    .get(p.name())
+                    .map(|c| format!("{} {} / {}", p.name(), s(c.wall_seconds), s(c.cpu_seconds)))
+            })
+            .collect();
+        out.push_str(&format!("\n  per phase, wall / CPU s: {}\n", phases.join(", ")));
+        out
+    }
 }
 
 #[derive(serde::Serialize)]
@@ -70,6 +161,8 @@ struct JobJson {
     flags: u32,
     holder: Option<HolderJson>,
     error: Option<String>,
+    /// A finished job's stored cost (null while unfinished, or stored before costs were kept).
+    cost: Option<JobCostJson>,
 }
 
 fn kind_name(kind: JobKind) -> &'static str {
@@ -94,6 +187,7 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
     let index = store.index().fail(Failure::Input, "reading the index")?;
     let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
     let mut jobs = Vec::new();
+    let (mut total, mut with_cost, mut without_cost) = (JobCost::default(), 0, 0);
     for (id, e) in &index {
         let mut state = match e.status {
             JobStatus::Pending => "pending",
@@ -111,6 +205,31 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
             };
         }
         *counts.entry(state).or_default() += 1;
+        // A finished job's cost, from its file (verified above); none in files from before.
+        let cost = if matches!(e.status, JobStatus::Done | JobStatus::Failed) {
+            let path = match e.kind {
+                JobKind::Task => kappa_runner::persist::result_path(&store, id),
+                JobKind::Packing => kappa_runner::persist::packing_path(&store, id),
+            };
+            match kappa_store::read_cost_of(&path) {
+                Ok(Some(c)) => {
+                    total.add(&c);
+                    with_cost += 1;
+                    Some(c)
+                }
+                Ok(None) => {
+                    without_cost += 1;
+                    None
+                }
+                Err(e) => {
+                    eprintln!("note: the cost in {} could not be read: {e}", path.display());
+                    without_cost += 1;
+                    None
+                }
+            }
+        } else {
+            None
+        };
         jobs.push(JobJson {
             id: id.clone(),
             kind: kind_name(e.kind),
@@ -124,6 +243,11 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
                 None
             },
             error: e.error.clone(),
+            cost: cost.map(|c| JobCostJson {
+                sessions: c.sessions,
+                wall_seconds: finite(c.wall_seconds),
+                cpu_seconds: finite(c.cpu_seconds()),
+            }),
         });
     }
     let status = StatusJson {
@@ -131,6 +255,7 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
         total: counts.values().sum(),
         counts,
         unverified,
+        cost: (with_cost > 0).then(|| CostJson::of(&total, with_cost, without_cost)),
         jobs,
     };
     if args.json {
@@ -156,5 +281,14 @@ pub fn status(args: &StatusArgs) -> anyhow::Result<()> {
     } else {
         String::new()
     };
-    output::print(&format!("{}: {} jobs: {summary}{unverified}\n{lines}", status.results.display(), status.total))
+    let cost = match &status.cost {
+        Some(c) => c.render(),
+        None if without_cost > 0 => format!("cost: — ({without_cost} finished job(s), stored before costs were kept)\n"),
+        None => String::new(),
+    };
+    output::print(&format!(
+        "{}: {} jobs: {summary}{unverified}\n{cost}{lines}",
+        status.results.display(),
+        status.total
+    ))
 }

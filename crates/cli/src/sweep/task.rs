@@ -165,5 +165,15 @@ outcome: {:?}
 ",
         res.particle_steps as f64, r.provenance.wall_seconds
     ));
+    if let Some(c) = &r.cost {
+        let phases: Vec<String> = c.phases.iter().map(|(p, c)| format!("{} {:.2} s", p.name(), c.cpu_seconds)).collect();
+        s.push_str(&format!(
+            "CPU {:.2} s over {} session(s): {}
+",
+            c.cpu_seconds(),
+            c.sessions,
+            phases.join(", ")
+        ));
+    }
     s
 }
