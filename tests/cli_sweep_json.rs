@@ -85,7 +85,24 @@ fn status_json_lists_every_job_with_its_state() {
         assert_eq!(j["state"], "done", "{j}");
         assert!(j["holder"].is_null() && j["error"].is_null(), "{j}");
         assert!(j["flags"].is_u64() && j["label"].is_string() && j["phase"].is_string(), "{j}");
+        assert_eq!(j["cost"]["sessions"], 1, "{j}");
+        assert!(j["cost"]["cpu_seconds"].as_f64().is_some_and(|s| s > 0.0), "{j}");
     }
+    // What the six jobs cost, in total and per phase.
+    let cost = &s["cost"];
+    assert_eq!((&cost["jobs_with_cost"], &cost["jobs_without_cost"]), (&6.into(), &0.into()), "{cost:#}");
+    let phases: Vec<&String> = cost["phases"].as_object().unwrap().keys().collect();
+    for p in ["preparation", "moduli", "inflate", "train", "measure", "stationarity", "fit"] {
+        assert!(phases.iter().any(|q| *q == p), "{p} in {phases:?}");
+    }
+    let sum: f64 = cost["phases"].as_object().unwrap().values().map(|p| p["cpu_seconds"].as_f64().unwrap()).sum();
+    assert!((sum - cost["cpu_seconds"].as_f64().unwrap()).abs() < 1e-9, "{cost:#}");
+    assert!(cost["particle_steps"].as_u64().unwrap() > 0 && cost["force_evaluations"].as_u64().unwrap() > 0);
+    let text = String::from_utf8_lossy(&kappa(&["status", d]).stdout).into_owned();
+    assert!(
+        text.contains("cost of 6 finished job(s)") && text.contains("per phase, wall / CPU s: preparation"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -99,6 +116,18 @@ fn plan_json_of_a_results_directory_equals_that_of_its_sweep_file() {
         assert_eq!(p["particle_steps_to_do"], 0.0, "{p:#}");
         assert!(p["particle_steps"].as_f64().unwrap() > 0.0);
         assert!(p["particle_steps_per_s"].as_f64().is_some_and(|r| r > 0.0), "{p:#}");
+        // Calibrated on the stored costs of its own finished jobs; nothing left to do.
+        let c = &p["calibration"];
+        assert_eq!(
+            (&c["source"], &c["tasks_with_cost"], &c["packings_with_cost"]),
+            (&"stored".into(), &4.into(), &2.into()),
+            "{c:#}"
+        );
+        for rate in ["measure", "train", "fire"] {
+            assert_eq!(c[rate]["source"], "stored", "{c:#}");
+            assert!(c[rate]["per_cpu_second"].as_f64().is_some_and(|r| r > 0.0), "{c:#}");
+        }
+        assert_eq!((&p["cpu_seconds_to_do"], &p["wall_seconds_to_do"]), (&0.0.into(), &0.0.into()), "{p:#}");
         let sweeps = p["sweeps"].as_array().unwrap();
         assert_eq!(sweeps.len(), 1);
         assert_eq!(sweeps[0]["name"], "smoke");
@@ -123,6 +152,73 @@ fn plan_json_of_a_results_directory_equals_that_of_its_sweep_file() {
     ]);
     assert_eq!(p["tasks_done"], 0);
     assert_eq!(p["particle_steps_to_do"], p["particle_steps"]);
+    assert_eq!(p["calibration"]["source"], "this machine", "{p:#}");
+    let cpu = p["cpu_seconds_to_do"].as_f64().unwrap();
+    assert!(cpu > 0.0 && p["cpu_seconds_to_do_by_phase"]["moduli"].as_f64().unwrap() > 0.0, "{p:#}");
+    assert!(p["wall_seconds_to_do"].as_f64().unwrap() <= cpu, "{p:#}");
+    for t in p["sweeps"][0]["tasks"].as_array().unwrap() {
+        assert!(t["cpu_seconds"].as_f64().is_some_and(|s| s > 0.0), "{t}");
+    }
+    // One job at a time: the wall time is the CPU time of everything to do.
+    let one = json(&[
+        "plan",
+        repo("workflows/smoke.toml").to_str().unwrap(),
+        "--results",
+        none.to_str().unwrap(),
+        "--jobs",
+        "1",
+        "--json",
+    ]);
+    let (wall, cpu) = (one["wall_seconds_to_do"].as_f64().unwrap(), one["cpu_seconds_to_do"].as_f64().unwrap());
+    assert!((wall - cpu).abs() < 1e-9 * cpu && one["jobs"] == 1, "{one:#}");
+}
+
+/// Copies a directory tree.
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), &target).unwrap();
+        }
+    }
+}
+
+/// A store written before costs were kept (its files without `/cost`): `status` shows the
+/// cost as "—" (null in JSON), `plan` calibrates on this machine, nothing fails.
+#[test]
+fn a_store_without_costs_shows_them_as_absent_and_plans_on_this_machine() {
+    let copy = tempfile::tempdir().unwrap();
+    let d = copy.path();
+    copy_tree(store(), d);
+    for kind in ["tasks", "packings"] {
+        for e in std::fs::read_dir(d.join(kind)).unwrap() {
+            let dir = e.unwrap().path();
+            if kind == "tasks" {
+                let path = dir.join("result.h5");
+                let mut r = kappa_store::read_stored_result(&path).unwrap();
+                r.cost = None;
+                kappa_store::write_stored_result(&path, &r).unwrap();
+            } else {
+                let path = dir.join("packing.h5");
+                let (mut p, prov, params) = kappa_store::read_packing(&path).unwrap();
+                p.cost = None;
+                kappa_store::write_packing(&path, &p, &prov, &params).unwrap();
+            }
+        }
+    }
+    let d = d.to_str().unwrap();
+    let s = json(&["status", d, "--json"]);
+    assert_eq!(s["counts"]["done"], 6, "{s:#}");
+    assert!(s["cost"].is_null(), "{s:#}");
+    assert!(s["jobs"].as_array().unwrap().iter().all(|j| j["cost"].is_null()), "{s:#}");
+    let text = String::from_utf8_lossy(&kappa(&["status", d]).stdout).into_owned();
+    assert!(text.contains("cost: — (6 finished job(s), stored before costs were kept)"), "{text}");
+    let p = json(&["plan", d, "--json"]);
+    assert_eq!((&p["calibration"]["source"], &p["tasks_done"]), (&"this machine".into(), &4.into()), "{p:#}");
 }
 
 #[test]

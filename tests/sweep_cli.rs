@@ -365,3 +365,26 @@ fn provenance_carries_the_commit_the_binary_was_built_from() {
     let stored = kappa_store::read_stored_result(task.join("result.h5")).unwrap();
     assert_eq!(stored.provenance.git_commit.as_deref(), Some(head.as_str()));
 }
+
+/// A task stopped at a checkpoint keeps the cost of its session beside it (`cost.json`);
+/// `kappa clean --checkpoints` removes both, and the tasks then start over, their stored
+/// costs of one session each.
+#[test]
+fn clean_checkpoints_removes_the_session_costs_beside_them_and_tasks_count_from_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = interrupt_at_first_checkpoint(dir.path());
+    assert!(stopped_or_done(&out, 130), "{}", String::from_utf8_lossy(&out.stderr));
+    let task_dirs: Vec<std::path::PathBuf> = std::fs::read_dir(dir.path().join("tasks")).unwrap().flatten().map(|e| e.path()).collect();
+    let stopped: Vec<&std::path::PathBuf> = task_dirs.iter().filter(|d| d.join("checkpoint.bin").exists()).collect();
+    for d in &stopped {
+        assert!(d.join("cost.json").exists(), "{} has a checkpoint and no cost.json", d.display());
+    }
+    let clean = kappa(&["clean", dir.path().to_str().unwrap(), "--checkpoints"]);
+    assert!(clean.status.success(), "{}", String::from_utf8_lossy(&clean.stderr));
+    assert!(task_dirs.iter().all(|d| !d.join("cost.json").exists() && !d.join("checkpoint.bin").exists()));
+    run_to_end(dir.path());
+    let loaded = kappa_sweep::load(repo("workflows/smoke.toml")).unwrap();
+    for (id, r) in kappa_runner::run::collect_results(&loaded, dir.path()).unwrap() {
+        assert_eq!(r.cost.map(|c| c.sessions), Some(1), "task {id}");
+    }
+}

@@ -640,3 +640,61 @@ pub fn cost_csv(c: &Cost) -> String {
     }
     format!("{header}\n{row}\n")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kappa_store::cost_file::PhaseCost;
+
+    fn cost(task_cost: JobCost, tasks_with_cost: usize) -> Cost {
+        Cost {
+            particle_steps: 10,
+            task_seconds: 2.0,
+            span_seconds: 1.5,
+            tasks: 2,
+            task_cost,
+            tasks_with_cost,
+            packing_cost: JobCost::default(),
+            packings_with_cost: 0,
+            packings: 1,
+        }
+    }
+
+    fn row<'a>(t: &'a Table, label: &str) -> Option<&'a str> {
+        t.rows.iter().find(|r| r[0] == label).map(|r| r[1].as_str())
+    }
+
+    #[test]
+    fn the_cost_table_shows_a_dash_for_costs_not_stored_and_each_stored_phase_in_a_masked_row() {
+        let none = cost_table(&cost(JobCost::default(), 0));
+        assert_eq!(row(&none, "finished tasks with a stored cost"), Some("0 of 2"));
+        assert_eq!(row(&none, "CPU time, summed over tasks"), Some("—"));
+        assert_eq!(row(&none, "CPU time of the packings (preparation and moduli)"), Some("—"));
+        assert!(none.rows.iter().all(|r| !r[0].starts_with("phase ")));
+        let measure = PhaseCost {
+            wall_seconds: 3.0,
+            cpu_seconds: 2.5,
+            particle_steps: 1000,
+            force_evaluations: Some(0),
+            disks: 10,
+        };
+        let stored = JobCost {
+            sessions: 1,
+            wall_seconds: 3.5,
+            phases: [(CostPhase::Measure, measure)].into(),
+        };
+        let t = cost_table(&cost(stored, 1));
+        assert_eq!(row(&t, "CPU time, summed over tasks"), Some("2.5 s"));
+        assert_eq!(
+            row(&t, "phase measure"),
+            Some("wall 3.0 s, CPU 2.5 s; disk-steps of driving 1.000e3; FIRE force evaluations 0")
+        );
+        assert!(
+            t.rows
+                .iter()
+                .filter(|r| r[0].starts_with("phase ") || r[0].starts_with("CPU"))
+                .all(|r| VOLATILE_ROWS.contains(&r[0].as_str()))
+        );
+        assert!(cost_csv(&cost(JobCost::default(), 0)).lines().nth(1).unwrap().ends_with(",,,,"));
+    }
+}

@@ -117,8 +117,9 @@ pub const ASSUMED_FIT_SECONDS_PER_MODEL_BAND: f64 = 7e-3;
 /// proportion to the disks): how a preparation of another size is scaled.
 pub const PREPARATION_EXPONENT: f64 = 1.14;
 
-/// A moduli box's CPU time grows as `box disks^MODULI_EXPONENT` (measured on this machine:
-/// the boxes of 200 and 2000 disks, docs/performance.md).
+/// A moduli box's CPU time grows as `box disks^MODULI_EXPONENT`: the smoke sweep's boxes of
+/// 200 disks took 0.26 to 0.37 s, the demo sweep's of 600 1.0 to 2.1 s (1.57 between their
+/// means; the box's relaxations vary by seed as much), on this machine.
 pub const MODULI_EXPONENT: f64 = 1.5;
 
 /// Where a rate came from.
