@@ -143,13 +143,13 @@ fn plan_json_of_a_results_directory_equals_that_of_its_sweep_file() {
     // Against a store that does not exist yet, everything is to do.
     let fresh = tempfile::tempdir().unwrap();
     let none = fresh.path().join("none");
-    let p = json(&[
-        "plan",
-        repo("workflows/smoke.toml").to_str().unwrap(),
-        "--results",
-        none.to_str().unwrap(),
-        "--json",
-    ]);
+    let sweep = repo("workflows/smoke.toml");
+    let plan_fresh = |extra: &[&str]| {
+        let mut args = vec!["plan", sweep.to_str().unwrap(), "--results", none.to_str().unwrap(), "--json"];
+        args.extend_from_slice(extra);
+        json(&args)
+    };
+    let p = plan_fresh(&[]);
     assert_eq!(p["tasks_done"], 0);
     assert_eq!(p["particle_steps_to_do"], p["particle_steps"]);
     assert_eq!(p["calibration"]["source"], "this machine", "{p:#}");
@@ -160,31 +160,9 @@ fn plan_json_of_a_results_directory_equals_that_of_its_sweep_file() {
         assert!(t["cpu_seconds"].as_f64().is_some_and(|s| s > 0.0), "{t}");
     }
     // One job at a time: the wall time is the CPU time of everything to do.
-    let one = json(&[
-        "plan",
-        repo("workflows/smoke.toml").to_str().unwrap(),
-        "--results",
-        none.to_str().unwrap(),
-        "--jobs",
-        "1",
-        "--json",
-    ]);
+    let one = plan_fresh(&["--jobs", "1"]);
     let (wall, cpu) = (one["wall_seconds_to_do"].as_f64().unwrap(), one["cpu_seconds_to_do"].as_f64().unwrap());
     assert!((wall - cpu).abs() < 1e-9 * cpu && one["jobs"] == 1, "{one:#}");
-}
-
-/// Copies a directory tree.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_tree(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), &target).unwrap();
-        }
-    }
 }
 
 /// A store written before costs were kept (its files without `/cost`): `status` shows the
@@ -192,8 +170,9 @@ fn copy_tree(from: &Path, to: &Path) {
 #[test]
 fn a_store_without_costs_shows_them_as_absent_and_plans_on_this_machine() {
     let copy = tempfile::tempdir().unwrap();
-    let d = copy.path();
-    copy_tree(store(), d);
+    let d = copy.path().join("store");
+    assert!(Command::new("cp").arg("-a").arg(store()).arg(&d).status().unwrap().success());
+    let d = d.as_path();
     for kind in ["tasks", "packings"] {
         for e in std::fs::read_dir(d.join(kind)).unwrap() {
             let dir = e.unwrap().path();

@@ -158,6 +158,13 @@ impl JobCost {
         self.phases.values().filter_map(|p| p.force_evaluations).sum()
     }
 
+    /// Per phase, its disk-steps of driving and force evaluations: the part of a cost that
+    /// does not depend on timing (summed over a resumed task's sessions, those of a task that
+    /// ran through).
+    pub fn counts(&self) -> Vec<(CostPhase, u64, Option<u64>)> {
+        self.phases.iter().map(|(p, c)| (*p, c.particle_steps, c.force_evaluations)).collect()
+    }
+
     /// Adds another session (or job) to this one: sessions, seconds and counts summed, phase
     /// by phase.
     pub fn add(&mut self, other: &JobCost) {

@@ -415,11 +415,6 @@ impl TaskSink for CostRecorder {
     }
 }
 
-/// The counts of a cost, per phase: what must not depend on timing or on where a run was cut.
-fn counts(c: &kappa_protocol::JobCost) -> Vec<(kappa_protocol::CostPhase, u64, Option<u64>)> {
-    c.phases.iter().map(|(p, c)| (*p, c.particle_steps, c.force_evaluations)).collect()
-}
-
 /// A task's cost per phase: the drive's disk-steps in train and measure (the protocol's steps
 /// times the disks), FIRE's evaluations in every minimizing phase, the two adding up to the
 /// result's `particle_steps`; the sink is handed the session's cost after every checkpoint;
@@ -443,16 +438,7 @@ fn a_task_cost_per_phase_adds_up_to_its_particle_steps_and_over_resumed_sessions
     assert_eq!(sink.costs.len(), sink.checkpoints, "one cost per checkpoint");
     assert_eq!(whole.sessions, 1);
     let phases: Vec<CostPhase> = whole.phases.keys().copied().collect();
-    assert_eq!(
-        phases,
-        [
-            CostPhase::Inflate,
-            CostPhase::Train,
-            CostPhase::Measure,
-            CostPhase::Stationarity,
-            CostPhase::Fit
-        ]
-    );
+    assert_eq!(phases, CostPhase::ALL[2..7], "inflate, train, measure, stationarity, fit");
     let p = &spec.protocol;
     let spp = result.steps_per_period;
     assert_eq!(whole.phases[&CostPhase::Train].particle_steps, u64::from(p.blocks * p.train_cycles) * spp * n);
@@ -482,7 +468,7 @@ fn a_task_cost_per_phase_adds_up_to_its_particle_steps_and_over_resumed_sessions
     summed.add(&runner.cost());
     assert!(sessions >= 3, "{sessions} interruptions");
     assert_eq!(summed.sessions, sessions + 1);
-    assert_eq!(counts(&summed), counts(&whole));
+    assert_eq!(summed.counts(), whole.counts());
 }
 
 /// The one constructor of a result (the driver's start and the static experiment build on it):

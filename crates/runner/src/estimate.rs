@@ -549,37 +549,23 @@ mod tests {
         assert_eq!(assumed_evaluations(240), 700.0);
     }
 
+    fn packing(cpu_seconds: f64, done: bool) -> PlannedJob {
+        PlannedJob::Packing { cpu_seconds, done }
+    }
+
+    fn task(packing: usize, cpu_seconds: f64, done: bool) -> PlannedJob {
+        PlannedJob::Task { packing, cpu_seconds, done }
+    }
+
     #[test]
     fn the_wall_time_of_j_jobs_schedules_packings_then_their_tasks_on_the_cores() {
         let jobs = [
-            PlannedJob::Packing {
-                cpu_seconds: 10.0,
-                done: false,
-            },
-            PlannedJob::Packing {
-                cpu_seconds: 10.0,
-                done: false,
-            },
-            PlannedJob::Task {
-                packing: 0,
-                cpu_seconds: 4.0,
-                done: false,
-            },
-            PlannedJob::Task {
-                packing: 0,
-                cpu_seconds: 4.0,
-                done: false,
-            },
-            PlannedJob::Task {
-                packing: 1,
-                cpu_seconds: 4.0,
-                done: false,
-            },
-            PlannedJob::Task {
-                packing: 1,
-                cpu_seconds: 4.0,
-                done: true,
-            },
+            packing(10.0, false),
+            packing(10.0, false),
+            task(0, 4.0, false),
+            task(0, 4.0, false),
+            task(1, 4.0, false),
+            task(1, 4.0, true),
         ];
         // One job at a time: everything to do, one after the other.
         assert_eq!(wall_seconds(&jobs, 1, 2), 32.0);
@@ -588,23 +574,7 @@ mod tests {
         // Four jobs on two cores: each runs at half speed.
         assert_eq!(wall_seconds(&jobs, 4, 2), 28.0);
         // A done packing's tasks start at once, while the other packing is made.
-        let jobs = [
-            PlannedJob::Packing { cpu_seconds: 10.0, done: true },
-            PlannedJob::Packing {
-                cpu_seconds: 10.0,
-                done: false,
-            },
-            PlannedJob::Task {
-                packing: 0,
-                cpu_seconds: 4.0,
-                done: false,
-            },
-            PlannedJob::Task {
-                packing: 1,
-                cpu_seconds: 4.0,
-                done: false,
-            },
-        ];
+        let jobs = [packing(10.0, true), packing(10.0, false), task(0, 4.0, false), task(1, 4.0, false)];
         assert_eq!(wall_seconds(&jobs, 2, 2), 14.0);
         assert_eq!(wall_seconds(&[], 2, 2), 0.0);
     }

@@ -374,11 +374,6 @@ fn a_static_sweep_shares_the_packings_and_stores_profile_fits_and_activity() {
     }
 }
 
-/// The counts of a stored cost, per phase (what must not depend on timing or on stops).
-fn counts(c: &kappa_protocol::JobCost) -> Vec<(kappa_protocol::CostPhase, u64, Option<u64>, u64)> {
-    c.phases.iter().map(|(p, c)| (*p, c.particle_steps, c.force_evaluations, c.disks)).collect()
-}
-
 /// A task's stored cost (`/cost`): one session with every phase when it runs through; a task
 /// stopped at a checkpoint keeps its session's cost beside the checkpoint (`cost.json`), and
 /// once resumed and finished stores two sessions whose counts are the uninterrupted run's,
@@ -393,16 +388,7 @@ fn a_stopped_and_resumed_task_stores_the_sum_of_its_sessions_with_the_counts_of_
     let whole = through.cost.clone().expect("a new result has a cost");
     assert_eq!(whole.sessions, 1);
     let phases: Vec<CostPhase> = whole.phases.keys().copied().collect();
-    assert_eq!(
-        phases,
-        [
-            CostPhase::Inflate,
-            CostPhase::Train,
-            CostPhase::Measure,
-            CostPhase::Stationarity,
-            CostPhase::Fit
-        ]
-    );
+    assert_eq!(phases, CostPhase::ALL[2..7], "inflate, train, measure, stationarity, fit");
     assert_eq!(whole.particle_steps() + whole.force_evaluations() * 240, through.result.particle_steps);
     assert!(whole.wall_seconds >= whole.phases.values().map(|p| p.wall_seconds).sum::<f64>() && whole.wall_seconds > 0.0);
     assert!(whole.cpu_seconds() > 0.0, "CPU time is counted on Linux");
@@ -434,6 +420,6 @@ fn a_stopped_and_resumed_task_stores_the_sum_of_its_sessions_with_the_counts_of_
     assert_eq!(bytes(&resumed), bytes(&through), "the cost changes no bit of the result");
     let cost = resumed.cost.unwrap();
     assert_eq!(cost.sessions, 2);
-    assert_eq!(counts(&cost), counts(&whole));
+    assert_eq!(cost.counts(), whole.counts());
     assert!(!task_dir.join("cost.json").exists() && !task_dir.join("checkpoint.bin").exists());
 }

@@ -145,29 +145,26 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     let mut packings_done = BTreeSet::new();
     let mut tasks_done = BTreeSet::new();
     let mut packing_records = BTreeMap::new();
+    // A job's file seen for the first time: `Some` of its stored cost (itself `None` in a
+    // file from before costs were kept).
+    let first_done = |seen: &mut BTreeSet<String>, id: &str, path: &std::path::Path| {
+        (path.exists() && seen.insert(id.to_owned())).then(|| kappa_store::read_cost_of(path).ok().flatten())
+    };
     if let Some(s) = &store {
         for p in graphs.iter().flat_map(|g| &g.packings) {
-            let path = kappa_runner::persist::packing_path(s, &p.id);
-            if packings_done.contains(&p.id) || !path.exists() {
+            let Some(cost) = first_done(&mut packings_done, &p.id, &kappa_runner::persist::packing_path(s, &p.id)) else {
                 continue;
-            }
-            packings_done.insert(p.id.clone());
-            if let Ok(Some(cost)) = kappa_store::read_cost_of(&path) {
-                finished.packings.push((packing_work(p), cost));
-            }
+            };
+            finished.packings.extend(cost.map(|c| (packing_work(p), c)));
             if let Ok(Some(rec)) = kappa_runner::persist::load_packing(s, &p.id) {
                 packing_records.insert(p.id.clone(), rec);
             }
         }
         for t in graphs.iter().flat_map(|g| &g.tasks) {
-            let path = kappa_runner::persist::result_path(s, &t.id);
-            if tasks_done.contains(&t.id) || !path.exists() {
+            let Some(cost) = first_done(&mut tasks_done, &t.id, &kappa_runner::persist::result_path(s, &t.id)) else {
                 continue;
-            }
-            tasks_done.insert(t.id.clone());
-            if let Ok(Some(cost)) = kappa_store::read_cost_of(&path) {
-                finished.tasks.push((task_work(t, packing_records.get(&t.packing_id)), cost));
-            }
+            };
+            finished.tasks.extend(cost.map(|c| (task_work(t, packing_records.get(&t.packing_id)), c)));
         }
     }
     let (tasks_with_cost, packings_with_cost) = (finished.tasks.len(), finished.packings.len());
@@ -191,9 +188,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
                 packing_index.insert(p.id.clone(), packing_index.len());
                 scheduled.push(PlannedJob::Packing { cpu_seconds: seconds, done });
                 if !done {
-                    for (phase, s) in &cost {
-                        *by_phase.entry(*phase).or_default() += s;
-                    }
+                    add_phases(&mut by_phase, &cost);
                 }
             }
             packings.push(PackingPlanJson {
@@ -217,9 +212,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
                     done,
                 });
                 if !done {
-                    for (phase, s) in &cost {
-                        *by_phase.entry(*phase).or_default() += s;
-                    }
+                    add_phases(&mut by_phase, &cost);
                 }
             }
             tasks.push(TaskPlanJson {
@@ -289,6 +282,13 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         return output::print_json(&plan);
     }
     output::print(&render(&plan))
+}
+
+/// Adds a job's CPU seconds per phase to the totals.
+fn add_phases(totals: &mut BTreeMap<CostPhase, f64>, job: &BTreeMap<CostPhase, f64>) {
+    for (phase, s) in job {
+        *totals.entry(*phase).or_default() += s;
+    }
 }
 
 /// The plan for a person.
