@@ -145,7 +145,8 @@ pub struct JobCost {
 impl JobCost {
     /// CPU time summed over the phases \[s\].
     pub fn cpu_seconds(&self) -> f64 {
-        self.phases.values().map(|p| p.cpu_seconds).sum()
+        // From +0: an empty f64 sum is -0.
+        self.phases.values().fold(0.0, |a, p| a + p.cpu_seconds)
     }
 
     /// Disk-steps of driving, summed over the phases.
@@ -259,7 +260,7 @@ impl CostMeter {
     pub fn session(&self) -> JobCost {
         JobCost {
             sessions: 1,
-            wall_seconds: self.phases.values().map(|p| p.wall_seconds).sum(),
+            wall_seconds: self.phases.values().fold(0.0, |a, p| a + p.wall_seconds),
             phases: self.phases.clone(),
         }
     }

@@ -332,6 +332,13 @@ impl Estimator {
     }
 }
 
+/// The cores `workers` jobs get on `cores` cores beside `load` other runnable threads (the
+/// load average before the run), the kernel sharing them evenly among all.
+pub fn cores_left(cores: usize, workers: usize, load: f64) -> f64 {
+    let (cores, workers) = (cores.max(1) as f64, workers.max(1) as f64);
+    cores * workers / (workers + load.max(0.0))
+}
+
 /// A job as [`wall_seconds`] schedules it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PlannedJob {
@@ -353,13 +360,13 @@ pub enum PlannedJob {
     },
 }
 
-/// Wall seconds to run the jobs not done, `workers` at a time on `cores` cores, each on one
-/// core's worth of CPU when there are enough (else the cores shared evenly), scheduled as the
-/// runner does: a free worker takes the first task whose packing is done, else the first
-/// packing, else waits for a job to end.
-pub fn wall_seconds(jobs: &[PlannedJob], workers: usize, cores: usize) -> f64 {
+/// Wall seconds to run the jobs not done, `workers` at a time on `cores` cores (a fraction
+/// where other work takes a share: [`cores_left`]), each on one core's worth of CPU when there
+/// are enough (else the cores shared evenly), scheduled as the runner does: a free worker takes
+/// the first task whose packing is done, else the first packing, else waits for a job to end.
+pub fn wall_seconds(jobs: &[PlannedJob], workers: usize, cores: f64) -> f64 {
     let workers = workers.max(1);
-    let speed = (cores.max(1) as f64 / workers as f64).min(1.0);
+    let speed = (cores / workers as f64).min(1.0);
     let packings: Vec<(f64, bool)> = jobs
         .iter()
         .filter_map(|j| match j {
@@ -568,14 +575,18 @@ mod tests {
             task(1, 4.0, true),
         ];
         // One job at a time: everything to do, one after the other.
-        assert_eq!(wall_seconds(&jobs, 1, 2), 32.0);
+        assert_eq!(wall_seconds(&jobs, 1, 2.0), 32.0);
         // Two on two cores: both packings at once (10 s), then three tasks on two workers.
-        assert_eq!(wall_seconds(&jobs, 2, 2), 18.0);
+        assert_eq!(wall_seconds(&jobs, 2, 2.0), 18.0);
         // Four jobs on two cores: each runs at half speed.
-        assert_eq!(wall_seconds(&jobs, 4, 2), 28.0);
+        assert_eq!(wall_seconds(&jobs, 4, 2.0), 28.0);
         // A done packing's tasks start at once, while the other packing is made.
         let jobs = [packing(10.0, true), packing(10.0, false), task(0, 4.0, false), task(1, 4.0, false)];
-        assert_eq!(wall_seconds(&jobs, 2, 2), 14.0);
-        assert_eq!(wall_seconds(&[], 2, 2), 0.0);
+        assert_eq!(wall_seconds(&jobs, 2, 2.0), 14.0);
+        assert_eq!(wall_seconds(&[], 2, 2.0), 0.0);
+        // Beside four other runnable threads, two jobs on two cores get a third of each.
+        assert_eq!(cores_left(2, 2, 4.0), 2.0 / 3.0);
+        assert_eq!(wall_seconds(&jobs, 2, cores_left(2, 2, 4.0)), 3.0 * 14.0);
+        assert_eq!(cores_left(2, 2, 0.0), 2.0, "an idle machine's cores");
     }
 }

@@ -51,9 +51,10 @@ struct PlanJson {
     jobs: usize,
     cores: usize,
     wall_seconds_to_do: Option<f64>,
-    /// This machine's load average over the last minute (null where unknown): a wall time on
-    /// a loaded machine is longer than the estimate.
+    /// This machine's load average over the last minute (null where unknown).
     load_average: Option<f64>,
+    /// The wall time beside that load, the cores shared evenly with it.
+    wall_seconds_to_do_at_load: Option<f64>,
     calibration: CalibrationJson,
 }
 
@@ -242,9 +243,13 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     };
     let jobs = asked.min(kappa_runner::run::MAX_JOBS_PER_CORE * cores);
     let all = || plans.iter().flat_map(|p| &p.tasks);
-    let particle_steps: f64 = all().map(|t| t.particle_steps).sum();
-    let to_do: f64 = all().filter(|t| !t.done).map(|t| t.particle_steps).sum();
-    let cpu_to_do = finite(by_phase.values().sum());
+    // Sums from +0 (an empty f64 sum is -0, printed as such).
+    let particle_steps = all().map(|t| t.particle_steps).fold(0.0, |a, b| a + b);
+    let to_do = all().filter(|t| !t.done).map(|t| t.particle_steps).fold(0.0, |a, b| a + b);
+    let cpu_to_do = finite(by_phase.values().fold(0.0, |a, b| a + b));
+    let load_average: Option<f64> = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()));
     let stored = |r: Rate| matches!(r.source, RateSource::Stored(_));
     let rates = [estimator.measure_drive, estimator.train_drive, estimator.fire];
     let source = match (rates.iter().all(|r| stored(*r)) && packings_with_cost > 0, rates.iter().any(|r| stored(*r))) {
@@ -264,10 +269,10 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         cpu_seconds_to_do_by_phase: by_phase.iter().map(|(p, s)| (p.name(), finite(*s))).collect(),
         jobs,
         cores,
-        wall_seconds_to_do: finite(kappa_runner::estimate::wall_seconds(&scheduled, jobs, cores)),
-        load_average: std::fs::read_to_string("/proc/loadavg")
-            .ok()
-            .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok())),
+        wall_seconds_to_do: finite(kappa_runner::estimate::wall_seconds(&scheduled, jobs, cores as f64)),
+        load_average,
+        wall_seconds_to_do_at_load: load_average
+            .and_then(|load| finite(kappa_runner::estimate::wall_seconds(&scheduled, jobs, kappa_runner::estimate::cores_left(cores, jobs, load)))),
         calibration: CalibrationJson {
             source,
             tasks_with_cost,
@@ -346,10 +351,10 @@ fn render(plan: &PlanJson) -> String {
         plan.cores,
         human_time(plan.wall_seconds_to_do.unwrap_or(f64::NAN))
     ));
-    if let Some(load) = plan.load_average.filter(|l| *l > 0.5 * plan.cores as f64) {
+    if let (Some(load), Some(wall)) = (plan.load_average.filter(|l| *l > 0.5), plan.wall_seconds_to_do_at_load) {
         out.push_str(&format!(
-            "note: this machine's load average is {load:.1} on {} core(s): a run now takes longer than that\n",
-            plan.cores
+            "at this machine's load now ({load:.1} other runnable threads, the cores shared evenly): about {}\n",
+            human_time(wall)
         ));
     }
     let c = &plan.calibration;
