@@ -271,8 +271,13 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         cores,
         wall_seconds_to_do: finite(kappa_runner::estimate::wall_seconds(&scheduled, jobs, cores as f64)),
         load_average,
-        wall_seconds_to_do_at_load: load_average
-            .and_then(|load| finite(kappa_runner::estimate::wall_seconds(&scheduled, jobs, kappa_runner::estimate::cores_left(cores, jobs, load)))),
+        wall_seconds_to_do_at_load: load_average.and_then(|load| {
+            finite(kappa_runner::estimate::wall_seconds(
+                &scheduled,
+                jobs,
+                kappa_runner::estimate::cores_left(cores, jobs, load),
+            ))
+        }),
         calibration: CalibrationJson {
             source,
             tasks_with_cost,
