@@ -6,7 +6,9 @@
 //! one lists the minimum images of a sheared periodic box.
 
 use crate::ModuliError;
+use crate::pair_forces::add_pair_forces;
 use crate::periodic::PeriodicDisks;
+use kappa_sim::Kernel;
 
 /// Reusable cell-grid scratch (counting sort of disks into cells).
 #[derive(Debug, Clone, Default)]
@@ -24,17 +26,98 @@ pub struct CellGrid {
     wrapped: Vec<[f64; 3]>,
     /// The box's edge vectors `a = (lx, 0)`, `b = (xy, ly)`: `[lx, xy, ly]`.
     edges: [f64; 3],
-    /// The pairs that can touch ([`Self::near_pairs`]), `[i, j]` in the order of
+    /// The pairs that can touch ([`Self::near_pairs`]), in the order of
     /// [`Self::for_each_pair`], the positions they were listed at, and the box's bits, the
     /// range's and the disk count then (`None`: not listed for the current cells).
-    near: Vec<[u32; 2]>,
+    near: NearPairs,
     listed_at: (Vec<f64>, Vec<f64>, Vec<f64>),
     /// Per disk, the squared distance it may move from where the list was made and keep it:
     /// half the skin, or less near a face of its cell.
     allowed: Vec<f64>,
+    /// The disks listed nearer a face of their cell than [`WATCHED_MARGIN`]: they may move by
+    /// half the skin and their cells are checked instead.
+    watched: Vec<usize>,
     listed_for: Option<([u64; 3], u64, usize)>,
+    /// The range of the list when it is the disks' contact range ([`contact_range`]).
+    contact_range: Option<f64>,
     /// Listings of the near pairs so far.
     pub(crate) listings: u64,
+    /// How the forces of the near pairs are computed (the same bits whichever; `None`: the
+    /// widest this CPU has).
+    kernel: Option<Kernel>,
+}
+
+/// The pairs of disks that can touch, in the cell grid's order ([`CellGrid::near_pairs`]),
+/// with what their contact needs of their radii: the pair loop reads them in lanes.
+#[derive(Debug, Clone, Default)]
+pub struct NearPairs {
+    /// First disk of each pair.
+    i: Vec<u32>,
+    /// Second disk of each pair.
+    j: Vec<u32>,
+    /// `R_i + R_j` \[length\].
+    radsum: Vec<f64>,
+    /// `R_eff = R_i R_j / (R_i + R_j)` \[length\], divided once per listing rather than once per
+    /// evaluation (the same operation, so the same bits).
+    reff: Vec<f64>,
+    /// How many disks the indices are of: every index is below it.
+    disks: usize,
+}
+
+impl NearPairs {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+
+    /// The pairs `[i, j]`, in order.
+    pub fn pairs(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
+        self.i.iter().zip(&self.j).map(|(&i, &j)| [i, j])
+    }
+
+    /// First disks, second disks, `R_i + R_j`, `R_eff`, and the number of disks every index
+    /// is below.
+    pub(crate) fn columns(&self) -> (&[u32], &[u32], &[f64], &[f64], usize) {
+        (&self.i, &self.j, &self.radsum, &self.reff, self.disks)
+    }
+
+    /// A list of the given pairs of disks of radii `radius`, in that order.
+    #[cfg(test)]
+    pub(crate) fn of_pairs(pairs: &[[usize; 2]], radius: &[f64]) -> Self {
+        let mut near = Self::default();
+        near.clear(radius.len());
+        for &[i, j] in pairs {
+            near.push(i, j, radius);
+        }
+        near
+    }
+
+    fn clear(&mut self, disks: usize) {
+        self.i.clear();
+        self.j.clear();
+        self.radsum.clear();
+        self.reff.clear();
+        self.disks = disks;
+    }
+
+    fn push(&mut self, i: usize, j: usize, radius: &[f64]) {
+        debug_assert!(i < self.disks && j < self.disks && i != j);
+        let radsum = radius[i] + radius[j];
+        self.i.push(i as u32);
+        self.j.push(j as u32);
+        self.radsum.push(radsum);
+        self.reff.push(radius[i] * radius[j] / radsum);
+    }
+}
+
+/// The interaction range of disks of radii `radius`: twice the largest \[length\].
+pub(crate) fn contact_range(radius: &[f64]) -> f64 {
+    2.0 * radius.iter().copied().fold(0.0, f64::max)
 }
 
 /// How much farther apart than their contact distance two disks may be when the near pairs
@@ -43,12 +126,32 @@ pub struct CellGrid {
 /// far less.
 const NEAR_SKIN: f64 = 0.05;
 
+/// A disk listed nearer a face of its cell than this \[length\] is watched: each check of the
+/// list finds its cell (two divisions) rather than bound its move by the margin, which it
+/// would soon exceed. About one disk in a hundred.
+const WATCHED_MARGIN: f64 = 0.05 * NEAR_SKIN;
+
 /// How much closer than their contact distance two disks may look, as the grid places them,
 /// and still be handed on \[length\]: far above the round-off of the wrapped positions (about
 /// 1e-14 of the box), far below any separation that matters.
 const NEAR_SLACK: f64 = 1e-6;
 
 impl CellGrid {
+    /// An empty grid whose evaluations compute the pair forces with `kernel` (one this CPU
+    /// lacks falls back to the portable one); [`CellGrid::default`] takes
+    /// [`Kernel::detect`]'s.
+    pub fn with_kernel(kernel: Kernel) -> Self {
+        Self {
+            kernel: Some(kernel),
+            ..Self::default()
+        }
+    }
+
+    /// The kernel of the pair forces.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel.unwrap_or_else(Kernel::detect)
+    }
+
     /// Sorts the disks into cells at least `range` wide in every direction.
     pub fn build(&mut self, disks: &PeriodicDisks, range: f64) -> Result<(), ModuliError> {
         let b = disks.cell;
@@ -61,10 +164,18 @@ impl CellGrid {
                 range,
             });
         }
+        let n = disks.len();
+        // The pair lists hold indices as u32 and the pair loop's lanes gather by i32.
+        if n > i32::MAX as usize {
+            return Err(ModuliError::InvalidParameter {
+                field: "n",
+                value: n.to_string(),
+                expected: format!("at most {} disks in a box", i32::MAX),
+            });
+        }
         self.ncx = ncx;
         self.ncy = ncy;
         self.listed_for = None;
-        let n = disks.len();
         self.cell_of.clear();
         self.unsorted.clear();
         self.start.clear();
@@ -117,14 +228,37 @@ impl CellGrid {
     /// and most pairs apart are not. The list is that of the last call while it is sure to
     /// hold: the same box, range and radii, none of the disks moved by half of [`NEAR_SKIN`]
     /// since it was made (the pairs apart by less than their contact distance plus the skin)
-    /// nor so close to a face of its cell that it might have crossed it (which would change
-    /// the order); else the disks are sorted into cells again and it is made anew.
-    pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&[[u32; 2]], ModuliError> {
+    /// nor into another cell (which would change the order: a disk's move is bounded by its
+    /// margin from its cell's faces, and its cell found again where it exceeds it); else the
+    /// disks are sorted into cells again and it is made anew.
+    pub fn near_pairs(&mut self, disks: &PeriodicDisks, range: f64) -> Result<&NearPairs, ModuliError> {
         if !self.near_pairs_hold(disks, range) {
             self.build(disks, range)?;
             self.list_near_pairs(disks, range);
         }
         Ok(&self.near)
+    }
+
+    /// [`Self::near_pairs`] at the disks' contact range, twice their largest radius, which is
+    /// taken only when the list is made anew (while the list holds, the radii are those it
+    /// was made for).
+    pub(crate) fn contact_pairs(&mut self, disks: &PeriodicDisks) -> Result<&NearPairs, ModuliError> {
+        match self.contact_range {
+            Some(range) if self.near_pairs_hold(disks, range) => Ok(&self.near),
+            _ => self.near_pairs(disks, contact_range(&disks.radius)),
+        }
+    }
+
+    /// The forces of the pairs touching at the disks' contact range into `fx`, `fy`, summed
+    /// pair by pair in the list's order with the grid's [`Kernel`].
+    pub(crate) fn contact_forces(&mut self, disks: &PeriodicDisks, fx: &mut Vec<f64>, fy: &mut Vec<f64>) -> Result<(), ModuliError> {
+        self.contact_pairs(disks)?;
+        fx.clear();
+        fx.resize(disks.len(), 0.0);
+        fy.clear();
+        fy.resize(disks.len(), 0.0);
+        add_pair_forces(self.kernel(), disks, &self.near, fx, fy);
+        Ok(())
     }
 
     fn near_pairs_hold(&self, disks: &PeriodicDisks, range: f64) -> bool {
@@ -133,17 +267,40 @@ impl CellGrid {
             return false;
         }
         let (x0, y0, r0) = &self.listed_at;
-        if *r0 != disks.radius {
+        // One pass without an early exit, which the compiler runs in lanes: the radii the
+        // same bits, and every disk within its allowed move (false for a position that is not
+        // a number: it relists).
+        let (mut same_radii, mut within) = (true, true);
+        for ((((x, y), r), (x0, y0)), (r0, allowed)) in disks
+            .x
+            .iter()
+            .zip(&disks.y)
+            .zip(&disks.radius)
+            .zip(x0.iter().zip(y0))
+            .zip(r0.iter().zip(&self.allowed))
+        {
+            let (dx, dy) = (x - x0, y - y0);
+            within &= dx * dx + dy * dy <= *allowed;
+            same_radii &= r.to_bits() == r0.to_bits();
+        }
+        if !same_radii {
             return false;
         }
-        (0..disks.len()).all(|i| {
-            let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
-            // (False for a position that is not a number: it relists.)
-            dx * dx + dy * dy <= self.allowed[i]
-        })
+        // A disk that moved beyond its margin keeps the list if it is still within half the
+        // skin and in the cell it was listed in: the cells, hence the order, are then those
+        // of a grid made anew. The watched disks are always checked so.
+        let half_skin = 0.5 * NEAR_SKIN;
+        let in_its_cell = |i: usize| self.cell_index(disks, i).0 == self.cell_of[i];
+        let moved_within = within
+            || (0..disks.len()).all(|i| {
+                let (dx, dy) = (disks.x[i] - x0[i], disks.y[i] - y0[i]);
+                let d2 = dx * dx + dy * dy;
+                d2 <= self.allowed[i] || (d2 <= half_skin * half_skin && in_its_cell(i))
+            });
+        moved_within && self.watched.iter().all(|&i| in_its_cell(i))
     }
 
-    /// The squared distance disk `i` of `disks` (in the cells just built) may move and stay
+    /// The distance disk `i` of `disks` (in the cells just built) may move and stay
     /// within half the skin and in its cell: a move by `d` changes its reduced coordinates by
     /// at most `d (1 + |xy| / ly) / lx` and `d / ly`; the margin from the cell's faces is
     /// shrunk far beyond the round-off of the reduced coordinates.
@@ -157,8 +314,7 @@ impl CellGrid {
         let (fx, fy) = (sx * ncx - (c % self.ncx) as f64, sy * ncy - (c / self.ncx) as f64);
         let to_x = fx.min(1.0 - fx) / ncx * b.lx / (1.0 + b.xy.abs() / b.ly);
         let to_y = fy.min(1.0 - fy) / ncy * b.ly;
-        let d = (to_x.min(to_y) * (1.0 - 1e-6) - 1e-9).clamp(0.0, 0.5 * NEAR_SKIN);
-        d * d
+        (to_x.min(to_y) * (1.0 - 1e-6) - 1e-9).clamp(0.0, 0.5 * NEAR_SKIN)
     }
 
     /// Lists the near pairs of the cells just built: those whose separation, as the cells
@@ -166,13 +322,13 @@ impl CellGrid {
     /// the sum of their radii plus [`NEAR_SKIN`] and [`NEAR_SLACK`].
     fn list_near_pairs(&mut self, disks: &PeriodicDisks, range: f64) {
         let mut near = std::mem::take(&mut self.near);
-        near.clear();
+        near.clear(disks.len());
         self.for_each_candidate(|k, l, shift| {
             let (p, q) = (&self.wrapped[k], &self.wrapped[l]);
             let (dx, dy) = (p[0] - q[0] - shift[0], p[1] - q[1] - shift[1]);
             let reach = p[2] + q[2] + NEAR_SKIN + NEAR_SLACK;
             if dx * dx + dy * dy < reach * reach {
-                near.push([self.order[k] as u32, self.order[l] as u32]);
+                near.push(self.order[k], self.order[l], &disks.radius);
             }
         });
         self.near = near;
@@ -180,12 +336,23 @@ impl CellGrid {
         x0.clone_from(&disks.x);
         y0.clone_from(&disks.y);
         r0.clone_from(&disks.radius);
-        let mut allowed = std::mem::take(&mut self.allowed);
+        let (mut allowed, mut watched) = (std::mem::take(&mut self.allowed), std::mem::take(&mut self.watched));
         allowed.clear();
-        allowed.extend((0..disks.len()).map(|i| self.allowed_move(disks, i)));
-        self.allowed = allowed;
+        watched.clear();
+        let half_skin = 0.5 * NEAR_SKIN;
+        for i in 0..disks.len() {
+            let d = self.allowed_move(disks, i);
+            if d < WATCHED_MARGIN {
+                watched.push(i);
+                allowed.push(half_skin * half_skin);
+            } else {
+                allowed.push(d * d);
+            }
+        }
+        (self.allowed, self.watched) = (allowed, watched);
         let b = disks.cell;
         self.listed_for = Some(([b.lx, b.xy, b.ly].map(f64::to_bits), range.to_bits(), disks.len()));
+        self.contact_range = Some(range).filter(|r| r.to_bits() == contact_range(&disks.radius).to_bits());
         self.listings += 1;
     }
 
@@ -287,7 +454,7 @@ mod tests {
         let mut disks = PeriodicDisks { cell, x, y, radius, kn: 1.0 };
         let mut grid = CellGrid::default();
         let check = |disks: &PeriodicDisks, grid: &mut CellGrid| {
-            let near: Vec<(usize, usize)> = grid.near_pairs(disks, 1.4).unwrap().iter().map(|&[i, j]| (i as usize, j as usize)).collect();
+            let near: Vec<(usize, usize)> = grid.near_pairs(disks, 1.4).unwrap().pairs().map(|[i, j]| (i as usize, j as usize)).collect();
             let mut fresh = CellGrid::default();
             fresh.build(disks, 1.4).unwrap();
             let mut all = Vec::new();
@@ -330,6 +497,42 @@ mod tests {
         check(&disks, &mut grid);
         assert_eq!(grid.listings, before + 1);
         assert_ne!(grid.cell_of[11], cell, "the disk is in the next cell");
+        // Moved on into that cell by more than its margin (it is watched) but less than
+        // half the skin: kept.
+        assert!(grid.watched.contains(&11), "a disk 1e-7 from a face is watched");
+        let kept = grid.listings;
+        disks.x[11] += 0.01;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept, "a watched disk that stays in its cell keeps the list");
+        // A disk 0.01 from the left face of its cell, not watched: moved away from the face
+        // by more than its margin, within half the skin, it keeps the list; moved back across
+        // the face (by less than half the skin from where it was listed), it does not.
+        let (ncx, ncy) = (grid.ncx as f64, grid.ncy as f64);
+        let (left, middle) = (3.0 / ncx + 0.01 / disks.cell.lx, 2.5 / ncy);
+        (disks.x[13], disks.y[13]) = disks.cell.to_cartesian(left, middle);
+        check(&disks, &mut grid);
+        assert!(
+            !grid.watched.contains(&13) && grid.allowed[13] < 0.01 * 0.01,
+            "margin {}",
+            grid.allowed[13].sqrt()
+        );
+        let kept = grid.listings;
+        disks.x[13] += 0.015;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept, "a disk past its margin but in its cell keeps the list");
+        disks.x[13] -= 0.03;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 1, "a disk into the next cell makes it anew");
+        // A watched disk into the next cell while another disk is past its margin.
+        (disks.x[11], disks.y[11]) = disks.cell.to_cartesian(1.0 / ncx - 1e-9, middle);
+        (disks.x[13], disks.y[13]) = disks.cell.to_cartesian(left, middle);
+        check(&disks, &mut grid);
+        assert!(grid.watched.contains(&11) && !grid.watched.contains(&13));
+        let kept = grid.listings;
+        disks.x[13] += 0.015;
+        disks.x[11] += 1e-7;
+        check(&disks, &mut grid);
+        assert_eq!(grid.listings, kept + 1, "a watched disk into the next cell makes it anew");
         let kept = grid.listings;
         // One disk moved by more than half the skin; then another box.
         disks.x[7] += 0.03;
