@@ -16,14 +16,15 @@
 
 use std::f64::consts::PI;
 
-use kappa_analysis::{ACTIVITY_THRESHOLD_RADII, BandSpec, IdMap, LockInParams, ModelKind, PlasticActivity, ProfileBuilder, plastic_activity};
+use kappa_analysis::{BandSpec, IdMap, LockInParams, ModelKind, ProfileBuilder};
 use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads, minimize};
 use serde::{Deserialize, Serialize};
 
 use crate::cost::{CostMeter, CostPhase, JobCost};
 use crate::params::ProtocolParams;
 use crate::phase::{Failure, Flag, MinimizeSummary, Outcome, Phase, PhaseReport, fail, next};
-use crate::records::{FireSummary, PeriodRecord, ProfileRecord, StationarityRecord, StroboscopicRecord, TaskResult, TrainRecord};
+pub use crate::positions::{Positions, Strobe};
+use crate::records::{FireSummary, PeriodRecord, ProfileRecord, StationarityRecord, TaskResult, TrainRecord};
 use crate::stepping::{Stepping, Watch, advance};
 
 /// Version of the checkpoint format; a checkpoint of another version is refused (and the
@@ -100,104 +101,6 @@ pub enum TaskError {
     /// A checkpoint that does not belong to this task or this kappa.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
-}
-
-/// Positions of an equilibrium, sorted by disk id, with its rattlers marked.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Positions {
-    /// Disk ids, increasing.
-    pub id: Vec<u64>,
-    /// x \[length\].
-    pub x: Vec<f64>,
-    /// y \[length\].
-    pub y: Vec<f64>,
-    /// Rattlers of the equilibrium: disks left with fewer than 3 contacts (walls included)
-    /// once the other rattlers are removed, repeatedly. They are held by nothing, so a
-    /// minimization may leave them anywhere in their cage; distances between equilibria are
-    /// taken over the other disks.
-    pub rattler: Vec<bool>,
-}
-
-impl Positions {
-    fn of(sim: &mut Simulation) -> Result<Self, SimError> {
-        let contacts = sim.contacts()?;
-        let st = sim.state();
-        let n = st.len();
-        // Rattlers by repeated removal, on storage indices.
-        let (rattler, _) = contacts.rattlers();
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_key(|&i| st.id[i]);
-        Ok(Self {
-            id: order.iter().map(|&i| st.id[i]).collect(),
-            x: order.iter().map(|&i| st.x(i)).collect(),
-            y: order.iter().map(|&i| st.y(i)).collect(),
-            rattler: order.iter().map(|&i| rattler[i]).collect(),
-        })
-    }
-
-    /// Largest and root-mean-square distance of `state`'s disks from these positions, over
-    /// the disks that are not rattlers here.
-    fn distance(&self, state: &State) -> (f64, f64) {
-        let rows = state.sorted_by_id();
-        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
-        for (i, r) in rows.iter().enumerate() {
-            if self.rattler[i] {
-                continue;
-            }
-            let d2 = (r.x - self.x[i]).powi(2) + (r.y - self.y[i]).powi(2);
-            max = max.max(d2);
-            sum += d2;
-            count += 1;
-        }
-        (max.sqrt(), (sum / count.max(1) as f64).sqrt())
-    }
-
-    /// The plastic activity of `state` against these positions, over the disks that are not
-    /// rattlers here, counted beyond a tenth of the smallest radius (`None` if there is no
-    /// such disk or a position is not finite: the distances above still say it).
-    fn activity(&self, state: &State) -> Option<PlasticActivity> {
-        let rows = state.sorted_by_id();
-        let small = rows.iter().map(|r| r.radius).fold(f64::INFINITY, f64::min);
-        let dx: Vec<f64> = rows.iter().zip(&self.x).map(|(r, x)| r.x - x).collect();
-        let dy: Vec<f64> = rows.iter().zip(&self.y).map(|(r, y)| r.y - y).collect();
-        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
-        plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok()
-    }
-
-    /// The stroboscopic record of the configuration `(x, y)` (in these positions' order)
-    /// against `earlier`, one period before it, over the disks that are not rattlers here;
-    /// moves are counted beyond a tenth of `small`.
-    fn stroboscopic(&self, earlier: &Strobe, x: &[f64], y: &[f64], small: f64, period: u32, measure_step: u64) -> StroboscopicRecord {
-        let dx: Vec<f64> = x.iter().zip(&earlier.x).map(|(a, b)| a - b).collect();
-        let dy: Vec<f64> = y.iter().zip(&earlier.y).map(|(a, b)| a - b).collect();
-        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
-        for i in 0..dx.len() {
-            if !self.rattler[i] {
-                let d2 = dx[i] * dx[i] + dy[i] * dy[i];
-                max = max.max(d2);
-                sum += d2;
-                count += 1;
-            }
-        }
-        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
-        StroboscopicRecord {
-            period,
-            measure_step,
-            max_distance: max.sqrt(),
-            rms_distance: (sum / count.max(1) as f64).sqrt(),
-            activity: plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok(),
-        }
-    }
-}
-
-/// The configuration at the start of the current analysed period, in the reference's order
-/// of disk ids: what the next period's end is compared with.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Strobe {
-    /// x \[length\].
-    pub x: Vec<f64>,
-    /// y \[length\].
-    pub y: Vec<f64>,
 }
 
 /// Progress inside the measurement that a checkpoint must carry.

@@ -15,6 +15,7 @@ pub mod cost;
 pub mod driver;
 pub mod params;
 pub mod phase;
+pub mod positions;
 pub mod records;
 pub mod statics;
 pub mod stepping;
