@@ -68,6 +68,7 @@ pub mod crystal;
 mod evaluate;
 pub mod fire;
 pub mod measure;
+mod near_pairs;
 mod pair_forces;
 pub mod periodic;
 

@@ -9,7 +9,7 @@
 //! the widest the CPU has found at run time; each can also be asked for, so that tests compare
 //! them all on any machine that has them, and run the portable one on every machine.
 
-use crate::cell::NearPairs;
+use crate::near_pairs::NearPairs;
 use crate::periodic::{PeriodicDisks, hertz_contact_at};
 use kappa_sim::Kernel;
 
@@ -97,7 +97,7 @@ const BLOCK: usize = 64;
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::{BLOCK, scatter_block};
-    use crate::cell::NearPairs;
+    use crate::near_pairs::NearPairs;
     use crate::periodic::PeriodicBox;
     use std::arch::x86_64::*;
 
