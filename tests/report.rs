@@ -179,16 +179,23 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-#[test]
-fn a_store_with_a_task_missing_says_so_and_its_summary_h5_is_rewritten_without_it() {
-    let partial = out_dir("partial-store");
+/// A copy of the smoke store (in `name`) whose last task's result file is removed, and that
+/// task's id.
+fn smoke_store_without_its_last_result(name: &str) -> (PathBuf, String) {
+    let partial = out_dir(name);
     copy_dir(smoke_store(), &partial);
-    // The last task's result removed, as if it were still running.
     let text = std::fs::read_to_string(partial.join("sweeps/smoke.toml")).unwrap();
     let graph = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &text).unwrap()).unwrap();
     let store = kappa_runner::store::Store::open(&partial).unwrap();
     let last = graph.tasks.last().unwrap();
     std::fs::remove_file(kappa_runner::persist::result_path(&store, &last.id)).unwrap();
+    (partial, last.id.clone())
+}
+
+#[test]
+fn a_store_with_a_task_missing_says_so_and_its_summary_h5_is_rewritten_without_it() {
+    // The last task's result removed, as if it were still running.
+    let (partial, _) = smoke_store_without_its_last_result("partial-store");
     let out = partial.join("report");
     let Some(s) = report(&partial, &out) else { return };
     assert_eq!((s.tasks_done, s.tasks_missing), (3, 1));
@@ -213,16 +220,10 @@ fn a_store_with_a_task_missing_says_so_and_its_summary_h5_is_rewritten_without_i
 /// report's status line and summary, not as missing.
 #[test]
 fn a_task_failed_per_the_index_without_a_result_counts_as_failed_not_missing() {
-    let partial = out_dir("failed-store");
-    copy_dir(smoke_store(), &partial);
-    let text = std::fs::read_to_string(partial.join("sweeps/smoke.toml")).unwrap();
-    let graph = kappa_sweep::expand(&parse(Path::new("smoke.toml"), &text).unwrap()).unwrap();
-    let store = kappa_runner::store::Store::open(&partial).unwrap();
-    let last = graph.tasks.last().unwrap();
-    std::fs::remove_file(kappa_runner::persist::result_path(&store, &last.id)).unwrap();
+    let (partial, last) = smoke_store_without_its_last_result("failed-store");
     let index_path = partial.join("index.json");
     let mut index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&index_path).unwrap()).unwrap();
-    let entry = index.get_mut(&last.id).expect("the task is in the index");
+    let entry = index.get_mut(&last).expect("the task is in the index");
     entry["status"] = serde_json::json!("failed");
     entry["error"] = serde_json::json!("checkpoint: disk id 7 has crossed the inner wall");
     std::fs::write(&index_path, serde_json::to_string_pretty(&index).unwrap()).unwrap();
