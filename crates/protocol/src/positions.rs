@@ -44,30 +44,16 @@ impl Positions {
     /// Largest and root-mean-square distance of `state`'s disks from these positions, over
     /// the disks that are not rattlers here.
     pub(crate) fn distance(&self, state: &State) -> (f64, f64) {
-        let rows = state.sorted_by_id();
-        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
-        for (i, r) in rows.iter().enumerate() {
-            if self.rattler[i] {
-                continue;
-            }
-            let d2 = (r.x - self.x[i]).powi(2) + (r.y - self.y[i]).powi(2);
-            max = max.max(d2);
-            sum += d2;
-            count += 1;
-        }
-        (max.sqrt(), (sum / count.max(1) as f64).sqrt())
+        let (dx, dy, _) = self.deltas(state);
+        self.max_rms(&dx, &dy)
     }
 
     /// The plastic activity of `state` against these positions, over the disks that are not
     /// rattlers here, counted beyond a tenth of the smallest radius (`None` if there is no
     /// such disk or a position is not finite: the distances above still say it).
     pub(crate) fn activity(&self, state: &State) -> Option<PlasticActivity> {
-        let rows = state.sorted_by_id();
-        let small = rows.iter().map(|r| r.radius).fold(f64::INFINITY, f64::min);
-        let dx: Vec<f64> = rows.iter().zip(&self.x).map(|(r, x)| r.x - x).collect();
-        let dy: Vec<f64> = rows.iter().zip(&self.y).map(|(r, y)| r.y - y).collect();
-        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
-        plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok()
+        let (dx, dy, small) = self.deltas(state);
+        self.moves(&dx, &dy, small)
     }
 
     /// The stroboscopic record of the configuration `(x, y)` (in these positions' order)
@@ -76,23 +62,43 @@ impl Positions {
     pub(crate) fn stroboscopic(&self, earlier: &Strobe, x: &[f64], y: &[f64], small: f64, period: u32, measure_step: u64) -> StroboscopicRecord {
         let dx: Vec<f64> = x.iter().zip(&earlier.x).map(|(a, b)| a - b).collect();
         let dy: Vec<f64> = y.iter().zip(&earlier.y).map(|(a, b)| a - b).collect();
-        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
-        for i in 0..dx.len() {
-            if !self.rattler[i] {
-                let d2 = dx[i] * dx[i] + dy[i] * dy[i];
-                max = max.max(d2);
-                sum += d2;
-                count += 1;
-            }
-        }
-        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
+        let (max_distance, rms_distance) = self.max_rms(&dx, &dy);
         StroboscopicRecord {
             period,
             measure_step,
-            max_distance: max.sqrt(),
-            rms_distance: (sum / count.max(1) as f64).sqrt(),
-            activity: plastic_activity(&dx, &dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok(),
+            max_distance,
+            rms_distance,
+            activity: self.moves(&dx, &dy, small),
         }
+    }
+
+    /// `state`'s displacements from these positions, in their order, and its smallest radius.
+    fn deltas(&self, state: &State) -> (Vec<f64>, Vec<f64>, f64) {
+        let rows = state.sorted_by_id();
+        let small = rows.iter().map(|r| r.radius).fold(f64::INFINITY, f64::min);
+        let dx = rows.iter().zip(&self.x).map(|(r, x)| r.x - x).collect();
+        let dy = rows.iter().zip(&self.y).map(|(r, y)| r.y - y).collect();
+        (dx, dy, small)
+    }
+
+    /// Largest and root-mean-square length of the displacements `(dx, dy)` of the disks that
+    /// are not rattlers here.
+    fn max_rms(&self, dx: &[f64], dy: &[f64]) -> (f64, f64) {
+        let (mut max, mut sum, mut count) = (0.0f64, 0.0, 0usize);
+        for i in (0..dx.len()).filter(|&i| !self.rattler[i]) {
+            let d2 = dx[i] * dx[i] + dy[i] * dy[i];
+            max = max.max(d2);
+            sum += d2;
+            count += 1;
+        }
+        (max.sqrt(), (sum / count.max(1) as f64).sqrt())
+    }
+
+    /// The plastic activity of the displacements `(dx, dy)`, rattlers here left out, counted
+    /// beyond a tenth of `small`.
+    fn moves(&self, dx: &[f64], dy: &[f64], small: f64) -> Option<PlasticActivity> {
+        let keep: Vec<bool> = self.rattler.iter().map(|r| !r).collect();
+        plastic_activity(dx, dy, Some(&keep), ACTIVITY_THRESHOLD_RADII * small).ok()
     }
 }
 
