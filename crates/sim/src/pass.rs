@@ -21,6 +21,7 @@ macro_rules! multiversion {
         }
     };
 }
+pub(crate) use multiversion;
 
 /// Integrator step constants: drag `nu` \[mass/time\], `dt` and `dt/2` \[time\], and the
 /// mass of every disk when all are equal (then `dt/2 / m` is one number, the same bits).

@@ -70,6 +70,8 @@ pub(crate) struct Scratch {
     pub(crate) restart_aside: Vec<[f64; 2]>,
     /// Those disks, as ranges of storage indices.
     pub(crate) restart_ranges: Vec<std::ops::Range<usize>>,
+    /// FIRE's kicked velocities of the coming iteration, one per disk ([`crate::fire`]).
+    pub(crate) fire_kick: Vec<[f64; 2]>,
 }
 
 impl Simulation {

@@ -114,32 +114,25 @@ impl FireReport {
     }
 }
 
-/// What an iteration needs of the forces just computed, in one pass over the disks:
-/// `max_i |F_i|` (NaN when a force is), the power `P = F . v` and `F . F` (both summed in
-/// storage order).
-fn force_pass(sim: &Simulation) -> (f64, f64, f64) {
-    let st = &sim.state;
-    let (mut m2, mut power, mut ff) = (0u64, 0.0, 0.0);
-    for ((d, &fx), &fy) in st.pv[..st.len()].iter().zip(&st.fx).zip(&st.fy) {
-        let v = &d.0;
-        m2 = max_bits(m2, fx * fx + fy * fy);
-        power += fx * v[2] + fy * v[3];
-        ff += fx * fx + fy * fy;
-    }
-    (f64::from_bits(m2).sqrt(), power, ff)
-}
+mod passes;
+#[cfg(test)]
+mod reference;
 
-/// The larger of `worst` (bits of a value `>= 0` or NaN) and `x >= 0` or NaN, as bits: an
-/// integer max, for `x >= 0` the same as the float's, and a NaN (whose bits exceed every
-/// other's) is kept. (`f64::max` drops a NaN, and its fix-up for NaN made it the slowest link
-/// of the minimizer's passes.)
-#[inline(always)]
-fn max_bits(worst: u64, x: f64) -> u64 {
-    worst.max(x.to_bits() & !(1u64 << 63))
+use passes::{AfterForces, Masses, max_bits};
+
+/// `max_i |F_i|` of the forces in the state (NaN when a force is).
+fn max_force(sim: &Simulation) -> f64 {
+    let st = &sim.state;
+    let m2 = st.fx.iter().zip(&st.fy).fold(0u64, |m, (&fx, &fy)| max_bits(m, fx * fx + fy * fy));
+    f64::from_bits(m2).sqrt()
 }
 
 /// Minimizes the elastic energy at fixed walls. On return the velocities are zero and the
 /// stored forces are those of the final positions (at rest they are the full forces too).
+///
+/// Each iteration's kick is computed with the forces' figures, in the pass after the
+/// evaluation, with the step a downhill iteration takes; an uphill iteration (the power `F . v
+/// <= 0`, rare) corrects the positions and kicks again from rest (see [`passes`]).
 pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     for (name, value) in [
         ("ftol", p.ftol),
@@ -161,19 +154,34 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     let dt_min = p.dt_min_factor * dt_init;
     let use_energy = p.etol > 0.0;
     let n = sim.state.len();
+    let kernel = sim.kernel();
     sim.state.zero_velocities();
+    // 1 / m when every disk has the same mass (the same number each division would give).
+    let inv_uniform = sim.state.uniform_mass().map(|m| 1.0 / m);
+    // The kick `v' = v + dt F / m` of the coming iteration, one entry per disk (the
+    // simulation's buffer, so that a minimization does not allocate).
+    let mut kick = std::mem::take(&mut sim.scratch.fire_kick);
+    kick.resize(n, [0.0; 2]);
+    // The step a downhill iteration takes after `n_pos` downhill ones in a row.
+    let downhill_dt = |dt: f64, n_pos: u64| if n_pos + 1 > p.n_delay { (dt * p.f_inc).min(dt_max) } else { dt };
+    let after = |sim: &Simulation, dt: f64, kick: &mut [[f64; 2]]| -> AfterForces {
+        let st = &sim.state;
+        let masses = match inv_uniform {
+            Some(inv) => Masses::Uniform(inv),
+            None => Masses::PerDisk(st.mass_storage()),
+        };
+        passes::after_forces(kernel, &st.pv[..n], &st.fx, &st.fy, masses, dt, kick)
+    };
 
     let mut energy = sim.compute_conservative(use_energy)?;
     let mut evals = 1u64;
-    let (mut fmax, mut power, mut ff) = force_pass(sim);
-    // 1 / m when every disk has the same mass (the same number each division would give).
-    let inv_uniform = sim.state.uniform_mass().map(|m| 1.0 / m);
     let mut rel = f64::NAN;
     let mut dt = dt_init;
     let mut alpha = p.alpha0;
     let mut n_pos = 0u64;
     let mut n_neg = 0u64;
-    let mut reason = if fmax < p.ftol { Some(StopReason::ForceTolerance) } else { None };
+    let mut a = after(sim, downhill_dt(dt, n_pos), &mut kick);
+    let mut reason = if a.fmax < p.ftol { Some(StopReason::ForceTolerance) } else { None };
     let mut it = 0u64;
     while reason.is_none() {
         if it >= p.max_iter {
@@ -181,10 +189,9 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
             break;
         }
         it += 1;
-        let st = &mut sim.state;
         // Squared lengths of this iteration's two position updates, for the list's bound.
         let mut drifts = [0.0f64; 2];
-        if power > 0.0 {
+        if a.power > 0.0 {
             n_pos += 1;
             n_neg = 0;
             if n_pos > p.n_delay {
@@ -202,67 +209,32 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
                 dt *= p.f_dec;
                 alpha = p.alpha0;
             }
-            let mut worst = 0u64;
-            for d in &mut st.pv[..n] {
-                let d = &mut d.0;
-                let (dx, dy) = (0.5 * dt * d[2], 0.5 * dt * d[3]);
-                d[0] -= dx;
-                d[1] -= dy;
-                d[2] = 0.0;
-                d[3] = 0.0;
-                worst = max_bits(worst, dx * dx + dy * dy);
-            }
-            drifts[0] = f64::from_bits(worst);
+            let st = &mut sim.state;
+            drifts[0] = f64::from_bits(passes::uphill(&mut st.pv[..n], dt));
+            // The kick from rest (the forces' figures are the same: the same forces, in order).
+            let rest = after(sim, dt, &mut kick);
+            (a.vv, a.v2max) = (rest.vv, rest.v2max);
         }
-        // Semi-implicit Euler, then FIRE mixing with the updated velocity.
-        let mut vv = 0.0;
-        // (Two loops: one with a per-disk mass, taken in the loop, ran 4% slower at 1e4.)
-        match inv_uniform {
-            Some(inv_m) => {
-                for ((d, &fx), &fy) in st.pv[..n].iter_mut().zip(&st.fx).zip(&st.fy) {
-                    let d = &mut d.0;
-                    d[2] += dt * fx * inv_m;
-                    d[3] += dt * fy * inv_m;
-                    vv += d[2] * d[2] + d[3] * d[3];
-                }
-            }
-            None => {
-                for i in 0..n {
-                    let inv_m = 1.0 / st.mass(i);
-                    let d = &mut st.pv[i].0;
-                    d[2] += dt * st.fx[i] * inv_m;
-                    d[3] += dt * st.fy[i] * inv_m;
-                    vv += d[2] * d[2] + d[3] * d[3];
-                }
-            }
-        }
-        let mix = if ff > 0.0 { alpha * (vv / ff).sqrt() } else { 0.0 };
+        // FIRE mixing with the kicked velocity, then the step.
+        let mix = if a.ff > 0.0 { alpha * (a.vv / a.ff).sqrt() } else { 0.0 };
         let keep = 1.0 - alpha;
-        let mut v2max = 0u64;
-        for ((d, &fx), &fy) in st.pv[..n].iter_mut().zip(&st.fx).zip(&st.fy) {
-            let d = &mut d.0;
-            d[2] = keep * d[2] + mix * fx;
-            d[3] = keep * d[3] + mix * fy;
-            v2max = max_bits(v2max, d[2] * d[2] + d[3] * d[3]);
-        }
-        let vmax = f64::from_bits(v2max).sqrt();
-        let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };
-        let mut worst = 0u64;
-        for d in &mut st.pv[..n] {
-            let d = &mut d.0;
-            let (dx, dy) = (dtx * d[2], dtx * d[3]);
-            d[0] += dx;
-            d[1] += dy;
-            worst = max_bits(worst, dx * dx + dy * dy);
-        }
+        let st = &mut sim.state;
+        let (pv, fx, fy) = (&mut st.pv[..n], &st.fx, &st.fy);
+        let worst = if passes::step_is_uncapped(keep, a.v2max, mix, a.fmax, dt, p.max_step) {
+            passes::mix_and_drift(kernel, pv, fx, fy, &kick, keep, mix, dt)
+        } else {
+            let vmax = f64::from_bits(passes::mix(pv, fx, fy, &kick, keep, mix)).sqrt();
+            let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };
+            passes::drift(pv, dtx)
+        };
         drifts[1] = f64::from_bits(worst);
         let previous = energy;
         energy = sim.compute_conservative_after(use_energy, drifts)?;
         evals += 1;
-        (fmax, power, ff) = force_pass(sim);
-        if fmax < p.ftol {
+        a = after(sim, downhill_dt(dt, n_pos), &mut kick);
+        if a.fmax < p.ftol {
             reason = Some(StopReason::ForceTolerance);
-        } else if p.round_off_factor > 0.0 && it.is_multiple_of(ROUND_OFF_CHECK) && fmax < p.round_off_factor * sim.force_round_off()? {
+        } else if p.round_off_factor > 0.0 && it.is_multiple_of(ROUND_OFF_CHECK) && a.fmax < p.round_off_factor * sim.force_round_off()? {
             reason = Some(StopReason::RoundOff);
         } else if use_energy {
             let change = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
@@ -272,11 +244,13 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
             }
         }
     }
+    sim.scratch.fire_kick = kick;
+    let mut fmax = a.fmax;
     sim.state.zero_velocities();
     if !use_energy {
         energy = sim.compute_conservative(true)?;
         evals += 1;
-        fmax = force_pass(sim).0;
+        fmax = max_force(sim);
     }
     Ok(FireReport {
         iterations: it,
@@ -318,6 +292,79 @@ mod tests {
             let state = State::at_rest(x.clone(), y.clone(), radius.clone(), mass, r_in, r_out).unwrap();
             check_bounded_checks(&state);
         }
+    }
+
+    /// The fused passes give the bits of the four passes of before, with equal masses and
+    /// masses by area, through downhill and uphill iterations, steps capped at `max_step` (a
+    /// small cap makes most of them capped) and not, with the energy tolerance and the
+    /// round-off stop.
+    #[test]
+    fn the_fused_minimizer_gives_the_bits_of_the_four_passes_of_before() {
+        let (x, y, radius) = random_overlaps(600, 7);
+        let by_area: Vec<f64> = radius.iter().map(|r| 2.0 * r * r).collect();
+        let cases = [
+            FireParams {
+                ftol: 1e-6,
+                max_iter: 4000,
+                ..FireParams::default()
+            },
+            FireParams {
+                ftol: 1e-6,
+                max_iter: 1500,
+                max_step: 2e-4,
+                ..FireParams::default()
+            },
+            FireParams {
+                ftol: 0.0,
+                etol: 1e-9,
+                max_iter: 3000,
+                ..FireParams::default()
+            },
+            FireParams {
+                ftol: 1e-14,
+                max_iter: 3000,
+                round_off_factor: 1e9,
+                ..FireParams::default()
+            },
+        ];
+        for mass in [vec![1.0; x.len()], by_area] {
+            let state = State::at_rest(x.clone(), y.clone(), radius.clone(), mass, 2.0, 16.0).unwrap();
+            for fire in &cases {
+                let run = |old: bool| {
+                    let mut sim = Simulation::new(
+                        state.clone(),
+                        SimParams {
+                            dt: 2e-4,
+                            ..SimParams::default()
+                        },
+                    )
+                    .unwrap();
+                    let r = if old { reference::minimize(&mut sim, fire) } else { minimize(&mut sim, fire) }.unwrap();
+                    (format!("{r:?}"), format!("{:?}", sim.into_state()))
+                };
+                let (old, new) = (run(true), run(false));
+                assert_eq!(old.0, new.0, "{fire:?}");
+                assert!(old.1 == new.1, "the states differ: {fire:?}");
+            }
+        }
+    }
+
+    /// `n` disks of radii 0.5 and 0.7 at random places in the annulus 2 < r < 16: at phi =
+    /// 0.88, overlapping everywhere.
+    fn random_overlaps(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut rng = crate::rng::Rng::new(seed);
+        let (r_in, r_out) = (2.0, 16.0);
+        let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+        while x.len() < n {
+            let (px, py) = ((2.0 * rng.uniform() - 1.0) * r_out, (2.0 * rng.uniform() - 1.0) * r_out);
+            let d = px.hypot(py);
+            if d > r_in + 0.8 && d < r_out - 0.8 {
+                x.push(px);
+                y.push(py);
+                radius.push(if rng.uniform() < 0.5 { 0.7 } else { 0.5 });
+            }
+        }
+        (x, y, radius)
     }
 
     fn check_bounded_checks(state: &State) {

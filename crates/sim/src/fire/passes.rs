@@ -1,0 +1,263 @@
+//! FIRE's passes over the disks, two per iteration instead of four, each compiled in the
+//! simulation's [`Kernel`]'s instruction set.
+//!
+//! - [`after_forces`], right after a force evaluation: `max |F|`, the power `F . v` and `F . F`
+//!   for the next iteration's decisions, and at the same time the semi-implicit Euler kick
+//!   `v' = v + dt F / m` with the `dt` a downhill iteration will take, into a buffer of its own
+//!   (`v` stays in the state, for an uphill iteration's correction), with `v' . v'` and the
+//!   largest `|v'|^2`.
+//! - [`mix_and_drift`]: the FIRE mixing `v = (1 - alpha) v' + mix F` and the step `x += dt v`
+//!   in one pass when a bound on `|v|` shows that no disk's step reaches `max_step` (so that
+//!   the step is `dt`); else the mixing, then the step capped as before ([`mix`], [`drift`]).
+//!
+//! Every value is computed by the same operations in the same order as by the four passes
+//! before (the sums in storage order), so the bits of a minimization are the same.
+
+use crate::kernel::Kernel;
+use crate::pass::multiversion;
+use crate::state::PosVel;
+
+/// What [`after_forces`] finds.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct AfterForces {
+    /// `max_i |F_i|` (NaN when a force is).
+    pub fmax: f64,
+    /// `F . v`, summed in storage order.
+    pub power: f64,
+    /// `F . F`, summed in storage order.
+    pub ff: f64,
+    /// `v' . v'` of the kick, summed in storage order.
+    pub vv: f64,
+    /// `max_i |v'_i|^2` of the kick (NaN when a velocity is).
+    pub v2max: f64,
+}
+
+/// The masses as the kick takes them: `1 / m` once when every disk has the same (the number
+/// each division would give), else the masses, divided per disk.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Masses<'a> {
+    Uniform(f64),
+    PerDisk(&'a [f64]),
+}
+
+/// The larger of `worst` (bits of a value `>= 0` or NaN) and `x >= 0` or NaN, as bits: an
+/// integer max, for `x >= 0` the same as the float's, and a NaN (whose bits exceed every
+/// other's) is kept. (`f64::max` drops a NaN, and its fix-up for NaN made it the slowest link
+/// of the minimizer's passes.)
+#[inline(always)]
+pub(crate) fn max_bits(worst: u64, x: f64) -> u64 {
+    worst.max(x.to_bits() & !(1u64 << 63))
+}
+
+#[inline(always)]
+fn after_forces_body<const UNIFORM: bool>(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    let n = pv.len();
+    let (fx, fy, kick) = (&fx[..n], &fy[..n], &mut kick[..n]);
+    let (inv_uniform, mass) = match masses {
+        Masses::Uniform(inv) => (inv, &[][..]),
+        Masses::PerDisk(m) => (0.0, &m[..n]),
+    };
+    let (mut m2, mut power, mut ff, mut vv, mut w2) = (0u64, 0.0, 0.0, 0.0, 0u64);
+    for k in 0..n {
+        let [_, _, vx, vy] = pv[k].0;
+        let (f0, f1) = (fx[k], fy[k]);
+        m2 = max_bits(m2, f0 * f0 + f1 * f1);
+        power += f0 * vx + f1 * vy;
+        ff += f0 * f0 + f1 * f1;
+        let inv_m = if UNIFORM { inv_uniform } else { 1.0 / mass[k] };
+        let (ux, uy) = (vx + dt * f0 * inv_m, vy + dt * f1 * inv_m);
+        kick[k] = [ux, uy];
+        vv += ux * ux + uy * uy;
+        w2 = max_bits(w2, ux * ux + uy * uy);
+    }
+    AfterForces {
+        fmax: f64::from_bits(m2).sqrt(),
+        power,
+        ff,
+        vv,
+        v2max: f64::from_bits(w2),
+    }
+}
+
+#[inline(always)]
+fn after_forces_any(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    match masses {
+        Masses::Uniform(_) => after_forces_body::<true>(pv, fx, fy, masses, dt, kick),
+        Masses::PerDisk(_) => after_forces_body::<false>(pv, fx, fy, masses, dt, kick),
+    }
+}
+
+fn after_forces_portable(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    after_forces_any(pv, fx, fy, masses, dt, kick)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn after_forces_avx2(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    after_forces_any(pv, fx, fy, masses, dt, kick)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn after_forces_avx512(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    after_forces_any(pv, fx, fy, masses, dt, kick)
+}
+
+/// The figures of the forces just evaluated, and the kick `v' = v + dt F / m` of every disk
+/// into `kick` (one entry per disk).
+pub(crate) fn after_forces(kernel: Kernel, pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    multiversion!(
+        kernel,
+        after_forces_portable,
+        after_forces_avx2,
+        after_forces_avx512,
+        (pv, fx, fy, masses, dt, kick)
+    )
+}
+
+#[inline(always)]
+fn mix_and_drift_body(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
+    let n = pv.len();
+    let (fx, fy, kick) = (&fx[..n], &fy[..n], &kick[..n]);
+    let mut worst = 0u64;
+    for k in 0..n {
+        let [x, y, _, _] = pv[k].0;
+        let [ux, uy] = kick[k];
+        let (vx, vy) = (keep * ux + mix * fx[k], keep * uy + mix * fy[k]);
+        let (dx, dy) = (dt * vx, dt * vy);
+        pv[k] = PosVel([x + dx, y + dy, vx, vy]);
+        worst = max_bits(worst, dx * dx + dy * dy);
+    }
+    worst
+}
+
+fn mix_and_drift_portable(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
+    mix_and_drift_body(pv, fx, fy, kick, keep, mix, dt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn mix_and_drift_avx2(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
+    mix_and_drift_body(pv, fx, fy, kick, keep, mix, dt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn mix_and_drift_avx512(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
+    mix_and_drift_body(pv, fx, fy, kick, keep, mix, dt)
+}
+
+/// `v = keep v' + mix F` and `x += dt v` for every disk, in one pass; returns the bits of the
+/// largest squared displacement.
+pub(crate) fn mix_and_drift(kernel: Kernel, pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
+    multiversion!(
+        kernel,
+        mix_and_drift_portable,
+        mix_and_drift_avx2,
+        mix_and_drift_avx512,
+        (pv, fx, fy, kick, keep, mix, dt)
+    )
+}
+
+/// `v = keep v' + mix F` for every disk; returns the bits of the largest `|v|^2`.
+pub(crate) fn mix(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64) -> u64 {
+    let n = pv.len();
+    let (fx, fy, kick) = (&fx[..n], &fy[..n], &kick[..n]);
+    let mut v2max = 0u64;
+    for k in 0..n {
+        let [ux, uy] = kick[k];
+        let d = &mut pv[k].0;
+        d[2] = keep * ux + mix * fx[k];
+        d[3] = keep * uy + mix * fy[k];
+        v2max = max_bits(v2max, d[2] * d[2] + d[3] * d[3]);
+    }
+    v2max
+}
+
+/// `x += dtx v` for every disk; returns the bits of the largest squared displacement.
+pub(crate) fn drift(pv: &mut [PosVel], dtx: f64) -> u64 {
+    let mut worst = 0u64;
+    for d in pv {
+        let d = &mut d.0;
+        let (dx, dy) = (dtx * d[2], dtx * d[3]);
+        d[0] += dx;
+        d[1] += dy;
+        worst = max_bits(worst, dx * dx + dy * dy);
+    }
+    worst
+}
+
+/// An uphill iteration's inertia correction `x -= dt v / 2`, then `v = 0`; returns the bits of
+/// the largest squared correction.
+pub(crate) fn uphill(pv: &mut [PosVel], dt: f64) -> u64 {
+    let mut worst = 0u64;
+    for d in pv {
+        let d = &mut d.0;
+        let (dx, dy) = (0.5 * dt * d[2], 0.5 * dt * d[3]);
+        d[0] -= dx;
+        d[1] -= dy;
+        d[2] = 0.0;
+        d[3] = 0.0;
+        worst = max_bits(worst, dx * dx + dy * dy);
+    }
+    worst
+}
+
+/// Whether `|v_i| dt < max_step` for every disk after the mixing `v = keep v' + mix F`, by
+/// `|v_i| <= |keep| |v'|_max + mix |F|_max` with a margin of 1e-9 for the rounding of either
+/// side (a NaN anywhere gives false): then the capped step of the two-pass path is `dt`.
+pub(crate) fn step_is_uncapped(keep: f64, v2max: f64, mix: f64, fmax: f64, dt: f64, max_step: f64) -> bool {
+    let bound = (keep.abs() * v2max.sqrt() + mix.abs() * fmax) * (1.0 + 1e-9);
+    bound * dt < max_step * (1.0 - 1e-9)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bound is an upper bound: whenever it says the step is uncapped, the two-pass path's
+    /// largest `|v| dt` is under `max_step`, over mixes of random kicks and forces near the cap.
+    #[test]
+    fn an_uncapped_step_by_the_bound_is_uncapped_by_the_two_pass_path() {
+        let mut rng = crate::rng::Rng::new(11);
+        let mut agreed = 0;
+        for round in 0..2000 {
+            let n = 1 + round % 7;
+            let kick: Vec<[f64; 2]> = (0..n).map(|_| [rng.uniform() - 0.5, rng.uniform() - 0.5]).collect();
+            let fx: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+            let fy: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+            let (alpha, mixing, dt) = (rng.uniform(), rng.uniform(), 0.01);
+            let v2max_kick = kick.iter().map(|[a, b]| a * a + b * b).fold(0.0, f64::max);
+            let fmax = fx.iter().zip(&fy).map(|(a, b)| (a * a + b * b).sqrt()).fold(0.0, f64::max);
+            let mut pv = vec![PosVel::default(); n];
+            let v2max = f64::from_bits(mix(&mut pv, &fx, &fy, &kick, 1.0 - alpha, mixing));
+            // A cap just above the bound's own estimate, so that the bound is tested where it is tight.
+            let max_step = ((1.0 - alpha) * v2max_kick.sqrt() + mixing * fmax) * dt * (0.999 + 0.002 * rng.uniform());
+            if step_is_uncapped(1.0 - alpha, v2max_kick, mixing, fmax, dt, max_step) {
+                agreed += 1;
+                assert!(v2max.sqrt() * dt <= max_step, "round {round}");
+            }
+        }
+        assert!(agreed > 500, "the bound was tight in only {agreed} rounds");
+    }
+
+    /// One pass of mixing and drift gives the bits of the mixing then the drift at `dt`.
+    #[test]
+    fn mix_and_drift_in_one_pass_is_mix_then_drift() {
+        let mut rng = crate::rng::Rng::new(5);
+        let n = 37;
+        let pv0: Vec<PosVel> = (0..n)
+            .map(|_| PosVel([rng.uniform() * 60.0, rng.uniform() * 60.0, rng.uniform(), rng.uniform()]))
+            .collect();
+        let kick: Vec<[f64; 2]> = (0..n).map(|_| [rng.uniform() - 0.5, rng.uniform() - 0.5]).collect();
+        let fx: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+        let fy: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+        for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512].into_iter().filter(|k| k.is_supported()) {
+            let (mut a, mut b) = (pv0.clone(), pv0.clone());
+            let wa = mix_and_drift(kernel, &mut a, &fx, &fy, &kick, 0.7, 0.3, 0.013);
+            mix(&mut b, &fx, &fy, &kick, 0.7, 0.3);
+            let wb = drift(&mut b, 0.013);
+            assert_eq!((wa, a), (wb, b), "{kernel:?}");
+        }
+    }
+}
