@@ -221,7 +221,7 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         let st = &mut sim.state;
         let (pv, fx, fy) = (&mut st.pv[..n], &st.fx, &st.fy);
         let worst = if passes::step_is_uncapped(keep, a.v2max, mix, a.fmax, dt, p.max_step) {
-            passes::mix_and_drift(kernel, pv, fx, fy, &kick, keep, mix, dt)
+            passes::mix_and_drift(kernel, pv, fx, fy, &kick, passes::Mixing { keep, mix, dt })
         } else {
             let vmax = f64::from_bits(passes::mix(pv, fx, fy, &kick, keep, mix)).sqrt();
             let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };

@@ -32,6 +32,14 @@ pub(crate) struct AfterForces {
     pub v2max: f64,
 }
 
+/// An iteration's mixing `v = keep v' + mix F` and step `dt`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Mixing {
+    pub keep: f64,
+    pub mix: f64,
+    pub dt: f64,
+}
+
 /// The masses as the kick takes them: `1 / m` once when every disk has the same (the number
 /// each division would give), else the masses, divided per disk.
 #[derive(Debug, Clone, Copy)]
@@ -116,9 +124,10 @@ pub(crate) fn after_forces(kernel: Kernel, pv: &[PosVel], fx: &[f64], fy: &[f64]
 }
 
 #[inline(always)]
-fn mix_and_drift_body(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
+fn mix_and_drift_body(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], m: Mixing) -> u64 {
     let n = pv.len();
     let (fx, fy, kick) = (&fx[..n], &fy[..n], &kick[..n]);
+    let Mixing { keep, mix, dt } = m;
     let mut worst = 0u64;
     for k in 0..n {
         let [x, y, _, _] = pv[k].0;
@@ -131,32 +140,26 @@ fn mix_and_drift_body(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2
     worst
 }
 
-fn mix_and_drift_portable(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
-    mix_and_drift_body(pv, fx, fy, kick, keep, mix, dt)
+fn mix_and_drift_portable(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], m: Mixing) -> u64 {
+    mix_and_drift_body(pv, fx, fy, kick, m)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn mix_and_drift_avx2(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
-    mix_and_drift_body(pv, fx, fy, kick, keep, mix, dt)
+fn mix_and_drift_avx2(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], m: Mixing) -> u64 {
+    mix_and_drift_body(pv, fx, fy, kick, m)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn mix_and_drift_avx512(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
-    mix_and_drift_body(pv, fx, fy, kick, keep, mix, dt)
+fn mix_and_drift_avx512(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], m: Mixing) -> u64 {
+    mix_and_drift_body(pv, fx, fy, kick, m)
 }
 
 /// `v = keep v' + mix F` and `x += dt v` for every disk, in one pass; returns the bits of the
 /// largest squared displacement.
-pub(crate) fn mix_and_drift(kernel: Kernel, pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], keep: f64, mix: f64, dt: f64) -> u64 {
-    multiversion!(
-        kernel,
-        mix_and_drift_portable,
-        mix_and_drift_avx2,
-        mix_and_drift_avx512,
-        (pv, fx, fy, kick, keep, mix, dt)
-    )
+pub(crate) fn mix_and_drift(kernel: Kernel, pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], m: Mixing) -> u64 {
+    multiversion!(kernel, mix_and_drift_portable, mix_and_drift_avx2, mix_and_drift_avx512, (pv, fx, fy, kick, m))
 }
 
 /// `v = keep v' + mix F` for every disk; returns the bits of the largest `|v|^2`.
@@ -254,7 +257,18 @@ mod tests {
         let fy: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
         for kernel in [Kernel::Portable, Kernel::Avx2, Kernel::Avx512].into_iter().filter(|k| k.is_supported()) {
             let (mut a, mut b) = (pv0.clone(), pv0.clone());
-            let wa = mix_and_drift(kernel, &mut a, &fx, &fy, &kick, 0.7, 0.3, 0.013);
+            let wa = mix_and_drift(
+                kernel,
+                &mut a,
+                &fx,
+                &fy,
+                &kick,
+                Mixing {
+                    keep: 0.7,
+                    mix: 0.3,
+                    dt: 0.013,
+                },
+            );
             mix(&mut b, &fx, &fy, &kick, 0.7, 0.3);
             let wb = drift(&mut b, 0.013);
             assert_eq!((wa, a), (wb, b), "{kernel:?}");
