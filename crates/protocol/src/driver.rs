@@ -31,8 +31,9 @@ use crate::stepping::{Stepping, Watch, advance};
 /// sweep runner starts that task over). 3: `FireParams::round_off_factor` and
 /// `ProtocolParams::fire_round_off` added. 4: plastic activity of the training blocks and
 /// stationarity snapshots, `TaskResult::statics`. 5: the stroboscopic comparison
-/// (`TaskResult::stroboscopic`, `MeasureProgress::strobe`).
-pub const CHECKPOINT_FORMAT: u32 = 5;
+/// (`TaskResult::stroboscopic`, `MeasureProgress::strobe`). 6: `FireParams::plateau_checks`
+/// and `ProtocolParams::fire_plateau_checks`.
+pub const CHECKPOINT_FORMAT: u32 = 6;
 
 /// Measurement steps between progress events.
 const PROGRESS_EVERY: u64 = 4096;

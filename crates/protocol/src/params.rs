@@ -54,6 +54,14 @@ pub struct ProtocolParams {
     /// tolerance alone. Left out of the parameters' serialization when 0, so that sweeps that
     /// do not set it keep their task ids.
     pub fire_round_off: f64,
+    /// When > 0 (with `fire_round_off` on), the task's minimizations also stop, as converged,
+    /// once this many round-off checks in a row (one per 1000 iterations) have found the
+    /// largest force within a few times the round-off without progress
+    /// (`kappa_sim::FireParams::plateau_checks`; 5 is a good choice): some configurations'
+    /// floor lies above `fire_round_off` times the estimate, and their minimizations would
+    /// hover there to FIRE's cap of 1e6 iterations. Default 0: off. Left out of the
+    /// parameters' serialization when 0, as `fire_round_off`.
+    pub fire_plateau_checks: u64,
 }
 
 impl Serialize for ProtocolParams {
@@ -61,7 +69,8 @@ impl Serialize for ProtocolParams {
         use serde::ser::SerializeStruct;
         // Left out of the ids at its default (0: off): see the type's documentation.
         let round_off = !s.is_human_readable() || self.fire_round_off != 0.0;
-        let mut st = s.serialize_struct("ProtocolParams", 13 + usize::from(round_off))?;
+        let plateau = !s.is_human_readable() || self.fire_plateau_checks != 0;
+        let mut st = s.serialize_struct("ProtocolParams", 13 + usize::from(round_off) + usize::from(plateau))?;
         st.serialize_field("inflate", &self.inflate)?;
         st.serialize_field("amplitude", &self.amplitude)?;
         st.serialize_field("blocks", &self.blocks)?;
@@ -79,6 +88,11 @@ impl Serialize for ProtocolParams {
             st.serialize_field("fire_round_off", &self.fire_round_off)?;
         } else {
             st.skip_field("fire_round_off")?;
+        }
+        if plateau {
+            st.serialize_field("fire_plateau_checks", &self.fire_plateau_checks)?;
+        } else {
+            st.skip_field("fire_plateau_checks")?;
         }
         st.end()
     }
@@ -101,6 +115,7 @@ impl Default for ProtocolParams {
             harmonic_tolerance: 0.1,
             azimuthal_tolerance: 0.1,
             fire_round_off: 0.0,
+            fire_plateau_checks: 0,
         }
     }
 }
@@ -174,6 +189,13 @@ impl ProtocolParams {
                 "0 (off) or a factor >= 1 of the forces' round-off (2 is a good choice)",
             ));
         }
+        if self.fire_plateau_checks > 0 && self.fire_round_off == 0.0 {
+            return Err(err(
+                "fire_plateau_checks",
+                self.fire_plateau_checks,
+                "0 (off), or a count of round-off checks with `fire_round_off` set (the plateau is judged at its checks)",
+            ));
+        }
         Ok(())
     }
 
@@ -192,8 +214,8 @@ mod tests {
         ProtocolParams::default().validate().unwrap();
     }
 
-    /// JSON leaves `fire_round_off` out at 0 (the ids of sweeps that do not set it) and keeps
-    /// it otherwise; postcard always carries it; both read back what was written. Every other
+    /// JSON leaves `fire_round_off` and `fire_plateau_checks` out at 0 (the ids of sweeps that
+    /// do not set them) and keeps them otherwise; postcard always carries it; both read back what was written. Every other
     /// field is in the JSON, so the hand-written serialization misses none.
     #[test]
     fn serialization_round_trips_and_keeps_the_old_json() {
@@ -205,11 +227,15 @@ mod tests {
         let json = serde_json::to_value(&p).unwrap();
         let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
         assert_eq!(keys.len(), 13, "{keys:?}");
-        assert!(!keys.iter().any(|k| *k == "fire_round_off"));
+        assert!(!keys.iter().any(|k| *k == "fire_round_off" || *k == "fire_plateau_checks"));
         assert_eq!(serde_json::from_value::<ProtocolParams>(json).unwrap(), p);
         p.fire_round_off = 2.0;
         let json = serde_json::to_string(&p).unwrap();
         assert!(json.ends_with(r#","fire_round_off":2.0}"#), "{json}");
+        assert_eq!(serde_json::from_str::<ProtocolParams>(&json).unwrap(), p);
+        p.fire_plateau_checks = 5;
+        let json = serde_json::to_string(&p).unwrap();
+        assert!(json.ends_with(r#","fire_round_off":2.0,"fire_plateau_checks":5}"#), "{json}");
         assert_eq!(serde_json::from_str::<ProtocolParams>(&json).unwrap(), p);
         for q in [ProtocolParams::default(), p] {
             let bytes = postcard::to_stdvec(&q).unwrap();
@@ -224,6 +250,7 @@ mod tests {
             ("inflate", Box::new(|p| p.inflate = 0.0)),
             ("fire_round_off", Box::new(|p| p.fire_round_off = 0.5)),
             ("fire_round_off", Box::new(|p| p.fire_round_off = f64::INFINITY)),
+            ("fire_plateau_checks", Box::new(|p| p.fire_plateau_checks = 5)),
             ("inflate", Box::new(|p| p.inflate = f64::NAN)),
             ("amplitude", Box::new(|p| p.amplitude = -1.0)),
             ("amplitude", Box::new(|p| p.amplitude = p.inflate)),

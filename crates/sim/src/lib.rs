@@ -70,7 +70,7 @@ mod walls;
 pub use bench::{BENCH_FTOL, BenchResult, RelaxComparison, bench_drive, bench_packing, bench_packing_file, bench_state, bench_state_with, fire_vs_damped};
 pub use drive::OscillatingDrive;
 pub use error::{Result, SimError, Wall};
-pub use fire::{FireParams, FireReport, ROUND_OFF_CHECK, StopReason, minimize};
+pub use fire::{FireParams, FireReport, PLATEAU_PROGRESS, PLATEAU_WINDOW, ROUND_OFF_CHECK, StopReason, minimize};
 pub use kernel::Kernel;
 pub use packing::{ContactStats, PHI_MAX, PackingParams, PackingReport, contact_stats, outer_radius, prepare_packing};
 pub use params::{SimParams, WallModel};

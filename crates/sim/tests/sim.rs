@@ -946,3 +946,36 @@ fn fire_stops_at_the_round_off_floor() {
     let r = minimize(&mut capped, &off).unwrap();
     assert_eq!(r.reason, StopReason::MaxIterations, "{r:?}");
 }
+
+/// With `plateau_checks`, FIRE stops on a plateau near the forces' round-off that its
+/// round-off factor does not reach (0.1 of the round-off is out of reach), at a round-off
+/// check, under `PLATEAU_WINDOW` times the round-off; without it the same run goes on to its
+/// cap.
+#[test]
+fn fire_stops_on_a_plateau_near_the_round_off_floor() {
+    let mut sim = inflated_2000();
+    let mut capped = sim.clone();
+    let plateau = FireParams {
+        ftol: 1e-14,
+        max_iter: 400_000,
+        round_off_factor: 0.1,
+        plateau_checks: 3,
+        ..FireParams::default()
+    };
+    let r = minimize(&mut sim, &plateau).unwrap();
+    let floor = sim.force_round_off().unwrap();
+    eprintln!("{r:?}, floor {floor:e}");
+    assert_eq!(r.reason, StopReason::Plateau, "{r:?}");
+    assert!(
+        r.converged() && r.iterations < 400_000 && r.iterations.is_multiple_of(kappa_sim::ROUND_OFF_CHECK),
+        "{r:?}"
+    );
+    assert!(r.max_force < kappa_sim::PLATEAU_WINDOW * floor, "{r:?}, floor {floor:e}");
+    let off = FireParams {
+        plateau_checks: 0,
+        max_iter: r.iterations + 5 * kappa_sim::ROUND_OFF_CHECK,
+        ..plateau
+    };
+    let r = minimize(&mut capped, &off).unwrap();
+    assert_eq!(r.reason, StopReason::MaxIterations, "{r:?}");
+}

@@ -384,6 +384,7 @@ fn stop_reason_name(r: StopReason) -> &'static str {
         StopReason::MaxIterations => "MaxIterations",
         StopReason::Stalled => "Stalled",
         StopReason::RoundOff => "RoundOff",
+        StopReason::Plateau => "Plateau",
     }
 }
 
@@ -394,6 +395,7 @@ fn stop_reason_from_name(name: &str) -> Option<StopReason> {
         "MaxIterations" => StopReason::MaxIterations,
         "Stalled" => StopReason::Stalled,
         "RoundOff" => StopReason::RoundOff,
+        "Plateau" => StopReason::Plateau,
         _ => return None,
     })
 }

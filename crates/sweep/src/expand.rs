@@ -115,7 +115,14 @@ struct TaskKey<'a> {
 struct StaticKey {
     inflate: f64,
     fire_round_off: f64,
+    /// Left out at 0, as in the protocol's own serialization (the ids of before).
+    #[serde(skip_serializing_if = "is_zero")]
+    fire_plateau_checks: u64,
     bands: u32,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 #[derive(Serialize)]
@@ -320,6 +327,7 @@ pub fn expand(loaded: &LoadedSweep) -> Result<TaskGraph, SweepErrors> {
                     StaticKey {
                         inflate: p.params.protocol.inflate,
                         fire_round_off: p.params.protocol.fire_round_off,
+                        fire_plateau_checks: p.params.protocol.fire_plateau_checks,
                         bands: p.params.analysis.bands,
                     },
                 ),

@@ -228,7 +228,7 @@ pub fn check_point(p: &PointParams) -> Vec<Problem> {
 
 /// The parameters a static experiment uses besides `[system]`, `[packing]` and `[units]`:
 /// the only `[protocol]` and `[analysis]` axes a static sweep may have.
-pub const STATIC_PARAMETERS: [&str; 3] = ["protocol.inflate", "protocol.fire_round_off", "analysis.bands"];
+pub const STATIC_PARAMETERS: [&str; 4] = ["protocol.inflate", "protocol.fire_round_off", "protocol.fire_plateau_checks", "analysis.bands"];
 
 /// Whether a static experiment's result depends on the parameter at `path`.
 pub fn used_by_static(path: &str) -> bool {

@@ -135,6 +135,7 @@ pub fn task_physics(task: &ProtocolTask, dt_max: f64) -> (SimParams, FireParams)
     let fire = FireParams {
         ftol: p.packing.force_tolerance,
         round_off_factor: p.protocol.fire_round_off,
+        plateau_checks: p.protocol.fire_plateau_checks,
         ..FireParams::default()
     };
     (sim, fire)

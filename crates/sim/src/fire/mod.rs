@@ -48,7 +48,23 @@ pub struct FireParams {
     /// the minimizer would spend its `max_iter` hovering at that floor. Default 0: off.
     #[serde(default)]
     pub round_off_factor: f64,
+    /// When > 0 (with [`FireParams::round_off_factor`] on), also stop (reason
+    /// [`StopReason::Plateau`]) once this many round-off checks in a row have found `max_i
+    /// |F_i|` below [`PLATEAU_WINDOW`] times the forces' round-off and not under
+    /// [`PLATEAU_PROGRESS`] of the lowest value of the checks before: the minimizer hovers at a
+    /// floor a little above the round-off factor's, where it would otherwise stay until
+    /// `max_iter`. Default 0: off.
+    #[serde(default)]
+    pub plateau_checks: u64,
 }
+
+/// How far above the forces' round-off a plateau may lie ([`FireParams::plateau_checks`]):
+/// the floors met at N = 10,000 lie at 2 to 3.5 times the estimate.
+pub const PLATEAU_WINDOW: f64 = 8.0;
+
+/// A check that finds `max |F|` under this fraction of the lowest of the checks before it has
+/// made progress ([`FireParams::plateau_checks`]).
+pub const PLATEAU_PROGRESS: f64 = 0.9;
 
 /// Iterations between evaluations of the forces' round-off when
 /// [`FireParams::round_off_factor`] is on.
@@ -71,6 +87,7 @@ impl Default for FireParams {
             f_dec: 0.5,
             f_alpha: 0.99,
             round_off_factor: 0.0,
+            plateau_checks: 0,
         }
     }
 }
@@ -89,6 +106,10 @@ pub enum StopReason {
     /// `max |F|` below [`FireParams::round_off_factor`] times the forces' round-off: the
     /// state is an equilibrium to within what double precision resolves.
     RoundOff,
+    /// `max |F|` within [`PLATEAU_WINDOW`] of the forces' round-off without progress for
+    /// [`FireParams::plateau_checks`] checks: the state is an equilibrium to within what this
+    /// minimizer resolves there.
+    Plateau,
 }
 
 /// What the minimizer did.
@@ -108,9 +129,13 @@ pub struct FireReport {
 
 impl FireReport {
     /// True when a tolerance (not a cap) stopped the minimizer; reaching the forces'
-    /// round-off ([`StopReason::RoundOff`]) counts.
+    /// round-off ([`StopReason::RoundOff`]) or a plateau near it ([`StopReason::Plateau`])
+    /// counts.
     pub fn converged(&self) -> bool {
-        matches!(self.reason, StopReason::ForceTolerance | StopReason::EnergyTolerance | StopReason::RoundOff)
+        matches!(
+            self.reason,
+            StopReason::ForceTolerance | StopReason::EnergyTolerance | StopReason::RoundOff | StopReason::Plateau
+        )
     }
 }
 
@@ -182,6 +207,11 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
     let mut n_neg = 0u64;
     let mut a = after(sim, downhill_dt(dt, n_pos), &mut kick);
     let mut reason = if a.fmax < p.ftol { Some(StopReason::ForceTolerance) } else { None };
+    let mut floor = Floor {
+        checks: p.plateau_checks,
+        best: f64::INFINITY,
+        stale: 0,
+    };
     let mut it = 0u64;
     while reason.is_none() {
         if it >= p.max_iter {
@@ -234,8 +264,11 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         a = after(sim, downhill_dt(dt, n_pos), &mut kick);
         if a.fmax < p.ftol {
             reason = Some(StopReason::ForceTolerance);
-        } else if p.round_off_factor > 0.0 && it.is_multiple_of(ROUND_OFF_CHECK) && a.fmax < p.round_off_factor * sim.force_round_off()? {
-            reason = Some(StopReason::RoundOff);
+        } else if p.round_off_factor > 0.0
+            && it.is_multiple_of(ROUND_OFF_CHECK)
+            && let Some(stop) = floor.check(a.fmax, p.round_off_factor, sim.force_round_off()?)
+        {
+            reason = Some(stop);
         } else if use_energy {
             let change = (energy - previous).abs() / (0.5 * (energy.abs() + previous.abs()) + 1e-300);
             rel = change;
@@ -260,6 +293,31 @@ pub fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireReport> {
         relative_energy_change: rel,
         reason: reason.unwrap_or(StopReason::MaxIterations),
     })
+}
+
+/// The round-off checks' memory: the lowest `max |F|` found at a check, and how many checks
+/// in a row have found it near the round-off without progress.
+struct Floor {
+    checks: u64,
+    best: f64,
+    stale: u64,
+}
+
+impl Floor {
+    /// Why to stop at a check that found `fmax` with the forces' round-off `round_off`, if at
+    /// all: below `factor` times it, or on a plateau near it ([`FireParams::plateau_checks`]).
+    fn check(&mut self, fmax: f64, factor: f64, round_off: f64) -> Option<StopReason> {
+        if fmax < factor * round_off {
+            return Some(StopReason::RoundOff);
+        }
+        if self.checks == 0 {
+            return None;
+        }
+        let stale = fmax < PLATEAU_WINDOW * round_off && fmax >= PLATEAU_PROGRESS * self.best;
+        self.stale = if stale { self.stale + 1 } else { 0 };
+        self.best = self.best.min(fmax);
+        (self.stale >= self.checks).then_some(StopReason::Plateau)
+    }
 }
 
 #[cfg(test)]
