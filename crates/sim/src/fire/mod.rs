@@ -331,18 +331,8 @@ mod tests {
     /// iteration, the same rebuilds, iterations, report and bits.
     #[test]
     fn bounded_list_checks_give_the_bits_of_checks_every_iteration() {
-        let mut rng = crate::rng::Rng::new(3);
-        let (r_in, r_out, n) = (2.0, 16.0, 600);
-        let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
-        while x.len() < n {
-            let (px, py) = ((2.0 * rng.uniform() - 1.0) * r_out, (2.0 * rng.uniform() - 1.0) * r_out);
-            let d = px.hypot(py);
-            if d > r_in + 0.8 && d < r_out - 0.8 {
-                x.push(px);
-                y.push(py);
-                radius.push(if rng.uniform() < 0.5 { 0.7 } else { 0.5 });
-            }
-        }
+        let (x, y, radius) = random_overlaps(600, 3);
+        let (r_in, r_out, n) = (2.0, 16.0, x.len());
         // Random places at phi = 0.88: overlaps everywhere, so the disks move and the lists
         // are rebuilt many times. Equal masses, and masses by area (each disk's own 1 / m).
         let by_area: Vec<f64> = radius.iter().map(|r| 2.0 * r * r).collect();
