@@ -215,8 +215,9 @@ mod tests {
     }
 
     /// JSON leaves `fire_round_off` and `fire_plateau_checks` out at 0 (the ids of sweeps that
-    /// do not set them) and keeps them otherwise; postcard always carries it; both read back what was written. Every other
-    /// field is in the JSON, so the hand-written serialization misses none.
+    /// do not set them) and keeps them otherwise; postcard always carries both; both formats
+    /// read back what was written. Every other field is in the JSON, so the hand-written
+    /// serialization misses none.
     #[test]
     fn serialization_round_trips_and_keeps_the_old_json() {
         let mut p = ProtocolParams {

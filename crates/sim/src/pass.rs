@@ -42,11 +42,12 @@ pub(crate) struct DiskChunk<'a> {
     pub m: &'a [f64],
 }
 
-/// Largest squared drift as the bits of `d2 >= 0` or NaN: as integers they order like the
-/// values, NaN and infinity above every finite value, so an integer max (which vectorizes)
-/// also flags non-finite ones.
+/// The larger of `worst` (bits of a value `>= 0` or NaN) and `d2 >= 0` or NaN, as bits: as
+/// integers they order like the values, NaN and infinity above every finite value, so an
+/// integer max (which vectorizes) also flags non-finite ones, where `f64::max` drops a NaN.
+/// For squared drifts, forces and speeds alike.
 #[inline(always)]
-fn worst_bits(worst: u64, d2: f64) -> u64 {
+pub(crate) fn worst_bits(worst: u64, d2: f64) -> u64 {
     worst.max(d2.to_bits() & !(1u64 << 63))
 }
 

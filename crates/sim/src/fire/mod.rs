@@ -143,12 +143,13 @@ mod passes;
 #[cfg(test)]
 mod reference;
 
-use passes::{AfterForces, Masses, max_bits};
+use crate::pass::worst_bits;
+use passes::{AfterForces, Masses};
 
 /// `max_i |F_i|` of the forces in the state (NaN when a force is).
 fn max_force(sim: &Simulation) -> f64 {
     let st = &sim.state;
-    let m2 = st.fx.iter().zip(&st.fy).fold(0u64, |m, (&fx, &fy)| max_bits(m, fx * fx + fy * fy));
+    let m2 = st.fx.iter().zip(&st.fy).fold(0u64, |m, (&fx, &fy)| worst_bits(m, fx * fx + fy * fy));
     f64::from_bits(m2).sqrt()
 }
 

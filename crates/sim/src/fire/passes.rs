@@ -14,7 +14,7 @@
 //! before (the sums in storage order), so the bits of a minimization are the same.
 
 use crate::kernel::Kernel;
-use crate::pass::multiversion;
+use crate::pass::{multiversion, worst_bits};
 use crate::state::PosVel;
 
 /// What [`after_forces`] finds.
@@ -48,15 +48,6 @@ pub(crate) enum Masses<'a> {
     PerDisk(&'a [f64]),
 }
 
-/// The larger of `worst` (bits of a value `>= 0` or NaN) and `x >= 0` or NaN, as bits: an
-/// integer max, for `x >= 0` the same as the float's, and a NaN (whose bits exceed every
-/// other's) is kept. (`f64::max` drops a NaN, and its fix-up for NaN made it the slowest link
-/// of the minimizer's passes.)
-#[inline(always)]
-pub(crate) fn max_bits(worst: u64, x: f64) -> u64 {
-    worst.max(x.to_bits() & !(1u64 << 63))
-}
-
 #[inline(always)]
 fn after_forces_body<const UNIFORM: bool>(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
     let n = pv.len();
@@ -69,14 +60,14 @@ fn after_forces_body<const UNIFORM: bool>(pv: &[PosVel], fx: &[f64], fy: &[f64],
     for k in 0..n {
         let [_, _, vx, vy] = pv[k].0;
         let (f0, f1) = (fx[k], fy[k]);
-        m2 = max_bits(m2, f0 * f0 + f1 * f1);
+        m2 = worst_bits(m2, f0 * f0 + f1 * f1);
         power += f0 * vx + f1 * vy;
         ff += f0 * f0 + f1 * f1;
         let inv_m = if UNIFORM { inv_uniform } else { 1.0 / mass[k] };
         let (ux, uy) = (vx + dt * f0 * inv_m, vy + dt * f1 * inv_m);
         kick[k] = [ux, uy];
         vv += ux * ux + uy * uy;
-        w2 = max_bits(w2, ux * ux + uy * uy);
+        w2 = worst_bits(w2, ux * ux + uy * uy);
     }
     AfterForces {
         fmax: f64::from_bits(m2).sqrt(),
@@ -135,7 +126,7 @@ fn mix_and_drift_body(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2
         let (vx, vy) = (keep * ux + mix * fx[k], keep * uy + mix * fy[k]);
         let (dx, dy) = (dt * vx, dt * vy);
         pv[k] = PosVel([x + dx, y + dy, vx, vy]);
-        worst = max_bits(worst, dx * dx + dy * dy);
+        worst = worst_bits(worst, dx * dx + dy * dy);
     }
     worst
 }
@@ -172,7 +163,7 @@ pub(crate) fn mix(pv: &mut [PosVel], fx: &[f64], fy: &[f64], kick: &[[f64; 2]], 
         let d = &mut pv[k].0;
         d[2] = keep * ux + mix * fx[k];
         d[3] = keep * uy + mix * fy[k];
-        v2max = max_bits(v2max, d[2] * d[2] + d[3] * d[3]);
+        v2max = worst_bits(v2max, d[2] * d[2] + d[3] * d[3]);
     }
     v2max
 }
@@ -185,7 +176,7 @@ pub(crate) fn drift(pv: &mut [PosVel], dtx: f64) -> u64 {
         let (dx, dy) = (dtx * d[2], dtx * d[3]);
         d[0] += dx;
         d[1] += dy;
-        worst = max_bits(worst, dx * dx + dy * dy);
+        worst = worst_bits(worst, dx * dx + dy * dy);
     }
     worst
 }
@@ -201,7 +192,7 @@ pub(crate) fn uphill(pv: &mut [PosVel], dt: f64) -> u64 {
         d[1] -= dy;
         d[2] = 0.0;
         d[3] = 0.0;
-        worst = max_bits(worst, dx * dx + dy * dy);
+        worst = worst_bits(worst, dx * dx + dy * dy);
     }
     worst
 }

@@ -2,9 +2,9 @@
 //! iteration, in the order of the FIRE 2.0 paper's algorithm), kept as the reference the fused
 //! one must give the bits of (`fire::tests`).
 
-use super::passes::max_bits;
 use super::{FireParams, FireReport, ROUND_OFF_CHECK, StopReason};
 use crate::error::Result;
+use crate::pass::worst_bits;
 use crate::simulation::Simulation;
 
 /// What an iteration needs of the forces just computed, in one pass over the disks:
@@ -15,7 +15,7 @@ fn force_pass(sim: &Simulation) -> (f64, f64, f64) {
     let (mut m2, mut power, mut ff) = (0u64, 0.0, 0.0);
     for ((d, &fx), &fy) in st.pv[..st.len()].iter().zip(&st.fx).zip(&st.fy) {
         let v = &d.0;
-        m2 = max_bits(m2, fx * fx + fy * fy);
+        m2 = worst_bits(m2, fx * fx + fy * fy);
         power += fx * v[2] + fy * v[3];
         ff += fx * fx + fy * fy;
     }
@@ -79,7 +79,7 @@ pub(crate) fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireRepor
                 d[1] -= dy;
                 d[2] = 0.0;
                 d[3] = 0.0;
-                worst = max_bits(worst, dx * dx + dy * dy);
+                worst = worst_bits(worst, dx * dx + dy * dy);
             }
             drifts[0] = f64::from_bits(worst);
         }
@@ -112,7 +112,7 @@ pub(crate) fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireRepor
             let d = &mut d.0;
             d[2] = keep * d[2] + mix * fx;
             d[3] = keep * d[3] + mix * fy;
-            v2max = max_bits(v2max, d[2] * d[2] + d[3] * d[3]);
+            v2max = worst_bits(v2max, d[2] * d[2] + d[3] * d[3]);
         }
         let vmax = f64::from_bits(v2max).sqrt();
         let dtx = if vmax * dt > p.max_step { p.max_step / vmax } else { dt };
@@ -122,7 +122,7 @@ pub(crate) fn minimize(sim: &mut Simulation, p: &FireParams) -> Result<FireRepor
             let (dx, dy) = (dtx * d[2], dtx * d[3]);
             d[0] += dx;
             d[1] += dy;
-            worst = max_bits(worst, dx * dx + dy * dy);
+            worst = worst_bits(worst, dx * dx + dy * dy);
         }
         drifts[1] = f64::from_bits(worst);
         let previous = energy;
