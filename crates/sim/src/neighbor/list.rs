@@ -164,7 +164,7 @@ impl NeighborList {
             pv.iter().zip(x0).zip(y0).fold(0u64, |worst, ((d, &x0), &y0)| {
                 let [x, y, _, _] = d.0;
                 let (dx, dy) = (x - x0, y - y0);
-                crate::pass::worst_bits(worst, dx * dx + dy * dy)
+                worst.max((dx * dx + dy * dy).to_bits() & !(1u64 << 63))
             })
         };
         let worst = if on_two_threads(parallel, n) {
