@@ -32,8 +32,8 @@ use crate::stepping::{Stepping, Watch, advance};
 /// `ProtocolParams::fire_round_off` added. 4: plastic activity of the training blocks and
 /// stationarity snapshots, `TaskResult::statics`. 5: the stroboscopic comparison
 /// (`TaskResult::stroboscopic`, `MeasureProgress::strobe`). 6: `FireParams::plateau_checks`
-/// and `ProtocolParams::fire_plateau_checks`.
-pub const CHECKPOINT_FORMAT: u32 = 6;
+/// and `ProtocolParams::fire_plateau_checks`. 7: `ProtocolParams::share_inflation`.
+pub const CHECKPOINT_FORMAT: u32 = 7;
 
 /// Measurement steps between progress events.
 const PROGRESS_EVERY: u64 = 4096;
@@ -354,6 +354,26 @@ fn failure(phase: &Phase, e: &PhaseError) -> Option<Failure> {
     }
 }
 
+/// One minimization of `sim` with `fire` at `ftol` (`fire`'s when `None`), its force
+/// evaluations counted in the task's `result` and in this session's cost of `phase`.
+fn minimize_counted(
+    sim: &mut Simulation,
+    fire: &FireParams,
+    ftol: Option<f64>,
+    result: &mut TaskResult,
+    meter: &mut CostMeter,
+    phase: CostPhase,
+) -> Result<kappa_sim::FireReport, SimError> {
+    let mut fire = fire.clone();
+    if let Some(f) = ftol {
+        fire.ftol = f;
+    }
+    let report = minimize(sim, &fire)?;
+    result.particle_steps += report.force_evaluations * sim.state().len() as u64;
+    meter.minimize(phase, report.force_evaluations);
+    Ok(report)
+}
+
 impl TaskRunner {
     /// Starts `spec` from a prepared packing (walls at `r0` and `r_out`, in equilibrium).
     pub fn start(spec: TaskSpec, packing: State) -> Result<Self, TaskError> {
@@ -535,14 +555,8 @@ impl TaskRunner {
     }
 
     fn relax(&mut self, ftol: Option<f64>) -> Result<kappa_sim::FireReport, SimError> {
-        let mut fire = self.ckpt.spec.fire.clone();
-        if let Some(f) = ftol {
-            fire.ftol = f;
-        }
-        let report = minimize(&mut self.sim, &fire)?;
-        self.count(report.force_evaluations);
-        self.meter.minimize(CostPhase::of(&self.ckpt.phase), report.force_evaluations);
-        Ok(report)
+        let phase = CostPhase::of(&self.ckpt.phase);
+        minimize_counted(&mut self.sim, &self.ckpt.spec.fire, ftol, &mut self.ckpt.result, &mut self.meter, phase)
     }
 
     fn summary(r: &kappa_sim::FireReport) -> MinimizeSummary {
@@ -552,31 +566,37 @@ impl TaskRunner {
         }
     }
 
-    /// The inflation phase. `kappa_moduli::annulus::inflate` steps the same way but stays a
-    /// separate copy on purpose, as calling it would change the stored bits: this phase
-    /// minimizes once more at full tolerance after the last step and records that
-    /// minimization (the moduli's records the last step's, with every step's force
+    /// The inflation phase ([`crate::inflation`]). `kappa_moduli::annulus::inflate` steps the
+    /// same way but stays a separate copy on purpose, as calling it would change the stored
+    /// bits: this phase minimizes once more at full tolerance after the last step and records
+    /// that minimization (the moduli's records the last step's, with every step's force
     /// evaluations), keeps going when a minimization does not converge (the moduli's fails),
     /// and runs on the task's own `Simulation` rather than on a new one built from the state.
+    /// With `share_inflation` the packing's inflation comes from [`crate::inflation::shared`]
+    /// (FIRE stepping with the packing's largest time step); the task counts its force
+    /// evaluations in its result whether or not it computed it, and in its cost only if it did.
     fn inflate(&mut self, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
         sink.event(TaskEvent::PhaseStarted {
             phase: Phase::Inflate,
             done: 0,
             total: 0,
         });
-        let r0 = self.sim.state().r_in;
-        let rmin = self.sim.state().radius.iter().copied().fold(f64::INFINITY, f64::min);
-        // Steps of at most a quarter of the smallest radius keep the new overlaps small.
-        let increments = (self.ckpt.spec.protocol.inflate / (0.25 * rmin)).ceil().max(1.0) as u32;
-        let loose = (self.ckpt.spec.fire.ftol * 1e4).min(1e-4);
-        for k in 1..=increments {
-            let r = r0 + self.ckpt.spec.protocol.inflate * f64::from(k) / f64::from(increments);
-            let r = if k == increments { self.rin0 } else { r };
-            self.sim.set_inner_wall(r, 0.0)?;
-            self.sim.state().check_inside_walls()?;
-            self.relax(if k == increments { None } else { Some(loose) })?;
-        }
-        let report = self.relax(None)?;
+        let (inflate_by, rin) = (self.ckpt.spec.protocol.inflate, self.rin0);
+        let report = if self.ckpt.spec.protocol.share_inflation {
+            let spec = &self.ckpt.spec;
+            let (inflated, computed) = crate::inflation::shared(self.sim.state(), &spec.sim, inflate_by, rin, &spec.fire)?;
+            self.sim = self.stepping.simulation(inflated.state.clone(), self.sim.params().clone())?;
+            self.count(inflated.force_evaluations);
+            if computed {
+                self.meter.minimize(CostPhase::Inflate, inflated.force_evaluations);
+            }
+            inflated.report
+        } else {
+            let Self { sim, ckpt, meter, .. } = self;
+            let (fire, result) = (&ckpt.spec.fire, &mut ckpt.result);
+            let mut relax = |sim: &mut Simulation, ftol| minimize_counted(sim, fire, ftol, result, meter, CostPhase::Inflate);
+            crate::inflation::inflate(sim, inflate_by, rin, fire.ftol, &mut relax)?
+        };
         self.ckpt.result.inflate = Some(FireSummary::from(&report));
         self.ckpt.reference = Some(Positions::of(&mut self.sim)?);
         Ok(Some(PhaseReport::Inflated {

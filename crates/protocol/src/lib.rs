@@ -13,6 +13,7 @@
 
 pub mod cost;
 pub mod driver;
+mod inflation;
 pub mod params;
 pub mod phase;
 pub mod positions;

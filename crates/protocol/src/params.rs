@@ -62,6 +62,13 @@ pub struct ProtocolParams {
     /// hover there to FIRE's cap of 1e6 iterations. Default 0: off. Left out of the
     /// parameters' serialization when 0, as `fire_round_off`.
     pub fire_plateau_checks: u64,
+    /// When true, one inflation per packing, shared by every task of it (every `omega`): the
+    /// inflation's minimizations step with the packing's largest time step rather than the
+    /// task's `dt`, which depends on `omega`, so that every task reaches the same state; a
+    /// process computes it once (the jobs of `kappa run` share it). Default false: each task
+    /// inflates with its own `dt`. Left out of the parameters' serialization when false, as
+    /// `fire_round_off`.
+    pub share_inflation: bool,
 }
 
 impl Serialize for ProtocolParams {
@@ -70,7 +77,8 @@ impl Serialize for ProtocolParams {
         // Left out of the ids at its default (0: off): see the type's documentation.
         let round_off = !s.is_human_readable() || self.fire_round_off != 0.0;
         let plateau = !s.is_human_readable() || self.fire_plateau_checks != 0;
-        let mut st = s.serialize_struct("ProtocolParams", 13 + usize::from(round_off) + usize::from(plateau))?;
+        let share = !s.is_human_readable() || self.share_inflation;
+        let mut st = s.serialize_struct("ProtocolParams", 13 + usize::from(round_off) + usize::from(plateau) + usize::from(share))?;
         st.serialize_field("inflate", &self.inflate)?;
         st.serialize_field("amplitude", &self.amplitude)?;
         st.serialize_field("blocks", &self.blocks)?;
@@ -94,6 +102,11 @@ impl Serialize for ProtocolParams {
         } else {
             st.skip_field("fire_plateau_checks")?;
         }
+        if share {
+            st.serialize_field("share_inflation", &self.share_inflation)?;
+        } else {
+            st.skip_field("share_inflation")?;
+        }
         st.end()
     }
 }
@@ -116,6 +129,7 @@ impl Default for ProtocolParams {
             azimuthal_tolerance: 0.1,
             fire_round_off: 0.0,
             fire_plateau_checks: 0,
+            share_inflation: false,
         }
     }
 }
@@ -214,8 +228,9 @@ mod tests {
         ProtocolParams::default().validate().unwrap();
     }
 
-    /// JSON leaves `fire_round_off` and `fire_plateau_checks` out at 0 (the ids of sweeps that
-    /// do not set them) and keeps them otherwise; postcard always carries both; both formats
+    /// JSON leaves `fire_round_off`, `fire_plateau_checks` and `share_inflation` out at 0 and
+    /// false (the ids of sweeps that do not set them) and keeps them otherwise; postcard
+    /// always carries them; both formats
     /// read back what was written. Every other field is in the JSON, so the hand-written
     /// serialization misses none.
     #[test]
@@ -228,7 +243,11 @@ mod tests {
         let json = serde_json::to_value(&p).unwrap();
         let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
         assert_eq!(keys.len(), 13, "{keys:?}");
-        assert!(!keys.iter().any(|k| *k == "fire_round_off" || *k == "fire_plateau_checks"));
+        assert!(
+            !keys
+                .iter()
+                .any(|k| *k == "fire_round_off" || *k == "fire_plateau_checks" || *k == "share_inflation")
+        );
         assert_eq!(serde_json::from_value::<ProtocolParams>(json).unwrap(), p);
         p.fire_round_off = 2.0;
         let json = serde_json::to_string(&p).unwrap();
@@ -237,6 +256,10 @@ mod tests {
         p.fire_plateau_checks = 5;
         let json = serde_json::to_string(&p).unwrap();
         assert!(json.ends_with(r#","fire_round_off":2.0,"fire_plateau_checks":5}"#), "{json}");
+        assert_eq!(serde_json::from_str::<ProtocolParams>(&json).unwrap(), p);
+        p.share_inflation = true;
+        let json = serde_json::to_string(&p).unwrap();
+        assert!(json.ends_with(r#","fire_plateau_checks":5,"share_inflation":true}"#), "{json}");
         assert_eq!(serde_json::from_str::<ProtocolParams>(&json).unwrap(), p);
         for q in [ProtocolParams::default(), p] {
             let bytes = postcard::to_stdvec(&q).unwrap();

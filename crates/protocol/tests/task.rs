@@ -484,3 +484,45 @@ fn a_new_task_result_is_completed_with_nothing_recorded_and_its_frame_unset() {
     assert!(r.stroboscopic.is_empty() && r.fits.is_empty() && r.profiles.is_none() && r.statics.is_none() && r.inflate.is_none());
     assert!([r.omega, r.omega_phys, r.c_d, r.t_c, r.r_out, r.r_in_ref, r.dt].iter().all(|x| x.is_nan()));
 }
+
+/// With `share_inflation` the tasks of one packing start training from one inflated state at
+/// every omega (without it the inflations differ: their FIRE steps with each task's `dt`); the
+/// first task computes it and the next ones reuse it (no force evaluations in their cost, the
+/// same in their results), and a task gives the same bits whether it computed or reused it.
+#[test]
+fn tasks_sharing_a_packings_inflation_start_from_one_state_and_give_the_same_bits_computed_or_reused() {
+    use kappa_protocol::CostPhase;
+    // A packing of this test alone: the shared inflations are the process's.
+    let (state, _) = prepare_packing(&PackingParams::new(300, 0.88, 11), &SimParams::default()).unwrap();
+    let run = |share: bool, omega: f64| {
+        let mut spec = spec(&state);
+        (spec.omega, spec.protocol.share_inflation) = (omega, share);
+        let mut sink = Recorder {
+            checkpoints: Vec::new(),
+            stop_after: None,
+        };
+        let mut runner = TaskRunner::start(spec, state.clone()).unwrap();
+        let result = finished(runner.run(&mut sink).unwrap());
+        let inflated = Checkpoint::from_bytes(&sink.checkpoints[0]).unwrap();
+        assert_eq!(inflated.phase, kappa_protocol::Phase::Train { block: 0 });
+        let evaluations = runner.cost().phases[&CostPhase::Inflate].force_evaluations.unwrap_or(0);
+        (result, inflated, evaluations)
+    };
+    let (own3, own3_ckpt, _) = run(false, 3.0);
+    let (_, own5_ckpt, _) = run(false, 5.0);
+    assert_ne!(own3_ckpt.state, own5_ckpt.state, "each task's own inflation");
+    let (first, first_ckpt, first_evaluations) = run(true, 3.0);
+    let (other, other_ckpt, other_evaluations) = run(true, 5.0);
+    let (again, _, again_evaluations) = run(true, 3.0);
+    assert!(first_evaluations > 0 && other_evaluations == 0 && again_evaluations == 0);
+    assert_eq!(first_ckpt.state, other_ckpt.state, "one inflated state at both omega");
+    assert_eq!(first_ckpt.reference, other_ckpt.reference);
+    assert_eq!(first.inflate, other.inflate);
+    assert_ne!(first_ckpt.state, own3_ckpt.state, "the shared inflation steps with the packing's dt");
+    assert_eq!(
+        postcard::to_stdvec(&first).unwrap(),
+        postcard::to_stdvec(&again).unwrap(),
+        "computed or reused, the same bits"
+    );
+    assert_eq!(own3.outcome, first.outcome);
+}

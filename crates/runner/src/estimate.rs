@@ -37,6 +37,10 @@ pub struct TaskWork {
     pub minimizations: BTreeMap<CostPhase, u32>,
     /// Models fitted times bands: what the fits' time is assumed from while no task has a cost.
     pub fitted_bands: usize,
+    /// With `share_inflation`, what names the inflation it shares: its packing's id and what
+    /// else fixes the inflation (the force field, the minimizer, `Delta`). The tasks of a plan
+    /// with the same one inflate once.
+    pub shared_inflation: Option<String>,
 }
 
 /// What a packing has to do.
@@ -66,6 +70,7 @@ pub fn task_work(t: &ProtocolTask, packing: Option<&PackingRecord>) -> TaskWork 
             measure_particle_steps: 0.0,
             minimizations: [(CostPhase::Static, steps)].into(),
             fitted_bands: 0,
+            shared_inflation: None,
         };
     }
     let r_out = kappa_sim::outer_radius(s.n as usize, s.phi, s.radius_small, s.radius_large, s.r0);
@@ -90,6 +95,12 @@ pub fn task_work(t: &ProtocolTask, packing: Option<&PackingRecord>) -> TaskWork 
         ]
         .into(),
         fitted_bands: t.params.analysis.models.len() * t.params.analysis.bands as usize,
+        shared_inflation: p.share_inflation.then(|| {
+            // The packing's time step is its own: the id names it.
+            let (sim, fire) = kappa_sweep::resolve::task_physics(t, 0.0);
+            let what = serde_json::to_string(&(sim, fire, p.inflate)).expect("parameters always serialize");
+            format!("{} {what}", t.packing_id)
+        }),
     }
 }
 
@@ -283,9 +294,14 @@ impl Estimator {
     /// CPU seconds of a task, per phase.
     pub fn task(&self, w: &TaskWork) -> BTreeMap<CostPhase, f64> {
         let n = w.disks as f64;
+        // (An inflation's evaluations from the tasks that made one: a task that reused a shared
+        // inflation counts none.)
         let evaluations = |phase: CostPhase| {
-            self.mean_over_tasks(w, |c| c.phases.get(&phase).and_then(|p| p.force_evaluations).map(|e| e as f64))
-                .unwrap_or_else(|| f64::from(w.minimizations.get(&phase).copied().unwrap_or(0)) * assumed_evaluations(w.disks))
+            self.mean_over_tasks(w, |c| {
+                let e = c.phases.get(&phase).and_then(|p| p.force_evaluations)?;
+                (phase != CostPhase::Inflate || e > 0).then_some(e as f64)
+            })
+            .unwrap_or_else(|| f64::from(w.minimizations.get(&phase).copied().unwrap_or(0)) * assumed_evaluations(w.disks))
         };
         let fire = |phase: CostPhase| evaluations(phase) * n / self.fire.per_cpu_second;
         let mut out = BTreeMap::new();
@@ -435,6 +451,7 @@ mod tests {
             measure_particle_steps: 2e6,
             minimizations: [(CostPhase::Inflate, 3), (CostPhase::Train, 2), (CostPhase::Stationarity, 1)].into(),
             fitted_bands: 12,
+            shared_inflation: None,
         }
     }
 
@@ -517,6 +534,24 @@ mod tests {
         let e = Estimator::new(finished, never);
         let to_do: f64 = (0..2).map(|_| e.task(&work()).values().sum::<f64>()).sum();
         assert!((to_do - done).abs() < 1e-9 * done, "to do {to_do} s, done {done} s");
+    }
+
+    /// Tasks that reused a shared inflation stored no inflation evaluations: an inflation is
+    /// estimated at what the tasks that made one took.
+    #[test]
+    fn an_inflation_costs_what_the_tasks_that_made_one_took_not_the_mean_over_those_that_reused_it() {
+        let mut reused = cost(1.0);
+        let inflate = reused.phases.get_mut(&CostPhase::Inflate).unwrap();
+        (inflate.force_evaluations, inflate.cpu_seconds) = (Some(0), 0.0);
+        let finished = Finished {
+            tasks: vec![(work(), cost(1.0)), (work(), reused.clone()), (work(), reused)],
+            packings: vec![packing_cost(1.0, 4.0, 100, 50)],
+        };
+        let e = Estimator::new(finished, never);
+        let seconds = e.task(&work())[&CostPhase::Inflate];
+        // 400 evaluations of 100 disks at the FIRE rate of the stored costs.
+        let expected = 400.0 * 100.0 / e.fire.per_cpu_second;
+        assert!((seconds - expected).abs() < 1e-9 * expected, "{seconds} s, expected {expected} s");
     }
 
     #[test]

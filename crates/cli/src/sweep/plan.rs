@@ -178,6 +178,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     let mut scheduled: Vec<PlannedJob> = Vec::new();
     let mut packing_index: BTreeMap<String, usize> = BTreeMap::new();
     let mut scheduled_tasks: BTreeSet<String> = BTreeSet::new();
+    let mut inflations: BTreeSet<String> = BTreeSet::new();
     let mut plans = Vec::new();
     for (loaded, graph) in sweeps.iter().zip(&graphs) {
         let mut packings = Vec::new();
@@ -204,7 +205,14 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
         for t in &graph.tasks {
             let done = tasks_done.contains(&t.id);
             let work = task_work(t, packing_records.get(&t.packing_id));
-            let cost = estimator.task(&work);
+            let mut cost = estimator.task(&work);
+            // A shared inflation is made by the first task of the run that needs it.
+            if let Some(key) = &work.shared_inflation
+                && !done
+                && !inflations.insert(key.clone())
+            {
+                cost.insert(CostPhase::Inflate, 0.0);
+            }
             let seconds: f64 = cost.values().sum();
             if scheduled_tasks.insert(t.id.clone()) {
                 scheduled.push(PlannedJob::Task {
