@@ -21,13 +21,7 @@ pub(crate) type Relax<'a> = dyn FnMut(&mut Simulation, Option<f64>) -> Result<Fi
 /// Runs the inflation on `sim` to the inner radius `rin`, relaxing with `relax(sim, ftol)` (a
 /// looser `ftol` after each increment but the last, `None` for the full tolerance); returns
 /// the last minimization's report.
-pub(crate) fn inflate(
-    sim: &mut Simulation,
-    inflate: f64,
-    rin: f64,
-    ftol: f64,
-    relax: &mut Relax<'_>,
-) -> Result<FireReport, SimError> {
+pub(crate) fn inflate(sim: &mut Simulation, inflate: f64, rin: f64, ftol: f64, relax: &mut Relax<'_>) -> Result<FireReport, SimError> {
     let r0 = sim.state().r_in;
     let rmin = sim.state().radius.iter().copied().fold(f64::INFINITY, f64::min);
     // Steps of at most a quarter of the smallest radius keep the new overlaps small.

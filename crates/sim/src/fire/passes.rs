@@ -5,7 +5,7 @@
 //!   for the next iteration's decisions, and at the same time the semi-implicit Euler kick
 //!   `v' = v + dt F / m` with the `dt` a downhill iteration will take, into a buffer of its own
 //!   (`v` stays in the state, for an uphill iteration's correction), with `v' . v'` and the
-//!   largest `|v'|^2`.
+//!   largest `|v'|^2`. On AVX-512 eight disks at a time, the sums still added disk by disk.
 //! - [`mix_and_drift`]: the FIRE mixing `v = (1 - alpha) v' + mix F` and the step `x += dt v`
 //!   in one pass when a bound on `|v|` shows that no disk's step reaches `max_step` (so that
 //!   the step is `dt`); else the mixing, then the step capped as before ([`mix`], [`drift`]).
@@ -48,42 +48,69 @@ pub(crate) enum Masses<'a> {
     PerDisk(&'a [f64]),
 }
 
+/// [`AfterForces`] over the disks so far, in storage order.
+#[derive(Debug, Clone, Copy, Default)]
+struct Running {
+    m2: u64,
+    power: f64,
+    ff: f64,
+    vv: f64,
+    w2: u64,
+}
+
+impl Running {
+    fn figures(self) -> AfterForces {
+        AfterForces {
+            fmax: f64::from_bits(self.m2).sqrt(),
+            power: self.power,
+            ff: self.ff,
+            vv: self.vv,
+            v2max: f64::from_bits(self.w2),
+        }
+    }
+}
+
+/// The disks `from..` of [`after_forces`], one at a time, going on from `r`.
 #[inline(always)]
-fn after_forces_body<const UNIFORM: bool>(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+#[allow(clippy::too_many_arguments)]
+fn after_forces_from<const UNIFORM: bool>(
+    r: &mut Running,
+    from: usize,
+    pv: &[PosVel],
+    fx: &[f64],
+    fy: &[f64],
+    masses: Masses<'_>,
+    dt: f64,
+    kick: &mut [[f64; 2]],
+) {
     let n = pv.len();
     let (fx, fy, kick) = (&fx[..n], &fy[..n], &mut kick[..n]);
     let (inv_uniform, mass) = match masses {
         Masses::Uniform(inv) => (inv, &[][..]),
         Masses::PerDisk(m) => (0.0, &m[..n]),
     };
-    let (mut m2, mut power, mut ff, mut vv, mut w2) = (0u64, 0.0, 0.0, 0.0, 0u64);
-    for k in 0..n {
+    for k in from..n {
         let [_, _, vx, vy] = pv[k].0;
         let (f0, f1) = (fx[k], fy[k]);
-        m2 = worst_bits(m2, f0 * f0 + f1 * f1);
-        power += f0 * vx + f1 * vy;
-        ff += f0 * f0 + f1 * f1;
+        r.m2 = worst_bits(r.m2, f0 * f0 + f1 * f1);
+        r.power += f0 * vx + f1 * vy;
+        r.ff += f0 * f0 + f1 * f1;
         let inv_m = if UNIFORM { inv_uniform } else { 1.0 / mass[k] };
         let (ux, uy) = (vx + dt * f0 * inv_m, vy + dt * f1 * inv_m);
         kick[k] = [ux, uy];
-        vv += ux * ux + uy * uy;
-        w2 = worst_bits(w2, ux * ux + uy * uy);
-    }
-    AfterForces {
-        fmax: f64::from_bits(m2).sqrt(),
-        power,
-        ff,
-        vv,
-        v2max: f64::from_bits(w2),
+        r.vv += ux * ux + uy * uy;
+        r.w2 = worst_bits(r.w2, ux * ux + uy * uy);
     }
 }
 
 #[inline(always)]
 fn after_forces_any(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
+    let mut r = Running::default();
     match masses {
-        Masses::Uniform(_) => after_forces_body::<true>(pv, fx, fy, masses, dt, kick),
-        Masses::PerDisk(_) => after_forces_body::<false>(pv, fx, fy, masses, dt, kick),
+        Masses::Uniform(_) => after_forces_from::<true>(&mut r, 0, pv, fx, fy, masses, dt, kick),
+        Masses::PerDisk(_) => after_forces_from::<false>(&mut r, 0, pv, fx, fy, masses, dt, kick),
     }
+    r.figures()
 }
 
 fn after_forces_portable(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
@@ -96,10 +123,88 @@ fn after_forces_avx2(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, 
     after_forces_any(pv, fx, fy, masses, dt, kick)
 }
 
+/// [`after_forces`] eight disks at a time: each disk's products, kick and squares on 512-bit
+/// vectors (the same operations lane by lane), the maxima over the lanes (an integer max, in
+/// any order), and the three sums added lane by lane in storage order; the last disks one at
+/// a time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn after_forces_avx512(pv: &[PosVel], fx: &[f64], fy: &[f64], masses: Masses<'_>, dt: f64, kick: &mut [[f64; 2]]) -> AfterForces {
-    after_forces_any(pv, fx, fy, masses, dt, kick)
+    use std::arch::x86_64::*;
+    let n = pv.len();
+    let (fx, fy, kick) = (&fx[..n], &fy[..n], &mut kick[..n]);
+    let mass = match masses {
+        Masses::Uniform(_) => &[][..],
+        Masses::PerDisk(m) => &m[..n],
+    };
+    let whole = n / 8 * 8;
+    let mut r = Running::default();
+    let rec = pv.as_ptr() as *const f64;
+    let out = kick.as_mut_ptr() as *mut f64;
+    let idx = |i: [i64; 8]| _mm512_setr_epi64(i[0], i[1], i[2], i[3], i[4], i[5], i[6], i[7]);
+    // Two disks' records per vector: [vx, vy] of four disks, then the four of the next four.
+    let (columns, low, high) = (
+        idx([2, 6, 10, 14, 3, 7, 11, 15]),
+        idx([0, 1, 2, 3, 8, 9, 10, 11]),
+        idx([4, 5, 6, 7, 12, 13, 14, 15]),
+    );
+    let (pairs_lo, pairs_hi) = (idx([0, 1, 8, 9, 2, 3, 10, 11]), idx([4, 5, 12, 13, 6, 7, 14, 15]));
+    let magnitude = _mm512_set1_epi64(i64::MAX);
+    let (mut m2, mut w2) = (_mm512_setzero_si512(), _mm512_setzero_si512());
+    let dtv = _mm512_set1_pd(dt);
+    let uniform = match masses {
+        Masses::Uniform(inv) => _mm512_set1_pd(inv),
+        Masses::PerDisk(_) => _mm512_setzero_pd(),
+    };
+    let (mut p, mut q, mut w) = ([0.0f64; 8], [0.0f64; 8], [0.0f64; 8]);
+    let mut k = 0;
+    while k < whole {
+        // SAFETY: disks k..k + 8 are inside pv, fx, fy, kick and (per disk) the masses.
+        unsafe {
+            let ld = |o: usize| _mm512_loadu_pd(rec.add(4 * k + o));
+            let ab = _mm512_permutex2var_pd(ld(0), columns, ld(8));
+            let cd = _mm512_permutex2var_pd(ld(16), columns, ld(24));
+            let (vx, vy) = (_mm512_permutex2var_pd(ab, low, cd), _mm512_permutex2var_pd(ab, high, cd));
+            let (f0, f1) = (_mm512_loadu_pd(fx.as_ptr().add(k)), _mm512_loadu_pd(fy.as_ptr().add(k)));
+            let inv_m = if mass.is_empty() {
+                uniform
+            } else {
+                _mm512_div_pd(_mm512_set1_pd(1.0), _mm512_loadu_pd(mass.as_ptr().add(k)))
+            };
+            let power = _mm512_add_pd(_mm512_mul_pd(f0, vx), _mm512_mul_pd(f1, vy));
+            let ff = _mm512_add_pd(_mm512_mul_pd(f0, f0), _mm512_mul_pd(f1, f1));
+            let ux = _mm512_add_pd(vx, _mm512_mul_pd(_mm512_mul_pd(dtv, f0), inv_m));
+            let uy = _mm512_add_pd(vy, _mm512_mul_pd(_mm512_mul_pd(dtv, f1), inv_m));
+            let vv = _mm512_add_pd(_mm512_mul_pd(ux, ux), _mm512_mul_pd(uy, uy));
+            let (lo, hi) = (_mm512_unpacklo_pd(ux, uy), _mm512_unpackhi_pd(ux, uy));
+            _mm512_storeu_pd(out.add(2 * k), _mm512_permutex2var_pd(lo, pairs_lo, hi));
+            _mm512_storeu_pd(out.add(2 * k + 8), _mm512_permutex2var_pd(lo, pairs_hi, hi));
+            m2 = _mm512_max_epu64(m2, _mm512_and_si512(_mm512_castpd_si512(ff), magnitude));
+            w2 = _mm512_max_epu64(w2, _mm512_and_si512(_mm512_castpd_si512(vv), magnitude));
+            _mm512_storeu_pd(p.as_mut_ptr(), power);
+            _mm512_storeu_pd(q.as_mut_ptr(), ff);
+            _mm512_storeu_pd(w.as_mut_ptr(), vv);
+        }
+        for t in 0..8 {
+            r.power += p[t];
+            r.ff += q[t];
+            r.vv += w[t];
+        }
+        k += 8;
+    }
+    let (mut lanes_m2, mut lanes_w2) = ([0u64; 8], [0u64; 8]);
+    // SAFETY: eight u64 lanes each.
+    unsafe {
+        _mm512_storeu_si512(lanes_m2.as_mut_ptr() as *mut __m512i, m2);
+        _mm512_storeu_si512(lanes_w2.as_mut_ptr() as *mut __m512i, w2);
+    }
+    r.m2 = lanes_m2.into_iter().fold(0, u64::max);
+    r.w2 = lanes_w2.into_iter().fold(0, u64::max);
+    match masses {
+        Masses::Uniform(_) => after_forces_from::<true>(&mut r, whole, pv, fx, fy, masses, dt, kick),
+        Masses::PerDisk(_) => after_forces_from::<false>(&mut r, whole, pv, fx, fy, masses, dt, kick),
+    }
+    r.figures()
 }
 
 /// The figures of the forces just evaluated, and the kick `v' = v + dt F / m` of every disk
@@ -233,6 +338,38 @@ mod tests {
             }
         }
         assert!(agreed > 500, "the bound was tight in only {agreed} rounds");
+    }
+
+    /// Every kernel's pass after the forces gives the portable one's figures and kicks, bit for
+    /// bit, at every length (whole vectors and the disks after them), with equal masses and
+    /// masses per disk, and flags a NaN force in `max |F|`.
+    #[test]
+    fn the_pass_after_the_forces_gives_the_same_bits_on_every_kernel() {
+        let mut rng = crate::rng::Rng::new(17);
+        let bits = |a: AfterForces| [a.fmax.to_bits(), a.power.to_bits(), a.ff.to_bits(), a.vv.to_bits(), a.v2max.to_bits()];
+        for n in 0..41 {
+            let pv: Vec<PosVel> = (0..n)
+                .map(|_| PosVel([rng.uniform() * 60.0, rng.uniform() * 60.0, rng.uniform() - 0.5, rng.uniform() - 0.5]))
+                .collect();
+            let mut fx: Vec<f64> = (0..n).map(|_| (rng.uniform() - 0.5) * 1e3).collect();
+            let fy: Vec<f64> = (0..n).map(|_| (rng.uniform() - 0.5) * 1e-3).collect();
+            let mass: Vec<f64> = (0..n).map(|_| 0.5 + rng.uniform()).collect();
+            if n == 37 {
+                fx[33] = f64::NAN;
+            }
+            for masses in [Masses::Uniform(1.0 / 0.7), Masses::PerDisk(&mass)] {
+                let mut kick0 = vec![[0.0; 2]; n];
+                let want = after_forces(Kernel::Portable, &pv, &fx, &fy, masses, 0.013, &mut kick0);
+                assert_eq!(n == 37, want.fmax.is_nan());
+                for kernel in [Kernel::Avx2, Kernel::Avx512].into_iter().filter(|k| k.is_supported()) {
+                    let mut kick = vec![[f64::NAN; 2]; n];
+                    let got = after_forces(kernel, &pv, &fx, &fy, masses, 0.013, &mut kick);
+                    assert_eq!(bits(got), bits(want), "{kernel:?}, {n} disks");
+                    let kb = |k: &[[f64; 2]]| k.iter().flat_map(|u| u.map(f64::to_bits)).collect::<Vec<_>>();
+                    assert_eq!(kb(&kick), kb(&kick0), "{kernel:?}, {n} disks");
+                }
+            }
+        }
     }
 
     /// One pass of mixing and drift gives the bits of the mixing then the drift at `dt`.
