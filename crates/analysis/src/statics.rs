@@ -267,7 +267,7 @@ fn check(data: &StaticData) -> Result<(), AnalysisError> {
             value: data.err[i],
         });
     }
-    if !(data.chi_wall > 0.0 && data.chi_wall < data.chi[0]) || !(data.chi[n - 1] < 1.0) || data.chi.windows(2).any(|w| !(w[1] > w[0])) {
+    if !(data.chi_wall > 0.0 && data.chi_wall < data.chi[0] && data.chi[n - 1] < 1.0) || data.chi.windows(2).any(|w| !(w[1] > w[0])) {
         return Err(AnalysisError::InvalidBands {
             detail: format!("band positions must increase strictly inside (chi_wall = {}, 1)", data.chi_wall),
         });

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use kappa_analysis::Stat;
 
-use crate::map::{DynamicCell, RegimeMap, scientific, significance_text};
+use crate::map::{CellValue, ContactOnset, DynamicCell, RegimeMap, scientific, significance_text};
 use crate::tables::fixed;
 
 /// A detection: a mean this many standard errors from its reference.
@@ -137,7 +137,7 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
         out,
         "| axis | value | points | q/ω | κ²/σ (mean) | rearranged configurations |\n|---|---|---|---|---|---|"
     );
-    let axes: [(&str, fn(&DynamicCell) -> f64); 4] = [("φ", |c| c.phi), ("δ", |c| c.amplitude), ("B", |c| f64::from(c.blocks)), ("ω", |c| c.omega)];
+    let axes: [(&str, CellValue); 4] = [("φ", |c| c.phi), ("δ", |c| c.amplitude), ("B", |c| f64::from(c.blocks)), ("ω", |c| c.omega)];
     for (name, key) in axes {
         for v in distinct(usable.iter().map(|c| key(c))) {
             let cells: Vec<&DynamicCell> = usable.iter().copied().filter(|c| key(c) == v).collect();
@@ -270,32 +270,38 @@ pub fn findings(map: &RegimeMap, map_store: &str, contact: &[(String, RegimeMap)
 
     // --- contact loss ---
     let _ = writeln!(out, "\n## Where the inner wall loses contact\n");
-    let mut onsets: Vec<(String, f64, f64, u32, Vec<f64>, Option<f64>)> = Vec::new();
+    // (Each with the store it comes from.)
+    let mut onsets: Vec<(String, ContactOnset)> = Vec::new();
     for (name, m) in std::iter::once((map_store.to_owned(), map)).chain(contact.iter().map(|(n, m)| (n.clone(), m))) {
-        for (phi, amp, blocks, omegas, onset) in m.contact_onsets() {
-            onsets.push((name.clone(), phi, amp, blocks, omegas, onset));
-        }
+        onsets.extend(m.contact_onsets().into_iter().map(|o| (name.clone(), o)));
     }
     let _ = writeln!(
         out,
         "| store | φ | δ | B | highest ω run | lowest ω with contact lost |\n|---|---|---|---|---|---|"
     );
-    for (name, phi, amp, blocks, omegas, onset) in &onsets {
+    for (name, o) in &onsets {
         let _ = writeln!(
             out,
-            "| {name} | {phi} | {amp} | {blocks} | {} | {} |",
-            fixed(omegas.iter().copied().fold(f64::NEG_INFINITY, f64::max), 2),
-            onset.map_or("none".into(), |w| fixed(w, 2))
+            "| {name} | {} | {} | {} | {} | {} |",
+            o.phi,
+            o.amplitude,
+            o.blocks,
+            fixed(o.omegas.iter().copied().fold(f64::NEG_INFINITY, f64::max), 2),
+            o.onset.map_or("none".into(), |w| fixed(w, 2))
         );
     }
-    let paper_amp: Vec<_> = onsets.iter().filter(|o| o.2 == PAPER_AMPLITUDE).collect();
+    let paper_amp: Vec<&ContactOnset> = onsets.iter().map(|(_, o)| o).filter(|o| o.amplitude == PAPER_AMPLITUDE).collect();
     let held = paper_amp
         .iter()
-        .filter(|o| o.5.is_none())
-        .map(|o| o.4.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+        .filter(|o| o.onset.is_none())
+        .map(|o| o.omegas.iter().copied().fold(f64::NEG_INFINITY, f64::max))
         .fold(f64::NAN, f64::max);
-    let first_below: Vec<_> = onsets.iter().filter(|o| o.5.is_some_and(|w| w <= PAPER_OMEGA_MAX)).collect();
-    let smallest_amp = first_below.iter().map(|o| o.2).fold(f64::INFINITY, f64::min);
+    let smallest_amp = onsets
+        .iter()
+        .map(|(_, o)| o)
+        .filter(|o| o.onset.is_some_and(|w| w <= PAPER_OMEGA_MAX))
+        .map(|o| o.amplitude)
+        .fold(f64::INFINITY, f64::min);
     let _ = writeln!(
         out,
         "\nThe paper stopped at ω = {PAPER_OMEGA_MAX} at δ = {PAPER_AMPLITUDE} because a hole opened. {} {}",

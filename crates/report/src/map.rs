@@ -52,6 +52,25 @@ pub fn significance_text(s: &Stat, reference: f64) -> String {
     }
 }
 
+/// One of a dynamic cell's numbers (an axis, or a figure drawn against one).
+pub type CellValue = fn(&DynamicCell) -> f64;
+
+/// The frequencies run at one (phi, amplitude, blocks) of the map, and the lowest at which
+/// some configuration lost contact with the inner wall.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactOnset {
+    /// Packing fraction.
+    pub phi: f64,
+    /// Drive amplitude `delta` \[length\].
+    pub amplitude: f64,
+    /// Training blocks `B`.
+    pub blocks: u32,
+    /// The frequencies run, in the map's order.
+    pub omegas: Vec<f64>,
+    /// The lowest frequency with contact lost (`None`: none).
+    pub onset: Option<f64>,
+}
+
 /// One point of the dynamic map over its configurations.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DynamicCell {
@@ -260,17 +279,27 @@ impl RegimeMap {
     }
 
     /// Per (phi, amplitude, blocks): the frequencies run and the lowest at which some
-    /// configuration lost contact with the inner wall (`None`: none did).
-    pub fn contact_onsets(&self) -> Vec<(f64, f64, u32, Vec<f64>, Option<f64>)> {
-        let mut out: Vec<(f64, f64, u32, Vec<f64>, Option<f64>)> = Vec::new();
+    /// configuration lost contact with the inner wall.
+    pub fn contact_onsets(&self) -> Vec<ContactOnset> {
+        let mut out: Vec<ContactOnset> = Vec::new();
         for c in &self.dynamic {
-            match out.iter_mut().find(|o| (o.0, o.1, o.2) == (c.phi, c.amplitude, c.blocks)) {
-                Some(o) => o.3.push(c.omega),
-                None => out.push((c.phi, c.amplitude, c.blocks, vec![c.omega], None)),
-            }
+            let same = |o: &ContactOnset| (o.phi, o.amplitude, o.blocks) == (c.phi, c.amplitude, c.blocks);
+            let o = match out.iter().position(same) {
+                Some(k) => &mut out[k],
+                None => {
+                    out.push(ContactOnset {
+                        phi: c.phi,
+                        amplitude: c.amplitude,
+                        blocks: c.blocks,
+                        omegas: Vec::new(),
+                        onset: None,
+                    });
+                    out.last_mut().expect("pushed")
+                }
+            };
+            o.omegas.push(c.omega);
             if c.contact_lost > 0 {
-                let o = out.iter_mut().find(|o| (o.0, o.1, o.2) == (c.phi, c.amplitude, c.blocks)).expect("pushed");
-                o.4 = Some(o.4.map_or(c.omega, |w: f64| w.min(c.omega)));
+                o.onset = Some(o.onset.map_or(c.omega, |w: f64| w.min(c.omega)));
             }
         }
         out
@@ -353,13 +382,13 @@ impl RegimeMap {
     /// The contact-loss table.
     pub fn contact_table(&self) -> Table {
         let mut t = Table::new(&["φ", "δ", "B", "ω run", "lowest ω with contact lost"]);
-        for (phi, amp, blocks, omegas, onset) in self.contact_onsets() {
+        for o in self.contact_onsets() {
             t.rows.push(vec![
-                fixed(phi, 3),
-                fixed(amp, 2),
-                blocks.to_string(),
-                omegas.iter().map(|w| fixed(*w, 2)).collect::<Vec<_>>().join(", "),
-                onset.map_or("none".into(), |w| fixed(w, 2)),
+                fixed(o.phi, 3),
+                fixed(o.amplitude, 2),
+                o.blocks.to_string(),
+                o.omegas.iter().map(|w| fixed(*w, 2)).collect::<Vec<_>>().join(", "),
+                o.onset.map_or("none".into(), |w| fixed(w, 2)),
             ]);
         }
         t
@@ -410,7 +439,7 @@ impl RegimeMap {
         // Over phi, a panel per omega; a store at one phi (an amplitude or frequency scan) is
         // drawn over omega instead, in one panel.
         let by_phi = distinct(|c| c.phi).len() > 1;
-        let (panel_of, x_of, x_label, spread): (fn(&DynamicCell) -> f64, fn(&DynamicCell) -> f64, &str, f64) = if by_phi {
+        let (panel_of, x_of, x_label, spread): (CellValue, CellValue, &str, f64) = if by_phi {
             (|c| c.omega, |c| c.phi, "packing fraction φ", 0.002)
         } else {
             (|c| c.phi, |c| c.omega, "frequency ω", 0.06)
@@ -533,12 +562,12 @@ mod tests {
         };
         let onsets = map.contact_onsets();
         assert_eq!(onsets.len(), 1);
-        assert_eq!(onsets[0].3, vec![1.9, 8.0, 9.5, 12.7]);
-        assert_eq!(onsets[0].4, Some(8.0));
+        assert_eq!(onsets[0].omegas, vec![1.9, 8.0, 9.5, 12.7]);
+        assert_eq!(onsets[0].onset, Some(8.0));
         let none = RegimeMap {
             dynamic: vec![cell(1.9, 0)],
             ..RegimeMap::default()
         };
-        assert_eq!(none.contact_onsets()[0].4, None);
+        assert_eq!(none.contact_onsets()[0].onset, None);
     }
 }

@@ -113,6 +113,8 @@ pub fn add_affine(path: &Path) -> Result<Added, BackfillError> {
     let again = resolve::units_of(&system, &units, packing.seed).map_err(|source| BackfillError::Moduli { file: path.to_owned(), source })?;
     let stored = packing.units.c_d;
     let drift = (again.c_d / stored - 1.0).abs();
+    // (`!(x <= tol)` on purpose: a NaN drift fails it too.)
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(drift <= SAME_MEASUREMENT) {
         return Err(BackfillError::NotReproduced {
             file: path.to_owned(),

@@ -52,7 +52,7 @@ fn static_profile_for_negative_kappa2_is_the_modified_bessel_combination() {
     // kappa2 = -4, chi_w = 0.25: the solution is proportional to K1(2) I1(2 chi) - I1(2) K1(2 chi).
     // Tabulated values (Abramowitz & Stegun, table 9.8): I1(0.5), K1(0.5), I1(1), K1(1), I1(2), K1(2).
     let (i1_05, k1_05) = (0.257_894_305_390_896_3, 1.656_441_120_003_301);
-    let (i1_1, k1_1) = (0.565_159_103_992_485_0, 0.601_907_230_197_234_6);
+    let (i1_1, k1_1) = (0.565_159_103_992_485, 0.601_907_230_197_234_6);
     let (i1_2, k1_2) = (1.590_636_854_637_329, 0.139_865_881_816_522_4);
     let w = |i1: f64, k1: f64| k1_2 * i1 - i1_2 * k1;
     let expected = w(i1_1, k1_1) / w(i1_05, k1_05);
