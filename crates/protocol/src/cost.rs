@@ -159,6 +159,17 @@ impl JobCost {
         self.phases.values().filter_map(|p| p.force_evaluations).sum()
     }
 
+    /// The work done: disk-steps of driving plus disk force evaluations (each phase's
+    /// evaluations times its disks). A task's result counts the same, except the evaluations
+    /// of a shared inflation it reused (`ProtocolParams::share_inflation`), which only the task
+    /// that computed it did.
+    pub fn work(&self) -> u64 {
+        self.phases
+            .values()
+            .map(|p| p.particle_steps + p.force_evaluations.unwrap_or(0) * p.disks)
+            .sum()
+    }
+
     /// Per phase, its disk-steps of driving and force evaluations: the part of a cost that
     /// does not depend on timing (summed over a resumed task's sessions, those of a task that
     /// ran through).

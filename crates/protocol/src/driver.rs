@@ -573,8 +573,9 @@ impl TaskRunner {
     /// evaluations), keeps going when a minimization does not converge (the moduli's fails),
     /// and runs on the task's own `Simulation` rather than on a new one built from the state.
     /// With `share_inflation` the packing's inflation comes from [`crate::inflation::shared`]
-    /// (FIRE stepping with the packing's largest time step); the task counts its force
-    /// evaluations in its result whether or not it computed it, and in its cost only if it did.
+    /// instead (on a `Simulation` of its own, FIRE starting from the packing's largest time
+    /// step); the task counts its force evaluations in its result whether or not it computed
+    /// it, and in its cost only if it did.
     fn inflate(&mut self, sink: &mut dyn TaskSink) -> PhaseResult<Option<PhaseReport>> {
         sink.event(TaskEvent::PhaseStarted {
             phase: Phase::Inflate,

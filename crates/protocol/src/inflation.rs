@@ -3,10 +3,11 @@
 //! The inflation steps the inner wall from `r0` to `r0 + Delta` in increments of at most a
 //! quarter of the smallest radius, relaxing loosely after each and at full tolerance after the
 //! last. It depends on the packing, the force field, `Delta` and the minimizer, not on the
-//! drive; only FIRE's time step, the task's `dt` by default, ties it to `omega`. With
-//! `ProtocolParams::share_inflation` the minimizations step with the packing's largest time
-//! step instead, so every task of a packing reaches the same state, and the process computes
-//! it once ([`shared`]): the jobs of `kappa run` are threads of one process.
+//! drive; only FIRE's initial time step (`dt_max` is ten times it), the task's `dt` by
+//! default, ties it to `omega`. With `ProtocolParams::share_inflation` the minimizations start
+//! from the packing's largest time step instead, so every task of a packing reaches the same
+//! state, and the process computes it once ([`shared`]; again only after it was evicted or
+//! when it failed): the jobs of `kappa run` are threads of one process.
 
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -68,7 +69,7 @@ pub(crate) fn inflate_packing(packing: &State, params: &SimParams, inflate_by: f
     })
 }
 
-/// Total state bytes (positions, velocities, forces, radii, masses: 9 doubles a disk) the
+/// Total state bytes (positions, velocities, forces, radius, mass and id: 9 words a disk) the
 /// shared inflations keep; the oldest go first beyond it (at least one is kept). A task that
 /// finds its inflation gone computes it again, to the same bits.
 const KEPT_BYTES: usize = 256 << 20;

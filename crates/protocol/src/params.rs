@@ -63,10 +63,10 @@ pub struct ProtocolParams {
     /// parameters' serialization when 0, as `fire_round_off`.
     pub fire_plateau_checks: u64,
     /// When true, one inflation per packing, shared by every task of it (every `omega`): the
-    /// inflation's minimizations step with the packing's largest time step rather than the
-    /// task's `dt`, which depends on `omega`, so that every task reaches the same state; a
-    /// process computes it once (the jobs of `kappa run` share it). Default false: each task
-    /// inflates with its own `dt`. Left out of the parameters' serialization when false, as
+    /// inflation's minimizations take the packing's largest time step as FIRE's initial step
+    /// rather than the task's `dt`, which depends on `omega`, so that every task reaches the
+    /// same state; a process computes it once (the jobs of `kappa run` share it). Default
+    /// false: each task inflates from its own `dt`. Left out of the parameters' serialization when false, as
     /// `fire_round_off`.
     pub share_inflation: bool,
 }

@@ -446,6 +446,7 @@ fn a_task_cost_per_phase_adds_up_to_its_particle_steps_and_over_resumed_sessions
     assert_eq!(whole.phases[&CostPhase::Measure].force_evaluations, Some(0));
     assert!(whole.phases[&CostPhase::Inflate].force_evaluations.unwrap() > 0);
     assert_eq!(whole.particle_steps() + whole.force_evaluations() * n, result.particle_steps);
+    assert_eq!(whole.work(), result.particle_steps);
     assert!(whole.phases.values().all(|c| c.wall_seconds >= 0.0 && c.disks == n));
 
     let mut sink = CostRecorder {
@@ -505,16 +506,20 @@ fn tasks_sharing_a_packings_inflation_start_from_one_state_and_give_the_same_bit
         let result = finished(runner.run(&mut sink).unwrap());
         let inflated = Checkpoint::from_bytes(&sink.checkpoints[0]).unwrap();
         assert_eq!(inflated.phase, kappa_protocol::Phase::Train { block: 0 });
-        let evaluations = runner.cost().phases[&CostPhase::Inflate].force_evaluations.unwrap_or(0);
-        (result, inflated, evaluations)
+        let cost = runner.cost();
+        let evaluations = cost.phases[&CostPhase::Inflate].force_evaluations.unwrap_or(0);
+        // The work done: all of the result's count when the task computed its inflation.
+        let reused = result.particle_steps - cost.work();
+        (result, inflated, (evaluations, reused))
     };
     let (own3, own3_ckpt, _) = run(false, 3.0);
     let (_, own5_ckpt, _) = run(false, 5.0);
     assert_ne!(own3_ckpt.state, own5_ckpt.state, "each task's own inflation");
-    let (first, first_ckpt, first_evaluations) = run(true, 3.0);
-    let (other, other_ckpt, other_evaluations) = run(true, 5.0);
-    let (again, _, again_evaluations) = run(true, 3.0);
+    let (first, first_ckpt, (first_evaluations, first_reused)) = run(true, 3.0);
+    let (other, other_ckpt, (other_evaluations, other_reused)) = run(true, 5.0);
+    let (again, _, (again_evaluations, _)) = run(true, 3.0);
     assert!(first_evaluations > 0 && other_evaluations == 0 && again_evaluations == 0);
+    assert_eq!((first_reused, other_reused), (0, first_evaluations * state.len() as u64));
     assert_eq!(first_ckpt.state, other_ckpt.state, "one inflated state at both omega");
     assert_eq!(first_ckpt.reference, other_ckpt.reference);
     assert_eq!(first.inflate, other.inflate);

@@ -287,7 +287,9 @@ pub fn deviation_table(devs: &[Deviation]) -> Table {
 /// What the run cost.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cost {
-    /// Disk-steps of the finished tasks.
+    /// Disk-steps of the finished tasks (drive steps and minimizations' force evaluations
+    /// times disks): the work their stored costs count where they have one (a shared
+    /// inflation once), else their results' count.
     pub particle_steps: u64,
     /// Sum of the finished tasks' wall times \[s\].
     pub task_seconds: f64,
@@ -325,7 +327,7 @@ pub fn cost(store: &StoreContents, packing_costs: &[Option<JobCost>]) -> Cost {
     let (task_cost, tasks_with_cost) = sum(&mut results.iter().filter_map(|r| r.cost.as_ref()));
     let (packing_cost, packings_with_cost) = sum(&mut packing_costs.iter().flatten());
     Cost {
-        particle_steps: results.iter().map(|r| r.result.particle_steps).sum(),
+        particle_steps: results.iter().map(|r| r.cost.as_ref().map_or(r.result.particle_steps, JobCost::work)).sum(),
         task_seconds: results.iter().map(|r| r.provenance.wall_seconds).sum(),
         span_seconds: if end >= start { end - start } else { f64::NAN },
         tasks: results.len(),

@@ -178,7 +178,6 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
     let mut scheduled: Vec<PlannedJob> = Vec::new();
     let mut packing_index: BTreeMap<String, usize> = BTreeMap::new();
     let mut scheduled_tasks: BTreeSet<String> = BTreeSet::new();
-    let mut inflations: BTreeSet<String> = BTreeSet::new();
     let mut plans = Vec::new();
     for (loaded, graph) in sweeps.iter().zip(&graphs) {
         let mut packings = Vec::new();
@@ -202,11 +201,14 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<()> {
             });
         }
         let mut tasks = Vec::new();
+        // The inflations a run of this sweep shares (a process's: another sweep's run makes
+        // its own).
+        let mut inflations: BTreeSet<String> = BTreeSet::new();
         for t in &graph.tasks {
             let done = tasks_done.contains(&t.id);
             let work = task_work(t, packing_records.get(&t.packing_id));
             let mut cost = estimator.task(&work);
-            // A shared inflation is made by the first task of the run that needs it.
+            // A shared inflation is made by the first task of the sweep's run that needs it.
             if let Some(key) = &work.shared_inflation
                 && !done
                 && !inflations.insert(key.clone())

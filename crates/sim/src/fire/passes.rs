@@ -354,13 +354,19 @@ mod tests {
             let mut fx: Vec<f64> = (0..n).map(|_| (rng.uniform() - 0.5) * 1e3).collect();
             let fy: Vec<f64> = (0..n).map(|_| (rng.uniform() - 0.5) * 1e-3).collect();
             let mass: Vec<f64> = (0..n).map(|_| 0.5 + rng.uniform()).collect();
-            if n == 37 {
-                fx[33] = f64::NAN;
+            // A NaN force among the whole vectors (n = 23) and among the disks after them (37).
+            let nan = match n {
+                23 => Some(5),
+                37 => Some(33),
+                _ => None,
+            };
+            if let Some(k) = nan {
+                fx[k] = f64::NAN;
             }
             for masses in [Masses::Uniform(1.0 / 0.7), Masses::PerDisk(&mass)] {
                 let mut kick0 = vec![[0.0; 2]; n];
                 let want = after_forces(Kernel::Portable, &pv, &fx, &fy, masses, 0.013, &mut kick0);
-                assert_eq!(n == 37, want.fmax.is_nan());
+                assert_eq!(nan.is_some(), want.fmax.is_nan());
                 for kernel in [Kernel::Avx2, Kernel::Avx512].into_iter().filter(|k| k.is_supported()) {
                     let mut kick = vec![[f64::NAN; 2]; n];
                     let got = after_forces(kernel, &pv, &fx, &fy, masses, 0.013, &mut kick);
