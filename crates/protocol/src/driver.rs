@@ -17,7 +17,7 @@
 use std::f64::consts::PI;
 
 use kappa_analysis::{BandSpec, IdMap, LockInParams, ModelKind, ProfileBuilder};
-use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads, minimize};
+use kappa_sim::{FireParams, ForceMode, OscillatingDrive, SimError, SimParams, Simulation, State, WallLoads};
 use serde::{Deserialize, Serialize};
 
 use crate::cost::{CostMeter, CostPhase, JobCost};
@@ -364,11 +364,7 @@ fn minimize_counted(
     meter: &mut CostMeter,
     phase: CostPhase,
 ) -> Result<kappa_sim::FireReport, SimError> {
-    let mut fire = fire.clone();
-    if let Some(f) = ftol {
-        fire.ftol = f;
-    }
-    let report = minimize(sim, &fire)?;
+    let report = crate::inflation::minimize_at(sim, fire, ftol)?;
     result.particle_steps += report.force_evaluations * sim.state().len() as u64;
     meter.minimize(phase, report.force_evaluations);
     Ok(report)

@@ -38,6 +38,15 @@ pub(crate) fn inflate(sim: &mut Simulation, inflate: f64, rin: f64, ftol: f64, r
     relax(sim, None)
 }
 
+/// One minimization of `sim` with `fire` at `ftol` (`fire`'s own when `None`).
+pub(crate) fn minimize_at(sim: &mut Simulation, fire: &FireParams, ftol: Option<f64>) -> Result<FireReport, SimError> {
+    let mut fire = fire.clone();
+    if let Some(f) = ftol {
+        fire.ftol = f;
+    }
+    kappa_sim::minimize(sim, &fire)
+}
+
 /// An inflated packing: the state at the end of the inflation, its last minimization, and the
 /// force evaluations of all of them.
 #[derive(Debug, Clone)]
@@ -53,11 +62,7 @@ pub(crate) fn inflate_packing(packing: &State, params: &SimParams, inflate_by: f
     let mut sim = Simulation::new(packing.clone(), params.clone())?;
     let mut force_evaluations = 0;
     let mut relax = |sim: &mut Simulation, ftol: Option<f64>| {
-        let mut p = fire.clone();
-        if let Some(f) = ftol {
-            p.ftol = f;
-        }
-        let report = kappa_sim::minimize(sim, &p)?;
+        let report = minimize_at(sim, fire, ftol)?;
         force_evaluations += report.force_evaluations;
         Ok(report)
     };

@@ -66,8 +66,8 @@ pub struct ProtocolParams {
     /// inflation's minimizations take the packing's largest time step as FIRE's initial step
     /// rather than the task's `dt`, which depends on `omega`, so that every task reaches the
     /// same state; a process computes it once (the jobs of `kappa run` share it). Default
-    /// false: each task inflates from its own `dt`. Left out of the parameters' serialization when false, as
-    /// `fire_round_off`.
+    /// false: each task inflates from its own `dt`. Left out of the parameters' serialization
+    /// when false, as `fire_round_off`.
     pub share_inflation: bool,
 }
 
@@ -230,9 +230,8 @@ mod tests {
 
     /// JSON leaves `fire_round_off`, `fire_plateau_checks` and `share_inflation` out at 0 and
     /// false (the ids of sweeps that do not set them) and keeps them otherwise; postcard
-    /// always carries them; both formats
-    /// read back what was written. Every other field is in the JSON, so the hand-written
-    /// serialization misses none.
+    /// always carries them; both formats read back what was written. Every other field is in
+    /// the JSON, so the hand-written serialization misses none.
     #[test]
     fn serialization_round_trips_and_keeps_the_old_json() {
         let mut p = ProtocolParams {
